@@ -1,0 +1,71 @@
+/* deapfit: identification of Yeoh and Prony parameters from test records. */
+#ifndef DEAPFIT_FIT_H
+#define DEAPFIT_FIT_H
+
+#include "deapfit/error.h"
+#include "deapfit/lsq.h"
+#include "deapfit/params.h"
+#include "deapfit/record.h"
+#include <stdio.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* Which rows of a tensile record enter the fit. */
+typedef enum deap_branch {
+  DEAP_BRANCH_LOADING = 0, /* from the start to the peak stretch (hyperelastic fit) */
+  DEAP_BRANCH_ALL = 1      /* the whole history (needs the QLV model to mean anything) */
+} deap_branch;
+
+/* Residual weighting across files. */
+typedef enum deap_weighting {
+  DEAP_WEIGHT_AUTO = 0,  /* one file: ordinary least squares; several: 1/(stress range) each */
+  DEAP_WEIGHT_NONE = 1,  /* ordinary least squares on nominal stress */
+  DEAP_WEIGHT_RANGE = 2  /* 1/(stress range of the file) */
+} deap_weighting;
+
+/* Information criterion for choosing the number of Prony terms. */
+typedef enum deap_criterion { DEAP_CRIT_AICC = 0, DEAP_CRIT_BIC = 1 } deap_criterion;
+
+/* Progress callback: stage text and fraction done in [0,1]; return nonzero to cancel. */
+typedef int (*deap_progress_fn)(const char *stage, double fraction, void *user_data);
+
+/* Fit options. Start from deap_fit_default_options(). */
+typedef struct deap_fit_options {
+  const char *backend;       /* "gsl" (default) or "ceres" */
+  deap_lsq_options lsq;      /* solver tolerances, Jacobian kind */
+  deap_branch branch;        /* default loading */
+  deap_weighting weighting;  /* default auto */
+  int prony_terms;           /* -1 = auto (1..6 by criterion), 0 = none, N = fixed; default -1
+                                when relaxation records are given, else 0 */
+  int prony_terms_max;       /* auto upper limit, default 6 */
+  deap_criterion criterion;  /* default AICc */
+  size_t max_rows_per_file;  /* 0 = all; else downsample each record to about this many rows */
+  double check_range_max;    /* > 1: also check Drucker stability on [1, this] */
+  FILE *log;                 /* diagnostics (candidate scores, starts), NULL = silent */
+  deap_progress_fn progress; /* NULL = none */
+  void *progress_data;
+} deap_fit_options;
+
+deap_fit_options deap_fit_default_options(void);
+
+/* Fit the model to the records (tensile and relaxation, any mix, at least one) and fill *out
+ * with values, covariance, statistics and flags. Returns 0, or a status with err set
+ * (DEAP_ENOCONV when the solver did not converge; *out is then still filled for diagnosis). */
+int deap_fit(const deap_record *const *records, size_t n_records, const deap_fit_options *opt,
+             deap_params *out, deap_error *err);
+
+/* The linear least-squares Yeoh solution (QR) on the rows deap_fit would use, with the same
+ * weights: the exact oracle for a purely hyperelastic fit. C out in Pa. */
+int deap_fit_yeoh_linear(const deap_record *const *records, size_t n_records,
+                         const deap_fit_options *opt, double C[DEAP_YEOH_N], deap_error *err);
+
+/* Drucker stability scan of a Yeoh model on [range_min, range_max] in every mode. */
+void deap_stability_scan(const double C[DEAP_YEOH_N], double range_min, double range_max,
+                         deap_stability out[DEAP_N_MODES]);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

@@ -1,0 +1,81 @@
+/* deapfit: the material model. Incompressible Yeoh hyperelasticity in the three homogeneous test
+ * modes, and quasi-linear viscoelasticity (Prony series) over a stretch history.
+ * Equations: ../shared/docs/model.md sections 1-2. All quantities SI (Pa, s). */
+#ifndef DEAPFIT_MODEL_H
+#define DEAPFIT_MODEL_H
+
+#include <stddef.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* Homogeneous deformation modes. */
+typedef enum deap_mode {
+  DEAP_MODE_UNIAXIAL = 0,    /* (l, l^-1/2, l^-1/2) */
+  DEAP_MODE_EQUIBIAXIAL = 1, /* (l, l, l^-2) */
+  DEAP_MODE_PURE_SHEAR = 2   /* (l, 1, 1/l), planar tension */
+} deap_mode;
+#define DEAP_N_MODES 3
+
+/* Kinematics of one mode as a descriptor: nominal stress P = factor(l) * W'(I1(l)). */
+typedef struct deap_mode_desc {
+  const char *name;                 /* "uniaxial", "equibiaxial", "pure-shear" */
+  double (*I1)(double stretch);     /* first invariant */
+  double (*dI1)(double stretch);    /* dI1/dl */
+  double (*factor)(double stretch); /* P / W' */
+  double (*dfactor)(double stretch);
+} deap_mode_desc;
+
+/* Descriptor of a mode; NULL for an invalid value. */
+const deap_mode_desc *deap_mode_get(deap_mode mode);
+/* Mode from its name (case-insensitive, also "planar", "biaxial"); returns 0 or DEAP_EINVAL. */
+int deap_mode_parse(const char *name, deap_mode *mode);
+
+#define DEAP_YEOH_N 3 /* C10, C20, C30 */
+
+/* Yeoh nominal (1st Piola-Kirchhoff) stress in Pa at stretch l; C = {C10, C20, C30} in Pa.
+ * If dC is not NULL it receives dP/dC_i (linear in C, so these are the regression basis).
+ * If dl is not NULL it receives dP/dl. */
+double deap_yeoh_stress(deap_mode mode, const double C[DEAP_YEOH_N], double stretch,
+                        double dC[DEAP_YEOH_N], double *dl);
+
+/* Yeoh strain energy per reference volume W(I1) in J/m^3. */
+double deap_yeoh_energy(const double C[DEAP_YEOH_N], double I1);
+
+/* Drucker tangent of a mode: d(Kirchhoff stress)/d(log stretch) in Pa, with the Kirchhoff stress
+ * tau = l * (Cauchy) / l ... taken as tau = l * P (incompressible, the loading direction). Stable
+ * where positive. */
+double deap_drucker_tangent(deap_mode mode, const double C[DEAP_YEOH_N], double stretch);
+
+#define DEAP_MAX_PRONY 8
+
+/* A material: instantaneous Yeoh constants and a normalised Prony relaxation function
+ * G(t) = g_inf + sum_k g_k exp(-t / tau_k), g_inf = 1 - sum_k g_k. */
+typedef struct deap_material {
+  double C10, C20, C30;        /* Pa, instantaneous */
+  int n_prony;                 /* 0 .. DEAP_MAX_PRONY; 0 = purely hyperelastic */
+  double g[DEAP_MAX_PRONY];    /* -, each >= 0, sum <= 1 */
+  double tau[DEAP_MAX_PRONY];  /* s, > 0 */
+} deap_material;
+
+/* g_inf = 1 - sum g_k. */
+double deap_material_g_inf(const deap_material *mat);
+
+/* Number of physical parameters of a material: 3 + 2 * n_prony, ordered
+ * C10, C20, C30, g_1, tau_1, g_2, tau_2, ... */
+size_t deap_material_n_params(const deap_material *mat);
+
+/* QLV nominal stress over a sampled history (model.md section 2, recursive internal variables,
+ * exact for stress linear in time over each step). time[n] strictly increasing (s), stretch[n];
+ * the material is taken at rest (at stretch[0], fully relaxed history h_k = 0) at time[0].
+ * stress[n] out (Pa). If jac is not NULL it receives the n x deap_material_n_params(mat) row-major
+ * Jacobian dP/dparam in the order above (exact forward sensitivities).
+ * Returns 0, or DEAP_EINVAL for n == 0, non-increasing time or a non-positive tau. */
+int deap_qlv_stress(const deap_material *mat, deap_mode mode, const double *time,
+                    const double *stretch, size_t n, double *stress, double *jac);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

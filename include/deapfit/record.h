@@ -1,0 +1,75 @@
+/* deapfit: reading one tensile or relaxation test file (CSV) into a test record in SI units. */
+#ifndef DEAPFIT_RECORD_H
+#define DEAPFIT_RECORD_H
+
+#include "deapfit/error.h"
+#include "deapfit/model.h"
+#include <stddef.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* What the file is expected to contain; decides the checks applied. */
+typedef enum deap_test_kind {
+  DEAP_TEST_TENSILE = 0,   /* stretch (or strain or displacement) and stress (or force) */
+  DEAP_TEST_RELAXATION = 1 /* time and stress (or force); stretch optional */
+} deap_test_kind;
+
+/* Options of deap_record_read. Start from deap_read_default_options(). */
+typedef struct deap_read_options {
+  deap_test_kind kind;
+  deap_mode mode;            /* deformation mode of the test (uniaxial default) */
+  double gauge_length_m;     /* m, > 0 to convert displacement to stretch; 0 = not given */
+  double area_m2;            /* m^2, > 0 to convert force to nominal stress; 0 = not given */
+  const char *columns;       /* NULL, or an override "role[unit],role[unit],..." one per column,
+                                roles time|stretch|strain|displacement|stress|force|skip, e.g.
+                                "time[s],displacement[mm],force[N]" */
+  int allow_compression;     /* nonzero: accept stretch < 1 in a tensile test */
+  int allow_nonrelaxing;     /* nonzero: fit relaxation data whose stress does not decrease */
+} deap_read_options;
+
+/* Defaults: tensile, uniaxial, no geometry, no override, strict checks. */
+deap_read_options deap_read_default_options(void);
+
+/* One test in SI units. Arrays have n entries; an absent column is NULL. */
+typedef struct deap_record {
+  char *path;            /* as given to deap_record_read */
+  char sha256[65];       /* hex digest of the file's bytes */
+  deap_test_kind kind;
+  deap_mode mode;
+  size_t n;              /* data rows kept */
+  double *time;          /* s, strictly increasing, or NULL */
+  double *stretch;       /* -, > 0, or NULL (relaxation file without a stretch column) */
+  double *stress;        /* nominal stress, Pa */
+  long *line;            /* physical line number (1-based) of each row in the file */
+  double peak_stretch;   /* max of stretch (NAN if no stretch column) */
+  size_t peak_index;     /* row of peak stretch (end of the loading branch) */
+  char notes[512];       /* things the reader did that a user should know (e.g. units row used,
+                            encoding guessed, rows dropped), '; '-separated, may be empty */
+} deap_record;
+
+/* Read a test file. On success *out owns a new record (free with deap_record_free).
+ * On failure returns a status, *out is NULL and err names file, line, column and what was
+ * expected. Handles UTF-8 (with or without BOM) and GBK header text, CRLF, quoted numbers,
+ * ',' ';' or tab delimiters, decimal commas with ';' delimiters, blank and '#' comment lines,
+ * a units row below the header. */
+int deap_record_read(const char *path, const deap_read_options *opt, deap_record **out,
+                     deap_error *err);
+
+/* Build a record from arrays already in SI units (copies them; time or stretch may be NULL).
+ * path is a label for messages. Applies the same checks as deap_record_read. */
+int deap_record_from_arrays(const char *path, deap_test_kind kind, deap_mode mode, size_t n,
+                            const double *time, const double *stretch, const double *stress,
+                            deap_record **out, deap_error *err);
+
+/* Free a record; NULL is a no-op. */
+void deap_record_free(deap_record *rec);
+
+/* SHA-256 of a file's bytes as 64 lowercase hex digits plus NUL. Returns 0 or DEAP_EIO. */
+int deap_sha256_file(const char *path, char hex[65], deap_error *err);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

@@ -1,0 +1,29 @@
+/* Private helpers shared by the library's modules. */
+#ifndef DEAP_INTERNAL_H
+#define DEAP_INTERNAL_H
+
+#include "deapfit/error.h"
+#include <stddef.h>
+
+#if defined(__GNUC__)
+#define DEAP_PRINTF(a, b) __attribute__((format(printf, a, b)))
+#else
+#define DEAP_PRINTF(a, b)
+#endif
+
+/* Fill err (may be NULL) and return code. file/column_name may be NULL; line/column 0 = n/a. */
+int deap_fail(deap_error *err, int code, const char *file, long line, long column,
+              const char *column_name, const char *fmt, ...) DEAP_PRINTF(7, 8);
+
+/* Shorthand for errors without a location. */
+#define DEAP_FAIL(err, code, ...) deap_fail((err), (code), NULL, 0, 0, NULL, __VA_ARGS__)
+
+/* Copy at most n-1 bytes of src into dst and terminate it. */
+void deap_strlcpy(char *dst, const char *src, size_t n);
+
+/* Turn GSL's abort-on-error handler off for this process. GSL keeps the handler in a global;
+ * setting it to "off" is idempotent and the only global deapfit touches (conventions: fence
+ * third-party error models at the boundary). Call before any GSL routine. */
+void deap_gsl_quiet(void);
+
+#endif

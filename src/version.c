@@ -1,0 +1,3 @@
+#include "deapfit/deapfit.h"
+
+const char *deap_version(void) { return DEAP_VERSION; }

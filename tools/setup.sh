@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# Installs the Debian packages deapfit builds, tests and benchmarks with, when they are missing.
+# Idempotent: a machine that has them all is left alone (no apt-get call at all).
+set -euo pipefail
+pkgs=(build-essential cmake pkg-config
+      libceres-dev libeigen3-dev libgsl-dev libcsv-dev libjansson-dev libssl-dev libcmocka-dev)
+if [[ "${1:-}" == "--bench" ]]; then pkgs+=(python3-scipy python3-numpy); fi
+missing=()
+for p in "${pkgs[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if ((${#missing[@]})); then
+  echo "setup: installing ${missing[*]}" >&2
+  SUDO=""; [[ $(id -u) -ne 0 ]] && SUDO="sudo"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >&2
+fi
