@@ -68,12 +68,21 @@ size_t deap_material_n_params(const deap_material *mat);
 
 /* QLV nominal stress over a sampled history (model.md section 2, recursive internal variables,
  * exact for stress linear in time over each step). time[n] strictly increasing (s), stretch[n];
- * the material is taken at rest (at stretch[0], fully relaxed history h_k = 0) at time[0].
- * stress[n] out (Pa). If jac is not NULL it receives the n x deap_material_n_params(mat) row-major
- * Jacobian dP/dparam in the order above (exact forward sensitivities).
- * Returns 0, or DEAP_EINVAL for n == 0, non-increasing time or a non-positive tau. */
+ * the history starts unstretched and stress-free, with stretch[0] applied as an instantaneous jump
+ * at time[0] (h_k(0) = g_k Pe(0), so stress[0] = Pe(0); identical to "at rest" when
+ * stretch[0] = 1). stress[n] out (Pa). If jac is not NULL it receives the
+ * n x deap_material_n_params(mat) row-major Jacobian dP/dparam in the order above (exact forward
+ * sensitivities). Returns 0, or DEAP_EINVAL for NULL arrays, n == 0, an invalid mode or n_prony,
+ * non-increasing time or a non-positive tau (outputs then undefined). */
 int deap_qlv_stress(const deap_material *mat, deap_mode mode, const double *time,
                     const double *stretch, size_t n, double *stress, double *jac);
+
+/* Ideal step response P(t) = stress_instantaneous * G(t) (Pa), step at t = 0, time[n] >= 0 strictly
+ * increasing (s); the material's Yeoh constants are unused. If jac is not NULL it receives the
+ * n x (1 + 2 n_prony) row-major Jacobian ordered stress_instantaneous, g_1, tau_1, g_2, ...
+ * Returns 0, or DEAP_EINVAL for NULL arrays, n == 0, time[0] < 0, non-increasing time, bad tau. */
+int deap_qlv_step_stress(const deap_material *mat, double stress_instantaneous, const double *time,
+                         size_t n, double *stress, double *jac);
 
 #ifdef __cplusplus
 }
