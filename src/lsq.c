@@ -1,0 +1,220 @@
+/* Nonlinear least squares: options, the backend table, problem validation shared by every
+ * backend, and the finite-difference Jacobian both backends use. */
+#include "deapfit/lsq.h"
+#include "internal.h"
+#include "lsq_backend.h"
+
+#include <float.h>
+#include <math.h>
+#include <string.h>
+
+deap_lsq_options deap_lsq_default_options(void) {
+  return (deap_lsq_options){
+      .max_iterations = 200,
+      .ftol = 1e-14,
+      .xtol = 1e-14,
+      .gtol = 1e-14,
+      .jacobian = DEAP_JAC_ANALYTIC,
+      .geodesic = 0,
+      .compute_covariance = 0,
+  };
+}
+
+static int all_finite(const double *v, size_t n) {
+  /* 0*v is 0 for finite v and NaN for inf/NaN: one branch-free pass the compiler vectorises. */
+  double acc = 0.0;
+  for (size_t i = 0; i < n; i++) acc += 0.0 * v[i];
+  return acc == 0.0;
+}
+
+static int validate(const char *name, int supports_bounds, const deap_lsq_problem *pb,
+                    const deap_lsq_options *opt, const double *x, deap_error *err) {
+  if (!pb) return DEAP_FAIL(err, DEAP_EINVAL, "lsq %s: no problem given", name);
+  if (!x) return DEAP_FAIL(err, DEAP_EINVAL, "lsq %s: no parameter vector given", name);
+  if (pb->n_params < 1 || pb->n_params > DEAP_LSQ_MAX_PARAMS)
+    return DEAP_FAIL(err, DEAP_EINVAL, "lsq %s: n_params = %zu, expected 1..%d", name,
+                     pb->n_params, DEAP_LSQ_MAX_PARAMS);
+  if (pb->n_residuals < pb->n_params)
+    return DEAP_FAIL(err, DEAP_EINVAL,
+                     "lsq %s: %zu residuals for %zu parameters: need at least as many "
+                     "residuals as parameters", name, pb->n_residuals, pb->n_params);
+  if (!pb->residual)
+    return DEAP_FAIL(err, DEAP_EINVAL, "lsq %s: residual callback is NULL", name);
+  if (opt->max_iterations < 0)
+    return DEAP_FAIL(err, DEAP_EINVAL, "lsq %s: max_iterations = %d, expected >= 0", name,
+                     opt->max_iterations);
+  const double tol[3] = {opt->ftol, opt->xtol, opt->gtol};
+  const char *tol_name[3] = {"ftol", "xtol", "gtol"};
+  for (int k = 0; k < 3; k++)
+    if (!(tol[k] >= 0.0) || !isfinite(tol[k]))
+      return DEAP_FAIL(err, DEAP_EINVAL, "lsq %s: %s = %g, expected a finite value >= 0", name,
+                       tol_name[k], tol[k]);
+  if (opt->jacobian != DEAP_JAC_ANALYTIC && opt->jacobian != DEAP_JAC_FORWARD &&
+      opt->jacobian != DEAP_JAC_CENTRAL)
+    return DEAP_FAIL(err, DEAP_EINVAL, "lsq %s: unknown jacobian kind %d", name,
+                     (int)opt->jacobian);
+  const size_t p = pb->n_params;
+  for (size_t j = 0; j < p; j++)
+    if (!isfinite(x[j]))
+      return DEAP_FAIL(err, DEAP_EINVAL, "lsq %s: initial x[%zu] = %g is not finite", name, j,
+                       x[j]);
+  if (pb->x_scale)
+    for (size_t j = 0; j < p; j++)
+      if (!(pb->x_scale[j] > 0.0) || !isfinite(pb->x_scale[j]))
+        return DEAP_FAIL(err, DEAP_EINVAL, "lsq %s: x_scale[%zu] = %g, expected finite > 0",
+                         name, j, pb->x_scale[j]);
+  if (pb->lower || pb->upper) {
+    if (!supports_bounds)
+      return DEAP_FAIL(err, DEAP_EINVAL,
+                       "lsq %s: this backend does not support bounds (use \"ceres\")", name);
+    for (size_t j = 0; j < p; j++) {
+      double lo = pb->lower ? pb->lower[j] : -INFINITY;
+      double hi = pb->upper ? pb->upper[j] : INFINITY;
+      if (isnan(lo) || isnan(hi) || lo == INFINITY || hi == -INFINITY || !(lo < hi))
+        return DEAP_FAIL(err, DEAP_EINVAL,
+                         "lsq %s: bounds of x[%zu] are [%g, %g], expected lower < upper", name,
+                         j, lo, hi);
+      if (!(x[j] >= lo && x[j] <= hi))
+        return DEAP_FAIL(err, DEAP_EINVAL,
+                         "lsq %s: initial x[%zu] = %g lies outside its bounds [%g, %g]", name,
+                         j, x[j], lo, hi);
+    }
+  }
+  return DEAP_OK;
+}
+
+typedef int (*backend_impl)(const deap_lsq_problem *, const deap_lsq_options *, double *,
+                            deap_lsq_summary *, deap_error *);
+
+/* Every table entry goes through here, so a caller of backend->solve gets the same checks as
+ * a caller of deap_lsq_solve. */
+static int checked_solve(const char *name, int supports_bounds, backend_impl impl,
+                         const deap_lsq_problem *pb, const deap_lsq_options *options,
+                         double *x, deap_lsq_summary *summary, deap_error *err) {
+  deap_lsq_options opt = options ? *options : deap_lsq_default_options();
+  deap_lsq_summary local;
+  if (!summary) summary = &local;
+  memset(summary, 0, sizeof *summary);
+  int rc = validate(name, supports_bounds, pb, &opt, x, err);
+  if (rc) return rc;
+  if (opt.jacobian == DEAP_JAC_ANALYTIC && !pb->jacobian) opt.jacobian = DEAP_JAC_FORWARD;
+
+  /* The backend works on a copy: x is only changed by a successful solve. */
+  double xw[DEAP_LSQ_MAX_PARAMS];
+  memcpy(xw, x, pb->n_params * sizeof *xw);
+  rc = impl(pb, &opt, xw, summary, err);
+  if (rc) return rc;
+  if (!all_finite(xw, pb->n_params))
+    return DEAP_FAIL(err, DEAP_ESOLVER, "lsq %s: solver returned a non-finite parameter", name);
+  if (!isfinite(summary->final_cost))
+    return DEAP_FAIL(err, DEAP_ESOLVER, "lsq %s: final cost %g is not finite", name,
+                     summary->final_cost);
+  if (summary->covariance_ok &&
+      !all_finite(summary->covariance, pb->n_params * pb->n_params))
+    summary->covariance_ok = 0;
+  memcpy(x, xw, pb->n_params * sizeof *xw);
+  return DEAP_OK;
+}
+
+static int solve_gsl(const deap_lsq_problem *pb, const deap_lsq_options *opt, double *x,
+                     deap_lsq_summary *summary, deap_error *err) {
+  return checked_solve("gsl", 0, deap_lsq_gsl_solve, pb, opt, x, summary, err);
+}
+
+static int solve_ceres(const deap_lsq_problem *pb, const deap_lsq_options *opt, double *x,
+                       deap_lsq_summary *summary, deap_error *err) {
+  return checked_solve("ceres", 1, deap_lsq_ceres_solve, pb, opt, x, summary, err);
+}
+
+/* The first entry is the default backend (name NULL in deap_lsq_solve). */
+static const deap_lsq_backend backends[] = {
+    {.name = "gsl",
+     .summary = "GSL multifit_nlinear Levenberg-Marquardt (optionally geodesic), no bounds",
+     .supports_bounds = 0,
+     .solve = solve_gsl},
+    {.name = "ceres",
+     .summary = "Ceres Solver trust-region Levenberg-Marquardt, dense QR, box bounds",
+     .supports_bounds = 1,
+     .solve = solve_ceres},
+};
+
+const deap_lsq_backend *deap_lsq_backend_at(size_t i) {
+  return i < sizeof backends / sizeof backends[0] ? &backends[i] : NULL;
+}
+
+const deap_lsq_backend *deap_lsq_backend_find(const char *name) {
+  if (!name) return NULL;
+  for (size_t i = 0; i < sizeof backends / sizeof backends[0]; i++)
+    if (strcmp(backends[i].name, name) == 0) return &backends[i];
+  return NULL;
+}
+
+int deap_lsq_solve(const char *backend, const deap_lsq_problem *problem,
+                   const deap_lsq_options *options, double *x, deap_lsq_summary *summary,
+                   deap_error *err) {
+  const deap_lsq_backend *b = backend ? deap_lsq_backend_find(backend) : &backends[0];
+  if (!b) {
+    if (summary) memset(summary, 0, sizeof *summary);
+    return DEAP_FAIL(err, DEAP_EINVAL, "unknown least-squares backend \"%s\" (known: gsl, ceres)",
+                     backend);
+  }
+  return b->solve(problem, options, x, summary, err);
+}
+
+size_t deap_lsq_numeric_work_size(const deap_lsq_problem *pb) {
+  return pb->n_params + 3 * pb->n_residuals;
+}
+
+int deap_lsq_numeric_jacobian(const deap_lsq_problem *pb, deap_jacobian_kind kind,
+                              const double *x, const double *r0, double *J, double *work,
+                              int *n_evals) {
+  const size_t n = pb->n_residuals, p = pb->n_params;
+  double *xh = work, *r_plus = work + p, *r_minus = r_plus + n, *r_base = r_minus + n;
+  int evals = 0, rc = 0;
+  /* Steps: sqrt(eps) (forward) and cbrt(eps) (central) times the typical magnitude balance
+   * truncation against rounding error (Dennis & Schnabel 1996, sec. 5.4). */
+  const double rel_step = kind == DEAP_JAC_CENTRAL ? cbrt(DBL_EPSILON) : sqrt(DBL_EPSILON);
+  memcpy(xh, x, p * sizeof *xh);
+  for (size_t j = 0; j < p && !rc; j++) {
+    double typical = fabs(x[j]);
+    if (pb->x_scale && pb->x_scale[j] > typical) typical = pb->x_scale[j];
+    if (typical == 0.0) typical = 1.0;
+    double h = rel_step * typical;
+    const double lo = pb->lower ? pb->lower[j] : -INFINITY;
+    const double hi = pb->upper ? pb->upper[j] : INFINITY;
+    int central = kind == DEAP_JAC_CENTRAL && x[j] - h >= lo && x[j] + h <= hi;
+    if (!central && x[j] + h > hi) {
+      /* One-sided into the box: the side with more room, shortened if the box is narrow. */
+      if (x[j] - h < lo) h = hi - x[j] >= x[j] - lo ? hi - x[j] : -(x[j] - lo);
+      else h = -h;
+    }
+    if (!central && !r0) {
+      rc = pb->residual(x, r_base, pb->user_data);
+      evals++;
+      r0 = r_base;
+      if (rc) break;
+    }
+    /* Use the step actually representable in floating point. */
+    volatile double shifted = x[j] + h;
+    h = shifted - x[j];
+    xh[j] = shifted;
+    rc = pb->residual(xh, r_plus, pb->user_data);
+    evals++;
+    if (!rc && central) {
+      xh[j] = x[j] - h;
+      rc = pb->residual(xh, r_minus, pb->user_data);
+      evals++;
+    }
+    xh[j] = x[j];
+    if (rc) break;
+    if (central) {
+      const double inv = 1.0 / (2.0 * h);
+      for (size_t i = 0; i < n; i++) J[i * p + j] = (r_plus[i] - r_minus[i]) * inv;
+    } else {
+      const double inv = 1.0 / h;
+      for (size_t i = 0; i < n; i++) J[i * p + j] = (r_plus[i] - r0[i]) * inv;
+    }
+  }
+  if (n_evals) *n_evals += evals;
+  return rc;
+}

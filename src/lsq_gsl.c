@@ -1,0 +1,178 @@
+/* The "gsl" least-squares backend: GSL multifit_nlinear trust region, Levenberg-Marquardt
+ * (optionally with geodesic acceleration), More scaling, our own iteration loop so that the
+ * ftol test (compiled out in GSL 2.7's gsl_multifit_nlinear_test) is honoured. */
+#include "deapfit/lsq.h"
+#include "internal.h"
+#include "lsq_backend.h"
+
+#include <gsl/gsl_blas.h>
+#include <gsl/gsl_errno.h>
+#include <gsl/gsl_multifit_nlinear.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* What the GSL callbacks need; lives on the solve's stack. */
+typedef struct gsl_context {
+  const deap_lsq_problem *problem;
+  deap_jacobian_kind jacobian;
+  double *fd_work;        /* finite-difference scratch, NULL for analytic Jacobians */
+  int fd_evals;           /* residual calls made by finite differences */
+  int callback_rc;        /* first nonzero value a user callback returned */
+  const char *callback;   /* "residual" or "jacobian": which one failed */
+} gsl_context;
+
+static int record_failure(gsl_context *ctx, int rc, const char *which) {
+  if (!ctx->callback_rc) {
+    ctx->callback_rc = rc;
+    ctx->callback = which;
+  }
+  return GSL_EBADFUNC;
+}
+
+static int gsl_residual(const gsl_vector *x, void *params, gsl_vector *f) {
+  gsl_context *ctx = params;
+  if (x->stride != 1 || f->stride != 1) return GSL_EBADLEN;
+  int rc = ctx->problem->residual(x->data, f->data, ctx->problem->user_data);
+  return rc ? record_failure(ctx, rc, "residual") : GSL_SUCCESS;
+}
+
+static int gsl_jacobian(const gsl_vector *x, void *params, gsl_matrix *J) {
+  gsl_context *ctx = params;
+  const deap_lsq_problem *pb = ctx->problem;
+  if (x->stride != 1 || J->tda != pb->n_params) return GSL_EBADLEN;
+  if (ctx->jacobian == DEAP_JAC_ANALYTIC) {
+    int rc = pb->jacobian(x->data, NULL, J->data, pb->user_data);
+    return rc ? record_failure(ctx, rc, "jacobian") : GSL_SUCCESS;
+  }
+  int rc = deap_lsq_numeric_jacobian(pb, ctx->jacobian, x->data, NULL, J->data, ctx->fd_work,
+                                     &ctx->fd_evals);
+  return rc ? record_failure(ctx, rc, "residual") : GSL_SUCCESS;
+}
+
+static double half_squared_norm(const gsl_vector *f) {
+  double norm = gsl_blas_dnrm2(f);
+  return 0.5 * norm * norm;
+}
+
+static int matrix_finite(const gsl_matrix *J) {
+  double acc = 0.0;
+  for (size_t i = 0; i < J->size1; i++)
+    for (size_t j = 0; j < J->size2; j++) acc += 0.0 * J->data[i * J->tda + j];
+  return acc == 0.0;
+}
+
+static int gsl_status_error(const gsl_context *ctx, int status, const char *stage,
+                            deap_error *err) {
+  if (ctx->callback_rc)
+    return DEAP_FAIL(err, DEAP_ESOLVER, "lsq gsl: %s callback returned %d (%s)", ctx->callback,
+                     ctx->callback_rc, stage);
+  if (status == GSL_ENOMEM)
+    return DEAP_FAIL(err, DEAP_ENOMEM, "lsq gsl: out of memory (%s)", stage);
+  return DEAP_FAIL(err, DEAP_ESOLVER, "lsq gsl: %s (GSL status %d, %s)", gsl_strerror(status),
+                   status, stage);
+}
+
+/* (J^T J)^-1 at the optimum from GSL's pivoted QR of J. Columns GSL finds dependent
+ * (|R_kk| <= rcond |R_11|) come back as zero rows: then the covariance is reported missing. */
+static void covariance(const gsl_matrix *J, deap_lsq_summary *s) {
+  const size_t p = J->size2;
+  gsl_matrix_view cov = gsl_matrix_view_array(s->covariance, p, p);
+  if (gsl_multifit_nlinear_covar(J, DEAP_LSQ_COV_MIN_RCOND_J, &cov.matrix) != GSL_SUCCESS)
+    return;
+  for (size_t j = 0; j < p; j++)
+    if (!(s->covariance[j * p + j] > 0.0)) return;
+  s->covariance_ok = 1;
+}
+
+int deap_lsq_gsl_solve(const deap_lsq_problem *pb, const deap_lsq_options *opt, double *x,
+                       deap_lsq_summary *s, deap_error *err) {
+  deap_gsl_quiet();
+  const size_t n = pb->n_residuals, p = pb->n_params;
+  gsl_context ctx = {.problem = pb, .jacobian = opt->jacobian};
+  if (opt->jacobian != DEAP_JAC_ANALYTIC) {
+    ctx.fd_work = malloc(deap_lsq_numeric_work_size(pb) * sizeof *ctx.fd_work);
+    if (!ctx.fd_work) return DEAP_FAIL(err, DEAP_ENOMEM, "lsq gsl: out of memory");
+  }
+
+  gsl_multifit_nlinear_parameters params = gsl_multifit_nlinear_default_parameters();
+  params.trs = opt->geodesic ? gsl_multifit_nlinear_trs_lmaccel : gsl_multifit_nlinear_trs_lm;
+  params.scale = gsl_multifit_nlinear_scale_more;
+  params.solver = gsl_multifit_nlinear_solver_qr;
+  gsl_multifit_nlinear_fdf fdf = {
+      .f = gsl_residual, .df = gsl_jacobian, .fvv = NULL, .n = n, .p = p, .params = &ctx};
+
+  int rc = DEAP_OK;
+  gsl_multifit_nlinear_workspace *w = gsl_multifit_nlinear_alloc(gsl_multifit_nlinear_trust,
+                                                                 &params, n, p);
+  if (!w) {
+    free(ctx.fd_work);
+    return DEAP_FAIL(err, DEAP_ENOMEM, "lsq gsl: cannot allocate a %zu x %zu workspace", n, p);
+  }
+  gsl_vector_view x0 = gsl_vector_view_array(x, p);
+  int status = gsl_multifit_nlinear_init(&x0.vector, &fdf, w);
+  if (status) {
+    rc = gsl_status_error(&ctx, status, "at the initial point", err);
+    goto done;
+  }
+  const gsl_vector *f = gsl_multifit_nlinear_residual(w);
+  double cost = half_squared_norm(f);
+  s->initial_cost = cost;
+  if (!isfinite(cost)) {
+    rc = DEAP_FAIL(err, DEAP_ESOLVER, "lsq gsl: residuals are not finite at the initial point");
+    goto done;
+  }
+  if (!matrix_finite(gsl_multifit_nlinear_jac(w))) {
+    rc = DEAP_FAIL(err, DEAP_ESOLVER, "lsq gsl: Jacobian is not finite at the initial point");
+    goto done;
+  }
+
+  const char *why = "iteration limit reached";
+  for (int iter = 0; iter < opt->max_iterations; iter++) {
+    status = gsl_multifit_nlinear_iterate(w);
+    if (status == GSL_ENOPROG) {
+      /* 15 consecutive rejected steps: the trust region collapsed without finding a lower
+       * cost. At an optimum this is the roundoff floor, elsewhere a stall; either way the
+       * tolerances were not met, so it is not reported as converged. */
+      why = "no further progress: every trial step raised the cost (GSL_ENOPROG)";
+      break;
+    }
+    if (status) {
+      rc = gsl_status_error(&ctx, status, "while iterating", err);
+      goto done;
+    }
+    double new_cost = half_squared_norm(f);
+    int info = 0;
+    if (gsl_multifit_nlinear_test(opt->xtol, opt->gtol, 0.0, &info, w) == GSL_SUCCESS) {
+      s->converged = 1;
+      why = info == 1 ? "small step (xtol)" : "small gradient (gtol)";
+      cost = new_cost;
+      break;
+    }
+    /* Steps are only accepted when they lower the cost, so cost - new_cost >= 0. */
+    if (cost - new_cost <= opt->ftol * cost) {
+      s->converged = 1;
+      why = "small relative cost decrease (ftol)";
+      cost = new_cost;
+      break;
+    }
+    cost = new_cost;
+  }
+  cost = half_squared_norm(f);
+  if (!matrix_finite(gsl_multifit_nlinear_jac(w))) {
+    rc = DEAP_FAIL(err, DEAP_ESOLVER, "lsq gsl: Jacobian is not finite at the final point");
+    goto done;
+  }
+  memcpy(x, gsl_multifit_nlinear_position(w)->data, p * sizeof *x);
+  s->final_cost = cost;
+  s->iterations = (int)gsl_multifit_nlinear_niter(w);
+  s->n_residual_evals = (int)(fdf.nevalf + fdf.nevalfvv) + ctx.fd_evals;
+  s->n_jacobian_evals = (int)fdf.nevaldf;
+  deap_strlcpy(s->termination, why, sizeof s->termination);
+  if (opt->compute_covariance) covariance(gsl_multifit_nlinear_jac(w), s);
+
+done:
+  gsl_multifit_nlinear_free(w);
+  free(ctx.fd_work);
+  return rc;
+}
