@@ -5,6 +5,10 @@
 #include "deapfit/error.h"
 #include <stddef.h>
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 #if defined(__GNUC__)
 #define DEAP_PRINTF(a, b) __attribute__((format(printf, a, b)))
 #else
@@ -26,4 +30,7 @@ void deap_strlcpy(char *dst, const char *src, size_t n);
  * third-party error models at the boundary). Call before any GSL routine. */
 void deap_gsl_quiet(void);
 
+#ifdef __cplusplus
+}
+#endif
 #endif

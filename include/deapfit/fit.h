@@ -14,8 +14,9 @@ extern "C" {
 
 /* Which rows of a tensile record enter the fit. */
 typedef enum deap_branch {
-  DEAP_BRANCH_LOADING = 0, /* from the start to the peak stretch (hyperelastic fit) */
-  DEAP_BRANCH_ALL = 1      /* the whole history (needs the QLV model to mean anything) */
+  DEAP_BRANCH_AUTO = 0,    /* loading for a purely hyperelastic fit, all with Prony terms */
+  DEAP_BRANCH_LOADING = 1, /* from the start to the peak stretch (hyperelastic fit) */
+  DEAP_BRANCH_ALL = 2      /* the whole history (needs the QLV model to mean anything) */
 } deap_branch;
 
 /* Residual weighting across files. */
@@ -31,18 +32,21 @@ typedef enum deap_criterion { DEAP_CRIT_AICC = 0, DEAP_CRIT_BIC = 1 } deap_crite
 /* Progress callback: stage text and fraction done in [0,1]; return nonzero to cancel. */
 typedef int (*deap_progress_fn)(const char *stage, double fraction, void *user_data);
 
+#define DEAP_PRONY_AUTO (-1)
+
 /* Fit options. Start from deap_fit_default_options(). */
 typedef struct deap_fit_options {
   const char *backend;       /* "gsl" (default) or "ceres" */
   deap_lsq_options lsq;      /* solver tolerances, Jacobian kind */
-  deap_branch branch;        /* default loading */
+  deap_branch branch;        /* default auto */
   deap_weighting weighting;  /* default auto */
-  int prony_terms;           /* -1 = auto (1..6 by criterion), 0 = none, N = fixed; default -1
-                                when relaxation records are given, else 0 */
+  int prony_terms;           /* DEAP_PRONY_AUTO: 1..prony_terms_max by criterion when relaxation
+                                records are given, else none; 0 = none; N = fixed. Default auto */
   int prony_terms_max;       /* auto upper limit, default 6 */
   deap_criterion criterion;  /* default AICc */
   size_t max_rows_per_file;  /* 0 = all; else downsample each record to about this many rows */
   double check_range_max;    /* > 1: also check Drucker stability on [1, this] */
+  int n_starts;              /* Prony fits: starting points per term count, default 3 */
   FILE *log;                 /* diagnostics (candidate scores, starts), NULL = silent */
   deap_progress_fn progress; /* NULL = none */
   void *progress_data;

@@ -28,6 +28,8 @@ typedef struct deap_synth_options {
   size_t n_points;      /* rows, default 200 */
   double noise_rel;     /* Gaussian noise sd as a fraction of the peak stress; 0 = none */
   unsigned long seed;   /* noise seed */
+  int omit_stretch;     /* relaxation: write no stretch column (an ideal step at t = 0, the
+                           stress then is P(l_max) G(t)) */
 } deap_synth_options;
 
 deap_synth_options deap_synth_default_options(void);

@@ -1,0 +1,1049 @@
+/* Identification of Yeoh and Prony parameters: one least-squares problem over every record,
+ * solved by a backend from lsq.h, followed by covariance, identifiability and stability checks.
+ *
+ * Parameters live in two coordinate systems:
+ *  - physical p: C10, C20, C30 (Pa), g_1, tau_1 (s), ..., g_K, tau_K, sigma0 of each step record
+ *    (Pa). Covariance, standard errors and the parameter file use these.
+ *  - solver u: the same count, mapped so that every constraint holds by construction and the
+ *    backends see an unconstrained, well-scaled problem:
+ *      C_j = s_j u_j                      (s_j makes each column of the Jacobian O(|y|))
+ *      g   = stick-breaking of sin^2(u)   (g_k >= 0, sum g_k <= 1, g_inf = 0 reachable at u = pi/2)
+ *      ln tau_k = lo + (hi - lo)(1 + sin u)/2   (tau inside the window the data resolve)
+ *      sigma0 = s u
+ *    A parameter on a constraint shows as a vanishing derivative of the map; it is reported as
+ *    "at bound" and not identifiable instead of being given a confident error bar. */
+#include "deapfit/fit.h"
+#include "internal.h"
+#include "prony.h"
+
+#include <gsl/gsl_cdf.h>
+#include <gsl/gsl_linalg.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define MAX_P DEAP_MAX_FIT_PARAMS
+
+/* One record's rows as they enter the fit. */
+typedef struct block {
+  const deap_record *rec;
+  size_t n_hist;      /* rows of history simulated (compacted) */
+  size_t n_res;       /* leading rows of that history that are residuals */
+  double *t, *l, *y;  /* compacted rows: time (s), stretch, measured stress (Pa) */
+  double *basis;      /* elastic-only fits: n_res x 3 Yeoh regression basis */
+  double weight;      /* 1/Pa */
+  int step;           /* relaxation record without stretch: P = sigma0 G(t) */
+  int sigma_index;    /* physical index of sigma0 (step records) */
+  size_t res_offset;
+} block;
+
+typedef struct problem {
+  block *blocks;
+  size_t n_blocks;
+  size_t n_res;
+  int use_C;          /* some record has stretch */
+  int qlv;            /* model has Prony terms (K > 0) */
+  int K;
+  size_t n_p;
+  double c_scale[DEAP_YEOH_N];
+  double sigma_scale[DEAP_MAX_INPUTS];
+  double ln_lo, ln_hi; /* log window of tau */
+  /* scratch */
+  double *Jphys;       /* n_res x n_p */
+  double *Pblk;        /* max block history */
+  double *Jblk;        /* max block history x (3 + 2K) */
+  size_t max_hist;
+} problem;
+
+deap_fit_options deap_fit_default_options(void) {
+  return (deap_fit_options){
+      .backend = "gsl",
+      .lsq = deap_lsq_default_options(),
+      .branch = DEAP_BRANCH_AUTO,
+      .weighting = DEAP_WEIGHT_AUTO,
+      .prony_terms = DEAP_PRONY_AUTO,
+      .prony_terms_max = 6,
+      .criterion = DEAP_CRIT_AICC,
+      .max_rows_per_file = 0,
+      .check_range_max = 0,
+      .n_starts = 3,
+      .log = NULL,
+      .progress = NULL,
+      .progress_data = NULL,
+  };
+}
+
+/* ---------- parameter maps ---------- */
+
+static int idx_C(int j) { return j; }
+static int idx_g(const problem *pb, int k) { return (pb->use_C ? 3 : 0) + 2 * k; }
+static int idx_tau(const problem *pb, int k) { return idx_g(pb, k) + 1; }
+
+/* u -> material and sigma0 (physical). */
+static void u_to_phys(const problem *pb, const double *u, deap_material *mat, double *sigma0) {
+  memset(mat, 0, sizeof *mat);
+  if (pb->use_C) {
+    mat->C10 = pb->c_scale[0] * u[0];
+    mat->C20 = pb->c_scale[1] * u[1];
+    mat->C30 = pb->c_scale[2] * u[2];
+  }
+  mat->n_prony = pb->K;
+  double rest = 1.0;
+  for (int k = 0; k < pb->K; k++) {
+    const double s = sin(u[idx_g(pb, k)]);
+    const double sk = s * s;
+    mat->g[k] = rest * sk;
+    rest *= 1.0 - sk;
+    const double z = 0.5 * (1.0 + sin(u[idx_tau(pb, k)]));
+    mat->tau[k] = exp(pb->ln_lo + (pb->ln_hi - pb->ln_lo) * z);
+  }
+  for (size_t b = 0; b < pb->n_blocks; b++)
+    if (pb->blocks[b].step) sigma0[b] = pb->sigma_scale[b] * u[pb->blocks[b].sigma_index];
+}
+
+/* Physical -> u (the inverse map, clamped strictly inside the constraints so that no derivative
+ * of the map vanishes at a starting point). */
+static void phys_to_u(const problem *pb, const deap_material *mat, const double *sigma0, double *u) {
+  if (pb->use_C) {
+    u[0] = mat->C10 / pb->c_scale[0];
+    u[1] = mat->C20 / pb->c_scale[1];
+    u[2] = mat->C30 / pb->c_scale[2];
+  }
+  double rest = 1.0;
+  for (int k = 0; k < pb->K; k++) {
+    double sk = rest > 1e-12 ? mat->g[k] / rest : 0.5;
+    if (sk < 1e-3) sk = 1e-3;
+    if (sk > 1 - 1e-3) sk = 1 - 1e-3;
+    u[idx_g(pb, k)] = asin(sqrt(sk));
+    rest *= 1.0 - sk;
+    double z = (log(mat->tau[k]) - pb->ln_lo) / (pb->ln_hi - pb->ln_lo);
+    if (z < 0.02) z = 0.02;
+    if (z > 0.98) z = 0.98;
+    u[idx_tau(pb, k)] = asin(2 * z - 1);
+  }
+  for (size_t b = 0; b < pb->n_blocks; b++)
+    if (pb->blocks[b].step) u[pb->blocks[b].sigma_index] = sigma0[b] / pb->sigma_scale[b];
+}
+
+/* dphys/du as a dense n_p x n_p matrix M (row = physical, column = u). */
+static void map_jacobian(const problem *pb, const double *u, double *M) {
+  const size_t n = pb->n_p;
+  memset(M, 0, n * n * sizeof *M);
+  if (pb->use_C)
+    for (int j = 0; j < 3; j++) M[idx_C(j) * n + idx_C(j)] = pb->c_scale[j];
+  double s[DEAP_MAX_PRONY], ds[DEAP_MAX_PRONY];
+  for (int k = 0; k < pb->K; k++) {
+    const double v = u[idx_g(pb, k)];
+    s[k] = sin(v) * sin(v);
+    ds[k] = sin(2 * v);
+  }
+  for (int k = 0; k < pb->K; k++) {
+    /* g_k = s_k prod_{i<k} (1 - s_i) */
+    for (int j = 0; j <= k; j++) {
+      double d = (j == k) ? 1.0 : -s[k];
+      for (int i = 0; i < k; i++)
+        if (i != j) d *= 1.0 - s[i];
+      M[idx_g(pb, k) * n + idx_g(pb, j)] = d * ds[j];
+    }
+    const double v = u[idx_tau(pb, k)];
+    const double w = pb->ln_hi - pb->ln_lo;
+    const double tau = exp(pb->ln_lo + w * 0.5 * (1 + sin(v)));
+    M[idx_tau(pb, k) * n + idx_tau(pb, k)] = tau * w * 0.5 * cos(v);
+  }
+  for (size_t b = 0; b < pb->n_blocks; b++)
+    if (pb->blocks[b].step) {
+      const int i = pb->blocks[b].sigma_index;
+      M[i * n + i] = pb->sigma_scale[b];
+    }
+}
+
+/* ---------- model evaluation ---------- */
+
+/* Weighted residuals and (if Jphys) the weighted physical Jacobian at a physical point. */
+static int eval_phys(problem *pb, const deap_material *mat, const double *sigma0, double *r,
+                     double *Jphys) {
+  const size_t np = pb->n_p;
+  if (Jphys) memset(Jphys, 0, pb->n_res * np * sizeof *Jphys);
+  const int nq = 3 + 2 * pb->K;
+  for (size_t b = 0; b < pb->n_blocks; b++) {
+    block *bk = &pb->blocks[b];
+    double *rb = r + bk->res_offset;
+    const double w = bk->weight;
+    if (!pb->qlv && !bk->step) {
+      /* elastic: P = basis . C, the Jacobian is the (constant) basis */
+      const double C[3] = {mat->C10, mat->C20, mat->C30};
+      for (size_t i = 0; i < bk->n_res; i++) {
+        const double *B = bk->basis + 3 * i;
+        rb[i] = w * (B[0] * C[0] + B[1] * C[1] + B[2] * C[2] - bk->y[i]);
+        if (Jphys) {
+          double *Ji = Jphys + (bk->res_offset + i) * np;
+          Ji[0] = w * B[0];
+          Ji[1] = w * B[1];
+          Ji[2] = w * B[2];
+        }
+      }
+      continue;
+    }
+    int rc;
+    if (bk->step) {
+      rc = deap_qlv_step_stress(mat, sigma0[b], bk->t, bk->n_res, pb->Pblk, Jphys ? pb->Jblk : NULL);
+    } else {
+      rc = deap_qlv_stress(mat, bk->rec->mode, bk->t, bk->l, bk->n_hist, pb->Pblk,
+                           Jphys ? pb->Jblk : NULL);
+    }
+    if (rc) return rc;
+    for (size_t i = 0; i < bk->n_res; i++) {
+      rb[i] = w * (pb->Pblk[i] - bk->y[i]);
+      if (!isfinite(rb[i])) return DEAP_EDATA;
+    }
+    if (!Jphys) continue;
+    for (size_t i = 0; i < bk->n_res; i++) {
+      double *Ji = Jphys + (bk->res_offset + i) * np;
+      if (bk->step) {
+        const double *Jq = pb->Jblk + i * (size_t)(1 + 2 * pb->K);
+        Ji[bk->sigma_index] = w * Jq[0];
+        for (int k = 0; k < pb->K; k++) {
+          Ji[idx_g(pb, k)] = w * Jq[1 + 2 * k];
+          Ji[idx_tau(pb, k)] = w * Jq[2 + 2 * k];
+        }
+      } else {
+        const double *Jq = pb->Jblk + i * (size_t)nq;
+        for (int j = 0; j < 3; j++) Ji[j] = w * Jq[j];
+        for (int k = 0; k < pb->K; k++) {
+          Ji[idx_g(pb, k)] = w * Jq[3 + 2 * k];
+          Ji[idx_tau(pb, k)] = w * Jq[4 + 2 * k];
+        }
+      }
+    }
+  }
+  return DEAP_OK;
+}
+
+static int cb_residual(const double *u, double *r, void *user) {
+  problem *pb = user;
+  deap_material mat;
+  double sigma0[DEAP_MAX_INPUTS];
+  u_to_phys(pb, u, &mat, sigma0);
+  return eval_phys(pb, &mat, sigma0, r, NULL);
+}
+
+static int cb_jacobian(const double *u, double *r, double *J, void *user) {
+  problem *pb = user;
+  deap_material mat;
+  double sigma0[DEAP_MAX_INPUTS];
+  u_to_phys(pb, u, &mat, sigma0);
+  int rtmp_needed = r == NULL;
+  double *rr = r;
+  if (rtmp_needed) {
+    rr = malloc(pb->n_res * sizeof *rr);
+    if (!rr) return DEAP_ENOMEM;
+  }
+  int rc = eval_phys(pb, &mat, sigma0, rr, pb->Jphys);
+  if (rtmp_needed) free(rr);
+  if (rc) return rc;
+  const size_t np = pb->n_p;
+  double M[MAX_P * MAX_P];
+  map_jacobian(pb, u, M);
+  /* J_u = J_phys M; M is block diagonal except the lower-triangular g block. */
+  for (size_t i = 0; i < pb->n_res; i++) {
+    const double *Jp = pb->Jphys + i * np;
+    double *Ju = J + i * np;
+    for (size_t c = 0; c < np; c++) {
+      double s = 0;
+      for (size_t q = 0; q < np; q++) s += Jp[q] * M[q * np + c];
+      Ju[c] = s;
+    }
+  }
+  return DEAP_OK;
+}
+
+/* ---------- building the problem ---------- */
+
+static void problem_free(problem *pb) {
+  if (!pb->blocks) return;
+  for (size_t b = 0; b < pb->n_blocks; b++) {
+    free(pb->blocks[b].t);
+    free(pb->blocks[b].l);
+    free(pb->blocks[b].y);
+    free(pb->blocks[b].basis);
+  }
+  free(pb->blocks);
+  free(pb->Jphys);
+  free(pb->Pblk);
+  free(pb->Jblk);
+  memset(pb, 0, sizeof *pb);
+}
+
+/* Indices of the rows kept from a record of n rows (ending at row `end`, exclusive) when at most
+ * max_rows are wanted: every row of the ramp up to the peak (where the history changes fast),
+ * then rows spaced geometrically in time after it (relaxation decays look alike on a log-time
+ * axis). Returns the count written to idx. */
+static size_t pick_rows(const deap_record *rec, size_t end, size_t max_rows, size_t *idx) {
+  if (max_rows == 0 || end <= max_rows || !rec->time) {
+    for (size_t i = 0; i < end; i++) idx[i] = i;
+    return end;
+  }
+  size_t peak = rec->stretch ? rec->peak_index : 0;
+  size_t count = 0;
+  size_t head = peak + 1 < end ? peak + 1 : end;
+  size_t stride = head > max_rows / 2 ? (head + max_rows / 2 - 1) / (max_rows / 2) : 1;
+  for (size_t i = 0; i < head; i += stride) idx[count++] = i;
+  if (idx[count - 1] != head - 1) idx[count++] = head - 1;
+  if (head >= end) return count;
+  const double t0 = rec->time[head - 1];
+  const double span = rec->time[end - 1] - t0;
+  const double dt_min = rec->time[head] - t0;
+  const size_t left = max_rows > count ? max_rows - count : 2;
+  const double ratio = pow(span / dt_min, 1.0 / (double)left);
+  double next = dt_min;
+  for (size_t i = head; i < end; i++) {
+    if (rec->time[i] - t0 >= next * (1 - 1e-12) || i == end - 1) {
+      idx[count++] = i;
+      while (next <= rec->time[i] - t0) next *= ratio;
+    }
+  }
+  return count;
+}
+
+static int build_problem(const deap_record *const *recs, size_t n_recs, const deap_fit_options *opt,
+                         int K, problem *pb, deap_error *err) {
+  memset(pb, 0, sizeof *pb);
+  if (n_recs == 0) return DEAP_FAIL(err, DEAP_EINVAL, "no input records");
+  if (n_recs > DEAP_MAX_INPUTS)
+    return DEAP_FAIL(err, DEAP_EINVAL, "at most %d input files can be fitted together", DEAP_MAX_INPUTS);
+  pb->blocks = calloc(n_recs, sizeof *pb->blocks);
+  if (!pb->blocks) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+  pb->n_blocks = n_recs;
+  pb->K = K;
+  pb->qlv = K > 0;
+  const deap_branch branch =
+      opt->branch == DEAP_BRANCH_AUTO ? (pb->qlv ? DEAP_BRANCH_ALL : DEAP_BRANCH_LOADING) : opt->branch;
+  int weighted = opt->weighting == DEAP_WEIGHT_RANGE || (opt->weighting == DEAP_WEIGHT_AUTO && n_recs > 1);
+  int n_step = 0;
+  for (size_t b = 0; b < n_recs; b++) {
+    const deap_record *rec = recs[b];
+    block *bk = &pb->blocks[b];
+    bk->rec = rec;
+    bk->step = rec->stretch == NULL;
+    if (!bk->step) pb->use_C = 1;
+    if (bk->step && !pb->qlv)
+      return deap_fail(err, DEAP_EINVAL, rec->path, 0, 0, NULL,
+                       "a relaxation file without a stretch column needs Prony terms "
+                       "(--prony-terms N or auto)");
+    if (pb->qlv && !rec->time)
+      return deap_fail(err, DEAP_EDATA, rec->path, 0, 0, NULL,
+                       "a viscoelastic (Prony) fit needs a time column in every file");
+    size_t end = rec->n;
+    if (!bk->step && branch == DEAP_BRANCH_LOADING) end = rec->peak_index + 1;
+    size_t *idx = malloc(end * sizeof *idx);
+    if (!idx) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+    size_t m = pick_rows(rec, end, opt->max_rows_per_file, idx);
+    bk->n_hist = bk->n_res = m;
+    bk->t = malloc(m * sizeof *bk->t);
+    bk->l = malloc(m * sizeof *bk->l);
+    bk->y = malloc(m * sizeof *bk->y);
+    if (!bk->t || !bk->l || !bk->y) {
+      free(idx);
+      return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+    }
+    double ymin = INFINITY, ymax = -INFINITY;
+    for (size_t i = 0; i < m; i++) {
+      bk->t[i] = rec->time ? rec->time[idx[i]] : (double)i;
+      bk->l[i] = rec->stretch ? rec->stretch[idx[i]] : 1.0;
+      bk->y[i] = rec->stress[idx[i]];
+      if (bk->y[i] < ymin) ymin = bk->y[i];
+      if (bk->y[i] > ymax) ymax = bk->y[i];
+    }
+    free(idx);
+    const double range = ymax - ymin;
+    if (weighted && !(range > 0))
+      return deap_fail(err, DEAP_EDATA, rec->path, 0, 0, NULL,
+                       "stress is constant over the rows used: cannot weight by its range");
+    bk->weight = weighted ? 1.0 / range : 1.0;
+    if (!pb->qlv) {
+      bk->basis = malloc(3 * m * sizeof *bk->basis);
+      if (!bk->basis) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+      const double C0[3] = {0, 0, 0};
+      for (size_t i = 0; i < m; i++) deap_yeoh_stress(rec->mode, C0, bk->l[i], bk->basis + 3 * i, NULL);
+    }
+    bk->res_offset = pb->n_res;
+    pb->n_res += bk->n_res;
+    if (bk->n_hist > pb->max_hist) pb->max_hist = bk->n_hist;
+    if (bk->step) n_step++;
+  }
+  pb->n_p = (size_t)((pb->use_C ? 3 : 0) + 2 * K + n_step);
+  if (pb->n_p > MAX_P) return DEAP_FAIL(err, DEAP_EINVAL, "too many parameters (%zu)", pb->n_p);
+  int next = (pb->use_C ? 3 : 0) + 2 * K;
+  for (size_t b = 0; b < n_recs; b++)
+    if (pb->blocks[b].step) pb->blocks[b].sigma_index = next++;
+  if (pb->n_res <= pb->n_p)
+    return DEAP_FAIL(err, DEAP_EDATA,
+                     "%zu data rows for %zu parameters: a fit needs more rows than parameters",
+                     pb->n_res, pb->n_p);
+  /* tau window: the union of what the records resolve */
+  if (K > 0) {
+    double lo = INFINITY, hi = 0;
+    for (size_t b = 0; b < n_recs; b++) {
+      double a, z;
+      deap_prony_window(recs[b], &a, &z);
+      if (a < lo) lo = a;
+      if (z > hi) hi = z;
+    }
+    if (!(lo > 0) || !(hi > lo * 1.01))
+      return DEAP_FAIL(err, DEAP_EDATA,
+                       "the data resolve no relaxation time (window %.3g s to %.3g s)", lo, hi);
+    pb->ln_lo = log(lo);
+    pb->ln_hi = log(hi);
+  }
+  pb->Jphys = malloc(pb->n_res * pb->n_p * sizeof *pb->Jphys);
+  pb->Pblk = malloc(pb->max_hist * sizeof *pb->Pblk);
+  pb->Jblk = malloc(pb->max_hist * (size_t)(3 + 2 * K) * sizeof *pb->Jblk);
+  if (!pb->Jphys || !pb->Pblk || !pb->Jblk) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+  return DEAP_OK;
+}
+
+/* ---------- linear solves (start values and the oracle) ---------- */
+
+/* Weighted least squares min ||A c - y|| by Householder QR; A is m x n row-major. */
+static int qr_solve(const double *A, const double *y, size_t m, size_t n, double *c) {
+  gsl_matrix *Q = gsl_matrix_alloc(m, n);
+  gsl_vector *tau = gsl_vector_alloc(n), *b = gsl_vector_alloc(m), *x = gsl_vector_alloc(n),
+             *res = gsl_vector_alloc(m);
+  int rc = DEAP_ENOMEM;
+  if (Q && tau && b && x && res) {
+    for (size_t i = 0; i < m; i++) {
+      for (size_t j = 0; j < n; j++) gsl_matrix_set(Q, i, j, A[i * n + j]);
+      gsl_vector_set(b, i, y[i]);
+    }
+    rc = gsl_linalg_QR_decomp(Q, tau) || gsl_linalg_QR_lssolve(Q, tau, b, x, res) ? DEAP_ESOLVER : 0;
+    for (size_t j = 0; j < n && !rc; j++) c[j] = gsl_vector_get(x, j);
+  }
+  gsl_matrix_free(Q);
+  gsl_vector_free(tau);
+  gsl_vector_free(b);
+  gsl_vector_free(x);
+  gsl_vector_free(res);
+  return rc;
+}
+
+int deap_fit_yeoh_linear(const deap_record *const *records, size_t n_records,
+                         const deap_fit_options *opt, double C[DEAP_YEOH_N], deap_error *err) {
+  deap_gsl_quiet();
+  problem pb;
+  int rc = build_problem(records, n_records, opt, 0, &pb, err);
+  if (rc) {
+    problem_free(&pb);
+    return rc;
+  }
+  double *A = malloc(pb.n_res * 3 * sizeof *A), *y = malloc(pb.n_res * sizeof *y);
+  if (!A || !y) rc = DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+  for (size_t b = 0; b < pb.n_blocks && !rc; b++) {
+    const block *bk = &pb.blocks[b];
+    for (size_t i = 0; i < bk->n_res; i++) {
+      for (int j = 0; j < 3; j++) A[(bk->res_offset + i) * 3 + j] = bk->weight * bk->basis[3 * i + j];
+      y[bk->res_offset + i] = bk->weight * bk->y[i];
+    }
+  }
+  if (!rc && qr_solve(A, y, pb.n_res, 3, C)) rc = DEAP_FAIL(err, DEAP_ESOLVER, "QR solve failed");
+  free(A);
+  free(y);
+  problem_free(&pb);
+  return rc;
+}
+
+/* Start for the Yeoh constants that does not presume the answer: the best neo-Hookean fit
+ * (C10 only) of the rows, C20 = C30 = 0. */
+static void neo_hookean_start(const problem *pb, double C[3]) {
+  double num = 0, den = 0;
+  for (size_t b = 0; b < pb->n_blocks; b++) {
+    const block *bk = &pb->blocks[b];
+    if (bk->step) continue;
+    const double C1[3] = {1, 0, 0};
+    for (size_t i = 0; i < bk->n_res; i++) {
+      double f = deap_yeoh_stress(bk->rec->mode, C1, bk->l[i], NULL, NULL);
+      num += bk->weight * bk->weight * f * bk->y[i];
+      den += bk->weight * bk->weight * f * f;
+    }
+  }
+  C[0] = den > 0 ? num / den : 1e4;
+  C[1] = C[2] = 0;
+}
+
+/* Column scales for C: |y| / |basis column| over all stretch rows at C = unit vectors. */
+static void choose_c_scale(problem *pb) {
+  double yy = 0, bb[3] = {0, 0, 0};
+  for (size_t b = 0; b < pb->n_blocks; b++) {
+    const block *bk = &pb->blocks[b];
+    if (bk->step) continue;
+    const double C0[3] = {0, 0, 0};
+    for (size_t i = 0; i < bk->n_res; i++) {
+      double B[3];
+      deap_yeoh_stress(bk->rec->mode, C0, bk->l[i], B, NULL);
+      for (int j = 0; j < 3; j++) bb[j] += B[j] * B[j];
+      yy += bk->y[i] * bk->y[i];
+    }
+  }
+  for (int j = 0; j < 3; j++) {
+    double s = bb[j] > 0 ? sqrt(yy / bb[j]) : 1.0;
+    pb->c_scale[j] = s > 0 && isfinite(s) ? s : 1.0;
+  }
+}
+
+/* Prony start for fixed relaxation times: with the elastic shape C fixed, the QLV stress is linear
+ * in (g_inf, g_1..g_K) up to the overall scale of C, so a non-negative least-squares solve gives
+ * amplitudes a >= 0; then C <- C sum(a), g = a / sum(a). Step records enter normalised by their
+ * first stress. */
+static int prony_linear_start(problem *pb, const double *tau, deap_material *mat, double *sigma0) {
+  const int K = pb->K;
+  const size_t ncol = (size_t)K + 1;
+  double *A = malloc(pb->n_res * ncol * sizeof *A), *y = malloc(pb->n_res * sizeof *y);
+  double *P = malloc(pb->max_hist * sizeof *P);
+  if (!A || !y || !P) {
+    free(A);
+    free(y);
+    free(P);
+    return DEAP_ENOMEM;
+  }
+  for (size_t b = 0; b < pb->n_blocks; b++) {
+    const block *bk = &pb->blocks[b];
+    double scale = 1.0;
+    if (bk->step) scale = fabs(bk->y[0]) > 0 ? 1.0 / bk->y[0] : 1.0;
+    for (int c = 0; c <= K; c++) {
+      deap_material one = *mat;
+      one.n_prony = c == 0 ? 0 : 1;
+      if (c > 0) {
+        one.g[0] = 1.0;
+        one.tau[0] = tau[c - 1];
+      }
+      if (bk->step) {
+        for (size_t i = 0; i < bk->n_res; i++) P[i] = c == 0 ? 1.0 : exp(-bk->t[i] / tau[c - 1]);
+      } else if (deap_qlv_stress(&one, bk->rec->mode, bk->t, bk->l, bk->n_hist, P, NULL)) {
+        free(A);
+        free(y);
+        free(P);
+        return DEAP_EDATA;
+      }
+      for (size_t i = 0; i < bk->n_res; i++) A[(bk->res_offset + i) * ncol + c] = bk->weight * P[i];
+    }
+    for (size_t i = 0; i < bk->n_res; i++)
+      y[bk->res_offset + i] = bk->weight * bk->y[i] * (bk->step ? scale : 1.0);
+  }
+  double a[DEAP_MAX_PRONY + 1];
+  int rc = deap_nnls(A, pb->n_res, ncol, y, a, NULL);
+  free(A);
+  free(y);
+  free(P);
+  if (rc) return rc;
+  double sum = 0;
+  for (size_t c = 0; c < ncol; c++) sum += a[c];
+  if (!(sum > 0)) {
+    for (size_t c = 0; c < ncol; c++) a[c] = 1.0;
+    sum = (double)ncol;
+  }
+  mat->n_prony = K;
+  for (int k = 0; k < K; k++) {
+    mat->g[k] = a[k + 1] / sum;
+    mat->tau[k] = tau[k];
+  }
+  mat->C10 *= sum;
+  mat->C20 *= sum;
+  mat->C30 *= sum;
+  for (size_t b = 0; b < pb->n_blocks; b++)
+    if (pb->blocks[b].step) sigma0[b] = pb->blocks[b].y[0] * sum;
+  return DEAP_OK;
+}
+
+/* ---------- statistics ---------- */
+
+static void append_warning(deap_params *out, const char *fmt, ...) DEAP_PRINTF(2, 3);
+static void append_warning(deap_params *out, const char *fmt, ...) {
+  size_t len = strlen(out->warnings);
+  if (len + 4 >= sizeof out->warnings) return;
+  if (len) {
+    memcpy(out->warnings + len, "; ", 3);
+    len += 2;
+  }
+  va_list ap;
+  va_start(ap, fmt);
+  vsnprintf(out->warnings + len, sizeof out->warnings - len, fmt, ap);
+  va_end(ap);
+}
+
+void deap_stability_scan(const double C[DEAP_YEOH_N], double range_min, double range_max,
+                         deap_stability out[DEAP_N_MODES]) {
+  for (int m = 0; m < DEAP_N_MODES; m++) {
+    out[m].range_min = range_min;
+    out[m].range_max = range_max;
+    out[m].first_unstable_stretch = NAN;
+    const int steps = 2000;
+    double prev = range_min;
+    for (int i = 0; i <= steps; i++) {
+      double l = range_min + (range_max - range_min) * i / steps;
+      if (l <= 1.0) l = 1.0 + 1e-9;
+      if (deap_drucker_tangent((deap_mode)m, C, l) <= 0) {
+        /* bisect between the last stable sample and this one */
+        double a = i ? prev : l, b = l;
+        if (i)
+          for (int it = 0; it < 60; it++) {
+            double c = 0.5 * (a + b);
+            if (deap_drucker_tangent((deap_mode)m, C, c) <= 0) b = c; else a = c;
+          }
+        out[m].first_unstable_stretch = b;
+        break;
+      }
+      prev = l;
+    }
+  }
+}
+
+/* Covariance, errors, intervals and flags from the weighted physical Jacobian at the optimum. */
+static void fill_statistics(problem *pb, const double *r, deap_params *out) {
+  const size_t n = pb->n_res, p = pb->n_p;
+  double cost2 = 0;
+  for (size_t i = 0; i < n; i++) cost2 += r[i] * r[i];
+  out->cost = 0.5 * cost2;
+  out->n_observations = n;
+  out->dof = (int)(n - p);
+  out->residual_variance = cost2 / (double)(n - p);
+  /* column-scaled SVD of J: J D^-1 = U S V^T, (J^T J)^-1 = D^-1 V S^-2 V^T D^-1 */
+  gsl_matrix *A = gsl_matrix_alloc(n, p), *V = gsl_matrix_alloc(p, p);
+  gsl_vector *S = gsl_vector_alloc(p), *work = gsl_vector_alloc(p);
+  double D[MAX_P];
+  if (!A || !V || !S || !work) goto cleanup;
+  for (size_t j = 0; j < p; j++) {
+    double s = 0;
+    for (size_t i = 0; i < n; i++) s += pb->Jphys[i * p + j] * pb->Jphys[i * p + j];
+    D[j] = s > 0 ? sqrt(s) : 1.0;
+  }
+  for (size_t i = 0; i < n; i++)
+    for (size_t j = 0; j < p; j++) gsl_matrix_set(A, i, j, pb->Jphys[i * p + j] / D[j]);
+  if (gsl_linalg_SV_decomp(A, V, S, work)) goto cleanup;
+  const double smax = gsl_vector_get(S, 0), smin = gsl_vector_get(S, p - 1);
+  out->condition_number = smin > 0 ? (smax / smin) * (smax / smin) : INFINITY;
+  const int singular = !(smin > smax * 1e-10);
+  for (size_t a = 0; a < p; a++)
+    for (size_t b = 0; b < p; b++) {
+      double s = 0;
+      for (size_t k = 0; k < p; k++) {
+        double sk = gsl_vector_get(S, k);
+        if (sk > smax * 1e-14) s += gsl_matrix_get(V, a, k) * gsl_matrix_get(V, b, k) / (sk * sk);
+      }
+      out->covariance[a * MAX_P + b] = out->residual_variance * s / (D[a] * D[b]);
+    }
+  out->has_covariance = 1;
+  const double tq = gsl_cdf_tdist_Pinv(0.975, out->dof > 0 ? out->dof : 1);
+  for (size_t a = 0; a < p; a++) {
+    out->std_error[a] = sqrt(out->covariance[a * MAX_P + a]);
+    out->ci95_low[a] = out->value[a] - tq * out->std_error[a];
+    out->ci95_high[a] = out->value[a] + tq * out->std_error[a];
+  }
+  for (size_t a = 0; a < p; a++)
+    for (size_t b = 0; b < p; b++) {
+      double d = out->std_error[a] * out->std_error[b];
+      out->correlation[a * MAX_P + b] = d > 0 ? out->covariance[a * MAX_P + b] / d : NAN;
+    }
+  for (size_t a = 0; a < p; a++) {
+    for (size_t b = 0; b < p; b++)
+      if (a != b && fabs(out->correlation[a * MAX_P + b]) > 0.99) {
+        if (out->identifiable[a])
+          append_warning(out, "%s not identifiable: correlation %.4f with %s", out->names[a],
+                         out->correlation[a * MAX_P + b], out->names[b]);
+        out->identifiable[a] = 0;
+      }
+    if (out->at_bound[a]) {
+      if (out->identifiable[a]) append_warning(out, "%s sits on its bound", out->names[a]);
+      out->identifiable[a] = 0;
+    }
+  }
+  if (singular) {
+    append_warning(out, "J^T J is near-singular (condition number %.3g): the data cannot identify "
+                        "every parameter", out->condition_number);
+    /* the parameters with weight in the null-space direction are the unidentifiable ones */
+    for (size_t a = 0; a < p; a++)
+      if (fabs(gsl_matrix_get(V, a, p - 1)) > 0.1) out->identifiable[a] = 0;
+  }
+cleanup:
+  gsl_matrix_free(A);
+  gsl_matrix_free(V);
+  gsl_vector_free(S);
+  gsl_vector_free(work);
+}
+
+static void fill_names_values(const problem *pb, const deap_material *mat, const double *sigma0,
+                              const double *u, deap_params *out) {
+  out->n_fit_params = pb->n_p;
+  if (pb->use_C) {
+    static const char *cn[3] = {"C10", "C20", "C30"};
+    const double cv[3] = {mat->C10, mat->C20, mat->C30};
+    for (int j = 0; j < 3; j++) {
+      deap_strlcpy(out->names[j], cn[j], DEAP_NAME_LEN);
+      out->value[j] = cv[j];
+    }
+  }
+  for (int k = 0; k < pb->K; k++) {
+    snprintf(out->names[idx_g(pb, k)], DEAP_NAME_LEN, "g_%d", k + 1);
+    snprintf(out->names[idx_tau(pb, k)], DEAP_NAME_LEN, "tau_%d", k + 1);
+    out->value[idx_g(pb, k)] = mat->g[k];
+    out->value[idx_tau(pb, k)] = mat->tau[k];
+    const double sg = sin(u[idx_g(pb, k)]);
+    out->at_bound[idx_g(pb, k)] = sg * sg < 1e-6; /* g_k = 0: the term vanished */
+    out->at_bound[idx_tau(pb, k)] = fabs(cos(u[idx_tau(pb, k)])) < 1e-3;
+  }
+  for (size_t b = 0; b < pb->n_blocks; b++)
+    if (pb->blocks[b].step) {
+      const int i = pb->blocks[b].sigma_index;
+      snprintf(out->names[i], DEAP_NAME_LEN, "sigma0_%zu", b + 1);
+      out->value[i] = sigma0[b];
+    }
+}
+
+/* Sort Prony terms by tau (the fit's labels are arbitrary) keeping the u vector consistent. */
+static void sort_terms(const problem *pb, double *u) {
+  deap_material mat;
+  double sigma0[DEAP_MAX_INPUTS];
+  u_to_phys(pb, u, &mat, sigma0);
+  for (int a = 0; a < mat.n_prony; a++)
+    for (int b = a + 1; b < mat.n_prony; b++)
+      if (mat.tau[b] < mat.tau[a]) {
+        double t = mat.tau[a]; mat.tau[a] = mat.tau[b]; mat.tau[b] = t;
+        t = mat.g[a]; mat.g[a] = mat.g[b]; mat.g[b] = t;
+      }
+  /* re-map exactly: stick-breaking inverse without the start-point clamps */
+  if (pb->use_C) {
+    u[0] = mat.C10 / pb->c_scale[0];
+    u[1] = mat.C20 / pb->c_scale[1];
+    u[2] = mat.C30 / pb->c_scale[2];
+  }
+  double rest = 1.0;
+  for (int k = 0; k < mat.n_prony; k++) {
+    double sk = rest > 0 ? mat.g[k] / rest : 0.0;
+    if (sk > 1) sk = 1;
+    if (sk < 0) sk = 0;
+    u[idx_g(pb, k)] = asin(sqrt(sk));
+    rest *= 1.0 - sk;
+    double z = (log(mat.tau[k]) - pb->ln_lo) / (pb->ln_hi - pb->ln_lo);
+    if (z < 0) z = 0;
+    if (z > 1) z = 1;
+    u[idx_tau(pb, k)] = asin(2 * z - 1);
+  }
+}
+
+/* ---------- one fit at a fixed number of Prony terms ---------- */
+
+typedef struct candidate {
+  int K;
+  double u[MAX_P];
+  double cost;
+  deap_lsq_summary summary;
+  int ok;
+} candidate;
+
+static int solve_from(problem *pb, const deap_fit_options *opt, double *u, deap_lsq_summary *sum,
+                      deap_error *err) {
+  deap_lsq_problem lp = {
+      .n_residuals = pb->n_res,
+      .n_params = pb->n_p,
+      .residual = cb_residual,
+      .jacobian = cb_jacobian,
+      .user_data = pb,
+  };
+  deap_lsq_options lo = opt->lsq;
+  lo.compute_covariance = 0;
+  return deap_lsq_solve(opt->backend, &lp, &lo, u, sum, err);
+}
+
+static int fit_fixed_K(problem *pb, const deap_fit_options *opt, const double Cstart[3],
+                       candidate *best, deap_error *err) {
+  best->ok = 0;
+  best->K = pb->K;
+  best->cost = INFINITY;
+  const int n_starts = pb->K > 0 ? (opt->n_starts > 0 ? opt->n_starts : 1) : 1;
+  int last_rc = 0;
+  deap_error last_err;
+  deap_error_clear(&last_err);
+  for (int s = 0; s < n_starts; s++) {
+    deap_material mat = {.C10 = Cstart[0], .C20 = Cstart[1], .C30 = Cstart[2], .n_prony = 0};
+    double sigma0[DEAP_MAX_INPUTS] = {0};
+    if (pb->K > 0) {
+      /* log-spaced taus across the window, shifted by a fraction of a spacing per start */
+      double tau[DEAP_MAX_PRONY];
+      const double w = pb->ln_hi - pb->ln_lo;
+      for (int k = 0; k < pb->K; k++) {
+        double z = (k + 0.5 + (s - (n_starts - 1) * 0.5) / (double)(n_starts + 1)) / pb->K;
+        tau[k] = exp(pb->ln_lo + w * (0.05 + 0.9 * z));
+      }
+      int rc = prony_linear_start(pb, tau, &mat, sigma0);
+      if (rc) return DEAP_FAIL(err, rc, "Prony start: linear solve failed (%s)", deap_strerror(rc));
+    }
+    double u[MAX_P];
+    phys_to_u(pb, &mat, sigma0, u);
+    deap_lsq_summary sum;
+    int rc = solve_from(pb, opt, u, &sum, &last_err);
+    if (opt->log && pb->K > 0)
+      fprintf(opt->log, "  K=%d start %d: cost %.6g, %d iterations, %s\n", pb->K, s + 1,
+              rc ? NAN : sum.final_cost, rc ? 0 : sum.iterations, rc ? last_err.message : sum.termination);
+    if (rc) {
+      last_rc = rc;
+      continue;
+    }
+    if (sum.final_cost < best->cost) {
+      best->cost = sum.final_cost;
+      memcpy(best->u, u, pb->n_p * sizeof *u);
+      best->summary = sum;
+      best->ok = 1;
+    }
+  }
+  if (!best->ok) {
+    if (err) *err = last_err;
+    return last_rc ? last_rc : DEAP_ESOLVER;
+  }
+  return DEAP_OK;
+}
+
+static double criterion_score(deap_criterion c, double cost, size_t n, size_t k) {
+  const double rss = 2 * cost;
+  const double nn = (double)n, kk = (double)k;
+  if (c == DEAP_CRIT_BIC) return nn * log(rss / nn) + kk * log(nn);
+  return nn * log(rss / nn) + 2 * kk + (nn - kk - 1 > 0 ? 2 * kk * (kk + 1) / (nn - kk - 1) : INFINITY);
+}
+
+/* ---------- the public entry ---------- */
+
+static void per_input_stats(const problem *pb, const deap_material *mat, const double *sigma0,
+                            const double *r, deap_params *out) {
+  double ss_all = 0, ss_tot = 0, ysum = 0;
+  size_t n_all = 0;
+  (void)mat;
+  for (size_t b = 0; b < pb->n_blocks; b++) {
+    const block *bk = &pb->blocks[b];
+    for (size_t i = 0; i < bk->n_res; i++) ysum += bk->y[i];
+    n_all += bk->n_res;
+  }
+  const double ymean_all = ysum / (double)n_all;
+  out->n_inputs = pb->n_blocks;
+  for (size_t b = 0; b < pb->n_blocks; b++) {
+    const block *bk = &pb->blocks[b];
+    deap_input_stat *s = &out->inputs[b];
+    deap_strlcpy(s->path, bk->rec->path, sizeof s->path);
+    memcpy(s->sha256, bk->rec->sha256, sizeof s->sha256);
+    s->kind = bk->rec->kind;
+    s->mode = bk->rec->mode;
+    s->rows = bk->rec->n;
+    s->rows_used = bk->n_res;
+    s->weight = bk->weight;
+    s->peak_stretch = bk->rec->stretch ? bk->rec->peak_stretch : NAN;
+    double ymax = -INFINITY, ymean = 0, ss = 0, st = 0;
+    for (size_t i = 0; i < bk->n_res; i++) {
+      if (bk->y[i] > ymax) ymax = bk->y[i];
+      ymean += bk->y[i];
+    }
+    ymean /= (double)bk->n_res;
+    for (size_t i = 0; i < bk->n_res; i++) {
+      const double e = r[bk->res_offset + i] / bk->weight;
+      ss += e * e;
+      st += (bk->y[i] - ymean) * (bk->y[i] - ymean);
+      ss_tot += (bk->y[i] - ymean_all) * (bk->y[i] - ymean_all);
+    }
+    ss_all += ss;
+    s->peak_stress_Pa = ymax;
+    s->rms_Pa = sqrt(ss / (double)bk->n_res);
+    s->r2 = st > 0 ? 1 - ss / st : NAN;
+    s->stress_instantaneous_Pa = bk->step ? sigma0[b] : NAN;
+  }
+  out->rms_Pa = sqrt(ss_all / (double)n_all);
+  out->r2 = ss_tot > 0 ? 1 - ss_all / ss_tot : NAN;
+}
+
+static int finish(problem *pb, const deap_fit_options *opt, candidate *c, deap_params *out,
+                  deap_error *err) {
+  sort_terms(pb, c->u);
+  deap_material mat;
+  double sigma0[DEAP_MAX_INPUTS] = {0};
+  u_to_phys(pb, c->u, &mat, sigma0);
+  double *r = malloc(pb->n_res * sizeof *r);
+  if (!r) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+  int rc = eval_phys(pb, &mat, sigma0, r, pb->Jphys);
+  if (rc) {
+    free(r);
+    return DEAP_FAIL(err, rc, "model evaluation failed at the optimum");
+  }
+  out->material = mat;
+  if (!pb->use_C) out->material.C10 = out->material.C20 = out->material.C30 = NAN;
+  fill_names_values(pb, &mat, sigma0, c->u, out);
+  fill_statistics(pb, r, out);
+  per_input_stats(pb, &mat, sigma0, r, out);
+  free(r);
+  if (pb->use_C)
+    for (int j = 0; j < 3; j++) out->stderr_C[j] = out->std_error[j];
+  if (pb->K > 0) {
+    /* Var(g_inf) = 1^T Cov_g 1 */
+    double v = 0;
+    for (int a = 0; a < pb->K; a++) {
+      out->stderr_g[a] = out->std_error[idx_g(pb, a)];
+      out->stderr_tau[a] = out->std_error[idx_tau(pb, a)];
+      for (int b = 0; b < pb->K; b++) v += out->covariance[idx_g(pb, a) * MAX_P + idx_g(pb, b)];
+    }
+    out->stderr_g_inf = v >= 0 ? sqrt(v) : NAN;
+  }
+  deap_strlcpy(out->backend, opt->backend, sizeof out->backend);
+  out->iterations = c->summary.iterations;
+  deap_strlcpy(out->termination, c->summary.termination, sizeof out->termination);
+  out->converged = c->summary.converged;
+  /* Drucker stability over the fitted range and the requested check range */
+  if (pb->use_C) {
+    double C[3] = {mat.C10, mat.C20, mat.C30};
+    double lmax = 1.0;
+    for (size_t b = 0; b < pb->n_blocks; b++)
+      if (!pb->blocks[b].step && pb->blocks[b].rec->peak_stretch > lmax)
+        lmax = pb->blocks[b].rec->peak_stretch;
+    deap_stability_scan(C, 1.0, lmax, out->stability);
+    if (opt->check_range_max > 1) deap_stability_scan(C, 1.0, opt->check_range_max, out->stability_check);
+    for (int m = 0; m < DEAP_N_MODES; m++) {
+      if (isfinite(out->stability[m].first_unstable_stretch))
+        append_warning(out, "Drucker-unstable in %s tension from stretch %.4g (inside the fitted range)",
+                       deap_mode_get((deap_mode)m)->name, out->stability[m].first_unstable_stretch);
+      else if (opt->check_range_max > 1 && isfinite(out->stability_check[m].first_unstable_stretch))
+        append_warning(out, "Drucker-unstable in %s tension from stretch %.4g (check range up to %.4g)",
+                       deap_mode_get((deap_mode)m)->name, out->stability_check[m].first_unstable_stretch,
+                       opt->check_range_max);
+    }
+  }
+  if (!out->converged) {
+    return deap_fail(err, DEAP_ENOCONV, NULL, 0, 0, NULL,
+                     "the fit did not converge after %d iterations (%s)", out->iterations,
+                     out->termination);
+  }
+  return DEAP_OK;
+}
+
+int deap_fit(const deap_record *const *records, size_t n_records, const deap_fit_options *opt_in,
+             deap_params *out, deap_error *err) {
+  deap_gsl_quiet();
+  deap_fit_options opt = opt_in ? *opt_in : deap_fit_default_options();
+  if (!opt.backend) opt.backend = "gsl";
+  if (!deap_lsq_backend_find(opt.backend))
+    return DEAP_FAIL(err, DEAP_EINVAL, "unknown backend '%s' (expected gsl or ceres)", opt.backend);
+  deap_params_init(out);
+  int has_relax = 0, has_stretch = 0;
+  for (size_t i = 0; i < n_records; i++) {
+    if (records[i]->kind == DEAP_TEST_RELAXATION) has_relax = 1;
+    if (records[i]->stretch) has_stretch = 1;
+  }
+  int kmin, kmax;
+  if (opt.prony_terms == DEAP_PRONY_AUTO) {
+    kmin = has_relax ? 1 : 0;
+    kmax = has_relax ? opt.prony_terms_max : 0;
+  } else {
+    kmin = kmax = opt.prony_terms;
+  }
+  if (kmin < 0 || kmax > DEAP_MAX_PRONY || kmax < kmin)
+    return DEAP_FAIL(err, DEAP_EINVAL, "Prony terms must be 0 to %d", DEAP_MAX_PRONY);
+
+  /* elastic start: the neo-Hookean fit, then (for the viscoelastic case) the full elastic fit */
+  double Cstart[3] = {0, 0, 0};
+  if (has_stretch) {
+    problem pe;
+    deap_fit_options eo = opt;
+    eo.prony_terms = 0;
+    int rc = build_problem(records, n_records, &eo, 0, &pe, err);
+    if (rc) {
+      problem_free(&pe);
+      return rc;
+    }
+    neo_hookean_start(&pe, Cstart);
+    choose_c_scale(&pe);
+    if (kmax == 0) {
+      /* purely hyperelastic: this is the fit */
+      candidate c = {.K = 0};
+      double u[MAX_P];
+      deap_material m0 = {.C10 = Cstart[0], .C20 = Cstart[1], .C30 = Cstart[2]};
+      phys_to_u(&pe, &m0, NULL, u);
+      rc = solve_from(&pe, &opt, u, &c.summary, err);
+      if (!rc) {
+        memcpy(c.u, u, sizeof u);
+        rc = finish(&pe, &opt, &c, out, err);
+      }
+      problem_free(&pe);
+      return rc;
+    }
+    /* viscoelastic: start the Yeoh constants from the elastic fit of every row */
+    double u[MAX_P];
+    deap_material m0 = {.C10 = Cstart[0], .C20 = Cstart[1], .C30 = Cstart[2]};
+    phys_to_u(&pe, &m0, NULL, u);
+    deap_lsq_summary s;
+    deap_error e2;
+    if (solve_from(&pe, &opt, u, &s, &e2) == 0) {
+      Cstart[0] = pe.c_scale[0] * u[0];
+      Cstart[1] = pe.c_scale[1] * u[1];
+      Cstart[2] = pe.c_scale[2] * u[2];
+    }
+    problem_free(&pe);
+  } else if (kmin == 0) {
+    return DEAP_FAIL(err, DEAP_EINVAL,
+                     "no file has a stretch column, so only Prony terms can be fitted: "
+                     "give --prony-terms N (N >= 1) or auto");
+  }
+
+  candidate best = {.ok = 0};
+  double best_score = INFINITY;
+  int any = 0, rc_last = 0;
+  size_t len = 0;
+  out->prony_selection[0] = '\0';
+  for (int K = kmin; K <= kmax; K++) {
+    if (opt.progress && opt.progress("fitting Prony terms", (double)(K - kmin) / (kmax - kmin + 1),
+                                     opt.progress_data))
+      return DEAP_FAIL(err, DEAP_EINVAL, "cancelled");
+    problem pb;
+    int rc = build_problem(records, n_records, &opt, K, &pb, err);
+    if (rc) {
+      problem_free(&pb);
+      return rc;
+    }
+    if (pb.use_C) choose_c_scale(&pb);
+    for (size_t b = 0; b < pb.n_blocks; b++)
+      pb.sigma_scale[b] = pb.blocks[b].step && pb.blocks[b].y[0] != 0 ? fabs(pb.blocks[b].y[0]) : 1.0;
+    candidate c;
+    rc = fit_fixed_K(&pb, &opt, Cstart, &c, err);
+    if (rc) {
+      rc_last = rc;
+      problem_free(&pb);
+      if (kmin == kmax) return rc;
+      continue;
+    }
+    const double score = criterion_score(opt.criterion, c.cost, pb.n_res, pb.n_p);
+    if (kmin != kmax && len + 64 < sizeof out->prony_selection)
+      len += (size_t)snprintf(out->prony_selection + len, sizeof out->prony_selection - len,
+                              "%sK=%d %s=%.6g", len ? ", " : "", K,
+                              opt.criterion == DEAP_CRIT_BIC ? "BIC" : "AICc", score);
+    if (opt.log)
+      fprintf(opt.log, "K=%d: cost %.9g, %s %.6g\n", K, c.cost,
+              opt.criterion == DEAP_CRIT_BIC ? "BIC" : "AICc", score);
+    if (score < best_score) {
+      best_score = score;
+      best = c;
+    }
+    any = 1;
+    problem_free(&pb);
+  }
+  if (!any) return rc_last ? rc_last : DEAP_ESOLVER;
+  char sel[sizeof out->prony_selection];
+  memcpy(sel, out->prony_selection, sizeof sel);
+  problem pb;
+  int rc = build_problem(records, n_records, &opt, best.K, &pb, err);
+  if (!rc) {
+    if (pb.use_C) choose_c_scale(&pb);
+    for (size_t b = 0; b < pb.n_blocks; b++)
+      pb.sigma_scale[b] = pb.blocks[b].step && pb.blocks[b].y[0] != 0 ? fabs(pb.blocks[b].y[0]) : 1.0;
+    rc = finish(&pb, &opt, &best, out, err);
+  }
+  problem_free(&pb);
+  if (kmin != kmax) {
+    size_t l2 = strlen(sel);
+    snprintf(sel + l2, sizeof sel - l2, "; chose K=%d (lowest %s)", best.K,
+             opt.criterion == DEAP_CRIT_BIC ? "BIC" : "AICc");
+    memcpy(out->prony_selection, sel, sizeof sel);
+  }
+  return rc;
+}
