@@ -652,6 +652,12 @@ static void fill_statistics(problem *pb, const double *r, deap_params *out) {
                          out->correlation[a * MAX_P + b], out->names[b]);
         out->identifiable[a] = 0;
       }
+    if (out->identifiable[a] && out->ci95_low[a] < 0 && out->ci95_high[a] > 0) {
+      /* an interval that straddles zero: the data do not even fix the sign */
+      append_warning(out, "%s not identifiable: its 95%% interval [%.4g, %.4g] includes 0",
+                     out->names[a], out->ci95_low[a], out->ci95_high[a]);
+      out->identifiable[a] = 0;
+    }
     if (out->at_bound[a]) {
       if (out->identifiable[a]) append_warning(out, "%s sits on its bound", out->names[a]);
       out->identifiable[a] = 0;

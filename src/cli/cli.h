@@ -1,0 +1,33 @@
+/* The command-line client: shared argument helpers and the subcommands. Not part of the library. */
+#ifndef DEAP_CLI_H
+#define DEAP_CLI_H
+
+#include "deapfit/deapfit.h"
+#include <stdio.h>
+
+/* Exit codes of the deapfit command. */
+enum {
+  CLI_OK = 0,
+  CLI_EUSAGE = 2,     /* bad command line */
+  CLI_EINPUT = 3,     /* unreadable or invalid input file */
+  CLI_EFIT = 4,       /* fit failed or did not converge */
+  CLI_EOUTPUT = 5,    /* output could not be written (or exists, without --force) */
+  CLI_ESIM = 6        /* simulation failed */
+};
+
+/* Print "deapfit: <formatted error>" to stderr. */
+void cli_print_error(const deap_error *err);
+/* Parse a finite double option value; prints a message naming the option on failure. */
+int cli_parse_double(const char *opt, const char *text, double *out);
+/* Parse a non-negative integer option value. */
+int cli_parse_size(const char *opt, const char *text, size_t *out);
+/* Map a library status to an exit code for the step that failed. */
+int cli_exit_for(int status, int step_code);
+
+int cli_fit_main(int argc, char **argv, int main_job);
+int cli_synth_main(int argc, char **argv);
+/* End of the main job: simulate the scene (NULL = the default scene) on the fitted parameters and
+ * print energy per cycle and limits; as JSON on stdout when json. Returns an exit code. */
+int cli_main_simulate(const deap_params *p, const char *scene_path, int json);
+
+#endif

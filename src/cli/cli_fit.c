@@ -1,0 +1,376 @@
+/* `deapfit fit` and the main job `deapfit TENSILE.csv [RELAX.csv]`. */
+#include "cli.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <strings.h>
+
+static void fit_usage(FILE *out) {
+  fprintf(out,
+          "Usage: deapfit fit --tensile FILE... [--relax FILE...] -o OUT.json [options]\n"
+          "       deapfit TENSILE.csv [RELAX.csv] [more files with --tensile/--relax] [options]\n"
+          "\n"
+          "Input files (CSV; column roles and units from the header, e.g. 'stretch', 'strain [%%]',\n"
+          "'displacement (mm)', 'stress [kPa]', 'force (N)', 'time [s]', or a units row):\n"
+          "  --tensile FILE       a tensile test (repeatable)\n"
+          "  --relax FILE         a stress-relaxation test (repeatable)\n"
+          "  --mode M             uniaxial | equibiaxial | pure-shear for the files given after it\n"
+          "                       (files before the first --mode take it too); default uniaxial\n"
+          "  --gauge-length MM    gauge length in mm: displacement -> stretch = 1 + d/L0\n"
+          "  --area MM2           cross-section in mm^2: force -> nominal stress = F/A0\n"
+          "  --columns SPEC       override column roles, e.g. 'time[s],displacement[mm],force[N]'\n"
+          "  --allow-compression  accept stretch < 1 in tensile files\n"
+          "  --allow-nonrelaxing  fit relaxation files whose stress does not decrease\n"
+          "Model and fit:\n"
+          "  --prony-terms N|auto Prony terms (default auto: 1-6 by AICc when relaxation files are\n"
+          "                       given, none otherwise)\n"
+          "  --criterion aicc|bic term-count criterion for auto (default aicc)\n"
+          "  --branch loading|all tensile rows used: loading branch (default without Prony terms) or\n"
+          "                       the whole history (default with Prony terms)\n"
+          "  --weight auto|none|range  auto: ordinary least squares for one file, 1/(stress range)\n"
+          "                       per file for several\n"
+          "  --backend gsl|ceres  least-squares backend (default gsl)\n"
+          "  --max-iterations N   (default 200)\n"
+          "  --max-rows N         downsample each file to about N rows (default: 4000 with Prony\n"
+          "                       terms, all rows otherwise; 0 = all rows)\n"
+          "  --starts N           starting points per Prony term count (default 3)\n"
+          "  --check-range L      also check Drucker stability up to stretch L\n"
+          "Output:\n"
+          "  -o, --output FILE    parameter file (JSON, deapfit.params/1); '-' = stdout\n"
+          "  --force              replace an existing output file\n"
+          "  --json               print the parameter JSON on stdout instead of the report\n"
+          "  -v, --verbose        print solver progress (candidate term counts, starts) to stderr\n"
+          "Main job only:\n"
+          "  --scene FILE         generator scene to simulate (default: the paper's design scene)\n"
+          "  --no-simulate        stop after the fit\n"
+          "Exit codes: 0 ok, 2 usage, 3 bad input, 4 fit failed or did not converge, 5 output,\n"
+          "6 simulation failed.\n");
+}
+
+typedef struct file_arg {
+  const char *path;
+  deap_test_kind kind;
+  int mode_set;
+  deap_mode mode;
+} file_arg;
+
+static void print_value(FILE *o, const deap_params *p, int i, const char *unit, double scale) {
+  const char *flag = "";
+  if (!p->identifiable[i]) flag = p->at_bound[i] ? "  AT BOUND - not identified" : "  NOT IDENTIFIABLE";
+  if (!p->identifiable[i]) {
+    fprintf(o, "  %-8s = %13.6g %-3s  (not a confident value)%s\n", p->names[i], p->value[i] / scale,
+            unit, flag);
+    return;
+  }
+  fprintf(o, "  %-8s = %13.6g %-3s  +- %-11.4g 95%% CI [%.6g, %.6g]\n", p->names[i],
+          p->value[i] / scale, unit, p->std_error[i] / scale, p->ci95_low[i] / scale,
+          p->ci95_high[i] / scale);
+}
+
+static void print_report(FILE *o, const deap_params *p) {
+  fprintf(o, "deapfit %s: fit of %zu file%s\n", deap_version(), p->n_inputs, p->n_inputs == 1 ? "" : "s");
+  for (size_t i = 0; i < p->n_inputs; i++) {
+    const deap_input_stat *s = &p->inputs[i];
+    fprintf(o, "  [%zu] %s (%s, %s): %zu rows, %zu used", i + 1, s->path,
+            s->kind == DEAP_TEST_RELAXATION ? "relaxation" : "tensile", deap_mode_get(s->mode)->name,
+            s->rows, s->rows_used);
+    if (isfinite(s->peak_stretch)) fprintf(o, ", peak stretch %.4g", s->peak_stretch);
+    fprintf(o, ", peak stress %.4g kPa\n", s->peak_stress_Pa / 1e3);
+  }
+  fprintf(o, "\nParameters (instantaneous Yeoh constants; stress in kPa, tau in s):\n");
+  for (size_t i = 0; i < p->n_fit_params; i++) {
+    const char *n = p->names[i];
+    if (n[0] == 'C' || !strncmp(n, "sigma0", 6)) print_value(o, p, (int)i, "kPa", 1e3);
+    else if (!strncmp(n, "tau", 3)) print_value(o, p, (int)i, "s", 1);
+    else print_value(o, p, (int)i, "-", 1);
+  }
+  if (p->material.n_prony > 0)
+    fprintf(o, "  %-8s = %13.6g -    +- %.4g\n", "g_inf", deap_material_g_inf(&p->material), p->stderr_g_inf);
+  if (p->prony_selection[0]) fprintf(o, "  term count: %s\n", p->prony_selection);
+  fprintf(o, "\nFit: backend %s, %d iterations, %s (%s)\n", p->backend, p->iterations,
+          p->converged ? "converged" : "NOT CONVERGED", p->termination);
+  fprintf(o, "  RMS residual %.4g kPa, R^2 %.6f, %zu rows, %d degrees of freedom, "
+             "condition number of J^T J %.3g\n",
+          p->rms_Pa / 1e3, p->r2, p->n_observations, p->dof, p->condition_number);
+  for (size_t i = 0; i < p->n_inputs; i++) {
+    const deap_input_stat *s = &p->inputs[i];
+    fprintf(o, "  [%zu] RMS %.4g kPa (%.2f%% of peak), R^2 %.6f", i + 1, s->rms_Pa / 1e3,
+            100 * s->rms_Pa / fabs(s->peak_stress_Pa), s->r2);
+    if (isfinite(s->stress_instantaneous_Pa))
+      fprintf(o, ", instantaneous stress %.6g kPa", s->stress_instantaneous_Pa / 1e3);
+    fprintf(o, "\n");
+  }
+  if (p->n_fit_params > 1 && p->has_covariance) {
+    fprintf(o, "\nCorrelation matrix:\n          ");
+    for (size_t j = 0; j < p->n_fit_params; j++) fprintf(o, "%9s", p->names[j]);
+    fprintf(o, "\n");
+    for (size_t i = 0; i < p->n_fit_params; i++) {
+      fprintf(o, "  %-8s", p->names[i]);
+      for (size_t j = 0; j < p->n_fit_params; j++)
+        fprintf(o, "%9.4f", p->correlation[i * DEAP_MAX_FIT_PARAMS + j]);
+      fprintf(o, "\n");
+    }
+  }
+  if (isfinite(p->material.C10)) {
+    fprintf(o, "\nDrucker stability (fitted stretch range 1 to %.4g):", p->stability[0].range_max);
+    for (int m = 0; m < DEAP_N_MODES; m++) {
+      double u = p->stability[m].first_unstable_stretch;
+      if (isfinite(u)) fprintf(o, " %s unstable from %.4g;", deap_mode_get((deap_mode)m)->name, u);
+      else fprintf(o, " %s stable;", deap_mode_get((deap_mode)m)->name);
+    }
+    fprintf(o, "\n");
+    if (p->stability_check[0].range_max > 0) {
+      fprintf(o, "Drucker stability (check range 1 to %.4g):", p->stability_check[0].range_max);
+      for (int m = 0; m < DEAP_N_MODES; m++) {
+        double u = p->stability_check[m].first_unstable_stretch;
+        if (isfinite(u)) fprintf(o, " %s unstable from %.4g;", deap_mode_get((deap_mode)m)->name, u);
+        else fprintf(o, " %s stable;", deap_mode_get((deap_mode)m)->name);
+      }
+      fprintf(o, "\n");
+    }
+  }
+  if (p->warnings[0]) {
+    fprintf(o, "\nWarnings:\n");
+    const char *s = p->warnings;
+    while (*s) {
+      const char *e = strstr(s, "; ");
+      int len = e ? (int)(e - s) : (int)strlen(s);
+      fprintf(o, "  - %.*s\n", len, s);
+      if (!e) break;
+      s = e + 2;
+    }
+  }
+}
+
+static int progress_stderr(const char *stage, double fraction, void *user) {
+  (void)user;
+  fprintf(stderr, "deapfit: %s ... %3.0f%%\n", stage, 100 * fraction);
+  return 0;
+}
+
+int cli_fit_main(int argc, char **argv, int main_job) {
+  deap_fit_options fo = deap_fit_default_options();
+  deap_read_options ro = deap_read_default_options();
+  const char *output = NULL, *scene = NULL;
+  int force = 0, json = 0, verbose = 0, no_simulate = 0, max_rows_set = 0;
+  file_arg *files = calloc((size_t)argc + 1, sizeof *files);
+  size_t n_files = 0;
+  int have_mode = 0;
+  deap_mode cur_mode = DEAP_MODE_UNIAXIAL, first_mode = DEAP_MODE_UNIAXIAL;
+  int positional = 0;
+  int rc = CLI_OK;
+  if (!files) return CLI_EUSAGE;
+#define NEED_ARG()                                                                      \
+  do {                                                                                  \
+    if (i + 1 >= argc) {                                                                \
+      fprintf(stderr, "deapfit: %s needs a value (see deapfit help fit)\n", a);         \
+      rc = CLI_EUSAGE;                                                                  \
+      goto out;                                                                         \
+    }                                                                                   \
+  } while (0)
+  for (int i = 1; i < argc; i++) {
+    const char *a = argv[i];
+    double d;
+    size_t z;
+    if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
+      fit_usage(stdout);
+      goto out;
+    } else if (!strcmp(a, "--tensile") || !strcmp(a, "--relax")) {
+      NEED_ARG();
+      files[n_files++] = (file_arg){.path = argv[++i],
+                                    .kind = a[2] == 't' ? DEAP_TEST_TENSILE : DEAP_TEST_RELAXATION,
+                                    .mode_set = have_mode, .mode = cur_mode};
+    } else if (!strcmp(a, "--mode")) {
+      NEED_ARG();
+      if (deap_mode_parse(argv[++i], &cur_mode)) {
+        fprintf(stderr, "deapfit: --mode expects uniaxial, equibiaxial or pure-shear, got '%s'\n", argv[i]);
+        rc = CLI_EUSAGE;
+        goto out;
+      }
+      if (!have_mode) first_mode = cur_mode;
+      have_mode = 1;
+    } else if (!strcmp(a, "--gauge-length")) {
+      NEED_ARG();
+      if (cli_parse_double(a, argv[++i], &d) || !(d > 0)) { rc = CLI_EUSAGE; goto out; }
+      ro.gauge_length_m = d * 1e-3;
+    } else if (!strcmp(a, "--area")) {
+      NEED_ARG();
+      if (cli_parse_double(a, argv[++i], &d) || !(d > 0)) { rc = CLI_EUSAGE; goto out; }
+      ro.area_m2 = d * 1e-6;
+    } else if (!strcmp(a, "--columns")) {
+      NEED_ARG();
+      ro.columns = argv[++i];
+    } else if (!strcmp(a, "--allow-compression")) {
+      ro.allow_compression = 1;
+    } else if (!strcmp(a, "--allow-nonrelaxing")) {
+      ro.allow_nonrelaxing = 1;
+    } else if (!strcmp(a, "--prony-terms")) {
+      NEED_ARG();
+      if (!strcmp(argv[++i], "auto")) fo.prony_terms = DEAP_PRONY_AUTO;
+      else if (cli_parse_size(a, argv[i], &z) || z > DEAP_MAX_PRONY) {
+        fprintf(stderr, "deapfit: --prony-terms expects auto or 0 to %d\n", DEAP_MAX_PRONY);
+        rc = CLI_EUSAGE;
+        goto out;
+      } else fo.prony_terms = (int)z;
+    } else if (!strcmp(a, "--criterion")) {
+      NEED_ARG();
+      ++i;
+      if (!strcasecmp(argv[i], "aicc")) fo.criterion = DEAP_CRIT_AICC;
+      else if (!strcasecmp(argv[i], "bic")) fo.criterion = DEAP_CRIT_BIC;
+      else { fprintf(stderr, "deapfit: --criterion expects aicc or bic\n"); rc = CLI_EUSAGE; goto out; }
+    } else if (!strcmp(a, "--branch")) {
+      NEED_ARG();
+      ++i;
+      if (!strcmp(argv[i], "loading")) fo.branch = DEAP_BRANCH_LOADING;
+      else if (!strcmp(argv[i], "all")) fo.branch = DEAP_BRANCH_ALL;
+      else { fprintf(stderr, "deapfit: --branch expects loading or all\n"); rc = CLI_EUSAGE; goto out; }
+    } else if (!strcmp(a, "--weight")) {
+      NEED_ARG();
+      ++i;
+      if (!strcmp(argv[i], "auto")) fo.weighting = DEAP_WEIGHT_AUTO;
+      else if (!strcmp(argv[i], "none")) fo.weighting = DEAP_WEIGHT_NONE;
+      else if (!strcmp(argv[i], "range")) fo.weighting = DEAP_WEIGHT_RANGE;
+      else { fprintf(stderr, "deapfit: --weight expects auto, none or range\n"); rc = CLI_EUSAGE; goto out; }
+    } else if (!strcmp(a, "--backend")) {
+      NEED_ARG();
+      fo.backend = argv[++i];
+      if (!deap_lsq_backend_find(fo.backend)) {
+        fprintf(stderr, "deapfit: --backend expects gsl or ceres, got '%s'\n", fo.backend);
+        rc = CLI_EUSAGE;
+        goto out;
+      }
+    } else if (!strcmp(a, "--max-iterations")) {
+      NEED_ARG();
+      if (cli_parse_size(a, argv[++i], &z) || z < 1) { rc = CLI_EUSAGE; goto out; }
+      fo.lsq.max_iterations = (int)z;
+    } else if (!strcmp(a, "--max-rows")) {
+      NEED_ARG();
+      if (cli_parse_size(a, argv[++i], &z)) { rc = CLI_EUSAGE; goto out; }
+      fo.max_rows_per_file = z;
+      max_rows_set = 1;
+    } else if (!strcmp(a, "--starts")) {
+      NEED_ARG();
+      if (cli_parse_size(a, argv[++i], &z) || z < 1) { rc = CLI_EUSAGE; goto out; }
+      fo.n_starts = (int)z;
+    } else if (!strcmp(a, "--check-range")) {
+      NEED_ARG();
+      if (cli_parse_double(a, argv[++i], &d) || !(d > 1)) {
+        fprintf(stderr, "deapfit: --check-range expects a stretch > 1\n");
+        rc = CLI_EUSAGE;
+        goto out;
+      }
+      fo.check_range_max = d;
+    } else if (!strcmp(a, "-o") || !strcmp(a, "--output")) {
+      NEED_ARG();
+      output = argv[++i];
+    } else if (!strcmp(a, "--force")) {
+      force = 1;
+    } else if (!strcmp(a, "--json")) {
+      json = 1;
+    } else if (!strcmp(a, "-v") || !strcmp(a, "--verbose")) {
+      verbose = 1;
+    } else if (main_job && !strcmp(a, "--scene")) {
+      NEED_ARG();
+      scene = argv[++i];
+    } else if (main_job && !strcmp(a, "--no-simulate")) {
+      no_simulate = 1;
+    } else if (a[0] == '-' && a[1]) {
+      fprintf(stderr, "deapfit: unknown option '%s' (see deapfit help fit)\n", a);
+      rc = CLI_EUSAGE;
+      goto out;
+    } else if (main_job) {
+      /* positional: first tensile, second relaxation */
+      if (positional >= 2) {
+        fprintf(stderr, "deapfit: more than two positional files; give further files with "
+                        "--tensile or --relax\n");
+        rc = CLI_EUSAGE;
+        goto out;
+      }
+      files[n_files++] = (file_arg){.path = a,
+                                    .kind = positional == 0 ? DEAP_TEST_TENSILE : DEAP_TEST_RELAXATION,
+                                    .mode_set = have_mode, .mode = cur_mode};
+      positional++;
+    } else {
+      fprintf(stderr, "deapfit fit: unexpected argument '%s' (input files go after --tensile or "
+                      "--relax)\n", a);
+      rc = CLI_EUSAGE;
+      goto out;
+    }
+  }
+  if (n_files == 0) {
+    fprintf(stderr, main_job ? "deapfit: no input file; usage: deapfit TENSILE.csv [RELAX.csv]\n"
+                             : "deapfit fit: no input file; give --tensile FILE and/or --relax FILE\n");
+    rc = CLI_EUSAGE;
+    goto out;
+  }
+  if (!main_job && !output && !json) {
+    fprintf(stderr, "deapfit fit: give -o OUT.json (or --json to print the parameters)\n");
+    rc = CLI_EUSAGE;
+    goto out;
+  }
+  if (fo.prony_terms != 0 && !max_rows_set) fo.max_rows_per_file = 4000;
+  if (verbose) {
+    fo.log = stderr;
+    fo.progress = progress_stderr;
+  }
+
+  deap_record **recs = calloc(n_files, sizeof *recs);
+  deap_error err;
+  deap_error_clear(&err);
+  if (!recs) { rc = CLI_EUSAGE; goto out; }
+  for (size_t f = 0; f < n_files; f++) {
+    deap_read_options o = ro;
+    o.kind = files[f].kind;
+    o.mode = files[f].mode_set ? files[f].mode : first_mode;
+    int s = deap_record_read(files[f].path, &o, &recs[f], &err);
+    if (s) {
+      cli_print_error(&err);
+      rc = CLI_EINPUT;
+      goto free_recs;
+    }
+    if (verbose && recs[f]->notes[0])
+      fprintf(stderr, "deapfit: %s: %s\n", files[f].path, recs[f]->notes);
+  }
+  {
+    deap_params *p = malloc(sizeof *p);
+    if (!p) { rc = CLI_EFIT; goto free_recs; }
+    int s = deap_fit((const deap_record *const *)recs, n_files, &fo, p, &err);
+    if (s) {
+      cli_print_error(&err);
+      if (s == DEAP_ENOCONV) {
+        fprintf(stderr, "deapfit: no parameter file written. Try --max-iterations, fewer Prony "
+                        "terms, or --backend ceres.\n");
+      }
+      free(p);
+      rc = cli_exit_for(s, s == DEAP_EDATA || s == DEAP_EINVAL ? CLI_EINPUT : CLI_EFIT);
+      goto free_recs;
+    }
+    if (output) {
+      s = deap_params_write(output, p, force, &err);
+      if (s) {
+        cli_print_error(&err);
+        free(p);
+        rc = CLI_EOUTPUT;
+        goto free_recs;
+      }
+    }
+    if (json) {
+      char *text = deap_params_to_json(p);
+      if (text) fputs(text, stdout);
+      free(text);
+    } else {
+      print_report(stdout, p);
+      if (output) printf("\nParameter file written: %s\n", output);
+    }
+    if (main_job && !no_simulate) rc = cli_main_simulate(p, scene, json);
+    free(p);
+  }
+free_recs:
+  for (size_t f = 0; f < n_files; f++) deap_record_free(recs[f]);
+  free(recs);
+out:
+  free(files);
+  return rc;
+#undef NEED_ARG
+}

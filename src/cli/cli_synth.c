@@ -1,0 +1,128 @@
+/* `deapfit synth`: a virtual test from a parameter file. */
+#include "cli.h"
+
+#include <stdlib.h>
+#include <string.h>
+
+static void synth_usage(FILE *out) {
+  fprintf(out,
+          "Usage: deapfit synth PARAMS.json -o OUT.csv [options]\n"
+          "Writes a virtual test (time [s], stretch [-], nominal stress [Pa]) computed from the\n"
+          "parameter file: Yeoh, or QLV when it has Prony terms.\n"
+          "  --protocol P        tensile (default) | relaxation | cyclic\n"
+          "  --mode M            uniaxial (default) | equibiaxial | pure-shear\n"
+          "  --stretch-max L     peak stretch (default 3)\n"
+          "  --rate R            stretch rate of ramps in 1/s (default 0.05; tensile, cyclic)\n"
+          "  --ramp-time S       relaxation ramp duration in s (default 2)\n"
+          "  --hold-time S       relaxation hold duration in s (default 600)\n"
+          "  --no-stretch        relaxation: ideal step at t = 0, no stretch column\n"
+          "  --cycles N          cyclic: load-unload cycles (default 1)\n"
+          "  --points N          rows (default 200)\n"
+          "  --noise-rel X       Gaussian noise, sd = X * peak stress (default 0)\n"
+          "  --seed S            noise seed (default 1)\n"
+          "  -o FILE, --force    output CSV; replace an existing file only with --force\n");
+}
+
+int cli_synth_main(int argc, char **argv) {
+  deap_synth_options so = deap_synth_default_options();
+  const char *params = NULL, *output = NULL;
+  int force = 0;
+  for (int i = 1; i < argc; i++) {
+    const char *a = argv[i];
+    const char *v = i + 1 < argc ? argv[i + 1] : NULL;
+    double d;
+    size_t z;
+    int needs = 1;
+    if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
+      synth_usage(stdout);
+      return CLI_OK;
+    } else if (!strcmp(a, "--force")) {
+      force = 1;
+      needs = 0;
+    } else if (!strcmp(a, "--no-stretch")) {
+      so.omit_stretch = 1;
+      needs = 0;
+    } else if (a[0] != '-') {
+      if (params) {
+        fprintf(stderr, "deapfit synth: one parameter file only (got '%s' and '%s')\n", params, a);
+        return CLI_EUSAGE;
+      }
+      params = a;
+      needs = 0;
+    } else if (!v) {
+      fprintf(stderr, "deapfit synth: %s needs a value\n", a);
+      return CLI_EUSAGE;
+    } else if (!strcmp(a, "-o") || !strcmp(a, "--output")) {
+      output = v;
+    } else if (!strcmp(a, "--protocol")) {
+      if (!strcmp(v, "tensile")) so.protocol = DEAP_PROTO_TENSILE;
+      else if (!strcmp(v, "relaxation")) so.protocol = DEAP_PROTO_RELAXATION;
+      else if (!strcmp(v, "cyclic")) so.protocol = DEAP_PROTO_CYCLIC;
+      else {
+        fprintf(stderr, "deapfit synth: --protocol expects tensile, relaxation or cyclic\n");
+        return CLI_EUSAGE;
+      }
+    } else if (!strcmp(a, "--mode")) {
+      if (deap_mode_parse(v, &so.mode)) {
+        fprintf(stderr, "deapfit synth: --mode expects uniaxial, equibiaxial or pure-shear\n");
+        return CLI_EUSAGE;
+      }
+    } else if (!strcmp(a, "--stretch-max")) {
+      if (cli_parse_double(a, v, &d)) return CLI_EUSAGE;
+      so.stretch_max = d;
+    } else if (!strcmp(a, "--rate")) {
+      if (cli_parse_double(a, v, &d)) return CLI_EUSAGE;
+      so.rate = d;
+    } else if (!strcmp(a, "--ramp-time")) {
+      if (cli_parse_double(a, v, &d)) return CLI_EUSAGE;
+      so.ramp_time = d;
+    } else if (!strcmp(a, "--hold-time")) {
+      if (cli_parse_double(a, v, &d)) return CLI_EUSAGE;
+      so.hold_time = d;
+    } else if (!strcmp(a, "--noise-rel")) {
+      if (cli_parse_double(a, v, &d)) return CLI_EUSAGE;
+      so.noise_rel = d;
+    } else if (!strcmp(a, "--cycles")) {
+      if (cli_parse_size(a, v, &z)) return CLI_EUSAGE;
+      so.n_cycles = (int)z;
+    } else if (!strcmp(a, "--points")) {
+      if (cli_parse_size(a, v, &z)) return CLI_EUSAGE;
+      so.n_points = z;
+    } else if (!strcmp(a, "--seed")) {
+      if (cli_parse_size(a, v, &z)) return CLI_EUSAGE;
+      so.seed = (unsigned long)z;
+    } else {
+      fprintf(stderr, "deapfit synth: unknown option '%s' (see deapfit help synth)\n", a);
+      return CLI_EUSAGE;
+    }
+    if (needs) i++;
+  }
+  if (!params || !output) {
+    fprintf(stderr, "deapfit synth: usage: deapfit synth PARAMS.json -o OUT.csv [options]\n");
+    return CLI_EUSAGE;
+  }
+  deap_error err;
+  deap_error_clear(&err);
+  deap_params *p = malloc(sizeof *p);
+  if (!p) return CLI_EINPUT;
+  int rc = deap_params_read(params, p, &err);
+  if (rc) {
+    cli_print_error(&err);
+    free(p);
+    return CLI_EINPUT;
+  }
+  deap_record *rec = NULL;
+  rc = deap_synth(&p->material, &so, &rec, &err);
+  free(p);
+  if (rc) {
+    cli_print_error(&err);
+    return CLI_EUSAGE;
+  }
+  rc = deap_record_write_csv(output, rec, force, &err);
+  deap_record_free(rec);
+  if (rc) {
+    cli_print_error(&err);
+    return CLI_EOUTPUT;
+  }
+  return CLI_OK;
+}

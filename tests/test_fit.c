@@ -1,0 +1,211 @@
+/* Yeoh identification (issue 2): recovery from noise-free synthetic data in every mode and with
+ * both backends, agreement with the linear least-squares (QR) oracle on the real loading
+ * branches, and coverage of the 95% intervals under known Gaussian noise. */
+#include "testutil.h"
+#include "deapfit/deapfit.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* Illustrative VHB-like constants (not literature values): C20 < 0 as VHB fits usually give. */
+static const deap_material TRUTH = {.C10 = 2.8e4, .C20 = -180.0, .C30 = 4.5, .n_prony = 0};
+static const char *BACKENDS[] = {"gsl", "ceres"};
+
+static deap_record *synth(deap_mode mode, double lmax, size_t n, double noise, unsigned long seed) {
+  deap_synth_options o = deap_synth_default_options();
+  o.mode = mode;
+  o.stretch_max = lmax;
+  o.n_points = n;
+  o.noise_rel = noise;
+  o.seed = seed;
+  deap_record *rec = NULL;
+  deap_error err;
+  int rc = deap_synth(&TRUTH, &o, &rec, &err);
+  if (rc) fail_msg("synth: %s", err.message);
+  return rec;
+}
+
+static void test_noise_free_recovery_every_mode_both_backends(void **state) {
+  (void)state;
+  const double lmax[DEAP_N_MODES] = {5.0, 3.5, 4.5};
+  for (int m = 0; m < DEAP_N_MODES; m++) {
+    deap_record *rec = synth((deap_mode)m, lmax[m], 300, 0, 0);
+    for (size_t b = 0; b < 2; b++) {
+      deap_fit_options fo = deap_fit_default_options();
+      fo.backend = BACKENDS[b];
+      deap_params *p = malloc(sizeof *p);
+      deap_error err;
+      const deap_record *rs[1] = {rec};
+      int rc = deap_fit(rs, 1, &fo, p, &err);
+      if (rc) fail_msg("%s/%s: %s", deap_mode_get((deap_mode)m)->name, BACKENDS[b], err.message);
+      assert_true(p->converged);
+      char what[64];
+      snprintf(what, sizeof what, "%s %s C10", BACKENDS[b], deap_mode_get((deap_mode)m)->name);
+      TU_ASSERT_REL(p->material.C10, TRUTH.C10, 1e-9, what);
+      what[strlen(what) - 2] = '2';
+      TU_ASSERT_REL(p->material.C20, TRUTH.C20, 1e-9, what);
+      what[strlen(what) - 2] = '3';
+      TU_ASSERT_REL(p->material.C30, TRUTH.C30, 1e-9, what);
+      assert_true(p->rms_Pa < 1e-6 * fabs(p->inputs[0].peak_stress_Pa));
+      free(p);
+    }
+    deap_record_free(rec);
+  }
+}
+
+static void test_real_loading_branches_equal_qr(void **state) {
+  (void)state;
+  static const char *files[] = {"0d01_1d5.csv", "0d01_2d0.csv", "0d03_1d5_1.csv", "0d03_2d0_1.csv",
+                                "0d03_2d5.csv", "0d05_1d5_1.csv", "0d05_2d0.csv", "0d05_2d5_2.csv"};
+  char buf[1024], rel[256];
+  if (!tu_shared_data("vhb4910-zhao/uniaxial-loading-unloading", buf, sizeof buf)) {
+    skip();
+    return;
+  }
+  for (size_t f = 0; f < sizeof files / sizeof files[0]; f++) {
+    snprintf(rel, sizeof rel, "vhb4910-zhao/uniaxial-loading-unloading/%s", files[f]);
+    tu_shared_data(rel, buf, sizeof buf);
+    deap_read_options ro = deap_read_default_options();
+    ro.gauge_length_m = 0.080;
+    ro.area_m2 = 22e-6;
+    deap_record *rec = NULL;
+    deap_error err;
+    if (deap_record_read(buf, &ro, &rec, &err)) fail_msg("%s: %s", files[f], err.message);
+    const deap_record *rs[1] = {rec};
+    deap_fit_options fo = deap_fit_default_options();
+    double Cqr[3];
+    assert_int_equal(deap_fit_yeoh_linear(rs, 1, &fo, Cqr, &err), 0);
+    for (size_t b = 0; b < 2; b++) {
+      fo.backend = BACKENDS[b];
+      deap_params *p = malloc(sizeof *p);
+      if (deap_fit(rs, 1, &fo, p, &err)) fail_msg("%s %s: %s", files[f], BACKENDS[b], err.message);
+      const double C[3] = {p->material.C10, p->material.C20, p->material.C30};
+      for (int j = 0; j < 3; j++) {
+        char what[128];
+        snprintf(what, sizeof what, "%s %s C%d0 vs QR", files[f], BACKENDS[b], j + 1);
+        TU_ASSERT_REL(C[j], Cqr[j], 1e-9, what);
+      }
+      free(p);
+    }
+    deap_record_free(rec);
+  }
+}
+
+/* With known Gaussian noise, each 95% interval must cover the true value in 90-98% of 200
+ * seeded replicates (binomial sd at 95% and 200 draws: 1.5%). */
+static void test_interval_coverage(void **state) {
+  (void)state;
+  const int reps = 200;
+  int cover[3] = {0, 0, 0};
+  const double truth[3] = {TRUTH.C10, TRUTH.C20, TRUTH.C30};
+  for (int r = 0; r < reps; r++) {
+    deap_record *rec = synth(DEAP_MODE_UNIAXIAL, 5.0, 200, 0.005, 1000 + (unsigned long)r);
+    const deap_record *rs[1] = {rec};
+    deap_fit_options fo = deap_fit_default_options();
+    deap_params *p = malloc(sizeof *p);
+    deap_error err;
+    if (deap_fit(rs, 1, &fo, p, &err)) fail_msg("replicate %d: %s", r, err.message);
+    for (int j = 0; j < 3; j++)
+      if (truth[j] >= p->ci95_low[j] && truth[j] <= p->ci95_high[j]) cover[j]++;
+    free(p);
+    deap_record_free(rec);
+  }
+  for (int j = 0; j < 3; j++) {
+    double frac = (double)cover[j] / reps;
+    if (frac < 0.90 || frac > 0.98) fail_msg("C%d0 coverage %.3f outside [0.90, 0.98]", j + 1, frac);
+  }
+}
+
+/* The solver map and the analytic Jacobian agree with differences: a fit with central-difference
+ * Jacobians lands on the same optimum. */
+static void test_analytic_equals_numeric_jacobian_fit(void **state) {
+  (void)state;
+  deap_record *rec = synth(DEAP_MODE_EQUIBIAXIAL, 3.0, 150, 0.01, 7);
+  const deap_record *rs[1] = {rec};
+  deap_params *a = malloc(sizeof *a), *n = malloc(sizeof *n);
+  deap_error err;
+  deap_fit_options fo = deap_fit_default_options();
+  assert_int_equal(deap_fit(rs, 1, &fo, a, &err), 0);
+  fo.lsq.jacobian = DEAP_JAC_CENTRAL;
+  assert_int_equal(deap_fit(rs, 1, &fo, n, &err), 0);
+  TU_ASSERT_REL(n->material.C10, a->material.C10, 1e-7, "C10 numeric vs analytic");
+  TU_ASSERT_REL(n->material.C20, a->material.C20, 1e-6, "C20 numeric vs analytic");
+  TU_ASSERT_REL(n->material.C30, a->material.C30, 1e-6, "C30 numeric vs analytic");
+  free(a);
+  free(n);
+  deap_record_free(rec);
+}
+
+/* Joint fit of two modes with range weights equals the weighted QR oracle. */
+static void test_joint_modes_weighted_equals_qr(void **state) {
+  (void)state;
+  deap_record *r1 = synth(DEAP_MODE_UNIAXIAL, 4.0, 120, 0.01, 11);
+  deap_record *r2 = synth(DEAP_MODE_PURE_SHEAR, 3.0, 80, 0.01, 12);
+  const deap_record *rs[2] = {r1, r2};
+  deap_fit_options fo = deap_fit_default_options();
+  double Cqr[3];
+  deap_error err;
+  assert_int_equal(deap_fit_yeoh_linear(rs, 2, &fo, Cqr, &err), 0);
+  deap_params *p = malloc(sizeof *p);
+  assert_int_equal(deap_fit(rs, 2, &fo, p, &err), 0);
+  TU_ASSERT_REL(p->material.C10, Cqr[0], 1e-9, "joint C10");
+  TU_ASSERT_REL(p->material.C20, Cqr[1], 1e-9, "joint C20");
+  TU_ASSERT_REL(p->material.C30, Cqr[2], 1e-9, "joint C30");
+  /* weights are 1/(stress range) of each file */
+  assert_true(fabs(p->inputs[0].weight * (p->inputs[0].peak_stress_Pa) - 1) < 0.05);
+  free(p);
+  deap_record_free(r1);
+  deap_record_free(r2);
+}
+
+/* Data that cannot separate the three constants (a tiny stretch range) are flagged, not
+ * reported as confident numbers. */
+static void test_unidentifiable_flagged(void **state) {
+  (void)state;
+  deap_record *rec = synth(DEAP_MODE_UNIAXIAL, 1.05, 50, 0.001, 3);
+  const deap_record *rs[1] = {rec};
+  deap_fit_options fo = deap_fit_default_options();
+  deap_params *p = malloc(sizeof *p);
+  deap_error err;
+  int rc = deap_fit(rs, 1, &fo, p, &err);
+  assert_true(rc == 0 || rc == DEAP_ENOCONV);
+  int flagged = 0;
+  for (size_t i = 0; i < p->n_fit_params; i++) flagged += !p->identifiable[i];
+  assert_true(flagged >= 2);
+  assert_true(strstr(p->warnings, "not identifiable") || strstr(p->warnings, "near-singular"));
+  free(p);
+  deap_record_free(rec);
+}
+
+/* Stability scan against a direct evaluation: a strongly negative C20 loses Drucker stability,
+ * and the reported stretch is where the tangent changes sign. */
+static void test_stability_scan(void **state) {
+  (void)state;
+  const double C[3] = {2e4, -800, 0};
+  deap_stability st[DEAP_N_MODES];
+  deap_stability_scan(C, 1.0, 6.0, st);
+  for (int m = 0; m < DEAP_N_MODES; m++) {
+    double l = st[m].first_unstable_stretch;
+    assert_true(isfinite(l));
+    assert_true(deap_drucker_tangent((deap_mode)m, C, l * (1 - 1e-6)) > 0);
+    assert_true(deap_drucker_tangent((deap_mode)m, C, l * (1 + 1e-6)) <= 0);
+  }
+  const double nh[3] = {2e4, 0, 0};
+  deap_stability_scan(nh, 1.0, 6.0, st);
+  for (int m = 0; m < DEAP_N_MODES; m++) assert_true(isnan(st[m].first_unstable_stretch));
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_noise_free_recovery_every_mode_both_backends),
+      cmocka_unit_test(test_real_loading_branches_equal_qr),
+      cmocka_unit_test(test_interval_coverage),
+      cmocka_unit_test(test_analytic_equals_numeric_jacobian_fit),
+      cmocka_unit_test(test_joint_modes_weighted_equals_qr),
+      cmocka_unit_test(test_unidentifiable_flagged),
+      cmocka_unit_test(test_stability_scan),
+  };
+  return cmocka_run_group_tests(tests, NULL, NULL);
+}
