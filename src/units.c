@@ -1,0 +1,201 @@
+/* Column roles and units of test files: the name tables the CSV reader matches headers with. */
+#include "record_internal.h"
+#include "internal.h"
+
+#include <ctype.h>
+#include <string.h>
+
+/* Header names per role. English entries are compared case-insensitively after collapsing
+ * spaces, '_' and '-' to one space; the Chinese ones are the Zhao machine export
+ * (时间, 位移, 力 = time, displacement, force) plus stress/strain. */
+static const struct {
+  const char *name;
+  deap_role role;
+} role_names[] = {
+    {"time", DEAP_ROLE_TIME},
+    {"t", DEAP_ROLE_TIME},
+    {"elapsed time", DEAP_ROLE_TIME},
+    {"test time", DEAP_ROLE_TIME},
+    {"\xe6\x97\xb6\xe9\x97\xb4", DEAP_ROLE_TIME}, /* 时间 */
+    {"stretch", DEAP_ROLE_STRETCH},
+    {"lambda", DEAP_ROLE_STRETCH},
+    {"\xce\xbb", DEAP_ROLE_STRETCH}, /* λ */
+    {"stretch ratio", DEAP_ROLE_STRETCH},
+    {"strain", DEAP_ROLE_STRAIN},
+    {"engineering strain", DEAP_ROLE_STRAIN},
+    {"nominal strain", DEAP_ROLE_STRAIN},
+    {"epsilon", DEAP_ROLE_STRAIN},
+    {"\xce\xb5", DEAP_ROLE_STRAIN},             /* ε */
+    {"\xe5\xba\x94\xe5\x8f\x98", DEAP_ROLE_STRAIN}, /* 应变 */
+    {"displacement", DEAP_ROLE_DISPLACEMENT},
+    {"crosshead displacement", DEAP_ROLE_DISPLACEMENT},
+    {"extension", DEAP_ROLE_DISPLACEMENT},
+    {"elongation", DEAP_ROLE_DISPLACEMENT},
+    {"\xe4\xbd\x8d\xe7\xa7\xbb", DEAP_ROLE_DISPLACEMENT}, /* 位移 */
+    {"stress", DEAP_ROLE_STRESS},
+    {"nominal stress", DEAP_ROLE_STRESS},
+    {"engineering stress", DEAP_ROLE_STRESS},
+    {"\xe5\xba\x94\xe5\x8a\x9b", DEAP_ROLE_STRESS}, /* 应力 */
+    {"force", DEAP_ROLE_FORCE},
+    {"load", DEAP_ROLE_FORCE},
+    {"standard force", DEAP_ROLE_FORCE},
+    {"\xe5\x8a\x9b", DEAP_ROLE_FORCE}, /* 力 */
+};
+
+static const struct {
+  const char *word;
+  deap_role role;
+} role_keywords[] = {
+    {"time", DEAP_ROLE_TIME},     {"stretch", DEAP_ROLE_STRETCH},
+    {"strain", DEAP_ROLE_STRAIN}, {"displacement", DEAP_ROLE_DISPLACEMENT},
+    {"stress", DEAP_ROLE_STRESS}, {"force", DEAP_ROLE_FORCE},
+    {"skip", DEAP_ROLE_SKIP},
+};
+
+/* SI factors are exact decimal powers (or 60 s per minute). */
+static const deap_unit units[] = {
+    {"s", DEAP_DIM_TIME, 1, 1},
+    {"sec", DEAP_DIM_TIME, 1, 1},
+    {"ms", DEAP_DIM_TIME, 1, 1e3},
+    {"min", DEAP_DIM_TIME, 60, 1},
+    {"m", DEAP_DIM_LENGTH, 1, 1},
+    {"cm", DEAP_DIM_LENGTH, 1, 1e2},
+    {"mm", DEAP_DIM_LENGTH, 1, 1e3},
+    {"um", DEAP_DIM_LENGTH, 1, 1e6},
+    {"\xc2\xb5m", DEAP_DIM_LENGTH, 1, 1e6}, /* µm, micro sign */
+    {"\xce\xbcm", DEAP_DIM_LENGTH, 1, 1e6}, /* μm, Greek mu */
+    {"N", DEAP_DIM_FORCE, 1, 1},
+    {"kN", DEAP_DIM_FORCE, 1e3, 1},
+    {"mN", DEAP_DIM_FORCE, 1, 1e3},
+    {"Pa", DEAP_DIM_PRESSURE, 1, 1},
+    {"kPa", DEAP_DIM_PRESSURE, 1e3, 1},
+    {"MPa", DEAP_DIM_PRESSURE, 1e6, 1},
+    {"N/m^2", DEAP_DIM_PRESSURE, 1, 1},
+    {"N/m2", DEAP_DIM_PRESSURE, 1, 1},
+    {"N/mm^2", DEAP_DIM_PRESSURE, 1e6, 1},
+    {"N/mm2", DEAP_DIM_PRESSURE, 1e6, 1},
+    {"N/mm\xc2\xb2", DEAP_DIM_PRESSURE, 1e6, 1}, /* N/mm² */
+    {"", DEAP_DIM_RATIO, 1, 1},
+    {"-", DEAP_DIM_RATIO, 1, 1},
+    {"1", DEAP_DIM_RATIO, 1, 1},
+    {"mm/mm", DEAP_DIM_RATIO, 1, 1},
+    {"m/m", DEAP_DIM_RATIO, 1, 1},
+    {"%", DEAP_DIM_RATIO, 1, 1e2},
+};
+
+/* Lower-case ASCII, runs of space/'_'/'-' to one space, trimmed. */
+static void normalise(const char *in, char *out, size_t n) {
+  size_t w = 0;
+  int pending_space = 0;
+  for (const unsigned char *p = (const unsigned char *)in; *p && w + 2 < n; ++p) {
+    if (*p == ' ' || *p == '_' || *p == '-' || *p == '\t') {
+      pending_space = w > 0;
+      continue;
+    }
+    if (pending_space) out[w++] = ' ';
+    pending_space = 0;
+    out[w++] = (char)(*p < 0x80 ? tolower(*p) : *p);
+  }
+  out[w] = '\0';
+}
+
+deap_role deap_role_from_name(const char *name) {
+  char norm[128];
+  normalise(name ? name : "", norm, sizeof norm);
+  for (size_t i = 0; i < sizeof role_names / sizeof role_names[0]; ++i)
+    if (strcmp(norm, role_names[i].name) == 0) return role_names[i].role;
+  return DEAP_ROLE_NONE;
+}
+
+int deap_role_from_keyword(const char *word) {
+  char norm[64];
+  normalise(word ? word : "", norm, sizeof norm);
+  for (size_t i = 0; i < sizeof role_keywords / sizeof role_keywords[0]; ++i)
+    if (strcmp(norm, role_keywords[i].word) == 0) return (int)role_keywords[i].role;
+  return -1;
+}
+
+const char *deap_role_name(deap_role role) {
+  switch (role) {
+  case DEAP_ROLE_SKIP: return "skip";
+  case DEAP_ROLE_TIME: return "time";
+  case DEAP_ROLE_STRETCH: return "stretch";
+  case DEAP_ROLE_STRAIN: return "strain";
+  case DEAP_ROLE_DISPLACEMENT: return "displacement";
+  case DEAP_ROLE_STRESS: return "stress";
+  case DEAP_ROLE_FORCE: return "force";
+  default: return "unknown";
+  }
+}
+
+deap_dim deap_role_dim(deap_role role) {
+  switch (role) {
+  case DEAP_ROLE_TIME: return DEAP_DIM_TIME;
+  case DEAP_ROLE_DISPLACEMENT: return DEAP_DIM_LENGTH;
+  case DEAP_ROLE_FORCE: return DEAP_DIM_FORCE;
+  case DEAP_ROLE_STRESS: return DEAP_DIM_PRESSURE;
+  default: return DEAP_DIM_RATIO;
+  }
+}
+
+deap_role deap_role_from_unit(const deap_unit *unit) {
+  if (!unit) return DEAP_ROLE_NONE;
+  switch (unit->dim) {
+  case DEAP_DIM_TIME: return DEAP_ROLE_TIME;
+  case DEAP_DIM_LENGTH: return DEAP_ROLE_DISPLACEMENT;
+  case DEAP_DIM_FORCE: return DEAP_ROLE_FORCE;
+  case DEAP_DIM_PRESSURE: return DEAP_ROLE_STRESS;
+  case DEAP_DIM_RATIO: return strcmp(unit->name, "%") == 0 ? DEAP_ROLE_STRAIN : DEAP_ROLE_NONE;
+  }
+  return DEAP_ROLE_NONE;
+}
+
+const deap_unit *deap_unit_find(const char *text) {
+  if (!text) text = "";
+  while (*text == ' ') ++text;
+  size_t len = strlen(text);
+  while (len > 0 && text[len - 1] == ' ') --len;
+  for (size_t i = 0; i < sizeof units / sizeof units[0]; ++i)
+    if (strlen(units[i].name) == len && memcmp(units[i].name, text, len) == 0) return &units[i];
+  return NULL;
+}
+
+const char *deap_role_units_hint(deap_role role) {
+  switch (role) {
+  case DEAP_ROLE_TIME: return "s, ms, min";
+  case DEAP_ROLE_DISPLACEMENT: return "mm, m, cm, um";
+  case DEAP_ROLE_FORCE: return "N, kN, mN";
+  case DEAP_ROLE_STRESS: return "Pa, kPa, MPa, N/mm^2";
+  case DEAP_ROLE_STRAIN: return "- or 1 (fraction), %";
+  case DEAP_ROLE_STRETCH: return "- or 1 (dimensionless)";
+  default: return "s, mm, N, Pa, kPa, MPa, %";
+  }
+}
+
+static void copy_trimmed(const char *s, size_t len, char *out, size_t n) {
+  while (len > 0 && (*s == ' ' || *s == '\t')) ++s, --len;
+  while (len > 0 && (s[len - 1] == ' ' || s[len - 1] == '\t')) --len;
+  if (n == 0) return;
+  if (len >= n) len = n - 1;
+  memcpy(out, s, len);
+  out[len] = '\0';
+}
+
+int deap_split_name_unit(const char *text, char *name, size_t nn, char *unit, size_t nu) {
+  if (!text) text = "";
+  size_t len = strlen(text);
+  while (len > 0 && (text[len - 1] == ' ' || text[len - 1] == '\t')) --len;
+  if (len >= 2 && (text[len - 1] == ']' || text[len - 1] == ')')) {
+    char open = text[len - 1] == ']' ? '[' : '(';
+    for (size_t i = len - 1; i-- > 0;) {
+      if (text[i] == open) {
+        copy_trimmed(text, i, name, nn);
+        copy_trimmed(text + i + 1, len - i - 2, unit, nu);
+        return 1;
+      }
+    }
+  }
+  copy_trimmed(text, len, name, nn);
+  if (nu) unit[0] = '\0';
+  return 0;
+}
