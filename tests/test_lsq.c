@@ -1,0 +1,746 @@
+/* Nonlinear least squares through both backends, against independent oracles: a QR solve of
+ * a linear problem, NIST StRD Misra1a certified values, exact-data problems with known minima
+ * (exponential decay, Rosenbrock, Box 3-D, Powell singular), an independent (J^T J)^-1, the
+ * constrained optimum from a reduced linear solve; error paths; and a silence check. */
+#define _POSIX_C_SOURCE 200809L
+#include "testutil.h"
+#include "deapfit/lsq.h"
+
+#include <gsl/gsl_linalg.h>
+#include <gsl/gsl_matrix.h>
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+#include <unistd.h>
+
+/* Every way a problem is solved here: both backends, GSL with and without geodesic
+ * acceleration. */
+typedef struct variant {
+  const char *backend;
+  int geodesic;
+  const char *label;
+} variant;
+static const variant variants[] = {
+    {"gsl", 0, "gsl lm"}, {"gsl", 1, "gsl lmaccel"}, {"ceres", 0, "ceres"}};
+#define N_VARIANTS (sizeof variants / sizeof variants[0])
+
+static deap_lsq_options variant_options(const variant *v) {
+  deap_lsq_options opt = deap_lsq_default_options();
+  opt.geodesic = v->geodesic;
+  return opt;
+}
+
+static void solve_ok(const variant *v, const deap_lsq_problem *pb, deap_lsq_options opt,
+                     double *x, deap_lsq_summary *s) {
+  deap_error err;
+  deap_error_clear(&err);
+  opt.geodesic = v->geodesic;
+  int rc = deap_lsq_solve(v->backend, pb, &opt, x, s, &err);
+  if (rc) fail_msg("%s: status %d: %s", v->label, rc, err.message);
+}
+
+/* ---- linear problem r = A x - y ------------------------------------------------------- */
+
+typedef struct linear_data {
+  size_t n, p;
+  const double *A; /* n x p row-major */
+  const double *y;
+} linear_data;
+
+static int linear_residual(const double *x, double *r, void *ud) {
+  const linear_data *d = ud;
+  for (size_t i = 0; i < d->n; i++) {
+    double s = -d->y[i];
+    for (size_t j = 0; j < d->p; j++) s += d->A[i * d->p + j] * x[j];
+    r[i] = s;
+  }
+  return 0;
+}
+
+static int linear_jacobian(const double *x, double *r, double *J, void *ud) {
+  const linear_data *d = ud;
+  if (r) linear_residual(x, r, ud);
+  memcpy(J, d->A, d->n * d->p * sizeof *J);
+  return 0;
+}
+
+/* Deterministic, irregular "noise" in [-1, 1]. */
+static double wobble(size_t i) { return sin(1.7 * (double)i + 0.3) * cos(0.37 * (double)(i * i)); }
+
+#define LIN_N 60
+#define LIN_P 4
+static void make_linear(double *A, double *y) {
+  for (size_t i = 0; i < LIN_N; i++) {
+    double t = -1.0 + 2.0 * (double)i / (LIN_N - 1);
+    A[i * LIN_P + 0] = 1.0;
+    A[i * LIN_P + 1] = t;
+    A[i * LIN_P + 2] = exp(t);
+    A[i * LIN_P + 3] = 1.0 / (2.0 + t);
+    y[i] = 3.0 - 2.0 * t + 0.5 * exp(t) + 4.0 / (2.0 + t) + 0.05 * wobble(i);
+  }
+}
+
+/* Oracle: Householder QR least squares (GSL linalg, not multifit_nlinear). */
+static void qr_oracle(const double *A, const double *y, size_t n, size_t p, double *x) {
+  gsl_matrix *QR = gsl_matrix_alloc(n, p);
+  gsl_vector *tau = gsl_vector_alloc(p), *b = gsl_vector_alloc(n), *res = gsl_vector_alloc(n);
+  gsl_vector_view xv = gsl_vector_view_array(x, p);
+  memcpy(QR->data, A, n * p * sizeof(double));
+  memcpy(b->data, y, n * sizeof(double));
+  assert_int_equal(gsl_linalg_QR_decomp(QR, tau), 0);
+  assert_int_equal(gsl_linalg_QR_lssolve(QR, tau, b, &xv.vector, res), 0);
+  gsl_matrix_free(QR);
+  gsl_vector_free(tau);
+  gsl_vector_free(b);
+  gsl_vector_free(res);
+}
+
+static void test_linear_matches_qr(void **state) {
+  (void)state;
+  double A[LIN_N * LIN_P], y[LIN_N], x_ref[LIN_P];
+  make_linear(A, y);
+  qr_oracle(A, y, LIN_N, LIN_P, x_ref);
+  linear_data d = {LIN_N, LIN_P, A, y};
+  deap_lsq_problem pb = {.n_residuals = LIN_N, .n_params = LIN_P, .residual = linear_residual,
+                         .jacobian = linear_jacobian, .user_data = &d};
+  double r[LIN_N];
+  linear_residual(x_ref, r, &d);
+  double cost_ref = 0;
+  for (size_t i = 0; i < LIN_N; i++) cost_ref += 0.5 * r[i] * r[i];
+  for (size_t k = 0; k < N_VARIANTS; k++) {
+    double x[LIN_P] = {0, 0, 0, 0};
+    deap_lsq_summary s;
+    solve_ok(&variants[k], &pb, variant_options(&variants[k]), x, &s);
+    for (size_t j = 0; j < LIN_P; j++)
+      if (!(tu_relerr(x[j], x_ref[j]) <= 1e-10))
+        fail_msg("%s: x[%zu] = %.17g, QR %.17g (%d iterations, %s)", variants[k].label, j, x[j],
+                 x_ref[j], s.iterations, s.termination);
+    TU_ASSERT_REL(s.final_cost, cost_ref, 1e-10, "final cost");
+    assert_true(s.converged);
+    assert_true(s.initial_cost > s.final_cost);
+    assert_true(s.iterations >= 1);
+    assert_true(s.n_residual_evals >= 1 && s.n_jacobian_evals >= 1);
+    assert_true(s.termination[0] != '\0');
+  }
+}
+
+/* ---- exponential decay y = a exp(-b t) + c ------------------------------------------- */
+
+typedef struct curve_data {
+  size_t n;
+  const double *t, *y;
+  int calls, fail_at;      /* fail_at > 0: the fail_at-th callback call returns 7 */
+  int nan_residuals;       /* nonzero: residuals are NaN */
+} curve_data;
+
+static int count_call(curve_data *d) {
+  d->calls++;
+  return d->fail_at > 0 && d->calls >= d->fail_at ? 7 : 0;
+}
+
+static int decay_residual(const double *x, double *r, void *ud) {
+  curve_data *d = ud;
+  if (count_call(d)) return 7;
+  for (size_t i = 0; i < d->n; i++)
+    r[i] = d->nan_residuals ? NAN : x[0] * exp(-x[1] * d->t[i]) + x[2] - d->y[i];
+  return 0;
+}
+
+static int decay_jacobian(const double *x, double *r, double *J, void *ud) {
+  curve_data *d = ud;
+  if (count_call(d)) return 7;
+  for (size_t i = 0; i < d->n; i++) {
+    double e = exp(-x[1] * d->t[i]);
+    if (r) r[i] = d->nan_residuals ? NAN : x[0] * e + x[2] - d->y[i];
+    J[i * 3 + 0] = e;
+    J[i * 3 + 1] = -x[0] * d->t[i] * e;
+    J[i * 3 + 2] = 1.0;
+  }
+  return 0;
+}
+
+#define DEC_N 40
+static const double decay_true[3] = {2.5, 1.3, 0.5};
+
+/* noise = 0: exact data; otherwise deterministic wobble of that amplitude. */
+static void make_decay(double *t, double *y, double noise) {
+  for (size_t i = 0; i < DEC_N; i++) {
+    t[i] = 5.0 * (double)i / (DEC_N - 1);
+    y[i] = decay_true[0] * exp(-decay_true[1] * t[i]) + decay_true[2] + noise * wobble(i);
+  }
+}
+
+static deap_lsq_problem decay_problem(curve_data *d) {
+  return (deap_lsq_problem){.n_residuals = d->n, .n_params = 3, .residual = decay_residual,
+                            .jacobian = decay_jacobian, .user_data = d};
+}
+
+static void test_decay_exact(void **state) {
+  (void)state;
+  double t[DEC_N], y[DEC_N];
+  make_decay(t, y, 0.0);
+  curve_data d = {.n = DEC_N, .t = t, .y = y};
+  deap_lsq_problem pb = decay_problem(&d);
+  for (size_t k = 0; k < N_VARIANTS; k++) {
+    double x[3] = {1.0, 0.5, 0.0};
+    deap_lsq_summary s;
+    solve_ok(&variants[k], &pb, variant_options(&variants[k]), x, &s);
+    for (int j = 0; j < 3; j++) TU_ASSERT_REL(x[j], decay_true[j], 1e-10, variants[k].label);
+    assert_true(s.final_cost < 1e-20);
+  }
+}
+
+/* ---- NIST StRD Misra1a (lower difficulty): y = b1 (1 - exp(-b2 x)) --------------------- */
+/* Data and certified values from https://www.itl.nist.gov/div898/strd/nls/data/misra1a.shtml */
+static const double misra_x[14] = {77.6,  114.9, 141.1, 190.8, 239.9, 289.0, 332.8,
+                                   378.4, 434.8, 477.3, 536.8, 593.1, 689.1, 760.0};
+static const double misra_y[14] = {10.07, 14.73, 17.94, 23.93, 29.61, 35.18, 40.02,
+                                   44.82, 50.76, 55.05, 61.01, 66.40, 75.47, 81.78};
+static const double misra_b[2] = {2.3894212918e+02, 5.5015643181e-04};
+static const double misra_rss = 1.2455138894e-01;
+
+static int misra_residual(const double *b, double *r, void *ud) {
+  (void)ud;
+  for (size_t i = 0; i < 14; i++) r[i] = b[0] * (1.0 - exp(-b[1] * misra_x[i])) - misra_y[i];
+  return 0;
+}
+
+static int misra_jacobian(const double *b, double *r, double *J, void *ud) {
+  if (r) misra_residual(b, r, ud);
+  for (size_t i = 0; i < 14; i++) {
+    double e = exp(-b[1] * misra_x[i]);
+    J[i * 2 + 0] = 1.0 - e;
+    J[i * 2 + 1] = b[0] * misra_x[i] * e;
+  }
+  return 0;
+}
+
+static void test_nist_misra1a(void **state) {
+  (void)state;
+  deap_lsq_problem pb = {.n_residuals = 14, .n_params = 2, .residual = misra_residual,
+                         .jacobian = misra_jacobian};
+  /* Both NIST starting points. */
+  const double starts[2][2] = {{500.0, 1e-4}, {250.0, 5e-4}};
+  for (size_t k = 0; k < N_VARIANTS; k++)
+    for (int st = 0; st < 2; st++) {
+      double b[2] = {starts[st][0], starts[st][1]};
+      deap_lsq_summary s;
+      solve_ok(&variants[k], &pb, variant_options(&variants[k]), b, &s);
+      /* certified values carry 11 significant digits */
+      TU_ASSERT_REL(b[0], misra_b[0], 1e-9, variants[k].label);
+      TU_ASSERT_REL(b[1], misra_b[1], 1e-9, variants[k].label);
+      TU_ASSERT_REL(2.0 * s.final_cost, misra_rss, 1e-9, "residual sum of squares");
+    }
+}
+
+/* ---- Moré-Garbow-Hillstrom: Rosenbrock (1), Box 3-D (12), Powell singular (13) --------- */
+
+static int rosen_residual(const double *x, double *r, void *ud) {
+  (void)ud;
+  r[0] = 10.0 * (x[1] - x[0] * x[0]);
+  r[1] = 1.0 - x[0];
+  return 0;
+}
+
+static int rosen_jacobian(const double *x, double *r, double *J, void *ud) {
+  if (r) rosen_residual(x, r, ud);
+  J[0] = -20.0 * x[0];
+  J[1] = 10.0;
+  J[2] = -1.0;
+  J[3] = 0.0;
+  return 0;
+}
+
+#define BOX_M 10
+static int box_residual(const double *x, double *r, void *ud) {
+  (void)ud;
+  for (int i = 0; i < BOX_M; i++) {
+    double t = 0.1 * (i + 1);
+    r[i] = exp(-t * x[0]) - exp(-t * x[1]) - x[2] * (exp(-t) - exp(-10.0 * t));
+  }
+  return 0;
+}
+
+static int box_jacobian(const double *x, double *r, double *J, void *ud) {
+  if (r) box_residual(x, r, ud);
+  for (int i = 0; i < BOX_M; i++) {
+    double t = 0.1 * (i + 1);
+    J[i * 3 + 0] = -t * exp(-t * x[0]);
+    J[i * 3 + 1] = t * exp(-t * x[1]);
+    J[i * 3 + 2] = -(exp(-t) - exp(-10.0 * t));
+  }
+  return 0;
+}
+
+static int powell_residual(const double *x, double *r, void *ud) {
+  (void)ud;
+  r[0] = x[0] + 10.0 * x[1];
+  r[1] = sqrt(5.0) * (x[2] - x[3]);
+  r[2] = (x[1] - 2.0 * x[2]) * (x[1] - 2.0 * x[2]);
+  r[3] = sqrt(10.0) * (x[0] - x[3]) * (x[0] - x[3]);
+  return 0;
+}
+
+static int powell_jacobian(const double *x, double *r, double *J, void *ud) {
+  if (r) powell_residual(x, r, ud);
+  memset(J, 0, 16 * sizeof *J);
+  J[0 * 4 + 0] = 1.0;
+  J[0 * 4 + 1] = 10.0;
+  J[1 * 4 + 2] = sqrt(5.0);
+  J[1 * 4 + 3] = -sqrt(5.0);
+  J[2 * 4 + 1] = 2.0 * (x[1] - 2.0 * x[2]);
+  J[2 * 4 + 2] = -4.0 * (x[1] - 2.0 * x[2]);
+  J[3 * 4 + 0] = 2.0 * sqrt(10.0) * (x[0] - x[3]);
+  J[3 * 4 + 3] = -2.0 * sqrt(10.0) * (x[0] - x[3]);
+  return 0;
+}
+
+static void test_mgh_problems(void **state) {
+  (void)state;
+  deap_lsq_problem rosen = {.n_residuals = 2, .n_params = 2, .residual = rosen_residual,
+                            .jacobian = rosen_jacobian};
+  deap_lsq_problem box = {.n_residuals = BOX_M, .n_params = 3, .residual = box_residual,
+                          .jacobian = box_jacobian};
+  deap_lsq_problem powell = {.n_residuals = 4, .n_params = 4, .residual = powell_residual,
+                             .jacobian = powell_jacobian};
+  for (size_t k = 0; k < N_VARIANTS; k++) {
+    const variant *v = &variants[k];
+    deap_lsq_summary s;
+    double xr[2] = {-1.2, 1.0};
+    solve_ok(v, &rosen, variant_options(v), xr, &s);
+    TU_ASSERT_REL(xr[0], 1.0, 1e-10, "Rosenbrock x1");
+    TU_ASSERT_REL(xr[1], 1.0, 1e-10, "Rosenbrock x2");
+    if (!(s.final_cost < 1e-20)) fail_msg("%s: Rosenbrock cost %g (%s)", v->label, s.final_cost, s.termination);
+    TU_ASSERT_REL(s.initial_cost, 0.5 * (4.4 * 4.4 + 2.2 * 2.2) * 1.0, 1e-14, "Rosenbrock f0");
+
+    double xb[3] = {0.0, 10.0, 20.0};
+    solve_ok(v, &box, variant_options(v), xb, &s);
+    TU_ASSERT_REL(xb[0], 1.0, 1e-8, "Box 3-D x1");
+    TU_ASSERT_REL(xb[1], 10.0, 1e-8, "Box 3-D x2");
+    TU_ASSERT_REL(xb[2], 1.0, 1e-8, "Box 3-D x3");
+    assert_true(s.final_cost < 1e-20);
+
+    /* Singular Jacobian at the minimum x = 0: convergence is only linear there. */
+    double xp[4] = {3.0, -1.0, 0.0, 1.0};
+    deap_lsq_options opt = variant_options(v);
+    opt.max_iterations = 1000;
+    solve_ok(v, &powell, opt, xp, &s);
+    for (int j = 0; j < 4; j++)
+      if (!(fabs(xp[j]) < 1e-4)) fail_msg("%s: Powell x[%d] = %g", v->label, j, xp[j]);
+    /* ||r|| < 1.5e-9 */
+    if (!(s.final_cost < 1e-18)) fail_msg("%s: Powell cost %g", v->label, s.final_cost);
+  }
+}
+
+/* ---- analytic, forward and central Jacobians reach the same optimum ------------------- */
+
+static void test_jacobian_kinds_agree(void **state) {
+  (void)state;
+  double t[DEC_N], y[DEC_N];
+  make_decay(t, y, 0.02);
+  curve_data d = {.n = DEC_N, .t = t, .y = y};
+  deap_lsq_problem pb = decay_problem(&d);
+  deap_lsq_problem no_jac = pb;
+  no_jac.jacobian = NULL;
+  for (size_t k = 0; k < N_VARIANTS; k++) {
+    const variant *v = &variants[k];
+    double ref[3] = {1.0, 0.5, 0.0};
+    deap_lsq_summary s;
+    solve_ok(v, &pb, variant_options(v), ref, &s);
+    const deap_jacobian_kind kinds[2] = {DEAP_JAC_FORWARD, DEAP_JAC_CENTRAL};
+    const double tol[2] = {1e-6, 1e-8};
+    for (int m = 0; m < 2; m++) {
+      double x[3] = {1.0, 0.5, 0.0};
+      deap_lsq_options opt = variant_options(v);
+      opt.jacobian = kinds[m];
+      solve_ok(v, &pb, opt, x, &s);
+      for (int j = 0; j < 3; j++) TU_ASSERT_REL(x[j], ref[j], tol[m], v->label);
+    }
+    /* No Jacobian callback: the analytic request falls back to forward differences. */
+    double x[3] = {1.0, 0.5, 0.0};
+    solve_ok(v, &no_jac, variant_options(v), x, &s);
+    for (int j = 0; j < 3; j++) TU_ASSERT_REL(x[j], ref[j], 1e-6, "no jacobian callback");
+  }
+}
+
+/* ---- bounds ---------------------------------------------------------------------------- */
+
+static void test_bounds(void **state) {
+  (void)state;
+  double t[DEC_N], y[DEC_N];
+  make_decay(t, y, 0.02);
+  curve_data d = {.n = DEC_N, .t = t, .y = y};
+  deap_lsq_problem pb = decay_problem(&d);
+  /* The unconstrained rate is about 1.3; cap it at 1.0. */
+  const double lower[3] = {-INFINITY, 0.0, -INFINITY};
+  const double upper[3] = {INFINITY, 1.0, INFINITY};
+  pb.lower = lower;
+  pb.upper = upper;
+
+  /* Oracle: with b on its bound, a and c solve a linear least-squares problem. */
+  const double b = 1.0;
+  double A[DEC_N * 2], ac[2];
+  for (size_t i = 0; i < DEC_N; i++) {
+    A[i * 2 + 0] = exp(-b * t[i]);
+    A[i * 2 + 1] = 1.0;
+  }
+  qr_oracle(A, y, DEC_N, 2, ac);
+
+  const deap_jacobian_kind kinds[3] = {DEAP_JAC_ANALYTIC, DEAP_JAC_FORWARD, DEAP_JAC_CENTRAL};
+  for (int m = 0; m < 3; m++) {
+    double x[3] = {1.0, 0.5, 0.0};
+    deap_lsq_options opt = deap_lsq_default_options();
+    opt.jacobian = kinds[m];
+    deap_lsq_summary s;
+    solve_ok(&variants[2], &pb, opt, x, &s);
+    TU_ASSERT_REL(x[1], 1.0, 1e-12, "b on its upper bound");
+    if (!(tu_relerr(x[0], ac[0]) <= 1e-9)) fail_msg("kind %d: a = %.17g, oracle %.17g (%d iterations, %s)", m, x[0], ac[0], s.iterations, s.termination);
+    const double tol = kinds[m] == DEAP_JAC_FORWARD ? 1e-6 : 1e-9;
+    TU_ASSERT_REL(x[0], ac[0], tol, "a with b on the bound");
+    TU_ASSERT_REL(x[2], ac[1], tol, "c with b on the bound");
+  }
+
+  /* gsl has no bounds: refused, x untouched. */
+  double x[3] = {1.0, 0.5, 0.0};
+  deap_error err;
+  deap_lsq_summary s;
+  assert_int_equal(deap_lsq_solve("gsl", &pb, NULL, x, &s, &err), DEAP_EINVAL);
+  assert_non_null(strstr(err.message, "bounds"));
+  assert_true(x[0] == 1.0 && x[1] == 0.5 && x[2] == 0.0);
+  pb.lower = NULL;
+  assert_int_equal(deap_lsq_solve("gsl", &pb, NULL, x, &s, &err), DEAP_EINVAL);
+  assert_false(deap_lsq_backend_find("gsl")->supports_bounds);
+  assert_true(deap_lsq_backend_find("ceres")->supports_bounds);
+}
+
+/* ---- covariance ------------------------------------------------------------------------ */
+
+/* Oracle: (J^T J)^-1 by Cholesky, J from the analytic callback at x. */
+static void jtj_inverse(const deap_lsq_problem *pb, const double *x, double *cov) {
+  const size_t n = pb->n_residuals, p = pb->n_params;
+  gsl_matrix *J = gsl_matrix_alloc(n, p), *JTJ = gsl_matrix_calloc(p, p);
+  assert_int_equal(pb->jacobian(x, NULL, J->data, pb->user_data), 0);
+  for (size_t a = 0; a < p; a++)
+    for (size_t b = 0; b < p; b++) {
+      double s = 0;
+      for (size_t i = 0; i < n; i++) s += gsl_matrix_get(J, i, a) * gsl_matrix_get(J, i, b);
+      gsl_matrix_set(JTJ, a, b, s);
+    }
+  assert_int_equal(gsl_linalg_cholesky_decomp1(JTJ), 0);
+  assert_int_equal(gsl_linalg_cholesky_invert(JTJ), 0);
+  memcpy(cov, JTJ->data, p * p * sizeof *cov);
+  gsl_matrix_free(J);
+  gsl_matrix_free(JTJ);
+}
+
+static void test_covariance(void **state) {
+  (void)state;
+  double t[DEC_N], y[DEC_N];
+  make_decay(t, y, 0.02);
+  curve_data d = {.n = DEC_N, .t = t, .y = y};
+  deap_lsq_problem pb = decay_problem(&d);
+  double cov_first[9];
+  for (size_t k = 0; k < N_VARIANTS; k++) {
+    const variant *v = &variants[k];
+    double x[3] = {1.0, 0.5, 0.0}, cov[9];
+    deap_lsq_options opt = variant_options(v);
+    opt.compute_covariance = 1;
+    deap_lsq_summary s;
+    solve_ok(v, &pb, opt, x, &s);
+    assert_true(s.covariance_ok);
+    jtj_inverse(&pb, x, cov);
+    for (int i = 0; i < 9; i++) {
+      /* off-diagonal entries are compared relative to the diagonal scale */
+      double scale = sqrt(cov[(i / 3) * 4] * cov[(i % 3) * 4]);
+      if (!(fabs(s.covariance[i] - cov[i]) <= 1e-9 * scale))
+        fail_msg("%s: covariance[%d] = %.17g, oracle %.17g", v->label, i, s.covariance[i],
+                 cov[i]);
+      if (k == 0) cov_first[i] = s.covariance[i];
+      else if (!(fabs(s.covariance[i] - cov_first[i]) <= 1e-8 * scale))
+        fail_msg("%s vs gsl: covariance[%d] %.17g vs %.17g", v->label, i, s.covariance[i],
+                 cov_first[i]);
+    }
+    /* not requested: not computed */
+    opt.compute_covariance = 0;
+    solve_ok(v, &pb, opt, x, &s);
+    assert_false(s.covariance_ok);
+  }
+}
+
+static void test_covariance_rank_deficient(void **state) {
+  (void)state;
+  /* Two identical columns: J^T J is singular, no covariance, but the fit itself succeeds. */
+  double A[LIN_N * 3], y[LIN_N];
+  for (size_t i = 0; i < LIN_N; i++) {
+    double t = (double)i / LIN_N;
+    A[i * 3 + 0] = 1.0;
+    A[i * 3 + 1] = t;
+    A[i * 3 + 2] = t;
+    y[i] = 1.0 + 2.0 * t + 0.01 * wobble(i);
+  }
+  linear_data d = {LIN_N, 3, A, y};
+  deap_lsq_problem pb = {.n_residuals = LIN_N, .n_params = 3, .residual = linear_residual,
+                         .jacobian = linear_jacobian, .user_data = &d};
+  for (size_t k = 0; k < N_VARIANTS; k++) {
+    double x[3] = {0, 0, 0};
+    deap_lsq_options opt = variant_options(&variants[k]);
+    opt.compute_covariance = 1;
+    deap_lsq_summary s;
+    solve_ok(&variants[k], &pb, opt, x, &s);
+    assert_false(s.covariance_ok);
+    TU_ASSERT_REL(x[1] + x[2], 2.0, 0.05, "identifiable combination");
+  }
+}
+
+/* ---- error paths ----------------------------------------------------------------------- */
+
+static void expect_fail(const char *backend, const deap_lsq_problem *pb,
+                        const deap_lsq_options *opt, int code, const char *needle) {
+  double x[3] = {1.0, 0.5, 0.0};
+  deap_error err;
+  deap_error_clear(&err);
+  deap_lsq_summary s;
+  int rc = deap_lsq_solve(backend, pb, opt, x, &s, &err);
+  if (rc != code)
+    fail_msg("%s: expected status %d, got %d (%s)", backend, code, rc, err.message);
+  assert_int_equal(err.code, code);
+  if (needle && !strstr(err.message, needle))
+    fail_msg("%s: message \"%s\" lacks \"%s\"", backend, err.message, needle);
+  /* a failed solve leaves x alone */
+  assert_true(x[0] == 1.0 && x[1] == 0.5 && x[2] == 0.0);
+}
+
+static void test_error_paths(void **state) {
+  (void)state;
+  double t[DEC_N], y[DEC_N];
+  make_decay(t, y, 0.02);
+  const char *names[2] = {"gsl", "ceres"};
+  for (int k = 0; k < 2; k++) {
+    const char *b = names[k];
+    curve_data d = {.n = DEC_N, .t = t, .y = y};
+    deap_lsq_problem pb = decay_problem(&d);
+    deap_lsq_options opt = deap_lsq_default_options();
+
+    /* callbacks that fail at once, or a few calls into the solve, analytic or numeric */
+    const int fail_at[3] = {1, 3, 6};
+    for (int f = 0; f < 3; f++)
+      for (int kind = 0; kind < 2; kind++) {
+        d.calls = 0;
+        d.fail_at = fail_at[f];
+        opt.jacobian = kind ? DEAP_JAC_CENTRAL : DEAP_JAC_ANALYTIC;
+        expect_fail(b, &pb, &opt, DEAP_ESOLVER, "callback returned 7");
+      }
+    d.fail_at = 0;
+    opt = deap_lsq_default_options();
+
+    d.nan_residuals = 1;
+    expect_fail(b, &pb, &opt, DEAP_ESOLVER, "not finite");
+    d.nan_residuals = 0;
+
+    deap_lsq_problem bad = pb;
+    bad.n_residuals = 2;
+    expect_fail(b, &bad, &opt, DEAP_EINVAL, "residuals for 3 parameters");
+    bad = pb;
+    bad.n_params = 0;
+    expect_fail(b, &bad, &opt, DEAP_EINVAL, "n_params");
+    bad.n_params = DEAP_LSQ_MAX_PARAMS + 1;
+    bad.n_residuals = 1000;
+    expect_fail(b, &bad, &opt, DEAP_EINVAL, "n_params");
+    bad = pb;
+    bad.residual = NULL;
+    expect_fail(b, &bad, &opt, DEAP_EINVAL, "residual callback");
+    expect_fail(b, NULL, &opt, DEAP_EINVAL, "no problem");
+
+    deap_lsq_options bad_opt = opt;
+    bad_opt.gtol = -1.0;
+    expect_fail(b, &pb, &bad_opt, DEAP_EINVAL, "gtol");
+    bad_opt = opt;
+    bad_opt.ftol = NAN;
+    expect_fail(b, &pb, &bad_opt, DEAP_EINVAL, "ftol");
+    bad_opt = opt;
+    bad_opt.max_iterations = -1;
+    expect_fail(b, &pb, &bad_opt, DEAP_EINVAL, "max_iterations");
+    bad_opt = opt;
+    bad_opt.jacobian = (deap_jacobian_kind)9;
+    expect_fail(b, &pb, &bad_opt, DEAP_EINVAL, "jacobian kind");
+
+    double x_nan[3] = {1.0, NAN, 0.0};
+    deap_error err;
+    assert_int_equal(deap_lsq_solve(b, &pb, NULL, x_nan, NULL, &err), DEAP_EINVAL);
+    assert_int_equal(deap_lsq_solve(b, &pb, NULL, NULL, NULL, &err), DEAP_EINVAL);
+    assert_int_equal(deap_lsq_solve(b, &pb, NULL, x_nan, NULL, NULL), DEAP_EINVAL);
+  }
+
+  /* bounds that are inconsistent, or exclude the start (ceres; gsl refuses any bounds) */
+  curve_data d = {.n = DEC_N, .t = t, .y = y};
+  deap_lsq_problem pb = decay_problem(&d);
+  const double lo[3] = {0.0, 2.0, -1.0}, hi[3] = {5.0, 1.0, 1.0};
+  pb.lower = lo;
+  pb.upper = hi;
+  expect_fail("ceres", &pb, NULL, DEAP_EINVAL, "expected lower < upper");
+  const double lo2[3] = {0.0, 0.6, -1.0}, hi2[3] = {5.0, 3.0, 1.0};
+  pb.lower = lo2;
+  pb.upper = hi2;
+  expect_fail("ceres", &pb, NULL, DEAP_EINVAL, "outside its bounds");
+
+  /* unknown backend */
+  pb.lower = pb.upper = NULL;
+  expect_fail("minpack", &pb, NULL, DEAP_EINVAL, "minpack");
+  assert_null(deap_lsq_backend_find("minpack"));
+  assert_null(deap_lsq_backend_find(NULL));
+
+  /* backend->solve validates as deap_lsq_solve does */
+  deap_lsq_problem bad = pb;
+  bad.n_residuals = 1;
+  double x[3] = {1.0, 0.5, 0.0};
+  deap_error err;
+  for (size_t i = 0; deap_lsq_backend_at(i); i++)
+    assert_int_equal(deap_lsq_backend_at(i)->solve(&bad, NULL, x, NULL, &err), DEAP_EINVAL);
+}
+
+static void test_table_and_limits(void **state) {
+  (void)state;
+  assert_string_equal(deap_lsq_backend_at(0)->name, "gsl");
+  assert_string_equal(deap_lsq_backend_at(1)->name, "ceres");
+  assert_null(deap_lsq_backend_at(2));
+  for (size_t i = 0; deap_lsq_backend_at(i); i++) {
+    assert_ptr_equal(deap_lsq_backend_find(deap_lsq_backend_at(i)->name), deap_lsq_backend_at(i));
+    assert_true(strlen(deap_lsq_backend_at(i)->summary) > 0);
+  }
+  deap_lsq_options o = deap_lsq_default_options();
+  assert_int_equal(o.max_iterations, 200);
+  assert_true(o.ftol == 1e-14 && o.xtol == 1e-14 && o.gtol == 1e-14);
+  assert_int_equal(o.jacobian, DEAP_JAC_ANALYTIC);
+
+  /* an iteration cap is a normal termination, not convergence */
+  deap_lsq_problem rosen = {.n_residuals = 2, .n_params = 2, .residual = rosen_residual,
+                            .jacobian = rosen_jacobian};
+  for (size_t k = 0; k < N_VARIANTS; k++) {
+    double x[2] = {-1.2, 1.0};
+    deap_lsq_options opt = variant_options(&variants[k]);
+    opt.max_iterations = 2;
+    deap_lsq_summary s;
+    solve_ok(&variants[k], &rosen, opt, x, &s);
+    assert_false(s.converged);
+    if (!(s.final_cost <= s.initial_cost)) fail_msg("%s: %g %g %d %s", variants[k].label, s.final_cost, s.initial_cost, s.iterations, s.termination);
+    /* zero iterations: only the cost at the start */
+    double x0[2] = {-1.2, 1.0};
+    opt.max_iterations = 0;
+    solve_ok(&variants[k], &rosen, opt, x0, &s);
+    assert_false(s.converged);
+    assert_true(x0[0] == -1.2 && x0[1] == 1.0);
+    TU_ASSERT_REL(s.final_cost, s.initial_cost, 1e-15, "cost after 0 iterations");
+  }
+  /* NULL backend name is the default (first) backend */
+  double x[2] = {-1.2, 1.0};
+  deap_lsq_summary s;
+  deap_error err;
+  assert_int_equal(deap_lsq_solve(NULL, &rosen, NULL, x, &s, &err), 0);
+  TU_ASSERT_REL(x[0], 1.0, 1e-10, "default backend");
+}
+
+/* ---- silence: a ceres solve writes nothing to fd 1 or 2 -------------------------------- */
+
+typedef struct capture {
+  int saved_out, saved_err;
+  FILE *sink;
+} capture;
+
+static void capture_begin(capture *c) {
+  fflush(stdout);
+  fflush(stderr);
+  c->sink = tmpfile();
+  assert_non_null(c->sink);
+  c->saved_out = dup(1);
+  c->saved_err = dup(2);
+  assert_true(c->saved_out >= 0 && c->saved_err >= 0);
+  assert_true(dup2(fileno(c->sink), 1) >= 0 && dup2(fileno(c->sink), 2) >= 0);
+}
+
+/* Restores the descriptors; returns the bytes written meanwhile, copied into text. */
+static long capture_end(capture *c, char *text, size_t n) {
+  fflush(stdout);
+  fflush(stderr);
+  dup2(c->saved_out, 1);
+  dup2(c->saved_err, 2);
+  close(c->saved_out);
+  close(c->saved_err);
+  fseek(c->sink, 0, SEEK_END);
+  long size = ftell(c->sink);
+  rewind(c->sink);
+  size_t got = fread(text, 1, n - 1, c->sink);
+  text[got] = '\0';
+  fclose(c->sink);
+  return size;
+}
+
+static void test_ceres_is_silent(void **state) {
+  (void)state;
+  double t[DEC_N], y[DEC_N];
+  make_decay(t, y, 0.02);
+  curve_data d = {.n = DEC_N, .t = t, .y = y};
+  deap_lsq_problem pb = decay_problem(&d);
+  double A[LIN_N * 3], yl[LIN_N];
+  for (size_t i = 0; i < LIN_N; i++) {
+    A[i * 3 + 0] = 1.0;
+    A[i * 3 + 1] = A[i * 3 + 2] = (double)i;
+    yl[i] = (double)i;
+  }
+  linear_data ld = {LIN_N, 3, A, yl};
+  deap_lsq_problem singular = {.n_residuals = LIN_N, .n_params = 3, .residual = linear_residual,
+                               .jacobian = linear_jacobian, .user_data = &ld};
+  const double upper[3] = {INFINITY, 1.0, INFINITY};
+  int rc[6];
+  deap_error err;
+  deap_lsq_summary s;
+  deap_lsq_options opt = deap_lsq_default_options();
+  opt.compute_covariance = 1;
+
+  capture c;
+  capture_begin(&c);
+  double x[3] = {1.0, 0.5, 0.0};
+  rc[0] = deap_lsq_solve("ceres", &pb, &opt, x, &s, &err);          /* ordinary, covariance */
+  double xs[3] = {0, 0, 0};
+  rc[1] = deap_lsq_solve("ceres", &singular, &opt, xs, &s, &err);   /* singular covariance */
+  d.nan_residuals = 1;
+  double xn[3] = {1.0, 0.5, 0.0};
+  rc[2] = deap_lsq_solve("ceres", &pb, &opt, xn, &s, &err);         /* NaN residuals */
+  d.nan_residuals = 0;
+  d.fail_at = 4;
+  double xf[3] = {1.0, 0.5, 0.0};
+  rc[3] = deap_lsq_solve("ceres", &pb, &opt, xf, &s, &err);         /* callback failure */
+  d.fail_at = 0;
+  pb.upper = upper;
+  double xb[3] = {1.0, 0.5, 0.0};
+  rc[4] = deap_lsq_solve("ceres", &pb, &opt, xb, &s, &err);         /* active bound */
+  opt.max_iterations = 1;
+  double xi[3] = {1.0, 0.5, 0.0};
+  rc[5] = deap_lsq_solve("ceres", &pb, &opt, xi, &s, &err);         /* iteration cap */
+  char text[512];
+  long written = capture_end(&c, text, sizeof text);
+
+  if (written != 0) fail_msg("ceres wrote %ld bytes: \"%s\"", written, text);
+  assert_int_equal(rc[0], 0);
+  assert_int_equal(rc[1], 0);
+  assert_int_equal(rc[2], DEAP_ESOLVER);
+  assert_int_equal(rc[3], DEAP_ESOLVER);
+  assert_int_equal(rc[4], 0);
+  assert_int_equal(rc[5], 0);
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_linear_matches_qr),
+      cmocka_unit_test(test_decay_exact),
+      cmocka_unit_test(test_nist_misra1a),
+      cmocka_unit_test(test_mgh_problems),
+      cmocka_unit_test(test_jacobian_kinds_agree),
+      cmocka_unit_test(test_bounds),
+      cmocka_unit_test(test_covariance),
+      cmocka_unit_test(test_covariance_rank_deficient),
+      cmocka_unit_test(test_error_paths),
+      cmocka_unit_test(test_table_and_limits),
+      cmocka_unit_test(test_ceres_is_silent),
+  };
+  return cmocka_run_group_tests(tests, NULL, NULL);
+}
