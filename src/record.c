@@ -264,6 +264,7 @@ typedef struct reader {
   column *cols;
   long col_time, col_def, col_load; /* 0-based column of each quantity, -1 if absent */
   long header_line, units_line;
+  long first_line; /* first content line: where override errors point */
   int have_header;
   size_t n, cap;
   double *time, *stretch, *stress;
@@ -374,7 +375,7 @@ static int parse_override(reader *r, long lineno) {
                                            sizeof c->ovr_unit);
     int role = deap_role_from_keyword(role_word);
     if (role < 0)
-      return deap_fail(r->err, DEAP_EINVAL, r->path, 0, (long)i + 1, NULL,
+      return deap_fail(r->err, DEAP_EINVAL, r->path, lineno, (long)i + 1, NULL,
                        "columns override entry %zu \"%s\": unknown role '%s' (expected time, "
                        "stretch, strain, displacement, stress, force or skip, with an optional "
                        "[unit])",
@@ -407,6 +408,7 @@ static int is_units_row(const reader *r) {
 
 static int header_row(reader *r, long lineno) {
   r->ncols = r->row.n;
+  r->first_line = lineno;
   if (r->ncols > DEAP_MAX_COLUMNS)
     return deap_fail(r->err, DEAP_EPARSE, r->path, lineno, 0, NULL,
                      "%zu columns; at most %d are supported", r->ncols, DEAP_MAX_COLUMNS);
@@ -470,7 +472,7 @@ static int finalize_columns(reader *r) {
     if (c->role == DEAP_ROLE_SKIP) continue;
     const char *text = NULL;
     long where = r->header_line;
-    if (c->has_ovr_unit) { text = c->ovr_unit; where = 0; }
+    if (c->has_ovr_unit) { text = c->ovr_unit; where = r->first_line; }
     else if (c->has_hdr_unit) text = c->hdr_unit;
     else if (c->has_row_unit) { text = c->row_unit; where = r->units_line; }
     if (!c->has_ovr_unit && c->has_hdr_unit && c->has_row_unit) {
@@ -576,12 +578,17 @@ static int number_error(reader *r, int status, long lineno, long c, const char *
   const column *col = &r->cols[c];
   char shown[48];
   deap_strlcpy(shown, f, sizeof shown);
-  const char *unit = col->unit && col->unit->name[0] ? col->unit->name : "-";
+  char what[64];
+  if (col->unit && col->unit->dim == DEAP_DIM_RATIO)
+    snprintf(what, sizeof what, "%s, %s", deap_role_name(col->role),
+             col->unit->div != 1 ? "in %" : "dimensionless");
+  else
+    snprintf(what, sizeof what, "%s in %s", deap_role_name(col->role),
+             col->unit ? col->unit->name : "?");
   switch (status) {
   case NUM_EMPTY:
     return deap_fail(r->err, DEAP_EPARSE, r->path, lineno, c + 1, col_label(r, c),
-                     "empty field; expected a number (%s in %s)", deap_role_name(col->role),
-                     unit);
+                     "empty field; expected a number (%s)", what);
   case NUM_NONFINITE:
     return deap_fail(r->err, DEAP_EDATA, r->path, lineno, c + 1, col_label(r, c),
                      "non-finite value '%s'; expected a finite number", shown);
@@ -590,8 +597,7 @@ static int number_error(reader *r, int status, long lineno, long c, const char *
                      "value '%s' overflows a double; expected a finite number", shown);
   default:
     return deap_fail(r->err, DEAP_EPARSE, r->path, lineno, c + 1, col_label(r, c),
-                     "expected a number (%s in %s), found '%s'%s", deap_role_name(col->role),
-                     unit, shown,
+                     "expected a number (%s), found '%s'%s", what, shown,
                      strchr(f, ',') && r->delim != ';'
                          ? " (decimal commas are read only in ';'-delimited files)"
                          : "");
@@ -670,7 +676,12 @@ static int check_relaxation(const deap_record *rec, const check_ctx *c, int allo
                        "no ramp: stretch never rises above its initial %.6g; a relaxation "
                        "test ramps to a stretch and holds it",
                        s0);
-    if (rec->peak_index + 2 >= n || fabs(peak - s_end) > tol)
+    if (rec->peak_index + 2 >= n)
+      return deap_fail(err, DEAP_EDATA, c->path, line[n - 1], c->col_def, c->name_def,
+                       "no hold phase: stretch rises until the end of the test (peak %.6g on "
+                       "%s %ld); a relaxation test ramps to a stretch and holds it",
+                       peak, w, line[rec->peak_index]);
+    if (fabs(peak - s_end) > tol)
       return deap_fail(err, DEAP_EDATA, c->path, line[n - 1], c->col_def, c->name_def,
                        "no hold phase: stretch ends at %.6g, not held near its peak %.6g (%s "
                        "%ld); a relaxation test ramps to a stretch and holds it",
@@ -749,11 +760,10 @@ static int check_record(deap_record *rec, const check_ctx *c, int allow_compress
     for (size_t i = 1; i < n; ++i) {
       if (!(rec->time[i] > rec->time[i - 1]))
         return deap_fail(err, DEAP_EDATA, c->path, line[i], c->col_time, c->name_time,
-                         "time %.10g s %s %.10g s on %s %ld; time must be strictly increasing",
-                         rec->time[i],
-                         rec->time[i] == rec->time[i - 1] ? "repeats (duplicate time stamp)"
-                                                          : "goes back from",
-                         rec->time[i - 1], w, line[i - 1]);
+                         "time %.10g s %s %.10g s on %s %ld%s; time must be strictly increasing",
+                         rec->time[i], rec->time[i] == rec->time[i - 1] ? "equals" : "is less than",
+                         rec->time[i - 1], w, line[i - 1],
+                         rec->time[i] == rec->time[i - 1] ? " (duplicate time stamp)" : "");
     }
   }
   if (rec->stretch) {
