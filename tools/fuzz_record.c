@@ -1,0 +1,99 @@
+/* Fuzz target for the CSV test-file reader.
+ *
+ * Normal build (every tools/*.c is an executable): `fuzz_record FILE...` reads each file with
+ * several option sets and exits 0 unless the reader broke its contract (AFL-style harness;
+ * crashes and sanitizer reports are the findings). Status codes are not findings.
+ *
+ * libFuzzer build, from the repository root:
+ *   clang -g -O1 -fsanitize=fuzzer,address,undefined -DDEAP_LIBFUZZER -Iinclude -Isrc \
+ *     tools/fuzz_record.c src/record.c src/units.c src/error.c -lcsv -lcrypto -lgsl -lm \
+ *     -o /tmp/fuzz_record
+ *   /tmp/fuzz_record -max_total_time=120 tests/corpus/bad tests/corpus/good
+ */
+#include "deapfit/record.h"
+#include "record_internal.h"
+
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* Returns 0, or 1 if a result violates the reader's contract. */
+static int check_one(const char *label, const unsigned char *data, size_t size,
+                     const deap_read_options *opt) {
+  deap_record *rec = (deap_record *)&rec; /* must be overwritten */
+  deap_error err;
+  int rc = deap_record_parse_buffer(label, data, size, opt, &rec, &err);
+  if (rc) {
+    if (rec != NULL || err.code != rc || !memchr(err.message, '\0', sizeof err.message))
+      return 1;
+    return 0;
+  }
+  if (!rec || rec->n < 4 || !rec->stress || !rec->line) return 1;
+  for (size_t i = 0; i < rec->n; ++i) {
+    if (!isfinite(rec->stress[i])) return 1;
+    if (rec->stretch && !(rec->stretch[i] > 0)) return 1;
+    if (rec->time && i > 0 && !(rec->time[i] > rec->time[i - 1])) return 1;
+    if (i > 0 && !(rec->line[i] > rec->line[i - 1])) return 1;
+  }
+  if (rec->peak_index >= rec->n) return 1;
+  deap_record_free(rec);
+  return 0;
+}
+
+static int check_all(const char *label, const unsigned char *data, size_t size) {
+  deap_read_options opt = deap_read_default_options();
+  int bad = check_one(label, data, size, &opt);
+  opt.gauge_length_m = 0.080;
+  opt.area_m2 = 22e-6;
+  bad |= check_one(label, data, size, &opt);
+  opt.kind = DEAP_TEST_RELAXATION;
+  bad |= check_one(label, data, size, &opt);
+  opt.allow_nonrelaxing = 1;
+  opt.allow_compression = 1;
+  opt.columns = "time[s],displacement[mm],force[N]";
+  bad |= check_one(label, data, size, &opt);
+  return bad;
+}
+
+#ifdef DEAP_LIBFUZZER
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
+  if (check_all("fuzz.csv", data, size)) abort();
+  return 0;
+}
+#else
+int main(int argc, char **argv) {
+  if (argc < 2) {
+    fprintf(stderr, "usage: %s FILE...  (feeds each file to the CSV reader)\n", argv[0]);
+    return 2;
+  }
+  int bad = 0;
+  for (int i = 1; i < argc; ++i) {
+    FILE *f = fopen(argv[i], "rb");
+    if (!f) {
+      fprintf(stderr, "%s: cannot open\n", argv[i]);
+      return 2;
+    }
+    size_t cap = 1 << 16, len = 0, got;
+    unsigned char *buf = malloc(cap);
+    while (buf && (got = fread(buf + len, 1, cap - len, f)) > 0) {
+      len += got;
+      if (len == cap) {
+        unsigned char *nb = realloc(buf, cap *= 2);
+        if (!nb) { free(buf); buf = NULL; }
+        buf = nb;
+      }
+    }
+    fclose(f);
+    if (!buf) return 2;
+    if (check_all(argv[i], buf, len)) {
+      fprintf(stderr, "%s: reader contract violated\n", argv[i]);
+      bad = 1;
+    }
+    free(buf);
+  }
+  return bad;
+}
+#endif
