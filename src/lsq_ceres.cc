@@ -113,9 +113,11 @@ class Monitor final : public ceres::IterationCallback {
   explicit Monitor(CeresContext *ctx) : ctx_(ctx) {}
   ceres::CallbackReturnType operator()(const ceres::IterationSummary &it) override {
     if (ctx_->stop) return ceres::SOLVER_ABORT;
-    if (it.iteration > 0 && it.step_is_successful) {
+    if (it.iteration > 0) {
+      // Only accepted steps count: a rejected candidate on an ill-conditioned problem can
+      // raise the cost by less than ftol while x is still ~1e-10 off the optimum.
       const double before = it.cost + it.cost_change;
-      if (it.cost_change <= ctx_->ftol * before) {
+      if (it.step_is_successful && it.cost_change <= ctx_->ftol * before) {
         ctx_->ftol_met = true;
         std::snprintf(ctx_->ftol_message, sizeof ctx_->ftol_message,
                       "small relative cost decrease (ftol): %.3g <= %.3g",

@@ -20,7 +20,13 @@ typedef struct gsl_context {
   int fd_evals;           /* residual calls made by finite differences */
   int callback_rc;        /* first nonzero value a user callback returned */
   const char *callback;   /* "residual" or "jacobian": which one failed */
+  int nonfinite;          /* residual evaluations that returned inf or NaN */
 } gsl_context;
+
+/* GSL 2.7's trust-region step accepts a trial point whose residuals are NaN (its ratio test
+ * does not reject NaN), so non-finite residuals are replaced by this value: a cost of
+ * 1/2 n 1e300, far above any real one, which the ratio test then rejects. */
+#define NONFINITE_RESIDUAL 1e150
 
 static int record_failure(gsl_context *ctx, int rc, const char *which) {
   if (!ctx->callback_rc) {
@@ -34,7 +40,14 @@ static int gsl_residual(const gsl_vector *x, void *params, gsl_vector *f) {
   gsl_context *ctx = params;
   if (x->stride != 1 || f->stride != 1) return GSL_EBADLEN;
   int rc = ctx->problem->residual(x->data, f->data, ctx->problem->user_data);
-  return rc ? record_failure(ctx, rc, "residual") : GSL_SUCCESS;
+  if (rc) return record_failure(ctx, rc, "residual");
+  double acc = 0.0; /* 0*r is NaN exactly when r is inf or NaN */
+  for (size_t i = 0; i < f->size; i++) acc += 0.0 * f->data[i];
+  if (acc != 0.0) {
+    ctx->nonfinite++;
+    for (size_t i = 0; i < f->size; i++) f->data[i] = NONFINITE_RESIDUAL;
+  }
+  return GSL_SUCCESS;
 }
 
 static int gsl_jacobian(const gsl_vector *x, void *params, gsl_matrix *J) {
@@ -50,7 +63,13 @@ static int gsl_jacobian(const gsl_vector *x, void *params, gsl_matrix *J) {
   return rc ? record_failure(ctx, rc, "residual") : GSL_SUCCESS;
 }
 
+/* 1/2 |f|^2 by a plain sum: gslcblas' dnrm2 rescales at every element and was the single
+ * largest cost of a 3-parameter solve at 1e4 residuals. Falls back to dnrm2 only when the
+ * plain sum overflows (|f_i| > ~1e154). */
 static double half_squared_norm(const gsl_vector *f) {
+  double sum = 0.0;
+  for (size_t i = 0; i < f->size; i++) sum += f->data[i * f->stride] * f->data[i * f->stride];
+  if (isfinite(sum)) return 0.5 * sum;
   double norm = gsl_blas_dnrm2(f);
   return 0.5 * norm * norm;
 }
@@ -118,7 +137,7 @@ int deap_lsq_gsl_solve(const deap_lsq_problem *pb, const deap_lsq_options *opt, 
   const gsl_vector *f = gsl_multifit_nlinear_residual(w);
   double cost = half_squared_norm(f);
   s->initial_cost = cost;
-  if (!isfinite(cost)) {
+  if (ctx.nonfinite || !isfinite(cost)) {
     rc = DEAP_FAIL(err, DEAP_ESOLVER, "lsq gsl: residuals are not finite at the initial point");
     goto done;
   }

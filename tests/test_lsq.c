@@ -492,6 +492,36 @@ static void test_covariance_rank_deficient(void **state) {
   }
 }
 
+/* ---- non-finite trial points are rejected steps, not failures -------------------------- */
+
+/* r1 = ln x + ln 100, r2 = 0.1 (x - 0.01): minimum 0 at x = 0.01. From x = 1 the Gauss-Newton
+ * step lands at x = 1 - ln 100 < 0, where ln x is NaN. */
+static int log_residual(const double *x, double *r, void *ud) {
+  (void)ud;
+  r[0] = log(x[0]) + log(100.0);
+  r[1] = 0.1 * (x[0] - 0.01);
+  return 0;
+}
+
+static int log_jacobian(const double *x, double *r, double *J, void *ud) {
+  if (r) log_residual(x, r, ud);
+  J[0] = 1.0 / x[0];
+  J[1] = 0.1;
+  return 0;
+}
+
+static void test_nan_trial_step_rejected(void **state) {
+  (void)state;
+  deap_lsq_problem pb = {.n_residuals = 2, .n_params = 1, .residual = log_residual,
+                         .jacobian = log_jacobian};
+  for (size_t k = 0; k < N_VARIANTS; k++) {
+    double x[1] = {1.0};
+    deap_lsq_summary s;
+    solve_ok(&variants[k], &pb, variant_options(&variants[k]), x, &s);
+    TU_ASSERT_REL(x[0], 0.01, 1e-10, variants[k].label);
+  }
+}
+
 /* ---- error paths ----------------------------------------------------------------------- */
 
 static void expect_fail(const char *backend, const deap_lsq_problem *pb,
@@ -690,7 +720,9 @@ static void test_ceres_is_silent(void **state) {
   deap_lsq_problem singular = {.n_residuals = LIN_N, .n_params = 3, .residual = linear_residual,
                                .jacobian = linear_jacobian, .user_data = &ld};
   const double upper[3] = {INFINITY, 1.0, INFINITY};
-  int rc[6];
+  deap_lsq_problem log_pb = {.n_residuals = 2, .n_params = 1, .residual = log_residual,
+                             .jacobian = log_jacobian};
+  int rc[7];
   deap_error err;
   deap_lsq_summary s;
   deap_lsq_options opt = deap_lsq_default_options();
@@ -716,6 +748,8 @@ static void test_ceres_is_silent(void **state) {
   opt.max_iterations = 1;
   double xi[3] = {1.0, 0.5, 0.0};
   rc[5] = deap_lsq_solve("ceres", &pb, &opt, xi, &s, &err);         /* iteration cap */
+  double xl[1] = {1.0};
+  rc[6] = deap_lsq_solve("ceres", &log_pb, NULL, xl, &s, &err);    /* NaN trial points */
   char text[512];
   long written = capture_end(&c, text, sizeof text);
 
@@ -726,6 +760,7 @@ static void test_ceres_is_silent(void **state) {
   assert_int_equal(rc[3], DEAP_ESOLVER);
   assert_int_equal(rc[4], 0);
   assert_int_equal(rc[5], 0);
+  assert_int_equal(rc[6], 0);
 }
 
 int main(void) {
@@ -738,6 +773,7 @@ int main(void) {
       cmocka_unit_test(test_bounds),
       cmocka_unit_test(test_covariance),
       cmocka_unit_test(test_covariance_rank_deficient),
+      cmocka_unit_test(test_nan_trial_step_rejected),
       cmocka_unit_test(test_error_paths),
       cmocka_unit_test(test_table_and_limits),
       cmocka_unit_test(test_ceres_is_silent),
