@@ -17,6 +17,7 @@ deap_lsq_options deap_lsq_default_options(void) {
       .jacobian = DEAP_JAC_ANALYTIC,
       .geodesic = 0,
       .compute_covariance = 0,
+      .linear_solver = DEAP_LSQ_QR,
   };
 }
 
@@ -53,6 +54,9 @@ static int validate(const char *name, int supports_bounds, const deap_lsq_proble
       opt->jacobian != DEAP_JAC_CENTRAL)
     return DEAP_FAIL(err, DEAP_EINVAL, "lsq %s: unknown jacobian kind %d", name,
                      (int)opt->jacobian);
+  if (opt->linear_solver != DEAP_LSQ_QR && opt->linear_solver != DEAP_LSQ_CHOLESKY)
+    return DEAP_FAIL(err, DEAP_EINVAL, "lsq %s: unknown linear solver %d", name,
+                     (int)opt->linear_solver);
   const size_t p = pb->n_params;
   for (size_t j = 0; j < p; j++)
     if (!isfinite(x[j]))

@@ -231,7 +231,8 @@ int Solve(const deap_lsq_problem *pb, const deap_lsq_options *opt, double *x,
   ceres::Solver::Options so;
   so.minimizer_type = ceres::TRUST_REGION;
   so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
-  so.linear_solver_type = ceres::DENSE_QR;
+  so.linear_solver_type = opt->linear_solver == DEAP_LSQ_CHOLESKY ? ceres::DENSE_NORMAL_CHOLESKY
+                                                                  : ceres::DENSE_QR;
   so.initial_trust_region_radius = kInitialTrustRegionRadius;
   so.max_num_iterations = opt->max_iterations;
   so.function_tolerance = 0.0;  // ftol is applied by the Monitor instead

@@ -117,7 +117,8 @@ int deap_lsq_gsl_solve(const deap_lsq_problem *pb, const deap_lsq_options *opt, 
   gsl_multifit_nlinear_parameters params = gsl_multifit_nlinear_default_parameters();
   params.trs = opt->geodesic ? gsl_multifit_nlinear_trs_lmaccel : gsl_multifit_nlinear_trs_lm;
   params.scale = gsl_multifit_nlinear_scale_more;
-  params.solver = gsl_multifit_nlinear_solver_qr;
+  params.solver = opt->linear_solver == DEAP_LSQ_CHOLESKY ? gsl_multifit_nlinear_solver_cholesky
+                                                           : gsl_multifit_nlinear_solver_qr;
   gsl_multifit_nlinear_fdf fdf = {
       .f = gsl_residual, .df = gsl_jacobian, .fvv = NULL, .n = n, .p = p, .params = &ctx};
 

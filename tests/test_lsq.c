@@ -124,6 +124,33 @@ static void test_linear_matches_qr(void **state) {
   }
 }
 
+/* The normal-equations solver, on the same ill-conditioned linear problem: every step's
+ * solve is only accurate to cond(J)^2 eps, but the iteration refines it. */
+static void test_linear_cholesky(void **state) {
+  (void)state;
+  double A[LIN_N * LIN_P], y[LIN_N], x_ref[LIN_P];
+  make_linear(A, y);
+  qr_oracle(A, y, LIN_N, LIN_P, x_ref);
+  linear_data d = {LIN_N, LIN_P, A, y};
+  deap_lsq_problem pb = {.n_residuals = LIN_N, .n_params = LIN_P, .residual = linear_residual,
+                         .jacobian = linear_jacobian, .user_data = &d};
+  for (size_t k = 0; k < N_VARIANTS; k++) {
+    double x[LIN_P] = {0, 0, 0, 0};
+    deap_lsq_options opt = variant_options(&variants[k]);
+    opt.linear_solver = DEAP_LSQ_CHOLESKY;
+    deap_lsq_summary s;
+    solve_ok(&variants[k], &pb, opt, x, &s);
+    for (size_t j = 0; j < LIN_P; j++) TU_ASSERT_REL(x[j], x_ref[j], 1e-8, variants[k].label);
+  }
+  /* an unknown solver is refused */
+  double x[LIN_P] = {0, 0, 0, 0};
+  deap_lsq_options opt = deap_lsq_default_options();
+  opt.linear_solver = (deap_lsq_linear_solver)5;
+  deap_error err;
+  assert_int_equal(deap_lsq_solve("gsl", &pb, &opt, x, NULL, &err), DEAP_EINVAL);
+  assert_non_null(strstr(err.message, "linear solver"));
+}
+
 /* ---- exponential decay y = a exp(-b t) + c ------------------------------------------- */
 
 typedef struct curve_data {
@@ -641,6 +668,7 @@ static void test_table_and_limits(void **state) {
   assert_int_equal(o.max_iterations, 200);
   assert_true(o.ftol == 1e-14 && o.xtol == 1e-14 && o.gtol == 1e-14);
   assert_int_equal(o.jacobian, DEAP_JAC_ANALYTIC);
+  assert_int_equal(o.linear_solver, DEAP_LSQ_QR);
 
   /* an iteration cap is a normal termination, not convergence */
   deap_lsq_problem rosen = {.n_residuals = 2, .n_params = 2, .residual = rosen_residual,
@@ -766,6 +794,7 @@ static void test_ceres_is_silent(void **state) {
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_linear_matches_qr),
+      cmocka_unit_test(test_linear_cholesky),
       cmocka_unit_test(test_decay_exact),
       cmocka_unit_test(test_nist_misra1a),
       cmocka_unit_test(test_mgh_problems),

@@ -48,7 +48,7 @@ int main(int argc, char **argv) {
   const double min_seconds = argc > 1 ? atof(argv[1]) : 0.5;
   const double C_true[3] = {2.5e4, -300.0, 12.0}; /* Pa */
   const size_t sizes[3] = {1000, 10000, 100000};
-  printf("%-6s %8s %12s %12s %6s %6s %s\n", "backend", "n", "ms/solve", "ms(first)", "iter",
+  printf("%-7s %8s %12s %12s %6s %6s %s\n", "backend", "n", "ms/solve", "ms(first)", "iter",
          "conv", "final cost");
   for (int k = 0; k < 3; k++) {
     const size_t n = sizes[k];
@@ -68,11 +68,13 @@ int main(int argc, char **argv) {
     deap_lsq_problem pb = {.n_residuals = n, .n_params = 3, .residual = yeoh_residual,
                            .jacobian = yeoh_jacobian, .user_data = &d};
     for (size_t b = 0; deap_lsq_backend_at(b); b++) {
-      for (int geodesic = 0; geodesic < 2; geodesic++) {
+      for (int variant = 0; variant < 3; variant++) {
         const deap_lsq_backend *be = deap_lsq_backend_at(b);
+        const int geodesic = variant == 1, cholesky = variant == 2;
         if (geodesic && strcmp(be->name, "gsl") != 0) continue;
         deap_lsq_options opt = deap_lsq_default_options();
         opt.geodesic = geodesic;
+        opt.linear_solver = cholesky ? DEAP_LSQ_CHOLESKY : DEAP_LSQ_QR;
         deap_lsq_summary s;
         deap_error err;
         double first = 0.0, total = 0.0;
@@ -93,8 +95,8 @@ int main(int argc, char **argv) {
           else total += dt;
           reps++;
         }
-        printf("%-6s %8zu %12.4f %12.4f %6d %6d %.12e  C = %.10g %.10g %.10g\n",
-               geodesic ? "gsl+g" : be->name, n, 1e3 * total / (reps - 1), 1e3 * first,
+        printf("%-7s %8zu %12.4f %12.4f %6d %6d %.12e  C = %.10g %.10g %.10g\n",
+               geodesic ? "gsl+g" : cholesky ? (b ? "ceres+c" : "gsl+c") : be->name, n, 1e3 * total / (reps - 1), 1e3 * first,
                s.iterations, s.converged, s.final_cost, C[0], C[1], C[2]);
       }
     }

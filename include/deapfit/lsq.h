@@ -36,6 +36,13 @@ typedef enum deap_jacobian_kind {
   DEAP_JAC_CENTRAL = 2     /* central differences of residual */
 } deap_jacobian_kind;
 
+/* How each trust-region step's linear least-squares subproblem is solved. */
+typedef enum deap_lsq_linear_solver {
+  DEAP_LSQ_QR = 0,        /* QR of J (gsl: pivoted QR; ceres: DENSE_QR): accurate to cond(J) */
+  DEAP_LSQ_CHOLESKY = 1   /* Cholesky of J^T J (ceres: DENSE_NORMAL_CHOLESKY): about 2x faster
+                             for n >> p, but accurate only to cond(J)^2 */
+} deap_lsq_linear_solver;
+
 /* Solver options. Start from deap_lsq_default_options(). */
 typedef struct deap_lsq_options {
   int max_iterations;          /* default 200 */
@@ -45,7 +52,9 @@ typedef struct deap_lsq_options {
   deap_jacobian_kind jacobian; /* default analytic (falls back to forward if NULL) */
   int geodesic;                /* gsl: nonzero = lm with geodesic acceleration */
   int compute_covariance;      /* nonzero: fill summary.covariance with (J^T J)^-1 at the optimum
-                                  (not yet scaled by the residual variance) */
+                                  (not yet scaled by the residual variance); left unset
+                                  (covariance_ok = 0) when J is rank deficient */
+  deap_lsq_linear_solver linear_solver; /* default DEAP_LSQ_QR */
 } deap_lsq_options;
 
 deap_lsq_options deap_lsq_default_options(void);
