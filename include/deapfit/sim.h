@@ -1,0 +1,333 @@
+/* deapfit: the dielectric elastomer generator (DEG) cycle simulator. Scenes (one use of a film),
+ * quasi-static and dynamic cycles of an equibiaxial membrane, failure limits, scene fidelity and
+ * sweeps. Equations: ../shared/docs/model.md sections 3-4 (the consistent forms; the paper's
+ * typos are noted in src/sim.c). All quantities SI (m, s, kg, V, F, J, Pa) unless a name says
+ * otherwise. See docs/simulator.md. */
+#ifndef DEAPFIT_SIM_H
+#define DEAPFIT_SIM_H
+
+#include "deapfit/error.h"
+#include "deapfit/model.h"
+#include <stddef.h>
+#include <stdio.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* Vacuum permittivity, F/m (CODATA 2018). */
+#define DEAP_EPSILON0 8.8541878128e-12
+
+/* ---------------------------------------------------------------------------------------------
+ * Scenes
+ * ------------------------------------------------------------------------------------------- */
+
+/* Cycle type: how the film is biased during the active (harvesting) phase. */
+typedef enum deap_cycle_kind {
+  DEAP_CYCLE_CONSTANT_VOLTAGE = 0, /* "constant-voltage": film held at the poling voltage */
+  DEAP_CYCLE_CONSTANT_CHARGE = 1   /* "constant-charge": primed at lmax, then isolated */
+} deap_cycle_kind;
+
+/* Mechanical boundary condition of the electroded (active) membrane. */
+typedef enum deap_boundary {
+  DEAP_BOUNDARY_PRESCRIBED = 0, /* "prescribed": the stretch history is imposed in every phase */
+  DEAP_BOUNDARY_DEAD_LOAD = 1,  /* "dead-load": free membrane; edge force imposed while active */
+  DEAP_BOUNDARY_FRAME = 2       /* "frame": active area inside a passive pre-stretched film whose
+                                   outer edge is fixed (uniform passive ring, area conserved) */
+} deap_boundary;
+
+/* How the film gets from lmin to lmax. */
+typedef enum deap_actuation {
+  DEAP_ACTUATION_MECHANICAL = 0, /* "mechanical": stretched by the load to lmax = lp * lact */
+  DEAP_ACTUATION_ELECTRICAL = 1  /* "electrical": expanded by an actuation voltage (the paper's
+                                    experiment, section 4.2); lmax is the equilibrium reached */
+} deap_actuation;
+
+/* Which dynamics to run. */
+typedef enum deap_dynamics {
+  DEAP_DYNAMICS_AUTO = 0,        /* "auto": the fidelity analysis decides (inertia or not) */
+  DEAP_DYNAMICS_QUASI_STATIC = 1,/* "quasi-static": equilibrium at every time step, no inertia */
+  DEAP_DYNAMICS_DYNAMIC = 2      /* "dynamic": equation of motion with the moving mass */
+} deap_dynamics;
+
+/* Breakdown law E_b(l) = E_b0 * l^a (a = 0: constant). */
+typedef struct deap_breakdown {
+  double field_V_per_m; /* E_b0, V/m; default 140e6 (the paper's field cap, section 3.2) */
+  double exponent;      /* a, -; default 0 (constant) */
+} deap_breakdown;
+
+#define DEAP_SCENE_TEXT 512
+
+/* One use of a film. Geometry is held in the reference (unstretched) state; the parser also takes
+ * it at pre-stretch (side and thickness as the paper gives them) and converts. Defaults are those
+ * of deap_scene_init. */
+typedef struct deap_scene {
+  char name[64];                  /* label, default "scene" */
+  char description[DEAP_SCENE_TEXT];
+  double side_m;                  /* reference side L0 of the active square, m (required) */
+  double thickness_m;             /* reference thickness H0, m (required) */
+  double prestretch;              /* lp = lmin, - (default 1) */
+  double stretch_act;             /* lact, lmax = lp * lact (default 1; mechanical actuation) */
+  deap_cycle_kind cycle;          /* default constant voltage */
+  double voltage_V;               /* poling (harvesting) voltage at lmax, V (required unless field) */
+  double actuation_voltage_V;     /* electrical actuation only, V (default 0) */
+  double frequency_Hz;            /* cycle frequency, Hz (default 1) */
+  double phase_fraction[3];       /* stretch, active, return shares of the period (default 1/3) */
+  deap_boundary boundary;         /* default dead-load */
+  double area_ratio;              /* frame: active / total area at pre-stretch, 0 < r < 1 (0.25) */
+  deap_actuation actuation;       /* default mechanical */
+  deap_dynamics dynamics;         /* default auto */
+  double mass_kg;                 /* moving mass m, kg; NAN (default) = film mass rho L0^2 H0 */
+  double gravity_m_per_s2;        /* weight m g on the edge (dead-load only), default 0 */
+  double density_kg_per_m3;       /* film density, default 960 (VHB, model.md section 3) */
+  double permittivity;            /* relative permittivity er, default 4.7 (model.md section 3) */
+  deap_breakdown breakdown;       /* default constant 140 MV/m */
+  double film_resistance_ohm;     /* Rp, ohm, constant; INFINITY = no leakage (default) */
+  double resistivity_ohm_m;       /* volume resistivity; if finite Rp(l) = rho_e H0/(L0^2 l^4);
+                                     INFINITY (default) = use film_resistance_ohm */
+  double series_resistance_ohm;   /* Re, ohm, default 0 */
+  double rupture_area_stretch;    /* limit on l^2, default 36 (paper section 3.2) */
+} deap_scene;
+
+/* Options of the scene reader. */
+typedef struct deap_scene_options {
+  int allow_unknown_keys; /* 0 (default): an unknown key is DEAP_ESCENE naming it */
+} deap_scene_options;
+
+/* Default reader options. */
+deap_scene_options deap_scene_default_options(void);
+
+/* Fill a scene with every default (geometry and voltage NAN: a scene must give them). */
+void deap_scene_init(deap_scene *scene);
+
+/* The built-in default scene: the paper's design study (lp = 3 stretched to the rupture limit,
+ * lact = 2, poling field capped at 140 MV/m, 1 cm side and 1 mm reference thickness). Identical
+ * to datasets/scenes/paper-design-lp3.json. */
+void deap_scene_default(deap_scene *scene);
+
+/* Parse a scene from JSON text; label names the source in messages (may be NULL). opts may be
+ * NULL (defaults). Returns 0, DEAP_EPARSE for malformed JSON, DEAP_ESCENE for an unknown key,
+ * missing/negative geometry, stretch < 1, contradictory fields or a poling field beyond breakdown
+ * at the start; err->column_name holds the offending key. */
+int deap_scene_parse(const char *json_text, const char *label, const deap_scene_options *opts,
+                     deap_scene *scene, deap_error *err);
+
+/* Read and parse a scene file (as deap_scene_parse; DEAP_EIO if unreadable). */
+int deap_scene_read(const char *path, const deap_scene_options *opts, deap_scene *scene,
+                    deap_error *err);
+
+/* Check a scene built in code: same rules as the parser. Returns 0 or DEAP_ESCENE. */
+int deap_scene_validate(const deap_scene *scene, deap_error *err);
+
+/* The scene as a JSON object text in the file format (caller frees with free()); NULL on OOM. */
+char *deap_scene_to_json(const deap_scene *scene);
+
+/* Names of the enumerations as used in the files ("constant-voltage", "dead-load", ...). */
+const char *deap_cycle_name(deap_cycle_kind c);
+const char *deap_boundary_name(deap_boundary b);
+const char *deap_actuation_name(deap_actuation a);
+const char *deap_dynamics_name(deap_dynamics d);
+
+/* Derived quantities of a scene. */
+double deap_scene_lmax(const deap_scene *scene);          /* lp * lact (mechanical actuation) */
+double deap_scene_film_mass(const deap_scene *scene);     /* rho L0^2 H0, kg */
+double deap_scene_moving_mass(const deap_scene *scene);   /* mass_kg or the film mass, kg */
+double deap_scene_capacitance(const deap_scene *scene, double stretch); /* e0 er L0^2 l^4/H0, F */
+double deap_scene_breakdown_field(const deap_scene *scene, double stretch); /* E_b(l), V/m */
+
+/* ---------------------------------------------------------------------------------------------
+ * Simulation
+ * ------------------------------------------------------------------------------------------- */
+
+/* ODE integrator descriptor (GSL odeiv2 step type), selected by name. */
+typedef struct deap_integrator_desc {
+  const char *name;     /* "explicit" (rk8pd), "rkf45", "implicit" (msbdf), "bsimp", "rk4imp" */
+  const char *gsl_name; /* the GSL step type it uses */
+  int implicit;         /* nonzero: needs the Jacobian */
+} deap_integrator_desc;
+
+/* Integrator by name; NULL if unknown. */
+const deap_integrator_desc *deap_integrator_get(const char *name);
+
+/* One trajectory sample. */
+typedef struct deap_sim_sample {
+  double time_s;       /* from the start of the cycle */
+  int phase;           /* 0 stretch, 1 active, 2 return */
+  double stretch;      /* l, - */
+  double velocity;     /* dl/dt, 1/s */
+  double voltage_V;    /* film voltage */
+  double charge_C;     /* film charge */
+  double capacitance_F;
+  double field_V_per_m;
+  double stress_Pa;    /* nominal stress of the active film, P (QLV) */
+  double force_N;      /* external (agent + weight) edge force */
+} deap_sim_sample;
+
+/* Trajectory callback: return nonzero to stop the simulation (DEAP_EINVAL). */
+typedef int (*deap_sim_trajectory_fn)(const deap_sim_sample *sample, void *user_data);
+
+/* Simulation options. */
+typedef struct deap_sim_options {
+  int full;                     /* nonzero: the complete model (inertia, every Prony term, leakage,
+                                   gravity), dynamic; default 0 (the scene's fidelity decides) */
+  deap_dynamics dynamics;       /* override the scene's choice; AUTO (default) = scene's */
+  const char *integrator;       /* "explicit" (default) or "implicit" or a name above */
+  double rtol;                  /* ODE relative tolerance, default 1e-8 */
+  double atol;                  /* ODE absolute tolerance on scaled states, default 1e-10 */
+  int qs_steps;                 /* quasi-static time steps per phase, default 200 */
+  int cycles;                   /* cycles simulated from the relaxed state; the last reported (1) */
+  double fidelity_tol;          /* drop a term whose bound is below tol * |energy|, default 1e-3 */
+  int samples_per_phase;        /* trajectory samples per phase, default 100 */
+  deap_sim_trajectory_fn trajectory; /* optional, called per sample of the reported cycle */
+  void *user_data;
+  deap_sim_sample *buffer;      /* optional caller buffer of buffer_len samples (filled in order) */
+  size_t buffer_len;
+} deap_sim_options;
+
+/* Default options. */
+deap_sim_options deap_sim_default_options(void);
+
+/* Failure limits along the trajectory. */
+enum deap_limit_id {
+  DEAP_LIMIT_RUPTURE = 0,    /* "rupture": area stretch l^2 <= rupture_area_stretch */
+  DEAP_LIMIT_BREAKDOWN = 1,  /* "breakdown": E = V l^2/H0 <= E_b(l) */
+  DEAP_LIMIT_PULL_IN = 2,    /* "pull-in": force-controlled balance keeps a positive stiffness
+                                (electrostatic softening 3 F_es/l below the elastic tangent) */
+  DEAP_LIMIT_TENSION = 3,    /* "loss-of-tension": in-plane Cauchy stress minus Maxwell >= 0 */
+  DEAP_N_LIMITS = 4
+};
+
+/* Name of a limit ("rupture", "breakdown", "pull-in", "loss-of-tension"). */
+const char *deap_limit_name(int limit);
+
+/* One reduction decided by the fidelity analysis. */
+typedef struct deap_fidelity_item {
+  char name[32];         /* "inertia", "prony_1", "leakage", "gravity", "numerical" */
+  char action[24];       /* "kept", "dropped", "folded-relaxed", "folded-frozen" */
+  double ratio;          /* the time-scale ratio that decided (e.g. tau_k / phase time) */
+  double force_error_N;  /* bound on the edge-force error the reduction causes */
+  double bound_J;        /* bound on the error of energy_converted / energy_harvested */
+} deap_fidelity_item;
+
+#define DEAP_MAX_FIDELITY_ITEMS (DEAP_MAX_PRONY + 6)
+
+/* Result of one cycle. Energies per cycle, J; sign convention: energy delivered to the electrical
+ * side is positive (energy_converted = -int 1/2 V^2 dC over the harvesting phase). */
+typedef struct deap_sim_result {
+  int completed;                /* 1: the cycle ran to the end; 0: stopped by an instability */
+  /* cycle */
+  double stretch_max, stretch_min;
+  double capacitance_max_F, capacitance_min_F; /* at the start/end of the active phase */
+  double charge_moved_C;        /* charge returned to the source in the active phase */
+  double voltage_max_V;         /* highest film voltage */
+  double energy_converted_J;    /* mechanical -> electrical in the active phase */
+  double actuation_energy_J;    /* electrical -> mechanical in an electrical actuation phase */
+  double leakage_loss_J;        /* int V^2/Rp dt */
+  double series_loss_J;         /* int Re I^2 dt */
+  double losses_J;              /* leakage + series */
+  double energy_harvested_J;    /* converted - losses */
+  double mass_for_density_kg;   /* film mass rho L0^2 H0 */
+  double energy_density_J_per_kg; /* harvested / film mass */
+  double power_W;               /* harvested * frequency */
+  double work_in_J;             /* mechanical work of the load (agent and weight) on the film */
+  double dissipated_J;          /* work into the viscous (Prony) branches */
+  double elastic_change_J;      /* change of stored hyperelastic energy over the cycle */
+  double kinetic_change_J;      /* change of kinetic energy over the cycle */
+  double energy_balance_residual_J; /* work_in - (converted + actuation + dissipated + elastic +
+                                       kinetic); 0 to solver tolerance */
+  double period_s;
+  /* limits */
+  double margin[DEAP_N_LIMITS]; /* min over the trajectory of 1 - value/limit; NAN = n/a */
+  double limit_time_s[DEAP_N_LIMITS]; /* first time the margin went negative; NAN = never */
+  int first_limit;              /* first limit crossed (-1: none) */
+  int binding_limit;            /* smallest margin (-1: none applies) */
+  double pull_in_stretch;       /* on the active phase equilibrium curve; NAN if none */
+  double pull_in_voltage_V;
+  /* fidelity */
+  int quasi_static;             /* 1: inertia dropped (or scene/option asked for it) */
+  int full;                     /* 1: the complete model was forced */
+  const char *integrator;       /* name used for dynamic runs, "none" for quasi-static */
+  int n_prony_kept;
+  size_t n_items;
+  deap_fidelity_item items[DEAP_MAX_FIDELITY_ITEMS];
+  double error_bound_J;         /* sum of item bounds on energy converted / harvested */
+  double work_error_bound_J;    /* bound on work_in and dissipated */
+  double natural_period_s;      /* of the moving mass on the film stiffness at lmax */
+  double leakage_time_s;        /* Rp C (min over the cycle); INFINITY without leakage */
+  /* solver statistics */
+  long steps;                   /* ODE steps or quasi-static steps */
+  long rhs_evals;               /* right-hand side or residual evaluations */
+  size_t n_samples;             /* samples written to the buffer */
+  char warnings[512];
+} deap_sim_result;
+
+/* Simulate the scene's cycle on a material. opts may be NULL (defaults). Returns 0 (check
+ * result->completed and first_limit), DEAP_ESCENE for an invalid scene, DEAP_EINVAL for bad
+ * options, DEAP_EUNSTABLE when no equilibrium exists in a quasi-static phase (pull-in: the result
+ * holds the limits up to that point), DEAP_ESOLVER/DEAP_ENOCONV for integrator failures. */
+int deap_simulate(const deap_material *mat, const deap_scene *scene, const deap_sim_options *opts,
+                  deap_sim_result *result, deap_error *err);
+
+/* Pull-in (electromechanical instability) of the scene's active phase under voltage control: the
+ * first maximum of V on the equilibrium curve from lp, with the stiffness the cycle time scale
+ * sees. stretch/voltage NAN if V rises monotonically up to stretch 20 lp. Returns 0 or
+ * DEAP_ESCENE. */
+int deap_pull_in(const deap_material *mat, const deap_scene *scene, double *stretch,
+                 double *voltage_V, deap_error *err);
+
+/* The result (with the scene echo, units and fidelity) as a JSON document with the keys "scene",
+ * "units", "cycle", "limits", "fidelity", "solver". Caller frees with free(); NULL on OOM. */
+char *deap_sim_result_to_json(const deap_scene *scene, const deap_sim_result *result);
+
+/* ---------------------------------------------------------------------------------------------
+ * Sweeps
+ * ------------------------------------------------------------------------------------------- */
+
+typedef enum deap_sweep_kind {
+  DEAP_SWEEP_PRESTRETCH = 0, /* "prestretch": energy vs lp at the limits (paper figure 5) */
+  DEAP_SWEEP_AREA = 1,       /* "area": operating area in (lp, lact) with each limit (figure 4) */
+  DEAP_SWEEP_FREQUENCY = 2   /* "frequency": power vs frequency (0.1-100 Hz) */
+} deap_sweep_kind;
+
+/* Sweep kind from its name; 0 or DEAP_EINVAL. */
+int deap_sweep_parse(const char *name, deap_sweep_kind *kind);
+
+/* Sweep options. */
+typedef struct deap_sweep_options {
+  double lp_min, lp_max;   /* pre-stretch range, default 1.5 .. 6 */
+  int n_lp;                /* default 19 */
+  double lact_min, lact_max; /* area sweep, default 1.05 .. 4 */
+  int n_lact;              /* default 40 */
+  double f_min_Hz, f_max_Hz; /* default 0.1 .. 100 */
+  int n_f;                 /* default 13 (log-spaced) */
+  double field_fraction;   /* prestretch sweep: poling field = fraction * min(E_b, pull-in), 1 */
+  deap_sim_options sim;    /* options of every simulation */
+} deap_sweep_options;
+
+/* Default sweep options. */
+deap_sweep_options deap_sweep_default_options(void);
+
+/* A sweep table: n_rows x n_cols doubles, row-major, with column names (owned by the table). */
+typedef struct deap_table {
+  size_t n_rows, n_cols;
+  const char *const *columns; /* static names */
+  double *data;
+} deap_table;
+
+/* Run a sweep on a base scene. Fills table (free with deap_table_free). Infeasible points hold NAN
+ * energies and a nonzero "limit" column (first limit + 1). Returns 0, DEAP_ENOMEM, DEAP_ESCENE. */
+int deap_sweep(const deap_material *mat, const deap_scene *base, deap_sweep_kind kind,
+               const deap_sweep_options *opts, deap_table *table, deap_error *err);
+
+/* Free a table's data; NULL and empty tables are no-ops. */
+void deap_table_free(deap_table *table);
+
+/* Write a table as CSV (".csv") or JSON (any other extension, or json != 0) through the atomic
+ * writer; "-" writes to stdout. Returns 0, DEAP_EEXIST, DEAP_EIO. */
+int deap_table_write(const char *path, const deap_table *table, int json, int overwrite,
+                     deap_error *err);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

@@ -1,0 +1,305 @@
+/* Scene fidelity (model.md section 4): which physics a scene needs, what is dropped or folded,
+ * and the error bound each reduction causes. Then deap_simulate, which plans, runs, bounds and,
+ * when a bound is too large for the requested tolerance, keeps that term and runs again.
+ *
+ * Time-scale rules (thresholds are ratios of time scales):
+ *  - inertia: dropped (quasi-static) when the natural period of the moving mass on the film's
+ *    instantaneous stiffness at lmax is below INERTIA_RATIO of the shortest phase;
+ *  - Prony term k: relaxed (h_k = 0) when tau_k < RELAXED_RATIO * shortest phase; frozen
+ *    (h_k = g_k (Pe - Pe(lp)), folded into the elastic branch) when tau_k > FROZEN_RATIO * the
+ *    simulated time; else kept;
+ *  - leakage: at constant voltage its loss is a cheap quadrature and always kept; at constant
+ *    charge it is dropped when the time under voltage is below LEAK_RATIO * Rp C;
+ *  - gravity: the weight m g is dropped when below GRAVITY_RATIO of the elastic edge force at lp.
+ *
+ * Bounds. Each reduction is an edge-force error dF (N) bounded from the run's own trajectory:
+ *  relaxed term: |h_k| <= g_k tau_k sup|dPe/dt| (from dh/dt = -h/tau + g dPe/dt, h(0) = 0);
+ *  frozen term:  |h_k - g_k (Pe - Pe(lp))| <= g_k (t/tau_k) sup|Pe - Pe(lp)| over time t;
+ *  inertia:      m L0 sup|l''|;  gravity: m g;  leakage at constant charge: 2 (t_on / Rp C) F_es.
+ * The force error moves a force-controlled equilibrium by dF / K (K the long-term stiffness of
+ * the balance), which changes the conversion by (V^2/2) C'(l) dF / K; the bound takes the sup of
+ * that sensitivity over the force-controlled samples and a safety factor 2. Work and dissipation
+ * bounds add dF * 2 L0 * (total variation of the stretch). The "numerical" item is the
+ * quasi-static time-step error (difference with half the steps) or the ODE tolerance. */
+#include "deapfit/sim.h"
+#include "internal.h"
+#include "sim_internal.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#define INERTIA_RATIO 0.02
+#define RELAXED_RATIO 1e-3
+#define FROZEN_RATIO 1e3
+#define LEAK_RATIO 1e-4
+#define GRAVITY_RATIO 1e-6
+#define SAFETY 2.0
+
+static double pe_biax(const deap_material *mat, double l, double *dpe) {
+  const double C[3] = {mat->C10, mat->C20, mat->C30};
+  return deap_yeoh_stress(DEAP_MODE_EQUIBIAXIAL, C, l, NULL, dpe);
+}
+
+static double shortest_phase(const deap_scene *s) {
+  double t = INFINITY;
+  for (int i = 0; i < 3; i++) t = fmin(t, s->phase_fraction[i] / s->frequency_Hz);
+  return t;
+}
+
+static double natural_period(const deap_material *mat, const deap_scene *s) {
+  const double M = deap_scene_moving_mass(s) * s->side_m;
+  const double l = s->actuation == DEAP_ACTUATION_MECHANICAL ? deap_scene_lmax(s) : s->prestretch;
+  const double K = deap__sim_stiffness_instant(mat, s, l);
+  return (M > 0 && K > 0) ? 2 * 3.14159265358979323846 * sqrt(M / K) : 0;
+}
+
+static double leakage_time(const deap_scene *s) {
+  /* Rp C: with a resistivity it is rho_e e0 er at any stretch; with a fixed Rp the smallest C
+   * (at lp) gives the shortest. */
+  if (isfinite(s->resistivity_ohm_m))
+    return s->resistivity_ohm_m * DEAP_EPSILON0 * s->permittivity;
+  if (isfinite(s->film_resistance_ohm))
+    return s->film_resistance_ohm * deap_scene_capacitance(s, s->prestretch);
+  return INFINITY;
+}
+
+void deap__fidelity_plan(const deap_material *mat, const deap_scene *s,
+                         const deap_sim_options *o, sim_plan *plan) {
+  memset(plan, 0, sizeof *plan);
+  const double M = deap_scene_moving_mass(s);
+  if (o->full) {
+    plan->inertia = M > 0;
+    plan->leakage = 1;
+    plan->gravity = 1;
+    return; /* every Prony term kept (PRONY_KEEP = 0) */
+  }
+  const deap_dynamics dyn = o->dynamics != DEAP_DYNAMICS_AUTO ? o->dynamics : s->dynamics;
+  const double Tmin = shortest_phase(s);
+  if (dyn == DEAP_DYNAMICS_QUASI_STATIC) plan->inertia = 0;
+  else if (dyn == DEAP_DYNAMICS_DYNAMIC) plan->inertia = M > 0;
+  else plan->inertia = M > 0 && natural_period(mat, s) >= INERTIA_RATIO * Tmin;
+  const double t_total = (o->cycles > 0 ? o->cycles : 1) / s->frequency_Hz;
+  for (int k = 0; k < mat->n_prony; k++) {
+    if (mat->tau[k] < RELAXED_RATIO * Tmin) plan->prony_action[k] = PRONY_RELAXED;
+    else if (mat->tau[k] > FROZEN_RATIO * t_total) plan->prony_action[k] = PRONY_FROZEN;
+    else plan->prony_action[k] = PRONY_KEEP;
+  }
+  const double t_on = s->phase_fraction[1] / s->frequency_Hz;
+  plan->leakage = s->cycle == DEAP_CYCLE_CONSTANT_VOLTAGE || t_on >= LEAK_RATIO * leakage_time(s);
+  const double F_lp = s->side_m * s->thickness_m * fabs(pe_biax(mat, fmax(s->prestretch, 1.01), NULL));
+  plan->gravity = M * s->gravity_m_per_s2 >= GRAVITY_RATIO * F_lp;
+}
+
+static deap_fidelity_item *add_item(deap_sim_result *r, const char *name, const char *action,
+                                    double ratio, double dF, double bound) {
+  if (r->n_items >= DEAP_MAX_FIDELITY_ITEMS) return NULL;
+  deap_fidelity_item *it = &r->items[r->n_items++];
+  deap_strlcpy(it->name, name, sizeof it->name);
+  deap_strlcpy(it->action, action, sizeof it->action);
+  it->ratio = ratio;
+  it->force_error_N = dF;
+  it->bound_J = bound;
+  return it;
+}
+
+int deap__fidelity_bounds(const deap_material *mat, const deap_scene *s,
+                          const deap_sim_options *o, const sim_plan *plan, const sim_model *m,
+                          const sim_stats *st, deap_sim_result *r, sim_plan *up) {
+  *up = *plan;
+  r->n_items = 0;
+  r->error_bound_J = 0;
+  r->work_error_bound_J = 0;
+  const double tol_E = o->fidelity_tol * fmax(fabs(r->energy_converted_J), 1e-300);
+  const double Tmin = shortest_phase(s);
+  const double t_total = (o->cycles > 0 ? o->cycles : 1) / s->frequency_Hz;
+  const double LH = m->L0 * m->H0;
+  const double nfilm = m->frame ? 2.0 : 1.0;
+  const double work_lever = 2 * m->L0 * st->tv_stretch;
+  int n_up = 0;
+#define ACCOUNT(dF, extra)                                                                      \
+  do {                                                                                          \
+    const double bc_ = SAFETY * ((dF) * st->sens_conv + (extra));                               \
+    const double bw_ = SAFETY * (dF) * work_lever + bc_;                                        \
+    bound_c = bc_;                                                                              \
+    r->error_bound_J += bc_;                                                                    \
+    r->work_error_bound_J += bw_;                                                               \
+  } while (0)
+  double bound_c;
+
+  /* inertia */
+  const double Tn = natural_period(mat, s);
+  if (plan->inertia || deap_scene_moving_mass(s) <= 0) {
+    add_item(r, "inertia", plan->inertia ? "kept" : "none", Tn / Tmin, 0, 0);
+  } else {
+    const double dF = deap_scene_moving_mass(s) * m->L0 * st->sup_acc;
+    ACCOUNT(dF, 0.0);
+    add_item(r, "inertia", "dropped", Tn / Tmin, dF, bound_c);
+    if (!o->full && bound_c > tol_E && s->dynamics == DEAP_DYNAMICS_AUTO &&
+        o->dynamics == DEAP_DYNAMICS_AUTO) {
+      up->inertia = 1;
+      n_up++;
+    }
+  }
+  /* Prony terms */
+  for (int k = 0; k < mat->n_prony; k++) {
+    char name[32];
+    snprintf(name, sizeof name, "prony_%d", k + 1);
+    const int act = plan->prony_action[k];
+    if (act == PRONY_KEEP) {
+      add_item(r, name, "kept", mat->tau[k] / Tmin, 0, 0);
+      continue;
+    }
+    double dF, ratio;
+    if (act == PRONY_RELAXED) {
+      ratio = mat->tau[k] / Tmin;
+      dF = nfilm * LH * mat->g[k] * mat->tau[k] * st->sup_rate_Pe;
+    } else {
+      ratio = mat->tau[k] / t_total;
+      dF = nfilm * LH * mat->g[k] * (t_total / mat->tau[k]) * st->sup_dPe;
+    }
+    ACCOUNT(dF, 0.0);
+    add_item(r, name, act == PRONY_RELAXED ? "folded-relaxed" : "folded-frozen", ratio, dF,
+             bound_c);
+    if (bound_c > tol_E) {
+      up->prony_action[k] = PRONY_KEEP;
+      n_up++;
+    }
+  }
+  /* leakage */
+  const double tl = leakage_time(s);
+  if (isfinite(tl)) {
+    const double ratio = st->time_on / tl;
+    if (plan->leakage) {
+      add_item(r, "leakage", "kept", ratio, 0, 0);
+    } else {
+      const double eps = ratio;
+      const double dF = 2 * eps * st->fes_max;
+      const double Cmax = r->capacitance_max_F;
+      const double direct = 2 * eps * fabs(r->energy_converted_J) +
+                            r->voltage_max_V * r->voltage_max_V * Cmax * ratio;
+      ACCOUNT(dF, direct);
+      add_item(r, "leakage", "dropped", ratio, dF, bound_c);
+      if (bound_c > tol_E) {
+        up->leakage = 1;
+        n_up++;
+      }
+    }
+  }
+  /* gravity */
+  if (s->gravity_m_per_s2 > 0) {
+    const double mg = deap_scene_moving_mass(s) * s->gravity_m_per_s2;
+    if (plan->gravity) {
+      add_item(r, "gravity", "kept", mg / fmax(LH * fabs(pe_biax(mat, m->lp, NULL)), 1e-300), 0, 0);
+    } else {
+      ACCOUNT(mg, 0.0);
+      add_item(r, "gravity", "dropped", mg / fmax(LH * fabs(pe_biax(mat, m->lp, NULL)), 1e-300),
+               mg, bound_c);
+      if (bound_c > tol_E) {
+        up->gravity = 1;
+        n_up++;
+      }
+    }
+  }
+#undef ACCOUNT
+  return n_up;
+}
+
+/* ---------- deap_simulate ---------- */
+
+static void add_warning(deap_sim_result *r, const char *w) {
+  size_t n = strlen(r->warnings);
+  if (n && n + 2 < sizeof r->warnings) {
+    strncat(r->warnings, "; ", sizeof r->warnings - n - 1);
+  }
+  strncat(r->warnings, w, sizeof r->warnings - strlen(r->warnings) - 1);
+}
+
+int deap_simulate(const deap_material *mat, const deap_scene *s, const deap_sim_options *opts,
+                  deap_sim_result *res, deap_error *err) {
+  deap_gsl_quiet();
+  memset(res, 0, sizeof *res);
+  res->first_limit = res->binding_limit = -1;
+  const deap_sim_options o = opts ? *opts : deap_sim_default_options();
+  if (!mat || !s) return DEAP_FAIL(err, DEAP_EINVAL, "no material or scene");
+  int rc = deap_scene_validate(s, err);
+  if (rc) return rc;
+  if (!(o.rtol > 0) || !(o.atol > 0))
+    return DEAP_FAIL(err, DEAP_EINVAL, "tolerances must be positive (rtol %g, atol %g)", o.rtol,
+                     o.atol);
+  if (!deap_integrator_get(o.integrator))
+    return DEAP_FAIL(err, DEAP_EINVAL, "unknown integrator \"%s\" (explicit, implicit, rk8pd, "
+                     "rkf45, msbdf, bsimp, rk4imp)", o.integrator);
+  if (mat->n_prony < 0 || mat->n_prony > DEAP_MAX_PRONY)
+    return DEAP_FAIL(err, DEAP_EINVAL, "n_prony %d out of range", mat->n_prony);
+  for (int k = 0; k < mat->n_prony; k++)
+    if (!(mat->tau[k] > 0) || !(mat->g[k] >= 0))
+      return DEAP_FAIL(err, DEAP_EINVAL, "Prony term %d: g %g, tau %g s invalid", k + 1,
+                       mat->g[k], mat->tau[k]);
+  if (!(deap_material_g_inf(mat) >= -1e-12))
+    return DEAP_FAIL(err, DEAP_EINVAL, "sum of Prony g_k exceeds 1");
+
+  sim_plan plan, up;
+  deap__fidelity_plan(mat, s, &o, &plan);
+  /* Trial runs go without the trajectory callback; the reported run calls it. */
+  deap_sim_options quiet = o;
+  quiet.trajectory = NULL;
+  sim_model m;
+  sim_stats st;
+  deap__sim_model(mat, s, &plan, &m);
+  rc = deap__sim_run(&m, mat, s, &quiet, !plan.inertia, res, &st, err);
+  int reran = 0;
+  if (rc == DEAP_OK) {
+    const int n_up = deap__fidelity_bounds(mat, s, &o, &plan, &m, &st, res, &up);
+    if (n_up > 0 && !o.full) {
+      plan = up;
+      deap__sim_model(mat, s, &plan, &m);
+      rc = deap__sim_run(&m, mat, s, &o, !plan.inertia, res, &st, err);
+      reran = 1;
+      if (rc == DEAP_OK) deap__fidelity_bounds(mat, s, &o, &plan, &m, &st, res, &up);
+    }
+  }
+  if (rc == DEAP_OK && !reran && o.trajectory) {
+    rc = deap__sim_run(&m, mat, s, &o, !plan.inertia, res, &st, err);
+    if (rc == DEAP_OK) deap__fidelity_bounds(mat, s, &o, &plan, &m, &st, res, &up);
+  }
+  res->full = o.full != 0;
+  res->quasi_static = !plan.inertia || deap_scene_moving_mass(s) <= 0;
+  res->n_prony_kept = m.nk;
+  res->natural_period_s = natural_period(mat, s);
+  res->leakage_time_s = leakage_time(s);
+  if (rc != DEAP_OK) return rc;
+
+  /* numerical error */
+  double num = 0;
+  if (res->quasi_static) {
+    if (m.nk > 0 || (s->cycle == DEAP_CYCLE_CONSTANT_CHARGE && isfinite(res->leakage_time_s))) {
+      deap_sim_options half = quiet;
+      half.qs_steps = (o.qs_steps > 3 ? o.qs_steps : 4) / 2;
+      half.buffer = NULL;
+      half.buffer_len = 0;
+      deap_sim_result r2;
+      sim_stats st2;
+      memset(&r2, 0, sizeof r2);
+      if (deap__sim_run(&m, mat, s, &half, 1, &r2, &st2, NULL) == DEAP_OK)
+        num = fabs(r2.energy_converted_J - res->energy_converted_J) +
+              fabs(r2.leakage_loss_J - res->leakage_loss_J);
+    }
+  } else {
+    num = 100 * o.rtol * (fabs(res->energy_converted_J) + fabs(res->work_in_J) +
+                          fabs(res->dissipated_J) + fabs(res->actuation_energy_J)) +
+          100 * o.atol * 0.5 * res->capacitance_max_F * res->voltage_max_V * res->voltage_max_V;
+  }
+  add_item(res, "numerical", res->quasi_static ? "quasi-static-steps" : "ode-tolerance", 0, 0,
+           num);
+  res->error_bound_J += num;
+  res->work_error_bound_J += num + fabs(res->energy_balance_residual_J);
+
+  if (!(res->pull_in_stretch > 0) && s->boundary != DEAP_BOUNDARY_PRESCRIBED)
+    add_warning(res, "no pull-in on the equilibrium curve up to 20 lp");
+  if (s->series_resistance_ohm > 0 &&
+      s->series_resistance_ohm * res->capacitance_max_F > 0.01 * s->phase_fraction[1] / s->frequency_Hz)
+    add_warning(res, "series resistance time Re C is not small against the active phase: the "
+                     "first-order loss I^2 Re is approximate");
+  return DEAP_OK;
+}

@@ -1,0 +1,114 @@
+/* The simulation result as JSON (the contract of `deapfit simulate --json`). */
+#include "deapfit/sim.h"
+#include "internal.h"
+
+#include <jansson.h>
+#include <math.h>
+#include <stdlib.h>
+
+static json_t *num(double v) { return isfinite(v) ? json_real(v) : json_null(); }
+
+char *deap_sim_result_to_json(const deap_scene *s, const deap_sim_result *r) {
+  json_t *root = json_object();
+  if (!root) return NULL;
+  json_object_set_new(root, "schema", json_string("deapfit.simulation/1"));
+  char *scene_text = deap_scene_to_json(s);
+  json_t *scene = scene_text ? json_loads(scene_text, 0, NULL) : NULL;
+  free(scene_text);
+  if (scene) {
+    json_object_set_new(scene, "side_at_prestretch_m", json_real(s->side_m * s->prestretch));
+    json_object_set_new(scene, "thickness_at_prestretch_m",
+                        json_real(s->thickness_m / (s->prestretch * s->prestretch)));
+    json_object_set_new(scene, "moving_mass_kg", json_real(deap_scene_moving_mass(s)));
+    json_object_set_new(root, "scene", scene);
+  }
+  json_t *u = json_object();
+  json_object_set_new(u, "length", json_string("m"));
+  json_object_set_new(u, "time", json_string("s"));
+  json_object_set_new(u, "energy", json_string("J"));
+  json_object_set_new(u, "capacitance", json_string("F"));
+  json_object_set_new(u, "voltage", json_string("V"));
+  json_object_set_new(u, "field", json_string("V/m"));
+  json_object_set_new(u, "force", json_string("N"));
+  json_object_set_new(u, "stretch", json_string("-"));
+  json_object_set_new(u, "sign_convention",
+                      json_string("energy delivered to the electrical side is positive"));
+  json_object_set_new(root, "units", u);
+
+  json_t *c = json_object();
+  json_object_set_new(c, "completed", json_boolean(r->completed));
+  json_object_set_new(c, "stretch_max", num(r->stretch_max));
+  json_object_set_new(c, "stretch_min", num(r->stretch_min));
+  json_object_set_new(c, "capacitance_max_F", num(r->capacitance_max_F));
+  json_object_set_new(c, "capacitance_min_F", num(r->capacitance_min_F));
+  json_object_set_new(c, "charge_moved_C", num(r->charge_moved_C));
+  json_object_set_new(c, "voltage_max_V", num(r->voltage_max_V));
+  json_object_set_new(c, "energy_converted_J", num(r->energy_converted_J));
+  json_object_set_new(c, "actuation_energy_J", num(r->actuation_energy_J));
+  json_object_set_new(c, "leakage_loss_J", num(r->leakage_loss_J));
+  json_object_set_new(c, "series_loss_J", num(r->series_loss_J));
+  json_object_set_new(c, "losses_J", num(r->losses_J));
+  json_object_set_new(c, "energy_harvested_J", num(r->energy_harvested_J));
+  json_object_set_new(c, "energy_density_J_per_kg", num(r->energy_density_J_per_kg));
+  json_object_set_new(c, "mass_for_density_kg", num(r->mass_for_density_kg));
+  json_object_set_new(c, "mass_for_density",
+                      json_string("film mass density * L0^2 * H0 (active film only)"));
+  json_object_set_new(c, "power_W", num(r->power_W));
+  json_object_set_new(c, "period_s", num(r->period_s));
+  json_object_set_new(c, "work_in_J", num(r->work_in_J));
+  json_object_set_new(c, "dissipated_J", num(r->dissipated_J));
+  json_object_set_new(c, "elastic_change_J", num(r->elastic_change_J));
+  json_object_set_new(c, "kinetic_change_J", num(r->kinetic_change_J));
+  json_object_set_new(c, "energy_balance_residual_J", num(r->energy_balance_residual_J));
+  json_object_set_new(root, "cycle", c);
+
+  json_t *l = json_object();
+  json_object_set_new(l, "first_limit", json_string(deap_limit_name(r->first_limit)));
+  json_object_set_new(l, "binding_limit", json_string(deap_limit_name(r->binding_limit)));
+  json_t *mg = json_object(), *tt = json_object();
+  for (int i = 0; i < DEAP_N_LIMITS; i++) {
+    json_object_set_new(mg, deap_limit_name(i), num(r->margin[i]));
+    json_object_set_new(tt, deap_limit_name(i), num(r->limit_time_s[i]));
+  }
+  json_object_set_new(l, "margins", mg);
+  json_object_set_new(l, "crossed_at_s", tt);
+  json_object_set_new(l, "pull_in_stretch", num(r->pull_in_stretch));
+  json_object_set_new(l, "pull_in_voltage_V", num(r->pull_in_voltage_V));
+  json_object_set_new(root, "limits", l);
+
+  json_t *f = json_object();
+  json_object_set_new(f, "full", json_boolean(r->full));
+  json_object_set_new(f, "quasi_static", json_boolean(r->quasi_static));
+  json_object_set_new(f, "integrator", json_string(r->integrator ? r->integrator : "none"));
+  json_object_set_new(f, "prony_terms_kept", json_integer(r->n_prony_kept));
+  json_t *items = json_array(), *dropped = json_array();
+  for (size_t i = 0; i < r->n_items; i++) {
+    const deap_fidelity_item *it = &r->items[i];
+    json_t *o = json_object();
+    json_object_set_new(o, "name", json_string(it->name));
+    json_object_set_new(o, "action", json_string(it->action));
+    json_object_set_new(o, "time_scale_ratio", num(it->ratio));
+    json_object_set_new(o, "force_error_N", num(it->force_error_N));
+    json_object_set_new(o, "bound_J", num(it->bound_J));
+    json_array_append_new(items, o);
+    const char *a = it->action;
+    if (a[0] == 'd' || a[0] == 'f' || (a[0] == 'q' && r->quasi_static))
+      json_array_append_new(dropped, json_string(it->name));
+  }
+  json_object_set_new(f, "items", items);
+  json_object_set_new(f, "dropped", dropped);
+  json_object_set_new(f, "error_bound_J", num(r->error_bound_J));
+  json_object_set_new(f, "work_error_bound_J", num(r->work_error_bound_J));
+  json_object_set_new(f, "natural_period_s", num(r->natural_period_s));
+  json_object_set_new(f, "leakage_time_s", num(r->leakage_time_s));
+  json_object_set_new(root, "fidelity", f);
+
+  json_t *sv = json_object();
+  json_object_set_new(sv, "steps", json_integer(r->steps));
+  json_object_set_new(sv, "rhs_evals", json_integer(r->rhs_evals));
+  json_object_set_new(sv, "warnings", json_string(r->warnings));
+  json_object_set_new(root, "solver", sv);
+  char *text = json_dumps(root, JSON_INDENT(2) | JSON_REAL_PRECISION(12));
+  json_decref(root);
+  return text;
+}

@@ -1,0 +1,2 @@
+/* Sweeps (placeholder until the sweep module lands). */
+#include "deapfit/sim.h"
