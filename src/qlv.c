@@ -29,14 +29,17 @@ typedef struct step_coef {
   double a, b, da, db;
 } step_coef;
 
-/* 1 - exp(-x) (1 + x), divided by x. For small x the direct form loses digits to cancellation
- * (relative error ~ 2 eps / x), so use the series x^2 sum_{n>=2} (-1)^n (n-1)/n! x^(n-2), divided
- * by x; below x = 1e-2 the terms kept reach x^6 * 7/8! < 2e-16 of the leading one. */
-static double one_minus_a_1px_over_x(double x, double a, double one_minus_a) {
+/* db/dtau = (1 - a (1 + x)) / (x tau) = (1 - a) / dt - a / tau. For small x the difference loses
+ * digits to cancellation (relative error ~ 2 eps / x), so below x = 1e-2 use the series
+ * 1 - a (1 + x) = x^2 sum_{n>=2} (-1)^n (n-1)/n! x^(n-2), whose kept terms reach
+ * x^6 * 7/8! < 2e-16 of the leading one. The second form stays finite when x overflows to inf
+ * (tau subnormal): db -> 1/dt, the derivative of the viscous limit b ~ tau/dt. */
+static double db_dtau(double x, double dt, double tau, double a, double one_minus_a) {
   if (x < 1e-2)
     return x * (1.0 / 2 - x * (1.0 / 3 - x * (1.0 / 8 - x * (1.0 / 30 - x * (1.0 / 144 -
-                                                                     x * (1.0 / 840 - x / 5760))))));
-  return (one_minus_a - a * x) / x;
+                                                               x * (1.0 / 840 - x / 5760)))))) /
+           tau;
+  return one_minus_a / dt - a / tau;
 }
 
 static step_coef step_coef_compute(double dt, double tau) {
@@ -46,7 +49,7 @@ static step_coef step_coef_compute(double dt, double tau) {
   const double one_minus_a = -expm1(-x); /* accurate for x -> 0 */
   c.b = one_minus_a / x;                 /* -> 1 as x -> 0, -> 1/x as x -> inf */
   c.da = c.a > 0.0 ? c.a * x / tau : 0.0; /* a = 0 when x is huge: avoid 0 * inf */
-  c.db = one_minus_a_1px_over_x(x, c.a, one_minus_a) / tau;
+  c.db = db_dtau(x, dt, tau, c.a, one_minus_a);
   return c;
 }
 
