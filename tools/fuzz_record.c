@@ -1,12 +1,12 @@
 /* Fuzz target for the CSV test-file reader.
  *
- * Normal build (every tools/*.c is an executable): `fuzz_record FILE...` reads each file with
+ * Normal build (every C file in tools/ is an executable): `fuzz_record FILE...` reads each file with
  * several option sets and exits 0 unless the reader broke its contract (AFL-style harness;
  * crashes and sanitizer reports are the findings). Status codes are not findings.
  *
  * libFuzzer build, from the repository root:
  *   clang -g -O1 -fsanitize=fuzzer,address,undefined -DDEAP_LIBFUZZER -Iinclude -Isrc \
- *     tools/fuzz_record.c src/record.c src/units.c src/error.c -lcsv -lcrypto -lgsl -lm \
+ *     tools/fuzz_record.c src/record.c src/units.c src/error.c src/model.c -lcsv -lcrypto -lgsl -lm \
  *     -o /tmp/fuzz_record
  *   /tmp/fuzz_record -max_total_time=120 tests/corpus/bad tests/corpus/good
  */
