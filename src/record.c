@@ -386,8 +386,8 @@ static int parse_override(reader *r, long lineno) {
   return 0;
 }
 
-/* Is the current row a units row: no numbers, every field empty, "(unit)", "[unit]" or a
- * known unit, at least one non-empty. */
+/* Is the current row a units row: every field empty, "(unit)", "[unit]" or a known unit, at
+ * least one of them not a bare "1" (so a data row "1,," is not taken for units). */
 static int is_units_row(const reader *r) {
   int nonempty = 0;
   for (size_t i = 0; i < r->row.n; ++i) {
@@ -396,7 +396,10 @@ static int is_units_row(const reader *r) {
     double v;
     int num = parse_number(f, len, r->decimal_comma, r->c_locale, &v);
     if (num == NUM_EMPTY) continue;
-    if (num == NUM_OK && strcmp(f, "1") != 0) return 0;
+    if (num == NUM_OK) {
+      if (strcmp(f, "1") != 0) return 0;
+      continue;
+    }
     char name[32], unit[32];
     int bracketed = deap_split_name_unit(f, name, sizeof name, unit, sizeof unit);
     if (bracketed && name[0] == '\0') { nonempty = 1; continue; }

@@ -25,7 +25,8 @@ typedef struct deap_read_options {
   const char *columns;       /* NULL, or an override "role[unit],role[unit],..." one per column,
                                 roles time|stretch|strain|displacement|stress|force|skip, e.g.
                                 "time[s],displacement[mm],force[N]" */
-  int allow_compression;     /* nonzero: accept stretch < 1 in a tensile test */
+  int allow_compression;     /* nonzero: accept stretch < 1 - 1e-3 (checked in tensile and
+                                relaxation tests alike) */
   int allow_nonrelaxing;     /* nonzero: fit relaxation data whose stress does not decrease */
 } deap_read_options;
 
@@ -44,7 +45,8 @@ typedef struct deap_record {
   double *stress;        /* nominal stress, Pa */
   long *line;            /* physical line number (1-based) of each row in the file */
   double peak_stretch;   /* max of stretch (NAN if no stretch column) */
-  size_t peak_index;     /* row of peak stretch (end of the loading branch) */
+  size_t peak_index;     /* row of peak stretch (end of the loading branch); without a stretch
+                            column, the row of peak stress (end of a relaxation ramp) */
   char notes[512];       /* things the reader did that a user should know (e.g. units row used,
                             encoding guessed, rows dropped), '; '-separated, may be empty */
 } deap_record;
