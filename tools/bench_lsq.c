@@ -48,7 +48,8 @@ int main(int argc, char **argv) {
   const double min_seconds = argc > 1 ? atof(argv[1]) : 0.5;
   const double C_true[3] = {2.5e4, -300.0, 12.0}; /* Pa */
   const size_t sizes[3] = {1000, 10000, 100000};
-  printf("%-7s %8s %12s %12s %6s %6s %s\n", "backend", "n", "ms/solve", "ms(first)", "iter",
+  printf("%-7s %8s %12s %12s %12s %6s %6s %s\n", "backend", "n", "ms(mean)", "ms(min)",
+         "ms(first)", "iter",
          "conv", "final cost");
   for (int k = 0; k < 3; k++) {
     const size_t n = sizes[k];
@@ -67,6 +68,18 @@ int main(int argc, char **argv) {
     yeoh_data d = {n, stretch, stress};
     deap_lsq_problem pb = {.n_residuals = n, .n_params = 3, .residual = yeoh_residual,
                            .jacobian = yeoh_jacobian, .user_data = &d};
+    /* Yardstick: one residual+Jacobian pass of the model, the work no backend can avoid. */
+    double *r = malloc(n * sizeof *r), *J = malloc(3 * n * sizeof *J), pass = 1e300;
+    if (!r || !J) return 1;
+    for (int rep = 0; rep < 200; rep++) {
+      double t0 = now();
+      yeoh_jacobian(C_true, r, J, &d);
+      double dt = now() - t0;
+      if (dt < pass) pass = dt;
+    }
+    printf("model  %9zu  one residual+Jacobian pass: %.4f ms (min of 200)\n", n, 1e3 * pass);
+    free(r);
+    free(J);
     for (size_t b = 0; deap_lsq_backend_at(b); b++) {
       for (int variant = 0; variant < 3; variant++) {
         const deap_lsq_backend *be = deap_lsq_backend_at(b);
@@ -77,7 +90,7 @@ int main(int argc, char **argv) {
         opt.linear_solver = cholesky ? DEAP_LSQ_CHOLESKY : DEAP_LSQ_QR;
         deap_lsq_summary s;
         deap_error err;
-        double first = 0.0, total = 0.0;
+        double first = 0.0, total = 0.0, best = 1e300;
         int reps = 0;
         double C[3];
         while (total < min_seconds || reps < 3) {
@@ -92,11 +105,14 @@ int main(int argc, char **argv) {
             return 1;
           }
           if (reps == 0) first = dt;
-          else total += dt;
+          else {
+            total += dt;
+            if (dt < best) best = dt; /* the minimum resists other load on the machine */
+          }
           reps++;
         }
-        printf("%-7s %8zu %12.4f %12.4f %6d %6d %.12e  C = %.10g %.10g %.10g\n",
-               geodesic ? "gsl+g" : cholesky ? (b ? "ceres+c" : "gsl+c") : be->name, n, 1e3 * total / (reps - 1), 1e3 * first,
+        printf("%-7s %8zu %12.4f %12.4f %12.4f %6d %6d %.12e  C = %.10g %.10g %.10g\n",
+               geodesic ? "gsl+g" : cholesky ? (b ? "ceres+c" : "gsl+c") : be->name, n, 1e3 * total / (reps - 1), 1e3 * best, 1e3 * first,
                s.iterations, s.converged, s.final_cost, C[0], C[1], C[2]);
       }
     }
