@@ -18,6 +18,7 @@
 
 #include <gsl/gsl_cdf.h>
 #include <gsl/gsl_linalg.h>
+#include <gsl/gsl_multimin.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -25,6 +26,9 @@
 #include <string.h>
 
 #define MAX_P DEAP_MAX_FIT_PARAMS
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
 
 /* One record's rows as they enter the fit. */
 typedef struct block {
@@ -50,6 +54,12 @@ typedef struct problem {
   double c_scale[DEAP_YEOH_N];
   double sigma_scale[DEAP_MAX_INPUTS];
   double ln_lo, ln_hi; /* log window of tau */
+  /* parameters held on a constraint (see snap_to_bounds): the solver sees only the free ones */
+  size_t n_free;
+  int free_idx[MAX_P];
+  double res_scale;     /* the solver sees res_scale * r: O(1) costs keep the backends'
+                           absolute tests (GSL's gradient test) meaningful at any stress unit */
+  double u_hold[MAX_P]; /* the full u vector; fixed entries keep their values here */
   /* scratch */
   double *Jphys;       /* n_res x n_p */
   double *Pblk;        /* max block history */
@@ -57,10 +67,19 @@ typedef struct problem {
   size_t max_hist;
 } problem;
 
+/* The backends' gradient tests are absolute (GSL divides by max(cost, 1)), which stops an
+ * ill-conditioned fit such as a sum of exponentials several digits short; the fit relies on the
+ * step and cost-decrease tests instead. */
+static deap_lsq_options deap_lsq_default_options_for_fit(void) {
+  deap_lsq_options o = deap_lsq_default_options();
+  o.gtol = 0.0;
+  return o;
+}
+
 deap_fit_options deap_fit_default_options(void) {
   return (deap_fit_options){
       .backend = "gsl",
-      .lsq = deap_lsq_default_options(),
+      .lsq = deap_lsq_default_options_for_fit(),
       .branch = DEAP_BRANCH_AUTO,
       .weighting = DEAP_WEIGHT_AUTO,
       .prony_terms = DEAP_PRONY_AUTO,
@@ -221,16 +240,27 @@ static int eval_phys(problem *pb, const deap_material *mat, const double *sigma0
   return DEAP_OK;
 }
 
-static int cb_residual(const double *u, double *r, void *user) {
+static void unpack(const problem *pb, const double *x, double *u) {
+  memcpy(u, pb->u_hold, pb->n_p * sizeof *u);
+  for (size_t i = 0; i < pb->n_free; i++) u[pb->free_idx[i]] = x[i];
+}
+
+static int cb_residual(const double *x, double *r, void *user) {
   problem *pb = user;
+  double u[MAX_P];
+  unpack(pb, x, u);
   deap_material mat;
   double sigma0[DEAP_MAX_INPUTS];
   u_to_phys(pb, u, &mat, sigma0);
-  return eval_phys(pb, &mat, sigma0, r, NULL);
+  int rc = eval_phys(pb, &mat, sigma0, r, NULL);
+  for (size_t i = 0; i < pb->n_res && !rc; i++) r[i] *= pb->res_scale;
+  return rc;
 }
 
-static int cb_jacobian(const double *u, double *r, double *J, void *user) {
+static int cb_jacobian(const double *x, double *r, double *J, void *user) {
   problem *pb = user;
+  double u[MAX_P];
+  unpack(pb, x, u);
   deap_material mat;
   double sigma0[DEAP_MAX_INPUTS];
   u_to_phys(pb, u, &mat, sigma0);
@@ -241,19 +271,22 @@ static int cb_jacobian(const double *u, double *r, double *J, void *user) {
     if (!rr) return DEAP_ENOMEM;
   }
   int rc = eval_phys(pb, &mat, sigma0, rr, pb->Jphys);
+  if (!rtmp_needed)
+    for (size_t i = 0; i < pb->n_res; i++) rr[i] *= pb->res_scale;
   if (rtmp_needed) free(rr);
   if (rc) return rc;
-  const size_t np = pb->n_p;
+  const size_t np = pb->n_p, nf = pb->n_free;
   double M[MAX_P * MAX_P];
   map_jacobian(pb, u, M);
-  /* J_u = J_phys M; M is block diagonal except the lower-triangular g block. */
+  /* J_x = (J_phys M) restricted to the free columns; M is diagonal but for the g block. */
   for (size_t i = 0; i < pb->n_res; i++) {
     const double *Jp = pb->Jphys + i * np;
-    double *Ju = J + i * np;
-    for (size_t c = 0; c < np; c++) {
-      double s = 0;
-      for (size_t q = 0; q < np; q++) s += Jp[q] * M[q * np + c];
-      Ju[c] = s;
+    double *Jx = J + i * nf;
+    for (size_t c = 0; c < nf; c++) {
+      const size_t col = (size_t)pb->free_idx[c];
+      double acc = 0;
+      for (size_t q = 0; q < np; q++) acc += Jp[q] * M[q * np + col];
+      Jx[c] = pb->res_scale * acc;
     }
   }
   return DEAP_OK;
@@ -382,6 +415,13 @@ static int build_problem(const deap_record *const *recs, size_t n_recs, const de
     return DEAP_FAIL(err, DEAP_EDATA,
                      "%zu data rows for %zu parameters: a fit needs more rows than parameters",
                      pb->n_res, pb->n_p);
+  double wy2 = 0;
+  for (size_t b = 0; b < n_recs; b++)
+    for (size_t i = 0; i < pb->blocks[b].n_res; i++) {
+      const double v = pb->blocks[b].weight * pb->blocks[b].y[i];
+      wy2 += v * v;
+    }
+  pb->res_scale = wy2 > 0 ? 1.0 / sqrt(wy2 / (double)pb->n_res) : 1.0;
   /* tau window: the union of what the records resolve */
   if (K > 0) {
     double lo = INFINITY, hi = 0;
@@ -491,27 +531,26 @@ static void choose_c_scale(problem *pb) {
   }
 }
 
-/* Prony start for fixed relaxation times: with the elastic shape C fixed, the QLV stress is linear
- * in (g_inf, g_1..g_K) up to the overall scale of C, so a non-negative least-squares solve gives
- * amplitudes a >= 0; then C <- C sum(a), g = a / sum(a). Step records enter normalised by their
- * first stress. */
-static int prony_linear_start(problem *pb, const double *tau, deap_material *mat, double *sigma0) {
+/* Prony start for fixed relaxation times (variable projection): with the elastic shape C fixed,
+ * the QLV stress is linear in (g_inf, g_1..g_K) up to the overall scale of C, so a non-negative
+ * least-squares solve gives amplitudes a >= 0; then C <- C sum(a), g = a / sum(a). With several
+ * records, a step record enters normalised by its first stress (its own sigma0 is a separate
+ * scale). Returns the squared residual norm of that linear solve in *cost2 (may be NULL), and
+ * the start in mat/sigma0 when they are not NULL. */
+static int prony_linear_start(problem *pb, const deap_material *shape, const double *tau,
+                              double *cost2, deap_material *mat, double *sigma0) {
   const int K = pb->K;
   const size_t ncol = (size_t)K + 1;
+  const int normalise = pb->n_blocks > 1;
   double *A = malloc(pb->n_res * ncol * sizeof *A), *y = malloc(pb->n_res * sizeof *y);
   double *P = malloc(pb->max_hist * sizeof *P);
-  if (!A || !y || !P) {
-    free(A);
-    free(y);
-    free(P);
-    return DEAP_ENOMEM;
-  }
-  for (size_t b = 0; b < pb->n_blocks; b++) {
+  int rc = (!A || !y || !P) ? DEAP_ENOMEM : DEAP_OK;
+  for (size_t b = 0; b < pb->n_blocks && !rc; b++) {
     const block *bk = &pb->blocks[b];
     double scale = 1.0;
-    if (bk->step) scale = fabs(bk->y[0]) > 0 ? 1.0 / bk->y[0] : 1.0;
-    for (int c = 0; c <= K; c++) {
-      deap_material one = *mat;
+    if (bk->step && normalise) scale = fabs(bk->y[0]) > 0 ? 1.0 / bk->y[0] : 1.0;
+    for (int c = 0; c <= K && !rc; c++) {
+      deap_material one = *shape;
       one.n_prony = c == 0 ? 0 : 1;
       if (c > 0) {
         one.g[0] = 1.0;
@@ -520,28 +559,28 @@ static int prony_linear_start(problem *pb, const double *tau, deap_material *mat
       if (bk->step) {
         for (size_t i = 0; i < bk->n_res; i++) P[i] = c == 0 ? 1.0 : exp(-bk->t[i] / tau[c - 1]);
       } else if (deap_qlv_stress(&one, bk->rec->mode, bk->t, bk->l, bk->n_hist, P, NULL)) {
-        free(A);
-        free(y);
-        free(P);
-        return DEAP_EDATA;
+        rc = DEAP_EDATA;
+        break;
       }
       for (size_t i = 0; i < bk->n_res; i++) A[(bk->res_offset + i) * ncol + c] = bk->weight * P[i];
     }
-    for (size_t i = 0; i < bk->n_res; i++)
-      y[bk->res_offset + i] = bk->weight * bk->y[i] * (bk->step ? scale : 1.0);
+    for (size_t i = 0; i < bk->n_res; i++) y[bk->res_offset + i] = bk->weight * bk->y[i] * scale;
   }
-  double a[DEAP_MAX_PRONY + 1];
-  int rc = deap_nnls(A, pb->n_res, ncol, y, a, NULL);
+  double a[DEAP_MAX_PRONY + 1], rnorm = NAN;
+  if (!rc) rc = deap_nnls(A, pb->n_res, ncol, y, a, &rnorm);
   free(A);
   free(y);
   free(P);
   if (rc) return rc;
+  if (cost2) *cost2 = rnorm * rnorm;
+  if (!mat) return DEAP_OK;
   double sum = 0;
   for (size_t c = 0; c < ncol; c++) sum += a[c];
   if (!(sum > 0)) {
     for (size_t c = 0; c < ncol; c++) a[c] = 1.0;
     sum = (double)ncol;
   }
+  *mat = *shape;
   mat->n_prony = K;
   for (int k = 0; k < K; k++) {
     mat->g[k] = a[k + 1] / sum;
@@ -551,8 +590,62 @@ static int prony_linear_start(problem *pb, const double *tau, deap_material *mat
   mat->C20 *= sum;
   mat->C30 *= sum;
   for (size_t b = 0; b < pb->n_blocks; b++)
-    if (pb->blocks[b].step) sigma0[b] = pb->blocks[b].y[0] * sum;
+    if (pb->blocks[b].step) sigma0[b] = (normalise ? pb->blocks[b].y[0] : 1.0) * sum;
   return DEAP_OK;
+}
+
+/* Variable projection over the relaxation times: Nelder-Mead on z in R^K, with
+ * ln tau_k = lo + (hi - lo)(1 + sin z_k)/2 inside the window, of the cost of the linear solve
+ * above. It finds the basin of the global optimum far more reliably than a local solver started
+ * on a grid (sums of exponentials are multimodal), and the full least-squares solve polishes it. */
+typedef struct varpro_ctx {
+  problem *pb;
+  const deap_material *shape;
+  int failed;
+} varpro_ctx;
+
+static void z_to_tau(const problem *pb, const double *z, double *tau) {
+  for (int k = 0; k < pb->K; k++)
+    tau[k] = exp(pb->ln_lo + (pb->ln_hi - pb->ln_lo) * 0.5 * (1 + sin(z[k])));
+}
+
+static double varpro_f(const gsl_vector *zv, void *user) {
+  varpro_ctx *c = user;
+  double tau[DEAP_MAX_PRONY], cost2;
+  z_to_tau(c->pb, zv->data, tau);
+  if (prony_linear_start(c->pb, c->shape, tau, &cost2, NULL, NULL)) {
+    c->failed = 1;
+    return GSL_POSINF;
+  }
+  return cost2;
+}
+
+static int varpro_taus(problem *pb, const deap_material *shape, double *tau, int max_evals) {
+  const int K = pb->K;
+  gsl_multimin_fminimizer *m = gsl_multimin_fminimizer_alloc(gsl_multimin_fminimizer_nmsimplex2, (size_t)K);
+  gsl_vector *z = gsl_vector_alloc((size_t)K), *step = gsl_vector_alloc((size_t)K);
+  int rc = (!m || !z || !step) ? DEAP_ENOMEM : DEAP_OK;
+  if (!rc) {
+    for (int k = 0; k < K; k++) {
+      double q = (log(tau[k]) - pb->ln_lo) / (pb->ln_hi - pb->ln_lo);
+      q = q < 0.01 ? 0.01 : q > 0.99 ? 0.99 : q;
+      gsl_vector_set(z, (size_t)k, asin(2 * q - 1));
+      gsl_vector_set(step, (size_t)k, 0.4);
+    }
+    varpro_ctx ctx = {.pb = pb, .shape = shape};
+    gsl_multimin_function f = {.f = varpro_f, .n = (size_t)K, .params = &ctx};
+    if (gsl_multimin_fminimizer_set(m, &f, z, step)) rc = DEAP_ESOLVER;
+    for (int it = 0; !rc && it < max_evals; it++) {
+      if (gsl_multimin_fminimizer_iterate(m)) break;
+      if (gsl_multimin_test_size(gsl_multimin_fminimizer_size(m), 1e-6) == GSL_SUCCESS) break;
+    }
+    if (!rc && !ctx.failed) z_to_tau(pb, gsl_multimin_fminimizer_x(m)->data, tau);
+    if (ctx.failed) rc = DEAP_EDATA;
+  }
+  gsl_multimin_fminimizer_free(m);
+  gsl_vector_free(z);
+  gsl_vector_free(step);
+  return rc;
 }
 
 /* ---------- statistics ---------- */
@@ -696,6 +789,7 @@ static void fill_names_values(const problem *pb, const deap_material *mat, const
     const double sg = sin(u[idx_g(pb, k)]);
     out->at_bound[idx_g(pb, k)] = sg * sg < 1e-6; /* g_k = 0: the term vanished */
     out->at_bound[idx_tau(pb, k)] = fabs(cos(u[idx_tau(pb, k)])) < 1e-3;
+    if (sg * sg < 1e-6) out->at_bound[idx_tau(pb, k)] = 1; /* vanished term: tau meaningless */
   }
   for (size_t b = 0; b < pb->n_blocks; b++)
     if (pb->blocks[b].step) {
@@ -746,18 +840,98 @@ typedef struct candidate {
   int ok;
 } candidate;
 
-static int solve_from(problem *pb, const deap_fit_options *opt, double *u, deap_lsq_summary *sum,
+/* Solve from u (full vector, refined in place) with every parameter free. */
+static int solve_free(problem *pb, const deap_fit_options *opt, double *u, deap_lsq_summary *sum,
                       deap_error *err) {
+  double x[MAX_P];
+  memcpy(pb->u_hold, u, pb->n_p * sizeof *u);
+  for (size_t i = 0; i < pb->n_free; i++) x[i] = u[pb->free_idx[i]];
   deap_lsq_problem lp = {
       .n_residuals = pb->n_res,
-      .n_params = pb->n_p,
+      .n_params = pb->n_free,
       .residual = cb_residual,
       .jacobian = cb_jacobian,
       .user_data = pb,
   };
   deap_lsq_options lo = opt->lsq;
   lo.compute_covariance = 0;
-  return deap_lsq_solve(opt->backend, &lp, &lo, u, sum, err);
+  int rc = deap_lsq_solve(opt->backend, &lp, &lo, x, sum, err);
+  if (!rc) {
+    unpack(pb, x, u);
+    const double s2 = pb->res_scale * pb->res_scale;
+    sum->initial_cost /= s2;
+    sum->final_cost /= s2;
+  }
+  return rc;
+}
+
+static void free_all(problem *pb) {
+  pb->n_free = pb->n_p;
+  for (size_t i = 0; i < pb->n_p; i++) pb->free_idx[i] = (int)i;
+}
+
+/* A transformed parameter that ran onto its constraint converges only linearly (the map's
+ * derivative vanishes there), so the backends' tolerances may never trigger. Put such parameters
+ * exactly on the constraint, hold them there, and let the solver finish the rest. Returns the
+ * number of parameters newly held. */
+static int snap_to_bounds(problem *pb, double *u) {
+  int held[MAX_P] = {0}, n_new = 0;
+  for (size_t i = 0; i < pb->n_p; i++) held[i] = 1;
+  for (size_t i = 0; i < pb->n_free; i++) held[pb->free_idx[i]] = 0;
+  int dead = 0; /* an earlier stick took everything: later terms are zero */
+  for (int k = 0; k < pb->K; k++) {
+    const int ig = idx_g(pb, k), it = idx_tau(pb, k);
+    const double sk = sin(u[ig]) * sin(u[ig]);
+    if (dead || sk < 1e-6) {
+      /* g_k = 0: the term vanished and its tau means nothing */
+      if (!held[ig]) { u[ig] = 0; held[ig] = 1; n_new++; }
+      if (!held[it]) { held[it] = 1; n_new++; }
+      continue;
+    }
+    if (sk > 1 - 1e-6 && !held[ig]) {
+      u[ig] = M_PI / 2; /* g_inf (and later terms) = 0 */
+      held[ig] = 1;
+      n_new++;
+    }
+    if (sk > 1 - 1e-6) dead = 1;
+    if (fabs(cos(u[it])) < 1e-3 && !held[it]) {
+      u[it] = sin(u[it]) > 0 ? M_PI / 2 : -M_PI / 2;
+      held[it] = 1;
+      n_new++;
+    }
+  }
+  pb->n_free = 0;
+  for (size_t i = 0; i < pb->n_p; i++)
+    if (!held[i]) pb->free_idx[pb->n_free++] = (int)i;
+  return n_new;
+}
+
+static int solve_from(problem *pb, const deap_fit_options *opt, double *u, deap_lsq_summary *sum,
+                      deap_error *err) {
+  free_all(pb);
+  if (pb->K == 0) return solve_free(pb, opt, u, sum, err);
+  /* A short first pass lets parameters run onto their constraints; they are then held there and
+   * the solve continues with the full iteration budget. */
+  deap_fit_options o1 = *opt;
+  o1.lsq.max_iterations = opt->lsq.max_iterations < 30 ? opt->lsq.max_iterations : 30;
+  int rc = solve_free(pb, &o1, u, sum, err);
+  if (rc) return rc;
+  int total_iter = sum->iterations;
+  const double initial = sum->initial_cost;
+  for (int pass = 0; pass < 4; pass++) {
+    const int snapped = snap_to_bounds(pb, u);
+    if (pass > 0 && !snapped && sum->converged) break;
+    if (pb->n_free == 0 || pb->n_res <= pb->n_free) break;
+    deap_lsq_summary s2;
+    deap_error e2;
+    if (solve_free(pb, opt, u, &s2, &e2)) break;
+    total_iter += s2.iterations;
+    *sum = s2;
+    if (sum->converged && !snap_to_bounds(pb, u)) break;
+  }
+  sum->initial_cost = initial;
+  sum->iterations = total_iter;
+  return DEAP_OK;
 }
 
 static int fit_fixed_K(problem *pb, const deap_fit_options *opt, const double Cstart[3],
@@ -780,7 +954,10 @@ static int fit_fixed_K(problem *pb, const deap_fit_options *opt, const double Cs
         double z = (k + 0.5 + (s - (n_starts - 1) * 0.5) / (double)(n_starts + 1)) / pb->K;
         tau[k] = exp(pb->ln_lo + w * (0.05 + 0.9 * z));
       }
-      int rc = prony_linear_start(pb, tau, &mat, sigma0);
+      const deap_material shape = mat;
+      /* the first start is refined by variable projection, the others are plain grid starts */
+      if (s == 0) varpro_taus(pb, &shape, tau, 150 * pb->K);
+      int rc = prony_linear_start(pb, &shape, tau, NULL, &mat, sigma0);
       if (rc) return DEAP_FAIL(err, rc, "Prony start: linear solve failed (%s)", deap_strerror(rc));
     }
     double u[MAX_P];
@@ -893,6 +1070,8 @@ static int finish(problem *pb, const deap_fit_options *opt, candidate *c, deap_p
     }
     out->stderr_g_inf = v >= 0 ? sqrt(v) : NAN;
   }
+  if (pb->K > 0 && deap_material_g_inf(&mat) < 1e-9)
+    append_warning(out, "g_inf = 0 (on its bound): the data say the material relaxes fully");
   deap_strlcpy(out->backend, opt->backend, sizeof out->backend);
   out->iterations = c->summary.iterations;
   deap_strlcpy(out->termination, c->summary.termination, sizeof out->termination);

@@ -81,6 +81,22 @@ static int matrix_finite(const gsl_matrix *J) {
   return acc == 0.0;
 }
 
+/* Nonzero when every column of J is orthogonal to f up to 1e-8 (or f vanishes). */
+static int stationary(const gsl_matrix *J, const gsl_vector *f) {
+  double fn = gsl_blas_dnrm2(f);
+  if (!(fn > 0)) return 1;
+  for (size_t j = 0; j < J->size2; j++) {
+    double dot = 0, cn = 0;
+    for (size_t i = 0; i < J->size1; i++) {
+      const double v = gsl_matrix_get(J, i, j);
+      dot += v * gsl_vector_get(f, i);
+      cn += v * v;
+    }
+    if (cn > 0 && fabs(dot) > 1e-8 * sqrt(cn) * fn) return 0;
+  }
+  return 1;
+}
+
 static int gsl_status_error(const gsl_context *ctx, int status, const char *stage,
                             deap_error *err) {
   if (ctx->callback_rc)
@@ -152,9 +168,15 @@ int deap_lsq_gsl_solve(const deap_lsq_problem *pb, const deap_lsq_options *opt, 
     status = gsl_multifit_nlinear_iterate(w);
     if (status == GSL_ENOPROG) {
       /* 15 consecutive rejected steps: the trust region collapsed without finding a lower
-       * cost. At an optimum this is the roundoff floor, elsewhere a stall; either way the
-       * tolerances were not met, so it is not reported as converged. */
-      why = "no further progress: every trial step raised the cost (GSL_ENOPROG)";
+       * cost. At an optimum this is the roundoff floor, elsewhere a stall. Tell them apart by
+       * the scale-free stationarity measure max_j |J_j . f| / (|J_j| |f|), the cosine between
+       * the residual and each column of J: at a least-squares optimum it is roundoff. */
+      if (stationary(gsl_multifit_nlinear_jac(w), f)) {
+        s->converged = 1;
+        why = "stationary to roundoff: no step lowers the cost (GSL_ENOPROG)";
+      } else {
+        why = "no further progress: every trial step raised the cost (GSL_ENOPROG)";
+      }
       break;
     }
     if (status) {
