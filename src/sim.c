@@ -248,7 +248,9 @@ static int rhs(double t, const double y[], double dydt[], void *params) {
   c->rhs++;
   inst x;
   evaluate(c, t, y, &x);
-  if (!isfinite(x.Fel) || (m->frame && !isfinite(x.u))) return GSL_EBADFUNC;
+  /* Outside the domain (a trial step that collapses the passive ring): GSL_FAILURE makes the
+   * evolver retry with a smaller step, GSL_EBADFUNC would abort. */
+  if (!isfinite(x.Fel) || (m->frame && !isfinite(x.u))) return GSL_FAILURE;
   dydt[Y_L] = x.v;
   dydt[Y_V] = x.a;
   const double dpedt = x.dpe * x.v;
@@ -455,6 +457,8 @@ typedef struct tracker {
   int stop;
 } tracker;
 
+/* K_relaxed: long-term stiffness of the force balance; where it is not positive (the film would
+ * creep into pull-in over a long time) the sensitivity uses the instantaneous one. */
 static void track(tracker *tr, const run_ctx *c, double t_cycle, const inst *x, int force_phase,
                   double K_relaxed) {
   if (!tr->record) return;
@@ -471,6 +475,7 @@ static void track(tracker *tr, const run_ctx *c, double t_cycle, const inst *x, 
    * branches); margin 1 - softening / stiffness is 0 at pull-in (dV/dl = 0 on the equilibrium
    * curve of the no-load film). */
   mg[DEAP_LIMIT_PULL_IN] = NAN;
+  double K_instant = NAN;
   if (tr->pull_applies && force_phase) {
     double sg = m->s_el;
     for (int k = 0; k < m->nk; k++) sg += m->g[k];
@@ -480,6 +485,7 @@ static void track(tracker *tr, const run_ctx *c, double t_cycle, const inst *x, 
       K -= m->L0 * m->H0 * (sg * x->dpe_u * du * l / u + x->Pp * (1 / u - l * du / (u * u)));
     }
     const double soft = (c->ph->elec == ELEC_CHARGE ? -5.0 : 3.0) * x->Fes / l;
+    K_instant = K - soft;
     mg[DEAP_LIMIT_PULL_IN] = soft <= 0 ? 1.0 : K > 0 ? 1 - soft / K : -1.0;
   }
   const double sig = l * x->P, mx = m->eps * E * E;
@@ -493,7 +499,7 @@ static void track(tracker *tr, const run_ctx *c, double t_cycle, const inst *x, 
   for (int i = 0; i < DEAP_N_LIMITS; i++) {
     if (isnan(mg[i])) continue;
     if (isnan(r->margin[i]) || mg[i] < r->margin[i]) r->margin[i] = mg[i];
-    if (mg[i] < -1e-12 && isnan(r->limit_time_s[i])) r->limit_time_s[i] = t_cycle; /* not rounding */
+    if (mg[i] < -1e-9 && isnan(r->limit_time_s[i])) r->limit_time_s[i] = t_cycle; /* not rounding */
   }
   if (l > r->stretch_max) r->stretch_max = l;
   if (l < r->stretch_min) r->stretch_min = l;
@@ -517,7 +523,8 @@ static void track(tracker *tr, const run_ctx *c, double t_cycle, const inst *x, 
   if (force_phase) {
     const double Vs = fmax(x->V, m->Vh);
     const double dC = 4 * x->Cf / l;
-    const double sens = K_relaxed > 0 ? 0.5 * Vs * Vs * dC / K_relaxed : INFINITY;
+    const double sens = K_relaxed > 0 ? 0.5 * Vs * Vs * dC / K_relaxed
+                        : K_instant > 0 ? 0.5 * Vs * Vs * dC / K_instant : INFINITY;
     st->sens_conv = fmax(st->sens_conv, sens);
   }
   tr->l_prev = l;

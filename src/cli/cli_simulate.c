@@ -1,0 +1,308 @@
+/* `deapfit simulate` and `deapfit sweep`: argv parsing, reading the parameter and scene files,
+ * printing. The work is in the library (deap_simulate, deap_sweep). */
+#include "cli_simulate.h"
+#include "cli.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+static void sim_usage(FILE *out) {
+  fprintf(out,
+          "Usage: deapfit simulate PARAMS.json [SCENE.json] [options]\n"
+          "  Simulates one generator cycle of the scene (default: the paper's design scene,\n"
+          "  lp = 3 stretched to the rupture limit at the 140 MV/m field cap) on the material of\n"
+          "  the parameter file.\n"
+          "  --json                 the result as JSON on stdout\n"
+          "  --trajectory OUT.csv   write the trajectory (time, stretch, voltage, ...)\n"
+          "  --full                 the complete model (inertia, every Prony term, leakage, gravity)\n"
+          "  --integrator NAME      explicit (rk8pd, default), implicit (msbdf), rkf45, bsimp, rk4imp\n"
+          "  --dynamics MODE        auto (default: the scene decides), quasi-static, dynamic\n"
+          "  --rtol X               ODE relative tolerance (1e-8)\n"
+          "  --cycles N             cycles from the relaxed state, the last reported (1)\n"
+          "  --force                overwrite the trajectory file\n");
+}
+
+static void sweep_usage(FILE *out) {
+  fprintf(out,
+          "Usage: deapfit sweep PARAMS.json --kind prestretch|area|frequency [options]\n"
+          "  prestretch: energy vs lp, stretched to the rupture limit at the breakdown field\n"
+          "              (paper figure 5); area: margins of every limit over (lp, lact) (figure 4);\n"
+          "  frequency:  power vs frequency 0.1-100 Hz.\n"
+          "  --scene S.json         base scene (default: the paper's design scene)\n"
+          "  -o OUT.csv|OUT.json    output file (default: CSV on stdout)\n"
+          "  --full                 the complete model for every point\n"
+          "  --force                overwrite OUT\n");
+}
+
+static int load_material(const char *path, deap_material *mat) {
+  deap_params *p = malloc(sizeof *p);
+  if (!p) {
+    fprintf(stderr, "deapfit: out of memory\n");
+    return CLI_EINPUT;
+  }
+  deap_error err;
+  deap_error_clear(&err);
+  const int rc = deap_params_read(path, p, &err);
+  if (rc) {
+    cli_print_error(&err);
+    free(p);
+    return CLI_EINPUT;
+  }
+  *mat = p->material;
+  free(p);
+  return CLI_OK;
+}
+
+static int load_scene(const char *path, deap_scene *s) {
+  if (!path) {
+    deap_scene_default(s);
+    return CLI_OK;
+  }
+  deap_error err;
+  deap_error_clear(&err);
+  if (deap_scene_read(path, NULL, s, &err)) {
+    cli_print_error(&err);
+    return CLI_EINPUT;
+  }
+  return CLI_OK;
+}
+
+static void print_energy(FILE *out, const char *what, double J) {
+  const double a = fabs(J);
+  if (!isfinite(J)) fprintf(out, "  %-26s n/a\n", what);
+  else if (a >= 1e-1 || a == 0) fprintf(out, "  %-26s %.6g J\n", what, J);
+  else if (a >= 1e-4) fprintf(out, "  %-26s %.6g mJ\n", what, J * 1e3);
+  else if (a >= 1e-7) fprintf(out, "  %-26s %.6g uJ\n", what, J * 1e6);
+  else fprintf(out, "  %-26s %.6g nJ\n", what, J * 1e9);
+}
+
+void deap_cli_print_sim_report(FILE *out, const deap_scene *s, const deap_sim_result *r) {
+  fprintf(out, "Generator cycle: %s (%s, %s boundary, %s actuation)\n", s->name,
+          deap_cycle_name(s->cycle), deap_boundary_name(s->boundary),
+          deap_actuation_name(s->actuation));
+  fprintf(out, "  film: %.4g mm side x %.4g um at lp = %.4g (reference %.4g mm x %.4g mm), "
+               "er = %.3g\n",
+          s->side_m * s->prestretch * 1e3, s->thickness_m / (s->prestretch * s->prestretch) * 1e6,
+          s->prestretch, s->side_m * 1e3, s->thickness_m * 1e3, s->permittivity);
+  if (s->actuation == DEAP_ACTUATION_ELECTRICAL)
+    fprintf(out, "  actuation %.4g V, harvesting %.4g V, %.4g Hz\n", s->actuation_voltage_V,
+            s->voltage_V, s->frequency_Hz);
+  else
+    fprintf(out, "  lact = %.4g (lmax = %.4g), poling %.4g V (%.4g MV/m at lmax), %.4g Hz\n",
+            s->stretch_act, deap_scene_lmax(s), s->voltage_V,
+            s->voltage_V * deap_scene_lmax(s) * deap_scene_lmax(s) / s->thickness_m / 1e6,
+            s->frequency_Hz);
+  fprintf(out, "Cycle%s:\n", r->completed ? "" : " (stopped early)");
+  fprintf(out, "  %-26s %.6g .. %.6g\n", "stretch min .. max", r->stretch_min, r->stretch_max);
+  fprintf(out, "  %-26s %.6g pF\n", "Cmax (start of active)", r->capacitance_max_F * 1e12);
+  fprintf(out, "  %-26s %.6g pF\n", "Cmin (end of active)", r->capacitance_min_F * 1e12);
+  fprintf(out, "  %-26s %.6g nC\n", "charge moved", r->charge_moved_C * 1e9);
+  print_energy(out, "energy converted", r->energy_converted_J);
+  if (r->actuation_energy_J != 0) print_energy(out, "actuation (elec->mech)", r->actuation_energy_J);
+  print_energy(out, "losses (leak + series)", r->losses_J);
+  print_energy(out, "energy harvested", r->energy_harvested_J);
+  fprintf(out, "  %-26s %.6g J/kg (film mass %.4g mg)\n", "energy density",
+          r->energy_density_J_per_kg, r->mass_for_density_kg * 1e6);
+  fprintf(out, "  %-26s %.6g mW at %.4g Hz\n", "power", r->power_W * 1e3, 1 / r->period_s);
+  print_energy(out, "mechanical work in", r->work_in_J);
+  print_energy(out, "viscous dissipation", r->dissipated_J);
+  print_energy(out, "energy balance residual", r->energy_balance_residual_J);
+  fprintf(out, "Limits (margin = 1 - value/limit, min over the cycle):\n");
+  for (int i = 0; i < DEAP_N_LIMITS; i++) {
+    if (isnan(r->margin[i])) fprintf(out, "  %-26s n/a\n", deap_limit_name(i));
+    else if (isnan(r->limit_time_s[i])) fprintf(out, "  %-26s %.4g\n", deap_limit_name(i), r->margin[i]);
+    else fprintf(out, "  %-26s %.4g  CROSSED at t = %.4g s\n", deap_limit_name(i), r->margin[i],
+                 r->limit_time_s[i]);
+  }
+  fprintf(out, "  %-26s %s\n", "first limit crossed", deap_limit_name(r->first_limit));
+  if (isfinite(r->pull_in_stretch))
+    fprintf(out, "  %-26s stretch %.6g at %.6g V\n", "pull-in (voltage control)",
+            r->pull_in_stretch, r->pull_in_voltage_V);
+  else
+    fprintf(out, "  %-26s none up to stretch 20 lp\n", "pull-in (voltage control)");
+  fprintf(out, "Fidelity: %s, %s%s, %d Prony term(s) integrated\n",
+          r->full ? "full model" : "reduced to what the scene needs",
+          r->quasi_static ? "quasi-static" : "dynamic, integrator ",
+          r->quasi_static ? "" : (r->integrator ? r->integrator : "?"), r->n_prony_kept);
+  for (size_t i = 0; i < r->n_items; i++)
+    fprintf(out, "  %-12s %-18s ratio %-10.3g bound %.3g J\n", r->items[i].name,
+            r->items[i].action, r->items[i].ratio, r->items[i].bound_J);
+  fprintf(out, "  error bound on energy: %.3g J (%.3g%%)\n", r->error_bound_J,
+          r->energy_converted_J != 0 ? 100 * r->error_bound_J / fabs(r->energy_converted_J) : 0);
+  if (r->warnings[0]) fprintf(out, "  warnings: %s\n", r->warnings);
+}
+
+typedef struct traj_ctx {
+  FILE *out;
+} traj_ctx;
+
+static int traj_write(const deap_sim_sample *s, void *user) {
+  traj_ctx *c = user;
+  fprintf(c->out, "%.10g,%d,%.12g,%.8g,%.8g,%.8g,%.8g,%.8g,%.8g,%.8g\n", s->time_s, s->phase,
+          s->stretch, s->velocity, s->voltage_V, s->charge_C, s->capacitance_F, s->field_V_per_m,
+          s->stress_Pa, s->force_N);
+  return 0;
+}
+
+int deap_cli_simulate(int argc, char **argv) {
+  const char *pos[2] = {NULL, NULL};
+  int npos = 0, json = 0, force = 0;
+  const char *traj = NULL;
+  deap_sim_options o = deap_sim_default_options();
+  for (int i = 1; i < argc; i++) {
+    const char *a = argv[i];
+    const int more = i + 1 < argc;
+    if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
+      sim_usage(stdout);
+      return CLI_OK;
+    } else if (!strcmp(a, "--json")) json = 1;
+    else if (!strcmp(a, "--full")) o.full = 1;
+    else if (!strcmp(a, "--force")) force = 1;
+    else if (!strcmp(a, "--trajectory") && more) traj = argv[++i];
+    else if (!strcmp(a, "--integrator") && more) {
+      o.integrator = argv[++i];
+      if (!deap_integrator_get(o.integrator)) {
+        fprintf(stderr, "deapfit: --integrator expects explicit, implicit, rk8pd, rkf45, msbdf, "
+                        "bsimp or rk4imp, got '%s'\n", o.integrator);
+        return CLI_EUSAGE;
+      }
+    } else if (!strcmp(a, "--dynamics") && more) {
+      const char *d = argv[++i];
+      if (!strcmp(d, "auto")) o.dynamics = DEAP_DYNAMICS_AUTO;
+      else if (!strcmp(d, "quasi-static")) o.dynamics = DEAP_DYNAMICS_QUASI_STATIC;
+      else if (!strcmp(d, "dynamic")) o.dynamics = DEAP_DYNAMICS_DYNAMIC;
+      else {
+        fprintf(stderr, "deapfit: --dynamics expects auto, quasi-static or dynamic, got '%s'\n", d);
+        return CLI_EUSAGE;
+      }
+    } else if (!strcmp(a, "--rtol") && more) {
+      if (cli_parse_double(a, argv[++i], &o.rtol) || !(o.rtol > 0)) return CLI_EUSAGE;
+    } else if (!strcmp(a, "--cycles") && more) {
+      size_t n;
+      if (cli_parse_size(a, argv[++i], &n) || n < 1 || n > 1000) return CLI_EUSAGE;
+      o.cycles = (int)n;
+    } else if (a[0] == '-' && a[1]) {
+      fprintf(stderr, "deapfit: simulate: unknown option or missing value '%s'\n", a);
+      sim_usage(stderr);
+      return CLI_EUSAGE;
+    } else if (npos < 2) pos[npos++] = a;
+    else {
+      fprintf(stderr, "deapfit: simulate: unexpected argument '%s'\n", a);
+      return CLI_EUSAGE;
+    }
+  }
+  if (npos < 1) {
+    sim_usage(stderr);
+    return CLI_EUSAGE;
+  }
+  deap_material mat;
+  deap_scene scene;
+  int rc = load_material(pos[0], &mat);
+  if (rc) return rc;
+  rc = load_scene(pos[1], &scene);
+  if (rc) return rc;
+  deap_error err;
+  deap_error_clear(&err);
+  deap_atomic_file *tf = NULL;
+  traj_ctx tc = {0};
+  if (traj) {
+    if (deap_atomic_open(traj, force, &tf, &err)) {
+      cli_print_error(&err);
+      return CLI_EOUTPUT;
+    }
+    tc.out = deap_atomic_stream(tf);
+    fprintf(tc.out, "time_s,phase,stretch,velocity_per_s,voltage_V,charge_C,capacitance_F,"
+                    "field_V_per_m,stress_Pa,force_N\n");
+    o.trajectory = traj_write;
+    o.user_data = &tc;
+  }
+  deap_sim_result *r = calloc(1, sizeof *r);
+  if (!r) {
+    deap_atomic_abort(tf);
+    fprintf(stderr, "deapfit: out of memory\n");
+    return CLI_ESIM;
+  }
+  const int srun = deap_simulate(&mat, &scene, &o, r, &err);
+  int code = CLI_OK;
+  if (srun != DEAP_OK) {
+    cli_print_error(&err);
+    code = srun == DEAP_ESCENE ? CLI_EINPUT : CLI_ESIM;
+  }
+  if (tf) {
+    if (srun == DEAP_OK || srun == DEAP_EUNSTABLE) {
+      if (deap_atomic_commit(tf, &err)) {
+        cli_print_error(&err);
+        code = CLI_EOUTPUT;
+      }
+    } else {
+      deap_atomic_abort(tf);
+    }
+  }
+  if (srun == DEAP_OK || srun == DEAP_EUNSTABLE) {
+    if (json) {
+      char *text = deap_sim_result_to_json(&scene, r);
+      if (text) {
+        puts(text);
+        free(text);
+      }
+    } else {
+      deap_cli_print_sim_report(stdout, &scene, r);
+    }
+  }
+  free(r);
+  return code;
+}
+
+int deap_cli_sweep(int argc, char **argv) {
+  const char *params = NULL, *scene_path = NULL, *outp = "-", *kind_s = NULL;
+  int force = 0;
+  deap_sweep_options so = deap_sweep_default_options();
+  for (int i = 1; i < argc; i++) {
+    const char *a = argv[i];
+    const int more = i + 1 < argc;
+    if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
+      sweep_usage(stdout);
+      return CLI_OK;
+    } else if (!strcmp(a, "--kind") && more) kind_s = argv[++i];
+    else if (!strcmp(a, "--scene") && more) scene_path = argv[++i];
+    else if (!strcmp(a, "-o") && more) outp = argv[++i];
+    else if (!strcmp(a, "--force")) force = 1;
+    else if (!strcmp(a, "--full")) so.sim.full = 1;
+    else if (a[0] == '-' && a[1]) {
+      fprintf(stderr, "deapfit: sweep: unknown option or missing value '%s'\n", a);
+      sweep_usage(stderr);
+      return CLI_EUSAGE;
+    } else if (!params) params = a;
+    else {
+      fprintf(stderr, "deapfit: sweep: unexpected argument '%s'\n", a);
+      return CLI_EUSAGE;
+    }
+  }
+  deap_sweep_kind kind;
+  if (!params || !kind_s || deap_sweep_parse(kind_s, &kind)) {
+    if (kind_s) fprintf(stderr, "deapfit: --kind expects prestretch, area or frequency, got '%s'\n", kind_s);
+    sweep_usage(stderr);
+    return CLI_EUSAGE;
+  }
+  deap_material mat;
+  deap_scene scene;
+  int rc = load_material(params, &mat);
+  if (rc) return rc;
+  rc = load_scene(scene_path, &scene);
+  if (rc) return rc;
+  deap_error err;
+  deap_error_clear(&err);
+  deap_table t;
+  if (deap_sweep(&mat, &scene, kind, &so, &t, &err)) {
+    cli_print_error(&err);
+    return CLI_ESIM;
+  }
+  rc = deap_table_write(outp, &t, 0, force, &err);
+  deap_table_free(&t);
+  if (rc) {
+    cli_print_error(&err);
+    return CLI_EOUTPUT;
+  }
+  return CLI_OK;
+}
