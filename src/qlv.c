@@ -69,76 +69,108 @@ static int prony_valid(const deap_material *mat) {
   return 1;
 }
 
-int deap_qlv_stress(const deap_material *mat, deap_mode mode, const double *time,
-                    const double *stretch, size_t n, double *stress, double *jac) {
-  if (!mat || !time || !stretch || !stress || n == 0 || !deap_mode_get(mode) ||
-      !prony_valid(mat))
-    return DEAP_EINVAL;
-  const int K = mat->n_prony;
-  const size_t np = deap_material_n_params(mat);
-  const double C[DEAP_YEOH_N] = {mat->C10, mat->C20, mat->C30};
+#if defined(__GNUC__)
+#define DEAP_ALWAYS_INLINE inline __attribute__((always_inline))
+#else
+#define DEAP_ALWAYS_INLINE inline
+#endif
+
+/* The recursion over rows 1..n-1 for exactly K terms. It is inlined once per K from a switch, so K
+ * is a constant in each copy: the term loops unroll and u, v, U stay in registers instead of
+ * making a store-to-load round trip per row (that halves the time per row). On entry stress[i]
+ * holds Pe(i) and, if jac is not NULL, jac row i starts with phi(i) = dPe/dC (both written by
+ * the caller's first pass); on return they hold P and dP/dparam. Returns DEAP_EINVAL at the first
+ * non-increasing time step. */
+static DEAP_ALWAYS_INLINE int qlv_recursion(const deap_material *mat, const int K,
+                                            const double *time, size_t n, double *stress,
+                                            double *jac) {
+  const size_t np = (size_t)(DEAP_YEOH_N + 2 * K);
   const double g_inf = deap_material_g_inf(mat);
-
+  double g[DEAP_MAX_PRONY], tau[DEAP_MAX_PRONY];
   double u[DEAP_MAX_PRONY], v[DEAP_MAX_PRONY], U[DEAP_MAX_PRONY][DEAP_YEOH_N];
-  step_coef coef[DEAP_MAX_PRONY];
-  double phi[DEAP_YEOH_N], phi_prev[DEAP_YEOH_N];
-  double Pe_prev = deap_yeoh_stress(mode, C, stretch[0], phi_prev, NULL);
+  step_coef coef[DEAP_MAX_PRONY] = {{0.0, 0.0, 0.0, 0.0}}; /* set at row 1 (dt_coef < 0) */
+  double Pe_prev = stress[0], phi_prev[DEAP_YEOH_N] = {0.0, 0.0, 0.0};
+  if (jac)
+    for (int j = 0; j < DEAP_YEOH_N; j++) phi_prev[j] = jac[j];
 
-  /* Instantaneous jump from the unstretched state at time[0] (see the file comment). */
+  /* Instantaneous jump from the unstretched state at time[0] (see the file comment): u = Pe(0),
+   * so stress[0] = Pe(0) stays, and its Jacobian row is (phi(0), 0, ..., 0). */
   for (int k = 0; k < K; k++) {
+    g[k] = mat->g[k];
+    tau[k] = mat->tau[k];
     u[k] = Pe_prev;
     v[k] = 0.0;
     for (int j = 0; j < DEAP_YEOH_N; j++) U[k][j] = phi_prev[j];
   }
-  stress[0] = Pe_prev;
-  if (jac) {
-    for (int j = 0; j < DEAP_YEOH_N; j++) jac[j] = phi_prev[j];
+  if (jac)
     for (size_t p = DEAP_YEOH_N; p < np; p++) jac[p] = 0.0;
-  }
 
   double dt_coef = -1.0; /* dt the coefficients were computed for; none yet */
   for (size_t i = 1; i < n; i++) {
     const double dt = time[i] - time[i - 1];
     if (!(dt > 0.0)) return DEAP_EINVAL; /* also catches NaN */
     if (!(fabs(dt - dt_coef) <= DEAP_QLV_DT_REUSE_RTOL * dt_coef)) {
-      for (int k = 0; k < K; k++) coef[k] = step_coef_compute(dt, mat->tau[k]);
+      for (int k = 0; k < K; k++) coef[k] = step_coef_compute(dt, tau[k]);
       dt_coef = dt;
     }
-    const double Pe = deap_yeoh_stress(mode, C, stretch[i], jac ? phi : NULL, NULL);
+    const double Pe = stress[i];
     const double dPe = Pe - Pe_prev;
+    Pe_prev = Pe;
     double P = g_inf * Pe;
     if (!jac) {
       for (int k = 0; k < K; k++) {
         u[k] = coef[k].a * u[k] + coef[k].b * dPe;
-        P += mat->g[k] * u[k];
+        P += g[k] * u[k];
       }
-      stress[i] = P;
     } else {
       double *row = jac + i * np;
       double dphi[DEAP_YEOH_N];
       for (int j = 0; j < DEAP_YEOH_N; j++) {
-        dphi[j] = phi[j] - phi_prev[j];
-        row[j] = g_inf * phi[j];
-        phi_prev[j] = phi[j];
+        const double phi = row[j];
+        dphi[j] = phi - phi_prev[j];
+        phi_prev[j] = phi;
+        row[j] = g_inf * phi;
       }
       for (int k = 0; k < K; k++) {
         const step_coef c = coef[k];
-        const double g = mat->g[k];
         v[k] = c.a * v[k] + c.da * u[k] + c.db * dPe; /* uses u_k(n): update before u */
         u[k] = c.a * u[k] + c.b * dPe;
         for (int j = 0; j < DEAP_YEOH_N; j++) {
           U[k][j] = c.a * U[k][j] + c.b * dphi[j];
-          row[j] += g * U[k][j];
+          row[j] += g[k] * U[k][j];
         }
-        P += g * u[k];
+        P += g[k] * u[k];
         row[DEAP_YEOH_N + 2 * k] = u[k] - Pe;
-        row[DEAP_YEOH_N + 2 * k + 1] = g * v[k];
+        row[DEAP_YEOH_N + 2 * k + 1] = g[k] * v[k];
       }
-      stress[i] = P;
     }
-    Pe_prev = Pe;
+    stress[i] = P;
   }
   return DEAP_OK;
+}
+
+int deap_qlv_stress(const deap_material *mat, deap_mode mode, const double *time,
+                    const double *stretch, size_t n, double *stress, double *jac) {
+  if (!mat || !time || !stretch || !stress || n == 0 || !deap_mode_get(mode) ||
+      !prony_valid(mat))
+    return DEAP_EINVAL;
+  const size_t np = deap_material_n_params(mat);
+  const double C[DEAP_YEOH_N] = {mat->C10, mat->C20, mat->C30};
+  /* First pass: the instantaneous Yeoh stress and its basis, into the caller's output arrays (no
+   * allocation; independent rows, so this pipelines, and the recursion below makes no calls). */
+  for (size_t i = 0; i < n; i++)
+    stress[i] = deap_yeoh_stress(mode, C, stretch[i], jac ? jac + i * np : NULL, NULL);
+  switch (mat->n_prony) {
+  case 0: return qlv_recursion(mat, 0, time, n, stress, jac);
+  case 1: return qlv_recursion(mat, 1, time, n, stress, jac);
+  case 2: return qlv_recursion(mat, 2, time, n, stress, jac);
+  case 3: return qlv_recursion(mat, 3, time, n, stress, jac);
+  case 4: return qlv_recursion(mat, 4, time, n, stress, jac);
+  case 5: return qlv_recursion(mat, 5, time, n, stress, jac);
+  case 6: return qlv_recursion(mat, 6, time, n, stress, jac);
+  case 7: return qlv_recursion(mat, 7, time, n, stress, jac);
+  default: return qlv_recursion(mat, DEAP_MAX_PRONY, time, n, stress, jac);
+  }
 }
 
 int deap_qlv_step_stress(const deap_material *mat, double stress_instantaneous, const double *time,

@@ -33,7 +33,7 @@ static deap_material material(int K, const double *g, const double *tau) {
  * tau = 1e4 s gives dt/tau = 1e-6. */
 typedef struct prony_set {
   int K;
-  double g[4], tau[4];
+  double g[DEAP_MAX_PRONY], tau[DEAP_MAX_PRONY];
 } prony_set;
 
 static const prony_set prony_sets[] = {
@@ -44,6 +44,10 @@ static const prony_set prony_sets[] = {
     {1, {0.7}, {1e4}},
     {1, {0.7}, {1e-5}},
     {2, {0.5, 0.5}, {1e-5, 1e4}}, /* g_inf = 0 */
+    {5, {0.1, 0.1, 0.2, 0.1, 0.2}, {0.01, 0.07, 0.3, 1.1, 5.0}},
+    {6, {0.1, 0.1, 0.1, 0.1, 0.1, 0.1}, {0.01, 0.03, 0.1, 0.3, 1.0, 3.0}},
+    {7, {0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1}, {0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 9.0}},
+    {8, {0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1}, {1e-5, 0.03, 0.1, 0.3, 1.0, 3.0, 9.0, 1e4}},
 };
 #define N_PRONY_SETS (sizeof prony_sets / sizeof prony_sets[0])
 
@@ -281,7 +285,7 @@ enum { GRID_JITTER, GRID_REL_1E6, GRID_DECIMAL, N_GRIDS };
  * from a 4-decimal file (a constant step up to rounding, which the coefficient cache reuses). */
 static void test_linear_pe_closed_form(void **state) {
   (void)state;
-  static double time[NMAX], stretch[NMAX], stress[NMAX], jac[NMAX * 11];
+  static double time[NMAX], stretch[NMAX], stress[NMAX], jac[NMAX * 19];
   const double C[3] = {2.0e4, 150.0, 8.0}; /* monotone Pe(l) in every mode */
   const double rate = 4.0e4;               /* Pa/s */
   const size_t n = 700;
@@ -309,7 +313,8 @@ static void test_linear_pe_closed_form(void **state) {
         const size_t np = deap_material_n_params(&m);
         assert_int_equal(deap_qlv_stress(&m, (deap_mode)mode, time, stretch, n, stress, jac), 0);
         const double g_inf = deap_material_g_inf(&m);
-        double dg_scale[4] = {0}, dtau_scale[4] = {0}, dg_err[4] = {0}, dtau_err[4] = {0};
+        double dg_scale[DEAP_MAX_PRONY] = {0}, dtau_scale[DEAP_MAX_PRONY] = {0};
+        double dg_err[DEAP_MAX_PRONY] = {0}, dtau_err[DEAP_MAX_PRONY] = {0};
         for (size_t i = 0; i < n; i++) {
           const double t = time[i] - t0, hold = i > i_kink ? t - T : 0.0;
           double P = g_inf * (i > i_kink ? T : t);
@@ -488,7 +493,7 @@ static void test_error_paths(void **state) {
 
 static void test_step_helper(void **state) {
   (void)state;
-  static double time[NMAX], stress[NMAX], jac[NMAX * 9], s2[NMAX], stretch[NMAX];
+  static double time[NMAX], stress[NMAX], jac[NMAX * 17], s2[NMAX], stretch[NMAX];
   for (size_t s = 0; s < N_PRONY_SETS; s++) {
     const deap_material m = material(prony_sets[s].K, prony_sets[s].g, prony_sets[s].tau);
     const double sigma0 = 3.2e5;
