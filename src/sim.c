@@ -489,7 +489,10 @@ static void track(tracker *tr, const run_ctx *c, double t_cycle, const inst *x, 
     mg[DEAP_LIMIT_PULL_IN] = soft <= 0 ? 1.0 : K > 0 ? 1 - soft / K : -1.0;
   }
   const double sig = l * x->P, mx = m->eps * E * E;
-  double tm = (sig - mx) / fmax(fmax(fabs(sig), mx), 1e-300);
+  /* Normalised by the stresses present, floored at 1e-3 of the small-strain modulus scale so a
+   * free film at zero net tension (root-finding noise around 0) reads 0, not noise. */
+  const double floor_Pa = 1e-3 * 2 * fabs(m->C[0]) + 1e-300;
+  double tm = (sig - mx) / fmax(fmax(fabs(sig), mx), floor_Pa);
   if (sig == 0 && mx == 0) tm = 1;
   if (m->frame) {
     const double sp = x->u * x->Pp;
