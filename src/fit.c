@@ -48,6 +48,7 @@ typedef struct problem {
   size_t n_blocks;
   size_t n_res;
   int use_C;          /* some record has stretch */
+  int has_step;       /* some record is an ideal step (no stretch) */
   int qlv;            /* model has Prony terms (K > 0) */
   int K;
   size_t n_p;
@@ -184,7 +185,8 @@ static void map_jacobian(const problem *pb, const double *u, double *M) {
 static int eval_phys(problem *pb, const deap_material *mat, const double *sigma0, double *r,
                      double *Jphys) {
   const size_t np = pb->n_p;
-  if (Jphys) memset(Jphys, 0, pb->n_res * np * sizeof *Jphys);
+  /* step records leave the C columns and the other records' sigma0 columns untouched */
+  if (Jphys && pb->has_step) memset(Jphys, 0, pb->n_res * np * sizeof *Jphys);
   const int nq = 3 + 2 * pb->K;
   for (size_t b = 0; b < pb->n_blocks; b++) {
     block *bk = &pb->blocks[b];
@@ -261,6 +263,26 @@ static int cb_jacobian(const double *x, double *r, double *J, void *user) {
   problem *pb = user;
   double u[MAX_P];
   unpack(pb, x, u);
+  if (!pb->qlv && !pb->has_step && pb->n_free == DEAP_YEOH_N) {
+    /* purely hyperelastic: r = W (B C - y), J = W B diag(c_scale), one pass */
+    const double C[3] = {pb->c_scale[0] * u[0], pb->c_scale[1] * u[1], pb->c_scale[2] * u[2]};
+    const double sc = pb->res_scale;
+    for (size_t b = 0; b < pb->n_blocks; b++) {
+      const block *bk = &pb->blocks[b];
+      const double w = sc * bk->weight;
+      const double j0 = w * pb->c_scale[0], j1 = w * pb->c_scale[1], j2 = w * pb->c_scale[2];
+      double *Jb = J + bk->res_offset * 3;
+      double *rb = r ? r + bk->res_offset : NULL;
+      for (size_t i = 0; i < bk->n_res; i++) {
+        const double *B = bk->basis + 3 * i;
+        Jb[3 * i] = j0 * B[0];
+        Jb[3 * i + 1] = j1 * B[1];
+        Jb[3 * i + 2] = j2 * B[2];
+        if (rb) rb[i] = w * (B[0] * C[0] + B[1] * C[1] + B[2] * C[2] - bk->y[i]);
+      }
+    }
+    return DEAP_OK;
+  }
   deap_material mat;
   double sigma0[DEAP_MAX_INPUTS];
   u_to_phys(pb, u, &mat, sigma0);
@@ -278,15 +300,26 @@ static int cb_jacobian(const double *x, double *r, double *J, void *user) {
   const size_t np = pb->n_p, nf = pb->n_free;
   double M[MAX_P * MAX_P];
   map_jacobian(pb, u, M);
-  /* J_x = (J_phys M) restricted to the free columns; M is diagonal but for the g block. */
+  /* J_x = (J_phys M) restricted to the free columns. M is diagonal but for the g block, so keep
+   * each column's few nonzero rows. */
+  int nz_row[MAX_P][DEAP_MAX_PRONY + 1], nz_n[MAX_P];
+  double nz_val[MAX_P][DEAP_MAX_PRONY + 1];
+  for (size_t c = 0; c < nf; c++) {
+    const size_t col = (size_t)pb->free_idx[c];
+    nz_n[c] = 0;
+    for (size_t q = 0; q < np; q++)
+      if (M[q * np + col] != 0 && nz_n[c] <= DEAP_MAX_PRONY) {
+        nz_row[c][nz_n[c]] = (int)q;
+        nz_val[c][nz_n[c]++] = pb->res_scale * M[q * np + col];
+      }
+  }
   for (size_t i = 0; i < pb->n_res; i++) {
     const double *Jp = pb->Jphys + i * np;
     double *Jx = J + i * nf;
     for (size_t c = 0; c < nf; c++) {
-      const size_t col = (size_t)pb->free_idx[c];
       double acc = 0;
-      for (size_t q = 0; q < np; q++) acc += Jp[q] * M[q * np + col];
-      Jx[c] = pb->res_scale * acc;
+      for (int q = 0; q < nz_n[c]; q++) acc += Jp[nz_row[c][q]] * nz_val[c][q];
+      Jx[c] = acc;
     }
   }
   return DEAP_OK;
@@ -406,6 +439,7 @@ static int build_problem(const deap_record *const *recs, size_t n_recs, const de
     if (bk->n_hist > pb->max_hist) pb->max_hist = bk->n_hist;
     if (bk->step) n_step++;
   }
+  pb->has_step = n_step > 0;
   pb->n_p = (size_t)((pb->use_C ? 3 : 0) + 2 * K + n_step);
   if (pb->n_p > MAX_P) return DEAP_FAIL(err, DEAP_EINVAL, "too many parameters (%zu)", pb->n_p);
   int next = (pb->use_C ? 3 : 0) + 2 * K;

@@ -171,7 +171,8 @@ int deap_lsq_gsl_solve(const deap_lsq_problem *pb, const deap_lsq_options *opt, 
        * cost. At an optimum this is the roundoff floor, elsewhere a stall. Tell them apart by
        * the scale-free stationarity measure max_j |J_j . f| / (|J_j| |f|), the cosine between
        * the residual and each column of J: at a least-squares optimum it is roundoff. */
-      if (stationary(gsl_multifit_nlinear_jac(w), f)) {
+      /* (or the residual fell to roundoff of the data: 12 orders below the start) */
+      if (stationary(gsl_multifit_nlinear_jac(w), f) || half_squared_norm(f) <= 1e-24 * s->initial_cost) {
         s->converged = 1;
         why = "stationary to roundoff: no step lowers the cost (GSL_ENOPROG)";
       } else {
