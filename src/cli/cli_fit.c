@@ -355,7 +355,9 @@ int cli_fit_main(int argc, char **argv, int main_job) {
         goto free_recs;
       }
     }
-    if (json) {
+    if (json && main_job && !no_simulate) {
+      /* one document: {"parameters": ..., "simulation": ...}, printed by the simulation step */
+    } else if (json) {
       char *text = deap_params_to_json(p);
       if (text) fputs(text, stdout);
       free(text);

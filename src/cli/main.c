@@ -1,5 +1,6 @@
 /* deapfit command line: argv parsing and dispatch only; the work is in the library. */
 #include "cli.h"
+#include "cli_simulate.h"
 
 #include <string.h>
 
@@ -50,12 +51,7 @@ int main(int argc, char **argv) {
   }
   if (!strcmp(cmd, "fit")) return cli_fit_main(argc - 1, argv + 1, 0);
   if (!strcmp(cmd, "synth")) return cli_synth_main(argc - 1, argv + 1);
-#ifdef DEAP_HAVE_SIM_CLI
   if (!strcmp(cmd, "simulate")) return deap_cli_simulate(argc - 1, argv + 1);
   if (!strcmp(cmd, "sweep")) return deap_cli_sweep(argc - 1, argv + 1);
-#endif
-  if (cmd[0] == '-' && strcmp(cmd, "-o") != 0 && !strchr(cmd, '.')) {
-    /* options before the files: still the main job */
-  }
   return cli_fit_main(argc, argv, 1);
 }
