@@ -88,7 +88,7 @@ deap_fit_options deap_fit_default_options(void) {
       .criterion = DEAP_CRIT_AICC,
       .max_rows_per_file = 0,
       .check_range_max = 0,
-      .n_starts = 3,
+      .n_starts = 1,
       .log = NULL,
       .progress = NULL,
       .progress_data = NULL,
@@ -671,7 +671,7 @@ static int varpro_taus(problem *pb, const deap_material *shape, double *tau, int
     if (gsl_multimin_fminimizer_set(m, &f, z, step)) rc = DEAP_ESOLVER;
     for (int it = 0; !rc && it < max_evals; it++) {
       if (gsl_multimin_fminimizer_iterate(m)) break;
-      if (gsl_multimin_test_size(gsl_multimin_fminimizer_size(m), 1e-6) == GSL_SUCCESS) break;
+      if (gsl_multimin_test_size(gsl_multimin_fminimizer_size(m), 1e-3) == GSL_SUCCESS) break;
     }
     if (!rc && !ctx.failed) z_to_tau(pb, gsl_multimin_fminimizer_x(m)->data, tau);
     if (ctx.failed) rc = DEAP_EDATA;
@@ -989,8 +989,21 @@ static int fit_fixed_K(problem *pb, const deap_fit_options *opt, const double Cs
         tau[k] = exp(pb->ln_lo + w * (0.05 + 0.9 * z));
       }
       const deap_material shape = mat;
-      /* the first start is refined by variable projection, the others are plain grid starts */
-      if (s == 0) varpro_taus(pb, &shape, tau, 150 * pb->K);
+      /* The first start: variable projection from the best of several shifted grids (cheap:
+       * one linear solve each); further starts (--starts) are plain shifted grids. */
+      if (s == 0) {
+        double best_c2 = INFINITY, cand[DEAP_MAX_PRONY];
+        for (int g = 0; g < 5; g++) {
+          for (int k = 0; k < pb->K; k++)
+            cand[k] = exp(pb->ln_lo + w * (0.05 + 0.9 * (k + 0.1 + 0.2 * g) / pb->K));
+          double c2;
+          if (!prony_linear_start(pb, &shape, cand, &c2, NULL, NULL) && c2 < best_c2) {
+            best_c2 = c2;
+            memcpy(tau, cand, sizeof cand);
+          }
+        }
+        varpro_taus(pb, &shape, tau, 60 * pb->K);
+      }
       int rc = prony_linear_start(pb, &shape, tau, NULL, &mat, sigma0);
       if (rc) return DEAP_FAIL(err, rc, "Prony start: linear solve failed (%s)", deap_strerror(rc));
     }
@@ -1207,7 +1220,7 @@ int deap_fit(const deap_record *const *records, size_t n_records, const deap_fit
 
   candidate best = {.ok = 0};
   double best_score = INFINITY;
-  int any = 0, rc_last = 0;
+  int any = 0, rc_last = 0, worse = 0;
   size_t len = 0;
   out->prony_selection[0] = '\0';
   for (int K = kmin; K <= kmax; K++) {
@@ -1242,9 +1255,19 @@ int deap_fit(const deap_record *const *records, size_t n_records, const deap_fit
     if (score < best_score) {
       best_score = score;
       best = c;
+      worse = 0;
+    } else {
+      worse++;
     }
     any = 1;
     problem_free(&pb);
+    if (worse >= 2) {
+      /* two more terms in a row did not pay for themselves: larger K will not either */
+      if (len + 48 < sizeof out->prony_selection)
+        len += (size_t)snprintf(out->prony_selection + len, sizeof out->prony_selection - len,
+                                ", stopped (K=%d and K=%d did not improve)", K - 1, K);
+      break;
+    }
   }
   if (!any) return rc_last ? rc_last : DEAP_ESOLVER;
   char sel[sizeof out->prony_selection];

@@ -13,6 +13,7 @@ static void usage(FILE *out) {
           "  deapfit TENSILE.csv [RELAX.csv] [options]   fit, write parameters, simulate the default scene\n"
           "  deapfit fit --tensile F... [--relax F...] -o OUT.json [options]\n"
           "  deapfit synth PARAMS.json -o OUT.csv [--protocol tensile|relaxation|cyclic] ...\n"
+          "  deapfit predict PARAMS.json --tensile F... [-o OUT.csv]   model vs measured curves\n"
           "  deapfit simulate PARAMS.json [SCENE.json] [--json] [--trajectory OUT.csv]\n"
           "  deapfit sweep PARAMS.json --kind prestretch|area|frequency [-o OUT.csv]\n"
           "  deapfit help COMMAND | --version\n"
@@ -51,6 +52,7 @@ int main(int argc, char **argv) {
   }
   if (!strcmp(cmd, "fit")) return cli_fit_main(argc - 1, argv + 1, 0);
   if (!strcmp(cmd, "synth")) return cli_synth_main(argc - 1, argv + 1);
+  if (!strcmp(cmd, "predict")) return cli_predict_main(argc - 1, argv + 1);
   if (!strcmp(cmd, "simulate")) return deap_cli_simulate(argc - 1, argv + 1);
   if (!strcmp(cmd, "sweep")) return deap_cli_sweep(argc - 1, argv + 1);
   return cli_fit_main(argc, argv, 1);
