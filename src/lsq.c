@@ -1,5 +1,5 @@
 /* Nonlinear least squares: options, the backend table, problem validation shared by every
- * backend, and the finite-difference Jacobian both backends use. */
+ * backend, and the finite-difference Jacobian every backend uses. */
 #include "deapfit/lsq.h"
 #include "internal.h"
 #include "lsq_backend.h"
@@ -125,6 +125,11 @@ static int solve_gsl(const deap_lsq_problem *pb, const deap_lsq_options *opt, do
   return checked_solve("gsl", 0, deap_lsq_gsl_solve, pb, opt, x, summary, err);
 }
 
+static int solve_lm(const deap_lsq_problem *pb, const deap_lsq_options *opt, double *x,
+                    deap_lsq_summary *summary, deap_error *err) {
+  return checked_solve("lm", 0, deap_lsq_lm_solve, pb, opt, x, summary, err);
+}
+
 static int solve_ceres(const deap_lsq_problem *pb, const deap_lsq_options *opt, double *x,
                        deap_lsq_summary *summary, deap_error *err) {
   return checked_solve("ceres", 1, deap_lsq_ceres_solve, pb, opt, x, summary, err);
@@ -140,6 +145,11 @@ static const deap_lsq_backend backends[] = {
      .summary = "Ceres Solver trust-region Levenberg-Marquardt, dense QR, box bounds",
      .supports_bounds = 1,
      .solve = solve_ceres},
+    {.name = "lm",
+     .summary = "Levenberg-Marquardt on the normal equations (QR when ill-conditioned), fast for "
+                "n >> p, no bounds",
+     .supports_bounds = 0,
+     .solve = solve_lm},
 };
 
 const deap_lsq_backend *deap_lsq_backend_at(size_t i) {
@@ -159,7 +169,7 @@ int deap_lsq_solve(const char *backend, const deap_lsq_problem *problem,
   const deap_lsq_backend *b = backend ? deap_lsq_backend_find(backend) : &backends[0];
   if (!b) {
     if (summary) memset(summary, 0, sizeof *summary);
-    return DEAP_FAIL(err, DEAP_EINVAL, "unknown least-squares backend \"%s\" (known: gsl, ceres)",
+    return DEAP_FAIL(err, DEAP_EINVAL, "unknown least-squares backend \"%s\" (known: gsl, ceres, lm)",
                      backend);
   }
   return b->solve(problem, options, x, summary, err);

@@ -1,5 +1,5 @@
 /* Private interface between src/lsq.c (validation, backend table, numerical differentiation)
- * and the backends (src/lsq_gsl.c, src/lsq_ceres.cc). */
+ * and the backends (src/lsq_gsl.c, src/lsq_lm.c, src/lsq_ceres.cc). */
 #ifndef DEAP_LSQ_BACKEND_H
 #define DEAP_LSQ_BACKEND_H
 
@@ -21,6 +21,8 @@ extern "C" {
  * and summary zeroed. Same contract as deap_lsq_backend.solve otherwise. */
 int deap_lsq_gsl_solve(const deap_lsq_problem *problem, const deap_lsq_options *options,
                        double *x, deap_lsq_summary *summary, deap_error *err);
+int deap_lsq_lm_solve(const deap_lsq_problem *problem, const deap_lsq_options *options,
+                      double *x, deap_lsq_summary *summary, deap_error *err);
 int deap_lsq_ceres_solve(const deap_lsq_problem *problem, const deap_lsq_options *options,
                          double *x, deap_lsq_summary *summary, deap_error *err);
 

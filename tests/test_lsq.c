@@ -10,10 +10,11 @@
 #include <gsl/gsl_matrix.h>
 #include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 #include <unistd.h>
 
-/* Every way a problem is solved here: both backends, GSL with and without geodesic
+/* Every way a problem is solved here: every backend, GSL with and without geodesic
  * acceleration. */
 typedef struct variant {
   const char *backend;
@@ -21,7 +22,7 @@ typedef struct variant {
   const char *label;
 } variant;
 static const variant variants[] = {
-    {"gsl", 0, "gsl lm"}, {"gsl", 1, "gsl lmaccel"}, {"ceres", 0, "ceres"}};
+    {"gsl", 0, "gsl lm"}, {"gsl", 1, "gsl lmaccel"}, {"ceres", 0, "ceres"}, {"lm", 0, "lm"}};
 #define N_VARIANTS (sizeof variants / sizeof variants[0])
 
 static deap_lsq_options variant_options(const variant *v) {
@@ -427,16 +428,20 @@ static void test_bounds(void **state) {
     TU_ASSERT_REL(x[2], ac[1], tol, "c with b on the bound");
   }
 
-  /* gsl has no bounds: refused, x untouched. */
-  double x[3] = {1.0, 0.5, 0.0};
-  deap_error err;
-  deap_lsq_summary s;
-  assert_int_equal(deap_lsq_solve("gsl", &pb, NULL, x, &s, &err), DEAP_EINVAL);
-  assert_non_null(strstr(err.message, "bounds"));
-  assert_true(x[0] == 1.0 && x[1] == 0.5 && x[2] == 0.0);
-  pb.lower = NULL;
-  assert_int_equal(deap_lsq_solve("gsl", &pb, NULL, x, &s, &err), DEAP_EINVAL);
-  assert_false(deap_lsq_backend_find("gsl")->supports_bounds);
+  /* gsl and lm have no bounds: refused, x untouched. */
+  const char *unbounded[2] = {"gsl", "lm"};
+  for (int k = 0; k < 2; k++) {
+    double x[3] = {1.0, 0.5, 0.0};
+    deap_error err;
+    deap_lsq_summary s;
+    pb.lower = lower;
+    assert_int_equal(deap_lsq_solve(unbounded[k], &pb, NULL, x, &s, &err), DEAP_EINVAL);
+    assert_non_null(strstr(err.message, "bounds"));
+    assert_true(x[0] == 1.0 && x[1] == 0.5 && x[2] == 0.0);
+    pb.lower = NULL;
+    assert_int_equal(deap_lsq_solve(unbounded[k], &pb, NULL, x, &s, &err), DEAP_EINVAL);
+    assert_false(deap_lsq_backend_find(unbounded[k])->supports_bounds);
+  }
   assert_true(deap_lsq_backend_find("ceres")->supports_bounds);
 }
 
@@ -549,6 +554,137 @@ static void test_nan_trial_step_rejected(void **state) {
   }
 }
 
+/* ---- lm: Gauss-Newton speed on linear problems, accuracy when J^T J is ill-conditioned --- */
+
+/* A linear problem is solved in a few Jacobian evaluations (the damping drops at once where the
+ * quadratic model is exact), tall or not. */
+static void test_lm_linear_few_jacobians(void **state) {
+  (void)state;
+  double A[LIN_N * LIN_P], y[LIN_N], x_ref[LIN_P];
+  make_linear(A, y);
+  qr_oracle(A, y, LIN_N, LIN_P, x_ref);
+  linear_data d = {LIN_N, LIN_P, A, y};
+  deap_lsq_problem pb = {.n_residuals = LIN_N, .n_params = LIN_P, .residual = linear_residual,
+                         .jacobian = linear_jacobian, .user_data = &d};
+  double x[LIN_P] = {0, 0, 0, 0};
+  deap_lsq_summary s;
+  solve_ok(&variants[N_VARIANTS - 1], &pb, deap_lsq_default_options(), x, &s);
+  for (size_t j = 0; j < LIN_P; j++) TU_ASSERT_REL(x[j], x_ref[j], 1e-10, "lm linear");
+  if (!(s.n_jacobian_evals <= 3)) fail_msg("lm: %d Jacobian evaluations (%s)", s.n_jacobian_evals, s.termination);
+  assert_true(s.converged);
+
+  /* tall: 20000 rows of a 3-parameter Yeoh-like basis */
+  enum { N = 20000, P = 3 };
+  double *At = malloc(N * P * sizeof *At), *yt = malloc(N * sizeof *yt), xt_ref[P];
+  assert_non_null(At);
+  assert_non_null(yt);
+  for (size_t i = 0; i < N; i++) {
+    const double l = 1.0 + 5.0 * (double)(i + 1) / N, g = 2.0 * (l - 1.0 / (l * l));
+    const double q = l * l + 2.0 / l - 3.0;
+    At[i * P + 0] = g;
+    At[i * P + 1] = 2.0 * g * q;
+    At[i * P + 2] = 3.0 * g * q * q;
+    yt[i] = 2.5e4 * g - 300.0 * 2.0 * g * q + 12.0 * 3.0 * g * q * q + 50.0 * wobble(i);
+  }
+  qr_oracle(At, yt, N, P, xt_ref);
+  linear_data dt = {N, P, At, yt};
+  deap_lsq_problem tall = {.n_residuals = N, .n_params = P, .residual = linear_residual,
+                           .jacobian = linear_jacobian, .user_data = &dt};
+  double xt[P] = {1e4, 0, 0};
+  solve_ok(&variants[N_VARIANTS - 1], &tall, deap_lsq_default_options(), xt, &s);
+  for (size_t j = 0; j < P; j++) TU_ASSERT_REL(xt[j], xt_ref[j], 1e-9, "lm tall linear");
+  if (!(s.n_jacobian_evals <= 4)) fail_msg("lm tall: %d Jacobian evaluations (%s)", s.n_jacobian_evals, s.termination);
+  free(At);
+  free(yt);
+}
+
+/* Monomials t^0..t^11 on [0, 1]: cond(J) ~ 1e8, so cond(J^T J) ~ 1e16 and a step from the normal
+ * equations alone is noise. Every backend (lm through its QR fallback) must agree with the
+ * Householder QR oracle to the accuracy cond(J) eps allows. */
+static void test_ill_conditioned_polynomial(void **state) {
+  (void)state;
+  enum { N = 200, P = 12 };
+  double A[N * P], y[N], x_ref[P];
+  for (size_t i = 0; i < N; i++) {
+    const double t = (double)i / (N - 1);
+    double pw = 1.0;
+    for (size_t j = 0; j < P; j++, pw *= t) A[i * P + j] = pw;
+    y[i] = exp(t) + 1e-3 * wobble(i);
+  }
+  qr_oracle(A, y, N, P, x_ref);
+  linear_data d = {N, P, A, y};
+  deap_lsq_problem pb = {.n_residuals = N, .n_params = P, .residual = linear_residual,
+                         .jacobian = linear_jacobian, .user_data = &d};
+  double r[N], cost_ref = 0;
+  linear_residual(x_ref, r, &d);
+  for (size_t i = 0; i < N; i++) cost_ref += 0.5 * r[i] * r[i];
+  for (size_t k = 0; k < N_VARIANTS; k++) {
+    double x[P] = {0};
+    deap_lsq_summary s;
+    deap_lsq_options opt = variant_options(&variants[k]);
+    opt.max_iterations = 500;
+    solve_ok(&variants[k], &pb, opt, x, &s);
+    if (!(tu_relerr(s.final_cost, cost_ref) <= 1e-10))
+      fail_msg("%s: cost %.17g, oracle %.17g (%d iterations, %s)", variants[k].label,
+               s.final_cost, cost_ref, s.iterations, s.termination);
+    /* the largest coefficient sets the scale of the attainable accuracy */
+    double xmax = 0;
+    for (size_t j = 0; j < P; j++) xmax = fmax(xmax, fabs(x_ref[j]));
+    for (size_t j = 0; j < P; j++)
+      if (!(fabs(x[j] - x_ref[j]) <= 1e-5 * xmax))
+        fail_msg("%s: x[%zu] = %.17g, QR %.17g", variants[k].label, j, x[j], x_ref[j]);
+  }
+}
+
+/* Issue 3's hard case: y(t) = 0.0951 e^-t + 0.8607 e^-3t + 1.5576 e^-5t, t = 0, 0.05, ..., 1.15,
+ * exact data, fitted by sum_k a_k exp(-b_k t). The exact parameters are the oracle. */
+typedef struct exp_sum_data {
+  size_t n;
+  double t[24], y[24];
+} exp_sum_data;
+
+static int exp_sum_jacobian(const double *x, double *r, double *J, void *ud) {
+  const exp_sum_data *d = ud;
+  for (size_t i = 0; i < d->n; i++) {
+    double v = -d->y[i];
+    for (int k = 0; k < 3; k++) {
+      const double e = exp(-x[2 * k + 1] * d->t[i]);
+      v += x[2 * k] * e;
+      if (J) {
+        J[i * 6 + 2 * k] = e;
+        J[i * 6 + 2 * k + 1] = -x[2 * k] * d->t[i] * e;
+      }
+    }
+    if (r) r[i] = v;
+  }
+  return 0;
+}
+
+static int exp_sum_residual(const double *x, double *r, void *ud) {
+  return exp_sum_jacobian(x, r, NULL, ud);
+}
+
+static void test_lm_sum_of_exponentials(void **state) {
+  (void)state;
+  const double truth[6] = {0.0951, 1.0, 0.8607, 3.0, 1.5576, 5.0};
+  exp_sum_data d = {.n = 24};
+  for (size_t i = 0; i < d.n; i++) {
+    d.t[i] = 0.05 * (double)i;
+    d.y[i] = truth[0] * exp(-d.t[i]) + truth[2] * exp(-3.0 * d.t[i]) + truth[4] * exp(-5.0 * d.t[i]);
+  }
+  deap_lsq_problem pb = {.n_residuals = d.n, .n_params = 6, .residual = exp_sum_residual,
+                         .jacobian = exp_sum_jacobian, .user_data = &d};
+  double x[6] = {0.5, 0.7, 0.5, 2.5, 1.5, 6.0};
+  deap_lsq_options opt = deap_lsq_default_options();
+  opt.max_iterations = 2000;
+  deap_lsq_summary s;
+  solve_ok(&variants[N_VARIANTS - 1], &pb, opt, x, &s);
+  for (int j = 0; j < 6; j++)
+    if (!(tu_relerr(x[j], truth[j]) <= 1e-7))
+      fail_msg("lm: x[%d] = %.17g, true %.17g (%d iterations, %s, cost %g)", j, x[j], truth[j],
+               s.iterations, s.termination, s.final_cost);
+}
+
 /* ---- error paths ----------------------------------------------------------------------- */
 
 static void expect_fail(const char *backend, const deap_lsq_problem *pb,
@@ -571,8 +707,8 @@ static void test_error_paths(void **state) {
   (void)state;
   double t[DEC_N], y[DEC_N];
   make_decay(t, y, 0.02);
-  const char *names[2] = {"gsl", "ceres"};
-  for (int k = 0; k < 2; k++) {
+  const char *names[3] = {"gsl", "ceres", "lm"};
+  for (int k = 0; k < 3; k++) {
     const char *b = names[k];
     curve_data d = {.n = DEC_N, .t = t, .y = y};
     deap_lsq_problem pb = decay_problem(&d);
@@ -659,7 +795,8 @@ static void test_table_and_limits(void **state) {
   (void)state;
   assert_string_equal(deap_lsq_backend_at(0)->name, "gsl");
   assert_string_equal(deap_lsq_backend_at(1)->name, "ceres");
-  assert_null(deap_lsq_backend_at(2));
+  assert_string_equal(deap_lsq_backend_at(2)->name, "lm");
+  assert_null(deap_lsq_backend_at(3));
   for (size_t i = 0; deap_lsq_backend_at(i); i++) {
     assert_ptr_equal(deap_lsq_backend_find(deap_lsq_backend_at(i)->name), deap_lsq_backend_at(i));
     assert_true(strlen(deap_lsq_backend_at(i)->summary) > 0);
@@ -803,6 +940,9 @@ int main(void) {
       cmocka_unit_test(test_covariance),
       cmocka_unit_test(test_covariance_rank_deficient),
       cmocka_unit_test(test_nan_trial_step_rejected),
+      cmocka_unit_test(test_lm_linear_few_jacobians),
+      cmocka_unit_test(test_ill_conditioned_polynomial),
+      cmocka_unit_test(test_lm_sum_of_exponentials),
       cmocka_unit_test(test_error_paths),
       cmocka_unit_test(test_table_and_limits),
       cmocka_unit_test(test_ceres_is_silent),

@@ -1,5 +1,6 @@
 /* deapfit: nonlinear least squares, min_x 1/2 sum_i r_i(x)^2, through interchangeable backends
- * (GSL multifit_nlinear, Ceres Solver) fed from one problem description. */
+ * (GSL multifit_nlinear, Ceres Solver, and "lm", our own normal-equations Levenberg-Marquardt
+ * for tall problems) fed from one problem description. */
 #ifndef DEAPFIT_LSQ_H
 #define DEAPFIT_LSQ_H
 
@@ -23,7 +24,8 @@ typedef struct deap_lsq_problem {
   deap_residual_fn residual;
   deap_jacobian_fn jacobian;  /* NULL: the backend differentiates numerically */
   const double *lower;        /* n_params bounds or NULL (= -inf); honoured by backends that
-                                 support bounds (ceres); "gsl" rejects a problem with bounds */
+                                 support bounds (ceres); "gsl" and "lm" reject a problem with
+                                 bounds */
   const double *upper;        /* n_params or NULL (= +inf) */
   const double *x_scale;      /* n_params typical magnitudes or NULL (= auto) */
   void *user_data;
@@ -36,7 +38,8 @@ typedef enum deap_jacobian_kind {
   DEAP_JAC_CENTRAL = 2     /* central differences of residual */
 } deap_jacobian_kind;
 
-/* How each trust-region step's linear least-squares subproblem is solved. */
+/* How each trust-region step's linear least-squares subproblem is solved ("gsl", "ceres"; "lm"
+ * ignores it: Cholesky of the normal equations, QR of J when those are ill-conditioned). */
 typedef enum deap_lsq_linear_solver {
   DEAP_LSQ_QR = 0,        /* QR of J (gsl: pivoted QR; ceres: DENSE_QR): accurate to cond(J) */
   DEAP_LSQ_CHOLESKY = 1   /* Cholesky of J^T J (ceres: DENSE_NORMAL_CHOLESKY): about 2x faster
@@ -77,7 +80,7 @@ typedef struct deap_lsq_summary {
 /* A backend as a descriptor. solve() refines x in place; returns 0 when it ran to a normal
  * termination (converged or iteration cap: see summary->converged), else a status with err set. */
 typedef struct deap_lsq_backend {
-  const char *name;     /* "gsl", "ceres" */
+  const char *name;     /* "gsl", "ceres", "lm" */
   const char *summary;  /* one line for --help */
   int supports_bounds;
   int (*solve)(const deap_lsq_problem *problem, const deap_lsq_options *options, double *x,
