@@ -15,7 +15,9 @@
  * Bounds. Each reduction is an edge-force error dF (N) bounded from the run's own trajectory:
  *  relaxed term: |h_k| <= g_k tau_k sup|dPe/dt| (from dh/dt = -h/tau + g dPe/dt, h(0) = 0);
  *  frozen term:  |h_k - g_k (Pe - Pe(lp))| <= g_k (t/tau_k) sup|Pe - Pe(lp)| over time t;
- *  inertia:      m L0 sup|l''|;  gravity: m g;  leakage at constant charge: 2 (t_on / Rp C) F_es.
+ *  inertia:      m L0 sup|l''|, plus, where a voltage step under force control makes the
+ *                quasi-static film jump by dl, an undamped ringing of amplitude dl about the new
+ *                equilibrium (conversion error <= 2 dl (V^2/2) C'(l));  gravity: m g;  leakage at constant charge: 2 (t_on / Rp C) F_es.
  * The force error moves a force-controlled equilibrium by dF / K (K the long-term stiffness of
  * the balance), which changes the conversion by (V^2/2) C'(l) dF / K; the bound takes the sup of
  * that sensitivity over the force-controlled samples and a safety factor 2. Work and dissipation
@@ -133,7 +135,7 @@ int deap__fidelity_bounds(const deap_material *mat, const deap_scene *s,
     add_item(r, "inertia", plan->inertia ? "kept" : "none", Tn / Tmin, 0, 0);
   } else {
     const double dF = deap_scene_moving_mass(s) * m->L0 * st->sup_acc;
-    ACCOUNT(dF, 0.0);
+    ACCOUNT(dF, st->ring_J);
     add_item(r, "inertia", "dropped", Tn / Tmin, dF, bound_c);
     if (!o->full && bound_c > tol_E && s->dynamics == DEAP_DYNAMICS_AUTO &&
         o->dynamics == DEAP_DYNAMICS_AUTO) {

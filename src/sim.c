@@ -66,8 +66,19 @@ static double d2smooth(double u) {
 
 /* ---------- constitutive pieces ---------- */
 
+/* Equibiaxial Yeoh nominal stress Pe = 2 (l - l^-5) W'(I1), I1 = 2 l^2 + l^-4, and dPe/dl: the
+ * same formula as deap_yeoh_stress(DEAP_MODE_EQUIBIAXIAL) (tests/test_sim.c compares them),
+ * written out without pow() because it is the inner loop of every phase. */
 static double pe(const sim_model *m, double l, double *dpe) {
-  return deap_yeoh_stress(DEAP_MODE_EQUIBIAXIAL, m->C, l, NULL, dpe);
+  const double il = 1 / l, il2 = il * il, il4 = il2 * il2, il5 = il4 * il, il6 = il4 * il2;
+  const double x = 2 * l * l + il4 - 3;
+  const double wp = m->C[0] + x * (2 * m->C[1] + 3 * m->C[2] * x);
+  const double f = 2 * (l - il5);
+  if (dpe) {
+    const double wpp = 2 * m->C[1] + 6 * m->C[2] * x;
+    *dpe = 2 * (1 + 5 * il6) * wp + f * wpp * (4 * l - 4 * il5);
+  }
+  return f * wp;
 }
 
 /* Passive ring stretch for an active stretch l (area conserved): r l^2 + (1-r) u^2 = lp^2. */
@@ -334,7 +345,7 @@ deap_sim_options deap_sim_default_options(void) {
                             .integrator = "explicit",
                             .rtol = 1e-8,
                             .atol = 1e-10,
-                            .qs_steps = 200,
+                            .qs_steps = 64,
                             .cycles = 1,
                             .fidelity_tol = 1e-3,
                             .samples_per_phase = 100,
@@ -400,7 +411,7 @@ static int pull_in_model(const sim_model *m, double F1, double *stretch, double 
   double lo = m->lp * (1 + 1e-9);
   double hi = 20 * m->lp;
   if (m->frame) hi = fmin(hi, m->lp / sqrt(m->r) * (1 - 1e-9));
-  const int n = 400;
+  const int n = 120; /* geometric steps of 2.5 %: brackets the first maximum of V(l) */
   double a = lo, Na = pull_N(a, &p);
   for (int i = 1; i <= n; i++) {
     const double b = lo * pow(hi / lo, (double)i / n);
@@ -455,6 +466,7 @@ typedef struct tracker {
   const deap_sim_options *o;
   size_t n_buf;
   int stop;
+  double pe_lp;            /* Pe(lp) */
 } tracker;
 
 /* K_relaxed: long-term stiffness of the force balance; where it is not positive (the film would
@@ -518,7 +530,7 @@ static void track(tracker *tr, const run_ctx *c, double t_cycle, const inst *x, 
     st->tv_stretch += fabs(l - tr->l_prev);
   }
   st->sup_rate_Pe = fmax(st->sup_rate_Pe, fabs(x->dpe * x->v));
-  const double pe_lp = pe(m, m->lp, NULL);
+  const double pe_lp = tr->pe_lp;
   st->sup_dPe = fmax(st->sup_dPe, fabs(x->pe - pe_lp));
   if (m->frame) st->sup_dPe = fmax(st->sup_dPe, fabs(x->pe_u - pe_lp));
   st->sup_acc = fmax(st->sup_acc, fabs(x->a));
@@ -773,7 +785,7 @@ int deap__sim_run(const sim_model *m_in, const deap_material *mat, const deap_sc
   res->pull_in_voltage_V = pv;
 
   tracker tr = {.s = s, .m = m, .pull_V = pv, .pull_applies = m->boundary != DEAP_BOUNDARY_PRESCRIBED,
-                .res = res, .st = st, .o = o};
+                .res = res, .st = st, .o = o, .pe_lp = pe(m, m->lp, NULL)};
 
   /* The force that held the relaxed film at lp (weight excluded). */
   inst x0;
@@ -890,6 +902,12 @@ int deap__sim_run(const sim_model *m_in, const deap_material *mat, const deap_sc
           qs_state(&q, lnew, ynew);
           inst xn;
           evaluate(&c, t, ynew, &xn);
+          if (n == 1 && P->mech == MECH_FORCE && p > 0 && tr.record) {
+            /* a voltage step under force control: the film jumps; with inertia it would ring
+             * about the new equilibrium with up to this amplitude */
+            const double Vs = fmax(fmax(x.V, xn.V), m->Vh);
+            st->ring_J += 2 * fabs(lnew - x.l) * 0.5 * Vs * Vs * 4 * fmax(x.Cf / x.l, xn.Cf / xn.l);
+          }
           /* quadratures over the step: work and dissipation by the trapezoid rule, conversion
            * exact at constant voltage (1/2 V^2 dC) and constant charge (q q' / 2 d(1/C)) */
           const double dl = xn.l - x.l;

@@ -49,6 +49,9 @@ typedef struct sim_stats {
   double sens_conv;        /* sup over force-controlled samples of (V^2/2) C'(l) / K_relaxed, m */
   double time_on;          /* time under voltage, s */
   double fes_max;          /* sup of the electrostatic edge force, N */
+  double ring_J;           /* quasi-static jumps at voltage steps under force control: sum of
+                              2 |dl| (V^2/2) C'(l), the conversion an undamped ringing of that
+                              amplitude could change (J) */
 } sim_stats;
 
 /* Build the model of a plan (plan NULL: keep everything). */

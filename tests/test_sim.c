@@ -499,9 +499,20 @@ static void test_trajectory_and_sweeps(void **state) {
   deap_sim_result r;
   deap_error e;
   assert_int_equal(deap_simulate(&m, &s, &o, &r, &e), 0);
-  assert_true(n > 300);
+  assert_true(n >= 3 * 64);
   assert_int_equal(r.n_samples, 64);
   TU_ASSERT_REL(buf[0].stretch, 3.0, 1e-15, "first sample at lp");
+  /* the simulator's inner-loop stress (hyperelastic: P = Pe) is the model's Yeoh stress */
+  {
+    const deap_material el = elastic();
+    const double C[3] = {el.C10, el.C20, el.C30};
+    o.trajectory = NULL;
+    assert_int_equal(deap_simulate(&el, &s, &o, &r, &e), 0);
+    for (size_t i = 0; i < r.n_samples; i++)
+      TU_ASSERT_REL(buf[i].stress_Pa,
+                    deap_yeoh_stress(DEAP_MODE_EQUIBIAXIAL, C, buf[i].stretch, NULL, NULL), 1e-13,
+                    "equibiaxial Yeoh stress");
+  }
 
   deap_sweep_options so = deap_sweep_default_options();
   so.n_lp = 4;

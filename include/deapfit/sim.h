@@ -174,7 +174,7 @@ typedef struct deap_sim_options {
   const char *integrator;       /* "explicit" (default) or "implicit" or a name above */
   double rtol;                  /* ODE relative tolerance, default 1e-8 */
   double atol;                  /* ODE absolute tolerance on scaled states, default 1e-10 */
-  int qs_steps;                 /* quasi-static time steps per phase, default 200 */
+  int qs_steps;                 /* quasi-static time steps per phase, default 64 */
   int cycles;                   /* cycles simulated from the relaxed state; the last reported (1) */
   double fidelity_tol;          /* drop a term whose bound is below tol * |energy|, default 1e-3 */
   int samples_per_phase;        /* trajectory samples per phase, default 100 */

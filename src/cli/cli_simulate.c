@@ -225,7 +225,11 @@ int deap_cli_simulate(int argc, char **argv) {
   }
   const int srun = deap_simulate(&mat, &scene, &o, r, &err);
   int code = CLI_OK;
-  if (srun != DEAP_OK) {
+  if (srun == DEAP_EUNSTABLE) {
+    /* A physical limit is a result, not a failure: the report names it (completed = false). */
+    char buf[2048];
+    fprintf(stderr, "deapfit: warning: cycle stopped: %s\n", deap_error_format(&err, buf, sizeof buf));
+  } else if (srun != DEAP_OK) {
     cli_print_error(&err);
     code = srun == DEAP_ESCENE ? CLI_EINPUT : CLI_ESIM;
   }
