@@ -1,0 +1,144 @@
+/* Fuzz target for the parameter-file parser (deap_params_parse, schema deapfit.params/1).
+ *
+ * Normal build (every C file in tools/ is an executable): `fuzz_params FILE...` parses each file
+ * and exits 0 unless the parser broke its contract (AFL-style harness; crashes and sanitizer
+ * reports are the findings). Refusing a file is not a finding.
+ *
+ * Contract checked: a refusal sets err.code to the returned status with a terminated message; an
+ * accepted file has a finite C10, 0 <= n_prony <= DEAP_MAX_PRONY, g_k >= 0, tau_k > 0,
+ * sum g_k <= 1 + 1e-9, n_fit_params <= DEAP_MAX_FIT_PARAMS and terminated strings; and what it
+ * read survives deap_params_to_json -> deap_params_parse with the material bit for bit.
+ *
+ * libFuzzer build, from the repository root:
+ *   clang -g -O1 -fsanitize=fuzzer,address,undefined -DDEAP_LIBFUZZER -DDEAP_VERSION='"fuzz"' \
+ *     -Iinclude -Isrc tools/fuzz_params.c src/params.c src/io.c src/error.c src/model.c \
+ *     -ljansson -lcrypto -lgsl -lm -o /tmp/fuzz_params
+ *   mkdir -p /tmp/fuzz_params_corpus && cp datasets/vhb4910-synthetic/truth-params.json /tmp/fuzz_params_corpus/
+ *   /tmp/fuzz_params -max_total_time=120 /tmp/fuzz_params_corpus
+ */
+#include "deapfit/params.h"
+
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+static int terminated(const char *s, size_t n) { return memchr(s, '\0', n) != NULL; }
+
+static int same_double(double a, double b) { return memcmp(&a, &b, sizeof a) == 0; }
+
+/* Returns 0, or 1 if a result violates the parser's contract. */
+static int check_accepted(const deap_params *p) {
+  const deap_material *m = &p->material;
+  if (!isfinite(m->C10)) return 1;
+  if (m->n_prony < 0 || m->n_prony > DEAP_MAX_PRONY) return 1;
+  double gsum = 0;
+  for (int k = 0; k < m->n_prony; k++) {
+    if (!(m->g[k] >= 0) || !(m->tau[k] > 0)) return 1;
+    gsum += m->g[k];
+  }
+  if (gsum > 1 + 1e-9) return 1;
+  if (p->n_fit_params > DEAP_MAX_FIT_PARAMS) return 1;
+  for (size_t i = 0; i < p->n_fit_params; i++)
+    if (!terminated(p->names[i], sizeof p->names[i])) return 1;
+  if (!terminated(p->backend, sizeof p->backend) || !terminated(p->termination, sizeof p->termination))
+    return 1;
+  return 0;
+}
+
+/* What was accepted is written and read back; the material must come back unchanged. */
+static int check_round_trip(const deap_params *p) {
+  char *text = deap_params_to_json(p);
+  if (!text) return 0; /* out of memory is not a contract breach */
+  deap_params *q = malloc(sizeof *q);
+  if (!q) {
+    free(text);
+    return 0;
+  }
+  deap_error err;
+  int bad = 0;
+  if (deap_params_parse(text, "round-trip", q, &err) != 0) {
+    fprintf(stderr, "fuzz_params: own output refused: %s\n", err.message);
+    bad = 1;
+  } else {
+    const deap_material *a = &p->material, *b = &q->material;
+    bad = !same_double(a->C10, b->C10) || !same_double(a->C20, b->C20) ||
+          !same_double(a->C30, b->C30) || a->n_prony != b->n_prony;
+    for (int k = 0; !bad && k < a->n_prony; k++)
+      bad = !same_double(a->g[k], b->g[k]) || !same_double(a->tau[k], b->tau[k]);
+    if (bad) fprintf(stderr, "fuzz_params: material changed in the round trip\n");
+  }
+  free(q);
+  free(text);
+  return bad;
+}
+
+static int check_text(const char *label, const char *text) {
+  deap_params *p = malloc(sizeof *p);
+  if (!p) return 0;
+  deap_error err;
+  memset(&err, 0x5a, sizeof err); /* the parser must leave a terminated message on failure */
+  int bad = 0;
+  int rc = deap_params_parse(text, label, p, &err);
+  if (rc) {
+    bad = rc < 0 || err.code != rc || !terminated(err.message, sizeof err.message) ||
+          !terminated(err.file, sizeof err.file);
+  } else {
+    bad = check_accepted(p) || check_round_trip(p);
+  }
+  free(p);
+  return bad;
+}
+
+/* The parser takes a C string: the input up to its first NUL, terminated. */
+static int check_bytes(const char *label, const uint8_t *data, size_t size) {
+  char *text = malloc(size + 1);
+  if (!text) return 0;
+  if (size) memcpy(text, data, size);
+  text[size] = '\0';
+  int bad = check_text(label, text);
+  free(text);
+  return bad;
+}
+
+#ifdef DEAP_LIBFUZZER
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
+  if (check_bytes("fuzz.json", data, size)) abort();
+  return 0;
+}
+#else
+int main(int argc, char **argv) {
+  if (argc < 2) {
+    fprintf(stderr, "usage: %s FILE...  (feeds each file to the parameter-file parser)\n", argv[0]);
+    return 2;
+  }
+  int bad = 0;
+  for (int i = 1; i < argc; ++i) {
+    FILE *f = fopen(argv[i], "rb");
+    if (!f) {
+      fprintf(stderr, "%s: cannot open\n", argv[i]);
+      return 2;
+    }
+    size_t cap = 1 << 16, len = 0, got;
+    uint8_t *buf = malloc(cap);
+    while (buf && (got = fread(buf + len, 1, cap - len, f)) > 0) {
+      len += got;
+      if (len == cap) {
+        uint8_t *nb = realloc(buf, cap *= 2);
+        if (!nb) free(buf);
+        buf = nb;
+      }
+    }
+    fclose(f);
+    if (!buf) return 2;
+    if (check_bytes(argv[i], buf, len)) {
+      fprintf(stderr, "%s: parameter-file parser contract violated\n", argv[i]);
+      bad = 1;
+    }
+    free(buf);
+  }
+  return bad;
+}
+#endif

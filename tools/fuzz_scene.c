@@ -1,0 +1,133 @@
+/* Fuzz target for the generator-scene parser (deap_scene_parse, schema deapfit.scene/1).
+ *
+ * Normal build (every C file in tools/ is an executable): `fuzz_scene FILE...` parses each file
+ * and exits 0 unless the parser broke its contract (AFL-style harness; crashes and sanitizer
+ * reports are the findings). Refusing a file is not a finding.
+ *
+ * Contract checked, with both reader options (unknown keys refused / allowed): a refusal sets
+ * err.code to the returned status with terminated strings; an accepted scene passes
+ * deap_scene_validate and is a fixed point of deap_scene_to_json -> deap_scene_parse (the text
+ * written for the re-read scene equals the text written for the first).
+ *
+ * libFuzzer build, from the repository root:
+ *   clang -g -O1 -fsanitize=fuzzer,address,undefined -DDEAP_LIBFUZZER -Iinclude -Isrc \
+ *     tools/fuzz_scene.c src/scene.c src/error.c -ljansson -lgsl -lm -o /tmp/fuzz_scene
+ *   mkdir -p /tmp/fuzz_scene_corpus && cp datasets/scenes/paper-design-lp3.json datasets/scenes/paper-experiment-lp4.json \
+ *     datasets/scenes/neo-hookean-pull-in.json /tmp/fuzz_scene_corpus/
+ *   /tmp/fuzz_scene -max_total_time=120 /tmp/fuzz_scene_corpus
+ */
+#include "deapfit/sim.h"
+
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+static int terminated(const char *s, size_t n) { return memchr(s, '\0', n) != NULL; }
+
+static int refusal_ok(int rc, const deap_error *err) {
+  return rc > 0 && err->code == rc && terminated(err->message, sizeof err->message) &&
+         terminated(err->file, sizeof err->file) &&
+         terminated(err->column_name, sizeof err->column_name);
+}
+
+/* An accepted scene: valid, and written -> read -> written gives the same text. */
+static int check_accepted(const deap_scene *scene, const deap_scene_options *opt) {
+  deap_error err;
+  if (!terminated(scene->name, sizeof scene->name) ||
+      !terminated(scene->description, sizeof scene->description))
+    return 1;
+  if (deap_scene_validate(scene, &err) != 0) {
+    fprintf(stderr, "fuzz_scene: accepted scene fails validation: %s\n", err.message);
+    return 1;
+  }
+  char *first = deap_scene_to_json(scene);
+  if (!first) return 0; /* out of memory is not a contract breach */
+  deap_scene *again = malloc(sizeof *again);
+  int bad = 0;
+  if (again) {
+    int rc = deap_scene_parse(first, "round-trip", opt, again, &err);
+    if (rc) {
+      fprintf(stderr, "fuzz_scene: own output refused: %s\n", err.message);
+      bad = 1;
+    } else {
+      char *second = deap_scene_to_json(again);
+      if (second && strcmp(first, second) != 0) {
+        fprintf(stderr, "fuzz_scene: round trip changed the scene:\n%s\n---\n%s\n", first, second);
+        bad = 1;
+      }
+      free(second);
+    }
+    free(again);
+  }
+  free(first);
+  return bad;
+}
+
+static int check_text(const char *label, const char *text) {
+  deap_scene *scene = malloc(sizeof *scene);
+  if (!scene) return 0;
+  int bad = 0;
+  for (int allow = 0; allow < 2 && !bad; allow++) {
+    deap_scene_options opt = deap_scene_default_options();
+    opt.allow_unknown_keys = allow;
+    deap_error err;
+    memset(&err, 0x5a, sizeof err); /* a refusal must leave terminated strings */
+    int rc = deap_scene_parse(text, label, &opt, scene, &err);
+    bad = rc ? !refusal_ok(rc, &err) : check_accepted(scene, &opt);
+  }
+  free(scene);
+  return bad;
+}
+
+/* The parser takes a C string: the input up to its first NUL, terminated. */
+static int check_bytes(const char *label, const uint8_t *data, size_t size) {
+  char *text = malloc(size + 1);
+  if (!text) return 0;
+  if (size) memcpy(text, data, size);
+  text[size] = '\0';
+  int bad = check_text(label, text);
+  free(text);
+  return bad;
+}
+
+#ifdef DEAP_LIBFUZZER
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
+  if (check_bytes("fuzz.json", data, size)) abort();
+  return 0;
+}
+#else
+int main(int argc, char **argv) {
+  if (argc < 2) {
+    fprintf(stderr, "usage: %s FILE...  (feeds each file to the scene parser)\n", argv[0]);
+    return 2;
+  }
+  int bad = 0;
+  for (int i = 1; i < argc; ++i) {
+    FILE *f = fopen(argv[i], "rb");
+    if (!f) {
+      fprintf(stderr, "%s: cannot open\n", argv[i]);
+      return 2;
+    }
+    size_t cap = 1 << 16, len = 0, got;
+    uint8_t *buf = malloc(cap);
+    while (buf && (got = fread(buf + len, 1, cap - len, f)) > 0) {
+      len += got;
+      if (len == cap) {
+        uint8_t *nb = realloc(buf, cap *= 2);
+        if (!nb) free(buf);
+        buf = nb;
+      }
+    }
+    fclose(f);
+    if (!buf) return 2;
+    if (check_bytes(argv[i], buf, len)) {
+      fprintf(stderr, "%s: scene parser contract violated\n", argv[i]);
+      bad = 1;
+    }
+    free(buf);
+  }
+  return bad;
+}
+#endif
