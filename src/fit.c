@@ -17,6 +17,7 @@
 #include "prony.h"
 
 #include <gsl/gsl_cdf.h>
+#include <gsl/gsl_eigen.h>
 #include <gsl/gsl_linalg.h>
 #include <gsl/gsl_multimin.h>
 #include <math.h>
@@ -529,39 +530,32 @@ int deap_fit_yeoh_linear(const deap_record *const *records, size_t n_records,
 
 /* Start for the Yeoh constants that does not presume the answer: the best neo-Hookean fit
  * (C10 only) of the rows, C20 = C30 = 0. */
-static void neo_hookean_start(const problem *pb, double C[3]) {
-  double num = 0, den = 0;
+/* One pass over the stretch rows: the start for the Yeoh constants that does not presume the
+ * answer (the best neo-Hookean fit, C10 only, C20 = C30 = 0), and the column scales of C,
+ * |y| / |basis column|, that make the solver's problem well scaled. */
+static void elastic_start_and_scale(problem *pb, double C[3]) {
+  double num = 0, den = 0, yy = 0, bb[3] = {0, 0, 0};
   for (size_t b = 0; b < pb->n_blocks; b++) {
     const block *bk = &pb->blocks[b];
     if (bk->step) continue;
-    const double C1[3] = {1, 0, 0};
+    const double C0[3] = {0, 0, 0}, w2 = bk->weight * bk->weight;
     for (size_t i = 0; i < bk->n_res; i++) {
-      double f = deap_yeoh_stress(bk->rec->mode, C1, bk->l[i], NULL, NULL);
-      num += bk->weight * bk->weight * f * bk->y[i];
-      den += bk->weight * bk->weight * f * f;
-    }
-  }
-  C[0] = den > 0 ? num / den : 1e4;
-  C[1] = C[2] = 0;
-}
-
-/* Column scales for C: |y| / |basis column| over all stretch rows at C = unit vectors. */
-static void choose_c_scale(problem *pb) {
-  double yy = 0, bb[3] = {0, 0, 0};
-  for (size_t b = 0; b < pb->n_blocks; b++) {
-    const block *bk = &pb->blocks[b];
-    if (bk->step) continue;
-    const double C0[3] = {0, 0, 0};
-    for (size_t i = 0; i < bk->n_res; i++) {
-      double B[3];
-      deap_yeoh_stress(bk->rec->mode, C0, bk->l[i], B, NULL);
+      double Bq[3];
+      const double *B = bk->basis ? bk->basis + 3 * i : Bq;
+      if (!bk->basis) deap_yeoh_stress(bk->rec->mode, C0, bk->l[i], Bq, NULL);
+      num += w2 * B[0] * bk->y[i];
+      den += w2 * B[0] * B[0];
       for (int j = 0; j < 3; j++) bb[j] += B[j] * B[j];
       yy += bk->y[i] * bk->y[i];
     }
   }
+  if (C) {
+    C[0] = den > 0 ? num / den : 1e4;
+    C[1] = C[2] = 0;
+  }
   for (int j = 0; j < 3; j++) {
-    double s = bb[j] > 0 ? sqrt(yy / bb[j]) : 1.0;
-    pb->c_scale[j] = s > 0 && isfinite(s) ? s : 1.0;
+    double sc = bb[j] > 0 ? sqrt(yy / bb[j]) : 1.0;
+    pb->c_scale[j] = sc > 0 && isfinite(sc) ? sc : 1.0;
   }
 }
 
@@ -704,7 +698,7 @@ void deap_stability_scan(const double C[DEAP_YEOH_N], double range_min, double r
     out[m].range_min = range_min;
     out[m].range_max = range_max;
     out[m].first_unstable_stretch = NAN;
-    const int steps = 2000;
+    const int steps = 400; /* then bisection to full precision */
     double prev = range_min;
     for (int i = 0; i <= steps; i++) {
       double l = range_min + (range_max - range_min) * i / steps;
@@ -734,28 +728,39 @@ static void fill_statistics(problem *pb, const double *r, deap_params *out) {
   out->n_observations = n;
   out->dof = (int)(n - p);
   out->residual_variance = cost2 / (double)(n - p);
-  /* column-scaled SVD of J: J D^-1 = U S V^T, (J^T J)^-1 = D^-1 V S^-2 V^T D^-1 */
-  gsl_matrix *A = gsl_matrix_alloc(n, p), *V = gsl_matrix_alloc(p, p);
-  gsl_vector *S = gsl_vector_alloc(p), *work = gsl_vector_alloc(p);
+  /* Column-scaled normal matrix N = D^-1 J^T J D^-1 in one pass over J, and its eigenvectors:
+   * N = V S^2 V^T, so (J^T J)^-1 = D^-1 V S^-2 V^T D^-1 (S = singular values of J D^-1). The
+   * p x p eigenproblem replaces an n x p SVD; it squares the conditioning, which only matters
+   * where the report flags the matrix as near-singular anyway. */
+  gsl_matrix *N = gsl_matrix_calloc(p, p), *V = gsl_matrix_alloc(p, p);
+  gsl_vector *S = gsl_vector_alloc(p);
+  gsl_eigen_symmv_workspace *ew = gsl_eigen_symmv_alloc(p);
   double D[MAX_P];
-  if (!A || !V || !S || !work) goto cleanup;
-  for (size_t j = 0; j < p; j++) {
-    double s = 0;
-    for (size_t i = 0; i < n; i++) s += pb->Jphys[i * p + j] * pb->Jphys[i * p + j];
-    D[j] = s > 0 ? sqrt(s) : 1.0;
+  if (!N || !V || !S || !ew) goto cleanup;
+  for (size_t i = 0; i < n; i++) {
+    const double *Ji = pb->Jphys + i * p;
+    for (size_t a = 0; a < p; a++)
+      for (size_t b = 0; b <= a; b++) N->data[a * N->tda + b] += Ji[a] * Ji[b];
   }
-  for (size_t i = 0; i < n; i++)
-    for (size_t j = 0; j < p; j++) gsl_matrix_set(A, i, j, pb->Jphys[i * p + j] / D[j]);
-  if (gsl_linalg_SV_decomp(A, V, S, work)) goto cleanup;
+  for (size_t j = 0; j < p; j++) D[j] = N->data[j * N->tda + j] > 0 ? sqrt(N->data[j * N->tda + j]) : 1.0;
+  for (size_t a = 0; a < p; a++)
+    for (size_t b = 0; b <= a; b++) {
+      const double v = N->data[a * N->tda + b] / (D[a] * D[b]);
+      gsl_matrix_set(N, a, b, v);
+      gsl_matrix_set(N, b, a, v);
+    }
+  if (gsl_eigen_symmv(N, S, V, ew)) goto cleanup;
+  gsl_eigen_symmv_sort(S, V, GSL_EIGEN_SORT_VAL_DESC);
+  for (size_t k = 0; k < p; k++) gsl_vector_set(S, k, sqrt(fmax(gsl_vector_get(S, k), 0.0)));
   const double smax = gsl_vector_get(S, 0), smin = gsl_vector_get(S, p - 1);
   out->condition_number = smin > 0 ? (smax / smin) * (smax / smin) : INFINITY;
-  const int singular = !(smin > smax * 1e-10);
+  const int singular = !(smin > smax * 1e-7); /* cond(J^T J) > 1e14 */
   for (size_t a = 0; a < p; a++)
     for (size_t b = 0; b < p; b++) {
       double s = 0;
       for (size_t k = 0; k < p; k++) {
         double sk = gsl_vector_get(S, k);
-        if (sk > smax * 1e-14) s += gsl_matrix_get(V, a, k) * gsl_matrix_get(V, b, k) / (sk * sk);
+        if (sk > smax * 1e-8) s += gsl_matrix_get(V, a, k) * gsl_matrix_get(V, b, k) / (sk * sk);
       }
       out->covariance[a * MAX_P + b] = out->residual_variance * s / (D[a] * D[b]);
     }
@@ -798,10 +803,10 @@ static void fill_statistics(problem *pb, const double *r, deap_params *out) {
       if (fabs(gsl_matrix_get(V, a, p - 1)) > 0.1) out->identifiable[a] = 0;
   }
 cleanup:
-  gsl_matrix_free(A);
+  gsl_matrix_free(N);
   gsl_matrix_free(V);
   gsl_vector_free(S);
-  gsl_vector_free(work);
+  gsl_eigen_symmv_free(ew);
 }
 
 static void fill_names_values(const problem *pb, const deap_material *mat, const double *sigma0,
@@ -1184,8 +1189,7 @@ int deap_fit(const deap_record *const *records, size_t n_records, const deap_fit
       problem_free(&pe);
       return rc;
     }
-    neo_hookean_start(&pe, Cstart);
-    choose_c_scale(&pe);
+    elastic_start_and_scale(&pe, Cstart);
     if (kmax == 0) {
       /* purely hyperelastic: this is the fit */
       candidate c = {.K = 0};
@@ -1233,7 +1237,7 @@ int deap_fit(const deap_record *const *records, size_t n_records, const deap_fit
       problem_free(&pb);
       return rc;
     }
-    if (pb.use_C) choose_c_scale(&pb);
+    if (pb.use_C) elastic_start_and_scale(&pb, NULL);
     for (size_t b = 0; b < pb.n_blocks; b++)
       pb.sigma_scale[b] = pb.blocks[b].step && pb.blocks[b].y[0] != 0 ? fabs(pb.blocks[b].y[0]) : 1.0;
     candidate c;
@@ -1275,7 +1279,7 @@ int deap_fit(const deap_record *const *records, size_t n_records, const deap_fit
   problem pb;
   int rc = build_problem(records, n_records, &opt, best.K, &pb, err);
   if (!rc) {
-    if (pb.use_C) choose_c_scale(&pb);
+    if (pb.use_C) elastic_start_and_scale(&pb, NULL);
     for (size_t b = 0; b < pb.n_blocks; b++)
       pb.sigma_scale[b] = pb.blocks[b].step && pb.blocks[b].y[0] != 0 ? fabs(pb.blocks[b].y[0]) : 1.0;
     rc = finish(&pb, &opt, &best, out, err);

@@ -12,10 +12,12 @@ static double uni_dI1(double l) { return 2.0 * l - 2.0 / (l * l); }
 static double uni_f(double l) { return 2.0 * (l - 1.0 / (l * l)); }
 static double uni_df(double l) { return 2.0 * (1.0 + 2.0 / (l * l * l)); }
 /* equibiaxial (l, l, l^-2) */
-static double bi_I1(double l) { return 2.0 * l * l + pow(l, -4); }
-static double bi_dI1(double l) { return 4.0 * l - 4.0 * pow(l, -5); }
-static double bi_f(double l) { return 2.0 * (l - pow(l, -5)); }
-static double bi_df(double l) { return 2.0 * (1.0 + 5.0 * pow(l, -6)); }
+/* powers by multiplication: pow() is the slowest step of a fit's inner loop */
+static double inv2(double l) { return 1.0 / (l * l); }
+static double bi_I1(double l) { const double q = inv2(l); return 2.0 * l * l + q * q; }
+static double bi_dI1(double l) { const double q = inv2(l); return 4.0 * l - 4.0 * q * q / l; }
+static double bi_f(double l) { const double q = inv2(l); return 2.0 * (l - q * q / l); }
+static double bi_df(double l) { const double q = inv2(l); return 2.0 * (1.0 + 5.0 * q * q * q); }
 /* pure shear (l, 1, 1/l) */
 static double ps_I1(double l) { return l * l + 1.0 + 1.0 / (l * l); }
 static double ps_dI1(double l) { return 2.0 * l - 2.0 / (l * l * l); }
