@@ -10,6 +10,7 @@
 #include "deapfit/model.h"
 #include "deapfit/params.h"
 #include "deapfit/record.h"
+#include "deapfit/sim.h"
 #include "deapfit/synth.h"
 
 /* Library version string, e.g. "0.1.0". */

@@ -21,6 +21,10 @@ void cli_print_error(const deap_error *err);
 int cli_parse_double(const char *opt, const char *text, double *out);
 /* Parse a non-negative integer option value. */
 int cli_parse_size(const char *opt, const char *text, size_t *out);
+/* Parse a value > 0 (unit names it in the message, e.g. "mm"). */
+int cli_parse_positive(const char *opt, const char *text, const char *unit, double *out);
+/* Parse a whole number >= min. */
+int cli_parse_count(const char *opt, const char *text, size_t min, size_t *out);
 /* Map a library status to an exit code for the step that failed. */
 int cli_exit_for(int status, int step_code);
 

@@ -37,3 +37,21 @@ int cli_exit_for(int status, int step_code) {
   if (status == DEAP_EEXIST || status == DEAP_EIO) return CLI_EOUTPUT;
   return step_code;
 }
+
+int cli_parse_positive(const char *opt, const char *text, const char *unit, double *out) {
+  if (cli_parse_double(opt, text, out)) return -1;
+  if (!(*out > 0)) {
+    fprintf(stderr, "deapfit: %s expects a value > 0 %s, got '%s'\n", opt, unit, text);
+    return -1;
+  }
+  return 0;
+}
+
+int cli_parse_count(const char *opt, const char *text, size_t min, size_t *out) {
+  if (cli_parse_size(opt, text, out)) return -1;
+  if (*out < min) {
+    fprintf(stderr, "deapfit: %s expects a whole number >= %zu, got '%s'\n", opt, min, text);
+    return -1;
+  }
+  return 0;
+}

@@ -30,7 +30,7 @@ static void fit_usage(FILE *out) {
           "                       the whole history (default with Prony terms)\n"
           "  --weight auto|none|range  auto: ordinary least squares for one file, 1/(stress range)\n"
           "                       per file for several\n"
-          "  --backend gsl|ceres  least-squares backend (default gsl)\n"
+          "  --backend gsl|ceres|lm  least-squares backend (default gsl; lm = deapfit's normal-equations LM)\n"
           "  --max-iterations N   (default 200)\n"
           "  --max-rows N         downsample each file to about N rows (default: 4000 with Prony\n"
           "                       terms, all rows otherwise; 0 = all rows)\n"
@@ -192,11 +192,11 @@ int cli_fit_main(int argc, char **argv, int main_job) {
       have_mode = 1;
     } else if (!strcmp(a, "--gauge-length")) {
       NEED_ARG();
-      if (cli_parse_double(a, argv[++i], &d) || !(d > 0)) { rc = CLI_EUSAGE; goto out; }
+      if (cli_parse_positive(a, argv[++i], "mm", &d)) { rc = CLI_EUSAGE; goto out; }
       ro.gauge_length_m = d * 1e-3;
     } else if (!strcmp(a, "--area")) {
       NEED_ARG();
-      if (cli_parse_double(a, argv[++i], &d) || !(d > 0)) { rc = CLI_EUSAGE; goto out; }
+      if (cli_parse_positive(a, argv[++i], "mm^2", &d)) { rc = CLI_EUSAGE; goto out; }
       ro.area_m2 = d * 1e-6;
     } else if (!strcmp(a, "--columns")) {
       NEED_ARG();
@@ -236,13 +236,13 @@ int cli_fit_main(int argc, char **argv, int main_job) {
       NEED_ARG();
       fo.backend = argv[++i];
       if (!deap_lsq_backend_find(fo.backend)) {
-        fprintf(stderr, "deapfit: --backend expects gsl or ceres, got '%s'\n", fo.backend);
+        fprintf(stderr, "deapfit: --backend expects gsl, ceres or lm, got '%s'\n", fo.backend);
         rc = CLI_EUSAGE;
         goto out;
       }
     } else if (!strcmp(a, "--max-iterations")) {
       NEED_ARG();
-      if (cli_parse_size(a, argv[++i], &z) || z < 1) { rc = CLI_EUSAGE; goto out; }
+      if (cli_parse_count(a, argv[++i], 1, &z)) { rc = CLI_EUSAGE; goto out; }
       fo.lsq.max_iterations = (int)z;
     } else if (!strcmp(a, "--max-rows")) {
       NEED_ARG();
@@ -251,7 +251,7 @@ int cli_fit_main(int argc, char **argv, int main_job) {
       max_rows_set = 1;
     } else if (!strcmp(a, "--starts")) {
       NEED_ARG();
-      if (cli_parse_size(a, argv[++i], &z) || z < 1) { rc = CLI_EUSAGE; goto out; }
+      if (cli_parse_count(a, argv[++i], 1, &z)) { rc = CLI_EUSAGE; goto out; }
       fo.n_starts = (int)z;
     } else if (!strcmp(a, "--check-range")) {
       NEED_ARG();

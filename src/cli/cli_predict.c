@@ -51,7 +51,7 @@ int cli_predict_main(int argc, char **argv) {
       }
       i++;
     } else if (!strcmp(a, "--gauge-length") || !strcmp(a, "--area")) {
-      if (cli_parse_double(a, v, &d) || !(d > 0)) { rc = CLI_EUSAGE; goto out; }
+      if (cli_parse_positive(a, v, a[2] == 'g' ? "mm" : "mm^2", &d)) { rc = CLI_EUSAGE; goto out; }
       if (a[2] == 'g') ro.gauge_length_m = d * 1e-3; else ro.area_m2 = d * 1e-6;
       i++;
     } else if (!strcmp(a, "--columns")) {
