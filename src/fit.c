@@ -895,6 +895,14 @@ static int solve_free(problem *pb, const deap_fit_options *opt, double *u, deap_
   deap_lsq_options lo = opt->lsq;
   lo.compute_covariance = 0;
   int rc = deap_lsq_solve(opt->backend, &lp, &lo, x, sum, err);
+  if (!rc && !sum->converged && sum->iterations < lo.max_iterations &&
+      sum->final_cost <= 1e-26 * (double)pb->n_res) {
+    /* The solver stalled with residuals at the rounding level of the data (they are scaled to
+     * O(1) here): exact data, nothing left to fit. Angle tests between r and J are meaningless
+     * there, so the backend could not tell. */
+    sum->converged = 1;
+    deap_strlcpy(sum->termination, "residual at the rounding level of the data", sizeof sum->termination);
+  }
   if (!rc) {
     unpack(pb, x, u);
     const double s2 = pb->res_scale * pb->res_scale;
@@ -1122,6 +1130,11 @@ static int finish(problem *pb, const deap_fit_options *opt, candidate *c, deap_p
     }
     out->stderr_g_inf = v >= 0 ? sqrt(v) : NAN;
   }
+  if (pb->K > 0 && pb->use_C && out->at_bound[idx_tau(pb, 0)] &&
+      fabs(log(mat.tau[0]) - pb->ln_lo) < 1e-6)
+    append_warning(out, "the fastest term sits on the window's lower bound (%.3g s): relaxation "
+                        "faster than that is not resolved, so C10, C20, C30 are the instantaneous "
+                        "response as seen at that time scale", mat.tau[0]);
   if (pb->K > 0 && deap_material_g_inf(&mat) < 1e-9)
     append_warning(out, "g_inf = 0 (on its bound): the data say the material relaxes fully");
   deap_strlcpy(out->backend, opt->backend, sizeof out->backend);
@@ -1161,7 +1174,7 @@ int deap_fit(const deap_record *const *records, size_t n_records, const deap_fit
   deap_fit_options opt = opt_in ? *opt_in : deap_fit_default_options();
   if (!opt.backend) opt.backend = "gsl";
   if (!deap_lsq_backend_find(opt.backend))
-    return DEAP_FAIL(err, DEAP_EINVAL, "unknown backend '%s' (expected gsl or ceres)", opt.backend);
+    return DEAP_FAIL(err, DEAP_EINVAL, "unknown backend '%s' (expected gsl, ceres or lm)", opt.backend);
   deap_params_init(out);
   int has_relax = 0, has_stretch = 0;
   for (size_t i = 0; i < n_records; i++) {

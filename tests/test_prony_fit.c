@@ -786,6 +786,39 @@ static void test_joint_interval_coverage(void **state) {
   if (frac < 0.85 || frac > 0.99) fail_msg("pooled coverage of C10 and g_k %.3f outside [0.85, 0.99]", frac);
 }
 
+/* Exact (zero-residual) data: every backend must report convergence, not DEAP_ENOCONV. */
+static void test_zero_residual_fits_converge(void **state) {
+  (void)state;
+  double t[LZ_N], y[LZ_N];
+  lanczos_data(0, t, y);
+  deap_record *rec = record_or_fail("lanczos", LZ_N, t, NULL, y);
+  for (size_t b = 0; b < N_BACKENDS; b++) {
+    int rc;
+    deap_params *p = fit_step_record(rec, BACKENDS[b], 3, &rc);
+    if (rc || !p->converged)
+      fail_msg("lanczos %s: rc %d after %d iterations (%s), cost %g", BACKENDS[b], rc, p->iterations,
+               p->termination, p->cost);
+    free(p);
+  }
+  deap_record_free(rec);
+  const deap_material m = joint_truth();
+  deap_record *recs[3];
+  joint_records(&m, 0, 1, recs);
+  for (size_t b = 0; b < N_BACKENDS; b++) {
+    deap_fit_options fo = deap_fit_default_options();
+    fo.backend = BACKENDS[b];
+    fo.prony_terms = 3;
+    deap_params *p = params_new();
+    deap_error err;
+    const int rc = deap_fit((const deap_record *const *)recs, 3, &fo, p, &err);
+    if (rc || !p->converged)
+      fail_msg("joint %s: rc %d after %d iterations (%s), cost %g", BACKENDS[b], rc, p->iterations,
+               p->termination, p->cost);
+    free(p);
+  }
+  for (int i = 0; i < 3; i++) deap_record_free(recs[i]);
+}
+
 /* =============================================================================================
  * 5. Real VHB 4910 data (Zhao): the 5 single-step relaxation files jointly with 3
  *    loading-unloading files, 3 Prony terms, every file downsampled to about 2000 rows
@@ -908,6 +941,7 @@ int main(void) {
       cmocka_unit_test(test_auto_terms_picks_two),
       cmocka_unit_test(test_joint_noise_free_recovery),
       cmocka_unit_test(test_joint_interval_coverage),
+      cmocka_unit_test(test_zero_residual_fits_converge),
       cmocka_unit_test(test_real_relaxation_plus_loading_unloading),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
