@@ -252,6 +252,20 @@ static int cb_residual(const double *x, double *r, void *user) {
   problem *pb = user;
   double u[MAX_P];
   unpack(pb, x, u);
+  if (!pb->qlv && !pb->has_step) {
+    /* purely hyperelastic: r = res_scale W (B C - y), one pass */
+    const double C[3] = {pb->c_scale[0] * u[0], pb->c_scale[1] * u[1], pb->c_scale[2] * u[2]};
+    for (size_t b = 0; b < pb->n_blocks; b++) {
+      const block *bk = &pb->blocks[b];
+      const double w = pb->res_scale * bk->weight;
+      double *rb = r + bk->res_offset;
+      for (size_t i = 0; i < bk->n_res; i++) {
+        const double *B = bk->basis + 3 * i;
+        rb[i] = w * (B[0] * C[0] + B[1] * C[1] + B[2] * C[2] - bk->y[i]);
+      }
+    }
+    return DEAP_OK;
+  }
   deap_material mat;
   double sigma0[DEAP_MAX_INPUTS];
   u_to_phys(pb, u, &mat, sigma0);
