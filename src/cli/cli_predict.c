@@ -10,7 +10,8 @@ static void predict_usage(FILE *out) {
           "Usage: deapfit predict PARAMS.json --tensile FILE... [--relax FILE...] [options]\n"
           "Evaluates the parameter file's model (QLV over each file's measured stretch history, or\n"
           "Yeoh when it has no Prony terms) on every file and prints the RMS and largest error in\n"
-          "kPa and in %% of the file's peak stress.\n"
+          "kPa and in %% of the file's peak stress, and the RMS once the model's stress is cut at 0\n"
+          "(a thin film cannot carry compression: where QLV predicts it, the specimen is slack).\n"
           "  --mode M, --gauge-length MM, --area MM2, --columns SPEC   as for deapfit fit\n"
           "  -o FILE [--force]   also write time [s], stretch [-], measured and predicted stress [Pa]\n"
           "                      of every file to one CSV (a 'file' column says which)\n");
@@ -90,7 +91,8 @@ int cli_predict_main(int argc, char **argv) {
     }
     fprintf(deap_atomic_stream(af), "file,time [s],stretch [-],measured stress [Pa],predicted stress [Pa]\n");
   }
-  printf("%-60s %8s %10s %10s %8s %8s\n", "file", "rows", "peak kPa", "RMS kPa", "RMS %", "max %");
+  printf("%-60s %8s %10s %10s %8s %8s %12s\n", "file", "rows", "peak kPa", "RMS kPa", "RMS %", "max %",
+         "RMS % taut");
   for (size_t f = 0; f < n && rc == CLI_OK; f++) {
     deap_read_options o = ro;
     o.kind = kinds[f];
@@ -114,16 +116,18 @@ int cli_predict_main(int argc, char **argv) {
     if (s) {
       rc = CLI_EINPUT;
     } else {
-      double ss = 0, emax = 0, peak = 0;
+      double ss = 0, emax = 0, peak = 0, ss_taut = 0;
       for (size_t i = 0; i < rec->n; i++) {
         const double e = pred[i] - rec->stress[i];
+        const double et = (pred[i] > 0 ? pred[i] : 0.0) - rec->stress[i];
         ss += e * e;
+        ss_taut += et * et;
         emax = fmax(emax, fabs(e));
         peak = fmax(peak, fabs(rec->stress[i]));
       }
       const double rms = sqrt(ss / (double)rec->n);
-      printf("%-60s %8zu %10.4g %10.4g %8.2f %8.2f\n", paths[f], rec->n, peak / 1e3, rms / 1e3,
-             100 * rms / peak, 100 * emax / peak);
+      printf("%-60s %8zu %10.4g %10.4g %8.2f %8.2f %12.2f\n", paths[f], rec->n, peak / 1e3, rms / 1e3,
+             100 * rms / peak, 100 * emax / peak, 100 * sqrt(ss_taut / (double)rec->n) / peak);
       if (af)
         for (size_t i = 0; i < rec->n; i++)
           fprintf(deap_atomic_stream(af), "%zu,%.10g,%.10g,%.10g,%.10g\n", f + 1,
