@@ -18,6 +18,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include "fuzz_driver.h"
 
 /* Returns 0, or 1 if a result violates the reader's contract. */
 static int check_one(const char *label, const unsigned char *data, size_t size,
@@ -42,7 +43,7 @@ static int check_one(const char *label, const unsigned char *data, size_t size,
   return 0;
 }
 
-static int check_all(const char *label, const unsigned char *data, size_t size) {
+static int check_all(const char *label, const uint8_t *data, size_t size) {
   deap_read_options opt = deap_read_default_options();
   int bad = check_one(label, data, size, &opt);
   opt.gauge_length_m = 0.080;
@@ -57,43 +58,4 @@ static int check_all(const char *label, const unsigned char *data, size_t size) 
   return bad;
 }
 
-#ifdef DEAP_LIBFUZZER
-int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
-int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
-  if (check_all("fuzz.csv", data, size)) abort();
-  return 0;
-}
-#else
-int main(int argc, char **argv) {
-  if (argc < 2) {
-    fprintf(stderr, "usage: %s FILE...  (feeds each file to the CSV reader)\n", argv[0]);
-    return 2;
-  }
-  int bad = 0;
-  for (int i = 1; i < argc; ++i) {
-    FILE *f = fopen(argv[i], "rb");
-    if (!f) {
-      fprintf(stderr, "%s: cannot open\n", argv[i]);
-      return 2;
-    }
-    size_t cap = 1 << 16, len = 0, got;
-    unsigned char *buf = malloc(cap);
-    while (buf && (got = fread(buf + len, 1, cap - len, f)) > 0) {
-      len += got;
-      if (len == cap) {
-        unsigned char *nb = realloc(buf, cap *= 2);
-        if (!nb) { free(buf); buf = NULL; }
-        buf = nb;
-      }
-    }
-    fclose(f);
-    if (!buf) return 2;
-    if (check_all(argv[i], buf, len)) {
-      fprintf(stderr, "%s: reader contract violated\n", argv[i]);
-      bad = 1;
-    }
-    free(buf);
-  }
-  return bad;
-}
-#endif
+DEAP_FUZZ_ENTRY(check_all, "fuzz.csv", "the CSV reader")

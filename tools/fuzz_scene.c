@@ -22,6 +22,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include "fuzz_driver.h"
 
 static int terminated(const char *s, size_t n) { return memchr(s, '\0', n) != NULL; }
 
@@ -91,43 +92,4 @@ static int check_bytes(const char *label, const uint8_t *data, size_t size) {
   return bad;
 }
 
-#ifdef DEAP_LIBFUZZER
-int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
-int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
-  if (check_bytes("fuzz.json", data, size)) abort();
-  return 0;
-}
-#else
-int main(int argc, char **argv) {
-  if (argc < 2) {
-    fprintf(stderr, "usage: %s FILE...  (feeds each file to the scene parser)\n", argv[0]);
-    return 2;
-  }
-  int bad = 0;
-  for (int i = 1; i < argc; ++i) {
-    FILE *f = fopen(argv[i], "rb");
-    if (!f) {
-      fprintf(stderr, "%s: cannot open\n", argv[i]);
-      return 2;
-    }
-    size_t cap = 1 << 16, len = 0, got;
-    uint8_t *buf = malloc(cap);
-    while (buf && (got = fread(buf + len, 1, cap - len, f)) > 0) {
-      len += got;
-      if (len == cap) {
-        uint8_t *nb = realloc(buf, cap *= 2);
-        if (!nb) free(buf);
-        buf = nb;
-      }
-    }
-    fclose(f);
-    if (!buf) return 2;
-    if (check_bytes(argv[i], buf, len)) {
-      fprintf(stderr, "%s: scene parser contract violated\n", argv[i]);
-      bad = 1;
-    }
-    free(buf);
-  }
-  return bad;
-}
-#endif
+DEAP_FUZZ_ENTRY(check_bytes, "fuzz.json", "the scene parser")
