@@ -80,7 +80,7 @@ static deap_lsq_options deap_lsq_default_options_for_fit(void) {
 
 deap_fit_options deap_fit_default_options(void) {
   return (deap_fit_options){
-      .backend = "gsl",
+      .backend = NULL, /* auto: "lm" for a purely hyperelastic fit, "gsl" with Prony terms */
       .lsq = deap_lsq_default_options_for_fit(),
       .branch = DEAP_BRANCH_AUTO,
       .weighting = DEAP_WEIGHT_AUTO,
@@ -518,8 +518,10 @@ static int qr_solve(const double *A, const double *y, size_t m, size_t n, double
 }
 
 int deap_fit_yeoh_linear(const deap_record *const *records, size_t n_records,
-                         const deap_fit_options *opt, double C[DEAP_YEOH_N], deap_error *err) {
+                         const deap_fit_options *opt_in, double C[DEAP_YEOH_N], deap_error *err) {
   deap_gsl_quiet();
+  const deap_fit_options defaults = deap_fit_default_options();
+  const deap_fit_options *opt = opt_in ? opt_in : &defaults;
   problem pb;
   int rc = build_problem(records, n_records, opt, 0, &pb, err);
   if (rc) {
@@ -1186,8 +1188,7 @@ int deap_fit(const deap_record *const *records, size_t n_records, const deap_fit
              deap_params *out, deap_error *err) {
   deap_gsl_quiet();
   deap_fit_options opt = opt_in ? *opt_in : deap_fit_default_options();
-  if (!opt.backend) opt.backend = "gsl";
-  if (!deap_lsq_backend_find(opt.backend))
+  if (opt.backend && !deap_lsq_backend_find(opt.backend))
     return DEAP_FAIL(err, DEAP_EINVAL, "unknown backend '%s' (expected gsl, ceres or lm)", opt.backend);
   deap_params_init(out);
   int has_relax = 0, has_stretch = 0;
@@ -1202,6 +1203,10 @@ int deap_fit(const deap_record *const *records, size_t n_records, const deap_fit
   } else {
     kmin = kmax = opt.prony_terms;
   }
+  /* Default backend: the normal-equations LM is the fastest on the linear, tall hyperelastic
+   * problem; GSL's trust region takes far fewer iterations once tau terms sit on bounds
+   * (BENCHMARKS.md). */
+  if (!opt.backend) opt.backend = kmax == 0 ? "lm" : "gsl";
   if (kmin < 0 || kmax > DEAP_MAX_PRONY || kmax < kmin)
     return DEAP_FAIL(err, DEAP_EINVAL, "Prony terms must be 0 to %d", DEAP_MAX_PRONY);
 

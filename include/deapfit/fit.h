@@ -36,7 +36,8 @@ typedef int (*deap_progress_fn)(const char *stage, double fraction, void *user_d
 
 /* Fit options. Start from deap_fit_default_options(). */
 typedef struct deap_fit_options {
-  const char *backend;       /* "gsl" (default), "ceres" or "lm" */
+  const char *backend;       /* "gsl", "ceres", "lm"; NULL (default) = "lm" for a purely
+                                hyperelastic fit, "gsl" with Prony terms */
   deap_lsq_options lsq;      /* solver tolerances, Jacobian kind */
   deap_branch branch;        /* default auto */
   deap_weighting weighting;  /* default auto */
