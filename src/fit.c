@@ -422,16 +422,17 @@ static int build_problem(const deap_record *const *recs, size_t n_recs, const de
     if (!idx) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
     size_t m = pick_rows(rec, end, opt->max_rows_per_file, idx);
     bk->n_hist = bk->n_res = m;
-    bk->t = malloc(m * sizeof *bk->t);
+    /* a purely hyperelastic fit needs only stretch and stress (time is for the QLV history) */
+    bk->t = pb->qlv ? malloc(m * sizeof *bk->t) : NULL;
     bk->l = malloc(m * sizeof *bk->l);
     bk->y = malloc(m * sizeof *bk->y);
-    if (!bk->t || !bk->l || !bk->y) {
+    if ((pb->qlv && !bk->t) || !bk->l || !bk->y) {
       free(idx);
       return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
     }
     double ymin = INFINITY, ymax = -INFINITY;
     for (size_t i = 0; i < m; i++) {
-      bk->t[i] = rec->time ? rec->time[idx[i]] : (double)i;
+      if (bk->t) bk->t[i] = rec->time ? rec->time[idx[i]] : (double)i;
       bk->l[i] = rec->stretch ? rec->stretch[idx[i]] : 1.0;
       bk->y[i] = rec->stress[idx[i]];
       if (bk->y[i] < ymin) ymin = bk->y[i];
@@ -487,9 +488,12 @@ static int build_problem(const deap_record *const *recs, size_t n_recs, const de
     pb->ln_hi = log(hi);
   }
   pb->Jphys = malloc(pb->n_res * pb->n_p * sizeof *pb->Jphys);
-  pb->Pblk = malloc(pb->max_hist * sizeof *pb->Pblk);
-  pb->Jblk = malloc(pb->max_hist * (size_t)(3 + 2 * K) * sizeof *pb->Jblk);
-  if (!pb->Jphys || !pb->Pblk || !pb->Jblk) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+  if (pb->qlv) { /* per-record QLV scratch */
+    pb->Pblk = malloc(pb->max_hist * sizeof *pb->Pblk);
+    pb->Jblk = malloc(pb->max_hist * (size_t)(3 + 2 * K) * sizeof *pb->Jblk);
+  }
+  if (!pb->Jphys || (pb->qlv && (!pb->Pblk || !pb->Jblk)))
+    return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
   return DEAP_OK;
 }
 

@@ -39,7 +39,16 @@ echo
 echo "== issue 2: Yeoh fit, deap_fit vs scipy.optimize.least_squares (same CSV files)"
 "$build/bench_fit" "$tmp" 20 | tee "$tmp/c.txt"
 echo
+echo "== issue 2 again, both sides with glibc malloc told to keep freed memory (no trimming, no"
+echo "   mmap per allocation): repeated fits then stop paying page faults (expensive on this VM)"
+malloc_env=(MALLOC_TRIM_THRESHOLD_=1000000000 MALLOC_MMAP_THRESHOLD_=1000000000 MALLOC_TOP_PAD_=100000000)
+env "${malloc_env[@]}" "$build/bench_fit" "$tmp" 20 | tee "$tmp/c_malloc.txt"
+echo
 py "$root/tools/bench_fit_scipy.py" "$tmp/c.txt" 20
+echo
+echo "== scipy vs ours, both with the same malloc settings"
+env -u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE "${malloc_env[@]}" /usr/bin/python3 \
+  "$root/tools/bench_fit_scipy.py" "$tmp/c_malloc.txt" 20
 echo
 
 if ((joint)); then
