@@ -303,5 +303,18 @@ int deap_simulate(const deap_material *mat, const deap_scene *s, const deap_sim_
       s->series_resistance_ohm * res->capacitance_max_F > 0.01 * s->phase_fraction[1] / s->frequency_Hz)
     add_warning(res, "series resistance time Re C is not small against the active phase: the "
                      "first-order loss I^2 Re is approximate");
+  /* A completed cycle must have a finite ledger: overflow (absurd geometry or frequency) is an
+   * error, not a table of inf and nan. */
+  if (res->completed) {
+    const double ledger[] = {res->stretch_max, res->stretch_min, res->capacitance_max_F,
+                             res->capacitance_min_F, res->charge_moved_C, res->energy_converted_J,
+                             res->losses_J, res->energy_harvested_J, res->power_W, res->work_in_J,
+                             res->dissipated_J};
+    for (size_t i = 0; i < sizeof ledger / sizeof ledger[0]; i++)
+      if (!isfinite(ledger[i]))
+        return DEAP_FAIL(err, DEAP_ESOLVER,
+                         "the cycle's energy ledger is not finite (overflow): check the scene's "
+                         "geometry, voltage and frequency for physically plausible values");
+  }
   return DEAP_OK;
 }

@@ -440,6 +440,12 @@ static int build_problem(const deap_record *const *recs, size_t n_recs, const de
     }
     free(idx);
     const double range = ymax - ymin;
+    const double ymag = fmax(fabs(ymax), fabs(ymin));
+    if (!(ymag > 1e-6) || ymag > 1e12) {
+      return deap_fail(err, DEAP_EDATA, rec->path, 0, 0, NULL,
+                       "stress magnitude %.3g Pa over the rows used is %s: check the stress or "
+                       "force units (and --area)", ymag, ymag > 1e12 ? "beyond 1 TPa" : "zero or below 1 uPa");
+    }
     if (weighted && !(range > 0))
       return deap_fail(err, DEAP_EDATA, rec->path, 0, 0, NULL,
                        "stress is constant over the rows used: cannot weight by its range");
@@ -804,7 +810,7 @@ static void fill_statistics(problem *pb, const double *r, deap_params *out) {
                          out->correlation[a * MAX_P + b], out->names[b]);
         out->identifiable[a] = 0;
       }
-    if (out->identifiable[a] && out->ci95_low[a] < 0 && out->ci95_high[a] > 0) {
+    if (out->identifiable[a] && out->ci95_low[a] <= 0 && out->ci95_high[a] >= 0) {
       /* an interval that straddles zero: the data do not even fix the sign */
       append_warning(out, "%s not identifiable: its 95%% interval [%.4g, %.4g] includes 0",
                      out->names[a], out->ci95_low[a], out->ci95_high[a]);
@@ -1268,10 +1274,19 @@ int deap_fit(const deap_record *const *records, size_t n_records, const deap_fit
                                      opt.progress_data))
       return DEAP_FAIL(err, DEAP_EINVAL, "cancelled");
     problem pb;
-    int rc = build_problem(records, n_records, &opt, K, &pb, err);
+    deap_error build_err;
+    int rc = build_problem(records, n_records, &opt, K, &pb, &build_err);
     if (rc) {
       problem_free(&pb);
-      return rc;
+      if (!any) {
+        if (err) *err = build_err;
+        return rc;
+      }
+      /* more terms than the rows or the parameter table allow: the candidates end here */
+      if (len + 64 < sizeof out->prony_selection)
+        len += (size_t)snprintf(out->prony_selection + len, sizeof out->prony_selection - len,
+                                ", K=%d not possible (%.120s)", K, build_err.message);
+      break;
     }
     if (pb.use_C) elastic_start_and_scale(&pb, NULL);
     for (size_t b = 0; b < pb.n_blocks; b++)

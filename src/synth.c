@@ -80,6 +80,10 @@ int deap_synth(const deap_material *mat, const deap_synth_options *o, deap_recor
     return DEAP_FAIL(err, DEAP_EINVAL, "--ramp-time and --hold-time must be > 0 s");
   if (o->protocol == DEAP_PROTO_CYCLIC && o->n_cycles < 1)
     return DEAP_FAIL(err, DEAP_EINVAL, "--cycles must be >= 1");
+  if (o->protocol == DEAP_PROTO_CYCLIC && (o->n_cycles > 1000000 || o->n_points < 20 * (size_t)o->n_cycles + 1))
+    return DEAP_FAIL(err, DEAP_EINVAL,
+                     "--points must be at least 20 per cycle plus one (%d cycles need %zu) so that "
+                     "every turning point is sampled", o->n_cycles, 20 * (size_t)o->n_cycles + 1);
   if (o->n_points < 4 || o->n_points > 100000000)
     return DEAP_FAIL(err, DEAP_EINVAL, "--points must be 4 to 1e8 (got %zu)", o->n_points);
   if (!(o->noise_rel >= 0)) return DEAP_FAIL(err, DEAP_EINVAL, "--noise-rel must be >= 0");

@@ -11,7 +11,8 @@
 
 /* Illustrative VHB-like constants (not literature values): C20 < 0 as VHB fits usually give. */
 static const deap_material TRUTH = {.C10 = 2.8e4, .C20 = -180.0, .C30 = 4.5, .n_prony = 0};
-static const char *BACKENDS[] = {"gsl", "ceres"};
+static const char *BACKENDS[] = {"gsl", "ceres", "lm"};
+#define N_BACKENDS (sizeof BACKENDS / sizeof BACKENDS[0])
 
 static deap_record *synth(deap_mode mode, double lmax, size_t n, double noise, unsigned long seed) {
   deap_synth_options o = deap_synth_default_options();
@@ -32,7 +33,7 @@ static void test_noise_free_recovery_every_mode_both_backends(void **state) {
   const double lmax[DEAP_N_MODES] = {5.0, 3.5, 4.5};
   for (int m = 0; m < DEAP_N_MODES; m++) {
     deap_record *rec = synth((deap_mode)m, lmax[m], 300, 0, 0);
-    for (size_t b = 0; b < 2; b++) {
+    for (size_t b = 0; b < N_BACKENDS; b++) {
       deap_fit_options fo = deap_fit_default_options();
       fo.backend = BACKENDS[b];
       deap_params *p = malloc(sizeof *p);
@@ -77,7 +78,7 @@ static void test_real_loading_branches_equal_qr(void **state) {
     deap_fit_options fo = deap_fit_default_options();
     double Cqr[3];
     assert_int_equal(deap_fit_yeoh_linear(rs, 1, &fo, Cqr, &err), 0);
-    for (size_t b = 0; b < 2; b++) {
+    for (size_t b = 0; b < N_BACKENDS; b++) {
       fo.backend = BACKENDS[b];
       deap_params *p = malloc(sizeof *p);
       if (deap_fit(rs, 1, &fo, p, &err)) fail_msg("%s %s: %s", files[f], BACKENDS[b], err.message);

@@ -310,6 +310,12 @@ int cli_fit_main(int argc, char **argv, int main_job) {
     rc = CLI_EUSAGE;
     goto out;
   }
+  if (output && !strcmp(output, "-") && (json || main_job)) {
+    fprintf(stderr, "deapfit: -o - writes the parameter file to standard output; it cannot be combined "
+                    "with %s (use --json alone, or -o FILE)\n", json ? "--json" : "the main job's report");
+    rc = CLI_EUSAGE;
+    goto out;
+  }
   if (fo.prony_terms != 0 && !max_rows_set) fo.max_rows_per_file = 4000;
   if (verbose) {
     fo.log = stderr;
@@ -362,7 +368,7 @@ int cli_fit_main(int argc, char **argv, int main_job) {
       char *text = deap_params_to_json(p);
       if (text) fputs(text, stdout);
       free(text);
-    } else {
+    } else if (!(output && !strcmp(output, "-"))) {
       print_report(stdout, p);
       if (output) printf("\nParameter file written: %s\n", output);
     }

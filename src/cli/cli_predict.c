@@ -107,8 +107,14 @@ int cli_predict_main(int argc, char **argv) {
     if (!s && !rec->stretch) {
       fprintf(stderr, "deapfit predict: %s has no stretch column: nothing to predict from\n", paths[f]);
       s = DEAP_EDATA;
-    } else if (!s && p->material.n_prony > 0 && rec->time) {
+    } else if (!s && p->material.n_prony > 0 && !rec->time) {
+      fprintf(stderr, "deapfit predict: %s has no time column, and the parameters have Prony terms: "
+                      "the viscoelastic model needs the time history\n", paths[f]);
+      s = DEAP_EDATA;
+    } else if (!s && p->material.n_prony > 0) {
       s = deap_qlv_stress(&p->material, rec->mode, rec->time, rec->stretch, rec->n, pred, NULL);
+      if (s) fprintf(stderr, "deapfit predict: %s: the QLV model could not be evaluated (%s)\n", paths[f],
+                     deap_strerror(s));
     } else if (!s) {
       const double C[3] = {p->material.C10, p->material.C20, p->material.C30};
       for (size_t i = 0; i < rec->n; i++) pred[i] = deap_yeoh_stress(rec->mode, C, rec->stretch[i], NULL, NULL);

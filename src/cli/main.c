@@ -24,11 +24,7 @@ static void usage(FILE *out) {
           deap_version());
 }
 
-int main(int argc, char **argv) {
-  if (argc < 2) {
-    usage(stderr);
-    return CLI_EUSAGE;
-  }
+static int dispatch(int argc, char **argv) {
   const char *cmd = argv[1];
   if (!strcmp(cmd, "--help") || !strcmp(cmd, "-h")) {
     usage(stdout);
@@ -56,4 +52,18 @@ int main(int argc, char **argv) {
   if (!strcmp(cmd, "simulate")) return deap_cli_simulate(argc - 1, argv + 1);
   if (!strcmp(cmd, "sweep")) return deap_cli_sweep(argc - 1, argv + 1);
   return cli_fit_main(argc, argv, 1);
+}
+
+int main(int argc, char **argv) {
+  if (argc < 2) {
+    usage(stderr);
+    return CLI_EUSAGE;
+  }
+  int rc = dispatch(argc, argv);
+  /* a report or JSON that did not reach its destination (full disk, closed pipe) is a failure */
+  if (fflush(stdout) != 0 || ferror(stdout)) {
+    fprintf(stderr, "deapfit: error writing to standard output\n");
+    if (rc == CLI_OK) rc = CLI_EOUTPUT;
+  }
+  return rc;
 }
