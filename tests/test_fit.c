@@ -4,6 +4,7 @@
 #include "testutil.h"
 #include "deapfit/deapfit.h"
 
+#include <gsl/gsl_linalg.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -56,6 +57,32 @@ static void test_noise_free_recovery_every_mode_both_backends(void **state) {
   }
 }
 
+/* Loading-branch Yeoh least squares straight from the record's rows (independent oracle). */
+static void independent_qr(const deap_record *rec, double C[3]) {
+  size_t peak = 0;
+  for (size_t i = 0; i < rec->n; i++)
+    if (rec->stretch[i] > rec->stretch[peak]) peak = i;
+  const size_t m = peak + 1;
+  gsl_matrix *A = gsl_matrix_alloc(m, 3);
+  gsl_vector *y = gsl_vector_alloc(m), *tau = gsl_vector_alloc(3), *x = gsl_vector_alloc(3),
+             *res = gsl_vector_alloc(m);
+  for (size_t i = 0; i < m; i++) {
+    const double l = rec->stretch[i], xi = l * l + 2 / l - 3, f = 2 * (l - 1 / (l * l));
+    gsl_matrix_set(A, i, 0, f);
+    gsl_matrix_set(A, i, 1, 2 * f * xi);
+    gsl_matrix_set(A, i, 2, 3 * f * xi * xi);
+    gsl_vector_set(y, i, rec->stress[i]);
+  }
+  assert_int_equal(gsl_linalg_QR_decomp(A, tau), 0);
+  assert_int_equal(gsl_linalg_QR_lssolve(A, tau, y, x, res), 0);
+  for (int j = 0; j < 3; j++) C[j] = gsl_vector_get(x, (size_t)j);
+  gsl_matrix_free(A);
+  gsl_vector_free(y);
+  gsl_vector_free(tau);
+  gsl_vector_free(x);
+  gsl_vector_free(res);
+}
+
 static void test_real_loading_branches_equal_qr(void **state) {
   (void)state;
   static const char *files[] = {"0d01_1d5.csv", "0d01_2d0.csv", "0d03_1d5_1.csv", "0d03_2d0_1.csv",
@@ -77,7 +104,15 @@ static void test_real_loading_branches_equal_qr(void **state) {
     const deap_record *rs[1] = {rec};
     deap_fit_options fo = deap_fit_default_options();
     double Cqr[3];
-    assert_int_equal(deap_fit_yeoh_linear(rs, 1, &fo, Cqr, &err), 0);
+    /* the oracle, built here from the formula and the raw rows (not through the fit's own row
+     * selection): the loading branch is every row up to the peak stretch, uniaxial Yeoh
+     * P = 2 (l - l^-2) (C10 + 2 C20 x + 3 C30 x^2), x = l^2 + 2/l - 3, solved by Householder QR */
+    independent_qr(rec, Cqr);
+    {
+      double Clib[3];
+      assert_int_equal(deap_fit_yeoh_linear(rs, 1, &fo, Clib, &err), 0);
+      for (int j = 0; j < 3; j++) TU_ASSERT_REL(Clib[j], Cqr[j], 1e-10, "deap_fit_yeoh_linear vs test QR");
+    }
     for (size_t b = 0; b < N_BACKENDS; b++) {
       fo.backend = BACKENDS[b];
       deap_params *p = malloc(sizeof *p);
