@@ -544,17 +544,15 @@ static void test_trajectory_and_sweeps(void **state) {
   free(dir);
 }
 
-/* ---------- the command line (once main.c dispatches `simulate`) ---------- */
+/* ---------- the command line ---------- */
 
 static void test_cli_simulate(void **state) {
   (void)state;
   char out[65536];
   char cmd[2048];
   snprintf(cmd, sizeof cmd, "%s simulate --help", DEAP_CLI);
-  if (tu_run(cmd, out, sizeof out) != 0 || !strstr(out, "simulate PARAMS.json")) {
-    skip(); /* the lead wires `simulate` into main.c */
-    return;
-  }
+  if (tu_run(cmd, out, sizeof out) != 0 || !strstr(out, "simulate PARAMS.json"))
+    fail_msg("deapfit simulate --help failed or lacks its usage line: %s", out);
   char *dir = tu_tempdir();
   deap_params *p = malloc(sizeof *p);
   deap_params_init(p);
