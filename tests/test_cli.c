@@ -775,15 +775,15 @@ static void test_synth_round_trip_recovers_truth(void **state) {
            "{\"schema\": \"deapfit.params/1\", \"yeoh\": {\"C10\": {\"value\": %.17g}, "
            "\"C20\": {\"value\": %.17g}, \"C30\": {\"value\": %.17g}}}\n", C[0], C[1], C[2]);
   spit(truth, text);
-  /* Modes, peak stretches and backends. The gsl backend stops with exit 4 (GSL_ENOPROG judged
-   * "no progress") on some noise-free data, e.g. uniaxial to 4 at 200 points: only cases it
-   * passes are listed for it here (reported to the CLI/fit owner). */
+  /* Every mode at several peak stretches, every backend (noise-free data: zero-residual optima,
+   * where a solver must still report convergence). */
   static const struct {
     const char *mode, *backend;
     double lmax;
-  } cases[] = {{"uniaxial", "ceres", 4.0},    {"uniaxial", "gsl", 3.0},
-               {"equibiaxial", "ceres", 3.0}, {"equibiaxial", "gsl", 3.5},
-               {"pure-shear", "ceres", 2.5},  {"pure-shear", "gsl", 4.0}};
+  } cases[] = {{"uniaxial", "ceres", 4.0},    {"uniaxial", "gsl", 4.0},     {"uniaxial", "lm", 2.5},
+               {"uniaxial", "gsl", 3.5},      {"equibiaxial", "ceres", 3.0}, {"equibiaxial", "gsl", 2.5},
+               {"equibiaxial", "lm", 4.0},    {"pure-shear", "ceres", 2.5},  {"pure-shear", "gsl", 2.5},
+               {"pure-shear", "lm", 4.0}};
   for (size_t c = 0; c < sizeof cases / sizeof *cases; c++) {
     char what[96];
     snprintf(what, sizeof what, "%s to %g, %s", cases[c].mode, cases[c].lmax, cases[c].backend);
