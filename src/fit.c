@@ -50,6 +50,7 @@ typedef struct problem {
   size_t n_res;
   int use_C;          /* some record has stretch */
   int has_step;       /* some record is an ideal step (no stretch) */
+  int tension_only;   /* QLV stress cut at 0 (a slack film carries no compression) */
   int qlv;            /* model has Prony terms (K > 0) */
   int K;
   size_t n_p;
@@ -90,6 +91,7 @@ deap_fit_options deap_fit_default_options(void) {
       .max_rows_per_file = 0,
       .check_range_max = 0,
       .n_starts = 1,
+      .tension_only = 0,
       .log = NULL,
       .progress = NULL,
       .progress_data = NULL,
@@ -216,13 +218,20 @@ static int eval_phys(problem *pb, const deap_material *mat, const double *sigma0
                            Jphys ? pb->Jblk : NULL);
     }
     if (rc) return rc;
+    /* tension only: where the model asks for compression the film is slack and carries none */
+    const int cut = pb->tension_only && !bk->step;
     for (size_t i = 0; i < bk->n_res; i++) {
-      rb[i] = w * (pb->Pblk[i] - bk->y[i]);
+      const double P = cut && pb->Pblk[i] < 0 ? 0.0 : pb->Pblk[i];
+      rb[i] = w * (P - bk->y[i]);
       if (!isfinite(rb[i])) return DEAP_EDATA;
     }
     if (!Jphys) continue;
     for (size_t i = 0; i < bk->n_res; i++) {
       double *Ji = Jphys + (bk->res_offset + i) * np;
+      if (cut && pb->Pblk[i] < 0) {
+        for (size_t q = 0; q < np; q++) Ji[q] = 0.0;
+        continue;
+      }
       if (bk->step) {
         const double *Jq = pb->Jblk + i * (size_t)(1 + 2 * pb->K);
         Ji[bk->sigma_index] = w * Jq[0];
@@ -462,6 +471,7 @@ static int build_problem(const deap_record *const *recs, size_t n_recs, const de
     if (bk->step) n_step++;
   }
   pb->has_step = n_step > 0;
+  pb->tension_only = opt->tension_only;
   pb->n_p = (size_t)((pb->use_C ? 3 : 0) + 2 * K + n_step);
   if (pb->n_p > MAX_P) return DEAP_FAIL(err, DEAP_EINVAL, "too many parameters (%zu)", pb->n_p);
   int next = (pb->use_C ? 3 : 0) + 2 * K;

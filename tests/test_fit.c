@@ -233,6 +233,53 @@ static void test_stability_scan(void **state) {
   for (int m = 0; m < DEAP_N_MODES; m++) assert_true(isnan(st[m].first_unstable_stretch));
 }
 
+/* A slack specimen: cyclic data whose QLV stress would turn compressive at the end of unloading,
+ * measured as 0 there. With tension_only the fit recovers the generating material (noise-free
+ * known answer); without it, the compressive rows bias the fit. */
+static void test_tension_only_recovers_slack_cycle(void **state) {
+  (void)state;
+  const deap_material truth = {.C10 = 3e4, .C20 = -200, .C30 = 5, .n_prony = 2,
+                               .g = {0.4, 0.2}, .tau = {20.0, 120.0}};
+  deap_synth_options o = deap_synth_default_options();
+  o.protocol = DEAP_PROTO_CYCLIC;
+  o.stretch_max = 3.0;
+  o.rate = 0.05;
+  o.n_cycles = 2;
+  o.n_points = 800;
+  deap_record *raw = NULL;
+  deap_error err;
+  assert_int_equal(deap_synth(&truth, &o, &raw, &err), 0);
+  size_t slack = 0;
+  double *cut = malloc(raw->n * sizeof *cut);
+  for (size_t i = 0; i < raw->n; i++) {
+    cut[i] = raw->stress[i] < 0 ? 0.0 : raw->stress[i];
+    slack += raw->stress[i] < 0;
+  }
+  assert_true(slack > 10); /* the case exists: the model goes compressive while unloading */
+  deap_record *rec = NULL;
+  assert_int_equal(deap_record_from_arrays("slack-cycle", DEAP_TEST_TENSILE, DEAP_MODE_UNIAXIAL, raw->n,
+                                           raw->time, raw->stretch, cut, &rec, &err), 0);
+  const deap_record *rs[1] = {rec};
+  deap_fit_options fo = deap_fit_default_options();
+  fo.prony_terms = 2;
+  fo.tension_only = 1;
+  deap_params *p = malloc(sizeof *p);
+  if (deap_fit(rs, 1, &fo, p, &err)) fail_msg("tension-only fit: %s", err.message);
+  TU_ASSERT_REL(p->material.C10, truth.C10, 1e-6, "tension-only C10");
+  TU_ASSERT_REL(p->material.g[0], truth.g[0], 1e-6, "tension-only g_1");
+  TU_ASSERT_REL(p->material.tau[1], truth.tau[1], 1e-6, "tension-only tau_2");
+  fo.tension_only = 0;
+  deap_params *q = malloc(sizeof *q);
+  int rc = deap_fit(rs, 1, &fo, q, &err);
+  assert_true(rc == 0 || rc == DEAP_ENOCONV);
+  assert_true(tu_relerr(q->material.C10, truth.C10) > 1e-4 || tu_relerr(q->material.g[0], truth.g[0]) > 1e-4);
+  free(p);
+  free(q);
+  free(cut);
+  deap_record_free(rec);
+  deap_record_free(raw);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_noise_free_recovery_every_mode_both_backends),
@@ -242,6 +289,7 @@ int main(void) {
       cmocka_unit_test(test_joint_modes_weighted_equals_qr),
       cmocka_unit_test(test_unidentifiable_flagged),
       cmocka_unit_test(test_stability_scan),
+      cmocka_unit_test(test_tension_only_recovers_slack_cycle),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -47,7 +47,11 @@ typedef struct deap_fit_options {
   deap_criterion criterion;  /* default AICc */
   size_t max_rows_per_file;  /* 0 = all; else downsample each record to about this many rows */
   double check_range_max;    /* > 1: also check Drucker stability on [1, this] */
-  int n_starts;              /* Prony fits: starting points per term count, default 3 */
+  int n_starts;              /* Prony fits: starting points per term count, default 1 (the
+                                variable-projection start); more add shifted grid starts */
+  int tension_only;          /* nonzero: with Prony terms, the model's stress of records with a
+                                stretch history is cut at 0 where it would be compressive (the
+                                specimen is slack at the end of unloading); default 0 */
   FILE *log;                 /* diagnostics (candidate scores, starts), NULL = silent */
   deap_progress_fn progress; /* NULL = none */
   void *progress_data;

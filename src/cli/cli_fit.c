@@ -37,6 +37,8 @@ static void fit_usage(FILE *out) {
           "                       terms, all rows otherwise; 0 = all rows)\n"
           "  --starts N           starting points per Prony term count (default 3)\n"
           "  --check-range L      also check Drucker stability up to stretch L\n"
+          "  --tension-only       with Prony terms: cut the model's stress at 0 where it would be\n"
+          "                       compressive (a slack specimen at the end of unloading)\n"
           "Output:\n"
           "  -o, --output FILE    parameter file (JSON, deapfit.params/1); '-' = stdout\n"
           "  --force              replace an existing output file\n"
@@ -204,6 +206,8 @@ int cli_fit_main(int argc, char **argv, int main_job) {
       ro.columns = argv[++i];
     } else if (!strcmp(a, "--allow-compression")) {
       ro.allow_compression = 1;
+    } else if (!strcmp(a, "--tension-only")) {
+      fo.tension_only = 1;
     } else if (!strcmp(a, "--allow-nonrelaxing")) {
       ro.allow_nonrelaxing = 1;
     } else if (!strcmp(a, "--prony-terms")) {
