@@ -46,6 +46,19 @@ static inline int deap_fuzz_files(int argc, char **argv, deap_fuzz_check_fn chec
   return bad;
 }
 
+/* For parsers that take a C string: define `static int name(label, data, size)` that hands the
+ * input up to its first NUL, terminated, to `static int text_check(label, text)`. */
+#define DEAP_FUZZ_TEXT_CHECK(name, text_check)                                 \
+  static int name(const char *label, const uint8_t *data, size_t size) {       \
+    char *text = malloc(size + 1);                                             \
+    if (!text) return 0;                                                       \
+    for (size_t i = 0; i < size; i++) text[i] = (char)data[i];                 \
+    text[size] = '\0';                                                         \
+    int bad = text_check(label, text);                                         \
+    free(text);                                                                \
+    return bad;                                                                \
+  }
+
 #ifdef DEAP_LIBFUZZER
 #define DEAP_FUZZ_ENTRY(check, label, what)                                  \
   int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);              \

@@ -81,15 +81,6 @@ static int check_text(const char *label, const char *text) {
   return bad;
 }
 
-/* The parser takes a C string: the input up to its first NUL, terminated. */
-static int check_bytes(const char *label, const uint8_t *data, size_t size) {
-  char *text = malloc(size + 1);
-  if (!text) return 0;
-  if (size) memcpy(text, data, size);
-  text[size] = '\0';
-  int bad = check_text(label, text);
-  free(text);
-  return bad;
-}
+DEAP_FUZZ_TEXT_CHECK(check_bytes, check_text)
 
 DEAP_FUZZ_ENTRY(check_bytes, "fuzz.json", "the scene parser")
