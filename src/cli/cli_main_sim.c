@@ -48,9 +48,9 @@ int cli_main_simulate(const deap_params *p, const char *scene_path, int json) {
     deap_cli_print_sim_report(stdout, &scene, r);
     if (!scene_path)
       printf("  note: the default scene is the paper's design point, stretched exactly to the rupture\n"
-             "  limit (l^2 = 36) and poled at the 140 MV/m cap at lmax; under a dead load the voltage\n"
-             "  stretches the film a little further, so rupture and breakdown show as crossed by that\n"
-             "  overshoot. Give --scene FILE for your own generator.\n");
+             "  limit (l^2 = 36) and poled at the 140 MV/m cap at lmax: rupture and breakdown sit at\n"
+             "  margin 0, and a viscoelastic film that creeps under the voltage crosses them slightly.\n"
+             "  Give --scene FILE for your own generator.\n");
     if (rc == DEAP_EUNSTABLE) {
       char buf[1024];
       printf("  (the cycle stopped: %s)\n", deap_error_format(&err, buf, sizeof buf));
