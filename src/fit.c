@@ -126,9 +126,12 @@ static void u_to_phys(const problem *pb, const double *u, deap_material *mat, do
     if (pb->blocks[b].step) sigma0[b] = pb->sigma_scale[b] * u[pb->blocks[b].sigma_index];
 }
 
-/* Physical -> u (the inverse map, clamped strictly inside the constraints so that no derivative
- * of the map vanishes at a starting point). */
-static void phys_to_u(const problem *pb, const deap_material *mat, const double *sigma0, double *u) {
+/* Physical -> u (the inverse map). With `start` set, values are clamped strictly inside the
+ * constraints so that no derivative of the map vanishes at a starting point; without it the map is
+ * inverted exactly (a solution re-mapped after its terms were sorted). */
+static void phys_to_u(const problem *pb, const deap_material *mat, const double *sigma0, double *u,
+                      int start) {
+  const double s_margin = start ? 1e-3 : 0.0, z_margin = start ? 0.02 : 0.0;
   if (pb->use_C) {
     u[0] = mat->C10 / pb->c_scale[0];
     u[1] = mat->C20 / pb->c_scale[1];
@@ -136,18 +139,19 @@ static void phys_to_u(const problem *pb, const deap_material *mat, const double 
   }
   double rest = 1.0;
   for (int k = 0; k < pb->K; k++) {
-    double sk = rest > 1e-12 ? mat->g[k] / rest : 0.5;
-    if (sk < 1e-3) sk = 1e-3;
-    if (sk > 1 - 1e-3) sk = 1 - 1e-3;
+    double sk = rest > (start ? 1e-12 : 0.0) ? mat->g[k] / rest : (start ? 0.5 : 0.0);
+    if (sk < s_margin) sk = s_margin;
+    if (sk > 1 - s_margin) sk = 1 - s_margin;
     u[idx_g(pb, k)] = asin(sqrt(sk));
     rest *= 1.0 - sk;
     double z = (log(mat->tau[k]) - pb->ln_lo) / (pb->ln_hi - pb->ln_lo);
-    if (z < 0.02) z = 0.02;
-    if (z > 0.98) z = 0.98;
+    if (z < z_margin) z = z_margin;
+    if (z > 1 - z_margin) z = 1 - z_margin;
     u[idx_tau(pb, k)] = asin(2 * z - 1);
   }
-  for (size_t b = 0; b < pb->n_blocks; b++)
-    if (pb->blocks[b].step) u[pb->blocks[b].sigma_index] = sigma0[b] / pb->sigma_scale[b];
+  if (sigma0)
+    for (size_t b = 0; b < pb->n_blocks; b++)
+      if (pb->blocks[b].step) u[pb->blocks[b].sigma_index] = sigma0[b] / pb->sigma_scale[b];
 }
 
 /* dphys/du as a dense n_p x n_p matrix M (row = physical, column = u). */
@@ -885,24 +889,7 @@ static void sort_terms(const problem *pb, double *u) {
         double t = mat.tau[a]; mat.tau[a] = mat.tau[b]; mat.tau[b] = t;
         t = mat.g[a]; mat.g[a] = mat.g[b]; mat.g[b] = t;
       }
-  /* re-map exactly: stick-breaking inverse without the start-point clamps */
-  if (pb->use_C) {
-    u[0] = mat.C10 / pb->c_scale[0];
-    u[1] = mat.C20 / pb->c_scale[1];
-    u[2] = mat.C30 / pb->c_scale[2];
-  }
-  double rest = 1.0;
-  for (int k = 0; k < mat.n_prony; k++) {
-    double sk = rest > 0 ? mat.g[k] / rest : 0.0;
-    if (sk > 1) sk = 1;
-    if (sk < 0) sk = 0;
-    u[idx_g(pb, k)] = asin(sqrt(sk));
-    rest *= 1.0 - sk;
-    double z = (log(mat.tau[k]) - pb->ln_lo) / (pb->ln_hi - pb->ln_lo);
-    if (z < 0) z = 0;
-    if (z > 1) z = 1;
-    u[idx_tau(pb, k)] = asin(2 * z - 1);
-  }
+  phys_to_u(pb, &mat, NULL, u, 0); /* exact inverse; sigma0 entries of u stay as they are */
 }
 
 /* ---------- one fit at a fixed number of Prony terms ---------- */
@@ -1057,7 +1044,7 @@ static int fit_fixed_K(problem *pb, const deap_fit_options *opt, const double Cs
       if (rc) return DEAP_FAIL(err, rc, "Prony start: linear solve failed (%s)", deap_strerror(rc));
     }
     double u[MAX_P];
-    phys_to_u(pb, &mat, sigma0, u);
+    phys_to_u(pb, &mat, sigma0, u, 1);
     deap_lsq_summary sum;
     int rc = solve_from(pb, opt, u, &sum, &last_err);
     if (opt->log && pb->K > 0)
@@ -1247,7 +1234,7 @@ int deap_fit(const deap_record *const *records, size_t n_records, const deap_fit
       candidate c = {.K = 0};
       double u[MAX_P];
       deap_material m0 = {.C10 = Cstart[0], .C20 = Cstart[1], .C30 = Cstart[2]};
-      phys_to_u(&pe, &m0, NULL, u);
+      phys_to_u(&pe, &m0, NULL, u, 1);
       rc = solve_from(&pe, &opt, u, &c.summary, err);
       if (!rc) {
         memcpy(c.u, u, sizeof u);
@@ -1259,7 +1246,7 @@ int deap_fit(const deap_record *const *records, size_t n_records, const deap_fit
     /* viscoelastic: start the Yeoh constants from the elastic fit of every row */
     double u[MAX_P];
     deap_material m0 = {.C10 = Cstart[0], .C20 = Cstart[1], .C30 = Cstart[2]};
-    phys_to_u(&pe, &m0, NULL, u);
+    phys_to_u(&pe, &m0, NULL, u, 1);
     deap_lsq_summary s;
     deap_error e2;
     if (solve_from(&pe, &opt, u, &s, &e2) == 0) {
