@@ -11,8 +11,11 @@ extern "C" {
 
 #if defined(__GNUC__)
 #define DEAP_PRINTF(a, b) __attribute__((format(printf, a, b)))
+/* a kernel specialised by constant arguments at each call site (rowqr.c) */
+#define DEAP_ALWAYS_INLINE inline __attribute__((always_inline))
 #else
 #define DEAP_PRINTF(a, b)
+#define DEAP_ALWAYS_INLINE inline
 #endif
 
 /* Fill err (may be NULL) and return code. file/column_name may be NULL; line/column 0 = n/a. */
