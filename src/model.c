@@ -1,28 +1,44 @@
 /* Yeoh hyperelasticity in the three homogeneous modes (model.md section 1). */
 #include "deapfit/model.h"
 #include "deapfit/error.h"
+#include "internal.h"
 
 #include <math.h>
 #include <string.h>
 #include <strings.h>
 
-/* uniaxial (l, l^-1/2, l^-1/2) */
-static double uni_I1(double l) { return l * l + 2.0 / l; }
-static double uni_dI1(double l) { return 2.0 * l - 2.0 / (l * l); }
-static double uni_f(double l) { return 2.0 * (l - 1.0 / (l * l)); }
-static double uni_df(double l) { return 2.0 * (1.0 + 2.0 / (l * l * l)); }
-/* equibiaxial (l, l, l^-2) */
-/* powers by multiplication: pow() is the slowest step of a fit's inner loop */
-static double inv2(double l) { return 1.0 / (l * l); }
-static double bi_I1(double l) { const double q = inv2(l); return 2.0 * l * l + q * q; }
-static double bi_dI1(double l) { const double q = inv2(l); return 4.0 * l - 4.0 * q * q / l; }
-static double bi_f(double l) { const double q = inv2(l); return 2.0 * (l - q * q / l); }
-static double bi_df(double l) { const double q = inv2(l); return 2.0 * (1.0 + 5.0 * q * q * q); }
-/* pure shear (l, 1, 1/l) */
-static double ps_I1(double l) { return l * l + 1.0 + 1.0 / (l * l); }
-static double ps_dI1(double l) { return 2.0 * l - 2.0 / (l * l * l); }
-static double ps_f(double l) { return 2.0 * (l - 1.0 / (l * l * l)); }
-static double ps_df(double l) { return 2.0 * (1.0 + 3.0 / (l * l * l * l)); }
+/* Kinematics of each mode with one reciprocal r = 1/l (a division costs more than the rest;
+ * powers by multiplication, pow() would be slower still): I1 - 3, dI1/dl, and the factor f and
+ * df/dl of P = f(l) W'(I1). One definition, used by the descriptors, the stress, the basis and
+ * the Drucker tangent. */
+typedef struct kin {
+  double x, dI1, f, df;
+} kin;
+
+static DEAP_ALWAYS_INLINE kin kinematics(deap_mode mode, double l) {
+  const double r = 1.0 / l, r2 = r * r;
+  switch (mode) {
+  case DEAP_MODE_UNIAXIAL: /* (l, l^-1/2, l^-1/2): I1 = l^2 + 2/l */
+    return (kin){l * l + 2.0 * r - 3.0, 2.0 * l - 2.0 * r2, 2.0 * (l - r2), 2.0 * (1.0 + 2.0 * r2 * r)};
+  case DEAP_MODE_EQUIBIAXIAL: { /* (l, l, l^-2): I1 = 2 l^2 + l^-4 */
+    const double r4 = r2 * r2;
+    return (kin){2.0 * l * l + r4 - 3.0, 4.0 * l - 4.0 * r4 * r, 2.0 * (l - r4 * r),
+                 2.0 * (1.0 + 5.0 * r4 * r2)};
+  }
+  default: /* pure shear (l, 1, 1/l): I1 = l^2 + 1 + l^-2 */
+    return (kin){l * l + r2 - 2.0, 2.0 * l - 2.0 * r2 * r, 2.0 * (l - r2 * r), 2.0 * (1.0 + 3.0 * r2 * r2)};
+  }
+}
+
+#define MODE_FUNCS(PFX, MODE)                                                                   \
+  static double PFX##_I1(double l) { return kinematics(MODE, l).x + 3.0; }                     \
+  static double PFX##_dI1(double l) { return kinematics(MODE, l).dI1; }                        \
+  static double PFX##_f(double l) { return kinematics(MODE, l).f; }                            \
+  static double PFX##_df(double l) { return kinematics(MODE, l).df; }
+MODE_FUNCS(uni, DEAP_MODE_UNIAXIAL)
+MODE_FUNCS(bi, DEAP_MODE_EQUIBIAXIAL)
+MODE_FUNCS(ps, DEAP_MODE_PURE_SHEAR)
+#undef MODE_FUNCS
 
 static const deap_mode_desc mode_table[DEAP_N_MODES] = {
     [DEAP_MODE_UNIAXIAL] = {.name = "uniaxial", .I1 = uni_I1, .dI1 = uni_dI1, .factor = uni_f,
@@ -54,12 +70,11 @@ int deap_mode_parse(const char *name, deap_mode *mode) {
   return DEAP_EINVAL;
 }
 
-double deap_yeoh_stress(deap_mode mode, const double C[DEAP_YEOH_N], double stretch,
-                        double dC[DEAP_YEOH_N], double *dl) {
-  const deap_mode_desc *m = deap_mode_get(mode);
-  if (!m) return NAN;
-  const double x = m->I1(stretch) - 3.0;
-  const double f = m->factor(stretch);
+/* Stress and derivatives of a valid mode (inlined with a constant mode where that pays). */
+static DEAP_ALWAYS_INLINE double yeoh_eval(deap_mode mode, const double C[DEAP_YEOH_N], double stretch,
+                                           double dC[DEAP_YEOH_N], double *dl) {
+  const kin k = kinematics(mode, stretch);
+  const double x = k.x, f = k.f;
   const double wp = C[0] + 2.0 * C[1] * x + 3.0 * C[2] * x * x; /* W'(I1) */
   if (dC) {
     dC[0] = f;
@@ -68,9 +83,35 @@ double deap_yeoh_stress(deap_mode mode, const double C[DEAP_YEOH_N], double stre
   }
   if (dl) {
     const double wpp = 2.0 * C[1] + 6.0 * C[2] * x; /* W''(I1) */
-    *dl = m->dfactor(stretch) * wp + f * wpp * m->dI1(stretch);
+    *dl = k.df * wp + f * wpp * k.dI1;
   }
   return f * wp;
+}
+
+double deap_yeoh_stress(deap_mode mode, const double C[DEAP_YEOH_N], double stretch,
+                        double dC[DEAP_YEOH_N], double *dl) {
+  if (!deap_mode_get(mode)) return NAN;
+  return yeoh_eval(mode, C, stretch, dC, dl);
+}
+
+int deap_yeoh_basis(deap_mode mode, const double *stretch, size_t n, double *b0, double *b1,
+                    double *b2) {
+  if (!deap_mode_get(mode) || (n > 0 && (!stretch || !b0 || !b1 || !b2))) return DEAP_EINVAL;
+  /* one loop per mode, so the kinematics inline into it (the fit's one pass over the rows) */
+#define BASIS_LOOP(MODE)                                                                        \
+  for (size_t i = 0; i < n; i++) {                                                             \
+    const kin k = kinematics(MODE, stretch[i]);                                                \
+    b0[i] = k.f;                                                                               \
+    b1[i] = 2.0 * k.f * k.x;                                                                   \
+    b2[i] = 3.0 * k.f * k.x * k.x;                                                             \
+  }
+  switch (mode) {
+  case DEAP_MODE_UNIAXIAL: BASIS_LOOP(DEAP_MODE_UNIAXIAL) break;
+  case DEAP_MODE_EQUIBIAXIAL: BASIS_LOOP(DEAP_MODE_EQUIBIAXIAL) break;
+  default: BASIS_LOOP(DEAP_MODE_PURE_SHEAR) break;
+  }
+#undef BASIS_LOOP
+  return DEAP_OK;
 }
 
 double deap_yeoh_energy(const double C[DEAP_YEOH_N], double I1) {
@@ -81,9 +122,28 @@ double deap_yeoh_energy(const double C[DEAP_YEOH_N], double I1) {
 double deap_drucker_tangent(deap_mode mode, const double C[DEAP_YEOH_N], double stretch) {
   /* Kirchhoff stress in the loading direction tau = l * P (J = 1); tangent d tau / d ln l
    * = l * (P + l dP/dl). */
+  if (!deap_mode_get(mode)) return NAN;
   double dPdl;
-  const double P = deap_yeoh_stress(mode, C, stretch, NULL, &dPdl);
+  const double P = yeoh_eval(mode, C, stretch, NULL, &dPdl);
   return stretch * (P + stretch * dPdl);
+}
+
+int deap_drucker_tangents(deap_mode mode, const double C[DEAP_YEOH_N], const double *stretch,
+                          size_t n, double *out) {
+  if (!deap_mode_get(mode) || (n > 0 && (!stretch || !out))) return DEAP_EINVAL;
+#define TANGENT_LOOP(MODE)                                                                      \
+  for (size_t i = 0; i < n; i++) {                                                             \
+    double dPdl;                                                                               \
+    const double l = stretch[i], P = yeoh_eval(MODE, C, l, NULL, &dPdl);                       \
+    out[i] = l * (P + l * dPdl);                                                               \
+  }
+  switch (mode) {
+  case DEAP_MODE_UNIAXIAL: TANGENT_LOOP(DEAP_MODE_UNIAXIAL) break;
+  case DEAP_MODE_EQUIBIAXIAL: TANGENT_LOOP(DEAP_MODE_EQUIBIAXIAL) break;
+  default: TANGENT_LOOP(DEAP_MODE_PURE_SHEAR) break;
+  }
+#undef TANGENT_LOOP
+  return DEAP_OK;
 }
 
 double deap_material_g_inf(const deap_material *mat) {

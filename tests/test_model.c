@@ -1,6 +1,7 @@
 /* Yeoh model: closed-form stresses and analytic derivatives against central differences. */
 #include "testutil.h"
 #include "deapfit/model.h"
+#include "deapfit/error.h"
 #include <math.h>
 
 static void test_yeoh_closed_form(void **state) {
@@ -74,12 +75,58 @@ static void test_mode_parse(void **state) {
   assert_null(deap_mode_get((deap_mode)7));
 }
 
+/* The batched basis and Drucker tangents (one pass over a fit's rows) against closed forms
+ * written with pow(), and the mode descriptors' kinematics against the same. */
+static void test_batched_basis_and_tangents(void **state) {
+  (void)state;
+  const double C[3] = {2.5e4, -300.0, 12.0};
+  enum { N = 37 };
+  double l[N], b0[N], b1[N], b2[N], t[N];
+  for (int i = 0; i < N; i++) l[i] = 0.4 + 0.17 * i; /* includes compression, l < 1 */
+  for (int m = 0; m < DEAP_N_MODES; m++) {
+    assert_int_equal(deap_yeoh_basis((deap_mode)m, l, N, b0, b1, b2), 0);
+    assert_int_equal(deap_drucker_tangents((deap_mode)m, C, l, N, t), 0);
+    const deap_mode_desc *d = deap_mode_get((deap_mode)m);
+    for (int i = 0; i < N; i++) {
+      double I1, dI1, f, df;
+      const double x = l[i];
+      if (m == DEAP_MODE_UNIAXIAL) {
+        I1 = x * x + 2 * pow(x, -1), dI1 = 2 * x - 2 * pow(x, -2);
+        f = 2 * (x - pow(x, -2)), df = 2 * (1 + 2 * pow(x, -3));
+      } else if (m == DEAP_MODE_EQUIBIAXIAL) {
+        I1 = 2 * x * x + pow(x, -4), dI1 = 4 * x - 4 * pow(x, -5);
+        f = 2 * (x - pow(x, -5)), df = 2 * (1 + 5 * pow(x, -6));
+      } else {
+        I1 = x * x + 1 + pow(x, -2), dI1 = 2 * x - 2 * pow(x, -3);
+        f = 2 * (x - pow(x, -3)), df = 2 * (1 + 3 * pow(x, -4));
+      }
+      TU_ASSERT_REL(d->I1(x), I1, 1e-14, "descriptor I1");
+      TU_ASSERT_REL(d->dI1(x), dI1, 1e-13, "descriptor dI1");
+      TU_ASSERT_REL(d->factor(x), f, 1e-13, "descriptor factor");
+      TU_ASSERT_REL(d->dfactor(x), df, 1e-14, "descriptor dfactor");
+      const double q = I1 - 3;
+      assert_true(fabs(b0[i] - f) <= 1e-13 * fabs(f) + 1e-15);
+      assert_true(fabs(b1[i] - 2 * f * q) <= 1e-12 * fabs(f * q) + 1e-15);
+      assert_true(fabs(b2[i] - 3 * f * q * q) <= 1e-12 * fabs(f * q * q) + 1e-15);
+      assert_true(t[i] == deap_drucker_tangent((deap_mode)m, C, x));
+      /* the tangent is d(l P)/d(ln l) */
+      const double h = 1e-6;
+      const double num = (x * exp(h) * deap_yeoh_stress((deap_mode)m, C, x * exp(h), NULL, NULL) -
+                          x * exp(-h) * deap_yeoh_stress((deap_mode)m, C, x * exp(-h), NULL, NULL)) / (2 * h);
+      assert_true(fabs(t[i] - num) <= 1e-6 * fabs(num) + 1e-3);
+    }
+  }
+  assert_int_equal(deap_yeoh_basis((deap_mode)5, l, N, b0, b1, b2), DEAP_EINVAL);
+  assert_int_equal(deap_drucker_tangents(DEAP_MODE_UNIAXIAL, C, NULL, N, t), DEAP_EINVAL);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_yeoh_closed_form),
       cmocka_unit_test(test_yeoh_derivatives),
       cmocka_unit_test(test_drucker_neo_hookean_stable),
       cmocka_unit_test(test_mode_parse),
+      cmocka_unit_test(test_batched_basis_and_tangents),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -40,6 +40,12 @@ int deap_mode_parse(const char *name, deap_mode *mode);
 double deap_yeoh_stress(deap_mode mode, const double C[DEAP_YEOH_N], double stretch,
                         double dC[DEAP_YEOH_N], double *dl);
 
+/* The regression basis of n stretches at once, as three arrays: P = C10 b0 + C20 b1 + C30 b2
+ * with b0 = f(l), b1 = 2 f (I1 - 3), b2 = 3 f (I1 - 3)^2 (what deap_yeoh_stress returns in dC).
+ * Returns DEAP_EINVAL for an invalid mode or NULL arrays with n > 0, else 0. */
+int deap_yeoh_basis(deap_mode mode, const double *stretch, size_t n, double *b0, double *b1,
+                    double *b2);
+
 /* Yeoh strain energy per reference volume W(I1) in J/m^3. */
 double deap_yeoh_energy(const double C[DEAP_YEOH_N], double I1);
 
@@ -47,6 +53,11 @@ double deap_yeoh_energy(const double C[DEAP_YEOH_N], double I1);
  * tau = l * (Cauchy) / l ... taken as tau = l * P (incompressible, the loading direction). Stable
  * where positive. */
 double deap_drucker_tangent(deap_mode mode, const double C[DEAP_YEOH_N], double stretch);
+
+/* deap_drucker_tangent at n stretches at once (out[i] for stretch[i]); DEAP_EINVAL for an
+ * invalid mode or NULL arrays with n > 0. */
+int deap_drucker_tangents(deap_mode mode, const double C[DEAP_YEOH_N], const double *stretch,
+                          size_t n, double *out);
 
 #define DEAP_MAX_PRONY 8
 
