@@ -15,6 +15,7 @@
 #include "deapfit/fit.h"
 #include "internal.h"
 #include "prony.h"
+#include "rowqr.h"
 
 #include <gsl/gsl_cdf.h>
 #include <gsl/gsl_eigen.h>
@@ -27,6 +28,10 @@
 #include <string.h>
 
 #define MAX_P DEAP_MAX_FIT_PARAMS
+/* Rows of the compressed linear problem the solver sees (R C - z), and columns of the factor of
+ * [basis | y] (rowqr.h) */
+#define LINEAR_ROWS DEAP_YEOH_N
+#define LINEAR_COLS (DEAP_YEOH_N + 1)
 #ifndef M_PI
 #define M_PI 3.14159265358979323846
 #endif
@@ -37,7 +42,12 @@ typedef struct block {
   size_t n_hist;      /* rows of history simulated (compacted) */
   size_t n_res;       /* leading rows of that history that are residuals */
   double *t, *l, *y;  /* compacted rows: time (s), stretch, measured stress (Pa) */
-  double *basis;      /* elastic-only fits: n_res x 3 Yeoh regression basis */
+  double *basis;      /* deap_fit_yeoh_linear only: n_res x 3 Yeoh regression basis */
+  /* linear (purely hyperelastic) fits: the rows exist only as the QR factor of the unweighted
+   * [basis | y] (rowqr.h); t, l, y and basis stay NULL */
+  deap_rowqr *qr;
+  double ymin, ymax, ymean, m2; /* stress over the rows used: extremes, mean, sum of squared
+                                   deviations from the mean (Pa, Pa, Pa, Pa^2) */
   double weight;      /* 1/Pa */
   int step;           /* relaxation record without stretch: P = sigma0 G(t) */
   int sigma_index;    /* physical index of sigma0 (step records) */
@@ -52,6 +62,9 @@ typedef struct problem {
   int has_step;       /* some record is an ideal step (no stretch) */
   int tension_only;   /* QLV stress cut at 0 (a slack film carries no compression) */
   int qlv;            /* model has Prony terms (K > 0) */
+  int linear;         /* purely hyperelastic, so linear in C: the solver sees the LINEAR_ROWS
+                         rows of the compressed problem (factor lin) instead of n_res rows */
+  deap_rowqr *lin;    /* linear fits: the weighted factor of every block's rows */
   int K;
   size_t n_p;
   double c_scale[DEAP_YEOH_N];
@@ -199,21 +212,6 @@ static int eval_phys(problem *pb, const deap_material *mat, const double *sigma0
     block *bk = &pb->blocks[b];
     double *rb = r + bk->res_offset;
     const double w = bk->weight;
-    if (!pb->qlv && !bk->step) {
-      /* elastic: P = basis . C, the Jacobian is the (constant) basis */
-      const double C[3] = {mat->C10, mat->C20, mat->C30};
-      for (size_t i = 0; i < bk->n_res; i++) {
-        const double *B = bk->basis + 3 * i;
-        rb[i] = w * (B[0] * C[0] + B[1] * C[1] + B[2] * C[2] - bk->y[i]);
-        if (Jphys) {
-          double *Ji = Jphys + (bk->res_offset + i) * np;
-          Ji[0] = w * B[0];
-          Ji[1] = w * B[1];
-          Ji[2] = w * B[2];
-        }
-      }
-      continue;
-    }
     int rc;
     if (bk->step) {
       rc = deap_qlv_step_stress(mat, sigma0[b], bk->t, bk->n_res, pb->Pblk, Jphys ? pb->Jblk : NULL);
@@ -261,22 +259,31 @@ static void unpack(const problem *pb, const double *x, double *u) {
   for (size_t i = 0; i < pb->n_free; i++) u[pb->free_idx[i]] = x[i];
 }
 
+/* The linear problem's residuals and Jacobian at u: res_scale (R C - z), C = c_scale u. The
+ * weighted data rows' sum of squares is theirs plus rho^2 at every C; the constant is left out
+ * so that the backends' cost vanishes at the solution and step acceptance works to full
+ * precision (with it, a decrease below eps rho^2 is invisible: C stops at ~sqrt(eps) accuracy),
+ * and added back to the reported costs in solve_free. */
+static void linear_eval(const problem *pb, const double *u, double *r, double *J) {
+  const double s = pb->res_scale;
+  for (size_t k = 0; k < LINEAR_ROWS; k++) {
+    const double *Rk = pb->lin->R[k];
+    double e = -Rk[DEAP_YEOH_N];
+    for (int j = 0; j < DEAP_YEOH_N; j++) {
+      const double a = Rk[j] * pb->c_scale[j];
+      e += a * u[j];
+      if (J) J[k * DEAP_YEOH_N + (size_t)j] = s * a;
+    }
+    if (r) r[k] = s * e;
+  }
+}
+
 static int cb_residual(const double *x, double *r, void *user) {
   problem *pb = user;
   double u[MAX_P];
   unpack(pb, x, u);
-  if (!pb->qlv && !pb->has_step) {
-    /* purely hyperelastic: r = res_scale W (B C - y), one pass */
-    const double C[3] = {pb->c_scale[0] * u[0], pb->c_scale[1] * u[1], pb->c_scale[2] * u[2]};
-    for (size_t b = 0; b < pb->n_blocks; b++) {
-      const block *bk = &pb->blocks[b];
-      const double w = pb->res_scale * bk->weight;
-      double *rb = r + bk->res_offset;
-      for (size_t i = 0; i < bk->n_res; i++) {
-        const double *B = bk->basis + 3 * i;
-        rb[i] = w * (B[0] * C[0] + B[1] * C[1] + B[2] * C[2] - bk->y[i]);
-      }
-    }
+  if (pb->linear) {
+    linear_eval(pb, u, r, NULL);
     return DEAP_OK;
   }
   deap_material mat;
@@ -291,24 +298,8 @@ static int cb_jacobian(const double *x, double *r, double *J, void *user) {
   problem *pb = user;
   double u[MAX_P];
   unpack(pb, x, u);
-  if (!pb->qlv && !pb->has_step && pb->n_free == DEAP_YEOH_N) {
-    /* purely hyperelastic: r = W (B C - y), J = W B diag(c_scale), one pass */
-    const double C[3] = {pb->c_scale[0] * u[0], pb->c_scale[1] * u[1], pb->c_scale[2] * u[2]};
-    const double sc = pb->res_scale;
-    for (size_t b = 0; b < pb->n_blocks; b++) {
-      const block *bk = &pb->blocks[b];
-      const double w = sc * bk->weight;
-      const double j0 = w * pb->c_scale[0], j1 = w * pb->c_scale[1], j2 = w * pb->c_scale[2];
-      double *Jb = J + bk->res_offset * 3;
-      double *rb = r ? r + bk->res_offset : NULL;
-      for (size_t i = 0; i < bk->n_res; i++) {
-        const double *B = bk->basis + 3 * i;
-        Jb[3 * i] = j0 * B[0];
-        Jb[3 * i + 1] = j1 * B[1];
-        Jb[3 * i + 2] = j2 * B[2];
-        if (rb) rb[i] = w * (B[0] * C[0] + B[1] * C[1] + B[2] * C[2] - bk->y[i]);
-      }
-    }
+  if (pb->linear) { /* no bounds on C: every parameter is free */
+    linear_eval(pb, u, r, J);
     return DEAP_OK;
   }
   deap_material mat;
@@ -362,8 +353,10 @@ static void problem_free(problem *pb) {
     free(pb->blocks[b].l);
     free(pb->blocks[b].y);
     free(pb->blocks[b].basis);
+    free(pb->blocks[b].qr);
   }
   free(pb->blocks);
+  free(pb->lin);
   free(pb->Jphys);
   free(pb->Pblk);
   free(pb->Jblk);
@@ -401,8 +394,88 @@ static size_t pick_rows(const deap_record *rec, size_t end, size_t max_rows, siz
   return count;
 }
 
+/* Chan, Golub & LeVeque's update: merge (n_b, mean_b, m2_b) into (n_a, mean_a, m2_a). */
+static void merge_moments(double *n_a, double *mean_a, double *m2_a, double n_b, double mean_b,
+                          double m2_b) {
+  const double n = *n_a + n_b, d = mean_b - *mean_a;
+  if (n_b == 0) return;
+  *mean_a += d * n_b / n;
+  *m2_a += m2_b + d * d * *n_a * n_b / n;
+  *n_a = n;
+}
+
+/* Extremes, mean and sum of squared deviations of m stress values: two passes (the chunk is in
+ * cache), each with four partial sums so that the additions do not wait on each other. */
+static void chunk_moments(const double *y, size_t m, double *ymin, double *ymax, double *mean,
+                          double *m2) {
+  double s[4] = {0, 0, 0, 0}, q[4] = {0, 0, 0, 0};
+  double lo[4] = {INFINITY, INFINITY, INFINITY, INFINITY}, hi[4] = {-INFINITY, -INFINITY, -INFINITY, -INFINITY};
+  size_t i = 0;
+  for (; i + 4 <= m; i += 4)
+    for (int k = 0; k < 4; k++) {
+      const double v = y[i + (size_t)k];
+      s[k] += v;
+      lo[k] = v < lo[k] ? v : lo[k];
+      hi[k] = v > hi[k] ? v : hi[k];
+    }
+  for (; i < m; i++) {
+    s[0] += y[i];
+    lo[0] = y[i] < lo[0] ? y[i] : lo[0];
+    hi[0] = y[i] > hi[0] ? y[i] : hi[0];
+  }
+  for (int k = 1; k < 4; k++) {
+    lo[0] = lo[k] < lo[0] ? lo[k] : lo[0];
+    hi[0] = hi[k] > hi[0] ? hi[k] : hi[0];
+  }
+  const double mu = ((s[0] + s[1]) + (s[2] + s[3])) / (double)m;
+  for (i = 0; i + 4 <= m; i += 4)
+    for (int k = 0; k < 4; k++) q[k] += (y[i + (size_t)k] - mu) * (y[i + (size_t)k] - mu);
+  for (; i < m; i++) q[0] += (y[i] - mu) * (y[i] - mu);
+  *ymin = lo[0], *ymax = hi[0], *mean = mu, *m2 = (q[0] + q[1]) + (q[2] + q[3]);
+}
+
+static void stress_stats(const double *y, size_t m, block *bk) {
+  chunk_moments(y, m, &bk->ymin, &bk->ymax, &bk->ymean, &bk->m2);
+}
+
+/* One pass over the rows of a purely hyperelastic fit: each chunk's Yeoh basis and stress go
+ * into the block's QR factor of [basis | y] (unweighted: the weight scales the factor later) and
+ * into its stress statistics. No copy of the rows is kept. */
+static void compress_block(const deap_record *rec, const size_t *idx, size_t m, block *bk) {
+  deap_rowqr *q = bk->qr;
+  deap_rowqr_init(q, LINEAR_COLS);
+  double lbuf[DEAP_ROWQR_CHUNK];
+  double n = 0, mean = 0, m2 = 0, lo = INFINITY, hi = -INFINITY;
+  for (size_t s = 0; s < m; s += DEAP_ROWQR_CHUNK) {
+    const size_t c = m - s < DEAP_ROWQR_CHUNK ? m - s : DEAP_ROWQR_CHUNK;
+    double *y = q->buf[DEAP_YEOH_N];
+    const double *l = rec->stretch + s;
+    if (idx) {
+      for (size_t i = 0; i < c; i++) {
+        lbuf[i] = rec->stretch[idx[s + i]];
+        y[i] = rec->stress[idx[s + i]];
+      }
+      l = lbuf;
+    } else {
+      memcpy(y, rec->stress + s, c * sizeof *y);
+    }
+    deap_yeoh_basis(rec->mode, l, c, q->buf[0], q->buf[1], q->buf[2]);
+    double cmin, cmax, cmean, cm2;
+    chunk_moments(y, c, &cmin, &cmax, &cmean, &cm2);
+    lo = cmin < lo ? cmin : lo;
+    hi = cmax > hi ? cmax : hi;
+    merge_moments(&n, &mean, &m2, (double)c, cmean, cm2);
+    q->fill = c;
+    deap_rowqr_flush(q);
+  }
+  bk->ymin = lo, bk->ymax = hi, bk->ymean = mean, bk->m2 = m2;
+}
+
+/* The rows of one record as the fit sees them. compress: a purely hyperelastic problem (K = 0)
+ * is linear in C and is kept only as QR factors (the solver sees LINEAR_ROWS rows); without it
+ * the rows and their Yeoh basis are stored (deap_fit_yeoh_linear). */
 static int build_problem(const deap_record *const *recs, size_t n_recs, const deap_fit_options *opt,
-                         int K, problem *pb, deap_error *err) {
+                         int K, int compress, problem *pb, deap_error *err) {
   memset(pb, 0, sizeof *pb);
   if (n_recs == 0) return DEAP_FAIL(err, DEAP_EINVAL, "no input records");
   if (n_recs > DEAP_MAX_INPUTS)
@@ -412,6 +485,12 @@ static int build_problem(const deap_record *const *recs, size_t n_recs, const de
   pb->n_blocks = n_recs;
   pb->K = K;
   pb->qlv = K > 0;
+  pb->linear = K == 0 && compress;
+  if (pb->linear) {
+    pb->lin = malloc(sizeof *pb->lin);
+    if (!pb->lin) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+    deap_rowqr_init(pb->lin, LINEAR_COLS);
+  }
   const deap_branch branch =
       opt->branch == DEAP_BRANCH_AUTO ? (pb->qlv ? DEAP_BRANCH_ALL : DEAP_BRANCH_LOADING) : opt->branch;
   int weighted = opt->weighting == DEAP_WEIGHT_RANGE || (opt->weighting == DEAP_WEIGHT_AUTO && n_recs > 1);
@@ -431,27 +510,40 @@ static int build_problem(const deap_record *const *recs, size_t n_recs, const de
                        "a viscoelastic (Prony) fit needs a time column in every file");
     size_t end = rec->n;
     if (!bk->step && branch == DEAP_BRANCH_LOADING) end = rec->peak_index + 1;
-    size_t *idx = malloc(end * sizeof *idx);
-    if (!idx) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
-    size_t m = pick_rows(rec, end, opt->max_rows_per_file, idx);
-    bk->n_hist = bk->n_res = m;
-    /* a purely hyperelastic fit needs only stretch and stress (time is for the QLV history) */
-    bk->t = pb->qlv ? malloc(m * sizeof *bk->t) : NULL;
-    bk->l = malloc(m * sizeof *bk->l);
-    bk->y = malloc(m * sizeof *bk->y);
-    if ((pb->qlv && !bk->t) || !bk->l || !bk->y) {
-      free(idx);
-      return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+    /* rows used: all up to end, or a subsample (pick_rows) when a cap applies */
+    size_t *idx = NULL, m = end;
+    if (opt->max_rows_per_file > 0 && end > opt->max_rows_per_file && rec->time) {
+      idx = malloc(end * sizeof *idx);
+      if (!idx) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+      m = pick_rows(rec, end, opt->max_rows_per_file, idx);
     }
-    double ymin = INFINITY, ymax = -INFINITY;
-    for (size_t i = 0; i < m; i++) {
-      if (bk->t) bk->t[i] = rec->time ? rec->time[idx[i]] : (double)i;
-      bk->l[i] = rec->stretch ? rec->stretch[idx[i]] : 1.0;
-      bk->y[i] = rec->stress[idx[i]];
-      if (bk->y[i] < ymin) ymin = bk->y[i];
-      if (bk->y[i] > ymax) ymax = bk->y[i];
+    bk->n_hist = bk->n_res = m;
+    if (pb->linear) {
+      bk->qr = malloc(sizeof *bk->qr);
+      if (!bk->qr) {
+        free(idx);
+        return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+      }
+      compress_block(rec, idx, m, bk);
+    } else {
+      /* time is needed only for the QLV history */
+      bk->t = pb->qlv ? malloc(m * sizeof *bk->t) : NULL;
+      bk->l = malloc(m * sizeof *bk->l);
+      bk->y = malloc(m * sizeof *bk->y);
+      if ((pb->qlv && !bk->t) || !bk->l || !bk->y) {
+        free(idx);
+        return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+      }
+      for (size_t i = 0; i < m; i++) {
+        const size_t k = idx ? idx[i] : i;
+        if (bk->t) bk->t[i] = rec->time ? rec->time[k] : (double)i;
+        bk->l[i] = rec->stretch ? rec->stretch[k] : 1.0;
+        bk->y[i] = rec->stress[k];
+      }
+      stress_stats(bk->y, m, bk);
     }
     free(idx);
+    const double ymin = bk->ymin, ymax = bk->ymax;
     const double range = ymax - ymin;
     const double ymag = fmax(fabs(ymax), fabs(ymin));
     if (!(ymag > 1e-6) || ymag > 1e12) {
@@ -463,7 +555,7 @@ static int build_problem(const deap_record *const *recs, size_t n_recs, const de
       return deap_fail(err, DEAP_EDATA, rec->path, 0, 0, NULL,
                        "stress is constant over the rows used: cannot weight by its range");
     bk->weight = weighted ? 1.0 / range : 1.0;
-    if (!pb->qlv) {
+    if (!pb->qlv && !pb->linear) { /* deap_fit_yeoh_linear */
       bk->basis = malloc(3 * m * sizeof *bk->basis);
       if (!bk->basis) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
       const double C0[3] = {0, 0, 0};
@@ -485,12 +577,13 @@ static int build_problem(const deap_record *const *recs, size_t n_recs, const de
     return DEAP_FAIL(err, DEAP_EDATA,
                      "%zu data rows for %zu parameters: a fit needs more rows than parameters",
                      pb->n_res, pb->n_p);
-  double wy2 = 0;
-  for (size_t b = 0; b < n_recs; b++)
-    for (size_t i = 0; i < pb->blocks[b].n_res; i++) {
-      const double v = pb->blocks[b].weight * pb->blocks[b].y[i];
-      wy2 += v * v;
-    }
+  double wy2 = 0; /* sum (w y)^2 */
+  for (size_t b = 0; b < n_recs; b++) {
+    const block *bk = &pb->blocks[b];
+    wy2 += bk->weight * bk->weight * (bk->m2 + (double)bk->n_res * bk->ymean * bk->ymean);
+  }
+  if (pb->linear)
+    for (size_t b = 0; b < n_recs; b++) deap_rowqr_merge(pb->lin, pb->blocks[b].qr, pb->blocks[b].weight);
   pb->res_scale = wy2 > 0 ? 1.0 / sqrt(wy2 / (double)pb->n_res) : 1.0;
   /* tau window: the union of what the records resolve */
   if (K > 0) {
@@ -507,13 +600,12 @@ static int build_problem(const deap_record *const *recs, size_t n_recs, const de
     pb->ln_lo = log(lo);
     pb->ln_hi = log(hi);
   }
-  pb->Jphys = malloc(pb->n_res * pb->n_p * sizeof *pb->Jphys);
-  if (pb->qlv) { /* per-record QLV scratch */
+  if (pb->qlv) { /* the Jacobian and the per-record QLV scratch */
+    pb->Jphys = malloc(pb->n_res * pb->n_p * sizeof *pb->Jphys);
     pb->Pblk = malloc(pb->max_hist * sizeof *pb->Pblk);
     pb->Jblk = malloc(pb->max_hist * (size_t)(3 + 2 * K) * sizeof *pb->Jblk);
+    if (!pb->Jphys || !pb->Pblk || !pb->Jblk) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
   }
-  if (!pb->Jphys || (pb->qlv && (!pb->Pblk || !pb->Jblk)))
-    return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
   return DEAP_OK;
 }
 
@@ -547,7 +639,7 @@ int deap_fit_yeoh_linear(const deap_record *const *records, size_t n_records,
   const deap_fit_options defaults = deap_fit_default_options();
   const deap_fit_options *opt = opt_in ? opt_in : &defaults;
   problem pb;
-  int rc = build_problem(records, n_records, opt, 0, &pb, err);
+  int rc = build_problem(records, n_records, opt, 0, 0, &pb, err);
   if (rc) {
     problem_free(&pb);
     return rc;
@@ -575,7 +667,19 @@ int deap_fit_yeoh_linear(const deap_record *const *records, size_t n_records,
  * |y| / |basis column|, that make the solver's problem well scaled. */
 static void elastic_start_and_scale(problem *pb, double C[3]) {
   double num = 0, den = 0, yy = 0, bb[3] = {0, 0, 0};
-  for (size_t b = 0; b < pb->n_blocks; b++) {
+  if (pb->linear) {
+    /* the same sums from the weighted factor: R^T R = B^T W^2 B and R^T z = B^T W^2 y, so the
+     * one-parameter fit is z_0 / R_00, a column norm of R is that of W B, and ||[z; rho]|| that
+     * of W y */
+    const deap_rowqr *q = pb->lin;
+    for (size_t k = 0; k < LINEAR_COLS; k++) {
+      yy += q->R[k][DEAP_YEOH_N] * q->R[k][DEAP_YEOH_N];
+      for (int j = 0; j < 3; j++) bb[j] += q->R[k][j] * q->R[k][j];
+    }
+    num = q->R[0][0] * q->R[0][DEAP_YEOH_N];
+    den = q->R[0][0] * q->R[0][0];
+  }
+  for (size_t b = 0; b < pb->n_blocks && !pb->linear; b++) {
     const block *bk = &pb->blocks[b];
     if (bk->step) continue;
     const double C0[3] = {0, 0, 0}, w2 = bk->weight * bk->weight;
@@ -734,16 +838,22 @@ static void append_warning(deap_params *out, const char *fmt, ...) {
 
 void deap_stability_scan(const double C[DEAP_YEOH_N], double range_min, double range_max,
                          deap_stability out[DEAP_N_MODES]) {
+  enum { steps = 400 }; /* samples per mode, then bisection to full precision */
+  const double h = (range_max - range_min) / steps;
+  double l_grid[steps + 1], tangent[steps + 1];
+  for (int i = 0; i <= steps; i++) {
+    const double l = i == steps ? range_max : range_min + h * i;
+    l_grid[i] = l <= 1.0 ? 1.0 + 1e-9 : l;
+  }
   for (int m = 0; m < DEAP_N_MODES; m++) {
     out[m].range_min = range_min;
     out[m].range_max = range_max;
     out[m].first_unstable_stretch = NAN;
-    const int steps = 400; /* then bisection to full precision */
+    deap_drucker_tangents((deap_mode)m, C, l_grid, steps + 1, tangent);
     double prev = range_min;
     for (int i = 0; i <= steps; i++) {
-      double l = range_min + (range_max - range_min) * i / steps;
-      if (l <= 1.0) l = 1.0 + 1e-9;
-      if (deap_drucker_tangent((deap_mode)m, C, l) <= 0) {
+      const double l = l_grid[i];
+      if (tangent[i] <= 0) {
         /* bisect between the last stable sample and this one */
         double a = i ? prev : l, b = l;
         if (i)
@@ -759,16 +869,34 @@ void deap_stability_scan(const double C[DEAP_YEOH_N], double range_min, double r
   }
 }
 
-/* Covariance, errors, intervals and flags from the weighted physical Jacobian at the optimum. */
-static void fill_statistics(problem *pb, const double *r, deap_params *out) {
+/* J^T J of the weighted physical Jacobian at the optimum (lower triangle, p x p row-major with
+ * row length MAX_P): R^T R for a linear fit (R^T R = J^T J for the factor R of J), else one pass
+ * over Jphys. */
+static void normal_matrix(const problem *pb, double *JtJ) {
+  const size_t p = pb->n_p;
+  memset(JtJ, 0, MAX_P * MAX_P * sizeof *JtJ);
+  if (pb->linear) {
+    for (size_t k = 0; k < DEAP_YEOH_N; k++)
+      for (size_t a = k; a < DEAP_YEOH_N; a++)
+        for (size_t b = k; b <= a; b++) JtJ[a * MAX_P + b] += pb->lin->R[k][a] * pb->lin->R[k][b];
+    return;
+  }
+  for (size_t i = 0; i < pb->n_res; i++) {
+    const double *Ji = pb->Jphys + i * p;
+    for (size_t a = 0; a < p; a++)
+      for (size_t b = 0; b <= a; b++) JtJ[a * MAX_P + b] += Ji[a] * Ji[b];
+  }
+}
+
+/* Covariance, errors, intervals and flags from the weighted sum of squared residuals cost2 and
+ * the weighted J^T J at the optimum (normal_matrix). */
+static void fill_statistics(problem *pb, double cost2, const double *JtJ, deap_params *out) {
   const size_t n = pb->n_res, p = pb->n_p;
-  double cost2 = 0;
-  for (size_t i = 0; i < n; i++) cost2 += r[i] * r[i];
   out->cost = 0.5 * cost2;
   out->n_observations = n;
   out->dof = (int)(n - p);
   out->residual_variance = cost2 / (double)(n - p);
-  /* Column-scaled normal matrix N = D^-1 J^T J D^-1 in one pass over J, and its eigenvectors:
+  /* Column-scaled normal matrix N = D^-1 J^T J D^-1 and its eigenvectors:
    * N = V S^2 V^T, so (J^T J)^-1 = D^-1 V S^-2 V^T D^-1 (S = singular values of J D^-1). The
    * p x p eigenproblem replaces an n x p SVD; it squares the conditioning, which only matters
    * where the report flags the matrix as near-singular anyway. */
@@ -777,15 +905,10 @@ static void fill_statistics(problem *pb, const double *r, deap_params *out) {
   gsl_eigen_symmv_workspace *ew = gsl_eigen_symmv_alloc(p);
   double D[MAX_P];
   if (!N || !V || !S || !ew) goto cleanup;
-  for (size_t i = 0; i < n; i++) {
-    const double *Ji = pb->Jphys + i * p;
-    for (size_t a = 0; a < p; a++)
-      for (size_t b = 0; b <= a; b++) N->data[a * N->tda + b] += Ji[a] * Ji[b];
-  }
-  for (size_t j = 0; j < p; j++) D[j] = N->data[j * N->tda + j] > 0 ? sqrt(N->data[j * N->tda + j]) : 1.0;
+  for (size_t j = 0; j < p; j++) D[j] = JtJ[j * MAX_P + j] > 0 ? sqrt(JtJ[j * MAX_P + j]) : 1.0;
   for (size_t a = 0; a < p; a++)
     for (size_t b = 0; b <= a; b++) {
-      const double v = N->data[a * N->tda + b] / (D[a] * D[b]);
+      const double v = JtJ[a * MAX_P + b] / (D[a] * D[b]);
       gsl_matrix_set(N, a, b, v);
       gsl_matrix_set(N, b, a, v);
     }
@@ -909,7 +1032,7 @@ static int solve_free(problem *pb, const deap_fit_options *opt, double *u, deap_
   memcpy(pb->u_hold, u, pb->n_p * sizeof *u);
   for (size_t i = 0; i < pb->n_free; i++) x[i] = u[pb->free_idx[i]];
   deap_lsq_problem lp = {
-      .n_residuals = pb->n_res,
+      .n_residuals = pb->linear ? LINEAR_ROWS : pb->n_res,
       .n_params = pb->n_free,
       .residual = cb_residual,
       .jacobian = cb_jacobian,
@@ -918,7 +1041,16 @@ static int solve_free(problem *pb, const deap_fit_options *opt, double *u, deap_
   deap_lsq_options lo = opt->lsq;
   lo.compute_covariance = 0;
   int rc = deap_lsq_solve(opt->backend, &lp, &lo, x, sum, err);
-  if (!rc && !sum->converged && sum->iterations < lo.max_iterations &&
+  if (!rc && pb->linear) {
+    /* the compressed rows R C - z are a square system: at rounding level it is solved */
+    const double r0 = pb->res_scale * pb->lin->R[DEAP_YEOH_N][DEAP_YEOH_N];
+    if (!sum->converged && sum->iterations < lo.max_iterations && sum->final_cost <= 1e-26 * (double)pb->n_res) {
+      sum->converged = 1;
+      deap_strlcpy(sum->termination, "linear least-squares solution to rounding", sizeof sum->termination);
+    }
+    sum->initial_cost += 0.5 * r0 * r0; /* the constant part, rho^2 / 2 */
+    sum->final_cost += 0.5 * r0 * r0;
+  } else if (!rc && !sum->converged && sum->iterations < lo.max_iterations &&
       sum->final_cost <= 1e-26 * (double)pb->n_res) {
     /* The solver stalled with residuals at the rounding level of the data (they are scaled to
      * O(1) here): exact data, nothing left to fit. Angle tests between r and J are meaningless
@@ -1077,17 +1209,15 @@ static double criterion_score(deap_criterion c, double cost, size_t n, size_t k)
 
 /* ---------- the public entry ---------- */
 
-static void per_input_stats(const problem *pb, const deap_material *mat, const double *sigma0,
-                            const double *r, deap_params *out) {
-  double ss_all = 0, ss_tot = 0, ysum = 0;
-  size_t n_all = 0;
-  (void)mat;
+/* Per-file and overall statistics from each block's sum of squared unweighted residuals ss[b]
+ * (Pa^2) and its stress moments; r2 is against the spread about the block's (overall) mean. */
+static void per_input_stats(const problem *pb, const double *sigma0, const double *ss,
+                            deap_params *out) {
+  double n_all = 0, mean_all = 0, m2_all = 0, ss_all = 0;
   for (size_t b = 0; b < pb->n_blocks; b++) {
     const block *bk = &pb->blocks[b];
-    for (size_t i = 0; i < bk->n_res; i++) ysum += bk->y[i];
-    n_all += bk->n_res;
+    merge_moments(&n_all, &mean_all, &m2_all, (double)bk->n_res, bk->ymean, bk->m2);
   }
-  const double ymean_all = ysum / (double)n_all;
   out->n_inputs = pb->n_blocks;
   for (size_t b = 0; b < pb->n_blocks; b++) {
     const block *bk = &pb->blocks[b];
@@ -1100,26 +1230,14 @@ static void per_input_stats(const problem *pb, const deap_material *mat, const d
     s->rows_used = bk->n_res;
     s->weight = bk->weight;
     s->peak_stretch = bk->rec->stretch ? bk->rec->peak_stretch : NAN;
-    double ymax = -INFINITY, ymean = 0, ss = 0, st = 0;
-    for (size_t i = 0; i < bk->n_res; i++) {
-      if (bk->y[i] > ymax) ymax = bk->y[i];
-      ymean += bk->y[i];
-    }
-    ymean /= (double)bk->n_res;
-    for (size_t i = 0; i < bk->n_res; i++) {
-      const double e = r[bk->res_offset + i] / bk->weight;
-      ss += e * e;
-      st += (bk->y[i] - ymean) * (bk->y[i] - ymean);
-      ss_tot += (bk->y[i] - ymean_all) * (bk->y[i] - ymean_all);
-    }
-    ss_all += ss;
-    s->peak_stress_Pa = ymax;
-    s->rms_Pa = sqrt(ss / (double)bk->n_res);
-    s->r2 = st > 0 ? 1 - ss / st : NAN;
+    s->peak_stress_Pa = bk->ymax;
+    s->rms_Pa = sqrt(ss[b] / (double)bk->n_res);
+    s->r2 = bk->m2 > 0 ? 1 - ss[b] / bk->m2 : NAN;
     s->stress_instantaneous_Pa = bk->step ? sigma0[b] : NAN;
+    ss_all += ss[b];
   }
-  out->rms_Pa = sqrt(ss_all / (double)n_all);
-  out->r2 = ss_tot > 0 ? 1 - ss_all / ss_tot : NAN;
+  out->rms_Pa = sqrt(ss_all / n_all);
+  out->r2 = m2_all > 0 ? 1 - ss_all / m2_all : NAN;
 }
 
 static int finish(problem *pb, const deap_fit_options *opt, candidate *c, deap_params *out,
@@ -1128,19 +1246,37 @@ static int finish(problem *pb, const deap_fit_options *opt, candidate *c, deap_p
   deap_material mat;
   double sigma0[DEAP_MAX_INPUTS] = {0};
   u_to_phys(pb, c->u, &mat, sigma0);
-  double *r = malloc(pb->n_res * sizeof *r);
-  if (!r) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
-  int rc = eval_phys(pb, &mat, sigma0, r, pb->Jphys);
-  if (rc) {
+  /* weighted sum of squared residuals, and each block's unweighted one (Pa^2) */
+  double cost2 = 0, ss[DEAP_MAX_INPUTS] = {0};
+  if (pb->linear) {
+    const double C[3] = {mat.C10, mat.C20, mat.C30};
+    cost2 = deap_rowqr_ss(pb->lin, C);
+    for (size_t b = 0; b < pb->n_blocks; b++) ss[b] = deap_rowqr_ss(pb->blocks[b].qr, C);
+  } else {
+    double *r = malloc(pb->n_res * sizeof *r);
+    if (!r) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+    int rc = eval_phys(pb, &mat, sigma0, r, pb->Jphys);
+    if (rc) {
+      free(r);
+      return DEAP_FAIL(err, rc, "model evaluation failed at the optimum");
+    }
+    for (size_t b = 0; b < pb->n_blocks; b++) {
+      const block *bk = &pb->blocks[b];
+      for (size_t i = 0; i < bk->n_res; i++) {
+        const double e = r[bk->res_offset + i];
+        cost2 += e * e;
+        ss[b] += (e / bk->weight) * (e / bk->weight);
+      }
+    }
     free(r);
-    return DEAP_FAIL(err, rc, "model evaluation failed at the optimum");
   }
   out->material = mat;
   if (!pb->use_C) out->material.C10 = out->material.C20 = out->material.C30 = NAN;
   fill_names_values(pb, &mat, sigma0, c->u, out);
-  fill_statistics(pb, r, out);
-  per_input_stats(pb, &mat, sigma0, r, out);
-  free(r);
+  double JtJ[MAX_P * MAX_P];
+  normal_matrix(pb, JtJ);
+  fill_statistics(pb, cost2, JtJ, out);
+  per_input_stats(pb, sigma0, ss, out);
   if (pb->use_C)
     for (int j = 0; j < 3; j++) out->stderr_C[j] = out->std_error[j];
   if (pb->K > 0) {
@@ -1223,7 +1359,7 @@ int deap_fit(const deap_record *const *records, size_t n_records, const deap_fit
     problem pe;
     deap_fit_options eo = opt;
     eo.prony_terms = 0;
-    int rc = build_problem(records, n_records, &eo, 0, &pe, err);
+    int rc = build_problem(records, n_records, &eo, 0, 1, &pe, err);
     if (rc) {
       problem_free(&pe);
       return rc;
@@ -1272,7 +1408,7 @@ int deap_fit(const deap_record *const *records, size_t n_records, const deap_fit
       return DEAP_FAIL(err, DEAP_EINVAL, "cancelled");
     problem pb;
     deap_error build_err;
-    int rc = build_problem(records, n_records, &opt, K, &pb, &build_err);
+    int rc = build_problem(records, n_records, &opt, K, 1, &pb, &build_err);
     if (rc) {
       problem_free(&pb);
       if (!any) {
@@ -1325,7 +1461,7 @@ int deap_fit(const deap_record *const *records, size_t n_records, const deap_fit
   char sel[sizeof out->prony_selection];
   memcpy(sel, out->prony_selection, sizeof sel);
   problem pb;
-  int rc = build_problem(records, n_records, &opt, best.K, &pb, err);
+  int rc = build_problem(records, n_records, &opt, best.K, 1, &pb, err);
   if (!rc) {
     if (pb.use_C) elastic_start_and_scale(&pb, NULL);
     for (size_t b = 0; b < pb.n_blocks; b++)

@@ -280,6 +280,77 @@ static void test_tension_only_recovers_slack_cycle(void **state) {
   deap_record_free(raw);
 }
 
+/* The fit's statistics come from QR factors, not from the rows: check them against sums over
+ * the rows computed here from the fitted constants (two files, range weights, the default
+ * loading branch = every row of these monotonic ramps). */
+static void test_statistics_equal_row_sums(void **state) {
+  (void)state;
+  deap_record *r1 = synth(DEAP_MODE_UNIAXIAL, 4.0, 500, 0.02, 21);
+  deap_record *r2 = synth(DEAP_MODE_EQUIBIAXIAL, 2.5, 333, 0.02, 22);
+  const deap_record *rs[2] = {r1, r2};
+  deap_fit_options fo = deap_fit_default_options();
+  deap_params *p = malloc(sizeof *p);
+  deap_error err;
+  assert_int_equal(deap_fit(rs, 2, &fo, p, &err), 0);
+  const double C[3] = {p->material.C10, p->material.C20, p->material.C30};
+  double cost = 0, ss_all = 0, sum_all = 0, n_all = 0;
+  for (int f = 0; f < 2; f++) {
+    const deap_record *r = rs[f];
+    double lo = INFINITY, hi = -INFINITY, mean = 0, ss = 0, st = 0;
+    for (size_t i = 0; i < r->n; i++) {
+      lo = fmin(lo, r->stress[i]);
+      hi = fmax(hi, r->stress[i]);
+      mean += r->stress[i] / (double)r->n;
+    }
+    const double w = 1.0 / (hi - lo);
+    for (size_t i = 0; i < r->n; i++) {
+      const double e = deap_yeoh_stress(r->mode, C, r->stretch[i], NULL, NULL) - r->stress[i];
+      ss += e * e;
+      st += (r->stress[i] - mean) * (r->stress[i] - mean);
+      cost += 0.5 * w * w * e * e;
+      sum_all += r->stress[i];
+    }
+    ss_all += ss;
+    n_all += (double)r->n;
+    assert_int_equal(p->inputs[f].rows_used, r->n);
+    TU_ASSERT_REL(p->inputs[f].weight, w, 1e-14, "weight");
+    TU_ASSERT_REL(p->inputs[f].peak_stress_Pa, hi, 1e-15, "peak stress");
+    TU_ASSERT_REL(p->inputs[f].rms_Pa, sqrt(ss / (double)r->n), 1e-9, "file rms");
+    TU_ASSERT_REL(p->inputs[f].r2, 1 - ss / st, 1e-9, "file r2");
+  }
+  const double mean_all = sum_all / n_all;
+  double st_all = 0;
+  for (int f = 0; f < 2; f++)
+    for (size_t i = 0; i < rs[f]->n; i++) st_all += (rs[f]->stress[i] - mean_all) * (rs[f]->stress[i] - mean_all);
+  TU_ASSERT_REL(p->cost, cost, 1e-9, "weighted cost");
+  TU_ASSERT_REL(p->rms_Pa, sqrt(ss_all / n_all), 1e-9, "overall rms");
+  TU_ASSERT_REL(p->r2, 1 - ss_all / st_all, 1e-9, "overall r2");
+  assert_int_equal(p->dof, (int)n_all - 3);
+  free(p);
+  deap_record_free(r1);
+  deap_record_free(r2);
+}
+
+/* A row cap (--max-rows) on a file with a time column subsamples it; noise-free data are still
+ * recovered exactly from the rows kept. */
+static void test_row_cap_noise_free(void **state) {
+  (void)state;
+  deap_record *rec = synth(DEAP_MODE_PURE_SHEAR, 4.0, 2000, 0, 0);
+  assert_non_null(rec->time);
+  const deap_record *rs[1] = {rec};
+  deap_fit_options fo = deap_fit_default_options();
+  fo.max_rows_per_file = 100;
+  deap_params *p = malloc(sizeof *p);
+  deap_error err;
+  assert_int_equal(deap_fit(rs, 1, &fo, p, &err), 0);
+  assert_true(p->inputs[0].rows_used >= 50 && p->inputs[0].rows_used <= 200);
+  TU_ASSERT_REL(p->material.C10, TRUTH.C10, 1e-9, "capped C10");
+  TU_ASSERT_REL(p->material.C20, TRUTH.C20, 1e-9, "capped C20");
+  TU_ASSERT_REL(p->material.C30, TRUTH.C30, 1e-9, "capped C30");
+  free(p);
+  deap_record_free(rec);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_noise_free_recovery_every_mode_both_backends),
@@ -290,6 +361,8 @@ int main(void) {
       cmocka_unit_test(test_unidentifiable_flagged),
       cmocka_unit_test(test_stability_scan),
       cmocka_unit_test(test_tension_only_recovers_slack_cycle),
+      cmocka_unit_test(test_statistics_equal_row_sums),
+      cmocka_unit_test(test_row_cap_noise_free),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -8,9 +8,12 @@
  * writes DIR/yeoh_<n>.csv (stretch, nominal stress in Pa: the Yeoh constants below plus 0.5%
  * Gaussian noise from a fixed hash of the row number, so every run writes identical files),
  * reads each back with deap_record_read (timed separately), then times deap_fit from the
- * already-read record: min and median of REPEATS runs (default 20) per backend. A second line per
- * backend times the least-squares solve alone (deap_lsq_solve on the same rows, unscaled C, the
- * same neo-Hookean start) to show what deap_fit adds around the solver.
+ * already-read record: min and median of REPEATS runs (default 20) per backend. deap_fit uses the
+ * linearity of the Yeoh stress in C: one pass folds the rows into a 3 x 3 QR factor (src/rowqr.c)
+ * and the backend runs on that. A second line per backend ("lsq") times the same backend on all n
+ * rows instead (deap_lsq_solve, residuals and Jacobian over every row each iteration, the basis
+ * precomputed, the same neo-Hookean start): what a fit that ignores the linearity costs, and what
+ * the Prony fits, which are not linear, pay per iteration.
  * Output: one "key=value ..." line per measurement, parsed by bench_fit_scipy.py. */
 #define _POSIX_C_SOURCE 200809L
 #include "deapfit/deapfit.h"

@@ -9,7 +9,13 @@ scipy.optimize.least_squares as a user would write it (residual and analytic Jac
 the callbacks, the same neo-Hookean start as deap_fit: C10 from the one-parameter linear fit,
 C20 = C30 = 0, x_scale='jac'), with method 'trf' (the default) and 'lm' (MINPACK), tolerances
 tightened to 1e-12 so the final cost matches ours; takes the min and median of REPEATS runs,
-and prints both costs and time_scipy / time_ours per backend, against the faster scipy method.
+and prints both costs and time_scipy / time_ours per backend, against the faster scipy method
+and (in brackets) against the default 'trf'.
+
+deap_fit uses the fact that the Yeoh stress is linear in C (it folds the rows into a 3 x 3 QR
+factor in one pass and runs LM on that). For a fair picture the script also times what a user who
+knows this would write in numpy: build the n x 3 basis and call numpy.linalg.lstsq (LAPACK
+gelsd), printed as "numpy lstsq" with its cost.
 """
 import sys
 import time
@@ -65,6 +71,21 @@ def time_fit(fun, jac, x0, method, reps):
     return min(times), float(np.median(times)), res
 
 
+def time_lstsq(stretch, stress, reps):
+    times, C = [], None
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        g = 2.0 * (stretch - 1.0 / (stretch * stretch))
+        q = stretch * stretch + 2.0 / stretch - 3.0
+        A = np.column_stack((g, 2.0 * g * q, 3.0 * g * q * q))
+        C = np.linalg.lstsq(A, stress, rcond=None)[0]
+        times.append(time.perf_counter() - t0)
+    g = 2.0 * (stretch - 1.0 / (stretch * stretch))
+    q = stretch * stretch + 2.0 / stretch - 3.0
+    r = g * (C[0] + 2.0 * C[1] * q + 3.0 * C[2] * q * q) - stress
+    return min(times), float(np.median(times)), 0.5 * float(np.dot(r, r))
+
+
 def blas_info():
     try:
         from threadpoolctl import threadpool_info
@@ -85,9 +106,9 @@ def main():
     reads, fits, _ = parse(results)
     print(f"scipy {__import__('scipy').__version__}, numpy {np.__version__}, BLAS: {blas_info()}")
     print(f"times in ms, min (median) of {reps} runs; ratio = min time scipy (faster method) / "
-          f"min time ours\n")
+          f"min time ours, in brackets against scipy's default method trf\n")
     header = (f"{'n':>7} {'scipy trf':>17} {'scipy lm':>17} {'scipy cost':>22} "
-              f"{'backend':>7} {'ours':>17} {'our cost':>22} {'rel diff':>9} {'ratio':>7}")
+              f"{'backend':>7} {'ours':>17} {'our cost':>22} {'rel diff':>9} {'ratio':>7} {'(trf)':>7}")
     print(header)
     for n in sorted(reads):
         data = np.loadtxt(reads[n]["file"], delimiter=",", skiprows=1)
@@ -104,10 +125,16 @@ def main():
             rel = abs(cost - cost_sp) / cost_sp
             print(f"{n:>7} {1e3 * t_trf:8.3f} ({1e3 * m_trf:6.3f}) {1e3 * t_lm:8.3f} "
                   f"({1e3 * m_lm:6.3f}) {cost_sp:22.15e} {backend:>7} {ours:8.3f} "
-                  f"({ours_med:6.3f}) {cost:22.15e} {rel:9.1e} {1e3 * best / ours:7.1f}")
+                  f"({ours_med:6.3f}) {cost:22.15e} {rel:9.1e} {1e3 * best / ours:7.1f} "
+                  f"({1e3 * t_trf / ours:5.1f})")
         print(f"{'':>7} scipy trf: {r_trf.nfev} evaluations, {r_trf.njev} Jacobians, "
               f"status {r_trf.status}; lm: {r_lm.nfev} evaluations, status {r_lm.status}; "
               f"C(trf) = {r_trf.x[0]:.12g} {r_trf.x[1]:.12g} {r_trf.x[2]:.12g}")
+        t_ls, m_ls, cost_ls = time_lstsq(data[:, 0], data[:, 1], reps)
+        lm = fits.get(("lm", n))
+        vs = f", ours (lm) {t_ls * 1e3 / float(lm['min_ms']):.1f}x faster" if lm else ""
+        print(f"{'':>7} numpy lstsq (linear structure used): {1e3 * t_ls:.3f} ({1e3 * m_ls:.3f}) ms, "
+              f"cost {cost_ls:.15e}{vs}")
 
 
 if __name__ == "__main__":
