@@ -6,8 +6,10 @@ set(CMAKE_C_STANDARD_REQUIRED ON)
 set(CMAKE_C_EXTENSIONS OFF)
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
+# Release (-O3) by default: GCC vectorises the per-row loops (Yeoh basis, stress moments) only at
+# -O3, and tools/bench_fit.sh measures this same build.
 if(NOT CMAKE_BUILD_TYPE)
-  set(CMAKE_BUILD_TYPE RelWithDebInfo)
+  set(CMAKE_BUILD_TYPE Release)
 endif()
 
 option(DEAP_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)

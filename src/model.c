@@ -94,8 +94,8 @@ double deap_yeoh_stress(deap_mode mode, const double C[DEAP_YEOH_N], double stre
   return yeoh_eval(mode, C, stretch, dC, dl);
 }
 
-int deap_yeoh_basis(deap_mode mode, const double *stretch, size_t n, double *b0, double *b1,
-                    double *b2) {
+int deap_yeoh_basis(deap_mode mode, const double *restrict stretch, size_t n,
+                    double *restrict b0, double *restrict b1, double *restrict b2) {
   if (!deap_mode_get(mode) || (n > 0 && (!stretch || !b0 || !b1 || !b2))) return DEAP_EINVAL;
   /* one loop per mode, so the kinematics inline into it (the fit's one pass over the rows) */
 #define BASIS_LOOP(MODE)                                                                        \

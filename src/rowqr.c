@@ -12,32 +12,60 @@ void deap_rowqr_init(deap_rowqr *q, size_t cols) {
   memset(q->R, 0, sizeof q->R);
 }
 
+/* Two adjacent rows at a time in one 128-bit register (SSE2 on x86-64, NEON on arm64) through
+ * GCC/Clang vector extensions, so the kernel is packed at -O2 as well as -O3 (GCC vectorises the
+ * plain loops only at -O3, and never the dot products without -ffast-math); a struct of two
+ * doubles elsewhere. Both do the same operations in the same order, so results are identical. */
+#if defined(__GNUC__)
+/* the column loops have constant trip counts: unroll them fully at -O2 too */
+#define UNROLL _Pragma("GCC unroll 8")
+typedef double v2 __attribute__((vector_size(16)));
+static inline v2 v2_load(const double *p) { v2 v; memcpy(&v, p, sizeof v); return v; }
+static inline void v2_store(double *p, v2 v) { memcpy(p, &v, sizeof v); }
+static inline v2 v2_zero(void) { return (v2){0.0, 0.0}; }
+static inline v2 v2_muladd(v2 acc, v2 a, v2 b) { return acc + a * b; }
+static inline v2 v2_mulsub(v2 y, double f, v2 x) { return y - (v2){f, f} * x; }
+static inline double v2_lane(v2 v, int k) { return v[k]; }
+#else
+#define UNROLL
+typedef struct { double e[2]; } v2;
+static inline v2 v2_load(const double *p) { return (v2){{p[0], p[1]}}; }
+static inline void v2_store(double *p, v2 v) { p[0] = v.e[0], p[1] = v.e[1]; }
+static inline v2 v2_zero(void) { return (v2){{0.0, 0.0}}; }
+static inline v2 v2_muladd(v2 acc, v2 a, v2 b) {
+  return (v2){{acc.e[0] + a.e[0] * b.e[0], acc.e[1] + a.e[1] * b.e[1]}};
+}
+static inline v2 v2_mulsub(v2 y, double f, v2 x) { return (v2){{y.e[0] - f * x.e[0], y.e[1] - f * x.e[1]}}; }
+static inline double v2_lane(v2 v, int k) { return v.e[k]; }
+#endif
+
 /* One Householder reflection for column k acts on row k of R and the m pending rows, and zeroes
  * column k of the pending rows (LAPACK's dlarfg convention: beta = -sign(alpha) ||[alpha; x]||,
  * v = [1; x / (alpha - beta)], tau = (beta - alpha) / beta). Rows of R below k have a zero in
  * column k, so they need not take part: R stays upper triangular. The last column is the
  * right-hand side; only its norm is kept (rho).
- * Two passes over the chunk: every dot product x . column j in one (two rows per step, so that
- * the partial sums form independent chains), then every column update in one. static inline
- * (always inlined) with constant k and nc (see deap_rowqr_flush) lets the compiler unroll the column loops and
- * keep the partial sums in registers. */
+ * Two passes over the chunk: every dot product x . column j in one (four interleaved partial
+ * sums per column, rows i mod 4, so the additions form independent chains), then every column
+ * update in one. Always inlined with constant k and nc (see deap_rowqr_flush), so the column
+ * loops unroll and the partial sums stay in registers. */
 static DEAP_ALWAYS_INLINE void reflect(deap_rowqr *q, const size_t k, const size_t nc, const size_t m) {
   const double *x = q->buf[k];
-  /* d[j][.]: four interleaved partial sums of x . column j (adjacent rows in adjacent lanes, the
-   * pattern the compiler's SLP vectoriser turns into packed multiply-adds) */
-  double d[DEAP_ROWQR_MAX_COLS][4] = {{0}};
+  v2 a[DEAP_ROWQR_MAX_COLS], b[DEAP_ROWQR_MAX_COLS]; /* rows i, i+1 and i+2, i+3 */
+  UNROLL for (size_t j = k; j < nc; j++) a[j] = b[j] = v2_zero();
   size_t i = 0;
-  for (; i + 4 <= m; i += 4)
-    for (size_t j = k; j < nc; j++) {
-      d[j][0] += x[i] * q->buf[j][i];
-      d[j][1] += x[i + 1] * q->buf[j][i + 1];
-      d[j][2] += x[i + 2] * q->buf[j][i + 2];
-      d[j][3] += x[i + 3] * q->buf[j][i + 3];
+  for (; i + 4 <= m; i += 4) {
+    const v2 x0 = v2_load(x + i), x1 = v2_load(x + i + 2);
+    UNROLL for (size_t j = k; j < nc; j++) {
+      a[j] = v2_muladd(a[j], x0, v2_load(q->buf[j] + i));
+      b[j] = v2_muladd(b[j], x1, v2_load(q->buf[j] + i + 2));
     }
-  for (; i < m; i++)
-    for (size_t j = k; j < nc; j++) d[j][0] += x[i] * q->buf[j][i];
+  }
   double dot[DEAP_ROWQR_MAX_COLS];
-  for (size_t j = k; j < nc; j++) dot[j] = (d[j][0] + d[j][1]) + (d[j][2] + d[j][3]);
+  for (size_t j = k; j < nc; j++) {
+    double t = v2_lane(a[j], 0);
+    for (size_t r = i; r < m; r++) t += x[r] * q->buf[j][r]; /* the last m mod 4 rows */
+    dot[j] = (t + v2_lane(a[j], 1)) + (v2_lane(b[j], 0) + v2_lane(b[j], 1));
+  }
   const double s = dot[k];
   if (s == 0.0) return; /* nothing to eliminate in this column */
   const double alpha = q->R[k][k];
@@ -56,7 +84,11 @@ static DEAP_ALWAYS_INLINE void reflect(deap_rowqr *q, const size_t k, const size
     f[j] = td / u0;
   }
   q->R[k][k] = beta;
-  for (i = 0; i < m; i++)
+  for (i = 0; i + 2 <= m; i += 2) {
+    const v2 xi = v2_load(x + i);
+    UNROLL for (size_t j = k + 1; j < nc; j++) v2_store(q->buf[j] + i, v2_mulsub(v2_load(q->buf[j] + i), f[j], xi));
+  }
+  for (; i < m; i++)
     for (size_t j = k + 1; j < nc; j++) q->buf[j][i] -= f[j] * x[i];
 }
 

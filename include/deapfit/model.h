@@ -42,7 +42,8 @@ double deap_yeoh_stress(deap_mode mode, const double C[DEAP_YEOH_N], double stre
 
 /* The regression basis of n stretches at once, as three arrays: P = C10 b0 + C20 b1 + C30 b2
  * with b0 = f(l), b1 = 2 f (I1 - 3), b2 = 3 f (I1 - 3)^2 (what deap_yeoh_stress returns in dC).
- * Returns DEAP_EINVAL for an invalid mode or NULL arrays with n > 0, else 0. */
+ * The four arrays must not overlap. Returns DEAP_EINVAL for an invalid mode or NULL arrays with
+ * n > 0, else 0. */
 int deap_yeoh_basis(deap_mode mode, const double *stretch, size_t n, double *b0, double *b1,
                     double *b2);
 
