@@ -232,6 +232,10 @@ int deap_simulate(const deap_material *mat, const deap_scene *s, const deap_sim_
   if (!deap_integrator_get(o.integrator))
     return DEAP_FAIL(err, DEAP_EINVAL, "unknown integrator \"%s\" (explicit, implicit, rk8pd, "
                      "rkf45, msbdf, bsimp, rk4imp)", o.integrator);
+  if (!(mat->C10 > 0) || !isfinite(mat->C20) || !isfinite(mat->C30))
+    return DEAP_FAIL(err, DEAP_EINVAL,
+                     "Yeoh constants C10 %g, C20 %g, C30 %g Pa: C10 must be > 0 (the small-strain "
+                     "shear modulus is 2 C10) and all finite", mat->C10, mat->C20, mat->C30);
   if (mat->n_prony < 0 || mat->n_prony > DEAP_MAX_PRONY)
     return DEAP_FAIL(err, DEAP_EINVAL, "n_prony %d out of range", mat->n_prony);
   for (int k = 0; k < mat->n_prony; k++)

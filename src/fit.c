@@ -1300,6 +1300,9 @@ static int finish(problem *pb, const deap_fit_options *opt, candidate *c, deap_p
   out->iterations = c->summary.iterations;
   deap_strlcpy(out->termination, c->summary.termination, sizeof out->termination);
   out->converged = c->summary.converged;
+  if (pb->use_C && !(mat.C10 > 0))
+    append_warning(out, "C10 = %.4g Pa <= 0: the small-strain shear modulus 2 C10 is not positive, so "
+                        "this is not a physical material (deapfit will not simulate or read it)", mat.C10);
   /* Drucker stability over the fitted range and the requested check range */
   if (pb->use_C) {
     double C[3] = {mat.C10, mat.C20, mat.C30};

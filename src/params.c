@@ -333,6 +333,10 @@ int deap_params_parse(const char *text, const char *label, deap_params *p, deap_
   }
   if (!isfinite(p->material.C10)) {
     rc = deap_fail(err, DEAP_EDATA, label, 0, 0, NULL, "\"yeoh.C10.value\" must be a finite number");
+  } else if (!(p->material.C10 > 0)) {
+    rc = deap_fail(err, DEAP_EDATA, label, 0, 0, NULL,
+                   "\"yeoh.C10.value\" is %g Pa: it must be > 0 (the small-strain shear modulus is "
+                   "2 C10)", p->material.C10);
   }
 done:
   json_decref(root);

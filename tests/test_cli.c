@@ -834,6 +834,44 @@ static void test_synth_round_trip_recovers_truth(void **state) {
   free(s_csv);
 }
 
+/* ---- bad parameter files ---- */
+
+/* Hand-written parameter files that describe no physical material are refused by every reader
+ * (exit 3), with the key and the reason, and nothing is written. */
+static void test_bad_parameter_files_exit_3(void **state) {
+  cli_env *e = *state;
+  static const struct {
+    const char *json, *needle;
+  } cases[] = {
+      {"{\"schema\": \"deapfit.params/1\", \"yeoh\": {\"C10\": {\"value\": -5}, \"C20\": {\"value\": 0}, "
+       "\"C30\": {\"value\": 0}}}", "\"yeoh.C10.value\" is -5 Pa: it must be > 0"},
+      {"{\"schema\": \"deapfit.params/1\", \"yeoh\": {\"C10\": {\"value\": 0}, \"C20\": {\"value\": 0}, "
+       "\"C30\": {\"value\": 0}}}", "must be > 0"},
+      {"{\"schema\": \"deapfit.params/1\", \"yeoh\": {\"C10\": {\"value\": 1e4}, \"C20\": {\"value\": 0}, "
+       "\"C30\": {\"value\": 0}}, \"prony\": {\"terms\": [{\"g\": {\"value\": 0.7}, \"tau\": {\"value\": 1}}, "
+       "{\"g\": {\"value\": 0.6}, \"tau\": {\"value\": 10}}]}}", "sum of g_k = 1.3 exceeds 1"},
+      {"{\"schema\": \"deapfit.params/1\", \"yeoh\": {\"C10\": {\"value\": 1e4}, \"C20\": {\"value\": 0}, "
+       "\"C30\": {\"value\": 0}}, \"prony\": {\"terms\": [{\"g\": {\"value\": 0.2}, \"tau\": {\"value\": -1}}]}}",
+       "tau > 0"},
+      {"{\"schema\": \"deapfit.params/9\", \"yeoh\": {}}", "\"schema\" must be \"deapfit.params/1\""},
+  };
+  char *pf = path_in(e, "bad.json");
+  for (size_t c = 0; c < sizeof cases / sizeof *cases; c++) {
+    spit(pf, cases[c].json);
+    static const char *cmds[] = {"simulate bad.json", "synth bad.json --protocol tensile -o out.csv"};
+    for (size_t k = 0; k < 2; k++) {
+      cli_result r = cli(e, "%s", cmds[k]);
+      EXPECT_RC(r, 3, cmds[k]);
+      EXPECT_SUBSTR(r.err, "bad.json", cmds[k]);
+      EXPECT_SUBSTR(r.err, cases[c].needle, cmds[k]);
+      cli_free(&r);
+    }
+    static const char *const keep[] = {"bad.json"};
+    expect_dir_holds_only(e, keep, 1);
+  }
+  free(pf);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test_setup_teardown(test_fit_writes_contract_file_equal_to_linear_solve, setup, teardown),
@@ -846,6 +884,7 @@ int main(void) {
       cmocka_unit_test_setup_teardown(test_main_job_recovers_sample_truth, setup, teardown),
       cmocka_unit_test_setup_teardown(test_real_uniaxial_files_read_and_fit, setup, teardown),
       cmocka_unit_test_setup_teardown(test_synth_round_trip_recovers_truth, setup, teardown),
+      cmocka_unit_test_setup_teardown(test_bad_parameter_files_exit_3, setup, teardown),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

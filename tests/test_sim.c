@@ -473,6 +473,16 @@ static void test_options_errors(void **state) {
   deap_material bad = visco();
   bad.tau[1] = -1;
   assert_int_equal(deap_simulate(&bad, &s, NULL, &r, &e), DEAP_EINVAL);
+  /* no small-strain stiffness: not a material to simulate */
+  deap_material soft = elastic();
+  soft.C10 = -1.0;
+  assert_int_equal(deap_simulate(&soft, &s, NULL, &r, &e), DEAP_EINVAL);
+  assert_non_null(strstr(e.message, "C10 must be > 0"));
+  soft.C10 = 0.0;
+  assert_int_equal(deap_simulate(&soft, &s, NULL, &r, &e), DEAP_EINVAL);
+  soft = elastic();
+  soft.C30 = NAN;
+  assert_int_equal(deap_simulate(&soft, &s, NULL, &r, &e), DEAP_EINVAL);
 }
 
 /* ---------- trajectory, sweeps and tables ---------- */
