@@ -181,6 +181,13 @@ fail:
   return rc;
 }
 
+/* The "first_limit" column holds limit_code(); files give the limit's name instead ("none",
+ * "rupture", ...). NULL for other columns or a missing value. */
+static const char *limit_label(const deap_table *t, size_t col, double v) {
+  if (strcmp(t->columns[col], "first_limit") != 0 || !isfinite(v)) return NULL;
+  return v < 0.5 ? "none" : deap_limit_name((int)lround(v) - 1);
+}
+
 static int ends_with(const char *s, const char *suf) {
   const size_t n = strlen(s), m = strlen(suf);
   return n >= m && strcasecmp(s + n - m, suf) == 0;
@@ -201,15 +208,14 @@ int deap_table_write(const char *path, const deap_table *t, int json, int overwr
       json_t *row = json_array();
       for (size_t j = 0; j < t->n_cols; j++) {
         const double v = t->data[i * t->n_cols + j];
-        json_array_append_new(row, isfinite(v) ? json_real(v) : json_null());
+        const char *label = limit_label(t, j, v);
+        json_array_append_new(row, label ? json_string(label) : isfinite(v) ? json_real(v) : json_null());
       }
       json_array_append_new(rows, row);
     }
     json_object_set_new(root, "schema", json_string("deapfit.sweep/1"));
     json_object_set_new(root, "columns", cols);
     json_object_set_new(root, "rows", rows);
-    json_object_set_new(root, "first_limit_codes",
-                        json_string("0 none, 1 rupture, 2 breakdown, 3 pull-in, 4 loss-of-tension"));
     char *text = json_dumps(root, JSON_INDENT(1) | JSON_REAL_PRECISION(10));
     json_decref(root);
     if (!text) {
@@ -225,7 +231,9 @@ int deap_table_write(const char *path, const deap_table *t, int json, int overwr
     for (size_t i = 0; i < t->n_rows; i++) {
       for (size_t j = 0; j < t->n_cols; j++) {
         const double v = t->data[i * t->n_cols + j];
-        if (isfinite(v)) fprintf(out, "%s%.10g", j ? "," : "", v);
+        const char *label = limit_label(t, j, v);
+        if (label) fprintf(out, "%s%s", j ? "," : "", label);
+        else if (isfinite(v)) fprintf(out, "%s%.10g", j ? "," : "", v);
         else fprintf(out, "%s", j ? "," : "");
       }
       fputc('\n', out);

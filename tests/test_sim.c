@@ -588,6 +588,29 @@ static void test_cli_simulate(void **state) {
   assert_non_null(strstr(out, "first limit crossed"));
   snprintf(cmd, sizeof cmd, "%s sweep %s --kind frequency -o %s/f.csv", DEAP_CLI, params, dir);
   assert_int_equal(tu_run(cmd, out, sizeof out), 0);
+  /* the first limit is named in sweep files, CSV and JSON alike */
+  snprintf(cmd, sizeof cmd, "%s sweep %s --kind prestretch -o %s/sw.csv && head -2 %s/sw.csv",
+           DEAP_CLI, params, dir, dir);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 0);
+  assert_non_null(strstr(out, ",first_limit,"));
+  assert_non_null(strstr(out, ",rupture,") ? out : strstr(out, ",none,"));
+  snprintf(cmd, sizeof cmd, "%s sweep %s --kind prestretch -o %s/sw.json", DEAP_CLI, params, dir);
+  if (tu_run(cmd, out, sizeof out)) fail_msg("%s: %s", cmd, out);
+  char jpath[512];
+  snprintf(jpath, sizeof jpath, "%s/sw.json", dir);
+  json_t *sw = json_load_file(jpath, 0, &je);
+  if (!sw) fail_msg("sweep JSON: %s", je.text);
+  json_t *cols = json_object_get(sw, "columns"), *row0 = json_array_get(json_object_get(sw, "rows"), 0);
+  size_t fl = json_array_size(cols);
+  for (size_t j = 0; j < json_array_size(cols); j++)
+    if (!strcmp(json_string_value(json_array_get(cols, j)), "first_limit")) fl = j;
+  assert_true(fl < json_array_size(cols));
+  const char *name = json_string_value(json_array_get(row0, fl));
+  assert_non_null(name);
+  int known = !strcmp(name, "none");
+  for (int k = 0; k < DEAP_N_LIMITS; k++) known |= !strcmp(name, deap_limit_name(k));
+  assert_true(known);
+  json_decref(sw);
   tu_rmtree(dir);
   free(dir);
 }
