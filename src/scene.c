@@ -118,6 +118,12 @@ static int validate(const deap_scene *s, const char *label, const key_names *k, 
     return bad(err, label, "prestretch", "pre-stretch must be >= 1 (got %g)", s->prestretch);
   if (!(isfinite(s->stretch_act) && s->stretch_act >= 1.0))
     return bad(err, label, k->stretch, "stretch must be >= 1 (got %g)", s->stretch_act);
+  if (s->prestretch * s->stretch_act > DEAP_SCENE_STRETCH_CAP)
+    return deap_fail(err, DEAP_ESCENE, label, 0, 0, k->stretch,
+                     "lp * lact = %g exceeds %g (area stretch %g, 25 times the default rupture "
+                     "limit of 36): no film survives that, and the cycle's solvers only grind there",
+                     s->prestretch * s->stretch_act, DEAP_SCENE_STRETCH_CAP,
+                     DEAP_SCENE_STRETCH_CAP * DEAP_SCENE_STRETCH_CAP);
   if (!(isfinite(s->voltage_V) && s->voltage_V > 0))
     return bad(err, label, k->voltage, "poling voltage must be positive, V (got %g)", s->voltage_V);
   if (!(isfinite(s->frequency_Hz) && s->frequency_Hz > 0))

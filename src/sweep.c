@@ -88,6 +88,9 @@ int deap_sweep(const deap_material *mat, const deap_scene *base, deap_sweep_kind
   case DEAP_SWEEP_AREA:
     if (!(o.lact_min >= 1 && o.lact_max >= o.lact_min && o.n_lact >= 1))
       return DEAP_FAIL(err, DEAP_EINVAL, "bad stretch range %g..%g", o.lact_min, o.lact_max);
+    if (o.lp_max * o.lact_max > DEAP_SCENE_STRETCH_CAP)
+      return DEAP_FAIL(err, DEAP_EINVAL, "the area sweep reaches lp * lact = %g, beyond the %g a "
+                       "scene may reach", o.lp_max * o.lact_max, DEAP_SCENE_STRETCH_CAP);
     rows = (size_t)o.n_lp * (size_t)o.n_lact; ncol = NCOL(cols_area); t->columns = cols_area; break;
   case DEAP_SWEEP_FREQUENCY:
     if (!(o.f_min_Hz > 0 && o.f_max_Hz >= o.f_min_Hz && o.n_f >= 1))

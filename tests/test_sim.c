@@ -404,6 +404,11 @@ static void test_bad_scenes(void **state) {
                      "prestretch");
   expect_scene_error("{" OKG ", \"voltage_V\": 100, \"stretch_act\": 0.5}", DEAP_ESCENE,
                      "stretch_act");
+  /* beyond any film (and where the solvers would only grind): refused at once */
+  expect_scene_error("{" OKG ", \"voltage_V\": 100, \"stretch_act\": 1e10}", DEAP_ESCENE,
+                     "stretch_act");
+  expect_scene_error("{" OKG ", \"voltage_V\": 100, \"prestretch\": 3, \"stretch_max\": 91}",
+                     DEAP_ESCENE, "stretch_max");
   expect_scene_error("{" OKG ", \"voltage_V\": 100, \"prestretch\": 3, \"stretch_max\": 2}",
                      DEAP_ESCENE, "stretch_max");
   expect_scene_error("{" OKG ", \"voltage_V\": 100, \"prestretch\": 2, \"stretch_act\": 2, "

@@ -57,6 +57,9 @@ typedef struct deap_breakdown {
 } deap_breakdown;
 
 #define DEAP_SCENE_TEXT 512
+/* Largest stretch lp * lact a scene may reach (area stretch 900, 25 times the default rupture
+ * limit): room to explore beyond rupture, not so far that the solvers only grind. */
+#define DEAP_SCENE_STRETCH_CAP 30.0
 
 /* One use of a film. Geometry is held in the reference (unstretched) state; the parser also takes
  * it at pre-stretch (side and thickness as the paper gives them) and converts. Defaults are those
