@@ -1,9 +1,12 @@
 /* Nonlinear least squares: options, the backend table, problem validation shared by every
- * backend, and the finite-difference Jacobian every backend uses. */
+ * backend, the finite-difference Jacobian every backend uses, and the test that tells a
+ * backend's stop without progress at an optimum from a stall. */
 #include "deapfit/lsq.h"
 #include "internal.h"
 #include "lsq_backend.h"
 
+#include <gsl/gsl_eigen.h>
+#include <gsl/gsl_matrix.h>
 #include <float.h>
 #include <math.h>
 #include <string.h>
@@ -231,4 +234,38 @@ int deap_lsq_numeric_jacobian(const deap_lsq_problem *pb, deap_jacobian_kind kin
   }
   if (n_evals) *n_evals += evals;
   return rc;
+}
+
+int deap_lsq_at_roundoff(const double *A, const double *g, size_t p, size_t n, double cost,
+                         double ftol) {
+  if (!(cost > 0.0)) return 1;
+  const double rnorm = sqrt(2.0 * cost);
+  double D[DEAP_LSQ_MAX_PARAMS], worst = 0.0;
+  for (size_t j = 0; j < p; j++) {
+    D[j] = A[j * p + j] > 0.0 ? sqrt(A[j * p + j]) : 0.0;
+    if (D[j] > 0.0) worst = fmax(worst, fabs(g[j]) / (D[j] * rnorm));
+  }
+  if (worst <= DEAP_LSQ_STATIONARY_COS) return 1;
+  /* the Gauss-Newton gain in the column-scaled variables (the same number, better conditioned) */
+  double As[DEAP_LSQ_MAX_PARAMS * DEAP_LSQ_MAX_PARAMS], Vd[DEAP_LSQ_MAX_PARAMS * DEAP_LSQ_MAX_PARAMS],
+      ed[DEAP_LSQ_MAX_PARAMS];
+  for (size_t a = 0; a < p; a++)
+    for (size_t b = 0; b < p; b++)
+      As[a * p + b] = D[a] > 0.0 && D[b] > 0.0 ? A[a * p + b] / (D[a] * D[b]) : (a == b);
+  gsl_matrix_view Am = gsl_matrix_view_array(As, p, p), V = gsl_matrix_view_array(Vd, p, p);
+  gsl_vector_view e = gsl_vector_view_array(ed, p);
+  gsl_eigen_symmv_workspace *ws = gsl_eigen_symmv_alloc(p);
+  if (!ws) return 0;
+  const int bad = gsl_eigen_symmv(&Am.matrix, &e.vector, &V.matrix, ws) != 0;
+  gsl_eigen_symmv_free(ws);
+  if (bad) return 0;
+  double emax = 0.0, gain = 0.0;
+  for (size_t k = 0; k < p; k++) emax = fmax(emax, ed[k]);
+  for (size_t k = 0; k < p; k++) {
+    if (!(ed[k] > 1e-14 * emax)) continue;
+    double c = 0.0;
+    for (size_t j = 0; j < p; j++) c += Vd[j * p + k] * (D[j] > 0.0 ? g[j] / D[j] : 0.0);
+    gain += 0.5 * c * c / ed[k];
+  }
+  return gain <= fmax(ftol, DBL_EPSILON * sqrt((double)n)) * cost;
 }

@@ -16,6 +16,22 @@ extern "C" {
 #define DEAP_LSQ_COV_MIN_RCOND_JTJ 1e-14
 #define DEAP_LSQ_COV_MIN_RCOND_J 1e-7
 
+/* Deciding what a stop without progress means. A backend that can no longer lower the cost has
+ * either reached the roundoff floor of an optimum (converged) or stalled elsewhere. It is the
+ * floor when, with A = J^T J (full symmetric, row-major p x p) and g = J^T r at x and cost
+ * = |r|^2 / 2 over n residuals:
+ *  - every column of J is orthogonal to r to a cosine of DEAP_LSQ_STATIONARY_COS, or
+ *  - the Gauss-Newton model itself promises at most max(ftol, eps sqrt(n)) of the cost:
+ *    1/2 g^T A^+ g over the eigen-directions of the column-scaled A above 1e-14 of the largest.
+ *    Even the best model step would then pass the ftol test of an accepted step (eps sqrt(n):
+ *    the rounding of the cost sum itself). This catches optima where the cosine stays above
+ *    1e-8 although no representable step lowers the cost (the joint fit of 305k rows stopped
+ *    with a cosine above 1e-8 and a model gain of 5e-15 of the cost).
+ * Returns 1 for the floor. */
+#define DEAP_LSQ_STATIONARY_COS 1e-8
+int deap_lsq_at_roundoff(const double *A, const double *g, size_t p, size_t n, double cost,
+                         double ftol);
+
 /* Backend entry points. They are only called by src/lsq.c after the problem and options were
  * validated, jacobian kind resolved (analytic only when problem->jacobian != NULL), x copied,
  * and summary zeroed. Same contract as deap_lsq_backend.solve otherwise. */

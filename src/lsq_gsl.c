@@ -82,19 +82,20 @@ static int matrix_finite(const gsl_matrix *J) {
 }
 
 /* Nonzero when every column of J is orthogonal to f up to 1e-8 (or f vanishes). */
-static int stationary(const gsl_matrix *J, const gsl_vector *f) {
-  double fn = gsl_blas_dnrm2(f);
-  if (!(fn > 0)) return 1;
-  for (size_t j = 0; j < J->size2; j++) {
-    double dot = 0, cn = 0;
-    for (size_t i = 0; i < J->size1; i++) {
-      const double v = gsl_matrix_get(J, i, j);
-      dot += v * gsl_vector_get(f, i);
-      cn += v * v;
+/* J^T J and J^T f at the current point for deap_lsq_at_roundoff (p <= DEAP_LSQ_MAX_PARAMS). */
+static int at_roundoff(const gsl_matrix *J, const gsl_vector *f, double cost, double ftol) {
+  const size_t n = J->size1, p = J->size2;
+  double A[DEAP_LSQ_MAX_PARAMS * DEAP_LSQ_MAX_PARAMS] = {0}, g[DEAP_LSQ_MAX_PARAMS] = {0};
+  for (size_t i = 0; i < n; i++) {
+    const double *Ji = J->data + i * J->tda, fi = gsl_vector_get(f, i);
+    for (size_t a = 0; a < p; a++) {
+      g[a] += Ji[a] * fi;
+      for (size_t b = 0; b <= a; b++) A[a * p + b] += Ji[a] * Ji[b];
     }
-    if (cn > 0 && fabs(dot) > 1e-8 * sqrt(cn) * fn) return 0;
   }
-  return 1;
+  for (size_t a = 0; a < p; a++)
+    for (size_t b = 0; b < a; b++) A[b * p + a] = A[a * p + b];
+  return deap_lsq_at_roundoff(A, g, p, n, cost, ftol);
 }
 
 static int gsl_status_error(const gsl_context *ctx, int status, const char *stage,
@@ -172,7 +173,8 @@ int deap_lsq_gsl_solve(const deap_lsq_problem *pb, const deap_lsq_options *opt, 
        * the scale-free stationarity measure max_j |J_j . f| / (|J_j| |f|), the cosine between
        * the residual and each column of J: at a least-squares optimum it is roundoff. */
       /* (or the residual fell to roundoff of the data: 12 orders below the start) */
-      if (stationary(gsl_multifit_nlinear_jac(w), f) || half_squared_norm(f) <= 1e-24 * s->initial_cost) {
+      if (at_roundoff(gsl_multifit_nlinear_jac(w), f, half_squared_norm(f), opt->ftol) ||
+          half_squared_norm(f) <= 1e-24 * s->initial_cost) {
         s->converged = 1;
         why = "stationary to roundoff: no step lowers the cost (GSL_ENOPROG)";
       } else {

@@ -53,9 +53,6 @@
  * a Cholesky step then has a relative error around eps / rcond = 1e-4, still a contraction,
  * but the QR step is accurate to sqrt of that. */
 #define LM_RCOND_MIN 1e-12
-/* Stationarity at the roundoff floor: every column of J orthogonal to r to this cosine. Same
- * threshold as the gsl backend's ENOPROG classification. */
-#define LM_STATIONARY_COS 1e-8
 /* Rows per partial sum of J^T J: two-level summation bounds the rounding error growth by
  * (LM_BLOCK_ROWS + n / LM_BLOCK_ROWS) eps instead of n eps, for free. */
 #define LM_BLOCK_ROWS 256
@@ -455,9 +452,8 @@ int deap_lsq_lm_solve(const deap_lsq_problem *pb, const deap_lsq_options *opt, d
       }
     }
     if (stop) {
-      /* At an optimum this is the roundoff floor, elsewhere a stall: tell them apart by the
-       * cosine between r and the columns of J. */
-      if (gradient_cosine(&w, cost) <= LM_STATIONARY_COS) {
+      /* At an optimum this is the roundoff floor, elsewhere a stall (lsq_backend.h) */
+      if (deap_lsq_at_roundoff(w.A, w.g, p, n, cost, opt->ftol)) {
         s->converged = 1;
         why = "stationary to roundoff: no step lowers the cost";
       } else {

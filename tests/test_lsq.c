@@ -5,6 +5,7 @@
 #define _POSIX_C_SOURCE 200809L
 #include "testutil.h"
 #include "deapfit/lsq.h"
+#include "lsq_backend.h"
 
 #include <gsl/gsl_linalg.h>
 #include <gsl/gsl_matrix.h>
@@ -791,6 +792,35 @@ static void test_error_paths(void **state) {
     assert_int_equal(deap_lsq_backend_at(i)->solve(&bad, NULL, x, NULL, &err), DEAP_EINVAL);
 }
 
+/* The test behind "stationary to roundoff": a stop without progress counts as converged when
+ * every column is orthogonal to r (cosine 1e-8) or when the Gauss-Newton model promises less
+ * than max(ftol, eps sqrt(n)) of the cost; a real stall promises more. */
+static void test_at_roundoff_classification(void **state) {
+  (void)state;
+  const double cost = 0.5; /* |r| = 1 */
+  /* diagonal J^T J: the gain is 1/2 sum g_j^2 / A_jj = cost * sum cos_j^2 */
+  const double A[4] = {4.0, 0.0, 0.0, 1e-6};
+  const double g_tiny[2] = {2e-9, 0.0};                  /* cosine 1e-9 */
+  const double g_floor[2] = {0.0, 3e-8 * 1e-3};          /* cosine 3e-8, gain 9e-16 of the cost */
+  const double g_stall[2] = {2.0 * 1e-5, 0.0};           /* cosine 1e-5, gain 1e-10 of the cost */
+  assert_int_equal(deap_lsq_at_roundoff(A, g_tiny, 2, 100, cost, 1e-14), 1);
+  assert_int_equal(deap_lsq_at_roundoff(A, g_floor, 2, 100, cost, 1e-14), 1);
+  assert_int_equal(deap_lsq_at_roundoff(A, g_stall, 2, 100, cost, 1e-14), 0);
+  /* the floor grows with the rounding of the cost sum over n rows (eps sqrt(n)) and with ftol */
+  const double g_mid[2] = {2.0 * 2e-7, 0.0};             /* gain 4e-14 of the cost */
+  assert_int_equal(deap_lsq_at_roundoff(A, g_mid, 2, 100, cost, 1e-14), 0);
+  assert_int_equal(deap_lsq_at_roundoff(A, g_mid, 2, 1000000, cost, 1e-14), 1);
+  assert_int_equal(deap_lsq_at_roundoff(A, g_mid, 2, 100, cost, 1e-13), 1);
+  /* correlated columns: small cosines (2e-8 each) along the nearly singular direction can still
+   * promise a real decrease (the gain is 2 cos^2 / (1 - rho) = 8e-7 of the cost): a stall */
+  const double rho = 1.0 - 1e-9, c = 2e-8;
+  const double Ac[4] = {1.0, rho, rho, 1.0};
+  const double g_corr[2] = {c, -c};
+  assert_int_equal(deap_lsq_at_roundoff(Ac, g_corr, 2, 100, cost, 1e-14), 0);
+  /* r = 0 is always the floor */
+  assert_int_equal(deap_lsq_at_roundoff(A, g_stall, 2, 100, 0.0, 1e-14), 1);
+}
+
 static void test_table_and_limits(void **state) {
   (void)state;
   assert_string_equal(deap_lsq_backend_at(0)->name, "gsl");
@@ -945,6 +975,7 @@ int main(void) {
       cmocka_unit_test(test_lm_sum_of_exponentials),
       cmocka_unit_test(test_error_paths),
       cmocka_unit_test(test_table_and_limits),
+      cmocka_unit_test(test_at_roundoff_classification),
       cmocka_unit_test(test_ceres_is_silent),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
