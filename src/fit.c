@@ -89,6 +89,10 @@ typedef struct problem {
 static deap_lsq_options deap_lsq_default_options_for_fit(void) {
   deap_lsq_options o = deap_lsq_default_options();
   o.gtol = 0.0;
+  /* GSL's step from the normal equations: ~30% faster than its QR on the Prony fits (the QR
+   * of the n x p Jacobian dominates), the same optima on every test and on the real joint fit
+   * (BENCHMARKS.md); --linear-solver qr restores QR */
+  o.linear_solver = DEAP_LSQ_CHOLESKY;
   return o;
 }
 

@@ -32,10 +32,13 @@ static void fit_usage(FILE *out) {
           "                       per file for several\n"
           "  --backend gsl|ceres|lm  least-squares backend (default: lm, deapfit's normal-equations LM,\n"
           "                       for a purely hyperelastic fit; gsl with Prony terms)\n"
+          "  --linear-solver cholesky|qr  how the gsl backend solves each step: normal equations\n"
+          "                       (default, faster) or QR of the Jacobian (for ill-conditioned data)\n"
           "  --max-iterations N   (default 200)\n"
           "  --max-rows N         downsample each file to about N rows (default: 4000 with Prony\n"
           "                       terms, all rows otherwise; 0 = all rows)\n"
-          "  --starts N           starting points per Prony term count (default 3)\n"
+          "  --starts N           starting points per Prony term count (default 1: the variable-\n"
+          "                       projection start; more add spread log-tau grids)\n"
           "  --check-range L      also check Drucker stability up to stretch L\n"
           "  --tension-only       with Prony terms: cut the model's stress at 0 where it would be\n"
           "                       compressive (a slack specimen at the end of unloading)\n"
@@ -242,6 +245,16 @@ int cli_fit_main(int argc, char **argv, int main_job) {
       fo.backend = argv[++i];
       if (!deap_lsq_backend_find(fo.backend)) {
         fprintf(stderr, "deapfit: --backend expects gsl, ceres or lm, got '%s'\n", fo.backend);
+        rc = CLI_EUSAGE;
+        goto out;
+      }
+    } else if (!strcmp(a, "--linear-solver")) {
+      NEED_ARG();
+      ++i;
+      if (!strcmp(argv[i], "cholesky")) fo.lsq.linear_solver = DEAP_LSQ_CHOLESKY;
+      else if (!strcmp(argv[i], "qr")) fo.lsq.linear_solver = DEAP_LSQ_QR;
+      else {
+        fprintf(stderr, "deapfit: --linear-solver expects cholesky or qr, got '%s'\n", argv[i]);
         rc = CLI_EUSAGE;
         goto out;
       }
