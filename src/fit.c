@@ -21,6 +21,7 @@
 #include <gsl/gsl_eigen.h>
 #include <gsl/gsl_linalg.h>
 #include <gsl/gsl_multimin.h>
+#include <float.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -1046,12 +1047,20 @@ static int solve_free(problem *pb, const deap_fit_options *opt, double *u, deap_
   lo.compute_covariance = 0;
   int rc = deap_lsq_solve(opt->backend, &lp, &lo, x, sum, err);
   if (!rc && pb->linear) {
-    /* the compressed rows R C - z are a square system: at rounding level it is solved */
-    const double r0 = pb->res_scale * pb->lin->R[DEAP_YEOH_N][DEAP_YEOH_N];
-    if (!sum->converged && sum->iterations < lo.max_iterations && sum->final_cost <= 1e-26 * (double)pb->n_res) {
+    /* The compressed rows R C - z are a square system, so its cost at the solution is rounding,
+     * not the data's residual, and a backend's relative tests may not fire there (lm then stops
+     * with no step lowering the cost). It is solved when |R C - z| is at the rounding level of
+     * |z| (the backend's own converged verdict is kept). */
+    double zz = 0.0;
+    for (size_t k = 0; k < LINEAR_ROWS; k++) zz += pb->lin->R[k][DEAP_YEOH_N] * pb->lin->R[k][DEAP_YEOH_N];
+    zz *= pb->res_scale * pb->res_scale;
+    const double tol = 1e3 * DBL_EPSILON;
+    if (!sum->converged && sum->iterations < lo.max_iterations && 2.0 * sum->final_cost <= tol * tol * zz) {
       sum->converged = 1;
-      deap_strlcpy(sum->termination, "linear least-squares solution to rounding", sizeof sum->termination);
+      deap_strlcpy(sum->termination, "R C = z solved to rounding (the 3-row compressed problem)",
+                   sizeof sum->termination);
     }
+    const double r0 = pb->res_scale * pb->lin->R[DEAP_YEOH_N][DEAP_YEOH_N];
     sum->initial_cost += 0.5 * r0 * r0; /* the constant part, rho^2 / 2 */
     sum->final_cost += 0.5 * r0 * r0;
   } else if (!rc && !sum->converged && sum->iterations < lo.max_iterations &&

@@ -5,11 +5,13 @@
 #include <math.h>
 #include <string.h>
 
-void deap_rowqr_init(deap_rowqr *q, size_t cols) {
-  q->cols = cols < 2 ? 2 : cols > DEAP_ROWQR_MAX_COLS ? DEAP_ROWQR_MAX_COLS : cols;
+int deap_rowqr_init(deap_rowqr *q, size_t cols) {
+  if (cols < 2 || cols > DEAP_ROWQR_MAX_COLS) return DEAP_EINVAL;
+  q->cols = cols;
   q->fill = 0;
   q->rows = 0;
   memset(q->R, 0, sizeof q->R);
+  return DEAP_OK;
 }
 
 /* Two adjacent rows at a time in one 128-bit register (SSE2 on x86-64, NEON on arm64) through
@@ -112,18 +114,20 @@ void deap_rowqr_push(deap_rowqr *q, const double *row) {
   if (++q->fill == DEAP_ROWQR_CHUNK) deap_rowqr_flush(q);
 }
 
-void deap_rowqr_merge(deap_rowqr *q, deap_rowqr *other, double scale) {
+int deap_rowqr_merge(deap_rowqr *q, deap_rowqr *other, double scale) {
+  if (q->cols != other->cols) return DEAP_EINVAL;
   deap_rowqr_flush(q);
   deap_rowqr_flush(other);
-  const size_t nc = q->cols < other->cols ? q->cols : other->cols;
-  double row[DEAP_ROWQR_MAX_COLS] = {0};
+  const size_t nc = q->cols, folded = q->rows;
+  double row[DEAP_ROWQR_MAX_COLS];
   for (size_t k = 0; k < nc; k++) {
-    for (size_t j = 0; j < q->cols; j++) row[j] = j < nc ? scale * other->R[k][j] : 0.0;
+    for (size_t j = 0; j < nc; j++) row[j] = scale * other->R[k][j];
     deap_rowqr_push(q, row);
   }
   deap_rowqr_flush(q);
   /* the merged rows stand for the other factor's rows, not for nc new ones */
-  q->rows += other->rows - nc;
+  q->rows = folded + other->rows;
+  return DEAP_OK;
 }
 
 double deap_rowqr_ss(const deap_rowqr *q, const double *c) {

@@ -12,7 +12,9 @@
  * not square the condition number: the factor is as accurate as a Householder QR of A.
  *
  * Cost: 2 (p + 1)^2 flops per row and no allocation; the state is one struct the caller owns
- * (re-entrant, no globals). */
+ * (re-entrant, no globals). Accuracy: that of Householder QR; rho carries rounding of order
+ * 30 eps ||y|| after 1e6 rows, so for exact (noise-free) data the residual it reports sits at
+ * that floor rather than at the true minimum. */
 #ifndef DEAPFIT_ROWQR_H
 #define DEAPFIT_ROWQR_H
 
@@ -32,8 +34,9 @@ typedef struct deap_rowqr {
   double buf[DEAP_ROWQR_MAX_COLS][DEAP_ROWQR_CHUNK];
 } deap_rowqr;
 
-/* Empty factor for `cols` columns (2 <= cols <= DEAP_ROWQR_MAX_COLS). */
-void deap_rowqr_init(deap_rowqr *q, size_t cols);
+/* Empty factor for `cols` columns. Returns 0, or DEAP_EINVAL unless
+ * 2 <= cols <= DEAP_ROWQR_MAX_COLS. */
+int deap_rowqr_init(deap_rowqr *q, size_t cols);
 
 /* Fold the pending rows (buf[.][0..fill)) into R; fill becomes 0. */
 void deap_rowqr_flush(deap_rowqr *q);
@@ -42,8 +45,9 @@ void deap_rowqr_flush(deap_rowqr *q);
 void deap_rowqr_push(deap_rowqr *q, const double *row);
 
 /* Fold the `cols` rows of another factor, each times `scale`, into q (both flushed first):
- * the factor of the two row sets stacked, the second one scaled. */
-void deap_rowqr_merge(deap_rowqr *q, deap_rowqr *other, double scale);
+ * the factor of the two row sets stacked, the second one scaled. Returns 0, or DEAP_EINVAL
+ * when the two have different column counts. */
+int deap_rowqr_merge(deap_rowqr *q, deap_rowqr *other, double scale);
 
 /* ||A c - y||^2 = ||R c - z||^2 + rho^2 for a flushed factor (c has cols - 1 entries). */
 double deap_rowqr_ss(const deap_rowqr *q, const double *c);

@@ -119,7 +119,8 @@ static int validate(const deap_scene *s, const char *label, const key_names *k, 
   if (!(isfinite(s->stretch_act) && s->stretch_act >= 1.0))
     return bad(err, label, k->stretch, "stretch must be >= 1 (got %g)", s->stretch_act);
   if (s->prestretch * s->stretch_act > DEAP_SCENE_STRETCH_CAP)
-    return deap_fail(err, DEAP_ESCENE, label, 0, 0, k->stretch,
+    return deap_fail(err, DEAP_ESCENE, label, 0, 0,
+                     s->prestretch > DEAP_SCENE_STRETCH_CAP ? "prestretch" : k->stretch,
                      "lp * lact = %g exceeds %g (area stretch %g, 25 times the default rupture "
                      "limit of 36): no film survives that, and the cycle's solvers only grind there",
                      s->prestretch * s->stretch_act, DEAP_SCENE_STRETCH_CAP,
@@ -174,9 +175,11 @@ static int validate(const deap_scene *s, const char *label, const key_names *k, 
   if (!(isfinite(s->series_resistance_ohm) && s->series_resistance_ohm >= 0))
     return bad(err, label, "series_resistance_ohm", "series resistance must be >= 0 (got %g)",
                s->series_resistance_ohm);
-  if (!(isfinite(s->rupture_area_stretch) && s->rupture_area_stretch > 1))
-    return bad(err, label, "rupture_area_stretch", "rupture area stretch must be > 1 (got %g)",
-               s->rupture_area_stretch);
+  if (!(isfinite(s->rupture_area_stretch) && s->rupture_area_stretch > 1 &&
+        s->rupture_area_stretch <= DEAP_SCENE_STRETCH_CAP * DEAP_SCENE_STRETCH_CAP))
+    return bad(err, label, "rupture_area_stretch",
+               "rupture area stretch must be > 1 and at most 900 (the largest area stretch a "
+               "scene may reach; got %g)", s->rupture_area_stretch);
   if (s->actuation == DEAP_ACTUATION_ELECTRICAL) {
     if (s->boundary == DEAP_BOUNDARY_PRESCRIBED)
       return bad(err, label, "actuation",

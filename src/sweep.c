@@ -54,8 +54,10 @@ static const char *const cols_frequency[] = {
 
 #define NCOL(a) (sizeof(a) / sizeof(a)[0])
 
-/* First-limit code of a run: 0 none, 1 + limit id, or 1 + DEAP_N_LIMITS when the scene was
- * invalid at the start (breakdown at lmax). */
+/* First-limit code of a run: 0 none, 1 + limit id. A point whose scene is refused at the start
+ * is the field at lmax above breakdown (the other scene checks cannot fail here: the sweep
+ * ranges are checked, and the prestretch sweep reaches lp * lact = sqrt(rupture_area_stretch),
+ * at most the stretch cap); no equilibrium is pull-in. */
 static double limit_code(int rc, const deap_sim_result *r) {
   if (rc == DEAP_ESCENE) return 1 + DEAP_LIMIT_BREAKDOWN;
   if (rc == DEAP_EUNSTABLE) return 1 + DEAP_LIMIT_PULL_IN;

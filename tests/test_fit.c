@@ -331,22 +331,55 @@ static void test_statistics_equal_row_sums(void **state) {
   deap_record_free(r2);
 }
 
-/* A row cap (--max-rows) on a file with a time column subsamples it; noise-free data are still
- * recovered exactly from the rows kept. */
-static void test_row_cap_noise_free(void **state) {
+/* A row cap (--max-rows) on a file with a time column subsamples it. With noise, the rows kept
+ * matter: the fit must equal the QR solve of the same subsample (deap_fit_yeoh_linear takes the
+ * stored-rows path, with its own Householder QR), and differ from the fit of all rows. */
+static void test_row_cap_subsample_equals_qr(void **state) {
   (void)state;
-  deap_record *rec = synth(DEAP_MODE_PURE_SHEAR, 4.0, 2000, 0, 0);
+  deap_record *rec = synth(DEAP_MODE_PURE_SHEAR, 4.0, 2000, 0.01, 5);
   assert_non_null(rec->time);
   const deap_record *rs[1] = {rec};
   deap_fit_options fo = deap_fit_default_options();
   fo.max_rows_per_file = 100;
-  deap_params *p = malloc(sizeof *p);
+  deap_params *p = malloc(sizeof *p), *all = malloc(sizeof *all);
   deap_error err;
   assert_int_equal(deap_fit(rs, 1, &fo, p, &err), 0);
   assert_true(p->inputs[0].rows_used >= 50 && p->inputs[0].rows_used <= 200);
-  TU_ASSERT_REL(p->material.C10, TRUTH.C10, 1e-9, "capped C10");
-  TU_ASSERT_REL(p->material.C20, TRUTH.C20, 1e-9, "capped C20");
-  TU_ASSERT_REL(p->material.C30, TRUTH.C30, 1e-9, "capped C30");
+  double Cqr[3];
+  assert_int_equal(deap_fit_yeoh_linear(rs, 1, &fo, Cqr, &err), 0);
+  TU_ASSERT_REL(p->material.C10, Cqr[0], 1e-9, "capped C10 vs QR of the same rows");
+  TU_ASSERT_REL(p->material.C20, Cqr[1], 1e-9, "capped C20 vs QR of the same rows");
+  TU_ASSERT_REL(p->material.C30, Cqr[2], 1e-9, "capped C30 vs QR of the same rows");
+  fo.max_rows_per_file = 0;
+  assert_int_equal(deap_fit(rs, 1, &fo, all, &err), 0);
+  assert_int_equal(all->inputs[0].rows_used, rec->n);
+  assert_true(fabs(all->material.C10 / p->material.C10 - 1) > 1e-9); /* the subsample is used */
+  free(p);
+  free(all);
+  deap_record_free(rec);
+}
+
+/* A fit whose C10 comes out <= 0 says it is not a physical material (and the parameter file
+ * readers refuse it, tests/test_cli.c). Data: the Yeoh stress of C10 = -1 kPa, C20 = 5 kPa. */
+static void test_negative_c10_warned(void **state) {
+  (void)state;
+  enum { N = 200 };
+  double l[N], P[N];
+  const double C[3] = {-1000.0, 5000.0, 0.0};
+  for (int i = 0; i < N; i++) {
+    l[i] = 1.5 + 2.5 * i / (N - 1.0);
+    P[i] = deap_yeoh_stress(DEAP_MODE_UNIAXIAL, C, l[i], NULL, NULL);
+  }
+  deap_record *rec = NULL;
+  deap_error err;
+  assert_int_equal(deap_record_from_arrays("negative-c10", DEAP_TEST_TENSILE, DEAP_MODE_UNIAXIAL, N,
+                                           NULL, l, P, &rec, &err), 0);
+  const deap_record *rs[1] = {rec};
+  deap_fit_options fo = deap_fit_default_options();
+  deap_params *p = malloc(sizeof *p);
+  assert_int_equal(deap_fit(rs, 1, &fo, p, &err), 0);
+  TU_ASSERT_REL(p->material.C10, C[0], 1e-9, "C10");
+  assert_non_null(strstr(p->warnings, "not a physical material"));
   free(p);
   deap_record_free(rec);
 }
@@ -362,7 +395,8 @@ int main(void) {
       cmocka_unit_test(test_stability_scan),
       cmocka_unit_test(test_tension_only_recovers_slack_cycle),
       cmocka_unit_test(test_statistics_equal_row_sums),
-      cmocka_unit_test(test_row_cap_noise_free),
+      cmocka_unit_test(test_row_cap_subsample_equals_qr),
+      cmocka_unit_test(test_negative_c10_warned),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

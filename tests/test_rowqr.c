@@ -3,6 +3,7 @@
  * ill-conditioned system (where the normal equations lose about twice the digits). */
 #include "testutil.h"
 #include "rowqr.h"
+#include "deapfit/error.h"
 
 #include <gsl/gsl_blas.h>
 #include <gsl/gsl_linalg.h>
@@ -177,12 +178,56 @@ static void test_zero_columns(void **state) {
   TU_ASSERT_REL(q.R[3][3] * q.R[3][3], 600.0, 1e-12, "rho^2");
 }
 
+/* Other column counts (the generic kernel path): p = 1, 2, 5 and 7 regressors against GSL's
+ * QR; invalid counts and mismatched merges are refused. */
+static void test_other_widths_and_limits(void **state) {
+  (void)state;
+  const size_t widths[] = {1, 2, 5, 7}, n = 300;
+  uint64_t seed = 99;
+  for (size_t w = 0; w < sizeof widths / sizeof widths[0]; w++) {
+    const size_t p = widths[w];
+    double *A = malloc(n * p * sizeof *A), *y = malloc(n * sizeof *y);
+    for (size_t i = 0; i < n * p; i++) A[i] = unif(&seed);
+    for (size_t i = 0; i < n; i++) y[i] = unif(&seed) + 0.5;
+    deap_rowqr q;
+    assert_int_equal(deap_rowqr_init(&q, p + 1), 0);
+    fold(&q, A, y, n, p);
+    gsl_matrix *G = gsl_matrix_alloc(n, p);
+    gsl_vector *gy = gsl_vector_alloc(n), *tau = gsl_vector_alloc(p), *x = gsl_vector_alloc(p),
+               *res = gsl_vector_alloc(n);
+    for (size_t i = 0; i < n; i++) {
+      for (size_t j = 0; j < p; j++) gsl_matrix_set(G, i, j, A[i * p + j]);
+      gsl_vector_set(gy, i, y[i]);
+    }
+    assert_int_equal(gsl_linalg_QR_decomp(G, tau), 0);
+    assert_int_equal(gsl_linalg_QR_lssolve(G, tau, gy, x, res), 0);
+    double c[DEAP_ROWQR_MAX_COLS];
+    back_substitute(&q, c);
+    for (size_t j = 0; j < p; j++) TU_ASSERT_REL(c[j], gsl_vector_get(x, j), 1e-12, "solution, other width");
+    TU_ASSERT_REL(q.R[p][p], gsl_blas_dnrm2(res), 1e-12, "rho, other width");
+    gsl_matrix_free(G);
+    gsl_vector_free(gy);
+    gsl_vector_free(tau);
+    gsl_vector_free(x);
+    gsl_vector_free(res);
+    free(A);
+    free(y);
+  }
+  deap_rowqr a, b;
+  assert_int_equal(deap_rowqr_init(&a, 1), DEAP_EINVAL);
+  assert_int_equal(deap_rowqr_init(&a, DEAP_ROWQR_MAX_COLS + 1), DEAP_EINVAL);
+  assert_int_equal(deap_rowqr_init(&a, 4), 0);
+  assert_int_equal(deap_rowqr_init(&b, 3), 0);
+  assert_int_equal(deap_rowqr_merge(&a, &b, 1.0), DEAP_EINVAL);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_matches_gsl_qr),
       cmocka_unit_test(test_ill_conditioned_exact_solution),
       cmocka_unit_test(test_merge_scaled),
       cmocka_unit_test(test_zero_columns),
+      cmocka_unit_test(test_other_widths_and_limits),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

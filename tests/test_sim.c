@@ -409,6 +409,10 @@ static void test_bad_scenes(void **state) {
                      "stretch_act");
   expect_scene_error("{" OKG ", \"voltage_V\": 100, \"prestretch\": 3, \"stretch_max\": 91}",
                      DEAP_ESCENE, "stretch_max");
+  expect_scene_error("{" OKG ", \"voltage_V\": 100, \"prestretch\": 31}", DEAP_ESCENE, "prestretch");
+  /* a rupture limit beyond the cap would make every prestretch-sweep point unreachable */
+  expect_scene_error("{" OKG ", \"voltage_V\": 100, \"rupture_area_stretch\": 1600}", DEAP_ESCENE,
+                     "rupture_area_stretch");
   expect_scene_error("{" OKG ", \"voltage_V\": 100, \"prestretch\": 3, \"stretch_max\": 2}",
                      DEAP_ESCENE, "stretch_max");
   expect_scene_error("{" OKG ", \"voltage_V\": 100, \"prestretch\": 2, \"stretch_act\": 2, "

@@ -89,7 +89,7 @@ typedef struct deap_scene {
   double resistivity_ohm_m;       /* volume resistivity; if finite Rp(l) = rho_e H0/(L0^2 l^4);
                                      INFINITY (default) = use film_resistance_ohm */
   double series_resistance_ohm;   /* Re, ohm, default 0 */
-  double rupture_area_stretch;    /* limit on l^2, default 36 (paper section 3.2) */
+  double rupture_area_stretch;    /* limit on l^2, default 36 (paper section 3.2), at most 900 */
 } deap_scene;
 
 /* Options of the scene reader. */
