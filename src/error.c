@@ -4,6 +4,7 @@
 #include <stdarg.h>
 #include <stdio.h>
 #include <string.h>
+#include <threads.h>
 
 const char *deap_strerror(int code) {
   switch (code) {
@@ -70,4 +71,8 @@ char *deap_error_format(const deap_error *err, char *buf, unsigned long n) {
   return buf;
 }
 
-void deap_gsl_quiet(void) { gsl_set_error_handler_off(); }
+/* GSL's error handler is process-wide: switched off once (call_once, so that fits running on
+ * several threads do not race on it). */
+static once_flag gsl_quiet_once = ONCE_FLAG_INIT;
+static void gsl_quiet_now(void) { gsl_set_error_handler_off(); }
+void deap_gsl_quiet(void) { call_once(&gsl_quiet_once, gsl_quiet_now); }

@@ -12,6 +12,7 @@
  *      sigma0 = s u
  *    A parameter on a constraint shows as a vanishing derivative of the map; it is reported as
  *    "at bound" and not identifiable instead of being given a confident error bar. */
+#define _POSIX_C_SOURCE 200809L /* open_memstream, sysconf */
 #include "deapfit/fit.h"
 #include "internal.h"
 #include "prony.h"
@@ -27,6 +28,8 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <threads.h>
+#include <unistd.h>
 
 #define MAX_P DEAP_MAX_FIT_PARAMS
 /* Rows of the compressed linear problem the solver sees (R C - z), and columns of the factor of
@@ -110,6 +113,7 @@ deap_fit_options deap_fit_default_options(void) {
       .check_range_max = 0,
       .n_starts = 1,
       .tension_only = 0,
+      .threads = 0,
       .log = NULL,
       .progress = NULL,
       .progress_data = NULL,
@@ -1343,6 +1347,67 @@ static int finish(problem *pb, const deap_fit_options *opt, candidate *c, deap_p
   return DEAP_OK;
 }
 
+/* ---------- one term count of the auto search, possibly on a worker thread ---------- */
+
+/* Everything one candidate term count needs and gives back. A job touches only its own problem
+ * and output (the records are read-only), so jobs run on threads; its log goes to a memory
+ * stream that the caller prints in K order, so output does not depend on the thread count. */
+typedef struct k_job {
+  const deap_record *const *records;
+  size_t n_records;
+  const deap_fit_options *opt;
+  const double *Cstart;
+  int K;
+  int rc;           /* 0, or the build or fit failure */
+  int build_failed; /* the problem could not be built (K not possible) */
+  deap_error err;
+  candidate c;
+  size_t n_res, n_p;
+  char *log;        /* malloc'd text (opt->log set), or NULL */
+  size_t log_len;
+} k_job;
+
+static int run_k_job(void *arg) {
+  k_job *j = arg;
+  deap_fit_options o = *j->opt;
+  o.progress = NULL; /* the caller reports progress, from its own thread */
+  FILE *logf = o.log ? open_memstream(&j->log, &j->log_len) : NULL;
+  o.log = logf;
+  deap_error_clear(&j->err);
+  problem pb;
+  j->rc = build_problem(j->records, j->n_records, &o, j->K, 1, &pb, &j->err);
+  if (j->rc) {
+    j->build_failed = 1;
+  } else {
+    if (pb.use_C) elastic_start_and_scale(&pb, NULL);
+    for (size_t b = 0; b < pb.n_blocks; b++)
+      pb.sigma_scale[b] = pb.blocks[b].step && pb.blocks[b].y[0] != 0 ? fabs(pb.blocks[b].y[0]) : 1.0;
+    j->rc = fit_fixed_K(&pb, &o, j->Cstart, &j->c, &j->err);
+    j->n_res = pb.n_res;
+    j->n_p = pb.n_p;
+  }
+  problem_free(&pb);
+  if (logf) fclose(logf);
+  return 0;
+}
+
+/* Run jobs[0..n) on up to `threads` threads (the calling one included); 1 = in order here. */
+static void run_k_jobs(k_job *jobs, int n, int threads) {
+  thrd_t tid[DEAP_MAX_PRONY + 1];
+  int started[DEAP_MAX_PRONY + 1] = {0};
+  for (int i = 1; i < n && threads > 1; i++) started[i] = thrd_create(&tid[i], run_k_job, &jobs[i]) == thrd_success;
+  run_k_job(&jobs[0]);
+  for (int i = 1; i < n; i++) {
+    if (started[i]) thrd_join(tid[i], NULL);
+    else run_k_job(&jobs[i]); /* one thread, or a thread could not be started */
+  }
+}
+
+static int default_threads(void) {
+  const long n = sysconf(_SC_NPROCESSORS_ONLN);
+  return n < 1 ? 1 : n > DEAP_MAX_PRONY ? DEAP_MAX_PRONY : (int)n;
+}
+
 int deap_fit(const deap_record *const *records, size_t n_records, const deap_fit_options *opt_in,
              deap_params *out, deap_error *err) {
   deap_gsl_quiet();
@@ -1418,61 +1483,75 @@ int deap_fit(const deap_record *const *records, size_t n_records, const deap_fit
   int any = 0, rc_last = 0, worse = 0;
   size_t len = 0;
   out->prony_selection[0] = '\0';
-  for (int K = kmin; K <= kmax; K++) {
-    if (opt.progress && opt.progress("fitting Prony terms", (double)(K - kmin) / (kmax - kmin + 1),
+  /* Term counts are fitted `threads` at a time; results are taken in K order with the same
+   * stopping rule as one at a time, so the answer and the log do not depend on the thread count
+   * (a batch may fit a K the rule then never looks at). */
+  int threads = opt.threads > 0 ? opt.threads : default_threads();
+  if (threads > kmax - kmin + 1) threads = kmax - kmin + 1;
+  int done = 0;
+  for (int K0 = kmin; K0 <= kmax && !done; K0 += threads) {
+    if (opt.progress && opt.progress("fitting Prony terms", (double)(K0 - kmin) / (kmax - kmin + 1),
                                      opt.progress_data))
       return DEAP_FAIL(err, DEAP_EINVAL, "cancelled");
-    problem pb;
-    deap_error build_err;
-    int rc = build_problem(records, n_records, &opt, K, 1, &pb, &build_err);
-    if (rc) {
-      problem_free(&pb);
-      if (!any) {
-        if (err) *err = build_err;
-        return rc;
+    k_job jobs[DEAP_MAX_PRONY + 1];
+    const int nj = kmax - K0 + 1 < threads ? kmax - K0 + 1 : threads;
+    for (int i = 0; i < nj; i++)
+      jobs[i] = (k_job){.records = records, .n_records = n_records, .opt = &opt, .Cstart = Cstart,
+                        .K = K0 + i};
+    run_k_jobs(jobs, nj, threads);
+    for (int i = 0; i < nj; i++) {
+      k_job *j = &jobs[i];
+      const int K = j->K;
+      if (done) continue; /* fitted ahead, not needed */
+      if (j->log && opt.log) fwrite(j->log, 1, j->log_len, opt.log);
+      if (j->build_failed) {
+        if (!any) {
+          if (err) *err = j->err;
+          rc_last = j->rc;
+          done = 2;
+          continue;
+        }
+        /* more terms than the rows or the parameter table allow: the candidates end here */
+        if (len + 64 < sizeof out->prony_selection)
+          len += (size_t)snprintf(out->prony_selection + len, sizeof out->prony_selection - len,
+                                  ", K=%d not possible (%.120s)", K, j->err.message);
+        done = 1;
+        continue;
       }
-      /* more terms than the rows or the parameter table allow: the candidates end here */
-      if (len + 64 < sizeof out->prony_selection)
+      if (j->rc) {
+        rc_last = j->rc;
+        if (err) *err = j->err;
+        if (kmin == kmax) done = 2;
+        continue;
+      }
+      const candidate *c = &j->c;
+      const double score = criterion_score(opt.criterion, c->cost, j->n_res, j->n_p);
+      if (kmin != kmax && len + 64 < sizeof out->prony_selection)
         len += (size_t)snprintf(out->prony_selection + len, sizeof out->prony_selection - len,
-                                ", K=%d not possible (%.120s)", K, build_err.message);
-      break;
+                                "%sK=%d %s=%.6g", len ? ", " : "", K,
+                                opt.criterion == DEAP_CRIT_BIC ? "BIC" : "AICc", score);
+      if (opt.log)
+        fprintf(opt.log, "K=%d: cost %.9g, %s %.6g\n", K, c->cost,
+                opt.criterion == DEAP_CRIT_BIC ? "BIC" : "AICc", score);
+      if (score < best_score) {
+        best_score = score;
+        best = *c;
+        worse = 0;
+      } else {
+        worse++;
+      }
+      any = 1;
+      if (worse >= 2) {
+        /* two more terms in a row did not pay for themselves: larger K will not either */
+        if (len + 48 < sizeof out->prony_selection)
+          len += (size_t)snprintf(out->prony_selection + len, sizeof out->prony_selection - len,
+                                  ", stopped (K=%d and K=%d did not improve)", K - 1, K);
+        done = 1;
+      }
     }
-    if (pb.use_C) elastic_start_and_scale(&pb, NULL);
-    for (size_t b = 0; b < pb.n_blocks; b++)
-      pb.sigma_scale[b] = pb.blocks[b].step && pb.blocks[b].y[0] != 0 ? fabs(pb.blocks[b].y[0]) : 1.0;
-    candidate c;
-    rc = fit_fixed_K(&pb, &opt, Cstart, &c, err);
-    if (rc) {
-      rc_last = rc;
-      problem_free(&pb);
-      if (kmin == kmax) return rc;
-      continue;
-    }
-    const double score = criterion_score(opt.criterion, c.cost, pb.n_res, pb.n_p);
-    if (kmin != kmax && len + 64 < sizeof out->prony_selection)
-      len += (size_t)snprintf(out->prony_selection + len, sizeof out->prony_selection - len,
-                              "%sK=%d %s=%.6g", len ? ", " : "", K,
-                              opt.criterion == DEAP_CRIT_BIC ? "BIC" : "AICc", score);
-    if (opt.log)
-      fprintf(opt.log, "K=%d: cost %.9g, %s %.6g\n", K, c.cost,
-              opt.criterion == DEAP_CRIT_BIC ? "BIC" : "AICc", score);
-    if (score < best_score) {
-      best_score = score;
-      best = c;
-      worse = 0;
-    } else {
-      worse++;
-    }
-    any = 1;
-    problem_free(&pb);
-    if (worse >= 2) {
-      /* two more terms in a row did not pay for themselves: larger K will not either */
-      if (len + 48 < sizeof out->prony_selection)
-        len += (size_t)snprintf(out->prony_selection + len, sizeof out->prony_selection - len,
-                                ", stopped (K=%d and K=%d did not improve)", K - 1, K);
-      break;
-    }
+    for (int i = 0; i < nj; i++) free(jobs[i].log);
   }
+  if (done == 2) return rc_last;
   if (!any) return rc_last ? rc_last : DEAP_ESOLVER;
   char sel[sizeof out->prony_selection];
   memcpy(sel, out->prony_selection, sizeof sel);

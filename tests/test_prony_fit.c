@@ -648,6 +648,48 @@ static void test_auto_terms_picks_two(void **state) {
   if (hits[1] < 9) fail_msg("BIC picked 2 terms in %d of 10 seeds", hits[1]);
 }
 
+/* The auto search fits several term counts at once on threads; the parameters, the selection
+ * text and the log must be the same for 1, 2 and 7 threads (results are taken in K order). */
+static void test_auto_terms_thread_count_invariant(void **state) {
+  (void)state;
+  const double g[2] = {0.3, 0.35}, tau[2] = {2.0, 40.0};
+  const deap_material m = material_with(2, g, tau);
+  deap_synth_options so = relaxation_protocol(1.0, 300.0, 800, 0.002, 3, 0);
+  deap_record *rec = synth_or_fail(&m, &so);
+  const deap_record *rs[1] = {rec};
+  const int threads[3] = {1, 2, 7};
+  deap_params *p[3];
+  char *logs[3];
+  size_t log_len[3];
+  for (int t = 0; t < 3; t++) {
+    deap_fit_options fo = deap_fit_default_options();
+    fo.prony_terms = DEAP_PRONY_AUTO;
+    fo.threads = threads[t];
+    fo.log = open_memstream(&logs[t], &log_len[t]);
+    assert_non_null(fo.log);
+    p[t] = params_new();
+    deap_error err;
+    const int rc = deap_fit(rs, 1, &fo, p[t], &err);
+    fclose(fo.log);
+    if (rc) fail_msg("threads %d: %s", threads[t], err.message);
+  }
+  for (int t = 1; t < 3; t++) {
+    assert_int_equal(p[t]->material.n_prony, p[0]->material.n_prony);
+    assert_memory_equal(&p[t]->material, &p[0]->material, sizeof p[0]->material);
+    assert_memory_equal(p[t]->covariance, p[0]->covariance, sizeof p[0]->covariance);
+    assert_string_equal(p[t]->prony_selection, p[0]->prony_selection);
+    assert_int_equal(p[t]->iterations, p[0]->iterations);
+    assert_int_equal(log_len[t], log_len[0]);
+    assert_memory_equal(logs[t], logs[0], log_len[0]);
+  }
+  assert_non_null(strstr(logs[0], "K=1:"));
+  for (int t = 0; t < 3; t++) {
+    free(p[t]);
+    free(logs[t]);
+  }
+  deap_record_free(rec);
+}
+
 /* =============================================================================================
  * 4. Joint viscoelastic recovery: tensile (constant rate) + relaxation (ramp + hold) + cyclic
  *    records of a known 3-term material, taus inside the window the records resolve. */
@@ -939,6 +981,7 @@ int main(void) {
       cmocka_unit_test(test_hard_g_inf_zero),
       cmocka_unit_test(test_hard_one_percent_noise),
       cmocka_unit_test(test_auto_terms_picks_two),
+      cmocka_unit_test(test_auto_terms_thread_count_invariant),
       cmocka_unit_test(test_joint_noise_free_recovery),
       cmocka_unit_test(test_joint_interval_coverage),
       cmocka_unit_test(test_zero_residual_fits_converge),

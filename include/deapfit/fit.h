@@ -52,6 +52,8 @@ typedef struct deap_fit_options {
   int tension_only;          /* nonzero: with Prony terms, the model's stress of records with a
                                 stretch history is cut at 0 where it would be compressive (the
                                 specimen is slack at the end of unloading); default 0 */
+  int threads;               /* auto term search: term counts fitted at once on threads, 0 = one
+                                per online CPU (default); results identical for any count */
   FILE *log;                 /* diagnostics (candidate scores, starts), NULL = silent */
   deap_progress_fn progress; /* NULL = none */
   void *progress_data;

@@ -35,6 +35,8 @@ static void fit_usage(FILE *out) {
           "  --linear-solver cholesky|qr  how the gsl backend solves each step: normal equations\n"
           "                       (default, faster) or QR of the Jacobian (for ill-conditioned data)\n"
           "  --max-iterations N   (default 200)\n"
+          "  --threads N          auto term search: term counts fitted at once (default: one per\n"
+          "                       CPU; the result does not depend on it)\n"
           "  --max-rows N         downsample each file to about N rows (default: 4000 with Prony\n"
           "                       terms, all rows otherwise; 0 = all rows)\n"
           "  --starts N           starting points per Prony term count (default 1: the variable-\n"
@@ -258,6 +260,10 @@ int cli_fit_main(int argc, char **argv, int main_job) {
         rc = CLI_EUSAGE;
         goto out;
       }
+    } else if (!strcmp(a, "--threads")) {
+      NEED_ARG();
+      if (cli_parse_count(a, argv[++i], 1, &z)) { rc = CLI_EUSAGE; goto out; }
+      fo.threads = z > 64 ? 64 : (int)z;
     } else if (!strcmp(a, "--max-iterations")) {
       NEED_ARG();
       if (cli_parse_count(a, argv[++i], 1, &z)) { rc = CLI_EUSAGE; goto out; }
