@@ -70,6 +70,15 @@ int deap_mode_parse(const char *name, deap_mode *mode) {
   return DEAP_EINVAL;
 }
 
+/* A loop over rows written once per mode (LOOP(MODE) with a constant MODE), so that the
+ * kinematics inline into each copy: for the per-row passes of a fit. */
+#define PER_MODE(LOOP)                                                                          \
+  switch (mode) {                                                                              \
+  case DEAP_MODE_UNIAXIAL: LOOP(DEAP_MODE_UNIAXIAL) break;                                      \
+  case DEAP_MODE_EQUIBIAXIAL: LOOP(DEAP_MODE_EQUIBIAXIAL) break;                                \
+  default: LOOP(DEAP_MODE_PURE_SHEAR) break;                                                    \
+  }
+
 /* Stress and derivatives of a valid mode (inlined with a constant mode where that pays). */
 static DEAP_ALWAYS_INLINE double yeoh_eval(deap_mode mode, const double C[DEAP_YEOH_N], double stretch,
                                            double dC[DEAP_YEOH_N], double *dl) {
@@ -97,7 +106,6 @@ double deap_yeoh_stress(deap_mode mode, const double C[DEAP_YEOH_N], double stre
 int deap_yeoh_basis(deap_mode mode, const double *restrict stretch, size_t n,
                     double *restrict b0, double *restrict b1, double *restrict b2) {
   if (!deap_mode_get(mode) || (n > 0 && (!stretch || !b0 || !b1 || !b2))) return DEAP_EINVAL;
-  /* one loop per mode, so the kinematics inline into it (the fit's one pass over the rows) */
 #define BASIS_LOOP(MODE)                                                                        \
   for (size_t i = 0; i < n; i++) {                                                             \
     const kin k = kinematics(MODE, stretch[i]);                                                \
@@ -105,11 +113,7 @@ int deap_yeoh_basis(deap_mode mode, const double *restrict stretch, size_t n,
     b1[i] = 2.0 * k.f * k.x;                                                                   \
     b2[i] = 3.0 * k.f * k.x * k.x;                                                             \
   }
-  switch (mode) {
-  case DEAP_MODE_UNIAXIAL: BASIS_LOOP(DEAP_MODE_UNIAXIAL) break;
-  case DEAP_MODE_EQUIBIAXIAL: BASIS_LOOP(DEAP_MODE_EQUIBIAXIAL) break;
-  default: BASIS_LOOP(DEAP_MODE_PURE_SHEAR) break;
-  }
+  PER_MODE(BASIS_LOOP);
 #undef BASIS_LOOP
   return DEAP_OK;
 }
@@ -119,29 +123,25 @@ double deap_yeoh_energy(const double C[DEAP_YEOH_N], double I1) {
   return x * (C[0] + x * (C[1] + x * C[2]));
 }
 
-double deap_drucker_tangent(deap_mode mode, const double C[DEAP_YEOH_N], double stretch) {
-  /* Kirchhoff stress in the loading direction tau = l * P (J = 1); tangent d tau / d ln l
-   * = l * (P + l dP/dl). */
-  if (!deap_mode_get(mode)) return NAN;
+/* Kirchhoff stress in the loading direction tau = l * P (J = 1); tangent d tau / d ln l
+ * = l * (P + l dP/dl). */
+static DEAP_ALWAYS_INLINE double drucker_at(deap_mode mode, const double C[DEAP_YEOH_N], double l) {
   double dPdl;
-  const double P = yeoh_eval(mode, C, stretch, NULL, &dPdl);
-  return stretch * (P + stretch * dPdl);
+  const double P = yeoh_eval(mode, C, l, NULL, &dPdl);
+  return l * (P + l * dPdl);
+}
+
+double deap_drucker_tangent(deap_mode mode, const double C[DEAP_YEOH_N], double stretch) {
+  if (!deap_mode_get(mode)) return NAN;
+  return drucker_at(mode, C, stretch);
 }
 
 int deap_drucker_tangents(deap_mode mode, const double C[DEAP_YEOH_N], const double *stretch,
                           size_t n, double *out) {
   if (!deap_mode_get(mode) || (n > 0 && (!stretch || !out))) return DEAP_EINVAL;
-#define TANGENT_LOOP(MODE)                                                                      \
-  for (size_t i = 0; i < n; i++) {                                                             \
-    double dPdl;                                                                               \
-    const double l = stretch[i], P = yeoh_eval(MODE, C, l, NULL, &dPdl);                       \
-    out[i] = l * (P + l * dPdl);                                                               \
-  }
-  switch (mode) {
-  case DEAP_MODE_UNIAXIAL: TANGENT_LOOP(DEAP_MODE_UNIAXIAL) break;
-  case DEAP_MODE_EQUIBIAXIAL: TANGENT_LOOP(DEAP_MODE_EQUIBIAXIAL) break;
-  default: TANGENT_LOOP(DEAP_MODE_PURE_SHEAR) break;
-  }
+#define TANGENT_LOOP(MODE) \
+  for (size_t i = 0; i < n; i++) out[i] = drucker_at(MODE, C, stretch[i]);
+  PER_MODE(TANGENT_LOOP);
 #undef TANGENT_LOOP
   return DEAP_OK;
 }

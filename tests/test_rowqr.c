@@ -41,6 +41,28 @@ static void fold(deap_rowqr *q, const double *A, const double *y, size_t n, size
   deap_rowqr_flush(q);
 }
 
+/* The oracle: GSL's Householder QR least squares of the whole n x p matrix (row-major A);
+ * the solution into c, the residual norm returned. */
+static double gsl_lstsq(const double *A, const double *y, size_t n, size_t p, double *c) {
+  gsl_matrix *G = gsl_matrix_alloc(n, p);
+  gsl_vector *gy = gsl_vector_alloc(n), *tau = gsl_vector_alloc(p), *x = gsl_vector_alloc(p),
+             *res = gsl_vector_alloc(n);
+  for (size_t i = 0; i < n; i++) {
+    for (size_t j = 0; j < p; j++) gsl_matrix_set(G, i, j, A[i * p + j]);
+    gsl_vector_set(gy, i, y[i]);
+  }
+  assert_int_equal(gsl_linalg_QR_decomp(G, tau), 0);
+  assert_int_equal(gsl_linalg_QR_lssolve(G, tau, gy, x, res), 0);
+  for (size_t j = 0; j < p; j++) c[j] = gsl_vector_get(x, j);
+  const double rn = gsl_blas_dnrm2(res);
+  gsl_matrix_free(G);
+  gsl_vector_free(gy);
+  gsl_vector_free(tau);
+  gsl_vector_free(x);
+  gsl_vector_free(res);
+  return rn;
+}
+
 /* Every row count around the chunk size: R^T R = A^T A, the solution and the residual norm
  * equal GSL's QR least squares. */
 static void test_matches_gsl_qr(void **state) {
@@ -66,19 +88,11 @@ static void test_matches_gsl_qr(void **state) {
         assert_true(fabs(from_r - direct) <= 1e-12 * (double)n + 1e-13 * fabs(direct));
       }
     if (n > p) {
-      gsl_matrix *G = gsl_matrix_alloc(n, p);
-      gsl_vector *gy = gsl_vector_alloc(n), *tau = gsl_vector_alloc(p), *x = gsl_vector_alloc(p),
-                 *res = gsl_vector_alloc(n);
-      for (size_t i = 0; i < n; i++) {
-        for (size_t j = 0; j < p; j++) gsl_matrix_set(G, i, j, A[i * p + j]);
-        gsl_vector_set(gy, i, y[i]);
-      }
-      assert_int_equal(gsl_linalg_QR_decomp(G, tau), 0);
-      assert_int_equal(gsl_linalg_QR_lssolve(G, tau, gy, x, res), 0);
-      double c[3];
+      double c[3], cg[3];
+      const double rn = gsl_lstsq(A, y, n, p, cg);
       back_substitute(&q, c);
-      for (size_t j = 0; j < p; j++) TU_ASSERT_REL(c[j], gsl_vector_get(x, j), 1e-12, "solution vs GSL QR");
-      TU_ASSERT_REL(q.R[p][p], gsl_blas_dnrm2(res), 1e-12, "rho vs GSL residual norm");
+      for (size_t j = 0; j < p; j++) TU_ASSERT_REL(c[j], cg[j], 1e-12, "solution vs GSL QR");
+      TU_ASSERT_REL(q.R[p][p], rn, 1e-12, "rho vs GSL residual norm");
       /* ss(c) equals the direct sum of squares at the solution and elsewhere */
       const double c2[3] = {c[0] + 0.1, c[1] - 0.2, c[2] + 0.3};
       const double *cs[2] = {c, c2};
@@ -91,11 +105,6 @@ static void test_matches_gsl_qr(void **state) {
         }
         TU_ASSERT_REL(deap_rowqr_ss(&q, cs[t]), direct, 1e-12, "ss vs direct sum");
       }
-      gsl_matrix_free(G);
-      gsl_vector_free(gy);
-      gsl_vector_free(tau);
-      gsl_vector_free(x);
-      gsl_vector_free(res);
     }
     free(A);
     free(y);
@@ -192,24 +201,11 @@ static void test_other_widths_and_limits(void **state) {
     deap_rowqr q;
     assert_int_equal(deap_rowqr_init(&q, p + 1), 0);
     fold(&q, A, y, n, p);
-    gsl_matrix *G = gsl_matrix_alloc(n, p);
-    gsl_vector *gy = gsl_vector_alloc(n), *tau = gsl_vector_alloc(p), *x = gsl_vector_alloc(p),
-               *res = gsl_vector_alloc(n);
-    for (size_t i = 0; i < n; i++) {
-      for (size_t j = 0; j < p; j++) gsl_matrix_set(G, i, j, A[i * p + j]);
-      gsl_vector_set(gy, i, y[i]);
-    }
-    assert_int_equal(gsl_linalg_QR_decomp(G, tau), 0);
-    assert_int_equal(gsl_linalg_QR_lssolve(G, tau, gy, x, res), 0);
-    double c[DEAP_ROWQR_MAX_COLS];
+    double c[DEAP_ROWQR_MAX_COLS], cg[DEAP_ROWQR_MAX_COLS];
+    const double rn = gsl_lstsq(A, y, n, p, cg);
     back_substitute(&q, c);
-    for (size_t j = 0; j < p; j++) TU_ASSERT_REL(c[j], gsl_vector_get(x, j), 1e-12, "solution, other width");
-    TU_ASSERT_REL(q.R[p][p], gsl_blas_dnrm2(res), 1e-12, "rho, other width");
-    gsl_matrix_free(G);
-    gsl_vector_free(gy);
-    gsl_vector_free(tau);
-    gsl_vector_free(x);
-    gsl_vector_free(res);
+    for (size_t j = 0; j < p; j++) TU_ASSERT_REL(c[j], cg[j], 1e-12, "solution, other width");
+    TU_ASSERT_REL(q.R[p][p], rn, 1e-12, "rho, other width");
     free(A);
     free(y);
   }
