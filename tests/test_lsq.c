@@ -97,14 +97,29 @@ static void qr_oracle(const double *A, const double *y, size_t n, size_t p, doub
   gsl_vector_free(res);
 }
 
+/* The linear test problem with its QR answer, ready for a backend (used in place: pb points
+ * into the struct). */
+typedef struct linear_fixture {
+  double A[LIN_N * LIN_P], y[LIN_N], x_ref[LIN_P];
+  linear_data d;
+  deap_lsq_problem pb;
+} linear_fixture;
+
+static void linear_fixture_init(linear_fixture *f) {
+  make_linear(f->A, f->y);
+  qr_oracle(f->A, f->y, LIN_N, LIN_P, f->x_ref);
+  f->d = (linear_data){LIN_N, LIN_P, f->A, f->y};
+  f->pb = (deap_lsq_problem){.n_residuals = LIN_N, .n_params = LIN_P, .residual = linear_residual,
+                             .jacobian = linear_jacobian, .user_data = &f->d};
+}
+
 static void test_linear_matches_qr(void **state) {
   (void)state;
-  double A[LIN_N * LIN_P], y[LIN_N], x_ref[LIN_P];
-  make_linear(A, y);
-  qr_oracle(A, y, LIN_N, LIN_P, x_ref);
-  linear_data d = {LIN_N, LIN_P, A, y};
-  deap_lsq_problem pb = {.n_residuals = LIN_N, .n_params = LIN_P, .residual = linear_residual,
-                         .jacobian = linear_jacobian, .user_data = &d};
+  linear_fixture fx;
+  linear_fixture_init(&fx);
+  const double *x_ref = fx.x_ref;
+  linear_data d = fx.d;
+  deap_lsq_problem pb = fx.pb; /* its user_data is &fx.d */
   double r[LIN_N];
   linear_residual(x_ref, r, &d);
   double cost_ref = 0;
@@ -130,12 +145,10 @@ static void test_linear_matches_qr(void **state) {
  * solve is only accurate to cond(J)^2 eps, but the iteration refines it. */
 static void test_linear_cholesky(void **state) {
   (void)state;
-  double A[LIN_N * LIN_P], y[LIN_N], x_ref[LIN_P];
-  make_linear(A, y);
-  qr_oracle(A, y, LIN_N, LIN_P, x_ref);
-  linear_data d = {LIN_N, LIN_P, A, y};
-  deap_lsq_problem pb = {.n_residuals = LIN_N, .n_params = LIN_P, .residual = linear_residual,
-                         .jacobian = linear_jacobian, .user_data = &d};
+  linear_fixture fx;
+  linear_fixture_init(&fx);
+  const double *x_ref = fx.x_ref;
+  deap_lsq_problem pb = fx.pb; /* its user_data is &fx.d */
   for (size_t k = 0; k < N_VARIANTS; k++) {
     double x[LIN_P] = {0, 0, 0, 0};
     deap_lsq_options opt = variant_options(&variants[k]);
@@ -561,12 +574,10 @@ static void test_nan_trial_step_rejected(void **state) {
  * quadratic model is exact), tall or not. */
 static void test_lm_linear_few_jacobians(void **state) {
   (void)state;
-  double A[LIN_N * LIN_P], y[LIN_N], x_ref[LIN_P];
-  make_linear(A, y);
-  qr_oracle(A, y, LIN_N, LIN_P, x_ref);
-  linear_data d = {LIN_N, LIN_P, A, y};
-  deap_lsq_problem pb = {.n_residuals = LIN_N, .n_params = LIN_P, .residual = linear_residual,
-                         .jacobian = linear_jacobian, .user_data = &d};
+  linear_fixture fx;
+  linear_fixture_init(&fx);
+  const double *x_ref = fx.x_ref;
+  deap_lsq_problem pb = fx.pb; /* its user_data is &fx.d */
   double x[LIN_P] = {0, 0, 0, 0};
   deap_lsq_summary s;
   solve_ok(&variants[N_VARIANTS - 1], &pb, deap_lsq_default_options(), x, &s);

@@ -542,18 +542,24 @@ static void run_hard_case(const hard_case *hc) {
   deap_record_free(rec);
 }
 
+/* A 2-term truth fitted with 2 terms in four variants: ramp + hold or ideal step, noise-free or
+ * 0.2% noise (1 s ramp, 800 rows). */
+static void run_hard_grid(const char *label, const deap_material *m, double hold_time) {
+  for (int omit = 0; omit < 2; omit++)
+    for (int noisy = 0; noisy < 2; noisy++) {
+      char name[96];
+      snprintf(name, sizeof name, "%s, %s, %s", label, omit ? "step" : "ramp+hold", noisy ? "0.2% noise" : "noise-free");
+      hard_case hc = {.name = name, .truth = *m, .K = 2, .omit_stretch = omit, .ramp_time = 1.0,
+                      .hold_time = hold_time, .n_points = 800, .noise = noisy ? 0.002 : 0, .rel = 1e-3};
+      run_hard_case(&hc);
+    }
+}
+
 static void test_hard_close_time_constants(void **state) {
   (void)state;
   const double g[2] = {0.3, 0.3}, tau[2] = {10.0, 20.0};
   const deap_material m = material_with(2, g, tau);
-  for (int omit = 0; omit < 2; omit++)
-    for (int noisy = 0; noisy < 2; noisy++) {
-      char name[96];
-      snprintf(name, sizeof name, "close taus 10/20 s, %s, %s", omit ? "step" : "ramp+hold", noisy ? "0.2% noise" : "noise-free");
-      hard_case hc = {.name = name, .truth = m, .K = 2, .omit_stretch = omit, .ramp_time = 1.0,
-                      .hold_time = 200.0, .n_points = 800, .noise = noisy ? 0.002 : 0, .rel = 1e-3};
-      run_hard_case(&hc);
-    }
+  run_hard_grid("close taus 10/20 s", &m, 200.0);
 }
 
 static void test_hard_one_term_fitted_with_three(void **state) {
@@ -589,14 +595,7 @@ static void test_hard_g_inf_zero(void **state) {
   (void)state;
   const double g[2] = {0.45, 0.55}, tau[2] = {3.0, 30.0};
   const deap_material m = material_with(2, g, tau);
-  for (int omit = 0; omit < 2; omit++)
-    for (int noisy = 0; noisy < 2; noisy++) {
-      char name[96];
-      snprintf(name, sizeof name, "g_inf = 0, %s, %s", omit ? "step" : "ramp+hold", noisy ? "0.2% noise" : "noise-free");
-      hard_case hc = {.name = name, .truth = m, .K = 2, .omit_stretch = omit, .ramp_time = 1.0,
-                      .hold_time = 300.0, .n_points = 800, .noise = noisy ? 0.002 : 0, .rel = 1e-3};
-      run_hard_case(&hc);
-    }
+  run_hard_grid("g_inf = 0", &m, 300.0);
 }
 
 static void test_hard_one_percent_noise(void **state) {
