@@ -62,6 +62,13 @@ int deap_drucker_tangents(deap_mode mode, const double C[DEAP_YEOH_N], const dou
 
 #define DEAP_MAX_PRONY 8
 
+/* Which stress the Prony series relaxes (model.md section 2). */
+typedef enum deap_formulation {
+  DEAP_FORM_QLV_NOMINAL = 0, /* QLV on the nominal stress (default; deapfit's fits so far) */
+  DEAP_FORM_QLV_CAUCHY = 1   /* QLV on the Cauchy stress: the FE codes' finite-strain Prony
+                                model (Abaqus) in homogeneous coaxial tests */
+} deap_formulation;
+
 /* A material: instantaneous Yeoh constants and a normalised Prony relaxation function
  * G(t) = g_inf + sum_k g_k exp(-t / tau_k), g_inf = 1 - sum_k g_k. */
 typedef struct deap_material {
@@ -69,6 +76,7 @@ typedef struct deap_material {
   int n_prony;                 /* 0 .. DEAP_MAX_PRONY; 0 = purely hyperelastic */
   double g[DEAP_MAX_PRONY];    /* -, each >= 0, sum <= 1 */
   double tau[DEAP_MAX_PRONY];  /* s, > 0 */
+  deap_formulation formulation; /* what the Prony series relaxes; zero = nominal (default) */
 } deap_material;
 
 /* g_inf = 1 - sum g_k. */
