@@ -20,6 +20,8 @@ const char *deap_strerror(int code) {
   case DEAP_ESOLVER: return "solver failure";
   case DEAP_ESCENE: return "invalid scene";
   case DEAP_EUNSTABLE: return "physical instability or limit crossed";
+  case DEAP_ECANCELED: return "cancelled by the caller";
+  case DEAP_ESTOPPED: return "simulation stopped by the caller";
   default: return "unknown error";
   }
 }

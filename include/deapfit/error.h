@@ -19,7 +19,9 @@ enum deap_status {
   DEAP_ENOCONV = 8,   /* an iterative solver did not converge */
   DEAP_ESOLVER = 9,   /* a solver backend failed (exception, singular system, NaN) */
   DEAP_ESCENE = 10,   /* invalid scene description */
-  DEAP_EUNSTABLE = 11 /* a physical instability or limit made the requested result undefined */
+  DEAP_EUNSTABLE = 11, /* a physical instability or limit made the requested result undefined */
+  DEAP_ECANCELED = 12,  /* the caller's progress callback asked to stop a fit */
+  DEAP_ESTOPPED = 13    /* the caller's trajectory callback stopped a simulation */
 };
 
 /* Short constant text for a status code; never NULL. */
