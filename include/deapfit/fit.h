@@ -34,6 +34,13 @@ typedef int (*deap_progress_fn)(const char *stage, double fraction, void *user_d
 
 #define DEAP_PRONY_AUTO (-1)
 
+/* max_rows_per_file: the default row cap, resolved by deap_fit to DEAP_MAX_ROWS_PRONY rows per
+ * file when Prony terms are fitted (each evaluation simulates the QLV history of every row) and
+ * every row for a purely hyperelastic fit (no Prony terms asked for, or auto without a
+ * relaxation record), whose rows cost only a streaming QR. */
+#define DEAP_MAX_ROWS_AUTO ((size_t)-1)
+#define DEAP_MAX_ROWS_PRONY 4000
+
 /* Fit options. Start from deap_fit_default_options(). */
 typedef struct deap_fit_options {
   const char *backend;       /* "gsl", "ceres", "lm"; NULL (default) = "lm" for a purely
@@ -45,7 +52,8 @@ typedef struct deap_fit_options {
                                 records are given, else none; 0 = none; N = fixed. Default auto */
   int prony_terms_max;       /* auto upper limit, default 6 */
   deap_criterion criterion;  /* default AICc */
-  size_t max_rows_per_file;  /* 0 = all; else downsample each record to about this many rows */
+  size_t max_rows_per_file;  /* 0 = all; else downsample each record to about this many rows;
+                                default DEAP_MAX_ROWS_AUTO */
   double check_range_max;    /* > 1: also check Drucker stability on [1, this] */
   int n_starts;              /* Prony fits: starting points per term count, default 1 (the
                                 variable-projection start); more add shifted grid starts */

@@ -157,252 +157,321 @@ static int progress_stderr(const char *stage, double fraction, void *user) {
   return 0;
 }
 
-int cli_fit_main(int argc, char **argv, int main_job) {
-  deap_fit_options fo = deap_fit_default_options();
-  deap_read_options ro = deap_read_default_options();
-  const char *output = NULL, *scene = NULL;
-  int force = 0, json = 0, verbose = 0, no_simulate = 0, max_rows_set = 0;
-  file_arg *files = calloc((size_t)argc + 1, sizeof *files);
-  size_t n_files = 0;
-  int have_mode = 0;
-  deap_mode cur_mode = DEAP_MODE_UNIAXIAL, first_mode = DEAP_MODE_UNIAXIAL;
-  int positional = 0;
-  int rc = CLI_OK;
-  if (!files) return CLI_EUSAGE;
+/* The command line of `fit` and the main job. */
+typedef struct fit_args {
+  deap_fit_options fo;
+  deap_read_options ro;
+  const char *output, *scene;
+  int force, json, verbose, no_simulate, main_job;
+  file_arg *files;
+  size_t n_files;
+  int have_mode, positional;
+  deap_mode cur_mode, first_mode;
+} fit_args;
+
+/* What an option parser made of argv[*i]. */
+typedef enum arg_result {
+  ARG_NOT_MINE = 0, /* not an option of this group */
+  ARG_TAKEN,        /* parsed (with its value, *i advanced past it) */
+  ARG_HELP,         /* --help printed: stop, exit 0 */
+  ARG_BAD           /* a message was printed: exit 2 */
+} arg_result;
+
 #define NEED_ARG()                                                                      \
   do {                                                                                  \
-    if (i + 1 >= argc) {                                                                \
+    if (*i + 1 >= argc) {                                                               \
       fprintf(stderr, "deapfit: %s needs a value (see deapfit help fit)\n", a);         \
-      rc = CLI_EUSAGE;                                                                  \
-      goto out;                                                                         \
+      return ARG_BAD;                                                                   \
     }                                                                                   \
   } while (0)
+
+/* Input files and how they are read. */
+static arg_result parse_input_arg(fit_args *c, int argc, char **argv, int *i) {
+  const char *a = argv[*i];
+  double d;
+  if (!strcmp(a, "--tensile") || !strcmp(a, "--relax")) {
+    NEED_ARG();
+    c->files[c->n_files++] = (file_arg){.path = argv[++*i],
+                                        .kind = a[2] == 't' ? DEAP_TEST_TENSILE : DEAP_TEST_RELAXATION,
+                                        .mode_set = c->have_mode, .mode = c->cur_mode};
+  } else if (!strcmp(a, "--mode")) {
+    NEED_ARG();
+    if (deap_mode_parse(argv[++*i], &c->cur_mode)) {
+      fprintf(stderr, "deapfit: --mode expects uniaxial, equibiaxial or pure-shear, got '%s'\n", argv[*i]);
+      return ARG_BAD;
+    }
+    if (!c->have_mode) c->first_mode = c->cur_mode;
+    c->have_mode = 1;
+  } else if (!strcmp(a, "--gauge-length")) {
+    NEED_ARG();
+    if (cli_parse_positive(a, argv[++*i], "mm", &d)) return ARG_BAD;
+    c->ro.gauge_length_m = d * 1e-3;
+  } else if (!strcmp(a, "--area")) {
+    NEED_ARG();
+    if (cli_parse_positive(a, argv[++*i], "mm^2", &d)) return ARG_BAD;
+    c->ro.area_m2 = d * 1e-6;
+  } else if (!strcmp(a, "--columns")) {
+    NEED_ARG();
+    c->ro.columns = argv[++*i];
+  } else if (!strcmp(a, "--allow-compression")) {
+    c->ro.allow_compression = 1;
+  } else if (!strcmp(a, "--allow-nonrelaxing")) {
+    c->ro.allow_nonrelaxing = 1;
+  } else {
+    return ARG_NOT_MINE;
+  }
+  return ARG_TAKEN;
+}
+
+/* The options naming one of a few words. */
+static arg_result parse_choice_arg(fit_args *c, int argc, char **argv, int *i) {
+  const char *a = argv[*i];
+  deap_fit_options *fo = &c->fo;
+  if (!strcmp(a, "--criterion")) {
+    NEED_ARG();
+    const char *v = argv[++*i];
+    if (!strcasecmp(v, "aicc")) fo->criterion = DEAP_CRIT_AICC;
+    else if (!strcasecmp(v, "bic")) fo->criterion = DEAP_CRIT_BIC;
+    else { fprintf(stderr, "deapfit: --criterion expects aicc or bic\n"); return ARG_BAD; }
+  } else if (!strcmp(a, "--branch")) {
+    NEED_ARG();
+    const char *v = argv[++*i];
+    if (!strcmp(v, "loading")) fo->branch = DEAP_BRANCH_LOADING;
+    else if (!strcmp(v, "all")) fo->branch = DEAP_BRANCH_ALL;
+    else { fprintf(stderr, "deapfit: --branch expects loading or all\n"); return ARG_BAD; }
+  } else if (!strcmp(a, "--weight")) {
+    NEED_ARG();
+    const char *v = argv[++*i];
+    if (!strcmp(v, "auto")) fo->weighting = DEAP_WEIGHT_AUTO;
+    else if (!strcmp(v, "none")) fo->weighting = DEAP_WEIGHT_NONE;
+    else if (!strcmp(v, "range")) fo->weighting = DEAP_WEIGHT_RANGE;
+    else { fprintf(stderr, "deapfit: --weight expects auto, none or range\n"); return ARG_BAD; }
+  } else if (!strcmp(a, "--backend")) {
+    NEED_ARG();
+    fo->backend = argv[++*i];
+    if (!deap_lsq_backend_find(fo->backend)) {
+      fprintf(stderr, "deapfit: --backend expects gsl, ceres or lm, got '%s'\n", fo->backend);
+      return ARG_BAD;
+    }
+  } else if (!strcmp(a, "--linear-solver")) {
+    NEED_ARG();
+    const char *v = argv[++*i];
+    if (!strcmp(v, "cholesky")) fo->lsq.linear_solver = DEAP_LSQ_CHOLESKY;
+    else if (!strcmp(v, "qr")) fo->lsq.linear_solver = DEAP_LSQ_QR;
+    else {
+      fprintf(stderr, "deapfit: --linear-solver expects cholesky or qr, got '%s'\n", v);
+      return ARG_BAD;
+    }
+  } else {
+    return ARG_NOT_MINE;
+  }
+  return ARG_TAKEN;
+}
+
+/* The model's and the fit's numbers. */
+static arg_result parse_number_arg(fit_args *c, int argc, char **argv, int *i) {
+  const char *a = argv[*i];
+  deap_fit_options *fo = &c->fo;
+  double d;
+  size_t z;
+  if (!strcmp(a, "--prony-terms")) {
+    NEED_ARG();
+    if (!strcmp(argv[++*i], "auto")) fo->prony_terms = DEAP_PRONY_AUTO;
+    else if (cli_parse_size(a, argv[*i], &z) || z > DEAP_MAX_PRONY) {
+      fprintf(stderr, "deapfit: --prony-terms expects auto or 0 to %d\n", DEAP_MAX_PRONY);
+      return ARG_BAD;
+    } else fo->prony_terms = (int)z;
+  } else if (!strcmp(a, "--threads")) {
+    NEED_ARG();
+    if (cli_parse_count(a, argv[++*i], 1, &z)) return ARG_BAD;
+    fo->threads = z > 64 ? 64 : (int)z;
+  } else if (!strcmp(a, "--max-iterations")) {
+    NEED_ARG();
+    if (cli_parse_count(a, argv[++*i], 1, &z)) return ARG_BAD;
+    fo->lsq.max_iterations = (int)z;
+  } else if (!strcmp(a, "--max-rows")) {
+    NEED_ARG();
+    if (cli_parse_size(a, argv[++*i], &z)) return ARG_BAD;
+    fo->max_rows_per_file = z;
+  } else if (!strcmp(a, "--starts")) {
+    NEED_ARG();
+    if (cli_parse_count(a, argv[++*i], 1, &z)) return ARG_BAD;
+    fo->n_starts = (int)z;
+  } else if (!strcmp(a, "--check-range")) {
+    NEED_ARG();
+    if (cli_parse_double(a, argv[++*i], &d) || !(d > 1)) {
+      fprintf(stderr, "deapfit: --check-range expects a stretch > 1\n");
+      return ARG_BAD;
+    }
+    fo->check_range_max = d;
+  } else if (!strcmp(a, "--tension-only")) {
+    fo->tension_only = 1;
+  } else {
+    return ARG_NOT_MINE;
+  }
+  return ARG_TAKEN;
+}
+
+/* Output, report and the main job's simulation. */
+static arg_result parse_output_arg(fit_args *c, int argc, char **argv, int *i) {
+  const char *a = argv[*i];
+  if (!strcmp(a, "-o") || !strcmp(a, "--output")) {
+    NEED_ARG();
+    c->output = argv[++*i];
+  } else if (!strcmp(a, "--force")) {
+    c->force = 1;
+  } else if (!strcmp(a, "--json")) {
+    c->json = 1;
+  } else if (!strcmp(a, "-v") || !strcmp(a, "--verbose")) {
+    c->verbose = 1;
+  } else if (c->main_job && !strcmp(a, "--scene")) {
+    NEED_ARG();
+    c->scene = argv[++*i];
+  } else if (c->main_job && !strcmp(a, "--no-simulate")) {
+    c->no_simulate = 1;
+  } else {
+    return ARG_NOT_MINE;
+  }
+  return ARG_TAKEN;
+}
+#undef NEED_ARG
+
+/* Anything no option group took: an unknown option, or (main job) a positional file. */
+static arg_result parse_other_arg(fit_args *c, const char *a) {
+  if (a[0] == '-' && a[1]) {
+    fprintf(stderr, "deapfit: unknown option '%s' (see deapfit help fit)\n", a);
+    return ARG_BAD;
+  }
+  if (!c->main_job) {
+    fprintf(stderr, "deapfit fit: unexpected argument '%s' (input files go after --tensile or "
+                    "--relax)\n", a);
+    return ARG_BAD;
+  }
+  /* positional: first tensile, second relaxation */
+  if (c->positional >= 2) {
+    fprintf(stderr, "deapfit: more than two positional files; give further files with "
+                    "--tensile or --relax\n");
+    return ARG_BAD;
+  }
+  c->files[c->n_files++] = (file_arg){.path = a,
+                                      .kind = c->positional == 0 ? DEAP_TEST_TENSILE : DEAP_TEST_RELAXATION,
+                                      .mode_set = c->have_mode, .mode = c->cur_mode};
+  c->positional++;
+  return ARG_TAKEN;
+}
+
+/* The whole command line into c, and the checks of its combination. */
+static arg_result parse_args(fit_args *c, int argc, char **argv) {
   for (int i = 1; i < argc; i++) {
     const char *a = argv[i];
-    double d;
-    size_t z;
     if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
       fit_usage(stdout);
-      goto out;
-    } else if (!strcmp(a, "--tensile") || !strcmp(a, "--relax")) {
-      NEED_ARG();
-      files[n_files++] = (file_arg){.path = argv[++i],
-                                    .kind = a[2] == 't' ? DEAP_TEST_TENSILE : DEAP_TEST_RELAXATION,
-                                    .mode_set = have_mode, .mode = cur_mode};
-    } else if (!strcmp(a, "--mode")) {
-      NEED_ARG();
-      if (deap_mode_parse(argv[++i], &cur_mode)) {
-        fprintf(stderr, "deapfit: --mode expects uniaxial, equibiaxial or pure-shear, got '%s'\n", argv[i]);
-        rc = CLI_EUSAGE;
-        goto out;
-      }
-      if (!have_mode) first_mode = cur_mode;
-      have_mode = 1;
-    } else if (!strcmp(a, "--gauge-length")) {
-      NEED_ARG();
-      if (cli_parse_positive(a, argv[++i], "mm", &d)) { rc = CLI_EUSAGE; goto out; }
-      ro.gauge_length_m = d * 1e-3;
-    } else if (!strcmp(a, "--area")) {
-      NEED_ARG();
-      if (cli_parse_positive(a, argv[++i], "mm^2", &d)) { rc = CLI_EUSAGE; goto out; }
-      ro.area_m2 = d * 1e-6;
-    } else if (!strcmp(a, "--columns")) {
-      NEED_ARG();
-      ro.columns = argv[++i];
-    } else if (!strcmp(a, "--allow-compression")) {
-      ro.allow_compression = 1;
-    } else if (!strcmp(a, "--tension-only")) {
-      fo.tension_only = 1;
-    } else if (!strcmp(a, "--allow-nonrelaxing")) {
-      ro.allow_nonrelaxing = 1;
-    } else if (!strcmp(a, "--prony-terms")) {
-      NEED_ARG();
-      if (!strcmp(argv[++i], "auto")) fo.prony_terms = DEAP_PRONY_AUTO;
-      else if (cli_parse_size(a, argv[i], &z) || z > DEAP_MAX_PRONY) {
-        fprintf(stderr, "deapfit: --prony-terms expects auto or 0 to %d\n", DEAP_MAX_PRONY);
-        rc = CLI_EUSAGE;
-        goto out;
-      } else fo.prony_terms = (int)z;
-    } else if (!strcmp(a, "--criterion")) {
-      NEED_ARG();
-      ++i;
-      if (!strcasecmp(argv[i], "aicc")) fo.criterion = DEAP_CRIT_AICC;
-      else if (!strcasecmp(argv[i], "bic")) fo.criterion = DEAP_CRIT_BIC;
-      else { fprintf(stderr, "deapfit: --criterion expects aicc or bic\n"); rc = CLI_EUSAGE; goto out; }
-    } else if (!strcmp(a, "--branch")) {
-      NEED_ARG();
-      ++i;
-      if (!strcmp(argv[i], "loading")) fo.branch = DEAP_BRANCH_LOADING;
-      else if (!strcmp(argv[i], "all")) fo.branch = DEAP_BRANCH_ALL;
-      else { fprintf(stderr, "deapfit: --branch expects loading or all\n"); rc = CLI_EUSAGE; goto out; }
-    } else if (!strcmp(a, "--weight")) {
-      NEED_ARG();
-      ++i;
-      if (!strcmp(argv[i], "auto")) fo.weighting = DEAP_WEIGHT_AUTO;
-      else if (!strcmp(argv[i], "none")) fo.weighting = DEAP_WEIGHT_NONE;
-      else if (!strcmp(argv[i], "range")) fo.weighting = DEAP_WEIGHT_RANGE;
-      else { fprintf(stderr, "deapfit: --weight expects auto, none or range\n"); rc = CLI_EUSAGE; goto out; }
-    } else if (!strcmp(a, "--backend")) {
-      NEED_ARG();
-      fo.backend = argv[++i];
-      if (!deap_lsq_backend_find(fo.backend)) {
-        fprintf(stderr, "deapfit: --backend expects gsl, ceres or lm, got '%s'\n", fo.backend);
-        rc = CLI_EUSAGE;
-        goto out;
-      }
-    } else if (!strcmp(a, "--linear-solver")) {
-      NEED_ARG();
-      ++i;
-      if (!strcmp(argv[i], "cholesky")) fo.lsq.linear_solver = DEAP_LSQ_CHOLESKY;
-      else if (!strcmp(argv[i], "qr")) fo.lsq.linear_solver = DEAP_LSQ_QR;
-      else {
-        fprintf(stderr, "deapfit: --linear-solver expects cholesky or qr, got '%s'\n", argv[i]);
-        rc = CLI_EUSAGE;
-        goto out;
-      }
-    } else if (!strcmp(a, "--threads")) {
-      NEED_ARG();
-      if (cli_parse_count(a, argv[++i], 1, &z)) { rc = CLI_EUSAGE; goto out; }
-      fo.threads = z > 64 ? 64 : (int)z;
-    } else if (!strcmp(a, "--max-iterations")) {
-      NEED_ARG();
-      if (cli_parse_count(a, argv[++i], 1, &z)) { rc = CLI_EUSAGE; goto out; }
-      fo.lsq.max_iterations = (int)z;
-    } else if (!strcmp(a, "--max-rows")) {
-      NEED_ARG();
-      if (cli_parse_size(a, argv[++i], &z)) { rc = CLI_EUSAGE; goto out; }
-      fo.max_rows_per_file = z;
-      max_rows_set = 1;
-    } else if (!strcmp(a, "--starts")) {
-      NEED_ARG();
-      if (cli_parse_count(a, argv[++i], 1, &z)) { rc = CLI_EUSAGE; goto out; }
-      fo.n_starts = (int)z;
-    } else if (!strcmp(a, "--check-range")) {
-      NEED_ARG();
-      if (cli_parse_double(a, argv[++i], &d) || !(d > 1)) {
-        fprintf(stderr, "deapfit: --check-range expects a stretch > 1\n");
-        rc = CLI_EUSAGE;
-        goto out;
-      }
-      fo.check_range_max = d;
-    } else if (!strcmp(a, "-o") || !strcmp(a, "--output")) {
-      NEED_ARG();
-      output = argv[++i];
-    } else if (!strcmp(a, "--force")) {
-      force = 1;
-    } else if (!strcmp(a, "--json")) {
-      json = 1;
-    } else if (!strcmp(a, "-v") || !strcmp(a, "--verbose")) {
-      verbose = 1;
-    } else if (main_job && !strcmp(a, "--scene")) {
-      NEED_ARG();
-      scene = argv[++i];
-    } else if (main_job && !strcmp(a, "--no-simulate")) {
-      no_simulate = 1;
-    } else if (a[0] == '-' && a[1]) {
-      fprintf(stderr, "deapfit: unknown option '%s' (see deapfit help fit)\n", a);
-      rc = CLI_EUSAGE;
-      goto out;
-    } else if (main_job) {
-      /* positional: first tensile, second relaxation */
-      if (positional >= 2) {
-        fprintf(stderr, "deapfit: more than two positional files; give further files with "
-                        "--tensile or --relax\n");
-        rc = CLI_EUSAGE;
-        goto out;
-      }
-      files[n_files++] = (file_arg){.path = a,
-                                    .kind = positional == 0 ? DEAP_TEST_TENSILE : DEAP_TEST_RELAXATION,
-                                    .mode_set = have_mode, .mode = cur_mode};
-      positional++;
-    } else {
-      fprintf(stderr, "deapfit fit: unexpected argument '%s' (input files go after --tensile or "
-                      "--relax)\n", a);
-      rc = CLI_EUSAGE;
-      goto out;
+      return ARG_HELP;
     }
+    arg_result r = parse_input_arg(c, argc, argv, &i);
+    if (r == ARG_NOT_MINE) r = parse_choice_arg(c, argc, argv, &i);
+    if (r == ARG_NOT_MINE) r = parse_number_arg(c, argc, argv, &i);
+    if (r == ARG_NOT_MINE) r = parse_output_arg(c, argc, argv, &i);
+    if (r == ARG_NOT_MINE) r = parse_other_arg(c, a);
+    if (r != ARG_TAKEN) return r;
   }
-  if (n_files == 0) {
-    fprintf(stderr, main_job ? "deapfit: no input file; usage: deapfit TENSILE.csv [RELAX.csv]\n"
-                             : "deapfit fit: no input file; give --tensile FILE and/or --relax FILE\n");
-    rc = CLI_EUSAGE;
-    goto out;
+  if (c->n_files == 0) {
+    fprintf(stderr, c->main_job ? "deapfit: no input file; usage: deapfit TENSILE.csv [RELAX.csv]\n"
+                                : "deapfit fit: no input file; give --tensile FILE and/or --relax FILE\n");
+    return ARG_BAD;
   }
-  if (!main_job && !output && !json) {
+  if (!c->main_job && !c->output && !c->json) {
     fprintf(stderr, "deapfit fit: give -o OUT.json (or --json to print the parameters)\n");
-    rc = CLI_EUSAGE;
-    goto out;
+    return ARG_BAD;
   }
-  if (output && !strcmp(output, "-") && (json || main_job)) {
+  if (c->output && !strcmp(c->output, "-") && (c->json || c->main_job)) {
     fprintf(stderr, "deapfit: -o - writes the parameter file to standard output; it cannot be combined "
-                    "with %s (use --json alone, or -o FILE)\n", json ? "--json" : "the main job's report");
-    rc = CLI_EUSAGE;
-    goto out;
+                    "with %s (use --json alone, or -o FILE)\n", c->json ? "--json" : "the main job's report");
+    return ARG_BAD;
   }
-  if (fo.prony_terms != 0 && !max_rows_set) fo.max_rows_per_file = 4000;
-  if (verbose) {
-    fo.log = stderr;
-    fo.progress = progress_stderr;
-  }
+  return ARG_TAKEN;
+}
 
-  deap_record **recs = calloc(n_files, sizeof *recs);
+/* Read every input file into recs (n_files entries, zeroed by the caller). */
+static int read_inputs(const fit_args *c, deap_record **recs, deap_error *err) {
+  for (size_t f = 0; f < c->n_files; f++) {
+    deap_read_options o = c->ro;
+    o.kind = c->files[f].kind;
+    o.mode = c->files[f].mode_set ? c->files[f].mode : c->first_mode;
+    if (deap_record_read(c->files[f].path, &o, &recs[f], err)) {
+      cli_print_error(err);
+      return CLI_EINPUT;
+    }
+    if (c->verbose && recs[f]->notes[0])
+      fprintf(stderr, "deapfit: %s: %s\n", c->files[f].path, recs[f]->notes);
+  }
+  return CLI_OK;
+}
+
+/* The parameter file, then the report or the JSON, then (main job) the simulation. */
+static int write_outputs(const fit_args *c, const deap_params *p, deap_error *err) {
+  if (c->output && deap_params_write(c->output, p, c->force, err)) {
+    cli_print_error(err);
+    return CLI_EOUTPUT;
+  }
+  const int simulate = c->main_job && !c->no_simulate;
+  if (c->json && simulate) {
+    /* one document: {"parameters": ..., "simulation": ...}, printed by the simulation step */
+  } else if (c->json) {
+    char *text = deap_params_to_json(p);
+    if (text) fputs(text, stdout);
+    free(text);
+  } else if (!(c->output && !strcmp(c->output, "-"))) {
+    print_report(stdout, p);
+    if (c->output) printf("\nParameter file written: %s\n", c->output);
+  }
+  return simulate ? cli_main_simulate(p, c->scene, c->json) : CLI_OK;
+}
+
+/* Fit the records and write the results. */
+static int fit_and_write(const fit_args *c, deap_record **recs, deap_error *err) {
+  deap_params *p = malloc(sizeof *p);
+  if (!p) return CLI_EFIT;
+  int s = deap_fit((const deap_record *const *)recs, c->n_files, &c->fo, p, err);
+  int rc;
+  if (s) {
+    cli_print_error(err);
+    if (s == DEAP_ENOCONV) {
+      fprintf(stderr, "deapfit: no parameter file written. Try --max-iterations, fewer Prony "
+                      "terms, or --backend ceres.\n");
+    }
+    rc = cli_exit_for(s, s == DEAP_EDATA || s == DEAP_EINVAL ? CLI_EINPUT : CLI_EFIT);
+  } else {
+    rc = write_outputs(c, p, err);
+  }
+  free(p);
+  return rc;
+}
+
+int cli_fit_main(int argc, char **argv, int main_job) {
+  fit_args c = {.fo = deap_fit_default_options(), .ro = deap_read_default_options(),
+                .main_job = main_job, .cur_mode = DEAP_MODE_UNIAXIAL,
+                .first_mode = DEAP_MODE_UNIAXIAL};
+  c.files = calloc((size_t)argc + 1, sizeof *c.files);
+  if (!c.files) return CLI_EUSAGE;
+  int rc = CLI_OK;
+  const arg_result parsed = parse_args(&c, argc, argv);
+  if (parsed != ARG_TAKEN) {
+    free(c.files);
+    return parsed == ARG_HELP ? CLI_OK : CLI_EUSAGE;
+  }
+  if (c.verbose) {
+    c.fo.log = stderr;
+    c.fo.progress = progress_stderr;
+  }
+  deap_record **recs = calloc(c.n_files, sizeof *recs);
   deap_error err;
   deap_error_clear(&err);
-  if (!recs) { rc = CLI_EUSAGE; goto out; }
-  for (size_t f = 0; f < n_files; f++) {
-    deap_read_options o = ro;
-    o.kind = files[f].kind;
-    o.mode = files[f].mode_set ? files[f].mode : first_mode;
-    int s = deap_record_read(files[f].path, &o, &recs[f], &err);
-    if (s) {
-      cli_print_error(&err);
-      rc = CLI_EINPUT;
-      goto free_recs;
-    }
-    if (verbose && recs[f]->notes[0])
-      fprintf(stderr, "deapfit: %s: %s\n", files[f].path, recs[f]->notes);
-  }
-  {
-    deap_params *p = malloc(sizeof *p);
-    if (!p) { rc = CLI_EFIT; goto free_recs; }
-    int s = deap_fit((const deap_record *const *)recs, n_files, &fo, p, &err);
-    if (s) {
-      cli_print_error(&err);
-      if (s == DEAP_ENOCONV) {
-        fprintf(stderr, "deapfit: no parameter file written. Try --max-iterations, fewer Prony "
-                        "terms, or --backend ceres.\n");
-      }
-      free(p);
-      rc = cli_exit_for(s, s == DEAP_EDATA || s == DEAP_EINVAL ? CLI_EINPUT : CLI_EFIT);
-      goto free_recs;
-    }
-    if (output) {
-      s = deap_params_write(output, p, force, &err);
-      if (s) {
-        cli_print_error(&err);
-        free(p);
-        rc = CLI_EOUTPUT;
-        goto free_recs;
-      }
-    }
-    if (json && main_job && !no_simulate) {
-      /* one document: {"parameters": ..., "simulation": ...}, printed by the simulation step */
-    } else if (json) {
-      char *text = deap_params_to_json(p);
-      if (text) fputs(text, stdout);
-      free(text);
-    } else if (!(output && !strcmp(output, "-"))) {
-      print_report(stdout, p);
-      if (output) printf("\nParameter file written: %s\n", output);
-    }
-    if (main_job && !no_simulate) rc = cli_main_simulate(p, scene, json);
-    free(p);
-  }
-free_recs:
-  for (size_t f = 0; f < n_files; f++) deap_record_free(recs[f]);
+  if (!recs) rc = CLI_EUSAGE;
+  if (recs) rc = read_inputs(&c, recs, &err);
+  if (recs && rc == CLI_OK) rc = fit_and_write(&c, recs, &err);
+  for (size_t f = 0; recs && f < c.n_files; f++) deap_record_free(recs[f]);
   free(recs);
-out:
-  free(files);
+  free(c.files);
   return rc;
-#undef NEED_ARG
 }

@@ -1,0 +1,280 @@
+/* The fit's problem: the rows of each record that enter the fit (all, or a subsample under a
+ * row cap), their stress moments and weights, and, for a purely hyperelastic fit, their QR factor
+ * instead of the rows. */
+#include "fit_internal.h"
+#include "prony.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+void deap__problem_free(problem *pb) {
+  if (!pb->blocks) return;
+  for (size_t b = 0; b < pb->n_blocks; b++) {
+    free(pb->blocks[b].t);
+    free(pb->blocks[b].l);
+    free(pb->blocks[b].y);
+    free(pb->blocks[b].basis);
+    free(pb->blocks[b].qr);
+  }
+  free(pb->blocks);
+  free(pb->lin);
+  free(pb->Jphys);
+  free(pb->Pblk);
+  free(pb->Jblk);
+  memset(pb, 0, sizeof *pb);
+}
+
+/* Indices of the rows kept from a record of n rows (ending at row `end`, exclusive) when at most
+ * max_rows are wanted: every row of the ramp up to the peak (where the history changes fast),
+ * then rows spaced geometrically in time after it (relaxation decays look alike on a log-time
+ * axis). Returns the count written to idx. */
+static size_t pick_rows(const deap_record *rec, size_t end, size_t max_rows, size_t *idx) {
+  if (max_rows == 0 || end <= max_rows || !rec->time) {
+    for (size_t i = 0; i < end; i++) idx[i] = i;
+    return end;
+  }
+  size_t peak = rec->stretch ? rec->peak_index : 0;
+  size_t count = 0;
+  size_t head = peak + 1 < end ? peak + 1 : end;
+  size_t stride = head > max_rows / 2 ? (head + max_rows / 2 - 1) / (max_rows / 2) : 1;
+  for (size_t i = 0; i < head; i += stride) idx[count++] = i;
+  if (idx[count - 1] != head - 1) idx[count++] = head - 1;
+  if (head >= end) return count;
+  const double t0 = rec->time[head - 1];
+  const double span = rec->time[end - 1] - t0;
+  const double dt_min = rec->time[head] - t0;
+  const size_t left = max_rows > count ? max_rows - count : 2;
+  const double ratio = pow(span / dt_min, 1.0 / (double)left);
+  double next = dt_min;
+  for (size_t i = head; i < end; i++) {
+    if (rec->time[i] - t0 >= next * (1 - 1e-12) || i == end - 1) {
+      idx[count++] = i;
+      while (next <= rec->time[i] - t0) next *= ratio;
+    }
+  }
+  return count;
+}
+
+/* Chan, Golub & LeVeque's update: merge (n_b, mean_b, m2_b) into (n_a, mean_a, m2_a). */
+void deap__merge_moments(double *n_a, double *mean_a, double *m2_a, double n_b, double mean_b,
+                          double m2_b) {
+  const double n = *n_a + n_b, d = mean_b - *mean_a;
+  if (n_b == 0) return;
+  *mean_a += d * n_b / n;
+  *m2_a += m2_b + d * d * *n_a * n_b / n;
+  *n_a = n;
+}
+
+/* Extremes, mean and sum of squared deviations of m stress values: two passes (the chunk is in
+ * cache), each with four partial sums so that the additions do not wait on each other. */
+static void chunk_moments(const double *y, size_t m, double *ymin, double *ymax, double *mean,
+                          double *m2) {
+  double s[4] = {0, 0, 0, 0}, q[4] = {0, 0, 0, 0};
+  double lo[4] = {INFINITY, INFINITY, INFINITY, INFINITY}, hi[4] = {-INFINITY, -INFINITY, -INFINITY, -INFINITY};
+  size_t i = 0;
+  for (; i + 4 <= m; i += 4)
+    for (int k = 0; k < 4; k++) {
+      const double v = y[i + (size_t)k];
+      s[k] += v;
+      lo[k] = v < lo[k] ? v : lo[k];
+      hi[k] = v > hi[k] ? v : hi[k];
+    }
+  for (; i < m; i++) {
+    s[0] += y[i];
+    lo[0] = y[i] < lo[0] ? y[i] : lo[0];
+    hi[0] = y[i] > hi[0] ? y[i] : hi[0];
+  }
+  for (int k = 1; k < 4; k++) {
+    lo[0] = lo[k] < lo[0] ? lo[k] : lo[0];
+    hi[0] = hi[k] > hi[0] ? hi[k] : hi[0];
+  }
+  const double mu = ((s[0] + s[1]) + (s[2] + s[3])) / (double)m;
+  for (i = 0; i + 4 <= m; i += 4)
+    for (int k = 0; k < 4; k++) q[k] += (y[i + (size_t)k] - mu) * (y[i + (size_t)k] - mu);
+  for (; i < m; i++) q[0] += (y[i] - mu) * (y[i] - mu);
+  *ymin = lo[0], *ymax = hi[0], *mean = mu, *m2 = (q[0] + q[1]) + (q[2] + q[3]);
+}
+
+static void stress_stats(const double *y, size_t m, block *bk) {
+  chunk_moments(y, m, &bk->ymin, &bk->ymax, &bk->ymean, &bk->m2);
+}
+
+/* One pass over the rows of a purely hyperelastic fit: each chunk's Yeoh basis and stress go
+ * into the block's QR factor of [basis | y] (unweighted: the weight scales the factor later) and
+ * into its stress statistics. No copy of the rows is kept. */
+static void compress_block(const deap_record *rec, const size_t *idx, size_t m, block *bk) {
+  deap_rowqr *q = bk->qr;
+  deap_rowqr_init(q, LINEAR_COLS);
+  double lbuf[DEAP_ROWQR_CHUNK];
+  double n = 0, mean = 0, m2 = 0, lo = INFINITY, hi = -INFINITY;
+  for (size_t s = 0; s < m; s += DEAP_ROWQR_CHUNK) {
+    const size_t c = m - s < DEAP_ROWQR_CHUNK ? m - s : DEAP_ROWQR_CHUNK;
+    double *y = q->buf[DEAP_YEOH_N];
+    const double *l = rec->stretch + s;
+    if (idx) {
+      for (size_t i = 0; i < c; i++) {
+        lbuf[i] = rec->stretch[idx[s + i]];
+        y[i] = rec->stress[idx[s + i]];
+      }
+      l = lbuf;
+    } else {
+      memcpy(y, rec->stress + s, c * sizeof *y);
+    }
+    deap_yeoh_basis(rec->mode, l, c, q->buf[0], q->buf[1], q->buf[2]);
+    double cmin, cmax, cmean, cm2;
+    chunk_moments(y, c, &cmin, &cmax, &cmean, &cm2);
+    lo = cmin < lo ? cmin : lo;
+    hi = cmax > hi ? cmax : hi;
+    deap__merge_moments(&n, &mean, &m2, (double)c, cmean, cm2);
+    q->fill = c;
+    deap_rowqr_flush(q);
+  }
+  bk->ymin = lo, bk->ymax = hi, bk->ymean = mean, bk->m2 = m2;
+}
+
+/* One record's block: its rows (all up to the branch's end, or a subsample under the row cap),
+ * copied or compressed into its QR factor, its stress moments and its weight. */
+static int load_block(problem *pb, block *bk, const deap_record *rec, const deap_fit_options *opt,
+                      deap_branch branch, int weighted, deap_error *err) {
+  bk->rec = rec;
+  bk->step = rec->stretch == NULL;
+  if (!bk->step) pb->use_C = 1;
+  if (bk->step && !pb->qlv)
+    return deap_fail(err, DEAP_EINVAL, rec->path, 0, 0, NULL,
+                     "a relaxation file without a stretch column needs Prony terms "
+                     "(--prony-terms N or auto)");
+  if (pb->qlv && !rec->time)
+    return deap_fail(err, DEAP_EDATA, rec->path, 0, 0, NULL,
+                     "a viscoelastic (Prony) fit needs a time column in every file");
+  size_t end = rec->n;
+  if (!bk->step && branch == DEAP_BRANCH_LOADING) end = rec->peak_index + 1;
+  /* rows used: all up to end, or a subsample (pick_rows) when a cap applies */
+  size_t *idx = NULL, m = end;
+  if (opt->max_rows_per_file > 0 && end > opt->max_rows_per_file && rec->time) {
+    idx = malloc(end * sizeof *idx);
+    if (!idx) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+    m = pick_rows(rec, end, opt->max_rows_per_file, idx);
+  }
+  bk->n_hist = bk->n_res = m;
+  if (pb->linear) {
+    bk->qr = malloc(sizeof *bk->qr);
+    if (!bk->qr) {
+      free(idx);
+      return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+    }
+    compress_block(rec, idx, m, bk);
+  } else {
+    /* time is needed only for the QLV history */
+    bk->t = pb->qlv ? malloc(m * sizeof *bk->t) : NULL;
+    bk->l = malloc(m * sizeof *bk->l);
+    bk->y = malloc(m * sizeof *bk->y);
+    if ((pb->qlv && !bk->t) || !bk->l || !bk->y) {
+      free(idx);
+      return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+    }
+    for (size_t i = 0; i < m; i++) {
+      const size_t k = idx ? idx[i] : i;
+      if (bk->t) bk->t[i] = rec->time ? rec->time[k] : (double)i;
+      bk->l[i] = rec->stretch ? rec->stretch[k] : 1.0;
+      bk->y[i] = rec->stress[k];
+    }
+    stress_stats(bk->y, m, bk);
+  }
+  free(idx);
+  const double ymin = bk->ymin, ymax = bk->ymax;
+  const double range = ymax - ymin;
+  const double ymag = fmax(fabs(ymax), fabs(ymin));
+  if (!(ymag > 1e-6) || ymag > 1e12) {
+    return deap_fail(err, DEAP_EDATA, rec->path, 0, 0, NULL,
+                     "stress magnitude %.3g Pa over the rows used is %s: check the stress or "
+                     "force units (and --area)", ymag, ymag > 1e12 ? "beyond 1 TPa" : "zero or below 1 uPa");
+  }
+  if (weighted && !(range > 0))
+    return deap_fail(err, DEAP_EDATA, rec->path, 0, 0, NULL,
+                     "stress is constant over the rows used: cannot weight by its range");
+  bk->weight = weighted ? 1.0 / range : 1.0;
+  if (!pb->qlv && !pb->linear) { /* deap_fit_yeoh_linear */
+    bk->basis = malloc(3 * m * sizeof *bk->basis);
+    if (!bk->basis) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+    const double C0[3] = {0, 0, 0};
+    for (size_t i = 0; i < m; i++) deap_yeoh_stress(rec->mode, C0, bk->l[i], bk->basis + 3 * i, NULL);
+  }
+  return DEAP_OK;
+}
+
+/* The rows of one record as the fit sees them. compress: a purely hyperelastic problem (K = 0)
+ * is linear in C and is kept only as QR factors (the solver sees LINEAR_ROWS rows); without it
+ * the rows and their Yeoh basis are stored (deap_fit_yeoh_linear). */
+int deap__problem_build(const deap_record *const *recs, size_t n_recs, const deap_fit_options *opt,
+                         int K, int compress, problem *pb, deap_error *err) {
+  memset(pb, 0, sizeof *pb);
+  if (n_recs == 0) return DEAP_FAIL(err, DEAP_EINVAL, "no input records");
+  if (n_recs > DEAP_MAX_INPUTS)
+    return DEAP_FAIL(err, DEAP_EINVAL, "at most %d input files can be fitted together", DEAP_MAX_INPUTS);
+  pb->blocks = calloc(n_recs, sizeof *pb->blocks);
+  if (!pb->blocks) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+  pb->n_blocks = n_recs;
+  pb->K = K;
+  pb->qlv = K > 0;
+  pb->linear = K == 0 && compress;
+  if (pb->linear) {
+    pb->lin = malloc(sizeof *pb->lin);
+    if (!pb->lin) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+    deap_rowqr_init(pb->lin, LINEAR_COLS);
+  }
+  const deap_branch branch =
+      opt->branch == DEAP_BRANCH_AUTO ? (pb->qlv ? DEAP_BRANCH_ALL : DEAP_BRANCH_LOADING) : opt->branch;
+  int weighted = opt->weighting == DEAP_WEIGHT_RANGE || (opt->weighting == DEAP_WEIGHT_AUTO && n_recs > 1);
+  int n_step = 0;
+  for (size_t b = 0; b < n_recs; b++) {
+    block *bk = &pb->blocks[b];
+    int rc = load_block(pb, bk, recs[b], opt, branch, weighted, err);
+    if (rc) return rc;
+    bk->res_offset = pb->n_res;
+    pb->n_res += bk->n_res;
+    if (bk->n_hist > pb->max_hist) pb->max_hist = bk->n_hist;
+    if (bk->step) n_step++;
+  }
+  pb->has_step = n_step > 0;
+  pb->tension_only = opt->tension_only;
+  pb->n_p = (size_t)((pb->use_C ? 3 : 0) + 2 * K + n_step);
+  if (pb->n_p > MAX_P) return DEAP_FAIL(err, DEAP_EINVAL, "too many parameters (%zu)", pb->n_p);
+  int next = (pb->use_C ? 3 : 0) + 2 * K;
+  for (size_t b = 0; b < n_recs; b++)
+    if (pb->blocks[b].step) pb->blocks[b].sigma_index = next++;
+  if (pb->n_res <= pb->n_p)
+    return DEAP_FAIL(err, DEAP_EDATA,
+                     "%zu data rows for %zu parameters: a fit needs more rows than parameters",
+                     pb->n_res, pb->n_p);
+  double wy2 = 0; /* sum (w y)^2 */
+  for (size_t b = 0; b < n_recs; b++) {
+    const block *bk = &pb->blocks[b];
+    wy2 += bk->weight * bk->weight * (bk->m2 + (double)bk->n_res * bk->ymean * bk->ymean);
+  }
+  if (pb->linear)
+    for (size_t b = 0; b < n_recs; b++) deap_rowqr_merge(pb->lin, pb->blocks[b].qr, pb->blocks[b].weight);
+  pb->res_scale = wy2 > 0 ? 1.0 / sqrt(wy2 / (double)pb->n_res) : 1.0;
+  /* tau window: the union of what the records resolve */
+  if (K > 0) {
+    double lo = INFINITY, hi = 0;
+    for (size_t b = 0; b < n_recs; b++) {
+      double a, z;
+      deap_prony_window(recs[b], &a, &z);
+      if (a < lo) lo = a;
+      if (z > hi) hi = z;
+    }
+    if (!(lo > 0) || !(hi > lo * 1.01))
+      return DEAP_FAIL(err, DEAP_EDATA,
+                       "the data resolve no relaxation time (window %.3g s to %.3g s)", lo, hi);
+    pb->ln_lo = log(lo);
+    pb->ln_hi = log(hi);
+  }
+  if (pb->qlv) { /* the Jacobian and the per-record QLV scratch */
+    pb->Jphys = malloc(pb->n_res * pb->n_p * sizeof *pb->Jphys);
+    pb->Pblk = malloc(pb->max_hist * sizeof *pb->Pblk);
+    pb->Jblk = malloc(pb->max_hist * (size_t)(3 + 2 * K) * sizeof *pb->Jblk);
+    if (!pb->Jphys || !pb->Pblk || !pb->Jblk) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+  }
+  return DEAP_OK;
+}

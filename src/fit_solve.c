@@ -1,0 +1,199 @@
+/* One fit at a fixed number of Prony terms: the backend's solve over the free parameters,
+ * parameters run onto a constraint held there, several starts, and the term-count criterion. */
+#include "fit_internal.h"
+
+#include <float.h>
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+/* Solve from u (full vector, refined in place) over the free parameters pb->free_idx; the held
+ * ones keep their values in u. */
+static int solve_free(problem *pb, const deap_fit_options *opt, double *u, deap_lsq_summary *sum,
+                      deap_error *err) {
+  double x[MAX_P];
+  memcpy(pb->u_hold, u, pb->n_p * sizeof *u);
+  for (size_t i = 0; i < pb->n_free; i++) x[i] = u[pb->free_idx[i]];
+  deap_lsq_problem lp = {
+      .n_residuals = pb->linear ? LINEAR_ROWS : pb->n_res,
+      .n_params = pb->n_free,
+      .residual = deap__fit_residual,
+      .jacobian = deap__fit_jacobian,
+      .user_data = pb,
+  };
+  deap_lsq_options lo = opt->lsq;
+  lo.compute_covariance = 0;
+  int rc = deap_lsq_solve(opt->backend, &lp, &lo, x, sum, err);
+  if (!rc && pb->linear) {
+    /* The compressed rows R C - z are a square system, so its cost at the solution is rounding,
+     * not the data's residual, and a backend's relative tests may not fire there (lm then stops
+     * with no step lowering the cost). It is solved when |R C - z| is at the rounding level of
+     * |z| (the backend's own converged verdict is kept). */
+    double zz = 0.0;
+    for (size_t k = 0; k < LINEAR_ROWS; k++) zz += pb->lin->R[k][DEAP_YEOH_N] * pb->lin->R[k][DEAP_YEOH_N];
+    zz *= pb->res_scale * pb->res_scale;
+    const double tol = 1e3 * DBL_EPSILON;
+    if (!sum->converged && sum->iterations < lo.max_iterations && 2.0 * sum->final_cost <= tol * tol * zz) {
+      sum->converged = 1;
+      deap_strlcpy(sum->termination, "R C = z solved to rounding (the 3-row compressed problem)",
+                   sizeof sum->termination);
+    }
+    const double r0 = pb->res_scale * pb->lin->R[DEAP_YEOH_N][DEAP_YEOH_N];
+    sum->initial_cost += 0.5 * r0 * r0; /* the constant part, rho^2 / 2 */
+    sum->final_cost += 0.5 * r0 * r0;
+  } else if (!rc && !sum->converged && sum->iterations < lo.max_iterations &&
+      sum->final_cost <= 1e-26 * (double)pb->n_res) {
+    /* The solver stalled with residuals at the rounding level of the data (they are scaled to
+     * O(1) here): exact data, nothing left to fit. Angle tests between r and J are meaningless
+     * there, so the backend could not tell. */
+    sum->converged = 1;
+    deap_strlcpy(sum->termination, "residual at the rounding level of the data", sizeof sum->termination);
+  }
+  if (!rc) {
+    deap__unpack(pb, x, u);
+    const double s2 = pb->res_scale * pb->res_scale;
+    sum->initial_cost /= s2;
+    sum->final_cost /= s2;
+  }
+  return rc;
+}
+
+static void free_all(problem *pb) {
+  pb->n_free = pb->n_p;
+  for (size_t i = 0; i < pb->n_p; i++) pb->free_idx[i] = (int)i;
+}
+
+/* A transformed parameter that ran onto its constraint converges only linearly (the map's
+ * derivative vanishes there), so the backends' tolerances may never trigger. Put such parameters
+ * exactly on the constraint, hold them there, and let the solver finish the rest. Returns the
+ * number of parameters newly held. */
+static int snap_to_bounds(problem *pb, double *u) {
+  int held[MAX_P] = {0}, n_new = 0;
+  for (size_t i = 0; i < pb->n_p; i++) held[i] = 1;
+  for (size_t i = 0; i < pb->n_free; i++) held[pb->free_idx[i]] = 0;
+  int dead = 0; /* an earlier stick took everything: later terms are zero */
+  for (int k = 0; k < pb->K; k++) {
+    const int ig = deap__idx_g(pb, k), it = deap__idx_tau(pb, k);
+    const double sk = sin(u[ig]) * sin(u[ig]);
+    if (dead || sk < 1e-6) {
+      /* g_k = 0: the term vanished and its tau means nothing */
+      if (!held[ig]) { u[ig] = 0; held[ig] = 1; n_new++; }
+      if (!held[it]) { held[it] = 1; n_new++; }
+      continue;
+    }
+    if (sk > 1 - 1e-6 && !held[ig]) {
+      u[ig] = M_PI / 2; /* g_inf (and later terms) = 0 */
+      held[ig] = 1;
+      n_new++;
+    }
+    if (sk > 1 - 1e-6) dead = 1;
+    if (fabs(cos(u[it])) < 1e-3 && !held[it]) {
+      u[it] = sin(u[it]) > 0 ? M_PI / 2 : -M_PI / 2;
+      held[it] = 1;
+      n_new++;
+    }
+  }
+  pb->n_free = 0;
+  for (size_t i = 0; i < pb->n_p; i++)
+    if (!held[i]) pb->free_idx[pb->n_free++] = (int)i;
+  return n_new;
+}
+
+int deap__solve_from(problem *pb, const deap_fit_options *opt, double *u, deap_lsq_summary *sum,
+                      deap_error *err) {
+  free_all(pb);
+  if (pb->K == 0) return solve_free(pb, opt, u, sum, err);
+  /* A short first pass lets parameters run onto their constraints; they are then held there and
+   * the solve continues with the full iteration budget. */
+  deap_fit_options o1 = *opt;
+  o1.lsq.max_iterations = opt->lsq.max_iterations < 30 ? opt->lsq.max_iterations : 30;
+  int rc = solve_free(pb, &o1, u, sum, err);
+  if (rc) return rc;
+  int total_iter = sum->iterations;
+  const double initial = sum->initial_cost;
+  for (int pass = 0; pass < 4; pass++) {
+    const int snapped = snap_to_bounds(pb, u);
+    if (pass > 0 && !snapped && sum->converged) break;
+    if (pb->n_free == 0 || pb->n_res <= pb->n_free) break;
+    deap_lsq_summary s2;
+    deap_error e2;
+    if (solve_free(pb, opt, u, &s2, &e2)) break;
+    total_iter += s2.iterations;
+    *sum = s2;
+    if (sum->converged && !snap_to_bounds(pb, u)) break;
+  }
+  sum->initial_cost = initial;
+  sum->iterations = total_iter;
+  return DEAP_OK;
+}
+
+int deap__fit_fixed_K(problem *pb, const deap_fit_options *opt, const double Cstart[3],
+                       candidate *best, deap_error *err) {
+  best->ok = 0;
+  best->K = pb->K;
+  best->cost = INFINITY;
+  const int n_starts = pb->K > 0 ? (opt->n_starts > 0 ? opt->n_starts : 1) : 1;
+  int last_rc = 0;
+  deap_error last_err;
+  deap_error_clear(&last_err);
+  for (int s = 0; s < n_starts; s++) {
+    deap_material mat = {.C10 = Cstart[0], .C20 = Cstart[1], .C30 = Cstart[2], .n_prony = 0};
+    double sigma0[DEAP_MAX_INPUTS] = {0};
+    if (pb->K > 0) {
+      /* log-spaced taus across the window, shifted by a fraction of a spacing per start */
+      double tau[DEAP_MAX_PRONY];
+      const double w = pb->ln_hi - pb->ln_lo;
+      for (int k = 0; k < pb->K; k++) {
+        double z = (k + 0.5 + (s - (n_starts - 1) * 0.5) / (double)(n_starts + 1)) / pb->K;
+        tau[k] = exp(pb->ln_lo + w * (0.05 + 0.9 * z));
+      }
+      const deap_material shape = mat;
+      /* The first start: variable projection from the best of several shifted grids (cheap:
+       * one linear solve each); further starts (--starts) are plain shifted grids. */
+      if (s == 0) {
+        double best_c2 = INFINITY, cand[DEAP_MAX_PRONY];
+        for (int g = 0; g < 5; g++) {
+          for (int k = 0; k < pb->K; k++)
+            cand[k] = exp(pb->ln_lo + w * (0.05 + 0.9 * (k + 0.1 + 0.2 * g) / pb->K));
+          double c2;
+          if (!deap__prony_linear_start(pb, &shape, cand, &c2, NULL, NULL) && c2 < best_c2) {
+            best_c2 = c2;
+            memcpy(tau, cand, sizeof cand);
+          }
+        }
+        deap__varpro_taus(pb, &shape, tau, 60 * pb->K);
+      }
+      int rc = deap__prony_linear_start(pb, &shape, tau, NULL, &mat, sigma0);
+      if (rc) return DEAP_FAIL(err, rc, "Prony start: linear solve failed (%s)", deap_strerror(rc));
+    }
+    double u[MAX_P];
+    deap__phys_to_u(pb, &mat, sigma0, u, 1);
+    deap_lsq_summary sum;
+    int rc = deap__solve_from(pb, opt, u, &sum, &last_err);
+    if (opt->log && pb->K > 0)
+      fprintf(opt->log, "  K=%d start %d: cost %.6g, %d iterations, %s\n", pb->K, s + 1,
+              rc ? NAN : sum.final_cost, rc ? 0 : sum.iterations, rc ? last_err.message : sum.termination);
+    if (rc) {
+      last_rc = rc;
+      continue;
+    }
+    if (sum.final_cost < best->cost) {
+      best->cost = sum.final_cost;
+      memcpy(best->u, u, pb->n_p * sizeof *u);
+      best->summary = sum;
+      best->ok = 1;
+    }
+  }
+  if (!best->ok) {
+    if (err) *err = last_err;
+    return last_rc ? last_rc : DEAP_ESOLVER;
+  }
+  return DEAP_OK;
+}
+
+double deap__criterion_score(deap_criterion c, double cost, size_t n, size_t k) {
+  const double rss = 2 * cost;
+  const double nn = (double)n, kk = (double)k;
+  if (c == DEAP_CRIT_BIC) return nn * log(rss / nn) + kk * log(nn);
+  return nn * log(rss / nn) + 2 * kk + (nn - kk - 1 > 0 ? 2 * kk * (kk + 1) / (nn - kk - 1) : INFINITY);
+}
