@@ -1,9 +1,14 @@
-/* Private: the simulator's reduced model, the cycle phases and the statistics the fidelity
- * analysis needs (src/sim.c, src/fidelity.c, src/sweep.c). */
+/* Private: the simulator's reduced model, the cycle phases, the instant evaluation shared by the
+ * quasi-static stepper (src/sim_qs.c), the ODE driver (src/sim_ode.c) and the limits
+ * (src/sim_limits.c), and the statistics the fidelity analysis needs (src/fidelity.c). The run
+ * itself is src/sim.c. */
 #ifndef DEAP_SIM_INTERNAL_H
 #define DEAP_SIM_INTERNAL_H
 
 #include "deapfit/sim.h"
+
+#include <gsl/gsl_roots.h>
+#include <math.h>
 
 /* What the fidelity plan keeps. */
 typedef struct sim_plan {
@@ -53,6 +58,180 @@ typedef struct sim_stats {
                               2 |dl| (V^2/2) C'(l), the conversion an undamped ringing of that
                               amplitude could change (J) */
 } sim_stats;
+
+/* ---------- the cycle: phases, ledger slots, state layout ---------- */
+
+enum { MECH_POSITION = 0, MECH_FORCE = 1 };
+enum { ELEC_OFF = 0, ELEC_VOLTAGE = 1, ELEC_CHARGE = 2 };
+
+/* Slots of the energy ledger (quadratures carried at the end of the state vector), J. */
+typedef enum sim_ledger {
+  LEDGER_WORK_IN = 0,    /* work of the load (agent and weight) on the film */
+  LEDGER_CONVERTED = 1,  /* mechanical -> electrical in the active phase */
+  LEDGER_ACTUATION = 2,  /* conversion in the other phases (electrical actuation) */
+  LEDGER_DISSIPATED = 3, /* work into the viscous (Prony) branches */
+  LEDGER_LEAKAGE = 4,    /* int V^2 / Rp dt */
+  LEDGER_SERIES = 5,     /* int Re I^2 dt */
+  LEDGER_N = 6
+} sim_ledger;
+
+/* State layout of the ODE (and of the quasi-static stepper): l, dl/dt, the internal variables
+ * of the active film (and of the frame), the charge, the ledger. */
+enum { Y_L = 0, Y_V = 1, Y_H = 2 };
+#define MAX_STATE (2 + 2 * DEAP_MAX_PRONY + 1 + LEDGER_N)
+
+typedef struct phase {
+  int role;          /* 0 stretch, 1 active, 2 return */
+  int mech;          /* MECH_POSITION, MECH_FORCE */
+  double l0, l1;     /* position ramp */
+  double F0, F1;     /* agent force ramp, N (weight excluded) */
+  int elec;          /* ELEC_* */
+  double V0, V1;     /* source voltage ramp (ELEC_VOLTAGE) */
+  double T;          /* duration, s */
+  double t0;         /* start time in the cycle */
+} phase;
+
+/* Everything at one instant: forces, rates, electrical state. */
+typedef struct inst {
+  double l, v, a;       /* stretch, rate, acceleration */
+  double V, q, Cf;      /* film voltage, charge, capacitance */
+  double P;             /* active nominal stress */
+  double Pp, u, du;     /* passive stress, stretch, du/dl */
+  double Fel, Ffr, Fes, Fag, Fext; /* forces; Fext = agent + weight */
+  double I;             /* source current (voltage mode) */
+  double dpe, dpe_u;    /* Pe'(l), Pe'(u) */
+  double pe, pe_u;
+} inst;
+
+/* The model, the current phase and the state layout of one run. */
+typedef struct run_ctx {
+  const sim_model *m;
+  const phase *ph;
+  long rhs;
+  int nstate;
+  int iq, iw; /* index of q and of the first ledger slot */
+  double ywork[MAX_STATE], fwork[MAX_STATE], f0work[MAX_STATE];
+} run_ctx;
+
+/* Smooth quintic ramp s(u) = u^3 (10 - 15 u + 6 u^2) on [0, 1] and its derivatives. */
+static inline double deap__smooth(double u) {
+  return u <= 0 ? 0 : u >= 1 ? 1 : u * u * u * (10 + u * (-15 + 6 * u));
+}
+static inline double deap__dsmooth(double u) {
+  return (u <= 0 || u >= 1) ? 0 : 30 * u * u * (1 - u) * (1 - u);
+}
+static inline double deap__d2smooth(double u) {
+  return (u <= 0 || u >= 1) ? 0 : 60 * u * (1 - u) * (1 - 2 * u);
+}
+
+/* Equibiaxial Yeoh nominal stress Pe = 2 (l - l^-5) W'(I1), I1 = 2 l^2 + l^-4, and dPe/dl: the
+ * same formula as deap_yeoh_stress(DEAP_MODE_EQUIBIAXIAL) (tests/test_sim.c compares them),
+ * written out without pow() because it is the inner loop of every phase. */
+static inline double deap__sim_pe(const sim_model *m, double l, double *dpe) {
+  const double il = 1 / l, il2 = il * il, il4 = il2 * il2, il5 = il4 * il, il6 = il4 * il2;
+  const double x = 2 * l * l + il4 - 3;
+  const double wp = m->C[0] + x * (2 * m->C[1] + 3 * m->C[2] * x);
+  const double f = 2 * (l - il5);
+  if (dpe) {
+    const double wpp = 2 * m->C[1] + 6 * m->C[2] * x;
+    *dpe = 2 * (1 + 5 * il6) * wp + f * wpp * (4 * l - 4 * il5);
+  }
+  return f * wp;
+}
+
+/* Passive ring stretch for an active stretch l (area conserved): r l^2 + (1-r) u^2 = lp^2. */
+static inline double deap__sim_pass_stretch(const sim_model *m, double l, double *du_dl) {
+  const double a = (m->lp * m->lp - m->r * l * l) / (1 - m->r);
+  if (!(a > 0)) {
+    if (du_dl) *du_dl = NAN;
+    return NAN;
+  }
+  const double u = sqrt(a);
+  if (du_dl) *du_dl = -m->r * l / ((1 - m->r) * u);
+  return u;
+}
+
+/* Film resistance at stretch l, ohm (INFINITY = no leakage). */
+static inline double deap__sim_film_rp(const sim_model *m, double l) {
+  if (isfinite(m->rho_e)) return m->rho_e * m->H0 / (m->L0 * m->L0 * l * l * l * l);
+  return m->Rp;
+}
+
+/* Capacitance of the active film at stretch l, F. */
+static inline double deap__sim_cap(const sim_model *m, double l) {
+  const double l2 = l * l;
+  return m->eps * m->L0 * m->L0 * l2 * l2 / m->H0;
+}
+
+/* Electrostatic edge force at film voltage V, N. */
+static inline double deap__sim_fes(const sim_model *m, double l, double V) {
+  return m->eps * V * V * l * l * l * m->L0 / m->H0;
+}
+
+static inline double deap__sim_sum_h(const double *h, int n) {
+  double s = 0;
+  for (int k = 0; k < n; k++) s += h[k];
+  return s;
+}
+
+/* Evaluate everything at time t for state y (layout of c). Position phases take l, v, a from the
+ * schedule. */
+void deap__sim_evaluate(const run_ctx *c, double t, const double *y, inst *x);
+
+/* ---------- limits and statistics along the trajectory (src/sim_limits.c) ---------- */
+
+typedef struct tracker {
+  const deap_scene *s;
+  const sim_model *m;
+  double pull_V;           /* pull-in voltage (NAN: none) */
+  int pull_applies;
+  deap_sim_result *res;
+  sim_stats *st;
+  int record;              /* 1 during the reported cycle */
+  double l_prev, t_prev, pe_prev, pe_u_prev;
+  int have_prev;
+  const deap_sim_options *o;
+  size_t n_buf;
+  int stop;
+  double pe_lp;            /* Pe(lp) */
+} tracker;
+
+/* Record one sample of the reported cycle: margins, extremes, bound statistics, trajectory out
+ * (sets tr->stop when the callback asks). */
+void deap__sim_track(tracker *tr, const run_ctx *c, double t_cycle, const inst *x);
+
+/* The model a pull-in estimate uses (terms slower than the active phase frozen, faster relaxed)
+ * and the agent force at the end of the active phase. */
+void deap__sim_pull_model(const deap_material *mat, const deap_scene *s, sim_model *m, double *F1);
+
+/* Pull-in on the equilibrium curve of model m from lp (NAN, NAN if none in the searched range). */
+int deap__sim_pull_in_model(const sim_model *m, double F1, double *stretch, double *voltage);
+
+/* ---------- one run: shared state of the phase steppers ---------- */
+
+typedef struct sim_run {
+  const sim_model *m;
+  const deap_sim_options *o;
+  const deap_integrator_desc *id;
+  run_ctx c;
+  tracker tr;
+  phase ph[3];
+  double y[MAX_STATE];
+  gsl_root_fdfsolver *nw;
+  gsl_root_fsolver *br;
+  long evals;        /* quasi-static residual evaluations */
+  int nqs, nsm;      /* quasi-static steps and samples per phase */
+  int last;          /* 1 in the reported cycle */
+  deap_sim_result *res;
+  sim_stats *st;
+} sim_run;
+
+/* March phase p quasi-statically (src/sim_qs.c). Returns 0, DEAP_EUNSTABLE, DEAP_ESTOPPED. */
+int deap__sim_qs_phase(sim_run *r, int p, deap_error *err);
+
+/* Integrate phase p with the GSL odeiv2 driver (src/sim_ode.c). Returns 0, DEAP_ENOMEM,
+ * DEAP_ESOLVER, DEAP_ENOCONV, DEAP_ESTOPPED. */
+int deap__sim_ode_phase(sim_run *r, int p, deap_error *err);
 
 /* Build the model of a plan (plan NULL: keep everything). */
 void deap__sim_model(const deap_material *mat, const deap_scene *scene, const sim_plan *plan,

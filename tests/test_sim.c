@@ -503,6 +503,11 @@ static int count_cb(const deap_sim_sample *smp, void *user) {
   return 0;
 }
 
+static int stop_cb(const deap_sim_sample *smp, void *user) {
+  (void)user;
+  return smp->time_s > 0.5; /* stop in the active phase */
+}
+
 static void test_trajectory_and_sweeps(void **state) {
   (void)state;
   deap_scene s;
@@ -521,6 +526,13 @@ static void test_trajectory_and_sweeps(void **state) {
   assert_true(n >= 3 * 64);
   assert_int_equal(r.n_samples, 64);
   TU_ASSERT_REL(buf[0].stretch, 3.0, 1e-15, "first sample at lp");
+  /* a callback that stops the run: its own code, in both dynamics */
+  for (int dyn = 0; dyn < 2; dyn++) {
+    deap_sim_options so = deap_sim_default_options();
+    so.trajectory = stop_cb;
+    so.dynamics = dyn ? DEAP_DYNAMICS_DYNAMIC : DEAP_DYNAMICS_QUASI_STATIC;
+    assert_int_equal(deap_simulate(&m, &s, &so, &r, &e), DEAP_ESTOPPED);
+  }
   /* the simulator's inner-loop stress (hyperelastic: P = Pe) is the model's Yeoh stress */
   {
     const deap_material el = elastic();

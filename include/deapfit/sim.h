@@ -166,7 +166,7 @@ typedef struct deap_sim_sample {
   double force_N;      /* external (agent + weight) edge force */
 } deap_sim_sample;
 
-/* Trajectory callback: return nonzero to stop the simulation (DEAP_EINVAL). */
+/* Trajectory callback: return nonzero to stop the simulation (deap_simulate: DEAP_ESTOPPED). */
 typedef int (*deap_sim_trajectory_fn)(const deap_sim_sample *sample, void *user_data);
 
 /* Simulation options. */

@@ -1,0 +1,213 @@
+/* Failure limits of the generator cycle (model.md section 3): the pull-in of the scene's
+ * equilibrium curve and the margins, extremes and bound statistics recorded along the
+ * trajectory. */
+#include "deapfit/sim.h"
+#include "internal.h"
+#include "sim_internal.h"
+
+#include <gsl/gsl_errno.h>
+#include <gsl/gsl_roots.h>
+#include <math.h>
+
+const char *deap_limit_name(int limit) {
+  static const char *const names[DEAP_N_LIMITS] = {"rupture", "breakdown", "pull-in",
+                                                   "loss-of-tension"};
+  return limit >= 0 && limit < DEAP_N_LIMITS ? names[limit] : "none";
+}
+/* ---------- pull-in ---------- */
+
+typedef struct pull_ctx {
+  const sim_model *m;
+  double F1; /* agent force at the end of the active phase (weight excluded) */
+} pull_ctx;
+
+/* G(l) = F_el - F_frame - F_ext with the static (folded) elastic law; V^2 = G H0 / (eps L0 l^3). */
+static double pull_G(const pull_ctx *p, double l, double *dG) {
+  const sim_model *m = p->m;
+  double dpe;
+  const double P = m->s_el * deap__sim_pe(m, l, &dpe) + m->P_off;
+  double G = m->L0 * m->H0 * P - p->F1 - m->F_grav;
+  double d = m->L0 * m->H0 * m->s_el * dpe;
+  if (m->frame) {
+    double du;
+    const double u = deap__sim_pass_stretch(m, l, &du);
+    double dpeu;
+    const double Pp = m->s_el * deap__sim_pe(m, u, &dpeu) + m->P_off;
+    G -= m->L0 * m->H0 * Pp * l / u;
+    d -= m->L0 * m->H0 * (m->s_el * dpeu * du * l / u + Pp * (1 / u - l * du / (u * u)));
+  }
+  if (dG) *dG = d;
+  return G;
+}
+
+static double pull_N(double l, void *params) {
+  double dG;
+  const double G = pull_G(params, l, &dG);
+  return dG * l - 3 * G;
+}
+
+void deap__sim_pull_model(const deap_material *mat, const deap_scene *s, sim_model *m, double *F1) {
+  sim_plan plan = {.inertia = 0, .leakage = 0, .gravity = 1};
+  const double Ta = s->phase_fraction[1] / s->frequency_Hz;
+  for (int k = 0; k < mat->n_prony; k++)
+    plan.prony_action[k] = mat->tau[k] >= Ta ? PRONY_FROZEN : PRONY_RELAXED;
+  deap__sim_model(mat, s, &plan, m);
+  /* The force that held the relaxed film at lp (long-term law g_inf Pe). */
+  const double rel = deap_material_g_inf(mat) * deap__sim_pe(m, m->lp, NULL);
+  *F1 = s->boundary == DEAP_BOUNDARY_FRAME ? 0.0 : m->L0 * m->H0 * rel;
+}
+
+int deap__sim_pull_in_model(const sim_model *m, double F1, double *stretch, double *voltage) {
+  pull_ctx p = {.m = m, .F1 = F1};
+  *stretch = *voltage = NAN;
+  double lo = m->lp * (1 + 1e-9);
+  double hi = 20 * m->lp;
+  if (m->frame) hi = fmin(hi, m->lp / sqrt(m->r) * (1 - 1e-9));
+  const int n = 120; /* geometric steps of 2.5 %: brackets the first maximum of V(l) */
+  double a = lo, Na = pull_N(a, &p);
+  for (int i = 1; i <= n; i++) {
+    const double b = lo * pow(hi / lo, (double)i / n);
+    const double Nb = pull_N(b, &p);
+    if (Na > 0 && Nb <= 0) {
+      gsl_function F = {.function = pull_N, .params = &p};
+      gsl_root_fsolver *s = gsl_root_fsolver_alloc(gsl_root_fsolver_brent);
+      if (!s) return DEAP_ENOMEM;
+      gsl_root_fsolver_set(s, &F, a, b);
+      double root = 0.5 * (a + b);
+      for (int it = 0; it < 200; it++) {
+        if (gsl_root_fsolver_iterate(s)) break;
+        root = gsl_root_fsolver_root(s);
+        const double x0 = gsl_root_fsolver_x_lower(s), x1 = gsl_root_fsolver_x_upper(s);
+        if (gsl_root_test_interval(x0, x1, 0, 1e-15) == GSL_SUCCESS) break;
+      }
+      gsl_root_fsolver_free(s);
+      const double G = pull_G(&p, root, NULL);
+      *stretch = root;
+      *voltage = G > 0 ? sqrt(G * m->H0 / (m->eps * m->L0 * root * root * root)) : NAN;
+      return DEAP_OK;
+    }
+    a = b;
+    Na = Nb;
+  }
+  return DEAP_OK;
+}
+
+int deap_pull_in(const deap_material *mat, const deap_scene *s, double *stretch, double *voltage,
+                 deap_error *err) {
+  deap_gsl_quiet();
+  const int rc = deap_scene_validate(s, err);
+  if (rc) return rc;
+  sim_model m;
+  double F1;
+  deap__sim_pull_model(mat, s, &m, &F1);
+  return deap__sim_pull_in_model(&m, F1, stretch, voltage);
+}
+
+/* ---------- limits along the trajectory ---------- */
+
+/* Long-term stiffness K = -dR/dl of the force balance (relaxed law, no viscous branch). */
+static double relaxed_stiffness(const sim_model *m, const inst *x, int elec) {
+  double K = m->L0 * m->H0 * m->s_el * x->dpe;
+  if (m->frame) {
+    const double l = x->l, u = x->u, du = x->du;
+    K -= m->L0 * m->H0 * (m->s_el * x->dpe_u * du * l / u + x->Pp * (1 / u - l * du / (u * u)));
+  }
+  if (x->V > 0) {
+    /* F_es ~ l^3 at fixed voltage, ~ l^-5 at fixed charge */
+    const double dF = (elec == ELEC_CHARGE ? -5.0 : 3.0) * x->Fes / x->l;
+    K -= dF;
+  }
+  return K;
+}
+
+/* K_relaxed: long-term stiffness of the force balance; where it is not positive (the film would
+ * creep into pull-in over a long time) the sensitivity uses the instantaneous one. */
+void deap__sim_track(tracker *tr, const run_ctx *c, double t_cycle, const inst *x) {
+  if (!tr->record) return;
+  const int force_phase = c->ph->mech == MECH_FORCE;
+  const double K_relaxed = relaxed_stiffness(tr->m, x, c->ph->elec);
+  deap_sim_result *r = tr->res;
+  const deap_scene *s = tr->s;
+  const sim_model *m = tr->m;
+  const double l = x->l;
+  const double E = x->V * l * l / m->H0;
+  double mg[DEAP_N_LIMITS];
+  mg[DEAP_LIMIT_RUPTURE] = 1 - l * l / s->rupture_area_stretch;
+  mg[DEAP_LIMIT_BREAKDOWN] = 1 - E / deap_scene_breakdown_field(s, l);
+  /* Electromechanical stability of the force-controlled balance: the electrostatic softening
+   * dF_es/dl must stay below the elastic tangent stiffness (instantaneous response of the kept
+   * branches); margin 1 - softening / stiffness is 0 at pull-in (dV/dl = 0 on the equilibrium
+   * curve of the no-load film). */
+  mg[DEAP_LIMIT_PULL_IN] = NAN;
+  double K_instant = NAN;
+  if (tr->pull_applies && force_phase) {
+    double sg = m->s_el;
+    for (int k = 0; k < m->nk; k++) sg += m->g[k];
+    double K = m->L0 * m->H0 * sg * x->dpe;
+    if (m->frame) {
+      const double u = x->u, du = x->du;
+      K -= m->L0 * m->H0 * (sg * x->dpe_u * du * l / u + x->Pp * (1 / u - l * du / (u * u)));
+    }
+    const double soft = (c->ph->elec == ELEC_CHARGE ? -5.0 : 3.0) * x->Fes / l;
+    K_instant = K - soft;
+    mg[DEAP_LIMIT_PULL_IN] = soft <= 0 ? 1.0 : K > 0 ? 1 - soft / K : -1.0;
+  }
+  const double sig = l * x->P, mx = m->eps * E * E;
+  /* Normalised by the stresses present, floored at 1e-3 of the small-strain modulus scale so a
+   * free film at zero net tension (root-finding noise around 0) reads 0, not noise. */
+  const double floor_Pa = 1e-3 * 2 * fabs(m->C[0]) + 1e-300;
+  double tm = (sig - mx) / fmax(fmax(fabs(sig), mx), floor_Pa);
+  if (sig == 0 && mx == 0) tm = 1;
+  if (m->frame) {
+    const double sp = x->u * x->Pp;
+    if (sp < 0) tm = fmin(tm, -1);
+  }
+  mg[DEAP_LIMIT_TENSION] = tm;
+  for (int i = 0; i < DEAP_N_LIMITS; i++) {
+    if (isnan(mg[i])) continue;
+    if (isnan(r->margin[i]) || mg[i] < r->margin[i]) r->margin[i] = mg[i];
+    if (mg[i] < -1e-9 && isnan(r->limit_time_s[i])) r->limit_time_s[i] = t_cycle; /* not rounding */
+  }
+  if (l > r->stretch_max) r->stretch_max = l;
+  if (l < r->stretch_min) r->stretch_min = l;
+  if (x->V > r->voltage_max_V) r->voltage_max_V = x->V;
+  /* statistics for the error bounds */
+  sim_stats *st = tr->st;
+  if (tr->have_prev) {
+    const double dt = t_cycle - tr->t_prev;
+    if (dt > 0) {
+      st->sup_rate_Pe = fmax(st->sup_rate_Pe, fabs(x->pe - tr->pe_prev) / dt);
+      if (m->frame) st->sup_rate_Pe = fmax(st->sup_rate_Pe, fabs(x->pe_u - tr->pe_u_prev) / dt);
+    }
+    st->tv_stretch += fabs(l - tr->l_prev);
+  }
+  st->sup_rate_Pe = fmax(st->sup_rate_Pe, fabs(x->dpe * x->v));
+  const double pe_lp = tr->pe_lp;
+  st->sup_dPe = fmax(st->sup_dPe, fabs(x->pe - pe_lp));
+  if (m->frame) st->sup_dPe = fmax(st->sup_dPe, fabs(x->pe_u - pe_lp));
+  st->sup_acc = fmax(st->sup_acc, fabs(x->a));
+  st->fes_max = fmax(st->fes_max, x->Fes);
+  if (force_phase) {
+    const double Vs = fmax(x->V, m->Vh);
+    const double dC = 4 * x->Cf / l;
+    const double sens = K_relaxed > 0 ? 0.5 * Vs * Vs * dC / K_relaxed
+                        : K_instant > 0 ? 0.5 * Vs * Vs * dC / K_instant : INFINITY;
+    st->sens_conv = fmax(st->sens_conv, sens);
+  }
+  tr->l_prev = l;
+  tr->t_prev = t_cycle;
+  tr->pe_prev = x->pe;
+  tr->pe_u_prev = x->pe_u;
+  tr->have_prev = 1;
+  /* trajectory out */
+  const deap_sim_options *o = tr->o;
+  if (o->trajectory || (o->buffer && tr->n_buf < o->buffer_len)) {
+    deap_sim_sample smp = {.time_s = t_cycle, .phase = c->ph->role, .stretch = l,
+                           .velocity = x->v, .voltage_V = x->V, .charge_C = x->q,
+                           .capacitance_F = x->Cf, .field_V_per_m = E, .stress_Pa = x->P,
+                           .force_N = x->Fext};
+    if (o->buffer && tr->n_buf < o->buffer_len) o->buffer[tr->n_buf++] = smp;
+    if (o->trajectory && o->trajectory(&smp, o->user_data)) tr->stop = 1;
+  }
+}
+

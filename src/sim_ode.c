@@ -1,0 +1,162 @@
+/* The ODE driver of the dynamic cycle: the equation of motion of the edge with the moving mass,
+ * the QLV internal variables in differential form, the charge and the energy ledger as
+ * quadratures, integrated phase by phase with GSL odeiv2 (a descriptor table of step types). */
+#include "deapfit/sim.h"
+#include "internal.h"
+#include "sim_internal.h"
+
+#include <gsl/gsl_errno.h>
+#include <gsl/gsl_odeiv2.h>
+#include <math.h>
+#include <string.h>
+#include <strings.h>
+
+/* Right-hand side of the ODE. */
+static int rhs(double t, const double y[], double dydt[], void *params) {
+  run_ctx *c = params;
+  const sim_model *m = c->m;
+  c->rhs++;
+  inst x;
+  deap__sim_evaluate(c, t, y, &x);
+  /* Outside the domain (a trial step that collapses the passive ring): GSL_FAILURE makes the
+   * evolver retry with a smaller step, GSL_EBADFUNC would abort. */
+  if (!isfinite(x.Fel) || (m->frame && !isfinite(x.u))) return GSL_FAILURE;
+  dydt[Y_L] = x.v;
+  dydt[Y_V] = x.a;
+  const double dpedt = x.dpe * x.v;
+  const double dudt = m->frame ? x.du * x.v : 0;
+  for (int k = 0; k < m->nk; k++) {
+    dydt[Y_H + k] = -y[Y_H + k] / m->tau[k] + m->g[k] * dpedt;
+    if (m->frame)
+      dydt[Y_H + m->nk + k] = -y[Y_H + m->nk + k] / m->tau[k] + m->g[k] * x.dpe_u * dudt;
+  }
+  const double rp = deap__sim_film_rp(m, x.l);
+  const double leak = isfinite(rp) ? x.V * x.V / rp : 0;
+  if (c->iq >= 0) dydt[c->iq] = c->ph->elec == ELEC_CHARGE && isfinite(rp) ? -x.V / rp : 0;
+  double *dw = dydt + c->iw;
+  const double two_l0 = 2 * m->L0;
+  dw[LEDGER_WORK_IN] = two_l0 * x.Fext * x.v;
+  const double conv = -two_l0 * x.Fes * x.v;
+  dw[LEDGER_CONVERTED] = c->ph->role == 1 ? conv : 0;
+  dw[LEDGER_ACTUATION] = c->ph->role == 1 ? 0 : conv;
+  double dis = two_l0 * m->L0 * m->H0 * deap__sim_sum_h(y + Y_H, m->nk) * x.v;
+  if (m->frame)
+    dis -= two_l0 * m->L0 * m->H0 * deap__sim_sum_h(y + Y_H + m->nk, m->nk) * x.l / x.u * x.v;
+  dw[LEDGER_DISSIPATED] = dis;
+  dw[LEDGER_LEAKAGE] = leak;
+  dw[LEDGER_SERIES] = m->Re * x.I * x.I;
+  return GSL_SUCCESS;
+}
+
+/* Jacobian by forward differences of the right-hand side (small system, called rarely by the
+ * implicit steppers). */
+static int jac(double t, const double y[], double *dfdy, double dfdt[], void *params) {
+  run_ctx *c = params;
+  const int n = c->nstate;
+  double *y1 = c->ywork, *f1 = c->fwork, *f0 = c->f0work;
+  int rc = rhs(t, y, f0, params);
+  if (rc) return rc;
+  memcpy(y1, y, (size_t)n * sizeof *y1);
+  for (int j = 0; j < n; j++) {
+    const double h = 1e-7 * (fabs(y[j]) + (j == Y_L ? 1.0 : j == Y_V ? 1e-3 : 1e-9));
+    y1[j] = y[j] + h;
+    rc = rhs(t, y1, f1, params);
+    if (rc) return rc;
+    for (int i = 0; i < n; i++) dfdy[i * n + j] = (f1[i] - f0[i]) / h;
+    y1[j] = y[j];
+  }
+  const double ht = 1e-7 * (fabs(t) + 1e-3);
+  rc = rhs(t + ht, y, f1, params);
+  if (rc) return rc;
+  for (int i = 0; i < n; i++) dfdt[i] = (f1[i] - f0[i]) / ht;
+  return GSL_SUCCESS;
+}
+
+/* ---------- integrators as a descriptor table ---------- */
+
+static const deap_integrator_desc integrators[] = {
+    {.name = "explicit", .gsl_name = "rk8pd", .implicit = 0},
+    {.name = "rk8pd", .gsl_name = "rk8pd", .implicit = 0},
+    {.name = "rkf45", .gsl_name = "rkf45", .implicit = 0},
+    {.name = "implicit", .gsl_name = "msbdf", .implicit = 1},
+    {.name = "msbdf", .gsl_name = "msbdf", .implicit = 1},
+    {.name = "bsimp", .gsl_name = "bsimp", .implicit = 1},
+    {.name = "rk4imp", .gsl_name = "rk4imp", .implicit = 1},
+};
+
+const deap_integrator_desc *deap_integrator_get(const char *name) {
+  if (!name) name = "explicit";
+  for (size_t i = 0; i < sizeof integrators / sizeof integrators[0]; i++)
+    if (strcasecmp(name, integrators[i].name) == 0) return &integrators[i];
+  return NULL;
+}
+
+static const gsl_odeiv2_step_type *gsl_step(const char *gsl_name) {
+  if (strcmp(gsl_name, "rk8pd") == 0) return gsl_odeiv2_step_rk8pd;
+  if (strcmp(gsl_name, "rkf45") == 0) return gsl_odeiv2_step_rkf45;
+  if (strcmp(gsl_name, "msbdf") == 0) return gsl_odeiv2_step_msbdf;
+  if (strcmp(gsl_name, "bsimp") == 0) return gsl_odeiv2_step_bsimp;
+  return gsl_odeiv2_step_rk4imp;
+}
+
+
+
+/* Scales of the state components for the driver's error control. */
+static void ode_scales(const sim_run *r, const phase *P, double *scale) {
+  const sim_model *m = r->m;
+  const run_ctx *c = &r->c;
+  const double Pscale = fmax(fabs(deap__sim_pe(m, fmax(m->lmax, m->lp * 1.1), NULL)), 1.0);
+  const double Cmax = deap__sim_cap(m, fmax(m->lmax, m->lp));
+  const double Vs = fmax(m->Vh, m->Vact);
+  const double Escale = fmax(0.5 * Cmax * Vs * Vs, 1e-30);
+  scale[Y_L] = 1;
+  scale[Y_V] = fmax(fabs(m->lmax - m->lp) / P->T, 1e-3 / P->T);
+  for (int k = Y_H; k < c->iq; k++) scale[k] = Pscale;
+  scale[c->iq] = Cmax * Vs;
+  for (int w = 0; w < LEDGER_N; w++) scale[c->iw + w] = Escale;
+}
+
+int deap__sim_ode_phase(sim_run *r, int p, deap_error *err) {
+  phase *P = &r->ph[p];
+  run_ctx *c = &r->c;
+  double *y = r->y;
+  const int nsm = r->nsm;
+  gsl_odeiv2_system sys = {.function = rhs, .jacobian = jac, .dimension = (size_t)c->nstate,
+                           .params = c};
+  double scale[MAX_STATE];
+  ode_scales(r, P, scale);
+  const gsl_odeiv2_step_type *T = gsl_step(r->id->gsl_name);
+  const double h0 = fmin(P->T / nsm, 1e-3 * P->T);
+  gsl_odeiv2_driver *d =
+      gsl_odeiv2_driver_alloc_scaled_new(&sys, T, h0, r->o->atol, r->o->rtol, 1.0, 0.0, scale);
+  if (!d) return DEAP_FAIL(err, DEAP_ENOMEM, "cannot allocate the ODE driver");
+  gsl_odeiv2_driver_set_nmax(d, 20000000UL);
+  int rc = DEAP_OK;
+  double t = P->t0;
+  inst x;
+  deap__sim_evaluate(c, t, y, &x);
+  deap__sim_track(&r->tr, c, t, &x);
+  for (int n = 1; n <= nsm; n++) {
+    const double ti = P->t0 + P->T * n / nsm;
+    const int g = gsl_odeiv2_driver_apply(d, &t, ti, y);
+    r->res->steps += (long)d->n;
+    if (g != GSL_SUCCESS) {
+      rc = deap_fail(err, g == GSL_EMAXITER ? DEAP_ENOCONV : DEAP_ESOLVER, NULL, 0, 0, NULL,
+                     "ODE integrator %s failed in phase %d at t = %.6g s: %s", r->id->name, p, t,
+                     gsl_strerror(g));
+      break;
+    }
+    deap__sim_evaluate(c, t, y, &x);
+    deap__sim_track(&r->tr, c, t, &x);
+    if (r->tr.stop) {
+      rc = DEAP_ESTOPPED;
+      break;
+    }
+  }
+  gsl_odeiv2_driver_free(d);
+  if (P->mech == MECH_POSITION) {
+    y[Y_L] = P->l1;
+    y[Y_V] = 0;
+  }
+  return rc;
+}
