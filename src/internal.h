@@ -28,6 +28,15 @@ int deap_fail(deap_error *err, int code, const char *file, long line, long colum
 /* Copy at most n-1 bytes of src into dst and terminate it. */
 void deap_strlcpy(char *dst, const char *src, size_t n);
 
+/* 1 if the n values v[0..n) are all finite, else 0. 0*v is 0 for finite v and NaN for inf or
+ * NaN: one branch-free pass the compiler vectorises. The one definition (lsq.c, lsq_lm.c,
+ * lsq_gsl.c, lsq_ceres.cc use it). */
+static inline int deap__all_finite(const double *v, size_t n) {
+  double acc = 0.0;
+  for (size_t i = 0; i < n; i++) acc += 0.0 * v[i];
+  return acc == 0.0;
+}
+
 /* Turn GSL's abort-on-error handler off for this process. GSL keeps the handler in a global;
  * setting it to "off" is idempotent and the only global deapfit touches (conventions: fence
  * third-party error models at the boundary). Call before any GSL routine. */

@@ -24,13 +24,6 @@ deap_lsq_options deap_lsq_default_options(void) {
   };
 }
 
-static int all_finite(const double *v, size_t n) {
-  /* 0*v is 0 for finite v and NaN for inf/NaN: one branch-free pass the compiler vectorises. */
-  double acc = 0.0;
-  for (size_t i = 0; i < n; i++) acc += 0.0 * v[i];
-  return acc == 0.0;
-}
-
 static int validate(const char *name, int supports_bounds, const deap_lsq_problem *pb,
                     const deap_lsq_options *opt, const double *x, deap_error *err) {
   if (!pb) return DEAP_FAIL(err, DEAP_EINVAL, "lsq %s: no problem given", name);
@@ -111,13 +104,13 @@ static int checked_solve(const char *name, int supports_bounds, backend_impl imp
   memcpy(xw, x, pb->n_params * sizeof *xw);
   rc = impl(pb, &opt, xw, summary, err);
   if (rc) return rc;
-  if (!all_finite(xw, pb->n_params))
+  if (!deap__all_finite(xw, pb->n_params))
     return DEAP_FAIL(err, DEAP_ESOLVER, "lsq %s: solver returned a non-finite parameter", name);
   if (!isfinite(summary->final_cost))
     return DEAP_FAIL(err, DEAP_ESOLVER, "lsq %s: final cost %g is not finite", name,
                      summary->final_cost);
   if (summary->covariance_ok &&
-      !all_finite(summary->covariance, pb->n_params * pb->n_params))
+      !deap__all_finite(summary->covariance, pb->n_params * pb->n_params))
     summary->covariance_ok = 0;
   memcpy(x, xw, pb->n_params * sizeof *xw);
   return DEAP_OK;

@@ -37,12 +37,6 @@ struct CeresContext {
   char ftol_message[128] = "";
 };
 
-bool AllFinite(const double *v, size_t n) {
-  double acc = 0.0;  // 0*v is NaN exactly when v is inf or NaN
-  for (size_t i = 0; i < n; i++) acc += 0.0 * v[i];
-  return acc == 0.0;
-}
-
 // Ceres LOG(ERROR)s whenever an evaluation that must succeed (the start point, the Jacobian at
 // an accepted point) returns false, and glog then writes to stderr. So a fatal evaluation
 // returns true with zeros, records why, and the iteration callback aborts the solve; only a
@@ -74,12 +68,12 @@ class CallbackCost final : public ceres::CostFunction {
         if (rc) return Fatal(residuals, J, rc, "residual");
       }
     }
-    if (!AllFinite(residuals, n)) {
+    if (!deap__all_finite(residuals, n)) {
       if (!J) return false;
       ctx_->nonfinite = "residuals";
       return Fatal(residuals, J, 0, nullptr);
     }
-    if (J && !AllFinite(J, n * p)) {
+    if (J && !deap__all_finite(J, n * p)) {
       ctx_->nonfinite = "Jacobian";
       return Fatal(residuals, J, 0, nullptr);
     }
@@ -147,7 +141,7 @@ void Covariance(ceres::Problem *problem, double *x, size_t p, deap_lsq_summary *
   std::vector<std::pair<const double *, const double *>> blocks{{x, x}};
   if (!covariance.Compute(blocks, problem)) return;
   if (!covariance.GetCovarianceBlock(x, x, s->covariance)) return;
-  if (!AllFinite(s->covariance, p * p)) return;
+  if (!deap__all_finite(s->covariance, p * p)) return;
   Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> C(
       s->covariance, static_cast<Eigen::Index>(p), static_cast<Eigen::Index>(p));
   Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(C, Eigen::EigenvaluesOnly);

@@ -41,9 +41,7 @@ static int gsl_residual(const gsl_vector *x, void *params, gsl_vector *f) {
   if (x->stride != 1 || f->stride != 1) return GSL_EBADLEN;
   int rc = ctx->problem->residual(x->data, f->data, ctx->problem->user_data);
   if (rc) return record_failure(ctx, rc, "residual");
-  double acc = 0.0; /* 0*r is NaN exactly when r is inf or NaN */
-  for (size_t i = 0; i < f->size; i++) acc += 0.0 * f->data[i];
-  if (acc != 0.0) {
+  if (!deap__all_finite(f->data, f->size)) {
     ctx->nonfinite++;
     for (size_t i = 0; i < f->size; i++) f->data[i] = NONFINITE_RESIDUAL;
   }
@@ -75,10 +73,9 @@ static double half_squared_norm(const gsl_vector *f) {
 }
 
 static int matrix_finite(const gsl_matrix *J) {
-  double acc = 0.0;
   for (size_t i = 0; i < J->size1; i++)
-    for (size_t j = 0; j < J->size2; j++) acc += 0.0 * J->data[i * J->tda + j];
-  return acc == 0.0;
+    if (!deap__all_finite(J->data + i * J->tda, J->size2)) return 0;
+  return 1;
 }
 
 /* Nonzero when every column of J is orthogonal to f up to 1e-8 (or f vanishes). */

@@ -179,12 +179,6 @@ static void normal_equations(const double *J, const double *r, size_t n, size_t 
     for (size_t b = 0; b < a; b++) A[b * p + a] = A[a * p + b];
 }
 
-static int all_finite(const double *v, size_t n) {
-  double acc = 0.0; /* 0*v is NaN exactly when v is inf or NaN */
-  for (size_t i = 0; i < n; i++) acc += 0.0 * v[i];
-  return acc == 0.0;
-}
-
 /* Jacobian (and residuals) at x into w->J, w->r. Returns the callback's status (0 = fine). */
 static int eval_jacobian(lm_work *w, const double *x, const char **which) {
   const deap_lsq_problem *pb = w->pb;
@@ -294,7 +288,7 @@ static int damped_step(lm_work *w, double mu, double *predicted) {
     dh2 += D[a] * D[a] * w->h[a] * w->h[a];
   }
   *predicted = 0.5 * Rh2 + mu * dh2;
-  return all_finite(w->h, p) ? 0 : 1;
+  return deap__all_finite(w->h, p) ? 0 : 1;
 }
 
 /* max_j |J_j . r| / (|J_j| |r|) from the normal equations: the cosine between r and each
@@ -388,7 +382,7 @@ int deap_lsq_lm_solve(const deap_lsq_problem *pb, const deap_lsq_options *opt, d
   int iter = 0;
   while (iter < opt->max_iterations) {
     normal_equations(w.J, w.r, n, p, w.A, w.g);
-    if (!all_finite(w.A, p * p) || !all_finite(w.g, p)) {
+    if (!deap__all_finite(w.A, p * p) || !deap__all_finite(w.g, p)) {
       rc = DEAP_FAIL(err, DEAP_ESOLVER, "lsq lm: Jacobian is not finite at %s",
                      iter ? "an accepted point" : "the initial point");
       goto done;

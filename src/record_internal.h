@@ -2,7 +2,14 @@
 #ifndef DEAP_RECORD_INTERNAL_H
 #define DEAP_RECORD_INTERNAL_H
 
+#ifndef _GNU_SOURCE
+#define _GNU_SOURCE /* locale_t (POSIX 2008); each .c including this defines it first */
+#endif
 #include "deapfit/record.h"
+#include "internal.h"
+
+#include <csv.h>
+#include <locale.h>
 #include <stddef.h>
 
 /* What a column holds. */
@@ -37,36 +44,140 @@ typedef struct deap_unit {
 
 /* Role of a column from its header name (unit suffix already removed), English
  * case-insensitive or Chinese (UTF-8); DEAP_ROLE_NONE if not recognised. */
-deap_role deap_role_from_name(const char *name);
+deap_role deap__role_from_name(const char *name);
 
 /* Role from an override keyword (time|stretch|strain|displacement|stress|force|skip);
  * returns -1 if unknown. */
-int deap_role_from_keyword(const char *word);
+int deap__role_from_keyword(const char *word);
 
 /* Lower-case role name, e.g. "displacement". */
-const char *deap_role_name(deap_role role);
+const char *deap__role_name(deap_role role);
 
 /* Dimension a role's values carry. */
-deap_dim deap_role_dim(deap_role role);
+deap_dim deap__role_dim(deap_role role);
 
 /* Role implied by a unit when the header name is unreadable (mm -> displacement, N -> force,
  * Pa -> stress, s -> time, % -> strain); DEAP_ROLE_NONE for dimensionless '-' or '1'. */
-deap_role deap_role_from_unit(const deap_unit *unit);
+deap_role deap__role_from_unit(const deap_unit *unit);
 
 /* Unit by exact (case-sensitive: mPa is not MPa) name, surrounding spaces ignored; NULL if
  * unknown. The empty string is the dimensionless fraction. */
-const deap_unit *deap_unit_find(const char *text);
+const deap_unit *deap__unit_find(const char *text);
 
 /* Comma-separated list of the units accepted for a role, for messages. */
-const char *deap_role_units_hint(deap_role role);
+const char *deap__role_units_hint(deap_role role);
 
 /* Split "name [unit]" or "name (unit)": copies the trimmed name into name (size nn) and the
  * unit text into unit (size nu, "" if none); returns 1 if a bracketed unit was present. */
-int deap_split_name_unit(const char *text, char *name, size_t nn, char *unit, size_t nu);
+int deap__split_name_unit(const char *text, char *name, size_t nn, char *unit, size_t nu);
 
 /* deap_record_read on bytes in memory (label names them in messages and rec->path; the
  * fuzz target uses this). The sha256 of rec is of buf. */
-int deap_record_parse_buffer(const char *label, const unsigned char *buf, size_t len,
+int deap__record_parse_buffer(const char *label, const unsigned char *buf, size_t len,
                              const deap_read_options *opt, deap_record **out, deap_error *err);
+
+/* ---------------------------------------------------------------- shared by the reader's files
+ * record.c (entry points, records), record_csv.c (the line-by-line CSV pass),
+ * record_columns.c (header, units row, override: roles and units of the columns),
+ * record_number.c (decimal numbers), record_check.c (checks on the values read). */
+
+/* Outcome of deap__parse_number. */
+enum { DEAP_NUM_OK = 0, DEAP_NUM_EMPTY, DEAP_NUM_TEXT, DEAP_NUM_NONFINITE, DEAP_NUM_RANGE };
+
+/* A decimal number with optional sign, fraction and exponent, surrounded by optional spaces or
+ * tabs; ',' is the decimal mark when decimal_comma. Hex, "inf", "nan" and thousands separators
+ * are not numbers here. On DEAP_NUM_OK *out is the correctly rounded double (as strtod_l in
+ * c_locale gives). */
+int deap__parse_number(const char *s, size_t len, int decimal_comma, locale_t c_locale,
+                       double *out);
+
+/* Append "; "-separated printf text to the NUL-terminated notes (size n); drops it if full. */
+void deap__note_add(char *notes, size_t n, const char *fmt, ...) DEAP_PRINTF(3, 4);
+
+/* The fields of one line as libcsv split them. */
+typedef struct deap__rowbuf {
+  char *text; /* fields, each NUL-terminated */
+  size_t len, cap;
+  size_t *off, *flen;
+  size_t n, cap_f;
+  int oom;
+} deap__rowbuf;
+
+/* Field i of a split line (NUL-terminated). */
+static inline const char *deap__rb_get(const deap__rowbuf *rb, size_t i) {
+  return rb->text + rb->off[i];
+}
+
+/* One column: its role and where its unit came from. */
+typedef struct deap__column {
+  deap_role role;
+  const deap_unit *unit;
+  char name[64];     /* header text as UTF-8 ("" when there is no readable header) */
+  char hdr_unit[32]; /* unit in brackets in the header name */
+  char row_unit[32]; /* unit from the units row */
+  char ovr_unit[32]; /* unit from the columns override */
+  int has_hdr_unit, has_row_unit, has_ovr_unit;
+} deap__column;
+
+/* Where the CSV pass is: what the next content line may be. */
+typedef enum deap__line_state {
+  DEAP_LINE_HEADER = 0,    /* first content line: a header, or data under a columns override */
+  DEAP_LINE_UNITS_OR_DATA, /* the line after a header: a units row or the first data row */
+  DEAP_LINE_DATA           /* data rows */
+} deap__line_state;
+
+/* State of one read. */
+typedef struct deap__reader {
+  const char *path;
+  const deap_read_options *opt;
+  deap_error *err;
+  struct csv_parser csv;
+  deap__rowbuf row;
+  locale_t c_locale;
+  unsigned char delim;
+  int decimal_comma;
+  size_t ncols;
+  deap__column *cols;
+  long col_time, col_def, col_load; /* 0-based column of each quantity, -1 if absent */
+  long header_line, units_line;
+  long first_line; /* first content line: where override errors point */
+  int have_header;
+  deap__line_state state;
+  size_t n, cap;
+  double *time, *stretch, *stress;
+  long *line;
+  size_t comment_lines, empty_rows;
+  char notes[sizeof((deap_record *)0)->notes];
+} deap__reader;
+
+/* Name of column c (0-based) for messages: header text, else its role, else NULL. */
+const char *deap__col_label(const deap__reader *r, long c);
+
+/* record_columns.c: the first content line (header, or data with a columns override); a
+ * units row; roles and units decided once both have been seen. Return 0 or a status. */
+int deap__header_row(deap__reader *r, long lineno);
+int deap__is_units_row(const deap__reader *r);
+void deap__units_row(deap__reader *r, long lineno);
+int deap__finalize_columns(deap__reader *r);
+
+/* record_csv.c: split buf into lines and fill r's rows (r initialised by the caller). */
+int deap__parse_lines(deap__reader *r, const unsigned char *buf, size_t len);
+
+/* record_check.c: where a record's values came from, for messages. */
+typedef struct deap__check_ctx {
+  const char *path;
+  const char *unit_word; /* "line" (file) or "row" (arrays) */
+  long header_line;
+  long col_time, col_def, col_load; /* 1-based, 0 = n/a */
+  const char *name_time, *name_def, *name_load;
+} deap__check_ctx;
+
+/* Check a record's values (finite, time increasing, stretch positive, relaxation shape) and
+ * set its peak_stretch and peak_index. Returns 0 or DEAP_EDATA. */
+int deap__check_record(deap_record *rec, const deap__check_ctx *c, int allow_compression,
+                       int allow_nonrelaxing, deap_error *err);
+
+/* Kind and mode are valid values. Returns 0 or DEAP_EINVAL. */
+int deap__check_options(const char *path, deap_test_kind kind, deap_mode mode, deap_error *err);
 
 #endif

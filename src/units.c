@@ -99,7 +99,7 @@ static void normalise(const char *in, char *out, size_t n) {
   out[w] = '\0';
 }
 
-deap_role deap_role_from_name(const char *name) {
+deap_role deap__role_from_name(const char *name) {
   char norm[128];
   normalise(name ? name : "", norm, sizeof norm);
   for (size_t i = 0; i < sizeof role_names / sizeof role_names[0]; ++i)
@@ -107,7 +107,7 @@ deap_role deap_role_from_name(const char *name) {
   return DEAP_ROLE_NONE;
 }
 
-int deap_role_from_keyword(const char *word) {
+int deap__role_from_keyword(const char *word) {
   char norm[64];
   normalise(word ? word : "", norm, sizeof norm);
   for (size_t i = 0; i < sizeof role_keywords / sizeof role_keywords[0]; ++i)
@@ -115,7 +115,7 @@ int deap_role_from_keyword(const char *word) {
   return -1;
 }
 
-const char *deap_role_name(deap_role role) {
+const char *deap__role_name(deap_role role) {
   switch (role) {
   case DEAP_ROLE_SKIP: return "skip";
   case DEAP_ROLE_TIME: return "time";
@@ -128,7 +128,7 @@ const char *deap_role_name(deap_role role) {
   }
 }
 
-deap_dim deap_role_dim(deap_role role) {
+deap_dim deap__role_dim(deap_role role) {
   switch (role) {
   case DEAP_ROLE_TIME: return DEAP_DIM_TIME;
   case DEAP_ROLE_DISPLACEMENT: return DEAP_DIM_LENGTH;
@@ -138,7 +138,7 @@ deap_dim deap_role_dim(deap_role role) {
   }
 }
 
-deap_role deap_role_from_unit(const deap_unit *unit) {
+deap_role deap__role_from_unit(const deap_unit *unit) {
   if (!unit) return DEAP_ROLE_NONE;
   switch (unit->dim) {
   case DEAP_DIM_TIME: return DEAP_ROLE_TIME;
@@ -150,7 +150,7 @@ deap_role deap_role_from_unit(const deap_unit *unit) {
   return DEAP_ROLE_NONE;
 }
 
-const deap_unit *deap_unit_find(const char *text) {
+const deap_unit *deap__unit_find(const char *text) {
   if (!text) text = "";
   while (*text == ' ') ++text;
   size_t len = strlen(text);
@@ -160,7 +160,7 @@ const deap_unit *deap_unit_find(const char *text) {
   return NULL;
 }
 
-const char *deap_role_units_hint(deap_role role) {
+const char *deap__role_units_hint(deap_role role) {
   switch (role) {
   case DEAP_ROLE_TIME: return "s, ms, min";
   case DEAP_ROLE_DISPLACEMENT: return "mm, m, cm, um";
@@ -181,7 +181,7 @@ static void copy_trimmed(const char *s, size_t len, char *out, size_t n) {
   out[len] = '\0';
 }
 
-int deap_split_name_unit(const char *text, char *name, size_t nn, char *unit, size_t nu) {
+int deap__split_name_unit(const char *text, char *name, size_t nn, char *unit, size_t nu) {
   if (!text) text = "";
   size_t len = strlen(text);
   while (len > 0 && (text[len - 1] == ' ' || text[len - 1] == '\t')) --len;

@@ -25,7 +25,7 @@ static int check_one(const char *label, const unsigned char *data, size_t size,
                      const deap_read_options *opt) {
   deap_record *rec = (deap_record *)&rec; /* must be overwritten */
   deap_error err;
-  int rc = deap_record_parse_buffer(label, data, size, opt, &rec, &err);
+  int rc = deap__record_parse_buffer(label, data, size, opt, &rec, &err);
   if (rc) {
     if (rec != NULL || err.code != rc || !memchr(err.message, '\0', sizeof err.message))
       return 1;
