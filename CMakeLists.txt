@@ -7,74 +7,218 @@ set(CMAKE_C_EXTENSIONS OFF)
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 # Release (-O3) by default: GCC vectorises the per-row loops (Yeoh basis, stress moments) only at
-# -O3, and tools/bench_fit.sh measures this same build.
-if(NOT CMAKE_BUILD_TYPE)
+# -O3, and tools/bench_fit.sh measures this same build. Only when deapfit is the top project: as a
+# subproject the parent decides.
+if(PROJECT_IS_TOP_LEVEL AND NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
 
-option(DEAP_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+include(CTest) # BUILD_TESTING, ON by default
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
 
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(GSL REQUIRED IMPORTED_TARGET gsl)
-pkg_check_modules(JANSSON REQUIRED IMPORTED_TARGET jansson)
-pkg_check_modules(CRYPTO REQUIRED IMPORTED_TARGET libcrypto)
-pkg_check_modules(CMOCKA REQUIRED IMPORTED_TARGET cmocka)
-find_package(Ceres REQUIRED)
-find_library(CSV_LIBRARY NAMES csv REQUIRED)
-find_path(CSV_INCLUDE_DIR NAMES csv.h REQUIRED)
+option(BUILD_SHARED_LIBS "Build libdeapfit as a shared library (exports only the DEAP_API symbols)"
+       OFF)
+option(DEAP_WITH_CERES "Build the \"ceres\" least-squares backend (needs Ceres Solver)" ON)
+option(DEAP_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(DEAP_WERROR "Treat compiler warnings as errors (tools/test.sh turns this on)" OFF)
+
+# Dependencies: the same file is installed and read again by deapfitConfig.cmake.
+include(${CMAKE_CURRENT_SOURCE_DIR}/cmake/deapfitDependencies.cmake)
+if(BUILD_TESTING)
+  find_package(PkgConfig REQUIRED)
+  pkg_check_modules(CMOCKA REQUIRED IMPORTED_TARGET cmocka)
+endif()
 
 set(DEAP_C_WARNINGS -Wall -Wextra -pedantic -Wshadow -Wstrict-prototypes -Wmissing-prototypes)
+set(DEAP_CXX_WARNINGS -Wall -Wextra)
+if(DEAP_WERROR)
+  list(APPEND DEAP_C_WARNINGS -Werror)
+  list(APPEND DEAP_CXX_WARNINGS -Werror)
+endif()
 if(DEAP_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
-# The library: every src/*.c plus the one C++ shim around Ceres. Globbing keeps adding a module to
-# adding a file.
-file(GLOB DEAP_LIB_C CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/*.c)
-add_library(deapfit STATIC ${DEAP_LIB_C} src/lsq_ceres.cc)
-target_include_directories(deapfit PUBLIC ${CMAKE_SOURCE_DIR}/include PRIVATE ${CMAKE_SOURCE_DIR}/src ${CSV_INCLUDE_DIR})
-target_compile_options(deapfit PRIVATE $<$<COMPILE_LANGUAGE:C>:${DEAP_C_WARNINGS}>
-                                       $<$<COMPILE_LANGUAGE:CXX>:-Wall -Wextra>)
-target_compile_definitions(deapfit PRIVATE DEAP_VERSION="${PROJECT_VERSION}")
-target_link_libraries(deapfit PUBLIC PkgConfig::GSL PkgConfig::JANSSON PkgConfig::CRYPTO Ceres::ceres ${CSV_LIBRARY} m)
+# The generated version header (include/deapfit/version.h in the build tree).
+set(DEAP_GENERATED_INCLUDE ${PROJECT_BINARY_DIR}/include)
+configure_file(${PROJECT_SOURCE_DIR}/include/deapfit/version.h.in
+               ${DEAP_GENERATED_INCLUDE}/deapfit/version.h @ONLY)
 
+# ---------------------------------------------------------------------------------------------
+# The library. Every source is listed: a contributor who adds a module adds its file here.
+# ---------------------------------------------------------------------------------------------
+set(DEAP_LIB_SOURCES
+    src/error.c
+    src/fidelity.c
+    src/fit.c
+    src/io.c
+    src/lsq.c
+    src/lsq_gsl.c
+    src/lsq_lm.c
+    src/model.c
+    src/params.c
+    src/params_access.c
+    src/prony.c
+    src/qlv.c
+    src/record.c
+    src/rowqr.c
+    src/scene.c
+    src/sim.c
+    src/sim_json.c
+    src/sweep.c
+    src/synth.c
+    src/units.c
+    src/version.c)
+if(DEAP_WITH_CERES)
+  list(APPEND DEAP_LIB_SOURCES src/lsq_ceres.cc) # the one C++ shim, around Ceres
+endif()
+set(DEAP_PUBLIC_HEADERS
+    include/deapfit/deapfit.h
+    include/deapfit/error.h
+    include/deapfit/export.h
+    include/deapfit/fit.h
+    include/deapfit/io.h
+    include/deapfit/lsq.h
+    include/deapfit/model.h
+    include/deapfit/params.h
+    include/deapfit/record.h
+    include/deapfit/sim.h
+    include/deapfit/synth.h
+    ${DEAP_GENERATED_INCLUDE}/deapfit/version.h)
+
+# Compiled once, with hidden visibility: only declarations marked DEAP_API leave a shared build.
+add_library(deapfit_objects OBJECT ${DEAP_LIB_SOURCES})
+set_target_properties(deapfit_objects PROPERTIES C_VISIBILITY_PRESET hidden
+                      CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON
+                      POSITION_INDEPENDENT_CODE ${BUILD_SHARED_LIBS})
+target_include_directories(deapfit_objects
+  PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<BUILD_INTERFACE:${DEAP_GENERATED_INCLUDE}>
+  PRIVATE ${PROJECT_SOURCE_DIR}/src)
+target_compile_options(deapfit_objects PRIVATE $<$<COMPILE_LANGUAGE:C>:${DEAP_C_WARNINGS}>
+                                               $<$<COMPILE_LANGUAGE:CXX>:${DEAP_CXX_WARNINGS}>)
+target_compile_definitions(deapfit_objects PRIVATE DEAP_BUILDING_LIBRARY
+                           $<$<BOOL:${BUILD_SHARED_LIBS}>:DEAP_SHARED>
+                           $<$<BOOL:${DEAP_WITH_CERES}>:DEAP_HAVE_CERES>)
+target_link_libraries(deapfit_objects PRIVATE ${DEAP_DEPENDENCIES})
+
+# The installed library: static by default, shared with BUILD_SHARED_LIBS=ON. Dependencies are
+# PRIVATE (a static build still carries them as link-only, found again by deapfitConfig.cmake).
+add_library(deapfit $<TARGET_OBJECTS:deapfit_objects>)
+add_library(deapfit::deapfit ALIAS deapfit)
+set_target_properties(deapfit PROPERTIES VERSION ${PROJECT_VERSION}
+                      SOVERSION ${PROJECT_VERSION_MAJOR} LINKER_LANGUAGE CXX)
+target_include_directories(deapfit PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<BUILD_INTERFACE:${DEAP_GENERATED_INCLUDE}>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_compile_definitions(deapfit INTERFACE $<$<BOOL:${BUILD_SHARED_LIBS}>:DEAP_SHARED>)
+target_link_libraries(deapfit PRIVATE ${DEAP_DEPENDENCIES})
+
+# In-tree programs (CLI, tests, tools) may call private deap_ functions, which a shared build
+# hides: they link this static archive of the same objects. With a static deapfit it is deapfit.
+if(BUILD_SHARED_LIBS)
+  add_library(deapfit_internal STATIC $<TARGET_OBJECTS:deapfit_objects>)
+  target_include_directories(deapfit_internal PUBLIC ${PROJECT_SOURCE_DIR}/include
+                             ${DEAP_GENERATED_INCLUDE})
+  target_link_libraries(deapfit_internal PUBLIC ${DEAP_DEPENDENCIES})
+  set_target_properties(deapfit_internal PROPERTIES LINKER_LANGUAGE CXX)
+else()
+  add_library(deapfit_internal ALIAS deapfit)
+endif()
+
+# ---------------------------------------------------------------------------------------------
 # The command-line client: argv parsing and printing only.
-file(GLOB DEAP_CLI_C CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/cli/*.c)
-add_executable(deapfit_cli ${DEAP_CLI_C})
+# ---------------------------------------------------------------------------------------------
+add_executable(deapfit_cli
+    src/cli/cli_common.c
+    src/cli/cli_fit.c
+    src/cli/cli_main_sim.c
+    src/cli/cli_predict.c
+    src/cli/cli_simulate.c
+    src/cli/cli_synth.c
+    src/cli/main.c)
 set_target_properties(deapfit_cli PROPERTIES OUTPUT_NAME deapfit LINKER_LANGUAGE CXX)
 target_compile_options(deapfit_cli PRIVATE ${DEAP_C_WARNINGS})
-target_compile_definitions(deapfit_cli PRIVATE DEAP_VERSION="${PROJECT_VERSION}"
-                           DEAP_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
-target_include_directories(deapfit_cli PRIVATE ${CMAKE_SOURCE_DIR}/src/cli)
-target_link_libraries(deapfit_cli PRIVATE deapfit)
+target_include_directories(deapfit_cli PRIVATE ${PROJECT_SOURCE_DIR}/src/cli ${PROJECT_SOURCE_DIR}/src)
+target_link_libraries(deapfit_cli PRIVATE deapfit_internal)
 
-# Benchmarks and tools written in C (tools/*.c), built but never run by the test suite.
-file(GLOB DEAP_TOOL_C CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tools/*.c)
-foreach(src ${DEAP_TOOL_C})
-  get_filename_component(name ${src} NAME_WE)
-  add_executable(${name} ${src})
+# Benchmarks and tools written in C, built but never run by the test suite.
+set(DEAP_TOOLS bench_fit bench_joint bench_lsq bench_qlv bench_sim fuzz_params fuzz_record
+    fuzz_scene)
+foreach(name ${DEAP_TOOLS})
+  add_executable(${name} tools/${name}.c)
   set_target_properties(${name} PROPERTIES LINKER_LANGUAGE CXX)
   target_compile_options(${name} PRIVATE ${DEAP_C_WARNINGS})
-  target_include_directories(${name} PRIVATE ${CMAKE_SOURCE_DIR}/src)
-  target_link_libraries(${name} PRIVATE deapfit)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/src)
+  target_link_libraries(${name} PRIVATE deapfit_internal)
 endforeach()
 
-# Tests: every tests/test_*.c is one cmocka program and one CTest test.
-enable_testing()
-file(GLOB DEAP_TEST_C CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/test_*.c)
-foreach(src ${DEAP_TEST_C})
-  get_filename_component(name ${src} NAME_WE)
-  add_executable(${name} ${src} ${CMAKE_SOURCE_DIR}/tests/testutil.c)
-  set_target_properties(${name} PROPERTIES LINKER_LANGUAGE CXX)
-  target_compile_options(${name} PRIVATE ${DEAP_C_WARNINGS})
-  target_include_directories(${name} PRIVATE ${CMAKE_SOURCE_DIR}/src ${CMAKE_SOURCE_DIR}/tests)
-  target_compile_definitions(${name} PRIVATE
-    DEAP_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
-    DEAP_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared"
-    DEAP_CLI="$<TARGET_FILE:deapfit_cli>")
-  target_link_libraries(${name} PRIVATE deapfit PkgConfig::CMOCKA)
-  add_test(NAME ${name} COMMAND ${name})
-  set_tests_properties(${name} PROPERTIES TIMEOUT 600 ENVIRONMENT "CMOCKA_MESSAGE_OUTPUT=stdout")
-  add_dependencies(${name} deapfit_cli)
-endforeach()
+# ---------------------------------------------------------------------------------------------
+# Install: library, headers, CLI, CMake package (find_package(deapfit)) and pkg-config file.
+# ---------------------------------------------------------------------------------------------
+install(TARGETS deapfit EXPORT deapfitTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(FILES ${DEAP_PUBLIC_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/deapfit)
+install(TARGETS deapfit_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+set(DEAP_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/deapfit)
+install(EXPORT deapfitTargets NAMESPACE deapfit:: DESTINATION ${DEAP_CMAKE_DIR})
+configure_package_config_file(cmake/deapfitConfig.cmake.in
+                              ${PROJECT_BINARY_DIR}/deapfitConfig.cmake
+                              INSTALL_DESTINATION ${DEAP_CMAKE_DIR})
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/deapfitConfigVersion.cmake
+                                 COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/deapfitConfig.cmake
+              ${PROJECT_BINARY_DIR}/deapfitConfigVersion.cmake
+              cmake/deapfitDependencies.cmake
+        DESTINATION ${DEAP_CMAKE_DIR})
+
+# pkg-config: a static libdeapfit needs its dependencies on the link line (Libs.private).
+set(DEAP_PC_REQUIRES_PRIVATE "gsl jansson libcrypto")
+set(DEAP_PC_LIBS_PRIVATE "-lcsv -lm")
+if(DEAP_WITH_CERES)
+  string(PREPEND DEAP_PC_LIBS_PRIVATE "-lceres ")
+endif()
+string(APPEND DEAP_PC_LIBS_PRIVATE " -lstdc++")
+# Relocatable: the prefix is found from the .pc file's own directory.
+file(RELATIVE_PATH DEAP_PC_TO_PREFIX /prefix/${CMAKE_INSTALL_LIBDIR}/pkgconfig /prefix)
+string(REGEX REPLACE "/$" "" DEAP_PC_TO_PREFIX "${DEAP_PC_TO_PREFIX}")
+configure_file(cmake/deapfit.pc.in ${PROJECT_BINARY_DIR}/deapfit.pc @ONLY)
+install(FILES ${PROJECT_BINARY_DIR}/deapfit.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
+
+# ---------------------------------------------------------------------------------------------
+# Tests: each tests/test_NAME.c is one cmocka program and one CTest test NAME.
+# ---------------------------------------------------------------------------------------------
+if(BUILD_TESTING)
+  set(DEAP_TESTS test_cli test_corpus test_fit test_lsq test_model test_prony_fit test_qlv
+      test_record test_rowqr test_sim)
+  foreach(name ${DEAP_TESTS})
+    add_executable(${name} tests/${name}.c tests/testutil.c)
+    set_target_properties(${name} PROPERTIES LINKER_LANGUAGE CXX)
+    target_compile_options(${name} PRIVATE ${DEAP_C_WARNINGS})
+    target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tests)
+    target_compile_definitions(${name} PRIVATE
+      DEAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+      DEAP_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
+      DEAP_CLI="$<TARGET_FILE:deapfit_cli>")
+    target_link_libraries(${name} PRIVATE deapfit_internal PkgConfig::CMOCKA PkgConfig::GSL)
+    add_test(NAME ${name} COMMAND ${name})
+    set_tests_properties(${name} PROPERTIES TIMEOUT 600 ENVIRONMENT "CMOCKA_MESSAGE_OUTPUT=stdout")
+    add_dependencies(${name} deapfit_cli)
+  endforeach()
+
+  # Installs this build into a temporary prefix and builds a C and a C++ program against it,
+  # through find_package(deapfit) and through pkg-config.
+  add_test(NAME test_install
+           COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR}
+                   -DSOURCE_DIR=${PROJECT_SOURCE_DIR}/tests/install
+                   -DWORK_DIR=${PROJECT_BINARY_DIR}/test_install
+                   -DEXPECTED_VERSION=${PROJECT_VERSION}
+                   -DC_COMPILER=${CMAKE_C_COMPILER} -DCXX_COMPILER=${CMAKE_CXX_COMPILER}
+                   "-DGENERATOR=${CMAKE_GENERATOR}" -DSHARED=${BUILD_SHARED_LIBS}
+                   -P ${PROJECT_SOURCE_DIR}/tests/install/run.cmake)
+  set_tests_properties(test_install PROPERTIES TIMEOUT 120)
+endif()

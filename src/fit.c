@@ -17,6 +17,7 @@
 #include "internal.h"
 #include "prony.h"
 #include "rowqr.h"
+#include "params_internal.h"
 
 #include <gsl/gsl_cdf.h>
 #include <gsl/gsl_eigen.h>
@@ -513,7 +514,7 @@ static int build_problem(const deap_record *const *recs, size_t n_recs, const de
     if (bk->step && !pb->qlv)
       return deap_fail(err, DEAP_EINVAL, rec->path, 0, 0, NULL,
                        "a relaxation file without a stretch column needs Prony terms "
-                       "(--prony-terms N or auto)");
+                       "(option prony_terms: N >= 1 or DEAP_PRONY_AUTO)");
     if (pb->qlv && !rec->time)
       return deap_fail(err, DEAP_EDATA, rec->path, 0, 0, NULL,
                        "a viscoelastic (Prony) fit needs a time column in every file");
@@ -558,7 +559,7 @@ static int build_problem(const deap_record *const *recs, size_t n_recs, const de
     if (!(ymag > 1e-6) || ymag > 1e12) {
       return deap_fail(err, DEAP_EDATA, rec->path, 0, 0, NULL,
                        "stress magnitude %.3g Pa over the rows used is %s: check the stress or "
-                       "force units (and --area)", ymag, ymag > 1e12 ? "beyond 1 TPa" : "zero or below 1 uPa");
+                       "force units (and the read option area_m2)", ymag, ymag > 1e12 ? "beyond 1 TPa" : "zero or below 1 uPa");
     }
     if (weighted && !(range > 0))
       return deap_fail(err, DEAP_EDATA, rec->path, 0, 0, NULL,
@@ -1048,7 +1049,7 @@ static int solve_free(problem *pb, const deap_fit_options *opt, double *u, deap_
       .user_data = pb,
   };
   deap_lsq_options lo = opt->lsq;
-  lo.compute_covariance = 0;
+  lo.covariance = NULL;
   int rc = deap_lsq_solve(opt->backend, &lp, &lo, x, sum, err);
   if (!rc && pb->linear) {
     /* The compressed rows R C - z are a square system, so its cost at the solution is rounding,
@@ -1475,7 +1476,7 @@ int deap_fit(const deap_record *const *records, size_t n_records, const deap_fit
   } else if (kmin == 0) {
     return DEAP_FAIL(err, DEAP_EINVAL,
                      "no file has a stretch column, so only Prony terms can be fitted: "
-                     "give --prony-terms N (N >= 1) or auto");
+                     "set option prony_terms to N >= 1 or DEAP_PRONY_AUTO");
   }
 
   candidate best = {.ok = 0};

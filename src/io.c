@@ -32,7 +32,7 @@ int deap_atomic_open(const char *path, int overwrite, deap_atomic_file **out, de
   if (!overwrite && stat(path, &st) == 0) {
     free(f);
     return deap_fail(err, DEAP_EEXIST, path, 0, 0, NULL,
-                     "output file exists; not overwritten (pass --force to replace it)");
+                     "output file exists; not overwritten (option overwrite replaces it)");
   }
   size_t len = strlen(path);
   f->target = malloc(len + 1);

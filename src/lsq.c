@@ -9,6 +9,7 @@
 #include <gsl/gsl_matrix.h>
 #include <float.h>
 #include <math.h>
+#include <stdio.h>
 #include <string.h>
 
 deap_lsq_options deap_lsq_default_options(void) {
@@ -19,8 +20,9 @@ deap_lsq_options deap_lsq_default_options(void) {
       .gtol = 1e-14,
       .jacobian = DEAP_JAC_ANALYTIC,
       .geodesic = 0,
-      .compute_covariance = 0,
       .linear_solver = DEAP_LSQ_QR,
+      .covariance = NULL,
+      .covariance_len = 0,
   };
 }
 
@@ -61,6 +63,10 @@ static int validate(const char *name, int supports_bounds, const deap_lsq_proble
     return DEAP_FAIL(err, DEAP_EINVAL, "lsq %s: unknown linear solver %d", name,
                      (int)opt->linear_solver);
   const size_t p = pb->n_params;
+  if (opt->covariance && opt->covariance_len < p * p)
+    return DEAP_FAIL(err, DEAP_EINVAL,
+                     "lsq %s: covariance buffer of %zu doubles, expected at least %zu (n_params^2)",
+                     name, opt->covariance_len, p * p);
   for (size_t j = 0; j < p; j++)
     if (!isfinite(x[j]))
       return DEAP_FAIL(err, DEAP_EINVAL, "lsq %s: initial x[%zu] = %g is not finite", name, j,
@@ -116,8 +122,7 @@ static int checked_solve(const char *name, int supports_bounds, backend_impl imp
   if (!isfinite(summary->final_cost))
     return DEAP_FAIL(err, DEAP_ESOLVER, "lsq %s: final cost %g is not finite", name,
                      summary->final_cost);
-  if (summary->covariance_ok &&
-      !all_finite(summary->covariance, pb->n_params * pb->n_params))
+  if (summary->covariance_ok && !all_finite(opt.covariance, pb->n_params * pb->n_params))
     summary->covariance_ok = 0;
   memcpy(x, xw, pb->n_params * sizeof *xw);
   return DEAP_OK;
@@ -133,10 +138,12 @@ static int solve_lm(const deap_lsq_problem *pb, const deap_lsq_options *opt, dou
   return checked_solve("lm", 0, deap_lsq_lm_solve, pb, opt, x, summary, err);
 }
 
+#ifdef DEAP_HAVE_CERES /* the CMake option DEAP_WITH_CERES */
 static int solve_ceres(const deap_lsq_problem *pb, const deap_lsq_options *opt, double *x,
                        deap_lsq_summary *summary, deap_error *err) {
   return checked_solve("ceres", 1, deap_lsq_ceres_solve, pb, opt, x, summary, err);
 }
+#endif
 
 /* The first entry is the default backend (name NULL in deap_lsq_solve). */
 static const deap_lsq_backend backends[] = {
@@ -144,10 +151,12 @@ static const deap_lsq_backend backends[] = {
      .summary = "GSL multifit_nlinear Levenberg-Marquardt (optionally geodesic), no bounds",
      .supports_bounds = 0,
      .solve = solve_gsl},
+#ifdef DEAP_HAVE_CERES
     {.name = "ceres",
      .summary = "Ceres Solver trust-region Levenberg-Marquardt, dense QR, box bounds",
      .supports_bounds = 1,
      .solve = solve_ceres},
+#endif
     {.name = "lm",
      .summary = "Levenberg-Marquardt on the normal equations (QR when ill-conditioned), fast for "
                 "n >> p, no bounds",
@@ -172,8 +181,12 @@ int deap_lsq_solve(const char *backend, const deap_lsq_problem *problem,
   const deap_lsq_backend *b = backend ? deap_lsq_backend_find(backend) : &backends[0];
   if (!b) {
     if (summary) memset(summary, 0, sizeof *summary);
-    return DEAP_FAIL(err, DEAP_EINVAL, "unknown least-squares backend \"%s\" (known: gsl, ceres, lm)",
-                     backend);
+    char known[64] = "";
+    for (size_t i = 0; i < sizeof backends / sizeof backends[0]; i++)
+      snprintf(known + strlen(known), sizeof known - strlen(known), "%s%s", i ? ", " : "",
+               backends[i].name);
+    return DEAP_FAIL(err, DEAP_EINVAL, "unknown least-squares backend \"%s\" (known: %s)",
+                     backend, known);
   }
   return b->solve(problem, options, x, summary, err);
 }

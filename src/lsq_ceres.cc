@@ -136,7 +136,7 @@ class Monitor final : public ceres::IterationCallback {
 // Ceres LOG(ERROR); null_space_rank = -1 instead zeroes the eigen-directions below the
 // threshold without a word, and the rank deficiency is detected here from the result: the
 // kept directions have eigenvalue ratios >= the threshold, a dropped one is zero to roundoff.
-void Covariance(ceres::Problem *problem, double *x, size_t p, deap_lsq_summary *s) {
+void Covariance(ceres::Problem *problem, double *x, size_t p, double *out, deap_lsq_summary *s) {
   ceres::Covariance::Options copt;
   copt.algorithm_type = ceres::DENSE_SVD;
   copt.min_reciprocal_condition_number = DEAP_LSQ_COV_MIN_RCOND_JTJ;
@@ -146,10 +146,10 @@ void Covariance(ceres::Problem *problem, double *x, size_t p, deap_lsq_summary *
   ceres::Covariance covariance(copt);
   std::vector<std::pair<const double *, const double *>> blocks{{x, x}};
   if (!covariance.Compute(blocks, problem)) return;
-  if (!covariance.GetCovarianceBlock(x, x, s->covariance)) return;
-  if (!AllFinite(s->covariance, p * p)) return;
+  if (!covariance.GetCovarianceBlock(x, x, out)) return;
+  if (!AllFinite(out, p * p)) return;
   Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> C(
-      s->covariance, static_cast<Eigen::Index>(p), static_cast<Eigen::Index>(p));
+      out, static_cast<Eigen::Index>(p), static_cast<Eigen::Index>(p));
   Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(C, Eigen::EigenvaluesOnly);
   if (eig.info() != Eigen::Success) return;
   const double lo = eig.eigenvalues().minCoeff(), hi = eig.eigenvalues().maxCoeff();
@@ -278,7 +278,7 @@ int Solve(const deap_lsq_problem *pb, const deap_lsq_options *opt, double *x,
   }
   if (face) problem.SetManifold(x, nullptr);
   s->n_residual_evals += ctx.fd_evals;
-  if (opt->compute_covariance) Covariance(&problem, x, p, s);
+  if (opt->covariance) Covariance(&problem, x, p, opt->covariance, s);
   return DEAP_OK;
 }
 

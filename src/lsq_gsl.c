@@ -111,13 +111,13 @@ static int gsl_status_error(const gsl_context *ctx, int status, const char *stag
 
 /* (J^T J)^-1 at the optimum from GSL's pivoted QR of J. Columns GSL finds dependent
  * (|R_kk| <= rcond |R_11|) come back as zero rows: then the covariance is reported missing. */
-static void covariance(const gsl_matrix *J, deap_lsq_summary *s) {
+static void covariance(const gsl_matrix *J, double *out, deap_lsq_summary *s) {
   const size_t p = J->size2;
-  gsl_matrix_view cov = gsl_matrix_view_array(s->covariance, p, p);
+  gsl_matrix_view cov = gsl_matrix_view_array(out, p, p);
   if (gsl_multifit_nlinear_covar(J, DEAP_LSQ_COV_MIN_RCOND_J, &cov.matrix) != GSL_SUCCESS)
     return;
   for (size_t j = 0; j < p; j++)
-    if (!(s->covariance[j * p + j] > 0.0)) return;
+    if (!(out[j * p + j] > 0.0)) return;
   s->covariance_ok = 1;
 }
 
@@ -214,7 +214,7 @@ int deap_lsq_gsl_solve(const deap_lsq_problem *pb, const deap_lsq_options *opt, 
   s->n_residual_evals = (int)(fdf.nevalf + fdf.nevalfvv) + ctx.fd_evals;
   s->n_jacobian_evals = (int)fdf.nevaldf;
   deap_strlcpy(s->termination, why, sizeof s->termination);
-  if (opt->compute_covariance) covariance(gsl_multifit_nlinear_jac(w), s);
+  if (opt->covariance) covariance(gsl_multifit_nlinear_jac(w), opt->covariance, s);
 
 done:
   gsl_multifit_nlinear_free(w);

@@ -315,7 +315,7 @@ static double gradient_cosine(const lm_work *w, double cost) {
 
 /* (J^T J)^-1 at x from a column-pivoted QR of J (in place; J is not needed afterwards). Left
  * unset (covariance_ok = 0) when |R_kk| <= DEAP_LSQ_COV_MIN_RCOND_J |R_11|, as the gsl backend. */
-static void covariance(lm_work *w, deap_lsq_summary *s) {
+static void covariance(lm_work *w, double *out, deap_lsq_summary *s) {
   const size_t n = w->n, p = w->p;
   size_t perm_data[DEAP_LSQ_MAX_PARAMS];
   gsl_permutation perm = {.size = p, .data = perm_data};
@@ -345,11 +345,11 @@ static void covariance(lm_work *w, deap_lsq_summary *s) {
     for (size_t b = a; b < p; b++) {
       double sum = 0.0;
       for (size_t k = b; k < p; k++) sum += Rinv[a * p + k] * Rinv[b * p + k];
-      s->covariance[perm_data[a] * p + perm_data[b]] = sum;
-      s->covariance[perm_data[b] * p + perm_data[a]] = sum;
+      out[perm_data[a] * p + perm_data[b]] = sum;
+      out[perm_data[b] * p + perm_data[a]] = sum;
     }
   for (size_t j = 0; j < p; j++)
-    if (!(s->covariance[j * p + j] > 0.0)) return;
+    if (!(out[j * p + j] > 0.0)) return;
   s->covariance_ok = 1;
 }
 
@@ -496,7 +496,7 @@ int deap_lsq_lm_solve(const deap_lsq_problem *pb, const deap_lsq_options *opt, d
   s->iterations = iter;
   s->final_cost = cost;
   deap_strlcpy(s->termination, why, sizeof s->termination);
-  if (opt->compute_covariance) {
+  if (opt->covariance) {
     if (!w.J_valid) {
       /* J at the returned x: the last accepted step ends the solve before re-evaluating it */
       cb_rc = eval_jacobian(&w, x, &which);
@@ -507,7 +507,7 @@ int deap_lsq_lm_solve(const deap_lsq_problem *pb, const deap_lsq_options *opt, d
         goto done;
       }
     }
-    covariance(&w, s);
+    covariance(&w, opt->covariance, s);
   }
   s->n_residual_evals = w.n_residual;
   s->n_jacobian_evals = w.n_jacobian;

@@ -1,7 +1,9 @@
 /* The JSON parameter file, schema deapfit.params/1 (jansson). */
 #include "deapfit/params.h"
 #include "deapfit/io.h"
+#include "deapfit/version.h"
 #include "internal.h"
+#include "params_internal.h"
 
 #include <jansson.h>
 #include <math.h>
@@ -187,7 +189,7 @@ char *deap_params_to_json(const deap_params *p) {
 
   json_t *tool = json_object();
   json_object_set_new(tool, "name", json_string("deapfit"));
-  json_object_set_new(tool, "version", json_string(DEAP_VERSION));
+  json_object_set_new(tool, "version", json_string(deap_version()));
   json_object_set_new(root, "tool", tool);
 
   char *text = json_dumps(root, JSON_INDENT(2) | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(17));

@@ -565,11 +565,11 @@ static int finalize_columns(reader *r) {
     char msg[400];
     snprintf(msg, sizeof msg, "%s%s%s",
              need_gauge ? "displacement data need the gauge length to give stretch = 1 + d/L0 "
-                          "(--gauge-length MM, option gauge_length_m)"
+                          "(option gauge_length_m)"
                         : "",
              need_gauge && need_area ? "; " : "",
              need_area ? "force data need the cross-section area to give nominal stress = "
-                         "F/A0 (--area MM2, option area_m2)"
+                         "F/A0 (option area_m2)"
                        : "");
     return deap_fail(r->err, DEAP_EINVAL, r->path, r->header_line, col + 1, col_label(r, col),
                      "%s", msg);
@@ -722,8 +722,7 @@ static int check_relaxation(const deap_record *rec, const check_ctx *c, int allo
   if (!(last < first) && !allow_nonrelaxing)
     return deap_fail(err, DEAP_EDATA, c->path, line[n - 1], c->col_load, c->name_load,
                      "stress does not decrease during the hold: %.6g Pa near %s %ld, %.6g Pa "
-                     "at the end; not a relaxation test (allow_nonrelaxing, "
-                     "--allow-nonrelaxing, accepts it)",
+                     "at the end; not a relaxation test (option allow_nonrelaxing accepts it)",
                      first, w, line[hold_start], last);
   return 0;
 }
@@ -779,8 +778,8 @@ static int check_record(deap_record *rec, const check_ctx *c, int allow_compress
                          s);
       if (s < 1.0 - DEAP_COMPRESSION_TOL && !allow_compression)
         return deap_fail(err, DEAP_EDATA, c->path, line[i], c->col_def, c->name_def,
-                         "stretch %.6g < 1: compression in a %s test (allow_compression, "
-                         "--allow-compression, accepts it)",
+                         "stretch %.6g < 1: compression in a %s test (option allow_compression "
+                         "accepts it)",
                          s, rec->kind == DEAP_TEST_RELAXATION ? "tensile relaxation" : "tensile");
       if (s > rec->stretch[peak]) peak = i;
     }

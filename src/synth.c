@@ -73,20 +73,20 @@ int deap_synth(const deap_material *mat, const deap_synth_options *o, deap_recor
                deap_error *err) {
   *out = NULL;
   if (!(o->stretch_max > 1.0) || !isfinite(o->stretch_max))
-    return DEAP_FAIL(err, DEAP_EINVAL, "--stretch-max must be > 1 (got %g)", o->stretch_max);
+    return DEAP_FAIL(err, DEAP_EINVAL, "option stretch_max must be > 1 (got %g)", o->stretch_max);
   if (o->protocol != DEAP_PROTO_RELAXATION && !(o->rate > 0))
-    return DEAP_FAIL(err, DEAP_EINVAL, "--rate must be > 0 1/s (got %g)", o->rate);
+    return DEAP_FAIL(err, DEAP_EINVAL, "option rate must be > 0 1/s (got %g)", o->rate);
   if (o->protocol == DEAP_PROTO_RELAXATION && (!(o->ramp_time > 0) || !(o->hold_time > 0)))
-    return DEAP_FAIL(err, DEAP_EINVAL, "--ramp-time and --hold-time must be > 0 s");
+    return DEAP_FAIL(err, DEAP_EINVAL, "option ramp_time and option hold_time must be > 0 s");
   if (o->protocol == DEAP_PROTO_CYCLIC && o->n_cycles < 1)
-    return DEAP_FAIL(err, DEAP_EINVAL, "--cycles must be >= 1");
+    return DEAP_FAIL(err, DEAP_EINVAL, "option n_cycles must be >= 1");
   if (o->protocol == DEAP_PROTO_CYCLIC && (o->n_cycles > 1000000 || o->n_points < 20 * (size_t)o->n_cycles + 1))
     return DEAP_FAIL(err, DEAP_EINVAL,
-                     "--points must be at least 20 per cycle plus one (%d cycles need %zu) so that "
+                     "option n_points must be at least 20 per cycle plus one (%d cycles need %zu) so that "
                      "every turning point is sampled", o->n_cycles, 20 * (size_t)o->n_cycles + 1);
   if (o->n_points < 4 || o->n_points > 100000000)
-    return DEAP_FAIL(err, DEAP_EINVAL, "--points must be 4 to 1e8 (got %zu)", o->n_points);
-  if (!(o->noise_rel >= 0)) return DEAP_FAIL(err, DEAP_EINVAL, "--noise-rel must be >= 0");
+    return DEAP_FAIL(err, DEAP_EINVAL, "option n_points must be 4 to 1e8 (got %zu)", o->n_points);
+  if (!(o->noise_rel >= 0)) return DEAP_FAIL(err, DEAP_EINVAL, "option noise_rel must be >= 0");
   const size_t n = o->n_points;
   double *t = malloc(n * sizeof *t), *l = malloc(n * sizeof *l), *P = malloc(n * sizeof *P);
   int rc = (!t || !l || !P) ? DEAP_FAIL(err, DEAP_ENOMEM, "out of memory") : DEAP_OK;

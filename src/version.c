@@ -1,3 +1,3 @@
-#include "deapfit/deapfit.h"
+#include "deapfit/version.h"
 
-const char *deap_version(void) { return DEAP_VERSION; }
+const char *deap_version(void) { return DEAP_VERSION_STRING; }

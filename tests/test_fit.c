@@ -3,6 +3,7 @@
  * branches, and coverage of the 95% intervals under known Gaussian noise. */
 #include "testutil.h"
 #include "deapfit/deapfit.h"
+#include "params_internal.h"
 
 #include <gsl/gsl_linalg.h>
 #include <math.h>

@@ -488,9 +488,10 @@ static void test_covariance(void **state) {
   double cov_first[9];
   for (size_t k = 0; k < N_VARIANTS; k++) {
     const variant *v = &variants[k];
-    double x[3] = {1.0, 0.5, 0.0}, cov[9];
+    double x[3] = {1.0, 0.5, 0.0}, cov[9], got[9];
     deap_lsq_options opt = variant_options(v);
-    opt.compute_covariance = 1;
+    opt.covariance = got;
+    opt.covariance_len = 9;
     deap_lsq_summary s;
     solve_ok(v, &pb, opt, x, &s);
     assert_true(s.covariance_ok);
@@ -498,18 +499,24 @@ static void test_covariance(void **state) {
     for (int i = 0; i < 9; i++) {
       /* off-diagonal entries are compared relative to the diagonal scale */
       double scale = sqrt(cov[(i / 3) * 4] * cov[(i % 3) * 4]);
-      if (!(fabs(s.covariance[i] - cov[i]) <= 1e-9 * scale))
-        fail_msg("%s: covariance[%d] = %.17g, oracle %.17g", v->label, i, s.covariance[i],
+      if (!(fabs(got[i] - cov[i]) <= 1e-9 * scale))
+        fail_msg("%s: covariance[%d] = %.17g, oracle %.17g", v->label, i, got[i],
                  cov[i]);
-      if (k == 0) cov_first[i] = s.covariance[i];
-      else if (!(fabs(s.covariance[i] - cov_first[i]) <= 1e-8 * scale))
-        fail_msg("%s vs gsl: covariance[%d] %.17g vs %.17g", v->label, i, s.covariance[i],
+      if (k == 0) cov_first[i] = got[i];
+      else if (!(fabs(got[i] - cov_first[i]) <= 1e-8 * scale))
+        fail_msg("%s vs gsl: covariance[%d] %.17g vs %.17g", v->label, i, got[i],
                  cov_first[i]);
     }
     /* not requested: not computed */
-    opt.compute_covariance = 0;
+    opt.covariance = NULL;
     solve_ok(v, &pb, opt, x, &s);
     assert_false(s.covariance_ok);
+    /* a buffer smaller than n_params^2 is refused before the solve */
+    opt.covariance = got;
+    opt.covariance_len = 8;
+    deap_error err;
+    assert_int_equal(deap_lsq_solve(v->backend, &pb, &opt, x, &s, &err), DEAP_EINVAL);
+    assert_non_null(strstr(err.message, "covariance buffer of 8 doubles"));
   }
 }
 
@@ -529,8 +536,10 @@ static void test_covariance_rank_deficient(void **state) {
                          .jacobian = linear_jacobian, .user_data = &d};
   for (size_t k = 0; k < N_VARIANTS; k++) {
     double x[3] = {0, 0, 0};
+    double cov[9];
     deap_lsq_options opt = variant_options(&variants[k]);
-    opt.compute_covariance = 1;
+    opt.covariance = cov;
+    opt.covariance_len = 9;
     deap_lsq_summary s;
     solve_ok(&variants[k], &pb, opt, x, &s);
     assert_false(s.covariance_ok);
@@ -931,8 +940,10 @@ static void test_ceres_is_silent(void **state) {
   int rc[7];
   deap_error err;
   deap_lsq_summary s;
+  double cov[9];
   deap_lsq_options opt = deap_lsq_default_options();
-  opt.compute_covariance = 1;
+  opt.covariance = cov;
+  opt.covariance_len = 9;
 
   capture c;
   capture_begin(&c);

@@ -15,6 +15,7 @@
 #include "testutil.h"
 #include "deapfit/deapfit.h"
 #include "prony.h"
+#include "params_internal.h"
 
 #include <gsl/gsl_errno.h>
 #include <gsl/gsl_multifit.h>

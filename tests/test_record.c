@@ -181,15 +181,15 @@ static void test_zhao_needs_geometry(void **state) {
   deap_error err;
   assert_int_equal(deap_record_read(path, &opt, &rec, &err), DEAP_EINVAL);
   assert_null(rec);
-  assert_non_null(strstr(err.message, "--gauge-length MM"));
-  assert_non_null(strstr(err.message, "--area MM2"));
+  assert_non_null(strstr(err.message, "option gauge_length_m"));
+  assert_non_null(strstr(err.message, "option area_m2"));
   assert_int_equal(err.line, 2); /* line 1 is blank, the GBK header is line 2 */
   assert_int_equal(err.column, 2);
   assert_string_equal(err.column_name, "\xe4\xbd\x8d\xe7\xa7\xbb"); /* 位移, as UTF-8 */
   opt.gauge_length_m = ZHAO_GAUGE_M;
   assert_int_equal(deap_record_read(path, &opt, &rec, &err), DEAP_EINVAL);
-  assert_null(strstr(err.message, "--gauge-length"));
-  assert_non_null(strstr(err.message, "--area MM2"));
+  assert_null(strstr(err.message, "gauge_length_m"));
+  assert_non_null(strstr(err.message, "option area_m2"));
   assert_int_equal(err.column, 3);
 }
 

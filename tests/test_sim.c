@@ -6,6 +6,7 @@
 #include "testutil.h"
 #include "deapfit/params.h"
 #include "deapfit/sim.h"
+#include "params_internal.h"
 
 #include <dirent.h>
 #include <jansson.h>

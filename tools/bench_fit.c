@@ -17,6 +17,7 @@
  * Output: one "key=value ..." line per measurement, parsed by bench_fit_scipy.py. */
 #define _POSIX_C_SOURCE 200809L
 #include "deapfit/deapfit.h"
+#include "params_internal.h"
 
 #include <math.h>
 #include <stdint.h>

@@ -19,6 +19,7 @@
 #define _POSIX_C_SOURCE 200809L
 #include "deapfit/deapfit.h"
 #include "prony.h"
+#include "params_internal.h"
 
 #include <math.h>
 #include <stdio.h>

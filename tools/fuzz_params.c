@@ -24,6 +24,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include "fuzz_driver.h"
+#include "params_internal.h"
 
 static int terminated(const char *s, size_t n) { return memchr(s, '\0', n) != NULL; }
 

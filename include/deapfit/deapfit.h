@@ -12,8 +12,6 @@
 #include "deapfit/record.h"
 #include "deapfit/sim.h"
 #include "deapfit/synth.h"
-
-/* Library version string, e.g. "0.1.0". */
-const char *deap_version(void);
+#include "deapfit/version.h"
 
 #endif

@@ -2,6 +2,7 @@
 #ifndef DEAPFIT_ERROR_H
 #define DEAPFIT_ERROR_H
 
+#include "deapfit/export.h"
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -25,7 +26,7 @@ enum deap_status {
 };
 
 /* Short constant text for a status code; never NULL. */
-const char *deap_strerror(int code);
+DEAP_API const char *deap_strerror(int code);
 
 /* Detailed error owned by the caller. Where a field does not apply: line and column are 0,
  * file and column_name are empty strings. */
@@ -39,10 +40,10 @@ typedef struct deap_error {
 } deap_error;
 
 /* Reset an error record to "no error". Accepts NULL. */
-void deap_error_clear(deap_error *err);
+DEAP_API void deap_error_clear(deap_error *err);
 
 /* Format "file:line:column (name): message" into buf (size n); returns buf. */
-char *deap_error_format(const deap_error *err, char *buf, unsigned long n);
+DEAP_API char *deap_error_format(const deap_error *err, char *buf, unsigned long n);
 
 #ifdef __cplusplus
 }

@@ -4,6 +4,7 @@
 #ifndef DEAPFIT_LSQ_H
 #define DEAPFIT_LSQ_H
 
+#include "deapfit/export.h"
 #include "deapfit/error.h"
 #include <stddef.h>
 
@@ -54,13 +55,16 @@ typedef struct deap_lsq_options {
   double gtol;                 /* gradient tolerance, default 1e-14 */
   deap_jacobian_kind jacobian; /* default analytic (falls back to forward if NULL) */
   int geodesic;                /* gsl: nonzero = lm with geodesic acceleration */
-  int compute_covariance;      /* nonzero: fill summary.covariance with (J^T J)^-1 at the optimum
-                                  (not yet scaled by the residual variance); left unset
-                                  (covariance_ok = 0) when J is rank deficient */
   deap_lsq_linear_solver linear_solver; /* default DEAP_LSQ_QR */
+  double *covariance;          /* NULL (default): none; else a caller-owned buffer of
+                                  covariance_len >= n_params^2 doubles (DEAP_EINVAL if smaller)
+                                  that receives (J^T J)^-1 at the optimum, row-major, not yet
+                                  scaled by the residual variance; valid only when
+                                  summary.covariance_ok (0 when J is rank deficient) */
+  size_t covariance_len;
 } deap_lsq_options;
 
-deap_lsq_options deap_lsq_default_options(void);
+DEAP_API deap_lsq_options deap_lsq_default_options(void);
 
 #define DEAP_LSQ_MAX_PARAMS 64
 
@@ -73,8 +77,7 @@ typedef struct deap_lsq_summary {
   double final_cost;          /* 1/2 sum r^2 at the returned x */
   int converged;              /* nonzero if a tolerance was met (not an iteration cap) */
   char termination[128];      /* the backend's reason, e.g. "small step (xtol)" */
-  int covariance_ok;          /* covariance was requested and computed */
-  double covariance[DEAP_LSQ_MAX_PARAMS * DEAP_LSQ_MAX_PARAMS]; /* row-major, n_params^2 used */
+  int covariance_ok;          /* options.covariance was given and holds the covariance */
 } deap_lsq_summary;
 
 /* A backend as a descriptor. solve() refines x in place; returns 0 when it ran to a normal
@@ -88,12 +91,12 @@ typedef struct deap_lsq_backend {
 } deap_lsq_backend;
 
 /* Backend by name; NULL if unknown. */
-const deap_lsq_backend *deap_lsq_backend_find(const char *name);
+DEAP_API const deap_lsq_backend *deap_lsq_backend_find(const char *name);
 /* The i-th backend, NULL past the end (for listing). */
-const deap_lsq_backend *deap_lsq_backend_at(size_t i);
+DEAP_API const deap_lsq_backend *deap_lsq_backend_at(size_t i);
 
 /* Validate the problem, then run the named backend. */
-int deap_lsq_solve(const char *backend, const deap_lsq_problem *problem,
+DEAP_API int deap_lsq_solve(const char *backend, const deap_lsq_problem *problem,
                    const deap_lsq_options *options, double *x, deap_lsq_summary *summary,
                    deap_error *err);
 

@@ -4,6 +4,7 @@
 #ifndef DEAPFIT_MODEL_H
 #define DEAPFIT_MODEL_H
 
+#include "deapfit/export.h"
 #include <stddef.h>
 
 #ifdef __cplusplus
@@ -28,36 +29,36 @@ typedef struct deap_mode_desc {
 } deap_mode_desc;
 
 /* Descriptor of a mode; NULL for an invalid value. */
-const deap_mode_desc *deap_mode_get(deap_mode mode);
+DEAP_API const deap_mode_desc *deap_mode_get(deap_mode mode);
 /* Mode from its name (case-insensitive, also "planar", "biaxial"); returns 0 or DEAP_EINVAL. */
-int deap_mode_parse(const char *name, deap_mode *mode);
+DEAP_API int deap_mode_parse(const char *name, deap_mode *mode);
 
 #define DEAP_YEOH_N 3 /* C10, C20, C30 */
 
 /* Yeoh nominal (1st Piola-Kirchhoff) stress in Pa at stretch l; C = {C10, C20, C30} in Pa.
  * If dC is not NULL it receives dP/dC_i (linear in C, so these are the regression basis).
  * If dl is not NULL it receives dP/dl. */
-double deap_yeoh_stress(deap_mode mode, const double C[DEAP_YEOH_N], double stretch,
+DEAP_API double deap_yeoh_stress(deap_mode mode, const double C[DEAP_YEOH_N], double stretch,
                         double dC[DEAP_YEOH_N], double *dl);
 
 /* The regression basis of n stretches at once, as three arrays: P = C10 b0 + C20 b1 + C30 b2
  * with b0 = f(l), b1 = 2 f (I1 - 3), b2 = 3 f (I1 - 3)^2 (what deap_yeoh_stress returns in dC).
  * The four arrays must not overlap. Returns DEAP_EINVAL for an invalid mode or NULL arrays with
  * n > 0, else 0. */
-int deap_yeoh_basis(deap_mode mode, const double *stretch, size_t n, double *b0, double *b1,
+DEAP_API int deap_yeoh_basis(deap_mode mode, const double *stretch, size_t n, double *b0, double *b1,
                     double *b2);
 
 /* Yeoh strain energy per reference volume W(I1) in J/m^3. */
-double deap_yeoh_energy(const double C[DEAP_YEOH_N], double I1);
+DEAP_API double deap_yeoh_energy(const double C[DEAP_YEOH_N], double I1);
 
 /* Drucker tangent of a mode: d(Kirchhoff stress)/d(log stretch) in Pa, with the Kirchhoff stress
  * tau = l * (Cauchy) / l ... taken as tau = l * P (incompressible, the loading direction). Stable
  * where positive. */
-double deap_drucker_tangent(deap_mode mode, const double C[DEAP_YEOH_N], double stretch);
+DEAP_API double deap_drucker_tangent(deap_mode mode, const double C[DEAP_YEOH_N], double stretch);
 
 /* deap_drucker_tangent at n stretches at once (out[i] for stretch[i]); DEAP_EINVAL for an
  * invalid mode or NULL arrays with n > 0. */
-int deap_drucker_tangents(deap_mode mode, const double C[DEAP_YEOH_N], const double *stretch,
+DEAP_API int deap_drucker_tangents(deap_mode mode, const double C[DEAP_YEOH_N], const double *stretch,
                           size_t n, double *out);
 
 #define DEAP_MAX_PRONY 8
@@ -80,11 +81,11 @@ typedef struct deap_material {
 } deap_material;
 
 /* g_inf = 1 - sum g_k. */
-double deap_material_g_inf(const deap_material *mat);
+DEAP_API double deap_material_g_inf(const deap_material *mat);
 
 /* Number of physical parameters of a material: 3 + 2 * n_prony, ordered
  * C10, C20, C30, g_1, tau_1, g_2, tau_2, ... */
-size_t deap_material_n_params(const deap_material *mat);
+DEAP_API size_t deap_material_n_params(const deap_material *mat);
 
 /* QLV nominal stress over a sampled history (model.md section 2, recursive internal variables,
  * exact for stress linear in time over each step). time[n] strictly increasing (s), stretch[n];
@@ -94,14 +95,14 @@ size_t deap_material_n_params(const deap_material *mat);
  * n x deap_material_n_params(mat) row-major Jacobian dP/dparam in the order above (exact forward
  * sensitivities). Returns 0, or DEAP_EINVAL for NULL arrays, n == 0, an invalid mode or n_prony,
  * non-increasing time or a non-positive tau (outputs then undefined). */
-int deap_qlv_stress(const deap_material *mat, deap_mode mode, const double *time,
+DEAP_API int deap_qlv_stress(const deap_material *mat, deap_mode mode, const double *time,
                     const double *stretch, size_t n, double *stress, double *jac);
 
 /* Ideal step response P(t) = stress_instantaneous * G(t) (Pa), step at t = 0, time[n] >= 0 strictly
  * increasing (s); the material's Yeoh constants are unused. If jac is not NULL it receives the
  * n x (1 + 2 n_prony) row-major Jacobian ordered stress_instantaneous, g_1, tau_1, g_2, ...
  * Returns 0, or DEAP_EINVAL for NULL arrays, n == 0, time[0] < 0, non-increasing time, bad tau. */
-int deap_qlv_step_stress(const deap_material *mat, double stress_instantaneous, const double *time,
+DEAP_API int deap_qlv_step_stress(const deap_material *mat, double stress_instantaneous, const double *time,
                          size_t n, double *stress, double *jac);
 
 #ifdef __cplusplus

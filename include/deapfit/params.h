@@ -3,6 +3,7 @@
 #ifndef DEAPFIT_PARAMS_H
 #define DEAPFIT_PARAMS_H
 
+#include "deapfit/export.h"
 #include "deapfit/error.h"
 #include "deapfit/model.h"
 #include "deapfit/record.h"
@@ -13,25 +14,6 @@ extern "C" {
 #endif
 
 #define DEAP_PARAMS_SCHEMA "deapfit.params/1"
-#define DEAP_MAX_FIT_PARAMS 40
-#define DEAP_MAX_INPUTS 32
-#define DEAP_NAME_LEN 32
-
-/* Statistics of one input file in a fit. */
-typedef struct deap_input_stat {
-  char path[512];
-  char sha256[65];
-  deap_test_kind kind;
-  deap_mode mode;
-  size_t rows;                 /* rows read from the file */
-  size_t rows_used;            /* rows entering the fit (branch selection, downsampling) */
-  double weight;               /* residual weight applied (1/Pa) */
-  double peak_stretch;         /* NAN without a stretch column */
-  double peak_stress_Pa;
-  double rms_Pa;               /* unweighted RMS residual over the rows used */
-  double r2;
-  double stress_instantaneous_Pa; /* relaxation file without stretch: fitted step stress; else NAN */
-} deap_input_stat;
 
 /* Drucker stability of the fitted Yeoh model in one mode. */
 typedef struct deap_stability {
@@ -39,64 +21,78 @@ typedef struct deap_stability {
   double first_unstable_stretch;    /* NAN if stable over the range */
 } deap_stability;
 
-/* A parameter set: the material plus what the fit knows about it. */
-typedef struct deap_params {
-  deap_material material;          /* values (Pa, -, s) */
-  /* Standard errors (same units), NAN where not estimated. */
-  double stderr_C[DEAP_YEOH_N];
-  double stderr_g_inf;
-  double stderr_g[DEAP_MAX_PRONY];
-  double stderr_tau[DEAP_MAX_PRONY];
+/* A parameter set: the material plus what the fit knows about it (standard errors, covariance,
+ * identifiability, the fit summary and the input files). Opaque: create it with
+ * deap_params_alloc, fill it with deap_fit or deap_params_read, read it through the getters
+ * below, free it with deap_params_free.
+ *
+ * The pattern for every object of the API that grows (parameter set, simulation result, ...):
+ * the public header holds only "typedef struct deap_x deap_x;", an allocator, a free that accepts
+ * NULL, and getters (arrays are copied into caller-owned buffers with their size, DEAP_EINVAL if
+ * too small); the struct itself lives in a private header in src/ (here src/params_internal.h),
+ * which the library and the in-tree CLI, tests and tools include. A new field then changes no
+ * public layout. */
+typedef struct deap_params deap_params;
 
-  /* Covariance of the fitted parameters, in physical units, ordered as names. */
-  size_t n_fit_params;
-  char names[DEAP_MAX_FIT_PARAMS][DEAP_NAME_LEN];   /* "C10", "g_1", "tau_1", "sigma0_<file#>" */
-  double value[DEAP_MAX_FIT_PARAMS];
-  double std_error[DEAP_MAX_FIT_PARAMS];
-  double ci95_low[DEAP_MAX_FIT_PARAMS], ci95_high[DEAP_MAX_FIT_PARAMS];
-  int identifiable[DEAP_MAX_FIT_PARAMS];           /* 0: flagged, do not trust the number */
-  int at_bound[DEAP_MAX_FIT_PARAMS];               /* nonzero: sits on its bound */
-  double covariance[DEAP_MAX_FIT_PARAMS * DEAP_MAX_FIT_PARAMS];
-  double correlation[DEAP_MAX_FIT_PARAMS * DEAP_MAX_FIT_PARAMS];
-  double condition_number;                        /* of J^T J, scaled columns */
-  int has_covariance;
+/* A new empty parameter set (as deap_params_init); NULL when out of memory. */
+DEAP_API deap_params *deap_params_alloc(void);
 
-  /* Fit summary. */
-  char backend[16];
-  int iterations;
-  char termination[128];
-  int converged;
-  double cost;                 /* 1/2 sum (weighted residual)^2 */
-  double rms_Pa;               /* unweighted RMS over every row used */
-  double r2;
-  size_t n_observations;
-  int dof;
-  double residual_variance;    /* sum(weighted r^2) / dof */
-  char prony_selection[512];   /* how the number of Prony terms was chosen, with scores */
-  char warnings[1024];         /* identifiability and stability warnings, '; '-separated */
+/* Free a parameter set; NULL is a no-op. */
+DEAP_API void deap_params_free(deap_params *p);
 
-  deap_stability stability[DEAP_N_MODES];   /* over the fitted stretch range */
-  deap_stability stability_check[DEAP_N_MODES]; /* over --check-range (range_max 0 = not run) */
-
-  size_t n_inputs;
-  deap_input_stat inputs[DEAP_MAX_INPUTS];
-} deap_params;
-
-/* A parameter set with every field empty/NAN and n_prony = 0. */
-void deap_params_init(deap_params *p);
+/* Reset a parameter set: every field empty/NAN and n_prony = 0. */
+DEAP_API void deap_params_init(deap_params *p);
 
 /* Serialise to a JSON document (caller frees with free()). NULL on out of memory. */
-char *deap_params_to_json(const deap_params *p);
+DEAP_API char *deap_params_to_json(const deap_params *p);
 
 /* Write the parameter file atomically; refuses to replace an existing file unless overwrite. */
-int deap_params_write(const char *path, const deap_params *p, int overwrite, deap_error *err);
+DEAP_API int deap_params_write(const char *path, const deap_params *p, int overwrite, deap_error *err);
 
 /* Read a parameter file (this schema). Fills at least material and the standard errors and
  * covariance when present. Errors name the file and the JSON key. */
-int deap_params_read(const char *path, deap_params *p, deap_error *err);
+DEAP_API int deap_params_read(const char *path, deap_params *p, deap_error *err);
 
 /* Parse a JSON text (label names it in messages). */
-int deap_params_parse(const char *text, const char *label, deap_params *p, deap_error *err);
+DEAP_API int deap_params_parse(const char *text, const char *label, deap_params *p, deap_error *err);
+
+/* ---- Getters. p must not be NULL. ---- */
+
+/* The material (values in Pa, -, s); valid as long as p. */
+DEAP_API const deap_material *deap_params_material(const deap_params *p);
+
+/* Number of fitted parameters (C10 ... plus the per-file step stresses "sigma0_<file#>" of
+ * relaxation files without a stretch column); 0 for a set read without a covariance block. */
+DEAP_API size_t deap_params_count(const deap_params *p);
+
+/* Name of the i-th fitted parameter ("C10", "g_1", "tau_1", ...); NULL when i >= count. */
+DEAP_API const char *deap_params_name(const deap_params *p, size_t i);
+
+/* Value and standard error (same unit; NAN where not estimated) of a named parameter: a fitted
+ * one, or a material one ("C10", "C20", "C30", "g_inf", "g_k", "tau_k") of a set read from a
+ * file. Either pointer may be NULL. identifiable (may be NULL) receives 0 when the fit flagged the
+ * parameter (do not trust the number), 1 otherwise. Returns 0 or DEAP_EINVAL (unknown name). */
+DEAP_API int deap_params_get(const deap_params *p, const char *name, double *value,
+                             double *std_error, int *identifiable);
+
+/* Covariance of the fitted parameters in physical units, ordered as deap_params_name, copied
+ * row-major into buf (n doubles). *needed (may be NULL) receives count^2. Returns 0, DEAP_EINVAL
+ * when n < count^2 (buf untouched), DEAP_EDATA when the fit estimated no covariance. */
+DEAP_API int deap_params_covariance(const deap_params *p, double *buf, size_t n, size_t *needed);
+
+/* Fit summary: 1/2 sum of weighted squared residuals, unweighted RMS residual (Pa) and R^2 over
+ * every row used, whether the solver met a tolerance, and the backend's name ("" when not
+ * fitted). */
+DEAP_API double deap_params_cost(const deap_params *p);
+DEAP_API double deap_params_rms(const deap_params *p);
+DEAP_API double deap_params_r2(const deap_params *p);
+DEAP_API int deap_params_converged(const deap_params *p);
+DEAP_API const char *deap_params_backend(const deap_params *p);
+
+/* Number of input files of the fit, and the identifiability / stability warnings
+ * ('; '-separated, "" when none). */
+DEAP_API size_t deap_params_n_inputs(const deap_params *p);
+DEAP_API const char *deap_params_warnings(const deap_params *p);
 
 #ifdef __cplusplus
 }

@@ -2,6 +2,7 @@
 #ifndef DEAPFIT_RECORD_H
 #define DEAPFIT_RECORD_H
 
+#include "deapfit/export.h"
 #include "deapfit/error.h"
 #include "deapfit/model.h"
 #include <stddef.h>
@@ -31,7 +32,7 @@ typedef struct deap_read_options {
 } deap_read_options;
 
 /* Defaults: tensile, uniaxial, no geometry, no override, strict checks. */
-deap_read_options deap_read_default_options(void);
+DEAP_API deap_read_options deap_read_default_options(void);
 
 /* One test in SI units. Arrays have n entries; an absent column is NULL. */
 typedef struct deap_record {
@@ -56,20 +57,20 @@ typedef struct deap_record {
  * expected. Handles UTF-8 (with or without BOM) and GBK header text, CRLF, quoted numbers,
  * ',' ';' or tab delimiters, decimal commas with ';' delimiters, blank and '#' comment lines,
  * a units row below the header. */
-int deap_record_read(const char *path, const deap_read_options *opt, deap_record **out,
+DEAP_API int deap_record_read(const char *path, const deap_read_options *opt, deap_record **out,
                      deap_error *err);
 
 /* Build a record from arrays already in SI units (copies them; time or stretch may be NULL).
  * path is a label for messages. Applies the same checks as deap_record_read. */
-int deap_record_from_arrays(const char *path, deap_test_kind kind, deap_mode mode, size_t n,
+DEAP_API int deap_record_from_arrays(const char *path, deap_test_kind kind, deap_mode mode, size_t n,
                             const double *time, const double *stretch, const double *stress,
                             deap_record **out, deap_error *err);
 
 /* Free a record; NULL is a no-op. */
-void deap_record_free(deap_record *rec);
+DEAP_API void deap_record_free(deap_record *rec);
 
 /* SHA-256 of a file's bytes as 64 lowercase hex digits plus NUL. Returns 0 or DEAP_EIO. */
-int deap_sha256_file(const char *path, char hex[65], deap_error *err);
+DEAP_API int deap_sha256_file(const char *path, char hex[65], deap_error *err);
 
 #ifdef __cplusplus
 }

@@ -6,6 +6,7 @@
 #ifndef DEAPFIT_SIM_H
 #define DEAPFIT_SIM_H
 
+#include "deapfit/export.h"
 #include "deapfit/error.h"
 #include "deapfit/model.h"
 #include <stddef.h>
@@ -98,45 +99,45 @@ typedef struct deap_scene_options {
 } deap_scene_options;
 
 /* Default reader options. */
-deap_scene_options deap_scene_default_options(void);
+DEAP_API deap_scene_options deap_scene_default_options(void);
 
 /* Fill a scene with every default (geometry and voltage NAN: a scene must give them). */
-void deap_scene_init(deap_scene *scene);
+DEAP_API void deap_scene_init(deap_scene *scene);
 
 /* The built-in default scene: the paper's design study (lp = 3 stretched to the rupture limit,
  * lact = 2, poling field capped at 140 MV/m, 1 cm side and 1 mm reference thickness). Identical
  * to datasets/scenes/paper-design-lp3.json. */
-void deap_scene_default(deap_scene *scene);
+DEAP_API void deap_scene_default(deap_scene *scene);
 
 /* Parse a scene from JSON text; label names the source in messages (may be NULL). opts may be
  * NULL (defaults). Returns 0, DEAP_EPARSE for malformed JSON, DEAP_ESCENE for an unknown key,
  * missing/negative geometry, stretch < 1, contradictory fields or a poling field beyond breakdown
  * at the start; err->column_name holds the offending key. */
-int deap_scene_parse(const char *json_text, const char *label, const deap_scene_options *opts,
+DEAP_API int deap_scene_parse(const char *json_text, const char *label, const deap_scene_options *opts,
                      deap_scene *scene, deap_error *err);
 
 /* Read and parse a scene file (as deap_scene_parse; DEAP_EIO if unreadable). */
-int deap_scene_read(const char *path, const deap_scene_options *opts, deap_scene *scene,
+DEAP_API int deap_scene_read(const char *path, const deap_scene_options *opts, deap_scene *scene,
                     deap_error *err);
 
 /* Check a scene built in code: same rules as the parser. Returns 0 or DEAP_ESCENE. */
-int deap_scene_validate(const deap_scene *scene, deap_error *err);
+DEAP_API int deap_scene_validate(const deap_scene *scene, deap_error *err);
 
 /* The scene as a JSON object text in the file format (caller frees with free()); NULL on OOM. */
-char *deap_scene_to_json(const deap_scene *scene);
+DEAP_API char *deap_scene_to_json(const deap_scene *scene);
 
 /* Names of the enumerations as used in the files ("constant-voltage", "dead-load", ...). */
-const char *deap_cycle_name(deap_cycle_kind c);
-const char *deap_boundary_name(deap_boundary b);
-const char *deap_actuation_name(deap_actuation a);
-const char *deap_dynamics_name(deap_dynamics d);
+DEAP_API const char *deap_cycle_name(deap_cycle_kind c);
+DEAP_API const char *deap_boundary_name(deap_boundary b);
+DEAP_API const char *deap_actuation_name(deap_actuation a);
+DEAP_API const char *deap_dynamics_name(deap_dynamics d);
 
 /* Derived quantities of a scene. */
-double deap_scene_lmax(const deap_scene *scene);          /* lp * lact (mechanical actuation) */
-double deap_scene_film_mass(const deap_scene *scene);     /* rho L0^2 H0, kg */
-double deap_scene_moving_mass(const deap_scene *scene);   /* mass_kg or the film mass, kg */
-double deap_scene_capacitance(const deap_scene *scene, double stretch); /* e0 er L0^2 l^4/H0, F */
-double deap_scene_breakdown_field(const deap_scene *scene, double stretch); /* E_b(l), V/m */
+DEAP_API double deap_scene_lmax(const deap_scene *scene);          /* lp * lact (mechanical actuation) */
+DEAP_API double deap_scene_film_mass(const deap_scene *scene);     /* rho L0^2 H0, kg */
+DEAP_API double deap_scene_moving_mass(const deap_scene *scene);   /* mass_kg or the film mass, kg */
+DEAP_API double deap_scene_capacitance(const deap_scene *scene, double stretch); /* e0 er L0^2 l^4/H0, F */
+DEAP_API double deap_scene_breakdown_field(const deap_scene *scene, double stretch); /* E_b(l), V/m */
 
 /* ---------------------------------------------------------------------------------------------
  * Simulation
@@ -150,7 +151,7 @@ typedef struct deap_integrator_desc {
 } deap_integrator_desc;
 
 /* Integrator by name; NULL if unknown. */
-const deap_integrator_desc *deap_integrator_get(const char *name);
+DEAP_API const deap_integrator_desc *deap_integrator_get(const char *name);
 
 /* One trajectory sample. */
 typedef struct deap_sim_sample {
@@ -188,7 +189,7 @@ typedef struct deap_sim_options {
 } deap_sim_options;
 
 /* Default options. */
-deap_sim_options deap_sim_default_options(void);
+DEAP_API deap_sim_options deap_sim_default_options(void);
 
 /* Failure limits along the trajectory. */
 enum deap_limit_id {
@@ -201,7 +202,7 @@ enum deap_limit_id {
 };
 
 /* Name of a limit ("rupture", "breakdown", "pull-in", "loss-of-tension"). */
-const char *deap_limit_name(int limit);
+DEAP_API const char *deap_limit_name(int limit);
 
 /* One reduction decided by the fidelity analysis. */
 typedef struct deap_fidelity_item {
@@ -268,19 +269,19 @@ typedef struct deap_sim_result {
  * result->completed and first_limit), DEAP_ESCENE for an invalid scene, DEAP_EINVAL for bad
  * options, DEAP_EUNSTABLE when no equilibrium exists in a quasi-static phase (pull-in: the result
  * holds the limits up to that point), DEAP_ESOLVER/DEAP_ENOCONV for integrator failures. */
-int deap_simulate(const deap_material *mat, const deap_scene *scene, const deap_sim_options *opts,
+DEAP_API int deap_simulate(const deap_material *mat, const deap_scene *scene, const deap_sim_options *opts,
                   deap_sim_result *result, deap_error *err);
 
 /* Pull-in (electromechanical instability) of the scene's active phase under voltage control: the
  * first maximum of V on the equilibrium curve from lp, with the stiffness the cycle time scale
  * sees. stretch/voltage NAN if V rises monotonically up to stretch 20 lp. Returns 0 or
  * DEAP_ESCENE. */
-int deap_pull_in(const deap_material *mat, const deap_scene *scene, double *stretch,
+DEAP_API int deap_pull_in(const deap_material *mat, const deap_scene *scene, double *stretch,
                  double *voltage_V, deap_error *err);
 
 /* The result (with the scene echo, units and fidelity) as a JSON document with the keys "scene",
  * "units", "cycle", "limits", "fidelity", "solver". Caller frees with free(); NULL on OOM. */
-char *deap_sim_result_to_json(const deap_scene *scene, const deap_sim_result *result);
+DEAP_API char *deap_sim_result_to_json(const deap_scene *scene, const deap_sim_result *result);
 
 /* ---------------------------------------------------------------------------------------------
  * Sweeps
@@ -293,7 +294,7 @@ typedef enum deap_sweep_kind {
 } deap_sweep_kind;
 
 /* Sweep kind from its name; 0 or DEAP_EINVAL. */
-int deap_sweep_parse(const char *name, deap_sweep_kind *kind);
+DEAP_API int deap_sweep_parse(const char *name, deap_sweep_kind *kind);
 
 /* Sweep options. */
 typedef struct deap_sweep_options {
@@ -308,7 +309,7 @@ typedef struct deap_sweep_options {
 } deap_sweep_options;
 
 /* Default sweep options. */
-deap_sweep_options deap_sweep_default_options(void);
+DEAP_API deap_sweep_options deap_sweep_default_options(void);
 
 /* A sweep table: n_rows x n_cols doubles, row-major, with column names (owned by the table). */
 typedef struct deap_table {
@@ -319,15 +320,15 @@ typedef struct deap_table {
 
 /* Run a sweep on a base scene. Fills table (free with deap_table_free). Infeasible points hold NAN
  * energies and a nonzero "limit" column (first limit + 1). Returns 0, DEAP_ENOMEM, DEAP_ESCENE. */
-int deap_sweep(const deap_material *mat, const deap_scene *base, deap_sweep_kind kind,
+DEAP_API int deap_sweep(const deap_material *mat, const deap_scene *base, deap_sweep_kind kind,
                const deap_sweep_options *opts, deap_table *table, deap_error *err);
 
 /* Free a table's data; NULL and empty tables are no-ops. */
-void deap_table_free(deap_table *table);
+DEAP_API void deap_table_free(deap_table *table);
 
 /* Write a table as CSV (".csv") or JSON (any other extension, or json != 0) through the atomic
  * writer; "-" writes to stdout. Returns 0, DEAP_EEXIST, DEAP_EIO. */
-int deap_table_write(const char *path, const deap_table *table, int json, int overwrite,
+DEAP_API int deap_table_write(const char *path, const deap_table *table, int json, int overwrite,
                      deap_error *err);
 
 #ifdef __cplusplus

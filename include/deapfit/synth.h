@@ -2,6 +2,7 @@
 #ifndef DEAPFIT_SYNTH_H
 #define DEAPFIT_SYNTH_H
 
+#include "deapfit/export.h"
 #include "deapfit/error.h"
 #include "deapfit/model.h"
 #include "deapfit/record.h"
@@ -32,14 +33,14 @@ typedef struct deap_synth_options {
                            stress then is P(l_max) G(t)) */
 } deap_synth_options;
 
-deap_synth_options deap_synth_default_options(void);
+DEAP_API deap_synth_options deap_synth_default_options(void);
 
 /* Generate a record (QLV if the material has Prony terms). Caller frees with deap_record_free. */
-int deap_synth(const deap_material *mat, const deap_synth_options *opt, deap_record **out,
+DEAP_API int deap_synth(const deap_material *mat, const deap_synth_options *opt, deap_record **out,
                deap_error *err);
 
 /* Write a record as CSV ("time [s],stretch [-],stress [Pa]", %.17g) atomically. */
-int deap_record_write_csv(const char *path, const deap_record *rec, int overwrite,
+DEAP_API int deap_record_write_csv(const char *path, const deap_record *rec, int overwrite,
                           deap_error *err);
 
 #ifdef __cplusplus

@@ -3,6 +3,7 @@
 #define DEAP_CLI_H
 
 #include "deapfit/deapfit.h"
+#include "params_internal.h" /* in-tree: the CLI reads the parameter set's fields */
 #include <stdio.h>
 
 /* Exit codes of the deapfit command. */

@@ -1,12 +1,49 @@
 #include "cli.h"
 
+#include <ctype.h>
 #include <errno.h>
 #include <math.h>
 #include <stdlib.h>
+#include <string.h>
+
+/* The library names its own options ("option area_m2"); the command line adds its flag. */
+static const struct {
+  const char *option, *flag;
+} option_flags[] = {
+    {"gauge_length_m", "--gauge-length MM"}, {"area_m2", "--area MM2"},
+    {"allow_compression", "--allow-compression"}, {"allow_nonrelaxing", "--allow-nonrelaxing"},
+    {"prony_terms", "--prony-terms N|auto"}, {"overwrite", "--force"},
+    {"stretch_max", "--stretch-max"}, {"rate", "--rate"}, {"ramp_time", "--ramp-time"},
+    {"hold_time", "--hold-time"}, {"n_cycles", "--cycles"}, {"n_points", "--points"},
+    {"noise_rel", "--noise-rel"},
+};
+
+/* Append " (command line: FLAG, ...)" for each "option NAME" in msg, once per flag. */
+static void append_flags(const char *msg, char *out, size_t n) {
+  const char *sep = " (command line: ";
+  for (size_t i = 0; i < sizeof option_flags / sizeof option_flags[0]; i++) {
+    const size_t len = strlen(option_flags[i].option);
+    for (const char *s = strstr(msg, "option "); s; s = strstr(s + 1, "option ")) {
+      const char *name = s + strlen("option ");
+      if (strncmp(name, option_flags[i].option, len) || isalnum((unsigned char)name[len]) ||
+          name[len] == '_')
+        continue;
+      const size_t used = strlen(out);
+      snprintf(out + used, n - used, "%s%s", sep, option_flags[i].flag);
+      sep = ", ";
+      break;
+    }
+  }
+  if (*sep == ',') {
+    const size_t used = strlen(out);
+    snprintf(out + used, n - used, ")");
+  }
+}
 
 void cli_print_error(const deap_error *err) {
-  char buf[2048];
-  fprintf(stderr, "deapfit: %s\n", deap_error_format(err, buf, sizeof buf));
+  char buf[2048], flags[256] = "";
+  append_flags(err->message, flags, sizeof flags);
+  fprintf(stderr, "deapfit: %s%s\n", deap_error_format(err, buf, sizeof buf), flags);
 }
 
 int cli_parse_double(const char *opt, const char *text, double *out) {

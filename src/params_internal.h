@@ -1,0 +1,78 @@
+/* The layout of the parameter set behind the opaque deap_params of deapfit/params.h. Private:
+ * the library and the in-tree CLI, tests and tools include it; an embedder uses the getters. */
+#ifndef DEAP_PARAMS_INTERNAL_H
+#define DEAP_PARAMS_INTERNAL_H
+
+#include "deapfit/params.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define DEAP_MAX_FIT_PARAMS 40
+#define DEAP_MAX_INPUTS 32
+#define DEAP_NAME_LEN 32
+
+/* Statistics of one input file in a fit. */
+typedef struct deap_input_stat {
+  char path[512];
+  char sha256[65];
+  deap_test_kind kind;
+  deap_mode mode;
+  size_t rows;                 /* rows read from the file */
+  size_t rows_used;            /* rows entering the fit (branch selection, downsampling) */
+  double weight;               /* residual weight applied (1/Pa) */
+  double peak_stretch;         /* NAN without a stretch column */
+  double peak_stress_Pa;
+  double rms_Pa;               /* unweighted RMS residual over the rows used */
+  double r2;
+  double stress_instantaneous_Pa; /* relaxation file without stretch: fitted step stress; else NAN */
+} deap_input_stat;
+
+/* A parameter set: the material plus what the fit knows about it. */
+struct deap_params {
+  deap_material material;          /* values (Pa, -, s) */
+  /* Standard errors (same units), NAN where not estimated. */
+  double stderr_C[DEAP_YEOH_N];
+  double stderr_g_inf;
+  double stderr_g[DEAP_MAX_PRONY];
+  double stderr_tau[DEAP_MAX_PRONY];
+
+  /* Covariance of the fitted parameters, in physical units, ordered as names. */
+  size_t n_fit_params;
+  char names[DEAP_MAX_FIT_PARAMS][DEAP_NAME_LEN];   /* "C10", "g_1", "tau_1", "sigma0_<file#>" */
+  double value[DEAP_MAX_FIT_PARAMS];
+  double std_error[DEAP_MAX_FIT_PARAMS];
+  double ci95_low[DEAP_MAX_FIT_PARAMS], ci95_high[DEAP_MAX_FIT_PARAMS];
+  int identifiable[DEAP_MAX_FIT_PARAMS];           /* 0: flagged, do not trust the number */
+  int at_bound[DEAP_MAX_FIT_PARAMS];               /* nonzero: sits on its bound */
+  double covariance[DEAP_MAX_FIT_PARAMS * DEAP_MAX_FIT_PARAMS];
+  double correlation[DEAP_MAX_FIT_PARAMS * DEAP_MAX_FIT_PARAMS];
+  double condition_number;                        /* of J^T J, scaled columns */
+  int has_covariance;
+
+  /* Fit summary. */
+  char backend[16];
+  int iterations;
+  char termination[128];
+  int converged;
+  double cost;                 /* 1/2 sum (weighted residual)^2 */
+  double rms_Pa;               /* unweighted RMS over every row used */
+  double r2;
+  size_t n_observations;
+  int dof;
+  double residual_variance;    /* sum(weighted r^2) / dof */
+  char prony_selection[512];   /* how the number of Prony terms was chosen, with scores */
+  char warnings[1024];         /* identifiability and stability warnings, '; '-separated */
+
+  deap_stability stability[DEAP_N_MODES];   /* over the fitted stretch range */
+  deap_stability stability_check[DEAP_N_MODES]; /* over --check-range (range_max 0 = not run) */
+
+  size_t n_inputs;
+  deap_input_stat inputs[DEAP_MAX_INPUTS];
+};
+
+#ifdef __cplusplus
+}
+#endif
+#endif
