@@ -163,6 +163,7 @@ install(TARGETS deapfit EXPORT deapfitTargets
         RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(FILES ${DEAP_PUBLIC_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/deapfit)
 install(TARGETS deapfit_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(FILES docs/model.md docs/simulator.md docs/conventions.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
 
 set(DEAP_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/deapfit)
 install(EXPORT deapfitTargets NAMESPACE deapfit:: DESTINATION ${DEAP_CMAKE_DIR})
@@ -209,6 +210,10 @@ if(BUILD_TESTING)
     set_tests_properties(${name} PROPERTIES TIMEOUT 600 ENVIRONMENT "CMOCKA_MESSAGE_OUTPUT=stdout")
     add_dependencies(${name} deapfit_cli)
   endforeach()
+  # These sweep every backend, "ceres" included: without it they are reported as not run.
+  if(NOT DEAP_WITH_CERES)
+    set_tests_properties(test_cli test_fit test_lsq test_prony_fit PROPERTIES DISABLED TRUE)
+  endif()
 
   # Installs this build into a temporary prefix and builds a C and a C++ program against it,
   # through find_package(deapfit) and through pkg-config.

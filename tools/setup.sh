@@ -4,7 +4,14 @@
 set -euo pipefail
 pkgs=(build-essential cmake pkg-config
       libceres-dev libeigen3-dev libgsl-dev libcsv-dev libjansson-dev libssl-dev libcmocka-dev)
-if [[ "${1:-}" == "--bench" ]]; then pkgs+=(python3-scipy python3-numpy); fi
+# --bench: the scipy comparison benchmarks; --format: clang-format (for .clang-format, not needed
+# by the build or the tests).
+for arg in "$@"; do
+  case "$arg" in
+    --bench) pkgs+=(python3-scipy python3-numpy) ;;
+    --format) pkgs+=(clang-format) ;;
+  esac
+done
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -1,6 +1,7 @@
 /* deapfit: the material model. Incompressible Yeoh hyperelasticity in the three homogeneous test
  * modes, and quasi-linear viscoelasticity (Prony series) over a stretch history.
- * Equations: ../shared/docs/model.md sections 1-2. All quantities SI (Pa, s). */
+ * Equations: docs/model.md sections 1-2 (installed in share/doc/deapfit). All quantities SI
+ * (Pa, s). */
 #ifndef DEAPFIT_MODEL_H
 #define DEAPFIT_MODEL_H
 

@@ -1,8 +1,8 @@
 /* deapfit: the dielectric elastomer generator (DEG) cycle simulator. Scenes (one use of a film),
  * quasi-static and dynamic cycles of an equibiaxial membrane, failure limits, scene fidelity and
- * sweeps. Equations: ../shared/docs/model.md sections 3-4 (the consistent forms; the paper's
- * typos are noted in src/sim.c). All quantities SI (m, s, kg, V, F, J, Pa) unless a name says
- * otherwise. See docs/simulator.md. */
+ * sweeps. Equations: docs/model.md sections 3-4, the consistent forms (the paper's typos are
+ * noted in src/sim.c); the simulator's choices: docs/simulator.md (both installed in
+ * share/doc/deapfit). All quantities SI (m, s, kg, V, F, J, Pa) unless a name says otherwise. */
 #ifndef DEAPFIT_SIM_H
 #define DEAPFIT_SIM_H
 
