@@ -194,8 +194,8 @@ install(FILES ${PROJECT_BINARY_DIR}/deapfit.pc DESTINATION ${CMAKE_INSTALL_LIBDI
 # Tests: each tests/test_NAME.c is one cmocka program and one CTest test NAME.
 # ---------------------------------------------------------------------------------------------
 if(BUILD_TESTING)
-  set(DEAP_TESTS test_cli test_corpus test_fit test_lsq test_model test_prony_fit test_qlv
-      test_record test_rowqr test_sim)
+  set(DEAP_TESTS test_cli test_corpus test_fit test_lsq test_model test_params test_prony_fit
+      test_qlv test_record test_rowqr test_sim)
   foreach(name ${DEAP_TESTS})
     add_executable(${name} tests/${name}.c tests/testutil.c)
     set_target_properties(${name} PROPERTIES LINKER_LANGUAGE CXX)
