@@ -9,11 +9,14 @@ set(CMAKE_CXX_STANDARD_REQUIRED ON)
 # Release (-O3) by default: GCC vectorises the per-row loops (Yeoh basis, stress moments) only at
 # -O3, and tools/bench_fit.sh measures this same build. Only when deapfit is the top project: as a
 # subproject the parent decides.
-if(PROJECT_IS_TOP_LEVEL AND NOT CMAKE_BUILD_TYPE)
+string(COMPARE EQUAL "${CMAKE_SOURCE_DIR}" "${PROJECT_SOURCE_DIR}" DEAP_TOP_LEVEL)
+if(DEAP_TOP_LEVEL AND NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
 
 include(CTest) # BUILD_TESTING, ON by default
+option(DEAP_BUILD_TESTING "Build deapfit's tests (default: only when deapfit is the top project)"
+       ${DEAP_TOP_LEVEL})
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 
@@ -25,7 +28,7 @@ option(DEAP_WERROR "Treat compiler warnings as errors (tools/test.sh turns this 
 
 # Dependencies: the same file is installed and read again by deapfitConfig.cmake.
 include(${CMAKE_CURRENT_SOURCE_DIR}/cmake/deapfitDependencies.cmake)
-if(BUILD_TESTING)
+if(BUILD_TESTING AND DEAP_BUILD_TESTING)
   find_package(PkgConfig REQUIRED)
   pkg_check_modules(CMOCKA REQUIRED IMPORTED_TARGET cmocka)
 endif()
@@ -114,6 +117,10 @@ target_include_directories(deapfit PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_compile_definitions(deapfit INTERFACE $<$<BOOL:${BUILD_SHARED_LIBS}>:DEAP_SHARED>)
 target_link_libraries(deapfit PRIVATE ${DEAP_DEPENDENCIES})
+if(BUILD_SHARED_LIBS AND CMAKE_SYSTEM_NAME STREQUAL "Linux")
+  target_link_options(deapfit PRIVATE -Wl,--version-script=${PROJECT_SOURCE_DIR}/cmake/deapfit.map)
+  set_property(TARGET deapfit APPEND PROPERTY LINK_DEPENDS ${PROJECT_SOURCE_DIR}/cmake/deapfit.map)
+endif()
 
 # In-tree programs (CLI, tests, tools) may call private deap_ functions, which a shared build
 # hides: they link this static archive of the same objects. With a static deapfit it is deapfit.
@@ -193,7 +200,7 @@ install(FILES ${PROJECT_BINARY_DIR}/deapfit.pc DESTINATION ${CMAKE_INSTALL_LIBDI
 # ---------------------------------------------------------------------------------------------
 # Tests: each tests/test_NAME.c is one cmocka program and one CTest test NAME.
 # ---------------------------------------------------------------------------------------------
-if(BUILD_TESTING)
+if(BUILD_TESTING AND DEAP_BUILD_TESTING)
   set(DEAP_TESTS test_cli test_corpus test_fit test_lsq test_model test_params test_prony_fit
       test_qlv test_record test_rowqr test_sim)
   foreach(name ${DEAP_TESTS})

@@ -62,9 +62,10 @@ typedef struct deap_fit_options {
 
 DEAP_API deap_fit_options deap_fit_default_options(void);
 
-/* Fit the model to the records (tensile and relaxation, any mix, at least one) and fill *out
- * with values, covariance, statistics and flags. Returns 0, or a status with err set
- * (DEAP_ENOCONV when the solver did not converge; *out is then still filled for diagnosis). */
+/* Fit the model to the records (tensile and relaxation, any mix, at least one) and fill out (a
+ * set from deap_params_alloc, owned by the caller) with values, covariance, statistics and flags.
+ * Returns 0, or a status with err set (DEAP_ENOCONV when the solver did not converge; out is then
+ * still filled for diagnosis). */
 DEAP_API int deap_fit(const deap_record *const *records, size_t n_records, const deap_fit_options *opt,
              deap_params *out, deap_error *err);
 
