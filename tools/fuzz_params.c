@@ -1,7 +1,7 @@
 /* Fuzz target for the parameter-file parser (deap_params_parse, schema deapfit.params/1).
  *
- * Normal build (every C file in tools/ is an executable): `fuzz_params FILE...` parses each file
- * and exits 0 unless the parser broke its contract (AFL-style harness; crashes and sanitizer
+ * Normal build (every tool in DEAP_TOOLS of CMakeLists.txt is an executable):
+ * `fuzz_params FILE...` parses each file and exits 0 unless the parser broke its contract (AFL-style harness; crashes and sanitizer
  * reports are the findings). Refusing a file is not a finding.
  *
  * Contract checked: a refusal sets err.code to the returned status with a terminated message; an
@@ -9,9 +9,10 @@
  * sum g_k <= 1 + 1e-9, n_fit_params <= DEAP_MAX_FIT_PARAMS and terminated strings; and what it
  * read survives deap_params_to_json -> deap_params_parse with the material bit for bit.
  *
- * libFuzzer build, from the repository root:
- *   clang -g -O1 -fsanitize=fuzzer,address,undefined -DDEAP_LIBFUZZER -DDEAP_VERSION='"fuzz"' \
- *     -Iinclude -Isrc tools/fuzz_params.c src/params.c src/io.c src/error.c src/model.c \
+ * libFuzzer build, from the repository root after a CMake build in build/ (for the generated
+ * build/include/deapfit/version.h):
+ *   clang -g -O1 -fsanitize=fuzzer,address,undefined -DDEAP_LIBFUZZER -Iinclude -Ibuild/include \
+ *     -Isrc tools/fuzz_params.c src/params.c src/io.c src/error.c src/model.c src/version.c \
  *     -ljansson -lcrypto -lgsl -lm -o /tmp/fuzz_params
  *   mkdir -p /tmp/fuzz_params_corpus && cp datasets/vhb4910-synthetic/truth-params.json /tmp/fuzz_params_corpus/
  *   /tmp/fuzz_params -max_total_time=120 /tmp/fuzz_params_corpus

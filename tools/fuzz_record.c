@@ -1,7 +1,7 @@
 /* Fuzz target for the CSV test-file reader.
  *
- * Normal build (every C file in tools/ is an executable): `fuzz_record FILE...` reads each
- * file with several option sets and exits 0 unless the reader broke its contract (AFL-style
+ * Normal build (every tool in DEAP_TOOLS of CMakeLists.txt is an executable):
+ * `fuzz_record FILE...` reads each file with several option sets and exits 0 unless the reader broke its contract (AFL-style
  * harness; crashes and sanitizer reports are the findings). Status codes are not findings.
  *
  * libFuzzer build, from the repository root:

@@ -1,7 +1,7 @@
 /* Fuzz target for the generator-scene parser (deap_scene_parse, schema deapfit.scene/1).
  *
- * Normal build (every C file in tools/ is an executable): `fuzz_scene FILE...` parses each file
- * and exits 0 unless the parser broke its contract (AFL-style harness; crashes and sanitizer
+ * Normal build (every tool in DEAP_TOOLS of CMakeLists.txt is an executable):
+ * `fuzz_scene FILE...` parses each file and exits 0 unless the parser broke its contract (AFL-style harness; crashes and sanitizer
  * reports are the findings). Refusing a file is not a finding.
  *
  * Contract checked, with both reader options (unknown keys refused / allowed): a refusal sets
