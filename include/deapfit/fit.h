@@ -66,17 +66,18 @@ DEAP_API deap_fit_options deap_fit_default_options(void);
  * set from deap_params_alloc, owned by the caller) with values, covariance, statistics and flags.
  * Returns 0, or a status with err set (DEAP_ENOCONV when the solver did not converge; out is then
  * still filled for diagnosis). */
-DEAP_API int deap_fit(const deap_record *const *records, size_t n_records, const deap_fit_options *opt,
-             deap_params *out, deap_error *err);
+DEAP_API int deap_fit(const deap_record *const *records, size_t n_records,
+                      const deap_fit_options *opt, deap_params *out, deap_error *err);
 
 /* The linear least-squares Yeoh solution (QR) on the rows deap_fit would use, with the same
  * weights: the exact oracle for a purely hyperelastic fit. C out in Pa. */
 DEAP_API int deap_fit_yeoh_linear(const deap_record *const *records, size_t n_records,
-                         const deap_fit_options *opt, double C[DEAP_YEOH_N], deap_error *err);
+                                  const deap_fit_options *opt, double C[DEAP_YEOH_N],
+                                  deap_error *err);
 
 /* Drucker stability scan of a Yeoh model on [range_min, range_max] in every mode. */
 DEAP_API void deap_stability_scan(const double C[DEAP_YEOH_N], double range_min, double range_max,
-                         deap_stability out[DEAP_N_MODES]);
+                                  deap_stability out[DEAP_N_MODES]);
 
 #ifdef __cplusplus
 }

@@ -15,7 +15,8 @@ typedef struct deap_atomic_file deap_atomic_file;
 
 /* Open path for atomic writing. Fails with DEAP_EEXIST if path exists and !overwrite, DEAP_EIO if
  * the temporary cannot be created. path "-" writes to stdout (not atomic; nothing to rename). */
-DEAP_API int deap_atomic_open(const char *path, int overwrite, deap_atomic_file **out, deap_error *err);
+DEAP_API int deap_atomic_open(const char *path, int overwrite, deap_atomic_file **out,
+                              deap_error *err);
 
 /* The stream to write to; valid until commit or abort. */
 DEAP_API FILE *deap_atomic_stream(deap_atomic_file *f);
@@ -28,7 +29,8 @@ DEAP_API int deap_atomic_commit(deap_atomic_file *f, deap_error *err);
 DEAP_API void deap_atomic_abort(deap_atomic_file *f);
 
 /* Convenience: write a whole NUL-terminated string atomically. */
-DEAP_API int deap_atomic_write_string(const char *path, int overwrite, const char *text, deap_error *err);
+DEAP_API int deap_atomic_write_string(const char *path, int overwrite, const char *text,
+                                      deap_error *err);
 
 #ifdef __cplusplus
 }

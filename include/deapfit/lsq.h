@@ -97,8 +97,8 @@ DEAP_API const deap_lsq_backend *deap_lsq_backend_at(size_t i);
 
 /* Validate the problem, then run the named backend. */
 DEAP_API int deap_lsq_solve(const char *backend, const deap_lsq_problem *problem,
-                   const deap_lsq_options *options, double *x, deap_lsq_summary *summary,
-                   deap_error *err);
+                            const deap_lsq_options *options, double *x, deap_lsq_summary *summary,
+                            deap_error *err);
 
 #ifdef __cplusplus
 }

@@ -40,14 +40,14 @@ DEAP_API int deap_mode_parse(const char *name, deap_mode *mode);
  * If dC is not NULL it receives dP/dC_i (linear in C, so these are the regression basis).
  * If dl is not NULL it receives dP/dl. */
 DEAP_API double deap_yeoh_stress(deap_mode mode, const double C[DEAP_YEOH_N], double stretch,
-                        double dC[DEAP_YEOH_N], double *dl);
+                                 double dC[DEAP_YEOH_N], double *dl);
 
 /* The regression basis of n stretches at once, as three arrays: P = C10 b0 + C20 b1 + C30 b2
  * with b0 = f(l), b1 = 2 f (I1 - 3), b2 = 3 f (I1 - 3)^2 (what deap_yeoh_stress returns in dC).
  * The four arrays must not overlap. Returns DEAP_EINVAL for an invalid mode or NULL arrays with
  * n > 0, else 0. */
-DEAP_API int deap_yeoh_basis(deap_mode mode, const double *stretch, size_t n, double *b0, double *b1,
-                    double *b2);
+DEAP_API int deap_yeoh_basis(deap_mode mode, const double *stretch, size_t n, double *b0,
+                             double *b1, double *b2);
 
 /* Yeoh strain energy per reference volume W(I1) in J/m^3. */
 DEAP_API double deap_yeoh_energy(const double C[DEAP_YEOH_N], double I1);
@@ -59,8 +59,8 @@ DEAP_API double deap_drucker_tangent(deap_mode mode, const double C[DEAP_YEOH_N]
 
 /* deap_drucker_tangent at n stretches at once (out[i] for stretch[i]); DEAP_EINVAL for an
  * invalid mode or NULL arrays with n > 0. */
-DEAP_API int deap_drucker_tangents(deap_mode mode, const double C[DEAP_YEOH_N], const double *stretch,
-                          size_t n, double *out);
+DEAP_API int deap_drucker_tangents(deap_mode mode, const double C[DEAP_YEOH_N],
+                                   const double *stretch, size_t n, double *out);
 
 #define DEAP_MAX_PRONY 8
 
@@ -97,14 +97,14 @@ DEAP_API size_t deap_material_n_params(const deap_material *mat);
  * sensitivities). Returns 0, or DEAP_EINVAL for NULL arrays, n == 0, an invalid mode or n_prony,
  * non-increasing time or a non-positive tau (outputs then undefined). */
 DEAP_API int deap_qlv_stress(const deap_material *mat, deap_mode mode, const double *time,
-                    const double *stretch, size_t n, double *stress, double *jac);
+                             const double *stretch, size_t n, double *stress, double *jac);
 
 /* Ideal step response P(t) = stress_instantaneous * G(t) (Pa), step at t = 0, time[n] >= 0 strictly
  * increasing (s); the material's Yeoh constants are unused. If jac is not NULL it receives the
  * n x (1 + 2 n_prony) row-major Jacobian ordered stress_instantaneous, g_1, tau_1, g_2, ...
  * Returns 0, or DEAP_EINVAL for NULL arrays, n == 0, time[0] < 0, non-increasing time, bad tau. */
-DEAP_API int deap_qlv_step_stress(const deap_material *mat, double stress_instantaneous, const double *time,
-                         size_t n, double *stress, double *jac);
+DEAP_API int deap_qlv_step_stress(const deap_material *mat, double stress_instantaneous,
+                                  const double *time, size_t n, double *stress, double *jac);
 
 #ifdef __cplusplus
 }

@@ -47,14 +47,16 @@ DEAP_API void deap_params_init(deap_params *p);
 DEAP_API char *deap_params_to_json(const deap_params *p);
 
 /* Write the parameter file atomically; refuses to replace an existing file unless overwrite. */
-DEAP_API int deap_params_write(const char *path, const deap_params *p, int overwrite, deap_error *err);
+DEAP_API int deap_params_write(const char *path, const deap_params *p, int overwrite,
+                               deap_error *err);
 
 /* Read a parameter file (this schema). Fills at least material and the standard errors and
  * covariance when present. Errors name the file and the JSON key. */
 DEAP_API int deap_params_read(const char *path, deap_params *p, deap_error *err);
 
 /* Parse a JSON text (label names it in messages). */
-DEAP_API int deap_params_parse(const char *text, const char *label, deap_params *p, deap_error *err);
+DEAP_API int deap_params_parse(const char *text, const char *label, deap_params *p,
+                               deap_error *err);
 
 /* ---- Getters. p must not be NULL. ---- */
 

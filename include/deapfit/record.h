@@ -58,13 +58,13 @@ typedef struct deap_record {
  * ',' ';' or tab delimiters, decimal commas with ';' delimiters, blank and '#' comment lines,
  * a units row below the header. */
 DEAP_API int deap_record_read(const char *path, const deap_read_options *opt, deap_record **out,
-                     deap_error *err);
+                              deap_error *err);
 
 /* Build a record from arrays already in SI units (copies them; time or stretch may be NULL).
  * path is a label for messages. Applies the same checks as deap_record_read. */
-DEAP_API int deap_record_from_arrays(const char *path, deap_test_kind kind, deap_mode mode, size_t n,
-                            const double *time, const double *stretch, const double *stress,
-                            deap_record **out, deap_error *err);
+DEAP_API int deap_record_from_arrays(const char *path, deap_test_kind kind, deap_mode mode,
+                                     size_t n, const double *time, const double *stretch,
+                                     const double *stress, deap_record **out, deap_error *err);
 
 /* Free a record; NULL is a no-op. */
 DEAP_API void deap_record_free(deap_record *rec);

@@ -113,12 +113,12 @@ DEAP_API void deap_scene_default(deap_scene *scene);
  * NULL (defaults). Returns 0, DEAP_EPARSE for malformed JSON, DEAP_ESCENE for an unknown key,
  * missing/negative geometry, stretch < 1, contradictory fields or a poling field beyond breakdown
  * at the start; err->column_name holds the offending key. */
-DEAP_API int deap_scene_parse(const char *json_text, const char *label, const deap_scene_options *opts,
-                     deap_scene *scene, deap_error *err);
+DEAP_API int deap_scene_parse(const char *json_text, const char *label,
+                              const deap_scene_options *opts, deap_scene *scene, deap_error *err);
 
 /* Read and parse a scene file (as deap_scene_parse; DEAP_EIO if unreadable). */
 DEAP_API int deap_scene_read(const char *path, const deap_scene_options *opts, deap_scene *scene,
-                    deap_error *err);
+                             deap_error *err);
 
 /* Check a scene built in code: same rules as the parser. Returns 0 or DEAP_ESCENE. */
 DEAP_API int deap_scene_validate(const deap_scene *scene, deap_error *err);
@@ -133,11 +133,16 @@ DEAP_API const char *deap_actuation_name(deap_actuation a);
 DEAP_API const char *deap_dynamics_name(deap_dynamics d);
 
 /* Derived quantities of a scene. */
-DEAP_API double deap_scene_lmax(const deap_scene *scene);          /* lp * lact (mechanical actuation) */
-DEAP_API double deap_scene_film_mass(const deap_scene *scene);     /* rho L0^2 H0, kg */
-DEAP_API double deap_scene_moving_mass(const deap_scene *scene);   /* mass_kg or the film mass, kg */
-DEAP_API double deap_scene_capacitance(const deap_scene *scene, double stretch); /* e0 er L0^2 l^4/H0, F */
-DEAP_API double deap_scene_breakdown_field(const deap_scene *scene, double stretch); /* E_b(l), V/m */
+/* lp * lact (mechanical actuation) */
+DEAP_API double deap_scene_lmax(const deap_scene *scene);
+/* rho L0^2 H0, kg */
+DEAP_API double deap_scene_film_mass(const deap_scene *scene);
+/* mass_kg or the film mass, kg */
+DEAP_API double deap_scene_moving_mass(const deap_scene *scene);
+/* e0 er L0^2 l^4 / H0 at stretch l, F */
+DEAP_API double deap_scene_capacitance(const deap_scene *scene, double stretch);
+/* E_b(l), V/m */
+DEAP_API double deap_scene_breakdown_field(const deap_scene *scene, double stretch);
 
 /* ---------------------------------------------------------------------------------------------
  * Simulation
@@ -269,15 +274,15 @@ typedef struct deap_sim_result {
  * result->completed and first_limit), DEAP_ESCENE for an invalid scene, DEAP_EINVAL for bad
  * options, DEAP_EUNSTABLE when no equilibrium exists in a quasi-static phase (pull-in: the result
  * holds the limits up to that point), DEAP_ESOLVER/DEAP_ENOCONV for integrator failures. */
-DEAP_API int deap_simulate(const deap_material *mat, const deap_scene *scene, const deap_sim_options *opts,
-                  deap_sim_result *result, deap_error *err);
+DEAP_API int deap_simulate(const deap_material *mat, const deap_scene *scene,
+                           const deap_sim_options *opts, deap_sim_result *result, deap_error *err);
 
 /* Pull-in (electromechanical instability) of the scene's active phase under voltage control: the
  * first maximum of V on the equilibrium curve from lp, with the stiffness the cycle time scale
  * sees. stretch/voltage NAN if V rises monotonically up to stretch 20 lp. Returns 0 or
  * DEAP_ESCENE. */
 DEAP_API int deap_pull_in(const deap_material *mat, const deap_scene *scene, double *stretch,
-                 double *voltage_V, deap_error *err);
+                          double *voltage_V, deap_error *err);
 
 /* The result (with the scene echo, units and fidelity) as a JSON document with the keys "scene",
  * "units", "cycle", "limits", "fidelity", "solver". Caller frees with free(); NULL on OOM. */
@@ -321,7 +326,7 @@ typedef struct deap_table {
 /* Run a sweep on a base scene. Fills table (free with deap_table_free). Infeasible points hold NAN
  * energies and a nonzero "limit" column (first limit + 1). Returns 0, DEAP_ENOMEM, DEAP_ESCENE. */
 DEAP_API int deap_sweep(const deap_material *mat, const deap_scene *base, deap_sweep_kind kind,
-               const deap_sweep_options *opts, deap_table *table, deap_error *err);
+                        const deap_sweep_options *opts, deap_table *table, deap_error *err);
 
 /* Free a table's data; NULL and empty tables are no-ops. */
 DEAP_API void deap_table_free(deap_table *table);
@@ -329,7 +334,7 @@ DEAP_API void deap_table_free(deap_table *table);
 /* Write a table as CSV (".csv") or JSON (any other extension, or json != 0) through the atomic
  * writer; "-" writes to stdout. Returns 0, DEAP_EEXIST, DEAP_EIO. */
 DEAP_API int deap_table_write(const char *path, const deap_table *table, int json, int overwrite,
-                     deap_error *err);
+                              deap_error *err);
 
 #ifdef __cplusplus
 }

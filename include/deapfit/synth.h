@@ -37,11 +37,11 @@ DEAP_API deap_synth_options deap_synth_default_options(void);
 
 /* Generate a record (QLV if the material has Prony terms). Caller frees with deap_record_free. */
 DEAP_API int deap_synth(const deap_material *mat, const deap_synth_options *opt, deap_record **out,
-               deap_error *err);
+                        deap_error *err);
 
 /* Write a record as CSV ("time [s],stretch [-],stress [Pa]", %.17g) atomically. */
 DEAP_API int deap_record_write_csv(const char *path, const deap_record *rec, int overwrite,
-                          deap_error *err);
+                                   deap_error *err);
 
 #ifdef __cplusplus
 }
