@@ -222,6 +222,11 @@ if(BUILD_TESTING AND DEAP_BUILD_TESTING)
     set_tests_properties(test_cli test_fit test_lsq test_prony_fit PROPERTIES DISABLED TRUE)
   endif()
 
+  # A sanitized libdeapfit needs its consumers built with the same runtime.
+  set(DEAP_CONSUMER_FLAGS "")
+  if(DEAP_SANITIZE)
+    set(DEAP_CONSUMER_FLAGS "-fsanitize=address,undefined")
+  endif()
   # Installs this build into a temporary prefix and builds a C and a C++ program against it,
   # through find_package(deapfit) and through pkg-config.
   add_test(NAME test_install
@@ -231,6 +236,7 @@ if(BUILD_TESTING AND DEAP_BUILD_TESTING)
                    -DEXPECTED_VERSION=${PROJECT_VERSION}
                    -DC_COMPILER=${CMAKE_C_COMPILER} -DCXX_COMPILER=${CMAKE_CXX_COMPILER}
                    "-DGENERATOR=${CMAKE_GENERATOR}" -DSHARED=${BUILD_SHARED_LIBS}
+                   "-DEXTRA_FLAGS=${DEAP_CONSUMER_FLAGS}"
                    -P ${PROJECT_SOURCE_DIR}/tests/install/run.cmake)
   set_tests_properties(test_install PROPERTIES TIMEOUT 120)
 endif()
