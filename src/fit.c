@@ -158,7 +158,7 @@ int deap_fit(const deap_record *const *records, size_t n_records, const deap_fit
   } else if (kmin == 0) {
     return DEAP_FAIL(err, DEAP_EINVAL,
                      "no file has a stretch column, so only Prony terms can be fitted: "
-                     "give --prony-terms N (N >= 1) or auto");
+                     "set option prony_terms to N >= 1 or DEAP_PRONY_AUTO");
   }
   candidate best;
   rc = deap__term_search(records, n_records, &opt, kmin, kmax, Cstart, &best, out, err);

@@ -23,6 +23,7 @@
 #define DEAP_FIT_INTERNAL_H
 
 #include "deapfit/fit.h"
+#include "params_internal.h"
 #include "internal.h"
 #include "rowqr.h"
 

@@ -143,7 +143,7 @@ static int load_block(problem *pb, block *bk, const deap_record *rec, const deap
   if (bk->step && !pb->qlv)
     return deap_fail(err, DEAP_EINVAL, rec->path, 0, 0, NULL,
                      "a relaxation file without a stretch column needs Prony terms "
-                     "(--prony-terms N or auto)");
+                     "(option prony_terms: N >= 1 or DEAP_PRONY_AUTO)");
   if (pb->qlv && !rec->time)
     return deap_fail(err, DEAP_EDATA, rec->path, 0, 0, NULL,
                      "a viscoelastic (Prony) fit needs a time column in every file");
@@ -188,7 +188,7 @@ static int load_block(problem *pb, block *bk, const deap_record *rec, const deap
   if (!(ymag > 1e-6) || ymag > 1e12) {
     return deap_fail(err, DEAP_EDATA, rec->path, 0, 0, NULL,
                      "stress magnitude %.3g Pa over the rows used is %s: check the stress or "
-                     "force units (and --area)", ymag, ymag > 1e12 ? "beyond 1 TPa" : "zero or below 1 uPa");
+                     "force units (and the read option area_m2)", ymag, ymag > 1e12 ? "beyond 1 TPa" : "zero or below 1 uPa");
   }
   if (weighted && !(range > 0))
     return deap_fail(err, DEAP_EDATA, rec->path, 0, 0, NULL,

@@ -22,7 +22,7 @@ static int solve_free(problem *pb, const deap_fit_options *opt, double *u, deap_
       .user_data = pb,
   };
   deap_lsq_options lo = opt->lsq;
-  lo.compute_covariance = 0;
+  lo.covariance = NULL;
   int rc = deap_lsq_solve(opt->backend, &lp, &lo, x, sum, err);
   if (!rc && pb->linear) {
     /* The compressed rows R C - z are a square system, so its cost at the solution is rounding,

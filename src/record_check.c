@@ -80,8 +80,7 @@ static int check_relaxation(const deap_record *rec, const deap__check_ctx *c, in
   if (!(last < first) && !allow_nonrelaxing)
     return deap_fail(err, DEAP_EDATA, c->path, line[n - 1], c->col_load, c->name_load,
                      "stress does not decrease during the hold: %.6g Pa near %s %ld, %.6g Pa "
-                     "at the end; not a relaxation test (allow_nonrelaxing, "
-                     "--allow-nonrelaxing, accepts it)",
+                     "at the end; not a relaxation test (option allow_nonrelaxing accepts it)",
                      first, w, line[hold_start], last);
   return 0;
 }
@@ -137,8 +136,8 @@ int deap__check_record(deap_record *rec, const deap__check_ctx *c, int allow_com
                          s);
       if (s < 1.0 - DEAP_COMPRESSION_TOL && !allow_compression)
         return deap_fail(err, DEAP_EDATA, c->path, line[i], c->col_def, c->name_def,
-                         "stretch %.6g < 1: compression in a %s test (allow_compression, "
-                         "--allow-compression, accepts it)",
+                         "stretch %.6g < 1: compression in a %s test (option allow_compression "
+                         "accepts it)",
                          s, rec->kind == DEAP_TEST_RELAXATION ? "tensile relaxation" : "tensile");
       if (s > rec->stretch[peak]) peak = i;
     }

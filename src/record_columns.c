@@ -222,11 +222,11 @@ int deap__finalize_columns(deap__reader *r) {
     char msg[400];
     snprintf(msg, sizeof msg, "%s%s%s",
              need_gauge ? "displacement data need the gauge length to give stretch = 1 + d/L0 "
-                          "(--gauge-length MM, option gauge_length_m)"
+                          "(option gauge_length_m)"
                         : "",
              need_gauge && need_area ? "; " : "",
              need_area ? "force data need the cross-section area to give nominal stress = "
-                         "F/A0 (--area MM2, option area_m2)"
+                         "F/A0 (option area_m2)"
                        : "");
     return deap_fail(r->err, DEAP_EINVAL, r->path, r->header_line, col + 1, deap__col_label(r, col),
                      "%s", msg);
