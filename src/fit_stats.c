@@ -77,8 +77,9 @@ static void normal_matrix(const problem *pb, double *JtJ) {
 }
 
 /* Covariance, errors, intervals and flags from the weighted sum of squared residuals cost2 and
- * the weighted J^T J at the optimum (normal_matrix). */
-static void fill_statistics(problem *pb, double cost2, const double *JtJ, deap_params *out) {
+ * the weighted J^T J at the optimum (normal_matrix). Returns DEAP_ENOMEM when the eigensolver's
+ * workspace cannot be allocated and DEAP_ESOLVER when it fails (no covariance then). */
+static int fill_statistics(problem *pb, double cost2, const double *JtJ, deap_params *out) {
   const size_t n = pb->n_res, p = pb->n_p;
   out->cost = 0.5 * cost2;
   out->n_observations = n;
@@ -92,7 +93,11 @@ static void fill_statistics(problem *pb, double cost2, const double *JtJ, deap_p
   gsl_vector *S = gsl_vector_alloc(p);
   gsl_eigen_symmv_workspace *ew = gsl_eigen_symmv_alloc(p);
   double D[MAX_P];
-  if (!N || !V || !S || !ew) goto cleanup;
+  int rc = DEAP_OK;
+  if (!N || !V || !S || !ew) {
+    rc = DEAP_ENOMEM;
+    goto cleanup;
+  }
   for (size_t j = 0; j < p; j++) D[j] = JtJ[j * MAX_P + j] > 0 ? sqrt(JtJ[j * MAX_P + j]) : 1.0;
   for (size_t a = 0; a < p; a++)
     for (size_t b = 0; b <= a; b++) {
@@ -100,7 +105,10 @@ static void fill_statistics(problem *pb, double cost2, const double *JtJ, deap_p
       gsl_matrix_set(N, a, b, v);
       gsl_matrix_set(N, b, a, v);
     }
-  if (gsl_eigen_symmv(N, S, V, ew)) goto cleanup;
+  if (gsl_eigen_symmv(N, S, V, ew)) {
+    rc = DEAP_ESOLVER;
+    goto cleanup;
+  }
   gsl_eigen_symmv_sort(S, V, GSL_EIGEN_SORT_VAL_DESC);
   for (size_t k = 0; k < p; k++) gsl_vector_set(S, k, sqrt(fmax(gsl_vector_get(S, k), 0.0)));
   const double smax = gsl_vector_get(S, 0), smin = gsl_vector_get(S, p - 1);
@@ -158,6 +166,7 @@ cleanup:
   gsl_matrix_free(V);
   gsl_vector_free(S);
   gsl_eigen_symmv_free(ew);
+  return rc;
 }
 
 static void fill_names_values(const problem *pb, const deap_material *mat, const double *sigma0,
@@ -269,7 +278,10 @@ int deap__fit_finish(problem *pb, const deap_fit_options *opt, candidate *c, dea
   fill_names_values(pb, &mat, sigma0, c->u, out);
   double JtJ[MAX_P * MAX_P];
   normal_matrix(pb, JtJ);
-  fill_statistics(pb, cost2, JtJ, out);
+  int rc = fill_statistics(pb, cost2, JtJ, out);
+  if (rc)
+    return DEAP_FAIL(err, rc, "%s", rc == DEAP_ENOMEM ? "out of memory for the covariance"
+                                                      : "the eigensolver failed on J^T J: no covariance");
   per_input_stats(pb, sigma0, ss, out);
   if (pb->use_C)
     for (int j = 0; j < 3; j++) out->stderr_C[j] = out->std_error[j];

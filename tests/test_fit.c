@@ -384,8 +384,55 @@ static void test_negative_c10_warned(void **state) {
   deap_record_free(rec);
 }
 
+/* Allocation failure: with malloc failing at its n-th call during deap_fit (n = 1, 2, ... until
+ * the fit succeeds), every failure is DEAP_ENOMEM with a message, never a result without its
+ * covariance. glibc only (malloc interposed over __libc_malloc); not under a sanitizer, whose
+ * runtime owns malloc. */
+#if defined(__GLIBC__) && !defined(__SANITIZE_ADDRESS__) && !defined(__SANITIZE_THREAD__)
+#define TEST_ALLOC_FAILURE 1
+extern void *__libc_malloc(size_t n);
+static long malloc_countdown = -1; /* < 0: never fail; 0: fail this call */
+void *malloc(size_t n) {
+  if (malloc_countdown == 0) return NULL;
+  if (malloc_countdown > 0) malloc_countdown--;
+  return __libc_malloc(n);
+}
+#endif
+
+static void test_alloc_failure_is_enomem(void **state) {
+  (void)state;
+#ifndef TEST_ALLOC_FAILURE
+  skip();
+#else
+  deap_record *rec = synth(DEAP_MODE_UNIAXIAL, 4.0, 300, 0.01, 3);
+  const deap_record *rs[1] = {rec};
+  deap_params *p = malloc(sizeof *p);
+  deap_error err;
+  int rc = -1, failures = 0;
+  for (long n = 0; n < 1000 && rc != 0; n++) {
+    deap_fit_options fo = deap_fit_default_options();
+    fo.backend = "lm";
+    deap_error_clear(&err);
+    malloc_countdown = n;
+    rc = deap_fit(rs, 1, &fo, p, &err);
+    malloc_countdown = -1;
+    if (rc == 0) break;
+    if (rc != DEAP_ENOMEM) fail_msg("malloc failing at call %ld: rc %d (%s), expected DEAP_ENOMEM", n + 1, rc, err.message);
+    if (!err.message[0]) fail_msg("malloc failing at call %ld: no message", n + 1);
+    failures++;
+  }
+  assert_int_equal(rc, 0);
+  assert_true(p->has_covariance);
+  printf("deap_fit with malloc failing at calls 1..%d: DEAP_ENOMEM each time\n", failures);
+  assert_true(failures >= 3); /* the problem, its factors and the covariance's workspace */
+  free(p);
+  deap_record_free(rec);
+#endif
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_alloc_failure_is_enomem),
       cmocka_unit_test(test_noise_free_recovery_every_mode_both_backends),
       cmocka_unit_test(test_real_loading_branches_equal_qr),
       cmocka_unit_test(test_interval_coverage),

@@ -450,68 +450,119 @@ typedef struct hard_case {
   size_t n_points;
   double noise;
   double rel;       /* recovery tolerance (relative) */
-  int expect_flag;  /* the truth is not resolvable: some parameter must be flagged */
+  const char *flags; /* the exact set of parameters reported not identifiable, in parameter
+                        order, space-separated ("" = none): the fit with seed 42 is deterministic */
   int unresolvable; /* the truth has a term below the window: the fastest fitted term must sit on
-                       the lower bound or be flagged, and no term may come back as a confident
-                       fast tau; the other constants are then conditional on the bound (the
+                       the lower bound, and no term may come back as a confident fast tau; the
+                       slow term's tau (to slow_rel) and (with stretch) its stress amplitude g_2 C10
+                       (to 3%) are recovered, the other constants are conditional on the bound (the
                        instantaneous stress hides behind the unresolved term) and not compared */
+  double slow_rel;  /* unresolvable: relative tolerance on the slow term's tau */
 } hard_case;
 
-/* The outcome rule: rc 0 or DEAP_ENOCONV; every value finite; every tau inside the window; every
- * term whose g and tau are both reported identifiable matches a true term (g and tau within
- * tolerance); an identifiable C10 (records with stretch) matches the truth; a flagged parameter
- * comes with a warning text; with nothing flagged the fit is the truth (every true term matched).
- * Returns the number of flagged parameters. */
+/* The names of the parameters reported not identifiable, space-separated, into buf. */
+static const char *flag_set(const deap_params *p, char *buf, size_t size) {
+  buf[0] = '\0';
+  for (size_t i = 0; i < p->n_fit_params; i++)
+    if (!p->identifiable[i])
+      snprintf(buf + strlen(buf), size - strlen(buf), "%s%s", buf[0] ? " " : "", p->names[i]);
+  return buf;
+}
+
+/* The true term a fitted term k stands for: every one of its identifiable parameters (all of
+ * them with all_params) within tolerance of that term's; -1 if none. */
+static int matching_term(const hard_case *hc, const deap_params *p, int k, int all_params,
+                         const int *matched) {
+  const int ig = g_index(p, k), it = tau_index(p, k);
+  for (int j = 0; j < hc->truth.n_prony; j++) {
+    if (matched[j]) continue;
+    const int g_ok = within(p->material.g[k], hc->truth.g[j], all_params ? 0 : p->std_error[ig], hc->rel);
+    const int t_ok = within(p->material.tau[k], hc->truth.tau[j], all_params ? 0 : p->std_error[it], hc->rel);
+    if ((g_ok || (!all_params && !p->identifiable[ig])) && (t_ok || (!all_params && !p->identifiable[it])))
+      return j;
+  }
+  return -1;
+}
+
+/* The unresolvable rule: the fastest fitted term on its lower bound and named in a warning, no
+ * confident fast tau, the slow term's tau (and stress amplitude g_2 C10) recovered. */
+static void check_unresolvable(const hard_case *hc, const deap_params *p, double lo) {
+  for (int k = 0; k < p->material.n_prony; k++)
+    for (int j = 0; j < hc->truth.n_prony; j++)
+      if (hc->truth.tau[j] < lo && p->identifiable[tau_index(p, k)] && p->material.tau[k] < 2 * lo)
+        fail_msg("%s: tau_%d = %.4g s reported identifiable near the window bound %.4g s while the "
+                 "true %.3g s term is unresolvable", hc->name, k + 1, p->material.tau[k], lo, hc->truth.tau[j]);
+  const int it1 = tau_index(p, 0), it2 = tau_index(p, 1);
+  if (!p->at_bound[it1]) fail_msg("%s: fastest term tau_1 = %.4g s not at its bound", hc->name, p->material.tau[0]);
+  if (!strstr(p->warnings, "tau_1")) fail_msg("%s: no warning names tau_1: %s", hc->name, p->warnings);
+  /* conditional on the bound: the unresolved term biases the slow one (by 4% behind a ramp, 15%
+   * for the step: more than its standard error, which assumes the model holds; the warning says
+   * the constants are conditional on the bound) */
+  const double tau2 = hc->truth.tau[hc->truth.n_prony - 1];
+  if (!p->identifiable[it2] || !(tu_relerr(p->material.tau[1], tau2) < hc->slow_rel))
+    fail_msg("%s: slow term tau_2 = %.5g +- %.3g s, truth %.5g s", hc->name, p->material.tau[1],
+             p->std_error[it2], tau2);
+  if (!hc->omit_stretch) {
+    const double amp = p->material.g[1] * p->material.C10;
+    const double amp_true = hc->truth.g[hc->truth.n_prony - 1] * hc->truth.C10;
+    if (!(tu_relerr(amp, amp_true) < 0.03))
+      fail_msg("%s: slow-term stress amplitude g_2 C10 = %.5g Pa, truth %.5g Pa", hc->name, amp, amp_true);
+  }
+}
+
+/* The outcome rule: rc 0 or DEAP_ENOCONV; every value finite; every tau inside the window; the
+ * exact expected set of flagged parameters, each flagged parameter with a warning text; every
+ * fitted term's identifiable parameters match one true term's, and an identifiable C10 (records
+ * with stretch) the truth's (within the tolerance or 3 standard errors); noise-free data: every
+ * true term and C10 recovered to the tolerance, flagged or not. Returns the number of flagged
+ * parameters. */
 static int check_hard_case(const hard_case *hc, const deap_record *rec, const deap_params *p, int rc) {
   if (rc != 0 && rc != DEAP_ENOCONV) fail_msg("%s: rc %d", hc->name, rc);
   assert_all_finite(p, !hc->omit_stretch, hc->name);
   double lo, hi;
   deap_prony_window(rec, &lo, &hi);
+  char flags[512];
   int flagged = 0, matched[DEAP_MAX_PRONY] = {0};
   for (size_t i = 0; i < p->n_fit_params; i++) flagged += !p->identifiable[i];
+  if (strcmp(flag_set(p, flags, sizeof flags), hc->flags))
+    fail_msg("%s: flagged {%s}, expected {%s}; warnings: %s", hc->name, flags, hc->flags, p->warnings);
   if (flagged && !p->warnings[0]) fail_msg("%s: %d parameters flagged without a warning", hc->name, flagged);
-  int n_matched = 0;
   for (int k = 0; k < p->material.n_prony; k++) {
-    const double tau = p->material.tau[k], g = p->material.g[k];
+    const double tau = p->material.tau[k];
     if (!(tau >= lo * (1 - 1e-9) && tau <= hi * (1 + 1e-9)))
       fail_msg("%s: tau_%d = %g outside the window [%g, %g]", hc->name, k + 1, tau, lo, hi);
-    const int ig = g_index(p, k), it = tau_index(p, k);
-    if (hc->unresolvable) {
-      for (int j = 0; j < hc->truth.n_prony; j++)
-        if (hc->truth.tau[j] < lo && p->identifiable[it] && tau < 2 * lo)
-          fail_msg("%s: tau_%d = %.4g s reported identifiable near the window bound %.4g s while the "
-                   "true %.3g s term is unresolvable", hc->name, k + 1, tau, lo, hc->truth.tau[j]);
-      continue;
-    }
-    if (!p->identifiable[ig] || !p->identifiable[it]) continue;
-    int found = -1;
-    for (int j = 0; j < hc->truth.n_prony && found < 0; j++)
-      if (!matched[j] && within(tau, hc->truth.tau[j], p->std_error[it], hc->rel) &&
-          within(g, hc->truth.g[j], p->std_error[ig], hc->rel))
-        found = j;
-    if (found < 0)
-      fail_msg("%s: term %d (g %.6g +- %.3g, tau %.6g +- %.3g s) reported identifiable but matches no "
-               "true term; warnings: %s", hc->name, k + 1, g, p->std_error[ig], tau, p->std_error[it], p->warnings);
-    matched[found] = 1;
-    n_matched++;
   }
   if (hc->unresolvable) {
-    const int it1 = tau_index(p, 0);
-    if (!(p->at_bound[it1] || !p->identifiable[it1]))
-      fail_msg("%s: fastest term tau_1 = %.4g s neither at its bound nor flagged", hc->name, p->material.tau[0]);
-    if (!strstr(p->warnings, "tau_1")) fail_msg("%s: no warning names tau_1: %s", hc->name, p->warnings);
+    check_unresolvable(hc, p, lo);
     return flagged;
   }
-  if (!hc->omit_stretch) {
-    const int ic = param_index(p, "C10");
-    assert_true(ic >= 0);
-    if (p->identifiable[ic] && !within(p->material.C10, hc->truth.C10, p->std_error[ic], hc->rel))
-      fail_msg("%s: C10 %.6g +- %.3g reported identifiable, truth %.6g", hc->name, p->material.C10,
-               p->std_error[ic], hc->truth.C10);
+  for (int k = 0; k < p->material.n_prony; k++) {
+    const int ig = g_index(p, k), it = tau_index(p, k);
+    if (!p->identifiable[ig] && !p->identifiable[it]) continue;
+    const int found = matching_term(hc, p, k, 0, matched);
+    if (found < 0)
+      fail_msg("%s: term %d (g %.6g +- %.3g, tau %.6g +- %.3g s) reported identifiable but matches no "
+               "true term; warnings: %s", hc->name, k + 1, p->material.g[k], p->std_error[ig],
+               p->material.tau[k], p->std_error[it], p->warnings);
+    matched[found] = 1;
   }
-  if (!flagged && n_matched != hc->truth.n_prony)
-    fail_msg("%s: nothing flagged but only %d of %d true terms recovered", hc->name, n_matched, hc->truth.n_prony);
-  if (hc->expect_flag && !flagged) fail_msg("%s: unresolvable truth but nothing flagged", hc->name);
+  const int ic = hc->omit_stretch ? -1 : param_index(p, "C10");
+  if (!hc->omit_stretch) assert_true(ic >= 0);
+  if (ic >= 0 && p->identifiable[ic] && !within(p->material.C10, hc->truth.C10, p->std_error[ic], hc->rel))
+    fail_msg("%s: C10 %.6g +- %.3g reported identifiable, truth %.6g", hc->name, p->material.C10,
+             p->std_error[ic], hc->truth.C10);
+  if (hc->noise == 0) {
+    int exact[DEAP_MAX_PRONY] = {0}, n_exact = 0;
+    for (int k = 0; k < p->material.n_prony; k++) {
+      const int j = matching_term(hc, p, k, 1, exact);
+      if (j >= 0) exact[j] = 1, n_exact++;
+    }
+    if (n_exact != hc->truth.n_prony)
+      fail_msg("%s: noise-free data, only %d of %d true terms recovered to %g", hc->name, n_exact,
+               hc->truth.n_prony, hc->rel);
+    if (ic >= 0 && !(tu_relerr(p->material.C10, hc->truth.C10) <= hc->rel))
+      fail_msg("%s: noise-free data, C10 %.8g, truth %.8g", hc->name, p->material.C10, hc->truth.C10);
+  }
   return flagged;
 }
 
@@ -544,13 +595,14 @@ static void run_hard_case(const hard_case *hc) {
 
 /* A 2-term truth fitted with 2 terms in four variants: ramp + hold or ideal step, noise-free or
  * 0.2% noise (1 s ramp, 800 rows). */
-static void run_hard_grid(const char *label, const deap_material *m, double hold_time) {
+static void run_hard_grid(const char *label, const deap_material *m, double hold_time, const char *flags) {
   for (int omit = 0; omit < 2; omit++)
     for (int noisy = 0; noisy < 2; noisy++) {
       char name[96];
       snprintf(name, sizeof name, "%s, %s, %s", label, omit ? "step" : "ramp+hold", noisy ? "0.2% noise" : "noise-free");
       hard_case hc = {.name = name, .truth = *m, .K = 2, .omit_stretch = omit, .ramp_time = 1.0,
-                      .hold_time = hold_time, .n_points = 800, .noise = noisy ? 0.002 : 0, .rel = 1e-3};
+                      .hold_time = hold_time, .n_points = 800, .noise = noisy ? 0.002 : 0, .rel = 1e-3,
+                      .flags = flags};
       run_hard_case(&hc);
     }
 }
@@ -559,7 +611,7 @@ static void test_hard_close_time_constants(void **state) {
   (void)state;
   const double g[2] = {0.3, 0.3}, tau[2] = {10.0, 20.0};
   const deap_material m = material_with(2, g, tau);
-  run_hard_grid("close taus 10/20 s", &m, 200.0);
+  run_hard_grid("close taus 10/20 s", &m, 200.0, "g_1 g_2");
 }
 
 static void test_hard_one_term_fitted_with_three(void **state) {
@@ -570,7 +622,8 @@ static void test_hard_one_term_fitted_with_three(void **state) {
     char name[96];
     snprintf(name, sizeof name, "one term (tau 5 s) fitted with three, %s", omit ? "step" : "ramp+hold");
     hard_case hc = {.name = name, .truth = m, .K = 3, .omit_stretch = omit, .ramp_time = 1.0,
-                    .hold_time = 100.0, .n_points = 600, .noise = 0.001, .rel = 1e-3, .expect_flag = 1};
+                    .hold_time = 100.0, .n_points = 600, .noise = 0.001, .rel = 1e-3,
+                    .flags = omit ? "g_2 tau_2 g_3 tau_3" : "g_2 tau_2 g_3 tau_3"};
     run_hard_case(&hc);
   }
 }
@@ -582,12 +635,12 @@ static void test_hard_tau_below_ramp_time(void **state) {
   const double g[2] = {0.4, 0.2}, tau[2] = {0.2, 20.0};
   const deap_material m = material_with(2, g, tau);
   hard_case hc = {.name = "tau 0.2 s below a 2 s ramp", .truth = m, .K = 2, .ramp_time = 2.0,
-                  .hold_time = 200.0, .n_points = 800, .noise = 0.001, .rel = 1e-3, .expect_flag = 1,
-                  .unresolvable = 1};
+                  .hold_time = 200.0, .n_points = 800, .noise = 0.001, .rel = 1e-3, .flags = "tau_1",
+                  .unresolvable = 1, .slow_rel = 0.05};
   run_hard_case(&hc);
   hard_case hs = {.name = "tau 0.2 s below the 0.5 s sampling (step)", .truth = m, .K = 2, .omit_stretch = 1,
-                  .ramp_time = 2.0, .hold_time = 200.0, .n_points = 401, .noise = 0.001, .rel = 1e-3, .expect_flag = 1,
-                  .unresolvable = 1};
+                  .ramp_time = 2.0, .hold_time = 200.0, .n_points = 401, .noise = 0.001, .rel = 1e-3,
+                  .flags = "tau_1", .unresolvable = 1, .slow_rel = 0.2};
   run_hard_case(&hs);
 }
 
@@ -595,7 +648,7 @@ static void test_hard_g_inf_zero(void **state) {
   (void)state;
   const double g[2] = {0.45, 0.55}, tau[2] = {3.0, 30.0};
   const deap_material m = material_with(2, g, tau);
-  run_hard_grid("g_inf = 0", &m, 300.0);
+  run_hard_grid("g_inf = 0", &m, 300.0, "g_1 g_2");
 }
 
 static void test_hard_one_percent_noise(void **state) {
@@ -606,7 +659,7 @@ static void test_hard_one_percent_noise(void **state) {
     char name[96];
     snprintf(name, sizeof name, "1%% noise, %s", omit ? "step" : "ramp+hold");
     hard_case hc = {.name = name, .truth = m, .K = 2, .omit_stretch = omit, .ramp_time = 1.0,
-                    .hold_time = 300.0, .n_points = 800, .noise = 0.01, .rel = 1e-3};
+                    .hold_time = 300.0, .n_points = 800, .noise = 0.01, .rel = 1e-3, .flags = ""};
     run_hard_case(&hc);
   }
 }
@@ -780,7 +833,8 @@ static void test_joint_noise_free_recovery(void **state) {
     free(p);
   }
   for (int i = 0; i < 3; i++) deap_record_free(recs[i]);
-  if (passed < 2) fail_msg("joint noise-free recovery to 1e-6 with only %d backends:%s", passed, failures);
+  if (passed < (int)N_BACKENDS)
+    fail_msg("joint noise-free recovery to 1e-6 with only %d of %d backends:%s", passed, (int)N_BACKENDS, failures);
 }
 
 /* 0.5% noise, 30 seeded replicates: the fraction of 95% intervals covering the truth. Binomial
