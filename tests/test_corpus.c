@@ -105,7 +105,19 @@ static int has_suffix(const char *s, const char *suf) {
   return a >= b && strcmp(s + a - b, suf) == 0;
 }
 
-/* Runs every case in dir; returns the number of cases. */
+/* Files in dir ending in suffix. */
+static int count_suffix(const char *dir, const char *suffix) {
+  DIR *d = opendir(dir);
+  if (!d) fail_msg("cannot open %s", dir);
+  int n = 0;
+  struct dirent *ent;
+  while ((ent = readdir(d))) n += has_suffix(ent->d_name, suffix);
+  closedir(d);
+  return n;
+}
+
+/* Runs every case in dir (each NAME.csv with its NAME.expect, and no .expect without its .csv);
+ * returns the number of cases. */
 static int run_dir(const char *sub, int expect_ok) {
   char dir[1024];
   snprintf(dir, sizeof dir, "%s/tests/corpus/%s", DEAP_SOURCE_DIR, sub);
@@ -148,25 +160,33 @@ static int run_dir(const char *sub, int expect_ok) {
       if (e.column >= 0 && err.column != e.column)
         fail_msg("%s: column %ld, expected %ld; message: %s", ent->d_name, err.column,
                  e.column, shown);
-      if (e.message[0] && !strstr(err.message, e.message))
+      if (!e.message[0]) fail_msg("%s: a bad case's .expect must name its message", ent->d_name);
+      if (!strstr(err.message, e.message))
         fail_msg("%s: message '%s' lacks '%s'", ent->d_name, err.message, e.message);
     }
     ++count;
   }
   closedir(d);
+  if (count_suffix(dir, ".expect") != count)
+    fail_msg("%s: %d .expect files for %d .csv cases", dir, count_suffix(dir, ".expect"), count);
   return count;
 }
+
+/* The corpus's size: a case removed (or added without updating these) fails the test, so a
+ * reader check cannot lose its case silently. */
+enum { BAD_CASES = 49, GOOD_CASES = 5 };
 
 static void test_bad_corpus(void **state) {
   (void)state;
   int n = run_dir("bad", 0);
-  if (n < 22) fail_msg("only %d bad cases, the corpus promises at least 22", n);
+  if (n != BAD_CASES) fail_msg("%d bad cases, expected %d (update BAD_CASES with the corpus)", n, BAD_CASES);
+  printf("%d bad corpus files, each refused with its status, location and message\n", n);
 }
 
 static void test_good_corpus(void **state) {
   (void)state;
   int n = run_dir("good", 1);
-  assert_true(n >= 1);
+  if (n != GOOD_CASES) fail_msg("%d good cases, expected %d (update GOOD_CASES with the corpus)", n, GOOD_CASES);
 }
 
 int main(void) {

@@ -51,6 +51,9 @@ static void test_noise_free_recovery_every_mode_both_backends(void **state) {
       what[strlen(what) - 2] = '3';
       TU_ASSERT_REL(p->material.C30, TRUTH.C30, 1e-9, what);
       assert_true(p->rms_Pa < 1e-6 * fabs(p->inputs[0].peak_stress_Pa));
+      /* exact, well-conditioned data: every constant identified */
+      for (int j = 0; j < 3; j++)
+        if (!p->identifiable[j]) fail_msg("%s: %s flagged on noise-free data: %s", what, p->names[j], p->warnings);
       free(p);
     }
     deap_record_free(rec);
