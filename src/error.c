@@ -22,6 +22,7 @@ const char *deap_strerror(int code) {
   case DEAP_EUNSTABLE: return "physical instability or limit crossed";
   case DEAP_ECANCELED: return "cancelled by the caller";
   case DEAP_ESTOPPED: return "simulation stopped by the caller";
+  case 14 /* DEAP_ENOFIT, fit.h */: return "the fit explains nothing";
   default: return "unknown error";
   }
 }

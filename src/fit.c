@@ -69,6 +69,18 @@ static int term_range(const deap_record *const *records, size_t n_records, deap_
   return DEAP_OK;
 }
 
+/* The same data given twice (identical sha256) would count as twice the evidence. */
+static int check_distinct(const deap_record *const *records, size_t n_records, deap_error *err) {
+  for (size_t i = 0; i < n_records; i++)
+    for (size_t j = i + 1; j < n_records && records[i]->sha256[0]; j++)
+      if (!strcmp(records[i]->sha256, records[j]->sha256))
+        return deap_fail(err, DEAP_EINVAL, records[j]->path, 0, 0, NULL,
+                         "records %zu and %zu hold the same data (sha256 %.16s...; %s): the same "
+                         "file given twice would count as twice the evidence", i + 1, j + 1,
+                         records[i]->sha256, records[i]->path);
+  return DEAP_OK;
+}
+
 /* The purely hyperelastic problem (K = 0) of the records' stretch rows, its neo-Hookean start in
  * Cstart and in solver coordinates u. The caller frees pe, also on failure. */
 static int elastic_problem(const deap_record *const *records, size_t n_records,
@@ -100,11 +112,16 @@ static int fit_hyperelastic(const deap_record *const *records, size_t n_records,
   return rc;
 }
 
-/* The Yeoh start of a viscoelastic fit: the purely hyperelastic fit of the same records (their
- * loading branches unless opt->branch says otherwise, under the same row cap); the neo-Hookean
- * start if that solve fails. */
+/* The Yeoh start of a viscoelastic fit: the purely hyperelastic fit of the records with a
+ * stretch column (their loading branches unless opt->branch says otherwise, under the same row
+ * cap); the neo-Hookean start if that solve fails. */
 static int elastic_start(const deap_record *const *records, size_t n_records,
                          const deap_fit_options *opt, double Cstart[3], deap_error *err) {
+  const deap_record *with_stretch[DEAP_MAX_INPUTS];
+  size_t n = 0;
+  for (size_t i = 0; i < n_records && n_records <= DEAP_MAX_INPUTS; i++)
+    if (records[i]->stretch) with_stretch[n++] = records[i];
+  if (n_records <= DEAP_MAX_INPUTS) records = with_stretch, n_records = n;
   problem pe;
   double u[MAX_P];
   int rc = elastic_problem(records, n_records, opt, &pe, Cstart, u, err);
@@ -145,9 +162,15 @@ int deap_fit(const deap_record *const *records, size_t n_records, const deap_fit
   deap_fit_options opt = opt_in ? *opt_in : deap_fit_default_options();
   if (opt.backend && !deap_lsq_backend_find(opt.backend))
     return DEAP_FAIL(err, DEAP_EINVAL, "unknown backend '%s' (expected gsl, ceres or lm)", opt.backend);
+  if (opt.n_starts > DEAP_MAX_STARTS)
+    return DEAP_FAIL(err, DEAP_EINVAL,
+                     "n_starts = %d is above its ceiling DEAP_MAX_STARTS = %d (each start is a full "
+                     "solve at every term count tried)", opt.n_starts, DEAP_MAX_STARTS);
   deap_params_init(out);
+  int rc = check_distinct(records, n_records, err);
+  if (rc) return rc;
   int kmin, kmax, has_stretch;
-  int rc = term_range(records, n_records, &opt, &kmin, &kmax, &has_stretch, err);
+  rc = term_range(records, n_records, &opt, &kmin, &kmax, &has_stretch, err);
   if (rc) return rc;
   opt.max_rows_per_file = deap__row_cap(&opt, kmax);
   double Cstart[3] = {0, 0, 0};

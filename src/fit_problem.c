@@ -46,6 +46,10 @@ static size_t pick_rows(const deap_record *rec, size_t end, size_t max_rows, siz
   const double dt_min = rec->time[head] - t0;
   const size_t left = max_rows > count ? max_rows - count : 2;
   const double ratio = pow(span / dt_min, 1.0 / (double)left);
+  if (!(ratio > 1.0)) { /* one row after the peak (span = dt_min), or span/dt_min rounds to 1 */
+    for (size_t i = head; i < end; i++) idx[count++] = i;
+    return count;
+  }
   double next = dt_min;
   for (size_t i = head; i < end; i++) {
     if (rec->time[i] - t0 >= next * (1 - 1e-12) || i == end - 1) {
@@ -143,7 +147,7 @@ static int load_block(problem *pb, block *bk, const deap_record *rec, const deap
   if (bk->step && !pb->qlv)
     return deap_fail(err, DEAP_EINVAL, rec->path, 0, 0, NULL,
                      "a relaxation file without a stretch column needs Prony terms "
-                     "(--prony-terms N or auto)");
+                     "(option prony_terms: N >= 1 or DEAP_PRONY_AUTO)");
   if (pb->qlv && !rec->time)
     return deap_fail(err, DEAP_EDATA, rec->path, 0, 0, NULL,
                      "a viscoelastic (Prony) fit needs a time column in every file");
@@ -210,6 +214,11 @@ int deap__problem_build(const deap_record *const *recs, size_t n_recs, const dea
                          int K, int compress, problem *pb, deap_error *err) {
   memset(pb, 0, sizeof *pb);
   if (n_recs == 0) return DEAP_FAIL(err, DEAP_EINVAL, "no input records");
+  if (opt->max_rows_per_file > 0 && opt->max_rows_per_file < DEAP_MIN_ROWS_PER_FILE)
+    return DEAP_FAIL(err, DEAP_EINVAL,
+                     "max_rows_per_file = %zu cannot be honoured: the row selection keeps the first "
+                     "row, the peak and rows after it, so the smallest cap is %d (0 keeps every row)",
+                     opt->max_rows_per_file, DEAP_MIN_ROWS_PER_FILE);
   if (n_recs > DEAP_MAX_INPUTS)
     return DEAP_FAIL(err, DEAP_EINVAL, "at most %d input files can be fitted together", DEAP_MAX_INPUTS);
   pb->blocks = calloc(n_recs, sizeof *pb->blocks);
@@ -245,8 +254,9 @@ int deap__problem_build(const deap_record *const *recs, size_t n_recs, const dea
     if (pb->blocks[b].step) pb->blocks[b].sigma_index = next++;
   if (pb->n_res <= pb->n_p)
     return DEAP_FAIL(err, DEAP_EDATA,
-                     "%zu data rows for %zu parameters: a fit needs more rows than parameters",
-                     pb->n_res, pb->n_p);
+                     "%zu data rows for %zu parameters: a fit needs more rows than parameters%s",
+                     pb->n_res, pb->n_p,
+                     opt->max_rows_per_file > 0 ? " (a row cap max_rows_per_file applies)" : "");
   double wy2 = 0; /* sum (w y)^2 */
   for (size_t b = 0; b < n_recs; b++) {
     const block *bk = &pb->blocks[b];

@@ -154,7 +154,7 @@ int deap__term_search(const deap_record *const *records, size_t n_records,
   for (int K0 = kmin; K0 <= kmax && s.state == SEARCH_GOING; K0 += threads) {
     if (opt->progress && opt->progress("fitting Prony terms", (double)(K0 - kmin) / (kmax - kmin + 1),
                                        opt->progress_data))
-      return DEAP_FAIL(err, DEAP_EINVAL, "cancelled");
+      return DEAP_FAIL(err, DEAP_ECANCELED, "the fit was cancelled by its progress callback");
     k_job jobs[DEAP_MAX_PRONY + 1];
     const int nj = kmax - K0 + 1 < threads ? kmax - K0 + 1 : threads;
     for (int i = 0; i < nj; i++)

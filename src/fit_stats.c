@@ -243,6 +243,77 @@ static void per_input_stats(const problem *pb, const double *sigma0, const doubl
   out->r2 = m2_all > 0 ? 1 - ss_all / m2_all : NAN;
 }
 
+/* Drucker stability over the fitted range and the requested check range. */
+static void stability_warnings(const problem *pb, const deap_fit_options *opt,
+                               const deap_material *mat, deap_params *out) {
+  double C[3] = {mat->C10, mat->C20, mat->C30};
+  double lmax = 1.0;
+  for (size_t b = 0; b < pb->n_blocks; b++)
+    if (!pb->blocks[b].step && pb->blocks[b].rec->peak_stretch > lmax)
+      lmax = pb->blocks[b].rec->peak_stretch;
+  deap_stability_scan(C, 1.0, lmax, out->stability);
+  if (opt->check_range_max > 1) deap_stability_scan(C, 1.0, opt->check_range_max, out->stability_check);
+  for (int m = 0; m < DEAP_N_MODES; m++) {
+    if (isfinite(out->stability[m].first_unstable_stretch))
+      deap__append_warning(out, "Drucker-unstable in %s tension from stretch %.4g (inside the fitted range)",
+                           deap_mode_get((deap_mode)m)->name, out->stability[m].first_unstable_stretch);
+    else if (opt->check_range_max > 1 && isfinite(out->stability_check[m].first_unstable_stretch))
+      deap__append_warning(out, "Drucker-unstable in %s tension from stretch %.4g (check range up to %.4g)",
+                           deap_mode_get((deap_mode)m)->name, out->stability_check[m].first_unstable_stretch,
+                           opt->check_range_max);
+  }
+}
+
+/* Range of stretch over a record's loading branch (rows 0 to the peak). */
+static double loading_stretch_range(const deap_record *rec) {
+  double lo = rec->stretch[0];
+  for (size_t i = 1; i <= rec->peak_index && i < rec->n; i++) lo = rec->stretch[i] < lo ? rec->stretch[i] : lo;
+  return rec->peak_stretch - lo;
+}
+
+/* A tensile record shaped like a relaxation test: after its peak, the stretch stays within 1%
+ * of its range of the peak for more than half of the test's duration (a ramp, then a hold). */
+static void relaxation_shape_warnings(const problem *pb, deap_params *out) {
+  for (size_t b = 0; b < pb->n_blocks; b++) {
+    const deap_record *rec = pb->blocks[b].rec;
+    if (rec->kind != DEAP_TEST_TENSILE || !rec->stretch || !rec->time || rec->n < 3) continue;
+    const double range = loading_stretch_range(rec), t0 = rec->time[0], t_end = rec->time[rec->n - 1];
+    size_t i = rec->peak_index;
+    while (i + 1 < rec->n && fabs(rec->stretch[i + 1] - rec->peak_stretch) <= 0.01 * range) i++;
+    const double held = rec->time[i] - rec->time[rec->peak_index];
+    if (range > 0 && t_end > t0 && held > 0.5 * (t_end - t0))
+      deap__append_warning(out, "%s was given as a tensile test but looks like a relaxation test: its "
+                                "stretch holds at its peak %.4g for %.0f%% of its duration; it was fitted "
+                                "as a tensile test (give it as a relaxation record to fit its relaxation)",
+                           rec->path, rec->peak_stretch, 100 * held / (t_end - t0));
+  }
+}
+
+/* Whether the fit explains nothing, with the reason in why: R^2 <= 0 or undefined (constant
+ * stress) over the rows used, or a record with stretch whose loading range is below
+ * DEAP_MIN_STRETCH_RANGE (the Yeoh constants then scale an unresolved slope). */
+static int explains_nothing(const problem *pb, const deap_params *out, char *why, size_t n) {
+  for (size_t b = 0; b < pb->n_blocks && pb->use_C; b++) {
+    const deap_record *rec = pb->blocks[b].rec;
+    if (!rec->stretch) continue;
+    const double range = loading_stretch_range(rec);
+    if (!(range >= DEAP_MIN_STRETCH_RANGE)) {
+      snprintf(why, n, "%s: the stretch varies by %.3g over its loading branch, below %.3g", rec->path,
+               range, DEAP_MIN_STRETCH_RANGE);
+      return 1;
+    }
+  }
+  if (isnan(out->r2)) {
+    snprintf(why, n, "R^2 is undefined: the stress is constant over the rows used");
+    return 1;
+  }
+  if (!(out->r2 > 0)) {
+    snprintf(why, n, "R^2 = %.4g over the rows used: the model is no better than the mean stress", out->r2);
+    return 1;
+  }
+  return 0;
+}
+
 int deap__fit_finish(problem *pb, const deap_fit_options *opt, candidate *c, deap_params *out,
                   deap_error *err) {
   sort_terms(pb, c->u);
@@ -309,25 +380,17 @@ int deap__fit_finish(problem *pb, const deap_fit_options *opt, candidate *c, dea
   if (pb->use_C && !(mat.C10 > 0))
     deap__append_warning(out, "C10 = %.4g Pa <= 0: the small-strain shear modulus 2 C10 is not positive, so "
                         "this is not a physical material (deapfit will not simulate or read it)", mat.C10);
-  /* Drucker stability over the fitted range and the requested check range */
-  if (pb->use_C) {
-    double C[3] = {mat.C10, mat.C20, mat.C30};
-    double lmax = 1.0;
-    for (size_t b = 0; b < pb->n_blocks; b++)
-      if (!pb->blocks[b].step && pb->blocks[b].rec->peak_stretch > lmax)
-        lmax = pb->blocks[b].rec->peak_stretch;
-    deap_stability_scan(C, 1.0, lmax, out->stability);
-    if (opt->check_range_max > 1) deap_stability_scan(C, 1.0, opt->check_range_max, out->stability_check);
-    for (int m = 0; m < DEAP_N_MODES; m++) {
-      if (isfinite(out->stability[m].first_unstable_stretch))
-        deap__append_warning(out, "Drucker-unstable in %s tension from stretch %.4g (inside the fitted range)",
-                       deap_mode_get((deap_mode)m)->name, out->stability[m].first_unstable_stretch);
-      else if (opt->check_range_max > 1 && isfinite(out->stability_check[m].first_unstable_stretch))
-        deap__append_warning(out, "Drucker-unstable in %s tension from stretch %.4g (check range up to %.4g)",
-                       deap_mode_get((deap_mode)m)->name, out->stability_check[m].first_unstable_stretch,
-                       opt->check_range_max);
-    }
+  if (pb->use_C) stability_warnings(pb, opt, &mat, out);
+  relaxation_shape_warnings(pb, out);
+  char why[320];
+  const int nothing = explains_nothing(pb, out, why, sizeof why);
+  if (nothing) {
+    for (size_t a = 0; a < pb->n_p; a++) out->identifiable[a] = 0;
+    deap__append_warning(out, "the fit explains nothing (%s): no fitted constant is identified", why);
   }
+  if (nothing) /* before convergence: it explains nothing, converged or not */
+    return DEAP_FAIL(err, DEAP_ENOFIT, "the fit explains nothing (%s): every fitted constant is "
+                                       "flagged not identifiable", why);
   if (!out->converged) {
     return deap_fail(err, DEAP_ENOCONV, NULL, 0, 0, NULL,
                      "the fit did not converge after %d iterations (%s)", out->iterations,

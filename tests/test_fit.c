@@ -1,6 +1,7 @@
 /* Yeoh identification (issue 2): recovery from noise-free synthetic data in every mode and with
  * both backends, agreement with the linear least-squares (QR) oracle on the real loading
  * branches, and coverage of the 95% intervals under known Gaussian noise. */
+#define _DEFAULT_SOURCE /* alarm */
 #include "testutil.h"
 #include "deapfit/deapfit.h"
 
@@ -9,6 +10,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 /* Illustrative VHB-like constants (not literature values): C20 < 0 as VHB fits usually give. */
 static const deap_material TRUTH = {.C10 = 2.8e4, .C20 = -180.0, .C30 = 4.5, .n_prony = 0};
@@ -433,6 +435,128 @@ static void test_alloc_failure_is_enomem(void **state) {
 #endif
 }
 
+/* Issue 13, the row selection: a file over the row cap with exactly one row after its peak
+ * (the geometric spacing's ratio is 1) finishes, and its fit equals the QR solve of the rows it
+ * kept; the default cap keeps every row of a purely hyperelastic fit. alarm() turns a hang into a
+ * failure. */
+static void test_row_selection_one_row_after_peak_and_auto_cap(void **state) {
+  (void)state;
+  enum { N = 5001 };
+  double *t = malloc((N + 1) * sizeof *t), *l = malloc((N + 1) * sizeof *l), *P = malloc((N + 1) * sizeof *P);
+  const double C[3] = {TRUTH.C10, TRUTH.C20, TRUTH.C30};
+  for (int i = 0; i < N; i++) {
+    t[i] = 0.01 * i;
+    l[i] = 1.0 + 2.0 * i / (N - 1.0);
+    P[i] = deap_yeoh_stress(DEAP_MODE_UNIAXIAL, C, l[i], NULL, NULL) * (1 + 0.01 * sin(7.3 * i));
+  }
+  t[N] = t[N - 1] + 0.01, l[N] = 2.9975, P[N] = deap_yeoh_stress(DEAP_MODE_UNIAXIAL, C, l[N], NULL, NULL);
+  deap_record *rec = NULL;
+  deap_error err;
+  assert_int_equal(deap_record_from_arrays("one-after-peak", DEAP_TEST_TENSILE, DEAP_MODE_UNIAXIAL, N + 1,
+                                           t, l, P, &rec, &err), 0);
+  const deap_record *rs[1] = {rec};
+  deap_params *p = malloc(sizeof *p);
+  deap_fit_options fo = deap_fit_default_options();
+  fo.branch = DEAP_BRANCH_ALL;
+  fo.max_rows_per_file = 4000;
+  alarm(60);
+  assert_int_equal(deap_fit(rs, 1, &fo, p, &err), 0);
+  alarm(0);
+  assert_true(p->inputs[0].rows_used < 4100 && p->inputs[0].rows_used > 1000);
+  double Cqr[3];
+  assert_int_equal(deap_fit_yeoh_linear(rs, 1, &fo, Cqr, &err), 0);
+  TU_ASSERT_REL(p->material.C10, Cqr[0], 1e-9, "one row after the peak: C10 vs QR of the rows kept");
+  /* the default cap (DEAP_MAX_ROWS_AUTO): a purely hyperelastic fit keeps every loading row */
+  fo = deap_fit_default_options();
+  assert_int_equal(deap_fit(rs, 1, &fo, p, &err), 0);
+  assert_int_equal(p->inputs[0].rows_used, rec->peak_index + 1);
+  assert_true(rec->peak_index + 1 > DEAP_MAX_ROWS_PRONY);
+  free(p);
+  free(t);
+  free(l);
+  free(P);
+  deap_record_free(rec);
+}
+
+/* Issue 13: the same file twice (identical sha256) is refused; a fit that explains nothing
+ * (stress that is a constant plus noise, a stretch range of 3e-9, constant stress) returns
+ * DEAP_ENOFIT with every constant flagged; a relaxation-shaped tensile file is fitted with a
+ * warning. */
+static void test_duplicate_and_uninformative_fits(void **state) {
+  (void)state;
+  deap_read_options ro = deap_read_default_options();
+  deap_record *r1 = NULL, *r2 = NULL;
+  deap_error err;
+  const char *path = DEAP_SOURCE_DIR "/datasets/vhb4910-synthetic/tensile.csv";
+  assert_int_equal(deap_record_read(path, &ro, &r1, &err), 0);
+  assert_int_equal(deap_record_read(path, &ro, &r2, &err), 0);
+  const deap_record *twice[2] = {r1, r2};
+  deap_params *p = malloc(sizeof *p);
+  deap_fit_options fo = deap_fit_default_options();
+  assert_int_equal(deap_fit(twice, 2, &fo, p, &err), DEAP_EINVAL);
+  assert_non_null(strstr(err.message, "same data"));
+  deap_record_free(r1);
+  deap_record_free(r2);
+
+  enum { N = 200 };
+  double l[N], P[N];
+  const char *cases[3] = {"constant plus noise", "stretch range 3e-9", "constant stress"};
+  const char *why[3] = {"R^2 =", "stretch varies by", "R^2 is undefined"};
+  for (int c = 0; c < 3; c++) {
+    for (int i = 0; i < N; i++) {
+      l[i] = c == 1 ? 1.5 + 3e-9 * i / (N - 1.0) : 1.5 + 2.0 * i / (N - 1.0);
+      const double noise = 100.0 * sin(12.9898 * i + 78.233 * i * i); /* deterministic, zero-mean-ish */
+      P[i] = c == 0 ? 1000.0 + noise : c == 1 ? 5e4 + 1e-3 * i + 0.1 * noise : 2000.0;
+    }
+    deap_record *rec = NULL;
+    assert_int_equal(deap_record_from_arrays(cases[c], DEAP_TEST_TENSILE, DEAP_MODE_UNIAXIAL, N, NULL, l,
+                                             P, &rec, &err), 0);
+    const deap_record *rs[1] = {rec};
+    const int rc = deap_fit(rs, 1, &fo, p, &err);
+    if (rc != DEAP_ENOFIT) fail_msg("%s: rc %d (%s), expected DEAP_ENOFIT; R^2 %g", cases[c], rc, err.message, p->r2);
+    if (!strstr(err.message, why[c])) fail_msg("%s: message '%s' lacks '%s'", cases[c], err.message, why[c]);
+    for (size_t j = 0; j < p->n_fit_params; j++)
+      if (p->identifiable[j]) fail_msg("%s: %s still identifiable", cases[c], p->names[j]);
+    assert_non_null(strstr(p->warnings, "explains nothing"));
+    printf("%s: DEAP_ENOFIT, %s\n", cases[c], err.message);
+    deap_record_free(rec);
+  }
+  free(p);
+}
+
+/* A relaxation test (ramp, then a long hold) given as a tensile file gets a warning saying so;
+ * the tensile ramp of the sample data does not. */
+static void test_relaxation_shaped_tensile_warned(void **state) {
+  (void)state;
+  deap_synth_options o = deap_synth_default_options();
+  o.protocol = DEAP_PROTO_RELAXATION;
+  o.ramp_time = 1.0;
+  o.hold_time = 100.0;
+  o.n_points = 400;
+  deap_material m = TRUTH;
+  m.n_prony = 1, m.g[0] = 0.3, m.tau[0] = 5.0;
+  deap_record *relax = NULL, *rec = NULL;
+  deap_error err;
+  assert_int_equal(deap_synth(&m, &o, &relax, &err), 0);
+  assert_int_equal(deap_record_from_arrays("relax-as-tensile", DEAP_TEST_TENSILE, DEAP_MODE_UNIAXIAL, relax->n,
+                                           relax->time, relax->stretch, relax->stress, &rec, &err), 0);
+  const deap_record *rs[1] = {rec};
+  deap_params *p = malloc(sizeof *p);
+  deap_fit_options fo = deap_fit_default_options();
+  const int rc = deap_fit(rs, 1, &fo, p, &err);
+  if (rc) fail_msg("relaxation-shaped tensile: rc %d (%s)", rc, err.message);
+  if (!strstr(p->warnings, "looks like a relaxation test")) fail_msg("no warning: %s", p->warnings);
+  deap_record *ramp = synth(DEAP_MODE_UNIAXIAL, 4.0, 300, 0.01, 9);
+  rs[0] = ramp;
+  assert_int_equal(deap_fit(rs, 1, &fo, p, &err), 0);
+  assert_null(strstr(p->warnings, "looks like a relaxation test"));
+  free(p);
+  deap_record_free(ramp);
+  deap_record_free(rec);
+  deap_record_free(relax);
+}
+
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_alloc_failure_is_enomem),
@@ -447,6 +571,9 @@ int main(void) {
       cmocka_unit_test(test_statistics_equal_row_sums),
       cmocka_unit_test(test_row_cap_subsample_equals_qr),
       cmocka_unit_test(test_negative_c10_warned),
+      cmocka_unit_test(test_row_selection_one_row_after_peak_and_auto_cap),
+      cmocka_unit_test(test_duplicate_and_uninformative_fits),
+      cmocka_unit_test(test_relaxation_shaped_tensile_warned),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

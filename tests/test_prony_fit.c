@@ -1023,6 +1023,84 @@ static void test_real_relaxation_plus_loading_unloading(void **state) {
   for (int i = 0; i < 13; i++) deap_record_free(recs[i]);
 }
 
+/* =============================================================================================
+ * 6. Robustness (issue 13): a step record (no stretch column) with tensile and cyclic records at a
+ * fixed K (the elastic start uses the records with stretch only), a cancelled fit, the n_starts
+ * ceiling, the row-cap floor and the one-row-after-peak selection. */
+
+static void test_step_record_with_stretch_records_fixed_K(void **state) {
+  (void)state;
+  const deap_material m = joint_truth();
+  deap_record *recs[3];
+  joint_records(&m, 0, 1, recs);
+  deap_record_free(recs[1]);
+  deap_synth_options r = relaxation_protocol(1.0, 300.0, 1200, 0, 1001, 1); /* ideal step */
+  recs[1] = synth_or_fail(&m, &r);
+  assert_null(recs[1]->stretch);
+  deap_fit_options fo = deap_fit_default_options();
+  fo.prony_terms = 3;
+  deap_params *p = params_new();
+  deap_error err;
+  const int rc = deap_fit((const deap_record *const *)recs, 3, &fo, p, &err);
+  if (rc) fail_msg("step + stretch records, K = 3: rc %d (%s)", rc, err.message);
+  double truth[9];
+  joint_truth_values(&m, truth);
+  for (int i = 0; i < 9; i++) {
+    const int j = param_index(p, joint_names[i]);
+    assert_true(j >= 0);
+    TU_ASSERT_REL(p->value[j], truth[i], 1e-6, joint_names[i]);
+  }
+  /* the step record's own sigma0 is fitted too */
+  assert_true(param_index(p, "sigma0_2") >= 0);
+  free(p);
+  for (int i = 0; i < 3; i++) deap_record_free(recs[i]);
+}
+
+static int cancel_at_once(const char *stage, double fraction, void *user) {
+  (void)stage;
+  (void)fraction;
+  ++*(int *)user;
+  return 1;
+}
+
+static void test_cancel_starts_rows_limits(void **state) {
+  (void)state;
+  const double g[2] = {0.3, 0.35}, tau[2] = {2.0, 40.0};
+  const deap_material m = material_with(2, g, tau);
+  deap_synth_options so = relaxation_protocol(1.0, 300.0, 800, 0.002, 3, 0);
+  deap_record *rec = synth_or_fail(&m, &so);
+  const deap_record *rs[1] = {rec};
+  deap_params *p = params_new();
+  deap_error err;
+  deap_fit_options fo = deap_fit_default_options();
+  int calls = 0;
+  fo.progress = cancel_at_once;
+  fo.progress_data = &calls;
+  assert_int_equal(deap_fit(rs, 1, &fo, p, &err), DEAP_ECANCELED);
+  assert_int_equal(calls, 1);
+  fo = deap_fit_default_options();
+  fo.n_starts = DEAP_MAX_STARTS + 1;
+  assert_int_equal(deap_fit(rs, 1, &fo, p, &err), DEAP_EINVAL);
+  assert_non_null(strstr(err.message, "n_starts"));
+  /* a row cap below the floor is refused in the library's terms; 0 and the floor work */
+  for (size_t cap = 0; cap <= DEAP_MIN_ROWS_PER_FILE + 2; cap++) {
+    fo = deap_fit_default_options();
+    fo.prony_terms = 1;
+    fo.max_rows_per_file = cap;
+    const int rc = deap_fit(rs, 1, &fo, p, &err);
+    if (cap > 0 && cap < DEAP_MIN_ROWS_PER_FILE) {
+      assert_int_equal(rc, DEAP_EINVAL);
+      assert_non_null(strstr(err.message, "max_rows_per_file"));
+    } else if (rc && rc != DEAP_ENOCONV && rc != DEAP_EDATA) {
+      fail_msg("cap %zu: rc %d (%s)", cap, rc, err.message);
+    } else if (cap == 0) {
+      assert_int_equal(p->inputs[0].rows_used, rec->n);
+    }
+  }
+  free(p);
+  deap_record_free(rec);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_lanczos_full_precision_every_backend),
@@ -1039,6 +1117,8 @@ int main(void) {
       cmocka_unit_test(test_joint_interval_coverage),
       cmocka_unit_test(test_zero_residual_fits_converge),
       cmocka_unit_test(test_real_relaxation_plus_loading_unloading),
+      cmocka_unit_test(test_step_record_with_stretch_records_fixed_K),
+      cmocka_unit_test(test_cancel_starts_rows_limits),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

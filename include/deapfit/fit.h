@@ -40,6 +40,18 @@ typedef int (*deap_progress_fn)(const char *stage, double fraction, void *user_d
  * relaxation record), whose rows cost only a streaming QR. */
 #define DEAP_MAX_ROWS_AUTO ((size_t)-1)
 #define DEAP_MAX_ROWS_PRONY 4000
+/* The smallest row cap the row selection can honour: it keeps the first row, the peak and rows
+ * after the peak (a smaller nonzero cap is DEAP_EINVAL). */
+#define DEAP_MIN_ROWS_PER_FILE 4
+/* Ceiling of n_starts: every start is a full solve at every term count tried (DEAP_EINVAL above). */
+#define DEAP_MAX_STARTS 64
+
+/* deap_fit's status for a fit that explains nothing: R^2 of the rows used <= 0 or undefined
+ * (constant stress), or a file whose stretch range is below DEAP_MIN_STRETCH_RANGE. *out is
+ * filled for diagnosis with every fitted parameter flagged not identifiable and a warning saying
+ * why. (A status of enum deap_status; numbered after its codes, deap_strerror knows it.) */
+#define DEAP_ENOFIT 14
+#define DEAP_MIN_STRETCH_RANGE 1e-6
 
 /* Fit options. Start from deap_fit_default_options(). */
 typedef struct deap_fit_options {
@@ -55,8 +67,9 @@ typedef struct deap_fit_options {
   size_t max_rows_per_file;  /* 0 = all; else downsample each record to about this many rows;
                                 default DEAP_MAX_ROWS_AUTO */
   double check_range_max;    /* > 1: also check Drucker stability on [1, this] */
-  int n_starts;              /* Prony fits: starting points per term count, default 1 (the
-                                variable-projection start); more add shifted grid starts */
+  int n_starts;              /* Prony fits: starting points per term count, 1 to
+                                DEAP_MAX_STARTS, default 1 (the variable-projection start); more
+                                add shifted grid starts */
   int tension_only;          /* nonzero: with Prony terms, the model's stress of records with a
                                 stretch history is cut at 0 where it would be compressive (the
                                 specimen is slack at the end of unloading); default 0 */
@@ -69,9 +82,10 @@ typedef struct deap_fit_options {
 
 deap_fit_options deap_fit_default_options(void);
 
-/* Fit the model to the records (tensile and relaxation, any mix, at least one) and fill *out
- * with values, covariance, statistics and flags. Returns 0, or a status with err set
- * (DEAP_ENOCONV when the solver did not converge; *out is then still filled for diagnosis). */
+/* Fit the model to the records (tensile and relaxation, any mix, at least one; the same data
+ * twice, by sha256, is refused) and fill *out with values, covariance, statistics and flags.
+ * Returns 0, or a status with err set (DEAP_ENOCONV when the solver did not converge,
+ * DEAP_ENOFIT when the fit explains nothing; *out is then still filled for diagnosis). */
 int deap_fit(const deap_record *const *records, size_t n_records, const deap_fit_options *opt,
              deap_params *out, deap_error *err);
 

@@ -37,10 +37,12 @@ static void fit_usage(FILE *out) {
           "  --max-iterations N   (default 200)\n"
           "  --threads N          auto term search: term counts fitted at once (default: one per\n"
           "                       CPU; the result does not depend on it)\n"
-          "  --max-rows N         downsample each file to about N rows (default: 4000 with Prony\n"
-          "                       terms, all rows otherwise; 0 = all rows)\n"
-          "  --starts N           starting points per Prony term count (default 1: the variable-\n"
-          "                       projection start; more add spread log-tau grids)\n"
+          "  --max-rows N         downsample each file to about N rows, N = 0 (all rows) or >= 4\n"
+          "                       (default: 4000 with Prony terms, all rows otherwise)\n"
+          "  --starts N           starting points per Prony term count, 1 to 64 (default 1: the\n"
+          "                       variable-projection start; more add spread log-tau grids)\n"
+          "  --accept-poor-fit    write (and simulate) a fit that explains nothing (R^2 <= 0,\n"
+          "                       constant stress, no stretch range), every constant flagged\n"
           "  --check-range L      also check Drucker stability up to stretch L\n"
           "  --tension-only       with Prony terms: cut the model's stress at 0 where it would be\n"
           "                       compressive (a slack specimen at the end of unloading)\n"
@@ -52,8 +54,11 @@ static void fit_usage(FILE *out) {
           "Main job only:\n"
           "  --scene FILE         generator scene to simulate (default: the paper's design scene)\n"
           "  --no-simulate        stop after the fit\n"
-          "Exit codes: 0 ok, 2 usage, 3 bad input, 4 fit failed or did not converge, 5 output,\n"
-          "6 simulation failed.\n");
+          "The same file given twice is refused. A fit whose C10 <= 0 is not a material: nothing\n"
+          "is written. A tensile file shaped like a relaxation test (ramp, then hold) is fitted\n"
+          "as given, with a warning.\n"
+          "Exit codes: 0 ok, 2 usage, 3 bad input, 4 fit failed, did not converge, explains\n"
+          "nothing or is not a material, 5 output, 6 simulation failed.\n");
 }
 
 typedef struct file_arg {
@@ -162,7 +167,7 @@ typedef struct fit_args {
   deap_fit_options fo;
   deap_read_options ro;
   const char *output, *scene;
-  int force, json, verbose, no_simulate, main_job;
+  int force, json, verbose, no_simulate, main_job, accept_poor;
   file_arg *files;
   size_t n_files;
   int have_mode, positional;
@@ -292,10 +297,21 @@ static arg_result parse_number_arg(fit_args *c, int argc, char **argv, int *i) {
   } else if (!strcmp(a, "--max-rows")) {
     NEED_ARG();
     if (cli_parse_size(a, argv[++*i], &z)) return ARG_BAD;
+    if (z > 0 && z < DEAP_MIN_ROWS_PER_FILE) {
+      fprintf(stderr, "deapfit: --max-rows %zu cannot be honoured: the row selection keeps the first "
+                      "row, the peak and rows after it; the smallest value that works is %d (0 = all "
+                      "rows)\n", z, DEAP_MIN_ROWS_PER_FILE);
+      return ARG_BAD;
+    }
     fo->max_rows_per_file = z;
   } else if (!strcmp(a, "--starts")) {
     NEED_ARG();
     if (cli_parse_count(a, argv[++*i], 1, &z)) return ARG_BAD;
+    if (z > DEAP_MAX_STARTS) {
+      fprintf(stderr, "deapfit: --starts takes 1 to %d (each start is a full solve at every term "
+                      "count), got %zu\n", DEAP_MAX_STARTS, z);
+      return ARG_BAD;
+    }
     fo->n_starts = (int)z;
   } else if (!strcmp(a, "--check-range")) {
     NEED_ARG();
@@ -320,6 +336,8 @@ static arg_result parse_output_arg(fit_args *c, int argc, char **argv, int *i) {
     c->output = argv[++*i];
   } else if (!strcmp(a, "--force")) {
     c->force = 1;
+  } else if (!strcmp(a, "--accept-poor-fit")) {
+    c->accept_poor = 1;
   } else if (!strcmp(a, "--json")) {
     c->json = 1;
   } else if (!strcmp(a, "-v") || !strcmp(a, "--verbose")) {
@@ -408,8 +426,25 @@ static int read_inputs(const fit_args *c, deap_record **recs, deap_error *err) {
   return CLI_OK;
 }
 
+/* The rule the parameter file's readers apply (simulate, predict), applied before anything is
+ * written: a file they would refuse (C10 <= 0, say) is not written. */
+static int readable_as_written(const deap_params *p, deap_error *err) {
+  char *text = deap_params_to_json(p);
+  deap_params *q = malloc(sizeof *q);
+  int s = text && q ? deap_params_parse(text, "the fitted parameters", q, err) : DEAP_ENOMEM;
+  free(text);
+  free(q);
+  return s;
+}
+
 /* The parameter file, then the report or the JSON, then (main job) the simulation. */
 static int write_outputs(const fit_args *c, const deap_params *p, deap_error *err) {
+  if (readable_as_written(p, err)) {
+    cli_print_error(err);
+    fprintf(stderr, "deapfit: the fit is not a usable material; no parameter file written%s.\n",
+            c->main_job && !c->no_simulate ? ", nothing simulated" : "");
+    return CLI_EFIT;
+  }
   if (c->output && deap_params_write(c->output, p, c->force, err)) {
     cli_print_error(err);
     return CLI_EOUTPUT;
@@ -434,7 +469,18 @@ static int fit_and_write(const fit_args *c, deap_record **recs, deap_error *err)
   if (!p) return CLI_EFIT;
   int s = deap_fit((const deap_record *const *)recs, c->n_files, &c->fo, p, err);
   int rc;
-  if (s) {
+  if (s == DEAP_ENOFIT && c->accept_poor) {
+    char buf[2048];
+    fprintf(stderr, "deapfit: warning: %s (written anyway: --accept-poor-fit)\n",
+            deap_error_format(err, buf, sizeof buf));
+    s = DEAP_OK;
+  }
+  if (s == DEAP_ENOFIT) {
+    cli_print_error(err);
+    fprintf(stderr, "deapfit: no parameter file written%s; --accept-poor-fit writes it with every "
+                    "constant flagged.\n", c->main_job && !c->no_simulate ? ", nothing simulated" : "");
+    rc = CLI_EFIT;
+  } else if (s) {
     cli_print_error(err);
     if (s == DEAP_ENOCONV) {
       fprintf(stderr, "deapfit: no parameter file written. Try --max-iterations, fewer Prony "
