@@ -22,7 +22,8 @@ enum deap_status {
   DEAP_ESCENE = 10,   /* invalid scene description */
   DEAP_EUNSTABLE = 11, /* a physical instability or limit made the requested result undefined */
   DEAP_ECANCELED = 12,  /* the caller's progress callback asked to stop a fit */
-  DEAP_ESTOPPED = 13    /* the caller's trajectory callback stopped a simulation */
+  DEAP_ESTOPPED = 13,   /* the caller's trajectory callback stopped a simulation */
+  DEAP_ENOFIT = 14      /* a fit that explains nothing (R^2 <= 0, constant stress, no stretch range) */
 };
 
 /* Short constant text for a status code; never NULL. */
