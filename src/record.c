@@ -58,7 +58,8 @@ deap_read_options deap_read_default_options(void) {
                              .area_m2 = 0,
                              .columns = NULL,
                              .allow_compression = 0,
-                             .allow_nonrelaxing = 0};
+                             .allow_nonrelaxing = 0,
+                             .max_rows = DEAP_READ_MAX_ROWS};
 }
 
 static void sha256_hex(const unsigned char md[32], char hex[65]) {
@@ -121,94 +122,131 @@ static double stretch_from_name(const char *path, deap_test_kind kind) {
   return 0;
 }
 
-int deap__record_parse_buffer(const char *label, const unsigned char *buf, size_t len,
-                             const deap_read_options *opt_in, deap_record **out,
-                             deap_error *err) {
-  if (err) deap_error_clear(err);
-  if (!out) return DEAP_FAIL(err, DEAP_EINVAL, "deap_record_read: out is NULL");
-  *out = NULL;
-  if (!label) label = "";
-  if (!buf && len) return deap_fail(err, DEAP_EINVAL, label, 0, 0, NULL, "buffer is NULL");
-  deap_read_options opt = opt_in ? *opt_in : deap_read_default_options();
-  int rc = deap__check_options(label, opt.kind, opt.mode, err);
+/* Options valid (geometry finite, >= 0). Returns 0 or DEAP_EINVAL. */
+static int check_read_options(const char *label, const deap_read_options *opt, deap_error *err) {
+  int rc = deap__check_options(label, opt->kind, opt->mode, err);
   if (rc) return rc;
-  if (!(opt.gauge_length_m >= 0) || !isfinite(opt.gauge_length_m))
+  if (!(opt->gauge_length_m >= 0) || !isfinite(opt->gauge_length_m))
     return deap_fail(err, DEAP_EINVAL, label, 0, 0, NULL,
-                     "gauge length %g m: expected > 0 (or 0 = not given)", opt.gauge_length_m);
-  if (!(opt.area_m2 >= 0) || !isfinite(opt.area_m2))
+                     "gauge length %g m: expected > 0 (or 0 = not given)", opt->gauge_length_m);
+  if (!(opt->area_m2 >= 0) || !isfinite(opt->area_m2))
     return deap_fail(err, DEAP_EINVAL, label, 0, 0, NULL,
-                     "area %g m^2: expected > 0 (or 0 = not given)", opt.area_m2);
+                     "area %g m^2: expected > 0 (or 0 = not given)", opt->area_m2);
+  return 0;
+}
 
-  deap__reader r;
-  memset(&r, 0, sizeof r);
-  r.path = label;
-  r.opt = &opt;
-  r.err = err;
-  r.col_time = r.col_def = r.col_load = -1;
-  r.c_locale = newlocale(LC_NUMERIC_MASK, "C", (locale_t)0);
-  if (r.c_locale == (locale_t)0) return DEAP_FAIL(err, DEAP_ENOMEM, "newlocale failed");
-  if (csv_init(&r.csv, CSV_STRICT | CSV_STRICT_FINI) != 0) {
-    freelocale(r.c_locale);
+/* A reader with its own "C" locale, libcsv parser and SHA-256 context. */
+static int reader_init(deap__reader *r, const char *label, const deap_read_options *opt,
+                       deap_error *err) {
+  memset(r, 0, sizeof *r);
+  r->path = label;
+  r->opt = opt;
+  r->err = err;
+  r->col_time = r->col_def = r->col_load = -1;
+  r->state = DEAP_LINE_HEADER;
+  r->c_locale = newlocale(LC_NUMERIC_MASK, "C", (locale_t)0);
+  if (r->c_locale == (locale_t)0) return DEAP_FAIL(err, DEAP_ENOMEM, "newlocale failed");
+  if (csv_init(&r->csv, CSV_STRICT | CSV_STRICT_FINI) != 0) {
+    freelocale(r->c_locale);
     return DEAP_FAIL(err, DEAP_ENOMEM, "csv_init failed");
   }
-  rc = deap__parse_lines(&r, buf, len);
+  r->sha = EVP_MD_CTX_new();
+  if (!r->sha || !EVP_DigestInit_ex(r->sha, EVP_sha256(), NULL)) {
+    EVP_MD_CTX_free(r->sha);
+    csv_free(&r->csv);
+    freelocale(r->c_locale);
+    return DEAP_FAIL(err, DEAP_ENOMEM, "SHA-256 context");
+  }
+  return 0;
+}
 
+static void reader_free(deap__reader *r) {
+  EVP_MD_CTX_free(r->sha);
+  csv_free(&r->csv);
+  freelocale(r->c_locale);
+  free(r->row.text);
+  free(r->row.off);
+  free(r->row.flen);
+  free(r->cols);
+  free(r->time);
+  free(r->stretch);
+  free(r->stress);
+  free(r->line);
+}
+
+/* After the last byte: the record from the rows read, checked, with its digest and notes. */
+static int make_record(deap__reader *r, const deap_read_options *opt, deap_record **out) {
+  const char *label = r->path;
+  deap_error *err = r->err;
+  int rc = deap__finish(r);
   deap_record *rec = NULL;
   if (!rc) {
     rec = calloc(1, sizeof *rec);
     if (!rec || !(rec->path = strdup(label))) rc = DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
   }
   if (!rc) {
-    rec->kind = opt.kind;
-    rec->mode = opt.mode;
-    rec->n = r.n;
-    rec->line = r.line, r.line = NULL;
-    rec->stress = r.stress, r.stress = NULL;
-    if (r.col_time >= 0) rec->time = r.time, r.time = NULL;
-    if (r.col_def >= 0) rec->stretch = r.stretch, r.stretch = NULL;
-    unsigned char md[32];
+    rec->kind = opt->kind;
+    rec->mode = opt->mode;
+    rec->n = r->n;
+    rec->line = r->line, r->line = NULL;
+    rec->stress = r->stress, r->stress = NULL;
+    if (r->col_time >= 0) rec->time = r->time, r->time = NULL;
+    if (r->col_def >= 0) rec->stretch = r->stretch, r->stretch = NULL;
+    unsigned char md[EVP_MAX_MD_SIZE];
     unsigned mdlen = 0;
-    if (!EVP_Digest(buf, len, md, &mdlen, EVP_sha256(), NULL) || mdlen != 32)
+    if (!EVP_DigestFinal_ex(r->sha, md, &mdlen) || mdlen != 32)
       rc = DEAP_FAIL(err, DEAP_ENOMEM, "SHA-256 failed");
     else
       sha256_hex(md, rec->sha256);
   }
   if (!rc) {
     deap__check_ctx c = {.path = label,
-                   .unit_word = "line",
-                   .header_line = r.units_line > 0 ? r.units_line : r.header_line,
-                   .col_time = r.col_time + 1,
-                   .col_def = r.col_def + 1,
-                   .col_load = r.col_load + 1,
-                   .name_time = deap__col_label(&r, r.col_time),
-                   .name_def = deap__col_label(&r, r.col_def),
-                   .name_load = deap__col_label(&r, r.col_load)};
-    rc = deap__check_record(rec, &c, opt.allow_compression, opt.allow_nonrelaxing, err);
+                         .unit_word = "line",
+                         .header_line = r->units_line > 0 ? r->units_line : r->header_line,
+                         .col_time = r->col_time + 1,
+                         .col_def = r->col_def + 1,
+                         .col_load = r->col_load + 1,
+                         .name_time = deap__col_label(r, r->col_time),
+                         .name_def = deap__col_label(r, r->col_def),
+                         .name_load = deap__col_label(r, r->col_load)};
+    rc = deap__check_record(rec, &c, opt->allow_compression, opt->allow_nonrelaxing, err);
   }
   if (!rc) {
-    double named = stretch_from_name(label, opt.kind);
-    double level = opt.kind == DEAP_TEST_RELAXATION && rec->stretch ? rec->stretch[rec->n - 1]
-                                                                    : rec->peak_stretch;
+    double named = stretch_from_name(label, opt->kind);
+    double level = opt->kind == DEAP_TEST_RELAXATION && rec->stretch ? rec->stretch[rec->n - 1]
+                                                                     : rec->peak_stretch;
     if (named > 0 && isfinite(level) && fabs(level - named) > DEAP_NAME_PEAK_TOL * named)
-      deap__note_add(r.notes, sizeof r.notes, "%s stretch %.4g (file name suggests %.4g)",
-               opt.kind == DEAP_TEST_RELAXATION ? "hold" : "peak", level, named);
-    memcpy(rec->notes, r.notes, sizeof rec->notes);
+      deap__note_add(r->notes, sizeof r->notes, "%s stretch %.4g (file name suggests %.4g)",
+                     opt->kind == DEAP_TEST_RELAXATION ? "hold" : "peak", level, named);
+    memcpy(rec->notes, r->notes, sizeof rec->notes);
   }
   if (rc) {
     deap_record_free(rec);
     rec = NULL;
   }
-  csv_free(&r.csv);
-  freelocale(r.c_locale);
-  free(r.row.text);
-  free(r.row.off);
-  free(r.row.flen);
-  free(r.cols);
-  free(r.time);
-  free(r.stretch);
-  free(r.stress);
-  free(r.line);
   *out = rec;
+  return rc;
+}
+
+int deap__record_parse_buffer(const char *label, const unsigned char *buf, size_t len,
+                              const deap_read_options *opt_in, deap_record **out,
+                              deap_error *err) {
+  if (err) deap_error_clear(err);
+  if (!out) return DEAP_FAIL(err, DEAP_EINVAL, "deap_record_read: out is NULL");
+  *out = NULL;
+  if (!label) label = "";
+  if (!buf && len) return deap_fail(err, DEAP_EINVAL, label, 0, 0, NULL, "buffer is NULL");
+  deap_read_options opt = opt_in ? *opt_in : deap_read_default_options();
+  int rc = check_read_options(label, &opt, err);
+  if (rc) return rc;
+  deap__reader r;
+  rc = reader_init(&r, label, &opt, err);
+  if (rc) return rc;
+  size_t used = 0;
+  if (len && !EVP_DigestUpdate(r.sha, buf, len)) rc = DEAP_FAIL(err, DEAP_ENOMEM, "SHA-256");
+  if (!rc) rc = deap__feed(&r, buf, len, 1, &used);
+  if (!rc) rc = make_record(&r, &opt, out);
+  reader_free(&r);
   return rc;
 }
 
@@ -218,42 +256,55 @@ static int io_error(deap_error *err, const char *path, const char *what, int err
   return deap_fail(err, DEAP_EIO, path, 0, 0, NULL, "%s: %s", what, msg);
 }
 
-int deap_record_read(const char *path, const deap_read_options *opt, deap_record **out,
+/* The file in chunks through one buffer: memory is the buffer plus the rows kept. A chunk's
+ * incomplete last line moves to the front of the buffer and the next read appends to it. */
+static int stream_file(deap__reader *r, FILE *f) {
+  const size_t cap = 2 * DEAP_MAX_LINE_BYTES + 2;
+  unsigned char *buf = malloc(cap);
+  if (!buf) return DEAP_FAIL(r->err, DEAP_ENOMEM, "out of memory reading %s", r->path);
+  size_t have = 0;
+  int rc = 0, eof = 0;
+  while (!rc && !eof) {
+    size_t got = fread(buf + have, 1, cap - have, f);
+    if (got < cap - have) {
+      if (ferror(f)) {
+        rc = io_error(r->err, r->path, "read error", errno);
+        break;
+      }
+      eof = 1;
+    }
+    if (got && !EVP_DigestUpdate(r->sha, buf + have, got)) {
+      rc = DEAP_FAIL(r->err, DEAP_ENOMEM, "SHA-256 failed");
+      break;
+    }
+    have += got;
+    size_t used = 0;
+    rc = deap__feed(r, buf, have, eof, &used);
+    memmove(buf, buf + used, have - used);
+    have -= used;
+  }
+  free(buf);
+  return rc;
+}
+
+int deap_record_read(const char *path, const deap_read_options *opt_in, deap_record **out,
                      deap_error *err) {
+  if (err) deap_error_clear(err);
   if (out) *out = NULL;
   if (!path || !out) return DEAP_FAIL(err, DEAP_EINVAL, "deap_record_read: NULL argument");
+  deap_read_options opt = opt_in ? *opt_in : deap_read_default_options();
+  int rc = check_read_options(path, &opt, err);
+  if (rc) return rc;
   FILE *f = fopen(path, "rb");
   if (!f) return io_error(err, path, "cannot open for reading", errno);
-  size_t cap = 1 << 16, len = 0;
-  unsigned char *buf = malloc(cap);
-  if (!buf) {
-    fclose(f);
-    return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory reading %s", path);
-  }
-  for (;;) {
-    if (len == cap) {
-      unsigned char *nb = cap > ((size_t)-1) / 2 ? NULL : realloc(buf, cap * 2);
-      if (!nb) {
-        free(buf);
-        fclose(f);
-        return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory reading %s", path);
-      }
-      buf = nb;
-      cap *= 2;
-    }
-    size_t got = fread(buf + len, 1, cap - len, f);
-    len += got;
-    if (got == 0) break;
-  }
-  if (ferror(f)) {
-    int e = errno;
-    free(buf);
-    fclose(f);
-    return io_error(err, path, "read error", e);
+  deap__reader r;
+  rc = reader_init(&r, path, &opt, err);
+  if (!rc) {
+    rc = stream_file(&r, f);
+    if (!rc) rc = make_record(&r, &opt, out);
+    reader_free(&r);
   }
   fclose(f);
-  int rc = deap__record_parse_buffer(path, buf, len, opt, out, err);
-  free(buf);
   return rc;
 }
 

@@ -155,10 +155,18 @@ static int reserve_rows(deap__reader *r, size_t nc) {
   return 0;
 }
 
-/* Lone '\r' line ends can make more rows than '\n's: grow then. */
+/* Append a row (SI units), growing the arrays by doubling; refuses rows beyond opt->max_rows. */
 static int push_row(deap__reader *r, double t, double s, double p, long lineno) {
   if (r->n == r->cap) {
-    int rc = reserve_rows(r, r->cap ? 2 * r->cap : 1024);
+    size_t max = r->opt->max_rows;
+    if (max > 0 && r->n >= max)
+      return deap_fail(r->err, DEAP_EDATA, r->path, lineno, 0, NULL,
+                       "more than %zu data rows (the reader's cap, option max_rows); raise "
+                       "max_rows (0 = no cap) or split the file",
+                       max);
+    size_t nc = r->cap ? 2 * r->cap : 1024;
+    if (max > 0 && nc > max) nc = max;
+    int rc = reserve_rows(r, nc);
     if (rc) return rc;
   }
   r->time[r->n] = t;
@@ -168,7 +176,6 @@ static int push_row(deap__reader *r, double t, double s, double p, long lineno) 
   r->n++;
   return 0;
 }
-
 
 static int number_error(deap__reader *r, int status, long lineno, long c, const char *f) {
   const deap__column *col = &r->cols[c];
@@ -206,6 +213,20 @@ static double to_si(double v, const deap_unit *u) {
   return v;
 }
 
+/* Convert a row's values v (time, deformation, load in the columns' units) to SI and keep it. */
+static int store_row(deap__reader *r, double v[3], long lineno) {
+  const long cols[3] = {r->col_time, r->col_def, r->col_load};
+  for (int k = 0; k < 3; ++k)
+    if (cols[k] >= 0) v[k] = to_si(v[k], r->cols[cols[k]].unit);
+  if (r->col_def >= 0) {
+    deap_role role = r->cols[r->col_def].role;
+    if (role == DEAP_ROLE_STRAIN) v[1] = 1.0 + v[1];
+    else if (role == DEAP_ROLE_DISPLACEMENT) v[1] = 1.0 + v[1] / r->opt->gauge_length_m;
+  }
+  if (r->cols[r->col_load].role == DEAP_ROLE_FORCE) v[2] /= r->opt->area_m2;
+  return push_row(r, v[0], v[1], v[2], lineno);
+}
+
 static int data_row(deap__reader *r, long lineno) {
   int all_empty = 1;
   for (size_t i = 0; i < r->row.n && all_empty; ++i) {
@@ -221,7 +242,7 @@ static int data_row(deap__reader *r, long lineno) {
     return deap_fail(r->err, DEAP_EPARSE, r->path, lineno,
                      (long)(r->row.n < r->ncols ? r->row.n : r->ncols) + 1, NULL,
                      "ragged row: %zu fields, expected %zu as on line %ld", r->row.n, r->ncols,
-                     r->header_line > 0 ? r->header_line : r->line[0]);
+                     r->header_line > 0 ? r->header_line : r->first_line);
   double v[3] = {NAN, NAN, NAN};
   const long cols[3] = {r->col_time, r->col_def, r->col_load};
   for (int k = 0; k < 3; ++k) {
@@ -230,15 +251,38 @@ static int data_row(deap__reader *r, long lineno) {
     const char *f = deap__rb_get(&r->row, (size_t)c);
     int st = deap__parse_number(f, r->row.flen[c], r->decimal_comma, r->c_locale, &v[k]);
     if (st != DEAP_NUM_OK) return number_error(r, st, lineno, c, f);
-    v[k] = to_si(v[k], r->cols[c].unit);
   }
-  if (r->col_def >= 0) {
-    deap_role role = r->cols[r->col_def].role;
-    if (role == DEAP_ROLE_STRAIN) v[1] = 1.0 + v[1];
-    else if (role == DEAP_ROLE_DISPLACEMENT) v[1] = 1.0 + v[1] / r->opt->gauge_length_m;
+  return store_row(r, v, lineno);
+}
+
+/* A data line without quotes or bytes >= 0x80, split on the delimiter in place (no copy, no
+ * libcsv, which would give the same fields: it only trims spaces, and so does the number
+ * parser). Returns 1 when it kept the row (*rc = push status), 0 when the line needs the full
+ * path: a field is not a number, the row is ragged or empty; data_row then gives the message. */
+static int fast_data_row(deap__reader *r, const char *s, size_t len, long lineno, int *rc) {
+  const char *field[3] = {NULL, NULL, NULL};
+  size_t flen[3] = {0, 0, 0};
+  const long cols[3] = {r->col_time, r->col_def, r->col_load};
+  const char *end = s + len, *p = s;
+  size_t col = 0;
+  for (;; ++col) {
+    const char *q = memchr(p, r->delim, (size_t)(end - p));
+    const char *fe = q ? q : end;
+    for (int k = 0; k < 3; ++k)
+      if (cols[k] == (long)col) field[k] = p, flen[k] = (size_t)(fe - p);
+    if (!q) break;
+    p = q + 1;
   }
-  if (r->cols[r->col_load].role == DEAP_ROLE_FORCE) v[2] /= r->opt->area_m2;
-  return push_row(r, v[0], v[1], v[2], lineno);
+  if (col + 1 != r->ncols) return 0;
+  double v[3] = {NAN, NAN, NAN};
+  for (int k = 0; k < 3; ++k) {
+    if (!field[k]) continue;
+    if (deap__parse_number(field[k], flen[k], r->decimal_comma, r->c_locale, &v[k]) !=
+        DEAP_NUM_OK)
+      return 0;
+  }
+  *rc = store_row(r, v, lineno);
+  return 1;
 }
 
 
@@ -253,19 +297,23 @@ static int control_byte_error(deap__reader *r, long lineno, unsigned char ch, si
 }
 
 /* Length of the line starting at s (up to '\r', '\n' or avail bytes) into *len; refuses
- * control bytes other than tab; *high = 1 if any byte is >= 0x80. */
+ * control bytes other than tab; *flags has LINE_HIGH if a byte is >= 0x80, LINE_QUOTE if a
+ * '"' occurs. */
+enum { LINE_HIGH = 1, LINE_QUOTE = 2 };
 static int scan_line(deap__reader *r, const unsigned char *s, size_t avail, long lineno,
-                     size_t *len, int *high) {
+                     size_t *len, int *flags) {
   size_t L = 0;
-  int hi = 0;
+  int f = 0;
   for (; L < avail; ++L) {
     unsigned char ch = s[L];
+    if (ch >= 0x20 && ch < 0x7F && ch != '"') continue;
     if (ch == '\n' || ch == '\r') break;
     if ((ch < 0x20 && ch != '\t') || ch == 0x7F) return control_byte_error(r, lineno, ch, L + 1);
-    hi |= ch >= 0x80;
+    if (ch == '"') f |= LINE_QUOTE;
+    else if (ch >= 0x80) f |= LINE_HIGH;
   }
   *len = L;
-  *high = hi;
+  *flags = f;
   return 0;
 }
 
@@ -333,7 +381,7 @@ static int content_line(deap__reader *r, long lineno) {
 }
 
 /* One physical line s[0..L) (terminator excluded), number lineno. */
-static int one_line(deap__reader *r, const unsigned char *s, size_t L, int high, long lineno) {
+static int one_line(deap__reader *r, const unsigned char *s, size_t L, int flags, long lineno) {
   size_t lead = 0;
   while (lead < L && (s[lead] == ' ' || s[lead] == '\t')) ++lead;
   if (lead == L) return 0; /* blank line */
@@ -341,16 +389,19 @@ static int one_line(deap__reader *r, const unsigned char *s, size_t L, int high,
     r->comment_lines++;
     return 0;
   }
+  int rc = 0;
+  if (r->state == DEAP_LINE_DATA && flags == 0 && fast_data_row(r, (const char *)s, L, lineno, &rc))
+    return rc;
   const char *text = (const char *)s;
   size_t tlen = L;
   char *converted = NULL;
   int unreadable = 0;
-  if (high) {
-    int rc = decode_line(r, s, L, lineno, &text, &tlen, &converted, &unreadable);
+  if (flags & LINE_HIGH) {
+    rc = decode_line(r, s, L, lineno, &text, &tlen, &converted, &unreadable);
     if (rc) return rc;
   }
   if (r->state == DEAP_LINE_HEADER) set_delimiter(r, text, tlen);
-  int rc = split_line(r, text, tlen, lineno);
+  rc = split_line(r, text, tlen, lineno);
   free(converted);
   if (rc) return rc;
   if (unreadable) /* keep the field count, drop the names */
@@ -358,12 +409,9 @@ static int one_line(deap__reader *r, const unsigned char *s, size_t L, int high,
   return content_line(r, lineno);
 }
 
-/* Refuse an empty or UTF-16 file; skip a UTF-8 byte order mark (*pos = bytes to skip). */
+/* Refuse a UTF-16 file; skip a UTF-8 byte order mark (*pos = bytes to skip). */
 static int file_start(deap__reader *r, const unsigned char *buf, size_t len, size_t *pos) {
   *pos = 0;
-  if (len == 0)
-    return deap_fail(r->err, DEAP_EPARSE, r->path, 0, 0, NULL,
-                     "empty file; expected a header row and data rows");
   if (len >= 2 && ((buf[0] == 0xFF && buf[1] == 0xFE) || (buf[0] == 0xFE && buf[1] == 0xFF)))
     return deap_fail(r->err, DEAP_EPARSE, r->path, 1, 0, NULL,
                      "UTF-16 text; save the file as UTF-8 (or ASCII) CSV");
@@ -374,8 +422,42 @@ static int file_start(deap__reader *r, const unsigned char *buf, size_t len, siz
   return 0;
 }
 
-/* After the last line: a file without content or data is refused; notes on what was skipped. */
-static int file_end(deap__reader *r) {
+int deap__feed(deap__reader *r, const unsigned char *buf, size_t len, int final, size_t *used) {
+  size_t pos = 0;
+  *used = 0;
+  if (r->bytes_seen == 0 && len > 0) {
+    if (len < 3 && !final) return 0; /* wait for enough bytes to see a byte order mark */
+    int rc = file_start(r, buf, len, &pos);
+    if (rc) return rc;
+  }
+  while (pos < len) {
+    const unsigned char *s = buf + pos;
+    size_t L = 0;
+    int flags = 0;
+    int rc = scan_line(r, s, len - pos, r->lineno + 1, &L, &flags);
+    if (rc) return rc;
+    size_t next = pos + L;
+    if (!final && (next == len || (buf[next] == '\r' && next + 1 == len))) break; /* partial */
+    if (next < len && buf[next] == '\r') ++next;
+    if (next < len && buf[next] == '\n') ++next;
+    ++r->lineno;
+    rc = one_line(r, s, L, flags, r->lineno);
+    if (rc) return rc;
+    pos = next;
+  }
+  if (!final && len - pos > DEAP_MAX_LINE_BYTES)
+    return deap_fail(r->err, DEAP_EPARSE, r->path, r->lineno + 1, 0, NULL,
+                     "line longer than %d bytes; expected CSV text with line breaks",
+                     DEAP_MAX_LINE_BYTES);
+  r->bytes_seen += pos;
+  *used = pos;
+  return 0;
+}
+
+int deap__finish(deap__reader *r) {
+  if (r->bytes_seen == 0)
+    return deap_fail(r->err, DEAP_EPARSE, r->path, 0, 0, NULL,
+                     "empty file; expected a header row and data rows");
   if (r->state == DEAP_LINE_HEADER)
     return deap_fail(r->err, DEAP_EPARSE, r->path, 0, 0, NULL,
                      "no content: only blank or comment lines; expected a header row and data "
@@ -391,33 +473,4 @@ static int file_end(deap__reader *r) {
     deap__note_add(r->notes, sizeof r->notes, "%zu row%s of empty fields skipped",
                    r->empty_rows, r->empty_rows == 1 ? "" : "s");
   return 0;
-}
-
-int deap__parse_lines(deap__reader *r, const unsigned char *buf, size_t len) {
-  size_t pos;
-  int rc = file_start(r, buf, len, &pos);
-  if (rc) return rc;
-  /* Size the arrays once from the number of line breaks (an upper bound on the rows). */
-  size_t breaks = 1;
-  for (const unsigned char *q = buf + pos; (q = memchr(q, '\n', len - (size_t)(q - buf)));
-       ++q)
-    ++breaks;
-  rc = reserve_rows(r, breaks);
-  if (rc) return rc;
-  r->state = DEAP_LINE_HEADER;
-  long lineno = 0;
-  while (pos < len) {
-    ++lineno;
-    const unsigned char *s = buf + pos;
-    size_t L = 0;
-    int high = 0;
-    rc = scan_line(r, s, len - pos, lineno, &L, &high);
-    if (rc) return rc;
-    pos += L;
-    if (pos < len && buf[pos] == '\r') ++pos;
-    if (pos < len && buf[pos] == '\n') ++pos;
-    rc = one_line(r, s, L, high, lineno);
-    if (rc) return rc;
-  }
-  return file_end(r);
 }

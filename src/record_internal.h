@@ -81,6 +81,9 @@ int deap__record_parse_buffer(const char *label, const unsigned char *buf, size_
  * record_columns.c (header, units row, override: roles and units of the columns),
  * record_number.c (decimal numbers), record_check.c (checks on the values read). */
 
+/* Longest physical line the reader takes (a 256-column header is far shorter). */
+#define DEAP_MAX_LINE_BYTES (1 << 20)
+
 /* Outcome of deap__parse_number. */
 enum { DEAP_NUM_OK = 0, DEAP_NUM_EMPTY, DEAP_NUM_TEXT, DEAP_NUM_NONFINITE, DEAP_NUM_RANGE };
 
@@ -143,6 +146,9 @@ typedef struct deap__reader {
   long first_line; /* first content line: where override errors point */
   int have_header;
   deap__line_state state;
+  long lineno;       /* physical lines seen */
+  size_t bytes_seen; /* bytes consumed by deap__feed */
+  struct evp_md_ctx_st *sha; /* SHA-256 of the bytes read (OpenSSL EVP_MD_CTX) */
   size_t n, cap;
   double *time, *stretch, *stress;
   long *line;
@@ -160,8 +166,13 @@ int deap__is_units_row(const deap__reader *r);
 void deap__units_row(deap__reader *r, long lineno);
 int deap__finalize_columns(deap__reader *r);
 
-/* record_csv.c: split buf into lines and fill r's rows (r initialised by the caller). */
-int deap__parse_lines(deap__reader *r, const unsigned char *buf, size_t len);
+/* record_csv.c: the complete lines of buf[0..len) into r's rows; *used = bytes consumed (an
+ * incomplete last line is left for the next call unless final). Refuses a line longer than
+ * DEAP_MAX_LINE_BYTES. Returns 0 or a status. */
+int deap__feed(deap__reader *r, const unsigned char *buf, size_t len, int final, size_t *used);
+
+/* record_csv.c: after the last deap__feed: refuses a file without content, adds notes. */
+int deap__finish(deap__reader *r);
 
 /* record_check.c: where a record's values came from, for messages. */
 typedef struct deap__check_ctx {

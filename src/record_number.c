@@ -2,6 +2,7 @@
 #define _GNU_SOURCE /* newlocale/strtod_l (POSIX 2008 + glibc), GNU strerror_r */
 #include "record_internal.h"
 
+#include <float.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -24,41 +25,68 @@ static const double pow10_exact[23] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6, 
                                        1e8,  1e9,  1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
                                        1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
 
-/* A decimal number with optional sign, fraction and exponent, surrounded by optional spaces;
- * ',' is the decimal mark when decimal_comma. Hex, "inf", "nan" and thousands separators are
- * not numbers here (strtod alone would take the first three).
- * Speed: a machine export has ~10^5 numbers of a few digits. When the digits form an integer
- * m <= 2^53 and the decimal exponent p has |p| <= 22, m and 10^|p| are exact doubles and one
- * IEEE multiplication or division gives the correctly rounded value, the same as strtod
- * (Clinger's fast path, W. D. Clinger, PLDI 1990); anything else goes to strtod_l. */
-int deap__parse_number(const char *s, size_t len, int decimal_comma, locale_t c_locale,
-                        double *out) {
-  while (len > 0 && (*s == ' ' || *s == '\t')) ++s, --len;
-  while (len > 0 && (s[len - 1] == ' ' || s[len - 1] == '\t')) --len;
-  if (len == 0) return DEAP_NUM_EMPTY;
-  size_t p = 0, digits = 0;
-  int negative = 0, exact = 1;
-  unsigned long long mant = 0;
-  long dexp = 0;
-  const unsigned long long mant_max = 1ULL << 53;
-  if (s[p] == '+' || s[p] == '-') negative = s[p++] == '-';
-  for (; p < len && is_digit(s[p]); ++p, ++digits) {
-    mant = 10 * mant + (unsigned)(s[p] - '0');
-    if (mant > mant_max) exact = 0;
-    if (!exact) break;
+#if defined(__x86_64__) && LDBL_MANT_DIG == 64
+#define DEAP_HAVE_X87_PATH 1
+/* Exact powers of ten in the x87 80-bit format: 10^q = 2^q 5^q and 5^27 < 2^64. */
+static const long double pow10_x87[28] = {
+    1e0L,  1e1L,  1e2L,  1e3L,  1e4L,  1e5L,  1e6L,  1e7L,  1e8L,  1e9L,
+    1e10L, 1e11L, 1e12L, 1e13L, 1e14L, 1e15L, 1e16L, 1e17L, 1e18L, 1e19L,
+    1e20L, 1e21L, 1e22L, 1e23L, 1e24L, 1e25L, 1e26L, 1e27L};
+
+/* m * 10^e10 (|e10| <= 27, m < 10^19) correctly rounded to double, or 0 when this path cannot
+ * tell. m and 10^|e10| are exact in the 64-bit significand, so one x87 multiplication or
+ * division gives x = the exact value q rounded to 64 bits, |x - q| <= 1/2 ulp64. Rounding x to
+ * 53 bits then rounds q correctly unless x lies exactly on a midpoint M of two doubles (low 11
+ * bits of the significand 0x400): any other x is >= 1 ulp64 from M, so q is on the same side
+ * of M as x. Those ties go to strtod. Needs x87 precision control at 64 bits (the x86-64 Linux
+ * default). */
+static int x87_path(unsigned long long m, long e10, double *out) {
+  long double x = (long double)m;
+  x = e10 < 0 ? x / pow10_x87[-e10] : x * pow10_x87[e10];
+  unsigned long long significand;
+  memcpy(&significand, &x, sizeof significand); /* bytes 0-7 of the 80-bit format */
+  if ((significand & 0x7FF) == 0x400) return 0;
+  *out = (double)x;
+  return 1;
+}
+#endif
+
+/* The digits of a decimal number: the first 19 significant ones in mant (< 10^19), the value
+ * mant * 10^dexp; truncated when there were more. */
+typedef struct decimal {
+  unsigned long long mant;
+  long dexp;
+  size_t digits; /* all digits, leading zeros included */
+  int negative, truncated;
+} decimal;
+
+static void add_digit(decimal *d, int digit, int fraction, int *nsig) {
+  ++d->digits;
+  if (d->mant == 0 && digit == 0) {
+    d->dexp -= fraction; /* a leading zero: only its place counts */
+    return;
   }
-  while (p < len && is_digit(s[p])) ++p, ++digits;
+  if (*nsig < 19) {
+    d->mant = 10 * d->mant + (unsigned)digit;
+    ++*nsig;
+    d->dexp -= fraction;
+  } else {
+    d->truncated = 1;
+    d->dexp += !fraction;
+  }
+}
+
+/* Scan s[0..len) (trimmed, non-empty) as [sign] digits [. digits] [e [sign] digits]. */
+static int scan_decimal(const char *s, size_t len, int decimal_comma, decimal *d) {
+  size_t p = 0;
+  int nsig = 0;
+  memset(d, 0, sizeof *d);
+  if (s[p] == '+' || s[p] == '-') d->negative = s[p++] == '-';
+  for (; p < len && is_digit(s[p]); ++p) add_digit(d, s[p] - '0', 0, &nsig);
   if (p < len && (s[p] == '.' || (decimal_comma && s[p] == ','))) {
-    ++p;
-    for (; p < len && is_digit(s[p]); ++p, ++digits) {
-      if (exact) {
-        mant = 10 * mant + (unsigned)(s[p] - '0');
-        --dexp;
-        if (mant > mant_max) exact = 0;
-      }
-    }
+    for (++p; p < len && is_digit(s[p]); ++p) add_digit(d, s[p] - '0', 1, &nsig);
   }
-  if (digits == 0) {
+  if (d->digits == 0) {
     size_t q = (s[0] == '+' || s[0] == '-') ? 1 : 0;
     if (ascii_ieq(s + q, len - q, "nan") || ascii_ieq(s + q, len - q, "inf") ||
         ascii_ieq(s + q, len - q, "infinity"))
@@ -73,15 +101,44 @@ int deap__parse_number(const char *s, size_t len, int decimal_comma, locale_t c_
     for (; q < len && is_digit(s[q]); ++q, ++exp_digits)
       if (e < 100000) e = 10 * e + (s[q] - '0');
     if (exp_digits == 0) return DEAP_NUM_TEXT;
-    dexp += eneg ? -e : e;
+    d->dexp += eneg ? -e : e;
     p = q;
   }
-  if (p != len) return DEAP_NUM_TEXT;
-  if (exact && dexp >= -22 && dexp <= 22) {
-    double v = (double)mant;
-    v = dexp < 0 ? v / pow10_exact[-dexp] : v * pow10_exact[dexp];
-    *out = negative ? -v : v;
-    return DEAP_NUM_OK;
+  return p == len ? DEAP_NUM_OK : DEAP_NUM_TEXT;
+}
+
+/* Speed: a machine export has 10^5-10^7 numbers. Exact shortcuts, each giving the correctly
+ * rounded value strtod gives: zero; mant <= 2^53 with |dexp| <= 22, where mant and 10^|dexp| are
+ * exact doubles and one IEEE multiplication or division rounds correctly (Clinger's fast path,
+ * W. D. Clinger, PLDI 1990); on x86-64, up to 19 digits with |dexp| <= 27 (x87_path). Anything
+ * else goes to strtod_l. tests/test_record_number.c compares the result bit for bit with strtod
+ * on millions of random decimal strings and on exact midpoints. */
+int deap__parse_number(const char *s, size_t len, int decimal_comma, locale_t c_locale,
+                       double *out) {
+  while (len > 0 && (*s == ' ' || *s == '\t')) ++s, --len;
+  while (len > 0 && (s[len - 1] == ' ' || s[len - 1] == '\t')) --len;
+  if (len == 0) return DEAP_NUM_EMPTY;
+  decimal d;
+  int st = scan_decimal(s, len, decimal_comma, &d);
+  if (st != DEAP_NUM_OK) return st;
+  if (!d.truncated) {
+    if (d.mant == 0) {
+      *out = d.negative ? -0.0 : 0.0;
+      return DEAP_NUM_OK;
+    }
+    if (d.mant <= (1ULL << 53) && d.dexp >= -22 && d.dexp <= 22) {
+      double v = (double)d.mant;
+      v = d.dexp < 0 ? v / pow10_exact[-d.dexp] : v * pow10_exact[d.dexp];
+      *out = d.negative ? -v : v;
+      return DEAP_NUM_OK;
+    }
+#ifdef DEAP_HAVE_X87_PATH
+    double v;
+    if (d.dexp >= -27 && d.dexp <= 27 && x87_path(d.mant, d.dexp, &v)) {
+      *out = d.negative ? -v : v;
+      return DEAP_NUM_OK;
+    }
+#endif
   }
   char tmp[128];
   if (len >= sizeof tmp) return DEAP_NUM_TEXT;

@@ -28,9 +28,16 @@ typedef struct deap_read_options {
   int allow_compression;     /* nonzero: accept stretch < 1 - 1e-3 (checked in tensile and
                                 relaxation tests alike) */
   int allow_nonrelaxing;     /* nonzero: fit relaxation data whose stress does not decrease */
+  size_t max_rows;           /* refuse a file with more data rows than this (DEAP_EDATA, as
+                                soon as the row after the cap is read); 0 = no cap */
 } deap_read_options;
 
-/* Defaults: tensile, uniaxial, no geometry, no override, strict checks. */
+/* Default max_rows: 5e7 rows, 1.6 GB of arrays (32 bytes per row kept), about 2.8 GB of
+ * CSV at the 56 bytes per row of `deapfit synth`. */
+#define DEAP_READ_MAX_ROWS ((size_t)50000000)
+
+/* Defaults: tensile, uniaxial, no geometry, no override, strict checks, max_rows
+ * DEAP_READ_MAX_ROWS. */
 deap_read_options deap_read_default_options(void);
 
 /* One test in SI units. Arrays have n entries; an absent column is NULL. */
@@ -55,7 +62,8 @@ typedef struct deap_record {
  * On failure returns a status, *out is NULL and err names file, line, column and what was
  * expected. Handles UTF-8 (with or without BOM) and GBK header text, CRLF, quoted numbers,
  * ',' ';' or tab delimiters, decimal commas with ';' delimiters, blank and '#' comment lines,
- * a units row below the header. */
+ * a units row below the header. Streams the file: memory is a 2 MiB buffer plus the rows
+ * kept; a line longer than 1 MiB or more rows than opt->max_rows is refused when reached. */
 int deap_record_read(const char *path, const deap_read_options *opt, deap_record **out,
                      deap_error *err);
 

@@ -1,0 +1,146 @@
+/* Reading benchmark behind issue 11 ("reading at the limit"): the floor of this machine against
+ * deapfit's reader on one CSV file. Not a test; tools/bench_read.sh runs it together with
+ * pandas.read_csv on the same file.
+ *
+ *   build/bench_read FILE.csv [REPEATS]
+ *
+ * Per repeat (default 7), each of:
+ *   pass    read(2) in 1 MiB chunks + memchr for every '\n': the I/O and scan floor
+ *   strtod  the same pass, then strtod on every field of every line after the first (fields
+ *           split by memchr for ',' and '\n' in a buffer holding the whole file): the floor of
+ *           parsing the numbers with the C library
+ *   reader  deap_record_read (tensile, default options): what deapfit pays, checks included
+ * Output: one "key=value ..." line per measurement with min, median and max seconds over the
+ * repeats and bytes/s at the minimum (the machine may be shared; the minimum resists load). */
+#define _POSIX_C_SOURCE 200809L
+#include "deapfit/deapfit.h"
+
+#include <fcntl.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <time.h>
+#include <unistd.h>
+
+#define MAX_REPEATS 64
+
+static double now(void) {
+  struct timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* read(2) + memchr for newlines; returns the line count (so the work cannot be dropped). */
+static size_t plain_pass(const char *path) {
+  static char chunk[1 << 20];
+  int fd = open(path, O_RDONLY);
+  if (fd < 0) return 0;
+  size_t lines = 0;
+  ssize_t got;
+  while ((got = read(fd, chunk, sizeof chunk)) > 0) {
+    const char *p = chunk, *end = chunk + got;
+    while ((p = memchr(p, '\n', (size_t)(end - p)))) ++lines, ++p;
+  }
+  close(fd);
+  return lines;
+}
+
+/* The whole file into memory (read(2)), NUL-terminated; NULL on failure. */
+static char *slurp(const char *path, size_t *len) {
+  struct stat st;
+  int fd = open(path, O_RDONLY);
+  if (fd < 0 || fstat(fd, &st) != 0) return NULL;
+  char *buf = malloc((size_t)st.st_size + 1);
+  size_t n = 0;
+  ssize_t got;
+  while (buf && (got = read(fd, buf + n, (size_t)st.st_size - n)) > 0) n += (size_t)got;
+  close(fd);
+  if (buf) buf[n] = '\0';
+  *len = n;
+  return buf;
+}
+
+/* slurp + strtod over every field after the header line; returns the sum of the values. */
+static double strtod_pass(const char *path, size_t *count) {
+  size_t len = 0;
+  char *buf = slurp(path, &len);
+  if (!buf) return 0;
+  double sum = 0;
+  size_t n = 0;
+  const char *p = memchr(buf, '\n', len);
+  const char *end = buf + len;
+  for (p = p ? p + 1 : end; p < end;) {
+    const char *eol = memchr(p, '\n', (size_t)(end - p));
+    if (!eol) eol = end;
+    while (p < eol) {
+      const char *comma = memchr(p, ',', (size_t)(eol - p));
+      const char *fe = comma ? comma : eol;
+      sum += strtod(p, NULL);
+      ++n;
+      p = fe + 1;
+    }
+    p = eol + 1;
+  }
+  free(buf);
+  *count = n;
+  return sum;
+}
+
+static int cmp_double(const void *a, const void *b) {
+  double x = *(const double *)a, y = *(const double *)b;
+  return (x > y) - (x < y);
+}
+
+static void report(const char *what, double *t, int reps, size_t bytes, const char *extra) {
+  qsort(t, (size_t)reps, sizeof *t, cmp_double);
+  printf("bench=read what=%s bytes=%zu repeats=%d min_s=%.4f median_s=%.4f max_s=%.4f "
+         "MB_per_s=%.1f %s\n",
+         what, bytes, reps, t[0], t[reps / 2], t[reps - 1], (double)bytes / t[0] / 1e6, extra);
+}
+
+int main(int argc, char **argv) {
+  if (argc < 2) {
+    fprintf(stderr, "usage: %s FILE.csv [REPEATS]\n", argv[0]);
+    return 2;
+  }
+  const char *path = argv[1];
+  int reps = argc > 2 ? atoi(argv[2]) : 7;
+  if (reps < 1 || reps > MAX_REPEATS) reps = 7;
+  struct stat st;
+  if (stat(path, &st) != 0) {
+    perror(path);
+    return 1;
+  }
+  size_t bytes = (size_t)st.st_size;
+  double tp[MAX_REPEATS], ts[MAX_REPEATS], tr[MAX_REPEATS];
+  size_t lines = 0, fields = 0, rows = 0;
+  double sum = 0;
+  for (int k = 0; k < reps; ++k) {
+    double t0 = now();
+    lines = plain_pass(path);
+    tp[k] = now() - t0;
+    t0 = now();
+    sum += strtod_pass(path, &fields);
+    ts[k] = now() - t0;
+    deap_read_options opt = deap_read_default_options();
+    deap_record *rec = NULL;
+    deap_error err;
+    t0 = now();
+    if (deap_record_read(path, &opt, &rec, &err)) {
+      fprintf(stderr, "bench_read: %s\n", err.message);
+      return 1;
+    }
+    tr[k] = now() - t0;
+    rows = rec->n;
+    deap_record_free(rec);
+  }
+  char extra[96];
+  snprintf(extra, sizeof extra, "lines=%zu", lines);
+  report("pass", tp, reps, bytes, extra);
+  snprintf(extra, sizeof extra, "numbers=%zu checksum=%.6g", fields, sum);
+  report("strtod", ts, reps, bytes, extra);
+  snprintf(extra, sizeof extra, "rows=%zu", rows);
+  report("reader", tr, reps, bytes, extra);
+  return 0;
+}

@@ -1,0 +1,49 @@
+#!/usr/bin/env bash
+# Reading benchmark of issue 11 (not run in CI): the floor of this machine (read + memchr; strtod
+# over the numbers), deapfit's reader, a whole purely hyperelastic `deapfit fit`, and
+# pandas.read_csv, on one 1e6-row synthetic tensile file.
+#   tools/bench_read.sh [ROWS] [REPEATS]
+# Uses the Release tree in $BUILD_DIR (default build/; built if missing). The CSV is written to a
+# mktemp directory by `deapfit synth` and removed at the end; never commit it. Times: min, median
+# and max of REPEATS runs (default 7); the minimum resists other load on a shared machine.
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+build=${BUILD_DIR:-$root/build}
+rows=${1:-1000000}
+reps=${2:-7}
+[[ -x $build/deapfit && -x $build/bench_read ]] || BUILD_DIR=$build bash "$root/tools/build.sh" >/dev/null
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+csv=$tmp/big.csv
+"$build/deapfit" synth "$root/fits/vhb4910-synthetic.json" --protocol tensile --points "$rows" \
+  -o "$csv" >/dev/null
+echo "machine: $(nproc) CPUs, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //')"
+echo "file: $rows rows, $(stat -c %s "$csv") bytes; commit $(git -C "$root" rev-parse --short HEAD)"
+"$build/bench_read" "$csv" "$reps"
+# whole process: read + purely hyperelastic fit + parameter file
+times=()
+for ((k = 0; k < reps; k++)); do
+  t0=$(date +%s.%N)
+  "$build/deapfit" fit --tensile "$csv" -o "$tmp/fit.json" --force >/dev/null
+  t1=$(date +%s.%N)
+  times+=("$(echo "$t1 - $t0" | bc)")
+done
+printf '%s\n' "${times[@]}" | sort -g | awk -v n="$reps" '{t[NR]=$1} END {
+  printf "bench=read what=deapfit_fit repeats=%d min_s=%.4f median_s=%.4f max_s=%.4f\n", n, t[1], t[int(n/2)+1], t[n]}'
+if /usr/bin/python3 -c 'import pandas' 2>/dev/null; then
+  /usr/bin/python3 - "$csv" "$reps" <<'PY'
+import sys, time
+import pandas as pd
+path, reps = sys.argv[1], int(sys.argv[2])
+t = []
+for _ in range(reps):
+    t0 = time.perf_counter()
+    df = pd.read_csv(path)
+    t.append(time.perf_counter() - t0)
+t.sort()
+print(f"bench=read what=pandas.read_csv pandas={pd.__version__} rows={len(df)} repeats={reps} "
+      f"min_s={t[0]:.4f} median_s={t[reps // 2]:.4f} max_s={t[-1]:.4f}")
+PY
+else
+  echo "pandas not installed (tools/setup.sh --bench installs python3-pandas)"
+fi
