@@ -135,19 +135,17 @@ static unsigned char detect_delim(const char *line, size_t len) {
   return ',';
 }
 
+/* Grow the row arrays to nc rows. */
 static int reserve_rows(deap__reader *r, size_t nc) {
   if (nc <= r->cap) return 0;
   if (nc > ((size_t)-1) / sizeof(double))
     return DEAP_FAIL(r->err, DEAP_ENOMEM, "out of memory for %zu rows", nc);
-  double *a = realloc(r->time, nc * sizeof *a);
-  if (!a) return DEAP_FAIL(r->err, DEAP_ENOMEM, "out of memory for %zu rows", nc);
-  r->time = a;
-  a = realloc(r->stretch, nc * sizeof *a);
-  if (!a) return DEAP_FAIL(r->err, DEAP_ENOMEM, "out of memory for %zu rows", nc);
-  r->stretch = a;
-  a = realloc(r->stress, nc * sizeof *a);
-  if (!a) return DEAP_FAIL(r->err, DEAP_ENOMEM, "out of memory for %zu rows", nc);
-  r->stress = a;
+  double **arrays[3] = {&r->time, &r->stretch, &r->stress};
+  for (int k = 0; k < 3; ++k) {
+    double *a = realloc(*arrays[k], nc * sizeof *a);
+    if (!a) return DEAP_FAIL(r->err, DEAP_ENOMEM, "out of memory for %zu rows", nc);
+    *arrays[k] = a;
+  }
   long *l = realloc(r->line, nc * sizeof *l);
   if (!l) return DEAP_FAIL(r->err, DEAP_ENOMEM, "out of memory for %zu rows", nc);
   r->line = l;
@@ -284,7 +282,6 @@ static int fast_data_row(deap__reader *r, const char *s, size_t len, long lineno
   *rc = store_row(r, v, lineno);
   return 1;
 }
-
 
 /* A control byte on a line: the file is binary, not CSV text. */
 static int control_byte_error(deap__reader *r, long lineno, unsigned char ch, size_t at) {

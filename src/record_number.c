@@ -5,6 +5,7 @@
 #include <float.h>
 #include <math.h>
 #include <stdlib.h>
+#include <stdint.h>
 #include <string.h>
 
 static int is_digit(char c) { return c >= '0' && c <= '9'; }
@@ -60,20 +61,62 @@ typedef struct decimal {
   int negative, truncated;
 } decimal;
 
-static void add_digit(decimal *d, int digit, int fraction, int *nsig) {
-  ++d->digits;
-  if (d->mant == 0 && digit == 0) {
-    d->dexp -= fraction; /* a leading zero: only its place counts */
-    return;
+/* 1 if the 8 bytes at s are all ASCII digits (SWAR: no byte below '0' or above '9'; the
+ * digit-block tricks of D. Lemire's fast_float, little-endian byte order). */
+static int eight_digits(const char *s) {
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
+  uint64_t v;
+  memcpy(&v, s, 8);
+  uint64_t high = v & 0xF0F0F0F0F0F0F0F0ULL;
+  uint64_t over = ((v + 0x0606060606060606ULL) & 0xF0F0F0F0F0F0F0F0ULL) >> 4;
+  return (high | over) == 0x3333333333333333ULL;
+#else
+  (void)s;
+  return 0; /* the digit loop below does it */
+#endif
+}
+
+/* The value of 8 ASCII digits (first byte most significant), by three multiply-shifts. */
+static uint64_t eight_digit_value(const char *s) {
+  uint64_t v;
+  memcpy(&v, s, 8);
+  v -= 0x3030303030303030ULL;
+  v = (v * 10) + (v >> 8); /* little endian: pairs */
+  v = (((v & 0x000000FF000000FFULL) * 0x000F424000000064ULL) +
+       (((v >> 16) & 0x000000FF000000FFULL) * 0x0000271000000001ULL)) >>
+      32;
+  return v;
+}
+
+/* Digits at s[*p..len) into d: at most 19 significant ones kept, the rest marks it truncated.
+ * fraction: each kept digit (and each leading zero) moves the decimal exponent down by one;
+ * in the integer part each dropped digit moves it up. */
+static void scan_digits(const char *s, size_t len, size_t *p, int fraction, decimal *d,
+                        int *nsig) {
+  size_t i = *p, start = i;
+  if (d->mant == 0) { /* leading zeros: only their place counts */
+    while (i < len && s[i] == '0') ++i;
+    if (fraction) d->dexp -= (long)(i - start);
   }
-  if (*nsig < 19) {
-    d->mant = 10 * d->mant + (unsigned)digit;
-    ++*nsig;
-    d->dexp -= fraction;
-  } else {
-    d->truncated = 1;
-    d->dexp += !fraction;
+  size_t kept = (size_t)*nsig;
+  while (kept + 8 <= 19 && i + 8 <= len && eight_digits(s + i)) {
+    d->mant = d->mant * 100000000ULL + eight_digit_value(s + i);
+    i += 8, kept += 8;
+    if (fraction) d->dexp -= 8;
   }
+  for (; i < len && is_digit(s[i]); ++i) {
+    if (kept < 19) {
+      d->mant = 10 * d->mant + (unsigned)(s[i] - '0');
+      ++kept;
+      if (fraction) --d->dexp;
+    } else {
+      d->truncated = 1;
+      if (!fraction) ++d->dexp;
+    }
+  }
+  *nsig = (int)kept;
+  d->digits += i - start;
+  *p = i;
 }
 
 /* Scan s[0..len) (trimmed, non-empty) as [sign] digits [. digits] [e [sign] digits]. */
@@ -82,9 +125,10 @@ static int scan_decimal(const char *s, size_t len, int decimal_comma, decimal *d
   int nsig = 0;
   memset(d, 0, sizeof *d);
   if (s[p] == '+' || s[p] == '-') d->negative = s[p++] == '-';
-  for (; p < len && is_digit(s[p]); ++p) add_digit(d, s[p] - '0', 0, &nsig);
+  scan_digits(s, len, &p, 0, d, &nsig);
   if (p < len && (s[p] == '.' || (decimal_comma && s[p] == ','))) {
-    for (++p; p < len && is_digit(s[p]); ++p) add_digit(d, s[p] - '0', 1, &nsig);
+    ++p;
+    scan_digits(s, len, &p, 1, d, &nsig);
   }
   if (d->digits == 0) {
     size_t q = (s[0] == '+' || s[0] == '-') ? 1 : 0;
