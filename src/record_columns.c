@@ -66,6 +66,33 @@ int deap__is_units_row(const deap__reader *r) {
   return nonempty;
 }
 
+static int same_unit(const deap_unit *a, const deap_unit *b) {
+  return a && b && a->dim == b->dim && a->mul == b->mul && a->div == b->div;
+}
+
+/* Name and unit of column i from its header text. Two known units in one name ("time [s]
+ * (ms)", "stress [Pa] (kPa)") are refused unless they are the same unit. */
+static int header_name(deap__reader *r, size_t i, long lineno) {
+  deap__column *c = &r->cols[i];
+  const char *text = deap__rb_get(&r->row, i);
+  c->has_hdr_unit = deap__split_name_unit(text, c->name, sizeof c->name, c->hdr_unit,
+                                          sizeof c->hdr_unit);
+  char inner_name[sizeof c->name], inner_unit[sizeof c->hdr_unit];
+  if (c->has_hdr_unit && deap__split_name_unit(c->name, inner_name, sizeof inner_name,
+                                               inner_unit, sizeof inner_unit)) {
+    const deap_unit *outer = deap__unit_find(c->hdr_unit), *inner = deap__unit_find(inner_unit);
+    if (outer && inner && !same_unit(outer, inner))
+      return deap_fail(r->err, DEAP_EUNITS, r->path, lineno, (long)i + 1, text,
+                       "two units in one header, '%s' and '%s'; keep one", inner_unit,
+                       c->hdr_unit);
+    if (outer && inner) deap_strlcpy(c->name, inner_name, sizeof c->name);
+  }
+  if (!r->opt->columns) c->role = deap__role_from_name(c->name);
+  /* the name as the user wrote it, unit included, for messages */
+  deap_strlcpy(c->name, text, sizeof c->name);
+  return 0;
+}
+
 int deap__header_row(deap__reader *r, long lineno) {
   r->ncols = r->row.n;
   r->first_line = lineno;
@@ -93,12 +120,8 @@ int deap__header_row(deap__reader *r, long lineno) {
   if (r->have_header) {
     r->header_line = lineno;
     for (size_t i = 0; i < r->ncols; ++i) {
-      deap__column *c = &r->cols[i];
-      c->has_hdr_unit = deap__split_name_unit(deap__rb_get(&r->row, i), c->name, sizeof c->name,
-                                             c->hdr_unit, sizeof c->hdr_unit);
-      if (!r->opt->columns) c->role = deap__role_from_name(c->name);
-      /* the name as the user wrote it, unit included, for messages */
-      deap_strlcpy(c->name, deap__rb_get(&r->row, i), sizeof c->name);
+      int rc = header_name(r, i, lineno);
+      if (rc) return rc;
     }
   }
   return 0;
@@ -116,91 +139,94 @@ void deap__units_row(deap__reader *r, long lineno) {
   }
 }
 
-static int same_unit(const deap_unit *a, const deap_unit *b) {
-  return a && b && a->dim == b->dim && a->mul == b->mul && a->div == b->div;
+/* Where column c's unit text comes from (override, header, units row) into *text, *where. */
+static int unit_source(deap__reader *r, deap__column *c, long col, const char **text,
+                       long *where) {
+  *text = NULL;
+  *where = r->header_line;
+  if (c->has_ovr_unit) *text = c->ovr_unit, *where = r->first_line;
+  else if (c->has_hdr_unit) *text = c->hdr_unit;
+  else if (c->has_row_unit) *text = c->row_unit, *where = r->units_line;
+  if (!c->has_ovr_unit && c->has_hdr_unit && c->has_row_unit) {
+    const deap_unit *a = deap__unit_find(c->hdr_unit), *b = deap__unit_find(c->row_unit);
+    if (a && b && !same_unit(a, b))
+      return deap_fail(r->err, DEAP_EUNITS, r->path, r->units_line, col,
+                       c->name[0] ? c->name : NULL,
+                       "inconsistent units: '%s' in the header on line %ld but '%s' in the "
+                       "units row",
+                       c->hdr_unit, r->header_line, c->row_unit);
+  }
+  return 0;
 }
 
-/* Decide roles and units once the header (and a units row, if any) have been seen. */
-int deap__finalize_columns(deap__reader *r) {
-  const deap_read_options *opt = r->opt;
-  long units_used = 0;
-  r->col_time = r->col_def = r->col_load = -1;
-  for (size_t i = 0; i < r->ncols; ++i) {
-    deap__column *c = &r->cols[i];
-    long col = (long)i + 1;
-    const char *label = c->name[0] ? c->name : NULL;
-    if (c->role == DEAP_ROLE_SKIP) continue;
-    const char *text = NULL;
-    long where = r->header_line;
-    if (c->has_ovr_unit) { text = c->ovr_unit; where = r->first_line; }
-    else if (c->has_hdr_unit) text = c->hdr_unit;
-    else if (c->has_row_unit) { text = c->row_unit; where = r->units_line; }
-    if (!c->has_ovr_unit && c->has_hdr_unit && c->has_row_unit) {
-      const deap_unit *a = deap__unit_find(c->hdr_unit), *b = deap__unit_find(c->row_unit);
-      if (a && b && !same_unit(a, b))
-        return deap_fail(r->err, DEAP_EUNITS, r->path, r->units_line, col, label,
-                         "inconsistent units: '%s' in the header on line %ld but '%s' in the "
-                         "units row",
-                         c->hdr_unit, r->header_line, c->row_unit);
+/* The unit of column c (role known) from text, or its default; 0 or a status. */
+static int column_unit(deap__reader *r, deap__column *c, long col, const char *text,
+                       long where, const deap_unit *u) {
+  const char *label = c->name[0] ? c->name : NULL;
+  if (text && !u && deap__unit_ambiguous(text))
+    return deap_fail(r->err, DEAP_EUNITS, r->path, where, col, label,
+                     "ambiguous unit '%s' for %s: the case of its first letter decides between "
+                     "milli (m) and mega (M); write it exactly, one of %s",
+                     text, deap__role_name(c->role), deap__role_units_hint(c->role));
+  if (text && !u)
+    return deap_fail(r->err, DEAP_EUNITS, r->path, where, col, label,
+                     "unknown unit '%s' for %s; expected one of %s", text,
+                     deap__role_name(c->role), deap__role_units_hint(c->role));
+  if (!u || u->name[0] == '\0') {
+    if (c->role == DEAP_ROLE_TIME) {
+      u = deap__unit_find("s");
+      deap__note_add(r->notes, sizeof r->notes, "no unit for time, seconds assumed");
+    } else if (c->role == DEAP_ROLE_STRETCH || c->role == DEAP_ROLE_STRAIN) {
+      u = deap__unit_find("");
+    } else {
+      return deap_fail(r->err, DEAP_EUNITS, r->path, r->header_line, col, label,
+                       "no unit for %s; expected one of %s in brackets (e.g. '%s [%s]') or "
+                       "a units row below the header",
+                       deap__role_name(c->role), deap__role_units_hint(c->role),
+                       deap__role_name(c->role),
+                       c->role == DEAP_ROLE_DISPLACEMENT ? "mm"
+                       : c->role == DEAP_ROLE_FORCE      ? "N"
+                                                         : "kPa");
     }
-    const deap_unit *u = text ? deap__unit_find(text) : NULL;
-    if (c->role == DEAP_ROLE_NONE) {
-      deap_role guess = deap__role_from_unit(u);
-      if (guess == DEAP_ROLE_NONE) {
-        deap__note_add(r->notes, sizeof r->notes, "column %ld '%s' ignored", col,
-                 c->name[0] ? c->name : "?");
-        continue;
-      }
-      c->role = guess;
-      deap__note_add(r->notes, sizeof r->notes, "column %ld taken as %s from its unit '%s'", col,
-               deap__role_name(guess), text);
-    }
-    if (text && !u)
-      return deap_fail(r->err, DEAP_EUNITS, r->path, where, col, label,
-                       "unknown unit '%s' for %s; expected one of %s", text,
-                       deap__role_name(c->role), deap__role_units_hint(c->role));
-    if (!u || u->name[0] == '\0') {
-      if (c->role == DEAP_ROLE_TIME) {
-        u = deap__unit_find("s");
-        deap__note_add(r->notes, sizeof r->notes, "no unit for time, seconds assumed");
-      } else if (c->role == DEAP_ROLE_STRETCH || c->role == DEAP_ROLE_STRAIN) {
-        u = deap__unit_find("");
-      } else {
-        return deap_fail(r->err, DEAP_EUNITS, r->path, r->header_line, col, label,
-                         "no unit for %s; expected one of %s in brackets (e.g. '%s [%s]') or "
-                         "a units row below the header",
-                         deap__role_name(c->role), deap__role_units_hint(c->role),
-                         deap__role_name(c->role),
-                         c->role == DEAP_ROLE_DISPLACEMENT ? "mm"
-                         : c->role == DEAP_ROLE_FORCE      ? "N"
-                                                           : "kPa");
-      }
-    }
-    if (u->dim != deap__role_dim(c->role))
-      return deap_fail(r->err, DEAP_EUNITS, r->path, where, col, label,
-                       "unit '%s' is not a unit of %s; expected one of %s", text,
-                       deap__role_name(c->role), deap__role_units_hint(c->role));
-    if (c->role == DEAP_ROLE_STRETCH && u->div != 1)
-      return deap_fail(r->err, DEAP_EUNITS, r->path, where, col, label,
-                       "stretch is a dimensionless ratio, not a percentage; name a column in "
-                       "%% 'strain [%%]'");
-    c->unit = u;
-    if (where == r->units_line && where > 0) units_used = r->units_line;
-    long *slot = c->role == DEAP_ROLE_TIME                             ? &r->col_time
-                 : (c->role == DEAP_ROLE_STRESS || c->role == DEAP_ROLE_FORCE) ? &r->col_load
-                                                                               : &r->col_def;
-    if (*slot >= 0) {
-      const char *what = slot == &r->col_time ? "time"
-                         : slot == &r->col_load ? "stress/force"
-                                                : "stretch/strain/displacement";
-      return deap_fail(r->err, DEAP_EPARSE, r->path, r->header_line, col, label,
-                       "two %s columns: %ld '%s' and %ld '%s'; keep one, e.g. with a columns "
-                       "override using role 'skip'",
-                       what, *slot + 1, deap__col_label(r, *slot), col, deap__col_label(r, (long)i));
-    }
-    *slot = (long)i;
   }
-  if (units_used) deap__note_add(r->notes, sizeof r->notes, "units row used (line %ld)", units_used);
+  if (u->dim != deap__role_dim(c->role))
+    return deap_fail(r->err, DEAP_EUNITS, r->path, where, col, label,
+                     "unit '%s' is not a unit of %s; expected one of %s", text,
+                     deap__role_name(c->role), deap__role_units_hint(c->role));
+  if (c->role == DEAP_ROLE_STRETCH && u->div != 1)
+    return deap_fail(r->err, DEAP_EUNITS, r->path, where, col, label,
+                     "stretch is a dimensionless ratio, not a percentage; name a column in "
+                     "%% 'strain [%%]'");
+  c->unit = u;
+  return 0;
+}
+
+/* Column i as the time, deformation or load column; refuses a second one of a kind. */
+static int assign_slot(deap__reader *r, size_t i) {
+  deap_role role = r->cols[i].role;
+  long *slot = role == DEAP_ROLE_TIME ? &r->col_time
+               : (role == DEAP_ROLE_STRESS || role == DEAP_ROLE_FORCE ||
+                  role == DEAP_ROLE_TRUE_STRESS)
+                   ? &r->col_load
+                   : &r->col_def;
+  if (*slot >= 0) {
+    const char *what = slot == &r->col_time   ? "time"
+                       : slot == &r->col_load ? "stress/force"
+                                              : "stretch/strain/displacement";
+    return deap_fail(r->err, DEAP_EPARSE, r->path, r->header_line, (long)i + 1,
+                     r->cols[i].name[0] ? r->cols[i].name : NULL,
+                     "two %s columns: %ld '%s' and %ld '%s'; keep one, e.g. with a columns "
+                     "override using role 'skip'",
+                     what, *slot + 1, deap__col_label(r, *slot), (long)i + 1,
+                     deap__col_label(r, (long)i));
+  }
+  *slot = (long)i;
+  return 0;
+}
+
+/* The columns the test needs are there, with the geometry their conversion needs. */
+static int check_columns(deap__reader *r) {
+  const deap_read_options *opt = r->opt;
   if (r->col_load < 0)
     return deap_fail(r->err, DEAP_EPARSE, r->path, r->header_line, 0, NULL,
                      "no stress or force column; expected a column named e.g. 'stress [kPa]' "
@@ -214,9 +240,21 @@ int deap__finalize_columns(deap__reader *r) {
     return deap_fail(r->err, DEAP_EDATA, r->path, r->header_line, 0, NULL,
                      "a relaxation test needs a time column; expected a column named e.g. "
                      "'time [s]' (or a columns override)");
+  const deap__column *load = &r->cols[r->col_load];
+  if (load->role == DEAP_ROLE_TRUE_STRESS) {
+    if (r->col_def < 0)
+      return deap_fail(r->err, DEAP_EDATA, r->path, r->header_line, r->col_load + 1,
+                       deap__col_label(r, r->col_load),
+                       "true (Cauchy) stress needs a stretch, strain or displacement column "
+                       "to give nominal stress = true stress / stretch; give nominal stress");
+    deap__note_add(r->notes, sizeof r->notes,
+                   "column %ld '%s' is true stress: nominal stress = true stress / stretch "
+                   "(incompressible)",
+                   r->col_load + 1, load->name);
+  }
   int need_gauge = r->col_def >= 0 && r->cols[r->col_def].role == DEAP_ROLE_DISPLACEMENT &&
                    !(opt->gauge_length_m > 0);
-  int need_area = r->cols[r->col_load].role == DEAP_ROLE_FORCE && !(opt->area_m2 > 0);
+  int need_area = load->role == DEAP_ROLE_FORCE && !(opt->area_m2 > 0);
   if (need_gauge || need_area) {
     long col = need_gauge ? r->col_def : r->col_load;
     char msg[400];
@@ -228,8 +266,42 @@ int deap__finalize_columns(deap__reader *r) {
              need_area ? "force data need the cross-section area to give nominal stress = "
                          "F/A0 (--area MM2, option area_m2)"
                        : "");
-    return deap_fail(r->err, DEAP_EINVAL, r->path, r->header_line, col + 1, deap__col_label(r, col),
-                     "%s", msg);
+    return deap_fail(r->err, DEAP_EINVAL, r->path, r->header_line, col + 1,
+                     deap__col_label(r, col), "%s", msg);
   }
   return 0;
+}
+
+/* Decide roles and units once the header (and a units row, if any) have been seen. */
+int deap__finalize_columns(deap__reader *r) {
+  long units_used = 0;
+  r->col_time = r->col_def = r->col_load = -1;
+  for (size_t i = 0; i < r->ncols; ++i) {
+    deap__column *c = &r->cols[i];
+    long col = (long)i + 1;
+    if (c->role == DEAP_ROLE_SKIP) continue;
+    const char *text;
+    long where;
+    int rc = unit_source(r, c, col, &text, &where);
+    if (rc) return rc;
+    const deap_unit *u = text ? deap__unit_find(text) : NULL;
+    if (c->role == DEAP_ROLE_NONE) {
+      deap_role guess = deap__role_from_unit(u);
+      if (guess == DEAP_ROLE_NONE) {
+        deap__note_add(r->notes, sizeof r->notes, "column %ld '%s' ignored", col,
+                       c->name[0] ? c->name : "?");
+        continue;
+      }
+      c->role = guess;
+      deap__note_add(r->notes, sizeof r->notes, "column %ld taken as %s from its unit '%s'",
+                     col, deap__role_name(guess), text);
+    }
+    rc = column_unit(r, c, col, text, where, u);
+    if (!rc) rc = assign_slot(r, i);
+    if (rc) return rc;
+    if (where == r->units_line && where > 0) units_used = r->units_line;
+  }
+  if (units_used)
+    deap__note_add(r->notes, sizeof r->notes, "units row used (line %ld)", units_used);
+  return check_columns(r);
 }

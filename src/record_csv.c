@@ -221,7 +221,10 @@ static int store_row(deap__reader *r, double v[3], long lineno) {
     if (role == DEAP_ROLE_STRAIN) v[1] = 1.0 + v[1];
     else if (role == DEAP_ROLE_DISPLACEMENT) v[1] = 1.0 + v[1] / r->opt->gauge_length_m;
   }
-  if (r->cols[r->col_load].role == DEAP_ROLE_FORCE) v[2] /= r->opt->area_m2;
+  deap_role load = r->cols[r->col_load].role;
+  if (load == DEAP_ROLE_FORCE) v[2] /= r->opt->area_m2;
+  else if (load == DEAP_ROLE_TRUE_STRESS && v[1] > 0) /* stretch <= 0 is refused later */
+    v[2] /= v[1]; /* current area A = A0 / stretch (incompressible) */
   return push_row(r, v[0], v[1], v[2], lineno);
 }
 
@@ -451,6 +454,25 @@ int deap__feed(deap__reader *r, const unsigned char *buf, size_t len, int final,
   return 0;
 }
 
+/* A strain column read as a fraction (no unit, '-', '1', 'mm/mm') whose values only make sense
+ * as percent: refused, naming the unit to add. */
+static int check_strain_fraction(deap__reader *r) {
+  if (r->col_def < 0 || r->n == 0) return 0;
+  const deap__column *c = &r->cols[r->col_def];
+  if (c->role != DEAP_ROLE_STRAIN || c->unit->div != 1) return 0;
+  size_t peak = 0;
+  for (size_t i = 1; i < r->n; ++i)
+    if (r->stretch[i] > r->stretch[peak]) peak = i;
+  double strain = r->stretch[peak] - 1.0;
+  if (!(strain > DEAP_STRAIN_FRACTION_MAX)) return 0;
+  return deap_fail(r->err, DEAP_EUNITS, r->path, r->line[peak], r->col_def + 1,
+                   deap__col_label(r, r->col_def),
+                   "strain %.6g read as a fraction (no unit) is a stretch of %.6g, beyond any "
+                   "elastomer test: values like these are percent; write 'strain [%%]' (or give "
+                   "fractions)",
+                   strain, r->stretch[peak]);
+}
+
 int deap__finish(deap__reader *r) {
   if (r->bytes_seen == 0)
     return deap_fail(r->err, DEAP_EPARSE, r->path, 0, 0, NULL,
@@ -463,6 +485,8 @@ int deap__finish(deap__reader *r) {
     int rc = deap__finalize_columns(r);
     if (rc) return rc;
   }
+  int rc = check_strain_fraction(r);
+  if (rc) return rc;
   if (r->comment_lines)
     deap__note_add(r->notes, sizeof r->notes, "%zu comment line%s skipped", r->comment_lines,
                    r->comment_lines == 1 ? "" : "s");

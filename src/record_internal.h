@@ -21,7 +21,8 @@ typedef enum deap_role {
   DEAP_ROLE_STRAIN,
   DEAP_ROLE_DISPLACEMENT,
   DEAP_ROLE_STRESS,
-  DEAP_ROLE_FORCE
+  DEAP_ROLE_FORCE,
+  DEAP_ROLE_TRUE_STRESS /* true (Cauchy) stress: nominal = true / stretch (incompressible) */
 } deap_role;
 
 /* Physical dimension of a unit. */
@@ -40,6 +41,7 @@ typedef struct deap_unit {
   deap_dim dim;
   double mul;
   double div;
+  int case_strict; /* first letter is a case-sensitive SI prefix (m milli / M mega) */
 } deap_unit;
 
 /* Role of a column from its header name (unit suffix already removed), English
@@ -60,9 +62,14 @@ deap_dim deap__role_dim(deap_role role);
  * Pa -> stress, s -> time, % -> strain); DEAP_ROLE_NONE for dimensionless '-' or '1'. */
 deap_role deap__role_from_unit(const deap_unit *unit);
 
-/* Unit by exact (case-sensitive: mPa is not MPa) name, surrounding spaces ignored; NULL if
- * unknown. The empty string is the dimensionless fraction. */
+/* Unit by name, surrounding spaces ignored; NULL if unknown. The empty string is the
+ * dimensionless fraction. The exact name first; else an ASCII case-insensitive match ("KPa",
+ * "PA", "Psi", "MPA"), except that the case of a milli/mega prefix is never guessed: "mpa" or
+ * "mPa" is not MPa, "MS" is not ms, "MN" is not mN (deap__unit_ambiguous says so). */
 const deap_unit *deap__unit_find(const char *text);
+
+/* 1 if text is unknown only because its m/M prefix has the other case (see above). */
+int deap__unit_ambiguous(const char *text);
 
 /* Comma-separated list of the units accepted for a role, for messages. */
 const char *deap__role_units_hint(deap_role role);
@@ -80,6 +87,11 @@ int deap__record_parse_buffer(const char *label, const unsigned char *buf, size_
  * record.c (entry points, records), record_csv.c (the line-by-line CSV pass),
  * record_columns.c (header, units row, override: roles and units of the columns),
  * record_number.c (decimal numbers), record_check.c (checks on the values read). */
+
+/* Largest strain read as a fraction (stretch 11): above it the values are taken for percent
+ * written without the unit and refused (a fraction of 3 is a stretch of 4, plausible; 300 is
+ * not). */
+#define DEAP_STRAIN_FRACTION_MAX 10.0
 
 /* Longest physical line the reader takes (a 256-column header is far shorter). */
 #define DEAP_MAX_LINE_BYTES (1 << 20)

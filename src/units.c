@@ -36,6 +36,8 @@ static const struct {
     {"nominal stress", DEAP_ROLE_STRESS},
     {"engineering stress", DEAP_ROLE_STRESS},
     {"\xe5\xba\x94\xe5\x8a\x9b", DEAP_ROLE_STRESS}, /* 应力 */
+    {"true stress", DEAP_ROLE_TRUE_STRESS},
+    {"cauchy stress", DEAP_ROLE_TRUE_STRESS},
     {"force", DEAP_ROLE_FORCE},
     {"load", DEAP_ROLE_FORCE},
     {"standard force", DEAP_ROLE_FORCE},
@@ -49,38 +51,48 @@ static const struct {
     {"time", DEAP_ROLE_TIME},     {"stretch", DEAP_ROLE_STRETCH},
     {"strain", DEAP_ROLE_STRAIN}, {"displacement", DEAP_ROLE_DISPLACEMENT},
     {"stress", DEAP_ROLE_STRESS}, {"force", DEAP_ROLE_FORCE},
-    {"skip", DEAP_ROLE_SKIP},
+    {"skip", DEAP_ROLE_SKIP},     {"true stress", DEAP_ROLE_TRUE_STRESS},
 };
 
-/* SI factors are exact decimal powers (or 60 s per minute). */
+/* SI and metric factors are exact decimal powers (or 60 s per minute); the US customary ones
+ * are their definitions (lbf = 0.45359237 kg x 9.80665 m/s^2 = 4.4482216152605 N exactly,
+ * in = 0.0254 m exactly, psi = lbf/in^2 = 6894.757293168361... Pa) rounded to double.
+ * case_strict: the first letter is an SI prefix whose case changes the unit (m milli, M mega),
+ * so a case-insensitive match must keep that letter's case (see deap__unit_find). */
 static const deap_unit units[] = {
-    {"s", DEAP_DIM_TIME, 1, 1},
-    {"sec", DEAP_DIM_TIME, 1, 1},
-    {"ms", DEAP_DIM_TIME, 1, 1e3},
-    {"min", DEAP_DIM_TIME, 60, 1},
-    {"m", DEAP_DIM_LENGTH, 1, 1},
-    {"cm", DEAP_DIM_LENGTH, 1, 1e2},
-    {"mm", DEAP_DIM_LENGTH, 1, 1e3},
-    {"um", DEAP_DIM_LENGTH, 1, 1e6},
-    {"\xc2\xb5m", DEAP_DIM_LENGTH, 1, 1e6}, /* µm, micro sign */
-    {"\xce\xbcm", DEAP_DIM_LENGTH, 1, 1e6}, /* μm, Greek mu */
-    {"N", DEAP_DIM_FORCE, 1, 1},
-    {"kN", DEAP_DIM_FORCE, 1e3, 1},
-    {"mN", DEAP_DIM_FORCE, 1, 1e3},
-    {"Pa", DEAP_DIM_PRESSURE, 1, 1},
-    {"kPa", DEAP_DIM_PRESSURE, 1e3, 1},
-    {"MPa", DEAP_DIM_PRESSURE, 1e6, 1},
-    {"N/m^2", DEAP_DIM_PRESSURE, 1, 1},
-    {"N/m2", DEAP_DIM_PRESSURE, 1, 1},
-    {"N/mm^2", DEAP_DIM_PRESSURE, 1e6, 1},
-    {"N/mm2", DEAP_DIM_PRESSURE, 1e6, 1},
-    {"N/mm\xc2\xb2", DEAP_DIM_PRESSURE, 1e6, 1}, /* N/mm² */
-    {"", DEAP_DIM_RATIO, 1, 1},
-    {"-", DEAP_DIM_RATIO, 1, 1},
-    {"1", DEAP_DIM_RATIO, 1, 1},
-    {"mm/mm", DEAP_DIM_RATIO, 1, 1},
-    {"m/m", DEAP_DIM_RATIO, 1, 1},
-    {"%", DEAP_DIM_RATIO, 1, 1e2},
+    {"s", DEAP_DIM_TIME, 1, 1, 0},
+    {"sec", DEAP_DIM_TIME, 1, 1, 0},
+    {"ms", DEAP_DIM_TIME, 1, 1e3, 1},
+    {"us", DEAP_DIM_TIME, 1, 1e6, 0},
+    {"\xc2\xb5s", DEAP_DIM_TIME, 1, 1e6, 0}, /* µs, micro sign */
+    {"\xce\xbcs", DEAP_DIM_TIME, 1, 1e6, 0}, /* μs, Greek mu */
+    {"min", DEAP_DIM_TIME, 60, 1, 0},
+    {"m", DEAP_DIM_LENGTH, 1, 1, 0},
+    {"cm", DEAP_DIM_LENGTH, 1, 1e2, 0},
+    {"mm", DEAP_DIM_LENGTH, 1, 1e3, 1},
+    {"um", DEAP_DIM_LENGTH, 1, 1e6, 0},
+    {"\xc2\xb5m", DEAP_DIM_LENGTH, 1, 1e6, 0}, /* µm, micro sign */
+    {"\xce\xbcm", DEAP_DIM_LENGTH, 1, 1e6, 0}, /* μm, Greek mu */
+    {"in", DEAP_DIM_LENGTH, 0.0254, 1, 0},
+    {"N", DEAP_DIM_FORCE, 1, 1, 0},
+    {"kN", DEAP_DIM_FORCE, 1e3, 1, 0},
+    {"mN", DEAP_DIM_FORCE, 1, 1e3, 1},
+    {"lbf", DEAP_DIM_FORCE, 4.4482216152605, 1, 0},
+    {"Pa", DEAP_DIM_PRESSURE, 1, 1, 0},
+    {"kPa", DEAP_DIM_PRESSURE, 1e3, 1, 0},
+    {"MPa", DEAP_DIM_PRESSURE, 1e6, 1, 1},
+    {"N/m^2", DEAP_DIM_PRESSURE, 1, 1, 0},
+    {"N/m2", DEAP_DIM_PRESSURE, 1, 1, 0},
+    {"N/mm^2", DEAP_DIM_PRESSURE, 1e6, 1, 0},
+    {"N/mm2", DEAP_DIM_PRESSURE, 1e6, 1, 0},
+    {"N/mm\xc2\xb2", DEAP_DIM_PRESSURE, 1e6, 1, 0}, /* N/mm² */
+    {"psi", DEAP_DIM_PRESSURE, 6894.757293168361, 1, 0},
+    {"", DEAP_DIM_RATIO, 1, 1, 0},
+    {"-", DEAP_DIM_RATIO, 1, 1, 0},
+    {"1", DEAP_DIM_RATIO, 1, 1, 0},
+    {"mm/mm", DEAP_DIM_RATIO, 1, 1, 0},
+    {"m/m", DEAP_DIM_RATIO, 1, 1, 0},
+    {"%", DEAP_DIM_RATIO, 1, 1e2, 0},
 };
 
 /* Lower-case ASCII, runs of space/'_'/'-' to one space, trimmed. */
@@ -123,6 +135,7 @@ const char *deap__role_name(deap_role role) {
   case DEAP_ROLE_STRAIN: return "strain";
   case DEAP_ROLE_DISPLACEMENT: return "displacement";
   case DEAP_ROLE_STRESS: return "stress";
+  case DEAP_ROLE_TRUE_STRESS: return "true stress";
   case DEAP_ROLE_FORCE: return "force";
   default: return "unknown";
   }
@@ -133,7 +146,8 @@ deap_dim deap__role_dim(deap_role role) {
   case DEAP_ROLE_TIME: return DEAP_DIM_TIME;
   case DEAP_ROLE_DISPLACEMENT: return DEAP_DIM_LENGTH;
   case DEAP_ROLE_FORCE: return DEAP_DIM_FORCE;
-  case DEAP_ROLE_STRESS: return DEAP_DIM_PRESSURE;
+  case DEAP_ROLE_STRESS:
+  case DEAP_ROLE_TRUE_STRESS: return DEAP_DIM_PRESSURE;
   default: return DEAP_DIM_RATIO;
   }
 }
@@ -150,22 +164,53 @@ deap_role deap__role_from_unit(const deap_unit *unit) {
   return DEAP_ROLE_NONE;
 }
 
-const deap_unit *deap__unit_find(const char *text) {
+static int ascii_lower(int c) { return c >= 'A' && c <= 'Z' ? c - 'A' + 'a' : c; }
+
+/* Case-insensitive ASCII comparison of text[0..len) with name. */
+static int same_ignoring_case(const char *text, size_t len, const char *name) {
+  if (strlen(name) != len) return 0;
+  for (size_t i = 0; i < len; ++i)
+    if (ascii_lower((unsigned char)text[i]) != ascii_lower((unsigned char)name[i])) return 0;
+  return 1;
+}
+
+static const deap_unit *unit_lookup(const char *text, int *ambiguous) {
   if (!text) text = "";
   while (*text == ' ') ++text;
   size_t len = strlen(text);
   while (len > 0 && text[len - 1] == ' ') --len;
-  for (size_t i = 0; i < sizeof units / sizeof units[0]; ++i)
+  size_t nunits = sizeof units / sizeof units[0];
+  for (size_t i = 0; i < nunits; ++i)
     if (strlen(units[i].name) == len && memcmp(units[i].name, text, len) == 0) return &units[i];
-  return NULL;
+  const deap_unit *found = NULL;
+  for (size_t i = 0; i < nunits; ++i) {
+    if (!same_ignoring_case(text, len, units[i].name)) continue;
+    if (units[i].case_strict && text[0] != units[i].name[0]) {
+      *ambiguous = 1; /* "mpa": milli or mega? */
+      return NULL;
+    }
+    found = &units[i];
+  }
+  return found;
+}
+
+const deap_unit *deap__unit_find(const char *text) {
+  int ambiguous = 0;
+  return unit_lookup(text, &ambiguous);
+}
+
+int deap__unit_ambiguous(const char *text) {
+  int ambiguous = 0;
+  return !unit_lookup(text, &ambiguous) && ambiguous;
 }
 
 const char *deap__role_units_hint(deap_role role) {
   switch (role) {
-  case DEAP_ROLE_TIME: return "s, ms, min";
-  case DEAP_ROLE_DISPLACEMENT: return "mm, m, cm, um";
-  case DEAP_ROLE_FORCE: return "N, kN, mN";
-  case DEAP_ROLE_STRESS: return "Pa, kPa, MPa, N/mm^2";
+  case DEAP_ROLE_TIME: return "s, ms, us, min";
+  case DEAP_ROLE_DISPLACEMENT: return "mm, m, cm, um, in";
+  case DEAP_ROLE_FORCE: return "N, kN, mN, lbf";
+  case DEAP_ROLE_STRESS:
+  case DEAP_ROLE_TRUE_STRESS: return "Pa, kPa, MPa, N/mm^2, psi";
   case DEAP_ROLE_STRAIN: return "- or 1 (fraction), %";
   case DEAP_ROLE_STRETCH: return "- or 1 (dimensionless)";
   default: return "s, mm, N, Pa, kPa, MPa, %";

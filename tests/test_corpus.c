@@ -160,13 +160,14 @@ static int run_dir(const char *sub, int expect_ok) {
 static void test_bad_corpus(void **state) {
   (void)state;
   int n = run_dir("bad", 0);
-  if (n < 22) fail_msg("only %d bad cases, the corpus promises at least 22", n);
+  /* every case make_corpus.py writes (a lost file must not go unnoticed) */
+  if (n < 56) fail_msg("only %d bad cases, the corpus has 56", n);
 }
 
 static void test_good_corpus(void **state) {
   (void)state;
   int n = run_dir("good", 1);
-  assert_true(n >= 1);
+  if (n < 10) fail_msg("only %d good cases, the corpus has 10", n);
 }
 
 int main(void) {

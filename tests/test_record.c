@@ -718,6 +718,24 @@ static void test_endless_input(void **state) {
   assert_non_null(strstr(err.message, "line longer than 1048576 bytes"));
 }
 
+/* Issue 13 #1: a true-stress column is converted (nominal = true / stretch) and the record
+ * says so; the same numbers as nominal stress are left alone. */
+static void test_true_stress_note(void **state) {
+  fixture *fx = *state;
+  const char *p = WRITE(fx, "true.csv", "strain [%],True Stress (kPa)\n0,0\n50,3\n100,8\n200,15\n");
+  deap_record *rec = read_ok(p, NULL);
+  assert_int_equal(rec->n, 4);
+  assert_true(rec->stress[1] == 2000.0 && rec->stress[2] == 4000.0 && rec->stress[3] == 5000.0);
+  assert_non_null(strstr(rec->notes, "column 2 'True Stress (kPa)' is true stress: nominal "
+                                     "stress = true stress / stretch (incompressible)"));
+  deap_record_free(rec);
+  p = WRITE(fx, "nominal.csv", "strain [%],Nominal Stress (kPa)\n0,0\n50,3\n100,8\n200,15\n");
+  rec = read_ok(p, NULL);
+  assert_true(rec->stress[3] == 15000.0);
+  assert_null(strstr(rec->notes, "true stress"));
+  deap_record_free(rec);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_zhao_uniaxial),
@@ -742,6 +760,7 @@ int main(void) {
       cmocka_unit_test_setup_teardown(test_streaming_boundaries, setup, teardown),
       cmocka_unit_test_setup_teardown(test_row_cap, setup, teardown),
       cmocka_unit_test_setup_teardown(test_endless_input, setup, teardown),
+      cmocka_unit_test_setup_teardown(test_true_stress_note, setup, teardown),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
