@@ -144,6 +144,7 @@ static int reader_init(deap__reader *r, const char *label, const deap_read_optio
   r->err = err;
   r->col_time = r->col_def = r->col_load = -1;
   r->state = DEAP_LINE_HEADER;
+  r->peak_def = -INFINITY;
   r->c_locale = newlocale(LC_NUMERIC_MASK, "C", (locale_t)0);
   if (r->c_locale == (locale_t)0) return DEAP_FAIL(err, DEAP_ENOMEM, "newlocale failed");
   if (csv_init(&r->csv, CSV_STRICT | CSV_STRICT_FINI) != 0) {
@@ -200,15 +201,8 @@ static int make_record(deap__reader *r, const deap_read_options *opt, deap_recor
       sha256_hex(md, rec->sha256);
   }
   if (!rc) {
-    deap__check_ctx c = {.path = label,
-                         .unit_word = "line",
-                         .header_line = r->units_line > 0 ? r->units_line : r->header_line,
-                         .col_time = r->col_time + 1,
-                         .col_def = r->col_def + 1,
-                         .col_load = r->col_load + 1,
-                         .name_time = deap__col_label(r, r->col_time),
-                         .name_def = deap__col_label(r, r->col_def),
-                         .name_load = deap__col_label(r, r->col_load)};
+    deap__check_ctx c;
+    deap__reader_ctx(r, &c);
     rc = deap__check_record(rec, &c, opt->allow_compression, opt->allow_nonrelaxing, err);
   }
   if (!rc) {
@@ -305,6 +299,51 @@ int deap_record_read(const char *path, const deap_read_options *opt_in, deap_rec
     reader_free(&r);
   }
   fclose(f);
+  return rc;
+}
+
+int deap_record_stream(const char *path, const deap_read_options *opt_in, deap_row_fn fn,
+                       void *user, deap_stream_summary *summary, deap_error *err) {
+  if (err) deap_error_clear(err);
+  if (summary) memset(summary, 0, sizeof *summary);
+  if (!path || !fn) return DEAP_FAIL(err, DEAP_EINVAL, "deap_record_stream: NULL argument");
+  deap_read_options opt = opt_in ? *opt_in : deap_read_default_options();
+  int rc = check_read_options(path, &opt, err);
+  if (rc) return rc;
+  if (opt.kind != DEAP_TEST_TENSILE)
+    return deap_fail(err, DEAP_EINVAL, path, 0, 0, NULL,
+                     "deap_record_stream reads tensile tests only (the hold checks of a "
+                     "relaxation test need the whole record: deap_record_read)");
+  FILE *f = fopen(path, "rb");
+  if (!f) return io_error(err, path, "cannot open for reading", errno);
+  deap__reader r;
+  rc = reader_init(&r, path, &opt, err);
+  if (rc) {
+    fclose(f);
+    return rc;
+  }
+  r.row_fn = fn;
+  r.row_user = user;
+  rc = stream_file(&r, f);
+  fclose(f);
+  if (!rc) rc = deap__finish(&r);
+  deap__check_ctx c;
+  deap__reader_ctx(&r, &c);
+  if (!rc) rc = deap__check_count(&c, r.n, r.prev_line, err);
+  unsigned char md[EVP_MAX_MD_SIZE];
+  unsigned mdlen = 0;
+  if (!rc && (!EVP_DigestFinal_ex(r.sha, md, &mdlen) || mdlen != 32))
+    rc = DEAP_FAIL(err, DEAP_ENOMEM, "SHA-256 failed");
+  if (!rc && summary) {
+    sha256_hex(md, summary->sha256);
+    summary->n = r.n;
+    summary->peak_stretch = r.peak_def;
+    summary->peak_index = r.peak_index;
+    summary->peak_line = r.peak_line;
+    summary->has_time = r.col_time >= 0;
+    memcpy(summary->notes, r.notes, sizeof summary->notes);
+  }
+  reader_free(&r);
   return rc;
 }
 

@@ -86,11 +86,7 @@ static int check_relaxation(const deap_record *rec, const deap__check_ctx *c, in
   return 0;
 }
 
-int deap__check_record(deap_record *rec, const deap__check_ctx *c, int allow_compression,
-                        int allow_nonrelaxing, deap_error *err) {
-  size_t n = rec->n;
-  const long *line = rec->line;
-  const char *w = c->unit_word;
+int deap__check_count(const deap__check_ctx *c, size_t n, long last_line, deap_error *err) {
   if (n == 0) {
     if (c->header_line > 0)
       return deap_fail(err, DEAP_EDATA, c->path, c->header_line, 0, NULL,
@@ -98,59 +94,87 @@ int deap__check_record(deap_record *rec, const deap__check_ctx *c, int allow_com
     return deap_fail(err, DEAP_EDATA, c->path, 0, 0, NULL, "no data rows");
   }
   if (n < DEAP_MIN_ROWS)
-    return deap_fail(err, DEAP_EDATA, c->path, line[n - 1], 0, NULL,
+    return deap_fail(err, DEAP_EDATA, c->path, last_line, 0, NULL,
                      "only %zu data rows; at least %d are needed (a fit needs more rows than "
                      "its 3 Yeoh parameters)",
                      n, DEAP_MIN_ROWS);
-  const struct {
-    const double *x;
-    long col;
-    const char *name, *what;
-  } arrays[3] = {{rec->time, c->col_time, c->name_time, "time"},
-                 {rec->stretch, c->col_def, c->name_def, "stretch"},
-                 {rec->stress, c->col_load, c->name_load, "stress"}};
-  for (int a = 0; a < 3; ++a) {
-    if (!arrays[a].x) continue;
-    for (size_t i = 0; i < n; ++i)
-      if (!isfinite(arrays[a].x[i]))
-        return deap_fail(err, DEAP_EDATA, c->path, line[i], arrays[a].col, arrays[a].name,
-                         "non-finite %s %g; expected a finite number", arrays[a].what,
-                         arrays[a].x[i]);
+  return 0;
+}
+
+/* Value x of quantity q (0 time, 1 stretch, 2 stress) on line is finite. */
+static int check_finite(const deap__check_ctx *c, int q, double x, long line, deap_error *err) {
+  static const char *what[3] = {"time", "stretch", "stress"};
+  const long col[3] = {c->col_time, c->col_def, c->col_load};
+  const char *name[3] = {c->name_time, c->name_def, c->name_load};
+  if (isfinite(x)) return 0;
+  return deap_fail(err, DEAP_EDATA, c->path, line, col[q], name[q],
+                   "non-finite %s %g; expected a finite number", what[q], x);
+}
+
+/* Time t on line follows t_prev on prev_line strictly. */
+static int check_time_step(const deap__check_ctx *c, double t, double t_prev, long line,
+                           long prev_line, deap_error *err) {
+  if (t > t_prev) return 0;
+  return deap_fail(err, DEAP_EDATA, c->path, line, c->col_time, c->name_time,
+                   "time %.10g s %s %.10g s on %s %ld%s; time must be strictly increasing", t,
+                   t == t_prev ? "equals" : "is less than", t_prev, c->unit_word, prev_line,
+                   t == t_prev ? " (duplicate time stamp)" : "");
+}
+
+/* Stretch s on line is positive, and not compression unless allowed. */
+static int check_stretch(const deap__check_ctx *c, double s, long line, int allow_compression,
+                         deap_test_kind kind, deap_error *err) {
+  if (!(s > 0))
+    return deap_fail(err, DEAP_EDATA, c->path, line, c->col_def, c->name_def,
+                     "stretch %.6g is not positive; expected stretch > 0 (1 = undeformed)", s);
+  if (s < 1.0 - DEAP_COMPRESSION_TOL && !allow_compression)
+    return deap_fail(err, DEAP_EDATA, c->path, line, c->col_def, c->name_def,
+                     "stretch %.6g < 1: compression in a %s test (allow_compression, "
+                     "--allow-compression, accepts it)",
+                     s, kind == DEAP_TEST_RELAXATION ? "tensile relaxation" : "tensile");
+  return 0;
+}
+
+int deap__check_row(const deap__check_ctx *c, const double v[3], int has_time, int has_stretch,
+                    double t_prev, long line, long prev_line, int allow_compression,
+                    deap_test_kind kind, deap_error *err) {
+  for (int q = 0; q < 3; ++q) {
+    if ((q == 0 && !has_time) || (q == 1 && !has_stretch)) continue;
+    int rc = check_finite(c, q, v[q], line, err);
+    if (rc) return rc;
   }
-  if (rec->time) {
-    for (size_t i = 1; i < n; ++i) {
-      if (!(rec->time[i] > rec->time[i - 1]))
-        return deap_fail(err, DEAP_EDATA, c->path, line[i], c->col_time, c->name_time,
-                         "time %.10g s %s %.10g s on %s %ld%s; time must be strictly increasing",
-                         rec->time[i], rec->time[i] == rec->time[i - 1] ? "equals" : "is less than",
-                         rec->time[i - 1], w, line[i - 1],
-                         rec->time[i] == rec->time[i - 1] ? " (duplicate time stamp)" : "");
-    }
-  }
+  int rc = has_time && prev_line > 0 ? check_time_step(c, v[0], t_prev, line, prev_line, err) : 0;
+  if (!rc && has_stretch) rc = check_stretch(c, v[1], line, allow_compression, kind, err);
+  return rc;
+}
+
+int deap__check_record(deap_record *rec, const deap__check_ctx *c, int allow_compression,
+                       int allow_nonrelaxing, deap_error *err) {
+  size_t n = rec->n;
+  const long *line = rec->line;
+  int rc = deap__check_count(c, n, n ? line[n - 1] : 0, err);
+  if (rc) return rc;
+  const double *arrays[3] = {rec->time, rec->stretch, rec->stress};
+  for (int q = 0; q < 3; ++q)
+    for (size_t i = 0; arrays[q] && i < n; ++i)
+      if ((rc = check_finite(c, q, arrays[q][i], line[i], err))) return rc;
+  for (size_t i = 1; rec->time && i < n; ++i)
+    if ((rc = check_time_step(c, rec->time[i], rec->time[i - 1], line[i], line[i - 1], err)))
+      return rc;
+  size_t peak = 0;
   if (rec->stretch) {
-    size_t peak = 0;
     for (size_t i = 0; i < n; ++i) {
-      double s = rec->stretch[i];
-      if (!(s > 0))
-        return deap_fail(err, DEAP_EDATA, c->path, line[i], c->col_def, c->name_def,
-                         "stretch %.6g is not positive; expected stretch > 0 (1 = undeformed)",
-                         s);
-      if (s < 1.0 - DEAP_COMPRESSION_TOL && !allow_compression)
-        return deap_fail(err, DEAP_EDATA, c->path, line[i], c->col_def, c->name_def,
-                         "stretch %.6g < 1: compression in a %s test (allow_compression, "
-                         "--allow-compression, accepts it)",
-                         s, rec->kind == DEAP_TEST_RELAXATION ? "tensile relaxation" : "tensile");
-      if (s > rec->stretch[peak]) peak = i;
+      if ((rc = check_stretch(c, rec->stretch[i], line[i], allow_compression, rec->kind, err)))
+        return rc;
+      if (rec->stretch[i] > rec->stretch[peak]) peak = i;
     }
-    rec->peak_index = peak;
     rec->peak_stretch = rec->stretch[peak];
   } else {
-    size_t peak = 0;
     for (size_t i = 1; i < n; ++i)
       if (rec->stress[i] > rec->stress[peak]) peak = i;
-    rec->peak_index = peak;
     rec->peak_stretch = NAN;
   }
+  rec->peak_index = peak;
   if (rec->kind == DEAP_TEST_RELAXATION) {
     if (!rec->time)
       return deap_fail(err, DEAP_EDATA, c->path, c->header_line, 0, NULL,

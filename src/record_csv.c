@@ -153,15 +153,50 @@ static int reserve_rows(deap__reader *r, size_t nc) {
   return 0;
 }
 
-/* Append a row (SI units), growing the arrays by doubling; refuses rows beyond opt->max_rows. */
+void deap__reader_ctx(const deap__reader *r, deap__check_ctx *c) {
+  *c = (deap__check_ctx){.path = r->path,
+                         .unit_word = "line",
+                         .header_line = r->units_line > 0 ? r->units_line : r->header_line,
+                         .col_time = r->col_time + 1,
+                         .col_def = r->col_def + 1,
+                         .col_load = r->col_load + 1,
+                         .name_time = deap__col_label(r, r->col_time),
+                         .name_def = deap__col_label(r, r->col_def),
+                         .name_load = deap__col_label(r, r->col_load)};
+}
+
+/* deap_record_stream: check the row as deap__check_record would and hand it to the caller. */
+static int stream_row(deap__reader *r, const double v[3], long lineno) {
+  deap__check_ctx c;
+  deap__reader_ctx(r, &c);
+  int rc = deap__check_row(&c, v, r->col_time >= 0, r->col_def >= 0, r->prev_time, lineno,
+                           r->prev_line, r->opt->allow_compression, r->opt->kind, r->err);
+  if (rc) return rc;
+  deap_row row = {.index = r->n, .line = lineno, .time = v[0], .stretch = v[1], .stress = v[2]};
+  if (r->row_fn(&row, r->row_user))
+    return deap_fail(r->err, DEAP_ECANCELED, r->path, lineno, 0, NULL,
+                     "reading stopped by the row callback");
+  r->prev_time = v[0];
+  r->prev_line = lineno;
+  r->n++;
+  return 0;
+}
+
+/* Append a row (SI units), growing the arrays by doubling, or hand it to the row callback;
+ * refuses rows beyond opt->max_rows. */
 static int push_row(deap__reader *r, double t, double s, double p, long lineno) {
+  size_t max = r->opt->max_rows;
+  if (max > 0 && r->n >= max)
+    return deap_fail(r->err, DEAP_EDATA, r->path, lineno, 0, NULL,
+                     "more than %zu data rows (the reader's cap, option max_rows); raise "
+                     "max_rows (0 = no cap) or split the file",
+                     max);
+  if (s > r->peak_def) r->peak_def = s, r->peak_line = lineno, r->peak_index = r->n;
+  if (r->row_fn) {
+    const double v[3] = {t, s, p};
+    return stream_row(r, v, lineno);
+  }
   if (r->n == r->cap) {
-    size_t max = r->opt->max_rows;
-    if (max > 0 && r->n >= max)
-      return deap_fail(r->err, DEAP_EDATA, r->path, lineno, 0, NULL,
-                       "more than %zu data rows (the reader's cap, option max_rows); raise "
-                       "max_rows (0 = no cap) or split the file",
-                       max);
     size_t nc = r->cap ? 2 * r->cap : 1024;
     if (max > 0 && nc > max) nc = max;
     int rc = reserve_rows(r, nc);
@@ -460,17 +495,14 @@ static int check_strain_fraction(deap__reader *r) {
   if (r->col_def < 0 || r->n == 0) return 0;
   const deap__column *c = &r->cols[r->col_def];
   if (c->role != DEAP_ROLE_STRAIN || c->unit->div != 1) return 0;
-  size_t peak = 0;
-  for (size_t i = 1; i < r->n; ++i)
-    if (r->stretch[i] > r->stretch[peak]) peak = i;
-  double strain = r->stretch[peak] - 1.0;
+  double strain = r->peak_def - 1.0;
   if (!(strain > DEAP_STRAIN_FRACTION_MAX)) return 0;
-  return deap_fail(r->err, DEAP_EUNITS, r->path, r->line[peak], r->col_def + 1,
+  return deap_fail(r->err, DEAP_EUNITS, r->path, r->peak_line, r->col_def + 1,
                    deap__col_label(r, r->col_def),
                    "strain %.6g read as a fraction (no unit) is a stretch of %.6g, beyond any "
                    "elastomer test: values like these are percent; write 'strain [%%]' (or give "
                    "fractions)",
-                   strain, r->stretch[peak]);
+                   strain, r->peak_def);
 }
 
 int deap__finish(deap__reader *r) {

@@ -161,6 +161,13 @@ typedef struct deap__reader {
   long lineno;       /* physical lines seen */
   size_t bytes_seen; /* bytes consumed by deap__feed */
   struct evp_md_ctx_st *sha; /* SHA-256 of the bytes read (OpenSSL EVP_MD_CTX) */
+  double peak_def;           /* largest stretch so far (-inf before the first row) */
+  long peak_line;            /* its line */
+  size_t peak_index;         /* its row */
+  deap_row_fn row_fn;        /* deap_record_stream: rows go here instead of the arrays */
+  void *row_user;
+  double prev_time;          /* streaming: the previous row's time and line */
+  long prev_line;
   size_t n, cap;
   double *time, *stretch, *stress;
   long *line;
@@ -199,6 +206,19 @@ typedef struct deap__check_ctx {
  * set its peak_stretch and peak_index. Returns 0 or DEAP_EDATA. */
 int deap__check_record(deap_record *rec, const deap__check_ctx *c, int allow_compression,
                        int allow_nonrelaxing, deap_error *err);
+
+/* The check context of a file read by r (after its columns are known). */
+void deap__reader_ctx(const deap__reader *r, deap__check_ctx *c);
+
+/* At least DEAP_MIN_ROWS rows (n rows, the last on last_line). Returns 0 or DEAP_EDATA. */
+int deap__check_count(const deap__check_ctx *c, size_t n, long last_line, deap_error *err);
+
+/* The checks of deap__check_record on one row v (time, stretch, stress) as it arrives:
+ * finite, time above t_prev of the row on prev_line (0 = first row), stretch positive and no
+ * compression unless allowed. Same messages. Returns 0 or DEAP_EDATA. */
+int deap__check_row(const deap__check_ctx *c, const double v[3], int has_time, int has_stretch,
+                    double t_prev, long line, long prev_line, int allow_compression,
+                    deap_test_kind kind, deap_error *err);
 
 /* Kind and mode are valid values. Returns 0 or DEAP_EINVAL. */
 int deap__check_options(const char *path, deap_test_kind kind, deap_mode mode, deap_error *err);

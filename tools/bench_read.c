@@ -10,8 +10,9 @@
  *           split by memchr for ',' and '\n' in a buffer holding the whole file): the floor of
  *           parsing the numbers with the C library
  *   reader  deap_record_read (tensile, default options): what deapfit pays, checks included
- * Output: one "key=value ..." line per measurement with min, median and max seconds over the
- * repeats and bytes/s at the minimum (the machine may be shared; the minimum resists load). */
+ * Output: one "key=value ..." line per measurement with min, median and max wall seconds over
+ * the repeats, bytes/s at the minimum, and the minimum CPU seconds of the process (user +
+ * system; on a shared, overloaded machine the CPU time is the steadier figure). */
 #define _POSIX_C_SOURCE 200809L
 #include "deapfit/deapfit.h"
 
@@ -25,10 +26,18 @@
 
 #define MAX_REPEATS 64
 
-static double now(void) {
+static double clock_s(clockid_t id) {
   struct timespec ts;
-  clock_gettime(CLOCK_MONOTONIC, &ts);
+  clock_gettime(id, &ts);
   return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+static double now(void) { return clock_s(CLOCK_MONOTONIC); }
+static double cpu_now(void) { return clock_s(CLOCK_PROCESS_CPUTIME_ID); }
+
+static double min_of(const double *t, int n) {
+  double m = t[0];
+  for (int i = 1; i < n; ++i) m = t[i] < m ? t[i] : m;
+  return m;
 }
 
 /* read(2) + memchr for newlines; returns the line count (so the work cannot be dropped). */
@@ -92,11 +101,14 @@ static int cmp_double(const void *a, const void *b) {
   return (x > y) - (x < y);
 }
 
-static void report(const char *what, double *t, int reps, size_t bytes, const char *extra) {
+static void report(const char *what, double *t, const double *cpu, int reps, size_t bytes,
+                   const char *extra) {
   qsort(t, (size_t)reps, sizeof *t, cmp_double);
+  double c = min_of(cpu, reps);
   printf("bench=read what=%s bytes=%zu repeats=%d min_s=%.4f median_s=%.4f max_s=%.4f "
-         "MB_per_s=%.1f %s\n",
-         what, bytes, reps, t[0], t[reps / 2], t[reps - 1], (double)bytes / t[0] / 1e6, extra);
+         "MB_per_s=%.1f cpu_min_s=%.4f cpu_MB_per_s=%.1f %s\n",
+         what, bytes, reps, t[0], t[reps / 2], t[reps - 1], (double)bytes / t[0] / 1e6, c,
+         (double)bytes / c / 1e6, extra);
 }
 
 int main(int argc, char **argv) {
@@ -114,33 +126,34 @@ int main(int argc, char **argv) {
   }
   size_t bytes = (size_t)st.st_size;
   double tp[MAX_REPEATS], ts[MAX_REPEATS], tr[MAX_REPEATS];
+  double cp[MAX_REPEATS], cs[MAX_REPEATS], cr[MAX_REPEATS];
   size_t lines = 0, fields = 0, rows = 0;
   double sum = 0;
   for (int k = 0; k < reps; ++k) {
-    double t0 = now();
+    double t0 = now(), c0 = cpu_now();
     lines = plain_pass(path);
-    tp[k] = now() - t0;
-    t0 = now();
+    tp[k] = now() - t0, cp[k] = cpu_now() - c0;
+    t0 = now(), c0 = cpu_now();
     sum += strtod_pass(path, &fields);
-    ts[k] = now() - t0;
+    ts[k] = now() - t0, cs[k] = cpu_now() - c0;
     deap_read_options opt = deap_read_default_options();
     deap_record *rec = NULL;
     deap_error err;
-    t0 = now();
+    t0 = now(), c0 = cpu_now();
     if (deap_record_read(path, &opt, &rec, &err)) {
       fprintf(stderr, "bench_read: %s\n", err.message);
       return 1;
     }
-    tr[k] = now() - t0;
+    tr[k] = now() - t0, cr[k] = cpu_now() - c0;
     rows = rec->n;
     deap_record_free(rec);
   }
   char extra[96];
   snprintf(extra, sizeof extra, "lines=%zu", lines);
-  report("pass", tp, reps, bytes, extra);
+  report("pass", tp, cp, reps, bytes, extra);
   snprintf(extra, sizeof extra, "numbers=%zu checksum=%.6g", fields, sum);
-  report("strtod", ts, reps, bytes, extra);
+  report("strtod", ts, cs, reps, bytes, extra);
   snprintf(extra, sizeof extra, "rows=%zu", rows);
-  report("reader", tr, reps, bytes, extra);
+  report("reader", tr, cr, reps, bytes, extra);
   return 0;
 }

@@ -20,29 +20,29 @@ csv=$tmp/big.csv
 echo "machine: $(nproc) CPUs, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //')"
 echo "file: $rows rows, $(stat -c %s "$csv") bytes; commit $(git -C "$root" rev-parse --short HEAD)"
 "$build/bench_read" "$csv" "$reps"
-# whole process: read + purely hyperelastic fit + parameter file
-times=()
+# whole process: read + purely hyperelastic fit + parameter file (wall and user+system CPU)
 for ((k = 0; k < reps; k++)); do
-  t0=$(date +%s.%N)
-  "$build/deapfit" fit --tensile "$csv" -o "$tmp/fit.json" --force >/dev/null
-  t1=$(date +%s.%N)
-  times+=("$(echo "$t1 - $t0" | bc)")
+  /usr/bin/time -f '%e %U %S' -a -o "$tmp/fit.times" \
+    "$build/deapfit" fit --tensile "$csv" -o "$tmp/fit.json" --force >/dev/null
 done
-printf '%s\n' "${times[@]}" | sort -g | awk -v n="$reps" '{t[NR]=$1} END {
-  printf "bench=read what=deapfit_fit repeats=%d min_s=%.4f median_s=%.4f max_s=%.4f\n", n, t[1], t[int(n/2)+1], t[n]}'
+awk -v n="$reps" '{w[NR]=$1; c[NR]=$2+$3} END {
+  asort(w); asort(c)
+  printf "bench=read what=deapfit_fit repeats=%d min_s=%.4f median_s=%.4f max_s=%.4f cpu_min_s=%.4f\n",
+    n, w[1], w[int(n/2)+1], w[n], c[1]}' "$tmp/fit.times"
 if /usr/bin/python3 -c 'import pandas' 2>/dev/null; then
   /usr/bin/python3 - "$csv" "$reps" <<'PY'
 import sys, time
 import pandas as pd
 path, reps = sys.argv[1], int(sys.argv[2])
-t = []
+t, c = [], []
 for _ in range(reps):
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     df = pd.read_csv(path)
     t.append(time.perf_counter() - t0)
+    c.append(time.process_time() - c0)
 t.sort()
 print(f"bench=read what=pandas.read_csv pandas={pd.__version__} rows={len(df)} repeats={reps} "
-      f"min_s={t[0]:.4f} median_s={t[reps // 2]:.4f} max_s={t[-1]:.4f}")
+      f"min_s={t[0]:.4f} median_s={t[reps // 2]:.4f} max_s={t[-1]:.4f} cpu_min_s={min(c):.4f}")
 PY
 else
   echo "pandas not installed (tools/setup.sh --bench installs python3-pandas)"

@@ -67,6 +67,40 @@ typedef struct deap_record {
 int deap_record_read(const char *path, const deap_read_options *opt, deap_record **out,
                      deap_error *err);
 
+/* One data row as deap_record_stream delivers it, in SI units. */
+typedef struct deap_row {
+  size_t index;   /* 0-based data row */
+  long line;      /* physical line number (1-based) */
+  double time;    /* s, or NAN without a time column */
+  double stretch; /* - */
+  double stress;  /* nominal stress, Pa */
+} deap_row;
+
+/* Called once per data row, in file order, after the row passed the per-row checks. Return 0
+ * to go on; nonzero stops the read (deap_record_stream returns DEAP_ECANCELED). */
+typedef int (*deap_row_fn)(const deap_row *row, void *user);
+
+/* What deap_record_stream learnt of the whole file: a deap_record without the arrays. */
+typedef struct deap_stream_summary {
+  char sha256[65];     /* hex digest of the file's bytes */
+  size_t n;            /* data rows delivered */
+  double peak_stretch; /* max of stretch */
+  size_t peak_index;   /* row of peak stretch (end of the loading branch) */
+  long peak_line;      /* its line */
+  int has_time;        /* the file has a time column */
+  char notes[512];     /* as deap_record.notes */
+} deap_stream_summary;
+
+/* Read a tensile test file row by row without keeping the rows: memory is the 2 MiB read buffer
+ * whatever the row count. Each row gets the checks of deap_record_read that need only the rows
+ * before it (finite values, time strictly increasing, stretch > 0, compression) before it is
+ * delivered; the checks that need the whole file (the row count, strain written as percent
+ * without its unit) run at the end. So on any nonzero return the caller discards what the rows
+ * built. Relaxation tests need the whole record for their hold checks: kind must be tensile
+ * (DEAP_EINVAL otherwise). summary may be NULL. */
+int deap_record_stream(const char *path, const deap_read_options *opt, deap_row_fn fn,
+                       void *user, deap_stream_summary *summary, deap_error *err);
+
 /* Build a record from arrays already in SI units (copies them; time or stretch may be NULL).
  * path is a label for messages. Applies the same checks as deap_record_read. */
 int deap_record_from_arrays(const char *path, deap_test_kind kind, deap_mode mode, size_t n,
