@@ -203,6 +203,7 @@ static int make_record(deap__reader *r, const deap_read_options *opt, deap_recor
   if (!rc) {
     deap__check_ctx c;
     deap__reader_ctx(r, &c);
+    c.rows_checked = 1;
     rc = deap__check_record(rec, &c, opt->allow_compression, opt->allow_nonrelaxing, err);
   }
   if (!rc) {

@@ -154,20 +154,18 @@ int deap__check_record(deap_record *rec, const deap__check_ctx *c, int allow_com
   const long *line = rec->line;
   int rc = deap__check_count(c, n, n ? line[n - 1] : 0, err);
   if (rc) return rc;
-  const double *arrays[3] = {rec->time, rec->stretch, rec->stress};
-  for (int q = 0; q < 3; ++q)
-    for (size_t i = 0; arrays[q] && i < n; ++i)
-      if ((rc = check_finite(c, q, arrays[q][i], line[i], err))) return rc;
-  for (size_t i = 1; rec->time && i < n; ++i)
-    if ((rc = check_time_step(c, rec->time[i], rec->time[i - 1], line[i], line[i - 1], err)))
-      return rc;
+  for (size_t i = 0; !c->rows_checked && i < n; ++i) {
+    const double v[3] = {rec->time ? rec->time[i] : 0, rec->stretch ? rec->stretch[i] : 0,
+                         rec->stress[i]};
+    rc = deap__check_row(c, v, rec->time != NULL, rec->stretch != NULL,
+                         rec->time && i ? rec->time[i - 1] : 0, line[i], i ? line[i - 1] : 0,
+                         allow_compression, rec->kind, err);
+    if (rc) return rc;
+  }
   size_t peak = 0;
   if (rec->stretch) {
-    for (size_t i = 0; i < n; ++i) {
-      if ((rc = check_stretch(c, rec->stretch[i], line[i], allow_compression, rec->kind, err)))
-        return rc;
+    for (size_t i = 1; i < n; ++i)
       if (rec->stretch[i] > rec->stretch[peak]) peak = i;
-    }
     rec->peak_stretch = rec->stretch[peak];
   } else {
     for (size_t i = 1; i < n; ++i)

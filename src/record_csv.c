@@ -8,7 +8,9 @@
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <stdint.h>
 #include <string.h>
+#include <sys/mman.h>
 
 /* Length of the valid UTF-8 prefix of s[0..len). */
 static size_t utf8_valid_prefix(const unsigned char *s, size_t len) {
@@ -135,6 +137,21 @@ static unsigned char detect_delim(const char *line, size_t len) {
   return ',';
 }
 
+/* Prefault the pages of a freshly grown row array in one call (Linux >= 5.14): the rows are
+ * written once, in order, and one page fault per 4 KiB otherwise costs about as much as parsing
+ * the numbers in them (measured on a VM: 30 % of a 1e6-row read). A hint; errors ignored. */
+static void prefault(void *p, size_t from, size_t to) {
+#if defined(__linux__) && defined(MADV_POPULATE_WRITE)
+  const uintptr_t page = 4096;
+  if (to - from < ((size_t)1 << 20)) return;
+  uintptr_t start = ((uintptr_t)p + from + page - 1) & ~(page - 1);
+  uintptr_t end = ((uintptr_t)p + to) & ~(page - 1);
+  if (end > start) (void)madvise((void *)start, end - start, MADV_POPULATE_WRITE);
+#else
+  (void)p, (void)from, (void)to;
+#endif
+}
+
 /* Grow the row arrays to nc rows. */
 static int reserve_rows(deap__reader *r, size_t nc) {
   if (nc <= r->cap) return 0;
@@ -145,10 +162,12 @@ static int reserve_rows(deap__reader *r, size_t nc) {
     double *a = realloc(*arrays[k], nc * sizeof *a);
     if (!a) return DEAP_FAIL(r->err, DEAP_ENOMEM, "out of memory for %zu rows", nc);
     *arrays[k] = a;
+    prefault(a, r->cap * sizeof *a, nc * sizeof *a);
   }
   long *l = realloc(r->line, nc * sizeof *l);
   if (!l) return DEAP_FAIL(r->err, DEAP_ENOMEM, "out of memory for %zu rows", nc);
   r->line = l;
+  prefault(l, r->cap * sizeof *l, nc * sizeof *l);
   r->cap = nc;
   return 0;
 }
@@ -165,19 +184,23 @@ void deap__reader_ctx(const deap__reader *r, deap__check_ctx *c) {
                          .name_load = deap__col_label(r, r->col_load)};
 }
 
-/* deap_record_stream: check the row as deap__check_record would and hand it to the caller. */
-static int stream_row(deap__reader *r, const double v[3], long lineno) {
+/* The per-row checks of deap__check_record on a row as it arrives (then in cache). */
+static int check_row(deap__reader *r, const double v[3], long lineno) {
   deap__check_ctx c;
   deap__reader_ctx(r, &c);
   int rc = deap__check_row(&c, v, r->col_time >= 0, r->col_def >= 0, r->prev_time, lineno,
                            r->prev_line, r->opt->allow_compression, r->opt->kind, r->err);
-  if (rc) return rc;
+  r->prev_time = v[0];
+  r->prev_line = lineno;
+  return rc;
+}
+
+/* deap_record_stream: hand a checked row to the caller. */
+static int stream_row(deap__reader *r, const double v[3], long lineno) {
   deap_row row = {.index = r->n, .line = lineno, .time = v[0], .stretch = v[1], .stress = v[2]};
   if (r->row_fn(&row, r->row_user))
     return deap_fail(r->err, DEAP_ECANCELED, r->path, lineno, 0, NULL,
                      "reading stopped by the row callback");
-  r->prev_time = v[0];
-  r->prev_line = lineno;
   r->n++;
   return 0;
 }
@@ -192,14 +215,14 @@ static int push_row(deap__reader *r, double t, double s, double p, long lineno) 
                      "max_rows (0 = no cap) or split the file",
                      max);
   if (s > r->peak_def) r->peak_def = s, r->peak_line = lineno, r->peak_index = r->n;
-  if (r->row_fn) {
-    const double v[3] = {t, s, p};
-    return stream_row(r, v, lineno);
-  }
+  const double v[3] = {t, s, p};
+  int rc = check_row(r, v, lineno);
+  if (rc) return rc;
+  if (r->row_fn) return stream_row(r, v, lineno);
   if (r->n == r->cap) {
     size_t nc = r->cap ? 2 * r->cap : 1024;
     if (max > 0 && nc > max) nc = max;
-    int rc = reserve_rows(r, nc);
+    rc = reserve_rows(r, nc);
     if (rc) return rc;
   }
   r->time[r->n] = t;

@@ -200,10 +200,13 @@ typedef struct deap__check_ctx {
   long header_line;
   long col_time, col_def, col_load; /* 1-based, 0 = n/a */
   const char *name_time, *name_def, *name_load;
+  int rows_checked; /* deap__check_row already ran on every row (the file reader does it as
+                       the rows arrive, while they are in cache) */
 } deap__check_ctx;
 
-/* Check a record's values (finite, time increasing, stretch positive, relaxation shape) and
- * set its peak_stretch and peak_index. Returns 0 or DEAP_EDATA. */
+/* Check a record's values row by row with deap__check_row (finite, time increasing, stretch
+ * positive; skipped if c->rows_checked), then the row count and the relaxation shape; set its
+ * peak_stretch and peak_index. The first failing row is reported. Returns 0 or DEAP_EDATA. */
 int deap__check_record(deap_record *rec, const deap__check_ctx *c, int allow_compression,
                        int allow_nonrelaxing, deap_error *err);
 

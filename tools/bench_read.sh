@@ -25,10 +25,11 @@ for ((k = 0; k < reps; k++)); do
   /usr/bin/time -f '%e %U %S' -a -o "$tmp/fit.times" \
     "$build/deapfit" fit --tensile "$csv" -o "$tmp/fit.json" --force >/dev/null
 done
-awk -v n="$reps" '{w[NR]=$1; c[NR]=$2+$3} END {
-  asort(w); asort(c)
+wall=$(awk '{print $1}' "$tmp/fit.times" | sort -g | tr '\n' ' ')
+cpu=$(awk '{print $2 + $3}' "$tmp/fit.times" | sort -g | head -1)
+echo "$wall" | awk -v n="$reps" -v c="$cpu" '{
   printf "bench=read what=deapfit_fit repeats=%d min_s=%.4f median_s=%.4f max_s=%.4f cpu_min_s=%.4f\n",
-    n, w[1], w[int(n/2)+1], w[n], c[1]}' "$tmp/fit.times"
+    n, $1, $(int(n/2)+1), $n, c}'
 if /usr/bin/python3 -c 'import pandas' 2>/dev/null; then
   /usr/bin/python3 - "$csv" "$reps" <<'PY'
 import sys, time
