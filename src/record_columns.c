@@ -104,8 +104,8 @@ int deap__header_row(deap__reader *r, long lineno) {
   int all_numeric = 1;
   for (size_t i = 0; i < r->ncols; ++i) {
     double v;
-    if (deap__parse_number(deap__rb_get(&r->row, i), r->row.flen[i], r->decimal_comma, r->c_locale, &v) !=
-        DEAP_NUM_OK)
+    if (deap__parse_number(deap__rb_get(&r->row, i), r->row.flen[i], r->decimal_comma,
+                           r->c_locale, &v) != DEAP_NUM_OK)
       all_numeric = 0;
   }
   r->have_header = !all_numeric;
