@@ -164,8 +164,8 @@ target_include_directories(deapfit_cli PRIVATE ${PROJECT_SOURCE_DIR}/src/cli ${P
 target_link_libraries(deapfit_cli PRIVATE deapfit_internal)
 
 # Benchmarks and tools written in C, built but never run by the test suite.
-set(DEAP_TOOLS bench_fit bench_joint bench_lsq bench_qlv bench_sim fuzz_params fuzz_record
-    fuzz_scene)
+set(DEAP_TOOLS bench_fit bench_joint bench_lsq bench_qlv bench_read bench_sim fuzz_params
+    fuzz_record fuzz_scene)
 foreach(name ${DEAP_TOOLS})
   add_executable(${name} tools/${name}.c)
   set_target_properties(${name} PROPERTIES LINKER_LANGUAGE CXX)
@@ -215,7 +215,8 @@ install(FILES ${PROJECT_BINARY_DIR}/deapfit.pc DESTINATION ${CMAKE_INSTALL_LIBDI
 # ---------------------------------------------------------------------------------------------
 if(BUILD_TESTING AND DEAP_BUILD_TESTING)
   set(DEAP_TESTS test_cli test_cli_fit test_corpus test_fit test_lsq test_model test_params
-      test_prony_fit test_qlv test_record test_rowqr test_sim)
+      test_prony_fit test_qlv test_record test_record_number test_record_stream test_rowqr
+      test_sim)
   foreach(name ${DEAP_TESTS})
     add_executable(${name} tests/${name}.c tests/testutil.c)
     set_target_properties(${name} PROPERTIES LINKER_LANGUAGE CXX)

@@ -8,7 +8,9 @@
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <stdint.h>
 #include <string.h>
+#include <sys/mman.h>
 
 /* Length of the valid UTF-8 prefix of s[0..len). */
 static size_t utf8_valid_prefix(const unsigned char *s, size_t len) {
@@ -135,30 +137,92 @@ static unsigned char detect_delim(const char *line, size_t len) {
   return ',';
 }
 
+/* Prefault the pages of a freshly grown row array in one call (Linux >= 5.14): the rows are
+ * written once, in order, and one page fault per 4 KiB otherwise costs about as much as parsing
+ * the numbers in them (measured on a VM: 30 % of a 1e6-row read). A hint; errors ignored. */
+static void prefault(void *p, size_t from, size_t to) {
+#if defined(__linux__) && defined(MADV_POPULATE_WRITE)
+  const uintptr_t page = 4096;
+  if (to - from < ((size_t)1 << 20)) return;
+  uintptr_t start = ((uintptr_t)p + from + page - 1) & ~(page - 1);
+  uintptr_t end = ((uintptr_t)p + to) & ~(page - 1);
+  if (end > start) (void)madvise((void *)start, end - start, MADV_POPULATE_WRITE);
+#else
+  (void)p, (void)from, (void)to;
+#endif
+}
+
+/* Grow the row arrays to nc rows. */
 static int reserve_rows(deap__reader *r, size_t nc) {
   if (nc <= r->cap) return 0;
   if (nc > ((size_t)-1) / sizeof(double))
     return DEAP_FAIL(r->err, DEAP_ENOMEM, "out of memory for %zu rows", nc);
-  double *a = realloc(r->time, nc * sizeof *a);
-  if (!a) return DEAP_FAIL(r->err, DEAP_ENOMEM, "out of memory for %zu rows", nc);
-  r->time = a;
-  a = realloc(r->stretch, nc * sizeof *a);
-  if (!a) return DEAP_FAIL(r->err, DEAP_ENOMEM, "out of memory for %zu rows", nc);
-  r->stretch = a;
-  a = realloc(r->stress, nc * sizeof *a);
-  if (!a) return DEAP_FAIL(r->err, DEAP_ENOMEM, "out of memory for %zu rows", nc);
-  r->stress = a;
+  double **arrays[3] = {&r->time, &r->stretch, &r->stress};
+  for (int k = 0; k < 3; ++k) {
+    double *a = realloc(*arrays[k], nc * sizeof *a);
+    if (!a) return DEAP_FAIL(r->err, DEAP_ENOMEM, "out of memory for %zu rows", nc);
+    *arrays[k] = a;
+    prefault(a, r->cap * sizeof *a, nc * sizeof *a);
+  }
   long *l = realloc(r->line, nc * sizeof *l);
   if (!l) return DEAP_FAIL(r->err, DEAP_ENOMEM, "out of memory for %zu rows", nc);
   r->line = l;
+  prefault(l, r->cap * sizeof *l, nc * sizeof *l);
   r->cap = nc;
   return 0;
 }
 
-/* Lone '\r' line ends can make more rows than '\n's: grow then. */
+void deap__reader_ctx(const deap__reader *r, deap__check_ctx *c) {
+  *c = (deap__check_ctx){.path = r->path,
+                         .unit_word = "line",
+                         .header_line = r->units_line > 0 ? r->units_line : r->header_line,
+                         .col_time = r->col_time + 1,
+                         .col_def = r->col_def + 1,
+                         .col_load = r->col_load + 1,
+                         .name_time = deap__col_label(r, r->col_time),
+                         .name_def = deap__col_label(r, r->col_def),
+                         .name_load = deap__col_label(r, r->col_load)};
+}
+
+/* The per-row checks of deap__check_record on a row as it arrives (then in cache). */
+static int check_row(deap__reader *r, const double v[3], long lineno) {
+  deap__check_ctx c;
+  deap__reader_ctx(r, &c);
+  int rc = deap__check_row(&c, v, r->col_time >= 0, r->col_def >= 0, r->prev_time, lineno,
+                           r->prev_line, r->opt->allow_compression, r->opt->kind, r->err);
+  r->prev_time = v[0];
+  r->prev_line = lineno;
+  return rc;
+}
+
+/* deap_record_stream: hand a checked row to the caller. */
+static int stream_row(deap__reader *r, const double v[3], long lineno) {
+  deap_row row = {.index = r->n, .line = lineno, .time = v[0], .stretch = v[1], .stress = v[2]};
+  if (r->row_fn(&row, r->row_user))
+    return deap_fail(r->err, DEAP_ECANCELED, r->path, lineno, 0, NULL,
+                     "reading stopped by the row callback");
+  r->n++;
+  return 0;
+}
+
+/* Append a row (SI units), growing the arrays by doubling, or hand it to the row callback;
+ * refuses rows beyond opt->max_rows. */
 static int push_row(deap__reader *r, double t, double s, double p, long lineno) {
+  size_t max = r->opt->max_rows;
+  if (max > 0 && r->n >= max)
+    return deap_fail(r->err, DEAP_EDATA, r->path, lineno, 0, NULL,
+                     "more than %zu data rows (the reader's cap, option max_rows); raise "
+                     "max_rows (0 = no cap) or split the file",
+                     max);
+  if (s > r->peak_def) r->peak_def = s, r->peak_line = lineno, r->peak_index = r->n;
+  const double v[3] = {t, s, p};
+  int rc = check_row(r, v, lineno);
+  if (rc) return rc;
+  if (r->row_fn) return stream_row(r, v, lineno);
   if (r->n == r->cap) {
-    int rc = reserve_rows(r, r->cap ? 2 * r->cap : 1024);
+    size_t nc = r->cap ? 2 * r->cap : 1024;
+    if (max > 0 && nc > max) nc = max;
+    rc = reserve_rows(r, nc);
     if (rc) return rc;
   }
   r->time[r->n] = t;
@@ -168,7 +232,6 @@ static int push_row(deap__reader *r, double t, double s, double p, long lineno) 
   r->n++;
   return 0;
 }
-
 
 static int number_error(deap__reader *r, int status, long lineno, long c, const char *f) {
   const deap__column *col = &r->cols[c];
@@ -206,6 +269,23 @@ static double to_si(double v, const deap_unit *u) {
   return v;
 }
 
+/* Convert a row's values v (time, deformation, load in the columns' units) to SI and keep it. */
+static int store_row(deap__reader *r, double v[3], long lineno) {
+  const long cols[3] = {r->col_time, r->col_def, r->col_load};
+  for (int k = 0; k < 3; ++k)
+    if (cols[k] >= 0) v[k] = to_si(v[k], r->cols[cols[k]].unit);
+  if (r->col_def >= 0) {
+    deap_role role = r->cols[r->col_def].role;
+    if (role == DEAP_ROLE_STRAIN) v[1] = 1.0 + v[1];
+    else if (role == DEAP_ROLE_DISPLACEMENT) v[1] = 1.0 + v[1] / r->opt->gauge_length_m;
+  }
+  deap_role load = r->cols[r->col_load].role;
+  if (load == DEAP_ROLE_FORCE) v[2] /= r->opt->area_m2;
+  else if (load == DEAP_ROLE_TRUE_STRESS && v[1] > 0) /* stretch <= 0 is refused later */
+    v[2] /= v[1]; /* current area A = A0 / stretch (incompressible) */
+  return push_row(r, v[0], v[1], v[2], lineno);
+}
+
 static int data_row(deap__reader *r, long lineno) {
   int all_empty = 1;
   for (size_t i = 0; i < r->row.n && all_empty; ++i) {
@@ -221,7 +301,7 @@ static int data_row(deap__reader *r, long lineno) {
     return deap_fail(r->err, DEAP_EPARSE, r->path, lineno,
                      (long)(r->row.n < r->ncols ? r->row.n : r->ncols) + 1, NULL,
                      "ragged row: %zu fields, expected %zu as on line %ld", r->row.n, r->ncols,
-                     r->header_line > 0 ? r->header_line : r->line[0]);
+                     r->header_line > 0 ? r->header_line : r->first_line);
   double v[3] = {NAN, NAN, NAN};
   const long cols[3] = {r->col_time, r->col_def, r->col_load};
   for (int k = 0; k < 3; ++k) {
@@ -230,17 +310,39 @@ static int data_row(deap__reader *r, long lineno) {
     const char *f = deap__rb_get(&r->row, (size_t)c);
     int st = deap__parse_number(f, r->row.flen[c], r->decimal_comma, r->c_locale, &v[k]);
     if (st != DEAP_NUM_OK) return number_error(r, st, lineno, c, f);
-    v[k] = to_si(v[k], r->cols[c].unit);
   }
-  if (r->col_def >= 0) {
-    deap_role role = r->cols[r->col_def].role;
-    if (role == DEAP_ROLE_STRAIN) v[1] = 1.0 + v[1];
-    else if (role == DEAP_ROLE_DISPLACEMENT) v[1] = 1.0 + v[1] / r->opt->gauge_length_m;
-  }
-  if (r->cols[r->col_load].role == DEAP_ROLE_FORCE) v[2] /= r->opt->area_m2;
-  return push_row(r, v[0], v[1], v[2], lineno);
+  return store_row(r, v, lineno);
 }
 
+/* A data line without quotes or bytes >= 0x80, split on the delimiter in place (no copy, no
+ * libcsv, which would give the same fields: it only trims spaces, and so does the number
+ * parser). Returns 1 when it kept the row (*rc = push status), 0 when the line needs the full
+ * path: a field is not a number, the row is ragged or empty; data_row then gives the message. */
+static int fast_data_row(deap__reader *r, const char *s, size_t len, long lineno, int *rc) {
+  const char *field[3] = {NULL, NULL, NULL};
+  size_t flen[3] = {0, 0, 0};
+  const long cols[3] = {r->col_time, r->col_def, r->col_load};
+  const char *end = s + len, *p = s;
+  size_t col = 0;
+  for (;; ++col) {
+    const char *q = memchr(p, r->delim, (size_t)(end - p));
+    const char *fe = q ? q : end;
+    for (int k = 0; k < 3; ++k)
+      if (cols[k] == (long)col) field[k] = p, flen[k] = (size_t)(fe - p);
+    if (!q) break;
+    p = q + 1;
+  }
+  if (col + 1 != r->ncols) return 0;
+  double v[3] = {NAN, NAN, NAN};
+  for (int k = 0; k < 3; ++k) {
+    if (!field[k]) continue;
+    if (deap__parse_number(field[k], flen[k], r->decimal_comma, r->c_locale, &v[k]) !=
+        DEAP_NUM_OK)
+      return 0;
+  }
+  *rc = store_row(r, v, lineno);
+  return 1;
+}
 
 /* A control byte on a line: the file is binary, not CSV text. */
 static int control_byte_error(deap__reader *r, long lineno, unsigned char ch, size_t at) {
@@ -253,19 +355,23 @@ static int control_byte_error(deap__reader *r, long lineno, unsigned char ch, si
 }
 
 /* Length of the line starting at s (up to '\r', '\n' or avail bytes) into *len; refuses
- * control bytes other than tab; *high = 1 if any byte is >= 0x80. */
+ * control bytes other than tab; *flags has LINE_HIGH if a byte is >= 0x80, LINE_QUOTE if a
+ * '"' occurs. */
+enum { LINE_HIGH = 1, LINE_QUOTE = 2 };
 static int scan_line(deap__reader *r, const unsigned char *s, size_t avail, long lineno,
-                     size_t *len, int *high) {
+                     size_t *len, int *flags) {
   size_t L = 0;
-  int hi = 0;
+  int f = 0;
   for (; L < avail; ++L) {
     unsigned char ch = s[L];
+    if (ch >= 0x20 && ch < 0x7F && ch != '"') continue;
     if (ch == '\n' || ch == '\r') break;
     if ((ch < 0x20 && ch != '\t') || ch == 0x7F) return control_byte_error(r, lineno, ch, L + 1);
-    hi |= ch >= 0x80;
+    if (ch == '"') f |= LINE_QUOTE;
+    else if (ch >= 0x80) f |= LINE_HIGH;
   }
   *len = L;
-  *high = hi;
+  *flags = f;
   return 0;
 }
 
@@ -333,7 +439,7 @@ static int content_line(deap__reader *r, long lineno) {
 }
 
 /* One physical line s[0..L) (terminator excluded), number lineno. */
-static int one_line(deap__reader *r, const unsigned char *s, size_t L, int high, long lineno) {
+static int one_line(deap__reader *r, const unsigned char *s, size_t L, int flags, long lineno) {
   size_t lead = 0;
   while (lead < L && (s[lead] == ' ' || s[lead] == '\t')) ++lead;
   if (lead == L) return 0; /* blank line */
@@ -341,16 +447,19 @@ static int one_line(deap__reader *r, const unsigned char *s, size_t L, int high,
     r->comment_lines++;
     return 0;
   }
+  int rc = 0;
+  if (r->state == DEAP_LINE_DATA && flags == 0 && fast_data_row(r, (const char *)s, L, lineno, &rc))
+    return rc;
   const char *text = (const char *)s;
   size_t tlen = L;
   char *converted = NULL;
   int unreadable = 0;
-  if (high) {
-    int rc = decode_line(r, s, L, lineno, &text, &tlen, &converted, &unreadable);
+  if (flags & LINE_HIGH) {
+    rc = decode_line(r, s, L, lineno, &text, &tlen, &converted, &unreadable);
     if (rc) return rc;
   }
   if (r->state == DEAP_LINE_HEADER) set_delimiter(r, text, tlen);
-  int rc = split_line(r, text, tlen, lineno);
+  rc = split_line(r, text, tlen, lineno);
   free(converted);
   if (rc) return rc;
   if (unreadable) /* keep the field count, drop the names */
@@ -358,12 +467,9 @@ static int one_line(deap__reader *r, const unsigned char *s, size_t L, int high,
   return content_line(r, lineno);
 }
 
-/* Refuse an empty or UTF-16 file; skip a UTF-8 byte order mark (*pos = bytes to skip). */
+/* Refuse a UTF-16 file; skip a UTF-8 byte order mark (*pos = bytes to skip). */
 static int file_start(deap__reader *r, const unsigned char *buf, size_t len, size_t *pos) {
   *pos = 0;
-  if (len == 0)
-    return deap_fail(r->err, DEAP_EPARSE, r->path, 0, 0, NULL,
-                     "empty file; expected a header row and data rows");
   if (len >= 2 && ((buf[0] == 0xFF && buf[1] == 0xFE) || (buf[0] == 0xFE && buf[1] == 0xFF)))
     return deap_fail(r->err, DEAP_EPARSE, r->path, 1, 0, NULL,
                      "UTF-16 text; save the file as UTF-8 (or ASCII) CSV");
@@ -374,8 +480,58 @@ static int file_start(deap__reader *r, const unsigned char *buf, size_t len, siz
   return 0;
 }
 
-/* After the last line: a file without content or data is refused; notes on what was skipped. */
-static int file_end(deap__reader *r) {
+int deap__feed(deap__reader *r, const unsigned char *buf, size_t len, int final, size_t *used) {
+  size_t pos = 0;
+  *used = 0;
+  if (r->bytes_seen == 0 && len > 0) {
+    if (len < 3 && !final) return 0; /* wait for enough bytes to see a byte order mark */
+    int rc = file_start(r, buf, len, &pos);
+    if (rc) return rc;
+  }
+  while (pos < len) {
+    const unsigned char *s = buf + pos;
+    size_t L = 0;
+    int flags = 0;
+    int rc = scan_line(r, s, len - pos, r->lineno + 1, &L, &flags);
+    if (rc) return rc;
+    size_t next = pos + L;
+    if (!final && (next == len || (buf[next] == '\r' && next + 1 == len))) break; /* partial */
+    if (next < len && buf[next] == '\r') ++next;
+    if (next < len && buf[next] == '\n') ++next;
+    ++r->lineno;
+    rc = one_line(r, s, L, flags, r->lineno);
+    if (rc) return rc;
+    pos = next;
+  }
+  if (!final && len - pos > DEAP_MAX_LINE_BYTES)
+    return deap_fail(r->err, DEAP_EPARSE, r->path, r->lineno + 1, 0, NULL,
+                     "line longer than %d bytes; expected CSV text with line breaks",
+                     DEAP_MAX_LINE_BYTES);
+  r->bytes_seen += pos;
+  *used = pos;
+  return 0;
+}
+
+/* A strain column read as a fraction (no unit, '-', '1', 'mm/mm') whose values only make sense
+ * as percent: refused, naming the unit to add. */
+static int check_strain_fraction(deap__reader *r) {
+  if (r->col_def < 0 || r->n == 0) return 0;
+  const deap__column *c = &r->cols[r->col_def];
+  if (c->role != DEAP_ROLE_STRAIN || c->unit->div != 1) return 0;
+  double strain = r->peak_def - 1.0;
+  if (!(strain > DEAP_STRAIN_FRACTION_MAX)) return 0;
+  return deap_fail(r->err, DEAP_EUNITS, r->path, r->peak_line, r->col_def + 1,
+                   deap__col_label(r, r->col_def),
+                   "strain %.6g read as a fraction (no unit) is a stretch of %.6g, beyond any "
+                   "elastomer test: values like these are percent; write 'strain [%%]' (or give "
+                   "fractions)",
+                   strain, r->peak_def);
+}
+
+int deap__finish(deap__reader *r) {
+  if (r->bytes_seen == 0)
+    return deap_fail(r->err, DEAP_EPARSE, r->path, 0, 0, NULL,
+                     "empty file; expected a header row and data rows");
   if (r->state == DEAP_LINE_HEADER)
     return deap_fail(r->err, DEAP_EPARSE, r->path, 0, 0, NULL,
                      "no content: only blank or comment lines; expected a header row and data "
@@ -384,6 +540,8 @@ static int file_end(deap__reader *r) {
     int rc = deap__finalize_columns(r);
     if (rc) return rc;
   }
+  int rc = check_strain_fraction(r);
+  if (rc) return rc;
   if (r->comment_lines)
     deap__note_add(r->notes, sizeof r->notes, "%zu comment line%s skipped", r->comment_lines,
                    r->comment_lines == 1 ? "" : "s");
@@ -391,33 +549,4 @@ static int file_end(deap__reader *r) {
     deap__note_add(r->notes, sizeof r->notes, "%zu row%s of empty fields skipped",
                    r->empty_rows, r->empty_rows == 1 ? "" : "s");
   return 0;
-}
-
-int deap__parse_lines(deap__reader *r, const unsigned char *buf, size_t len) {
-  size_t pos;
-  int rc = file_start(r, buf, len, &pos);
-  if (rc) return rc;
-  /* Size the arrays once from the number of line breaks (an upper bound on the rows). */
-  size_t breaks = 1;
-  for (const unsigned char *q = buf + pos; (q = memchr(q, '\n', len - (size_t)(q - buf)));
-       ++q)
-    ++breaks;
-  rc = reserve_rows(r, breaks);
-  if (rc) return rc;
-  r->state = DEAP_LINE_HEADER;
-  long lineno = 0;
-  while (pos < len) {
-    ++lineno;
-    const unsigned char *s = buf + pos;
-    size_t L = 0;
-    int high = 0;
-    rc = scan_line(r, s, len - pos, lineno, &L, &high);
-    if (rc) return rc;
-    pos += L;
-    if (pos < len && buf[pos] == '\r') ++pos;
-    if (pos < len && buf[pos] == '\n') ++pos;
-    rc = one_line(r, s, L, high, lineno);
-    if (rc) return rc;
-  }
-  return file_end(r);
 }

@@ -21,7 +21,8 @@ typedef enum deap_role {
   DEAP_ROLE_STRAIN,
   DEAP_ROLE_DISPLACEMENT,
   DEAP_ROLE_STRESS,
-  DEAP_ROLE_FORCE
+  DEAP_ROLE_FORCE,
+  DEAP_ROLE_TRUE_STRESS /* true (Cauchy) stress: nominal = true / stretch (incompressible) */
 } deap_role;
 
 /* Physical dimension of a unit. */
@@ -40,6 +41,7 @@ typedef struct deap_unit {
   deap_dim dim;
   double mul;
   double div;
+  int case_strict; /* first letter is a case-sensitive SI prefix (m milli / M mega) */
 } deap_unit;
 
 /* Role of a column from its header name (unit suffix already removed), English
@@ -60,9 +62,14 @@ deap_dim deap__role_dim(deap_role role);
  * Pa -> stress, s -> time, % -> strain); DEAP_ROLE_NONE for dimensionless '-' or '1'. */
 deap_role deap__role_from_unit(const deap_unit *unit);
 
-/* Unit by exact (case-sensitive: mPa is not MPa) name, surrounding spaces ignored; NULL if
- * unknown. The empty string is the dimensionless fraction. */
+/* Unit by name, surrounding spaces ignored; NULL if unknown. The empty string is the
+ * dimensionless fraction. The exact name first; else an ASCII case-insensitive match ("KPa",
+ * "PA", "Psi", "MPA"), except that the case of a milli/mega prefix is never guessed: "mpa" or
+ * "mPa" is not MPa, "MS" is not ms, "MN" is not mN (deap__unit_ambiguous says so). */
 const deap_unit *deap__unit_find(const char *text);
+
+/* 1 if text is unknown only because its m/M prefix has the other case (see above). */
+int deap__unit_ambiguous(const char *text);
 
 /* Comma-separated list of the units accepted for a role, for messages. */
 const char *deap__role_units_hint(deap_role role);
@@ -80,6 +87,14 @@ int deap__record_parse_buffer(const char *label, const unsigned char *buf, size_
  * record.c (entry points, records), record_csv.c (the line-by-line CSV pass),
  * record_columns.c (header, units row, override: roles and units of the columns),
  * record_number.c (decimal numbers), record_check.c (checks on the values read). */
+
+/* Largest strain read as a fraction (stretch 11): above it the values are taken for percent
+ * written without the unit and refused (a fraction of 3 is a stretch of 4, plausible; 300 is
+ * not). */
+#define DEAP_STRAIN_FRACTION_MAX 10.0
+
+/* Longest physical line the reader takes (a 256-column header is far shorter). */
+#define DEAP_MAX_LINE_BYTES (1 << 20)
 
 /* Outcome of deap__parse_number. */
 enum { DEAP_NUM_OK = 0, DEAP_NUM_EMPTY, DEAP_NUM_TEXT, DEAP_NUM_NONFINITE, DEAP_NUM_RANGE };
@@ -143,6 +158,16 @@ typedef struct deap__reader {
   long first_line; /* first content line: where override errors point */
   int have_header;
   deap__line_state state;
+  long lineno;       /* physical lines seen */
+  size_t bytes_seen; /* bytes consumed by deap__feed */
+  struct evp_md_ctx_st *sha; /* SHA-256 of the bytes read (OpenSSL EVP_MD_CTX) */
+  double peak_def;           /* largest stretch so far (-inf before the first row) */
+  long peak_line;            /* its line */
+  size_t peak_index;         /* its row */
+  deap_row_fn row_fn;        /* deap_record_stream: rows go here instead of the arrays */
+  void *row_user;
+  double prev_time;          /* streaming: the previous row's time and line */
+  long prev_line;
   size_t n, cap;
   double *time, *stretch, *stress;
   long *line;
@@ -160,8 +185,13 @@ int deap__is_units_row(const deap__reader *r);
 void deap__units_row(deap__reader *r, long lineno);
 int deap__finalize_columns(deap__reader *r);
 
-/* record_csv.c: split buf into lines and fill r's rows (r initialised by the caller). */
-int deap__parse_lines(deap__reader *r, const unsigned char *buf, size_t len);
+/* record_csv.c: the complete lines of buf[0..len) into r's rows; *used = bytes consumed (an
+ * incomplete last line is left for the next call unless final). Refuses a line longer than
+ * DEAP_MAX_LINE_BYTES. Returns 0 or a status. */
+int deap__feed(deap__reader *r, const unsigned char *buf, size_t len, int final, size_t *used);
+
+/* record_csv.c: after the last deap__feed: refuses a file without content, adds notes. */
+int deap__finish(deap__reader *r);
 
 /* record_check.c: where a record's values came from, for messages. */
 typedef struct deap__check_ctx {
@@ -170,12 +200,28 @@ typedef struct deap__check_ctx {
   long header_line;
   long col_time, col_def, col_load; /* 1-based, 0 = n/a */
   const char *name_time, *name_def, *name_load;
+  int rows_checked; /* deap__check_row already ran on every row (the file reader does it as
+                       the rows arrive, while they are in cache) */
 } deap__check_ctx;
 
-/* Check a record's values (finite, time increasing, stretch positive, relaxation shape) and
- * set its peak_stretch and peak_index. Returns 0 or DEAP_EDATA. */
+/* Check a record's values row by row with deap__check_row (finite, time increasing, stretch
+ * positive; skipped if c->rows_checked), then the row count and the relaxation shape; set its
+ * peak_stretch and peak_index. The first failing row is reported. Returns 0 or DEAP_EDATA. */
 int deap__check_record(deap_record *rec, const deap__check_ctx *c, int allow_compression,
                        int allow_nonrelaxing, deap_error *err);
+
+/* The check context of a file read by r (after its columns are known). */
+void deap__reader_ctx(const deap__reader *r, deap__check_ctx *c);
+
+/* At least DEAP_MIN_ROWS rows (n rows, the last on last_line). Returns 0 or DEAP_EDATA. */
+int deap__check_count(const deap__check_ctx *c, size_t n, long last_line, deap_error *err);
+
+/* The checks of deap__check_record on one row v (time, stretch, stress) as it arrives:
+ * finite, time above t_prev of the row on prev_line (0 = first row), stretch positive and no
+ * compression unless allowed. Same messages. Returns 0 or DEAP_EDATA. */
+int deap__check_row(const deap__check_ctx *c, const double v[3], int has_time, int has_stretch,
+                    double t_prev, long line, long prev_line, int allow_compression,
+                    deap_test_kind kind, deap_error *err);
 
 /* Kind and mode are valid values. Returns 0 or DEAP_EINVAL. */
 int deap__check_options(const char *path, deap_test_kind kind, deap_mode mode, deap_error *err);

@@ -174,7 +174,7 @@ static int run_dir(const char *sub, int expect_ok) {
 
 /* The corpus's size: a case removed (or added without updating these) fails the test, so a
  * reader check cannot lose its case silently. */
-enum { BAD_CASES = 49, GOOD_CASES = 5 };
+enum { BAD_CASES = 56, GOOD_CASES = 10 };
 
 static void test_bad_corpus(void **state) {
   (void)state;

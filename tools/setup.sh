@@ -8,7 +8,7 @@ pkgs=(build-essential cmake pkg-config
 # by the build or the tests).
 for arg in "$@"; do
   case "$arg" in
-    --bench) pkgs+=(python3-scipy python3-numpy) ;;
+    --bench) pkgs+=(python3-scipy python3-numpy python3-pandas) ;;
     --format) pkgs+=(clang-format) ;;
   esac
 done

@@ -29,9 +29,16 @@ typedef struct deap_read_options {
   int allow_compression;     /* nonzero: accept stretch < 1 - 1e-3 (checked in tensile and
                                 relaxation tests alike) */
   int allow_nonrelaxing;     /* nonzero: fit relaxation data whose stress does not decrease */
+  size_t max_rows;           /* refuse a file with more data rows than this (DEAP_EDATA, as
+                                soon as the row after the cap is read); 0 = no cap */
 } deap_read_options;
 
-/* Defaults: tensile, uniaxial, no geometry, no override, strict checks. */
+/* Default max_rows: 5e7 rows, 1.6 GB of arrays (32 bytes per row kept), about 2.8 GB of
+ * CSV at the 56 bytes per row of `deapfit synth`. */
+#define DEAP_READ_MAX_ROWS ((size_t)50000000)
+
+/* Defaults: tensile, uniaxial, no geometry, no override, strict checks, max_rows
+ * DEAP_READ_MAX_ROWS. */
 DEAP_API deap_read_options deap_read_default_options(void);
 
 /* One test in SI units. Arrays have n entries; an absent column is NULL. */
@@ -56,9 +63,44 @@ typedef struct deap_record {
  * On failure returns a status, *out is NULL and err names file, line, column and what was
  * expected. Handles UTF-8 (with or without BOM) and GBK header text, CRLF, quoted numbers,
  * ',' ';' or tab delimiters, decimal commas with ';' delimiters, blank and '#' comment lines,
- * a units row below the header. */
+ * a units row below the header. Streams the file: memory is a 2 MiB buffer plus the rows
+ * kept; a line longer than 1 MiB or more rows than opt->max_rows is refused when reached. */
 DEAP_API int deap_record_read(const char *path, const deap_read_options *opt, deap_record **out,
                               deap_error *err);
+
+/* One data row as deap_record_stream delivers it, in SI units. */
+typedef struct deap_row {
+  size_t index;   /* 0-based data row */
+  long line;      /* physical line number (1-based) */
+  double time;    /* s, or NAN without a time column */
+  double stretch; /* - */
+  double stress;  /* nominal stress, Pa */
+} deap_row;
+
+/* Called once per data row, in file order, after the row passed the per-row checks. Return 0
+ * to go on; nonzero stops the read (deap_record_stream returns DEAP_ECANCELED). */
+typedef int (*deap_row_fn)(const deap_row *row, void *user);
+
+/* What deap_record_stream learnt of the whole file: a deap_record without the arrays. */
+typedef struct deap_stream_summary {
+  char sha256[65];     /* hex digest of the file's bytes */
+  size_t n;            /* data rows delivered */
+  double peak_stretch; /* max of stretch */
+  size_t peak_index;   /* row of peak stretch (end of the loading branch) */
+  long peak_line;      /* its line */
+  int has_time;        /* the file has a time column */
+  char notes[512];     /* as deap_record.notes */
+} deap_stream_summary;
+
+/* Read a tensile test file row by row without keeping the rows: memory is the 2 MiB read buffer
+ * whatever the row count. Each row gets the checks of deap_record_read that need only the rows
+ * before it (finite values, time strictly increasing, stretch > 0, compression) before it is
+ * delivered; the checks that need the whole file (the row count, strain written as percent
+ * without its unit) run at the end. So on any nonzero return the caller discards what the rows
+ * built. Relaxation tests need the whole record for their hold checks: kind must be tensile
+ * (DEAP_EINVAL otherwise). summary may be NULL. */
+DEAP_API int deap_record_stream(const char *path, const deap_read_options *opt, deap_row_fn fn,
+                                void *user, deap_stream_summary *summary, deap_error *err);
 
 /* Build a record from arrays already in SI units (copies them; time or stretch may be NULL).
  * path is a label for messages. Applies the same checks as deap_record_read. */
