@@ -1,12 +1,16 @@
 /* The JSON parameter file, schema deapfit.params/1 (jansson). */
+#define _POSIX_C_SOURCE 200809L
 #include "deapfit/params.h"
 #include "deapfit/io.h"
 #include "internal.h"
+#include "record_internal.h"
 
+#include <errno.h>
 #include <jansson.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 
 void deap_params_init(deap_params *p) {
   memset(p, 0, sizeof *p);
@@ -216,141 +220,277 @@ int deap_params_write(const char *path, const deap_params *p, int overwrite, dea
 
 /* ---- reading ---- */
 
-static int get_number(json_t *o, const char *key, double *out, int required, const char *label,
-                      const char *where, deap_error *err) {
+/* Caps checked before jansson builds a tree: a deapfit parameter file is well under 1 MiB and a few
+ * thousand JSON values (a 40-parameter covariance is 3200 numbers), so anything far beyond is not
+ * one and is refused before it costs memory (jansson spends ~40 bytes per value). */
+#define PARAMS_MAX_BYTES ((size_t)16 << 20)
+#define PARAMS_MAX_VALUES ((size_t)1 << 17)
+
+/* Where a JSON value sits in the file, for messages ("yeoh.C10"). */
+typedef struct where_ctx {
+  const char *label;
+  deap_error *err;
+} where_ctx;
+
+static int get_number(json_t *o, const char *key, double *out, int required, const where_ctx *w,
+                      const char *where) {
   json_t *v = json_object_get(o, key);
   if (!v || json_is_null(v)) {
     if (!required) return DEAP_OK;
-    return deap_fail(err, DEAP_EPARSE, label, 0, 0, NULL, "missing number at \"%s.%s\"", where, key);
+    return deap_fail(w->err, DEAP_EPARSE, w->label, 0, 0, NULL, "missing number at \"%s.%s\"", where, key);
   }
   if (!json_is_number(v))
-    return deap_fail(err, DEAP_EPARSE, label, 0, 0, NULL, "\"%s.%s\" must be a number", where, key);
+    return deap_fail(w->err, DEAP_EPARSE, w->label, 0, 0, NULL, "\"%s.%s\" must be a number", where, key);
   *out = json_number_value(v);
   return DEAP_OK;
 }
 
-static int get_value(json_t *parent, const char *key, double *value, double *std_error,
-                     const char *label, const char *where, deap_error *err) {
+/* The role whose unit list names the units a dimension accepts, for messages. */
+static deap_role dim_role(deap_dim dim) {
+  return dim == DEAP_DIM_PRESSURE ? DEAP_ROLE_STRESS : dim == DEAP_DIM_TIME ? DEAP_ROLE_TIME : DEAP_ROLE_STRAIN;
+}
+
+static const char *dim_name(deap_dim dim) {
+  return dim == DEAP_DIM_PRESSURE ? "a stress" : dim == DEAP_DIM_TIME ? "a time" : "dimensionless";
+}
+
+/* The optional "unit" of a value object, looked up in the readers' one unit table; a missing unit
+ * is the SI unit the file format states ("units" block). Unknown units and units of another
+ * dimension are refused, never ignored. */
+static int get_unit(json_t *o, deap_dim dim, const deap_unit **unit, const where_ctx *w,
+                    const char *path) {
+  *unit = NULL;
+  json_t *u = json_object_get(o, "unit");
+  if (!u || json_is_null(u)) return DEAP_OK;
+  if (!json_is_string(u))
+    return deap_fail(w->err, DEAP_EUNITS, w->label, 0, 0, NULL, "\"%s.unit\" must be a string", path);
+  const char *text = json_string_value(u);
+  const deap_unit *found = deap_unit_find(text);
+  if (!found || found->dim != dim)
+    return deap_fail(w->err, DEAP_EUNITS, w->label, 0, 0, NULL,
+                     "\"%s.unit\" is \"%.64s\", %s; expected %s unit (%s)", path, text,
+                     found ? "a unit of another quantity" : "an unknown unit", dim_name(dim),
+                     deap_role_units_hint(dim_role(dim)));
+  *unit = found;
+  return DEAP_OK;
+}
+
+/* {"value": v, "stderr": s, "unit": u} at parent.key; value and stderr converted to SI. */
+static int get_value(json_t *parent, const char *key, deap_dim dim, double *value, double *std_error,
+                     const where_ctx *w, const char *where) {
   json_t *o = json_object_get(parent, key);
   char path[128];
   snprintf(path, sizeof path, "%s.%s", where, key);
   if (!json_is_object(o))
-    return deap_fail(err, DEAP_EPARSE, label, 0, 0, NULL, "missing object \"%s\" with \"value\"", path);
-  int rc = get_number(o, "value", value, 1, label, path, err);
-  if (rc) return rc;
-  return get_number(o, "stderr", std_error, 0, label, path, err);
+    return deap_fail(w->err, DEAP_EPARSE, w->label, 0, 0, NULL, "missing object \"%s\" with \"value\"", path);
+  const deap_unit *unit;
+  int rc = get_unit(o, dim, &unit, w, path);
+  if (!rc) rc = get_number(o, "value", value, 1, w, path);
+  if (!rc) rc = get_number(o, "stderr", std_error, 0, w, path);
+  if (!rc && unit) {
+    *value = *value * unit->mul / unit->div;
+    *std_error = *std_error * unit->mul / unit->div;
+  }
+  return rc;
 }
 
-int deap_params_parse(const char *text, const char *label, deap_params *p, deap_error *err) {
-  deap_params_init(p);
-  json_error_t je;
-  json_t *root = json_loads(text, 0, &je);
-  if (!root)
-    return deap_fail(err, DEAP_EPARSE, label, je.line, je.column, NULL, "invalid JSON: %s", je.text);
-  int rc = DEAP_OK;
+/* g_inf is not a parameter of its own (g_inf = 1 - sum g_k); a file may state it, and a value
+ * that disagrees beyond the rounding of a hand-written file means the terms are not what the
+ * writer meant. */
+#define G_INF_TOL 1e-6
+
+static int parse_prony(json_t *prony, deap_params *p, const where_ctx *w) {
+  json_t *terms = json_object_get(prony, "terms");
+  if (!json_is_array(terms) || json_array_size(terms) > DEAP_MAX_PRONY)
+    return deap_fail(w->err, DEAP_EPARSE, w->label, 0, 0, NULL,
+                     "\"prony.terms\" must be an array of at most %d terms (%s)", DEAP_MAX_PRONY,
+                     json_is_array(terms) ? "it has more" : "not an array");
+  deap_material *m = &p->material;
+  m->n_prony = (int)json_array_size(terms);
+  for (int k = 0; k < m->n_prony; k++) {
+    char where[64];
+    snprintf(where, sizeof where, "prony.terms[%d]", k);
+    json_t *t = json_array_get(terms, (size_t)k);
+    int rc = get_value(t, "g", DEAP_DIM_RATIO, &m->g[k], &p->stderr_g[k], w, where);
+    if (!rc) rc = get_value(t, "tau", DEAP_DIM_TIME, &m->tau[k], &p->stderr_tau[k], w, where);
+    if (rc) return rc;
+    if (!(m->g[k] >= 0) || !(m->tau[k] > 0))
+      return deap_fail(w->err, DEAP_EDATA, w->label, 0, 0, NULL,
+                       "%s: g must be >= 0 and tau > 0 (got g = %g, tau = %g s)", where, m->g[k], m->tau[k]);
+  }
+  const double g_inf = deap_material_g_inf(m);
+  if (g_inf < -1e-9)
+    return deap_fail(w->err, DEAP_EDATA, w->label, 0, 0, NULL, "prony: sum of g_k = %.6g exceeds 1",
+                     1 - g_inf);
+  json_t *ginf = json_object_get(prony, "g_inf");
+  if (!json_is_object(ginf)) return DEAP_OK;
+  double stated = NAN;
+  const deap_unit *unit;
+  int rc = get_unit(ginf, DEAP_DIM_RATIO, &unit, w, "prony.g_inf");
+  if (!rc) rc = get_number(ginf, "value", &stated, 0, w, "prony.g_inf");
+  if (!rc) rc = get_number(ginf, "stderr", &p->stderr_g_inf, 0, w, "prony.g_inf");
+  if (rc) return rc;
+  if (unit) {
+    stated = stated * unit->mul / unit->div;
+    p->stderr_g_inf = p->stderr_g_inf * unit->mul / unit->div;
+  }
+  if (!isnan(stated) && !(fabs(stated - g_inf) <= G_INF_TOL))
+    return deap_fail(w->err, DEAP_EDATA, w->label, 0, 0, NULL,
+                     "\"prony.g_inf.value\" is %.10g but 1 - sum of the %d g_k is %.10g (they differ "
+                     "by more than %g): g_inf follows from the terms; correct it or remove it",
+                     stated, m->n_prony, g_inf, G_INF_TOL);
+  return DEAP_OK;
+}
+
+static int parse_covariance(json_t *cov, deap_params *p, const where_ctx *w) {
+  json_t *names = json_object_get(cov, "names"), *m = json_object_get(cov, "matrix");
+  size_t n = json_is_array(names) ? json_array_size(names) : 0;
+  if (n > DEAP_MAX_FIT_PARAMS) n = 0;
+  p->n_fit_params = n;
+  for (size_t i = 0; i < n; i++) {
+    const char *s = json_string_value(json_array_get(names, i));
+    deap_strlcpy(p->names[i], s ? s : "", DEAP_NAME_LEN);
+  }
+  if (!json_is_array(m) || json_array_size(m) != n || n == 0) return DEAP_OK;
+  p->has_covariance = 1;
+  for (size_t i = 0; i < n; i++) {
+    json_t *row = json_array_get(m, i);
+    if (!json_is_array(row) || json_array_size(row) != n)
+      return deap_fail(w->err, DEAP_EPARSE, w->label, 0, 0, NULL,
+                       "\"covariance.matrix\" must be %zu x %zu", n, n);
+    for (size_t j = 0; j < n; j++) {
+      json_t *v = json_array_get(row, j);
+      p->covariance[i * DEAP_MAX_FIT_PARAMS + j] = json_is_number(v) ? json_number_value(v) : NAN;
+    }
+  }
+  return DEAP_OK;
+}
+
+static void parse_fit_summary(json_t *fit, deap_params *p, const where_ctx *w) {
+  const char *b = json_string_value(json_object_get(fit, "backend"));
+  deap_strlcpy(p->backend, b, sizeof p->backend);
+  const char *t = json_string_value(json_object_get(fit, "termination"));
+  deap_strlcpy(p->termination, t, sizeof p->termination);
+  p->iterations = (int)json_integer_value(json_object_get(fit, "iterations"));
+  p->converged = json_is_true(json_object_get(fit, "converged"));
+  /* informative numbers: a wrong type leaves NAN rather than refusing the material */
+  deap_error ignored;
+  where_ctx quiet = {w->label, &ignored};
+  get_number(fit, "cost", &p->cost, 0, &quiet, "fit");
+  get_number(fit, "rms_Pa", &p->rms_Pa, 0, &quiet, "fit");
+  get_number(fit, "r2", &p->r2, 0, &quiet, "fit");
+}
+
+static int parse_root(json_t *root, deap_params *p, const where_ctx *w) {
   json_t *schema = json_object_get(root, "schema");
-  if (!json_is_string(schema) || strcmp(json_string_value(schema), DEAP_PARAMS_SCHEMA) != 0) {
-    rc = deap_fail(err, DEAP_EPARSE, label, 0, 0, NULL, "\"schema\" must be \"%s\"", DEAP_PARAMS_SCHEMA);
-    goto done;
-  }
+  if (!json_is_string(schema) || strcmp(json_string_value(schema), DEAP_PARAMS_SCHEMA) != 0)
+    return deap_fail(w->err, DEAP_EPARSE, w->label, 0, 0, NULL, "\"schema\" must be \"%s\"", DEAP_PARAMS_SCHEMA);
   json_t *yeoh = json_object_get(root, "yeoh");
-  if (!json_is_object(yeoh)) {
-    rc = deap_fail(err, DEAP_EPARSE, label, 0, 0, NULL, "missing object \"yeoh\"");
-    goto done;
-  }
+  if (!json_is_object(yeoh))
+    return deap_fail(w->err, DEAP_EPARSE, w->label, 0, 0, NULL, "missing object \"yeoh\"");
   double *cv[DEAP_YEOH_N] = {&p->material.C10, &p->material.C20, &p->material.C30};
   static const char *cn[DEAP_YEOH_N] = {"C10", "C20", "C30"};
+  int rc;
   for (int i = 0; i < DEAP_YEOH_N; i++)
-    if ((rc = get_value(yeoh, cn[i], cv[i], &p->stderr_C[i], label, "yeoh", err))) goto done;
+    if ((rc = get_value(yeoh, cn[i], DEAP_DIM_PRESSURE, cv[i], &p->stderr_C[i], w, "yeoh"))) return rc;
   json_t *prony = json_object_get(root, "prony");
-  if (prony && !json_is_null(prony)) {
-    json_t *terms = json_object_get(prony, "terms");
-    if (!json_is_array(terms) || json_array_size(terms) > DEAP_MAX_PRONY) {
-      rc = deap_fail(err, DEAP_EPARSE, label, 0, 0, NULL,
-                     "\"prony.terms\" must be an array of at most %d terms", DEAP_MAX_PRONY);
-      goto done;
-    }
-    p->material.n_prony = (int)json_array_size(terms);
-    double gsum = 0;
-    for (int k = 0; k < p->material.n_prony; k++) {
-      char where[64];
-      snprintf(where, sizeof where, "prony.terms[%d]", k);
-      json_t *t = json_array_get(terms, (size_t)k);
-      if ((rc = get_value(t, "g", &p->material.g[k], &p->stderr_g[k], label, where, err))) goto done;
-      if ((rc = get_value(t, "tau", &p->material.tau[k], &p->stderr_tau[k], label, where, err))) goto done;
-      if (!(p->material.g[k] >= 0) || !(p->material.tau[k] > 0)) {
-        rc = deap_fail(err, DEAP_EDATA, label, 0, 0, NULL,
-                       "%s: g must be >= 0 and tau > 0 (got g = %g, tau = %g s)", where,
-                       p->material.g[k], p->material.tau[k]);
-        goto done;
-      }
-      gsum += p->material.g[k];
-    }
-    if (gsum > 1 + 1e-9) {
-      rc = deap_fail(err, DEAP_EDATA, label, 0, 0, NULL, "prony: sum of g_k = %.6g exceeds 1", gsum);
-      goto done;
-    }
-    json_t *ginf = json_object_get(prony, "g_inf");
-    if (json_is_object(ginf)) get_number(ginf, "stderr", &p->stderr_g_inf, 0, label, "prony.g_inf", err);
-  }
+  if (prony && !json_is_null(prony) && (rc = parse_prony(prony, p, w))) return rc;
   json_t *cov = json_object_get(root, "covariance");
-  if (json_is_object(cov)) {
-    json_t *names = json_object_get(cov, "names"), *m = json_object_get(cov, "matrix");
-    size_t n = json_is_array(names) ? json_array_size(names) : 0;
-    if (n > DEAP_MAX_FIT_PARAMS) n = 0;
-    p->n_fit_params = n;
-    for (size_t i = 0; i < n; i++) {
-      const char *s = json_string_value(json_array_get(names, i));
-      deap_strlcpy(p->names[i], s ? s : "", DEAP_NAME_LEN);
-    }
-    if (json_is_array(m) && json_array_size(m) == n && n > 0) {
-      p->has_covariance = 1;
-      for (size_t i = 0; i < n; i++) {
-        json_t *row = json_array_get(m, i);
-        if (!json_is_array(row) || json_array_size(row) != n) {
-          rc = deap_fail(err, DEAP_EPARSE, label, 0, 0, NULL,
-                         "\"covariance.matrix\" must be %zu x %zu", n, n);
-          goto done;
-        }
-        for (size_t j = 0; j < n; j++) {
-          json_t *v = json_array_get(row, j);
-          p->covariance[i * DEAP_MAX_FIT_PARAMS + j] = json_is_number(v) ? json_number_value(v) : NAN;
-        }
-      }
-    }
-  }
+  if (json_is_object(cov) && (rc = parse_covariance(cov, p, w))) return rc;
   json_t *fit = json_object_get(root, "fit");
-  if (json_is_object(fit)) {
-    const char *b = json_string_value(json_object_get(fit, "backend"));
-    deap_strlcpy(p->backend, b, sizeof p->backend);
-    const char *t = json_string_value(json_object_get(fit, "termination"));
-    deap_strlcpy(p->termination, t, sizeof p->termination);
-    p->iterations = (int)json_integer_value(json_object_get(fit, "iterations"));
-    p->converged = json_is_true(json_object_get(fit, "converged"));
-    get_number(fit, "cost", &p->cost, 0, label, "fit", err);
-    get_number(fit, "rms_Pa", &p->rms_Pa, 0, label, "fit", err);
-    get_number(fit, "r2", &p->r2, 0, label, "fit", err);
+  if (json_is_object(fit)) parse_fit_summary(fit, p, w);
+  if (!isfinite(p->material.C10))
+    return deap_fail(w->err, DEAP_EDATA, w->label, 0, 0, NULL, "\"yeoh.C10.value\" must be a finite number");
+  if (!(p->material.C10 > 0))
+    return deap_fail(w->err, DEAP_EDATA, w->label, 0, 0, NULL,
+                     "\"yeoh.C10.value\" is %g Pa: it must be > 0 (the small-strain shear modulus is "
+                     "2 C10)", p->material.C10);
+  return DEAP_OK;
+}
+
+/* Number of JSON values in text (an upper bound: every ',' '[' '{' outside strings starts one),
+ * counting stops past limit. A single pass with no allocation. */
+static size_t count_values(const char *text, size_t len, size_t limit) {
+  size_t n = 1;
+  int in_string = 0;
+  for (size_t i = 0; i < len && n <= limit; i++) {
+    const char c = text[i];
+    if (in_string) {
+      if (c == '\\') i++;
+      else if (c == '"') in_string = 0;
+    } else if (c == '"') {
+      in_string = 1;
+    } else if (c == ',' || c == '[' || c == '{') {
+      n++;
+    }
   }
-  if (!isfinite(p->material.C10)) {
-    rc = deap_fail(err, DEAP_EDATA, label, 0, 0, NULL, "\"yeoh.C10.value\" must be a finite number");
-  } else if (!(p->material.C10 > 0)) {
-    rc = deap_fail(err, DEAP_EDATA, label, 0, 0, NULL,
-                   "\"yeoh.C10.value\" is %g Pa: it must be > 0 (the small-strain shear modulus is "
-                   "2 C10)", p->material.C10);
+  return n;
+}
+
+/* jansson says "duplicate object key near '"C10"'": the quoted key, for the message. */
+static const char *duplicate_key_name(const char *text, char *out, size_t n) {
+  const char *q = strchr(text, '"');
+  deap_strlcpy(out, q ? q : text, n);
+  size_t len = strlen(out);
+  if (len > 0 && out[len - 1] == '\'') out[len - 1] = '\0';
+  return out;
+}
+
+static int size_refusal(const char *label, size_t len, deap_error *err) {
+  return deap_fail(err, DEAP_EDATA, label, 0, 0, NULL,
+                   "%zu bytes or more: larger than the %zu MiB a parameter file may have (a deapfit "
+                   "parameter file is well under 1 MiB); is this the right file?", len,
+                   PARAMS_MAX_BYTES >> 20);
+}
+
+static int parse_buffer(const char *text, size_t len, const char *label, deap_params *p, deap_error *err) {
+  deap_params_init(p);
+  if (len > PARAMS_MAX_BYTES) return size_refusal(label, len, err);
+  if (count_values(text, len, PARAMS_MAX_VALUES) > PARAMS_MAX_VALUES)
+    return deap_fail(err, DEAP_EDATA, label, 0, 0, NULL,
+                     "more than %zu JSON values (a parameter file has at most a few thousand, and "
+                     "at most %d Prony terms); is this the right file?", PARAMS_MAX_VALUES, DEAP_MAX_PRONY);
+  json_error_t je;
+  json_t *root = json_loadb(text, len, JSON_REJECT_DUPLICATES, &je);
+  if (!root) {
+    char key[sizeof je.text];
+    if (json_error_code(&je) == json_error_duplicate_key)
+      return deap_fail(err, DEAP_EPARSE, label, je.line, je.column, NULL,
+                       "duplicate key %s: a key may appear only once in an object (which value "
+                       "was meant?)", duplicate_key_name(je.text, key, sizeof key));
+    return deap_fail(err, DEAP_EPARSE, label, je.line, je.column, NULL, "invalid JSON: %s", je.text);
   }
-done:
+  where_ctx w = {label, err};
+  int rc = parse_root(root, p, &w);
   json_decref(root);
   return rc;
 }
 
+int deap_params_parse(const char *text, const char *label, deap_params *p, deap_error *err) {
+  if (!text) {
+    deap_params_init(p);
+    return DEAP_FAIL(err, DEAP_EINVAL, "no parameter text");
+  }
+  return parse_buffer(text, strlen(text), label, p, err);
+}
+
 int deap_params_read(const char *path, deap_params *p, deap_error *err) {
+  deap_params_init(p);
   FILE *f = fopen(path, "rb");
-  if (!f) return deap_fail(err, DEAP_EIO, path, 0, 0, NULL, "cannot open parameter file");
-  size_t cap = 1 << 16, len = 0;
+  if (!f) return deap_fail(err, DEAP_EIO, path, 0, 0, NULL, "cannot open parameter file: %s", strerror(errno));
+  struct stat st;
+  if (fstat(fileno(f), &st) == 0 && (S_ISDIR(st.st_mode) ||
+                                     (S_ISREG(st.st_mode) && (size_t)st.st_size > PARAMS_MAX_BYTES))) {
+    fclose(f);
+    if (S_ISDIR(st.st_mode)) return deap_fail(err, DEAP_EIO, path, 0, 0, NULL, "is a directory, not a parameter file");
+    return size_refusal(path, (size_t)st.st_size, err); /* refused unread */
+  }
+  /* read at most one byte past the cap, so a stream (/dev/zero, a FIFO) is refused too */
+  size_t cap = 1 << 16, len = 0, got;
   char *buf = malloc(cap);
-  size_t got;
   while (buf && (got = fread(buf + len, 1, cap - len - 1, f)) > 0) {
     len += got;
+    if (len > PARAMS_MAX_BYTES) break;
     if (len + 1 >= cap) {
       char *nb = realloc(buf, cap * 2);
       if (!nb) { free(buf); buf = NULL; break; }
@@ -358,10 +498,12 @@ int deap_params_read(const char *path, deap_params *p, deap_error *err) {
       cap *= 2;
     }
   }
+  int read_error = ferror(f);
   fclose(f);
   if (!buf) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory reading %s", path);
   buf[len] = '\0';
-  int rc = deap_params_parse(buf, path, p, err);
+  int rc = read_error ? deap_fail(err, DEAP_EIO, path, 0, 0, NULL, "read error")
+                      : parse_buffer(buf, len, path, p, err);
   free(buf);
   return rc;
 }

@@ -12,7 +12,8 @@ enum {
   CLI_EINPUT = 3,     /* unreadable or invalid input file */
   CLI_EFIT = 4,       /* fit failed or did not converge */
   CLI_EOUTPUT = 5,    /* output could not be written (or exists, without --force) */
-  CLI_ESIM = 6        /* simulation failed */
+  CLI_ESIM = 6,       /* simulation failed */
+  CLI_EBATCH = 7      /* fit --batch: at least one file failed (each file's code is in the summary) */
 };
 
 /* Print "deapfit: <formatted error>" to stderr. */
@@ -28,7 +29,22 @@ int cli_parse_count(const char *opt, const char *text, size_t min, size_t *out);
 /* Map a library status to an exit code for the step that failed. */
 int cli_exit_for(int status, int step_code);
 
+/* Remove the atomic writer's temporaries and die of the signal on SIGHUP, SIGINT, SIGQUIT,
+ * SIGTERM, SIGPIPE, SIGALRM, SIGUSR1/2, SIGXCPU, SIGVTALRM (those not ignored at start);
+ * ignore SIGXFSZ so a file-size limit is a write error. Call once at start. */
+void cli_install_signal_cleanup(void);
+/* A batch's running child process (0 = none): the signal handler passes its signal on. */
+void cli_set_child(long pid);
+/* Before any work: every -o/--output/--trajectory value in argv must be writable, given --force
+ * anywhere in argv (deap_output_check). Prints the reason and returns CLI_EOUTPUT, else CLI_OK.
+ * Skipped for --help and --batch (the batch checks its own targets). */
+int cli_check_outputs(int argc, char **argv);
+
 int cli_fit_main(int argc, char **argv, int main_job);
+/* `deapfit fit --batch DIR|LIST -o OUTDIR [fit options]` (argv[0] is "fit"). */
+int cli_batch_main(int argc, char **argv);
+/* Nonzero when argv holds --batch. */
+int cli_is_batch(int argc, char **argv);
 int cli_synth_main(int argc, char **argv);
 int cli_predict_main(int argc, char **argv);
 /* End of the main job: simulate the scene (NULL = the default scene) on the fitted parameters and

@@ -1,8 +1,11 @@
+#define _POSIX_C_SOURCE 200809L
 #include "cli.h"
 
 #include <errno.h>
 #include <math.h>
+#include <signal.h>
 #include <stdlib.h>
+#include <string.h>
 
 void cli_print_error(const deap_error *err) {
   char buf[2048];
@@ -54,4 +57,58 @@ int cli_parse_count(const char *opt, const char *text, size_t min, size_t *out) 
     return -1;
   }
   return 0;
+}
+
+/* ---- signals: no temporary file outlives the process ---- */
+
+static volatile sig_atomic_t child_pid; /* a batch's running fit, to pass the signal on */
+
+void cli_set_child(long pid) { child_pid = (sig_atomic_t)pid; }
+
+/* Async-signal-safe only: pass the signal to a running batch fit, remove the temporaries, then
+ * die of the same signal (the handler is reset on entry), so the caller sees the conventional
+ * status (128 + N in a shell: 130 for SIGINT, 143 for SIGTERM). */
+static void on_fatal_signal(int sig) {
+  if (child_pid > 0) kill((pid_t)child_pid, sig);
+  deap_atomic_cleanup_signal_safe();
+  raise(sig); /* blocked until the handler returns, then delivered with the default action */
+}
+
+void cli_install_signal_cleanup(void) {
+  static const int fatal[] = {SIGHUP, SIGINT,  SIGQUIT, SIGTERM,  SIGPIPE,
+                              SIGALRM, SIGUSR1, SIGUSR2, SIGXCPU, SIGVTALRM};
+  struct sigaction sa;
+  memset(&sa, 0, sizeof sa);
+  sa.sa_handler = on_fatal_signal;
+  sa.sa_flags = SA_RESETHAND;
+  sigfillset(&sa.sa_mask);
+  for (size_t i = 0; i < sizeof fatal / sizeof fatal[0]; i++) {
+    struct sigaction old;
+    /* a signal the caller ignores (nohup, a background job) stays ignored */
+    if (sigaction(fatal[i], NULL, &old) == 0 && old.sa_handler != SIG_IGN) sigaction(fatal[i], &sa, NULL);
+  }
+  /* past a file-size limit (ulimit -f) write() fails with EFBIG and the writer cleans up and
+   * reports "File too large", instead of the process dying with its temporary on disk */
+  signal(SIGXFSZ, SIG_IGN);
+}
+
+/* ---- outputs checked before the work ---- */
+
+int cli_check_outputs(int argc, char **argv) {
+  int force = 0;
+  for (int i = 1; i < argc; i++) {
+    if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h") || !strcmp(argv[i], "--batch")) return CLI_OK;
+    force |= !strcmp(argv[i], "--force");
+  }
+  for (int i = 1; i + 1 < argc; i++) {
+    const char *a = argv[i];
+    if (strcmp(a, "-o") && strcmp(a, "--output") && strcmp(a, "--trajectory")) continue;
+    deap_error err;
+    deap_error_clear(&err);
+    if (deap_output_check(argv[++i], force, &err)) {
+      cli_print_error(&err);
+      return CLI_EOUTPUT;
+    }
+  }
+  return CLI_OK;
 }

@@ -12,6 +12,7 @@ static void usage(FILE *out) {
           "Usage:\n"
           "  deapfit TENSILE.csv [RELAX.csv] [options]   fit, write parameters, simulate the default scene\n"
           "  deapfit fit --tensile F... [--relax F...] -o OUT.json [options]\n"
+          "  deapfit fit --batch DIR|LIST -o OUTDIR [options]   fit each CSV alone, with a summary\n"
           "  deapfit synth PARAMS.json -o OUT.csv [--protocol tensile|relaxation|cyclic] ...\n"
           "  deapfit predict PARAMS.json --tensile F... [-o OUT.csv]   model vs measured curves\n"
           "  deapfit simulate PARAMS.json [SCENE.json] [--json] [--trajectory OUT.csv]\n"
@@ -20,7 +21,12 @@ static void usage(FILE *out) {
           "\n"
           "Units: stress in Pa, time in s, relaxation times tau in s, Yeoh constants C10, C20, C30\n"
           "in Pa (instantaneous), capacitance in F, energy in J, power in W.\n"
-          "Run 'deapfit help fit' for the fit options.\n",
+          "Run 'deapfit help fit' for the fit options, 'deapfit help batch' for batches.\n"
+          "\n"
+          "Outputs: written to a temporary '.NAME.deapfit-tmp.PID' beside NAME and renamed into\n"
+          "place; an existing file is replaced only with --force; devices, FIFOs and directories\n"
+          "are never replaced ('-' = standard output). An interrupted run (SIGINT, SIGTERM, SIGHUP,\n"
+          "...) removes its temporary; only SIGKILL can leave one, under that name.\n",
           deap_version());
 }
 
@@ -39,6 +45,10 @@ static int dispatch(int argc, char **argv) {
       char *h[] = {argv[0], "--help", NULL};
       return cli_fit_main(2, h, 0);
     }
+    if (argc > 2 && !strcmp(argv[2], "batch")) {
+      char *h[] = {argv[2], "--batch", "--help", NULL};
+      return cli_batch_main(3, h);
+    }
     if (argc > 2 && !strcmp(argv[2], "synth")) {
       char *h[] = {argv[0], "--help", NULL};
       return cli_synth_main(2, h);
@@ -46,6 +56,9 @@ static int dispatch(int argc, char **argv) {
     usage(stdout);
     return CLI_OK;
   }
+  int rc = cli_check_outputs(argc, argv);
+  if (rc) return rc;
+  if (!strcmp(cmd, "fit") && cli_is_batch(argc - 1, argv + 1)) return cli_batch_main(argc - 1, argv + 1);
   if (!strcmp(cmd, "fit")) return cli_fit_main(argc - 1, argv + 1, 0);
   if (!strcmp(cmd, "synth")) return cli_synth_main(argc - 1, argv + 1);
   if (!strcmp(cmd, "predict")) return cli_predict_main(argc - 1, argv + 1);
@@ -59,6 +72,7 @@ int main(int argc, char **argv) {
     usage(stderr);
     return CLI_EUSAGE;
   }
+  cli_install_signal_cleanup();
   int rc = dispatch(argc, argv);
   /* a report or JSON that did not reach its destination (full disk, closed pipe) is a failure */
   if (fflush(stdout) != 0 || ferror(stdout)) {
