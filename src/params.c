@@ -486,11 +486,12 @@ int deap_params_read(const char *path, deap_params *p, deap_error *err) {
     return size_refusal(path, (size_t)st.st_size, err); /* refused unread */
   }
   /* read at most one byte past the cap, so a stream (/dev/zero, a FIFO) is refused too */
-  size_t cap = 1 << 16, len = 0, got;
+  size_t cap = 1 << 16, len = 0, got = 1;
   char *buf = malloc(cap);
-  while (buf && (got = fread(buf + len, 1, cap - len - 1, f)) > 0) {
+  while (buf && got > 0 && len <= PARAMS_MAX_BYTES) {
+    size_t want = cap - len - 1, left = PARAMS_MAX_BYTES + 1 - len;
+    got = fread(buf + len, 1, want < left ? want : left, f);
     len += got;
-    if (len > PARAMS_MAX_BYTES) break;
     if (len + 1 >= cap) {
       char *nb = realloc(buf, cap * 2);
       if (!nb) { free(buf); buf = NULL; break; }
