@@ -78,3 +78,8 @@ foreach(src ${DEAP_TEST_C})
   set_tests_properties(${name} PROPERTIES TIMEOUT 600 ENVIRONMENT "CMOCKA_MESSAGE_OUTPUT=stdout")
   add_dependencies(${name} deapfit_cli)
 endforeach()
+
+# The fuzz targets' entry points (tools/fuzz_*.c, renamed) for the corpus replay.
+target_sources(test_fuzz_replay PRIVATE tests/fuzz_entry_record.c tests/fuzz_entry_params.c
+                                        tests/fuzz_entry_scene.c)
+target_include_directories(test_fuzz_replay PRIVATE ${CMAKE_SOURCE_DIR}/tools)

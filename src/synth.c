@@ -142,9 +142,6 @@ int deap_record_write_csv(const char *path, const deap_record *rec, int overwrit
     if (rec->stretch) bad |= fprintf(s, "%.17g,", rec->stretch[i]) < 0;
     bad |= fprintf(s, "%.17g\n", rec->stress[i]) < 0;
   }
-  if (bad) {
-    deap_atomic_abort(f);
-    return deap_fail(err, DEAP_EIO, path, 0, 0, NULL, "write failed");
-  }
+  /* a failed write (bad) set the stream's error flag: commit reports why and leaves nothing */
   return deap_atomic_commit(f, err);
 }

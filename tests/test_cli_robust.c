@@ -213,7 +213,7 @@ static void test_file_size_limit_is_a_write_error(void **state) {
   env *e = *state;
   run r = finish(e, start(e, 1 << 20, (const char *const[]){"synth", TRUTH, "--points", "200000", "-o", "x.csv", NULL}));
   EXPECT_RC(r, 5, "synth past RLIMIT_FSIZE");
-  EXPECT_SUBSTR(r.err, "x.csv", "the message names the file");
+  EXPECT_SUBSTR(r.err, "x.csv: write failed (File too large); nothing was written", "the message");
   assert_int_equal(temps_in(e->dir, NULL, 0), 0);
   char x[1024];
   in_dir(e, "x.csv", x, sizeof x);
