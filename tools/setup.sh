@@ -4,7 +4,13 @@
 set -euo pipefail
 pkgs=(build-essential cmake pkg-config
       libceres-dev libeigen3-dev libgsl-dev libcsv-dev libjansson-dev libssl-dev libcmocka-dev)
-if [[ "${1:-}" == "--bench" ]]; then pkgs+=(python3-scipy python3-numpy); fi
+# optional: --bench (the scipy baselines), --fuzz (clang with libFuzzer, for tools/fuzz.sh)
+for opt in "$@"; do
+  case "$opt" in
+    --bench) pkgs+=(python3-scipy python3-numpy) ;;
+    --fuzz) pkgs+=(clang) ;;
+  esac
+done
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

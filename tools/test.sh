@@ -1,11 +1,13 @@
 #!/usr/bin/env bash
 # Set up, build and run the whole test suite: once as a normal optimised build, once under
-# AddressSanitizer + UndefinedBehaviorSanitizer.
+# AddressSanitizer + UndefinedBehaviorSanitizer; then fuzz each parser briefly (tools/fuzz.sh).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
-bash "$root/tools/setup.sh"
+bash "$root/tools/setup.sh" --fuzz
 BUILD_DIR=$root/build bash "$root/tools/build.sh"
 (cd "$root/build" && ctest --output-on-failure -j2)
 BUILD_DIR=$root/build-asan BUILD_TYPE=Debug bash "$root/tools/build.sh" -DDEAP_SANITIZE=ON
 (cd "$root/build-asan" && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
    DEAP_SANITIZED=1 ctest --output-on-failure -j2)
+# a short libFuzzer run of every parser (tests/corpus as seeds; test_fuzz_replay above replays it)
+FUZZ_DIR=$root/build-fuzz bash "$root/tools/fuzz.sh" "${DEAP_FUZZ_SECONDS:-20}"
