@@ -426,6 +426,10 @@ static void test_batch_list_and_refusals(void **state) {
   r = DEAPFIT(e, "fit", "--batch", "in", "-o", "out4", "--tensile", "in/a.csv");
   EXPECT_RC(r, 2, "--tensile in a batch");
   run_free(&r);
+  r = DEAPFIT(e, "help", "batch");
+  EXPECT_RC(r, 0, "help batch");
+  EXPECT_SUBSTR(r.out, "--relax-match GLOB", "help batch");
+  run_free(&r);
 }
 
 /* The batch's summary and files do not depend on the thread count (the auto Prony search of

@@ -46,8 +46,8 @@ static int dispatch(int argc, char **argv) {
       return cli_fit_main(2, h, 0);
     }
     if (argc > 2 && !strcmp(argv[2], "batch")) {
-      char *h[] = {argv[2], "--batch", "--help", NULL};
-      return cli_batch_main(3, h);
+      char *h[] = {argv[2], "--help", NULL};
+      return cli_batch_main(2, h);
     }
     if (argc > 2 && !strcmp(argv[2], "synth")) {
       char *h[] = {argv[0], "--help", NULL};
