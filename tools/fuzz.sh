@@ -38,14 +38,14 @@ for t in $targets; do
   for s in ${sources[$t]}; do srcs+=("$root/$s"); done
   # shellcheck disable=SC2086
   "$cc" "${flags[@]}" "${srcs[@]}" ${libs[$t]} -o "$dir/fuzz_$t"
-  # seeds: the whole corpus for every target, plus the JSON files a real user has
-  find "$root/tests/corpus" -type f -exec cp -t "$dir/seeds" {} +
+  # seeds: the whole corpus (libFuzzer reads it recursively) for every target, plus the JSON
+  # files a real user has
   if [[ $t == params ]]; then cp "$root"/fits/*.json "$root"/datasets/*/*.json "$dir/seeds/" 2>/dev/null || true; fi
   if [[ $t == scene ]]; then cp "$root"/datasets/scenes/*.json "$dir/seeds/"; fi
   echo "fuzz.sh: $t for ${secs} s (corpus $dir/corpus)" >&2
   set +e
   (cd "$dir" && nice "./fuzz_$t" -max_total_time="$secs" -timeout=10 -rss_limit_mb=2048 \
-     -print_final_stats=1 -artifact_prefix="$dir/" corpus seeds) >"$dir/log" 2>&1
+     -print_final_stats=1 -artifact_prefix="$dir/" corpus seeds "$root/tests/corpus") >"$dir/log" 2>&1
   rc=$?
   set -e
   found=$(find "$dir" -maxdepth 1 -name 'crash-*' -o -maxdepth 1 -name 'leak-*' -o -maxdepth 1 -name 'timeout-*' -o -maxdepth 1 -name 'oom-*' | sort)

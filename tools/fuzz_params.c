@@ -9,12 +9,10 @@
  * sum g_k <= 1 + 1e-9, n_fit_params <= DEAP_MAX_FIT_PARAMS and terminated strings; and what it
  * read survives deap_params_to_json -> deap_params_parse with the material bit for bit.
  *
- * libFuzzer build, from the repository root:
- *   clang -g -O1 -fsanitize=fuzzer,address,undefined -DDEAP_LIBFUZZER -DDEAP_VERSION='"fuzz"' \
- *     -Iinclude -Isrc tools/fuzz_params.c src/params.c src/io.c src/error.c src/model.c \
- *     -ljansson -lcrypto -lgsl -lm -o /tmp/fuzz_params
- *   mkdir -p /tmp/fuzz_params_corpus && cp datasets/vhb4910-synthetic/truth-params.json /tmp/fuzz_params_corpus/
- *   /tmp/fuzz_params -max_total_time=120 /tmp/fuzz_params_corpus
+ * libFuzzer build and run (clang, ASan + UBSan, tests/corpus as seeds): tools/fuzz.sh, e.g.
+ *   FUZZ_TARGETS=params tools/fuzz.sh 600
+ * which lists the sources this target is built from; test_fuzz_replay replays tests/corpus through
+ * this file's LLVMFuzzerTestOneInput in every CTest build.
  */
 #include "deapfit/params.h"
 

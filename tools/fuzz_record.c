@@ -4,11 +4,10 @@
  * file with several option sets and exits 0 unless the reader broke its contract (AFL-style
  * harness; crashes and sanitizer reports are the findings). Status codes are not findings.
  *
- * libFuzzer build, from the repository root:
- *   clang -g -O1 -fsanitize=fuzzer,address,undefined -DDEAP_LIBFUZZER -Iinclude -Isrc \
- *     tools/fuzz_record.c src/record.c src/units.c src/error.c src/model.c -lcsv -lcrypto -lgsl -lm \
- *     -o /tmp/fuzz_record
- *   /tmp/fuzz_record -max_total_time=120 tests/corpus/bad tests/corpus/good
+ * libFuzzer build and run (clang, ASan + UBSan, tests/corpus as seeds): tools/fuzz.sh, e.g.
+ *   FUZZ_TARGETS=record tools/fuzz.sh 600
+ * which lists the sources this target is built from; test_fuzz_replay replays tests/corpus through
+ * this file's LLVMFuzzerTestOneInput in every CTest build.
  */
 #include "deapfit/record.h"
 #include "record_internal.h"

@@ -9,12 +9,10 @@
  * deap_scene_validate and is a fixed point of deap_scene_to_json -> deap_scene_parse (the text
  * written for the re-read scene equals the text written for the first).
  *
- * libFuzzer build, from the repository root:
- *   clang -g -O1 -fsanitize=fuzzer,address,undefined -DDEAP_LIBFUZZER -Iinclude -Isrc \
- *     tools/fuzz_scene.c src/scene.c src/error.c -ljansson -lgsl -lm -o /tmp/fuzz_scene
- *   mkdir -p /tmp/fuzz_scene_corpus && cp datasets/scenes/paper-design-lp3.json datasets/scenes/paper-experiment-lp4.json \
- *     datasets/scenes/neo-hookean-pull-in.json /tmp/fuzz_scene_corpus/
- *   /tmp/fuzz_scene -max_total_time=120 /tmp/fuzz_scene_corpus
+ * libFuzzer build and run (clang, ASan + UBSan, tests/corpus as seeds): tools/fuzz.sh, e.g.
+ *   FUZZ_TARGETS=scene tools/fuzz.sh 600
+ * which lists the sources this target is built from; test_fuzz_replay replays tests/corpus through
+ * this file's LLVMFuzzerTestOneInput in every CTest build.
  */
 #include "deapfit/sim.h"
 
