@@ -301,10 +301,13 @@ static int get_value(json_t *parent, const char *key, deap_dim dim, double *valu
 
 static int parse_prony(json_t *prony, deap_params *p, const where_ctx *w) {
   json_t *terms = json_object_get(prony, "terms");
-  if (!json_is_array(terms) || json_array_size(terms) > DEAP_MAX_PRONY)
+  if (!json_is_array(terms))
     return deap_fail(w->err, DEAP_EPARSE, w->label, 0, 0, NULL,
-                     "\"prony.terms\" must be an array of at most %d terms (%s)", DEAP_MAX_PRONY,
-                     json_is_array(terms) ? "it has more" : "not an array");
+                     "\"prony.terms\" must be an array of at most %d terms", DEAP_MAX_PRONY);
+  if (json_array_size(terms) > DEAP_MAX_PRONY)
+    return deap_fail(w->err, DEAP_EPARSE, w->label, 0, 0, NULL,
+                     "\"prony.terms\" has %zu terms; at most %d are allowed", json_array_size(terms),
+                     DEAP_MAX_PRONY);
   deap_material *m = &p->material;
   m->n_prony = (int)json_array_size(terms);
   for (int k = 0; k < m->n_prony; k++) {

@@ -164,7 +164,7 @@ static void test_caps_checked_early(void **state) {
     strcat(prony, k ? ", {\"g\": {\"value\": 0.01}, \"tau\": {\"value\": 1}}" : "{\"g\": {\"value\": 0.01}, \"tau\": {\"value\": 1}}");
   strcat(prony, "]}");
   char *t = doc(YEOH_SI, prony);
-  EXPECT_REFUSED(t, DEAP_EPARSE, "at most 8 terms");
+  EXPECT_REFUSED(t, DEAP_EPARSE, "\"prony.terms\" has 9 terms; at most 8 are allowed");
   free(t);
 
   static const char term[] = "{\"g\":{\"value\":1e-7},\"tau\":{\"value\":1.0}},";
