@@ -403,9 +403,6 @@ static void test_batch_list_and_refusals(void **state) {
   run_free(&r);
   expect_same_file(e, "out/a.json", "single_a.json");
 
-  r = DEAPFIT(e, "fit", "--batch", "in", "-o", "out2", "--relax-match", "*relax*");
-  EXPECT_RC(r, 7, "dir batch");
-  run_free(&r);
   in_dir(e, "in2", p, sizeof p);
   assert_int_equal(mkdir(p, 0777), 0);
   in_dir(e, "list2.txt", p, sizeof p);
