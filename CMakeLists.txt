@@ -151,6 +151,7 @@ endif()
 # The command-line client: argv parsing and printing only.
 # ---------------------------------------------------------------------------------------------
 add_executable(deapfit_cli
+    src/cli/cli_batch.c
     src/cli/cli_common.c
     src/cli/cli_fit.c
     src/cli/cli_main_sim.c
@@ -214,9 +215,9 @@ install(FILES ${PROJECT_BINARY_DIR}/deapfit.pc DESTINATION ${CMAKE_INSTALL_LIBDI
 # Tests: each tests/test_NAME.c is one cmocka program and one CTest test NAME.
 # ---------------------------------------------------------------------------------------------
 if(BUILD_TESTING AND DEAP_BUILD_TESTING)
-  set(DEAP_TESTS test_cli test_cli_fit test_corpus test_fit test_lsq test_model test_params
-      test_prony_fit test_qlv test_record test_record_number test_record_stream test_rowqr
-      test_sim)
+  set(DEAP_TESTS test_cli test_cli_fit test_cli_robust test_corpus test_fit test_fuzz_replay test_io
+      test_lsq test_model test_params test_params_read test_prony_fit test_qlv test_record
+      test_record_number test_record_stream test_rowqr test_sim)
   foreach(name ${DEAP_TESTS})
     add_executable(${name} tests/${name}.c tests/testutil.c)
     set_target_properties(${name} PROPERTIES LINKER_LANGUAGE CXX)
@@ -231,6 +232,10 @@ if(BUILD_TESTING AND DEAP_BUILD_TESTING)
     set_tests_properties(${name} PROPERTIES TIMEOUT 600 ENVIRONMENT "CMOCKA_MESSAGE_OUTPUT=stdout")
     add_dependencies(${name} deapfit_cli)
   endforeach()
+  # The fuzz targets' entry points (tools/fuzz_*.c, renamed) for the corpus replay.
+  target_sources(test_fuzz_replay PRIVATE tests/fuzz_entry_record.c tests/fuzz_entry_params.c
+                                          tests/fuzz_entry_scene.c)
+  target_include_directories(test_fuzz_replay PRIVATE ${PROJECT_SOURCE_DIR}/tools)
   # These sweep every backend, "ceres" included: without it they are reported as not run.
   if(NOT DEAP_WITH_CERES)
     set_tests_properties(test_cli test_fit test_lsq test_prony_fit PROPERTIES DISABLED TRUE)

@@ -4,12 +4,13 @@
 set -euo pipefail
 pkgs=(build-essential cmake pkg-config
       libceres-dev libeigen3-dev libgsl-dev libcsv-dev libjansson-dev libssl-dev libcmocka-dev)
-# --bench: the scipy comparison benchmarks; --format: clang-format (for .clang-format, not needed
-# by the build or the tests).
-for arg in "$@"; do
-  case "$arg" in
+# optional: --bench (the scipy/pandas baselines), --format (clang-format, for .clang-format),
+# --fuzz (clang with libFuzzer, for tools/fuzz.sh); none is needed by the build itself.
+for opt in "$@"; do
+  case "$opt" in
     --bench) pkgs+=(python3-scipy python3-numpy python3-pandas) ;;
     --format) pkgs+=(clang-format) ;;
+    --fuzz) pkgs+=(clang) ;;
   esac
 done
 missing=()
