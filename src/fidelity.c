@@ -66,6 +66,27 @@ static double leakage_time(const deap_scene *s) {
   return INFINITY;
 }
 
+/* Amplitude decay rate zeta * omega_n (1/s) of the film ringing at its natural frequency, from
+ * the Prony terms the plan integrates: each Maxwell branch g_k, tau_k adds a storage
+ * g_k (w tau)^2 / (1 + (w tau)^2) and a loss g_k w tau / (1 + (w tau)^2) to the relative
+ * stiffness (folded frozen terms store, relaxed ones add nothing); zeta = loss / (2 storage). */
+static double ring_decay_rate(const deap_material *mat, const sim_plan *plan, const deap_scene *s) {
+  const double Tn = natural_period(mat, s);
+  if (!(Tn > 0)) return 0;
+  const double w = 2 * 3.14159265358979323846 / Tn;
+  double store = deap_material_g_inf(mat), loss = 0;
+  for (int k = 0; k < mat->n_prony; k++) {
+    const double wt = w * mat->tau[k];
+    if (plan->prony_action[k] == PRONY_KEEP) {
+      store += mat->g[k] * wt * wt / (1 + wt * wt);
+      loss += mat->g[k] * wt / (1 + wt * wt);
+    } else if (plan->prony_action[k] == PRONY_FROZEN) {
+      store += mat->g[k];
+    }
+  }
+  return store > 0 ? 0.5 * loss / store * w : 0;
+}
+
 void deap__fidelity_plan(const deap_material *mat, const deap_scene *s,
                          const deap_sim_options *o, sim_plan *plan) {
   memset(plan, 0, sizeof *plan);
@@ -135,10 +156,17 @@ int deap__fidelity_bounds(const deap_material *mat, const deap_scene *s,
     add_item(r, "inertia", plan->inertia ? "kept" : "none", Tn / Tmin, 0, 0);
   } else {
     const double dF = deap_scene_moving_mass(s) * m->L0 * st->sup_acc;
-    ACCOUNT(dF, st->ring_J);
+    ACCOUNT(dF, 0.0);
+    /* a jump left ringing: at constant voltage the conversion over the phase depends on its end
+     * points only, so the ringing changes it by what is left of the amplitude at the end */
+    const double rate = ring_decay_rate(mat, plan, s);
+    double ring = 0;
+    for (int p = 0; p < 3; p++) ring += st->jump_conv_J[p] * exp(-rate * st->jump_time_s[p]);
+    bound_c += ring;
+    r->error_bound_J += ring;
+    r->work_error_bound_J += ring;
     add_item(r, "inertia", "dropped", Tn / Tmin, dF, bound_c);
-    if (!o->full && bound_c > tol_E && s->dynamics == DEAP_DYNAMICS_AUTO &&
-        o->dynamics == DEAP_DYNAMICS_AUTO) {
+    if (!o->full && bound_c > tol_E && o->dynamics != DEAP_DYNAMICS_QUASI_STATIC) {
       up->inertia = 1;
       n_up++;
     }
@@ -217,6 +245,45 @@ static void add_warning(deap_sim_result *r, const char *w) {
   strncat(r->warnings, w, sizeof r->warnings - strlen(r->warnings) - 1);
 }
 
+/* Was reduction `name` of plan a undone in plan b? */
+static int undone(const char *name, const sim_plan *a, const sim_plan *b) {
+  if (strcmp(name, "inertia") == 0) return !a->inertia && b->inertia;
+  if (strcmp(name, "leakage") == 0) return !a->leakage && b->leakage;
+  if (strcmp(name, "gravity") == 0) return !a->gravity && b->gravity;
+  int k;
+  if (sscanf(name, "prony_%d", &k) == 1 && k >= 1 && k <= DEAP_MAX_PRONY)
+    return a->prony_action[k - 1] != PRONY_KEEP && b->prony_action[k - 1] == PRONY_KEEP;
+  return 0;
+}
+
+/* Mark the reductions whose bound exceeded the tolerance: "undone" when the run kept the term
+ * (whatever the scene pinned), a warning when the options pinned it and it stayed. */
+static void report_reductions(deap_sim_result *res, const deap_scene *s, const deap_sim_options *o,
+                              const sim_plan *plan0, const sim_plan *plan,
+                              const deap_fidelity_item *first, size_t n_first) {
+  const double tol_E = o->fidelity_tol * fabs(res->energy_converted_J);
+  char w[200];
+  for (size_t i = 0; i < n_first; i++) {
+    const deap_fidelity_item *f = &first[i];
+    deap_fidelity_item *it = NULL;
+    for (size_t j = 0; j < res->n_items; j++)
+      if (strcmp(res->items[j].name, f->name) == 0) it = &res->items[j];
+    if (!it) continue;
+    if (undone(f->name, plan0, plan)) {
+      deap_strlcpy(it->action, "undone", sizeof it->action);
+      const int pinned = strcmp(f->name, "inertia") == 0 && s->dynamics == DEAP_DYNAMICS_QUASI_STATIC;
+      snprintf(w, sizeof w, "%s: reduction%s undone, its bound %.3g J exceeds the tolerance %.3g J",
+               f->name, pinned ? " pinned by the scene" : "", f->bound_J, tol_E);
+      add_warning(res, w);
+    } else if ((f->action[0] == 'd' || f->action[0] == 'f') && f->bound_J > tol_E &&
+               strcmp(it->action, f->action) == 0 && it->bound_J > tol_E) {
+      snprintf(w, sizeof w, "%s: %s as the options ask although its bound %.3g J exceeds the "
+               "tolerance %.3g J", f->name, f->action, it->bound_J, tol_E);
+      add_warning(res, w);
+    }
+  }
+}
+
 int deap_simulate(const deap_material *mat, const deap_scene *s, const deap_sim_options *opts,
                   deap_sim_result *res, deap_error *err) {
   deap_gsl_quiet();
@@ -247,6 +314,9 @@ int deap_simulate(const deap_material *mat, const deap_scene *s, const deap_sim_
 
   sim_plan plan, up;
   deap__fidelity_plan(mat, s, &o, &plan);
+  const sim_plan plan0 = plan;
+  deap_fidelity_item first[DEAP_MAX_FIDELITY_ITEMS];
+  size_t n_first = 0;
   /* Trial runs go without the trajectory callback; the reported run calls it. */
   deap_sim_options quiet = o;
   quiet.trajectory = NULL;
@@ -257,6 +327,8 @@ int deap_simulate(const deap_material *mat, const deap_scene *s, const deap_sim_
   int reran = 0;
   if (rc == DEAP_OK) {
     const int n_up = deap__fidelity_bounds(mat, s, &o, &plan, &m, &st, res, &up);
+    n_first = res->n_items;
+    memcpy(first, res->items, n_first * sizeof first[0]);
     if (n_up > 0 && !o.full) {
       plan = up;
       deap__sim_model(mat, s, &plan, &m);
@@ -269,12 +341,15 @@ int deap_simulate(const deap_material *mat, const deap_scene *s, const deap_sim_
     rc = deap__sim_run(&m, mat, s, &o, !plan.inertia, res, &st, err);
     if (rc == DEAP_OK) deap__fidelity_bounds(mat, s, &o, &plan, &m, &st, res, &up);
   }
+  if (rc == DEAP_OK) report_reductions(res, s, &o, &plan0, &plan, first, n_first);
   res->full = o.full != 0;
   res->quasi_static = !plan.inertia || deap_scene_moving_mass(s) <= 0;
   res->n_prony_kept = m.nk;
   res->natural_period_s = natural_period(mat, s);
   res->leakage_time_s = leakage_time(s);
+  res->energy_valid = 0;
   if (rc != DEAP_OK) return rc;
+  res->energy_valid = res->completed && res->first_limit < 0;
 
   /* numerical error */
   double num = 0;

@@ -208,19 +208,6 @@ static void build_phases(const sim_model *m, phase ph[3]) {
   }
 }
 
-static double elastic_energy(const sim_model *m, double l) {
-  const double I1 = 2 * l * l + 1 / (l * l * l * l);
-  double E = m->V0 * (m->s_el * deap_yeoh_energy(m->C, I1) + 2 * m->P_off * l);
-  if (m->frame) {
-    const double u = deap__sim_pass_stretch(m, l, NULL);
-    const double p0H0 = m->L0 * m->L0 * (1 - m->r) / m->r * m->H0;
-    const double I1u = 2 * u * u + 1 / (u * u * u * u);
-    E += p0H0 * (m->s_el * deap_yeoh_energy(m->C, I1u) + 2 * m->P_off * u);
-  }
-  return E;
-}
-
-
 /* Reset what a run fills. */
 static void run_reset(deap_sim_result *res, sim_stats *st) {
   memset(st, 0, sizeof *st);
@@ -302,16 +289,28 @@ static void fill_ledger(const sim_model *m, const deap_scene *s, const double *y
   res->work_in_J = w[LEDGER_WORK_IN];
   res->energy_converted_J = w[LEDGER_CONVERTED];
   res->actuation_energy_J = w[LEDGER_ACTUATION];
+  res->actuation_J = -res->actuation_energy_J;
   res->dissipated_J = w[LEDGER_DISSIPATED];
+  res->snap_loss_J = w[LEDGER_SNAP];
   res->leakage_loss_J = w[LEDGER_LEAKAGE];
   res->series_loss_J = w[LEDGER_SERIES];
   res->losses_J = res->leakage_loss_J + res->series_loss_J;
-  res->energy_harvested_J = res->energy_converted_J - res->losses_J;
-  res->elastic_change_J = elastic_energy(m, y[Y_L]) - E_el0;
+  res->energy_net_J = res->energy_converted_J - res->actuation_J - res->losses_J;
+  res->energy_harvested_J = res->energy_net_J;
+  res->elastic_change_J = deap__sim_elastic_energy(m, y[Y_L]) - E_el0;
   res->kinetic_change_J = m->mass * m->L0 * m->L0 * y[Y_V] * y[Y_V] - KE0;
   res->energy_balance_residual_J =
       res->work_in_J - (res->energy_converted_J + res->actuation_energy_J + res->dissipated_J +
-                        res->elastic_change_J + res->kinetic_change_J);
+                        res->snap_loss_J + res->elastic_change_J + res->kinetic_change_J);
+  /* The paper's convention (its eq. 2 read at the harvesting voltage): the active phase taken to
+   * end at C(lp) whatever the equilibrium under voltage. */
+  const double C_lp = deap__sim_cap(m, m->lp), Cmax = res->capacitance_max_F;
+  if (m->cycle == DEAP_CYCLE_CONSTANT_CHARGE) {
+    const double Q = Cmax * m->Vh;
+    res->energy_paper_convention_J = 0.5 * Q * Q * (1 / C_lp - 1 / Cmax);
+  } else {
+    res->energy_paper_convention_J = 0.5 * (Cmax - C_lp) * m->Vh * m->Vh;
+  }
   res->period_s = m->T[0] + m->T[1] + m->T[2];
   res->mass_for_density_kg = deap_scene_film_mass(s);
   res->energy_density_J_per_kg = res->energy_harvested_J / res->mass_for_density_kg;
@@ -347,7 +346,7 @@ static int run_cycles(sim_run *r, int quasi_static, double F_hold, double *E_el0
     r->tr.record = r->last;
     if (r->last) {
       for (int w = 0; w < LEDGER_N; w++) y[r->c.iw + w] = 0;
-      *E_el0 = elastic_energy(m, y[Y_L]);
+      *E_el0 = deap__sim_elastic_energy(m, y[Y_L]);
       *KE0 = m->mass * m->L0 * m->L0 * y[Y_V] * y[Y_V];
       r->tr.have_prev = 0;
     }

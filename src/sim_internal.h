@@ -54,9 +54,11 @@ typedef struct sim_stats {
   double sens_conv;        /* sup over force-controlled samples of (V^2/2) C'(l) / K_relaxed, m */
   double time_on;          /* time under voltage, s */
   double fes_max;          /* sup of the electrostatic edge force, N */
-  double ring_J;           /* quasi-static jumps at voltage steps under force control: sum of
-                              2 |dl| (V^2/2) C'(l), the conversion an undamped ringing of that
-                              amplitude could change (J) */
+  /* Quasi-static jumps at voltage steps under force control, one slot per phase: the conversion
+   * (V^2/2) C'(l) |dl| that a ringing of the jump amplitude |dl| about the new equilibrium could
+   * change at the phase's own voltage V, and the time the phase has left to damp it (s). */
+  double jump_conv_J[3];
+  double jump_time_s[3];
 } sim_stats;
 
 /* ---------- the cycle: phases, ledger slots, state layout ---------- */
@@ -72,7 +74,9 @@ typedef enum sim_ledger {
   LEDGER_DISSIPATED = 3, /* work into the viscous (Prony) branches */
   LEDGER_LEAKAGE = 4,    /* int V^2 / Rp dt */
   LEDGER_SERIES = 5,     /* int Re I^2 dt */
-  LEDGER_N = 6
+  LEDGER_SNAP = 6,       /* work of the out-of-balance force across quasi-static jumps (the
+                            kinetic energy an undamped film would have to lose), J */
+  LEDGER_N = 7
 } sim_ledger;
 
 /* State layout of the ODE (and of the quasi-static stepper): l, dl/dt, the internal variables
@@ -177,6 +181,9 @@ static inline double deap__sim_sum_h(const double *h, int n) {
 /* Evaluate everything at time t for state y (layout of c). Position phases take l, v, a from the
  * schedule. */
 void deap__sim_evaluate(const run_ctx *c, double t, const double *y, inst *x);
+
+/* Elastic energy of the film (and the frame) at stretch l, J (src/sim_qs.c). */
+double deap__sim_elastic_energy(const sim_model *m, double l);
 
 /* ---------- limits and statistics along the trajectory (src/sim_limits.c) ---------- */
 

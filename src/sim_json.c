@@ -45,10 +45,16 @@ char *deap_sim_result_to_json(const deap_scene *s, const deap_sim_result *r) {
   json_object_set_new(c, "voltage_max_V", num(r->voltage_max_V));
   json_object_set_new(c, "energy_converted_J", num(r->energy_converted_J));
   json_object_set_new(c, "actuation_energy_J", num(r->actuation_energy_J));
+  json_object_set_new(c, "actuation_J", num(r->actuation_J));
   json_object_set_new(c, "leakage_loss_J", num(r->leakage_loss_J));
   json_object_set_new(c, "series_loss_J", num(r->series_loss_J));
   json_object_set_new(c, "losses_J", num(r->losses_J));
+  json_object_set_new(c, "energy_net_J", num(r->energy_net_J));
   json_object_set_new(c, "energy_harvested_J", num(r->energy_harvested_J));
+  json_object_set_new(c, "energy_harvested",
+                      json_string("net electrical energy: converted - actuation - losses"));
+  json_object_set_new(c, "energy_paper_convention_J", num(r->energy_paper_convention_J));
+  json_object_set_new(c, "energy_valid", json_boolean(r->energy_valid));
   json_object_set_new(c, "energy_density_J_per_kg", num(r->energy_density_J_per_kg));
   json_object_set_new(c, "mass_for_density_kg", num(r->mass_for_density_kg));
   json_object_set_new(c, "mass_for_density",
@@ -57,9 +63,11 @@ char *deap_sim_result_to_json(const deap_scene *s, const deap_sim_result *r) {
   json_object_set_new(c, "period_s", num(r->period_s));
   json_object_set_new(c, "work_in_J", num(r->work_in_J));
   json_object_set_new(c, "dissipated_J", num(r->dissipated_J));
+  json_object_set_new(c, "snap_loss_J", num(r->snap_loss_J));
   json_object_set_new(c, "elastic_change_J", num(r->elastic_change_J));
   json_object_set_new(c, "kinetic_change_J", num(r->kinetic_change_J));
   json_object_set_new(c, "energy_balance_residual_J", num(r->energy_balance_residual_J));
+  json_object_set_new(c, "balance_residual_J", num(r->energy_balance_residual_J));
   json_object_set_new(root, "cycle", c);
 
   json_t *l = json_object();

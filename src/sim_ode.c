@@ -45,6 +45,7 @@ static int rhs(double t, const double y[], double dydt[], void *params) {
   dw[LEDGER_DISSIPATED] = dis;
   dw[LEDGER_LEAKAGE] = leak;
   dw[LEDGER_SERIES] = m->Re * x.I * x.I;
+  dw[LEDGER_SNAP] = 0; /* with inertia a voltage step rings: kinetic energy, then dissipation */
   return GSL_SUCCESS;
 }
 

@@ -139,17 +139,71 @@ static int qs_solve(qs_res_ctx *q, gsl_root_fdfsolver *nw, gsl_root_fsolver *br,
 
 static const char *phase_name(int p) { return p == 0 ? "stretch" : p == 1 ? "active" : "return"; }
 
-/* Ledger over one step from x (state y) to xn (state ynew), written into ynew: work and
- * dissipation by the trapezoid rule, conversion exact at constant voltage (1/2 V^2 dC) and
- * constant charge (q q' / 2 d(1/C)), leakage and series loss by the trapezoid rule. */
+/* Net viscous edge force of state y at instant x: the active film's branches minus the frame's
+ * (the part of the film force that does not derive from the elastic energy), N. */
+static double visc_force(const sim_model *m, const double *y, const inst *x) {
+  double F = m->L0 * m->H0 * deap__sim_sum_h(y + Y_H, m->nk);
+  if (m->frame) F -= m->L0 * m->H0 * deap__sim_sum_h(y + Y_H + m->nk, m->nk) * x->l / x->u;
+  return F;
+}
+
+/* Out-of-balance edge force R = F_ext + F_frame - F_el + F_es at instant x, N. */
+static double balance_force(const inst *x) { return x->Fext + x->Ffr - x->Fel + x->Fes; }
+
+/* 8-point Gauss-Legendre nodes and weights on [-1, 1] (Abramowitz & Stegun table 25.4). */
+static const double gl_x[4] = {0.1834346424956498, 0.5255324099163290, 0.7966664774136267,
+                               0.9602898564975363};
+static const double gl_w[4] = {0.3626837833783620, 0.3137066376114172, 0.2223810344533745,
+                               0.1012285362903763};
+
+/* A jump from l0 to the new equilibrium l1 within one step (the film released out of balance):
+ * the work of the out-of-balance force and of the viscous branches along the path, with the
+ * internal variables of the step's recursion at each stretch, by Gauss-Legendre quadrature, J. */
+static void qs_jump(qs_res_ctx *q, double l0, double l1, double *snap, double *dis) {
+  const sim_model *m = q->c->m;
+  const double half = 0.5 * (l1 - l0), mid = 0.5 * (l1 + l0);
+  double sR = 0, sV = 0;
+  for (int i = 0; i < 8; i++) {
+    const double l = mid + (i < 4 ? -1 : 1) * half * gl_x[i % 4];
+    qs_state(q, l, q->y1);
+    inst x;
+    deap__sim_evaluate(q->c, q->t, q->y1, &x);
+    sR += gl_w[i % 4] * balance_force(&x);
+    sV += gl_w[i % 4] * visc_force(m, q->y1, &x);
+  }
+  *snap = 2 * m->L0 * half * sR;
+  *dis = 2 * m->L0 * half * sV;
+}
+
+/* Elastic energy of the film (and the frame) at stretch l: the hyperelastic branch and the
+ * constant stress of folded frozen terms, J. Its derivative is 2 L0 times the non-viscous part
+ * of the film force minus the frame's. */
+double deap__sim_elastic_energy(const sim_model *m, double l) {
+  const double I1 = 2 * l * l + 1 / (l * l * l * l);
+  double E = m->V0 * (m->s_el * deap_yeoh_energy(m->C, I1) + 2 * m->P_off * l);
+  if (m->frame) {
+    const double u = deap__sim_pass_stretch(m, l, NULL);
+    const double p0H0 = m->L0 * m->L0 * (1 - m->r) / m->r * m->H0;
+    const double I1u = 2 * u * u + 1 / (u * u * u * u);
+    E += p0H0 * (m->s_el * deap_yeoh_energy(m->C, I1u) + 2 * m->P_off * u);
+  }
+  return E;
+}
+
+/* Ledger over one step from x (state y) to xn (state ynew), written into ynew. Conversion exact
+ * at constant voltage (1/2 V^2 dC) and constant charge (q q' / 2 d(1/C)); the load's work as the
+ * exact change of the conservative energies (elastic, 1/2 V^2 C) plus the trapezoid rule on the
+ * rest of its force (viscous and out-of-balance), so that an elastic film closes the ledger to
+ * rounding; dissipation, leakage and series loss by the trapezoid rule. A jump (jump != NULL:
+ * snap and viscous work along the path) books the snap and measures the load's work directly. */
 static void qs_step_ledger(const run_ctx *c, const inst *x, const inst *xn, const double *y,
-                           double *ynew, double dt) {
+                           double *ynew, double dt, const double *jump) {
   const sim_model *m = c->m;
   const phase *P = c->ph;
-  const int w = c->iw;
+  const double *w0 = y + c->iw;
+  double *w1 = ynew + c->iw;
   const double dl = xn->l - x->l;
   const double two_l0 = 2 * m->L0;
-  ynew[w + LEDGER_WORK_IN] = y[w + LEDGER_WORK_IN] + two_l0 * 0.5 * (x->Fext + xn->Fext) * dl;
   double conv;
   if (P->elec == ELEC_VOLTAGE)
     conv = 0.25 * (x->V * x->V + xn->V * xn->V) * (x->Cf - xn->Cf);
@@ -157,28 +211,40 @@ static void qs_step_ledger(const run_ctx *c, const inst *x, const inst *xn, cons
     conv = 0.5 * x->q * xn->q * (1 / xn->Cf - 1 / x->Cf);
   else
     conv = 0;
-  if (P->role == 1) ynew[w + LEDGER_CONVERTED] = y[w + LEDGER_CONVERTED] + conv;
-  else ynew[w + LEDGER_ACTUATION] = y[w + LEDGER_ACTUATION] + conv;
-  const double *h0 = y + Y_H, *h1 = ynew + Y_H;
-  double dis = two_l0 * m->L0 * m->H0 * 0.5 *
-               (deap__sim_sum_h(h0, m->nk) + deap__sim_sum_h(h1, m->nk)) * dl;
-  if (m->frame) {
-    const double du = xn->u - x->u;
-    const double p0H0 = m->L0 * m->L0 * (1 - m->r) / m->r * m->H0;
-    dis += 2 * p0H0 * 0.5 *
-           (deap__sim_sum_h(h0 + m->nk, m->nk) + deap__sim_sum_h(h1 + m->nk, m->nk)) * du;
+  w1[LEDGER_CONVERTED] = w0[LEDGER_CONVERTED] + (P->role == 1 ? conv : 0);
+  w1[LEDGER_ACTUATION] = w0[LEDGER_ACTUATION] + (P->role == 1 ? 0 : conv);
+  const double Fv0 = visc_force(m, y, x), Fv1 = visc_force(m, ynew, xn);
+  double work, dis, snap = 0;
+  if (jump) {
+    snap = jump[0];
+    dis = jump[1];
+    work = two_l0 * 0.5 * (x->Fext + xn->Fext) * dl;
+  } else {
+    const double dE = deap__sim_elastic_energy(m, xn->l) - deap__sim_elastic_energy(m, x->l);
+    dis = two_l0 * 0.5 * (Fv0 + Fv1) * dl;
+    work = dE + conv + two_l0 * 0.5 * (balance_force(x) + Fv0 + balance_force(xn) + Fv1) * dl;
   }
-  ynew[w + LEDGER_DISSIPATED] = y[w + LEDGER_DISSIPATED] + dis;
+  w1[LEDGER_WORK_IN] = w0[LEDGER_WORK_IN] + work;
+  w1[LEDGER_DISSIPATED] = w0[LEDGER_DISSIPATED] + dis;
+  w1[LEDGER_SNAP] = w0[LEDGER_SNAP] + snap;
   const double rp0 = deap__sim_film_rp(m, x->l), rp1 = deap__sim_film_rp(m, xn->l);
   const double lk0 = isfinite(rp0) ? x->V * x->V / rp0 : 0;
   const double lk1 = isfinite(rp1) ? xn->V * xn->V / rp1 : 0;
-  ynew[w + LEDGER_LEAKAGE] = y[w + LEDGER_LEAKAGE] + 0.5 * (lk0 + lk1) * dt;
+  w1[LEDGER_LEAKAGE] = w0[LEDGER_LEAKAGE] + 0.5 * (lk0 + lk1) * dt;
   double Iq = 0;
   if (P->elec == ELEC_VOLTAGE) {
     const double lkI = isfinite(rp1) ? 0.5 * (x->V / rp0 + xn->V / rp1) : 0;
     Iq = (xn->q - x->q) / dt + lkI;
   }
-  ynew[w + LEDGER_SERIES] = y[w + LEDGER_SERIES] + m->Re * Iq * Iq * dt;
+  w1[LEDGER_SERIES] = w0[LEDGER_SERIES] + m->Re * Iq * Iq * dt;
+}
+
+/* A step of a force-controlled phase that starts out of balance (a voltage step): more than
+ * rounding of the forces present. */
+static int is_jump(const phase *P, const inst *x) {
+  if (P->mech != MECH_FORCE) return 0;
+  const double scale = fabs(x->Fel) + fabs(x->Ffr) + fabs(x->Fes) + fabs(x->Fext);
+  return fabs(balance_force(x)) > 1e-9 * scale;
 }
 
 /* The stretch at step n of nqs: the schedule under position control, the equilibrium under force
@@ -224,7 +290,7 @@ int deap__sim_qs_phase(sim_run *r, int p, deap_error *err) {
   deap__sim_evaluate(c, P->t0, y, &x);
   deap__sim_track(&r->tr, c, P->t0, &x);
   double l_back1 = y[Y_L], l_back2 = y[Y_L];
-  int rc = DEAP_OK;
+  int rc = DEAP_OK, jumped_before = 0;
   for (int n = 1; n <= nqs && rc == DEAP_OK; n++) {
     const double t = P->t0 + n * dt;
     double ynew[MAX_STATE];
@@ -242,13 +308,19 @@ int deap__sim_qs_phase(sim_run *r, int p, deap_error *err) {
     qs_state(&q, lnew, ynew);
     inst xn;
     deap__sim_evaluate(c, t, ynew, &xn);
-    if (n == 1 && P->mech == MECH_FORCE && p > 0 && r->tr.record) {
-      /* a voltage step under force control: the film jumps; with inertia it would ring
-       * about the new equilibrium with up to this amplitude */
-      const double Vs = fmax(fmax(x.V, xn.V), m->Vh);
-      r->st->ring_J += 2 * fabs(lnew - x.l) * 0.5 * Vs * Vs * 4 * fmax(x.Cf / x.l, xn.Cf / xn.l);
+    double jump[2];
+    const int jumped = is_jump(P, &x);
+    if (jumped) {
+      qs_jump(&q, x.l, lnew, &jump[0], &jump[1]);
+      if (r->tr.record) {
+        /* with inertia the film would ring about the new equilibrium with up to this amplitude,
+         * at the phase's own voltage, for the rest of the phase */
+        const double V = fmax(x.V, xn.V);
+        r->st->jump_conv_J[p] += 0.5 * V * V * 4 * fmax(x.Cf / x.l, xn.Cf / xn.l) * fabs(lnew - x.l);
+        r->st->jump_time_s[p] = P->t0 + P->T - t;
+      }
     }
-    qs_step_ledger(c, &x, &xn, y, ynew, dt);
+    qs_step_ledger(c, &x, &xn, y, ynew, dt, jumped ? jump : NULL);
     const double dl = xn.l - x.l;
     ynew[Y_V] = P->mech == MECH_FORCE ? dl / dt : xn.v;
     memcpy(y, ynew, (size_t)c->nstate * sizeof *y);
@@ -256,10 +328,12 @@ int deap__sim_qs_phase(sim_run *r, int p, deap_error *err) {
     if (P->mech == MECH_FORCE) {
       /* rate and acceleration from differences (the inertia bound uses them) */
       x.v = ynew[Y_V];
-      x.a = n >= 2 ? (x.l - 2 * l_back1 + l_back2) / (dt * dt) : 0;
+      /* (not across a jump: its ringing is bounded on its own) */
+      x.a = n >= 2 && !jumped && !jumped_before ? (x.l - 2 * l_back1 + l_back2) / (dt * dt) : 0;
     }
     l_back2 = l_back1;
     l_back1 = x.l;
+    jumped_before = jumped;
     deap__sim_track(&r->tr, c, t, &x);
     if (r->tr.stop) rc = DEAP_ESTOPPED;
   }

@@ -224,20 +224,30 @@ typedef struct deap_sim_result {
   double charge_moved_C;        /* charge returned to the source in the active phase */
   double voltage_max_V;         /* highest film voltage */
   double energy_converted_J;    /* mechanical -> electrical in the active phase */
-  double actuation_energy_J;    /* electrical -> mechanical in an electrical actuation phase */
+  double actuation_energy_J;    /* conversion in the other phases, signed as energy_converted:
+                                   negative when an electrical actuation drives the film */
+  double actuation_J;           /* electrical energy spent on actuation: -actuation_energy_J */
   double leakage_loss_J;        /* int V^2/Rp dt */
   double series_loss_J;         /* int Re I^2 dt */
-  double losses_J;              /* leakage + series */
-  double energy_harvested_J;    /* converted - losses */
+  double losses_J;              /* electrical losses: leakage + series */
+  double energy_net_J;          /* net electrical energy per cycle: converted - actuation - losses */
+  double energy_harvested_J;    /* what the user keeps: energy_net_J */
+  double energy_paper_convention_J; /* the paper's 1/2 (Cmax - C(lp)) V^2 at constant voltage
+                                       (1/2 Q^2 (1/C(lp) - 1/Cmax) at constant charge) */
   double mass_for_density_kg;   /* film mass rho L0^2 H0 */
-  double energy_density_J_per_kg; /* harvested / film mass */
-  double power_W;               /* harvested * frequency */
+  double energy_density_J_per_kg; /* harvested (net) / film mass */
+  double power_W;               /* harvested (net) * frequency */
   double work_in_J;             /* mechanical work of the load (agent and weight) on the film */
   double dissipated_J;          /* work into the viscous (Prony) branches */
+  double snap_loss_J;           /* work of the out-of-balance force across the quasi-static jumps
+                                   at voltage steps under force control (a mechanical loss: the
+                                   kinetic energy of the snap, damped away) */
   double elastic_change_J;      /* change of stored hyperelastic energy over the cycle */
   double kinetic_change_J;      /* change of kinetic energy over the cycle */
-  double energy_balance_residual_J; /* work_in - (converted + actuation + dissipated + elastic +
-                                       kinetic); 0 to solver tolerance */
+  double energy_balance_residual_J; /* work_in - (converted + actuation + dissipated + snap +
+                                       elastic + kinetic); rounding or solver tolerance */
+  int energy_valid;             /* 1: completed inside every limit (the energies describe an
+                                   operating point); 0: a limit was crossed or the run stopped */
   double period_s;
   /* limits */
   double margin[DEAP_N_LIMITS]; /* min over the trajectory of 1 - value/limit; NAN = n/a */

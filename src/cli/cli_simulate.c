@@ -99,14 +99,20 @@ void deap_cli_print_sim_report(FILE *out, const deap_scene *s, const deap_sim_re
   fprintf(out, "  %-26s %.6g pF\n", "Cmin (end of active)", r->capacitance_min_F * 1e12);
   fprintf(out, "  %-26s %.6g nC\n", "charge moved", r->charge_moved_C * 1e9);
   print_energy(out, "energy converted", r->energy_converted_J);
-  if (r->actuation_energy_J != 0) print_energy(out, "actuation (elec->mech)", r->actuation_energy_J);
+  if (r->actuation_J != 0) print_energy(out, "actuation (elec->mech)", r->actuation_J);
   print_energy(out, "losses (leak + series)", r->losses_J);
-  print_energy(out, "energy harvested", r->energy_harvested_J);
-  fprintf(out, "  %-26s %.6g J/kg (film mass %.4g mg)\n", "energy density",
+  print_energy(out, "energy harvested (net)", r->energy_harvested_J);
+  print_energy(out, "paper convention", r->energy_paper_convention_J);
+  fprintf(out, "  %-26s 1/2 (Cmax - C(lp)) V^2, the active phase taken to end at lp\n", "");
+  fprintf(out, "  %-26s %.6g J/kg (film mass %.4g mg)\n", "energy density (net)",
           r->energy_density_J_per_kg, r->mass_for_density_kg * 1e6);
-  fprintf(out, "  %-26s %.6g mW at %.4g Hz\n", "power", r->power_W * 1e3, 1 / r->period_s);
+  fprintf(out, "  %-26s %.6g mW at %.4g Hz\n", "power (net)", r->power_W * 1e3, 1 / r->period_s);
+  if (!r->energy_valid)
+    fprintf(out, "  NOT AN OPERATING POINT: %s; the energies above are not a prediction\n",
+            r->completed ? "a limit was crossed during the cycle" : "the cycle did not complete");
   print_energy(out, "mechanical work in", r->work_in_J);
   print_energy(out, "viscous dissipation", r->dissipated_J);
+  print_energy(out, "snap loss (jumps)", r->snap_loss_J);
   print_energy(out, "energy balance residual", r->energy_balance_residual_J);
   fprintf(out, "Limits (margin = 1 - value/limit, min over the cycle):\n");
   for (int i = 0; i < DEAP_N_LIMITS; i++) {
@@ -128,8 +134,12 @@ void deap_cli_print_sim_report(FILE *out, const deap_scene *s, const deap_sim_re
   for (size_t i = 0; i < r->n_items; i++)
     fprintf(out, "  %-12s %-18s ratio %-10.3g bound %.3g J\n", r->items[i].name,
             r->items[i].action, r->items[i].ratio, r->items[i].bound_J);
-  fprintf(out, "  error bound on energy: %.3g J (%.3g%%)\n", r->error_bound_J,
-          r->energy_converted_J != 0 ? 100 * r->error_bound_J / fabs(r->energy_converted_J) : 0);
+  if (r->energy_valid)
+    fprintf(out, "  error bound on energy: %.3g J (%.3g%% of the energy converted)\n",
+            r->error_bound_J,
+            r->energy_converted_J != 0 ? 100 * r->error_bound_J / fabs(r->energy_converted_J) : 0);
+  else
+    fprintf(out, "  error bound on energy: n/a (not an operating point)\n");
   if (r->warnings[0]) fprintf(out, "  warnings: %s\n", r->warnings);
 }
 
@@ -177,10 +187,18 @@ int deap_cli_simulate(int argc, char **argv) {
         return CLI_EUSAGE;
       }
     } else if (!strcmp(a, "--rtol") && more) {
-      if (cli_parse_double(a, argv[++i], &o.rtol) || !(o.rtol > 0)) return CLI_EUSAGE;
+      if (cli_parse_double(a, argv[++i], &o.rtol)) return CLI_EUSAGE;
+      if (!(o.rtol > 0) || !(o.rtol < 1)) {
+        fprintf(stderr, "deapfit: --rtol expects a relative tolerance in (0, 1), got %g\n", o.rtol);
+        return CLI_EUSAGE;
+      }
     } else if (!strcmp(a, "--cycles") && more) {
       size_t n;
-      if (cli_parse_size(a, argv[++i], &n) || n < 1 || n > 1000) return CLI_EUSAGE;
+      if (cli_parse_size(a, argv[++i], &n)) return CLI_EUSAGE;
+      if (n < 1 || n > 1000) {
+        fprintf(stderr, "deapfit: --cycles expects 1 to 1000 cycles, got %zu\n", n);
+        return CLI_EUSAGE;
+      }
       o.cycles = (int)n;
     } else if (a[0] == '-' && a[1]) {
       fprintf(stderr, "deapfit: simulate: unknown option or missing value '%s'\n", a);
