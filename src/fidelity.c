@@ -376,8 +376,27 @@ int deap_simulate(const deap_material *mat, const deap_scene *s, const deap_sim_
   res->error_bound_J += num;
   res->work_error_bound_J += num + fabs(res->energy_balance_residual_J);
 
-  if (!(res->pull_in_stretch > 0) && s->boundary != DEAP_BOUNDARY_PRESCRIBED)
-    add_warning(res, "no pull-in on the equilibrium curve up to 20 lp");
+  if (!(res->pull_in_stretch > 0) && s->boundary != DEAP_BOUNDARY_PRESCRIBED) {
+    char w[200];
+    const int frame_end = s->boundary == DEAP_BOUNDARY_FRAME &&
+                          res->pull_in_search_max_stretch < 20 * s->prestretch;
+    snprintf(w, sizeof w, "no pull-in on the equilibrium curve up to stretch %.4g (%s)",
+             res->pull_in_search_max_stretch,
+             frame_end ? "lp / sqrt(area_ratio), where the frame's passive ring collapses"
+                       : "20 lp, the end of the search");
+    add_warning(res, w);
+  }
+  deap__sim_long_term(mat, s, res);
+  if (res->long_term_limit >= 0) {
+    char w[240];
+    snprintf(w, sizeof w, "holding %.4g V creeps to %s in the long term (g_inf law: %s), on the "
+             "time scale of the slowest relaxation, %.3g s", res->long_term_voltage_V,
+             deap_limit_name(res->long_term_limit),
+             isfinite(res->long_term_stretch) ? "equilibrium stretch beyond the limit"
+                                              : "no equilibrium, the film creeps through pull-in",
+             res->long_term_time_s);
+    add_warning(res, w);
+  }
   if (s->series_resistance_ohm > 0 &&
       s->series_resistance_ohm * res->capacitance_max_F > 0.01 * s->phase_fraction[1] / s->frequency_Hz)
     add_warning(res, "series resistance time Re C is not small against the active phase: the "

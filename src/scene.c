@@ -69,15 +69,16 @@ void deap_scene_default(deap_scene *s) {
   deap_scene_init(s);
   deap_strlcpy(s->name, "paper-design-lp3", sizeof s->name);
   deap_strlcpy(s->description,
-               "The paper's design study (section 3.2, point B of figure 5): a 1 cm square VHB "
-               "4910 membrane pre-stretched to lp = 3, stretched to the rupture limit "
-               "(l^2 = 36, lact = 2), poled at the 140 MV/m field cap, constant voltage.",
+               "The paper's design study (section 3.2, near point B of figure 5) inside every "
+               "limit: a 1 cm square VHB 4910 membrane pre-stretched to lp = 3, stretched to 0.95 "
+               "of the rupture stretch (lmax = 0.95 * 6 = 5.7, lact = 1.9), poled at 0.95 of the "
+               "140 MV/m field cap (133 MV/m at lmax), constant voltage.",
                sizeof s->description);
   s->prestretch = 3.0;
   s->side_m = 0.01 / 3.0;   /* 1 cm at pre-stretch */
   s->thickness_m = 1e-3;    /* VHB 4910 film, 1 mm unstretched */
-  s->stretch_act = 2.0;
-  s->voltage_V = 140e6 * 1e-3 / 36.0; /* field 140 MV/m at lmax = 6 */
+  s->stretch_act = 1.9;     /* lmax = 5.7 = 0.95 sqrt(36) */
+  s->voltage_V = 133e6 * 1e-3 / (5.7 * 5.7); /* field 0.95 * 140 MV/m at lmax = 5.7 */
   s->frequency_Hz = 1.0;
 }
 
@@ -443,6 +444,10 @@ static int parse_root(json_t *root, const char *label, const deap_scene_options 
   if (!json_object_get(root, k.thickness))
     return deap_fail(err, DEAP_ESCENE, label, 0, 0, "thickness_m",
                      "missing geometry: give thickness_m or thickness_at_prestretch_m");
+  if (!json_object_get(root, "prestretch"))
+    return deap_fail(err, DEAP_ESCENE, label, 0, 0, "prestretch",
+                     "missing key \"prestretch\": give the pre-stretch lp (1 for a film that is "
+                     "not pre-stretched)");
   if ((v = json_object_get(root, "stretch_max"))) {
     double lmax = 0;
     if (get_number(v, label, "stretch_max", 0, &lmax, err)) return DEAP_ESCENE;

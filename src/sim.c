@@ -381,10 +381,11 @@ int deap__sim_run(const sim_model *m_in, const deap_material *mat, const deap_sc
   /* Pull-in of this scene (the margin uses it in force-controlled phases). */
   double pl, pv, F1pull;
   sim_model pm;
-  deap__sim_pull_model(mat, s, &pm, &F1pull);
+  deap__sim_pull_model(mat, s, 0, &pm, &F1pull);
   deap__sim_pull_in_model(&pm, F1pull, &pl, &pv);
   res->pull_in_stretch = pl;
   res->pull_in_voltage_V = pv;
+  res->pull_in_search_max_stretch = deap__sim_search_max(&pm);
   r.tr = (tracker){.s = s, .m = m, .pull_V = pv,
                    .pull_applies = m->boundary != DEAP_BOUNDARY_PRESCRIBED, .res = res, .st = st,
                    .o = o, .pe_lp = deap__sim_pe(m, m->lp, NULL)};

@@ -207,12 +207,22 @@ typedef struct tracker {
  * (sets tr->stop when the callback asks). */
 void deap__sim_track(tracker *tr, const run_ctx *c, double t_cycle, const inst *x);
 
-/* The model a pull-in estimate uses (terms slower than the active phase frozen, faster relaxed)
- * and the agent force at the end of the active phase. */
-void deap__sim_pull_model(const deap_material *mat, const deap_scene *s, sim_model *m, double *F1);
+/* The model a pull-in estimate uses (terms slower than the active phase frozen, faster relaxed;
+ * long_term: every term relaxed, the g_inf law) and the agent force at the end of the active
+ * phase. */
+void deap__sim_pull_model(const deap_material *mat, const deap_scene *s, int long_term,
+                          sim_model *m, double *F1);
+
+/* Upper end of the stretch range the equilibrium-curve searches cover: 20 lp, or just below
+ * lp / sqrt(r) where the frame's passive ring collapses. */
+double deap__sim_search_max(const sim_model *m);
 
 /* Pull-in on the equilibrium curve of model m from lp (NAN, NAN if none in the searched range). */
 int deap__sim_pull_in_model(const sim_model *m, double F1, double *stretch, double *voltage);
+
+/* The long-term check: the equilibrium under the highest voltage the scene holds under a load
+ * (actuation or harvesting) with the g_inf law alone, its margins and the limit it crosses. */
+void deap__sim_long_term(const deap_material *mat, const deap_scene *s, deap_sim_result *res);
 
 /* ---------- one run: shared state of the phase steppers ---------- */
 

@@ -46,23 +46,29 @@ static double pull_N(double l, void *params) {
   return dG * l - 3 * G;
 }
 
-void deap__sim_pull_model(const deap_material *mat, const deap_scene *s, sim_model *m, double *F1) {
+void deap__sim_pull_model(const deap_material *mat, const deap_scene *s, int long_term,
+                          sim_model *m, double *F1) {
   sim_plan plan = {.inertia = 0, .leakage = 0, .gravity = 1};
   const double Ta = s->phase_fraction[1] / s->frequency_Hz;
   for (int k = 0; k < mat->n_prony; k++)
-    plan.prony_action[k] = mat->tau[k] >= Ta ? PRONY_FROZEN : PRONY_RELAXED;
+    plan.prony_action[k] = mat->tau[k] >= Ta && !long_term ? PRONY_FROZEN : PRONY_RELAXED;
   deap__sim_model(mat, s, &plan, m);
   /* The force that held the relaxed film at lp (long-term law g_inf Pe). */
   const double rel = deap_material_g_inf(mat) * deap__sim_pe(m, m->lp, NULL);
   *F1 = s->boundary == DEAP_BOUNDARY_FRAME ? 0.0 : m->L0 * m->H0 * rel;
 }
 
+double deap__sim_search_max(const sim_model *m) {
+  double hi = 20 * m->lp;
+  if (m->frame) hi = fmin(hi, m->lp / sqrt(m->r) * (1 - 1e-9));
+  return hi;
+}
+
 int deap__sim_pull_in_model(const sim_model *m, double F1, double *stretch, double *voltage) {
   pull_ctx p = {.m = m, .F1 = F1};
   *stretch = *voltage = NAN;
   double lo = m->lp * (1 + 1e-9);
-  double hi = 20 * m->lp;
-  if (m->frame) hi = fmin(hi, m->lp / sqrt(m->r) * (1 - 1e-9));
+  const double hi = deap__sim_search_max(m);
   const int n = 120; /* geometric steps of 2.5 %: brackets the first maximum of V(l) */
   double a = lo, Na = pull_N(a, &p);
   for (int i = 1; i <= n; i++) {
@@ -99,8 +105,82 @@ int deap_pull_in(const deap_material *mat, const deap_scene *s, double *stretch,
   if (rc) return rc;
   sim_model m;
   double F1;
-  deap__sim_pull_model(mat, s, &m, &F1);
+  deap__sim_pull_model(mat, s, 0, &m, &F1);
   return deap__sim_pull_in_model(&m, F1, stretch, voltage);
+}
+
+/* ---------- the long term under a held voltage ---------- */
+
+typedef struct held_ctx {
+  pull_ctx p;
+  double V2; /* held voltage squared */
+} held_ctx;
+
+/* G(l) - F_es(l, V): zero at an equilibrium under the held voltage, rising through it on the
+ * stable branch. */
+static double held_f(double l, void *params) {
+  const held_ctx *h = params;
+  const sim_model *m = h->p.m;
+  return pull_G(&h->p, l, NULL) - m->eps * h->V2 * l * l * l * m->L0 / m->H0;
+}
+
+/* The first equilibrium above lp under voltage V, NAN if none up to the search range. */
+static double held_equilibrium(const sim_model *m, double F1, double V) {
+  held_ctx h = {.p = {.m = m, .F1 = F1}, .V2 = V * V};
+  const double lo = m->lp * (1 + 1e-9), hi = deap__sim_search_max(m);
+  const int n = 240;
+  double a = lo, fa = held_f(a, &h);
+  for (int i = 1; i <= n; i++) {
+    const double b = lo * pow(hi / lo, (double)i / n);
+    const double fb = held_f(b, &h);
+    if (fa <= 0 && fb > 0) {
+      double x0 = a, x1 = b;
+      for (int it = 0; it < 200 && x1 - x0 > 1e-14 * x1; it++) { /* bisection: f continuous */
+        const double c = 0.5 * (x0 + x1);
+        if (held_f(c, &h) > 0) x1 = c;
+        else x0 = c;
+      }
+      return 0.5 * (x0 + x1);
+    }
+    a = b;
+    fa = fb;
+  }
+  return NAN;
+}
+
+void deap__sim_long_term(const deap_material *mat, const deap_scene *s, deap_sim_result *res) {
+  res->long_term_voltage_V = res->long_term_stretch = NAN;
+  res->long_term_time_s = NAN;
+  for (int i = 0; i < DEAP_N_LIMITS; i++) res->long_term_margin[i] = NAN;
+  res->long_term_limit = -1;
+  /* voltages held under a load that does not hold the stretch */
+  double V = 0;
+  if (s->actuation == DEAP_ACTUATION_ELECTRICAL) V = s->actuation_voltage_V;
+  if (s->boundary != DEAP_BOUNDARY_PRESCRIBED && s->cycle == DEAP_CYCLE_CONSTANT_VOLTAGE)
+    V = fmax(V, s->voltage_V);
+  if (!(V > 0)) return;
+  sim_model m;
+  double F1, pl, pv;
+  deap__sim_pull_model(mat, s, 1, &m, &F1);
+  deap__sim_pull_in_model(&m, F1, &pl, &pv);
+  const double l = held_equilibrium(&m, F1, V);
+  res->long_term_voltage_V = V;
+  res->long_term_stretch = l;
+  double tau = 0;
+  for (int k = 0; k < mat->n_prony; k++) tau = fmax(tau, mat->tau[k]);
+  res->long_term_time_s = tau;
+  res->long_term_margin[DEAP_LIMIT_PULL_IN] = isfinite(pv) ? 1 - V / pv : NAN;
+  if (isfinite(l)) {
+    res->long_term_margin[DEAP_LIMIT_RUPTURE] = 1 - l * l / s->rupture_area_stretch;
+    res->long_term_margin[DEAP_LIMIT_BREAKDOWN] =
+        1 - V * l * l / s->thickness_m / deap_scene_breakdown_field(s, l);
+  } else {
+    res->long_term_margin[DEAP_LIMIT_PULL_IN] = fmin(res->long_term_margin[DEAP_LIMIT_PULL_IN], 0);
+  }
+  const int order[3] = {DEAP_LIMIT_PULL_IN, DEAP_LIMIT_RUPTURE, DEAP_LIMIT_BREAKDOWN};
+  for (int i = 0; i < 3 && res->long_term_limit < 0; i++)
+    if (res->long_term_margin[order[i]] < 0) res->long_term_limit = order[i];
+  if (!isfinite(l) && res->long_term_limit < 0) res->long_term_limit = DEAP_LIMIT_PULL_IN;
 }
 
 /* ---------- limits along the trajectory ---------- */
@@ -151,6 +231,8 @@ void deap__sim_track(tracker *tr, const run_ctx *c, double t_cycle, const inst *
     const double soft = (c->ph->elec == ELEC_CHARGE ? -5.0 : 3.0) * x->Fes / l;
     K_instant = K - soft;
     mg[DEAP_LIMIT_PULL_IN] = soft <= 0 ? 1.0 : K > 0 ? 1 - soft / K : -1.0;
+    /* where the voltage controls and the equilibrium curve has a pull-in: the voltage margin */
+    if (c->ph->elec == ELEC_VOLTAGE && tr->pull_V > 0) mg[DEAP_LIMIT_PULL_IN] = 1 - x->V / tr->pull_V;
   }
   const double sig = l * x->P, mx = m->eps * E * E;
   /* Normalised by the stresses present, floored at 1e-3 of the small-strain modulus scale so a

@@ -396,32 +396,35 @@ static void expect_scene_error(const char *json, int code, const char *key) {
 
 static void test_bad_scenes(void **state) {
   (void)state;
-#define OKG "\"side_m\": 0.01, \"thickness_m\": 0.001"
+#define OKG0 "\"side_m\": 0.01, \"thickness_m\": 0.001"
+#define OKG OKG0 ", \"prestretch\": 1"
+  /* the pre-stretch is required (issue 13 #11: its old default 1 ran a bare film to rupture) */
+  expect_scene_error("{" OKG0 ", \"voltage_V\": 100}", DEAP_ESCENE, "prestretch");
   expect_scene_error("{\"thickness_m\": 0.001, \"voltage_V\": 100}", DEAP_ESCENE, "side_m");
-  expect_scene_error("{\"side_m\": 0.01, \"thickness_m\": -0.001, \"voltage_V\": 100}",
+  expect_scene_error("{\"side_m\": 0.01, \"thickness_m\": -0.001, \"voltage_V\": 100, \"prestretch\": 1}",
                      DEAP_ESCENE, "thickness_m");
-  expect_scene_error("{" OKG ", \"voltage_V\": 100, \"prestretch\": 0.9}", DEAP_ESCENE,
+  expect_scene_error("{" OKG0 ", \"voltage_V\": 100, \"prestretch\": 0.9}", DEAP_ESCENE,
                      "prestretch");
   expect_scene_error("{" OKG ", \"voltage_V\": 100, \"stretch_act\": 0.5}", DEAP_ESCENE,
                      "stretch_act");
   /* beyond any film (and where the solvers would only grind): refused at once */
   expect_scene_error("{" OKG ", \"voltage_V\": 100, \"stretch_act\": 1e10}", DEAP_ESCENE,
                      "stretch_act");
-  expect_scene_error("{" OKG ", \"voltage_V\": 100, \"prestretch\": 3, \"stretch_max\": 91}",
+  expect_scene_error("{" OKG0 ", \"voltage_V\": 100, \"prestretch\": 3, \"stretch_max\": 91}",
                      DEAP_ESCENE, "stretch_max");
-  expect_scene_error("{" OKG ", \"voltage_V\": 100, \"prestretch\": 31}", DEAP_ESCENE, "prestretch");
+  expect_scene_error("{" OKG0 ", \"voltage_V\": 100, \"prestretch\": 31}", DEAP_ESCENE, "prestretch");
   /* a rupture limit beyond the cap would make every prestretch-sweep point unreachable */
   expect_scene_error("{" OKG ", \"voltage_V\": 100, \"rupture_area_stretch\": 1600}", DEAP_ESCENE,
                      "rupture_area_stretch");
-  expect_scene_error("{" OKG ", \"voltage_V\": 100, \"prestretch\": 3, \"stretch_max\": 2}",
+  expect_scene_error("{" OKG0 ", \"voltage_V\": 100, \"prestretch\": 3, \"stretch_max\": 2}",
                      DEAP_ESCENE, "stretch_max");
-  expect_scene_error("{" OKG ", \"voltage_V\": 100, \"prestretch\": 2, \"stretch_act\": 2, "
+  expect_scene_error("{" OKG0 ", \"voltage_V\": 100, \"prestretch\": 2, \"stretch_act\": 2, "
                      "\"stretch_max\": 5}", DEAP_ESCENE, "stretch_max");
   expect_scene_error("{" OKG ", \"voltage_V\": 1e6}", DEAP_ESCENE, "voltage_V");
   expect_scene_error("{" OKG ", \"field_V_per_m\": 2e8}", DEAP_ESCENE, "field_V_per_m");
   expect_scene_error("{" OKG ", \"voltage_V\": 100, \"colour\": \"red\"}", DEAP_ESCENE,
                      "colour");
-  expect_scene_error("{" OKG ", \"voltage_V\": 100, \"side_at_prestretch_m\": 0.02}",
+  expect_scene_error("{" OKG0 ", \"voltage_V\": 100, \"side_at_prestretch_m\": 0.02}",
                      DEAP_ESCENE, "side_at_prestretch_m");
   expect_scene_error("{" OKG ", \"voltage_V\": 100, \"field_V_per_m\": 1e6}", DEAP_ESCENE,
                      "field_V_per_m");
@@ -464,6 +467,7 @@ static void test_bad_scenes(void **state) {
   char path[64] = "/nonexistent/scene.json";
   assert_int_equal(deap_scene_read(path, NULL, &s, &e), DEAP_EIO);
 #undef OKG
+#undef OKG0
 }
 
 static void test_options_errors(void **state) {

@@ -194,8 +194,10 @@ deap_sim_options deap_sim_default_options(void);
 enum deap_limit_id {
   DEAP_LIMIT_RUPTURE = 0,    /* "rupture": area stretch l^2 <= rupture_area_stretch */
   DEAP_LIMIT_BREAKDOWN = 1,  /* "breakdown": E = V l^2/H0 <= E_b(l) */
-  DEAP_LIMIT_PULL_IN = 2,    /* "pull-in": force-controlled balance keeps a positive stiffness
-                                (electrostatic softening 3 F_es/l below the elastic tangent) */
+  DEAP_LIMIT_PULL_IN = 2,    /* "pull-in": where the voltage controls and the equilibrium curve
+                                has a pull-in, 1 - V / V_pull-in; otherwise the force-controlled
+                                balance keeps a positive stiffness (electrostatic softening
+                                3 F_es/l, or -5 F_es/l at constant charge, below the tangent) */
   DEAP_LIMIT_TENSION = 3,    /* "loss-of-tension": in-plane Cauchy stress minus Maxwell >= 0 */
   DEAP_N_LIMITS = 4
 };
@@ -256,6 +258,15 @@ typedef struct deap_sim_result {
   int binding_limit;            /* smallest margin (-1: none applies) */
   double pull_in_stretch;       /* on the active phase equilibrium curve; NAN if none */
   double pull_in_voltage_V;
+  double pull_in_search_max_stretch; /* the curve was searched from lp up to this stretch */
+  /* long term: the equilibrium under the highest voltage held under a load (actuation or
+   * harvesting) with the long-term law g_inf Pe alone, where creep takes the film if the voltage
+   * is held for several times the slowest relaxation time */
+  double long_term_voltage_V;   /* NAN: no voltage held under a load */
+  double long_term_stretch;     /* NAN: no equilibrium up to the search range (creep to pull-in) */
+  double long_term_margin[DEAP_N_LIMITS]; /* rupture, breakdown, pull-in (1 - V/V_pull-in) */
+  int long_term_limit;          /* limit crossed in the long term, -1: none */
+  double long_term_time_s;      /* time scale of the creep: the slowest Prony tau, s */
   /* fidelity */
   int quasi_static;             /* 1: inertia dropped (or scene/option asked for it) */
   int full;                     /* 1: the complete model was forced */
@@ -283,7 +294,8 @@ int deap_simulate(const deap_material *mat, const deap_scene *scene, const deap_
 
 /* Pull-in (electromechanical instability) of the scene's active phase under voltage control: the
  * first maximum of V on the equilibrium curve from lp, with the stiffness the cycle time scale
- * sees. stretch/voltage NAN if V rises monotonically up to stretch 20 lp. Returns 0 or
+ * sees. stretch/voltage NAN if V rises monotonically up to stretch 20 lp (with a frame: up to
+ * just below lp / sqrt(area_ratio), where the passive ring collapses). Returns 0 or
  * DEAP_ESCENE. */
 int deap_pull_in(const deap_material *mat, const deap_scene *scene, double *stretch,
                  double *voltage_V, deap_error *err);

@@ -126,7 +126,21 @@ void deap_cli_print_sim_report(FILE *out, const deap_scene *s, const deap_sim_re
     fprintf(out, "  %-26s stretch %.6g at %.6g V\n", "pull-in (voltage control)",
             r->pull_in_stretch, r->pull_in_voltage_V);
   else
-    fprintf(out, "  %-26s none up to stretch 20 lp\n", "pull-in (voltage control)");
+    fprintf(out, "  %-26s none up to stretch %.4g\n", "pull-in (voltage control)",
+            r->pull_in_search_max_stretch);
+  if (isfinite(r->long_term_voltage_V)) {
+    if (isfinite(r->long_term_stretch))
+      fprintf(out, "  %-26s %.4g V held: stretch %.4g, margins rupture %.3g, breakdown %.3g%s\n",
+              "long term (g_inf law)", r->long_term_voltage_V, r->long_term_stretch,
+              r->long_term_margin[DEAP_LIMIT_RUPTURE], r->long_term_margin[DEAP_LIMIT_BREAKDOWN],
+              r->long_term_limit >= 0 ? "  CROSSED" : "");
+    else
+      fprintf(out, "  %-26s %.4g V held: no equilibrium, creeps through pull-in\n",
+              "long term (g_inf law)", r->long_term_voltage_V);
+    if (r->long_term_limit >= 0)
+      fprintf(out, "  %-26s creep to %s within a few %.3g s (the slowest relaxation time)\n", "",
+              deap_limit_name(r->long_term_limit), r->long_term_time_s);
+  }
   fprintf(out, "Fidelity: %s, %s%s, %d Prony term(s) integrated\n",
           r->full ? "full model" : "reduced to what the scene needs",
           r->quasi_static ? "quasi-static" : "dynamic, integrator ",
