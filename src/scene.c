@@ -79,7 +79,7 @@ void deap_scene_default(deap_scene *s) {
   s->thickness_m = 1e-3;    /* VHB 4910 film, 1 mm unstretched */
   s->stretch_act = 1.9;     /* lmax = 5.7 = 0.95 sqrt(36) */
   s->voltage_V = 133e6 * 1e-3 / (5.7 * 5.7); /* field 0.95 * 140 MV/m at lmax = 5.7 */
-  s->frequency_Hz = 1.0;
+  s->frequency_Hz = 10.0;   /* inside the loss-of-tension limit on strongly relaxing fits */
 }
 
 double deap_scene_lmax(const deap_scene *s) { return s->prestretch * s->stretch_act; }

@@ -103,9 +103,9 @@ deap_scene_options deap_scene_default_options(void);
 /* Fill a scene with every default (geometry and voltage NAN: a scene must give them). */
 void deap_scene_init(deap_scene *scene);
 
-/* The built-in default scene: the paper's design study (lp = 3 stretched to the rupture limit,
- * lact = 2, poling field capped at 140 MV/m, 1 cm side and 1 mm reference thickness). Identical
- * to datasets/scenes/paper-design-lp3.json. */
+/* The built-in default scene: the paper's design study inside every limit (lp = 3 stretched to
+ * 0.95 of the rupture stretch, lmax = 5.7, poled at 0.95 of the 140 MV/m field cap, 10 Hz, 1 cm
+ * side and 1 mm reference thickness). Identical to datasets/scenes/paper-design-lp3.json. */
 void deap_scene_default(deap_scene *scene);
 
 /* Parse a scene from JSON text; label names the source in messages (may be NULL). opts may be

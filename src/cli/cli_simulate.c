@@ -11,8 +11,8 @@ static void sim_usage(FILE *out) {
   fprintf(out,
           "Usage: deapfit simulate PARAMS.json [SCENE.json] [options]\n"
           "  Simulates one generator cycle of the scene (default: the paper's design scene,\n"
-          "  lp = 3 stretched to the rupture limit at the 140 MV/m field cap) on the material of\n"
-          "  the parameter file.\n"
+          "  lp = 3 stretched to 0.95 of the rupture stretch at 0.95 of the 140 MV/m field cap,\n"
+          "  10 Hz) on the material of the parameter file.\n"
           "  --json                 the result as JSON on stdout\n"
           "  --trajectory OUT.csv   write the trajectory (time, stretch, voltage, ...)\n"
           "  --full                 the complete model (inertia, every Prony term, leakage, gravity)\n"
