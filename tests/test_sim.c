@@ -565,6 +565,36 @@ static void test_snap_closed_form(void **state) {
   TU_ASSERT_REL(r.energy_net_J, r.work_in_J - r.snap_loss_J, 1e-6, "net = work in - snap");
 }
 
+/* The long-term check on a neo-Hookean film with one Prony term g: the long-term law is
+ * neo-Hookean with mu_inf = (1 - g) mu, so holding the 20 kV actuation ends at the closed-form
+ * equilibrium of mu_inf, or, when 20 kV exceeds its pull-in voltage, creeps through pull-in. */
+static void test_long_term_neo_hookean(void **state) {
+  (void)state;
+  deap_scene s;
+  read_scene("neo-hookean-pull-in.json", &s);
+  const double mu = 5e4;
+  deap_material m = neo_hookean(mu);
+  m.n_prony = 1;
+  m.g[0] = 0.2;
+  m.tau[0] = 50;
+  deap_sim_options o = deap_sim_default_options();
+  o.dynamics = DEAP_DYNAMICS_QUASI_STATIC;
+  deap_sim_result r;
+  deap_error e;
+  assert_int_equal(deap_simulate(&m, &s, &o, &r, &e), 0);
+  assert_true(r.long_term_voltage_V == s.actuation_voltage_V);
+  TU_ASSERT_REL(r.long_term_stretch,
+                nh_equilibrium(0.8 * mu, s.thickness_m, s.permittivity, s.actuation_voltage_V),
+                1e-9, "long-term equilibrium of the g_inf law");
+  assert_true(r.long_term_time_s == 50);
+  assert_int_equal(r.long_term_limit, -1);
+  m.g[0] = 0.5; /* mu_inf = mu / 2: pull-in at 0.687 H0 sqrt(mu_inf/(e0 er)) = 16.8 kV < 20 kV */
+  assert_int_equal(deap_simulate(&m, &s, &o, &r, &e), 0);
+  assert_true(isnan(r.long_term_stretch));
+  assert_int_equal(r.long_term_limit, DEAP_LIMIT_PULL_IN);
+  assert_non_null(strstr(r.warnings, "creeps to pull-in"));
+}
+
 /* ---------- scenes ---------- */
 
 static void test_default_scene_is_shipped_file(void **state) {
@@ -824,6 +854,17 @@ static void test_cli_simulate(void **state) {
   assert_non_null(json_object_get(json_object_get(root, "cycle"), "energy_harvested_J"));
   json_decref(root);
   assert_int_not_equal(tu_run(cmd, out, sizeof out), 0); /* trajectory exists, no --force */
+  /* out-of-range options: a usage exit with a message naming the option (issue 13) */
+  {
+    static const char *const bad[][2] = {{"--cycles 0", "--cycles"}, {"--cycles 10000", "--cycles"},
+                                         {"--rtol 0", "--rtol"}};
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+      char c2[2048];
+      snprintf(c2, sizeof c2, "%s simulate %s %s", DEAP_CLI, params, bad[i][0]);
+      const int rc = tu_run(c2, out, sizeof out);
+      if (rc != 2 || !strstr(out, bad[i][1])) fail_msg("%s: exit %d, '%s'", bad[i][0], rc, out);
+    }
+  }
   snprintf(cmd, sizeof cmd, "%s simulate %s %s/datasets/scenes/paper-experiment-lp4.json",
            DEAP_CLI, params, DEAP_SOURCE_DIR);
   assert_int_equal(tu_run(cmd, out, sizeof out), 0);
@@ -873,6 +914,7 @@ int main(void) {
       cmocka_unit_test(test_ledger_closes_every_scene),
       cmocka_unit_test(test_fidelity_and_default_scene),
       cmocka_unit_test(test_snap_closed_form),
+      cmocka_unit_test(test_long_term_neo_hookean),
       cmocka_unit_test(test_default_scene_is_shipped_file),
       cmocka_unit_test(test_bad_scenes),
       cmocka_unit_test(test_options_errors),
