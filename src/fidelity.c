@@ -245,6 +245,37 @@ static void add_warning(deap_sim_result *r, const char *w) {
   strncat(r->warnings, w, sizeof r->warnings - strlen(r->warnings) - 1);
 }
 
+/* The "numerical" item: the quasi-static time-step error (difference with half the steps) or the
+ * ODE tolerance. */
+static void numerical_item(const deap_material *mat, const deap_scene *s, const sim_model *m,
+                           const deap_sim_options *o, const deap_sim_options *quiet,
+                           deap_sim_result *res) {
+  /* numerical error */
+  double num = 0;
+  if (res->quasi_static) {
+    if (m->nk > 0 || (s->cycle == DEAP_CYCLE_CONSTANT_CHARGE && isfinite(res->leakage_time_s))) {
+      deap_sim_options half = *quiet;
+      half.qs_steps = (o->qs_steps > 3 ? o->qs_steps : 4) / 2;
+      half.buffer = NULL;
+      half.buffer_len = 0;
+      deap_sim_result r2;
+      sim_stats st2;
+      memset(&r2, 0, sizeof r2);
+      if (deap__sim_run(m, mat, s, &half, 1, &r2, &st2, NULL) == DEAP_OK)
+        num = fabs(r2.energy_converted_J - res->energy_converted_J) +
+              fabs(r2.leakage_loss_J - res->leakage_loss_J);
+    }
+  } else {
+    num = 100 * o->rtol * (fabs(res->energy_converted_J) + fabs(res->work_in_J) +
+                          fabs(res->dissipated_J) + fabs(res->actuation_energy_J)) +
+          100 * o->atol * 0.5 * res->capacitance_max_F * res->voltage_max_V * res->voltage_max_V;
+  }
+  add_item(res, "numerical", res->quasi_static ? "quasi-static-steps" : "ode-tolerance", 0, 0,
+           num);
+  res->error_bound_J += num;
+  res->work_error_bound_J += num + fabs(res->energy_balance_residual_J);
+}
+
 /* Was reduction `name` of plan a undone in plan b? */
 static int undone(const char *name, const sim_plan *a, const sim_plan *b) {
   if (strcmp(name, "inertia") == 0) return !a->inertia && b->inertia;
@@ -271,7 +302,8 @@ static void report_reductions(deap_sim_result *res, const deap_scene *s, const d
     if (!it) continue;
     if (undone(f->name, plan0, plan)) {
       deap_strlcpy(it->action, "undone", sizeof it->action);
-      const int pinned = strcmp(f->name, "inertia") == 0 && s->dynamics == DEAP_DYNAMICS_QUASI_STATIC;
+      const int pinned =
+          strcmp(f->name, "inertia") == 0 && s->dynamics == DEAP_DYNAMICS_QUASI_STATIC;
       snprintf(w, sizeof w, "%s: reduction%s undone, its bound %.3g J exceeds the tolerance %.3g J",
                f->name, pinned ? " pinned by the scene" : "", f->bound_J, tol_E);
       add_warning(res, w);
@@ -351,30 +383,7 @@ int deap_simulate(const deap_material *mat, const deap_scene *s, const deap_sim_
   if (rc != DEAP_OK) return rc;
   res->energy_valid = res->completed && res->first_limit < 0;
 
-  /* numerical error */
-  double num = 0;
-  if (res->quasi_static) {
-    if (m.nk > 0 || (s->cycle == DEAP_CYCLE_CONSTANT_CHARGE && isfinite(res->leakage_time_s))) {
-      deap_sim_options half = quiet;
-      half.qs_steps = (o.qs_steps > 3 ? o.qs_steps : 4) / 2;
-      half.buffer = NULL;
-      half.buffer_len = 0;
-      deap_sim_result r2;
-      sim_stats st2;
-      memset(&r2, 0, sizeof r2);
-      if (deap__sim_run(&m, mat, s, &half, 1, &r2, &st2, NULL) == DEAP_OK)
-        num = fabs(r2.energy_converted_J - res->energy_converted_J) +
-              fabs(r2.leakage_loss_J - res->leakage_loss_J);
-    }
-  } else {
-    num = 100 * o.rtol * (fabs(res->energy_converted_J) + fabs(res->work_in_J) +
-                          fabs(res->dissipated_J) + fabs(res->actuation_energy_J)) +
-          100 * o.atol * 0.5 * res->capacitance_max_F * res->voltage_max_V * res->voltage_max_V;
-  }
-  add_item(res, "numerical", res->quasi_static ? "quasi-static-steps" : "ode-tolerance", 0, 0,
-           num);
-  res->error_bound_J += num;
-  res->work_error_bound_J += num + fabs(res->energy_balance_residual_J);
+  numerical_item(mat, s, &m, &o, &quiet, res);
 
   if (!(res->pull_in_stretch > 0) && s->boundary != DEAP_BOUNDARY_PRESCRIBED) {
     char w[200];

@@ -8,6 +8,36 @@
 
 static json_t *num(double v) { return isfinite(v) ? json_real(v) : json_null(); }
 
+/* The "limits" object: margins, crossings, pull-in and the long-term check. */
+static json_t *limits_json(const deap_sim_result *r) {
+  json_t *l = json_object();
+  json_object_set_new(l, "first_limit", json_string(deap_limit_name(r->first_limit)));
+  json_object_set_new(l, "binding_limit", json_string(deap_limit_name(r->binding_limit)));
+  json_t *mg = json_object(), *tt = json_object();
+  for (int i = 0; i < DEAP_N_LIMITS; i++) {
+    json_object_set_new(mg, deap_limit_name(i), num(r->margin[i]));
+    json_object_set_new(tt, deap_limit_name(i), num(r->limit_time_s[i]));
+  }
+  json_object_set_new(l, "margins", mg);
+  json_object_set_new(l, "crossed_at_s", tt);
+  json_object_set_new(l, "pull_in_stretch", num(r->pull_in_stretch));
+  json_object_set_new(l, "pull_in_voltage_V", num(r->pull_in_voltage_V));
+  json_object_set_new(l, "pull_in_search_max_stretch", num(r->pull_in_search_max_stretch));
+  json_t *lt = json_object(), *ltm = json_object();
+  json_object_set_new(lt, "held_voltage_V", num(r->long_term_voltage_V));
+  json_object_set_new(lt, "stretch", num(r->long_term_stretch));
+  for (int i = 0; i < DEAP_N_LIMITS; i++)
+    if (i != DEAP_LIMIT_TENSION)
+      json_object_set_new(ltm, deap_limit_name(i), num(r->long_term_margin[i]));
+  json_object_set_new(lt, "margins", ltm);
+  json_object_set_new(lt, "limit", json_string(deap_limit_name(r->long_term_limit)));
+  json_object_set_new(lt, "time_scale_s", num(r->long_term_time_s));
+  json_object_set_new(lt, "law",
+                      json_string("long-term (g_inf) equilibrium under the held voltage"));
+  json_object_set_new(l, "long_term", lt);
+  return l;
+}
+
 char *deap_sim_result_to_json(const deap_scene *s, const deap_sim_result *r) {
   json_t *root = json_object();
   if (!root) return NULL;
@@ -70,29 +100,7 @@ char *deap_sim_result_to_json(const deap_scene *s, const deap_sim_result *r) {
   json_object_set_new(c, "balance_residual_J", num(r->energy_balance_residual_J));
   json_object_set_new(root, "cycle", c);
 
-  json_t *l = json_object();
-  json_object_set_new(l, "first_limit", json_string(deap_limit_name(r->first_limit)));
-  json_object_set_new(l, "binding_limit", json_string(deap_limit_name(r->binding_limit)));
-  json_t *mg = json_object(), *tt = json_object();
-  for (int i = 0; i < DEAP_N_LIMITS; i++) {
-    json_object_set_new(mg, deap_limit_name(i), num(r->margin[i]));
-    json_object_set_new(tt, deap_limit_name(i), num(r->limit_time_s[i]));
-  }
-  json_object_set_new(l, "margins", mg);
-  json_object_set_new(l, "crossed_at_s", tt);
-  json_object_set_new(l, "pull_in_stretch", num(r->pull_in_stretch));
-  json_object_set_new(l, "pull_in_voltage_V", num(r->pull_in_voltage_V));
-  json_object_set_new(l, "pull_in_search_max_stretch", num(r->pull_in_search_max_stretch));
-  json_t *lt = json_object(), *ltm = json_object();
-  json_object_set_new(lt, "held_voltage_V", num(r->long_term_voltage_V));
-  json_object_set_new(lt, "stretch", num(r->long_term_stretch));
-  for (int i = 0; i < DEAP_N_LIMITS; i++)
-    if (i != DEAP_LIMIT_TENSION) json_object_set_new(ltm, deap_limit_name(i), num(r->long_term_margin[i]));
-  json_object_set_new(lt, "margins", ltm);
-  json_object_set_new(lt, "limit", json_string(deap_limit_name(r->long_term_limit)));
-  json_object_set_new(lt, "time_scale_s", num(r->long_term_time_s));
-  json_object_set_new(lt, "law", json_string("long-term (g_inf) equilibrium under the held voltage"));
-  json_object_set_new(l, "long_term", lt);
+  json_t *l = limits_json(r);
   json_object_set_new(root, "limits", l);
 
   json_t *f = json_object();

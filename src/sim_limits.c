@@ -232,7 +232,8 @@ void deap__sim_track(tracker *tr, const run_ctx *c, double t_cycle, const inst *
     K_instant = K - soft;
     mg[DEAP_LIMIT_PULL_IN] = soft <= 0 ? 1.0 : K > 0 ? 1 - soft / K : -1.0;
     /* where the voltage controls and the equilibrium curve has a pull-in: the voltage margin */
-    if (c->ph->elec == ELEC_VOLTAGE && tr->pull_V > 0) mg[DEAP_LIMIT_PULL_IN] = 1 - x->V / tr->pull_V;
+    if (c->ph->elec == ELEC_VOLTAGE && tr->pull_V > 0)
+      mg[DEAP_LIMIT_PULL_IN] = 1 - x->V / tr->pull_V;
   }
   const double sig = l * x->P, mx = m->eps * E * E;
   /* Normalised by the stresses present, floored at 1e-3 of the small-strain modulus scale so a

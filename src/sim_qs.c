@@ -316,7 +316,8 @@ int deap__sim_qs_phase(sim_run *r, int p, deap_error *err) {
         /* with inertia the film would ring about the new equilibrium with up to this amplitude,
          * at the phase's own voltage, for the rest of the phase */
         const double V = fmax(x.V, xn.V);
-        r->st->jump_conv_J[p] += 0.5 * V * V * 4 * fmax(x.Cf / x.l, xn.Cf / xn.l) * fabs(lnew - x.l);
+        const double dC = 4 * fmax(x.Cf / x.l, xn.Cf / xn.l);
+        r->st->jump_conv_J[p] += 0.5 * V * V * dC * fabs(lnew - x.l);
         r->st->jump_time_s[p] = P->t0 + P->T - t;
       }
     }

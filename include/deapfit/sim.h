@@ -232,7 +232,8 @@ typedef struct deap_sim_result {
   double leakage_loss_J;        /* int V^2/Rp dt */
   double series_loss_J;         /* int Re I^2 dt */
   double losses_J;              /* electrical losses: leakage + series */
-  double energy_net_J;          /* net electrical energy per cycle: converted - actuation - losses */
+  double energy_net_J;          /* net electrical energy per cycle: converted - actuation -
+                                   losses */
   double energy_harvested_J;    /* what the user keeps: energy_net_J */
   double energy_paper_convention_J; /* the paper's 1/2 (Cmax - C(lp)) V^2 at constant voltage
                                        (1/2 Q^2 (1/C(lp) - 1/Cmax) at constant charge) */
