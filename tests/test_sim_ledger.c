@@ -94,7 +94,8 @@ static void test_ledger_closes_every_scene(void **state) {
         deap_sim_result r;
         deap_error e;
         const int rc = deap_simulate(&mat, &s, &o, &r, &e);
-        if (rc) fail_msg("fit %d, %s, %s: %s", which, shipped[i], dyn ? "dynamic" : "qs", e.message);
+        if (rc)
+          fail_msg("fit %d, %s, %s: %s", which, shipped[i], dyn ? "dynamic" : "qs", e.message);
         const double big = largest_ledger_term(&r);
         if (!(fabs(r.energy_balance_residual_J) <= 1e-6 * big))
           fail_msg("fit %d, %s, %s: residual %g J against %g J", which, shipped[i],

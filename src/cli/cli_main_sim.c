@@ -47,10 +47,9 @@ int cli_main_simulate(const deap_params *p, const char *scene_path, int json) {
                                                    "datasets/scenes/paper-design-lp3.json)");
     deap_cli_print_sim_report(stdout, &scene, r);
     if (!scene_path)
-      printf("  note: the default scene is the paper's design point, stretched exactly to the rupture\n"
-             "  limit (l^2 = 36) and poled at the 140 MV/m cap at lmax: rupture and breakdown sit at\n"
-             "  margin 0, and a viscoelastic film that creeps under the voltage crosses them slightly.\n"
-             "  Give --scene FILE for your own generator.\n");
+      printf("  note: the default scene is the paper's design point held inside every limit:\n"
+             "  stretched to 0.95 of the rupture stretch and poled at 0.95 of the 140 MV/m cap at\n"
+             "  lmax, 10 Hz (docs/simulator.md). Give --scene FILE for your own generator.\n");
     if (rc == DEAP_EUNSTABLE) {
       char buf[1024];
       printf("  (the cycle stopped: %s)\n", deap_error_format(&err, buf, sizeof buf));
