@@ -54,9 +54,11 @@ typedef struct sim_stats {
   double sens_conv;        /* sup over force-controlled samples of (V^2/2) C'(l) / K_relaxed, m */
   double time_on;          /* time under voltage, s */
   double fes_max;          /* sup of the electrostatic edge force, N */
-  double ring_J;           /* quasi-static jumps at voltage steps under force control: sum of
-                              2 |dl| (V^2/2) C'(l), the conversion an undamped ringing of that
-                              amplitude could change (J) */
+  /* Quasi-static jumps at voltage steps under force control, one slot per phase: the conversion
+   * (V^2/2) C'(l) |dl| that a ringing of the jump amplitude |dl| about the new equilibrium could
+   * change at the phase's own voltage V, and the time the phase has left to damp it (s). */
+  double jump_conv_J[3];
+  double jump_time_s[3];
 } sim_stats;
 
 /* ---------- the cycle: phases, ledger slots, state layout ---------- */
@@ -72,7 +74,9 @@ typedef enum sim_ledger {
   LEDGER_DISSIPATED = 3, /* work into the viscous (Prony) branches */
   LEDGER_LEAKAGE = 4,    /* int V^2 / Rp dt */
   LEDGER_SERIES = 5,     /* int Re I^2 dt */
-  LEDGER_N = 6
+  LEDGER_SNAP = 6,       /* work of the out-of-balance force across quasi-static jumps (the
+                            kinetic energy an undamped film would have to lose), J */
+  LEDGER_N = 7
 } sim_ledger;
 
 /* State layout of the ODE (and of the quasi-static stepper): l, dl/dt, the internal variables
@@ -178,6 +182,9 @@ static inline double deap__sim_sum_h(const double *h, int n) {
  * schedule. */
 void deap__sim_evaluate(const run_ctx *c, double t, const double *y, inst *x);
 
+/* Elastic energy of the film (and the frame) at stretch l, J (src/sim_qs.c). */
+double deap__sim_elastic_energy(const sim_model *m, double l);
+
 /* ---------- limits and statistics along the trajectory (src/sim_limits.c) ---------- */
 
 typedef struct tracker {
@@ -200,12 +207,22 @@ typedef struct tracker {
  * (sets tr->stop when the callback asks). */
 void deap__sim_track(tracker *tr, const run_ctx *c, double t_cycle, const inst *x);
 
-/* The model a pull-in estimate uses (terms slower than the active phase frozen, faster relaxed)
- * and the agent force at the end of the active phase. */
-void deap__sim_pull_model(const deap_material *mat, const deap_scene *s, sim_model *m, double *F1);
+/* The model a pull-in estimate uses (terms slower than the active phase frozen, faster relaxed;
+ * long_term: every term relaxed, the g_inf law) and the agent force at the end of the active
+ * phase. */
+void deap__sim_pull_model(const deap_material *mat, const deap_scene *s, int long_term,
+                          sim_model *m, double *F1);
+
+/* Upper end of the stretch range the equilibrium-curve searches cover: 20 lp, or just below
+ * lp / sqrt(r) where the frame's passive ring collapses. */
+double deap__sim_search_max(const sim_model *m);
 
 /* Pull-in on the equilibrium curve of model m from lp (NAN, NAN if none in the searched range). */
 int deap__sim_pull_in_model(const sim_model *m, double F1, double *stretch, double *voltage);
+
+/* The long-term check: the equilibrium under the highest voltage the scene holds under a load
+ * (actuation or harvesting) with the g_inf law alone, its margins and the limit it crosses. */
+void deap__sim_long_term(const deap_material *mat, const deap_scene *s, deap_sim_result *res);
 
 /* ---------- one run: shared state of the phase steppers ---------- */
 

@@ -8,6 +8,36 @@
 
 static json_t *num(double v) { return isfinite(v) ? json_real(v) : json_null(); }
 
+/* The "limits" object: margins, crossings, pull-in and the long-term check. */
+static json_t *limits_json(const deap_sim_result *r) {
+  json_t *l = json_object();
+  json_object_set_new(l, "first_limit", json_string(deap_limit_name(r->first_limit)));
+  json_object_set_new(l, "binding_limit", json_string(deap_limit_name(r->binding_limit)));
+  json_t *mg = json_object(), *tt = json_object();
+  for (int i = 0; i < DEAP_N_LIMITS; i++) {
+    json_object_set_new(mg, deap_limit_name(i), num(r->margin[i]));
+    json_object_set_new(tt, deap_limit_name(i), num(r->limit_time_s[i]));
+  }
+  json_object_set_new(l, "margins", mg);
+  json_object_set_new(l, "crossed_at_s", tt);
+  json_object_set_new(l, "pull_in_stretch", num(r->pull_in_stretch));
+  json_object_set_new(l, "pull_in_voltage_V", num(r->pull_in_voltage_V));
+  json_object_set_new(l, "pull_in_search_max_stretch", num(r->pull_in_search_max_stretch));
+  json_t *lt = json_object(), *ltm = json_object();
+  json_object_set_new(lt, "held_voltage_V", num(r->long_term_voltage_V));
+  json_object_set_new(lt, "stretch", num(r->long_term_stretch));
+  for (int i = 0; i < DEAP_N_LIMITS; i++)
+    if (i != DEAP_LIMIT_TENSION)
+      json_object_set_new(ltm, deap_limit_name(i), num(r->long_term_margin[i]));
+  json_object_set_new(lt, "margins", ltm);
+  json_object_set_new(lt, "limit", json_string(deap_limit_name(r->long_term_limit)));
+  json_object_set_new(lt, "time_scale_s", num(r->long_term_time_s));
+  json_object_set_new(lt, "law",
+                      json_string("long-term (g_inf) equilibrium under the held voltage"));
+  json_object_set_new(l, "long_term", lt);
+  return l;
+}
+
 char *deap_sim_result_to_json(const deap_scene *s, const deap_sim_result *r) {
   json_t *root = json_object();
   if (!root) return NULL;
@@ -45,10 +75,16 @@ char *deap_sim_result_to_json(const deap_scene *s, const deap_sim_result *r) {
   json_object_set_new(c, "voltage_max_V", num(r->voltage_max_V));
   json_object_set_new(c, "energy_converted_J", num(r->energy_converted_J));
   json_object_set_new(c, "actuation_energy_J", num(r->actuation_energy_J));
+  json_object_set_new(c, "actuation_J", num(r->actuation_J));
   json_object_set_new(c, "leakage_loss_J", num(r->leakage_loss_J));
   json_object_set_new(c, "series_loss_J", num(r->series_loss_J));
   json_object_set_new(c, "losses_J", num(r->losses_J));
+  json_object_set_new(c, "energy_net_J", num(r->energy_net_J));
   json_object_set_new(c, "energy_harvested_J", num(r->energy_harvested_J));
+  json_object_set_new(c, "energy_harvested",
+                      json_string("net electrical energy: converted - actuation - losses"));
+  json_object_set_new(c, "energy_paper_convention_J", num(r->energy_paper_convention_J));
+  json_object_set_new(c, "energy_valid", json_boolean(r->energy_valid));
   json_object_set_new(c, "energy_density_J_per_kg", num(r->energy_density_J_per_kg));
   json_object_set_new(c, "mass_for_density_kg", num(r->mass_for_density_kg));
   json_object_set_new(c, "mass_for_density",
@@ -57,23 +93,14 @@ char *deap_sim_result_to_json(const deap_scene *s, const deap_sim_result *r) {
   json_object_set_new(c, "period_s", num(r->period_s));
   json_object_set_new(c, "work_in_J", num(r->work_in_J));
   json_object_set_new(c, "dissipated_J", num(r->dissipated_J));
+  json_object_set_new(c, "snap_loss_J", num(r->snap_loss_J));
   json_object_set_new(c, "elastic_change_J", num(r->elastic_change_J));
   json_object_set_new(c, "kinetic_change_J", num(r->kinetic_change_J));
   json_object_set_new(c, "energy_balance_residual_J", num(r->energy_balance_residual_J));
+  json_object_set_new(c, "balance_residual_J", num(r->energy_balance_residual_J));
   json_object_set_new(root, "cycle", c);
 
-  json_t *l = json_object();
-  json_object_set_new(l, "first_limit", json_string(deap_limit_name(r->first_limit)));
-  json_object_set_new(l, "binding_limit", json_string(deap_limit_name(r->binding_limit)));
-  json_t *mg = json_object(), *tt = json_object();
-  for (int i = 0; i < DEAP_N_LIMITS; i++) {
-    json_object_set_new(mg, deap_limit_name(i), num(r->margin[i]));
-    json_object_set_new(tt, deap_limit_name(i), num(r->limit_time_s[i]));
-  }
-  json_object_set_new(l, "margins", mg);
-  json_object_set_new(l, "crossed_at_s", tt);
-  json_object_set_new(l, "pull_in_stretch", num(r->pull_in_stretch));
-  json_object_set_new(l, "pull_in_voltage_V", num(r->pull_in_voltage_V));
+  json_t *l = limits_json(r);
   json_object_set_new(root, "limits", l);
 
   json_t *f = json_object();

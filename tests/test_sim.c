@@ -15,35 +15,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-/* Synthetic test material (not literature): a stiffening Yeoh law and three Prony terms, one fast
- * enough to be relaxed at 1 Hz, one active, one frozen. */
-static deap_material visco(void) {
-  return (deap_material){.C10 = 2.5e4, .C20 = -100, .C30 = 2, .n_prony = 3,
-                         .g = {0.3, 0.2, 0.2}, .tau = {1e-4, 0.3, 1e4}};
-}
-static deap_material elastic(void) {
-  return (deap_material){.C10 = 2.5e4, .C20 = -100, .C30 = 2, .n_prony = 0};
-}
-static deap_material neo_hookean(double mu) {
-  return (deap_material){.C10 = mu / 2, .C20 = 0, .C30 = 0, .n_prony = 0};
-}
-
-static void scene_path(const char *name, char *buf, size_t n) {
-  snprintf(buf, n, "%s/datasets/scenes/%s", DEAP_SOURCE_DIR, name);
-}
-
-static void read_scene(const char *name, deap_scene *s) {
-  char path[1024];
-  scene_path(name, path, sizeof path);
-  deap_error e;
-  deap_error_clear(&e);
-  const int rc = deap_scene_read(path, NULL, s, &e);
-  if (rc) fail_msg("reading %s: %s (%s)", path, e.message, e.column_name);
-}
-
-static double cap_oracle(const deap_scene *s, double l) {
-  return 8.8541878128e-12 * s->permittivity * pow(s->side_m * l * l, 2) / s->thickness_m;
-}
+#include "sim_fixture.h"
 
 /* ---------- pull-in ---------- */
 
@@ -72,6 +44,15 @@ static void test_pull_in_neo_hookean(void **state) {
   TU_ASSERT_REL(r.pull_in_stretch, lc_exact, 1e-6, "result pull-in stretch");
   TU_ASSERT_REL(r.pull_in_voltage_V, Vc_exact, 1e-6, "result pull-in voltage");
   assert_true(r.margin[DEAP_LIMIT_PULL_IN] > 0);
+  /* Quasi-statically the pull-in margin is the voltage margin 1 - V/V_c of the actuation at
+   * 20 kV (0.16 of V_c, not the stiffness ratio 0.71). */
+  {
+    deap_sim_options qo = deap_sim_default_options();
+    qo.dynamics = DEAP_DYNAMICS_QUASI_STATIC;
+    assert_int_equal(deap_simulate(&nh, &s, &qo, &r, &e), 0);
+    TU_ASSERT_REL(r.margin[DEAP_LIMIT_PULL_IN], 1 - s.actuation_voltage_V / Vc_exact, 1e-9,
+                  "pull-in margin as a voltage ratio");
+  }
   /* Actuating above V_c: no equilibrium, the simulation names the instability. */
   s.actuation_voltage_V = 1.02 * Vc_exact;
   assert_int_equal(deap_simulate(&nh, &s, NULL, &r, &e), DEAP_EUNSTABLE);
@@ -312,6 +293,7 @@ static void test_fidelity_folds_and_reports(void **state) {
   deap_scene s;
   deap_scene_default(&s);
   s.boundary = DEAP_BOUNDARY_PRESCRIBED; /* conversion independent of the stiffness */
+  s.frequency_Hz = 1.0;                  /* the time scales visco() is built around */
   const deap_material m = visco();
   deap_sim_result r;
   deap_error e;
@@ -347,6 +329,7 @@ static void test_fidelity_folds_and_reports(void **state) {
   assert_non_null(json_object_get(root, "units"));
   json_decref(root);
 }
+
 
 /* ---------- scenes ---------- */
 
@@ -397,32 +380,35 @@ static void expect_scene_error(const char *json, int code, const char *key) {
 
 static void test_bad_scenes(void **state) {
   (void)state;
-#define OKG "\"side_m\": 0.01, \"thickness_m\": 0.001"
+#define OKG0 "\"side_m\": 0.01, \"thickness_m\": 0.001"
+#define OKG OKG0 ", \"prestretch\": 1"
+  /* the pre-stretch is required (issue 13 #11: its old default 1 ran a bare film to rupture) */
+  expect_scene_error("{" OKG0 ", \"voltage_V\": 100}", DEAP_ESCENE, "prestretch");
   expect_scene_error("{\"thickness_m\": 0.001, \"voltage_V\": 100}", DEAP_ESCENE, "side_m");
-  expect_scene_error("{\"side_m\": 0.01, \"thickness_m\": -0.001, \"voltage_V\": 100}",
+  expect_scene_error("{\"side_m\": 0.01, \"thickness_m\": -0.001, \"voltage_V\": 100, \"prestretch\": 1}",
                      DEAP_ESCENE, "thickness_m");
-  expect_scene_error("{" OKG ", \"voltage_V\": 100, \"prestretch\": 0.9}", DEAP_ESCENE,
+  expect_scene_error("{" OKG0 ", \"voltage_V\": 100, \"prestretch\": 0.9}", DEAP_ESCENE,
                      "prestretch");
   expect_scene_error("{" OKG ", \"voltage_V\": 100, \"stretch_act\": 0.5}", DEAP_ESCENE,
                      "stretch_act");
   /* beyond any film (and where the solvers would only grind): refused at once */
   expect_scene_error("{" OKG ", \"voltage_V\": 100, \"stretch_act\": 1e10}", DEAP_ESCENE,
                      "stretch_act");
-  expect_scene_error("{" OKG ", \"voltage_V\": 100, \"prestretch\": 3, \"stretch_max\": 91}",
+  expect_scene_error("{" OKG0 ", \"voltage_V\": 100, \"prestretch\": 3, \"stretch_max\": 91}",
                      DEAP_ESCENE, "stretch_max");
-  expect_scene_error("{" OKG ", \"voltage_V\": 100, \"prestretch\": 31}", DEAP_ESCENE, "prestretch");
+  expect_scene_error("{" OKG0 ", \"voltage_V\": 100, \"prestretch\": 31}", DEAP_ESCENE, "prestretch");
   /* a rupture limit beyond the cap would make every prestretch-sweep point unreachable */
   expect_scene_error("{" OKG ", \"voltage_V\": 100, \"rupture_area_stretch\": 1600}", DEAP_ESCENE,
                      "rupture_area_stretch");
-  expect_scene_error("{" OKG ", \"voltage_V\": 100, \"prestretch\": 3, \"stretch_max\": 2}",
+  expect_scene_error("{" OKG0 ", \"voltage_V\": 100, \"prestretch\": 3, \"stretch_max\": 2}",
                      DEAP_ESCENE, "stretch_max");
-  expect_scene_error("{" OKG ", \"voltage_V\": 100, \"prestretch\": 2, \"stretch_act\": 2, "
+  expect_scene_error("{" OKG0 ", \"voltage_V\": 100, \"prestretch\": 2, \"stretch_act\": 2, "
                      "\"stretch_max\": 5}", DEAP_ESCENE, "stretch_max");
   expect_scene_error("{" OKG ", \"voltage_V\": 1e6}", DEAP_ESCENE, "voltage_V");
   expect_scene_error("{" OKG ", \"field_V_per_m\": 2e8}", DEAP_ESCENE, "field_V_per_m");
   expect_scene_error("{" OKG ", \"voltage_V\": 100, \"colour\": \"red\"}", DEAP_ESCENE,
                      "colour");
-  expect_scene_error("{" OKG ", \"voltage_V\": 100, \"side_at_prestretch_m\": 0.02}",
+  expect_scene_error("{" OKG0 ", \"voltage_V\": 100, \"side_at_prestretch_m\": 0.02}",
                      DEAP_ESCENE, "side_at_prestretch_m");
   expect_scene_error("{" OKG ", \"voltage_V\": 100, \"field_V_per_m\": 1e6}", DEAP_ESCENE,
                      "field_V_per_m");
@@ -465,6 +451,7 @@ static void test_bad_scenes(void **state) {
   char path[64] = "/nonexistent/scene.json";
   assert_int_equal(deap_scene_read(path, NULL, &s, &e), DEAP_EIO);
 #undef OKG
+#undef OKG0
 }
 
 static void test_options_errors(void **state) {
@@ -506,7 +493,7 @@ static int count_cb(const deap_sim_sample *smp, void *user) {
 
 static int stop_cb(const deap_sim_sample *smp, void *user) {
   (void)user;
-  return smp->time_s > 0.5; /* stop in the active phase */
+  return smp->phase == 1; /* stop in the active phase */
 }
 
 static void test_trajectory_and_sweeps(void **state) {
@@ -603,6 +590,17 @@ static void test_cli_simulate(void **state) {
   assert_non_null(json_object_get(json_object_get(root, "cycle"), "energy_harvested_J"));
   json_decref(root);
   assert_int_not_equal(tu_run(cmd, out, sizeof out), 0); /* trajectory exists, no --force */
+  /* out-of-range options: a usage exit with a message naming the option (issue 13) */
+  {
+    static const char *const bad[][2] = {{"--cycles 0", "--cycles"}, {"--cycles 10000", "--cycles"},
+                                         {"--rtol 0", "--rtol"}};
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+      char c2[2048];
+      snprintf(c2, sizeof c2, "%s simulate %s %s", DEAP_CLI, params, bad[i][0]);
+      const int rc = tu_run(c2, out, sizeof out);
+      if (rc != 2 || !strstr(out, bad[i][1])) fail_msg("%s: exit %d, '%s'", bad[i][0], rc, out);
+    }
+  }
   snprintf(cmd, sizeof cmd, "%s simulate %s %s/datasets/scenes/paper-experiment-lp4.json",
            DEAP_CLI, params, DEAP_SOURCE_DIR);
   assert_int_equal(tu_run(cmd, out, sizeof out), 0);

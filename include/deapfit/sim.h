@@ -104,9 +104,9 @@ DEAP_API deap_scene_options deap_scene_default_options(void);
 /* Fill a scene with every default (geometry and voltage NAN: a scene must give them). */
 DEAP_API void deap_scene_init(deap_scene *scene);
 
-/* The built-in default scene: the paper's design study (lp = 3 stretched to the rupture limit,
- * lact = 2, poling field capped at 140 MV/m, 1 cm side and 1 mm reference thickness). Identical
- * to datasets/scenes/paper-design-lp3.json. */
+/* The built-in default scene: the paper's design study inside every limit (lp = 3 stretched to
+ * 0.95 of the rupture stretch, lmax = 5.7, poled at 0.95 of the 140 MV/m field cap, 10 Hz, 1 cm
+ * side and 1 mm reference thickness). Identical to datasets/scenes/paper-design-lp3.json. */
 DEAP_API void deap_scene_default(deap_scene *scene);
 
 /* Parse a scene from JSON text; label names the source in messages (may be NULL). opts may be
@@ -200,8 +200,10 @@ DEAP_API deap_sim_options deap_sim_default_options(void);
 enum deap_limit_id {
   DEAP_LIMIT_RUPTURE = 0,    /* "rupture": area stretch l^2 <= rupture_area_stretch */
   DEAP_LIMIT_BREAKDOWN = 1,  /* "breakdown": E = V l^2/H0 <= E_b(l) */
-  DEAP_LIMIT_PULL_IN = 2,    /* "pull-in": force-controlled balance keeps a positive stiffness
-                                (electrostatic softening 3 F_es/l below the elastic tangent) */
+  DEAP_LIMIT_PULL_IN = 2,    /* "pull-in": where the voltage controls and the equilibrium curve
+                                has a pull-in, 1 - V / V_pull-in; otherwise the force-controlled
+                                balance keeps a positive stiffness (electrostatic softening
+                                3 F_es/l, or -5 F_es/l at constant charge, below the tangent) */
   DEAP_LIMIT_TENSION = 3,    /* "loss-of-tension": in-plane Cauchy stress minus Maxwell >= 0 */
   DEAP_N_LIMITS = 4
 };
@@ -230,20 +232,31 @@ typedef struct deap_sim_result {
   double charge_moved_C;        /* charge returned to the source in the active phase */
   double voltage_max_V;         /* highest film voltage */
   double energy_converted_J;    /* mechanical -> electrical in the active phase */
-  double actuation_energy_J;    /* electrical -> mechanical in an electrical actuation phase */
+  double actuation_energy_J;    /* conversion in the other phases, signed as energy_converted:
+                                   negative when an electrical actuation drives the film */
+  double actuation_J;           /* electrical energy spent on actuation: -actuation_energy_J */
   double leakage_loss_J;        /* int V^2/Rp dt */
   double series_loss_J;         /* int Re I^2 dt */
-  double losses_J;              /* leakage + series */
-  double energy_harvested_J;    /* converted - losses */
+  double losses_J;              /* electrical losses: leakage + series */
+  double energy_net_J;          /* net electrical energy per cycle: converted - actuation -
+                                   losses */
+  double energy_harvested_J;    /* what the user keeps: energy_net_J */
+  double energy_paper_convention_J; /* the paper's 1/2 (Cmax - C(lp)) V^2 at constant voltage
+                                       (1/2 Q^2 (1/C(lp) - 1/Cmax) at constant charge) */
   double mass_for_density_kg;   /* film mass rho L0^2 H0 */
-  double energy_density_J_per_kg; /* harvested / film mass */
-  double power_W;               /* harvested * frequency */
+  double energy_density_J_per_kg; /* harvested (net) / film mass */
+  double power_W;               /* harvested (net) * frequency */
   double work_in_J;             /* mechanical work of the load (agent and weight) on the film */
   double dissipated_J;          /* work into the viscous (Prony) branches */
+  double snap_loss_J;           /* work of the out-of-balance force across the quasi-static jumps
+                                   at voltage steps under force control (a mechanical loss: the
+                                   kinetic energy of the snap, damped away) */
   double elastic_change_J;      /* change of stored hyperelastic energy over the cycle */
   double kinetic_change_J;      /* change of kinetic energy over the cycle */
-  double energy_balance_residual_J; /* work_in - (converted + actuation + dissipated + elastic +
-                                       kinetic); 0 to solver tolerance */
+  double energy_balance_residual_J; /* work_in - (converted + actuation + dissipated + snap +
+                                       elastic + kinetic); rounding or solver tolerance */
+  int energy_valid;             /* 1: completed inside every limit (the energies describe an
+                                   operating point); 0: a limit was crossed or the run stopped */
   double period_s;
   /* limits */
   double margin[DEAP_N_LIMITS]; /* min over the trajectory of 1 - value/limit; NAN = n/a */
@@ -252,6 +265,15 @@ typedef struct deap_sim_result {
   int binding_limit;            /* smallest margin (-1: none applies) */
   double pull_in_stretch;       /* on the active phase equilibrium curve; NAN if none */
   double pull_in_voltage_V;
+  double pull_in_search_max_stretch; /* the curve was searched from lp up to this stretch */
+  /* long term: the equilibrium under the highest voltage held under a load (actuation or
+   * harvesting) with the long-term law g_inf Pe alone, where creep takes the film if the voltage
+   * is held for several times the slowest relaxation time */
+  double long_term_voltage_V;   /* NAN: no voltage held under a load */
+  double long_term_stretch;     /* NAN: no equilibrium up to the search range (creep to pull-in) */
+  double long_term_margin[DEAP_N_LIMITS]; /* rupture, breakdown, pull-in (1 - V/V_pull-in) */
+  int long_term_limit;          /* limit crossed in the long term, -1: none */
+  double long_term_time_s;      /* time scale of the creep: the slowest Prony tau, s */
   /* fidelity */
   int quasi_static;             /* 1: inertia dropped (or scene/option asked for it) */
   int full;                     /* 1: the complete model was forced */
@@ -279,7 +301,8 @@ DEAP_API int deap_simulate(const deap_material *mat, const deap_scene *scene,
 
 /* Pull-in (electromechanical instability) of the scene's active phase under voltage control: the
  * first maximum of V on the equilibrium curve from lp, with the stiffness the cycle time scale
- * sees. stretch/voltage NAN if V rises monotonically up to stretch 20 lp. Returns 0 or
+ * sees. stretch/voltage NAN if V rises monotonically up to stretch 20 lp (with a frame: up to
+ * just below lp / sqrt(area_ratio), where the passive ring collapses). Returns 0 or
  * DEAP_ESCENE. */
 DEAP_API int deap_pull_in(const deap_material *mat, const deap_scene *scene, double *stretch,
                           double *voltage_V, deap_error *err);

@@ -429,6 +429,9 @@ static int read_inputs(const fit_args *c, deap_record **recs, deap_error *err) {
 /* The rule the parameter file's readers apply (simulate, predict), applied before anything is
  * written: a file they would refuse (C10 <= 0, say) is not written. */
 static int readable_as_written(const deap_params *p, deap_error *err) {
+  /* A fit of step-relaxation files alone has no Yeoh constants (C10 null in the file): a
+   * Prony-only set that predict reads and simulate refuses by design. */
+  if (isnan(p->material.C10)) return DEAP_OK;
   char *text = deap_params_to_json(p);
   deap_params *q = malloc(sizeof *q);
   int s = text && q ? deap_params_parse(text, "the fitted parameters", q, err) : DEAP_ENOMEM;
