@@ -23,6 +23,38 @@
 
 #include <math.h>
 #include <stddef.h>
+#include <string.h>
+#include <strings.h>
+
+static const char *const slack_names[] = {"none", "cut", "film"};
+static const char *const formulation_names[] = {"nominal", "cauchy"};
+
+const char *deap_slack_name(deap_slack slack) {
+  return (unsigned)slack < sizeof slack_names / sizeof *slack_names ? slack_names[slack] : NULL;
+}
+
+int deap_slack_parse(const char *name, deap_slack *slack) {
+  for (unsigned i = 0; name && i < sizeof slack_names / sizeof *slack_names; i++)
+    if (!strcasecmp(name, slack_names[i])) {
+      *slack = (deap_slack)i;
+      return DEAP_OK;
+    }
+  return DEAP_EINVAL;
+}
+
+const char *deap_formulation_name(deap_formulation form) {
+  return (unsigned)form < sizeof formulation_names / sizeof *formulation_names ? formulation_names[form]
+                                                                                : NULL;
+}
+
+int deap_formulation_parse(const char *name, deap_formulation *form) {
+  for (unsigned i = 0; name && i < sizeof formulation_names / sizeof *formulation_names; i++)
+    if (!strcasecmp(name, formulation_names[i])) {
+      *form = (deap_formulation)i;
+      return DEAP_OK;
+    }
+  return DEAP_EINVAL;
+}
 
 /* Step coefficients of one Prony term, and their derivatives with respect to tau. */
 typedef struct step_coef {
@@ -149,28 +181,166 @@ static DEAP_ALWAYS_INLINE int qlv_recursion(const deap_material *mat, const int 
   return DEAP_OK;
 }
 
+/* The relaxed stress that drives the recursion at stretch l, and its basis d/dC: the nominal
+ * Yeoh stress Pe, or the Cauchy stress sigma_e = l Pe (model.md section 2, FE-consistent
+ * variant). */
+static double driver_stress(deap_mode mode, deap_formulation form, const double C[DEAP_YEOH_N],
+                            double stretch, double *basis) {
+  const double Pe = deap_yeoh_stress(mode, C, stretch, basis, NULL);
+  if (form != DEAP_FORM_QLV_CAUCHY) return Pe;
+  if (basis)
+    for (int j = 0; j < DEAP_YEOH_N; j++) basis[j] *= stretch;
+  return stretch * Pe;
+}
+
+/* dE/dp of the slack film's zero-stress driver E = -N / D (see qlv_film) into dFn. */
+static void film_sensitivity(int K, const double *g, const step_coef *coef, const double *u,
+                             double F, double E, double D,
+                             double S[][DEAP_YEOH_N + 2 * DEAP_MAX_PRONY], const double *dF,
+                             size_t np, double *dFn) {
+  for (size_t p = 0; p < np; p++) {
+    double dN = 0.0;
+    for (int k = 0; k < K; k++) dN += g[k] * (coef[k].a * S[k][p] - coef[k].b * dF[p]);
+    dFn[p] = dN;
+  }
+  for (int k = 0; k < K; k++) {
+    const step_coef c = coef[k];
+    const size_t pg = DEAP_YEOH_N + 2 * (size_t)k, pt = pg + 1;
+    /* explicit dN/dg_k + E dD/dg_k with dD/dg_k = -(1 - b_k) (g_inf = 1 - sum g), and the same
+     * for tau_k with dD/dtau_k = g_k b_k' */
+    dFn[pg] += (c.a * u[k] - c.b * F) - E * (1.0 - c.b);
+    dFn[pt] += g[k] * (c.da * u[k] - c.db * F) + E * g[k] * c.db;
+  }
+  for (size_t p = 0; p < np; p++) dFn[p] = -dFn[p] / D;
+}
+
+/* Slack film (DEAP_SLACK_FILM), any formulation. While taut the film's driver F is the grip's,
+ * F = se(l); where that would give a compressive stress the film is slack and F is instead the
+ * driver at the film's own stretch, the one at which the stress vanishes. One step of the
+ * recursion gives the stress as g_inf F' + sum g_k (a_k u_k + b_k (F' - F)), linear in the new F'
+ * with slope D = g_inf + sum g_k b_k > 0, so the zero-stress driver is E = -N / D with
+ * N = sum g_k (a_k u_k - b_k F), and F' = max(se(l), E): the film is taken up again when the grip's
+ * driver reaches the film's. While slack u_k and F depend on every parameter, so the sensitivities
+ * are full: S[k][p] = du_k/dp and dF[p] (p = C10, C20, C30, g_1, tau_1, ...), and
+ * dE/dp = -(dN/dp + E dD/dp) / D. Rows where the film is slack carry P = 0 and a zero Jacobian row.
+ * Writes stress (and jac, n x (3 + 2K)) from scratch. */
+static int qlv_film(const deap_material *mat, deap_mode mode, const double *time,
+                    const double *stretch, size_t n, double *stress, double *jac) {
+  const int K = mat->n_prony;
+  const size_t np = (size_t)(DEAP_YEOH_N + 2 * K);
+  const double C[DEAP_YEOH_N] = {mat->C10, mat->C20, mat->C30};
+  const double g_inf = deap_material_g_inf(mat);
+  const double *g = mat->g;
+  double u[DEAP_MAX_PRONY], S[DEAP_MAX_PRONY][DEAP_YEOH_N + 2 * DEAP_MAX_PRONY];
+  double dF[DEAP_YEOH_N + 2 * DEAP_MAX_PRONY] = {0}, dFn[DEAP_YEOH_N + 2 * DEAP_MAX_PRONY];
+  double phi[DEAP_YEOH_N];
+  step_coef coef[DEAP_MAX_PRONY];
+  /* Row 0: the jump from the unstretched state; a compressive start leaves the film slack at
+   * its natural length (F = 0). */
+  double F = driver_stress(mode, mat->formulation, C, stretch[0], phi);
+  const int slack0 = F < 0.0;
+  if (slack0) F = 0.0;
+  else
+    for (int j = 0; j < DEAP_YEOH_N; j++) dF[j] = phi[j];
+  for (int k = 0; k < K; k++) {
+    u[k] = F;
+    for (size_t p = 0; p < np; p++) S[k][p] = dF[p];
+  }
+  const double scale0 = mat->formulation == DEAP_FORM_QLV_CAUCHY ? 1.0 / stretch[0] : 1.0;
+  stress[0] = F * scale0;
+  if (jac)
+    for (size_t p = 0; p < np; p++) jac[p] = dF[p] * scale0;
+  for (size_t i = 1; i < n; i++) {
+    const double dt = time[i] - time[i - 1];
+    if (!(dt > 0.0)) return DEAP_EINVAL;
+    double D = g_inf, N = 0.0;
+    for (int k = 0; k < K; k++) {
+      coef[k] = step_coef_compute(dt, mat->tau[k]);
+      D += g[k] * coef[k].b;
+      N += g[k] * (coef[k].a * u[k] - coef[k].b * F);
+    }
+    const double se = driver_stress(mode, mat->formulation, C, stretch[i], phi);
+    /* the trial stress with the grip's driver is D se + N; D = 0 (g_inf = 0 and every term much
+     * faster than the step) leaves no film stretch at which the
+     * stress vanishes, so such a row is only cut */
+    const int slack = D * se + N < 0.0;
+    const int own = slack && D > 0.0;
+    const double Fn = own ? -N / D : se;
+    if (jac) {
+      for (size_t p = 0; p < np; p++) dFn[p] = p < DEAP_YEOH_N ? phi[p] : 0.0;
+      if (own) film_sensitivity(K, g, coef, u, F, Fn, D, S, dF, np, dFn);
+      for (int k = 0; k < K; k++) {
+        const step_coef c = coef[k];
+        for (size_t p = 0; p < np; p++) S[k][p] = c.a * S[k][p] + c.b * (dFn[p] - dF[p]);
+        S[k][DEAP_YEOH_N + 2 * k + 1] += c.da * u[k] + c.db * (Fn - F); /* uses u_k(n) */
+      }
+    }
+    double P = g_inf * Fn;
+    for (int k = 0; k < K; k++) {
+      u[k] = coef[k].a * u[k] + coef[k].b * (Fn - F);
+      P += g[k] * u[k];
+    }
+    const double scale = mat->formulation == DEAP_FORM_QLV_CAUCHY ? 1.0 / stretch[i] : 1.0;
+    stress[i] = slack ? 0.0 : P * scale;
+    if (jac) {
+      double *row = jac + i * np;
+      for (size_t p = 0; p < np; p++) {
+        double d = g_inf * dFn[p];
+        for (int k = 0; k < K; k++) d += g[k] * S[k][p];
+        row[p] = slack ? 0.0 : d * scale;
+      }
+      for (int k = 0; k < K && !slack; k++) row[DEAP_YEOH_N + 2 * k] += (u[k] - Fn) * scale;
+      memcpy(dF, dFn, np * sizeof *dF);
+    }
+    F = Fn;
+  }
+  return DEAP_OK;
+}
+
 int deap_qlv_stress(const deap_material *mat, deap_mode mode, const double *time,
                     const double *stretch, size_t n, double *stress, double *jac) {
   if (!mat || !time || !stretch || !stress || n == 0 || !deap_mode_get(mode) ||
-      !prony_valid(mat))
+      !prony_valid(mat) || !deap_slack_name(mat->slack) ||
+      !deap_formulation_name(mat->formulation))
     return DEAP_EINVAL;
   const size_t np = deap_material_n_params(mat);
   const double C[DEAP_YEOH_N] = {mat->C10, mat->C20, mat->C30};
-  /* First pass: the instantaneous Yeoh stress and its basis, into the caller's output arrays (no
+  const int cauchy = mat->formulation == DEAP_FORM_QLV_CAUCHY;
+  /* First pass: the relaxed stress and its basis, into the caller's output arrays (no
    * allocation; independent rows, so this pipelines, and the recursion below makes no calls). */
   for (size_t i = 0; i < n; i++)
-    stress[i] = deap_yeoh_stress(mode, C, stretch[i], jac ? jac + i * np : NULL, NULL);
+    stress[i] = driver_stress(mode, mat->formulation, C, stretch[i], jac ? jac + i * np : NULL);
+  int rc;
   switch (mat->n_prony) {
-  case 0: return qlv_recursion(mat, 0, time, n, stress, jac);
-  case 1: return qlv_recursion(mat, 1, time, n, stress, jac);
-  case 2: return qlv_recursion(mat, 2, time, n, stress, jac);
-  case 3: return qlv_recursion(mat, 3, time, n, stress, jac);
-  case 4: return qlv_recursion(mat, 4, time, n, stress, jac);
-  case 5: return qlv_recursion(mat, 5, time, n, stress, jac);
-  case 6: return qlv_recursion(mat, 6, time, n, stress, jac);
-  case 7: return qlv_recursion(mat, 7, time, n, stress, jac);
-  default: return qlv_recursion(mat, DEAP_MAX_PRONY, time, n, stress, jac);
+  case 0: rc = qlv_recursion(mat, 0, time, n, stress, jac); break;
+  case 1: rc = qlv_recursion(mat, 1, time, n, stress, jac); break;
+  case 2: rc = qlv_recursion(mat, 2, time, n, stress, jac); break;
+  case 3: rc = qlv_recursion(mat, 3, time, n, stress, jac); break;
+  case 4: rc = qlv_recursion(mat, 4, time, n, stress, jac); break;
+  case 5: rc = qlv_recursion(mat, 5, time, n, stress, jac); break;
+  case 6: rc = qlv_recursion(mat, 6, time, n, stress, jac); break;
+  case 7: rc = qlv_recursion(mat, 7, time, n, stress, jac); break;
+  default: rc = qlv_recursion(mat, DEAP_MAX_PRONY, time, n, stress, jac); break;
   }
+  if (rc) return rc;
+  int compressive = 0;
+  for (size_t i = 0; i < n; i++) {
+    if (cauchy) { /* P = sigma / l */
+      const double r = 1.0 / stretch[i];
+      stress[i] *= r;
+      for (size_t p = 0; jac && p < np; p++) jac[i * np + p] *= r;
+    }
+    if (stress[i] < 0.0) compressive = 1;
+  }
+  if (!compressive || mat->slack == DEAP_SLACK_NONE) return DEAP_OK;
+  /* A film that never goes slack is the model above exactly; one that does is recomputed. */
+  if (mat->slack == DEAP_SLACK_FILM) return qlv_film(mat, mode, time, stretch, n, stress, jac);
+  for (size_t i = 0; i < n; i++)
+    if (stress[i] < 0.0) {
+      stress[i] = 0.0;
+      for (size_t p = 0; jac && p < np; p++) jac[i * np + p] = 0.0;
+    }
+  return DEAP_OK;
 }
 
 int deap_qlv_step_stress(const deap_material *mat, double stress_instantaneous, const double *time,

@@ -69,6 +69,25 @@ typedef enum deap_formulation {
                                 model (Abaqus) in homogeneous coaxial tests */
 } deap_formulation;
 
+/* What a film does where the model would put it in compression (a thin specimen buckles: it
+ * carries no compressive load). */
+typedef enum deap_slack {
+  DEAP_SLACK_NONE = 0, /* no slack: the model's stress as computed, compression included */
+  DEAP_SLACK_CUT = 1,  /* the stress is cut at 0; the internal variables follow the grip */
+  DEAP_SLACK_FILM = 2  /* while slack the film has its own stretch, the one at which its stress
+                          is 0 (longer than the grip's), and the internal variables follow it
+                          until the grip takes the film up again */
+} deap_slack;
+
+/* Name of a slack model ("none", "cut", "film"); NULL for an invalid value. */
+const char *deap_slack_name(deap_slack slack);
+/* Slack model from its name; returns 0 or DEAP_EINVAL. */
+int deap_slack_parse(const char *name, deap_slack *slack);
+/* Name of a formulation ("nominal", "cauchy"); NULL for an invalid value. */
+const char *deap_formulation_name(deap_formulation form);
+/* Formulation from its name; returns 0 or DEAP_EINVAL. */
+int deap_formulation_parse(const char *name, deap_formulation *form);
+
 /* A material: instantaneous Yeoh constants and a normalised Prony relaxation function
  * G(t) = g_inf + sum_k g_k exp(-t / tau_k), g_inf = 1 - sum_k g_k. */
 typedef struct deap_material {
@@ -77,6 +96,7 @@ typedef struct deap_material {
   double g[DEAP_MAX_PRONY];    /* -, each >= 0, sum <= 1 */
   double tau[DEAP_MAX_PRONY];  /* s, > 0 */
   deap_formulation formulation; /* what the Prony series relaxes; zero = nominal (default) */
+  deap_slack slack;             /* compression of a film (deap_qlv_stress); zero = none */
 } deap_material;
 
 /* g_inf = 1 - sum g_k. */
@@ -87,7 +107,12 @@ double deap_material_g_inf(const deap_material *mat);
 size_t deap_material_n_params(const deap_material *mat);
 
 /* QLV nominal stress over a sampled history (model.md section 2, recursive internal variables,
- * exact for stress linear in time over each step). time[n] strictly increasing (s), stretch[n];
+ * exact for the relaxed stress linear in time over each step). mat->formulation chooses what
+ * the Prony series relaxes: the nominal stress Pe, or the Cauchy stress sigma_e = l Pe with
+ * P = sigma / l (identical for a step in stretch). mat->slack chooses what happens where the
+ * stress would be compressive (deap_slack); with DEAP_SLACK_FILM the film's stress is 0 while
+ * slack and the Jacobian is exact wherever the slack state of each row does not change under a
+ * small change of the parameters (it is not differentiable at the switching points). time[n] strictly increasing (s), stretch[n];
  * the history starts unstretched and stress-free, with stretch[0] applied as an instantaneous jump
  * at time[0] (h_k(0) = g_k Pe(0), so stress[0] = Pe(0); identical to "at rest" when
  * stretch[0] = 1). stress[n] out (Pa). If jac is not NULL it receives the

@@ -1,0 +1,460 @@
+/* Slack films and the Cauchy (FE-consistent) QLV formulation of deap_qlv_stress, against closed
+ * forms of the hereditary integral, a quadrature of it, central differences, and the nominal
+ * model where the two must agree. */
+#include "testutil.h"
+#include "deapfit/error.h"
+#include "deapfit/model.h"
+
+#include <gsl/gsl_integration.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define NMAX 8192
+
+static deap_material material(int K, const double *g, const double *tau, deap_formulation form,
+                              deap_slack slack) {
+  deap_material m = {.C10 = 2.0e4, .C20 = 150.0, .C30 = 8.0, .n_prony = K, .formulation = form,
+                     .slack = slack};
+  for (int k = 0; k < K; k++) {
+    m.g[k] = g[k];
+    m.tau[k] = tau[k];
+  }
+  return m;
+}
+
+/* The relaxed stress that drives the recursion: Pe (nominal) or l Pe (Cauchy), in Pa. */
+static double driver(const deap_material *m, deap_mode mode, double l) {
+  const double C[3] = {m->C10, m->C20, m->C30};
+  const double Pe = deap_yeoh_stress(mode, C, l, NULL, NULL);
+  return m->formulation == DEAP_FORM_QLV_CAUCHY ? l * Pe : Pe;
+}
+
+/* The stretch >= 1 at which the driver equals target >= 0 (bisection: an oracle independent of
+ * the recursion). */
+static double invert_driver(const deap_material *m, deap_mode mode, double target) {
+  double lo = 1.0, hi = 2.0;
+  while (driver(m, mode, hi) < target) hi *= 2.0;
+  for (int it = 0; it < 200 && hi - lo > 1e-15 * hi; it++) {
+    const double mid = 0.5 * (lo + hi);
+    if (driver(m, mode, mid) < target) lo = mid; else hi = mid;
+  }
+  return 0.5 * (lo + hi);
+}
+
+static double G(const deap_material *m, double t) {
+  double v = deap_material_g_inf(m);
+  for (int k = 0; k < m->n_prony; k++) v += m->g[k] * exp(-t / m->tau[k]);
+  return v;
+}
+
+/* ---------------------------------------------------------------------------------------------
+ * The Cauchy formulation. */
+
+/* A step in stretch (stretch[0] applied at t = 0 and held): sigma = l Pe G(t), so P = Pe G(t) in
+ * both formulations. */
+static void test_cauchy_step_equals_nominal(void **state) {
+  (void)state;
+  static double time[NMAX], stretch[NMAX], Pn[NMAX], Pc[NMAX];
+  const double g[3] = {0.3, 0.2, 0.25}, tau[3] = {0.05, 1.0, 20.0};
+  const size_t n = 600;
+  for (int mode = 0; mode < DEAP_N_MODES; mode++) {
+    deap_material mn = material(3, g, tau, DEAP_FORM_QLV_NOMINAL, DEAP_SLACK_NONE);
+    deap_material mc = material(3, g, tau, DEAP_FORM_QLV_CAUCHY, DEAP_SLACK_NONE);
+    for (size_t i = 0; i < n; i++) {
+      time[i] = 0.1 * (double)i;
+      stretch[i] = 2.7;
+    }
+    assert_int_equal(deap_qlv_stress(&mn, (deap_mode)mode, time, stretch, n, Pn, NULL), 0);
+    assert_int_equal(deap_qlv_stress(&mc, (deap_mode)mode, time, stretch, n, Pc, NULL), 0);
+    const double Pe = driver(&mn, (deap_mode)mode, 2.7);
+    for (size_t i = 0; i < n; i++) {
+      TU_ASSERT_REL(Pc[i], Pe * G(&mc, time[i]), 1e-12, "Cauchy step = Pe G(t)");
+      TU_ASSERT_REL(Pn[i], Pe * G(&mn, time[i]), 1e-12, "nominal step = Pe G(t)");
+    }
+  }
+}
+
+/* A ramp of the Cauchy driver, sigma_e(l(t)) = c t to t = T, then a hold: the hereditary
+ * integral in closed form, sigma = c [g_inf t + sum g_k tau_k (1 - e^{-t/tau_k})] on the ramp and
+ * c [g_inf T + sum g_k tau_k (e^{-(t-T)/tau_k} - e^{-t/tau_k})] on the hold; P = sigma / l. The
+ * recursion is exact for a driver linear in time over each step. */
+static void test_cauchy_ramp_closed_form(void **state) {
+  (void)state;
+  static double time[NMAX], stretch[NMAX], P[NMAX];
+  const double g[2] = {0.35, 0.4}, tau[2] = {0.3, 4.0};
+  const double c = 5.0e4, T = 2.0; /* Pa/s, s */
+  const size_t n = 1000;
+  for (int mode = 0; mode < DEAP_N_MODES; mode++) {
+    deap_material m = material(2, g, tau, DEAP_FORM_QLV_CAUCHY, DEAP_SLACK_NONE);
+    for (size_t i = 0; i < n; i++) {
+      time[i] = 0.01 * (double)i + 0.003 * (double)(i % 3); /* uneven steps */
+      stretch[i] = invert_driver(&m, (deap_mode)mode, c * fmin(time[i], T));
+    }
+    /* the ramp's kink must be a sample */
+    size_t ik = 0;
+    while (time[ik + 1] <= T) ik++;
+    time[ik] = T;
+    stretch[ik] = invert_driver(&m, (deap_mode)mode, c * T);
+    assert_int_equal(deap_qlv_stress(&m, (deap_mode)mode, time, stretch, n, P, NULL), 0);
+    const double g_inf = deap_material_g_inf(&m);
+    for (size_t i = 0; i < n; i++) {
+      const double t = time[i];
+      double sigma = g_inf * c * fmin(t, T);
+      for (int k = 0; k < 2; k++)
+        sigma += c * g[k] * tau[k] * (t <= T ? -expm1(-t / tau[k]) : exp(-(t - T) / tau[k]) - exp(-t / tau[k]));
+      if (!(fabs(P[i] - sigma / stretch[i]) <= 1e-10 * c * T))
+        fail_msg("mode %d t=%g: P %.17g vs closed form %.17g", mode, t, P[i], sigma / stretch[i]);
+    }
+  }
+}
+
+/* A ramp in stretch, l = 1 + r t: the Cauchy model against a quadrature of
+ * sigma(t) = int_0^t G(t-s) r dsigma_e/dl(l(s)) ds (second-order accurate recursion: dt = 2 ms
+ * keeps it within 1e-5 of the peak), and the nominal model differs by several % of the peak. */
+typedef struct quad_ctx {
+  const deap_material *m;
+  deap_mode mode;
+  double t, rate;
+} quad_ctx;
+
+static double quad_integrand(double s, void *user) {
+  const quad_ctx *q = user;
+  const double l = 1.0 + q->rate * s, C[3] = {q->m->C10, q->m->C20, q->m->C30};
+  double dPe;
+  const double Pe = deap_yeoh_stress(q->mode, C, l, NULL, &dPe);
+  return G(q->m, q->t - s) * q->rate * (Pe + l * dPe);
+}
+
+static void test_cauchy_stretch_ramp_quadrature(void **state) {
+  (void)state;
+  static double time[NMAX], stretch[NMAX], Pc[NMAX], Pn[NMAX];
+  const double g[2] = {0.35, 0.4}, tau[2] = {0.3, 4.0}, rate = 1.0;
+  const size_t n = 1001;
+  gsl_integration_workspace *w = gsl_integration_workspace_alloc(1000);
+  for (int mode = 0; mode < DEAP_N_MODES; mode++) {
+    deap_material mc = material(2, g, tau, DEAP_FORM_QLV_CAUCHY, DEAP_SLACK_NONE);
+    deap_material mn = mc;
+    mn.formulation = DEAP_FORM_QLV_NOMINAL;
+    for (size_t i = 0; i < n; i++) {
+      time[i] = 0.002 * (double)i;
+      stretch[i] = 1.0 + rate * time[i];
+    }
+    assert_int_equal(deap_qlv_stress(&mc, (deap_mode)mode, time, stretch, n, Pc, NULL), 0);
+    assert_int_equal(deap_qlv_stress(&mn, (deap_mode)mode, time, stretch, n, Pn, NULL), 0);
+    const double peak = Pc[n - 1];
+    double worst_diff = 0;
+    for (size_t i = 0; i < n; i += 50) {
+      quad_ctx q = {.m = &mc, .mode = (deap_mode)mode, .t = time[i], .rate = rate};
+      gsl_function f = {.function = quad_integrand, .params = &q};
+      double sigma = 0, abserr;
+      if (i > 0) assert_int_equal(gsl_integration_qag(&f, 0.0, time[i], 0, 1e-12, 1000, 6, w, &sigma, &abserr), 0);
+      const double P = sigma / stretch[i];
+      if (!(fabs(Pc[i] - P) <= 1e-5 * peak))
+        fail_msg("mode %d t=%g: Cauchy QLV %.12g vs quadrature %.12g", mode, time[i], Pc[i], P);
+      worst_diff = fmax(worst_diff, fabs(Pn[i] - P) / peak);
+    }
+    if (!(worst_diff > 0.02))
+      fail_msg("mode %d: nominal and Cauchy QLV differ by only %.3g of the peak on a ramp to 3", mode,
+               worst_diff);
+  }
+  gsl_integration_workspace_free(w);
+}
+
+/* At small strain sigma_e = l Pe ~ Pe and P = sigma / l ~ sigma: the formulations agree to the
+ * order of the strain (1e-4 here), on a cycle of amplitude 1e-4. */
+static void test_cauchy_small_strain(void **state) {
+  (void)state;
+  static double time[NMAX], stretch[NMAX], Pc[NMAX], Pn[NMAX];
+  const double g[2] = {0.35, 0.4}, tau[2] = {0.3, 4.0}, eps = 1e-4;
+  const size_t n = 800;
+  for (size_t i = 0; i < n; i++) {
+    time[i] = 0.01 * (double)i;
+    const double ph = fmod(time[i], 2.0);
+    stretch[i] = 1.0 + eps * (ph < 1.0 ? ph : 2.0 - ph);
+  }
+  deap_material mc = material(2, g, tau, DEAP_FORM_QLV_CAUCHY, DEAP_SLACK_NONE);
+  deap_material mn = mc;
+  mn.formulation = DEAP_FORM_QLV_NOMINAL;
+  for (int mode = 0; mode < DEAP_N_MODES; mode++) {
+    assert_int_equal(deap_qlv_stress(&mc, (deap_mode)mode, time, stretch, n, Pc, NULL), 0);
+    assert_int_equal(deap_qlv_stress(&mn, (deap_mode)mode, time, stretch, n, Pn, NULL), 0);
+    double peak = 0, diff = 0;
+    for (size_t i = 0; i < n; i++) {
+      peak = fmax(peak, fabs(Pn[i]));
+      diff = fmax(diff, fabs(Pc[i] - Pn[i]));
+    }
+    if (!(diff <= 5 * eps * peak && diff > 0))
+      fail_msg("mode %d: |Cauchy - nominal| = %.3g of the peak at strain %g", mode, diff / peak, eps);
+  }
+}
+
+/* ---------------------------------------------------------------------------------------------
+ * Slack films: one term, closed form of a whole slack cycle. */
+
+/* History: stretch l1 applied at t = 0 and held to t1; released to l = 1 within 1 ns; held there
+ * to t2; then the driver ramps, se = c (t - t2). Closed form (one term g, tau, g_inf = 1 - g,
+ * driver se, u the internal variable, stress sigma = g_inf F + g u with F the film's driver):
+ *   hold: u = S1 e^{-t/tau} (S1 = se(l1)); at t1 the release would leave g (u1 - S1) < 0.
+ *   cut: u follows the grip: u = (u1 - S1) e^{-(t-t1)/tau} + c tau (1 - e^{-(t-t2)/tau}) [t > t2],
+ *        stress max(g_inf se + g u, 0).
+ *   film: slack at once with F+ = g (S1 - u1), u+ = -g_inf (S1 - u1); while slack the stress is 0,
+ *        g_inf F + g u = 0 and du/dt = -u/tau + dF/dt, so u decays as e^{-g_inf (t-t1)/tau} and
+ *        F = -g u / g_inf; the grip takes the film up at tr where c (tr - t2) = F(tr); then
+ *        u = u(tr) e^{-(t-tr)/tau} + c tau (1 - e^{-(t-tr)/tau}) and sigma = g_inf se + g u.
+ * P = sigma (nominal) or sigma / l (Cauchy). */
+typedef struct cycle {
+  double l1, t1, t2, t_end, c, dt;
+} cycle;
+
+static size_t cycle_history(const deap_material *m, deap_mode mode, const cycle *cy, double *time,
+                            double *stretch) {
+  size_t n = 0;
+  for (double t = 0; t < cy->t1 - 0.5 * cy->dt; t += cy->dt) time[n] = t, stretch[n++] = cy->l1;
+  time[n] = cy->t1, stretch[n++] = cy->l1;
+  time[n] = cy->t1 + 1e-9, stretch[n++] = 1.0;
+  for (double t = cy->t1 + cy->dt; t < cy->t_end; t += cy->dt) {
+    time[n] = t;
+    stretch[n++] = t <= cy->t2 ? 1.0 : invert_driver(m, mode, cy->c * (t - cy->t2));
+    if (t < cy->t2 && t + cy->dt > cy->t2) time[n] = cy->t2, stretch[n++] = 1.0; /* the kink */
+  }
+  return n;
+}
+
+static double cycle_closed_form(const deap_material *m, const cycle *cy, double S1, double t,
+                                double l) {
+  const double g = m->g[0], tau = m->tau[0], g_inf = 1.0 - g, c = cy->c;
+  const double u1 = S1 * exp(-cy->t1 / tau);
+  const double se = t > cy->t2 ? c * (t - cy->t2) : 0.0;
+  double sigma;
+  if (t <= cy->t1) {
+    sigma = g_inf * S1 + g * S1 * exp(-t / tau);
+  } else if (m->slack == DEAP_SLACK_CUT) {
+    double u = (u1 - S1) * exp(-(t - cy->t1) / tau);
+    if (t > cy->t2) u += c * tau * -expm1(-(t - cy->t2) / tau);
+    sigma = fmax(g_inf * se + g * u, 0.0);
+  } else {
+    const double up = -g_inf * (S1 - u1), rate = g_inf / tau;
+    /* reload time: c (tr - t2) = F(tr), F(t) = -g up e^{-rate (t - t1)} / g_inf */
+    double lo = cy->t2, hi = cy->t_end + 100.0;
+    for (int it = 0; it < 200; it++) {
+      const double mid = 0.5 * (lo + hi);
+      if (c * (mid - cy->t2) < -g * up * exp(-rate * (mid - cy->t1)) / g_inf) lo = mid; else hi = mid;
+    }
+    const double tr = 0.5 * (lo + hi);
+    if (t <= tr) return 0.0;
+    const double ur = up * exp(-rate * (tr - cy->t1));
+    const double u = ur * exp(-(t - tr) / tau) + c * tau * -expm1(-(t - tr) / tau);
+    sigma = g_inf * se + g * u;
+  }
+  return m->formulation == DEAP_FORM_QLV_CAUCHY ? sigma / l : sigma;
+}
+
+static void test_slack_cycle_closed_form(void **state) {
+  (void)state;
+  static double time[NMAX], stretch[NMAX], P[NMAX];
+  const double g[1] = {0.6}, tau[1] = {1.0};
+  const cycle cy = {.l1 = 2.0, .t1 = 1.5, .t2 = 2.0, .t_end = 5.0, .c = 2.0e4, .dt = 1e-3};
+  for (int form = 0; form < 2; form++) {
+    double reload_gap = 0; /* largest |film - cut| after the reload, Pa */
+    for (int sl = DEAP_SLACK_CUT; sl <= DEAP_SLACK_FILM; sl++) {
+      deap_material m = material(1, g, tau, (deap_formulation)form, (deap_slack)sl);
+      const size_t n = cycle_history(&m, DEAP_MODE_UNIAXIAL, &cy, time, stretch);
+      assert_true(n < NMAX);
+      assert_int_equal(deap_qlv_stress(&m, DEAP_MODE_UNIAXIAL, time, stretch, n, P, NULL), 0);
+      const double S1 = driver(&m, DEAP_MODE_UNIAXIAL, cy.l1);
+      const double peak = S1;
+      size_t n_slack = 0;
+      for (size_t i = 0; i < n; i++) {
+        const double ref = cycle_closed_form(&m, &cy, S1, time[i], stretch[i]);
+        if (!(fabs(P[i] - ref) <= 2e-5 * peak))
+          fail_msg("%s, %s, t=%.6g: P %.10g vs closed form %.10g (%.3g of the peak)",
+                   deap_formulation_name(m.formulation), deap_slack_name(m.slack), time[i], P[i],
+                   ref, fabs(P[i] - ref) / peak);
+        n_slack += P[i] == 0.0;
+        if (sl == DEAP_SLACK_FILM) {
+          deap_material mc = m;
+          mc.slack = DEAP_SLACK_CUT;
+          reload_gap = fmax(reload_gap, fabs(ref - cycle_closed_form(&mc, &cy, S1, time[i], stretch[i])));
+        }
+      }
+      assert_true(n_slack > 100);
+    }
+    /* where the film reloads after going slack the two models differ: a test that can tell them
+     * apart (here by more than 5 % of the peak) */
+    const deap_material m = material(1, g, tau, (deap_formulation)form, DEAP_SLACK_FILM);
+    if (!(reload_gap > 0.05 * driver(&m, DEAP_MODE_UNIAXIAL, cy.l1)))
+      fail_msg("film and cut differ by only %.3g Pa after the reload", reload_gap);
+  }
+}
+
+/* ---------------------------------------------------------------------------------------------
+ * Jacobians and consistency. */
+
+/* Triangle cycles 1 -> 2.6 -> 1, twice, at 0.8 1/s with a 1 s rest at 1 between (slack at the end
+ * of each unloading, taken up again on the reload). */
+static size_t slack_cycles(double *time, double *stretch) {
+  size_t n = 0;
+  const double dt = 0.01, rate = 0.8, half = 1.6 / rate;
+  for (int c = 0; c < 2; c++) {
+    const double t0 = c * (2 * half + 1.0);
+    for (double s = 0; s < 2 * half + 1.0 - 0.5 * dt; s += dt) {
+      time[n] = t0 + s;
+      stretch[n++] = s <= half ? 1.0 + rate * s : s <= 2 * half ? 1.0 + rate * (2 * half - s) : 1.0;
+    }
+  }
+  return n;
+}
+
+static double get_param(const deap_material *m, size_t p) {
+  if (p < 3) return p == 0 ? m->C10 : p == 1 ? m->C20 : m->C30;
+  return (p - 3) % 2 == 0 ? m->g[(p - 3) / 2] : m->tau[(p - 3) / 2];
+}
+
+static void set_param(deap_material *m, size_t p, double v) {
+  if (p == 0) m->C10 = v;
+  else if (p == 1) m->C20 = v;
+  else if (p == 2) m->C30 = v;
+  else if ((p - 3) % 2 == 0) m->g[(p - 3) / 2] = v;
+  else m->tau[(p - 3) / 2] = v;
+}
+
+/* Central differences with a small relative step (the model is smooth there as long as no row
+ * changes its slack state, which the check asserts). */
+static void check_film_jacobian(const deap_material *m, const double *time, const double *stretch,
+                                size_t n) {
+  const size_t np = deap_material_n_params(m);
+  double *jac = malloc(n * np * sizeof *jac), *P = malloc(n * sizeof *P);
+  double *Pp = malloc(n * sizeof *Pp), *Pm = malloc(n * sizeof *Pm);
+  assert_true(jac && P && Pp && Pm);
+  assert_int_equal(deap_qlv_stress(m, DEAP_MODE_UNIAXIAL, time, stretch, n, P, jac), 0);
+  size_t n_slack = 0;
+  for (size_t i = 0; i < n; i++) n_slack += P[i] == 0.0;
+  assert_true(n_slack > 20); /* the history does go slack */
+  for (size_t p = 0; p < np; p++) {
+    deap_material mp = *m, mm = *m;
+    const double v = get_param(m, p), h = 1e-6 * (fabs(v) > 0 ? fabs(v) : 1.0);
+    set_param(&mp, p, v + h);
+    set_param(&mm, p, v - h);
+    assert_int_equal(deap_qlv_stress(&mp, DEAP_MODE_UNIAXIAL, time, stretch, n, Pp, NULL), 0);
+    assert_int_equal(deap_qlv_stress(&mm, DEAP_MODE_UNIAXIAL, time, stretch, n, Pm, NULL), 0);
+    double scale = 0, worst = 0;
+    size_t wi = 0;
+    for (size_t i = 0; i < n; i++) {
+      if ((Pp[i] == 0.0) != (P[i] == 0.0) || (Pm[i] == 0.0) != (P[i] == 0.0))
+        fail_msg("%s/%s param %zu: row %zu changes its slack state under a 1e-6 step",
+                 deap_formulation_name(m->formulation), deap_slack_name(m->slack), p, i);
+      scale = fmax(scale, fabs(Pp[i] - Pm[i]) / (2 * h));
+    }
+    for (size_t i = 0; i < n; i++) {
+      const double e = fabs(jac[i * np + p] - (Pp[i] - Pm[i]) / (2 * h));
+      if (e > worst) worst = e, wi = i;
+    }
+    if (!(worst <= 1e-6 * scale) || !(scale > 0))
+      fail_msg("%s/%s param %zu row %zu: analytic %.12g vs central difference %.12g (scale %.3g)",
+               deap_formulation_name(m->formulation), deap_slack_name(m->slack), p, wi,
+               jac[wi * np + p], (Pp[wi] - Pm[wi]) / (2 * h), scale);
+  }
+  free(jac);
+  free(P);
+  free(Pp);
+  free(Pm);
+}
+
+static void test_slack_jacobian_vs_central_differences(void **state) {
+  (void)state;
+  static double time[NMAX], stretch[NMAX];
+  const size_t n = slack_cycles(time, stretch);
+  const double g3[3] = {0.25, 0.3, 0.2}, tau3[3] = {0.1, 1.0, 8.0};
+  const double g1[1] = {0.5}, tau1[1] = {2.0};
+  for (int form = 0; form < 2; form++)
+    for (int sl = DEAP_SLACK_CUT; sl <= DEAP_SLACK_FILM; sl++) {
+      deap_material m3 = material(3, g3, tau3, (deap_formulation)form, (deap_slack)sl);
+      check_film_jacobian(&m3, time, stretch, n);
+      deap_material m1 = material(1, g1, tau1, (deap_formulation)form, (deap_slack)sl);
+      check_film_jacobian(&m1, time, stretch, n);
+    }
+}
+
+/* Until the first slack row the film is the plain model (stress and Jacobian), and a history
+ * that never goes slack gives the plain model exactly; the slack models never compress. */
+static void test_slack_matches_plain_model_while_taut(void **state) {
+  (void)state;
+  static double time[NMAX], stretch[NMAX], P0[NMAX], P1[NMAX], J0[NMAX * 9], J1[NMAX * 9];
+  const size_t n = slack_cycles(time, stretch);
+  const double g[3] = {0.25, 0.3, 0.2}, tau[3] = {0.1, 1.0, 8.0};
+  for (int form = 0; form < 2; form++)
+    for (int sl = DEAP_SLACK_CUT; sl <= DEAP_SLACK_FILM; sl++) {
+      deap_material m0 = material(3, g, tau, (deap_formulation)form, DEAP_SLACK_NONE);
+      deap_material m1 = m0;
+      m1.slack = (deap_slack)sl;
+      assert_int_equal(deap_qlv_stress(&m0, DEAP_MODE_UNIAXIAL, time, stretch, n, P0, J0), 0);
+      assert_int_equal(deap_qlv_stress(&m1, DEAP_MODE_UNIAXIAL, time, stretch, n, P1, J1), 0);
+      size_t first = 0;
+      while (first < n && P0[first] >= 0.0) first++;
+      assert_true(first > 10 && first < n);
+      double peak = 0;
+      for (size_t i = 0; i < n; i++) peak = fmax(peak, fabs(P0[i]));
+      for (size_t i = 0; i < first; i++) {
+        if (!(fabs(P1[i] - P0[i]) <= 1e-12 * peak))
+          fail_msg("row %zu before the first slack row: %.17g vs %.17g", i, P1[i], P0[i]);
+        for (size_t p = 0; p < 9; p++)
+          if (!(fabs(J1[i * 9 + p] - J0[i * 9 + p]) <= 1e-11 * (fabs(J0[i * 9 + p]) + 1.0)))
+            fail_msg("row %zu param %zu: %.17g vs %.17g", i, p, J1[i * 9 + p], J0[i * 9 + p]);
+      }
+      for (size_t i = 0; i < n; i++) assert_true(P1[i] >= 0.0);
+      /* ramp and hold: never slack, identical */
+      const size_t nh = 300;
+      for (size_t i = 0; i < nh; i++) {
+        time[i] = 0.02 * (double)i;
+        stretch[i] = 1.0 + 1.5 * fmin(time[i], 1.0);
+      }
+      assert_int_equal(deap_qlv_stress(&m0, DEAP_MODE_UNIAXIAL, time, stretch, nh, P0, NULL), 0);
+      assert_int_equal(deap_qlv_stress(&m1, DEAP_MODE_UNIAXIAL, time, stretch, nh, P1, NULL), 0);
+      for (size_t i = 0; i < nh; i++) assert_true(P1[i] == P0[i]);
+      slack_cycles(time, stretch);
+    }
+}
+
+static void test_names_and_errors(void **state) {
+  (void)state;
+  for (int s = 0; s < 3; s++) {
+    deap_slack back;
+    assert_int_equal(deap_slack_parse(deap_slack_name((deap_slack)s), &back), 0);
+    assert_int_equal((int)back, s);
+  }
+  for (int f = 0; f < 2; f++) {
+    deap_formulation back;
+    assert_int_equal(deap_formulation_parse(deap_formulation_name((deap_formulation)f), &back), 0);
+    assert_int_equal((int)back, f);
+  }
+  deap_slack s;
+  deap_formulation f;
+  assert_int_equal(deap_slack_parse("slack", &s), DEAP_EINVAL);
+  assert_int_equal(deap_slack_parse(NULL, &s), DEAP_EINVAL);
+  assert_int_equal(deap_formulation_parse("kirchhoff", &f), DEAP_EINVAL);
+  assert_null(deap_slack_name((deap_slack)3));
+  assert_null(deap_formulation_name((deap_formulation)2));
+  const double g[1] = {0.5}, tau[1] = {1.0}, time[2] = {0, 1}, stretch[2] = {1, 2};
+  double P[2];
+  deap_material m = material(1, g, tau, DEAP_FORM_QLV_NOMINAL, (deap_slack)7);
+  assert_int_equal(deap_qlv_stress(&m, DEAP_MODE_UNIAXIAL, time, stretch, 2, P, NULL), DEAP_EINVAL);
+  m.slack = DEAP_SLACK_FILM;
+  m.formulation = (deap_formulation)5;
+  assert_int_equal(deap_qlv_stress(&m, DEAP_MODE_UNIAXIAL, time, stretch, 2, P, NULL), DEAP_EINVAL);
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_cauchy_step_equals_nominal),
+      cmocka_unit_test(test_cauchy_ramp_closed_form),
+      cmocka_unit_test(test_cauchy_stretch_ramp_quadrature),
+      cmocka_unit_test(test_cauchy_small_strain),
+      cmocka_unit_test(test_slack_cycle_closed_form),
+      cmocka_unit_test(test_slack_jacobian_vs_central_differences),
+      cmocka_unit_test(test_slack_matches_plain_model_while_taut),
+      cmocka_unit_test(test_names_and_errors),
+  };
+  return cmocka_run_group_tests(tests, NULL, NULL);
+}
