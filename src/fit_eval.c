@@ -18,6 +18,8 @@ void deap__u_to_phys(const problem *pb, const double *u, deap_material *mat, dou
     mat->C30 = pb->c_scale[2] * u[2];
   }
   mat->n_prony = pb->K;
+  mat->slack = pb->slack;
+  mat->formulation = pb->formulation;
   double rest = 1.0;
   for (int k = 0; k < pb->K; k++) {
     const double s = sin(u[deap__idx_g(pb, k)]);
@@ -112,20 +114,14 @@ int deap__eval_phys(problem *pb, const deap_material *mat, const double *sigma0,
                            Jphys ? pb->Jblk : NULL);
     }
     if (rc) return rc;
-    /* tension only: where the model asks for compression the film is slack and carries none */
-    const int cut = pb->tension_only && !bk->step;
+    /* a slack film (mat->slack) is modelled by deap_qlv_stress, Jacobian rows included */
     for (size_t i = 0; i < bk->n_res; i++) {
-      const double P = cut && pb->Pblk[i] < 0 ? 0.0 : pb->Pblk[i];
-      rb[i] = w * (P - bk->y[i]);
+      rb[i] = w * (pb->Pblk[i] - bk->y[i]);
       if (!isfinite(rb[i])) return DEAP_EDATA;
     }
     if (!Jphys) continue;
     for (size_t i = 0; i < bk->n_res; i++) {
       double *Ji = Jphys + (bk->res_offset + i) * np;
-      if (cut && pb->Pblk[i] < 0) {
-        for (size_t q = 0; q < np; q++) Ji[q] = 0.0;
-        continue;
-      }
       if (bk->step) {
         const double *Jq = pb->Jblk + i * (size_t)(1 + 2 * pb->K);
         Ji[bk->sigma_index] = w * Jq[0];

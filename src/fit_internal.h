@@ -62,7 +62,8 @@ typedef struct problem {
   size_t n_res;
   int use_C;          /* some record has stretch */
   int has_step;       /* some record is an ideal step (no stretch) */
-  int tension_only;   /* QLV stress cut at 0 (a slack film carries no compression) */
+  deap_slack slack;   /* the model of every record with a stretch history (model.h) */
+  deap_formulation formulation;
   int qlv;            /* model has Prony terms (K > 0) */
   int linear;         /* purely hyperelastic, so linear in C: the solver sees the LINEAR_ROWS
                          rows of the compressed problem (factor lin) instead of n_res rows */

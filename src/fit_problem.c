@@ -237,7 +237,8 @@ int deap__problem_build(const deap_record *const *recs, size_t n_recs, const dea
     if (bk->step) n_step++;
   }
   pb->has_step = n_step > 0;
-  pb->tension_only = opt->tension_only;
+  pb->slack = opt->slack;
+  pb->formulation = opt->formulation;
   pb->n_p = (size_t)((pb->use_C ? 3 : 0) + 2 * K + n_step);
   if (pb->n_p > MAX_P) return DEAP_FAIL(err, DEAP_EINVAL, "too many parameters (%zu)", pb->n_p);
   int next = (pb->use_C ? 3 : 0) + 2 * K;

@@ -137,7 +137,10 @@ int deap__fit_fixed_K(problem *pb, const deap_fit_options *opt, const double Cst
   deap_error last_err;
   deap_error_clear(&last_err);
   for (int s = 0; s < n_starts; s++) {
-    deap_material mat = {.C10 = Cstart[0], .C20 = Cstart[1], .C30 = Cstart[2], .n_prony = 0};
+    /* the start's linear solve needs the formulation (sigma stays linear in g) but not the
+     * slack (which is not) */
+    deap_material mat = {.C10 = Cstart[0], .C20 = Cstart[1], .C30 = Cstart[2], .n_prony = 0,
+                         .formulation = pb->formulation};
     double sigma0[DEAP_MAX_INPUTS] = {0};
     if (pb->K > 0) {
       /* log-spaced taus across the window, shifted by a fraction of a spacing per start */

@@ -262,13 +262,13 @@ static void test_tension_only_recovers_slack_cycle(void **state) {
   const deap_record *rs[1] = {rec};
   deap_fit_options fo = deap_fit_default_options();
   fo.prony_terms = 2;
-  fo.tension_only = 1;
+  fo.slack = DEAP_SLACK_CUT;
   deap_params *p = malloc(sizeof *p);
   if (deap_fit(rs, 1, &fo, p, &err)) fail_msg("tension-only fit: %s", err.message);
   TU_ASSERT_REL(p->material.C10, truth.C10, 1e-6, "tension-only C10");
   TU_ASSERT_REL(p->material.g[0], truth.g[0], 1e-6, "tension-only g_1");
   TU_ASSERT_REL(p->material.tau[1], truth.tau[1], 1e-6, "tension-only tau_2");
-  fo.tension_only = 0;
+  fo.slack = DEAP_SLACK_NONE;
   deap_params *q = malloc(sizeof *q);
   int rc = deap_fit(rs, 1, &fo, q, &err);
   assert_true(rc == 0 || rc == DEAP_ENOCONV);

@@ -695,7 +695,9 @@ static void test_auto_terms_thread_count_invariant(void **state) {
 
 static deap_material joint_truth(void) {
   const double g[3] = {0.25, 0.2, 0.15}, tau[3] = {1.5, 15.0, 120.0};
-  return material_with(3, g, tau);
+  deap_material m = material_with(3, g, tau);
+  m.slack = DEAP_SLACK_FILM; /* the fit's default model: the cycle goes slack while unloading */
+  return m;
 }
 
 static void joint_records(const deap_material *m, double noise, unsigned long seed, deap_record *recs[3]) {

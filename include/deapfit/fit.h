@@ -26,8 +26,13 @@ typedef enum deap_weighting {
   DEAP_WEIGHT_RANGE = 2  /* 1/(stress range of the file) */
 } deap_weighting;
 
-/* Information criterion for choosing the number of Prony terms. */
-typedef enum deap_criterion { DEAP_CRIT_AICC = 0, DEAP_CRIT_BIC = 1 } deap_criterion;
+/* Criterion for choosing the number of Prony terms. */
+typedef enum deap_criterion {
+  DEAP_CRIT_AICC = 0, /* Akaike with the small-sample correction */
+  DEAP_CRIT_BIC = 1,  /* Bayesian information criterion */
+  DEAP_CRIT_CV = 2    /* worst leave-one-file-out prediction error (needs two files or more;
+                         fit_cv.h) */
+} deap_criterion;
 
 /* Progress callback: stage text and fraction done in [0,1]; return nonzero to cancel. */
 typedef int (*deap_progress_fn)(const char *stage, double fraction, void *user_data);
@@ -57,9 +62,13 @@ typedef struct deap_fit_options {
   double check_range_max;    /* > 1: also check Drucker stability on [1, this] */
   int n_starts;              /* Prony fits: starting points per term count, default 1 (the
                                 variable-projection start); more add shifted grid starts */
-  int tension_only;          /* nonzero: with Prony terms, the model's stress of records with a
-                                stretch history is cut at 0 where it would be compressive (the
-                                specimen is slack at the end of unloading); default 0 */
+  deap_slack slack;          /* what a film does where the model would compress it (records with
+                                a stretch history): default DEAP_SLACK_FILM; DEAP_SLACK_CUT is
+                                the former tension_only */
+  deap_formulation formulation; /* what the Prony series relaxes; default nominal */
+  int prediction_error;      /* nonzero (default): with two files or more, the leave-one-file-out
+                                prediction error of every file into out->prediction_error
+                                (fit_cv.h) */
   int threads;               /* auto term search: term counts fitted at once on threads, 0 = one
                                 per online CPU (default); results identical for any count */
   FILE *log;                 /* diagnostics (candidate scores, starts), NULL = silent */

@@ -25,7 +25,8 @@ static void fit_usage(FILE *out) {
           "Model and fit:\n"
           "  --prony-terms N|auto Prony terms (default auto: 1-6 by AICc when relaxation files are\n"
           "                       given, none otherwise)\n"
-          "  --criterion aicc|bic term-count criterion for auto (default aicc)\n"
+          "  --criterion aicc|bic|cv  term-count criterion for auto (default aicc; cv: the worst\n"
+          "                       leave-one-file-out prediction error, two files or more)\n"
           "  --branch loading|all tensile rows used: loading branch (default without Prony terms) or\n"
           "                       the whole history (default with Prony terms)\n"
           "  --weight auto|none|range  auto: ordinary least squares for one file, 1/(stress range)\n"
@@ -42,8 +43,14 @@ static void fit_usage(FILE *out) {
           "  --starts N           starting points per Prony term count (default 1: the variable-\n"
           "                       projection start; more add spread log-tau grids)\n"
           "  --check-range L      also check Drucker stability up to stretch L\n"
-          "  --tension-only       with Prony terms: cut the model's stress at 0 where it would be\n"
-          "                       compressive (a slack specimen at the end of unloading)\n"
+          "  --slack film|cut|none  a film carries no compression (default film: while slack it\n"
+          "                       has its own, zero-stress stretch and relaxes at it until the grip\n"
+          "                       takes it up again; cut: the stress cut at 0; none: compression\n"
+          "                       allowed). --tension-only is an alias of --slack cut\n"
+          "  --formulation nominal|cauchy  what the Prony series relaxes: the nominal stress\n"
+          "                       (default) or the Cauchy stress (the FE codes' model, for export)\n"
+          "  --no-prediction-error  skip the leave-one-file-out prediction error (on by default\n"
+          "                       with two files or more: each file refitted without it)\n"
           "Output:\n"
           "  -o, --output FILE    parameter file (JSON, deapfit.params/1); '-' = stdout\n"
           "  --force              replace an existing output file\n"
@@ -232,7 +239,20 @@ static arg_result parse_choice_arg(fit_args *c, int argc, char **argv, int *i) {
     const char *v = argv[++*i];
     if (!strcasecmp(v, "aicc")) fo->criterion = DEAP_CRIT_AICC;
     else if (!strcasecmp(v, "bic")) fo->criterion = DEAP_CRIT_BIC;
-    else { fprintf(stderr, "deapfit: --criterion expects aicc or bic\n"); return ARG_BAD; }
+    else if (!strcasecmp(v, "cv")) fo->criterion = DEAP_CRIT_CV;
+    else { fprintf(stderr, "deapfit: --criterion expects aicc, bic or cv\n"); return ARG_BAD; }
+  } else if (!strcmp(a, "--slack")) {
+    NEED_ARG();
+    if (deap_slack_parse(argv[++*i], &fo->slack)) {
+      fprintf(stderr, "deapfit: --slack expects film, cut or none, got '%s'\n", argv[*i]);
+      return ARG_BAD;
+    }
+  } else if (!strcmp(a, "--formulation")) {
+    NEED_ARG();
+    if (deap_formulation_parse(argv[++*i], &fo->formulation)) {
+      fprintf(stderr, "deapfit: --formulation expects nominal or cauchy, got '%s'\n", argv[*i]);
+      return ARG_BAD;
+    }
   } else if (!strcmp(a, "--branch")) {
     NEED_ARG();
     const char *v = argv[++*i];
@@ -304,8 +324,10 @@ static arg_result parse_number_arg(fit_args *c, int argc, char **argv, int *i) {
       return ARG_BAD;
     }
     fo->check_range_max = d;
-  } else if (!strcmp(a, "--tension-only")) {
-    fo->tension_only = 1;
+  } else if (!strcmp(a, "--tension-only")) { /* the former option: an alias */
+    fo->slack = DEAP_SLACK_CUT;
+  } else if (!strcmp(a, "--no-prediction-error")) {
+    fo->prediction_error = 0;
   } else {
     return ARG_NOT_MINE;
   }
