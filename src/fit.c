@@ -1,6 +1,7 @@
 /* Identification of Yeoh and Prony parameters: one least-squares problem over every record,
  * solved by a backend from lsq.h, followed by covariance, identifiability and stability checks.
  * The modules are listed in fit_internal.h; this file holds the options and the public entry. */
+#include "deapfit/fit_cv.h"
 #include "fit_internal.h"
 
 #include <math.h>
@@ -141,6 +142,19 @@ static int finish_best(const deap_record *const *records, size_t n_records,
   return rc;
 }
 
+/* The leave-one-file-out prediction error of a converged fit (fit_cv.c), on by default with two
+ * files or more; a fold that cannot be refitted leaves a warning, not a failed fit. */
+static void add_prediction_error(const deap_record *const *records, size_t n_records,
+                                 const deap_fit_options *opt, deap_params *out) {
+  if (!opt->prediction_error || n_records < 2) return;
+  deap_error e;
+  deap_error_clear(&e);
+  if (deap_fit_prediction_error(records, n_records, opt, out, &out->prediction_error, &e)) {
+    out->prediction_error.method[0] = '\0';
+    deap__append_warning(out, "leave-one-file-out prediction error not computed: %s", e.message);
+  }
+}
+
 int deap_fit(const deap_record *const *records, size_t n_records, const deap_fit_options *opt_in,
              deap_params *out, deap_error *err) {
   deap_gsl_quiet();
@@ -152,18 +166,25 @@ int deap_fit(const deap_record *const *records, size_t n_records, const deap_fit
   int rc = term_range(records, n_records, &opt, &kmin, &kmax, &has_stretch, err);
   if (rc) return rc;
   opt.max_rows_per_file = deap__row_cap(&opt, kmax);
+  if (opt.criterion == DEAP_CRIT_CV && kmin != kmax)
+    return deap__fit_by_cv(records, n_records, &opt, kmin, kmax, out, err);
   double Cstart[3] = {0, 0, 0};
-  if (has_stretch) {
-    if (kmax == 0) return fit_hyperelastic(records, n_records, &opt, out, err);
-    rc = elastic_start(records, n_records, &opt, Cstart, err);
+  if (has_stretch && kmax == 0) {
+    rc = fit_hyperelastic(records, n_records, &opt, out, err);
+  } else {
+    if (has_stretch) {
+      rc = elastic_start(records, n_records, &opt, Cstart, err);
+      if (rc) return rc;
+    } else if (kmin == 0) {
+      return DEAP_FAIL(err, DEAP_EINVAL,
+                       "no file has a stretch column, so only Prony terms can be fitted: "
+                       "give --prony-terms N (N >= 1) or auto");
+    }
+    candidate best;
+    rc = deap__term_search(records, n_records, &opt, kmin, kmax, Cstart, &best, out, err);
     if (rc) return rc;
-  } else if (kmin == 0) {
-    return DEAP_FAIL(err, DEAP_EINVAL,
-                     "no file has a stretch column, so only Prony terms can be fitted: "
-                     "give --prony-terms N (N >= 1) or auto");
+    rc = finish_best(records, n_records, &opt, kmin, kmax, &best, out, err);
   }
-  candidate best;
-  rc = deap__term_search(records, n_records, &opt, kmin, kmax, Cstart, &best, out, err);
-  if (rc) return rc;
-  return finish_best(records, n_records, &opt, kmin, kmax, &best, out, err);
+  if (!rc) add_prediction_error(records, n_records, &opt, out);
+  return rc;
 }

@@ -179,11 +179,12 @@ int deap__term_search(const deap_record *const *records, size_t n_records,
                       const deap_fit_options *opt, int kmin, int kmax, const double Cstart[3],
                       candidate *best, deap_params *out, deap_error *err);
 
-/* fit_search.c */
-/* Fit K = kmin..kmax Prony terms (threads per opt->threads) and keep the best by opt->criterion
- * in *best; the candidates' scores go to out->prony_selection. */
-int deap__term_search(const deap_record *const *records, size_t n_records,
-                      const deap_fit_options *opt, int kmin, int kmax, const double Cstart[3],
-                      candidate *best, deap_params *out, deap_error *err);
+/* fit_cv.c */
+/* The whole fit with the term count chosen by the worst leave-one-file-out prediction error
+ * (DEAP_CRIT_CV) among kmin..kmax; out->prony_selection lists each count's CV error and AICc and
+ * says whether AICc would choose the same count. */
+int deap__fit_by_cv(const deap_record *const *records, size_t n_records,
+                    const deap_fit_options *opt, int kmin, int kmax, deap_params *out,
+                    deap_error *err);
 
 #endif

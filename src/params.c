@@ -19,6 +19,7 @@ void deap_params_init(deap_params *p) {
     p->identifiable[i] = 1;
   }
   p->condition_number = NAN;
+  p->prediction_error.worst_pct = NAN;
   p->cost = p->rms_Pa = p->r2 = p->residual_variance = NAN;
   for (int m = 0; m < DEAP_N_MODES; m++) {
     p->stability[m].range_min = p->stability[m].range_max = NAN;
@@ -78,6 +79,40 @@ static json_t *split_list(const char *text) {
   return a;
 }
 
+static json_t *prediction_obj(const deap_prediction_error *e) {
+  json_t *o = json_object(), *files = json_array();
+  json_object_set_new(o, "method", json_string(e->method));
+  for (size_t i = 0; i < e->n_files; i++) {
+    json_t *f = json_object();
+    json_object_set_new(f, "path", json_string(e->per_file[i].path));
+    json_object_set_new(f, "rms_pct", num(e->per_file[i].rms_pct));
+    json_object_set_new(f, "rms_Pa", num(e->per_file[i].rms_Pa));
+    json_array_append_new(files, f);
+  }
+  json_object_set_new(o, "per_file", files);
+  json_object_set_new(o, "worst_pct", num(e->worst_pct));
+  json_object_set_new(o, "seconds", num(e->seconds));
+  return o;
+}
+
+/* "model": {"formulation", "slack"}; a file written before the key existed reads as the default
+ * model (nominal, slack film). */
+static int read_model(json_t *root, const char *label, deap_material *m, deap_error *err) {
+  m->formulation = DEAP_FORM_QLV_NOMINAL;
+  m->slack = DEAP_SLACK_FILM;
+  json_t *model = json_object_get(root, "model");
+  if (!model) return DEAP_OK;
+  const char *f = json_string_value(json_object_get(model, "formulation"));
+  const char *s = json_string_value(json_object_get(model, "slack"));
+  if (!json_is_object(model) || (json_object_get(model, "formulation") && deap_formulation_parse(f, &m->formulation)))
+    return deap_fail(err, DEAP_EPARSE, label, 0, 0, NULL,
+                     "\"model.formulation\" must be \"nominal\" or \"cauchy\"");
+  if (json_object_get(model, "slack") && deap_slack_parse(s, &m->slack))
+    return deap_fail(err, DEAP_EPARSE, label, 0, 0, NULL,
+                     "\"model.slack\" must be \"film\", \"cut\" or \"none\"");
+  return DEAP_OK;
+}
+
 static json_t *stability_obj(const deap_stability st[DEAP_N_MODES]) {
   json_t *o = json_object();
   for (int m = 0; m < DEAP_N_MODES; m++) {
@@ -131,6 +166,11 @@ char *deap_params_to_json(const deap_params *p) {
     json_object_set_new(root, "prony", prony);
   }
 
+  json_t *model = json_object(); /* the model the values belong to (model.h) */
+  json_object_set_new(model, "formulation", json_string(deap_formulation_name(p->material.formulation)));
+  json_object_set_new(model, "slack", json_string(deap_slack_name(p->material.slack)));
+  json_object_set_new(root, "model", model);
+
   json_t *cov = json_object();
   json_t *names = json_array();
   for (size_t i = 0; i < p->n_fit_params; i++) json_array_append_new(names, json_string(p->names[i]));
@@ -155,6 +195,7 @@ char *deap_params_to_json(const deap_params *p) {
   json_object_set_new(fit, "residual_variance", num(p->residual_variance));
   if (p->prony_selection[0]) json_object_set_new(fit, "prony_selection", json_string(p->prony_selection));
   json_object_set_new(fit, "warnings", split_list(p->warnings));
+  if (p->prediction_error.method[0]) json_object_set_new(fit, "prediction_error", prediction_obj(&p->prediction_error));
   json_object_set_new(root, "fit", fit);
 
   json_t *stab = json_object();
@@ -293,6 +334,7 @@ int deap_params_parse(const char *text, const char *label, deap_params *p, deap_
     json_t *ginf = json_object_get(prony, "g_inf");
     if (json_is_object(ginf)) get_number(ginf, "stderr", &p->stderr_g_inf, 0, label, "prony.g_inf", err);
   }
+  if ((rc = read_model(root, label, &p->material, err))) goto done;
   json_t *cov = json_object_get(root, "covariance");
   if (json_is_object(cov)) {
     json_t *names = json_object_get(cov, "names"), *m = json_object_get(cov, "matrix");

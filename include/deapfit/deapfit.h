@@ -5,6 +5,7 @@
 
 #include "deapfit/error.h"
 #include "deapfit/fit.h"
+#include "deapfit/fit_cv.h"
 #include "deapfit/io.h"
 #include "deapfit/lsq.h"
 #include "deapfit/model.h"

@@ -39,6 +39,23 @@ typedef struct deap_stability {
   double first_unstable_stretch;    /* NAN if stable over the range */
 } deap_stability;
 
+/* How well a fit predicts one of its files when that file is left out of it. */
+typedef struct deap_file_prediction {
+  char path[512];
+  double rms_Pa;  /* RMS of (predicted - measured) nominal stress over all the file's rows */
+  double rms_pct; /* the same in % of the file's peak |stress|; NAN when not predictable (a file
+                     without a stretch column, or no stretch record left to fit) */
+} deap_file_prediction;
+
+/* Cross-validated prediction error of a fit (fit_cv.h). */
+typedef struct deap_prediction_error {
+  char method[64]; /* "leave-one-file-out"; empty = not computed */
+  size_t n_files;
+  deap_file_prediction per_file[DEAP_MAX_INPUTS];
+  double worst_pct; /* largest per-file rms_pct (NAN if none) */
+  double seconds;   /* wall time of the refits */
+} deap_prediction_error;
+
 /* A parameter set: the material plus what the fit knows about it. */
 typedef struct deap_params {
   deap_material material;          /* values (Pa, -, s) */
@@ -74,6 +91,7 @@ typedef struct deap_params {
   double residual_variance;    /* sum(weighted r^2) / dof */
   char prony_selection[512];   /* how the number of Prony terms was chosen, with scores */
   char warnings[1024];         /* identifiability and stability warnings, '; '-separated */
+  deap_prediction_error prediction_error; /* leave-one-file-out (method empty: not computed) */
 
   deap_stability stability[DEAP_N_MODES];   /* over the fitted stretch range */
   deap_stability stability_check[DEAP_N_MODES]; /* over --check-range (range_max 0 = not run) */

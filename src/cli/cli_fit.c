@@ -83,6 +83,30 @@ static void print_value(FILE *o, const deap_params *p, int i, const char *unit, 
           p->ci95_high[i] / scale);
 }
 
+/* The model the values belong to, and how well it predicts files it was not fitted to. */
+static void print_prediction_error(FILE *o, const deap_params *p) {
+  static const char *slack_text[] = {
+      "none (the model's compression is kept)",
+      "cut (the stress cut at 0; internal variables follow the grip)",
+      "film (a slack film has its own zero-stress stretch and relaxes at it until the grip takes "
+      "it up again)"};
+  const int s = (int)p->material.slack;
+  fprintf(o, "  model: QLV on the %s stress; slack %s\n",
+          p->material.formulation == DEAP_FORM_QLV_CAUCHY ? "Cauchy (FE-consistent)" : "nominal",
+          s >= 0 && s < 3 ? slack_text[s] : "?");
+  const deap_prediction_error *e = &p->prediction_error;
+  if (!e->method[0]) return;
+  fprintf(o, "\nPrediction error (%s: each file predicted from a fit of the others; RMS over all "
+             "its rows, %% of its peak; %.3g s):\n", e->method, e->seconds);
+  for (size_t i = 0; i < e->n_files; i++) {
+    if (isfinite(e->per_file[i].rms_pct))
+      fprintf(o, "  [%zu] %6.2f%%  (%.4g kPa)\n", i + 1, e->per_file[i].rms_pct, e->per_file[i].rms_Pa / 1e3);
+    else
+      fprintf(o, "  [%zu]    n/a   (no stretch column, or no stretch record left to fit)\n", i + 1);
+  }
+  fprintf(o, "  worst %.2f%%\n", e->worst_pct);
+}
+
 static void print_report(FILE *o, const deap_params *p) {
   fprintf(o, "deapfit %s: fit of %zu file%s\n", deap_version(), p->n_inputs, p->n_inputs == 1 ? "" : "s");
   for (size_t i = 0; i < p->n_inputs; i++) {
@@ -116,6 +140,7 @@ static void print_report(FILE *o, const deap_params *p) {
       fprintf(o, ", instantaneous stress %.6g kPa", s->stress_instantaneous_Pa / 1e3);
     fprintf(o, "\n");
   }
+  print_prediction_error(o, p);
   if (p->n_fit_params > 1 && p->has_covariance) {
     fprintf(o, "\nCorrelation matrix:\n          ");
     for (size_t j = 0; j < p->n_fit_params; j++) fprintf(o, "%9s", p->names[j]);

@@ -9,131 +9,156 @@ static void predict_usage(FILE *out) {
   fprintf(out,
           "Usage: deapfit predict PARAMS.json --tensile FILE... [--relax FILE...] [options]\n"
           "Evaluates the parameter file's model (QLV over each file's measured stretch history, or\n"
-          "Yeoh when it has no Prony terms) on every file and prints the RMS and largest error in\n"
-          "kPa and in %% of the file's peak stress, and the RMS once the model's stress is cut at 0\n"
-          "(a thin film cannot carry compression: where QLV predicts it, the specimen is slack).\n"
+          "Yeoh when it has no Prony terms, with the file's formulation and slack model: a thin\n"
+          "film carries no compression) on every file and prints the RMS and largest error in kPa\n"
+          "and in %% of the file's peak stress, and the RMS under each slack model for comparison.\n"
+          "  --slack film|cut|none  override the parameter file's slack model (a file without\n"
+          "                      \"model\" is read as film, the default)\n"
           "  --mode M, --gauge-length MM, --area MM2, --columns SPEC   as for deapfit fit\n"
+          "  --json              print the table as JSON instead of text\n"
           "  -o FILE [--force]   also write time [s], stretch [-], measured and predicted stress [Pa]\n"
-          "                      of every file to one CSV (a 'file' column says which)\n");
+          "                      (the model as above) of every file to one CSV ('file' = its number)\n");
 }
 
-int cli_predict_main(int argc, char **argv) {
-  deap_read_options ro = deap_read_default_options();
-  const char *params = NULL, *output = NULL;
-  int force = 0;
-  const char **paths = calloc((size_t)argc, sizeof *paths);
-  deap_test_kind *kinds = calloc((size_t)argc, sizeof *kinds);
-  size_t n = 0;
-  int rc = CLI_OK;
-  if (!paths || !kinds) return CLI_EUSAGE;
+/* One file's errors: the model as given, and the RMS % under each slack model. */
+typedef struct file_errors {
+  size_t rows;
+  double peak_Pa, rms_Pa, rms_pct, max_pct;
+  double rms_pct_slack[3]; /* none, cut, film */
+} file_errors;
+
+static int predict_file(const deap_material *mat, const deap_record *rec, double *pred,
+                        file_errors *fe) {
+  double peak = 0, emax = 0;
+  int s = deap_predict_record(mat, rec, pred, &fe->rms_Pa, &fe->rms_pct);
+  for (size_t i = 0; !s && i < rec->n; i++) {
+    emax = fmax(emax, fabs(pred[i] - rec->stress[i]));
+    peak = fmax(peak, fabs(rec->stress[i]));
+  }
+  for (int k = 0; k < 3 && !s; k++) {
+    deap_material m = *mat;
+    m.slack = (deap_slack)k;
+    s = deap_predict_record(&m, rec, NULL, NULL, &fe->rms_pct_slack[k]);
+  }
+  fe->rows = rec->n;
+  fe->peak_Pa = peak;
+  fe->max_pct = peak > 0 ? 100 * emax / peak : NAN;
+  return s;
+}
+
+static void print_json_file(const char *path, const file_errors *fe, int last) {
+  printf("    {\"path\": \"");
+  for (const char *c = path; *c; c++) {
+    if (*c == '"' || *c == '\\') putchar('\\');
+    putchar(*c);
+  }
+  printf("\", \"rows\": %zu, \"peak_stress_Pa\": %.10g, \"rms_Pa\": %.10g, \"rms_pct\": %.6g, "
+         "\"max_pct\": %.6g, \"rms_pct_by_slack\": {\"none\": %.6g, \"cut\": %.6g, \"film\": %.6g}}%s\n",
+         fe->rows, fe->peak_Pa, fe->rms_Pa, fe->rms_pct, fe->max_pct, fe->rms_pct_slack[0],
+         fe->rms_pct_slack[1], fe->rms_pct_slack[2], last ? "" : ",");
+}
+
+typedef struct predict_args {
+  deap_read_options ro;
+  const char *params, *output;
+  int force, json, slack_set;
+  deap_slack slack;
+  const char **paths;
+  deap_test_kind *kinds;
+  size_t n;
+} predict_args;
+
+/* argv into a; returns CLI_OK, -1 after --help, or an exit code. */
+static int parse_predict_args(predict_args *a, int argc, char **argv) {
   for (int i = 1; i < argc; i++) {
-    const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
+    const char *o = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
     double d;
-    if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
+    if (!strcmp(o, "--help") || !strcmp(o, "-h")) {
       predict_usage(stdout);
-      goto out;
-    } else if (!strcmp(a, "--force")) {
-      force = 1;
-    } else if (a[0] != '-' && !params) {
-      params = a;
+      return -1;
+    } else if (!strcmp(o, "--force") || !strcmp(o, "--json")) {
+      if (o[2] == 'f') a->force = 1; else a->json = 1;
+      continue;
+    } else if (o[0] != '-' && !a->params) {
+      a->params = o;
+      continue;
     } else if (!v) {
-      fprintf(stderr, "deapfit predict: %s needs a value\n", a);
-      rc = CLI_EUSAGE;
-      goto out;
-    } else if (!strcmp(a, "--tensile") || !strcmp(a, "--relax")) {
-      kinds[n] = a[2] == 't' ? DEAP_TEST_TENSILE : DEAP_TEST_RELAXATION;
-      paths[n++] = v;
-      i++;
-    } else if (!strcmp(a, "--mode")) {
-      if (deap_mode_parse(v, &ro.mode)) {
-        fprintf(stderr, "deapfit predict: --mode expects uniaxial, equibiaxial or pure-shear\n");
-        rc = CLI_EUSAGE;
-        goto out;
+      fprintf(stderr, "deapfit predict: %s needs a value\n", o);
+      return CLI_EUSAGE;
+    } else if (!strcmp(o, "--tensile") || !strcmp(o, "--relax")) {
+      a->kinds[a->n] = o[2] == 't' ? DEAP_TEST_TENSILE : DEAP_TEST_RELAXATION;
+      a->paths[a->n++] = v;
+    } else if (!strcmp(o, "--slack")) {
+      if (deap_slack_parse(v, &a->slack)) {
+        fprintf(stderr, "deapfit predict: --slack expects film, cut or none, got '%s'\n", v);
+        return CLI_EUSAGE;
       }
-      i++;
-    } else if (!strcmp(a, "--gauge-length") || !strcmp(a, "--area")) {
-      if (cli_parse_positive(a, v, a[2] == 'g' ? "mm" : "mm^2", &d)) { rc = CLI_EUSAGE; goto out; }
-      if (a[2] == 'g') ro.gauge_length_m = d * 1e-3; else ro.area_m2 = d * 1e-6;
-      i++;
-    } else if (!strcmp(a, "--columns")) {
-      ro.columns = v;
-      i++;
-    } else if (!strcmp(a, "-o") || !strcmp(a, "--output")) {
-      output = v;
-      i++;
+      a->slack_set = 1;
+    } else if (!strcmp(o, "--mode")) {
+      if (deap_mode_parse(v, &a->ro.mode)) {
+        fprintf(stderr, "deapfit predict: --mode expects uniaxial, equibiaxial or pure-shear\n");
+        return CLI_EUSAGE;
+      }
+    } else if (!strcmp(o, "--gauge-length") || !strcmp(o, "--area")) {
+      if (cli_parse_positive(o, v, o[2] == 'g' ? "mm" : "mm^2", &d)) return CLI_EUSAGE;
+      if (o[2] == 'g') a->ro.gauge_length_m = d * 1e-3; else a->ro.area_m2 = d * 1e-6;
+    } else if (!strcmp(o, "--columns")) {
+      a->ro.columns = v;
+    } else if (!strcmp(o, "-o") || !strcmp(o, "--output")) {
+      a->output = v;
     } else {
-      fprintf(stderr, "deapfit predict: unknown argument '%s' (see deapfit predict --help)\n", a);
-      rc = CLI_EUSAGE;
-      goto out;
+      fprintf(stderr, "deapfit predict: unknown argument '%s' (see deapfit predict --help)\n", o);
+      return CLI_EUSAGE;
     }
+    i++;
   }
-  if (!params || n == 0) {
+  if (!a->params || a->n == 0) {
     fprintf(stderr, "deapfit predict: usage: deapfit predict PARAMS.json --tensile FILE...\n");
-    rc = CLI_EUSAGE;
-    goto out;
+    return CLI_EUSAGE;
   }
-  deap_error err;
-  deap_error_clear(&err);
-  deap_params *p = malloc(sizeof *p);
-  if (!p || deap_params_read(params, p, &err)) {
-    cli_print_error(&err);
-    free(p);
-    rc = CLI_EINPUT;
-    goto out;
-  }
-  deap_atomic_file *af = NULL;
-  if (output) {
-    if (deap_atomic_open(output, force, &af, &err)) {
-      cli_print_error(&err);
-      free(p);
-      rc = CLI_EOUTPUT;
-      goto out;
-    }
-    fprintf(deap_atomic_stream(af), "file,time [s],stretch [-],measured stress [Pa],predicted stress [Pa]\n");
-  }
-  printf("%-60s %8s %10s %10s %8s %8s %12s\n", "file", "rows", "peak kPa", "RMS kPa", "RMS %", "max %",
-         "RMS % taut");
-  for (size_t f = 0; f < n && rc == CLI_OK; f++) {
-    deap_read_options o = ro;
-    o.kind = kinds[f];
+  return CLI_OK;
+}
+
+/* Every file predicted, the table (text or JSON) printed, the CSV rows written to af. */
+static int predict_all(const predict_args *a, const deap_material *mat, deap_atomic_file *af,
+                       deap_error *err) {
+  int rc = CLI_OK;
+  double worst = NAN;
+  if (a->json)
+    printf("{\n  \"parameters\": \"%s\",\n  \"model\": {\"formulation\": \"%s\", \"slack\": \"%s\"},\n"
+           "  \"files\": [\n", a->params, deap_formulation_name(mat->formulation), deap_slack_name(mat->slack));
+  else
+    printf("model: QLV on the %s stress, slack %s\n%-60s %8s %10s %10s %8s %8s %8s %8s %8s\n",
+           deap_formulation_name(mat->formulation), deap_slack_name(mat->slack), "file", "rows",
+           "peak kPa", "RMS kPa", "RMS %", "max %", "none %", "cut %", "film %");
+  for (size_t f = 0; f < a->n && rc == CLI_OK; f++) {
+    deap_read_options o = a->ro;
+    o.kind = a->kinds[f];
     deap_record *rec = NULL;
-    if (deap_record_read(paths[f], &o, &rec, &err)) {
-      cli_print_error(&err);
+    if (deap_record_read(a->paths[f], &o, &rec, err)) {
+      cli_print_error(err);
       rc = CLI_EINPUT;
       break;
     }
     double *pred = malloc(rec->n * sizeof *pred);
-    int s = pred ? 0 : DEAP_ENOMEM;
-    if (!s && !rec->stretch) {
-      fprintf(stderr, "deapfit predict: %s has no stretch column: nothing to predict from\n", paths[f]);
-      s = DEAP_EDATA;
-    } else if (!s && p->material.n_prony > 0 && !rec->time) {
-      fprintf(stderr, "deapfit predict: %s has no time column, and the parameters have Prony terms: "
-                      "the viscoelastic model needs the time history\n", paths[f]);
-      s = DEAP_EDATA;
-    } else if (!s && p->material.n_prony > 0) {
-      s = deap_qlv_stress(&p->material, rec->mode, rec->time, rec->stretch, rec->n, pred, NULL);
-      if (s) fprintf(stderr, "deapfit predict: %s: the QLV model could not be evaluated (%s)\n", paths[f],
-                     deap_strerror(s));
-    } else if (!s) {
-      const double C[3] = {p->material.C10, p->material.C20, p->material.C30};
-      for (size_t i = 0; i < rec->n; i++) pred[i] = deap_yeoh_stress(rec->mode, C, rec->stretch[i], NULL, NULL);
-    }
+    file_errors fe;
+    int s = pred ? predict_file(mat, rec, pred, &fe) : DEAP_ENOMEM;
+    if (s == DEAP_EDATA)
+      fprintf(stderr, "deapfit predict: %s: %s\n", a->paths[f],
+              rec->stretch ? "no time column, and the parameters have Prony terms: the viscoelastic "
+                             "model needs the time history" : "no stretch column: nothing to predict from");
+    else if (s)
+      fprintf(stderr, "deapfit predict: %s: the model could not be evaluated (%s)\n", a->paths[f],
+              deap_strerror(s));
     if (s) {
       rc = CLI_EINPUT;
     } else {
-      double ss = 0, emax = 0, peak = 0, ss_taut = 0;
-      for (size_t i = 0; i < rec->n; i++) {
-        const double e = pred[i] - rec->stress[i];
-        const double et = (pred[i] > 0 ? pred[i] : 0.0) - rec->stress[i];
-        ss += e * e;
-        ss_taut += et * et;
-        emax = fmax(emax, fabs(e));
-        peak = fmax(peak, fabs(rec->stress[i]));
-      }
-      const double rms = sqrt(ss / (double)rec->n);
-      printf("%-60s %8zu %10.4g %10.4g %8.2f %8.2f %12.2f\n", paths[f], rec->n, peak / 1e3, rms / 1e3,
-             100 * rms / peak, 100 * emax / peak, 100 * sqrt(ss_taut / (double)rec->n) / peak);
+      if (!(fe.rms_pct <= worst)) worst = fe.rms_pct;
+      if (a->json) print_json_file(a->paths[f], &fe, f + 1 == a->n);
+      else
+        printf("%-60s %8zu %10.4g %10.4g %8.2f %8.2f %8.2f %8.2f %8.2f\n", a->paths[f], fe.rows,
+               fe.peak_Pa / 1e3, fe.rms_Pa / 1e3, fe.rms_pct, fe.max_pct, fe.rms_pct_slack[0],
+               fe.rms_pct_slack[1], fe.rms_pct_slack[2]);
       if (af)
         for (size_t i = 0; i < rec->n; i++)
           fprintf(deap_atomic_stream(af), "%zu,%.10g,%.10g,%.10g,%.10g\n", f + 1,
@@ -142,19 +167,46 @@ int cli_predict_main(int argc, char **argv) {
     free(pred);
     deap_record_free(rec);
   }
-  if (af) {
-    if (rc == CLI_OK) {
-      if (deap_atomic_commit(af, &err)) {
-        cli_print_error(&err);
-        rc = CLI_EOUTPUT;
-      }
-    } else {
-      deap_atomic_abort(af);
-    }
-  }
-  free(p);
-out:
-  free(paths);
-  free(kinds);
+  if (a->json && rc == CLI_OK) printf("  ],\n  \"worst_rms_pct\": %.6g\n}\n", worst);
+  else if (rc == CLI_OK) printf("worst RMS %.2f%% of peak\n", worst);
   return rc;
+}
+
+int cli_predict_main(int argc, char **argv) {
+  predict_args a = {.ro = deap_read_default_options()};
+  a.paths = calloc((size_t)argc, sizeof *a.paths);
+  a.kinds = calloc((size_t)argc, sizeof *a.kinds);
+  int rc = !a.paths || !a.kinds ? CLI_EUSAGE : parse_predict_args(&a, argc, argv);
+  deap_params *p = NULL;
+  deap_atomic_file *af = NULL;
+  deap_error err;
+  deap_error_clear(&err);
+  if (rc != CLI_OK) goto out;
+  p = malloc(sizeof *p);
+  if (!p || deap_params_read(a.params, p, &err)) {
+    cli_print_error(&err);
+    rc = CLI_EINPUT;
+    goto out;
+  }
+  if (a.slack_set) p->material.slack = a.slack;
+  if (a.output) {
+    if (deap_atomic_open(a.output, a.force, &af, &err)) {
+      cli_print_error(&err);
+      rc = CLI_EOUTPUT;
+      goto out;
+    }
+    fprintf(deap_atomic_stream(af), "file,time [s],stretch [-],measured stress [Pa],predicted stress [Pa]\n");
+  }
+  rc = predict_all(&a, &p->material, af, &err);
+  if (af && rc == CLI_OK && deap_atomic_commit(af, &err)) {
+    cli_print_error(&err);
+    rc = CLI_EOUTPUT;
+  } else if (af && rc != CLI_OK) {
+    deap_atomic_abort(af);
+  }
+out:
+  free(p);
+  free(a.paths);
+  free(a.kinds);
+  return rc < 0 ? CLI_OK : rc;
 }
