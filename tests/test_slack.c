@@ -3,7 +3,13 @@
  * model where the two must agree. */
 #include "testutil.h"
 #include "deapfit/error.h"
+#include "deapfit/fit.h"
+#include "deapfit/fit_cv.h"
+#include "deapfit/io.h"
 #include "deapfit/model.h"
+#include "deapfit/params.h"
+#include "deapfit/record.h"
+#include "deapfit/synth.h"
 
 #include <gsl/gsl_integration.h>
 #include <math.h>
@@ -445,6 +451,155 @@ static void test_names_and_errors(void **state) {
   assert_int_equal(deap_qlv_stress(&m, DEAP_MODE_UNIAXIAL, time, stretch, 2, P, NULL), DEAP_EINVAL);
 }
 
+
+/* ---------------------------------------------------------------------------------------------
+ * Fits. */
+
+/* Two load-unload cycles to stretch 3 at 0.05 1/s: the first unloading ends slack and the second
+ * loading starts with the film still slack, so film and cut differ where the grip takes the film
+ * up again. */
+static const deap_material slack_truth = {.C10 = 3e4, .C20 = -200, .C30 = 5, .n_prony = 2,
+                                          .g = {0.4, 0.2}, .tau = {20.0, 120.0},
+                                          .slack = DEAP_SLACK_FILM};
+
+static deap_synth_options slack_cycle_protocol(void) {
+  deap_synth_options o = deap_synth_default_options();
+  o.protocol = DEAP_PROTO_CYCLIC;
+  o.stretch_max = 3.0;
+  o.rate = 0.05;
+  o.n_cycles = 2;
+  o.n_points = 800;
+  return o;
+}
+
+static double worst_param_error(const deap_params *p, const deap_material *m) {
+  const double got[7] = {p->material.C10, p->material.C20, p->material.C30, p->material.g[0],
+                         p->material.tau[0], p->material.g[1], p->material.tau[1]};
+  const double want[7] = {m->C10, m->C20, m->C30, m->g[0], m->tau[0], m->g[1], m->tau[1]};
+  double worst = 0;
+  for (int i = 0; i < 7; i++) worst = fmax(worst, tu_relerr(got[i], want[i]));
+  return worst;
+}
+
+/* The issue's must-show: the film model recovers a synthetic cycle with slack phases exactly
+ * (noise free) and the plain cut does not, through the library and through `deapfit synth` and
+ * `deapfit fit` with the same model. */
+static void test_fit_recovers_slack_cycle(void **state) {
+  (void)state;
+  const deap_synth_options o = slack_cycle_protocol();
+  deap_record *rec = NULL;
+  deap_error err;
+  assert_int_equal(deap_synth(&slack_truth, &o, &rec, &err), 0);
+  size_t n_slack = 0;
+  for (size_t i = 0; i < rec->n; i++) n_slack += rec->stress[i] == 0.0;
+  assert_true(n_slack > 20);
+  const deap_record *rs[1] = {rec};
+  deap_params *p = malloc(sizeof *p);
+  double worst[3];
+  for (int sl = DEAP_SLACK_CUT; sl <= DEAP_SLACK_FILM; sl++) {
+    deap_fit_options fo = deap_fit_default_options();
+    fo.prony_terms = 2;
+    fo.slack = (deap_slack)sl;
+    const int rc = deap_fit(rs, 1, &fo, p, &err);
+    assert_true(rc == 0 || rc == DEAP_ENOCONV);
+    worst[sl] = worst_param_error(p, &slack_truth);
+    printf("slack %-4s: worst parameter error %.3g, RMS %.4g Pa\n", deap_slack_name((deap_slack)sl),
+           worst[sl], p->rms_Pa);
+    assert_int_equal(p->material.slack, sl);
+  }
+  if (!(worst[DEAP_SLACK_FILM] <= 1e-6)) fail_msg("film fit: worst parameter error %.3g", worst[DEAP_SLACK_FILM]);
+  if (!(worst[DEAP_SLACK_CUT] > 1e-3)) fail_msg("cut fit recovers the film's data too (%.3g)", worst[DEAP_SLACK_CUT]);
+
+  /* the command line: the truth as a parameter file, `deapfit synth`, `deapfit fit` (default
+   * slack: film) */
+  char *dir = tu_tempdir(), cmd[4096], out[8192], path[512], csv[512], fitted[512];
+  deap_params_init(p);
+  p->material = slack_truth;
+  p->material.slack = DEAP_SLACK_NONE; /* overridden by --slack below */
+  snprintf(path, sizeof path, "%s/truth.json", dir);
+  snprintf(csv, sizeof csv, "%s/cycle.csv", dir);
+  snprintf(fitted, sizeof fitted, "%s/fit.json", dir);
+  assert_int_equal(deap_params_write(path, p, 1, &err), 0);
+  snprintf(cmd, sizeof cmd, "%s synth %s --slack film --protocol cyclic --stretch-max 3 --rate 0.05 "
+           "--cycles 2 --points 800 -o %s", DEAP_CLI, path, csv);
+  if (tu_run(cmd, out, sizeof out)) fail_msg("%s\n%s", cmd, out);
+  snprintf(cmd, sizeof cmd, "%s fit --tensile %s --prony-terms 2 -o %s", DEAP_CLI, csv, fitted);
+  if (tu_run(cmd, out, sizeof out)) fail_msg("%s\n%s", cmd, out);
+  assert_non_null(strstr(out, "slack film"));
+  assert_int_equal(deap_params_read(fitted, p, &err), 0);
+  assert_int_equal(p->material.slack, DEAP_SLACK_FILM);
+  if (!(worst_param_error(p, &slack_truth) <= 1e-6))
+    fail_msg("CLI film fit: worst parameter error %.3g", worst_param_error(p, &slack_truth));
+  tu_rmtree(dir);
+  free(dir);
+  free(p);
+  deap_record_free(rec);
+}
+
+/* The issue's must-show on the shared VHB 4910 files: Yeoh + Prony fitted to the relaxation tests
+ * at stretch 1.5, 2 and 3 (the range of the loading-unloading tests) predict the loading-unloading
+ * curves at 0.01, 0.03 and 0.05 1/s with the largest stretch at each rate with a worst RMS under
+ * 4 % of the peak with the default model (slack film); without slack they are off by 6-10 %.
+ * Both formulations' fit cost and prediction errors are printed; every curve of the set too. */
+static void test_shared_relaxation_predicts_loading_unloading(void **state) {
+  (void)state;
+  static const char *relax[3] = {"1d5", "2d0", "3d0"};
+  static const char *curves[8] = {"0d01_2d0", "0d03_2d5", "0d05_2d5_2", "0d01_1d5",
+                                  "0d03_1d5_1", "0d03_2d0_1", "0d05_1d5_1", "0d05_2d0"};
+  char buf[1024];
+  if (!tu_shared_data("vhb4910-zhao/single-step-relaxation/1d5.csv", buf, sizeof buf)) {
+    skip(); /* ../shared/data is absent (a user's clone): nothing to check */
+    return;
+  }
+  deap_read_options ro = deap_read_default_options();
+  ro.gauge_length_m = 80e-3; /* the publisher's geometry (../shared/data/README.md) */
+  ro.area_m2 = 22e-6;
+  deap_record *R[3] = {NULL}, *U[8] = {NULL};
+  deap_error err;
+  for (int i = 0; i < 3; i++) {
+    char rel[128];
+    snprintf(rel, sizeof rel, "vhb4910-zhao/single-step-relaxation/%s.csv", relax[i]);
+    ro.kind = DEAP_TEST_RELAXATION;
+    if (deap_record_read(tu_shared_data(rel, buf, sizeof buf), &ro, &R[i], &err)) fail_msg("%s", err.message);
+  }
+  for (int i = 0; i < 8; i++) {
+    char rel[128];
+    snprintf(rel, sizeof rel, "vhb4910-zhao/uniaxial-loading-unloading/%s.csv", curves[i]);
+    ro.kind = DEAP_TEST_TENSILE;
+    if (deap_record_read(tu_shared_data(rel, buf, sizeof buf), &ro, &U[i], &err)) fail_msg("%s", err.message);
+  }
+  deap_params *p = malloc(sizeof *p);
+  for (int form = 0; form < 2; form++) {
+    deap_fit_options fo = deap_fit_default_options();
+    fo.formulation = (deap_formulation)form;
+    fo.prony_terms = 3; /* as in the check; AICc picks 4 (nominal) or 5 (Cauchy) */
+    if (tu_sanitized()) fo.max_rows_per_file = 800;
+    const int rc = deap_fit((const deap_record *const *)R, 3, &fo, p, &err);
+    if (rc) fail_msg("fit (%s): %s", deap_formulation_name(fo.formulation), err.message);
+    printf("%s QLV: fit cost %.6g, RMS %.4g kPa; leave-one-file-out worst %.2f%%\n",
+           deap_formulation_name(fo.formulation), p->cost, p->rms_Pa / 1e3, p->prediction_error.worst_pct);
+    double worst3 = 0;
+    for (int i = 0; i < 8; i++) {
+      double pct[3];
+      for (int s = 0; s < 3; s++) {
+        deap_material m = p->material;
+        m.slack = (deap_slack)s;
+        assert_int_equal(deap_predict_record(&m, U[i], NULL, NULL, &pct[s]), 0);
+      }
+      printf("  %-11s peak stretch %.3f: RMS %% of peak  none %5.2f  cut %5.2f  film %5.2f\n", curves[i],
+             U[i]->peak_stretch, pct[0], pct[1], pct[2]);
+      if (i < 3) worst3 = fmax(worst3, pct[DEAP_SLACK_FILM]);
+      if (i < 3 && form == DEAP_FORM_QLV_NOMINAL) assert_true(pct[DEAP_SLACK_NONE] > 5.0);
+    }
+    printf("  worst of the first three, default model: %.2f%%\n", worst3);
+    if (form == DEAP_FORM_QLV_NOMINAL && !(worst3 < 4.0))
+      fail_msg("worst RMS prediction %.2f%% of peak >= 4%%", worst3);
+  }
+  free(p);
+  for (int i = 0; i < 3; i++) deap_record_free(R[i]);
+  for (int i = 0; i < 8; i++) deap_record_free(U[i]);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_cauchy_step_equals_nominal),
@@ -455,6 +610,8 @@ int main(void) {
       cmocka_unit_test(test_slack_jacobian_vs_central_differences),
       cmocka_unit_test(test_slack_matches_plain_model_while_taut),
       cmocka_unit_test(test_names_and_errors),
+      cmocka_unit_test(test_fit_recovers_slack_cycle),
+      cmocka_unit_test(test_shared_relaxation_predicts_loading_unloading),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -8,7 +8,10 @@ static void synth_usage(FILE *out) {
   fprintf(out,
           "Usage: deapfit synth PARAMS.json -o OUT.csv [options]\n"
           "Writes a virtual test (time [s], stretch [-], nominal stress [Pa]) computed from the\n"
-          "parameter file: Yeoh, or QLV when it has Prony terms.\n"
+          "parameter file: Yeoh, or QLV when it has Prony terms (with the file's formulation and\n"
+          "slack model; a file without \"model\" is read as nominal, slack film).\n"
+          "  --slack film|cut|none  override the slack model (a film carries no compression)\n"
+          "  --formulation nominal|cauchy  override what the Prony series relaxes\n"
           "  --protocol P        tensile (default) | relaxation | cyclic\n"
           "  --mode M            uniaxial (default) | equibiaxial | pure-shear\n"
           "  --stretch-max L     peak stretch (default 3)\n"
@@ -26,7 +29,9 @@ static void synth_usage(FILE *out) {
 int cli_synth_main(int argc, char **argv) {
   deap_synth_options so = deap_synth_default_options();
   const char *params = NULL, *output = NULL;
-  int force = 0;
+  int force = 0, slack_set = 0, form_set = 0;
+  deap_slack slack = DEAP_SLACK_FILM;
+  deap_formulation form = DEAP_FORM_QLV_NOMINAL;
   for (int i = 1; i < argc; i++) {
     const char *a = argv[i];
     const char *v = i + 1 < argc ? argv[i + 1] : NULL;
@@ -62,6 +67,18 @@ int cli_synth_main(int argc, char **argv) {
         fprintf(stderr, "deapfit synth: --protocol expects tensile, relaxation or cyclic\n");
         return CLI_EUSAGE;
       }
+    } else if (!strcmp(a, "--slack")) {
+      if (deap_slack_parse(v, &slack)) {
+        fprintf(stderr, "deapfit synth: --slack expects film, cut or none\n");
+        return CLI_EUSAGE;
+      }
+      slack_set = 1;
+    } else if (!strcmp(a, "--formulation")) {
+      if (deap_formulation_parse(v, &form)) {
+        fprintf(stderr, "deapfit synth: --formulation expects nominal or cauchy\n");
+        return CLI_EUSAGE;
+      }
+      form_set = 1;
     } else if (!strcmp(a, "--mode")) {
       if (deap_mode_parse(v, &so.mode)) {
         fprintf(stderr, "deapfit synth: --mode expects uniaxial, equibiaxial or pure-shear\n");
@@ -111,6 +128,8 @@ int cli_synth_main(int argc, char **argv) {
     free(p);
     return CLI_EINPUT;
   }
+  if (slack_set) p->material.slack = slack;
+  if (form_set) p->material.formulation = form;
   deap_record *rec = NULL;
   rc = deap_synth(&p->material, &so, &rec, &err);
   free(p);
