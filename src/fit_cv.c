@@ -128,6 +128,11 @@ int deap_fit_prediction_error(const deap_record *const *records, size_t n_record
   opt.formulation = fitted->material.formulation;
   opt.log = NULL;
   opt.progress = NULL;
+  /* A prediction error is wanted to a few digits, not the optimum to 14: the fold stops once
+   * the cost changes by less than 1e-9 of itself (the parameters are then within ~3e-5 of their
+   * optimum relative to their errors, the prediction far closer than the 1 % the tests ask). */
+  opt.lsq.ftol = fmax(opt.lsq.ftol, 1e-9);
+  opt.lsq.xtol = fmax(opt.lsq.xtol, 1e-9);
   const double t0 = wall_seconds();
   fold folds[DEAP_MAX_INPUTS];
   for (size_t i = 0; i < n_records; i++)
