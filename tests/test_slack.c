@@ -600,6 +600,81 @@ static void test_shared_relaxation_predicts_loading_unloading(void **state) {
   for (int i = 0; i < 8; i++) deap_record_free(U[i]);
 }
 
+/* The command line: predict's table, JSON and CSV with the file's slack model and --slack; fit's
+ * --slack, --tension-only (alias of cut), --formulation, the prediction error and its opt-out;
+ * bad values exit 2 naming the option. */
+static void test_cli_options(void **state) {
+  (void)state;
+  char *dir = tu_tempdir(), cmd[4096], out[16384], truth[512], csv[512], csv2[512], fit[512], pred[512];
+  deap_params *p = malloc(sizeof *p);
+  deap_error err;
+  deap_params_init(p);
+  p->material = slack_truth;
+  snprintf(truth, sizeof truth, "%s/truth.json", dir);
+  snprintf(csv, sizeof csv, "%s/cycle.csv", dir);
+  snprintf(csv2, sizeof csv2, "%s/relax.csv", dir);
+  snprintf(fit, sizeof fit, "%s/fit.json", dir);
+  snprintf(pred, sizeof pred, "%s/pred.csv", dir);
+  assert_int_equal(deap_params_write(truth, p, 1, &err), 0);
+  snprintf(cmd, sizeof cmd, "%s synth %s --protocol cyclic --cycles 2 --points 400 -o %s && %s synth %s "
+           "--protocol relaxation --points 400 --hold-time 300 -o %s", DEAP_CLI, truth, csv, DEAP_CLI, truth, csv2);
+  if (tu_run(cmd, out, sizeof out)) fail_msg("%s\n%s", cmd, out);
+  /* predict: the file's model (film) reproduces its own synthetic data; --slack none does not */
+  snprintf(cmd, sizeof cmd, "%s predict %s --tensile %s --json -o %s", DEAP_CLI, truth, csv, pred);
+  if (tu_run(cmd, out, sizeof out)) fail_msg("%s\n%s", cmd, out);
+  assert_non_null(strstr(out, "\"slack\": \"film\""));
+  assert_non_null(strstr(out, "\"rms_pct_by_slack\""));
+  double rms = NAN;
+  const char *k = strstr(out, "\"rms_pct\": ");
+  assert_non_null(k);
+  rms = strtod(k + 11, NULL);
+  assert_true(rms < 1e-6);
+  FILE *f = fopen(pred, "r");
+  assert_non_null(f);
+  char line[512];
+  assert_non_null(fgets(line, sizeof line, f));
+  assert_non_null(strstr(line, "predicted stress [Pa]"));
+  size_t zeros = 0, rows = 0;
+  while (fgets(line, sizeof line, f)) {
+    rows++;
+    const char *last = strrchr(line, ',');
+    zeros += strtod(last + 1, NULL) == 0.0;
+  }
+  fclose(f);
+  assert_int_equal(rows, 400);
+  assert_true(zeros > 10); /* the slack rows: the CSV holds the slack model's prediction */
+  snprintf(cmd, sizeof cmd, "%s predict %s --tensile %s --slack none --json", DEAP_CLI, truth, csv);
+  if (tu_run(cmd, out, sizeof out)) fail_msg("%s\n%s", cmd, out);
+  k = strstr(out, "\"rms_pct\": ");
+  assert_true(k && strtod(k + 11, NULL) > 1.0);
+  /* fit: the prediction error table and key, and the opt-out */
+  snprintf(cmd, sizeof cmd, "%s fit --tensile %s --relax %s --prony-terms 2 -o %s --force", DEAP_CLI, csv, csv2, fit);
+  if (tu_run(cmd, out, sizeof out)) fail_msg("%s\n%s", cmd, out);
+  assert_non_null(strstr(out, "Prediction error (leave-one-file-out"));
+  assert_int_equal(deap_params_read(fit, p, &err), 0);
+  assert_string_equal(p->prediction_error.method, ""); /* not read back: the report's */
+  assert_int_equal(p->material.slack, DEAP_SLACK_FILM);
+  snprintf(cmd, sizeof cmd, "%s fit --tensile %s --relax %s --prony-terms 2 --no-prediction-error "
+           "--tension-only --formulation cauchy --json", DEAP_CLI, csv, csv2);
+  if (tu_run(cmd, out, sizeof out)) fail_msg("%s\n%s", cmd, out);
+  assert_null(strstr(out, "prediction_error"));
+  assert_non_null(strstr(out, "\"slack\": \"cut\""));
+  assert_non_null(strstr(out, "\"formulation\": \"cauchy\""));
+  static const char *bad[][2] = {{"fit --slack taut", "--slack expects film, cut or none"},
+                                 {"fit --formulation pk2", "--formulation expects nominal or cauchy"},
+                                 {"fit --criterion loo", "--criterion expects aicc, bic or cv"},
+                                 {"predict --slack x", "--slack expects film, cut or none"},
+                                 {"synth --slack x", "--slack expects film, cut or none"}};
+  for (size_t i = 0; i < sizeof bad / sizeof *bad; i++) {
+    snprintf(cmd, sizeof cmd, "%s %s --tensile %s -o %s/x.json %s", DEAP_CLI, bad[i][0], csv, dir, truth);
+    const int rc = tu_run(cmd, out, sizeof out);
+    if (rc != 2 || !strstr(out, bad[i][1])) fail_msg("%s: exit %d, output %s", cmd, rc, out);
+  }
+  tu_rmtree(dir);
+  free(dir);
+  free(p);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_cauchy_step_equals_nominal),
@@ -611,6 +686,7 @@ int main(void) {
       cmocka_unit_test(test_slack_matches_plain_model_while_taut),
       cmocka_unit_test(test_names_and_errors),
       cmocka_unit_test(test_fit_recovers_slack_cycle),
+      cmocka_unit_test(test_cli_options),
       cmocka_unit_test(test_shared_relaxation_predicts_loading_unloading),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);

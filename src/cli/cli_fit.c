@@ -51,6 +51,8 @@ static void fit_usage(FILE *out) {
           "                       (default) or the Cauchy stress (the FE codes' model, for export)\n"
           "  --no-prediction-error  skip the leave-one-file-out prediction error (on by default\n"
           "                       with two files or more: each file refitted without it)\n"
+          "  --compare-formulations  also fit with the other formulation and print both fits'\n"
+          "                       cost and prediction error (what the FE formulation costs)\n"
           "Output:\n"
           "  -o, --output FILE    parameter file (JSON, deapfit.params/1); '-' = stdout\n"
           "  --force              replace an existing output file\n"
@@ -194,7 +196,7 @@ typedef struct fit_args {
   deap_fit_options fo;
   deap_read_options ro;
   const char *output, *scene;
-  int force, json, verbose, no_simulate, main_job;
+  int force, json, verbose, no_simulate, main_job, compare_formulations;
   file_arg *files;
   size_t n_files;
   int have_mode, positional;
@@ -353,6 +355,8 @@ static arg_result parse_number_arg(fit_args *c, int argc, char **argv, int *i) {
     fo->slack = DEAP_SLACK_CUT;
   } else if (!strcmp(a, "--no-prediction-error")) {
     fo->prediction_error = 0;
+  } else if (!strcmp(a, "--compare-formulations")) {
+    c->compare_formulations = 1;
   } else {
     return ARG_NOT_MINE;
   }
@@ -475,6 +479,33 @@ static int write_outputs(const fit_args *c, const deap_params *p, deap_error *er
   return simulate ? cli_main_simulate(p, c->scene, c->json) : CLI_OK;
 }
 
+/* --compare-formulations: the same fit with the other formulation, and one line per formulation
+ * (term count, cost, RMS, worst leave-one-file-out error) after the report. */
+static void compare_formulations(const fit_args *c, deap_record **recs, const deap_params *p) {
+  deap_params *q = malloc(sizeof *q);
+  deap_fit_options fo = c->fo;
+  fo.formulation = p->material.formulation == DEAP_FORM_QLV_CAUCHY ? DEAP_FORM_QLV_NOMINAL
+                                                                    : DEAP_FORM_QLV_CAUCHY;
+  fo.log = NULL;
+  fo.progress = NULL;
+  deap_error err;
+  deap_error_clear(&err);
+  const int s = q ? deap_fit((const deap_record *const *)recs, c->n_files, &fo, q, &err) : DEAP_ENOMEM;
+  printf("\nFormulations (same data and options):\n  %-8s %3s %14s %10s %14s\n", "QLV on", "K",
+         "cost", "RMS kPa", "worst CV %");
+  for (int i = 0; i < 2; i++) {
+    const deap_params *r = i == 0 ? p : q;
+    if (i == 1 && s && s != DEAP_ENOCONV) {
+      printf("  %-8s the fit failed: %s\n", deap_formulation_name(fo.formulation), err.message);
+      break;
+    }
+    printf("  %-8s %3d %14.6g %10.4g %14.3g%s\n", deap_formulation_name(r->material.formulation),
+           r->material.n_prony, r->cost, r->rms_Pa / 1e3, r->prediction_error.worst_pct,
+           i == 1 && s == DEAP_ENOCONV ? "  (not converged)" : "");
+  }
+  free(q);
+}
+
 /* Fit the records and write the results. */
 static int fit_and_write(const fit_args *c, deap_record **recs, deap_error *err) {
   deap_params *p = malloc(sizeof *p);
@@ -490,6 +521,7 @@ static int fit_and_write(const fit_args *c, deap_record **recs, deap_error *err)
     rc = cli_exit_for(s, s == DEAP_EDATA || s == DEAP_EINVAL ? CLI_EINPUT : CLI_EFIT);
   } else {
     rc = write_outputs(c, p, err);
+    if (c->compare_formulations && !c->json && rc == CLI_OK) compare_formulations(c, recs, p);
   }
   free(p);
   return rc;
