@@ -91,8 +91,7 @@ static json_t *prediction_obj(const deap_prediction_error *e) {
   }
   json_object_set_new(o, "per_file", files);
   json_object_set_new(o, "worst_pct", num(e->worst_pct));
-  json_object_set_new(o, "seconds", num(e->seconds));
-  return o;
+  return o; /* e->seconds stays out: the same fit writes the same file */
 }
 
 /* "model": {"formulation", "slack"}; a file written before the key existed reads as the default

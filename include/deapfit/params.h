@@ -53,7 +53,7 @@ typedef struct deap_prediction_error {
   size_t n_files;
   deap_file_prediction per_file[DEAP_MAX_INPUTS];
   double worst_pct; /* largest per-file rms_pct (NAN if none) */
-  double seconds;   /* wall time of the refits */
+  double seconds;   /* wall time of the refits (report only, not in the parameter file) */
 } deap_prediction_error;
 
 /* A parameter set: the material plus what the fit knows about it. */
