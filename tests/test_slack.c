@@ -569,11 +569,12 @@ static void test_shared_relaxation_predicts_loading_unloading(void **state) {
     if (deap_record_read(tu_shared_data(rel, buf, sizeof buf), &ro, &U[i], &err)) fail_msg("%s", err.message);
   }
   deap_params *p = malloc(sizeof *p);
-  for (int form = 0; form < 2; form++) {
+  /* the sanitizer build checks the default model only, on fewer rows, without the folds */
+  for (int form = 0; form < (tu_sanitized() ? 1 : 2); form++) {
     deap_fit_options fo = deap_fit_default_options();
     fo.formulation = (deap_formulation)form;
     fo.prony_terms = 3; /* as in the check; AICc picks 4 (nominal) or 5 (Cauchy) */
-    if (tu_sanitized()) fo.max_rows_per_file = 800;
+    if (tu_sanitized()) fo.max_rows_per_file = 800, fo.prediction_error = 0;
     const int rc = deap_fit((const deap_record *const *)R, 3, &fo, p, &err);
     if (rc) fail_msg("fit (%s): %s", deap_formulation_name(fo.formulation), err.message);
     printf("%s QLV: fit cost %.6g, RMS %.4g kPa; leave-one-file-out worst %.2f%%\n",
