@@ -94,6 +94,14 @@ static json_t *prediction_obj(const deap_prediction_error *e) {
   return o; /* e->seconds stays out: the same fit writes the same file */
 }
 
+/* The model the values belong to (model.h). */
+static json_t *model_obj(const deap_material *m) {
+  json_t *o = json_object();
+  json_object_set_new(o, "formulation", json_string(deap_formulation_name(m->formulation)));
+  json_object_set_new(o, "slack", json_string(deap_slack_name(m->slack)));
+  return o;
+}
+
 /* "model": {"formulation", "slack"}; a file written before the key existed reads as the default
  * model (nominal, slack film). */
 static int read_model(json_t *root, const char *label, deap_material *m, deap_error *err) {
@@ -165,10 +173,7 @@ char *deap_params_to_json(const deap_params *p) {
     json_object_set_new(root, "prony", prony);
   }
 
-  json_t *model = json_object(); /* the model the values belong to (model.h) */
-  json_object_set_new(model, "formulation", json_string(deap_formulation_name(p->material.formulation)));
-  json_object_set_new(model, "slack", json_string(deap_slack_name(p->material.slack)));
-  json_object_set_new(root, "model", model);
+  json_object_set_new(root, "model", model_obj(&p->material));
 
   json_t *cov = json_object();
   json_t *names = json_array();
