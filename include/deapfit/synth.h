@@ -34,7 +34,8 @@ typedef struct deap_synth_options {
 
 deap_synth_options deap_synth_default_options(void);
 
-/* Generate a record (QLV if the material has Prony terms). Caller frees with deap_record_free. */
+/* Generate a record (QLV if the material has Prony terms, with its formulation and slack model).
+ * Caller frees with deap_record_free. */
 int deap_synth(const deap_material *mat, const deap_synth_options *opt, deap_record **out,
                deap_error *err);
 

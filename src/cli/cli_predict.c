@@ -46,16 +46,30 @@ static int predict_file(const deap_material *mat, const deap_record *rec, double
   return s;
 }
 
-static void print_json_file(const char *path, const file_errors *fe, int last) {
-  printf("    {\"path\": \"");
-  for (const char *c = path; *c; c++) {
-    if (*c == '"' || *c == '\\') putchar('\\');
-    putchar(*c);
+/* A JSON string: quotes and backslashes escaped, control characters as \u00XX. */
+static void print_json_string(const char *s) {
+  putchar('"');
+  for (const unsigned char *c = (const unsigned char *)s; *c; c++) {
+    if (*c == '"' || *c == '\\') printf("\\%c", *c);
+    else if (*c < 0x20) printf("\\u%04x", *c);
+    else putchar(*c);
   }
-  printf("\", \"rows\": %zu, \"peak_stress_Pa\": %.10g, \"rms_Pa\": %.10g, \"rms_pct\": %.6g, "
-         "\"max_pct\": %.6g, \"rms_pct_by_slack\": {\"none\": %.6g, \"cut\": %.6g, \"film\": %.6g}}%s\n",
-         fe->rows, fe->peak_Pa, fe->rms_Pa, fe->rms_pct, fe->max_pct, fe->rms_pct_slack[0],
-         fe->rms_pct_slack[1], fe->rms_pct_slack[2], last ? "" : ",");
+  putchar('"');
+}
+
+static void print_json_file(const char *path, const file_errors *fe, int first) {
+  printf("%s    {\"path\": ", first ? "" : ",\n");
+  print_json_string(path);
+  printf(", \"rows\": %zu", fe->rows);
+  const char *key[7] = {"peak_stress_Pa", "rms_Pa", "rms_pct", "max_pct", "none", "cut", "film"};
+  const double val[7] = {fe->peak_Pa, fe->rms_Pa, fe->rms_pct, fe->max_pct, fe->rms_pct_slack[0],
+                         fe->rms_pct_slack[1], fe->rms_pct_slack[2]};
+  for (int k = 0; k < 7; k++) {
+    printf(k == 4 ? ", \"rms_pct_by_slack\": {\"%s\": " : k > 4 ? ", \"%s\": " : ", \"%s\": ", key[k]);
+    if (isfinite(val[k])) printf("%.10g", val[k]); /* JSON has no NaN */
+    else printf("null");
+  }
+  printf("}}");
 }
 
 typedef struct predict_args {
@@ -124,13 +138,16 @@ static int predict_all(const predict_args *a, const deap_material *mat, deap_ato
                        deap_error *err) {
   int rc = CLI_OK;
   double worst = NAN;
-  if (a->json)
-    printf("{\n  \"parameters\": \"%s\",\n  \"model\": {\"formulation\": \"%s\", \"slack\": \"%s\"},\n"
-           "  \"files\": [\n", a->params, deap_formulation_name(mat->formulation), deap_slack_name(mat->slack));
-  else
+  if (a->json) {
+    printf("{\n  \"parameters\": ");
+    print_json_string(a->params);
+    printf(",\n  \"model\": {\"formulation\": \"%s\", \"slack\": \"%s\"},\n  \"files\": [\n",
+           deap_formulation_name(mat->formulation), deap_slack_name(mat->slack));
+  } else {
     printf("model: QLV on the %s stress, slack %s\n%-60s %8s %10s %10s %8s %8s %8s %8s %8s\n",
            deap_formulation_name(mat->formulation), deap_slack_name(mat->slack), "file", "rows",
            "peak kPa", "RMS kPa", "RMS %", "max %", "none %", "cut %", "film %");
+  }
   for (size_t f = 0; f < a->n && rc == CLI_OK; f++) {
     deap_read_options o = a->ro;
     o.kind = a->kinds[f];
@@ -154,7 +171,7 @@ static int predict_all(const predict_args *a, const deap_material *mat, deap_ato
       rc = CLI_EINPUT;
     } else {
       if (!(fe.rms_pct <= worst)) worst = fe.rms_pct;
-      if (a->json) print_json_file(a->paths[f], &fe, f + 1 == a->n);
+      if (a->json) print_json_file(a->paths[f], &fe, f == 0);
       else
         printf("%-60s %8zu %10.4g %10.4g %8.2f %8.2f %8.2f %8.2f %8.2f\n", a->paths[f], fe.rows,
                fe.peak_Pa / 1e3, fe.rms_Pa / 1e3, fe.rms_pct, fe.max_pct, fe.rms_pct_slack[0],
@@ -167,7 +184,9 @@ static int predict_all(const predict_args *a, const deap_material *mat, deap_ato
     free(pred);
     deap_record_free(rec);
   }
-  if (a->json && rc == CLI_OK) printf("  ],\n  \"worst_rms_pct\": %.6g\n}\n", worst);
+  if (a->json && rc != CLI_OK) printf("\n  ],\n  \"error\": \"a file could not be predicted (see stderr)\"\n}\n");
+  else if (a->json && isfinite(worst)) printf("\n  ],\n  \"worst_rms_pct\": %.10g\n}\n", worst);
+  else if (a->json) printf("\n  ],\n  \"worst_rms_pct\": null\n}\n");
   else if (rc == CLI_OK) printf("worst RMS %.2f%% of peak\n", worst);
   return rc;
 }
