@@ -54,8 +54,7 @@ static void fit_usage(FILE *out) {
           "  --no-prediction-error  skip the leave-one-file-out prediction error (on by default\n"
           "                       with two files or more: each file refitted without it)\n"
           "  --compare-formulations  also fit with the other formulation and print both fits'\n"
-          "                       cost and prediction error (what the FE formulation costs)\n"
-          );
+          "                       cost and prediction error (what the FE formulation costs)\n");
   fprintf(out,
           "Output:\n"
           "  -o, --output FILE    parameter file (JSON, deapfit.params/1); '-' = stdout\n"
