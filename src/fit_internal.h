@@ -63,7 +63,8 @@ typedef struct problem {
   size_t n_res;
   int use_C;          /* some record has stretch */
   int has_step;       /* some record is an ideal step (no stretch) */
-  int tension_only;   /* QLV stress cut at 0 (a slack film carries no compression) */
+  deap_slack slack;   /* the model of every record with a stretch history (model.h) */
+  deap_formulation formulation;
   int qlv;            /* model has Prony terms (K > 0) */
   int linear;         /* purely hyperelastic, so linear in C: the solver sees the LINEAR_ROWS
                          rows of the compressed problem (factor lin) instead of n_res rows */
@@ -179,11 +180,12 @@ int deap__term_search(const deap_record *const *records, size_t n_records,
                       const deap_fit_options *opt, int kmin, int kmax, const double Cstart[3],
                       candidate *best, deap_params *out, deap_error *err);
 
-/* fit_search.c */
-/* Fit K = kmin..kmax Prony terms (threads per opt->threads) and keep the best by opt->criterion
- * in *best; the candidates' scores go to out->prony_selection. */
-int deap__term_search(const deap_record *const *records, size_t n_records,
-                      const deap_fit_options *opt, int kmin, int kmax, const double Cstart[3],
-                      candidate *best, deap_params *out, deap_error *err);
+/* fit_cv.c */
+/* The whole fit with the term count chosen by the worst leave-one-file-out prediction error
+ * (DEAP_CRIT_CV) among kmin..kmax; out->prony_selection lists each count's CV error and AICc and
+ * says whether AICc would choose the same count. */
+int deap__fit_by_cv(const deap_record *const *records, size_t n_records,
+                    const deap_fit_options *opt, int kmin, int kmax, deap_params *out,
+                    deap_error *err);
 
 #endif

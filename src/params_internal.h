@@ -29,6 +29,23 @@ typedef struct deap_input_stat {
   double stress_instantaneous_Pa; /* relaxation file without stretch: fitted step stress; else NAN */
 } deap_input_stat;
 
+/* How well a fit predicts one of its files when that file is left out of it. */
+typedef struct deap_file_prediction {
+  char path[512];
+  double rms_Pa;  /* RMS of (predicted - measured) nominal stress over all the file's rows */
+  double rms_pct; /* the same in % of the file's peak |stress|; NAN when not predictable (a file
+                     without a stretch column, or no stretch record left to fit) */
+} deap_file_prediction;
+
+/* Cross-validated prediction error of a fit (src/fit_cv.h). */
+typedef struct deap_prediction_error {
+  char method[64]; /* "leave-one-file-out"; empty = not computed */
+  size_t n_files;
+  deap_file_prediction per_file[DEAP_MAX_INPUTS];
+  double worst_pct; /* largest per-file rms_pct (NAN if none) */
+  double seconds;   /* wall time of the refits (report only, not in the parameter file) */
+} deap_prediction_error;
+
 /* A parameter set: the material plus what the fit knows about it. */
 struct deap_params {
   deap_material material;          /* values (Pa, -, s) */
@@ -64,6 +81,7 @@ struct deap_params {
   double residual_variance;    /* sum(weighted r^2) / dof */
   char prony_selection[512];   /* how the number of Prony terms was chosen, with scores */
   char warnings[1024];         /* identifiability and stability warnings, '; '-separated */
+  deap_prediction_error prediction_error; /* leave-one-file-out (method empty: not computed) */
 
   deap_stability stability[DEAP_N_MODES];   /* over the fitted stretch range */
   deap_stability stability_check[DEAP_N_MODES]; /* over --check-range (range_max 0 = not run) */

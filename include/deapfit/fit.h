@@ -27,8 +27,13 @@ typedef enum deap_weighting {
   DEAP_WEIGHT_RANGE = 2  /* 1/(stress range of the file) */
 } deap_weighting;
 
-/* Information criterion for choosing the number of Prony terms. */
-typedef enum deap_criterion { DEAP_CRIT_AICC = 0, DEAP_CRIT_BIC = 1 } deap_criterion;
+/* Criterion for choosing the number of Prony terms. */
+typedef enum deap_criterion {
+  DEAP_CRIT_AICC = 0, /* Akaike with the small-sample correction */
+  DEAP_CRIT_BIC = 1,  /* Bayesian information criterion */
+  DEAP_CRIT_CV = 2    /* worst leave-one-file-out prediction error (needs two files or more;
+                         fit_cv.h) */
+} deap_criterion;
 
 /* Progress callback: stage text and fraction done in [0,1]; return nonzero to cancel. */
 typedef int (*deap_progress_fn)(const char *stage, double fraction, void *user_data);
@@ -70,9 +75,13 @@ typedef struct deap_fit_options {
   int n_starts;              /* Prony fits: starting points per term count, 1 to
                                 DEAP_MAX_STARTS, default 1 (the variable-projection start); more
                                 add shifted grid starts */
-  int tension_only;          /* nonzero: with Prony terms, the model's stress of records with a
-                                stretch history is cut at 0 where it would be compressive (the
-                                specimen is slack at the end of unloading); default 0 */
+  deap_slack slack;          /* what a film does where the model would compress it (records with
+                                a stretch history): default DEAP_SLACK_FILM; DEAP_SLACK_CUT is
+                                the former tension_only */
+  deap_formulation formulation; /* what the Prony series relaxes; default nominal */
+  int prediction_error;      /* nonzero (default): with two files or more, the leave-one-file-out
+                                prediction error of every file into out->prediction_error
+                                (fit_cv.h) */
   int threads;               /* auto term search: term counts fitted at once on threads, 0 = one
                                 per online CPU (default); results identical for any count */
   FILE *log;                 /* diagnostics (candidate scores, starts), NULL = silent */
@@ -99,6 +108,16 @@ DEAP_API int deap_fit_yeoh_linear(const deap_record *const *records, size_t n_re
 /* Drucker stability scan of a Yeoh model on [range_min, range_max] in every mode. */
 DEAP_API void deap_stability_scan(const double C[DEAP_YEOH_N], double range_min, double range_max,
                                   deap_stability out[DEAP_N_MODES]);
+
+/* The model's nominal stress (Pa) over every row of a record, as mat computes it (QLV with the
+ * material's formulation and slack over the measured history; Yeoh, cut at 0 unless the slack
+ * model is none, for a record without time and a material without Prony terms). pred (n rows,
+ * may be NULL) receives the prediction; rms_Pa and rms_pct (may be NULL) the RMS error over all
+ * rows in Pa and in % of the record's peak |stress|. Returns 0, or DEAP_EDATA for a record
+ * without stretch (nothing to predict from) or without time when mat has Prony terms, DEAP_ENOMEM,
+ * or deap_qlv_stress's status. */
+DEAP_API int deap_predict_record(const deap_material *mat, const deap_record *rec, double *pred,
+                                 double *rms_Pa, double *rms_pct);
 
 #ifdef __cplusplus
 }

@@ -25,7 +25,8 @@ static void fit_usage(FILE *out) {
           "Model and fit:\n"
           "  --prony-terms N|auto Prony terms (default auto: 1-6 by AICc when relaxation files are\n"
           "                       given, none otherwise)\n"
-          "  --criterion aicc|bic term-count criterion for auto (default aicc)\n"
+          "  --criterion aicc|bic|cv  term-count criterion for auto (default aicc; cv: the worst\n"
+          "                       leave-one-file-out prediction error, two files or more)\n"
           "  --branch loading|all tensile rows used: loading branch (default without Prony terms) or\n"
           "                       the whole history (default with Prony terms)\n"
           "  --weight auto|none|range  auto: ordinary least squares for one file, 1/(stress range)\n"
@@ -44,8 +45,17 @@ static void fit_usage(FILE *out) {
           "  --accept-poor-fit    write (and simulate) a fit that explains nothing (R^2 <= 0,\n"
           "                       constant stress, no stretch range), every constant flagged\n"
           "  --check-range L      also check Drucker stability up to stretch L\n"
-          "  --tension-only       with Prony terms: cut the model's stress at 0 where it would be\n"
-          "                       compressive (a slack specimen at the end of unloading)\n"
+          "  --slack film|cut|none  a film carries no compression (default film: while slack it\n"
+          "                       has its own, zero-stress stretch and relaxes at it until the grip\n"
+          "                       takes it up again; cut: the stress cut at 0; none: compression\n"
+          "                       allowed). --tension-only is an alias of --slack cut\n"
+          "  --formulation nominal|cauchy  what the Prony series relaxes: the nominal stress\n"
+          "                       (default) or the Cauchy stress (the FE codes' model, for export)\n"
+          "  --no-prediction-error  skip the leave-one-file-out prediction error (on by default\n"
+          "                       with two files or more: each file refitted without it)\n"
+          "  --compare-formulations  also fit with the other formulation and print both fits'\n"
+          "                       cost and prediction error (what the FE formulation costs)\n");
+  fprintf(out,
           "Output:\n"
           "  -o, --output FILE    parameter file (JSON, deapfit.params/1); '-' = stdout\n"
           "  --force              replace an existing output file\n"
@@ -81,6 +91,30 @@ static void print_value(FILE *o, const deap_params *p, int i, const char *unit, 
           p->ci95_high[i] / scale);
 }
 
+/* The model the values belong to, and how well it predicts files it was not fitted to. */
+static void print_prediction_error(FILE *o, const deap_params *p) {
+  static const char *slack_text[] = {
+      "none (the model's compression is kept)",
+      "cut (the stress cut at 0; internal variables follow the grip)",
+      "film (a slack film has its own zero-stress stretch and relaxes at it until the grip takes "
+      "it up again)"};
+  const int s = (int)p->material.slack;
+  fprintf(o, "  model: QLV on the %s stress; slack %s\n",
+          p->material.formulation == DEAP_FORM_QLV_CAUCHY ? "Cauchy (FE-consistent)" : "nominal",
+          s >= 0 && s < 3 ? slack_text[s] : "?");
+  const deap_prediction_error *e = &p->prediction_error;
+  if (!e->method[0]) return;
+  fprintf(o, "\nPrediction error (%s: each file predicted from a fit of the others; RMS over all "
+             "its rows, %% of its peak; %.3g s):\n", e->method, e->seconds);
+  for (size_t i = 0; i < e->n_files; i++) {
+    if (isfinite(e->per_file[i].rms_pct))
+      fprintf(o, "  [%zu] %6.2f%%  (%.4g kPa)\n", i + 1, e->per_file[i].rms_pct, e->per_file[i].rms_Pa / 1e3);
+    else
+      fprintf(o, "  [%zu]    n/a   (no stretch column, or no stretch record left to fit)\n", i + 1);
+  }
+  fprintf(o, "  worst %.2f%%\n", e->worst_pct);
+}
+
 static void print_report(FILE *o, const deap_params *p) {
   fprintf(o, "deapfit %s: fit of %zu file%s\n", deap_version(), p->n_inputs, p->n_inputs == 1 ? "" : "s");
   for (size_t i = 0; i < p->n_inputs; i++) {
@@ -114,6 +148,7 @@ static void print_report(FILE *o, const deap_params *p) {
       fprintf(o, ", instantaneous stress %.6g kPa", s->stress_instantaneous_Pa / 1e3);
     fprintf(o, "\n");
   }
+  print_prediction_error(o, p);
   if (p->n_fit_params > 1 && p->has_covariance) {
     fprintf(o, "\nCorrelation matrix:\n          ");
     for (size_t j = 0; j < p->n_fit_params; j++) fprintf(o, "%9s", p->names[j]);
@@ -167,7 +202,7 @@ typedef struct fit_args {
   deap_fit_options fo;
   deap_read_options ro;
   const char *output, *scene;
-  int force, json, verbose, no_simulate, main_job, accept_poor;
+  int force, json, verbose, no_simulate, main_job, accept_poor, compare_formulations;
   file_arg *files;
   size_t n_files;
   int have_mode, positional;
@@ -237,7 +272,20 @@ static arg_result parse_choice_arg(fit_args *c, int argc, char **argv, int *i) {
     const char *v = argv[++*i];
     if (!strcasecmp(v, "aicc")) fo->criterion = DEAP_CRIT_AICC;
     else if (!strcasecmp(v, "bic")) fo->criterion = DEAP_CRIT_BIC;
-    else { fprintf(stderr, "deapfit: --criterion expects aicc or bic\n"); return ARG_BAD; }
+    else if (!strcasecmp(v, "cv")) fo->criterion = DEAP_CRIT_CV;
+    else { fprintf(stderr, "deapfit: --criterion expects aicc, bic or cv\n"); return ARG_BAD; }
+  } else if (!strcmp(a, "--slack")) {
+    NEED_ARG();
+    if (deap_slack_parse(argv[++*i], &fo->slack)) {
+      fprintf(stderr, "deapfit: --slack expects film, cut or none, got '%s'\n", argv[*i]);
+      return ARG_BAD;
+    }
+  } else if (!strcmp(a, "--formulation")) {
+    NEED_ARG();
+    if (deap_formulation_parse(argv[++*i], &fo->formulation)) {
+      fprintf(stderr, "deapfit: --formulation expects nominal or cauchy, got '%s'\n", argv[*i]);
+      return ARG_BAD;
+    }
   } else if (!strcmp(a, "--branch")) {
     NEED_ARG();
     const char *v = argv[++*i];
@@ -320,8 +368,12 @@ static arg_result parse_number_arg(fit_args *c, int argc, char **argv, int *i) {
       return ARG_BAD;
     }
     fo->check_range_max = d;
-  } else if (!strcmp(a, "--tension-only")) {
-    fo->tension_only = 1;
+  } else if (!strcmp(a, "--tension-only")) { /* the former option: an alias */
+    fo->slack = DEAP_SLACK_CUT;
+  } else if (!strcmp(a, "--no-prediction-error")) {
+    fo->prediction_error = 0;
+  } else if (!strcmp(a, "--compare-formulations")) {
+    c->compare_formulations = 1;
   } else {
     return ARG_NOT_MINE;
   }
@@ -466,6 +518,33 @@ static int write_outputs(const fit_args *c, const deap_params *p, deap_error *er
   return simulate ? cli_main_simulate(p, c->scene, c->json) : CLI_OK;
 }
 
+/* --compare-formulations: the same fit with the other formulation, and one line per formulation
+ * (term count, cost, RMS, worst leave-one-file-out error) after the report. */
+static void compare_formulations(const fit_args *c, deap_record **recs, const deap_params *p) {
+  deap_params *q = malloc(sizeof *q);
+  deap_fit_options fo = c->fo;
+  fo.formulation = p->material.formulation == DEAP_FORM_QLV_CAUCHY ? DEAP_FORM_QLV_NOMINAL
+                                                                    : DEAP_FORM_QLV_CAUCHY;
+  fo.log = NULL;
+  fo.progress = NULL;
+  deap_error err;
+  deap_error_clear(&err);
+  const int s = q ? deap_fit((const deap_record *const *)recs, c->n_files, &fo, q, &err) : DEAP_ENOMEM;
+  printf("\nFormulations (same data and options):\n  %-8s %3s %14s %10s %14s\n", "QLV on", "K",
+         "cost", "RMS kPa", "worst CV %");
+  for (int i = 0; i < 2; i++) {
+    const deap_params *r = i == 0 ? p : q;
+    if (i == 1 && s && s != DEAP_ENOCONV) {
+      printf("  %-8s the fit failed: %s\n", deap_formulation_name(fo.formulation), err.message);
+      break;
+    }
+    printf("  %-8s %3d %14.6g %10.4g %14.3g%s\n", deap_formulation_name(r->material.formulation),
+           r->material.n_prony, r->cost, r->rms_Pa / 1e3, r->prediction_error.worst_pct,
+           i == 1 && s == DEAP_ENOCONV ? "  (not converged)" : "");
+  }
+  free(q);
+}
+
 /* Fit the records and write the results. */
 static int fit_and_write(const fit_args *c, deap_record **recs, deap_error *err) {
   deap_params *p = malloc(sizeof *p);
@@ -492,6 +571,7 @@ static int fit_and_write(const fit_args *c, deap_record **recs, deap_error *err)
     rc = cli_exit_for(s, s == DEAP_EDATA || s == DEAP_EINVAL ? CLI_EINPUT : CLI_EFIT);
   } else {
     rc = write_outputs(c, p, err);
+    if (c->compare_formulations && !c->json && rc == CLI_OK) compare_formulations(c, recs, p);
   }
   free(p);
   return rc;
