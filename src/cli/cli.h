@@ -32,7 +32,9 @@ int cli_fit_main(int argc, char **argv, int main_job);
 int cli_synth_main(int argc, char **argv);
 int cli_predict_main(int argc, char **argv);
 /* End of the main job: simulate the scene (NULL = the default scene) on the fitted parameters and
- * print energy per cycle and limits; as JSON on stdout when json. Returns an exit code. */
-int cli_main_simulate(const deap_params *p, const char *scene_path, int json);
+ * print energy per cycle with its 95 % interval (bootstrap over the fitted records) and limits;
+ * as JSON on stdout when json. Returns an exit code. */
+int cli_main_simulate(const deap_params *p, const deap_record *const *records, size_t n_records,
+                      const char *scene_path, int json);
 
 #endif

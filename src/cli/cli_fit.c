@@ -395,7 +395,7 @@ int cli_fit_main(int argc, char **argv, int main_job) {
       print_report(stdout, p);
       if (output) printf("\nParameter file written: %s\n", output);
     }
-    if (main_job && !no_simulate) rc = cli_main_simulate(p, scene, json);
+    if (main_job && !no_simulate) rc = cli_main_simulate(p, (const deap_record *const *)recs, n_files, scene, json);
     free(p);
   }
 free_recs:

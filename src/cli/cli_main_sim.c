@@ -1,11 +1,13 @@
 /* The main job's last step: the generator scene on the fitted parameters. */
 #include "cli.h"
 #include "cli_simulate.h"
+#include "cli_uq.h"
 
 #include <math.h>
 #include <stdlib.h>
 
-int cli_main_simulate(const deap_params *p, const char *scene_path, int json) {
+int cli_main_simulate(const deap_params *p, const deap_record *const *records, size_t n_records,
+                      const char *scene_path, int json) {
   if (!isfinite(p->material.C10)) {
     fprintf(stderr, "deapfit: no Yeoh constants were fitted (no file had a stretch column), so no "
                     "generator scene can be simulated\n");
@@ -31,17 +33,26 @@ int cli_main_simulate(const deap_params *p, const char *scene_path, int json) {
     free(r);
     return CLI_ESIM;
   }
+  deap_param_dist *dist = malloc(sizeof *dist);
+  deap_uq_result *ur = malloc(sizeof *ur);
+  int urc = dist && ur ? cli_uq_run(p, records, n_records, &scene, NULL, dist, ur) : CLI_ESIM;
   if (json) {
     char *pt = deap_params_to_json(p), *st = deap_sim_result_to_json(&scene, r);
+    char *ut = urc == CLI_OK ? deap_uq_result_to_json(dist, ur) : NULL;
     if (!pt || !st) {
       free(pt);
       free(st);
+      free(ut);
       free(r);
+      free(dist);
+      free(ur);
       return CLI_ESIM;
     }
-    printf("{\n\"parameters\": %s,\n\"simulation\": %s}\n", pt, st);
+    printf("{\n\"parameters\": %s,\n\"simulation\": %s,\n\"uncertainty\": %s}\n", pt, st,
+           ut ? ut : "null");
     free(pt);
     free(st);
+    free(ut);
   } else {
     printf("\nGenerator scene: %s\n", scene_path ? scene_path : "built-in default (the paper's design scene, "
                                                    "datasets/scenes/paper-design-lp3.json)");
@@ -55,7 +66,10 @@ int cli_main_simulate(const deap_params *p, const char *scene_path, int json) {
       char buf[1024];
       printf("  (the cycle stopped: %s)\n", deap_error_format(&err, buf, sizeof buf));
     }
+    if (urc == CLI_OK) cli_uq_print(stdout, dist, ur);
   }
   free(r);
-  return CLI_OK;
+  free(dist);
+  free(ur);
+  return urc;
 }

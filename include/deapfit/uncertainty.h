@@ -1,0 +1,160 @@
+/* deapfit: uncertainty of the generator's outputs. A parameter distribution (centre, covariance,
+ * how it was obtained) is propagated through deap_simulate to every scene output by the delta
+ * method and by Monte Carlo; the real-data covariance comes from a linearised bootstrap over test
+ * files and blocks of each file's history (residuals of a real fit are model error, strongly
+ * autocorrelated: the fit's iid covariance is only the noise part). Units SI, as sim.h. */
+#ifndef DEAPFIT_UNCERTAINTY_H
+#define DEAPFIT_UNCERTAINTY_H
+
+#include "deapfit/error.h"
+#include "deapfit/fit.h"
+#include "deapfit/model.h"
+#include "deapfit/params.h"
+#include "deapfit/record.h"
+#include "deapfit/sim.h"
+#include <stddef.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* Material parameters at most: C10, C20, C30, g_1, tau_1, ..., g_8, tau_8. */
+#define DEAP_UQ_MAX_P (DEAP_YEOH_N + 2 * DEAP_MAX_PRONY)
+
+/* How a parameter covariance was obtained. */
+typedef enum deap_uq_method {
+  DEAP_UQ_NOISE_ONLY = 0,     /* "noise-only": the fit's covariance, iid residuals assumed */
+  DEAP_UQ_BLOCK_BOOTSTRAP = 1 /* "block-bootstrap": linearised two-level bootstrap over files and
+                                 contiguous blocks of each file's history */
+} deap_uq_method;
+
+/* Name of a method ("noise-only", "block-bootstrap"). */
+const char *deap_uq_method_name(deap_uq_method m);
+
+/* A distribution of the material parameters. Order as deap_material_n_params (C10, C20, C30,
+ * g_1, tau_1, ...); units Pa, -, s. A parameter with zero variance is held at its value. */
+typedef struct deap_param_dist {
+  deap_material material;                            /* centre */
+  size_t n;                                          /* 3 + 2 n_prony */
+  double covariance[DEAP_UQ_MAX_P * DEAP_UQ_MAX_P];  /* n x n, row-major, stride DEAP_UQ_MAX_P */
+  double tau_window_s[2];     /* the window the fit kept tau in; NAN = unknown (tau > 0 only) */
+  double fitted_stretch_max[DEAP_N_MODES]; /* largest stretch tested per mode; NAN = not tested */
+  deap_uq_method method;
+  int n_replicates;           /* bootstrap replicates (0 for noise-only) */
+  int blocks_per_file;        /* bootstrap blocks of each history (0 for noise-only) */
+  char note[512];             /* what was held fixed or could not be estimated */
+} deap_param_dist;
+
+/* Name of parameter i of a material ("C10", "g_1", "tau_1", ...) into buf (size n); returns buf. */
+char *deap_uq_param_name(size_t i, char *buf, size_t n);
+
+/* The noise-only distribution from a parameter set's covariance (the fit's, or a file's).
+ * Parameters without a finite variance are held fixed and named in note. Returns 0, or
+ * DEAP_EINVAL when the set has no Yeoh constants. */
+int deap_uq_noise_only(const deap_params *p, deap_param_dist *out, deap_error *err);
+
+/* Options of the bootstrap covariance. Start from deap_bootstrap_default_options(). */
+typedef struct deap_bootstrap_options {
+  int n_replicates;     /* default 2000 (each is a small linear solve, not a refit) */
+  int blocks_per_file;  /* contiguous blocks of each file's history, default 8 */
+  unsigned long seed;   /* default 1 */
+} deap_bootstrap_options;
+
+deap_bootstrap_options deap_bootstrap_default_options(void);
+
+/* Covariance that holds for correlated residuals: from the fitted parameters p and the records
+ * the fit used (same order as p->inputs), per-row residuals and Jacobians (deap_qlv_stress) are
+ * summed into normal-equation pieces per block; each replicate draws an Exp(1) weight per file
+ * and per block, and the Gauss-Newton step of the reweighted problem from the fit is its
+ * parameter deviation. Returns 0, DEAP_EINVAL (mismatched records, no Yeoh constants),
+ * DEAP_ENOMEM, DEAP_ESOLVER (singular normal equations). */
+int deap_uq_block_bootstrap(const deap_params *p, const deap_record *const *records,
+                            size_t n_records, const deap_bootstrap_options *opt,
+                            deap_param_dist *out, deap_error *err);
+
+/* The scene outputs propagated. */
+enum deap_uq_output_id {
+  DEAP_UQ_ENERGY_CONVERTED = 0, /* "energy_converted_J" */
+  DEAP_UQ_ENERGY_HARVESTED = 1, /* "energy_harvested_J" */
+  DEAP_UQ_CMAX = 2,             /* "capacitance_max_F" */
+  DEAP_UQ_CMIN = 3,             /* "capacitance_min_F" */
+  DEAP_UQ_POWER = 4,            /* "power_W" */
+  DEAP_UQ_MARGIN0 = 5,          /* "margin_rupture", then one per limit (deap_limit_id order) */
+  DEAP_UQ_N_OUTPUTS = DEAP_UQ_MARGIN0 + DEAP_N_LIMITS
+};
+
+/* Name of an output (its JSON key); NULL if out of range. */
+const char *deap_uq_output_name(int id);
+
+/* Propagation options. Start from deap_uq_default_options(). */
+typedef struct deap_uq_options {
+  int n_samples;          /* Monte Carlo samples, default 1000; 0 = delta method only */
+  unsigned long seed;     /* default 1; sample i draws from a generator seeded by (seed, i) */
+  int threads;            /* 0 = one per online CPU (default); results identical for any count */
+  double fd_step;         /* delta method: central-difference step in standard deviations of
+                             each internal coordinate, default 0.1 */
+  double nonlinear_tol;   /* flag an output when |sd_mc / sd_delta - 1| exceeds this or the MC
+                             mean moves more than this many sd from the value; default 0.1 */
+  deap_sim_options sim;   /* options of every simulation (no trajectory callback or buffer) */
+  deap_progress_fn progress; /* called from the calling thread; nonzero cancels (ECANCELED) */
+  void *progress_data;
+} deap_uq_options;
+
+deap_uq_options deap_uq_default_options(void);
+
+#define DEAP_UQ_TOP 3
+
+/* One propagated output. NAN where a method did not run or every sample failed. */
+typedef struct deap_uq_output {
+  double value;                 /* at the centre parameters */
+  double sd_delta;              /* delta method */
+  double mean_mc, sd_mc;        /* Monte Carlo over the samples that simulated */
+  double ci95_mc[2];            /* 2.5 and 97.5 percentiles of the samples */
+  size_t n_valid;               /* samples with a finite value */
+  int nonlinear;                /* delta and Monte Carlo disagree (see nonlinear_tol) */
+  int n_top;                    /* dominant parameters, largest variance share first */
+  int top_param[DEAP_UQ_TOP];   /* parameter index (deap_uq_param_name) */
+  double top_share[DEAP_UQ_TOP];/* share of the delta variance (sums to 1 over all parameters) */
+} deap_uq_output;
+
+/* What the scene asks of the model compared with what the fit saw. */
+typedef struct deap_uq_extrapolation {
+  int extrapolated;             /* nonzero: the numbers are an extrapolation of the model */
+  int scene_mode_tested;        /* the fit saw a test in the scene's mode (equibiaxial) */
+  double scene_stretch_max;     /* largest stretch of the scene's cycle */
+  double scene_I1_max;          /* first invariant there (equibiaxial) */
+  double fitted_stretch_max;    /* largest stretch of any test the fit saw */
+  double fitted_I1_max;         /* largest first invariant of any test the fit saw */
+  char note[384];
+} deap_uq_extrapolation;
+
+/* The propagation of one distribution through one scene. */
+typedef struct deap_uq_result {
+  deap_uq_method method;        /* of the parameter distribution */
+  size_t n_params;
+  int n_samples;                /* Monte Carlo samples drawn */
+  int n_failed;                 /* samples whose simulation failed (no equilibrium, error) */
+  double limit_fraction[DEAP_N_LIMITS]; /* share of samples that crossed each limit */
+  deap_uq_output out[DEAP_UQ_N_OUTPUTS];
+  deap_uq_extrapolation extrapolation;
+  deap_sim_result centre;       /* the simulation at the centre parameters */
+  int centre_status;            /* deap_simulate's status there (0 or DEAP_EUNSTABLE) */
+} deap_uq_result;
+
+/* Propagate dist through the scene: the centre simulation, the delta method (2 simulations per
+ * parameter with a variance) and n_samples Monte Carlo samples drawn in the constrained
+ * coordinates (C linear, stick-breaking logit of g, logit of log tau inside its window), in
+ * parallel. Returns 0; DEAP_EINVAL for bad options; the centre simulation's status when it
+ * fails (other than DEAP_EUNSTABLE); DEAP_ECANCELED; DEAP_ENOMEM. */
+int deap_uq_propagate(const deap_param_dist *dist, const deap_scene *scene,
+                      const deap_uq_options *opt, deap_uq_result *res, deap_error *err);
+
+/* The propagation as a JSON object text: {"method", "parameters": {...}, "<output>": {"value",
+ * "stderr", "ci95", "method", "delta": {...}, "monte_carlo": {...}, "nonlinear", "dominant"},
+ * "limit_crossing_fraction", "extrapolation"}. Caller frees with free(); NULL on OOM. */
+char *deap_uq_result_to_json(const deap_param_dist *dist, const deap_uq_result *res);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

@@ -1,0 +1,136 @@
+/* Uncertainty in the CLI: progress on a terminal, the printed intervals, the JSON splice. */
+#define _POSIX_C_SOURCE 200809L /* clock_gettime, fileno */
+#include "cli_uq.h"
+#include "cli.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+typedef struct progress_ctx {
+  struct timespec start;
+  int shown;
+} progress_ctx;
+
+static double elapsed(const struct timespec *a) {
+  struct timespec b;
+  clock_gettime(CLOCK_MONOTONIC, &b);
+  return (double)(b.tv_sec - a->tv_sec) + 1e-9 * (double)(b.tv_nsec - a->tv_nsec);
+}
+
+/* On a terminal, once the run has taken a second: one line rewritten in place. */
+static int progress_tty(const char *stage, double fraction, void *user) {
+  progress_ctx *c = user;
+  if (elapsed(&c->start) < 1.0 && !c->shown) return 0;
+  fprintf(stderr, "\rdeapfit: %s ... %3.0f%%", stage, 100 * fraction);
+  c->shown = 1;
+  if (fraction >= 1) fprintf(stderr, "\n");
+  return 0;
+}
+
+int cli_uq_run(const deap_params *p, const deap_record *const *records, size_t n_records,
+               const deap_scene *scene, const deap_uq_options *opt, deap_param_dist *dist,
+               deap_uq_result *res) {
+  deap_error err;
+  deap_error_clear(&err);
+  int rc = records && n_records
+               ? deap_uq_block_bootstrap(p, records, n_records, NULL, dist, &err)
+               : deap_uq_noise_only(p, dist, &err);
+  if (rc) {
+    cli_print_error(&err);
+    return CLI_ESIM;
+  }
+  deap_uq_options o = opt ? *opt : deap_uq_default_options();
+  progress_ctx pc = {.shown = 0};
+  clock_gettime(CLOCK_MONOTONIC, &pc.start);
+  if (isatty(fileno(stderr)) && !o.progress) {
+    o.progress = progress_tty;
+    o.progress_data = &pc;
+  }
+  rc = deap_uq_propagate(dist, scene, &o, res, &err);
+  if (pc.shown && !(rc == 0)) fprintf(stderr, "\n");
+  if (rc) {
+    cli_print_error(&err);
+    return rc == DEAP_ESCENE ? CLI_EINPUT : CLI_ESIM;
+  }
+  return CLI_OK;
+}
+
+/* the SI prefix that puts |v| in [1, 1000) (none for margins, unitless) */
+static void scaled(double v, const char *unit, double *scale, const char **prefix) {
+  static const char *const pre[] = {"", "m", "u", "n", "p"};
+  int k = 0;
+  while (unit[0] && k < 4 && fabs(v) > 0 && fabs(v) * pow(1e3, k) < 1) k++;
+  *scale = pow(1e3, k);
+  *prefix = pre[k];
+}
+
+static void print_output(FILE *out, const char *what, const char *unit, const deap_uq_output *o,
+                         int mc) {
+  if (!isfinite(o->value)) return;
+  double s;
+  const char *pre;
+  scaled(o->value, unit, &s, &pre);
+  const double lo = mc ? o->ci95_mc[0] : o->value - 1.96 * o->sd_delta;
+  const double hi = mc ? o->ci95_mc[1] : o->value + 1.96 * o->sd_delta;
+  fprintf(out, "  %-22s %10.4g %s%-2s 95%% [%.4g, %.4g]  sd %.3g (delta %.3g)%s\n", what,
+          o->value * s, pre, unit, lo * s, hi * s, (mc ? o->sd_mc : o->sd_delta) * s,
+          o->sd_delta * s, o->nonlinear ? "  NONLINEAR: delta and Monte Carlo disagree" : "");
+}
+
+void cli_uq_print(FILE *out, const deap_param_dist *d, const deap_uq_result *r) {
+  const int mc = r->n_samples > 0;
+  const deap_uq_output *e = &r->out[DEAP_UQ_ENERGY_HARVESTED];
+  double s;
+  const char *pre;
+  scaled(e->value, "J", &s, &pre);
+  fprintf(out, "\nEnergy harvested per cycle: %.4g %sJ, 95%% interval [%.4g, %.4g] %sJ\n",
+          e->value * s, pre, (mc ? e->ci95_mc[0] : e->value - 1.96 * e->sd_delta) * s,
+          (mc ? e->ci95_mc[1] : e->value + 1.96 * e->sd_delta) * s, pre);
+  fprintf(out, "Uncertainty (%s, %s parameter covariance%s):\n",
+          mc ? "Monte Carlo" : "delta method", deap_uq_method_name(d->method),
+          d->method == DEAP_UQ_NOISE_ONLY ? ": iid residuals assumed, too narrow for real data" : "");
+  if (mc) fprintf(out, "  %d samples, seed-reproducible, %d failed to simulate\n", r->n_samples, r->n_failed);
+  static const char *const label[DEAP_UQ_N_OUTPUTS] = {
+      "energy converted", "energy harvested", "Cmax", "Cmin", "power", "margin rupture",
+      "margin breakdown", "margin pull-in", "margin loss-of-tension"};
+  static const char *const unit[DEAP_UQ_N_OUTPUTS] = {"J", "J", "F", "F", "W", "", "", "", ""};
+  for (int k = 0; k < DEAP_UQ_N_OUTPUTS; k++) print_output(out, label[k], unit[k], &r->out[k], mc);
+  if (e->n_top > 0) {
+    fprintf(out, "  energy variance from:");
+    for (int t = 0; t < e->n_top; t++) {
+      char name[16];
+      fprintf(out, " %s %.0f%%", deap_uq_param_name((size_t)e->top_param[t], name, sizeof name),
+              100 * e->top_share[t]);
+    }
+    fprintf(out, "\n");
+  }
+  if (mc) {
+    fprintf(out, "  share of samples crossing a limit:");
+    for (int l = 0; l < DEAP_N_LIMITS; l++)
+      fprintf(out, " %s %.1f%%;", deap_limit_name(l), 100 * r->limit_fraction[l]);
+    fprintf(out, "\n");
+  }
+  if (d->note[0]) fprintf(out, "  parameters: %s\n", d->note);
+  fprintf(out, "  %s\n", r->extrapolation.note);
+}
+
+char *cli_json_attach(char *doc, const char *key, const char *value) {
+  if (!doc || !value) {
+    free(doc);
+    return NULL;
+  }
+  char *end = strrchr(doc, '}');
+  if (!end) {
+    free(doc);
+    return NULL;
+  }
+  *end = '\0';
+  const size_t n = strlen(doc) + strlen(key) + strlen(value) + 16;
+  char *out = malloc(n);
+  if (out) snprintf(out, n, "%s,\n\"%s\": %s\n}", doc, key, value);
+  free(doc);
+  return out;
+}

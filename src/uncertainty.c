@@ -1,0 +1,513 @@
+/* Propagation of a parameter distribution through the generator simulation: the delta method
+ * and Monte Carlo, both in internal coordinates where every constraint of the model holds:
+ *   C_j  = s_C u_j                                  (s_C = |C10| of the centre: well scaled)
+ *   g_k  = rest_k sigmoid(u),  rest_k = 1 - sum_{i<k} g_i   (stick-breaking: g_k >= 0, sum <= 1)
+ *   tau_k = exp(lo + (hi - lo) sigmoid(u))          (inside the fit's window [e^lo, e^hi]; without
+ *                                                    a known window tau_k = exp(u))
+ * The covariance is carried over by the Jacobian of the map (first order), so at small spread the
+ * two methods agree; where they do not, the output is flagged as nonlinear. Every simulation is
+ * a job with an index; Monte Carlo job i draws from a generator seeded by (seed, i) and results
+ * are reduced in index order, so the result is byte-identical for any thread count. */
+#define _POSIX_C_SOURCE 200809L /* sysconf */
+#include "deapfit/uncertainty.h"
+#include "internal.h"
+
+#include <gsl/gsl_eigen.h>
+#include <gsl/gsl_randist.h>
+#include <gsl/gsl_rng.h>
+#include <math.h>
+#include <stdatomic.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <threads.h>
+#include <unistd.h>
+
+#define NO DEAP_UQ_N_OUTPUTS
+#define NL DEAP_N_LIMITS
+#define MP DEAP_UQ_MAX_P
+#define MAX_THREADS 64
+
+static const char *const output_names[NO] = {
+    "energy_converted_J", "energy_harvested_J", "capacitance_max_F", "capacitance_min_F",
+    "power_W", "margin_rupture", "margin_breakdown", "margin_pull_in", "margin_loss_of_tension"};
+
+const char *deap_uq_output_name(int id) { return id >= 0 && id < NO ? output_names[id] : NULL; }
+
+const char *deap_uq_method_name(deap_uq_method m) {
+  return m == DEAP_UQ_BLOCK_BOOTSTRAP ? "block-bootstrap" : "noise-only";
+}
+
+char *deap_uq_param_name(size_t i, char *buf, size_t n) {
+  if (i < DEAP_YEOH_N) snprintf(buf, n, "C%zu0", i + 1);
+  else snprintf(buf, n, "%s_%zu", (i - DEAP_YEOH_N) % 2 ? "tau" : "g", (i - DEAP_YEOH_N) / 2 + 1);
+  return buf;
+}
+
+deap_uq_options deap_uq_default_options(void) {
+  return (deap_uq_options){.n_samples = 1000,
+                           .seed = 1,
+                           .threads = 0,
+                           .fd_step = 0.1,
+                           .nonlinear_tol = 0.1,
+                           .sim = deap_sim_default_options(),
+                           .progress = NULL,
+                           .progress_data = NULL};
+}
+
+/* ---------- internal coordinates ---------- */
+
+typedef struct coords {
+  size_t n;
+  int K;
+  double c_scale;     /* Pa */
+  double ln_lo, ln_hi; /* tau window (log s); NAN = none */
+  deap_formulation formulation;
+} coords;
+
+static double logit(double x) { return log(x) - log1p(-x); }
+static double sigmoid(double u) { return u >= 0 ? 1 / (1 + exp(-u)) : exp(u) / (1 + exp(u)); }
+static int has_window(const coords *c) { return isfinite(c->ln_lo) && isfinite(c->ln_hi); }
+
+static void theta_to_u(const coords *c, const double *theta, double *u) {
+  for (int j = 0; j < DEAP_YEOH_N; j++) u[j] = theta[j] / c->c_scale;
+  double rest = 1;
+  for (int k = 0; k < c->K; k++) {
+    const double g = theta[DEAP_YEOH_N + 2 * k], tau = theta[DEAP_YEOH_N + 2 * k + 1];
+    u[DEAP_YEOH_N + 2 * k] = logit(rest > 0 ? g / rest : 0);
+    rest -= g;
+    u[DEAP_YEOH_N + 2 * k + 1] =
+        has_window(c) ? logit((log(tau) - c->ln_lo) / (c->ln_hi - c->ln_lo)) : log(tau);
+  }
+}
+
+static void u_to_material(const coords *c, const double *u, deap_material *mat) {
+  memset(mat, 0, sizeof *mat);
+  mat->C10 = c->c_scale * u[0];
+  mat->C20 = c->c_scale * u[1];
+  mat->C30 = c->c_scale * u[2];
+  mat->n_prony = c->K;
+  mat->formulation = c->formulation;
+  double rest = 1;
+  for (int k = 0; k < c->K; k++) {
+    mat->g[k] = rest * sigmoid(u[DEAP_YEOH_N + 2 * k]);
+    rest -= mat->g[k];
+    const double v = u[DEAP_YEOH_N + 2 * k + 1];
+    mat->tau[k] = has_window(c) ? exp(c->ln_lo + (c->ln_hi - c->ln_lo) * sigmoid(v)) : exp(v);
+  }
+}
+
+static void material_to_theta(const deap_material *m, double *theta) {
+  theta[0] = m->C10;
+  theta[1] = m->C20;
+  theta[2] = m->C30;
+  for (int k = 0; k < m->n_prony; k++) {
+    theta[DEAP_YEOH_N + 2 * k] = m->g[k];
+    theta[DEAP_YEOH_N + 2 * k + 1] = m->tau[k];
+  }
+}
+
+/* Covariance in u: T S T^T with T = du/dtheta by central differences over the parameters that
+ * vary. A coordinate whose centre sits on a constraint (infinite u) is held fixed. */
+static void covariance_in_u(const coords *c, const double *theta0, const double *u0,
+                            const double *S, double *Su) {
+  const size_t n = c->n;
+  double T[MP * MP] = {0}, th[MP], up[MP], um[MP];
+  for (size_t j = 0; j < n; j++) {
+    if (!(S[j * MP + j] > 0)) continue;
+    memcpy(th, theta0, n * sizeof *th);
+    const double h = 1e-6 * fmax(fabs(theta0[j]), sqrt(S[j * MP + j]));
+    th[j] = theta0[j] + h;
+    theta_to_u(c, th, up);
+    th[j] = theta0[j] - h;
+    theta_to_u(c, th, um);
+    for (size_t i = 0; i < n; i++) {
+      const double d = (up[i] - um[i]) / (2 * h);
+      T[i * MP + j] = isfinite(u0[i]) && isfinite(d) ? d : 0;
+    }
+  }
+  for (size_t i = 0; i < n; i++)
+    for (size_t k = 0; k < n; k++) {
+      double s = 0;
+      for (size_t a = 0; a < n; a++) {
+        if (T[i * MP + a] == 0) continue;
+        for (size_t b = 0; b < n; b++) s += T[i * MP + a] * S[a * MP + b] * T[k * MP + b];
+      }
+      Su[i * MP + k] = s;
+    }
+}
+
+/* Columns of L with L L^T = Su (eigenvectors scaled by sqrt of the non-negative eigenvalues). */
+static int factor(size_t n, const double *Su, double *L) {
+  gsl_matrix *A = gsl_matrix_alloc(n, n), *V = gsl_matrix_alloc(n, n);
+  gsl_vector *ev = gsl_vector_alloc(n);
+  gsl_eigen_symmv_workspace *w = gsl_eigen_symmv_alloc(n);
+  int rc = !A || !V || !ev || !w ? DEAP_ENOMEM : 0;
+  if (!rc) {
+    for (size_t i = 0; i < n; i++)
+      for (size_t j = 0; j < n; j++) gsl_matrix_set(A, i, j, 0.5 * (Su[i * MP + j] + Su[j * MP + i]));
+    rc = gsl_eigen_symmv(A, ev, V, w) ? DEAP_ESOLVER : 0;
+    gsl_eigen_symmv_sort(ev, V, GSL_EIGEN_SORT_VAL_DESC);
+  }
+  for (size_t i = 0; !rc && i < n; i++)
+    for (size_t k = 0; k < n; k++) {
+      const double lam = gsl_vector_get(ev, k);
+      L[i * MP + k] = lam > 0 ? gsl_matrix_get(V, i, k) * sqrt(lam) : 0;
+    }
+  gsl_eigen_symmv_free(w);
+  gsl_vector_free(ev);
+  gsl_matrix_free(V);
+  gsl_matrix_free(A);
+  return rc;
+}
+
+/* ---------- jobs ---------- */
+
+/* Job list: [0, n_fd) central differences (coordinate fd_coord[j/2], sign by parity), then the
+ * Monte Carlo samples. */
+typedef struct jobs {
+  const coords *c;
+  const deap_scene *scene;
+  const deap_uq_options *opt;
+  double u0[MP], L[MP * MP], h[MP];
+  int fd_coord[MP];
+  size_t n_fd, n_mc, n_jobs;
+  double *y;          /* n_jobs x NO outputs */
+  unsigned char *crossed; /* n_jobs x NL */
+  int *status;
+  atomic_size_t next, done;
+  atomic_int cancel;
+  int threads;
+} jobs;
+
+static uint64_t splitmix64(uint64_t x) {
+  x += 0x9e3779b97f4a7c15ULL;
+  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
+  return x ^ (x >> 31);
+}
+
+static void job_u(const jobs *J, size_t i, gsl_rng *rng, double *u) {
+  const size_t n = J->c->n;
+  memcpy(u, J->u0, n * sizeof *u);
+  if (i < J->n_fd) {
+    const int j = J->fd_coord[i / 2];
+    u[j] += (i % 2 ? -1 : 1) * J->h[j];
+    return;
+  }
+  const uint64_t s = splitmix64(splitmix64((uint64_t)J->opt->seed) ^ (uint64_t)(i - J->n_fd));
+  gsl_rng_set(rng, (unsigned long)(s ? s : 1));
+  double z[MP];
+  for (size_t k = 0; k < n; k++) z[k] = gsl_ran_gaussian_ziggurat(rng, 1.0);
+  for (size_t a = 0; a < n; a++)
+    for (size_t k = 0; k < n; k++) u[a] += J->L[a * MP + k] * z[k];
+}
+
+/* Simulate material mat; outputs and limit flags into y[NO], crossed[NL]; returns the status. */
+static int run_one(const deap_material *mat, const deap_scene *scene, const deap_sim_options *so,
+                   deap_sim_result *r, double *y, unsigned char *crossed, deap_error *err) {
+  int rc = deap_simulate(mat, scene, so, r, err);
+  for (int o = 0; o < NO; o++) y[o] = NAN;
+  for (int l = 0; l < NL; l++) crossed[l] = 0;
+  if (rc && rc != DEAP_EUNSTABLE) return rc;
+  for (int l = 0; l < NL; l++) {
+    crossed[l] = r->margin[l] < 0 || (l == DEAP_LIMIT_PULL_IN && rc == DEAP_EUNSTABLE);
+    y[DEAP_UQ_MARGIN0 + l] = r->margin[l];
+  }
+  if (rc) return rc;
+  y[DEAP_UQ_ENERGY_CONVERTED] = r->energy_converted_J;
+  y[DEAP_UQ_ENERGY_HARVESTED] = r->energy_harvested_J;
+  y[DEAP_UQ_CMAX] = r->capacitance_max_F;
+  y[DEAP_UQ_CMIN] = r->capacitance_min_F;
+  y[DEAP_UQ_POWER] = r->power_W;
+  return 0;
+}
+
+typedef struct worker_arg {
+  jobs *J;
+  int first; /* the calling thread: reports progress */
+} worker_arg;
+
+static int worker(void *arg) {
+  const worker_arg *wa = arg;
+  jobs *J = wa->J;
+  gsl_rng *rng = gsl_rng_alloc(gsl_rng_mt19937);
+  deap_sim_result *r = malloc(sizeof *r);
+  if (!rng || !r) {
+    gsl_rng_free(rng);
+    free(r);
+    atomic_store(&J->cancel, DEAP_ENOMEM);
+    return 0;
+  }
+  deap_sim_options so = J->opt->sim;
+  so.trajectory = NULL;
+  so.buffer = NULL;
+  so.buffer_len = 0;
+  for (;;) {
+    if (atomic_load(&J->cancel)) break;
+    const size_t i = atomic_fetch_add(&J->next, 1);
+    if (i >= J->n_jobs) break;
+    double u[MP];
+    deap_material mat;
+    job_u(J, i, rng, u);
+    u_to_material(J->c, u, &mat);
+    deap_error e;
+    J->status[i] = run_one(&mat, J->scene, &so, r, J->y + i * NO, J->crossed + i * NL, &e);
+    const size_t d = atomic_fetch_add(&J->done, 1) + 1;
+    if (wa->first && J->opt->progress &&
+        J->opt->progress("propagating uncertainty", (double)d / (double)J->n_jobs,
+                         J->opt->progress_data))
+      atomic_store(&J->cancel, DEAP_ECANCELED);
+  }
+  free(r);
+  gsl_rng_free(rng);
+  return 0;
+}
+
+static int run_jobs(jobs *J) {
+  int T = J->threads;
+  if (T <= 0) {
+    const long c = sysconf(_SC_NPROCESSORS_ONLN);
+    T = c > 0 ? (int)c : 1;
+  }
+  if (T > MAX_THREADS) T = MAX_THREADS;
+  if ((size_t)T > J->n_jobs) T = J->n_jobs > 0 ? (int)J->n_jobs : 1;
+  thrd_t th[MAX_THREADS];
+  worker_arg wa[MAX_THREADS];
+  int started = 0;
+  for (int t = 1; t < T; t++) {
+    wa[t] = (worker_arg){.J = J, .first = 0};
+    if (thrd_create(&th[t], worker, &wa[t]) != thrd_success) break;
+    started = t;
+  }
+  wa[0] = (worker_arg){.J = J, .first = 1};
+  worker(&wa[0]);
+  for (int t = 1; t <= started; t++) thrd_join(th[t], NULL);
+  return atomic_load(&J->cancel);
+}
+
+/* ---------- statistics ---------- */
+
+static int cmp_double(const void *a, const void *b) {
+  const double x = *(const double *)a, y = *(const double *)b;
+  return (x > y) - (x < y);
+}
+
+static double percentile(const double *sorted, size_t n, double q) {
+  const double pos = q * (double)(n - 1);
+  const size_t i = (size_t)pos;
+  if (i + 1 >= n) return sorted[n - 1];
+  return sorted[i] + (pos - (double)i) * (sorted[i + 1] - sorted[i]);
+}
+
+static void mc_stats(const jobs *J, int o, double *scratch, deap_uq_output *out) {
+  size_t m = 0;
+  for (size_t i = 0; i < J->n_mc; i++) {
+    const double v = J->y[(J->n_fd + i) * NO + o];
+    if (isfinite(v)) scratch[m++] = v;
+  }
+  out->n_valid = m;
+  out->mean_mc = out->sd_mc = out->ci95_mc[0] = out->ci95_mc[1] = NAN;
+  if (m < 2) return;
+  double mean = 0, m2 = 0;
+  for (size_t i = 0; i < m; i++) {
+    const double d = scratch[i] - mean;
+    mean += d / (double)(i + 1);
+    m2 += d * (scratch[i] - mean);
+  }
+  out->mean_mc = mean;
+  out->sd_mc = sqrt(m2 / (double)(m - 1));
+  qsort(scratch, m, sizeof *scratch, cmp_double);
+  out->ci95_mc[0] = percentile(scratch, m, 0.025);
+  out->ci95_mc[1] = percentile(scratch, m, 0.975);
+}
+
+/* Delta-method variance of output o and the shares of the parameters (physical index). */
+static void delta_stats(const jobs *J, const double *Su, int o, deap_uq_output *out) {
+  const size_t n = J->c->n, nf = J->n_fd / 2;
+  double s[MP] = {0};
+  out->sd_delta = NAN;
+  out->n_top = 0;
+  for (size_t a = 0; a < nf; a++) {
+    const int j = J->fd_coord[a];
+    const double yp = J->y[(2 * a) * NO + o], ym = J->y[(2 * a + 1) * NO + o];
+    if (!isfinite(yp) || !isfinite(ym)) return;
+    s[j] = (yp - ym) / (2 * J->h[j]);
+  }
+  double Ss[MP] = {0}, var = 0;
+  for (size_t i = 0; i < n; i++) {
+    for (size_t k = 0; k < n; k++) Ss[i] += Su[i * MP + k] * s[k];
+    var += s[i] * Ss[i];
+  }
+  out->sd_delta = sqrt(fmax(var, 0));
+  if (!(var > 0)) return;
+  double share[MP];
+  int used[MP] = {0};
+  for (size_t i = 0; i < n; i++) share[i] = s[i] * Ss[i] / var;
+  for (int t = 0; t < DEAP_UQ_TOP; t++) {
+    int best = -1;
+    for (size_t i = 0; i < n; i++)
+      if (!used[i] && share[i] > 0 && (best < 0 || share[i] > share[best])) best = (int)i;
+    if (best < 0) break;
+    used[best] = 1;
+    out->top_param[t] = best;
+    out->top_share[t] = share[best];
+    out->n_top = t + 1;
+  }
+}
+
+/* The flag: disagreement beyond nonlinear_tol plus the sampling noise of the Monte Carlo. */
+static int disagree(const deap_uq_output *o, double tol) {
+  if (!(o->n_valid > 2) || !isfinite(o->sd_delta) || !isfinite(o->sd_mc)) return 0;
+  const double n = (double)o->n_valid;
+  if (o->sd_delta == 0 || o->sd_mc == 0) return o->sd_delta != o->sd_mc;
+  const double sd_noise = 2 * sqrt(1 / (2 * (n - 1))), mean_noise = 2 / sqrt(n);
+  return fabs(o->sd_mc / o->sd_delta - 1) > tol + sd_noise ||
+         fabs(o->mean_mc - o->value) / o->sd_mc > tol + mean_noise;
+}
+
+/* ---------- extrapolation ---------- */
+
+static void extrapolation(const deap_param_dist *d, const deap_scene *scene,
+                          const deap_sim_result *r, deap_uq_extrapolation *x) {
+  const deap_mode sm = DEAP_MODE_EQUIBIAXIAL; /* the membrane is stretched equibiaxially */
+  x->scene_stretch_max = isfinite(r->stretch_max) ? r->stretch_max : deap_scene_lmax(scene);
+  x->scene_I1_max = deap_mode_get(sm)->I1(x->scene_stretch_max);
+  x->fitted_stretch_max = x->fitted_I1_max = NAN;
+  int best = -1;
+  for (int m = 0; m < DEAP_N_MODES; m++) {
+    const double l = d->fitted_stretch_max[m];
+    if (!isfinite(l)) continue;
+    const double I1 = deap_mode_get((deap_mode)m)->I1(l);
+    if (!(I1 <= x->fitted_I1_max)) {
+      x->fitted_I1_max = I1;
+      x->fitted_stretch_max = l;
+      best = m;
+    }
+  }
+  x->scene_mode_tested = isfinite(d->fitted_stretch_max[sm]);
+  const int known = best >= 0;
+  x->extrapolated = !known || !x->scene_mode_tested || x->scene_I1_max > x->fitted_I1_max * (1 + 1e-9) ||
+                    x->scene_stretch_max > d->fitted_stretch_max[sm] * (1 + 1e-9);
+  if (!known)
+    snprintf(x->note, sizeof x->note, "the tested stretch range is unknown (no test statistics in "
+             "the parameter set): the scene's equibiaxial stretch %.3g may be an extrapolation",
+             x->scene_stretch_max);
+  else if (x->extrapolated)
+    snprintf(x->note, sizeof x->note,
+             "extrapolation: the scene stretches the film equibiaxially to %.3g (I1 = %.3g); the fit "
+             "saw %s stretch up to %.3g (I1 = %.3g)%s. The intervals cover the parameter "
+             "uncertainty only, not the model's error out there",
+             x->scene_stretch_max, x->scene_I1_max, deap_mode_get((deap_mode)best)->name,
+             x->fitted_stretch_max, x->fitted_I1_max,
+             x->scene_mode_tested ? "" : " and no equibiaxial test");
+  else
+    snprintf(x->note, sizeof x->note, "inside the tested range (equibiaxial to %.3g)",
+             d->fitted_stretch_max[sm]);
+}
+
+/* ---------- driver ---------- */
+
+static int setup(const deap_param_dist *d, const deap_uq_options *opt, coords *c, jobs *J,
+                 double *Su, deap_error *err) {
+  *c = (coords){.n = deap_material_n_params(&d->material), .K = d->material.n_prony,
+                .c_scale = fabs(d->material.C10) > 0 ? fabs(d->material.C10) : 1,
+                .ln_lo = log(d->tau_window_s[0]), .ln_hi = log(d->tau_window_s[1]),
+                .formulation = d->material.formulation};
+  if (!(d->tau_window_s[1] > d->tau_window_s[0] && d->tau_window_s[0] > 0)) c->ln_lo = c->ln_hi = NAN;
+  if (c->n != d->n || c->n > MP)
+    return DEAP_FAIL(err, DEAP_EINVAL, "the distribution has %zu parameters, the material %zu", d->n, c->n);
+  if (!(opt->n_samples >= 0) || !(opt->fd_step > 0) || !(opt->nonlinear_tol > 0))
+    return DEAP_FAIL(err, DEAP_EINVAL, "uncertainty options: n_samples >= 0, fd_step > 0 and "
+                                       "nonlinear_tol > 0 are required");
+  double theta[MP];
+  material_to_theta(&d->material, theta);
+  theta_to_u(c, theta, J->u0);
+  for (size_t i = 0; i < c->n; i++)
+    if (!isfinite(theta[i]))
+      return DEAP_FAIL(err, DEAP_EINVAL, "parameter %zu of the distribution's centre is not finite", i);
+  if (has_window(c))
+    for (int k = 0; k < c->K; k++)
+      if (!isfinite(J->u0[DEAP_YEOH_N + 2 * k + 1])) { /* centre outside its window: drop it */
+        c->ln_lo = c->ln_hi = NAN;
+        theta_to_u(c, theta, J->u0);
+        break;
+      }
+  covariance_in_u(c, theta, J->u0, d->covariance, Su);
+  for (size_t i = 0; i < c->n; i++)
+    if (isfinite(J->u0[i]) && Su[i * MP + i] > 0) {
+      J->h[i] = opt->fd_step * sqrt(Su[i * MP + i]);
+      J->fd_coord[J->n_fd / 2] = (int)i;
+      J->n_fd += 2;
+    }
+  int rc = factor(c->n, Su, J->L);
+  if (rc) return DEAP_FAIL(err, rc, "eigen-decomposition of the parameter covariance failed");
+  J->c = c;
+  J->opt = opt;
+  J->n_mc = (size_t)opt->n_samples;
+  J->n_jobs = J->n_fd + J->n_mc;
+  J->threads = opt->threads;
+  return 0;
+}
+
+int deap_uq_propagate(const deap_param_dist *dist, const deap_scene *scene,
+                      const deap_uq_options *opt, deap_uq_result *res, deap_error *err) {
+  deap_uq_options o = opt ? *opt : deap_uq_default_options();
+  deap_gsl_quiet();
+  memset(res, 0, sizeof *res);
+  coords c;
+  jobs *J = calloc(1, sizeof *J);
+  double *Su = calloc(MP * MP, sizeof *Su);
+  int rc = !J || !Su ? DEAP_FAIL(err, DEAP_ENOMEM, "out of memory") : 0;
+  if (!rc) rc = setup(dist, &o, &c, J, Su, err);
+  if (!rc) {
+    J->scene = scene;
+    double y0[NO];
+    unsigned char x0[NL];
+    deap_sim_options so = o.sim;
+    so.trajectory = NULL;
+    so.buffer = NULL;
+    res->centre_status = run_one(&dist->material, scene, &so, &res->centre, y0, x0, err);
+    if (res->centre_status && res->centre_status != DEAP_EUNSTABLE) rc = res->centre_status;
+    for (int k = 0; k < NO; k++) res->out[k].value = y0[k];
+  }
+  if (!rc) {
+    J->y = malloc(J->n_jobs * NO * sizeof *J->y + 1);
+    J->crossed = malloc(J->n_jobs * NL + 1);
+    J->status = malloc(J->n_jobs * sizeof *J->status + 1);
+    if (!J->y || !J->crossed || !J->status) rc = DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+  }
+  if (!rc && (rc = run_jobs(J)) != 0)
+    DEAP_FAIL(err, rc, rc == DEAP_ECANCELED ? "uncertainty propagation cancelled by the caller"
+                                            : "out of memory");
+  double *scratch = rc ? NULL : malloc((J->n_mc + 1) * sizeof *scratch);
+  if (!rc && !scratch) rc = DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+  if (!rc) {
+    res->method = dist->method;
+    res->n_params = c.n;
+    res->n_samples = (int)J->n_mc;
+    for (size_t i = 0; i < J->n_mc; i++) {
+      const int s = J->status[J->n_fd + i];
+      if (s && s != DEAP_EUNSTABLE) res->n_failed++;
+      for (int l = 0; l < NL; l++) res->limit_fraction[l] += J->crossed[(J->n_fd + i) * NL + l];
+    }
+    for (int l = 0; l < NL; l++) res->limit_fraction[l] = J->n_mc ? res->limit_fraction[l] / (double)J->n_mc : NAN;
+    for (int k = 0; k < NO; k++) {
+      deap_uq_output *out = &res->out[k];
+      mc_stats(J, k, scratch, out);
+      delta_stats(J, Su, k, out);
+      out->nonlinear = disagree(out, o.nonlinear_tol);
+    }
+    extrapolation(dist, scene, &res->centre, &res->extrapolation);
+  }
+  free(scratch);
+  if (J) {
+    free(J->y);
+    free(J->crossed);
+    free(J->status);
+  }
+  free(J);
+  free(Su);
+  return rc;
+}
