@@ -19,6 +19,7 @@
 #include "prony.h"
 
 #include <gsl/gsl_linalg.h>
+#include <jansson.h>
 #include <gsl/gsl_randist.h>
 #include <gsl/gsl_rng.h>
 #include <math.h>
@@ -79,10 +80,38 @@ int deap_uq_noise_only(const deap_params *p, deap_param_dist *out, deap_error *e
       out->covariance[idx[i] * MP + idx[j]] = isfinite(c) ? c : 0;
     }
   }
+  if (!p->has_covariance) /* a set with standard errors only (a literature set): independent */
+    for (size_t a = 0; a < out->n; a++) {
+      const double se = a < DEAP_YEOH_N ? p->stderr_C[a]
+                        : (a - DEAP_YEOH_N) % 2 ? p->stderr_tau[(a - DEAP_YEOH_N) / 2]
+                                                : p->stderr_g[(a - DEAP_YEOH_N) / 2];
+      if (isfinite(se) && se > 0) out->covariance[a * MP + a] = se * se;
+    }
   if (held[0])
     snprintf(out->note, sizeof out->note, "held at their values (no usable variance): %s", held);
-  if (!p->has_covariance) append(out->note, sizeof out->note, "the parameter set carries no covariance");
+  if (!p->has_covariance)
+    append(out->note, sizeof out->note, "no covariance in the set: its standard errors taken as independent");
   return 0;
+}
+
+int deap_uq_dist_read(const char *path, deap_param_dist *out, deap_error *err) {
+  deap_params *p = malloc(sizeof *p);
+  if (!p) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+  int rc = deap_params_read(path, p, err);
+  if (!rc) rc = deap_uq_noise_only(p, out, err);
+  free(p);
+  /* the tested range: "inputs": [{"mode", "peak_stretch"}, ...] (the reader keeps no inputs) */
+  json_t *root = rc ? NULL : json_load_file(path, 0, NULL);
+  json_t *in = json_object_get(root, "inputs");
+  for (size_t i = 0; json_is_array(in) && i < json_array_size(in); i++) {
+    json_t *e = json_array_get(in, i);
+    deap_mode m;
+    const char *ms = json_string_value(json_object_get(e, "mode"));
+    json_t *ps = json_object_get(e, "peak_stretch");
+    if (ms && json_is_number(ps) && !deap_mode_parse(ms, &m)) note_stretch(out, m, json_number_value(ps));
+  }
+  json_decref(root);
+  return rc;
 }
 
 /* ---------- block bootstrap ---------- */

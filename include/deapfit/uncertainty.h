@@ -53,6 +53,10 @@ char *deap_uq_param_name(size_t i, char *buf, size_t n);
  * DEAP_EINVAL when the set has no Yeoh constants. */
 int deap_uq_noise_only(const deap_params *p, deap_param_dist *out, deap_error *err);
 
+/* deap_uq_noise_only of a parameter file, with the tested stretch range from its "inputs".
+ * Returns 0 or the reader's status (err names the file and key). */
+int deap_uq_dist_read(const char *path, deap_param_dist *out, deap_error *err);
+
 /* Options of the bootstrap covariance. Start from deap_bootstrap_default_options(). */
 typedef struct deap_bootstrap_options {
   int n_replicates;     /* default 2000 (each is a small linear solve, not a refit) */

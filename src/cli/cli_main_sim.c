@@ -1,6 +1,7 @@
 /* The main job's last step: the generator scene on the fitted parameters. */
 #include "cli.h"
 #include "cli_simulate.h"
+#include "cli_check.h"
 #include "cli_uq.h"
 
 #include <math.h>
@@ -38,7 +39,8 @@ int cli_main_simulate(const deap_params *p, const deap_record *const *records, s
   int urc = dist && ur ? cli_uq_run(p, records, n_records, &scene, NULL, dist, ur) : CLI_ESIM;
   if (json) {
     char *pt = deap_params_to_json(p), *st = deap_sim_result_to_json(&scene, r);
-    char *ut = urc == CLI_OK ? deap_uq_result_to_json(dist, ur) : NULL;
+    char *ut = urc == CLI_OK ? deap_uq_result_to_json(dist, ur) : NULL, *ct = NULL;
+    if (urc == CLI_OK) cli_check_nearest(dist, &scene, NULL, &ct);
     if (!pt || !st) {
       free(pt);
       free(st);
@@ -48,8 +50,9 @@ int cli_main_simulate(const deap_params *p, const deap_record *const *records, s
       free(ur);
       return CLI_ESIM;
     }
-    printf("{\n\"parameters\": %s,\n\"simulation\": %s,\n\"uncertainty\": %s}\n", pt, st,
-           ut ? ut : "null");
+    printf("{\n\"parameters\": %s,\n\"simulation\": %s,\n\"uncertainty\": %s,\n\"check\": %s}\n", pt,
+           st, ut ? ut : "null", ct ? ct : "null");
+    free(ct);
     free(pt);
     free(st);
     free(ut);
@@ -67,6 +70,7 @@ int cli_main_simulate(const deap_params *p, const deap_record *const *records, s
       printf("  (the cycle stopped: %s)\n", deap_error_format(&err, buf, sizeof buf));
     }
     if (urc == CLI_OK) cli_uq_print(stdout, dist, ur);
+    if (urc == CLI_OK) cli_check_nearest(dist, &scene, stdout, NULL);
   }
   free(r);
   free(dist);

@@ -1,5 +1,6 @@
 /* deapfit command line: argv parsing and dispatch only; the work is in the library. */
 #include "cli.h"
+#include "cli_check.h"
 #include "cli_simulate.h"
 
 #include <string.h>
@@ -15,6 +16,7 @@ static void usage(FILE *out) {
           "  deapfit synth PARAMS.json -o OUT.csv [--protocol tensile|relaxation|cyclic] ...\n"
           "  deapfit predict PARAMS.json --tensile F... [-o OUT.csv]   model vs measured curves\n"
           "  deapfit simulate PARAMS.json [SCENE.json] [--json] [--trajectory OUT.csv]\n"
+          "  deapfit check PARAMS.json | --tensile F... [--against NAME|FILE]   batch vs literature\n"
           "  deapfit sweep PARAMS.json --kind prestretch|area|frequency [-o OUT.csv]\n"
           "  deapfit help COMMAND | --version\n"
           "\n"
@@ -50,6 +52,7 @@ static int dispatch(int argc, char **argv) {
   if (!strcmp(cmd, "synth")) return cli_synth_main(argc - 1, argv + 1);
   if (!strcmp(cmd, "predict")) return cli_predict_main(argc - 1, argv + 1);
   if (!strcmp(cmd, "simulate")) return deap_cli_simulate(argc - 1, argv + 1);
+  if (!strcmp(cmd, "check")) return cli_check_main(argc - 1, argv + 1);
   if (!strcmp(cmd, "sweep")) return deap_cli_sweep(argc - 1, argv + 1);
   return cli_fit_main(argc, argv, 1);
 }

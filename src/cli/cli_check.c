@@ -1,0 +1,330 @@
+/* `deapfit check`: argv, the bundled literature sets, printing. The work is in src/check.c. */
+#define _POSIX_C_SOURCE 200809L /* strdup */
+#include "cli_check.h"
+#include "cli.h"
+
+#include <dirent.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define CHECK_BAD 3
+#define MAX_SETS 32
+
+static void check_usage(FILE *out) {
+  fprintf(out,
+          "Usage: deapfit check PARAMS.json [--against NAME|FILE] [options]\n"
+          "       deapfit check --tensile F... [--relax F...] [--stretch-rate R] [--against ...]\n"
+          "  Model form: the batch's stress curves (uniaxial, equibiaxial, instantaneous) over its\n"
+          "  tested stretch range, its relaxation function and the default scene's energy against\n"
+          "  the reference, each relative to the combined uncertainty band.\n"
+          "  QA form: the reference model's prediction of the measured tests (relative RMS).\n"
+          "  --against NAME|FILE   a set of datasets/literature (%s) or a parameter\n"
+          "                        file; default: the nearest bundled VHB 4910 set\n"
+          "  --list                list the bundled sets\n"
+          "  --json                the report as JSON\n"
+          "  --z-warn Z, --z-fail Z  model form: band multiples for WARN / FAIL (2, 3)\n"
+          "  --tolerance REL       model tolerance added to every band (0.10 = 10%% of the reference)\n"
+          "  --rms-warn R, --rms-fail R  QA form: relative RMS for WARN / FAIL (0.15, 0.30)\n"
+          "  --stretch-max L       curves up to stretch L (default: the batch's tested range)\n"
+          "  --scene S.json        scene of the energy criterion (default: the paper's design scene)\n"
+          "  --stretch-rate R      1/s: time of a file without a time column (constant-rate\n"
+          "                        loading-unloading, e.g. a curve digitised from a paper)\n"
+          "  --gauge-length MM, --area MM2, --mode M   as for deapfit fit\n"
+          "Exit: 0 PASS, 1 WARN, 2 FAIL, 3 bad input.\n",
+          DEAP_SOURCE_DIR "/datasets/literature");
+}
+
+static const char *lit_dir(void) {
+  const char *e = getenv("DEAPFIT_LITERATURE_DIR");
+  return e && *e ? e : DEAP_SOURCE_DIR "/datasets/literature";
+}
+
+/* Bundled parameter sets (schema deapfit.params/1), names = file stems, sorted. */
+static size_t list_sets(char names[MAX_SETS][64]) {
+  DIR *d = opendir(lit_dir());
+  size_t n = 0;
+  if (!d) return 0;
+  struct dirent *e;
+  while ((e = readdir(d)) && n < MAX_SETS) {
+    const size_t len = strlen(e->d_name);
+    if (len < 6 || len >= 64 || strcmp(e->d_name + len - 5, ".json")) continue;
+    char path[1024];
+    snprintf(path, sizeof path, "%s/%s", lit_dir(), e->d_name);
+    deap_params *p = malloc(sizeof *p);
+    deap_error err;
+    if (p && !deap_params_read(path, p, &err)) {
+      memcpy(names[n], e->d_name, len - 5);
+      names[n++][len - 5] = '\0';
+    }
+    free(p);
+  }
+  closedir(d);
+  qsort(names, n, sizeof names[0], (int (*)(const void *, const void *))strcmp);
+  return n;
+}
+
+static int load_dist(const char *path, deap_param_dist *d) {
+  deap_error err;
+  deap_error_clear(&err);
+  const int rc = deap_uq_dist_read(path, d, &err);
+  if (rc) cli_print_error(&err);
+  return rc ? -1 : 0;
+}
+
+/* NAME (bundled) or FILE into d; path of the set into label. */
+static int load_ref(const char *spec, deap_param_dist *d, char *label, size_t n) {
+  char path[1024];
+  if (strchr(spec, '/') || strstr(spec, ".json")) snprintf(path, sizeof path, "%s", spec);
+  else snprintf(path, sizeof path, "%s/%s.json", lit_dir(), spec);
+  snprintf(label, n, "%s", spec);
+  return load_dist(path, d);
+}
+
+static double score(const deap_check_report *r) {
+  double s = 0;
+  for (size_t i = 0; i < r->n_criteria; i++) s += isfinite(r->crit[i].metric) ? r->crit[i].metric : 1e6;
+  return s;
+}
+
+typedef int (*check_fn)(const deap_param_dist *ref, const void *ctx, deap_check_report *rep,
+                        deap_error *err);
+
+/* Run fn against spec, or against every bundled set keeping the nearest. */
+static int run_against(const char *spec, check_fn fn, const void *ctx, deap_check_report *rep,
+                       char *label, size_t n) {
+  deap_param_dist *d = malloc(sizeof *d);
+  deap_check_report *tmp = malloc(sizeof *tmp);
+  deap_error err;
+  int rc = d && tmp ? 0 : -1;
+  if (!rc && spec) {
+    rc = load_ref(spec, d, label, n);
+    if (!rc && fn(d, ctx, rep, &err)) cli_print_error(&err), rc = -1;
+  } else if (!rc) {
+    char names[MAX_SETS][64];
+    const size_t k = list_sets(names);
+    double best = INFINITY;
+    rc = -1;
+    for (size_t i = 0; i < k; i++) {
+      char lb[64];
+      if (load_ref(names[i], d, lb, sizeof lb) || fn(d, ctx, tmp, &err)) continue;
+      if (score(tmp) < best) {
+        best = score(tmp);
+        *rep = *tmp;
+        snprintf(label, n, "%s (nearest of %zu bundled sets)", names[i], k);
+        rc = 0;
+      }
+    }
+    if (rc) fprintf(stderr, "deapfit: check: no usable reference set in %s\n", lit_dir());
+  }
+  free(d);
+  free(tmp);
+  return rc;
+}
+
+typedef struct model_ctx {
+  const deap_param_dist *batch;
+  const deap_check_options *opt;
+} model_ctx;
+
+static int model_fn(const deap_param_dist *ref, const void *ctx, deap_check_report *rep, deap_error *err) {
+  const model_ctx *c = ctx;
+  return deap_check_models(c->batch, ref, c->opt, rep, err);
+}
+
+typedef struct qa_ctx {
+  const deap_record *const *recs;
+  size_t n;
+  const deap_check_options *opt;
+} qa_ctx;
+
+static int qa_fn(const deap_param_dist *ref, const void *ctx, deap_check_report *rep, deap_error *err) {
+  const qa_ctx *c = ctx;
+  return deap_check_records(ref, c->recs, c->n, c->opt, rep, err);
+}
+
+static void print_report(FILE *o, const deap_check_report *r, const char *label) {
+  fprintf(o, "Check against %s: %s\n", label, deap_verdict_name(r->verdict));
+  for (size_t i = 0; i < r->n_criteria; i++) {
+    const deap_check_criterion *c = &r->crit[i];
+    fprintf(o, "  %-4s %-28s %8.3g (warn > %g, fail > %g)  %s\n", deap_verdict_name(c->verdict),
+            c->name, c->metric, c->warn, c->fail, c->detail);
+  }
+  if (r->n_params) {
+    fprintf(o, "  parameters (shown, not deciding; they are correlated):\n");
+    for (size_t i = 0; i < r->n_params; i++) {
+      const deap_check_param *p = &r->param[i];
+      const double s = i < DEAP_YEOH_N ? 1e3 : 1;
+      fprintf(o, "    %-6s batch %10.4g", p->name, p->batch / s);
+      if (isfinite(p->batch_sd) && p->batch_sd > 0) fprintf(o, " +- %-8.3g", p->batch_sd / s);
+      else fprintf(o, "            ");
+      fprintf(o, "  reference %10.4g", p->ref / s);
+      if (isfinite(p->ref_sd) && p->ref_sd > 0) fprintf(o, " +- %.3g", p->ref_sd / s);
+      fprintf(o, "%s\n", i < DEAP_YEOH_N ? " kPa" : "");
+    }
+  }
+}
+
+int cli_check_nearest(const deap_param_dist *batch, const deap_scene *scene, FILE *out,
+                      char **json_out) {
+  deap_check_options o = deap_check_default_options();
+  o.scene = scene;
+  model_ctx c = {.batch = batch, .opt = &o};
+  deap_check_report *rep = malloc(sizeof *rep);
+  char label[160];
+  int rc = rep ? run_against(NULL, model_fn, &c, rep, label, sizeof label) : -1;
+  if (!rc && json_out) *json_out = deap_check_report_to_json(rep, label);
+  if (!rc && out) {
+    fprintf(out, "\n");
+    print_report(out, rep, label);
+  }
+  free(rep);
+  return rc;
+}
+
+/* A copy of rec with time = cumulative |d stretch| / rate (a constant-rate test). */
+static int with_rate(deap_record **rec, double rate, deap_error *err) {
+  const deap_record *r = *rec;
+  double *t = malloc(r->n * sizeof *t);
+  if (!t) return DEAP_ENOMEM;
+  t[0] = 0;
+  for (size_t i = 1; i < r->n; i++) t[i] = t[i - 1] + fmax(fabs(r->stretch[i] - r->stretch[i - 1]) / rate, 1e-9);
+  deap_record *out = NULL;
+  int rc = deap_record_from_arrays(r->path, r->kind, r->mode, r->n, t, r->stretch, r->stress, &out, err);
+  free(t);
+  if (!rc) {
+    deap_record_free(*rec);
+    *rec = out;
+  }
+  return rc;
+}
+
+typedef struct check_args {
+  const char *params, *against, *scene;
+  int json, list;
+  double rate;
+  deap_check_options opt;
+  deap_read_options ro;
+} check_args;
+
+static int parse_args(int argc, char **argv, check_args *a, const char **files, deap_test_kind *kinds,
+                      deap_mode *modes, size_t *n_files) {
+  deap_mode mode = DEAP_MODE_UNIAXIAL;
+  for (int i = 1; i < argc; i++) {
+    const char *s = argv[i];
+    const int more = i + 1 < argc;
+    double d;
+    if (!strcmp(s, "--help") || !strcmp(s, "-h")) return check_usage(stdout), 1;
+    else if (!strcmp(s, "--json")) a->json = 1;
+    else if (!strcmp(s, "--list")) a->list = 1;
+    else if (!strcmp(s, "--against") && more) a->against = argv[++i];
+    else if (!strcmp(s, "--scene") && more) a->scene = argv[++i];
+    else if ((!strcmp(s, "--tensile") || !strcmp(s, "--relax")) && more) {
+      kinds[*n_files] = s[2] == 't' ? DEAP_TEST_TENSILE : DEAP_TEST_RELAXATION;
+      modes[*n_files] = mode;
+      files[(*n_files)++] = argv[++i];
+    } else if (!strcmp(s, "--mode") && more) {
+      if (deap_mode_parse(argv[++i], &mode)) {
+        fprintf(stderr, "deapfit: --mode expects uniaxial, equibiaxial or pure-shear\n");
+        return -1;
+      }
+    } else if (more && (!strcmp(s, "--z-warn") || !strcmp(s, "--z-fail") || !strcmp(s, "--tolerance") ||
+                        !strcmp(s, "--rms-warn") || !strcmp(s, "--rms-fail") ||
+                        !strcmp(s, "--stretch-max") || !strcmp(s, "--stretch-rate") ||
+                        !strcmp(s, "--gauge-length") || !strcmp(s, "--area"))) {
+      if (cli_parse_double(s, argv[++i], &d) || !(d >= 0)) return -1;
+      if (!strcmp(s, "--z-warn")) a->opt.z_warn = d;
+      else if (!strcmp(s, "--z-fail")) a->opt.z_fail = d;
+      else if (!strcmp(s, "--tolerance")) a->opt.model_tol = d;
+      else if (!strcmp(s, "--rms-warn")) a->opt.rms_warn = d;
+      else if (!strcmp(s, "--rms-fail")) a->opt.rms_fail = d;
+      else if (!strcmp(s, "--stretch-max")) a->opt.stretch_max = d;
+      else if (!strcmp(s, "--gauge-length")) a->ro.gauge_length_m = d * 1e-3;
+      else if (!strcmp(s, "--area")) a->ro.area_m2 = d * 1e-6;
+      else if (!(d > 0)) return fprintf(stderr, "deapfit: --stretch-rate must be > 0 (1/s)\n"), -1;
+      else a->rate = d;
+    } else if (s[0] == '-' && s[1]) {
+      fprintf(stderr, "deapfit: check: unknown option or missing value '%s'\n", s);
+      return -1;
+    } else if (!a->params) a->params = s;
+    else return fprintf(stderr, "deapfit: check: unexpected argument '%s'\n", s), -1;
+  }
+  if (a->opt.z_fail < a->opt.z_warn || a->opt.rms_fail < a->opt.rms_warn) {
+    fprintf(stderr, "deapfit: check: each fail threshold must be at least its warn threshold\n");
+    return -1;
+  }
+  return 0;
+}
+
+static int finish(const deap_check_report *rep, const char *label, int json) {
+  if (json) {
+    char *t = deap_check_report_to_json(rep, label);
+    if (t) puts(t);
+    free(t);
+  } else {
+    print_report(stdout, rep, label);
+  }
+  return (int)rep->verdict;
+}
+
+int cli_check_main(int argc, char **argv) {
+  check_args a = {.opt = deap_check_default_options(), .ro = deap_read_default_options()};
+  const char **files = calloc((size_t)argc + 1, sizeof *files);
+  deap_test_kind *kinds = calloc((size_t)argc + 1, sizeof *kinds);
+  deap_mode *modes = calloc((size_t)argc + 1, sizeof *modes);
+  deap_record **recs = calloc((size_t)argc + 1, sizeof *recs);
+  deap_param_dist *batch = malloc(sizeof *batch);
+  deap_check_report *rep = malloc(sizeof *rep);
+  size_t n = 0;
+  deap_scene scene;
+  char label[160];
+  deap_error err;
+  deap_error_clear(&err);
+  int rc = files && kinds && modes && recs && batch && rep ? parse_args(argc, argv, &a, files, kinds, modes, &n) : -1;
+  if (rc > 0) rc = CLI_OK;
+  else if (rc < 0) rc = CHECK_BAD;
+  else if (a.list) {
+    char names[MAX_SETS][64];
+    const size_t k = list_sets(names);
+    for (size_t i = 0; i < k; i++) printf("%s\n", names[i]);
+    rc = CLI_OK;
+  } else if (!a.params == !n) {
+    fprintf(stderr, "deapfit: check: give either PARAMS.json or --tensile/--relax files\n");
+    check_usage(stderr);
+    rc = CHECK_BAD;
+  } else if (a.scene && deap_scene_read(a.scene, NULL, &scene, &err)) {
+    cli_print_error(&err);
+    rc = CHECK_BAD;
+  } else if (a.params) {
+    a.opt.scene = a.scene ? &scene : NULL;
+    model_ctx c = {.batch = batch, .opt = &a.opt};
+    rc = load_dist(a.params, batch) || run_against(a.against, model_fn, &c, rep, label, sizeof label)
+             ? CHECK_BAD : finish(rep, label, a.json);
+  } else {
+    rc = 0;
+    for (size_t f = 0; !rc && f < n; f++) {
+      deap_read_options o = a.ro;
+      o.kind = kinds[f];
+      o.mode = modes[f];
+      if (deap_record_read(files[f], &o, &recs[f], &err) ||
+          (!recs[f]->time && a.rate > 0 && with_rate(&recs[f], a.rate, &err))) {
+        cli_print_error(&err);
+        rc = CHECK_BAD;
+      } else if (!recs[f]->time && !(a.rate > 0)) {
+        fprintf(stderr, "deapfit: %s: no time column; give --stretch-rate R (1/s) for a "
+                        "constant-rate test\n", files[f]);
+        rc = CHECK_BAD;
+      }
+    }
+    qa_ctx c = {.recs = (const deap_record *const *)recs, .n = n, .opt = &a.opt};
+    if (!rc) rc = run_against(a.against, qa_fn, &c, rep, label, sizeof label) ? CHECK_BAD : finish(rep, label, a.json);
+  }
+  for (size_t f = 0; recs && f < n; f++) deap_record_free(recs[f]);
+  free(files);
+  free(kinds);
+  free(modes);
+  free(recs);
+  free(batch);
+  free(rep);
+  return rc;
+}

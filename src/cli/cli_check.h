@@ -1,0 +1,17 @@
+/* `deapfit check`: a batch against a reference VHB 4910 set (datasets/literature or a file). */
+#ifndef DEAP_CLI_CHECK_H
+#define DEAP_CLI_CHECK_H
+
+#include "deapfit/check.h"
+#include <stdio.h>
+
+/* `check PARAMS.json | --tensile F... [--relax F...] [options]`; argv[0] is "check". Exit 0 PASS,
+ * 1 WARN, 2 FAIL, 3 bad input or usage. */
+int cli_check_main(int argc, char **argv);
+
+/* The main command's last step: the model-form check of batch against the nearest bundled set,
+ * printed (text) or returned as JSON in *json_out (caller frees). Returns 0 or -1 (printed). */
+int cli_check_nearest(const deap_param_dist *batch, const deap_scene *scene, FILE *out,
+                      char **json_out);
+
+#endif
