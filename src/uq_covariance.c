@@ -12,8 +12,9 @@
  * and per block (a Bayesian, two-level bootstrap: weights never vanish, so every parameter stays
  * identified), and its parameter deviation is the Gauss-Newton step of the reweighted problem,
  * (sum m_b A_b)^-1 (sum m_b g_b), minus the step of the unweighted problem. That is the
- * linearised bootstrap (one Gauss-Newton step from the optimum, exact for a linear model); the
- * two-level weights count the within-file spread twice, so the result errs on the wide side. */
+ * linearised bootstrap (one Gauss-Newton step from the optimum, exact for a linear model). With
+ * several files the two-level weights count the within-file spread twice (wide side); with a few
+ * blocks the variance estimate itself is uncertain (about 25 % in sd for 8 blocks of one file). */
 #include "deapfit/uncertainty.h"
 #include "internal.h"
 #include "prony.h"
@@ -69,13 +70,13 @@ int deap_uq_noise_only(const deap_params *p, deap_param_dist *out, deap_error *e
   for (size_t i = 0; i < p->n_fit_params; i++) {
     if (idx[i] < 0) continue;
     const double v = p->has_covariance ? p->covariance[i * DEAP_MAX_FIT_PARAMS + i] : NAN;
-    if (!(v >= 0) || !isfinite(v) || !p->identifiable[i]) {
+    if (!(v >= 0) || !isfinite(v) || p->at_bound[i]) {
       append(held, sizeof held, p->names[i]);
       continue;
     }
     for (size_t j = 0; j < p->n_fit_params; j++) {
       const double w = p->covariance[j * DEAP_MAX_FIT_PARAMS + j];
-      if (idx[j] < 0 || !(w >= 0) || !isfinite(w) || !p->identifiable[j]) continue;
+      if (idx[j] < 0 || !(w >= 0) || !isfinite(w) || p->at_bound[j]) continue;
       const double c = p->covariance[i * DEAP_MAX_FIT_PARAMS + j];
       out->covariance[idx[i] * MP + idx[j]] = isfinite(c) ? c : 0;
     }

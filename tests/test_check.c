@@ -1,0 +1,131 @@
+/* deapfit check: a batch against itself passes, C10 doubled fails, curves scaled by 2 and 0.6
+ * fail the QA form, and the CLI's exit codes (0 PASS, 1 WARN, 2 FAIL, 3 bad input). */
+#include "deapfit/check.h"
+#include "deapfit/deapfit.h"
+#include "testutil.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define TRUTH DEAP_SOURCE_DIR "/datasets/vhb4910-synthetic/truth-params.json"
+
+static void load(deap_param_dist *d) {
+  deap_error err;
+  assert_int_equal(deap_uq_dist_read(TRUTH, d, &err), 0);
+  d->fitted_stretch_max[DEAP_MODE_UNIAXIAL] = 3;
+}
+
+static void test_models(void **state) {
+  (void)state;
+  deap_param_dist *a = malloc(sizeof *a), *b = malloc(sizeof *b);
+  deap_check_report *r = malloc(sizeof *r);
+  deap_error err;
+  load(a);
+  load(b);
+  assert_int_equal(deap_check_models(a, b, NULL, r, &err), 0);
+  assert_int_equal(r->verdict, DEAP_PASS);
+  assert_int_equal(r->n_criteria, 4);
+  for (size_t i = 0; i < r->n_criteria; i++) assert_true(r->crit[i].metric < 1e-9);
+  b->material.C10 *= 2;
+  assert_int_equal(deap_check_models(a, b, NULL, r, &err), 0);
+  assert_int_equal(r->verdict, DEAP_FAIL);
+  assert_int_equal(r->crit[0].verdict, DEAP_FAIL); /* uniaxial stress */
+  /* only the relaxation function differs: that criterion decides */
+  load(b);
+  b->material.g[0] *= 0.5;
+  assert_int_equal(deap_check_models(a, b, NULL, r, &err), 0);
+  assert_int_equal(r->crit[0].verdict, DEAP_PASS);
+  assert_int_equal(r->crit[2].verdict, DEAP_FAIL);
+  char *js = deap_check_report_to_json(r, "x");
+  assert_non_null(strstr(js, "\"verdict\": \"FAIL\""));
+  free(js);
+  free(a);
+  free(b);
+  free(r);
+}
+
+/* A loading-unloading history of the truth, measured stress scaled by `scale`. */
+static deap_record *history(const deap_material *m, double scale) {
+  enum { N = 201 };
+  double t[N], l[N], P[N];
+  for (int i = 0; i < N; i++) {
+    t[i] = 0.5 * i;
+    l[i] = 1 + 1.5 * (1 - fabs(1 - 2.0 * i / (N - 1)));
+  }
+  assert_int_equal(deap_qlv_stress(m, DEAP_MODE_UNIAXIAL, t, l, N, P, NULL), 0);
+  for (int i = 0; i < N; i++) P[i] *= scale;
+  deap_record *rec = NULL;
+  deap_error err;
+  assert_int_equal(deap_record_from_arrays("h.csv", DEAP_TEST_TENSILE, DEAP_MODE_UNIAXIAL, N, t, l,
+                                           P, &rec, &err), 0);
+  return rec;
+}
+
+static void test_records(void **state) {
+  (void)state;
+  deap_param_dist *a = malloc(sizeof *a);
+  deap_check_report *r = malloc(sizeof *r);
+  deap_error err;
+  load(a);
+  const double scales[3] = {1, 2, 0.6};
+  const deap_verdict want[3] = {DEAP_PASS, DEAP_FAIL, DEAP_FAIL};
+  for (int k = 0; k < 3; k++) {
+    deap_record *rec = history(&a->material, scales[k]);
+    assert_int_equal(deap_check_records(a, (const deap_record *const *)&rec, 1, NULL, r, &err), 0);
+    printf("scale %.1f: relative RMS %.4f -> %s\n", scales[k], r->crit[0].metric,
+           deap_verdict_name(r->verdict));
+    assert_int_equal(r->verdict, want[k]);
+    deap_record_free(rec);
+  }
+  free(a);
+  free(r);
+}
+
+static void write_scaled(const char *path, double c10_factor) {
+  FILE *in = fopen(TRUTH, "r"), *out = fopen(path, "w");
+  char line[512];
+  while (fgets(line, sizeof line, in)) {
+    if (strstr(line, "\"C10\"")) fprintf(out, "    \"C10\": {\"value\": %.1f, \"unit\": \"Pa\"},\n", 35000.0 * c10_factor);
+    else fputs(line, out);
+  }
+  fclose(in);
+  fclose(out);
+}
+
+static void test_cli_exit(void **state) {
+  (void)state;
+  char *dir = tu_tempdir(), cmd[2048], out[8192], p2[600], p125[600];
+  snprintf(p2, sizeof p2, "%s/doubled.json", dir);
+  snprintf(p125, sizeof p125, "%s/plus25.json", dir);
+  write_scaled(p2, 2);
+  write_scaled(p125, 1.25);
+  snprintf(cmd, sizeof cmd, "%s check %s --against %s", DEAP_CLI, TRUTH, TRUTH);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 0);
+  snprintf(cmd, sizeof cmd, "%s check %s --against %s --json", DEAP_CLI, p2, TRUTH);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 2);
+  assert_non_null(strstr(out, "\"verdict\": \"FAIL\""));
+  snprintf(cmd, sizeof cmd, "%s check %s --against %s --z-warn 2 --z-fail 3", DEAP_CLI, p125, TRUTH);
+  const int warn = tu_run(cmd, out, sizeof out);
+  printf("%s", out);
+  assert_int_equal(warn, 1);
+  snprintf(cmd, sizeof cmd, "%s check %s/missing.json", DEAP_CLI, dir);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 3);
+  snprintf(cmd, sizeof cmd, "%s check %s --z-warn abc", DEAP_CLI, TRUTH);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 3);
+  snprintf(cmd, sizeof cmd, "%s check %s", DEAP_CLI, TRUTH); /* nearest bundled set, named */
+  tu_run(cmd, out, sizeof out);
+  assert_non_null(strstr(out, "nearest of"));
+  tu_rmtree(dir);
+  free(dir);
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_models),
+      cmocka_unit_test(test_records),
+      cmocka_unit_test(test_cli_exit),
+  };
+  return cmocka_run_group_tests(tests, NULL, NULL);
+}

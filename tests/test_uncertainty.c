@@ -1,0 +1,278 @@
+/* Uncertainty propagation: coverage of the intervals over seeded synthetic batches with known
+ * parameters (the oracle: the truth's own simulation), delta vs Monte Carlo, thread-count
+ * independence, the bootstrap on iid data, and honesty on the shared real files. */
+#include "deapfit/deapfit.h"
+#include "deapfit/uncertainty.h"
+#include "testutil.h"
+
+#include <gsl/gsl_randist.h>
+#include <gsl/gsl_rng.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define MP DEAP_UQ_MAX_P
+
+/* A small, fast scene: quasi-static, mechanical actuation well inside every limit. */
+static void small_scene(deap_scene *s) {
+  deap_scene_default(s);
+  s->prestretch = 2.0;
+  s->stretch_act = 1.5;
+  s->voltage_V = 2000;
+  s->dynamics = DEAP_DYNAMICS_QUASI_STATIC;
+}
+
+static deap_material truth_material(void) {
+  deap_material m = {.C10 = 35e3, .C20 = -250, .C30 = 6, .n_prony = 0};
+  return m;
+}
+
+/* A uniaxial loading test of the truth, 1 -> 5, n rows, iid noise of sd sigma Pa. */
+static deap_record *noisy_test(const deap_material *m, size_t n, double sigma, gsl_rng *rng) {
+  double *l = malloc(n * sizeof *l), *t = malloc(n * sizeof *t), *P = malloc(n * sizeof *P);
+  const double C[3] = {m->C10, m->C20, m->C30};
+  for (size_t i = 0; i < n; i++) {
+    l[i] = 1 + 4.0 * (double)i / (double)(n - 1);
+    t[i] = (double)i;
+    P[i] = deap_yeoh_stress(DEAP_MODE_UNIAXIAL, C, l[i], NULL, NULL) + gsl_ran_gaussian(rng, sigma);
+  }
+  deap_record *rec = NULL;
+  deap_error err;
+  assert_int_equal(deap_record_from_arrays("synthetic", DEAP_TEST_TENSILE, DEAP_MODE_UNIAXIAL, n, t,
+                                           l, P, &rec, &err), 0);
+  free(l);
+  free(t);
+  free(P);
+  return rec;
+}
+
+static double energy_of(const deap_material *m, const deap_scene *s) {
+  deap_sim_result *r = malloc(sizeof *r);
+  deap_error err;
+  assert_int_equal(deap_simulate(m, s, NULL, r, &err), 0);
+  const double e = r->energy_harvested_J;
+  free(r);
+  return e;
+}
+
+static void fit_batch(const deap_record *rec, deap_params *p) {
+  deap_fit_options fo = deap_fit_default_options();
+  fo.prony_terms = 0;
+  deap_error err;
+  assert_int_equal(deap_fit(&rec, 1, &fo, p, &err), 0);
+}
+
+/* 200 seeded batches: the 95 % interval holds the truth in 90-98 % of them (delta and MC), and
+ * its half-width is within 3x the spread of the 200 estimates. */
+static void test_coverage(void **state) {
+  (void)state;
+  const int batches = tu_sanitized() ? 40 : 200;
+  deap_scene s;
+  small_scene(&s);
+  const deap_material truth = truth_material();
+  const double e_true = energy_of(&truth, &s);
+  gsl_rng *rng = gsl_rng_alloc(gsl_rng_mt19937);
+  gsl_rng_set(rng, 2026);
+  deap_params *p = malloc(sizeof *p);
+  deap_param_dist *d = malloc(sizeof *d);
+  deap_uq_result *r = malloc(sizeof *r);
+  deap_uq_options o = deap_uq_default_options();
+  o.n_samples = 200;
+  int hit_delta = 0, hit_mc = 0;
+  double sum = 0, sum2 = 0, half = 0;
+  for (int b = 0; b < batches; b++) {
+    deap_record *rec = noisy_test(&truth, 80, 2000, rng); /* ~1.5 % of the peak stress */
+    fit_batch(rec, p);
+    deap_error err;
+    assert_int_equal(deap_uq_noise_only(p, d, &err), 0);
+    o.seed = (unsigned long)b + 1;
+    assert_int_equal(deap_uq_propagate(d, &s, &o, r, &err), 0);
+    const deap_uq_output *e = &r->out[DEAP_UQ_ENERGY_HARVESTED];
+    hit_delta += fabs(e->value - e_true) <= 1.959964 * e->sd_delta;
+    hit_mc += e->ci95_mc[0] <= e_true && e_true <= e->ci95_mc[1];
+    sum += e->value;
+    sum2 += e->value * e->value;
+    half += 1.959964 * e->sd_delta;
+    deap_record_free(rec);
+  }
+  const double spread = sqrt((sum2 - sum * sum / batches) / (batches - 1));
+  const double cd = (double)hit_delta / batches, cm = (double)hit_mc / batches;
+  printf("coverage over %d batches: delta %.3f, MC %.3f; mean half-width / spread = %.3f\n", batches,
+         cd, cm, half / batches / spread);
+  const double lo = batches < 200 ? 0.8 : 0.90;
+  assert_true(cd >= lo && cd <= 0.98);
+  assert_true(cm >= lo && cm <= 0.98);
+  assert_true(half / batches <= 3 * spread);
+  assert_true(half / batches >= 1.0 * spread); /* not collapsed either: 1.96 expected */
+  gsl_rng_free(rng);
+  free(p);
+  free(d);
+  free(r);
+}
+
+/* A viscoelastic distribution with relative sd `rel` on every parameter, correlations none. */
+static void prony_dist(double rel, deap_param_dist *d) {
+  memset(d, 0, sizeof *d);
+  d->material = (deap_material){.C10 = 35e3, .C20 = -250, .C30 = 6, .n_prony = 2,
+                                .g = {0.4, 0.2}, .tau = {4, 40}};
+  d->n = deap_material_n_params(&d->material);
+  const double v[7] = {35e3, 250, 6, 0.4, 4, 0.2, 40};
+  for (size_t i = 0; i < d->n; i++) d->covariance[i * MP + i] = pow(rel * v[i], 2);
+  d->tau_window_s[0] = 0.5;
+  d->tau_window_s[1] = 500;
+  for (int m = 0; m < DEAP_N_MODES; m++) d->fitted_stretch_max[m] = NAN;
+  d->fitted_stretch_max[DEAP_MODE_UNIAXIAL] = 3;
+}
+
+static void test_delta_vs_mc(void **state) {
+  (void)state;
+  deap_scene s;
+  small_scene(&s);
+  deap_param_dist *d = malloc(sizeof *d);
+  deap_uq_result *r = malloc(sizeof *r);
+  deap_uq_options o = deap_uq_default_options();
+  o.n_samples = 1000;
+  deap_error err;
+  prony_dist(0.005, d);
+  assert_int_equal(deap_uq_propagate(d, &s, &o, r, &err), 0);
+  const deap_uq_output *e = &r->out[DEAP_UQ_ENERGY_HARVESTED];
+  printf("small noise: sd delta %.4g, MC %.4g\n", e->sd_delta, e->sd_mc);
+  assert_true(e->sd_delta > 0);
+  assert_true(fabs(e->sd_mc / e->sd_delta - 1) < 0.10);
+  assert_false(e->nonlinear);
+  assert_true(r->extrapolation.extrapolated); /* equibiaxial 3 vs uniaxial 3: no biaxial test */
+  prony_dist(0.5, d);
+  assert_int_equal(deap_uq_propagate(d, &s, &o, r, &err), 0);
+  printf("large noise: sd delta %.4g, MC %.4g, mean %.4g vs %.4g\n", e->sd_delta, e->sd_mc,
+         e->mean_mc, e->value);
+  assert_true(e->nonlinear);
+  char *js = deap_uq_result_to_json(d, r);
+  assert_non_null(strstr(js, "\"energy_harvested_J\""));
+  assert_non_null(strstr(js, "\"nonlinear\": true"));
+  assert_non_null(strstr(js, "\"extrapolated\": true"));
+  free(js);
+  free(d);
+  free(r);
+}
+
+static void test_threads_identical(void **state) {
+  (void)state;
+  deap_scene s;
+  small_scene(&s);
+  deap_param_dist *d = malloc(sizeof *d);
+  deap_uq_result *a = malloc(sizeof *a), *b = malloc(sizeof *b);
+  deap_uq_options o = deap_uq_default_options();
+  o.n_samples = 300;
+  deap_error err;
+  prony_dist(0.05, d);
+  o.threads = 1;
+  assert_int_equal(deap_uq_propagate(d, &s, &o, a, &err), 0);
+  o.threads = 2;
+  assert_int_equal(deap_uq_propagate(d, &s, &o, b, &err), 0);
+  assert_memory_equal(a->out, b->out, sizeof a->out);
+  assert_memory_equal(a->limit_fraction, b->limit_fraction, sizeof a->limit_fraction);
+  char *ja = deap_uq_result_to_json(d, a), *jb = deap_uq_result_to_json(d, b);
+  assert_string_equal(ja, jb);
+  o.seed = 2;
+  assert_int_equal(deap_uq_propagate(d, &s, &o, b, &err), 0);
+  assert_true(a->out[DEAP_UQ_ENERGY_HARVESTED].sd_mc != b->out[DEAP_UQ_ENERGY_HARVESTED].sd_mc);
+  free(ja);
+  free(jb);
+  free(d);
+  free(a);
+  free(b);
+}
+
+/* On iid data the bootstrap agrees with the noise-only covariance to within its conservative
+ * two-level factor (between 0.6x and 2.5x in sd). */
+static void test_bootstrap_iid(void **state) {
+  (void)state;
+  gsl_rng *rng = gsl_rng_alloc(gsl_rng_mt19937);
+  gsl_rng_set(rng, 7);
+  const deap_material truth = truth_material();
+  deap_record *rec = noisy_test(&truth, 400, 2000, rng);
+  deap_params *p = malloc(sizeof *p);
+  deap_param_dist *a = malloc(sizeof *a), *b = malloc(sizeof *b);
+  fit_batch(rec, p);
+  deap_error err;
+  assert_int_equal(deap_uq_noise_only(p, a, &err), 0);
+  assert_int_equal(deap_uq_block_bootstrap(p, (const deap_record *const *)&rec, 1, NULL, b, &err), 0);
+  for (int i = 0; i < 3; i++) {
+    const double ratio = sqrt(b->covariance[i * MP + i] / a->covariance[i * MP + i]);
+    printf("bootstrap / noise-only sd of C%d0: %.3f\n", i + 1, ratio);
+    assert_true(ratio > 0.6 && ratio < 2.5);
+  }
+  assert_int_equal(b->method, DEAP_UQ_BLOCK_BOOTSTRAP);
+  /* records that are not the fit's are refused */
+  assert_int_equal(deap_uq_block_bootstrap(p, NULL, 0, NULL, b, &err), DEAP_EINVAL);
+  deap_record_free(rec);
+  gsl_rng_free(rng);
+  free(p);
+  free(a);
+  free(b);
+}
+
+/* The 8 shared files: the default fit's (4000 rows per file) 95 % energy interval contains the
+ * energies of the all-rows and the 1000-rows fits, computed here. */
+static void test_real_data_honest(void **state) {
+  (void)state;
+  static const char *const files[8] = {
+      "vhb4910-zhao/uniaxial-loading-unloading/0d01_2d0.csv",
+      "vhb4910-zhao/uniaxial-loading-unloading/0d03_2d5.csv",
+      "vhb4910-zhao/uniaxial-loading-unloading/0d05_2d0.csv",
+      "vhb4910-zhao/single-step-relaxation/1d5.csv", "vhb4910-zhao/single-step-relaxation/2d0.csv",
+      "vhb4910-zhao/single-step-relaxation/3d0.csv", "vhb4910-zhao/single-step-relaxation/4d0.csv",
+      "vhb4910-zhao/single-step-relaxation/6d0.csv"};
+  char path[1024];
+  if (!tu_shared_data(files[0], path, sizeof path) || tu_sanitized()) {
+    skip(); /* ../shared/data absent (or the slow sanitizer build) */
+  }
+  deap_record *recs[8];
+  deap_error err;
+  for (int f = 0; f < 8; f++) {
+    deap_read_options ro = deap_read_default_options();
+    ro.kind = f < 3 ? DEAP_TEST_TENSILE : DEAP_TEST_RELAXATION;
+    ro.gauge_length_m = 80e-3;
+    ro.area_m2 = 22e-6;
+    assert_int_equal(deap_record_read(tu_shared_data(files[f], path, sizeof path), &ro, &recs[f], &err), 0);
+  }
+  deap_scene s;
+  deap_scene_default(&s);
+  deap_params *p = malloc(sizeof *p);
+  double e[3];
+  const size_t rows[3] = {4000, 0, 1000};
+  deap_param_dist *d = malloc(sizeof *d);
+  deap_uq_result *r = malloc(sizeof *r);
+  for (int k = 0; k < 3; k++) {
+    deap_fit_options fo = deap_fit_default_options();
+    fo.prony_terms = 3;
+    fo.max_rows_per_file = rows[k];
+    assert_int_equal(deap_fit((const deap_record *const *)recs, 8, &fo, p, &err), 0);
+    e[k] = energy_of(&p->material, &s);
+    if (k == 0) {
+      assert_int_equal(deap_uq_block_bootstrap(p, (const deap_record *const *)recs, 8, NULL, d, &err), 0);
+      assert_int_equal(deap_uq_propagate(d, &s, NULL, r, &err), 0);
+    }
+  }
+  const deap_uq_output *o = &r->out[DEAP_UQ_ENERGY_HARVESTED];
+  printf("energies: 4000 rows %.4g mJ [%.4g, %.4g], all rows %.4g, 1000 rows %.4g mJ\n", e[0] * 1e3,
+         o->ci95_mc[0] * 1e3, o->ci95_mc[1] * 1e3, e[1] * 1e3, e[2] * 1e3);
+  for (int k = 1; k < 3; k++) assert_true(o->ci95_mc[0] <= e[k] && e[k] <= o->ci95_mc[1]);
+  assert_true(r->extrapolation.extrapolated);
+  for (int f = 0; f < 8; f++) deap_record_free(recs[f]);
+  free(p);
+  free(d);
+  free(r);
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_delta_vs_mc),
+      cmocka_unit_test(test_threads_identical),
+      cmocka_unit_test(test_bootstrap_iid),
+      cmocka_unit_test(test_coverage),
+      cmocka_unit_test(test_real_data_honest),
+  };
+  return cmocka_run_group_tests(tests, NULL, NULL);
+}
