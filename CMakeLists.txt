@@ -58,6 +58,8 @@ foreach(src ${DEAP_TOOL_C})
   target_compile_options(${name} PRIVATE ${DEAP_C_WARNINGS})
   target_include_directories(${name} PRIVATE ${CMAKE_SOURCE_DIR}/src)
   target_link_libraries(${name} PRIVATE deapfit)
+  target_compile_definitions(${name} PRIVATE DEAP_SOURCE_DIR_BENCH="${CMAKE_SOURCE_DIR}"
+                             DEAP_CLI_BENCH="$<TARGET_FILE:deapfit_cli>")
 endforeach()
 
 # Tests: every tests/test_*.c is one cmocka program and one CTest test.

@@ -51,6 +51,7 @@ deap_uq_options deap_uq_default_options(void) {
                            .threads = 0,
                            .fd_step = 0.1,
                            .nonlinear_tol = 0.1,
+                           .mc_reduce_tol = 0.05,
                            .sim = deap_sim_default_options(),
                            .progress = NULL,
                            .progress_data = NULL};
@@ -173,6 +174,9 @@ typedef struct jobs {
   double u0[MP], L[MP * MP], h[MP];
   int fd_coord[MP];
   size_t n_fd, n_mc, n_jobs;
+  size_t end;         /* jobs [next, end) run in the current pass */
+  deap_sim_options sim_fd, sim_mc; /* options of the difference and the Monte Carlo jobs */
+  double mc_shift[NO]; /* correction added to each Monte Carlo output (reduce_mc), else 0 */
   double *y;          /* n_jobs x NO outputs */
   unsigned char *crossed; /* n_jobs x NL */
   int *status;
@@ -191,7 +195,7 @@ static uint64_t splitmix64(uint64_t x) {
 static void job_u(const jobs *J, size_t i, gsl_rng *rng, double *u) {
   const size_t n = J->c->n;
   memcpy(u, J->u0, n * sizeof *u);
-  if (i < J->n_fd) {
+  if (i < J->n_fd) { /* no draw: rng may be NULL */
     const int j = J->fd_coord[i / 2];
     u[j] += (i % 2 ? -1 : 1) * J->h[j];
     return;
@@ -240,14 +244,11 @@ static int worker(void *arg) {
     atomic_store(&J->cancel, DEAP_ENOMEM);
     return 0;
   }
-  deap_sim_options so = J->opt->sim;
-  so.trajectory = NULL;
-  so.buffer = NULL;
-  so.buffer_len = 0;
   for (;;) {
     if (atomic_load(&J->cancel)) break;
     const size_t i = atomic_fetch_add(&J->next, 1);
-    if (i >= J->n_jobs) break;
+    if (i >= J->end) break;
+    const deap_sim_options so = i < J->n_fd ? J->sim_fd : J->sim_mc;
     double u[MP];
     deap_material mat;
     job_u(J, i, rng, u);
@@ -265,14 +266,17 @@ static int worker(void *arg) {
   return 0;
 }
 
-static int run_jobs(jobs *J) {
+/* Run jobs [begin, end) on the threads. */
+static int run_jobs(jobs *J, size_t begin, size_t end) {
+  atomic_store(&J->next, begin);
+  J->end = end;
   int T = J->threads;
   if (T <= 0) {
     const long c = sysconf(_SC_NPROCESSORS_ONLN);
     T = c > 0 ? (int)c : 1;
   }
   if (T > MAX_THREADS) T = MAX_THREADS;
-  if ((size_t)T > J->n_jobs) T = J->n_jobs > 0 ? (int)J->n_jobs : 1;
+  if ((size_t)T > end - begin) T = end > begin ? (int)(end - begin) : 1;
   thrd_t th[MAX_THREADS];
   worker_arg wa[MAX_THREADS];
   int started = 0;
@@ -409,6 +413,64 @@ static void extrapolation(const deap_param_dist *d, const deap_scene *scene,
 
 /* ---------- driver ---------- */
 
+/* The Monte Carlo may run quasi-static (the dynamic cycle costs ~15x more): every sample is then
+ * corrected by the centre's inertia effect (dynamic - quasi-static, per output), a first-order
+ * multi-fidelity correction. What it leaves out is the change of the inertia effect over the
+ * parameter spread; its sd, by the delta method on the difference pairs already simulated
+ * dynamically plus their quasi-static twins, must stay below mc_reduce_tol of each output's sd. */
+static void reduce_mc(const deap_param_dist *d, const deap_scene *scene, const deap_uq_options *o,
+                      const double *Su, deap_uq_result *res, jobs *J) {
+  res->mc_reduction_shift = NAN;
+  if (!(o->mc_reduce_tol > 0) || res->centre.quasi_static || o->sim.full ||
+      o->sim.dynamics != DEAP_DYNAMICS_AUTO || scene->dynamics != DEAP_DYNAMICS_AUTO)
+    return;
+  deap_sim_options so = J->sim_mc;
+  so.dynamics = DEAP_DYNAMICS_QUASI_STATIC;
+  deap_sim_result *r = malloc(sizeof *r);
+  double *yq = malloc((J->n_fd + 1) * NO * sizeof *yq);
+  unsigned char x[NL];
+  deap_error e;
+  int ok = r && yq && !run_one(&d->material, scene, &so, r, yq + J->n_fd * NO, x, &e);
+  for (size_t i = 0; ok && i < J->n_fd; i++) {
+    double u[MP];
+    deap_material mat;
+    job_u(J, i, NULL, u);
+    u_to_material(J->c, u, &mat);
+    ok = !run_one(&mat, scene, &so, r, yq + i * NO, x, &e);
+  }
+  double worst = 0;
+  for (int k = 0; ok && k < NO; k++) {
+    const deap_uq_output *out = &res->out[k];
+    if (!isfinite(out->value)) continue;
+    double g[MP] = {0}, var = 0;
+    for (size_t a = 0; a < J->n_fd / 2; a++) {
+      const int j = J->fd_coord[a];
+      const double sp = J->y[2 * a * NO + k] - yq[2 * a * NO + k];
+      const double sm = J->y[(2 * a + 1) * NO + k] - yq[(2 * a + 1) * NO + k];
+      g[j] = (sp - sm) / (2 * J->h[j]);
+    }
+    for (size_t i = 0; i < J->c->n; i++)
+      for (size_t l = 0; l < J->c->n; l++) var += g[i] * Su[i * MP + l] * g[l];
+    const double sd_shift = sqrt(fmax(var, 0));
+    const double ref = out->sd_delta > 0 ? out->sd_delta : 1e-9 * fabs(out->value);
+    if (!isfinite(sd_shift) || !(ref > 0)) ok = sd_shift == 0;
+    else if (!(sd_shift / ref <= worst)) worst = sd_shift / ref;
+  }
+  if (ok) {
+    res->mc_reduction_shift = worst;
+    if (worst <= o->mc_reduce_tol) {
+      J->sim_mc = so;
+      res->mc_quasi_static = 1;
+      for (int k = 0; k < NO; k++) {
+        const double c = res->out[k].value - yq[J->n_fd * NO + k];
+        J->mc_shift[k] = isfinite(c) ? c : 0;
+      }
+    }
+  }
+  free(yq);
+  free(r);
+}
+
 static int setup(const deap_param_dist *d, const deap_uq_options *opt, coords *c, jobs *J,
                  double *Su, deap_error *err) {
   *c = (coords){.n = deap_material_n_params(&d->material), .K = d->material.n_prony,
@@ -478,7 +540,27 @@ int deap_uq_propagate(const deap_param_dist *dist, const deap_scene *scene,
     J->status = malloc(J->n_jobs * sizeof *J->status + 1);
     if (!J->y || !J->crossed || !J->status) rc = DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
   }
-  if (!rc && (rc = run_jobs(J)) != 0)
+  if (!rc) {
+    J->sim_fd = o.sim;
+    J->sim_fd.trajectory = NULL;
+    J->sim_fd.buffer = NULL;
+    J->sim_fd.buffer_len = 0;
+    J->sim_mc = J->sim_fd;
+    rc = run_jobs(J, 0, J->n_fd);
+  }
+  for (int k = 0; !rc && k < NO; k++) delta_stats(J, Su, k, &res->out[k]);
+  if (!rc && J->n_mc > 0) {
+    reduce_mc(dist, scene, &o, Su, res, J);
+    rc = run_jobs(J, J->n_fd, J->n_jobs);
+  }
+  for (size_t i = J ? J->n_fd : 0; !rc && res->mc_quasi_static && i < J->n_jobs; i++) {
+    double *y = J->y + i * NO;
+    for (int k = 0; k < NO; k++) y[k] += J->mc_shift[k];
+    for (int l = 0; l < NL; l++)
+      J->crossed[i * NL + l] = y[DEAP_UQ_MARGIN0 + l] < 0 ||
+                               (l == DEAP_LIMIT_PULL_IN && J->status[i] == DEAP_EUNSTABLE);
+  }
+  if (rc)
     DEAP_FAIL(err, rc, rc == DEAP_ECANCELED ? "uncertainty propagation cancelled by the caller"
                                             : "out of memory");
   double *scratch = rc ? NULL : malloc((J->n_mc + 1) * sizeof *scratch);
@@ -496,7 +578,6 @@ int deap_uq_propagate(const deap_param_dist *dist, const deap_scene *scene,
     for (int k = 0; k < NO; k++) {
       deap_uq_output *out = &res->out[k];
       mc_stats(J, k, scratch, out);
-      delta_stats(J, Su, k, out);
       out->nonlinear = disagree(out, o.nonlinear_tol);
     }
     extrapolation(dist, scene, &res->centre, &res->extrapolation);

@@ -90,6 +90,8 @@ char *deap_uq_result_to_json(const deap_param_dist *dist, const deap_uq_result *
   json_object_set_new(root, "parameters", dist_json(dist));
   json_object_set_new(root, "monte_carlo_samples", json_integer(r->n_samples));
   json_object_set_new(root, "failed_samples", json_integer(r->n_failed));
+  json_object_set_new(root, "monte_carlo_quasi_static", json_boolean(r->mc_quasi_static));
+  json_object_set_new(root, "monte_carlo_reduction_shift_sd", num(r->mc_reduction_shift));
   json_t *outs = json_object();
   for (int k = 0; k < DEAP_UQ_N_OUTPUTS; k++)
     if (isfinite(r->out[k].value))

@@ -99,6 +99,10 @@ typedef struct deap_uq_options {
                              each internal coordinate, default 0.1 */
   double nonlinear_tol;   /* flag an output when |sd_mc / sd_delta - 1| exceeds this or the MC
                              mean moves more than this many sd from the value; default 0.1 */
+  double mc_reduce_tol;   /* Monte Carlo samples run quasi-static, corrected by the centre's
+                             dynamic - quasi-static difference of each output, when the sd of
+                             that difference over the distribution (delta method) is at most
+                             this fraction of every output's sd (0.05); 0 = never */
   deap_sim_options sim;   /* options of every simulation (no trajectory callback or buffer) */
   deap_progress_fn progress; /* called from the calling thread; nonzero cancels (ECANCELED) */
   void *progress_data;
@@ -143,6 +147,9 @@ typedef struct deap_uq_result {
   deap_uq_extrapolation extrapolation;
   deap_sim_result centre;       /* the simulation at the centre parameters */
   int centre_status;            /* deap_simulate's status there (0 or DEAP_EUNSTABLE) */
+  int mc_quasi_static;          /* the Monte Carlo samples ran quasi-static (see mc_reduce_tol) */
+  double mc_reduction_shift;    /* largest sd of the inertia effect / sd_delta over the outputs;
+                                   NAN = not tried */
 } deap_uq_result;
 
 /* Propagate dist through the scene: the centre simulation, the delta method (2 simulations per

@@ -2,6 +2,7 @@
  * printing. The work is in the library (deap_simulate, deap_sweep). */
 #include "cli_simulate.h"
 #include "cli.h"
+#include "cli_uq.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -20,7 +21,35 @@ static void sim_usage(FILE *out) {
           "  --dynamics MODE        auto (default: the scene decides), quasi-static, dynamic\n"
           "  --rtol X               ODE relative tolerance (1e-8)\n"
           "  --cycles N             cycles from the relaxed state, the last reported (1)\n"
-          "  --force                overwrite the trajectory file\n");
+          "  --force                overwrite the trajectory file\n"
+          "  --samples N            Monte Carlo samples of the uncertainty (1000; 0 = delta method\n"
+          "                         only), when the parameter file carries a covariance or standard\n"
+          "                         errors (the fit's noise-only covariance: iid residuals assumed)\n"
+          "  --seed S               seed of the Monte Carlo (1)\n"
+          "  --no-uncertainty       skip the propagation\n");
+}
+
+/* The propagation of the file's own covariance, printed or attached to the JSON as
+ * "uncertainty". Returns 0 when it ran or was not wanted. */
+static int sim_uncertainty(const char *params, const deap_scene *scene, const deap_uq_options *o,
+                           int json, char **doc) {
+  deap_param_dist *d = malloc(sizeof *d);
+  deap_uq_result *r = malloc(sizeof *r);
+  deap_error err;
+  int rc = d && r ? deap_uq_dist_read(params, d, &err) : CLI_ESIM; /* with the tested range */
+  int any = 0;
+  for (size_t i = 0; !rc && i < d->n; i++) any |= d->covariance[i * DEAP_UQ_MAX_P + i] > 0;
+  if (!rc && any) {
+    rc = cli_uq_run(NULL, NULL, 0, scene, o, d, r);
+    if (!rc && json) *doc = cli_json_attach(*doc, "uncertainty", deap_uq_result_to_json(d, r));
+    else if (!rc) cli_uq_print(stdout, d, r);
+  } else if (!rc && !json) {
+    printf("\nNo uncertainty: the parameter file carries no covariance or standard errors.\n");
+  }
+  if (rc && rc != CLI_ESIM) cli_print_error(&err);
+  free(d);
+  free(r);
+  return rc ? CLI_ESIM : 0;
 }
 
 static void sweep_usage(FILE *out) {
@@ -150,6 +179,8 @@ int deap_cli_simulate(int argc, char **argv) {
   int npos = 0, json = 0, force = 0;
   const char *traj = NULL;
   deap_sim_options o = deap_sim_default_options();
+  deap_uq_options uo = deap_uq_default_options();
+  int no_uq = 0;
   for (int i = 1; i < argc; i++) {
     const char *a = argv[i];
     const int more = i + 1 < argc;
@@ -178,6 +209,16 @@ int deap_cli_simulate(int argc, char **argv) {
       }
     } else if (!strcmp(a, "--rtol") && more) {
       if (cli_parse_double(a, argv[++i], &o.rtol) || !(o.rtol > 0)) return CLI_EUSAGE;
+    } else if (!strcmp(a, "--samples") && more) {
+      size_t n;
+      if (cli_parse_size(a, argv[++i], &n) || n > 1000000) return CLI_EUSAGE;
+      uo.n_samples = (int)n;
+    } else if (!strcmp(a, "--seed") && more) {
+      size_t n;
+      if (cli_parse_size(a, argv[++i], &n)) return CLI_EUSAGE;
+      uo.seed = (unsigned long)n;
+    } else if (!strcmp(a, "--no-uncertainty")) {
+      no_uq = 1;
     } else if (!strcmp(a, "--cycles") && more) {
       size_t n;
       if (cli_parse_size(a, argv[++i], &n) || n < 1 || n > 1000) return CLI_EUSAGE;
@@ -244,14 +285,19 @@ int deap_cli_simulate(int argc, char **argv) {
     }
   }
   if (srun == DEAP_OK || srun == DEAP_EUNSTABLE) {
+    uo.sim = o;
+    uo.sim.trajectory = NULL;
+    uo.sim.user_data = NULL;
     if (json) {
       char *text = deap_sim_result_to_json(&scene, r);
+      if (text && !no_uq && sim_uncertainty(pos[0], &scene, &uo, 1, &text)) code = CLI_ESIM;
       if (text) {
         puts(text);
         free(text);
       }
     } else {
       deap_cli_print_sim_report(stdout, &scene, r);
+      if (!no_uq && sim_uncertainty(pos[0], &scene, &uo, 0, NULL)) code = CLI_ESIM;
     }
   }
   free(r);

@@ -35,9 +35,9 @@ int cli_uq_run(const deap_params *p, const deap_record *const *records, size_t n
                deap_uq_result *res) {
   deap_error err;
   deap_error_clear(&err);
-  int rc = records && n_records
-               ? deap_uq_block_bootstrap(p, records, n_records, NULL, dist, &err)
-               : deap_uq_noise_only(p, dist, &err);
+  int rc = !p ? 0
+           : records && n_records ? deap_uq_block_bootstrap(p, records, n_records, NULL, dist, &err)
+                                  : deap_uq_noise_only(p, dist, &err);
   if (rc) {
     cli_print_error(&err);
     return CLI_ESIM;
@@ -92,7 +92,9 @@ void cli_uq_print(FILE *out, const deap_param_dist *d, const deap_uq_result *r) 
   fprintf(out, "Uncertainty (%s, %s parameter covariance%s):\n",
           mc ? "Monte Carlo" : "delta method", deap_uq_method_name(d->method),
           d->method == DEAP_UQ_NOISE_ONLY ? ": iid residuals assumed, too narrow for real data" : "");
-  if (mc) fprintf(out, "  %d samples, seed-reproducible, %d failed to simulate\n", r->n_samples, r->n_failed);
+  if (mc) fprintf(out, "  %d samples, seed-reproducible, %d failed to simulate%s\n", r->n_samples,
+                  r->n_failed, r->mc_quasi_static ? "; samples quasi-static, corrected by the "
+                                                    "centre's inertia effect" : "");
   static const char *const label[DEAP_UQ_N_OUTPUTS] = {
       "energy converted", "energy harvested", "Cmax", "Cmin", "power", "margin rupture",
       "margin breakdown", "margin pull-in", "margin loss-of-tension"};

@@ -7,7 +7,8 @@
 #include <stdio.h>
 
 /* The parameter distribution (the block bootstrap when the fit's records are given, else the
- * set's own noise-only covariance) propagated through the scene with opt (NULL = defaults).
+ * set's own noise-only covariance; p NULL: dist is already filled) propagated through the scene
+ * with opt (NULL = defaults).
  * Prints errors to stderr; returns a CLI exit code. */
 int cli_uq_run(const deap_params *p, const deap_record *const *records, size_t n_records,
                const deap_scene *scene, const deap_uq_options *opt, deap_param_dist *dist,
