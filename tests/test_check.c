@@ -32,6 +32,12 @@ static void test_models(void **state) {
   assert_int_equal(deap_check_models(a, b, NULL, r, &err), 0);
   assert_int_equal(r->verdict, DEAP_FAIL);
   assert_int_equal(r->crit[0].verdict, DEAP_FAIL); /* uniaxial stress */
+  /* only C20 differs: the curves fail where (I1 - 3) is large */
+  load(b);
+  b->material.C20 += 2000;
+  assert_int_equal(deap_check_models(a, b, NULL, r, &err), 0);
+  assert_int_equal(r->crit[0].verdict, DEAP_FAIL);
+  assert_int_equal(r->crit[2].verdict, DEAP_PASS); /* the relaxation function is the same */
   /* only the relaxation function differs: that criterion decides */
   load(b);
   b->material.g[0] *= 0.5;

@@ -213,6 +213,38 @@ static void test_bootstrap_iid(void **state) {
   free(b);
 }
 
+/* Two files of the same test whose stiffness differs by a factor 40/30 (batch heterogeneity, tiny
+ * noise). The fit's C10 is a weighted mean of the two; the between-file part of an honest spread
+ * is the Bayesian bootstrap of a two-group mean: the weight fraction of a file is uniform on
+ * [0, 1], so sd(C10) ~ (40 - 30)/sqrt(12) = 2.9 kPa (the blocks add a little). Blocks alone
+ * (Beta(8, 8) fractions) would give about 1.2 kPa. */
+static void test_bootstrap_between_files(void **state) {
+  (void)state;
+  gsl_rng *rng = gsl_rng_alloc(gsl_rng_mt19937);
+  gsl_rng_set(rng, 11);
+  deap_material a = {.C10 = 30e3}, b = {.C10 = 40e3};
+  deap_record *recs[2] = {noisy_test(&a, 200, 50, rng), noisy_test(&b, 200, 50, rng)};
+  deap_params *p = malloc(sizeof *p);
+  deap_param_dist *d = malloc(sizeof *d), *n = malloc(sizeof *n);
+  deap_fit_options fo = deap_fit_default_options();
+  fo.prony_terms = 0;
+  deap_error err;
+  assert_int_equal(deap_fit((const deap_record *const *)recs, 2, &fo, p, &err), 0);
+  assert_int_equal(deap_uq_block_bootstrap(p, (const deap_record *const *)recs, 2, NULL, d, &err), 0);
+  assert_int_equal(deap_uq_noise_only(p, n, &err), 0);
+  const double sd = sqrt(d->covariance[0]), sd_noise = sqrt(n->covariance[0]);
+  printf("two files 30/40 kPa: C10 %.4g kPa, bootstrap sd %.3g kPa, noise-only sd %.3g kPa\n",
+         p->material.C10 / 1e3, sd / 1e3, sd_noise / 1e3);
+  assert_true(sd > 2.2e3 && sd < 4.5e3);
+  assert_true(sd > 2 * sd_noise); /* the residual variance already holds the mismatch */
+  deap_record_free(recs[0]);
+  deap_record_free(recs[1]);
+  gsl_rng_free(rng);
+  free(p);
+  free(d);
+  free(n);
+}
+
 /* The 8 shared files: the default fit's (4000 rows per file) 95 % energy interval contains the
  * energies of the all-rows and the 1000-rows fits, computed here. */
 static void test_real_data_honest(void **state) {
@@ -271,6 +303,7 @@ int main(void) {
       cmocka_unit_test(test_delta_vs_mc),
       cmocka_unit_test(test_threads_identical),
       cmocka_unit_test(test_bootstrap_iid),
+      cmocka_unit_test(test_bootstrap_between_files),
       cmocka_unit_test(test_coverage),
       cmocka_unit_test(test_real_data_honest),
   };
