@@ -119,14 +119,11 @@ void cli_uq_print(FILE *out, const deap_param_dist *d, const deap_uq_result *r) 
   fprintf(out, "  %s\n", r->extrapolation.note);
 }
 
-char *cli_json_attach(char *doc, const char *key, const char *value) {
-  if (!doc || !value) {
-    free(doc);
-    return NULL;
-  }
-  char *end = strrchr(doc, '}');
+char *cli_json_attach(char *doc, const char *key, char *value) {
+  char *end = doc && value ? strrchr(doc, '}') : NULL;
   if (!end) {
     free(doc);
+    free(value);
     return NULL;
   }
   *end = '\0';
@@ -134,5 +131,6 @@ char *cli_json_attach(char *doc, const char *key, const char *value) {
   char *out = malloc(n);
   if (out) snprintf(out, n, "%s,\n\"%s\": %s\n}", doc, key, value);
   free(doc);
+  free(value);
   return out;
 }

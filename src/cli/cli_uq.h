@@ -18,7 +18,8 @@ int cli_uq_run(const deap_params *p, const deap_record *const *records, size_t n
  * extrapolation note, with units. */
 void cli_uq_print(FILE *out, const deap_param_dist *dist, const deap_uq_result *res);
 
-/* doc (a JSON object text, malloc'ed) with "key": value appended; frees doc; NULL on OOM. */
-char *cli_json_attach(char *doc, const char *key, const char *value);
+/* doc (a JSON object text, malloc'ed) with "key": value appended; frees doc and value (both
+ * malloc'ed, either may be NULL: then NULL); NULL on OOM. */
+char *cli_json_attach(char *doc, const char *key, char *value);
 
 #endif
