@@ -51,7 +51,7 @@ deap_uq_options deap_uq_default_options(void) {
                            .threads = 0,
                            .fd_step = 0.1,
                            .nonlinear_tol = 0.1,
-                           .mc_reduce_tol = 0.05,
+                           .mc_reduce_tol = 0,
                            .sim = deap_sim_default_options(),
                            .progress = NULL,
                            .progress_data = NULL};

@@ -102,7 +102,10 @@ typedef struct deap_uq_options {
   double mc_reduce_tol;   /* Monte Carlo samples run quasi-static, corrected by the centre's
                              dynamic - quasi-static difference of each output, when the sd of
                              that difference over the distribution (delta method) is at most
-                             this fraction of every output's sd (0.05); 0 = never */
+                             this fraction of every output's sd (e.g. 0.05). Default 0 = never:
+                             the linearised test cannot see a margin that sits on a kink (the
+                             default scene is stretched exactly to the rupture limit), where the
+                             corrected samples moved the rupture-crossing share 95 % -> 88 % */
   deap_sim_options sim;   /* options of every simulation (no trajectory callback or buffer) */
   deap_progress_fn progress; /* called from the calling thread; nonzero cancels (ECANCELED) */
   void *progress_data;
