@@ -53,6 +53,7 @@ configure_file(${PROJECT_SOURCE_DIR}/include/deapfit/version.h.in
 # The library. Every source is listed: a contributor who adds a module adds its file here.
 # ---------------------------------------------------------------------------------------------
 set(DEAP_LIB_SOURCES
+    src/check.c
     src/error.c
     src/fidelity.c
     src/fit.c
@@ -86,12 +87,16 @@ set(DEAP_LIB_SOURCES
     src/sim_qs.c
     src/sweep.c
     src/synth.c
+    src/uncertainty.c
     src/units.c
+    src/uq_covariance.c
+    src/uq_json.c
     src/version.c)
 if(DEAP_WITH_CERES)
   list(APPEND DEAP_LIB_SOURCES src/lsq_ceres.cc) # the one C++ shim, around Ceres
 endif()
 set(DEAP_PUBLIC_HEADERS
+    include/deapfit/check.h
     include/deapfit/deapfit.h
     include/deapfit/error.h
     include/deapfit/export.h
@@ -103,6 +108,7 @@ set(DEAP_PUBLIC_HEADERS
     include/deapfit/record.h
     include/deapfit/sim.h
     include/deapfit/synth.h
+    include/deapfit/uncertainty.h
     ${DEAP_GENERATED_INCLUDE}/deapfit/version.h)
 
 # Compiled once, with hidden visibility: only declarations marked DEAP_API leave a shared build.
@@ -153,20 +159,26 @@ endif()
 # ---------------------------------------------------------------------------------------------
 add_executable(deapfit_cli
     src/cli/cli_batch.c
+    src/cli/cli_check.c
     src/cli/cli_common.c
     src/cli/cli_fit.c
     src/cli/cli_main_sim.c
     src/cli/cli_predict.c
     src/cli/cli_simulate.c
     src/cli/cli_synth.c
+    src/cli/cli_uq.c
     src/cli/main.c)
 set_target_properties(deapfit_cli PROPERTIES OUTPUT_NAME deapfit LINKER_LANGUAGE CXX)
 target_compile_options(deapfit_cli PRIVATE ${DEAP_C_WARNINGS})
 target_include_directories(deapfit_cli PRIVATE ${PROJECT_SOURCE_DIR}/src/cli ${PROJECT_SOURCE_DIR}/src)
+# Literature parameter sets (deapfit check): the source tree's, or the installed copy beside the
+# binary (cli_check.c looks for both).
+target_compile_definitions(deapfit_cli PRIVATE
+                           DEAP_LITERATURE_DIR="${PROJECT_SOURCE_DIR}/datasets/literature")
 target_link_libraries(deapfit_cli PRIVATE deapfit_internal)
 
 # Benchmarks and tools written in C, built but never run by the test suite.
-set(DEAP_TOOLS bench_fit bench_joint bench_lsq bench_qlv bench_read bench_sim fuzz_params
+set(DEAP_TOOLS bench_fit bench_joint bench_lsq bench_qlv bench_read bench_sim bench_uq fuzz_params
     fuzz_record fuzz_scene)
 foreach(name ${DEAP_TOOLS})
   add_executable(${name} tools/${name}.c)
@@ -174,6 +186,8 @@ foreach(name ${DEAP_TOOLS})
   target_compile_options(${name} PRIVATE ${DEAP_C_WARNINGS})
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/src)
   target_link_libraries(${name} PRIVATE deapfit_internal)
+  target_compile_definitions(${name} PRIVATE DEAP_SOURCE_DIR_BENCH="${PROJECT_SOURCE_DIR}"
+                             DEAP_CLI_BENCH="$<TARGET_FILE:deapfit_cli>")
 endforeach()
 
 # ---------------------------------------------------------------------------------------------
@@ -185,6 +199,7 @@ install(TARGETS deapfit EXPORT deapfitTargets
         RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(FILES ${DEAP_PUBLIC_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/deapfit)
 install(TARGETS deapfit_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY datasets/literature/ DESTINATION ${CMAKE_INSTALL_DATADIR}/deapfit/literature)
 install(FILES docs/model.md docs/simulator.md docs/conventions.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
 
 set(DEAP_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/deapfit)
@@ -216,9 +231,10 @@ install(FILES ${PROJECT_BINARY_DIR}/deapfit.pc DESTINATION ${CMAKE_INSTALL_LIBDI
 # Tests: each tests/test_NAME.c is one cmocka program and one CTest test NAME.
 # ---------------------------------------------------------------------------------------------
 if(BUILD_TESTING AND DEAP_BUILD_TESTING)
-  set(DEAP_TESTS test_cli test_cli_fit test_cli_robust test_corpus test_cv test_fit test_fuzz_replay
-      test_io test_lsq test_model test_params test_params_read test_prony_fit test_qlv test_record
-      test_record_number test_record_stream test_rowqr test_sim test_sim_ledger test_slack)
+  set(DEAP_TESTS test_check test_cli test_cli_fit test_cli_robust test_corpus test_cv test_fit
+      test_fuzz_replay test_io test_lsq test_model test_params test_params_read test_prony_fit
+      test_qlv test_record test_record_number test_record_stream test_rowqr test_sim
+      test_sim_ledger test_slack test_uncertainty)
   foreach(name ${DEAP_TESTS})
     add_executable(${name} tests/${name}.c tests/testutil.c)
     set_target_properties(${name} PROPERTIES LINKER_LANGUAGE CXX)

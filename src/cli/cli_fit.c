@@ -493,7 +493,8 @@ static int readable_as_written(const deap_params *p, deap_error *err) {
 }
 
 /* The parameter file, then the report or the JSON, then (main job) the simulation. */
-static int write_outputs(const fit_args *c, const deap_params *p, deap_error *err) {
+static int write_outputs(const fit_args *c, const deap_params *p, deap_record *const *recs,
+                         deap_error *err) {
   if (readable_as_written(p, err)) {
     cli_print_error(err);
     fprintf(stderr, "deapfit: the fit is not a usable material; no parameter file written%s.\n",
@@ -515,7 +516,8 @@ static int write_outputs(const fit_args *c, const deap_params *p, deap_error *er
     print_report(stdout, p);
     if (c->output) printf("\nParameter file written: %s\n", c->output);
   }
-  return simulate ? cli_main_simulate(p, c->scene, c->json) : CLI_OK;
+  return simulate ? cli_main_simulate(p, (const deap_record *const *)recs, c->n_files, c->scene, c->json)
+                  : CLI_OK;
 }
 
 /* --compare-formulations: the same fit with the other formulation, and one line per formulation
@@ -570,7 +572,7 @@ static int fit_and_write(const fit_args *c, deap_record **recs, deap_error *err)
     }
     rc = cli_exit_for(s, s == DEAP_EDATA || s == DEAP_EINVAL ? CLI_EINPUT : CLI_EFIT);
   } else {
-    rc = write_outputs(c, p, err);
+    rc = write_outputs(c, p, recs, err);
     if (c->compare_formulations && !c->json && rc == CLI_OK) compare_formulations(c, recs, p);
   }
   free(p);
