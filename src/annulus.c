@@ -1,0 +1,458 @@
+/* The axisymmetric frame: an equibiaxial electrode disk inside a passive annulus (annulus.h has
+ * the model). Virtual work, per 2 pi H0 and with r(R) linear on each element:
+ *   f_i = sum_q w_q [R_q s_r(q) N_i'(R_q) + s_t(q) N_i(R_q)] + [i == 0] A (P(l) - e0 er V^2 l^3/H0^2)
+ * and f_i = 0 for every free node; f_N is the (nominal, per 2 pi H0) reaction of the frame.
+ * Integrating by parts gives back d(R s_r)/dR = s_t and s_r(A) = P - e0 er V^2 l^3/H0^2. The
+ * tangent is symmetric (s_r = dW/dlr, s_t = dW/dlt) and tridiagonal; a positive-definite tangent
+ * (every pivot > 0) is the stability of the equilibrium under voltage control. */
+#include "annulus.h"
+#include "internal.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
+struct deap__annulus {
+  deap__annulus_law law;
+  deap__annulus_geom g;
+  double Cp[DEAP_YEOH_N], P_off_p; /* the annulus's constants (passive_scale applied) */
+  int ne, nq;                      /* elements, quadrature points (2 per element) */
+  double *R, *r, *rt, *f;          /* reference, committed, trial radii; residual (ne + 1) */
+  double *dg, *of, *piv, *rhs;     /* tridiagonal tangent (diagonal, upper), pivots, rhs */
+  double *qR, *qw, *qN;            /* per point: R_q, weight, N of its element's first node */
+  int *qe;                         /* element of each point */
+  double *hr, *ht;                 /* per point and term: radial and hoop internal variables */
+  double *per, *pet;               /* per point: elastic stresses of the committed state */
+  double *per_t, *pet_t;           /* per point: elastic stresses of the trial */
+  double he[DEAP_MAX_PRONY], pe_e; /* electrode internal variables and elastic stress */
+  double V, lo;                    /* committed voltage and outer stretch */
+  double E_el, W_branch, W_bnd, W_es, fN; /* energies (J), committed reaction (Pa m) */
+  double sup_dpe, sup_step;        /* |Pe - Pe(stretch0)| max, |Pe step| max of the last step */
+};
+
+/* Coefficients of one step of the QLV recursion. */
+typedef struct coef {
+  double a[DEAP_MAX_PRONY], b[DEAP_MAX_PRONY];
+  double s_el, sb; /* elastic multiplier; multiplier of the tangent (s_el + sum b_k) */
+  double sumb;     /* sum b_k: the weight of this step's elastic increment in the branches */
+  int hist;        /* 1: the internal variables act; 0: elastic branch only */
+} coef;
+
+static void make_coef(const deap__annulus_law *L, double dt, int hist, double k_el, coef *c) {
+  c->s_el = L->s_el;
+  c->sb = k_el > 0 ? k_el : L->s_el;
+  c->hist = hist;
+  c->sumb = 0;
+  for (int k = 0; k < L->nk; k++) {
+    const double x = dt / L->tau[k];
+    c->a[k] = exp(-x);
+    c->b[k] = x > 0 ? -L->g[k] * expm1(-x) / x : L->g[k];
+    if (hist) c->sumb += c->b[k];
+    if (hist && !(k_el > 0)) c->sb += c->b[k];
+  }
+}
+
+/* Yeoh stresses of the membrane at (lr, lt): s = dW/dl (nominal), tangent K = d2W/dl2. */
+static void membrane(const double C[DEAP_YEOH_N], double lr, double lt, double s[2], double K[3],
+                     double *W) {
+  const double q = 1 / (lr * lr * lt * lt);
+  const double I1 = lr * lr + lt * lt + q, x = I1 - 3;
+  const double wp = C[0] + x * (2 * C[1] + 3 * C[2] * x), wpp = 2 * C[1] + 6 * C[2] * x;
+  const double ar = 2 * (lr - q / lr), at = 2 * (lt - q / lt);
+  s[0] = wp * ar;
+  s[1] = wp * at;
+  if (K) {
+    K[0] = wpp * ar * ar + wp * (2 + 6 * q / (lr * lr));
+    K[1] = wpp * ar * at + wp * 4 * q / (lr * lt);
+    K[2] = wpp * at * at + wp * (2 + 6 * q / (lt * lt));
+  }
+  if (W) *W = x * (C[0] + x * (C[1] + x * C[2]));
+}
+
+static double sum_k(const double *h, const double *a, int n) {
+  double s = 0;
+  for (int k = 0; k < n; k++) s += a ? a[k] * h[k] : h[k];
+  return s;
+}
+
+/* Electrode nominal stress P(l) at a trial (QLV on the elastic part) and dP/dl. */
+static double electrode_stress(const deap__annulus *a, const coef *c, double l, double *pe,
+                               double *dP) {
+  double s[2], K[3];
+  membrane(a->law.C, l, l, s, K, NULL);
+  *pe = s[0];
+  double P = c->s_el * s[0] + a->law.P_off;
+  if (c->hist)
+    for (int k = 0; k < a->law.nk; k++) P += c->a[k] * a->he[k] + c->b[k] * (s[0] - a->pe_e);
+  if (dP) *dP = c->sb * (K[0] + K[1]);
+  return P;
+}
+
+static double maxwell(const deap__annulus *a, double l, double V) {
+  return a->g.eps * V * V * l * l * l / (a->g.H0 * a->g.H0);
+}
+
+/* Residual f (Pa m) and tangent of the trial radii rt; the electrode's equation when
+ * electrode != 0. Stores the trial elastic stresses. Returns -1 outside the domain. */
+static int assemble(deap__annulus *a, const coef *c, double V, int electrode, int tangent) {
+  const int N = a->ne, nk = a->law.nk;
+  const double *r = a->rt;
+  for (int i = 0; i <= N; i++) a->f[i] = a->dg[i] = a->of[i] = 0;
+  for (int q = 0; q < a->nq; q++) {
+    const int e = a->qe[q];
+    const double dR = a->R[e + 1] - a->R[e], Rq = a->qR[q], Ni = a->qN[q], Nj = 1 - Ni;
+    const double lr = (r[e + 1] - r[e]) / dR, lt = (Ni * r[e] + Nj * r[e + 1]) / Rq;
+    if (!(lr > 0 && lt > 0)) return -1;
+    double pe[2], K[3];
+    membrane(a->Cp, lr, lt, pe, K, NULL);
+    a->per_t[q] = pe[0];
+    a->pet_t[q] = pe[1];
+    double sr = c->s_el * pe[0] + a->P_off_p, st = c->s_el * pe[1] + a->P_off_p;
+    if (c->hist) {
+      sr += sum_k(a->hr + q * nk, c->a, nk) + c->sumb * (pe[0] - a->per[q]);
+      st += sum_k(a->ht + q * nk, c->a, nk) + c->sumb * (pe[1] - a->pet[q]);
+    }
+    const double w = a->qw[q], dN[2] = {-1 / dR, 1 / dR}, Nn[2] = {Ni, Nj};
+    for (int i = 0; i < 2; i++) a->f[e + i] += w * (Rq * sr * dN[i] + st * Nn[i]);
+    if (!tangent) continue;
+    double Kab[2][2];
+    for (int i = 0; i < 2; i++)
+      for (int j = 0; j < 2; j++) {
+        const double dsr = c->sb * (K[0] * dN[j] + K[1] * Nn[j] / Rq);
+        const double dst = c->sb * (K[1] * dN[j] + K[2] * Nn[j] / Rq);
+        Kab[i][j] = w * (Rq * dN[i] * dsr + Nn[i] * dst);
+      }
+    a->dg[e] += Kab[0][0];
+    a->dg[e + 1] += Kab[1][1];
+    a->of[e] += Kab[0][1];
+  }
+  if (electrode) {
+    const double A = a->g.A, l = r[0] / A;
+    if (!(l > 0)) return -1;
+    double pe, dP;
+    const double P = electrode_stress(a, c, l, &pe, &dP);
+    const double M = maxwell(a, l, V);
+    a->f[0] += A * (P - M);
+    a->dg[0] += dP - 3 * M / l;
+  }
+  return 0;
+}
+
+/* Solve the tridiagonal system on nodes i0 .. n-1 in place of rhs; pivots kept. Returns the
+ * smallest pivot. */
+static double tri_solve(deap__annulus *a, int i0, int n) {
+  double *d = a->piv, *x = a->rhs, pmin = INFINITY;
+  for (int i = i0; i < n; i++) {
+    d[i] = a->dg[i];
+    if (i > i0) {
+      const double m = a->of[i - 1] / d[i - 1];
+      d[i] -= m * a->of[i - 1];
+      x[i] -= m * x[i - 1];
+    }
+    pmin = fmin(pmin, d[i]);
+  }
+  for (int i = n - 1; i >= i0; i--) x[i] = (x[i] - (i + 1 < n ? a->of[i] * x[i + 1] : 0)) / d[i];
+  return pmin;
+}
+
+static double res_norm(const deap__annulus *a, int i0, int n) {
+  double s = 0;
+  for (int i = i0; i < n; i++) s = fmax(s, fabs(a->f[i]));
+  return s;
+}
+
+/* Newton with backtracking on the trial radii (rt holds the guess with its imposed ends). */
+static int newton(deap__annulus *a, const coef *c, double V, int electrode, deap_error *err) {
+  const int N = a->ne, i0 = electrode ? 0 : 1;
+  const double fscale = fabs(a->law.C[0]) * a->g.A * (1 + a->law.s_el) + 1e-300;
+  if (assemble(a, c, V, electrode, 1)) return DEAP_FAIL(err, DEAP_EUNSTABLE, "annulus: start outside the domain");
+  double fn = res_norm(a, i0, N);
+  for (int it = 0; it < 60; it++) {
+    if (N - i0 <= 0) return DEAP_OK;
+    for (int i = i0; i < N; i++) a->rhs[i] = -a->f[i];
+    const double pmin = tri_solve(a, i0, N);
+    double dmax = 0;
+    for (int i = i0; i < N; i++) dmax = fmax(dmax, fabs(a->rhs[i]) / a->rt[i]);
+    if (!(pmin > 0) && fn < 1e-12 * fscale)
+      return DEAP_FAIL(err, DEAP_EUNSTABLE, "annulus: equilibrium lost (tangent not positive)");
+    if (dmax < 1e-10) {
+      /* quadratic convergence: after this step the error is ~ dmax^2; check the stability */
+      for (int i = i0; i < N; i++) a->rt[i] += a->rhs[i];
+      if (assemble(a, c, V, electrode, 1)) return DEAP_FAIL(err, DEAP_ENOCONV, "annulus: left the domain");
+      for (int i = i0; i < N; i++) a->rhs[i] = 0;
+      if (!(tri_solve(a, i0, N) > 0))
+        return DEAP_FAIL(err, DEAP_EUNSTABLE, "annulus: equilibrium not stable (tangent not positive)");
+      return DEAP_OK;
+    }
+    double alpha = 1, fnew = INFINITY;
+    for (int ls = 0; ls < 40; ls++) {
+      for (int i = i0; i < N; i++) a->rt[i] += alpha * a->rhs[i];
+      const int bad = assemble(a, c, V, electrode, 1);
+      fnew = bad ? INFINITY : res_norm(a, i0, N);
+      if (fnew < fn || (fnew <= 1e-13 * fscale)) break;
+      for (int i = i0; i < N; i++) a->rt[i] -= alpha * a->rhs[i];
+      alpha *= 0.5;
+    }
+    if (!isfinite(fnew)) return DEAP_FAIL(err, DEAP_ENOCONV, "annulus: Newton step left the domain");
+    fn = fnew;
+  }
+  return DEAP_FAIL(err, DEAP_ENOCONV, "annulus: Newton did not converge in 60 iterations");
+}
+
+/* Energy of the elastic branch of the trial radii, J. */
+static double elastic_energy(const deap__annulus *a, const double *r, const coef *c) {
+  double E = 0;
+  for (int q = 0; q < a->nq; q++) {
+    const int e = a->qe[q];
+    const double dR = a->R[e + 1] - a->R[e], Ni = a->qN[q];
+    const double lr = (r[e + 1] - r[e]) / dR, lt = (Ni * r[e] + (1 - Ni) * r[e + 1]) / a->qR[q];
+    double s[2], W;
+    membrane(a->Cp, lr, lt, s, NULL, &W);
+    E += a->qw[q] * a->qR[q] * (c->s_el * W + a->P_off_p * (lr + lt));
+  }
+  const double l = r[0] / a->g.A, A2 = a->g.A * a->g.A;
+  double s[2], W;
+  membrane(a->law.C, l, l, s, NULL, &W);
+  return 2 * M_PI * a->g.H0 * (E + 0.5 * A2 * (c->s_el * W + 2 * a->law.P_off * l));
+}
+
+/* Commit the solved trial: internal variables, energies, statistics. */
+static void commit(deap__annulus *a, const coef *c, double V, double lo) {
+  const int nk = a->law.nk, N = a->ne;
+  const double H = 2 * M_PI * a->g.H0, A = a->g.A;
+  double Wb = 0;
+  a->sup_step = 0;
+  double pe0[2];
+  membrane(a->Cp, a->g.stretch0, a->g.stretch0, pe0, NULL, NULL);
+  for (int q = 0; q < a->nq; q++) {
+    const int e = a->qe[q];
+    const double dR = a->R[e + 1] - a->R[e], Ni = a->qN[q], Rq = a->qR[q];
+    const double dlr = ((a->rt[e + 1] - a->rt[e]) - (a->r[e + 1] - a->r[e])) / dR;
+    const double dlt = (Ni * (a->rt[e] - a->r[e]) + (1 - Ni) * (a->rt[e + 1] - a->r[e + 1])) / Rq;
+    double *hr = a->hr + q * nk, *ht = a->ht + q * nk;
+    const double hr0 = sum_k(hr, NULL, nk), ht0 = sum_k(ht, NULL, nk);
+    for (int k = 0; k < nk; k++) {
+      hr[k] = c->a[k] * hr[k] + c->b[k] * (a->per_t[q] - a->per[q]);
+      ht[k] = c->a[k] * ht[k] + c->b[k] * (a->pet_t[q] - a->pet[q]);
+    }
+    Wb += a->qw[q] * Rq * 0.5 * ((hr0 + sum_k(hr, NULL, nk)) * dlr + (ht0 + sum_k(ht, NULL, nk)) * dlt);
+    a->sup_step = fmax(a->sup_step, fmax(fabs(a->per_t[q] - a->per[q]), fabs(a->pet_t[q] - a->pet[q])));
+    a->per[q] = a->per_t[q];
+    a->pet[q] = a->pet_t[q];
+    a->sup_dpe = fmax(a->sup_dpe, fmax(fabs(a->per[q] - pe0[0]), fabs(a->pet[q] - pe0[1])));
+  }
+  const double l0 = a->r[0] / A, l1 = a->rt[0] / A;
+  double pe1;
+  electrode_stress(a, c, l1, &pe1, NULL);
+  const double he0 = sum_k(a->he, NULL, nk);
+  for (int k = 0; k < nk; k++) a->he[k] = c->a[k] * a->he[k] + c->b[k] * (pe1 - a->pe_e);
+  Wb += 0.5 * A * A * (he0 + sum_k(a->he, NULL, nk)) * (l1 - l0);
+  a->sup_step = fmax(a->sup_step, fabs(pe1 - a->pe_e));
+  a->pe_e = pe1;
+  membrane(a->law.C, a->g.stretch0, a->g.stretch0, pe0, NULL, NULL);
+  a->sup_dpe = fmax(a->sup_dpe, fabs(pe1 - pe0[0]));
+  a->W_branch += H * Wb;
+  /* the frame's reaction at the trial, with the new internal variables (the trial's stress) */
+  a->W_bnd += H * 0.5 * (a->fN + a->f[N]) * (a->rt[N] - a->r[N]);
+  a->fN = a->f[N];
+  const double k4 = a->g.eps * M_PI * A * A / a->g.H0;
+  a->W_es += 0.25 * (a->V * a->V + V * V) * k4 * (l1 * l1 * l1 * l1 - l0 * l0 * l0 * l0);
+  a->V = V;
+  a->lo = lo;
+  memcpy(a->r, a->rt, (size_t)(N + 1) * sizeof *a->r);
+  a->E_el = elastic_energy(a, a->r, c);
+}
+
+static int advance(deap__annulus *a, double dt, double l_imposed, double V, double lo,
+                   deap_error *err) {
+  if (!(dt >= 0) || !(lo > 0) || !isfinite(V))
+    return DEAP_FAIL(err, DEAP_EINVAL, "annulus: bad step (dt %g s, outer stretch %g, V %g)", dt, lo, V);
+  const int N = a->ne, electrode = !(l_imposed > 0);
+  coef c;
+  make_coef(&a->law, dt, 1, 0, &c);
+  for (int i = 0; i <= N; i++) a->rt[i] = a->r[i] * lo / a->lo;
+  if (!electrode) {
+    /* blend the guess so the first node moves to the imposed radius */
+    const double d0 = a->g.A * l_imposed - a->rt[0];
+    for (int i = 0; i < N; i++) a->rt[i] += d0 * (double)(N - i) / N;
+  }
+  int rc = newton(a, &c, V, electrode, err);
+  if (rc) return rc;
+  if (electrode && fabs(a->rt[0] - a->r[0] * lo / a->lo) > 0.5 * a->r[0])
+    return DEAP_FAIL(err, DEAP_EUNSTABLE, "annulus: the electrode jumped by more than half its radius");
+  /* residual with the step's stresses (needed for the reaction f_N) */
+  assemble(a, &c, V, electrode, 0);
+  commit(a, &c, V, lo);
+  return DEAP_OK;
+}
+
+int deap__annulus_step(deap__annulus *a, double dt, double V, double lo, deap_error *err) {
+  return advance(a, dt, 0, V, lo, err);
+}
+
+int deap__annulus_step_interface(deap__annulus *a, double dt, double l, double V, double lo,
+                                 deap_error *err) {
+  if (!(l > 0)) return DEAP_FAIL(err, DEAP_EINVAL, "annulus: imposed stretch %g must be > 0", l);
+  return advance(a, dt, l, V, lo, err);
+}
+
+/* Schur complement of the annulus's tangent (assembled) on node 0, per unit of r(A), Pa m / m. */
+static double schur0(deap__annulus *a) {
+  const int N = a->ne;
+  if (N < 1) return 0;
+  /* eliminate interior nodes from the outside in: S = d0 - of0^2 / d1' */
+  double dp = INFINITY;
+  for (int i = N - 1; i >= 1; i--) dp = a->dg[i] - (i + 1 < N ? a->of[i] * a->of[i] / dp : 0);
+  return a->dg[0] - (N > 1 ? a->of[0] * a->of[0] / dp : 0);
+}
+
+double deap__annulus_interface_stiffness(const deap__annulus *a_in, double k_el) {
+  deap__annulus *a = (deap__annulus *)a_in; /* scratch arrays only; the state is not changed */
+  coef c;
+  make_coef(&a->law, 0, 1, k_el, &c);
+  memcpy(a->rt, a->r, (size_t)(a->ne + 1) * sizeof *a->r);
+  if (assemble(a, &c, 0, 0, 1)) return NAN;
+  return schur0(a);
+}
+
+int deap__annulus_static_pull(const deap__annulus *a_in, double l, double lo, double *T, double *dT,
+                              deap_error *err) {
+  deap__annulus *a = (deap__annulus *)a_in; /* scratch arrays only */
+  const int N = a->ne;
+  coef c;
+  make_coef(&a->law, 0, 0, 0, &c);
+  for (int i = 0; i <= N; i++) a->rt[i] = a->r[i] * lo / a->lo;
+  const double d0 = a->g.A * l - a->rt[0];
+  for (int i = 0; i < N; i++) a->rt[i] += d0 * (double)(N - i) / N;
+  const int rc = newton(a, &c, 0, 0, err);
+  if (rc) return rc;
+  assemble(a, &c, 0, 0, 1);
+  *T = -a->f[0] / a->g.A;
+  if (dT) *dT = -schur0(a);
+  return DEAP_OK;
+}
+
+void deap__annulus_get(const deap__annulus *a_in, deap__annulus_out *o) {
+  deap__annulus *a = (deap__annulus *)a_in;
+  const double A = a->g.A, l = a->r[0] / A;
+  memset(o, 0, sizeof *o);
+  o->stretch = l;
+  o->capacitance_F = a->g.eps * M_PI * A * A * l * l * l * l / a->g.H0;
+  o->voltage_V = a->V;
+  o->outer_stretch = a->lo;
+  o->elastic_J = a->E_el;
+  o->branch_work_J = a->W_branch;
+  o->boundary_work_J = a->W_bnd;
+  o->es_work_J = a->W_es;
+  coef c;
+  make_coef(&a->law, 0, 1, 0, &c);
+  for (int k = 0; k < a->law.nk; k++) c.a[k] = 1, c.b[k] = 0;
+  c.sb = c.s_el;
+  double pe;
+  o->electrode_stress_Pa = electrode_stress(a, &c, l, &pe, NULL);
+  o->electrode_pe_Pa = pe;
+  o->traction_Pa = o->electrode_stress_Pa - maxwell(a, l, a->V);
+  o->outer_traction_Pa = a->ne > 0 ? a->fN / a->g.B : o->traction_Pa;
+  const int nk = a->law.nk;
+  double smin = INFINITY;
+  for (int q = 0; q < a->nq; q++) {
+    const int e = a->qe[q];
+    const double dR = a->R[e + 1] - a->R[e], Ni = a->qN[q];
+    const double lr = (a->r[e + 1] - a->r[e]) / dR, lt = (Ni * a->r[e] + (1 - Ni) * a->r[e + 1]) / a->qR[q];
+    const double sr = c.s_el * a->per[q] + a->P_off_p + sum_k(a->hr + q * nk, NULL, nk);
+    const double st = c.s_el * a->pet[q] + a->P_off_p + sum_k(a->ht + q * nk, NULL, nk);
+    smin = fmin(smin, fmin(lr * sr, lt * st));
+  }
+  o->min_passive_stress_Pa = smin;
+  o->sup_pe_change_Pa = a->sup_dpe;
+  o->sup_pe_step_Pa = a->sup_step;
+}
+
+int deap__annulus_nodes(const deap__annulus *a, const double **R, const double **r) {
+  *R = a->R;
+  *r = a->r;
+  return a->ne + 1;
+}
+
+void deap__annulus_free(deap__annulus *a) {
+  if (!a) return;
+  free(a->R);
+  free(a->qR);
+  free(a->qe);
+  free(a->hr);
+  free(a);
+}
+
+int deap__annulus_create(const deap__annulus_law *law, const deap__annulus_geom *geom,
+                         deap__annulus **out, deap_error *err) {
+  *out = NULL;
+  const deap__annulus_geom *g = geom;
+  if (!(g->A > 0 && g->B >= g->A && isfinite(g->B) && g->H0 > 0 && g->eps > 0 && g->stretch0 > 0 &&
+        g->passive_scale > 0 && g->n_elements >= 0))
+    return DEAP_FAIL(err, DEAP_EINVAL, "annulus: bad geometry (A %g m, B %g m, H0 %g m, stretch %g)",
+                     g->A, g->B, g->H0, g->stretch0);
+  if (law->nk < 0 || law->nk > DEAP_MAX_PRONY)
+    return DEAP_FAIL(err, DEAP_EINVAL, "annulus: %d Prony terms (0..%d)", law->nk, DEAP_MAX_PRONY);
+  for (int k = 0; k < law->nk; k++)
+    if (!(law->tau[k] > 0)) return DEAP_FAIL(err, DEAP_EINVAL, "annulus: tau_%d must be > 0", k + 1);
+  deap__annulus *a = calloc(1, sizeof *a);
+  if (!a) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+  a->law = *law;
+  a->g = *g;
+  const int N = g->B > g->A ? (g->n_elements > 0 ? g->n_elements : deap__ANNULUS_ELEMENTS) : 0;
+  a->ne = N;
+  a->nq = 2 * N;
+  const int nk = law->nk > 0 ? law->nk : 1;
+  const size_t nn = (size_t)N + 1, nq = (size_t)a->nq + 1;
+  a->R = malloc(8 * nn * sizeof *a->R);   /* R r rt f dg of piv rhs */
+  a->qR = malloc(7 * nq * sizeof *a->qR); /* qR qw qN per pet per_t pet_t */
+  a->qe = malloc(nq * sizeof *a->qe);
+  a->hr = calloc(2 * nq * (size_t)nk, sizeof *a->hr);
+  if (!a->R || !a->qR || !a->qe || !a->hr) {
+    deap__annulus_free(a);
+    return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+  }
+  a->r = a->R + nn, a->rt = a->r + nn, a->f = a->rt + nn, a->dg = a->f + nn, a->of = a->dg + nn;
+  a->piv = a->of + nn, a->rhs = a->piv + nn;
+  a->qw = a->qR + nq, a->qN = a->qw + nq, a->per = a->qN + nq, a->pet = a->per + nq;
+  a->per_t = a->pet + nq, a->pet_t = a->per_t + nq;
+  a->ht = a->hr + nq * (size_t)nk;
+  for (int i = 0; i < DEAP_YEOH_N; i++) a->Cp[i] = law->C[i] * g->passive_scale;
+  a->P_off_p = law->P_off * g->passive_scale;
+  /* mesh uniform in log R: elements shrink towards the electrode, where the gradients are */
+  for (int i = 0; i <= N; i++) {
+    a->R[i] = N ? g->A * pow(g->B / g->A, (double)i / N) : g->A;
+    a->r[i] = g->stretch0 * a->R[i];
+  }
+  if (N) a->R[N] = g->B, a->r[N] = g->stretch0 * g->B;
+  const double xi = 1 / sqrt(3.0);
+  double s[2];
+  membrane(a->Cp, g->stretch0, g->stretch0, s, NULL, NULL);
+  for (int e = 0; e < N; e++)
+    for (int j = 0; j < 2; j++) {
+      const int q = 2 * e + j;
+      const double dR = a->R[e + 1] - a->R[e];
+      const double u = 0.5 * (1 + (j ? xi : -xi)); /* position in the element, 0..1 */
+      a->qe[q] = e;
+      a->qR[q] = a->R[e] + u * dR;
+      a->qN[q] = 1 - u;
+      a->qw[q] = 0.5 * dR;
+      a->per[q] = s[0];
+      a->pet[q] = s[1];
+    }
+  membrane(law->C, g->stretch0, g->stretch0, s, NULL, NULL);
+  a->pe_e = s[0];
+  a->lo = g->stretch0;
+  coef c;
+  make_coef(law, 0, 1, 0, &c);
+  memcpy(a->rt, a->r, nn * sizeof *a->r);
+  assemble(a, &c, 0, N == 0, 0);
+  a->fN = a->f[N];
+  a->E_el = elastic_energy(a, a->r, &c);
+  *out = a;
+  return DEAP_OK;
+}

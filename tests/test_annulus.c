@@ -1,0 +1,310 @@
+/* The axisymmetric frame (src/annulus.c) against independent oracles: mesh convergence at the
+ * rate of linear elements, the invariance of a cycle under a uniform pre-stress (frozen relaxation
+ * against the instantaneous elastic law), the limits with no annulus, a very compliant annulus
+ * (a free film: a 1-D root of P_biax(l) = e0 er V^2 l^3 / H0^2) and small voltages (the
+ * linearised pre-stressed annulus u = a R + b / R in closed form), a uniform stretch of the edge
+ * keeping the film uniform, and the energy balance of a viscoelastic cycle. */
+#include "testutil.h"
+#include "annulus.h"
+#include "deapfit/sim.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
+/* Illustrative VHB-like constants near a 3-term fit of the shared relaxation files (not
+ * literature; the tests need a stiffening Yeoh law and three time scales, not these values). */
+static const double YEOH[3] = {6.3e4, -727, 11.2};
+static const double G3[3] = {0.674, 0.148, 0.0706}, TAU3[3] = {0.70, 15.0, 222};
+
+static double pe_biax(const double C[3], double l, double *dpe) {
+  return deap_yeoh_stress(DEAP_MODE_EQUIBIAXIAL, C, l, NULL, dpe);
+}
+
+static deap__annulus_law law_elastic(double s_el) {
+  deap__annulus_law L = {.C = {YEOH[0], YEOH[1], YEOH[2]}, .s_el = s_el, .P_off = 0, .nk = 0};
+  return L;
+}
+
+static deap__annulus_law law_visco(void) {
+  deap__annulus_law L = law_elastic(1 - G3[0] - G3[1] - G3[2]);
+  L.nk = 3;
+  for (int k = 0; k < 3; k++) L.g[k] = G3[k], L.tau[k] = TAU3[k];
+  return L;
+}
+
+/* The paper's experiment: 1 cm^2 electrode at lp = 4, 63 um there, window area ratio r. */
+static deap__annulus_geom geom_paper(double r, int n) {
+  const double lp = 4, L0 = 0.01 / lp, A = L0 / sqrt(M_PI);
+  return (deap__annulus_geom){.A = A, .B = A / sqrt(r), .H0 = 63e-6 * lp * lp,
+                              .eps = DEAP_EPSILON0 * 4.7, .stretch0 = lp, .passive_scale = 1,
+                              .n_elements = n};
+}
+
+static deap__annulus *make(const deap__annulus_law *L, const deap__annulus_geom *g) {
+  deap__annulus *a = NULL;
+  deap_error e;
+  const int rc = deap__annulus_create(L, g, &a, &e);
+  if (rc) fail_msg("create: %s", e.message);
+  return a;
+}
+
+static void step(deap__annulus *a, double dt, double V, double lo) {
+  deap_error e;
+  const int rc = deap__annulus_step(a, dt, V, lo, &e);
+  if (rc) fail_msg("step (dt %g, V %g, lo %g): %s", dt, V, lo, e.message);
+}
+
+static double smooth(double u) { return u * u * u * (10 + u * (-15 + 6 * u)); }
+
+typedef struct cycle {
+  double Cmax, Cmin, converted, W_in, W_es, dE, W_branch;
+} cycle;
+
+/* The cycle of the experiment scene as src/sim.c runs it quasi-statically: the voltage ramps
+ * 0 -> Vact (smoothstep) over T, then Vh for T, then 0 for T, n steps each; edge fixed. */
+static cycle run_cycle(const deap__annulus_law *L, const deap__annulus_geom *g, double Vact,
+                       double Vh, double T, int n) {
+  deap__annulus *a = make(L, g);
+  deap__annulus_out o;
+  deap__annulus_get(a, &o);
+  const double E0 = o.elastic_J;
+  cycle c = {0};
+  const double dt = T / n;
+  for (int i = 1; i <= n; i++) step(a, dt, Vact * smooth((double)i / n), g->stretch0);
+  deap__annulus_get(a, &o);
+  c.Cmax = o.capacitance_F;
+  const double Wes0 = o.es_work_J;
+  for (int i = 1; i <= n; i++) step(a, dt, Vh, g->stretch0);
+  deap__annulus_get(a, &o);
+  c.Cmin = o.capacitance_F;
+  c.converted = -(o.es_work_J - Wes0) + 0.25 * (Vact * Vact - Vh * Vh) * 0; /* see below */
+  /* the conversion at the source voltage Vh: 1/2 (Cmax - Cmin) Vh^2 (the work of the
+   * electrostatic forces over the first step mixes Vact and Vh) */
+  c.converted = 0.5 * (c.Cmax - c.Cmin) * Vh * Vh;
+  for (int i = 1; i <= n; i++) step(a, dt, 0, g->stretch0);
+  deap__annulus_get(a, &o);
+  c.W_in = o.boundary_work_J;
+  c.W_es = o.es_work_J;
+  c.dE = o.elastic_J - E0;
+  c.W_branch = o.branch_work_J;
+  deap__annulus_free(a);
+  return c;
+}
+
+/* Capacitance at 4 kV (elastic, instantaneous law) on n elements. */
+static double cap_static(int n, double r) {
+  deap__annulus_law L = law_elastic(1);
+  deap__annulus_geom g = geom_paper(r, n);
+  deap__annulus *a = make(&L, &g);
+  for (int i = 1; i <= 8; i++) step(a, 0, 4000.0 * i / 8, g.stretch0);
+  deap__annulus_out o;
+  deap__annulus_get(a, &o);
+  deap__annulus_free(a);
+  return o.capacitance_F;
+}
+
+/* (a) errors fall by 4 per halving of the elements (second order); the default mesh is within
+ * 1e-4 of the extrapolated limit. */
+static void test_mesh_convergence(void **state) {
+  (void)state;
+  const int n[] = {8, 16, 32, 64, 128};
+  double C[5];
+  for (int i = 0; i < 5; i++) C[i] = cap_static(n[i], 0.25);
+  const double Cinf = C[4] + (C[4] - C[3]) / 3; /* Richardson, order 2 */
+  for (int i = 0; i < 3; i++) {
+    const double e0 = fabs(C[i] - Cinf), e1 = fabs(C[i + 1] - Cinf);
+    const double order = log2(e0 / e1);
+    if (!(order > 1.8 && order < 2.2)) fail_msg("n %d -> %d: observed order %.3f (2 expected)", n[i], n[i + 1], order);
+  }
+  const double Cdef = cap_static(0, 0.25);
+  if (!(fabs(Cdef / Cinf - 1) < 1e-4))
+    fail_msg("default mesh: C %.9g pF vs limit %.9g pF (rel %.2e >= 1e-4)", Cdef * 1e12, Cinf * 1e12, fabs(Cdef / Cinf - 1));
+  /* and the electrode moved: the check is not on a trivial solution */
+  assert_true(Cdef > 1.05 * cap_static(0, 0.999999));
+}
+
+/* (b) A uniform isotropic nominal pre-stress is self-equilibrated inside a fixed edge: freezing
+ * the relaxation (P = Pe - sum g_k Pe(lp)) and the instantaneous elastic law (P = Pe) give the
+ * same cycle. */
+static void test_frozen_equals_instantaneous(void **state) {
+  (void)state;
+  const deap__annulus_geom g = geom_paper(0.25, 0);
+  deap__annulus_law inst = law_elastic(1), frozen = law_elastic(1);
+  const double gsum = G3[0] + G3[1] + G3[2];
+  frozen.P_off = -gsum * pe_biax(YEOH, g.stretch0, NULL);
+  const cycle a = run_cycle(&inst, &g, 4000, 2000, 1, 16);
+  const cycle b = run_cycle(&frozen, &g, 4000, 2000, 1, 16);
+  TU_ASSERT_REL(b.Cmax, a.Cmax, 1e-10, "Cmax frozen vs instantaneous");
+  TU_ASSERT_REL(b.Cmin, a.Cmin, 1e-10, "Cmin frozen vs instantaneous");
+  TU_ASSERT_REL(b.converted, a.converted, 1e-8, "energy frozen vs instantaneous");
+  assert_true(a.Cmax > 1.05 * 66.0e-12); /* the electrode did expand */
+}
+
+/* (c) B = A: the electrode edge is the frame; l = lp at any voltage. */
+static void test_no_annulus(void **state) {
+  (void)state;
+  deap__annulus_law L = law_visco();
+  deap__annulus_geom g = geom_paper(1, 0);
+  deap__annulus *a = make(&L, &g);
+  step(a, 0.1, 4000, g.stretch0);
+  deap__annulus_out o;
+  deap__annulus_get(a, &o);
+  TU_ASSERT_REL(o.stretch, g.stretch0, 1e-15, "electrode stretch without an annulus");
+  const double C_lp = g.eps * M_PI * g.A * g.A * pow(g.stretch0, 4) / g.H0;
+  TU_ASSERT_REL(o.capacitance_F, C_lp, 1e-14, "C(lp)");
+  TU_ASSERT_REL(o.capacitance_F, 66.05e-12, 1e-3, "C(lp) of 1 cm^2 at 63 um, er 4.7 (model.md)");
+  deap__annulus_free(a);
+}
+
+/* (c) A very compliant annulus (its constants x 1e-7): the electrode is a free film, in balance
+ * where P_biax(l) = e0 er V^2 l^3 / H0^2 (bisection on the closed-form Yeoh stress, on the stable
+ * branch below the free film's pull-in near l = 1.26 for this law). */
+static void test_compliant_annulus_is_free_film(void **state) {
+  (void)state;
+  deap__annulus_law L = law_elastic(1);
+  deap__annulus_geom g = geom_paper(0.25, 0);
+  g.passive_scale = 1e-7;
+  g.stretch0 = 1.3;
+  const double V = 30e3;
+  deap__annulus *a = make(&L, &g);
+  for (int i = 0; i <= 30; i++) step(a, 0, V * i / 30, g.stretch0);
+  deap__annulus_out o;
+  deap__annulus_get(a, &o);
+  double lo = 1.0001, hi = 1.2599;
+  for (int it = 0; it < 200; it++) {
+    const double mid = 0.5 * (lo + hi);
+    const double f = pe_biax(YEOH, mid, NULL) - g.eps * V * V * pow(mid, 3) / (g.H0 * g.H0);
+    if (f > 0) hi = mid;
+    else lo = mid;
+  }
+  TU_ASSERT_REL(o.stretch, 0.5 * (lo + hi), 1e-5, "compliant annulus vs free film");
+  assert_true(o.stretch > 1.05 && o.stretch < 1.25);
+  deap__annulus_free(a);
+}
+
+/* (c) Small voltage, elastic film: the incremental problem about the uniform state is
+ * u = a R + b / R (the incremental in-plane moduli of an equibiaxial state are isotropic), with
+ * u(B) = 0 and K u'(A) + K_rt u(A)/A = Pe'(lp) u(A)/A - M: b = M / [Pe' (1/A^2 - 1/B^2) +
+ * (K - K_rt)/A^2 + (K + K_rt)/B^2], l - lp = b (1/A^2 - 1/B^2). */
+static void test_small_voltage_closed_form(void **state) {
+  (void)state;
+  deap__annulus_law L = law_elastic(1);
+  const deap__annulus_geom g = geom_paper(0.25, 0);
+  const double lp = g.stretch0, V = 100;
+  deap__annulus *a = make(&L, &g);
+  step(a, 0, V, lp);
+  deap__annulus_out o;
+  deap__annulus_get(a, &o);
+  deap__annulus_free(a);
+  /* moduli of s_r at (lp, lp) by the Yeoh closed forms: K + K_rt = Pe'(lp) (equibiaxial), and
+   * K - K_rt from the planar (pure-shear-like) derivative d s_r / d lr - d s_r / d lt, taken by
+   * central differences of the membrane stress written out here independently */
+  double dpe;
+  pe_biax(YEOH, lp, &dpe);
+  const double h = 1e-5;
+  double sr[2];
+  for (int j = 0; j < 2; j++) {
+    const double lr = lp + (j ? h : -h), lt = lp - (j ? h : -h);
+    const double l3 = 1 / (lr * lt), I1 = lr * lr + lt * lt + l3 * l3, x = I1 - 3;
+    const double wp = YEOH[0] + 2 * YEOH[1] * x + 3 * YEOH[2] * x * x;
+    sr[j] = 2 * wp * (lr - l3 * l3 / lr);
+  }
+  const double KmKrt = (sr[1] - sr[0]) / (2 * h), KpKrt = dpe;
+  const double M = g.eps * V * V * lp * lp * lp / (g.H0 * g.H0);
+  const double iA2 = 1 / (g.A * g.A), iB2 = 1 / (g.B * g.B);
+  const double b = M / (dpe * (iA2 - iB2) + KmKrt * iA2 + KpKrt * iB2);
+  const double dl = b * (iA2 - iB2);
+  /* the mesh error (second order, ~1e-5 at the default mesh) and the O(V^4) terms */
+  TU_ASSERT_REL(o.stretch - lp, dl, 2e-4, "small-voltage stretch vs closed form");
+}
+
+/* (c) V = 0, outer edge moved uniformly with a viscoelastic film: the film stays uniform,
+ * lr = lt = lo, every node at r = lo R. */
+static void test_uniform_stays_uniform(void **state) {
+  (void)state;
+  deap__annulus_law L = law_visco();
+  const deap__annulus_geom g = geom_paper(0.25, 12);
+  deap__annulus *a = make(&L, &g);
+  for (int i = 1; i <= 10; i++) step(a, 0.05, 0, g.stretch0 * (1 + 0.02 * i));
+  for (int i = 1; i <= 10; i++) step(a, 0.3, 0, g.stretch0 * (1.2 - 0.03 * i));
+  const double *R, *r;
+  const int n = deap__annulus_nodes(a, &R, &r);
+  const double lo = g.stretch0 * 0.9;
+  for (int i = 0; i < n; i++)
+    if (!(fabs(r[i] / (lo * R[i]) - 1) < 1e-11)) fail_msg("node %d: r/(lo R) - 1 = %.3g", i, r[i] / (lo * R[i]) - 1);
+  deap__annulus_free(a);
+}
+
+/* (d) Energy balance of a viscoelastic cycle with boundary work: W_edge + W_electrostatic =
+ * dE_elastic + W_branches, the residual shrinking at the trapezoid rule's rate (4 per halving). */
+static double balance_residual(int n, double *scale) {
+  deap__annulus_law L = law_visco();
+  const deap__annulus_geom g = geom_paper(0.25, 16);
+  deap__annulus *a = make(&L, &g);
+  deap__annulus_out o;
+  deap__annulus_get(a, &o);
+  const double E0 = o.elastic_J;
+  const double T = 1, dt = T / n;
+  for (int i = 1; i <= n; i++) {
+    const double u = smooth((double)i / n);
+    step(a, dt, 3500 * u, g.stretch0 * (1 + 0.1 * u));
+  }
+  for (int i = 1; i <= n; i++) {
+    const double u = smooth((double)i / n);
+    step(a, dt, 3500 * (1 - u), g.stretch0 * (1.1 - 0.1 * u));
+  }
+  deap__annulus_get(a, &o);
+  deap__annulus_free(a);
+  *scale = fmax(fmax(fabs(o.boundary_work_J), fabs(o.es_work_J)), fabs(o.branch_work_J));
+  return o.boundary_work_J + o.es_work_J - (o.elastic_J - E0) - o.branch_work_J;
+}
+
+static void test_energy_balance(void **state) {
+  (void)state;
+  double s1, s2;
+  const double r1 = balance_residual(50, &s1), r2 = balance_residual(100, &s2);
+  if (!(fabs(r2) < 1e-4 * s2)) fail_msg("residual %.3g J vs largest term %.3g J", r2, s2);
+  if (!(fabs(r2) < 0.35 * fabs(r1))) fail_msg("residual %.3g -> %.3g J: not second order", r1, r2);
+  assert_true(s2 > 1e-6); /* the terms are not trivially small */
+}
+
+static void test_bad_input(void **state) {
+  (void)state;
+  deap__annulus_law L = law_elastic(1);
+  deap__annulus_geom g = geom_paper(0.25, 0);
+  g.B = 0.5 * g.A;
+  deap__annulus *a = (deap__annulus *)&L;
+  deap_error e;
+  assert_int_equal(deap__annulus_create(&L, &g, &a, &e), DEAP_EINVAL);
+  assert_null(a);
+  g = geom_paper(0.25, 0);
+  a = make(&L, &g);
+  assert_int_equal(deap__annulus_step(a, -1, 0, 4, &e), DEAP_EINVAL);
+  /* far beyond pull-in of the free part: no stable equilibrium, state unchanged */
+  const int rc = deap__annulus_step(a, 0, 1e5, 4, &e);
+  assert_true(rc == DEAP_EUNSTABLE || rc == DEAP_ENOCONV);
+  deap__annulus_out o;
+  deap__annulus_get(a, &o);
+  TU_ASSERT_REL(o.stretch, 4, 1e-15, "state after a failed step");
+  deap__annulus_free(a);
+  deap__annulus_free(NULL);
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_mesh_convergence),
+      cmocka_unit_test(test_frozen_equals_instantaneous),
+      cmocka_unit_test(test_no_annulus),
+      cmocka_unit_test(test_compliant_annulus_is_free_film),
+      cmocka_unit_test(test_small_voltage_closed_form),
+      cmocka_unit_test(test_uniform_stays_uniform),
+      cmocka_unit_test(test_energy_balance),
+      cmocka_unit_test(test_bad_input),
+  };
+  return cmocka_run_group_tests(tests, NULL, NULL);
+}
