@@ -30,6 +30,9 @@ struct deap__annulus {
   double *per_t, *pet_t;           /* per point: elastic stresses of the trial */
   double he[DEAP_MAX_PRONY], pe_e; /* electrode internal variables and elastic stress */
   double V, lo;                    /* committed voltage and outer stretch */
+  int charge;                      /* drive of the current solve: 0 voltage, 1 charge */
+  double drive;                    /* its value: V (V) or Q (C) */
+  double T_ann;                    /* committed pull of the annulus on the electrode, Pa */
   double E_el, W_branch, W_bnd, W_es, fN; /* energies (J), committed reaction (Pa m) */
   double sup_dpe, sup_step;        /* |Pe - Pe(stretch0)| max, |Pe step| max of the last step */
 };
@@ -92,13 +95,26 @@ static double electrode_stress(const deap__annulus *a, const coef *c, double l, 
   return P;
 }
 
-static double maxwell(const deap__annulus *a, double l, double V) {
-  return a->g.eps * V * V * l * l * l / (a->g.H0 * a->g.H0);
+static double capacitance(const deap__annulus *a, double l) {
+  return a->g.eps * M_PI * a->g.A * a->g.A * l * l * l * l / a->g.H0;
+}
+
+/* Electrode voltage at stretch l under the current drive. */
+static double drive_voltage(const deap__annulus *a, double l) {
+  return a->charge ? a->drive / capacitance(a, l) : a->drive;
+}
+
+/* Maxwell stress term e0 er V^2 l^3 / H0^2 (nominal, Pa) and its derivative in l: ~ l^3 at
+ * fixed voltage, ~ l^-5 at fixed charge. */
+static double maxwell(const deap__annulus *a, double l, double V, double *dM) {
+  const double M = a->g.eps * V * V * l * l * l / (a->g.H0 * a->g.H0);
+  if (dM) *dM = (a->charge ? -5.0 : 3.0) * M / l;
+  return M;
 }
 
 /* Residual f (Pa m) and tangent of the trial radii rt; the electrode's equation when
  * electrode != 0. Stores the trial elastic stresses. Returns -1 outside the domain. */
-static int assemble(deap__annulus *a, const coef *c, double V, int electrode, int tangent) {
+static int assemble(deap__annulus *a, const coef *c, int electrode, int tangent) {
   const int N = a->ne, nk = a->law.nk;
   const double *r = a->rt;
   for (int i = 0; i <= N; i++) a->f[i] = a->dg[i] = a->of[i] = 0;
@@ -135,9 +151,11 @@ static int assemble(deap__annulus *a, const coef *c, double V, int electrode, in
     if (!(l > 0)) return -1;
     double pe, dP;
     const double P = electrode_stress(a, c, l, &pe, &dP);
-    const double M = maxwell(a, l, V);
+    double dM;
+    const double M = maxwell(a, l, drive_voltage(a, l), &dM);
+    a->T_ann = -a->f[0] / A; /* the annulus alone */
     a->f[0] += A * (P - M);
-    a->dg[0] += dP - 3 * M / l;
+    a->dg[0] += dP - dM;
   }
   return 0;
 }
@@ -166,10 +184,10 @@ static double res_norm(const deap__annulus *a, int i0, int n) {
 }
 
 /* Newton with backtracking on the trial radii (rt holds the guess with its imposed ends). */
-static int newton(deap__annulus *a, const coef *c, double V, int electrode, deap_error *err) {
+static int newton(deap__annulus *a, const coef *c, int electrode, deap_error *err) {
   const int N = a->ne, i0 = electrode ? 0 : 1;
   const double fscale = fabs(a->law.C[0]) * a->g.A * (1 + a->law.s_el) + 1e-300;
-  if (assemble(a, c, V, electrode, 1)) return DEAP_FAIL(err, DEAP_EUNSTABLE, "annulus: start outside the domain");
+  if (assemble(a, c, electrode, 1)) return DEAP_FAIL(err, DEAP_EUNSTABLE, "annulus: start outside the domain");
   double fn = res_norm(a, i0, N);
   for (int it = 0; it < 60; it++) {
     if (N - i0 <= 0) return DEAP_OK;
@@ -182,7 +200,7 @@ static int newton(deap__annulus *a, const coef *c, double V, int electrode, deap
     if (dmax < 1e-10) {
       /* quadratic convergence: after this step the error is ~ dmax^2; check the stability */
       for (int i = i0; i < N; i++) a->rt[i] += a->rhs[i];
-      if (assemble(a, c, V, electrode, 1)) return DEAP_FAIL(err, DEAP_ENOCONV, "annulus: left the domain");
+      if (assemble(a, c, electrode, 1)) return DEAP_FAIL(err, DEAP_ENOCONV, "annulus: left the domain");
       for (int i = i0; i < N; i++) a->rhs[i] = 0;
       if (!(tri_solve(a, i0, N) > 0))
         return DEAP_FAIL(err, DEAP_EUNSTABLE, "annulus: equilibrium not stable (tangent not positive)");
@@ -191,7 +209,7 @@ static int newton(deap__annulus *a, const coef *c, double V, int electrode, deap
     double alpha = 1, fnew = INFINITY;
     for (int ls = 0; ls < 40; ls++) {
       for (int i = i0; i < N; i++) a->rt[i] += alpha * a->rhs[i];
-      const int bad = assemble(a, c, V, electrode, 1);
+      const int bad = assemble(a, c, electrode, 1);
       fnew = bad ? INFINITY : res_norm(a, i0, N);
       if (fnew < fn || (fnew <= 1e-13 * fscale)) break;
       for (int i = i0; i < N; i++) a->rt[i] -= alpha * a->rhs[i];
@@ -221,7 +239,7 @@ static double elastic_energy(const deap__annulus *a, const double *r, const coef
 }
 
 /* Commit the solved trial: internal variables, energies, statistics. */
-static void commit(deap__annulus *a, const coef *c, double V, double lo) {
+static void commit(deap__annulus *a, const coef *c, double lo) {
   const int nk = a->law.nk, N = a->ne;
   const double H = 2 * M_PI * a->g.H0, A = a->g.A;
   double Wb = 0;
@@ -259,18 +277,26 @@ static void commit(deap__annulus *a, const coef *c, double V, double lo) {
   /* the frame's reaction at the trial, with the new internal variables (the trial's stress) */
   a->W_bnd += H * 0.5 * (a->fN + a->f[N]) * (a->rt[N] - a->r[N]);
   a->fN = a->f[N];
-  const double k4 = a->g.eps * M_PI * A * A / a->g.H0;
-  a->W_es += 0.25 * (a->V * a->V + V * V) * k4 * (l1 * l1 * l1 * l1 - l0 * l0 * l0 * l0);
+  const double C0 = capacitance(a, l0), C1 = capacitance(a, l1), V = drive_voltage(a, l1);
+  /* work of the electrostatic forces: 1/2 V^2 dC at voltage control, -d(Q^2 / 2C) at charge
+   * control (trapezoid in V^2, and Q0 Q1 for a charge that leaks over the step) */
+  if (a->charge)
+    a->W_es += 0.5 * (a->V * C0) * a->drive * (1 / C0 - 1 / C1);
+  else
+    a->W_es += 0.25 * (a->V * a->V + V * V) * (C1 - C0);
   a->V = V;
   a->lo = lo;
   memcpy(a->r, a->rt, (size_t)(N + 1) * sizeof *a->r);
   a->E_el = elastic_energy(a, a->r, c);
 }
 
-static int advance(deap__annulus *a, double dt, double l_imposed, double V, double lo,
-                   deap_error *err) {
-  if (!(dt >= 0) || !(lo > 0) || !isfinite(V))
-    return DEAP_FAIL(err, DEAP_EINVAL, "annulus: bad step (dt %g s, outer stretch %g, V %g)", dt, lo, V);
+static int advance(deap__annulus *a, double dt, double l_imposed, int charge, double drive,
+                   double lo, deap_error *err) {
+  if (!(dt >= 0) || !(lo > 0) || !isfinite(drive))
+    return DEAP_FAIL(err, DEAP_EINVAL, "annulus: bad step (dt %g s, outer stretch %g, %s %g)", dt,
+                     lo, charge ? "charge" : "voltage", drive);
+  a->charge = charge;
+  a->drive = drive;
   const int N = a->ne, electrode = !(l_imposed > 0);
   coef c;
   make_coef(&a->law, dt, 1, 0, &c);
@@ -280,24 +306,29 @@ static int advance(deap__annulus *a, double dt, double l_imposed, double V, doub
     const double d0 = a->g.A * l_imposed - a->rt[0];
     for (int i = 0; i < N; i++) a->rt[i] += d0 * (double)(N - i) / N;
   }
-  int rc = newton(a, &c, V, electrode, err);
+  int rc = newton(a, &c, electrode, err);
   if (rc) return rc;
   if (electrode && fabs(a->rt[0] - a->r[0] * lo / a->lo) > 0.5 * a->r[0])
     return DEAP_FAIL(err, DEAP_EUNSTABLE, "annulus: the electrode jumped by more than half its radius");
   /* residual with the step's stresses (needed for the reaction f_N) */
-  assemble(a, &c, V, electrode, 0);
-  commit(a, &c, V, lo);
+  assemble(a, &c, electrode, 0);
+  if (!electrode) a->T_ann = -a->f[0] / a->g.A;
+  commit(a, &c, lo);
   return DEAP_OK;
 }
 
 int deap__annulus_step(deap__annulus *a, double dt, double V, double lo, deap_error *err) {
-  return advance(a, dt, 0, V, lo, err);
+  return advance(a, dt, 0, 0, V, lo, err);
+}
+
+int deap__annulus_step_charge(deap__annulus *a, double dt, double Q, double lo, deap_error *err) {
+  return advance(a, dt, 0, 1, Q, lo, err);
 }
 
 int deap__annulus_step_interface(deap__annulus *a, double dt, double l, double V, double lo,
                                  deap_error *err) {
   if (!(l > 0)) return DEAP_FAIL(err, DEAP_EINVAL, "annulus: imposed stretch %g must be > 0", l);
-  return advance(a, dt, l, V, lo, err);
+  return advance(a, dt, l, 0, V, lo, err);
 }
 
 /* Schur complement of the annulus's tangent (assembled) on node 0, per unit of r(A), Pa m / m. */
@@ -315,7 +346,7 @@ double deap__annulus_interface_stiffness(const deap__annulus *a_in, double k_el)
   coef c;
   make_coef(&a->law, 0, 1, k_el, &c);
   memcpy(a->rt, a->r, (size_t)(a->ne + 1) * sizeof *a->r);
-  if (assemble(a, &c, 0, 0, 1)) return NAN;
+  if (assemble(a, &c, 0, 1)) return NAN;
   return schur0(a);
 }
 
@@ -328,9 +359,9 @@ int deap__annulus_static_pull(const deap__annulus *a_in, double l, double lo, do
   for (int i = 0; i <= N; i++) a->rt[i] = a->r[i] * lo / a->lo;
   const double d0 = a->g.A * l - a->rt[0];
   for (int i = 0; i < N; i++) a->rt[i] += d0 * (double)(N - i) / N;
-  const int rc = newton(a, &c, 0, 0, err);
+  const int rc = newton(a, &c, 0, err);
   if (rc) return rc;
-  assemble(a, &c, 0, 0, 1);
+  assemble(a, &c, 0, 1);
   *T = -a->f[0] / a->g.A;
   if (dT) *dT = -schur0(a);
   return DEAP_OK;
@@ -341,7 +372,7 @@ void deap__annulus_get(const deap__annulus *a_in, deap__annulus_out *o) {
   const double A = a->g.A, l = a->r[0] / A;
   memset(o, 0, sizeof *o);
   o->stretch = l;
-  o->capacitance_F = a->g.eps * M_PI * A * A * l * l * l * l / a->g.H0;
+  o->capacitance_F = capacitance(a, l);
   o->voltage_V = a->V;
   o->outer_stretch = a->lo;
   o->elastic_J = a->E_el;
@@ -355,7 +386,7 @@ void deap__annulus_get(const deap__annulus *a_in, deap__annulus_out *o) {
   double pe;
   o->electrode_stress_Pa = electrode_stress(a, &c, l, &pe, NULL);
   o->electrode_pe_Pa = pe;
-  o->traction_Pa = o->electrode_stress_Pa - maxwell(a, l, a->V);
+  o->traction_Pa = a->T_ann;
   o->outer_traction_Pa = a->ne > 0 ? a->fN / a->g.B : o->traction_Pa;
   const int nk = a->law.nk;
   double smin = INFINITY;
@@ -450,8 +481,10 @@ int deap__annulus_create(const deap__annulus_law *law, const deap__annulus_geom 
   coef c;
   make_coef(law, 0, 1, 0, &c);
   memcpy(a->rt, a->r, nn * sizeof *a->r);
-  assemble(a, &c, 0, N == 0, 0);
-  a->fN = a->f[N];
+  a->charge = 0;
+  a->drive = 0;
+  assemble(a, &c, 1, 0);
+  a->fN = N ? a->f[N] : a->f[0];
   a->E_el = elastic_energy(a, a->r, &c);
   *out = a;
   return DEAP_OK;

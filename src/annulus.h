@@ -59,7 +59,8 @@ typedef struct deap__annulus_out {
   double es_work_J;        /* cumulative work of the electrostatic forces since creation */
   double electrode_stress_Pa; /* nominal stress of the electrode P (elastic QLV part) */
   double electrode_pe_Pa;  /* its instantaneous elastic stress Pe(l) */
-  double traction_Pa;      /* pull of the annulus on the electrode edge, nominal, = -f_0 / A */
+  double traction_Pa;      /* pull of the annulus on the electrode edge (nominal, Pa): the
+                              annulus's part of the virtual work at r(A), -f_0 / A */
   double outer_traction_Pa; /* nominal radial stress the frame exerts at R = B (reaction) */
   double min_passive_stress_Pa; /* min over the annulus's points of min(lr s_r, lt s_t) (tension) */
   double sup_pe_change_Pa; /* max over points of |Pe - Pe(stretch0)| (either direction) */
@@ -79,8 +80,11 @@ void deap__annulus_free(deap__annulus *a);
  * would fold) or DEAP_ENOCONV is returned. */
 int deap__annulus_step(deap__annulus *a, double dt, double V, double lo, deap_error *err);
 
-/* The same step with the electrode stretch imposed (r(A) = A l): the annulus alone, the electrode
- * then out of balance by traction + P(l) ... (what a lumped-mass electrode needs). */
+/* The same step at a fixed electrode charge Q (C; the voltage is Q / C(l)). */
+int deap__annulus_step_charge(deap__annulus *a, double dt, double Q, double lo, deap_error *err);
+
+/* The same step with the electrode stretch imposed (r(A) = A l): the annulus alone is in
+ * equilibrium, the electrode's own balance is left to the caller (a lumped-mass electrode). */
 int deap__annulus_step_interface(deap__annulus *a, double dt, double l, double V, double lo,
                                  deap_error *err);
 

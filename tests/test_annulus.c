@@ -273,6 +273,33 @@ static void test_energy_balance(void **state) {
   assert_true(s2 > 1e-6); /* the terms are not trivially small */
 }
 
+/* Charge control reaches the voltage-controlled equilibrium at Q = C V, and at equilibrium the
+ * annulus's pull equals the electrode's balance P - e0 er V^2 l^3 / H0^2 (traction match). */
+static void test_charge_control_and_traction(void **state) {
+  (void)state;
+  deap__annulus_law L = law_elastic(1);
+  const deap__annulus_geom g = geom_paper(0.25, 0);
+  deap__annulus *a = make(&L, &g);
+  for (int i = 1; i <= 4; i++) step(a, 0, 1000.0 * i, g.stretch0);
+  deap__annulus_out ov;
+  deap__annulus_get(a, &ov);
+  deap__annulus_free(a);
+  const double M = g.eps * 4000.0 * 4000.0 * pow(ov.stretch, 3) / (g.H0 * g.H0);
+  TU_ASSERT_REL(ov.traction_Pa, ov.electrode_stress_Pa - M, 1e-9, "annulus pull vs electrode balance");
+  const double Q = ov.capacitance_F * 4000.0;
+  a = make(&L, &g);
+  deap_error e;
+  for (int i = 1; i <= 8; i++) {
+    const int rc = deap__annulus_step_charge(a, 0, Q * i / 8, g.stretch0, &e);
+    if (rc) fail_msg("charge step %d: %s", i, e.message);
+  }
+  deap__annulus_out oq;
+  deap__annulus_get(a, &oq);
+  deap__annulus_free(a);
+  TU_ASSERT_REL(oq.stretch, ov.stretch, 1e-10, "charge-controlled vs voltage-controlled stretch");
+  TU_ASSERT_REL(oq.voltage_V, 4000.0, 1e-9, "voltage at the charge Q = C V");
+}
+
 static void test_bad_input(void **state) {
   (void)state;
   deap__annulus_law L = law_elastic(1);
@@ -304,6 +331,7 @@ int main(void) {
       cmocka_unit_test(test_small_voltage_closed_form),
       cmocka_unit_test(test_uniform_stays_uniform),
       cmocka_unit_test(test_energy_balance),
+      cmocka_unit_test(test_charge_control_and_traction),
       cmocka_unit_test(test_bad_input),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
