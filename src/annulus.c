@@ -33,6 +33,8 @@ struct deap__annulus {
   int charge;                      /* drive of the current solve: 0 voltage, 1 charge */
   double drive;                    /* its value: V (V) or Q (C) */
   double T_ann;                    /* committed pull of the annulus on the electrode, Pa */
+  double T_ext;                    /* outward load on the electrode edge (nominal, Pa) */
+  double E_pas, W_pas;             /* the annulus's part of E_el and W_branch, J */
   double E_el, W_branch, W_bnd, W_es, fN; /* energies (J), committed reaction (Pa m) */
   double sup_dpe, sup_step;        /* |Pe - Pe(stretch0)| max, |Pe step| max of the last step */
 };
@@ -154,7 +156,7 @@ static int assemble(deap__annulus *a, const coef *c, int electrode, int tangent)
     double dM;
     const double M = maxwell(a, l, drive_voltage(a, l), &dM);
     a->T_ann = -a->f[0] / A; /* the annulus alone */
-    a->f[0] += A * (P - M);
+    a->f[0] += A * (P - M - a->T_ext);
     a->dg[0] += dP - dM;
   }
   return 0;
@@ -221,8 +223,9 @@ static int newton(deap__annulus *a, const coef *c, int electrode, deap_error *er
   return DEAP_FAIL(err, DEAP_ENOCONV, "annulus: Newton did not converge in 60 iterations");
 }
 
-/* Energy of the elastic branch of the trial radii, J. */
-static double elastic_energy(const deap__annulus *a, const double *r, const coef *c) {
+/* Energy of the elastic branch of the trial radii, J (the annulus's part in *passive). */
+static double elastic_energy(const deap__annulus *a, const double *r, const coef *c,
+                             double *passive) {
   double E = 0;
   for (int q = 0; q < a->nq; q++) {
     const int e = a->qe[q];
@@ -235,7 +238,8 @@ static double elastic_energy(const deap__annulus *a, const double *r, const coef
   const double l = r[0] / a->g.A, A2 = a->g.A * a->g.A;
   double s[2], W;
   membrane(a->law.C, l, l, s, NULL, &W);
-  return 2 * M_PI * a->g.H0 * (E + 0.5 * A2 * (c->s_el * W + 2 * a->law.P_off * l));
+  *passive = 2 * M_PI * a->g.H0 * E;
+  return *passive + M_PI * a->g.H0 * A2 * (c->s_el * W + 2 * a->law.P_off * l);
 }
 
 /* Commit the solved trial: internal variables, energies, statistics. */
@@ -263,6 +267,7 @@ static void commit(deap__annulus *a, const coef *c, double lo) {
     a->pet[q] = a->pet_t[q];
     a->sup_dpe = fmax(a->sup_dpe, fmax(fabs(a->per[q] - pe0[0]), fabs(a->pet[q] - pe0[1])));
   }
+  a->W_pas += H * Wb;
   const double l0 = a->r[0] / A, l1 = a->rt[0] / A;
   double pe1;
   electrode_stress(a, c, l1, &pe1, NULL);
@@ -287,7 +292,7 @@ static void commit(deap__annulus *a, const coef *c, double lo) {
   a->V = V;
   a->lo = lo;
   memcpy(a->r, a->rt, (size_t)(N + 1) * sizeof *a->r);
-  a->E_el = elastic_energy(a, a->r, c);
+  a->E_el = elastic_energy(a, a->r, c, &a->E_pas);
 }
 
 static int advance(deap__annulus *a, double dt, double l_imposed, int charge, double drive,
@@ -350,12 +355,14 @@ double deap__annulus_interface_stiffness(const deap__annulus *a_in, double k_el)
   return schur0(a);
 }
 
-int deap__annulus_static_pull(const deap__annulus *a_in, double l, double lo, double *T, double *dT,
-                              deap_error *err) {
+void deap__annulus_set_load(deap__annulus *a, double T_ext) { a->T_ext = T_ext; }
+
+int deap__annulus_pull(const deap__annulus *a_in, double dt, int history, double l, double lo,
+                       double *T, double *dT, deap_error *err) {
   deap__annulus *a = (deap__annulus *)a_in; /* scratch arrays only */
   const int N = a->ne;
   coef c;
-  make_coef(&a->law, 0, 0, 0, &c);
+  make_coef(&a->law, dt, history, 0, &c);
   for (int i = 0; i <= N; i++) a->rt[i] = a->r[i] * lo / a->lo;
   const double d0 = a->g.A * l - a->rt[0];
   for (int i = 0; i < N; i++) a->rt[i] += d0 * (double)(N - i) / N;
@@ -377,6 +384,8 @@ void deap__annulus_get(const deap__annulus *a_in, deap__annulus_out *o) {
   o->outer_stretch = a->lo;
   o->elastic_J = a->E_el;
   o->branch_work_J = a->W_branch;
+  o->passive_elastic_J = a->E_pas;
+  o->passive_branch_work_J = a->W_pas;
   o->boundary_work_J = a->W_bnd;
   o->es_work_J = a->W_es;
   coef c;
@@ -485,7 +494,7 @@ int deap__annulus_create(const deap__annulus_law *law, const deap__annulus_geom 
   a->drive = 0;
   assemble(a, &c, 1, 0);
   a->fN = N ? a->f[N] : a->f[0];
-  a->E_el = elastic_energy(a, a->r, &c);
+  a->E_el = elastic_energy(a, a->r, &c, &a->E_pas);
   *out = a;
   return DEAP_OK;
 }

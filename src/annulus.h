@@ -55,6 +55,8 @@ typedef struct deap__annulus_out {
   double outer_stretch;    /* r(B)/B */
   double elastic_J;        /* stored energy of the elastic branch (absolute) */
   double branch_work_J;    /* cumulative work into the Prony branches since creation */
+  double passive_elastic_J;     /* the annulus's part of elastic_J */
+  double passive_branch_work_J; /* the annulus's part of branch_work_J */
   double boundary_work_J;  /* cumulative work of the outer-edge force since creation */
   double es_work_J;        /* cumulative work of the electrostatic forces since creation */
   double electrode_stress_Pa; /* nominal stress of the electrode P (elastic QLV part) */
@@ -96,11 +98,17 @@ void deap__annulus_get(const deap__annulus *a, deap__annulus_out *out);
  * sum g_k: instantaneous): the Schur complement of the tangent on r(A), times A. Pa. */
 double deap__annulus_interface_stiffness(const deap__annulus *a, double k_el);
 
-/* Static pull T(l) of an annulus with the law's elastic branch only (no history), electrode
- * stretch l, outer stretch lo, and its derivative (Pa). Warm-started from the committed state;
- * leaves it unchanged. Returns 0 or DEAP_EUNSTABLE / DEAP_ENOCONV. */
-int deap__annulus_static_pull(const deap__annulus *a, double l, double lo, double *T, double *dT,
-                              deap_error *err);
+/* Pull T(l) of the annulus alone on the electrode (nominal, Pa) and dT/dl at electrode stretch l
+ * and outer stretch lo: history 0 with the law's elastic branch only (an equilibrium curve),
+ * history 1 a trial step of dt s from the committed state (a lumped-mass electrode's force).
+ * Warm-started from the committed state, which it leaves unchanged. Returns 0 or
+ * DEAP_EUNSTABLE / DEAP_ENOCONV. */
+int deap__annulus_pull(const deap__annulus *a, double dt, int history, double l, double lo,
+                       double *T, double *dT, deap_error *err);
+
+/* An outward load on the electrode edge (nominal, Pa: force / (edge length x H0)) for the next
+ * steps; 0 by default. Its work is the caller's. */
+void deap__annulus_set_load(deap__annulus *a, double T_ext);
 
 /* Nodal radii of the committed state (n = n_elements + 1 values, m) and reference radii. */
 int deap__annulus_nodes(const deap__annulus *a, const double **R, const double **r);

@@ -141,6 +141,9 @@ static int validate(const deap_scene *s, const char *label, const key_names *k, 
     return bad(err, label, "phase_fractions", "phase shares must sum to 1 (sum %g)", sum);
   if (s->boundary == DEAP_BOUNDARY_FRAME && !(s->area_ratio > 0 && s->area_ratio < 1))
     return bad(err, label, "area_ratio", "area ratio must lie in (0, 1) (got %g)", s->area_ratio);
+  if (s->frame_elements != 0 && !(s->frame_elements >= 4 && s->frame_elements <= 4096))
+    return bad(err, label, "frame_elements", "frame elements must be 4 to 4096 (got %g)",
+               (double)s->frame_elements);
   if (!isnan(s->mass_kg) && !(isfinite(s->mass_kg) && s->mass_kg >= 0))
     return bad(err, label, "mass_kg", "mass must be >= 0 kg (got %g)", s->mass_kg);
   if (!(isfinite(s->gravity_m_per_s2) && s->gravity_m_per_s2 >= 0))
@@ -250,6 +253,7 @@ static const char *const other_keys[] = {
     "schema", "name", "description", "source", "side_at_prestretch_m",
     "thickness_at_prestretch_m", "stretch_max", "field_V_per_m", "cycle", "boundary",
     "actuation", "dynamics", "phase_fractions", "phase_durations_s", "breakdown", "notes",
+    "window_area_at_prestretch_m2", "frame_elements",
 };
 
 static int get_number(json_t *v, const char *label, const char *key, int null_is_inf,
@@ -492,9 +496,32 @@ static int parse_root(json_t *root, const char *label, const deap_scene_options 
     for (int i = 0; i < 3; i++) s->phase_fraction[i] = d[i] / T;
     s->frequency_Hz = 1.0 / T;
   }
-  if (json_object_get(root, "area_ratio") && s->boundary != DEAP_BOUNDARY_FRAME)
-    return deap_fail(err, DEAP_ESCENE, label, 0, 0, "area_ratio",
-                     "area_ratio applies only to boundary \"frame\"");
+  for (int i = 0; i < 3; i++) {
+    static const char *const fk[] = {"area_ratio", "window_area_at_prestretch_m2", "frame_elements"};
+    if (json_object_get(root, fk[i]) && s->boundary != DEAP_BOUNDARY_FRAME)
+      return deap_fail(err, DEAP_ESCENE, label, 0, 0, fk[i],
+                       "%s applies only to boundary \"frame\"", fk[i]);
+  }
+  if ((v = json_object_get(root, "window_area_at_prestretch_m2"))) {
+    if (json_object_get(root, "area_ratio"))
+      return deap_fail(err, DEAP_ESCENE, label, 0, 0, "window_area_at_prestretch_m2",
+                       "give area_ratio or window_area_at_prestretch_m2, not both");
+    double w = 0;
+    if (get_number(v, label, "window_area_at_prestretch_m2", 0, &w, err)) return DEAP_ESCENE;
+    const double ae = pow(s->side_m * s->prestretch, 2);
+    if (!(isfinite(w) && w > ae))
+      return deap_fail(err, DEAP_ESCENE, label, 0, 0, "window_area_at_prestretch_m2",
+                       "the window must be larger than the electrode (%g m^2 at pre-stretch), "
+                       "m^2 (got %g)", ae, w);
+    s->area_ratio = ae / w;
+  }
+  if ((v = json_object_get(root, "frame_elements"))) {
+    const json_int_t n = json_integer_value(v);
+    if (!json_is_integer(v) || n < 4 || n > 4096)
+      return deap_fail(err, DEAP_ESCENE, label, 0, 0, "frame_elements",
+                       "key \"frame_elements\" must be an integer from 4 to 4096");
+    s->frame_elements = (int)n;
+  }
   if (json_object_get(root, "actuation_voltage_V") && s->actuation != DEAP_ACTUATION_ELECTRICAL)
     return deap_fail(err, DEAP_ESCENE, label, 0, 0, "actuation_voltage_V",
                      "actuation_voltage_V applies only to actuation \"electrical\"");
@@ -581,8 +608,10 @@ char *deap_scene_to_json(const deap_scene *s) {
   for (int i = 0; i < 3; i++) json_array_append_new(pf, json_real(s->phase_fraction[i]));
   json_object_set_new(o, "phase_fractions", pf);
   json_object_set_new(o, "boundary", json_string(deap_boundary_name(s->boundary)));
-  if (s->boundary == DEAP_BOUNDARY_FRAME)
+  if (s->boundary == DEAP_BOUNDARY_FRAME) {
     json_object_set_new(o, "area_ratio", json_real(s->area_ratio));
+    if (s->frame_elements) json_object_set_new(o, "frame_elements", json_integer(s->frame_elements));
+  }
   json_object_set_new(o, "dynamics", json_string(deap_dynamics_name(s->dynamics)));
   if (!isnan(s->mass_kg)) json_object_set_new(o, "mass_kg", json_real(s->mass_kg));
   json_object_set_new(o, "gravity_m_per_s2", json_real(s->gravity_m_per_s2));

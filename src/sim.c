@@ -73,6 +73,7 @@ void deap__sim_model(const deap_material *mat, const deap_scene *s, const sim_pl
   }
   m->frame = s->boundary == DEAP_BOUNDARY_FRAME;
   m->r = s->area_ratio;
+  m->frame_elements = s->frame_elements;
   m->cycle = s->cycle;
   m->actuation = s->actuation;
   m->boundary = s->boundary;
@@ -116,17 +117,23 @@ void deap__sim_evaluate(const run_ctx *c, double t, const double *y, inst *x) {
     x->l = y[Y_L];
     x->v = y[Y_V];
   }
-  const double *h = y + Y_H, *hp = y + Y_H + m->nk;
+  const double *h = y + Y_H;
   x->pe = deap__sim_pe(m, x->l, &x->dpe);
   x->P = m->s_el * x->pe + m->P_off + deap__sim_sum_h(h, m->nk);
   x->Fel = m->L0 * m->H0 * x->P;
-  if (m->frame) {
-    x->u = deap__sim_pass_stretch(m, x->l, &x->du);
-    x->pe_u = deap__sim_pe(m, x->u, &x->dpe_u);
-    x->Pp = m->s_el * x->pe_u + m->P_off + deap__sim_sum_h(hp, m->nk);
-    x->Ffr = m->L0 * m->H0 * x->Pp * x->l / x->u;
-  } else {
-    x->u = x->du = x->pe_u = x->dpe_u = x->Pp = x->Ffr = 0;
+  x->Pp = x->Ffr = 0;
+  if (c->ann) {
+    deap__annulus_out o;
+    deap__annulus_get(c->ann, &o);
+    x->Pp = o.min_passive_stress_Pa;
+    x->Ffr = m->L0 * m->H0 * o.traction_Pa;
+    if (c->frame_live) {
+      /* dynamic: the massless annulus in balance at this trial stretch, its internal variables
+       * advanced from the state committed at frame_t (Pe linear in time since then) */
+      double T;
+      x->Ffr = deap__annulus_pull(c->ann, fmax(t - c->frame_t, 0), 1, x->l, m->lp, &T, NULL, NULL)
+                   ? NAN : m->L0 * m->H0 * T;
+    }
   }
   x->Cf = deap__sim_cap(m, x->l);
   double dV = 0;
@@ -208,14 +215,15 @@ static void build_phases(const sim_model *m, phase ph[3]) {
   }
 }
 
-static double elastic_energy(const sim_model *m, double l) {
+/* Stored energy of the elastic branch: the active film at l, plus the frame's annulus. */
+static double elastic_energy(const run_ctx *c, double l) {
+  const sim_model *m = c->m;
   const double I1 = 2 * l * l + 1 / (l * l * l * l);
   double E = m->V0 * (m->s_el * deap_yeoh_energy(m->C, I1) + 2 * m->P_off * l);
-  if (m->frame) {
-    const double u = deap__sim_pass_stretch(m, l, NULL);
-    const double p0H0 = m->L0 * m->L0 * (1 - m->r) / m->r * m->H0;
-    const double I1u = 2 * u * u + 1 / (u * u * u * u);
-    E += p0H0 * (m->s_el * deap_yeoh_energy(m->C, I1u) + 2 * m->P_off * u);
+  if (c->ann) {
+    deap__annulus_out o;
+    deap__annulus_get(c->ann, &o);
+    E += o.passive_elastic_J;
   }
   return E;
 }
@@ -296,9 +304,10 @@ static void active_end(sim_run *r) {
 }
 
 /* The cycle ledger of the reported cycle from the final state. */
-static void fill_ledger(const sim_model *m, const deap_scene *s, const double *y, int iw,
-                        double E_el0, double KE0, deap_sim_result *res) {
-  const double *w = y + iw;
+static void fill_ledger(const run_ctx *c, const deap_scene *s, const double *y, double E_el0,
+                        double KE0, deap_sim_result *res) {
+  const sim_model *m = c->m;
+  const double *w = y + c->iw;
   res->work_in_J = w[LEDGER_WORK_IN];
   res->energy_converted_J = w[LEDGER_CONVERTED];
   res->actuation_energy_J = w[LEDGER_ACTUATION];
@@ -307,7 +316,7 @@ static void fill_ledger(const sim_model *m, const deap_scene *s, const double *y
   res->series_loss_J = w[LEDGER_SERIES];
   res->losses_J = res->leakage_loss_J + res->series_loss_J;
   res->energy_harvested_J = res->energy_converted_J - res->losses_J;
-  res->elastic_change_J = elastic_energy(m, y[Y_L]) - E_el0;
+  res->elastic_change_J = elastic_energy(c, y[Y_L]) - E_el0;
   res->kinetic_change_J = m->mass * m->L0 * m->L0 * y[Y_V] * y[Y_V] - KE0;
   res->energy_balance_residual_J =
       res->work_in_J - (res->energy_converted_J + res->actuation_energy_J + res->dissipated_J +
@@ -347,7 +356,7 @@ static int run_cycles(sim_run *r, int quasi_static, double F_hold, double *E_el0
     r->tr.record = r->last;
     if (r->last) {
       for (int w = 0; w < LEDGER_N; w++) y[r->c.iw + w] = 0;
-      *E_el0 = elastic_energy(m, y[Y_L]);
+      *E_el0 = elastic_energy(&r->c, y[Y_L]);
       *KE0 = m->mass * m->L0 * m->L0 * y[Y_V] * y[Y_V];
       r->tr.have_prev = 0;
     }
@@ -373,11 +382,14 @@ int deap__sim_run(const sim_model *m_in, const deap_material *mat, const deap_sc
   sim_run r = {.m = m, .o = o, .res = res, .st = st};
   build_phases(m, r.ph);
   r.c = (run_ctx){.m = m, .ph = &r.ph[0], .rhs = 0};
-  r.c.nstate = Y_H + (m->frame ? 2 : 1) * m->nk;
+  r.c.nstate = Y_H + m->nk;
   r.c.iq = r.c.nstate++;
   r.c.iw = r.c.nstate;
   r.c.nstate += LEDGER_N;
   r.y[Y_L] = m->lp;
+  int rc = deap__sim_frame_open(m, &r.c.ann, err);
+  if (rc) return rc;
+  r.c.frame_live = !quasi_static;
 
   /* Pull-in of this scene (the margin uses it in force-controlled phases). */
   double pl, pv, F1pull;
@@ -392,11 +404,15 @@ int deap__sim_run(const sim_model *m_in, const deap_material *mat, const deap_sc
   const double F_hold = hold_force(&r.c, r.y);
 
   r.id = deap_integrator_get(o->integrator);
-  if (!r.id) return DEAP_FAIL(err, DEAP_EINVAL, "unknown integrator \"%s\"", o->integrator);
+  if (!r.id) {
+    deap__annulus_free(r.c.ann);
+    return DEAP_FAIL(err, DEAP_EINVAL, "unknown integrator \"%s\"", o->integrator);
+  }
   res->integrator = quasi_static ? "none" : r.id->name;
   r.nw = gsl_root_fdfsolver_alloc(gsl_root_fdfsolver_newton);
   r.br = gsl_root_fsolver_alloc(gsl_root_fsolver_brent);
   if (!r.nw || !r.br) {
+    deap__annulus_free(r.c.ann);
     gsl_root_fdfsolver_free(r.nw);
     gsl_root_fsolver_free(r.br);
     return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
@@ -404,15 +420,17 @@ int deap__sim_run(const sim_model *m_in, const deap_material *mat, const deap_sc
   r.nqs = o->qs_steps > 1 ? o->qs_steps : 2;
   r.nsm = o->samples_per_phase > 1 ? o->samples_per_phase : 2;
   double E_el0 = 0, KE0 = 0;
-  const int rc = run_cycles(&r, quasi_static, F_hold, &E_el0, &KE0, err);
+  rc = run_cycles(&r, quasi_static, F_hold, &E_el0, &KE0, err);
   res->rhs_evals = r.c.rhs + r.evals;
   res->n_samples = r.tr.n_buf;
   gsl_root_fdfsolver_free(r.nw);
   gsl_root_fsolver_free(r.br);
-  if (rc == DEAP_ESTOPPED)
+  if (rc == DEAP_ESTOPPED) {
+    deap__annulus_free(r.c.ann);
     return DEAP_FAIL(err, DEAP_ESTOPPED, "stopped by the trajectory callback");
-
-  fill_ledger(m, s, r.y, r.c.iw, E_el0, KE0, res);
+  }
+  fill_ledger(&r.c, s, r.y, E_el0, KE0, res);
+  deap__annulus_free(r.c.ann);
   st->time_on = m->T[1] + (m->actuation == DEAP_ACTUATION_ELECTRICAL ? m->T[0] : 0);
   res->completed = rc == DEAP_OK;
   find_limits(res);

@@ -5,6 +5,7 @@
 #ifndef DEAP_SIM_INTERNAL_H
 #define DEAP_SIM_INTERNAL_H
 
+#include "annulus.h"
 #include "deapfit/sim.h"
 
 #include <gsl/gsl_roots.h>
@@ -32,8 +33,9 @@ typedef struct sim_model {
   double P_off;            /* constant stress of folded frozen terms: -sum g_k Pe(lp), Pa */
   int nk;                  /* kept Prony terms */
   double g[DEAP_MAX_PRONY], tau[DEAP_MAX_PRONY];
-  int frame;               /* passive frame present */
-  double r;                /* active / total area */
+  int frame;               /* passive frame present: the annulus of src/annulus.c */
+  double r;                /* active / window area at pre-stretch */
+  int frame_elements;      /* elements of the annulus (0: its default) */
   deap_cycle_kind cycle;
   deap_actuation actuation;
   deap_boundary boundary;
@@ -96,11 +98,11 @@ typedef struct inst {
   double l, v, a;       /* stretch, rate, acceleration */
   double V, q, Cf;      /* film voltage, charge, capacitance */
   double P;             /* active nominal stress */
-  double Pp, u, du;     /* passive stress, stretch, du/dl */
+  double Pp;            /* frame: smallest in-plane Cauchy stress of the annulus (tension), Pa */
   double Fel, Ffr, Fes, Fag, Fext; /* forces; Fext = agent + weight */
   double I;             /* source current (voltage mode) */
-  double dpe, dpe_u;    /* Pe'(l), Pe'(u) */
-  double pe, pe_u;
+  double dpe;           /* Pe'(l) */
+  double pe;
 } inst;
 
 /* The model, the current phase and the state layout of one run. */
@@ -110,6 +112,11 @@ typedef struct run_ctx {
   long rhs;
   int nstate;
   int iq, iw; /* index of q and of the first ledger slot */
+  deap__annulus *ann; /* the frame (NULL without): quasi-static, the committed state is the
+                         current one; dynamic, the annulus is solved at each trial stretch from
+                         the state committed at frame_t (the electrode carries the mass) */
+  int frame_live;
+  double frame_t;
   double ywork[MAX_STATE], fwork[MAX_STATE], f0work[MAX_STATE];
 } run_ctx;
 
@@ -139,17 +146,14 @@ static inline double deap__sim_pe(const sim_model *m, double l, double *dpe) {
   return f * wp;
 }
 
-/* Passive ring stretch for an active stretch l (area conserved): r l^2 + (1-r) u^2 = lp^2. */
-static inline double deap__sim_pass_stretch(const sim_model *m, double l, double *du_dl) {
-  const double a = (m->lp * m->lp - m->r * l * l) / (1 - m->r);
-  if (!(a > 0)) {
-    if (du_dl) *du_dl = NAN;
-    return NAN;
-  }
-  const double u = sqrt(a);
-  if (du_dl) *du_dl = -m->r * l / ((1 - m->r) * u);
-  return u;
-}
+/* The frame of a model: the annulus around a disk of the electrode's reference area L0^2 in a
+ * window of area L0^2 / r, outer edge at lp (src/sim_frame.c). *out NULL when m has no frame. */
+int deap__sim_frame_open(const sim_model *m, deap__annulus **out, deap_error *err);
+
+/* Edge force of the frame on the electrode (N, per edge of the equivalent square) and its
+ * stiffness -dF/dl with the elastic tangent weighted by k_el (N per unit stretch). */
+double deap__sim_frame_force(const sim_model *m, const deap__annulus *a);
+double deap__sim_frame_stiffness(const sim_model *m, const deap__annulus *a, double k_el);
 
 /* Film resistance at stretch l, ohm (INFINITY = no leakage). */
 static inline double deap__sim_film_rp(const sim_model *m, double l) {
@@ -188,7 +192,7 @@ typedef struct tracker {
   deap_sim_result *res;
   sim_stats *st;
   int record;              /* 1 during the reported cycle */
-  double l_prev, t_prev, pe_prev, pe_u_prev;
+  double l_prev, t_prev, pe_prev;
   int have_prev;
   const deap_sim_options *o;
   size_t n_buf;

@@ -19,6 +19,7 @@ const char *deap_limit_name(int limit) {
 typedef struct pull_ctx {
   const sim_model *m;
   double F1; /* agent force at the end of the active phase (weight excluded) */
+  const deap__annulus *ann; /* the frame (its elastic branch gives the pull), or NULL */
 } pull_ctx;
 
 /* G(l) = F_el - F_frame - F_ext with the static (folded) elastic law; V^2 = G H0 / (eps L0 l^3). */
@@ -28,13 +29,11 @@ static double pull_G(const pull_ctx *p, double l, double *dG) {
   const double P = m->s_el * deap__sim_pe(m, l, &dpe) + m->P_off;
   double G = m->L0 * m->H0 * P - p->F1 - m->F_grav;
   double d = m->L0 * m->H0 * m->s_el * dpe;
-  if (m->frame) {
-    double du;
-    const double u = deap__sim_pass_stretch(m, l, &du);
-    double dpeu;
-    const double Pp = m->s_el * deap__sim_pe(m, u, &dpeu) + m->P_off;
-    G -= m->L0 * m->H0 * Pp * l / u;
-    d -= m->L0 * m->H0 * (m->s_el * dpeu * du * l / u + Pp * (1 / u - l * du / (u * u)));
+  if (p->ann) {
+    double T = NAN, dT = NAN;
+    if (deap__annulus_pull(p->ann, 0, 0, l, m->lp, &T, &dT, NULL)) T = dT = NAN;
+    G -= m->L0 * m->H0 * T;
+    d -= m->L0 * m->H0 * dT;
   }
   if (dG) *dG = d;
   return G;
@@ -57,9 +56,23 @@ void deap__sim_pull_model(const deap_material *mat, const deap_scene *s, sim_mod
   *F1 = s->boundary == DEAP_BOUNDARY_FRAME ? 0.0 : m->L0 * m->H0 * rel;
 }
 
+static int pull_in_search(const pull_ctx *pc, double *stretch, double *voltage);
+
 int deap__sim_pull_in_model(const sim_model *m, double F1, double *stretch, double *voltage) {
   pull_ctx p = {.m = m, .F1 = F1};
   *stretch = *voltage = NAN;
+  deap__annulus *ann = NULL;
+  if (deap__sim_frame_open(m, &ann, NULL)) return DEAP_ENOMEM;
+  p.ann = ann;
+  const int rc = pull_in_search(&p, stretch, voltage);
+  deap__annulus_free(ann);
+  return rc;
+}
+
+/* The first maximum of V(l) on the equilibrium curve from lp. */
+static int pull_in_search(const pull_ctx *pc, double *stretch, double *voltage) {
+  pull_ctx p = *pc;
+  const sim_model *m = p.m;
   double lo = m->lp * (1 + 1e-9);
   double hi = 20 * m->lp;
   if (m->frame) hi = fmin(hi, m->lp / sqrt(m->r) * (1 - 1e-9));
@@ -106,12 +119,10 @@ int deap_pull_in(const deap_material *mat, const deap_scene *s, double *stretch,
 /* ---------- limits along the trajectory ---------- */
 
 /* Long-term stiffness K = -dR/dl of the force balance (relaxed law, no viscous branch). */
-static double relaxed_stiffness(const sim_model *m, const inst *x, int elec) {
+static double relaxed_stiffness(const run_ctx *c, const inst *x, int elec) {
+  const sim_model *m = c->m;
   double K = m->L0 * m->H0 * m->s_el * x->dpe;
-  if (m->frame) {
-    const double l = x->l, u = x->u, du = x->du;
-    K -= m->L0 * m->H0 * (m->s_el * x->dpe_u * du * l / u + x->Pp * (1 / u - l * du / (u * u)));
-  }
+  if (c->ann) K += deap__sim_frame_stiffness(m, c->ann, m->s_el);
   if (x->V > 0) {
     /* F_es ~ l^3 at fixed voltage, ~ l^-5 at fixed charge */
     const double dF = (elec == ELEC_CHARGE ? -5.0 : 3.0) * x->Fes / x->l;
@@ -125,7 +136,7 @@ static double relaxed_stiffness(const sim_model *m, const inst *x, int elec) {
 void deap__sim_track(tracker *tr, const run_ctx *c, double t_cycle, const inst *x) {
   if (!tr->record) return;
   const int force_phase = c->ph->mech == MECH_FORCE;
-  const double K_relaxed = relaxed_stiffness(tr->m, x, c->ph->elec);
+  const double K_relaxed = relaxed_stiffness(c, x, c->ph->elec);
   deap_sim_result *r = tr->res;
   const deap_scene *s = tr->s;
   const sim_model *m = tr->m;
@@ -144,10 +155,7 @@ void deap__sim_track(tracker *tr, const run_ctx *c, double t_cycle, const inst *
     double sg = m->s_el;
     for (int k = 0; k < m->nk; k++) sg += m->g[k];
     double K = m->L0 * m->H0 * sg * x->dpe;
-    if (m->frame) {
-      const double u = x->u, du = x->du;
-      K -= m->L0 * m->H0 * (sg * x->dpe_u * du * l / u + x->Pp * (1 / u - l * du / (u * u)));
-    }
+    if (c->ann) K += deap__sim_frame_stiffness(m, c->ann, sg);
     const double soft = (c->ph->elec == ELEC_CHARGE ? -5.0 : 3.0) * x->Fes / l;
     K_instant = K - soft;
     mg[DEAP_LIMIT_PULL_IN] = soft <= 0 ? 1.0 : K > 0 ? 1 - soft / K : -1.0;
@@ -158,10 +166,7 @@ void deap__sim_track(tracker *tr, const run_ctx *c, double t_cycle, const inst *
   const double floor_Pa = 1e-3 * 2 * fabs(m->C[0]) + 1e-300;
   double tm = (sig - mx) / fmax(fmax(fabs(sig), mx), floor_Pa);
   if (sig == 0 && mx == 0) tm = 1;
-  if (m->frame) {
-    const double sp = x->u * x->Pp;
-    if (sp < 0) tm = fmin(tm, -1);
-  }
+  if (c->ann && x->Pp < 0) tm = fmin(tm, -1); /* the annulus slack somewhere: wrinkles */
   mg[DEAP_LIMIT_TENSION] = tm;
   for (int i = 0; i < DEAP_N_LIMITS; i++) {
     if (isnan(mg[i])) continue;
@@ -177,14 +182,12 @@ void deap__sim_track(tracker *tr, const run_ctx *c, double t_cycle, const inst *
     const double dt = t_cycle - tr->t_prev;
     if (dt > 0) {
       st->sup_rate_Pe = fmax(st->sup_rate_Pe, fabs(x->pe - tr->pe_prev) / dt);
-      if (m->frame) st->sup_rate_Pe = fmax(st->sup_rate_Pe, fabs(x->pe_u - tr->pe_u_prev) / dt);
     }
     st->tv_stretch += fabs(l - tr->l_prev);
   }
   st->sup_rate_Pe = fmax(st->sup_rate_Pe, fabs(x->dpe * x->v));
   const double pe_lp = tr->pe_lp;
   st->sup_dPe = fmax(st->sup_dPe, fabs(x->pe - pe_lp));
-  if (m->frame) st->sup_dPe = fmax(st->sup_dPe, fabs(x->pe_u - pe_lp));
   st->sup_acc = fmax(st->sup_acc, fabs(x->a));
   st->fes_max = fmax(st->fes_max, x->Fes);
   if (force_phase) {
@@ -197,7 +200,6 @@ void deap__sim_track(tracker *tr, const run_ctx *c, double t_cycle, const inst *
   tr->l_prev = l;
   tr->t_prev = t_cycle;
   tr->pe_prev = x->pe;
-  tr->pe_u_prev = x->pe_u;
   tr->have_prev = 1;
   /* trajectory out */
   const deap_sim_options *o = tr->o;

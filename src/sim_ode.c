@@ -18,18 +18,13 @@ static int rhs(double t, const double y[], double dydt[], void *params) {
   c->rhs++;
   inst x;
   deap__sim_evaluate(c, t, y, &x);
-  /* Outside the domain (a trial step that collapses the passive ring): GSL_FAILURE makes the
+  /* Outside the domain (a trial step that folds the frame's annulus): GSL_FAILURE makes the
    * evolver retry with a smaller step, GSL_EBADFUNC would abort. */
-  if (!isfinite(x.Fel) || (m->frame && !isfinite(x.u))) return GSL_FAILURE;
+  if (!isfinite(x.Fel) || !isfinite(x.Ffr)) return GSL_FAILURE;
   dydt[Y_L] = x.v;
   dydt[Y_V] = x.a;
   const double dpedt = x.dpe * x.v;
-  const double dudt = m->frame ? x.du * x.v : 0;
-  for (int k = 0; k < m->nk; k++) {
-    dydt[Y_H + k] = -y[Y_H + k] / m->tau[k] + m->g[k] * dpedt;
-    if (m->frame)
-      dydt[Y_H + m->nk + k] = -y[Y_H + m->nk + k] / m->tau[k] + m->g[k] * x.dpe_u * dudt;
-  }
+  for (int k = 0; k < m->nk; k++) dydt[Y_H + k] = -y[Y_H + k] / m->tau[k] + m->g[k] * dpedt;
   const double rp = deap__sim_film_rp(m, x.l);
   const double leak = isfinite(rp) ? x.V * x.V / rp : 0;
   if (c->iq >= 0) dydt[c->iq] = c->ph->elec == ELEC_CHARGE && isfinite(rp) ? -x.V / rp : 0;
@@ -39,10 +34,7 @@ static int rhs(double t, const double y[], double dydt[], void *params) {
   const double conv = -two_l0 * x.Fes * x.v;
   dw[LEDGER_CONVERTED] = c->ph->role == 1 ? conv : 0;
   dw[LEDGER_ACTUATION] = c->ph->role == 1 ? 0 : conv;
-  double dis = two_l0 * m->L0 * m->H0 * deap__sim_sum_h(y + Y_H, m->nk) * x.v;
-  if (m->frame)
-    dis -= two_l0 * m->L0 * m->H0 * deap__sim_sum_h(y + Y_H + m->nk, m->nk) * x.l / x.u * x.v;
-  dw[LEDGER_DISSIPATED] = dis;
+  dw[LEDGER_DISSIPATED] = two_l0 * m->L0 * m->H0 * deap__sim_sum_h(y + Y_H, m->nk) * x.v;
   dw[LEDGER_LEAKAGE] = leak;
   dw[LEDGER_SERIES] = m->Re * x.I * x.I;
   return GSL_SUCCESS;
@@ -116,6 +108,28 @@ static void ode_scales(const sim_run *r, const phase *P, double *scale) {
   for (int w = 0; w < LEDGER_N; w++) scale[c->iw + w] = Escale;
 }
 
+/* Lumped-mass frame: commit the massless annulus at the electrode's stretch at time t (its
+ * internal variables advanced by the QLV recursion since the last commit) and book its branch
+ * work. */
+static int ode_frame_commit(sim_run *r, double t, inst *x, deap_error *err) {
+  run_ctx *c = &r->c;
+  deap__annulus_out o;
+  deap__annulus_get(c->ann, &o);
+  const double w0 = o.passive_branch_work_J;
+  const double dt = t - c->frame_t;
+  const int rc = deap__annulus_step_interface(c->ann, dt, x->l, x->V, c->m->lp, err);
+  if (rc) return rc;
+  c->frame_t = t;
+  deap__annulus_get(c->ann, &o);
+  r->y[c->iw + LEDGER_DISSIPATED] += o.passive_branch_work_J - w0;
+  if (r->tr.record) {
+    r->st->sup_dPe = fmax(r->st->sup_dPe, o.sup_pe_change_Pa);
+    if (dt > 0) r->st->sup_rate_Pe = fmax(r->st->sup_rate_Pe, o.sup_pe_step_Pa / dt);
+  }
+  deap__sim_evaluate(c, t, r->y, x);
+  return DEAP_OK;
+}
+
 int deap__sim_ode_phase(sim_run *r, int p, deap_error *err) {
   phase *P = &r->ph[p];
   run_ctx *c = &r->c;
@@ -133,6 +147,7 @@ int deap__sim_ode_phase(sim_run *r, int p, deap_error *err) {
   gsl_odeiv2_driver_set_nmax(d, 20000000UL);
   int rc = DEAP_OK;
   double t = P->t0;
+  c->frame_t = t;
   inst x;
   deap__sim_evaluate(c, t, y, &x);
   deap__sim_track(&r->tr, c, t, &x);
@@ -147,6 +162,7 @@ int deap__sim_ode_phase(sim_run *r, int p, deap_error *err) {
       break;
     }
     deap__sim_evaluate(c, t, y, &x);
+    if (c->ann && (rc = ode_frame_commit(r, t, &x, err))) break;
     deap__sim_track(&r->tr, c, t, &x);
     if (r->tr.stop) {
       rc = DEAP_ESTOPPED;

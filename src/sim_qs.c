@@ -16,7 +16,7 @@ typedef struct qs_res_ctx {
   const double *y0;    /* state at the previous step */
   double l_prev;
   double a_h[DEAP_MAX_PRONY], b_h[DEAP_MAX_PRONY];
-  double pe_prev, pe_u_prev;
+  double pe_prev;
   double q_new;        /* charge at the new step (charge mode) */
   double *y1;          /* scratch state at the trial stretch */
   long *evals;
@@ -29,20 +29,16 @@ static void qs_state(qs_res_ctx *q, double l, double *y1) {
   memcpy(y1, q->y0, (size_t)n * sizeof *y1);
   y1[Y_L] = l;
   const double dpe = deap__sim_pe(m, l, NULL) - q->pe_prev;
-  double dpeu = 0;
-  if (m->frame) dpeu = deap__sim_pe(m, deap__sim_pass_stretch(m, l, NULL), NULL) - q->pe_u_prev;
-  for (int k = 0; k < m->nk; k++) {
-    y1[Y_H + k] = q->a_h[k] * q->y0[Y_H + k] + q->b_h[k] * dpe;
-    if (m->frame) y1[Y_H + m->nk + k] = q->a_h[k] * q->y0[Y_H + m->nk + k] + q->b_h[k] * dpeu;
-  }
+  for (int k = 0; k < m->nk; k++) y1[Y_H + k] = q->a_h[k] * q->y0[Y_H + k] + q->b_h[k] * dpe;
   if (q->c->iq >= 0) y1[q->c->iq] = q->q_new;
 }
 
-/* Net outward force R(l) = F_ext + F_frame - F_el + F_es and its derivative. */
+/* Net outward force R(l) = F_ext - F_el + F_es and its derivative (no frame: a frame's
+ * equilibrium is the annulus's own solve). */
 static void qs_residual(qs_res_ctx *q, double l, double *R, double *dR) {
   const sim_model *m = q->c->m;
   (*q->evals)++;
-  if (l <= 0 || (m->frame && !(m->lp * m->lp - m->r * l * l > 0))) {
+  if (l <= 0) {
     *R = NAN;
     if (dR) *dR = NAN;
     return;
@@ -50,15 +46,11 @@ static void qs_residual(qs_res_ctx *q, double l, double *R, double *dR) {
   qs_state(q, l, q->y1);
   inst x;
   deap__sim_evaluate(q->c, q->t, q->y1, &x);
-  *R = x.Fext + x.Ffr - x.Fel + x.Fes;
+  *R = x.Fext - x.Fel + x.Fes;
   if (dR) {
     double sb = m->s_el;
     for (int k = 0; k < m->nk; k++) sb += q->b_h[k];
     double d = -m->L0 * m->H0 * sb * x.dpe;
-    if (m->frame) {
-      const double u = x.u, du = x.du;
-      d += m->L0 * m->H0 * (sb * x.dpe_u * du * l / u + x.Pp * (1 / u - l * du / (u * u)));
-    }
     if (x.V > 0) d += (q->c->ph->elec == ELEC_CHARGE ? -5.0 : 3.0) * x.Fes / l;
     *dR = d;
   }
@@ -139,11 +131,35 @@ static int qs_solve(qs_res_ctx *q, gsl_root_fdfsolver *nw, gsl_root_fsolver *br,
 
 static const char *phase_name(int p) { return p == 0 ? "stretch" : p == 1 ? "active" : "return"; }
 
+/* A force-controlled step of the frame: the annulus and the electrode solved together at the
+ * step's voltage (or charge) and agent load. */
+static int qs_frame_step(sim_run *r, const qs_res_ctx *q, int p, double *lnew, deap_error *err) {
+  const sim_model *m = r->m;
+  const phase *P = &r->ph[p];
+  const double dt = P->T / r->nqs;
+  const double u = P->T > 0 ? (q->t - P->t0) / P->T : 1;
+  const double Fext = P->F0 + (P->F1 - P->F0) * deap__smooth(u) + m->F_grav;
+  deap__annulus_set_load(r->c.ann, Fext / (m->L0 * m->H0));
+  int rc;
+  if (P->elec == ELEC_CHARGE) {
+    rc = deap__annulus_step_charge(r->c.ann, dt, q->q_new, m->lp, err);
+  } else {
+    double V = 0;
+    if (P->elec == ELEC_VOLTAGE) V = P->V0 + (P->V1 - P->V0) * deap__smooth(u);
+    rc = deap__annulus_step(r->c.ann, dt, V, m->lp, err);
+  }
+  if (rc) return rc;
+  deap__annulus_out o;
+  deap__annulus_get(r->c.ann, &o);
+  *lnew = o.stretch;
+  return DEAP_OK;
+}
+
 /* Ledger over one step from x (state y) to xn (state ynew), written into ynew: work and
  * dissipation by the trapezoid rule, conversion exact at constant voltage (1/2 V^2 dC) and
  * constant charge (q q' / 2 d(1/C)), leakage and series loss by the trapezoid rule. */
 static void qs_step_ledger(const run_ctx *c, const inst *x, const inst *xn, const double *y,
-                           double *ynew, double dt) {
+                           double *ynew, double dt, double frame_dis) {
   const sim_model *m = c->m;
   const phase *P = c->ph;
   const int w = c->iw;
@@ -162,13 +178,7 @@ static void qs_step_ledger(const run_ctx *c, const inst *x, const inst *xn, cons
   const double *h0 = y + Y_H, *h1 = ynew + Y_H;
   double dis = two_l0 * m->L0 * m->H0 * 0.5 *
                (deap__sim_sum_h(h0, m->nk) + deap__sim_sum_h(h1, m->nk)) * dl;
-  if (m->frame) {
-    const double du = xn->u - x->u;
-    const double p0H0 = m->L0 * m->L0 * (1 - m->r) / m->r * m->H0;
-    dis += 2 * p0H0 * 0.5 *
-           (deap__sim_sum_h(h0 + m->nk, m->nk) + deap__sim_sum_h(h1 + m->nk, m->nk)) * du;
-  }
-  ynew[w + LEDGER_DISSIPATED] = y[w + LEDGER_DISSIPATED] + dis;
+  ynew[w + LEDGER_DISSIPATED] = y[w + LEDGER_DISSIPATED] + dis + frame_dis;
   const double rp0 = deap__sim_film_rp(m, x->l), rp1 = deap__sim_film_rp(m, xn->l);
   const double lk0 = isfinite(rp0) ? x->V * x->V / rp0 : 0;
   const double lk1 = isfinite(rp1) ? xn->V * xn->V / rp1 : 0;
@@ -188,9 +198,19 @@ static int qs_next_stretch(sim_run *r, qs_res_ctx *q, int p, int n, const inst *
   const phase *P = &r->ph[p];
   if (P->mech == MECH_POSITION) {
     *lnew = P->l0 + (P->l1 - P->l0) * deap__smooth((double)n / r->nqs);
+    if (!r->c.ann) return DEAP_OK;
+    const double dt = P->T / r->nqs;
+    const int rc = deap__annulus_step_interface(r->c.ann, dt, *lnew, P->elec ? x->V : 0, r->m->lp,
+                                                err);
+    if (rc) return rc;
     return DEAP_OK;
   }
-  const int rc = qs_solve(q, r->nw, r->br, r->y[Y_L], lnew);
+  int rc;
+  if (r->c.ann) {
+    rc = qs_frame_step(r, q, p, lnew, err) ? DEAP_EUNSTABLE : DEAP_OK;
+  } else {
+    rc = qs_solve(q, r->nw, r->br, r->y[Y_L], lnew);
+  }
   if (rc == DEAP_OK) return DEAP_OK;
   deap_sim_result *res = r->res;
   if (r->last) {
@@ -232,7 +252,12 @@ int deap__sim_qs_phase(sim_run *r, int p, deap_error *err) {
     q.y0 = y;
     q.l_prev = y[Y_L];
     q.pe_prev = x.pe;
-    q.pe_u_prev = x.pe_u;
+    double frame_w0 = 0;
+    if (c->ann) {
+      deap__annulus_out o;
+      deap__annulus_get(c->ann, &o);
+      frame_w0 = o.passive_branch_work_J;
+    }
     q.q_new = y[c->iq];
     if (P->elec == ELEC_CHARGE && (isfinite(m->Rp) || isfinite(m->rho_e)))
       q.q_new = y[c->iq] * exp(-dt / (deap__sim_film_rp(m, y[Y_L]) * x.Cf));
@@ -248,7 +273,17 @@ int deap__sim_qs_phase(sim_run *r, int p, deap_error *err) {
       const double Vs = fmax(fmax(x.V, xn.V), m->Vh);
       r->st->ring_J += 2 * fabs(lnew - x.l) * 0.5 * Vs * Vs * 4 * fmax(x.Cf / x.l, xn.Cf / xn.l);
     }
-    qs_step_ledger(c, &x, &xn, y, ynew, dt);
+    double frame_dis = 0;
+    if (c->ann) {
+      deap__annulus_out o;
+      deap__annulus_get(c->ann, &o);
+      frame_dis = o.passive_branch_work_J - frame_w0;
+      if (r->tr.record) {
+        r->st->sup_dPe = fmax(r->st->sup_dPe, o.sup_pe_change_Pa);
+        r->st->sup_rate_Pe = fmax(r->st->sup_rate_Pe, o.sup_pe_step_Pa / dt);
+      }
+    }
+    qs_step_ledger(c, &x, &xn, y, ynew, dt, frame_dis);
     const double dl = xn.l - x.l;
     ynew[Y_V] = P->mech == MECH_FORCE ? dl / dt : xn.v;
     memcpy(y, ynew, (size_t)c->nstate * sizeof *y);

@@ -77,7 +77,9 @@ typedef struct deap_scene {
   double frequency_Hz;            /* cycle frequency, Hz (default 1) */
   double phase_fraction[3];       /* stretch, active, return shares of the period (default 1/3) */
   deap_boundary boundary;         /* default dead-load */
-  double area_ratio;              /* frame: active / total area at pre-stretch, 0 < r < 1 (0.25) */
+  double area_ratio;              /* frame: electrode / window area at pre-stretch, 0 < r < 1
+                                     (0.25); or give window_area_at_prestretch_m2 in the file */
+  int frame_elements;             /* frame: elements of the annulus, 0 = default (32), 4..4096 */
   deap_actuation actuation;       /* default mechanical */
   deap_dynamics dynamics;         /* default auto */
   double mass_kg;                 /* moving mass m, kg; NAN (default) = film mass rho L0^2 H0 */
