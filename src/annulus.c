@@ -23,6 +23,7 @@ struct deap__annulus {
   int ne, nq;                      /* elements, quadrature points (2 per element) */
   double *R, *r, *rt, *f;          /* reference, committed, trial radii; residual (ne + 1) */
   double *dg, *of, *piv, *rhs;     /* tridiagonal tangent (diagonal, upper), pivots, rhs */
+  double *rw, *wb;                 /* last trial solution (warm start); blend shape of r(A) */
   double *qR, *qw, *qN;            /* per point: R_q, weight, N of its element's first node */
   int *qe;                         /* element of each point */
   double *hr, *ht;                 /* per point and term: radial and hoop internal variables */
@@ -292,6 +293,7 @@ static void commit(deap__annulus *a, const coef *c, double lo) {
   a->V = V;
   a->lo = lo;
   memcpy(a->r, a->rt, (size_t)(N + 1) * sizeof *a->r);
+  memcpy(a->rw, a->rt, (size_t)(N + 1) * sizeof *a->r);
   a->E_el = elastic_energy(a, a->r, c, &a->E_pas);
 }
 
@@ -307,9 +309,8 @@ static int advance(deap__annulus *a, double dt, double l_imposed, int charge, do
   make_coef(&a->law, dt, 1, 0, &c);
   for (int i = 0; i <= N; i++) a->rt[i] = a->r[i] * lo / a->lo;
   if (!electrode) {
-    /* blend the guess so the first node moves to the imposed radius */
     const double d0 = a->g.A * l_imposed - a->rt[0];
-    for (int i = 0; i < N; i++) a->rt[i] += d0 * (double)(N - i) / N;
+    for (int i = 0; i < N; i++) a->rt[i] += d0 * a->wb[i];
   }
   int rc = newton(a, &c, electrode, err);
   if (rc) return rc;
@@ -363,12 +364,17 @@ int deap__annulus_pull(const deap__annulus *a_in, double dt, int history, double
   const int N = a->ne;
   coef c;
   make_coef(&a->law, dt, history, 0, &c);
-  for (int i = 0; i <= N; i++) a->rt[i] = a->r[i] * lo / a->lo;
+  /* start from the last trial (a lumped-mass integrator calls this at nearby stretches) */
+  for (int i = 0; i <= N; i++) a->rt[i] = a->rw[i] * lo / a->lo;
   const double d0 = a->g.A * l - a->rt[0];
-  for (int i = 0; i < N; i++) a->rt[i] += d0 * (double)(N - i) / N;
+  for (int i = 0; i < N; i++) a->rt[i] += d0 * a->wb[i];
   const int rc = newton(a, &c, 0, err);
-  if (rc) return rc;
-  assemble(a, &c, 0, 1);
+  if (rc) {
+    memcpy(a->rw, a->r, (size_t)(N + 1) * sizeof *a->r);
+    return rc;
+  }
+  memcpy(a->rw, a->rt, (size_t)(N + 1) * sizeof *a->r);
+  /* newton's last assembly is at the solution: f and the tangent are current */
   *T = -a->f[0] / a->g.A;
   if (dT) *dT = -schur0(a);
   return DEAP_OK;
@@ -448,7 +454,7 @@ int deap__annulus_create(const deap__annulus_law *law, const deap__annulus_geom 
   a->nq = 2 * N;
   const int nk = law->nk > 0 ? law->nk : 1;
   const size_t nn = (size_t)N + 1, nq = (size_t)a->nq + 1;
-  a->R = malloc(8 * nn * sizeof *a->R);   /* R r rt f dg of piv rhs */
+  a->R = malloc(10 * nn * sizeof *a->R);  /* R r rt f dg of piv rhs rw wb */
   a->qR = malloc(7 * nq * sizeof *a->qR); /* qR qw qN per pet per_t pet_t */
   a->qe = malloc(nq * sizeof *a->qe);
   a->hr = calloc(2 * nq * (size_t)nk, sizeof *a->hr);
@@ -457,7 +463,7 @@ int deap__annulus_create(const deap__annulus_law *law, const deap__annulus_geom 
     return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
   }
   a->r = a->R + nn, a->rt = a->r + nn, a->f = a->rt + nn, a->dg = a->f + nn, a->of = a->dg + nn;
-  a->piv = a->of + nn, a->rhs = a->piv + nn;
+  a->piv = a->of + nn, a->rhs = a->piv + nn, a->rw = a->rhs + nn, a->wb = a->rw + nn;
   a->qw = a->qR + nq, a->qN = a->qw + nq, a->per = a->qN + nq, a->pet = a->per + nq;
   a->per_t = a->pet + nq, a->pet_t = a->per_t + nq;
   a->ht = a->hr + nq * (size_t)nk;
@@ -469,6 +475,11 @@ int deap__annulus_create(const deap__annulus_law *law, const deap__annulus_geom 
     a->r[i] = g->stretch0 * a->R[i];
   }
   if (N) a->R[N] = g->B, a->r[N] = g->stretch0 * g->B;
+  /* a move of r(A) spreads like the incremental solution u = a R + b / R with u(B) = 0 (exact
+   * for small moves about an equibiaxial state): the shape of the Newton start */
+  for (int i = 0; i <= N; i++)
+    a->wb[i] = N ? (g->B * g->B / a->R[i] - a->R[i]) / (g->B * g->B / g->A - g->A) : 1;
+  memcpy(a->rw, a->r, nn * sizeof *a->r);
   const double xi = 1 / sqrt(3.0);
   double s[2];
   membrane(a->Cp, g->stretch0, g->stretch0, s, NULL, NULL);

@@ -387,7 +387,7 @@ int deap__sim_run(const sim_model *m_in, const deap_material *mat, const deap_sc
   r.c.iw = r.c.nstate;
   r.c.nstate += LEDGER_N;
   r.y[Y_L] = m->lp;
-  int rc = deap__sim_frame_open(m, &r.c.ann, err);
+  int rc = deap__sim_frame_open(m, !quasi_static, &r.c.ann, err);
   if (rc) return rc;
   r.c.frame_live = !quasi_static;
 

@@ -14,7 +14,12 @@
 #define M_PI 3.14159265358979323846
 #endif
 
-int deap__sim_frame_open(const sim_model *m, deap__annulus **out, deap_error *err) {
+/* Elements of the annulus when it is solved inside the ODE's right-hand side (lumped mass):
+ * 8 keeps the capacitance within 2e-4 of the converged mesh (tests/test_annulus.c measures the
+ * order) at a quarter of the cost of the default. */
+enum { FRAME_ELEMENTS_DYNAMIC = 8 };
+
+int deap__sim_frame_open(const sim_model *m, int dynamic, deap__annulus **out, deap_error *err) {
   *out = NULL;
   if (!m->frame) return DEAP_OK;
   deap__annulus_law L = {.C = {m->C[0], m->C[1], m->C[2]}, .s_el = m->s_el, .P_off = m->P_off,
@@ -23,7 +28,8 @@ int deap__sim_frame_open(const sim_model *m, deap__annulus **out, deap_error *er
   const double A = m->L0 / sqrt(M_PI);
   const deap__annulus_geom g = {.A = A, .B = A / sqrt(m->r), .H0 = m->H0, .eps = m->eps,
                                 .stretch0 = m->lp, .passive_scale = 1,
-                                .n_elements = m->frame_elements};
+                                .n_elements = m->frame_elements ? m->frame_elements
+                                              : dynamic ? FRAME_ELEMENTS_DYNAMIC : 0};
   return deap__annulus_create(&L, &g, out, err);
 }
 

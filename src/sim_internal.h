@@ -147,8 +147,9 @@ static inline double deap__sim_pe(const sim_model *m, double l, double *dpe) {
 }
 
 /* The frame of a model: the annulus around a disk of the electrode's reference area L0^2 in a
- * window of area L0^2 / r, outer edge at lp (src/sim_frame.c). *out NULL when m has no frame. */
-int deap__sim_frame_open(const sim_model *m, deap__annulus **out, deap_error *err);
+ * window of area L0^2 / r, outer edge at lp (src/sim_frame.c); dynamic != 0 for the lumped-mass
+ * integration (a coarser default mesh). *out NULL when m has no frame. */
+int deap__sim_frame_open(const sim_model *m, int dynamic, deap__annulus **out, deap_error *err);
 
 /* Edge force of the frame on the electrode (N, per edge of the equivalent square) and its
  * stiffness -dF/dl with the elastic tangent weighted by k_el (N per unit stretch). */

@@ -62,7 +62,7 @@ int deap__sim_pull_in_model(const sim_model *m, double F1, double *stretch, doub
   pull_ctx p = {.m = m, .F1 = F1};
   *stretch = *voltage = NAN;
   deap__annulus *ann = NULL;
-  if (deap__sim_frame_open(m, &ann, NULL)) return DEAP_ENOMEM;
+  if (deap__sim_frame_open(m, 0, &ann, NULL)) return DEAP_ENOMEM;
   p.ann = ann;
   const int rc = pull_in_search(&p, stretch, voltage);
   deap__annulus_free(ann);
