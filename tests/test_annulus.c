@@ -8,6 +8,7 @@
 #include "annulus.h"
 #include "deapfit/sim.h"
 
+#include <jansson.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -300,6 +301,125 @@ static void test_charge_control_and_traction(void **state) {
   TU_ASSERT_REL(oq.voltage_V, 4000.0, 1e-9, "voltage at the charge Q = C V");
 }
 
+/* ---------- the experiment scene through the simulator ---------- */
+
+/* The 3-term fit of the 5 shared relaxation files as deapfit wrote it at this commit:
+ *   deapfit fit --relax ../shared/data/vhb4910-zhao/single-step-relaxation/{1d5,2d0,3d0,4d0,6d0}.csv
+ *     --gauge-length 80 --area 22 --prony-terms 3 -o relax3.json */
+static deap_material fit_relax3(void) {
+  return (deap_material){.C10 = 63176.837061978345, .C20 = -726.6309091425867,
+                         .C30 = 11.247466573075844, .n_prony = 3,
+                         .g = {0.6737931490204692, 0.14835923352262492, 0.07064498967884816},
+                         .tau = {0.7003333333333333, 14.96741030437323, 222.07117194982433}};
+}
+
+/* The independent oracle on that material and datasets/scenes/paper-experiment-lp4.json:
+ *   /usr/bin/python3 tools/annulus_oracle.py relax3.json datasets/scenes/paper-experiment-lp4.json
+ *     --cells 100 --steps 64
+ * (finite volumes on the strong form, uniform mesh in R, Richardson from 100 and 200 cells,
+ * Newton with a banded finite-difference Jacobian; 64 time steps per phase as the simulator's
+ * default qs_steps). The independent review of issue 9 measured 78.4 / 71.9 pF, 13.0 uJ and
+ * 24.7 uJ on the paper's convention. */
+static const double ORACLE_CMAX_F = 7.838303420385555e-11, ORACLE_CMIN_F = 7.190269077186125e-11;
+static const double ORACLE_E_J = 1.2960686863988593e-05, ORACLE_PAPER_J = 2.465596453418726e-05;
+static const double ORACLE_C_LP_F = 6.605505193676192e-11;
+
+static void read_experiment(deap_scene *s) {
+  char path[1024];
+  snprintf(path, sizeof path, "%s/datasets/scenes/paper-experiment-lp4.json", DEAP_SOURCE_DIR);
+  deap_error e;
+  if (deap_scene_read(path, NULL, s, &e)) fail_msg("%s: %s", path, e.message);
+}
+
+static deap_sim_result simulate(const deap_material *m, const deap_scene *s) {
+  deap_sim_options o = deap_sim_default_options();
+  deap_sim_result r;
+  deap_error e;
+  if (deap_simulate(m, s, &o, &r, &e)) fail_msg("simulate: %s", e.message);
+  return r;
+}
+
+/* The simulator's frame (default mesh, quasi-static) against the finite-volume oracle: the two
+ * discretisations agree to their mesh errors (1e-5). */
+static void test_experiment_vs_oracle(void **state) {
+  (void)state;
+  deap_scene s;
+  read_experiment(&s);
+  assert_true(fabs(s.area_ratio - 0.25) < 1e-12); /* 1 cm^2 in the 4 cm^2 window */
+  const deap_material m = fit_relax3();
+  const deap_sim_result r = simulate(&m, &s);
+  TU_ASSERT_REL(r.capacitance_max_F, ORACLE_CMAX_F, 1e-4, "Cmax vs oracle");
+  TU_ASSERT_REL(r.capacitance_min_F, ORACLE_CMIN_F, 1e-4, "Cmin vs oracle");
+  TU_ASSERT_REL(r.energy_converted_J, ORACLE_E_J, 1e-3, "energy converted vs oracle");
+  TU_ASSERT_REL(deap_scene_capacitance(&s, s.prestretch), ORACLE_C_LP_F, 1e-12, "C(lp)");
+}
+
+/* The invariance through the simulator: Prony terms far slower than the cycle are folded as
+ * frozen (a uniform pre-stress), which inside the fixed window changes nothing against the
+ * elastic film with the instantaneous constants. */
+static void test_sim_frozen_equals_instantaneous(void **state) {
+  (void)state;
+  deap_scene s;
+  read_experiment(&s);
+  deap_material slow = fit_relax3(), inst = fit_relax3();
+  for (int k = 0; k < 3; k++) slow.tau[k] = 1e9 * (k + 1);
+  inst.n_prony = 0;
+  const deap_sim_result a = simulate(&inst, &s), b = simulate(&slow, &s);
+  TU_ASSERT_REL(b.capacitance_max_F, a.capacitance_max_F, 1e-7, "Cmax frozen vs instantaneous");
+  TU_ASSERT_REL(b.capacitance_min_F, a.capacitance_min_F, 1e-7, "Cmin frozen vs instantaneous");
+  TU_ASSERT_REL(b.energy_converted_J, a.energy_converted_J, 1e-5, "energy frozen vs instantaneous");
+}
+
+static double json_num(json_t *root, const char *obj, const char *key) {
+  json_t *o = obj ? json_object_get(root, obj) : root;
+  json_t *v = o ? json_object_get(o, key) : NULL;
+  if (!json_is_number(v)) fail_msg("no number %s.%s in the simulate JSON", obj ? obj : "", key);
+  return json_number_value(v);
+}
+
+/* Issue 9, must show: the experiment scene on a fit of the 5 shared relaxation files (3 terms)
+ * agrees with the independent axisymmetric model within 1.5 % on Cmax and Cmin and 5 % on the
+ * energy converted and on 1/2 (Cmax - C(lp)) V^2. The whole pipeline through the CLI. */
+static void test_shared_fit_experiment(void **state) {
+  (void)state;
+  char dir[1024];
+  if (!tu_shared_data("vhb4910-zhao/single-step-relaxation", dir, sizeof dir)) {
+    print_message("skipped: DEAP_SHARED_DIR/data/vhb4910-zhao absent\n");
+    skip();
+    return;
+  }
+  char *tmp = tu_tempdir();
+  char cmd[8192], out[65536];
+  int n = snprintf(cmd, sizeof cmd, "%s fit", DEAP_CLI);
+  static const char *files[5] = {"1d5", "2d0", "3d0", "4d0", "6d0"};
+  for (int i = 0; i < 5; i++) n += snprintf(cmd + n, sizeof cmd - n, " --relax %s/%s.csv", dir, files[i]);
+  snprintf(cmd + n, sizeof cmd - n, " --gauge-length 80 --area 22 --prony-terms 3 -o %s/relax3.json", tmp);
+  if (tu_run(cmd, out, sizeof out)) fail_msg("%s\n%s", cmd, out);
+  snprintf(cmd, sizeof cmd, "%s simulate %s/relax3.json %s/datasets/scenes/paper-experiment-lp4.json --json 2>/dev/null",
+           DEAP_CLI, tmp, DEAP_SOURCE_DIR);
+  if (tu_run(cmd, out, sizeof out)) fail_msg("%s\n%s", cmd, out);
+  json_error_t je;
+  json_t *root = json_loads(out, 0, &je);
+  if (!root) fail_msg("simulate JSON: %s\n%s", je.text, out);
+  json_t *cyc = json_object_get(root, "cycle");
+  const char *obj = cyc ? "cycle" : NULL;
+  const double Cmax = json_num(root, obj, "capacitance_max_F");
+  const double Cmin = json_num(root, obj, "capacitance_min_F");
+  const double E = json_num(root, obj, "energy_converted_J");
+  json_decref(root);
+  const double paper = 0.5 * (Cmax - ORACLE_C_LP_F) * 2000.0 * 2000.0;
+  print_message("deapfit Cmax %.4f pF Cmin %.4f pF energy %.4f uJ paper convention %.4f uJ; "
+                "oracle %.4f / %.4f pF, %.4f / %.4f uJ\n", Cmax * 1e12, Cmin * 1e12, E * 1e6,
+                paper * 1e6, ORACLE_CMAX_F * 1e12, ORACLE_CMIN_F * 1e12, ORACLE_E_J * 1e6,
+                ORACLE_PAPER_J * 1e6);
+  TU_ASSERT_REL(Cmax, ORACLE_CMAX_F, 0.015, "Cmax vs the axisymmetric oracle (issue 9: 1.5 %)");
+  TU_ASSERT_REL(Cmin, ORACLE_CMIN_F, 0.015, "Cmin vs the axisymmetric oracle (issue 9: 1.5 %)");
+  TU_ASSERT_REL(E, ORACLE_E_J, 0.05, "energy vs the axisymmetric oracle (issue 9: 5 %)");
+  TU_ASSERT_REL(paper, ORACLE_PAPER_J, 0.05, "paper convention vs the oracle (issue 9: 5 %)");
+  tu_rmtree(tmp);
+  free(tmp);
+}
+
 static void test_bad_input(void **state) {
   (void)state;
   deap__annulus_law L = law_elastic(1);
@@ -332,6 +452,9 @@ int main(void) {
       cmocka_unit_test(test_uniform_stays_uniform),
       cmocka_unit_test(test_energy_balance),
       cmocka_unit_test(test_charge_control_and_traction),
+      cmocka_unit_test(test_experiment_vs_oracle),
+      cmocka_unit_test(test_sim_frozen_equals_instantaneous),
+      cmocka_unit_test(test_shared_fit_experiment),
       cmocka_unit_test(test_bad_input),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);

@@ -160,7 +160,10 @@ def run(C, g, tau, sc, cells, steps):
     L0 = sc["side_at_prestretch_m"] / lp
     H0 = sc["thickness_at_prestretch_m"] * lp * lp
     er = sc.get("permittivity", 4.7)
-    ratio = sc.get("area_ratio", 0.25)
+    if "window_area_at_prestretch_m2" in sc:
+        ratio = sc["side_at_prestretch_m"] ** 2 / sc["window_area_at_prestretch_m2"]
+    else:
+        ratio = sc.get("area_ratio", 0.25)
     A = L0 / math.sqrt(math.pi)  # the electrode disk has the square's area
     B = A / math.sqrt(ratio)
     eps = E0 * er
