@@ -12,6 +12,7 @@
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 
 #ifndef M_PI
 #define M_PI 3.14159265358979323846
@@ -420,6 +421,35 @@ static void test_shared_fit_experiment(void **state) {
   free(tmp);
 }
 
+/* The window keys of a frame scene: the area form gives the ratio; contradictions and values out
+ * of range are errors naming the key. */
+static void expect_scene(const char *json, int code, const char *key, double ratio) {
+  deap_scene s;
+  deap_error e;
+  deap_error_clear(&e);
+  const int rc = deap_scene_parse(json, "test", NULL, &s, &e);
+  if (rc != code) fail_msg("expected %d for %s, got %d (%s)", code, json, rc, e.message);
+  if (key && strcmp(e.column_name, key)) fail_msg("expected key %s for %s, got '%s' (%s)", key, json, e.column_name, e.message);
+  if (!rc) TU_ASSERT_REL(s.area_ratio, ratio, 1e-12, "area ratio");
+}
+
+static void test_window_keys(void **state) {
+  (void)state;
+#define FR "{\"side_at_prestretch_m\": 0.01, \"thickness_at_prestretch_m\": 63e-6, \"prestretch\": 4, " \
+           "\"voltage_V\": 2000, \"actuation\": \"electrical\", \"actuation_voltage_V\": 4000, "
+  expect_scene(FR "\"boundary\": \"frame\", \"window_area_at_prestretch_m2\": 4e-4}", 0, NULL, 0.25);
+  expect_scene(FR "\"boundary\": \"frame\", \"window_area_at_prestretch_m2\": 1e-3, \"frame_elements\": 64}", 0, NULL, 0.1);
+  expect_scene(FR "\"boundary\": \"frame\", \"window_area_at_prestretch_m2\": 1e-4}", DEAP_ESCENE,
+               "window_area_at_prestretch_m2", 0);
+  expect_scene(FR "\"boundary\": \"frame\", \"window_area_at_prestretch_m2\": 4e-4, \"area_ratio\": 0.25}",
+               DEAP_ESCENE, "window_area_at_prestretch_m2", 0);
+  expect_scene(FR "\"boundary\": \"dead-load\", \"window_area_at_prestretch_m2\": 4e-4}", DEAP_ESCENE,
+               "window_area_at_prestretch_m2", 0);
+  expect_scene(FR "\"boundary\": \"frame\", \"frame_elements\": 2}", DEAP_ESCENE, "frame_elements", 0);
+  expect_scene(FR "\"boundary\": \"frame\", \"frame_elements\": 8.5}", DEAP_ESCENE, "frame_elements", 0);
+#undef FR
+}
+
 static void test_bad_input(void **state) {
   (void)state;
   deap__annulus_law L = law_elastic(1);
@@ -455,6 +485,7 @@ int main(void) {
       cmocka_unit_test(test_experiment_vs_oracle),
       cmocka_unit_test(test_sim_frozen_equals_instantaneous),
       cmocka_unit_test(test_shared_fit_experiment),
+      cmocka_unit_test(test_window_keys),
       cmocka_unit_test(test_bad_input),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
