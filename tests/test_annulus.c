@@ -371,6 +371,25 @@ static void test_sim_frozen_equals_instantaneous(void **state) {
   TU_ASSERT_REL(b.energy_converted_J, a.energy_converted_J, 1e-5, "energy frozen vs instantaneous");
 }
 
+/* A frame with mechanical actuation (the electrode edge moved by an agent, then released under
+ * voltage): the cycle's ledger closes (work in = converted + dissipated + elastic change). */
+static void test_sim_frame_mechanical_ledger(void **state) {
+  (void)state;
+  const char *json = "{\"side_at_prestretch_m\": 0.01, \"thickness_at_prestretch_m\": 63e-6, "
+                     "\"prestretch\": 4, \"stretch_act\": 1.05, \"voltage_V\": 2000, "
+                     "\"boundary\": \"frame\", \"area_ratio\": 0.25, \"dynamics\": \"quasi-static\"}";
+  deap_scene s;
+  deap_error e;
+  if (deap_scene_parse(json, "test", NULL, &s, &e)) fail_msg("scene: %s", e.message);
+  const deap_material m = fit_relax3();
+  const deap_sim_result r = simulate(&m, &s);
+  const double big = fmax(fmax(fabs(r.work_in_J), fabs(r.energy_converted_J)), fabs(r.dissipated_J));
+  if (!(fabs(r.energy_balance_residual_J) < 1e-6 * big))
+    fail_msg("ledger residual %.3g J vs largest term %.3g J", r.energy_balance_residual_J, big);
+  assert_true(r.energy_converted_J > 1e-6 && r.work_in_J > r.energy_converted_J);
+  assert_true(r.dissipated_J > 0);
+}
+
 static double json_num(json_t *root, const char *obj, const char *key) {
   json_t *o = obj ? json_object_get(root, obj) : root;
   json_t *v = o ? json_object_get(o, key) : NULL;
@@ -484,6 +503,7 @@ int main(void) {
       cmocka_unit_test(test_charge_control_and_traction),
       cmocka_unit_test(test_experiment_vs_oracle),
       cmocka_unit_test(test_sim_frozen_equals_instantaneous),
+      cmocka_unit_test(test_sim_frame_mechanical_ledger),
       cmocka_unit_test(test_shared_fit_experiment),
       cmocka_unit_test(test_window_keys),
       cmocka_unit_test(test_bad_input),
