@@ -302,6 +302,31 @@ static void test_charge_control_and_traction(void **state) {
   TU_ASSERT_REL(oq.voltage_V, 4000.0, 1e-9, "voltage at the charge Q = C V");
 }
 
+/* The interface stiffness (Schur complement of the tangent on r(A)) and dT/dl of the pull against
+ * central differences of the pull itself, at a stretched state under voltage. */
+static void test_interface_stiffness(void **state) {
+  (void)state;
+  deap__annulus_law L = law_elastic(0.8);
+  L.P_off = -0.2 * pe_biax(YEOH, 4, NULL);
+  const deap__annulus_geom g = geom_paper(0.25, 0);
+  deap__annulus *a = make(&L, &g);
+  for (int i = 1; i <= 4; i++) step(a, 0, 1000.0 * i, g.stretch0);
+  deap__annulus_out o;
+  deap__annulus_get(a, &o);
+  deap_error e;
+  double T0, dT0, Tp, Tm;
+  const double l = o.stretch, h = 1e-5;
+  assert_int_equal(deap__annulus_pull(a, 0, 0, l, g.stretch0, &T0, &dT0, &e), 0);
+  assert_int_equal(deap__annulus_pull(a, 0, 0, l + h, g.stretch0, &Tp, NULL, &e), 0);
+  assert_int_equal(deap__annulus_pull(a, 0, 0, l - h, g.stretch0, &Tm, NULL, &e), 0);
+  const double fd = (Tp - Tm) / (2 * h);
+  TU_ASSERT_REL(T0, o.traction_Pa, 1e-9, "pull at the committed stretch vs the committed pull");
+  TU_ASSERT_REL(dT0, fd, 1e-6, "dT/dl vs central differences");
+  TU_ASSERT_REL(deap__annulus_interface_stiffness(a, L.s_el), -fd, 1e-6, "interface stiffness vs -dT/dl");
+  assert_true(-fd > 0);
+  deap__annulus_free(a);
+}
+
 /* ---------- the experiment scene through the simulator ---------- */
 
 /* The 3-term fit of the 5 shared relaxation files as deapfit wrote it at this commit:
@@ -502,6 +527,7 @@ int main(void) {
       cmocka_unit_test(test_uniform_stays_uniform),
       cmocka_unit_test(test_energy_balance),
       cmocka_unit_test(test_charge_control_and_traction),
+      cmocka_unit_test(test_interface_stiffness),
       cmocka_unit_test(test_experiment_vs_oracle),
       cmocka_unit_test(test_sim_frozen_equals_instantaneous),
       cmocka_unit_test(test_sim_frame_mechanical_ledger),
