@@ -391,6 +391,9 @@ static void test_sim_frozen_equals_instantaneous(void **state) {
   for (int k = 0; k < 3; k++) slow.tau[k] = 1e9 * (k + 1);
   inst.n_prony = 0;
   const deap_sim_result a = simulate(&inst, &s), b = simulate(&slow, &s);
+  int folded = 0;
+  for (size_t i = 0; i < b.n_items; i++) folded += strcmp(b.items[i].action, "folded-frozen") == 0;
+  assert_int_equal(folded, 3); /* the run took the folded (pre-stress) path */
   TU_ASSERT_REL(b.capacitance_max_F, a.capacitance_max_F, 1e-7, "Cmax frozen vs instantaneous");
   TU_ASSERT_REL(b.capacitance_min_F, a.capacitance_min_F, 1e-7, "Cmin frozen vs instantaneous");
   TU_ASSERT_REL(b.energy_converted_J, a.energy_converted_J, 1e-5, "energy frozen vs instantaneous");
