@@ -419,6 +419,29 @@ static void test_sim_frame_mechanical_ledger(void **state) {
   assert_true(r.dissipated_J > 0);
 }
 
+/* The lumped-mass (dynamic) frame: the slow expansion at 4 kV reaches the quasi-static Cmax
+ * (the oracle's, to the 8-element mesh's 2e-4), and the ledger closes to the lumped annulus's
+ * approximation (its internal variables advanced between output samples): 2 % of the largest
+ * term. */
+static void test_sim_frame_dynamic(void **state) {
+  (void)state;
+  deap_scene s;
+  read_experiment(&s);
+  const deap_material m = fit_relax3();
+  deap_sim_options o = deap_sim_default_options();
+  o.dynamics = DEAP_DYNAMICS_DYNAMIC;
+  o.rtol = 1e-6;
+  deap_sim_result r;
+  deap_error e;
+  if (deap_simulate(&m, &s, &o, &r, &e)) fail_msg("simulate: %s", e.message);
+  assert_true(strcmp(r.integrator, "none") != 0);
+  TU_ASSERT_REL(r.capacitance_max_F, ORACLE_CMAX_F, 3e-4, "dynamic Cmax vs the quasi-static oracle");
+  const double big = fmax(fabs(r.actuation_energy_J), fabs(r.dissipated_J));
+  if (!(fabs(r.energy_balance_residual_J) < 0.02 * big))
+    fail_msg("dynamic ledger residual %.3g J vs largest term %.3g J", r.energy_balance_residual_J, big);
+  assert_true(r.dissipated_J > 0.5 * fabs(r.actuation_energy_J));
+}
+
 static double json_num(json_t *root, const char *obj, const char *key) {
   json_t *o = obj ? json_object_get(root, obj) : root;
   json_t *v = o ? json_object_get(o, key) : NULL;
@@ -534,6 +557,7 @@ int main(void) {
       cmocka_unit_test(test_experiment_vs_oracle),
       cmocka_unit_test(test_sim_frozen_equals_instantaneous),
       cmocka_unit_test(test_sim_frame_mechanical_ledger),
+      cmocka_unit_test(test_sim_frame_dynamic),
       cmocka_unit_test(test_shared_fit_experiment),
       cmocka_unit_test(test_window_keys),
       cmocka_unit_test(test_bad_input),
