@@ -424,6 +424,29 @@ int deap__annulus_nodes(const deap__annulus *a, const double **R, const double *
   return a->ne + 1;
 }
 
+int deap__annulus_clone(const deap__annulus *src, deap__annulus **out, deap_error *err) {
+  const int rc = deap__annulus_create(&src->law, &src->g, out, err);
+  if (rc == DEAP_OK) deap__annulus_assign(*out, src);
+  return rc;
+}
+
+void deap__annulus_assign(deap__annulus *dst, const deap__annulus *src) {
+  /* same law and mesh (a clone): the scalars, then every array block */
+  deap__annulus keep = *dst;
+  *dst = *src;
+  dst->R = keep.R, dst->r = keep.r, dst->rt = keep.rt, dst->f = keep.f, dst->dg = keep.dg;
+  dst->of = keep.of, dst->piv = keep.piv, dst->rhs = keep.rhs, dst->rw = keep.rw, dst->wb = keep.wb;
+  dst->qR = keep.qR, dst->qw = keep.qw, dst->qN = keep.qN, dst->qe = keep.qe;
+  dst->hr = keep.hr, dst->ht = keep.ht, dst->per = keep.per, dst->pet = keep.pet;
+  dst->per_t = keep.per_t, dst->pet_t = keep.pet_t;
+  const size_t nn = (size_t)src->ne + 1, nq = (size_t)src->nq + 1;
+  const size_t nk = (size_t)(src->law.nk > 0 ? src->law.nk : 1);
+  memcpy(dst->R, src->R, 10 * nn * sizeof *dst->R);
+  memcpy(dst->qR, src->qR, 7 * nq * sizeof *dst->qR);
+  memcpy(dst->qe, src->qe, nq * sizeof *dst->qe);
+  memcpy(dst->hr, src->hr, 2 * nq * nk * sizeof *dst->hr);
+}
+
 void deap__annulus_free(deap__annulus *a) {
   if (!a) return;
   free(a->R);

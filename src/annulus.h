@@ -75,6 +75,11 @@ int deap__annulus_create(const deap__annulus_law *law, const deap__annulus_geom 
                          deap__annulus **out, deap_error *err);
 void deap__annulus_free(deap__annulus *a);
 
+/* A copy of src (*out owned by the caller), and the copy of src's state into dst, a clone of it
+ * (same law and mesh): to evaluate a step's path from the state before it. */
+int deap__annulus_clone(const deap__annulus *src, deap__annulus **out, deap_error *err);
+void deap__annulus_assign(deap__annulus *dst, const deap__annulus *src);
+
 /* Advance by dt >= 0 s (dt = 0: an instantaneous jump, h_k take g_k dPe) to electrode voltage V
  * and outer stretch lo, solving the quasi-static equilibrium; the works over the step use the
  * trapezoid rule (voltage squared and forces linear over the step). On failure the state is left

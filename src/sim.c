@@ -121,11 +121,13 @@ void deap__sim_evaluate(const run_ctx *c, double t, const double *y, inst *x) {
   x->pe = deap__sim_pe(m, x->l, &x->dpe);
   x->P = m->s_el * x->pe + m->P_off + deap__sim_sum_h(h, m->nk);
   x->Fel = m->L0 * m->H0 * x->P;
-  x->Pp = x->Ffr = 0;
+  x->Pp = x->Ffr = x->E_frame = x->W_frame = 0;
   if (c->ann) {
     deap__annulus_out o;
     deap__annulus_get(c->ann, &o);
     x->Pp = o.min_passive_stress_Pa;
+    x->E_frame = o.passive_elastic_J;
+    x->W_frame = o.passive_branch_work_J;
     x->Ffr = m->L0 * m->H0 * o.traction_Pa;
     if (c->frame_live) {
       /* dynamic: the massless annulus in balance at this trial stretch, its internal variables
@@ -215,20 +217,6 @@ static void build_phases(const sim_model *m, phase ph[3]) {
   }
 }
 
-/* Stored energy of the elastic branch: the active film at l, plus the frame's annulus. */
-static double elastic_energy(const run_ctx *c, double l) {
-  const sim_model *m = c->m;
-  const double I1 = 2 * l * l + 1 / (l * l * l * l);
-  double E = m->V0 * (m->s_el * deap_yeoh_energy(m->C, I1) + 2 * m->P_off * l);
-  if (c->ann) {
-    deap__annulus_out o;
-    deap__annulus_get(c->ann, &o);
-    E += o.passive_elastic_J;
-  }
-  return E;
-}
-
-
 /* Reset what a run fills. */
 static void run_reset(deap_sim_result *res, sim_stats *st) {
   memset(st, 0, sizeof *st);
@@ -311,16 +299,28 @@ static void fill_ledger(const run_ctx *c, const deap_scene *s, const double *y, 
   res->work_in_J = w[LEDGER_WORK_IN];
   res->energy_converted_J = w[LEDGER_CONVERTED];
   res->actuation_energy_J = w[LEDGER_ACTUATION];
+  res->actuation_J = -res->actuation_energy_J;
   res->dissipated_J = w[LEDGER_DISSIPATED];
+  res->snap_loss_J = w[LEDGER_SNAP];
   res->leakage_loss_J = w[LEDGER_LEAKAGE];
   res->series_loss_J = w[LEDGER_SERIES];
   res->losses_J = res->leakage_loss_J + res->series_loss_J;
-  res->energy_harvested_J = res->energy_converted_J - res->losses_J;
-  res->elastic_change_J = elastic_energy(c, y[Y_L]) - E_el0;
+  res->energy_net_J = res->energy_converted_J - res->actuation_J - res->losses_J;
+  res->energy_harvested_J = res->energy_net_J;
+  res->elastic_change_J = deap__sim_elastic_energy(c, y[Y_L]) - E_el0;
   res->kinetic_change_J = m->mass * m->L0 * m->L0 * y[Y_V] * y[Y_V] - KE0;
   res->energy_balance_residual_J =
       res->work_in_J - (res->energy_converted_J + res->actuation_energy_J + res->dissipated_J +
-                        res->elastic_change_J + res->kinetic_change_J);
+                        res->snap_loss_J + res->elastic_change_J + res->kinetic_change_J);
+  /* The paper's convention (its eq. 2 read at the harvesting voltage): the active phase taken to
+   * end at C(lp) whatever the equilibrium under voltage. */
+  const double C_lp = deap__sim_cap(m, m->lp), Cmax = res->capacitance_max_F;
+  if (m->cycle == DEAP_CYCLE_CONSTANT_CHARGE) {
+    const double Q = Cmax * m->Vh;
+    res->energy_paper_convention_J = 0.5 * Q * Q * (1 / C_lp - 1 / Cmax);
+  } else {
+    res->energy_paper_convention_J = 0.5 * (Cmax - C_lp) * m->Vh * m->Vh;
+  }
   res->period_s = m->T[0] + m->T[1] + m->T[2];
   res->mass_for_density_kg = deap_scene_film_mass(s);
   res->energy_density_J_per_kg = res->energy_harvested_J / res->mass_for_density_kg;
@@ -356,7 +356,7 @@ static int run_cycles(sim_run *r, int quasi_static, double F_hold, double *E_el0
     r->tr.record = r->last;
     if (r->last) {
       for (int w = 0; w < LEDGER_N; w++) y[r->c.iw + w] = 0;
-      *E_el0 = elastic_energy(&r->c, y[Y_L]);
+      *E_el0 = deap__sim_elastic_energy(&r->c, y[Y_L]);
       *KE0 = m->mass * m->L0 * m->L0 * y[Y_V] * y[Y_V];
       r->tr.have_prev = 0;
     }
@@ -388,16 +388,21 @@ int deap__sim_run(const sim_model *m_in, const deap_material *mat, const deap_sc
   r.c.nstate += LEDGER_N;
   r.y[Y_L] = m->lp;
   int rc = deap__sim_frame_open(m, !quasi_static, &r.c.ann, err);
-  if (rc) return rc;
+  if (rc == DEAP_OK && r.c.ann) rc = deap__annulus_clone(r.c.ann, &r.frame0, err);
+  if (rc) {
+    deap__annulus_free(r.c.ann);
+    return rc;
+  }
   r.c.frame_live = !quasi_static;
 
   /* Pull-in of this scene (the margin uses it in force-controlled phases). */
   double pl, pv, F1pull;
   sim_model pm;
-  deap__sim_pull_model(mat, s, &pm, &F1pull);
+  deap__sim_pull_model(mat, s, 0, &pm, &F1pull);
   deap__sim_pull_in_model(&pm, F1pull, &pl, &pv);
   res->pull_in_stretch = pl;
   res->pull_in_voltage_V = pv;
+  res->pull_in_search_max_stretch = deap__sim_search_max(&pm);
   r.tr = (tracker){.s = s, .m = m, .pull_V = pv,
                    .pull_applies = m->boundary != DEAP_BOUNDARY_PRESCRIBED, .res = res, .st = st,
                    .o = o, .pe_lp = deap__sim_pe(m, m->lp, NULL)};
@@ -406,6 +411,7 @@ int deap__sim_run(const sim_model *m_in, const deap_material *mat, const deap_sc
   r.id = deap_integrator_get(o->integrator);
   if (!r.id) {
     deap__annulus_free(r.c.ann);
+    deap__annulus_free(r.frame0);
     return DEAP_FAIL(err, DEAP_EINVAL, "unknown integrator \"%s\"", o->integrator);
   }
   res->integrator = quasi_static ? "none" : r.id->name;
@@ -413,6 +419,7 @@ int deap__sim_run(const sim_model *m_in, const deap_material *mat, const deap_sc
   r.br = gsl_root_fsolver_alloc(gsl_root_fsolver_brent);
   if (!r.nw || !r.br) {
     deap__annulus_free(r.c.ann);
+    deap__annulus_free(r.frame0);
     gsl_root_fdfsolver_free(r.nw);
     gsl_root_fsolver_free(r.br);
     return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
@@ -427,10 +434,12 @@ int deap__sim_run(const sim_model *m_in, const deap_material *mat, const deap_sc
   gsl_root_fsolver_free(r.br);
   if (rc == DEAP_ESTOPPED) {
     deap__annulus_free(r.c.ann);
+    deap__annulus_free(r.frame0);
     return DEAP_FAIL(err, DEAP_ESTOPPED, "stopped by the trajectory callback");
   }
   fill_ledger(&r.c, s, r.y, E_el0, KE0, res);
   deap__annulus_free(r.c.ann);
+    deap__annulus_free(r.frame0);
   st->time_on = m->T[1] + (m->actuation == DEAP_ACTUATION_ELECTRICAL ? m->T[0] : 0);
   res->completed = rc == DEAP_OK;
   find_limits(res);

@@ -37,6 +37,7 @@ static int rhs(double t, const double y[], double dydt[], void *params) {
   dw[LEDGER_DISSIPATED] = two_l0 * m->L0 * m->H0 * deap__sim_sum_h(y + Y_H, m->nk) * x.v;
   dw[LEDGER_LEAKAGE] = leak;
   dw[LEDGER_SERIES] = m->Re * x.I * x.I;
+  dw[LEDGER_SNAP] = 0; /* with inertia a voltage step rings: kinetic energy, then dissipation */
   return GSL_SUCCESS;
 }
 

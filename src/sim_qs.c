@@ -152,20 +152,91 @@ static int qs_frame_step(sim_run *r, const qs_res_ctx *q, int p, double *lnew, d
   deap__annulus_out o;
   deap__annulus_get(r->c.ann, &o);
   *lnew = o.stretch;
+  if (r->tr.record) {
+    r->st->sup_dPe = fmax(r->st->sup_dPe, o.sup_pe_change_Pa);
+    r->st->sup_rate_Pe = fmax(r->st->sup_rate_Pe, o.sup_pe_step_Pa / dt);
+  }
   return DEAP_OK;
 }
 
-/* Ledger over one step from x (state y) to xn (state ynew), written into ynew: work and
- * dissipation by the trapezoid rule, conversion exact at constant voltage (1/2 V^2 dC) and
- * constant charge (q q' / 2 d(1/C)), leakage and series loss by the trapezoid rule. */
+/* Net viscous edge force of state y: the active film's branches (the part of the film force
+ * that does not derive from the elastic energy), N. The frame's branches are booked by the
+ * annulus itself (inst.W_frame). */
+static double visc_force(const sim_model *m, const double *y) {
+  return m->L0 * m->H0 * deap__sim_sum_h(y + Y_H, m->nk);
+}
+
+/* Out-of-balance edge force R = F_ext + F_frame - F_el + F_es at instant x, N. */
+static double balance_force(const inst *x) { return x->Fext + x->Ffr - x->Fel + x->Fes; }
+
+/* 8-point Gauss-Legendre nodes and weights on [-1, 1] (Abramowitz & Stegun table 25.4). */
+static const double gl_x[4] = {0.1834346424956498, 0.5255324099163290, 0.7966664774136267,
+                               0.9602898564975363};
+static const double gl_w[4] = {0.3626837833783620, 0.3137066376114172, 0.2223810344533745,
+                               0.1012285362903763};
+
+/* A jump from l0 to the new equilibrium l1 within one step (the film released out of balance):
+ * the work of the out-of-balance force and of the viscous branches along the path, with the
+ * internal variables of the step's recursion at each stretch, by Gauss-Legendre quadrature, J. */
+static void qs_jump(qs_res_ctx *q, const deap__annulus *frame0, double dt, double l0, double l1,
+                    double *snap, double *dis, double *frame_work) {
+  const sim_model *m = q->c->m;
+  const double half = 0.5 * (l1 - l0), mid = 0.5 * (l1 + l0);
+  double sR = 0, sV = 0, sF = 0;
+  for (int i = 0; i < 8; i++) {
+    const double l = mid + (i < 4 ? -1 : 1) * half * gl_x[i % 4];
+    qs_state(q, l, q->y1);
+    inst x;
+    deap__sim_evaluate(q->c, q->t, q->y1, &x);
+    if (frame0) {
+      /* the annulus in balance at this stretch, the step's recursion from its state before */
+      double T;
+      x.Ffr = deap__annulus_pull(frame0, dt, 1, l, m->lp, &T, NULL, NULL) ? NAN : m->L0 * m->H0 * T;
+    }
+    sR += gl_w[i % 4] * balance_force(&x);
+    sV += gl_w[i % 4] * visc_force(m, q->y1);
+    sF += gl_w[i % 4] * x.Ffr;
+  }
+  *snap = 2 * m->L0 * half * sR;
+  *dis = 2 * m->L0 * half * sV;
+  *frame_work = -2 * m->L0 * half * sF; /* the electrode's work on the frame along the path */
+}
+
+/* Elastic energy of the active film at stretch l: the hyperelastic branch and the constant
+ * stress of folded frozen terms, J; its derivative is 2 L0 times the non-viscous part of the film
+ * force. Plus the frame's annulus at its committed state. */
+double deap__sim_elastic_energy(const run_ctx *c, double l) {
+  const sim_model *m = c->m;
+  const double I1 = 2 * l * l + 1 / (l * l * l * l);
+  double E = m->V0 * (m->s_el * deap_yeoh_energy(m->C, I1) + 2 * m->P_off * l);
+  if (c->ann) {
+    deap__annulus_out o;
+    deap__annulus_get(c->ann, &o);
+    E += o.passive_elastic_J;
+  }
+  return E;
+}
+
+/* Film-only elastic energy at l (the frame's part comes from its states). */
+static double film_elastic_energy(const sim_model *m, double l) {
+  const run_ctx c = {.m = m};
+  return deap__sim_elastic_energy(&c, l);
+}
+
+/* Ledger over one step from x (state y) to xn (state ynew), written into ynew. Conversion exact
+ * at constant voltage (1/2 V^2 dC) and constant charge (q q' / 2 d(1/C)); the load's work as the
+ * exact change of the conservative energies (elastic, 1/2 V^2 C) plus the trapezoid rule on the
+ * rest of its force (viscous and out-of-balance), so that an elastic film closes the ledger to
+ * rounding; dissipation, leakage and series loss by the trapezoid rule. A jump (jump != NULL:
+ * snap and viscous work along the path) books the snap and measures the load's work directly. */
 static void qs_step_ledger(const run_ctx *c, const inst *x, const inst *xn, const double *y,
-                           double *ynew, double dt, double frame_dis) {
+                           double *ynew, double dt, const double *jump) {
   const sim_model *m = c->m;
   const phase *P = c->ph;
-  const int w = c->iw;
+  const double *w0 = y + c->iw;
+  double *w1 = ynew + c->iw;
   const double dl = xn->l - x->l;
   const double two_l0 = 2 * m->L0;
-  ynew[w + LEDGER_WORK_IN] = y[w + LEDGER_WORK_IN] + two_l0 * 0.5 * (x->Fext + xn->Fext) * dl;
   double conv;
   if (P->elec == ELEC_VOLTAGE)
     conv = 0.25 * (x->V * x->V + xn->V * xn->V) * (x->Cf - xn->Cf);
@@ -173,22 +244,46 @@ static void qs_step_ledger(const run_ctx *c, const inst *x, const inst *xn, cons
     conv = 0.5 * x->q * xn->q * (1 / xn->Cf - 1 / x->Cf);
   else
     conv = 0;
-  if (P->role == 1) ynew[w + LEDGER_CONVERTED] = y[w + LEDGER_CONVERTED] + conv;
-  else ynew[w + LEDGER_ACTUATION] = y[w + LEDGER_ACTUATION] + conv;
-  const double *h0 = y + Y_H, *h1 = ynew + Y_H;
-  double dis = two_l0 * m->L0 * m->H0 * 0.5 *
-               (deap__sim_sum_h(h0, m->nk) + deap__sim_sum_h(h1, m->nk)) * dl;
-  ynew[w + LEDGER_DISSIPATED] = y[w + LEDGER_DISSIPATED] + dis + frame_dis;
+  w1[LEDGER_CONVERTED] = w0[LEDGER_CONVERTED] + (P->role == 1 ? conv : 0);
+  w1[LEDGER_ACTUATION] = w0[LEDGER_ACTUATION] + (P->role == 1 ? 0 : conv);
+  const double Fv0 = visc_force(m, y), Fv1 = visc_force(m, ynew);
+  /* the frame: the work the electrode does on the annulus is its elastic change plus its
+   * branches' work (both from the annulus's states before and after the step) */
+  const double frame_dis = xn->W_frame - x->W_frame, frame_dE = xn->E_frame - x->E_frame;
+  double work, dis, snap = 0;
+  if (jump) {
+    snap = jump[0];
+    /* the frame's branches over a jump: the work into it along the path less its elastic change
+     * (the annulus's own trapezoid rule on its internal variables is too coarse across a jump) */
+    dis = jump[1] + (c->ann ? jump[2] - frame_dE : 0);
+    work = two_l0 * 0.5 * (x->Fext + xn->Fext) * dl;
+  } else {
+    const double dE = film_elastic_energy(m, xn->l) - film_elastic_energy(m, x->l) + frame_dE;
+    dis = two_l0 * 0.5 * (Fv0 + Fv1) * dl + frame_dis;
+    work = dE + conv + frame_dis +
+           two_l0 * 0.5 * (balance_force(x) + Fv0 + balance_force(xn) + Fv1) * dl;
+  }
+  w1[LEDGER_WORK_IN] = w0[LEDGER_WORK_IN] + work;
+  w1[LEDGER_DISSIPATED] = w0[LEDGER_DISSIPATED] + dis;
+  w1[LEDGER_SNAP] = w0[LEDGER_SNAP] + snap;
   const double rp0 = deap__sim_film_rp(m, x->l), rp1 = deap__sim_film_rp(m, xn->l);
   const double lk0 = isfinite(rp0) ? x->V * x->V / rp0 : 0;
   const double lk1 = isfinite(rp1) ? xn->V * xn->V / rp1 : 0;
-  ynew[w + LEDGER_LEAKAGE] = y[w + LEDGER_LEAKAGE] + 0.5 * (lk0 + lk1) * dt;
+  w1[LEDGER_LEAKAGE] = w0[LEDGER_LEAKAGE] + 0.5 * (lk0 + lk1) * dt;
   double Iq = 0;
   if (P->elec == ELEC_VOLTAGE) {
     const double lkI = isfinite(rp1) ? 0.5 * (x->V / rp0 + xn->V / rp1) : 0;
     Iq = (xn->q - x->q) / dt + lkI;
   }
-  ynew[w + LEDGER_SERIES] = y[w + LEDGER_SERIES] + m->Re * Iq * Iq * dt;
+  w1[LEDGER_SERIES] = w0[LEDGER_SERIES] + m->Re * Iq * Iq * dt;
+}
+
+/* A step of a force-controlled phase that starts out of balance (a voltage step): more than
+ * rounding of the forces present. */
+static int is_jump(const phase *P, const inst *x) {
+  if (P->mech != MECH_FORCE) return 0;
+  const double scale = fabs(x->Fel) + fabs(x->Ffr) + fabs(x->Fes) + fabs(x->Fext);
+  return fabs(balance_force(x)) > 1e-9 * scale;
 }
 
 /* The stretch at step n of nqs: the schedule under position control, the equilibrium under force
@@ -199,18 +294,11 @@ static int qs_next_stretch(sim_run *r, qs_res_ctx *q, int p, int n, const inst *
   if (P->mech == MECH_POSITION) {
     *lnew = P->l0 + (P->l1 - P->l0) * deap__smooth((double)n / r->nqs);
     if (!r->c.ann) return DEAP_OK;
-    const double dt = P->T / r->nqs;
-    const int rc = deap__annulus_step_interface(r->c.ann, dt, *lnew, P->elec ? x->V : 0, r->m->lp,
-                                                err);
-    if (rc) return rc;
-    return DEAP_OK;
+    return deap__annulus_step_interface(r->c.ann, P->T / r->nqs, *lnew, P->elec ? x->V : 0,
+                                        r->m->lp, err);
   }
-  int rc;
-  if (r->c.ann) {
-    rc = qs_frame_step(r, q, p, lnew, err) ? DEAP_EUNSTABLE : DEAP_OK;
-  } else {
-    rc = qs_solve(q, r->nw, r->br, r->y[Y_L], lnew);
-  }
+  const int rc = r->c.ann ? (qs_frame_step(r, q, p, lnew, err) ? DEAP_EUNSTABLE : DEAP_OK)
+                          : qs_solve(q, r->nw, r->br, r->y[Y_L], lnew);
   if (rc == DEAP_OK) return DEAP_OK;
   deap_sim_result *res = r->res;
   if (r->last) {
@@ -244,7 +332,7 @@ int deap__sim_qs_phase(sim_run *r, int p, deap_error *err) {
   deap__sim_evaluate(c, P->t0, y, &x);
   deap__sim_track(&r->tr, c, P->t0, &x);
   double l_back1 = y[Y_L], l_back2 = y[Y_L];
-  int rc = DEAP_OK;
+  int rc = DEAP_OK, jumped_before = 0;
   for (int n = 1; n <= nqs && rc == DEAP_OK; n++) {
     const double t = P->t0 + n * dt;
     double ynew[MAX_STATE];
@@ -252,12 +340,7 @@ int deap__sim_qs_phase(sim_run *r, int p, deap_error *err) {
     q.y0 = y;
     q.l_prev = y[Y_L];
     q.pe_prev = x.pe;
-    double frame_w0 = 0;
-    if (c->ann) {
-      deap__annulus_out o;
-      deap__annulus_get(c->ann, &o);
-      frame_w0 = o.passive_branch_work_J;
-    }
+    if (c->ann) deap__annulus_assign(r->frame0, c->ann); /* the frame before the step */
     q.q_new = y[c->iq];
     if (P->elec == ELEC_CHARGE && (isfinite(m->Rp) || isfinite(m->rho_e)))
       q.q_new = y[c->iq] * exp(-dt / (deap__sim_film_rp(m, y[Y_L]) * x.Cf));
@@ -267,23 +350,19 @@ int deap__sim_qs_phase(sim_run *r, int p, deap_error *err) {
     qs_state(&q, lnew, ynew);
     inst xn;
     deap__sim_evaluate(c, t, ynew, &xn);
-    if (n == 1 && P->mech == MECH_FORCE && p > 0 && r->tr.record) {
-      /* a voltage step under force control: the film jumps; with inertia it would ring
-       * about the new equilibrium with up to this amplitude */
-      const double Vs = fmax(fmax(x.V, xn.V), m->Vh);
-      r->st->ring_J += 2 * fabs(lnew - x.l) * 0.5 * Vs * Vs * 4 * fmax(x.Cf / x.l, xn.Cf / xn.l);
-    }
-    double frame_dis = 0;
-    if (c->ann) {
-      deap__annulus_out o;
-      deap__annulus_get(c->ann, &o);
-      frame_dis = o.passive_branch_work_J - frame_w0;
+    double jump[3] = {0, 0, 0};
+    const int jumped = is_jump(P, &x);
+    if (jumped) {
+      qs_jump(&q, c->ann ? r->frame0 : NULL, dt, x.l, lnew, &jump[0], &jump[1], &jump[2]);
       if (r->tr.record) {
-        r->st->sup_dPe = fmax(r->st->sup_dPe, o.sup_pe_change_Pa);
-        r->st->sup_rate_Pe = fmax(r->st->sup_rate_Pe, o.sup_pe_step_Pa / dt);
+        /* with inertia the film would ring about the new equilibrium with up to this amplitude,
+         * at the phase's own voltage, for the rest of the phase */
+        const double V = fmax(x.V, xn.V);
+        r->st->jump_conv_J[p] += 0.5 * V * V * 4 * fmax(x.Cf / x.l, xn.Cf / xn.l) * fabs(lnew - x.l);
+        r->st->jump_time_s[p] = P->t0 + P->T - t;
       }
     }
-    qs_step_ledger(c, &x, &xn, y, ynew, dt, frame_dis);
+    qs_step_ledger(c, &x, &xn, y, ynew, dt, jumped ? jump : NULL);
     const double dl = xn.l - x.l;
     ynew[Y_V] = P->mech == MECH_FORCE ? dl / dt : xn.v;
     memcpy(y, ynew, (size_t)c->nstate * sizeof *y);
@@ -291,10 +370,12 @@ int deap__sim_qs_phase(sim_run *r, int p, deap_error *err) {
     if (P->mech == MECH_FORCE) {
       /* rate and acceleration from differences (the inertia bound uses them) */
       x.v = ynew[Y_V];
-      x.a = n >= 2 ? (x.l - 2 * l_back1 + l_back2) / (dt * dt) : 0;
+      /* (not across a jump: its ringing is bounded on its own) */
+      x.a = n >= 2 && !jumped && !jumped_before ? (x.l - 2 * l_back1 + l_back2) / (dt * dt) : 0;
     }
     l_back2 = l_back1;
     l_back1 = x.l;
+    jumped_before = jumped;
     deap__sim_track(&r->tr, c, t, &x);
     if (r->tr.stop) rc = DEAP_ESTOPPED;
   }

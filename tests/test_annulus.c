@@ -357,8 +357,12 @@ static void read_experiment(deap_scene *s) {
   if (deap_scene_read(path, NULL, s, &e)) fail_msg("%s: %s", path, e.message);
 }
 
+/* Quasi-static, as the oracle: the equilibrium cycle. (The fidelity plan keeps inertia on this
+ * scene since the jump at 4 -> 2 kV would ring undamped: no fitted term is fast enough to damp
+ * the 1.2 ms period; the measured capacitances are equilibrium values.) */
 static deap_sim_result simulate(const deap_material *m, const deap_scene *s) {
   deap_sim_options o = deap_sim_default_options();
+  o.dynamics = DEAP_DYNAMICS_QUASI_STATIC;
   deap_sim_result r;
   deap_error e;
   if (deap_simulate(m, s, &o, &r, &e)) fail_msg("simulate: %s", e.message);
@@ -377,6 +381,12 @@ static void test_experiment_vs_oracle(void **state) {
   TU_ASSERT_REL(r.capacitance_max_F, ORACLE_CMAX_F, 1e-4, "Cmax vs oracle");
   TU_ASSERT_REL(r.capacitance_min_F, ORACLE_CMIN_F, 1e-4, "Cmin vs oracle");
   TU_ASSERT_REL(r.energy_converted_J, ORACLE_E_J, 1e-3, "energy converted vs oracle");
+  TU_ASSERT_REL(r.energy_paper_convention_J, ORACLE_PAPER_J, 1e-4, "paper convention vs oracle");
+  /* the ledger closes with the snap at the 4 -> 2 kV drop booked (issue 9: 1e-6 of the largest) */
+  const double big = fmax(fmax(fabs(r.actuation_energy_J), r.dissipated_J), r.snap_loss_J);
+  if (!(fabs(r.energy_balance_residual_J) < 1e-6 * big))
+    fail_msg("ledger residual %.3g J vs largest term %.3g J", r.energy_balance_residual_J, big);
+  assert_true(r.snap_loss_J > 0.1 * r.energy_converted_J);
   TU_ASSERT_REL(deap_scene_capacitance(&s, s.prestretch), ORACLE_C_LP_F, 1e-12, "C(lp)");
 }
 
@@ -400,8 +410,9 @@ static void test_sim_frozen_equals_instantaneous(void **state) {
 }
 
 /* A frame with mechanical actuation (the electrode edge moved by an agent, then released under
- * voltage): the cycle's ledger closes (work in = converted + dissipated + elastic change) to the
- * second-order error of the trapezoid quadratures over the 64 steps per phase (1e-6 measured). */
+ * voltage): the cycle's ledger closes (work in = converted + dissipated + snap + elastic change)
+ * to rounding: the load's work is the exact change of the conservative energies (the annulus's
+ * own states) plus the quadrature of the rest. */
 static void test_sim_frame_mechanical_ledger(void **state) {
   (void)state;
   const char *json = "{\"side_at_prestretch_m\": 0.01, \"thickness_at_prestretch_m\": 63e-6, "
@@ -413,7 +424,7 @@ static void test_sim_frame_mechanical_ledger(void **state) {
   const deap_material m = fit_relax3();
   const deap_sim_result r = simulate(&m, &s);
   const double big = fmax(fmax(fabs(r.work_in_J), fabs(r.energy_converted_J)), fabs(r.dissipated_J));
-  if (!(fabs(r.energy_balance_residual_J) < 1e-5 * big))
+  if (!(fabs(r.energy_balance_residual_J) < 1e-9 * big))
     fail_msg("ledger residual %.3g J vs largest term %.3g J", r.energy_balance_residual_J, big);
   assert_true(r.energy_converted_J > 1e-6 && r.work_in_J > r.energy_converted_J);
   assert_true(r.dissipated_J > 0);
@@ -467,7 +478,8 @@ static void test_shared_fit_experiment(void **state) {
   for (int i = 0; i < 5; i++) n += snprintf(cmd + n, sizeof cmd - n, " --relax %s/%s.csv", dir, files[i]);
   snprintf(cmd + n, sizeof cmd - n, " --gauge-length 80 --area 22 --prony-terms 3 -o %s/relax3.json", tmp);
   if (tu_run(cmd, out, sizeof out)) fail_msg("%s\n%s", cmd, out);
-  snprintf(cmd, sizeof cmd, "%s simulate %s/relax3.json %s/datasets/scenes/paper-experiment-lp4.json --json 2>/dev/null",
+  snprintf(cmd, sizeof cmd, "%s simulate %s/relax3.json %s/datasets/scenes/paper-experiment-lp4.json "
+                            "--dynamics quasi-static --json 2>/dev/null",
            DEAP_CLI, tmp, DEAP_SOURCE_DIR);
   if (tu_run(cmd, out, sizeof out)) fail_msg("%s\n%s", cmd, out);
   json_error_t je;
@@ -478,8 +490,9 @@ static void test_shared_fit_experiment(void **state) {
   const double Cmax = json_num(root, obj, "capacitance_max_F");
   const double Cmin = json_num(root, obj, "capacitance_min_F");
   const double E = json_num(root, obj, "energy_converted_J");
+  const double paper = json_num(root, obj, "energy_paper_convention_J");
   json_decref(root);
-  const double paper = 0.5 * (Cmax - ORACLE_C_LP_F) * 2000.0 * 2000.0;
+  TU_ASSERT_REL(paper, 0.5 * (Cmax - ORACLE_C_LP_F) * 2000.0 * 2000.0, 1e-9, "the paper's formula");
   print_message("deapfit Cmax %.4f pF Cmin %.4f pF energy %.4f uJ paper convention %.4f uJ; "
                 "oracle %.4f / %.4f pF, %.4f / %.4f uJ\n", Cmax * 1e12, Cmin * 1e12, E * 1e6,
                 paper * 1e6, ORACLE_CMAX_F * 1e12, ORACLE_CMIN_F * 1e12, ORACLE_E_J * 1e6,
