@@ -382,7 +382,7 @@ int deap_simulate(const deap_material *mat, const deap_scene *s, const deap_sim_
                           res->pull_in_search_max_stretch < 20 * s->prestretch;
     snprintf(w, sizeof w, "no pull-in on the equilibrium curve up to stretch %.4g (%s)",
              res->pull_in_search_max_stretch,
-             frame_end ? "lp / sqrt(area_ratio), where the frame's passive ring collapses"
+             frame_end ? "lp / sqrt(area_ratio), where the electrode reaches the window's edge"
                        : "20 lp, the end of the search");
     add_warning(res, w);
   }

@@ -221,7 +221,7 @@ void deap__sim_pull_model(const deap_material *mat, const deap_scene *s, int lon
                           sim_model *m, double *F1);
 
 /* Upper end of the stretch range the equilibrium-curve searches cover: 20 lp, or just below
- * lp / sqrt(r) where the frame's passive ring collapses. */
+ * lp / sqrt(r) where the electrode would reach the frame's window edge (r(A) = r(B)). */
 double deap__sim_search_max(const sim_model *m);
 
 /* Pull-in on the equilibrium curve of model m from lp (NAN, NAN if none in the searched range). */

@@ -33,7 +33,8 @@ typedef enum deap_boundary {
   DEAP_BOUNDARY_PRESCRIBED = 0, /* "prescribed": the stretch history is imposed in every phase */
   DEAP_BOUNDARY_DEAD_LOAD = 1,  /* "dead-load": free membrane; edge force imposed while active */
   DEAP_BOUNDARY_FRAME = 2       /* "frame": active area inside a passive pre-stretched film whose
-                                   outer edge is fixed (uniform passive ring, area conserved) */
+                                   outer edge is fixed: an axisymmetric passive annulus around
+                                   the electrode (docs/simulator.md, "The frame") */
 } deap_boundary;
 
 /* How the film gets from lmin to lmax. */
