@@ -157,11 +157,11 @@ class Frame:
 
 def run(C, g, tau, sc, cells, steps):
     lp = sc["prestretch"]
-    L0 = sc["side_at_prestretch_m"] / lp
-    H0 = sc["thickness_at_prestretch_m"] * lp * lp
+    L0 = sc["side_m"] if "side_m" in sc else sc["side_at_prestretch_m"] / lp
+    H0 = sc["thickness_m"] if "thickness_m" in sc else sc["thickness_at_prestretch_m"] * lp * lp
     er = sc.get("permittivity", 4.7)
     if "window_area_at_prestretch_m2" in sc:
-        ratio = sc["side_at_prestretch_m"] ** 2 / sc["window_area_at_prestretch_m2"]
+        ratio = (L0 * lp) ** 2 / sc["window_area_at_prestretch_m2"]
     else:
         ratio = sc.get("area_ratio", 0.25)
     A = L0 / math.sqrt(math.pi)  # the electrode disk has the square's area
