@@ -139,8 +139,8 @@ static double held_f(double l, void *params) {
 }
 
 /* The first equilibrium above lp under voltage V, NAN if none up to the search range. */
-static double held_equilibrium(const sim_model *m, double F1, double V) {
-  held_ctx h = {.p = {.m = m, .F1 = F1}, .V2 = V * V};
+static double held_equilibrium(const sim_model *m, const deap__annulus *ann, double F1, double V) {
+  held_ctx h = {.p = {.m = m, .F1 = F1, .ann = ann}, .V2 = V * V};
   const double lo = m->lp * (1 + 1e-9), hi = deap__sim_search_max(m);
   const int n = 240;
   double a = lo, fa = held_f(a, &h);
@@ -177,7 +177,10 @@ void deap__sim_long_term(const deap_material *mat, const deap_scene *s, deap_sim
   double F1, pl, pv;
   deap__sim_pull_model(mat, s, 1, &m, &F1);
   deap__sim_pull_in_model(&m, F1, &pl, &pv);
-  const double l = held_equilibrium(&m, F1, V);
+  deap__annulus *ann = NULL; /* the frame under the long-term law */
+  if (deap__sim_frame_open(&m, 0, &ann, NULL)) return;
+  const double l = held_equilibrium(&m, ann, F1, V);
+  deap__annulus_free(ann);
   res->long_term_voltage_V = V;
   res->long_term_stretch = l;
   double tau = 0;
@@ -241,7 +244,8 @@ void deap__sim_track(tracker *tr, const run_ctx *c, double t_cycle, const inst *
     K_instant = K - soft;
     mg[DEAP_LIMIT_PULL_IN] = soft <= 0 ? 1.0 : K > 0 ? 1 - soft / K : -1.0;
     /* where the voltage controls and the equilibrium curve has a pull-in: the voltage margin */
-    if (c->ph->elec == ELEC_VOLTAGE && tr->pull_V > 0) mg[DEAP_LIMIT_PULL_IN] = 1 - x->V / tr->pull_V;
+    if (c->ph->elec == ELEC_VOLTAGE && tr->pull_V > 0)
+      mg[DEAP_LIMIT_PULL_IN] = 1 - x->V / tr->pull_V;
   }
   const double sig = l * x->P, mx = m->eps * E * E;
   /* Normalised by the stresses present, floored at 1e-3 of the small-strain modulus scale so a

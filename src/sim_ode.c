@@ -34,7 +34,9 @@ static int rhs(double t, const double y[], double dydt[], void *params) {
   const double conv = -two_l0 * x.Fes * x.v;
   dw[LEDGER_CONVERTED] = c->ph->role == 1 ? conv : 0;
   dw[LEDGER_ACTUATION] = c->ph->role == 1 ? 0 : conv;
-  dw[LEDGER_DISSIPATED] = two_l0 * m->L0 * m->H0 * deap__sim_sum_h(y + Y_H, m->nk) * x.v;
+  /* the frame: the electrode's work on the massless annulus (its elastic change is taken out at
+   * each commit, so the rest is what its branches took) */
+  dw[LEDGER_DISSIPATED] = two_l0 * (m->L0 * m->H0 * deap__sim_sum_h(y + Y_H, m->nk) - x.Ffr) * x.v;
   dw[LEDGER_LEAKAGE] = leak;
   dw[LEDGER_SERIES] = m->Re * x.I * x.I;
   dw[LEDGER_SNAP] = 0; /* with inertia a voltage step rings: kinetic energy, then dissipation */
@@ -110,19 +112,20 @@ static void ode_scales(const sim_run *r, const phase *P, double *scale) {
 }
 
 /* Lumped-mass frame: commit the massless annulus at the electrode's stretch at time t (its
- * internal variables advanced by the QLV recursion since the last commit) and book its branch
- * work. */
+ * internal variables advanced by the QLV recursion since the last commit); the ledger's
+ * dissipation, which integrates the electrode's work on the annulus, gives back its elastic
+ * change. */
 static int ode_frame_commit(sim_run *r, double t, inst *x, deap_error *err) {
   run_ctx *c = &r->c;
   deap__annulus_out o;
   deap__annulus_get(c->ann, &o);
-  const double w0 = o.passive_branch_work_J;
+  const double E0 = o.passive_elastic_J;
   const double dt = t - c->frame_t;
   const int rc = deap__annulus_step_interface(c->ann, dt, x->l, x->V, c->m->lp, err);
   if (rc) return rc;
   c->frame_t = t;
   deap__annulus_get(c->ann, &o);
-  r->y[c->iw + LEDGER_DISSIPATED] += o.passive_branch_work_J - w0;
+  r->y[c->iw + LEDGER_DISSIPATED] -= o.passive_elastic_J - E0;
   if (r->tr.record) {
     r->st->sup_dPe = fmax(r->st->sup_dPe, o.sup_pe_change_Pa);
     if (dt > 0) r->st->sup_rate_Pe = fmax(r->st->sup_rate_Pe, o.sup_pe_step_Pa / dt);
