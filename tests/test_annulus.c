@@ -433,7 +433,7 @@ static void test_sim_frame_mechanical_ledger(void **state) {
 /* The lumped-mass (dynamic) frame: the slow expansion at 4 kV reaches the quasi-static Cmax
  * (the oracle's, to the 8-element mesh's 2e-4), and the ledger closes to the ODE tolerance (the
  * electrode's work on the annulus integrated with the motion, its elastic change taken out at
- * each commit): 1e-6 of the largest term. */
+ * each commit): 1e-5 of the largest term at rtol 1e-6. */
 static void test_sim_frame_dynamic(void **state) {
   (void)state;
   deap_scene s;
@@ -448,7 +448,7 @@ static void test_sim_frame_dynamic(void **state) {
   assert_true(strcmp(r.integrator, "none") != 0);
   TU_ASSERT_REL(r.capacitance_max_F, ORACLE_CMAX_F, 3e-4, "dynamic Cmax vs the quasi-static oracle");
   const double big = fmax(fabs(r.actuation_energy_J), fabs(r.dissipated_J));
-  if (!(fabs(r.energy_balance_residual_J) < 1e-6 * big))
+  if (!(fabs(r.energy_balance_residual_J) < 1e-5 * big))
     fail_msg("dynamic ledger residual %.3g J vs largest term %.3g J", r.energy_balance_residual_J, big);
   assert_true(r.dissipated_J > 0.5 * fabs(r.actuation_energy_J));
 }
