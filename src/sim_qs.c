@@ -16,7 +16,7 @@ typedef struct qs_res_ctx {
   const double *y0;    /* state at the previous step */
   double l_prev;
   double a_h[DEAP_MAX_PRONY], b_h[DEAP_MAX_PRONY];
-  double pe_prev, pe_u_prev;
+  double pe_prev;
   double q_new;        /* charge at the new step (charge mode) */
   double *y1;          /* scratch state at the trial stretch */
   long *evals;
@@ -29,20 +29,16 @@ static void qs_state(qs_res_ctx *q, double l, double *y1) {
   memcpy(y1, q->y0, (size_t)n * sizeof *y1);
   y1[Y_L] = l;
   const double dpe = deap__sim_pe(m, l, NULL) - q->pe_prev;
-  double dpeu = 0;
-  if (m->frame) dpeu = deap__sim_pe(m, deap__sim_pass_stretch(m, l, NULL), NULL) - q->pe_u_prev;
-  for (int k = 0; k < m->nk; k++) {
-    y1[Y_H + k] = q->a_h[k] * q->y0[Y_H + k] + q->b_h[k] * dpe;
-    if (m->frame) y1[Y_H + m->nk + k] = q->a_h[k] * q->y0[Y_H + m->nk + k] + q->b_h[k] * dpeu;
-  }
+  for (int k = 0; k < m->nk; k++) y1[Y_H + k] = q->a_h[k] * q->y0[Y_H + k] + q->b_h[k] * dpe;
   if (q->c->iq >= 0) y1[q->c->iq] = q->q_new;
 }
 
-/* Net outward force R(l) = F_ext + F_frame - F_el + F_es and its derivative. */
+/* Net outward force R(l) = F_ext - F_el + F_es and its derivative (no frame: a frame's
+ * equilibrium is the annulus's own solve). */
 static void qs_residual(qs_res_ctx *q, double l, double *R, double *dR) {
   const sim_model *m = q->c->m;
   (*q->evals)++;
-  if (l <= 0 || (m->frame && !(m->lp * m->lp - m->r * l * l > 0))) {
+  if (l <= 0) {
     *R = NAN;
     if (dR) *dR = NAN;
     return;
@@ -50,15 +46,11 @@ static void qs_residual(qs_res_ctx *q, double l, double *R, double *dR) {
   qs_state(q, l, q->y1);
   inst x;
   deap__sim_evaluate(q->c, q->t, q->y1, &x);
-  *R = x.Fext + x.Ffr - x.Fel + x.Fes;
+  *R = x.Fext - x.Fel + x.Fes;
   if (dR) {
     double sb = m->s_el;
     for (int k = 0; k < m->nk; k++) sb += q->b_h[k];
     double d = -m->L0 * m->H0 * sb * x.dpe;
-    if (m->frame) {
-      const double u = x.u, du = x.du;
-      d += m->L0 * m->H0 * (sb * x.dpe_u * du * l / u + x.Pp * (1 / u - l * du / (u * u)));
-    }
     if (x.V > 0) d += (q->c->ph->elec == ELEC_CHARGE ? -5.0 : 3.0) * x.Fes / l;
     *dR = d;
   }
@@ -139,12 +131,39 @@ static int qs_solve(qs_res_ctx *q, gsl_root_fdfsolver *nw, gsl_root_fsolver *br,
 
 static const char *phase_name(int p) { return p == 0 ? "stretch" : p == 1 ? "active" : "return"; }
 
-/* Net viscous edge force of state y at instant x: the active film's branches minus the frame's
- * (the part of the film force that does not derive from the elastic energy), N. */
-static double visc_force(const sim_model *m, const double *y, const inst *x) {
-  double F = m->L0 * m->H0 * deap__sim_sum_h(y + Y_H, m->nk);
-  if (m->frame) F -= m->L0 * m->H0 * deap__sim_sum_h(y + Y_H + m->nk, m->nk) * x->l / x->u;
-  return F;
+/* A force-controlled step of the frame: the annulus and the electrode solved together at the
+ * step's voltage (or charge) and agent load. */
+static int qs_frame_step(sim_run *r, const qs_res_ctx *q, int p, double *lnew, deap_error *err) {
+  const sim_model *m = r->m;
+  const phase *P = &r->ph[p];
+  const double dt = P->T / r->nqs;
+  const double u = P->T > 0 ? (q->t - P->t0) / P->T : 1;
+  const double Fext = P->F0 + (P->F1 - P->F0) * deap__smooth(u) + m->F_grav;
+  deap__annulus_set_load(r->c.ann, Fext / (m->L0 * m->H0));
+  int rc;
+  if (P->elec == ELEC_CHARGE) {
+    rc = deap__annulus_step_charge(r->c.ann, dt, q->q_new, m->lp, err);
+  } else {
+    double V = 0;
+    if (P->elec == ELEC_VOLTAGE) V = P->V0 + (P->V1 - P->V0) * deap__smooth(u);
+    rc = deap__annulus_step(r->c.ann, dt, V, m->lp, err);
+  }
+  if (rc) return rc;
+  deap__annulus_out o;
+  deap__annulus_get(r->c.ann, &o);
+  *lnew = o.stretch;
+  if (r->tr.record) {
+    r->st->sup_dPe = fmax(r->st->sup_dPe, o.sup_pe_change_Pa);
+    r->st->sup_rate_Pe = fmax(r->st->sup_rate_Pe, o.sup_pe_step_Pa / dt);
+  }
+  return DEAP_OK;
+}
+
+/* Net viscous edge force of state y: the active film's branches (the part of the film force
+ * that does not derive from the elastic energy), N. The frame's branches are booked by the
+ * annulus itself (inst.W_frame). */
+static double visc_force(const sim_model *m, const double *y) {
+  return m->L0 * m->H0 * deap__sim_sum_h(y + Y_H, m->nk);
 }
 
 /* Out-of-balance edge force R = F_ext + F_frame - F_el + F_es at instant x, N. */
@@ -159,35 +178,49 @@ static const double gl_w[4] = {0.3626837833783620, 0.3137066376114172, 0.2223810
 /* A jump from l0 to the new equilibrium l1 within one step (the film released out of balance):
  * the work of the out-of-balance force and of the viscous branches along the path, with the
  * internal variables of the step's recursion at each stretch, by Gauss-Legendre quadrature, J. */
-static void qs_jump(qs_res_ctx *q, double l0, double l1, double *snap, double *dis) {
+static void qs_jump(qs_res_ctx *q, const deap__annulus *frame0, double dt, double l0, double l1,
+                    double *snap, double *dis, double *frame_work) {
   const sim_model *m = q->c->m;
   const double half = 0.5 * (l1 - l0), mid = 0.5 * (l1 + l0);
-  double sR = 0, sV = 0;
+  double sR = 0, sV = 0, sF = 0;
   for (int i = 0; i < 8; i++) {
     const double l = mid + (i < 4 ? -1 : 1) * half * gl_x[i % 4];
     qs_state(q, l, q->y1);
     inst x;
     deap__sim_evaluate(q->c, q->t, q->y1, &x);
+    if (frame0) {
+      /* the annulus in balance at this stretch, the step's recursion from its state before */
+      double T;
+      x.Ffr = deap__annulus_pull(frame0, dt, 1, l, m->lp, &T, NULL, NULL) ? NAN : m->L0 * m->H0 * T;
+    }
     sR += gl_w[i % 4] * balance_force(&x);
-    sV += gl_w[i % 4] * visc_force(m, q->y1, &x);
+    sV += gl_w[i % 4] * visc_force(m, q->y1);
+    sF += gl_w[i % 4] * x.Ffr;
   }
   *snap = 2 * m->L0 * half * sR;
   *dis = 2 * m->L0 * half * sV;
+  *frame_work = -2 * m->L0 * half * sF; /* the electrode's work on the frame along the path */
 }
 
-/* Elastic energy of the film (and the frame) at stretch l: the hyperelastic branch and the
- * constant stress of folded frozen terms, J. Its derivative is 2 L0 times the non-viscous part
- * of the film force minus the frame's. */
-double deap__sim_elastic_energy(const sim_model *m, double l) {
+/* Elastic energy of the active film at stretch l: the hyperelastic branch and the constant
+ * stress of folded frozen terms, J; its derivative is 2 L0 times the non-viscous part of the film
+ * force. Plus the frame's annulus at its committed state. */
+double deap__sim_elastic_energy(const run_ctx *c, double l) {
+  const sim_model *m = c->m;
   const double I1 = 2 * l * l + 1 / (l * l * l * l);
   double E = m->V0 * (m->s_el * deap_yeoh_energy(m->C, I1) + 2 * m->P_off * l);
-  if (m->frame) {
-    const double u = deap__sim_pass_stretch(m, l, NULL);
-    const double p0H0 = m->L0 * m->L0 * (1 - m->r) / m->r * m->H0;
-    const double I1u = 2 * u * u + 1 / (u * u * u * u);
-    E += p0H0 * (m->s_el * deap_yeoh_energy(m->C, I1u) + 2 * m->P_off * u);
+  if (c->ann) {
+    deap__annulus_out o;
+    deap__annulus_get(c->ann, &o);
+    E += o.passive_elastic_J;
   }
   return E;
+}
+
+/* Film-only elastic energy at l (the frame's part comes from its states). */
+static double film_elastic_energy(const sim_model *m, double l) {
+  const run_ctx c = {.m = m};
+  return deap__sim_elastic_energy(&c, l);
 }
 
 /* Ledger over one step from x (state y) to xn (state ynew), written into ynew. Conversion exact
@@ -213,16 +246,22 @@ static void qs_step_ledger(const run_ctx *c, const inst *x, const inst *xn, cons
     conv = 0;
   w1[LEDGER_CONVERTED] = w0[LEDGER_CONVERTED] + (P->role == 1 ? conv : 0);
   w1[LEDGER_ACTUATION] = w0[LEDGER_ACTUATION] + (P->role == 1 ? 0 : conv);
-  const double Fv0 = visc_force(m, y, x), Fv1 = visc_force(m, ynew, xn);
+  const double Fv0 = visc_force(m, y), Fv1 = visc_force(m, ynew);
+  /* the frame: the work the electrode does on the annulus is its elastic change plus its
+   * branches' work (both from the annulus's states before and after the step) */
+  const double frame_dis = xn->W_frame - x->W_frame, frame_dE = xn->E_frame - x->E_frame;
   double work, dis, snap = 0;
   if (jump) {
     snap = jump[0];
-    dis = jump[1];
+    /* the frame's branches over a jump: the work into it along the path less its elastic change
+     * (the annulus's own trapezoid rule on its internal variables is too coarse across a jump) */
+    dis = jump[1] + (c->ann ? jump[2] - frame_dE : 0);
     work = two_l0 * 0.5 * (x->Fext + xn->Fext) * dl;
   } else {
-    const double dE = deap__sim_elastic_energy(m, xn->l) - deap__sim_elastic_energy(m, x->l);
-    dis = two_l0 * 0.5 * (Fv0 + Fv1) * dl;
-    work = dE + conv + two_l0 * 0.5 * (balance_force(x) + Fv0 + balance_force(xn) + Fv1) * dl;
+    const double dE = film_elastic_energy(m, xn->l) - film_elastic_energy(m, x->l) + frame_dE;
+    dis = two_l0 * 0.5 * (Fv0 + Fv1) * dl + frame_dis;
+    work = dE + conv + frame_dis +
+           two_l0 * 0.5 * (balance_force(x) + Fv0 + balance_force(xn) + Fv1) * dl;
   }
   w1[LEDGER_WORK_IN] = w0[LEDGER_WORK_IN] + work;
   w1[LEDGER_DISSIPATED] = w0[LEDGER_DISSIPATED] + dis;
@@ -254,9 +293,12 @@ static int qs_next_stretch(sim_run *r, qs_res_ctx *q, int p, int n, const inst *
   const phase *P = &r->ph[p];
   if (P->mech == MECH_POSITION) {
     *lnew = P->l0 + (P->l1 - P->l0) * deap__smooth((double)n / r->nqs);
-    return DEAP_OK;
+    if (!r->c.ann) return DEAP_OK;
+    return deap__annulus_step_interface(r->c.ann, P->T / r->nqs, *lnew, P->elec ? x->V : 0,
+                                        r->m->lp, err);
   }
-  const int rc = qs_solve(q, r->nw, r->br, r->y[Y_L], lnew);
+  const int rc = r->c.ann ? (qs_frame_step(r, q, p, lnew, err) ? DEAP_EUNSTABLE : DEAP_OK)
+                          : qs_solve(q, r->nw, r->br, r->y[Y_L], lnew);
   if (rc == DEAP_OK) return DEAP_OK;
   deap_sim_result *res = r->res;
   if (r->last) {
@@ -298,7 +340,7 @@ int deap__sim_qs_phase(sim_run *r, int p, deap_error *err) {
     q.y0 = y;
     q.l_prev = y[Y_L];
     q.pe_prev = x.pe;
-    q.pe_u_prev = x.pe_u;
+    if (c->ann) deap__annulus_assign(r->frame0, c->ann); /* the frame before the step */
     q.q_new = y[c->iq];
     if (P->elec == ELEC_CHARGE && (isfinite(m->Rp) || isfinite(m->rho_e)))
       q.q_new = y[c->iq] * exp(-dt / (deap__sim_film_rp(m, y[Y_L]) * x.Cf));
@@ -308,10 +350,10 @@ int deap__sim_qs_phase(sim_run *r, int p, deap_error *err) {
     qs_state(&q, lnew, ynew);
     inst xn;
     deap__sim_evaluate(c, t, ynew, &xn);
-    double jump[2];
+    double jump[3] = {0, 0, 0};
     const int jumped = is_jump(P, &x);
     if (jumped) {
-      qs_jump(&q, x.l, lnew, &jump[0], &jump[1]);
+      qs_jump(&q, c->ann ? r->frame0 : NULL, dt, x.l, lnew, &jump[0], &jump[1], &jump[2]);
       if (r->tr.record) {
         /* with inertia the film would ring about the new equilibrium with up to this amplitude,
          * at the phase's own voltage, for the rest of the phase */
