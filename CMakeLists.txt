@@ -53,6 +53,7 @@ configure_file(${PROJECT_SOURCE_DIR}/include/deapfit/version.h.in
 # The library. Every source is listed: a contributor who adds a module adds its file here.
 # ---------------------------------------------------------------------------------------------
 set(DEAP_LIB_SOURCES
+    src/annulus.c
     src/check.c
     src/error.c
     src/fidelity.c
@@ -81,6 +82,7 @@ set(DEAP_LIB_SOURCES
     src/rowqr.c
     src/scene.c
     src/sim.c
+    src/sim_frame.c
     src/sim_json.c
     src/sim_limits.c
     src/sim_ode.c
@@ -231,10 +233,10 @@ install(FILES ${PROJECT_BINARY_DIR}/deapfit.pc DESTINATION ${CMAKE_INSTALL_LIBDI
 # Tests: each tests/test_NAME.c is one cmocka program and one CTest test NAME.
 # ---------------------------------------------------------------------------------------------
 if(BUILD_TESTING AND DEAP_BUILD_TESTING)
-  set(DEAP_TESTS test_check test_cli test_cli_fit test_cli_robust test_corpus test_cv test_fit
-      test_fuzz_replay test_io test_lsq test_model test_params test_params_read test_prony_fit
-      test_qlv test_record test_record_number test_record_stream test_rowqr test_sim
-      test_sim_ledger test_slack test_uncertainty)
+  set(DEAP_TESTS test_annulus test_check test_cli test_cli_fit test_cli_robust test_corpus test_cv
+      test_fit test_fuzz_replay test_io test_lsq test_model test_params test_params_read
+      test_prony_fit test_qlv test_record test_record_number test_record_stream test_rowqr
+      test_sim test_sim_ledger test_slack test_uncertainty)
   foreach(name ${DEAP_TESTS})
     add_executable(${name} tests/${name}.c tests/testutil.c)
     set_target_properties(${name} PROPERTIES LINKER_LANGUAGE CXX)
