@@ -54,6 +54,7 @@ configure_file(${PROJECT_SOURCE_DIR}/include/deapfit/version.h.in
 # ---------------------------------------------------------------------------------------------
 set(DEAP_LIB_SOURCES
     src/error.c
+    src/fe_export.c
     src/fidelity.c
     src/fit.c
     src/fit_eval.c
@@ -94,6 +95,7 @@ set(DEAP_PUBLIC_HEADERS
     include/deapfit/deapfit.h
     include/deapfit/error.h
     include/deapfit/export.h
+    include/deapfit/fe_export.h
     include/deapfit/fit.h
     include/deapfit/io.h
     include/deapfit/lsq.h
@@ -152,7 +154,9 @@ endif()
 # ---------------------------------------------------------------------------------------------
 add_executable(deapfit_cli
     src/cli/cli_common.c
+    src/cli/cli_export.c
     src/cli/cli_fit.c
+    src/cli/cli_help.c
     src/cli/cli_main_sim.c
     src/cli/cli_predict.c
     src/cli/cli_simulate.c
@@ -214,8 +218,8 @@ install(FILES ${PROJECT_BINARY_DIR}/deapfit.pc DESTINATION ${CMAKE_INSTALL_LIBDI
 # Tests: each tests/test_NAME.c is one cmocka program and one CTest test NAME.
 # ---------------------------------------------------------------------------------------------
 if(BUILD_TESTING AND DEAP_BUILD_TESTING)
-  set(DEAP_TESTS test_cli test_corpus test_fit test_lsq test_model test_params test_prony_fit
-      test_qlv test_record test_rowqr test_sim)
+  set(DEAP_TESTS test_cli test_corpus test_export test_export_ccx test_fit test_lsq test_model
+      test_params test_prony_fit test_qlv test_record test_rowqr test_sim)
   foreach(name ${DEAP_TESTS})
     add_executable(${name} tests/${name}.c tests/testutil.c)
     set_target_properties(${name} PROPERTIES LINKER_LANGUAGE CXX)

@@ -30,6 +30,9 @@ void tu_rmtree(const char *dir);
 /* Run a shell command, capture stdout+stderr into out (size n); returns the exit status. */
 int tu_run(const char *cmd, char *out, size_t n);
 
+/* The whole file as a NUL-terminated string (caller frees); NULL if it cannot be read. */
+char *tu_read_file(const char *path);
+
 /* Nonzero when running under the sanitizer build (slow): tests may shrink sizes, never oracles. */
 int tu_sanitized(void);
 

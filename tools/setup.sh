@@ -3,13 +3,17 @@
 # Idempotent: a machine that has them all is left alone (no apt-get call at all).
 set -euo pipefail
 pkgs=(build-essential cmake pkg-config
-      libceres-dev libeigen3-dev libgsl-dev libcsv-dev libjansson-dev libssl-dev libcmocka-dev)
+      libceres-dev libeigen3-dev libgsl-dev libcsv-dev libjansson-dev libssl-dev libcmocka-dev
+      calculix-ccx libplplot-dev plplot-driver-cairo)
+# calculix-ccx: test_export_ccx runs the exported Abaqus card in CalculiX; libplplot-dev and
+# plplot-driver-cairo: the figures of --plot DIR (PNG and SVG through the cairo driver).
 # --bench: the scipy comparison benchmarks; --format: clang-format (for .clang-format, not needed
-# by the build or the tests).
+# by the build or the tests); --browser: headless Chromium for tools/plot_screenshot.sh.
 for arg in "$@"; do
   case "$arg" in
     --bench) pkgs+=(python3-scipy python3-numpy) ;;
     --format) pkgs+=(clang-format) ;;
+    --browser) pkgs+=(chromium) ;; # tools/plot_screenshot.sh
   esac
 done
 missing=()

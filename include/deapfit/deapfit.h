@@ -4,6 +4,7 @@
 #define DEAPFIT_H
 
 #include "deapfit/error.h"
+#include "deapfit/fe_export.h"
 #include "deapfit/fit.h"
 #include "deapfit/io.h"
 #include "deapfit/lsq.h"

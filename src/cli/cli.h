@@ -32,6 +32,8 @@ int cli_exit_for(int status, int step_code);
 int cli_fit_main(int argc, char **argv, int main_job);
 int cli_synth_main(int argc, char **argv);
 int cli_predict_main(int argc, char **argv);
+/* `deapfit export --format abaqus|ansys PARAMS.json [-o FILE] ...` (cli_export.c). */
+int cli_export_main(int argc, char **argv);
 /* End of the main job: simulate the scene (NULL = the default scene) on the fitted parameters and
  * print energy per cycle and limits; as JSON on stdout when json. Returns an exit code. */
 int cli_main_simulate(const deap_params *p, const char *scene_path, int json);

@@ -1,62 +1,28 @@
 /* deapfit command line: argv parsing and dispatch only; the work is in the library. */
 #include "cli.h"
-#include "cli_simulate.h"
+#include "cli_help.h"
 
 #include <string.h>
-
-static void usage(FILE *out) {
-  fprintf(out,
-          "deapfit %s: material parameters of dielectric elastomer films from tensile and\n"
-          "relaxation tests, and the energy a generator made of them harvests.\n"
-          "\n"
-          "Usage:\n"
-          "  deapfit TENSILE.csv [RELAX.csv] [options]   fit, write parameters, simulate the default scene\n"
-          "  deapfit fit --tensile F... [--relax F...] -o OUT.json [options]\n"
-          "  deapfit synth PARAMS.json -o OUT.csv [--protocol tensile|relaxation|cyclic] ...\n"
-          "  deapfit predict PARAMS.json --tensile F... [-o OUT.csv]   model vs measured curves\n"
-          "  deapfit simulate PARAMS.json [SCENE.json] [--json] [--trajectory OUT.csv]\n"
-          "  deapfit sweep PARAMS.json --kind prestretch|area|frequency [-o OUT.csv]\n"
-          "  deapfit help COMMAND | --version\n"
-          "\n"
-          "Units: stress in Pa, time in s, relaxation times tau in s, Yeoh constants C10, C20, C30\n"
-          "in Pa (instantaneous), capacitance in F, energy in J, power in W.\n"
-          "Run 'deapfit help fit' for the fit options.\n",
-          deap_version());
-}
 
 static int dispatch(int argc, char **argv) {
   const char *cmd = argv[1];
   if (!strcmp(cmd, "--help") || !strcmp(cmd, "-h")) {
-    usage(stdout);
+    cli_usage(stdout);
     return CLI_OK;
   }
   if (!strcmp(cmd, "--version")) {
     printf("deapfit %s\n", deap_version());
     return CLI_OK;
   }
-  if (!strcmp(cmd, "help")) {
-    if (argc > 2 && !strcmp(argv[2], "fit")) {
-      char *h[] = {argv[0], "--help", NULL};
-      return cli_fit_main(2, h, 0);
-    }
-    if (argc > 2 && !strcmp(argv[2], "synth")) {
-      char *h[] = {argv[0], "--help", NULL};
-      return cli_synth_main(2, h);
-    }
-    usage(stdout);
-    return CLI_OK;
-  }
-  if (!strcmp(cmd, "fit")) return cli_fit_main(argc - 1, argv + 1, 0);
-  if (!strcmp(cmd, "synth")) return cli_synth_main(argc - 1, argv + 1);
-  if (!strcmp(cmd, "predict")) return cli_predict_main(argc - 1, argv + 1);
-  if (!strcmp(cmd, "simulate")) return deap_cli_simulate(argc - 1, argv + 1);
-  if (!strcmp(cmd, "sweep")) return deap_cli_sweep(argc - 1, argv + 1);
+  if (!strcmp(cmd, "help")) return cli_help_main(argc - 1, argv + 1);
+  const cli_command *c = strcmp(cmd, "main") ? cli_command_find(cmd) : NULL;
+  if (c) return c->run(argc - 1, argv + 1);
   return cli_fit_main(argc, argv, 1);
 }
 
 int main(int argc, char **argv) {
   if (argc < 2) {
-    usage(stderr);
+    cli_usage(stderr);
     return CLI_EUSAGE;
   }
   int rc = dispatch(argc, argv);

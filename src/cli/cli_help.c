@@ -1,0 +1,85 @@
+/* The command table, the general help and `deapfit help COMMAND`. */
+#include "cli_help.h"
+#include "cli.h"
+#include "cli_simulate.h"
+
+#include <string.h>
+
+static int run_fit(int argc, char **argv) { return cli_fit_main(argc, argv, 0); }
+
+/* The main job `deapfit TENSILE.csv [RELAX.csv]` has the fit's options plus its own; its help is
+ * the fit's. */
+static int run_main_help(int argc, char **argv) { return cli_fit_main(argc, argv, 1); }
+
+static const cli_command commands[] = {
+    {"main",
+     "deapfit TENSILE.csv [RELAX.csv] [-o OUT.json] [--plot DIR] [options]   fit, report, "
+     "simulate the default scene",
+     run_main_help},
+    {"fit", "deapfit fit --tensile F... [--relax F...] -o OUT.json [--plot DIR] [options]",
+     run_fit},
+    {"predict",
+     "deapfit predict PARAMS.json --tensile F... [-o OUT.csv] [--plot DIR]   model vs "
+     "measured curves",
+     cli_predict_main},
+    {"simulate",
+     "deapfit simulate PARAMS.json [SCENE.json] [--json] [--trajectory OUT.csv] "
+     "[--plot DIR]",
+     deap_cli_simulate},
+    {"sweep", "deapfit sweep PARAMS.json --kind prestretch|area|frequency [-o OUT.csv]",
+     deap_cli_sweep},
+    {"synth", "deapfit synth PARAMS.json -o OUT.csv [--protocol tensile|relaxation|cyclic] ...",
+     cli_synth_main},
+    {"export", "deapfit export --format abaqus|ansys PARAMS.json [-o FILE] [--units SI|mm-N-s]",
+     cli_export_main},
+};
+#define N_COMMANDS (sizeof commands / sizeof commands[0])
+
+const cli_command *cli_command_find(const char *name) {
+  for (size_t i = 0; i < N_COMMANDS; i++)
+    if (!strcmp(commands[i].name, name)) return &commands[i];
+  return NULL;
+}
+
+void cli_usage(FILE *out) {
+  fprintf(out,
+          "deapfit %s: material parameters of dielectric elastomer films from tensile and\n"
+          "relaxation tests, and the energy a generator made of them harvests.\n"
+          "\n"
+          "Usage:\n",
+          deap_version());
+  for (size_t i = 0; i < N_COMMANDS; i++) fprintf(out, "  %s\n", commands[i].synopsis);
+  fprintf(
+      out,
+      "  deapfit help COMMAND | --version\n"
+      "\n"
+      "Units: stress in Pa, time in s, relaxation times tau in s, Yeoh constants C10, C20, C30\n"
+      "in Pa (instantaneous), capacitance in F, energy in J, power in W.\n"
+      "Run 'deapfit help COMMAND' for a command's options (COMMAND: %s",
+      commands[0].name);
+  for (size_t i = 1; i < N_COMMANDS; i++) fprintf(out, ", %s", commands[i].name);
+  fprintf(out, ").\n");
+}
+
+int cli_help_main(int argc, char **argv) {
+  if (argc < 2) {
+    cli_usage(stdout);
+    return CLI_OK;
+  }
+  if (!strcmp(argv[1], "--list")) {
+    for (size_t i = 0; i < N_COMMANDS; i++) printf("%s\n", commands[i].name);
+    return CLI_OK;
+  }
+  const cli_command *c = cli_command_find(argv[1]);
+  if (!c) {
+    fprintf(stderr, "deapfit help: unknown command '%s'; the commands are: %s", argv[1],
+            commands[0].name);
+    for (size_t i = 1; i < N_COMMANDS; i++) fprintf(stderr, ", %s", commands[i].name);
+    fprintf(stderr, "\n");
+    return CLI_EUSAGE;
+  }
+  char name[32], help[] = "--help";
+  snprintf(name, sizeof name, "%s", c->name);
+  char *h[] = {name, help, NULL};
+  return c->run(2, h);
+}
