@@ -157,6 +157,7 @@ add_executable(deapfit_cli
     src/cli/cli_export.c
     src/cli/cli_fit.c
     src/cli/cli_help.c
+    src/cli/cli_plot.c
     src/cli/cli_main_sim.c
     src/cli/cli_predict.c
     src/cli/cli_simulate.c
@@ -165,7 +166,16 @@ add_executable(deapfit_cli
 set_target_properties(deapfit_cli PROPERTIES OUTPUT_NAME deapfit LINKER_LANGUAGE CXX)
 target_compile_options(deapfit_cli PRIVATE ${DEAP_C_WARNINGS})
 target_include_directories(deapfit_cli PRIVATE ${PROJECT_SOURCE_DIR}/src/cli ${PROJECT_SOURCE_DIR}/src)
-target_link_libraries(deapfit_cli PRIVATE deapfit_internal)
+pkg_check_modules(PLPLOT REQUIRED IMPORTED_TARGET plplot) # --plot DIR (CLI only)
+target_link_libraries(deapfit_cli PRIVATE deapfit_internal PkgConfig::PLPLOT)
+
+# The man page, generated from the program's own help texts (tools/gen_man.sh).
+add_custom_command(OUTPUT ${PROJECT_BINARY_DIR}/deapfit.1
+                   COMMAND bash ${PROJECT_SOURCE_DIR}/tools/gen_man.sh $<TARGET_FILE:deapfit_cli>
+                           ${PROJECT_BINARY_DIR}/deapfit.1
+                   DEPENDS deapfit_cli ${PROJECT_SOURCE_DIR}/tools/gen_man.sh
+                   COMMENT "Generating the deapfit(1) man page from deapfit --help")
+add_custom_target(deapfit_man ALL DEPENDS ${PROJECT_BINARY_DIR}/deapfit.1)
 
 # Benchmarks and tools written in C, built but never run by the test suite.
 set(DEAP_TOOLS bench_fit bench_joint bench_lsq bench_qlv bench_sim fuzz_params fuzz_record
@@ -187,6 +197,7 @@ install(TARGETS deapfit EXPORT deapfitTargets
         RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(FILES ${DEAP_PUBLIC_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/deapfit)
 install(TARGETS deapfit_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(FILES ${PROJECT_BINARY_DIR}/deapfit.1 DESTINATION ${CMAKE_INSTALL_MANDIR}/man1)
 install(FILES docs/model.md docs/simulator.md docs/conventions.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
 
 set(DEAP_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/deapfit)

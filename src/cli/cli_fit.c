@@ -1,5 +1,6 @@
 /* `deapfit fit` and the main job `deapfit TENSILE.csv [RELAX.csv]`. */
 #include "cli.h"
+#include "cli_plot.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -49,6 +50,9 @@ static void fit_usage(FILE *out) {
           "  --force              replace an existing output file\n"
           "  --json               print the parameter JSON on stdout instead of the report\n"
           "  -v, --verbose        print solver progress (candidate term counts, starts) to stderr\n"
+          "  --plot DIR           figures (PNG, SVG) and DIR/index.html: every file against the\n"
+          "                       model with residuals, G(t), the correlation matrix and (main\n"
+          "                       job) the cycle; existing files replaced only with --force\n"
           "Main job only:\n"
           "  --scene FILE         generator scene to simulate (default: the paper's design scene)\n"
           "  --no-simulate        stop after the fit\n"
@@ -161,7 +165,7 @@ static int progress_stderr(const char *stage, double fraction, void *user) {
 typedef struct fit_args {
   deap_fit_options fo;
   deap_read_options ro;
-  const char *output, *scene;
+  const char *output, *scene, *plot_dir;
   int force, json, verbose, no_simulate, main_job;
   file_arg *files;
   size_t n_files;
@@ -322,6 +326,9 @@ static arg_result parse_output_arg(fit_args *c, int argc, char **argv, int *i) {
     c->force = 1;
   } else if (!strcmp(a, "--json")) {
     c->json = 1;
+  } else if (!strcmp(a, "--plot")) {
+    NEED_ARG();
+    c->plot_dir = argv[++*i];
   } else if (!strcmp(a, "-v") || !strcmp(a, "--verbose")) {
     c->verbose = 1;
   } else if (c->main_job && !strcmp(a, "--scene")) {
@@ -424,6 +431,9 @@ static int write_outputs(const fit_args *c, const deap_params *p, deap_error *er
   } else if (!(c->output && !strcmp(c->output, "-"))) {
     print_report(stdout, p);
     if (c->output) printf("\nParameter file written: %s\n", c->output);
+    else
+      printf("\nNo parameter file was written: give -o PARAMS.json to keep these parameters "
+             "(deapfit simulate, predict and export read it).\n");
   }
   return simulate ? cli_main_simulate(p, c->scene, c->json) : CLI_OK;
 }
@@ -443,6 +453,14 @@ static int fit_and_write(const fit_args *c, deap_record **recs, deap_error *err)
     rc = cli_exit_for(s, s == DEAP_EDATA || s == DEAP_EINVAL ? CLI_EINPUT : CLI_EFIT);
   } else {
     rc = write_outputs(c, p, err);
+    if (c->plot_dir && (rc == CLI_OK || rc == CLI_ESIM)) {
+      deap_scene scene;
+      deap_scene_default(&scene);
+      const int cycle = c->main_job && !c->no_simulate &&
+                        (!c->scene || !deap_scene_read(c->scene, NULL, &scene, err));
+      const int prc = cli_plot_fit(c->plot_dir, c->force, p, recs, c->n_files, cycle ? &scene : NULL);
+      if (rc == CLI_OK) rc = prc;
+    }
   }
   free(p);
   return rc;

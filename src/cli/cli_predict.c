@@ -1,5 +1,6 @@
 /* `deapfit predict`: a parameter file's model against measured tests (prediction errors). */
 #include "cli.h"
+#include "cli_plot.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -14,12 +15,14 @@ static void predict_usage(FILE *out) {
           "(a thin film cannot carry compression: where QLV predicts it, the specimen is slack).\n"
           "  --mode M, --gauge-length MM, --area MM2, --columns SPEC   as for deapfit fit\n"
           "  -o FILE [--force]   also write time [s], stretch [-], measured and predicted stress [Pa]\n"
-          "                      of every file to one CSV (a 'file' column says which)\n");
+          "                      of every file to one CSV (a 'file' column says which)\n"
+          "  --plot DIR          figures (PNG, SVG) of every file against the model with\n"
+          "                      residuals, and DIR/index.html (replaced only with --force)\n");
 }
 
 int cli_predict_main(int argc, char **argv) {
   deap_read_options ro = deap_read_default_options();
-  const char *params = NULL, *output = NULL;
+  const char *params = NULL, *output = NULL, *plot_dir = NULL;
   int force = 0;
   const char **paths = calloc((size_t)argc, sizeof *paths);
   deap_test_kind *kinds = calloc((size_t)argc, sizeof *kinds);
@@ -61,6 +64,9 @@ int cli_predict_main(int argc, char **argv) {
     } else if (!strcmp(a, "-o") || !strcmp(a, "--output")) {
       output = v;
       i++;
+    } else if (!strcmp(a, "--plot")) {
+      plot_dir = v;
+      i++;
     } else {
       fprintf(stderr, "deapfit predict: unknown argument '%s' (see deapfit predict --help)\n", a);
       rc = CLI_EUSAGE;
@@ -91,6 +97,10 @@ int cli_predict_main(int argc, char **argv) {
     }
     fprintf(deap_atomic_stream(af), "file,time [s],stretch [-],measured stress [Pa],predicted stress [Pa]\n");
   }
+  cli_plot *pl = plot_dir ? cli_plot_open(plot_dir, force, "deapfit predict: the model against "
+                                                            "measured tests") : NULL;
+  if (plot_dir && !pl) rc = CLI_EOUTPUT;
+  if (pl) cli_plot_note(pl, "parameters: %s", params);
   printf("%-60s %8s %10s %10s %8s %8s %12s\n", "file", "rows", "peak kPa", "RMS kPa", "RMS %", "max %",
          "RMS % taut");
   for (size_t f = 0; f < n && rc == CLI_OK; f++) {
@@ -134,6 +144,7 @@ int cli_predict_main(int argc, char **argv) {
       const double rms = sqrt(ss / (double)rec->n);
       printf("%-60s %8zu %10.4g %10.4g %8.2f %8.2f %12.2f\n", paths[f], rec->n, peak / 1e3, rms / 1e3,
              100 * rms / peak, 100 * emax / peak, 100 * sqrt(ss_taut / (double)rec->n) / peak);
+      if (pl) cli_plot_file(pl, f + 1, rec, pred);
       if (af)
         for (size_t i = 0; i < rec->n; i++)
           fprintf(deap_atomic_stream(af), "%zu,%.10g,%.10g,%.10g,%.10g\n", f + 1,
@@ -151,6 +162,10 @@ int cli_predict_main(int argc, char **argv) {
     } else {
       deap_atomic_abort(af);
     }
+  }
+  if (pl) {
+    const int prc = cli_plot_close(pl);
+    if (rc == CLI_OK) rc = prc;
   }
   free(p);
 out:

@@ -2,6 +2,7 @@
  * printing. The work is in the library (deap_simulate, deap_sweep). */
 #include "cli_simulate.h"
 #include "cli.h"
+#include "cli_plot.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -20,7 +21,9 @@ static void sim_usage(FILE *out) {
           "  --dynamics MODE        auto (default: the scene decides), quasi-static, dynamic\n"
           "  --rtol X               ODE relative tolerance (1e-8)\n"
           "  --cycles N             cycles from the relaxed state, the last reported (1)\n"
-          "  --force                overwrite the trajectory file\n");
+          "  --plot DIR             figures of the cycle (stretch-voltage, charge-voltage; PNG,\n"
+          "                         SVG) and DIR/index.html\n"
+          "  --force                overwrite the trajectory file and the figures\n");
 }
 
 static void sweep_usage(FILE *out) {
@@ -148,7 +151,7 @@ static int traj_write(const deap_sim_sample *s, void *user) {
 int deap_cli_simulate(int argc, char **argv) {
   const char *pos[2] = {NULL, NULL};
   int npos = 0, json = 0, force = 0;
-  const char *traj = NULL;
+  const char *traj = NULL, *plot_dir = NULL;
   deap_sim_options o = deap_sim_default_options();
   for (int i = 1; i < argc; i++) {
     const char *a = argv[i];
@@ -160,6 +163,7 @@ int deap_cli_simulate(int argc, char **argv) {
     else if (!strcmp(a, "--full")) o.full = 1;
     else if (!strcmp(a, "--force")) force = 1;
     else if (!strcmp(a, "--trajectory") && more) traj = argv[++i];
+    else if (!strcmp(a, "--plot") && more) plot_dir = argv[++i];
     else if (!strcmp(a, "--integrator") && more) {
       o.integrator = argv[++i];
       if (!deap_integrator_get(o.integrator)) {
@@ -253,6 +257,12 @@ int deap_cli_simulate(int argc, char **argv) {
     } else {
       deap_cli_print_sim_report(stdout, &scene, r);
     }
+  }
+  if (plot_dir && code == CLI_OK) {
+    cli_plot *pl = cli_plot_open(plot_dir, force, "deapfit simulate: generator cycle");
+    if (pl) cli_plot_note(pl, "parameters: %s; scene: %s", pos[0], pos[1] ? pos[1] : "default");
+    cli_plot_cycle(pl, &mat, &scene, &o);
+    code = cli_plot_close(pl);
   }
   free(r);
   return code;
