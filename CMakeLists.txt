@@ -229,8 +229,8 @@ install(FILES ${PROJECT_BINARY_DIR}/deapfit.pc DESTINATION ${CMAKE_INSTALL_LIBDI
 # Tests: each tests/test_NAME.c is one cmocka program and one CTest test NAME.
 # ---------------------------------------------------------------------------------------------
 if(BUILD_TESTING AND DEAP_BUILD_TESTING)
-  set(DEAP_TESTS test_cli test_corpus test_export test_export_ccx test_fit test_lsq test_model
-      test_params test_prony_fit test_qlv test_record test_rowqr test_sim)
+  set(DEAP_TESTS test_cli test_corpus test_export test_export_ccx test_fit test_help test_lsq
+      test_model test_params test_plot test_prony_fit test_qlv test_record test_rowqr test_sim)
   foreach(name ${DEAP_TESTS})
     add_executable(${name} tests/${name}.c tests/testutil.c)
     set_target_properties(${name} PROPERTIES LINKER_LANGUAGE CXX)
@@ -245,6 +245,7 @@ if(BUILD_TESTING AND DEAP_BUILD_TESTING)
     set_tests_properties(${name} PROPERTIES TIMEOUT 600 ENVIRONMENT "CMOCKA_MESSAGE_OUTPUT=stdout")
     add_dependencies(${name} deapfit_cli)
   endforeach()
+  add_dependencies(test_help deapfit_man) # test_help reads the generated man page
   # These sweep every backend, "ceres" included: without it they are reported as not run.
   if(NOT DEAP_WITH_CERES)
     set_tests_properties(test_cli test_fit test_lsq test_prony_fit PROPERTIES DISABLED TRUE)

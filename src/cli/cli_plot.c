@@ -11,7 +11,7 @@
 #include <string.h>
 #include <sys/stat.h>
 
-#define MAX_FIGURES 48
+#define MAX_FIGURES     48
 #define MAX_PLOT_POINTS 3000 /* measured rows drawn per curve (every k-th row beyond) */
 
 typedef struct figure {
@@ -164,9 +164,10 @@ static void legend(int n, const char *const *text, const PLINT *colours, const i
     sym[i] = "•";
   }
   PLFLT w, h;
-  pllegend(&w, &h, PL_LEGEND_BACKGROUND | PL_LEGEND_BOUNDING_BOX,
-           position | PL_POSITION_INSIDE, 0.02, position & PL_POSITION_BOTTOM ? 0.10 : 0.03, 0.08, COL_BG, COL_FG, 1, 0, 0, n, opt, 1.0, 0.9, 2.0, 0.0, colours, text, NULL, NULL, NULL, NULL,
-           colours, lstyle, lwidth, scol, sscale, snum, sym);
+  pllegend(&w, &h, PL_LEGEND_BACKGROUND | PL_LEGEND_BOUNDING_BOX, position | PL_POSITION_INSIDE,
+           position & PL_POSITION_RIGHT ? 0.07 : 0.02, position & PL_POSITION_BOTTOM ? 0.10 : 0.03,
+           0.08, COL_BG, COL_FG, 1, 0, 0, n, opt, 1.0, 0.9, 2.0, 0.0, colours, text, NULL, NULL,
+           NULL, NULL, colours, lstyle, lwidth, scol, sscale, snum, sym);
 }
 
 /* ---- one test file: data vs model, residuals beneath ---- */
@@ -297,7 +298,8 @@ static void draw_relaxation(const void *vctx) {
   plbox("bcglnst", 0, 0, "bcgnstv", 0, 0);
   plmtex("b", 3.0, 0.5, 0.5, "time t [s] (log scale)");
   plmtex("l", 3.5, 0.5, 0.5, "G(t) = P(t) / P(0+) for a step in stretch [-]");
-  plmtex("t", 1.2, 0.5, 0.5, "Relaxation function G(t) = g#d#(inf)#u + #gS g#dk#u exp(-t/#gt#dk#u)");
+  plmtex("t", 1.2, 0.5, 0.5,
+         "Relaxation function G(t) = g#d#(inf)#u + #gS g#dk#u exp(-t/#gt#dk#u)");
   const char *text[DEAP_MAX_PRONY + 2];
   char lab[DEAP_MAX_PRONY + 2][96];
   PLINT col[DEAP_MAX_PRONY + 2];
@@ -478,26 +480,31 @@ void cli_plot_cycle(cli_plot *pl, const deap_material *mat, const deap_scene *sc
   deap_error_clear(&err);
   const int rc = r ? deap_simulate(mat, scene, &o, r, &err) : DEAP_ENOMEM;
   if ((rc && rc != DEAP_EUNSTABLE) || c.failed || c.n < 2) {
-    fprintf(stderr, "deapfit: --plot: no cycle figure: the simulation with a trajectory failed "
-                    "(%s)\n", rc ? err.message : "no samples");
+    fprintf(stderr,
+            "deapfit: --plot: no cycle figure: the simulation with a trajectory failed "
+            "(%s)\n",
+            rc ? err.message : "no samples");
   } else {
     char title[256], caption[384];
     snprintf(title, sizeof title, "%.40s: harvested %.4g mJ per cycle, %.4g mW", scene->name,
              r->energy_harvested_J * 1e3, r->power_W * 1e3);
     c.title = title;
-    cli_plot_note(pl, "cycle (%s): energy converted %.6g mJ, harvested %.6g mJ, power %.6g mW at "
-                  "%.4g Hz, stretch %.4g .. %.4g, Cmax %.4g pF, Cmin %.4g pF", scene->name,
-                  r->energy_converted_J * 1e3, r->energy_harvested_J * 1e3, r->power_W * 1e3,
-                  1 / r->period_s, r->stretch_min, r->stretch_max, r->capacitance_max_F * 1e12,
-                  r->capacitance_min_F * 1e12);
+    cli_plot_note(pl,
+                  "cycle (%s): energy converted %.6g mJ, harvested %.6g mJ, power %.6g mW at "
+                  "%.4g Hz, stretch %.4g .. %.4g, Cmax %.4g pF, Cmin %.4g pF",
+                  scene->name, r->energy_converted_J * 1e3, r->energy_harvested_J * 1e3,
+                  r->power_W * 1e3, 1 / r->period_s, r->stretch_min, r->stretch_max,
+                  r->capacitance_max_F * 1e12, r->capacitance_min_F * 1e12);
     snprintf(caption, sizeof caption,
              "Generator cycle of scene '%s' in the stretch-voltage plane, coloured by phase "
-             "(%zu samples)%s.", scene->name, c.n, r->completed ? "" : "; the cycle stopped early");
+             "(%zu samples)%s.",
+             scene->name, c.n, r->completed ? "" : "; the cycle stopped early");
     render(pl, "cycle_stretch_voltage", caption, draw_cycle, &c);
     c.plane = 1;
     snprintf(caption, sizeof caption,
              "The same cycle in the charge-voltage plane: the enclosed area is the electrical "
-             "energy converted per cycle (%.4g mJ).", r->energy_converted_J * 1e3);
+             "energy converted per cycle (%.4g mJ).",
+             r->energy_converted_J * 1e3);
     render(pl, "cycle_charge_voltage", caption, draw_cycle, &c);
   }
   free(c.s);
@@ -535,8 +542,10 @@ static void write_index(cli_plot *pl) {
              "pre{background:#f4f4f4;padding:.6em;white-space:pre-wrap;}</style>\n</head>\n"
              "<body>\n<h1>");
   put_html(f, pl->title);
-  fprintf(f, "</h1>\n<p>deapfit %s. Stress in kPa, time in s, Yeoh constants instantaneous.</p>\n"
-             "<h2>Key numbers</h2>\n<pre>", deap_version());
+  fprintf(f,
+          "</h1>\n<p>deapfit %s. Stress in kPa, time in s, Yeoh constants instantaneous.</p>\n"
+          "<h2>Key numbers</h2>\n<pre>",
+          deap_version());
   put_html(f, pl->notes ? pl->notes : "");
   fprintf(f, "</pre>\n");
   for (size_t i = 0; i < pl->n_fig; i++) {
@@ -557,8 +566,8 @@ int cli_plot_close(cli_plot *pl) {
   if (!pl) return CLI_EOUTPUT;
   if (pl->status == CLI_OK) write_index(pl);
   if (pl->status == CLI_OK)
-    fprintf(stderr, "deapfit: %zu figures (PNG and SVG) and index.html written to %s\n",
-            pl->n_fig, pl->dir);
+    fprintf(stderr, "deapfit: %zu figures (PNG and SVG) and index.html written to %s\n", pl->n_fig,
+            pl->dir);
   const int rc = pl->status;
   free(pl->notes);
   free(pl);
@@ -579,7 +588,8 @@ static int model_of(const deap_params *p, size_t f, const deap_record *rec, doub
   if (m->n_prony > 0 && rec->time)
     return deap_qlv_stress(m, rec->mode, rec->time, rec->stretch, rec->n, out, NULL);
   const double C[3] = {m->C10, m->C20, m->C30};
-  for (size_t i = 0; i < rec->n; i++) out[i] = deap_yeoh_stress(rec->mode, C, rec->stretch[i], NULL, NULL);
+  for (size_t i = 0; i < rec->n; i++)
+    out[i] = deap_yeoh_stress(rec->mode, C, rec->stretch[i], NULL, NULL);
   return 0;
 }
 
