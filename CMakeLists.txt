@@ -198,7 +198,7 @@ install(TARGETS deapfit EXPORT deapfitTargets
 install(FILES ${DEAP_PUBLIC_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/deapfit)
 install(TARGETS deapfit_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(FILES ${PROJECT_BINARY_DIR}/deapfit.1 DESTINATION ${CMAKE_INSTALL_MANDIR}/man1)
-install(FILES docs/model.md docs/simulator.md docs/conventions.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
+install(FILES docs/model.md docs/simulator.md docs/conventions.md docs/fe_export.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
 
 set(DEAP_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/deapfit)
 install(EXPORT deapfitTargets NAMESPACE deapfit:: DESTINATION ${DEAP_CMAKE_DIR})

@@ -299,7 +299,7 @@ static void draw_relaxation(const void *vctx) {
   plmtex("b", 3.0, 0.5, 0.5, "time t [s] (log scale)");
   plmtex("l", 3.5, 0.5, 0.5, "G(t) = P(t) / P(0+) for a step in stretch [-]");
   plmtex("t", 1.2, 0.5, 0.5,
-         "Relaxation function G(t) = g#d#(inf)#u + #gS g#dk#u exp(-t/#gt#dk#u)");
+         "Relaxation function G(t) = g∞ + #gS g#dk#u exp(-t/#gt#dk#u)");
   const char *text[DEAP_MAX_PRONY + 2];
   char lab[DEAP_MAX_PRONY + 2][96];
   PLINT col[DEAP_MAX_PRONY + 2];
@@ -323,7 +323,7 @@ static void draw_relaxation(const void *vctx) {
   pllsty(3);
   plline(N_RELAX, lt, ginf);
   pllsty(1);
-  snprintf(lab[n - 1], sizeof lab[n - 1], "g#d∞#u = %.3g (long-term)", g_inf);
+  snprintf(lab[n - 1], sizeof lab[n - 1], "g∞ = %.3g (long-term)", g_inf);
   for (int i = 0; i < n; i++) text[i] = lab[i];
   PLINT opt[DEAP_MAX_PRONY + 2], lsty[DEAP_MAX_PRONY + 2], none[DEAP_MAX_PRONY + 2] = {0};
   PLFLT lw[DEAP_MAX_PRONY + 2], w, h;
