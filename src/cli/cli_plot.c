@@ -177,6 +177,7 @@ typedef struct file_ctx {
   const double *model;
   double *x, *data, *fit, *res; /* kPa, downsampled */
   size_t n;
+  int log_x; /* x holds log10(time) */
   const char *xlabel, *title;
 } file_ctx;
 
@@ -193,7 +194,7 @@ static void draw_file(const void *vctx) {
   plcol0(COL_FG);
   plvpor(0.11, 0.96, 0.38, 0.92);
   plwind(x0, x1, y0, y1);
-  plbox("bcgst", 0, 0, "bcgnstv", 0, 0);
+  plbox(c->log_x ? "bcglst" : "bcgst", 0, 0, "bcgnstv", 0, 0);
   plmtex("l", 4.2, 0.5, 0.5, "nominal stress P [kPa]");
   plmtex("t", 1.2, 0.5, 0.5, c->title);
   plcol0(COL_DATA);
@@ -210,7 +211,7 @@ static void draw_file(const void *vctx) {
   plcol0(COL_FG);
   plvpor(0.11, 0.96, 0.10, 0.33);
   plwind(x0, x1, r0, r1);
-  plbox("bcgnst", 0, 0, "bcgnstv", 0, 3);
+  plbox(c->log_x ? "bcglnst" : "bcgnst", 0, 0, "bcgnstv", 0, 3);
   plmtex("b", 3.0, 0.5, 0.5, c->xlabel);
   plmtex("l", 4.2, 0.5, 0.5, "residual [kPa]");
   plcol0(COL_A);
@@ -245,11 +246,14 @@ void cli_plot_file(cli_plot *pl, size_t index, const deap_record *rec, const dou
     ss += (model[i] - rec->stress[i]) * (model[i] - rec->stress[i]);
     peak = fmax(peak, fabs(rec->stress[i]));
   }
-  for (size_t i = 0; i < rec->n; i += step, c.n++) {
-    c.x[c.n] = by_stretch ? rec->stretch[i] : rec->time[i];
+  /* relaxation: log time, so the ramp and the first seconds are as visible as the hold */
+  c.log_x = !by_stretch;
+  for (size_t i = 0; i < rec->n; i += step) {
+    if (c.log_x && !(rec->time[i] > 0)) continue;
+    c.x[c.n] = c.log_x ? log10(rec->time[i]) : rec->stretch[i];
     c.data[c.n] = rec->stress[i] / 1e3;
     c.fit[c.n] = model[i] / 1e3;
-    c.res[c.n] = (model[i] - rec->stress[i]) / 1e3;
+    c.res[c.n++] = (model[i] - rec->stress[i]) / 1e3;
   }
   const double rms = sqrt(ss / (double)rec->n);
   const char *kind = rec->kind == DEAP_TEST_RELAXATION ? "relaxation" : "tensile";
@@ -258,7 +262,7 @@ void cli_plot_file(cli_plot *pl, size_t index, const deap_record *rec, const dou
            base_name(rec->path), kind, deap_mode_get(rec->mode)->name, rms / 1e3,
            peak > 0 ? 100 * rms / peak : 0.0);
   c.title = title;
-  c.xlabel = by_stretch ? "stretch #gl [-]" : "time t [s]";
+  c.xlabel = by_stretch ? "stretch #gl [-]" : "time t [s] (log scale)";
   snprintf(caption, sizeof caption,
            "File [%zu] %s (%s, %s): measured nominal stress and the model, residual (model - "
            "measured) beneath; RMS %.4g kPa = %.2f %% of the peak %.4g kPa.",
@@ -298,8 +302,7 @@ static void draw_relaxation(const void *vctx) {
   plbox("bcglnst", 0, 0, "bcgnstv", 0, 0);
   plmtex("b", 3.0, 0.5, 0.5, "time t [s] (log scale)");
   plmtex("l", 3.5, 0.5, 0.5, "G(t) = P(t) / P(0+) for a step in stretch [-]");
-  plmtex("t", 1.2, 0.5, 0.5,
-         "Relaxation function G(t) = g∞ + #gS g#dk#u exp(-t/#gt#dk#u)");
+  plmtex("t", 1.2, 0.5, 0.5, "Relaxation function G(t) = g∞ + #gS g#dk#u exp(-t/#gt#dk#u)");
   const char *text[DEAP_MAX_PRONY + 2];
   char lab[DEAP_MAX_PRONY + 2][96];
   PLINT col[DEAP_MAX_PRONY + 2];
@@ -373,7 +376,7 @@ static void draw_correlation(const void *vctx) {
       if (n <= 14) {
         char t[16];
         snprintf(t, sizeof t, isfinite(v) ? "%.2f" : "n/a", v);
-        plcol0(COL_FG);
+        plcol0(isfinite(v) && fabs(v) > 0.7 ? COL_BG : COL_FG); /* white on the dark cells */
         plschr(0, chr);
         plptex(j + 0.5, n - i - 0.5 - 0.1, 1, 0, 0.5, t);
         plschr(0, 1.05);
