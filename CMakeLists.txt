@@ -160,6 +160,7 @@ add_executable(deapfit_cli
     src/cli/cli_plot.c
     src/cli/cli_main_sim.c
     src/cli/cli_predict.c
+    src/cli/cli_refit.c
     src/cli/cli_simulate.c
     src/cli/cli_synth.c
     src/cli/main.c)
@@ -167,7 +168,7 @@ set_target_properties(deapfit_cli PROPERTIES OUTPUT_NAME deapfit LINKER_LANGUAGE
 target_compile_options(deapfit_cli PRIVATE ${DEAP_C_WARNINGS})
 target_include_directories(deapfit_cli PRIVATE ${PROJECT_SOURCE_DIR}/src/cli ${PROJECT_SOURCE_DIR}/src)
 pkg_check_modules(PLPLOT REQUIRED IMPORTED_TARGET plplot) # --plot DIR (CLI only)
-target_link_libraries(deapfit_cli PRIVATE deapfit_internal PkgConfig::PLPLOT)
+target_link_libraries(deapfit_cli PRIVATE deapfit_internal PkgConfig::PLPLOT PkgConfig::JANSSON)
 
 # The man page, generated from the program's own help texts (tools/gen_man.sh).
 add_custom_command(OUTPUT ${PROJECT_BINARY_DIR}/deapfit.1

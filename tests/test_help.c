@@ -21,6 +21,7 @@ static const struct {
     {"simulate", "Usage: deapfit simulate PARAMS.json"},
     {"sweep", "Usage: deapfit sweep PARAMS.json"},
     {"synth", "Usage: deapfit synth PARAMS.json"},
+    {"refit", "Usage: deapfit refit PARAMS.json"},
     {"export", "Usage: deapfit export --format abaqus|ansys"},
 };
 #define N_EXPECTED (sizeof expected / sizeof expected[0])
@@ -92,11 +93,58 @@ static void test_main_without_output(void **state) {
   assert_non_null(strstr(out, "No parameter file was written: give -o PARAMS.json"));
 }
 
+/* The parameter file records the fit's arguments; refit from another directory reproduces the
+ * fitted numbers exactly (same inputs, same options), reports a changed input, and refuses a
+ * file without the record. */
+static void test_refit(void **state) {
+  (void)state;
+  char *dir = tu_tempdir();
+  assert_non_null(dir);
+  char cmd[4096], out[65536], p1[1024], p2[1024];
+  snprintf(cmd, sizeof cmd, "cp '%s/datasets/vhb4910-synthetic/'*.csv '%s'", DEAP_SOURCE_DIR, dir);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 0);
+  snprintf(p1, sizeof p1, "%s/p1.json", dir);
+  snprintf(p2, sizeof p2, "%s/p2.json", dir);
+  snprintf(cmd, sizeof cmd,
+           "cd '%s' && '%s' tensile.csv --mode uniaxial relax.csv --prony-terms 2 "
+           "--max-rows 500 --weight range -o p1.json --no-simulate",
+           dir, DEAP_CLI);
+  if (tu_run(cmd, out, sizeof out) != 0) fail_msg("fit: %.2000s", out);
+  char *a = tu_read_file(p1);
+  assert_non_null(strstr(a, "\"arguments\""));
+  assert_non_null(strstr(a, "\"--weight\",\n      \"range\""));
+  snprintf(cmd, sizeof cmd, "cd / && '%s' refit '%s' -o '%s'", DEAP_CLI, p1, p2);
+  if (tu_run(cmd, out, sizeof out) != 0) fail_msg("refit: %.2000s", out);
+  assert_non_null(strstr(out, "the same 2 input file(s)"));
+  char *b = tu_read_file(p2);
+  /* everything from "yeoh" to "inputs" (constants, Prony terms, covariance, fit summary) */
+  const char *ya = strstr(a, "\"yeoh\""), *yb = strstr(b, "\"yeoh\"");
+  const char *ia = strstr(a, "\"inputs\""), *ib = strstr(b, "\"inputs\"");
+  assert_true(ya && yb && ia && ib && ia > ya && ib > yb);
+  assert_int_equal(ia - ya, ib - yb);
+  assert_memory_equal(ya, yb, (size_t)(ia - ya));
+  free(b);
+  free(a);
+  /* a changed input is reported */
+  snprintf(cmd, sizeof cmd, "cd '%s' && sed -i '$d' tensile.csv && '%s' refit p1.json -o p3.json",
+           dir, DEAP_CLI);
+  if (tu_run(cmd, out, sizeof out) != 0) fail_msg("refit after a change: %.2000s", out);
+  assert_non_null(strstr(out, "SHA-256 differs"));
+  /* a parameter file without the record */
+  snprintf(cmd, sizeof cmd, "'%s' refit '%s/datasets/vhb4910-synthetic/truth-params.json' --json",
+           DEAP_CLI, DEAP_SOURCE_DIR);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 3);
+  assert_non_null(strstr(out, "no \"tool.arguments\""));
+  tu_rmtree(dir);
+  free(dir);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_help_every_command),
       cmocka_unit_test(test_man_page),
       cmocka_unit_test(test_main_without_output),
+      cmocka_unit_test(test_refit),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

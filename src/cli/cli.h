@@ -34,6 +34,15 @@ int cli_synth_main(int argc, char **argv);
 int cli_predict_main(int argc, char **argv);
 /* `deapfit export --format abaqus|ansys PARAMS.json [-o FILE] ...` (cli_export.c). */
 int cli_export_main(int argc, char **argv);
+/* `deapfit refit PARAMS.json ...` (cli_refit.c). */
+int cli_refit_main(int argc, char **argv);
+/* The arguments of a fit command line that shaped the fit (no output options; input files as
+ * absolute paths; the main job's positional files as --tensile/--relax) as a JSON array text
+ * (caller frees); NULL when out of memory. */
+char *cli_fit_arguments_json(int argc, char **argv, int main_job);
+/* The parameter file with "tool.arguments" (arguments_json; NULL = none), written atomically. */
+int cli_params_write_with_arguments(const char *path, const deap_params *p, int overwrite,
+                                    const char *arguments_json, deap_error *err);
 /* End of the main job: simulate the scene (NULL = the default scene) on the fitted parameters and
  * print energy per cycle and limits; as JSON on stdout when json. Returns an exit code. */
 int cli_main_simulate(const deap_params *p, const char *scene_path, int json);

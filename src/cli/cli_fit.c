@@ -166,6 +166,7 @@ typedef struct fit_args {
   deap_fit_options fo;
   deap_read_options ro;
   const char *output, *scene, *plot_dir;
+  char *arguments; /* JSON array of the arguments that shaped the fit (cli_refit.c) */
   int force, json, verbose, no_simulate, main_job;
   file_arg *files;
   size_t n_files;
@@ -417,7 +418,7 @@ static int read_inputs(const fit_args *c, deap_record **recs, deap_error *err) {
 
 /* The parameter file, then the report or the JSON, then (main job) the simulation. */
 static int write_outputs(const fit_args *c, const deap_params *p, deap_error *err) {
-  if (c->output && deap_params_write(c->output, p, c->force, err)) {
+  if (c->output && cli_params_write_with_arguments(c->output, p, c->force, c->arguments, err)) {
     cli_print_error(err);
     return CLI_EOUTPUT;
   }
@@ -482,6 +483,7 @@ int cli_fit_main(int argc, char **argv, int main_job) {
     c.fo.log = stderr;
     c.fo.progress = progress_stderr;
   }
+  c.arguments = cli_fit_arguments_json(argc, argv, main_job);
   deap_record **recs = calloc(c.n_files, sizeof *recs);
   deap_error err;
   deap_error_clear(&err);
@@ -491,5 +493,6 @@ int cli_fit_main(int argc, char **argv, int main_job) {
   for (size_t f = 0; recs && f < c.n_files; f++) deap_record_free(recs[f]);
   free(recs);
   free(c.files);
+  free(c.arguments);
   return rc;
 }

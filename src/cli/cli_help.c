@@ -30,6 +30,10 @@ static const cli_command commands[] = {
      deap_cli_sweep},
     {"synth", "deapfit synth PARAMS.json -o OUT.csv [--protocol tensile|relaxation|cyclic] ...",
      cli_synth_main},
+    {"refit",
+     "deapfit refit PARAMS.json (-o OUT.json | --json) [--force] [--plot DIR]   the fit "
+     "again, from the arguments the file records",
+     cli_refit_main},
     {"export", "deapfit export --format abaqus|ansys PARAMS.json [-o FILE] [--units SI|mm-N-s]",
      cli_export_main},
 };
