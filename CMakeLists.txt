@@ -247,6 +247,10 @@ if(BUILD_TESTING AND DEAP_BUILD_TESTING)
     add_dependencies(${name} deapfit_cli)
   endforeach()
   add_dependencies(test_help deapfit_man) # test_help reads the generated man page
+  # PLplot's driver loader and fontconfig keep allocations to the end of the process (sanitized
+  # build): tests/lsan.supp names those libraries only.
+  set_tests_properties(test_plot PROPERTIES ENVIRONMENT
+    "CMOCKA_MESSAGE_OUTPUT=stdout;LSAN_OPTIONS=suppressions=${PROJECT_SOURCE_DIR}/tests/lsan.supp")
   # These sweep every backend, "ceres" included: without it they are reported as not run.
   if(NOT DEAP_WITH_CERES)
     set_tests_properties(test_cli test_fit test_lsq test_prony_fit PROPERTIES DISABLED TRUE)
