@@ -40,7 +40,10 @@ int cli_refit_main(int argc, char **argv);
  * absolute paths; the main job's positional files as --tensile/--relax) as a JSON array text
  * (caller frees); NULL when out of memory. */
 char *cli_fit_arguments_json(int argc, char **argv, int main_job);
-/* The parameter file with "tool.arguments" (arguments_json; NULL = none), written atomically. */
+/* The parameter file's JSON with "tool.arguments" (arguments_json; NULL = none); caller frees;
+ * NULL when out of memory. */
+char *cli_params_json_with_arguments(const deap_params *p, const char *arguments_json);
+/* The same, written atomically. */
 int cli_params_write_with_arguments(const char *path, const deap_params *p, int overwrite,
                                     const char *arguments_json, deap_error *err);
 /* End of the main job: simulate the scene (NULL = the default scene) on the fitted parameters and

@@ -426,7 +426,7 @@ static int write_outputs(const fit_args *c, const deap_params *p, deap_error *er
   if (c->json && simulate) {
     /* one document: {"parameters": ..., "simulation": ...}, printed by the simulation step */
   } else if (c->json) {
-    char *text = deap_params_to_json(p);
+    char *text = cli_params_json_with_arguments(p, c->arguments);
     if (text) fputs(text, stdout);
     free(text);
   } else if (!(c->output && !strcmp(c->output, "-"))) {

@@ -92,12 +92,17 @@ static char *params_with_arguments(const char *params_json, const char *argument
   return out;
 }
 
+char *cli_params_json_with_arguments(const deap_params *p, const char *arguments_json) {
+  char *text = deap_params_to_json(p);
+  if (!text || !arguments_json) return text;
+  char *with = params_with_arguments(text, arguments_json);
+  free(text);
+  return with;
+}
+
 int cli_params_write_with_arguments(const char *path, const deap_params *p, int overwrite,
                                     const char *arguments_json, deap_error *err) {
-  if (!arguments_json) return deap_params_write(path, p, overwrite, err);
-  char *text = deap_params_to_json(p);
-  char *with = text ? params_with_arguments(text, arguments_json) : NULL;
-  free(text);
+  char *with = cli_params_json_with_arguments(p, arguments_json);
   if (!with) {
     err->code = DEAP_ENOMEM;
     snprintf(err->message, sizeof err->message, "out of memory serialising the parameters");
