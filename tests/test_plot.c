@@ -14,8 +14,8 @@
 #define SAMPLE DEAP_SOURCE_DIR "/datasets/vhb4910-synthetic"
 
 static const char *const fit_figures[] = {
-    "file1_tensile", "file2_relaxation",      "relaxation",
-    "correlation",   "cycle_stretch_voltage", "cycle_charge_voltage"};
+    "file1_tensile",         "file2_relaxation",     "relaxation",       "correlation",
+    "cycle_stretch_voltage", "cycle_charge_voltage", "sweep_prestretch", "sweep_frequency"};
 #define N_FIT_FIGURES (sizeof fit_figures / sizeof fit_figures[0])
 
 static unsigned char *read_bytes(const char *path, size_t *n) {
@@ -61,7 +61,7 @@ static void expect_svg(const char *path) {
 
 /* Every figure of names in dir, and index.html referencing each PNG and SVG. */
 static void expect_figures(const char *dir, const char *const *names, size_t n) {
-  char path[1024];
+  char path[2048];
   snprintf(path, sizeof path, "%s/index.html", dir);
   char *html = tu_read_file(path);
   if (!html) fail_msg("%s missing", path);
@@ -129,7 +129,7 @@ static void test_predict_and_simulate_plots(void **state) {
   snprintf(cmd, sizeof cmd, "'%s' simulate '%s/truth-params.json' --plot '%s'", DEAP_CLI, SAMPLE,
            plots);
   if (tu_run(cmd, out, sizeof out) != 0) fail_msg("simulate failed: %.3000s", out);
-  expect_figures(plots, fit_figures + 4, 2);
+  expect_figures(plots, fit_figures + 4, 4);
   tu_rmtree(dir);
   free(dir);
 }

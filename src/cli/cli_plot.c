@@ -514,6 +514,85 @@ void cli_plot_cycle(cli_plot *pl, const deap_material *mat, const deap_scene *sc
   free(r);
 }
 
+/* ---- sweeps: energy against pre-stretch (paper figure 5), power against frequency ---- */
+
+typedef struct sweep_ctx {
+  double x[256], y[256];
+  size_t n;
+  int log_x;
+  const char *xlabel, *ylabel, *title;
+} sweep_ctx;
+
+static void draw_sweep(const void *vctx) {
+  const sweep_ctx *c = vctx;
+  double x0, x1, y0, y1;
+  range(c->x, c->n, &x0, &x1);
+  range(c->y, c->n, &y0, &y1);
+  if (c->log_x) x0 = c->x[0], x1 = c->x[c->n - 1];
+  plcol0(COL_FG);
+  plvpor(0.11, 0.96, 0.12, 0.90);
+  plwind(x0, x1, fmin(0, y0), y1);
+  plbox(c->log_x ? "bcglnst" : "bcgnst", 0, 0, "bcgnstv", 0, 0);
+  plmtex("b", 3.0, 0.5, 0.5, c->xlabel);
+  plmtex("l", 3.5, 0.5, 0.5, c->ylabel);
+  plmtex("t", 1.2, 0.5, 0.5, c->title);
+  plcol0(COL_MODEL);
+  plwidth(2.5);
+  plline((PLINT)c->n, c->x, c->y);
+  plssym(0, 1.0);
+  plpoin((PLINT)c->n, c->x, c->y, 17);
+  plwidth(1.5);
+}
+
+static int column(const deap_table *t, const char *name) {
+  for (size_t j = 0; j < t->n_cols; j++)
+    if (!strcmp(t->columns[j], name)) return (int)j;
+  return -1;
+}
+
+/* One sweep as a curve of ycol (times scale) against xcol; infeasible points (NAN) left out. */
+static void sweep_figure(cli_plot *pl, const deap_material *mat, const deap_scene *scene,
+                         deap_sweep_kind kind, const char *xcol, const char *ycol, double scale,
+                         sweep_ctx *c, const char *stem, const char *caption) {
+  deap_sweep_options so = deap_sweep_default_options();
+  deap_table t = {0};
+  deap_error err;
+  deap_error_clear(&err);
+  if (deap_sweep(mat, scene, kind, &so, &t, &err)) {
+    fprintf(stderr, "deapfit: --plot: no %s figure: %s\n", stem, err.message);
+    return;
+  }
+  const int jx = column(&t, xcol), jy = column(&t, ycol);
+  c->n = 0;
+  for (size_t i = 0; jx >= 0 && jy >= 0 && i < t.n_rows && c->n < 256; i++) {
+    const double x = t.data[i * t.n_cols + (size_t)jx], y = t.data[i * t.n_cols + (size_t)jy];
+    if (!isfinite(x) || !isfinite(y) || (c->log_x && !(x > 0))) continue;
+    c->x[c->n] = c->log_x ? log10(x) : x;
+    c->y[c->n++] = y * scale;
+  }
+  deap_table_free(&t);
+  if (c->n >= 2) render(pl, stem, caption, draw_sweep, c);
+}
+
+void cli_plot_sweeps(cli_plot *pl, const deap_material *mat, const deap_scene *scene) {
+  if (!pl || pl->status != CLI_OK) return;
+  sweep_ctx c = {.xlabel = "pre-stretch #gl#dp#u [-]",
+                 .ylabel = "energy harvested [mJ per cycle]",
+                 .title =
+                     "Energy against pre-stretch (rupture limit, breakdown field; paper fig. 5)"};
+  sweep_figure(pl, mat, scene, DEAP_SWEEP_PRESTRETCH, "prestretch", "energy_harvested_J", 1e3, &c,
+               "sweep_prestretch",
+               "Energy harvested per cycle against the pre-stretch, each point stretched to the "
+               "rupture limit and poled at the breakdown field (the paper's figure 5).");
+  sweep_ctx f = {.log_x = 1,
+                 .xlabel = "cycle frequency f [Hz] (log scale)",
+                 .ylabel = "power [mW]",
+                 .title = "Power against cycle frequency"};
+  sweep_figure(pl, mat, scene, DEAP_SWEEP_FREQUENCY, "frequency_Hz", "power_W", 1e3, &f,
+               "sweep_frequency",
+               "Harvested power against the cycle frequency (viscous losses grow with the rate).");
+}
+
 /* ---- index.html ---- */
 
 static void put_html(FILE *f, const char *s) {
@@ -618,6 +697,9 @@ int cli_plot_fit(const char *dir, int force, const deap_params *p, deap_record *
   }
   cli_plot_relaxation(pl, m);
   cli_plot_correlation(pl, p);
-  if (scene && isfinite(m->C10)) cli_plot_cycle(pl, m, scene, NULL);
+  if (scene && isfinite(m->C10)) {
+    cli_plot_cycle(pl, m, scene, NULL);
+    cli_plot_sweeps(pl, m, scene);
+  }
   return cli_plot_close(pl);
 }

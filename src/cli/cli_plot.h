@@ -30,6 +30,10 @@ void cli_plot_correlation(cli_plot *pl, const deap_params *p);
 void cli_plot_cycle(cli_plot *pl, const deap_material *mat, const deap_scene *scene,
                     const deap_sim_options *base);
 
+/* Sweeps of the scene: energy against pre-stretch (the paper's figure 5) and power against
+ * frequency. */
+void cli_plot_sweeps(cli_plot *pl, const deap_material *mat, const deap_scene *scene);
+
 /* A line of key numbers for index.html (printf format). */
 void cli_plot_note(cli_plot *pl, const char *fmt, ...)
 #if defined(__GNUC__)

@@ -262,6 +262,7 @@ int deap_cli_simulate(int argc, char **argv) {
     cli_plot *pl = cli_plot_open(plot_dir, force, "deapfit simulate: generator cycle");
     if (pl) cli_plot_note(pl, "parameters: %s; scene: %s", pos[0], pos[1] ? pos[1] : "default");
     cli_plot_cycle(pl, &mat, &scene, &o);
+    cli_plot_sweeps(pl, &mat, &scene);
     code = cli_plot_close(pl);
   }
   free(r);
