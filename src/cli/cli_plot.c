@@ -207,7 +207,8 @@ static void draw_file(const void *vctx) {
   const char *text[] = {"measured", "model (fitted parameters)"};
   const PLINT col[] = {COL_DATA, COL_MODEL};
   const int sym[] = {1, 0};
-  legend(2, text, col, sym, PL_POSITION_TOP | PL_POSITION_LEFT);
+  /* relaxation: top right, above the relaxed tail (the peak is at the left) */
+  legend(2, text, col, sym, PL_POSITION_TOP | (c->log_x ? PL_POSITION_RIGHT : PL_POSITION_LEFT));
   plcol0(COL_FG);
   plvpor(0.11, 0.96, 0.10, 0.33);
   plwind(x0, x1, r0, r1);
