@@ -56,6 +56,7 @@ set(DEAP_LIB_SOURCES
     src/annulus.c
     src/check.c
     src/error.c
+    src/fe_export.c
     src/fidelity.c
     src/fit.c
     src/fit_cv.c
@@ -102,6 +103,7 @@ set(DEAP_PUBLIC_HEADERS
     include/deapfit/deapfit.h
     include/deapfit/error.h
     include/deapfit/export.h
+    include/deapfit/fe_export.h
     include/deapfit/fit.h
     include/deapfit/io.h
     include/deapfit/lsq.h
@@ -163,9 +165,13 @@ add_executable(deapfit_cli
     src/cli/cli_batch.c
     src/cli/cli_check.c
     src/cli/cli_common.c
+    src/cli/cli_export.c
     src/cli/cli_fit.c
+    src/cli/cli_help.c
     src/cli/cli_main_sim.c
+    src/cli/cli_plot.c
     src/cli/cli_predict.c
+    src/cli/cli_refit.c
     src/cli/cli_simulate.c
     src/cli/cli_synth.c
     src/cli/cli_uq.c
@@ -177,7 +183,16 @@ target_include_directories(deapfit_cli PRIVATE ${PROJECT_SOURCE_DIR}/src/cli ${P
 # binary (cli_check.c looks for both).
 target_compile_definitions(deapfit_cli PRIVATE
                            DEAP_LITERATURE_DIR="${PROJECT_SOURCE_DIR}/datasets/literature")
-target_link_libraries(deapfit_cli PRIVATE deapfit_internal)
+pkg_check_modules(PLPLOT REQUIRED IMPORTED_TARGET plplot) # --plot DIR (CLI only)
+target_link_libraries(deapfit_cli PRIVATE deapfit_internal PkgConfig::PLPLOT PkgConfig::JANSSON)
+
+# The man page, generated from the program's own help texts (tools/gen_man.sh).
+add_custom_command(OUTPUT ${PROJECT_BINARY_DIR}/deapfit.1
+                   COMMAND bash ${PROJECT_SOURCE_DIR}/tools/gen_man.sh $<TARGET_FILE:deapfit_cli>
+                           ${PROJECT_BINARY_DIR}/deapfit.1
+                   DEPENDS deapfit_cli ${PROJECT_SOURCE_DIR}/tools/gen_man.sh
+                   COMMENT "Generating the deapfit(1) man page from deapfit --help")
+add_custom_target(deapfit_man ALL DEPENDS ${PROJECT_BINARY_DIR}/deapfit.1)
 
 # Benchmarks and tools written in C, built but never run by the test suite.
 set(DEAP_TOOLS bench_fit bench_joint bench_lsq bench_qlv bench_read bench_sim bench_uq fuzz_params
@@ -202,7 +217,8 @@ install(TARGETS deapfit EXPORT deapfitTargets
 install(FILES ${DEAP_PUBLIC_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/deapfit)
 install(TARGETS deapfit_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(DIRECTORY datasets/literature/ DESTINATION ${CMAKE_INSTALL_DATADIR}/deapfit/literature)
-install(FILES docs/model.md docs/simulator.md docs/conventions.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
+install(FILES ${PROJECT_BINARY_DIR}/deapfit.1 DESTINATION ${CMAKE_INSTALL_MANDIR}/man1)
+install(FILES docs/model.md docs/simulator.md docs/conventions.md docs/fe_export.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
 
 set(DEAP_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/deapfit)
 install(EXPORT deapfitTargets NAMESPACE deapfit:: DESTINATION ${DEAP_CMAKE_DIR})
@@ -234,9 +250,10 @@ install(FILES ${PROJECT_BINARY_DIR}/deapfit.pc DESTINATION ${CMAKE_INSTALL_LIBDI
 # ---------------------------------------------------------------------------------------------
 if(BUILD_TESTING AND DEAP_BUILD_TESTING)
   set(DEAP_TESTS test_annulus test_check test_cli test_cli_fit test_cli_robust test_corpus test_cv
-      test_fit test_fuzz_replay test_io test_lsq test_model test_params test_params_read
-      test_prony_fit test_qlv test_record test_record_number test_record_stream test_rowqr
-      test_sim test_sim_ledger test_slack test_uncertainty)
+      test_export test_export_ccx test_fit test_fuzz_replay test_help test_io test_lsq test_model
+      test_params test_params_read test_plot test_prony_fit test_qlv test_record
+      test_record_number test_record_stream test_rowqr test_sim test_sim_ledger test_slack
+      test_uncertainty)
   foreach(name ${DEAP_TESTS})
     add_executable(${name} tests/${name}.c tests/testutil.c)
     set_target_properties(${name} PROPERTIES LINKER_LANGUAGE CXX)
@@ -255,6 +272,11 @@ if(BUILD_TESTING AND DEAP_BUILD_TESTING)
   target_sources(test_fuzz_replay PRIVATE tests/fuzz_entry_record.c tests/fuzz_entry_params.c
                                           tests/fuzz_entry_scene.c)
   target_include_directories(test_fuzz_replay PRIVATE ${PROJECT_SOURCE_DIR}/tools)
+  add_dependencies(test_help deapfit_man) # test_help reads the generated man page
+  # PLplot's driver loader and fontconfig keep allocations to the end of the process (sanitized
+  # build): tests/lsan.supp names those libraries only.
+  set_tests_properties(test_plot PROPERTIES ENVIRONMENT
+    "CMOCKA_MESSAGE_OUTPUT=stdout;LSAN_OPTIONS=suppressions=${PROJECT_SOURCE_DIR}/tests/lsan.supp")
   # These sweep every backend, "ceres" included: without it they are reported as not run.
   if(NOT DEAP_WITH_CERES)
     set_tests_properties(test_cli test_fit test_lsq test_prony_fit PROPERTIES DISABLED TRUE)

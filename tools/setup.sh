@@ -3,14 +3,19 @@
 # Idempotent: a machine that has them all is left alone (no apt-get call at all).
 set -euo pipefail
 pkgs=(build-essential cmake pkg-config
-      libceres-dev libeigen3-dev libgsl-dev libcsv-dev libjansson-dev libssl-dev libcmocka-dev)
+      libceres-dev libeigen3-dev libgsl-dev libcsv-dev libjansson-dev libssl-dev libcmocka-dev
+      calculix-ccx libplplot-dev plplot-driver-cairo)
+# calculix-ccx: test_export_ccx runs the exported Abaqus card in CalculiX; libplplot-dev and
+# plplot-driver-cairo: the figures of --plot DIR (PNG and SVG through the cairo driver).
 # optional: --bench (the scipy/pandas baselines), --format (clang-format, for .clang-format),
-# --fuzz (clang with libFuzzer, for tools/fuzz.sh); none is needed by the build itself.
+# --fuzz (clang with libFuzzer, for tools/fuzz.sh), --browser (headless Chromium for
+# tools/plot_screenshot.sh); none is needed by the build itself.
 for opt in "$@"; do
   case "$opt" in
     --bench) pkgs+=(python3-scipy python3-numpy python3-pandas) ;;
     --format) pkgs+=(clang-format) ;;
     --fuzz) pkgs+=(clang) ;;
+    --browser) pkgs+=(chromium) ;;
   esac
 done
 missing=()

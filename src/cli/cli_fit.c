@@ -1,5 +1,6 @@
 /* `deapfit fit` and the main job `deapfit TENSILE.csv [RELAX.csv]`. */
 #include "cli.h"
+#include "cli_plot.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -61,6 +62,9 @@ static void fit_usage(FILE *out) {
           "  --force              replace an existing output file\n"
           "  --json               print the parameter JSON on stdout instead of the report\n"
           "  -v, --verbose        print solver progress (candidate term counts, starts) to stderr\n"
+          "  --plot DIR           figures (PNG, SVG) and DIR/index.html: every file against the\n"
+          "                       model with residuals, G(t), the correlation matrix and (main\n"
+          "                       job) the cycle; existing files replaced only with --force\n"
           "Main job only:\n"
           "  --scene FILE         generator scene to simulate (default: the paper's design scene)\n"
           "  --no-simulate        stop after the fit\n"
@@ -201,7 +205,8 @@ static int progress_stderr(const char *stage, double fraction, void *user) {
 typedef struct fit_args {
   deap_fit_options fo;
   deap_read_options ro;
-  const char *output, *scene;
+  const char *output, *scene, *plot_dir;
+  char *arguments; /* JSON array of the arguments that shaped the fit (cli_refit.c) */
   int force, json, verbose, no_simulate, main_job, accept_poor, compare_formulations;
   file_arg *files;
   size_t n_files;
@@ -392,6 +397,9 @@ static arg_result parse_output_arg(fit_args *c, int argc, char **argv, int *i) {
     c->accept_poor = 1;
   } else if (!strcmp(a, "--json")) {
     c->json = 1;
+  } else if (!strcmp(a, "--plot")) {
+    NEED_ARG();
+    c->plot_dir = argv[++*i];
   } else if (!strcmp(a, "-v") || !strcmp(a, "--verbose")) {
     c->verbose = 1;
   } else if (c->main_job && !strcmp(a, "--scene")) {
@@ -501,7 +509,7 @@ static int write_outputs(const fit_args *c, const deap_params *p, deap_record *c
             c->main_job && !c->no_simulate ? ", nothing simulated" : "");
     return CLI_EFIT;
   }
-  if (c->output && deap_params_write(c->output, p, c->force, err)) {
+  if (c->output && cli_params_write_with_arguments(c->output, p, c->force, c->arguments, err)) {
     cli_print_error(err);
     return CLI_EOUTPUT;
   }
@@ -509,12 +517,15 @@ static int write_outputs(const fit_args *c, const deap_params *p, deap_record *c
   if (c->json && simulate) {
     /* one document: {"parameters": ..., "simulation": ...}, printed by the simulation step */
   } else if (c->json) {
-    char *text = deap_params_to_json(p);
+    char *text = cli_params_json_with_arguments(p, c->arguments);
     if (text) fputs(text, stdout);
     free(text);
   } else if (!(c->output && !strcmp(c->output, "-"))) {
     print_report(stdout, p);
     if (c->output) printf("\nParameter file written: %s\n", c->output);
+    else
+      printf("\nNo parameter file was written: give -o PARAMS.json to keep these parameters "
+             "(deapfit simulate, predict and export read it).\n");
   }
   return simulate ? cli_main_simulate(p, (const deap_record *const *)recs, c->n_files, c->scene, c->json)
                   : CLI_OK;
@@ -574,6 +585,14 @@ static int fit_and_write(const fit_args *c, deap_record **recs, deap_error *err)
   } else {
     rc = write_outputs(c, p, recs, err);
     if (c->compare_formulations && !c->json && rc == CLI_OK) compare_formulations(c, recs, p);
+    if (c->plot_dir && (rc == CLI_OK || rc == CLI_ESIM)) {
+      deap_scene scene;
+      deap_scene_default(&scene);
+      const int cycle = c->main_job && !c->no_simulate &&
+                        (!c->scene || !deap_scene_read(c->scene, NULL, &scene, err));
+      const int prc = cli_plot_fit(c->plot_dir, c->force, p, recs, c->n_files, cycle ? &scene : NULL);
+      if (rc == CLI_OK) rc = prc;
+    }
   }
   free(p);
   return rc;
@@ -595,6 +614,7 @@ int cli_fit_main(int argc, char **argv, int main_job) {
     c.fo.log = stderr;
     c.fo.progress = progress_stderr;
   }
+  c.arguments = cli_fit_arguments_json(argc, argv, main_job);
   deap_record **recs = calloc(c.n_files, sizeof *recs);
   deap_error err;
   deap_error_clear(&err);
@@ -604,5 +624,6 @@ int cli_fit_main(int argc, char **argv, int main_job) {
   for (size_t f = 0; recs && f < c.n_files; f++) deap_record_free(recs[f]);
   free(recs);
   free(c.files);
+  free(c.arguments);
   return rc;
 }

@@ -1,5 +1,6 @@
 /* `deapfit predict`: a parameter file's model against measured tests (prediction errors). */
 #include "cli.h"
+#include "cli_plot.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -17,7 +18,9 @@ static void predict_usage(FILE *out) {
           "  --mode M, --gauge-length MM, --area MM2, --columns SPEC   as for deapfit fit\n"
           "  --json              print the table as JSON instead of text\n"
           "  -o FILE [--force]   also write time [s], stretch [-], measured and predicted stress [Pa]\n"
-          "                      (the model as above) of every file to one CSV ('file' = its number)\n");
+          "                      (the model as above) of every file to one CSV ('file' = its number)\n"
+          "  --plot DIR          figures (PNG, SVG) of every file against the model with\n"
+          "                      residuals, and DIR/index.html (replaced only with --force)\n");
 }
 
 /* One file's errors: the model as given, and the RMS % under each slack model. */
@@ -74,7 +77,7 @@ static void print_json_file(const char *path, const file_errors *fe, int first) 
 
 typedef struct predict_args {
   deap_read_options ro;
-  const char *params, *output;
+  const char *params, *output, *plot_dir;
   int force, json, slack_set;
   deap_slack slack;
   const char **paths;
@@ -120,6 +123,8 @@ static int parse_predict_args(predict_args *a, int argc, char **argv) {
       a->ro.columns = v;
     } else if (!strcmp(o, "-o") || !strcmp(o, "--output")) {
       a->output = v;
+    } else if (!strcmp(o, "--plot")) {
+      a->plot_dir = v;
     } else {
       fprintf(stderr, "deapfit predict: unknown argument '%s' (see deapfit predict --help)\n", o);
       return CLI_EUSAGE;
@@ -135,7 +140,7 @@ static int parse_predict_args(predict_args *a, int argc, char **argv) {
 
 /* Every file predicted, the table (text or JSON) printed, the CSV rows written to af. */
 static int predict_all(const predict_args *a, const deap_material *mat, deap_atomic_file *af,
-                       deap_error *err) {
+                       cli_plot *pl, deap_error *err) {
   int rc = CLI_OK;
   double worst = NAN;
   if (a->json) {
@@ -176,6 +181,7 @@ static int predict_all(const predict_args *a, const deap_material *mat, deap_ato
         printf("%-60s %8zu %10.4g %10.4g %8.2f %8.2f %8.2f %8.2f %8.2f\n", a->paths[f], fe.rows,
                fe.peak_Pa / 1e3, fe.rms_Pa / 1e3, fe.rms_pct, fe.max_pct, fe.rms_pct_slack[0],
                fe.rms_pct_slack[1], fe.rms_pct_slack[2]);
+      if (pl) cli_plot_file(pl, f + 1, rec, pred);
       if (af)
         for (size_t i = 0; i < rec->n; i++)
           fprintf(deap_atomic_stream(af), "%zu,%.10g,%.10g,%.10g,%.10g\n", f + 1,
@@ -216,7 +222,20 @@ int cli_predict_main(int argc, char **argv) {
     }
     fprintf(deap_atomic_stream(af), "file,time [s],stretch [-],measured stress [Pa],predicted stress [Pa]\n");
   }
-  rc = predict_all(&a, &p->material, af, &err);
+  cli_plot *pl = a.plot_dir ? cli_plot_open(a.plot_dir, a.force, "deapfit predict: the model "
+                                                                  "against measured tests")
+                             : NULL;
+  if (a.plot_dir && !pl) {
+    if (af) deap_atomic_abort(af);
+    rc = CLI_EOUTPUT;
+    goto out;
+  }
+  if (pl) cli_plot_note(pl, "parameters: %s", a.params);
+  rc = predict_all(&a, &p->material, af, pl, &err);
+  if (pl) {
+    const int prc = cli_plot_close(pl);
+    if (rc == CLI_OK) rc = prc;
+  }
   if (af && rc == CLI_OK && deap_atomic_commit(af, &err)) {
     cli_print_error(&err);
     rc = CLI_EOUTPUT;

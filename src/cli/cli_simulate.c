@@ -3,6 +3,7 @@
 #include "cli_simulate.h"
 #include "cli.h"
 #include "cli_uq.h"
+#include "cli_plot.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -21,7 +22,9 @@ static void sim_usage(FILE *out) {
           "  --dynamics MODE        auto (default: the scene decides), quasi-static, dynamic\n"
           "  --rtol X               ODE relative tolerance (1e-8)\n"
           "  --cycles N             cycles from the relaxed state, the last reported (1)\n"
-          "  --force                overwrite the trajectory file\n"
+          "  --plot DIR             figures of the cycle (stretch-voltage, charge-voltage; PNG,\n"
+          "                         SVG) and DIR/index.html\n"
+          "  --force                overwrite the trajectory file and the figures\n"
           "  --samples N            Monte Carlo samples of the uncertainty (1000; 0 = delta method\n"
           "                         only), when the parameter file carries a covariance or standard\n"
           "                         errors (the fit's noise-only covariance: iid residuals assumed)\n"
@@ -201,7 +204,7 @@ static int traj_write(const deap_sim_sample *s, void *user) {
 int deap_cli_simulate(int argc, char **argv) {
   const char *pos[2] = {NULL, NULL};
   int npos = 0, json = 0, force = 0;
-  const char *traj = NULL;
+  const char *traj = NULL, *plot_dir = NULL;
   deap_sim_options o = deap_sim_default_options();
   deap_uq_options uo = deap_uq_default_options();
   int no_uq = 0;
@@ -215,6 +218,7 @@ int deap_cli_simulate(int argc, char **argv) {
     else if (!strcmp(a, "--full")) o.full = 1;
     else if (!strcmp(a, "--force")) force = 1;
     else if (!strcmp(a, "--trajectory") && more) traj = argv[++i];
+    else if (!strcmp(a, "--plot") && more) plot_dir = argv[++i];
     else if (!strcmp(a, "--integrator") && more) {
       o.integrator = argv[++i];
       if (!deap_integrator_get(o.integrator)) {
@@ -336,6 +340,13 @@ int deap_cli_simulate(int argc, char **argv) {
       deap_cli_print_sim_report(stdout, &scene, r);
       if (!no_uq && sim_uncertainty(pos[0], &scene, &uo, 0, NULL)) code = CLI_ESIM;
     }
+  }
+  if (plot_dir && code == CLI_OK) {
+    cli_plot *pl = cli_plot_open(plot_dir, force, "deapfit simulate: generator cycle");
+    if (pl) cli_plot_note(pl, "parameters: %s; scene: %s", pos[0], pos[1] ? pos[1] : "default");
+    cli_plot_cycle(pl, &mat, &scene, &o);
+    cli_plot_sweeps(pl, &mat, &scene);
+    code = cli_plot_close(pl);
   }
   free(r);
   return code;
