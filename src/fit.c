@@ -152,7 +152,7 @@ static int finish_best(const deap_record *const *records, size_t n_records,
   deap__problem_free(&pb);
   if (kmin != kmax) {
     size_t l2 = strlen(sel);
-    snprintf(sel + l2, sizeof sel - l2, "; chose K=%d (lowest %s)", best->K,
+    snprintf(sel + l2, sizeof sel - l2, "; chose K=%d (lowest %s of the eligible counts)", best->K,
              opt->criterion == DEAP_CRIT_BIC ? "BIC" : "AICc");
     memcpy(out->prony_selection, sel, sizeof sel);
   }

@@ -79,7 +79,8 @@ struct deap_params {
   size_t n_observations;
   int dof;
   double residual_variance;    /* sum(weighted r^2) / dof */
-  char prony_selection[512];   /* how the number of Prony terms was chosen, with scores */
+  char prony_selection[2048];  /* how the number of Prony terms was chosen, with scores and
+                                  why a count was set aside */
   char warnings[1024];         /* identifiability and stability warnings, '; '-separated */
   deap_prediction_error prediction_error; /* leave-one-file-out (method empty: not computed) */
 
