@@ -217,7 +217,7 @@ install(FILES ${PROJECT_BINARY_DIR}/deapfit.pc DESTINATION ${CMAKE_INSTALL_LIBDI
 # ---------------------------------------------------------------------------------------------
 if(BUILD_TESTING AND DEAP_BUILD_TESTING)
   set(DEAP_TESTS test_cli test_cli_fit test_cli_robust test_corpus test_cv test_fit test_fuzz_replay
-      test_io test_lsq test_model test_params test_params_read test_prony_fit test_qlv test_record
+      test_hard test_io test_lsq test_model test_params test_params_read test_prony_fit test_qlv test_record
       test_record_number test_record_stream test_rowqr test_sim test_sim_ledger test_slack)
   foreach(name ${DEAP_TESTS})
     add_executable(${name} tests/${name}.c tests/testutil.c)

@@ -180,24 +180,26 @@ static void take_job(search *s, k_job *j, deap_error *err) {
   if (opt->log)
     fprintf(opt->log, "K=%d: cost %.9g, %s %.6g%s%s\n", K, c->cost, criterion_name(opt->criterion),
             score, j->why[0] ? ", set aside: " : "", j->why);
+  if (score < s->best_any_score) {
+    s->best_any_score = score;
+    s->best_any = *c;
+  }
   if (!j->why[0] && score < s->best_score) {
     s->best_score = score;
     s->best = *c;
     s->any_eligible = 1;
-  }
-  if (score < s->best_any_score) {
-    s->best_any_score = score;
-    s->best_any = *c;
     s->worse = 0;
   } else {
-    s->worse++;
+    s->worse++; /* set aside, or no better than the best eligible count */
   }
   s->any = 1;
   if (s->worse >= 2) {
-    /* two more terms in a row did not pay for themselves: larger K will not either */
-    if (s->len + 48 < s->sel_size)
+    /* two more terms in a row did not pay for themselves or were set aside: larger K will not
+     * do better (an unsupported term stays unsupported with more terms beside it) */
+    if (s->len + 64 < s->sel_size)
       s->len += (size_t)snprintf(s->sel + s->len, s->sel_size - s->len,
-                                 ", stopped (K=%d and K=%d did not improve)", K - 1, K);
+                                 ", stopped (K=%d and K=%d did not improve on an eligible count)",
+                                 K - 1, K);
     s->state = SEARCH_STOPPED;
   }
 }
