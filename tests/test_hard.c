@@ -117,11 +117,168 @@ static void hard_g_inf_at_bound(void **state) {
   deap_record_free(r);
 }
 
+/* The term-count search's eligibility rule, re-checked from the reported flags: no Prony term
+ * flagged (the fastest on the window's lower bound excepted, which carries its warning) and no
+ * two terms on one time constant. */
+static void assert_eligible(const deap_params *p) {
+  const deap_material *m = &p->material;
+  for (int k = 0; k < m->n_prony; k++) {
+    char g[16], t[16];
+    snprintf(g, sizeof g, "g_%d", k + 1);
+    snprintf(t, sizeof t, "tau_%d", k + 1);
+    const int ig = find(p, g), it = find(p, t);
+    const int fastest_on_lo = k == 0 && p->at_bound[it] && strstr(p->warnings, "lower bound");
+    if (!fastest_on_lo && (!p->identifiable[ig] || !p->identifiable[it]))
+      fail_msg("K=%d chosen with %s flagged (%s)", m->n_prony, p->identifiable[ig] ? t : g,
+               p->prony_selection);
+    if (k > 0 && fabs(log(m->tau[k] / m->tau[k - 1])) < 1e-3)
+      fail_msg("tau_%d = tau_%d = %g s", k, k + 1, m->tau[k]);
+  }
+}
+
+/* Time constants outside the data window (a 1e5 s term in a 200 s hold): the search does not
+ * answer with a flagged term, and nothing beyond the window is reported as identified. */
+static void hard_tau_outside_window(void **state) {
+  (void)state;
+  const deap_material m = {.C10 = 2e4, .n_prony = 2, .g = {0.3, 0.3}, .tau = {5.0, 1e5}};
+  deap_record *r[2];
+  deap_synth_options o = deap_synth_default_options();
+  o.protocol = DEAP_PROTO_RELAXATION;
+  o.stretch_max = 2.0;
+  o.ramp_time = 0.5;
+  o.hold_time = 200;
+  o.n_points = 500;
+  o.noise_rel = 2e-3;
+  o.seed = 5;
+  r[0] = synth(&m, &o);
+  o.stretch_max = 2.5;
+  o.seed = 6;
+  r[1] = synth(&m, &o);
+  deap_params *p = deap_params_alloc();
+  deap_fit_options fo = deap_fit_default_options();
+  fo.prediction_error = 0;
+  assert_int_equal(fit(r, 2, &fo, p), 0);
+  assert_no_confident_nan(p);
+  assert_eligible(p);
+  for (int k = 0; k < p->material.n_prony; k++)
+    if (p->material.tau[k] > 10 * o.hold_time) {
+      char t[16];
+      snprintf(t, sizeof t, "tau_%d", k + 1);
+      assert_false(p->identifiable[find(p, t)]);
+    }
+  deap_params_free(p);
+  deap_record_free(r[0]);
+  deap_record_free(r[1]);
+}
+
+/* Lanczos's sum of exponentials (0.0951 e^-t + 0.8607 e^-3t + 1.5576 e^-5t, Lanczos, Applied
+ * Analysis, 1956, as quoted by Istratov & Vyvenko, Rev. Sci. Instrum. 70 (1999) 1233; not
+ * checked against the primary text), as an ideal-step relaxation, noise-free: the fit
+ * reproduces the curve to 1e-6 of its peak, with no NaN; the 3-term answer is either the truth
+ * (taus to 5 %) or flagged. */
+static void hard_lanczos(void **state) {
+  (void)state;
+  const double a[3] = {1.5576, 0.8607, 0.0951}, rate[3] = {5, 3, 1}, top = 2.6;
+  deap_material m = {.C10 = 1e4, .n_prony = 3};
+  for (int k = 0; k < 3; k++) m.g[k] = a[k] / top, m.tau[k] = 1.0 / rate[k];
+  deap_synth_options o = deap_synth_default_options();
+  o.protocol = DEAP_PROTO_RELAXATION;
+  o.omit_stretch = 1;
+  o.stretch_max = 2.0;
+  o.hold_time = 1.2;
+  o.n_points = 200;
+  deap_record *r = synth(&m, &o);
+  deap_params *p = deap_params_alloc();
+  deap_fit_options fo = deap_fit_default_options();
+  fo.prony_terms = 3;
+  const int rc = fit(&r, 1, &fo, p);
+  assert_true(rc == 0 || rc == DEAP_ENOCONV);
+  assert_no_confident_nan(p);
+  double peak = 0;
+  for (size_t i = 0; i < r->n; i++) peak = fmax(peak, fabs(r->stress[i]));
+  if (!(p->rms_Pa <= 1e-6 * peak)) fail_msg("rms %g Pa of peak %g Pa", p->rms_Pa, peak);
+  for (int k = 0; k < 3; k++) {
+    char t[16];
+    snprintf(t, sizeof t, "tau_%d", k + 1);
+    const int it = find(p, t);
+    if (p->identifiable[it] && !(tu_relerr(p->material.tau[k], m.tau[k]) <= 0.05))
+      fail_msg("%s = %g s reported identified, truth %g s", t, p->material.tau[k], m.tau[k]);
+  }
+  deap_params_free(p);
+  deap_record_free(r);
+}
+
+/* An unloading branch whose stress goes negative near zero force (a QLV cycle without slack,
+ * the negative part as measured): the fit finishes with finite numbers and R^2 > 0.9. */
+static void hard_negative_unloading(void **state) {
+  (void)state;
+  const deap_material m = {.C10 = 2e4, .n_prony = 1, .g = {0.5}, .tau = {10.0},
+                           .slack = DEAP_SLACK_NONE};
+  deap_synth_options o = deap_synth_default_options();
+  o.protocol = DEAP_PROTO_CYCLIC;
+  o.stretch_max = 2.5;
+  o.rate = 0.1;
+  o.n_points = 400;
+  o.noise_rel = 1e-3;
+  deap_record *r = synth(&m, &o);
+  double smin = 0;
+  for (size_t i = 0; i < r->n; i++) smin = fmin(smin, r->stress[i]);
+  assert_true(smin < 0); /* the case exists */
+  deap_params *p = deap_params_alloc();
+  deap_fit_options fo = deap_fit_default_options();
+  fo.prony_terms = 1;
+  assert_int_equal(fit(&r, 1, &fo, p), 0);
+  assert_no_confident_nan(p);
+  assert_true(p->r2 > 0.9);
+  deap_params_free(p);
+  deap_record_free(r);
+}
+
+/* The real pairs (../shared/data, skipped when absent): the term-count search answers with an
+ * eligible model. */
+static void hard_real_pairs(void **state) {
+  (void)state;
+  static const char *pairs[3][2] = {{"0d03_2d5", "3d0"}, {"0d01_2d0", "2d0"}, {"0d05_2d0", "6d0"}};
+  const int n_pairs = tu_sanitized() ? 1 : 3;
+  for (int i = 0; i < n_pairs; i++) {
+    char rel[2][160], path[2][600];
+    snprintf(rel[0], sizeof rel[0], "vhb4910-zhao/uniaxial-loading-unloading/%s.csv", pairs[i][0]);
+    snprintf(rel[1], sizeof rel[1], "vhb4910-zhao/single-step-relaxation/%s.csv", pairs[i][1]);
+    deap_record *r[2] = {NULL, NULL};
+    for (int f = 0; f < 2; f++) {
+      if (!tu_shared_data(rel[f], path[f], sizeof path[f])) {
+        print_message("skipped: ../shared/data/%s is absent\n", rel[f]);
+        skip();
+      }
+      deap_read_options ro = deap_read_default_options();
+      ro.kind = f ? DEAP_TEST_RELAXATION : DEAP_TEST_TENSILE;
+      ro.gauge_length_m = 0.080;
+      ro.area_m2 = 22e-6;
+      deap_error err;
+      if (deap_record_read(path[f], &ro, &r[f], &err)) fail_msg("%s: %s", path[f], err.message);
+    }
+    deap_params *p = deap_params_alloc();
+    deap_fit_options fo = deap_fit_default_options();
+    fo.prediction_error = 0;
+    assert_int_equal(fit(r, 2, &fo, p), 0);
+    assert_no_confident_nan(p);
+    assert_eligible(p);
+    print_message("%s + %s: %s\n", pairs[i][0], pairs[i][1], p->prony_selection);
+    deap_params_free(p);
+    deap_record_free(r[0]);
+    deap_record_free(r[1]);
+  }
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(hard_small_strain),
       cmocka_unit_test(hard_stretch8_scales),
       cmocka_unit_test(hard_g_inf_at_bound),
+      cmocka_unit_test(hard_tau_outside_window),
+      cmocka_unit_test(hard_lanczos),
+      cmocka_unit_test(hard_negative_unloading),
+      cmocka_unit_test(hard_real_pairs),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
