@@ -263,6 +263,11 @@ static void hard_real_pairs(void **state) {
     assert_int_equal(fit(r, 2, &fo, p), 0);
     assert_no_confident_nan(p);
     assert_eligible(p);
+    /* every pair's AICc falls by thousands from K=2 to K=3 with the fastest term on the window's
+     * lower bound: a search that sets that term aside answers with too few terms */
+    if (p->material.n_prony < 3) fail_msg("K=%d: %s", p->material.n_prony, p->prony_selection);
+    /* chosen as eligible, not as the fallback when every count was set aside */
+    if (strstr(p->prony_selection, "no count was eligible")) fail_msg("%s", p->prony_selection);
     print_message("%s + %s: %s\n", pairs[i][0], pairs[i][1], p->prony_selection);
     deap_params_free(p);
     deap_record_free(r[0]);
