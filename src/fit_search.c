@@ -217,12 +217,15 @@ int deap__term_search(const deap_record *const *records, size_t n_records,
    * (a batch may fit a K the rule then never looks at). */
   int threads = opt->threads > 0 ? opt->threads : default_threads();
   if (threads > kmax - kmin + 1) threads = kmax - kmin + 1;
-  for (int K0 = kmin; K0 <= kmax && s.state == SEARCH_GOING; K0 += threads) {
+  for (int K0 = kmin, nj = 0; K0 <= kmax && s.state == SEARCH_GOING; K0 += nj) {
     if (opt->progress && opt->progress("fitting Prony terms", (double)(K0 - kmin) / (kmax - kmin + 1),
                                        opt->progress_data))
       return DEAP_FAIL(err, DEAP_ECANCELED, "the fit was cancelled by its progress callback");
     k_job jobs[DEAP_MAX_PRONY + 1];
-    const int nj = kmax - K0 + 1 < threads ? kmax - K0 + 1 : threads;
+    /* no more counts than the stopping rule may still look at: after one count that did not
+     * improve, the next decides whether the search goes on */
+    nj = kmax - K0 + 1 < threads ? kmax - K0 + 1 : threads;
+    if (nj > 2 - s.worse) nj = 2 - s.worse;
     for (int i = 0; i < nj; i++)
       jobs[i] = (k_job){.records = records, .n_records = n_records, .opt = opt, .Cstart = Cstart,
                         .K = K0 + i, .judge = kmin != kmax};

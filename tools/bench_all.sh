@@ -62,13 +62,13 @@ for pr in "0d03_2d5 3d0" "0d01_2d0 2d0" "0d05_2d0 6d0"; do
   c=$(repeat "$cli" "${files[@]}" "${geom[@]}" -o "$tmp/c.json" --force)
   ratio=$(echo "${a%% *} / ${f%% *}" | bc -l)
   chosen=$(python3 -c "import json,sys; d=json.load(open('$tmp/a.json')); s=d['fit']['prony_selection']; print(s[s.rfind('chose'):])")
-  printf '| %s + %s | %s | %s | %.1fx | %s | %s |\n' "$1" "$2" "$a" "$f" "$ratio" "$c" "$chosen" >> "$out"
+  printf '| %s + %s | %s | %s | %.1fx | %s | %s |\n' "$1" "$2" "$a" "$f" "$ratio" "$c" "$chosen" | tee -a "$out"
 done
 
-relax=("$data"/single-step-relaxation/{1d5,2d0,3d0,4d0,6d0}.csv)
-tens=("$data"/uniaxial-loading-unloading/{0d01_2d0,0d03_2d5,0d05_2d0}.csv)
-joint() { "$cli" fit --tensile "${tens[@]}" --relax "${relax[@]}" "${geom[@]}" --prony-terms 3 \
-            --no-prediction-error "$@"; }
+inputs=()
+for f in 0d01_2d0 0d03_2d5 0d05_2d0; do inputs+=(--tensile "$data/uniaxial-loading-unloading/$f.csv"); done
+for f in 1d5 2d0 3d0 4d0 6d0; do inputs+=(--relax "$data/single-step-relaxation/$f.csv"); done
+joint() { "$cli" fit "${inputs[@]}" "${geom[@]}" --prony-terms 3 --no-prediction-error "$@"; }
 {
   echo
   echo "### Joint 3-term fit of the 8 shared files against one predict pass"
@@ -81,7 +81,7 @@ for rows in 0 4000; do
   t=$(repeat joint --max-rows $rows -o "$tmp/j$rows.json" --force)
   echo "| fit, --max-rows $rows | $t | $(c10 "$tmp/j$rows.json" 2>/dev/null || echo '?') |" >> "$out"
 done
-t=$(repeat "$cli" predict "$tmp/j0.json" --tensile "${tens[@]}" --relax "${relax[@]}" "${geom[@]}")
+t=$(repeat "$cli" predict "$tmp/j0.json" "${inputs[@]}" "${geom[@]}")
 echo "| predict pass (all rows) | $t | |" >> "$out"
 
 {
