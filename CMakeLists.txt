@@ -67,6 +67,7 @@ set(DEAP_LIB_SOURCES
     src/lsq.c
     src/lsq_gsl.c
     src/lsq_lm.c
+    src/measure.c
     src/model.c
     src/params.c
     src/params_access.c
@@ -98,6 +99,7 @@ set(DEAP_PUBLIC_HEADERS
     include/deapfit/fit.h
     include/deapfit/io.h
     include/deapfit/lsq.h
+    include/deapfit/measure.h
     include/deapfit/model.h
     include/deapfit/params.h
     include/deapfit/record.h
@@ -156,6 +158,7 @@ add_executable(deapfit_cli
     src/cli/cli_common.c
     src/cli/cli_fit.c
     src/cli/cli_main_sim.c
+    src/cli/cli_measure.c
     src/cli/cli_predict.c
     src/cli/cli_simulate.c
     src/cli/cli_synth.c
@@ -217,7 +220,7 @@ install(FILES ${PROJECT_BINARY_DIR}/deapfit.pc DESTINATION ${CMAKE_INSTALL_LIBDI
 # ---------------------------------------------------------------------------------------------
 if(BUILD_TESTING AND DEAP_BUILD_TESTING)
   set(DEAP_TESTS test_cli test_cli_fit test_cli_robust test_corpus test_cv test_fit test_fuzz_replay
-      test_io test_lsq test_model test_params test_params_read test_prony_fit test_qlv test_record
+      test_io test_lsq test_measure test_model test_params test_params_read test_prony_fit test_qlv test_record
       test_record_number test_record_stream test_rowqr test_sim test_sim_ledger test_slack)
   foreach(name ${DEAP_TESTS})
     add_executable(${name} tests/${name}.c tests/testutil.c)

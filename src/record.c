@@ -132,6 +132,9 @@ static int check_read_options(const char *label, const deap_read_options *opt, d
   if (!(opt->area_m2 >= 0) || !isfinite(opt->area_m2))
     return deap_fail(err, DEAP_EINVAL, label, 0, 0, NULL,
                      "area %g m^2: expected > 0 (or 0 = not given)", opt->area_m2);
+  if (!(opt->shunt_ohm >= 0) || !isfinite(opt->shunt_ohm))
+    return deap_fail(err, DEAP_EINVAL, label, 0, 0, NULL,
+                     "shunt resistance %g ohm: expected > 0 (or 0 = not given)", opt->shunt_ohm);
   return 0;
 }
 

@@ -143,7 +143,7 @@ int deap__check_row(const deap__check_ctx *c, const double v[3], int has_time, i
     if (rc) return rc;
   }
   int rc = has_time && prev_line > 0 ? check_time_step(c, v[0], t_prev, line, prev_line, err) : 0;
-  if (!rc && has_stretch) rc = check_stretch(c, v[1], line, allow_compression, kind, err);
+  if (!rc && has_stretch && kind != DEAP_TEST_TRACE) rc = check_stretch(c, v[1], line, allow_compression, kind, err);
   return rc;
 }
 
@@ -183,7 +183,7 @@ int deap__check_record(deap_record *rec, const deap__check_ctx *c, int allow_com
 
 int deap__check_options(const char *path, deap_test_kind kind, deap_mode mode,
                          deap_error *err) {
-  if (kind != DEAP_TEST_TENSILE && kind != DEAP_TEST_RELAXATION)
+  if (kind != DEAP_TEST_TENSILE && kind != DEAP_TEST_RELAXATION && kind != DEAP_TEST_TRACE)
     return deap_fail(err, DEAP_EINVAL, path, 0, 0, NULL, "invalid test kind %d", (int)kind);
   if (!deap_mode_get(mode))
     return deap_fail(err, DEAP_EINVAL, path, 0, 0, NULL, "invalid deformation mode %d",

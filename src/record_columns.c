@@ -34,8 +34,8 @@ static int parse_override(deap__reader *r, long lineno) {
     if (role < 0)
       return deap_fail(r->err, DEAP_EINVAL, r->path, lineno, (long)i + 1, NULL,
                        "columns override entry %zu \"%s\": unknown role '%s' (expected time, "
-                       "stretch, strain, displacement, stress, force or skip, with an optional "
-                       "[unit])",
+                       "stretch, strain, displacement, stress, force, voltage, current, shunt "
+                       "voltage or skip, with an optional [unit])",
                        i + 1, entry, role_word);
     c->role = (deap_role)role;
     p = end ? end + 1 : p + len;
@@ -186,6 +186,8 @@ static int column_unit(deap__reader *r, deap__column *c, long col, const char *t
                        deap__role_name(c->role),
                        c->role == DEAP_ROLE_DISPLACEMENT ? "mm"
                        : c->role == DEAP_ROLE_FORCE      ? "N"
+                       : c->role == DEAP_ROLE_CURRENT    ? "uA"
+                       : deap__role_dim(c->role) == DEAP_DIM_VOLTAGE ? "V"
                                                          : "kPa");
     }
   }
@@ -201,17 +203,29 @@ static int column_unit(deap__reader *r, deap__column *c, long col, const char *t
   return 0;
 }
 
-/* Column i as the time, deformation or load column; refuses a second one of a kind. */
+/* A trace's roles (time, voltage, current, shunt voltage) against a test's (time, stretch,
+ * strain, displacement, stress, force): a column of the other kind is ignored. */
+static int role_fits_kind(deap_role role, deap_test_kind kind) {
+  int trace_role = role == DEAP_ROLE_VOLTAGE || role == DEAP_ROLE_CURRENT ||
+                   role == DEAP_ROLE_SHUNT;
+  return role == DEAP_ROLE_TIME || trace_role == (kind == DEAP_TEST_TRACE);
+}
+
+/* Column i as the time, deformation or load column (a trace: time, voltage, current); refuses
+ * a second one of a kind. */
 static int assign_slot(deap__reader *r, size_t i) {
   deap_role role = r->cols[i].role;
+  int trace = r->opt->kind == DEAP_TEST_TRACE;
   long *slot = role == DEAP_ROLE_TIME ? &r->col_time
                : (role == DEAP_ROLE_STRESS || role == DEAP_ROLE_FORCE ||
-                  role == DEAP_ROLE_TRUE_STRESS)
+                  role == DEAP_ROLE_TRUE_STRESS || role == DEAP_ROLE_CURRENT ||
+                  role == DEAP_ROLE_SHUNT)
                    ? &r->col_load
                    : &r->col_def;
   if (*slot >= 0) {
     const char *what = slot == &r->col_time   ? "time"
-                       : slot == &r->col_load ? "stress/force"
+                       : slot == &r->col_load ? (trace ? "current/shunt voltage" : "stress/force")
+                       : trace                ? "voltage"
                                               : "stretch/strain/displacement";
     return deap_fail(r->err, DEAP_EPARSE, r->path, r->header_line, (long)i + 1,
                      r->cols[i].name[0] ? r->cols[i].name : NULL,
@@ -224,9 +238,40 @@ static int assign_slot(deap__reader *r, size_t i) {
   return 0;
 }
 
+/* The columns a trace needs: time, voltage, and current or a shunt voltage with its resistor. */
+static int check_trace_columns(deap__reader *r) {
+  if (r->col_time < 0)
+    return deap_fail(r->err, DEAP_EPARSE, r->path, r->header_line, 0, NULL,
+                     "no time column in a trace; expected a column named e.g. 'time [s]'");
+  if (r->col_def < 0)
+    return deap_fail(r->err, DEAP_EPARSE, r->path, r->header_line, 0, NULL,
+                     "no voltage column in a trace; expected a column named e.g. 'voltage [V]' "
+                     "(the voltage across the active area)");
+  if (r->col_load < 0)
+    return deap_fail(r->err, DEAP_EPARSE, r->path, r->header_line, 0, NULL,
+                     "no current column in a trace; expected a column named e.g. 'current "
+                     "[uA]', or 'shunt voltage [mV]' with the shunt resistance");
+  int shunt = r->cols[r->col_load].role == DEAP_ROLE_SHUNT;
+  if (shunt && !(r->opt->shunt_ohm > 0))
+    return deap_fail(r->err, DEAP_EINVAL, r->path, r->header_line, r->col_load + 1,
+                     deap__col_label(r, r->col_load),
+                     "a shunt voltage needs the shunt resistance to give the current I = V/R "
+                     "(option shunt_ohm, --shunt OHM)");
+  if (!shunt && r->opt->shunt_ohm > 0)
+    return deap_fail(r->err, DEAP_EINVAL, r->path, r->header_line, r->col_load + 1,
+                     deap__col_label(r, r->col_load),
+                     "a shunt resistance was given but the column is a current; expected a "
+                     "column named e.g. 'shunt voltage [mV]', or no shunt resistance");
+  if (shunt)
+    deap__note_add(r->notes, sizeof r->notes, "current = shunt voltage / %.6g ohm",
+                   r->opt->shunt_ohm);
+  return 0;
+}
+
 /* The columns the test needs are there, with the geometry their conversion needs. */
 static int check_columns(deap__reader *r) {
   const deap_read_options *opt = r->opt;
+  if (opt->kind == DEAP_TEST_TRACE) return check_trace_columns(r);
   if (r->col_load < 0)
     return deap_fail(r->err, DEAP_EPARSE, r->path, r->header_line, 0, NULL,
                      "no stress or force column; expected a column named e.g. 'stress [kPa]' "
@@ -280,6 +325,10 @@ int deap__finalize_columns(deap__reader *r) {
     deap__column *c = &r->cols[i];
     long col = (long)i + 1;
     if (c->role == DEAP_ROLE_SKIP) continue;
+    if (c->role != DEAP_ROLE_NONE && !role_fits_kind(c->role, r->opt->kind)) {
+      deap__note_add(r->notes, sizeof r->notes, "column %ld '%s' ignored", col, c->name);
+      continue;
+    }
     const char *text;
     long where;
     int rc = unit_source(r, c, col, &text, &where);
@@ -288,6 +337,11 @@ int deap__finalize_columns(deap__reader *r) {
     if (c->role == DEAP_ROLE_NONE) {
       deap_role guess = deap__role_from_unit(u);
       if (guess == DEAP_ROLE_NONE) {
+        deap__note_add(r->notes, sizeof r->notes, "column %ld '%s' ignored", col,
+                       c->name[0] ? c->name : "?");
+        continue;
+      }
+      if (!role_fits_kind(guess, r->opt->kind)) {
         deap__note_add(r->notes, sizeof r->notes, "column %ld '%s' ignored", col,
                        c->name[0] ? c->name : "?");
         continue;

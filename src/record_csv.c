@@ -281,6 +281,7 @@ static int store_row(deap__reader *r, double v[3], long lineno) {
   }
   deap_role load = r->cols[r->col_load].role;
   if (load == DEAP_ROLE_FORCE) v[2] /= r->opt->area_m2;
+  else if (load == DEAP_ROLE_SHUNT) v[2] /= r->opt->shunt_ohm;
   else if (load == DEAP_ROLE_TRUE_STRESS && v[1] > 0) /* stretch <= 0 is refused later */
     v[2] /= v[1]; /* current area A = A0 / stretch (incompressible) */
   return push_row(r, v[0], v[1], v[2], lineno);

@@ -22,7 +22,10 @@ typedef enum deap_role {
   DEAP_ROLE_DISPLACEMENT,
   DEAP_ROLE_STRESS,
   DEAP_ROLE_FORCE,
-  DEAP_ROLE_TRUE_STRESS /* true (Cauchy) stress: nominal = true / stretch (incompressible) */
+  DEAP_ROLE_TRUE_STRESS, /* true (Cauchy) stress: nominal = true / stretch (incompressible) */
+  DEAP_ROLE_VOLTAGE,     /* trace: voltage across the active area */
+  DEAP_ROLE_CURRENT,     /* trace: current into the film */
+  DEAP_ROLE_SHUNT        /* trace: voltage across the shunt (current = it / shunt_ohm) */
 } deap_role;
 
 /* Physical dimension of a unit. */
@@ -31,7 +34,9 @@ typedef enum deap_dim {
   DEAP_DIM_LENGTH,
   DEAP_DIM_FORCE,
   DEAP_DIM_PRESSURE,
-  DEAP_DIM_RATIO /* dimensionless: fraction or percent */
+  DEAP_DIM_RATIO, /* dimensionless: fraction or percent */
+  DEAP_DIM_VOLTAGE,
+  DEAP_DIM_CURRENT
 } deap_dim;
 
 /* A unit: value_SI = value * mul / div (one of mul, div is 1, so each conversion is a single

@@ -42,6 +42,14 @@ static const struct {
     {"load", DEAP_ROLE_FORCE},
     {"standard force", DEAP_ROLE_FORCE},
     {"\xe5\x8a\x9b", DEAP_ROLE_FORCE}, /* 力 */
+    {"voltage", DEAP_ROLE_VOLTAGE},
+    {"v", DEAP_ROLE_VOLTAGE},
+    {"film voltage", DEAP_ROLE_VOLTAGE},
+    {"current", DEAP_ROLE_CURRENT},
+    {"i", DEAP_ROLE_CURRENT},
+    {"shunt voltage", DEAP_ROLE_SHUNT},
+    {"shunt", DEAP_ROLE_SHUNT},
+    {"v shunt", DEAP_ROLE_SHUNT},
 };
 
 static const struct {
@@ -52,6 +60,8 @@ static const struct {
     {"strain", DEAP_ROLE_STRAIN}, {"displacement", DEAP_ROLE_DISPLACEMENT},
     {"stress", DEAP_ROLE_STRESS}, {"force", DEAP_ROLE_FORCE},
     {"skip", DEAP_ROLE_SKIP},     {"true stress", DEAP_ROLE_TRUE_STRESS},
+    {"voltage", DEAP_ROLE_VOLTAGE}, {"current", DEAP_ROLE_CURRENT},
+    {"shunt voltage", DEAP_ROLE_SHUNT},
 };
 
 /* SI and metric factors are exact decimal powers (or 60 s per minute); the US customary ones
@@ -93,6 +103,15 @@ static const deap_unit units[] = {
     {"mm/mm", DEAP_DIM_RATIO, 1, 1, 0},
     {"m/m", DEAP_DIM_RATIO, 1, 1, 0},
     {"%", DEAP_DIM_RATIO, 1, 1e2, 0},
+    {"V", DEAP_DIM_VOLTAGE, 1, 1, 0},
+    {"kV", DEAP_DIM_VOLTAGE, 1e3, 1, 0},
+    {"mV", DEAP_DIM_VOLTAGE, 1, 1e3, 1},
+    {"A", DEAP_DIM_CURRENT, 1, 1, 0},
+    {"mA", DEAP_DIM_CURRENT, 1, 1e3, 1},
+    {"uA", DEAP_DIM_CURRENT, 1, 1e6, 0},
+    {"\xc2\xb5A", DEAP_DIM_CURRENT, 1, 1e6, 0}, /* µA, micro sign */
+    {"\xce\xbcA", DEAP_DIM_CURRENT, 1, 1e6, 0}, /* μA, Greek mu */
+    {"nA", DEAP_DIM_CURRENT, 1, 1e9, 0},
 };
 
 /* Lower-case ASCII, runs of space/'_'/'-' to one space, trimmed. */
@@ -137,6 +156,9 @@ const char *deap__role_name(deap_role role) {
   case DEAP_ROLE_STRESS: return "stress";
   case DEAP_ROLE_TRUE_STRESS: return "true stress";
   case DEAP_ROLE_FORCE: return "force";
+  case DEAP_ROLE_VOLTAGE: return "voltage";
+  case DEAP_ROLE_CURRENT: return "current";
+  case DEAP_ROLE_SHUNT: return "shunt voltage";
   default: return "unknown";
   }
 }
@@ -148,6 +170,9 @@ deap_dim deap__role_dim(deap_role role) {
   case DEAP_ROLE_FORCE: return DEAP_DIM_FORCE;
   case DEAP_ROLE_STRESS:
   case DEAP_ROLE_TRUE_STRESS: return DEAP_DIM_PRESSURE;
+  case DEAP_ROLE_VOLTAGE:
+  case DEAP_ROLE_SHUNT: return DEAP_DIM_VOLTAGE;
+  case DEAP_ROLE_CURRENT: return DEAP_DIM_CURRENT;
   default: return DEAP_DIM_RATIO;
   }
 }
@@ -160,6 +185,8 @@ deap_role deap__role_from_unit(const deap_unit *unit) {
   case DEAP_DIM_FORCE: return DEAP_ROLE_FORCE;
   case DEAP_DIM_PRESSURE: return DEAP_ROLE_STRESS;
   case DEAP_DIM_RATIO: return strcmp(unit->name, "%") == 0 ? DEAP_ROLE_STRAIN : DEAP_ROLE_NONE;
+  case DEAP_DIM_VOLTAGE: return DEAP_ROLE_VOLTAGE;
+  case DEAP_DIM_CURRENT: return DEAP_ROLE_CURRENT;
   }
   return DEAP_ROLE_NONE;
 }
@@ -213,6 +240,9 @@ const char *deap__role_units_hint(deap_role role) {
   case DEAP_ROLE_TRUE_STRESS: return "Pa, kPa, MPa, N/mm^2, psi";
   case DEAP_ROLE_STRAIN: return "- or 1 (fraction), %";
   case DEAP_ROLE_STRETCH: return "- or 1 (dimensionless)";
+  case DEAP_ROLE_VOLTAGE:
+  case DEAP_ROLE_SHUNT: return "V, kV, mV";
+  case DEAP_ROLE_CURRENT: return "A, mA, uA, nA";
   default: return "s, mm, N, Pa, kPa, MPa, %";
   }
 }

@@ -7,6 +7,7 @@
 #include "deapfit/fit.h"
 #include "deapfit/io.h"
 #include "deapfit/lsq.h"
+#include "deapfit/measure.h"
 #include "deapfit/model.h"
 #include "deapfit/params.h"
 #include "deapfit/record.h"

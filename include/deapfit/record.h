@@ -14,7 +14,10 @@ extern "C" {
 /* What the file is expected to contain; decides the checks applied. */
 typedef enum deap_test_kind {
   DEAP_TEST_TENSILE = 0,   /* stretch (or strain or displacement) and stress (or force) */
-  DEAP_TEST_RELAXATION = 1 /* time and stress (or force); stretch optional */
+  DEAP_TEST_RELAXATION = 1, /* time and stress (or force); stretch optional */
+  DEAP_TEST_TRACE = 2       /* a bench trace (deap_measure): time, voltage and current (or shunt
+                               voltage with shunt_ohm); the record's stretch array holds the
+                               voltage (V) and its stress array the current (A) */
 } deap_test_kind;
 
 /* Options of deap_record_read. Start from deap_read_default_options(). */
@@ -31,6 +34,8 @@ typedef struct deap_read_options {
   int allow_nonrelaxing;     /* nonzero: fit relaxation data whose stress does not decrease */
   size_t max_rows;           /* refuse a file with more data rows than this (DEAP_EDATA, as
                                 soon as the row after the cap is read); 0 = no cap */
+  double shunt_ohm;          /* ohm, > 0: a trace's shunt-voltage column gives the current
+                                I = V_shunt / shunt_ohm; 0 = not given */
 } deap_read_options;
 
 /* Default max_rows: 5e7 rows, 1.6 GB of arrays (32 bytes per row kept), about 2.8 GB of

@@ -48,6 +48,8 @@ int cli_batch_main(int argc, char **argv);
 int cli_is_batch(int argc, char **argv);
 int cli_synth_main(int argc, char **argv);
 int cli_predict_main(int argc, char **argv);
+/* `deapfit measure TRACE.csv [--shunt OHM] [--json] [--compare PARAMS.json SCENE.json]`. */
+int cli_measure_main(int argc, char **argv);
 /* End of the main job: simulate the scene (NULL = the default scene) on the fitted parameters and
  * print energy per cycle and limits; as JSON on stdout when json. Returns an exit code. */
 int cli_main_simulate(const deap_params *p, const char *scene_path, int json);

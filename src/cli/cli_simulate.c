@@ -35,7 +35,7 @@ static void sweep_usage(FILE *out) {
           "  --force                overwrite OUT\n");
 }
 
-static int load_material(const char *path, deap_material *mat) {
+int deap_cli_load_material(const char *path, deap_material *mat) {
   deap_params *p = malloc(sizeof *p);
   if (!p) {
     fprintf(stderr, "deapfit: out of memory\n");
@@ -54,7 +54,7 @@ static int load_material(const char *path, deap_material *mat) {
   return CLI_OK;
 }
 
-static int load_scene(const char *path, deap_scene *s) {
+int deap_cli_load_scene(const char *path, deap_scene *s) {
   if (!path) {
     deap_scene_default(s);
     return CLI_OK;
@@ -230,9 +230,9 @@ int deap_cli_simulate(int argc, char **argv) {
   }
   deap_material mat;
   deap_scene scene;
-  int rc = load_material(pos[0], &mat);
+  int rc = deap_cli_load_material(pos[0], &mat);
   if (rc) return rc;
-  rc = load_scene(pos[1], &scene);
+  rc = deap_cli_load_scene(pos[1], &scene);
   if (rc) return rc;
   deap_error err;
   deap_error_clear(&err);
@@ -323,9 +323,9 @@ int deap_cli_sweep(int argc, char **argv) {
   }
   deap_material mat;
   deap_scene scene;
-  int rc = load_material(params, &mat);
+  int rc = deap_cli_load_material(params, &mat);
   if (rc) return rc;
-  rc = load_scene(scene_path, &scene);
+  rc = deap_cli_load_scene(scene_path, &scene);
   if (rc) return rc;
   deap_error err;
   deap_error_clear(&err);

@@ -17,6 +17,11 @@ int deap_cli_sweep(int argc, char **argv);
 
 /* Human-readable report of one simulated cycle, with units: cycle energies, limits and margins,
  * what the fidelity analysis dropped and the error bound. */
+/* The material of a parameter file / a scene file (NULL = the default scene); print the error
+ * and return CLI_EINPUT on failure. */
+int deap_cli_load_material(const char *path, deap_material *mat);
+int deap_cli_load_scene(const char *path, deap_scene *s);
+
 void deap_cli_print_sim_report(FILE *out, const deap_scene *scene, const deap_sim_result *r);
 
 #endif

@@ -16,6 +16,7 @@ static void usage(FILE *out) {
           "  deapfit synth PARAMS.json -o OUT.csv [--protocol tensile|relaxation|cyclic] ...\n"
           "  deapfit predict PARAMS.json --tensile F... [-o OUT.csv]   model vs measured curves\n"
           "  deapfit simulate PARAMS.json [SCENE.json] [--json] [--trajectory OUT.csv]\n"
+          "  deapfit measure TRACE.csv [--shunt OHM] [--json] [--compare PARAMS.json SCENE.json]\n"
           "  deapfit sweep PARAMS.json --kind prestretch|area|frequency [-o OUT.csv]\n"
           "  deapfit help COMMAND | --version\n"
           "\n"
@@ -49,6 +50,10 @@ static int dispatch(int argc, char **argv) {
       char *h[] = {argv[2], "--help", NULL};
       return cli_batch_main(2, h);
     }
+    if (argc > 2 && !strcmp(argv[2], "measure")) {
+      char *h[] = {argv[2], "--help", NULL};
+      return cli_measure_main(2, h);
+    }
     if (argc > 2 && !strcmp(argv[2], "synth")) {
       char *h[] = {argv[0], "--help", NULL};
       return cli_synth_main(2, h);
@@ -62,6 +67,7 @@ static int dispatch(int argc, char **argv) {
   if (!strcmp(cmd, "fit")) return cli_fit_main(argc - 1, argv + 1, 0);
   if (!strcmp(cmd, "synth")) return cli_synth_main(argc - 1, argv + 1);
   if (!strcmp(cmd, "predict")) return cli_predict_main(argc - 1, argv + 1);
+  if (!strcmp(cmd, "measure")) return cli_measure_main(argc - 1, argv + 1);
   if (!strcmp(cmd, "simulate")) return deap_cli_simulate(argc - 1, argv + 1);
   if (!strcmp(cmd, "sweep")) return deap_cli_sweep(argc - 1, argv + 1);
   return cli_fit_main(argc, argv, 1);

@@ -1,0 +1,84 @@
+/* deapfit: capacitances and converted energy of a generator cycle from a bench trace (time,
+ * voltage across the active area, current), as in section 4 of Jean-Mistral et al. */
+#ifndef DEAPFIT_MEASURE_H
+#define DEAPFIT_MEASURE_H
+
+#include "deapfit/export.h"
+#include "deapfit/error.h"
+#include <stddef.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* Options of deap_measure_read / deap_measure_arrays. Start from deap_measure_default_options(). */
+typedef struct deap_measure_options {
+  double shunt_ohm;     /* ohm, > 0: the trace's current channel is a shunt voltage (I = V/R);
+                           0 = the trace has a current column */
+  const char *columns;  /* NULL, or a columns override as in deap_read_options, roles
+                           time|voltage|current|shunt voltage|skip */
+  int mc_draws;         /* Monte Carlo draws for the uncertainties (default 200; 0 = none) */
+  unsigned long seed;   /* of the Monte Carlo noise (default 1) */
+} deap_measure_options;
+
+/* Defaults: current column, no override, 200 draws, seed 1. */
+DEAP_API deap_measure_options deap_measure_default_options(void);
+
+/* A measured quantity: value, standard error from the current noise, 95 % interval
+ * value +- 1.96 std_error. */
+typedef struct deap_estimate {
+  double value;
+  double std_error;
+  double ci95[2];
+} deap_estimate;
+
+/* What a trace gave. Current is positive into the film; energies are J, positive when the cycle
+ * delivers electrical energy. */
+typedef struct deap_measure_result {
+  size_t n;                       /* rows */
+  size_t charge_start, active_start, active_end, discharge_end; /* row indices */
+  long active_start_line, active_end_line; /* their lines in the file (row number + 1 for
+                                              arrays) */
+  double active_start_s, active_end_s;
+  double voltage_active_V;        /* mean voltage over the active phase */
+  double voltage_peak_V;          /* highest voltage of the trace */
+  double current_offset_A[2];     /* mean current of the quiet segments before the charge and
+                                     after the discharge */
+  double current_drift_A_per_s;   /* slope of the linear offset between them */
+  double current_noise_A;         /* standard deviation of the current in the quiet segments */
+  size_t quiet_rows[2];           /* rows in each quiet segment */
+  deap_estimate capacitance_start_F; /* film charge / voltage at the start of the active phase */
+  deap_estimate capacitance_end_F;   /* ... at its end */
+  deap_estimate capacitance_max_F, capacitance_min_F; /* the larger and smaller of the two */
+  deap_estimate charge_start_C;      /* film charge at the start of the active phase */
+  deap_estimate charge_moved_C;      /* returned to the source in the active phase */
+  deap_estimate energy_converted_J;  /* constant voltage: 1/2 (Cmax - Cmin) V^2 */
+  deap_estimate energy_constant_charge_J; /* constant charge Q = Cmax V: 1/2 Q^2 (1/Cmin -
+                                             1/Cmax) */
+  deap_estimate energy_integrated_J; /* -int V I dt over the whole trace (net of leakage and of
+                                        what the charge and discharge cost) */
+  deap_estimate leakage_conductance_S; /* charge not returned over the cycle / int V dt */
+  deap_estimate leakage_current_A;     /* that conductance x the active voltage */
+  int mc_draws;                   /* draws behind the std_error values */
+  char notes[512];                /* what the reader and the analysis did, '; '-separated */
+} deap_measure_result;
+
+/* Read a trace CSV (time, voltage, current or shunt voltage; units in the headers or a units
+ * row, as deap_record_read) and measure it. Returns 0, or a status with err naming the file,
+ * line and what was expected (DEAP_EDATA for a trace without an active phase, a saturated
+ * channel, a current channel without signal or without quiet segments; the reader's codes for
+ * malformed files). */
+DEAP_API int deap_measure_read(const char *path, const deap_measure_options *opt,
+                               deap_measure_result *out, deap_error *err);
+
+/* The same on arrays in SI units (s, V, A), n rows; label names them in messages (rows are
+ * numbered from 1). opt->shunt_ohm must be 0 (the current is given). */
+DEAP_API int deap_measure_arrays(const char *label, size_t n, const double *time_s,
+                                 const double *voltage_V, const double *current_A,
+                                 const deap_measure_options *opt, deap_measure_result *out,
+                                 deap_error *err);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

@@ -1,0 +1,285 @@
+/* deap_measure: capacitances and energy of bench traces built from a closed-form circuit model
+ * (charge through a resistor at constant C, a capacitance ramp at constant V with I = V dC/dt,
+ * discharge through the resistor), with offset, drift, leakage and seeded noise; bad traces. */
+#include "testutil.h"
+#include "deapfit/measure.h"
+
+#include <gsl/gsl_randist.h>
+#include <gsl/gsl_rng.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* The circuit model of a trace. */
+typedef struct model {
+  double c_max, c_min;  /* F, at the start and end of the active phase */
+  double volt;          /* V, the active (poling) voltage */
+  double tau;           /* s, RC of charge and discharge */
+  double quiet, active; /* s, each quiet segment and the active ramp */
+  double dt;            /* s */
+  double noise, offset, drift; /* A, A, A/s on the current channel */
+  double leak_S;        /* ohmic leakage conductance, S */
+  unsigned long seed;
+} model;
+
+static model paper_model(void) {
+  /* Jean-Mistral et al., section 4.2: Cmax 80.2 pF, Cmin 66.2 pF at 2 kV give 28 uJ (checked
+   * against the seed text of the paper, ../shared/seed). Timing and noise are ours. */
+  return (model){.c_max = 80.2e-12, .c_min = 66.2e-12, .volt = 2000, .tau = 80e-6,
+                 .quiet = 5e-3, .active = 10e-3, .dt = 2e-6, .noise = 20e-9, .offset = 50e-9,
+                 .drift = 1e-6, .leak_S = 0, .seed = 7};
+}
+
+typedef struct trace {
+  size_t n;
+  double *t, *v, *i;
+} trace;
+
+static void trace_free(trace *tr) { free(tr->t), free(tr->v), free(tr->i); }
+
+/* Film voltage and current (no noise, no offset) at time t. */
+static void circuit(const model *m, double t, double *v, double *i) {
+  double tc = m->quiet, ta = tc + 12 * m->tau, td = ta + m->active, te = td + 12 * m->tau;
+  *v = *i = 0;
+  if (t >= tc && t < ta) {
+    double x = exp(-(t - tc) / m->tau);
+    *v = m->volt * (1 - x), *i = m->c_max * m->volt / m->tau * x;
+  } else if (t >= ta && t < td) {
+    *v = m->volt, *i = m->volt * (m->c_min - m->c_max) / m->active;
+  } else if (t >= td && t < te) {
+    double x = exp(-(t - td) / m->tau);
+    *v = m->volt * x, *i = -m->c_min * m->volt / m->tau * x;
+  }
+  *i += m->leak_S * *v;
+}
+
+static trace make_trace(const model *m) {
+  double end = 2 * m->quiet + 24 * m->tau + m->active + m->quiet;
+  trace tr = {.n = (size_t)(end / m->dt)};
+  tr.t = malloc(tr.n * sizeof *tr.t), tr.v = malloc(tr.n * sizeof *tr.v);
+  tr.i = malloc(tr.n * sizeof *tr.i);
+  assert_non_null(tr.t), assert_non_null(tr.v), assert_non_null(tr.i);
+  gsl_rng *rng = gsl_rng_alloc(gsl_rng_mt19937);
+  gsl_rng_set(rng, m->seed);
+  for (size_t k = 0; k < tr.n; ++k) {
+    tr.t[k] = ((double)k + 0.5) * m->dt; /* steps of the current fall midway between samples */
+    circuit(m, tr.t[k], &tr.v[k], &tr.i[k]);
+    tr.i[k] += m->offset + m->drift * tr.t[k] + gsl_ran_gaussian_ziggurat(rng, m->noise);
+  }
+  gsl_rng_free(rng);
+  return tr;
+}
+
+static int measure(const trace *tr, deap_measure_result *r, deap_error *err) {
+  deap_measure_options o = deap_measure_default_options();
+  return deap_measure_arrays("trace", tr->n, tr->t, tr->v, tr->i, &o, r, err);
+}
+
+/* |got - want| within k stated standard errors plus an absolute floor. */
+static void assert_within(const deap_estimate *e, double want, double k, double floor,
+                          const char *what) {
+  double tol = k * e->std_error + floor;
+  if (!(fabs(e->value - want) <= tol))
+    fail_msg("%s: %.9g, expected %.9g within %.3g (stderr %.3g)", what, e->value, want, tol,
+             e->std_error);
+}
+
+/* The paper's numbers: 80.2 pF, 66.2 pF at 2 kV give 28.0 uJ by 1/2 (Cmax - Cmin) V^2, and so
+ * does the direct integral of V I over the cycle (no leakage: the energy balance). */
+static void test_paper_numbers(void **state) {
+  (void)state;
+  model m = paper_model();
+  trace tr = make_trace(&m);
+  deap_measure_result r;
+  deap_error err;
+  int rc = measure(&tr, &r, &err);
+  if (rc) fail_msg("%s", err.message);
+  assert_within(&r.capacitance_max_F, 80.2e-12, 4, 1e-3 * 80.2e-12, "Cmax");
+  assert_within(&r.capacitance_min_F, 66.2e-12, 4, 1e-3 * 66.2e-12, "Cmin");
+  TU_ASSERT_REL(r.energy_converted_J.value, 28.0e-6, 5e-3, "E constant voltage");
+  TU_ASSERT_REL(r.energy_integrated_J.value, 28.0e-6, 5e-3, "E = -int V I dt");
+  /* constant charge from Cmax V: 1/2 (Cmax V)^2 (1/Cmin - 1/Cmax) */
+  double q = 80.2e-12 * 2000;
+  TU_ASSERT_REL(r.energy_constant_charge_J.value, 0.5 * q * q * (1 / 66.2e-12 - 1 / 80.2e-12),
+                5e-3, "E constant charge");
+  TU_ASSERT_REL(r.charge_moved_C.value, 14e-12 * 2000, 5e-3, "charge moved");
+  TU_ASSERT_REL(r.voltage_active_V, 2000, 1e-5, "active voltage");
+  TU_ASSERT_REL(r.current_offset_A[0], 50e-9 + 1e-6 * 2.25e-3, 0.2, "offset before");
+  TU_ASSERT_REL(r.current_noise_A, 20e-9, 0.1, "noise from the quiet segments");
+  assert_true(r.capacitance_max_F.std_error > 0);
+  assert_true(fabs(r.leakage_conductance_S.value) <= 4 * r.leakage_conductance_S.std_error +
+                                                         1e-12);
+  trace_free(&tr);
+}
+
+/* A leaky film (G = 2 nS: Rp 500 MOhm): the charge imbalance gives G back, the capacitances stay
+ * right, and the integral is the conversion minus the leakage loss G int V^2 dt. */
+static void test_leakage(void **state) {
+  (void)state;
+  model m = paper_model();
+  m.leak_S = 2e-9;
+  trace tr = make_trace(&m);
+  deap_measure_result r;
+  deap_error err;
+  int rc = measure(&tr, &r, &err);
+  if (rc) fail_msg("%s", err.message);
+  TU_ASSERT_REL(r.leakage_conductance_S.value, 2e-9, 0.02, "G");
+  TU_ASSERT_REL(r.leakage_current_A.value, 4e-6, 0.02, "leakage current at 2 kV");
+  TU_ASSERT_REL(r.capacitance_max_F.value, 80.2e-12, 2e-3, "Cmax with leakage");
+  TU_ASSERT_REL(r.capacitance_min_F.value, 66.2e-12, 2e-3, "Cmin with leakage");
+  double w2 = 0;
+  for (size_t k = 1; k < tr.n; ++k)
+    w2 += 0.5 * (tr.v[k] * tr.v[k] + tr.v[k - 1] * tr.v[k - 1]) * (tr.t[k] - tr.t[k - 1]);
+  TU_ASSERT_REL(r.energy_integrated_J.value, 28.0e-6 - 2e-9 * w2, 5e-3, "E net of leakage");
+  trace_free(&tr);
+}
+
+/* Loud noise (2 uA): the values lie within their stated errors, and the stated error matches
+ * the spread over independent noise realisations (an oracle independent of the Monte Carlo). */
+static void test_noise_uncertainty(void **state) {
+  (void)state;
+  enum { REAL = 12 };
+  double c[REAL], sd_stated = 0;
+  for (int k = 0; k < REAL; ++k) {
+    model m = paper_model();
+    m.noise = 2e-6;
+    m.seed = 100 + (unsigned long)k;
+    trace tr = make_trace(&m);
+    deap_measure_result r;
+    deap_error err;
+    deap_measure_options o = deap_measure_default_options();
+    o.mc_draws = 60;
+    int rc = deap_measure_arrays("noisy", tr.n, tr.t, tr.v, tr.i, &o, &r, &err);
+    if (rc) fail_msg("%s", err.message);
+    assert_within(&r.capacitance_max_F, 80.2e-12, 4.5, 1e-15, "Cmax, noisy");
+    assert_within(&r.energy_converted_J, 28e-6, 4.5, 1e-9, "E, noisy");
+    c[k] = r.capacitance_max_F.value;
+    sd_stated += r.capacitance_max_F.std_error / REAL;
+    trace_free(&tr);
+  }
+  double mean = 0, var = 0;
+  for (int k = 0; k < REAL; ++k) mean += c[k] / REAL;
+  for (int k = 0; k < REAL; ++k) var += (c[k] - mean) * (c[k] - mean) / (REAL - 1);
+  double ratio = sqrt(var) / sd_stated;
+  if (!(ratio > 0.5 && ratio < 1.6))
+    fail_msg("spread %.3g F over %d realisations vs stated %.3g F (ratio %.3g)", sqrt(var), REAL,
+             sd_stated, ratio);
+}
+
+/* Bad traces: each refused with DEAP_EDATA, naming the row and what was expected. */
+static void expect_refused(const trace *tr, const char *needle) {
+  deap_measure_result r;
+  deap_error err;
+  int rc = measure(tr, &r, &err);
+  assert_int_equal(rc, DEAP_EDATA);
+  if (!strstr(err.message, needle)) fail_msg("message '%s' lacks '%s'", err.message, needle);
+  assert_true(err.line > 0 || strstr(needle, "time"));
+}
+
+static void test_bad_traces(void **state) {
+  (void)state;
+  model m = paper_model();
+  trace tr = make_trace(&m);
+  size_t n = tr.n;
+  double *v0 = malloc(n * sizeof *v0), *i0 = malloc(n * sizeof *i0);
+  memcpy(v0, tr.v, n * sizeof *v0), memcpy(i0, tr.i, n * sizeof *i0);
+  /* no active phase: the voltage ramps up and down, never holds */
+  for (size_t k = 0; k < n; ++k) tr.v[k] = 2000 * (1 - fabs(2 * (double)k / (double)n - 1));
+  for (size_t k = 0; k < n / 10; ++k) tr.v[k] = 0;
+  for (size_t k = n - n / 10; k < n; ++k) tr.v[k] = 0;
+  expect_refused(&tr, "no active phase");
+  memcpy(tr.v, v0, n * sizeof *v0);
+  /* saturated current: clipped at +1 mA during the charge pulse */
+  for (size_t k = 0; k < n; ++k) tr.i[k] = fmin(i0[k], 1e-3);
+  expect_refused(&tr, "saturated");
+  /* no signal: the current channel holds only its noise and offset */
+  gsl_rng *rng = gsl_rng_alloc(gsl_rng_mt19937);
+  for (size_t k = 0; k < n; ++k) tr.i[k] = 50e-9 + gsl_ran_gaussian(rng, 20e-9);
+  gsl_rng_free(rng);
+  expect_refused(&tr, "no signal");
+  memcpy(tr.i, i0, n * sizeof *i0);
+  /* no quiet segment: the trace starts charged */
+  trace cut = {.n = n - 2500, .t = tr.t + 2500, .v = tr.v + 2500, .i = tr.i + 2500};
+  expect_refused(&cut, "no quiet segment");
+  /* time going backwards (the reader's row check) */
+  tr.t[n / 2] = tr.t[n / 2 - 2];
+  deap_measure_result r;
+  deap_error err;
+  assert_int_equal(measure(&tr, &r, &err), DEAP_EDATA);
+  assert_non_null(strstr(err.message, "strictly increasing"));
+  assert_int_equal(err.line, (long)(n / 2) + 1);
+  free(v0), free(i0);
+  trace_free(&tr);
+}
+
+/* A trace file with a shunt voltage, read by the CLI: the numbers, the JSON keys, exit 3 and an
+ * empty stdout for a bad file. */
+static void write_csv(const char *path, const trace *tr, double shunt, int backwards_at) {
+  FILE *f = fopen(path, "w");
+  assert_non_null(f);
+  fprintf(f, "time [ms],voltage [kV],%s\n", shunt > 0 ? "shunt voltage [mV]" : "current [uA]");
+  for (size_t k = 0; k < tr->n; ++k) {
+    double t = (int)k == backwards_at ? tr->t[k - 2] : tr->t[k];
+    double i = shunt > 0 ? tr->i[k] * shunt * 1e3 : tr->i[k] * 1e6;
+    fprintf(f, "%.10g,%.10g,%.10g\n", t * 1e3, tr->v[k] * 1e-3, i);
+  }
+  fclose(f);
+}
+
+/* `deapfit measure path` with stdout into a file of dir, stderr dropped: the exit status; the
+ * stdout the command wrote into out. */
+static int run_stdout_to(const char *dir, const char *path, char *out, size_t n) {
+  char cmd[1400], so[600];
+  snprintf(so, sizeof so, "%s/stdout.txt", dir);
+  snprintf(cmd, sizeof cmd, "('%s' measure '%s' >'%s' 2>/dev/null)", DEAP_CLI, path, so);
+  int rc = tu_run(cmd, NULL, 0);
+  FILE *f = fopen(so, "r");
+  assert_non_null(f);
+  size_t got = fread(out, 1, n - 1, f);
+  out[got] = '\0';
+  fclose(f);
+  return rc;
+}
+
+static void test_cli(void **state) {
+  (void)state;
+  char *dir = tu_tempdir();
+  char path[512], cmd[1400], out[16384];
+  model m = paper_model();
+  trace tr = make_trace(&m);
+  snprintf(path, sizeof path, "%s/trace.csv", dir);
+  write_csv(path, &tr, 1000, -1);
+  snprintf(cmd, sizeof cmd, "'%s' measure '%s' --shunt 1000 --json --draws 20", DEAP_CLI, path);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 0);
+  const char *keys[] = {"\"capacitance_max_F\"", "\"capacitance_min_F\"", "\"energy_converted_J\"",
+                        "\"stderr\"", "\"ci95\""};
+  for (size_t k = 0; k < 5; ++k)
+    if (!strstr(out, keys[k])) fail_msg("no %s in\n%s", keys[k], out);
+  const char *e = strstr(out, "\"energy_converted_J\"");
+  const char *val = strstr(e, "\"value\":");
+  assert_non_null(val);
+  TU_ASSERT_REL(strtod(val + 8, NULL), 28e-6, 5e-3, "CLI energy");
+  /* no --shunt for a shunt column: exit 3, nothing on stdout */
+  assert_int_equal(run_stdout_to(dir, path, out, sizeof out), 3);
+  assert_int_equal(out[0], '\0');
+  /* time going backwards: exit 3, the line named, nothing on stdout */
+  write_csv(path, &tr, 0, 3000);
+  snprintf(cmd, sizeof cmd, "('%s' measure '%s' >/dev/null)", DEAP_CLI, path);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 3);
+  if (!strstr(out, ":3002:") || !strstr(out, "strictly increasing")) fail_msg("%s", out);
+  assert_int_equal(run_stdout_to(dir, path, out, sizeof out), 3);
+  assert_int_equal(out[0], '\0');
+  trace_free(&tr);
+  tu_rmtree(dir);
+  free(dir);
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_paper_numbers), cmocka_unit_test(test_leakage),
+      cmocka_unit_test(test_noise_uncertainty), cmocka_unit_test(test_bad_traces),
+      cmocka_unit_test(test_cli),
+  };
+  return cmocka_run_group_tests(tests, NULL, NULL);
+}
