@@ -134,13 +134,14 @@ static int find_phases(const trace *tr, phases *ph, deap_error *err) {
                      "%.0f %% of its %.6g V peak",
                      line_of(tr, first), line_of(tr, last), MIN_ACTIVE_ROWS, tol,
                      100 * ACTIVE_LEVEL, peak);
-  mean_sd(v, ph->a0, ph->a1 + 1, &ph->v_active, NULL);
   /* The run starts while the charge still creeps up to the level (and may end on the first
-   * sample of the discharge): move its ends in to where V is at the level within 2 sigma (or
-   * 1e-4 of the peak), which C = q / V needs. */
-  double close = fmax(2 * vsd, 1e-4 * peak);
-  while (ph->a0 < ph->a1 && fabs(v[ph->a0] - ph->v_active) > close) ++ph->a0;
-  while (ph->a1 > ph->a0 && fabs(v[ph->a1] - ph->v_active) > close) --ph->a1;
+   * sample of the discharge): the level is the mean of the run's second half, and its ends move
+   * in to where V is at that level within 2 sigma (or 1e-4 of the peak), which C = q / V
+   * needs. */
+  double level, close = fmax(2 * vsd, 1e-4 * peak);
+  mean_sd(v, ph->a0 + (ph->a1 - ph->a0) / 2, ph->a1 + 1, &level, NULL);
+  while (ph->a0 < ph->a1 && fabs(v[ph->a0] - level) > close) ++ph->a0;
+  while (ph->a1 > ph->a0 && fabs(v[ph->a1] - level) > close) --ph->a1;
   if (ph->a1 - ph->a0 + 1 < MIN_ACTIVE_ROWS)
     return deap_fail(err, DEAP_EDATA, tr->label, line_of(tr, ph->a0), 0, "voltage",
                      "no active phase found: the voltage plateau holds its level within %.3g V "

@@ -1,7 +1,7 @@
 /* deap_measure: capacitances and energy of bench traces built from a closed-form circuit model
  * (charge through a resistor at constant C, a capacitance ramp at constant V with I = V dC/dt,
  * discharge through the resistor), with offset, drift, leakage and seeded noise; bad traces. */
-#include "testutil.h"
+#include "sim_fixture.h"
 #include "deapfit/measure.h"
 
 #include <gsl/gsl_randist.h>
@@ -275,11 +275,82 @@ static void test_cli(void **state) {
   free(dir);
 }
 
+/* A simulated cycle made a trace: quiet, an RC charge at the capacitance the simulator starts
+ * the active phase with, the active samples with I = dQ/dt of the simulated charge, an RC
+ * discharge at the end capacitance, quiet; 1 uA noise. measure gets the simulator's capacitances
+ * and energy_converted_J back within the stated errors. */
+static void test_simulated_cycle(void **state) {
+  (void)state;
+  deap_material mat = visco();
+  deap_scene scene;
+  deap_scene_default(&scene);
+  enum { NS = 400 };
+  deap_sim_sample *smp = calloc(NS, sizeof *smp);
+  deap_sim_options so = deap_sim_default_options();
+  so.buffer = smp;
+  so.buffer_len = NS;
+  deap_sim_result sim;
+  deap_error err;
+  int rc = deap_simulate(&mat, &scene, &so, &sim, &err);
+  if (rc) fail_msg("simulate: %s", err.message);
+  size_t a = 0, b = 0; /* active samples [a, b) */
+  while (a < sim.n_samples && smp[a].phase != 1) ++a;
+  b = a;
+  while (b < sim.n_samples && smp[b].phase == 1) ++b;
+  assert_true(b - a >= 20);
+  const double volt = smp[a].voltage_V, tau = 1e-4, dtc = 1e-5, noise = 1e-6;
+  const size_t nq = 300, nc = 200, na = b - a, n = 2 * nq + 2 * nc + na + nq;
+  trace tr = {.n = n, .t = malloc(n * sizeof(double)), .v = malloc(n * sizeof(double)),
+              .i = malloc(n * sizeof(double))};
+  gsl_rng *rng = gsl_rng_alloc(gsl_rng_mt19937);
+  gsl_rng_set(rng, 11);
+  double t = 0;
+  size_t k = 0;
+  for (size_t j = 0; j < nq; ++j, ++k) tr.t[k] = t, tr.v[k] = tr.i[k] = 0, t += dtc;
+  for (size_t j = 0; j < nc; ++j, ++k) { /* charge at C(start), the step midway between rows */
+    double x = exp(-((double)j + 0.5) * dtc / tau);
+    tr.t[k] = t, tr.v[k] = volt * (1 - x), tr.i[k] = smp[a].capacitance_F * volt / tau * x;
+    t += dtc;
+  }
+  double t_a = t - smp[a].time_s;
+  for (size_t j = a; j < b; ++j, ++k) {
+    size_t lo = j > a ? j - 1 : j, hi = j + 1 < b ? j + 1 : j;
+    tr.t[k] = smp[j].time_s + t_a, tr.v[k] = volt;
+    tr.i[k] = (smp[hi].charge_C - smp[lo].charge_C) / (smp[hi].time_s - smp[lo].time_s);
+  }
+  t = tr.t[k - 1] + dtc;
+  for (size_t j = 0; j < nc; ++j, ++k) {
+    double x = exp(-((double)j + 0.5) * dtc / tau);
+    tr.t[k] = t, tr.v[k] = volt * x, tr.i[k] = -smp[b - 1].capacitance_F * volt / tau * x;
+    t += dtc;
+  }
+  for (; k < n; ++k) tr.t[k] = t, tr.v[k] = tr.i[k] = 0, t += dtc;
+  for (k = 0; k < n; ++k) tr.i[k] += gsl_ran_gaussian_ziggurat(rng, noise);
+  gsl_rng_free(rng);
+  deap_measure_result r;
+  rc = measure(&tr, &r, &err);
+  if (rc) fail_msg("%s", err.message);
+  assert_true(r.capacitance_max_F.std_error > 0);
+  assert_within(&r.capacitance_max_F, sim.capacitance_max_F, 4, 1e-3 * sim.capacitance_max_F,
+                "Cmax vs simulated");
+  assert_within(&r.capacitance_min_F, sim.capacitance_min_F, 4, 1e-3 * sim.capacitance_min_F,
+                "Cmin vs simulated");
+  assert_within(&r.energy_converted_J, sim.energy_converted_J, 4, 2e-3 * sim.energy_converted_J,
+                "energy vs simulated");
+  print_message("simulated Cmax %.6g F Cmin %.6g F E %.6g J; measured %.6g +- %.2g F, %.6g +- "
+                "%.2g F, %.6g +- %.2g J\n", sim.capacitance_max_F, sim.capacitance_min_F,
+                sim.energy_converted_J, r.capacitance_max_F.value, r.capacitance_max_F.std_error,
+                r.capacitance_min_F.value, r.capacitance_min_F.std_error,
+                r.energy_converted_J.value, r.energy_converted_J.std_error);
+  trace_free(&tr);
+  free(smp);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_paper_numbers), cmocka_unit_test(test_leakage),
       cmocka_unit_test(test_noise_uncertainty), cmocka_unit_test(test_bad_traces),
-      cmocka_unit_test(test_cli),
+      cmocka_unit_test(test_cli), cmocka_unit_test(test_simulated_cycle),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

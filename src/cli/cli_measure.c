@@ -57,7 +57,7 @@ static double predicted(const deap_sim_result *s, const char *key) {
   if (!strcmp(key, "capacitance_max_F")) return s->capacitance_max_F;
   if (!strcmp(key, "capacitance_min_F")) return s->capacitance_min_F;
   if (!strcmp(key, "charge_moved_C")) return s->charge_moved_C;
-  if (!strcmp(key, "energy_converted_J")) return s->energy_paper_convention_J;
+  if (!strcmp(key, "energy_converted_J")) return s->energy_converted_J;
   return NAN;
 }
 
@@ -80,8 +80,9 @@ static void print_text(const char *path, const deap_measure_result *m, const dea
     printf("\n");
   }
   if (s)
-    printf("predicted energy is the paper's 1/2 (Cmax - C(lp)) V^2; whether the measurement lies "
-           "inside the prediction's interval needs the uncertainty module (not in this build)\n");
+    printf("predicted energy is the simulator's energy_converted_J (-int 1/2 V^2 dC over the "
+           "active phase); whether the measurement lies inside the prediction's interval "
+           "needs the uncertainty module (not in this build)\n");
   if (m->notes[0]) printf("notes: %s\n", m->notes);
 }
 
