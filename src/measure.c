@@ -136,9 +136,10 @@ static int find_phases(const trace *tr, phases *ph, deap_error *err) {
                      100 * ACTIVE_LEVEL, peak);
   /* The run starts while the charge still creeps up to the level (and may end on the first
    * sample of the discharge): the level is the mean of the run's second half, and its ends move
-   * in to where V is at that level within 2 sigma (or 1e-4 of the peak), which C = q / V
-   * needs. */
-  double level, close = fmax(2 * vsd, 1e-4 * peak);
+   * in to where V is at that level within half a noise sigma (or 1e-4 of the peak): C = q / V
+   * is biased by the creep left at the start (a noisy sample is that close to its mean 38 % of
+   * the time, so the start moves a few rows past the end of the creep). */
+  double level, close = fmax(0.5 * vsd, 1e-4 * peak);
   mean_sd(v, ph->a0 + (ph->a1 - ph->a0) / 2, ph->a1 + 1, &level, NULL);
   while (ph->a0 < ph->a1 && fabs(v[ph->a0] - level) > close) ++ph->a0;
   while (ph->a1 > ph->a0 && fabs(v[ph->a1] - level) > close) --ph->a1;

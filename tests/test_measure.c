@@ -139,7 +139,7 @@ static void test_leakage(void **state) {
  * the spread over independent noise realisations (an oracle independent of the Monte Carlo). */
 static void test_noise_uncertainty(void **state) {
   (void)state;
-  enum { REAL = 12 };
+  enum { REAL = 24 };
   double c[REAL], sd_stated = 0;
   for (int k = 0; k < REAL; ++k) {
     model m = paper_model();
@@ -162,7 +162,9 @@ static void test_noise_uncertainty(void **state) {
   for (int k = 0; k < REAL; ++k) mean += c[k] / REAL;
   for (int k = 0; k < REAL; ++k) var += (c[k] - mean) * (c[k] - mean) / (REAL - 1);
   double ratio = sqrt(var) / sd_stated;
-  if (!(ratio > 0.5 && ratio < 1.6))
+  print_message("Cmax spread over %d realisations %.3g F, stated %.3g F (ratio %.3g)\n", REAL,
+                sqrt(var), sd_stated, ratio);
+  if (!(ratio > 0.7 && ratio < 1.4))
     fail_msg("spread %.3g F over %d realisations vs stated %.3g F (ratio %.3g)", sqrt(var), REAL,
              sd_stated, ratio);
 }
