@@ -86,13 +86,15 @@ static void print_text(const char *path, const deap_measure_result *m, const dea
   if (m->notes[0]) printf("notes: %s\n", m->notes);
 }
 
+static json_t *num(double v) { return isfinite(v) ? json_real(v) : json_null(); }
+
 static json_t *estimate_json(const deap_estimate *e) {
   json_t *o = json_object();
-  json_object_set_new(o, "value", json_real(e->value));
-  json_object_set_new(o, "stderr", json_real(e->std_error));
+  json_object_set_new(o, "value", num(e->value));
+  json_object_set_new(o, "stderr", num(e->std_error));
   json_t *ci = json_array();
-  json_array_append_new(ci, json_real(e->ci95[0]));
-  json_array_append_new(ci, json_real(e->ci95[1]));
+  json_array_append_new(ci, num(e->ci95[0]));
+  json_array_append_new(ci, num(e->ci95[1]));
   json_object_set_new(o, "ci95", ci);
   return o;
 }
@@ -105,16 +107,16 @@ static int print_json(const char *path, const deap_measure_result *m, const deap
   json_t *ph = json_object();
   json_object_set_new(ph, "active_start_line", json_integer(m->active_start_line));
   json_object_set_new(ph, "active_end_line", json_integer(m->active_end_line));
-  json_object_set_new(ph, "active_start_s", json_real(m->active_start_s));
-  json_object_set_new(ph, "active_end_s", json_real(m->active_end_s));
-  json_object_set_new(ph, "voltage_active_V", json_real(m->voltage_active_V));
-  json_object_set_new(ph, "voltage_peak_V", json_real(m->voltage_peak_V));
+  json_object_set_new(ph, "active_start_s", num(m->active_start_s));
+  json_object_set_new(ph, "active_end_s", num(m->active_end_s));
+  json_object_set_new(ph, "voltage_active_V", num(m->voltage_active_V));
+  json_object_set_new(ph, "voltage_peak_V", num(m->voltage_peak_V));
   json_object_set_new(root, "phases", ph);
   json_t *cur = json_object();
-  json_object_set_new(cur, "offset_before_A", json_real(m->current_offset_A[0]));
-  json_object_set_new(cur, "offset_after_A", json_real(m->current_offset_A[1]));
-  json_object_set_new(cur, "drift_A_per_s", json_real(m->current_drift_A_per_s));
-  json_object_set_new(cur, "noise_A", json_real(m->current_noise_A));
+  json_object_set_new(cur, "offset_before_A", num(m->current_offset_A[0]));
+  json_object_set_new(cur, "offset_after_A", num(m->current_offset_A[1]));
+  json_object_set_new(cur, "drift_A_per_s", num(m->current_drift_A_per_s));
+  json_object_set_new(cur, "noise_A", num(m->current_noise_A));
   json_object_set_new(cur, "monte_carlo_draws", json_integer(m->mc_draws));
   json_object_set_new(root, "current", cur);
   for (size_t k = 0; k < N_ROWS; ++k)
@@ -125,9 +127,9 @@ static int print_json(const char *path, const deap_measure_result *m, const deap
       double p = predicted(s, rows[k].key);
       if (!isfinite(p)) continue;
       json_t *o = json_object();
-      json_object_set_new(o, "measured", json_real(row_value(m, k)->value));
-      json_object_set_new(o, "predicted", json_real(p));
-      json_object_set_new(o, "relative_error", json_real((row_value(m, k)->value - p) / p));
+      json_object_set_new(o, "measured", num(row_value(m, k)->value));
+      json_object_set_new(o, "predicted", num(p));
+      json_object_set_new(o, "relative_error", num((row_value(m, k)->value - p) / p));
       json_object_set_new(cmp, rows[k].key, o);
     }
     json_object_set_new(root, "compare", cmp);
