@@ -97,6 +97,12 @@ static void test_paper_numbers(void **state) {
   if (rc) fail_msg("%s", err.message);
   assert_within(&r.capacitance_max_F, 80.2e-12, 4, 1e-3 * 80.2e-12, "Cmax");
   assert_within(&r.capacitance_min_F, 66.2e-12, 4, 1e-3 * 66.2e-12, "Cmin");
+  print_message("paper trace: Cmax %.5g +- %.2g pF, Cmin %.5g +- %.2g pF, E_cv %.5g +- %.2g uJ, "
+                "E_int %.5g +- %.2g uJ, E_cq %.5g uJ\n", r.capacitance_max_F.value * 1e12,
+                r.capacitance_max_F.std_error * 1e12, r.capacitance_min_F.value * 1e12,
+                r.capacitance_min_F.std_error * 1e12, r.energy_converted_J.value * 1e6,
+                r.energy_converted_J.std_error * 1e6, r.energy_integrated_J.value * 1e6,
+                r.energy_integrated_J.std_error * 1e6, r.energy_constant_charge_J.value * 1e6);
   TU_ASSERT_REL(r.energy_converted_J.value, 28.0e-6, 5e-3, "E constant voltage");
   TU_ASSERT_REL(r.energy_integrated_J.value, 28.0e-6, 5e-3, "E = -int V I dt");
   /* constant charge from Cmax V: 1/2 (Cmax V)^2 (1/Cmin - 1/Cmax) */
@@ -262,6 +268,14 @@ static void test_cli(void **state) {
   const char *val = strstr(e, "\"value\":");
   assert_non_null(val);
   TU_ASSERT_REL(strtod(val + 8, NULL), 28e-6, 5e-3, "CLI energy");
+  /* --compare: the simulator's values and the relative error beside the measured ones */
+  snprintf(cmd, sizeof cmd, "'%s' measure '%s' --shunt 1000 --json --draws 5 --compare "
+           "'%s/fits/vhb4910-synthetic.json' '%s/datasets/scenes/paper-experiment-lp4.json'",
+           DEAP_CLI, path, DEAP_SOURCE_DIR, DEAP_SOURCE_DIR);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 0);
+  const char *cmp = strstr(out, "\"compare\"");
+  if (!cmp || !strstr(cmp, "\"relative_error\"") || !strstr(cmp, "\"predicted\""))
+    fail_msg("no compare block in\n%s", out);
   /* no --shunt for a shunt column: exit 3, nothing on stdout */
   assert_int_equal(run_stdout_to(dir, path, out, sizeof out), 3);
   assert_int_equal(out[0], '\0');
