@@ -62,6 +62,8 @@ char *cli_params_json_with_arguments(const deap_params *p, const char *arguments
 /* The same, written atomically. */
 int cli_params_write_with_arguments(const char *path, const deap_params *p, int overwrite,
                                     const char *arguments_json, deap_error *err);
+/* `deapfit measure TRACE.csv [--shunt OHM] [--json] [--compare PARAMS.json SCENE.json]`. */
+int cli_measure_main(int argc, char **argv);
 /* End of the main job: simulate the scene (NULL = the default scene) on the fitted parameters and
  * print energy per cycle with its 95 % interval (bootstrap over the fitted records) and limits;
  * as JSON on stdout when json. Returns an exit code. */

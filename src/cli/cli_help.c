@@ -36,6 +36,10 @@ static const cli_command commands[] = {
      "deapfit check PARAMS.json | --tensile F... [--relax F...] [--against NAME|FILE]   batch "
      "vs literature",
      cli_check_main},
+    {"measure",
+     "deapfit measure TRACE.csv [--shunt OHM] [--json] [--compare PARAMS.json SCENE.json]   "
+     "capacitances and energy from a bench trace",
+     cli_measure_main},
     {"sweep", "deapfit sweep PARAMS.json --kind prestretch|area|frequency [-o OUT.csv]",
      deap_cli_sweep},
     {"synth", "deapfit synth PARAMS.json -o OUT.csv [--protocol tensile|relaxation|cyclic] ...",
