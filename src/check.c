@@ -28,7 +28,7 @@ deap_check_options deap_check_default_options(void) {
 static deap_check_criterion *add(deap_check_report *rep, const char *name, double metric,
                                  double warn, double fail) {
   deap_check_criterion *c = &rep->crit[rep->n_criteria++];
-  deap_strlcpy(c->name, name, sizeof c->name);
+  deap__strlcpy(c->name, name, sizeof c->name);
   c->metric = metric;
   c->warn = warn;
   c->fail = fail;
@@ -136,7 +136,7 @@ static void params_table(const deap_param_dist *b, const deap_param_dist *r, dea
     p->ref_sd = sqrt(r->covariance[i * MP + i]);
   }
   deap_check_param *p = &rep->param[DEAP_YEOH_N];
-  deap_strlcpy(p->name, "g_inf", sizeof p->name);
+  deap__strlcpy(p->name, "g_inf", sizeof p->name);
   p->batch = deap_material_g_inf(&b->material);
   p->ref = deap_material_g_inf(&r->material);
   p->batch_sd = p->ref_sd = NAN;
@@ -166,7 +166,7 @@ int deap_check_records(const deap_param_dist *ref, const deap_record *const *rec
   for (size_t f = 0; f < n; f++) {
     const deap_record *rec = records[f];
     if (!rec->stretch || (!rec->time && ref->material.n_prony > 0))
-      return deap_fail(err, DEAP_EINVAL, rec->path, 0, 0, NULL,
+      return deap__fail(err, DEAP_EINVAL, rec->path, 0, 0, NULL,
                        "the reference model needs a stretch %scolumn to predict this test",
                        rec->stretch ? "history with a time " : "");
     double *P = malloc(rec->n * sizeof *P);
@@ -186,7 +186,7 @@ int deap_check_records(const deap_param_dist *ref, const deap_record *const *rec
       if (fabs(d) > worst) worst = fabs(d), at = i;
     }
     free(P);
-    if (rc) return deap_fail(err, DEAP_EINVAL, rec->path, 0, 0, NULL, "the model cannot be evaluated here");
+    if (rc) return deap__fail(err, DEAP_EINVAL, rec->path, 0, 0, NULL, "the model cannot be evaluated here");
     char name[64];
     const char *base = strrchr(rec->path, '/');
     snprintf(name, sizeof name, "prediction of %.45s", base ? base + 1 : rec->path);

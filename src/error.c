@@ -32,7 +32,7 @@ void deap_error_clear(deap_error *err) {
   memset(err, 0, sizeof *err);
 }
 
-void deap_strlcpy(char *dst, const char *src, size_t n) {
+void deap__strlcpy(char *dst, const char *src, size_t n) {
   if (!dst || n == 0) return;
   if (!src) src = "";
   size_t len = strlen(src);
@@ -41,14 +41,14 @@ void deap_strlcpy(char *dst, const char *src, size_t n) {
   dst[len] = '\0';
 }
 
-int deap_fail(deap_error *err, int code, const char *file, long line, long column,
+int deap__fail(deap_error *err, int code, const char *file, long line, long column,
               const char *column_name, const char *fmt, ...) {
   if (!err) return code;
   err->code = code;
-  deap_strlcpy(err->file, file, sizeof err->file);
+  deap__strlcpy(err->file, file, sizeof err->file);
   err->line = line;
   err->column = column;
-  deap_strlcpy(err->column_name, column_name, sizeof err->column_name);
+  deap__strlcpy(err->column_name, column_name, sizeof err->column_name);
   va_list ap;
   va_start(ap, fmt);
   vsnprintf(err->message, sizeof err->message, fmt, ap);
@@ -58,7 +58,7 @@ int deap_fail(deap_error *err, int code, const char *file, long line, long colum
 
 char *deap_error_format(const deap_error *err, char *buf, unsigned long n) {
   if (!buf || n == 0) return buf;
-  if (!err) { deap_strlcpy(buf, "", n); return buf; }
+  if (!err) { deap__strlcpy(buf, "", n); return buf; }
   size_t used = 0;
   int w = 0;
   if (err->file[0]) {
@@ -78,4 +78,4 @@ char *deap_error_format(const deap_error *err, char *buf, unsigned long n) {
  * several threads do not race on it). */
 static once_flag gsl_quiet_once = ONCE_FLAG_INIT;
 static void gsl_quiet_now(void) { gsl_set_error_handler_off(); }
-void deap_gsl_quiet(void) { call_once(&gsl_quiet_once, gsl_quiet_now); }
+void deap__gsl_quiet(void) { call_once(&gsl_quiet_once, gsl_quiet_now); }

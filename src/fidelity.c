@@ -118,8 +118,8 @@ static deap_fidelity_item *add_item(deap_sim_result *r, const char *name, const 
                                     double ratio, double dF, double bound) {
   if (r->n_items >= DEAP_MAX_FIDELITY_ITEMS) return NULL;
   deap_fidelity_item *it = &r->items[r->n_items++];
-  deap_strlcpy(it->name, name, sizeof it->name);
-  deap_strlcpy(it->action, action, sizeof it->action);
+  deap__strlcpy(it->name, name, sizeof it->name);
+  deap__strlcpy(it->action, action, sizeof it->action);
   it->ratio = ratio;
   it->force_error_N = dF;
   it->bound_J = bound;
@@ -301,7 +301,7 @@ static void report_reductions(deap_sim_result *res, const deap_scene *s, const d
       if (strcmp(res->items[j].name, f->name) == 0) it = &res->items[j];
     if (!it) continue;
     if (undone(f->name, plan0, plan)) {
-      deap_strlcpy(it->action, "undone", sizeof it->action);
+      deap__strlcpy(it->action, "undone", sizeof it->action);
       const int pinned =
           strcmp(f->name, "inertia") == 0 && s->dynamics == DEAP_DYNAMICS_QUASI_STATIC;
       snprintf(w, sizeof w, "%s: reduction%s undone, its bound %.3g J exceeds the tolerance %.3g J",
@@ -318,7 +318,7 @@ static void report_reductions(deap_sim_result *res, const deap_scene *s, const d
 
 int deap_simulate(const deap_material *mat, const deap_scene *s, const deap_sim_options *opts,
                   deap_sim_result *res, deap_error *err) {
-  deap_gsl_quiet();
+  deap__gsl_quiet();
   memset(res, 0, sizeof *res);
   res->first_limit = res->binding_limit = -1;
   const deap_sim_options o = opts ? *opts : deap_sim_default_options();

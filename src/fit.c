@@ -77,7 +77,7 @@ static int check_distinct(const deap_record *const *records, size_t n_records, d
   for (size_t i = 0; i < n_records; i++)
     for (size_t j = i + 1; j < n_records && records[i]->sha256[0]; j++)
       if (!strcmp(records[i]->sha256, records[j]->sha256))
-        return deap_fail(err, DEAP_EINVAL, records[j]->path, 0, 0, NULL,
+        return deap__fail(err, DEAP_EINVAL, records[j]->path, 0, 0, NULL,
                          "records %zu and %zu hold the same data (sha256 %.16s...; %s): the same "
                          "file given twice would count as twice the evidence", i + 1, j + 1,
                          records[i]->sha256, records[i]->path);
@@ -166,7 +166,7 @@ static void add_prediction_error(const deap_record *const *records, size_t n_rec
   if (!opt->prediction_error || n_records < 2) return;
   deap_error e;
   deap_error_clear(&e);
-  if (deap_fit_prediction_error(records, n_records, opt, out, &out->prediction_error, &e)) {
+  if (deap__fit_prediction_error(records, n_records, opt, out, &out->prediction_error, &e)) {
     out->prediction_error.method[0] = '\0';
     deap__append_warning(out, "leave-one-file-out prediction error not computed: %s", e.message);
   }
@@ -174,7 +174,7 @@ static void add_prediction_error(const deap_record *const *records, size_t n_rec
 
 int deap_fit(const deap_record *const *records, size_t n_records, const deap_fit_options *opt_in,
              deap_params *out, deap_error *err) {
-  deap_gsl_quiet();
+  deap__gsl_quiet();
   deap_fit_options opt = opt_in ? *opt_in : deap_fit_default_options();
   if (opt.backend && !deap_lsq_backend_find(opt.backend))
     return DEAP_FAIL(err, DEAP_EINVAL, "unknown backend '%s' (expected gsl, ceres or lm)", opt.backend);

@@ -77,7 +77,7 @@ static int run_fold(void *arg) {
       has_stretch |= f->records[b]->stretch != NULL;
     }
   const deap_record *rec = f->records[f->left];
-  deap_strlcpy(f->result.path, rec->path, sizeof f->result.path);
+  deap__strlcpy(f->result.path, rec->path, sizeof f->result.path);
   f->result.rms_Pa = f->result.rms_pct = NAN;
   deap_error_clear(&f->err);
   f->rc = DEAP_OK;
@@ -112,14 +112,14 @@ static double wall_seconds(void) {
   return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-int deap_fit_prediction_error(const deap_record *const *records, size_t n_records,
+int deap__fit_prediction_error(const deap_record *const *records, size_t n_records,
                               const deap_fit_options *opt_in, const deap_params *fitted,
                               deap_prediction_error *out, deap_error *err) {
   if (!records || !fitted || !out) return DEAP_FAIL(err, DEAP_EINVAL, "NULL argument");
   if (n_records < 2 || n_records > DEAP_MAX_INPUTS)
     return DEAP_FAIL(err, DEAP_EINVAL, "leave-one-file-out needs 2 to %d files (got %zu)",
                      DEAP_MAX_INPUTS, n_records);
-  deap_gsl_quiet();
+  deap__gsl_quiet();
   deap_fit_options opt = opt_in ? *opt_in : deap_fit_default_options();
   const int K = fitted->material.n_prony;
   if (!opt.backend) opt.backend = K == 0 ? "lm" : "gsl";
@@ -152,12 +152,12 @@ int deap_fit_prediction_error(const deap_record *const *records, size_t n_record
     }
   }
   memset(out, 0, sizeof *out);
-  deap_strlcpy(out->method, "leave-one-file-out", sizeof out->method);
+  deap__strlcpy(out->method, "leave-one-file-out", sizeof out->method);
   out->n_files = n_records;
   out->worst_pct = NAN;
   for (size_t i = 0; i < n_records; i++) {
     if (folds[i].rc) {
-      return deap_fail(err, folds[i].rc, records[i]->path, 0, 0, NULL,
+      return deap__fail(err, folds[i].rc, records[i]->path, 0, 0, NULL,
                        "refit without this file failed: %s", folds[i].err.message[0] ? folds[i].err.message : deap_strerror(folds[i].rc));
     }
     out->per_file[i] = folds[i].result;

@@ -17,7 +17,7 @@
  * predicted: no stretch column, or no record with stretch left to fit C). Needs at least two
  * records (DEAP_EINVAL otherwise). A fold whose refit fails makes the call fail with its status
  * and err naming the file left out. */
-int deap_fit_prediction_error(const deap_record *const *records, size_t n_records,
+int deap__fit_prediction_error(const deap_record *const *records, size_t n_records,
                               const deap_fit_options *opt, const deap_params *fitted,
                               deap_prediction_error *out, deap_error *err);
 

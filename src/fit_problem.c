@@ -109,7 +109,7 @@ static void stress_stats(const double *y, size_t m, block *bk) {
  * into its stress statistics. No copy of the rows is kept. */
 static void compress_block(const deap_record *rec, const size_t *idx, size_t m, block *bk) {
   deap_rowqr *q = bk->qr;
-  deap_rowqr_init(q, LINEAR_COLS);
+  deap__rowqr_init(q, LINEAR_COLS);
   double lbuf[DEAP_ROWQR_CHUNK];
   double n = 0, mean = 0, m2 = 0, lo = INFINITY, hi = -INFINITY;
   for (size_t s = 0; s < m; s += DEAP_ROWQR_CHUNK) {
@@ -132,7 +132,7 @@ static void compress_block(const deap_record *rec, const size_t *idx, size_t m, 
     hi = cmax > hi ? cmax : hi;
     deap__merge_moments(&n, &mean, &m2, (double)c, cmean, cm2);
     q->fill = c;
-    deap_rowqr_flush(q);
+    deap__rowqr_flush(q);
   }
   bk->ymin = lo, bk->ymax = hi, bk->ymean = mean, bk->m2 = m2;
 }
@@ -145,11 +145,11 @@ static int load_block(problem *pb, block *bk, const deap_record *rec, const deap
   bk->step = rec->stretch == NULL;
   if (!bk->step) pb->use_C = 1;
   if (bk->step && !pb->qlv)
-    return deap_fail(err, DEAP_EINVAL, rec->path, 0, 0, NULL,
+    return deap__fail(err, DEAP_EINVAL, rec->path, 0, 0, NULL,
                      "a relaxation file without a stretch column needs Prony terms "
                      "(option prony_terms: N >= 1 or DEAP_PRONY_AUTO)");
   if (pb->qlv && !rec->time)
-    return deap_fail(err, DEAP_EDATA, rec->path, 0, 0, NULL,
+    return deap__fail(err, DEAP_EDATA, rec->path, 0, 0, NULL,
                      "a viscoelastic (Prony) fit needs a time column in every file");
   size_t end = rec->n;
   if (!bk->step && branch == DEAP_BRANCH_LOADING) end = rec->peak_index + 1;
@@ -190,12 +190,12 @@ static int load_block(problem *pb, block *bk, const deap_record *rec, const deap
   const double range = ymax - ymin;
   const double ymag = fmax(fabs(ymax), fabs(ymin));
   if (!(ymag > 1e-6) || ymag > 1e12) {
-    return deap_fail(err, DEAP_EDATA, rec->path, 0, 0, NULL,
+    return deap__fail(err, DEAP_EDATA, rec->path, 0, 0, NULL,
                      "stress magnitude %.3g Pa over the rows used is %s: check the stress or "
                      "force units (and the read option area_m2)", ymag, ymag > 1e12 ? "beyond 1 TPa" : "zero or below 1 uPa");
   }
   if (weighted && !(range > 0))
-    return deap_fail(err, DEAP_EDATA, rec->path, 0, 0, NULL,
+    return deap__fail(err, DEAP_EDATA, rec->path, 0, 0, NULL,
                      "stress is constant over the rows used: cannot weight by its range");
   bk->weight = weighted ? 1.0 / range : 1.0;
   if (!pb->qlv && !pb->linear) { /* deap_fit_yeoh_linear */
@@ -230,7 +230,7 @@ int deap__problem_build(const deap_record *const *recs, size_t n_recs, const dea
   if (pb->linear) {
     pb->lin = malloc(sizeof *pb->lin);
     if (!pb->lin) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
-    deap_rowqr_init(pb->lin, LINEAR_COLS);
+    deap__rowqr_init(pb->lin, LINEAR_COLS);
   }
   const deap_branch branch =
       opt->branch == DEAP_BRANCH_AUTO ? (pb->qlv ? DEAP_BRANCH_ALL : DEAP_BRANCH_LOADING) : opt->branch;
@@ -264,14 +264,14 @@ int deap__problem_build(const deap_record *const *recs, size_t n_recs, const dea
     wy2 += bk->weight * bk->weight * (bk->m2 + (double)bk->n_res * bk->ymean * bk->ymean);
   }
   if (pb->linear)
-    for (size_t b = 0; b < n_recs; b++) deap_rowqr_merge(pb->lin, pb->blocks[b].qr, pb->blocks[b].weight);
+    for (size_t b = 0; b < n_recs; b++) deap__rowqr_merge(pb->lin, pb->blocks[b].qr, pb->blocks[b].weight);
   pb->res_scale = wy2 > 0 ? 1.0 / sqrt(wy2 / (double)pb->n_res) : 1.0;
   /* tau window: the union of what the records resolve */
   if (K > 0) {
     double lo = INFINITY, hi = 0;
     for (size_t b = 0; b < n_recs; b++) {
       double a, z;
-      deap_prony_window(recs[b], &a, &z);
+      deap__prony_window(recs[b], &a, &z);
       if (a < lo) lo = a;
       if (z > hi) hi = z;
     }

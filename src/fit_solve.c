@@ -35,7 +35,7 @@ static int solve_free(problem *pb, const deap_fit_options *opt, double *u, deap_
     const double tol = 1e3 * DBL_EPSILON;
     if (!sum->converged && sum->iterations < lo.max_iterations && 2.0 * sum->final_cost <= tol * tol * zz) {
       sum->converged = 1;
-      deap_strlcpy(sum->termination, "R C = z solved to rounding (the 3-row compressed problem)",
+      deap__strlcpy(sum->termination, "R C = z solved to rounding (the 3-row compressed problem)",
                    sizeof sum->termination);
     }
     const double r0 = pb->res_scale * pb->lin->R[DEAP_YEOH_N][DEAP_YEOH_N];
@@ -47,7 +47,7 @@ static int solve_free(problem *pb, const deap_fit_options *opt, double *u, deap_
      * O(1) here): exact data, nothing left to fit. Angle tests between r and J are meaningless
      * there, so the backend could not tell. */
     sum->converged = 1;
-    deap_strlcpy(sum->termination, "residual at the rounding level of the data", sizeof sum->termination);
+    deap__strlcpy(sum->termination, "residual at the rounding level of the data", sizeof sum->termination);
   }
   if (!rc) {
     deap__unpack(pb, x, u);

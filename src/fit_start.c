@@ -33,7 +33,7 @@ static int qr_solve(const double *A, const double *y, size_t m, size_t n, double
 
 int deap_fit_yeoh_linear(const deap_record *const *records, size_t n_records,
                          const deap_fit_options *opt_in, double C[DEAP_YEOH_N], deap_error *err) {
-  deap_gsl_quiet();
+  deap__gsl_quiet();
   const deap_fit_options defaults = deap_fit_default_options();
   deap_fit_options opt = opt_in ? *opt_in : defaults;
   opt.max_rows_per_file = deap__row_cap(&opt, 0);
@@ -136,7 +136,7 @@ int deap__prony_linear_start(problem *pb, const deap_material *shape, const doub
     for (size_t i = 0; i < bk->n_res; i++) y[bk->res_offset + i] = bk->weight * bk->y[i] * scale;
   }
   double a[DEAP_MAX_PRONY + 1], rnorm = NAN;
-  if (!rc) rc = deap_nnls(A, pb->n_res, ncol, y, a, &rnorm);
+  if (!rc) rc = deap__nnls(A, pb->n_res, ncol, y, a, &rnorm);
   free(A);
   free(y);
   free(P);

@@ -176,7 +176,7 @@ static void fill_names_values(const problem *pb, const deap_material *mat, const
     static const char *cn[3] = {"C10", "C20", "C30"};
     const double cv[3] = {mat->C10, mat->C20, mat->C30};
     for (int j = 0; j < 3; j++) {
-      deap_strlcpy(out->names[j], cn[j], DEAP_NAME_LEN);
+      deap__strlcpy(out->names[j], cn[j], DEAP_NAME_LEN);
       out->value[j] = cv[j];
     }
   }
@@ -225,7 +225,7 @@ static void per_input_stats(const problem *pb, const double *sigma0, const doubl
   for (size_t b = 0; b < pb->n_blocks; b++) {
     const block *bk = &pb->blocks[b];
     deap_input_stat *s = &out->inputs[b];
-    deap_strlcpy(s->path, bk->rec->path, sizeof s->path);
+    deap__strlcpy(s->path, bk->rec->path, sizeof s->path);
     memcpy(s->sha256, bk->rec->sha256, sizeof s->sha256);
     s->kind = bk->rec->kind;
     s->mode = bk->rec->mode;
@@ -324,8 +324,8 @@ int deap__fit_finish(problem *pb, const deap_fit_options *opt, candidate *c, dea
   double cost2 = 0, ss[DEAP_MAX_INPUTS] = {0};
   if (pb->linear) {
     const double C[3] = {mat.C10, mat.C20, mat.C30};
-    cost2 = deap_rowqr_ss(pb->lin, C);
-    for (size_t b = 0; b < pb->n_blocks; b++) ss[b] = deap_rowqr_ss(pb->blocks[b].qr, C);
+    cost2 = deap__rowqr_ss(pb->lin, C);
+    for (size_t b = 0; b < pb->n_blocks; b++) ss[b] = deap__rowqr_ss(pb->blocks[b].qr, C);
   } else {
     double *r = malloc(pb->n_res * sizeof *r);
     if (!r) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
@@ -373,9 +373,9 @@ int deap__fit_finish(problem *pb, const deap_fit_options *opt, candidate *c, dea
                         "response as seen at that time scale", mat.tau[0]);
   if (pb->K > 0 && deap_material_g_inf(&mat) < 1e-9)
     deap__append_warning(out, "g_inf = 0 (on its bound): the data say the material relaxes fully");
-  deap_strlcpy(out->backend, opt->backend, sizeof out->backend);
+  deap__strlcpy(out->backend, opt->backend, sizeof out->backend);
   out->iterations = c->summary.iterations;
-  deap_strlcpy(out->termination, c->summary.termination, sizeof out->termination);
+  deap__strlcpy(out->termination, c->summary.termination, sizeof out->termination);
   out->converged = c->summary.converged;
   if (pb->use_C && !(mat.C10 > 0))
     deap__append_warning(out, "C10 = %.4g Pa <= 0: the small-strain shear modulus 2 C10 is not positive, so "
@@ -392,7 +392,7 @@ int deap__fit_finish(problem *pb, const deap_fit_options *opt, candidate *c, dea
     return DEAP_FAIL(err, DEAP_ENOFIT, "the fit explains nothing (%s): every fitted constant is "
                                        "flagged not identifiable", why);
   if (!out->converged) {
-    return deap_fail(err, DEAP_ENOCONV, NULL, 0, 0, NULL,
+    return deap__fail(err, DEAP_ENOCONV, NULL, 0, 0, NULL,
                      "the fit did not converge after %d iterations (%s)", out->iterations,
                      out->termination);
   }

@@ -19,14 +19,14 @@ extern "C" {
 #endif
 
 /* Fill err (may be NULL) and return code. file/column_name may be NULL; line/column 0 = n/a. */
-int deap_fail(deap_error *err, int code, const char *file, long line, long column,
+int deap__fail(deap_error *err, int code, const char *file, long line, long column,
               const char *column_name, const char *fmt, ...) DEAP_PRINTF(7, 8);
 
 /* Shorthand for errors without a location. */
-#define DEAP_FAIL(err, code, ...) deap_fail((err), (code), NULL, 0, 0, NULL, __VA_ARGS__)
+#define DEAP_FAIL(err, code, ...) deap__fail((err), (code), NULL, 0, 0, NULL, __VA_ARGS__)
 
 /* Copy at most n-1 bytes of src into dst and terminate it. */
-void deap_strlcpy(char *dst, const char *src, size_t n);
+void deap__strlcpy(char *dst, const char *src, size_t n);
 
 /* 1 if the n values v[0..n) are all finite, else 0. 0*v is 0 for finite v and NaN for inf or
  * NaN: one branch-free pass the compiler vectorises. The one definition (lsq.c, lsq_lm.c,
@@ -40,7 +40,7 @@ static inline int deap__all_finite(const double *v, size_t n) {
 /* Turn GSL's abort-on-error handler off for this process. GSL keeps the handler in a global;
  * setting it to "off" is idempotent and the only global deapfit touches (conventions: fence
  * third-party error models at the boundary). Call before any GSL routine. */
-void deap_gsl_quiet(void);
+void deap__gsl_quiet(void);
 
 #ifdef __cplusplus
 }

@@ -89,18 +89,18 @@ static const char *kind_of(mode_t m) {
 static int check_dir(const char *path, deap_error *err) {
   const char *slash = strrchr(path, '/');
   if (slash && !slash[1])
-    return deap_fail(err, DEAP_EIO, path, 0, 0, NULL, "names a directory, not an output file");
+    return deap__fail(err, DEAP_EIO, path, 0, 0, NULL, "names a directory, not an output file");
   char *dir = dir_of(path);
   if (!dir) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
   struct stat st;
   int rc = DEAP_OK;
   if (stat(dir, &st) != 0)
-    rc = deap_fail(err, DEAP_EIO, path, 0, 0, NULL, "cannot write here: the directory '%s': %s", dir,
+    rc = deap__fail(err, DEAP_EIO, path, 0, 0, NULL, "cannot write here: the directory '%s': %s", dir,
                    strerror(errno));
   else if (!S_ISDIR(st.st_mode))
-    rc = deap_fail(err, DEAP_EIO, path, 0, 0, NULL, "cannot write here: '%s' is not a directory", dir);
+    rc = deap__fail(err, DEAP_EIO, path, 0, 0, NULL, "cannot write here: '%s' is not a directory", dir);
   else if (access(dir, W_OK | X_OK) != 0)
-    rc = deap_fail(err, DEAP_EIO, path, 0, 0, NULL, "cannot write to the directory '%s': %s", dir,
+    rc = deap__fail(err, DEAP_EIO, path, 0, 0, NULL, "cannot write to the directory '%s': %s", dir,
                    strerror(errno));
   free(dir);
   return rc;
@@ -112,7 +112,7 @@ int deap_output_check(const char *path, int overwrite, deap_error *err) {
   struct stat st;
   if (lstat(path, &st) != 0) {
     if (errno != ENOENT && errno != ENOTDIR)
-      return deap_fail(err, DEAP_EIO, path, 0, 0, NULL, "cannot check the output path: %s", strerror(errno));
+      return deap__fail(err, DEAP_EIO, path, 0, 0, NULL, "cannot check the output path: %s", strerror(errno));
     return check_dir(path, err);
   }
   if (S_ISLNK(st.st_mode)) {
@@ -122,7 +122,7 @@ int deap_output_check(const char *path, int overwrite, deap_error *err) {
       ssize_t n = readlink(path, link, sizeof link - 1);
       link[n > 0 ? n : 0] = '\0';
       if (!overwrite)
-        return deap_fail(err, DEAP_EEXIST, path, 0, 0, NULL,
+        return deap__fail(err, DEAP_EEXIST, path, 0, 0, NULL,
                          "is a symbolic link to '%s', which does not exist; not followed or "
                          "overwritten (option overwrite replaces the link itself)", link);
       return check_dir(path, err);
@@ -130,11 +130,11 @@ int deap_output_check(const char *path, int overwrite, deap_error *err) {
     st = to;
   }
   if (!S_ISREG(st.st_mode))
-    return deap_fail(err, DEAP_EIO, path, 0, 0, NULL,
+    return deap__fail(err, DEAP_EIO, path, 0, 0, NULL,
                      "is %s: deapfit writes regular files only, and never replaces or writes "
                      "through a special file (use -o - for standard output)", kind_of(st.st_mode));
   if (!overwrite)
-    return deap_fail(err, DEAP_EEXIST, path, 0, 0, NULL,
+    return deap__fail(err, DEAP_EEXIST, path, 0, 0, NULL,
                      "output file exists; not overwritten (option overwrite replaces it)");
   return check_dir(path, err);
 }
@@ -232,7 +232,7 @@ int deap_atomic_open(const char *path, int overwrite, deap_atomic_file **out, de
     free(f->temp);
     f->temp = NULL;
     atomic_free(f);
-    return deap_fail(err, DEAP_EIO, path, 0, 0, NULL, "cannot create a temporary file beside it: %s",
+    return deap__fail(err, DEAP_EIO, path, 0, 0, NULL, "cannot create a temporary file beside it: %s",
                      strerror(e));
   }
   f->slot = slot_register(f->temp);
@@ -241,7 +241,7 @@ int deap_atomic_open(const char *path, int overwrite, deap_atomic_file **out, de
   if (!f->stream) {
     close(fd);
     deap_atomic_abort(f);
-    return deap_fail(err, DEAP_EIO, path, 0, 0, NULL, "cannot open temporary file");
+    return deap__fail(err, DEAP_EIO, path, 0, 0, NULL, "cannot open temporary file");
   }
   f->overwrite = overwrite;
   *out = f;
@@ -275,11 +275,11 @@ static int place(deap_atomic_file *f, deap_error *err) {
   struct stat st;
   /* a special file that appeared since deap_atomic_open is not replaced either */
   if (f->overwrite && stat(f->target, &st) == 0 && !S_ISREG(st.st_mode))
-    return deap_fail(err, DEAP_EIO, f->target, 0, 0, NULL,
+    return deap__fail(err, DEAP_EIO, f->target, 0, 0, NULL,
                      "became %s while writing; not replaced, nothing was written", kind_of(st.st_mode));
   if (f->overwrite) {
     if (rename(f->temp, f->target) != 0)
-      return deap_fail(err, DEAP_EIO, f->target, 0, 0, NULL,
+      return deap__fail(err, DEAP_EIO, f->target, 0, 0, NULL,
                        "cannot move the finished file into place: %s; nothing was written", strerror(errno));
     return DEAP_OK;
   }
@@ -287,9 +287,9 @@ static int place(deap_atomic_file *f, deap_error *err) {
   if (link(f->temp, f->target) != 0) {
     int e = errno;
     if (e == EEXIST)
-      return deap_fail(err, DEAP_EEXIST, f->target, 0, 0, NULL,
+      return deap__fail(err, DEAP_EEXIST, f->target, 0, 0, NULL,
                        "output file appeared while writing; not overwritten");
-    return deap_fail(err, DEAP_EIO, f->target, 0, 0, NULL,
+    return deap__fail(err, DEAP_EIO, f->target, 0, 0, NULL,
                      "cannot move the finished file into place: %s; nothing was written", strerror(e));
   }
   unlink(f->temp);
@@ -304,13 +304,13 @@ int deap_atomic_commit(deap_atomic_file *f, deap_error *err) {
     return bad ? DEAP_FAIL(err, DEAP_EIO, "error writing to standard output") : DEAP_OK;
   }
   int e = finish_temp(f);
-  int rc = e ? deap_fail(err, DEAP_EIO, f->target, 0, 0, NULL, "write failed (%s); nothing was written",
+  int rc = e ? deap__fail(err, DEAP_EIO, f->target, 0, 0, NULL, "write failed (%s); nothing was written",
                          strerror(e))
              : place(f, err);
   if (rc) {
     unlink(f->temp);
   } else if ((e = sync_dir(f->dir)) != 0) {
-    rc = deap_fail(err, DEAP_EIO, f->target, 0, 0, NULL,
+    rc = deap__fail(err, DEAP_EIO, f->target, 0, 0, NULL,
                    "written, but syncing its directory failed (%s): the file may not survive a crash",
                    strerror(e));
   }
@@ -333,7 +333,7 @@ int deap_atomic_write_string(const char *path, int overwrite, const char *text, 
   if (rc) return rc;
   if (fputs(text, deap_atomic_stream(f)) == EOF && f->is_stdout) {
     deap_atomic_abort(f);
-    return deap_fail(err, DEAP_EIO, path, 0, 0, NULL, "write failed");
+    return deap__fail(err, DEAP_EIO, path, 0, 0, NULL, "write failed");
   }
   return deap_atomic_commit(f, err); /* a failed fputs sets the error flag commit reports */
 }

@@ -123,18 +123,18 @@ static int checked_solve(const char *name, int supports_bounds, backend_impl imp
 
 static int solve_gsl(const deap_lsq_problem *pb, const deap_lsq_options *opt, double *x,
                      deap_lsq_summary *summary, deap_error *err) {
-  return checked_solve("gsl", 0, deap_lsq_gsl_solve, pb, opt, x, summary, err);
+  return checked_solve("gsl", 0, deap__lsq_gsl_solve, pb, opt, x, summary, err);
 }
 
 static int solve_lm(const deap_lsq_problem *pb, const deap_lsq_options *opt, double *x,
                     deap_lsq_summary *summary, deap_error *err) {
-  return checked_solve("lm", 0, deap_lsq_lm_solve, pb, opt, x, summary, err);
+  return checked_solve("lm", 0, deap__lsq_lm_solve, pb, opt, x, summary, err);
 }
 
 #ifdef DEAP_HAVE_CERES /* the CMake option DEAP_WITH_CERES */
 static int solve_ceres(const deap_lsq_problem *pb, const deap_lsq_options *opt, double *x,
                        deap_lsq_summary *summary, deap_error *err) {
-  return checked_solve("ceres", 1, deap_lsq_ceres_solve, pb, opt, x, summary, err);
+  return checked_solve("ceres", 1, deap__lsq_ceres_solve, pb, opt, x, summary, err);
 }
 #endif
 
@@ -184,11 +184,11 @@ int deap_lsq_solve(const char *backend, const deap_lsq_problem *problem,
   return b->solve(problem, options, x, summary, err);
 }
 
-size_t deap_lsq_numeric_work_size(const deap_lsq_problem *pb) {
+size_t deap__lsq_numeric_work_size(const deap_lsq_problem *pb) {
   return pb->n_params + 3 * pb->n_residuals;
 }
 
-int deap_lsq_numeric_jacobian(const deap_lsq_problem *pb, deap_jacobian_kind kind,
+int deap__lsq_numeric_jacobian(const deap_lsq_problem *pb, deap_jacobian_kind kind,
                               const double *x, const double *r0, double *J, double *work,
                               int *n_evals) {
   const size_t n = pb->n_residuals, p = pb->n_params;
@@ -242,7 +242,7 @@ int deap_lsq_numeric_jacobian(const deap_lsq_problem *pb, deap_jacobian_kind kin
   return rc;
 }
 
-int deap_lsq_at_roundoff(const double *A, const double *g, size_t p, size_t n, double cost,
+int deap__lsq_at_roundoff(const double *A, const double *g, size_t p, size_t n, double cost,
                          double ftol) {
   if (!(cost > 0.0)) return 1;
   const double rnorm = sqrt(2.0 * cost);

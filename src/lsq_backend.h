@@ -29,28 +29,28 @@ extern "C" {
  *    with a cosine above 1e-8 and a model gain of 5e-15 of the cost).
  * Returns 1 for the floor. */
 #define DEAP_LSQ_STATIONARY_COS 1e-8
-int deap_lsq_at_roundoff(const double *A, const double *g, size_t p, size_t n, double cost,
+int deap__lsq_at_roundoff(const double *A, const double *g, size_t p, size_t n, double cost,
                          double ftol);
 
 /* Backend entry points. They are only called by src/lsq.c after the problem and options were
  * validated, jacobian kind resolved (analytic only when problem->jacobian != NULL), x copied,
  * and summary zeroed. Same contract as deap_lsq_backend.solve otherwise. */
-int deap_lsq_gsl_solve(const deap_lsq_problem *problem, const deap_lsq_options *options,
+int deap__lsq_gsl_solve(const deap_lsq_problem *problem, const deap_lsq_options *options,
                        double *x, deap_lsq_summary *summary, deap_error *err);
-int deap_lsq_lm_solve(const deap_lsq_problem *problem, const deap_lsq_options *options,
+int deap__lsq_lm_solve(const deap_lsq_problem *problem, const deap_lsq_options *options,
                       double *x, deap_lsq_summary *summary, deap_error *err);
-int deap_lsq_ceres_solve(const deap_lsq_problem *problem, const deap_lsq_options *options,
+int deap__lsq_ceres_solve(const deap_lsq_problem *problem, const deap_lsq_options *options,
                          double *x, deap_lsq_summary *summary, deap_error *err);
 
-/* Doubles of scratch deap_lsq_numeric_jacobian needs for a problem. */
-size_t deap_lsq_numeric_work_size(const deap_lsq_problem *problem);
+/* Doubles of scratch deap__lsq_numeric_jacobian needs for a problem. */
+size_t deap__lsq_numeric_work_size(const deap_lsq_problem *problem);
 
 /* Finite-difference Jacobian (kind DEAP_JAC_FORWARD or DEAP_JAC_CENTRAL) of problem->residual
  * at x into J (row-major n x p). r0 = residual at x, or NULL (then evaluated here when needed).
  * Steps stay inside the problem's bounds (one-sided near a bound). work holds
- * deap_lsq_numeric_work_size() doubles. *n_evals (may be NULL) is increased by the number of
+ * deap__lsq_numeric_work_size() doubles. *n_evals (may be NULL) is increased by the number of
  * residual calls. Returns 0 or the first nonzero value a residual call returned. */
-int deap_lsq_numeric_jacobian(const deap_lsq_problem *problem, deap_jacobian_kind kind,
+int deap__lsq_numeric_jacobian(const deap_lsq_problem *problem, deap_jacobian_kind kind,
                               const double *x, const double *r0, double *J, double *work,
                               int *n_evals);
 

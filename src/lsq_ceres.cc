@@ -63,7 +63,7 @@ class CallbackCost final : public ceres::CostFunction {
       rc = pb->residual(x, residuals, pb->user_data);
       if (rc) return Fatal(residuals, J, rc, "residual");
       if (J) {
-        rc = deap_lsq_numeric_jacobian(pb, ctx_->jacobian, x, residuals, J,
+        rc = deap__lsq_numeric_jacobian(pb, ctx_->jacobian, x, residuals, J,
                                        ctx_->fd_work.data(), &ctx_->fd_evals);
         if (rc) return Fatal(residuals, J, rc, "residual");
       }
@@ -175,7 +175,7 @@ void Accumulate(const CeresContext &ctx, const ceres::Solver::Summary &summary,
   s->final_cost = summary.final_cost;  // Ceres' cost is already 1/2 |r|^2
   const bool by_ftol = summary.termination_type == ceres::USER_SUCCESS && ctx.ftol_met;
   s->converged = summary.termination_type == ceres::CONVERGENCE || by_ftol;
-  deap_strlcpy(s->termination, by_ftol ? ctx.ftol_message : summary.message.c_str(),
+  deap__strlcpy(s->termination, by_ftol ? ctx.ftol_message : summary.message.c_str(),
                sizeof s->termination);
 }
 
@@ -195,7 +195,7 @@ int Solve(const deap_lsq_problem *pb, const deap_lsq_options *opt, double *x,
   CeresContext ctx;
   ctx.problem = pb;
   ctx.jacobian = opt->jacobian;
-  if (opt->jacobian != DEAP_JAC_ANALYTIC) ctx.fd_work.resize(deap_lsq_numeric_work_size(pb));
+  if (opt->jacobian != DEAP_JAC_ANALYTIC) ctx.fd_work.resize(deap__lsq_numeric_work_size(pb));
 
   // Cost function and manifold live on this stack frame; the problem must not delete them.
   CallbackCost cost(&ctx);
@@ -278,7 +278,7 @@ int Solve(const deap_lsq_problem *pb, const deap_lsq_options *opt, double *x,
 
 }  // namespace
 
-extern "C" int deap_lsq_ceres_solve(const deap_lsq_problem *problem,
+extern "C" int deap__lsq_ceres_solve(const deap_lsq_problem *problem,
                                     const deap_lsq_options *options, double *x,
                                     deap_lsq_summary *summary, deap_error *err) {
   try {

@@ -56,7 +56,7 @@ static int gsl_jacobian(const gsl_vector *x, void *params, gsl_matrix *J) {
     int rc = pb->jacobian(x->data, NULL, J->data, pb->user_data);
     return rc ? record_failure(ctx, rc, "jacobian") : GSL_SUCCESS;
   }
-  int rc = deap_lsq_numeric_jacobian(pb, ctx->jacobian, x->data, NULL, J->data, ctx->fd_work,
+  int rc = deap__lsq_numeric_jacobian(pb, ctx->jacobian, x->data, NULL, J->data, ctx->fd_work,
                                      &ctx->fd_evals);
   return rc ? record_failure(ctx, rc, "residual") : GSL_SUCCESS;
 }
@@ -79,7 +79,7 @@ static int matrix_finite(const gsl_matrix *J) {
 }
 
 /* Nonzero when every column of J is orthogonal to f up to 1e-8 (or f vanishes). */
-/* J^T J and J^T f at the current point for deap_lsq_at_roundoff (p <= DEAP_LSQ_MAX_PARAMS). */
+/* J^T J and J^T f at the current point for deap__lsq_at_roundoff (p <= DEAP_LSQ_MAX_PARAMS). */
 static int at_roundoff(const gsl_matrix *J, const gsl_vector *f, double cost, double ftol) {
   const size_t n = J->size1, p = J->size2;
   double A[DEAP_LSQ_MAX_PARAMS * DEAP_LSQ_MAX_PARAMS] = {0}, g[DEAP_LSQ_MAX_PARAMS] = {0};
@@ -92,7 +92,7 @@ static int at_roundoff(const gsl_matrix *J, const gsl_vector *f, double cost, do
   }
   for (size_t a = 0; a < p; a++)
     for (size_t b = 0; b < a; b++) A[b * p + a] = A[a * p + b];
-  return deap_lsq_at_roundoff(A, g, p, n, cost, ftol);
+  return deap__lsq_at_roundoff(A, g, p, n, cost, ftol);
 }
 
 static int gsl_status_error(const gsl_context *ctx, int status, const char *stage,
@@ -118,13 +118,13 @@ static void covariance(const gsl_matrix *J, double *out, deap_lsq_summary *s) {
   s->covariance_ok = 1;
 }
 
-int deap_lsq_gsl_solve(const deap_lsq_problem *pb, const deap_lsq_options *opt, double *x,
+int deap__lsq_gsl_solve(const deap_lsq_problem *pb, const deap_lsq_options *opt, double *x,
                        deap_lsq_summary *s, deap_error *err) {
-  deap_gsl_quiet();
+  deap__gsl_quiet();
   const size_t n = pb->n_residuals, p = pb->n_params;
   gsl_context ctx = {.problem = pb, .jacobian = opt->jacobian};
   if (opt->jacobian != DEAP_JAC_ANALYTIC) {
-    ctx.fd_work = malloc(deap_lsq_numeric_work_size(pb) * sizeof *ctx.fd_work);
+    ctx.fd_work = malloc(deap__lsq_numeric_work_size(pb) * sizeof *ctx.fd_work);
     if (!ctx.fd_work) return DEAP_FAIL(err, DEAP_ENOMEM, "lsq gsl: out of memory");
   }
 
@@ -210,7 +210,7 @@ int deap_lsq_gsl_solve(const deap_lsq_problem *pb, const deap_lsq_options *opt, 
   s->iterations = (int)gsl_multifit_nlinear_niter(w);
   s->n_residual_evals = (int)(fdf.nevalf + fdf.nevalfvv) + ctx.fd_evals;
   s->n_jacobian_evals = (int)fdf.nevaldf;
-  deap_strlcpy(s->termination, why, sizeof s->termination);
+  deap__strlcpy(s->termination, why, sizeof s->termination);
   if (opt->covariance) covariance(gsl_multifit_nlinear_jac(w), opt->covariance, s);
 
 done:

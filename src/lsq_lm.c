@@ -91,7 +91,7 @@ static size_t small_doubles(size_t p) { return 5 * p * p + 18 * p; }
 
 static int lm_alloc(lm_work *w, double **block) {
   const size_t n = w->n, p = w->p;
-  const size_t fd = w->opt->jacobian == DEAP_JAC_ANALYTIC ? 0 : deap_lsq_numeric_work_size(w->pb);
+  const size_t fd = w->opt->jacobian == DEAP_JAC_ANALYTIC ? 0 : deap__lsq_numeric_work_size(w->pb);
   /* n p + 2 n + small + fd doubles; the checks keep the product from wrapping */
   if (n > ((size_t)-1 / sizeof(double) - small_doubles(p) - fd) / (p + 2)) return DEAP_ENOMEM;
   double *m = malloc((n * (p + 2) + small_doubles(p) + fd) * sizeof *m);
@@ -194,7 +194,7 @@ static int eval_jacobian(lm_work *w, const double *x, const char **which) {
     w->n_residual++;
     rc = pb->residual(x, w->r, pb->user_data);
     if (!rc)
-      rc = deap_lsq_numeric_jacobian(pb, w->opt->jacobian, x, w->r, w->J, w->fd_work,
+      rc = deap__lsq_numeric_jacobian(pb, w->opt->jacobian, x, w->r, w->J, w->fd_work,
                                      &w->n_residual);
   }
   if (!rc) w->J_valid = 1;
@@ -347,9 +347,9 @@ static void covariance(lm_work *w, double *out, deap_lsq_summary *s) {
   s->covariance_ok = 1;
 }
 
-int deap_lsq_lm_solve(const deap_lsq_problem *pb, const deap_lsq_options *opt, double *x,
+int deap__lsq_lm_solve(const deap_lsq_problem *pb, const deap_lsq_options *opt, double *x,
                       deap_lsq_summary *s, deap_error *err) {
-  deap_gsl_quiet();
+  deap__gsl_quiet();
   lm_work w = {.pb = pb, .opt = opt, .n = pb->n_residuals, .p = pb->n_params};
   const size_t n = w.n, p = w.p;
   double *block = NULL;
@@ -447,7 +447,7 @@ int deap_lsq_lm_solve(const deap_lsq_problem *pb, const deap_lsq_options *opt, d
     }
     if (stop) {
       /* At an optimum this is the roundoff floor, elsewhere a stall (lsq_backend.h) */
-      if (deap_lsq_at_roundoff(w.A, w.g, p, n, cost, opt->ftol)) {
+      if (deap__lsq_at_roundoff(w.A, w.g, p, n, cost, opt->ftol)) {
         s->converged = 1;
         why = "stationary to roundoff: no step lowers the cost";
       } else {
@@ -489,7 +489,7 @@ int deap_lsq_lm_solve(const deap_lsq_problem *pb, const deap_lsq_options *opt, d
 
   s->iterations = iter;
   s->final_cost = cost;
-  deap_strlcpy(s->termination, why, sizeof s->termination);
+  deap__strlcpy(s->termination, why, sizeof s->termination);
   if (opt->covariance) {
     if (!w.J_valid) {
       /* J at the returned x: the last accepted step ends the solve before re-evaluating it */

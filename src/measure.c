@@ -101,7 +101,7 @@ static int find_phases(const trace *tr, phases *ph, deap_error *err) {
   for (size_t k = 0; k < n; ++k)
     if (v[k] > peak) peak = v[k];
   if (!(peak > 0))
-    return deap_fail(err, DEAP_EDATA, tr->label, line_of(tr, 0), 0, "voltage",
+    return deap__fail(err, DEAP_EDATA, tr->label, line_of(tr, 0), 0, "voltage",
                      "the voltage never rises above 0 V (peak %.6g V); expected a positive "
                      "poling voltage across the active area", peak);
   size_t first = n, last = 0;
@@ -117,7 +117,7 @@ static int find_phases(const trace *tr, phases *ph, deap_error *err) {
   ph->tail_start = last + 1 + (n - last - 1) / 2;
   if (ph->head_end < MIN_QUIET_ROWS || n - ph->tail_start < MIN_QUIET_ROWS) {
     int before = ph->head_end < MIN_QUIET_ROWS;
-    return deap_fail(err, DEAP_EDATA, tr->label, line_of(tr, before ? first : last), 0, "voltage",
+    return deap__fail(err, DEAP_EDATA, tr->label, line_of(tr, before ? first : last), 0, "voltage",
                      "no quiet segment %s (the voltage is above 2 %% of its %.6g V peak from "
                      "this line %s); expected the trace to %s with the film discharged for "
                      "at least %d rows, to measure the current offset",
@@ -128,7 +128,7 @@ static int find_phases(const trace *tr, phases *ph, deap_error *err) {
   mean_sd(v, 0, ph->head_end, &vm, &vsd);
   double tol = fmax(PLATEAU_NOISE_K * vsd, PLATEAU_REL_TOL * peak);
   if (!find_plateau(v, first, last, tol, ACTIVE_LEVEL * peak, &ph->a0, &ph->a1))
-    return deap_fail(err, DEAP_EDATA, tr->label, line_of(tr, first), 0, "voltage",
+    return deap__fail(err, DEAP_EDATA, tr->label, line_of(tr, first), 0, "voltage",
                      "no active phase found between lines %ld and %ld: expected at least %d "
                      "rows (and 1 %% of the charged rows) where the voltage stays within %.3g V of a constant level above "
                      "%.0f %% of its %.6g V peak",
@@ -144,7 +144,7 @@ static int find_phases(const trace *tr, phases *ph, deap_error *err) {
   while (ph->a0 < ph->a1 && fabs(v[ph->a0] - level) > close) ++ph->a0;
   while (ph->a1 > ph->a0 && fabs(v[ph->a1] - level) > close) --ph->a1;
   if (ph->a1 - ph->a0 + 1 < MIN_ACTIVE_ROWS)
-    return deap_fail(err, DEAP_EDATA, tr->label, line_of(tr, ph->a0), 0, "voltage",
+    return deap__fail(err, DEAP_EDATA, tr->label, line_of(tr, ph->a0), 0, "voltage",
                      "no active phase found: the voltage plateau holds its level within %.3g V "
                      "for fewer than %d rows", close, MIN_ACTIVE_ROWS);
   mean_sd(v, ph->a0, ph->a1 + 1, &ph->v_active, NULL);
@@ -166,7 +166,7 @@ static int check_saturation(const trace *tr, const double *x, const char *what, 
     if (x[k] == hi || x[k] == lo)
       while (j < tr->n && x[j] == x[k]) ++j;
     if (j - k >= SATURATION_RUN)
-      return deap_fail(err, DEAP_EDATA, tr->label, line_of(tr, k), 0, what,
+      return deap__fail(err, DEAP_EDATA, tr->label, line_of(tr, k), 0, what,
                        "the %s channel is flat at %.6g %s for %zu rows (lines %ld to %ld), its "
                        "%s: a saturated (clipped) channel; expected a signal within the "
                        "recorder's range", what, x[k], unit, j - k, line_of(tr, k),
@@ -225,13 +225,13 @@ static int check_signal(const trace *tr, const phases *ph, const double *ic, dou
   for (size_t k = ph->first; k <= ph->last; ++k)
     if (fabs(ic[k]) > peak) peak = fabs(ic[k]), at = k;
   if (!(peak > SIGNAL_K * sigma) || peak == 0)
-    return deap_fail(err, DEAP_EDATA, tr->label, line_of(tr, ph->first), 0, "current",
+    return deap__fail(err, DEAP_EDATA, tr->label, line_of(tr, ph->first), 0, "current",
                      "the current channel carries no signal: its largest offset-corrected value "
                      "while the film is charged, %.3g A on line %ld, is within %.0f times the "
                      "%.3g A noise of the quiet segments; expected the charging and discharging "
                      "current pulses", peak, line_of(tr, at), SIGNAL_K, sigma);
   if (!(q0 > 0))
-    return deap_fail(err, DEAP_EDATA, tr->label, line_of(tr, ph->a0), 0, "current",
+    return deap__fail(err, DEAP_EDATA, tr->label, line_of(tr, ph->a0), 0, "current",
                      "the film charge at the start of the active phase is %.6g C, not positive: "
                      "expected the current positive into the film while it charges (is the "
                      "channel's sign inverted?)", q0);
@@ -336,10 +336,10 @@ static int measure_trace(const trace *tr, const deap_measure_options *o, deap_me
 
 static int check_options(const char *label, const deap_measure_options *o, deap_error *err) {
   if (o->mc_draws < 0 || o->mc_draws > 100000)
-    return deap_fail(err, DEAP_EINVAL, label, 0, 0, NULL,
+    return deap__fail(err, DEAP_EINVAL, label, 0, 0, NULL,
                      "%d Monte Carlo draws: expected 0 to 100000", o->mc_draws);
   if (!(o->shunt_ohm >= 0) || !isfinite(o->shunt_ohm))
-    return deap_fail(err, DEAP_EINVAL, label, 0, 0, NULL,
+    return deap__fail(err, DEAP_EINVAL, label, 0, 0, NULL,
                      "shunt resistance %g ohm: expected > 0 (or 0 = a current column)",
                      o->shunt_ohm);
   return 0;
@@ -357,7 +357,7 @@ int deap_measure_arrays(const char *label, size_t n, const double *time_s,
   int rc = check_options(label, &o, err);
   if (rc) return rc;
   if (o.shunt_ohm > 0)
-    return deap_fail(err, DEAP_EINVAL, label, 0, 0, NULL,
+    return deap__fail(err, DEAP_EINVAL, label, 0, 0, NULL,
                      "arrays carry the current: shunt_ohm must be 0");
   /* the reader's row checks (finite values, time strictly increasing) on the arrays */
   deap_record *rec = NULL;

@@ -118,10 +118,10 @@ static int read_model(json_t *root, const char *label, deap_material *m, deap_er
   const char *f = json_string_value(json_object_get(model, "formulation"));
   const char *s = json_string_value(json_object_get(model, "slack"));
   if (!json_is_object(model) || (json_object_get(model, "formulation") && deap_formulation_parse(f, &m->formulation)))
-    return deap_fail(err, DEAP_EPARSE, label, 0, 0, NULL,
+    return deap__fail(err, DEAP_EPARSE, label, 0, 0, NULL,
                      "\"model.formulation\" must be \"nominal\" or \"cauchy\"");
   if (json_object_get(model, "slack") && deap_slack_parse(s, &m->slack))
-    return deap_fail(err, DEAP_EPARSE, label, 0, 0, NULL,
+    return deap__fail(err, DEAP_EPARSE, label, 0, 0, NULL,
                      "\"model.slack\" must be \"film\", \"cut\" or \"none\"");
   return DEAP_OK;
 }
@@ -284,10 +284,10 @@ static int get_number(json_t *o, const char *key, double *out, int required, con
   json_t *v = json_object_get(o, key);
   if (!v || json_is_null(v)) {
     if (!required) return DEAP_OK;
-    return deap_fail(w->err, DEAP_EPARSE, w->label, 0, 0, NULL, "missing number at \"%s.%s\"", where, key);
+    return deap__fail(w->err, DEAP_EPARSE, w->label, 0, 0, NULL, "missing number at \"%s.%s\"", where, key);
   }
   if (!json_is_number(v))
-    return deap_fail(w->err, DEAP_EPARSE, w->label, 0, 0, NULL, "\"%s.%s\" must be a number", where, key);
+    return deap__fail(w->err, DEAP_EPARSE, w->label, 0, 0, NULL, "\"%s.%s\" must be a number", where, key);
   *out = json_number_value(v);
   return DEAP_OK;
 }
@@ -310,11 +310,11 @@ static int get_unit(json_t *o, deap_dim dim, const deap_unit **unit, const where
   json_t *u = json_object_get(o, "unit");
   if (!u || json_is_null(u)) return DEAP_OK;
   if (!json_is_string(u))
-    return deap_fail(w->err, DEAP_EUNITS, w->label, 0, 0, NULL, "\"%s.unit\" must be a string", path);
+    return deap__fail(w->err, DEAP_EUNITS, w->label, 0, 0, NULL, "\"%s.unit\" must be a string", path);
   const char *text = json_string_value(u);
   const deap_unit *found = deap__unit_find(text);
   if (!found || found->dim != dim)
-    return deap_fail(w->err, DEAP_EUNITS, w->label, 0, 0, NULL,
+    return deap__fail(w->err, DEAP_EUNITS, w->label, 0, 0, NULL,
                      "\"%s.unit\" is \"%.64s\", %s; expected %s unit (%s)", path, text,
                      found ? "a unit of another quantity" : "an unknown unit", dim_name(dim),
                      deap__role_units_hint(dim_role(dim)));
@@ -329,7 +329,7 @@ static int get_value(json_t *parent, const char *key, deap_dim dim, double *valu
   char path[128];
   snprintf(path, sizeof path, "%s.%s", where, key);
   if (!json_is_object(o))
-    return deap_fail(w->err, DEAP_EPARSE, w->label, 0, 0, NULL, "missing object \"%s\" with \"value\"", path);
+    return deap__fail(w->err, DEAP_EPARSE, w->label, 0, 0, NULL, "missing object \"%s\" with \"value\"", path);
   const deap_unit *unit;
   int rc = get_unit(o, dim, &unit, w, path);
   if (!rc) rc = get_number(o, "value", value, 1, w, path);
@@ -349,10 +349,10 @@ static int get_value(json_t *parent, const char *key, deap_dim dim, double *valu
 static int parse_prony(json_t *prony, deap_params *p, const where_ctx *w) {
   json_t *terms = json_object_get(prony, "terms");
   if (!json_is_array(terms))
-    return deap_fail(w->err, DEAP_EPARSE, w->label, 0, 0, NULL,
+    return deap__fail(w->err, DEAP_EPARSE, w->label, 0, 0, NULL,
                      "\"prony.terms\" must be an array of at most %d terms", DEAP_MAX_PRONY);
   if (json_array_size(terms) > DEAP_MAX_PRONY)
-    return deap_fail(w->err, DEAP_EPARSE, w->label, 0, 0, NULL,
+    return deap__fail(w->err, DEAP_EPARSE, w->label, 0, 0, NULL,
                      "\"prony.terms\" has %zu terms; at most %d are allowed", json_array_size(terms),
                      DEAP_MAX_PRONY);
   deap_material *m = &p->material;
@@ -365,12 +365,12 @@ static int parse_prony(json_t *prony, deap_params *p, const where_ctx *w) {
     if (!rc) rc = get_value(t, "tau", DEAP_DIM_TIME, &m->tau[k], &p->stderr_tau[k], w, where);
     if (rc) return rc;
     if (!(m->g[k] >= 0) || !(m->tau[k] > 0))
-      return deap_fail(w->err, DEAP_EDATA, w->label, 0, 0, NULL,
+      return deap__fail(w->err, DEAP_EDATA, w->label, 0, 0, NULL,
                        "%s: g must be >= 0 and tau > 0 (got g = %g, tau = %g s)", where, m->g[k], m->tau[k]);
   }
   const double g_inf = deap_material_g_inf(m);
   if (g_inf < -1e-9)
-    return deap_fail(w->err, DEAP_EDATA, w->label, 0, 0, NULL, "prony: sum of g_k = %.6g exceeds 1",
+    return deap__fail(w->err, DEAP_EDATA, w->label, 0, 0, NULL, "prony: sum of g_k = %.6g exceeds 1",
                      1 - g_inf);
   json_t *ginf = json_object_get(prony, "g_inf");
   if (!json_is_object(ginf)) return DEAP_OK;
@@ -385,7 +385,7 @@ static int parse_prony(json_t *prony, deap_params *p, const where_ctx *w) {
     p->stderr_g_inf = p->stderr_g_inf * unit->mul / unit->div;
   }
   if (!isnan(stated) && !(fabs(stated - g_inf) <= G_INF_TOL))
-    return deap_fail(w->err, DEAP_EDATA, w->label, 0, 0, NULL,
+    return deap__fail(w->err, DEAP_EDATA, w->label, 0, 0, NULL,
                      "\"prony.g_inf.value\" is %.10g but 1 - sum of the %d g_k is %.10g (they differ "
                      "by more than %g): g_inf follows from the terms; correct it or remove it",
                      stated, m->n_prony, g_inf, G_INF_TOL);
@@ -399,14 +399,14 @@ static int parse_covariance(json_t *cov, deap_params *p, const where_ctx *w) {
   p->n_fit_params = n;
   for (size_t i = 0; i < n; i++) {
     const char *s = json_string_value(json_array_get(names, i));
-    deap_strlcpy(p->names[i], s ? s : "", DEAP_NAME_LEN);
+    deap__strlcpy(p->names[i], s ? s : "", DEAP_NAME_LEN);
   }
   if (!json_is_array(m) || json_array_size(m) != n || n == 0) return DEAP_OK;
   p->has_covariance = 1;
   for (size_t i = 0; i < n; i++) {
     json_t *row = json_array_get(m, i);
     if (!json_is_array(row) || json_array_size(row) != n)
-      return deap_fail(w->err, DEAP_EPARSE, w->label, 0, 0, NULL,
+      return deap__fail(w->err, DEAP_EPARSE, w->label, 0, 0, NULL,
                        "\"covariance.matrix\" must be %zu x %zu", n, n);
     for (size_t j = 0; j < n; j++) {
       json_t *v = json_array_get(row, j);
@@ -418,9 +418,9 @@ static int parse_covariance(json_t *cov, deap_params *p, const where_ctx *w) {
 
 static void parse_fit_summary(json_t *fit, deap_params *p, const where_ctx *w) {
   const char *b = json_string_value(json_object_get(fit, "backend"));
-  deap_strlcpy(p->backend, b, sizeof p->backend);
+  deap__strlcpy(p->backend, b, sizeof p->backend);
   const char *t = json_string_value(json_object_get(fit, "termination"));
-  deap_strlcpy(p->termination, t, sizeof p->termination);
+  deap__strlcpy(p->termination, t, sizeof p->termination);
   p->iterations = (int)json_integer_value(json_object_get(fit, "iterations"));
   p->converged = json_is_true(json_object_get(fit, "converged"));
   /* informative numbers: a wrong type leaves NAN rather than refusing the material */
@@ -434,10 +434,10 @@ static void parse_fit_summary(json_t *fit, deap_params *p, const where_ctx *w) {
 static int parse_root(json_t *root, deap_params *p, const where_ctx *w) {
   json_t *schema = json_object_get(root, "schema");
   if (!json_is_string(schema) || strcmp(json_string_value(schema), DEAP_PARAMS_SCHEMA) != 0)
-    return deap_fail(w->err, DEAP_EPARSE, w->label, 0, 0, NULL, "\"schema\" must be \"%s\"", DEAP_PARAMS_SCHEMA);
+    return deap__fail(w->err, DEAP_EPARSE, w->label, 0, 0, NULL, "\"schema\" must be \"%s\"", DEAP_PARAMS_SCHEMA);
   json_t *yeoh = json_object_get(root, "yeoh");
   if (!json_is_object(yeoh))
-    return deap_fail(w->err, DEAP_EPARSE, w->label, 0, 0, NULL, "missing object \"yeoh\"");
+    return deap__fail(w->err, DEAP_EPARSE, w->label, 0, 0, NULL, "missing object \"yeoh\"");
   double *cv[DEAP_YEOH_N] = {&p->material.C10, &p->material.C20, &p->material.C30};
   static const char *cn[DEAP_YEOH_N] = {"C10", "C20", "C30"};
   int rc;
@@ -451,9 +451,9 @@ static int parse_root(json_t *root, deap_params *p, const where_ctx *w) {
   json_t *fit = json_object_get(root, "fit");
   if (json_is_object(fit)) parse_fit_summary(fit, p, w);
   if (!isfinite(p->material.C10))
-    return deap_fail(w->err, DEAP_EDATA, w->label, 0, 0, NULL, "\"yeoh.C10.value\" must be a finite number");
+    return deap__fail(w->err, DEAP_EDATA, w->label, 0, 0, NULL, "\"yeoh.C10.value\" must be a finite number");
   if (!(p->material.C10 > 0))
-    return deap_fail(w->err, DEAP_EDATA, w->label, 0, 0, NULL,
+    return deap__fail(w->err, DEAP_EDATA, w->label, 0, 0, NULL,
                      "\"yeoh.C10.value\" is %g Pa: it must be > 0 (the small-strain shear modulus is "
                      "2 C10)", p->material.C10);
   return DEAP_OK;
@@ -481,14 +481,14 @@ static size_t count_values(const char *text, size_t len, size_t limit) {
 /* jansson says "duplicate object key near '"C10"'": the quoted key, for the message. */
 static const char *duplicate_key_name(const char *text, char *out, size_t n) {
   const char *q = strchr(text, '"');
-  deap_strlcpy(out, q ? q : text, n);
+  deap__strlcpy(out, q ? q : text, n);
   size_t len = strlen(out);
   if (len > 0 && out[len - 1] == '\'') out[len - 1] = '\0';
   return out;
 }
 
 static int size_refusal(const char *label, size_t len, deap_error *err) {
-  return deap_fail(err, DEAP_EDATA, label, 0, 0, NULL,
+  return deap__fail(err, DEAP_EDATA, label, 0, 0, NULL,
                    "%zu bytes or more: larger than the %zu MiB a parameter file may have (a deapfit "
                    "parameter file is well under 1 MiB); is this the right file?", len,
                    PARAMS_MAX_BYTES >> 20);
@@ -498,7 +498,7 @@ static int parse_buffer(const char *text, size_t len, const char *label, deap_pa
   deap_params_init(p);
   if (len > PARAMS_MAX_BYTES) return size_refusal(label, len, err);
   if (count_values(text, len, PARAMS_MAX_VALUES) > PARAMS_MAX_VALUES)
-    return deap_fail(err, DEAP_EDATA, label, 0, 0, NULL,
+    return deap__fail(err, DEAP_EDATA, label, 0, 0, NULL,
                      "more than %zu JSON values (a parameter file has at most a few thousand, and "
                      "at most %d Prony terms); is this the right file?", PARAMS_MAX_VALUES, DEAP_MAX_PRONY);
   json_error_t je;
@@ -506,10 +506,10 @@ static int parse_buffer(const char *text, size_t len, const char *label, deap_pa
   if (!root) {
     char key[sizeof je.text];
     if (json_error_code(&je) == json_error_duplicate_key)
-      return deap_fail(err, DEAP_EPARSE, label, je.line, je.column, NULL,
+      return deap__fail(err, DEAP_EPARSE, label, je.line, je.column, NULL,
                        "duplicate key %s: a key may appear only once in an object (which value "
                        "was meant?)", duplicate_key_name(je.text, key, sizeof key));
-    return deap_fail(err, DEAP_EPARSE, label, je.line, je.column, NULL, "invalid JSON: %s", je.text);
+    return deap__fail(err, DEAP_EPARSE, label, je.line, je.column, NULL, "invalid JSON: %s", je.text);
   }
   where_ctx w = {label, err};
   int rc = parse_root(root, p, &w);
@@ -528,12 +528,12 @@ int deap_params_parse(const char *text, const char *label, deap_params *p, deap_
 int deap_params_read(const char *path, deap_params *p, deap_error *err) {
   deap_params_init(p);
   FILE *f = fopen(path, "rb");
-  if (!f) return deap_fail(err, DEAP_EIO, path, 0, 0, NULL, "cannot open parameter file: %s", strerror(errno));
+  if (!f) return deap__fail(err, DEAP_EIO, path, 0, 0, NULL, "cannot open parameter file: %s", strerror(errno));
   struct stat st;
   if (fstat(fileno(f), &st) == 0 && (S_ISDIR(st.st_mode) ||
                                      (S_ISREG(st.st_mode) && (size_t)st.st_size > PARAMS_MAX_BYTES))) {
     fclose(f);
-    if (S_ISDIR(st.st_mode)) return deap_fail(err, DEAP_EIO, path, 0, 0, NULL, "is a directory, not a parameter file");
+    if (S_ISDIR(st.st_mode)) return deap__fail(err, DEAP_EIO, path, 0, 0, NULL, "is a directory, not a parameter file");
     return size_refusal(path, (size_t)st.st_size, err); /* refused unread */
   }
   /* read at most one byte past the cap, so a stream (/dev/zero, a FIFO) is refused too */
@@ -554,7 +554,7 @@ int deap_params_read(const char *path, deap_params *p, deap_error *err) {
   fclose(f);
   if (!buf) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory reading %s", path);
   buf[len] = '\0';
-  int rc = read_error ? deap_fail(err, DEAP_EIO, path, 0, 0, NULL, "read error")
+  int rc = read_error ? deap__fail(err, DEAP_EIO, path, 0, 0, NULL, "read error")
                       : parse_buffer(buf, len, path, p, err);
   free(buf);
   return rc;

@@ -50,7 +50,7 @@ static double median_step(const double *time, size_t n, size_t from) {
   return m % 2 ? d[m / 2] : 0.5 * (d[m / 2 - 1] + d[m / 2]);
 }
 
-void deap_prony_window(const deap_record *rec, double *tau_min, double *tau_max) {
+void deap__prony_window(const deap_record *rec, double *tau_min, double *tau_max) {
   double lo = NAN, hi = NAN;
   if (rec && rec->time && rec->n >= 2) {
     const double *t = rec->time;
@@ -141,9 +141,9 @@ static double nnls_residual(const nnls_work *w, const double *b, const double *x
   return sqrt(rr);
 }
 
-int deap_nnls(const double *A, size_t m, size_t n, const double *b, double *x, double *rnorm) {
+int deap__nnls(const double *A, size_t m, size_t n, const double *b, double *x, double *rnorm) {
   if ((!A && m * n > 0) || (!b && m > 0) || (!x && n > 0)) return DEAP_EINVAL;
-  deap_gsl_quiet();
+  deap__gsl_quiet();
   for (size_t j = 0; j < n; j++) x[j] = 0.0;
   if (m == 0 || n == 0) {
     double bb = 0.0;

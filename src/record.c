@@ -127,13 +127,13 @@ static int check_read_options(const char *label, const deap_read_options *opt, d
   int rc = deap__check_options(label, opt->kind, opt->mode, err);
   if (rc) return rc;
   if (!(opt->gauge_length_m >= 0) || !isfinite(opt->gauge_length_m))
-    return deap_fail(err, DEAP_EINVAL, label, 0, 0, NULL,
+    return deap__fail(err, DEAP_EINVAL, label, 0, 0, NULL,
                      "gauge length %g m: expected > 0 (or 0 = not given)", opt->gauge_length_m);
   if (!(opt->area_m2 >= 0) || !isfinite(opt->area_m2))
-    return deap_fail(err, DEAP_EINVAL, label, 0, 0, NULL,
+    return deap__fail(err, DEAP_EINVAL, label, 0, 0, NULL,
                      "area %g m^2: expected > 0 (or 0 = not given)", opt->area_m2);
   if (!(opt->shunt_ohm >= 0) || !isfinite(opt->shunt_ohm))
-    return deap_fail(err, DEAP_EINVAL, label, 0, 0, NULL,
+    return deap__fail(err, DEAP_EINVAL, label, 0, 0, NULL,
                      "shunt resistance %g ohm: expected > 0 (or 0 = not given)", opt->shunt_ohm);
   return 0;
 }
@@ -233,7 +233,7 @@ int deap__record_parse_buffer(const char *label, const unsigned char *buf, size_
   if (!out) return DEAP_FAIL(err, DEAP_EINVAL, "deap_record_read: out is NULL");
   *out = NULL;
   if (!label) label = "";
-  if (!buf && len) return deap_fail(err, DEAP_EINVAL, label, 0, 0, NULL, "buffer is NULL");
+  if (!buf && len) return deap__fail(err, DEAP_EINVAL, label, 0, 0, NULL, "buffer is NULL");
   deap_read_options opt = opt_in ? *opt_in : deap_read_default_options();
   int rc = check_read_options(label, &opt, err);
   if (rc) return rc;
@@ -251,7 +251,7 @@ int deap__record_parse_buffer(const char *label, const unsigned char *buf, size_
 static int io_error(deap_error *err, const char *path, const char *what, int errnum) {
   char buf[128];
   const char *msg = strerror_r(errnum, buf, sizeof buf); /* GNU: returns the text */
-  return deap_fail(err, DEAP_EIO, path, 0, 0, NULL, "%s: %s", what, msg);
+  return deap__fail(err, DEAP_EIO, path, 0, 0, NULL, "%s: %s", what, msg);
 }
 
 /* The file in chunks through one buffer: memory is the buffer plus the rows kept. A chunk's
@@ -315,7 +315,7 @@ int deap_record_stream(const char *path, const deap_read_options *opt_in, deap_r
   int rc = check_read_options(path, &opt, err);
   if (rc) return rc;
   if (opt.kind != DEAP_TEST_TENSILE)
-    return deap_fail(err, DEAP_EINVAL, path, 0, 0, NULL,
+    return deap__fail(err, DEAP_EINVAL, path, 0, 0, NULL,
                      "deap_record_stream reads tensile tests only (the hold checks of a "
                      "relaxation test need the whole record: deap_record_read)");
   FILE *f = fopen(path, "rb");
@@ -361,9 +361,9 @@ int deap_record_from_arrays(const char *path, deap_test_kind kind, deap_mode mod
   int rc = deap__check_options(path, kind, mode, err);
   if (rc) return rc;
   if (!stress)
-    return deap_fail(err, DEAP_EINVAL, path, 0, 0, NULL, "no stress array");
+    return deap__fail(err, DEAP_EINVAL, path, 0, 0, NULL, "no stress array");
   if (kind == DEAP_TEST_TENSILE && !stretch)
-    return deap_fail(err, DEAP_EINVAL, path, 0, 0, NULL, "a tensile test needs a stretch array");
+    return deap__fail(err, DEAP_EINVAL, path, 0, 0, NULL, "a tensile test needs a stretch array");
   if (n > 0 && (n > ((size_t)-1) / (2 * sizeof(double))))
     return DEAP_FAIL(err, DEAP_ENOMEM, "too many rows");
   deap_record *rec = calloc(1, sizeof *rec);
@@ -428,7 +428,7 @@ int deap_sha256_file(const char *path, char hex[65], deap_error *err) {
   if (ok && !read_err) ok = EVP_DigestFinal_ex(ctx, md, &mdlen) && mdlen == 32;
   EVP_MD_CTX_free(ctx);
   if (read_err) return io_error(err, path, "read error", read_err);
-  if (!ok) return deap_fail(err, DEAP_EIO, path, 0, 0, NULL, "SHA-256 failed");
+  if (!ok) return deap__fail(err, DEAP_EIO, path, 0, 0, NULL, "SHA-256 failed");
   sha256_hex(md, hex);
   return 0;
 }

@@ -33,17 +33,17 @@ static int check_relaxation(const deap_record *rec, const deap__check_ctx *c, in
     double rise = peak - s0;
     double tol = fmax(DEAP_HOLD_TOL_FRAC * rise, DEAP_HOLD_TOL_MIN);
     if (!(rise > DEAP_HOLD_TOL_MIN))
-      return deap_fail(err, DEAP_EDATA, c->path, line[0], c->col_def, c->name_def,
+      return deap__fail(err, DEAP_EDATA, c->path, line[0], c->col_def, c->name_def,
                        "no ramp: stretch never rises above its initial %.6g; a relaxation "
                        "test ramps to a stretch and holds it",
                        s0);
     if (rec->peak_index + 2 >= n)
-      return deap_fail(err, DEAP_EDATA, c->path, line[n - 1], c->col_def, c->name_def,
+      return deap__fail(err, DEAP_EDATA, c->path, line[n - 1], c->col_def, c->name_def,
                        "no hold phase: stretch rises until the end of the test (peak %.6g on "
                        "%s %ld); a relaxation test ramps to a stretch and holds it",
                        peak, w, line[rec->peak_index]);
     if (fabs(peak - s_end) > tol)
-      return deap_fail(err, DEAP_EDATA, c->path, line[n - 1], c->col_def, c->name_def,
+      return deap__fail(err, DEAP_EDATA, c->path, line[n - 1], c->col_def, c->name_def,
                        "no hold phase: stretch ends at %.6g, not held near its peak %.6g (%s "
                        "%ld); a relaxation test ramps to a stretch and holds it",
                        s_end, peak, w, line[rec->peak_index]);
@@ -51,14 +51,14 @@ static int check_relaxation(const deap_record *rec, const deap__check_ctx *c, in
     while (rec->stretch[hold_start] < s_end - tol) ++hold_start;
     for (size_t i = hold_start; i < n; ++i)
       if (fabs(rec->stretch[i] - s_end) > tol)
-        return deap_fail(err, DEAP_EDATA, c->path, line[i], c->col_def, c->name_def,
+        return deap__fail(err, DEAP_EDATA, c->path, line[i], c->col_def, c->name_def,
                          "no steady hold: stretch %.6g leaves the hold level %.6g +- %.2g "
                          "reached on %s %ld",
                          rec->stretch[i], s_end, tol, w, line[hold_start]);
   } else {
     hold_start = rec->peak_index; /* without a stretch column: the stress peak ends the ramp */
     if (hold_start + 2 >= n)
-      return deap_fail(err, DEAP_EDATA, c->path, line[n - 1], c->col_load, c->name_load,
+      return deap__fail(err, DEAP_EDATA, c->path, line[n - 1], c->col_load, c->name_load,
                        "no hold phase: stress peaks at the end of the test (%s %ld); a "
                        "relaxation test holds the stretch after the ramp",
                        w, line[hold_start]);
@@ -66,7 +66,7 @@ static int check_relaxation(const deap_record *rec, const deap__check_ctx *c, in
   double ramp = rec->time[hold_start] - rec->time[0];
   double hold = rec->time[n - 1] - rec->time[hold_start];
   if (hold < ramp)
-    return deap_fail(err, DEAP_EDATA, c->path, line[n - 1], c->col_time, c->name_time,
+    return deap__fail(err, DEAP_EDATA, c->path, line[n - 1], c->col_time, c->name_time,
                      "hold of %.6g s (%ss %ld-%ld) is shorter than the ramp of %.6g s (%ss "
                      "%ld-%ld); a relaxation test holds for longer than it ramps",
                      hold, w, line[hold_start], line[n - 1], ramp, w, line[0],
@@ -78,7 +78,7 @@ static int check_relaxation(const deap_record *rec, const deap__check_ctx *c, in
   double first = mean(rec->stress, hold_start, hold_start + k);
   double last = mean(rec->stress, n - k, n);
   if (!(last < first) && !allow_nonrelaxing)
-    return deap_fail(err, DEAP_EDATA, c->path, line[n - 1], c->col_load, c->name_load,
+    return deap__fail(err, DEAP_EDATA, c->path, line[n - 1], c->col_load, c->name_load,
                      "stress does not decrease during the hold: %.6g Pa near %s %ld, %.6g Pa "
                      "at the end; not a relaxation test (option allow_nonrelaxing accepts it)",
                      first, w, line[hold_start], last);
@@ -88,12 +88,12 @@ static int check_relaxation(const deap_record *rec, const deap__check_ctx *c, in
 int deap__check_count(const deap__check_ctx *c, size_t n, long last_line, deap_error *err) {
   if (n == 0) {
     if (c->header_line > 0)
-      return deap_fail(err, DEAP_EDATA, c->path, c->header_line, 0, NULL,
+      return deap__fail(err, DEAP_EDATA, c->path, c->header_line, 0, NULL,
                        "no data rows after the header on line %ld", c->header_line);
-    return deap_fail(err, DEAP_EDATA, c->path, 0, 0, NULL, "no data rows");
+    return deap__fail(err, DEAP_EDATA, c->path, 0, 0, NULL, "no data rows");
   }
   if (n < DEAP_MIN_ROWS)
-    return deap_fail(err, DEAP_EDATA, c->path, last_line, 0, NULL,
+    return deap__fail(err, DEAP_EDATA, c->path, last_line, 0, NULL,
                      "only %zu data rows; at least %d are needed (a fit needs more rows than "
                      "its 3 Yeoh parameters)",
                      n, DEAP_MIN_ROWS);
@@ -106,7 +106,7 @@ static int check_finite(const deap__check_ctx *c, int q, double x, long line, de
   const long col[3] = {c->col_time, c->col_def, c->col_load};
   const char *name[3] = {c->name_time, c->name_def, c->name_load};
   if (isfinite(x)) return 0;
-  return deap_fail(err, DEAP_EDATA, c->path, line, col[q], name[q],
+  return deap__fail(err, DEAP_EDATA, c->path, line, col[q], name[q],
                    "non-finite %s %g; expected a finite number", what[q], x);
 }
 
@@ -114,7 +114,7 @@ static int check_finite(const deap__check_ctx *c, int q, double x, long line, de
 static int check_time_step(const deap__check_ctx *c, double t, double t_prev, long line,
                            long prev_line, deap_error *err) {
   if (t > t_prev) return 0;
-  return deap_fail(err, DEAP_EDATA, c->path, line, c->col_time, c->name_time,
+  return deap__fail(err, DEAP_EDATA, c->path, line, c->col_time, c->name_time,
                    "time %.10g s %s %.10g s on %s %ld%s; time must be strictly increasing", t,
                    t == t_prev ? "equals" : "is less than", t_prev, c->unit_word, prev_line,
                    t == t_prev ? " (duplicate time stamp)" : "");
@@ -124,10 +124,10 @@ static int check_time_step(const deap__check_ctx *c, double t, double t_prev, lo
 static int check_stretch(const deap__check_ctx *c, double s, long line, int allow_compression,
                          deap_test_kind kind, deap_error *err) {
   if (!(s > 0))
-    return deap_fail(err, DEAP_EDATA, c->path, line, c->col_def, c->name_def,
+    return deap__fail(err, DEAP_EDATA, c->path, line, c->col_def, c->name_def,
                      "stretch %.6g is not positive; expected stretch > 0 (1 = undeformed)", s);
   if (s < 1.0 - DEAP_COMPRESSION_TOL && !allow_compression)
-    return deap_fail(err, DEAP_EDATA, c->path, line, c->col_def, c->name_def,
+    return deap__fail(err, DEAP_EDATA, c->path, line, c->col_def, c->name_def,
                      "stretch %.6g < 1: compression in a %s test (option allow_compression "
                      "accepts it)",
                      s, kind == DEAP_TEST_RELAXATION ? "tensile relaxation" : "tensile");
@@ -174,7 +174,7 @@ int deap__check_record(deap_record *rec, const deap__check_ctx *c, int allow_com
   rec->peak_index = peak;
   if (rec->kind == DEAP_TEST_RELAXATION) {
     if (!rec->time)
-      return deap_fail(err, DEAP_EDATA, c->path, c->header_line, 0, NULL,
+      return deap__fail(err, DEAP_EDATA, c->path, c->header_line, 0, NULL,
                        "a relaxation test needs a time column");
     return check_relaxation(rec, c, allow_nonrelaxing, err);
   }
@@ -184,9 +184,9 @@ int deap__check_record(deap_record *rec, const deap__check_ctx *c, int allow_com
 int deap__check_options(const char *path, deap_test_kind kind, deap_mode mode,
                          deap_error *err) {
   if (kind != DEAP_TEST_TENSILE && kind != DEAP_TEST_RELAXATION && kind != DEAP_TEST_TRACE)
-    return deap_fail(err, DEAP_EINVAL, path, 0, 0, NULL, "invalid test kind %d", (int)kind);
+    return deap__fail(err, DEAP_EINVAL, path, 0, 0, NULL, "invalid test kind %d", (int)kind);
   if (!deap_mode_get(mode))
-    return deap_fail(err, DEAP_EINVAL, path, 0, 0, NULL, "invalid deformation mode %d",
+    return deap__fail(err, DEAP_EINVAL, path, 0, 0, NULL, "invalid deformation mode %d",
                      (int)mode);
   return 0;
 }

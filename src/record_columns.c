@@ -15,7 +15,7 @@ static int parse_override(deap__reader *r, long lineno) {
   size_t count = 1;
   for (const char *p = spec; *p; ++p) count += *p == ',';
   if (count != r->ncols)
-    return deap_fail(r->err, DEAP_EINVAL, r->path, lineno, 0, NULL,
+    return deap__fail(r->err, DEAP_EINVAL, r->path, lineno, 0, NULL,
                      "columns override \"%s\" names %zu columns but the file has %zu on this "
                      "line",
                      spec, count, r->ncols);
@@ -32,7 +32,7 @@ static int parse_override(deap__reader *r, long lineno) {
                                            sizeof c->ovr_unit);
     int role = deap__role_from_keyword(role_word);
     if (role < 0)
-      return deap_fail(r->err, DEAP_EINVAL, r->path, lineno, (long)i + 1, NULL,
+      return deap__fail(r->err, DEAP_EINVAL, r->path, lineno, (long)i + 1, NULL,
                        "columns override entry %zu \"%s\": unknown role '%s' (expected time, "
                        "stretch, strain, displacement, stress, force, voltage, current, shunt "
                        "voltage or skip, with an optional [unit])",
@@ -82,14 +82,14 @@ static int header_name(deap__reader *r, size_t i, long lineno) {
                                                inner_unit, sizeof inner_unit)) {
     const deap_unit *outer = deap__unit_find(c->hdr_unit), *inner = deap__unit_find(inner_unit);
     if (outer && inner && !same_unit(outer, inner))
-      return deap_fail(r->err, DEAP_EUNITS, r->path, lineno, (long)i + 1, text,
+      return deap__fail(r->err, DEAP_EUNITS, r->path, lineno, (long)i + 1, text,
                        "two units in one header, '%s' and '%s'; keep one", inner_unit,
                        c->hdr_unit);
-    if (outer && inner) deap_strlcpy(c->name, inner_name, sizeof c->name);
+    if (outer && inner) deap__strlcpy(c->name, inner_name, sizeof c->name);
   }
   if (!r->opt->columns) c->role = deap__role_from_name(c->name);
   /* the name as the user wrote it, unit included, for messages */
-  deap_strlcpy(c->name, text, sizeof c->name);
+  deap__strlcpy(c->name, text, sizeof c->name);
   return 0;
 }
 
@@ -97,7 +97,7 @@ int deap__header_row(deap__reader *r, long lineno) {
   r->ncols = r->row.n;
   r->first_line = lineno;
   if (r->ncols > DEAP_MAX_COLUMNS)
-    return deap_fail(r->err, DEAP_EPARSE, r->path, lineno, 0, NULL,
+    return deap__fail(r->err, DEAP_EPARSE, r->path, lineno, 0, NULL,
                      "%zu columns; at most %d are supported", r->ncols, DEAP_MAX_COLUMNS);
   r->cols = calloc(r->ncols, sizeof *r->cols);
   if (!r->cols) return DEAP_FAIL(r->err, DEAP_ENOMEM, "out of memory");
@@ -113,7 +113,7 @@ int deap__header_row(deap__reader *r, long lineno) {
     int rc = parse_override(r, lineno);
     if (rc) return rc;
   } else if (all_numeric) {
-    return deap_fail(r->err, DEAP_EPARSE, r->path, lineno, 1, NULL,
+    return deap__fail(r->err, DEAP_EPARSE, r->path, lineno, 1, NULL,
                      "expected a header row naming the columns (e.g. \"time [s],stretch,"
                      "stress [kPa]\"), found numbers; add a header or give a columns override");
   }
@@ -134,7 +134,7 @@ void deap__units_row(deap__reader *r, long lineno) {
     const char *f = deap__rb_get(&r->row, i);
     char name[32];
     if (!deap__split_name_unit(f, name, sizeof name, c->row_unit, sizeof c->row_unit))
-      deap_strlcpy(c->row_unit, f, sizeof c->row_unit);
+      deap__strlcpy(c->row_unit, f, sizeof c->row_unit);
     c->has_row_unit = r->row.flen[i] > 0;
   }
 }
@@ -150,7 +150,7 @@ static int unit_source(deap__reader *r, deap__column *c, long col, const char **
   if (!c->has_ovr_unit && c->has_hdr_unit && c->has_row_unit) {
     const deap_unit *a = deap__unit_find(c->hdr_unit), *b = deap__unit_find(c->row_unit);
     if (a && b && !same_unit(a, b))
-      return deap_fail(r->err, DEAP_EUNITS, r->path, r->units_line, col,
+      return deap__fail(r->err, DEAP_EUNITS, r->path, r->units_line, col,
                        c->name[0] ? c->name : NULL,
                        "inconsistent units: '%s' in the header on line %ld but '%s' in the "
                        "units row",
@@ -164,12 +164,12 @@ static int column_unit(deap__reader *r, deap__column *c, long col, const char *t
                        long where, const deap_unit *u) {
   const char *label = c->name[0] ? c->name : NULL;
   if (text && !u && deap__unit_ambiguous(text))
-    return deap_fail(r->err, DEAP_EUNITS, r->path, where, col, label,
+    return deap__fail(r->err, DEAP_EUNITS, r->path, where, col, label,
                      "ambiguous unit '%s' for %s: the case of its first letter decides between "
                      "milli (m) and mega (M); write it exactly, one of %s",
                      text, deap__role_name(c->role), deap__role_units_hint(c->role));
   if (text && !u)
-    return deap_fail(r->err, DEAP_EUNITS, r->path, where, col, label,
+    return deap__fail(r->err, DEAP_EUNITS, r->path, where, col, label,
                      "unknown unit '%s' for %s; expected one of %s", text,
                      deap__role_name(c->role), deap__role_units_hint(c->role));
   if (!u || u->name[0] == '\0') {
@@ -179,7 +179,7 @@ static int column_unit(deap__reader *r, deap__column *c, long col, const char *t
     } else if (c->role == DEAP_ROLE_STRETCH || c->role == DEAP_ROLE_STRAIN) {
       u = deap__unit_find("");
     } else {
-      return deap_fail(r->err, DEAP_EUNITS, r->path, r->header_line, col, label,
+      return deap__fail(r->err, DEAP_EUNITS, r->path, r->header_line, col, label,
                        "no unit for %s; expected one of %s in brackets (e.g. '%s [%s]') or "
                        "a units row below the header",
                        deap__role_name(c->role), deap__role_units_hint(c->role),
@@ -192,11 +192,11 @@ static int column_unit(deap__reader *r, deap__column *c, long col, const char *t
     }
   }
   if (u->dim != deap__role_dim(c->role))
-    return deap_fail(r->err, DEAP_EUNITS, r->path, where, col, label,
+    return deap__fail(r->err, DEAP_EUNITS, r->path, where, col, label,
                      "unit '%s' is not a unit of %s; expected one of %s", text,
                      deap__role_name(c->role), deap__role_units_hint(c->role));
   if (c->role == DEAP_ROLE_STRETCH && u->div != 1)
-    return deap_fail(r->err, DEAP_EUNITS, r->path, where, col, label,
+    return deap__fail(r->err, DEAP_EUNITS, r->path, where, col, label,
                      "stretch is a dimensionless ratio, not a percentage; name a column in "
                      "%% 'strain [%%]'");
   c->unit = u;
@@ -227,7 +227,7 @@ static int assign_slot(deap__reader *r, size_t i) {
                        : slot == &r->col_load ? (trace ? "current/shunt voltage" : "stress/force")
                        : trace                ? "voltage"
                                               : "stretch/strain/displacement";
-    return deap_fail(r->err, DEAP_EPARSE, r->path, r->header_line, (long)i + 1,
+    return deap__fail(r->err, DEAP_EPARSE, r->path, r->header_line, (long)i + 1,
                      r->cols[i].name[0] ? r->cols[i].name : NULL,
                      "two %s columns: %ld '%s' and %ld '%s'; keep one, e.g. with a columns "
                      "override using role 'skip'",
@@ -241,24 +241,24 @@ static int assign_slot(deap__reader *r, size_t i) {
 /* The columns a trace needs: time, voltage, and current or a shunt voltage with its resistor. */
 static int check_trace_columns(deap__reader *r) {
   if (r->col_time < 0)
-    return deap_fail(r->err, DEAP_EPARSE, r->path, r->header_line, 0, NULL,
+    return deap__fail(r->err, DEAP_EPARSE, r->path, r->header_line, 0, NULL,
                      "no time column in a trace; expected a column named e.g. 'time [s]'");
   if (r->col_def < 0)
-    return deap_fail(r->err, DEAP_EPARSE, r->path, r->header_line, 0, NULL,
+    return deap__fail(r->err, DEAP_EPARSE, r->path, r->header_line, 0, NULL,
                      "no voltage column in a trace; expected a column named e.g. 'voltage [V]' "
                      "(the voltage across the active area)");
   if (r->col_load < 0)
-    return deap_fail(r->err, DEAP_EPARSE, r->path, r->header_line, 0, NULL,
+    return deap__fail(r->err, DEAP_EPARSE, r->path, r->header_line, 0, NULL,
                      "no current column in a trace; expected a column named e.g. 'current "
                      "[uA]', or 'shunt voltage [mV]' with the shunt resistance");
   int shunt = r->cols[r->col_load].role == DEAP_ROLE_SHUNT;
   if (shunt && !(r->opt->shunt_ohm > 0))
-    return deap_fail(r->err, DEAP_EINVAL, r->path, r->header_line, r->col_load + 1,
+    return deap__fail(r->err, DEAP_EINVAL, r->path, r->header_line, r->col_load + 1,
                      deap__col_label(r, r->col_load),
                      "a shunt voltage needs the shunt resistance to give the current I = V/R "
                      "(option shunt_ohm, --shunt OHM)");
   if (!shunt && r->opt->shunt_ohm > 0)
-    return deap_fail(r->err, DEAP_EINVAL, r->path, r->header_line, r->col_load + 1,
+    return deap__fail(r->err, DEAP_EINVAL, r->path, r->header_line, r->col_load + 1,
                      deap__col_label(r, r->col_load),
                      "a shunt resistance was given but the column is a current; expected a "
                      "column named e.g. 'shunt voltage [mV]', or no shunt resistance");
@@ -273,22 +273,22 @@ static int check_columns(deap__reader *r) {
   const deap_read_options *opt = r->opt;
   if (opt->kind == DEAP_TEST_TRACE) return check_trace_columns(r);
   if (r->col_load < 0)
-    return deap_fail(r->err, DEAP_EPARSE, r->path, r->header_line, 0, NULL,
+    return deap__fail(r->err, DEAP_EPARSE, r->path, r->header_line, 0, NULL,
                      "no stress or force column; expected a column named e.g. 'stress [kPa]' "
                      "or 'force [N]' (or a columns override)");
   if (r->col_def < 0 && opt->kind == DEAP_TEST_TENSILE)
-    return deap_fail(r->err, DEAP_EPARSE, r->path, r->header_line, 0, NULL,
+    return deap__fail(r->err, DEAP_EPARSE, r->path, r->header_line, 0, NULL,
                      "no stretch, strain or displacement column in a tensile test; expected a "
                      "column named e.g. 'stretch', 'strain [%%]' or 'displacement [mm]' (or a "
                      "columns override)");
   if (r->col_time < 0 && opt->kind == DEAP_TEST_RELAXATION)
-    return deap_fail(r->err, DEAP_EDATA, r->path, r->header_line, 0, NULL,
+    return deap__fail(r->err, DEAP_EDATA, r->path, r->header_line, 0, NULL,
                      "a relaxation test needs a time column; expected a column named e.g. "
                      "'time [s]' (or a columns override)");
   const deap__column *load = &r->cols[r->col_load];
   if (load->role == DEAP_ROLE_TRUE_STRESS) {
     if (r->col_def < 0)
-      return deap_fail(r->err, DEAP_EDATA, r->path, r->header_line, r->col_load + 1,
+      return deap__fail(r->err, DEAP_EDATA, r->path, r->header_line, r->col_load + 1,
                        deap__col_label(r, r->col_load),
                        "true (Cauchy) stress needs a stretch, strain or displacement column "
                        "to give nominal stress = true stress / stretch; give nominal stress");
@@ -311,7 +311,7 @@ static int check_columns(deap__reader *r) {
              need_area ? "force data need the cross-section area to give nominal stress = "
                          "F/A0 (option area_m2)"
                        : "");
-    return deap_fail(r->err, DEAP_EINVAL, r->path, r->header_line, col + 1,
+    return deap__fail(r->err, DEAP_EINVAL, r->path, r->header_line, col + 1,
                      deap__col_label(r, col), "%s", msg);
   }
   return 0;

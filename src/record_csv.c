@@ -110,12 +110,12 @@ static int split_line(deap__reader *r, const char *line, size_t len, long lineno
   if (r->row.oom || csv_error(&r->csv) == CSV_ENOMEM)
     return DEAP_FAIL(r->err, DEAP_ENOMEM, "out of memory splitting line %ld", lineno);
   if (used < len)
-    return deap_fail(r->err, DEAP_EPARSE, r->path, lineno, (long)r->row.n + 1,
+    return deap__fail(r->err, DEAP_EPARSE, r->path, lineno, (long)r->row.n + 1,
                      deap__col_label(r, (long)r->row.n),
                      "misplaced quote: a field must be either entirely quoted (\"1.5\") or "
                      "contain no quote");
   if (fini != 0)
-    return deap_fail(r->err, DEAP_EPARSE, r->path, lineno, (long)r->row.n + 1,
+    return deap__fail(r->err, DEAP_EPARSE, r->path, lineno, (long)r->row.n + 1,
                      deap__col_label(r, (long)r->row.n),
                      "unterminated quoted field: expected a closing '\"' before the end of "
                      "the line");
@@ -199,7 +199,7 @@ static int check_row(deap__reader *r, const double v[3], long lineno) {
 static int stream_row(deap__reader *r, const double v[3], long lineno) {
   deap_row row = {.index = r->n, .line = lineno, .time = v[0], .stretch = v[1], .stress = v[2]};
   if (r->row_fn(&row, r->row_user))
-    return deap_fail(r->err, DEAP_ECANCELED, r->path, lineno, 0, NULL,
+    return deap__fail(r->err, DEAP_ECANCELED, r->path, lineno, 0, NULL,
                      "reading stopped by the row callback");
   r->n++;
   return 0;
@@ -210,7 +210,7 @@ static int stream_row(deap__reader *r, const double v[3], long lineno) {
 static int push_row(deap__reader *r, double t, double s, double p, long lineno) {
   size_t max = r->opt->max_rows;
   if (max > 0 && r->n >= max)
-    return deap_fail(r->err, DEAP_EDATA, r->path, lineno, 0, NULL,
+    return deap__fail(r->err, DEAP_EDATA, r->path, lineno, 0, NULL,
                      "more than %zu data rows (the reader's cap, option max_rows); raise "
                      "max_rows (0 = no cap) or split the file",
                      max);
@@ -236,7 +236,7 @@ static int push_row(deap__reader *r, double t, double s, double p, long lineno) 
 static int number_error(deap__reader *r, int status, long lineno, long c, const char *f) {
   const deap__column *col = &r->cols[c];
   char shown[48];
-  deap_strlcpy(shown, f, sizeof shown);
+  deap__strlcpy(shown, f, sizeof shown);
   char what[64];
   if (col->unit && col->unit->dim == DEAP_DIM_RATIO)
     snprintf(what, sizeof what, "%s, %s", deap__role_name(col->role),
@@ -246,16 +246,16 @@ static int number_error(deap__reader *r, int status, long lineno, long c, const 
              col->unit ? col->unit->name : "?");
   switch (status) {
   case DEAP_NUM_EMPTY:
-    return deap_fail(r->err, DEAP_EPARSE, r->path, lineno, c + 1, deap__col_label(r, c),
+    return deap__fail(r->err, DEAP_EPARSE, r->path, lineno, c + 1, deap__col_label(r, c),
                      "empty field; expected a number (%s)", what);
   case DEAP_NUM_NONFINITE:
-    return deap_fail(r->err, DEAP_EDATA, r->path, lineno, c + 1, deap__col_label(r, c),
+    return deap__fail(r->err, DEAP_EDATA, r->path, lineno, c + 1, deap__col_label(r, c),
                      "non-finite value '%s'; expected a finite number", shown);
   case DEAP_NUM_RANGE:
-    return deap_fail(r->err, DEAP_EDATA, r->path, lineno, c + 1, deap__col_label(r, c),
+    return deap__fail(r->err, DEAP_EDATA, r->path, lineno, c + 1, deap__col_label(r, c),
                      "value '%s' overflows a double; expected a finite number", shown);
   default:
-    return deap_fail(r->err, DEAP_EPARSE, r->path, lineno, c + 1, deap__col_label(r, c),
+    return deap__fail(r->err, DEAP_EPARSE, r->path, lineno, c + 1, deap__col_label(r, c),
                      "expected a number (%s), found '%s'%s", what, shown,
                      strchr(f, ',') && r->delim != ';'
                          ? " (decimal commas are read only in ';'-delimited files)"
@@ -299,7 +299,7 @@ static int data_row(deap__reader *r, long lineno) {
     return 0;
   }
   if (r->row.n != r->ncols)
-    return deap_fail(r->err, DEAP_EPARSE, r->path, lineno,
+    return deap__fail(r->err, DEAP_EPARSE, r->path, lineno,
                      (long)(r->row.n < r->ncols ? r->row.n : r->ncols) + 1, NULL,
                      "ragged row: %zu fields, expected %zu as on line %ld", r->row.n, r->ncols,
                      r->header_line > 0 ? r->header_line : r->first_line);
@@ -348,9 +348,9 @@ static int fast_data_row(deap__reader *r, const char *s, size_t len, long lineno
 /* A control byte on a line: the file is binary, not CSV text. */
 static int control_byte_error(deap__reader *r, long lineno, unsigned char ch, size_t at) {
   if (ch == 0)
-    return deap_fail(r->err, DEAP_EPARSE, r->path, lineno, 0, NULL,
+    return deap__fail(r->err, DEAP_EPARSE, r->path, lineno, 0, NULL,
                      "binary data: NUL byte at byte %zu of the line; expected CSV text", at);
-  return deap_fail(r->err, DEAP_EPARSE, r->path, lineno, 0, NULL,
+  return deap__fail(r->err, DEAP_EPARSE, r->path, lineno, 0, NULL,
                    "binary data: control byte 0x%02X at byte %zu of the line; expected CSV text",
                    ch, at);
 }
@@ -384,7 +384,7 @@ static int decode_line(deap__reader *r, const unsigned char *s, size_t L, long l
   size_t valid = utf8_valid_prefix(s, L);
   if (valid == L) return 0;
   if (r->state != DEAP_LINE_HEADER)
-    return deap_fail(r->err, DEAP_EPARSE, r->path, lineno, 0, NULL,
+    return deap__fail(r->err, DEAP_EPARSE, r->path, lineno, 0, NULL,
                      "invalid byte 0x%02X at byte %zu of the line (not UTF-8 text): binary "
                      "data or an unsupported encoding",
                      s[valid], valid + 1);
@@ -472,7 +472,7 @@ static int one_line(deap__reader *r, const unsigned char *s, size_t L, int flags
 static int file_start(deap__reader *r, const unsigned char *buf, size_t len, size_t *pos) {
   *pos = 0;
   if (len >= 2 && ((buf[0] == 0xFF && buf[1] == 0xFE) || (buf[0] == 0xFE && buf[1] == 0xFF)))
-    return deap_fail(r->err, DEAP_EPARSE, r->path, 1, 0, NULL,
+    return deap__fail(r->err, DEAP_EPARSE, r->path, 1, 0, NULL,
                      "UTF-16 text; save the file as UTF-8 (or ASCII) CSV");
   if (len >= 3 && buf[0] == 0xEF && buf[1] == 0xBB && buf[2] == 0xBF) {
     *pos = 3;
@@ -505,7 +505,7 @@ int deap__feed(deap__reader *r, const unsigned char *buf, size_t len, int final,
     pos = next;
   }
   if (!final && len - pos > DEAP_MAX_LINE_BYTES)
-    return deap_fail(r->err, DEAP_EPARSE, r->path, r->lineno + 1, 0, NULL,
+    return deap__fail(r->err, DEAP_EPARSE, r->path, r->lineno + 1, 0, NULL,
                      "line longer than %d bytes; expected CSV text with line breaks",
                      DEAP_MAX_LINE_BYTES);
   r->bytes_seen += pos;
@@ -521,7 +521,7 @@ static int check_strain_fraction(deap__reader *r) {
   if (c->role != DEAP_ROLE_STRAIN || c->unit->div != 1) return 0;
   double strain = r->peak_def - 1.0;
   if (!(strain > DEAP_STRAIN_FRACTION_MAX)) return 0;
-  return deap_fail(r->err, DEAP_EUNITS, r->path, r->peak_line, r->col_def + 1,
+  return deap__fail(r->err, DEAP_EUNITS, r->path, r->peak_line, r->col_def + 1,
                    deap__col_label(r, r->col_def),
                    "strain %.6g read as a fraction (no unit) is a stretch of %.6g, beyond any "
                    "elastomer test: values like these are percent; write 'strain [%%]' (or give "
@@ -531,10 +531,10 @@ static int check_strain_fraction(deap__reader *r) {
 
 int deap__finish(deap__reader *r) {
   if (r->bytes_seen == 0)
-    return deap_fail(r->err, DEAP_EPARSE, r->path, 0, 0, NULL,
+    return deap__fail(r->err, DEAP_EPARSE, r->path, 0, 0, NULL,
                      "empty file; expected a header row and data rows");
   if (r->state == DEAP_LINE_HEADER)
-    return deap_fail(r->err, DEAP_EPARSE, r->path, 0, 0, NULL,
+    return deap__fail(r->err, DEAP_EPARSE, r->path, 0, 0, NULL,
                      "no content: only blank or comment lines; expected a header row and data "
                      "rows");
   if (r->state == DEAP_LINE_UNITS_OR_DATA) {

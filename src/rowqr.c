@@ -5,7 +5,7 @@
 #include <math.h>
 #include <string.h>
 
-int deap_rowqr_init(deap_rowqr *q, size_t cols) {
+int deap__rowqr_init(deap_rowqr *q, size_t cols) {
   if (cols < 2 || cols > DEAP_ROWQR_MAX_COLS) return DEAP_EINVAL;
   q->cols = cols;
   q->fill = 0;
@@ -48,7 +48,7 @@ static inline double v2_lane(v2 v, int k) { return v.e[k]; }
  * right-hand side; only its norm is kept (rho).
  * Two passes over the chunk: every dot product x . column j in one (four interleaved partial
  * sums per column, rows i mod 4, so the additions form independent chains), then every column
- * update in one. Always inlined with constant k and nc (see deap_rowqr_flush), so the column
+ * update in one. Always inlined with constant k and nc (see deap__rowqr_flush), so the column
  * loops unroll and the partial sums stay in registers. */
 static DEAP_ALWAYS_INLINE void reflect(deap_rowqr *q, const size_t k, const size_t nc, const size_t m) {
   const double *x = q->buf[k];
@@ -94,7 +94,7 @@ static DEAP_ALWAYS_INLINE void reflect(deap_rowqr *q, const size_t k, const size
     for (size_t j = k + 1; j < nc; j++) q->buf[j][i] -= f[j] * x[i];
 }
 
-void deap_rowqr_flush(deap_rowqr *q) {
+void deap__rowqr_flush(deap_rowqr *q) {
   const size_t m = q->fill, nc = q->cols;
   if (m == 0) return;
   if (nc == 4) { /* three regressors and y: the Yeoh fit */
@@ -109,28 +109,28 @@ void deap_rowqr_flush(deap_rowqr *q) {
   q->fill = 0;
 }
 
-void deap_rowqr_push(deap_rowqr *q, const double *row) {
+void deap__rowqr_push(deap_rowqr *q, const double *row) {
   for (size_t j = 0; j < q->cols; j++) q->buf[j][q->fill] = row[j];
-  if (++q->fill == DEAP_ROWQR_CHUNK) deap_rowqr_flush(q);
+  if (++q->fill == DEAP_ROWQR_CHUNK) deap__rowqr_flush(q);
 }
 
-int deap_rowqr_merge(deap_rowqr *q, deap_rowqr *other, double scale) {
+int deap__rowqr_merge(deap_rowqr *q, deap_rowqr *other, double scale) {
   if (q->cols != other->cols) return DEAP_EINVAL;
-  deap_rowqr_flush(q);
-  deap_rowqr_flush(other);
+  deap__rowqr_flush(q);
+  deap__rowqr_flush(other);
   const size_t nc = q->cols, folded = q->rows;
   double row[DEAP_ROWQR_MAX_COLS];
   for (size_t k = 0; k < nc; k++) {
     for (size_t j = 0; j < nc; j++) row[j] = scale * other->R[k][j];
-    deap_rowqr_push(q, row);
+    deap__rowqr_push(q, row);
   }
-  deap_rowqr_flush(q);
+  deap__rowqr_flush(q);
   /* the merged rows stand for the other factor's rows, not for nc new ones */
   q->rows = folded + other->rows;
   return DEAP_OK;
 }
 
-double deap_rowqr_ss(const deap_rowqr *q, const double *c) {
+double deap__rowqr_ss(const deap_rowqr *q, const double *c) {
   const size_t p = q->cols - 1;
   double ss = 0.0;
   for (size_t k = 0; k < q->cols; k++) {

@@ -36,20 +36,20 @@ typedef struct deap_rowqr {
 
 /* Empty factor for `cols` columns. Returns 0, or DEAP_EINVAL unless
  * 2 <= cols <= DEAP_ROWQR_MAX_COLS. */
-int deap_rowqr_init(deap_rowqr *q, size_t cols);
+int deap__rowqr_init(deap_rowqr *q, size_t cols);
 
 /* Fold the pending rows (buf[.][0..fill)) into R; fill becomes 0. */
-void deap_rowqr_flush(deap_rowqr *q);
+void deap__rowqr_flush(deap_rowqr *q);
 
 /* Append one row (cols values, the right-hand side last), folding a full chunk. */
-void deap_rowqr_push(deap_rowqr *q, const double *row);
+void deap__rowqr_push(deap_rowqr *q, const double *row);
 
 /* Fold the `cols` rows of another factor, each times `scale`, into q (both flushed first):
  * the factor of the two row sets stacked, the second one scaled. Returns 0, or DEAP_EINVAL
  * when the two have different column counts. */
-int deap_rowqr_merge(deap_rowqr *q, deap_rowqr *other, double scale);
+int deap__rowqr_merge(deap_rowqr *q, deap_rowqr *other, double scale);
 
 /* ||A c - y||^2 = ||R c - z||^2 + rho^2 for a flushed factor (c has cols - 1 entries). */
-double deap_rowqr_ss(const deap_rowqr *q, const double *c);
+double deap__rowqr_ss(const deap_rowqr *q, const double *c);
 
 #endif

@@ -38,7 +38,7 @@ deap_scene_options deap_scene_default_options(void) {
 
 void deap_scene_init(deap_scene *s) {
   memset(s, 0, sizeof *s);
-  deap_strlcpy(s->name, "scene", sizeof s->name);
+  deap__strlcpy(s->name, "scene", sizeof s->name);
   s->side_m = NAN;
   s->thickness_m = NAN;
   s->prestretch = 1.0;
@@ -67,8 +67,8 @@ void deap_scene_init(deap_scene *s) {
 void deap_scene_default(deap_scene *s) {
   /* Keep identical to datasets/scenes/paper-design-lp3.json (tests/test_sim.c checks it). */
   deap_scene_init(s);
-  deap_strlcpy(s->name, "paper-design-lp3", sizeof s->name);
-  deap_strlcpy(s->description,
+  deap__strlcpy(s->name, "paper-design-lp3", sizeof s->name);
+  deap__strlcpy(s->description,
                "The paper's design study (section 3.2, near point B of figure 5) inside every "
                "limit: a 1 cm square VHB 4910 membrane pre-stretched to lp = 3, stretched to 0.95 "
                "of the rupture stretch (lmax = 0.95 * 6 = 5.7, lact = 1.9), poled at 0.95 of the "
@@ -101,7 +101,7 @@ double deap_scene_breakdown_field(const deap_scene *s, double l) {
 /* ---------- validation ---------- */
 
 static int bad(deap_error *err, const char *label, const char *key, const char *fmt, double v) {
-  return deap_fail(err, DEAP_ESCENE, label, 0, 0, key, fmt, v);
+  return deap__fail(err, DEAP_ESCENE, label, 0, 0, key, fmt, v);
 }
 
 /* keys[] names the file keys that set each checked field (so errors name what the user wrote). */
@@ -120,7 +120,7 @@ static int validate(const deap_scene *s, const char *label, const key_names *k, 
   if (!(isfinite(s->stretch_act) && s->stretch_act >= 1.0))
     return bad(err, label, k->stretch, "stretch must be >= 1 (got %g)", s->stretch_act);
   if (s->prestretch * s->stretch_act > DEAP_SCENE_STRETCH_CAP)
-    return deap_fail(err, DEAP_ESCENE, label, 0, 0,
+    return deap__fail(err, DEAP_ESCENE, label, 0, 0,
                      s->prestretch > DEAP_SCENE_STRETCH_CAP ? "prestretch" : k->stretch,
                      "lp * lact = %g exceeds %g (area stretch %g, 25 times the default rupture "
                      "limit of 36): no film survives that, and the cycle's solvers only grind there",
@@ -264,7 +264,7 @@ static int get_number(json_t *v, const char *label, const char *key, int null_is
     return DEAP_OK;
   }
   if (!json_is_number(v))
-    return deap_fail(err, DEAP_ESCENE, label, 0, 0, key, "key \"%s\" must be a number", key);
+    return deap__fail(err, DEAP_ESCENE, label, 0, 0, key, "key \"%s\" must be a number", key);
   *out = json_number_value(v);
   return DEAP_OK;
 }
@@ -290,7 +290,7 @@ static int get_enum(json_t *root, const char *label, const char *key, const enum
     strncat(allowed, i ? ", " : "", sizeof allowed - strlen(allowed) - 1);
     strncat(allowed, names[i].name, sizeof allowed - strlen(allowed) - 1);
   }
-  return deap_fail(err, DEAP_ESCENE, label, 0, 0, key, "key \"%s\" must be one of: %s", key,
+  return deap__fail(err, DEAP_ESCENE, label, 0, 0, key, "key \"%s\" must be one of: %s", key,
                    allowed);
 }
 
@@ -298,15 +298,15 @@ static int get_triple(json_t *root, const char *label, const char *key, double o
                       deap_error *err) {
   json_t *a = json_object_get(root, key);
   if (!json_is_array(a) || json_array_size(a) != 3)
-    return deap_fail(err, DEAP_ESCENE, label, 0, 0, key,
+    return deap__fail(err, DEAP_ESCENE, label, 0, 0, key,
                      "key \"%s\" must be an array of 3 numbers (stretch, active, return)", key);
   for (size_t i = 0; i < 3; i++) {
     json_t *v = json_array_get(a, i);
     if (!json_is_number(v))
-      return deap_fail(err, DEAP_ESCENE, label, 0, 0, key, "key \"%s\" must hold numbers", key);
+      return deap__fail(err, DEAP_ESCENE, label, 0, 0, key, "key \"%s\" must hold numbers", key);
     out[i] = json_number_value(v);
     if (!(out[i] > 0))
-      return deap_fail(err, DEAP_ESCENE, label, 0, 0, key, "key \"%s\" entries must be > 0",
+      return deap__fail(err, DEAP_ESCENE, label, 0, 0, key, "key \"%s\" entries must be > 0",
                        key);
   }
   return DEAP_OK;
@@ -322,7 +322,7 @@ static int known_key(const char *key) {
 
 static int parse_breakdown(json_t *b, const char *label, deap_scene *s, deap_error *err) {
   if (!json_is_object(b))
-    return deap_fail(err, DEAP_ESCENE, label, 0, 0, "breakdown",
+    return deap__fail(err, DEAP_ESCENE, label, 0, 0, "breakdown",
                      "key \"breakdown\" must be an object {\"law\", \"field_V_per_m\", "
                      "\"exponent\"}");
   const char *key;
@@ -334,7 +334,7 @@ static int parse_breakdown(json_t *b, const char *label, deap_scene *s, deap_err
       if (t && strcmp(t, "constant") == 0) law_power = 0;
       else if (t && strcmp(t, "power") == 0) law_power = 1;
       else
-        return deap_fail(err, DEAP_ESCENE, label, 0, 0, "breakdown.law",
+        return deap__fail(err, DEAP_ESCENE, label, 0, 0, "breakdown.law",
                          "key \"breakdown.law\" must be \"constant\" or \"power\"");
     } else if (strcmp(key, "field_V_per_m") == 0) {
       if (get_number(v, label, "breakdown.field_V_per_m", 0, &s->breakdown.field_V_per_m, err))
@@ -345,14 +345,14 @@ static int parse_breakdown(json_t *b, const char *label, deap_scene *s, deap_err
     } else if (strcmp(key, "source") != 0 && strcmp(key, "description") != 0) {
       char full[96];
       snprintf(full, sizeof full, "breakdown.%s", key);
-      return deap_fail(err, DEAP_ESCENE, label, 0, 0, full, "unknown key \"%s\"", full);
+      return deap__fail(err, DEAP_ESCENE, label, 0, 0, full, "unknown key \"%s\"", full);
     }
   }
   if (law_power == 0 && s->breakdown.exponent != 0)
-    return deap_fail(err, DEAP_ESCENE, label, 0, 0, "breakdown.exponent",
+    return deap__fail(err, DEAP_ESCENE, label, 0, 0, "breakdown.exponent",
                      "a constant breakdown law takes no exponent (got %g)", s->breakdown.exponent);
   if (law_power == 1 && !json_object_get(b, "exponent"))
-    return deap_fail(err, DEAP_ESCENE, label, 0, 0, "breakdown.exponent",
+    return deap__fail(err, DEAP_ESCENE, label, 0, 0, "breakdown.exponent",
                      "the power breakdown law E_b0 * l^a needs \"exponent\"");
   return DEAP_OK;
 }
@@ -360,27 +360,27 @@ static int parse_breakdown(json_t *b, const char *label, deap_scene *s, deap_err
 static int parse_root(json_t *root, const char *label, const deap_scene_options *o,
                       deap_scene *s, deap_error *err) {
   if (!json_is_object(root))
-    return deap_fail(err, DEAP_EPARSE, label, 0, 0, NULL, "a scene must be a JSON object");
+    return deap__fail(err, DEAP_EPARSE, label, 0, 0, NULL, "a scene must be a JSON object");
   const char *key;
   json_t *v;
   json_object_foreach(root, key, v) {
     if (!known_key(key) && !o->allow_unknown_keys)
-      return deap_fail(err, DEAP_ESCENE, label, 0, 0, key, "unknown key \"%s\"", key);
+      return deap__fail(err, DEAP_ESCENE, label, 0, 0, key, "unknown key \"%s\"", key);
   }
   json_t *schema = json_object_get(root, "schema");
   if (schema && !(json_is_string(schema) && strcmp(json_string_value(schema), SCENE_SCHEMA) == 0))
-    return deap_fail(err, DEAP_ESCENE, label, 0, 0, "schema", "schema must be \"%s\"",
+    return deap__fail(err, DEAP_ESCENE, label, 0, 0, "schema", "schema must be \"%s\"",
                      SCENE_SCHEMA);
   if ((v = json_object_get(root, "name"))) {
     if (!json_is_string(v))
-      return deap_fail(err, DEAP_ESCENE, label, 0, 0, "name", "key \"name\" must be a string");
-    deap_strlcpy(s->name, json_string_value(v), sizeof s->name);
+      return deap__fail(err, DEAP_ESCENE, label, 0, 0, "name", "key \"name\" must be a string");
+    deap__strlcpy(s->name, json_string_value(v), sizeof s->name);
   }
   if ((v = json_object_get(root, "description"))) {
     if (!json_is_string(v))
-      return deap_fail(err, DEAP_ESCENE, label, 0, 0, "description",
+      return deap__fail(err, DEAP_ESCENE, label, 0, 0, "description",
                        "key \"description\" must be a string");
-    deap_strlcpy(s->description, json_string_value(v), sizeof s->description);
+    deap__strlcpy(s->description, json_string_value(v), sizeof s->description);
   }
   for (size_t i = 0; i < sizeof num_keys / sizeof num_keys[0]; i++)
     if ((v = json_object_get(root, num_keys[i].name)))
@@ -421,7 +421,7 @@ static int parse_root(json_t *root, const char *label, const deap_scene_options 
   const double lp = s->prestretch;
   if ((v = json_object_get(root, "side_at_prestretch_m"))) {
     if (json_object_get(root, "side_m"))
-      return deap_fail(err, DEAP_ESCENE, label, 0, 0, "side_at_prestretch_m",
+      return deap__fail(err, DEAP_ESCENE, label, 0, 0, "side_at_prestretch_m",
                        "give side_m (reference) or side_at_prestretch_m, not both");
     double a = 0;
     if (get_number(v, label, "side_at_prestretch_m", 0, &a, err)) return DEAP_ESCENE;
@@ -432,7 +432,7 @@ static int parse_root(json_t *root, const char *label, const deap_scene_options 
   }
   if ((v = json_object_get(root, "thickness_at_prestretch_m"))) {
     if (json_object_get(root, "thickness_m"))
-      return deap_fail(err, DEAP_ESCENE, label, 0, 0, "thickness_at_prestretch_m",
+      return deap__fail(err, DEAP_ESCENE, label, 0, 0, "thickness_at_prestretch_m",
                        "give thickness_m (reference) or thickness_at_prestretch_m, not both");
     double h = 0;
     if (get_number(v, label, "thickness_at_prestretch_m", 0, &h, err)) return DEAP_ESCENE;
@@ -443,13 +443,13 @@ static int parse_root(json_t *root, const char *label, const deap_scene_options 
     k.thickness = "thickness_at_prestretch_m";
   }
   if (!json_object_get(root, k.side))
-    return deap_fail(err, DEAP_ESCENE, label, 0, 0, "side_m",
+    return deap__fail(err, DEAP_ESCENE, label, 0, 0, "side_m",
                      "missing geometry: give side_m or side_at_prestretch_m");
   if (!json_object_get(root, k.thickness))
-    return deap_fail(err, DEAP_ESCENE, label, 0, 0, "thickness_m",
+    return deap__fail(err, DEAP_ESCENE, label, 0, 0, "thickness_m",
                      "missing geometry: give thickness_m or thickness_at_prestretch_m");
   if (!json_object_get(root, "prestretch"))
-    return deap_fail(err, DEAP_ESCENE, label, 0, 0, "prestretch",
+    return deap__fail(err, DEAP_ESCENE, label, 0, 0, "prestretch",
                      "missing key \"prestretch\": give the pre-stretch lp (1 for a film that is "
                      "not pre-stretched)");
   if ((v = json_object_get(root, "stretch_max"))) {
@@ -457,7 +457,7 @@ static int parse_root(json_t *root, const char *label, const deap_scene_options 
     if (get_number(v, label, "stretch_max", 0, &lmax, err)) return DEAP_ESCENE;
     if (json_object_get(root, "stretch_act") &&
         fabs(lmax - lp * s->stretch_act) > 1e-9 * lmax)
-      return deap_fail(err, DEAP_ESCENE, label, 0, 0, "stretch_max",
+      return deap__fail(err, DEAP_ESCENE, label, 0, 0, "stretch_max",
                        "stretch_max %g contradicts prestretch * stretch_act = %g", lmax,
                        lp * s->stretch_act);
     if (!(lmax >= 1))
@@ -469,10 +469,10 @@ static int parse_root(json_t *root, const char *label, const deap_scene_options 
   }
   if ((v = json_object_get(root, "field_V_per_m"))) {
     if (json_object_get(root, "voltage_V"))
-      return deap_fail(err, DEAP_ESCENE, label, 0, 0, "field_V_per_m",
+      return deap__fail(err, DEAP_ESCENE, label, 0, 0, "field_V_per_m",
                        "give voltage_V or field_V_per_m (poling field at lmax), not both");
     if (s->actuation == DEAP_ACTUATION_ELECTRICAL)
-      return deap_fail(err, DEAP_ESCENE, label, 0, 0, "field_V_per_m",
+      return deap__fail(err, DEAP_ESCENE, label, 0, 0, "field_V_per_m",
                        "field_V_per_m needs a known lmax; give voltage_V with electrical "
                        "actuation");
     double E = 0;
@@ -482,18 +482,18 @@ static int parse_root(json_t *root, const char *label, const deap_scene_options 
     s->voltage_V = E * s->thickness_m / (lmax * lmax);
     k.voltage = "field_V_per_m";
   } else if (!json_object_get(root, "voltage_V")) {
-    return deap_fail(err, DEAP_ESCENE, label, 0, 0, "voltage_V",
+    return deap__fail(err, DEAP_ESCENE, label, 0, 0, "voltage_V",
                      "missing poling voltage: give voltage_V or field_V_per_m");
   }
   if (json_object_get(root, "phase_fractions") && json_object_get(root, "phase_durations_s"))
-    return deap_fail(err, DEAP_ESCENE, label, 0, 0, "phase_durations_s",
+    return deap__fail(err, DEAP_ESCENE, label, 0, 0, "phase_durations_s",
                      "give phase_fractions or phase_durations_s, not both");
   if (json_object_get(root, "phase_fractions") &&
       get_triple(root, label, "phase_fractions", s->phase_fraction, err))
     return DEAP_ESCENE;
   if (json_object_get(root, "phase_durations_s")) {
     if (json_object_get(root, "frequency_Hz"))
-      return deap_fail(err, DEAP_ESCENE, label, 0, 0, "phase_durations_s",
+      return deap__fail(err, DEAP_ESCENE, label, 0, 0, "phase_durations_s",
                        "give frequency_Hz or phase_durations_s, not both");
     double d[3];
     if (get_triple(root, label, "phase_durations_s", d, err)) return DEAP_ESCENE;
@@ -504,18 +504,18 @@ static int parse_root(json_t *root, const char *label, const deap_scene_options 
   for (int i = 0; i < 3; i++) {
     static const char *const fk[] = {"area_ratio", "window_area_at_prestretch_m2", "frame_elements"};
     if (json_object_get(root, fk[i]) && s->boundary != DEAP_BOUNDARY_FRAME)
-      return deap_fail(err, DEAP_ESCENE, label, 0, 0, fk[i],
+      return deap__fail(err, DEAP_ESCENE, label, 0, 0, fk[i],
                        "%s applies only to boundary \"frame\"", fk[i]);
   }
   if ((v = json_object_get(root, "window_area_at_prestretch_m2"))) {
     if (json_object_get(root, "area_ratio"))
-      return deap_fail(err, DEAP_ESCENE, label, 0, 0, "window_area_at_prestretch_m2",
+      return deap__fail(err, DEAP_ESCENE, label, 0, 0, "window_area_at_prestretch_m2",
                        "give area_ratio or window_area_at_prestretch_m2, not both");
     double w = 0;
     if (get_number(v, label, "window_area_at_prestretch_m2", 0, &w, err)) return DEAP_ESCENE;
     const double ae = pow(s->side_m * s->prestretch, 2);
     if (!(isfinite(w) && w > ae))
-      return deap_fail(err, DEAP_ESCENE, label, 0, 0, "window_area_at_prestretch_m2",
+      return deap__fail(err, DEAP_ESCENE, label, 0, 0, "window_area_at_prestretch_m2",
                        "the window must be larger than the electrode (%g m^2 at pre-stretch), "
                        "m^2 (got %g)", ae, w);
     s->area_ratio = ae / w;
@@ -523,12 +523,12 @@ static int parse_root(json_t *root, const char *label, const deap_scene_options 
   if ((v = json_object_get(root, "frame_elements"))) {
     const json_int_t n = json_integer_value(v);
     if (!json_is_integer(v) || n < 4 || n > 4096)
-      return deap_fail(err, DEAP_ESCENE, label, 0, 0, "frame_elements",
+      return deap__fail(err, DEAP_ESCENE, label, 0, 0, "frame_elements",
                        "key \"frame_elements\" must be an integer from 4 to 4096");
     s->frame_elements = (int)n;
   }
   if (json_object_get(root, "actuation_voltage_V") && s->actuation != DEAP_ACTUATION_ELECTRICAL)
-    return deap_fail(err, DEAP_ESCENE, label, 0, 0, "actuation_voltage_V",
+    return deap__fail(err, DEAP_ESCENE, label, 0, 0, "actuation_voltage_V",
                      "actuation_voltage_V applies only to actuation \"electrical\"");
   return validate(s, label, &k, err);
 }
@@ -541,7 +541,7 @@ int deap_scene_parse(const char *text, const char *label, const deap_scene_optio
   json_error_t je;
   json_t *root = json_loads(text, JSON_REJECT_DUPLICATES, &je);
   if (!root)
-    return deap_fail(err, DEAP_EPARSE, label, je.line, je.column, NULL, "malformed JSON: %s",
+    return deap__fail(err, DEAP_EPARSE, label, je.line, je.column, NULL, "malformed JSON: %s",
                      je.text);
   const int rc = parse_root(root, label, &o, scene, err);
   json_decref(root);
@@ -552,7 +552,7 @@ int deap_scene_read(const char *path, const deap_scene_options *opts, deap_scene
                     deap_error *err) {
   deap_scene_init(scene);
   FILE *f = fopen(path, "rb");
-  if (!f) return deap_fail(err, DEAP_EIO, path, 0, 0, NULL, "cannot open scene file");
+  if (!f) return deap__fail(err, DEAP_EIO, path, 0, 0, NULL, "cannot open scene file");
   size_t cap = 4096, n = 0;
   char *buf = malloc(cap);
   if (!buf) {
@@ -566,7 +566,7 @@ int deap_scene_read(const char *path, const deap_scene_options *opts, deap_scene
       if (cap > (size_t)16 << 20) {
         free(buf);
         fclose(f);
-        return deap_fail(err, DEAP_EPARSE, path, 0, 0, NULL, "scene file larger than 16 MB");
+        return deap__fail(err, DEAP_EPARSE, path, 0, 0, NULL, "scene file larger than 16 MB");
       }
       char *nb = realloc(buf, cap * 2);
       if (!nb) {
@@ -582,7 +582,7 @@ int deap_scene_read(const char *path, const deap_scene_options *opts, deap_scene
   fclose(f);
   if (rerr) {
     free(buf);
-    return deap_fail(err, DEAP_EIO, path, 0, 0, NULL, "read error");
+    return deap__fail(err, DEAP_EIO, path, 0, 0, NULL, "read error");
   }
   buf[n] = '\0';
   const int rc = deap_scene_parse(buf, path, opts, scene, err);

@@ -114,7 +114,7 @@ static int pull_in_search(const pull_ctx *pc, double *stretch, double *voltage) 
 
 int deap_pull_in(const deap_material *mat, const deap_scene *s, double *stretch, double *voltage,
                  deap_error *err) {
-  deap_gsl_quiet();
+  deap__gsl_quiet();
   const int rc = deap_scene_validate(s, err);
   if (rc) return rc;
   sim_model m;

@@ -160,7 +160,7 @@ int deap__sim_ode_phase(sim_run *r, int p, deap_error *err) {
     const int g = gsl_odeiv2_driver_apply(d, &t, ti, y);
     r->res->steps += (long)d->n;
     if (g != GSL_SUCCESS) {
-      rc = deap_fail(err, g == GSL_EMAXITER ? DEAP_ENOCONV : DEAP_ESOLVER, NULL, 0, 0, NULL,
+      rc = deap__fail(err, g == GSL_EMAXITER ? DEAP_ENOCONV : DEAP_ESOLVER, NULL, 0, 0, NULL,
                      "ODE integrator %s failed in phase %d at t = %.6g s: %s", r->id->name, p, t,
                      gsl_strerror(g));
       break;

@@ -306,7 +306,7 @@ static int qs_next_stretch(sim_run *r, qs_res_ctx *q, int p, int n, const inst *
     const double mg = res->margin[DEAP_LIMIT_PULL_IN];
     res->margin[DEAP_LIMIT_PULL_IN] = fmin(isnan(mg) ? 0 : mg, 0);
   }
-  deap_fail(err, DEAP_EUNSTABLE, NULL, 0, 0, NULL,
+  deap__fail(err, DEAP_EUNSTABLE, NULL, 0, 0, NULL,
             "no stable equilibrium in the %s phase at t = %.6g s (stretch %.6g, voltage %.6g V): "
             "electromechanical instability",
             phase_name(p), q->t, r->y[Y_L], x->V);

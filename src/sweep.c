@@ -68,7 +68,7 @@ static int run_point(const deap_material *mat, const deap_scene *s, const deap_s
                      deap_sim_result *r, deap_error *err) {
   const int rc = deap_simulate(mat, s, o, r, NULL);
   if (rc == DEAP_OK || rc == DEAP_EUNSTABLE || rc == DEAP_ESCENE || rc == DEAP_ENOCONV) return rc;
-  return deap_fail(err, rc, NULL, 0, 0, NULL, "sweep point failed: %s", deap_strerror(rc));
+  return deap__fail(err, rc, NULL, 0, 0, NULL, "sweep point failed: %s", deap_strerror(rc));
 }
 
 int deap_sweep(const deap_material *mat, const deap_scene *base, deap_sweep_kind kind,

@@ -516,7 +516,7 @@ static int setup(const deap_param_dist *d, const deap_uq_options *opt, coords *c
 int deap_uq_propagate(const deap_param_dist *dist, const deap_scene *scene,
                       const deap_uq_options *opt, deap_uq_result *res, deap_error *err) {
   deap_uq_options o = opt ? *opt : deap_uq_default_options();
-  deap_gsl_quiet();
+  deap__gsl_quiet();
   memset(res, 0, sizeof *res);
   coords c;
   jobs *J = calloc(1, sizeof *J);

@@ -143,7 +143,7 @@ static int record_pieces(const deap_params *p, const deap_record *rec, size_t f,
     const double C[DEAP_YEOH_N] = {mat->C10, mat->C20, mat->C30};
     for (size_t i = 0; i < end; i++) P[i] = deap_yeoh_stress(rec->mode, C, rec->stretch[i], J + i * 3, NULL);
   }
-  if (rc && rc != DEAP_ENOMEM) rc = deap_fail(err, DEAP_EINVAL, rec->path, 0, 0, NULL,
+  if (rc && rc != DEAP_ENOMEM) rc = deap__fail(err, DEAP_EINVAL, rec->path, 0, 0, NULL,
                                               "the model cannot be evaluated on this record");
   const double w = isfinite(p->inputs[f].weight) && p->inputs[f].weight > 0 ? p->inputs[f].weight : 1;
   /* the fit may have used a subsample: every row counts rows_used / end, so the file keeps its
@@ -242,7 +242,7 @@ int deap_uq_block_bootstrap(const deap_params *p, const deap_record *const *reco
                             size_t n_records, const deap_bootstrap_options *opt,
                             deap_param_dist *out, deap_error *err) {
   const deap_bootstrap_options o = opt ? *opt : deap_bootstrap_default_options();
-  deap_gsl_quiet();
+  deap__gsl_quiet();
   if (!isfinite(p->material.C10))
     return DEAP_FAIL(err, DEAP_EINVAL, "the parameter set has no Yeoh constants");
   if (n_records != p->n_inputs || n_records == 0 || n_records > DEAP_MAX_INPUTS)
@@ -263,12 +263,12 @@ int deap_uq_block_bootstrap(const deap_params *p, const deap_record *const *reco
     note_stretch(out, rec->mode, rec->stretch ? rec->peak_stretch : NAN);
     if (rec->kind != p->inputs[f].kind || (rec->sha256[0] && p->inputs[f].sha256[0] &&
                                            strcmp(rec->sha256, p->inputs[f].sha256)))
-      return deap_fail(err, DEAP_EINVAL, rec->path, 0, 0, NULL,
+      return deap__fail(err, DEAP_EINVAL, rec->path, 0, 0, NULL,
                        "this record is not input %zu of the parameter set", f + 1);
     if ((p->material.n_prony > 0 || !rec->stretch) && !rec->time)
-      return deap_fail(err, DEAP_EINVAL, rec->path, 0, 0, NULL, "the model needs a time column");
+      return deap__fail(err, DEAP_EINVAL, rec->path, 0, 0, NULL, "the model needs a time column");
     double a, z;
-    deap_prony_window(rec, &a, &z);
+    deap__prony_window(rec, &a, &z);
     if (a < lo) lo = a;
     if (z > hi) hi = z;
   }

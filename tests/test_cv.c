@@ -125,9 +125,9 @@ static void test_cv_thread_independent(void **state) {
   if (deap_fit((const deap_record *const *)recs, n, &fo, p, &err)) fail_msg("fit: %s", err.message);
   deap_prediction_error a, b;
   fo.threads = 1;
-  assert_int_equal(deap_fit_prediction_error((const deap_record *const *)recs, n, &fo, p, &a, &err), 0);
+  assert_int_equal(deap__fit_prediction_error((const deap_record *const *)recs, n, &fo, p, &a, &err), 0);
   fo.threads = 3;
-  assert_int_equal(deap_fit_prediction_error((const deap_record *const *)recs, n, &fo, p, &b, &err), 0);
+  assert_int_equal(deap__fit_prediction_error((const deap_record *const *)recs, n, &fo, p, &b, &err), 0);
   for (size_t i = 0; i < n; i++) assert_true(a.per_file[i].rms_Pa == b.per_file[i].rms_Pa);
   assert_true(a.worst_pct == b.worst_pct);
   free(p);
@@ -213,7 +213,7 @@ static void test_errors(void **state) {
   assert_int_equal(deap_fit((const deap_record *const *)recs, 1, &fo, p, &err), 0);
   assert_string_equal(p->prediction_error.method, "");
   deap_prediction_error e;
-  assert_int_equal(deap_fit_prediction_error((const deap_record *const *)recs, 1, &fo, p, &e, &err), DEAP_EINVAL);
+  assert_int_equal(deap__fit_prediction_error((const deap_record *const *)recs, 1, &fo, p, &e, &err), DEAP_EINVAL);
   fo.criterion = DEAP_CRIT_CV;
   fo.prony_terms = DEAP_PRONY_AUTO;
   assert_int_equal(deap_fit((const deap_record *const *)recs, 1, &fo, p, &err), DEAP_EINVAL);

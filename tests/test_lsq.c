@@ -823,22 +823,22 @@ static void test_at_roundoff_classification(void **state) {
   const double g_tiny[2] = {2e-9, 0.0};                  /* cosine 1e-9 */
   const double g_floor[2] = {0.0, 3e-8 * 1e-3};          /* cosine 3e-8, gain 9e-16 of the cost */
   const double g_stall[2] = {2.0 * 1e-5, 0.0};           /* cosine 1e-5, gain 1e-10 of the cost */
-  assert_int_equal(deap_lsq_at_roundoff(A, g_tiny, 2, 100, cost, 1e-14), 1);
-  assert_int_equal(deap_lsq_at_roundoff(A, g_floor, 2, 100, cost, 1e-14), 1);
-  assert_int_equal(deap_lsq_at_roundoff(A, g_stall, 2, 100, cost, 1e-14), 0);
+  assert_int_equal(deap__lsq_at_roundoff(A, g_tiny, 2, 100, cost, 1e-14), 1);
+  assert_int_equal(deap__lsq_at_roundoff(A, g_floor, 2, 100, cost, 1e-14), 1);
+  assert_int_equal(deap__lsq_at_roundoff(A, g_stall, 2, 100, cost, 1e-14), 0);
   /* the floor grows with the rounding of the cost sum over n rows (eps sqrt(n)) and with ftol */
   const double g_mid[2] = {2.0 * 2e-7, 0.0};             /* gain 4e-14 of the cost */
-  assert_int_equal(deap_lsq_at_roundoff(A, g_mid, 2, 100, cost, 1e-14), 0);
-  assert_int_equal(deap_lsq_at_roundoff(A, g_mid, 2, 1000000, cost, 1e-14), 1);
-  assert_int_equal(deap_lsq_at_roundoff(A, g_mid, 2, 100, cost, 1e-13), 1);
+  assert_int_equal(deap__lsq_at_roundoff(A, g_mid, 2, 100, cost, 1e-14), 0);
+  assert_int_equal(deap__lsq_at_roundoff(A, g_mid, 2, 1000000, cost, 1e-14), 1);
+  assert_int_equal(deap__lsq_at_roundoff(A, g_mid, 2, 100, cost, 1e-13), 1);
   /* correlated columns: small cosines (2e-8 each) along the nearly singular direction can still
    * promise a real decrease (the gain is 2 cos^2 / (1 - rho) = 8e-7 of the cost): a stall */
   const double rho = 1.0 - 1e-9, c = 2e-8;
   const double Ac[4] = {1.0, rho, rho, 1.0};
   const double g_corr[2] = {c, -c};
-  assert_int_equal(deap_lsq_at_roundoff(Ac, g_corr, 2, 100, cost, 1e-14), 0);
+  assert_int_equal(deap__lsq_at_roundoff(Ac, g_corr, 2, 100, cost, 1e-14), 0);
   /* r = 0 is always the floor */
-  assert_int_equal(deap_lsq_at_roundoff(A, g_stall, 2, 100, 0.0, 1e-14), 1);
+  assert_int_equal(deap__lsq_at_roundoff(A, g_stall, 2, 100, 0.0, 1e-14), 1);
 }
 
 static void test_table_and_limits(void **state) {

@@ -173,7 +173,7 @@ static void test_lanczos_full_precision_every_backend(void **state) {
  * sigma0 = sum A > 0) is the best of the unconstrained least-squares solutions on every subset of
  * columns that come out non-negative (the NNLS optimum is the unconstrained solution on its own
  * support). Then Nelder-Mead over z, ln tau = lo + (hi - lo)(1 + sin z)/2: the window
- * [lo, hi] = deap_prony_window(record) that deapfit also imposes, so both solve the same problem. */
+ * [lo, hi] = deap__prony_window(record) that deapfit also imposes, so both solve the same problem. */
 typedef struct vp_problem {
   const double *t, *y;
   size_t n;
@@ -341,7 +341,7 @@ static void lanczos_rounded(int digits) {
   lanczos_data(digits, t, y);
   deap_record *rec = record_or_fail("lanczos-rounded", LZ_N, t, NULL, y);
   double lo, hi;
-  deap_prony_window(rec, &lo, &hi);
+  deap__prony_window(rec, &lo, &hi);
   vp_problem vp = {.t = t, .y = y, .n = LZ_N, .ln_lo = log(lo), .ln_hi = log(hi)};
   vp_solution second;
   int n_starts;
@@ -351,7 +351,7 @@ static void lanczos_rounded(int digits) {
   const double sig_o = oracle.A[0] + oracle.A[1] + oracle.A[2] + oracle.A[3];
   /* unique if the best distinct local minimum costs clearly more */
   const int unique = second.rss > oracle.rss * (1 + 1e-3);
-  printf("lanczos %d digits: window [%.4g, %.4g] s (deap_prony_window, imposed on both); oracle from %d "
+  printf("lanczos %d digits: window [%.4g, %.4g] s (deap__prony_window, imposed on both); oracle from %d "
          "starts (%ld evaluations, %.2f s): RSS %.10e, tau %.9g %.9g %.9g, A_inf %.3g, sigma0 %.9g; "
          "next distinct minimum RSS %.6e (%s)\n",
          digits, lo, hi, n_starts, vp.evals, t_oracle, oracle.rss, oracle.tau[0], oracle.tau[1],
@@ -521,7 +521,7 @@ static int check_hard_case(const hard_case *hc, const deap_record *rec, const de
   if (rc != 0 && rc != DEAP_ENOCONV) fail_msg("%s: rc %d", hc->name, rc);
   assert_all_finite(p, !hc->omit_stretch, hc->name);
   double lo, hi;
-  deap_prony_window(rec, &lo, &hi);
+  deap__prony_window(rec, &lo, &hi);
   char flags[512];
   int flagged = 0, matched[DEAP_MAX_PRONY] = {0};
   for (size_t i = 0; i < p->n_fit_params; i++) flagged += !p->identifiable[i];
@@ -577,7 +577,7 @@ static void run_hard_case(const hard_case *hc) {
   const deap_record *rs[1] = {rec};
   const int rc = deap_fit(rs, 1, &fo, p, &err);
   double lo, hi;
-  deap_prony_window(rec, &lo, &hi);
+  deap__prony_window(rec, &lo, &hi);
   printf("%s (window [%.3g, %.3g] s): rc %d", hc->name, lo, hi, rc);
   for (int k = 0; k < p->material.n_prony; k++)
     printf("; g_%d %.5g%s tau_%d %.5g%s", k + 1, p->material.g[k], p->identifiable[g_index(p, k)] ? "" : "(flag)",
@@ -796,7 +796,7 @@ static void test_joint_noise_free_recovery(void **state) {
   double lo = INFINITY, hi = 0;
   for (int i = 0; i < 3; i++) {
     double a, z;
-    deap_prony_window(recs[i], &a, &z);
+    deap__prony_window(recs[i], &a, &z);
     lo = fmin(lo, a);
     hi = fmax(hi, z);
   }
@@ -971,7 +971,7 @@ static void test_real_relaxation_plus_loading_unloading(void **state) {
   double lo = INFINITY, hi = 0;
   for (int i = 0; i < 8; i++) {
     double a, z;
-    deap_prony_window(fit_recs[i], &a, &z);
+    deap__prony_window(fit_recs[i], &a, &z);
     lo = fmin(lo, a);
     hi = fmax(hi, z);
   }

@@ -539,7 +539,7 @@ static void test_step_helper(void **state) {
  * NNLS. */
 
 /* Brute force: every passive set S with |S| <= m, unconstrained least squares on A_S by SVD
- * (gsl_multifit_linear, independent of the QR inside deap_nnls), keep the best with all
+ * (gsl_multifit_linear, independent of the QR inside deap__nnls), keep the best with all
  * coefficients >= 0. The NNLS optimum is attained on some such S (its support, taken linearly
  * independent), so this is the global minimum. Returns the residual norm, x receives the argmin. */
 static double nnls_brute_force(const double *A, size_t m, size_t n, const double *b, double *x) {
@@ -622,7 +622,7 @@ static void test_nnls_brute_force_random(void **state) {
     for (size_t i = 0; i < m * n; i++) A[i] = gsl_ran_gaussian(rng, 1.0);
     for (size_t i = 0; i < m; i++) b[i] = gsl_ran_gaussian(rng, 1.0);
     double rn;
-    assert_int_equal(deap_nnls(A, m, n, b, x, &rn), 0);
+    assert_int_equal(deap__nnls(A, m, n, b, x, &rn), 0);
     const double rb = nnls_brute_force(A, m, n, b, xb);
     double bn = 0;
     for (size_t i = 0; i < m; i++) bn += b[i] * b[i];
@@ -662,20 +662,20 @@ static void test_nnls_exact_solution(void **state) {
     b[i] = 0;
     for (size_t j = 0; j < n; j++) b[i] += A[i * n + j] * xt[j];
   }
-  assert_int_equal(deap_nnls(A, m, n, b, x, &rn), 0);
+  assert_int_equal(deap__nnls(A, m, n, b, x, &rn), 0);
   for (size_t j = 0; j < n; j++) assert_true(fabs(x[j] - xt[j]) < 1e-12);
   assert_true(rn < 1e-12);
   /* b = 0 -> x = 0; A with negative-only correlation -> x = 0 */
   memset(b, 0, sizeof b);
-  assert_int_equal(deap_nnls(A, m, n, b, x, &rn), 0);
+  assert_int_equal(deap__nnls(A, m, n, b, x, &rn), 0);
   for (size_t j = 0; j < n; j++) assert_true(x[j] == 0.0);
   for (size_t i = 0; i < m; i++) b[i] = -A[i * n + 2] - A[i * n + 4];
-  assert_int_equal(deap_nnls(A, m, n, b, x, &rn), 0);
+  assert_int_equal(deap__nnls(A, m, n, b, x, &rn), 0);
   check_kkt(A, m, n, b, x, 1e-12, "negative target");
   /* errors and degenerate sizes */
-  assert_int_equal(deap_nnls(NULL, m, n, b, x, &rn), DEAP_EINVAL);
-  assert_int_equal(deap_nnls(A, m, n, NULL, x, &rn), DEAP_EINVAL);
-  assert_int_equal(deap_nnls(A, m, 0, b, x, &rn), 0);
+  assert_int_equal(deap__nnls(NULL, m, n, b, x, &rn), DEAP_EINVAL);
+  assert_int_equal(deap__nnls(A, m, n, NULL, x, &rn), DEAP_EINVAL);
+  assert_int_equal(deap__nnls(A, m, 0, b, x, &rn), 0);
   /* duplicated column: rank deficient, still a KKT point with the brute-force residual */
   double A2[30 * 3];
   for (size_t i = 0; i < m; i++) {
@@ -685,7 +685,7 @@ static void test_nnls_exact_solution(void **state) {
     b[i] = 2 * A[i * n] + A[i * n + 1] + 0.1 * gsl_ran_gaussian(rng, 1.0);
   }
   double xb[3];
-  assert_int_equal(deap_nnls(A2, m, 3, b, x, &rn), 0);
+  assert_int_equal(deap__nnls(A2, m, 3, b, x, &rn), 0);
   const double rb = nnls_brute_force(A2, m, 3, b, xb);
   assert_true(fabs(rn - rb) < 1e-10);
   check_kkt(A2, m, 3, b, x, 1e-12, "duplicated column");
@@ -723,7 +723,7 @@ static void test_nnls_exponential_basis(void **state) {
         b[i] = 0.3 + 0.7 * exp(-t[i] / 2.5);
       b[i] *= 1.0 + 1e-3 * gsl_ran_gaussian(rng, 1.0);
     }
-    assert_int_equal(deap_nnls(A8, m, n8, b, x8, &r8), 0);
+    assert_int_equal(deap__nnls(A8, m, n8, b, x8, &r8), 0);
     const double rb = nnls_brute_force(A8, m, n8, b, xb);
     double bn = 0;
     for (size_t i = 0; i < m; i++) bn += b[i] * b[i];
@@ -731,7 +731,7 @@ static void test_nnls_exponential_basis(void **state) {
     if (!(r8 <= rb * (1 + 1e-8) + 1e-13 * bn))
       fail_msg("case %d: 8 columns: nnls %.15g worse than brute force %.15g", c, r8, rb);
     check_kkt(A8, m, n8, b, x8, 1e-9, "exp 8");
-    assert_int_equal(deap_nnls(A43, m, n43, b, x43, &r43), 0);
+    assert_int_equal(deap__nnls(A43, m, n43, b, x43, &r43), 0);
     if (!(r43 <= rb * (1 + 1e-8) + 1e-13 * bn))
       fail_msg("case %d: 43 columns: nnls %.15g worse than the 8-column optimum %.15g", c, r43,
                rb);
@@ -763,27 +763,27 @@ static void test_prony_window(void **state) {
   rec.stretch = stretch;
   rec.peak_index = 100;
   rec.peak_stretch = 1.5;
-  deap_prony_window(&rec, &lo, &hi);
+  deap__prony_window(&rec, &lo, &hi);
   TU_ASSERT_REL(lo, 2.0 / 3.0, 1e-12, "tau_min ramp");
   TU_ASSERT_REL(hi, 3600.0, 1e-12, "tau_max");
   /* near-step ramp (one sample): the sampling step bounds tau_min, 2 dt */
   rec.peak_index = 1;
-  deap_prony_window(&rec, &lo, &hi);
+  deap__prony_window(&rec, &lo, &hi);
   TU_ASSERT_REL(lo, 0.04, 1e-9, "tau_min sampling");
   /* dense sampling around the peak, sparse later: dt where the decay starts counts */
   rec.n = 2000;
   for (size_t i = 0; i < rec.n; i++) time[i] = i < 200 ? 1e-3 * (double)i : 0.2 + 0.5 * (double)(i - 200);
   rec.peak_index = 150; /* ramp 0.15 s */
-  deap_prony_window(&rec, &lo, &hi);
+  deap__prony_window(&rec, &lo, &hi);
   TU_ASSERT_REL(lo, 0.05, 1e-9, "tau_min from ramp, dense sampling");
   rec.peak_index = 10; /* ramp 0.01 s: 2 * 1 ms */
-  deap_prony_window(&rec, &lo, &hi);
+  deap__prony_window(&rec, &lo, &hi);
   TU_ASSERT_REL(lo, 0.01 / 3.0 > 2e-3 ? 0.01 / 3.0 : 2e-3, 1e-9, "tau_min dense");
   TU_ASSERT_REL(hi, 2.0 * time[rec.n - 1], 1e-12, "tau_max dense");
   /* time not starting at 0 with a stretch column: everything relative to time[0] */
   for (size_t i = 0; i < rec.n; i++) time[i] = 100.0 + 0.1 * (double)i;
   rec.peak_index = 30;
-  deap_prony_window(&rec, &lo, &hi);
+  deap__prony_window(&rec, &lo, &hi);
   TU_ASSERT_REL(lo, 1.0, 1e-9, "tau_min offset");
   TU_ASSERT_REL(hi, 2.0 * 0.1 * (double)(rec.n - 1), 1e-9, "tau_max offset");
   /* no stretch column (ideal step at t = 0): the sum-of-exponentials sampling 0, 0.05, .. 1.15 */
@@ -791,24 +791,24 @@ static void test_prony_window(void **state) {
   rec.peak_index = 0;
   rec.n = 24;
   for (size_t i = 0; i < rec.n; i++) time[i] = 0.05 * (double)i;
-  deap_prony_window(&rec, &lo, &hi);
+  deap__prony_window(&rec, &lo, &hi);
   TU_ASSERT_REL(lo, 0.1, 1e-9, "step tau_min");
   TU_ASSERT_REL(hi, 2.3, 1e-9, "step tau_max");
   assert_true(lo < 1.0 / 5.0 && hi > 1.0); /* the tau = 1/5, 1/3, 1 are inside */
   /* first sample late after the step: time[0] / 3 */
   for (size_t i = 0; i < rec.n; i++) time[i] = 3.0 + 0.05 * (double)i;
-  deap_prony_window(&rec, &lo, &hi);
+  deap__prony_window(&rec, &lo, &hi);
   TU_ASSERT_REL(lo, 1.0, 1e-9, "step late first sample");
   TU_ASSERT_REL(hi, 2.0 * time[rec.n - 1], 1e-12, "step late tau_max");
   /* unusable records */
   rec.n = 1;
-  deap_prony_window(&rec, &lo, &hi);
+  deap__prony_window(&rec, &lo, &hi);
   assert_true(isnan(lo) && isnan(hi));
   rec.n = 10;
   rec.time = NULL;
-  deap_prony_window(&rec, &lo, &hi);
+  deap__prony_window(&rec, &lo, &hi);
   assert_true(isnan(lo) && isnan(hi));
-  deap_prony_window(NULL, &lo, &hi);
+  deap__prony_window(NULL, &lo, &hi);
   assert_true(isnan(lo) && isnan(hi));
 }
 

@@ -36,9 +36,9 @@ static void fold(deap_rowqr *q, const double *A, const double *y, size_t n, size
   for (size_t i = 0; i < n; i++) {
     memcpy(row, A + i * p, p * sizeof *row);
     row[p] = y[i];
-    deap_rowqr_push(q, row);
+    deap__rowqr_push(q, row);
   }
-  deap_rowqr_flush(q);
+  deap__rowqr_flush(q);
 }
 
 /* The oracle: GSL's Householder QR least squares of the whole n x p matrix (row-major A);
@@ -76,7 +76,7 @@ static void test_matches_gsl_qr(void **state) {
     for (size_t i = 0; i < n * p; i++) A[i] = unif(&seed);
     for (size_t i = 0; i < n; i++) y[i] = 3.0 * unif(&seed) + 1.0;
     deap_rowqr q;
-    deap_rowqr_init(&q, p + 1);
+    deap__rowqr_init(&q, p + 1);
     fold(&q, A, y, n, p);
     assert_int_equal(q.rows, n);
     /* the normal matrix and right-hand side are reproduced (all sizes, even n < p) */
@@ -103,7 +103,7 @@ static void test_matches_gsl_qr(void **state) {
           for (size_t j = 0; j < p; j++) e += A[i * p + j] * cs[t][j];
           direct += e * e;
         }
-        TU_ASSERT_REL(deap_rowqr_ss(&q, cs[t]), direct, 1e-12, "ss vs direct sum");
+        TU_ASSERT_REL(deap__rowqr_ss(&q, cs[t]), direct, 1e-12, "ss vs direct sum");
       }
     }
     free(A);
@@ -124,7 +124,7 @@ static void test_ill_conditioned_exact_solution(void **state) {
     y[i] = c_true[0] + c_true[1] * t + c_true[2] * t * t;
   }
   deap_rowqr q;
-  deap_rowqr_init(&q, p + 1);
+  deap__rowqr_init(&q, p + 1);
   fold(&q, A, y, n, p);
   double c[3];
   back_substitute(&q, c);
@@ -144,23 +144,23 @@ static void test_merge_scaled(void **state) {
   for (size_t i = 0; i < (n1 + n2) * p; i++) A[i] = unif(&seed);
   for (size_t i = 0; i < n1 + n2; i++) y[i] = unif(&seed);
   deap_rowqr b1, b2, merged, direct;
-  deap_rowqr_init(&b1, p + 1);
-  deap_rowqr_init(&b2, p + 1);
-  deap_rowqr_init(&merged, p + 1);
-  deap_rowqr_init(&direct, p + 1);
+  deap__rowqr_init(&b1, p + 1);
+  deap__rowqr_init(&b2, p + 1);
+  deap__rowqr_init(&merged, p + 1);
+  deap__rowqr_init(&direct, p + 1);
   fold(&b1, A, y, n1, p);
   fold(&b2, A + n1 * p, y + n1, n2, p);
-  deap_rowqr_merge(&merged, &b1, w1);
-  deap_rowqr_merge(&merged, &b2, w2);
+  deap__rowqr_merge(&merged, &b1, w1);
+  deap__rowqr_merge(&merged, &b2, w2);
   assert_int_equal(merged.rows, n1 + n2);
   double row[4];
   for (size_t i = 0; i < n1 + n2; i++) {
     const double w = i < n1 ? w1 : w2;
     for (size_t j = 0; j < p; j++) row[j] = w * A[i * p + j];
     row[p] = w * y[i];
-    deap_rowqr_push(&direct, row);
+    deap__rowqr_push(&direct, row);
   }
-  deap_rowqr_flush(&direct);
+  deap__rowqr_flush(&direct);
   double cm[3], cd[3];
   back_substitute(&merged, cm);
   back_substitute(&direct, cd);
@@ -174,12 +174,12 @@ static void test_merge_scaled(void **state) {
 static void test_zero_columns(void **state) {
   (void)state;
   deap_rowqr q;
-  deap_rowqr_init(&q, 4);
+  deap__rowqr_init(&q, 4);
   for (int i = 0; i < 300; i++) {
     const double row[4] = {0.0, i < 150 ? 0.0 : 1.0, 0.0, 2.0};
-    deap_rowqr_push(&q, row);
+    deap__rowqr_push(&q, row);
   }
-  deap_rowqr_flush(&q);
+  deap__rowqr_flush(&q);
   for (int a = 0; a < 4; a++)
     for (int b = 0; b < 4; b++) assert_true(isfinite(q.R[a][b]));
   /* column 1 is 150 ones: |R11| = sqrt(150); y = 2 everywhere, so rho^2 = 4 * 300 - 4 * 150 */
@@ -199,7 +199,7 @@ static void test_other_widths_and_limits(void **state) {
     for (size_t i = 0; i < n * p; i++) A[i] = unif(&seed);
     for (size_t i = 0; i < n; i++) y[i] = unif(&seed) + 0.5;
     deap_rowqr q;
-    assert_int_equal(deap_rowqr_init(&q, p + 1), 0);
+    assert_int_equal(deap__rowqr_init(&q, p + 1), 0);
     fold(&q, A, y, n, p);
     double c[DEAP_ROWQR_MAX_COLS], cg[DEAP_ROWQR_MAX_COLS];
     const double rn = gsl_lstsq(A, y, n, p, cg);
@@ -210,11 +210,11 @@ static void test_other_widths_and_limits(void **state) {
     free(y);
   }
   deap_rowqr a, b;
-  assert_int_equal(deap_rowqr_init(&a, 1), DEAP_EINVAL);
-  assert_int_equal(deap_rowqr_init(&a, DEAP_ROWQR_MAX_COLS + 1), DEAP_EINVAL);
-  assert_int_equal(deap_rowqr_init(&a, 4), 0);
-  assert_int_equal(deap_rowqr_init(&b, 3), 0);
-  assert_int_equal(deap_rowqr_merge(&a, &b, 1.0), DEAP_EINVAL);
+  assert_int_equal(deap__rowqr_init(&a, 1), DEAP_EINVAL);
+  assert_int_equal(deap__rowqr_init(&a, DEAP_ROWQR_MAX_COLS + 1), DEAP_EINVAL);
+  assert_int_equal(deap__rowqr_init(&a, 4), 0);
+  assert_int_equal(deap__rowqr_init(&b, 3), 0);
+  assert_int_equal(deap__rowqr_merge(&a, &b, 1.0), DEAP_EINVAL);
 }
 
 int main(void) {

@@ -203,7 +203,7 @@ int main(int argc, char **argv) {
       return 1;
     }
     double lo, hi; /* the window deap_fit derives from these rows */
-    deap_prony_window(sel[f], &lo, &hi);
+    deap__prony_window(sel[f], &lo, &hi);
     printf("selection_file %d path=%s rows=%zu tau_window=%.6g,%.6g\n", f, path, m, lo, hi);
     free(idx), free(t), free(l), free(s);
   }
