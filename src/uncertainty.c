@@ -417,12 +417,14 @@ static void extrapolation(const deap_param_dist *d, const deap_scene *scene,
  * corrected by the centre's inertia effect (dynamic - quasi-static, per output), a first-order
  * multi-fidelity correction. What it leaves out is the change of the inertia effect over the
  * parameter spread; its sd, by the delta method on the difference pairs already simulated
- * dynamically plus their quasi-static twins, must stay below mc_reduce_tol of each output's sd. */
+ * dynamically plus their quasi-static twins, must stay below mc_reduce_tol of each output's sd.
+ * A scene that pins quasi-static and ran dynamic (its fidelity bound undid the pin) is reduced
+ * the same way: without it each of the samples would undo the pin again. */
 static void reduce_mc(const deap_param_dist *d, const deap_scene *scene, const deap_uq_options *o,
                       const double *Su, deap_uq_result *res, jobs *J) {
   res->mc_reduction_shift = NAN;
   if (!(o->mc_reduce_tol > 0) || res->centre.quasi_static || o->sim.full ||
-      o->sim.dynamics != DEAP_DYNAMICS_AUTO || scene->dynamics != DEAP_DYNAMICS_AUTO)
+      o->sim.dynamics != DEAP_DYNAMICS_AUTO || scene->dynamics == DEAP_DYNAMICS_DYNAMIC)
     return;
   deap_sim_options so = J->sim_mc;
   so.dynamics = DEAP_DYNAMICS_QUASI_STATIC;
