@@ -54,6 +54,7 @@ configure_file(${PROJECT_SOURCE_DIR}/include/deapfit/version.h.in
 # ---------------------------------------------------------------------------------------------
 set(DEAP_LIB_SOURCES
     src/annulus.c
+    src/bench_trace.c
     src/check.c
     src/error.c
     src/fe_export.c

@@ -294,7 +294,8 @@ void deap__sim_track(tracker *tr, const run_ctx *c, double t_cycle, const inst *
     deap_sim_sample smp = {.time_s = t_cycle, .phase = c->ph->role, .stretch = l,
                            .velocity = x->v, .voltage_V = x->V, .charge_C = x->q,
                            .capacitance_F = x->Cf, .field_V_per_m = E, .stress_Pa = x->P,
-                           .force_N = x->Fext};
+                           .force_N = x->Fext,
+                           .leakage_current_A = x->V / deap__sim_film_rp(m, l)};
     if (o->buffer && tr->n_buf < o->buffer_len) o->buffer[tr->n_buf++] = smp;
     if (o->trajectory && o->trajectory(&smp, o->user_data)) tr->stop = 1;
   }

@@ -5,6 +5,7 @@
 
 #include "deapfit/export.h"
 #include "deapfit/error.h"
+#include "deapfit/sim.h"
 #include <stddef.h>
 
 #ifdef __cplusplus
@@ -77,6 +78,49 @@ DEAP_API int deap_measure_arrays(const char *label, size_t n, const double *time
                                  const double *voltage_V, const double *current_A,
                                  const deap_measure_options *opt, deap_measure_result *out,
                                  deap_error *err);
+
+/* A bench trace in SI units, rows in time order. */
+typedef struct deap_trace {
+  size_t n;                /* rows */
+  double *time_s;          /* s, strictly increasing */
+  double *voltage_V;       /* across the active area, V */
+  double *current_A;       /* into the film branch (the film's capacitance with its own
+                              resistance Rp in parallel: what a shunt in series with the source
+                              measures), positive while the film charges, A */
+  deap_sim_sample *state;  /* the simulator's state at each row, or NULL (a read trace) */
+  double *branch_charge_C; /* the charge that entered the film branch, q + int V/Rp dt, C
+                              (simulated traces; NULL for a read trace) */
+} deap_trace;
+
+/* Free a trace's arrays (the struct itself is the caller's); zeroes it. NULL is a no-op. */
+DEAP_API void deap_trace_free(deap_trace *trace);
+
+/* The simulator's samples of one cycle (in time order, as deap_simulate hands them to its
+ * trajectory callback or buffer) as a bench trace: one row per distinct time; a voltage step
+ * (two samples at one time) becomes the row at the midpoint of its ramp; the current is the
+ * cell average of d(q + int V/Rp dt)/dt, so that the trapezoid integral of the current gives
+ * the simulated charge back (see src/bench_trace.c: at row j, within a quarter of the second
+ * difference of the charge). Returns 0, DEAP_EINVAL (fewer than 3 distinct times, time going
+ * backwards) or DEAP_ENOMEM; *out then holds nothing. */
+DEAP_API int deap_trace_from_sim(const deap_sim_sample *samples, size_t n, deap_trace *out,
+                                 deap_error *err);
+
+/* Add seeded white Gaussian noise (standard deviations in A and V, >= 0) to the current and
+ * voltage channels. Returns 0 or DEAP_EINVAL. */
+DEAP_API int deap_trace_add_noise(deap_trace *trace, double current_sd_A, double voltage_sd_V,
+                                  unsigned long seed, deap_error *err);
+
+/* Read a trace CSV as deap_measure_read does (opt: shunt_ohm and columns; may be NULL), without
+ * measuring it; state is NULL. */
+DEAP_API int deap_trace_read(const char *path, const deap_measure_options *opt, deap_trace *out,
+                             deap_error *err);
+
+/* Write a trace CSV atomically: "time [s],voltage [V],current [A]" and, for a simulated trace,
+ * the state columns after them ("phase [-],stretch [-],velocity [1/s],charge [C],capacitance
+ * [F],field [V/m],stress [Pa],force [N],branch charge [C]"), which deap_measure_read ignores (note
+ * "column N ignored"). overwrite 0 refuses an existing file. */
+DEAP_API int deap_trace_write_csv(const char *path, const deap_trace *trace, int overwrite,
+                                  deap_error *err);
 
 #ifdef __cplusplus
 }

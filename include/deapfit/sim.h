@@ -173,6 +173,8 @@ typedef struct deap_sim_sample {
   double field_V_per_m;
   double stress_Pa;    /* nominal stress of the active film, P (QLV) */
   double force_N;      /* external (agent + weight) edge force */
+  double leakage_current_A; /* V / Rp(l) through the film's own resistance, A (0 without
+                               leakage or where the fidelity analysis dropped it) */
 } deap_sim_sample;
 
 /* Trajectory callback: return nonzero to stop the simulation (deap_simulate: DEAP_ESTOPPED). */

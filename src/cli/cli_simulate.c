@@ -16,7 +16,12 @@ static void sim_usage(FILE *out) {
           "  lp = 3 stretched to 0.95 of the rupture stretch at 0.95 of the 140 MV/m field cap,\n"
           "  10 Hz) on the material of the parameter file.\n"
           "  --json                 the result as JSON on stdout\n"
-          "  --trajectory OUT.csv   write the trajectory (time, stretch, voltage, ...)\n"
+          "  --trajectory OUT.csv   write the cycle as a bench trace that measure reads: time [s],\n"
+          "                         voltage [V] (across the active area), current [A] (into the\n"
+          "                         film branch, positive while it charges), then the state\n"
+          "                         (phase, stretch, charge, capacitance, ...; measure ignores it)\n"
+          "  --trajectory-rate HZ   sample every phase at HZ or more (default: 100 samples per\n"
+          "                         phase, which measure needs at least)\n"
           "  --full                 the complete model (inertia, every Prony term, leakage, gravity)\n"
           "  --integrator NAME      explicit (rk8pd, default), implicit (msbdf), rkf45, bsimp, rk4imp\n"
           "  --dynamics MODE        auto (default: the scene decides), quasi-static, dynamic\n"
@@ -189,22 +194,54 @@ void deap_cli_print_sim_report(FILE *out, const deap_scene *s, const deap_sim_re
   if (r->warnings[0]) fprintf(out, "  warnings: %s\n", r->warnings);
 }
 
+/* The reported cycle's samples, collected for the trace file. */
 typedef struct traj_ctx {
-  FILE *out;
+  deap_sim_sample *s;
+  size_t n, cap;
 } traj_ctx;
 
-static int traj_write(const deap_sim_sample *s, void *user) {
+static int traj_collect(const deap_sim_sample *smp, void *user) {
   traj_ctx *c = user;
-  fprintf(c->out, "%.10g,%d,%.12g,%.8g,%.8g,%.8g,%.8g,%.8g,%.8g,%.8g\n", s->time_s, s->phase,
-          s->stretch, s->velocity, s->voltage_V, s->charge_C, s->capacitance_F, s->field_V_per_m,
-          s->stress_Pa, s->force_N);
+  if (c->n == c->cap) {
+    size_t cap = c->cap ? 2 * c->cap : 1024;
+    deap_sim_sample *g = realloc(c->s, cap * sizeof *g);
+    if (!g) return 1; /* stops the run: DEAP_ESTOPPED */
+    c->s = g, c->cap = cap;
+  }
+  c->s[c->n++] = *smp;
   return 0;
+}
+
+/* The collected cycle as a bench trace file (deap_trace_from_sim; measure reads it). */
+static int traj_write(const char *path, int force, const traj_ctx *c) {
+  deap_trace tr;
+  deap_error err;
+  int rc = deap_trace_from_sim(c->s, c->n, &tr, &err);
+  if (!rc) rc = deap_trace_write_csv(path, &tr, force, &err);
+  deap_trace_free(&tr);
+  if (rc) cli_print_error(&err);
+  return rc ? CLI_EOUTPUT : CLI_OK;
+}
+
+/* --trajectory-rate HZ: samples per phase for at least HZ in the longest phase. */
+static int traj_rate(const deap_scene *s, double hz, deap_sim_options *o) {
+  double longest = 0;
+  for (int i = 0; i < 3; i++) longest = fmax(longest, s->phase_fraction[i] / s->frequency_Hz);
+  double n = ceil(hz * longest);
+  if (!(n <= 1e6)) {
+    fprintf(stderr, "deapfit: --trajectory-rate %g Hz gives %.3g samples in a %.4g s phase: "
+                    "expected at most 1e6\n", hz, n, longest);
+    return CLI_EUSAGE;
+  }
+  if (n > o->samples_per_phase) o->samples_per_phase = (int)n;
+  return CLI_OK;
 }
 
 int deap_cli_simulate(int argc, char **argv) {
   const char *pos[2] = {NULL, NULL};
   int npos = 0, json = 0, force = 0;
   const char *traj = NULL, *plot_dir = NULL;
+  double traj_hz = 0;
   deap_sim_options o = deap_sim_default_options();
   deap_uq_options uo = deap_uq_default_options();
   int no_uq = 0;
@@ -218,7 +255,9 @@ int deap_cli_simulate(int argc, char **argv) {
     else if (!strcmp(a, "--full")) o.full = 1;
     else if (!strcmp(a, "--force")) force = 1;
     else if (!strcmp(a, "--trajectory") && more) traj = argv[++i];
-    else if (!strcmp(a, "--plot") && more) plot_dir = argv[++i];
+    else if (!strcmp(a, "--trajectory-rate") && more) {
+      if (cli_parse_positive(a, argv[++i], "Hz", &traj_hz)) return CLI_EUSAGE;
+    } else if (!strcmp(a, "--plot") && more) plot_dir = argv[++i];
     else if (!strcmp(a, "--integrator") && more) {
       o.integrator = argv[++i];
       if (!deap_integrator_get(o.integrator)) {
@@ -286,22 +325,18 @@ int deap_cli_simulate(int argc, char **argv) {
   if (rc) return rc;
   deap_error err;
   deap_error_clear(&err);
-  deap_atomic_file *tf = NULL;
   traj_ctx tc = {0};
   if (traj) {
-    if (deap_atomic_open(traj, force, &tf, &err)) {
+    if (deap_output_check(traj, force, &err)) {
       cli_print_error(&err);
       return CLI_EOUTPUT;
     }
-    tc.out = deap_atomic_stream(tf);
-    fprintf(tc.out, "time_s,phase,stretch,velocity_per_s,voltage_V,charge_C,capacitance_F,"
-                    "field_V_per_m,stress_Pa,force_N\n");
-    o.trajectory = traj_write;
+    if (traj_hz > 0 && (rc = traj_rate(&scene, traj_hz, &o))) return rc;
+    o.trajectory = traj_collect;
     o.user_data = &tc;
   }
   deap_sim_result *r = calloc(1, sizeof *r);
   if (!r) {
-    deap_atomic_abort(tf);
     fprintf(stderr, "deapfit: out of memory\n");
     return CLI_ESIM;
   }
@@ -315,16 +350,11 @@ int deap_cli_simulate(int argc, char **argv) {
     cli_print_error(&err);
     code = srun == DEAP_ESCENE ? CLI_EINPUT : CLI_ESIM;
   }
-  if (tf) {
-    if (srun == DEAP_OK || srun == DEAP_EUNSTABLE) {
-      if (deap_atomic_commit(tf, &err)) {
-        cli_print_error(&err);
-        code = CLI_EOUTPUT;
-      }
-    } else {
-      deap_atomic_abort(tf);
-    }
+  if (traj && (srun == DEAP_OK || srun == DEAP_EUNSTABLE)) {
+    int wc = traj_write(traj, force, &tc);
+    if (wc) code = wc;
   }
+  free(tc.s);
   if (srun == DEAP_OK || srun == DEAP_EUNSTABLE) {
     uo.sim = o;
     uo.sim.trajectory = NULL;
