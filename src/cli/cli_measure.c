@@ -2,6 +2,7 @@
  * capacitances and converted energy of a bench trace, optionally against the simulator. */
 #include "cli.h"
 #include "cli_simulate.h"
+#include "cli_uq.h"
 #include "deapfit/measure.h"
 
 #include <jansson.h>
@@ -17,7 +18,12 @@ static void measure_usage(FILE *out) {
           "  'current [uA]' (positive into the film), or 'shunt voltage [mV]' with --shunt.\n"
           "  --shunt OHM          the current channel is the voltage across a shunt of OHM ohm\n"
           "  --json               the results as JSON on stdout\n"
-          "  --compare P.json S.json  simulate scene S on parameters P and print both side by side\n"
+          "  --compare P.json S.json  simulate scene S on parameters P and print both side by side:\n"
+          "                       relative error, the prediction's 95 %% interval from the file's\n"
+          "                       covariance (as simulate) and whether the measurement lies inside\n"
+          "                       it, widened in quadrature by the measurement's own 95 %% interval\n"
+          "  --uq-samples N       Monte Carlo samples of the prediction's interval (1000; 0 = delta\n"
+          "                       method only)\n"
           "  --draws N            Monte Carlo draws for the uncertainties (default 200)\n"
           "  --seed N             seed of the Monte Carlo noise (default 1)\n"
           "Exit codes: 0 ok, 2 usage, 3 unreadable or unusable trace, 6 simulation failed.\n");
@@ -52,37 +58,85 @@ static const deap_estimate *row_value(const deap_measure_result *m, size_t k) {
   return (const deap_estimate *)((const char *)m + rows[k].offset);
 }
 
-/* The simulator's value for a measured row, NAN where it has none. */
-static double predicted(const deap_sim_result *s, const char *key) {
-  if (!strcmp(key, "capacitance_max_F")) return s->capacitance_max_F;
-  if (!strcmp(key, "capacitance_min_F")) return s->capacitance_min_F;
+/* The prediction beside a measured row: value, its 95 % interval (NAN: none) and the verdict. */
+typedef struct prediction {
+  double value, stderr_, ci95[2]; /* stderr_ and ci95 NAN without an interval */
+  double window[2];               /* ci95 widened by the measurement's 1.96 stderr */
+  int inside;                     /* 1 inside the window, 0 outside, -1 no interval */
+} prediction;
+
+/* The simulator's value of a measured row and the uncertainty output that carries its
+ * interval (-1: none); value NAN where the simulator has no counterpart. */
+static double predicted(const deap_sim_result *s, const char *key, int *uq_id) {
+  *uq_id = -1;
+  if (!strcmp(key, "capacitance_max_F")) return *uq_id = DEAP_UQ_CMAX, s->capacitance_max_F;
+  if (!strcmp(key, "capacitance_min_F")) return *uq_id = DEAP_UQ_CMIN, s->capacitance_min_F;
   if (!strcmp(key, "charge_moved_C")) return s->charge_moved_C;
-  if (!strcmp(key, "energy_converted_J")) return s->energy_converted_J;
+  if (!strcmp(key, "energy_converted_J"))
+    return *uq_id = DEAP_UQ_ENERGY_CONVERTED, s->energy_converted_J;
   return NAN;
 }
 
-static void print_text(const char *path, const deap_measure_result *m, const deap_sim_result *s) {
+/* The comparison of measured row k with the simulation s and the propagation uq (NULL: no
+ * covariance in the parameter file). The window: the prediction's interval, each half-width
+ * combined in quadrature with the measurement's 1.96 stderr (both uncertainties independent). */
+static prediction compare_row(const deap_measure_result *m, size_t k, const deap_sim_result *s,
+                              const deap_uq_result *uq) {
+  int id;
+  prediction p = {.value = predicted(s, rows[k].key, &id), .stderr_ = NAN, .ci95 = {NAN, NAN},
+                  .window = {NAN, NAN}, .inside = -1};
+  if (!isfinite(p.value) || !uq || id < 0) return p;
+  const deap_uq_output *o = &uq->out[id];
+  const int mc = uq->n_samples > 0 && isfinite(o->sd_mc);
+  p.stderr_ = mc ? o->sd_mc : o->sd_delta;
+  p.ci95[0] = mc ? o->ci95_mc[0] : p.value - 1.959964 * p.stderr_;
+  p.ci95[1] = mc ? o->ci95_mc[1] : p.value + 1.959964 * p.stderr_;
+  const deap_estimate *e = row_value(m, k);
+  const double hm = 1.959964 * e->std_error;
+  p.window[0] = p.value - hypot(p.value - p.ci95[0], hm);
+  p.window[1] = p.value + hypot(p.ci95[1] - p.value, hm);
+  if (isfinite(p.window[0]) && isfinite(p.window[1]))
+    p.inside = e->value >= p.window[0] && e->value <= p.window[1];
+  return p;
+}
+
+static void print_text(const char *path, const deap_measure_result *m, const deap_sim_result *s,
+                       const deap_uq_result *uq) {
   printf("trace %s: %zu rows; active phase lines %ld to %ld (%.6g s to %.6g s) at %.6g V "
          "(peak %.6g V)\n", path, m->n, m->active_start_line, m->active_end_line,
          m->active_start_s, m->active_end_s, m->voltage_active_V, m->voltage_peak_V);
   printf("current offset %.4g A before, %.4g A after (drift %.4g A/s); noise %.4g A; "
          "uncertainties from %d Monte Carlo draws of that noise\n", m->current_offset_A[0],
          m->current_offset_A[1], m->current_drift_A_per_s, m->current_noise_A, m->mc_draws);
-  if (s) printf("  %-33s %14s %10s   %14s %9s\n", "", "measured", "stderr", "predicted", "rel.err");
+  if (s)
+    printf("  %-33s %14s %10s   %14s %9s   %-27s %s\n", "", "measured", "stderr", "predicted",
+           "rel.err", "prediction 95% interval", "measured");
   for (size_t k = 0; k < N_ROWS; ++k) {
     const deap_estimate *e = row_value(m, k);
     double f = rows[k].scale;
     printf("  %-33s %11.5g %s %10.3g", rows[k].label, e->value * f, rows[k].unit,
            e->std_error * f);
-    double p = s ? predicted(s, rows[k].key) : NAN;
-    if (isfinite(p))
-      printf("   %11.5g %s %+8.2f%%", p * f, rows[k].unit, 100 * (e->value - p) / p);
+    prediction p = s ? compare_row(m, k, s, uq) : (prediction){.value = NAN};
+    if (isfinite(p.value))
+      printf("   %11.5g %s %+8.2f%%", p.value * f, rows[k].unit, 100 * (e->value - p.value) / p.value);
+    if (isfinite(p.value) && p.inside >= 0)
+      printf("   [%11.5g, %11.5g]  %s", p.ci95[0] * f, p.ci95[1] * f,
+             p.inside ? "inside" : "OUTSIDE");
+    else if (isfinite(p.value))
+      printf("   %-27s n/a", "none");
     printf("\n");
   }
-  if (s)
+  if (s) {
     printf("predicted energy is the simulator's energy_converted_J (-int 1/2 V^2 dC over the "
-           "active phase); whether the measurement lies inside the prediction's interval "
-           "needs the uncertainty module (not in this build)\n");
+           "active phase). ");
+    if (uq)
+      printf("Interval: the parameter file's covariance propagated (%s, %d samples); the "
+             "measurement is inside when it lies in that interval widened, half-width by "
+             "half-width in quadrature, by its own 1.96 stderr.\n",
+             uq->n_samples > 0 ? "Monte Carlo" : "delta method", uq->n_samples);
+    else
+      printf("No interval: the parameter file carries no covariance or standard errors.\n");
+  }
   if (m->notes[0]) printf("notes: %s\n", m->notes);
 }
 
@@ -99,7 +153,15 @@ static json_t *estimate_json(const deap_estimate *e) {
   return o;
 }
 
-static int print_json(const char *path, const deap_measure_result *m, const deap_sim_result *s) {
+static json_t *pair(double a, double b) {
+  json_t *x = json_array();
+  json_array_append_new(x, num(a));
+  json_array_append_new(x, num(b));
+  return x;
+}
+
+static int print_json(const char *path, const deap_measure_result *m, const deap_sim_result *s,
+                      const deap_uq_result *uq) {
   json_t *root = json_object();
   json_object_set_new(root, "schema", json_string("deapfit.measure/1"));
   json_object_set_new(root, "trace", json_string(path));
@@ -124,14 +186,23 @@ static int print_json(const char *path, const deap_measure_result *m, const deap
   if (s) {
     json_t *cmp = json_object();
     for (size_t k = 0; k < N_ROWS; ++k) {
-      double p = predicted(s, rows[k].key);
-      if (!isfinite(p)) continue;
+      prediction p = compare_row(m, k, s, uq);
+      if (!isfinite(p.value)) continue;
       json_t *o = json_object();
-      json_object_set_new(o, "measured", num(row_value(m, k)->value));
-      json_object_set_new(o, "predicted", num(p));
-      json_object_set_new(o, "relative_error", num((row_value(m, k)->value - p) / p));
+      double v = row_value(m, k)->value;
+      json_object_set_new(o, "measured", num(v));
+      json_object_set_new(o, "measured_stderr", num(row_value(m, k)->std_error));
+      json_object_set_new(o, "predicted", num(p.value));
+      json_object_set_new(o, "relative_error", num((v - p.value) / p.value));
+      json_object_set_new(o, "predicted_stderr", num(p.stderr_));
+      json_object_set_new(o, "predicted_ci95", pair(p.ci95[0], p.ci95[1]));
+      json_object_set_new(o, "window_ci95", pair(p.window[0], p.window[1]));
+      json_object_set_new(o, "inside", p.inside < 0 ? json_null() : json_boolean(p.inside));
       json_object_set_new(cmp, rows[k].key, o);
     }
+    json_object_set_new(cmp, "interval_method",
+                        uq ? json_string(uq->n_samples > 0 ? "monte-carlo" : "delta")
+                           : json_null());
     json_object_set_new(root, "compare", cmp);
   }
   json_object_set_new(root, "notes", json_string(m->notes));
@@ -146,26 +217,49 @@ static int print_json(const char *path, const deap_measure_result *m, const deap
   return CLI_OK;
 }
 
-/* The simulator on the scene, for --compare. */
-static int run_compare(const char *params, const char *scene_path, deap_sim_result *r) {
-  deap_material mat;
+/* The simulator on the scene, for --compare; with the prediction's interval (*uq_out set)
+ * when the parameter file carries a covariance or standard errors. */
+static int run_compare(const char *params, const char *scene_path, int uq_samples,
+                       deap_sim_result *r, deap_uq_result **uq_out) {
   deap_scene scene;
-  int rc = deap_cli_load_material(params, &mat);
-  if (!rc) rc = deap_cli_load_scene(scene_path, &scene);
+  int rc = deap_cli_load_scene(scene_path, &scene);
   if (rc) return rc;
   deap_error err;
   deap_error_clear(&err);
-  int srun = deap_simulate(&mat, &scene, NULL, r, &err);
-  if (srun != DEAP_OK) {
-    cli_print_error(&err);
+  deap_param_dist *d = malloc(sizeof *d);
+  deap_uq_result *uq = malloc(sizeof *uq);
+  if (!d || !uq) {
+    free(d), free(uq);
+    fprintf(stderr, "deapfit: out of memory\n");
     return CLI_ESIM;
   }
-  return CLI_OK;
+  if (deap_uq_dist_read(params, d, &err)) {
+    cli_print_error(&err);
+    free(d), free(uq);
+    return CLI_EINPUT;
+  }
+  int any = 0;
+  for (size_t i = 0; i < d->n; i++) any |= d->covariance[i * DEAP_UQ_MAX_P + i] > 0;
+  if (any) {
+    deap_uq_options uo = deap_uq_default_options();
+    uo.n_samples = uq_samples;
+    rc = cli_uq_run(NULL, NULL, 0, &scene, &uo, d, uq);
+    if (!rc) *r = uq->centre, *uq_out = uq;
+  } else {
+    int srun = deap_simulate(&d->material, &scene, NULL, r, &err);
+    if (srun != DEAP_OK && srun != DEAP_EUNSTABLE) {
+      cli_print_error(&err);
+      rc = CLI_ESIM;
+    }
+  }
+  if (!*uq_out) free(uq);
+  free(d);
+  return rc;
 }
 
 int cli_measure_main(int argc, char **argv) {
   const char *path = NULL, *params = NULL, *scene = NULL;
-  int json = 0;
+  int json = 0, uq_samples = deap_uq_default_options().n_samples;
   deap_measure_options o = deap_measure_default_options();
   for (int i = 1; i < argc; i++) {
     const char *a = argv[i];
@@ -186,6 +280,12 @@ int cli_measure_main(int argc, char **argv) {
     } else if (!strcmp(a, "--seed") && more) {
       if (cli_parse_size(a, argv[++i], &count)) return CLI_EUSAGE;
       o.seed = (unsigned long)count;
+    } else if (!strcmp(a, "--uq-samples") && more) {
+      if (cli_parse_size(a, argv[++i], &count) || count == 1 || count > 1000000) {
+        fprintf(stderr, "deapfit: --uq-samples expects 0 (delta method only) or 2 to 1000000\n");
+        return CLI_EUSAGE;
+      }
+      uq_samples = (int)count;
     } else if (!strcmp(a, "--compare") && i + 2 < argc) {
       params = argv[++i];
       scene = argv[++i];
@@ -217,11 +317,12 @@ int cli_measure_main(int argc, char **argv) {
     cli_print_error(&err);
     code = CLI_EINPUT;
   }
-  if (!code && params) code = run_compare(params, scene, s);
+  deap_uq_result *uq = NULL;
+  if (!code && params) code = run_compare(params, scene, uq_samples, s, &uq);
   if (!code) {
-    if (json) code = print_json(path, m, s);
-    else print_text(path, m, s);
+    if (json) code = print_json(path, m, s, uq);
+    else print_text(path, m, s, uq);
   }
-  free(m), free(s);
+  free(m), free(s), free(uq);
   return code;
 }

@@ -1,6 +1,7 @@
 /* `deapfit synth`: a virtual test from a parameter file. */
 #include "cli.h"
 
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -23,12 +24,38 @@ static void synth_usage(FILE *out) {
           "  --points N          rows (default 200)\n"
           "  --noise-rel X       Gaussian noise, sd = X * peak stress (default 0)\n"
           "  --seed S            noise seed (default 1)\n"
-          "  -o FILE, --force    output CSV; replace an existing file only with --force\n");
+          "  -o FILE, --force    output CSV; replace an existing file only with --force\n"
+          "Usage: deapfit synth --trace IN.csv -o OUT.csv [--current-noise A] [--voltage-noise V]\n"
+          "                     [--seed S] [--shunt OHM] [--force]\n"
+          "Adds seeded white Gaussian noise (standard deviations in A and V) to the current and\n"
+          "voltage of a bench trace (e.g. from simulate --trajectory) and writes time [s],\n"
+          "voltage [V], current [A] (the simulated state columns are not copied).\n");
+}
+
+/* synth --trace: noise on a bench trace. */
+static int synth_trace(const char *in, const char *out, double sd_i, double sd_v,
+                       unsigned long seed, double shunt, int force) {
+  deap_error err;
+  deap_measure_options mo = deap_measure_default_options();
+  mo.shunt_ohm = shunt;
+  deap_trace tr;
+  int rc = deap_trace_read(in, &mo, &tr, &err);
+  if (rc) {
+    cli_print_error(&err);
+    return CLI_EINPUT;
+  }
+  rc = deap_trace_add_noise(&tr, sd_i, sd_v, seed, &err);
+  if (!rc) rc = deap_trace_write_csv(out, &tr, force, &err) ? CLI_EOUTPUT : 0;
+  else rc = CLI_EUSAGE;
+  deap_trace_free(&tr);
+  if (rc) cli_print_error(&err);
+  return rc;
 }
 
 int cli_synth_main(int argc, char **argv) {
   deap_synth_options so = deap_synth_default_options();
-  const char *params = NULL, *output = NULL;
+  const char *params = NULL, *output = NULL, *trace = NULL;
+  double sd_i = 0, sd_v = 0, shunt = 0;
   int force = 0, slack_set = 0, form_set = 0;
   deap_slack slack = DEAP_SLACK_FILM;
   deap_formulation form = DEAP_FORM_QLV_NOMINAL;
@@ -59,6 +86,17 @@ int cli_synth_main(int argc, char **argv) {
       return CLI_EUSAGE;
     } else if (!strcmp(a, "-o") || !strcmp(a, "--output")) {
       output = v;
+    } else if (!strcmp(a, "--trace")) {
+      trace = v;
+    } else if (!strcmp(a, "--current-noise") || !strcmp(a, "--voltage-noise")) {
+      if (cli_parse_double(a, v, &d)) return CLI_EUSAGE;
+      if (!(d >= 0) || !isfinite(d)) {
+        fprintf(stderr, "deapfit synth: %s expects a standard deviation >= 0, got %s\n", a, v);
+        return CLI_EUSAGE;
+      }
+      *(a[2] == 'c' ? &sd_i : &sd_v) = d;
+    } else if (!strcmp(a, "--shunt")) {
+      if (cli_parse_positive(a, v, "ohm", &shunt)) return CLI_EUSAGE;
     } else if (!strcmp(a, "--protocol")) {
       if (!strcmp(v, "tensile")) so.protocol = DEAP_PROTO_TENSILE;
       else if (!strcmp(v, "relaxation")) so.protocol = DEAP_PROTO_RELAXATION;
@@ -114,6 +152,11 @@ int cli_synth_main(int argc, char **argv) {
     }
     if (needs) i++;
   }
+  if (trace && params) {
+    fprintf(stderr, "deapfit synth: --trace takes no parameter file (got '%s')\n", params);
+    return CLI_EUSAGE;
+  }
+  if (trace && output) return synth_trace(trace, output, sd_i, sd_v, so.seed, shunt, force);
   if (!params || !output) {
     fprintf(stderr, "deapfit synth: usage: deapfit synth PARAMS.json -o OUT.csv [options]\n");
     return CLI_EUSAGE;
