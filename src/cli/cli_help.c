@@ -29,20 +29,21 @@ static const cli_command commands[] = {
      "measured curves",
      cli_predict_main},
     {"simulate",
-     "deapfit simulate PARAMS.json [SCENE.json] [--json] [--trajectory OUT.csv] "
-     "[--plot DIR]",
+     "deapfit simulate PARAMS.json [SCENE.json] [--json] [--trajectory OUT.csv "
+     "[--trajectory-rate HZ]] [--plot DIR]",
      deap_cli_simulate},
     {"check",
      "deapfit check PARAMS.json | --tensile F... [--relax F...] [--against NAME|FILE]   batch "
      "vs literature",
      cli_check_main},
     {"measure",
-     "deapfit measure TRACE.csv [--shunt OHM] [--json] [--compare PARAMS.json SCENE.json]   "
-     "capacitances and energy from a bench trace",
+     "deapfit measure TRACE.csv [--shunt OHM] [--json] [--compare PARAMS.json SCENE.json "
+     "[--uq-samples N]]   capacitances and energy from a bench trace",
      cli_measure_main},
     {"sweep", "deapfit sweep PARAMS.json --kind prestretch|area|frequency [-o OUT.csv]",
      deap_cli_sweep},
-    {"synth", "deapfit synth PARAMS.json -o OUT.csv [--protocol tensile|relaxation|cyclic] ...",
+    {"synth", "deapfit synth PARAMS.json -o OUT.csv [--protocol tensile|relaxation|cyclic] ... | "
+              "--trace IN.csv -o OUT.csv [--current-noise A] [--voltage-noise V] [--seed S]",
      cli_synth_main},
     {"refit",
      "deapfit refit PARAMS.json (-o OUT.json | --json) [--force] [--plot DIR]   the fit "
