@@ -7,7 +7,10 @@
 #include "sim_fixture.h"
 #include "deapfit/measure.h"
 
+#include <jansson.h>
+
 #include <math.h>
+#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -167,11 +170,176 @@ static void test_bad_arguments(void **state) {
   deap_trace_free(&tr);
 }
 
+/* Run cmd (a shell command line); its exit status, stdout+stderr into out. */
+static int run(char *out, size_t n, const char *fmt, ...) {
+  char cmd[4096];
+  va_list ap;
+  va_start(ap, fmt);
+  vsnprintf(cmd, sizeof cmd, fmt, ap);
+  va_end(ap);
+  return tu_run(cmd, out, n);
+}
+
+/* The "compare" block of `measure --json --compare` on trace against the bundled sample fit on
+ * the default scene (delta-method interval); caller json_decref()s the root in *root. */
+static json_t *compare_block(const char *trace, json_t **root) {
+  char so[700], out[8192];
+  snprintf(so, sizeof so, "%s.json", trace);
+  int rc = run(out, sizeof out, "'%s' measure '%s' --json --draws 50 --uq-samples 0 --compare "
+               "'%s/fits/vhb4910-synthetic.json' '%s/datasets/scenes/paper-design-lp3.json' "
+               ">'%s'", DEAP_CLI, trace, DEAP_SOURCE_DIR, DEAP_SOURCE_DIR, so);
+  if (rc) fail_msg("measure --compare exit %d: %s", rc, out);
+  json_error_t je;
+  *root = json_load_file(so, 0, &je);
+  if (!*root) fail_msg("measure --json output: %s", je.text);
+  json_t *cmp = json_object_get(*root, "compare");
+  assert_non_null(cmp);
+  return cmp;
+}
+
+static int inside(json_t *cmp, const char *key) {
+  json_t *o = json_object_get(cmp, key), *in = o ? json_object_get(o, "inside") : NULL;
+  if (!in || !json_is_boolean(in)) fail_msg("compare.%s.inside missing or not a boolean", key);
+  json_t *ci = json_object_get(o, "predicted_ci95");
+  assert_true(json_is_array(ci) && json_array_size(ci) == 2);
+  return json_is_true(in);
+}
+
+/* simulate --trajectory | synth --trace (1 uA, 0.5 V) | measure --compare on the sample fit:
+ * a trace simulated from the same parameters lies inside the prediction's interval (widened by
+ * the measurement's own) for Cmax, Cmin and the energy; a trace of the same film with C10
+ * doubled lies outside for Cmin and the energy (the film contracts further), and inside for
+ * Cmax (set by the prescribed stretch lmax, the same for both films). */
+static void test_cli_simulate_synth_measure_compare(void **state) {
+  (void)state;
+  char *dir = tu_tempdir(), out[8192], p2[600], raw[600], noisy[600];
+  const char *fit = DEAP_SOURCE_DIR "/fits/vhb4910-synthetic.json";
+  /* the stiffer film: the sample fit with C10 doubled */
+  json_error_t je;
+  json_t *pj = json_load_file(fit, 0, &je);
+  assert_non_null(pj);
+  json_t *c10 = json_object_get(json_object_get(json_object_get(pj, "yeoh"), "C10"), "value");
+  assert_non_null(c10);
+  json_real_set(c10, 2 * json_real_value(c10));
+  snprintf(p2, sizeof p2, "%s/c10x2.json", dir);
+  assert_int_equal(json_dump_file(pj, p2, JSON_REAL_PRECISION(17)), 0);
+  json_decref(pj);
+  const char *params[2] = {fit, p2};
+  for (int which = 0; which < 2; ++which) {
+    snprintf(raw, sizeof raw, "%s/raw%d.csv", dir, which);
+    snprintf(noisy, sizeof noisy, "%s/noisy%d.csv", dir, which);
+    int rc = run(out, sizeof out, "'%s' simulate '%s' --no-uncertainty --trajectory '%s' "
+                 ">/dev/null", DEAP_CLI, params[which], raw);
+    if (rc) fail_msg("simulate exit %d: %s", rc, out);
+    rc = run(out, sizeof out, "'%s' synth --trace '%s' --current-noise 1e-6 --voltage-noise "
+             "0.5 --seed 3 -o '%s'", DEAP_CLI, raw, noisy);
+    if (rc) fail_msg("synth --trace exit %d: %s", rc, out);
+    json_t *root;
+    json_t *cmp = compare_block(noisy, &root);
+    int cmax = inside(cmp, "capacitance_max_F"), cmin = inside(cmp, "capacitance_min_F");
+    int e = inside(cmp, "energy_converted_J");
+    print_message("%s: inside Cmax %d Cmin %d energy %d\n", which ? "C10 x 2" : "same", cmax,
+                  cmin, e);
+    assert_true(cmax);
+    assert_int_equal(cmin, !which);
+    assert_int_equal(e, !which);
+    json_decref(root);
+  }
+  /* the text report names the interval and the verdict */
+  assert_int_equal(run(out, sizeof out, "'%s' measure '%s' --draws 20 --uq-samples 0 --compare "
+                       "'%s' '%s/datasets/scenes/paper-design-lp3.json'", DEAP_CLI, noisy, fit,
+                       DEAP_SOURCE_DIR), 0);
+  if (!strstr(out, "OUTSIDE") || !strstr(out, "inside") || !strstr(out, "95% interval"))
+    fail_msg("%s", out);
+  tu_rmtree(dir);
+  free(dir);
+}
+
+/* A bad trace file made from a simulated one: measure exits 3 naming file:line and what was
+ * expected, and prints nothing on stdout (--json included). */
+static void expect_bad(const char *dir, const deap_trace *tr, const char *name, long line,
+                       const char *needle) {
+  char path[600], so[700], out[4096];
+  snprintf(path, sizeof path, "%s/%s.csv", dir, name);
+  snprintf(so, sizeof so, "%s/%s.stdout", dir, name);
+  deap_error err;
+  if (deap_trace_write_csv(path, tr, 1, &err)) fail_msg("%s", err.message);
+  int rc = run(out, sizeof out, "('%s' measure '%s' --json >'%s')", DEAP_CLI, path, so);
+  char where[700];
+  if (line > 0) snprintf(where, sizeof where, "%s:%ld", path, line);
+  else snprintf(where, sizeof where, "%s:", path);
+  const char *at = strstr(out, where);
+  if (rc != 3 || !at || !strstr(out, needle))
+    fail_msg("%s: exit %d, expected 3 with '%s' and '%s' in: %s", name, rc, where, needle, out);
+  print_message("%s: %s", name, out);
+  at += strlen(where);
+  if (line > 0 ? (*at >= '0' && *at <= '9') : !(*at >= '1' && *at <= '9'))
+    fail_msg("%s: expected %s at line %ld in: %s", name, path, line, out);
+  char *text = tu_read_file(so);
+  assert_non_null(text);
+  if (text[0]) fail_msg("%s: stdout not empty: %s", name, text);
+  free(text);
+}
+
+static void test_cli_bad_traces(void **state) {
+  (void)state;
+  enum { NS = 2000 };
+  deap_sim_sample *smp = calloc(NS, sizeof *smp);
+  deap_scene scene;
+  deap_sim_result sim = simulate_leaky(smp, NS, &scene);
+  deap_trace tr;
+  deap_error err;
+  if (deap_trace_from_sim(smp, sim.n_samples, &tr, &err)) fail_msg("%s", err.message);
+  free(tr.state), free(tr.branch_charge_C); /* the three channels only */
+  tr.state = NULL, tr.branch_charge_C = NULL;
+  if (deap_trace_add_noise(&tr, 1e-6, 0.5, 9, &err)) fail_msg("%s", err.message);
+  size_t n = tr.n;
+  double *v0 = malloc(n * sizeof *v0), *i0 = malloc(n * sizeof *i0), t_keep;
+  memcpy(v0, tr.voltage_V, n * sizeof *v0), memcpy(i0, tr.current_A, n * sizeof *i0);
+  char *dir = tu_tempdir();
+  double peak = 0;
+  size_t first = n, last = 0;
+  for (size_t k = 0; k < n; ++k) peak = fmax(peak, v0[k]);
+  for (size_t k = 0; k < n; ++k)
+    if (v0[k] > 0.02 * peak) first = first < k ? first : k, last = k;
+  /* no active phase: the voltage rises by half while the film is charged, never holds */
+  for (size_t k = first; k <= last; ++k)
+    tr.voltage_V[k] = v0[k] * (0.5 + 0.5 * (double)(k - first) / (double)(last - first));
+  expect_bad(dir, &tr, "no-active-phase", (long)first + 2, "no active phase");
+  /* saturated voltage: clipped 1 V below the plateau, from the first row that reaches it */
+  const double clip = scene.voltage_V - 1;
+  size_t k_clip = 0;
+  while (v0[k_clip] < clip) ++k_clip;
+  for (size_t k = 0; k < n; ++k) tr.voltage_V[k] = fmin(v0[k], clip);
+  expect_bad(dir, &tr, "saturated-voltage", (long)k_clip + 2, "saturated");
+  memcpy(tr.voltage_V, v0, n * sizeof *v0);
+  /* saturated current: clipped at -20 uA (the active phase returns about -50 uA) */
+  for (size_t k = 0; k < n; ++k) tr.current_A[k] = fmax(i0[k], -2e-5);
+  expect_bad(dir, &tr, "saturated-current", 0, "saturated");
+  /* no signal: the current channel holds its noise only */
+  memset(tr.current_A, 0, n * sizeof *i0);
+  if (deap_trace_add_noise(&tr, 1e-6, 0, 4, &err)) fail_msg("%s", err.message);
+  expect_bad(dir, &tr, "no-signal", (long)first + 2, "no signal");
+  memcpy(tr.current_A, i0, n * sizeof *i0);
+  /* time going backwards at row n/2 (line n/2 + 2 below the header) */
+  t_keep = tr.time_s[n / 2];
+  tr.time_s[n / 2] = tr.time_s[n / 2 - 2];
+  expect_bad(dir, &tr, "time-backwards", (long)(n / 2) + 2, "strictly increasing");
+  tr.time_s[n / 2] = t_keep;
+  tu_rmtree(dir);
+  free(dir);
+  free(v0), free(i0);
+  deap_trace_free(&tr);
+  free(smp);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_current_integrates_to_charge),
       cmocka_unit_test(test_noisy_trace_recovers_simulation),
       cmocka_unit_test(test_bad_arguments),
+      cmocka_unit_test(test_cli_simulate_synth_measure_compare),
+      cmocka_unit_test(test_cli_bad_traces),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
