@@ -16,7 +16,9 @@
  * simulated Q(end) - Q(start) exactly, and up to row j (at uniform steps) it is
  * (Q_(j-1) + 2 Q_j + Q_(j+1)) / 4: the charge at row j within a quarter of its second
  * difference; a jump's charge falls on its ramp row (at half the voltage), not on the rows
- * around it. */
+ * around it. A recorder runs before and after the cycle: the trace has quiet rows either side
+ * (a third of the cycle's rows each, the film at rest in its first and last state, times before
+ * 0 and after the cycle's end), where measure takes the current's offset. */
 #include "record_internal.h" /* first: defines _GNU_SOURCE; deap__fail */
 #include "deapfit/io.h"
 #include "deapfit/measure.h"
@@ -79,6 +81,44 @@ static size_t group_rows(const deap_sim_sample *s, size_t n, size_t *first, size
   return rows;
 }
 
+/* The quiet rows either side of the cycle: a third of its rows (one phase's worth), at least
+ * QUIET_MIN, at the first and last step, the state held at the first and last sample. */
+#define QUIET_MIN 16
+
+/* Rows [pad, pad + rows) from the sample groups, with the charge before (qm) and after (qp)
+ * each row; the leakage charge by the trapezoid rule over the samples. */
+static void fill_rows(const deap_sim_sample *s, const size_t *first, const size_t *last,
+                      size_t rows, size_t pad, deap_trace *out, double *qm, double *qp) {
+  double leak = 0;
+  for (size_t j = 0; j < rows; ++j) {
+    const deap_sim_sample *a = &s[first[j]], *b = &s[last[j]];
+    if (j > 0) {
+      const deap_sim_sample *p = &s[last[j - 1]];
+      leak += 0.5 * (p->leakage_current_A + a->leakage_current_A) * (a->time_s - p->time_s);
+    }
+    size_t k = pad + j;
+    qm[k] = a->charge_C + leak, qp[k] = b->charge_C + leak;
+    out->state[k] = first[j] == last[j] ? *a : midpoint(a, b);
+    out->time_s[k] = a->time_s;
+  }
+  const size_t n = rows + 2 * pad, lo = pad, hi = pad + rows - 1;
+  const double h0 = out->time_s[lo + 1] - out->time_s[lo];
+  const double h1 = out->time_s[hi] - out->time_s[hi - 1];
+  for (size_t k = 0; k < pad; ++k) {
+    out->state[k] = s[first[0]], qm[k] = qp[k] = qm[lo];
+    out->time_s[k] = out->time_s[lo] - (double)(pad - k) * h0;
+    out->state[k].time_s = out->time_s[k];
+    size_t e = hi + 1 + k;
+    out->state[e] = s[last[rows - 1]], qm[e] = qp[e] = qp[hi];
+    out->time_s[e] = out->time_s[hi] + (double)(k + 1) * h1;
+    out->state[e].time_s = out->time_s[e];
+  }
+  for (size_t k = 0; k < n; ++k) {
+    out->voltage_V[k] = out->state[k].voltage_V;
+    out->branch_charge_C[k] = 0.5 * (qm[k] + qp[k]);
+  }
+}
+
 int deap_trace_from_sim(const deap_sim_sample *s, size_t n, deap_trace *out, deap_error *err) {
   if (err) deap_error_clear(err);
   if (!out) return DEAP_FAIL(err, DEAP_EINVAL, "deap_trace_from_sim: NULL argument");
@@ -89,31 +129,20 @@ int deap_trace_from_sim(const deap_sim_sample *s, size_t n, deap_trace *out, dea
       return DEAP_FAIL(err, DEAP_EINVAL, "sample %zu at %.17g s follows one at %.17g s: expected "
                        "samples in time order", j, s[j].time_s, s[j - 1].time_s);
   size_t *first = malloc(n * sizeof *first), *last = malloc(n * sizeof *last);
-  double *qm = malloc(n * sizeof *qm), *qp = malloc(n * sizeof *qp);
-  int rc = first && last && qm && qp ? 0 : DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+  int rc = first && last ? 0 : DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
   size_t rows = rc ? 0 : group_rows(s, n, first, last);
   if (!rc && rows < 3)
     rc = DEAP_FAIL(err, DEAP_EINVAL, "the samples span %zu distinct times: a trace needs 3", rows);
-  if (!rc) rc = trace_alloc(out, rows, 1, err);
+  size_t pad = rows / 3 > QUIET_MIN ? rows / 3 : QUIET_MIN, total = rows + 2 * pad;
+  double *qm = rc ? NULL : malloc(total * sizeof *qm), *qp = rc ? NULL : malloc(total * sizeof *qp);
+  if (!rc && (!qm || !qp)) rc = DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+  if (!rc) rc = trace_alloc(out, total, 1, err);
   if (!rc) {
-    /* Q before and after each row, the leakage charge by the trapezoid rule over the samples */
-    double leak = 0;
-    for (size_t k = 0; k < rows; ++k) {
-      const deap_sim_sample *a = &s[first[k]], *b = &s[last[k]];
-      if (k > 0) {
-        const deap_sim_sample *p = &s[last[k - 1]];
-        leak += 0.5 * (p->leakage_current_A + a->leakage_current_A) * (a->time_s - p->time_s);
-      }
-      qm[k] = a->charge_C + leak, qp[k] = b->charge_C + leak;
-      out->state[k] = first[k] == last[k] ? *a : midpoint(a, b);
-      out->time_s[k] = a->time_s;
-      out->voltage_V[k] = out->state[k].voltage_V;
-      out->branch_charge_C[k] = 0.5 * (qm[k] + qp[k]);
-    }
-    for (size_t k = 0; k < rows; ++k) {
+    fill_rows(s, first, last, rows, pad, out, qm, qp);
+    for (size_t k = 0; k < total; ++k) {
       double lo = k > 0 ? 0.5 * (qp[k - 1] + qm[k]) : qm[0];
-      double hi = k + 1 < rows ? 0.5 * (qp[k] + qm[k + 1]) : qp[rows - 1];
-      double t0 = out->time_s[k > 0 ? k - 1 : 0], t1 = out->time_s[k + 1 < rows ? k + 1 : k];
+      double hi = k + 1 < total ? 0.5 * (qp[k] + qm[k + 1]) : qp[total - 1];
+      double t0 = out->time_s[k > 0 ? k - 1 : 0], t1 = out->time_s[k + 1 < total ? k + 1 : k];
       out->current_A[k] = (hi - lo) / (0.5 * (t1 - t0));
     }
   }

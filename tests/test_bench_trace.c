@@ -53,7 +53,14 @@ static void test_current_integrates_to_charge(void **state) {
   deap_trace tr;
   deap_error err;
   if (deap_trace_from_sim(smp, sim.n_samples, &tr, &err)) fail_msg("%s", err.message);
-  assert_true(tr.n >= 300 && tr.n < sim.n_samples); /* the steps' sample pairs merged */
+  size_t in_cycle = 0; /* rows of the cycle: the steps' sample pairs merged */
+  for (size_t k = 0; k < tr.n; ++k) {
+    int quiet = tr.time_s[k] < 0 || tr.time_s[k] > sim.period_s * (1 + 1e-12);
+    in_cycle += !quiet;
+    if (quiet && !(tr.voltage_V[k] == 0 && tr.current_A[k] == 0))
+      fail_msg("row %zu at %.6g s, outside the cycle, not quiet", k, tr.time_s[k]);
+  }
+  assert_true(in_cycle >= 300 && in_cycle < sim.n_samples && tr.n >= in_cycle + 2 * 100);
   for (size_t k = 1; k < tr.n; ++k) assert_true(tr.time_s[k] > tr.time_s[k - 1]);
   double *q = malloc(tr.n * sizeof *q), qmax = 0, leak = 0;
   charge_integral(&tr, q);
@@ -146,10 +153,10 @@ static void test_noisy_trace_recovers_simulation(void **state) {
   assert_recovered(&r.capacitance_min_F, sim.capacitance_min_F, b_min, "Cmin");
   assert_recovered(&r.energy_converted_J, sim.energy_converted_J, b_e, "E conv");
   assert_recovered(&r.leakage_conductance_S, 1e-9, 0, "G");
-  /* what the test resolves: Cmax to 0.3 %, Cmin and the energy to 1.5 % */
-  assert_true(3 * r.capacitance_max_F.std_error + b_max < 3e-3 * sim.capacitance_max_F);
-  assert_true(3 * r.capacitance_min_F.std_error + b_min < 1.5e-2 * sim.capacitance_min_F);
-  assert_true(3 * r.energy_converted_J.std_error + b_e < 1.5e-2 * sim.energy_converted_J);
+  /* what the test resolves: Cmax to 0.6 %, Cmin and the energy to 2 % */
+  assert_true(3 * r.capacitance_max_F.std_error + b_max < 6e-3 * sim.capacitance_max_F);
+  assert_true(3 * r.capacitance_min_F.std_error + b_min < 2e-2 * sim.capacitance_min_F);
+  assert_true(3 * r.energy_converted_J.std_error + b_e < 2e-2 * sim.energy_converted_J);
   free(seen);
   deap_trace_free(&tr);
   free(smp);

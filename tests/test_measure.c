@@ -269,7 +269,8 @@ static void test_cli(void **state) {
   assert_non_null(val);
   TU_ASSERT_REL(strtod(val + 8, NULL), 28e-6, 5e-3, "CLI energy");
   /* --compare: the simulator's values and the relative error beside the measured ones */
-  snprintf(cmd, sizeof cmd, "'%s' measure '%s' --shunt 1000 --json --draws 5 --compare "
+  snprintf(cmd, sizeof cmd, "'%s' measure '%s' --shunt 1000 --json --draws 5 --no-uncertainty "
+           "--compare "
            "'%s/fits/vhb4910-synthetic.json' '%s/datasets/scenes/paper-experiment-lp4.json'",
            DEAP_CLI, path, DEAP_SOURCE_DIR, DEAP_SOURCE_DIR);
   assert_int_equal(tu_run(cmd, out, sizeof out), 0);

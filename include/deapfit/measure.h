@@ -97,7 +97,9 @@ DEAP_API void deap_trace_free(deap_trace *trace);
 
 /* The simulator's samples of one cycle (in time order, as deap_simulate hands them to its
  * trajectory callback or buffer) as a bench trace: one row per distinct time; a voltage step
- * (two samples at one time) becomes the row at the midpoint of its ramp; the current is the
+ * (two samples at one time) becomes the row at the midpoint of its ramp; quiet rows (a third of
+ * the cycle's rows, the state held at the first and last sample) come before time 0 and after
+ * the cycle, where measure takes the current's offset; the current is the
  * cell average of d(q + int V/Rp dt)/dt, so that the trapezoid integral of the current gives
  * the simulated charge back (see src/bench_trace.c: at row j, within a quarter of the second
  * difference of the charge). Returns 0, DEAP_EINVAL (fewer than 3 distinct times, time going

@@ -38,7 +38,7 @@ static const cli_command commands[] = {
      cli_check_main},
     {"measure",
      "deapfit measure TRACE.csv [--shunt OHM] [--json] [--compare PARAMS.json SCENE.json "
-     "[--uq-samples N]]   capacitances and energy from a bench trace",
+     "[--uq-samples N | --no-uncertainty]]   capacitances and energy from a bench trace",
      cli_measure_main},
     {"sweep", "deapfit sweep PARAMS.json --kind prestretch|area|frequency [-o OUT.csv]",
      deap_cli_sweep},

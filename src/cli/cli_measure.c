@@ -24,6 +24,7 @@ static void measure_usage(FILE *out) {
           "                       it, widened in quadrature by the measurement's own 95 %% interval\n"
           "  --uq-samples N       Monte Carlo samples of the prediction's interval (1000; 0 = delta\n"
           "                       method only)\n"
+          "  --no-uncertainty     compare without the prediction's interval (one simulation)\n"
           "  --draws N            Monte Carlo draws for the uncertainties (default 200)\n"
           "  --seed N             seed of the Monte Carlo noise (default 1)\n"
           "Exit codes: 0 ok, 2 usage, 3 unreadable or unusable trace, 6 simulation failed.\n");
@@ -135,7 +136,8 @@ static void print_text(const char *path, const deap_measure_result *m, const dea
              "half-width in quadrature, by its own 1.96 stderr.\n",
              uq->n_samples > 0 ? "Monte Carlo" : "delta method", uq->n_samples);
     else
-      printf("No interval: the parameter file carries no covariance or standard errors.\n");
+      printf("No interval: --no-uncertainty, or the parameter file carries no covariance or "
+             "standard errors.\n");
   }
   if (m->notes[0]) printf("notes: %s\n", m->notes);
 }
@@ -218,7 +220,7 @@ static int print_json(const char *path, const deap_measure_result *m, const deap
 }
 
 /* The simulator on the scene, for --compare; with the prediction's interval (*uq_out set)
- * when the parameter file carries a covariance or standard errors. */
+ * when the parameter file carries a covariance or standard errors and uq_samples >= 0. */
 static int run_compare(const char *params, const char *scene_path, int uq_samples,
                        deap_sim_result *r, deap_uq_result **uq_out) {
   deap_scene scene;
@@ -240,7 +242,7 @@ static int run_compare(const char *params, const char *scene_path, int uq_sample
   }
   int any = 0;
   for (size_t i = 0; i < d->n; i++) any |= d->covariance[i * DEAP_UQ_MAX_P + i] > 0;
-  if (any) {
+  if (any && uq_samples >= 0) {
     deap_uq_options uo = deap_uq_default_options();
     uo.n_samples = uq_samples;
     rc = cli_uq_run(NULL, NULL, 0, &scene, &uo, d, uq);
@@ -286,6 +288,8 @@ int cli_measure_main(int argc, char **argv) {
         return CLI_EUSAGE;
       }
       uq_samples = (int)count;
+    } else if (!strcmp(a, "--no-uncertainty")) {
+      uq_samples = -1;
     } else if (!strcmp(a, "--compare") && i + 2 < argc) {
       params = argv[++i];
       scene = argv[++i];
