@@ -212,6 +212,30 @@ static int inside(json_t *cmp, const char *key) {
   return json_is_true(in);
 }
 
+/* The prediction intervals of --compare are those `simulate --json --samples 0` reports for the
+ * same parameter file and scene (the uncertainty module's own JSON, an independent path). */
+static void check_intervals(const char *dir, const char *fit, json_t *cmp) {
+  char so[600], out[4096];
+  snprintf(so, sizeof so, "%s/sim.json", dir);
+  int rc = run(out, sizeof out, "('%s' simulate '%s' '%s/datasets/scenes/paper-design-lp3.json' "
+               "--json --samples 0 >'%s')", DEAP_CLI, fit, DEAP_SOURCE_DIR, so);
+  if (rc) fail_msg("simulate --json exit %d: %s", rc, out);
+  json_error_t je;
+  json_t *root = json_load_file(so, 0, &je);
+  if (!root) fail_msg("simulate --json: %s", je.text);
+  json_t *outs = json_object_get(json_object_get(root, "uncertainty"), "outputs");
+  const char *keys[] = {"capacitance_max_F", "capacitance_min_F", "energy_converted_J"};
+  for (int k = 0; k < 3; ++k) {
+    json_t *want = json_object_get(json_object_get(outs, keys[k]), "ci95");
+    json_t *got = json_object_get(json_object_get(cmp, keys[k]), "predicted_ci95");
+    if (!want || !got) fail_msg("%s: no ci95 to compare", keys[k]);
+    for (size_t e = 0; e < 2; ++e)
+      TU_ASSERT_REL(json_number_value(json_array_get(got, e)),
+                    json_number_value(json_array_get(want, e)), 1e-8, keys[k]);
+  }
+  json_decref(root);
+}
+
 /* simulate --trajectory | synth --trace (1 uA, 0.5 V) | measure --compare on the sample fit:
  * a trace simulated from the same parameters lies inside the prediction's interval (widened by
  * the measurement's own) for Cmax, Cmin and the energy; a trace of the same film with C10
@@ -250,6 +274,7 @@ static void test_cli_simulate_synth_measure_compare(void **state) {
     assert_true(cmax);
     assert_int_equal(cmin, !which);
     assert_int_equal(e, !which);
+    if (!which) check_intervals(dir, fit, cmp);
     json_decref(root);
   }
   /* the text report names the interval and the verdict */

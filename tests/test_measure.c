@@ -103,7 +103,10 @@ static void test_paper_numbers(void **state) {
                 r.capacitance_min_F.std_error * 1e12, r.energy_converted_J.value * 1e6,
                 r.energy_converted_J.std_error * 1e6, r.energy_integrated_J.value * 1e6,
                 r.energy_integrated_J.std_error * 1e6, r.energy_constant_charge_J.value * 1e6);
-  TU_ASSERT_REL(r.energy_converted_J.value, 28.0e-6, 5e-3, "E constant voltage");
+  /* the oracle: the paper's equation 2 on its own numbers, 1/2 (80.2 - 66.2) pF (2 kV)^2 */
+  const double e_paper = 0.5 * (80.2e-12 - 66.2e-12) * 2000.0 * 2000.0;
+  TU_ASSERT_REL(e_paper, 28.0e-6, 1e-12, "equation 2 on the paper's numbers");
+  TU_ASSERT_REL(r.energy_converted_J.value, e_paper, 5e-3, "E constant voltage");
   TU_ASSERT_REL(r.energy_integrated_J.value, 28.0e-6, 5e-3, "E = -int V I dt");
   /* constant charge from Cmax V: 1/2 (Cmax V)^2 (1/Cmin - 1/Cmax) */
   double q = 80.2e-12 * 2000;
