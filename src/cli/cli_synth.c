@@ -32,19 +32,50 @@ static void synth_usage(FILE *out) {
           "voltage [V], current [A] (the simulated state columns are not copied).\n");
 }
 
+/* synth --trace: the input, the noise and the shunt. */
+typedef struct trace_job {
+  const char *trace;
+  double sd_i, sd_v, shunt; /* A, V, ohm (0: a current column) */
+} trace_job;
+
+/* One of --trace, --current-noise, --voltage-noise, --shunt with its value v. */
+static int trace_option(const char *a, const char *v, trace_job *tj) {
+  if (!strcmp(a, "--trace")) {
+    tj->trace = v;
+    return 0;
+  }
+  if (!strcmp(a, "--shunt")) return cli_parse_positive(a, v, "ohm", &tj->shunt);
+  double d;
+  if (strcmp(a, "--current-noise") && strcmp(a, "--voltage-noise")) {
+    fprintf(stderr, "deapfit synth: unknown option '%s' (see deapfit help synth)\n", a);
+    return CLI_EUSAGE;
+  }
+  if (cli_parse_double(a, v, &d)) return CLI_EUSAGE;
+  if (!(d >= 0) || !isfinite(d)) {
+    fprintf(stderr, "deapfit synth: %s expects a standard deviation >= 0, got %s\n", a, v);
+    return CLI_EUSAGE;
+  }
+  *(a[2] == 'c' ? &tj->sd_i : &tj->sd_v) = d;
+  return 0;
+}
+
 /* synth --trace: noise on a bench trace. */
-static int synth_trace(const char *in, const char *out, double sd_i, double sd_v,
-                       unsigned long seed, double shunt, int force) {
+static int synth_trace(const trace_job *tj, const char *params, const char *out,
+                       unsigned long seed, int force) {
+  if (params) {
+    fprintf(stderr, "deapfit synth: --trace takes no parameter file (got '%s')\n", params);
+    return CLI_EUSAGE;
+  }
   deap_error err;
   deap_measure_options mo = deap_measure_default_options();
-  mo.shunt_ohm = shunt;
+  mo.shunt_ohm = tj->shunt;
   deap_trace tr;
-  int rc = deap_trace_read(in, &mo, &tr, &err);
+  int rc = deap_trace_read(tj->trace, &mo, &tr, &err);
   if (rc) {
     cli_print_error(&err);
     return CLI_EINPUT;
   }
-  rc = deap_trace_add_noise(&tr, sd_i, sd_v, seed, &err);
+  rc = deap_trace_add_noise(&tr, tj->sd_i, tj->sd_v, seed, &err);
   if (!rc) rc = deap_trace_write_csv(out, &tr, force, &err) ? CLI_EOUTPUT : 0;
   else rc = CLI_EUSAGE;
   deap_trace_free(&tr);
@@ -54,8 +85,8 @@ static int synth_trace(const char *in, const char *out, double sd_i, double sd_v
 
 int cli_synth_main(int argc, char **argv) {
   deap_synth_options so = deap_synth_default_options();
-  const char *params = NULL, *output = NULL, *trace = NULL;
-  double sd_i = 0, sd_v = 0, shunt = 0;
+  const char *params = NULL, *output = NULL;
+  trace_job tj = {0};
   int force = 0, slack_set = 0, form_set = 0;
   deap_slack slack = DEAP_SLACK_FILM;
   deap_formulation form = DEAP_FORM_QLV_NOMINAL;
@@ -86,17 +117,9 @@ int cli_synth_main(int argc, char **argv) {
       return CLI_EUSAGE;
     } else if (!strcmp(a, "-o") || !strcmp(a, "--output")) {
       output = v;
-    } else if (!strcmp(a, "--trace")) {
-      trace = v;
-    } else if (!strcmp(a, "--current-noise") || !strcmp(a, "--voltage-noise")) {
-      if (cli_parse_double(a, v, &d)) return CLI_EUSAGE;
-      if (!(d >= 0) || !isfinite(d)) {
-        fprintf(stderr, "deapfit synth: %s expects a standard deviation >= 0, got %s\n", a, v);
-        return CLI_EUSAGE;
-      }
-      *(a[2] == 'c' ? &sd_i : &sd_v) = d;
-    } else if (!strcmp(a, "--shunt")) {
-      if (cli_parse_positive(a, v, "ohm", &shunt)) return CLI_EUSAGE;
+    } else if (!strcmp(a, "--trace") || !strcmp(a, "--shunt") || !strcmp(a, "--current-noise") ||
+               !strcmp(a, "--voltage-noise")) {
+      if (trace_option(a, v, &tj)) return CLI_EUSAGE;
     } else if (!strcmp(a, "--protocol")) {
       if (!strcmp(v, "tensile")) so.protocol = DEAP_PROTO_TENSILE;
       else if (!strcmp(v, "relaxation")) so.protocol = DEAP_PROTO_RELAXATION;
@@ -152,11 +175,7 @@ int cli_synth_main(int argc, char **argv) {
     }
     if (needs) i++;
   }
-  if (trace && params) {
-    fprintf(stderr, "deapfit synth: --trace takes no parameter file (got '%s')\n", params);
-    return CLI_EUSAGE;
-  }
-  if (trace && output) return synth_trace(trace, output, sd_i, sd_v, so.seed, shunt, force);
+  if (tj.trace && output) return synth_trace(&tj, params, output, so.seed, force);
   if (!params || !output) {
     fprintf(stderr, "deapfit synth: usage: deapfit synth PARAMS.json -o OUT.csv [options]\n");
     return CLI_EUSAGE;
@@ -176,15 +195,9 @@ int cli_synth_main(int argc, char **argv) {
   deap_record *rec = NULL;
   rc = deap_synth(&p->material, &so, &rec, &err);
   free(p);
-  if (rc) {
-    cli_print_error(&err);
-    return CLI_EUSAGE;
-  }
+  if (rc) return cli_print_error(&err), CLI_EUSAGE;
   rc = deap_record_write_csv(output, rec, force, &err);
   deap_record_free(rec);
-  if (rc) {
-    cli_print_error(&err);
-    return CLI_EOUTPUT;
-  }
-  return CLI_OK;
+  if (rc) cli_print_error(&err);
+  return rc ? CLI_EOUTPUT : CLI_OK;
 }
