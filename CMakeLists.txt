@@ -61,11 +61,13 @@ set(DEAP_LIB_SOURCES
     src/fit.c
     src/fit_cv.c
     src/fit_eval.c
+    src/fit_fold.c
     src/fit_problem.c
     src/fit_search.c
     src/fit_solve.c
     src/fit_start.c
     src/fit_stats.c
+    src/fit_stream.c
     src/io.c
     src/lsq.c
     src/lsq_gsl.c
@@ -76,6 +78,7 @@ set(DEAP_LIB_SOURCES
     src/params_access.c
     src/prony.c
     src/qlv.c
+    src/read_capped.c
     src/record.c
     src/record_check.c
     src/record_columns.c
@@ -255,7 +258,7 @@ if(BUILD_TESTING AND DEAP_BUILD_TESTING)
   set(DEAP_TESTS test_annulus test_check test_cli test_cli_fit test_cli_robust test_corpus test_cv
       test_export test_export_ccx test_fit test_fuzz_replay test_hard test_help test_io test_lsq
       test_measure test_model test_params test_params_read test_plot test_prony_fit test_qlv
-      test_record test_record_number test_record_stream test_rowqr test_sim test_sim_ledger
+      test_record test_record_number test_record_stream test_fit_stream test_rowqr test_sim test_sim_ledger
       test_slack test_uncertainty)
   foreach(name ${DEAP_TESTS})
     add_executable(${name} tests/${name}.c tests/testutil.c)

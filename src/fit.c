@@ -86,12 +86,13 @@ static int check_distinct(const deap_record *const *records, size_t n_records, d
 
 /* The purely hyperelastic problem (K = 0) of the records' stretch rows, its neo-Hookean start in
  * Cstart and in solver coordinates u. The caller frees pe, also on failure. */
-static int elastic_problem(const deap_record *const *records, size_t n_records,
-                           const deap_fit_options *opt, problem *pe, double Cstart[3], double *u,
-                           deap_error *err) {
+static int elastic_problem(const deap_record *const *records, deap__folded *folded,
+                           size_t n_records, const deap_fit_options *opt, problem *pe,
+                           double Cstart[3], double *u, deap_error *err) {
   deap_fit_options eo = *opt;
   eo.prony_terms = 0;
-  int rc = deap__problem_build(records, n_records, &eo, 0, 1, pe, err);
+  int rc = folded ? deap__problem_build_folded(records, folded, n_records, &eo, pe, err)
+                  : deap__problem_build(records, n_records, &eo, 0, 1, pe, err);
   if (rc) return rc;
   deap__elastic_start_and_scale(pe, Cstart);
   const deap_material m0 = {.C10 = Cstart[0], .C20 = Cstart[1], .C30 = Cstart[2]};
@@ -99,13 +100,15 @@ static int elastic_problem(const deap_record *const *records, size_t n_records,
   return DEAP_OK;
 }
 
-/* A purely hyperelastic fit: the elastic problem solved is the fit. */
-static int fit_hyperelastic(const deap_record *const *records, size_t n_records,
-                            const deap_fit_options *opt, deap_params *out, deap_error *err) {
+/* A purely hyperelastic fit: the elastic problem solved is the fit (of the records, or of the
+ * files folded as they were read). */
+static int fit_hyperelastic(const deap_record *const *records, deap__folded *folded,
+                            size_t n_records, const deap_fit_options *opt, deap_params *out,
+                            deap_error *err) {
   problem pe;
   double Cstart[3] = {0, 0, 0}, u[MAX_P];
   candidate c = {.K = 0};
-  int rc = elastic_problem(records, n_records, opt, &pe, Cstart, u, err);
+  int rc = elastic_problem(records, folded, n_records, opt, &pe, Cstart, u, err);
   if (!rc) rc = deap__solve_from(&pe, opt, u, &c.summary, err);
   if (!rc) {
     memcpy(c.u, u, sizeof u);
@@ -127,7 +130,7 @@ static int elastic_start(const deap_record *const *records, size_t n_records,
   if (n_records <= DEAP_MAX_INPUTS) records = with_stretch, n_records = n;
   problem pe;
   double u[MAX_P];
-  int rc = elastic_problem(records, n_records, opt, &pe, Cstart, u, err);
+  int rc = elastic_problem(records, NULL, n_records, opt, &pe, Cstart, u, err);
   deap_lsq_summary s;
   deap_error e2;
   if (!rc && deap__solve_from(&pe, opt, u, &s, &e2) == 0)
@@ -172,8 +175,9 @@ static void add_prediction_error(const deap_record *const *records, size_t n_rec
   }
 }
 
-int deap_fit(const deap_record *const *records, size_t n_records, const deap_fit_options *opt_in,
-             deap_params *out, deap_error *err) {
+/* deap_fit, and (folded not NULL) deap__fit_folded: records are then shells without arrays. */
+static int fit_entry(const deap_record *const *records, deap__folded *folded, size_t n_records,
+                     const deap_fit_options *opt_in, deap_params *out, deap_error *err) {
   deap__gsl_quiet();
   deap_fit_options opt = opt_in ? *opt_in : deap_fit_default_options();
   if (opt.backend && !deap_lsq_backend_find(opt.backend))
@@ -187,13 +191,19 @@ int deap_fit(const deap_record *const *records, size_t n_records, const deap_fit
   if (rc) return rc;
   int kmin, kmax, has_stretch;
   rc = term_range(records, n_records, &opt, &kmin, &kmax, &has_stretch, err);
+  if (folded) has_stretch = 1; /* streamed files are tensile tests: every one has stretch */
   if (rc) return rc;
   opt.max_rows_per_file = deap__row_cap(&opt, kmax);
+  if (folded && !(has_stretch && kmax == 0 && opt.max_rows_per_file == 0 &&
+                  (n_records < 2 || !opt.prediction_error)))
+    return DEAP_FAIL(err, DEAP_EINVAL,
+                     "a fit of streamed files must be purely hyperelastic, with every row, and "
+                     "without the prediction error of several files (these need the records)");
   if (opt.criterion == DEAP_CRIT_CV && kmin != kmax)
     return deap__fit_by_cv(records, n_records, &opt, kmin, kmax, out, err);
   double Cstart[3] = {0, 0, 0};
   if (has_stretch && kmax == 0) {
-    rc = fit_hyperelastic(records, n_records, &opt, out, err);
+    rc = fit_hyperelastic(records, folded, n_records, &opt, out, err);
   } else {
     if (has_stretch) {
       rc = elastic_start(records, n_records, &opt, Cstart, err);
@@ -210,4 +220,14 @@ int deap_fit(const deap_record *const *records, size_t n_records, const deap_fit
   }
   if (!rc) add_prediction_error(records, n_records, &opt, out);
   return rc;
+}
+
+int deap_fit(const deap_record *const *records, size_t n_records, const deap_fit_options *opt,
+             deap_params *out, deap_error *err) {
+  return fit_entry(records, NULL, n_records, opt, out, err);
+}
+
+int deap__fit_folded(const deap_record *const *shells, deap__folded *folded, size_t n_files,
+                     const deap_fit_options *opt, deap_params *out, deap_error *err) {
+  return fit_entry(shells, folded, n_files, opt, out, err);
 }

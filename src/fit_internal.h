@@ -23,6 +23,7 @@
 #define DEAP_FIT_INTERNAL_H
 
 #include "deapfit/fit.h"
+#include "fit_fold.h"
 #include "params_internal.h"
 #include "internal.h"
 #include "rowqr.h"
@@ -52,6 +53,7 @@ typedef struct block {
   double ymin, ymax, ymean, m2; /* stress over the rows used: extremes, mean, sum of squared
                                    deviations from the mean (Pa, Pa, Pa, Pa^2) */
   double weight;      /* 1/Pa */
+  deap__shape shape;  /* the record's stretch history (fit_fold.h), for the fit's checks */
   int step;           /* relaxation record without stretch: P = sigma0 G(t) */
   int sigma_index;    /* physical index of sigma0 (step records) */
   size_t res_offset;
@@ -103,6 +105,11 @@ static inline int deap__idx_tau(const problem *pb, int k) { return deap__idx_g(p
 /* fit.c */
 /* opt->max_rows_per_file with DEAP_MAX_ROWS_AUTO resolved for a fit of at most kmax Prony terms. */
 size_t deap__row_cap(const deap_fit_options *opt, int kmax);
+/* deap_fit of files folded as they were read (fit_stream.c; see deap__problem_build_folded):
+ * only a purely hyperelastic fit of every row, and one file unless opt->prediction_error is 0
+ * (DEAP_EINVAL otherwise). */
+int deap__fit_folded(const deap_record *const *shells, deap__folded *folded, size_t n_files,
+                     const deap_fit_options *opt, deap_params *out, deap_error *err);
 
 /* fit_problem.c */
 /* Free the problem's buffers (safe on a zeroed or partly built problem). */
@@ -115,6 +122,12 @@ void deap__merge_moments(double *n_a, double *mean_a, double *m2_a, double n_b, 
  * the rows and their Yeoh basis are stored (deap_fit_yeoh_linear). */
 int deap__problem_build(const deap_record *const *recs, size_t n_recs, const deap_fit_options *opt,
                          int K, int compress, problem *pb, deap_error *err);
+/* The purely hyperelastic problem of files whose rows were folded as they were read
+ * (fit_stream.c): shells[b] is a record without arrays (path, sha256, kind, mode, n, peak) and
+ * folded[b] its rows (taken, left flushed); weights and checks as deap__problem_build. */
+int deap__problem_build_folded(const deap_record *const *shells, deap__folded *folded,
+                               size_t n_recs, const deap_fit_options *opt, problem *pb,
+                               deap_error *err);
 
 /* fit_eval.c */
 /* u -> material and sigma0 (physical). */

@@ -70,79 +70,34 @@ void deap__merge_moments(double *n_a, double *mean_a, double *m2_a, double n_b, 
   *n_a = n;
 }
 
-/* Extremes, mean and sum of squared deviations of m stress values: two passes (the chunk is in
- * cache), each with four partial sums so that the additions do not wait on each other. */
-static void chunk_moments(const double *y, size_t m, double *ymin, double *ymax, double *mean,
-                          double *m2) {
-  double s[4] = {0, 0, 0, 0}, q[4] = {0, 0, 0, 0};
-  double lo[4] = {INFINITY, INFINITY, INFINITY, INFINITY}, hi[4] = {-INFINITY, -INFINITY, -INFINITY, -INFINITY};
-  size_t i = 0;
-  for (; i + 4 <= m; i += 4)
-    for (int k = 0; k < 4; k++) {
-      const double v = y[i + (size_t)k];
-      s[k] += v;
-      lo[k] = v < lo[k] ? v : lo[k];
-      hi[k] = v > hi[k] ? v : hi[k];
-    }
-  for (; i < m; i++) {
-    s[0] += y[i];
-    lo[0] = y[i] < lo[0] ? y[i] : lo[0];
-    hi[0] = y[i] > hi[0] ? y[i] : hi[0];
-  }
-  for (int k = 1; k < 4; k++) {
-    lo[0] = lo[k] < lo[0] ? lo[k] : lo[0];
-    hi[0] = hi[k] > hi[0] ? hi[k] : hi[0];
-  }
-  const double mu = ((s[0] + s[1]) + (s[2] + s[3])) / (double)m;
-  for (i = 0; i + 4 <= m; i += 4)
-    for (int k = 0; k < 4; k++) q[k] += (y[i + (size_t)k] - mu) * (y[i + (size_t)k] - mu);
-  for (; i < m; i++) q[0] += (y[i] - mu) * (y[i] - mu);
-  *ymin = lo[0], *ymax = hi[0], *mean = mu, *m2 = (q[0] + q[1]) + (q[2] + q[3]);
-}
-
 static void stress_stats(const double *y, size_t m, block *bk) {
-  chunk_moments(y, m, &bk->ymin, &bk->ymax, &bk->ymean, &bk->m2);
+  deap__chunk_moments(y, m, &bk->ymin, &bk->ymax, &bk->ymean, &bk->m2);
 }
 
-/* One pass over the rows of a purely hyperelastic fit: each chunk's Yeoh basis and stress go
- * into the block's QR factor of [basis | y] (unweighted: the weight scales the factor later) and
- * into its stress statistics. No copy of the rows is kept. */
-static void compress_block(const deap_record *rec, const size_t *idx, size_t m, block *bk) {
-  deap_rowqr *q = bk->qr;
-  deap__rowqr_init(q, LINEAR_COLS);
-  double lbuf[DEAP_ROWQR_CHUNK];
-  double n = 0, mean = 0, m2 = 0, lo = INFINITY, hi = -INFINITY;
-  for (size_t s = 0; s < m; s += DEAP_ROWQR_CHUNK) {
-    const size_t c = m - s < DEAP_ROWQR_CHUNK ? m - s : DEAP_ROWQR_CHUNK;
-    double *y = q->buf[DEAP_YEOH_N];
-    const double *l = rec->stretch + s;
-    if (idx) {
-      for (size_t i = 0; i < c; i++) {
-        lbuf[i] = rec->stretch[idx[s + i]];
-        y[i] = rec->stress[idx[s + i]];
-      }
-      l = lbuf;
-    } else {
-      memcpy(y, rec->stress + s, c * sizeof *y);
-    }
-    deap_yeoh_basis(rec->mode, l, c, q->buf[0], q->buf[1], q->buf[2]);
-    double cmin, cmax, cmean, cm2;
-    chunk_moments(y, c, &cmin, &cmax, &cmean, &cm2);
-    lo = cmin < lo ? cmin : lo;
-    hi = cmax > hi ? cmax : hi;
-    deap__merge_moments(&n, &mean, &m2, (double)c, cmean, cm2);
-    q->fill = c;
-    deap__rowqr_flush(q);
+/* One pass over the rows of a purely hyperelastic fit: each row's stretch and stress go into a
+ * fold (fit_fold.h), a chunk at a time into its QR factor of [basis | y] (unweighted: the weight
+ * scales the factor later) and its stress statistics. No copy of the rows is kept. */
+static void compress_rows(const deap_record *rec, const size_t *idx, size_t m, deap__fold *f) {
+  deap__fold_init(f, rec->mode);
+  for (size_t i = 0; i < m; i++) {
+    const size_t k = idx ? idx[i] : i;
+    deap__fold_push(f, rec->stretch[k], rec->stress[k]);
   }
-  bk->ymin = lo, bk->ymax = hi, bk->ymean = mean, bk->m2 = m2;
+}
+
+/* The block of a fold: its factor and stress moments. */
+static void block_from_fold(deap__fold *f, block *bk) {
+  deap__fold_flush(f);
+  *bk->qr = f->qr;
+  bk->ymin = f->lo, bk->ymax = f->hi, bk->ymean = f->mean, bk->m2 = f->m2;
 }
 
 /* One record's block: its rows (all up to the branch's end, or a subsample under the row cap),
  * copied or compressed into its QR factor, its stress moments and its weight. */
-static int load_block(problem *pb, block *bk, const deap_record *rec, const deap_fit_options *opt,
-                      deap_branch branch, int weighted, deap_error *err) {
+static int load_block(problem *pb, block *bk, const deap_record *rec, deap__folded *fd,
+                      const deap_fit_options *opt, deap_branch branch, int weighted, deap_error *err) {
   bk->rec = rec;
-  bk->step = rec->stretch == NULL;
+  bk->step = !fd && rec->stretch == NULL; /* a streamed file (fd) has stretch, no arrays */
   if (!bk->step) pb->use_C = 1;
   if (bk->step && !pb->qlv)
     return deap__fail(err, DEAP_EINVAL, rec->path, 0, 0, NULL,
@@ -154,8 +109,8 @@ static int load_block(problem *pb, block *bk, const deap_record *rec, const deap
   size_t end = rec->n;
   if (!bk->step && branch == DEAP_BRANCH_LOADING) end = rec->peak_index + 1;
   /* rows used: all up to end, or a subsample (pick_rows) when a cap applies */
-  size_t *idx = NULL, m = end;
-  if (opt->max_rows_per_file > 0 && end > opt->max_rows_per_file && rec->time) {
+  size_t *idx = NULL, m = fd ? deap__fold_rows(&fd->fold) : end;
+  if (!fd && opt->max_rows_per_file > 0 && end > opt->max_rows_per_file && rec->time) {
     idx = malloc(end * sizeof *idx);
     if (!idx) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
     m = pick_rows(rec, end, opt->max_rows_per_file, idx);
@@ -167,7 +122,9 @@ static int load_block(problem *pb, block *bk, const deap_record *rec, const deap
       free(idx);
       return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
     }
-    compress_block(rec, idx, m, bk);
+    deap__fold local, *f = fd ? &fd->fold : &local;
+    if (!fd) compress_rows(rec, idx, m, f);
+    block_from_fold(f, bk);
   } else {
     /* time is needed only for the QLV history */
     bk->t = pb->qlv ? malloc(m * sizeof *bk->t) : NULL;
@@ -186,6 +143,8 @@ static int load_block(problem *pb, block *bk, const deap_record *rec, const deap
     stress_stats(bk->y, m, bk);
   }
   free(idx);
+  if (fd) bk->shape = fd->shape;
+  else deap__shape_of_record(rec, &bk->shape);
   const double ymin = bk->ymin, ymax = bk->ymax;
   const double range = ymax - ymin;
   const double ymag = fmax(fabs(ymax), fabs(ymin));
@@ -210,8 +169,9 @@ static int load_block(problem *pb, block *bk, const deap_record *rec, const deap
 /* The rows of one record as the fit sees them. compress: a purely hyperelastic problem (K = 0)
  * is linear in C and is kept only as QR factors (the solver sees LINEAR_ROWS rows); without it
  * the rows and their Yeoh basis are stored (deap_fit_yeoh_linear). */
-int deap__problem_build(const deap_record *const *recs, size_t n_recs, const deap_fit_options *opt,
-                         int K, int compress, problem *pb, deap_error *err) {
+static int problem_build(const deap_record *const *recs, deap__folded *folded, size_t n_recs,
+                         const deap_fit_options *opt, int K, int compress, problem *pb,
+                         deap_error *err) {
   memset(pb, 0, sizeof *pb);
   if (n_recs == 0) return DEAP_FAIL(err, DEAP_EINVAL, "no input records");
   if (opt->max_rows_per_file > 0 && opt->max_rows_per_file < DEAP_MIN_ROWS_PER_FILE)
@@ -238,7 +198,7 @@ int deap__problem_build(const deap_record *const *recs, size_t n_recs, const dea
   int n_step = 0;
   for (size_t b = 0; b < n_recs; b++) {
     block *bk = &pb->blocks[b];
-    int rc = load_block(pb, bk, recs[b], opt, branch, weighted, err);
+    int rc = load_block(pb, bk, recs[b], folded ? &folded[b] : NULL, opt, branch, weighted, err);
     if (rc) return rc;
     bk->res_offset = pb->n_res;
     pb->n_res += bk->n_res;
@@ -288,4 +248,15 @@ int deap__problem_build(const deap_record *const *recs, size_t n_recs, const dea
     if (!pb->Jphys || !pb->Pblk || !pb->Jblk) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
   }
   return DEAP_OK;
+}
+
+int deap__problem_build(const deap_record *const *recs, size_t n_recs, const deap_fit_options *opt,
+                        int K, int compress, problem *pb, deap_error *err) {
+  return problem_build(recs, NULL, n_recs, opt, K, compress, pb, err);
+}
+
+int deap__problem_build_folded(const deap_record *const *shells, deap__folded *folded,
+                               size_t n_recs, const deap_fit_options *opt, problem *pb,
+                               deap_error *err) {
+  return problem_build(shells, folded, n_recs, opt, 0, 1, pb, err);
 }

@@ -232,7 +232,7 @@ static void per_input_stats(const problem *pb, const double *sigma0, const doubl
     s->rows = bk->rec->n;
     s->rows_used = bk->n_res;
     s->weight = bk->weight;
-    s->peak_stretch = bk->rec->stretch ? bk->rec->peak_stretch : NAN;
+    s->peak_stretch = bk->step ? NAN : bk->rec->peak_stretch;
     s->peak_stress_Pa = bk->ymax;
     s->rms_Pa = sqrt(ss[b] / (double)bk->n_res);
     s->r2 = bk->m2 > 0 ? 1 - ss[b] / bk->m2 : NAN;
@@ -264,23 +264,15 @@ static void stability_warnings(const problem *pb, const deap_fit_options *opt,
   }
 }
 
-/* Range of stretch over a record's loading branch (rows 0 to the peak). */
-static double loading_stretch_range(const deap_record *rec) {
-  double lo = rec->stretch[0];
-  for (size_t i = 1; i <= rec->peak_index && i < rec->n; i++) lo = rec->stretch[i] < lo ? rec->stretch[i] : lo;
-  return rec->peak_stretch - lo;
-}
-
 /* A tensile record shaped like a relaxation test: after its peak, the stretch stays within 1%
  * of its range of the peak for more than half of the test's duration (a ramp, then a hold). */
 static void relaxation_shape_warnings(const problem *pb, deap_params *out) {
   for (size_t b = 0; b < pb->n_blocks; b++) {
     const deap_record *rec = pb->blocks[b].rec;
-    if (rec->kind != DEAP_TEST_TENSILE || !rec->stretch || !rec->time || rec->n < 3) continue;
-    const double range = loading_stretch_range(rec), t0 = rec->time[0], t_end = rec->time[rec->n - 1];
-    size_t i = rec->peak_index;
-    while (i + 1 < rec->n && fabs(rec->stretch[i + 1] - rec->peak_stretch) <= 0.01 * range) i++;
-    const double held = rec->time[i] - rec->time[rec->peak_index];
+    const deap__shape *sh = &pb->blocks[b].shape;
+    if (rec->kind != DEAP_TEST_TENSILE || pb->blocks[b].step || isnan(sh->t0) || sh->n < 3) continue;
+    const double range = deap__shape_loading_range(sh), t0 = sh->t0, t_end = sh->t_end;
+    const double held = sh->t_hold_end - sh->t_peak;
     if (range > 0 && t_end > t0 && held > 0.5 * (t_end - t0))
       deap__append_warning(out, "%s was given as a tensile test but looks like a relaxation test: its "
                                 "stretch holds at its peak %.4g for %.0f%% of its duration; it was fitted "
@@ -295,8 +287,8 @@ static void relaxation_shape_warnings(const problem *pb, deap_params *out) {
 static int explains_nothing(const problem *pb, const deap_params *out, char *why, size_t n) {
   for (size_t b = 0; b < pb->n_blocks && pb->use_C; b++) {
     const deap_record *rec = pb->blocks[b].rec;
-    if (!rec->stretch) continue;
-    const double range = loading_stretch_range(rec);
+    if (pb->blocks[b].step) continue;
+    const double range = deap__shape_loading_range(&pb->blocks[b].shape);
     if (!(range >= DEAP_MIN_STRETCH_RANGE)) {
       snprintf(why, n, "%s: the stretch varies by %.3g over its loading branch, below %.3g", rec->path,
                range, DEAP_MIN_STRETCH_RANGE);

@@ -42,6 +42,13 @@ static inline int deap__all_finite(const double *v, size_t n) {
  * third-party error models at the boundary). Call before any GSL routine. */
 void deap__gsl_quiet(void);
 
+/* The whole of a small input file (read_capped.c) as a NUL-terminated *text of *len bytes (free
+ * it). More than cap bytes is refused with DEAP_EDATA naming the cap in MiB and `what` ("scene
+ * file"): by its size, unread, for a regular file; after cap + 1 bytes for a stream (FIFO,
+ * /dev/zero). A directory is DEAP_EIO. Returns 0 or a status, *text NULL on failure. */
+int deap__read_capped(const char *path, size_t cap, const char *what, char **text, size_t *len,
+                      deap_error *err);
+
 #ifdef __cplusplus
 }
 #endif

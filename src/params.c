@@ -7,12 +7,10 @@
 #include "params_internal.h"
 #include "record_internal.h"
 
-#include <errno.h>
 #include <jansson.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/stat.h>
 
 void deap_params_init(deap_params *p) {
   memset(p, 0, sizeof *p);
@@ -487,16 +485,13 @@ static const char *duplicate_key_name(const char *text, char *out, size_t n) {
   return out;
 }
 
-static int size_refusal(const char *label, size_t len, deap_error *err) {
-  return deap__fail(err, DEAP_EDATA, label, 0, 0, NULL,
-                   "%zu bytes or more: larger than the %zu MiB a parameter file may have (a deapfit "
-                   "parameter file is well under 1 MiB); is this the right file?", len,
-                   PARAMS_MAX_BYTES >> 20);
-}
-
 static int parse_buffer(const char *text, size_t len, const char *label, deap_params *p, deap_error *err) {
   deap_params_init(p);
-  if (len > PARAMS_MAX_BYTES) return size_refusal(label, len, err);
+  if (len > PARAMS_MAX_BYTES)
+    return deap__fail(err, DEAP_EDATA, label, 0, 0, NULL,
+                      "%zu bytes: larger than the %zu MiB a parameter file may have (a deapfit "
+                      "parameter file is well under 1 MiB); is this the right file?", len,
+                      PARAMS_MAX_BYTES >> 20);
   if (count_values(text, len, PARAMS_MAX_VALUES) > PARAMS_MAX_VALUES)
     return deap__fail(err, DEAP_EDATA, label, 0, 0, NULL,
                      "more than %zu JSON values (a parameter file has at most a few thousand, and "
@@ -527,35 +522,10 @@ int deap_params_parse(const char *text, const char *label, deap_params *p, deap_
 
 int deap_params_read(const char *path, deap_params *p, deap_error *err) {
   deap_params_init(p);
-  FILE *f = fopen(path, "rb");
-  if (!f) return deap__fail(err, DEAP_EIO, path, 0, 0, NULL, "cannot open parameter file: %s", strerror(errno));
-  struct stat st;
-  if (fstat(fileno(f), &st) == 0 && (S_ISDIR(st.st_mode) ||
-                                     (S_ISREG(st.st_mode) && (size_t)st.st_size > PARAMS_MAX_BYTES))) {
-    fclose(f);
-    if (S_ISDIR(st.st_mode)) return deap__fail(err, DEAP_EIO, path, 0, 0, NULL, "is a directory, not a parameter file");
-    return size_refusal(path, (size_t)st.st_size, err); /* refused unread */
-  }
-  /* read at most one byte past the cap, so a stream (/dev/zero, a FIFO) is refused too */
-  size_t cap = 1 << 16, len = 0, got = 1;
-  char *buf = malloc(cap);
-  while (buf && got > 0 && len <= PARAMS_MAX_BYTES) {
-    size_t want = cap - len - 1, left = PARAMS_MAX_BYTES + 1 - len;
-    got = fread(buf + len, 1, want < left ? want : left, f);
-    len += got;
-    if (len + 1 >= cap) {
-      char *nb = realloc(buf, cap * 2);
-      if (!nb) { free(buf); buf = NULL; break; }
-      buf = nb;
-      cap *= 2;
-    }
-  }
-  int read_error = ferror(f);
-  fclose(f);
-  if (!buf) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory reading %s", path);
-  buf[len] = '\0';
-  int rc = read_error ? deap__fail(err, DEAP_EIO, path, 0, 0, NULL, "read error")
-                      : parse_buffer(buf, len, path, p, err);
+  char *buf;
+  size_t len;
+  int rc = deap__read_capped(path, PARAMS_MAX_BYTES, "parameter file", &buf, &len, err);
+  if (!rc) rc = parse_buffer(buf, len, path, p, err);
   free(buf);
   return rc;
 }

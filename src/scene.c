@@ -10,6 +10,9 @@
 #include <string.h>
 
 #define SCENE_SCHEMA "deapfit.scene/1"
+/* A scene is a few kB of JSON; anything larger than this is refused before it is parsed (and a
+ * stream such as /dev/zero after this many bytes). */
+#define SCENE_MAX_BYTES ((size_t)4 << 20)
 
 const char *deap_cycle_name(deap_cycle_kind c) {
   return c == DEAP_CYCLE_CONSTANT_CHARGE ? "constant-charge" : "constant-voltage";
@@ -551,41 +554,10 @@ int deap_scene_parse(const char *text, const char *label, const deap_scene_optio
 int deap_scene_read(const char *path, const deap_scene_options *opts, deap_scene *scene,
                     deap_error *err) {
   deap_scene_init(scene);
-  FILE *f = fopen(path, "rb");
-  if (!f) return deap__fail(err, DEAP_EIO, path, 0, 0, NULL, "cannot open scene file");
-  size_t cap = 4096, n = 0;
-  char *buf = malloc(cap);
-  if (!buf) {
-    fclose(f);
-    return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
-  }
-  size_t got;
-  while ((got = fread(buf + n, 1, cap - n - 1, f)) > 0) {
-    n += got;
-    if (cap - n - 1 == 0) {
-      if (cap > (size_t)16 << 20) {
-        free(buf);
-        fclose(f);
-        return deap__fail(err, DEAP_EPARSE, path, 0, 0, NULL, "scene file larger than 16 MB");
-      }
-      char *nb = realloc(buf, cap * 2);
-      if (!nb) {
-        free(buf);
-        fclose(f);
-        return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
-      }
-      buf = nb;
-      cap *= 2;
-    }
-  }
-  const int rerr = ferror(f);
-  fclose(f);
-  if (rerr) {
-    free(buf);
-    return deap__fail(err, DEAP_EIO, path, 0, 0, NULL, "read error");
-  }
-  buf[n] = '\0';
-  const int rc = deap_scene_parse(buf, path, opts, scene, err);
+  char *buf;
+  size_t len;
+  int rc = deap__read_capped(path, SCENE_MAX_BYTES, "scene file", &buf, &len, err);
+  if (!rc) rc = deap_scene_parse(buf, path, opts, scene, err);
   free(buf);
   return rc;
 }

@@ -429,6 +429,49 @@ static void test_batch_list_and_refusals(void **state) {
   run_free(&r);
 }
 
+/* --file-timeout: a FIFO nobody writes to (its fit blocks in open) is stopped after 1 s and
+ * reported as "timeout" (text and JSON); the files after it are fitted; exit 7; the whole batch
+ * well under the time the hang would take. A bad value is a usage error. */
+static void test_batch_file_timeout(void **state) {
+  env *e = *state;
+  make_batch_inputs(e);
+  char p[1024];
+  in_dir(e, "in/hang.csv", p, sizeof p);
+  assert_int_equal(mkfifo(p, 0600), 0);
+  in_dir(e, "list.txt", p, sizeof p);
+  spit(p, "in/a.csv\nin/hang.csv\nin/c.csv\n");
+  struct timespec t0, t1;
+  clock_gettime(CLOCK_MONOTONIC, &t0);
+  run r = DEAPFIT(e, "fit", "--batch", "list.txt", "-o", "out", "--file-timeout", "1", "--json");
+  clock_gettime(CLOCK_MONOTONIC, &t1);
+  EXPECT_RC(r, 7, "batch with a hanging file");
+  const double wall = (double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec);
+  if (!(wall < 60)) fail_msg("batch took %.1f s", wall);
+  json_t *j = parse_json(r.out);
+  json_t *files = json_object_get(j, "files");
+  assert_int_equal(json_array_size(files), 3);
+  const char *want[3] = {"ok", "timeout", "ok"};
+  for (size_t i = 0; i < 3; i++) {
+    const char *st = json_string_value(json_object_get(json_array_get(files, i), "status"));
+    if (!st || strcmp(st, want[i])) fail_msg("file %zu: status %s, expected %s", i, st ? st : "?", want[i]);
+  }
+  EXPECT_SUBSTR(json_string_value(json_object_get(json_array_get(files, 1), "message")),
+                "timeout: the fit was stopped after 1 s", "timeout message");
+  assert_int_equal(json_integer_value(json_object_get(json_object_get(j, "counts"), "timeout")), 1);
+  json_decref(j);
+  run_free(&r);
+  in_dir(e, "out/hang.json", p, sizeof p);
+  assert_false(exists(p));
+  assert_int_equal(temps_in(e->dir, NULL, 0) + 0, 0);
+  r = DEAPFIT(e, "fit", "--batch", "list.txt", "-o", "out2", "--file-timeout", "1");
+  EXPECT_RC(r, 7, "text summary");
+  EXPECT_SUBSTR(r.out, "  TIMEOUT in/hang.csv: timeout: the fit was stopped after 1 s", "text timeout");
+  run_free(&r);
+  r = DEAPFIT(e, "fit", "--batch", "list.txt", "-o", "out3", "--file-timeout", "0");
+  EXPECT_RC(r, 2, "--file-timeout 0");
+  run_free(&r);
+}
+
 /* The batch's summary and files do not depend on the thread count (the auto Prony search of
  * the relaxation file runs its term counts on threads). */
 static void test_batch_summary_is_deterministic(void **state) {
@@ -470,6 +513,7 @@ int main(void) {
       cmocka_unit_test_setup_teardown(test_outputs_checked_before_the_work, setup, teardown),
       cmocka_unit_test_setup_teardown(test_batch_dir, setup, teardown),
       cmocka_unit_test_setup_teardown(test_batch_list_and_refusals, setup, teardown),
+      cmocka_unit_test_setup_teardown(test_batch_file_timeout, setup, teardown),
       cmocka_unit_test_setup_teardown(test_batch_summary_is_deterministic, setup, teardown),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);

@@ -7,6 +7,7 @@
 #define _DEFAULT_SOURCE
 #include "testutil.h"
 #include "deapfit/params.h"
+#include "deapfit/sim.h"
 #include "params_internal.h" /* the reader's fields are what these tests check */
 
 #include <math.h>
@@ -237,6 +238,50 @@ static void test_read_caps(void **state) {
   free(dir);
 }
 
+/* The scene reader has the same capped reader (read_capped.c) with a 4 MiB cap: a sparse 1 GiB
+ * scene is refused by its size, unread; /dev/zero after 4 MiB, quickly; a directory is named;
+ * a real scene (the built-in one, written out) still reads back equal. */
+static void test_scene_read_caps(void **state) {
+  (void)state;
+  char *dir = tu_tempdir(), path[1024];
+  assert_non_null(dir);
+  deap_scene sc;
+  deap_error err;
+  snprintf(path, sizeof path, "%s/huge.json", dir);
+  FILE *f = fopen(path, "wb");
+  assert_non_null(f);
+  assert_int_equal(ftruncate(fileno(f), (off_t)1 << 30), 0);
+  fclose(f);
+  double t0 = seconds();
+  assert_int_equal(deap_scene_read(path, NULL, &sc, &err), DEAP_EDATA);
+  if (!strstr(err.message, "1073741824 bytes: larger than the 4 MiB a scene file may have"))
+    fail_msg("message: %s", err.message);
+  if (seconds() - t0 > 0.5) fail_msg("the size was not checked before reading");
+  struct stat st;
+  if (stat("/dev/zero", &st) == 0 && S_ISCHR(st.st_mode)) {
+    t0 = seconds();
+    assert_int_equal(deap_scene_read("/dev/zero", NULL, &sc, &err), DEAP_EDATA);
+    if (!strstr(err.message, "or more: larger than the 4 MiB a scene file")) fail_msg("message: %s", err.message);
+    if (seconds() - t0 > 5) fail_msg("/dev/zero read for %.1f s", seconds() - t0);
+  }
+  assert_int_equal(deap_scene_read(dir, NULL, &sc, &err), DEAP_EIO);
+  if (!strstr(err.message, "is a directory")) fail_msg("message: %s", err.message);
+  deap_scene def;
+  deap_scene_default(&def);
+  char *text = deap_scene_to_json(&def);
+  assert_non_null(text);
+  snprintf(path, sizeof path, "%s/scene.json", dir);
+  f = fopen(path, "wb");
+  assert_non_null(f);
+  fputs(text, f);
+  fclose(f);
+  free(text);
+  if (deap_scene_read(path, NULL, &sc, &err)) fail_msg("%s", err.message);
+  assert_true(sc.prestretch == def.prestretch && sc.voltage_V == def.voltage_V);
+  tu_rmtree(dir);
+  free(dir);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_duplicate_keys_refused_naming_the_key),
@@ -246,6 +291,7 @@ int main(void) {
       cmocka_unit_test(test_own_output_reads_back),
       cmocka_unit_test(test_caps_checked_early),
       cmocka_unit_test(test_read_caps),
+      cmocka_unit_test(test_scene_read_caps),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -99,6 +99,25 @@ DEAP_API deap_fit_options deap_fit_default_options(void);
 DEAP_API int deap_fit(const deap_record *const *records, size_t n_records,
                       const deap_fit_options *opt, deap_params *out, deap_error *err);
 
+/* deap_fit of tensile test files, each read in one streaming pass (deap_record_stream) and its
+ * rows folded into the fit's QR factor as they arrive, so memory is flat in the row count
+ * (kilobytes per file plus the 2 MiB read buffer). read_opts[i] reads paths[i] (kind must be
+ * tensile). The same parameters as deap_record_read + deap_fit (up to rounding, see below), the
+ * same file checks, sha256, branch (the loading branch, rows up to the peak stretch, unless
+ * opt->branch is DEAP_BRANCH_ALL), weights and statistics. Rows after the current peak are folded
+ * into a second factor that joins the loading branch if a higher peak follows; while such a dip
+ * is under 128 rows the arithmetic is that of deap_fit, row for row (bit-identical), a longer
+ * one is merged as a factor (equal to rounding, relative 1e-15). Only what needs no record: a
+ * purely hyperelastic fit (opt->prony_terms 0 or DEAP_PRONY_AUTO), every row (max_rows_per_file
+ * DEAP_MAX_ROWS_AUTO or 0), and one file unless opt->prediction_error is 0; DEAP_EINVAL
+ * otherwise. summaries (n_files entries, may be NULL) receive what the reader learnt of each
+ * file (its notes, say). A read failure is returned as deap_record_read returns it (err names
+ * the file) and *bad_file (may be NULL) is set to that file's index; n_files when every file was
+ * read. */
+DEAP_API int deap_fit_stream(const char *const *paths, const deap_read_options *read_opts,
+                             size_t n_files, const deap_fit_options *opt, deap_params *out,
+                             deap_stream_summary *summaries, size_t *bad_file, deap_error *err);
+
 /* The linear least-squares Yeoh solution (QR) on the rows deap_fit would use, with the same
  * weights: the exact oracle for a purely hyperelastic fit. C out in Pa. */
 DEAP_API int deap_fit_yeoh_linear(const deap_record *const *records, size_t n_records,

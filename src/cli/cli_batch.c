@@ -11,12 +11,14 @@
 #include <fnmatch.h>
 #include <jansson.h>
 #include <math.h>
+#include <poll.h>
 #include <signal.h>
 #include <stdlib.h>
 #include <string.h>
 #include <strings.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
+#include <time.h>
 #include <unistd.h>
 
 #define BATCH_SCHEMA "deapfit.batch/1"
@@ -37,6 +39,9 @@ static void batch_usage(FILE *out) {
           "                       tests (--relax); every other file is a tensile test (--tensile)\n"
           "  --json               print the summary as JSON (schema " BATCH_SCHEMA ")\n"
           "  --force              replace existing parameter files in OUTDIR\n"
+          "  --file-timeout S     stop a file's fit after S seconds of wall time (SIGTERM, then\n"
+          "                       SIGKILL 5 s later): it is reported as \"timeout\" and the batch\n"
+          "                       goes on (default: no limit)\n"
           "  fit options          passed to every fit (see deapfit help fit); not --tensile/--relax\n"
           "Before any fit, every OUTDIR/NAME.json is checked: one that exists (without --force) or\n"
           "cannot be written stops the batch with exit 5; two inputs with one NAME are a usage\n"
@@ -51,6 +56,7 @@ typedef struct batch_job {
   deap_test_kind kind;
   int exit_code;  /* of the fit; -1 when it died of a signal */
   int signal;     /* that signal, else 0 */
+  int timed_out;  /* stopped by --file-timeout */
   char message[1024]; /* the fit's last line on stderr when it failed */
   deap_params *params; /* read back from the file written; NULL when failed */
 } batch_job;
@@ -58,6 +64,7 @@ typedef struct batch_job {
 typedef struct batch_args {
   const char *source, *outdir, *relax_match;
   int json, force;
+  double file_timeout; /* s of wall time per file, 0 = no limit */
   char **pass; /* the fit options, in order */
   int n_pass;
 } batch_args;
@@ -75,7 +82,7 @@ static int parse_args(int argc, char **argv, batch_args *a) {
   for (int i = 1; i < argc; i++) {
     const char *s = argv[i];
     int takes = !strcmp(s, "--batch") || !strcmp(s, "-o") || !strcmp(s, "--output") ||
-                !strcmp(s, "--relax-match");
+                !strcmp(s, "--relax-match") || !strcmp(s, "--file-timeout");
     if (!strcmp(s, "--help") || !strcmp(s, "-h")) {
       batch_usage(stdout);
       return -1;
@@ -87,7 +94,9 @@ static int parse_args(int argc, char **argv, batch_args *a) {
     if (!strcmp(s, "--batch")) a->source = argv[++i];
     else if (!strcmp(s, "-o") || !strcmp(s, "--output")) a->outdir = argv[++i];
     else if (!strcmp(s, "--relax-match")) a->relax_match = argv[++i];
-    else if (!strcmp(s, "--json")) a->json = 1;
+    else if (!strcmp(s, "--file-timeout")) {
+      if (cli_parse_positive(s, argv[++i], "s", &a->file_timeout)) return CLI_EUSAGE;
+    } else if (!strcmp(s, "--json")) a->json = 1;
     else if (!strcmp(s, "--force")) a->force = 1;
     else if (!strcmp(s, "--tensile") || !strcmp(s, "--relax")) {
       fprintf(stderr, "deapfit fit --batch: '%s': the inputs come from the batch's DIR or LIST only "
@@ -257,13 +266,39 @@ static void run_child(const batch_args *a, const batch_job *job, int err_fd) {
   _exit(rc);
 }
 
-/* Copy the child's messages to stderr as they come, keeping the last non-empty line. */
-static void relay(int fd, char *last, size_t n) {
+static double now_s(void) {
+  struct timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* Wait until fd is readable or the deadline (s, monotonic; 0 = none) passes: 1 readable, 0 at
+ * the deadline. */
+static int wait_readable(int fd, double deadline) {
+  for (;;) {
+    int ms = -1;
+    if (deadline > 0) {
+      const double left = deadline - now_s();
+      if (left <= 0) return 0;
+      ms = left > 1e6 ? 1000000000 : (int)(left * 1e3) + 1;
+    }
+    struct pollfd p = {.fd = fd, .events = POLLIN};
+    const int r = poll(&p, 1, ms);
+    if (r > 0) return 1;
+    if (r < 0 && errno != EINTR) return 1; /* let read() report it */
+  }
+}
+
+/* Copy the child's messages to stderr as they come, keeping the last non-empty line, until the
+ * pipe closes or the deadline (0 = none) passes. Returns 1 at the deadline. */
+static int relay(int fd, char *last, size_t n, double deadline) {
   char buf[4096], line[1024];
   size_t used = 0;
   ssize_t got;
   last[0] = '\0';
-  while ((got = read(fd, buf, sizeof buf)) != 0) {
+  for (;;) {
+    if (!wait_readable(fd, deadline)) return 1;
+    if ((got = read(fd, buf, sizeof buf)) == 0) break;
     if (got < 0) {
       if (errno == EINTR) continue;
       break;
@@ -282,6 +317,25 @@ static void relay(int fd, char *last, size_t n) {
   line[used] = '\0';
   if (used) snprintf(last, n, "%s", strncmp(line, "deapfit: ", 9) ? line : line + 9);
   fflush(stderr);
+  return 0;
+}
+
+/* --file-timeout: SIGTERM (the fit removes its temporary file and stops), SIGKILL if it is still
+ * there 5 s later; the child is reaped. */
+static void stop_child(pid_t pid, int *status) {
+  kill(pid, SIGTERM);
+  const double give_up = now_s() + 5.0;
+  for (;;) {
+    const pid_t r = waitpid(pid, status, WNOHANG);
+    if (r == pid || (r < 0 && errno != EINTR)) return;
+    if (now_s() > give_up) {
+      kill(pid, SIGKILL);
+      while (waitpid(pid, status, 0) < 0 && errno == EINTR) {
+      }
+      return;
+    }
+    nanosleep(&(struct timespec){.tv_sec = 0, .tv_nsec = 20000000}, NULL);
+  }
 }
 
 static void run_job(const batch_args *a, batch_job *job) {
@@ -306,12 +360,20 @@ static void run_job(const batch_args *a, batch_job *job) {
   }
   cli_set_child(pid);
   char last[sizeof job->message];
-  relay(fds[0], last, sizeof last);
-  close(fds[0]);
+  const double deadline = a->file_timeout > 0 ? now_s() + a->file_timeout : 0;
+  job->timed_out = relay(fds[0], last, sizeof last, deadline);
   int status = 0;
-  while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+  if (job->timed_out) stop_child(pid, &status);
+  close(fds[0]);
+  while (!job->timed_out && waitpid(pid, &status, 0) < 0 && errno == EINTR) {
   }
   cli_set_child(0);
+  if (job->timed_out) {
+    job->exit_code = -1;
+    snprintf(job->message, sizeof job->message, "timeout: the fit was stopped after %g s "
+             "(--file-timeout)", a->file_timeout);
+    return;
+  }
   if (WIFSIGNALED(status)) {
     job->exit_code = -1;
     job->signal = WTERMSIG(status);
@@ -340,7 +402,7 @@ static json_t *job_json(const batch_job *j) {
   json_t *o = json_object();
   json_object_set_new(o, "input", json_string(j->input));
   json_object_set_new(o, "kind", json_string(j->kind == DEAP_TEST_RELAXATION ? "relaxation" : "tensile"));
-  json_object_set_new(o, "status", json_string(j->params ? "ok" : "failed"));
+  json_object_set_new(o, "status", json_string(j->params ? "ok" : j->timed_out ? "timeout" : "failed"));
   json_object_set_new(o, "exit_code", j->exit_code >= 0 ? json_integer(j->exit_code) : json_null());
   if (j->signal) json_object_set_new(o, "signal", json_integer(j->signal));
   json_object_set_new(o, "output", j->params ? json_string(j->output) : json_null());
@@ -370,6 +432,9 @@ static void print_json(const batch_args *a, const batch_job *jobs, size_t n, siz
   json_object_set_new(counts, "files", json_integer((json_int_t)n));
   json_object_set_new(counts, "ok", json_integer((json_int_t)(n - failed)));
   json_object_set_new(counts, "failed", json_integer((json_int_t)failed));
+  size_t timeouts = 0;
+  for (size_t i = 0; i < n; i++) timeouts += jobs[i].timed_out;
+  json_object_set_new(counts, "timeout", json_integer((json_int_t)timeouts));
   json_object_set_new(root, "counts", counts);
   json_object_set_new(tool, "name", json_string("deapfit"));
   json_object_set_new(tool, "version", json_string(deap_version()));
@@ -391,6 +456,8 @@ static void print_text(const batch_args *a, const batch_job *jobs, size_t n, siz
              j->params->material.C10 / 1e3, j->params->material.n_prony,
              j->params->material.n_prony == 1 ? "" : "s", j->params->r2,
              j->params->converged ? "" : ", NOT CONVERGED");
+    else if (j->timed_out)
+      printf("  TIMEOUT %s: %s\n", j->input, j->message);
     else if (j->signal)
       printf("  FAILED  %s: %s\n", j->input, j->message);
     else
@@ -420,7 +487,7 @@ static int run_all(const batch_args *a, batch_job *jobs, size_t n) {
   for (size_t i = 0; i < n; i++) {
     run_job(a, &jobs[i]);
     failed += jobs[i].params == NULL;
-    int sig = jobs[i].signal;
+    int sig = jobs[i].timed_out ? 0 : jobs[i].signal;
     if (sig == SIGINT || sig == SIGTERM || sig == SIGHUP || sig == SIGQUIT) {
       /* interrupted, not a bad file: stop as the fit did */
       signal(sig, SIG_DFL);

@@ -470,12 +470,18 @@ static arg_result parse_args(fit_args *c, int argc, char **argv) {
   return ARG_TAKEN;
 }
 
+/* The read options of file f. */
+static deap_read_options read_options(const fit_args *c, size_t f) {
+  deap_read_options o = c->ro;
+  o.kind = c->files[f].kind;
+  o.mode = c->files[f].mode_set ? c->files[f].mode : c->first_mode;
+  return o;
+}
+
 /* Read every input file into recs (n_files entries, zeroed by the caller). */
 static int read_inputs(const fit_args *c, deap_record **recs, deap_error *err) {
   for (size_t f = 0; f < c->n_files; f++) {
-    deap_read_options o = c->ro;
-    o.kind = c->files[f].kind;
-    o.mode = c->files[f].mode_set ? c->files[f].mode : c->first_mode;
+    const deap_read_options o = read_options(c, f);
     if (deap_record_read(c->files[f].path, &o, &recs[f], err)) {
       cli_print_error(err);
       return CLI_EINPUT;
@@ -558,11 +564,62 @@ static void compare_formulations(const fit_args *c, deap_record **recs, const de
   free(q);
 }
 
-/* Fit the records and write the results. */
+/* Whether the fit can read its files in one streaming pass without keeping their rows
+ * (deap_fit_stream): tensile files only, no Prony terms, every row, nothing after the fit that
+ * needs the rows (figures, the other formulation, the main job's bootstrap of the simulation,
+ * the leave-one-file-out error of several files). */
+static int streamable(const fit_args *c) {
+  const deap_fit_options *fo = &c->fo;
+  if (c->plot_dir || c->compare_formulations || (c->main_job && !c->no_simulate)) return 0;
+  if (!(fo->prony_terms == 0 || fo->prony_terms == DEAP_PRONY_AUTO)) return 0;
+  if (!(fo->max_rows_per_file == 0 || fo->max_rows_per_file == DEAP_MAX_ROWS_AUTO)) return 0;
+  if (c->n_files > 1 && fo->prediction_error) return 0;
+  for (size_t f = 0; f < c->n_files; f++)
+    if (c->files[f].kind != DEAP_TEST_TENSILE) return 0;
+  return 1;
+}
+
+/* deap_fit_stream of the files: CLI_EINPUT (printed) when a file cannot be read, else -1 and
+ * the fit's status in *s. */
+static int fit_streamed(const fit_args *c, deap_params *p, int *s, deap_error *err) {
+  const char **paths = calloc(c->n_files, sizeof *paths);
+  deap_read_options *ro = calloc(c->n_files, sizeof *ro);
+  deap_stream_summary *sum = calloc(c->n_files, sizeof *sum);
+  if (!paths || !ro || !sum) {
+    free(paths);
+    free(ro);
+    free(sum);
+    return CLI_EFIT;
+  }
+  for (size_t f = 0; f < c->n_files; f++) paths[f] = c->files[f].path, ro[f] = read_options(c, f);
+  size_t bad = c->n_files;
+  *s = deap_fit_stream(paths, ro, c->n_files, &c->fo, p, sum, &bad, err);
+  for (size_t f = 0; c->verbose && f < bad; f++)
+    if (sum[f].notes[0]) fprintf(stderr, "deapfit: %s: %s\n", c->files[f].path, sum[f].notes);
+  free(paths);
+  free(ro);
+  free(sum);
+  if (*s && bad < c->n_files) {
+    cli_print_error(err);
+    return CLI_EINPUT;
+  }
+  return -1;
+}
+
+/* Fit the records (or, recs NULL, the files streamed) and write the results. */
 static int fit_and_write(const fit_args *c, deap_record **recs, deap_error *err) {
   deap_params *p = malloc(sizeof *p);
   if (!p) return CLI_EFIT;
-  int s = deap_fit((const deap_record *const *)recs, c->n_files, &c->fo, p, err);
+  int s = 0;
+  if (recs) {
+    s = deap_fit((const deap_record *const *)recs, c->n_files, &c->fo, p, err);
+  } else {
+    const int read_rc = fit_streamed(c, p, &s, err);
+    if (read_rc >= 0) {
+      free(p);
+      return read_rc;
+    }
+  }
   int rc;
   if (s == DEAP_ENOFIT && c->accept_poor) {
     char buf[2048];
@@ -615,11 +672,13 @@ int cli_fit_main(int argc, char **argv, int main_job) {
     c.fo.progress = progress_stderr;
   }
   c.arguments = cli_fit_arguments_json(argc, argv, main_job);
-  deap_record **recs = calloc(c.n_files, sizeof *recs);
   deap_error err;
   deap_error_clear(&err);
-  if (!recs) rc = CLI_EUSAGE;
-  if (recs) rc = read_inputs(&c, recs, &err);
+  const int stream = streamable(&c);
+  deap_record **recs = stream ? NULL : calloc(c.n_files, sizeof *recs);
+  if (stream) rc = fit_and_write(&c, NULL, &err);
+  else if (!recs) rc = CLI_EUSAGE;
+  else rc = read_inputs(&c, recs, &err);
   if (recs && rc == CLI_OK) rc = fit_and_write(&c, recs, &err);
   for (size_t f = 0; recs && f < c.n_files; f++) deap_record_free(recs[f]);
   free(recs);
