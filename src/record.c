@@ -178,6 +178,15 @@ static void reader_free(deap__reader *r) {
   free(r->line);
 }
 
+/* The note of a peak (tensile) or hold (relaxation) stretch level away from the one the file
+ * name states (e.g. "2d5" for 2.5); both readers add it. */
+static void name_note(char *notes, size_t n, const char *label, deap_test_kind kind, double level) {
+  const double named = stretch_from_name(label, kind);
+  if (named > 0 && isfinite(level) && fabs(level - named) > DEAP_NAME_PEAK_TOL * named)
+    deap__note_add(notes, n, "%s stretch %.4g (file name suggests %.4g)",
+                   kind == DEAP_TEST_RELAXATION ? "hold" : "peak", level, named);
+}
+
 /* After the last byte: the record from the rows read, checked, with its digest and notes. */
 static int make_record(deap__reader *r, const deap_read_options *opt, deap_record **out) {
   const char *label = r->path;
@@ -210,12 +219,9 @@ static int make_record(deap__reader *r, const deap_read_options *opt, deap_recor
     rc = deap__check_record(rec, &c, opt->allow_compression, opt->allow_nonrelaxing, err);
   }
   if (!rc) {
-    double named = stretch_from_name(label, opt->kind);
-    double level = opt->kind == DEAP_TEST_RELAXATION && rec->stretch ? rec->stretch[rec->n - 1]
-                                                                     : rec->peak_stretch;
-    if (named > 0 && isfinite(level) && fabs(level - named) > DEAP_NAME_PEAK_TOL * named)
-      deap__note_add(r->notes, sizeof r->notes, "%s stretch %.4g (file name suggests %.4g)",
-                     opt->kind == DEAP_TEST_RELAXATION ? "hold" : "peak", level, named);
+    name_note(r->notes, sizeof r->notes, label, opt->kind,
+              opt->kind == DEAP_TEST_RELAXATION && rec->stretch ? rec->stretch[rec->n - 1]
+                                                                : rec->peak_stretch);
     memcpy(rec->notes, r->notes, sizeof rec->notes);
   }
   if (rc) {
@@ -345,6 +351,7 @@ int deap_record_stream(const char *path, const deap_read_options *opt_in, deap_r
     summary->peak_index = r.peak_index;
     summary->peak_line = r.peak_line;
     summary->has_time = r.col_time >= 0;
+    name_note(r.notes, sizeof r.notes, path, opt.kind, r.peak_def);
     memcpy(summary->notes, r.notes, sizeof summary->notes);
   }
   reader_free(&r);

@@ -213,9 +213,13 @@ static void test_paper_rupture_lp4(void **state) {
   assert_int_equal(deap_simulate(&m, &s, NULL, &r, &e), 0);
   assert_true(fabs(r.margin[DEAP_LIMIT_RUPTURE]) < 1e-12);
   assert_int_equal(r.first_limit, -1);
+  assert_true(r.energy_valid);
   s.stretch_act = 1.5 * (1 + 1e-6);
   assert_int_equal(deap_simulate(&m, &s, NULL, &r, &e), 0);
   assert_int_equal(r.first_limit, DEAP_LIMIT_RUPTURE);
+  /* issue 13 #11: a cycle that crosses a limit is not an operating point, so its energy is not
+   * reported as a precise one */
+  assert_false(r.energy_valid);
   /* the pre-stretch sweep stretches each lp to the rupture limit: lact = 6 / lp */
   deap_sweep_options so = deap_sweep_default_options();
   so.lp_min = 3;
