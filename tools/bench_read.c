@@ -10,6 +10,8 @@
  *           split by memchr for ',' and '\n' in a buffer holding the whole file): the floor of
  *           parsing the numbers with the C library
  *   reader  deap_record_read (tensile, default options): what deapfit pays, checks included
+ *   stream  deap_record_stream with a callback that only counts: the reader without the arrays
+ *           (what a purely hyperelastic `deapfit fit` pays before its fold)
  * Output: one "key=value ..." line per measurement with min, median and max wall seconds over
  * the repeats, bytes/s at the minimum, and the minimum CPU seconds of the process (user +
  * system; on a shared, overloaded machine the CPU time is the steadier figure). */
@@ -96,6 +98,12 @@ static double strtod_pass(const char *path, size_t *count) {
   return sum;
 }
 
+static int count_row(const deap_row *row, void *user) {
+  (void)row;
+  ++*(size_t *)user;
+  return 0;
+}
+
 static int cmp_double(const void *a, const void *b) {
   double x = *(const double *)a, y = *(const double *)b;
   return (x > y) - (x < y);
@@ -125,9 +133,9 @@ int main(int argc, char **argv) {
     return 1;
   }
   size_t bytes = (size_t)st.st_size;
-  double tp[MAX_REPEATS], ts[MAX_REPEATS], tr[MAX_REPEATS];
-  double cp[MAX_REPEATS], cs[MAX_REPEATS], cr[MAX_REPEATS];
-  size_t lines = 0, fields = 0, rows = 0;
+  double tp[MAX_REPEATS], ts[MAX_REPEATS], tr[MAX_REPEATS], tt[MAX_REPEATS];
+  double cp[MAX_REPEATS], cs[MAX_REPEATS], cr[MAX_REPEATS], ct[MAX_REPEATS];
+  size_t lines = 0, fields = 0, rows = 0, streamed = 0;
   double sum = 0;
   for (int k = 0; k < reps; ++k) {
     double t0 = now(), c0 = cpu_now();
@@ -147,6 +155,13 @@ int main(int argc, char **argv) {
     tr[k] = now() - t0, cr[k] = cpu_now() - c0;
     rows = rec->n;
     deap_record_free(rec);
+    streamed = 0;
+    t0 = now(), c0 = cpu_now();
+    if (deap_record_stream(path, &opt, count_row, &streamed, NULL, &err)) {
+      fprintf(stderr, "bench_read: %s\n", err.message);
+      return 1;
+    }
+    tt[k] = now() - t0, ct[k] = cpu_now() - c0;
   }
   char extra[96];
   snprintf(extra, sizeof extra, "lines=%zu", lines);
@@ -155,5 +170,7 @@ int main(int argc, char **argv) {
   report("strtod", ts, cs, reps, bytes, extra);
   snprintf(extra, sizeof extra, "rows=%zu", rows);
   report("reader", tr, cr, reps, bytes, extra);
+  snprintf(extra, sizeof extra, "rows=%zu", streamed);
+  report("stream", tt, ct, reps, bytes, extra);
   return 0;
 }

@@ -18,18 +18,20 @@ csv=$tmp/big.csv
 "$build/deapfit" synth "$root/fits/vhb4910-synthetic.json" --protocol tensile --points "$rows" \
   -o "$csv" >/dev/null
 echo "machine: $(nproc) CPUs, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //')"
+echo "load at start: $(cut -d' ' -f1-3 /proc/loadavg) (1, 5, 15 min); date $(date -u +%FT%TZ)"
 echo "file: $rows rows, $(stat -c %s "$csv") bytes; commit $(git -C "$root" rev-parse --short HEAD)"
 "$build/bench_read" "$csv" "$reps"
 # whole process: read + purely hyperelastic fit + parameter file (wall and user+system CPU)
 for ((k = 0; k < reps; k++)); do
-  /usr/bin/time -f '%e %U %S' -a -o "$tmp/fit.times" \
+  /usr/bin/time -f '%e %U %S %M' -a -o "$tmp/fit.times" \
     "$build/deapfit" fit --tensile "$csv" -o "$tmp/fit.json" --force >/dev/null
 done
 wall=$(awk '{print $1}' "$tmp/fit.times" | sort -g | tr '\n' ' ')
 cpu=$(awk '{print $2 + $3}' "$tmp/fit.times" | sort -g | head -1)
-echo "$wall" | awk -v n="$reps" -v c="$cpu" '{
-  printf "bench=read what=deapfit_fit repeats=%d min_s=%.4f median_s=%.4f max_s=%.4f cpu_min_s=%.4f\n",
-    n, $1, $(int(n/2)+1), $n, c}'
+rss=$(awk '{print $4}' "$tmp/fit.times" | sort -g | tail -1)
+echo "$wall" | awk -v n="$reps" -v c="$cpu" -v m="$rss" '{
+  printf "bench=read what=deapfit_fit repeats=%d min_s=%.4f median_s=%.4f max_s=%.4f cpu_min_s=%.4f peak_rss_kB=%d\n",
+    n, $1, $(int(n/2)+1), $n, c, m}'
 if /usr/bin/python3 -c 'import pandas' 2>/dev/null; then
   /usr/bin/python3 - "$csv" "$reps" <<'PY'
 import sys, time
@@ -48,3 +50,4 @@ PY
 else
   echo "pandas not installed (tools/setup.sh --bench installs python3-pandas)"
 fi
+echo "load at end: $(cut -d' ' -f1-3 /proc/loadavg)"
