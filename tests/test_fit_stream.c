@@ -16,6 +16,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/resource.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -245,12 +246,65 @@ static void test_stream_refusals(void **state) {
   assert_int_equal(idx, 0);
 }
 
+/* Peak resident memory (kB) of a child process running the streamed (stream 1) or the record
+ * fit (stream 0) of path, above the test process's own at the fork. */
+static long child_rss_kB(const char *path, int stream) {
+  struct rusage self;
+  getrusage(RUSAGE_SELF, &self);
+  fflush(NULL);
+  pid_t pid = fork();
+  assert_true(pid >= 0);
+  if (pid == 0) {
+    deap_params *p = deap_params_alloc();
+    deap_fit_options fo = deap_fit_default_options();
+    deap_read_options ro = deap_read_default_options();
+    deap_error err;
+    deap_record *rec = NULL;
+    int rc = !p ? 1
+             : stream ? deap_fit_stream(&path, &ro, 1, &fo, p, NULL, NULL, &err)
+                      : deap_record_read(path, &ro, &rec, &err) ||
+                            deap_fit((const deap_record *const *)&rec, 1, &fo, p, &err);
+    _exit(rc ? 1 : 0);
+  }
+  int status = 0;
+  assert_int_equal(waitpid(pid, &status, 0), pid);
+  assert_true(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  struct rusage ch;
+  getrusage(RUSAGE_CHILDREN, &ch);
+  return ch.ru_maxrss - self.ru_maxrss;
+}
+
+/* Memory flat in the row count: a 600,000-row file (32 MB) fitted streamed stays within 8 MB of
+ * the test process, the record fit of the same file takes over 15 MB more (its arrays: 32 bytes
+ * a row), so the measurement can tell them apart. The record fit runs second: RUSAGE_CHILDREN is
+ * the largest child so far. Skipped under the sanitizers (their shadow memory). */
+static void test_stream_memory_flat(void **state) {
+  fixture *fx = *state;
+  if (tu_sanitized()) skip();
+  char path[1024];
+  snprintf(path, sizeof path, "%s/big.csv", fx->dir);
+  FILE *f = fopen(path, "w");
+  assert_non_null(f);
+  fprintf(f, "stretch,stress [Pa]\n");
+  const size_t n = 600000;
+  for (size_t i = 0; i < n; i++) {
+    const double l = 1 + 3 * (double)i / (double)n;
+    fprintf(f, "%.9f,%.3f\n", l, deap_yeoh_stress(DEAP_MODE_UNIAXIAL, TRUTH, l, NULL, NULL) + (double)(i % 7));
+  }
+  fclose(f);
+  const long streamed = child_rss_kB(path, 1), recorded = child_rss_kB(path, 0);
+  print_message("peak RSS above the test process: streamed %ld kB, records %ld kB\n", streamed, recorded);
+  if (!(streamed < 8 * 1024)) fail_msg("the streamed fit took %ld kB", streamed);
+  if (!(recorded > streamed + 15 * 1024)) fail_msg("the record fit took only %ld kB (streamed %ld kB)", recorded, streamed);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test_setup_teardown(test_stream_matches_records, setup, teardown),
       cmocka_unit_test_setup_teardown(test_stream_branch_oracle, setup, teardown),
       cmocka_unit_test_setup_teardown(test_stream_fifo, setup, teardown),
       cmocka_unit_test_setup_teardown(test_stream_refusals, setup, teardown),
+      cmocka_unit_test_setup_teardown(test_stream_memory_flat, setup, teardown),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
