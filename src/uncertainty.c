@@ -575,6 +575,7 @@ int deap_uq_propagate(const deap_param_dist *dist, const deap_scene *scene,
       for (int l = 0; l < NL; l++) res->limit_fraction[l] += J->crossed[(J->n_fd + i) * NL + l];
     }
     for (int l = 0; l < NL; l++) res->limit_fraction[l] = J->n_mc ? res->limit_fraction[l] / (double)J->n_mc : NAN;
+    if (o.samples) memcpy(o.samples, J->y + J->n_fd * NO, J->n_mc * NO * sizeof *J->y);
     for (int k = 0; k < NO; k++) {
       deap_uq_output *out = &res->out[k];
       mc_stats(J, k, scratch, out);

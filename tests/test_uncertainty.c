@@ -157,6 +157,32 @@ static void test_delta_vs_mc(void **state) {
   free(r);
 }
 
+static int cmp_dbl(const void *a, const void *b) {
+  const double x = *(const double *)a, y = *(const double *)b;
+  return (x > y) - (x < y);
+}
+
+/* The kept Monte Carlo samples (opt.samples) give the result's own statistics back: mean, sd
+ * and the 2.5 / 97.5 percentiles of the harvested energy, recomputed here from the buffer. */
+static void expect_samples_match(const double *buf, int n, const deap_uq_output *o) {
+  double *v = malloc((size_t)n * sizeof *v), mean = 0, ss = 0;
+  size_t m = 0;
+  for (int i = 0; i < n; i++) {
+    const double e = buf[(size_t)i * DEAP_UQ_N_OUTPUTS + DEAP_UQ_ENERGY_HARVESTED];
+    if (isfinite(e)) v[m++] = e, mean += e;
+  }
+  assert_int_equal(m, o->n_valid);
+  mean /= (double)m;
+  for (size_t i = 0; i < m; i++) ss += (v[i] - mean) * (v[i] - mean);
+  assert_true(fabs(mean - o->mean_mc) <= 1e-12 * fabs(o->mean_mc));
+  assert_true(fabs(sqrt(ss / (double)(m - 1)) - o->sd_mc) <= 1e-9 * o->sd_mc);
+  qsort(v, m, sizeof *v, cmp_dbl);
+  const double p = 0.025 * (double)(m - 1), f = p - floor(p);
+  const size_t k = (size_t)p;
+  assert_true(fabs(v[k] + f * (v[k + 1] - v[k]) - o->ci95_mc[0]) <= 1e-12 * fabs(o->ci95_mc[0]));
+  free(v);
+}
+
 static void test_threads_identical(void **state) {
   (void)state;
   deap_scene s;
@@ -170,7 +196,12 @@ static void test_threads_identical(void **state) {
   o.threads = 1;
   assert_int_equal(deap_uq_propagate(d, &s, &o, a, &err), 0);
   o.threads = 2;
+  double *kept = malloc(300 * DEAP_UQ_N_OUTPUTS * sizeof *kept);
+  o.samples = kept; /* keeping the samples changes nothing */
   assert_int_equal(deap_uq_propagate(d, &s, &o, b, &err), 0);
+  o.samples = NULL;
+  expect_samples_match(kept, 300, &b->out[DEAP_UQ_ENERGY_HARVESTED]);
+  free(kept);
   assert_memory_equal(a->out, b->out, sizeof a->out);
   assert_memory_equal(a->limit_fraction, b->limit_fraction, sizeof a->limit_fraction);
   char *ja = deap_uq_result_to_json(d, a), *jb = deap_uq_result_to_json(d, b);

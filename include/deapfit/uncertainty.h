@@ -110,6 +110,9 @@ typedef struct deap_uq_options {
   deap_sim_options sim;   /* options of every simulation (no trajectory callback or buffer) */
   deap_progress_fn progress; /* called from the calling thread; nonzero cancels (ECANCELED) */
   void *progress_data;
+  double *samples;        /* NULL (default), or caller-owned n_samples x DEAP_UQ_N_OUTPUTS
+                             doubles: sample i's outputs at samples[i * DEAP_UQ_N_OUTPUTS + id]
+                             (NAN where it did not simulate), as the statistics saw them */
 } deap_uq_options;
 
 DEAP_API deap_uq_options deap_uq_default_options(void);
