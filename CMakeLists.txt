@@ -173,6 +173,8 @@ add_executable(deapfit_cli
     src/cli/cli_main_sim.c
     src/cli/cli_measure.c
     src/cli/cli_plot.c
+    src/cli/cli_plot_measure.c
+    src/cli/cli_plot_sim.c
     src/cli/cli_predict.c
     src/cli/cli_refit.c
     src/cli/cli_simulate.c

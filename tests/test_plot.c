@@ -1,8 +1,10 @@
 /* `--plot DIR` (src/cli/cli_plot.c) through the command: the main command on the bundled sample
  * data writes every figure (each file against the model, G(t), the correlation matrix, the cycle
- * in two planes) as a valid, non-empty PNG (signature, IHDR first, IEND last) and SVG (an XML
- * document with one <svg> root), index.html references each; nothing is replaced without
- * --force; predict and simulate write their figures too. Needs PLplot's cairo driver. */
+ * in two planes, the operating area, energy against pre-stretch, power against frequency, the
+ * energy distribution) as a valid, non-empty PNG (signature, IHDR first, IEND last) and SVG (an
+ * XML document with one <svg> root), index.html references each; nothing is replaced without
+ * --force; predict, simulate, sweep and measure write their figures too. Needs PLplot's cairo
+ * driver. */
 #define _DEFAULT_SOURCE
 #include "testutil.h"
 
@@ -15,7 +17,8 @@
 
 static const char *const fit_figures[] = {
     "file1_tensile",         "file2_relaxation",     "relaxation",       "correlation",
-    "cycle_stretch_voltage", "cycle_charge_voltage", "sweep_prestretch", "sweep_frequency"};
+    "cycle_stretch_voltage", "cycle_charge_voltage", "sweep_area",       "sweep_prestretch",
+    "sweep_frequency",       "energy_distribution"};
 #define N_FIT_FIGURES (sizeof fit_figures / sizeof fit_figures[0])
 
 static unsigned char *read_bytes(const char *path, size_t *n) {
@@ -125,11 +128,45 @@ static void test_predict_and_simulate_plots(void **state) {
            DEAP_CLI, SAMPLE, SAMPLE, SAMPLE, plots);
   if (tu_run(cmd, out, sizeof out) != 0) fail_msg("predict failed: %.3000s", out);
   expect_figures(plots, fit_figures, 2);
+  /* a fitted file (with standard errors): the cycle, the sweeps and the energy distribution */
   snprintf(plots, sizeof plots, "%s/simulate", dir);
+  snprintf(cmd, sizeof cmd, "'%s' simulate '%s/fits/vhb4910-synthetic.json' --samples 200 --plot '%s'",
+           DEAP_CLI, DEAP_SOURCE_DIR, plots);
+  if (tu_run(cmd, out, sizeof out) != 0) fail_msg("simulate failed: %.3000s", out);
+  expect_figures(plots, fit_figures + 4, 6);
+  /* the truth (no covariance): no uncertainty, so no energy distribution */
+  snprintf(plots, sizeof plots, "%s/truth", dir);
   snprintf(cmd, sizeof cmd, "'%s' simulate '%s/truth-params.json' --plot '%s'", DEAP_CLI, SAMPLE,
            plots);
   if (tu_run(cmd, out, sizeof out) != 0) fail_msg("simulate failed: %.3000s", out);
-  expect_figures(plots, fit_figures + 4, 4);
+  expect_figures(plots, fit_figures + 4, 5);
+  char path[1100];
+  snprintf(path, sizeof path, "%s/energy_distribution.png", plots);
+  struct stat st;
+  assert_int_not_equal(stat(path, &st), 0);
+  /* sweep --plot: the one figure of its kind */
+  snprintf(plots, sizeof plots, "%s/sweep", dir);
+  snprintf(cmd, sizeof cmd, "'%s' sweep '%s/truth-params.json' --kind area -o '%s/area.csv' --plot '%s'",
+           DEAP_CLI, SAMPLE, dir, plots);
+  if (tu_run(cmd, out, sizeof out) != 0) fail_msg("sweep failed: %.3000s", out);
+  expect_figures(plots, fit_figures + 6, 1);
+  tu_rmtree(dir);
+  free(dir);
+}
+
+/* measure --plot on the bundled bench trace: the trace with its phases and V against q. */
+static void test_measure_plots(void **state) {
+  (void)state;
+  char *dir = tu_tempdir();
+  assert_non_null(dir);
+  char cmd[4096], out[65536], plots[1024];
+  static const char *const names[] = {"measure_trace", "measure_charge_voltage"};
+  snprintf(plots, sizeof plots, "%s/measure", dir);
+  snprintf(cmd, sizeof cmd, "'%s' measure '%s/datasets/bench-trace/trace.csv' --draws 20 --plot '%s'",
+           DEAP_CLI, DEAP_SOURCE_DIR, plots);
+  if (tu_run(cmd, out, sizeof out) != 0) fail_msg("measure failed: %.3000s", out);
+  expect_figures(plots, names, 2);
+  if (tu_run(cmd, out, sizeof out) != 5) fail_msg("second run did not exit 5: %.2000s", out);
   tu_rmtree(dir);
   free(dir);
 }
@@ -138,6 +175,7 @@ int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_main_command_plots),
       cmocka_unit_test(test_predict_and_simulate_plots),
+      cmocka_unit_test(test_measure_plots),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -67,7 +67,9 @@ int cli_measure_main(int argc, char **argv);
 /* End of the main job: simulate the scene (NULL = the default scene) on the fitted parameters and
  * print energy per cycle with its 95 % interval (bootstrap over the fitted records) and limits;
  * as JSON on stdout when json. Returns an exit code. */
+struct cli_plot_uq;
+/* keep (may be NULL): the propagation and its samples are handed over for the energy figure. */
 int cli_main_simulate(const deap_params *p, const deap_record *const *records, size_t n_records,
-                      const char *scene_path, int json);
+                      const char *scene_path, int json, struct cli_plot_uq *keep);
 
 #endif

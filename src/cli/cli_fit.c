@@ -502,7 +502,7 @@ static int readable_as_written(const deap_params *p, deap_error *err) {
 
 /* The parameter file, then the report or the JSON, then (main job) the simulation. */
 static int write_outputs(const fit_args *c, const deap_params *p, deap_record *const *recs,
-                         deap_error *err) {
+                         deap_error *err, cli_plot_uq *keep) {
   if (readable_as_written(p, err)) {
     cli_print_error(err);
     fprintf(stderr, "deapfit: the fit is not a usable material; no parameter file written%s.\n",
@@ -527,7 +527,8 @@ static int write_outputs(const fit_args *c, const deap_params *p, deap_record *c
       printf("\nNo parameter file was written: give -o PARAMS.json to keep these parameters "
              "(deapfit simulate, predict and export read it).\n");
   }
-  return simulate ? cli_main_simulate(p, (const deap_record *const *)recs, c->n_files, c->scene, c->json)
+  return simulate ? cli_main_simulate(p, (const deap_record *const *)recs, c->n_files, c->scene,
+                                      c->json, keep)
                   : CLI_OK;
 }
 
@@ -583,16 +584,19 @@ static int fit_and_write(const fit_args *c, deap_record **recs, deap_error *err)
     }
     rc = cli_exit_for(s, s == DEAP_EDATA || s == DEAP_EINVAL ? CLI_EINPUT : CLI_EFIT);
   } else {
-    rc = write_outputs(c, p, recs, err);
+    cli_plot_uq keep = {0};
+    rc = write_outputs(c, p, recs, err, c->plot_dir ? &keep : NULL);
     if (c->compare_formulations && !c->json && rc == CLI_OK) compare_formulations(c, recs, p);
     if (c->plot_dir && (rc == CLI_OK || rc == CLI_ESIM)) {
       deap_scene scene;
       deap_scene_default(&scene);
       const int cycle = c->main_job && !c->no_simulate &&
                         (!c->scene || !deap_scene_read(c->scene, NULL, &scene, err));
-      const int prc = cli_plot_fit(c->plot_dir, c->force, p, recs, c->n_files, cycle ? &scene : NULL);
+      const int prc = cli_plot_fit(c->plot_dir, c->force, p, recs, c->n_files,
+                                   cycle ? &scene : NULL, &keep);
       if (rc == CLI_OK) rc = prc;
     }
+    cli_plot_uq_free(&keep);
   }
   free(p);
   return rc;

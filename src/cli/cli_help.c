@@ -37,10 +37,11 @@ static const cli_command commands[] = {
      "vs literature",
      cli_check_main},
     {"measure",
-     "deapfit measure TRACE.csv [--shunt OHM] [--json] [--compare PARAMS.json SCENE.json]   "
-     "capacitances and energy from a bench trace",
+     "deapfit measure TRACE.csv [--shunt OHM] [--json] [--compare PARAMS.json SCENE.json] "
+     "[--plot DIR]   capacitances and energy from a bench trace",
      cli_measure_main},
-    {"sweep", "deapfit sweep PARAMS.json --kind prestretch|area|frequency [-o OUT.csv]",
+    {"sweep",
+     "deapfit sweep PARAMS.json --kind prestretch|area|frequency [-o OUT.csv] [--plot DIR]",
      deap_cli_sweep},
     {"synth", "deapfit synth PARAMS.json -o OUT.csv [--protocol tensile|relaxation|cyclic] ...",
      cli_synth_main},

@@ -3,12 +3,13 @@
 #include "cli_simulate.h"
 #include "cli_check.h"
 #include "cli_uq.h"
+#include "cli_plot.h"
 
 #include <math.h>
 #include <stdlib.h>
 
 int cli_main_simulate(const deap_params *p, const deap_record *const *records, size_t n_records,
-                      const char *scene_path, int json) {
+                      const char *scene_path, int json, cli_plot_uq *keep) {
   if (!isfinite(p->material.C10)) {
     fprintf(stderr, "deapfit: no Yeoh constants were fitted (no file had a stretch column), so no "
                     "generator scene can be simulated\n");
@@ -36,7 +37,10 @@ int cli_main_simulate(const deap_params *p, const deap_record *const *records, s
   }
   deap_param_dist *dist = malloc(sizeof *dist);
   deap_uq_result *ur = malloc(sizeof *ur);
-  int urc = dist && ur ? cli_uq_run(p, records, n_records, &scene, NULL, dist, ur) : CLI_ESIM;
+  deap_uq_options uo = deap_uq_default_options();
+  int urc = dist && ur && !cli_plot_uq_prepare(keep, &uo)
+                ? cli_uq_run(p, records, n_records, &scene, &uo, dist, ur)
+                : CLI_ESIM;
   if (json) {
     char *pt = deap_params_to_json(p), *st = deap_sim_result_to_json(&scene, r);
     char *ut = urc == CLI_OK ? deap_uq_result_to_json(dist, ur) : NULL, *ct = NULL;
@@ -73,6 +77,7 @@ int cli_main_simulate(const deap_params *p, const deap_record *const *records, s
   }
   free(r);
   free(dist);
-  free(ur);
+  if (keep && urc == CLI_OK) keep->res = ur; /* handed over with the samples */
+  else free(ur);
   return urc;
 }

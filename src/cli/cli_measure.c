@@ -2,6 +2,7 @@
  * capacitances and converted energy of a bench trace, optionally against the simulator. */
 #include "cli.h"
 #include "cli_simulate.h"
+#include "cli_plot.h"
 #include "deapfit/measure.h"
 
 #include <jansson.h>
@@ -20,6 +21,9 @@ static void measure_usage(FILE *out) {
           "  --compare P.json S.json  simulate scene S on parameters P and print both side by side\n"
           "  --draws N            Monte Carlo draws for the uncertainties (default 200)\n"
           "  --seed N             seed of the Monte Carlo noise (default 1)\n"
+          "  --plot DIR           figures (PNG, SVG) and DIR/index.html: voltage and current\n"
+          "                       against time with the phases found, voltage against charge\n"
+          "  --force              replace existing figures in DIR\n"
           "Exit codes: 0 ok, 2 usage, 3 unreadable or unusable trace, 6 simulation failed.\n");
 }
 
@@ -164,8 +168,8 @@ static int run_compare(const char *params, const char *scene_path, deap_sim_resu
 }
 
 int cli_measure_main(int argc, char **argv) {
-  const char *path = NULL, *params = NULL, *scene = NULL;
-  int json = 0;
+  const char *path = NULL, *params = NULL, *scene = NULL, *plot_dir = NULL;
+  int json = 0, force = 0;
   deap_measure_options o = deap_measure_default_options();
   for (int i = 1; i < argc; i++) {
     const char *a = argv[i];
@@ -175,6 +179,8 @@ int cli_measure_main(int argc, char **argv) {
       measure_usage(stdout);
       return CLI_OK;
     } else if (!strcmp(a, "--json")) json = 1;
+    else if (!strcmp(a, "--force")) force = 1;
+    else if (!strcmp(a, "--plot") && more) plot_dir = argv[++i];
     else if (!strcmp(a, "--shunt") && more) {
       if (cli_parse_positive(a, argv[++i], "ohm", &o.shunt_ohm)) return CLI_EUSAGE;
     } else if (!strcmp(a, "--draws") && more) {
@@ -221,6 +227,15 @@ int cli_measure_main(int argc, char **argv) {
   if (!code) {
     if (json) code = print_json(path, m, s);
     else print_text(path, m, s);
+  }
+  if (!code && plot_dir) {
+    cli_plot *pl = cli_plot_open(plot_dir, force, "deapfit measure: bench trace");
+    if (pl) cli_plot_note(pl, "trace %s: Cmax %.5g pF, Cmin %.5g pF, energy 1/2 (Cmax - Cmin) V^2 "
+                          "%.5g uJ at %.5g V", path, m->capacitance_max_F.value * 1e12,
+                          m->capacitance_min_F.value * 1e12, m->energy_converted_J.value * 1e6,
+                          m->voltage_active_V);
+    cli_plot_measure(pl, path, &o, m);
+    code = cli_plot_close(pl);
   }
   free(m), free(s);
   return code;

@@ -1,6 +1,6 @@
 /* `--plot DIR` (cli_plot.h): PLplot figures, PNG and SVG, and index.html. */
 #define _POSIX_C_SOURCE 200809L
-#include "cli_plot.h"
+#include "cli_plot_internal.h"
 #include "cli.h"
 
 #include <errno.h>
@@ -11,8 +11,7 @@
 #include <string.h>
 #include <sys/stat.h>
 
-#define MAX_FIGURES     48
-#define MAX_PLOT_POINTS 3000 /* measured rows drawn per curve (every k-th row beyond) */
+#define MAX_FIGURES 48
 
 typedef struct figure {
   char stem[64];
@@ -29,16 +28,14 @@ struct cli_plot {
   size_t notes_len;
 };
 
-/* Colour map 0: white background, black axes, then the curve colours (colour-blind safe). */
-enum { COL_BG = 0, COL_FG = 1, COL_DATA = 2, COL_MODEL = 3, COL_A = 4, COL_B = 5, COL_C = 6 };
-static const PLINT cmap_r[] = {255, 0, 150, 213, 0, 230, 0, 204, 86};
-static const PLINT cmap_g[] = {255, 0, 150, 94, 114, 159, 158, 121, 180};
-static const PLINT cmap_b[] = {255, 0, 150, 0, 178, 0, 115, 167, 233};
+static const PLINT cmap_r[] = {255, 0, 150, 213, 0, 230, 0, 204, 86, 200, 170, 205, 228};
+static const PLINT cmap_g[] = {255, 0, 150, 94, 114, 159, 158, 121, 180, 235, 170, 226, 228};
+static const PLINT cmap_b[] = {255, 0, 150, 0, 178, 0, 115, 167, 233, 215, 170, 247, 228};
 #define N_COLOURS ((PLINT)(sizeof cmap_r / sizeof cmap_r[0]))
 
-typedef void (*draw_fn)(const void *ctx);
+int cli_plot_ok(const cli_plot *pl) { return pl && pl->status == CLI_OK; }
 
-static void fail(cli_plot *pl, int code, const char *fmt, ...) {
+void cli_plot_fail(cli_plot *pl, int code, const char *fmt, ...) {
   va_list ap;
   va_start(ap, fmt);
   fprintf(stderr, "deapfit: --plot: ");
@@ -90,12 +87,12 @@ static int file_exists(const char *path) {
 
 /* One device: draw into a temporary beside the target, check it is not empty, rename. */
 static int render_one(cli_plot *pl, const char *stem, const char *dev, const char *ext,
-                      draw_fn draw, const void *ctx) {
+                      cli_draw_fn draw, const void *ctx) {
   char path[1024], tmp[1100];
   snprintf(path, sizeof path, "%s/%s.%s", pl->dir, stem, ext);
   snprintf(tmp, sizeof tmp, "%s/.%s.%s.tmp", pl->dir, stem, ext);
   if (!pl->force && file_exists(path)) {
-    fail(pl, CLI_EOUTPUT, "%s exists; not replaced (use --force)", path);
+    cli_plot_fail(pl, CLI_EOUTPUT, "%s exists; not replaced (use --force)", path);
     return -1;
   }
   plsdev(dev);
@@ -111,17 +108,17 @@ static int render_one(cli_plot *pl, const char *stem, const char *dev, const cha
   struct stat st;
   if (stat(tmp, &st) != 0 || st.st_size == 0 || rename(tmp, path) != 0) {
     remove(tmp);
-    fail(pl, CLI_EOUTPUT, "could not write %s", path);
+    cli_plot_fail(pl, CLI_EOUTPUT, "could not write %s", path);
     return -1;
   }
   return 0;
 }
 
-static void render(cli_plot *pl, const char *stem, const char *caption, draw_fn draw,
+void cli_plot_render(cli_plot *pl, const char *stem, const char *caption, cli_draw_fn draw,
                    const void *ctx) {
   if (pl->status != CLI_OK) return;
   if (pl->n_fig == MAX_FIGURES) {
-    fail(pl, CLI_EOUTPUT, "more than %d figures", MAX_FIGURES);
+    cli_plot_fail(pl, CLI_EOUTPUT, "more than %d figures", MAX_FIGURES);
     return;
   }
   if (render_one(pl, stem, "pngcairo", "png", draw, ctx) ||
@@ -132,8 +129,7 @@ static void render(cli_plot *pl, const char *stem, const char *caption, draw_fn 
   snprintf(f->caption, sizeof f->caption, "%s", caption);
 }
 
-/* min and max of v[0..n) over finite values, widened by 5 % (and never empty). */
-static void range(const double *v, size_t n, double *lo, double *hi) {
+void cli_plot_range(const double *v, size_t n, double *lo, double *hi) {
   *lo = INFINITY;
   *hi = -INFINITY;
   for (size_t i = 0; i < n; i++)
@@ -148,8 +144,7 @@ static void range(const double *v, size_t n, double *lo, double *hi) {
   *hi += pad;
 }
 
-/* A legend inside the current viewport at position (PL_POSITION_* bits). */
-static void legend(int n, const char *const *text, const PLINT *colours, const int *symbol,
+void cli_plot_legend(int n, const char *const *text, const PLINT *colours, const int *symbol,
                    PLINT position) {
   PLINT opt[8], lstyle[8], scol[8], snum[8];
   PLFLT lwidth[8], sscale[8];
@@ -184,13 +179,13 @@ typedef struct file_ctx {
 static void draw_file(const void *vctx) {
   const file_ctx *c = vctx;
   double x0, x1, y0, y1, r0, r1;
-  range(c->x, c->n, &x0, &x1);
-  range(c->data, c->n, &y0, &y1);
+  cli_plot_range(c->x, c->n, &x0, &x1);
+  cli_plot_range(c->data, c->n, &y0, &y1);
   double m0, m1;
-  range(c->fit, c->n, &m0, &m1);
+  cli_plot_range(c->fit, c->n, &m0, &m1);
   y0 = fmin(y0, m0);
   y1 = fmax(y1, m1);
-  range(c->res, c->n, &r0, &r1);
+  cli_plot_range(c->res, c->n, &r0, &r1);
   plcol0(COL_FG);
   plvpor(0.11, 0.96, 0.38, 0.92);
   plwind(x0, x1, y0, y1);
@@ -208,7 +203,7 @@ static void draw_file(const void *vctx) {
   const PLINT col[] = {COL_DATA, COL_MODEL};
   const int sym[] = {1, 0};
   /* relaxation: top right, above the relaxed tail (the peak is at the left) */
-  legend(2, text, col, sym, PL_POSITION_TOP | (c->log_x ? PL_POSITION_RIGHT : PL_POSITION_LEFT));
+  cli_plot_legend(2, text, col, sym, PL_POSITION_TOP | (c->log_x ? PL_POSITION_RIGHT : PL_POSITION_LEFT));
   plcol0(COL_FG);
   plvpor(0.11, 0.96, 0.10, 0.33);
   plwind(x0, x1, r0, r1);
@@ -235,7 +230,7 @@ void cli_plot_file(cli_plot *pl, size_t index, const deap_record *rec, const dou
   file_ctx c = {.rec = rec, .model = model};
   double *buf = malloc(4 * (rec->n / step + 1) * sizeof *buf);
   if (!buf) {
-    fail(pl, CLI_EOUTPUT, "out of memory");
+    cli_plot_fail(pl, CLI_EOUTPUT, "out of memory");
     return;
   }
   c.x = buf;
@@ -270,7 +265,7 @@ void cli_plot_file(cli_plot *pl, size_t index, const deap_record *rec, const dou
            index, rec->path, kind, deap_mode_get(rec->mode)->name, rms / 1e3,
            peak > 0 ? 100 * rms / peak : 0.0, peak / 1e3);
   snprintf(stem, sizeof stem, "file%zu_%s", index, kind);
-  render(pl, stem, caption, draw_file, &c);
+  cli_plot_render(pl, stem, caption, draw_file, &c);
   free(buf);
 }
 
@@ -314,7 +309,7 @@ static void draw_relaxation(const void *vctx) {
   col[0] = COL_FG;
   plwidth(2);
   for (int k = 0; k < m->n_prony; k++) {
-    col[k + 1] = (PLINT)(COL_MODEL + k % (N_COLOURS - COL_MODEL));
+    col[k + 1] = (PLINT)(COL_MODEL + k % (COL_PALE - COL_MODEL));
     plcol0(col[k + 1]);
     pllsty(2);
     plline(N_RELAX, lt, term[k]);
@@ -351,7 +346,7 @@ void cli_plot_relaxation(cli_plot *pl, const deap_material *mat) {
            "Relaxation function G(t) (normalised: the stress after a step in stretch divided by "
            "its instantaneous value) with its %d Prony term(s) and g_inf = %.4g, log time axis.",
            mat->n_prony, deap_material_g_inf(mat));
-  render(pl, "relaxation", caption, draw_relaxation, mat);
+  cli_plot_render(pl, "relaxation", caption, draw_relaxation, mat);
 }
 
 /* ---- the correlation matrix ---- */
@@ -409,189 +404,7 @@ void cli_plot_correlation(cli_plot *pl, const deap_params *p) {
            "Correlation matrix of the %zu fitted parameters (condition number of J^T J %.3g): "
            "|r| near 1 means the data do not separate the two parameters.",
            p->n_fit_params, p->condition_number);
-  render(pl, "correlation", caption, draw_correlation, p);
-}
-
-/* ---- the generator cycle ---- */
-
-typedef struct cycle_ctx {
-  deap_sim_sample *s;
-  size_t n, cap;
-  int failed;
-  int plane; /* 0: stretch-voltage, 1: charge-voltage */
-  const char *title;
-} cycle_ctx;
-
-static int collect(const deap_sim_sample *s, void *user) {
-  cycle_ctx *c = user;
-  if (c->n == c->cap) {
-    const size_t cap = c->cap ? 2 * c->cap : 512;
-    deap_sim_sample *t = realloc(c->s, cap * sizeof *t);
-    if (!t) {
-      c->failed = 1;
-      return 1;
-    }
-    c->s = t;
-    c->cap = cap;
-  }
-  c->s[c->n++] = *s;
-  return 0;
-}
-
-static void draw_cycle(const void *vctx) {
-  const cycle_ctx *c = vctx;
-  double *x = malloc(2 * c->n * sizeof *x);
-  if (!x) return;
-  double *y = x + c->n;
-  for (size_t i = 0; i < c->n; i++) {
-    x[i] = c->plane ? c->s[i].charge_C * 1e9 : c->s[i].stretch;
-    y[i] = c->s[i].voltage_V / 1e3;
-  }
-  double x0, x1, y0, y1;
-  range(x, c->n, &x0, &x1);
-  range(y, c->n, &y0, &y1);
-  plcol0(COL_FG);
-  plvpor(0.11, 0.96, 0.12, 0.90);
-  plwind(x0, x1, y0, y1);
-  plbox("bcgnst", 0, 0, "bcgnstv", 0, 0);
-  plmtex("b", 3.0, 0.5, 0.5, c->plane ? "charge Q [nC]" : "stretch #gl [-]");
-  plmtex("l", 3.5, 0.5, 0.5, "film voltage V [kV]");
-  plmtex("t", 1.2, 0.5, 0.5, c->title);
-  const char *names[] = {"stretch (no voltage)", "active (under voltage)", "return"};
-  const PLINT col[] = {COL_DATA, COL_MODEL, COL_A};
-  const int sym[] = {0, 0, 0};
-  plwidth(3);
-  for (size_t i = 0; i + 1 < c->n; i++) {
-    const int ph = c->s[i + 1].phase;
-    plcol0(col[ph >= 0 && ph < 3 ? ph : 0]);
-    pljoin(x[i], y[i], x[i + 1], y[i + 1]);
-  }
-  plwidth(1.5);
-  plcol0(COL_FG);
-  legend(3, names, col, sym, PL_POSITION_BOTTOM | PL_POSITION_RIGHT);
-  free(x);
-}
-
-void cli_plot_cycle(cli_plot *pl, const deap_material *mat, const deap_scene *scene,
-                    const deap_sim_options *base) {
-  if (!pl || pl->status != CLI_OK) return;
-  deap_sim_options o = base ? *base : deap_sim_default_options();
-  cycle_ctx c = {0};
-  o.trajectory = collect;
-  o.user_data = &c;
-  deap_sim_result *r = calloc(1, sizeof *r);
-  deap_error err;
-  deap_error_clear(&err);
-  const int rc = r ? deap_simulate(mat, scene, &o, r, &err) : DEAP_ENOMEM;
-  if ((rc && rc != DEAP_EUNSTABLE) || c.failed || c.n < 2) {
-    fprintf(stderr,
-            "deapfit: --plot: no cycle figure: the simulation with a trajectory failed "
-            "(%s)\n",
-            rc ? err.message : "no samples");
-  } else {
-    char title[256], caption[384];
-    snprintf(title, sizeof title, "%.40s: harvested %.4g mJ per cycle, %.4g mW", scene->name,
-             r->energy_harvested_J * 1e3, r->power_W * 1e3);
-    c.title = title;
-    cli_plot_note(pl,
-                  "cycle (%s): energy converted %.6g mJ, harvested %.6g mJ, power %.6g mW at "
-                  "%.4g Hz, stretch %.4g .. %.4g, Cmax %.4g pF, Cmin %.4g pF",
-                  scene->name, r->energy_converted_J * 1e3, r->energy_harvested_J * 1e3,
-                  r->power_W * 1e3, 1 / r->period_s, r->stretch_min, r->stretch_max,
-                  r->capacitance_max_F * 1e12, r->capacitance_min_F * 1e12);
-    snprintf(caption, sizeof caption,
-             "Generator cycle of scene '%s' in the stretch-voltage plane, coloured by phase "
-             "(%zu samples)%s.",
-             scene->name, c.n, r->completed ? "" : "; the cycle stopped early");
-    render(pl, "cycle_stretch_voltage", caption, draw_cycle, &c);
-    c.plane = 1;
-    snprintf(caption, sizeof caption,
-             "The same cycle in the charge-voltage plane: the enclosed area is the electrical "
-             "energy converted per cycle (%.4g mJ).",
-             r->energy_converted_J * 1e3);
-    render(pl, "cycle_charge_voltage", caption, draw_cycle, &c);
-  }
-  free(c.s);
-  free(r);
-}
-
-/* ---- sweeps: energy against pre-stretch (paper figure 5), power against frequency ---- */
-
-typedef struct sweep_ctx {
-  double x[256], y[256];
-  size_t n;
-  int log_x;
-  const char *xlabel, *ylabel, *title;
-} sweep_ctx;
-
-static void draw_sweep(const void *vctx) {
-  const sweep_ctx *c = vctx;
-  double x0, x1, y0, y1;
-  range(c->x, c->n, &x0, &x1);
-  range(c->y, c->n, &y0, &y1);
-  if (c->log_x) x0 = c->x[0], x1 = c->x[c->n - 1];
-  plcol0(COL_FG);
-  plvpor(0.11, 0.96, 0.12, 0.90);
-  plwind(x0, x1, fmin(0, y0), y1);
-  plbox(c->log_x ? "bcglnst" : "bcgnst", 0, 0, "bcgnstv", 0, 0);
-  plmtex("b", 3.0, 0.5, 0.5, c->xlabel);
-  plmtex("l", 3.5, 0.5, 0.5, c->ylabel);
-  plmtex("t", 1.2, 0.5, 0.5, c->title);
-  plcol0(COL_MODEL);
-  plwidth(2.5);
-  plline((PLINT)c->n, c->x, c->y);
-  plssym(0, 1.0);
-  plpoin((PLINT)c->n, c->x, c->y, 17);
-  plwidth(1.5);
-}
-
-static int column(const deap_table *t, const char *name) {
-  for (size_t j = 0; j < t->n_cols; j++)
-    if (!strcmp(t->columns[j], name)) return (int)j;
-  return -1;
-}
-
-/* One sweep as a curve of ycol (times scale) against xcol; infeasible points (NAN) left out. */
-static void sweep_figure(cli_plot *pl, const deap_material *mat, const deap_scene *scene,
-                         deap_sweep_kind kind, const char *xcol, const char *ycol, double scale,
-                         sweep_ctx *c, const char *stem, const char *caption) {
-  deap_sweep_options so = deap_sweep_default_options();
-  deap_table t = {0};
-  deap_error err;
-  deap_error_clear(&err);
-  if (deap_sweep(mat, scene, kind, &so, &t, &err)) {
-    fprintf(stderr, "deapfit: --plot: no %s figure: %s\n", stem, err.message);
-    return;
-  }
-  const int jx = column(&t, xcol), jy = column(&t, ycol);
-  c->n = 0;
-  for (size_t i = 0; jx >= 0 && jy >= 0 && i < t.n_rows && c->n < 256; i++) {
-    const double x = t.data[i * t.n_cols + (size_t)jx], y = t.data[i * t.n_cols + (size_t)jy];
-    if (!isfinite(x) || !isfinite(y) || (c->log_x && !(x > 0))) continue;
-    c->x[c->n] = c->log_x ? log10(x) : x;
-    c->y[c->n++] = y * scale;
-  }
-  deap_table_free(&t);
-  if (c->n >= 2) render(pl, stem, caption, draw_sweep, c);
-}
-
-void cli_plot_sweeps(cli_plot *pl, const deap_material *mat, const deap_scene *scene) {
-  if (!pl || pl->status != CLI_OK) return;
-  sweep_ctx c = {.xlabel = "pre-stretch #gl#dp#u [-]",
-                 .ylabel = "energy harvested [mJ per cycle]",
-                 .title =
-                     "Energy against pre-stretch (rupture limit, breakdown field; paper fig. 5)"};
-  sweep_figure(pl, mat, scene, DEAP_SWEEP_PRESTRETCH, "prestretch", "energy_harvested_J", 1e3, &c,
-               "sweep_prestretch",
-               "Energy harvested per cycle against the pre-stretch, each point stretched to the "
-               "rupture limit and poled at the breakdown field (the paper's figure 5).");
-  sweep_ctx f = {.log_x = 1,
-                 .xlabel = "cycle frequency f [Hz] (log scale)",
-                 .ylabel = "power [mW]",
-                 .title = "Power against cycle frequency"};
-  sweep_figure(pl, mat, scene, DEAP_SWEEP_FREQUENCY, "frequency_Hz", "power_W", 1e3, &f,
-               "sweep_frequency",
-               "Harvested power against the cycle frequency (viscous losses grow with the rate).");
+  cli_plot_render(pl, "correlation", caption, draw_correlation, p);
 }
 
 /* ---- index.html ---- */
@@ -677,7 +490,7 @@ static int model_of(const deap_params *p, size_t f, const deap_record *rec, doub
 }
 
 int cli_plot_fit(const char *dir, int force, const deap_params *p, deap_record *const *recs,
-                 size_t n, const deap_scene *scene) {
+                 size_t n, const deap_scene *scene, const cli_plot_uq *uq) {
   cli_plot *pl = cli_plot_open(dir, force, "deapfit: fit of Yeoh + Prony parameters");
   if (!pl) return CLI_EOUTPUT;
   const deap_material *m = &p->material;
@@ -702,5 +515,6 @@ int cli_plot_fit(const char *dir, int force, const deap_params *p, deap_record *
     cli_plot_cycle(pl, m, scene, NULL);
     cli_plot_sweeps(pl, m, scene);
   }
+  if (uq) cli_plot_energy(pl, uq->res, uq->samples);
   return cli_plot_close(pl);
 }

@@ -6,9 +6,25 @@
 #define DEAP_CLI_PLOT_H
 
 #include "deapfit/deapfit.h"
+#include "deapfit/measure.h"
+#include "deapfit/uncertainty.h"
 #include "params_internal.h"
 
 typedef struct cli_plot cli_plot;
+
+/* A propagation kept for the energy-distribution figure: the result and its Monte Carlo samples
+ * (deap_uq_options.samples layout), both malloc'ed; either may be NULL. */
+typedef struct cli_plot_uq {
+  deap_uq_result *res;
+  double *samples;
+} cli_plot_uq;
+
+/* Allocate keep->samples for opt->n_samples samples and point opt->samples at it (nothing
+ * without keep or samples); 0, or -1 when out of memory. */
+int cli_plot_uq_prepare(cli_plot_uq *keep, deap_uq_options *opt);
+
+/* Free both and zero keep (NULL: no-op). */
+void cli_plot_uq_free(cli_plot_uq *keep);
 
 /* A figure set in dir (created if absent); title heads index.html. NULL (message printed) when
  * dir cannot be made or out of memory. */
@@ -30,9 +46,24 @@ void cli_plot_correlation(cli_plot *pl, const deap_params *p);
 void cli_plot_cycle(cli_plot *pl, const deap_material *mat, const deap_scene *scene,
                     const deap_sim_options *base);
 
-/* Sweeps of the scene: energy against pre-stretch (the paper's figure 5) and power against
- * frequency. */
+/* Sweeps of the scene (default ranges): the operating area in the (pre-stretch, active stretch)
+ * plane with each limit's boundary (the paper's figure 4), energy against pre-stretch (figure 5)
+ * and power against frequency. */
 void cli_plot_sweeps(cli_plot *pl, const deap_material *mat, const deap_scene *scene);
+
+/* The figure of one sweep table of kind (as deap_sweep wrote it) on the scene it swept. */
+void cli_plot_sweep_table(cli_plot *pl, deap_sweep_kind kind, const deap_table *t,
+                          const deap_scene *scene);
+
+/* The distribution of the harvested energy: histogram of the Monte Carlo samples (samples as
+ * deap_uq_options.samples keeps them, r->n_samples rows), the delta method's normal and the 95 %
+ * interval (nothing without at least 2 distinct samples). */
+void cli_plot_energy(cli_plot *pl, const deap_uq_result *r, const double *samples);
+
+/* A bench trace (deap_measure_read of path with opt gave m): voltage and current against time
+ * with the detected phases shaded, and the voltage against the film charge. */
+void cli_plot_measure(cli_plot *pl, const char *path, const deap_measure_options *opt,
+                      const deap_measure_result *m);
 
 /* A line of key numbers for index.html (printf format). */
 void cli_plot_note(cli_plot *pl, const char *fmt, ...)
@@ -46,8 +77,9 @@ void cli_plot_note(cli_plot *pl, const char *fmt, ...)
 int cli_plot_close(cli_plot *pl);
 
 /* The fit's figures: every file against the fitted model, the relaxation function, the
- * correlation matrix, the key numbers; and, when scene is not NULL, the cycle. */
+ * correlation matrix, the key numbers; and, when scene is not NULL, the cycle and the sweeps;
+ * the energy distribution when uq (may be NULL) holds a propagation. */
 int cli_plot_fit(const char *dir, int force, const deap_params *p, deap_record *const *recs,
-                 size_t n, const deap_scene *scene);
+                 size_t n, const deap_scene *scene, const cli_plot_uq *uq);
 
 #endif

@@ -22,8 +22,10 @@ static void sim_usage(FILE *out) {
           "  --dynamics MODE        auto (default: the scene decides), quasi-static, dynamic\n"
           "  --rtol X               ODE relative tolerance (1e-8)\n"
           "  --cycles N             cycles from the relaxed state, the last reported (1)\n"
-          "  --plot DIR             figures of the cycle (stretch-voltage, charge-voltage; PNG,\n"
-          "                         SVG) and DIR/index.html\n"
+          "  --plot DIR             figures (PNG, SVG) and DIR/index.html: the cycle (stretch-\n"
+          "                         voltage, charge-voltage), the operating area with each limit,\n"
+          "                         energy against pre-stretch, power against frequency, the\n"
+          "                         energy distribution of the uncertainty\n"
           "  --force                overwrite the trajectory file and the figures\n"
           "  --samples N            Monte Carlo samples of the uncertainty (1000; 0 = delta method\n"
           "                         only), when the parameter file carries a covariance or standard\n"
@@ -33,19 +35,24 @@ static void sim_usage(FILE *out) {
 }
 
 /* The propagation of the file's own covariance, printed or attached to the JSON as
- * "uncertainty". Returns 0 when it ran or was not wanted. */
-static int sim_uncertainty(const char *params, const deap_scene *scene, const deap_uq_options *o,
-                           int json, char **doc) {
+ * "uncertainty"; keep (may be NULL) receives it with its samples for the energy figure.
+ * Returns 0 when it ran or was not wanted. */
+static int sim_uncertainty(const char *params, const deap_scene *scene, const deap_uq_options *opt,
+                           int json, char **doc, cli_plot_uq *keep) {
   deap_param_dist *d = malloc(sizeof *d);
   deap_uq_result *r = malloc(sizeof *r);
+  deap_uq_options uo = *opt;
+  const deap_uq_options *o = &uo;
   deap_error err;
-  int rc = d && r ? deap_uq_dist_read(params, d, &err) : CLI_ESIM; /* with the tested range */
+  int rc = d && r && !cli_plot_uq_prepare(keep, &uo) ? deap_uq_dist_read(params, d, &err)
+                                                     : CLI_ESIM; /* with the tested range */
   int any = 0;
   for (size_t i = 0; !rc && i < d->n; i++) any |= d->covariance[i * DEAP_UQ_MAX_P + i] > 0;
   if (!rc && any) {
     rc = cli_uq_run(NULL, NULL, 0, scene, o, d, r);
     if (!rc && json) *doc = cli_json_attach(*doc, "uncertainty", deap_uq_result_to_json(d, r));
     else if (!rc) cli_uq_print(stdout, d, r);
+    if (!rc && keep) keep->res = r, r = NULL;
   } else if (!rc && !json) {
     printf("\nNo uncertainty: the parameter file carries no covariance or standard errors.\n");
   }
@@ -64,7 +71,10 @@ static void sweep_usage(FILE *out) {
           "  --scene S.json         base scene (default: the paper's design scene)\n"
           "  -o OUT.csv|OUT.json    output file (default: CSV on stdout)\n"
           "  --full                 the complete model for every point\n"
-          "  --force                overwrite OUT\n");
+          "  --plot DIR             the sweep's figure (PNG, SVG) and DIR/index.html: the\n"
+          "                         operating area with each limit's boundary and the scene's\n"
+          "                         point, energy against pre-stretch, or power against frequency\n"
+          "  --force                overwrite OUT and the figures\n");
 }
 
 int deap_cli_load_material(const char *path, deap_material *mat) {
@@ -207,6 +217,7 @@ int deap_cli_simulate(int argc, char **argv) {
   const char *traj = NULL, *plot_dir = NULL;
   deap_sim_options o = deap_sim_default_options();
   deap_uq_options uo = deap_uq_default_options();
+  cli_plot_uq keep = {0};
   int no_uq = 0;
   for (int i = 1; i < argc; i++) {
     const char *a = argv[i];
@@ -331,14 +342,14 @@ int deap_cli_simulate(int argc, char **argv) {
     uo.sim.user_data = NULL;
     if (json) {
       char *text = deap_sim_result_to_json(&scene, r);
-      if (text && !no_uq && sim_uncertainty(pos[0], &scene, &uo, 1, &text)) code = CLI_ESIM;
+      if (text && !no_uq && sim_uncertainty(pos[0], &scene, &uo, 1, &text, plot_dir ? &keep : NULL)) code = CLI_ESIM;
       if (text) {
         puts(text);
         free(text);
       }
     } else {
       deap_cli_print_sim_report(stdout, &scene, r);
-      if (!no_uq && sim_uncertainty(pos[0], &scene, &uo, 0, NULL)) code = CLI_ESIM;
+      if (!no_uq && sim_uncertainty(pos[0], &scene, &uo, 0, NULL, plot_dir ? &keep : NULL)) code = CLI_ESIM;
     }
   }
   if (plot_dir && code == CLI_OK) {
@@ -346,14 +357,16 @@ int deap_cli_simulate(int argc, char **argv) {
     if (pl) cli_plot_note(pl, "parameters: %s; scene: %s", pos[0], pos[1] ? pos[1] : "default");
     cli_plot_cycle(pl, &mat, &scene, &o);
     cli_plot_sweeps(pl, &mat, &scene);
+    cli_plot_energy(pl, keep.res, keep.samples);
     code = cli_plot_close(pl);
   }
+  cli_plot_uq_free(&keep);
   free(r);
   return code;
 }
 
 int deap_cli_sweep(int argc, char **argv) {
-  const char *params = NULL, *scene_path = NULL, *outp = "-", *kind_s = NULL;
+  const char *params = NULL, *scene_path = NULL, *outp = "-", *kind_s = NULL, *plot_dir = NULL;
   int force = 0;
   deap_sweep_options so = deap_sweep_default_options();
   for (int i = 1; i < argc; i++) {
@@ -365,6 +378,7 @@ int deap_cli_sweep(int argc, char **argv) {
     } else if (!strcmp(a, "--kind") && more) kind_s = argv[++i];
     else if (!strcmp(a, "--scene") && more) scene_path = argv[++i];
     else if (!strcmp(a, "-o") && more) outp = argv[++i];
+    else if (!strcmp(a, "--plot") && more) plot_dir = argv[++i];
     else if (!strcmp(a, "--force")) force = 1;
     else if (!strcmp(a, "--full")) so.sim.full = 1;
     else if (a[0] == '-' && a[1]) {
@@ -397,10 +411,18 @@ int deap_cli_sweep(int argc, char **argv) {
     return CLI_ESIM;
   }
   rc = deap_table_write(outp, &t, 0, force, &err);
-  deap_table_free(&t);
   if (rc) {
+    deap_table_free(&t);
     cli_print_error(&err);
     return CLI_EOUTPUT;
   }
-  return CLI_OK;
+  if (plot_dir) {
+    cli_plot *pl = cli_plot_open(plot_dir, force, "deapfit sweep");
+    if (pl) cli_plot_note(pl, "parameters: %s; scene: %s; sweep: %s", params,
+                          scene_path ? scene_path : "default", kind_s);
+    cli_plot_sweep_table(pl, kind, &t, &scene);
+    rc = cli_plot_close(pl);
+  }
+  deap_table_free(&t);
+  return rc;
 }
