@@ -507,5 +507,9 @@ void cli_plot_energy(cli_plot *pl, const deap_uq_result *r, const double *sample
            "interval [%.4g, %.4g] %s.",
            c.n, o->value * c.scale, c.unit, o->sd_delta * c.scale, c.unit,
            o->ci95_mc[0] * c.scale, o->ci95_mc[1] * c.scale, c.unit);
+  cli_plot_note(pl, "energy harvested %.6g %s, 95 %% interval [%.6g, %.6g] %s (%zu Monte Carlo "
+                "samples), delta-method sd %.4g %s", o->value * c.scale, c.unit,
+                o->ci95_mc[0] * c.scale, o->ci95_mc[1] * c.scale, c.unit, c.n,
+                o->sd_delta * c.scale, c.unit);
   cli_plot_render(pl, "energy_distribution", caption, draw_energy, &c);
 }
