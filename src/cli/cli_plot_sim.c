@@ -399,6 +399,7 @@ typedef struct energy_ctx {
   int n_bins;
   double density[MAX_BINS]; /* per axis unit */
   size_t n;             /* valid samples */
+  size_t n_out;         /* of them outside the axis (a long tail) */
   int n_samples;
 } energy_ctx;
 
@@ -458,7 +459,10 @@ static void draw_energy(const void *vctx) {
   snprintf(title, sizeof title, "Energy harvested: %.4g %s, 95 %% interval [%.4g, %.4g] %s", mu,
            c->unit, o->ci95_mc[0] * s, o->ci95_mc[1] * s, c->unit);
   plmtex("t", 1.2, 0.5, 0.5, title);
-  snprintf(l0, sizeof l0, "Monte Carlo: %zu of %d samples", c->n, c->n_samples);
+  if (c->n_out)
+    snprintf(l0, sizeof l0, "Monte Carlo: %zu of %d samples (%zu off the axis)", c->n,
+             c->n_samples, c->n_out);
+  else snprintf(l0, sizeof l0, "Monte Carlo: %zu of %d samples", c->n, c->n_samples);
   snprintf(l1, sizeof l1, "delta method: normal, sd %.3g %s", sd, c->unit);
   snprintf(l2, sizeof l2, "95 %% interval (2.5, 97.5 percentiles)");
   snprintf(l3, sizeof l3, "at the fitted parameters: %.4g %s", mu, c->unit);
@@ -483,6 +487,12 @@ void cli_plot_energy(cli_plot *pl, const deap_uq_result *r, const double *sample
     const double e = samples[(size_t)i * DEAP_UQ_N_OUTPUTS + DEAP_UQ_ENERGY_HARVESTED];
     if (isfinite(e)) lo = fmin(lo, e), hi = fmax(hi, e), c.n++;
   }
+  /* the axis: the 95 % interval and 4 delta sd about the value, half the interval's width more
+   * each side; a longer tail is counted, not drawn */
+  const double wci = o->ci95_mc[1] - o->ci95_mc[0], sd4 = 4 * o->sd_delta;
+  double a0 = o->ci95_mc[0] - 0.5 * wci, a1 = o->ci95_mc[1] + 0.5 * wci;
+  if (isfinite(sd4)) a0 = fmin(a0, o->value - sd4), a1 = fmax(a1, o->value + sd4);
+  if (a1 > a0) lo = fmax(lo, a0), hi = fmin(hi, a1);
   if (c.n < 2 || !(hi > lo) || !isfinite(o->value)) {
     fprintf(stderr, "deapfit: --plot: no energy-distribution figure: fewer than 2 distinct "
                     "Monte Carlo energies\n");
@@ -497,15 +507,19 @@ void cli_plot_energy(cli_plot *pl, const deap_uq_result *r, const double *sample
   for (int i = 0; i < r->n_samples; i++) {
     const double e = samples[(size_t)i * DEAP_UQ_N_OUTPUTS + DEAP_UQ_ENERGY_HARVESTED] * c.scale;
     if (!isfinite(e)) continue;
+    if (e < c.lo || e > c.lo + c.n_bins * c.w * (1 + 1e-12)) {
+      c.n_out++;
+      continue;
+    }
     const int b = (int)fmin(c.n_bins - 1, floor((e - c.lo) / c.w));
     c.density[b] += 1 / ((double)c.n * c.w);
   }
   char caption[384];
   snprintf(caption, sizeof caption,
            "Distribution of the energy harvested per cycle: histogram of %zu Monte Carlo samples "
-           "(density), the delta method's normal (value %.4g %s, sd %.3g %s) and the 95 %% "
-           "interval [%.4g, %.4g] %s.",
-           c.n, o->value * c.scale, c.unit, o->sd_delta * c.scale, c.unit,
+           "(density; %zu in a tail beyond the axis; %d did not complete a cycle), the delta "
+           "method's normal (value %.4g %s, sd %.3g %s) and the 95 %% interval [%.4g, %.4g] %s.",
+           c.n, c.n_out, r->n_samples - (int)c.n, o->value * c.scale, c.unit, o->sd_delta * c.scale, c.unit,
            o->ci95_mc[0] * c.scale, o->ci95_mc[1] * c.scale, c.unit);
   cli_plot_note(pl, "energy harvested %.6g %s, 95 %% interval [%.6g, %.6g] %s (%zu Monte Carlo "
                 "samples), delta-method sd %.4g %s", o->value * c.scale, c.unit,
