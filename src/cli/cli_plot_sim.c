@@ -388,7 +388,7 @@ void cli_plot_uq_free(cli_plot_uq *keep) {
   keep->samples = NULL;
 }
 
-#define MAX_BINS 60
+#define MAX_BINS 80
 #define SQRT_2PI 2.5066282746310002
 
 typedef struct energy_ctx {
@@ -478,6 +478,29 @@ static void draw_energy(const void *vctx) {
            lw, NULL, NULL, NULL, NULL);
 }
 
+static int cmp_double(const void *a, const void *b) {
+  const double x = *(const double *)a, y = *(const double *)b;
+  return (x > y) - (x < y);
+}
+
+/* The interquartile range of the finite harvested energies (J); NAN when out of memory. */
+static double energy_iqr(const double *samples, int n_samples) {
+  double *v = malloc((size_t)n_samples * sizeof *v);
+  size_t m = 0;
+  for (int i = 0; v && i < n_samples; i++) {
+    const double e = samples[(size_t)i * DEAP_UQ_N_OUTPUTS + DEAP_UQ_ENERGY_HARVESTED];
+    if (isfinite(e)) v[m++] = e;
+  }
+  if (!v || m < 4) {
+    free(v);
+    return NAN;
+  }
+  qsort(v, m, sizeof *v, cmp_double);
+  const double q = v[(3 * m) / 4] - v[m / 4];
+  free(v);
+  return q;
+}
+
 void cli_plot_energy(cli_plot *pl, const deap_uq_result *r, const double *samples) {
   if (!cli_plot_ok(pl) || !r || !samples || r->n_samples < 2) return;
   const deap_uq_output *o = &r->out[DEAP_UQ_ENERGY_HARVESTED];
@@ -501,7 +524,9 @@ void cli_plot_energy(cli_plot *pl, const deap_uq_result *r, const double *sample
   const double big = fmax(fabs(lo), fabs(hi));
   c.scale = big >= 1e-3 ? 1e3 : 1e6;
   c.unit = big >= 1e-3 ? "mJ" : "uJ";
-  c.n_bins = (int)fmin(MAX_BINS, fmax(10, ceil(2 * cbrt((double)c.n)))); /* Rice's rule */
+  /* Freedman-Diaconis bins (width 2 IQR / n^(1/3)), 10 to MAX_BINS over the axis */
+  const double fd = 2 * energy_iqr(samples, r->n_samples) / cbrt((double)c.n);
+  c.n_bins = fd > 0 ? (int)fmin(MAX_BINS, fmax(10, ceil((hi - lo) / fd))) : 10;
   c.lo = lo * c.scale;
   c.w = (hi - lo) * c.scale / c.n_bins;
   for (int i = 0; i < r->n_samples; i++) {
