@@ -318,6 +318,12 @@ static void report_reductions(deap_sim_result *res, const deap_scene *s, const d
 
 int deap_simulate(const deap_material *mat, const deap_scene *s, const deap_sim_options *opts,
                   deap_sim_result *res, deap_error *err) {
+  return deap__simulate_plan(mat, s, opts, NULL, NULL, res, err);
+}
+
+int deap__simulate_plan(const deap_material *mat, const deap_scene *s, const deap_sim_options *opts,
+                        const sim_plan *start, sim_plan *used, deap_sim_result *res,
+                        deap_error *err) {
   deap__gsl_quiet();
   memset(res, 0, sizeof *res);
   res->first_limit = res->binding_limit = -1;
@@ -345,7 +351,8 @@ int deap_simulate(const deap_material *mat, const deap_scene *s, const deap_sim_
     return DEAP_FAIL(err, DEAP_EINVAL, "sum of Prony g_k exceeds 1");
 
   sim_plan plan, up;
-  deap__fidelity_plan(mat, s, &o, &plan);
+  if (start) plan = *start;
+  else deap__fidelity_plan(mat, s, &o, &plan);
   const sim_plan plan0 = plan;
   deap_fidelity_item first[DEAP_MAX_FIDELITY_ITEMS];
   size_t n_first = 0;
@@ -374,6 +381,7 @@ int deap_simulate(const deap_material *mat, const deap_scene *s, const deap_sim_
     if (rc == DEAP_OK) deap__fidelity_bounds(mat, s, &o, &plan, &m, &st, res, &up);
   }
   if (rc == DEAP_OK) report_reductions(res, s, &o, &plan0, &plan, first, n_first);
+  if (used) *used = plan;
   res->full = o.full != 0;
   res->quasi_static = !plan.inertia || deap_scene_moving_mass(s) <= 0;
   res->n_prony_kept = m.nk;

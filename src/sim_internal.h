@@ -279,6 +279,14 @@ int deap__fidelity_bounds(const deap_material *mat, const deap_scene *scene,
                           const deap_sim_options *o, const sim_plan *plan, const sim_model *m,
                           const sim_stats *st, deap_sim_result *res, sim_plan *upgrade);
 
+/* deap_simulate starting from plan `start` instead of the scene's time-scale plan (NULL: the
+ * scene's), with the same bounds and the same re-run of a reduction whose bound is too large;
+ * the plan that ran into *used (NULL: not wanted). Monte Carlo samples start from the centre's
+ * final plan: one run each instead of a reduced trial and a re-run (src/uncertainty.c). */
+int deap__simulate_plan(const deap_material *mat, const deap_scene *scene,
+                        const deap_sim_options *o, const sim_plan *start, sim_plan *used,
+                        deap_sim_result *res, deap_error *err);
+
 /* Elastic edge stiffness of the active film at stretch l (no voltage), N per unit stretch, with
  * the instantaneous response (all terms unrelaxed). */
 double deap__sim_stiffness_instant(const deap_material *mat, const deap_scene *scene, double l);

@@ -11,6 +11,7 @@
 #define _POSIX_C_SOURCE 200809L /* sysconf */
 #include "deapfit/uncertainty.h"
 #include "internal.h"
+#include "sim_internal.h" /* the centre's fidelity plan, pinned for the samples */
 
 #include <gsl/gsl_eigen.h>
 #include <gsl/gsl_randist.h>
@@ -176,6 +177,8 @@ typedef struct jobs {
   size_t n_fd, n_mc, n_jobs;
   size_t end;         /* jobs [next, end) run in the current pass */
   deap_sim_options sim_fd, sim_mc; /* options of the difference and the Monte Carlo jobs */
+  sim_plan plan;       /* the centre's final fidelity plan: every job starts from it */
+  const sim_plan *pin_fd, *pin_mc; /* &plan, or NULL (the scene's own plan) */
   double mc_shift[NO]; /* correction added to each Monte Carlo output (reduce_mc), else 0 */
   double *y;          /* n_jobs x NO outputs */
   unsigned char *crossed; /* n_jobs x NL */
@@ -208,10 +211,15 @@ static void job_u(const jobs *J, size_t i, gsl_rng *rng, double *u) {
     for (size_t k = 0; k < n; k++) u[a] += J->L[a * MP + k] * z[k];
 }
 
-/* Simulate material mat; outputs and limit flags into y[NO], crossed[NL]; returns the status. */
+/* Simulate material mat, starting from fidelity plan pin (NULL: the scene's; the plan that ran
+ * into used unless NULL); outputs and limit flags into y[NO], crossed[NL]; returns the status.
+ * Starting a sample from the centre's final plan skips the reduced trial run that the centre
+ * already showed too coarse (half the cost of a dynamic sample); a sample whose own bounds ask
+ * for more is still re-run with it, exactly as deap_simulate would. */
 static int run_one(const deap_material *mat, const deap_scene *scene, const deap_sim_options *so,
-                   deap_sim_result *r, double *y, unsigned char *crossed, deap_error *err) {
-  int rc = deap_simulate(mat, scene, so, r, err);
+                   const sim_plan *pin, sim_plan *used, deap_sim_result *r, double *y,
+                   unsigned char *crossed, deap_error *err) {
+  int rc = deap__simulate_plan(mat, scene, so, pin, used, r, err);
   for (int o = 0; o < NO; o++) y[o] = NAN;
   for (int l = 0; l < NL; l++) crossed[l] = 0;
   if (rc && rc != DEAP_EUNSTABLE) return rc;
@@ -249,12 +257,13 @@ static int worker(void *arg) {
     const size_t i = atomic_fetch_add(&J->next, 1);
     if (i >= J->end) break;
     const deap_sim_options so = i < J->n_fd ? J->sim_fd : J->sim_mc;
+    const sim_plan *pin = i < J->n_fd ? J->pin_fd : J->pin_mc;
     double u[MP];
     deap_material mat;
     job_u(J, i, rng, u);
     u_to_material(J->c, u, &mat);
     deap_error e;
-    J->status[i] = run_one(&mat, J->scene, &so, r, J->y + i * NO, J->crossed + i * NL, &e);
+    J->status[i] = run_one(&mat, J->scene, &so, pin, NULL, r, J->y + i * NO, J->crossed + i * NL, &e);
     const size_t d = atomic_fetch_add(&J->done, 1) + 1;
     if (wa->first && J->opt->progress &&
         J->opt->progress("propagating uncertainty", (double)d / (double)J->n_jobs,
@@ -430,13 +439,13 @@ static void reduce_mc(const deap_param_dist *d, const deap_scene *scene, const d
   double *yq = malloc((J->n_fd + 1) * NO * sizeof *yq);
   unsigned char x[NL];
   deap_error e;
-  int ok = r && yq && !run_one(&d->material, scene, &so, r, yq + J->n_fd * NO, x, &e);
+  int ok = r && yq && !run_one(&d->material, scene, &so, NULL, NULL, r, yq + J->n_fd * NO, x, &e);
   for (size_t i = 0; ok && i < J->n_fd; i++) {
     double u[MP];
     deap_material mat;
     job_u(J, i, NULL, u);
     u_to_material(J->c, u, &mat);
-    ok = !run_one(&mat, scene, &so, r, yq + i * NO, x, &e);
+    ok = !run_one(&mat, scene, &so, NULL, NULL, r, yq + i * NO, x, &e);
   }
   double worst = 0;
   for (int k = 0; ok && k < NO; k++) {
@@ -460,6 +469,7 @@ static void reduce_mc(const deap_param_dist *d, const deap_scene *scene, const d
     res->mc_reduction_shift = worst;
     if (worst <= o->mc_reduce_tol) {
       J->sim_mc = so;
+      J->pin_mc = NULL; /* quasi-static: the scene's own plan */
       res->mc_quasi_static = 1;
       for (int k = 0; k < NO; k++) {
         const double c = res->out[k].value - yq[J->n_fd * NO + k];
@@ -530,7 +540,8 @@ int deap_uq_propagate(const deap_param_dist *dist, const deap_scene *scene,
     deap_sim_options so = o.sim;
     so.trajectory = NULL;
     so.buffer = NULL;
-    res->centre_status = run_one(&dist->material, scene, &so, &res->centre, y0, x0, err);
+    res->centre_status = run_one(&dist->material, scene, &so, NULL, &J->plan, &res->centre, y0, x0, err);
+    J->pin_fd = J->pin_mc = &J->plan;
     if (res->centre_status && res->centre_status != DEAP_EUNSTABLE) rc = res->centre_status;
     for (int k = 0; k < NO; k++) res->out[k].value = y0[k];
   }
