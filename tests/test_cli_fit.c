@@ -5,6 +5,7 @@
  * relaxation file without a stretch column beside a tensile file at --prony-terms 3. Each test
  * runs in a fresh temporary directory; stdout and stderr are captured together. */
 #define _DEFAULT_SOURCE
+#include "deapfit/deapfit.h"
 #include "testutil.h"
 
 #include <math.h>
@@ -17,6 +18,7 @@
 #define SAMPLE DEAP_SOURCE_DIR "/datasets/vhb4910-synthetic"
 #define TENSILE SAMPLE "/tensile.csv"
 #define RELAX SAMPLE "/relax.csv"
+#define CLI_EXIT_INPUT 3
 
 static char out[1 << 16];
 
@@ -169,12 +171,76 @@ static void test_relaxation_files_in_either_slot(void **state) {
   free(dir);
 }
 
+/* Issue 10: a file without a time column is a constant-rate loading-unloading test given
+ * --stretch-rate R (1/s). A synthetic cyclic curve at 0.1 1/s whose peak is a row, with its time
+ * column cut off: fit (beside a relaxation file) recovers the parameters of the file with the
+ * time column, and predict gives the same RMS; without the option predict refuses the file. The
+ * reconstructed time differs from the written one by rounding only, hence the 1e-8. */
+static double material_value(const char *path, int i) {
+  deap_params *p = deap_params_alloc();
+  deap_error e;
+  assert_non_null(p);
+  if (deap_params_read(path, p, &e)) fail_msg("%s: %s", path, e.message);
+  const deap_material *m = deap_params_material(p);
+  const double v = i == 0 ? m->C10 : i == 1 ? m->C20 : i == 2 ? m->C30
+                   : i % 2 ? m->g[(i - 3) / 2] : m->tau[(i - 4) / 2];
+  deap_params_free(p);
+  return v;
+}
+
+static double worst_rms(void) {
+  const char *k = strstr(out, "\"worst_rms_pct\": ");
+  if (!k) fail_msg("no worst_rms_pct in: %.1500s", out);
+  return strtod(k + strlen("\"worst_rms_pct\": "), NULL);
+}
+
+static void test_stretch_rate_replaces_a_missing_time_column(void **state) {
+  (void)state;
+  char *dir = tu_tempdir();
+  EXPECT(run(dir, "synth '%s/fits/vhb4910-synthetic.json' --protocol cyclic --rate 0.1 "
+                  "--stretch-max 3 --points 401 --noise-rel 0.005 -o cyc.csv", DEAP_SOURCE_DIR), 0,
+         "synth cyclic");
+  char cmd[4096];
+  snprintf(cmd, sizeof cmd, "cd '%s' && cut -d, -f2- cyc.csv > notime.csv", dir);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 0);
+  EXPECT(run(dir, "fit --tensile cyc.csv --relax '%s' --prony-terms 3 -o a.json", RELAX), 0,
+         "fit with the time column");
+  EXPECT(run(dir, "fit --tensile notime.csv --relax '%s' --prony-terms 3 --stretch-rate 0.1 "
+                  "-o b.json", RELAX), 0, "fit without it, --stretch-rate 0.1");
+  char a[2048], b[2048];
+  snprintf(a, sizeof a, "%s/a.json", dir);
+  snprintf(b, sizeof b, "%s/b.json", dir);
+  for (int i = 0; i < 9; i++) {
+    const double va = material_value(a, i), vb = material_value(b, i);
+    if (!(fabs(va - vb) <= 1e-8 * fabs(va))) fail_msg("parameter %d: %.12g with time, %.12g without", i, va, vb);
+  }
+  EXPECT(run(dir, "predict a.json --tensile cyc.csv --json"), 0, "predict with the time column");
+  const double rms_a = worst_rms();
+  EXPECT(run(dir, "predict a.json --tensile notime.csv --stretch-rate 0.1 --json"), 0,
+         "predict without it");
+  const double rms_b = worst_rms();
+  if (!(fabs(rms_a - rms_b) <= 1e-8 * rms_a)) fail_msg("RMS %.12g %% with time, %.12g %% without", rms_a, rms_b);
+  /* the rate matters: at half the rate the same curve relaxes more (a different fit) */
+  EXPECT(run(dir, "predict a.json --tensile notime.csv --stretch-rate 0.05 --json"), 0, "half rate");
+  if (!(fabs(worst_rms() - rms_a) > 1e-3 * rms_a)) fail_msg("the rate did not change the prediction");
+  EXPECT(run(dir, "predict a.json --tensile notime.csv"), CLI_EXIT_INPUT, "no time, no rate");
+  EXPECT_OUT("no time column", "no time, no rate");
+  EXPECT(run(dir, "fit --tensile notime.csv --stretch-rate 0 -o c.json"), 2, "rate 0");
+  /* the file records the option, so refit replays the same fit */
+  EXPECT(run(dir, "refit b.json -o r.json"), 0, "refit of the fit without a time column");
+  snprintf(a, sizeof a, "%s/r.json", dir);
+  if (!(material_value(a, 0) == material_value(b, 0))) fail_msg("refit C10 differs");
+  tu_rmtree(dir);
+  free(dir);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_max_rows_floor_and_one_row_after_peak),
       cmocka_unit_test(test_starts_ceiling_and_same_file_twice),
       cmocka_unit_test(test_poor_fits_and_nonphysical_material),
       cmocka_unit_test(test_relaxation_files_in_either_slot),
+      cmocka_unit_test(test_stretch_rate_replaces_a_missing_time_column),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -27,6 +27,11 @@ int cli_parse_size(const char *opt, const char *text, size_t *out);
 int cli_parse_positive(const char *opt, const char *text, const char *unit, double *out);
 /* Parse a whole number >= min. */
 int cli_parse_count(const char *opt, const char *text, size_t min, size_t *out);
+/* A record without a time column read as a constant-rate test (--stretch-rate R, 1/s):
+ * t_0 = 0, t_i = t_{i-1} + |stretch_i - stretch_{i-1}| / R (at least 1 ns apart), so a
+ * loading-unloading curve runs at R on the way up and down. A record with a time column, or
+ * rate <= 0, is left as read. Returns 0 or the library status (err set; *rec unchanged). */
+int cli_record_at_rate(deap_record **rec, double rate, deap_error *err);
 /* Map a library status to an exit code for the step that failed. */
 int cli_exit_for(int status, int step_code);
 

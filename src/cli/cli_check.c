@@ -201,22 +201,6 @@ int cli_check_nearest(const deap_param_dist *batch, const deap_scene *scene, FIL
 }
 
 /* A copy of rec with time = cumulative |d stretch| / rate (a constant-rate test). */
-static int with_rate(deap_record **rec, double rate, deap_error *err) {
-  const deap_record *r = *rec;
-  double *t = malloc(r->n * sizeof *t);
-  if (!t) return DEAP_ENOMEM;
-  t[0] = 0;
-  for (size_t i = 1; i < r->n; i++) t[i] = t[i - 1] + fmax(fabs(r->stretch[i] - r->stretch[i - 1]) / rate, 1e-9);
-  deap_record *out = NULL;
-  int rc = deap_record_from_arrays(r->path, r->kind, r->mode, r->n, t, r->stretch, r->stress, &out, err);
-  free(t);
-  if (!rc) {
-    deap_record_free(*rec);
-    *rec = out;
-  }
-  return rc;
-}
-
 typedef struct check_args {
   const char *params, *against, *scene;
   int json, list;
@@ -325,7 +309,7 @@ int cli_check_main(int argc, char **argv) {
       o.kind = kinds[f];
       o.mode = modes[f];
       if (deap_record_read(files[f], &o, &recs[f], &err) ||
-          (!recs[f]->time && a.rate > 0 && with_rate(&recs[f], a.rate, &err))) {
+          cli_record_at_rate(&recs[f], a.rate, &err)) {
         cli_print_error(&err);
         rc = CHECK_BAD;
       } else if (!recs[f]->time && !(a.rate > 0)) {

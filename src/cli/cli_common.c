@@ -8,6 +8,37 @@
 #include <stdlib.h>
 #include <string.h>
 
+int cli_record_at_rate(deap_record **rec, double rate, deap_error *err) {
+  const deap_record *r = *rec;
+  if (r->time || !(rate > 0) || !r->stretch) return DEAP_OK;
+  double *t = malloc((r->n ? r->n : 1) * sizeof *t);
+  if (!t) {
+    deap_error_clear(err);
+    snprintf(err->message, sizeof err->message, "out of memory");
+    return err->code = DEAP_ENOMEM;
+  }
+  t[0] = 0;
+  for (size_t i = 1; i < r->n; i++)
+    t[i] = t[i - 1] + fmax(fabs(r->stretch[i] - r->stretch[i - 1]) / rate, 1e-9);
+  deap_record *out = NULL;
+  const int rc = deap_record_from_arrays(r->path, r->kind, r->mode, r->n, t, r->stretch, r->stress,
+                                         &out, err);
+  free(t);
+  if (rc) return rc;
+  /* the same file: its digest and line numbers, what the reader noted, and the rate */
+  memcpy(out->sha256, r->sha256, sizeof out->sha256);
+  if (out->line && r->line) memcpy(out->line, r->line, r->n * sizeof *out->line);
+  char note[96];
+  snprintf(note, sizeof note, "%stime from --stretch-rate %g 1/s (no time column)",
+           r->notes[0] ? "; " : "", rate);
+  memcpy(out->notes, r->notes, sizeof out->notes);
+  const size_t used = strlen(out->notes);
+  if (used + strlen(note) < sizeof out->notes) memcpy(out->notes + used, note, strlen(note) + 1);
+  deap_record_free(*rec);
+  *rec = out;
+  return DEAP_OK;
+}
+
 /* The library names its own options ("option area_m2"); the command line adds its flag. */
 static const struct {
   const char *option, *flag;

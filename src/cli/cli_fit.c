@@ -21,6 +21,9 @@ static void fit_usage(FILE *out) {
           "  --gauge-length MM    gauge length in mm: displacement -> stretch = 1 + d/L0\n"
           "  --area MM2           cross-section in mm^2: force -> nominal stress = F/A0\n"
           "  --columns SPEC       override column roles, e.g. 'time[s],displacement[mm],force[N]'\n"
+          "  --stretch-rate R     1/s: a file without a time column is a constant-rate test at R\n"
+          "                       (loading and unloading; e.g. a curve digitised from a paper);\n"
+          "                       files with a time column keep their own\n"
           "  --allow-compression  accept stretch < 1 in tensile files\n"
           "  --allow-nonrelaxing  fit relaxation files whose stress does not decrease\n"
           "Model and fit:\n"
@@ -206,6 +209,7 @@ typedef struct fit_args {
   deap_fit_options fo;
   deap_read_options ro;
   const char *output, *scene, *plot_dir;
+  double stretch_rate; /* 1/s: time of a file without a time column (0 = none given) */
   char *arguments; /* JSON array of the arguments that shaped the fit (cli_refit.c) */
   int force, json, verbose, no_simulate, main_job, accept_poor, compare_formulations;
   file_arg *files;
@@ -258,6 +262,9 @@ static arg_result parse_input_arg(fit_args *c, int argc, char **argv, int *i) {
   } else if (!strcmp(a, "--columns")) {
     NEED_ARG();
     c->ro.columns = argv[++*i];
+  } else if (!strcmp(a, "--stretch-rate")) {
+    NEED_ARG();
+    if (cli_parse_positive(a, argv[++*i], "1/s", &c->stretch_rate)) return ARG_BAD;
   } else if (!strcmp(a, "--allow-compression")) {
     c->ro.allow_compression = 1;
   } else if (!strcmp(a, "--allow-nonrelaxing")) {
@@ -476,13 +483,20 @@ static int read_inputs(const fit_args *c, deap_record **recs, deap_error *err) {
     deap_read_options o = c->ro;
     o.kind = c->files[f].kind;
     o.mode = c->files[f].mode_set ? c->files[f].mode : c->first_mode;
-    if (deap_record_read(c->files[f].path, &o, &recs[f], err)) {
+    if (deap_record_read(c->files[f].path, &o, &recs[f], err) ||
+        cli_record_at_rate(&recs[f], c->stretch_rate, err)) {
       cli_print_error(err);
       return CLI_EINPUT;
     }
     if (c->verbose && recs[f]->notes[0])
       fprintf(stderr, "deapfit: %s: %s\n", c->files[f].path, recs[f]->notes);
   }
+  int relax = 0;
+  for (size_t f = 0; f < c->n_files; f++) relax |= c->files[f].kind == DEAP_TEST_RELAXATION;
+  for (size_t f = 0; f < c->n_files; f++)
+    if (!recs[f]->time && recs[f]->stretch && (c->fo.prony_terms > 0 || (relax && c->fo.prony_terms)))
+      fprintf(stderr, "deapfit: %s has no time column: if it is a constant-rate test, "
+                      "--stretch-rate R (1/s) gives it its time\n", c->files[f].path);
   return CLI_OK;
 }
 

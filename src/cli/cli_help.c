@@ -19,14 +19,15 @@ static const cli_command commands[] = {
      "deapfit TENSILE.csv [RELAX.csv] [-o OUT.json] [--plot DIR] [options]   fit, report, "
      "simulate the default scene",
      run_main_help},
-    {"fit", "deapfit fit --tensile F... [--relax F...] -o OUT.json [--plot DIR] [options]",
+    {"fit", "deapfit fit --tensile F... [--relax F...] -o OUT.json [--stretch-rate R] [--plot DIR] "
+     "[options]",
      run_fit},
     {"batch",
      "deapfit fit --batch DIR|LIST -o OUTDIR [options]   each CSV fitted alone, with a summary",
      cli_batch_main},
     {"predict",
-     "deapfit predict PARAMS.json --tensile F... [-o OUT.csv] [--plot DIR]   model vs "
-     "measured curves",
+     "deapfit predict PARAMS.json --tensile F... [--stretch-rate R] [-o OUT.csv] [--plot DIR]   "
+     "model vs measured curves",
      cli_predict_main},
     {"simulate",
      "deapfit simulate PARAMS.json [SCENE.json] [--json] [--trajectory OUT.csv] "

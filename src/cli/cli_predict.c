@@ -15,7 +15,9 @@ static void predict_usage(FILE *out) {
           "and in %% of the file's peak stress, and the RMS under each slack model for comparison.\n"
           "  --slack film|cut|none  override the parameter file's slack model (a file without\n"
           "                      \"model\" is read as film, the default)\n"
-          "  --mode M, --gauge-length MM, --area MM2, --columns SPEC   as for deapfit fit\n"
+          "  --mode M, --gauge-length MM, --area MM2, --columns SPEC,\n"
+          "  --stretch-rate R    as for deapfit fit (R in 1/s: the time of a file without a time\n"
+          "                      column, a constant-rate loading-unloading test)\n"
           "  --json              print the table as JSON instead of text\n"
           "  -o FILE [--force]   also write time [s], stretch [-], measured and predicted stress [Pa]\n"
           "                      (the model as above) of every file to one CSV ('file' = its number)\n"
@@ -79,6 +81,7 @@ typedef struct predict_args {
   deap_read_options ro;
   const char *params, *output, *plot_dir;
   int force, json, slack_set;
+  double stretch_rate; /* 1/s: time of a file without a time column (0 = none given) */
   deap_slack slack;
   const char **paths;
   deap_test_kind *kinds;
@@ -121,6 +124,8 @@ static int parse_predict_args(predict_args *a, int argc, char **argv) {
       if (o[2] == 'g') a->ro.gauge_length_m = d * 1e-3; else a->ro.area_m2 = d * 1e-6;
     } else if (!strcmp(o, "--columns")) {
       a->ro.columns = v;
+    } else if (!strcmp(o, "--stretch-rate")) {
+      if (cli_parse_positive(o, v, "1/s", &a->stretch_rate)) return CLI_EUSAGE;
     } else if (!strcmp(o, "-o") || !strcmp(o, "--output")) {
       a->output = v;
     } else if (!strcmp(o, "--plot")) {
@@ -157,7 +162,8 @@ static int predict_all(const predict_args *a, const deap_material *mat, deap_ato
     deap_read_options o = a->ro;
     o.kind = a->kinds[f];
     deap_record *rec = NULL;
-    if (deap_record_read(a->paths[f], &o, &rec, err)) {
+    if (deap_record_read(a->paths[f], &o, &rec, err) ||
+        cli_record_at_rate(&rec, a->stretch_rate, err)) {
       cli_print_error(err);
       rc = CLI_EINPUT;
       break;

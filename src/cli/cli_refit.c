@@ -20,7 +20,8 @@ static const char *const valued[] = {"--tensile",        "--relax",       "--mod
                                      "--weight",         "--backend",     "--linear-solver",
                                      "--max-iterations", "--threads",     "--max-rows",
                                      "--starts",         "--check-range", "-o",
-                                     "--output",         "--scene",       "--plot"};
+                                     "--output",         "--scene",       "--plot",
+                                     "--stretch-rate"};
 static const char *const output_opts[] = {
     "-o", "--output", "--scene", "--plot", "--force", "--json", "-v", "--verbose", "--no-simulate",
     "--threads" /* results are identical for any thread count */};
