@@ -190,6 +190,10 @@ char *deap_params_to_json(const deap_params *p) {
                       matrix(p->correlation, p->has_covariance ? p->n_fit_params : 0));
   json_object_set_new(cov, "condition_number", num(p->condition_number));
   json_object_set_new(cov, "unit", json_string("products of the parameters' units"));
+  json_object_set_new(cov, "method", json_string("noise-only"));
+  json_object_set_new(cov, "label", json_string("the fit's (J^T J)^-1 s^2: iid residuals assumed, "
+                                                "too narrow when residuals are model error (see "
+                                                "covariance_bootstrap)"));
   json_object_set_new(root, "covariance", cov);
 
   json_t *fit = json_object();

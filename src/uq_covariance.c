@@ -96,6 +96,51 @@ int deap_uq_noise_only(const deap_params *p, deap_param_dist *out, deap_error *e
   return 0;
 }
 
+/* The parameter file's "covariance_bootstrap" block into d (whose material and n are set): the
+ * names must be d's parameters in order and the matrix n x n of finite numbers. */
+static int read_bootstrap(json_t *blk, const char *path, deap_param_dist *d, deap_error *err) {
+  const char *key = "covariance_bootstrap";
+  json_t *names = json_object_get(blk, "names"), *m = json_object_get(blk, "covariance");
+  const char *method = json_string_value(json_object_get(blk, "method"));
+  if (!method || strcmp(method, deap_uq_method_name(DEAP_UQ_BLOCK_BOOTSTRAP)))
+    return deap__fail(err, DEAP_EPARSE, path, 0, 0, key, "\"%s.method\" must be \"%s\"", key,
+                      deap_uq_method_name(DEAP_UQ_BLOCK_BOOTSTRAP));
+  if (!json_is_array(names) || json_array_size(names) != d->n || !json_is_array(m) ||
+      json_array_size(m) != d->n)
+    return deap__fail(err, DEAP_EPARSE, path, 0, 0, key, "\"%s\" must name the set's %zu "
+                      "parameters and hold a %zu x %zu \"covariance\"", key, d->n, d->n, d->n);
+  double cov[MP * MP];
+  for (size_t i = 0; i < d->n; i++) {
+    char name[16];
+    const char *got = json_string_value(json_array_get(names, i));
+    json_t *row = json_array_get(m, i);
+    if (!got || strcmp(got, deap_uq_param_name(i, name, sizeof name)))
+      return deap__fail(err, DEAP_EPARSE, path, 0, 0, key, "\"%s.names[%zu]\" must be \"%s\"",
+                        key, i, name);
+    for (size_t k = 0; k < d->n; k++) {
+      json_t *v = json_array_get(row, k);
+      if (!json_is_number(v) || !isfinite(json_number_value(v)))
+        return deap__fail(err, DEAP_EPARSE, path, 0, 0, key,
+                          "\"%s.covariance[%zu][%zu]\" must be a finite number", key, i, k);
+      cov[i * MP + k] = json_number_value(v);
+    }
+  }
+  for (size_t i = 0; i < d->n; i++)
+    for (size_t k = 0; k < d->n; k++) d->covariance[i * MP + k] = cov[i * MP + k];
+  d->method = DEAP_UQ_BLOCK_BOOTSTRAP;
+  json_t *w = json_object_get(blk, "tau_window_s");
+  d->tau_window_s[0] = d->tau_window_s[1] = NAN;
+  if (json_is_number(json_array_get(w, 0)) && json_is_number(json_array_get(w, 1))) {
+    d->tau_window_s[0] = json_number_value(json_array_get(w, 0));
+    d->tau_window_s[1] = json_number_value(json_array_get(w, 1));
+  }
+  d->n_replicates = (int)json_integer_value(json_object_get(blk, "replicates"));
+  d->blocks_per_file = (int)json_integer_value(json_object_get(blk, "blocks_per_file"));
+  const char *note = json_string_value(json_object_get(blk, "note"));
+  snprintf(d->note, sizeof d->note, "%s (stored in the parameter file)", note ? note : "");
+  return 0;
+}
+
 int deap_uq_dist_read(const char *path, deap_param_dist *out, deap_error *err) {
   deap_params *p = malloc(sizeof *p);
   if (!p) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
@@ -112,6 +157,11 @@ int deap_uq_dist_read(const char *path, deap_param_dist *out, deap_error *err) {
     json_t *ps = json_object_get(e, "peak_stretch");
     if (ms && json_is_number(ps) && !deap_mode_parse(ms, &m)) note_stretch(out, m, json_number_value(ps));
   }
+  json_t *blk = json_object_get(root, "covariance_bootstrap");
+  if (blk && !json_is_null(blk))
+    rc = json_is_object(blk) ? read_bootstrap(blk, path, out, err)
+                             : deap__fail(err, DEAP_EPARSE, path, 0, 0, "covariance_bootstrap",
+                                          "\"covariance_bootstrap\" must be an object");
   json_decref(root);
   return rc;
 }

@@ -1,5 +1,6 @@
 /* The propagation result as JSON (the "uncertainty" object of the main command and of
- * `deapfit simulate --json`). */
+ * `deapfit simulate --json`), and a parameter distribution as JSON (its "parameters" object,
+ * also the parameter file's "covariance_bootstrap", read back by deap_uq_dist_read). */
 #include "deapfit/uncertainty.h"
 
 #include <jansson.h>
@@ -81,6 +82,15 @@ static json_t *dist_json(const deap_param_dist *d) {
   json_object_set_new(j, "covariance", m);
   json_object_set_new(j, "tau_window_s", pair(d->tau_window_s[0], d->tau_window_s[1]));
   return j;
+}
+
+char *deap_uq_dist_to_json(const deap_param_dist *d) {
+  json_t *j = dist_json(d);
+  if (!j) return NULL;
+  json_object_set_new(j, "unit", json_string("products of the parameters' units (Pa, -, s)"));
+  char *text = json_dumps(j, JSON_INDENT(2) | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(17));
+  json_decref(j);
+  return text;
 }
 
 char *deap_uq_result_to_json(const deap_param_dist *dist, const deap_uq_result *r) {

@@ -54,9 +54,18 @@ DEAP_API char *deap_uq_param_name(size_t i, char *buf, size_t n);
  * DEAP_EINVAL when the set has no Yeoh constants. */
 DEAP_API int deap_uq_noise_only(const deap_params *p, deap_param_dist *out, deap_error *err);
 
-/* deap_uq_noise_only of a parameter file, with the tested stretch range from its "inputs".
- * Returns 0 or the reader's status (err names the file and key). */
+/* The distribution of a parameter file: its "covariance_bootstrap" block when present (the block
+ * bootstrap the fit's command stored: method, covariance and tau window as the main command used
+ * them, so `deapfit simulate` reproduces the main command's interval), else deap_uq_noise_only;
+ * the tested stretch range from its "inputs". Returns 0 or the reader's status; DEAP_EPARSE for
+ * a malformed "covariance_bootstrap" (err names the file and key). */
 DEAP_API int deap_uq_dist_read(const char *path, deap_param_dist *out, deap_error *err);
+
+/* A distribution as a JSON object text: {"method", "label", "replicates", "blocks_per_file",
+ * "note", "names", "stderr", "covariance" (n x n), "tau_window_s", "unit"}, reals to 17 digits.
+ * The CLI stores the block bootstrap's in the parameter file under "covariance_bootstrap" (beside
+ * the fit's noise-only "covariance"), which deap_uq_dist_read prefers. Caller frees; NULL on OOM. */
+DEAP_API char *deap_uq_dist_to_json(const deap_param_dist *d);
 
 /* Options of the bootstrap covariance. Start from deap_bootstrap_default_options(). */
 typedef struct deap_bootstrap_options {

@@ -3,6 +3,7 @@
 #define DEAP_CLI_H
 
 #include "deapfit/deapfit.h"
+#include "deapfit/uncertainty.h"
 #include "params_internal.h" /* in-tree: the CLI reads the parameter set's fields */
 #include <stdio.h>
 
@@ -61,18 +62,22 @@ int cli_refit_main(int argc, char **argv);
  * absolute paths; the main job's positional files as --tensile/--relax) as a JSON array text
  * (caller frees); NULL when out of memory. */
 char *cli_fit_arguments_json(int argc, char **argv, int main_job);
-/* The parameter file's JSON with "tool.arguments" (arguments_json; NULL = none); caller frees;
- * NULL when out of memory. */
-char *cli_params_json_with_arguments(const deap_params *p, const char *arguments_json);
+/* The parameter file's JSON with "tool.arguments" (arguments_json; NULL = none) and
+ * "covariance_bootstrap" (bootstrap: the block bootstrap of the fit; NULL = none, the file then
+ * has only the fit's noise-only "covariance"); caller frees; NULL when out of memory. */
+char *cli_params_json_with_arguments(const deap_params *p, const char *arguments_json,
+                                     const deap_param_dist *bootstrap);
 /* The same, written atomically. */
 int cli_params_write_with_arguments(const char *path, const deap_params *p, int overwrite,
-                                    const char *arguments_json, deap_error *err);
+                                    const char *arguments_json, const deap_param_dist *bootstrap,
+                                    deap_error *err);
 /* `deapfit measure TRACE.csv [--shunt OHM] [--json] [--compare PARAMS.json SCENE.json]`. */
 int cli_measure_main(int argc, char **argv);
 /* End of the main job: simulate the scene (NULL = the default scene) on the fitted parameters and
- * print energy per cycle with its 95 % interval (bootstrap over the fitted records) and limits;
- * as JSON on stdout when json. Returns an exit code. */
-int cli_main_simulate(const deap_params *p, const deap_record *const *records, size_t n_records,
+ * print energy per cycle with its 95 % interval (bootstrap: the block bootstrap over the fitted
+ * records, as stored in the parameter file; NULL = the fit's noise-only covariance, said so) and
+ * limits; as JSON on stdout when json. Returns an exit code. */
+int cli_main_simulate(const deap_params *p, const deap_param_dist *bootstrap,
                       const char *scene_path, int json);
 
 #endif

@@ -1,6 +1,7 @@
 /* `deapfit fit` and the main job `deapfit TENSILE.csv [RELAX.csv]`. */
 #include "cli.h"
 #include "cli_plot.h"
+#include "cli_uq.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -523,15 +524,22 @@ static int write_outputs(const fit_args *c, const deap_params *p, deap_record *c
             c->main_job && !c->no_simulate ? ", nothing simulated" : "");
     return CLI_EFIT;
   }
-  if (c->output && cli_params_write_with_arguments(c->output, p, c->force, c->arguments, err)) {
+  /* the block bootstrap goes into the parameter file, so simulate reproduces the main job */
+  deap_param_dist *boot = malloc(sizeof *boot);
+  if (boot && cli_uq_bootstrap(p, (const deap_record *const *)recs, c->n_files, boot)) {
+    free(boot);
+    boot = NULL;
+  }
+  if (c->output && cli_params_write_with_arguments(c->output, p, c->force, c->arguments, boot, err)) {
     cli_print_error(err);
+    free(boot);
     return CLI_EOUTPUT;
   }
   const int simulate = c->main_job && !c->no_simulate;
   if (c->json && simulate) {
     /* one document: {"parameters": ..., "simulation": ...}, printed by the simulation step */
   } else if (c->json) {
-    char *text = cli_params_json_with_arguments(p, c->arguments);
+    char *text = cli_params_json_with_arguments(p, c->arguments, boot);
     if (text) fputs(text, stdout);
     free(text);
   } else if (!(c->output && !strcmp(c->output, "-"))) {
@@ -541,8 +549,9 @@ static int write_outputs(const fit_args *c, const deap_params *p, deap_record *c
       printf("\nNo parameter file was written: give -o PARAMS.json to keep these parameters "
              "(deapfit simulate, predict and export read it).\n");
   }
-  return simulate ? cli_main_simulate(p, (const deap_record *const *)recs, c->n_files, c->scene, c->json)
-                  : CLI_OK;
+  const int rc = simulate ? cli_main_simulate(p, boot, c->scene, c->json) : CLI_OK;
+  free(boot);
+  return rc;
 }
 
 /* --compare-formulations: the same fit with the other formulation, and one line per formulation

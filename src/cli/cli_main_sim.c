@@ -7,7 +7,7 @@
 #include <math.h>
 #include <stdlib.h>
 
-int cli_main_simulate(const deap_params *p, const deap_record *const *records, size_t n_records,
+int cli_main_simulate(const deap_params *p, const deap_param_dist *bootstrap,
                       const char *scene_path, int json) {
   if (!isfinite(p->material.C10)) {
     fprintf(stderr, "deapfit: no Yeoh constants were fitted (no file had a stretch column), so no "
@@ -36,7 +36,8 @@ int cli_main_simulate(const deap_params *p, const deap_record *const *records, s
   }
   deap_param_dist *dist = malloc(sizeof *dist);
   deap_uq_result *ur = malloc(sizeof *ur);
-  int urc = dist && ur ? cli_uq_run(p, records, n_records, &scene, NULL, dist, ur) : CLI_ESIM;
+  if (dist && bootstrap) *dist = *bootstrap;
+  int urc = dist && ur ? cli_uq_run(bootstrap ? NULL : p, &scene, NULL, dist, ur) : CLI_ESIM;
   if (json) {
     char *pt = deap_params_to_json(p), *st = deap_sim_result_to_json(&scene, r);
     char *ut = urc == CLI_OK ? deap_uq_result_to_json(dist, ur) : NULL, *ct = NULL;

@@ -73,14 +73,21 @@ char *cli_fit_arguments_json(int argc, char **argv, int main_job) {
   return text;
 }
 
-static char *params_with_arguments(const char *params_json, const char *arguments_json) {
+static char *params_with_arguments(const char *params_json, const char *arguments_json,
+                                   const char *bootstrap_json) {
   json_error_t e;
-  json_t *root = json_loads(params_json, 0, &e), *args = json_loads(arguments_json, 0, &e);
+  json_t *root = json_loads(params_json, 0, &e);
+  json_t *args = arguments_json ? json_loads(arguments_json, 0, &e) : json_array();
+  json_t *boot = bootstrap_json ? json_loads(bootstrap_json, 0, &e) : NULL;
   json_t *tool = root ? json_object_get(root, "tool") : NULL;
   char *out = NULL;
-  if (json_is_object(tool) && json_is_array(args)) {
-    json_object_set_new(tool, "arguments", args);
+  if (json_is_object(tool) && json_is_array(args) && (!bootstrap_json || json_is_object(boot))) {
+    if (arguments_json) json_object_set_new(tool, "arguments", args);
+    else json_decref(args);
     args = NULL;
+    /* beside the fit's noise-only "covariance": the one that holds for correlated residuals */
+    if (boot) json_object_set_new(root, "covariance_bootstrap", boot);
+    boot = NULL;
     char *t = json_dumps(root, JSON_INDENT(2) | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(17));
     if (t) {
       const size_t n = strlen(t);
@@ -89,22 +96,27 @@ static char *params_with_arguments(const char *params_json, const char *argument
       free(t);
     }
   }
+  json_decref(boot);
   json_decref(args);
   json_decref(root);
   return out;
 }
 
-char *cli_params_json_with_arguments(const deap_params *p, const char *arguments_json) {
+char *cli_params_json_with_arguments(const deap_params *p, const char *arguments_json,
+                                     const deap_param_dist *bootstrap) {
   char *text = deap_params_to_json(p);
-  if (!text || !arguments_json) return text;
-  char *with = params_with_arguments(text, arguments_json);
+  if (!text || (!arguments_json && !bootstrap)) return text;
+  char *boot = bootstrap ? deap_uq_dist_to_json(bootstrap) : NULL;
+  char *with = !bootstrap || boot ? params_with_arguments(text, arguments_json, boot) : NULL;
+  free(boot);
   free(text);
   return with;
 }
 
 int cli_params_write_with_arguments(const char *path, const deap_params *p, int overwrite,
-                                    const char *arguments_json, deap_error *err) {
-  char *with = cli_params_json_with_arguments(p, arguments_json);
+                                    const char *arguments_json, const deap_param_dist *bootstrap,
+                                    deap_error *err) {
+  char *with = cli_params_json_with_arguments(p, arguments_json, bootstrap);
   if (!with) {
     err->code = DEAP_ENOMEM;
     snprintf(err->message, sizeof err->message, "out of memory serialising the parameters");

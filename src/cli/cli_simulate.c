@@ -43,7 +43,7 @@ static int sim_uncertainty(const char *params, const deap_scene *scene, const de
   int any = 0;
   for (size_t i = 0; !rc && i < d->n; i++) any |= d->covariance[i * DEAP_UQ_MAX_P + i] > 0;
   if (!rc && any) {
-    rc = cli_uq_run(NULL, NULL, 0, scene, o, d, r);
+    rc = cli_uq_run(NULL, scene, o, d, r);
     if (!rc && json) *doc = cli_json_attach(*doc, "uncertainty", deap_uq_result_to_json(d, r));
     else if (!rc) cli_uq_print(stdout, d, r);
   } else if (!rc && !json) {

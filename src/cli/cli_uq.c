@@ -30,14 +30,26 @@ static int progress_tty(const char *stage, double fraction, void *user) {
   return 0;
 }
 
-int cli_uq_run(const deap_params *p, const deap_record *const *records, size_t n_records,
-               const deap_scene *scene, const deap_uq_options *opt, deap_param_dist *dist,
-               deap_uq_result *res) {
+int cli_uq_bootstrap(const deap_params *p, const deap_record *const *records, size_t n_records,
+                     deap_param_dist *dist) {
+  if (!isfinite(p->material.C10)) return DEAP_EINVAL;
   deap_error err;
   deap_error_clear(&err);
-  int rc = !p ? 0
-           : records && n_records ? deap_uq_block_bootstrap(p, records, n_records, NULL, dist, &err)
-                                  : deap_uq_noise_only(p, dist, &err);
+  const int rc = deap_uq_block_bootstrap(p, records, n_records, NULL, dist, &err);
+  if (rc) {
+    char buf[1024];
+    fprintf(stderr, "deapfit: warning: no block-bootstrap covariance (%s); only the fit's "
+                    "noise-only covariance, too narrow for real data, is available\n",
+            deap_error_format(&err, buf, sizeof buf));
+  }
+  return rc;
+}
+
+int cli_uq_run(const deap_params *p, const deap_scene *scene, const deap_uq_options *opt,
+               deap_param_dist *dist, deap_uq_result *res) {
+  deap_error err;
+  deap_error_clear(&err);
+  int rc = p ? deap_uq_noise_only(p, dist, &err) : 0;
   if (rc) {
     cli_print_error(&err);
     return CLI_ESIM;
