@@ -246,6 +246,109 @@ static void test_bootstrap_between_files(void **state) {
   free(n);
 }
 
+/* The file-level weights of the bootstrap, against an independent computation. Two files with
+ * the same stretch history whose stresses are the Yeoh curve of one material scaled by c_1 = 1
+ * and c_2 = 1.25, no noise, one block per file. Yeoh is linear in C, so a replicate's
+ * Gauss-Newton step lands on pi_1 c_1 + pi_2 c_2 times the material, with pi_1 = W_1 m_1 /
+ * (W_1 m_1 + W_2 m_2) (W_f the file's weight^2 times its row multiplier, m_f its replicate
+ * weight): sd(C10) = C10 |c_1 - c_2| sd(pi_1). With m_f = Exp(1) (file) x Exp(1) (block), sd(pi_1)
+ * is 0.342 at W_1 = W_2 (0.289 for one Exp(1) factor: a bootstrap without file weights is 15 %
+ * narrow); here it is computed by 10^6 independent draws. 20000 replicates: the bootstrap's sd
+ * is known to about 1 %, the tolerance is 5 %. The noise-only sd (the misfit taken as iid noise)
+ * is about 4x narrower. */
+static void test_bootstrap_file_weights(void **state) {
+  (void)state;
+  gsl_rng *rng = gsl_rng_alloc(gsl_rng_mt19937);
+  gsl_rng_set(rng, 5);
+  const deap_material base = truth_material();
+  const double c[2] = {1.0, 1.25};
+  deap_record *recs[2];
+  for (int f = 0; f < 2; f++) {
+    deap_material m = base;
+    m.C10 *= c[f], m.C20 *= c[f], m.C30 *= c[f];
+    recs[f] = noisy_test(&m, 200, 0, rng);
+  }
+  deap_params *p = malloc(sizeof *p);
+  deap_param_dist *d = malloc(sizeof *d), *n = malloc(sizeof *n);
+  deap_fit_options fo = deap_fit_default_options();
+  fo.prony_terms = 0;
+  deap_error err;
+  assert_int_equal(deap_fit((const deap_record *const *)recs, 2, &fo, p, &err), 0);
+  deap_bootstrap_options bo = deap_bootstrap_default_options();
+  bo.n_replicates = 20000;
+  bo.blocks_per_file = 1;
+  assert_int_equal(deap_uq_block_bootstrap(p, (const deap_record *const *)recs, 2, &bo, d, &err), 0);
+  assert_int_equal(deap_uq_noise_only(p, n, &err), 0);
+  double W[2];
+  for (int f = 0; f < 2; f++) {
+    const double w = p->inputs[f].weight > 0 ? p->inputs[f].weight : 1;
+    W[f] = w * w * (double)p->inputs[f].rows_used / (double)(recs[f]->peak_index + 1);
+  }
+  gsl_rng_set(rng, 99);
+  double s1 = 0, s2 = 0;
+  const int N = 1000000;
+  for (int i = 0; i < N; i++) {
+    const double m1 = gsl_ran_exponential(rng, 1) * gsl_ran_exponential(rng, 1);
+    const double m2 = gsl_ran_exponential(rng, 1) * gsl_ran_exponential(rng, 1);
+    const double pi = W[0] * m1 / (W[0] * m1 + W[1] * m2);
+    s1 += pi;
+    s2 += pi * pi;
+  }
+  const double sd_pi = sqrt(s2 / N - (s1 / N) * (s1 / N));
+  const double want = base.C10 * fabs(c[1] - c[0]) * sd_pi, sd = sqrt(d->covariance[0]);
+  printf("two scaled files: bootstrap sd(C10) %.4g Pa, independent %.4g Pa (sd pi %.4f), "
+         "noise-only %.3g Pa\n", sd, want, sd_pi, sqrt(n->covariance[0]));
+  assert_true(fabs(sd / want - 1) < 0.05);
+  assert_true(sd > 2 * sqrt(n->covariance[0])); /* wider than the noise-only */
+  deap_record_free(recs[0]);
+  deap_record_free(recs[1]);
+  gsl_rng_free(rng);
+  free(p);
+  free(d);
+  free(n);
+}
+
+/* The main job stores its block-bootstrap covariance in the parameter file, labelled, and
+ * `deapfit simulate PARAMS.json` reports the same intervals from it (the bundled sample data). */
+static void test_params_file_carries_bootstrap(void **state) {
+  (void)state;
+  char *dir = tu_tempdir(), cmd[4096];
+  static char main_out[1 << 17], sim_out[1 << 17];
+  snprintf(cmd, sizeof cmd, "cd '%s' && '%s' '%s/datasets/vhb4910-synthetic/tensile.csv' "
+           "'%s/datasets/vhb4910-synthetic/relax.csv' -o p.json --json", dir, DEAP_CLI,
+           DEAP_SOURCE_DIR, DEAP_SOURCE_DIR);
+  assert_int_equal(tu_run(cmd, main_out, sizeof main_out), 0);
+  snprintf(cmd, sizeof cmd, "cd '%s' && '%s' simulate p.json --json", dir, DEAP_CLI);
+  assert_int_equal(tu_run(cmd, sim_out, sizeof sim_out), 0);
+  const char *a = strstr(main_out, "\"outputs\""), *b = strstr(sim_out, "\"outputs\"");
+  const char *ae = a ? strstr(a, "\"limit_crossing_fraction\"") : NULL;
+  const char *be = b ? strstr(b, "\"limit_crossing_fraction\"") : NULL;
+  assert_non_null(ae);
+  assert_non_null(be);
+  if (ae - a != be - b || memcmp(a, b, (size_t)(ae - a)))
+    fail_msg("simulate's intervals differ from the main job's:\n%.600s\n---\n%.600s", a, b);
+  assert_non_null(strstr(sim_out, "\"method\": \"block-bootstrap\""));
+  char path[2048];
+  snprintf(path, sizeof path, "%s/p.json", dir);
+  deap_param_dist *d = malloc(sizeof *d);
+  deap_error err;
+  assert_int_equal(deap_uq_dist_read(path, d, &err), 0);
+  assert_int_equal(d->method, DEAP_UQ_BLOCK_BOOTSTRAP);
+  assert_true(d->tau_window_s[1] > d->tau_window_s[0]);
+  /* both covariances are in the file, each labelled */
+  snprintf(cmd, sizeof cmd, "grep -c '\"method\": \"noise-only\"\\|\"covariance_bootstrap\"' '%s'", path);
+  tu_run(cmd, sim_out, sizeof sim_out);
+  assert_int_equal(atoi(sim_out), 2);
+  /* a malformed block is refused, naming it */
+  snprintf(cmd, sizeof cmd, "cd '%s' && sed 's/\"block-bootstrap\"/\"other\"/' p.json > q.json && "
+           "'%s' simulate q.json", dir, DEAP_CLI);
+  assert_int_not_equal(tu_run(cmd, sim_out, sizeof sim_out), 0);
+  assert_non_null(strstr(sim_out, "covariance_bootstrap"));
+  free(d);
+  tu_rmtree(dir);
+  free(dir);
+}
+
 /* The 8 shared files: the default fit's (4000 rows per file) 95 % energy interval contains the
  * energies of the all-rows and the 1000-rows fits, computed here. */
 static void test_real_data_honest(void **state) {
@@ -305,6 +408,8 @@ int main(void) {
       cmocka_unit_test(test_threads_identical),
       cmocka_unit_test(test_bootstrap_iid),
       cmocka_unit_test(test_bootstrap_between_files),
+      cmocka_unit_test(test_bootstrap_file_weights),
+      cmocka_unit_test(test_params_file_carries_bootstrap),
       cmocka_unit_test(test_coverage),
       cmocka_unit_test(test_real_data_honest),
   };
