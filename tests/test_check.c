@@ -1,5 +1,6 @@
 /* deapfit check: a batch against itself passes, C10 doubled fails, curves scaled by 2 and 0.6
- * fail the QA form, and the CLI's exit codes (0 PASS, 1 WARN, 2 FAIL, 3 bad input). */
+ * fail the QA form, the CLI's exit codes (0 PASS, 1 WARN, 2 FAIL, 3 bad input), and the
+ * nearest-set search leaving out the batch's own fit. */
 #include "deapfit/check.h"
 #include "deapfit/deapfit.h"
 #include "testutil.h"
@@ -127,11 +128,44 @@ static void test_cli_exit(void **state) {
   free(dir);
 }
 
+/* The nearest-set search leaves out a bundled set fitted to the batch's own input files (by the
+ * inputs' SHA-256) and says so: deapfit's own fit of the shared files, given as the batch, would
+ * otherwise be its own nearest set (a PASS at distance 0); and the QA form on the bundled sample
+ * files, with the sample fit among the sets, skips that fit. */
+static void test_nearest_excludes_own_fit(void **state) {
+  (void)state;
+  char *dir = tu_tempdir(), cmd[4096], out[16384];
+  snprintf(cmd, sizeof cmd, "cp '%s/datasets/literature/deapfit-zhao-8files.json' '%s/batch.json'",
+           DEAP_SOURCE_DIR, dir);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 0);
+  snprintf(cmd, sizeof cmd, "%s check '%s/batch.json'", DEAP_CLI, dir);
+  tu_run(cmd, out, sizeof out);
+  if (strstr(out, "Check against deapfit-zhao-8files") ||
+      !strstr(out, "excluded: deapfit-zhao-8files (fitted to 8 of this batch's input files)"))
+    fail_msg("the batch's own fit was not excluded from the nearest-set search: %.800s", out);
+  /* asked for by name it is still used */
+  snprintf(cmd, sizeof cmd, "%s check '%s/batch.json' --against deapfit-zhao-8files", DEAP_CLI, dir);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 0);
+  snprintf(cmd, sizeof cmd, "mkdir '%s/lit' && cp '%s/datasets/literature/hossain2012-digitised.json' "
+           "'%s/fits/vhb4910-synthetic.json' '%s/lit/'", dir, DEAP_SOURCE_DIR, DEAP_SOURCE_DIR, dir);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 0);
+  snprintf(cmd, sizeof cmd, "DEAPFIT_LITERATURE_DIR='%s/lit' %s check --tensile "
+           "'%s/datasets/vhb4910-synthetic/tensile.csv' --relax '%s/datasets/vhb4910-synthetic/relax.csv'",
+           dir, DEAP_CLI, DEAP_SOURCE_DIR, DEAP_SOURCE_DIR);
+  tu_run(cmd, out, sizeof out);
+  if (!strstr(out, "Check against hossain2012-digitised (nearest of 1 bundled sets; excluded: "
+                   "vhb4910-synthetic (fitted to 2 of this batch's input files))"))
+    fail_msg("QA form: the sample fit was not excluded: %.800s", out);
+  tu_rmtree(dir);
+  free(dir);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_models),
       cmocka_unit_test(test_records),
       cmocka_unit_test(test_cli_exit),
+      cmocka_unit_test(test_nearest_excludes_own_fit),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -4,6 +4,7 @@
 #include "cli.h"
 
 #include <dirent.h>
+#include <jansson.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -99,6 +100,31 @@ static int load_ref(const char *spec, deap_param_dist *d, char *label, size_t n)
   return load_dist(path, d);
 }
 
+/* The "inputs[].sha256" of a parameter file into in (appended; at most 32). */
+static void file_inputs(const char *path, cli_batch_inputs *in) {
+  json_t *root = json_load_file(path, 0, NULL), *a = json_object_get(root, "inputs");
+  for (size_t i = 0; json_is_array(a) && i < json_array_size(a) && in->n < 32; i++) {
+    const char *h = json_string_value(json_object_get(json_array_get(a, i), "sha256"));
+    if (h && strlen(h) == 64) memcpy(in->sha256[in->n++], h, 65);
+  }
+  json_decref(root);
+}
+
+/* How many of set's inputs are among the batch's. */
+static size_t shared_inputs(const char *set_path, const cli_batch_inputs *batch) {
+  cli_batch_inputs ref = {.n = 0};
+  if (!batch || !batch->n) return 0;
+  file_inputs(set_path, &ref);
+  size_t k = 0;
+  for (size_t i = 0; i < ref.n; i++)
+    for (size_t j = 0; j < batch->n; j++)
+      if (!strcmp(ref.sha256[i], batch->sha256[j])) {
+        k++;
+        break;
+      }
+  return k;
+}
+
 static double score(const deap_check_report *r) {
   double s = 0;
   for (size_t i = 0; i < r->n_criteria; i++) s += isfinite(r->crit[i].metric) ? r->crit[i].metric : 1e6;
@@ -108,9 +134,10 @@ static double score(const deap_check_report *r) {
 typedef int (*check_fn)(const deap_param_dist *ref, const void *ctx, deap_check_report *rep,
                         deap_error *err);
 
-/* Run fn against spec, or against every bundled set keeping the nearest. */
-static int run_against(const char *spec, check_fn fn, const void *ctx, deap_check_report *rep,
-                       char *label, size_t n) {
+/* Run fn against spec, or against every bundled set keeping the nearest of those not fitted to
+ * the batch's own inputs (named in the label as excluded). */
+static int run_against(const char *spec, const cli_batch_inputs *inputs, check_fn fn,
+                       const void *ctx, deap_check_report *rep, char *label, size_t n) {
   deap_param_dist *d = malloc(sizeof *d);
   deap_check_report *tmp = malloc(sizeof *tmp);
   deap_error err;
@@ -122,17 +149,31 @@ static int run_against(const char *spec, check_fn fn, const void *ctx, deap_chec
     char names[MAX_SETS][64];
     const size_t k = list_sets(names);
     double best = INFINITY;
+    char excluded[256] = "";
+    size_t n_excl = 0, best_i = 0;
     rc = -1;
     for (size_t i = 0; i < k; i++) {
-      char lb[64];
+      char lb[64], path[1024];
+      snprintf(path, sizeof path, "%s/%s.json", lit_dir(), names[i]);
+      const size_t shared = shared_inputs(path, inputs);
+      if (shared) {
+        const size_t len = strlen(excluded);
+        snprintf(excluded + len, sizeof excluded - len, "%s%s (fitted to %zu of this batch's input "
+                 "files)", len ? ", " : "", names[i], shared);
+        n_excl++;
+        continue;
+      }
       if (load_ref(names[i], d, lb, sizeof lb) || fn(d, ctx, tmp, &err)) continue;
       if (score(tmp) < best) {
         best = score(tmp);
         *rep = *tmp;
-        snprintf(label, n, "%s (nearest of %zu bundled sets)", names[i], k);
         rc = 0;
+        best_i = i;
       }
     }
+    if (!rc)
+      snprintf(label, n, "%s (nearest of %zu bundled sets%s%s)", names[best_i], k - n_excl,
+               n_excl ? "; excluded: " : "", excluded);
     if (rc) fprintf(stderr, "deapfit: check: no usable reference set in %s\n", lit_dir());
   }
   free(d);
@@ -183,14 +224,14 @@ static void print_report(FILE *o, const deap_check_report *r, const char *label)
   }
 }
 
-int cli_check_nearest(const deap_param_dist *batch, const deap_scene *scene, FILE *out,
-                      char **json_out) {
+int cli_check_nearest(const deap_param_dist *batch, const cli_batch_inputs *inputs,
+                      const deap_scene *scene, FILE *out, char **json_out) {
   deap_check_options o = deap_check_default_options();
   o.scene = scene;
   model_ctx c = {.batch = batch, .opt = &o};
   deap_check_report *rep = malloc(sizeof *rep);
-  char label[160];
-  int rc = rep ? run_against(NULL, model_fn, &c, rep, label, sizeof label) : -1;
+  char label[512];
+  int rc = rep ? run_against(NULL, inputs, model_fn, &c, rep, label, sizeof label) : -1;
   if (!rc && json_out) *json_out = deap_check_report_to_json(rep, label);
   if (!rc && out) {
     fprintf(out, "\n");
@@ -279,7 +320,7 @@ int cli_check_main(int argc, char **argv) {
   deap_check_report *rep = malloc(sizeof *rep);
   size_t n = 0;
   deap_scene scene;
-  char label[160];
+  char label[512];
   deap_error err;
   deap_error_clear(&err);
   int rc = files && kinds && modes && recs && batch && rep ? parse_args(argc, argv, &a, files, kinds, modes, &n) : -1;
@@ -300,7 +341,9 @@ int cli_check_main(int argc, char **argv) {
   } else if (a.params) {
     a.opt.scene = a.scene ? &scene : NULL;
     model_ctx c = {.batch = batch, .opt = &a.opt};
-    rc = load_dist(a.params, batch) || run_against(a.against, model_fn, &c, rep, label, sizeof label)
+    cli_batch_inputs in = {.n = 0};
+    file_inputs(a.params, &in);
+    rc = load_dist(a.params, batch) || run_against(a.against, &in, model_fn, &c, rep, label, sizeof label)
              ? CHECK_BAD : finish(rep, label, a.json);
   } else {
     rc = 0;
@@ -319,7 +362,10 @@ int cli_check_main(int argc, char **argv) {
       }
     }
     qa_ctx c = {.recs = (const deap_record *const *)recs, .n = n, .opt = &a.opt};
-    if (!rc) rc = run_against(a.against, qa_fn, &c, rep, label, sizeof label) ? CHECK_BAD : finish(rep, label, a.json);
+    cli_batch_inputs in = {.n = 0};
+    for (size_t f = 0; !rc && f < n && in.n < 32; f++)
+      if (recs[f]->sha256[0]) memcpy(in.sha256[in.n++], recs[f]->sha256, 65);
+    if (!rc) rc = run_against(a.against, &in, qa_fn, &c, rep, label, sizeof label) ? CHECK_BAD : finish(rep, label, a.json);
   }
   for (size_t f = 0; recs && f < n; f++) deap_record_free(recs[f]);
   free(files);

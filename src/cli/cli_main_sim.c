@@ -6,6 +6,7 @@
 
 #include <math.h>
 #include <stdlib.h>
+#include <string.h>
 
 int cli_main_simulate(const deap_params *p, const deap_param_dist *bootstrap,
                       const char *scene_path, int json) {
@@ -28,6 +29,9 @@ int cli_main_simulate(const deap_params *p, const deap_param_dist *bootstrap,
   }
   deap_sim_result *r = malloc(sizeof *r);
   if (!r) return CLI_ESIM;
+  cli_batch_inputs in = {.n = 0}; /* the nearest-set search skips a set fitted to these files */
+  for (size_t f = 0; f < p->n_inputs && in.n < 32; f++)
+    if (p->inputs[f].sha256[0]) memcpy(in.sha256[in.n++], p->inputs[f].sha256, 65);
   int rc = deap_simulate(&p->material, &scene, NULL, r, &err);
   if (rc && rc != DEAP_EUNSTABLE) {
     cli_print_error(&err);
@@ -41,7 +45,7 @@ int cli_main_simulate(const deap_params *p, const deap_param_dist *bootstrap,
   if (json) {
     char *pt = deap_params_to_json(p), *st = deap_sim_result_to_json(&scene, r);
     char *ut = urc == CLI_OK ? deap_uq_result_to_json(dist, ur) : NULL, *ct = NULL;
-    if (urc == CLI_OK) cli_check_nearest(dist, &scene, NULL, &ct);
+    if (urc == CLI_OK) cli_check_nearest(dist, &in, &scene, NULL, &ct);
     if (!pt || !st) {
       free(pt);
       free(st);
@@ -70,7 +74,7 @@ int cli_main_simulate(const deap_params *p, const deap_param_dist *bootstrap,
       printf("  (the cycle stopped: %s)\n", deap_error_format(&err, buf, sizeof buf));
     }
     if (urc == CLI_OK) cli_uq_print(stdout, dist, ur);
-    if (urc == CLI_OK) cli_check_nearest(dist, &scene, stdout, NULL);
+    if (urc == CLI_OK) cli_check_nearest(dist, &in, &scene, stdout, NULL);
   }
   free(r);
   free(dist);
