@@ -349,8 +349,12 @@ static void test_params_file_carries_bootstrap(void **state) {
   free(dir);
 }
 
-/* The 8 shared files: the default fit's (4000 rows per file) 95 % energy interval contains the
- * energies of the all-rows and the 1000-rows fits, computed here. */
+/* The 8 shared files (issue 10's honesty must-show): the main command's 95 % energy interval (the
+ * block bootstrap of its fit, Monte Carlo on the default scene) contains the energies of the
+ * other row caps' fits, computed here. The row caps are stated, not the default's: the interval
+ * is checked for the fit of 4000 rows per file (the default until now) and of all rows (the
+ * coming default), each against the energies of the fits of the two other caps (all rows, 4000,
+ * 1000 rows per file). */
 static void test_real_data_honest(void **state) {
   (void)state;
   static const char *const files[8] = {
@@ -380,22 +384,30 @@ static void test_real_data_honest(void **state) {
   const size_t rows[3] = {4000, 0, 1000};
   deap_param_dist *d = malloc(sizeof *d);
   deap_uq_result *r = malloc(sizeof *r);
+  double ci[2][2];
   for (int k = 0; k < 3; k++) {
     deap_fit_options fo = deap_fit_default_options();
     fo.prony_terms = 3;
     fo.max_rows_per_file = rows[k];
     assert_int_equal(deap_fit((const deap_record *const *)recs, 8, &fo, p, &err), 0);
     e[k] = energy_of(&p->material, &s);
-    if (k == 0) {
+    if (k < 2) {
       assert_int_equal(deap_uq_block_bootstrap(p, (const deap_record *const *)recs, 8, NULL, d, &err), 0);
       assert_int_equal(deap_uq_propagate(d, &s, NULL, r, &err), 0);
+      ci[k][0] = r->out[DEAP_UQ_ENERGY_HARVESTED].ci95_mc[0];
+      ci[k][1] = r->out[DEAP_UQ_ENERGY_HARVESTED].ci95_mc[1];
+      assert_true(r->extrapolation.extrapolated);
     }
   }
-  const deap_uq_output *o = &r->out[DEAP_UQ_ENERGY_HARVESTED];
-  printf("energies: 4000 rows %.4g mJ [%.4g, %.4g], all rows %.4g, 1000 rows %.4g mJ\n", e[0] * 1e3,
-         o->ci95_mc[0] * 1e3, o->ci95_mc[1] * 1e3, e[1] * 1e3, e[2] * 1e3);
-  for (int k = 1; k < 3; k++) assert_true(o->ci95_mc[0] <= e[k] && e[k] <= o->ci95_mc[1]);
-  assert_true(r->extrapolation.extrapolated);
+  printf("energies: 4000 rows %.4g mJ [%.4g, %.4g], all rows %.4g mJ [%.4g, %.4g], 1000 rows %.4g mJ\n",
+         e[0] * 1e3, ci[0][0] * 1e3, ci[0][1] * 1e3, e[1] * 1e3, ci[1][0] * 1e3, ci[1][1] * 1e3,
+         e[2] * 1e3);
+  for (int c = 0; c < 2; c++)
+    for (int k = 0; k < 3; k++)
+      if (k != c && !(ci[c][0] <= e[k] && e[k] <= ci[c][1]))
+        fail_msg("the %s fit's interval [%.4g, %.4g] mJ misses the %s fit's %.4g mJ",
+                 c ? "all-rows" : "4000-rows", ci[c][0] * 1e3, ci[c][1] * 1e3,
+                 k == 0 ? "4000-rows" : k == 1 ? "all-rows" : "1000-rows", e[k] * 1e3);
   for (int f = 0; f < 8; f++) deap_record_free(recs[f]);
   free(p);
   free(d);
