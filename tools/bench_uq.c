@@ -15,6 +15,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/resource.h>
 #include <sys/utsname.h>
 #include <time.h>
 #include <unistd.h>
@@ -25,6 +26,14 @@ static double now(void) {
   struct timespec t;
   clock_gettime(CLOCK_MONOTONIC, &t);
   return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+/* CPU seconds of this process (self) or of its finished children */
+static double cpu(int who) {
+  struct rusage u;
+  getrusage(who, &u);
+  return (double)u.ru_utime.tv_sec + 1e-6 * (double)u.ru_utime.tv_usec +
+         (double)u.ru_stime.tv_sec + 1e-6 * (double)u.ru_stime.tv_usec;
 }
 
 static void load(const char *when) {
@@ -58,10 +67,12 @@ static int cmp(const void *a, const void *b) {
   return (x > y) - (x < y);
 }
 
-static void stats(const char *what, double *t, int n) {
+/* wall times t and CPU times c of n repeats (sorted in place) */
+static void stats(const char *what, double *t, double *c, int n) {
   qsort(t, (size_t)n, sizeof *t, cmp);
-  printf("%s: min %.3f s, median %.3f s, max %.3f s (%d repeats)\n", what, t[0], t[n / 2],
-         t[n - 1], n);
+  qsort(c, (size_t)n, sizeof *c, cmp);
+  printf("%s:\n  wall min %.3f s, median %.3f s, max %.3f s; CPU min %.3f s, median %.3f s "
+         "(%d repeats)\n", what, t[0], t[n / 2], t[n - 1], c[0], c[n / 2], n);
 }
 
 int main(int argc, char **argv) {
@@ -89,17 +100,18 @@ int main(int argc, char **argv) {
   const long ncpu = sysconf(_SC_NPROCESSORS_ONLN);
   const int counts[2] = {1, ncpu > 1 ? (int)ncpu : 1};
   for (int c = 0; c < (counts[1] > 1 ? 2 : 1); c++) {
-    double t[MAX_REPEATS];
+    double t[MAX_REPEATS], u[MAX_REPEATS];
     o.threads = counts[c];
     for (int k = 0; k < repeats; k++) {
-      const double t0 = now();
+      const double t0 = now(), u0 = cpu(RUSAGE_SELF);
       if (deap_uq_propagate(d, &s, &o, r, &err)) return 1;
       t[k] = now() - t0;
+      u[k] = cpu(RUSAGE_SELF) - u0;
     }
     char what[160];
     snprintf(what, sizeof what, "%d MC samples + %zu delta simulations, default scene, %d thread%s",
              o.n_samples, 2 * d->n + 1, o.threads, o.threads > 1 ? "s" : "");
-    stats(what, t, repeats);
+    stats(what, t, u, repeats);
     printf("  energy harvested %.17g J, MC sd %.17g J, MC quasi-static %d\n",
            r->out[DEAP_UQ_ENERGY_HARVESTED].value, r->out[DEAP_UQ_ENERGY_HARVESTED].sd_mc,
            r->mc_quasi_static);
@@ -108,15 +120,16 @@ int main(int argc, char **argv) {
   snprintf(cmd, sizeof cmd, "%s %s/datasets/vhb4910-synthetic/tensile.csv "
            "%s/datasets/vhb4910-synthetic/relax.csv > /dev/null", DEAP_CLI_BENCH,
            DEAP_SOURCE_DIR_BENCH, DEAP_SOURCE_DIR_BENCH);
-  double t[MAX_REPEATS];
+  double t[MAX_REPEATS], u[MAX_REPEATS];
   int rc = 0;
   for (int k = 0; k < repeats; k++) {
-    const double t0 = now();
+    const double t0 = now(), u0 = cpu(RUSAGE_CHILDREN);
     rc |= system(cmd);
     t[k] = now() - t0;
+    u[k] = cpu(RUSAGE_CHILDREN) - u0;
   }
   stats("main command on the bundled sample data (fit, simulation, uncertainty, check), "
-        "all CPUs", t, repeats);
+        "all CPUs", t, u, repeats);
   printf("  exit status %d\n", rc);
   load("after");
   free(d);
