@@ -3,6 +3,7 @@
 #define DEAP_CLI_H
 
 #include "deapfit/deapfit.h"
+#include "deapfit/uncertainty.h"
 #include "params_internal.h" /* in-tree: the CLI reads the parameter set's fields */
 #include <stdio.h>
 
@@ -27,6 +28,11 @@ int cli_parse_size(const char *opt, const char *text, size_t *out);
 int cli_parse_positive(const char *opt, const char *text, const char *unit, double *out);
 /* Parse a whole number >= min. */
 int cli_parse_count(const char *opt, const char *text, size_t min, size_t *out);
+/* A record without a time column read as a constant-rate test (--stretch-rate R, 1/s):
+ * t_0 = 0, t_i = t_{i-1} + |stretch_i - stretch_{i-1}| / R (at least 1 ns apart), so a
+ * loading-unloading curve runs at R on the way up and down. A record with a time column, or
+ * rate <= 0, is left as read. Returns 0 or the library status (err set; *rec unchanged). */
+int cli_record_at_rate(deap_record **rec, double rate, deap_error *err);
 /* Map a library status to an exit code for the step that failed. */
 int cli_exit_for(int status, int step_code);
 
@@ -56,20 +62,24 @@ int cli_refit_main(int argc, char **argv);
  * absolute paths; the main job's positional files as --tensile/--relax) as a JSON array text
  * (caller frees); NULL when out of memory. */
 char *cli_fit_arguments_json(int argc, char **argv, int main_job);
-/* The parameter file's JSON with "tool.arguments" (arguments_json; NULL = none); caller frees;
- * NULL when out of memory. */
-char *cli_params_json_with_arguments(const deap_params *p, const char *arguments_json);
+/* The parameter file's JSON with "tool.arguments" (arguments_json; NULL = none) and
+ * "covariance_bootstrap" (bootstrap: the block bootstrap of the fit; NULL = none, the file then
+ * has only the fit's noise-only "covariance"); caller frees; NULL when out of memory. */
+char *cli_params_json_with_arguments(const deap_params *p, const char *arguments_json,
+                                     const deap_param_dist *bootstrap);
 /* The same, written atomically. */
 int cli_params_write_with_arguments(const char *path, const deap_params *p, int overwrite,
-                                    const char *arguments_json, deap_error *err);
+                                    const char *arguments_json, const deap_param_dist *bootstrap,
+                                    deap_error *err);
 /* `deapfit measure TRACE.csv [--shunt OHM] [--json] [--compare PARAMS.json SCENE.json]`. */
 int cli_measure_main(int argc, char **argv);
 /* End of the main job: simulate the scene (NULL = the default scene) on the fitted parameters and
- * print energy per cycle with its 95 % interval (bootstrap over the fitted records) and limits;
- * as JSON on stdout when json. Returns an exit code. */
+ * print energy per cycle with its 95 % interval (bootstrap: the block bootstrap over the fitted
+ * records, as stored in the parameter file; NULL = the fit's noise-only covariance, said so) and
+ * limits; as JSON on stdout when json. Returns an exit code.
+ * keep (may be NULL): the propagation and its samples are handed over for the energy figure. */
 struct cli_plot_uq;
-/* keep (may be NULL): the propagation and its samples are handed over for the energy figure. */
-int cli_main_simulate(const deap_params *p, const deap_record *const *records, size_t n_records,
+int cli_main_simulate(const deap_params *p, const deap_param_dist *bootstrap,
                       const char *scene_path, int json, struct cli_plot_uq *keep);
 
 #endif

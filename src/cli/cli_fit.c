@@ -1,6 +1,7 @@
 /* `deapfit fit` and the main job `deapfit TENSILE.csv [RELAX.csv]`. */
 #include "cli.h"
 #include "cli_plot.h"
+#include "cli_uq.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -21,6 +22,9 @@ static void fit_usage(FILE *out) {
           "  --gauge-length MM    gauge length in mm: displacement -> stretch = 1 + d/L0\n"
           "  --area MM2           cross-section in mm^2: force -> nominal stress = F/A0\n"
           "  --columns SPEC       override column roles, e.g. 'time[s],displacement[mm],force[N]'\n"
+          "  --stretch-rate R     1/s: a file without a time column is a constant-rate test at R\n"
+          "                       (loading and unloading; e.g. a curve digitised from a paper);\n"
+          "                       files with a time column keep their own\n"
           "  --allow-compression  accept stretch < 1 in tensile files\n"
           "  --allow-nonrelaxing  fit relaxation files whose stress does not decrease\n"
           "Model and fit:\n"
@@ -206,6 +210,7 @@ typedef struct fit_args {
   deap_fit_options fo;
   deap_read_options ro;
   const char *output, *scene, *plot_dir;
+  double stretch_rate; /* 1/s: time of a file without a time column (0 = none given) */
   char *arguments; /* JSON array of the arguments that shaped the fit (cli_refit.c) */
   int force, json, verbose, no_simulate, main_job, accept_poor, compare_formulations;
   file_arg *files;
@@ -258,6 +263,9 @@ static arg_result parse_input_arg(fit_args *c, int argc, char **argv, int *i) {
   } else if (!strcmp(a, "--columns")) {
     NEED_ARG();
     c->ro.columns = argv[++*i];
+  } else if (!strcmp(a, "--stretch-rate")) {
+    NEED_ARG();
+    if (cli_parse_positive(a, argv[++*i], "1/s", &c->stretch_rate)) return ARG_BAD;
   } else if (!strcmp(a, "--allow-compression")) {
     c->ro.allow_compression = 1;
   } else if (!strcmp(a, "--allow-nonrelaxing")) {
@@ -482,13 +490,20 @@ static deap_read_options read_options(const fit_args *c, size_t f) {
 static int read_inputs(const fit_args *c, deap_record **recs, deap_error *err) {
   for (size_t f = 0; f < c->n_files; f++) {
     const deap_read_options o = read_options(c, f);
-    if (deap_record_read(c->files[f].path, &o, &recs[f], err)) {
+    if (deap_record_read(c->files[f].path, &o, &recs[f], err) ||
+        cli_record_at_rate(&recs[f], c->stretch_rate, err)) {
       cli_print_error(err);
       return CLI_EINPUT;
     }
     if (c->verbose && recs[f]->notes[0])
       fprintf(stderr, "deapfit: %s: %s\n", c->files[f].path, recs[f]->notes);
   }
+  int relax = 0;
+  for (size_t f = 0; f < c->n_files; f++) relax |= c->files[f].kind == DEAP_TEST_RELAXATION;
+  for (size_t f = 0; f < c->n_files; f++)
+    if (!recs[f]->time && recs[f]->stretch && (c->fo.prony_terms > 0 || (relax && c->fo.prony_terms)))
+      fprintf(stderr, "deapfit: %s has no time column: if it is a constant-rate test, "
+                      "--stretch-rate R (1/s) gives it its time\n", c->files[f].path);
   return CLI_OK;
 }
 
@@ -515,15 +530,22 @@ static int write_outputs(const fit_args *c, const deap_params *p, deap_record *c
             c->main_job && !c->no_simulate ? ", nothing simulated" : "");
     return CLI_EFIT;
   }
-  if (c->output && cli_params_write_with_arguments(c->output, p, c->force, c->arguments, err)) {
+  /* the block bootstrap goes into the parameter file, so simulate reproduces the main job */
+  deap_param_dist *boot = malloc(sizeof *boot);
+  if (boot && cli_uq_bootstrap(p, (const deap_record *const *)recs, c->n_files, boot)) {
+    free(boot);
+    boot = NULL;
+  }
+  if (c->output && cli_params_write_with_arguments(c->output, p, c->force, c->arguments, boot, err)) {
     cli_print_error(err);
+    free(boot);
     return CLI_EOUTPUT;
   }
   const int simulate = c->main_job && !c->no_simulate;
   if (c->json && simulate) {
     /* one document: {"parameters": ..., "simulation": ...}, printed by the simulation step */
   } else if (c->json) {
-    char *text = cli_params_json_with_arguments(p, c->arguments);
+    char *text = cli_params_json_with_arguments(p, c->arguments, boot);
     if (text) fputs(text, stdout);
     free(text);
   } else if (!(c->output && !strcmp(c->output, "-"))) {
@@ -533,9 +555,9 @@ static int write_outputs(const fit_args *c, const deap_params *p, deap_record *c
       printf("\nNo parameter file was written: give -o PARAMS.json to keep these parameters "
              "(deapfit simulate, predict and export read it).\n");
   }
-  return simulate ? cli_main_simulate(p, (const deap_record *const *)recs, c->n_files, c->scene,
-                                      c->json, keep)
-                  : CLI_OK;
+  const int rc = simulate ? cli_main_simulate(p, boot, c->scene, c->json, keep) : CLI_OK;
+  free(boot);
+  return rc;
 }
 
 /* --compare-formulations: the same fit with the other formulation, and one line per formulation

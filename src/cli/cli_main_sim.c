@@ -7,8 +7,9 @@
 
 #include <math.h>
 #include <stdlib.h>
+#include <string.h>
 
-int cli_main_simulate(const deap_params *p, const deap_record *const *records, size_t n_records,
+int cli_main_simulate(const deap_params *p, const deap_param_dist *bootstrap,
                       const char *scene_path, int json, cli_plot_uq *keep) {
   if (!isfinite(p->material.C10)) {
     fprintf(stderr, "deapfit: no Yeoh constants were fitted (no file had a stretch column), so no "
@@ -29,6 +30,9 @@ int cli_main_simulate(const deap_params *p, const deap_record *const *records, s
   }
   deap_sim_result *r = malloc(sizeof *r);
   if (!r) return CLI_ESIM;
+  cli_batch_inputs in = {.n = 0}; /* the nearest-set search skips a set fitted to these files */
+  for (size_t f = 0; f < p->n_inputs && in.n < 32; f++)
+    if (p->inputs[f].sha256[0]) memcpy(in.sha256[in.n++], p->inputs[f].sha256, 65);
   int rc = deap_simulate(&p->material, &scene, NULL, r, &err);
   if (rc && rc != DEAP_EUNSTABLE) {
     cli_print_error(&err);
@@ -37,14 +41,15 @@ int cli_main_simulate(const deap_params *p, const deap_record *const *records, s
   }
   deap_param_dist *dist = malloc(sizeof *dist);
   deap_uq_result *ur = malloc(sizeof *ur);
+  if (dist && bootstrap) *dist = *bootstrap;
   deap_uq_options uo = deap_uq_default_options();
   int urc = dist && ur && !cli_plot_uq_prepare(keep, &uo)
-                ? cli_uq_run(p, records, n_records, &scene, &uo, dist, ur)
+                ? cli_uq_run(bootstrap ? NULL : p, &scene, &uo, dist, ur)
                 : CLI_ESIM;
   if (json) {
     char *pt = deap_params_to_json(p), *st = deap_sim_result_to_json(&scene, r);
     char *ut = urc == CLI_OK ? deap_uq_result_to_json(dist, ur) : NULL, *ct = NULL;
-    if (urc == CLI_OK) cli_check_nearest(dist, &scene, NULL, &ct);
+    if (urc == CLI_OK) cli_check_nearest(dist, &in, &scene, NULL, &ct);
     if (!pt || !st) {
       free(pt);
       free(st);
@@ -73,7 +78,7 @@ int cli_main_simulate(const deap_params *p, const deap_record *const *records, s
       printf("  (the cycle stopped: %s)\n", deap_error_format(&err, buf, sizeof buf));
     }
     if (urc == CLI_OK) cli_uq_print(stdout, dist, ur);
-    if (urc == CLI_OK) cli_check_nearest(dist, &scene, stdout, NULL);
+    if (urc == CLI_OK) cli_check_nearest(dist, &in, &scene, stdout, NULL);
   }
   free(r);
   free(dist);

@@ -249,7 +249,7 @@ static int run_compare(const char *params, const char *scene_path, int uq_sample
   if (any && uq_samples >= 0) {
     deap_uq_options uo = deap_uq_default_options();
     uo.n_samples = uq_samples;
-    rc = cli_uq_run(NULL, NULL, 0, &scene, &uo, d, uq);
+    rc = cli_uq_run(NULL, &scene, &uo, d, uq);
     if (!rc) *r = uq->centre, *uq_out = uq;
   } else {
     int srun = deap_simulate(&d->material, &scene, NULL, r, &err);
