@@ -95,51 +95,98 @@ static void map_jacobian(const problem *pb, const double *u, double *M) {
 
 /* ---------- model evaluation ---------- */
 
+/* The model's response over block b at a physical point into pb->Pblk, and its Jacobian rows
+ * into pb->Jblk when jac is set. */
+static int block_eval(problem *pb, const block *bk, const deap_material *mat, double sigma0,
+                      int jac) {
+  if (bk->step)
+    return deap_qlv_step_stress(mat, sigma0, bk->t, bk->n_res, pb->Pblk, jac ? pb->Jblk : NULL);
+  /* a slack film (mat->slack) is modelled by deap_qlv_stress, Jacobian rows included */
+  return deap_qlv_stress(mat, bk->rec->mode, bk->t, bk->l, bk->n_hist, pb->Pblk,
+                         jac ? pb->Jblk : NULL);
+}
+
+/* Row i of block bk's weighted physical Jacobian into Ji (n_p entries). Only the block's own
+ * columns are written (the C, g and tau columns, or a step record's sigma0, g and tau): the
+ * caller zeroes the row once per block. */
+static void block_jac_row(const problem *pb, const block *bk, size_t i, double *Ji) {
+  const double w = bk->weight;
+  if (bk->step) {
+    const double *Jq = pb->Jblk + i * (size_t)(1 + 2 * pb->K);
+    Ji[bk->sigma_index] = w * Jq[0];
+    for (int k = 0; k < pb->K; k++) {
+      Ji[deap__idx_g(pb, k)] = w * Jq[1 + 2 * k];
+      Ji[deap__idx_tau(pb, k)] = w * Jq[2 + 2 * k];
+    }
+    return;
+  }
+  const double *Jq = pb->Jblk + i * (size_t)(3 + 2 * pb->K);
+  for (int j = 0; j < 3; j++) Ji[j] = w * Jq[j];
+  for (int k = 0; k < pb->K; k++) {
+    Ji[deap__idx_g(pb, k)] = w * Jq[3 + 2 * k];
+    Ji[deap__idx_tau(pb, k)] = w * Jq[4 + 2 * k];
+  }
+}
+
 /* Weighted residuals and (if Jphys) the weighted physical Jacobian at a physical point. */
 int deap__eval_phys(problem *pb, const deap_material *mat, const double *sigma0, double *r,
                      double *Jphys) {
   const size_t np = pb->n_p;
   /* step records leave the C columns and the other records' sigma0 columns untouched */
   if (Jphys && pb->has_step) memset(Jphys, 0, pb->n_res * np * sizeof *Jphys);
-  const int nq = 3 + 2 * pb->K;
   for (size_t b = 0; b < pb->n_blocks; b++) {
     block *bk = &pb->blocks[b];
     double *rb = r + bk->res_offset;
-    const double w = bk->weight;
-    int rc;
-    if (bk->step) {
-      rc = deap_qlv_step_stress(mat, sigma0[b], bk->t, bk->n_res, pb->Pblk, Jphys ? pb->Jblk : NULL);
-    } else {
-      rc = deap_qlv_stress(mat, bk->rec->mode, bk->t, bk->l, bk->n_hist, pb->Pblk,
-                           Jphys ? pb->Jblk : NULL);
-    }
+    int rc = block_eval(pb, bk, mat, sigma0[b], Jphys != NULL);
     if (rc) return rc;
-    /* a slack film (mat->slack) is modelled by deap_qlv_stress, Jacobian rows included */
     for (size_t i = 0; i < bk->n_res; i++) {
-      rb[i] = w * (pb->Pblk[i] - bk->y[i]);
+      rb[i] = bk->weight * (pb->Pblk[i] - bk->y[i]);
       if (!isfinite(rb[i])) return DEAP_EDATA;
     }
-    if (!Jphys) continue;
-    for (size_t i = 0; i < bk->n_res; i++) {
-      double *Ji = Jphys + (bk->res_offset + i) * np;
-      if (bk->step) {
-        const double *Jq = pb->Jblk + i * (size_t)(1 + 2 * pb->K);
-        Ji[bk->sigma_index] = w * Jq[0];
-        for (int k = 0; k < pb->K; k++) {
-          Ji[deap__idx_g(pb, k)] = w * Jq[1 + 2 * k];
-          Ji[deap__idx_tau(pb, k)] = w * Jq[2 + 2 * k];
-        }
-      } else {
-        const double *Jq = pb->Jblk + i * (size_t)nq;
-        for (int j = 0; j < 3; j++) Ji[j] = w * Jq[j];
-        for (int k = 0; k < pb->K; k++) {
-          Ji[deap__idx_g(pb, k)] = w * Jq[3 + 2 * k];
-          Ji[deap__idx_tau(pb, k)] = w * Jq[4 + 2 * k];
-        }
-      }
-    }
+    for (size_t i = 0; Jphys && i < bk->n_res; i++)
+      block_jac_row(pb, bk, i, Jphys + (bk->res_offset + i) * np);
   }
   return DEAP_OK;
+}
+
+int deap__eval_factor(problem *pb, const deap_material *mat, const double *sigma0, deap_rowqr *q,
+                      double *ss) {
+  const size_t np = pb->n_p;
+  deap__rowqr_init(q, np + 1);
+  for (size_t b = 0; b < pb->n_blocks; b++) {
+    const block *bk = &pb->blocks[b];
+    int rc = block_eval(pb, bk, mat, sigma0[b], 1);
+    if (rc) return rc;
+    double row[DEAP_ROWQR_MAX_COLS] = {0}, sb = 0;
+    for (size_t i = 0; i < bk->n_res; i++) {
+      const double e = pb->Pblk[i] - bk->y[i];
+      if (!isfinite(bk->weight * e)) return DEAP_EDATA;
+      sb += e * e;
+      block_jac_row(pb, bk, i, row);
+      row[np] = bk->weight * e;
+      deap__rowqr_push(q, row);
+    }
+    ss[b] = sb;
+  }
+  deap__rowqr_flush(q);
+  return DEAP_OK;
+}
+
+int deap__factor_at(problem *pb, const double *u) {
+  if (pb->fac_ok && !memcmp(u, pb->fac_u, pb->n_p * sizeof *u)) return DEAP_OK;
+  deap_material mat;
+  double sigma0[DEAP_MAX_INPUTS];
+  deap__u_to_phys(pb, u, &mat, sigma0);
+  pb->fac_ok = 0;
+  int rc = deap__eval_factor(pb, &mat, sigma0, pb->fac, pb->fac_ss);
+  if (rc) return rc;
+  memcpy(pb->fac_u, u, pb->n_p * sizeof *u);
+  pb->fac_ok = 1;
+  return DEAP_OK;
+}
+
+size_t deap__solver_rows(const problem *pb) {
+  return pb->linear ? LINEAR_ROWS : pb->stream ? pb->n_p + 1 : pb->n_res;
 }
 
 void deap__unpack(const problem *pb, const double *x, double *u) {
@@ -174,6 +221,11 @@ int deap__fit_residual(const double *x, double *r, void *user) {
     linear_eval(pb, u, r, NULL);
     return DEAP_OK;
   }
+  if (pb->stream) {
+    int rc = deap__factor_at(pb, u);
+    for (size_t k = 0; k <= pb->n_p && !rc; k++) r[k] = pb->res_scale * pb->fac->R[k][pb->n_p];
+    return rc;
+  }
   deap_material mat;
   double sigma0[DEAP_MAX_INPUTS];
   deap__u_to_phys(pb, u, &mat, sigma0);
@@ -190,20 +242,32 @@ int deap__fit_jacobian(const double *x, double *r, double *J, void *user) {
     linear_eval(pb, u, r, J);
     return DEAP_OK;
   }
-  deap_material mat;
-  double sigma0[DEAP_MAX_INPUTS];
-  deap__u_to_phys(pb, u, &mat, sigma0);
-  int rtmp_needed = r == NULL;
-  double *rr = r;
-  if (rtmp_needed) {
-    rr = malloc(pb->n_res * sizeof *rr);
-    if (!rr) return DEAP_ENOMEM;
+  const double *Jrows; /* the rows J_x = J_phys M is formed from */
+  size_t n_rows, stride;
+  if (pb->stream) {
+    int rc = deap__factor_at(pb, u);
+    if (rc) return rc;
+    const size_t np = pb->n_p;
+    for (size_t k = 0; r && k <= np; k++) r[k] = pb->res_scale * pb->fac->R[k][np];
+    memset(J + np * pb->n_free, 0, pb->n_free * sizeof *J); /* the row of rho */
+    Jrows = &pb->fac->R[0][0], n_rows = np, stride = DEAP_ROWQR_MAX_COLS;
+  } else {
+    deap_material mat;
+    double sigma0[DEAP_MAX_INPUTS];
+    deap__u_to_phys(pb, u, &mat, sigma0);
+    int rtmp_needed = r == NULL;
+    double *rr = r;
+    if (rtmp_needed) {
+      rr = malloc(pb->n_res * sizeof *rr);
+      if (!rr) return DEAP_ENOMEM;
+    }
+    int rc = deap__eval_phys(pb, &mat, sigma0, rr, pb->Jphys);
+    if (!rtmp_needed)
+      for (size_t i = 0; i < pb->n_res; i++) rr[i] *= pb->res_scale;
+    if (rtmp_needed) free(rr);
+    if (rc) return rc;
+    Jrows = pb->Jphys, n_rows = pb->n_res, stride = pb->n_p;
   }
-  int rc = deap__eval_phys(pb, &mat, sigma0, rr, pb->Jphys);
-  if (!rtmp_needed)
-    for (size_t i = 0; i < pb->n_res; i++) rr[i] *= pb->res_scale;
-  if (rtmp_needed) free(rr);
-  if (rc) return rc;
   const size_t np = pb->n_p, nf = pb->n_free;
   double M[MAX_P * MAX_P];
   map_jacobian(pb, u, M);
@@ -220,8 +284,8 @@ int deap__fit_jacobian(const double *x, double *r, double *J, void *user) {
         nz_val[c][nz_n[c]++] = pb->res_scale * M[q * np + col];
       }
   }
-  for (size_t i = 0; i < pb->n_res; i++) {
-    const double *Jp = pb->Jphys + i * np;
+  for (size_t i = 0; i < n_rows; i++) {
+    const double *Jp = Jrows + i * stride;
     double *Jx = J + i * nf;
     for (size_t c = 0; c < nf; c++) {
       double acc = 0;

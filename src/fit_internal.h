@@ -80,8 +80,18 @@ typedef struct problem {
   double res_scale;     /* the solver sees res_scale * r: O(1) costs keep the backends'
                            absolute tests (GSL's gradient test) meaningful at any stress unit */
   double u_hold[MAX_P]; /* the full u vector; fixed entries keep their values here */
+  /* stream (the default for an analytic Jacobian): the backends see the n_p + 1 rows
+   * s [z; rho] and s [R M; 0] of the streaming QR factor Q^T [J | r] = [R z; 0 rho] of the
+   * weighted physical Jacobian J and residuals r (rowqr.h), at the point fac_u (full u), instead
+   * of the n_res rows: the same cost, gradient and J^T J, and no n_res x n_p Jacobian is stored.
+   * Without it (a finite-difference Jacobian asked for) they see the n_res rows and Jphys. */
+  int stream;
+  deap_rowqr *fac;     /* qlv: the factor at fac_u (also the Prony start's scratch) */
+  int fac_ok;          /* fac holds the evaluation at fac_u */
+  double fac_u[MAX_P];
+  double fac_ss[DEAP_MAX_INPUTS]; /* each block's unweighted sum of squared residuals there (Pa^2) */
   /* scratch */
-  double *Jphys;       /* n_res x n_p */
+  double *Jphys;       /* dense path only: n_res x n_p */
   double *Pblk;        /* max block history */
   double *Jblk;        /* max block history x (3 + 2K) */
   size_t max_hist;
@@ -127,6 +137,16 @@ void deap__phys_to_u(const problem *pb, const deap_material *mat, const double *
 /* Weighted residuals and (if Jphys) the weighted physical Jacobian at a physical point. */
 int deap__eval_phys(problem *pb, const deap_material *mat, const double *sigma0, double *r,
                      double *Jphys);
+/* One pass over every block at a physical point: the streaming QR factor of the weighted
+ * [Jphys | r] (n_p + 1 columns) into q, and each block's unweighted sum of squared residuals
+ * (Pa^2) into ss. */
+int deap__eval_factor(problem *pb, const deap_material *mat, const double *sigma0, deap_rowqr *q,
+                      double *ss);
+/* The factor of the weighted [Jphys | r] at solver point u in pb->fac (cached: no work when u is
+ * the point it holds). */
+int deap__factor_at(problem *pb, const double *u);
+/* Rows of the problem the backends see: LINEAR_ROWS, n_p + 1 (stream) or n_res. */
+size_t deap__solver_rows(const problem *pb);
 /* The full u from the free parameters x (held ones from pb->u_hold). */
 void deap__unpack(const problem *pb, const double *x, double *u);
 /* The backends' callbacks (lsq.h) over the free parameters; user is the problem. */

@@ -20,6 +20,7 @@ void deap__problem_free(problem *pb) {
   free(pb->blocks);
   free(pb->lin);
   free(pb->Jphys);
+  free(pb->fac);
   free(pb->Pblk);
   free(pb->Jblk);
   memset(pb, 0, sizeof *pb);
@@ -281,11 +282,14 @@ int deap__problem_build(const deap_record *const *recs, size_t n_recs, const dea
     pb->ln_lo = log(lo);
     pb->ln_hi = log(hi);
   }
-  if (pb->qlv) { /* the Jacobian and the per-record QLV scratch */
-    pb->Jphys = malloc(pb->n_res * pb->n_p * sizeof *pb->Jphys);
+  if (pb->qlv) { /* the factor (or the dense Jacobian) and the per-record QLV scratch */
+    pb->stream = opt->lsq.jacobian == DEAP_JAC_ANALYTIC;
+    pb->fac = malloc(sizeof *pb->fac);
+    pb->Jphys = pb->stream ? NULL : malloc(pb->n_res * pb->n_p * sizeof *pb->Jphys);
     pb->Pblk = malloc(pb->max_hist * sizeof *pb->Pblk);
     pb->Jblk = malloc(pb->max_hist * (size_t)(3 + 2 * K) * sizeof *pb->Jblk);
-    if (!pb->Jphys || !pb->Pblk || !pb->Jblk) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+    if (!pb->fac || (!pb->stream && !pb->Jphys) || !pb->Pblk || !pb->Jblk)
+      return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
   }
   return DEAP_OK;
 }

@@ -1,11 +1,32 @@
 /* One fit at a fixed number of Prony terms: the backend's solve over the free parameters,
  * parameters run onto a constraint held there, several starts, and the term-count criterion. */
 #include "fit_internal.h"
+#include "lsq_backend.h"
 
 #include <float.h>
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
+
+/* A streamed solve's stop without progress judged by deap__lsq_at_roundoff on the rows the
+ * factor stands for: the backend saw n_p + 1 rows, so its rounding allowance eps sqrt(n) for the
+ * cost sum was that of n_p + 1 terms instead of the n_res the cost is summed over. */
+static int stream_at_roundoff(problem *pb, const double *x, double ftol) {
+  const size_t nf = pb->n_free, m = pb->n_p + 1;
+  double r[MAX_P + 1], J[(MAX_P + 1) * MAX_P], A[MAX_P * MAX_P], g[MAX_P], cost = 0;
+  if (deap__fit_jacobian(x, r, J, pb)) return 0;
+  for (size_t a = 0; a < nf; a++) {
+    g[a] = 0;
+    for (size_t k = 0; k < m; k++) g[a] += J[k * nf + a] * r[k];
+    for (size_t b = 0; b < nf; b++) {
+      double v = 0;
+      for (size_t k = 0; k < m; k++) v += J[k * nf + a] * J[k * nf + b];
+      A[a * nf + b] = v;
+    }
+  }
+  for (size_t k = 0; k < m; k++) cost += 0.5 * r[k] * r[k];
+  return deap__lsq_at_roundoff(A, g, nf, pb->n_res, cost, ftol);
+}
 
 /* Solve from u (full vector, refined in place) over the free parameters pb->free_idx; the held
  * ones keep their values in u. */
@@ -15,7 +36,7 @@ static int solve_free(problem *pb, const deap_fit_options *opt, double *u, deap_
   memcpy(pb->u_hold, u, pb->n_p * sizeof *u);
   for (size_t i = 0; i < pb->n_free; i++) x[i] = u[pb->free_idx[i]];
   deap_lsq_problem lp = {
-      .n_residuals = pb->linear ? LINEAR_ROWS : pb->n_res,
+      .n_residuals = deap__solver_rows(pb),
       .n_params = pb->n_free,
       .residual = deap__fit_residual,
       .jacobian = deap__fit_jacobian,
@@ -48,6 +69,11 @@ static int solve_free(problem *pb, const deap_fit_options *opt, double *u, deap_
      * there, so the backend could not tell. */
     sum->converged = 1;
     deap__strlcpy(sum->termination, "residual at the rounding level of the data", sizeof sum->termination);
+  } else if (!rc && !sum->converged && pb->stream && sum->iterations < lo.max_iterations &&
+             stream_at_roundoff(pb, x, lo.ftol)) {
+    sum->converged = 1;
+    deap__strlcpy(sum->termination, "stationary to roundoff: no step lowers the cost (judged over every row)",
+                  sizeof sum->termination);
   }
   if (!rc) {
     deap__unpack(pb, x, u);

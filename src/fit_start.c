@@ -111,9 +111,15 @@ int deap__prony_linear_start(problem *pb, const deap_material *shape, const doub
   const int K = pb->K;
   const size_t ncol = (size_t)K + 1;
   const int normalise = pb->n_blocks > 1;
-  double *A = malloc(pb->n_res * ncol * sizeof *A), *y = malloc(pb->n_res * sizeof *y);
-  double *P = malloc(pb->max_hist * sizeof *P);
-  int rc = (!A || !y || !P) ? DEAP_ENOMEM : DEAP_OK;
+  /* One pass over the rows: each block's K + 1 responses (the elastic one and one per unit
+   * term) go, weighted, with the weighted stress as a streaming QR factor of [A | y] (rowqr.h);
+   * the NNLS below runs on its (K + 1)-row triangle, which has the same solution and dual
+   * (R^T (z - R a) = A^T (y - A a)), and |y - A a|^2 = |z - R a|^2 + rho^2. */
+  deap_rowqr *q = pb->fac;
+  pb->fac_ok = 0;
+  deap__rowqr_init(q, ncol + 1);
+  double *cols = pb->Jblk; /* n_hist x ncol, row-major */
+  int rc = DEAP_OK;
   for (size_t b = 0; b < pb->n_blocks && !rc; b++) {
     const block *bk = &pb->blocks[b];
     double scale = 1.0;
@@ -125,23 +131,35 @@ int deap__prony_linear_start(problem *pb, const deap_material *shape, const doub
         one.g[0] = 1.0;
         one.tau[0] = tau[c - 1];
       }
+      double *P = pb->Pblk;
       if (bk->step) {
         for (size_t i = 0; i < bk->n_res; i++) P[i] = c == 0 ? 1.0 : exp(-bk->t[i] / tau[c - 1]);
       } else if (deap_qlv_stress(&one, bk->rec->mode, bk->t, bk->l, bk->n_hist, P, NULL)) {
         rc = DEAP_EDATA;
         break;
       }
-      for (size_t i = 0; i < bk->n_res; i++) A[(bk->res_offset + i) * ncol + c] = bk->weight * P[i];
+      for (size_t i = 0; i < bk->n_res; i++) cols[i * ncol + (size_t)c] = bk->weight * P[i];
     }
-    for (size_t i = 0; i < bk->n_res; i++) y[bk->res_offset + i] = bk->weight * bk->y[i] * scale;
+    double row[DEAP_ROWQR_MAX_COLS];
+    for (size_t i = 0; i < bk->n_res && !rc; i++) {
+      memcpy(row, cols + i * ncol, ncol * sizeof *row);
+      row[ncol] = bk->weight * bk->y[i] * scale;
+      deap__rowqr_push(q, row);
+    }
+  }
+  double A[(DEAP_MAX_PRONY + 1) * (DEAP_MAX_PRONY + 1)], y[DEAP_MAX_PRONY + 1];
+  if (!rc) {
+    deap__rowqr_flush(q);
+    for (size_t k = 0; k < ncol; k++) {
+      for (size_t j = 0; j < ncol; j++) A[k * ncol + j] = q->R[k][j];
+      y[k] = q->R[k][ncol];
+    }
   }
   double a[DEAP_MAX_PRONY + 1], rnorm = NAN;
-  if (!rc) rc = deap__nnls(A, pb->n_res, ncol, y, a, &rnorm);
-  free(A);
-  free(y);
-  free(P);
+  if (!rc) rc = deap__nnls(A, ncol, ncol, y, a, &rnorm);
   if (rc) return rc;
-  if (cost2) *cost2 = rnorm * rnorm;
+  const double rho = q->R[ncol][ncol];
+  if (cost2) *cost2 = rnorm * rnorm + rho * rho;
   if (!mat) return DEAP_OK;
   double sum = 0;
   for (size_t c = 0; c < ncol; c++) sum += a[c];

@@ -58,15 +58,17 @@ void deap_stability_scan(const double C[DEAP_YEOH_N], double range_min, double r
 }
 
 /* J^T J of the weighted physical Jacobian at the optimum (lower triangle, p x p row-major with
- * row length MAX_P): R^T R for a linear fit (R^T R = J^T J for the factor R of J), else one pass
- * over Jphys. */
+ * row length MAX_P): R^T R for a linear or streamed fit (R^T R = J^T J for the factor R of J),
+ * else one pass over Jphys. */
 static void normal_matrix(const problem *pb, double *JtJ) {
   const size_t p = pb->n_p;
   memset(JtJ, 0, MAX_P * MAX_P * sizeof *JtJ);
-  if (pb->linear) {
-    for (size_t k = 0; k < DEAP_YEOH_N; k++)
-      for (size_t a = k; a < DEAP_YEOH_N; a++)
-        for (size_t b = k; b <= a; b++) JtJ[a * MAX_P + b] += pb->lin->R[k][a] * pb->lin->R[k][b];
+  if (pb->linear || pb->stream) {
+    const deap_rowqr *q = pb->linear ? pb->lin : pb->fac;
+    const size_t m = pb->linear ? DEAP_YEOH_N : p;
+    for (size_t k = 0; k < m; k++)
+      for (size_t a = k; a < m; a++)
+        for (size_t b = k; b <= a; b++) JtJ[a * MAX_P + b] += q->R[k][a] * q->R[k][b];
     return;
   }
   for (size_t i = 0; i < pb->n_res; i++) {
@@ -326,6 +328,11 @@ int deap__fit_finish(problem *pb, const deap_fit_options *opt, candidate *c, dea
     const double C[3] = {mat.C10, mat.C20, mat.C30};
     cost2 = deap__rowqr_ss(pb->lin, C);
     for (size_t b = 0; b < pb->n_blocks; b++) ss[b] = deap__rowqr_ss(pb->blocks[b].qr, C);
+  } else if (pb->stream) {
+    int rc = deap__eval_factor(pb, &mat, sigma0, pb->fac, ss);
+    if (rc) return DEAP_FAIL(err, rc, "model evaluation failed at the optimum");
+    pb->fac_ok = 0; /* at the sorted terms' physical point, not at a cached u */
+    for (size_t k = 0; k <= pb->n_p; k++) cost2 += pb->fac->R[k][pb->n_p] * pb->fac->R[k][pb->n_p];
   } else {
     double *r = malloc(pb->n_res * sizeof *r);
     if (!r) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");

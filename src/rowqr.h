@@ -21,7 +21,9 @@
 #include <stddef.h>
 
 /* Columns (regressors plus the right-hand side) and rows per chunk. */
-#define DEAP_ROWQR_MAX_COLS 8
+/* 41: a QLV fit's weighted [J | r] has up to DEAP_MAX_FIT_PARAMS (40) parameter columns
+ * (params_internal.h) and the residual */
+#define DEAP_ROWQR_MAX_COLS 41
 #define DEAP_ROWQR_CHUNK 128
 
 typedef struct deap_rowqr {
