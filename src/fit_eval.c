@@ -152,6 +152,7 @@ int deap__eval_phys(problem *pb, const deap_material *mat, const double *sigma0,
 int deap__eval_factor(problem *pb, const deap_material *mat, const double *sigma0, deap_rowqr *q,
                       double *ss) {
   const size_t np = pb->n_p;
+  double rr = 0; /* |r|^2, weighted */
   deap__rowqr_init(q, np + 1);
   for (size_t b = 0; b < pb->n_blocks; b++) {
     const block *bk = &pb->blocks[b];
@@ -167,8 +168,16 @@ int deap__eval_factor(problem *pb, const deap_material *mat, const double *sigma
       deap__rowqr_push(q, row);
     }
     ss[b] = sb;
+    rr += bk->weight * bk->weight * sb;
   }
   deap__rowqr_flush(q);
+  /* rho from the directly summed |r|^2 (rho^2 = |r|^2 - |z|^2): the cost the backends compare
+   * between trial points then carries the rounding of one sum of squares, as on the dense path,
+   * not that of the reflections across every chunk (near the optimum z -> 0, so there is no
+   * cancellation) */
+  double zz = 0;
+  for (size_t k = 0; k < np; k++) zz += q->R[k][np] * q->R[k][np];
+  q->R[np][np] = sqrt(fmax(rr - zz, 0.0));
   return DEAP_OK;
 }
 

@@ -6,26 +6,46 @@
 #include <float.h>
 #include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
-/* A streamed solve's stop without progress judged by deap__lsq_at_roundoff on the rows the
- * factor stands for: the backend saw n_p + 1 rows, so its rounding allowance eps sqrt(n) for the
- * cost sum was that of n_p + 1 terms instead of the n_res the cost is summed over. */
-static int stream_at_roundoff(problem *pb, const double *x, double ftol) {
-  const size_t nf = pb->n_free, m = pb->n_p + 1;
-  double r[MAX_P + 1], J[(MAX_P + 1) * MAX_P], A[MAX_P * MAX_P], g[MAX_P], cost = 0;
-  if (deap__fit_jacobian(x, r, J, pb)) return 0;
-  for (size_t a = 0; a < nf; a++) {
-    g[a] = 0;
-    for (size_t k = 0; k < m; k++) g[a] += J[k * nf + a] * r[k];
-    for (size_t b = 0; b < nf; b++) {
-      double v = 0;
-      for (size_t k = 0; k < m; k++) v += J[k * nf + a] * J[k * nf + b];
-      A[a * nf + b] = v;
+/* Remaining Gauss-Newton step below which a stop without progress is an optimum, in standard
+ * errors (the Mahalanobis length of the step under the fit's own covariance). */
+#define STALL_MAX_SE 0.05
+
+/* A stop without progress (every trial step raised the cost) judged on the rows the fit
+ * stands for. It is an optimum when deap__lsq_at_roundoff says so with n = n_res (the backend of
+ * a streamed solve saw n_p + 1 rows, so its rounding allowance eps sqrt(n) was that of n_p + 1
+ * terms), or when the Gauss-Newton step that remains is shorter than STALL_MAX_SE standard
+ * errors: its promised gain gamma is then at most STALL_MAX_SE^2 cost / (n - p), since the step
+ * d has d^T (J^T J) d / sigma^2 = 2 gamma / sigma^2 with sigma^2 = 2 cost / (n - p). No step is
+ * found there because the cost is not smooth at that scale (a slack film's rows switching
+ * between slack and taut), not because an optimum is far: the answer would move by a few
+ * hundredths of its error bar at most. Returns 1 (at roundoff), 2 (within the standard-error
+ * bound) or 0. */
+static int stall_is_optimum(problem *pb, const double *x, double ftol) {
+  const size_t nf = pb->n_free, m = deap__solver_rows(pb);
+  double *r = malloc(m * sizeof *r), *J = malloc(m * nf * sizeof *J), A[MAX_P * MAX_P], g[MAX_P];
+  double cost = 0;
+  int verdict = 0;
+  if (r && J && !deap__fit_jacobian(x, r, J, pb)) {
+    for (size_t a = 0; a < nf; a++) {
+      g[a] = 0;
+      for (size_t k = 0; k < m; k++) g[a] += J[k * nf + a] * r[k];
+      for (size_t b = 0; b < nf; b++) {
+        double v = 0;
+        for (size_t k = 0; k < m; k++) v += J[k * nf + a] * J[k * nf + b];
+        A[a * nf + b] = v;
+      }
     }
+    for (size_t k = 0; k < m; k++) cost += 0.5 * r[k] * r[k];
+    const double dof = (double)(pb->n_res - pb->n_p);
+    if (deap__lsq_at_roundoff(A, g, nf, pb->n_res, cost, ftol)) verdict = 1;
+    else if (deap__lsq_at_roundoff(A, g, nf, pb->n_res, cost, STALL_MAX_SE * STALL_MAX_SE / dof)) verdict = 2;
   }
-  for (size_t k = 0; k < m; k++) cost += 0.5 * r[k] * r[k];
-  return deap__lsq_at_roundoff(A, g, nf, pb->n_res, cost, ftol);
+  free(r);
+  free(J);
+  return verdict;
 }
 
 /* Solve from u (full vector, refined in place) over the free parameters pb->free_idx; the held
@@ -69,11 +89,15 @@ static int solve_free(problem *pb, const deap_fit_options *opt, double *u, deap_
      * there, so the backend could not tell. */
     sum->converged = 1;
     deap__strlcpy(sum->termination, "residual at the rounding level of the data", sizeof sum->termination);
-  } else if (!rc && !sum->converged && pb->stream && sum->iterations < lo.max_iterations &&
-             stream_at_roundoff(pb, x, lo.ftol)) {
-    sum->converged = 1;
-    deap__strlcpy(sum->termination, "stationary to roundoff: no step lowers the cost (judged over every row)",
-                  sizeof sum->termination);
+  } else if (!rc && !sum->converged && pb->qlv && sum->iterations < lo.max_iterations) {
+    const int v = stall_is_optimum(pb, x, lo.ftol);
+    if (v) {
+      sum->converged = 1;
+      snprintf(sum->termination, sizeof sum->termination, "%s",
+               v == 1 ? "stationary to roundoff: no step lowers the cost (judged over every row)"
+                      : "stationary: no step lowers the cost and the Gauss-Newton step left is below "
+                        "0.05 standard errors");
+    }
   }
   if (!rc) {
     deap__unpack(pb, x, u);
@@ -153,6 +177,38 @@ int deap__solve_from(problem *pb, const deap_fit_options *opt, double *u, deap_l
   return DEAP_OK;
 }
 
+/* The relaxation times of the first start: variable projection (deap__varpro_taus) from the best
+ * of several shifted log grids (one linear solve each). Both only look for the basin of the
+ * optimum, which the full solve then polishes on every row, so on a problem with more than
+ * DEAP_MAX_ROWS_PRONY rows in some file they run on the files' row selection under that cap
+ * (the selection --max-rows makes): each of their hundreds of linear solves then covers a few
+ * thousand rows per file instead of every row. */
+static void start_taus(problem *pb, const deap_fit_options *opt, const deap_material *shape,
+                       double *tau) {
+  problem sub, *ps = pb;
+  int big = 0;
+  for (size_t b = 0; b < pb->n_blocks; b++) big |= pb->blocks[b].n_res > DEAP_MAX_ROWS_PRONY;
+  if (big) {
+    const deap_record *recs[DEAP_MAX_INPUTS];
+    for (size_t b = 0; b < pb->n_blocks; b++) recs[b] = pb->blocks[b].rec;
+    deap_fit_options o = *opt;
+    o.max_rows_per_file = DEAP_MAX_ROWS_PRONY;
+    if (deap__problem_build(recs, pb->n_blocks, &o, pb->K, 1, &sub, NULL) == DEAP_OK) ps = &sub;
+  }
+  const double w = ps->ln_hi - ps->ln_lo;
+  double best_c2 = INFINITY, cand[DEAP_MAX_PRONY];
+  for (int g = 0; g < 5; g++) {
+    for (int k = 0; k < ps->K; k++) cand[k] = exp(ps->ln_lo + w * (0.05 + 0.9 * (k + 0.1 + 0.2 * g) / ps->K));
+    double c2;
+    if (!deap__prony_linear_start(ps, shape, cand, &c2, NULL, NULL) && c2 < best_c2) {
+      best_c2 = c2;
+      memcpy(tau, cand, sizeof cand);
+    }
+  }
+  deap__varpro_taus(ps, shape, tau, 60 * ps->K);
+  if (big) deap__problem_free(&sub);
+}
+
 int deap__fit_fixed_K(problem *pb, const deap_fit_options *opt, const double Cstart[3],
                        candidate *best, deap_error *err) {
   best->ok = 0;
@@ -179,19 +235,7 @@ int deap__fit_fixed_K(problem *pb, const deap_fit_options *opt, const double Cst
       const deap_material shape = mat;
       /* The first start: variable projection from the best of several shifted grids (cheap:
        * one linear solve each); further starts (--starts) are plain shifted grids. */
-      if (s == 0) {
-        double best_c2 = INFINITY, cand[DEAP_MAX_PRONY];
-        for (int g = 0; g < 5; g++) {
-          for (int k = 0; k < pb->K; k++)
-            cand[k] = exp(pb->ln_lo + w * (0.05 + 0.9 * (k + 0.1 + 0.2 * g) / pb->K));
-          double c2;
-          if (!deap__prony_linear_start(pb, &shape, cand, &c2, NULL, NULL) && c2 < best_c2) {
-            best_c2 = c2;
-            memcpy(tau, cand, sizeof cand);
-          }
-        }
-        deap__varpro_taus(pb, &shape, tau, 60 * pb->K);
-      }
+      if (s == 0) start_taus(pb, opt, &shape, tau);
       int rc = deap__prony_linear_start(pb, &shape, tau, NULL, &mat, sigma0);
       if (rc) return DEAP_FAIL(err, rc, "Prony start: linear solve failed (%s)", deap_strerror(rc));
     }

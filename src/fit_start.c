@@ -2,6 +2,7 @@
  * scales, and the Prony start by variable projection over the relaxation times. */
 #include "fit_internal.h"
 #include "prony.h"
+#include "qlv_internal.h"
 
 #include <gsl/gsl_linalg.h>
 #include <gsl/gsl_multimin.h>
@@ -118,12 +119,16 @@ int deap__prony_linear_start(problem *pb, const deap_material *shape, const doub
   deap_rowqr *q = pb->fac;
   pb->fac_ok = 0;
   deap__rowqr_init(q, ncol + 1);
-  double *cols = pb->Jblk; /* n_hist x ncol, row-major */
+  double *cols = pb->Jblk; /* n_hist x ncol, row-major, then one history (3 + 2K >= K + 2) */
   int rc = DEAP_OK;
   for (size_t b = 0; b < pb->n_blocks && !rc; b++) {
     const block *bk = &pb->blocks[b];
     double scale = 1.0;
     if (bk->step && normalise) scale = fabs(bk->y[0]) > 0 ? 1.0 / bk->y[0] : 1.0;
+    /* the elastic driver once per block, then each unit term's history from it
+     * (deap_qlv_stress of the one-term material without slack, bit for bit) */
+    double *drv = pb->Pblk, *P = cols + pb->max_hist * ncol;
+    if (!bk->step && deap__qlv_driver(shape, bk->rec->mode, bk->l, bk->n_hist, drv)) rc = DEAP_EDATA;
     for (int c = 0; c <= K && !rc; c++) {
       deap_material one = *shape;
       one.n_prony = c == 0 ? 0 : 1;
@@ -131,12 +136,14 @@ int deap__prony_linear_start(problem *pb, const deap_material *shape, const doub
         one.g[0] = 1.0;
         one.tau[0] = tau[c - 1];
       }
-      double *P = pb->Pblk;
       if (bk->step) {
         for (size_t i = 0; i < bk->n_res; i++) P[i] = c == 0 ? 1.0 : exp(-bk->t[i] / tau[c - 1]);
-      } else if (deap_qlv_stress(&one, bk->rec->mode, bk->t, bk->l, bk->n_hist, P, NULL)) {
-        rc = DEAP_EDATA;
-        break;
+      } else {
+        memcpy(P, drv, bk->n_hist * sizeof *P);
+        if (deap__qlv_history(&one, bk->t, bk->l, bk->n_hist, P)) {
+          rc = DEAP_EDATA;
+          break;
+        }
       }
       for (size_t i = 0; i < bk->n_res; i++) cols[i * ncol + (size_t)c] = bk->weight * P[i];
     }

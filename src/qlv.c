@@ -20,6 +20,7 @@
  * in stretch reproduce P = Pe G(t) exactly. */
 #include "deapfit/error.h"
 #include "deapfit/model.h"
+#include "qlv_internal.h"
 
 #include <math.h>
 #include <stddef.h>
@@ -297,6 +298,40 @@ static int qlv_film(const deap_material *mat, deap_mode mode, const double *time
   return DEAP_OK;
 }
 
+/* qlv_recursion for mat->n_prony terms (one copy per K, see above). */
+static int recursion(const deap_material *mat, const double *time, size_t n, double *stress,
+                     double *jac) {
+  switch (mat->n_prony) {
+  case 0: return qlv_recursion(mat, 0, time, n, stress, jac);
+  case 1: return qlv_recursion(mat, 1, time, n, stress, jac);
+  case 2: return qlv_recursion(mat, 2, time, n, stress, jac);
+  case 3: return qlv_recursion(mat, 3, time, n, stress, jac);
+  case 4: return qlv_recursion(mat, 4, time, n, stress, jac);
+  case 5: return qlv_recursion(mat, 5, time, n, stress, jac);
+  case 6: return qlv_recursion(mat, 6, time, n, stress, jac);
+  case 7: return qlv_recursion(mat, 7, time, n, stress, jac);
+  default: return qlv_recursion(mat, DEAP_MAX_PRONY, time, n, stress, jac);
+  }
+}
+
+int deap__qlv_driver(const deap_material *mat, deap_mode mode, const double *stretch, size_t n,
+                     double *driver) {
+  if (!mat || !stretch || !driver || !deap_mode_get(mode) || !deap_formulation_name(mat->formulation))
+    return DEAP_EINVAL;
+  const double C[DEAP_YEOH_N] = {mat->C10, mat->C20, mat->C30};
+  for (size_t i = 0; i < n; i++) driver[i] = driver_stress(mode, mat->formulation, C, stretch[i], NULL);
+  return DEAP_OK;
+}
+
+int deap__qlv_history(const deap_material *mat, const double *time, const double *stretch, size_t n,
+                      double *stress) {
+  if (!mat || !time || !stretch || !stress || n == 0 || !prony_valid(mat)) return DEAP_EINVAL;
+  int rc = recursion(mat, time, n, stress, NULL);
+  if (rc || mat->formulation != DEAP_FORM_QLV_CAUCHY) return rc;
+  for (size_t i = 0; i < n; i++) stress[i] *= 1.0 / stretch[i];
+  return DEAP_OK;
+}
+
 int deap_qlv_stress(const deap_material *mat, deap_mode mode, const double *time,
                     const double *stretch, size_t n, double *stress, double *jac) {
   if (!mat || !time || !stretch || !stress || n == 0 || !deap_mode_get(mode) ||
@@ -310,18 +345,7 @@ int deap_qlv_stress(const deap_material *mat, deap_mode mode, const double *time
    * allocation; independent rows, so this pipelines, and the recursion below makes no calls). */
   for (size_t i = 0; i < n; i++)
     stress[i] = driver_stress(mode, mat->formulation, C, stretch[i], jac ? jac + i * np : NULL);
-  int rc;
-  switch (mat->n_prony) {
-  case 0: rc = qlv_recursion(mat, 0, time, n, stress, jac); break;
-  case 1: rc = qlv_recursion(mat, 1, time, n, stress, jac); break;
-  case 2: rc = qlv_recursion(mat, 2, time, n, stress, jac); break;
-  case 3: rc = qlv_recursion(mat, 3, time, n, stress, jac); break;
-  case 4: rc = qlv_recursion(mat, 4, time, n, stress, jac); break;
-  case 5: rc = qlv_recursion(mat, 5, time, n, stress, jac); break;
-  case 6: rc = qlv_recursion(mat, 6, time, n, stress, jac); break;
-  case 7: rc = qlv_recursion(mat, 7, time, n, stress, jac); break;
-  default: rc = qlv_recursion(mat, DEAP_MAX_PRONY, time, n, stress, jac); break;
-  }
+  int rc = recursion(mat, time, n, stress, jac);
   if (rc) return rc;
   int compressive = 0;
   for (size_t i = 0; i < n; i++) {

@@ -97,14 +97,20 @@ static DEAP_ALWAYS_INLINE void reflect(deap_rowqr *q, const size_t k, const size
 void deap__rowqr_flush(deap_rowqr *q) {
   const size_t m = q->fill, nc = q->cols;
   if (m == 0) return;
-  if (nc == 4) { /* three regressors and y: the Yeoh fit */
-    reflect(q, 0, 4, m);
-    reflect(q, 1, 4, m);
-    reflect(q, 2, 4, m);
-    reflect(q, 3, 4, m);
-  } else {
+  /* one copy of the kernel per common column count (the column loops then have constant
+   * bounds): 4 for the Yeoh fit, 5 to 17 for the Prony start and the streamed QLV fits of up to
+   * 7 terms (K + 2 and 3 + 2K + 1 columns) */
+#define FLUSH_NC(NC) \
+  case NC:                                                  \
+    for (size_t k = 0; k < NC; k++) reflect(q, k, NC, m); \
+    break;
+  switch (nc) {
+    FLUSH_NC(4) FLUSH_NC(5) FLUSH_NC(6) FLUSH_NC(7) FLUSH_NC(8) FLUSH_NC(9) FLUSH_NC(10)
+    FLUSH_NC(11) FLUSH_NC(12) FLUSH_NC(13) FLUSH_NC(14) FLUSH_NC(15) FLUSH_NC(16) FLUSH_NC(17)
+  default:
     for (size_t k = 0; k < nc; k++) reflect(q, k, nc, m);
   }
+#undef FLUSH_NC
   q->rows += m;
   q->fill = 0;
 }
