@@ -44,6 +44,7 @@ typedef struct block {
   const deap_record *rec;
   size_t n_hist;      /* rows of history simulated (compacted) */
   size_t n_res;       /* leading rows of that history that are residuals */
+  size_t n_avail;     /* rows of the record's branch before a row cap (n_res < n_avail: downsampled) */
   double *t, *l, *y;  /* compacted rows: time (s), stretch, measured stress (Pa) */
   double *basis;      /* deap_fit_yeoh_linear only: n_res x 3 Yeoh regression basis */
   /* linear (purely hyperelastic) fits: the rows exist only as the QR factor of the unweighted

@@ -162,6 +162,7 @@ static int load_block(problem *pb, block *bk, const deap_record *rec, const deap
     m = pick_rows(rec, end, opt->max_rows_per_file, idx);
   }
   bk->n_hist = bk->n_res = m;
+  bk->n_avail = end;
   if (pb->linear) {
     bk->qr = malloc(sizeof *bk->qr);
     if (!bk->qr) {

@@ -316,6 +316,19 @@ static int explains_nothing(const problem *pb, const deap_params *out, char *why
   return 0;
 }
 
+/* A row cap that dropped rows is stated with what it did to the answer: not measured (that is a
+ * second fit on every row), and the one shift that was measured (BENCHMARKS.md). */
+static void downsampling_warning(const problem *pb, const deap_fit_options *opt, deap_params *out) {
+  size_t used = 0, avail = 0;
+  for (size_t b = 0; b < pb->n_blocks; b++) used += pb->blocks[b].n_res, avail += pb->blocks[b].n_avail;
+  if (used >= avail) return;
+  deap__append_warning(out, "rows downsampled to at most %zu per file (%zu of %zu rows used): how far "
+                       "this moved the answer against the fit of every row was not measured (option "
+                       "max_rows_per_file = 0 or --max-rows 0 fits every row, and on the 8 shared VHB "
+                       "4910 files the 4000-row cap moved C10 from 48.4 to 62.8 kPa)",
+                       opt->max_rows_per_file, used, avail);
+}
+
 int deap__fit_finish(problem *pb, const deap_fit_options *opt, candidate *c, deap_params *out,
                   deap_error *err) {
   sort_terms(pb, c->u);
@@ -361,6 +374,7 @@ int deap__fit_finish(problem *pb, const deap_fit_options *opt, candidate *c, dea
     return DEAP_FAIL(err, rc, "%s", rc == DEAP_ENOMEM ? "out of memory for the covariance"
                                                       : "the eigensolver failed on J^T J: no covariance");
   per_input_stats(pb, sigma0, ss, out);
+  downsampling_warning(pb, opt, out);
   if (pb->use_C)
     for (int j = 0; j < 3; j++) out->stderr_C[j] = out->std_error[j];
   if (pb->K > 0) {

@@ -191,10 +191,34 @@ static void test_stream_same_optimum(void **state) {
   for (size_t i = 0; i < n; i++) deap_record_free(recs[i]);
 }
 
+/* A row cap that drops rows says so, and that its effect was not measured; every row, no such
+ * warning. */
+static void test_downsampling_stated(void **state) {
+  (void)state;
+  deap_record *recs[3];
+  const size_t n = make_records(recs);
+  deap_params *p = malloc(sizeof *p);
+  assert_non_null(p);
+  deap_fit_options o = deap_fit_default_options();
+  o.prony_terms = 2;
+  o.prediction_error = 0;
+  deap_error err;
+  o.max_rows_per_file = 0;
+  assert_int_equal(deap_fit((const deap_record *const *)recs, n, &o, p, &err), 0);
+  assert_null(strstr(p->warnings, "rows downsampled"));
+  o.max_rows_per_file = 100;
+  assert_int_equal(deap_fit((const deap_record *const *)recs, n, &o, p, &err), 0);
+  assert_non_null(strstr(p->warnings, "rows downsampled to at most 100 per file"));
+  assert_non_null(strstr(p->warnings, "not measured"));
+  free(p);
+  for (size_t i = 0; i < n; i++) deap_record_free(recs[i]);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_stream_equals_dense),
       cmocka_unit_test(test_stream_same_optimum),
+      cmocka_unit_test(test_downsampling_stated),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
