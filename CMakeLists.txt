@@ -89,12 +89,14 @@ set(DEAP_LIB_SOURCES
     src/sim_limits.c
     src/sim_ode.c
     src/sim_qs.c
+    src/sim_result_access.c
     src/sweep.c
     src/synth.c
     src/uncertainty.c
     src/units.c
     src/uq_covariance.c
     src/uq_json.c
+    src/uq_result_access.c
     src/version.c)
 if(DEAP_WITH_CERES)
   list(APPEND DEAP_LIB_SOURCES src/lsq_ceres.cc) # the one C++ shim, around Ceres
@@ -255,7 +257,8 @@ if(BUILD_TESTING AND DEAP_BUILD_TESTING)
   set(DEAP_TESTS test_annulus test_check test_cli test_cli_fit test_cli_robust test_corpus test_cv
       test_export test_export_ccx test_fit test_fuzz_replay test_hard test_help test_io test_lsq
       test_measure test_model test_params test_params_read test_plot test_prony_fit test_qlv
-      test_record test_record_number test_record_stream test_rowqr test_sim test_sim_ledger
+      test_record test_record_number test_record_stream test_result_access test_rowqr test_sim
+      test_sim_ledger
       test_slack test_uncertainty)
   foreach(name ${DEAP_TESTS})
     add_executable(${name} tests/${name}.c tests/testutil.c)

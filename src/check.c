@@ -5,6 +5,7 @@
  * RMS deviation. */
 #include "deapfit/check.h"
 #include "internal.h"
+#include "uq_result_internal.h"
 
 #include <jansson.h>
 #include <math.h>

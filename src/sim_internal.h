@@ -7,6 +7,7 @@
 
 #include "annulus.h"
 #include "deapfit/sim.h"
+#include "sim_result_internal.h"
 
 #include <gsl/gsl_roots.h>
 #include <math.h>

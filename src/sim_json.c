@@ -1,6 +1,7 @@
 /* The simulation result as JSON (the contract of `deapfit simulate --json`). */
 #include "deapfit/sim.h"
 #include "internal.h"
+#include "sim_result_internal.h"
 
 #include <jansson.h>
 #include <math.h>

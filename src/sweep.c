@@ -4,6 +4,7 @@
 #include "deapfit/io.h"
 #include "deapfit/sim.h"
 #include "internal.h"
+#include "sim_result_internal.h"
 
 #include <jansson.h>
 #include <math.h>

@@ -11,6 +11,7 @@
 #define _POSIX_C_SOURCE 200809L /* sysconf */
 #include "deapfit/uncertainty.h"
 #include "internal.h"
+#include "uq_result_internal.h"
 
 #include <gsl/gsl_eigen.h>
 #include <gsl/gsl_randist.h>

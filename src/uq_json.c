@@ -1,6 +1,7 @@
 /* The propagation result as JSON (the "uncertainty" object of the main command and of
  * `deapfit simulate --json`). */
 #include "deapfit/uncertainty.h"
+#include "uq_result_internal.h"
 
 #include <jansson.h>
 #include <math.h>

@@ -7,6 +7,7 @@
 #include "testutil.h"
 #include "annulus.h"
 #include "deapfit/sim.h"
+#include "sim_result_internal.h"
 
 #include <jansson.h>
 #include <math.h>

@@ -3,6 +3,7 @@
  * discharge through the resistor), with offset, drift, leakage and seeded noise; bad traces. */
 #include "sim_fixture.h"
 #include "deapfit/measure.h"
+#include "sim_result_internal.h"
 
 #include <gsl/gsl_randist.h>
 #include <gsl/gsl_rng.h>

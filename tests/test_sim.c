@@ -7,6 +7,7 @@
 #include "deapfit/params.h"
 #include "deapfit/sim.h"
 #include "params_internal.h"
+#include "sim_result_internal.h"
 
 #include <dirent.h>
 #include <jansson.h>

@@ -6,6 +6,7 @@
 #include "deapfit/params.h"
 #include "deapfit/record.h"
 #include "params_internal.h"
+#include "sim_result_internal.h"
 
 #include <math.h>
 #include <stdio.h>

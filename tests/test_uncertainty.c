@@ -5,6 +5,7 @@
 #include "deapfit/deapfit.h"
 #include "deapfit/uncertainty.h"
 #include "testutil.h"
+#include "uq_result_internal.h"
 
 #include <gsl/gsl_randist.h>
 #include <gsl/gsl_rng.h>

@@ -4,6 +4,7 @@
  * tolerance. Usage: bench_sim [REPEATS]   (built with the project; not run by the tests) */
 #define _POSIX_C_SOURCE 200809L
 #include "deapfit/sim.h"
+#include "sim_result_internal.h"
 
 #include <math.h>
 #include <stdio.h>

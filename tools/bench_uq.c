@@ -5,6 +5,7 @@
 #define _POSIX_C_SOURCE 200809L
 #include "deapfit/deapfit.h"
 #include "deapfit/uncertainty.h"
+#include "uq_result_internal.h"
 
 #include <math.h>
 #include <stdio.h>

@@ -226,79 +226,102 @@ typedef struct deap_fidelity_item {
 #define DEAP_MAX_FIDELITY_ITEMS (DEAP_MAX_PRONY + 6)
 
 /* Result of one cycle. Energies per cycle, J; sign convention: energy delivered to the electrical
- * side is positive (energy_converted = -int 1/2 V^2 dC over the harvesting phase). */
-typedef struct deap_sim_result {
-  int completed;                /* 1: the cycle ran to the end; 0: stopped by an instability */
-  /* cycle */
-  double stretch_max, stretch_min;
-  double capacitance_max_F, capacitance_min_F; /* at the start/end of the active phase */
-  double charge_moved_C;        /* charge returned to the source in the active phase */
-  double voltage_max_V;         /* highest film voltage */
-  double energy_converted_J;    /* mechanical -> electrical in the active phase */
-  double actuation_energy_J;    /* conversion in the other phases, signed as energy_converted:
-                                   negative when an electrical actuation drives the film */
-  double actuation_J;           /* electrical energy spent on actuation: -actuation_energy_J */
-  double leakage_loss_J;        /* int V^2/Rp dt */
-  double series_loss_J;         /* int Re I^2 dt */
-  double losses_J;              /* electrical losses: leakage + series */
-  double energy_net_J;          /* net electrical energy per cycle: converted - actuation -
-                                   losses */
-  double energy_harvested_J;    /* what the user keeps: energy_net_J */
-  double energy_paper_convention_J; /* the paper's 1/2 (Cmax - C(lp)) V^2 at constant voltage
-                                       (1/2 Q^2 (1/C(lp) - 1/Cmax) at constant charge) */
-  double mass_for_density_kg;   /* film mass rho L0^2 H0 */
-  double energy_density_J_per_kg; /* harvested (net) / film mass */
-  double power_W;               /* harvested (net) * frequency */
-  double work_in_J;             /* mechanical work of the load (agent and weight) on the film */
-  double dissipated_J;          /* work into the viscous (Prony) branches */
-  double snap_loss_J;           /* work of the out-of-balance force across the quasi-static jumps
-                                   at voltage steps under force control (a mechanical loss: the
-                                   kinetic energy of the snap, damped away) */
-  double elastic_change_J;      /* change of stored hyperelastic energy over the cycle */
-  double kinetic_change_J;      /* change of kinetic energy over the cycle */
-  double energy_balance_residual_J; /* work_in - (converted + actuation + dissipated + snap +
-                                       elastic + kinetic); rounding or solver tolerance */
-  int energy_valid;             /* 1: completed inside every limit (the energies describe an
-                                   operating point); 0: a limit was crossed or the run stopped */
-  double period_s;
-  /* limits */
-  double margin[DEAP_N_LIMITS]; /* min over the trajectory of 1 - value/limit; NAN = n/a */
-  double limit_time_s[DEAP_N_LIMITS]; /* first time the margin went negative; NAN = never */
-  int first_limit;              /* first limit crossed (-1: none) */
-  int binding_limit;            /* smallest margin (-1: none applies) */
-  double pull_in_stretch;       /* on the active phase equilibrium curve; NAN if none */
-  double pull_in_voltage_V;
-  double pull_in_search_max_stretch; /* the curve was searched from lp up to this stretch */
-  /* long term: the equilibrium under the highest voltage held under a load (actuation or
-   * harvesting) with the long-term law g_inf Pe alone, where creep takes the film if the voltage
-   * is held for several times the slowest relaxation time */
-  double long_term_voltage_V;   /* NAN: no voltage held under a load */
-  double long_term_stretch;     /* NAN: no equilibrium up to the search range (creep to pull-in) */
-  double long_term_margin[DEAP_N_LIMITS]; /* rupture, breakdown, pull-in (1 - V/V_pull-in) */
-  int long_term_limit;          /* limit crossed in the long term, -1: none */
-  double long_term_time_s;      /* time scale of the creep: the slowest Prony tau, s */
-  /* fidelity */
-  int quasi_static;             /* 1: inertia dropped (or scene/option asked for it) */
-  int full;                     /* 1: the complete model was forced */
-  const char *integrator;       /* name used for dynamic runs, "none" for quasi-static */
-  int n_prony_kept;
-  size_t n_items;
-  deap_fidelity_item items[DEAP_MAX_FIDELITY_ITEMS];
-  double error_bound_J;         /* sum of item bounds on energy converted / harvested */
-  double work_error_bound_J;    /* bound on work_in and dissipated */
-  double natural_period_s;      /* of the moving mass on the film stiffness at lmax */
-  double leakage_time_s;        /* Rp C (min over the cycle); INFINITY without leakage */
-  /* solver statistics */
-  long steps;                   /* ODE steps or quasi-static steps */
-  long rhs_evals;               /* right-hand side or residual evaluations */
-  size_t n_samples;             /* samples written to the buffer */
-  char warnings[512];
-} deap_sim_result;
+ * side is positive (energy_converted = -int 1/2 V^2 dC over the harvesting phase). Opaque (the
+ * pattern of deap_params, deapfit/params.h): create it with deap_sim_result_alloc, fill it with
+ * deap_simulate, read it through the getters below, free it with deap_sim_result_free. */
+typedef struct deap_sim_result deap_sim_result;
 
-/* Simulate the scene's cycle on a material. opts may be NULL (defaults). Returns 0 (check
- * result->completed and first_limit), DEAP_ESCENE for an invalid scene, DEAP_EINVAL for bad
- * options, DEAP_EUNSTABLE when no equilibrium exists in a quasi-static phase (pull-in: the result
- * holds the limits up to that point), DEAP_ESOLVER/DEAP_ENOCONV for integrator failures. */
+/* A new zeroed result; NULL when out of memory. */
+DEAP_API deap_sim_result *deap_sim_result_alloc(void);
+
+/* Free a result; NULL is a no-op. */
+DEAP_API void deap_sim_result_free(deap_sim_result *r);
+
+/* The scalar quantities of a result, read with deap_sim_result_value. Units as the names. */
+typedef enum deap_sim_quantity {
+  DEAP_SIM_STRETCH_MAX = 0,          /* "stretch_max", - */
+  DEAP_SIM_STRETCH_MIN,              /* "stretch_min", - */
+  DEAP_SIM_CAPACITANCE_MAX_F,        /* "capacitance_max_F": at the start of the active phase */
+  DEAP_SIM_CAPACITANCE_MIN_F,        /* "capacitance_min_F": at its end */
+  DEAP_SIM_CHARGE_MOVED_C,           /* "charge_moved_C": returned to the source, active phase */
+  DEAP_SIM_VOLTAGE_MAX_V,            /* "voltage_max_V": highest film voltage */
+  DEAP_SIM_ENERGY_CONVERTED_J,       /* "energy_converted_J": mechanical -> electrical, active */
+  DEAP_SIM_ACTUATION_ENERGY_J,       /* "actuation_energy_J": conversion in the other phases */
+  DEAP_SIM_ACTUATION_J,              /* "actuation_J": electrical energy spent on actuation */
+  DEAP_SIM_LEAKAGE_LOSS_J,           /* "leakage_loss_J": int V^2/Rp dt */
+  DEAP_SIM_SERIES_LOSS_J,            /* "series_loss_J": int Re I^2 dt */
+  DEAP_SIM_LOSSES_J,                 /* "losses_J": leakage + series */
+  DEAP_SIM_ENERGY_NET_J,             /* "energy_net_J": converted - actuation - losses */
+  DEAP_SIM_ENERGY_HARVESTED_J,       /* "energy_harvested_J": what the user keeps (net) */
+  DEAP_SIM_ENERGY_PAPER_CONVENTION_J,/* "energy_paper_convention_J": 1/2 (Cmax - C(lp)) V^2 */
+  DEAP_SIM_MASS_FOR_DENSITY_KG,      /* "mass_for_density_kg": film mass rho L0^2 H0 */
+  DEAP_SIM_ENERGY_DENSITY_J_PER_KG,  /* "energy_density_J_per_kg": harvested / film mass */
+  DEAP_SIM_POWER_W,                  /* "power_W": harvested * frequency */
+  DEAP_SIM_WORK_IN_J,                /* "work_in_J": mechanical work of the load on the film */
+  DEAP_SIM_DISSIPATED_J,             /* "dissipated_J": into the viscous (Prony) branches */
+  DEAP_SIM_SNAP_LOSS_J,              /* "snap_loss_J": across quasi-static jumps */
+  DEAP_SIM_ELASTIC_CHANGE_J,         /* "elastic_change_J": stored hyperelastic energy change */
+  DEAP_SIM_KINETIC_CHANGE_J,         /* "kinetic_change_J" */
+  DEAP_SIM_ENERGY_BALANCE_RESIDUAL_J,/* "energy_balance_residual_J": work_in minus the ledger */
+  DEAP_SIM_PERIOD_S,                 /* "period_s" */
+  DEAP_SIM_PULL_IN_STRETCH,          /* "pull_in_stretch": NAN if none */
+  DEAP_SIM_PULL_IN_VOLTAGE_V,        /* "pull_in_voltage_V" */
+  DEAP_SIM_PULL_IN_SEARCH_MAX_STRETCH, /* "pull_in_search_max_stretch" */
+  DEAP_SIM_LONG_TERM_VOLTAGE_V,      /* "long_term_voltage_V": NAN: no voltage held under load */
+  DEAP_SIM_LONG_TERM_STRETCH,        /* "long_term_stretch": NAN: creep to pull-in */
+  DEAP_SIM_LONG_TERM_TIME_S,         /* "long_term_time_s": the slowest Prony tau */
+  DEAP_SIM_ERROR_BOUND_J,            /* "error_bound_J": fidelity bound on energies */
+  DEAP_SIM_WORK_ERROR_BOUND_J,       /* "work_error_bound_J": bound on work_in and dissipated */
+  DEAP_SIM_NATURAL_PERIOD_S,         /* "natural_period_s": moving mass on the stiffness */
+  DEAP_SIM_LEAKAGE_TIME_S,           /* "leakage_time_s": Rp C; INFINITY without leakage */
+  DEAP_SIM_N_QUANTITIES
+} deap_sim_quantity;
+
+/* Name of a quantity (as the comments above); NULL if out of range. */
+DEAP_API const char *deap_sim_quantity_name(deap_sim_quantity q);
+
+/* ---- Getters. r must not be NULL. ---- */
+
+/* A scalar quantity; NAN if q is out of range. */
+DEAP_API double deap_sim_result_value(const deap_sim_result *r, deap_sim_quantity q);
+/* 1: the cycle ran to the end; 0: stopped by an instability. */
+DEAP_API int deap_sim_result_completed(const deap_sim_result *r);
+/* 1: completed inside every limit (the energies describe an operating point). */
+DEAP_API int deap_sim_result_energy_valid(const deap_sim_result *r);
+/* Margin of a limit (deap_limit_id): min over the trajectory of 1 - value/limit; NAN = n/a or
+ * limit out of range. */
+DEAP_API double deap_sim_result_margin(const deap_sim_result *r, int limit);
+/* First time the margin of a limit went negative, s; NAN = never (or out of range). */
+DEAP_API double deap_sim_result_limit_time(const deap_sim_result *r, int limit);
+/* Long-term margin (rupture, breakdown, pull-in) under the held voltage; NAN = n/a. */
+DEAP_API double deap_sim_result_long_term_margin(const deap_sim_result *r, int limit);
+/* First limit crossed, the smallest margin, the limit crossed in the long term (-1: none). */
+DEAP_API int deap_sim_result_first_limit(const deap_sim_result *r);
+DEAP_API int deap_sim_result_binding_limit(const deap_sim_result *r);
+DEAP_API int deap_sim_result_long_term_limit(const deap_sim_result *r);
+/* 1: inertia dropped (quasi-static run); 1: the complete model was forced. */
+DEAP_API int deap_sim_result_quasi_static(const deap_sim_result *r);
+DEAP_API int deap_sim_result_full(const deap_sim_result *r);
+/* Prony terms kept by the fidelity analysis. */
+DEAP_API int deap_sim_result_prony_kept(const deap_sim_result *r);
+/* Integrator name of a dynamic run, "none" for quasi-static (static storage). */
+DEAP_API const char *deap_sim_result_integrator(const deap_sim_result *r);
+/* Warnings, "; "-separated ("" when none); valid as long as r. */
+DEAP_API const char *deap_sim_result_warnings(const deap_sim_result *r);
+/* Fidelity reductions: the count, and item i (NULL when i >= count); valid as long as r. */
+DEAP_API size_t deap_sim_result_n_items(const deap_sim_result *r);
+DEAP_API const deap_fidelity_item *deap_sim_result_item(const deap_sim_result *r, size_t i);
+/* Solver statistics: ODE or quasi-static steps, right-hand side or residual evaluations, and
+ * the trajectory samples written to the caller's buffer. */
+DEAP_API long deap_sim_result_steps(const deap_sim_result *r);
+DEAP_API long deap_sim_result_rhs_evals(const deap_sim_result *r);
+DEAP_API size_t deap_sim_result_n_samples(const deap_sim_result *r);
+
+/* Simulate the scene's cycle on a material into result (from deap_sim_result_alloc). opts may be
+ * NULL (defaults). Returns 0 (check deap_sim_result_completed and _first_limit), DEAP_ESCENE for
+ * an invalid scene, DEAP_EINVAL for bad options, DEAP_EUNSTABLE when no equilibrium exists in a
+ * quasi-static phase (pull-in: the result holds the limits up to that point),
+ * DEAP_ESOLVER/DEAP_ENOCONV for integrator failures. */
 DEAP_API int deap_simulate(const deap_material *mat, const deap_scene *scene,
                            const deap_sim_options *opts, deap_sim_result *result, deap_error *err);
 

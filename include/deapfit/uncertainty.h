@@ -140,21 +140,39 @@ typedef struct deap_uq_extrapolation {
   char note[384];
 } deap_uq_extrapolation;
 
-/* The propagation of one distribution through one scene. */
-typedef struct deap_uq_result {
-  deap_uq_method method;        /* of the parameter distribution */
-  size_t n_params;
-  int n_samples;                /* Monte Carlo samples drawn */
-  int n_failed;                 /* samples whose simulation failed (no equilibrium, error) */
-  double limit_fraction[DEAP_N_LIMITS]; /* share of samples that crossed each limit */
-  deap_uq_output out[DEAP_UQ_N_OUTPUTS];
-  deap_uq_extrapolation extrapolation;
-  deap_sim_result centre;       /* the simulation at the centre parameters */
-  int centre_status;            /* deap_simulate's status there (0 or DEAP_EUNSTABLE) */
-  int mc_quasi_static;          /* the Monte Carlo samples ran quasi-static (see mc_reduce_tol) */
-  double mc_reduction_shift;    /* largest sd of the inertia effect / sd_delta over the outputs;
-                                   NAN = not tried */
-} deap_uq_result;
+/* The propagation of one distribution through one scene. Opaque (the pattern of deap_params):
+ * create it with deap_uq_result_alloc, fill it with deap_uq_propagate, read it through the getters
+ * below, free it with deap_uq_result_free. */
+typedef struct deap_uq_result deap_uq_result;
+
+/* A new zeroed result; NULL when out of memory. */
+DEAP_API deap_uq_result *deap_uq_result_alloc(void);
+
+/* Free a result; NULL is a no-op. */
+DEAP_API void deap_uq_result_free(deap_uq_result *res);
+
+/* ---- Getters. res must not be NULL. ---- */
+
+/* Method of the parameter distribution, parameters propagated, Monte Carlo samples drawn and the
+ * samples whose simulation failed (no equilibrium, error). */
+DEAP_API deap_uq_method deap_uq_result_method(const deap_uq_result *res);
+DEAP_API size_t deap_uq_result_n_params(const deap_uq_result *res);
+DEAP_API int deap_uq_result_n_samples(const deap_uq_result *res);
+DEAP_API int deap_uq_result_n_failed(const deap_uq_result *res);
+/* Share of the samples that crossed a limit (deap_limit_id); NAN if out of range. */
+DEAP_API double deap_uq_result_limit_fraction(const deap_uq_result *res, int limit);
+/* One propagated output (deap_uq_output_id); NULL if out of range; valid as long as res. */
+DEAP_API const deap_uq_output *deap_uq_result_output(const deap_uq_result *res, int id);
+/* What the scene asks of the model compared with the fit; valid as long as res. */
+DEAP_API const deap_uq_extrapolation *deap_uq_result_extrapolation(const deap_uq_result *res);
+/* The simulation at the centre parameters and deap_simulate's status there (0 or
+ * DEAP_EUNSTABLE); valid as long as res. */
+DEAP_API const deap_sim_result *deap_uq_result_centre(const deap_uq_result *res);
+DEAP_API int deap_uq_result_centre_status(const deap_uq_result *res);
+/* 1: the Monte Carlo samples ran quasi-static (mc_reduce_tol); the largest sd of the inertia
+ * effect / sd_delta over the outputs (NAN = not tried). */
+DEAP_API int deap_uq_result_mc_quasi_static(const deap_uq_result *res);
+DEAP_API double deap_uq_result_mc_reduction_shift(const deap_uq_result *res);
 
 /* Propagate dist through the scene: the centre simulation, the delta method (2 simulations per
  * parameter with a variance) and n_samples Monte Carlo samples drawn in the constrained

@@ -3,6 +3,7 @@
 #include "cli_simulate.h"
 #include "cli_check.h"
 #include "cli_uq.h"
+#include "uq_result_internal.h"
 
 #include <math.h>
 #include <stdlib.h>

@@ -3,6 +3,7 @@
 #include "cli.h"
 #include "cli_simulate.h"
 #include "deapfit/measure.h"
+#include "sim_result_internal.h"
 
 #include <jansson.h>
 #include <math.h>

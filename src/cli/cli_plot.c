@@ -2,6 +2,7 @@
 #define _POSIX_C_SOURCE 200809L
 #include "cli_plot.h"
 #include "cli.h"
+#include "sim_result_internal.h"
 
 #include <errno.h>
 #include <math.h>

@@ -4,6 +4,7 @@
 #include "cli.h"
 #include "cli_uq.h"
 #include "cli_plot.h"
+#include "uq_result_internal.h"
 
 #include <math.h>
 #include <stdlib.h>

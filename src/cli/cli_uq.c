@@ -2,6 +2,7 @@
 #define _POSIX_C_SOURCE 200809L /* clock_gettime, fileno */
 #include "cli_uq.h"
 #include "cli.h"
+#include "uq_result_internal.h"
 
 #include <math.h>
 #include <stdlib.h>
