@@ -254,12 +254,12 @@ install(FILES ${PROJECT_BINARY_DIR}/deapfit.pc DESTINATION ${CMAKE_INSTALL_LIBDI
 # Tests: each tests/test_NAME.c is one cmocka program and one CTest test NAME.
 # ---------------------------------------------------------------------------------------------
 if(BUILD_TESTING AND DEAP_BUILD_TESTING)
-  set(DEAP_TESTS test_annulus test_check test_cli test_cli_fit test_cli_robust test_corpus test_cv
-      test_export test_export_ccx test_fit test_fuzz_replay test_hard test_help test_io test_lsq
-      test_measure test_model test_params test_params_read test_plot test_prony_fit test_qlv
+  set(DEAP_TESTS test_annulus test_check test_cli test_cli_data test_cli_fit test_cli_robust
+      test_corpus test_cv test_export test_export_ccx test_fit test_fuzz_replay test_hard test_help
+      test_io test_lsq test_lsq_errors test_measure test_model test_nnls test_params
+      test_params_read test_plot test_prony_fit test_prony_joint test_prony_terms test_qlv
       test_record test_record_number test_record_stream test_result_access test_rowqr test_sim
-      test_sim_ledger
-      test_slack test_uncertainty)
+      test_sim_ledger test_slack test_uncertainty)
   foreach(name ${DEAP_TESTS})
     add_executable(${name} tests/${name}.c tests/testutil.c)
     set_target_properties(${name} PROPERTIES LINKER_LANGUAGE CXX)
@@ -283,10 +283,9 @@ if(BUILD_TESTING AND DEAP_BUILD_TESTING)
   # build): tests/lsan.supp names those libraries only.
   set_tests_properties(test_plot PROPERTIES ENVIRONMENT
     "CMOCKA_MESSAGE_OUTPUT=stdout;LSAN_OPTIONS=suppressions=${PROJECT_SOURCE_DIR}/tests/lsan.supp")
-  # These sweep every backend, "ceres" included: without it they are reported as not run.
-  if(NOT DEAP_WITH_CERES)
-    set_tests_properties(test_cli test_fit test_lsq test_prony_fit PROPERTIES DISABLED TRUE)
-  endif()
+  # Without DEAP_WITH_CERES the backend sweeps skip only their "ceres" cases (tu_has_backend).
+  # No source file over 800 lines (tools/check_size.sh also lists functions over 120 lines).
+  add_test(NAME test_size COMMAND bash ${PROJECT_SOURCE_DIR}/tools/check_size.sh --files-only)
 
   # A sanitized libdeapfit needs its consumers built with the same runtime.
   set(DEAP_CONSUMER_FLAGS "")

@@ -58,23 +58,10 @@ static int teardown(void **state) {
   return 0;
 }
 
+/* The whole file, "" when it cannot be read. */
 static char *slurp(const char *path) {
-  FILE *f = fopen(path, "rb");
-  if (!f) return calloc(1, 1);
-  size_t cap = 4096, n = 0, got;
-  char *buf = malloc(cap);
-  while (buf && (got = fread(buf + n, 1, cap - n - 1, f)) > 0) {
-    n += got;
-    if (n + 1 >= cap) {
-      char *nb = realloc(buf, cap *= 2);
-      if (!nb) free(buf);
-      buf = nb;
-    }
-  }
-  fclose(f);
-  assert_non_null(buf);
-  buf[n] = '\0';
-  return buf;
+  char *text = tu_read_file(path);
+  return text ? text : calloc(1, 1);
 }
 
 static void in_dir(const env *e, const char *name, char *out, size_t n) {

@@ -15,8 +15,9 @@
 
 /* Illustrative VHB-like constants (not literature values): C20 < 0 as VHB fits usually give. */
 static const deap_material TRUTH = {.C10 = 2.8e4, .C20 = -180.0, .C30 = 4.5, .n_prony = 0};
-static const char *BACKENDS[] = {"gsl", "ceres", "lm"};
-#define N_BACKENDS (sizeof BACKENDS / sizeof BACKENDS[0])
+/* Every backend compiled in (without Ceres: gsl and lm), in the library's table order. */
+#define BACKENDS (tu_backends())
+#define N_BACKENDS (tu_n_backends())
 
 static deap_record *synth(deap_mode mode, double lmax, size_t n, double noise, unsigned long seed) {
   deap_synth_options o = deap_synth_default_options();

@@ -1,117 +1,9 @@
-/* Nonlinear least squares through both backends, against independent oracles: a QR solve of
+/* Nonlinear least squares through every backend, against independent oracles: a QR solve of
  * a linear problem, NIST StRD Misra1a certified values, exact-data problems with known minima
  * (exponential decay, Rosenbrock, Box 3-D, Powell singular), an independent (J^T J)^-1, the
- * constrained optimum from a reduced linear solve; error paths; and a silence check. */
-#define _POSIX_C_SOURCE 200809L
-#include "testutil.h"
-#include "deapfit/lsq.h"
-#include "lsq_backend.h"
-
-#include <gsl/gsl_linalg.h>
-#include <gsl/gsl_matrix.h>
-#include <math.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
-#include <unistd.h>
-
-/* Every way a problem is solved here: every backend, GSL with and without geodesic
- * acceleration. */
-typedef struct variant {
-  const char *backend;
-  int geodesic;
-  const char *label;
-} variant;
-static const variant variants[] = {
-    {"gsl", 0, "gsl lm"}, {"gsl", 1, "gsl lmaccel"}, {"ceres", 0, "ceres"}, {"lm", 0, "lm"}};
-#define N_VARIANTS (sizeof variants / sizeof variants[0])
-
-static deap_lsq_options variant_options(const variant *v) {
-  deap_lsq_options opt = deap_lsq_default_options();
-  opt.geodesic = v->geodesic;
-  return opt;
-}
-
-static void solve_ok(const variant *v, const deap_lsq_problem *pb, deap_lsq_options opt,
-                     double *x, deap_lsq_summary *s) {
-  deap_error err;
-  deap_error_clear(&err);
-  opt.geodesic = v->geodesic;
-  int rc = deap_lsq_solve(v->backend, pb, &opt, x, s, &err);
-  if (rc) fail_msg("%s: status %d: %s", v->label, rc, err.message);
-}
-
-/* ---- linear problem r = A x - y ------------------------------------------------------- */
-
-typedef struct linear_data {
-  size_t n, p;
-  const double *A; /* n x p row-major */
-  const double *y;
-} linear_data;
-
-static int linear_residual(const double *x, double *r, void *ud) {
-  const linear_data *d = ud;
-  for (size_t i = 0; i < d->n; i++) {
-    double s = -d->y[i];
-    for (size_t j = 0; j < d->p; j++) s += d->A[i * d->p + j] * x[j];
-    r[i] = s;
-  }
-  return 0;
-}
-
-static int linear_jacobian(const double *x, double *r, double *J, void *ud) {
-  const linear_data *d = ud;
-  if (r) linear_residual(x, r, ud);
-  memcpy(J, d->A, d->n * d->p * sizeof *J);
-  return 0;
-}
-
-/* Deterministic, irregular "noise" in [-1, 1]. */
-static double wobble(size_t i) { return sin(1.7 * (double)i + 0.3) * cos(0.37 * (double)(i * i)); }
-
-#define LIN_N 60
-#define LIN_P 4
-static void make_linear(double *A, double *y) {
-  for (size_t i = 0; i < LIN_N; i++) {
-    double t = -1.0 + 2.0 * (double)i / (LIN_N - 1);
-    A[i * LIN_P + 0] = 1.0;
-    A[i * LIN_P + 1] = t;
-    A[i * LIN_P + 2] = exp(t);
-    A[i * LIN_P + 3] = 1.0 / (2.0 + t);
-    y[i] = 3.0 - 2.0 * t + 0.5 * exp(t) + 4.0 / (2.0 + t) + 0.05 * wobble(i);
-  }
-}
-
-/* Oracle: Householder QR least squares (GSL linalg, not multifit_nlinear). */
-static void qr_oracle(const double *A, const double *y, size_t n, size_t p, double *x) {
-  gsl_matrix *QR = gsl_matrix_alloc(n, p);
-  gsl_vector *tau = gsl_vector_alloc(p), *b = gsl_vector_alloc(n), *res = gsl_vector_alloc(n);
-  gsl_vector_view xv = gsl_vector_view_array(x, p);
-  memcpy(QR->data, A, n * p * sizeof(double));
-  memcpy(b->data, y, n * sizeof(double));
-  assert_int_equal(gsl_linalg_QR_decomp(QR, tau), 0);
-  assert_int_equal(gsl_linalg_QR_lssolve(QR, tau, b, &xv.vector, res), 0);
-  gsl_matrix_free(QR);
-  gsl_vector_free(tau);
-  gsl_vector_free(b);
-  gsl_vector_free(res);
-}
-
-/* The linear test problem with its QR answer, ready for a backend (used in place: pb points
- * into the struct). */
-typedef struct linear_fixture {
-  double A[LIN_N * LIN_P], y[LIN_N], x_ref[LIN_P];
-  linear_data d;
-  deap_lsq_problem pb;
-} linear_fixture;
-
-static void linear_fixture_init(linear_fixture *f) {
-  make_linear(f->A, f->y);
-  qr_oracle(f->A, f->y, LIN_N, LIN_P, f->x_ref);
-  f->d = (linear_data){LIN_N, LIN_P, f->A, f->y};
-  f->pb = (deap_lsq_problem){.n_residuals = LIN_N, .n_params = LIN_P, .residual = linear_residual,
-                             .jacobian = linear_jacobian, .user_data = &f->d};
-}
+ * constrained optimum from a reduced linear solve. Error paths, the backend table and the
+ * silence check: tests/test_lsq_errors.c. */
+#include "lsq_fixture.h"
 
 static void test_linear_matches_qr(void **state) {
   (void)state;
@@ -124,7 +16,7 @@ static void test_linear_matches_qr(void **state) {
   linear_residual(x_ref, r, &d);
   double cost_ref = 0;
   for (size_t i = 0; i < LIN_N; i++) cost_ref += 0.5 * r[i] * r[i];
-  for (size_t k = 0; k < N_VARIANTS; k++) {
+  FOR_EACH_VARIANT(k) {
     double x[LIN_P] = {0, 0, 0, 0};
     deap_lsq_summary s;
     solve_ok(&variants[k], &pb, variant_options(&variants[k]), x, &s);
@@ -149,7 +41,7 @@ static void test_linear_cholesky(void **state) {
   linear_fixture_init(&fx);
   const double *x_ref = fx.x_ref;
   deap_lsq_problem pb = fx.pb; /* its user_data is &fx.d */
-  for (size_t k = 0; k < N_VARIANTS; k++) {
+  FOR_EACH_VARIANT(k) {
     double x[LIN_P] = {0, 0, 0, 0};
     deap_lsq_options opt = variant_options(&variants[k]);
     opt.linear_solver = DEAP_LSQ_CHOLESKY;
@@ -166,64 +58,13 @@ static void test_linear_cholesky(void **state) {
   assert_non_null(strstr(err.message, "linear solver"));
 }
 
-/* ---- exponential decay y = a exp(-b t) + c ------------------------------------------- */
-
-typedef struct curve_data {
-  size_t n;
-  const double *t, *y;
-  int calls, fail_at;      /* fail_at > 0: the fail_at-th callback call returns 7 */
-  int nan_residuals;       /* nonzero: residuals are NaN */
-} curve_data;
-
-static int count_call(curve_data *d) {
-  d->calls++;
-  return d->fail_at > 0 && d->calls >= d->fail_at ? 7 : 0;
-}
-
-static int decay_residual(const double *x, double *r, void *ud) {
-  curve_data *d = ud;
-  if (count_call(d)) return 7;
-  for (size_t i = 0; i < d->n; i++)
-    r[i] = d->nan_residuals ? NAN : x[0] * exp(-x[1] * d->t[i]) + x[2] - d->y[i];
-  return 0;
-}
-
-static int decay_jacobian(const double *x, double *r, double *J, void *ud) {
-  curve_data *d = ud;
-  if (count_call(d)) return 7;
-  for (size_t i = 0; i < d->n; i++) {
-    double e = exp(-x[1] * d->t[i]);
-    if (r) r[i] = d->nan_residuals ? NAN : x[0] * e + x[2] - d->y[i];
-    J[i * 3 + 0] = e;
-    J[i * 3 + 1] = -x[0] * d->t[i] * e;
-    J[i * 3 + 2] = 1.0;
-  }
-  return 0;
-}
-
-#define DEC_N 40
-static const double decay_true[3] = {2.5, 1.3, 0.5};
-
-/* noise = 0: exact data; otherwise deterministic wobble of that amplitude. */
-static void make_decay(double *t, double *y, double noise) {
-  for (size_t i = 0; i < DEC_N; i++) {
-    t[i] = 5.0 * (double)i / (DEC_N - 1);
-    y[i] = decay_true[0] * exp(-decay_true[1] * t[i]) + decay_true[2] + noise * wobble(i);
-  }
-}
-
-static deap_lsq_problem decay_problem(curve_data *d) {
-  return (deap_lsq_problem){.n_residuals = d->n, .n_params = 3, .residual = decay_residual,
-                            .jacobian = decay_jacobian, .user_data = d};
-}
-
 static void test_decay_exact(void **state) {
   (void)state;
   double t[DEC_N], y[DEC_N];
   make_decay(t, y, 0.0);
   curve_data d = {.n = DEC_N, .t = t, .y = y};
   deap_lsq_problem pb = decay_problem(&d);
-  for (size_t k = 0; k < N_VARIANTS; k++) {
+  FOR_EACH_VARIANT(k) {
     double x[3] = {1.0, 0.5, 0.0};
     deap_lsq_summary s;
     solve_ok(&variants[k], &pb, variant_options(&variants[k]), x, &s);
@@ -263,7 +104,7 @@ static void test_nist_misra1a(void **state) {
                          .jacobian = misra_jacobian};
   /* Both NIST starting points. */
   const double starts[2][2] = {{500.0, 1e-4}, {250.0, 5e-4}};
-  for (size_t k = 0; k < N_VARIANTS; k++)
+  FOR_EACH_VARIANT(k)
     for (int st = 0; st < 2; st++) {
       double b[2] = {starts[st][0], starts[st][1]};
       deap_lsq_summary s;
@@ -275,68 +116,6 @@ static void test_nist_misra1a(void **state) {
     }
 }
 
-/* ---- Moré-Garbow-Hillstrom: Rosenbrock (1), Box 3-D (12), Powell singular (13) --------- */
-
-static int rosen_residual(const double *x, double *r, void *ud) {
-  (void)ud;
-  r[0] = 10.0 * (x[1] - x[0] * x[0]);
-  r[1] = 1.0 - x[0];
-  return 0;
-}
-
-static int rosen_jacobian(const double *x, double *r, double *J, void *ud) {
-  if (r) rosen_residual(x, r, ud);
-  J[0] = -20.0 * x[0];
-  J[1] = 10.0;
-  J[2] = -1.0;
-  J[3] = 0.0;
-  return 0;
-}
-
-#define BOX_M 10
-static int box_residual(const double *x, double *r, void *ud) {
-  (void)ud;
-  for (int i = 0; i < BOX_M; i++) {
-    double t = 0.1 * (i + 1);
-    r[i] = exp(-t * x[0]) - exp(-t * x[1]) - x[2] * (exp(-t) - exp(-10.0 * t));
-  }
-  return 0;
-}
-
-static int box_jacobian(const double *x, double *r, double *J, void *ud) {
-  if (r) box_residual(x, r, ud);
-  for (int i = 0; i < BOX_M; i++) {
-    double t = 0.1 * (i + 1);
-    J[i * 3 + 0] = -t * exp(-t * x[0]);
-    J[i * 3 + 1] = t * exp(-t * x[1]);
-    J[i * 3 + 2] = -(exp(-t) - exp(-10.0 * t));
-  }
-  return 0;
-}
-
-static int powell_residual(const double *x, double *r, void *ud) {
-  (void)ud;
-  r[0] = x[0] + 10.0 * x[1];
-  r[1] = sqrt(5.0) * (x[2] - x[3]);
-  r[2] = (x[1] - 2.0 * x[2]) * (x[1] - 2.0 * x[2]);
-  r[3] = sqrt(10.0) * (x[0] - x[3]) * (x[0] - x[3]);
-  return 0;
-}
-
-static int powell_jacobian(const double *x, double *r, double *J, void *ud) {
-  if (r) powell_residual(x, r, ud);
-  memset(J, 0, 16 * sizeof *J);
-  J[0 * 4 + 0] = 1.0;
-  J[0 * 4 + 1] = 10.0;
-  J[1 * 4 + 2] = sqrt(5.0);
-  J[1 * 4 + 3] = -sqrt(5.0);
-  J[2 * 4 + 1] = 2.0 * (x[1] - 2.0 * x[2]);
-  J[2 * 4 + 2] = -4.0 * (x[1] - 2.0 * x[2]);
-  J[3 * 4 + 0] = 2.0 * sqrt(10.0) * (x[0] - x[3]);
-  J[3 * 4 + 3] = -2.0 * sqrt(10.0) * (x[0] - x[3]);
-  return 0;
-}
-
 static void test_mgh_problems(void **state) {
   (void)state;
   deap_lsq_problem rosen = {.n_residuals = 2, .n_params = 2, .residual = rosen_residual,
@@ -345,7 +124,7 @@ static void test_mgh_problems(void **state) {
                           .jacobian = box_jacobian};
   deap_lsq_problem powell = {.n_residuals = 4, .n_params = 4, .residual = powell_residual,
                              .jacobian = powell_jacobian};
-  for (size_t k = 0; k < N_VARIANTS; k++) {
+  FOR_EACH_VARIANT(k) {
     const variant *v = &variants[k];
     deap_lsq_summary s;
     double xr[2] = {-1.2, 1.0};
@@ -384,7 +163,7 @@ static void test_jacobian_kinds_agree(void **state) {
   deap_lsq_problem pb = decay_problem(&d);
   deap_lsq_problem no_jac = pb;
   no_jac.jacobian = NULL;
-  for (size_t k = 0; k < N_VARIANTS; k++) {
+  FOR_EACH_VARIANT(k) {
     const variant *v = &variants[k];
     double ref[3] = {1.0, 0.5, 0.0};
     deap_lsq_summary s;
@@ -409,6 +188,7 @@ static void test_jacobian_kinds_agree(void **state) {
 
 static void test_bounds(void **state) {
   (void)state;
+  if (!tu_has_backend("ceres")) skip(); /* the one backend with bounds */
   double t[DEC_N], y[DEC_N];
   make_decay(t, y, 0.02);
   curve_data d = {.n = DEC_N, .t = t, .y = y};
@@ -486,7 +266,7 @@ static void test_covariance(void **state) {
   curve_data d = {.n = DEC_N, .t = t, .y = y};
   deap_lsq_problem pb = decay_problem(&d);
   double cov_first[9];
-  for (size_t k = 0; k < N_VARIANTS; k++) {
+  FOR_EACH_VARIANT(k) {
     const variant *v = &variants[k];
     double x[3] = {1.0, 0.5, 0.0}, cov[9], got[9];
     deap_lsq_options opt = variant_options(v);
@@ -534,7 +314,7 @@ static void test_covariance_rank_deficient(void **state) {
   linear_data d = {LIN_N, 3, A, y};
   deap_lsq_problem pb = {.n_residuals = LIN_N, .n_params = 3, .residual = linear_residual,
                          .jacobian = linear_jacobian, .user_data = &d};
-  for (size_t k = 0; k < N_VARIANTS; k++) {
+  FOR_EACH_VARIANT(k) {
     double x[3] = {0, 0, 0};
     double cov[9];
     deap_lsq_options opt = variant_options(&variants[k]);
@@ -547,29 +327,11 @@ static void test_covariance_rank_deficient(void **state) {
   }
 }
 
-/* ---- non-finite trial points are rejected steps, not failures -------------------------- */
-
-/* r1 = ln x + ln 100, r2 = 0.1 (x - 0.01): minimum 0 at x = 0.01. From x = 1 the Gauss-Newton
- * step lands at x = 1 - ln 100 < 0, where ln x is NaN. */
-static int log_residual(const double *x, double *r, void *ud) {
-  (void)ud;
-  r[0] = log(x[0]) + log(100.0);
-  r[1] = 0.1 * (x[0] - 0.01);
-  return 0;
-}
-
-static int log_jacobian(const double *x, double *r, double *J, void *ud) {
-  if (r) log_residual(x, r, ud);
-  J[0] = 1.0 / x[0];
-  J[1] = 0.1;
-  return 0;
-}
-
 static void test_nan_trial_step_rejected(void **state) {
   (void)state;
   deap_lsq_problem pb = {.n_residuals = 2, .n_params = 1, .residual = log_residual,
                          .jacobian = log_jacobian};
-  for (size_t k = 0; k < N_VARIANTS; k++) {
+  FOR_EACH_VARIANT(k) {
     double x[1] = {1.0};
     deap_lsq_summary s;
     solve_ok(&variants[k], &pb, variant_options(&variants[k]), x, &s);
@@ -639,7 +401,7 @@ static void test_ill_conditioned_polynomial(void **state) {
   double r[N], cost_ref = 0;
   linear_residual(x_ref, r, &d);
   for (size_t i = 0; i < N; i++) cost_ref += 0.5 * r[i] * r[i];
-  for (size_t k = 0; k < N_VARIANTS; k++) {
+  FOR_EACH_VARIANT(k) {
     double x[P] = {0};
     deap_lsq_summary s;
     deap_lsq_options opt = variant_options(&variants[k]);
@@ -706,280 +468,6 @@ static void test_lm_sum_of_exponentials(void **state) {
                s.iterations, s.termination, s.final_cost);
 }
 
-/* ---- error paths ----------------------------------------------------------------------- */
-
-static void expect_fail(const char *backend, const deap_lsq_problem *pb,
-                        const deap_lsq_options *opt, int code, const char *needle) {
-  double x[3] = {1.0, 0.5, 0.0};
-  deap_error err;
-  deap_error_clear(&err);
-  deap_lsq_summary s;
-  int rc = deap_lsq_solve(backend, pb, opt, x, &s, &err);
-  if (rc != code)
-    fail_msg("%s: expected status %d, got %d (%s)", backend, code, rc, err.message);
-  assert_int_equal(err.code, code);
-  if (needle && !strstr(err.message, needle))
-    fail_msg("%s: message \"%s\" lacks \"%s\"", backend, err.message, needle);
-  /* a failed solve leaves x alone */
-  assert_true(x[0] == 1.0 && x[1] == 0.5 && x[2] == 0.0);
-}
-
-static void test_error_paths(void **state) {
-  (void)state;
-  double t[DEC_N], y[DEC_N];
-  make_decay(t, y, 0.02);
-  const char *names[3] = {"gsl", "ceres", "lm"};
-  for (int k = 0; k < 3; k++) {
-    const char *b = names[k];
-    curve_data d = {.n = DEC_N, .t = t, .y = y};
-    deap_lsq_problem pb = decay_problem(&d);
-    deap_lsq_options opt = deap_lsq_default_options();
-
-    /* callbacks that fail at once, or a few calls into the solve, analytic or numeric */
-    const int fail_at[3] = {1, 3, 6};
-    for (int f = 0; f < 3; f++)
-      for (int kind = 0; kind < 2; kind++) {
-        d.calls = 0;
-        d.fail_at = fail_at[f];
-        opt.jacobian = kind ? DEAP_JAC_CENTRAL : DEAP_JAC_ANALYTIC;
-        expect_fail(b, &pb, &opt, DEAP_ESOLVER, "callback returned 7");
-      }
-    d.fail_at = 0;
-    opt = deap_lsq_default_options();
-
-    d.nan_residuals = 1;
-    expect_fail(b, &pb, &opt, DEAP_ESOLVER, "not finite");
-    d.nan_residuals = 0;
-
-    deap_lsq_problem bad = pb;
-    bad.n_residuals = 2;
-    expect_fail(b, &bad, &opt, DEAP_EINVAL, "residuals for 3 parameters");
-    bad = pb;
-    bad.n_params = 0;
-    expect_fail(b, &bad, &opt, DEAP_EINVAL, "n_params");
-    bad.n_params = DEAP_LSQ_MAX_PARAMS + 1;
-    bad.n_residuals = 1000;
-    expect_fail(b, &bad, &opt, DEAP_EINVAL, "n_params");
-    bad = pb;
-    bad.residual = NULL;
-    expect_fail(b, &bad, &opt, DEAP_EINVAL, "residual callback");
-    expect_fail(b, NULL, &opt, DEAP_EINVAL, "no problem");
-
-    deap_lsq_options bad_opt = opt;
-    bad_opt.gtol = -1.0;
-    expect_fail(b, &pb, &bad_opt, DEAP_EINVAL, "gtol");
-    bad_opt = opt;
-    bad_opt.ftol = NAN;
-    expect_fail(b, &pb, &bad_opt, DEAP_EINVAL, "ftol");
-    bad_opt = opt;
-    bad_opt.max_iterations = -1;
-    expect_fail(b, &pb, &bad_opt, DEAP_EINVAL, "max_iterations");
-    bad_opt = opt;
-    bad_opt.jacobian = (deap_jacobian_kind)9;
-    expect_fail(b, &pb, &bad_opt, DEAP_EINVAL, "jacobian kind");
-
-    double x_nan[3] = {1.0, NAN, 0.0};
-    deap_error err;
-    assert_int_equal(deap_lsq_solve(b, &pb, NULL, x_nan, NULL, &err), DEAP_EINVAL);
-    assert_int_equal(deap_lsq_solve(b, &pb, NULL, NULL, NULL, &err), DEAP_EINVAL);
-    assert_int_equal(deap_lsq_solve(b, &pb, NULL, x_nan, NULL, NULL), DEAP_EINVAL);
-  }
-
-  /* bounds that are inconsistent, or exclude the start (ceres; gsl refuses any bounds) */
-  curve_data d = {.n = DEC_N, .t = t, .y = y};
-  deap_lsq_problem pb = decay_problem(&d);
-  const double lo[3] = {0.0, 2.0, -1.0}, hi[3] = {5.0, 1.0, 1.0};
-  pb.lower = lo;
-  pb.upper = hi;
-  expect_fail("ceres", &pb, NULL, DEAP_EINVAL, "expected lower < upper");
-  const double lo2[3] = {0.0, 0.6, -1.0}, hi2[3] = {5.0, 3.0, 1.0};
-  pb.lower = lo2;
-  pb.upper = hi2;
-  expect_fail("ceres", &pb, NULL, DEAP_EINVAL, "outside its bounds");
-
-  /* unknown backend */
-  pb.lower = pb.upper = NULL;
-  expect_fail("minpack", &pb, NULL, DEAP_EINVAL, "minpack");
-  assert_null(deap_lsq_backend_find("minpack"));
-  assert_null(deap_lsq_backend_find(NULL));
-
-  /* backend->solve validates as deap_lsq_solve does */
-  deap_lsq_problem bad = pb;
-  bad.n_residuals = 1;
-  double x[3] = {1.0, 0.5, 0.0};
-  deap_error err;
-  for (size_t i = 0; deap_lsq_backend_at(i); i++)
-    assert_int_equal(deap_lsq_backend_at(i)->solve(&bad, NULL, x, NULL, &err), DEAP_EINVAL);
-}
-
-/* The test behind "stationary to roundoff": a stop without progress counts as converged when
- * every column is orthogonal to r (cosine 1e-8) or when the Gauss-Newton model promises less
- * than max(ftol, eps sqrt(n)) of the cost; a real stall promises more. */
-static void test_at_roundoff_classification(void **state) {
-  (void)state;
-  const double cost = 0.5; /* |r| = 1 */
-  /* diagonal J^T J: the gain is 1/2 sum g_j^2 / A_jj = cost * sum cos_j^2 */
-  const double A[4] = {4.0, 0.0, 0.0, 1e-6};
-  const double g_tiny[2] = {2e-9, 0.0};                  /* cosine 1e-9 */
-  const double g_floor[2] = {0.0, 3e-8 * 1e-3};          /* cosine 3e-8, gain 9e-16 of the cost */
-  const double g_stall[2] = {2.0 * 1e-5, 0.0};           /* cosine 1e-5, gain 1e-10 of the cost */
-  assert_int_equal(deap__lsq_at_roundoff(A, g_tiny, 2, 100, cost, 1e-14), 1);
-  assert_int_equal(deap__lsq_at_roundoff(A, g_floor, 2, 100, cost, 1e-14), 1);
-  assert_int_equal(deap__lsq_at_roundoff(A, g_stall, 2, 100, cost, 1e-14), 0);
-  /* the floor grows with the rounding of the cost sum over n rows (eps sqrt(n)) and with ftol */
-  const double g_mid[2] = {2.0 * 2e-7, 0.0};             /* gain 4e-14 of the cost */
-  assert_int_equal(deap__lsq_at_roundoff(A, g_mid, 2, 100, cost, 1e-14), 0);
-  assert_int_equal(deap__lsq_at_roundoff(A, g_mid, 2, 1000000, cost, 1e-14), 1);
-  assert_int_equal(deap__lsq_at_roundoff(A, g_mid, 2, 100, cost, 1e-13), 1);
-  /* correlated columns: small cosines (2e-8 each) along the nearly singular direction can still
-   * promise a real decrease (the gain is 2 cos^2 / (1 - rho) = 8e-7 of the cost): a stall */
-  const double rho = 1.0 - 1e-9, c = 2e-8;
-  const double Ac[4] = {1.0, rho, rho, 1.0};
-  const double g_corr[2] = {c, -c};
-  assert_int_equal(deap__lsq_at_roundoff(Ac, g_corr, 2, 100, cost, 1e-14), 0);
-  /* r = 0 is always the floor */
-  assert_int_equal(deap__lsq_at_roundoff(A, g_stall, 2, 100, 0.0, 1e-14), 1);
-}
-
-static void test_table_and_limits(void **state) {
-  (void)state;
-  assert_string_equal(deap_lsq_backend_at(0)->name, "gsl");
-  assert_string_equal(deap_lsq_backend_at(1)->name, "ceres");
-  assert_string_equal(deap_lsq_backend_at(2)->name, "lm");
-  assert_null(deap_lsq_backend_at(3));
-  for (size_t i = 0; deap_lsq_backend_at(i); i++) {
-    assert_ptr_equal(deap_lsq_backend_find(deap_lsq_backend_at(i)->name), deap_lsq_backend_at(i));
-    assert_true(strlen(deap_lsq_backend_at(i)->summary) > 0);
-  }
-  deap_lsq_options o = deap_lsq_default_options();
-  assert_int_equal(o.max_iterations, 200);
-  assert_true(o.ftol == 1e-14 && o.xtol == 1e-14 && o.gtol == 1e-14);
-  assert_int_equal(o.jacobian, DEAP_JAC_ANALYTIC);
-  assert_int_equal(o.linear_solver, DEAP_LSQ_QR);
-
-  /* an iteration cap is a normal termination, not convergence */
-  deap_lsq_problem rosen = {.n_residuals = 2, .n_params = 2, .residual = rosen_residual,
-                            .jacobian = rosen_jacobian};
-  for (size_t k = 0; k < N_VARIANTS; k++) {
-    double x[2] = {-1.2, 1.0};
-    deap_lsq_options opt = variant_options(&variants[k]);
-    opt.max_iterations = 2;
-    deap_lsq_summary s;
-    solve_ok(&variants[k], &rosen, opt, x, &s);
-    assert_false(s.converged);
-    if (!(s.final_cost <= s.initial_cost)) fail_msg("%s: %g %g %d %s", variants[k].label, s.final_cost, s.initial_cost, s.iterations, s.termination);
-    /* zero iterations: only the cost at the start */
-    double x0[2] = {-1.2, 1.0};
-    opt.max_iterations = 0;
-    solve_ok(&variants[k], &rosen, opt, x0, &s);
-    assert_false(s.converged);
-    assert_true(x0[0] == -1.2 && x0[1] == 1.0);
-    TU_ASSERT_REL(s.final_cost, s.initial_cost, 1e-15, "cost after 0 iterations");
-  }
-  /* NULL backend name is the default (first) backend */
-  double x[2] = {-1.2, 1.0};
-  deap_lsq_summary s;
-  deap_error err;
-  assert_int_equal(deap_lsq_solve(NULL, &rosen, NULL, x, &s, &err), 0);
-  TU_ASSERT_REL(x[0], 1.0, 1e-10, "default backend");
-}
-
-/* ---- silence: a ceres solve writes nothing to fd 1 or 2 -------------------------------- */
-
-typedef struct capture {
-  int saved_out, saved_err;
-  FILE *sink;
-} capture;
-
-static void capture_begin(capture *c) {
-  fflush(stdout);
-  fflush(stderr);
-  c->sink = tmpfile();
-  assert_non_null(c->sink);
-  c->saved_out = dup(1);
-  c->saved_err = dup(2);
-  assert_true(c->saved_out >= 0 && c->saved_err >= 0);
-  assert_true(dup2(fileno(c->sink), 1) >= 0 && dup2(fileno(c->sink), 2) >= 0);
-}
-
-/* Restores the descriptors; returns the bytes written meanwhile, copied into text. */
-static long capture_end(capture *c, char *text, size_t n) {
-  fflush(stdout);
-  fflush(stderr);
-  dup2(c->saved_out, 1);
-  dup2(c->saved_err, 2);
-  close(c->saved_out);
-  close(c->saved_err);
-  fseek(c->sink, 0, SEEK_END);
-  long size = ftell(c->sink);
-  rewind(c->sink);
-  size_t got = fread(text, 1, n - 1, c->sink);
-  text[got] = '\0';
-  fclose(c->sink);
-  return size;
-}
-
-static void test_ceres_is_silent(void **state) {
-  (void)state;
-  double t[DEC_N], y[DEC_N];
-  make_decay(t, y, 0.02);
-  curve_data d = {.n = DEC_N, .t = t, .y = y};
-  deap_lsq_problem pb = decay_problem(&d);
-  double A[LIN_N * 3], yl[LIN_N];
-  for (size_t i = 0; i < LIN_N; i++) {
-    A[i * 3 + 0] = 1.0;
-    A[i * 3 + 1] = A[i * 3 + 2] = (double)i;
-    yl[i] = (double)i;
-  }
-  linear_data ld = {LIN_N, 3, A, yl};
-  deap_lsq_problem singular = {.n_residuals = LIN_N, .n_params = 3, .residual = linear_residual,
-                               .jacobian = linear_jacobian, .user_data = &ld};
-  const double upper[3] = {INFINITY, 1.0, INFINITY};
-  deap_lsq_problem log_pb = {.n_residuals = 2, .n_params = 1, .residual = log_residual,
-                             .jacobian = log_jacobian};
-  int rc[7];
-  deap_error err;
-  deap_lsq_summary s;
-  double cov[9];
-  deap_lsq_options opt = deap_lsq_default_options();
-  opt.covariance = cov;
-  opt.covariance_len = 9;
-
-  capture c;
-  capture_begin(&c);
-  double x[3] = {1.0, 0.5, 0.0};
-  rc[0] = deap_lsq_solve("ceres", &pb, &opt, x, &s, &err);          /* ordinary, covariance */
-  double xs[3] = {0, 0, 0};
-  rc[1] = deap_lsq_solve("ceres", &singular, &opt, xs, &s, &err);   /* singular covariance */
-  d.nan_residuals = 1;
-  double xn[3] = {1.0, 0.5, 0.0};
-  rc[2] = deap_lsq_solve("ceres", &pb, &opt, xn, &s, &err);         /* NaN residuals */
-  d.nan_residuals = 0;
-  d.fail_at = 4;
-  double xf[3] = {1.0, 0.5, 0.0};
-  rc[3] = deap_lsq_solve("ceres", &pb, &opt, xf, &s, &err);         /* callback failure */
-  d.fail_at = 0;
-  pb.upper = upper;
-  double xb[3] = {1.0, 0.5, 0.0};
-  rc[4] = deap_lsq_solve("ceres", &pb, &opt, xb, &s, &err);         /* active bound */
-  opt.max_iterations = 1;
-  double xi[3] = {1.0, 0.5, 0.0};
-  rc[5] = deap_lsq_solve("ceres", &pb, &opt, xi, &s, &err);         /* iteration cap */
-  double xl[1] = {1.0};
-  rc[6] = deap_lsq_solve("ceres", &log_pb, NULL, xl, &s, &err);    /* NaN trial points */
-  char text[512];
-  long written = capture_end(&c, text, sizeof text);
-
-  if (written != 0) fail_msg("ceres wrote %ld bytes: \"%s\"", written, text);
-  assert_int_equal(rc[0], 0);
-  assert_int_equal(rc[1], 0);
-  assert_int_equal(rc[2], DEAP_ESOLVER);
-  assert_int_equal(rc[3], DEAP_ESOLVER);
-  assert_int_equal(rc[4], 0);
-  assert_int_equal(rc[5], 0);
-  assert_int_equal(rc[6], 0);
-}
-
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_linear_matches_qr),
@@ -995,10 +483,6 @@ int main(void) {
       cmocka_unit_test(test_lm_linear_few_jacobians),
       cmocka_unit_test(test_ill_conditioned_polynomial),
       cmocka_unit_test(test_lm_sum_of_exponentials),
-      cmocka_unit_test(test_error_paths),
-      cmocka_unit_test(test_table_and_limits),
-      cmocka_unit_test(test_at_roundoff_classification),
-      cmocka_unit_test(test_ceres_is_silent),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -195,50 +195,9 @@ static void test_zhao_needs_geometry(void **state) {
 
 /* ------------------------------------------------------------------ format variants */
 
-typedef struct fixture {
-  char *dir;
-  char path[1024];
-} fixture;
-
-static int setup(void **state) {
-  fixture *fx = calloc(1, sizeof *fx);
-  if (!fx || !(fx->dir = tu_tempdir())) return -1;
-  *state = fx;
-  return 0;
-}
-
-static int teardown(void **state) {
-  fixture *fx = *state;
-  tu_rmtree(fx->dir);
-  free(fx->dir);
-  free(fx);
-  return 0;
-}
-
-static const char *write_file(fixture *fx, const char *name, const char *bytes, size_t len) {
-  snprintf(fx->path, sizeof fx->path, "%s/%s", fx->dir, name);
-  FILE *f = fopen(fx->path, "wb");
-  assert_non_null(f);
-  assert_int_equal(fwrite(bytes, 1, len, f), len);
-  fclose(f);
-  return fx->path;
-}
-
-#define WRITE(fx, name, lit) write_file((fx), (name), (lit), sizeof(lit) - 1)
-
-static deap_record *read_ok(const char *path, const deap_read_options *opt) {
-  deap_record *rec = NULL;
-  deap_error err;
-  int rc = deap_record_read(path, opt, &rec, &err);
-  char msg[2048];
-  if (rc) fail_msg("%s", deap_error_format(&err, msg, sizeof msg));
-  assert_non_null(rec);
-  return rec;
-}
-
 static void test_semicolon_decimal_comma_bom(void **state) {
-  fixture *fx = *state;
-  const char *p = WRITE(fx, "semi.csv",
+  tu_dir_fixture *fx = *state;
+  const char *p = TU_WRITE(fx, "semi.csv",
                         "\xef\xbb\xbf# exported 2024-01-01; operator X\r\n"
                         "\r\n"
                         "Time [ms];Strain [%];Stress [kPa]\r\n"
@@ -248,7 +207,7 @@ static void test_semicolon_decimal_comma_bom(void **state) {
                         "# pause\r\n"
                         "\"500\";\"20\";\"3\"\r\n"
                         "750;3,0e1;4,25\r\n");
-  deap_record *rec = read_ok(p, NULL);
+  deap_record *rec = tu_read_record(p, NULL);
   assert_int_equal(rec->n, 4);
   const double t[4] = {0, 0.25, 0.5, 0.75};
   const double s[4] = {1.0, 1.0 + 10.5 / 100.0, 1.0 + 20.0 / 100.0, 1.0 + 30.0 / 100.0};
@@ -268,14 +227,14 @@ static void test_semicolon_decimal_comma_bom(void **state) {
 }
 
 static void test_units_parentheses_tab(void **state) {
-  fixture *fx = *state;
-  const char *p = WRITE(fx, "tab.csv",
+  tu_dir_fixture *fx = *state;
+  const char *p = TU_WRITE(fx, "tab.csv",
                         "TIME (min)\t\xce\xbb\tstress (MPa)\n"
                         " 0\t1 \t0\n"
                         "0.5\t1.5\t0.25\n"
                         "1\t2\t0.5\n"
                         "1.5\t2.5\t1e0\n");
-  deap_record *rec = read_ok(p, NULL);
+  deap_record *rec = tu_read_record(p, NULL);
   assert_int_equal(rec->n, 4);
   assert_true(rec->time[1] == 30.0 && rec->time[3] == 90.0);
   assert_true(rec->stretch[3] == 2.5);
@@ -285,11 +244,11 @@ static void test_units_parentheses_tab(void **state) {
 }
 
 static void test_strain_fraction_and_nmm2(void **state) {
-  fixture *fx = *state;
-  const char *p = WRITE(fx, "frac.csv",
+  tu_dir_fixture *fx = *state;
+  const char *p = TU_WRITE(fx, "frac.csv",
                         "strain [-],stress [N/mm^2]\n"
                         "0,0\n0.25,0.5\n0.5,1\n1,2\n");
-  deap_record *rec = read_ok(p, NULL);
+  deap_record *rec = tu_read_record(p, NULL);
   assert_null(rec->time);
   assert_true(rec->stretch[1] == 1.25 && rec->stretch[3] == 2.0);
   assert_true(rec->stress[1] == 500000.0 && rec->stress[3] == 2e6);
@@ -297,35 +256,35 @@ static void test_strain_fraction_and_nmm2(void **state) {
 }
 
 static void test_length_force_units_with_geometry(void **state) {
-  fixture *fx = *state;
+  tu_dir_fixture *fx = *state;
   deap_read_options opt = deap_read_default_options();
   opt.gauge_length_m = 0.5;
   opt.area_m2 = 0.25;
-  const char *p = WRITE(fx, "cm.csv", "extension [cm],load [kN]\n0,0\n25,1\n50,2\n75,3\n");
-  deap_record *rec = read_ok(p, &opt);
+  const char *p = TU_WRITE(fx, "cm.csv", "extension [cm],load [kN]\n0,0\n25,1\n50,2\n75,3\n");
+  deap_record *rec = tu_read_record(p, &opt);
   assert_true(rec->stretch[1] == 1.5 && rec->stretch[3] == 2.5);
   assert_true(rec->stress[1] == 4000.0 && rec->stress[3] == 12000.0);
   deap_record_free(rec);
-  p = WRITE(fx, "um.csv", "displacement (um);force (mN)\n0;0\n250000;500\n500000;1000\n750000;1500\n");
-  rec = read_ok(p, &opt);
+  p = TU_WRITE(fx, "um.csv", "displacement (um);force (mN)\n0;0\n250000;500\n500000;1000\n750000;1500\n");
+  rec = tu_read_record(p, &opt);
   assert_true(rec->stretch[1] == 1.5 && rec->stretch[3] == 2.5);
   assert_true(rec->stress[1] == 2.0 && rec->stress[3] == 6.0);
   deap_record_free(rec);
-  p = WRITE(fx, "m.csv", "displacement [m],force [N]\n0,0\n0.25,1\n0.5,2\n0.75,3\n");
-  rec = read_ok(p, &opt);
+  p = TU_WRITE(fx, "m.csv", "displacement [m],force [N]\n0,0\n0.25,1\n0.5,2\n0.75,3\n");
+  rec = tu_read_record(p, &opt);
   assert_true(rec->stretch[1] == 1.5 && rec->stress[1] == 4.0);
   deap_record_free(rec);
 }
 
 static void test_units_row_and_override(void **state) {
-  fixture *fx = *state;
+  tu_dir_fixture *fx = *state;
   deap_read_options opt = deap_read_default_options();
   opt.gauge_length_m = 0.080;
   opt.area_m2 = 1.0;
   /* unreadable names, units row only: roles from the units */
-  const char *p = WRITE(fx, "row.csv",
+  const char *p = TU_WRITE(fx, "row.csv",
                         "x\xff\xfd,\xff,\xff\r\n(s),(mm),(N)\r\n0,0,0\r\n1,8,1\r\n2,16,2\r\n3,40,3\r\n");
-  deap_record *rec = read_ok(p, &opt);
+  deap_record *rec = tu_read_record(p, &opt);
   assert_true(rec->stretch[1] == 1.1 && rec->stretch[3] == 1.5);
   assert_true(rec->time[3] == 3.0 && rec->stress[3] == 3.0);
   assert_non_null(strstr(rec->notes, "not readable"));
@@ -333,10 +292,10 @@ static void test_units_row_and_override(void **state) {
   assert_non_null(strstr(rec->notes, "column 2 taken as displacement from its unit 'mm'"));
   deap_record_free(rec);
   /* override: the file's own header is ignored, a leading index column skipped */
-  p = WRITE(fx, "ovr.csv",
+  p = TU_WRITE(fx, "ovr.csv",
             "n,a,b,c\n1,0,0,0\n2,500,8,1000\n3,1000,16,2000\n4,1500,40,3000\n");
   opt.columns = "skip, time [ms], displacement [mm], force [mN]";
-  rec = read_ok(p, &opt);
+  rec = tu_read_record(p, &opt);
   assert_int_equal(rec->n, 4);
   assert_true(rec->time[1] == 0.5 && rec->time[3] == 1.5);
   assert_true(rec->stretch[3] == 1.5);
@@ -344,9 +303,9 @@ static void test_units_row_and_override(void **state) {
   assert_int_equal(rec->line[0], 2);
   deap_record_free(rec);
   /* override without header: the first line is data */
-  p = WRITE(fx, "nohdr.csv", "0,1,0\n1,1.1,10\n2,1.2,20\n3,1.3,30\n");
+  p = TU_WRITE(fx, "nohdr.csv", "0,1,0\n1,1.1,10\n2,1.2,20\n3,1.3,30\n");
   opt.columns = "time,stretch,stress[Pa]";
-  rec = read_ok(p, &opt);
+  rec = tu_read_record(p, &opt);
   assert_int_equal(rec->n, 4);
   assert_int_equal(rec->line[0], 1);
   assert_true(rec->stress[3] == 30.0);
@@ -354,10 +313,10 @@ static void test_units_row_and_override(void **state) {
 }
 
 static void test_line_endings(void **state) {
-  fixture *fx = *state;
+  tu_dir_fixture *fx = *state;
   /* old Mac CR-only, and a last line without a line break */
-  const char *p = WRITE(fx, "cr.csv", "stretch,stress [Pa]\r1,0\r1.5,1\r\r2,2\r2.5,3");
-  deap_record *rec = read_ok(p, NULL);
+  const char *p = TU_WRITE(fx, "cr.csv", "stretch,stress [Pa]\r1,0\r1.5,1\r\r2,2\r2.5,3");
+  deap_record *rec = tu_read_record(p, NULL);
   assert_int_equal(rec->n, 4);
   assert_int_equal(rec->line[3], 6);
   assert_true(rec->stretch[3] == 2.5 && rec->stress[3] == 3.0);
@@ -365,16 +324,16 @@ static void test_line_endings(void **state) {
 }
 
 static void test_gbk_header(void **state) {
-  fixture *fx = *state;
+  tu_dir_fixture *fx = *state;
   deap_read_options opt = deap_read_default_options();
   opt.gauge_length_m = 0.080;
   opt.area_m2 = 22e-6;
   /* 时间,位移,力 in GBK, no units row: names alone are not enough (no units) */
-  const char *p = WRITE(fx, "gbk.csv",
+  const char *p = TU_WRITE(fx, "gbk.csv",
                         "\xca\xb1\xbc\xe4(s),\xce\xbb\xd2\xc6(mm),\xc1\xa6(N)\r\n"
                         "\"0\",\"0\",\"-0.0011\"\r\n\"1\",\"8\",\"0.22\"\r\n\"2\",\"16\",\"0.44\"\r\n"
                         "\"3\",\"24\",\"0.66\"\r\n");
-  deap_record *rec = read_ok(p, &opt);
+  deap_record *rec = tu_read_record(p, &opt);
   assert_non_null(strstr(rec->notes, "header in GBK"));
   assert_null(strstr(rec->notes, "units row"));
   assert_true(rec->stretch[1] == 1.1);
@@ -383,25 +342,25 @@ static void test_gbk_header(void **state) {
 }
 
 static void test_relaxation_records(void **state) {
-  fixture *fx = *state;
+  tu_dir_fixture *fx = *state;
   deap_read_options opt = deap_read_default_options();
   opt.kind = DEAP_TEST_RELAXATION;
   /* ramp 0-1 s, hold 1-5 s */
-  const char *p = WRITE(fx, "relax.csv",
+  const char *p = TU_WRITE(fx, "relax.csv",
                         "time [s],stretch,stress [kPa]\n0,1,0\n0.5,1.25,30\n1,1.5,60\n2,1.5,50\n"
                         "3,1.5,45\n4,1.5,42\n5,1.5,41\n");
-  deap_record *rec = read_ok(p, &opt);
+  deap_record *rec = tu_read_record(p, &opt);
   assert_true(rec->peak_stretch == 1.5);
   assert_int_equal(rec->peak_index, 2);
   deap_record_free(rec);
   /* without a stretch column: stretch NULL, peak_stretch NaN */
-  p = WRITE(fx, "step.csv", "time [s],stress [Pa]\n0,10\n1,8\n2,7\n3,6.5\n");
-  rec = read_ok(p, &opt);
+  p = TU_WRITE(fx, "step.csv", "time [s],stress [Pa]\n0,10\n1,8\n2,7\n3,6.5\n");
+  rec = tu_read_record(p, &opt);
   assert_null(rec->stretch);
   assert_true(isnan(rec->peak_stretch));
   deap_record_free(rec);
   /* non-relaxing data only with allow_nonrelaxing */
-  p = WRITE(fx, "flat.csv",
+  p = TU_WRITE(fx, "flat.csv",
             "time [s],stretch,stress [Pa]\n0,1,0\n1,1.5,5\n2,1.5,5\n3,1.5,5\n4,1.5,6\n");
   deap_record *bad = (deap_record *)1;
   deap_error err;
@@ -409,14 +368,14 @@ static void test_relaxation_records(void **state) {
   assert_null(bad);
   assert_non_null(strstr(err.message, "does not decrease"));
   opt.allow_nonrelaxing = 1;
-  rec = read_ok(p, &opt);
+  rec = tu_read_record(p, &opt);
   assert_int_equal(rec->n, 5);
   deap_record_free(rec);
 }
 
 static void test_compression_flag(void **state) {
-  fixture *fx = *state;
-  const char *p = WRITE(fx, "comp.csv",
+  tu_dir_fixture *fx = *state;
+  const char *p = TU_WRITE(fx, "comp.csv",
                         "stretch,stress [Pa]\n0.9995,-1\n1,0\n0.9,-100\n0.8,-250\n");
   deap_record *rec = NULL;
   deap_error err;
@@ -424,13 +383,13 @@ static void test_compression_flag(void **state) {
   assert_int_equal(err.line, 4); /* 0.9995 is within the tolerance, 0.9 is not */
   deap_read_options opt = deap_read_default_options();
   opt.allow_compression = 1;
-  rec = read_ok(p, &opt);
+  rec = tu_read_record(p, &opt);
   assert_true(rec->stretch[3] == 0.8);
   deap_record_free(rec);
 }
 
 static void test_io_and_options(void **state) {
-  fixture *fx = *state;
+  tu_dir_fixture *fx = *state;
   deap_record *rec = (deap_record *)1;
   deap_error err;
   char missing[1100];
@@ -439,7 +398,7 @@ static void test_io_and_options(void **state) {
   assert_null(rec);
   assert_non_null(strstr(err.message, "No such file"));
   assert_string_equal(err.file, missing);
-  const char *p = WRITE(fx, "ok.csv", "stretch,stress [Pa]\n1,0\n1.1,1\n1.2,2\n1.3,3\n");
+  const char *p = TU_WRITE(fx, "ok.csv", "stretch,stress [Pa]\n1,0\n1.1,1\n1.2,2\n1.3,3\n");
   deap_read_options opt = deap_read_default_options();
   opt.gauge_length_m = -1;
   assert_int_equal(deap_record_read(p, &opt, &rec, &err), DEAP_EINVAL);
@@ -448,7 +407,7 @@ static void test_io_and_options(void **state) {
   assert_int_equal(deap_record_read(p, &opt, &rec, &err), DEAP_EINVAL);
   opt = deap_read_default_options();
   opt.mode = DEAP_MODE_PURE_SHEAR;
-  rec = read_ok(p, &opt);
+  rec = tu_read_record(p, &opt);
   assert_int_equal(rec->mode, DEAP_MODE_PURE_SHEAR);
   assert_int_equal(rec->kind, DEAP_TEST_TENSILE);
   assert_string_equal(rec->path, p);
@@ -457,22 +416,22 @@ static void test_io_and_options(void **state) {
 }
 
 static void test_sha256(void **state) {
-  fixture *fx = *state;
+  tu_dir_fixture *fx = *state;
   char hex[65];
   deap_error err;
-  const char *p = WRITE(fx, "abc.txt", "abc");
+  const char *p = TU_WRITE(fx, "abc.txt", "abc");
   assert_int_equal(deap_sha256_file(p, hex, &err), 0);
   /* FIPS 180-2 test vector */
   assert_string_equal(hex, "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
-  p = WRITE(fx, "empty.txt", "");
+  p = TU_WRITE(fx, "empty.txt", "");
   assert_int_equal(deap_sha256_file(p, hex, &err), 0);
   assert_string_equal(hex, "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
   char missing[1100];
   snprintf(missing, sizeof missing, "%s/nope", fx->dir);
   assert_int_equal(deap_sha256_file(missing, hex, &err), DEAP_EIO);
   /* the record's digest is of the file's bytes, as sha256sum computes it */
-  p = WRITE(fx, "rec.csv", "stretch,stress [Pa]\n1,0\n1.1,1\n1.2,2\n1.3,3\n");
-  deap_record *rec = read_ok(p, NULL);
+  p = TU_WRITE(fx, "rec.csv", "stretch,stress [Pa]\n1,0\n1.1,1\n1.2,2\n1.3,3\n");
+  deap_record *rec = tu_read_record(p, NULL);
   char cmd[1200], out[256];
   snprintf(cmd, sizeof cmd, "sha256sum '%s'", p);
   if (tu_run(cmd, out, sizeof out) == 0) {
@@ -540,13 +499,13 @@ static void test_from_arrays(void **state) {
 
 /* Numbers are read in the C locale whatever the process locale says. */
 static void test_locale_independent(void **state) {
-  fixture *fx = *state;
+  tu_dir_fixture *fx = *state;
   const char *names[] = {"de_DE.UTF-8", "de_DE.utf8", "fr_FR.UTF-8", "fr_FR.utf8"};
   const char *set = NULL;
   for (size_t i = 0; i < 4 && !set; ++i) set = setlocale(LC_NUMERIC, names[i]);
   if (!set) skip_msg("no locale with a decimal comma installed");
-  const char *p = WRITE(fx, "loc.csv", "stretch,stress [Pa]\n1,0\n1.5,0.25\n2,0.5\n2.5,1e-1\n");
-  deap_record *rec = read_ok(p, NULL);
+  const char *p = TU_WRITE(fx, "loc.csv", "stretch,stress [Pa]\n1,0\n1.5,0.25\n2,0.5\n2.5,1e-1\n");
+  deap_record *rec = tu_read_record(p, NULL);
   setlocale(LC_NUMERIC, "C");
   assert_true(rec->stretch[1] == 1.5 && rec->stress[1] == 0.25 && rec->stress[3] == 0.1);
   deap_record_free(rec);
@@ -554,15 +513,15 @@ static void test_locale_independent(void **state) {
 
 /* Many digits and exponents take the slow path (strtod) and must agree with it. */
 static void test_number_paths(void **state) {
-  fixture *fx = *state;
-  const char *p = WRITE(fx, "num.csv",
+  tu_dir_fixture *fx = *state;
+  const char *p = TU_WRITE(fx, "num.csv",
                         "stretch,stress [Pa]\n"
                         "1,0.1\n"
                         "1.000000000000000000001,123456789012345678901234\n"
                         "+1.25E+0,-7.5e-3\n"
                         "1.5,.5\n"
                         "2.,4.9406564584124654e-324\n");
-  deap_record *rec = read_ok(p, NULL);
+  deap_record *rec = tu_read_record(p, NULL);
   assert_true(rec->stress[0] == strtod("0.1", NULL));
   assert_true(rec->stretch[1] == strtod("1.000000000000000000001", NULL));
   assert_true(rec->stress[1] == strtod("123456789012345678901234", NULL));
@@ -621,16 +580,16 @@ static void test_threads(void **state) {
 /* Issue 13 #1: a true-stress column is converted (nominal = true / stretch) and the record
  * says so; the same numbers as nominal stress are left alone. */
 static void test_true_stress_note(void **state) {
-  fixture *fx = *state;
-  const char *p = WRITE(fx, "true.csv", "strain [%],True Stress (kPa)\n0,0\n50,3\n100,8\n200,15\n");
-  deap_record *rec = read_ok(p, NULL);
+  tu_dir_fixture *fx = *state;
+  const char *p = TU_WRITE(fx, "true.csv", "strain [%],True Stress (kPa)\n0,0\n50,3\n100,8\n200,15\n");
+  deap_record *rec = tu_read_record(p, NULL);
   assert_int_equal(rec->n, 4);
   assert_true(rec->stress[1] == 2000.0 && rec->stress[2] == 4000.0 && rec->stress[3] == 5000.0);
   assert_non_null(strstr(rec->notes, "column 2 'True Stress (kPa)' is true stress: nominal "
                                      "stress = true stress / stretch (incompressible)"));
   deap_record_free(rec);
-  p = WRITE(fx, "nominal.csv", "strain [%],Nominal Stress (kPa)\n0,0\n50,3\n100,8\n200,15\n");
-  rec = read_ok(p, NULL);
+  p = TU_WRITE(fx, "nominal.csv", "strain [%],Nominal Stress (kPa)\n0,0\n50,3\n100,8\n200,15\n");
+  rec = tu_read_record(p, NULL);
   assert_true(rec->stress[3] == 15000.0);
   assert_null(strstr(rec->notes, "true stress"));
   deap_record_free(rec);
@@ -642,22 +601,22 @@ int main(void) {
       cmocka_unit_test(test_zhao_relaxation),
       cmocka_unit_test(test_zhao_mislabelled),
       cmocka_unit_test(test_zhao_needs_geometry),
-      cmocka_unit_test_setup_teardown(test_semicolon_decimal_comma_bom, setup, teardown),
-      cmocka_unit_test_setup_teardown(test_units_parentheses_tab, setup, teardown),
-      cmocka_unit_test_setup_teardown(test_strain_fraction_and_nmm2, setup, teardown),
-      cmocka_unit_test_setup_teardown(test_length_force_units_with_geometry, setup, teardown),
-      cmocka_unit_test_setup_teardown(test_units_row_and_override, setup, teardown),
-      cmocka_unit_test_setup_teardown(test_line_endings, setup, teardown),
-      cmocka_unit_test_setup_teardown(test_gbk_header, setup, teardown),
-      cmocka_unit_test_setup_teardown(test_relaxation_records, setup, teardown),
-      cmocka_unit_test_setup_teardown(test_compression_flag, setup, teardown),
-      cmocka_unit_test_setup_teardown(test_io_and_options, setup, teardown),
-      cmocka_unit_test_setup_teardown(test_sha256, setup, teardown),
+      cmocka_unit_test_setup_teardown(test_semicolon_decimal_comma_bom, tu_dir_setup, tu_dir_teardown),
+      cmocka_unit_test_setup_teardown(test_units_parentheses_tab, tu_dir_setup, tu_dir_teardown),
+      cmocka_unit_test_setup_teardown(test_strain_fraction_and_nmm2, tu_dir_setup, tu_dir_teardown),
+      cmocka_unit_test_setup_teardown(test_length_force_units_with_geometry, tu_dir_setup, tu_dir_teardown),
+      cmocka_unit_test_setup_teardown(test_units_row_and_override, tu_dir_setup, tu_dir_teardown),
+      cmocka_unit_test_setup_teardown(test_line_endings, tu_dir_setup, tu_dir_teardown),
+      cmocka_unit_test_setup_teardown(test_gbk_header, tu_dir_setup, tu_dir_teardown),
+      cmocka_unit_test_setup_teardown(test_relaxation_records, tu_dir_setup, tu_dir_teardown),
+      cmocka_unit_test_setup_teardown(test_compression_flag, tu_dir_setup, tu_dir_teardown),
+      cmocka_unit_test_setup_teardown(test_io_and_options, tu_dir_setup, tu_dir_teardown),
+      cmocka_unit_test_setup_teardown(test_sha256, tu_dir_setup, tu_dir_teardown),
       cmocka_unit_test(test_from_arrays),
-      cmocka_unit_test_setup_teardown(test_locale_independent, setup, teardown),
-      cmocka_unit_test_setup_teardown(test_number_paths, setup, teardown),
+      cmocka_unit_test_setup_teardown(test_locale_independent, tu_dir_setup, tu_dir_teardown),
+      cmocka_unit_test_setup_teardown(test_number_paths, tu_dir_setup, tu_dir_teardown),
       cmocka_unit_test(test_threads),
-      cmocka_unit_test_setup_teardown(test_true_stress_note, setup, teardown),
+      cmocka_unit_test_setup_teardown(test_true_stress_note, tu_dir_setup, tu_dir_teardown),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

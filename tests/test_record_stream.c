@@ -9,47 +9,6 @@
 #include <stdlib.h>
 #include <string.h>
 
-typedef struct fixture {
-  char *dir;
-  char path[1024];
-} fixture;
-
-static int setup(void **state) {
-  fixture *fx = calloc(1, sizeof *fx);
-  if (!fx || !(fx->dir = tu_tempdir())) return -1;
-  *state = fx;
-  return 0;
-}
-
-static int teardown(void **state) {
-  fixture *fx = *state;
-  tu_rmtree(fx->dir);
-  free(fx->dir);
-  free(fx);
-  return 0;
-}
-
-static const char *write_file(fixture *fx, const char *name, const char *bytes, size_t len) {
-  snprintf(fx->path, sizeof fx->path, "%s/%s", fx->dir, name);
-  FILE *f = fopen(fx->path, "wb");
-  assert_non_null(f);
-  assert_int_equal(fwrite(bytes, 1, len, f), len);
-  fclose(f);
-  return fx->path;
-}
-
-#define WRITE(fx, name, lit) write_file((fx), (name), (lit), sizeof(lit) - 1)
-
-static deap_record *read_ok(const char *path, const deap_read_options *opt) {
-  deap_record *rec = NULL;
-  deap_error err;
-  int rc = deap_record_read(path, opt, &rec, &err);
-  char msg[2048];
-  if (rc) fail_msg("%s", deap_error_format(&err, msg, sizeof msg));
-  assert_non_null(rec);
-  return rec;
-}
-
 /* deap_record_read reads through a buffer of 2 * 1 MiB + 2 bytes (record_internal.h
  * DEAP_MAX_LINE_BYTES); the first read ends there. */
 #define READ_BUFFER ((size_t)2 * (1 << 20) + 2)
@@ -58,7 +17,7 @@ static deap_record *read_ok(const char *path, const deap_read_options *opt) {
  * later buffer ends too: every row, value and line number as written, and the digest of the
  * whole file. */
 static void test_streaming_boundaries(void **state) {
-  fixture *fx = *state;
+  tu_dir_fixture *fx = *state;
   const size_t rows = 150000;
   size_t cap = 64 * rows + 256, len = 0;
   char *buf = malloc(cap);
@@ -84,9 +43,9 @@ static void test_streaming_boundaries(void **state) {
   }
   assert_true(pad_row > 0 && len > READ_BUFFER + 1);
   assert_true(buf[READ_BUFFER - 1] == '\r' && buf[READ_BUFFER] == '\n');
-  const char *p = write_file(fx, "big_crlf.csv", buf, len);
+  const char *p = tu_write_file(fx, "big_crlf.csv", buf, len);
   free(buf);
-  deap_record *rec = read_ok(p, NULL);
+  deap_record *rec = tu_read_record(p, NULL);
   assert_int_equal(rec->n, rows);
   for (size_t i = 0; i < rows; ++i) {
     char txt[32];
@@ -107,12 +66,12 @@ static void test_streaming_boundaries(void **state) {
 
 /* max_rows: a file with exactly that many rows reads; one more row is refused on its line. */
 static void test_row_cap(void **state) {
-  fixture *fx = *state;
-  const char *p = WRITE(fx, "cap.csv", "stretch,stress [Pa]\n1,0\n1.1,1\n1.2,2\n1.3,3\n1.4,4\n");
+  tu_dir_fixture *fx = *state;
+  const char *p = TU_WRITE(fx, "cap.csv", "stretch,stress [Pa]\n1,0\n1.1,1\n1.2,2\n1.3,3\n1.4,4\n");
   deap_read_options opt = deap_read_default_options();
   assert_int_equal(opt.max_rows, DEAP_READ_MAX_ROWS);
   opt.max_rows = 5;
-  deap_record *rec = read_ok(p, &opt);
+  deap_record *rec = tu_read_record(p, &opt);
   assert_int_equal(rec->n, 5);
   deap_record_free(rec);
   opt.max_rows = 4;
@@ -127,7 +86,7 @@ static void test_row_cap(void **state) {
 /* Endless or binary input is refused at once: /dev/zero (a NUL byte on line 1) and a line
  * without a break longer than the 1 MiB line cap. */
 static void test_endless_input(void **state) {
-  fixture *fx = *state;
+  tu_dir_fixture *fx = *state;
   deap_record *rec = NULL;
   deap_error err;
   FILE *z = fopen("/dev/zero", "rb");
@@ -140,7 +99,7 @@ static void test_endless_input(void **state) {
   char *buf = malloc(len);
   assert_non_null(buf);
   memset(buf, '1', len);
-  const char *p = write_file(fx, "long_line.csv", buf, len);
+  const char *p = tu_write_file(fx, "long_line.csv", buf, len);
   free(buf);
   assert_int_equal(deap_record_read(p, NULL, &rec, &err), DEAP_EPARSE);
   assert_null(rec);
@@ -172,10 +131,10 @@ static int sink_row(const deap_row *row, void *user) {
 }
 
 static void test_stream_rows(void **state) {
-  fixture *fx = *state;
-  const char *p = WRITE(fx, "s.csv", "# test\ntime [s],strain [%],stress [kPa]\n0,0,0\n1,10,1.5\n"
+  tu_dir_fixture *fx = *state;
+  const char *p = TU_WRITE(fx, "s.csv", "# test\ntime [s],strain [%],stress [kPa]\n0,0,0\n1,10,1.5\n"
                                      "2,20,3\n3,35,4.5\n4,30,4\n");
-  deap_record *rec = read_ok(p, NULL);
+  deap_record *rec = tu_read_record(p, NULL);
   stream_sink k = {.ref = rec};
   deap_stream_summary sum;
   deap_error err;
@@ -193,7 +152,7 @@ static void test_stream_rows(void **state) {
   assert_int_equal(k.seen, 2);
   deap_record_free(rec);
   /* a bad row: the same status, line and message as deap_record_read */
-  p = WRITE(fx, "bad.csv", "time [s],stretch,stress [Pa]\n0,1,0\n1,1.1,1\n0.5,1.2,2\n3,1.3,3\n");
+  p = TU_WRITE(fx, "bad.csv", "time [s],stretch,stress [Pa]\n0,1,0\n1,1.1,1\n0.5,1.2,2\n3,1.3,3\n");
   deap_error e1, e2;
   assert_int_equal(deap_record_read(p, NULL, &rec, &e1), DEAP_EDATA);
   k = (stream_sink){.ref = NULL};
@@ -208,10 +167,10 @@ static void test_stream_rows(void **state) {
 
 int main(void) {
   const struct CMUnitTest tests[] = {
-      cmocka_unit_test_setup_teardown(test_streaming_boundaries, setup, teardown),
-      cmocka_unit_test_setup_teardown(test_row_cap, setup, teardown),
-      cmocka_unit_test_setup_teardown(test_endless_input, setup, teardown),
-      cmocka_unit_test_setup_teardown(test_stream_rows, setup, teardown),
+      cmocka_unit_test_setup_teardown(test_streaming_boundaries, tu_dir_setup, tu_dir_teardown),
+      cmocka_unit_test_setup_teardown(test_row_cap, tu_dir_setup, tu_dir_teardown),
+      cmocka_unit_test_setup_teardown(test_endless_input, tu_dir_setup, tu_dir_teardown),
+      cmocka_unit_test_setup_teardown(test_stream_rows, tu_dir_setup, tu_dir_teardown),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -1,5 +1,7 @@
 #define _DEFAULT_SOURCE
 #include "testutil.h"
+#include "deapfit/lsq.h"
+#include "deapfit/record.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -58,7 +60,7 @@ int tu_run(const char *cmd, char *out, size_t n) {
 
 int tu_sanitized(void) { return getenv("DEAP_SANITIZED") != NULL; }
 
-char *tu_read_file(const char *path) {
+char *tu_read_file_len(const char *path, size_t *len) {
   FILE *f = fopen(path, "rb");
   if (!f) return NULL;
   size_t cap = 4096, n = 0, got;
@@ -72,6 +74,64 @@ char *tu_read_file(const char *path) {
     }
   }
   fclose(f);
-  if (buf) buf[n] = '\0';
+  if (!buf) return NULL;
+  buf[n] = '\0';
+  if (len) *len = n;
   return buf;
+}
+
+char *tu_read_file(const char *path) { return tu_read_file_len(path, NULL); }
+
+int tu_dir_setup(void **state) {
+  tu_dir_fixture *fx = calloc(1, sizeof *fx);
+  if (!fx || !(fx->dir = tu_tempdir())) {
+    free(fx);
+    return -1;
+  }
+  *state = fx;
+  return 0;
+}
+
+int tu_dir_teardown(void **state) {
+  tu_dir_fixture *fx = *state;
+  tu_rmtree(fx->dir);
+  free(fx->dir);
+  free(fx);
+  return 0;
+}
+
+const char *tu_write_file(tu_dir_fixture *fx, const char *name, const char *bytes, size_t len) {
+  snprintf(fx->path, sizeof fx->path, "%s/%s", fx->dir, name);
+  FILE *f = fopen(fx->path, "wb");
+  assert_non_null(f);
+  assert_int_equal(fwrite(bytes, 1, len, f), len);
+  fclose(f);
+  return fx->path;
+}
+
+deap_record *tu_read_record(const char *path, const deap_read_options *opt) {
+  deap_record *rec = NULL;
+  deap_error err;
+  int rc = deap_record_read(path, opt, &rec, &err);
+  char msg[2048];
+  if (rc) fail_msg("%s", deap_error_format(&err, msg, sizeof msg));
+  assert_non_null(rec);
+  return rec;
+}
+
+int tu_has_backend(const char *name) { return deap_lsq_backend_find(name) != NULL; }
+
+#define TU_MAX_BACKENDS 8
+
+const char *const *tu_backends(void) {
+  static const char *names[TU_MAX_BACKENDS];
+  for (size_t i = 0; i < TU_MAX_BACKENDS && deap_lsq_backend_at(i); i++)
+    names[i] = deap_lsq_backend_at(i)->name;
+  return names;
+}
+
+size_t tu_n_backends(void) {
+  size_t n = 0;
+  while (n < TU_MAX_BACKENDS && deap_lsq_backend_at(n)) n++;
+  return n;
 }

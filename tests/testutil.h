@@ -32,8 +32,35 @@ int tu_run(const char *cmd, char *out, size_t n);
 
 /* The whole file as a NUL-terminated string (caller frees); NULL if it cannot be read. */
 char *tu_read_file(const char *path);
+/* The same with its length in bytes (len may be NULL). */
+char *tu_read_file_len(const char *path, size_t *len);
 
 /* Nonzero when running under the sanitizer build (slow): tests may shrink sizes, never oracles. */
 int tu_sanitized(void);
+
+/* Nonzero when the least-squares backend is compiled in (deap_lsq_backend_find): a build with
+ * DEAP_WITH_CERES=OFF skips only the "ceres" cases. */
+int tu_has_backend(const char *name);
+
+/* The compiled backends ("gsl", "ceres", "lm" or without Ceres "gsl", "lm"), in the library's
+ * table order, and their count. */
+const char *const *tu_backends(void);
+size_t tu_n_backends(void);
+
+/* A fixture owning a fresh temporary directory (cmocka setup/teardown), and a file written into
+ * it: path of the file (in the fixture, valid until the next write). */
+typedef struct tu_dir_fixture {
+  char *dir;
+  char path[1024];
+} tu_dir_fixture;
+int tu_dir_setup(void **state);
+int tu_dir_teardown(void **state);
+const char *tu_write_file(tu_dir_fixture *fx, const char *name, const char *bytes, size_t len);
+#define TU_WRITE(fx, name, lit) tu_write_file((fx), (name), (lit), sizeof(lit) - 1)
+
+/* deap_record_read that must succeed (fails the test with the reader's message otherwise). */
+struct deap_record;
+struct deap_read_options;
+struct deap_record *tu_read_record(const char *path, const struct deap_read_options *opt);
 
 #endif
