@@ -12,6 +12,7 @@
 #include "deapfit/uncertainty.h"
 #include "internal.h"
 #include "sim_internal.h" /* the centre's fidelity plan, pinned for the samples */
+#include "uq_result_internal.h"
 
 #include <gsl/gsl_eigen.h>
 #include <gsl/gsl_randist.h>

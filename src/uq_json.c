@@ -2,6 +2,7 @@
  * `deapfit simulate --json`), and a parameter distribution as JSON (its "parameters" object,
  * also the parameter file's "covariance_bootstrap", read back by deap_uq_dist_read). */
 #include "deapfit/uncertainty.h"
+#include "uq_result_internal.h"
 
 #include <jansson.h>
 #include <math.h>

@@ -6,6 +6,7 @@
  * are refused with file:line and nothing on stdout. */
 #include "sim_fixture.h"
 #include "deapfit/measure.h"
+#include "sim_result_internal.h"
 
 #include <jansson.h>
 

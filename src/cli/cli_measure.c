@@ -5,6 +5,8 @@
 #include "cli_plot.h"
 #include "cli_uq.h"
 #include "deapfit/measure.h"
+#include "sim_result_internal.h"
+#include "uq_result_internal.h"
 
 #include <jansson.h>
 #include <math.h>

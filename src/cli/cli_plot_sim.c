@@ -4,6 +4,8 @@
 #define _POSIX_C_SOURCE 200809L
 #include "cli_plot_internal.h"
 #include "cli.h"
+#include "sim_result_internal.h"
+#include "uq_result_internal.h"
 
 #include <math.h>
 #include <stdlib.h>
