@@ -6,6 +6,7 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <strings.h>
 
 static void fit_usage(FILE *out) {
@@ -531,7 +532,11 @@ static int write_outputs(const fit_args *c, const deap_params *p, deap_record *c
     return CLI_EFIT;
   }
   /* the block bootstrap goes into the parameter file, so simulate reproduces the main job */
-  deap_param_dist *boot = malloc(sizeof *boot);
+  deap_param_dist *boot = recs ? malloc(sizeof *boot) : NULL;
+  if (!recs)
+    fprintf(stderr, "deapfit: note: the rows were streamed, not kept (%s): the parameter file "
+            "carries the noise-only covariance, no block bootstrap\n",
+            "16 MiB of input or more, or a file that can be read once");
   if (boot && cli_uq_bootstrap(p, (const deap_record *const *)recs, c->n_files, boot)) {
     free(boot);
     boot = NULL;
@@ -590,16 +595,27 @@ static void compare_formulations(const fit_args *c, deap_record **recs, const de
 /* Whether the fit can read its files in one streaming pass without keeping their rows
  * (deap_fit_stream): tensile files only, no Prony terms, every row, nothing after the fit that
  * needs the rows (figures, the other formulation, the main job's bootstrap of the simulation,
- * the leave-one-file-out error of several files). */
+ * the leave-one-file-out error of several files), and only files large enough to matter (16 MiB
+ * together) or that can be read only once (a FIFO): smaller ones keep their rows for the block
+ * bootstrap of the parameter file. */
+#define STREAM_BYTES (16.0 * 1024 * 1024)
+
 static int streamable(const fit_args *c) {
   const deap_fit_options *fo = &c->fo;
   if (c->plot_dir || c->compare_formulations || (c->main_job && !c->no_simulate)) return 0;
   if (!(fo->prony_terms == 0 || fo->prony_terms == DEAP_PRONY_AUTO)) return 0;
   if (!(fo->max_rows_per_file == 0 || fo->max_rows_per_file == DEAP_MAX_ROWS_AUTO)) return 0;
   if (c->n_files > 1 && fo->prediction_error) return 0;
-  for (size_t f = 0; f < c->n_files; f++)
+  double bytes = 0;
+  for (size_t f = 0; f < c->n_files; f++) {
+    struct stat st;
     if (c->files[f].kind != DEAP_TEST_TENSILE) return 0;
-  return 1;
+    if (stat(c->files[f].path, &st) || !S_ISREG(st.st_mode)) return 1; /* FIFO, stdin: once */
+    bytes += (double)st.st_size;
+  }
+  /* Small regular files keep their rows: the block bootstrap of the parameter file needs them.
+   * Above STREAM_BYTES the rows are streamed and the file carries the noise-only covariance. */
+  return bytes >= STREAM_BYTES;
 }
 
 /* deap_fit_stream of the files: CLI_EINPUT (printed) when a file cannot be read, else -1 and
