@@ -247,6 +247,25 @@ static void add_warning(deap_sim_result *r, const char *w) {
 
 /* The "numerical" item: the quasi-static time-step error (difference with half the steps) or the
  * ODE tolerance. */
+/* Where the active film would have carried compression in the reported cycle: slack (its stress
+ * cut at zero by the material's slack model) or, with the model "none", compressed. */
+static void film_compression_warning(const deap_material *mat, const sim_stats *st,
+                                     deap_sim_result *res) {
+  char w[240];
+  if (st->slack_samples > 0) {
+    snprintf(w, sizeof w, "the active film went slack (slack model %s: no compression%s) at %ld "
+             "samples of the reported cycle, down to stretch %.4g",
+             deap_slack_name(mat->slack),
+             mat->slack == DEAP_SLACK_FILM ? ", its relaxation follows its own stretch" : ", a cut",
+             st->slack_samples, st->slack_stretch_min);
+    add_warning(res, w);
+  } else if (st->compression_min_Pa < 0) {
+    snprintf(w, sizeof w, "the active film carries compression (slack model none) down to "
+             "%.4g kPa nominal", st->compression_min_Pa / 1e3);
+    add_warning(res, w);
+  }
+}
+
 static void numerical_item(const deap_material *mat, const deap_scene *s, const sim_model *m,
                            const deap_sim_options *o, const deap_sim_options *quiet,
                            deap_sim_result *res) {
@@ -395,6 +414,7 @@ int deap_simulate(const deap_material *mat, const deap_scene *s, const deap_sim_
                        : "20 lp, the end of the search");
     add_warning(res, w);
   }
+  film_compression_warning(mat, &st, res);
   deap__sim_long_term(mat, s, res);
   if (res->long_term_limit >= 0) {
     char w[240];

@@ -20,6 +20,7 @@
  * in stretch reproduce P = Pe G(t) exactly. */
 #include "deapfit/error.h"
 #include "deapfit/model.h"
+#include "qlv_internal.h"
 
 #include <math.h>
 #include <stddef.h>
@@ -184,13 +185,31 @@ static DEAP_ALWAYS_INLINE int qlv_recursion(const deap_material *mat, const int 
 /* The relaxed stress that drives the recursion at stretch l, and its basis d/dC: the nominal
  * Yeoh stress Pe, or the Cauchy stress sigma_e = l Pe (model.md section 2, FE-consistent
  * variant). */
+double deap__qlv_driver(deap_formulation form, double l, double Pe, double dPe, double *dD) {
+  if (form != DEAP_FORM_QLV_CAUCHY) {
+    if (dD) *dD = dPe;
+    return Pe;
+  }
+  if (dD) *dD = Pe + l * dPe;
+  return l * Pe;
+}
+
+double deap__qlv_nominal(deap_formulation form, double l, double s) {
+  return form == DEAP_FORM_QLV_CAUCHY ? s * (1.0 / l) : s; /* as P = sigma * (1 / l) below */
+}
+
+double deap__qlv_film_driver(double se, double N, double D, int *slack) {
+  *slack = D * se + N < 0.0;
+  return *slack && D > 0.0 ? -N / D : se;
+}
+
 static double driver_stress(deap_mode mode, deap_formulation form, const double C[DEAP_YEOH_N],
                             double stretch, double *basis) {
   const double Pe = deap_yeoh_stress(mode, C, stretch, basis, NULL);
   if (form != DEAP_FORM_QLV_CAUCHY) return Pe;
   if (basis)
     for (int j = 0; j < DEAP_YEOH_N; j++) basis[j] *= stretch;
-  return stretch * Pe;
+  return deap__qlv_driver(form, stretch, Pe, 0.0, NULL);
 }
 
 /* dE/dp of the slack film's zero-stress driver E = -N / D (see qlv_film) into dFn. */
@@ -263,9 +282,9 @@ static int qlv_film(const deap_material *mat, deap_mode mode, const double *time
     /* the trial stress with the grip's driver is D se + N; D = 0 (g_inf = 0 and every term much
      * faster than the step) leaves no film stretch at which the
      * stress vanishes, so such a row is only cut */
-    const int slack = D * se + N < 0.0;
+    int slack;
+    const double Fn = deap__qlv_film_driver(se, N, D, &slack);
     const int own = slack && D > 0.0;
-    const double Fn = own ? -N / D : se;
     if (jac) {
       for (size_t p = 0; p < np; p++) dFn[p] = p < DEAP_YEOH_N ? phi[p] : 0.0;
       if (own) film_sensitivity(K, g, coef, u, F, Fn, D, S, dF, np, dFn);
@@ -281,7 +300,7 @@ static int qlv_film(const deap_material *mat, deap_mode mode, const double *time
       P += g[k] * u[k];
     }
     const double scale = mat->formulation == DEAP_FORM_QLV_CAUCHY ? 1.0 / stretch[i] : 1.0;
-    stress[i] = slack ? 0.0 : P * scale;
+    stress[i] = slack ? 0.0 : deap__qlv_nominal(mat->formulation, stretch[i], P);
     if (jac) {
       double *row = jac + i * np;
       for (size_t p = 0; p < np; p++) {

@@ -1,8 +1,14 @@
 /* The generator cycle of an equibiaxial membrane (model.md section 3), quasi-static (equilibrium
  * root finding, GSL roots) or dynamic (equation of motion, GSL odeiv2), with the QLV internal
  * variables h_k carried through every phase in their differential form
- *   dh_k/dt = -h_k / tau_k + g_k dPe/dt,   P = s_el Pe + P_off + sum_k h_k
- * (s_el = g_inf and P_off = 0 for the full model; folded frozen terms add to both).
+ *   dh_k/dt = -h_k / tau_k + g_k dD/dt,   P = (s_el D + P_off + sum_k h_k) / s(l)
+ * (s_el = g_inf and P_off = 0 for the full model; folded frozen terms add to both), where the
+ * driver D is the material's formulation (src/qlv.c): D = Pe, s = 1 for nominal-stress QLV,
+ * D = l Pe (the Cauchy stress), s = l for the FE-consistent variant. The active film is a slack
+ * film (the material's slack model, as in deap_qlv_stress): it carries no compression; with the
+ * "film" model its internal variables then follow the driver at which its stress is zero
+ * (src/sim_qs.c, src/sim_ode.c) until the grip takes it up again. The frame's annulus integrates
+ * the nominal formulation only and keeps its compression (reported as loss of tension).
  *
  * Notes on the paper (Jean-Mistral et al., section 3.1):
  *  - eq. 9 prints the elastic term as -6 x20 x30 (l^2 - l^-4)[...]; the derivative of the Yeoh
@@ -58,7 +64,9 @@ void deap__sim_model(const deap_material *mat, const deap_scene *s, const sim_pl
   m->C[2] = mat->C30;
   m->s_el = deap_material_g_inf(mat);
   m->P_off = 0;
-  const double pe_lp = deap__sim_pe(m, m->lp, NULL);
+  m->form = mat->formulation;
+  m->slack = mat->slack;
+  const double pe_lp = deap__sim_drv(m, m->lp, NULL);
   for (int k = 0; k < mat->n_prony; k++) {
     const int act = plan ? plan->prony_action[k] : PRONY_KEEP;
     if (act == PRONY_KEEP) {
@@ -66,7 +74,7 @@ void deap__sim_model(const deap_material *mat, const deap_scene *s, const sim_pl
       m->tau[m->nk] = mat->tau[k];
       m->nk++;
     } else if (act == PRONY_FROZEN) {
-      /* Frozen over the simulated time from the relaxed state at lp: h_k = g_k (Pe - Pe(lp)). */
+      /* Frozen over the simulated time from the relaxed state at lp: h_k = g_k (D - D(lp)). */
       m->s_el += mat->g[k];
       m->P_off -= mat->g[k] * pe_lp;
     } /* relaxed: h_k = 0, the term carries no stress */
@@ -118,8 +126,8 @@ void deap__sim_evaluate(const run_ctx *c, double t, const double *y, inst *x) {
     x->v = y[Y_V];
   }
   const double *h = y + Y_H;
-  x->pe = deap__sim_pe(m, x->l, &x->dpe);
-  x->P = m->s_el * x->pe + m->P_off + deap__sim_sum_h(h, m->nk);
+  x->pe = deap__sim_drv(m, x->l, &x->dpe);
+  x->P = deap__sim_film_stress(m, x->l, x->pe, h, ph->mech == MECH_POSITION, &x->P_taut);
   x->Fel = m->L0 * m->H0 * x->P;
   x->Pp = x->Ffr = x->E_frame = x->W_frame = 0;
   if (c->ann) {
@@ -405,7 +413,7 @@ int deap__sim_run(const sim_model *m_in, const deap_material *mat, const deap_sc
   res->pull_in_search_max_stretch = deap__sim_search_max(&pm);
   r.tr = (tracker){.s = s, .m = m, .pull_V = pv,
                    .pull_applies = m->boundary != DEAP_BOUNDARY_PRESCRIBED, .res = res, .st = st,
-                   .o = o, .pe_lp = deap__sim_pe(m, m->lp, NULL)};
+                   .o = o, .pe_lp = deap__sim_drv(m, m->lp, NULL)};
   const double F_hold = hold_force(&r.c, r.y);
 
   r.id = deap_integrator_get(o->integrator);

@@ -7,6 +7,7 @@
 
 #include "annulus.h"
 #include "deapfit/sim.h"
+#include "qlv_internal.h"
 
 #include <gsl/gsl_roots.h>
 #include <math.h>
@@ -30,7 +31,10 @@ typedef struct sim_model {
   double lp, lmax;         /* pre-stretch; lmax (mechanical actuation) */
   double C[DEAP_YEOH_N];   /* instantaneous Yeoh constants, Pa */
   double s_el;             /* multiplier of Pe in the elastic branch: g_inf + folded frozen g_k */
-  double P_off;            /* constant stress of folded frozen terms: -sum g_k Pe(lp), Pa */
+  double P_off;            /* constant relaxed stress of folded frozen terms: -sum g_k D(lp), Pa,
+                              with D the formulation's driver (deap__sim_drv) */
+  deap_formulation form;   /* what the Prony series relaxes (the material's) */
+  deap_slack slack;        /* the active film's compression model (the material's) */
   int nk;                  /* kept Prony terms */
   double g[DEAP_MAX_PRONY], tau[DEAP_MAX_PRONY];
   int frame;               /* passive frame present: the annulus of src/annulus.c */
@@ -61,6 +65,12 @@ typedef struct sim_stats {
    * change at the phase's own voltage V, and the time the phase has left to damp it (s). */
   double jump_conv_J[3];
   double jump_time_s[3];
+  /* The active film's compression (reported cycle): samples where its stress was cut at zero
+   * (slack), the lowest stretch of those, and the most compressive nominal stress it carried
+   * with the slack model "none" (0 when it stayed in tension), Pa. */
+  long slack_samples;
+  double slack_stretch_min;
+  double compression_min_Pa;
 } sim_stats;
 
 /* ---------- the cycle: phases, ledger slots, state layout ---------- */
@@ -101,12 +111,13 @@ typedef struct phase {
 typedef struct inst {
   double l, v, a;       /* stretch, rate, acceleration */
   double V, q, Cf;      /* film voltage, charge, capacitance */
-  double P;             /* active nominal stress */
+  double P;             /* active nominal stress (0 while the film is slack) */
+  double P_taut;        /* the same before the slack cut (< 0 where the film would compress) */
   double Pp;            /* frame: smallest in-plane Cauchy stress of the annulus (tension), Pa */
   double Fel, Ffr, Fes, Fag, Fext; /* forces; Fext = agent + weight */
   double I;             /* source current (voltage mode) */
-  double dpe;           /* Pe'(l) */
-  double pe;
+  double dpe;           /* D'(l) */
+  double pe;            /* the driver D(l) of the QLV recursion: Pe (nominal) or l Pe (Cauchy) */
   double E_frame, W_frame; /* frame: the annulus's elastic energy and cumulative branch work at
                               its committed state, J (0 without a frame) */
 } inst;
@@ -123,6 +134,8 @@ typedef struct run_ctx {
                          the state committed at frame_t (the electrode carries the mass) */
   int frame_live;
   double frame_t;
+  int film_slack;    /* quasi-static: the active film ended the last step slack ... */
+  double film_drv;   /* ... and its own driver then (the one at which its stress is zero) */
   double ywork[MAX_STATE], fwork[MAX_STATE], f0work[MAX_STATE];
 } run_ctx;
 
@@ -135,6 +148,12 @@ static inline double deap__dsmooth(double u) {
 }
 static inline double deap__d2smooth(double u) {
   return (u <= 0 || u >= 1) ? 0 : 60 * u * (1 - u) * (1 - 2 * u);
+}
+
+static inline double deap__sim_sum_h(const double *h, int n) {
+  double s = 0;
+  for (int k = 0; k < n; k++) s += h[k];
+  return s;
 }
 
 /* Equibiaxial Yeoh nominal stress Pe = 2 (l - l^-5) W'(I1), I1 = 2 l^2 + l^-4, and dPe/dl: the
@@ -150,6 +169,41 @@ static inline double deap__sim_pe(const sim_model *m, double l, double *dpe) {
     *dpe = 2 * (1 + 5 * il6) * wp + f * wpp * (4 * l - 4 * il5);
   }
   return f * wp;
+}
+
+/* The driver of the active film's QLV recursion at stretch l and dD/dl (dd may be NULL): the
+ * relaxed stress of the model's formulation (deap__qlv_driver). */
+static inline double deap__sim_drv(const sim_model *m, double l, double *dd) {
+  if (m->form == DEAP_FORM_QLV_NOMINAL) return deap__sim_pe(m, l, dd);
+  double dpe;
+  const double pe = deap__sim_pe(m, l, &dpe);
+  return deap__qlv_driver(m->form, l, pe, dpe, dd);
+}
+
+/* Nominal stress of the active film from its driver D, internal variables h and stretch l, with
+ * the slack cut where the stretch is imposed (imposed != 0: a position-controlled edge; under a
+ * force the edge follows the film, which sits at the stretch of its own stress): a slack film
+ * carries no stress. *taut (may be NULL) gets the stress before the cut. */
+static inline double deap__sim_film_stress(const sim_model *m, double l, double D, const double *h,
+                                           int imposed, double *taut) {
+  const double P = deap__qlv_nominal(m->form, l, m->s_el * D + m->P_off + deap__sim_sum_h(h, m->nk));
+  if (taut) *taut = P;
+  return imposed && m->slack != DEAP_SLACK_NONE && P < 0 ? 0 : P;
+}
+
+/* The non-elastic part of the active film's edge force at stretch l with internal variables h,
+ * N: the branches' stress L0 H0 sum h (divided by l for the Cauchy driver); where the film is
+ * slack (its force cut at zero) the rest of its zero force, minus the elastic branch's, so that
+ * the elastic energy (deap__sim_elastic_energy) plus this force's work is the film's work. */
+static inline double deap__sim_visc_force(const sim_model *m, double l, const double *h,
+                                           int imposed) {
+  if (imposed && m->slack != DEAP_SLACK_NONE) {
+    double taut;
+    deap__sim_film_stress(m, l, deap__sim_drv(m, l, NULL), h, imposed, &taut);
+    if (taut < 0)
+      return -m->L0 * m->H0 * (m->s_el * deap__sim_pe(m, l, NULL) + deap__qlv_nominal(m->form, l, m->P_off));
+  }
+  return m->L0 * m->H0 * deap__qlv_nominal(m->form, l, deap__sim_sum_h(h, m->nk));
 }
 
 /* The frame of a model: the annulus around a disk of the electrode's reference area L0^2 in a
@@ -177,12 +231,6 @@ static inline double deap__sim_cap(const sim_model *m, double l) {
 /* Electrostatic edge force at film voltage V, N. */
 static inline double deap__sim_fes(const sim_model *m, double l, double V) {
   return m->eps * V * V * l * l * l * m->L0 / m->H0;
-}
-
-static inline double deap__sim_sum_h(const double *h, int n) {
-  double s = 0;
-  for (int k = 0; k < n; k++) s += h[k];
-  return s;
 }
 
 /* Evaluate everything at time t for state y (layout of c). Position phases take l, v, a from the

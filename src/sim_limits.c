@@ -276,6 +276,11 @@ void deap__sim_track(tracker *tr, const run_ctx *c, double t_cycle, const inst *
   const double pe_lp = tr->pe_lp;
   st->sup_dPe = fmax(st->sup_dPe, fabs(x->pe - pe_lp));
   st->sup_acc = fmax(st->sup_acc, fabs(x->a));
+  if (x->P != x->P_taut) { /* the film slack: its stress cut at zero */
+    st->slack_stretch_min = st->slack_samples ? fmin(st->slack_stretch_min, l) : l;
+    st->slack_samples++;
+  }
+  if (m->slack == DEAP_SLACK_NONE && !force_phase) st->compression_min_Pa = fmin(st->compression_min_Pa, x->P);
   st->fes_max = fmax(st->fes_max, x->Fes);
   if (force_phase) {
     const double Vs = fmax(x->V, m->Vh);

@@ -23,7 +23,13 @@ static int rhs(double t, const double y[], double dydt[], void *params) {
   if (!isfinite(x.Fel) || !isfinite(x.Ffr)) return GSL_FAILURE;
   dydt[Y_L] = x.v;
   dydt[Y_V] = x.a;
-  const double dpedt = x.dpe * x.v;
+  double dpedt = x.dpe * x.v;
+  if (m->slack == DEAP_SLACK_FILM && x.P != x.P_taut) {
+    /* slack film: its own driver keeps its stress at zero, d/dt (s_el D + sum h) = 0 */
+    double num = 0, den = m->s_el;
+    for (int k = 0; k < m->nk; k++) num += y[Y_H + k] / m->tau[k], den += m->g[k];
+    if (den > 0) dpedt = num / den;
+  }
   for (int k = 0; k < m->nk; k++) dydt[Y_H + k] = -y[Y_H + k] / m->tau[k] + m->g[k] * dpedt;
   const double rp = deap__sim_film_rp(m, x.l);
   const double leak = isfinite(rp) ? x.V * x.V / rp : 0;
@@ -36,7 +42,7 @@ static int rhs(double t, const double y[], double dydt[], void *params) {
   dw[LEDGER_ACTUATION] = c->ph->role == 1 ? 0 : conv;
   /* the frame: the electrode's work on the massless annulus (its elastic change is taken out at
    * each commit, so the rest is what its branches took) */
-  dw[LEDGER_DISSIPATED] = two_l0 * (m->L0 * m->H0 * deap__sim_sum_h(y + Y_H, m->nk) - x.Ffr) * x.v;
+  dw[LEDGER_DISSIPATED] = two_l0 * (deap__sim_visc_force(m, x.l, y + Y_H, c->ph->mech == MECH_POSITION) - x.Ffr) * x.v;
   dw[LEDGER_LEAKAGE] = leak;
   dw[LEDGER_SERIES] = m->Re * x.I * x.I;
   dw[LEDGER_SNAP] = 0; /* with inertia a voltage step rings: kinetic energy, then dissipation */
@@ -100,7 +106,7 @@ static const gsl_odeiv2_step_type *gsl_step(const char *gsl_name) {
 static void ode_scales(const sim_run *r, const phase *P, double *scale) {
   const sim_model *m = r->m;
   const run_ctx *c = &r->c;
-  const double Pscale = fmax(fabs(deap__sim_pe(m, fmax(m->lmax, m->lp * 1.1), NULL)), 1.0);
+  const double Pscale = fmax(fabs(deap__sim_drv(m, fmax(m->lmax, m->lp * 1.1), NULL)), 1.0);
   const double Cmax = deap__sim_cap(m, fmax(m->lmax, m->lp));
   const double Vs = fmax(m->Vh, m->Vact);
   const double Escale = fmax(0.5 * Cmax * Vs * Vs, 1e-30);

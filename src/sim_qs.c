@@ -16,19 +16,34 @@ typedef struct qs_res_ctx {
   const double *y0;    /* state at the previous step */
   double l_prev;
   double a_h[DEAP_MAX_PRONY], b_h[DEAP_MAX_PRONY];
-  double pe_prev;
+  double pe_prev;      /* the film's driver at the previous step */
+  double drv_new;      /* the film's driver at the last trial (qs_state) */
+  int slack_new;       /* and whether the film was slack there */
   double q_new;        /* charge at the new step (charge mode) */
   double *y1;          /* scratch state at the trial stretch */
   long *evals;
 } qs_res_ctx;
 
-/* State at the trial stretch l: QLV recursion (exact for Pe linear in time over the step). */
+/* State at the trial stretch l: QLV recursion (exact for the driver linear in time over the
+ * step). A slack film (model "film") follows its own driver instead of the grip's: the step's
+ * stress is D x + N in the new driver x (deap__qlv_film_driver). */
 static void qs_state(qs_res_ctx *q, double l, double *y1) {
   const sim_model *m = q->c->m;
   const int n = q->c->nstate;
   memcpy(y1, q->y0, (size_t)n * sizeof *y1);
   y1[Y_L] = l;
-  const double dpe = deap__sim_pe(m, l, NULL) - q->pe_prev;
+  double drv = deap__sim_drv(m, l, NULL);
+  q->slack_new = 0;
+  if (m->slack == DEAP_SLACK_FILM && q->c->ph->mech == MECH_POSITION) {
+    double D = m->s_el, N = m->P_off;
+    for (int k = 0; k < m->nk; k++) {
+      D += q->b_h[k];
+      N += q->a_h[k] * q->y0[Y_H + k] - q->b_h[k] * q->pe_prev;
+    }
+    drv = deap__qlv_film_driver(drv, N, D, &q->slack_new);
+  }
+  q->drv_new = drv;
+  const double dpe = drv - q->pe_prev;
   for (int k = 0; k < m->nk; k++) y1[Y_H + k] = q->a_h[k] * q->y0[Y_H + k] + q->b_h[k] * dpe;
   if (q->c->iq >= 0) y1[q->c->iq] = q->q_new;
 }
@@ -50,7 +65,10 @@ static void qs_residual(qs_res_ctx *q, double l, double *R, double *dR) {
   if (dR) {
     double sb = m->s_el;
     for (int k = 0; k < m->nk; k++) sb += q->b_h[k];
+    /* dP/dl: sb D' for nominal-stress QLV, (sb D' - P) / l for the Cauchy driver; 0 slack */
     double d = -m->L0 * m->H0 * sb * x.dpe;
+    if (m->form == DEAP_FORM_QLV_CAUCHY) d = -m->L0 * m->H0 * (sb * x.dpe - x.P_taut) / l;
+    if (x.P != x.P_taut || q->slack_new) d = 0;
     if (x.V > 0) d += (q->c->ph->elec == ELEC_CHARGE ? -5.0 : 3.0) * x.Fes / l;
     *dR = d;
   }
@@ -162,8 +180,8 @@ static int qs_frame_step(sim_run *r, const qs_res_ctx *q, int p, double *lnew, d
 /* Net viscous edge force of state y: the active film's branches (the part of the film force
  * that does not derive from the elastic energy), N. The frame's branches are booked by the
  * annulus itself (inst.W_frame). */
-static double visc_force(const sim_model *m, const double *y) {
-  return m->L0 * m->H0 * deap__sim_sum_h(y + Y_H, m->nk);
+static double visc_force(const run_ctx *c, const double *y) {
+  return deap__sim_visc_force(c->m, y[Y_L], y + Y_H, c->ph->mech == MECH_POSITION);
 }
 
 /* Out-of-balance edge force R = F_ext + F_frame - F_el + F_es at instant x, N. */
@@ -194,7 +212,7 @@ static void qs_jump(qs_res_ctx *q, const deap__annulus *frame0, double dt, doubl
       x.Ffr = deap__annulus_pull(frame0, dt, 1, l, m->lp, &T, NULL, NULL) ? NAN : m->L0 * m->H0 * T;
     }
     sR += gl_w[i % 4] * balance_force(&x);
-    sV += gl_w[i % 4] * visc_force(m, q->y1);
+    sV += gl_w[i % 4] * visc_force(q->c, q->y1);
     sF += gl_w[i % 4] * x.Ffr;
   }
   *snap = 2 * m->L0 * half * sR;
@@ -203,12 +221,14 @@ static void qs_jump(qs_res_ctx *q, const deap__annulus *frame0, double dt, doubl
 }
 
 /* Elastic energy of the active film at stretch l: the hyperelastic branch and the constant
- * stress of folded frozen terms, J; its derivative is 2 L0 times the non-viscous part of the film
+ * relaxed stress of folded frozen terms (its nominal stress P_off, or P_off / l for the Cauchy
+ * driver), J; its derivative is 2 L0 times the non-viscous part of the film
  * force. Plus the frame's annulus at its committed state. */
 double deap__sim_elastic_energy(const run_ctx *c, double l) {
   const sim_model *m = c->m;
   const double I1 = 2 * l * l + 1 / (l * l * l * l);
-  double E = m->V0 * (m->s_el * deap_yeoh_energy(m->C, I1) + 2 * m->P_off * l);
+  const double off = m->form == DEAP_FORM_QLV_CAUCHY ? log(l) : l;
+  double E = m->V0 * (m->s_el * deap_yeoh_energy(m->C, I1) + 2 * m->P_off * off);
   if (c->ann) {
     deap__annulus_out o;
     deap__annulus_get(c->ann, &o);
@@ -246,7 +266,7 @@ static void qs_step_ledger(const run_ctx *c, const inst *x, const inst *xn, cons
     conv = 0;
   w1[LEDGER_CONVERTED] = w0[LEDGER_CONVERTED] + (P->role == 1 ? conv : 0);
   w1[LEDGER_ACTUATION] = w0[LEDGER_ACTUATION] + (P->role == 1 ? 0 : conv);
-  const double Fv0 = visc_force(m, y), Fv1 = visc_force(m, ynew);
+  const double Fv0 = visc_force(c, y), Fv1 = visc_force(c, ynew);
   /* the frame: the work the electrode does on the annulus is its elastic change plus its
    * branches' work (both from the annulus's states before and after the step) */
   const double frame_dis = xn->W_frame - x->W_frame, frame_dE = xn->E_frame - x->E_frame;
@@ -339,7 +359,7 @@ int deap__sim_qs_phase(sim_run *r, int p, deap_error *err) {
     q.t = t;
     q.y0 = y;
     q.l_prev = y[Y_L];
-    q.pe_prev = x.pe;
+    q.pe_prev = c->film_slack ? c->film_drv : x.pe;
     if (c->ann) deap__annulus_assign(r->frame0, c->ann); /* the frame before the step */
     q.q_new = y[c->iq];
     if (P->elec == ELEC_CHARGE && (isfinite(m->Rp) || isfinite(m->rho_e)))
@@ -348,6 +368,8 @@ int deap__sim_qs_phase(sim_run *r, int p, deap_error *err) {
     rc = qs_next_stretch(r, &q, p, n, &x, &lnew, err);
     if (rc) break;
     qs_state(&q, lnew, ynew);
+    const double drv_new = q.drv_new;
+    const int slack_new = q.slack_new;
     inst xn;
     deap__sim_evaluate(c, t, ynew, &xn);
     double jump[3] = {0, 0, 0};
@@ -367,6 +389,8 @@ int deap__sim_qs_phase(sim_run *r, int p, deap_error *err) {
     const double dl = xn.l - x.l;
     ynew[Y_V] = P->mech == MECH_FORCE ? dl / dt : xn.v;
     memcpy(y, ynew, (size_t)c->nstate * sizeof *y);
+    c->film_slack = slack_new;
+    c->film_drv = drv_new;
     x = xn;
     if (P->mech == MECH_FORCE) {
       /* rate and acceleration from differences (the inertia bound uses them) */
