@@ -254,6 +254,7 @@ void deap__sim_track(tracker *tr, const run_ctx *c, double t_cycle, const inst *
   double tm = (sig - mx) / fmax(fmax(fabs(sig), mx), floor_Pa);
   if (sig == 0 && mx == 0) tm = 1;
   if (c->ann && x->Pp < 0) tm = fmin(tm, -1); /* the annulus slack somewhere: wrinkles */
+  if (x->P != x->P_taut) tm = fmin(tm, -1);    /* the active film slack (its stress cut): wrinkles */
   mg[DEAP_LIMIT_TENSION] = tm;
   for (int i = 0; i < DEAP_N_LIMITS; i++) {
     if (isnan(mg[i])) continue;

@@ -97,6 +97,7 @@ static void test_taut_cycle(void **state) {
     assert_int_equal(nz, 0);
     assert_null(strstr(r[sl].res.warnings, "slack"));
     assert_null(strstr(r[sl].res.warnings, "compression"));
+    assert_true(r[sl].res.margin[DEAP_LIMIT_TENSION] > 0);
   }
   for (int sl = 1; sl < 3; sl++) {
     assert_int_equal(r[sl].n, r[0].n);
@@ -131,6 +132,8 @@ static void test_slack_cycle(void **state) {
     } else {
       assert_true(Pmin == 0.0 && nz > 20);
       assert_non_null(strstr(r[sl].res.warnings, "went slack"));
+      /* a slack film is wrinkled: the loss-of-tension limit is crossed */
+      assert_true(r[sl].res.margin[DEAP_LIMIT_TENSION] < 0);
     }
   }
   for (size_t i = 0; i < r[1].n; i++)
@@ -169,11 +172,41 @@ static void test_cauchy(void **state) {
   assert_true(w2 < 1e-12 && nz > 20);
 }
 
+/* The dynamic (ODE) film: the continuous slack film, d/dt (s_el D + sum h) = 0 while slack, on
+ * the slack cycle with inertia, against the quasi-static run (its recursion exact for the driver
+ * linear over each of its 200 steps): the same stress to 1e-3 of the peak, and slack at the
+ * same samples but a few at the switching instants. */
+static void test_dynamic_slack(void **state) {
+  (void)state;
+  static run rq, rd;
+  deap_scene s = scene(1.2, 3.0);
+  const deap_material m = material(DEAP_FORM_QLV_CAUCHY, DEAP_SLACK_FILM);
+  simulate(&m, &s, &rq);
+  s.dynamics = DEAP_DYNAMICS_DYNAMIC;
+  simulate(&m, &s, &rd);
+  assert_false(rd.res.quasi_static);
+  assert_int_equal(rd.n, rq.n);
+  double peak = 0, diff = 0;
+  int mismatch = 0;
+  for (size_t i = 0; i < rq.n; i++) {
+    TU_ASSERT_REL(rd.buf[i].time_s, rq.buf[i].time_s, 1e-12, "same sample times");
+    peak = fmax(peak, rq.buf[i].stress_Pa);
+    diff = fmax(diff, fabs(rd.buf[i].stress_Pa - rq.buf[i].stress_Pa));
+    mismatch += (rd.buf[i].stress_Pa == 0.0) != (rq.buf[i].stress_Pa == 0.0);
+  }
+  printf("dynamic vs quasi-static slack film: max |diff| / peak = %.3g, slack flags differing at %d "
+         "samples\n  %s\n", diff / peak, mismatch, rd.res.warnings);
+  assert_true(diff <= 1e-3 * peak);
+  assert_true(mismatch <= 4);
+  assert_non_null(strstr(rd.res.warnings, "went slack"));
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_taut_cycle),
       cmocka_unit_test(test_slack_cycle),
       cmocka_unit_test(test_cauchy),
+      cmocka_unit_test(test_dynamic_slack),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
