@@ -101,7 +101,15 @@ static void test_taut_cycle(void **state) {
   }
   for (int sl = 1; sl < 3; sl++) {
     assert_int_equal(r[sl].n, r[0].n);
-    assert_memory_equal(r[sl].buf, r[0].buf, r[0].n * sizeof r[0].buf[0]);
+    for (size_t i = 0; i < r[0].n; i++) { /* field by field (the struct has padding) */
+      const deap_sim_sample *a = &r[sl].buf[i], *b = &r[0].buf[i];
+      const double fa[9] = {a->time_s, a->stretch, a->velocity, a->voltage_V, a->charge_C,
+                            a->capacitance_F, a->field_V_per_m, a->stress_Pa, a->force_N};
+      const double fb[9] = {b->time_s, b->stretch, b->velocity, b->voltage_V, b->charge_C,
+                            b->capacitance_F, b->field_V_per_m, b->stress_Pa, b->force_N};
+      assert_int_equal(a->phase, b->phase);
+      assert_memory_equal(fa, fb, sizeof fa);
+    }
     assert_memory_equal(&r[sl].res.energy_converted_J, &r[0].res.energy_converted_J, sizeof(double));
     assert_memory_equal(&r[sl].res.dissipated_J, &r[0].res.dissipated_J, sizeof(double));
   }
@@ -180,7 +188,7 @@ static void test_dynamic_slack(void **state) {
   (void)state;
   static run rq, rd;
   deap_scene s = scene(1.2, 3.0);
-  const deap_material m = material(DEAP_FORM_QLV_CAUCHY, DEAP_SLACK_FILM);
+  const deap_material m = material(DEAP_FORM_QLV_NOMINAL, DEAP_SLACK_FILM);
   simulate(&m, &s, &rq);
   s.dynamics = DEAP_DYNAMICS_DYNAMIC;
   simulate(&m, &s, &rd);
