@@ -128,7 +128,8 @@ int deap__prony_linear_start(problem *pb, const deap_material *shape, const doub
     /* the elastic driver once per block, then each unit term's history from it
      * (deap_qlv_stress of the one-term material without slack, bit for bit) */
     double *drv = pb->Pblk, *P = cols + pb->max_hist * ncol;
-    if (!bk->step && deap__qlv_driver(shape, bk->rec->mode, bk->l, bk->n_hist, drv)) rc = DEAP_EDATA;
+    if (!bk->step && deap__qlv_driver_rows(shape, bk->rec->mode, bk->l, bk->n_hist, drv))
+      rc = DEAP_EDATA;
     for (int c = 0; c <= K && !rc; c++) {
       deap_material one = *shape;
       one.n_prony = c == 0 ? 0 : 1;

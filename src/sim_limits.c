@@ -254,6 +254,7 @@ void deap__sim_track(tracker *tr, const run_ctx *c, double t_cycle, const inst *
   double tm = (sig - mx) / fmax(fmax(fabs(sig), mx), floor_Pa);
   if (sig == 0 && mx == 0) tm = 1;
   if (c->ann && x->Pp < 0) tm = fmin(tm, -1); /* the annulus slack somewhere: wrinkles */
+  if (x->P != x->P_taut) tm = fmin(tm, -1);    /* the active film slack (its stress cut): wrinkles */
   mg[DEAP_LIMIT_TENSION] = tm;
   for (int i = 0; i < DEAP_N_LIMITS; i++) {
     if (isnan(mg[i])) continue;
@@ -276,6 +277,11 @@ void deap__sim_track(tracker *tr, const run_ctx *c, double t_cycle, const inst *
   const double pe_lp = tr->pe_lp;
   st->sup_dPe = fmax(st->sup_dPe, fabs(x->pe - pe_lp));
   st->sup_acc = fmax(st->sup_acc, fabs(x->a));
+  if (x->P != x->P_taut) { /* the film slack: its stress cut at zero */
+    st->slack_stretch_min = st->slack_samples ? fmin(st->slack_stretch_min, l) : l;
+    st->slack_samples++;
+  }
+  if (m->slack == DEAP_SLACK_NONE && !force_phase) st->compression_min_Pa = fmin(st->compression_min_Pa, x->P);
   st->fes_max = fmax(st->fes_max, x->Fes);
   if (force_phase) {
     const double Vs = fmax(x->V, m->Vh);
