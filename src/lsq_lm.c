@@ -347,166 +347,205 @@ static void covariance(lm_work *w, double *out, deap_lsq_summary *s) {
   s->covariance_ok = 1;
 }
 
+/* State of one solve carried between its steps. */
+typedef struct lm_state {
+  double cost;       /* half sum of squares at x */
+  double mu, nu;     /* Nielsen's damping and its growth factor */
+  int iter;          /* accepted-or-attempted iterations */
+  const char *why;   /* termination reason */
+  const char *which; /* the callback eval_jacobian last called ("residual" or "jacobian") */
+} lm_state;
+
+/* First evaluation at x (with the Jacobian unless max_iterations is 0) and the initial cost. */
+static int lm_start(lm_work *w, const double *x, lm_state *st, deap_lsq_summary *s,
+                    deap_error *err) {
+  const deap_lsq_problem *pb = w->pb;
+  int cb_rc;
+  if (w->opt->max_iterations == 0) {
+    w->n_residual++;
+    cb_rc = pb->residual(x, w->r, pb->user_data);
+  } else {
+    cb_rc = eval_jacobian(w, x, &st->which);
+  }
+  if (cb_rc)
+    return DEAP_FAIL(err, DEAP_ESOLVER, "lsq lm: %s callback returned %d (at the initial point)",
+                     st->which, cb_rc);
+  st->cost = half_sum_squares(w->r, w->n);
+  s->initial_cost = st->cost;
+  if (!isfinite(st->cost))
+    return DEAP_FAIL(err, DEAP_ESOLVER, "lsq lm: residuals are not finite at the initial point");
+  return DEAP_OK;
+}
+
+/* More's scaling: D2_j = the largest (J^T J)_jj seen so far, D = sqrt(D2) (1 if never nonzero). */
+static void update_scaling(lm_work *w) {
+  const size_t p = w->p;
+  for (size_t j = 0; j < p; j++) {
+    if (w->A[j * p + j] > w->D2[j]) w->D2[j] = w->A[j * p + j];
+    w->D[j] = w->D2[j] > 0.0 ? sqrt(w->D2[j]) : 1.0;
+  }
+}
+
+/* Trial steps at increasing damping until one lowers the cost: on return either *stop is set
+ * (no usable step, or too many rejects) or x_trial / r_trial / *cost_trial hold the accepted
+ * trial. Fails only when the residual callback does. */
+static int trial_steps(lm_work *w, const double *x, lm_state *st, double *cost_trial, int *stop,
+                       deap_error *err) {
+  const deap_lsq_problem *pb = w->pb;
+  const size_t p = w->p;
+  *stop = 0;
+  for (int rejects = 0;;) {
+    double predicted = 0.0;
+    int same = 1;
+    if (damped_step(w, st->mu, &predicted) == 0) {
+      for (size_t j = 0; j < p; j++) {
+        w->x_trial[j] = x[j] + w->h[j];
+        if (w->x_trial[j] != x[j]) same = 0;
+      }
+    }
+    if (same) {
+      /* no usable step, or one below the resolution of x: nothing left to try */
+      *stop = 1;
+      return DEAP_OK;
+    }
+    w->n_residual++;
+    const int cb_rc = pb->residual(w->x_trial, w->r_trial, pb->user_data);
+    if (cb_rc)
+      return DEAP_FAIL(err, DEAP_ESOLVER,
+                       "lsq lm: residual callback returned %d (at trial step %d)", cb_rc,
+                       st->iter);
+    *cost_trial = half_sum_squares(w->r_trial, w->n);
+    /* a NaN or inf trial cost is a rejected step, not a failure */
+    const double actual = st->cost - *cost_trial;
+    const double rho = predicted > 0.0 && isfinite(*cost_trial) ? actual / predicted : -1.0;
+    if (rho > 0.0) {
+      const double t = 2.0 * rho - 1.0;
+      double shrink = 1.0 - t * t * t;
+      if (shrink < LM_SHRINK_MIN) shrink = LM_SHRINK_MIN;
+      st->mu *= shrink;
+      if (st->mu < LM_MU_MIN) st->mu = LM_MU_MIN;
+      st->nu = 2.0;
+      return DEAP_OK;
+    }
+    st->mu *= st->nu;
+    st->nu *= 2.0;
+    if (++rejects >= LM_MAX_REJECTS || st->mu > LM_MU_MAX) {
+      *stop = 1;
+      return DEAP_OK;
+    }
+  }
+}
+
+/* Moves x to the accepted trial point and returns whether that ends the solve (xtol or ftol). */
+static int accept_trial(lm_work *w, double *x, lm_state *st, double cost_trial,
+                        deap_lsq_summary *s) {
+  const deap_lsq_options *opt = w->opt;
+  const size_t p = w->p;
+  int small_step = 1;
+  for (size_t j = 0; j < p; j++)
+    if (!(fabs(w->h[j]) <= opt->xtol * (fabs(x[j]) + opt->xtol))) small_step = 0;
+  const double decrease = st->cost - cost_trial;
+  memcpy(x, w->x_trial, p * sizeof *x);
+  double *tmp = w->r;
+  w->r = w->r_trial;
+  w->r_trial = tmp;
+  w->J_valid = 0;
+  w->qr_ready = 0;
+  const double old_cost = st->cost;
+  st->cost = cost_trial;
+  if (small_step) {
+    s->converged = 1;
+    st->why = "small step (xtol)";
+    return 1;
+  }
+  if (decrease <= opt->ftol * old_cost) {
+    s->converged = 1;
+    st->why = "small relative cost decrease (ftol)";
+    return 1;
+  }
+  return 0;
+}
+
+/* The iterations: normal equations, convergence tests, trial steps, acceptance, new Jacobian. */
+static int lm_iterate(lm_work *w, double *x, lm_state *st, deap_lsq_summary *s,
+                      deap_error *err) {
+  const deap_lsq_options *opt = w->opt;
+  const size_t n = w->n, p = w->p;
+  while (st->iter < opt->max_iterations) {
+    normal_equations(w->J, w->r, n, p, w->A, w->g);
+    if (!deap__all_finite(w->A, p * p) || !deap__all_finite(w->g, p))
+      return DEAP_FAIL(err, DEAP_ESOLVER, "lsq lm: Jacobian is not finite at %s",
+                       st->iter ? "an accepted point" : "the initial point");
+    update_scaling(w);
+    if (st->cost == 0.0) {
+      s->converged = 1;
+      st->why = "zero residual";
+      return DEAP_OK;
+    }
+    if (opt->gtol > 0.0 && gradient_cosine(w, st->cost) <= opt->gtol) {
+      s->converged = 1;
+      st->why = "small gradient (gtol)";
+      return DEAP_OK;
+    }
+    st->iter++;
+    double cost_trial = st->cost;
+    int stop = 0;
+    const int rc = trial_steps(w, x, st, &cost_trial, &stop, err);
+    if (rc) return rc;
+    if (stop) {
+      /* At an optimum this is the roundoff floor, elsewhere a stall (lsq_backend.h) */
+      if (deap__lsq_at_roundoff(w->A, w->g, p, n, st->cost, opt->ftol)) {
+        s->converged = 1;
+        st->why = "stationary to roundoff: no step lowers the cost";
+      } else {
+        st->why = "no further progress: every trial step raised the cost";
+      }
+      return DEAP_OK;
+    }
+    if (accept_trial(w, x, st, cost_trial, s)) return DEAP_OK;
+    if (st->iter >= opt->max_iterations) return DEAP_OK;
+    const int cb_rc = eval_jacobian(w, x, &st->which);
+    if (cb_rc)
+      return DEAP_FAIL(err, DEAP_ESOLVER, "lsq lm: %s callback returned %d (at iteration %d)",
+                       st->which, cb_rc, st->iter);
+  }
+  return DEAP_OK;
+}
+
+/* Summary, and the covariance at the returned x when asked for. */
+static int lm_finish(lm_work *w, const double *x, lm_state *st, deap_lsq_summary *s,
+                     deap_error *err) {
+  s->iterations = st->iter;
+  s->final_cost = st->cost;
+  deap__strlcpy(s->termination, st->why, sizeof s->termination);
+  if (w->opt->covariance) {
+    if (!w->J_valid) {
+      /* J at the returned x: the last accepted step ends the solve before re-evaluating it */
+      const int cb_rc = eval_jacobian(w, x, &st->which);
+      if (cb_rc)
+        return DEAP_FAIL(err, DEAP_ESOLVER,
+                         "lsq lm: %s callback returned %d (Jacobian for the covariance)",
+                         st->which, cb_rc);
+    }
+    covariance(w, w->opt->covariance, s);
+  }
+  s->n_residual_evals = w->n_residual;
+  s->n_jacobian_evals = w->n_jacobian;
+  return DEAP_OK;
+}
+
 int deap__lsq_lm_solve(const deap_lsq_problem *pb, const deap_lsq_options *opt, double *x,
                       deap_lsq_summary *s, deap_error *err) {
   deap__gsl_quiet();
   lm_work w = {.pb = pb, .opt = opt, .n = pb->n_residuals, .p = pb->n_params};
-  const size_t n = w.n, p = w.p;
   double *block = NULL;
   if (lm_alloc(&w, &block))
-    return DEAP_FAIL(err, DEAP_ENOMEM, "lsq lm: cannot allocate a %zu x %zu workspace", n, p);
-
-  int rc = DEAP_OK, cb_rc = 0;
-  const char *which = "residual";
-  const char *why = "iteration limit reached";
-  double cost;
-  if (opt->max_iterations == 0) {
-    w.n_residual++;
-    cb_rc = pb->residual(x, w.r, pb->user_data);
-  } else {
-    cb_rc = eval_jacobian(&w, x, &which);
-  }
-  if (cb_rc) {
-    rc = DEAP_FAIL(err, DEAP_ESOLVER, "lsq lm: %s callback returned %d (at the initial point)",
-                   which, cb_rc);
-    goto done;
-  }
-  cost = half_sum_squares(w.r, n);
-  s->initial_cost = cost;
-  if (!isfinite(cost)) {
-    rc = DEAP_FAIL(err, DEAP_ESOLVER, "lsq lm: residuals are not finite at the initial point");
-    goto done;
-  }
-
-  double mu = LM_MU0, nu = 2.0;
-  int iter = 0;
-  while (iter < opt->max_iterations) {
-    normal_equations(w.J, w.r, n, p, w.A, w.g);
-    if (!deap__all_finite(w.A, p * p) || !deap__all_finite(w.g, p)) {
-      rc = DEAP_FAIL(err, DEAP_ESOLVER, "lsq lm: Jacobian is not finite at %s",
-                     iter ? "an accepted point" : "the initial point");
-      goto done;
-    }
-    for (size_t j = 0; j < p; j++) {
-      if (w.A[j * p + j] > w.D2[j]) w.D2[j] = w.A[j * p + j];
-      w.D[j] = w.D2[j] > 0.0 ? sqrt(w.D2[j]) : 1.0;
-    }
-    if (cost == 0.0) {
-      s->converged = 1;
-      why = "zero residual";
-      break;
-    }
-    if (opt->gtol > 0.0 && gradient_cosine(&w, cost) <= opt->gtol) {
-      s->converged = 1;
-      why = "small gradient (gtol)";
-      break;
-    }
-    iter++;
-
-    /* Trial steps at increasing damping until one lowers the cost. */
-    int accepted = 0, stop = 0;
-    double cost_trial = cost;
-    for (int rejects = 0; !accepted && !stop;) {
-      double predicted = 0.0;
-      int same = 1;
-      if (damped_step(&w, mu, &predicted) == 0) {
-        for (size_t j = 0; j < p; j++) {
-          w.x_trial[j] = x[j] + w.h[j];
-          if (w.x_trial[j] != x[j]) same = 0;
-        }
-      }
-      if (same) {
-        /* no usable step, or one below the resolution of x: nothing left to try */
-        stop = 1;
-        break;
-      }
-      w.n_residual++;
-      cb_rc = pb->residual(w.x_trial, w.r_trial, pb->user_data);
-      if (cb_rc) {
-        rc = DEAP_FAIL(err, DEAP_ESOLVER,
-                       "lsq lm: residual callback returned %d (at trial step %d)", cb_rc, iter);
-        goto done;
-      }
-      cost_trial = half_sum_squares(w.r_trial, n);
-      /* a NaN or inf trial cost is a rejected step, not a failure */
-      const double actual = cost - cost_trial;
-      const double rho = predicted > 0.0 && isfinite(cost_trial) ? actual / predicted : -1.0;
-      if (rho > 0.0) {
-        accepted = 1;
-        const double t = 2.0 * rho - 1.0;
-        double shrink = 1.0 - t * t * t;
-        if (shrink < LM_SHRINK_MIN) shrink = LM_SHRINK_MIN;
-        mu *= shrink;
-        if (mu < LM_MU_MIN) mu = LM_MU_MIN;
-        nu = 2.0;
-      } else {
-        mu *= nu;
-        nu *= 2.0;
-        if (++rejects >= LM_MAX_REJECTS || mu > LM_MU_MAX) stop = 1;
-      }
-    }
-    if (stop) {
-      /* At an optimum this is the roundoff floor, elsewhere a stall (lsq_backend.h) */
-      if (deap__lsq_at_roundoff(w.A, w.g, p, n, cost, opt->ftol)) {
-        s->converged = 1;
-        why = "stationary to roundoff: no step lowers the cost";
-      } else {
-        why = "no further progress: every trial step raised the cost";
-      }
-      break;
-    }
-    /* accept */
-    int small_step = 1;
-    for (size_t j = 0; j < p; j++)
-      if (!(fabs(w.h[j]) <= opt->xtol * (fabs(x[j]) + opt->xtol))) small_step = 0;
-    const double decrease = cost - cost_trial;
-    memcpy(x, w.x_trial, p * sizeof *x);
-    double *tmp = w.r;
-    w.r = w.r_trial;
-    w.r_trial = tmp;
-    w.J_valid = 0;
-    w.qr_ready = 0;
-    const double old_cost = cost;
-    cost = cost_trial;
-    if (small_step) {
-      s->converged = 1;
-      why = "small step (xtol)";
-      break;
-    }
-    if (decrease <= opt->ftol * old_cost) {
-      s->converged = 1;
-      why = "small relative cost decrease (ftol)";
-      break;
-    }
-    if (iter >= opt->max_iterations) break;
-    cb_rc = eval_jacobian(&w, x, &which);
-    if (cb_rc) {
-      rc = DEAP_FAIL(err, DEAP_ESOLVER, "lsq lm: %s callback returned %d (at iteration %d)",
-                     which, cb_rc, iter);
-      goto done;
-    }
-  }
-
-  s->iterations = iter;
-  s->final_cost = cost;
-  deap__strlcpy(s->termination, why, sizeof s->termination);
-  if (opt->covariance) {
-    if (!w.J_valid) {
-      /* J at the returned x: the last accepted step ends the solve before re-evaluating it */
-      cb_rc = eval_jacobian(&w, x, &which);
-      if (cb_rc) {
-        rc = DEAP_FAIL(err, DEAP_ESOLVER,
-                       "lsq lm: %s callback returned %d (Jacobian for the covariance)", which,
-                       cb_rc);
-        goto done;
-      }
-    }
-    covariance(&w, opt->covariance, s);
-  }
-  s->n_residual_evals = w.n_residual;
-  s->n_jacobian_evals = w.n_jacobian;
-
-done:
+    return DEAP_FAIL(err, DEAP_ENOMEM, "lsq lm: cannot allocate a %zu x %zu workspace", w.n,
+                     w.p);
+  lm_state st = {.mu = LM_MU0, .nu = 2.0, .why = "iteration limit reached", .which = "residual"};
+  int rc = lm_start(&w, x, &st, s, err);
+  if (rc == DEAP_OK) rc = lm_iterate(&w, x, &st, s, err);
+  if (rc == DEAP_OK) rc = lm_finish(&w, x, &st, s, err);
   free(block);
   return rc;
 }
