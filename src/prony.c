@@ -141,6 +141,90 @@ static double nnls_residual(const nnls_work *w, const double *b, const double *x
   return sqrt(rr);
 }
 
+/* Admits the most promising column whose trial coefficient is positive (its dual above dual_tol):
+ * appends it to idx, marks it passive and leaves the trial solution in z. Returns whether one
+ * was admitted (none: the solution is optimal). */
+static int nnls_admit(nnls_work *w, const double *b, const double *dual, double dual_tol,
+                      unsigned char *passive, unsigned char *excluded, size_t *p, double *z) {
+  const size_t n = w->n, p_max = w->m < w->n ? w->m : w->n;
+  for (size_t j = 0; j < n; j++) excluded[j] = 0;
+  while (*p < p_max) {
+    size_t t = n;
+    double best = dual_tol;
+    for (size_t j = 0; j < n; j++)
+      if (!passive[j] && !excluded[j] && dual[j] > best) {
+        best = dual[j];
+        t = j;
+      }
+    if (t == n) break;
+    w->idx[*p] = t;
+    if (nnls_solve_passive(w, *p + 1, b, z) == 0 && z[*p] > 0.0) {
+      passive[t] = 1;
+      (*p)++;
+      return 1;
+    } else {
+      excluded[t] = 1;
+    }
+  }
+  return 0;
+}
+
+/* Inner loop: steps x back towards z until every passive coefficient is positive, dropping the
+ * passive columns that reach 0. Returns 0, or 1 when a passive solve fails. */
+static int nnls_step_back(nnls_work *w, const double *b, unsigned char *passive, size_t *p,
+                          double *z, double *x) {
+  for (;;) {
+    size_t limit = *p;
+    double alpha = INFINITY;
+    for (size_t q = 0; q < *p; q++)
+      if (z[q] <= 0.0) {
+        const double xq = x[w->idx[q]];
+        const double a = xq / (xq - z[q]);
+        if (a < alpha) {
+          alpha = a;
+          limit = q;
+        }
+      }
+    if (limit == *p) return 0;
+    for (size_t q = 0; q < *p; q++) {
+      double *xq = &x[w->idx[q]];
+      *xq += alpha * (z[q] - *xq);
+    }
+    x[w->idx[limit]] = 0.0;
+    size_t kept = 0;
+    for (size_t q = 0; q < *p; q++) {
+      const size_t j = w->idx[q];
+      if (q == limit || x[j] <= 0.0) {
+        x[j] = 0.0;
+        passive[j] = 0;
+      } else {
+        w->idx[kept++] = j;
+      }
+    }
+    *p = kept;
+    if (*p == 0) return 0;
+    /* A subset of a full-rank passive set stays full rank. */
+    if (nnls_solve_passive(w, *p, b, z) != 0) return 1;
+  }
+}
+
+/* Column norms of A into colnorm, and the roundoff level of the dual A^T r: below it a positive
+ * w_j is not evidence of descent. */
+static double nnls_dual_tol(nnls_work *w, const double *b) {
+  const double *A = w->A;
+  const size_t m = w->m, n = w->n;
+  double amax = 0.0, bnorm = 0.0;
+  for (size_t j = 0; j < n; j++) {
+    double s = 0.0;
+    for (size_t i = 0; i < m; i++) s += A[i * n + j] * A[i * n + j];
+    w->colnorm[j] = sqrt(s);
+    if (w->colnorm[j] > amax) amax = w->colnorm[j];
+  }
+  for (size_t i = 0; i < m; i++) bnorm += b[i] * b[i];
+  bnorm = sqrt(bnorm);
+  return 10.0 * DBL_EPSILON * (double)(m > n ? m : n) * amax * bnorm;
+}
+
 int deap__nnls(const double *A, size_t m, size_t n, const double *b, double *x, double *rnorm) {
   if ((!A && m * n > 0) || (!b && m > 0) || (!x && n > 0)) return DEAP_EINVAL;
   deap__gsl_quiet();
@@ -168,84 +252,19 @@ int deap__nnls(const double *A, size_t m, size_t n, const double *b, double *x, 
       !w.rhs || !w.res)
     goto done;
 
-  double amax = 0.0, bnorm = 0.0;
-  for (size_t j = 0; j < n; j++) {
-    double s = 0.0;
-    for (size_t i = 0; i < m; i++) s += A[i * n + j] * A[i * n + j];
-    w.colnorm[j] = sqrt(s);
-    if (w.colnorm[j] > amax) amax = w.colnorm[j];
-  }
-  for (size_t i = 0; i < m; i++) bnorm += b[i] * b[i];
-  bnorm = sqrt(bnorm);
-  /* Roundoff level of the dual A^T r: below it a positive w_j is not evidence of descent. */
-  const double dual_tol = 10.0 * DBL_EPSILON * (double)(m > n ? m : n) * amax * bnorm;
-  const size_t p_max = m < n ? m : n;
+  const double dual_tol = nnls_dual_tol(&w, b);
   size_t p = 0;
 
   nnls_residual(&w, b, x, r, dual);
   status = DEAP_ENOCONV;
   for (size_t outer = 0; outer < 3 * n; outer++) {
-    /* Admit the most promising column whose trial coefficient is positive. */
-    int admitted = 0;
-    for (size_t j = 0; j < n; j++) excluded[j] = 0;
-    while (!admitted && p < p_max) {
-      size_t t = n;
-      double best = dual_tol;
-      for (size_t j = 0; j < n; j++)
-        if (!passive[j] && !excluded[j] && dual[j] > best) {
-          best = dual[j];
-          t = j;
-        }
-      if (t == n) break;
-      w.idx[p] = t;
-      if (nnls_solve_passive(&w, p + 1, b, z) == 0 && z[p] > 0.0) {
-        passive[t] = 1;
-        p++;
-        admitted = 1;
-      } else {
-        excluded[t] = 1;
-      }
-    }
-    if (!admitted) {
+    if (!nnls_admit(&w, b, dual, dual_tol, passive, excluded, &p, z)) {
       status = DEAP_OK;
       break;
     }
-    /* Inner loop: step back towards feasibility until every passive coefficient is positive. */
-    for (;;) {
-      size_t limit = p;
-      double alpha = INFINITY;
-      for (size_t q = 0; q < p; q++)
-        if (z[q] <= 0.0) {
-          const double xq = x[w.idx[q]];
-          const double a = xq / (xq - z[q]);
-          if (a < alpha) {
-            alpha = a;
-            limit = q;
-          }
-        }
-      if (limit == p) break;
-      for (size_t q = 0; q < p; q++) {
-        double *xq = &x[w.idx[q]];
-        *xq += alpha * (z[q] - *xq);
-      }
-      x[w.idx[limit]] = 0.0;
-      size_t kept = 0;
-      for (size_t q = 0; q < p; q++) {
-        const size_t j = w.idx[q];
-        if (q == limit || x[j] <= 0.0) {
-          x[j] = 0.0;
-          passive[j] = 0;
-        } else {
-          w.idx[kept++] = j;
-        }
-      }
-      p = kept;
-      if (p == 0) break;
-      /* A subset of a full-rank passive set stays full rank. */
-      if (nnls_solve_passive(&w, p, b, z) != 0) {
-        status = DEAP_ESOLVER;
-        goto done;
-      }
+    if (nnls_step_back(&w, b, passive, &p, z, x)) {
+      status = DEAP_ESOLVER;
+      goto done;
     }
     for (size_t q = 0; q < p; q++) x[w.idx[q]] = z[q];
     nnls_residual(&w, b, x, r, dual);
