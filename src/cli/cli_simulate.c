@@ -249,111 +249,160 @@ static int traj_rate(const deap_scene *s, double hz, deap_sim_options *o) {
   return CLI_OK;
 }
 
-int deap_cli_simulate(int argc, char **argv) {
-  const char *pos[2] = {NULL, NULL};
-  int npos = 0, json = 0, force = 0;
-  const char *traj = NULL, *plot_dir = NULL;
-  double traj_hz = 0;
-  deap_sim_options o = deap_sim_default_options();
-  deap_uq_options uo = deap_uq_default_options();
-  cli_plot_uq keep = {0};
-  int no_uq = 0;
+/* The options and positional arguments of `deapfit simulate`. */
+typedef struct sim_args {
+  const char *pos[2]; /* parameter file, scene file (NULL: the default scene) */
+  int npos, json, force, no_uq;
+  int help; /* --help was printed: nothing else to do */
+  const char *traj, *plot_dir;
+  double traj_hz;
+  deap_sim_options o;
+  deap_uq_options uo;
+} sim_args;
+
+/* Parses argv into a (whose defaults the caller set); returns CLI_OK or CLI_EUSAGE. */
+static int sim_parse(int argc, char **argv, sim_args *a) {
   for (int i = 1; i < argc; i++) {
-    const char *a = argv[i];
+    const char *s = argv[i];
     const int more = i + 1 < argc;
-    if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
+    if (!strcmp(s, "--help") || !strcmp(s, "-h")) {
       sim_usage(stdout);
+      a->help = 1;
       return CLI_OK;
-    } else if (!strcmp(a, "--json")) json = 1;
-    else if (!strcmp(a, "--full")) o.full = 1;
-    else if (!strcmp(a, "--force")) force = 1;
-    else if (!strcmp(a, "--trajectory") && more) traj = argv[++i];
-    else if (!strcmp(a, "--trajectory-rate") && more) {
-      if (cli_parse_positive(a, argv[++i], "Hz", &traj_hz)) return CLI_EUSAGE;
-    } else if (!strcmp(a, "--plot") && more) plot_dir = argv[++i];
-    else if (!strcmp(a, "--integrator") && more) {
-      o.integrator = argv[++i];
-      if (!deap_integrator_get(o.integrator)) {
+    } else if (!strcmp(s, "--json")) a->json = 1;
+    else if (!strcmp(s, "--full")) a->o.full = 1;
+    else if (!strcmp(s, "--force")) a->force = 1;
+    else if (!strcmp(s, "--trajectory") && more) a->traj = argv[++i];
+    else if (!strcmp(s, "--trajectory-rate") && more) {
+      if (cli_parse_positive(s, argv[++i], "Hz", &a->traj_hz)) return CLI_EUSAGE;
+    } else if (!strcmp(s, "--plot") && more) a->plot_dir = argv[++i];
+    else if (!strcmp(s, "--integrator") && more) {
+      a->o.integrator = argv[++i];
+      if (!deap_integrator_get(a->o.integrator)) {
         fprintf(stderr, "deapfit: --integrator expects explicit, implicit, rk8pd, rkf45, msbdf, "
-                        "bsimp or rk4imp, got '%s'\n", o.integrator);
+                        "bsimp or rk4imp, got '%s'\n", a->o.integrator);
         return CLI_EUSAGE;
       }
-    } else if (!strcmp(a, "--dynamics") && more) {
+    } else if (!strcmp(s, "--dynamics") && more) {
       const char *d = argv[++i];
-      if (!strcmp(d, "auto")) o.dynamics = DEAP_DYNAMICS_AUTO;
-      else if (!strcmp(d, "quasi-static")) o.dynamics = DEAP_DYNAMICS_QUASI_STATIC;
-      else if (!strcmp(d, "dynamic")) o.dynamics = DEAP_DYNAMICS_DYNAMIC;
+      if (!strcmp(d, "auto")) a->o.dynamics = DEAP_DYNAMICS_AUTO;
+      else if (!strcmp(d, "quasi-static")) a->o.dynamics = DEAP_DYNAMICS_QUASI_STATIC;
+      else if (!strcmp(d, "dynamic")) a->o.dynamics = DEAP_DYNAMICS_DYNAMIC;
       else {
         fprintf(stderr, "deapfit: --dynamics expects auto, quasi-static or dynamic, got '%s'\n", d);
         return CLI_EUSAGE;
       }
-    } else if (!strcmp(a, "--rtol") && more) {
-      if (cli_parse_double(a, argv[++i], &o.rtol)) return CLI_EUSAGE;
-      if (!(o.rtol > 0) || !(o.rtol < 1)) {
-        fprintf(stderr, "deapfit: --rtol expects a relative tolerance in (0, 1), got %g\n", o.rtol);
+    } else if (!strcmp(s, "--rtol") && more) {
+      if (cli_parse_double(s, argv[++i], &a->o.rtol)) return CLI_EUSAGE;
+      if (!(a->o.rtol > 0) || !(a->o.rtol < 1)) {
+        fprintf(stderr, "deapfit: --rtol expects a relative tolerance in (0, 1), got %g\n",
+                a->o.rtol);
         return CLI_EUSAGE;
       }
-    } else if (!strcmp(a, "--samples") && more) {
+    } else if (!strcmp(s, "--samples") && more) {
       size_t n;
-      if (cli_parse_size(a, argv[++i], &n)) return CLI_EUSAGE;
+      if (cli_parse_size(s, argv[++i], &n)) return CLI_EUSAGE;
       if (n == 1 || n > 1000000) {
         fprintf(stderr, "deapfit: --samples expects 0 (delta method only) or 2 to 1000000 "
                         "Monte Carlo samples, got %zu\n", n);
         return CLI_EUSAGE;
       }
-      uo.n_samples = (int)n;
-    } else if (!strcmp(a, "--seed") && more) {
+      a->uo.n_samples = (int)n;
+    } else if (!strcmp(s, "--seed") && more) {
       size_t n;
-      if (cli_parse_size(a, argv[++i], &n)) return CLI_EUSAGE;
-      uo.seed = (unsigned long)n;
-    } else if (!strcmp(a, "--no-uncertainty")) {
-      no_uq = 1;
-    } else if (!strcmp(a, "--cycles") && more) {
+      if (cli_parse_size(s, argv[++i], &n)) return CLI_EUSAGE;
+      a->uo.seed = (unsigned long)n;
+    } else if (!strcmp(s, "--no-uncertainty")) {
+      a->no_uq = 1;
+    } else if (!strcmp(s, "--cycles") && more) {
       size_t n;
-      if (cli_parse_size(a, argv[++i], &n)) return CLI_EUSAGE;
+      if (cli_parse_size(s, argv[++i], &n)) return CLI_EUSAGE;
       if (n < 1 || n > 1000) {
         fprintf(stderr, "deapfit: --cycles expects 1 to 1000 cycles, got %zu\n", n);
         return CLI_EUSAGE;
       }
-      o.cycles = (int)n;
-    } else if (a[0] == '-' && a[1]) {
-      fprintf(stderr, "deapfit: simulate: unknown option or missing value '%s'\n", a);
+      a->o.cycles = (int)n;
+    } else if (s[0] == '-' && s[1]) {
+      fprintf(stderr, "deapfit: simulate: unknown option or missing value '%s'\n", s);
       sim_usage(stderr);
       return CLI_EUSAGE;
-    } else if (npos < 2) pos[npos++] = a;
+    } else if (a->npos < 2) a->pos[a->npos++] = s;
     else {
-      fprintf(stderr, "deapfit: simulate: unexpected argument '%s'\n", a);
+      fprintf(stderr, "deapfit: simulate: unexpected argument '%s'\n", s);
       return CLI_EUSAGE;
     }
   }
-  if (npos < 1) {
+  return CLI_OK;
+}
+
+/* The report on stdout (JSON or text), with the uncertainty unless --no-uncertainty. */
+static int sim_print(const sim_args *a, const deap_scene *scene, const deap_sim_result *r,
+                     cli_plot_uq *keep) {
+  int code = CLI_OK;
+  deap_uq_options uo = a->uo;
+  uo.sim = a->o;
+  uo.sim.trajectory = NULL;
+  uo.sim.user_data = NULL;
+  if (a->json) {
+    char *text = deap_sim_result_to_json(scene, r);
+    if (text && !a->no_uq && sim_uncertainty(a->pos[0], scene, &uo, 1, &text, keep))
+      code = CLI_ESIM;
+    if (text) {
+      puts(text);
+      free(text);
+    }
+  } else {
+    deap_cli_print_sim_report(stdout, scene, r);
+    if (!a->no_uq && sim_uncertainty(a->pos[0], scene, &uo, 0, NULL, keep)) code = CLI_ESIM;
+  }
+  return code;
+}
+
+/* --plot DIR: the cycle, the sweeps and the energy distribution. */
+static int sim_plot(const sim_args *a, const deap_material *mat, const deap_scene *scene,
+                    const cli_plot_uq *keep) {
+  cli_plot *pl = cli_plot_open(a->plot_dir, a->force, "deapfit simulate: generator cycle");
+  if (pl)
+    cli_plot_note(pl, "parameters: %s; scene: %s", a->pos[0], a->pos[1] ? a->pos[1] : "default");
+  cli_plot_cycle(pl, mat, scene, &a->o);
+  cli_plot_sweeps(pl, mat, scene);
+  cli_plot_energy(pl, keep->res, keep->samples);
+  return cli_plot_close(pl);
+}
+
+int deap_cli_simulate(int argc, char **argv) {
+  sim_args a = {.o = deap_sim_default_options(), .uo = deap_uq_default_options()};
+  cli_plot_uq keep = {0};
+  int rc = sim_parse(argc, argv, &a);
+  if (rc || a.help) return rc;
+  if (a.npos < 1) {
     sim_usage(stderr);
     return CLI_EUSAGE;
   }
   deap_material mat;
   deap_scene scene;
-  int rc = deap_cli_load_material(pos[0], &mat);
+  rc = deap_cli_load_material(a.pos[0], &mat);
   if (rc) return rc;
-  rc = deap_cli_load_scene(pos[1], &scene);
+  rc = deap_cli_load_scene(a.pos[1], &scene);
   if (rc) return rc;
   deap_error err;
   deap_error_clear(&err);
   traj_ctx tc = {0};
-  if (traj) {
-    if (deap_output_check(traj, force, &err)) {
+  if (a.traj) {
+    if (deap_output_check(a.traj, a.force, &err)) {
       cli_print_error(&err);
       return CLI_EOUTPUT;
     }
-    if (traj_hz > 0 && (rc = traj_rate(&scene, traj_hz, &o))) return rc;
-    o.trajectory = traj_collect;
-    o.user_data = &tc;
+    if (a.traj_hz > 0 && (rc = traj_rate(&scene, a.traj_hz, &a.o))) return rc;
+    a.o.trajectory = traj_collect;
+    a.o.user_data = &tc;
   }
   deap_sim_result *r = calloc(1, sizeof *r);
   if (!r) {
     fprintf(stderr, "deapfit: out of memory\n");
     return CLI_ESIM;
   }
-  const int srun = deap_simulate(&mat, &scene, &o, r, &err);
+  const int srun = deap_simulate(&mat, &scene, &a.o, r, &err);
   int code = CLI_OK;
   if (srun == DEAP_EUNSTABLE) {
     /* A physical limit is a result, not a failure: the report names it (completed = false). */
@@ -363,35 +412,16 @@ int deap_cli_simulate(int argc, char **argv) {
     cli_print_error(&err);
     code = srun == DEAP_ESCENE ? CLI_EINPUT : CLI_ESIM;
   }
-  if (traj && (srun == DEAP_OK || srun == DEAP_EUNSTABLE)) {
-    int wc = traj_write(traj, force, &tc);
+  if (a.traj && (srun == DEAP_OK || srun == DEAP_EUNSTABLE)) {
+    int wc = traj_write(a.traj, a.force, &tc);
     if (wc) code = wc;
   }
   free(tc.s);
   if (srun == DEAP_OK || srun == DEAP_EUNSTABLE) {
-    uo.sim = o;
-    uo.sim.trajectory = NULL;
-    uo.sim.user_data = NULL;
-    if (json) {
-      char *text = deap_sim_result_to_json(&scene, r);
-      if (text && !no_uq && sim_uncertainty(pos[0], &scene, &uo, 1, &text, plot_dir ? &keep : NULL)) code = CLI_ESIM;
-      if (text) {
-        puts(text);
-        free(text);
-      }
-    } else {
-      deap_cli_print_sim_report(stdout, &scene, r);
-      if (!no_uq && sim_uncertainty(pos[0], &scene, &uo, 0, NULL, plot_dir ? &keep : NULL)) code = CLI_ESIM;
-    }
+    const int pc = sim_print(&a, &scene, r, a.plot_dir ? &keep : NULL);
+    if (pc) code = pc;
   }
-  if (plot_dir && code == CLI_OK) {
-    cli_plot *pl = cli_plot_open(plot_dir, force, "deapfit simulate: generator cycle");
-    if (pl) cli_plot_note(pl, "parameters: %s; scene: %s", pos[0], pos[1] ? pos[1] : "default");
-    cli_plot_cycle(pl, &mat, &scene, &o);
-    cli_plot_sweeps(pl, &mat, &scene);
-    cli_plot_energy(pl, keep.res, keep.samples);
-    code = cli_plot_close(pl);
-  }
+  if (a.plot_dir && code == CLI_OK) code = sim_plot(&a, &mat, &scene, &keep);
   cli_plot_uq_free(&keep);
   free(r);
   return code;
