@@ -360,8 +360,9 @@ static int parse_breakdown(json_t *b, const char *label, deap_scene *s, deap_err
   return DEAP_OK;
 }
 
-static int parse_root(json_t *root, const char *label, const deap_scene_options *o,
-                      deap_scene *s, deap_error *err) {
+/* The object check, unknown keys, schema, name, description and the plain numbers. */
+static int parse_header(json_t *root, const char *label, const deap_scene_options *o,
+                        deap_scene *s, deap_error *err) {
   if (!json_is_object(root))
     return deap__fail(err, DEAP_EPARSE, label, 0, 0, NULL, "a scene must be a JSON object");
   const char *key;
@@ -390,7 +391,11 @@ static int parse_root(json_t *root, const char *label, const deap_scene_options 
       if (get_number(v, label, num_keys[i].name, num_keys[i].null_is_inf,
                      (double *)((char *)s + num_keys[i].offset), err))
         return DEAP_ESCENE;
+  return DEAP_OK;
+}
 
+/* The enumerated keys: cycle, boundary, actuation, dynamics. */
+static int parse_enums(json_t *root, const char *label, deap_scene *s, deap_error *err) {
   static const enum_name cycles[] = {{"constant-voltage", DEAP_CYCLE_CONSTANT_VOLTAGE},
                                      {"constant-charge", DEAP_CYCLE_CONSTANT_CHARGE}};
   static const enum_name bounds[] = {{"prescribed", DEAP_BOUNDARY_PRESCRIBED},
@@ -414,13 +419,14 @@ static int parse_root(json_t *root, const char *label, const deap_scene_options 
   e = (int)s->dynamics;
   if (get_enum(root, label, "dynamics", dyns, 3, &e, err)) return DEAP_ESCENE;
   s->dynamics = (deap_dynamics)e;
+  return DEAP_OK;
+}
 
-  if ((v = json_object_get(root, "breakdown")) && parse_breakdown(v, label, s, err))
-    return DEAP_ESCENE;
-
-  /* Geometry: reference values or values at pre-stretch, not both. */
-  key_names k = {.side = "side_m", .thickness = "thickness_m", .voltage = "voltage_V",
-                 .stretch = "stretch_act"};
+/* Geometry and poling voltage: reference values or values at pre-stretch, not both; k gets the
+ * key each one came from (for validate's messages). */
+static int parse_geometry(json_t *root, const char *label, deap_scene *s, key_names *k,
+                          deap_error *err) {
+  json_t *v;
   const double lp = s->prestretch;
   if ((v = json_object_get(root, "side_at_prestretch_m"))) {
     if (json_object_get(root, "side_m"))
@@ -431,7 +437,7 @@ static int parse_root(json_t *root, const char *label, const deap_scene_options 
     if (!(a > 0))
       return bad(err, label, "side_at_prestretch_m", "side must be a positive length (got %g)", a);
     s->side_m = a / lp;
-    k.side = "side_at_prestretch_m";
+    k->side = "side_at_prestretch_m";
   }
   if ((v = json_object_get(root, "thickness_at_prestretch_m"))) {
     if (json_object_get(root, "thickness_m"))
@@ -443,12 +449,12 @@ static int parse_root(json_t *root, const char *label, const deap_scene_options 
       return bad(err, label, "thickness_at_prestretch_m",
                  "thickness must be a positive length (got %g)", h);
     s->thickness_m = h * lp * lp;
-    k.thickness = "thickness_at_prestretch_m";
+    k->thickness = "thickness_at_prestretch_m";
   }
-  if (!json_object_get(root, k.side))
+  if (!json_object_get(root, k->side))
     return deap__fail(err, DEAP_ESCENE, label, 0, 0, "side_m",
                      "missing geometry: give side_m or side_at_prestretch_m");
-  if (!json_object_get(root, k.thickness))
+  if (!json_object_get(root, k->thickness))
     return deap__fail(err, DEAP_ESCENE, label, 0, 0, "thickness_m",
                      "missing geometry: give thickness_m or thickness_at_prestretch_m");
   if (!json_object_get(root, "prestretch"))
@@ -468,7 +474,7 @@ static int parse_root(json_t *root, const char *label, const deap_scene_options 
     if (lmax < lp)
       return bad(err, label, "stretch_max", "stretch_max below the pre-stretch (got %g)", lmax);
     s->stretch_act = lmax / lp;
-    k.stretch = "stretch_max";
+    k->stretch = "stretch_max";
   }
   if ((v = json_object_get(root, "field_V_per_m"))) {
     if (json_object_get(root, "voltage_V"))
@@ -483,11 +489,17 @@ static int parse_root(json_t *root, const char *label, const deap_scene_options 
     if (!(E > 0)) return bad(err, label, "field_V_per_m", "field must be positive (got %g)", E);
     const double lmax = deap_scene_lmax(s);
     s->voltage_V = E * s->thickness_m / (lmax * lmax);
-    k.voltage = "field_V_per_m";
+    k->voltage = "field_V_per_m";
   } else if (!json_object_get(root, "voltage_V")) {
     return deap__fail(err, DEAP_ESCENE, label, 0, 0, "voltage_V",
                      "missing poling voltage: give voltage_V or field_V_per_m");
   }
+  return DEAP_OK;
+}
+
+/* Phase timing, the frame keys and the electrical-actuation voltage. */
+static int parse_timing_frame(json_t *root, const char *label, deap_scene *s, deap_error *err) {
+  json_t *v;
   if (json_object_get(root, "phase_fractions") && json_object_get(root, "phase_durations_s"))
     return deap__fail(err, DEAP_ESCENE, label, 0, 0, "phase_durations_s",
                      "give phase_fractions or phase_durations_s, not both");
@@ -533,6 +545,21 @@ static int parse_root(json_t *root, const char *label, const deap_scene_options 
   if (json_object_get(root, "actuation_voltage_V") && s->actuation != DEAP_ACTUATION_ELECTRICAL)
     return deap__fail(err, DEAP_ESCENE, label, 0, 0, "actuation_voltage_V",
                      "actuation_voltage_V applies only to actuation \"electrical\"");
+  return DEAP_OK;
+}
+
+static int parse_root(json_t *root, const char *label, const deap_scene_options *o,
+                      deap_scene *s, deap_error *err) {
+  int rc = parse_header(root, label, o, s, err);
+  if (rc) return rc;
+  if ((rc = parse_enums(root, label, s, err))) return rc;
+  json_t *v;
+  if ((v = json_object_get(root, "breakdown")) && parse_breakdown(v, label, s, err))
+    return DEAP_ESCENE;
+  key_names k = {.side = "side_m", .thickness = "thickness_m", .voltage = "voltage_V",
+                 .stretch = "stretch_act"};
+  if ((rc = parse_geometry(root, label, s, &k, err))) return rc;
+  if ((rc = parse_timing_frame(root, label, s, err))) return rc;
   return validate(s, label, &k, err);
 }
 
