@@ -104,22 +104,20 @@ static size_t select_rows(const deap_record *rec, size_t *idx) {
   return count;
 }
 
-int main(int argc, char **argv) {
-  if (argc < 3) {
-    fprintf(stderr, "usage: bench_joint SHARED_DATA_DIR OUT_DIR [REPEATS] [BACKEND] [3|all]\n");
-    return 2;
-  }
-  const char *data = argv[1], *out_dir = argv[2];
-  const int reps = argc > 3 ? atoi(argv[3]) : 3;
-  const char *backend = argc > 4 ? argv[4] : "lm";
-  const int n_term_settings = argc > 5 && strcmp(argv[5], "3") == 0 ? 1 : 2;
-  if (reps < 1) return 2;
-  deap_record *recs[N_FILES];
+/* The command line: bench_joint SHARED_DATA_DIR OUT_DIR [REPEATS] [BACKEND] [3|all]. */
+typedef struct bench_cfg {
+  const char *data, *out_dir, *backend;
+  int reps;            /* timed repeats of each downsampled fit (the full fit runs once) */
+  int n_term_settings; /* 1: 3 terms only, 2: 3 terms and DEAP_PRONY_AUTO */
+} bench_cfg;
+
+/* Reads the N_FILES shared files into recs; returns 0 or 1. */
+static int read_files(const bench_cfg *c, deap_record **recs) {
   deap_error err;
   double t_read = now();
   for (int f = 0; f < N_FILES; f++) {
     char path[4096];
-    snprintf(path, sizeof path, "%s/%s", data, files[f]);
+    snprintf(path, sizeof path, "%s/%s", c->data, files[f]);
     deap_read_options ro = deap_read_default_options();
     ro.kind = f < N_RELAX ? DEAP_TEST_RELAXATION : DEAP_TEST_TENSILE;
     ro.gauge_length_m = 0.080; /* --gauge-length 80 (mm) */
@@ -132,22 +130,27 @@ int main(int argc, char **argv) {
   }
   t_read = now() - t_read;
   printf("read 8 files: %.1f ms\n", 1e3 * t_read);
-  const deap_record *const *rc = (const deap_record *const *)recs;
+  return 0;
+}
 
-  deap_params *full = malloc(sizeof *full), *par = malloc(sizeof *par);
-  if (!full || !par) return 1;
+/* The joint fits at each term setting and row limit (row limit 0, the full fit, into full; the
+ * others into par), each compared with the full fit on all rows. Returns 0 or 1. */
+static int fit_sweep(const bench_cfg *c, deap_record **recs, deap_params *full,
+                     deap_params *par) {
+  const deap_record *const *rc = (const deap_record *const *)recs;
+  deap_error err;
   const int term_settings[2] = {3, DEAP_PRONY_AUTO};
   const size_t row_settings[5] = {0, 8000, 4000, 2000, 1000};
-  for (int ts = 0; ts < n_term_settings; ts++) {
+  for (int ts = 0; ts < c->n_term_settings; ts++) {
     for (int rs = 0; rs < 5; rs++) {
       deap_fit_options fo = deap_fit_default_options();
-      fo.backend = backend;
+      fo.backend = c->backend;
       fo.prony_terms = term_settings[ts];
       fo.max_rows_per_file = row_settings[rs];
       double best = INFINITY;
       int status = 0;
       deap_params *dst = rs == 0 ? full : par;
-      for (int rep = 0; rep < (rs == 0 ? 1 : reps); rep++) {
+      for (int rep = 0; rep < (rs == 0 ? 1 : c->reps); rep++) {
         const double t0 = now();
         status = deap_fit(rc, N_FILES, &fo, dst, &err);
         const double dt = now() - t0;
@@ -165,7 +168,7 @@ int main(int argc, char **argv) {
       printf("joint backend=%s terms=%s K=%d max_rows=%zu rows_used=%zu min_ms=%.1f%s "
              "iterations=%d converged=%d full_rms_pct_mean=%.4f (full fit %.4f, ratio %.4f) "
              "max_param_reldiff=%.2e\n",
-             backend, term_settings[ts] == DEAP_PRONY_AUTO ? "auto" : "3",
+             c->backend, term_settings[ts] == DEAP_PRONY_AUTO ? "auto" : "3",
              dst->material.n_prony, row_settings[rs], used, 1e3 * best,
              rs == 0 ? " (1 run)" : "", dst->iterations, dst->converged, mean, mean_full,
              mean / mean_full, max_param_diff(&dst->material, &full->material));
@@ -177,41 +180,50 @@ int main(int argc, char **argv) {
       fflush(stdout);
     }
   }
+  return 0;
+}
 
-  /* the scipy selection: write it, and time deap_fit (3 terms) on exactly those rows */
-  deap_record *sel[N_FILES];
-  for (int f = 0; f < N_FILES; f++) {
-    const deap_record *r = recs[f];
-    size_t *idx = malloc(r->n * sizeof *idx);
-    double *t = malloc(r->n * sizeof *t), *l = malloc(r->n * sizeof *l), *s = malloc(r->n * sizeof *s);
-    if (!idx || !t || !l || !s) return 1;
-    const size_t m = select_rows(r, idx);
-    char path[4096];
-    snprintf(path, sizeof path, "%s/joint_%d.csv", out_dir, f);
-    FILE *fp = fopen(path, "w");
-    if (!fp) return 1;
-    fprintf(fp, "time_s,stretch,stress_Pa\n");
-    for (size_t i = 0; i < m; i++) {
-      t[i] = r->time[idx[i]];
-      l[i] = r->stretch[idx[i]];
-      s[i] = r->stress[idx[i]];
-      fprintf(fp, "%.17g,%.17g,%.17g\n", t[i], l[i], s[i]);
-    }
-    fclose(fp);
-    if (deap_record_from_arrays(path, r->kind, r->mode, m, t, l, s, &sel[f], &err)) {
-      fprintf(stderr, "bench_joint: selection %d: %s\n", f, err.message);
-      return 1;
-    }
-    double lo, hi; /* the window deap_fit derives from these rows */
-    deap__prony_window(sel[f], &lo, &hi);
-    printf("selection_file %d path=%s rows=%zu tau_window=%.6g,%.6g\n", f, path, m, lo, hi);
-    free(idx), free(t), free(l), free(s);
+/* The scipy selection of file f: written to OUT_DIR/joint_f.csv and read back into *sel.
+ * Returns 0 or 1. */
+static int write_selection(const bench_cfg *c, int f, const deap_record *r, deap_record **sel) {
+  deap_error err;
+  /* calloc, not malloc: GCC's -Wmaybe-uninitialized misreads select_rows once inlined here */
+  size_t *idx = calloc(r->n, sizeof *idx);
+  double *t = malloc(r->n * sizeof *t), *l = malloc(r->n * sizeof *l);
+  double *s = malloc(r->n * sizeof *s);
+  if (!idx || !t || !l || !s) return 1;
+  const size_t m = select_rows(r, idx);
+  char path[4096];
+  snprintf(path, sizeof path, "%s/joint_%d.csv", c->out_dir, f);
+  FILE *fp = fopen(path, "w");
+  if (!fp) return 1;
+  fprintf(fp, "time_s,stretch,stress_Pa\n");
+  for (size_t i = 0; i < m; i++) {
+    t[i] = r->time[idx[i]];
+    l[i] = r->stretch[idx[i]];
+    s[i] = r->stress[idx[i]];
+    fprintf(fp, "%.17g,%.17g,%.17g\n", t[i], l[i], s[i]);
   }
+  fclose(fp);
+  if (deap_record_from_arrays(path, r->kind, r->mode, m, t, l, s, sel, &err)) {
+    fprintf(stderr, "bench_joint: selection %d: %s\n", f, err.message);
+    return 1;
+  }
+  double lo, hi; /* the window deap_fit derives from these rows */
+  deap__prony_window(*sel, &lo, &hi);
+  printf("selection_file %d path=%s rows=%zu tau_window=%.6g,%.6g\n", f, path, m, lo, hi);
+  free(idx), free(t), free(l), free(s);
+  return 0;
+}
+
+/* Times deap_fit (3 terms) on exactly the selected rows, into par. Returns 0 or 1. */
+static int selection_fit(const bench_cfg *c, deap_record **sel, deap_params *par) {
+  deap_error err;
   deap_fit_options fo = deap_fit_default_options();
-  fo.backend = backend;
+  fo.backend = c->backend;
   fo.prony_terms = 3;
   double best = INFINITY;
-  for (int rep = 0; rep < reps; rep++) {
+  for (int rep = 0; rep < c->reps; rep++) {
     const double t0 = now();
     int status = deap_fit((const deap_record *const *)sel, N_FILES, &fo, par, &err);
     best = fmin(best, now() - t0);
@@ -220,11 +232,34 @@ int main(int argc, char **argv) {
       return 1;
     }
   }
-  printf("selection_fit backend=%s min_ms=%.2f cost=%.17g rms_Pa=%.6g iterations=%d\n", backend,
-         1e3 * best, par->cost, par->rms_Pa, par->iterations);
+  printf("selection_fit backend=%s min_ms=%.2f cost=%.17g rms_Pa=%.6g iterations=%d\n",
+         c->backend, 1e3 * best, par->cost, par->rms_Pa, par->iterations);
   print_material("  selection_params", par);
   printf("selection_start C10=%.17g C20=%.17g C30=%.17g\n", par->material.C10, par->material.C20,
          par->material.C30);
+  return 0;
+}
+
+int main(int argc, char **argv) {
+  if (argc < 3) {
+    fprintf(stderr, "usage: bench_joint SHARED_DATA_DIR OUT_DIR [REPEATS] [BACKEND] [3|all]\n");
+    return 2;
+  }
+  const bench_cfg c = {.data = argv[1], .out_dir = argv[2],
+                       .reps = argc > 3 ? atoi(argv[3]) : 3,
+                       .backend = argc > 4 ? argv[4] : "lm",
+                       .n_term_settings = argc > 5 && strcmp(argv[5], "3") == 0 ? 1 : 2};
+  if (c.reps < 1) return 2;
+  deap_record *recs[N_FILES];
+  if (read_files(&c, recs)) return 1;
+  deap_params *full = malloc(sizeof *full), *par = malloc(sizeof *par);
+  if (!full || !par) return 1;
+  if (fit_sweep(&c, recs, full, par)) return 1;
+  /* the scipy selection: write it, and time deap_fit (3 terms) on exactly those rows */
+  deap_record *sel[N_FILES];
+  for (int f = 0; f < N_FILES; f++)
+    if (write_selection(&c, f, recs[f], &sel[f])) return 1;
+  if (selection_fit(&c, sel, par)) return 1;
   for (int f = 0; f < N_FILES; f++) {
     deap_record_free(sel[f]);
     deap_record_free(recs[f]);
