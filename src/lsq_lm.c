@@ -386,14 +386,19 @@ static void update_scaling(lm_work *w) {
   }
 }
 
-/* Trial steps at increasing damping until one lowers the cost: on return either *stop is set
- * (no usable step, or too many rejects) or x_trial / r_trial / *cost_trial hold the accepted
- * trial. Fails only when the residual callback does. */
-static int trial_steps(lm_work *w, const double *x, lm_state *st, double *cost_trial, int *stop,
-                       deap_error *err) {
+/* How the trial steps of one iteration ended. */
+typedef enum lm_trial {
+  LM_TRIAL_ACCEPTED, /* x_trial, r_trial and the trial cost hold a step that lowers the cost */
+  LM_TRIAL_STOPPED   /* no usable step, or too many rejects: the solve ends */
+} lm_trial;
+
+/* Trial steps at increasing damping until one lowers the cost, or none can (*outcome). Fails
+ * only when the residual callback does. */
+static int trial_steps(lm_work *w, const double *x, lm_state *st, double *cost_trial,
+                       lm_trial *outcome, deap_error *err) {
   const deap_lsq_problem *pb = w->pb;
   const size_t p = w->p;
-  *stop = 0;
+  *outcome = LM_TRIAL_ACCEPTED;
   for (int rejects = 0;;) {
     double predicted = 0.0;
     int same = 1;
@@ -405,7 +410,7 @@ static int trial_steps(lm_work *w, const double *x, lm_state *st, double *cost_t
     }
     if (same) {
       /* no usable step, or one below the resolution of x: nothing left to try */
-      *stop = 1;
+      *outcome = LM_TRIAL_STOPPED;
       return DEAP_OK;
     }
     w->n_residual++;
@@ -430,7 +435,7 @@ static int trial_steps(lm_work *w, const double *x, lm_state *st, double *cost_t
     st->mu *= st->nu;
     st->nu *= 2.0;
     if (++rejects >= LM_MAX_REJECTS || st->mu > LM_MU_MAX) {
-      *stop = 1;
+      *outcome = LM_TRIAL_STOPPED;
       return DEAP_OK;
     }
   }
@@ -489,10 +494,10 @@ static int lm_iterate(lm_work *w, double *x, lm_state *st, deap_lsq_summary *s,
     }
     st->iter++;
     double cost_trial = st->cost;
-    int stop = 0;
-    const int rc = trial_steps(w, x, st, &cost_trial, &stop, err);
+    lm_trial outcome;
+    const int rc = trial_steps(w, x, st, &cost_trial, &outcome, err);
     if (rc) return rc;
-    if (stop) {
+    if (outcome == LM_TRIAL_STOPPED) {
       /* At an optimum this is the roundoff floor, elsewhere a stall (lsq_backend.h) */
       if (deap__lsq_at_roundoff(w->A, w->g, p, n, st->cost, opt->ftol)) {
         s->converged = 1;
