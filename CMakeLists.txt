@@ -291,7 +291,7 @@ if(BUILD_TESTING AND DEAP_BUILD_TESTING)
     "CMOCKA_MESSAGE_OUTPUT=stdout;LSAN_OPTIONS=suppressions=${PROJECT_SOURCE_DIR}/tests/lsan.supp")
   # Without DEAP_WITH_CERES the backend sweeps skip only their "ceres" cases (tu_has_backend).
   # No source file over 800 lines (tools/check_size.sh also lists functions over 120 lines).
-  add_test(NAME test_size COMMAND bash ${PROJECT_SOURCE_DIR}/tools/check_size.sh --files-only)
+  add_test(NAME test_size COMMAND bash ${PROJECT_SOURCE_DIR}/tools/check_size.sh)
 
   # A sanitized libdeapfit needs its consumers built with the same runtime.
   set(DEAP_CONSUMER_FLAGS "")

@@ -2,8 +2,8 @@
 # Lists the source files over 800 lines and the functions over 120 lines (the project's size
 # limits, docs/conventions.md) under src, include, tests and tools; exits 1 if any. A function is
 # counted from the line that opens its body at column 0 ("{" ending a definition line) to the "}"
-# at column 0 that closes it. --files-only checks the file limit alone (the CTest test_size, until
-# the last long functions are cut).
+# at column 0 that closes it. --files-only checks the file limit alone. The CTest test_size runs
+# both checks.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
