@@ -43,9 +43,9 @@ deap_fit_options deap_fit_default_options(void) {
   };
 }
 
-size_t deap__row_cap(const deap_fit_options *opt, int kmax) {
+size_t deap__row_cap(const deap_fit_options *opt, int search) {
   if (opt->max_rows_per_file != DEAP_MAX_ROWS_AUTO) return opt->max_rows_per_file;
-  return kmax > 0 ? DEAP_MAX_ROWS_PRONY : 0;
+  return search ? DEAP_MAX_ROWS_PRONY : 0;
 }
 
 /* The range of Prony term counts to try, and the default backend for it. */
@@ -100,6 +100,18 @@ static int elastic_problem(const deap_record *const *records, deap__folded *fold
   return DEAP_OK;
 }
 
+/* Rows of a problem's blocks: used, and available before a cap. */
+static void problem_rows(const problem *pb, size_t *used, size_t *avail) {
+  *used = *avail = 0;
+  for (size_t b = 0; b < pb->n_blocks; b++) *used += pb->blocks[b].n_res, *avail += pb->blocks[b].n_avail;
+}
+
+/* The rows of the fit that is the answer into out->rows. */
+static void final_rows(const problem *pb, const deap_fit_options *opt, deap_params *out) {
+  problem_rows(pb, &out->rows.final_used, &out->rows.available);
+  out->rows.final_cap = opt->max_rows_per_file;
+}
+
 /* A purely hyperelastic fit: the elastic problem solved is the fit (of the records, or of the
  * files folded as they were read). */
 static int fit_hyperelastic(const deap_record *const *records, deap__folded *folded,
@@ -114,6 +126,7 @@ static int fit_hyperelastic(const deap_record *const *records, deap__folded *fol
     memcpy(c.u, u, sizeof u);
     rc = deap__fit_finish(&pe, opt, &c, out, err);
   }
+  if (!rc || rc == DEAP_ENOCONV) final_rows(&pe, opt, out);
   deap__problem_free(&pe);
   return rc;
 }
@@ -139,18 +152,49 @@ static int elastic_start(const deap_record *const *records, size_t n_records,
   return rc;
 }
 
-/* The chosen term count's problem rebuilt and its statistics filled; the selection text gets the
- * choice appended. */
+/* The chosen candidate of the search (solved on so's rows) as the answer on opt's rows: when
+ * those are more rows, it is refitted there from the search's optimum (mapped through the
+ * physical parameters, since the solver's scales depend on the rows) and that refit is the
+ * answer. The search's rows go to out->rows. */
+static int refit_on_final_rows(const deap_record *const *records, size_t n_records,
+                               const deap_fit_options *so, const deap_fit_options *opt,
+                               candidate *best, problem *pb, deap_params *out, deap_error *err) {
+  problem ps;
+  int rc = deap__problem_build(records, n_records, so, best->K, 1, &ps, err);
+  size_t s_used = 0, s_avail = 0, f_used = 0;
+  if (!rc) problem_rows(&ps, &s_used, &s_avail);
+  if (!rc) problem_rows(pb, &f_used, &s_avail);
+  if (!rc && f_used > s_used) {
+    deap__problem_scale(&ps);
+    deap_material m;
+    double sigma0[DEAP_MAX_INPUTS] = {0};
+    deap__u_to_phys(&ps, best->u, &m, sigma0);
+    out->rows.search_C10 = m.C10;
+    out->rows.search_cost = best->cost;
+    deap__phys_to_u(pb, &m, sigma0, best->u, 1);
+    rc = deap__solve_from(pb, opt, best->u, &best->summary, err);
+    if (!rc) best->cost = best->summary.final_cost;
+  }
+  deap__problem_free(&ps);
+  out->rows.search_used = s_used;
+  out->rows.search_cap = so->max_rows_per_file;
+  return rc;
+}
+
+/* The chosen term count's problem on the final rows (opt), its fit (refit_on_final_rows) and
+ * statistics; the selection text gets the choice appended. */
 static int finish_best(const deap_record *const *records, size_t n_records,
-                       const deap_fit_options *opt, int kmin, int kmax, candidate *best,
-                       deap_params *out, deap_error *err) {
+                       const deap_fit_options *so, const deap_fit_options *opt, int kmin,
+                       int kmax, candidate *best, deap_params *out, deap_error *err) {
   char sel[sizeof out->prony_selection];
   memcpy(sel, out->prony_selection, sizeof sel);
   problem pb;
   int rc = deap__problem_build(records, n_records, opt, best->K, 1, &pb, err);
   if (!rc) {
     deap__problem_scale(&pb);
-    rc = deap__fit_finish(&pb, opt, best, out, err);
+    if (kmin != kmax) rc = refit_on_final_rows(records, n_records, so, opt, best, &pb, out, err);
+    if (!rc) rc = deap__fit_finish(&pb, opt, best, out, err);
+    if (!rc || rc == DEAP_ENOCONV) final_rows(&pb, opt, out);
   }
   deap__problem_free(&pb);
   if (kmin != kmax) {
@@ -193,7 +237,11 @@ static int fit_entry(const deap_record *const *records, deap__folded *folded, si
   rc = term_range(records, n_records, &opt, &kmin, &kmax, &has_stretch, err);
   if (folded) has_stretch = 1; /* streamed files are tensile tests: every one has stretch */
   if (rc) return rc;
-  opt.max_rows_per_file = deap__row_cap(&opt, kmax);
+  /* rows of the term-count search (at most DEAP_MAX_ROWS_PRONY per file by default) and of the
+   * final fit (every row by default; a fixed term count has no search) */
+  deap_fit_options so = opt;
+  so.max_rows_per_file = deap__row_cap(&opt, kmin != kmax);
+  opt.max_rows_per_file = deap__row_cap(&opt, 0);
   if (folded && !(has_stretch && kmax == 0 && opt.max_rows_per_file == 0 &&
                   (n_records < 2 || !opt.prediction_error)))
     return DEAP_FAIL(err, DEAP_EINVAL,
@@ -206,7 +254,7 @@ static int fit_entry(const deap_record *const *records, deap__folded *folded, si
     rc = fit_hyperelastic(records, folded, n_records, &opt, out, err);
   } else {
     if (has_stretch) {
-      rc = elastic_start(records, n_records, &opt, Cstart, err);
+      rc = elastic_start(records, n_records, &so, Cstart, err);
       if (rc) return rc;
     } else if (kmin == 0) {
       return DEAP_FAIL(err, DEAP_EINVAL,
@@ -214,9 +262,9 @@ static int fit_entry(const deap_record *const *records, deap__folded *folded, si
                        "set option prony_terms to N >= 1 or DEAP_PRONY_AUTO");
     }
     candidate best;
-    rc = deap__term_search(records, n_records, &opt, kmin, kmax, Cstart, &best, out, err);
+    rc = deap__term_search(records, n_records, &so, kmin, kmax, Cstart, &best, out, err);
     if (rc) return rc;
-    rc = finish_best(records, n_records, &opt, kmin, kmax, &best, out, err);
+    rc = finish_best(records, n_records, &so, &opt, kmin, kmax, &best, out, err);
   }
   if (!rc) add_prediction_error(records, n_records, &opt, out);
   return rc;

@@ -123,7 +123,8 @@ int deap__fit_prediction_error(const deap_record *const *records, size_t n_recor
   deap_fit_options opt = opt_in ? *opt_in : deap_fit_default_options();
   const int K = fitted->material.n_prony;
   if (!opt.backend) opt.backend = K == 0 ? "lm" : "gsl";
-  opt.max_rows_per_file = deap__row_cap(&opt, K);
+  /* every row by default, each fold warm-started from the full fit (deap__row_cap) */
+  opt.max_rows_per_file = deap__row_cap(&opt, 0);
   opt.slack = fitted->material.slack;
   opt.formulation = fitted->material.formulation;
   opt.log = NULL;
@@ -183,9 +184,13 @@ int deap__fit_by_cv(const deap_record *const *records, size_t n_records,
   size_t len = 0;
   double best_cv = INFINITY, best_aicc = INFINITY;
   int best_K = -1, aicc_K = -1, worse = 0, rc = DEAP_OK;
+  /* the candidates on the search's rows (deap__row_cap), the chosen count's fit on every row */
+  const size_t search_cap = deap__row_cap(opt, 1);
+  size_t search_used = 0;
   for (int K = kmin; K <= kmax && worse < 2; K++) {
     deap_fit_options o = *opt;
     o.prony_terms = K;
+    o.max_rows_per_file = search_cap;
     o.criterion = DEAP_CRIT_AICC;
     o.prediction_error = 1;
     deap_error e;
@@ -200,6 +205,7 @@ int deap__fit_by_cv(const deap_record *const *records, size_t n_records,
       break;
     }
     const double cv = p->prediction_error.worst_pct;
+    search_used = p->rows.final_used;
     const double aicc = deap__criterion_score(DEAP_CRIT_AICC, p->cost, p->n_observations, p->n_fit_params);
     if (len + 80 < sizeof sel)
       len += (size_t)snprintf(sel + len, sizeof sel - len, "%sK=%d CV worst %.3g%% (AICc=%.6g)",
@@ -220,6 +226,10 @@ int deap__fit_by_cv(const deap_record *const *records, size_t n_records,
     o.criterion = DEAP_CRIT_AICC;
     o.prediction_error = 1;
     rc = deap_fit(records, n_records, &o, out, err);
+    if (search_used < out->rows.final_used) {
+      out->rows.search_used = search_used;
+      out->rows.search_cap = search_cap;
+    }
     if (len + 160 < sizeof sel)
       snprintf(sel + len, sizeof sel - len, "; chose K=%d (lowest worst CV error)%s", best_K,
                aicc_K == best_K ? "; AICc agrees" : "");

@@ -114,8 +114,10 @@ static inline int deap__idx_g(const problem *pb, int k) { return (pb->use_C ? 3 
 static inline int deap__idx_tau(const problem *pb, int k) { return deap__idx_g(pb, k) + 1; }
 
 /* fit.c */
-/* opt->max_rows_per_file with DEAP_MAX_ROWS_AUTO resolved for a fit of at most kmax Prony terms. */
-size_t deap__row_cap(const deap_fit_options *opt, int kmax);
+/* opt->max_rows_per_file with DEAP_MAX_ROWS_AUTO resolved: DEAP_MAX_ROWS_PRONY per file for the
+ * term-count search (search nonzero), every row (0) for the fit that is the answer, which a
+ * search's chosen count gets refitted on from the search's optimum. */
+size_t deap__row_cap(const deap_fit_options *opt, int search);
 /* deap_fit of files folded as they were read (fit_stream.c; see deap__problem_build_folded):
  * only a purely hyperelastic fit of every row, and one file unless opt->prediction_error is 0
  * (DEAP_EINVAL otherwise). */

@@ -25,6 +25,7 @@ void deap_params_init(deap_params *p) {
   p->condition_number = NAN;
   p->prediction_error.worst_pct = NAN;
   p->cost = p->rms_Pa = p->r2 = p->residual_variance = NAN;
+  p->rows.search_C10 = p->rows.search_cost = NAN;
   for (int m = 0; m < DEAP_N_MODES; m++) {
     p->stability[m].range_min = p->stability[m].range_max = NAN;
     p->stability[m].first_unstable_stretch = NAN;
@@ -34,6 +35,26 @@ void deap_params_init(deap_params *p) {
 
 /* A finite number, or JSON null for NAN/Inf (JSON has no NaN). */
 static json_t *num(double v) { return isfinite(v) ? json_real(v) : json_null(); }
+
+/* fit.rows: which rows the term-count search and the final fit used (cap_per_file 0 = every
+ * row; search absent when none ran). */
+static json_t *rows_obj(const deap_fit_rows *r) {
+  json_t *o = json_object();
+  json_object_set_new(o, "available", json_integer((json_int_t)r->available));
+  if (r->search_used) {
+    json_t *s = json_object();
+    json_object_set_new(s, "used", json_integer((json_int_t)r->search_used));
+    json_object_set_new(s, "cap_per_file", json_integer((json_int_t)r->search_cap));
+    if (isfinite(r->search_C10)) json_object_set_new(s, "C10_Pa", num(r->search_C10));
+    if (isfinite(r->search_cost)) json_object_set_new(s, "cost", num(r->search_cost));
+    json_object_set_new(o, "search", s);
+  }
+  json_t *f = json_object();
+  json_object_set_new(f, "used", json_integer((json_int_t)r->final_used));
+  json_object_set_new(f, "cap_per_file", json_integer((json_int_t)r->final_cap));
+  json_object_set_new(o, "final", f);
+  return o;
+}
 
 static int find_name(const deap_params *p, const char *name) {
   for (size_t i = 0; i < p->n_fit_params; i++)
@@ -206,6 +227,7 @@ char *deap_params_to_json(const deap_params *p) {
   json_object_set_new(fit, "dof", json_integer(p->dof));
   json_object_set_new(fit, "residual_variance", num(p->residual_variance));
   if (p->prony_selection[0]) json_object_set_new(fit, "prony_selection", json_string(p->prony_selection));
+  if (p->rows.final_used) json_object_set_new(fit, "rows", rows_obj(&p->rows));
   json_object_set_new(fit, "warnings", split_list(p->warnings));
   if (p->prediction_error.method[0]) json_object_set_new(fit, "prediction_error", prediction_obj(&p->prediction_error));
   json_object_set_new(root, "fit", fit);

@@ -46,6 +46,20 @@ typedef struct deap_prediction_error {
   double seconds;   /* wall time of the refits (report only, not in the parameter file) */
 } deap_prediction_error;
 
+/* Which rows a fit used (deap_fit): under the default row cap the term-count search runs on at
+ * most DEAP_MAX_ROWS_PRONY rows per file and the chosen count is refitted on every row from the
+ * search's optimum; that refit is the answer. */
+typedef struct deap_fit_rows {
+  size_t available;   /* rows of every file's branch before any cap */
+  size_t search_used; /* rows the term-count search fitted; 0 = no search (a fixed term count) */
+  size_t search_cap;  /* its cap per file (0 = every row) */
+  size_t final_used;  /* rows of the fit that is the answer (n_observations) */
+  size_t final_cap;   /* its cap per file (0 = every row) */
+  double search_C10;  /* C10 of the search's optimum at the chosen count (Pa) when the answer was
+                         refitted on more rows; NAN otherwise */
+  double search_cost; /* that optimum's cost (its own rows); NAN otherwise */
+} deap_fit_rows;
+
 /* A parameter set: the material plus what the fit knows about it. */
 struct deap_params {
   deap_material material;          /* values (Pa, -, s) */
@@ -81,6 +95,7 @@ struct deap_params {
   double residual_variance;    /* sum(weighted r^2) / dof */
   char prony_selection[2048];  /* how the number of Prony terms was chosen, with scores and
                                   why a count was set aside */
+  deap_fit_rows rows;          /* rows of the search and of the final fit */
   char warnings[1024];         /* identifiability and stability warnings, '; '-separated */
   deap_prediction_error prediction_error; /* leave-one-file-out (method empty: not computed) */
 

@@ -308,6 +308,73 @@ static void test_auto_terms_thread_count_invariant(void **state) {
   deap_record_free(rec);
 }
 
+/* =============================================================================================
+ * 4. Rows: by default the term-count search runs on at most DEAP_MAX_ROWS_PRONY rows per file and
+ * the chosen count is refitted on every row; --max-rows caps everything. */
+
+static deap_params *fit_rows(const deap_record *rec, int K, size_t max_rows) {
+  deap_fit_options fo = deap_fit_default_options();
+  fo.prony_terms = K;
+  fo.max_rows_per_file = max_rows;
+  deap_params *p = params_new();
+  deap_error err;
+  const deap_record *rs[1] = {rec};
+  const int rc = deap_fit(rs, 1, &fo, p, &err);
+  if (rc) fail_msg("K=%d, max rows %zu: %s", K, max_rows, err.message);
+  return p;
+}
+
+/* 10000 rows with 1% noise: the default search's answer is the all-rows optimum of its count (an
+ * independent fit from scratch on every row, to 1e-3 of a standard error), not the 4000-row
+ * optimum, which lies more than 0.05 standard errors away; the rows of both fits are stated. */
+static void test_default_fits_all_rows(void **state) {
+  (void)state;
+  const double g[2] = {0.3, 0.35}, tau[2] = {2.0, 40.0};
+  const deap_material m = material_with(2, g, tau);
+  deap_synth_options so = relaxation_protocol(1.0, 300.0, 10000, 0.01, 7, 0);
+  deap_record *rec = synth_or_fail(&m, &so);
+  deap_params *a = fit_rows(rec, DEAP_PRONY_AUTO, DEAP_MAX_ROWS_AUTO);
+  const int K = a->material.n_prony;
+  deap_params *all = fit_rows(rec, K, 0), *cap = fit_rows(rec, K, DEAP_MAX_ROWS_PRONY);
+  deap_params *fixed = fit_rows(rec, K, DEAP_MAX_ROWS_AUTO);
+  assert_int_equal(a->n_observations, 10000);
+  assert_int_equal(a->rows.final_used, 10000);
+  assert_int_equal(a->rows.final_cap, 0);
+  assert_int_equal(a->rows.available, 10000);
+  assert_int_equal(a->rows.search_cap, DEAP_MAX_ROWS_PRONY);
+  assert_true(a->rows.search_used > 0 && a->rows.search_used <= DEAP_MAX_ROWS_PRONY);
+  assert_null(strstr(a->warnings, "rows downsampled"));
+  /* the search's optimum at K is the capped fit's */
+  assert_true(tu_relerr(a->rows.search_C10, cap->material.C10) < 1e-6);
+  /* a fixed term count fits every row with no search */
+  assert_int_equal(fixed->rows.final_used, 10000);
+  assert_int_equal(fixed->rows.search_used, 0);
+  double far = 0;
+  for (size_t i = 0; i < all->n_fit_params; i++) {
+    const double se = all->std_error[i];
+    if (!(fabs(a->value[i] - all->value[i]) < 1e-3 * se))
+      fail_msg("%s: default %.9g, all-rows oracle %.9g +- %.3g", all->names[i], a->value[i],
+               all->value[i], se);
+    assert_true(fabs(fixed->value[i] - all->value[i]) < 1e-3 * se);
+    far = fmax(far, fabs(cap->value[i] - all->value[i]) / se);
+  }
+  print_message("K=%d; the 4000-row optimum is %.3g standard errors from the all-rows one\n", K, far);
+  assert_true(far > 0.05); /* the test can tell the two apart */
+  /* --max-rows caps the search and the answer alike, and says so */
+  deap_params *c = fit_rows(rec, DEAP_PRONY_AUTO, 3000);
+  assert_true(c->n_observations <= 3000);
+  assert_int_equal(c->rows.final_used, c->n_observations);
+  assert_int_equal(c->rows.search_used, c->n_observations);
+  assert_int_equal(c->rows.final_cap, 3000);
+  assert_non_null(strstr(c->warnings, "rows downsampled to at most 3000 per file"));
+  free(a);
+  free(all);
+  free(cap);
+  free(fixed);
+  free(c);
+  deap_record_free(rec);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_hard_close_time_constants),
@@ -317,6 +384,7 @@ int main(void) {
       cmocka_unit_test(test_hard_one_percent_noise),
       cmocka_unit_test(test_auto_terms_picks_two),
       cmocka_unit_test(test_auto_terms_thread_count_invariant),
+      cmocka_unit_test(test_default_fits_all_rows),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -40,10 +40,12 @@ typedef int (*deap_progress_fn)(const char *stage, double fraction, void *user_d
 
 #define DEAP_PRONY_AUTO (-1)
 
-/* max_rows_per_file: the default row cap, resolved by deap_fit to DEAP_MAX_ROWS_PRONY rows per
- * file when Prony terms are fitted (each evaluation simulates the QLV history of every row) and
- * every row for a purely hyperelastic fit (no Prony terms asked for, or auto without a
- * relaxation record), whose rows cost only a streaming QR. */
+/* max_rows_per_file: the default, DEAP_MAX_ROWS_AUTO, fits every row. A term-count search
+ * (DEAP_PRONY_AUTO with relaxation records) compares its candidates on at most
+ * DEAP_MAX_ROWS_PRONY rows per file (each evaluation simulates the QLV history of every row), then
+ * refits the chosen count on every row from that optimum, and the refit is the answer; the rows
+ * of both are stated in the result (fit.rows of the parameter file). Any other value caps every
+ * fit, search and answer alike (0 = every row). */
 #define DEAP_MAX_ROWS_AUTO ((size_t)-1)
 #define DEAP_MAX_ROWS_PRONY 4000
 /* The smallest row cap the row selection can honour: it keeps the first row, the peak and rows

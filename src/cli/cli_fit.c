@@ -123,6 +123,22 @@ static void print_prediction_error(FILE *o, const deap_params *p) {
   fprintf(o, "  worst %.2f%%\n", e->worst_pct);
 }
 
+/* Which rows the term-count search and the fit that is the answer used (cap 0 = every row). */
+static void print_rows(FILE *o, const deap_fit_rows *r) {
+  if (!r->final_used) return;
+  fprintf(o, "  rows: ");
+  if (r->search_used) {
+    fprintf(o, "term-count search on %zu of %zu rows", r->search_used, r->available);
+    if (r->search_cap) fprintf(o, " (at most %zu per file)", r->search_cap);
+    fprintf(o, "; ");
+  }
+  fprintf(o, "%s on %zu of %zu rows", r->search_used ? "final fit" : "fit", r->final_used, r->available);
+  if (r->final_cap && r->final_used < r->available) fprintf(o, " (at most %zu per file)", r->final_cap);
+  if (isfinite(r->search_C10))
+    fprintf(o, ", refitted from the search's optimum (C10 %.6g kPa there)", r->search_C10 / 1e3);
+  fprintf(o, "\n");
+}
+
 static void print_report(FILE *o, const deap_params *p) {
   fprintf(o, "deapfit %s: fit of %zu file%s\n", deap_version(), p->n_inputs, p->n_inputs == 1 ? "" : "s");
   for (size_t i = 0; i < p->n_inputs; i++) {
@@ -143,6 +159,7 @@ static void print_report(FILE *o, const deap_params *p) {
   if (p->material.n_prony > 0)
     fprintf(o, "  %-8s = %13.6g -    +- %.4g\n", "g_inf", deap_material_g_inf(&p->material), p->stderr_g_inf);
   if (p->prony_selection[0]) fprintf(o, "  term count: %s\n", p->prony_selection);
+  print_rows(o, &p->rows);
   fprintf(o, "\nFit: backend %s, %d iterations, %s (%s)\n", p->backend, p->iterations,
           p->converged ? "converged" : "NOT CONVERGED", p->termination);
   fprintf(o, "  RMS residual %.4g kPa, R^2 %.6f, %zu rows, %d degrees of freedom, "
