@@ -477,7 +477,10 @@ static void test_shared_fit_experiment(void **state) {
   int n = snprintf(cmd, sizeof cmd, "%s fit", DEAP_CLI);
   static const char *files[5] = {"1d5", "2d0", "3d0", "4d0", "6d0"};
   for (int i = 0; i < 5; i++) n += snprintf(cmd + n, sizeof cmd - n, " --relax %s/%s.csv", dir, files[i]);
-  snprintf(cmd + n, sizeof cmd - n, " --gauge-length 80 --area 22 --prony-terms 3 -o %s/relax3.json", tmp);
+  /* --max-rows 4000: the oracle was computed on the material of the 4000-row fit (fit_relax3,
+   * the default before every row was); the all-rows fit is another material */
+  snprintf(cmd + n, sizeof cmd - n,
+           " --gauge-length 80 --area 22 --prony-terms 3 --max-rows 4000 -o %s/relax3.json", tmp);
   if (tu_run(cmd, out, sizeof out)) fail_msg("%s\n%s", cmd, out);
   snprintf(cmd, sizeof cmd, "%s simulate %s/relax3.json %s/datasets/scenes/paper-experiment-lp4.json "
                             "--dynamics quasi-static --json 2>/dev/null",
