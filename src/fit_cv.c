@@ -226,7 +226,7 @@ int deap__fit_by_cv(const deap_record *const *records, size_t n_records,
     o.criterion = DEAP_CRIT_AICC;
     o.prediction_error = 1;
     rc = deap_fit(records, n_records, &o, out, err);
-    if (search_used < out->rows.final_used) {
+    if (search_used) {
       out->rows.search_used = search_used;
       out->rows.search_cap = search_cap;
     }
