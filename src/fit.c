@@ -239,7 +239,7 @@ static int fit_entry(const deap_record *const *records, deap__folded *folded, si
   if (rc) return rc;
   /* rows of the term-count search (at most DEAP_MAX_ROWS_PRONY per file by default) and of the
    * final fit (every row by default; a fixed term count has no search) */
-  deap_fit_options so = opt;
+  deap_fit_options so = opt, co = opt; /* co: as asked, for the CV criterion's own fits */
   so.max_rows_per_file = deap__row_cap(&opt, kmin != kmax);
   opt.max_rows_per_file = deap__row_cap(&opt, 0);
   if (folded && !(has_stretch && kmax == 0 && opt.max_rows_per_file == 0 &&
@@ -248,7 +248,7 @@ static int fit_entry(const deap_record *const *records, deap__folded *folded, si
                      "a fit of streamed files must be purely hyperelastic, with every row, and "
                      "without the prediction error of several files (these need the records)");
   if (opt.criterion == DEAP_CRIT_CV && kmin != kmax)
-    return deap__fit_by_cv(records, n_records, &opt, kmin, kmax, out, err);
+    return deap__fit_by_cv(records, n_records, &co, kmin, kmax, out, err);
   double Cstart[3] = {0, 0, 0};
   if (has_stretch && kmax == 0) {
     rc = fit_hyperelastic(records, folded, n_records, &opt, out, err);
