@@ -30,9 +30,9 @@ flags=(-g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefine
 declare -A sources libs
 sources[record]="tools/fuzz_record.c src/record*.c src/units.c src/error.c src/model.c"
 libs[record]="-lcsv -lcrypto -lgsl -lgslcblas -lm"
-sources[params]="tools/fuzz_params.c src/params*.c src/io.c src/units.c src/error.c src/model.c src/qlv.c src/version.c"
+sources[params]="tools/fuzz_params.c src/params*.c src/io.c src/units.c src/error.c src/model.c src/qlv.c src/version.c src/read_capped.c"
 libs[params]="-ljansson -lcrypto -lgsl -lgslcblas -lm"
-sources[scene]="tools/fuzz_scene.c src/scene.c src/error.c src/model.c"
+sources[scene]="tools/fuzz_scene.c src/scene.c src/error.c src/model.c src/read_capped.c"
 libs[scene]="-ljansson -lgsl -lgslcblas -lm"
 
 status=0
