@@ -20,14 +20,7 @@ static const deap_material truth = {.C10 = 2.5e4, .C20 = 120.0, .C30 = 6.0, .n_p
                                     .slack = DEAP_SLACK_FILM};
 
 static deap_record *synth_named(const char *name, const deap_synth_options *o) {
-  deap_record *raw = NULL, *rec = NULL;
-  deap_error err;
-  if (deap_synth(&truth, o, &raw, &err)) fail_msg("synth %s: %s", name, err.message);
-  if (deap_record_from_arrays(name, raw->kind, raw->mode, raw->n, raw->time, raw->stretch,
-                              raw->stress, &rec, &err))
-    fail_msg("record %s: %s", name, err.message);
-  deap_record_free(raw);
-  return rec;
+  return tu_synth_named(&truth, name, o);
 }
 
 /* A relaxation at 2.2, a cycle to 2.6 (1 % noise) and an ideal step P = 40 kPa G(t). */

@@ -2,6 +2,7 @@
 #include "testutil.h"
 #include "deapfit/lsq.h"
 #include "deapfit/record.h"
+#include "deapfit/synth.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -134,4 +135,16 @@ size_t tu_n_backends(void) {
   size_t n = 0;
   while (n < TU_MAX_BACKENDS && deap_lsq_backend_at(n)) n++;
   return n;
+}
+
+deap_record *tu_synth_named(const deap_material *mat, const char *name,
+                            const deap_synth_options *o) {
+  deap_record *raw = NULL, *rec = NULL;
+  deap_error err;
+  if (deap_synth(mat, o, &raw, &err)) fail_msg("synth %s: %s", name, err.message);
+  if (deap_record_from_arrays(name, raw->kind, raw->mode, raw->n, raw->time, raw->stretch,
+                              raw->stress, &rec, &err))
+    fail_msg("record %s: %s", name, err.message);
+  deap_record_free(raw);
+  return rec;
 }

@@ -63,4 +63,10 @@ struct deap_record;
 struct deap_read_options;
 struct deap_record *tu_read_record(const char *path, const struct deap_read_options *opt);
 
+/* A virtual test of mat (deap_synth with o) as a record named name; fails the test on error. */
+struct deap_material;
+struct deap_synth_options;
+struct deap_record *tu_synth_named(const struct deap_material *mat, const char *name,
+                                   const struct deap_synth_options *o);
+
 #endif
