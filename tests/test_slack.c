@@ -536,50 +536,50 @@ static void test_fit_recovers_slack_cycle(void **state) {
   deap_record_free(rec);
 }
 
-/* The issue's must-show on the shared VHB 4910 files: Yeoh + Prony fitted to the relaxation tests
- * at stretch 1.5, 2 and 3 (the range of the loading-unloading tests) predict the loading-unloading
- * curves at 0.01, 0.03 and 0.05 1/s with the largest stretch at each rate with a worst RMS under
- * 4 % of the peak with the default model (slack film); without slack they are off by 6-10 %.
- * Both formulations' fit cost and prediction errors are printed; every curve of the set too. */
-static void test_shared_relaxation_predicts_loading_unloading(void **state) {
-  (void)state;
-  static const char *relax[3] = {"1d5", "2d0", "3d0"};
-  static const char *curves[8] = {"0d01_2d0", "0d03_2d5", "0d05_2d5_2", "0d01_1d5",
-                                  "0d03_1d5_1", "0d03_2d0_1", "0d05_1d5_1", "0d05_2d0"};
+/* The issue's must-show on the shared VHB 4910 files: Yeoh + 3 Prony terms fitted to relaxation
+ * tests predict loading-unloading curves at other rates (0.01-0.05 1/s against the relaxation
+ * ramp's 0.25 1/s) and stretches with a worst RMS under 4 % of the peak with the default model
+ * (slack film); without slack they are off by 6-10 %. `check` curves (the first ones of the list)
+ * are asserted, all 8 are printed, with both formulations' fit cost and prediction errors when
+ * `both_forms` (otherwise, and in the sanitizer build, the default model only, without the folds). */
+static const char *const shared_curves[8] = {"0d01_2d0", "0d03_2d5", "0d05_2d5_2", "0d01_1d5",
+                                             "0d03_1d5_1", "0d03_2d0_1", "0d05_1d5_1", "0d05_2d0"};
+
+static deap_record *shared_record(const char *dir, const char *name, deap_test_kind kind) {
+  char rel[160], buf[1024];
+  deap_read_options ro = deap_read_default_options();
+  ro.gauge_length_m = 80e-3; /* the publisher's geometry (../shared/data/README.md) */
+  ro.area_m2 = 22e-6;
+  ro.kind = kind;
+  deap_record *r = NULL;
+  deap_error err;
+  snprintf(rel, sizeof rel, "vhb4910-zhao/%s/%s.csv", dir, name);
+  if (deap_record_read(tu_shared_data(rel, buf, sizeof buf), &ro, &r, &err)) fail_msg("%s", err.message);
+  return r;
+}
+
+static void relaxation_predicts_curves(const char *const *relax, int n_relax, int check, int both_forms) {
   char buf[1024];
   if (!tu_shared_data("vhb4910-zhao/single-step-relaxation/1d5.csv", buf, sizeof buf)) {
     skip(); /* ../shared/data is absent (a user's clone): nothing to check */
     return;
   }
-  deap_read_options ro = deap_read_default_options();
-  ro.gauge_length_m = 80e-3; /* the publisher's geometry (../shared/data/README.md) */
-  ro.area_m2 = 22e-6;
-  deap_record *R[3] = {NULL}, *U[8] = {NULL};
+  deap_record *R[5] = {NULL}, *U[8] = {NULL};
   deap_error err;
-  for (int i = 0; i < 3; i++) {
-    char rel[128];
-    snprintf(rel, sizeof rel, "vhb4910-zhao/single-step-relaxation/%s.csv", relax[i]);
-    ro.kind = DEAP_TEST_RELAXATION;
-    if (deap_record_read(tu_shared_data(rel, buf, sizeof buf), &ro, &R[i], &err)) fail_msg("%s", err.message);
-  }
-  for (int i = 0; i < 8; i++) {
-    char rel[128];
-    snprintf(rel, sizeof rel, "vhb4910-zhao/uniaxial-loading-unloading/%s.csv", curves[i]);
-    ro.kind = DEAP_TEST_TENSILE;
-    if (deap_record_read(tu_shared_data(rel, buf, sizeof buf), &ro, &U[i], &err)) fail_msg("%s", err.message);
-  }
+  for (int i = 0; i < n_relax; i++) R[i] = shared_record("single-step-relaxation", relax[i], DEAP_TEST_RELAXATION);
+  for (int i = 0; i < 8; i++) U[i] = shared_record("uniaxial-loading-unloading", shared_curves[i], DEAP_TEST_TENSILE);
   deap_params *p = malloc(sizeof *p);
-  /* the sanitizer build checks the default model only, on fewer rows, without the folds */
-  for (int form = 0; form < (tu_sanitized() ? 1 : 2); form++) {
+  const int forms = both_forms && !tu_sanitized() ? 2 : 1;
+  for (int form = 0; form < forms; form++) {
     deap_fit_options fo = deap_fit_default_options();
     fo.formulation = (deap_formulation)form;
-    fo.prony_terms = 3; /* as in the check; AICc picks 4 (nominal) or 5 (Cauchy) */
-    if (tu_sanitized()) fo.max_rows_per_file = 800, fo.prediction_error = 0;
-    const int rc = deap_fit((const deap_record *const *)R, 3, &fo, p, &err);
+    fo.prony_terms = 3; /* as in the check */
+    if (forms == 1) fo.prediction_error = 0;
+    const int rc = deap_fit((const deap_record *const *)R, (size_t)n_relax, &fo, p, &err);
     if (rc) fail_msg("fit (%s): %s", deap_formulation_name(fo.formulation), err.message);
-    printf("%s QLV: fit cost %.6g, RMS %.4g kPa; leave-one-file-out worst %.2f%%\n",
-           deap_formulation_name(fo.formulation), p->cost, p->rms_Pa / 1e3, p->prediction_error.worst_pct);
-    double worst3 = 0;
+    printf("%d relaxation files, %s QLV: fit cost %.6g, RMS %.4g kPa; leave-one-file-out worst %.2f%%\n",
+           n_relax, deap_formulation_name(fo.formulation), p->cost, p->rms_Pa / 1e3, p->prediction_error.worst_pct);
+    double worst = 0;
     for (int i = 0; i < 8; i++) {
       double pct[3];
       for (int s = 0; s < 3; s++) {
@@ -587,18 +587,35 @@ static void test_shared_relaxation_predicts_loading_unloading(void **state) {
         m.slack = (deap_slack)s;
         assert_int_equal(deap_predict_record(&m, U[i], NULL, NULL, &pct[s]), 0);
       }
-      printf("  %-11s peak stretch %.3f: RMS %% of peak  none %5.2f  cut %5.2f  film %5.2f\n", curves[i],
+      printf("  %-11s peak stretch %.3f: RMS %% of peak  none %5.2f  cut %5.2f  film %5.2f\n", shared_curves[i],
              U[i]->peak_stretch, pct[0], pct[1], pct[2]);
-      if (i < 3) worst3 = fmax(worst3, pct[DEAP_SLACK_FILM]);
-      if (i < 3 && form == DEAP_FORM_QLV_NOMINAL) assert_true(pct[DEAP_SLACK_NONE] > 5.0);
+      if (i < check) worst = fmax(worst, pct[DEAP_SLACK_FILM]);
+      if (i < check && form == DEAP_FORM_QLV_NOMINAL) assert_true(pct[DEAP_SLACK_NONE] > 5.0);
     }
-    printf("  worst of the first three, default model: %.2f%%\n", worst3);
-    if (form == DEAP_FORM_QLV_NOMINAL && !(worst3 < 4.0))
-      fail_msg("worst RMS prediction %.2f%% of peak >= 4%%", worst3);
+    printf("  worst of the %d checked curves, default model: %.2f%%\n", check, worst);
+    if (form == DEAP_FORM_QLV_NOMINAL && !(worst < 4.0)) fail_msg("worst RMS prediction %.2f%% of peak >= 4%%", worst);
   }
   free(p);
-  for (int i = 0; i < 3; i++) deap_record_free(R[i]);
+  for (int i = 0; i < n_relax; i++) deap_record_free(R[i]);
   for (int i = 0; i < 8; i++) deap_record_free(U[i]);
+}
+
+/* The issue's configuration: the relaxation tests at stretch 1.5, 2 and 3 (the range of the
+ * loading-unloading tests) and the curve with the largest stretch at each rate (2.99 % worst; the
+ * other five curves reach 4.29 % at 0d05_1d5_1, printed, not asserted). */
+static void test_three_relaxation_files_predict_largest_curves(void **state) {
+  (void)state;
+  static const char *const relax[3] = {"1d5", "2d0", "3d0"};
+  relaxation_predicts_curves(relax, 3, 3, 1);
+}
+
+/* Every relaxation test of the set (stretch 1.5 to 6) predicts every loading-unloading curve of
+ * the set under 4 % (3.62 % worst, 0d01_1d5; the Cauchy formulation: 8.07 %, printed by
+ * `deapfit fit --compare-formulations`). */
+static void test_all_relaxation_files_predict_every_curve(void **state) {
+  (void)state;
+  static const char *const relax[5] = {"1d5", "2d0", "3d0", "4d0", "6d0"};
+  relaxation_predicts_curves(relax, 5, 8, 0);
 }
 
 /* The command line: predict's table, JSON and CSV with the file's slack model and --slack; fit's
@@ -688,7 +705,8 @@ int main(void) {
       cmocka_unit_test(test_names_and_errors),
       cmocka_unit_test(test_fit_recovers_slack_cycle),
       cmocka_unit_test(test_cli_options),
-      cmocka_unit_test(test_shared_relaxation_predicts_loading_unloading),
+      cmocka_unit_test(test_three_relaxation_files_predict_largest_curves),
+      cmocka_unit_test(test_all_relaxation_files_predict_every_curve),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
