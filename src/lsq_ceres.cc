@@ -31,7 +31,9 @@ struct CeresContext {
   bool stop = false;               // a fatal evaluation happened: abort at the next callback
   int callback_rc = 0;             // first nonzero value a user callback returned
   const char *callback = nullptr;  // which callback
-  const char *nonfinite = nullptr; // "residuals" or "Jacobian" when those were not finite
+  const char *nonfinite = nullptr; // "residuals are" or "Jacobian is" when those were not finite
+  bool nonfinite_at_start = false; // ... at the start (before the first iteration callback)
+  int callbacks = 0;               // iteration callbacks run so far (the first follows iteration 0)
   double ftol = 0.0;
   bool ftol_met = false;
   char ftol_message[128] = "";
@@ -70,11 +72,13 @@ class CallbackCost final : public ceres::CostFunction {
     }
     if (!deap__all_finite(residuals, n)) {
       if (!J) return false;
-      ctx_->nonfinite = "residuals";
+      ctx_->nonfinite = "residuals are";
+      ctx_->nonfinite_at_start = ctx_->callbacks == 0;
       return Fatal(residuals, J, 0, nullptr);
     }
     if (J && !deap__all_finite(J, n * p)) {
-      ctx_->nonfinite = "Jacobian";
+      ctx_->nonfinite = "Jacobian is";
+      ctx_->nonfinite_at_start = ctx_->callbacks == 0;
       return Fatal(residuals, J, 0, nullptr);
     }
     return true;
@@ -106,6 +110,7 @@ class Monitor final : public ceres::IterationCallback {
  public:
   explicit Monitor(CeresContext *ctx) : ctx_(ctx) {}
   ceres::CallbackReturnType operator()(const ceres::IterationSummary &it) override {
+    ctx_->callbacks++;
     if (ctx_->stop) return ceres::SOLVER_ABORT;
     if (it.iteration > 0) {
       // Only accepted steps count: a rejected candidate on an ill-conditioned problem can
@@ -158,9 +163,8 @@ int RunStatus(const CeresContext &ctx, const ceres::Solver::Summary &summary, de
     return DEAP_FAIL(err, DEAP_ESOLVER, "lsq ceres: %s callback returned %d", ctx.callback,
                      ctx.callback_rc);
   if (ctx.nonfinite)
-    return DEAP_FAIL(err, DEAP_ESOLVER, "lsq ceres: %s are not finite at %s", ctx.nonfinite,
-                     summary.num_successful_steps > 0 ? "an accepted point"
-                                                      : "the initial point");
+    return DEAP_FAIL(err, DEAP_ESOLVER, "lsq ceres: %s not finite at %s", ctx.nonfinite,
+                     ctx.nonfinite_at_start ? "the initial point" : "an accepted point");
   if (summary.termination_type == ceres::FAILURE ||
       summary.termination_type == ceres::USER_FAILURE)
     return DEAP_FAIL(err, DEAP_ESOLVER, "lsq ceres: %s", summary.message.c_str());

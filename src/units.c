@@ -91,6 +91,7 @@ static const deap_unit units[] = {
     {"Pa", DEAP_DIM_PRESSURE, 1, 1, 0},
     {"kPa", DEAP_DIM_PRESSURE, 1e3, 1, 0},
     {"MPa", DEAP_DIM_PRESSURE, 1e6, 1, 1},
+    {"GPa", DEAP_DIM_PRESSURE, 1e9, 1, 0},
     {"N/m^2", DEAP_DIM_PRESSURE, 1, 1, 0},
     {"N/m2", DEAP_DIM_PRESSURE, 1, 1, 0},
     {"N/mm^2", DEAP_DIM_PRESSURE, 1e6, 1, 0},
@@ -237,7 +238,7 @@ const char *deap__role_units_hint(deap_role role) {
   case DEAP_ROLE_DISPLACEMENT: return "mm, m, cm, um, in";
   case DEAP_ROLE_FORCE: return "N, kN, mN, lbf";
   case DEAP_ROLE_STRESS:
-  case DEAP_ROLE_TRUE_STRESS: return "Pa, kPa, MPa, N/mm^2, psi";
+  case DEAP_ROLE_TRUE_STRESS: return "Pa, kPa, MPa, GPa, N/mm^2, psi";
   case DEAP_ROLE_STRAIN: return "- or 1 (fraction), %";
   case DEAP_ROLE_STRETCH: return "- or 1 (dimensionless)";
   case DEAP_ROLE_VOLTAGE:
