@@ -8,7 +8,7 @@
 #    leave-one-file-out prediction error on top;
 #  - the joint 3-term fit of the 8 shared files, all rows and the default downsampling, against
 #    one `deapfit predict` pass over the same files, with each fit's C10;
-#  - the hard-case suite (tests/test_hard.c) with each case's outcome;
+#  - the hard-case suites (tests/test_hard.c, tests/test_hard_sim.c) with each case's behaviour and outcome;
 #  - without --quick: tools/bench_fit.sh (Yeoh and joint fits per backend against scipy
 #    least_squares lm/trf) and tools/bench_read.sh (the reader against pandas.read_csv), their
 #    output appended verbatim.
@@ -84,15 +84,25 @@ done
 t=$(repeat "$cli" predict "$tmp/j0.json" "${inputs[@]}" "${geom[@]}")
 echo "| predict pass (all rows) | $t | |" >> "$out"
 
+# Each hard-case test prints one line per case, "hard-case NAME | BEHAVIOUR | OUTCOME" (OUTCOME
+# "passed: ...", "FAILED" or "skipped: ..."), also for a case that fails; test_hard_sim (the
+# simulator's cases) is read the same way when it is built.
 {
   echo
-  echo "### Hard cases (tests/test_hard.c, CTest test_hard)"
+  echo "### Hard cases (tests/test_hard.c and tests/test_hard_sim.c, CTest test_hard and test_hard_sim)"
   echo
-  echo "| case | outcome |"
-  echo "|---|---|"
-  CMOCKA_MESSAGE_OUTPUT=stdout "$build/test_hard" 2>&1 |
-    awk '/^\[       OK \]/ {print "| " $4 " | passed |"} /^\[  FAILED  \] hard/ {print "| " $4 " | FAILED |"}
-         /^\[  SKIPPED \]/ {print "| " $4 " | skipped |"}' | sort -u
+  echo "| case | behaviour it must show | outcome |"
+  echo "|---|---|---|"
+  for t in test_hard test_hard_sim; do
+    [ -x "$build/$t" ] || continue
+    rc=0
+    "$build/$t" > "$tmp/$t.out" 2>&1 || rc=$?
+    sed -n 's/^hard-case \(.*\)$/| \1 |/p' "$tmp/$t.out"
+    # a case that crashed prints no line: its name from cmocka's RUN line, and the exit status
+    for c in $(sed -n 's/^\[ RUN      \] //p' "$tmp/$t.out"); do
+      grep -q "^hard-case $c |" "$tmp/$t.out" || echo "| $c | (no outcome line) | $t exited with status $rc |"
+    done
+  done
 } >> "$out"
 
 if [ "$quick" = 0 ]; then
