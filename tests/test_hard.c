@@ -468,6 +468,7 @@ static int lsq_from(const char *backend, nan_problem *q, deap_jacobian_kind jac,
   const int rc = deap_lsq_solve(backend, &pb, &lo, x, &s, &err);
   if (!isfinite(x[0])) fail_msg("%s from %g: x = %g (status %d)", backend, x0, x[0], rc);
   if (rc) {
+    print_message("%s from x = %g: %s\n", backend, x0, err.message);
     if (!strstr(err.message, "not finite") || !strstr(err.message, "initial"))
       fail_msg("%s from %g: status %d without a diagnosis (%s)", backend, x0, rc, err.message);
     if (x[0] != x0) fail_msg("%s from %g: a failed solve moved x to %g", backend, x0, x[0]);
