@@ -453,10 +453,10 @@ static int nan_jacobian(const double *x, double *r, double *J, void *user) {
 }
 
 /* One user-supplied start through deap_lsq_solve: it must recover (x_true to 1e-8) or fail with
- * a message that the start is not finite ("not finite" and "initial"), x left as given; never a
- * NaN x. Returns 1 if it recovered. */
+ * the diagnosis that culprit ("residuals", "Jacobian") is not finite at the initial point, x left
+ * as given; never a NaN x. Returns 1 if it recovered. */
 static int lsq_from(const char *backend, nan_problem *q, deap_jacobian_kind jac, double x0,
-                    double x_true) {
+                    double x_true, const char *culprit) {
   deap_lsq_problem pb = {.n_residuals = 2, .n_params = 1, .residual = nan_residual,
                          .jacobian = nan_jacobian, .user_data = q};
   deap_lsq_options lo = deap_lsq_default_options();
@@ -469,8 +469,10 @@ static int lsq_from(const char *backend, nan_problem *q, deap_jacobian_kind jac,
   if (!isfinite(x[0])) fail_msg("%s from %g: x = %g (status %d)", backend, x0, x[0], rc);
   if (rc) {
     print_message("%s from x = %g: %s\n", backend, x0, err.message);
-    if (!strstr(err.message, "not finite") || !strstr(err.message, "initial"))
-      fail_msg("%s from %g: status %d without a diagnosis (%s)", backend, x0, rc, err.message);
+    if (!strstr(err.message, "not finite") || !strstr(err.message, "initial") ||
+        !strstr(err.message, culprit))
+      fail_msg("%s from %g: status %d without the diagnosis (%s not finite at the initial point): "
+               "%s", backend, x0, rc, culprit, err.message);
     if (x[0] != x0) fail_msg("%s from %g: a failed solve moved x to %g", backend, x0, x[0]);
     return 0;
   }
@@ -491,12 +493,12 @@ static void hard_nan_start_lsq(hard_run *h) {
       const char *b = tu_backends()[k];
       const deap_jacobian_kind jac = jk ? DEAP_JAC_CENTRAL : DEAP_JAC_ANALYTIC;
       nan_problem lg = {.sqrt_form = 0}, sq = {.sqrt_form = 1};
-      if (lsq_from(b, &lg, jac, -1.0, 0.01)) fail_msg("%s: recovered from a NaN start?", b);
-      if (lsq_from(b, &lg, jac, 0.0, 0.01)) fail_msg("%s: recovered from a -inf start?", b);
+      if (lsq_from(b, &lg, jac, -1.0, 0.01, "residuals")) fail_msg("%s: recovered from NaN?", b);
+      if (lsq_from(b, &lg, jac, 0.0, 0.01, "residuals")) fail_msg("%s: recovered from -inf?", b);
       refused += 2;
-      if (!lsq_from(b, &lg, jac, 1.0, 0.01)) fail_msg("%s: no recovery from a NaN first step", b);
+      if (!lsq_from(b, &lg, jac, 1.0, 0.01, "")) fail_msg("%s: no recovery from a NaN first step", b);
       recovered++;
-      const int ok = lsq_from(b, &sq, jac, 0.0, 1.0);
+      const int ok = lsq_from(b, &sq, jac, 0.0, 1.0, "Jacobian");
       recovered += ok;
       refused += !ok;
     }
