@@ -290,7 +290,9 @@ static void hard_lanczos(hard_run *h) {
 }
 
 /* An unloading branch whose stress goes negative near zero force (a QLV cycle without slack,
- * the negative part as measured): the fit finishes with finite numbers and R^2 > 0.9. */
+ * the negative part as measured, 0.1 % noise): fitted with the model that allows it (slack none)
+ * and with the default slack film (which cannot go negative, so those rows stay misfit), the
+ * constants to the truth (C10 1 %, g_1 2 %, tau_1 5 %) and finite numbers; R^2 > 0.999 and > 0.9. */
 static void hard_negative_unloading(hard_run *h) {
   const deap_material m = {.C10 = 2e4, .n_prony = 1, .g = {0.5}, .tau = {10.0},
                            .slack = DEAP_SLACK_NONE};
@@ -304,15 +306,24 @@ static void hard_negative_unloading(hard_run *h) {
   double smin = 0;
   for (size_t i = 0; i < r->n; i++) smin = fmin(smin, r->stress[i]);
   assert_true(smin < 0); /* the case exists */
-  deap_params *p = deap_params_alloc();
-  deap_fit_options fo = deap_fit_default_options();
-  fo.prony_terms = 1;
-  assert_int_equal(fit(&r, 1, &fo, p), 0);
-  assert_no_confident_nan(p);
-  assert_true(p->r2 > 0.9);
-  passed(h, "min stress %.3g Pa, R^2 = %.4f, finite numbers", smin, p->r2);
-  deap_params_free(p);
+  double r2[2];
+  for (int film = 0; film < 2; film++) {
+    deap_params *p = deap_params_alloc();
+    deap_fit_options fo = deap_fit_default_options();
+    fo.prony_terms = 1;
+    if (!film) fo.slack = DEAP_SLACK_NONE;
+    assert_int_equal(fit(&r, 1, &fo, p), 0);
+    assert_no_confident_nan(p);
+    TU_ASSERT_REL(p->material.C10, m.C10, 0.01, "C10");
+    TU_ASSERT_REL(p->material.g[0], m.g[0], 0.02, "g_1");
+    TU_ASSERT_REL(p->material.tau[0], m.tau[0], 0.05, "tau_1");
+    r2[film] = p->r2;
+    if (!(p->r2 > (film ? 0.9 : 0.999))) fail_msg("slack %s: R^2 = %.6f", film ? "film" : "none", p->r2);
+    deap_params_free(p);
+  }
   deap_record_free(r);
+  passed(h, "min stress %.3g Pa; constants to the truth, R^2 = %.6f (slack none), %.4f (slack "
+            "film), finite numbers", smin, r2[0], r2[1]);
 }
 
 /* The real pairs (../shared/data, skipped when absent): the term-count search answers with an
@@ -603,8 +614,8 @@ static hard_run cases[] = {
                                   "chosen, nothing beyond the window reported identified"),
     CASE(hard_lanczos, "Lanczos's sum of three exponentials, noise-free: curve to 1e-6 of its "
                        "peak, each time constant either the truth to 5 % or flagged"),
-    CASE(hard_negative_unloading, "an unloading branch with negative stress near zero force: "
-                                  "finite numbers and R^2 > 0.9"),
+    CASE(hard_negative_unloading, "an unloading branch with negative stress near zero force: the "
+                                  "constants to the truth with either slack model, finite numbers"),
     CASE(hard_real_pairs, "the real VHB 4910 pairs: the term-count search answers with an "
                           "eligible model of 3 terms or more"),
 };
