@@ -303,9 +303,9 @@ static void hard_negative_unloading(hard_run *h) {
   o.n_points = 400;
   o.noise_rel = 1e-3;
   deap_record *r = synth(&m, &o);
-  double smin = 0;
-  for (size_t i = 0; i < r->n; i++) smin = fmin(smin, r->stress[i]);
-  assert_true(smin < 0); /* the case exists */
+  double smin = 0, smax = 0;
+  for (size_t i = 0; i < r->n; i++) smin = fmin(smin, r->stress[i]), smax = fmax(smax, r->stress[i]);
+  if (!(smin < -0.1 * smax)) fail_msg("min stress %g Pa of peak %g Pa: no negative branch", smin, smax);
   double r2[2];
   for (int film = 0; film < 2; film++) {
     deap_params *p = deap_params_alloc();
