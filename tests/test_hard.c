@@ -395,49 +395,58 @@ static void assert_exact_report(const deap_params *p, const char *what) {
     fail_msg("%s: sd(g_inf) = %g", what, p->stderr_g_inf);
 }
 
-/* Exact synthetic data (no noise), a Yeoh tensile record and a one-term QLV cycle, fitted by
- * every backend: converged to the generating constants, with no NaN anywhere in the report. */
+/* Exact synthetic data (no noise), a Yeoh tensile record, a one-term QLV cycle and a two-term
+ * relaxation (ramp and hold), each fitted by every backend: converged (status 0) to the
+ * generating constants (1e-6), with no NaN anywhere in the report. */
 static void hard_zero_residual(hard_run *h) {
-  const deap_material yeoh = {.C10 = 3e4, .C20 = -200, .C30 = 4};
-  const deap_material qlv = {.C10 = 2e4, .C20 = -100, .C30 = 2, .n_prony = 1, .g = {0.4},
-                             .tau = {5.0}};
-  deap_synth_options o = deap_synth_default_options();
-  o.stretch_max = 4.0;
-  o.n_points = 200;
-  deap_record *ry = synth(&yeoh, &o);
-  o.protocol = DEAP_PROTO_CYCLIC;
-  o.stretch_max = 3.0;
-  o.rate = 0.2;
-  deap_record *rq = synth(&qlv, &o);
+  enum { N_MODELS = 3 };
+  static const char *label[N_MODELS] = {"Yeoh", "QLV K=1 cycle", "QLV K=2 relaxation"};
+  const deap_material mats[N_MODELS] = {
+      {.C10 = 3e4, .C20 = -200, .C30 = 4},
+      {.C10 = 2e4, .C20 = -100, .C30 = 2, .n_prony = 1, .g = {0.4}, .tau = {5.0}},
+      {.C10 = 2e4, .C20 = -100, .C30 = 2, .n_prony = 2, .g = {0.3, 0.2}, .tau = {2.0, 40.0}}};
+  deap_record *recs[N_MODELS];
+  for (int i = 0; i < N_MODELS; i++) {
+    deap_synth_options o = deap_synth_default_options();
+    o.protocol = i == 0 ? DEAP_PROTO_TENSILE : i == 1 ? DEAP_PROTO_CYCLIC : DEAP_PROTO_RELAXATION;
+    o.stretch_max = i == 0 ? 4.0 : 3.0;
+    o.rate = 0.2;
+    o.ramp_time = 1.0;
+    o.hold_time = 200;
+    o.n_points = i == 2 ? 400 : 200;
+    recs[i] = synth(&mats[i], &o);
+  }
   double worst = 0;
   for (size_t k = 0; k < tu_n_backends(); k++)
-    for (int model = 0; model < 2; model++) {
-      const deap_material *m = model ? &qlv : &yeoh;
-      deap_record *r = model ? rq : ry;
+    for (int i = 0; i < N_MODELS; i++) {
+      const deap_material *m = &mats[i];
       char what[64];
-      snprintf(what, sizeof what, "%s, %s", tu_backends()[k], model ? "QLV K=1" : "Yeoh");
+      snprintf(what, sizeof what, "%s, %s", tu_backends()[k], label[i]);
       deap_params *p = deap_params_alloc();
       deap_fit_options fo = deap_fit_default_options();
       fo.backend = tu_backends()[k];
-      fo.prony_terms = model;
+      fo.prony_terms = m->n_prony;
       deap_error err;
       deap_error_clear(&err);
-      const int rc = deap_fit((const deap_record *const *)&r, 1, &fo, p, &err);
+      const int rc = deap_fit((const deap_record *const *)&recs[i], 1, &fo, p, &err);
       if (rc) fail_msg("%s: status %d (%s)", what, rc, err.message);
       assert_exact_report(p, what);
-      const double e[4] = {tu_relerr(p->material.C10, m->C10), tu_relerr(p->material.C20, m->C20),
-                           tu_relerr(p->material.C30, m->C30),
-                           model ? tu_relerr(p->material.tau[0], m->tau[0]) : 0};
-      for (int j = 0; j < 4; j++) {
+      double e[3 + 2 * DEAP_MAX_PRONY] = {tu_relerr(p->material.C10, m->C10),
+                                          tu_relerr(p->material.C20, m->C20),
+                                          tu_relerr(p->material.C30, m->C30)};
+      for (int t = 0; t < m->n_prony; t++) {
+        e[3 + 2 * t] = tu_relerr(p->material.g[t], m->g[t]);
+        e[4 + 2 * t] = tu_relerr(p->material.tau[t], m->tau[t]);
+      }
+      for (int j = 0; j < 3 + 2 * m->n_prony; j++) {
         if (!(e[j] <= 1e-6)) fail_msg("%s: relative error %g in parameter %d", what, e[j], j);
         worst = fmax(worst, e[j]);
       }
       deap_params_free(p);
     }
-  deap_record_free(ry);
-  deap_record_free(rq);
-  passed(h, "%zu backends x {Yeoh, QLV K=1} converged, worst relative error %.1g, no NaN", tu_n_backends(),
-         worst);
+  for (int i = 0; i < N_MODELS; i++) deap_record_free(recs[i]);
+  passed(h, "%zu backends x {Yeoh, QLV K=1 cycle, QLV K=2 relaxation}: converged, worst relative "
+            "error %.1g, no NaN", tu_n_backends(), worst);
 }
 
 /* ---- starting points that produce NaN ----------------------------------------------------- */
