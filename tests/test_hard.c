@@ -95,7 +95,8 @@ static void hard_small_strain(hard_run *h) {
   TU_ASSERT_REL(p->material.C10, m.C10, 0.02, "C10");
   assert_false(p->identifiable[find(p, "C20")]);
   assert_false(p->identifiable[find(p, "C30")]);
-  passed(h, "C10 %.2g %% from the truth, C20 and C30 flagged", 100 * tu_relerr(p->material.C10, m.C10));
+  passed(h, "C10 %.2g %% from the truth, C20 and C30 flagged",
+         100 * tu_relerr(p->material.C10, m.C10));
   deap_params_free(p);
   deap_record_free(r);
 }
@@ -109,7 +110,8 @@ static deap_record *via_file(const deap_record *r, const char *dir, const char *
   FILE *f = fopen(path, "w");
   if (!f) fail_msg("cannot write %s", path);
   fprintf(f, "stretch,stress [%s]\n", unit);
-  for (size_t i = 0; i < r->n; i++) fprintf(f, "%.17g,%.17g\n", r->stretch[i], r->stress[i] / unit_Pa);
+  for (size_t i = 0; i < r->n; i++)
+    fprintf(f, "%.17g,%.17g\n", r->stretch[i], r->stress[i] / unit_Pa);
   fclose(f);
   deap_read_options ro = deap_read_default_options();
   ro.kind = DEAP_TEST_TENSILE;
@@ -146,15 +148,18 @@ static void hard_stretch8_scales(hard_run *h) {
     TU_ASSERT_REL(p->material.C20, m.C20, 1e-6, "C20");
     TU_ASSERT_REL(p->material.C30, m.C30, 1e-6, "C30");
     assert_true(p->rms_Pa <= 1e-8 * fabs(m.C10) * 100);
-    worst = fmax(worst, fmax(tu_relerr(p->material.C10, m.C10),
-                             fmax(tu_relerr(p->material.C20, m.C20), tu_relerr(p->material.C30, m.C30))));
+    worst = fmax(worst,
+                 fmax(tu_relerr(p->material.C10, m.C10),
+                      fmax(tu_relerr(p->material.C20, m.C20), tu_relerr(p->material.C30, m.C30))));
     deap_params_free(p);
     deap_record_free(r);
   }
   tu_rmtree(dir);
   free(dir);
-  passed(h, "C10 = 1e9, 3e4 and 3e-5 Pa, and the film's files in Pa and in GPa: worst relative "
-            "error %.1g, no NaN", worst);
+  passed(h,
+         "C10 = 1e9, 3e4 and 3e-5 Pa, and the film's files in Pa and in GPa: worst relative "
+         "error %.1g, no NaN",
+         worst);
 }
 
 /* Full relaxation (g_inf = 0, a parameter on its bound), noise-free and with 0.1 % noise: g_inf
@@ -185,9 +190,9 @@ static void hard_g_inf_at_bound(hard_run *h) {
                p->stderr_g_inf, p->warnings);
     if (!flagged && !(gi - 1.96 * p->stderr_g_inf <= 0))
       fail_msg("g_inf %g +- %g, warnings: %s", gi, p->stderr_g_inf, p->warnings);
-    snprintf(shown[noisy], sizeof shown[noisy], flagged ? "g_inf = %.2g flagged on its bound"
-                                                         : "g_inf = %.2g +- %.2g (reaches 0)",
-             gi, p->stderr_g_inf);
+    snprintf(shown[noisy], sizeof shown[noisy],
+             flagged ? "g_inf = %.2g flagged on its bound" : "g_inf = %.2g +- %.2g (reaches 0)", gi,
+             p->stderr_g_inf);
     deap_params_free(p);
     deap_record_free(r);
   }
@@ -292,10 +297,11 @@ static void hard_lanczos(hard_run *h) {
 /* An unloading branch whose stress goes negative near zero force (a QLV cycle without slack,
  * the negative part as measured, 0.1 % noise): fitted with the model that allows it (slack none)
  * and with the default slack film (which cannot go negative, so those rows stay misfit), the
- * constants to the truth (C10 1 %, g_1 2 %, tau_1 5 %) and finite numbers; R^2 > 0.999 and > 0.9. */
+ * constants to the truth (C10 1 %, g_1 2 %, tau_1 5 %) and finite numbers; R^2 > 0.999 and
+ * > 0.9. */
 static void hard_negative_unloading(hard_run *h) {
-  const deap_material m = {.C10 = 2e4, .n_prony = 1, .g = {0.5}, .tau = {10.0},
-                           .slack = DEAP_SLACK_NONE};
+  const deap_material m = {
+      .C10 = 2e4, .n_prony = 1, .g = {0.5}, .tau = {10.0}, .slack = DEAP_SLACK_NONE};
   deap_synth_options o = deap_synth_default_options();
   o.protocol = DEAP_PROTO_CYCLIC;
   o.stretch_max = 2.5;
@@ -304,8 +310,10 @@ static void hard_negative_unloading(hard_run *h) {
   o.noise_rel = 1e-3;
   deap_record *r = synth(&m, &o);
   double smin = 0, smax = 0;
-  for (size_t i = 0; i < r->n; i++) smin = fmin(smin, r->stress[i]), smax = fmax(smax, r->stress[i]);
-  if (!(smin < -0.1 * smax)) fail_msg("min stress %g Pa of peak %g Pa: no negative branch", smin, smax);
+  for (size_t i = 0; i < r->n; i++)
+    smin = fmin(smin, r->stress[i]), smax = fmax(smax, r->stress[i]);
+  if (!(smin < -0.1 * smax))
+    fail_msg("min stress %g Pa of peak %g Pa: no negative branch", smin, smax);
   double r2[2];
   for (int film = 0; film < 2; film++) {
     deap_params *p = deap_params_alloc();
@@ -318,12 +326,15 @@ static void hard_negative_unloading(hard_run *h) {
     TU_ASSERT_REL(p->material.g[0], m.g[0], 0.02, "g_1");
     TU_ASSERT_REL(p->material.tau[0], m.tau[0], 0.05, "tau_1");
     r2[film] = p->r2;
-    if (!(p->r2 > (film ? 0.9 : 0.999))) fail_msg("slack %s: R^2 = %.6f", film ? "film" : "none", p->r2);
+    if (!(p->r2 > (film ? 0.9 : 0.999)))
+      fail_msg("slack %s: R^2 = %.6f", film ? "film" : "none", p->r2);
     deap_params_free(p);
   }
   deap_record_free(r);
-  passed(h, "min stress %.3g Pa; constants to the truth, R^2 = %.6f (slack none), %.4f (slack "
-            "film), finite numbers", smin, r2[0], r2[1]);
+  passed(h,
+         "min stress %.3g Pa; constants to the truth, R^2 = %.6f (slack none), %.4f (slack "
+         "film), finite numbers",
+         smin, r2[0], r2[1]);
 }
 
 /* The real pairs (../shared/data, skipped when absent): the term-count search answers with an
@@ -445,8 +456,10 @@ static void hard_zero_residual(hard_run *h) {
       deap_params_free(p);
     }
   for (int i = 0; i < N_MODELS; i++) deap_record_free(recs[i]);
-  passed(h, "%zu backends x {Yeoh, QLV K=1 cycle, QLV K=2 relaxation}: converged, worst relative "
-            "error %.1g, no NaN", tu_n_backends(), worst);
+  passed(h,
+         "%zu backends x {Yeoh, QLV K=1 cycle, QLV K=2 relaxation}: converged, worst relative "
+         "error %.1g, no NaN",
+         tu_n_backends(), worst);
 }
 
 /* ---- starting points that produce NaN ----------------------------------------------------- */
@@ -477,8 +490,11 @@ static int nan_jacobian(const double *x, double *r, double *J, void *user) {
  * as given; never a NaN x. Returns 1 if it recovered. */
 static int lsq_from(const char *backend, nan_problem *q, deap_jacobian_kind jac, double x0,
                     double x_true, const char *culprit) {
-  deap_lsq_problem pb = {.n_residuals = 2, .n_params = 1, .residual = nan_residual,
-                         .jacobian = nan_jacobian, .user_data = q};
+  deap_lsq_problem pb = {.n_residuals = 2,
+                         .n_params = 1,
+                         .residual = nan_residual,
+                         .jacobian = nan_jacobian,
+                         .user_data = q};
   deap_lsq_options lo = deap_lsq_default_options();
   lo.jacobian = jac;
   double x[1] = {x0};
@@ -492,7 +508,8 @@ static int lsq_from(const char *backend, nan_problem *q, deap_jacobian_kind jac,
     if (!strstr(err.message, "not finite") || !strstr(err.message, "initial") ||
         !strstr(err.message, culprit))
       fail_msg("%s from %g: status %d without the diagnosis (%s not finite at the initial point): "
-               "%s", backend, x0, rc, culprit, err.message);
+               "%s",
+               backend, x0, rc, culprit, err.message);
     if (x[0] != x0) fail_msg("%s from %g: a failed solve moved x to %g", backend, x0, x[0]);
     return 0;
   }
@@ -516,7 +533,8 @@ static void hard_nan_start_lsq(hard_run *h) {
       if (lsq_from(b, &lg, jac, -1.0, 0.01, "residuals")) fail_msg("%s: recovered from NaN?", b);
       if (lsq_from(b, &lg, jac, 0.0, 0.01, "residuals")) fail_msg("%s: recovered from -inf?", b);
       refused += 2;
-      if (!lsq_from(b, &lg, jac, 1.0, 0.01, "")) fail_msg("%s: no recovery from a NaN first step", b);
+      if (!lsq_from(b, &lg, jac, 1.0, 0.01, ""))
+        fail_msg("%s: no recovery from a NaN first step", b);
       recovered++;
       const int ok = lsq_from(b, &sq, jac, 0.0, 1.0, "Jacobian");
       recovered += ok;
@@ -569,8 +587,8 @@ static int fit_from(const char *backend, deap_record *r, const deap_material *tr
 }
 
 static void hard_nan_start_fit(hard_run *h) {
-  const deap_material m = {.C10 = 2e4, .C20 = -100, .C30 = 2, .n_prony = 1, .g = {0.4},
-                           .tau = {5.0}};
+  const deap_material m = {
+      .C10 = 2e4, .C20 = -100, .C30 = 2, .n_prony = 1, .g = {0.4}, .tau = {5.0}};
   deap_synth_options o = deap_synth_default_options();
   o.protocol = DEAP_PROTO_CYCLIC;
   o.stretch_max = 3.0;
@@ -600,12 +618,14 @@ static void run_case(void **state) {
 /* Runs after the body, also when it failed or skipped: the outcome line. */
 static int print_outcome(void **state) {
   const hard_run *h = *state;
-  printf("hard-case %s | %s | %s (%.2f s)\n", h->name, h->behaviour, h->outcome, now_s() - h->t_start);
+  printf("hard-case %s | %s | %s (%.2f s)\n", h->name, h->behaviour, h->outcome,
+         now_s() - h->t_start);
   fflush(stdout);
   return 0;
 }
 
-#define CASE(fn, text) {.name = #fn, .behaviour = text, .run = fn}
+#define CASE(fn, text)                                                                             \
+  { .name = #fn, .behaviour = text, .run = fn }
 static hard_run cases[] = {
     CASE(hard_small_strain, "small-strain-only tensile data (stretch <= 1.03): C10 to 2 %, C20 and "
                             "C30 flagged not identifiable"),
@@ -633,7 +653,9 @@ static hard_run cases[] = {
 int main(void) {
   struct CMUnitTest tests[N_CASES];
   for (size_t i = 0; i < N_CASES; i++)
-    tests[i] = (struct CMUnitTest){.name = cases[i].name, .test_func = run_case,
-                                   .teardown_func = print_outcome, .initial_state = &cases[i]};
+    tests[i] = (struct CMUnitTest){.name = cases[i].name,
+                                   .test_func = run_case,
+                                   .teardown_func = print_outcome,
+                                   .initial_state = &cases[i]};
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
