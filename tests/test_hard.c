@@ -586,6 +586,8 @@ static int fit_from(const char *backend, deap_record *r, const deap_material *tr
   return 1;
 }
 
+/* fit_from's three perturbed starts, for every backend, on an exact one-term QLV cycle. No CLI
+ * counterpart: deapfit has no option that sets a start (--starts only counts grid starts). */
 static void hard_nan_start_fit(hard_run *h) {
   const deap_material m = {
       .C10 = 2e4, .C20 = -100, .C30 = 2, .n_prony = 1, .g = {0.4}, .tau = {5.0}};
