@@ -123,7 +123,8 @@ static int fill_statistics(problem *pb, double cost2, const double *JtJ, deap_pa
         double sk = gsl_vector_get(S, k);
         if (sk > smax * 1e-8) s += gsl_matrix_get(V, a, k) * gsl_matrix_get(V, b, k) / (sk * sk);
       }
-      out->covariance[a * MAX_P + b] = out->residual_variance * s / (D[a] * D[b]);
+      out->correlation[a * MAX_P + b] = s / (D[a] * D[b]); /* (J^T J)^-1, normalised below */
+      out->covariance[a * MAX_P + b] = out->residual_variance * out->correlation[a * MAX_P + b];
     }
   out->has_covariance = 1;
   const double tq = gsl_cdf_tdist_Pinv(0.975, out->dof > 0 ? out->dof : 1);
@@ -132,10 +133,14 @@ static int fill_statistics(problem *pb, double cost2, const double *JtJ, deap_pa
     out->ci95_low[a] = out->value[a] - tq * out->std_error[a];
     out->ci95_high[a] = out->value[a] + tq * out->std_error[a];
   }
+  /* The correlation from (J^T J)^-1 itself rather than from the standard errors: the residual
+   * variance cancels, and for exact data it is 0, which would leave 0 / 0. */
+  double root_inv[MAX_P];
+  for (size_t a = 0; a < p; a++) root_inv[a] = sqrt(out->correlation[a * MAX_P + a]);
   for (size_t a = 0; a < p; a++)
     for (size_t b = 0; b < p; b++) {
-      double d = out->std_error[a] * out->std_error[b];
-      out->correlation[a * MAX_P + b] = d > 0 ? out->covariance[a * MAX_P + b] / d : NAN;
+      const double d = root_inv[a] * root_inv[b];
+      out->correlation[a * MAX_P + b] = d > 0 ? out->correlation[a * MAX_P + b] / d : NAN;
     }
   for (size_t a = 0; a < p; a++) {
     for (size_t b = 0; b < p; b++)
