@@ -8,7 +8,8 @@
 #    leave-one-file-out prediction error on top;
 #  - the joint 3-term fit of the 8 shared files, all rows and the default downsampling, against
 #    one `deapfit predict` pass over the same files, with each fit's C10;
-#  - the hard-case suites (tests/test_hard.c, tests/test_hard_sim.c) with each case's behaviour and outcome;
+#  - the hard-case suites (tests/test_hard.c, tests/test_hard_sim.c), each case with its
+#    behaviour and outcome;
 #  - without --quick: tools/bench_fit.sh (Yeoh and joint fits per backend against scipy
 #    least_squares lm/trf) and tools/bench_read.sh (the reader against pandas.read_csv), their
 #    output appended verbatim.
@@ -100,7 +101,8 @@ echo "| predict pass (all rows) | $t | |" >> "$out"
     sed -n 's/^hard-case \(.*\)$/| \1 |/p' "$tmp/$t.out"
     # a case that crashed prints no line: its name from cmocka's RUN line, and the exit status
     for c in $(sed -n 's/^\[ RUN      \] //p' "$tmp/$t.out"); do
-      grep -q "^hard-case $c |" "$tmp/$t.out" || echo "| $c | (no outcome line) | $t exited with status $rc |"
+      grep -q "^hard-case $c |" "$tmp/$t.out" ||
+        echo "| $c | (no outcome line) | $t exited with status $rc |"
     done
   done
 } >> "$out"
