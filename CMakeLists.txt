@@ -206,8 +206,8 @@ add_custom_command(OUTPUT ${PROJECT_BINARY_DIR}/deapfit.1
 add_custom_target(deapfit_man ALL DEPENDS ${PROJECT_BINARY_DIR}/deapfit.1)
 
 # Benchmarks and tools written in C, built but never run by the test suite.
-set(DEAP_TOOLS bench_fit bench_joint bench_lsq bench_qlv bench_read bench_sim bench_uq fuzz_params
-    fuzz_record fuzz_scene)
+set(DEAP_TOOLS bench_fit bench_joint bench_lsq bench_qlv bench_read bench_sim bench_speed_error bench_uq
+    fuzz_params fuzz_record fuzz_scene)
 foreach(name ${DEAP_TOOLS})
   add_executable(${name} tools/${name}.c)
   set_target_properties(${name} PROPERTIES LINKER_LANGUAGE CXX)
@@ -217,6 +217,9 @@ foreach(name ${DEAP_TOOLS})
   target_compile_definitions(${name} PRIVATE DEAP_SOURCE_DIR_BENCH="${PROJECT_SOURCE_DIR}"
                              DEAP_CLI_BENCH="$<TARGET_FILE:deapfit_cli>")
 endforeach()
+# bench_speed_error times the phases of a fit and counts its QLV histories (tools/bench_speed_error.c)
+target_link_options(bench_speed_error PRIVATE "LINKER:--wrap=deap_qlv_stress,--wrap=deap__problem_build"
+                    "LINKER:--wrap=deap__varpro_taus,--wrap=deap__prony_linear_start,--wrap=deap__fit_finish")
 
 # ---------------------------------------------------------------------------------------------
 # Install: library, headers, CLI, CMake package (find_package(deapfit)) and pkg-config file.
