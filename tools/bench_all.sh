@@ -9,9 +9,17 @@
 #  - the joint 3-term fit of the 8 shared files, all rows and the default downsampling, against
 #    one `deapfit predict` pass over the same files, with each fit's C10;
 #  - the hard-case suite (tests/test_hard.c) with each case's outcome;
+#  - speed against error: build/bench_speed_error (backend x Jacobian kind x problem x size, the
+#    error against the truth or the all-rows optimum, the Pareto list and the floor of each
+#    problem) and tools/bench_peers.py (scipy least_squares lm/trf and lmfit on the same files);
+#  - the simulator: build/bench_sim (integrator x tolerance x fidelity against the energy error,
+#    quasi-static against dynamic) and build/bench_uq (Monte Carlo throughput, 1 and N threads);
 #  - without --quick: tools/bench_fit.sh (Yeoh and joint fits per backend against scipy
 #    least_squares lm/trf) and tools/bench_read.sh (the reader against pandas.read_csv), their
-#    output appended verbatim.
+#    output appended verbatim. --quick runs bench_speed_error up to 1e4 rows without the real
+#    files, one repeat.
+# Every figure is wall seconds (min / median / max of the repeats) with the CPU seconds (user +
+# sys, the least) beside it: the machine is shared, and the load is printed at start and end.
 # The section between the bench_all markers in BENCHMARKS.md is replaced; the rest is kept.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -35,9 +43,22 @@ out=$tmp/section.md
 
 # min median max of the numbers on stdin, seconds with 3 decimals
 stats() { sort -g | awk '{a[NR]=$1} END {printf "%.3f / %.3f / %.3f", a[1], a[int((NR+1)/2)], a[NR]}'; }
-# wall time of one command (s)
-wall() { local s e; s=$(date +%s.%N); "$@" >/dev/null 2>&1 || { echo "bench_all: failed: $*" >&2; exit 1; }; e=$(date +%s.%N); echo "$e - $s" | bc; }
-repeat() { for _ in $(seq "$repeats"); do wall "$@"; done | stats; }
+# wall time of one command (s); its user + sys CPU seconds are appended to $tmp/cpu
+wall() {
+  local s e
+  s=$(date +%s.%N)
+  /usr/bin/time -f '%U %S' -a -o "$tmp/cpu" "$@" >/dev/null 2>&1 || { echo "bench_all: failed: $*" >&2; exit 1; }
+  e=$(date +%s.%N)
+  echo "$e - $s" | bc
+}
+# "min / median / max (CPU c)" of $repeats runs, c the least CPU seconds of them
+repeat() {
+  : > "$tmp/cpu"
+  local w
+  w=$(for _ in $(seq "$repeats"); do wall "$@"; done | stats)
+  echo "$w (CPU $(awk '{printf "%.3f\n", $1 + $2}' "$tmp/cpu" | sort -g | head -1))"
+}
+t_start=$(date +%s)
 geom=(--gauge-length 80 --area 22)
 
 {
@@ -47,9 +68,16 @@ geom=(--gauge-length 80 --area 22)
   echo "- machine: \`$(uname -srmo)\`, $(nproc) CPUs, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //'), load at start $(cut -d' ' -f1-3 /proc/loadavg)"
   echo "- date: $(date -u '+%Y-%m-%d %H:%M UTC'); commit $(git -C "$root" rev-parse --short HEAD)$(git -C "$root" diff --quiet || echo ' (dirty tree)')"
   echo "- compiler: $(${CC:-cc} --version | head -1); flags: $(grep -m1 '^CMAKE_C_FLAGS_RELEASE:' "$build/CMakeCache.txt" | cut -d= -f2) (CMAKE_BUILD_TYPE=$(grep -m1 '^CMAKE_BUILD_TYPE:' "$build/CMakeCache.txt" | cut -d= -f2))"
-  echo "- times: wall seconds, min / median / max of $repeats runs of the whole \`deapfit\` process"
+  echo "- times: wall seconds, min / median / max of $repeats runs of the whole \`deapfit\` process, with"
+  echo "  the least CPU seconds (user + sys) of them in brackets; the machine is shared (see the load)"
+  echo "- command: \`tools/bench_all.sh$([ "$quick" = 1 ] && echo ' --quick') --repeats $repeats\`"
   echo
   echo "### Term-count search on the real pairs (\`--gauge-length 80 --area 22\`)"
+  echo
+  echo "Commands: \`deapfit TENSILE.csv RELAX.csv --gauge-length 80 --area 22 --no-prediction-error\`"
+  echo "(search), the same with \`--prony-terms 3\` (fixed K=3), and without \`--no-prediction-error\`"
+  echo "(CV on top); the files are \`uniaxial-loading-unloading/TENSILE.csv\` and"
+  echo "\`single-step-relaxation/RELAX.csv\` of the shared data."
   echo
   echo "| pair | search (auto, --no-prediction-error) | fixed K=3 | ratio of minima | CV on top (auto) | chosen |"
   echo "|---|---|---|---|---|---|"
@@ -68,17 +96,22 @@ done
 inputs=()
 for f in 0d01_2d0 0d03_2d5 0d05_2d0; do inputs+=(--tensile "$data/uniaxial-loading-unloading/$f.csv"); done
 for f in 1d5 2d0 3d0 4d0 6d0; do inputs+=(--relax "$data/single-step-relaxation/$f.csv"); done
-joint() { "$cli" fit "${inputs[@]}" "${geom[@]}" --prony-terms 3 --no-prediction-error "$@"; }
+joint=("$cli" fit "${inputs[@]}" "${geom[@]}" --prony-terms 3 --no-prediction-error)
 {
   echo
   echo "### Joint 3-term fit of the 8 shared files against one predict pass"
+  echo
+  echo "Commands: \`deapfit fit --tensile 0d01_2d0.csv --tensile 0d03_2d5.csv --tensile 0d05_2d0.csv"
+  echo "--relax 1d5.csv --relax 2d0.csv --relax 3d0.csv --relax 4d0.csv --relax 6d0.csv --gauge-length 80"
+  echo "--area 22 --prony-terms 3 --no-prediction-error --max-rows N -o FIT.json\` and"
+  echo "\`deapfit predict FIT.json\` with the same inputs (FIT.json: the all-rows fit)."
   echo
   echo "| run | wall s (min / median / max) | C10 (kPa) |"
   echo "|---|---|---|"
 } >> "$out"
 c10() { python3 -c "import json; d=json.load(open('$1')); print('%.2f' % (d['yeoh']['C10']['value'] / 1e3))"; }
 for rows in 0 4000; do
-  t=$(repeat joint --max-rows $rows -o "$tmp/j$rows.json" --force)
+  t=$(repeat "${joint[@]}" --max-rows $rows -o "$tmp/j$rows.json" --force)
   echo "| fit, --max-rows $rows | $t | $(c10 "$tmp/j$rows.json" 2>/dev/null || echo '?') |" >> "$out"
 done
 t=$(repeat "$cli" predict "$tmp/j0.json" "${inputs[@]}" "${geom[@]}")
@@ -95,13 +128,50 @@ echo "| predict pass (all rows) | $t | |" >> "$out"
          /^\[  SKIPPED \]/ {print "| " $4 " | skipped |"}' | sort -u
 } >> "$out"
 
+# Markdown tables of a tool's output kept as they are, every other run of lines in a code block
+fence() { awk '/^\|/ {if (c) {print "```"; c = 0} print; next} {if (!c) {print "```"; c = 1} print} END {if (c) print "```"}'; }
+se=$tmp/speed_error
+mkdir -p "$se"
+if [ "$quick" = 0 ]; then se_opts=(--repeats "$repeats" --budget 12); else se_opts=(--repeats 1 --max-rows 10000 --problems yeoh,prony,joint); fi
+{
+  echo
+  echo "### Speed against error (build/bench_speed_error)"
+  echo
+  echo "Command: \`build/bench_speed_error OUT_DIR --data ../shared/data/vhb4910-zhao ${se_opts[*]}\`"
+  echo "(the tool's header comment defines every problem, size and column). Load before: $(cut -d' ' -f1-3 /proc/loadavg)."
+  echo
+  "$build/bench_speed_error" "$se" --data "$data" "${se_opts[@]}"
+  echo "Load after: $(cut -d' ' -f1-3 /proc/loadavg)."
+  echo
+  echo "### Peers on the same files (tools/bench_peers.py)"
+  echo
+  echo "Command: \`/usr/bin/python3 tools/bench_peers.py OUT_DIR $repeats\` on bench_speed_error's files and runs."
+  echo
+  env -u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE /usr/bin/python3 "$root/tools/bench_peers.py" "$se" "$repeats"
+  echo
+  echo "### Simulator (build/bench_sim)"
+  echo
+  echo "Command: \`build/bench_sim $repeats\` (integrator x tolerance x fidelity against the energy error;"
+  echo "quasi-static against dynamic cycles). Load before: $(cut -d' ' -f1-3 /proc/loadavg)."
+  echo
+  "$build/bench_sim" "$repeats" 2>&1 | fence
+  echo
+  echo "### Monte Carlo throughput (build/bench_uq)"
+  echo
+  echo "Command: \`build/bench_uq $repeats\` (1 thread and every CPU; wall and CPU seconds)."
+  echo
+  "$build/bench_uq" "$repeats" 2>&1 | fence
+} >> "$out"
+
 if [ "$quick" = 0 ]; then
   for b in bench_fit.sh bench_read.sh; do
-    { echo; echo "### tools/$b"; echo; echo '```'; bash "$root/tools/$b" 2>&1; echo '```'; } >> "$out"
+    { echo; echo "### tools/$b"; echo; echo "Command: \`tools/$b\` (its output verbatim)."; echo; echo '```'
+      BUILD_DIR=$build bash "$root/tools/$b" 2>&1; echo '```'; } >> "$out"
   done
 else
   echo -e "\n(--quick: tools/bench_fit.sh and tools/bench_read.sh not run; their last results are in the sections above.)" >> "$out"
 fi
+echo -e "\nbench_all took $(( $(date +%s) - t_start )) s; load at end $(cut -d' ' -f1-3 /proc/loadavg).\n" >> "$out"
 echo "<!-- bench_all:end -->" >> "$out"
 
 md=$root/BENCHMARKS.md

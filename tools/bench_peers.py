@@ -11,7 +11,7 @@ every file set up to 1e5 rows this fits the same model with
   - lmfit.minimize, method 'leastsq' (MINPACK through lmfit's Parameters, its default
     forward-difference Jacobian);
 and prints Markdown: each peer's wall time (min / median / max of REPEATS runs, default 3, one
-run when a run takes over 2 s) and final cost, against ours (the default backend with the analytic
+run when a run takes over 2 s), CPU seconds (the least) and final cost, against ours (the default backend with the analytic
 Jacobian, and the same backend with forward differences, lmfit's kind), the ratio
 time_peer / time_ours and the relative difference of the final costs (equal costs: the same
 optimum; the costs are 1/2 sum of squared weighted residuals in the units of deap_fit's cost).
@@ -126,15 +126,16 @@ def prony_problem(files, window):
 
 
 def timed(fit, reps):
-    times, out = [], None
+    times, cpus, out = [], [], None
     for _ in range(reps):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fit()
         times.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
         if times[-1] > 2.0:
             break
     times.sort()
-    return times, out
+    return times, min(cpus), out
 
 
 def peers(fun, jac, x0, tol):
@@ -175,8 +176,9 @@ def main():
           f"{reps} runs (one when a run takes over 2 s). Ours: bench_speed_error's runs on the same "
           f"files (default backend: lm for yeoh, gsl for prony; analytic Jacobian, and forward "
           f"differences beside lmfit).\n")
-    print("| problem | rows | peer | peer wall s | peer evaluations | peer cost | ours | ours wall s (min) "
-          "| ours cost | cost rel diff | time peer / ours |\n|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| problem | rows | peer | peer wall s | peer CPU s | peer evaluations | peer cost | ours | ours wall s (min) "
+          "| ours CPU s | ours cost | cost rel diff | wall peer / ours | CPU peer / ours |\n"
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for (problem, size) in sorted(data, key=lambda k: (k[0] != "yeoh", k[1])):
         files = data[(problem, size)]
         if problem == "yeoh":
@@ -186,16 +188,17 @@ def main():
             fun, jac, x0, tol, rows = prony_problem(files, windows[(problem, size)])
             backend = "gsl"
         for name, go in peers(fun, jac, x0, tol):
-            times, (cost, nfev) = timed(go, reps)
+            times, cpu, (cost, nfev) = timed(go, reps)
             kind = "forward" if name.startswith("lmfit") or jac == "2-point" else "analytic"
             for jk in dict.fromkeys(("analytic", kind)):
                 o = ours(runs, problem, size, backend, jk)
                 if not o:
                     continue
-                oc, ot = float(o["cost"]), float(o["min_s"])
+                oc, ot, ocpu = float(o["cost"]), float(o["min_s"]), float(o["cpu_min_s"])
                 print(f"| {problem} | {rows} | {name} | {times[0]:.4g} / {times[len(times) // 2]:.4g} / "
-                      f"{times[-1]:.4g} ({len(times)}) | {nfev} | {cost:.12g} | {backend} {jk} | {ot:.4g} | "
-                      f"{oc:.12g} | {(cost - oc) / oc:.1e} | {times[0] / ot:.1f} |")
+                      f"{times[-1]:.4g} ({len(times)}) | {cpu:.4g} | {nfev} | {cost:.12g} | {backend} {jk} | "
+                      f"{ot:.4g} | {ocpu:.4g} | {oc:.12g} | {(cost - oc) / oc:.1e} | {times[0] / ot:.1f} | "
+                      f"{cpu / ocpu:.1f} |")
         sys.stdout.flush()
     print()
 
