@@ -22,7 +22,8 @@
  * record, % of that record's peak, averaged over the records; the reference is the noise-free
  * data of the truth (synthetic) or the all-rows gsl fit's prediction (real). "C10" is the
  * relative error of C10 against the same reference.
- * Timing: deap_fit from records already in memory (reading the real files is timed apart),
+ * Timing: deap_fit from records already in memory (reading the real files is timed apart; one
+ * untimed fit first at each size up to 1e5 rows, so the first configuration pays no cold start),
  * CLOCK_MONOTONIC wall and CLOCK_PROCESS_CPUTIME_ID CPU seconds; up to --repeats runs (default 3)
  * while the runs so far took under --cap seconds (default 2); a configuration whose time, scaled
  * from its previous size by the row ratio, would exceed --budget seconds (default 20) is skipped
@@ -477,6 +478,11 @@ static int sweep_problem(const bench_cfg *c, const bench_problem *p, deap_params
                          double prev_t[N_BACKENDS][N_JACS], size_t prev_rows[N_BACKENDS][N_JACS],
                          FILE *runs) {
   double t_pass = NAN, t_fold = NAN;
+  if (p->rows <= 100000) { /* one untimed fit first: the first call pays for cold caches */
+    const deap_fit_options fo = fit_options(p, 0, 0);
+    deap_error err;
+    (void)deap_fit((const deap_record *const *)p->recs, p->n_recs, &fo, par, &err);
+  }
   for (int b = 0; b < N_BACKENDS; b++)
     for (int j = 0; j < N_JACS; j++) {
       if (s->n >= MAX_RUNS) return 1;
