@@ -9,18 +9,19 @@
 #  - the joint 3-term fit of the 8 shared files, all rows and the default downsampling, against
 #    one `deapfit predict` pass over the same files, with each fit's C10;
 #  - the hard-case suite (tests/test_hard.c) with each case's outcome;
-#  - speed against error: build/bench_speed_error (backend x Jacobian kind x problem x size, the
-#    error against the truth or the all-rows optimum, the Pareto list and the floor of each
-#    problem) and tools/bench_peers.py (scipy least_squares lm/trf and lmfit on the same files);
-#  - the simulator: build/bench_sim (integrator x tolerance x fidelity against the energy error,
-#    quasi-static against dynamic) and build/bench_uq (Monte Carlo throughput, 1 and N threads);
 #  - without --quick: tools/bench_fit.sh (Yeoh and joint fits per backend against scipy
 #    least_squares lm/trf) and tools/bench_read.sh (the reader against pandas.read_csv), their
-#    output appended verbatim. --quick runs bench_speed_error up to 1e4 rows without the real
-#    files, one repeat.
+#    output appended verbatim.
 # Every figure is wall seconds (min / median / max of the repeats) with the CPU seconds (user +
 # sys, the least) beside it: the machine is shared, and the load is printed at start and end.
 # The section between the bench_all markers in BENCHMARKS.md is replaced; the rest is kept.
+# Also, after the hard cases (issue 11's speed against error and the simulator):
+#  - build/bench_speed_error (backend x Jacobian kind x problem x size, the error against the
+#    truth or the all-rows optimum, the Pareto list and the floor of each problem) and
+#    tools/bench_peers.py (scipy least_squares lm/trf and lmfit on the same files); --quick runs
+#    it up to 1e4 rows without the real files, one repeat;
+#  - build/bench_sim (integrator x tolerance x fidelity against the energy error, quasi-static
+#    against dynamic) and build/bench_uq (Monte Carlo throughput, 1 and N threads).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 build=${BUILD_DIR:-$root/build}
