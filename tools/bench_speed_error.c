@@ -399,7 +399,7 @@ static int build_real(bench_problem *p, const bench_cfg *c, deap_params *par, do
       ro.gauge_length_m = 0.080; /* --gauge-length 80 (mm) */
       ro.area_m2 = 22e-6;        /* --area 22 (mm^2) */
       if (deap_record_read(path, &ro, &p->recs[f], &err)) {
-        fprintf(stderr, "bench_speed_error: %s (the real problem is skipped)\n", err.message);
+        fprintf(stderr, "bench_speed_error: %s: %s (the real problem is skipped)\n", err.file, err.message);
         problem_clear(p);
         return 2;
       }
