@@ -312,14 +312,21 @@ static void report_reductions(deap_sim_result *res, const deap_scene *s, const d
                               const sim_plan *plan0, const sim_plan *plan,
                               const deap_fidelity_item *first, size_t n_first) {
   const double tol_E = o->fidelity_tol * fabs(res->energy_converted_J);
-  char w[200];
+  char w[240];
   for (size_t i = 0; i < n_first; i++) {
     const deap_fidelity_item *f = &first[i];
     deap_fidelity_item *it = NULL;
     for (size_t j = 0; j < res->n_items; j++)
       if (strcmp(res->items[j].name, f->name) == 0) it = &res->items[j];
     if (!it) continue;
-    if (undone(f->name, plan0, plan)) {
+    if (res->dynamic_steps_refused > 0 && strcmp(f->name, "inertia") == 0) {
+      deap__strlcpy(it->action, "over-budget", sizeof it->action);
+      snprintf(w, sizeof w, "inertia: bound %.3g J over the tolerance %.3g J, but the dynamic run "
+               "exceeded its budget of %ld ODE steps a cycle (natural period %.3g s): quasi-static with "
+               "that bound; --dynamics dynamic runs it", it->bound_J, tol_E,
+               o->dynamic_step_budget, res->natural_period_s);
+      add_warning(res, w);
+    } else if (undone(f->name, plan0, plan)) {
       deap__strlcpy(it->action, "undone", sizeof it->action);
       const int pinned =
           strcmp(f->name, "inertia") == 0 && s->dynamics == DEAP_DYNAMICS_QUASI_STATIC;
@@ -333,6 +340,41 @@ static void report_reductions(deap_sim_result *res, const deap_scene *s, const d
       add_warning(res, w);
     }
   }
+}
+
+/* Run the plan `up` that keeps the reductions whose bound was too large; plan and m become the
+ * plan and model of the reported run. Undoing the inertia reduction on its own (not asked by the
+ * options) gets the dynamic step budget: over it, the cycle is run again quasi-static with the
+ * other reductions undone, and *refused receives the steps spent. Without a budget, or with a
+ * trajectory callback, the run is the reported one (with the callback). */
+static int undo_reductions(const deap_material *mat, const deap_scene *s, const deap_sim_options *o,
+                           sim_plan *plan, const sim_plan *up, sim_model *m, sim_stats *st,
+                           deap_sim_result *res, long *refused, deap_error *err) {
+  deap_sim_options run = *o;
+  run.dynamic_step_budget = 0;
+  const int budget = up->inertia && !plan->inertia && o->dynamic_step_budget > 0;
+  if (budget) {
+    run.trajectory = NULL;
+    run.dynamic_step_budget = o->dynamic_step_budget;
+  }
+  *plan = *up;
+  deap__sim_model(mat, s, plan, m);
+  sim_plan dummy;
+  int rc = deap__sim_run(m, mat, s, &run, !plan->inertia, res, st, err);
+  if (rc == DEAP_ENOCONV && st->over_budget) {
+    *refused = res->steps;
+    plan->inertia = 0;
+    deap__sim_model(mat, s, plan, m);
+    run.dynamic_step_budget = 0;
+    deap_error_clear(err);
+    rc = deap__sim_run(m, mat, s, &run, 1, res, st, err);
+  } else if (rc == DEAP_OK && budget && o->trajectory) {
+    run = *o; /* the callback's run, the same cycle again */
+    run.dynamic_step_budget = 0;
+    rc = deap__sim_run(m, mat, s, &run, !plan->inertia, res, st, err);
+  }
+  if (rc == DEAP_OK) deap__fidelity_bounds(mat, s, o, plan, m, st, res, &dummy);
+  return rc;
 }
 
 int deap_simulate(const deap_material *mat, const deap_scene *s, const deap_sim_options *opts,
@@ -375,36 +417,37 @@ int deap__simulate_plan(const deap_material *mat, const deap_scene *s, const dea
   const sim_plan plan0 = plan;
   deap_fidelity_item first[DEAP_MAX_FIDELITY_ITEMS];
   size_t n_first = 0;
-  /* Trial runs go without the trajectory callback; the reported run calls it. */
-  deap_sim_options quiet = o;
+  /* Trial runs go without the trajectory callback; the reported run calls it. Only the run that
+   * undoes the inertia reduction on its own gets the dynamic step budget. */
+  deap_sim_options quiet = o, run = o;
   quiet.trajectory = NULL;
+  quiet.dynamic_step_budget = run.dynamic_step_budget = 0;
   sim_model m;
   sim_stats st;
   deap__sim_model(mat, s, &plan, &m);
   rc = deap__sim_run(&m, mat, s, &quiet, !plan.inertia, res, &st, err);
   int reran = 0;
+  long refused = 0; /* steps of a dynamic undo stopped by its budget */
   if (rc == DEAP_OK) {
     const int n_up = deap__fidelity_bounds(mat, s, &o, &plan, &m, &st, res, &up);
     n_first = res->n_items;
     memcpy(first, res->items, n_first * sizeof first[0]);
     if (n_up > 0 && !o.full) {
-      plan = up;
-      deap__sim_model(mat, s, &plan, &m);
-      rc = deap__sim_run(&m, mat, s, &o, !plan.inertia, res, &st, err);
-      reran = 1;
-      if (rc == DEAP_OK) deap__fidelity_bounds(mat, s, &o, &plan, &m, &st, res, &up);
+      rc = undo_reductions(mat, s, &o, &plan, &up, &m, &st, res, &refused, err);
+      reran = !refused; /* a budgeted or refused run went without the trajectory callback */
     }
   }
   if (rc == DEAP_OK && !reran && o.trajectory) {
-    rc = deap__sim_run(&m, mat, s, &o, !plan.inertia, res, &st, err);
+    rc = deap__sim_run(&m, mat, s, &run, !plan.inertia, res, &st, err);
     if (rc == DEAP_OK) deap__fidelity_bounds(mat, s, &o, &plan, &m, &st, res, &up);
   }
+  res->dynamic_steps_refused = refused;
+  res->natural_period_s = natural_period(mat, s);
   if (rc == DEAP_OK) report_reductions(res, s, &o, &plan0, &plan, first, n_first);
   if (used) *used = plan;
   res->full = o.full != 0;
   res->quasi_static = !plan.inertia || deap_scene_moving_mass(s) <= 0;
   res->n_prony_kept = m.nk;
-  res->natural_period_s = natural_period(mat, s);
   res->leakage_time_s = leakage_time(s);
   res->energy_valid = 0;
   if (rc != DEAP_OK) return rc;

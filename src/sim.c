@@ -182,6 +182,7 @@ deap_sim_options deap_sim_default_options(void) {
                             .qs_steps = 64,
                             .cycles = 1,
                             .fidelity_tol = 1e-3,
+                            .dynamic_step_budget = 20000,
                             .samples_per_phase = 100,
                             .trajectory = NULL,
                             .user_data = NULL,

@@ -72,6 +72,7 @@ typedef struct sim_stats {
   long slack_samples;
   double slack_stretch_min;
   double compression_min_Pa;
+  int over_budget;         /* 1: the ODE stopped at the options' dynamic_step_budget */
 } sim_stats;
 
 /* ---------- the cycle: phases, ledger slots, state layout ---------- */
@@ -311,7 +312,10 @@ int deap__sim_ode_phase(sim_run *r, int p, deap_error *err);
 void deap__sim_model(const deap_material *mat, const deap_scene *scene, const sim_plan *plan,
                      sim_model *m);
 
-/* Run one simulation of a model; fills result (cycle + limits) and stats. */
+/* Run one simulation of a model; fills result (cycle + limits) and stats. A dynamic run stops
+ * with DEAP_ENOCONV and stats->over_budget set after o->dynamic_step_budget ODE steps per cycle
+ * when that is > 0: deap__simulate_plan passes a budget only to the run that undoes the
+ * quasi-static reduction on its own (every other run gets 0). */
 int deap__sim_run(const sim_model *m, const deap_material *mat, const deap_scene *scene,
                   const deap_sim_options *o, int quasi_static, deap_sim_result *res,
                   sim_stats *stats, deap_error *err);

@@ -140,6 +140,34 @@ static int ode_frame_commit(sim_run *r, double t, inst *x, deap_error *err) {
   return DEAP_OK;
 }
 
+/* A failed integration. Past the pull-in of a force-controlled phase (the voltage above the
+ * pull-in voltage, or the stretch beyond the pull-in stretch) the film runs away: the stretch
+ * grows without bound until the step size collapses. That is the electromechanical instability,
+ * named as such and recorded as a pull-in crossing, as the quasi-static stepper does. */
+static int ode_failure(sim_run *r, int p, double t, int g, deap_error *err) {
+  const phase *P = &r->ph[p];
+  deap_sim_result *res = r->res;
+  inst x;
+  deap__sim_evaluate(&r->c, t, r->y, &x);
+  const double Vpi = r->tr.pull_V;
+  if (P->mech == MECH_FORCE && r->tr.pull_applies && isfinite(Vpi) &&
+      (x.V >= Vpi || x.l > res->pull_in_stretch)) {
+    if (r->last) {
+      const double mg = res->margin[DEAP_LIMIT_PULL_IN];
+      res->margin[DEAP_LIMIT_PULL_IN] = fmin(isnan(mg) ? 0 : mg, 0);
+      if (isnan(res->limit_time_s[DEAP_LIMIT_PULL_IN])) res->limit_time_s[DEAP_LIMIT_PULL_IN] = t;
+    }
+    return deap__fail(err, DEAP_EUNSTABLE, NULL, 0, 0, NULL,
+                      "electromechanical instability in phase %d: past the pull-in (%.6g V at "
+                      "stretch %.6g) the film ran away, stretch %.6g at %.6g V when the %s "
+                      "integrator stopped at t = %.6g s", p, Vpi, res->pull_in_stretch, x.l, x.V,
+                      r->id->name, t);
+  }
+  return deap__fail(err, g == GSL_EMAXITER ? DEAP_ENOCONV : DEAP_ESOLVER, NULL, 0, 0, NULL,
+                    "ODE integrator %s failed in phase %d at t = %.6g s: %s", r->id->name, p, t,
+                    gsl_strerror(g));
+}
+
 int deap__sim_ode_phase(sim_run *r, int p, deap_error *err) {
   phase *P = &r->ph[p];
   run_ctx *c = &r->c;
@@ -161,14 +189,21 @@ int deap__sim_ode_phase(sim_run *r, int p, deap_error *err) {
   inst x;
   deap__sim_evaluate(c, t, y, &x);
   deap__sim_track(&r->tr, c, t, &x);
+  const int cycles = r->o->cycles > 0 ? r->o->cycles : 1;
+  const long cap = r->o->dynamic_step_budget > 0 ? r->o->dynamic_step_budget * cycles : 0;
   for (int n = 1; n <= nsm; n++) {
     const double ti = P->t0 + P->T * n / nsm;
+    if (cap > 0) gsl_odeiv2_driver_set_nmax(d, (unsigned long)(cap > r->res->steps ? cap - r->res->steps : 1));
     const int g = gsl_odeiv2_driver_apply(d, &t, ti, y);
     r->res->steps += (long)d->n;
+    if (g == GSL_EMAXITER && cap > 0 && r->res->steps >= cap) {
+      r->st->over_budget = 1;
+      rc = deap__fail(err, DEAP_ENOCONV, NULL, 0, 0, NULL, "the dynamic run exceeded its budget "
+                      "of %ld ODE steps in phase %d at t = %.6g s", cap, p, t);
+      break;
+    }
     if (g != GSL_SUCCESS) {
-      rc = deap__fail(err, g == GSL_EMAXITER ? DEAP_ENOCONV : DEAP_ESOLVER, NULL, 0, 0, NULL,
-                     "ODE integrator %s failed in phase %d at t = %.6g s: %s", r->id->name, p, t,
-                     gsl_strerror(g));
+      rc = ode_failure(r, p, t, g, err);
       break;
     }
     deap__sim_evaluate(c, t, y, &x);

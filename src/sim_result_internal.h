@@ -75,6 +75,9 @@ struct deap_sim_result {
   double leakage_time_s;        /* Rp C (min over the cycle); INFINITY without leakage */
   /* solver statistics */
   long steps;                   /* ODE steps or quasi-static steps */
+  long dynamic_steps_refused;   /* steps of a dynamic run that exceeded the options'
+                                   dynamic_step_budget, the cycle then reported quasi-static
+                                   (0: none) */
   long rhs_evals;               /* right-hand side or residual evaluations */
   size_t n_samples;             /* samples written to the buffer */
   char warnings[512];

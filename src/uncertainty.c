@@ -559,6 +559,10 @@ int deap_uq_propagate(const deap_param_dist *dist, const deap_scene *scene,
     J->sim_fd.trajectory = NULL;
     J->sim_fd.buffer = NULL;
     J->sim_fd.buffer_len = 0;
+    /* The centre's dynamic run exceeded its step budget and the centre is quasi-static with its
+     * inertia bound: every job stays quasi-static on that plan, as asked (each would otherwise
+     * spend the budget again before giving up). */
+    if (res->centre.dynamic_steps_refused > 0) J->sim_fd.dynamics = DEAP_DYNAMICS_QUASI_STATIC;
     J->sim_mc = J->sim_fd;
     rc = run_jobs(J, 0, J->n_fd);
   }

@@ -191,6 +191,12 @@ typedef struct deap_sim_options {
   int qs_steps;                 /* quasi-static time steps per phase, default 64 */
   int cycles;                   /* cycles simulated from the relaxed state; the last reported (1) */
   double fidelity_tol;          /* drop a term whose bound is below tol * |energy|, default 1e-3 */
+  long dynamic_step_budget;     /* ODE steps per simulated cycle that undoing a quasi-static
+                                   reduction on its own (its inertia bound above the tolerance)
+                                   may spend, default 20000; over it the run stays quasi-static
+                                   with the bound stated (item action "over-budget"). <= 0: no
+                                   budget. Not applied when the options ask for dynamics
+                                   (dynamics DYNAMIC, full) */
   int samples_per_phase;        /* trajectory samples per phase, default 100 */
   deap_sim_trajectory_fn trajectory; /* optional, called per sample of the reported cycle */
   void *user_data;

@@ -130,6 +130,17 @@ void cli_uq_print(FILE *out, const deap_param_dist *d, const deap_uq_result *r) 
   }
   if (d->note[0]) fprintf(out, "  parameters: %s\n", d->note);
   fprintf(out, "  %s\n", r->extrapolation.note);
+  /* a reduction kept although its bound exceeds the tolerance (asked for, or a dynamic run over
+   * its step budget): the model's own error may dwarf the parameter intervals */
+  const deap_uq_output *c = &r->out[DEAP_UQ_ENERGY_CONVERTED];
+  const double half = 0.5 * (mc ? c->ci95_mc[1] - c->ci95_mc[0] : 2 * 1.96 * c->sd_delta);
+  const double bound = r->centre.error_bound_J;
+  if (isfinite(bound) && bound > half) {
+    scaled(bound, "J", &s, &pre);
+    fprintf(out, "  fidelity: the energies carry a model-reduction bound of %.3g %sJ, more than "
+            "the half-width of their intervals, which cover the parameter uncertainty only (see "
+            "the fidelity warnings)\n", bound * s, pre);
+  }
 }
 
 char *cli_json_attach(char *doc, const char *key, char *value) {
