@@ -115,7 +115,9 @@ static void test_ledger_closes_every_scene(void **state) {
 }
 
 /* The reductions each shipped scene runs with (pinned or not) keep the error bound within 10 %
- * of the energy converted; the default scene crosses no limit of the cycle on either fit. */
+ * of the energy converted, once the dynamic step budget is lifted; with it, a scene whose
+ * dynamic run exceeds the budget states its (larger) inertia bound instead. The default scene
+ * crosses no limit of the cycle on either fit. */
 static void test_fidelity_and_default_scene(void **state) {
   (void)state;
   for (int which = 0; which < 2; which++) {
@@ -127,6 +129,13 @@ static void test_fidelity_and_default_scene(void **state) {
       deap_sim_result r;
       deap_error e;
       assert_int_equal(deap_simulate(&mat, &s, NULL, &r, &e), 0);
+      if (r.dynamic_steps_refused > 0) {
+        assert_string_equal(r.items[0].action, "over-budget");
+        assert_true(r.error_bound_J >= r.items[0].bound_J && r.quasi_static);
+        deap_sim_options o = deap_sim_default_options();
+        o.dynamic_step_budget = 0;
+        assert_int_equal(deap_simulate(&mat, &s, &o, &r, &e), 0);
+      }
       if (!(r.error_bound_J <= 0.1 * fabs(r.energy_converted_J)))
         fail_msg("fit %d, %s: error bound %g J against %g J converted", which, shipped[i],
                  r.error_bound_J, r.energy_converted_J);
@@ -142,20 +151,28 @@ static void test_fidelity_and_default_scene(void **state) {
     for (int k = 0; k < DEAP_N_LIMITS; k++) assert_true(isnan(r.margin[k]) || r.margin[k] > 0.04);
   }
   /* The experiment scene pins quasi-static; its snap makes the inertia bound larger than the
-   * tolerance, so the reduction is undone and says so. */
+   * tolerance, so the reduction is undone and says so, when the dynamic run fits the step
+   * budget; its 1.3 ms ringing needs some 58000 steps, so with the default budget it stays
+   * quasi-static with the bound stated. */
   deap_material mat;
   assert_true(fit_material(0, &mat));
   deap_scene s;
   read_scene("paper-experiment-lp4.json", &s);
   deap_sim_result r;
   deap_error e;
+  deap_sim_options o = deap_sim_default_options();
   assert_int_equal(deap_simulate(&mat, &s, NULL, &r, &e), 0);
-  assert_false(r.quasi_static);
+  assert_true(r.quasi_static);
   assert_string_equal(r.items[0].name, "inertia");
+  assert_string_equal(r.items[0].action, "over-budget");
+  assert_non_null(strstr(r.warnings, "exceeded its budget of 20000 ODE steps"));
+  o.dynamic_step_budget = 0;
+  assert_int_equal(deap_simulate(&mat, &s, &o, &r, &e), 0);
+  assert_false(r.quasi_static);
   assert_string_equal(r.items[0].action, "undone");
   assert_non_null(strstr(r.warnings, "pinned by the scene undone"));
   /* asked for by the options it stays, with the bound over the tolerance said */
-  deap_sim_options o = deap_sim_default_options();
+  o = deap_sim_default_options();
   o.dynamics = DEAP_DYNAMICS_QUASI_STATIC;
   assert_int_equal(deap_simulate(&mat, &s, &o, &r, &e), 0);
   assert_true(r.quasi_static);
