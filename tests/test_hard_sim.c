@@ -126,7 +126,7 @@ static int case_pull_in_below(void) {
   CHECK(rc == 0 && r.completed && all_finite(&r), "default options: rc %d: %s", rc, e.message);
   CHECK(r.margin[DEAP_LIMIT_PULL_IN] > 0 && r.margin[DEAP_LIMIT_PULL_IN] < 0.01,
         "default options: pull-in margin %g", r.margin[DEAP_LIMIT_PULL_IN]);
-  CHECK(r.steps <= o.dynamic_step_budget, "default options: %ld steps", r.steps);
+  CHECK(r.steps <= 20000, "default options: %ld steps", r.steps);
   return 0;
 }
 
