@@ -178,6 +178,37 @@ static int case_pull_in_above(void) {
   return diagnosed(&s, DEAP_DYNAMICS_DYNAMIC, "dynamic");
 }
 
+/* A stiffening film (Yeoh, C30 > 0) just above its own pull-in with inertia: it snaps through to
+ * the stiff branch far beyond rupture and completes there. That is no operating point: the
+ * pull-in and rupture crossings are flagged and the energy is not valid; nothing is NaN. */
+static int case_snap_through(void) {
+  deap_scene s;
+  if (pull_in_scene(&s)) return 1;
+  const deap_material m = {.C10 = 2.5e4, .C20 = -100, .C30 = 2};
+  double lc, Vc;
+  deap_error e;
+  int rc = deap_pull_in(&m, &s, &lc, &Vc, &e);
+  CHECK(rc == 0 && lc > 1.2 && lc < 1.3 && Vc > 0, "pull-in rc %d at %g, %g V", rc, lc, Vc);
+  s.actuation_voltage_V = 1.01 * Vc;
+  deap_sim_options o = deap_sim_default_options();
+  o.dynamics = DEAP_DYNAMICS_DYNAMIC;
+  deap_sim_result r;
+  rc = deap_simulate(&m, &s, &o, &r, &e);
+  if (rc == DEAP_EUNSTABLE) { /* a run away named as such is a diagnosis too */
+    CHECK(strstr(e.message, "electromechanical instability"), "message '%s'", e.message);
+  } else {
+    CHECK(rc == 0 && r.completed && all_finite(&r), "rc %d: %s", rc, e.message);
+    CHECK(r.stretch_max > 2 * lc, "stretch max %g: no snap-through", r.stretch_max);
+  }
+  CHECK(!r.energy_valid && r.first_limit >= 0, "energy valid %d, first limit %s", r.energy_valid,
+        deap_limit_name(r.first_limit));
+  CHECK(r.margin[DEAP_LIMIT_PULL_IN] < 0, "pull-in margin %g", r.margin[DEAP_LIMIT_PULL_IN]);
+  CHECK(rc || r.margin[DEAP_LIMIT_RUPTURE] < 0, "rupture margin %g at stretch %g",
+        r.margin[DEAP_LIMIT_RUPTURE], r.stretch_max);
+  CHECK(r.steps < 100000, "%ld steps", r.steps);
+  return 0;
+}
+
 /* ---------- a stiff dynamic scene ---------- */
 
 /* A 1 mm free film at 1 Hz: its natural frequency sqrt(6 mu / rho) / (2 pi L0) = 2.8 kHz is 2800
@@ -258,6 +289,10 @@ static const hard_case cases[] = {
     {"pull-in-above", "1.005 V_c: diagnosed (electromechanical instability, pull-in crossed where "
                       "V passes V_c), quasi-static and dynamic; no NaN, no hang",
      case_pull_in_above},
+    {"pull-in-snap-through", "stiffening film at 1.01 V_c with inertia: snaps through beyond "
+                             "rupture; flagged (pull-in and rupture crossed, energy not valid), "
+                             "finite",
+     case_snap_through},
     {"stiff-dynamic", "natural frequency 2800x the cycle rate, undamped ringing over the dynamic "
                       "step budget: quasi-static energy = closed form, inertia bound stated and "
                       "covering the dynamic answer, bounded steps, under 1 s",
