@@ -322,8 +322,8 @@ static void report_reductions(deap_sim_result *res, const deap_scene *s, const d
     if (res->dynamic_steps_refused > 0 && strcmp(f->name, "inertia") == 0) {
       deap__strlcpy(it->action, "over-budget", sizeof it->action);
       snprintf(w, sizeof w, "inertia: bound %.3g J over the tolerance %.3g J, but the dynamic run "
-               "exceeded its budget of %ld ODE steps a cycle (natural period %.3g s): quasi-static with "
-               "that bound; --dynamics dynamic runs it", it->bound_J, tol_E,
+               "exceeded its budget of %ld ODE steps a cycle (natural period %.3g s): "
+               "quasi-static with that bound; --dynamics dynamic runs it", it->bound_J, tol_E,
                o->dynamic_step_budget, res->natural_period_s);
       add_warning(res, w);
     } else if (undone(f->name, plan0, plan)) {

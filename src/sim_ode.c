@@ -193,7 +193,8 @@ int deap__sim_ode_phase(sim_run *r, int p, deap_error *err) {
   const long cap = r->o->dynamic_step_budget > 0 ? r->o->dynamic_step_budget * cycles : 0;
   for (int n = 1; n <= nsm; n++) {
     const double ti = P->t0 + P->T * n / nsm;
-    if (cap > 0) gsl_odeiv2_driver_set_nmax(d, (unsigned long)(cap > r->res->steps ? cap - r->res->steps : 1));
+    if (cap > 0)
+      gsl_odeiv2_driver_set_nmax(d, (unsigned long)(cap > r->res->steps ? cap - r->res->steps : 1));
     const int g = gsl_odeiv2_driver_apply(d, &t, ti, y);
     r->res->steps += (long)d->n;
     if (g == GSL_EMAXITER && cap > 0 && r->res->steps >= cap) {

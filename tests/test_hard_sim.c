@@ -303,7 +303,8 @@ int main(void) {
   int failed = 0;
   for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
     const int bad = cases[i].run() != 0;
-    printf("hard-case %s | %s | %s\n", cases[i].name, cases[i].behaviour, bad ? "failed" : "passed");
+    printf("hard-case %s | %s | %s\n", cases[i].name, cases[i].behaviour,
+           bad ? "failed" : "passed");
     failed += bad;
   }
   return failed ? 1 : 0;
