@@ -10,6 +10,7 @@
 
 #include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 #include <time.h>
 
@@ -29,10 +30,16 @@
 
 static double rel(double a, double b) { return fabs(a - b) / fmax(fabs(b), 1e-300); }
 
+/* CPU seconds of the process (steady under a loaded machine) and the limit for a case that must
+ * take under `release` s: 20 times more under the sanitizers (DEAP_SANITIZED, tests/testutil.c). */
 static double seconds(void) {
   struct timespec t;
-  clock_gettime(CLOCK_MONOTONIC, &t);
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
   return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+static double time_limit(double release) {
+  return getenv("DEAP_SANITIZED") ? 20 * release : release;
 }
 
 static const deap_material neo_hookean = {.C10 = MU / 2};
@@ -164,7 +171,7 @@ static int diagnosed(deap_scene *s, deap_dynamics dyn, const char *what) {
         what, r.pull_in_voltage_V);
   CHECK(isfinite(r.stretch_max) && r.stretch_max > 1, "%s: stretch max %g", what, r.stretch_max);
   CHECK(r.steps < 20000, "%s: %ld steps", what, r.steps);
-  CHECK(dt < 5, "%s: %.2f s", what, dt);
+  CHECK(dt < time_limit(1), "%s: %.2f s CPU", what, dt);
   return 0;
 }
 
@@ -254,7 +261,7 @@ static int case_stiff_dynamic(void) {
   const double bound = r.items[0].bound_J;
   CHECK(bound > o.fidelity_tol * E && r.error_bound_J >= bound, "bound %g J, total %g J", bound,
         r.error_bound_J);
-  CHECK(dt < 1, "%.2f s", dt);
+  CHECK(dt < time_limit(1), "%.2f s CPU", dt);
   deap_sim_result d;
   o.dynamics = DEAP_DYNAMICS_DYNAMIC; /* the override: no budget */
   rc = deap_simulate(&neo_hookean, &s, &o, &d, &e);
