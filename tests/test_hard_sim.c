@@ -6,7 +6,9 @@
  * (l^-2 - l^-8) on the stable branch 1 <= l <= 4^(1/6), solved here by bisection. */
 #define _POSIX_C_SOURCE 200809L /* clock_gettime */
 #include "deapfit/sim.h"
+#include "deapfit/uncertainty.h"
 #include "sim_result_internal.h"
+#include "uq_result_internal.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -281,6 +283,60 @@ static int case_stiff_dynamic(void) {
   return 0;
 }
 
+/* The free film's quasi-static energy on the stiff scene as a function of its modulus. */
+static double stiff_energy(const deap_scene *s, double mu) {
+  const double scale = sqrt(MU / mu); /* V^2 ~ mu: l(V; mu) = l(V sqrt(MU / mu); MU) */
+  const double la = l_equilibrium(s, s->actuation_voltage_V * scale);
+  const double lh = l_equilibrium(s, s->voltage_V * scale);
+  return 0.5 * (cap(s, la) - cap(s, lh)) * s->voltage_V * s->voltage_V;
+}
+
+/* The uncertainty on the stiff scene, C10 with 1 % sd: the centre over the budget is
+ * quasi-static, and so is every sample (each would otherwise spend the budget again: the
+ * propagation must cost far less than one budget per job). The delta method equals the closed
+ * form's derivative, and the Monte Carlo agrees with it. */
+static int case_stiff_uq(void) {
+  deap_scene s;
+  if (stiff_scene(&s)) return 1;
+  deap_sim_result one;
+  deap_error e;
+  double t0 = seconds();
+  CHECK(deap_simulate(&neo_hookean, &s, NULL, &one, &e) == 0, "%s", e.message);
+  const double t_one = seconds() - t0;
+  static deap_param_dist d;
+  static deap_uq_result r;
+  memset(&d, 0, sizeof d);
+  d.material = neo_hookean;
+  d.n = 3;
+  const double sd = 0.01 * neo_hookean.C10;
+  d.covariance[0] = sd * sd;
+  d.tau_window_s[0] = d.tau_window_s[1] = NAN;
+  for (int m = 0; m < DEAP_N_MODES; m++) d.fitted_stretch_max[m] = NAN;
+  deap_uq_options o = deap_uq_default_options();
+  o.n_samples = 40;
+  t0 = seconds();
+  CHECK(deap_uq_propagate(&d, &s, &o, &r, &e) == 0, "%s", e.message);
+  const double t_uq = seconds() - t0;
+  const size_t jobs = 2 + (size_t)o.n_samples;
+  printf("  stiff uq: one budgeted simulation %.3g s CPU, propagation (%zu jobs) %.3g s CPU\n",
+         t_one, jobs, t_uq);
+  CHECK(r.centre.dynamic_steps_refused > 0 && r.centre.quasi_static, "centre dynamic");
+  CHECK(t_uq < t_one + 0.25 * (double)jobs * t_one, "%.3g s CPU for %zu jobs, one budgeted run "
+        "%.3g s", t_uq, jobs, t_one);
+  const deap_uq_output *E = &r.out[DEAP_UQ_ENERGY_CONVERTED];
+  CHECK(r.n_failed == 0 && E->n_valid == (size_t)o.n_samples, "%d failed", r.n_failed);
+  const double mu = 2 * neo_hookean.C10, h = 1e-4 * mu;
+  const double dE = (stiff_energy(&s, mu + h) - stiff_energy(&s, mu - h)) / (2 * h);
+  CHECK(rel(E->value, stiff_energy(&s, mu)) < 1e-7, "centre %.10g J", E->value);
+  CHECK(rel(E->sd_delta, fabs(dE) * 2 * sd) < 1e-3, "delta sd %.6g J, closed form %.6g J",
+        E->sd_delta, fabs(dE) * 2 * sd);
+  CHECK(!E->nonlinear && isfinite(E->sd_mc), "Monte Carlo sd %g against delta %g", E->sd_mc,
+        E->sd_delta);
+  CHECK(E->ci95_mc[0] < E->value && E->value < E->ci95_mc[1], "interval [%g, %g] J",
+        E->ci95_mc[0], E->ci95_mc[1]);
+  return 0;
+}
+
 /* ---------- the table ---------- */
 
 typedef struct hard_case {
@@ -304,6 +360,10 @@ static const hard_case cases[] = {
                       "step budget: quasi-static energy = closed form, inertia bound stated and "
                       "covering the dynamic answer, bounded steps, under 1 s",
      case_stiff_dynamic},
+    {"stiff-dynamic-uncertainty", "the same scene's uncertainty (C10 1 % sd, 40 samples): every "
+                                  "job quasi-static on the centre's plan (far below one budget "
+                                  "each), delta sd = closed-form derivative, Monte Carlo agrees",
+     case_stiff_uq},
 };
 
 int main(void) {
