@@ -135,6 +135,10 @@ static void test_fidelity_and_default_scene(void **state) {
         deap_sim_options o = deap_sim_default_options();
         o.dynamic_step_budget = 0;
         assert_int_equal(deap_simulate(&mat, &s, &o, &r, &e), 0);
+        assert_false(r.quasi_static); /* the reduction undone, and said so */
+        assert_string_equal(r.items[0].action, "undone");
+        if (s.dynamics == DEAP_DYNAMICS_QUASI_STATIC)
+          assert_non_null(strstr(r.warnings, "pinned by the scene undone"));
       }
       if (!(r.error_bound_J <= 0.1 * fabs(r.energy_converted_J)))
         fail_msg("fit %d, %s: error bound %g J against %g J converted", which, shipped[i],
@@ -151,9 +155,9 @@ static void test_fidelity_and_default_scene(void **state) {
     for (int k = 0; k < DEAP_N_LIMITS; k++) assert_true(isnan(r.margin[k]) || r.margin[k] > 0.04);
   }
   /* The experiment scene pins quasi-static; its snap makes the inertia bound larger than the
-   * tolerance, so the reduction is undone and says so, when the dynamic run fits the step
-   * budget; its 1.3 ms ringing needs some 58000 steps, so with the default budget it stays
-   * quasi-static with the bound stated. */
+   * tolerance, so the reduction is undone and says so when the dynamic run fits the step budget
+   * (above, with the budget lifted); its 1.3 ms ringing needs some 58000 steps, so with the
+   * default budget it stays quasi-static with the bound stated. */
   deap_material mat;
   assert_true(fit_material(0, &mat));
   deap_scene s;
@@ -166,13 +170,7 @@ static void test_fidelity_and_default_scene(void **state) {
   assert_string_equal(r.items[0].name, "inertia");
   assert_string_equal(r.items[0].action, "over-budget");
   assert_non_null(strstr(r.warnings, "exceeded its budget of 20000 ODE steps"));
-  o.dynamic_step_budget = 0;
-  assert_int_equal(deap_simulate(&mat, &s, &o, &r, &e), 0);
-  assert_false(r.quasi_static);
-  assert_string_equal(r.items[0].action, "undone");
-  assert_non_null(strstr(r.warnings, "pinned by the scene undone"));
   /* asked for by the options it stays, with the bound over the tolerance said */
-  o = deap_sim_default_options();
   o.dynamics = DEAP_DYNAMICS_QUASI_STATIC;
   assert_int_equal(deap_simulate(&mat, &s, &o, &r, &e), 0);
   assert_true(r.quasi_static);
