@@ -191,6 +191,12 @@ int deap__factor_at(problem *pb, const double *u) {
   if (rc) return rc;
   memcpy(pb->fac_u, u, pb->n_p * sizeof *u);
   pb->fac_ok = 1;
+  double rr = 0.0;
+  for (size_t k = 0; k <= pb->n_p; k++) rr += pb->fac->R[k][pb->n_p] * pb->fac->R[k][pb->n_p];
+  if (0.5 * rr < pb->best_cost) {
+    pb->prev_best_cost = pb->best_cost;
+    pb->best_cost = 0.5 * rr;
+  }
   return DEAP_OK;
 }
 

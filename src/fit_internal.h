@@ -93,6 +93,10 @@ typedef struct problem {
   int fac_ok;          /* fac holds the evaluation at fac_u */
   double fac_u[MAX_P];
   double fac_ss[DEAP_MAX_INPUTS]; /* each block's unweighted sum of squared residuals there (Pa^2) */
+  /* the lowest weighted cost (|r|^2 / 2) factored since deap__solve_from began, and the one
+   * before it: the gain of the last step the backend accepted (steps are accepted only when
+   * they lower the cost), for the settle rule of fit_solve.c */
+  double best_cost, prev_best_cost;
   /* scratch */
   double *Jphys;       /* dense path only: n_res x n_p */
   double *Pblk;        /* max block history */

@@ -149,9 +149,30 @@ static int snap_to_bounds(problem *pb, double *u) {
   return n_new;
 }
 
+/* The settle rule, for a solve that ran out of iterations (the short first pass of
+ * deap__solve_from): the answer is reached when the Gauss-Newton step left is below
+ * STALL_MAX_SE standard errors (stall_is_optimum) and the last step the backend accepted gained
+ * less than such a step promises, STALL_MAX_SE^2 cost / (n - p). The second condition matters:
+ * along the flat valley of a QLV fit the Gauss-Newton model holds only part of the curvature,
+ * so the backends creep at a linear rate there (each step ~30 % of the way on the shared VHB
+ * files) while the Gauss-Newton step promises less than the distance left; a creeping solve
+ * still gains more per step than the bound, a settled one (the rest is the rounding and
+ * slack-switching noise of the cost) does not. Stream only (pb->best_cost is tracked by the
+ * factor); a settled solve is spared the further passes in which every trial step fails. */
+static int settled(problem *pb, const double *u, double ftol) {
+  if (!pb->stream || !(pb->prev_best_cost < INFINITY) || pb->n_res <= pb->n_p) return 0;
+  const double thr = STALL_MAX_SE * STALL_MAX_SE / (double)(pb->n_res - pb->n_p);
+  if (pb->prev_best_cost - pb->best_cost > thr * pb->best_cost) return 0;
+  double x[MAX_P];
+  memcpy(pb->u_hold, u, pb->n_p * sizeof *u);
+  for (size_t i = 0; i < pb->n_free; i++) x[i] = u[pb->free_idx[i]];
+  return stall_is_optimum(pb, x, ftol);
+}
+
 int deap__solve_from(problem *pb, const deap_fit_options *opt, double *u, deap_lsq_summary *sum,
                       deap_error *err) {
   free_all(pb);
+  pb->best_cost = pb->prev_best_cost = INFINITY;
   if (pb->K == 0) return solve_free(pb, opt, u, sum, err);
   /* A short first pass lets parameters run onto their constraints; they are then held there and
    * the solve continues with the full iteration budget. */
@@ -164,6 +185,13 @@ int deap__solve_from(problem *pb, const deap_fit_options *opt, double *u, deap_l
   for (int pass = 0; pass < 4; pass++) {
     const int snapped = snap_to_bounds(pb, u);
     if (pass > 0 && !snapped && sum->converged) break;
+    if (pass == 0 && !snapped && !sum->converged && sum->iterations == o1.lsq.max_iterations &&
+        settled(pb, u, opt->lsq.ftol)) {
+      sum->converged = 1;
+      deap__strlcpy(sum->termination, "settled: the Gauss-Newton step left and the last step's "
+                    "gain are below 0.05 standard errors", sizeof sum->termination);
+      break;
+    }
     if (pb->n_free == 0 || pb->n_res <= pb->n_free) break;
     deap_lsq_summary s2;
     deap_error e2;
