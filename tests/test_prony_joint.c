@@ -365,6 +365,68 @@ static void test_zero_residual_fits_converge(void **state) {
   for (int i = 0; i < 3; i++) deap_record_free(recs[i]);
 }
 
+/* The settle rule of fit_solve.c (a first pass that ran out of iterations stops when the
+ * Gauss-Newton step left and the last accepted step's gain are below 0.05 standard errors) stops
+ * where it says: on the shared VHB files (the 8-file joint 3-term fit, 1000 rows per file, where
+ * the backends creep along a flat valley), every gsl fit capped at 21, 24, 27 or 30 iterations that reports
+ * "settled" is within 0.05 standard errors, in every parameter, of ceres' fit, which stops by its
+ * own tolerances (the oracle), and the rule fires for some cap (all rows: on 1000 rows per file the fits converge by ftol first). */
+static void test_settle_rule_stops_where_it_says(void **state) {
+  (void)state;
+  char buf[1024];
+  if (!tu_shared_data("vhb4910-zhao/single-step-relaxation", buf, sizeof buf) ||
+      !tu_shared_data("vhb4910-zhao/uniaxial-loading-unloading", buf, sizeof buf)) {
+    print_message("skipped: DEAP_SHARED_DIR/data/vhb4910-zhao absent: real-data test skipped\n");
+    skip();
+    return;
+  }
+  static const char *files[8] = {
+      "single-step-relaxation/1d5.csv", "single-step-relaxation/2d0.csv",
+      "single-step-relaxation/3d0.csv", "single-step-relaxation/4d0.csv",
+      "single-step-relaxation/6d0.csv", "uniaxial-loading-unloading/0d01_2d0.csv",
+      "uniaxial-loading-unloading/0d03_2d5.csv", "uniaxial-loading-unloading/0d05_2d0.csv"};
+  deap_record *recs[8];
+  char rel[256];
+  for (int i = 0; i < 8; i++) {
+    snprintf(rel, sizeof rel, "vhb4910-zhao/%s", files[i]);
+    recs[i] = read_zhao(rel, i < 5 ? DEAP_TEST_RELAXATION : DEAP_TEST_TENSILE);
+  }
+  deap_fit_options fo = deap_fit_default_options();
+  fo.prony_terms = 3;
+  fo.max_rows_per_file = 0;
+  fo.prediction_error = 0;
+  fo.backend = "ceres";
+  deap_params *ref = params_new(), *p = params_new();
+  deap_error err;
+  if (deap_fit((const deap_record *const *)recs, 8, &fo, ref, &err)) fail_msg("ceres: %s", err.message);
+  assert_null(strstr(ref->termination, "standard errors")); /* the oracle stops on its own */
+  fo.backend = "gsl";
+  int settled = 0;
+  for (int cap = 21; cap <= 30; cap += 3) {
+    fo.lsq.max_iterations = cap;
+    const int rc = deap_fit((const deap_record *const *)recs, 8, &fo, p, &err);
+    if (rc && rc != DEAP_ENOCONV) fail_msg("gsl cap %d: %s", cap, err.message);
+    if (!strstr(p->termination, "settled")) continue;
+    settled++;
+    double worst = 0;
+    for (size_t i = 0; i < ref->n_fit_params; i++) {
+      const int j = param_index(p, ref->names[i]);
+      assert_true(j >= 0);
+      double se;
+      assert_int_equal(deap_params_get(ref, ref->names[i], NULL, &se, NULL), 0);
+      if (isfinite(se) && se > 0) worst = fmax(worst, fabs(p->value[j] - ref->value[i]) / se);
+    }
+    printf("settle cap %d: %d iterations, worst distance to ceres %.3g standard errors\n", cap,
+           p->iterations, worst);
+    if (!(worst <= 0.05)) fail_msg("cap %d settled %.3g standard errors from the optimum", cap, worst);
+  }
+  printf("settle: %d of 4 caps settled (ceres: %d iterations, %s)\n", settled, ref->iterations, ref->termination);
+  assert_true(settled > 0);
+  free(ref);
+  free(p);
+  for (int i = 0; i < 8; i++) deap_record_free(recs[i]);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_joint_noise_free_recovery),
@@ -373,6 +435,7 @@ int main(void) {
       cmocka_unit_test(test_real_relaxation_plus_loading_unloading),
       cmocka_unit_test(test_step_record_with_stretch_records_fixed_K),
       cmocka_unit_test(test_cancel_starts_rows_limits),
+      cmocka_unit_test(test_settle_rule_stops_where_it_says),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
