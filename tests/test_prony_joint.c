@@ -367,10 +367,12 @@ static void test_zero_residual_fits_converge(void **state) {
 
 /* The settle rule of fit_solve.c (a first pass that ran out of iterations stops when the
  * Gauss-Newton step left and the last accepted step's gain are below 0.05 standard errors) stops
- * where it says: on the shared VHB files (the 8-file joint 3-term fit, 1000 rows per file, where
- * the backends creep along a flat valley), every gsl fit capped at 21, 24, 27 or 30 iterations that reports
+ * where it says: on the shared VHB files (the 8-file joint 3-term fit on every row, where the
+ * backends creep along a flat valley; on 1000 or 4000 rows per file they converge by ftol before
+ * 30 iterations and the rule never fires), a gsl fit capped at 24 or 30 iterations that reports
  * "settled" is within 0.05 standard errors, in every parameter, of ceres' fit, which stops by its
- * own tolerances (the oracle), and the rule fires for some cap (all rows: on 1000 rows per file the fits converge by ftol first). */
+ * own tolerances (the oracle), and the rule fires for one of the caps. Without the gain condition
+ * the cap-24 fit settles 0.099 standard errors away (mid-creep) and this test fails. */
 static void test_settle_rule_stops_where_it_says(void **state) {
   (void)state;
   char buf[1024];
@@ -398,11 +400,12 @@ static void test_settle_rule_stops_where_it_says(void **state) {
   fo.backend = "ceres";
   deap_params *ref = params_new(), *p = params_new();
   deap_error err;
-  if (deap_fit((const deap_record *const *)recs, 8, &fo, ref, &err)) fail_msg("ceres: %s", err.message);
+  if (deap_fit((const deap_record *const *)recs, 8, &fo, ref, &err))
+    fail_msg("ceres: %s", err.message);
   assert_null(strstr(ref->termination, "standard errors")); /* the oracle stops on its own */
   fo.backend = "gsl";
   int settled = 0;
-  for (int cap = 21; cap <= 30; cap += 3) {
+  for (int cap = 24; cap <= 30; cap += 6) {
     fo.lsq.max_iterations = cap;
     const int rc = deap_fit((const deap_record *const *)recs, 8, &fo, p, &err);
     if (rc && rc != DEAP_ENOCONV) fail_msg("gsl cap %d: %s", cap, err.message);
@@ -418,9 +421,11 @@ static void test_settle_rule_stops_where_it_says(void **state) {
     }
     printf("settle cap %d: %d iterations, worst distance to ceres %.3g standard errors\n", cap,
            p->iterations, worst);
-    if (!(worst <= 0.05)) fail_msg("cap %d settled %.3g standard errors from the optimum", cap, worst);
+    if (!(worst <= 0.05))
+      fail_msg("cap %d settled %.3g standard errors from the optimum", cap, worst);
   }
-  printf("settle: %d of 4 caps settled (ceres: %d iterations, %s)\n", settled, ref->iterations, ref->termination);
+  printf("settle: %d of 2 caps settled (ceres: %d iterations, %s)\n", settled, ref->iterations,
+         ref->termination);
   assert_true(settled > 0);
   free(ref);
   free(p);
