@@ -382,6 +382,11 @@ static void test_settle_rule_stops_where_it_says(void **state) {
     skip();
     return;
   }
+  if (!tu_has_backend("ceres") || tu_sanitized()) { /* the oracle is ceres; three all-rows fits */
+    print_message("skipped: needs the ceres backend and a Release build (three fits of 306k rows)\n");
+    skip();
+    return;
+  }
   static const char *files[8] = {
       "single-step-relaxation/1d5.csv", "single-step-relaxation/2d0.csv",
       "single-step-relaxation/3d0.csv", "single-step-relaxation/4d0.csv",
