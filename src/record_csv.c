@@ -315,36 +315,6 @@ static int data_row(deap__reader *r, long lineno) {
   return store_row(r, v, lineno);
 }
 
-/* A data line without quotes or bytes >= 0x80, split on the delimiter in place (no copy, no
- * libcsv, which would give the same fields: it only trims spaces, and so does the number
- * parser). Returns 1 when it kept the row (*rc = push status), 0 when the line needs the full
- * path: a field is not a number, the row is ragged or empty; data_row then gives the message. */
-static int fast_data_row(deap__reader *r, const char *s, size_t len, long lineno, int *rc) {
-  const char *field[3] = {NULL, NULL, NULL};
-  size_t flen[3] = {0, 0, 0};
-  const long cols[3] = {r->col_time, r->col_def, r->col_load};
-  const char *end = s + len, *p = s;
-  size_t col = 0;
-  for (;; ++col) {
-    const char *q = memchr(p, r->delim, (size_t)(end - p));
-    const char *fe = q ? q : end;
-    for (int k = 0; k < 3; ++k)
-      if (cols[k] == (long)col) field[k] = p, flen[k] = (size_t)(fe - p);
-    if (!q) break;
-    p = q + 1;
-  }
-  if (col + 1 != r->ncols) return 0;
-  double v[3] = {NAN, NAN, NAN};
-  for (int k = 0; k < 3; ++k) {
-    if (!field[k]) continue;
-    if (deap__parse_number(field[k], flen[k], r->decimal_comma, r->c_locale, &v[k]) !=
-        DEAP_NUM_OK)
-      return 0;
-  }
-  *rc = store_row(r, v, lineno);
-  return 1;
-}
-
 /* A control byte on a line: the file is binary, not CSV text. */
 static int control_byte_error(deap__reader *r, long lineno, unsigned char ch, size_t at) {
   if (ch == 0)
@@ -449,8 +419,6 @@ static int one_line(deap__reader *r, const unsigned char *s, size_t L, int flags
     return 0;
   }
   int rc = 0;
-  if (r->state == DEAP_LINE_DATA && flags == 0 && fast_data_row(r, (const char *)s, L, lineno, &rc))
-    return rc;
   const char *text = (const char *)s;
   size_t tlen = L;
   char *converted = NULL;
@@ -481,6 +449,72 @@ static int file_start(deap__reader *r, const unsigned char *buf, size_t len, siz
   return 0;
 }
 
+/* ---------------------------------------------------------------- the fast line path */
+
+/* Blanks libcsv trims outside quotes: space, and tab unless it is the delimiter. */
+static const unsigned char *skip_outer_blanks(const deap__reader *r, const unsigned char *p,
+                                              const unsigned char *end) {
+  while (p < end && (*p == ' ' || (*p == '\t' && r->delim != '\t'))) ++p;
+  return p;
+}
+
+/* Blanks the number parser trims inside quotes. */
+static const unsigned char *skip_inner_blanks(const unsigned char *p, const unsigned char *end) {
+  while (p < end && (*p == ' ' || *p == '\t')) ++p;
+  return p;
+}
+
+/* A numeric field at p: a number, blanks around it, optionally the whole of it in quotes, as
+ * libcsv and deap__parse_number read it. Returns the byte after the field (the delimiter, the
+ * line end or end) with the value in *out, or NULL when the field is anything else. */
+static const unsigned char *fast_number(const deap__reader *r, const unsigned char *p,
+                                        const unsigned char *end, double *out) {
+  p = skip_outer_blanks(r, p, end);
+  const int quoted = p < end && *p == '"';
+  if (quoted) p = skip_inner_blanks(p + 1, end);
+  size_t used = 0;
+  if (deap__parse_number_prefix((const char *)p, (size_t)(end - p), r->decimal_comma,
+                                r->c_locale, out, &used) != DEAP_NUM_OK)
+    return NULL;
+  p += used;
+  if (quoted) {
+    p = skip_inner_blanks(p, end);
+    if (p == end || *p != '"') return NULL;
+    ++p;
+  }
+  return skip_outer_blanks(r, p, end);
+}
+
+/* A data line at s[0..avail) in one pass, without libcsv or a copy: r->ncols fields split on
+ * the delimiter, the time, deformation and load fields numbers (fast_number), the other fields
+ * printable ASCII without quotes, then '\r', '\n' or the end of the bytes. Returns 1 with the
+ * line's length in *len and its values in v (columns' units; NAN for an absent quantity), or 0
+ * when the line needs the full path, which then gives any message: a comment, a blank or ragged
+ * line, a field that is not a number, quotes elsewhere, control or non-ASCII bytes. Both paths
+ * give the same fields, and deap__parse_number_prefix the same values as deap__parse_number. */
+static int fast_line(const deap__reader *r, const unsigned char *s, size_t avail, size_t *len,
+                     double v[3]) {
+  const unsigned char *p = s, *end = s + avail;
+  v[0] = v[1] = v[2] = NAN;
+  for (long col = 0; col < (long)r->ncols; ++col) {
+    if (col > 0) {
+      if (p == end || *p != r->delim) return 0;
+      ++p;
+    }
+    const int k = col == r->col_time ? 0 : col == r->col_def ? 1 : col == r->col_load ? 2 : -1;
+    if (k >= 0) {
+      p = fast_number(r, p, end, &v[k]);
+      if (!p) return 0;
+    } else {
+      while (p < end && ((*p >= 0x20 && *p < 0x7F && *p != '"') || *p == '\t') && *p != r->delim)
+        ++p;
+    }
+  }
+  if (p < end && *p != '\n' && *p != '\r') return 0;
+  *len = (size_t)(p - s);
+  return 1;
+}
+
 int deap__feed(deap__reader *r, const unsigned char *buf, size_t len, int final, size_t *used) {
   size_t pos = 0;
   *used = 0;
@@ -492,15 +526,17 @@ int deap__feed(deap__reader *r, const unsigned char *buf, size_t len, int final,
   while (pos < len) {
     const unsigned char *s = buf + pos;
     size_t L = 0;
-    int flags = 0;
-    int rc = scan_line(r, s, len - pos, r->lineno + 1, &L, &flags);
+    int flags = 0, rc = 0;
+    double v[3];
+    const int fast = r->state == DEAP_LINE_DATA && fast_line(r, s, len - pos, &L, v);
+    if (!fast) rc = scan_line(r, s, len - pos, r->lineno + 1, &L, &flags);
     if (rc) return rc;
     size_t next = pos + L;
     if (!final && (next == len || (buf[next] == '\r' && next + 1 == len))) break; /* partial */
     if (next < len && buf[next] == '\r') ++next;
     if (next < len && buf[next] == '\n') ++next;
     ++r->lineno;
-    rc = one_line(r, s, L, flags, r->lineno);
+    rc = fast ? store_row(r, v, r->lineno) : one_line(r, s, L, flags, r->lineno);
     if (rc) return rc;
     pos = next;
   }

@@ -111,6 +111,12 @@ enum { DEAP_NUM_OK = 0, DEAP_NUM_EMPTY, DEAP_NUM_TEXT, DEAP_NUM_NONFINITE, DEAP_
 int deap__parse_number(const char *s, size_t len, int decimal_comma, locale_t c_locale,
                        double *out);
 
+/* The number at the start of s[0..avail) (no spaces skipped): the longest prefix of the form
+ * above, its length in *used; the same value deap__parse_number gives for that prefix alone.
+ * DEAP_NUM_TEXT when s does not start with a number. The reader's fast line path. */
+int deap__parse_number_prefix(const char *s, size_t avail, int decimal_comma, locale_t c_locale,
+                              double *out, size_t *used);
+
 /* Append "; "-separated printf text to the NUL-terminated notes (size n); drops it if full. */
 void deap__note_add(char *notes, size_t n, const char *fmt, ...) DEAP_PRINTF(3, 4);
 

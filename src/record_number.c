@@ -119,24 +119,20 @@ static void scan_digits(const char *s, size_t len, size_t *p, int fraction, deci
   *p = i;
 }
 
-/* Scan s[0..len) (trimmed, non-empty) as [sign] digits [. digits] [e [sign] digits]. */
-static int scan_decimal(const char *s, size_t len, int decimal_comma, decimal *d) {
+/* Scan the longest prefix of s[0..len) of the form [sign] digits [. digits] [e [sign] digits]
+ * into d; *end = its length. DEAP_NUM_TEXT when it has no digit or an exponent without digits
+ * (d->digits == 0 tells the first). */
+static int scan_decimal(const char *s, size_t len, int decimal_comma, decimal *d, size_t *end) {
   size_t p = 0;
   int nsig = 0;
   memset(d, 0, sizeof *d);
-  if (s[p] == '+' || s[p] == '-') d->negative = s[p++] == '-';
+  if (p < len && (s[p] == '+' || s[p] == '-')) d->negative = s[p++] == '-';
   scan_digits(s, len, &p, 0, d, &nsig);
   if (p < len && (s[p] == '.' || (decimal_comma && s[p] == ','))) {
     ++p;
     scan_digits(s, len, &p, 1, d, &nsig);
   }
-  if (d->digits == 0) {
-    size_t q = (s[0] == '+' || s[0] == '-') ? 1 : 0;
-    if (ascii_ieq(s + q, len - q, "nan") || ascii_ieq(s + q, len - q, "inf") ||
-        ascii_ieq(s + q, len - q, "infinity"))
-      return DEAP_NUM_NONFINITE;
-    return DEAP_NUM_TEXT;
-  }
+  if (d->digits == 0) return DEAP_NUM_TEXT;
   if (p < len && (s[p] == 'e' || s[p] == 'E')) {
     size_t q = p + 1, exp_digits = 0;
     int eneg = 0;
@@ -148,7 +144,8 @@ static int scan_decimal(const char *s, size_t len, int decimal_comma, decimal *d
     d->dexp += eneg ? -e : e;
     p = q;
   }
-  return p == len ? DEAP_NUM_OK : DEAP_NUM_TEXT;
+  *end = p;
+  return DEAP_NUM_OK;
 }
 
 /* Speed: a machine export has 10^5-10^7 numbers. Exact shortcuts, each giving the correctly
@@ -157,29 +154,23 @@ static int scan_decimal(const char *s, size_t len, int decimal_comma, decimal *d
  * W. D. Clinger, PLDI 1990); on x86-64, up to 19 digits with |dexp| <= 27 (x87_path). Anything
  * else goes to strtod_l. tests/test_record_number.c compares the result bit for bit with strtod
  * on millions of random decimal strings and on exact midpoints. */
-int deap__parse_number(const char *s, size_t len, int decimal_comma, locale_t c_locale,
-                       double *out) {
-  while (len > 0 && (*s == ' ' || *s == '\t')) ++s, --len;
-  while (len > 0 && (s[len - 1] == ' ' || s[len - 1] == '\t')) --len;
-  if (len == 0) return DEAP_NUM_EMPTY;
-  decimal d;
-  int st = scan_decimal(s, len, decimal_comma, &d);
-  if (st != DEAP_NUM_OK) return st;
-  if (!d.truncated) {
-    if (d.mant == 0) {
-      *out = d.negative ? -0.0 : 0.0;
+static int decimal_value(const decimal *d, const char *s, size_t len, locale_t c_locale,
+                         double *out) {
+  if (!d->truncated) {
+    if (d->mant == 0) {
+      *out = d->negative ? -0.0 : 0.0;
       return DEAP_NUM_OK;
     }
-    if (d.mant <= (1ULL << 53) && d.dexp >= -22 && d.dexp <= 22) {
-      double v = (double)d.mant;
-      v = d.dexp < 0 ? v / pow10_exact[-d.dexp] : v * pow10_exact[d.dexp];
-      *out = d.negative ? -v : v;
+    if (d->mant <= (1ULL << 53) && d->dexp >= -22 && d->dexp <= 22) {
+      double v = (double)d->mant;
+      v = d->dexp < 0 ? v / pow10_exact[-d->dexp] : v * pow10_exact[d->dexp];
+      *out = d->negative ? -v : v;
       return DEAP_NUM_OK;
     }
 #ifdef DEAP_HAVE_X87_PATH
     double v;
-    if (d.dexp >= -27 && d.dexp <= 27 && x87_path(d.mant, d.dexp, &v)) {
-      *out = d.negative ? -v : v;
+    if (d->dexp >= -27 && d->dexp <= 27 && x87_path(d->mant, d->dexp, &v)) {
+      *out = d->negative ? -v : v;
       return DEAP_NUM_OK;
     }
 #endif
@@ -192,4 +183,28 @@ int deap__parse_number(const char *s, size_t len, int decimal_comma, locale_t c_
   if (!isfinite(v)) return DEAP_NUM_RANGE;
   *out = v;
   return DEAP_NUM_OK;
+}
+
+int deap__parse_number(const char *s, size_t len, int decimal_comma, locale_t c_locale,
+                       double *out) {
+  while (len > 0 && (*s == ' ' || *s == '\t')) ++s, --len;
+  while (len > 0 && (s[len - 1] == ' ' || s[len - 1] == '\t')) --len;
+  if (len == 0) return DEAP_NUM_EMPTY;
+  decimal d;
+  size_t end = 0;
+  if (scan_decimal(s, len, decimal_comma, &d, &end) != DEAP_NUM_OK || end != len) {
+    size_t q = (s[0] == '+' || s[0] == '-') ? 1 : 0;
+    if (d.digits == 0 && (ascii_ieq(s + q, len - q, "nan") || ascii_ieq(s + q, len - q, "inf") ||
+                          ascii_ieq(s + q, len - q, "infinity")))
+      return DEAP_NUM_NONFINITE;
+    return DEAP_NUM_TEXT;
+  }
+  return decimal_value(&d, s, len, c_locale, out);
+}
+
+int deap__parse_number_prefix(const char *s, size_t avail, int decimal_comma, locale_t c_locale,
+                              double *out, size_t *used) {
+  decimal d;
+  int st = scan_decimal(s, avail, decimal_comma, &d, used);
+  return st == DEAP_NUM_OK ? decimal_value(&d, s, *used, c_locale, out) : st;
 }
