@@ -245,7 +245,7 @@ install(FILES ${PROJECT_BINARY_DIR}/deapfitConfig.cmake
 
 # pkg-config: a static libdeapfit needs its dependencies on the link line (Libs.private).
 set(DEAP_PC_REQUIRES_PRIVATE "gsl jansson libcrypto")
-set(DEAP_PC_LIBS_PRIVATE "-lcsv -lm")
+set(DEAP_PC_LIBS_PRIVATE "-lcsv -pthread -lm")
 if(DEAP_WITH_CERES)
   string(PREPEND DEAP_PC_LIBS_PRIVATE "-lceres ")
 endif()

@@ -28,7 +28,9 @@ if(NOT TARGET deapfit::csv)
                         INTERFACE_INCLUDE_DIRECTORIES ${DEAP_CSV_INCLUDE_DIR})
 endif()
 
-set(DEAP_DEPENDENCIES PkgConfig::GSL PkgConfig::JANSSON PkgConfig::CRYPTO deapfit::csv m)
+set(THREADS_PREFER_PTHREAD_FLAG ON) # the reader hashes a chunk on a second thread
+deap_find_package(Threads)
+set(DEAP_DEPENDENCIES PkgConfig::GSL PkgConfig::JANSSON PkgConfig::CRYPTO deapfit::csv Threads::Threads m)
 if(DEAP_WITH_CERES)
   deap_find_package(Ceres)
   list(APPEND DEAP_DEPENDENCIES Ceres::ceres)

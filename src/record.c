@@ -7,6 +7,7 @@
 #include <errno.h>
 #include <math.h>
 #include <openssl/evp.h>
+#include <pthread.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -260,8 +261,28 @@ static int io_error(deap_error *err, const char *path, const char *what, int err
   return deap__fail(err, DEAP_EIO, path, 0, 0, NULL, "%s: %s", what, msg);
 }
 
+/* A chunk at least this long is hashed by a second thread while this one parses it. */
+#define DEAP_HASH_THREAD_MIN (256u << 10)
+
+/* One chunk's SHA-256 update. */
+typedef struct hash_job {
+  struct evp_md_ctx_st *sha;
+  const unsigned char *bytes;
+  size_t n;
+  int ok;
+} hash_job;
+
+static void *hash_chunk(void *arg) {
+  hash_job *job = arg;
+  job->ok = EVP_DigestUpdate(job->sha, job->bytes, job->n) == 1;
+  return NULL;
+}
+
 /* The file in chunks through one buffer: memory is the buffer plus the rows kept. A chunk's
- * incomplete last line moves to the front of the buffer and the next read appends to it. */
+ * incomplete last line moves to the front of the buffer and the next read appends to it. The
+ * digest of a large chunk is computed on a second thread while the chunk is parsed (both only
+ * read it; the thread is joined before the buffer changes): SHA-256 costs about a third of the
+ * parse, and this way it costs no wall time on a machine with a second core. */
 static int stream_file(deap__reader *r, FILE *f) {
   const size_t cap = 2 * DEAP_MAX_LINE_BYTES + 2;
   unsigned char *buf = malloc(cap);
@@ -277,13 +298,16 @@ static int stream_file(deap__reader *r, FILE *f) {
       }
       eof = 1;
     }
-    if (got && !EVP_DigestUpdate(r->sha, buf + have, got)) {
-      rc = DEAP_FAIL(r->err, DEAP_ENOMEM, "SHA-256 failed");
-      break;
-    }
+    hash_job job = {.sha = r->sha, .bytes = buf + have, .n = got, .ok = 1};
+    pthread_t hasher;
+    const int threaded =
+        got >= DEAP_HASH_THREAD_MIN && pthread_create(&hasher, NULL, hash_chunk, &job) == 0;
+    if (!threaded && got) hash_chunk(&job);
     have += got;
     size_t used = 0;
     rc = deap__feed(r, buf, have, eof, &used);
+    if (threaded) pthread_join(hasher, NULL);
+    if (!rc && !job.ok) rc = DEAP_FAIL(r->err, DEAP_ENOMEM, "SHA-256 failed");
     memmove(buf, buf + used, have - used);
     have -= used;
   }

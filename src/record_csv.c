@@ -186,9 +186,8 @@ void deap__reader_ctx(const deap__reader *r, deap__check_ctx *c) {
 
 /* The per-row checks of deap__check_record on a row as it arrives (then in cache). */
 static int check_row(deap__reader *r, const double v[3], long lineno) {
-  deap__check_ctx c;
-  deap__reader_ctx(r, &c);
-  int rc = deap__check_row(&c, v, r->col_time >= 0, r->col_def >= 0, r->prev_time, lineno,
+  if (!r->have_ctx) deap__reader_ctx(r, &r->ctx), r->have_ctx = 1; /* columns known by now */
+  int rc = deap__check_row(&r->ctx, v, r->col_time >= 0, r->col_def >= 0, r->prev_time, lineno,
                            r->prev_line, r->opt->allow_compression, r->opt->kind, r->err);
   r->prev_time = v[0];
   r->prev_line = lineno;

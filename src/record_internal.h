@@ -152,6 +152,17 @@ typedef enum deap__line_state {
   DEAP_LINE_DATA           /* data rows */
 } deap__line_state;
 
+/* record_check.c: where a record's values came from, for messages. */
+typedef struct deap__check_ctx {
+  const char *path;
+  const char *unit_word; /* "line" (file) or "row" (arrays) */
+  long header_line;
+  long col_time, col_def, col_load; /* 1-based, 0 = n/a */
+  const char *name_time, *name_def, *name_load;
+  int rows_checked; /* deap__check_row already ran on every row (the file reader does it as
+                       the rows arrive, while they are in cache) */
+} deap__check_ctx;
+
 /* State of one read. */
 typedef struct deap__reader {
   const char *path;
@@ -177,6 +188,8 @@ typedef struct deap__reader {
   size_t peak_index;         /* its row */
   deap_row_fn row_fn;        /* deap_record_stream: rows go here instead of the arrays */
   void *row_user;
+  deap__check_ctx ctx;       /* for the per-row checks, set at the first data row */
+  int have_ctx;
   double prev_time;          /* streaming: the previous row's time and line */
   long prev_line;
   size_t n, cap;
@@ -204,16 +217,6 @@ int deap__feed(deap__reader *r, const unsigned char *buf, size_t len, int final,
 /* record_csv.c: after the last deap__feed: refuses a file without content, adds notes. */
 int deap__finish(deap__reader *r);
 
-/* record_check.c: where a record's values came from, for messages. */
-typedef struct deap__check_ctx {
-  const char *path;
-  const char *unit_word; /* "line" (file) or "row" (arrays) */
-  long header_line;
-  long col_time, col_def, col_load; /* 1-based, 0 = n/a */
-  const char *name_time, *name_def, *name_load;
-  int rows_checked; /* deap__check_row already ran on every row (the file reader does it as
-                       the rows arrive, while they are in cache) */
-} deap__check_ctx;
 
 /* Check a record's values row by row with deap__check_row (finite, time increasing, stretch
  * positive; skipped if c->rows_checked), then the row count and the relaxation shape; set its

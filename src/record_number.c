@@ -2,7 +2,6 @@
 #define _GNU_SOURCE /* newlocale/strtod_l (POSIX 2008 + glibc), GNU strerror_r */
 #include "record_internal.h"
 
-#include <float.h>
 #include <math.h>
 #include <stdlib.h>
 #include <stdint.h>
@@ -26,31 +25,114 @@ static const double pow10_exact[23] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6, 
                                        1e8,  1e9,  1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
                                        1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
 
-#if defined(__x86_64__) && LDBL_MANT_DIG == 64
-#define DEAP_HAVE_X87_PATH 1
-/* Exact powers of ten in the x87 80-bit format: 10^q = 2^q 5^q and 5^27 < 2^64. */
-static const long double pow10_x87[28] = {
-    1e0L,  1e1L,  1e2L,  1e3L,  1e4L,  1e5L,  1e6L,  1e7L,  1e8L,  1e9L,
-    1e10L, 1e11L, 1e12L, 1e13L, 1e14L, 1e15L, 1e16L, 1e17L, 1e18L, 1e19L,
-    1e20L, 1e21L, 1e22L, 1e23L, 1e24L, 1e25L, 1e26L, 1e27L};
+/* 5^q for q in [-27, 27] as 128-bit significands: for q >= 0 the top 128 bits of 5^q (exact:
+ * 5^27 < 2^64), for q < 0 floor(2^b / 5^-q) + 1 with b = 127 + bits(5^-q) (the table of
+ * fast_float, D. Lemire, and its generator script, restricted to this range). */
+static const uint64_t pow5_128[55][2] = {
+    {0x9E74D1B791E07E48ULL, 0x775EA264CF55347EULL}, /* 5^-27 */
+    {0xC612062576589DDAULL, 0x95364AFE032A819EULL}, /* 5^-26 */
+    {0xF79687AED3EEC551ULL, 0x3A83DDBD83F52205ULL}, /* 5^-25 */
+    {0x9ABE14CD44753B52ULL, 0xC4926A9672793543ULL}, /* 5^-24 */
+    {0xC16D9A0095928A27ULL, 0x75B7053C0F178294ULL}, /* 5^-23 */
+    {0xF1C90080BAF72CB1ULL, 0x5324C68B12DD6339ULL}, /* 5^-22 */
+    {0x971DA05074DA7BEEULL, 0xD3F6FC16EBCA5E04ULL}, /* 5^-21 */
+    {0xBCE5086492111AEAULL, 0x88F4BB1CA6BCF585ULL}, /* 5^-20 */
+    {0xEC1E4A7DB69561A5ULL, 0x2B31E9E3D06C32E6ULL}, /* 5^-19 */
+    {0x9392EE8E921D5D07ULL, 0x3AFF322E62439FD0ULL}, /* 5^-18 */
+    {0xB877AA3236A4B449ULL, 0x09BEFEB9FAD487C3ULL}, /* 5^-17 */
+    {0xE69594BEC44DE15BULL, 0x4C2EBE687989A9B4ULL}, /* 5^-16 */
+    {0x901D7CF73AB0ACD9ULL, 0x0F9D37014BF60A11ULL}, /* 5^-15 */
+    {0xB424DC35095CD80FULL, 0x538484C19EF38C95ULL}, /* 5^-14 */
+    {0xE12E13424BB40E13ULL, 0x2865A5F206B06FBAULL}, /* 5^-13 */
+    {0x8CBCCC096F5088CBULL, 0xF93F87B7442E45D4ULL}, /* 5^-12 */
+    {0xAFEBFF0BCB24AAFEULL, 0xF78F69A51539D749ULL}, /* 5^-11 */
+    {0xDBE6FECEBDEDD5BEULL, 0xB573440E5A884D1CULL}, /* 5^-10 */
+    {0x89705F4136B4A597ULL, 0x31680A88F8953031ULL}, /* 5^-9 */
+    {0xABCC77118461CEFCULL, 0xFDC20D2B36BA7C3EULL}, /* 5^-8 */
+    {0xD6BF94D5E57A42BCULL, 0x3D32907604691B4DULL}, /* 5^-7 */
+    {0x8637BD05AF6C69B5ULL, 0xA63F9A49C2C1B110ULL}, /* 5^-6 */
+    {0xA7C5AC471B478423ULL, 0x0FCF80DC33721D54ULL}, /* 5^-5 */
+    {0xD1B71758E219652BULL, 0xD3C36113404EA4A9ULL}, /* 5^-4 */
+    {0x83126E978D4FDF3BULL, 0x645A1CAC083126EAULL}, /* 5^-3 */
+    {0xA3D70A3D70A3D70AULL, 0x3D70A3D70A3D70A4ULL}, /* 5^-2 */
+    {0xCCCCCCCCCCCCCCCCULL, 0xCCCCCCCCCCCCCCCDULL}, /* 5^-1 */
+    {0x8000000000000000ULL, 0x0000000000000000ULL}, /* 5^0 */
+    {0xA000000000000000ULL, 0x0000000000000000ULL}, /* 5^1 */
+    {0xC800000000000000ULL, 0x0000000000000000ULL}, /* 5^2 */
+    {0xFA00000000000000ULL, 0x0000000000000000ULL}, /* 5^3 */
+    {0x9C40000000000000ULL, 0x0000000000000000ULL}, /* 5^4 */
+    {0xC350000000000000ULL, 0x0000000000000000ULL}, /* 5^5 */
+    {0xF424000000000000ULL, 0x0000000000000000ULL}, /* 5^6 */
+    {0x9896800000000000ULL, 0x0000000000000000ULL}, /* 5^7 */
+    {0xBEBC200000000000ULL, 0x0000000000000000ULL}, /* 5^8 */
+    {0xEE6B280000000000ULL, 0x0000000000000000ULL}, /* 5^9 */
+    {0x9502F90000000000ULL, 0x0000000000000000ULL}, /* 5^10 */
+    {0xBA43B74000000000ULL, 0x0000000000000000ULL}, /* 5^11 */
+    {0xE8D4A51000000000ULL, 0x0000000000000000ULL}, /* 5^12 */
+    {0x9184E72A00000000ULL, 0x0000000000000000ULL}, /* 5^13 */
+    {0xB5E620F480000000ULL, 0x0000000000000000ULL}, /* 5^14 */
+    {0xE35FA931A0000000ULL, 0x0000000000000000ULL}, /* 5^15 */
+    {0x8E1BC9BF04000000ULL, 0x0000000000000000ULL}, /* 5^16 */
+    {0xB1A2BC2EC5000000ULL, 0x0000000000000000ULL}, /* 5^17 */
+    {0xDE0B6B3A76400000ULL, 0x0000000000000000ULL}, /* 5^18 */
+    {0x8AC7230489E80000ULL, 0x0000000000000000ULL}, /* 5^19 */
+    {0xAD78EBC5AC620000ULL, 0x0000000000000000ULL}, /* 5^20 */
+    {0xD8D726B7177A8000ULL, 0x0000000000000000ULL}, /* 5^21 */
+    {0x878678326EAC9000ULL, 0x0000000000000000ULL}, /* 5^22 */
+    {0xA968163F0A57B400ULL, 0x0000000000000000ULL}, /* 5^23 */
+    {0xD3C21BCECCEDA100ULL, 0x0000000000000000ULL}, /* 5^24 */
+    {0x84595161401484A0ULL, 0x0000000000000000ULL}, /* 5^25 */
+    {0xA56FA5B99019A5C8ULL, 0x0000000000000000ULL}, /* 5^26 */
+    {0xCECB8F27F4200F3AULL, 0x0000000000000000ULL}, /* 5^27 */
+};
 
-/* m * 10^e10 (|e10| <= 27, m < 10^19) correctly rounded to double, or 0 when this path cannot
- * tell. m and 10^|e10| are exact in the 64-bit significand, so one x87 multiplication or
- * division gives x = the exact value q rounded to 64 bits, |x - q| <= 1/2 ulp64. Rounding x to
- * 53 bits then rounds q correctly unless x lies exactly on a midpoint M of two doubles (low 11
- * bits of the significand 0x400): any other x is >= 1 ulp64 from M, so q is on the same side
- * of M as x. Those ties go to strtod. Needs x87 precision control at 64 bits (the x86-64 Linux
- * default). */
-static int x87_path(unsigned long long m, long e10, double *out) {
-  long double x = (long double)m;
-  x = e10 < 0 ? x / pow10_x87[-e10] : x * pow10_x87[e10];
-  unsigned long long significand;
-  memcpy(&significand, &x, sizeof significand); /* bytes 0-7 of the 80-bit format */
-  if ((significand & 0x7FF) == 0x400) return 0;
-  *out = (double)x;
-  return 1;
-}
+/* 64 x 64 -> 128-bit product, high word returned, low word in *lo. */
+static uint64_t mul_128(uint64_t a, uint64_t b, uint64_t *lo) {
+#ifdef __SIZEOF_INT128__
+  __extension__ typedef unsigned __int128 u128;
+  const u128 p = (u128)a * b;
+  *lo = (uint64_t)p;
+  return (uint64_t)(p >> 64);
+#else
+  const uint64_t a0 = (uint32_t)a, a1 = a >> 32, b0 = (uint32_t)b, b1 = b >> 32;
+  const uint64_t p00 = a0 * b0, p01 = a0 * b1, p10 = a1 * b0, p11 = a1 * b1;
+  const uint64_t mid = (p00 >> 32) + (uint32_t)p01 + (uint32_t)p10;
+  *lo = (mid << 32) | (uint32_t)p00;
+  return p11 + (p01 >> 32) + (p10 >> 32) + (mid >> 32);
 #endif
+}
+
+/* w * 10^q (w > 0 exact, |q| <= 27) correctly rounded to double: the Eisel-Lemire algorithm as
+ * fast_float has it (D. Lemire, "Number parsing at a gigabyte per second", Software: Practice
+ * and Experience 51(8), 2021; N. Mushtak and D. Lemire, "Fast number parsing without
+ * fallback", SPE 53(6), 2023, prove that the 128-bit product always decides). In this range
+ * no result is subnormal or infinite: 1e-27 <= value < 1e46. */
+static double eisel_lemire(uint64_t w, int q) {
+  int lz = 0;
+  while (!(w >> 63)) w <<= 1, ++lz;
+  const uint64_t *t = pow5_128[q + 27];
+  uint64_t lo, hi = mul_128(w, t[0], &lo);
+  const uint64_t precision_mask = UINT64_MAX >> 55; /* 52 explicit bits + 3 */
+  if ((hi & precision_mask) == precision_mask) {
+    uint64_t lo2, hi2 = mul_128(w, t[1], &lo2);
+    (void)lo2;
+    lo += hi2;
+    if (hi2 > lo) ++hi;
+  }
+  const int upper = (int)(hi >> 63), shift = upper + 9;
+  uint64_t mant = hi >> shift;
+  uint64_t power2 = (uint64_t)((((152170 + 65536) * q) >> 16) + 63 + upper - lz + 1023);
+  /* an exact tie between two doubles (possible only for -4 <= q <= 23) rounds to even */
+  if (lo <= 1 && q >= -4 && q <= 23 && (mant & 3) == 1 && (mant << shift) == hi) mant &= ~1ULL;
+  mant += mant & 1;
+  mant >>= 1;
+  if (mant >= (2ULL << 52)) mant = 1ULL << 52, ++power2;
+  mant &= ~(1ULL << 52);
+  const uint64_t bits = mant | power2 << 52;
+  double v;
+  memcpy(&v, &bits, sizeof v);
+  return v;
+}
 
 /* The digits of a decimal number: the first 19 significant ones in mant (< 10^19), the value
  * mant * 10^dexp; truncated when there were more. */
@@ -151,8 +233,8 @@ static int scan_decimal(const char *s, size_t len, int decimal_comma, decimal *d
 /* Speed: a machine export has 10^5-10^7 numbers. Exact shortcuts, each giving the correctly
  * rounded value strtod gives: zero; mant <= 2^53 with |dexp| <= 22, where mant and 10^|dexp| are
  * exact doubles and one IEEE multiplication or division rounds correctly (Clinger's fast path,
- * W. D. Clinger, PLDI 1990); on x86-64, up to 19 digits with |dexp| <= 27 (x87_path). Anything
- * else goes to strtod_l. tests/test_record_number.c compares the result bit for bit with strtod
+ * W. D. Clinger, PLDI 1990); up to 19 digits with |dexp| <= 27 (eisel_lemire). Anything else
+ * goes to strtod_l. tests/test_record_number.c compares the result bit for bit with strtod
  * on millions of random decimal strings and on exact midpoints. */
 static int decimal_value(const decimal *d, const char *s, size_t len, locale_t c_locale,
                          double *out) {
@@ -167,13 +249,11 @@ static int decimal_value(const decimal *d, const char *s, size_t len, locale_t c
       *out = d->negative ? -v : v;
       return DEAP_NUM_OK;
     }
-#ifdef DEAP_HAVE_X87_PATH
-    double v;
-    if (d->dexp >= -27 && d->dexp <= 27 && x87_path(d->mant, d->dexp, &v)) {
+    if (d->dexp >= -27 && d->dexp <= 27) {
+      const double v = eisel_lemire(d->mant, (int)d->dexp);
       *out = d->negative ? -v : v;
       return DEAP_NUM_OK;
     }
-#endif
   }
   char tmp[128];
   if (len >= sizeof tmp) return DEAP_NUM_TEXT;

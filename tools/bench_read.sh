@@ -3,7 +3,9 @@
 # over the numbers), deapfit's reader, a whole purely hyperelastic `deapfit fit`, and
 # pandas.read_csv, on one 1e6-row synthetic tensile file.
 #   tools/bench_read.sh [ROWS] [REPEATS]
-# Uses the Release tree in $BUILD_DIR (default build/; built if missing). The CSV is written to a
+# Uses the Release tree in $BUILD_DIR (default build/; built if missing). With BASE_BUILD_DIR set
+# to a Release tree of another commit (the baseline), its bench_read and `deapfit fit` run too,
+# interleaved with this tree's repeat by repeat so that both see the same load. The CSV is written to a
 # mktemp directory by `deapfit synth` and removed at the end; never commit it. Times: min, median
 # and max of REPEATS runs (default 7); the minimum resists other load on a shared machine.
 set -euo pipefail
@@ -20,18 +22,30 @@ csv=$tmp/big.csv
 echo "machine: $(nproc) CPUs, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //')"
 echo "load at start: $(cut -d' ' -f1-3 /proc/loadavg) (1, 5, 15 min); date $(date -u +%FT%TZ)"
 echo "file: $rows rows, $(stat -c %s "$csv") bytes; commit $(git -C "$root" rev-parse --short HEAD)"
-"$build/bench_read" "$csv" "$reps"
+base=${BASE_BUILD_DIR:-}
+trees=("$build")
+[[ -n $base ]] && trees+=("$base")
+for tree in "${trees[@]}"; do
+  echo "tree: $tree"
+  "$tree/bench_read" "$csv" "$reps"
+done
 # whole process: read + purely hyperelastic fit + parameter file (wall and user+system CPU)
 for ((k = 0; k < reps; k++)); do
-  /usr/bin/time -f '%e %U %S %M' -a -o "$tmp/fit.times" \
-    "$build/deapfit" fit --tensile "$csv" -o "$tmp/fit.json" --force >/dev/null
+  for t in "${!trees[@]}"; do
+    /usr/bin/time -f '%e %U %S %M' -a -o "$tmp/fit$t.times" \
+      "${trees[$t]}/deapfit" fit --tensile "$csv" -o "$tmp/fit$t.json" --force 2>/dev/null >/dev/null
+  done
 done
-wall=$(awk '{print $1}' "$tmp/fit.times" | sort -g | tr '\n' ' ')
-cpu=$(awk '{print $2 + $3}' "$tmp/fit.times" | sort -g | head -1)
-rss=$(awk '{print $4}' "$tmp/fit.times" | sort -g | tail -1)
-echo "$wall" | awk -v n="$reps" -v c="$cpu" -v m="$rss" '{
-  printf "bench=read what=deapfit_fit repeats=%d min_s=%.4f median_s=%.4f max_s=%.4f cpu_min_s=%.4f peak_rss_kB=%d\n",
-    n, $1, $(int(n/2)+1), $n, c, m}'
+for t in "${!trees[@]}"; do
+  wall=$(awk '{print $1}' "$tmp/fit$t.times" | sort -g | tr '\n' ' ')
+  cpu=$(awk '{print $2 + $3}' "$tmp/fit$t.times" | sort -g | head -1)
+  rss=$(awk '{print $4}' "$tmp/fit$t.times" | sort -g | tail -1)
+  echo "$wall" | awk -v n="$reps" -v c="$cpu" -v m="$rss" -v tree="${trees[$t]}" '{
+    printf "bench=read what=deapfit_fit tree=%s repeats=%d min_s=%.4f median_s=%.4f max_s=%.4f cpu_min_s=%.4f peak_rss_kB=%d\n",
+      tree, n, $1, $(int(n/2)+1), $n, c, m}'
+done
+[[ -n $base ]] && { cmp -s "$tmp/fit0.json" "$tmp/fit1.json" && echo "parameter files: identical" ||
+  echo "parameter files: DIFFER"; }
 if /usr/bin/python3 -c 'import pandas' 2>/dev/null; then
   /usr/bin/python3 - "$csv" "$reps" <<'PY'
 import sys, time
