@@ -285,6 +285,12 @@ static void test_files_against_strtod(void **state) {
   }
 }
 
+static int count_rows(const deap_row *row, void *user) {
+  (void)row;
+  ++*(size_t *)user;
+  return 0;
+}
+
 /* A file larger than the reader's 2 MiB buffer, read in chunks: lines cut at every kind of
  * place (inside a number, a quote, between '\r' and '\n') by the chunk ends. */
 static void test_chunked_file_against_strtod(void **state) {
@@ -304,13 +310,44 @@ static void test_chunked_file_against_strtod(void **state) {
   deap_record *rec = NULL;
   deap_error err;
   int rc = deap_record_read(path, &opt, &rec, &err);
-  remove(path);
   if (rc) print_message("%s\n", err.message);
   assert_int_equal(rc, 0);
   check_rows(rec, &e);
+  /* the digest, computed beside the parse for chunks this large, is the file's */
+  char hex[65];
+  assert_int_equal(deap_sha256_file(path, hex, &err), 0);
+  assert_string_equal(rec->sha256, hex);
+  deap_stream_summary sum;
+  size_t rows = 0;
+  assert_int_equal(deap_record_stream(path, &opt, count_rows, &rows, &sum, &err), 0);
+  remove(path);
+  assert_string_equal(sum.sha256, hex);
+  assert_int_equal(rows, e.n);
   deap_record_free(rec);
   free_expected(&e);
   free(buf);
+}
+
+/* Lines the fast path must leave to libcsv, with libcsv's verdict: a trailing delimiter is one
+ * more (empty) field, also when the delimiter is a tab, which is otherwise a blank. */
+static void test_fast_path_leaves_ragged_rows(void **state) {
+  (void)state;
+  static const char *files[] = {
+      "time [s]\tstretch [-]\tstress [Pa]\n1\t1.0\t2\n2\t1.1\t3\t\n3\t1.2\t4\n",
+      "time [s],stretch [-],stress [Pa]\n1,1.0,2\n2,1.1,3,\n3,1.2,4\n",
+      "time [s];stretch [-];stress [Pa]\n1;1,0;2\n2;1,1;3 ;\n3;1,2;4\n",
+  };
+  for (size_t k = 0; k < sizeof files / sizeof files[0]; ++k) {
+    deap_read_options opt = deap_read_default_options();
+    deap_record *rec = NULL;
+    deap_error err;
+    int rc = deap__record_parse_buffer("r.csv", (const unsigned char *)files[k], strlen(files[k]),
+                                       &opt, &rec, &err);
+    assert_int_equal(rc, DEAP_EPARSE);
+    assert_int_equal(err.line, 3);
+    assert_non_null(strstr(err.message, "ragged row: 4 fields, expected 3"));
+    assert_null(rec);
+  }
 }
 
 int main(void) {
@@ -322,6 +359,7 @@ int main(void) {
       cmocka_unit_test(test_random_decimals),
       cmocka_unit_test(test_files_against_strtod),
       cmocka_unit_test(test_chunked_file_against_strtod),
+      cmocka_unit_test(test_fast_path_leaves_ragged_rows),
   };
   int rc = cmocka_run_group_tests(tests, NULL, NULL);
   freelocale(c_locale);

@@ -29,7 +29,7 @@ flags=(-g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefine
        -DDEAP_LIBFUZZER -I"$root/include" -I"$out/include" -I"$root/src")
 declare -A sources libs
 sources[record]="tools/fuzz_record.c src/record*.c src/units.c src/error.c src/model.c"
-libs[record]="-lcsv -lcrypto -lgsl -lgslcblas -lm"
+libs[record]="-lcsv -lcrypto -lgsl -lgslcblas -pthread -lm"
 sources[params]="tools/fuzz_params.c src/params*.c src/io.c src/units.c src/error.c src/model.c src/qlv.c src/version.c src/read_capped.c"
 libs[params]="-ljansson -lcrypto -lgsl -lgslcblas -lm"
 sources[scene]="tools/fuzz_scene.c src/scene.c src/error.c src/model.c src/read_capped.c"
