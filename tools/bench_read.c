@@ -9,6 +9,8 @@
  *   strtod  the same pass, then strtod on every field of every line after the first (fields
  *           split by memchr for ',' and '\n' in a buffer holding the whole file): the floor of
  *           parsing the numbers with the C library
+ *   sha256  deap_sha256_file: the digest every read also computes (on a second thread for large
+ *           chunks), the floor of the provenance hash
  *   reader  deap_record_read (tensile, default options): what deapfit pays, checks included
  *   stream  deap_record_stream with a callback that only counts: the reader without the arrays
  *           (what a purely hyperelastic `deapfit fit` pays before its fold)
@@ -133,8 +135,9 @@ int main(int argc, char **argv) {
     return 1;
   }
   size_t bytes = (size_t)st.st_size;
-  double tp[MAX_REPEATS], ts[MAX_REPEATS], tr[MAX_REPEATS], tt[MAX_REPEATS];
-  double cp[MAX_REPEATS], cs[MAX_REPEATS], cr[MAX_REPEATS], ct[MAX_REPEATS];
+  double tp[MAX_REPEATS], ts[MAX_REPEATS], tr[MAX_REPEATS], tt[MAX_REPEATS], th[MAX_REPEATS];
+  double cp[MAX_REPEATS], cs[MAX_REPEATS], cr[MAX_REPEATS], ct[MAX_REPEATS], ch[MAX_REPEATS];
+  char hex[65] = "";
   size_t lines = 0, fields = 0, rows = 0, streamed = 0;
   double sum = 0;
   for (int k = 0; k < reps; ++k) {
@@ -147,6 +150,12 @@ int main(int argc, char **argv) {
     deap_read_options opt = deap_read_default_options();
     deap_record *rec = NULL;
     deap_error err;
+    t0 = now(), c0 = cpu_now();
+    if (deap_sha256_file(path, hex, &err)) {
+      fprintf(stderr, "bench_read: %s\n", err.message);
+      return 1;
+    }
+    th[k] = now() - t0, ch[k] = cpu_now() - c0;
     t0 = now(), c0 = cpu_now();
     if (deap_record_read(path, &opt, &rec, &err)) {
       fprintf(stderr, "bench_read: %s\n", err.message);
@@ -168,6 +177,8 @@ int main(int argc, char **argv) {
   report("pass", tp, cp, reps, bytes, extra);
   snprintf(extra, sizeof extra, "numbers=%zu checksum=%.6g", fields, sum);
   report("strtod", ts, cs, reps, bytes, extra);
+  snprintf(extra, sizeof extra, "sha256=%.16s", hex);
+  report("sha256", th, ch, reps, bytes, extra);
   snprintf(extra, sizeof extra, "rows=%zu", rows);
   report("reader", tr, cr, reps, bytes, extra);
   snprintf(extra, sizeof extra, "rows=%zu", streamed);
