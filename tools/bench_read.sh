@@ -29,21 +29,30 @@ for tree in "${trees[@]}"; do
   echo "tree: $tree"
   "$tree/bench_read" "$csv" "$reps"
 done
-# whole process: read + purely hyperelastic fit + parameter file (wall and user+system CPU)
-for ((k = 0; k < reps; k++)); do
-  for t in "${!trees[@]}"; do
-    /usr/bin/time -f '%e %U %S %M' -a -o "$tmp/fit$t.times" \
-      "${trees[$t]}/deapfit" fit --tensile "$csv" -o "$tmp/fit$t.json" --force 2>/dev/null >/dev/null
-  done
-done
-for t in "${!trees[@]}"; do
-  wall=$(awk '{print $1}' "$tmp/fit$t.times" | sort -g | tr '\n' ' ')
-  cpu=$(awk '{print $2 + $3}' "$tmp/fit$t.times" | sort -g | head -1)
-  rss=$(awk '{print $4}' "$tmp/fit$t.times" | sort -g | tail -1)
-  echo "$wall" | awk -v n="$reps" -v c="$cpu" -v m="$rss" -v tree="${trees[$t]}" '{
-    printf "bench=read what=deapfit_fit tree=%s repeats=%d min_s=%.4f median_s=%.4f max_s=%.4f cpu_min_s=%.4f peak_rss_kB=%d\n",
-      tree, n, $1, $(int(n/2)+1), $n, c, m}'
-done
+# whole process: read + purely hyperelastic fit + parameter file: wall, and user+system CPU of
+# the child from getrusage (microseconds; GNU time prints only 10 ms), trees interleaved
+/usr/bin/python3 - "$csv" "$reps" "$tmp" "${trees[@]}" <<'PY'
+import resource, subprocess, sys, time
+csv, reps, tmp, trees = sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv[4:]
+wall = {t: [] for t in trees}
+cpu = {t: [] for t in trees}
+rss = {t: 0 for t in trees}
+for _ in range(reps):
+    for i, t in enumerate(trees):
+        r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t0 = time.perf_counter()
+        subprocess.run([t + "/deapfit", "fit", "--tensile", csv, "-o", f"{tmp}/fit{i}.json", "--force"],
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True)
+        wall[t].append(time.perf_counter() - t0)
+        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu[t].append(r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime)
+        rss[t] = max(rss[t], r1.ru_maxrss)
+for t in trees:
+    w = sorted(wall[t])
+    print(f"bench=read what=deapfit_fit tree={t} repeats={reps} min_s={w[0]:.4f} "
+          f"median_s={w[reps // 2]:.4f} max_s={w[-1]:.4f} cpu_min_s={min(cpu[t]):.4f} "
+          f"peak_rss_kB={rss[t]}")
+PY
 [[ -n $base ]] && { cmp -s "$tmp/fit0.json" "$tmp/fit1.json" && echo "parameter files: identical" ||
   echo "parameter files: DIFFER"; }
 if /usr/bin/python3 -c 'import pandas' 2>/dev/null; then
