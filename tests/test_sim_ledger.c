@@ -132,6 +132,7 @@ static void test_fidelity_and_default_scene(void **state) {
       if (r.dynamic_steps_refused > 0) {
         assert_string_equal(r.items[0].action, "over-budget");
         assert_true(r.error_bound_J >= r.items[0].bound_J && r.quasi_static);
+        if (which == 1 && tu_sanitized()) continue; /* the lifted run: 58000 dynamic steps */
         deap_sim_options o = deap_sim_default_options();
         o.dynamic_step_budget = 0;
         assert_int_equal(deap_simulate(&mat, &s, &o, &r, &e), 0);
