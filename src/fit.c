@@ -216,7 +216,13 @@ static void add_prediction_error(const deap_record *const *records, size_t n_rec
   if (deap__fit_prediction_error(records, n_records, opt, out, &out->prediction_error, &e)) {
     out->prediction_error.method[0] = '\0';
     deap__append_warning(out, "leave-one-file-out prediction error not computed: %s", e.message);
+    return;
   }
+  for (size_t i = 0; i < out->prediction_error.n_files; i++)
+    if (!out->prediction_error.per_file[i].converged)
+      deap__append_warning(out, "the refit without file %zu (%s) did not converge (%s): its "
+                           "prediction error is that of a stopped fit", i + 1, records[i]->path,
+                           out->prediction_error.per_file[i].termination);
 }
 
 /* deap_fit, and (folded not NULL) deap__fit_folded: records are then shells without arrays. */

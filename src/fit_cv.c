@@ -79,6 +79,7 @@ static int run_fold(void *arg) {
   const deap_record *rec = f->records[f->left];
   deap__strlcpy(f->result.path, rec->path, sizeof f->result.path);
   f->result.rms_Pa = f->result.rms_pct = NAN;
+  f->result.converged = 1; /* nothing to refit unless a fold runs */
   deap_error_clear(&f->err);
   f->rc = DEAP_OK;
   if (!rec->stretch || !has_stretch) return 0; /* not predictable: NAN */
@@ -91,6 +92,10 @@ static int run_fold(void *arg) {
     deap__phys_to_u(&pb, &f->fitted->material, sigma0, u, 1); /* the warm start */
     deap_lsq_summary sum;
     f->rc = deap__solve_from(&pb, f->opt, u, &sum, &f->err);
+    f->result.converged = !f->rc && sum.converged;
+    f->result.iterations = f->rc ? 0 : sum.iterations;
+    f->result.passes = pb.passes;
+    deap__strlcpy(f->result.termination, f->rc ? "" : sum.termination, sizeof f->result.termination);
     if (!f->rc) {
       deap_material mat;
       deap__u_to_phys(&pb, u, &mat, sigma0);

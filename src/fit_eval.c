@@ -188,6 +188,7 @@ int deap__factor_at(problem *pb, const double *u) {
   deap__u_to_phys(pb, u, &mat, sigma0);
   pb->fac_ok = 0;
   int rc = deap__eval_factor(pb, &mat, sigma0, pb->fac, pb->fac_ss);
+  pb->passes++;
   if (rc) return rc;
   memcpy(pb->fac_u, u, pb->n_p * sizeof *u);
   pb->fac_ok = 1;

@@ -97,6 +97,7 @@ typedef struct problem {
    * before it: the gain of the last step the backend accepted (steps are accepted only when
    * they lower the cost), for the settle rule of fit_solve.c */
   double best_cost, prev_best_cost;
+  long passes;         /* evaluations of the factor (passes over every row) since the build */
   /* scratch */
   double *Jphys;       /* dense path only: n_res x n_p */
   double *Pblk;        /* max block history */

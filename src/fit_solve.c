@@ -13,6 +13,35 @@
  * errors (the Mahalanobis length of the step under the fit's own covariance). */
 #define STALL_MAX_SE 0.05
 
+/* The Gauss-Newton model at free point x over the rows the solver sees: cost, gradient g = J^T r
+ * and A = J^T J (nf x nf). Returns 0 or a status. */
+static int gn_model(problem *pb, const double *x, double *A, double *g, double *cost) {
+  const size_t nf = pb->n_free, m = deap__solver_rows(pb);
+  double *r = malloc(m * sizeof *r), *J = malloc(m * nf * sizeof *J);
+  int rc = r && J ? deap__fit_jacobian(x, r, J, pb) : DEAP_ENOMEM;
+  if (!rc) {
+    for (size_t a = 0; a < nf; a++) {
+      g[a] = 0;
+      for (size_t k = 0; k < m; k++) g[a] += J[k * nf + a] * r[k];
+      for (size_t b = 0; b < nf; b++) {
+        double v = 0;
+        for (size_t k = 0; k < m; k++) v += J[k * nf + a] * J[k * nf + b];
+        A[a * nf + b] = v;
+      }
+    }
+    *cost = 0;
+    for (size_t k = 0; k < m; k++) *cost += 0.5 * r[k] * r[k];
+  }
+  free(r);
+  free(J);
+  return rc;
+}
+
+/* The gain of a Gauss-Newton step STALL_MAX_SE standard errors long, over the cost. */
+static double se_gain(const problem *pb) {
+  return STALL_MAX_SE * STALL_MAX_SE / (double)(pb->n_res - pb->n_p);
+}
+
 /* A stop without progress (every trial step raised the cost) judged on the rows the fit
  * stands for. It is an optimum when deap__lsq_at_roundoff says so with n = n_res (the backend of
  * a streamed solve saw n_p + 1 rows, so its rounding allowance eps sqrt(n) was that of n_p + 1
@@ -24,28 +53,11 @@
  * hundredths of its error bar at most. Returns 1 (at roundoff), 2 (within the standard-error
  * bound) or 0. */
 static int stall_is_optimum(problem *pb, const double *x, double ftol) {
-  const size_t nf = pb->n_free, m = deap__solver_rows(pb);
-  double *r = malloc(m * sizeof *r), *J = malloc(m * nf * sizeof *J), A[MAX_P * MAX_P], g[MAX_P];
-  double cost = 0;
-  int verdict = 0;
-  if (r && J && !deap__fit_jacobian(x, r, J, pb)) {
-    for (size_t a = 0; a < nf; a++) {
-      g[a] = 0;
-      for (size_t k = 0; k < m; k++) g[a] += J[k * nf + a] * r[k];
-      for (size_t b = 0; b < nf; b++) {
-        double v = 0;
-        for (size_t k = 0; k < m; k++) v += J[k * nf + a] * J[k * nf + b];
-        A[a * nf + b] = v;
-      }
-    }
-    for (size_t k = 0; k < m; k++) cost += 0.5 * r[k] * r[k];
-    const double dof = (double)(pb->n_res - pb->n_p);
-    if (deap__lsq_at_roundoff(A, g, nf, pb->n_res, cost, ftol)) verdict = 1;
-    else if (deap__lsq_at_roundoff(A, g, nf, pb->n_res, cost, STALL_MAX_SE * STALL_MAX_SE / dof)) verdict = 2;
-  }
-  free(r);
-  free(J);
-  return verdict;
+  double A[MAX_P * MAX_P], g[MAX_P], cost = 0;
+  if (gn_model(pb, x, A, g, &cost)) return 0;
+  if (deap__lsq_at_roundoff(A, g, pb->n_free, pb->n_res, cost, ftol)) return 1;
+  if (deap__lsq_at_roundoff(A, g, pb->n_free, pb->n_res, cost, se_gain(pb))) return 2;
+  return 0;
 }
 
 /* Solve from u (full vector, refined in place) over the free parameters pb->free_idx; the held
@@ -169,6 +181,83 @@ static int settled(problem *pb, const double *u, double ftol) {
   return stall_is_optimum(pb, x, ftol);
 }
 
+/* Backend restarts after a stop that left a Gauss-Newton step worth taking (resume). */
+#define MAX_RESUMES 8
+/* The longest multiple of the Gauss-Newton step a leap tries. */
+#define LEAP_MAX 64.0
+
+/* The cost at free point x (one pass over the rows). */
+static int cost_at(problem *pb, const double *x, double *cost) {
+  const size_t m = deap__solver_rows(pb);
+  double *r = malloc(m * sizeof *r);
+  int rc = r ? deap__fit_residual(x, r, pb) : DEAP_ENOMEM;
+  if (!rc) {
+    *cost = 0;
+    for (size_t k = 0; k < m; k++) *cost += 0.5 * r[k] * r[k];
+  }
+  free(r);
+  return rc;
+}
+
+/* Along the Gauss-Newton step d from x (cost c0): x + t d for t = 1, 2, 4, ... LEAP_MAX while
+ * the cost keeps falling, x moved to the lowest (left alone when t = 1 already raises the cost).
+ * Where the residuals' own curvature is negative along the step (a large-residual fit: the
+ * Gauss-Newton model then holds only part of the curvature and underestimates the gain), the
+ * minimum along d lies beyond t = 1, and a damped step, shorter still, creeps towards it. */
+static void leap(problem *pb, double *x, const double *d, double c0) {
+  const size_t nf = pb->n_free;
+  double best = c0, t_best = 0, xt[MAX_P];
+  for (double t = 1; t <= LEAP_MAX; t *= 2) {
+    for (size_t i = 0; i < nf; i++) xt[i] = x[i] + t * d[i];
+    double c;
+    if (cost_at(pb, xt, &c) || !(c < best)) break;
+    best = c;
+    t_best = t;
+  }
+  for (size_t i = 0; i < nf; i++) x[i] += t_best * d[i];
+}
+
+/* A stop the backend called converged (its ftol, xtol or gtol test) is the optimum only when
+ * the Gauss-Newton step left is below STALL_MAX_SE standard errors (the bound of the settle rule
+ * and of stall_is_optimum): a relative cost change below ftol is also what a solve creeping with
+ * a large damping shows (the 1d5-out fold of the shared VHB files stopped so with a step that
+ * promised 5 % of the cost). Otherwise leap along that step and restart the backend there (its
+ * damping reset), at most MAX_RESUMES times; a stop that still leaves such a step is reported
+ * not converged, with the step's length in its termination. */
+static void resume(problem *pb, const deap_fit_options *opt, double *u, deap_lsq_summary *sum,
+                   int *total_iter) {
+  if (pb->n_free == 0 || pb->n_res <= pb->n_p) return;
+  for (int k = 0;; k++) {
+    double x[MAX_P], A[MAX_P * MAX_P], g[MAX_P], d[MAX_P], cost;
+    memcpy(pb->u_hold, u, pb->n_p * sizeof *u);
+    for (size_t i = 0; i < pb->n_free; i++) x[i] = u[pb->free_idx[i]];
+    if (gn_model(pb, x, A, g, &cost)) return;
+    const double gain = deap__lsq_gn_step(A, g, pb->n_free, d);
+    /* (a cost at the rounding level of the data is solved: no model step means anything there) */
+    if (!(gain > se_gain(pb) * cost) || cost <= 1e-26 * (double)pb->n_res) return;
+    if (k == MAX_RESUMES || !sum->converged) {
+      char why[sizeof sum->termination];
+      deap__strlcpy(why, sum->termination, 64);
+      sum->converged = 0;
+      snprintf(sum->termination, sizeof sum->termination, "%.40s, a Gauss-Newton step of %.2g "
+               "SE left (gain %.2g of cost): not an optimum", why,
+               sqrt(gain / cost * (double)(pb->n_res - pb->n_p)), gain / cost);
+      return;
+    }
+    leap(pb, x, d, cost);
+    deap__unpack(pb, x, u);
+    deap_lsq_summary s2;
+    deap_error e2;
+    if (solve_free(pb, opt, u, &s2, &e2)) {
+      sum->converged = 0;
+      snprintf(sum->termination, sizeof sum->termination, "restart failed: %.100s", e2.message);
+      return;
+    }
+    *total_iter += s2.iterations;
+    *sum = s2;
+  }
+}
+
 int deap__solve_from(problem *pb, const deap_fit_options *opt, double *u, deap_lsq_summary *sum,
                       deap_error *err) {
   free_all(pb);
@@ -200,6 +289,7 @@ int deap__solve_from(problem *pb, const deap_fit_options *opt, double *u, deap_l
     *sum = s2;
     if (sum->converged && !snap_to_bounds(pb, u)) break;
   }
+  if (sum->converged) resume(pb, opt, u, sum, &total_iter);
   sum->initial_cost = initial;
   sum->iterations = total_iter;
   return DEAP_OK;

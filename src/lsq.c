@@ -242,17 +242,10 @@ int deap__lsq_numeric_jacobian(const deap_lsq_problem *pb, deap_jacobian_kind ki
   return rc;
 }
 
-int deap__lsq_at_roundoff(const double *A, const double *g, size_t p, size_t n, double cost,
-                         double ftol) {
-  if (!(cost > 0.0)) return 1;
-  const double rnorm = sqrt(2.0 * cost);
-  double D[DEAP_LSQ_MAX_PARAMS], worst = 0.0;
-  for (size_t j = 0; j < p; j++) {
-    D[j] = A[j * p + j] > 0.0 ? sqrt(A[j * p + j]) : 0.0;
-    if (D[j] > 0.0) worst = fmax(worst, fabs(g[j]) / (D[j] * rnorm));
-  }
-  if (worst <= DEAP_LSQ_STATIONARY_COS) return 1;
-  /* the Gauss-Newton gain in the column-scaled variables (the same number, better conditioned) */
+double deap__lsq_gn_step(const double *A, const double *g, size_t p, double *step) {
+  double D[DEAP_LSQ_MAX_PARAMS];
+  for (size_t j = 0; j < p; j++) D[j] = A[j * p + j] > 0.0 ? sqrt(A[j * p + j]) : 0.0;
+  /* in the column-scaled variables (the same number, better conditioned) */
   double As[DEAP_LSQ_MAX_PARAMS * DEAP_LSQ_MAX_PARAMS], Vd[DEAP_LSQ_MAX_PARAMS * DEAP_LSQ_MAX_PARAMS],
       ed[DEAP_LSQ_MAX_PARAMS];
   for (size_t a = 0; a < p; a++)
@@ -261,17 +254,37 @@ int deap__lsq_at_roundoff(const double *A, const double *g, size_t p, size_t n, 
   gsl_matrix_view Am = gsl_matrix_view_array(As, p, p), V = gsl_matrix_view_array(Vd, p, p);
   gsl_vector_view e = gsl_vector_view_array(ed, p);
   gsl_eigen_symmv_workspace *ws = gsl_eigen_symmv_alloc(p);
-  if (!ws) return 0;
+  if (!ws) return -1.0;
   const int bad = gsl_eigen_symmv(&Am.matrix, &e.vector, &V.matrix, ws) != 0;
   gsl_eigen_symmv_free(ws);
-  if (bad) return 0;
+  if (bad) return -1.0;
   double emax = 0.0, gain = 0.0;
   for (size_t k = 0; k < p; k++) emax = fmax(emax, ed[k]);
+  if (step)
+    for (size_t j = 0; j < p; j++) step[j] = 0.0;
   for (size_t k = 0; k < p; k++) {
     if (!(ed[k] > 1e-14 * emax)) continue;
     double c = 0.0;
     for (size_t j = 0; j < p; j++) c += Vd[j * p + k] * (D[j] > 0.0 ? g[j] / D[j] : 0.0);
     gain += 0.5 * c * c / ed[k];
+    if (step)
+      for (size_t j = 0; j < p; j++)
+        if (D[j] > 0.0) step[j] -= Vd[j * p + k] * (c / ed[k]) / D[j];
   }
+  return gain;
+}
+
+int deap__lsq_at_roundoff(const double *A, const double *g, size_t p, size_t n, double cost,
+                         double ftol) {
+  if (!(cost > 0.0)) return 1;
+  const double rnorm = sqrt(2.0 * cost);
+  double worst = 0.0;
+  for (size_t j = 0; j < p; j++) {
+    const double D = A[j * p + j] > 0.0 ? sqrt(A[j * p + j]) : 0.0;
+    if (D > 0.0) worst = fmax(worst, fabs(g[j]) / (D * rnorm));
+  }
+  if (worst <= DEAP_LSQ_STATIONARY_COS) return 1;
+  const double gain = deap__lsq_gn_step(A, g, p, NULL);
+  if (gain < 0.0) return 0;
   return gain <= fmax(ftol, DBL_EPSILON * sqrt((double)n)) * cost;
 }

@@ -31,6 +31,11 @@ extern "C" {
 #define DEAP_LSQ_STATIONARY_COS 1e-8
 int deap__lsq_at_roundoff(const double *A, const double *g, size_t p, size_t n, double cost,
                          double ftol);
+/* The Gauss-Newton model at a point (A = J^T J, g = J^T r as above): its gain 1/2 g^T A^+ g
+ * (the cost decrease it promises), returned, and its step -A^+ g into step (p doubles; may be
+ * NULL), both over the eigen-directions of the column-scaled A above 1e-14 of the largest (a
+ * column of J that vanishes gets step 0). Returns -1 when the eigen-solve fails. */
+double deap__lsq_gn_step(const double *A, const double *g, size_t p, double *step);
 
 /* Backend entry points. They are only called by src/lsq.c after the problem and options were
  * validated, jacobian kind resolved (analytic only when problem->jacobian != NULL), x copied,

@@ -112,6 +112,10 @@ static json_t *prediction_obj(const deap_prediction_error *e) {
     json_object_set_new(f, "path", json_string(e->per_file[i].path));
     json_object_set_new(f, "rms_pct", num(e->per_file[i].rms_pct));
     json_object_set_new(f, "rms_Pa", num(e->per_file[i].rms_Pa));
+    if (!e->per_file[i].converged) { /* only then: a converged refit writes what it always did */
+      json_object_set_new(f, "converged", json_false());
+      json_object_set_new(f, "termination", json_string(e->per_file[i].termination));
+    }
     json_array_append_new(files, f);
   }
   json_object_set_new(o, "per_file", files);

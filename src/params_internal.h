@@ -35,6 +35,11 @@ typedef struct deap_file_prediction {
   double rms_Pa;  /* RMS of (predicted - measured) nominal stress over all the file's rows */
   double rms_pct; /* the same in % of the file's peak |stress|; NAN when not predictable (a file
                      without a stretch column, or no stretch record left to fit) */
+  int converged;  /* the refit reached its optimum (0: the prediction is that of a stopped fit;
+                     the parameter file then carries "converged": false and "termination") */
+  int iterations; /* the refit's backend iterations (report only) */
+  long passes;    /* its passes over every row (report only) */
+  char termination[160]; /* why the refit stopped */
 } deap_file_prediction;
 
 /* Cross-validated prediction error of a fit (src/fit_cv.h). */

@@ -110,6 +110,22 @@ static void test_error_paths(void **state) {
     assert_int_equal(deap_lsq_backend_at(i)->solve(&bad, NULL, x, NULL, &err), DEAP_EINVAL);
 }
 
+/* The Gauss-Newton model's step and gain against the closed-form 2 x 2 inverse: A d = -g,
+ * gain = 1/2 g^T A^-1 g = -1/2 g^T d; a column of J that vanishes gets step 0. */
+static void test_gn_step_closed_form(void **state) {
+  (void)state;
+  const double A[4] = {4.0, 1.0, 1.0, 3.0}, g[2] = {1.0, -2.0};
+  const double det = 4.0 * 3.0 - 1.0, d0 = -(3.0 * 1.0 - 1.0 * -2.0) / det,
+               d1 = -(-1.0 * 1.0 + 4.0 * -2.0) / det;
+  double d[2];
+  const double gain = deap__lsq_gn_step(A, g, 2, d);
+  assert_true(fabs(d[0] - d0) < 1e-14 && fabs(d[1] - d1) < 1e-14);
+  assert_true(fabs(gain + 0.5 * (g[0] * d0 + g[1] * d1)) < 1e-14);
+  const double A0[4] = {2.0, 0.0, 0.0, 0.0}, g0[2] = {1.0, 0.0};
+  assert_true(fabs(deap__lsq_gn_step(A0, g0, 2, d) - 0.25) < 1e-15);
+  assert_true(fabs(d[0] + 0.5) < 1e-15 && d[1] == 0.0);
+}
+
 /* The test behind "stationary to roundoff": a stop without progress counts as converged when
  * every column is orthogonal to r (cosine 1e-8) or when the Gauss-Newton model promises less
  * than max(ftol, eps sqrt(n)) of the cost; a real stall promises more. */
@@ -285,6 +301,7 @@ int main(void) {
       cmocka_unit_test(test_error_paths),
       cmocka_unit_test(test_table_and_limits),
       cmocka_unit_test(test_at_roundoff_classification),
+      cmocka_unit_test(test_gn_step_closed_form),
       cmocka_unit_test(test_ceres_is_silent),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);

@@ -437,6 +437,41 @@ static void test_settle_rule_stops_where_it_says(void **state) {
   for (int i = 0; i < 8; i++) deap_record_free(recs[i]);
 }
 
+/* A backend stop on ftol is an optimum only when the Gauss-Newton step left is below 0.05
+ * standard errors (fit_solve.c resume): with ftol and xtol loosened to 1e-3 on the noisy joint
+ * synthetic set (3 Prony terms), the gsl fit must still reach, within 0.05 standard errors in
+ * every parameter, the optimum of a tight solve by another backend (lm, default tolerances: the
+ * oracle), and say converged. (On this set gsl does not stop early even without the resume: the
+ * test guards the loose-tolerance path; it does not catch the resume's removal.) */
+static void test_ftol_stop_with_a_step_left_resumes(void **state) {
+  (void)state;
+  const deap_material m = joint_truth();
+  deap_record *recs[3];
+  joint_records(&m, 0.01, 7, recs);
+  deap_fit_options fo = deap_fit_default_options();
+  fo.prony_terms = 3;
+  fo.prediction_error = 0;
+  fo.backend = "lm";
+  deap_params *ref = params_new(), *p = params_new();
+  deap_error err;
+  if (deap_fit((const deap_record *const *)recs, 3, &fo, ref, &err) || !ref->converged)
+    fail_msg("oracle lm fit: %s (%s)", err.message, ref->termination);
+  fo.backend = "gsl";
+  fo.lsq.ftol = 1e-3;
+  fo.lsq.xtol = 1e-3;
+  if (deap_fit((const deap_record *const *)recs, 3, &fo, p, &err) || !p->converged)
+    fail_msg("gsl ftol 1e-3 fit: %s (%s)", err.message, p->termination);
+  double worst = 0;
+  for (size_t i = 0; i < ref->n_fit_params; i++)
+    worst = fmax(worst, fabs(p->value[i] - ref->value[i]) / ref->std_error[i]);
+  if (!(worst < 0.05))
+    fail_msg("gsl ftol 1e-3 stopped %.3g standard errors from the lm optimum (%s, %d iterations)",
+             worst, p->termination, p->iterations);
+  free(ref);
+  free(p);
+  for (int i = 0; i < 3; i++) deap_record_free(recs[i]);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_joint_noise_free_recovery),
@@ -446,6 +481,7 @@ int main(void) {
       cmocka_unit_test(test_step_record_with_stretch_records_fixed_K),
       cmocka_unit_test(test_cancel_starts_rows_limits),
       cmocka_unit_test(test_settle_rule_stops_where_it_says),
+      cmocka_unit_test(test_ftol_stop_with_a_step_left_resumes),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

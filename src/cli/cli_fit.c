@@ -119,7 +119,8 @@ static void print_prediction_error(FILE *o, const deap_params *p) {
              "its rows, %% of its peak; %.3g s):\n", e->method, e->seconds);
   for (size_t i = 0; i < e->n_files; i++) {
     if (isfinite(e->per_file[i].rms_pct))
-      fprintf(o, "  [%zu] %6.2f%%  (%.4g kPa)\n", i + 1, e->per_file[i].rms_pct, e->per_file[i].rms_Pa / 1e3);
+      fprintf(o, "  [%zu] %6.2f%%  (%.4g kPa)%s\n", i + 1, e->per_file[i].rms_pct,
+              e->per_file[i].rms_Pa / 1e3, e->per_file[i].converged ? "" : "  refit NOT converged");
     else
       fprintf(o, "  [%zu]    n/a   (no stretch column, or no stretch record left to fit)\n", i + 1);
   }
