@@ -220,8 +220,8 @@ static void add_prediction_error(const deap_record *const *records, size_t n_rec
   }
   for (size_t i = 0; i < out->prediction_error.n_files; i++)
     if (!out->prediction_error.per_file[i].converged)
-      deap__append_warning(out, "the refit without file %zu (%s) did not converge (%s): its "
-                           "prediction error is that of a stopped fit", i + 1, records[i]->path,
+      deap__append_warning(out, "the refit without file %zu did not converge (%s): its prediction "
+                           "error is that of a stopped fit", i + 1,
                            out->prediction_error.per_file[i].termination);
 }
 
