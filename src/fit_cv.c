@@ -95,6 +95,7 @@ static int run_fold(void *arg) {
     f->result.converged = !f->rc && sum.converged;
     f->result.iterations = f->rc ? 0 : sum.iterations;
     f->result.passes = pb.passes;
+    f->result.cost = f->rc ? NAN : sum.final_cost;
     deap__strlcpy(f->result.termination, f->rc ? "" : sum.termination, sizeof f->result.termination);
     if (!f->rc) {
       deap_material mat;

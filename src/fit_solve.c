@@ -254,7 +254,18 @@ static void resume(problem *pb, const deap_fit_options *opt, double *u, deap_lsq
       return;
     }
     *total_iter += s2.iterations;
+    const double gained = cost - s2.final_cost * pb->res_scale * pb->res_scale;
     *sum = s2;
+    if (sum->converged && !(gained > se_gain(pb) * cost)) {
+      /* the leap and the restarted backend together gained less than a 0.05-SE step promises:
+       * the model's promise is not there to take (the cost is not smooth at that scale, or the
+       * Gauss-Newton model is wrong along a nearly unidentifiable direction), as for
+       * stall_is_optimum's second verdict; the tensile-only fold of the demo files at 2 terms
+       * is such a case (its cost within 3e-10 of an lm solve to 1e-14) */
+      snprintf(sum->termination, sizeof sum->termination, "%.40s, a restart gained under 0.05 SE "
+               "of the Gauss-Newton step's promise", s2.termination);
+      return;
+    }
   }
 }
 

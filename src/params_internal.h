@@ -39,6 +39,7 @@ typedef struct deap_file_prediction {
                      the parameter file then carries "converged": false and "termination") */
   int iterations; /* the refit's backend iterations (report only) */
   long passes;    /* its passes over every row (report only) */
+  double cost;    /* its final cost, 1/2 sum (weighted residual)^2 (report only) */
   char termination[160]; /* why the refit stopped */
 } deap_file_prediction;
 

@@ -437,39 +437,54 @@ static void test_settle_rule_stops_where_it_says(void **state) {
   for (int i = 0; i < 8; i++) deap_record_free(recs[i]);
 }
 
-/* A backend stop on ftol is an optimum only when the Gauss-Newton step left is below 0.05
- * standard errors (fit_solve.c resume): with ftol and xtol loosened to 1e-3 on the noisy joint
- * synthetic set (3 Prony terms), the gsl fit must still reach, within 0.05 standard errors in
- * every parameter, the optimum of a tight solve by another backend (lm, default tolerances: the
- * oracle), and say converged. (On this set gsl does not stop early even without the resume: the
- * test guards the loose-tolerance path; it does not catch the resume's removal.) */
-static void test_ftol_stop_with_a_step_left_resumes(void **state) {
+/* A fold reported converged is at its optimum: a backend stop on ftol counts only when the
+ * Gauss-Newton step left is below 0.05 standard errors (fit_solve.c resume; else the backend is
+ * restarted, or the fold is reported not converged). The case: the bundled synthetic files with 2
+ * Prony terms (500 rows per file, range weights); the refit without relax.csv is the tensile file
+ * alone, a flat, creeping problem, which gsl, warm-started from the full fit, stops on ftol. The
+ * oracle: lm on the tensile file alone (the same rows and weights) with the default tolerances
+ * (1e-14) and 3000 iterations. A fold that says converged must have the oracle's cost to the gain
+ * of a 0.05-standard-error step, 0.05^2 cost / (n - p), and predict relax.csv as the oracle does
+ * to 1 % (issue 14's bound); a fold that does not must say so in the warnings. Without the resume
+ * the fold says converged after 432 iterations (ftol) above that cost and this test fails. */
+static void test_converged_fold_is_the_optimum(void **state) {
   (void)state;
-  const deap_material m = joint_truth();
-  deap_record *recs[3];
-  joint_records(&m, 0.01, 7, recs);
-  deap_fit_options fo = deap_fit_default_options();
-  fo.prony_terms = 3;
-  fo.prediction_error = 0;
-  fo.backend = "lm";
-  deap_params *ref = params_new(), *p = params_new();
+  deap_record *rec[2] = {NULL, NULL};
   deap_error err;
-  if (deap_fit((const deap_record *const *)recs, 3, &fo, ref, &err) || !ref->converged)
+  const char *names[2] = {"tensile", "relax"};
+  for (int i = 0; i < 2; i++) {
+    char path[1024];
+    snprintf(path, sizeof path, "%s/datasets/vhb4910-synthetic/%s.csv", DEAP_SOURCE_DIR, names[i]);
+    deap_read_options ro = deap_read_default_options();
+    ro.kind = i == 0 ? DEAP_TEST_TENSILE : DEAP_TEST_RELAXATION;
+    if (deap_record_read(path, &ro, &rec[i], &err)) fail_msg("%s", err.message);
+  }
+  deap_fit_options fo = deap_fit_default_options();
+  fo.prony_terms = 2;
+  fo.max_rows_per_file = 500;
+  fo.weighting = DEAP_WEIGHT_RANGE;
+  deap_params *ref = params_new(), *p = params_new();
+  if (deap_fit((const deap_record *const *)rec, 2, &fo, p, &err) && !p->prediction_error.method[0])
+    fail_msg("fit: %s", err.message);
+  fo.backend = "lm";
+  fo.lsq.max_iterations = 3000;
+  fo.prediction_error = 0;
+  if (deap_fit((const deap_record *const *)rec, 1, &fo, ref, &err) || !ref->converged)
     fail_msg("oracle lm fit: %s (%s)", err.message, ref->termination);
-  fo.backend = "gsl";
-  fo.lsq.ftol = 1e-3;
-  fo.lsq.xtol = 1e-3;
-  if (deap_fit((const deap_record *const *)recs, 3, &fo, p, &err) || !p->converged)
-    fail_msg("gsl ftol 1e-3 fit: %s (%s)", err.message, p->termination);
-  double worst = 0;
-  for (size_t i = 0; i < ref->n_fit_params; i++)
-    worst = fmax(worst, fabs(p->value[i] - ref->value[i]) / ref->std_error[i]);
-  if (!(worst < 0.05))
-    fail_msg("gsl ftol 1e-3 stopped %.3g standard errors from the lm optimum (%s, %d iterations)",
-             worst, p->termination, p->iterations);
+  double rms_Pa, rms_pct;
+  assert_int_equal(deap_predict_record(&ref->material, rec[1], NULL, &rms_Pa, &rms_pct), 0);
+  const deap_file_prediction *f = &p->prediction_error.per_file[1];
+  const double thr = 0.05 * 0.05 / (double)(ref->n_observations - ref->n_fit_params) * ref->cost;
+  if (f->converged && !(f->cost - ref->cost <= thr))
+    fail_msg("the fold says converged (%s) at cost %.12g, %.3g above the optimum %.12g (bound %.3g)",
+             f->termination, f->cost, f->cost - ref->cost, ref->cost, thr);
+  if (f->converged && !(fabs(f->rms_pct - rms_pct) <= 0.01 * rms_pct))
+    fail_msg("the fold says converged (%s) and predicts relax.csv %.4g %%, the optimum %.4g %%",
+             f->termination, f->rms_pct, rms_pct);
+  if (!f->converged) assert_non_null(strstr(p->warnings, "the refit without file 2 did not converge"));
   free(ref);
   free(p);
-  for (int i = 0; i < 3; i++) deap_record_free(recs[i]);
+  for (int i = 0; i < 2; i++) deap_record_free(rec[i]);
 }
 
 int main(void) {
@@ -481,7 +496,7 @@ int main(void) {
       cmocka_unit_test(test_step_record_with_stretch_records_fixed_K),
       cmocka_unit_test(test_cancel_starts_rows_limits),
       cmocka_unit_test(test_settle_rule_stops_where_it_says),
-      cmocka_unit_test(test_ftol_stop_with_a_step_left_resumes),
+      cmocka_unit_test(test_converged_fold_is_the_optimum),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
