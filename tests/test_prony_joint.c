@@ -445,8 +445,10 @@ static void test_settle_rule_stops_where_it_says(void **state) {
  * oracle: lm on the tensile file alone (the same rows and weights) with the default tolerances
  * (1e-14) and 3000 iterations. A fold that says converged must have the oracle's cost to the gain
  * of a 0.05-standard-error step, 0.05^2 cost / (n - p), and predict relax.csv as the oracle does
- * to 1 % (issue 14's bound); a fold that does not must say so in the warnings. Without the resume
- * the fold says converged after 432 iterations (ftol) above that cost and this test fails. */
+ * to 1 % (issue 14's bound); a fold that does not must say so in the warnings. (Without the
+ * resume the fold stops on ftol after 432 iterations with a Gauss-Newton step of 4.4 SE left, yet
+ * its cost is 2e-12 above the oracle's, inside the bound: this test does not catch the resume's
+ * removal; it guards the verdict a resumed fold ends with.) */
 static void test_converged_fold_is_the_optimum(void **state) {
   (void)state;
   deap_record *rec[2] = {NULL, NULL};
