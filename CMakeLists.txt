@@ -206,8 +206,8 @@ add_custom_command(OUTPUT ${PROJECT_BINARY_DIR}/deapfit.1
 add_custom_target(deapfit_man ALL DEPENDS ${PROJECT_BINARY_DIR}/deapfit.1)
 
 # Benchmarks and tools written in C, built but never run by the test suite.
-set(DEAP_TOOLS bench_fit bench_fold bench_joint bench_lsq bench_qlv bench_read bench_sim bench_speed_error
-    bench_uq fuzz_params fuzz_record fuzz_scene)
+set(DEAP_TOOLS bench_fit bench_fold bench_joint bench_lsq bench_qlv bench_read bench_sim
+    bench_speed_error bench_uq fuzz_params fuzz_record fuzz_scene)
 foreach(name ${DEAP_TOOLS})
   add_executable(${name} tools/${name}.c)
   set_target_properties(${name} PROPERTIES LINKER_LANGUAGE CXX)
