@@ -263,7 +263,8 @@ install(FILES ${PROJECT_BINARY_DIR}/deapfit.pc DESTINATION ${CMAKE_INSTALL_LIBDI
 # Tests: each tests/test_NAME.c is one cmocka program and one CTest test NAME.
 # ---------------------------------------------------------------------------------------------
 if(BUILD_TESTING AND DEAP_BUILD_TESTING)
-  set(DEAP_TESTS test_annulus test_bench_trace test_check test_cli test_cli_data test_cli_fit
+  set(DEAP_TESTS test_annulus test_annulus_cauchy test_bench_trace test_check test_cli
+      test_cli_data test_cli_fit
       test_cli_robust test_corpus test_cv test_export test_export_ccx test_fit test_fit_factor
       test_fit_stream test_formulation test_fuzz_replay test_hard test_hard_sim test_help test_io
       test_lsq test_lsq_errors test_measure test_model test_nnls test_params test_params_read

@@ -3,10 +3,14 @@
  *   f_i = sum_q w_q [R_q s_r(q) N_i'(R_q) + s_t(q) N_i(R_q)] + [i == 0] A (P(l) - e0 er V^2 l^3/H0^2)
  * and f_i = 0 for every free node; f_N is the (nominal, per 2 pi H0) reaction of the frame.
  * Integrating by parts gives back d(R s_r)/dR = s_t and s_r(A) = P - e0 er V^2 l^3/H0^2. The
- * tangent is symmetric (s_r = dW/dlr, s_t = dW/dlt) and tridiagonal; a positive-definite tangent
- * (every pivot > 0) is the stability of the equilibrium under voltage control. */
+ * tangent is tridiagonal and symmetric: its material part is d(s_r, s_t)/d(lr, lt) = sb K
+ * (K = d2W/dl2, symmetric) for the nominal formulation, and for the Cauchy one (s_i = S_i / l_i,
+ * S_i = sb l_i Pe_i + const over a step) sb K + diag((sb Pe_i - s_i) / l_i): the 1/l_i only adds
+ * to the diagonal, so the symmetric solve stays exact. A positive-definite tangent (every pivot
+ * > 0) is the stability of the equilibrium under voltage control. */
 #include "annulus.h"
 #include "internal.h"
+#include "qlv_internal.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -27,9 +31,9 @@ struct deap__annulus {
   double *qR, *qw, *qN;            /* per point: R_q, weight, N of its element's first node */
   int *qe;                         /* element of each point */
   double *hr, *ht;                 /* per point and term: radial and hoop internal variables */
-  double *per, *pet;               /* per point: elastic stresses of the committed state */
-  double *per_t, *pet_t;           /* per point: elastic stresses of the trial */
-  double he[DEAP_MAX_PRONY], pe_e; /* electrode internal variables and elastic stress */
+  double *per, *pet;               /* per point: drivers D_r, D_t of the committed state */
+  double *per_t, *pet_t;           /* per point: drivers of the trial */
+  double he[DEAP_MAX_PRONY], pe_e; /* electrode internal variables and driver */
   double V, lo;                    /* committed voltage and outer stretch */
   int charge;                      /* drive of the current solve: 0 voltage, 1 charge */
   double drive;                    /* its value: V (V) or Q (C) */
@@ -85,16 +89,32 @@ static double sum_k(const double *h, const double *a, int n) {
   return s;
 }
 
-/* Electrode nominal stress P(l) at a trial (QLV on the elastic part) and dP/dl. */
+/* Radial and hoop stretch of point q for the nodal radii r. */
+static void point_stretch(const deap__annulus *a, const double *r, int q, double *lr, double *lt) {
+  const int e = a->qe[q];
+  const double Ni = a->qN[q];
+  *lr = (r[e + 1] - r[e]) / (a->R[e + 1] - a->R[e]);
+  *lt = (Ni * r[e] + (1 - Ni) * r[e + 1]) / a->qR[q];
+}
+
+/* Energy per reference volume of the constant relaxed stress P_off at stretch l (its nominal
+ * stress P_off or P_off / l integrated in l; the rest of the elastic branch is s_el W). */
+static double off_energy(deap_formulation form, double P_off, double l) {
+  return P_off * (form == DEAP_FORM_QLV_CAUCHY ? log(l) : l);
+}
+
+/* Electrode nominal stress P(l) at a trial (QLV on the elastic part), its driver and dP/dl. */
 static double electrode_stress(const deap__annulus *a, const coef *c, double l, double *pe,
                                double *dP) {
-  double s[2], K[3];
+  double s[2], K[3], dD;
   membrane(a->law.C, l, l, s, K, NULL);
-  *pe = s[0];
-  double P = c->s_el * s[0] + a->law.P_off;
+  const double D = deap__qlv_driver(a->law.form, l, s[0], K[0] + K[1], &dD);
+  *pe = D;
+  double S = c->s_el * D + a->law.P_off;
   if (c->hist)
-    for (int k = 0; k < a->law.nk; k++) P += c->a[k] * a->he[k] + c->b[k] * (s[0] - a->pe_e);
-  if (dP) *dP = c->sb * (K[0] + K[1]);
+    for (int k = 0; k < a->law.nk; k++) S += c->a[k] * a->he[k] + c->b[k] * (D - a->pe_e);
+  const double P = deap__qlv_nominal(a->law.form, l, S);
+  if (dP) *dP = a->law.form == DEAP_FORM_QLV_CAUCHY ? (c->sb * dD - P) / l : c->sb * dD;
   return P;
 }
 
@@ -119,30 +139,39 @@ static double maxwell(const deap__annulus *a, double l, double V, double *dM) {
  * electrode != 0. Stores the trial elastic stresses. Returns -1 outside the domain. */
 static int assemble(deap__annulus *a, const coef *c, int electrode, int tangent) {
   const int N = a->ne, nk = a->law.nk;
+  const deap_formulation form = a->law.form;
   const double *r = a->rt;
   for (int i = 0; i <= N; i++) a->f[i] = a->dg[i] = a->of[i] = 0;
   for (int q = 0; q < a->nq; q++) {
     const int e = a->qe[q];
     const double dR = a->R[e + 1] - a->R[e], Rq = a->qR[q], Ni = a->qN[q], Nj = 1 - Ni;
-    const double lr = (r[e + 1] - r[e]) / dR, lt = (Ni * r[e] + Nj * r[e + 1]) / Rq;
+    double lr, lt;
+    point_stretch(a, r, q, &lr, &lt);
     if (!(lr > 0 && lt > 0)) return -1;
     double pe[2], K[3];
     membrane(a->Cp, lr, lt, pe, K, NULL);
-    a->per_t[q] = pe[0];
-    a->pet_t[q] = pe[1];
-    double sr = c->s_el * pe[0] + a->P_off_p, st = c->s_el * pe[1] + a->P_off_p;
+    const double Dr = deap__qlv_driver(form, lr, pe[0], 0, NULL);
+    const double Dt = deap__qlv_driver(form, lt, pe[1], 0, NULL);
+    a->per_t[q] = Dr;
+    a->pet_t[q] = Dt;
+    double sr = c->s_el * Dr + a->P_off_p, st = c->s_el * Dt + a->P_off_p;
     if (c->hist) {
-      sr += sum_k(a->hr + q * nk, c->a, nk) + c->sumb * (pe[0] - a->per[q]);
-      st += sum_k(a->ht + q * nk, c->a, nk) + c->sumb * (pe[1] - a->pet[q]);
+      sr += sum_k(a->hr + q * nk, c->a, nk) + c->sumb * (Dr - a->per[q]);
+      st += sum_k(a->ht + q * nk, c->a, nk) + c->sumb * (Dt - a->pet[q]);
     }
+    sr = deap__qlv_nominal(form, lr, sr);
+    st = deap__qlv_nominal(form, lt, st);
     const double w = a->qw[q], dN[2] = {-1 / dR, 1 / dR}, Nn[2] = {Ni, Nj};
     for (int i = 0; i < 2; i++) a->f[e + i] += w * (Rq * sr * dN[i] + st * Nn[i]);
     if (!tangent) continue;
+    /* the Cauchy formulation's diagonal terms d(S_i / l_i)/dl_i - sb K_ii (0 for nominal) */
+    const int cy = form == DEAP_FORM_QLV_CAUCHY;
+    const double xr = cy ? (c->sb * pe[0] - sr) / lr : 0, xt = cy ? (c->sb * pe[1] - st) / lt : 0;
     double Kab[2][2];
     for (int i = 0; i < 2; i++)
       for (int j = 0; j < 2; j++) {
-        const double dsr = c->sb * (K[0] * dN[j] + K[1] * Nn[j] / Rq);
-        const double dst = c->sb * (K[1] * dN[j] + K[2] * Nn[j] / Rq);
+        const double dsr = c->sb * (K[0] * dN[j] + K[1] * Nn[j] / Rq) + xr * dN[j];
+        const double dst = c->sb * (K[1] * dN[j] + K[2] * Nn[j] / Rq) + xt * Nn[j] / Rq;
         Kab[i][j] = w * (Rq * dN[i] * dsr + Nn[i] * dst);
       }
     a->dg[e] += Kab[0][0];
@@ -227,42 +256,54 @@ static int newton(deap__annulus *a, const coef *c, int electrode, deap_error *er
 /* Energy of the elastic branch of the trial radii, J (the annulus's part in *passive). */
 static double elastic_energy(const deap__annulus *a, const double *r, const coef *c,
                              double *passive) {
+  const deap_formulation form = a->law.form;
   double E = 0;
   for (int q = 0; q < a->nq; q++) {
-    const int e = a->qe[q];
-    const double dR = a->R[e + 1] - a->R[e], Ni = a->qN[q];
-    const double lr = (r[e + 1] - r[e]) / dR, lt = (Ni * r[e] + (1 - Ni) * r[e + 1]) / a->qR[q];
-    double s[2], W;
+    double lr, lt, s[2], W;
+    point_stretch(a, r, q, &lr, &lt);
     membrane(a->Cp, lr, lt, s, NULL, &W);
-    E += a->qw[q] * a->qR[q] * (c->s_el * W + a->P_off_p * (lr + lt));
+    const double off = form == DEAP_FORM_QLV_CAUCHY ? off_energy(form, a->P_off_p, lr) +
+                                                          off_energy(form, a->P_off_p, lt)
+                                                    : a->P_off_p * (lr + lt);
+    E += a->qw[q] * a->qR[q] * (c->s_el * W + off);
   }
   const double l = r[0] / a->g.A, A2 = a->g.A * a->g.A;
   double s[2], W;
   membrane(a->law.C, l, l, s, NULL, &W);
   *passive = 2 * M_PI * a->g.H0 * E;
-  return *passive + M_PI * a->g.H0 * A2 * (c->s_el * W + 2 * a->law.P_off * l);
+  return *passive + M_PI * a->g.H0 * A2 * (c->s_el * W + 2 * off_energy(form, a->law.P_off, l));
 }
 
 /* Commit the solved trial: internal variables, energies, statistics. */
 static void commit(deap__annulus *a, const coef *c, double lo) {
   const int nk = a->law.nk, N = a->ne;
-  const double H = 2 * M_PI * a->g.H0, A = a->g.A;
+  const deap_formulation form = a->law.form;
+  const double H = 2 * M_PI * a->g.H0, A = a->g.A, l0s = a->g.stretch0;
   double Wb = 0;
   a->sup_step = 0;
   double pe0[2];
-  membrane(a->Cp, a->g.stretch0, a->g.stretch0, pe0, NULL, NULL);
+  membrane(a->Cp, l0s, l0s, pe0, NULL, NULL);
+  pe0[0] = deap__qlv_driver(form, l0s, pe0[0], 0, NULL);
+  pe0[1] = deap__qlv_driver(form, l0s, pe0[1], 0, NULL);
   for (int q = 0; q < a->nq; q++) {
     const int e = a->qe[q];
     const double dR = a->R[e + 1] - a->R[e], Ni = a->qN[q], Rq = a->qR[q];
     const double dlr = ((a->rt[e + 1] - a->rt[e]) - (a->r[e + 1] - a->r[e])) / dR;
     const double dlt = (Ni * (a->rt[e] - a->r[e]) + (1 - Ni) * (a->rt[e + 1] - a->r[e + 1])) / Rq;
     double *hr = a->hr + q * nk, *ht = a->ht + q * nk;
-    const double hr0 = sum_k(hr, NULL, nk), ht0 = sum_k(ht, NULL, nk);
+    /* the branches' nominal stresses before and after the step (trapezoid rule on their work) */
+    double lr0, lt0, lr1, lt1;
+    point_stretch(a, a->r, q, &lr0, &lt0);
+    point_stretch(a, a->rt, q, &lr1, &lt1);
+    const double hr0 = deap__qlv_nominal(form, lr0, sum_k(hr, NULL, nk));
+    const double ht0 = deap__qlv_nominal(form, lt0, sum_k(ht, NULL, nk));
     for (int k = 0; k < nk; k++) {
       hr[k] = c->a[k] * hr[k] + c->b[k] * (a->per_t[q] - a->per[q]);
       ht[k] = c->a[k] * ht[k] + c->b[k] * (a->pet_t[q] - a->pet[q]);
     }
-    Wb += a->qw[q] * Rq * 0.5 * ((hr0 + sum_k(hr, NULL, nk)) * dlr + (ht0 + sum_k(ht, NULL, nk)) * dlt);
+    const double hr1 = deap__qlv_nominal(form, lr1, sum_k(hr, NULL, nk));
+    const double ht1 = deap__qlv_nominal(form, lt1, sum_k(ht, NULL, nk));
+    Wb += a->qw[q] * Rq * 0.5 * ((hr0 + hr1) * dlr + (ht0 + ht1) * dlt);
     a->sup_step = fmax(a->sup_step, fmax(fabs(a->per_t[q] - a->per[q]), fabs(a->pet_t[q] - a->pet[q])));
     a->per[q] = a->per_t[q];
     a->pet[q] = a->pet_t[q];
@@ -272,13 +313,13 @@ static void commit(deap__annulus *a, const coef *c, double lo) {
   const double l0 = a->r[0] / A, l1 = a->rt[0] / A;
   double pe1;
   electrode_stress(a, c, l1, &pe1, NULL);
-  const double he0 = sum_k(a->he, NULL, nk);
+  const double he0 = deap__qlv_nominal(form, l0, sum_k(a->he, NULL, nk));
   for (int k = 0; k < nk; k++) a->he[k] = c->a[k] * a->he[k] + c->b[k] * (pe1 - a->pe_e);
-  Wb += 0.5 * A * A * (he0 + sum_k(a->he, NULL, nk)) * (l1 - l0);
+  Wb += 0.5 * A * A * (he0 + deap__qlv_nominal(form, l1, sum_k(a->he, NULL, nk))) * (l1 - l0);
   a->sup_step = fmax(a->sup_step, fabs(pe1 - a->pe_e));
   a->pe_e = pe1;
-  membrane(a->law.C, a->g.stretch0, a->g.stretch0, pe0, NULL, NULL);
-  a->sup_dpe = fmax(a->sup_dpe, fabs(pe1 - pe0[0]));
+  membrane(a->law.C, l0s, l0s, pe0, NULL, NULL);
+  a->sup_dpe = fmax(a->sup_dpe, fabs(pe1 - deap__qlv_driver(form, l0s, pe0[0], 0, NULL)));
   a->W_branch += H * Wb;
   /* the frame's reaction at the trial, with the new internal variables (the trial's stress) */
   a->W_bnd += H * 0.5 * (a->fN + a->f[N]) * (a->rt[N] - a->r[N]);
@@ -358,6 +399,23 @@ double deap__annulus_interface_stiffness(const deap__annulus *a_in, double k_el)
 
 void deap__annulus_set_load(deap__annulus *a, double T_ext) { a->T_ext = T_ext; }
 
+int deap__annulus_residual(const deap__annulus *a_in, double dt, int electrode, const double *r,
+                           double *f, double *dg, double *of) {
+  deap__annulus *a = (deap__annulus *)a_in; /* scratch arrays only; T_ann restored */
+  const size_t n = (size_t)a->ne + 1;
+  const double T_ann = a->T_ann;
+  coef c;
+  make_coef(&a->law, dt, 1, 0, &c);
+  memcpy(a->rt, r, n * sizeof *r);
+  const int bad = assemble(a, &c, electrode, 1);
+  a->T_ann = T_ann;
+  if (bad) return DEAP_EINVAL;
+  memcpy(f, a->f, n * sizeof *f);
+  memcpy(dg, a->dg, n * sizeof *dg);
+  if (n > 1) memcpy(of, a->of, (n - 1) * sizeof *of);
+  return DEAP_OK;
+}
+
 int deap__annulus_pull(const deap__annulus *a_in, double dt, int history, double l, double lo,
                        double *T, double *dT, deap_error *err) {
   deap__annulus *a = (deap__annulus *)a_in; /* scratch arrays only */
@@ -405,13 +463,20 @@ void deap__annulus_get(const deap__annulus *a_in, deap__annulus_out *o) {
   o->outer_traction_Pa = a->ne > 0 ? a->fN / a->g.B : o->traction_Pa;
   const int nk = a->law.nk;
   double smin = INFINITY;
+  o->min_passive_radius_m = a->g.A;
   for (int q = 0; q < a->nq; q++) {
-    const int e = a->qe[q];
-    const double dR = a->R[e + 1] - a->R[e], Ni = a->qN[q];
-    const double lr = (a->r[e + 1] - a->r[e]) / dR, lt = (Ni * a->r[e] + (1 - Ni) * a->r[e + 1]) / a->qR[q];
-    const double sr = c.s_el * a->per[q] + a->P_off_p + sum_k(a->hr + q * nk, NULL, nk);
-    const double st = c.s_el * a->pet[q] + a->P_off_p + sum_k(a->ht + q * nk, NULL, nk);
-    smin = fmin(smin, fmin(lr * sr, lt * st));
+    double lr, lt;
+    point_stretch(a, a->r, q, &lr, &lt);
+    const double sr = deap__qlv_nominal(a->law.form, lr, c.s_el * a->per[q] + a->P_off_p +
+                                                             sum_k(a->hr + q * nk, NULL, nk));
+    const double st = deap__qlv_nominal(a->law.form, lt, c.s_el * a->pet[q] + a->P_off_p +
+                                                             sum_k(a->ht + q * nk, NULL, nk));
+    const double sq = fmin(lr * sr, lt * st);
+    if (sq < smin) {
+      smin = sq;
+      o->min_passive_radius_m = a->qR[q];
+      o->min_passive_dir = lt * st < lr * sr;
+    }
   }
   o->min_passive_stress_Pa = smin;
   o->sup_pe_change_Pa = a->sup_dpe;
@@ -464,6 +529,8 @@ int deap__annulus_create(const deap__annulus_law *law, const deap__annulus_geom 
         g->passive_scale > 0 && g->n_elements >= 0))
     return DEAP_FAIL(err, DEAP_EINVAL, "annulus: bad geometry (A %g m, B %g m, H0 %g m, stretch %g)",
                      g->A, g->B, g->H0, g->stretch0);
+  if (law->form != DEAP_FORM_QLV_NOMINAL && law->form != DEAP_FORM_QLV_CAUCHY)
+    return DEAP_FAIL(err, DEAP_EINVAL, "annulus: unknown formulation %d", (int)law->form);
   if (law->nk < 0 || law->nk > DEAP_MAX_PRONY)
     return DEAP_FAIL(err, DEAP_EINVAL, "annulus: %d Prony terms (0..%d)", law->nk, DEAP_MAX_PRONY);
   for (int k = 0; k < law->nk; k++)
@@ -506,6 +573,8 @@ int deap__annulus_create(const deap__annulus_law *law, const deap__annulus_geom 
   const double xi = 1 / sqrt(3.0);
   double s[2];
   membrane(a->Cp, g->stretch0, g->stretch0, s, NULL, NULL);
+  s[0] = deap__qlv_driver(law->form, g->stretch0, s[0], 0, NULL);
+  s[1] = deap__qlv_driver(law->form, g->stretch0, s[1], 0, NULL);
   for (int e = 0; e < N; e++)
     for (int j = 0; j < 2; j++) {
       const int q = 2 * e + j;
@@ -519,7 +588,7 @@ int deap__annulus_create(const deap__annulus_law *law, const deap__annulus_geom 
       a->pet[q] = s[1];
     }
   membrane(law->C, g->stretch0, g->stretch0, s, NULL, NULL);
-  a->pe_e = s[0];
+  a->pe_e = deap__qlv_driver(law->form, g->stretch0, s[0], 0, NULL);
   a->lo = g->stretch0;
   coef c;
   make_coef(law, 0, 1, 0, &c);

@@ -22,14 +22,20 @@
 #include "deapfit/error.h"
 #include "deapfit/model.h"
 
-/* The film's law after the fidelity plan's folding (as in sim_model): nominal stress
- * P = s_el Pe + P_off + sum_k h_k, dh_k/dt = -h_k/tau_k + g_k dPe/dt, for both regions. */
+/* The film's law after the fidelity plan's folding (as in sim_model), for both regions and, in
+ * the annulus, for each in-plane direction i (r, t) with its own internal variables:
+ *   S_i = s_el D_i + P_off + sum_k h_k,i,  dh_k,i/dt = -h_k,i/tau_k + g_k dD_i/dt,
+ * the driver D_i the formulation's (deap__qlv_driver): the nominal elastic stress Pe_i (nominal)
+ * or the Cauchy one l_i Pe_i (cauchy, model.md section 2 per direction of the membrane), and the
+ * nominal stress s_i = S_i (nominal) or S_i / l_i (cauchy); P_off is then a relaxed Cauchy
+ * stress. At l_r = l_t = l this is the equibiaxial film's law of src/qlv.c. */
 typedef struct deap__annulus_law {
   double C[DEAP_YEOH_N]; /* instantaneous Yeoh constants, Pa */
   double s_el;           /* multiplier of the instantaneous elastic stress */
   double P_off;          /* constant nominal stress (folded frozen terms), Pa */
   int nk;                /* Prony terms integrated */
   double g[DEAP_MAX_PRONY], tau[DEAP_MAX_PRONY]; /* -, s */
+  deap_formulation form; /* what the Prony series relaxes (0: nominal) */
 } deap__annulus_law;
 
 /* Geometry, reference configuration. */
@@ -60,11 +66,14 @@ typedef struct deap__annulus_out {
   double boundary_work_J;  /* cumulative work of the outer-edge force since creation */
   double es_work_J;        /* cumulative work of the electrostatic forces since creation */
   double electrode_stress_Pa; /* nominal stress of the electrode P (elastic QLV part) */
-  double electrode_pe_Pa;  /* its instantaneous elastic stress Pe(l) */
+  double electrode_pe_Pa;  /* the driver of its recursion: Pe(l) (nominal) or l Pe(l) (cauchy) */
   double traction_Pa;      /* pull of the annulus on the electrode edge (nominal, Pa): the
                               annulus's part of the virtual work at r(A), -f_0 / A */
   double outer_traction_Pa; /* nominal radial stress the frame exerts at R = B (reaction) */
-  double min_passive_stress_Pa; /* min over the annulus's points of min(lr s_r, lt s_t) (tension) */
+  double min_passive_stress_Pa; /* min over the annulus's points of min(lr s_r, lt s_t): the
+                                   smallest in-plane Cauchy stress, Pa (< 0: compression) */
+  double min_passive_radius_m;  /* reference radius R of that point, m */
+  int min_passive_dir;          /* its direction: 0 radial, 1 hoop */
   double sup_pe_change_Pa; /* max over points of |Pe - Pe(stretch0)| (either direction) */
   double sup_pe_step_Pa;   /* max over points of |Pe(now) - Pe(previous step)| */
 } deap__annulus_out;
@@ -114,6 +123,14 @@ int deap__annulus_pull(const deap__annulus *a, double dt, int history, double l,
 /* An outward load on the electrode edge (nominal, Pa: force / (edge length x H0)) for the next
  * steps; 0 by default. Its work is the caller's. */
 void deap__annulus_set_load(deap__annulus *a, double T_ext);
+
+/* The residual f (Pa m, per 2 pi H0; n = n_elements + 1 values) and its tridiagonal tangent
+ * df/dr (diagonal dg, n values; upper = lower diagonal of, n - 1 values) at the trial nodal radii
+ * r, for a step of dt s from the committed state under its last drive; electrode != 0 adds the
+ * electrode's equation to f[0]. For tests of the tangent; the state is unchanged. Returns 0 or
+ * DEAP_EINVAL outside the domain (a folded point). */
+int deap__annulus_residual(const deap__annulus *a, double dt, int electrode, const double *r,
+                           double *f, double *dg, double *of);
 
 /* Nodal radii of the committed state (n = n_elements + 1 values, m) and reference radii. */
 int deap__annulus_nodes(const deap__annulus *a, const double **R, const double **r);

@@ -22,12 +22,8 @@ enum { FRAME_ELEMENTS_DYNAMIC = 8 };
 int deap__sim_frame_open(const sim_model *m, int dynamic, deap__annulus **out, deap_error *err) {
   *out = NULL;
   if (!m->frame) return DEAP_OK;
-  if (m->form != DEAP_FORM_QLV_NOMINAL)
-    return DEAP_FAIL(err, DEAP_EINVAL, "the frame boundary (annulus) integrates the nominal-stress "
-                     "QLV formulation only; this material is fitted in the \"%s\" formulation",
-                     deap_formulation_name(m->form));
   deap__annulus_law L = {.C = {m->C[0], m->C[1], m->C[2]}, .s_el = m->s_el, .P_off = m->P_off,
-                         .nk = m->nk};
+                         .nk = m->nk, .form = m->form};
   for (int k = 0; k < m->nk; k++) L.g[k] = m->g[k], L.tau[k] = m->tau[k];
   const double A = m->L0 / sqrt(M_PI);
   const deap__annulus_geom g = {.A = A, .B = A / sqrt(m->r), .H0 = m->H0, .eps = m->eps,

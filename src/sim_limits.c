@@ -25,10 +25,13 @@ typedef struct pull_ctx {
 /* G(l) = F_el - F_frame - F_ext with the static (folded) elastic law; V^2 = G H0 / (eps L0 l^3). */
 static double pull_G(const pull_ctx *p, double l, double *dG) {
   const sim_model *m = p->m;
-  double dpe;
-  const double P = m->s_el * deap__sim_pe(m, l, &dpe) + m->P_off;
+  double dD;
+  const double D = deap__sim_drv(m, l, &dD);
+  const double P = deap__qlv_nominal(m->form, l, m->s_el * D + m->P_off);
   double G = m->L0 * m->H0 * P - p->F1 - m->F_grav;
-  double d = m->L0 * m->H0 * m->s_el * dpe;
+  /* dP/dl: s_el D' (nominal), (s_el D' - P) / l (Cauchy: P = (s_el D + P_off) / l) */
+  double d = m->form == DEAP_FORM_QLV_CAUCHY ? m->L0 * m->H0 * (m->s_el * dD - P) / l
+                                              : m->L0 * m->H0 * m->s_el * dD;
   if (p->ann) {
     double T = NAN, dT = NAN;
     if (deap__annulus_pull(p->ann, 0, 0, l, m->lp, &T, &dT, NULL)) T = dT = NAN;
