@@ -31,6 +31,10 @@
 #include <stdio.h>
 #include <string.h>
 
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
 #define INERTIA_RATIO 0.02
 #define RELAXED_RATIO 1e-3
 #define FROZEN_RATIO 1e3
@@ -248,10 +252,11 @@ static void add_warning(deap_sim_result *r, const char *w) {
 /* The "numerical" item: the quasi-static time-step error (difference with half the steps) or the
  * ODE tolerance. */
 /* Where the active film would have carried compression in the reported cycle: slack (its stress
- * cut at zero by the material's slack model) or, with the model "none", compressed. */
-static void film_compression_warning(const deap_material *mat, const sim_stats *st,
-                                     deap_sim_result *res) {
-  char w[240];
+ * cut at zero by the material's slack model) or, with the model "none", compressed; and where the
+ * frame's annulus (which keeps its compression) did, how much. */
+static void film_compression_warning(const deap_material *mat, const sim_model *m,
+                                     const sim_stats *st, deap_sim_result *res) {
+  char w[320];
   if (st->slack_samples > 0) {
     snprintf(w, sizeof w, "the active film went slack (slack model %s: no compression%s) at %ld "
              "samples of the reported cycle, down to stretch %.4g",
@@ -262,6 +267,16 @@ static void film_compression_warning(const deap_material *mat, const sim_stats *
   } else if (st->compression_min_Pa < 0) {
     snprintf(w, sizeof w, "the active film carries compression (slack model none) down to "
              "%.4g kPa nominal", st->compression_min_Pa / 1e3);
+    add_warning(res, w);
+  }
+  if (st->frame_compression_Pa < 0) {
+    const double A = m->L0 / sqrt(M_PI); /* the electrode disk's reference radius */
+    snprintf(w, sizeof w, "the frame's annulus carries compression (it has no slack model: it "
+             "would wrinkle there; loss of tension): down to %.4g kPa %s Cauchy stress at "
+             "reference radius %.4g mm (%.4g times the electrode's), t = %.4g s of the reported "
+             "cycle", st->frame_compression_Pa / 1e3, st->frame_compression_dir ? "hoop" : "radial",
+             st->frame_compression_R_m * 1e3, st->frame_compression_R_m / A,
+             st->frame_compression_t_s);
     add_warning(res, w);
   }
 }
@@ -465,7 +480,7 @@ int deap__simulate_plan(const deap_material *mat, const deap_scene *s, const dea
                        : "20 lp, the end of the search");
     add_warning(res, w);
   }
-  film_compression_warning(mat, &st, res);
+  film_compression_warning(mat, &m, &st, res);
   deap__sim_long_term(mat, s, res);
   if (res->long_term_limit >= 0) {
     char w[240];

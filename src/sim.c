@@ -134,6 +134,8 @@ void deap__sim_evaluate(const run_ctx *c, double t, const double *y, inst *x) {
     deap__annulus_out o;
     deap__annulus_get(c->ann, &o);
     x->Pp = o.min_passive_stress_Pa;
+    x->Pp_R = o.min_passive_radius_m;
+    x->Pp_dir = o.min_passive_dir;
     x->E_frame = o.passive_elastic_J;
     x->W_frame = o.passive_branch_work_J;
     x->Ffr = m->L0 * m->H0 * o.traction_Pa;

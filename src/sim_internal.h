@@ -72,6 +72,11 @@ typedef struct sim_stats {
   long slack_samples;
   double slack_stretch_min;
   double compression_min_Pa;
+  /* The frame's annulus (no slack model: it keeps its compression): its most compressive
+   * in-plane Cauchy stress over the reported cycle (0 when it stayed in tension), Pa, the
+   * reference radius (m) and direction (0 radial, 1 hoop) of that point, and the time (s). */
+  double frame_compression_Pa, frame_compression_R_m, frame_compression_t_s;
+  int frame_compression_dir;
   int over_budget;         /* 1: the ODE stopped at the options' dynamic_step_budget */
 } sim_stats;
 
@@ -116,6 +121,8 @@ typedef struct inst {
   double P;             /* active nominal stress (0 while the film is slack) */
   double P_taut;        /* the same before the slack cut (< 0 where the film would compress) */
   double Pp;            /* frame: smallest in-plane Cauchy stress of the annulus (tension), Pa */
+  double Pp_R;          /* ... the reference radius of that point, m */
+  int Pp_dir;           /* ... and its direction: 0 radial, 1 hoop */
   double Fel, Ffr, Fes, Fag, Fext; /* forces; Fext = agent + weight */
   double I;             /* source current (voltage mode) */
   double dpe;           /* D'(l) */

@@ -284,6 +284,12 @@ void deap__sim_track(tracker *tr, const run_ctx *c, double t_cycle, const inst *
     st->slack_stretch_min = st->slack_samples ? fmin(st->slack_stretch_min, l) : l;
     st->slack_samples++;
   }
+  if (c->ann && x->Pp < st->frame_compression_Pa) {
+    st->frame_compression_Pa = x->Pp;
+    st->frame_compression_R_m = x->Pp_R;
+    st->frame_compression_dir = x->Pp_dir;
+    st->frame_compression_t_s = t_cycle;
+  }
   if (m->slack == DEAP_SLACK_NONE && !force_phase) st->compression_min_Pa = fmin(st->compression_min_Pa, x->P);
   st->fes_max = fmax(st->fes_max, x->Fes);
   if (force_phase) {

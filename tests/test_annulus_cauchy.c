@@ -212,6 +212,36 @@ static void test_sim_frame_cauchy_ledger(void **state) {
   }
 }
 
+/* A frame whose electrode is pulled far out in a small window (lp 1.5, lmax 1.95, r(B) = 2.12 A)
+ * compresses the annulus radially next to the electrode: the loss-of-tension limit is crossed
+ * and the warning says where (radial, in the innermost of the 32 log-spaced elements: its outer
+ * Gauss point, R/A = 1.009) and how much. */
+static void test_compressed_annulus_reported(void **state) {
+  (void)state;
+  const char *json = "{\"side_at_prestretch_m\": 0.01, \"thickness_at_prestretch_m\": 63e-6, "
+                     "\"prestretch\": 1.5, \"stretch_act\": 1.3, \"voltage_V\": 500, "
+                     "\"boundary\": \"frame\", \"area_ratio\": 0.5}";
+  deap_scene s;
+  deap_error e;
+  if (deap_scene_parse(json, "test", NULL, &s, &e)) fail_msg("scene: %s", e.message);
+  const deap_material c = material(DEAP_FORM_QLV_CAUCHY);
+  const deap_sim_result r = simulate(&c, &s);
+  assert_int_equal(r.first_limit, DEAP_LIMIT_TENSION);
+  const char *w = strstr(r.warnings, "the frame's annulus carries compression");
+  if (!w) fail_msg("no annulus compression warning in: %s", r.warnings);
+  double kPa, Rmm, ratio;
+  char dir[16];
+  if (sscanf(strstr(w, "down to"), "down to %lf kPa %15s Cauchy stress at reference radius %lf mm "
+             "(%lf", &kPa, dir, &Rmm, &ratio) != 4)
+    fail_msg("unexpected warning: %s", w);
+  assert_true(kPa < -10);
+  assert_string_equal(dir, "radial");
+  /* a Gauss point of the first element: 1 < R/A < (B/A)^(1/32) */
+  if (!(ratio > 1 && ratio < pow(1 / sqrt(0.5), 1.0 / 32)))
+    fail_msg("most compressed at R/A = %g, not next to the electrode", ratio);
+  TU_ASSERT_REL(Rmm * 1e-3 / ratio, 0.01 / 1.5 / sqrt(M_PI), 1e-3, "the electrode's reference radius");
+}
+
 /* ---------- (d) the tangent against central differences ---------- */
 
 enum { TN = 8 };
@@ -268,6 +298,7 @@ int main(void) {
       cmocka_unit_test(test_energy_balance_cauchy),
       cmocka_unit_test(test_sim_frame_cauchy_ledger),
       cmocka_unit_test(test_tangent_vs_differences),
+      cmocka_unit_test(test_compressed_annulus_reported),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
