@@ -8,7 +8,8 @@
  * film (the material's slack model, as in deap_qlv_stress): it carries no compression; with the
  * "film" model its internal variables then follow the driver at which its stress is zero
  * (src/sim_qs.c, src/sim_ode.c) until the grip takes it up again. The frame's annulus integrates
- * the nominal formulation only and keeps its compression (reported as loss of tension).
+ * the material's formulation too but keeps its compression (no tension-field model: reported as
+ * loss of tension, with where and how much).
  *
  * Notes on the paper (Jean-Mistral et al., section 3.1):
  *  - eq. 9 prints the elastic term as -6 x20 x30 (l^2 - l^-4)[...]; the derivative of the Yeoh

@@ -210,12 +210,66 @@ static void test_dynamic_slack(void **state) {
   assert_non_null(strstr(rd.res.warnings, "went slack"));
 }
 
+/* The pull-in estimate's static law honours the formulation: a free film under a dead load at
+ * lp = 1.5, one Prony term frozen over the active phase (folded: s_el + g, and the constant
+ * relaxed stress P_off = -g D(lp), nominal P_off / l for the Cauchy driver D = l Pe), one relaxed.
+ * Oracle: the first maximum of V(l) = sqrt(G H0 / (eps L0 l^3)), G = L0 H0 P(l) - F1 (F1 the
+ * relaxed film's force at lp, g_inf Pe(lp)), by a scan and golden-section refinement. */
+static double pull_V(deap_formulation form, const deap_material *m, const deap_scene *s, double l) {
+  const double C[3] = {m->C10, m->C20, m->C30}, lp = s->prestretch, g_inf = 1 - m->g[0] - m->g[1];
+  const double pe = deap_yeoh_stress(DEAP_MODE_EQUIBIAXIAL, C, l, NULL, NULL);
+  const double pe_lp = deap_yeoh_stress(DEAP_MODE_EQUIBIAXIAL, C, lp, NULL, NULL);
+  const double cy = form == DEAP_FORM_QLV_CAUCHY;
+  const double P_off = -m->g[0] * (cy ? lp * pe_lp : pe_lp); /* term 0 frozen, term 1 relaxed */
+  const double P = (g_inf + m->g[0]) * pe + (cy ? P_off / l : P_off);
+  const double L0 = s->side_m, H0 = s->thickness_m, eps = DEAP_EPSILON0 * s->permittivity;
+  const double G = L0 * H0 * (P - g_inf * pe_lp);
+  return G > 0 ? sqrt(G * H0 / (eps * L0 * l * l * l)) : 0;
+}
+
+static void test_pull_in_formulation(void **state) {
+  (void)state;
+  deap_scene s;
+  deap_scene_init(&s);
+  s.side_m = 0.01;
+  s.thickness_m = 1e-3;
+  s.prestretch = 1.5;
+  s.boundary = DEAP_BOUNDARY_DEAD_LOAD;
+  s.frequency_Hz = 1;
+  s.voltage_V = 1000;
+  double lc[2], Vc[2];
+  for (int f = 0; f < 2; f++) {
+    const deap_formulation form = f ? DEAP_FORM_QLV_CAUCHY : DEAP_FORM_QLV_NOMINAL;
+    deap_material m = material(form, DEAP_SLACK_NONE);
+    m.tau[0] = 1e6, m.tau[1] = 1e-3; /* frozen, relaxed over the 1/3 s active phase */
+    deap_error e;
+    if (deap_pull_in(&m, &s, &lc[f], &Vc[f], &e)) fail_msg("pull-in: %s", e.message);
+    double a = s.prestretch * 1.0001, b = a;
+    for (double x = a; x < 20 * s.prestretch; x *= 1.001) {
+      if (pull_V(form, &m, &s, x * 1.001) < pull_V(form, &m, &s, x)) {
+        a = x / 1.001, b = x * 1.001;
+        break;
+      }
+    }
+    for (int it = 0; it < 200 && b - a > 1e-13 * b; it++) {
+      const double x1 = b - 0.618033988749895 * (b - a), x2 = a + 0.618033988749895 * (b - a);
+      if (pull_V(form, &m, &s, x1) > pull_V(form, &m, &s, x2)) b = x2;
+      else a = x1;
+    }
+    const double l_or = 0.5 * (a + b);
+    TU_ASSERT_REL(lc[f], l_or, 1e-6, "pull-in stretch vs the scanned maximum");
+    TU_ASSERT_REL(Vc[f], pull_V(form, &m, &s, l_or), 1e-9, "pull-in voltage vs the scanned maximum");
+  }
+  if (!(fabs(Vc[1] / Vc[0] - 1) > 1e-3)) fail_msg("formulations give the same pull-in %g V", Vc[0]);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_taut_cycle),
       cmocka_unit_test(test_slack_cycle),
       cmocka_unit_test(test_cauchy),
       cmocka_unit_test(test_dynamic_slack),
+      cmocka_unit_test(test_pull_in_formulation),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
