@@ -262,6 +262,7 @@ static double elastic_energy(const deap__annulus *a, const double *r, const coef
     double lr, lt, s[2], W;
     point_stretch(a, r, q, &lr, &lt);
     membrane(a->Cp, lr, lt, s, NULL, &W);
+    /* (nominal: P_off (lr + lt), the sum rounded as before) */
     const double off = form == DEAP_FORM_QLV_CAUCHY ? off_energy(form, a->P_off_p, lr) +
                                                           off_energy(form, a->P_off_p, lt)
                                                     : a->P_off_p * (lr + lt);
