@@ -117,6 +117,9 @@ static void test_homogeneous_is_equibiaxial_film(void **state) {
   double d = 0;
   for (int i = 0; i < HIST_N; i++) d = fmax(d, fabs(film_c[i] - film_n[i]));
   if (!(d > 0.02 * peak_c)) fail_msg("formulations only %.3g of the peak apart", d / peak_c);
+  if (getenv("DEAP_TEST_VERBOSE"))
+    printf("homogeneous: cauchy %.3g, nominal %.3g of the peak %.4g kPa; formulations %.3g apart\n",
+           ec, en, peak_c / 1e3, d / peak_c);
   assert_true(peak_c > 1e5);
 }
 
@@ -156,6 +159,8 @@ static void test_energy_balance_cauchy(void **state) {
   if (!(fabs(r2) < 1e-4 * s2)) fail_msg("residual %.3g J vs largest term %.3g J", r2, s2);
   if (!(fabs(r2) < 0.35 * fabs(r1))) fail_msg("residual %.3g -> %.3g J: not second order", r1, r2);
   assert_true(s2 > 1e-6);
+  if (getenv("DEAP_TEST_VERBOSE"))
+    printf("energy balance: residual %.3g -> %.3g J (50 -> 100 steps) of %.3g J\n", r1, r2, s2);
 }
 
 static deap_sim_result simulate(const deap_material *m, const deap_scene *s) {
@@ -288,6 +293,7 @@ static double tangent_error(deap_formulation form) {
 static void test_tangent_vs_differences(void **state) {
   (void)state;
   const double ec = tangent_error(DEAP_FORM_QLV_CAUCHY), en = tangent_error(DEAP_FORM_QLV_NOMINAL);
+  if (getenv("DEAP_TEST_VERBOSE")) printf("tangent vs differences: cauchy %.3g, nominal %.3g\n", ec, en);
   if (!(ec < 1e-6)) fail_msg("cauchy tangent vs central differences: %.3g", ec);
   if (!(en < 1e-6)) fail_msg("nominal tangent vs central differences: %.3g", en);
 }
