@@ -8,7 +8,8 @@
  * film (the material's slack model, as in deap_qlv_stress): it carries no compression; with the
  * "film" model its internal variables then follow the driver at which its stress is zero
  * (src/sim_qs.c, src/sim_ode.c) until the grip takes it up again. The frame's annulus integrates
- * the nominal formulation only and keeps its compression (reported as loss of tension).
+ * the material's formulation too but keeps its compression (no tension-field model: reported as
+ * loss of tension, with where and how much).
  *
  * Notes on the paper (Jean-Mistral et al., section 3.1):
  *  - eq. 9 prints the elastic term as -6 x20 x30 (l^2 - l^-4)[...]; the derivative of the Yeoh
@@ -134,6 +135,8 @@ void deap__sim_evaluate(const run_ctx *c, double t, const double *y, inst *x) {
     deap__annulus_out o;
     deap__annulus_get(c->ann, &o);
     x->Pp = o.min_passive_stress_Pa;
+    x->Pp_R = o.min_passive_radius_m;
+    x->Pp_dir = o.min_passive_dir;
     x->E_frame = o.passive_elastic_J;
     x->W_frame = o.passive_branch_work_J;
     x->Ffr = m->L0 * m->H0 * o.traction_Pa;
