@@ -13,6 +13,13 @@
  * errors (the Mahalanobis length of the step under the fit's own covariance). */
 #define STALL_MAX_SE 0.05
 
+/* The held values of full vector u kept in pb->u_hold, and its free ones packed into x (the
+ * inverse of deap__unpack). */
+static void hold_and_pack(problem *pb, const double *u, double *x) {
+  memcpy(pb->u_hold, u, pb->n_p * sizeof *u);
+  for (size_t i = 0; i < pb->n_free; i++) x[i] = u[pb->free_idx[i]];
+}
+
 /* The Gauss-Newton model at free point x over the rows the solver sees: cost, gradient g = J^T r
  * and A = J^T J (nf x nf). Returns 0 or a status. */
 static int gn_model(problem *pb, const double *x, double *A, double *g, double *cost) {
@@ -65,8 +72,7 @@ static int stall_is_optimum(problem *pb, const double *x, double ftol) {
 static int solve_free(problem *pb, const deap_fit_options *opt, double *u, deap_lsq_summary *sum,
                       deap_error *err) {
   double x[MAX_P];
-  memcpy(pb->u_hold, u, pb->n_p * sizeof *u);
-  for (size_t i = 0; i < pb->n_free; i++) x[i] = u[pb->free_idx[i]];
+  hold_and_pack(pb, u, x);
   deap_lsq_problem lp = {
       .n_residuals = deap__solver_rows(pb),
       .n_params = pb->n_free,
@@ -173,11 +179,9 @@ static int snap_to_bounds(problem *pb, double *u) {
  * factor); a settled solve is spared the further passes in which every trial step fails. */
 static int settled(problem *pb, const double *u, double ftol) {
   if (!pb->stream || !(pb->prev_best_cost < INFINITY) || pb->n_res <= pb->n_p) return 0;
-  const double thr = STALL_MAX_SE * STALL_MAX_SE / (double)(pb->n_res - pb->n_p);
-  if (pb->prev_best_cost - pb->best_cost > thr * pb->best_cost) return 0;
+  if (pb->prev_best_cost - pb->best_cost > se_gain(pb) * pb->best_cost) return 0;
   double x[MAX_P];
-  memcpy(pb->u_hold, u, pb->n_p * sizeof *u);
-  for (size_t i = 0; i < pb->n_free; i++) x[i] = u[pb->free_idx[i]];
+  hold_and_pack(pb, u, x);
   return stall_is_optimum(pb, x, ftol);
 }
 
@@ -229,8 +233,7 @@ static void resume(problem *pb, const deap_fit_options *opt, double *u, deap_lsq
   if (pb->n_free == 0 || pb->n_res <= pb->n_p) return;
   for (int k = 0;; k++) {
     double x[MAX_P], A[MAX_P * MAX_P], g[MAX_P], d[MAX_P], cost;
-    memcpy(pb->u_hold, u, pb->n_p * sizeof *u);
-    for (size_t i = 0; i < pb->n_free; i++) x[i] = u[pb->free_idx[i]];
+    hold_and_pack(pb, u, x);
     if (gn_model(pb, x, A, g, &cost)) return;
     const double gain = deap__lsq_gn_step(A, g, pb->n_free, d);
     /* (a cost at the rounding level of the data is solved: no model step means anything there) */
