@@ -1,10 +1,11 @@
-/* Fixtures shared by the simulator tests (tests/test_sim.c, tests/test_sim_ledger.c): test
- * materials, the shipped scenes, the capacitance oracle. */
+/* Fixtures shared by the simulator tests (test_sim, test_sim_ledger, test_annulus_cauchy, ...):
+ * test materials, the shipped scenes, the capacitance oracle, the ledger's scale. */
 #ifndef DEAP_TEST_SIM_FIXTURE_H
 #define DEAP_TEST_SIM_FIXTURE_H
 
 #include "testutil.h"
 #include "deapfit/sim.h"
+#include "sim_result_internal.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -37,6 +38,15 @@ static inline void read_scene(const char *name, deap_scene *s) {
 
 static inline double cap_oracle(const deap_scene *s, double l) {
   return 8.8541878128e-12 * s->permittivity * pow(s->side_m * l * l, 2) / s->thickness_m;
+}
+
+/* The largest term of the energy ledger (J): the scale its closure is judged against. */
+static inline double largest_ledger_term(const deap_sim_result *r) {
+  const double t[] = {r->work_in_J, r->energy_converted_J, r->actuation_energy_J,
+                      r->dissipated_J, r->snap_loss_J, r->elastic_change_J, r->kinetic_change_J};
+  double m = 0;
+  for (size_t i = 0; i < sizeof t / sizeof t[0]; i++) m = fmax(m, fabs(t[i]));
+  return m;
 }
 
 #endif

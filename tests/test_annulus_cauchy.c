@@ -10,7 +10,7 @@
  *    closes on Cauchy frame cycles to test_sim_ledger's tolerance;
  *  - the analytic tridiagonal tangent equals central differences of the residual, entry by
  *    entry, both formulations, electrode equation included. */
-#include "testutil.h"
+#include "sim_fixture.h"
 #include "annulus.h"
 #include "deapfit/sim.h"
 #include "sim_result_internal.h"
@@ -170,14 +170,6 @@ static deap_sim_result simulate(const deap_material *m, const deap_scene *s) {
   deap_error e;
   if (deap_simulate(m, s, &o, &r, &e)) fail_msg("simulate: %s", e.message);
   return r;
-}
-
-static double largest_ledger_term(const deap_sim_result *r) {
-  const double t[] = {r->work_in_J, r->energy_converted_J, r->actuation_energy_J,
-                      r->dissipated_J, r->snap_loss_J, r->elastic_change_J, r->kinetic_change_J};
-  double m = 0;
-  for (size_t i = 0; i < sizeof t / sizeof t[0]; i++) m = fmax(m, fabs(t[i]));
-  return m;
 }
 
 /* A Cauchy material on the frame: the cycle runs (no refusal), its ledger closes to 1e-6 of the

@@ -70,14 +70,6 @@ static int fit_material(int which, deap_material *out) {
   return 1;
 }
 
-static double largest_ledger_term(const deap_sim_result *r) {
-  const double t[] = {r->work_in_J, r->energy_converted_J, r->actuation_energy_J,
-                      r->dissipated_J, r->snap_loss_J, r->elastic_change_J, r->kinetic_change_J};
-  double m = 0;
-  for (size_t i = 0; i < sizeof t / sizeof t[0]; i++) m = fmax(m, fabs(t[i]));
-  return m;
-}
-
 /* Conservation of energy closes the ledger on every shipped scene, both dynamics, both fits:
  * work in = converted + actuation + dissipated + snap + elastic + kinetic. */
 static void test_ledger_closes_every_scene(void **state) {
