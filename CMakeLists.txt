@@ -296,6 +296,11 @@ if(BUILD_TESTING AND DEAP_BUILD_TESTING)
   # Without DEAP_WITH_CERES the backend sweeps skip only their "ceres" cases (tu_has_backend).
   # No source file over 800 lines (tools/check_size.sh also lists functions over 120 lines).
   add_test(NAME test_size COMMAND bash ${PROJECT_SOURCE_DIR}/tools/check_size.sh)
+  # README.md's example outputs against a fresh run on the bundled data, and its command table
+  # against `deapfit --help` (tools/readme.sh; skipped under the sanitizers: same outputs, slower).
+  add_test(NAME test_readme COMMAND bash ${PROJECT_SOURCE_DIR}/tools/readme.sh --check)
+  set_tests_properties(test_readme PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77
+    ENVIRONMENT "DEAPFIT=$<TARGET_FILE:deapfit_cli>")
 
   # A sanitized libdeapfit needs its consumers built with the same runtime.
   set(DEAP_CONSUMER_FLAGS "")

@@ -31,6 +31,10 @@ case "$mode" in --write | --check) ;; *)
   exit 2
   ;;
 esac
+if [[ $mode == --check && -n ${DEAP_SANITIZED:-} ]]; then
+  echo "readme.sh: skipped under the sanitizers (the Release suite runs it)"
+  exit 77
+fi
 DEAPFIT=${DEAPFIT:-$root/build/deapfit}
 [[ -x $DEAPFIT ]] || { echo "readme.sh: $DEAPFIT is not built" >&2; exit 2; }
 work=$(mktemp -d)
