@@ -1,3 +1,4 @@
+/* Status codes: their names (deap_strerror) and the detailed error record (deapfit/error.h). */
 #include "internal.h"
 
 #include <gsl/gsl_errno.h>

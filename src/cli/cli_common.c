@@ -1,3 +1,4 @@
+/* Shared argument helpers of the command line: option values, exit codes, signals and the output checks. */
 #define _POSIX_C_SOURCE 200809L
 #include "cli.h"
 
