@@ -232,7 +232,8 @@ install(FILES ${DEAP_PUBLIC_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/dea
 install(TARGETS deapfit_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(DIRECTORY datasets/literature/ DESTINATION ${CMAKE_INSTALL_DATADIR}/deapfit/literature)
 install(FILES ${PROJECT_BINARY_DIR}/deapfit.1 DESTINATION ${CMAKE_INSTALL_MANDIR}/man1)
-install(FILES docs/model.md docs/simulator.md docs/conventions.md docs/fe_export.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
+install(FILES docs/model.md docs/simulator.md docs/conventions.md docs/fe_export.md
+              docs/uncertainty.md docs/robustness.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
 
 set(DEAP_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/deapfit)
 install(EXPORT deapfitTargets NAMESPACE deapfit:: DESTINATION ${DEAP_CMAKE_DIR})
