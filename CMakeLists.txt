@@ -232,7 +232,8 @@ install(FILES ${DEAP_PUBLIC_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/dea
 install(TARGETS deapfit_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(DIRECTORY datasets/literature/ DESTINATION ${CMAKE_INSTALL_DATADIR}/deapfit/literature)
 install(FILES ${PROJECT_BINARY_DIR}/deapfit.1 DESTINATION ${CMAKE_INSTALL_MANDIR}/man1)
-install(FILES docs/model.md docs/simulator.md docs/conventions.md docs/fe_export.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
+install(FILES docs/model.md docs/simulator.md docs/conventions.md docs/fe_export.md
+              docs/uncertainty.md docs/robustness.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
 
 set(DEAP_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/deapfit)
 install(EXPORT deapfitTargets NAMESPACE deapfit:: DESTINATION ${DEAP_CMAKE_DIR})
@@ -296,6 +297,11 @@ if(BUILD_TESTING AND DEAP_BUILD_TESTING)
   # Without DEAP_WITH_CERES the backend sweeps skip only their "ceres" cases (tu_has_backend).
   # No source file over 800 lines (tools/check_size.sh also lists functions over 120 lines).
   add_test(NAME test_size COMMAND bash ${PROJECT_SOURCE_DIR}/tools/check_size.sh)
+  # README.md's example outputs against a fresh run on the bundled data, and its command table
+  # against `deapfit --help` (tools/readme.sh; skipped under the sanitizers: same outputs, slower).
+  add_test(NAME test_readme COMMAND bash ${PROJECT_SOURCE_DIR}/tools/readme.sh --check)
+  set_tests_properties(test_readme PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77
+    ENVIRONMENT "DEAPFIT=$<TARGET_FILE:deapfit_cli>")
 
   # A sanitized libdeapfit needs its consumers built with the same runtime.
   set(DEAP_CONSUMER_FLAGS "")
