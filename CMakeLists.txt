@@ -178,6 +178,8 @@ add_executable(deapfit_cli
     src/cli/cli_help.c
     src/cli/cli_main_sim.c
     src/cli/cli_measure.c
+    src/cli/cli_opt.c
+    src/cli/cli_opt_groups.c
     src/cli/cli_plot.c
     src/cli/cli_plot_measure.c
     src/cli/cli_plot_sim.c

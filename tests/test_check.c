@@ -1,5 +1,5 @@
 /* deapfit check: a batch against itself passes, C10 doubled fails, curves scaled by 2 and 0.6
- * fail the QA form, the CLI's exit codes (0 PASS, 1 WARN, 2 FAIL, 3 bad input), and the
+ * fail the QA form, the CLI's exit codes (0 PASS, 8 WARN, 9 FAIL, 2 usage, 3 bad input), and the
  * nearest-set search leaving out the batch's own fit. */
 #include "deapfit/check.h"
 #include "deapfit/deapfit.h"
@@ -111,16 +111,22 @@ static void test_cli_exit(void **state) {
   snprintf(cmd, sizeof cmd, "%s check %s --against %s", DEAP_CLI, TRUTH, TRUTH);
   assert_int_equal(tu_run(cmd, out, sizeof out), 0);
   snprintf(cmd, sizeof cmd, "%s check %s --against %s --json", DEAP_CLI, p2, TRUTH);
-  assert_int_equal(tu_run(cmd, out, sizeof out), 2);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 9); /* FAIL: 9, apart from the error codes */
   assert_non_null(strstr(out, "\"verdict\": \"FAIL\""));
   snprintf(cmd, sizeof cmd, "%s check %s --against %s --z-warn 2 --z-fail 3", DEAP_CLI, p125, TRUTH);
   const int warn = tu_run(cmd, out, sizeof out);
   printf("%s", out);
-  assert_int_equal(warn, 1);
+  assert_int_equal(warn, 8); /* WARN: 8 */
   snprintf(cmd, sizeof cmd, "%s check %s/missing.json", DEAP_CLI, dir);
   assert_int_equal(tu_run(cmd, out, sizeof out), 3);
+  /* usage errors exit 2, as in every command (not 3, the bad-input code) */
   snprintf(cmd, sizeof cmd, "%s check %s --z-warn abc", DEAP_CLI, TRUTH);
-  assert_int_equal(tu_run(cmd, out, sizeof out), 3);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 2);
+  snprintf(cmd, sizeof cmd, "%s check %s --bogus", DEAP_CLI, TRUTH);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 2);
+  snprintf(cmd, sizeof cmd, "%s check --tensile %s --gauge-length 0", DEAP_CLI, TRUTH);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 2); /* refused, as fit refuses it */
+  assert_non_null(strstr(out, "--gauge-length expects a value > 0 mm, got '0'"));
   snprintf(cmd, sizeof cmd, "%s check %s", DEAP_CLI, TRUTH); /* nearest bundled set, named */
   tu_run(cmd, out, sizeof out);
   assert_non_null(strstr(out, "nearest of"));

@@ -221,7 +221,8 @@ static void test_synth_round_trip_recovers_truth(void **state) {
       assert_int_equal(rows, 200);
       TU_ASSERT_REL(lmax, cases[c].lmax, 1e-12, "synth peak stretch");
     }
-    r = cli(e, "fit --tensile s.csv --mode %s --backend %s --json", cases[c].mode, cases[c].backend);
+    /* --mode applies to the files after it (in every command) */
+    r = cli(e, "fit --mode %s --tensile s.csv --backend %s --json", cases[c].mode, cases[c].backend);
     EXPECT_RC(r, 0, what);
     json_t *j = json_loads(r.out, 0, NULL);
     assert_non_null(j);

@@ -101,7 +101,7 @@ static void test_starts_ceiling_and_same_file_twice(void **state) {
   (void)state;
   char *dir = tu_tempdir();
   EXPECT(run(dir, "fit --tensile '%s' --relax '%s' --starts 1000000 -o x.json", TENSILE, RELAX), 2, "--starts 1e6");
-  EXPECT_OUT("--starts takes 1 to 64", "--starts 1e6");
+  EXPECT_OUT("--starts expects a whole number from 1 to 64, got '1000000'", "--starts 1e6");
   EXPECT(run(dir, "fit --tensile '%s' --tensile '%s' -o x.json", TENSILE, TENSILE), 3, "same file twice");
   EXPECT_OUT("same data", "same file twice");
   char cmd[4096];

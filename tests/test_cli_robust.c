@@ -403,8 +403,12 @@ static void test_batch_list_and_refusals(void **state) {
   EXPECT_SUBSTR(r.err, "no *.csv", "empty dir");
   run_free(&r);
   r = DEAPFIT(e, "fit", "--batch", "in", "-o", "out4", "--bogus");
-  EXPECT_RC(r, 2, "a bad fit option stops the batch");
-  EXPECT_SUBSTR(r.err, "unknown option '--bogus'", "the fit's usage message");
+  EXPECT_RC(r, 2, "an unknown fit option stops the batch before any fit");
+  EXPECT_SUBSTR(r.err, "deapfit fit --batch: unknown option '--bogus'", "the table's usage message");
+  run_free(&r);
+  r = DEAPFIT(e, "fit", "--batch", "in", "-o", "out4", "--max-rows", "2");
+  EXPECT_RC(r, 2, "a fit option the fit refuses stops the batch");
+  EXPECT_SUBSTR(r.err, "--max-rows 2 cannot be honoured", "the fit's usage message");
   EXPECT_SUBSTR(r.err, "batch stopped", "stopped");
   run_free(&r);
   r = DEAPFIT(e, "fit", "--batch", "in", "-o", "out4", "--tensile", "in/a.csv");

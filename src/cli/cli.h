@@ -5,9 +5,10 @@
 #include "deapfit/deapfit.h"
 #include "deapfit/uncertainty.h"
 #include "params_internal.h" /* in-tree: the CLI reads the parameter set's fields */
+#include "cli_opt.h"
 #include <stdio.h>
 
-/* Exit codes of the deapfit command. */
+/* Exit codes of the deapfit command: one meaning in every command (README's table). */
 enum {
   CLI_OK = 0,
   CLI_EUSAGE = 2,     /* bad command line */
@@ -15,19 +16,17 @@ enum {
   CLI_EFIT = 4,       /* fit failed or did not converge */
   CLI_EOUTPUT = 5,    /* output could not be written (or exists, without --force) */
   CLI_ESIM = 6,       /* simulation failed */
-  CLI_EBATCH = 7      /* fit --batch: at least one file failed (each file's code is in the summary) */
+  CLI_EBATCH = 7,     /* fit --batch: at least one file failed (each file's code is in the summary) */
+  CLI_WARN = 8,       /* check: the verdict is WARN */
+  CLI_FAIL = 9,       /* check: the verdict is FAIL */
+  CLI_ENOMEM = 10     /* out of memory */
 };
+
+/* "deapfit: out of memory" on stderr; returns CLI_ENOMEM. */
+int cli_out_of_memory(void);
 
 /* Print "deapfit: <formatted error>" to stderr. */
 void cli_print_error(const deap_error *err);
-/* Parse a finite double option value; prints a message naming the option on failure. */
-int cli_parse_double(const char *opt, const char *text, double *out);
-/* Parse a non-negative integer option value. */
-int cli_parse_size(const char *opt, const char *text, size_t *out);
-/* Parse a value > 0 (unit names it in the message, e.g. "mm"). */
-int cli_parse_positive(const char *opt, const char *text, const char *unit, double *out);
-/* Parse a whole number >= min. */
-int cli_parse_count(const char *opt, const char *text, size_t min, size_t *out);
 /* A record without a time column read as a constant-rate test (--stretch-rate R, 1/s):
  * t_0 = 0, t_i = t_{i-1} + |stretch_i - stretch_{i-1}| / R (at least 1 ns apart), so a
  * loading-unloading curve runs at R on the way up and down. A record with a time column, or
@@ -42,16 +41,13 @@ int cli_exit_for(int status, int step_code);
 void cli_install_signal_cleanup(void);
 /* A batch's running child process (0 = none): the signal handler passes its signal on. */
 void cli_set_child(long pid);
-/* Before any work: every -o/--output/--trajectory value in argv must be writable, given --force
- * anywhere in argv (deap_output_check). Prints the reason and returns CLI_EOUTPUT, else CLI_OK.
- * Skipped for --help and --batch (the batch checks its own targets). */
-int cli_check_outputs(int argc, char **argv);
 
 int cli_fit_main(int argc, char **argv, int main_job);
 /* `deapfit fit --batch DIR|LIST -o OUTDIR [fit options]` (argv[0] is "fit"). */
 int cli_batch_main(int argc, char **argv);
-/* Nonzero when argv holds --batch. */
-int cli_is_batch(int argc, char **argv);
+/* `deapfit fit ...`: the batch when argv (parsed through the batch's table) holds --batch, else
+ * the single fit. */
+int cli_fit_or_batch_main(int argc, char **argv);
 int cli_synth_main(int argc, char **argv);
 int cli_predict_main(int argc, char **argv);
 /* `deapfit export --format abaqus|ansys PARAMS.json [-o FILE] ...` (cli_export.c). */

@@ -23,32 +23,50 @@
 
 #define BATCH_SCHEMA "deapfit.batch/1"
 
-static void batch_usage(FILE *out) {
-  fprintf(out,
-          "Usage: deapfit fit --batch DIR|LIST -o OUTDIR [--relax-match GLOB] [--json] [--force]\n"
-          "                   [fit options]\n"
-          "\n"
-          "Fits every file on its own, exactly as 'deapfit fit --tensile FILE -o OUTDIR/NAME.json\n"
-          "[fit options]' would (NAME: the file name without its extension), and prints a summary.\n"
-          "  DIR                  every *.csv in DIR (not recursive; names starting with '.' are\n"
-          "                       skipped), in byte order of the names\n"
-          "  LIST                 a text file with one input path per line, in that order; blank\n"
-          "                       lines and lines starting with '#' are skipped\n"
-          "  -o OUTDIR            directory for the parameter files (created if missing)\n"
-          "  --relax-match GLOB   files whose name matches GLOB (e.g. '*relax*') are relaxation\n"
-          "                       tests (--relax); every other file is a tensile test (--tensile)\n"
-          "  --json               print the summary as JSON (schema " BATCH_SCHEMA ")\n"
-          "  --force              replace existing parameter files in OUTDIR\n"
-          "  --file-timeout S     stop a file's fit after S seconds of wall time (SIGTERM, then\n"
-          "                       SIGKILL 5 s later): it is reported as \"timeout\" and the batch\n"
-          "                       goes on (default: no limit)\n"
-          "  fit options          passed to every fit (see deapfit help fit); not --tensile/--relax\n"
-          "Before any fit, every OUTDIR/NAME.json is checked: one that exists (without --force) or\n"
-          "cannot be written stops the batch with exit 5; two inputs with one NAME are a usage\n"
-          "error. A file that fails is reported and the batch goes on; a usage error in the fit\n"
-          "options stops it (exit 2). Exit codes: 0 every file fitted, 7 at least one failed,\n"
-          "2 usage, 3 unreadable DIR or LIST, 5 outputs.\n");
-}
+enum { B_BATCH = CLI_ID_LOCAL, B_RELAX_MATCH, B_FILE_TIMEOUT };
+
+static const cli_opt batch_opts[] = {
+    {.type = CLI_OPT_GROUP, .group = cli_opts_help},
+    {.type = CLI_OPT_STRING, .id = B_BATCH, .name = "--batch", .arg = "DIR|LIST"},
+    {.type = CLI_OPT_TEXT, .left = "DIR",
+     .help = "every *.csv in DIR (not recursive; names starting with '.' are\n"
+             "skipped), in byte order of the names"},
+    {.type = CLI_OPT_TEXT, .left = "LIST",
+     .help = "a text file with one input path per line, in that order; blank\n"
+             "lines and lines starting with '#' are skipped"},
+    {.type = CLI_OPT_DIR, .id = CLI_ID_OUTPUT, .name = "--output", .alias = "-o", .arg = "OUTDIR",
+     .left = "-o OUTDIR", .help = "directory for the parameter files (created if missing)"},
+    {.type = CLI_OPT_STRING, .id = B_RELAX_MATCH, .name = "--relax-match", .arg = "GLOB",
+     .help = "files whose name matches GLOB (e.g. '*relax*') are relaxation\n"
+             "tests (--relax); every other file is a tensile test (--tensile)"},
+    {.type = CLI_OPT_FLAG, .id = CLI_ID_JSON, .name = "--json",
+     .help = "print the summary as JSON (schema " BATCH_SCHEMA ")"},
+    {.type = CLI_OPT_FLAG, .id = CLI_ID_FORCE, .name = "--force", .flags = CLI_OPT_FORCE,
+     .help = "replace existing parameter files in OUTDIR"},
+    {.type = CLI_OPT_POSITIVE, .id = B_FILE_TIMEOUT, .name = "--file-timeout", .arg = "S", .unit = "s",
+     .help = "stop a file's fit after S seconds of wall time (SIGTERM, then\n"
+             "SIGKILL 5 s later): it is reported as \"timeout\" and the batch\n"
+             "goes on (default: no limit)"},
+    {.type = CLI_OPT_TEXT, .left = "fit options",
+     .help = "passed to every fit (see deapfit help fit); not --tensile/--relax"},
+    {.type = CLI_OPT_END},
+};
+
+const cli_opt_table cli_batch_table = {
+    .command = "fit --batch", .help_cmd = "batch", .width = 20, .opts = batch_opts,
+    .pass = &cli_fit_table,
+    .usage =
+        "Usage: deapfit fit --batch DIR|LIST -o OUTDIR [--relax-match GLOB] [--json] [--force]\n"
+        "                   [fit options]\n"
+        "\n"
+        "Fits every file on its own, exactly as 'deapfit fit --tensile FILE -o OUTDIR/NAME.json\n"
+        "[fit options]' would (NAME: the file name without its extension), and prints a summary.\n",
+    .epilogue =
+        "Before any fit, every OUTDIR/NAME.json is checked: one that exists (without --force) or\n"
+        "cannot be written stops the batch with exit 5; two inputs with one NAME are a usage\n"
+        "error. A file that fails is reported and the batch goes on; a usage error in the fit\n"
+        "options stops it (exit 2). Exit codes: 0 every file fitted, 7 at least one failed,\n"
+        "2 usage, 3 unreadable DIR or LIST, 5 outputs, 10 out of memory.\n"};
 
 typedef struct batch_job {
   char *input;
@@ -69,49 +87,47 @@ typedef struct batch_args {
   int n_pass;
 } batch_args;
 
-int cli_is_batch(int argc, char **argv) {
-  for (int i = 1; i < argc; i++)
-    if (!strcmp(argv[i], "--batch")) return 1;
+int cli_fit_or_batch_main(int argc, char **argv) {
+  return cli_opt_given(&cli_batch_table, argc, argv, "--batch") ? cli_batch_main(argc, argv)
+                                                                 : cli_fit_main(argc, argv, 0);
+}
+
+/* The batch's own options into a; every fit option (t->pass) into a->pass, as fit takes it. */
+static int batch_opt(void *ctx, const cli_opt *o, const cli_opt_value *v) {
+  batch_args *a = ctx;
+  if (!o)
+    return cli_opt_error(&cli_batch_table, "unexpected argument '%s' (see deapfit help batch)",
+                         v->text);
+  if (v->passed) {
+    if (o->id == CLI_ID_TENSILE || o->id == CLI_ID_RELAX)
+      return cli_opt_error(&cli_batch_table, "'%s': the inputs come from the batch's DIR or LIST "
+                                             "only (see deapfit help batch)", o->name);
+    a->pass[a->n_pass++] = (char *)o->name;
+    if (v->text) a->pass[a->n_pass++] = (char *)v->text;
+    return 0;
+  }
+  switch (o->id) {
+  case B_BATCH: a->source = v->text; break;
+  case CLI_ID_OUTPUT: a->outdir = v->text; break;
+  case B_RELAX_MATCH: a->relax_match = v->text; break;
+  case B_FILE_TIMEOUT: a->file_timeout = v->number; break;
+  case CLI_ID_JSON: a->json = 1; break;
+  case CLI_ID_FORCE: a->force = 1; break;
+  default: break;
+  }
   return 0;
 }
 
-/* Returns CLI_OK, or an exit code after printing why (-1: --help printed). */
+/* Returns CLI_OK, or an exit code after printing why (CLI_OPT_HELP_SHOWN: --help printed). */
 static int parse_args(int argc, char **argv, batch_args *a) {
-  a->pass = calloc((size_t)argc + 1, sizeof *a->pass);
-  if (!a->pass) return CLI_EUSAGE;
-  for (int i = 1; i < argc; i++) {
-    const char *s = argv[i];
-    int takes = !strcmp(s, "--batch") || !strcmp(s, "-o") || !strcmp(s, "--output") ||
-                !strcmp(s, "--relax-match") || !strcmp(s, "--file-timeout");
-    if (!strcmp(s, "--help") || !strcmp(s, "-h")) {
-      batch_usage(stdout);
-      return -1;
-    }
-    if (takes && i + 1 >= argc) {
-      fprintf(stderr, "deapfit fit: %s needs a value (see deapfit help batch)\n", s);
-      return CLI_EUSAGE;
-    }
-    if (!strcmp(s, "--batch")) a->source = argv[++i];
-    else if (!strcmp(s, "-o") || !strcmp(s, "--output")) a->outdir = argv[++i];
-    else if (!strcmp(s, "--relax-match")) a->relax_match = argv[++i];
-    else if (!strcmp(s, "--file-timeout")) {
-      if (cli_parse_positive(s, argv[++i], "s", &a->file_timeout)) return CLI_EUSAGE;
-    } else if (!strcmp(s, "--json")) a->json = 1;
-    else if (!strcmp(s, "--force")) a->force = 1;
-    else if (!strcmp(s, "--tensile") || !strcmp(s, "--relax")) {
-      fprintf(stderr, "deapfit fit --batch: '%s': the inputs come from the batch's DIR or LIST only "
-                      "(see deapfit help batch)\n", s);
-      return CLI_EUSAGE;
-    } else a->pass[a->n_pass++] = argv[i];
-  }
-  if (!a->source || !a->outdir) {
-    fprintf(stderr, "deapfit fit --batch: give --batch DIR|LIST and -o OUTDIR (see deapfit help batch)\n");
-    return CLI_EUSAGE;
-  }
-  if (!strcmp(a->outdir, "-")) {
-    fprintf(stderr, "deapfit fit --batch: -o names a directory for the parameter files, not '-'\n");
-    return CLI_EUSAGE;
-  }
+  a->pass = calloc((size_t)argc * 2 + 1, sizeof *a->pass);
+  if (!a->pass) return cli_out_of_memory();
+  const int rc = cli_opt_parse(&cli_batch_table, argc, argv, batch_opt, a);
+  if (rc) return rc;
+  if (!a->source || !a->outdir)
+    return cli_opt_error(&cli_batch_table, "give --batch DIR|LIST and -o OUTDIR (see deapfit help batch)");
+  if (!strcmp(a->outdir, "-"))
+    return cli_opt_error(&cli_batch_table, "-o names a directory for the parameter files, not '-'");
   return CLI_OK;
 }
 
@@ -222,7 +238,7 @@ static int plan(const batch_args *a, batch_job *jobs, size_t n) {
     jobs[i].kind = a->relax_match && fnmatch(a->relax_match, base, 0) == 0 ? DEAP_TEST_RELAXATION
                                                                             : DEAP_TEST_TENSILE;
     jobs[i].output = output_for(a->outdir, jobs[i].input);
-    if (!jobs[i].output) return CLI_EUSAGE;
+    if (!jobs[i].output) return cli_out_of_memory();
     for (size_t j = 0; j < i; j++)
       if (!strcmp(jobs[j].output, jobs[i].output)) {
         fprintf(stderr, "deapfit fit --batch: '%s' and '%s' would both be written to %s; rename one\n",
@@ -510,10 +526,10 @@ int cli_batch_main(int argc, char **argv) {
   size_t n = 0;
   batch_job *jobs = NULL;
   int rc = parse_args(argc, argv, &a);
-  if (rc < 0) rc = CLI_OK; /* --help */
+  if (rc == CLI_OPT_HELP_SHOWN) rc = CLI_OK;
   else if (!rc && !(rc = collect(a.source, &inputs, &n))) {
     jobs = calloc(n, sizeof *jobs);
-    if (!jobs) rc = CLI_EUSAGE;
+    if (!jobs) rc = cli_out_of_memory();
     for (size_t i = 0; jobs && i < n; i++) jobs[i].input = inputs[i];
     if (!rc && !(rc = plan(&a, jobs, n))) rc = run_all(&a, jobs, n);
   }

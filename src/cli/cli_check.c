@@ -11,32 +11,57 @@
 #include <unistd.h>
 #include <sys/stat.h>
 
-#define CHECK_BAD 3
 #define MAX_SETS 32
 
-static void check_usage(FILE *out) {
-  fprintf(out,
-          "Usage: deapfit check PARAMS.json [--against NAME|FILE] [options]\n"
-          "       deapfit check --tensile F... [--relax F...] [--stretch-rate R] [--against ...]\n"
-          "  Model form: the batch's stress curves (uniaxial, equibiaxial, instantaneous) over its\n"
-          "  tested stretch range, its relaxation function and the default scene's energy against\n"
-          "  the reference, each relative to the combined uncertainty band.\n"
-          "  QA form: the reference model's prediction of the measured tests (relative RMS).\n"
-          "  --against NAME|FILE   a set of datasets/literature (%s) or a parameter\n"
-          "                        file; default: the nearest bundled VHB 4910 set\n"
-          "  --list                list the bundled sets\n"
-          "  --json                the report as JSON\n"
-          "  --z-warn Z, --z-fail Z  model form: band multiples for WARN / FAIL (2, 3)\n"
-          "  --tolerance REL       model tolerance added to every band (0.10 = 10%% of the reference)\n"
-          "  --rms-warn R, --rms-fail R  QA form: relative RMS for WARN / FAIL (0.15, 0.30)\n"
-          "  --stretch-max L       curves up to stretch L (default: the batch's tested range)\n"
-          "  --scene S.json        scene of the energy criterion (default: the paper's design scene)\n"
-          "  --stretch-rate R      1/s: time of a file without a time column (constant-rate\n"
-          "                        loading-unloading, e.g. a curve digitised from a paper)\n"
-          "  --gauge-length MM, --area MM2, --mode M   as for deapfit fit\n"
-          "Exit: 0 PASS, 1 WARN, 2 FAIL, 3 bad input.\n",
-          DEAP_LITERATURE_DIR);
-}
+enum {
+  K_AGAINST = CLI_ID_LOCAL,
+  K_LIST,
+  K_Z_WARN,
+  K_Z_FAIL,
+  K_TOLERANCE,
+  K_RMS_WARN,
+  K_RMS_FAIL,
+  K_STRETCH_MAX,
+  K_SCENE
+};
+
+static const cli_opt check_opts[] = {
+    {.type = CLI_OPT_GROUP, .group = cli_opts_help},
+    {.type = CLI_OPT_STRING, .id = K_AGAINST, .name = "--against", .arg = "NAME|FILE",
+     .help = "a set of datasets/literature (" DEAP_LITERATURE_DIR ") or a parameter\n"
+             "file; default: the nearest bundled VHB 4910 set"},
+    {.type = CLI_OPT_FLAG, .id = K_LIST, .name = "--list", .help = "list the bundled sets"},
+    {.type = CLI_OPT_FLAG, .id = CLI_ID_JSON, .name = "--json", .help = "the report as JSON"},
+    {.type = CLI_OPT_NONNEG, .id = K_Z_WARN, .name = "--z-warn", .arg = "Z", .def = "2",
+     .left = "--z-warn Z, --z-fail Z", .help = "model form: band multiples for WARN / FAIL (2, 3)"},
+    {.type = CLI_OPT_NONNEG, .id = K_Z_FAIL, .name = "--z-fail", .arg = "Z", .def = "3",
+     .flags = CLI_OPT_SHOWN_ABOVE, .help = "(above)"},
+    {.type = CLI_OPT_NONNEG, .id = K_TOLERANCE, .name = "--tolerance", .arg = "REL", .def = "0.10",
+     .help = "model tolerance added to every band (0.10 = 10% of the reference)"},
+    {.type = CLI_OPT_NONNEG, .id = K_RMS_WARN, .name = "--rms-warn", .arg = "R", .def = "0.15",
+     .left = "--rms-warn R, --rms-fail R", .example = "0.1",
+     .help = "QA form: relative RMS for WARN / FAIL (0.15, 0.30)"},
+    {.type = CLI_OPT_NONNEG, .id = K_RMS_FAIL, .name = "--rms-fail", .arg = "R", .def = "0.30",
+     .flags = CLI_OPT_SHOWN_ABOVE, .help = "(above)"},
+    {.type = CLI_OPT_NONNEG, .id = K_STRETCH_MAX, .name = "--stretch-max", .arg = "L",
+     .help = "curves up to stretch L (default: the batch's tested range)"},
+    {.type = CLI_OPT_INPUT, .id = K_SCENE, .name = "--scene", .arg = "S.json",
+     .help = "scene of the energy criterion (default: the paper's design scene)"},
+    {.type = CLI_OPT_GROUP, .group = cli_opts_input_files},
+    {.type = CLI_OPT_GROUP, .group = cli_opts_reading},
+    {.type = CLI_OPT_END},
+};
+
+const cli_opt_table cli_check_table = {
+    .command = "check", .help_cmd = "check", .width = 21, .opts = check_opts,
+    .usage =
+        "Usage: deapfit check PARAMS.json [--against NAME|FILE] [options]\n"
+        "       deapfit check --tensile F... [--relax F...] [--stretch-rate R] [--against ...]\n"
+        "  Model form: the batch's stress curves (uniaxial, equibiaxial, instantaneous) over its\n"
+        "  tested stretch range, its relaxation function and the default scene's energy against\n"
+        "  the reference, each relative to the combined uncertainty band.\n"
+        "  QA form: the reference model's prediction of the measured tests (relative RMS).\n",
+    .epilogue = "Exit: 0 PASS, 8 WARN, 9 FAIL; 2 usage, 3 bad input, 10 out of memory.\n"};
 
 /* The bundled sets: $DEAPFIT_LITERATURE_DIR, else the source tree's datasets/literature (a build
  * tree), else PREFIX/share/deapfit/literature beside an installed binary (PREFIX/bin/deapfit). */
@@ -250,53 +275,62 @@ typedef struct check_args {
   deap_read_options ro;
 } check_args;
 
-static int parse_args(int argc, char **argv, check_args *a, const char **files, deap_test_kind *kinds,
-                      deap_mode *modes, size_t *n_files) {
-  deap_mode mode = DEAP_MODE_UNIAXIAL;
-  for (int i = 1; i < argc; i++) {
-    const char *s = argv[i];
-    const int more = i + 1 < argc;
-    double d;
-    if (!strcmp(s, "--help") || !strcmp(s, "-h")) return check_usage(stdout), 1;
-    else if (!strcmp(s, "--json")) a->json = 1;
-    else if (!strcmp(s, "--list")) a->list = 1;
-    else if (!strcmp(s, "--against") && more) a->against = argv[++i];
-    else if (!strcmp(s, "--scene") && more) a->scene = argv[++i];
-    else if ((!strcmp(s, "--tensile") || !strcmp(s, "--relax")) && more) {
-      kinds[*n_files] = s[2] == 't' ? DEAP_TEST_TENSILE : DEAP_TEST_RELAXATION;
-      modes[*n_files] = mode;
-      files[(*n_files)++] = argv[++i];
-    } else if (!strcmp(s, "--mode") && more) {
-      if (deap_mode_parse(argv[++i], &mode)) {
-        fprintf(stderr, "deapfit: --mode expects uniaxial, equibiaxial or pure-shear\n");
-        return -1;
-      }
-    } else if (more && (!strcmp(s, "--z-warn") || !strcmp(s, "--z-fail") || !strcmp(s, "--tolerance") ||
-                        !strcmp(s, "--rms-warn") || !strcmp(s, "--rms-fail") ||
-                        !strcmp(s, "--stretch-max") || !strcmp(s, "--stretch-rate") ||
-                        !strcmp(s, "--gauge-length") || !strcmp(s, "--area"))) {
-      if (cli_parse_double(s, argv[++i], &d) || !(d >= 0)) return -1;
-      if (!strcmp(s, "--z-warn")) a->opt.z_warn = d;
-      else if (!strcmp(s, "--z-fail")) a->opt.z_fail = d;
-      else if (!strcmp(s, "--tolerance")) a->opt.model_tol = d;
-      else if (!strcmp(s, "--rms-warn")) a->opt.rms_warn = d;
-      else if (!strcmp(s, "--rms-fail")) a->opt.rms_fail = d;
-      else if (!strcmp(s, "--stretch-max")) a->opt.stretch_max = d;
-      else if (!strcmp(s, "--gauge-length")) a->ro.gauge_length_m = d * 1e-3;
-      else if (!strcmp(s, "--area")) a->ro.area_m2 = d * 1e-6;
-      else if (!(d > 0)) return fprintf(stderr, "deapfit: --stretch-rate must be > 0 (1/s)\n"), -1;
-      else a->rate = d;
-    } else if (s[0] == '-' && s[1]) {
-      fprintf(stderr, "deapfit: check: unknown option or missing value '%s'\n", s);
-      return -1;
-    } else if (!a->params) a->params = s;
-    else return fprintf(stderr, "deapfit: check: unexpected argument '%s'\n", s), -1;
+typedef struct check_parse {
+  check_args *a;
+  const char **files;
+  deap_test_kind *kinds;
+  deap_mode *modes;
+  size_t *n_files;
+  deap_mode mode; /* of the files after the last --mode */
+} check_parse;
+
+static int check_opt(void *ctx, const cli_opt *o, const cli_opt_value *v) {
+  check_parse *c = ctx;
+  check_args *a = c->a;
+  if (!o) {
+    if (a->params)
+      return cli_opt_error(&cli_check_table, "unexpected argument '%s' (see deapfit help check)",
+                           v->text);
+    a->params = v->text;
+    return 0;
   }
-  if (a->opt.z_fail < a->opt.z_warn || a->opt.rms_fail < a->opt.rms_warn) {
-    fprintf(stderr, "deapfit: check: each fail threshold must be at least its warn threshold\n");
-    return -1;
+  switch (o->id) {
+  case CLI_ID_JSON: a->json = 1; break;
+  case K_LIST: a->list = 1; break;
+  case K_AGAINST: a->against = v->text; break;
+  case K_SCENE: a->scene = v->text; break;
+  case CLI_ID_TENSILE:
+  case CLI_ID_RELAX:
+    c->kinds[*c->n_files] = o->id == CLI_ID_TENSILE ? DEAP_TEST_TENSILE : DEAP_TEST_RELAXATION;
+    c->modes[*c->n_files] = c->mode;
+    c->files[(*c->n_files)++] = v->text;
+    break;
+  case CLI_ID_MODE: deap_mode_parse(v->text, &c->mode); break;
+  case K_Z_WARN: a->opt.z_warn = v->number; break;
+  case K_Z_FAIL: a->opt.z_fail = v->number; break;
+  case K_TOLERANCE: a->opt.model_tol = v->number; break;
+  case K_RMS_WARN: a->opt.rms_warn = v->number; break;
+  case K_RMS_FAIL: a->opt.rms_fail = v->number; break;
+  case K_STRETCH_MAX: a->opt.stretch_max = v->number; break;
+  case CLI_ID_GAUGE_LENGTH: a->ro.gauge_length_m = v->number * 1e-3; break;
+  case CLI_ID_AREA: a->ro.area_m2 = v->number * 1e-6; break;
+  case CLI_ID_COLUMNS: a->ro.columns = v->text; break;
+  case CLI_ID_STRETCH_RATE: a->rate = v->number; break;
+  default: break;
   }
   return 0;
+}
+
+/* CLI_OK, CLI_OPT_HELP_SHOWN or an exit code (printed). */
+static int parse_args(int argc, char **argv, check_args *a, const char **files, deap_test_kind *kinds,
+                      deap_mode *modes, size_t *n_files) {
+  check_parse c = {.a = a, .files = files, .kinds = kinds, .modes = modes, .n_files = n_files,
+                   .mode = DEAP_MODE_UNIAXIAL};
+  const int rc = cli_opt_parse(&cli_check_table, argc, argv, check_opt, &c);
+  if (rc) return rc;
+  if (a->opt.z_fail < a->opt.z_warn || a->opt.rms_fail < a->opt.rms_warn)
+    return cli_opt_error(&cli_check_table, "each fail threshold must be at least its warn threshold");
+  return CLI_OK;
 }
 
 static int finish(const deap_check_report *rep, const char *label, int json) {
@@ -307,7 +341,8 @@ static int finish(const deap_check_report *rep, const char *label, int json) {
   } else {
     print_report(stdout, rep, label);
   }
-  return (int)rep->verdict;
+  static const int code[] = {CLI_OK, CLI_WARN, CLI_FAIL}; /* PASS, WARN, FAIL */
+  return (unsigned)rep->verdict < 3 ? code[rep->verdict] : CLI_FAIL;
 }
 
 int cli_check_main(int argc, char **argv) {
@@ -323,28 +358,30 @@ int cli_check_main(int argc, char **argv) {
   char label[512];
   deap_error err;
   deap_error_clear(&err);
-  int rc = files && kinds && modes && recs && batch && rep ? parse_args(argc, argv, &a, files, kinds, modes, &n) : -1;
-  if (rc > 0) rc = CLI_OK;
-  else if (rc < 0) rc = CHECK_BAD;
-  else if (a.list) {
+  int rc = files && kinds && modes && recs && batch && rep
+               ? parse_args(argc, argv, &a, files, kinds, modes, &n)
+               : cli_out_of_memory();
+  if (rc == CLI_OPT_HELP_SHOWN) rc = CLI_OK;
+  else if (rc) {
+    /* printed */
+  } else if (a.list) {
     char names[MAX_SETS][64];
     const size_t k = list_sets(names);
     for (size_t i = 0; i < k; i++) printf("%s\n", names[i]);
     rc = CLI_OK;
   } else if (!a.params == !n) {
-    fprintf(stderr, "deapfit: check: give either PARAMS.json or --tensile/--relax files\n");
-    check_usage(stderr);
-    rc = CHECK_BAD;
+    rc = cli_opt_error(&cli_check_table, "give either PARAMS.json or --tensile/--relax files (see "
+                                         "deapfit help check)");
   } else if (a.scene && deap_scene_read(a.scene, NULL, &scene, &err)) {
     cli_print_error(&err);
-    rc = CHECK_BAD;
+    rc = CLI_EINPUT;
   } else if (a.params) {
     a.opt.scene = a.scene ? &scene : NULL;
     model_ctx c = {.batch = batch, .opt = &a.opt};
     cli_batch_inputs in = {.n = 0};
     file_inputs(a.params, &in);
     rc = load_dist(a.params, batch) || run_against(a.against, &in, model_fn, &c, rep, label, sizeof label)
-             ? CHECK_BAD : finish(rep, label, a.json);
+             ? CLI_EINPUT : finish(rep, label, a.json);
   } else {
     rc = 0;
     for (size_t f = 0; !rc && f < n; f++) {
@@ -354,18 +391,18 @@ int cli_check_main(int argc, char **argv) {
       if (deap_record_read(files[f], &o, &recs[f], &err) ||
           cli_record_at_rate(&recs[f], a.rate, &err)) {
         cli_print_error(&err);
-        rc = CHECK_BAD;
+        rc = CLI_EINPUT;
       } else if (!recs[f]->time && !(a.rate > 0)) {
         fprintf(stderr, "deapfit: %s: no time column; give --stretch-rate R (1/s) for a "
                         "constant-rate test\n", files[f]);
-        rc = CHECK_BAD;
+        rc = CLI_EINPUT;
       }
     }
     qa_ctx c = {.recs = (const deap_record *const *)recs, .n = n, .opt = &a.opt};
     cli_batch_inputs in = {.n = 0};
     for (size_t f = 0; !rc && f < n && in.n < 32; f++)
       if (recs[f]->sha256[0]) memcpy(in.sha256[in.n++], recs[f]->sha256, 65);
-    if (!rc) rc = run_against(a.against, &in, qa_fn, &c, rep, label, sizeof label) ? CHECK_BAD : finish(rep, label, a.json);
+    if (!rc) rc = run_against(a.against, &in, qa_fn, &c, rep, label, sizeof label) ? CLI_EINPUT : finish(rep, label, a.json);
   }
   for (size_t f = 0; recs && f < n; f++) deap_record_free(recs[f]);
   free(files);

@@ -6,7 +6,7 @@
 #include <stdio.h>
 
 /* `check PARAMS.json | --tensile F... [--relax F...] [options]`; argv[0] is "check". Exit 0 PASS,
- * 1 WARN, 2 FAIL, 3 bad input or usage. */
+ * 8 WARN (CLI_WARN), 9 FAIL (CLI_FAIL); 2 usage, 3 bad input, 10 out of memory. */
 int cli_check_main(int argc, char **argv);
 
 /* The SHA-256 digests of a batch's input files, so that the nearest-set search leaves out a

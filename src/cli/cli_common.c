@@ -2,7 +2,6 @@
 #include "cli.h"
 
 #include <ctype.h>
-#include <errno.h>
 #include <math.h>
 #include <signal.h>
 #include <stdlib.h>
@@ -79,51 +78,9 @@ void cli_print_error(const deap_error *err) {
   fprintf(stderr, "deapfit: %s%s\n", deap_error_format(err, buf, sizeof buf), flags);
 }
 
-int cli_parse_double(const char *opt, const char *text, double *out) {
-  char *end;
-  errno = 0;
-  double v = text ? strtod(text, &end) : 0;
-  if (!text || end == text || *end || errno || !isfinite(v)) {
-    fprintf(stderr, "deapfit: %s expects a number, got '%s'\n", opt, text ? text : "");
-    return -1;
-  }
-  *out = v;
-  return 0;
-}
-
-int cli_parse_size(const char *opt, const char *text, size_t *out) {
-  char *end;
-  errno = 0;
-  long long v = text ? strtoll(text, &end, 10) : -1;
-  if (!text || end == text || *end || errno || v < 0) {
-    fprintf(stderr, "deapfit: %s expects a whole number >= 0, got '%s'\n", opt, text ? text : "");
-    return -1;
-  }
-  *out = (size_t)v;
-  return 0;
-}
-
 int cli_exit_for(int status, int step_code) {
   if (status == DEAP_EEXIST || status == DEAP_EIO) return CLI_EOUTPUT;
   return step_code;
-}
-
-int cli_parse_positive(const char *opt, const char *text, const char *unit, double *out) {
-  if (cli_parse_double(opt, text, out)) return -1;
-  if (!(*out > 0)) {
-    fprintf(stderr, "deapfit: %s expects a value > 0 %s, got '%s'\n", opt, unit, text);
-    return -1;
-  }
-  return 0;
-}
-
-int cli_parse_count(const char *opt, const char *text, size_t min, size_t *out) {
-  if (cli_parse_size(opt, text, out)) return -1;
-  if (*out < min) {
-    fprintf(stderr, "deapfit: %s expects a whole number >= %zu, got '%s'\n", opt, min, text);
-    return -1;
-  }
-  return 0;
 }
 
 /* ---- signals: no temporary file outlives the process ---- */
@@ -159,23 +116,7 @@ void cli_install_signal_cleanup(void) {
   signal(SIGXFSZ, SIG_IGN);
 }
 
-/* ---- outputs checked before the work ---- */
-
-int cli_check_outputs(int argc, char **argv) {
-  int force = 0;
-  for (int i = 1; i < argc; i++) {
-    if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h") || !strcmp(argv[i], "--batch")) return CLI_OK;
-    force |= !strcmp(argv[i], "--force");
-  }
-  for (int i = 1; i + 1 < argc; i++) {
-    const char *a = argv[i];
-    if (strcmp(a, "-o") && strcmp(a, "--output") && strcmp(a, "--trajectory")) continue;
-    deap_error err;
-    deap_error_clear(&err);
-    if (deap_output_check(argv[++i], force, &err)) {
-      cli_print_error(&err);
-      return CLI_EOUTPUT;
-    }
-  }
-  return CLI_OK;
+int cli_out_of_memory(void) {
+  fprintf(stderr, "deapfit: out of memory\n");
+  return CLI_ENOMEM;
 }

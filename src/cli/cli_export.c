@@ -6,117 +6,110 @@
 #include <stdlib.h>
 #include <string.h>
 
-static void export_usage(FILE *out) {
-  fprintf(out,
-          "Usage: deapfit export --format abaqus|ansys PARAMS.json [-o FILE] [options]\n"
-          "Writes the parameter file's material as FE input cards: Abaqus (also read by\n"
-          "CalculiX) *MATERIAL, *HYPERELASTIC, YEOH and *VISCOELASTIC, TIME=PRONY (g_i, k_i,\n"
-          "tau_i), or Ansys APDL TB,HYPER,..,YEOH and TB,PRONY,..,SHEAR. Every convention is\n"
-          "written on the card as a comment: the moduli (instantaneous or long-term), D1, the\n"
-          "units, and the viscoelastic formulation the set was fitted in (a warning goes to\n"
-          "stderr when it is the nominal-stress QLV, which FE codes do not integrate).\n"
-          "  --format F           abaqus (or calculix) | ansys (required)\n"
-          "  --units U            SI (Pa, kg/m^3, s; default) | mm-N-s | mm-tonne-s (both MPa,\n"
-          "                       tonne/mm^3, s: the same consistent system)\n"
-          "  --moduli M           instantaneous (default: deapfit's constants, Abaqus\n"
-          "                       MODULI=INSTANTANEOUS) | long-term (g_inf x them, Abaqus only)\n"
-          "  --bulk B             elastic (default: k_i = 0, the bulk modulus does not relax) |\n"
-          "                       as-shear (k_i = g_i)\n"
-          "  --bulk-ratio R       K0/mu0 that sets D1 = 2/K0, mu0 = 2 C10 (default 1000,\n"
-          "                       Poisson's ratio 0.4995)\n"
-          "  --density RHO        also write the density, given in kg/m^3 (VHB 4910: about 960)\n"
-          "  --name NAME          material name (default DEAPFIT)\n"
-          "  -o, --output FILE    output file (default: standard output)\n"
-          "  --force              replace an existing output file\n"
-          "Exit codes: 0 ok, 2 usage, 3 bad parameter file or a set that cannot be exported,\n"
-          "5 output.\n");
+enum { E_FORMAT = CLI_ID_LOCAL, E_UNITS, E_MODULI, E_BULK, E_BULK_RATIO, E_DENSITY, E_NAME };
+
+static int accept_format(const char *v) {
+  deap_fe_format f;
+  return deap_fe_format_parse(v, &f);
+}
+static int accept_units(const char *v) {
+  deap_fe_units u;
+  return deap_fe_units_parse(v, &u);
 }
 
-/* One option with a value; returns 1 if taken, 0 if not mine, -1 on a bad value. */
-static int parse_valued(const char *a, const char *v, deap_fe_options *o, const char **output,
-                        const char **format_name) {
-  if (!strcmp(a, "--format")) {
-    *format_name = v;
-    if (deap_fe_format_parse(v, &o->format)) {
-      fprintf(stderr, "deapfit export: --format expects abaqus or ansys, got '%s'\n", v);
-      return -1;
-    }
-  } else if (!strcmp(a, "--units")) {
-    if (deap_fe_units_parse(v, &o->units)) {
-      fprintf(stderr, "deapfit export: --units expects SI, mm-N-s or mm-tonne-s, got '%s'\n", v);
-      return -1;
-    }
-  } else if (!strcmp(a, "--moduli")) {
-    if (!strcmp(v, "instantaneous")) o->moduli = DEAP_FE_MODULI_INSTANTANEOUS;
-    else if (!strcmp(v, "long-term")) o->moduli = DEAP_FE_MODULI_LONG_TERM;
-    else {
-      fprintf(stderr, "deapfit export: --moduli expects instantaneous or long-term, got '%s'\n", v);
-      return -1;
-    }
-  } else if (!strcmp(a, "--bulk")) {
-    if (!strcmp(v, "elastic")) o->bulk = DEAP_FE_BULK_ELASTIC;
-    else if (!strcmp(v, "as-shear")) o->bulk = DEAP_FE_BULK_AS_SHEAR;
-    else {
-      fprintf(stderr, "deapfit export: --bulk expects elastic or as-shear, got '%s'\n", v);
-      return -1;
-    }
-  } else if (!strcmp(a, "--bulk-ratio")) {
-    if (cli_parse_double(a, v, &o->bulk_ratio)) return -1;
-    if (!(o->bulk_ratio > 1)) {
-      fprintf(stderr, "deapfit export: --bulk-ratio expects K0/mu0 > 1, got '%s'\n", v);
-      return -1;
-    }
-  } else if (!strcmp(a, "--density")) {
-    if (cli_parse_positive(a, v, "kg/m^3", &o->density_kg_m3)) return -1;
-  } else if (!strcmp(a, "--name")) {
-    o->material_name = v;
-  } else if (!strcmp(a, "-o") || !strcmp(a, "--output")) {
-    *output = v;
-  } else {
+static const cli_opt export_opts[] = {
+    {.type = CLI_OPT_GROUP, .group = cli_opts_help},
+    {.type = CLI_OPT_CHOICE, .id = E_FORMAT, .name = "--format", .arg = "F",
+     .choices = "abaqus|ansys", .accept = accept_format,
+     .help = "abaqus (or calculix) | ansys (required)"},
+    {.type = CLI_OPT_CHOICE, .id = E_UNITS, .name = "--units", .arg = "U",
+     .choices = "SI|mm-N-s|mm-tonne-s", .accept = accept_units, .def = "SI",
+     .help = "SI (Pa, kg/m^3, s; default) | mm-N-s | mm-tonne-s (both MPa,\n"
+             "tonne/mm^3, s: the same consistent system)"},
+    {.type = CLI_OPT_CHOICE, .id = E_MODULI, .name = "--moduli", .arg = "M",
+     .choices = "instantaneous|long-term", .def = "instantaneous",
+     .help = "instantaneous (default: deapfit's constants, Abaqus\n"
+             "MODULI=INSTANTANEOUS) | long-term (g_inf x them, Abaqus only)"},
+    {.type = CLI_OPT_CHOICE, .id = E_BULK, .name = "--bulk", .arg = "B", .choices = "elastic|as-shear",
+     .def = "elastic",
+     .help = "elastic (default: k_i = 0, the bulk modulus does not relax) |\n"
+             "as-shear (k_i = g_i)"},
+    {.type = CLI_OPT_NUMBER, .id = E_BULK_RATIO, .name = "--bulk-ratio", .arg = "R", .def = "1000",
+     .example = "1000",
+     .help = "K0/mu0 that sets D1 = 2/K0, mu0 = 2 C10 (default 1000,\n"
+             "Poisson's ratio 0.4995)"},
+    {.type = CLI_OPT_POSITIVE, .id = E_DENSITY, .name = "--density", .arg = "RHO", .unit = "kg/m^3",
+     .help = "also write the density, given in kg/m^3 (VHB 4910: about 960)"},
+    {.type = CLI_OPT_STRING, .id = E_NAME, .name = "--name", .arg = "NAME", .def = "DEAPFIT",
+     .help = "material name (default DEAPFIT)"},
+    {.type = CLI_OPT_OUTPUT, .id = CLI_ID_OUTPUT, .name = "--output", .alias = "-o", .arg = "FILE",
+     .help = "output file (default: standard output)"},
+    {.type = CLI_OPT_FLAG, .id = CLI_ID_FORCE, .name = "--force", .flags = CLI_OPT_FORCE,
+     .help = "replace an existing output file"},
+    {.type = CLI_OPT_END},
+};
+
+const cli_opt_table cli_export_table = {
+    .command = "export", .help_cmd = "export", .width = 20, .opts = export_opts,
+    .usage =
+        "Usage: deapfit export --format abaqus|ansys PARAMS.json [-o FILE] [options]\n"
+        "Writes the parameter file's material as FE input cards: Abaqus (also read by\n"
+        "CalculiX) *MATERIAL, *HYPERELASTIC, YEOH and *VISCOELASTIC, TIME=PRONY (g_i, k_i,\n"
+        "tau_i), or Ansys APDL TB,HYPER,..,YEOH and TB,PRONY,..,SHEAR. Every convention is\n"
+        "written on the card as a comment: the moduli (instantaneous or long-term), D1, the\n"
+        "units, and the viscoelastic formulation the set was fitted in (a warning goes to\n"
+        "stderr when it is the nominal-stress QLV, which FE codes do not integrate).\n",
+    .epilogue = "Exit codes: 0 ok, 2 usage, 3 bad parameter file or a set that cannot be exported,\n"
+                "5 output, 10 out of memory.\n"};
+
+typedef struct export_args {
+  deap_fe_options o;
+  const char *params, *output, *format_name;
+  int force;
+} export_args;
+
+static int export_opt(void *ctx, const cli_opt *o, const cli_opt_value *v) {
+  export_args *a = ctx;
+  if (!o) {
+    if (a->params)
+      return cli_opt_error(&cli_export_table, "one parameter file only (got '%s' and '%s')",
+                           a->params, v->text);
+    a->params = v->text;
     return 0;
   }
-  return 1;
+  switch (o->id) {
+  case E_FORMAT:
+    a->format_name = v->text;
+    deap_fe_format_parse(v->text, &a->o.format);
+    break;
+  case E_UNITS: deap_fe_units_parse(v->text, &a->o.units); break;
+  case E_MODULI:
+    a->o.moduli = v->choice ? DEAP_FE_MODULI_LONG_TERM : DEAP_FE_MODULI_INSTANTANEOUS;
+    break;
+  case E_BULK: a->o.bulk = v->choice ? DEAP_FE_BULK_AS_SHEAR : DEAP_FE_BULK_ELASTIC; break;
+  case E_BULK_RATIO:
+    if (!(v->number > 1)) return cli_opt_bad(&cli_export_table, o, v->text, "K0/mu0 > 1");
+    a->o.bulk_ratio = v->number;
+    break;
+  case E_DENSITY: a->o.density_kg_m3 = v->number; break;
+  case E_NAME: a->o.material_name = v->text; break;
+  case CLI_ID_OUTPUT: a->output = v->text; break;
+  case CLI_ID_FORCE: a->force = 1; break;
+  default: break;
+  }
+  return 0;
 }
 
 int cli_export_main(int argc, char **argv) {
-  deap_fe_options o = deap_fe_default_options();
-  const char *params = NULL, *output = "-", *format_name = NULL;
-  int force = 0;
-  for (int i = 1; i < argc; i++) {
-    const char *a = argv[i];
-    if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
-      export_usage(stdout);
-      return CLI_OK;
-    }
-    if (!strcmp(a, "--force")) {
-      force = 1;
-      continue;
-    }
-    if (a[0] != '-' || !a[1]) {
-      if (params) {
-        fprintf(stderr, "deapfit export: one parameter file only (got '%s' and '%s')\n", params, a);
-        return CLI_EUSAGE;
-      }
-      params = a;
-      continue;
-    }
-    if (i + 1 >= argc) {
-      fprintf(stderr, "deapfit export: %s needs a value (see deapfit help export)\n", a);
-      return CLI_EUSAGE;
-    }
-    const int r = parse_valued(a, argv[i + 1], &o, &output, &format_name);
-    if (r < 0) return CLI_EUSAGE;
-    if (r == 0) {
-      fprintf(stderr, "deapfit export: unknown option '%s' (see deapfit help export)\n", a);
-      return CLI_EUSAGE;
-    }
-    i++;
-  }
-  if (!params || !format_name) {
-    fprintf(stderr, "deapfit export: usage: deapfit export --format abaqus|ansys PARAMS.json "
-                    "[-o FILE]\n");
-    return CLI_EUSAGE;
-  }
+  export_args a = {.o = deap_fe_default_options(), .output = "-"};
+  const int prc = cli_opt_parse(&cli_export_table, argc, argv, export_opt, &a);
+  if (prc) return prc == CLI_OPT_HELP_SHOWN ? CLI_OK : prc;
+  if (!a.params || !a.format_name)
+    return cli_opt_error(&cli_export_table, "usage: deapfit export --format abaqus|ansys PARAMS.json "
+                                            "[-o FILE]");
+  deap_fe_options o = a.o;
+  const char *params = a.params, *output = a.output;
+  const int force = a.force;
   deap_error err;
   deap_error_clear(&err);
   deap_params *p = deap_params_alloc();
@@ -132,7 +125,7 @@ int cli_export_main(int argc, char **argv) {
   deap_params_free(p);
   if (rc) {
     cli_print_error(&err);
-    return rc == DEAP_ENOMEM ? CLI_EOUTPUT : CLI_EINPUT;
+    return rc == DEAP_ENOMEM ? CLI_ENOMEM : CLI_EINPUT;
   }
   if (warning) fprintf(stderr, "deapfit export: warning: %s\n", warning);
   rc = deap_atomic_write_string(output, force, text, &err);

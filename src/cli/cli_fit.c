@@ -9,84 +9,181 @@
 #include <sys/stat.h>
 #include <strings.h>
 
-static void fit_usage(FILE *out) {
-  fprintf(out,
-          "Usage: deapfit fit --tensile FILE... [--relax FILE...] -o OUT.json [options]\n"
-          "       deapfit TENSILE.csv [RELAX.csv] [more files with --tensile/--relax] [options]\n"
-          "\n"
-          "Input files (CSV; column roles and units from the header, e.g. 'stretch', 'strain [%%]',\n"
-          "'displacement (mm)', 'stress [kPa]', 'force (N)', 'time [s]', or a units row):\n"
-          "  --tensile FILE       a tensile test (repeatable)\n"
-          "  --relax FILE         a stress-relaxation test (repeatable)\n"
-          "  --mode M             uniaxial | equibiaxial | pure-shear for the files given after it\n"
-          "                       (files before the first --mode take it too); default uniaxial\n"
-          "  --gauge-length MM    gauge length in mm: displacement -> stretch = 1 + d/L0\n"
-          "  --area MM2           cross-section in mm^2: force -> nominal stress = F/A0\n"
-          "  --columns SPEC       override column roles, e.g. 'time[s],displacement[mm],force[N]'\n"
-          "  --stretch-rate R     1/s: a file without a time column is a constant-rate test at R\n"
-          "                       (loading and unloading; e.g. a curve digitised from a paper);\n"
-          "                       files with a time column keep their own\n"
-          "  --allow-compression  accept stretch < 1 in tensile files\n"
-          "  --allow-nonrelaxing  fit relaxation files whose stress does not decrease\n"
-          "Model and fit:\n"
-          "  --prony-terms N|auto Prony terms (default auto: 1-6 by AICc when relaxation files are\n"
-          "                       given, none otherwise)\n"
-          "  --criterion aicc|bic|cv  term-count criterion for auto (default aicc; cv: the worst\n"
-          "                       leave-one-file-out prediction error, two files or more)\n"
-          "  --branch loading|all tensile rows used: loading branch (default without Prony terms) or\n"
-          "                       the whole history (default with Prony terms)\n"
-          "  --weight auto|none|range  auto: ordinary least squares for one file, 1/(stress range)\n"
-          "                       per file for several\n"
-          "  --backend gsl|ceres|lm  least-squares backend (default: lm, deapfit's normal-equations LM,\n"
-          "                       for a purely hyperelastic fit; gsl with Prony terms)\n"
-          "  --linear-solver cholesky|qr  how the gsl backend solves each step: normal equations\n"
-          "                       (default, faster) or QR of the Jacobian (for ill-conditioned data)\n"
-          "  --max-iterations N   (default 200)\n"
-          "  --threads N          auto term search: term counts fitted at once (default: one per\n"
-          "                       CPU; the result does not depend on it)\n"
-          "  --max-rows N         downsample each file to about N rows, N = 0 (all rows) or >= 4\n"
-          "                       (default: every row; a term-count search compares its counts\n"
-          "                       on at most 4000 rows per file, then refits the chosen one on\n"
-          "                       every row; N caps the search and the answer alike)\n"
-          "  --starts N           starting points per Prony term count, 1 to 64 (default 1: the\n"
-          "                       variable-projection start; more add spread log-tau grids)\n"
-          "  --accept-poor-fit    write (and simulate) a fit that explains nothing (R^2 <= 0,\n"
-          "                       constant stress, no stretch range), every constant flagged\n"
-          "  --check-range L      also check Drucker stability up to stretch L\n"
-          "  --slack film|cut|none  a film carries no compression (default film: while slack it\n"
-          "                       has its own, zero-stress stretch and relaxes at it until the grip\n"
-          "                       takes it up again; cut: the stress cut at 0; none: compression\n"
-          "                       allowed). --tension-only is an alias of --slack cut\n"
-          "  --formulation nominal|cauchy  what the Prony series relaxes: the nominal stress\n"
-          "                       (default) or the Cauchy stress (the FE codes' model, for export)\n"
-          "  --no-prediction-error  skip the leave-one-file-out prediction error (on by default\n"
-          "                       with two files or more: each file refitted without it)\n"
-          "  --compare-formulations  also fit with the other formulation and print both fits'\n"
-          "                       cost and prediction error (what the FE formulation costs)\n");
-  fprintf(out,
-          "Output:\n"
-          "  -o, --output FILE    parameter file (JSON, deapfit.params/1); '-' = stdout\n"
-          "  --force              replace an existing output file\n"
-          "  --json               print the parameter JSON on stdout instead of the report\n"
-          "  -v, --verbose        print solver progress (candidate term counts, starts) to stderr\n"
-          "  --plot DIR           figures (PNG, SVG) and DIR/index.html: every file against the\n"
-          "                       model with residuals, G(t), the correlation matrix and (main\n"
-          "                       job) the cycle; existing files replaced only with --force\n"
-          "Main job only:\n"
-          "  --scene FILE         generator scene to simulate (default: the paper's design scene)\n"
-          "  --no-simulate        stop after the fit\n"
-          "The same file given twice is refused. A fit whose C10 <= 0 is not a material: nothing\n"
-          "is written. A tensile file shaped like a relaxation test (ramp, then hold) is fitted\n"
-          "as given, with a warning.\n"
-          "Exit codes: 0 ok, 2 usage, 3 bad input, 4 fit failed, did not converge, explains\n"
-          "nothing or is not a material, 5 output, 6 simulation failed.\n");
+/* The options of fit and of the main job, local ids. */
+enum {
+  F_ALLOW_COMPRESSION = CLI_ID_LOCAL,
+  F_ALLOW_NONRELAXING,
+  F_BATCH,
+  F_PRONY_TERMS,
+  F_CRITERION,
+  F_BRANCH,
+  F_WEIGHT,
+  F_BACKEND,
+  F_LINEAR_SOLVER,
+  F_MAX_ITERATIONS,
+  F_THREADS,
+  F_MAX_ROWS,
+  F_STARTS,
+  F_ACCEPT_POOR,
+  F_CHECK_RANGE,
+  F_SLACK,
+  F_TENSION_ONLY,
+  F_FORMULATION,
+  F_NO_PREDICTION_ERROR,
+  F_COMPARE_FORMULATIONS,
+  F_SCENE,
+  F_NO_SIMULATE
+};
+
+static int accept_backend(const char *v) { return deap_lsq_backend_find(v) ? 0 : -1; }
+static int accept_slack(const char *v) {
+  deap_slack s;
+  return deap_slack_parse(v, &s);
 }
+static int accept_formulation(const char *v) {
+  deap_formulation f;
+  return deap_formulation_parse(v, &f);
+}
+
+/* Model and fit: the options that shape the fit (recorded for refit, passed on by a batch). */
+static const cli_opt fit_model_opts[] = {
+    {.type = CLI_OPT_COUNT, .id = F_PRONY_TERMS, .name = "--prony-terms", .arg = "N|auto",
+     .choices = "auto", .lo = 0, .hi = DEAP_MAX_PRONY, .def = "auto",
+     .help = "Prony terms (default auto: 1-6 by AICc when relaxation files are\n"
+             "given, none otherwise)"},
+    {.type = CLI_OPT_CHOICE, .id = F_CRITERION, .name = "--criterion", .arg = "aicc|bic|cv",
+     .choices = "aicc|bic|cv", .def = "aicc",
+     .help = "term-count criterion for auto (default aicc; cv: the worst\n"
+             "leave-one-file-out prediction error, two files or more)"},
+    {.type = CLI_OPT_CHOICE, .id = F_BRANCH, .name = "--branch", .arg = "loading|all",
+     .choices = "loading|all",
+     .help = "tensile rows used: loading branch (default without Prony terms) or\n"
+             "the whole history (default with Prony terms)"},
+    {.type = CLI_OPT_CHOICE, .id = F_WEIGHT, .name = "--weight", .arg = "auto|none|range",
+     .choices = "auto|none|range", .def = "auto",
+     .help = "auto: ordinary least squares for one file, 1/(stress range)\n"
+             "per file for several"},
+    {.type = CLI_OPT_CHOICE, .id = F_BACKEND, .name = "--backend", .arg = "gsl|ceres|lm",
+     .choices = "gsl|ceres|lm", .accept = accept_backend,
+     .help = "least-squares backend (default: lm, deapfit's normal-equations LM,\n"
+             "for a purely hyperelastic fit; gsl with Prony terms)"},
+    {.type = CLI_OPT_CHOICE, .id = F_LINEAR_SOLVER, .name = "--linear-solver",
+     .arg = "cholesky|qr", .choices = "cholesky|qr", .def = "cholesky",
+     .help = "how the gsl backend solves each step: normal equations\n"
+             "(default, faster) or QR of the Jacobian (for ill-conditioned data)"},
+    {.type = CLI_OPT_COUNT, .id = F_MAX_ITERATIONS, .name = "--max-iterations", .arg = "N",
+     .lo = 1, .hi = 0, .def = "200", .help = "(default 200)"},
+    {.type = CLI_OPT_COUNT, .id = F_THREADS, .name = "--threads", .arg = "N", .lo = 1, .hi = 0,
+     .flags = CLI_OPT_NOREC, /* the results are identical for any thread count */
+     .help = "auto term search: term counts fitted at once (default: one per\n"
+             "CPU; the result does not depend on it)"},
+    {.type = CLI_OPT_COUNT, .id = F_MAX_ROWS, .name = "--max-rows", .arg = "N", .lo = 0, .hi = -1,
+     .help = "downsample each file to about N rows, N = 0 (all rows) or >= 4\n"
+             "(default: every row; a term-count search compares its counts\n"
+             "on at most 4000 rows per file, then refits the chosen one on\n"
+             "every row; N caps the search and the answer alike)"},
+    {.type = CLI_OPT_COUNT, .id = F_STARTS, .name = "--starts", .arg = "N", .lo = 1,
+     .hi = DEAP_MAX_STARTS, .def = "1",
+     .help = "starting points per Prony term count, 1 to 64 (default 1: the\n"
+             "variable-projection start; more add spread log-tau grids)"},
+    {.type = CLI_OPT_FLAG, .id = F_ACCEPT_POOR, .name = "--accept-poor-fit",
+     .help = "write (and simulate) a fit that explains nothing (R^2 <= 0,\n"
+             "constant stress, no stretch range), every constant flagged"},
+    {.type = CLI_OPT_NUMBER, .id = F_CHECK_RANGE, .name = "--check-range", .arg = "L",
+     .example = "2", .help = "also check Drucker stability up to stretch L"},
+    {.type = CLI_OPT_CHOICE, .id = F_SLACK, .name = "--slack", .arg = "film|cut|none",
+     .choices = "film|cut|none", .accept = accept_slack, .def = "film",
+     .help = "a film carries no compression (default film: while slack it\n"
+             "has its own, zero-stress stretch and relaxes at it until the grip\n"
+             "takes it up again; cut: the stress cut at 0; none: compression\n"
+             "allowed). --tension-only is an alias of --slack cut"},
+    {.type = CLI_OPT_FLAG, .id = F_TENSION_ONLY, .name = "--tension-only",
+     .flags = CLI_OPT_SHOWN_ABOVE, .help = "(the former --slack cut)"},
+    {.type = CLI_OPT_CHOICE, .id = F_FORMULATION, .name = "--formulation", .arg = "nominal|cauchy",
+     .choices = "nominal|cauchy", .accept = accept_formulation, .def = "nominal",
+     .help = "what the Prony series relaxes: the nominal stress\n"
+             "(default) or the Cauchy stress (the FE codes' model, for export)"},
+    {.type = CLI_OPT_FLAG, .id = F_NO_PREDICTION_ERROR, .name = "--no-prediction-error",
+     .help = "skip the leave-one-file-out prediction error (on by default\n"
+             "with two files or more: each file refitted without it)"},
+    {.type = CLI_OPT_FLAG, .id = F_COMPARE_FORMULATIONS, .name = "--compare-formulations",
+     .help = "also fit with the other formulation and print both fits'\n"
+             "cost and prediction error (what the FE formulation costs)"},
+    {.type = CLI_OPT_END},
+};
+
+/* Output: not recorded for refit (refit takes them from its own command line only). */
+static const cli_opt fit_output_opts[] = {
+    {.type = CLI_OPT_OUTPUT, .id = CLI_ID_OUTPUT, .name = "--output", .alias = "-o", .arg = "FILE",
+     .flags = CLI_OPT_NOREC, .help = "parameter file (JSON, deapfit.params/1); '-' = stdout"},
+    {.type = CLI_OPT_FLAG, .id = CLI_ID_FORCE, .name = "--force",
+     .flags = CLI_OPT_NOREC | CLI_OPT_FORCE, .help = "replace an existing output file"},
+    {.type = CLI_OPT_FLAG, .id = CLI_ID_JSON, .name = "--json", .flags = CLI_OPT_NOREC,
+     .help = "print the parameter JSON on stdout instead of the report"},
+    {.type = CLI_OPT_FLAG, .id = CLI_ID_VERBOSE, .name = "--verbose", .alias = "-v",
+     .flags = CLI_OPT_NOREC,
+     .help = "print solver progress (candidate term counts, starts) to stderr"},
+    {.type = CLI_OPT_DIR, .id = CLI_ID_PLOT, .name = "--plot", .arg = "DIR", .flags = CLI_OPT_NOREC,
+     .help = "figures (PNG, SVG) and DIR/index.html: every file against the\n"
+             "model with residuals, G(t), the correlation matrix and (main\n"
+             "job) the cycle; existing files replaced only with --force"},
+    {.type = CLI_OPT_END},
+};
+
+#define FIT_USAGE                                                                                 \
+  "Usage: deapfit fit --tensile FILE... [--relax FILE...] -o OUT.json [options]\n"               \
+  "       deapfit TENSILE.csv [RELAX.csv] [more files with --tensile/--relax] [options]\n"       \
+  "\n"                                                                                          \
+  "Input files (CSV; column roles and units from the header, e.g. 'stretch', 'strain [%]',\n"   \
+  "'displacement (mm)', 'stress [kPa]', 'force (N)', 'time [s]', or a units row):\n"
+#define FIT_EPILOGUE                                                                              \
+  "The same file given twice is refused. A fit whose C10 <= 0 is not a material: nothing\n"      \
+  "is written. A tensile file shaped like a relaxation test (ramp, then hold) is fitted\n"       \
+  "as given, with a warning.\n"                                                                 \
+  "Exit codes: 0 ok, 2 usage, 3 bad input, 4 fit failed, did not converge, explains\n"          \
+  "nothing or is not a material, 5 output, 6 simulation failed, 10 out of memory.\n"
+
+/* The entries of fit and of the main job; main_only: the flags of the main job's own options
+ * (CLI_OPT_NOT_HERE in fit's table: listed, refused). */
+#define FIT_ENTRIES(main_only, batch_entry)                                                       \
+  {.type = CLI_OPT_GROUP, .group = cli_opts_help},                                              \
+  {.type = CLI_OPT_GROUP, .group = cli_opts_input_files},                                       \
+  {.type = CLI_OPT_GROUP, .group = cli_opts_reading},                                           \
+  {.type = CLI_OPT_FLAG, .id = F_ALLOW_COMPRESSION, .name = "--allow-compression",              \
+   .help = "accept stretch < 1 in tensile files"},                                               \
+  {.type = CLI_OPT_FLAG, .id = F_ALLOW_NONRELAXING, .name = "--allow-nonrelaxing",              \
+   .help = "fit relaxation files whose stress does not decrease"},                               \
+  batch_entry,                                                                                  \
+  {.type = CLI_OPT_TEXT, .help = "Model and fit:"},                                             \
+  {.type = CLI_OPT_GROUP, .group = fit_model_opts},                                             \
+  {.type = CLI_OPT_TEXT, .help = "Output:"},                                                    \
+  {.type = CLI_OPT_GROUP, .group = fit_output_opts},                                            \
+  {.type = CLI_OPT_TEXT, .help = "Main job only:"},                                             \
+  {.type = CLI_OPT_INPUT, .id = F_SCENE, .name = "--scene", .arg = "FILE",                      \
+   .flags = CLI_OPT_NOREC | (main_only),                                                        \
+   .help = "generator scene to simulate (default: the paper's design scene)"},                   \
+  {.type = CLI_OPT_FLAG, .id = F_NO_SIMULATE, .name = "--no-simulate",                          \
+   .flags = CLI_OPT_NOREC | (main_only), .help = "stop after the fit"},                           \
+  {.type = CLI_OPT_END}
+
+#define FIT_BATCH_ENTRY                                                                           \
+  {.type = CLI_OPT_STRING, .id = F_BATCH, .name = "--batch", .arg = "DIR|LIST",                   \
+   .flags = CLI_OPT_NOREC,                                                                      \
+   .help = "fit each file of DIR or LIST on its own (see deapfit help batch)"}
+#define FIT_NO_ENTRY {.type = CLI_OPT_TEXT}
+
+static const cli_opt fit_entries[] = {FIT_ENTRIES(CLI_OPT_NOT_HERE, FIT_BATCH_ENTRY)};
+static const cli_opt main_entries[] = {FIT_ENTRIES(0, FIT_NO_ENTRY)};
+
+const cli_opt_table cli_fit_table = {.command = "fit", .help_cmd = "fit", .usage = FIT_USAGE,
+                                     .epilogue = FIT_EPILOGUE, .width = 20, .opts = fit_entries};
+const cli_opt_table cli_main_table = {.command = NULL, .help_cmd = "main", .usage = FIT_USAGE,
+                                      .epilogue = FIT_EPILOGUE, .width = 20, .opts = main_entries};
 
 typedef struct file_arg {
   const char *path;
   deap_test_kind kind;
-  int mode_set;
-  deap_mode mode;
+  deap_mode mode; /* the --mode before it (uniaxial when none) */
 } file_arg;
 
 static void print_value(FILE *o, const deap_params *p, int i, const char *unit, double scale) {
@@ -230,280 +327,131 @@ static int progress_stderr(const char *stage, double fraction, void *user) {
 typedef struct fit_args {
   deap_fit_options fo;
   deap_read_options ro;
+  const cli_opt_table *table;
   const char *output, *scene, *plot_dir;
   double stretch_rate; /* 1/s: time of a file without a time column (0 = none given) */
   char *arguments; /* JSON array of the arguments that shaped the fit (cli_refit.c) */
   int force, json, verbose, no_simulate, main_job, accept_poor, compare_formulations;
   file_arg *files;
   size_t n_files;
-  int have_mode, positional;
-  deap_mode cur_mode, first_mode;
+  int positional;
+  deap_mode cur_mode; /* of the files after the last --mode (uniaxial before the first) */
 } fit_args;
 
-/* What an option parser made of argv[*i]. */
-typedef enum arg_result {
-  ARG_NOT_MINE = 0, /* not an option of this group */
-  ARG_TAKEN,        /* parsed (with its value, *i advanced past it) */
-  ARG_HELP,         /* --help printed: stop, exit 0 */
-  ARG_BAD           /* a message was printed: exit 2 */
-} arg_result;
-
-#define NEED_ARG()                                                                      \
-  do {                                                                                  \
-    if (*i + 1 >= argc) {                                                               \
-      fprintf(stderr, "deapfit: %s needs a value (see deapfit help fit)\n", a);         \
-      return ARG_BAD;                                                                   \
-    }                                                                                   \
-  } while (0)
-
-/* Input files and how they are read. */
-static arg_result parse_input_arg(fit_args *c, int argc, char **argv, int *i) {
-  const char *a = argv[*i];
-  double d;
-  if (!strcmp(a, "--tensile") || !strcmp(a, "--relax")) {
-    NEED_ARG();
-    c->files[c->n_files++] = (file_arg){.path = argv[++*i],
-                                        .kind = a[2] == 't' ? DEAP_TEST_TENSILE : DEAP_TEST_RELAXATION,
-                                        .mode_set = c->have_mode, .mode = c->cur_mode};
-  } else if (!strcmp(a, "--mode")) {
-    NEED_ARG();
-    if (deap_mode_parse(argv[++*i], &c->cur_mode)) {
-      fprintf(stderr, "deapfit: --mode expects uniaxial, equibiaxial or pure-shear, got '%s'\n", argv[*i]);
-      return ARG_BAD;
-    }
-    if (!c->have_mode) c->first_mode = c->cur_mode;
-    c->have_mode = 1;
-  } else if (!strcmp(a, "--gauge-length")) {
-    NEED_ARG();
-    if (cli_parse_positive(a, argv[++*i], "mm", &d)) return ARG_BAD;
-    c->ro.gauge_length_m = d * 1e-3;
-  } else if (!strcmp(a, "--area")) {
-    NEED_ARG();
-    if (cli_parse_positive(a, argv[++*i], "mm^2", &d)) return ARG_BAD;
-    c->ro.area_m2 = d * 1e-6;
-  } else if (!strcmp(a, "--columns")) {
-    NEED_ARG();
-    c->ro.columns = argv[++*i];
-  } else if (!strcmp(a, "--stretch-rate")) {
-    NEED_ARG();
-    if (cli_parse_positive(a, argv[++*i], "1/s", &c->stretch_rate)) return ARG_BAD;
-  } else if (!strcmp(a, "--allow-compression")) {
-    c->ro.allow_compression = 1;
-  } else if (!strcmp(a, "--allow-nonrelaxing")) {
-    c->ro.allow_nonrelaxing = 1;
-  } else {
-    return ARG_NOT_MINE;
-  }
-  return ARG_TAKEN;
+static void add_file(fit_args *c, const char *path, deap_test_kind kind) {
+  c->files[c->n_files++] = (file_arg){.path = path, .kind = kind, .mode = c->cur_mode};
 }
 
-/* The options naming one of a few words. */
-static arg_result parse_choice_arg(fit_args *c, int argc, char **argv, int *i) {
-  const char *a = argv[*i];
+/* A positional argument: the main job's first (tensile) and second (relaxation) file. */
+static int fit_positional(fit_args *c, const char *a) {
+  if (!c->main_job)
+    return cli_opt_error(c->table, "unexpected argument '%s' (input files go after --tensile or "
+                                   "--relax)", a);
+  if (c->positional >= 2)
+    return cli_opt_error(c->table, "more than two positional files; give further files with "
+                                   "--tensile or --relax");
+  add_file(c, a, c->positional++ == 0 ? DEAP_TEST_TENSILE : DEAP_TEST_RELAXATION);
+  return 0;
+}
+
+/* The options of the input files and of how they are read. */
+static int fit_input_opt(fit_args *c, const cli_opt *o, const cli_opt_value *v) {
+  switch (o->id) {
+  case CLI_ID_TENSILE: add_file(c, v->text, DEAP_TEST_TENSILE); break;
+  case CLI_ID_RELAX: add_file(c, v->text, DEAP_TEST_RELAXATION); break;
+  case CLI_ID_MODE: deap_mode_parse(v->text, &c->cur_mode); break;
+  case CLI_ID_GAUGE_LENGTH: c->ro.gauge_length_m = v->number * 1e-3; break;
+  case CLI_ID_AREA: c->ro.area_m2 = v->number * 1e-6; break;
+  case CLI_ID_COLUMNS: c->ro.columns = v->text; break;
+  case CLI_ID_STRETCH_RATE: c->stretch_rate = v->number; break;
+  case F_ALLOW_COMPRESSION: c->ro.allow_compression = 1; break;
+  case F_ALLOW_NONRELAXING: c->ro.allow_nonrelaxing = 1; break;
+  default: return -1;
+  }
+  return 0;
+}
+
+/* The model's and the fit's options. */
+static int fit_model_opt(fit_args *c, const cli_opt *o, const cli_opt_value *v) {
+  static const deap_criterion criteria[] = {DEAP_CRIT_AICC, DEAP_CRIT_BIC, DEAP_CRIT_CV};
+  static const deap_branch branches[] = {DEAP_BRANCH_LOADING, DEAP_BRANCH_ALL};
+  static const deap_weighting weights[] = {DEAP_WEIGHT_AUTO, DEAP_WEIGHT_NONE, DEAP_WEIGHT_RANGE};
   deap_fit_options *fo = &c->fo;
-  if (!strcmp(a, "--criterion")) {
-    NEED_ARG();
-    const char *v = argv[++*i];
-    if (!strcasecmp(v, "aicc")) fo->criterion = DEAP_CRIT_AICC;
-    else if (!strcasecmp(v, "bic")) fo->criterion = DEAP_CRIT_BIC;
-    else if (!strcasecmp(v, "cv")) fo->criterion = DEAP_CRIT_CV;
-    else { fprintf(stderr, "deapfit: --criterion expects aicc, bic or cv\n"); return ARG_BAD; }
-  } else if (!strcmp(a, "--slack")) {
-    NEED_ARG();
-    if (deap_slack_parse(argv[++*i], &fo->slack)) {
-      fprintf(stderr, "deapfit: --slack expects film, cut or none, got '%s'\n", argv[*i]);
-      return ARG_BAD;
-    }
-  } else if (!strcmp(a, "--formulation")) {
-    NEED_ARG();
-    if (deap_formulation_parse(argv[++*i], &fo->formulation)) {
-      fprintf(stderr, "deapfit: --formulation expects nominal or cauchy, got '%s'\n", argv[*i]);
-      return ARG_BAD;
-    }
-  } else if (!strcmp(a, "--branch")) {
-    NEED_ARG();
-    const char *v = argv[++*i];
-    if (!strcmp(v, "loading")) fo->branch = DEAP_BRANCH_LOADING;
-    else if (!strcmp(v, "all")) fo->branch = DEAP_BRANCH_ALL;
-    else { fprintf(stderr, "deapfit: --branch expects loading or all\n"); return ARG_BAD; }
-  } else if (!strcmp(a, "--weight")) {
-    NEED_ARG();
-    const char *v = argv[++*i];
-    if (!strcmp(v, "auto")) fo->weighting = DEAP_WEIGHT_AUTO;
-    else if (!strcmp(v, "none")) fo->weighting = DEAP_WEIGHT_NONE;
-    else if (!strcmp(v, "range")) fo->weighting = DEAP_WEIGHT_RANGE;
-    else { fprintf(stderr, "deapfit: --weight expects auto, none or range\n"); return ARG_BAD; }
-  } else if (!strcmp(a, "--backend")) {
-    NEED_ARG();
-    fo->backend = argv[++*i];
-    if (!deap_lsq_backend_find(fo->backend)) {
-      fprintf(stderr, "deapfit: --backend expects gsl, ceres or lm, got '%s'\n", fo->backend);
-      return ARG_BAD;
-    }
-  } else if (!strcmp(a, "--linear-solver")) {
-    NEED_ARG();
-    const char *v = argv[++*i];
-    if (!strcmp(v, "cholesky")) fo->lsq.linear_solver = DEAP_LSQ_CHOLESKY;
-    else if (!strcmp(v, "qr")) fo->lsq.linear_solver = DEAP_LSQ_QR;
-    else {
-      fprintf(stderr, "deapfit: --linear-solver expects cholesky or qr, got '%s'\n", v);
-      return ARG_BAD;
-    }
-  } else {
-    return ARG_NOT_MINE;
+  switch (o->id) {
+  case F_PRONY_TERMS: fo->prony_terms = v->choice == 0 ? DEAP_PRONY_AUTO : (int)v->count; break;
+  case F_CRITERION: fo->criterion = criteria[v->choice]; break;
+  case F_BRANCH: fo->branch = branches[v->choice]; break;
+  case F_WEIGHT: fo->weighting = weights[v->choice]; break;
+  case F_BACKEND: fo->backend = v->text; break;
+  case F_LINEAR_SOLVER: fo->lsq.linear_solver = v->choice ? DEAP_LSQ_QR : DEAP_LSQ_CHOLESKY; break;
+  case F_MAX_ITERATIONS: fo->lsq.max_iterations = v->count > 1000000000 ? 1000000000 : (int)v->count; break;
+  case F_THREADS: fo->threads = v->count > 64 ? 64 : (int)v->count; break;
+  case F_MAX_ROWS:
+    if (v->count > 0 && v->count < DEAP_MIN_ROWS_PER_FILE)
+      return cli_opt_error(c->table, "--max-rows %ld cannot be honoured: the row selection keeps "
+                           "the first row, the peak and rows after it; the smallest value that "
+                           "works is %d (0 = all rows)", v->count, DEAP_MIN_ROWS_PER_FILE);
+    fo->max_rows_per_file = (size_t)v->count;
+    break;
+  case F_STARTS: fo->n_starts = (int)v->count; break;
+  case F_ACCEPT_POOR: c->accept_poor = 1; break;
+  case F_CHECK_RANGE:
+    if (!(v->number > 1)) return cli_opt_bad(c->table, o, v->text, "a stretch > 1");
+    fo->check_range_max = v->number;
+    break;
+  case F_SLACK: deap_slack_parse(v->text, &fo->slack); break;
+  case F_TENSION_ONLY: fo->slack = DEAP_SLACK_CUT; break; /* the former option: an alias */
+  case F_FORMULATION: deap_formulation_parse(v->text, &fo->formulation); break;
+  case F_NO_PREDICTION_ERROR: fo->prediction_error = 0; break;
+  case F_COMPARE_FORMULATIONS: c->compare_formulations = 1; break;
+  default: return -1;
   }
-  return ARG_TAKEN;
+  return 0;
 }
 
-/* The model's and the fit's numbers. */
-static arg_result parse_number_arg(fit_args *c, int argc, char **argv, int *i) {
-  const char *a = argv[*i];
-  deap_fit_options *fo = &c->fo;
-  double d;
-  size_t z;
-  if (!strcmp(a, "--prony-terms")) {
-    NEED_ARG();
-    if (!strcmp(argv[++*i], "auto")) fo->prony_terms = DEAP_PRONY_AUTO;
-    else if (cli_parse_size(a, argv[*i], &z) || z > DEAP_MAX_PRONY) {
-      fprintf(stderr, "deapfit: --prony-terms expects auto or 0 to %d\n", DEAP_MAX_PRONY);
-      return ARG_BAD;
-    } else fo->prony_terms = (int)z;
-  } else if (!strcmp(a, "--threads")) {
-    NEED_ARG();
-    if (cli_parse_count(a, argv[++*i], 1, &z)) return ARG_BAD;
-    fo->threads = z > 64 ? 64 : (int)z;
-  } else if (!strcmp(a, "--max-iterations")) {
-    NEED_ARG();
-    if (cli_parse_count(a, argv[++*i], 1, &z)) return ARG_BAD;
-    fo->lsq.max_iterations = (int)z;
-  } else if (!strcmp(a, "--max-rows")) {
-    NEED_ARG();
-    if (cli_parse_size(a, argv[++*i], &z)) return ARG_BAD;
-    if (z > 0 && z < DEAP_MIN_ROWS_PER_FILE) {
-      fprintf(stderr, "deapfit: --max-rows %zu cannot be honoured: the row selection keeps the first "
-                      "row, the peak and rows after it; the smallest value that works is %d (0 = all "
-                      "rows)\n", z, DEAP_MIN_ROWS_PER_FILE);
-      return ARG_BAD;
-    }
-    fo->max_rows_per_file = z;
-  } else if (!strcmp(a, "--starts")) {
-    NEED_ARG();
-    if (cli_parse_count(a, argv[++*i], 1, &z)) return ARG_BAD;
-    if (z > DEAP_MAX_STARTS) {
-      fprintf(stderr, "deapfit: --starts takes 1 to %d (each start is a full solve at every term "
-                      "count), got %zu\n", DEAP_MAX_STARTS, z);
-      return ARG_BAD;
-    }
-    fo->n_starts = (int)z;
-  } else if (!strcmp(a, "--check-range")) {
-    NEED_ARG();
-    if (cli_parse_double(a, argv[++*i], &d) || !(d > 1)) {
-      fprintf(stderr, "deapfit: --check-range expects a stretch > 1\n");
-      return ARG_BAD;
-    }
-    fo->check_range_max = d;
-  } else if (!strcmp(a, "--tension-only")) { /* the former option: an alias */
-    fo->slack = DEAP_SLACK_CUT;
-  } else if (!strcmp(a, "--no-prediction-error")) {
-    fo->prediction_error = 0;
-  } else if (!strcmp(a, "--compare-formulations")) {
-    c->compare_formulations = 1;
-  } else {
-    return ARG_NOT_MINE;
+static int fit_opt(void *ctx, const cli_opt *o, const cli_opt_value *v) {
+  fit_args *c = ctx;
+  if (!o) return fit_positional(c, v->text);
+  int r = fit_input_opt(c, o, v);
+  if (r < 0) r = fit_model_opt(c, o, v);
+  if (r >= 0) return r;
+  switch (o->id) {
+  case CLI_ID_OUTPUT: c->output = v->text; break;
+  case CLI_ID_FORCE: c->force = 1; break;
+  case CLI_ID_JSON: c->json = 1; break;
+  case CLI_ID_PLOT: c->plot_dir = v->text; break;
+  case CLI_ID_VERBOSE: c->verbose = 1; break;
+  case F_SCENE: c->scene = v->text; break;
+  case F_NO_SIMULATE: c->no_simulate = 1; break;
+  default: /* --batch: `deapfit fit` routes a batch to cli_batch_main before parsing */
+    return cli_opt_error(c->table, "%s cannot be used here (see deapfit help %s)", o->name,
+                         c->table->help_cmd);
   }
-  return ARG_TAKEN;
+  return 0;
 }
 
-/* Output, report and the main job's simulation. */
-static arg_result parse_output_arg(fit_args *c, int argc, char **argv, int *i) {
-  const char *a = argv[*i];
-  if (!strcmp(a, "-o") || !strcmp(a, "--output")) {
-    NEED_ARG();
-    c->output = argv[++*i];
-  } else if (!strcmp(a, "--force")) {
-    c->force = 1;
-  } else if (!strcmp(a, "--accept-poor-fit")) {
-    c->accept_poor = 1;
-  } else if (!strcmp(a, "--json")) {
-    c->json = 1;
-  } else if (!strcmp(a, "--plot")) {
-    NEED_ARG();
-    c->plot_dir = argv[++*i];
-  } else if (!strcmp(a, "-v") || !strcmp(a, "--verbose")) {
-    c->verbose = 1;
-  } else if (c->main_job && !strcmp(a, "--scene")) {
-    NEED_ARG();
-    c->scene = argv[++*i];
-  } else if (c->main_job && !strcmp(a, "--no-simulate")) {
-    c->no_simulate = 1;
-  } else {
-    return ARG_NOT_MINE;
-  }
-  return ARG_TAKEN;
-}
-#undef NEED_ARG
-
-/* Anything no option group took: an unknown option, or (main job) a positional file. */
-static arg_result parse_other_arg(fit_args *c, const char *a) {
-  if (a[0] == '-' && a[1]) {
-    fprintf(stderr, "deapfit: unknown option '%s' (see deapfit help fit)\n", a);
-    return ARG_BAD;
-  }
-  if (!c->main_job) {
-    fprintf(stderr, "deapfit fit: unexpected argument '%s' (input files go after --tensile or "
-                    "--relax)\n", a);
-    return ARG_BAD;
-  }
-  /* positional: first tensile, second relaxation */
-  if (c->positional >= 2) {
-    fprintf(stderr, "deapfit: more than two positional files; give further files with "
-                    "--tensile or --relax\n");
-    return ARG_BAD;
-  }
-  c->files[c->n_files++] = (file_arg){.path = a,
-                                      .kind = c->positional == 0 ? DEAP_TEST_TENSILE : DEAP_TEST_RELAXATION,
-                                      .mode_set = c->have_mode, .mode = c->cur_mode};
-  c->positional++;
-  return ARG_TAKEN;
-}
-
-/* The whole command line into c, and the checks of its combination. */
-static arg_result parse_args(fit_args *c, int argc, char **argv) {
-  for (int i = 1; i < argc; i++) {
-    const char *a = argv[i];
-    if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
-      fit_usage(stdout);
-      return ARG_HELP;
-    }
-    arg_result r = parse_input_arg(c, argc, argv, &i);
-    if (r == ARG_NOT_MINE) r = parse_choice_arg(c, argc, argv, &i);
-    if (r == ARG_NOT_MINE) r = parse_number_arg(c, argc, argv, &i);
-    if (r == ARG_NOT_MINE) r = parse_output_arg(c, argc, argv, &i);
-    if (r == ARG_NOT_MINE) r = parse_other_arg(c, a);
-    if (r != ARG_TAKEN) return r;
-  }
-  if (c->n_files == 0) {
-    fprintf(stderr, c->main_job ? "deapfit: no input file; usage: deapfit TENSILE.csv [RELAX.csv]\n"
-                                : "deapfit fit: no input file; give --tensile FILE and/or --relax FILE\n");
-    return ARG_BAD;
-  }
-  if (!c->main_job && !c->output && !c->json) {
-    fprintf(stderr, "deapfit fit: give -o OUT.json (or --json to print the parameters)\n");
-    return ARG_BAD;
-  }
-  if (c->output && !strcmp(c->output, "-") && (c->json || c->main_job)) {
-    fprintf(stderr, "deapfit: -o - writes the parameter file to standard output; it cannot be combined "
-                    "with %s (use --json alone, or -o FILE)\n", c->json ? "--json" : "the main job's report");
-    return ARG_BAD;
-  }
-  return ARG_TAKEN;
+/* The whole command line into c, and the checks of its combination: CLI_OK, CLI_OPT_HELP_SHOWN
+ * or an exit code (printed). */
+static int parse_args(fit_args *c, int argc, char **argv) {
+  const int rc = cli_opt_parse(c->table, argc, argv, fit_opt, c);
+  if (rc) return rc;
+  if (c->n_files == 0)
+    return cli_opt_error(c->table, c->main_job ? "no input file; usage: deapfit TENSILE.csv [RELAX.csv]"
+                                               : "no input file; give --tensile FILE and/or --relax FILE");
+  if (!c->main_job && !c->output && !c->json)
+    return cli_opt_error(c->table, "give -o OUT.json (or --json to print the parameters)");
+  if (c->output && !strcmp(c->output, "-") && (c->json || c->main_job))
+    return cli_opt_error(c->table, "-o - writes the parameter file to standard output; it cannot "
+                         "be combined with %s (use --json alone, or -o FILE)",
+                         c->json ? "--json" : "the main job's report");
+  return CLI_OK;
 }
 
 /* The read options of file f. */
 static deap_read_options read_options(const fit_args *c, size_t f) {
   deap_read_options o = c->ro;
   o.kind = c->files[f].kind;
-  o.mode = c->files[f].mode_set ? c->files[f].mode : c->first_mode;
+  o.mode = c->files[f].mode;
   return o;
 }
 
@@ -668,7 +616,7 @@ static int fit_streamed(const fit_args *c, deap_params *p, int *s, deap_error *e
 /* Fit the records (or, recs NULL, the files streamed) and write the results. */
 static int fit_and_write(const fit_args *c, deap_record **recs, deap_error *err) {
   deap_params *p = malloc(sizeof *p);
-  if (!p) return CLI_EFIT;
+  if (!p) return cli_out_of_memory();
   int s = 0;
   if (recs) {
     s = deap_fit((const deap_record *const *)recs, c->n_files, &c->fo, p, err);
@@ -719,27 +667,30 @@ static int fit_and_write(const fit_args *c, deap_record **recs, deap_error *err)
 
 int cli_fit_main(int argc, char **argv, int main_job) {
   fit_args c = {.fo = deap_fit_default_options(), .ro = deap_read_default_options(),
-                .main_job = main_job, .cur_mode = DEAP_MODE_UNIAXIAL,
-                .first_mode = DEAP_MODE_UNIAXIAL};
+                .table = main_job ? &cli_main_table : &cli_fit_table, .main_job = main_job,
+                .cur_mode = DEAP_MODE_UNIAXIAL};
   c.files = calloc((size_t)argc + 1, sizeof *c.files);
-  if (!c.files) return CLI_EUSAGE;
-  int rc = CLI_OK;
-  const arg_result parsed = parse_args(&c, argc, argv);
-  if (parsed != ARG_TAKEN) {
+  if (!c.files) return cli_out_of_memory();
+  int rc = parse_args(&c, argc, argv);
+  if (rc) {
     free(c.files);
-    return parsed == ARG_HELP ? CLI_OK : CLI_EUSAGE;
+    return rc == CLI_OPT_HELP_SHOWN ? CLI_OK : rc;
   }
   if (c.verbose) {
     c.fo.log = stderr;
     c.fo.progress = progress_stderr;
   }
   c.arguments = cli_fit_arguments_json(argc, argv, main_job);
+  if (!c.arguments) {
+    free(c.files);
+    return cli_out_of_memory();
+  }
   deap_error err;
   deap_error_clear(&err);
   const int stream = streamable(&c);
   deap_record **recs = stream ? NULL : calloc(c.n_files, sizeof *recs);
   if (stream) rc = fit_and_write(&c, NULL, &err);
-  else if (!recs) rc = CLI_EUSAGE;
+  else if (!recs) rc = cli_out_of_memory();
   else rc = read_inputs(&c, recs, &err);
   if (recs && rc == CLI_OK) rc = fit_and_write(&c, recs, &err);
   for (size_t f = 0; recs && f < c.n_files; f++) deap_record_free(recs[f]);

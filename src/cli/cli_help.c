@@ -6,53 +6,48 @@
 
 #include <string.h>
 
-static int run_fit(int argc, char **argv) {
-  return cli_is_batch(argc, argv) ? cli_batch_main(argc, argv) : cli_fit_main(argc, argv, 0);
-}
-
-/* The main job `deapfit TENSILE.csv [RELAX.csv]` has the fit's options plus its own; its help is
- * the fit's. */
-static int run_main_help(int argc, char **argv) { return cli_fit_main(argc, argv, 1); }
+/* The main job `deapfit TENSILE.csv [RELAX.csv]` has the fit's options plus its own. */
+static int run_main(int argc, char **argv) { return cli_fit_main(argc, argv, 1); }
 
 static const cli_command commands[] = {
     {"main",
      "deapfit TENSILE.csv [RELAX.csv] [-o OUT.json] [--plot DIR] [options]   fit, report, "
      "simulate the default scene",
-     run_main_help},
+     run_main, &cli_main_table},
     {"fit", "deapfit fit --tensile F... [--relax F...] -o OUT.json [--stretch-rate R] [--plot DIR] "
      "[options]",
-     run_fit},
+     cli_fit_or_batch_main, &cli_fit_table},
     {"batch",
      "deapfit fit --batch DIR|LIST -o OUTDIR [options]   each CSV fitted alone, with a summary",
-     cli_batch_main},
+     cli_batch_main, &cli_batch_table},
     {"predict",
      "deapfit predict PARAMS.json --tensile F... [--stretch-rate R] [-o OUT.csv] [--plot DIR]   "
      "model vs measured curves",
-     cli_predict_main},
+     cli_predict_main, &cli_predict_table},
     {"simulate",
      "deapfit simulate PARAMS.json [SCENE.json] [--json] [--trajectory OUT.csv "
      "[--trajectory-rate HZ]] [--plot DIR]",
-     deap_cli_simulate},
+     deap_cli_simulate, &cli_simulate_table},
     {"check",
      "deapfit check PARAMS.json | --tensile F... [--relax F...] [--against NAME|FILE]   batch "
      "vs literature",
-     cli_check_main},
+     cli_check_main, &cli_check_table},
     {"measure",
      "deapfit measure TRACE.csv [--shunt OHM] [--json] [--plot DIR] [--compare PARAMS.json "
      "SCENE.json [--uq-samples N | --no-uncertainty]]   capacitances and energy from a bench trace",
-     cli_measure_main},
+     cli_measure_main, &cli_measure_table},
     {"sweep",
      "deapfit sweep PARAMS.json --kind prestretch|area|frequency [-o OUT.csv] [--plot DIR]",
-     deap_cli_sweep},
+     deap_cli_sweep, &cli_sweep_table},
     {"synth", "deapfit synth PARAMS.json -o OUT.csv [--protocol tensile|relaxation|cyclic] ... | "
               "--trace IN.csv -o OUT.csv [--current-noise A] [--voltage-noise V] [--seed S]",
-     cli_synth_main},
+     cli_synth_main, &cli_synth_table},
     {"refit",
      "deapfit refit PARAMS.json (-o OUT.json | --json) [--force] [--plot DIR]   the fit "
      "again, from the arguments the file records",
-     cli_refit_main},
+     cli_refit_main, &cli_refit_table},
     {"export", "deapfit export --format abaqus|ansys PARAMS.json [-o FILE] [--units SI|mm-N-s]",
-     cli_export_main},
+     cli_export_main, &cli_export_table},
 };
 #define N_COMMANDS (sizeof commands / sizeof commands[0])
 
@@ -95,16 +90,16 @@ int cli_help_main(int argc, char **argv) {
     for (size_t i = 0; i < N_COMMANDS; i++) printf("%s\n", commands[i].name);
     return CLI_OK;
   }
-  const cli_command *c = cli_command_find(argv[1]);
+  const int options = !strcmp(argv[1], "--options") && argc > 2;
+  const cli_command *c = cli_command_find(argv[1 + options]);
   if (!c) {
-    fprintf(stderr, "deapfit help: unknown command '%s'; the commands are: %s", argv[1],
+    fprintf(stderr, "deapfit help: unknown command '%s'; the commands are: %s", argv[1 + options],
             commands[0].name);
     for (size_t i = 1; i < N_COMMANDS; i++) fprintf(stderr, ", %s", commands[i].name);
     fprintf(stderr, "\n");
     return CLI_EUSAGE;
   }
-  char name[32], help[] = "--help";
-  snprintf(name, sizeof name, "%s", c->name);
-  char *h[] = {name, help, NULL};
-  return c->run(2, h);
+  if (options) cli_opt_list(c->table, stdout);
+  else cli_opt_help(c->table, stdout);
+  return CLI_OK;
 }

@@ -11,6 +11,7 @@ typedef struct cli_command {
   const char *name;
   const char *synopsis;
   int (*run)(int argc, char **argv);
+  const struct cli_opt_table *table; /* its options (cli_opt.h): the help comes from it */
 } cli_command;
 
 /* The subcommand called name, or NULL. */
@@ -21,7 +22,8 @@ void cli_usage(FILE *out);
 
 /* `deapfit help [COMMAND]` (argv[0] = "help"): the general help, a command's help, or exit code
  * 2 with a message for an unknown command. `deapfit help --list` prints the command names, one
- * per line (for tools/gen_man.sh). */
+ * per line (for tools/gen_man.sh); `deapfit help --options COMMAND` the command's options, one
+ * per line (cli_opt_list: for the tests that drive every option from the table). */
 int cli_help_main(int argc, char **argv);
 
 #endif

@@ -13,28 +13,46 @@
 #include <stdlib.h>
 #include <string.h>
 
-static void measure_usage(FILE *out) {
-  fprintf(out,
-          "Usage: deapfit measure TRACE.csv [--shunt OHM] [--json] [--compare PARAMS.json "
-          "SCENE.json]\n"
-          "  TRACE.csv is a bench trace: 'time [s]', 'voltage [V]' (across the active area) and\n"
-          "  'current [uA]' (positive into the film), or 'shunt voltage [mV]' with --shunt.\n"
-          "  --shunt OHM          the current channel is the voltage across a shunt of OHM ohm\n"
-          "  --json               the results as JSON on stdout\n"
-          "  --compare P.json S.json  simulate scene S on parameters P and print both side by side:\n"
-          "                       relative error, the prediction's 95 %% interval from the file's\n"
-          "                       covariance (as simulate) and whether the measurement lies inside\n"
-          "                       it, widened in quadrature by the measurement's own 95 %% interval\n"
-          "  --uq-samples N       Monte Carlo samples of the prediction's interval (1000; 0 = delta\n"
-          "                       method only)\n"
-          "  --no-uncertainty     compare without the prediction's interval (one simulation)\n"
-          "  --draws N            Monte Carlo draws for the uncertainties (default 200)\n"
-          "  --seed N             seed of the Monte Carlo noise (default 1)\n"
-          "  --plot DIR           figures (PNG, SVG) and DIR/index.html: voltage and current\n"
-          "                       against time with the phases found, voltage against charge\n"
-          "  --force              replace existing figures in DIR\n"
-          "Exit codes: 0 ok, 2 usage, 3 unreadable or unusable trace, 6 simulation failed.\n");
-}
+enum { M_SHUNT = CLI_ID_LOCAL, M_COMPARE, M_DRAWS };
+
+static const cli_opt measure_opts[] = {
+    {.type = CLI_OPT_GROUP, .group = cli_opts_help},
+    {.type = CLI_OPT_POSITIVE, .id = M_SHUNT, .name = "--shunt", .arg = "OHM", .unit = "ohm",
+     .help = "the current channel is the voltage across a shunt of OHM ohm"},
+    {.type = CLI_OPT_FLAG, .id = CLI_ID_JSON, .name = "--json", .help = "the results as JSON on stdout"},
+    {.type = CLI_OPT_INPUT, .id = M_COMPARE, .name = "--compare", .arg = "P.json S.json",
+     .flags = CLI_OPT_TWO_VALUES,
+     .help = "simulate scene S on parameters P and print both side by side:\n"
+             "relative error, the prediction's 95 % interval from the file's\n"
+             "covariance (as simulate) and whether the measurement lies inside\n"
+             "it, widened in quadrature by the measurement's own 95 % interval"},
+    {.type = CLI_OPT_COUNT, .id = CLI_ID_SAMPLES, .name = "--samples", .alias = "--uq-samples",
+     .arg = "N", .lo = 0, .hi = 1000000, .def = "1000",
+     .help = "Monte Carlo samples of the prediction's interval (1000; 0 = delta\n"
+             "method only; as simulate --samples; --uq-samples N is an alias)"},
+    {.type = CLI_OPT_FLAG, .id = CLI_ID_NO_UNCERTAINTY, .name = "--no-uncertainty",
+     .help = "compare without the prediction's interval (one simulation)"},
+    {.type = CLI_OPT_COUNT, .id = M_DRAWS, .name = "--draws", .arg = "N", .lo = 0, .hi = 100000,
+     .def = "200", .help = "Monte Carlo draws for the uncertainties (default 200)"},
+    {.type = CLI_OPT_COUNT, .id = CLI_ID_SEED, .name = "--seed", .arg = "N", .lo = 0, .hi = -1,
+     .def = "1", .help = "seed of the Monte Carlo noise (default 1)"},
+    {.type = CLI_OPT_DIR, .id = CLI_ID_PLOT, .name = "--plot", .arg = "DIR",
+     .help = "figures (PNG, SVG) and DIR/index.html: voltage and current\n"
+             "against time with the phases found, voltage against charge"},
+    {.type = CLI_OPT_FLAG, .id = CLI_ID_FORCE, .name = "--force", .flags = CLI_OPT_FORCE,
+     .help = "replace existing figures in DIR"},
+    {.type = CLI_OPT_END},
+};
+
+const cli_opt_table cli_measure_table = {
+    .command = "measure", .help_cmd = "measure", .width = 20, .opts = measure_opts,
+    .usage =
+        "Usage: deapfit measure TRACE.csv [--shunt OHM] [--json] [--compare PARAMS.json "
+        "SCENE.json]\n"
+        "  TRACE.csv is a bench trace: 'time [s]', 'voltage [V]' (across the active area) and\n"
+        "  'current [uA]' (positive into the film), or 'shunt voltage [mV]' with --shunt.\n",
+    .epilogue = "Exit codes: 0 ok, 2 usage, 3 unreadable or unusable trace, 6 simulation failed,\n"
+                "10 out of memory.\n"};
 
 typedef struct row_desc {
   const char *key;
@@ -265,62 +283,58 @@ static int run_compare(const char *params, const char *scene_path, int uq_sample
   return rc;
 }
 
+typedef struct measure_args {
+  const char *path, *params, *scene, *plot_dir;
+  int json, force, uq_samples; /* uq_samples -1: --no-uncertainty */
+  deap_measure_options o;
+} measure_args;
+
+static int measure_opt(void *ctx, const cli_opt *o, const cli_opt_value *v) {
+  measure_args *a = ctx;
+  if (!o) {
+    if (a->path)
+      return cli_opt_error(&cli_measure_table, "unexpected argument '%s' (see deapfit help measure)",
+                           v->text);
+    a->path = v->text;
+    return 0;
+  }
+  switch (o->id) {
+  case CLI_ID_JSON: a->json = 1; break;
+  case CLI_ID_FORCE: a->force = 1; break;
+  case CLI_ID_PLOT: a->plot_dir = v->text; break;
+  case M_SHUNT: a->o.shunt_ohm = v->number; break;
+  case M_DRAWS: a->o.mc_draws = (int)v->count; break;
+  case CLI_ID_SEED: a->o.seed = (unsigned long)v->count; break;
+  case CLI_ID_SAMPLES:
+    if (v->count == 1)
+      return cli_opt_bad(&cli_measure_table, o, v->text,
+                         "0 (delta method only) or 2 to 1000000 Monte Carlo samples");
+    a->uq_samples = (int)v->count;
+    break;
+  case CLI_ID_NO_UNCERTAINTY: a->uq_samples = -1; break;
+  case M_COMPARE:
+    a->params = v->text;
+    a->scene = v->text2;
+    break;
+  default: break;
+  }
+  return 0;
+}
+
 int cli_measure_main(int argc, char **argv) {
-  const char *path = NULL, *params = NULL, *scene = NULL, *plot_dir = NULL;
-  int json = 0, force = 0, uq_samples = deap_uq_default_options().n_samples;
-  deap_measure_options o = deap_measure_default_options();
-  for (int i = 1; i < argc; i++) {
-    const char *a = argv[i];
-    const int more = i + 1 < argc;
-    size_t count;
-    if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
-      measure_usage(stdout);
-      return CLI_OK;
-    } else if (!strcmp(a, "--json")) json = 1;
-    else if (!strcmp(a, "--force")) force = 1;
-    else if (!strcmp(a, "--plot") && more) plot_dir = argv[++i];
-    else if (!strcmp(a, "--shunt") && more) {
-      if (cli_parse_positive(a, argv[++i], "ohm", &o.shunt_ohm)) return CLI_EUSAGE;
-    } else if (!strcmp(a, "--draws") && more) {
-      if (cli_parse_size(a, argv[++i], &count) || count > 100000) {
-        fprintf(stderr, "deapfit: --draws expects 0 to 100000\n");
-        return CLI_EUSAGE;
-      }
-      o.mc_draws = (int)count;
-    } else if (!strcmp(a, "--seed") && more) {
-      if (cli_parse_size(a, argv[++i], &count)) return CLI_EUSAGE;
-      o.seed = (unsigned long)count;
-    } else if (!strcmp(a, "--uq-samples") && more) {
-      if (cli_parse_size(a, argv[++i], &count) || count == 1 || count > 1000000) {
-        fprintf(stderr, "deapfit: --uq-samples expects 0 (delta method only) or 2 to 1000000\n");
-        return CLI_EUSAGE;
-      }
-      uq_samples = (int)count;
-    } else if (!strcmp(a, "--no-uncertainty")) {
-      uq_samples = -1;
-    } else if (!strcmp(a, "--compare") && i + 2 < argc) {
-      params = argv[++i];
-      scene = argv[++i];
-    } else if (a[0] == '-' && a[1]) {
-      fprintf(stderr, "deapfit: measure: unknown option or missing value '%s'\n", a);
-      measure_usage(stderr);
-      return CLI_EUSAGE;
-    } else if (!path) path = a;
-    else {
-      fprintf(stderr, "deapfit: measure: unexpected argument '%s'\n", a);
-      return CLI_EUSAGE;
-    }
-  }
-  if (!path) {
-    measure_usage(stderr);
-    return CLI_EUSAGE;
-  }
+  measure_args a = {.uq_samples = deap_uq_default_options().n_samples,
+                    .o = deap_measure_default_options()};
+  const int prc = cli_opt_parse(&cli_measure_table, argc, argv, measure_opt, &a);
+  if (prc) return prc == CLI_OPT_HELP_SHOWN ? CLI_OK : prc;
+  if (!a.path) return cli_opt_error(&cli_measure_table, "give TRACE.csv (see deapfit help measure)");
+  const char *path = a.path, *params = a.params, *scene = a.scene, *plot_dir = a.plot_dir;
+  const int json = a.json, force = a.force, uq_samples = a.uq_samples;
+  deap_measure_options o = a.o;
   deap_measure_result *m = calloc(1, sizeof *m);
   deap_sim_result *s = params ? calloc(1, sizeof *s) : NULL;
   if (!m || (params && !s)) {
     free(m), free(s);
-    fprintf(stderr, "deapfit: out of memory\n");
-    return CLI_EINPUT;
+    return cli_out_of_memory();
   }
   deap_error err;
   deap_error_clear(&err);

@@ -6,24 +6,41 @@
 #include <stdlib.h>
 #include <string.h>
 
-static void predict_usage(FILE *out) {
-  fprintf(out,
-          "Usage: deapfit predict PARAMS.json --tensile FILE... [--relax FILE...] [options]\n"
-          "Evaluates the parameter file's model (QLV over each file's measured stretch history, or\n"
-          "Yeoh when it has no Prony terms, with the file's formulation and slack model: a thin\n"
-          "film carries no compression) on every file and prints the RMS and largest error in kPa\n"
-          "and in %% of the file's peak stress, and the RMS under each slack model for comparison.\n"
-          "  --slack film|cut|none  override the parameter file's slack model (a file without\n"
-          "                      \"model\" is read as film, the default)\n"
-          "  --mode M, --gauge-length MM, --area MM2, --columns SPEC,\n"
-          "  --stretch-rate R    as for deapfit fit (R in 1/s: the time of a file without a time\n"
-          "                      column, a constant-rate loading-unloading test)\n"
-          "  --json              print the table as JSON instead of text\n"
-          "  -o FILE [--force]   also write time [s], stretch [-], measured and predicted stress [Pa]\n"
-          "                      (the model as above) of every file to one CSV ('file' = its number)\n"
-          "  --plot DIR          figures (PNG, SVG) of every file against the model with\n"
-          "                      residuals, and DIR/index.html (replaced only with --force)\n");
+static int accept_slack(const char *v) {
+  deap_slack s;
+  return deap_slack_parse(v, &s);
 }
+
+static const cli_opt predict_opts[] = {
+    {.type = CLI_OPT_GROUP, .group = cli_opts_help},
+    {.type = CLI_OPT_CHOICE, .id = CLI_ID_SLACK, .name = "--slack", .arg = "film|cut|none",
+     .choices = "film|cut|none", .accept = accept_slack,
+     .help = "override the parameter file's slack model (a file without\n"
+             "\"model\" is read as film, the default)"},
+    {.type = CLI_OPT_GROUP, .group = cli_opts_input_files},
+    {.type = CLI_OPT_GROUP, .group = cli_opts_reading},
+    {.type = CLI_OPT_FLAG, .id = CLI_ID_JSON, .name = "--json",
+     .help = "print the table as JSON instead of text"},
+    {.type = CLI_OPT_OUTPUT, .id = CLI_ID_OUTPUT, .name = "--output", .alias = "-o", .arg = "FILE",
+     .left = "-o FILE [--force]",
+     .help = "also write time [s], stretch [-], measured and predicted stress [Pa]\n"
+             "(the model as above) of every file to one CSV ('file' = its number)"},
+    {.type = CLI_OPT_FLAG, .id = CLI_ID_FORCE, .name = "--force", .flags = CLI_OPT_FORCE | CLI_OPT_SHOWN_ABOVE,
+     .help = "(above)"},
+    {.type = CLI_OPT_DIR, .id = CLI_ID_PLOT, .name = "--plot", .arg = "DIR",
+     .help = "figures (PNG, SVG) of every file against the model with\n"
+             "residuals, and DIR/index.html (replaced only with --force)"},
+    {.type = CLI_OPT_END},
+};
+
+const cli_opt_table cli_predict_table = {
+    .command = "predict", .help_cmd = "predict", .width = 19, .opts = predict_opts,
+    .usage =
+        "Usage: deapfit predict PARAMS.json --tensile FILE... [--relax FILE...] [options]\n"
+        "Evaluates the parameter file's model (QLV over each file's measured stretch history, or\n"
+        "Yeoh when it has no Prony terms, with the file's formulation and slack model: a thin\n"
+        "film carries no compression) on every file and prints the RMS and largest error in kPa\n"
+        "and in % of the file's peak stress, and the RMS under each slack model for comparison.\n"};
 
 /* One file's errors: the model as given, and the RMS % under each slack model. */
 typedef struct file_errors {
@@ -85,61 +102,51 @@ typedef struct predict_args {
   deap_slack slack;
   const char **paths;
   deap_test_kind *kinds;
+  deap_mode *modes; /* each file's: the --mode before it (uniaxial when none) */
+  deap_mode mode;
   size_t n;
 } predict_args;
 
-/* argv into a; returns CLI_OK, -1 after --help, or an exit code. */
+static int predict_opt(void *ctx, const cli_opt *o, const cli_opt_value *v) {
+  predict_args *a = ctx;
+  if (!o) {
+    if (a->params)
+      return cli_opt_error(&cli_predict_table, "unexpected argument '%s' (see deapfit help predict)",
+                           v->text);
+    a->params = v->text;
+    return 0;
+  }
+  switch (o->id) {
+  case CLI_ID_TENSILE:
+  case CLI_ID_RELAX:
+    a->kinds[a->n] = o->id == CLI_ID_TENSILE ? DEAP_TEST_TENSILE : DEAP_TEST_RELAXATION;
+    a->modes[a->n] = a->mode;
+    a->paths[a->n++] = v->text;
+    break;
+  case CLI_ID_MODE: deap_mode_parse(v->text, &a->mode); break;
+  case CLI_ID_SLACK:
+    deap_slack_parse(v->text, &a->slack);
+    a->slack_set = 1;
+    break;
+  case CLI_ID_GAUGE_LENGTH: a->ro.gauge_length_m = v->number * 1e-3; break;
+  case CLI_ID_AREA: a->ro.area_m2 = v->number * 1e-6; break;
+  case CLI_ID_COLUMNS: a->ro.columns = v->text; break;
+  case CLI_ID_STRETCH_RATE: a->stretch_rate = v->number; break;
+  case CLI_ID_JSON: a->json = 1; break;
+  case CLI_ID_FORCE: a->force = 1; break;
+  case CLI_ID_OUTPUT: a->output = v->text; break;
+  case CLI_ID_PLOT: a->plot_dir = v->text; break;
+  default: break;
+  }
+  return 0;
+}
+
+/* argv into a; returns CLI_OK, CLI_OPT_HELP_SHOWN, or an exit code (printed). */
 static int parse_predict_args(predict_args *a, int argc, char **argv) {
-  for (int i = 1; i < argc; i++) {
-    const char *o = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
-    double d;
-    if (!strcmp(o, "--help") || !strcmp(o, "-h")) {
-      predict_usage(stdout);
-      return -1;
-    } else if (!strcmp(o, "--force") || !strcmp(o, "--json")) {
-      if (o[2] == 'f') a->force = 1; else a->json = 1;
-      continue;
-    } else if (o[0] != '-' && !a->params) {
-      a->params = o;
-      continue;
-    } else if (!v) {
-      fprintf(stderr, "deapfit predict: %s needs a value\n", o);
-      return CLI_EUSAGE;
-    } else if (!strcmp(o, "--tensile") || !strcmp(o, "--relax")) {
-      a->kinds[a->n] = o[2] == 't' ? DEAP_TEST_TENSILE : DEAP_TEST_RELAXATION;
-      a->paths[a->n++] = v;
-    } else if (!strcmp(o, "--slack")) {
-      if (deap_slack_parse(v, &a->slack)) {
-        fprintf(stderr, "deapfit predict: --slack expects film, cut or none, got '%s'\n", v);
-        return CLI_EUSAGE;
-      }
-      a->slack_set = 1;
-    } else if (!strcmp(o, "--mode")) {
-      if (deap_mode_parse(v, &a->ro.mode)) {
-        fprintf(stderr, "deapfit predict: --mode expects uniaxial, equibiaxial or pure-shear\n");
-        return CLI_EUSAGE;
-      }
-    } else if (!strcmp(o, "--gauge-length") || !strcmp(o, "--area")) {
-      if (cli_parse_positive(o, v, o[2] == 'g' ? "mm" : "mm^2", &d)) return CLI_EUSAGE;
-      if (o[2] == 'g') a->ro.gauge_length_m = d * 1e-3; else a->ro.area_m2 = d * 1e-6;
-    } else if (!strcmp(o, "--columns")) {
-      a->ro.columns = v;
-    } else if (!strcmp(o, "--stretch-rate")) {
-      if (cli_parse_positive(o, v, "1/s", &a->stretch_rate)) return CLI_EUSAGE;
-    } else if (!strcmp(o, "-o") || !strcmp(o, "--output")) {
-      a->output = v;
-    } else if (!strcmp(o, "--plot")) {
-      a->plot_dir = v;
-    } else {
-      fprintf(stderr, "deapfit predict: unknown argument '%s' (see deapfit predict --help)\n", o);
-      return CLI_EUSAGE;
-    }
-    i++;
-  }
-  if (!a->params || a->n == 0) {
-    fprintf(stderr, "deapfit predict: usage: deapfit predict PARAMS.json --tensile FILE...\n");
-    return CLI_EUSAGE;
-  }
+  const int rc = cli_opt_parse(&cli_predict_table, argc, argv, predict_opt, a);
+  if (rc) return rc;
+  if (!a->params || a->n == 0)
+    return cli_opt_error(&cli_predict_table, "usage: deapfit predict PARAMS.json --tensile FILE...");
   return CLI_OK;
 }
 
@@ -161,6 +168,7 @@ static int predict_all(const predict_args *a, const deap_material *mat, deap_ato
   for (size_t f = 0; f < a->n && rc == CLI_OK; f++) {
     deap_read_options o = a->ro;
     o.kind = a->kinds[f];
+    o.mode = a->modes[f];
     deap_record *rec = NULL;
     if (deap_record_read(a->paths[f], &o, &rec, err) ||
         cli_record_at_rate(&rec, a->stretch_rate, err)) {
@@ -204,10 +212,11 @@ static int predict_all(const predict_args *a, const deap_material *mat, deap_ato
 }
 
 int cli_predict_main(int argc, char **argv) {
-  predict_args a = {.ro = deap_read_default_options()};
+  predict_args a = {.ro = deap_read_default_options(), .mode = DEAP_MODE_UNIAXIAL};
   a.paths = calloc((size_t)argc, sizeof *a.paths);
   a.kinds = calloc((size_t)argc, sizeof *a.kinds);
-  int rc = !a.paths || !a.kinds ? CLI_EUSAGE : parse_predict_args(&a, argc, argv);
+  a.modes = calloc((size_t)argc, sizeof *a.modes);
+  int rc = !a.paths || !a.kinds || !a.modes ? cli_out_of_memory() : parse_predict_args(&a, argc, argv);
   deap_params *p = NULL;
   deap_atomic_file *af = NULL;
   deap_error err;
@@ -252,5 +261,6 @@ out:
   free(p);
   free(a.paths);
   free(a.kinds);
-  return rc < 0 ? CLI_OK : rc;
+  free(a.modes);
+  return rc == CLI_OPT_HELP_SHOWN ? CLI_OK : rc;
 }

@@ -11,65 +11,41 @@
 #include <limits.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/stat.h>
 
-/* Options of fit that take a value, and which of them are output options (not recorded). */
-static const char *const valued[] = {"--tensile",        "--relax",       "--mode",
-                                     "--gauge-length",   "--area",        "--columns",
-                                     "--prony-terms",    "--criterion",   "--branch",
-                                     "--weight",         "--backend",     "--linear-solver",
-                                     "--max-iterations", "--threads",     "--max-rows",
-                                     "--starts",         "--check-range", "-o",
-                                     "--output",         "--scene",       "--plot",
-                                     "--stretch-rate"};
-static const char *const output_opts[] = {
-    "-o", "--output", "--scene", "--plot", "--force", "--json", "-v", "--verbose", "--no-simulate",
-    "--threads" /* results are identical for any thread count */};
-
-static int in_list(const char *a, const char *const *list, size_t n) {
-  for (size_t i = 0; i < n; i++)
-    if (!strcmp(a, list[i])) return 1;
-  return 0;
-}
-#define IN(a, list) in_list((a), (list), sizeof(list) / sizeof(list)[0])
-
-static int is_file(const char *path) {
-  struct stat st;
-  return stat(path, &st) == 0 && S_ISREG(st.st_mode);
-}
-
-/* An input file as an absolute path (as given when it cannot be resolved). */
+/* The main job's positional files as absolute paths (as given when they cannot be resolved). */
 static json_t *abs_path(const char *path) {
   char buf[PATH_MAX];
   return json_string(realpath(path, buf) ? buf : path);
 }
 
-char *cli_fit_arguments_json(int argc, char **argv, int main_job) {
-  json_t *a = json_array();
-  if (!a) return NULL;
-  int positional = 0;
-  for (int i = 1; i < argc; i++) {
-    const char *s = argv[i];
-    const int takes = IN(s, valued) && i + 1 < argc;
-    if (IN(s, output_opts)) {
-      i += takes;
-      continue;
-    }
-    if (takes) {
-      const int file = !strcmp(s, "--tensile") || !strcmp(s, "--relax");
-      json_array_append_new(a, json_string(s));
-      json_array_append_new(a, file ? abs_path(argv[i + 1]) : json_string(argv[i + 1]));
-      i++;
-    } else if (main_job && s[0] != '-' && positional < 2 && is_file(s)) {
-      /* the main job's positional files: first tensile, second relaxation */
-      json_array_append_new(a, json_string(positional++ == 0 ? "--tensile" : "--relax"));
-      json_array_append_new(a, abs_path(s));
-    } else {
-      json_array_append_new(a, json_string(s));
-    }
+/* The recorder: every option of the fit's table that shapes the fit, in argv order, under its
+ * own name; input files absolute; the main job's positional files as --tensile / --relax. */
+typedef struct record_ctx {
+  json_t *args;
+  int positional;
+} record_ctx;
+
+static int record_fn(void *ctx, const cli_opt *o, const cli_opt_value *v) {
+  record_ctx *r = ctx;
+  int bad = 0;
+  if (!o) {
+    bad |= json_array_append_new(r->args, json_string(r->positional++ == 0 ? "--tensile" : "--relax"));
+    bad |= json_array_append_new(r->args, abs_path(v->text));
+  } else if (!(o->flags & CLI_OPT_NOREC)) {
+    bad |= json_array_append_new(r->args, json_string(o->name));
+    if (v->text)
+      bad |= json_array_append_new(r->args, o->type == CLI_OPT_INPUT ? abs_path(v->text)
+                                                                     : json_string(v->text));
   }
-  char *text = json_dumps(a, JSON_COMPACT);
-  json_decref(a);
+  return bad ? CLI_ENOMEM : 0;
+}
+
+char *cli_fit_arguments_json(int argc, char **argv, int main_job) {
+  record_ctx r = {.args = json_array()};
+  if (!r.args) return NULL;
+  const int rc = cli_opt_walk(main_job ? &cli_main_table : &cli_fit_table, argc, argv, record_fn, &r, 1);
+  char *text = rc ? NULL : json_dumps(r.args, JSON_COMPACT);
+  json_decref(r.args);
   return text;
 }
 
@@ -127,15 +103,69 @@ int cli_params_write_with_arguments(const char *path, const deap_params *p, int 
   return rc;
 }
 
-static void refit_usage(FILE *out) {
-  fprintf(out,
-          "Usage: deapfit refit PARAMS.json (-o OUT.json | --json) [--force] [--plot DIR] [-v]\n"
-          "Fits again with the arguments recorded in PARAMS.json (\"tool.arguments\": the input\n"
-          "files, modes, gauge length, area, columns, term count, criterion, branch, weights,\n"
-          "row cap, starts, backend, ...) and the output options given here. The input files\n"
-          "must still be where they were (absolute paths); their SHA-256 is compared with the\n"
-          "recorded one and a changed file is reported. Parameter files written before this\n"
-          "key existed cannot be refitted.\n");
+enum { R_JSON = CLI_ID_LOCAL };
+
+static const cli_opt refit_opts[] = {
+    {.type = CLI_OPT_GROUP, .group = cli_opts_help},
+    {.type = CLI_OPT_OUTPUT, .id = CLI_ID_OUTPUT, .name = "--output", .alias = "-o", .arg = "OUT.json",
+     .flags = CLI_OPT_NOREC},
+    {.type = CLI_OPT_FLAG, .id = CLI_ID_JSON, .name = "--json", .flags = CLI_OPT_NOREC},
+    {.type = CLI_OPT_FLAG, .id = CLI_ID_FORCE, .name = "--force", .flags = CLI_OPT_NOREC | CLI_OPT_FORCE},
+    {.type = CLI_OPT_DIR, .id = CLI_ID_PLOT, .name = "--plot", .arg = "DIR", .flags = CLI_OPT_NOREC},
+    {.type = CLI_OPT_FLAG, .id = CLI_ID_VERBOSE, .name = "--verbose", .alias = "-v",
+     .flags = CLI_OPT_NOREC},
+    {.type = CLI_OPT_END},
+};
+
+const cli_opt_table cli_refit_table = {
+    .command = "refit", .help_cmd = "refit", .width = 20, .opts = refit_opts,
+    .usage =
+        "Usage: deapfit refit PARAMS.json (-o OUT.json | --json) [--force] [--plot DIR] [-v]\n"
+        "Fits again with the arguments recorded in PARAMS.json (\"tool.arguments\": the input\n"
+        "files, modes, gauge length, area, columns, term count, criterion, branch, weights,\n"
+        "row cap, starts, backend, ...) and the output options given here. The input files\n"
+        "must still be where they were (absolute paths); their SHA-256 is compared with the\n"
+        "recorded one and a changed file is reported. Parameter files written before this\n"
+        "key existed cannot be refitted.\n",
+    .epilogue = "The output options (-o, --json, --force, --plot, -v) are taken from this command\n"
+                "line only, never from the parameter file.\n"};
+
+/* refit's own command line: the parameter file, and its output options in order. */
+typedef struct refit_args {
+  const char *params, *output;
+  char **extra; /* the output options, as fit takes them */
+  int n_extra;
+} refit_args;
+
+static int refit_opt(void *ctx, const cli_opt *o, const cli_opt_value *v) {
+  refit_args *a = ctx;
+  if (!o) {
+    if (a->params)
+      return cli_opt_error(&cli_refit_table, "unexpected argument '%s' (one parameter file; see "
+                                             "deapfit help refit)", v->text);
+    a->params = v->text;
+    return 0;
+  }
+  if (o->id == CLI_ID_OUTPUT) a->output = v->text;
+  a->extra[a->n_extra++] = (char *)o->name;
+  if (v->text) a->extra[a->n_extra++] = (char *)v->text;
+  return 0;
+}
+
+/* The recorded arguments that shape the fit: an output option in the file (written by hand, or
+ * by another tool) is dropped, so refit writes only where its own command line says. */
+typedef struct replay_ctx {
+  char **av;
+  int ac;
+} replay_ctx;
+
+static int replay_fn(void *ctx, const cli_opt *o, const cli_opt_value *v) {
+  replay_ctx *r = ctx;
+  if (!o) return cli_opt_error(&cli_fit_table, "unexpected argument '%s'", v->text);
+  if (o->flags & CLI_OPT_NOREC) return 0;
+  r->av[r->ac++] = (char *)o->name;
+  if (v->text) r->av[r->ac++] = (char *)v->text;
+  return 0;
 }
 
 /* The recorded inputs' sha256 against those of the new parameter file (path), printed. */
@@ -162,59 +192,62 @@ static void compare_inputs(json_t *old_root, const char *path) {
 }
 
 int cli_refit_main(int argc, char **argv) {
-  const char *params = NULL, *output = NULL;
-  char **extra = calloc((size_t)argc + 1, sizeof *extra);
-  int n_extra = 0;
-  if (!extra) return CLI_EUSAGE;
-  for (int i = 1; i < argc; i++) {
-    if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
-      refit_usage(stdout);
-      free(extra);
-      return CLI_OK;
-    }
-    if (argv[i][0] != '-' && !params) params = argv[i];
-    else extra[n_extra++] = argv[i];
-    if ((!strcmp(argv[i], "-o") || !strcmp(argv[i], "--output")) && i + 1 < argc)
-      output = argv[i + 1];
-  }
-  if (!params) {
-    refit_usage(stderr);
-    free(extra);
-    return CLI_EUSAGE;
+  refit_args a = {.extra = calloc((size_t)argc * 2 + 1, sizeof *a.extra)};
+  if (!a.extra) return cli_out_of_memory();
+  int rc = cli_opt_parse(&cli_refit_table, argc, argv, refit_opt, &a);
+  if (!rc && !a.params) rc = cli_opt_error(&cli_refit_table, "give PARAMS.json (see deapfit help refit)");
+  if (rc) {
+    free(a.extra);
+    return rc == CLI_OPT_HELP_SHOWN ? CLI_OK : rc;
   }
   json_error_t e;
-  json_t *root = json_load_file(params, 0, &e);
+  json_t *root = json_load_file(a.params, 0, &e);
   json_t *args = json_object_get(json_object_get(root, "tool"), "arguments");
   if (!root || !json_is_array(args)) {
-    if (!root) fprintf(stderr, "deapfit refit: %s:%d:%d: %s\n", params, e.line, e.column, e.text);
+    if (!root) fprintf(stderr, "deapfit refit: %s:%d:%d: %s\n", a.params, e.line, e.column, e.text);
     else
       fprintf(stderr,
               "deapfit refit: %s has no \"tool.arguments\" (written before deapfit "
               "recorded its fit arguments): fit again with deapfit fit\n",
-              params);
+              a.params);
     json_decref(root);
-    free(extra);
+    free(a.extra);
     return CLI_EINPUT;
   }
   const size_t n_args = json_array_size(args);
-  char **av = calloc(n_args + (size_t)n_extra + 2, sizeof *av);
-  int ac = 0, rc = CLI_EINPUT;
-  if (av) {
-    av[ac++] = "fit";
-    for (size_t i = 0; i < n_args; i++) {
-      const char *s = json_string_value(json_array_get(args, i));
-      if (!s) break;
-      av[ac++] = (char *)s;
+  char **recorded = calloc(n_args + 2, sizeof *recorded);
+  char **av = calloc(n_args + (size_t)a.n_extra + 2, sizeof *av);
+  int n_rec = 0;
+  rc = recorded && av ? CLI_OK : cli_out_of_memory();
+  if (!rc) recorded[n_rec++] = "fit";
+  for (size_t i = 0; !rc && i < n_args; i++) {
+    const char *s = json_string_value(json_array_get(args, i));
+    if (!s) {
+      fprintf(stderr, "deapfit refit: %s: tool.arguments[%zu] is not a string\n", a.params, i);
+      rc = CLI_EINPUT;
     }
-    for (int i = 0; i < n_extra; i++) av[ac++] = extra[i];
-    fprintf(stderr, "deapfit refit: deapfit");
-    for (int i = 0; i < ac; i++) fprintf(stderr, " %s", av[i]);
-    fprintf(stderr, "\n");
-    rc = ac - 1 - n_extra == (int)n_args ? cli_fit_main(ac, av, 0) : CLI_EINPUT;
-    if (rc == CLI_OK && output && strcmp(output, "-")) compare_inputs(root, output);
+    recorded[n_rec++] = (char *)s;
   }
+  replay_ctx r = {.av = av};
+  if (!rc) {
+    av[r.ac++] = "fit";
+    if (cli_opt_walk(&cli_fit_table, n_rec, recorded, replay_fn, &r, 0)) {
+      fprintf(stderr, "deapfit refit: %s: the recorded arguments are not a command line of this "
+                      "deapfit's fit\n", a.params);
+      rc = CLI_EINPUT;
+    }
+  }
+  if (!rc) {
+    for (int i = 0; i < a.n_extra; i++) av[r.ac++] = a.extra[i];
+    fprintf(stderr, "deapfit refit: deapfit");
+    for (int i = 0; i < r.ac; i++) fprintf(stderr, " %s", av[i]);
+    fprintf(stderr, "\n");
+    rc = cli_fit_main(r.ac, av, 0);
+    if (rc == CLI_OK && a.output && strcmp(a.output, "-")) compare_inputs(root, a.output);
+  }
+  free(recorded);
   free(av);
   json_decref(root);
-  free(extra);
+  free(a.extra);
   return rc;
 }

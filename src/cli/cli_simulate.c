@@ -10,36 +10,71 @@
 #include <stdlib.h>
 #include <string.h>
 
-static void sim_usage(FILE *out) {
-  fprintf(out,
-          "Usage: deapfit simulate PARAMS.json [SCENE.json] [options]\n"
-          "  Simulates one generator cycle of the scene (default: the paper's design scene,\n"
-          "  lp = 3 stretched to 0.95 of the rupture stretch at 0.95 of the 140 MV/m field cap,\n"
-          "  10 Hz) on the material of the parameter file.\n"
-          "  --json                 the result as JSON on stdout\n"
-          "  --trajectory OUT.csv   write the cycle as a bench trace that measure reads: time [s],\n"
-          "                         voltage [V] (across the active area), current [A] (into the\n"
-          "                         film branch, positive while it charges), then the state\n"
-          "                         (phase, stretch, charge, capacitance, ...; measure ignores it),\n"
-          "                         with quiet rows before t = 0 and after the cycle\n"
-          "  --trajectory-rate HZ   sample every phase at HZ or more (default: 100 samples per\n"
-          "                         phase, which measure needs at least)\n"
-          "  --full                 the complete model (inertia, every Prony term, leakage, gravity)\n"
-          "  --integrator NAME      explicit (rk8pd, default), implicit (msbdf), rkf45, bsimp, rk4imp\n"
-          "  --dynamics MODE        auto (default: the scene decides), quasi-static, dynamic\n"
-          "  --rtol X               ODE relative tolerance (1e-8)\n"
-          "  --cycles N             cycles from the relaxed state, the last reported (1)\n"
-          "  --plot DIR             figures (PNG, SVG) and DIR/index.html: the cycle (stretch-\n"
-          "                         voltage, charge-voltage), the operating area with each limit,\n"
-          "                         energy against pre-stretch, power against frequency, the\n"
-          "                         energy distribution of the uncertainty\n"
-          "  --force                overwrite the trajectory file and the figures\n"
-          "  --samples N            Monte Carlo samples of the uncertainty (1000; 0 = delta method\n"
-          "                         only), when the parameter file carries a covariance or standard\n"
-          "                         errors (the fit's noise-only covariance: iid residuals assumed)\n"
-          "  --seed S               seed of the Monte Carlo (1)\n"
-          "  --no-uncertainty       skip the propagation\n");
-}
+enum {
+  S_TRAJECTORY = CLI_ID_LOCAL,
+  S_TRAJECTORY_RATE,
+  S_FULL,
+  S_INTEGRATOR,
+  S_DYNAMICS,
+  S_RTOL,
+  S_CYCLES,
+  S_KIND,
+  S_SCENE
+};
+
+static int accept_integrator(const char *v) { return deap_integrator_get(v) ? 0 : -1; }
+
+static const cli_opt sim_opts[] = {
+    {.type = CLI_OPT_GROUP, .group = cli_opts_help},
+    {.type = CLI_OPT_FLAG, .id = CLI_ID_JSON, .name = "--json", .help = "the result as JSON on stdout"},
+    {.type = CLI_OPT_OUTPUT, .id = S_TRAJECTORY, .name = "--trajectory", .arg = "OUT.csv",
+     .help = "write the cycle as a bench trace that measure reads: time [s],\n"
+             "voltage [V] (across the active area), current [A] (into the\n"
+             "film branch, positive while it charges), then the state\n"
+             "(phase, stretch, charge, capacitance, ...; measure ignores it),\n"
+             "with quiet rows before t = 0 and after the cycle"},
+    {.type = CLI_OPT_POSITIVE, .id = S_TRAJECTORY_RATE, .name = "--trajectory-rate", .arg = "HZ",
+     .unit = "Hz",
+     .help = "sample every phase at HZ or more (default: 100 samples per\n"
+             "phase, which measure needs at least)"},
+    {.type = CLI_OPT_FLAG, .id = S_FULL, .name = "--full",
+     .help = "the complete model (inertia, every Prony term, leakage, gravity)"},
+    {.type = CLI_OPT_CHOICE, .id = S_INTEGRATOR, .name = "--integrator", .arg = "NAME",
+     .choices = "explicit|implicit|rk8pd|rkf45|msbdf|bsimp|rk4imp", .accept = accept_integrator,
+     .help = "explicit (rk8pd, default), implicit (msbdf), rkf45, bsimp, rk4imp"},
+    {.type = CLI_OPT_CHOICE, .id = S_DYNAMICS, .name = "--dynamics", .arg = "MODE",
+     .choices = "auto|quasi-static|dynamic", .def = "auto",
+     .help = "auto (default: the scene decides), quasi-static, dynamic"},
+    {.type = CLI_OPT_POSITIVE, .id = S_RTOL, .name = "--rtol", .arg = "X", .def = "1e-8",
+     .example = "1e-8", .help = "ODE relative tolerance (1e-8)"},
+    {.type = CLI_OPT_COUNT, .id = S_CYCLES, .name = "--cycles", .arg = "N", .lo = 1, .hi = 1000,
+     .def = "1", .help = "cycles from the relaxed state, the last reported (1)"},
+    {.type = CLI_OPT_DIR, .id = CLI_ID_PLOT, .name = "--plot", .arg = "DIR",
+     .help = "figures (PNG, SVG) and DIR/index.html: the cycle (stretch-\n"
+             "voltage, charge-voltage), the operating area with each limit,\n"
+             "energy against pre-stretch, power against frequency, the\n"
+             "energy distribution of the uncertainty"},
+    {.type = CLI_OPT_FLAG, .id = CLI_ID_FORCE, .name = "--force", .flags = CLI_OPT_FORCE,
+     .help = "overwrite the trajectory file and the figures"},
+    {.type = CLI_OPT_COUNT, .id = CLI_ID_SAMPLES, .name = "--samples", .alias = "--uq-samples",
+     .arg = "N", .lo = 0, .hi = 1000000, .def = "1000",
+     .help = "Monte Carlo samples of the uncertainty (1000; 0 = delta method\n"
+             "only), when the parameter file carries a covariance or standard\n"
+             "errors (the fit's noise-only covariance: iid residuals assumed)"},
+    {.type = CLI_OPT_COUNT, .id = CLI_ID_SEED, .name = "--seed", .arg = "S", .lo = 0, .hi = -1,
+     .def = "1", .help = "seed of the Monte Carlo (1)"},
+    {.type = CLI_OPT_FLAG, .id = CLI_ID_NO_UNCERTAINTY, .name = "--no-uncertainty",
+     .help = "skip the propagation"},
+    {.type = CLI_OPT_END},
+};
+
+const cli_opt_table cli_simulate_table = {
+    .command = "simulate", .help_cmd = "simulate", .width = 22, .opts = sim_opts,
+    .usage =
+        "Usage: deapfit simulate PARAMS.json [SCENE.json] [options]\n"
+        "  Simulates one generator cycle of the scene (default: the paper's design scene,\n"
+        "  lp = 3 stretched to 0.95 of the rupture stretch at 0.95 of the 140 MV/m field cap,\n"
+        "  10 Hz) on the material of the parameter file.\n"};
 
 /* The propagation of the file's own covariance, printed or attached to the JSON as
  * "uncertainty"; keep (may be NULL) receives it with its samples for the energy figure.
@@ -69,20 +104,33 @@ static int sim_uncertainty(const char *params, const deap_scene *scene, const de
   return rc ? CLI_ESIM : 0;
 }
 
-static void sweep_usage(FILE *out) {
-  fprintf(out,
-          "Usage: deapfit sweep PARAMS.json --kind prestretch|area|frequency [options]\n"
-          "  prestretch: energy vs lp, stretched to the rupture limit at the breakdown field\n"
-          "              (paper figure 5); area: margins of every limit over (lp, lact) (figure 4);\n"
-          "  frequency:  power vs frequency 0.1-100 Hz.\n"
-          "  --scene S.json         base scene (default: the paper's design scene)\n"
-          "  -o OUT.csv|OUT.json    output file (default: CSV on stdout)\n"
-          "  --full                 the complete model for every point\n"
-          "  --plot DIR             the sweep's figure (PNG, SVG) and DIR/index.html: the\n"
-          "                         operating area with each limit's boundary and the scene's\n"
-          "                         point, energy against pre-stretch, or power against frequency\n"
-          "  --force                overwrite OUT and the figures\n");
-}
+static const cli_opt sweep_opts[] = {
+    {.type = CLI_OPT_GROUP, .group = cli_opts_help},
+    {.type = CLI_OPT_CHOICE, .id = S_KIND, .name = "--kind", .arg = "prestretch|area|frequency",
+     .choices = "prestretch|area|frequency"},
+    {.type = CLI_OPT_INPUT, .id = S_SCENE, .name = "--scene", .arg = "S.json",
+     .help = "base scene (default: the paper's design scene)"},
+    {.type = CLI_OPT_OUTPUT, .id = CLI_ID_OUTPUT, .name = "--output", .alias = "-o",
+     .arg = "OUT.csv|OUT.json", .left = "-o OUT.csv|OUT.json",
+     .help = "output file (default: CSV on stdout)"},
+    {.type = CLI_OPT_FLAG, .id = S_FULL, .name = "--full",
+     .help = "the complete model for every point"},
+    {.type = CLI_OPT_DIR, .id = CLI_ID_PLOT, .name = "--plot", .arg = "DIR",
+     .help = "the sweep's figure (PNG, SVG) and DIR/index.html: the\n"
+             "operating area with each limit's boundary and the scene's\n"
+             "point, energy against pre-stretch, or power against frequency"},
+    {.type = CLI_OPT_FLAG, .id = CLI_ID_FORCE, .name = "--force", .flags = CLI_OPT_FORCE,
+     .help = "overwrite OUT and the figures"},
+    {.type = CLI_OPT_END},
+};
+
+const cli_opt_table cli_sweep_table = {
+    .command = "sweep", .help_cmd = "sweep", .width = 22, .opts = sweep_opts,
+    .usage =
+        "Usage: deapfit sweep PARAMS.json --kind prestretch|area|frequency [options]\n"
+        "  prestretch: energy vs lp, stretched to the rupture limit at the breakdown field\n"
+        "              (paper figure 5); area: margins of every limit over (lp, lact) (figure 4);\n"
+        "  frequency:  power vs frequency 0.1-100 Hz.\n"};
 
 int deap_cli_load_material(const char *path, deap_material *mat) {
   deap_params *p = malloc(sizeof *p);
@@ -253,86 +301,48 @@ static int traj_rate(const deap_scene *s, double hz, deap_sim_options *o) {
 typedef struct sim_args {
   const char *pos[2]; /* parameter file, scene file (NULL: the default scene) */
   int npos, json, force, no_uq;
-  int help; /* --help was printed: nothing else to do */
   const char *traj, *plot_dir;
   double traj_hz;
   deap_sim_options o;
   deap_uq_options uo;
 } sim_args;
 
-/* Parses argv into a (whose defaults the caller set); returns CLI_OK or CLI_EUSAGE. */
-static int sim_parse(int argc, char **argv, sim_args *a) {
-  for (int i = 1; i < argc; i++) {
-    const char *s = argv[i];
-    const int more = i + 1 < argc;
-    if (!strcmp(s, "--help") || !strcmp(s, "-h")) {
-      sim_usage(stdout);
-      a->help = 1;
-      return CLI_OK;
-    } else if (!strcmp(s, "--json")) a->json = 1;
-    else if (!strcmp(s, "--full")) a->o.full = 1;
-    else if (!strcmp(s, "--force")) a->force = 1;
-    else if (!strcmp(s, "--trajectory") && more) a->traj = argv[++i];
-    else if (!strcmp(s, "--trajectory-rate") && more) {
-      if (cli_parse_positive(s, argv[++i], "Hz", &a->traj_hz)) return CLI_EUSAGE;
-    } else if (!strcmp(s, "--plot") && more) a->plot_dir = argv[++i];
-    else if (!strcmp(s, "--integrator") && more) {
-      a->o.integrator = argv[++i];
-      if (!deap_integrator_get(a->o.integrator)) {
-        fprintf(stderr, "deapfit: --integrator expects explicit, implicit, rk8pd, rkf45, msbdf, "
-                        "bsimp or rk4imp, got '%s'\n", a->o.integrator);
-        return CLI_EUSAGE;
-      }
-    } else if (!strcmp(s, "--dynamics") && more) {
-      const char *d = argv[++i];
-      if (!strcmp(d, "auto")) a->o.dynamics = DEAP_DYNAMICS_AUTO;
-      else if (!strcmp(d, "quasi-static")) a->o.dynamics = DEAP_DYNAMICS_QUASI_STATIC;
-      else if (!strcmp(d, "dynamic")) a->o.dynamics = DEAP_DYNAMICS_DYNAMIC;
-      else {
-        fprintf(stderr, "deapfit: --dynamics expects auto, quasi-static or dynamic, got '%s'\n", d);
-        return CLI_EUSAGE;
-      }
-    } else if (!strcmp(s, "--rtol") && more) {
-      if (cli_parse_double(s, argv[++i], &a->o.rtol)) return CLI_EUSAGE;
-      if (!(a->o.rtol > 0) || !(a->o.rtol < 1)) {
-        fprintf(stderr, "deapfit: --rtol expects a relative tolerance in (0, 1), got %g\n",
-                a->o.rtol);
-        return CLI_EUSAGE;
-      }
-    } else if (!strcmp(s, "--samples") && more) {
-      size_t n;
-      if (cli_parse_size(s, argv[++i], &n)) return CLI_EUSAGE;
-      if (n == 1 || n > 1000000) {
-        fprintf(stderr, "deapfit: --samples expects 0 (delta method only) or 2 to 1000000 "
-                        "Monte Carlo samples, got %zu\n", n);
-        return CLI_EUSAGE;
-      }
-      a->uo.n_samples = (int)n;
-    } else if (!strcmp(s, "--seed") && more) {
-      size_t n;
-      if (cli_parse_size(s, argv[++i], &n)) return CLI_EUSAGE;
-      a->uo.seed = (unsigned long)n;
-    } else if (!strcmp(s, "--no-uncertainty")) {
-      a->no_uq = 1;
-    } else if (!strcmp(s, "--cycles") && more) {
-      size_t n;
-      if (cli_parse_size(s, argv[++i], &n)) return CLI_EUSAGE;
-      if (n < 1 || n > 1000) {
-        fprintf(stderr, "deapfit: --cycles expects 1 to 1000 cycles, got %zu\n", n);
-        return CLI_EUSAGE;
-      }
-      a->o.cycles = (int)n;
-    } else if (s[0] == '-' && s[1]) {
-      fprintf(stderr, "deapfit: simulate: unknown option or missing value '%s'\n", s);
-      sim_usage(stderr);
-      return CLI_EUSAGE;
-    } else if (a->npos < 2) a->pos[a->npos++] = s;
-    else {
-      fprintf(stderr, "deapfit: simulate: unexpected argument '%s'\n", s);
-      return CLI_EUSAGE;
-    }
+static int sim_opt(void *ctx, const cli_opt *o, const cli_opt_value *v) {
+  static const deap_dynamics dynamics[] = {DEAP_DYNAMICS_AUTO, DEAP_DYNAMICS_QUASI_STATIC,
+                                           DEAP_DYNAMICS_DYNAMIC};
+  sim_args *a = ctx;
+  if (!o) {
+    if (a->npos >= 2)
+      return cli_opt_error(&cli_simulate_table, "unexpected argument '%s' (see deapfit help "
+                                                "simulate)", v->text);
+    a->pos[a->npos++] = v->text;
+    return 0;
   }
-  return CLI_OK;
+  switch (o->id) {
+  case CLI_ID_JSON: a->json = 1; break;
+  case S_FULL: a->o.full = 1; break;
+  case CLI_ID_FORCE: a->force = 1; break;
+  case S_TRAJECTORY: a->traj = v->text; break;
+  case S_TRAJECTORY_RATE: a->traj_hz = v->number; break;
+  case CLI_ID_PLOT: a->plot_dir = v->text; break;
+  case S_INTEGRATOR: a->o.integrator = v->text; break;
+  case S_DYNAMICS: a->o.dynamics = dynamics[v->choice]; break;
+  case S_RTOL:
+    if (!(v->number < 1)) return cli_opt_bad(&cli_simulate_table, o, v->text, "a relative tolerance in (0, 1)");
+    a->o.rtol = v->number;
+    break;
+  case CLI_ID_SAMPLES:
+    if (v->count == 1)
+      return cli_opt_bad(&cli_simulate_table, o, v->text,
+                         "0 (delta method only) or 2 to 1000000 Monte Carlo samples");
+    a->uo.n_samples = (int)v->count;
+    break;
+  case CLI_ID_SEED: a->uo.seed = (unsigned long)v->count; break;
+  case CLI_ID_NO_UNCERTAINTY: a->no_uq = 1; break;
+  case S_CYCLES: a->o.cycles = (int)v->count; break;
+  default: break;
+  }
+  return 0;
 }
 
 /* The report on stdout (JSON or text), with the uncertainty unless --no-uncertainty. */
@@ -373,12 +383,10 @@ static int sim_plot(const sim_args *a, const deap_material *mat, const deap_scen
 int deap_cli_simulate(int argc, char **argv) {
   sim_args a = {.o = deap_sim_default_options(), .uo = deap_uq_default_options()};
   cli_plot_uq keep = {0};
-  int rc = sim_parse(argc, argv, &a);
-  if (rc || a.help) return rc;
-  if (a.npos < 1) {
-    sim_usage(stderr);
-    return CLI_EUSAGE;
-  }
+  int rc = cli_opt_parse(&cli_simulate_table, argc, argv, sim_opt, &a);
+  if (rc) return rc == CLI_OPT_HELP_SHOWN ? CLI_OK : rc;
+  if (a.npos < 1)
+    return cli_opt_error(&cli_simulate_table, "give PARAMS.json (see deapfit help simulate)");
   deap_material mat;
   deap_scene scene;
   rc = deap_cli_load_material(a.pos[0], &mat);
@@ -398,10 +406,7 @@ int deap_cli_simulate(int argc, char **argv) {
     a.o.user_data = &tc;
   }
   deap_sim_result *r = calloc(1, sizeof *r);
-  if (!r) {
-    fprintf(stderr, "deapfit: out of memory\n");
-    return CLI_ESIM;
-  }
+  if (!r) return cli_out_of_memory();
   const int srun = deap_simulate(&mat, &scene, &a.o, r, &err);
   int code = CLI_OK;
   if (srun == DEAP_EUNSTABLE) {
@@ -427,38 +432,45 @@ int deap_cli_simulate(int argc, char **argv) {
   return code;
 }
 
+typedef struct sweep_args {
+  const char *params, *scene_path, *outp, *kind_s, *plot_dir;
+  int force;
+  deap_sweep_options so;
+} sweep_args;
+
+static int sweep_opt(void *ctx, const cli_opt *o, const cli_opt_value *v) {
+  sweep_args *a = ctx;
+  if (!o) {
+    if (a->params)
+      return cli_opt_error(&cli_sweep_table, "unexpected argument '%s' (see deapfit help sweep)",
+                           v->text);
+    a->params = v->text;
+    return 0;
+  }
+  switch (o->id) {
+  case S_KIND: a->kind_s = v->text; break;
+  case S_SCENE: a->scene_path = v->text; break;
+  case CLI_ID_OUTPUT: a->outp = v->text; break;
+  case CLI_ID_PLOT: a->plot_dir = v->text; break;
+  case CLI_ID_FORCE: a->force = 1; break;
+  case S_FULL: a->so.sim.full = 1; break;
+  default: break;
+  }
+  return 0;
+}
+
 int deap_cli_sweep(int argc, char **argv) {
-  const char *params = NULL, *scene_path = NULL, *outp = "-", *kind_s = NULL, *plot_dir = NULL;
-  int force = 0;
-  deap_sweep_options so = deap_sweep_default_options();
-  for (int i = 1; i < argc; i++) {
-    const char *a = argv[i];
-    const int more = i + 1 < argc;
-    if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
-      sweep_usage(stdout);
-      return CLI_OK;
-    } else if (!strcmp(a, "--kind") && more) kind_s = argv[++i];
-    else if (!strcmp(a, "--scene") && more) scene_path = argv[++i];
-    else if (!strcmp(a, "-o") && more) outp = argv[++i];
-    else if (!strcmp(a, "--plot") && more) plot_dir = argv[++i];
-    else if (!strcmp(a, "--force")) force = 1;
-    else if (!strcmp(a, "--full")) so.sim.full = 1;
-    else if (a[0] == '-' && a[1]) {
-      fprintf(stderr, "deapfit: sweep: unknown option or missing value '%s'\n", a);
-      sweep_usage(stderr);
-      return CLI_EUSAGE;
-    } else if (!params) params = a;
-    else {
-      fprintf(stderr, "deapfit: sweep: unexpected argument '%s'\n", a);
-      return CLI_EUSAGE;
-    }
-  }
+  sweep_args a = {.outp = "-", .so = deap_sweep_default_options()};
+  const int prc = cli_opt_parse(&cli_sweep_table, argc, argv, sweep_opt, &a);
+  if (prc) return prc == CLI_OPT_HELP_SHOWN ? CLI_OK : prc;
   deap_sweep_kind kind;
-  if (!params || !kind_s || deap_sweep_parse(kind_s, &kind)) {
-    if (kind_s) fprintf(stderr, "deapfit: --kind expects prestretch, area or frequency, got '%s'\n", kind_s);
-    sweep_usage(stderr);
-    return CLI_EUSAGE;
-  }
+  if (!a.params || !a.kind_s || deap_sweep_parse(a.kind_s, &kind))
+    return cli_opt_error(&cli_sweep_table, "give PARAMS.json and --kind prestretch|area|frequency "
+                                           "(see deapfit help sweep)");
+  const char *params = a.params, *scene_path = a.scene_path, *outp = a.outp, *plot_dir = a.plot_dir;
+  const char *kind_s = a.kind_s;
+  const int force = a.force;
+  deap_sweep_options so = a.so;
   deap_material mat;
   deap_scene scene;
   int rc = deap_cli_load_material(params, &mat);

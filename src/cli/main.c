@@ -15,9 +15,8 @@ static int dispatch(int argc, char **argv) {
     return CLI_OK;
   }
   if (!strcmp(cmd, "help")) return cli_help_main(argc - 1, argv + 1);
-  /* every output target is checked before any work (exit 5 at once, not after a long fit) */
-  int rc = cli_check_outputs(argc, argv);
-  if (rc) return rc;
+  /* each command's option table checks its output targets before any work (exit 5 at once,
+   * not after a long fit) */
   const cli_command *c = strcmp(cmd, "main") ? cli_command_find(cmd) : NULL;
   if (c) return c->run(argc - 1, argv + 1);
   return cli_fit_main(argc, argv, 1);
