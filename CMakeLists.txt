@@ -56,6 +56,9 @@ set(DEAP_LIB_SOURCES
     src/annulus.c
     src/bench_trace.c
     src/check.c
+    src/check_qa.c
+    src/check_reference.c
+    src/check_reference_json.c
     src/error.c
     src/fe_export.c
     src/fidelity.c
@@ -267,7 +270,7 @@ if(BUILD_TESTING AND DEAP_BUILD_TESTING)
       test_cli_fit test_cli_robust test_corpus test_cv test_export test_export_ccx test_fit
       test_fit_factor test_fit_stream test_formulation test_fuzz_replay test_hard test_hard_sim
       test_help test_io test_lsq test_lsq_errors test_measure test_model test_nnls test_params
-      test_params_read test_plot test_prony_fit test_prony_joint test_prony_terms test_qlv
+      test_params_read test_plot test_prony_fit test_prony_joint test_prony_terms test_qa test_qlv
       test_record test_record_number test_record_stream test_result_access test_rowqr test_sim
       test_sim_film test_sim_ledger test_slack test_uncertainty)
   foreach(name ${DEAP_TESTS})

@@ -77,6 +77,174 @@ DEAP_API int deap_check_records(const deap_param_dist *ref, const deap_record *c
 /* The report as JSON {"verdict", "criteria": [...], "parameters": [...]}; caller frees. */
 DEAP_API char *deap_check_report_to_json(const deap_check_report *rep, const char *reference);
 
+
+/* ---------------------------------------------------------------------------------------------
+ * A reference built from the replicate specimens of an approved batch (check_reference.c), and a
+ * new batch checked against it (check_qa.c). Every measure is a signed log ratio of measured to
+ * predicted stress, so a uniform stress factor k moves it by ln k whatever the rate or stretch,
+ * and both signs are judged alike. */
+
+#define DEAP_REF_MAX_SPECIMENS 32
+#define DEAP_REF_N_MEASURES 2
+#define DEAP_REF_N_TIMES 3
+#define DEAP_REF_MAX_GROUPS 8
+
+/* The measures. */
+typedef enum deap_ref_measure_id {
+  DEAP_MEASURE_LOADING = 0, /* every file: median of ln(P measured / P predicted) over the
+                               constant-rate loading rows (a tensile test's loading branch, a
+                               relaxation test's ramp) with stretch in the reference's window
+                               [stretch_min, loading_stretch_hi] */
+  DEAP_MEASURE_RATIO = 1    /* relaxation files: mean over the stated hold times T of
+                               ln(R measured / R predicted), R = P(hold start + T) / P(hold start):
+                               the shape of the relaxation, blind to a uniform stress factor */
+} deap_ref_measure_id;
+
+/* Options of the reference and of the check against it. Start from
+ * deap_reference_default_options(). */
+typedef struct deap_reference_options {
+  double stretch_min;     /* loading rows below this stretch are not used (1.1: the stress there
+                             is a few kPa, its log ratio dominated by the load-cell offset) */
+  double rate_tol;        /* relative: a batch rate within [min / (1 + tol), max * (1 + tol)] of
+                             the reference's rates of that protocol is covered (0.15) */
+  double level_tol;       /* relative: a relaxation hold stretch within the reference's levels
+                             widened by this is covered (0.02) */
+  double hold_times_s[DEAP_REF_N_TIMES]; /* s after hold start (10, 100, 1000) */
+  double assumed_sd;      /* log units: the specimen scatter assumed for a measure whose
+                             reference has fewer than min_specimens (0.03, the top of the 1.4-
+                             3.9 % measured on the shared VHB 4910 files, stated in the report) */
+  size_t min_specimens;   /* at least this many specimens to estimate a scatter (3) */
+  double z_warn, z_fail;  /* band multiples: two-sided normal false-alarm rates 5 % and 0.27 %
+                             (1.959964, 3) */
+} deap_reference_options;
+
+DEAP_API deap_reference_options deap_reference_default_options(void);
+
+/* One specimen of a reference, or of a batch being checked. */
+typedef struct deap_ref_specimen {
+  char label[64];         /* the file's base name */
+  char content_sha256[65]; /* SHA-256 of the parsed numbers (time, stretch, stress as IEEE
+                              doubles, row by row; a missing column hashes as NaN), so the same
+                              data re-exported has the same hash */
+  deap_test_kind kind;
+  deap_mode mode;
+  double rate_per_s;      /* median |d stretch / dt| over the loading rows (1/s) */
+  double stretch_peak;    /* peak stretch */
+  double stretch_hi;      /* the loading measure used rows up to this stretch */
+  double hold_s;          /* relaxation: duration of the hold (s); NAN for tensile files */
+  double measure[DEAP_REF_N_MEASURES]; /* NAN where not applicable or not covered */
+  char note[128];         /* why a measure is not covered, empty otherwise */
+} deap_ref_specimen;
+
+/* Specimens of one protocol at one rate. */
+typedef struct deap_ref_group {
+  double rate_per_s;      /* mean of the group's rates */
+  double stretch_lo, stretch_hi; /* the stretch range its measure spans */
+  size_t n;
+  double mean, sd;        /* of the measure over the group; sd NAN with one specimen */
+} deap_ref_group;
+
+/* The scatter of one measure. */
+typedef struct deap_ref_scatter {
+  size_t n;               /* specimens */
+  size_t n_groups;
+  deap_ref_group group[DEAP_REF_MAX_GROUPS]; /* by rate, ascending */
+  double sd;              /* log units: pooled within-group standard deviation, or the assumed one */
+  double dof;             /* degrees of freedom of sd (sum of n_g - 1); 0 when assumed */
+  int assumed;            /* nonzero: too few specimens, sd = options.assumed_sd */
+  char how[256];          /* how sd was obtained, in words */
+} deap_ref_scatter;
+
+/* A reference: the model fitted to the approved batch, what it covers and its measured scatter. */
+typedef struct deap_reference {
+  deap_material material;  /* the fitted model (the prediction of every protocol) */
+  deap_reference_options options;
+  size_t n_specimens;
+  deap_ref_specimen specimen[DEAP_REF_MAX_SPECIMENS];
+  deap_ref_scatter scatter[DEAP_REF_N_MEASURES];
+  /* coverage */
+  int modes_tested[DEAP_N_MODES]; /* nonzero for each mode a file of the reference was in */
+  double loading_rate_min, loading_rate_max;  /* 1/s, every file's loading (the loading measure
+                                                 judges rates in between, interpolating the rate
+                                                 groups' means in ln rate) */
+  double tensile_rate_min, tensile_rate_max;  /* 1/s; NAN without tensile files */
+  double tensile_stretch_max;                 /* largest peak stretch of the tensile files */
+  double loading_stretch_hi;                  /* the loading measure's window is [stretch_min,
+                                                 this]: the smallest peak, so every reference
+                                                 specimen spans the same stretches */
+  double ramp_rate_min, ramp_rate_max;        /* relaxation ramps, 1/s; NAN without */
+  double relax_stretch_min, relax_stretch_max; /* hold stretch levels */
+  double relax_hold_min_s;                    /* shortest hold (hold times are judged up to it) */
+} deap_reference;
+
+/* The measures of one record against mat: fills s (label, hash, rate, peak, hold, measure[]).
+ * The loading measure uses rows up to stretch_hi (<= 1: the peak), the ratio hold times up to
+ * hold_max_s (and the record's hold). Returns 0, or DEAP_EDATA naming the record when it has no
+ * time or stretch column, DEAP_ENOMEM, or the prediction's status. */
+DEAP_API int deap_ref_specimen_measure(const deap_material *mat, const deap_record *rec,
+                                       const deap_reference_options *opt, double stretch_hi,
+                                       double hold_max_s, deap_ref_specimen *s, deap_error *err);
+
+/* The smallest uniform stress change (relative, > 0) the check flags at z band multiples on
+ * measure m for a batch of n specimens: exp(z sd sqrt(1/n + 1/n_ref)) - 1 (n_ref: the
+ * reference's specimens of that measure). NAN for the ratio measure (blind to it) or a measure
+ * the reference has no specimen of. */
+DEAP_API double deap_reference_detection_limit(const deap_reference *ref, deap_ref_measure_id m,
+                                               size_t n, double z);
+
+/* The reference from an approved batch: its model mat (the fit of those records, e.g. by
+ * deap_fit), the measures of every record against it, their scatter and the coverage. 1 to
+ * DEAP_REF_MAX_SPECIMENS records, each with a time column and a stretch history. Returns 0 or
+ * DEAP_EINVAL / DEAP_EDATA naming the record. */
+DEAP_API int deap_reference_build(const deap_material *mat, const deap_record *const *records,
+                                  size_t n, const deap_reference_options *opt,
+                                  deap_reference *ref, deap_error *err);
+
+/* The reference as a deapfit.reference/1 JSON document; model_json: the fitted parameter file's
+ * JSON text (deapfit.params/1), embedded as "model"; command_json: a JSON array of the command's
+ * arguments (NULL = none). Caller frees; NULL when out of memory or model_json is not JSON. */
+DEAP_API char *deap_reference_to_json(const deap_reference *ref, const char *model_json,
+                                      const char *command_json);
+
+/* Read a deapfit.reference/1 file into ref. Returns 0, DEAP_EIO, or DEAP_EPARSE naming the
+ * file and the member that is wrong. */
+DEAP_API int deap_reference_read(const char *path, deap_reference *ref, deap_error *err);
+
+/* Verdict of one measure of a batch against the reference. */
+typedef struct deap_qa_criterion {
+  char name[64];
+  size_t n;               /* batch specimens judged */
+  size_t n_not_covered;   /* batch specimens this measure could not judge (outside coverage) */
+  int covered;            /* zero: no specimen covered; verdict PASS and not judged */
+  double batch_mean;      /* mean over the batch of (measure - reference group mean), log units */
+  double band_sd;         /* sd of batch_mean under the reference: sd sqrt(1/n + ref part) */
+  double warn, fail;      /* |batch_mean| thresholds: z_warn, z_fail x band_sd */
+  double detect_warn, detect_fail; /* smallest uniform stress factor change flagged (relative,
+                             e.g. 0.045 = 4.5 %); NAN for a measure blind to it */
+  deap_verdict verdict;
+  char source[256];       /* where the thresholds come from */
+  char detail[256];
+} deap_qa_criterion;
+
+typedef struct deap_qa_report {
+  size_t n_specimens;
+  deap_ref_specimen specimen[DEAP_REF_MAX_SPECIMENS];
+  deap_qa_criterion crit[DEAP_REF_N_MEASURES];
+  deap_verdict verdict;   /* the worst covered criterion; PASS when nothing is covered, with
+                             covered_any 0 */
+  int covered_any;
+} deap_qa_report;
+
+/* The batch's records against the reference: each record's measures against the reference
+ * model's prediction of its own history, only where the reference covers it (mode, rate, stretch
+ * range, hold level and times); per measure the batch mean against the band. Returns 0, or
+ * DEAP_EINVAL (count, no time column) naming the record. */
+DEAP_API int deap_check_against(const deap_reference *ref, const deap_record *const *records,
+                                size_t n, deap_qa_report *rep, deap_error *err);
+
+/* The report as JSON {"schema": "deapfit.qa/1", "verdict", "criteria", "specimens"}; caller frees. */
+DEAP_API char *deap_qa_report_to_json(const deap_qa_report *rep, const char *reference);
+
 #ifdef __cplusplus
 }
 #endif

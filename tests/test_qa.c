@@ -1,0 +1,332 @@
+/* Batch QA against a reference built from replicates (deap_reference_build, deap_check_against,
+ * `deapfit reference`, `deapfit check --against REF.json`). Oracles: synthetic specimens made by
+ * the model itself times a known factor per specimen (each measure is then ln k exactly, the
+ * scatter the sample standard deviation of those logs), and on the shared VHB 4910 files the
+ * known factors the test applies to a left-out batch (stress x0.93, x1.07, time x3). */
+#include "testutil.h"
+#include "deapfit/check.h"
+#include "deapfit/error.h"
+#include "deapfit/fit.h"
+#include "deapfit/model.h"
+#include "deapfit/params.h"
+#include "deapfit/record.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define ZHAO "vhb4910-zhao"
+
+/* ---------------------------------------------------------------------------------------------
+ * Synthetic specimens: the model's own prediction times k. */
+
+static deap_material synth_material(void) {
+  deap_material m = {.C10 = 3.0e4, .C20 = -200.0, .C30 = 5.0, .n_prony = 2, .g = {0.4, 0.3},
+                     .tau = {5.0, 200.0}, .slack = DEAP_SLACK_FILM};
+  return m;
+}
+
+/* Loading-unloading at rate (1/s) to peak, or (relax) a ramp at rate to peak held hold_s; the
+ * model's stress times k. */
+static deap_record *synth_record(const char *label, int relax, double rate, double peak, double hold_s,
+                                 double k) {
+  const deap_material m = synth_material();
+  /* 397 ramp rows: no row lands exactly on the hold tolerance (peak - 0.1), where
+   * record_check.c's "<" and ">" tests disagree by an ulp */
+  const size_t n_ramp = 397, n_hold = relax ? 3000 : 0, n = relax ? n_ramp + n_hold : 2 * n_ramp + 1;
+  double *t = malloc(n * sizeof *t), *l = malloc(n * sizeof *l), *P = malloc(n * sizeof *P);
+  const double t_ramp = (peak - 1) / rate;
+  for (size_t i = 0; i < n; i++) {
+    if (i <= n_ramp) t[i] = t_ramp * (double)i / n_ramp;
+    else if (relax) t[i] = t_ramp + hold_s * (double)(i - n_ramp) / n_hold;
+    else t[i] = t_ramp * (double)i / n_ramp;
+    l[i] = i <= n_ramp ? 1 + rate * t[i] : relax ? peak : peak - rate * (t[i] - t_ramp);
+  }
+  assert_int_equal(deap_qlv_stress(&m, DEAP_MODE_UNIAXIAL, t, l, n, P, NULL), 0);
+  for (size_t i = 0; i < n; i++) P[i] = fmax(P[i], 0) * k;
+  deap_record *rec = NULL;
+  deap_error err;
+  const int rc = deap_record_from_arrays(label, relax ? DEAP_TEST_RELAXATION : DEAP_TEST_TENSILE,
+                                         DEAP_MODE_UNIAXIAL, n, t, l, P, &rec, &err);
+  if (rc) fail_msg("%s", err.message);
+  free(t);
+  free(l);
+  free(P);
+  return rec;
+}
+
+/* Every measure is ln k; the scatter is the pooled within-rate sd of the ln k; coverage as made. */
+static void test_synthetic_measures_are_log_factors(void **state) {
+  (void)state;
+  const double k[6] = {1.00, 1.03, 0.98, 1.01, 0.96, 1.02};
+  const double rate[6] = {0.03, 0.03, 0.03, 0.05, 0.05, 0.05}, peak[6] = {1.5, 2.0, 2.5, 1.5, 2.0, 2.0};
+  deap_record *recs[9];
+  char label[32];
+  for (int i = 0; i < 6; i++) {
+    snprintf(label, sizeof label, "t%d.csv", i);
+    recs[i] = synth_record(label, 0, rate[i], peak[i], 0, k[i]);
+  }
+  const double kr[3] = {1.0, 0.97, 1.04}, level[3] = {1.5, 3.0, 6.0};
+  for (int i = 0; i < 3; i++) {
+    snprintf(label, sizeof label, "r%d.csv", i);
+    recs[6 + i] = synth_record(label, 1, 0.25, level[i], 1800, kr[i]);
+  }
+  deap_reference *ref = malloc(sizeof *ref);
+  deap_error err;
+  const deap_material m = synth_material();
+  assert_int_equal(deap_reference_build(&m, (const deap_record *const *)recs, 9, NULL, ref, &err), 0);
+  for (int i = 0; i < 6; i++) {
+    TU_ASSERT_REL(exp(ref->specimen[i].measure[DEAP_MEASURE_LOADING]), k[i], 1e-9, "loading = ln k");
+    TU_ASSERT_REL(ref->specimen[i].rate_per_s, rate[i], 1e-9, "rate");
+  }
+  for (int i = 0; i < 3; i++) {
+    TU_ASSERT_REL(exp(ref->specimen[6 + i].measure[DEAP_MEASURE_LOADING]), kr[i], 1e-9, "ramp = ln k");
+    assert_true(fabs(ref->specimen[6 + i].measure[DEAP_MEASURE_RATIO]) < 1e-9); /* k cancels */
+  }
+  /* pooled within-rate sd, by hand: groups 0.03, 0.05 (tensile) and 0.25 /s (the ramps) */
+  double ss = 0;
+  for (int g = 0; g < 3; g++) {
+    const double *kk = g < 2 ? k + 3 * g : kr;
+    double mean = 0;
+    for (int i = 0; i < 3; i++) mean += log(kk[i]) / 3;
+    for (int i = 0; i < 3; i++) ss += (log(kk[i]) - mean) * (log(kk[i]) - mean);
+  }
+  const deap_ref_scatter *sc = &ref->scatter[DEAP_MEASURE_LOADING];
+  assert_int_equal(sc->n_groups, 3);
+  assert_int_equal(sc->n, 9);
+  assert_false(sc->assumed);
+  TU_ASSERT_REL(sc->sd, sqrt(ss / 6), 1e-9, "pooled sd");
+  TU_ASSERT_REL(sc->dof, 6, 0, "dof");
+  TU_ASSERT_REL(ref->loading_rate_max, 0.25, 1e-9, "loading rates to the ramps'");
+  TU_ASSERT_REL(ref->loading_stretch_hi, 1.5, 1e-12, "window = smallest peak");
+  TU_ASSERT_REL(ref->relax_stretch_max, 6.0, 1e-12, "hold levels");
+  /* a batch at k = 1.2 fails; within the scatter passes; at 0.01 /s not covered */
+  deap_record *batch[3] = {synth_record("b0.csv", 0, 0.03, 1.8, 0, 1.2),
+                           synth_record("b1.csv", 0, 0.05, 1.8, 0, 1.2),
+                           synth_record("b2.csv", 0, 0.01, 1.8, 0, 1.0)};
+  deap_qa_report *rep = malloc(sizeof *rep);
+  assert_int_equal(deap_check_against(ref, (const deap_record *const *)batch, 3, rep, &err), 0);
+  const deap_qa_criterion *c = &rep->crit[DEAP_MEASURE_LOADING];
+  assert_int_equal(c->n, 2);
+  assert_int_equal(c->n_not_covered, 1);
+  assert_int_equal(c->verdict, DEAP_FAIL);
+  /* oracle of the band: each specimen against its own rate group's mean of 3 */
+  const double mean03 = (log(1.00) + log(1.03) + log(0.98)) / 3, mean05 = (log(1.01) + log(0.96) + log(1.02)) / 3;
+  TU_ASSERT_REL(c->batch_mean, log(1.2) - 0.5 * (mean03 + mean05), 1e-9, "batch mean");
+  TU_ASSERT_REL(c->band_sd, sc->sd * sqrt(1.0 / 2 + 2 * 0.25 / 3), 1e-9, "band sd");
+  assert_false(rep->crit[DEAP_MEASURE_RATIO].covered);
+  assert_int_equal(rep->verdict, DEAP_FAIL);
+  deap_record_free(batch[0]);
+  deap_record_free(batch[1]);
+  batch[0] = synth_record("c0.csv", 0, 0.03, 1.8, 0, exp(mean03 + 0.5 * sc->sd));
+  batch[1] = synth_record("c1.csv", 0, 0.05, 1.8, 0, exp(mean05 - 0.2 * sc->sd));
+  assert_int_equal(deap_check_against(ref, (const deap_record *const *)batch, 2, rep, &err), 0);
+  assert_int_equal(rep->verdict, DEAP_PASS);
+  /* the reference's own numbers are refused as a batch */
+  assert_int_equal(deap_check_against(ref, (const deap_record *const *)recs, 1, rep, &err), DEAP_EINVAL);
+  assert_non_null(strstr(err.message, "own reference"));
+  /* the detection limit: exp(z sd sqrt(1/n + 1/n_ref)) - 1 */
+  TU_ASSERT_REL(deap_reference_detection_limit(ref, DEAP_MEASURE_LOADING, 3, 3.0),
+                exp(3 * sc->sd * sqrt(1.0 / 3 + 1.0 / 9)) - 1, 1e-12, "detection limit");
+  assert_true(isnan(deap_reference_detection_limit(ref, DEAP_MEASURE_RATIO, 3, 3.0)));
+  /* between two rate groups: the means interpolated in ln rate */
+  deap_record *mid = synth_record("m.csv", 0, 0.1, 1.8, 0, 1.0);
+  assert_int_equal(deap_check_against(ref, (const deap_record *const *)&mid, 1, rep, &err), 0);
+  const double w = log(0.1 / 0.05) / log(0.25 / 0.05);
+  const double mean25 = (log(kr[0]) + log(kr[1]) + log(kr[2])) / 3;
+  TU_ASSERT_REL(rep->crit[DEAP_MEASURE_LOADING].batch_mean, -((1 - w) * mean05 + w * mean25), 1e-9, "interpolated");
+  TU_ASSERT_REL(rep->crit[DEAP_MEASURE_LOADING].band_sd, sc->sd * sqrt(1 + ((1 - w) * (1 - w) + w * w) / 3), 1e-9,
+                "interpolated band");
+  deap_record_free(mid);
+  /* three relaxation specimens estimate the ratio's scatter; with min_specimens 4 it is assumed */
+  assert_false(ref->scatter[DEAP_MEASURE_RATIO].assumed);
+  deap_reference_options o = deap_reference_default_options();
+  o.min_specimens = 4;
+  assert_int_equal(deap_reference_build(&m, (const deap_record *const *)recs, 9, &o, ref, &err), 0);
+  assert_true(ref->scatter[DEAP_MEASURE_RATIO].assumed);
+  TU_ASSERT_REL(ref->scatter[DEAP_MEASURE_RATIO].sd, o.assumed_sd, 0, "assumed sd");
+  assert_non_null(strstr(ref->scatter[DEAP_MEASURE_RATIO].how, "too few"));
+  for (int i = 0; i < 3; i++) deap_record_free(batch[i]);
+  for (int i = 0; i < 9; i++) deap_record_free(recs[i]);
+  free(rep);
+  free(ref);
+}
+
+/* ---------------------------------------------------------------------------------------------
+ * The shared VHB 4910 files. */
+
+static const char *const REF_TENSILE[] = {"0d03_1d5_1", "0d03_2d0_1", "0d05_1d5_1", "0d05_2d0"};
+static const char *const REF_RELAX[] = {"1d5", "2d0", "4d0", "6d0"};
+static const char *const BATCH_TENSILE[] = {"0d03_2d5", "0d05_2d5_2"};
+static const char *const BATCH_RELAX[] = {"3d0"};
+#define N_REF 8
+#define N_BATCH 3
+
+typedef struct zhao {
+  deap_record *ref[N_REF], *batch[N_BATCH];
+  deap_reference ref_set;
+  char *dir;            /* temporary directory */
+  char ref_json[1100];  /* REF.json written by the CLI */
+} zhao;
+
+static deap_record *read_zhao(const char *name, int relax) {
+  char rel[256], buf[1024];
+  snprintf(rel, sizeof rel, ZHAO "/%s/%s.csv", relax ? "single-step-relaxation" : "uniaxial-loading-unloading", name);
+  const char *path = tu_shared_data(rel, buf, sizeof buf);
+  deap_read_options o = deap_read_default_options();
+  o.kind = relax ? DEAP_TEST_RELAXATION : DEAP_TEST_TENSILE;
+  o.gauge_length_m = 0.080;
+  o.area_m2 = 22e-6;
+  deap_record *rec = NULL;
+  deap_error err;
+  if (!path || deap_record_read(path, &o, &rec, &err)) return NULL;
+  return rec;
+}
+
+static deap_fit_options ref_fit_options(void) {
+  deap_fit_options fo = deap_fit_default_options();
+  fo.max_rows_per_file = 2000; /* as the CLI test's --max-rows 2000 */
+  fo.prediction_error = 0;
+  return fo;
+}
+
+static int zhao_setup(void **state) {
+  char buf[1024];
+  *state = NULL;
+  if (!tu_shared_data(ZHAO, buf, sizeof buf)) return 0;
+  zhao *z = calloc(1, sizeof *z);
+  for (int i = 0; i < 4; i++) z->ref[i] = read_zhao(REF_TENSILE[i], 0);
+  for (int i = 0; i < 4; i++) z->ref[4 + i] = read_zhao(REF_RELAX[i], 1);
+  for (int i = 0; i < 2; i++) z->batch[i] = read_zhao(BATCH_TENSILE[i], 0);
+  z->batch[2] = read_zhao(BATCH_RELAX[0], 1);
+  for (int i = 0; i < N_REF; i++) assert_non_null(z->ref[i]);
+  for (int i = 0; i < N_BATCH; i++) assert_non_null(z->batch[i]);
+  const deap_fit_options fo = ref_fit_options();
+  deap_params *p = deap_params_alloc();
+  deap_error err;
+  assert_int_equal(deap_fit((const deap_record *const *)z->ref, N_REF, &fo, p, &err), 0);
+  assert_int_equal(deap_reference_build(deap_params_material(p), (const deap_record *const *)z->ref, N_REF,
+                                        NULL, &z->ref_set, &err), 0);
+  deap_params_free(p);
+  z->dir = tu_tempdir();
+  *state = z;
+  return 0;
+}
+
+static int zhao_teardown(void **state) {
+  zhao *z = *state;
+  if (!z) return 0;
+  for (int i = 0; i < N_REF; i++) deap_record_free(z->ref[i]);
+  for (int i = 0; i < N_BATCH; i++) deap_record_free(z->batch[i]);
+  tu_rmtree(z->dir);
+  free(z->dir);
+  free(z);
+  return 0;
+}
+
+#define NEED_ZHAO(z)                                                                  \
+  do {                                                                                \
+    if (!(z)) {                                                                       \
+      print_message("skipped: %s/data/" ZHAO " absent\n", DEAP_SHARED_DIR);           \
+      skip();                                                                         \
+    }                                                                                 \
+  } while (0)
+
+/* A copy of rec with stress x ks and time x kt. */
+static deap_record *variant(const deap_record *rec, double ks, double kt) {
+  double *t = malloc(rec->n * sizeof *t), *P = malloc(rec->n * sizeof *P);
+  for (size_t i = 0; i < rec->n; i++) t[i] = rec->time[i] * kt, P[i] = rec->stress[i] * ks;
+  deap_record *out = NULL;
+  deap_error err;
+  assert_int_equal(deap_record_from_arrays(rec->path, rec->kind, rec->mode, rec->n, t, rec->stretch, P, &out, &err), 0);
+  free(t);
+  free(P);
+  return out;
+}
+
+static deap_verdict check_variant(const zhao *z, double ks, double kt, deap_qa_report *rep) {
+  deap_record *b[N_BATCH];
+  for (int i = 0; i < N_BATCH; i++) b[i] = variant(z->batch[i], ks, kt);
+  deap_error err;
+  assert_int_equal(deap_check_against(&z->ref_set, (const deap_record *const *)b, N_BATCH, rep, &err), 0);
+  for (int i = 0; i < N_BATCH; i++) deap_record_free(b[i]);
+  for (int m = 0; m < DEAP_REF_N_MEASURES; m++)
+    print_message("  stress x%.2f time x%.0f: %-26s %s n %zu mean %+.4f warn %.4f fail %.4f\n", ks, kt,
+                  rep->crit[m].name, rep->crit[m].covered ? deap_verdict_name(rep->crit[m].verdict) : "not covered",
+                  rep->crit[m].n, rep->crit[m].batch_mean, rep->crit[m].warn, rep->crit[m].fail);
+  return rep->verdict;
+}
+
+static void test_zhao_scatter_and_coverage(void **state) {
+  zhao *z = *state;
+  NEED_ZHAO(z);
+  const deap_reference *r = &z->ref_set;
+  for (int m = 0; m < DEAP_REF_N_MEASURES; m++)
+    print_message("  %d: n %zu groups %zu sd %.4f (%s)\n", m, r->scatter[m].n, r->scatter[m].n_groups,
+                  r->scatter[m].sd, r->scatter[m].how);
+  for (size_t i = 0; i < r->n_specimens; i++)
+    print_message("  %-16s rate %.4f peak %.3f loading %+.4f ratio %+.4f\n", r->specimen[i].label,
+                  r->specimen[i].rate_per_s, r->specimen[i].stretch_peak, r->specimen[i].measure[0],
+                  r->specimen[i].measure[1]);
+  const deap_ref_scatter *sl = &r->scatter[DEAP_MEASURE_LOADING];
+  assert_int_equal(sl->n, 8);
+  assert_int_equal(sl->n_groups, 3);
+  /* the 1.4-3.9 % specimen scatter at one rate */
+  assert_true(sl->sd > 0.002 && sl->sd < 0.04);
+  TU_ASSERT_REL(r->tensile_rate_min, 0.03, 0.05, "rate 0.03 /s measured");
+  TU_ASSERT_REL(r->tensile_rate_max, 0.05, 0.05, "rate 0.05 /s measured");
+  TU_ASSERT_REL(r->loading_stretch_hi, 1.5, 0.01, "loading window to stretch 1.5");
+  TU_ASSERT_REL(r->ramp_rate_min, 0.25, 0.05, "ramp at 20 mm/s over 80 mm");
+  const double d3 = deap_reference_detection_limit(r, DEAP_MEASURE_LOADING, 3, r->options.z_fail);
+  print_message("  detection limit, 3 specimens: WARN %.2f %%, FAIL %.2f %%\n",
+                100 * deap_reference_detection_limit(r, DEAP_MEASURE_LOADING, 3, r->options.z_warn), 100 * d3);
+  assert_true(d3 < 0.05);
+}
+
+static void test_zhao_left_out_batch_passes(void **state) {
+  zhao *z = *state;
+  NEED_ZHAO(z);
+  deap_qa_report rep;
+  assert_int_equal(check_variant(z, 1.0, 1.0, &rep), DEAP_PASS);
+  for (int m = 0; m < DEAP_REF_N_MEASURES; m++) assert_true(rep.crit[m].covered);
+}
+
+static void test_zhao_scaled_batch_fails(void **state) {
+  zhao *z = *state;
+  NEED_ZHAO(z);
+  deap_qa_report rep;
+  assert_int_equal(check_variant(z, 0.93, 1.0, &rep), DEAP_FAIL);
+  assert_int_equal(rep.crit[DEAP_MEASURE_LOADING].verdict, DEAP_FAIL);
+  assert_true(rep.crit[DEAP_MEASURE_LOADING].batch_mean < 0);
+  assert_int_equal(check_variant(z, 1.07, 1.0, &rep), DEAP_FAIL);
+  assert_int_equal(rep.crit[DEAP_MEASURE_LOADING].verdict, DEAP_FAIL);
+  assert_true(rep.crit[DEAP_MEASURE_LOADING].batch_mean > 0);
+  /* a pure stress factor leaves the relaxation ratio where it was */
+  assert_int_equal(rep.crit[DEAP_MEASURE_RATIO].verdict, DEAP_PASS);
+}
+
+static void test_zhao_slow_time_fails(void **state) {
+  zhao *z = *state;
+  NEED_ZHAO(z);
+  deap_qa_report rep;
+  assert_int_equal(check_variant(z, 1.0, 3.0, &rep), DEAP_FAIL);
+  /* three times slower: the tensile rates (0.01, 0.017 /s) are outside the reference's
+   * 0.03-0.25 /s, not judged; the ramp (0.083 /s) is, between the 0.05 and 0.25 /s groups */
+  assert_int_equal(rep.crit[DEAP_MEASURE_LOADING].n, 1);
+  assert_int_equal(rep.crit[DEAP_MEASURE_LOADING].n_not_covered, 2);
+  assert_int_equal(rep.crit[DEAP_MEASURE_LOADING].verdict, DEAP_FAIL);
+}
+
+int main(void) {
+  const struct CMUnitTest synthetic[] = {cmocka_unit_test(test_synthetic_measures_are_log_factors)};
+  const struct CMUnitTest shared[] = {
+      cmocka_unit_test(test_zhao_scatter_and_coverage),
+      cmocka_unit_test(test_zhao_left_out_batch_passes),
+      cmocka_unit_test(test_zhao_scaled_batch_fails),
+      cmocka_unit_test(test_zhao_slow_time_fails),
+  };
+  int rc = cmocka_run_group_tests(synthetic, NULL, NULL);
+  rc |= cmocka_run_group_tests(shared, zhao_setup, zhao_teardown);
+  return rc;
+}
