@@ -170,10 +170,12 @@ typedef struct zhao {
   char ref_json[1100];  /* REF.json written by the CLI */
 } zhao;
 
+static void zhao_path(const char *name, int relax, char *buf, size_t n);
+
 static deap_record *read_zhao(const char *name, int relax) {
-  char rel[256], buf[1024];
-  snprintf(rel, sizeof rel, ZHAO "/%s/%s.csv", relax ? "single-step-relaxation" : "uniaxial-loading-unloading", name);
-  const char *path = tu_shared_data(rel, buf, sizeof buf);
+  char buf[1024];
+  zhao_path(name, relax, buf, sizeof buf);
+  const char *path = buf;
   deap_read_options o = deap_read_default_options();
   o.kind = relax ? DEAP_TEST_RELAXATION : DEAP_TEST_TENSILE;
   o.gauge_length_m = 0.080;
@@ -184,13 +186,16 @@ static deap_record *read_zhao(const char *name, int relax) {
   return rec;
 }
 
-static deap_fit_options ref_fit_options(void) {
-  deap_fit_options fo = deap_fit_default_options();
-  fo.max_rows_per_file = 2000; /* as the CLI test's --max-rows 2000 */
-  fo.prediction_error = 0;
-  return fo;
+/* The shared files' paths, as the CLI takes them. */
+static void zhao_path(const char *name, int relax, char *buf, size_t n) {
+  char rel[256];
+  snprintf(rel, sizeof rel, ZHAO "/%s/%s.csv", relax ? "single-step-relaxation" : "uniaxial-loading-unloading", name);
+  assert_non_null(tu_shared_data(rel, buf, n));
 }
 
+/* The reference is built once by the command (`deapfit reference`, fit on at most 2000 rows per
+ * file) and read back through deap_reference_read, so every library test below also covers the
+ * file round trip. */
 static int zhao_setup(void **state) {
   char buf[1024];
   *state = NULL;
@@ -202,14 +207,20 @@ static int zhao_setup(void **state) {
   z->batch[2] = read_zhao(BATCH_RELAX[0], 1);
   for (int i = 0; i < N_REF; i++) assert_non_null(z->ref[i]);
   for (int i = 0; i < N_BATCH; i++) assert_non_null(z->batch[i]);
-  const deap_fit_options fo = ref_fit_options();
-  deap_params *p = deap_params_alloc();
-  deap_error err;
-  assert_int_equal(deap_fit((const deap_record *const *)z->ref, N_REF, &fo, p, &err), 0);
-  assert_int_equal(deap_reference_build(deap_params_material(p), (const deap_record *const *)z->ref, N_REF,
-                                        NULL, &z->ref_set, &err), 0);
-  deap_params_free(p);
   z->dir = tu_tempdir();
+  snprintf(z->ref_json, sizeof z->ref_json, "%s/REF.json", z->dir);
+  char cmd[8192], out[16384];
+  int len = snprintf(cmd, sizeof cmd, "'%s' reference --gauge-length 80 --area 22 --max-rows 2000 -o '%s'",
+                     DEAP_CLI, z->ref_json);
+  for (int i = 0; i < N_REF; i++) {
+    zhao_path(i < 4 ? REF_TENSILE[i] : REF_RELAX[i - 4], i >= 4, buf, sizeof buf);
+    len += snprintf(cmd + len, sizeof cmd - (size_t)len, " %s '%s'", i < 4 ? "--tensile" : "--relax", buf);
+  }
+  const int rc = tu_run(cmd, out, sizeof out);
+  print_message("%s", out);
+  assert_int_equal(rc, 0);
+  deap_error err;
+  assert_int_equal(deap_reference_read(z->ref_json, &z->ref_set, &err), 0);
   *state = z;
   return 0;
 }
@@ -318,6 +329,95 @@ static void test_zhao_slow_time_fails(void **state) {
   assert_int_equal(rep.crit[DEAP_MEASURE_LOADING].verdict, DEAP_FAIL);
 }
 
+/* The batch as CSV files (time [s], stretch [-], stress [Pa]) with stress x ks and time x kt, in
+ * dir/tag-*.csv; the --tensile/--relax arguments into args. */
+static void write_variant(const zhao *z, const char *tag, double ks, double kt, char *args, size_t n) {
+  size_t len = 0;
+  args[0] = '\0';
+  for (int f = 0; f < N_BATCH; f++) {
+    const deap_record *r = z->batch[f];
+    char path[1200];
+    const char *base = strrchr(r->path, '/');
+    snprintf(path, sizeof path, "%s/%s-%s", z->dir, tag, base ? base + 1 : r->path);
+    FILE *fp = fopen(path, "w");
+    assert_non_null(fp);
+    fprintf(fp, "time [s],stretch [-],stress [Pa]\n");
+    for (size_t i = 0; i < r->n; i++) fprintf(fp, "%.17g,%.17g,%.17g\n", r->time[i] * kt, r->stretch[i], r->stress[i] * ks);
+    assert_int_equal(fclose(fp), 0);
+    len += (size_t)snprintf(args + len, n - len, " %s '%s'", r->kind == DEAP_TEST_RELAXATION ? "--relax" : "--tensile", path);
+  }
+}
+
+static int run_check(const zhao *z, const char *args, const char *extra, char *out, size_t n) {
+  static char cmd[16384];
+  snprintf(cmd, sizeof cmd, "'%s' check --against '%s'%s %s", DEAP_CLI, z->ref_json, args, extra);
+  const int rc = tu_run(cmd, out, n);
+  print_message("%s", out);
+  return rc;
+}
+
+/* The command: exit 0 PASS, 8 WARN, 9 FAIL; thresholds, detection limit and coverage printed;
+ * the verdict in the JSON. */
+static void test_zhao_cli_check_exit_codes(void **state) {
+  zhao *z = *state;
+  NEED_ZHAO(z);
+  static char args[8192], out[65536];
+  write_variant(z, "same", 1.0, 1.0, args, sizeof args);
+  assert_int_equal(run_check(z, args, "", out, sizeof out), 0);
+  assert_non_null(strstr(out, "PASS        loading stress"));
+  assert_non_null(strstr(out, "detection limit for this batch"));
+  assert_non_null(strstr(out, "two-sided 5 % false alarms"));
+  assert_int_equal(run_check(z, args, "--json", out, sizeof out), 0);
+  assert_non_null(strstr(out, "\"verdict\": \"PASS\""));
+  write_variant(z, "soft", 0.93, 1.0, args, sizeof args);
+  assert_int_equal(run_check(z, args, "", out, sizeof out), 9);
+  write_variant(z, "stiff", 1.07, 1.0, args, sizeof args);
+  assert_int_equal(run_check(z, args, "--json", out, sizeof out), 9);
+  assert_non_null(strstr(out, "\"verdict\": \"FAIL\""));
+  write_variant(z, "slow", 1.0, 3.0, args, sizeof args);
+  assert_int_equal(run_check(z, args, "", out, sizeof out), 9);
+  assert_non_null(strstr(out, "outside the reference's 0.03-0.25 /s"));
+  /* between the WARN (3.1 %) and FAIL (4.8 %) limits of this batch: +4 % */
+  write_variant(z, "warn", 1.04, 1.0, args, sizeof args);
+  assert_int_equal(run_check(z, args, "", out, sizeof out), 8);
+  assert_non_null(strstr(out, "WARN        loading stress"));
+}
+
+/* Bad references and batches: a clear message and exit 3 (check) or 2 (reference usage). */
+static void test_zhao_cli_errors(void **state) {
+  zhao *z = *state;
+  NEED_ZHAO(z);
+  static char cmd[8192], out[16384], path[1200];
+  /* the reference's own files, re-exported as SI numbers, are still its own data */
+  char buf[1024];
+  zhao_path(REF_TENSILE[0], 0, buf, sizeof buf);
+  snprintf(cmd, sizeof cmd, "'%s' check --against '%s' --gauge-length 80 --area 22 --tensile '%s'", DEAP_CLI,
+           z->ref_json, buf);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 3);
+  assert_non_null(strstr(out, "cannot be its own reference"));
+  /* a reference without its scatter */
+  snprintf(path, sizeof path, "%s/broken.json", z->dir);
+  FILE *fp = fopen(path, "w");
+  fputs("{\"schema\": \"deapfit.reference/1\", \"model\": {}}\n", fp);
+  fclose(fp);
+  snprintf(cmd, sizeof cmd, "'%s' check --against '%s' --gauge-length 80 --area 22 --tensile '%s'", DEAP_CLI, path, buf);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 3);
+  assert_non_null(strstr(out, "broken.json"));
+  assert_non_null(strstr(out, "\"scatter\""));
+  /* a parameter file is not a batch for a reference */
+  snprintf(cmd, sizeof cmd, "'%s' check '%s/fits/vhb4910-synthetic.json' --against '%s'", DEAP_CLI,
+           DEAP_SOURCE_DIR, z->ref_json);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 3);
+  assert_non_null(strstr(out, "is a reference of test files"));
+  /* reference: no output, an unknown option */
+  snprintf(cmd, sizeof cmd, "'%s' reference --tensile '%s'", DEAP_CLI, buf);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 2);
+  assert_non_null(strstr(out, "-o REF.json"));
+  snprintf(cmd, sizeof cmd, "'%s' reference --tensile '%s' --bogus -o '%s/x.json'", DEAP_CLI, buf, z->dir);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 2);
+  assert_non_null(strstr(out, "--bogus"));
+}
+
 int main(void) {
   const struct CMUnitTest synthetic[] = {cmocka_unit_test(test_synthetic_measures_are_log_factors)};
   const struct CMUnitTest shared[] = {
@@ -325,6 +425,8 @@ int main(void) {
       cmocka_unit_test(test_zhao_left_out_batch_passes),
       cmocka_unit_test(test_zhao_scaled_batch_fails),
       cmocka_unit_test(test_zhao_slow_time_fails),
+      cmocka_unit_test(test_zhao_cli_check_exit_codes),
+      cmocka_unit_test(test_zhao_cli_errors),
   };
   int rc = cmocka_run_group_tests(synthetic, NULL, NULL);
   rc |= cmocka_run_group_tests(shared, zhao_setup, zhao_teardown);

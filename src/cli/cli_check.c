@@ -2,6 +2,7 @@
 #define _POSIX_C_SOURCE 200809L /* strdup */
 #include "cli_check.h"
 #include "cli.h"
+#include "cli_qa.h"
 
 #include <dirent.h>
 #include <jansson.h>
@@ -24,6 +25,9 @@ static void check_usage(FILE *out) {
           "  QA form: the reference model's prediction of the measured tests (relative RMS).\n"
           "  --against NAME|FILE   a set of datasets/literature (%s) or a parameter\n"
           "                        file; default: the nearest bundled VHB 4910 set\n"
+          "  --against REF.json    a reference of deapfit reference: the batch's files against\n"
+          "                        the specimen scatter it measured, inside its coverage only\n"
+          "                        (exit 0 PASS, 8 WARN, 9 FAIL, 3 bad input)\n"
           "  --list                list the bundled sets\n"
           "  --json                the report as JSON\n"
           "  --z-warn Z, --z-fail Z  model form: band multiples for WARN / FAIL (2, 3)\n"
@@ -338,6 +342,10 @@ int cli_check_main(int argc, char **argv) {
   } else if (a.scene && deap_scene_read(a.scene, NULL, &scene, &err)) {
     cli_print_error(&err);
     rc = CHECK_BAD;
+  } else if (a.params && a.against && cli_qa_is_reference(a.against)) {
+    fprintf(stderr, "deapfit: check: %s is a reference of test files: check the batch's files "
+                    "(--tensile/--relax) against it, not a parameter file\n", a.against);
+    rc = CHECK_BAD;
   } else if (a.params) {
     a.opt.scene = a.scene ? &scene : NULL;
     model_ctx c = {.batch = batch, .opt = &a.opt};
@@ -361,12 +369,17 @@ int cli_check_main(int argc, char **argv) {
         rc = CHECK_BAD;
       }
     }
+    if (!rc && a.against && cli_qa_is_reference(a.against)) {
+      rc = cli_qa_check(a.against, (const deap_record *const *)recs, n, a.json);
+      goto done;
+    }
     qa_ctx c = {.recs = (const deap_record *const *)recs, .n = n, .opt = &a.opt};
     cli_batch_inputs in = {.n = 0};
     for (size_t f = 0; !rc && f < n && in.n < 32; f++)
       if (recs[f]->sha256[0]) memcpy(in.sha256[in.n++], recs[f]->sha256, 65);
     if (!rc) rc = run_against(a.against, &in, qa_fn, &c, rep, label, sizeof label) ? CHECK_BAD : finish(rep, label, a.json);
   }
+done:
   for (size_t f = 0; recs && f < n; f++) deap_record_free(recs[f]);
   free(files);
   free(kinds);

@@ -2,6 +2,7 @@
 #include "cli_help.h"
 #include "cli.h"
 #include "cli_check.h"
+#include "cli_qa.h"
 #include "cli_simulate.h"
 
 #include <string.h>
@@ -37,6 +38,10 @@ static const cli_command commands[] = {
      "deapfit check PARAMS.json | --tensile F... [--relax F...] [--against NAME|FILE]   batch "
      "vs literature",
      cli_check_main},
+    {"reference",
+     "deapfit reference --tensile F... [--relax F...] -o REF.json [options]   a reference from "
+     "an approved batch's specimens (check --against REF.json)",
+     cli_reference_main},
     {"measure",
      "deapfit measure TRACE.csv [--shunt OHM] [--json] [--plot DIR] [--compare PARAMS.json "
      "SCENE.json [--uq-samples N | --no-uncertainty]]   capacitances and energy from a bench trace",

@@ -1,0 +1,237 @@
+/* `deapfit reference` (a reference from the replicate specimens of an approved batch) and the
+ * `deapfit check --against REF.json` path (a batch against it). The work is in
+ * src/check_reference.c and src/check_qa.c. */
+#include "cli_qa.h"
+#include "cli.h"
+
+#include "deapfit/io.h"
+
+#include <jansson.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+static void reference_usage(FILE *out) {
+  fprintf(out,
+          "Usage: deapfit reference --tensile F... [--relax F...] -o REF.json [options]\n"
+          "  Fits the approved batch's files together (as deapfit fit) and measures the\n"
+          "  specimen-to-specimen scatter of the check's measures against that fit: the median\n"
+          "  log ratio of measured to predicted nominal stress on every file's constant-rate\n"
+          "  loading rows (stretch 1.1 to the smallest peak), and the relaxation ratio\n"
+          "  P(hold start + T) / P(hold start) at T = 10, 100, 1000 s; pooled within-rate\n"
+          "  standard deviation; with fewer than 3 specimens of a measure a 3 %% scatter is\n"
+          "  assumed, and said so. Writes a deapfit.reference/1 file with the model, the scatter,\n"
+          "  the coverage (modes, rates, stretch range, hold levels and times), content hashes of\n"
+          "  the parsed numbers and the command. Check a batch with\n"
+          "  deapfit check --against REF.json --tensile F... [--relax F...].\n"
+          "  --gauge-length MM, --area MM2, --mode M   as for deapfit fit (before the files)\n"
+          "  --prony-terms N|auto  Prony terms of the fit (default auto)\n"
+          "  --max-rows N          downsample each file to about N rows in the fit (default all)\n"
+          "  -o REF.json, --force  output; replace an existing file only with --force\n"
+          "Exit: 0 written, 2 usage, 3 bad input, 4 fit failed, 5 output not written.\n");
+}
+
+typedef struct ref_args {
+  const char *out;
+  int force;
+  size_t n;
+  const char **files;
+  deap_read_options *ro;
+  deap_fit_options fo;
+} ref_args;
+
+static int parse_ref(int argc, char **argv, ref_args *a) {
+  deap_read_options ro = deap_read_default_options();
+  for (int i = 1; i < argc; i++) {
+    const char *s = argv[i];
+    const int more = i + 1 < argc;
+    double d;
+    size_t z;
+    if (!strcmp(s, "--help") || !strcmp(s, "-h")) return reference_usage(stdout), 1;
+    if (!strcmp(s, "--force")) a->force = 1;
+    else if (!strcmp(s, "-o") && more) a->out = argv[++i];
+    else if ((!strcmp(s, "--tensile") || !strcmp(s, "--relax")) && more) {
+      ro.kind = s[2] == 't' ? DEAP_TEST_TENSILE : DEAP_TEST_RELAXATION;
+      a->ro[a->n] = ro;
+      a->files[a->n++] = argv[++i];
+    } else if (!strcmp(s, "--mode") && more) {
+      if (deap_mode_parse(argv[++i], &ro.mode))
+        return fprintf(stderr, "deapfit: --mode expects uniaxial, equibiaxial or pure-shear\n"), -1;
+    } else if (!strcmp(s, "--gauge-length") && more) {
+      if (cli_parse_positive(s, argv[++i], "mm", &d)) return -1;
+      ro.gauge_length_m = d * 1e-3;
+    } else if (!strcmp(s, "--area") && more) {
+      if (cli_parse_positive(s, argv[++i], "mm^2", &d)) return -1;
+      ro.area_m2 = d * 1e-6;
+    } else if (!strcmp(s, "--prony-terms") && more) {
+      if (!strcmp(argv[++i], "auto")) a->fo.prony_terms = DEAP_PRONY_AUTO;
+      else if (cli_parse_size(s, argv[i], &z) || z > DEAP_MAX_PRONY)
+        return fprintf(stderr, "deapfit: --prony-terms expects auto or 0 to %d\n", DEAP_MAX_PRONY), -1;
+      else a->fo.prony_terms = (int)z;
+    } else if (!strcmp(s, "--max-rows") && more) {
+      if (cli_parse_size(s, argv[++i], &z)) return -1;
+      if (z && z < DEAP_MIN_ROWS_PER_FILE)
+        return fprintf(stderr, "deapfit: --max-rows expects 0 (all rows) or >= %d\n", DEAP_MIN_ROWS_PER_FILE), -1;
+      a->fo.max_rows_per_file = z;
+    } else {
+      fprintf(stderr, "deapfit: reference: unknown option, missing value or stray argument '%s'\n", s);
+      return -1;
+    }
+  }
+  if (!a->n || !a->out) {
+    fprintf(stderr, "deapfit: reference: give the batch's files (--tensile/--relax) and -o REF.json\n");
+    return -1;
+  }
+  return 0;
+}
+
+/* ["deapfit", "reference", ...] with the input files as absolute paths, no output options. */
+static char *command_json(int argc, char **argv) {
+  char *rest = cli_fit_arguments_json(argc, argv, 0);
+  json_t *a = json_pack("[s,s]", "deapfit", "reference"), *r = rest ? json_loads(rest, 0, NULL) : NULL;
+  free(rest);
+  if (!a || !json_is_array(r)) return json_decref(a), json_decref(r), NULL;
+  json_array_extend(a, r);
+  json_decref(r);
+  char *text = json_dumps(a, JSON_COMPACT);
+  json_decref(a);
+  return text;
+}
+
+static void print_scatter(FILE *o, const deap_reference *ref) {
+  static const char *const name[DEAP_REF_N_MEASURES] = {"loading stress", "relaxation ratio"};
+  for (int m = 0; m < DEAP_REF_N_MEASURES; m++) {
+    const deap_ref_scatter *sc = &ref->scatter[m];
+    if (!sc->n) {
+      fprintf(o, "  %-17s no specimen (a batch's %s is not covered)\n", name[m], name[m]);
+      continue;
+    }
+    fprintf(o, "  %-17s sd %.4f (about %.2f %%): %s\n", name[m], sc->sd, 100 * (exp(sc->sd) - 1), sc->how);
+    for (size_t g = 0; g < sc->n_groups; g++)
+      fprintf(o, "      rate %.4g /s: %zu specimen%s, mean %+.4f, sd %s%.4f\n", sc->group[g].rate_per_s,
+              sc->group[g].n, sc->group[g].n == 1 ? "" : "s", sc->group[g].mean,
+              isfinite(sc->group[g].sd) ? "" : "(one specimen) ", isfinite(sc->group[g].sd) ? sc->group[g].sd : 0);
+  }
+}
+
+static void print_coverage(FILE *o, const deap_reference *ref) {
+  fprintf(o, "Coverage (a batch outside it is not judged):\n  modes:");
+  for (int m = 0; m < DEAP_N_MODES; m++)
+    if (ref->modes_tested[m]) fprintf(o, " %s", deap_mode_get((deap_mode)m)->name);
+  fprintf(o, "\n  loading rates %.3g-%.3g /s (+-%.0f %%), loading window stretch %.3g-%.3g\n",
+          ref->loading_rate_min, ref->loading_rate_max, 100 * ref->options.rate_tol, ref->options.stretch_min,
+          ref->loading_stretch_hi);
+  if (isfinite(ref->relax_stretch_min))
+    fprintf(o, "  relaxation holds at stretch %.3g-%.3g, judged to %.0f s of hold\n", ref->relax_stretch_min,
+            ref->relax_stretch_max, ref->relax_hold_min_s);
+}
+
+int cli_reference_main(int argc, char **argv) {
+  ref_args a = {.fo = deap_fit_default_options()};
+  a.fo.prediction_error = 0; /* the reference's scatter comes from its own specimens */
+  a.files = calloc((size_t)argc + 1, sizeof *a.files);
+  a.ro = calloc((size_t)argc + 1, sizeof *a.ro);
+  deap_record **recs = calloc((size_t)argc + 1, sizeof *recs);
+  deap_reference *ref = malloc(sizeof *ref);
+  deap_params *p = deap_params_alloc();
+  deap_error err;
+  deap_error_clear(&err);
+  int rc = a.files && a.ro && recs && ref && p ? parse_ref(argc, argv, &a) : -1;
+  if (rc > 0) rc = CLI_OK;
+  else if (rc < 0) rc = CLI_EUSAGE;
+  else {
+    for (size_t f = 0; !rc && f < a.n; f++)
+      if (deap_record_read(a.files[f], &a.ro[f], &recs[f], &err)) cli_print_error(&err), rc = CLI_EINPUT;
+    if (!rc && deap_fit((const deap_record *const *)recs, a.n, &a.fo, p, &err))
+      cli_print_error(&err), rc = CLI_EFIT;
+    if (!rc && deap_reference_build(deap_params_material(p), (const deap_record *const *)recs, a.n, NULL, ref, &err))
+      cli_print_error(&err), rc = CLI_EINPUT;
+    char *cmd = rc ? NULL : command_json(argc, argv);
+    char *model = rc ? NULL : cli_params_json_with_arguments(p, cmd, NULL);
+    char *text = model ? deap_reference_to_json(ref, model, cmd) : NULL;
+    if (!rc && !text) fprintf(stderr, "deapfit: reference: out of memory\n"), rc = CLI_EOUTPUT;
+    if (!rc && deap_atomic_write_string(a.out, a.force, text, &err)) cli_print_error(&err), rc = CLI_EOUTPUT;
+    if (!rc) {
+      printf("Reference from %zu specimens, model fitted to all of them (C10 %.4g kPa, %d Prony terms)\n",
+             ref->n_specimens, ref->material.C10 / 1e3, ref->material.n_prony);
+      printf("Specimen scatter of the check's measures (natural log of measured / predicted stress):\n");
+      print_scatter(stdout, ref);
+      print_coverage(stdout, ref);
+      const double z[2] = {ref->options.z_warn, ref->options.z_fail};
+      if (ref->scatter[DEAP_MEASURE_LOADING].n) {
+        printf("Detection limit (smallest uniform stress change flagged, WARN / FAIL):\n");
+        for (size_t n = 1; n <= 5; n++)
+          printf("  batch of %zu: %.2f %% / %.2f %%\n", n,
+                 100 * deap_reference_detection_limit(ref, DEAP_MEASURE_LOADING, n, z[0]),
+                 100 * deap_reference_detection_limit(ref, DEAP_MEASURE_LOADING, n, z[1]));
+      }
+      printf("Reference written: %s\n", a.out);
+    }
+    free(cmd);
+    free(model);
+    free(text);
+  }
+  for (size_t f = 0; recs && f < a.n; f++) deap_record_free(recs[f]);
+  free(recs);
+  free(a.files);
+  free(a.ro);
+  free(ref);
+  deap_params_free(p);
+  return rc;
+}
+
+int cli_qa_is_reference(const char *path) {
+  json_t *root = path ? json_load_file(path, 0, NULL) : NULL;
+  const char *s = json_string_value(json_object_get(root, "schema"));
+  const int yes = s && !strcmp(s, "deapfit.reference/1");
+  json_decref(root);
+  return yes;
+}
+
+static void print_qa(FILE *o, const deap_qa_report *rep, const char *label) {
+  fprintf(o, "Check against the reference %s: %s%s\n", label, deap_verdict_name(rep->verdict),
+          rep->covered_any ? "" : " (nothing covered: no criterion judged)");
+  for (int m = 0; m < DEAP_REF_N_MEASURES; m++) {
+    const deap_qa_criterion *c = &rep->crit[m];
+    if (!c->covered) {
+      fprintf(o, "  %-11s %-17s %s\n", "not covered", c->name, c->detail);
+      continue;
+    }
+    fprintf(o, "  %-11s %-17s %s; |mean| WARN above %.4f, FAIL above %.4f\n", deap_verdict_name(c->verdict),
+            c->name, c->detail, c->warn, c->fail);
+    fprintf(o, "      thresholds: %s\n", c->source);
+    if (isfinite(c->detect_fail))
+      fprintf(o, "      detection limit for this batch: a uniform stress change of %.2f %% WARNs, "
+              "%.2f %% FAILs\n", 100 * c->detect_warn, 100 * c->detect_fail);
+    else
+      fprintf(o, "      (a uniform stress change leaves this measure unchanged)\n");
+  }
+  fprintf(o, "  specimens (loading, ratio: ln of measured / predicted):\n");
+  for (size_t i = 0; i < rep->n_specimens; i++) {
+    const deap_ref_specimen *s = &rep->specimen[i];
+    fprintf(o, "    %-22s rate %.3g /s, peak %.3g, loading %+.4f, ratio %+.4f%s%s\n", s->label, s->rate_per_s,
+            s->stretch_peak, s->measure[DEAP_MEASURE_LOADING], s->measure[DEAP_MEASURE_RATIO],
+            s->note[0] ? "; " : "", s->note);
+  }
+}
+
+int cli_qa_check(const char *ref_path, const deap_record *const *recs, size_t n, int json) {
+  deap_reference *ref = malloc(sizeof *ref);
+  deap_qa_report *rep = malloc(sizeof *rep);
+  deap_error err;
+  deap_error_clear(&err);
+  int rc = ref && rep ? 0 : CLI_EINPUT;
+  if (!rc && (deap_reference_read(ref_path, ref, &err) || deap_check_against(ref, recs, n, rep, &err)))
+    cli_print_error(&err), rc = CLI_EINPUT;
+  if (!rc && json) {
+    char *t = deap_qa_report_to_json(rep, ref_path);
+    if (t) puts(t);
+    free(t);
+  } else if (!rc) {
+    print_qa(stdout, rep, ref_path);
+  }
+  if (!rc) rc = rep->verdict == DEAP_FAIL ? CLI_QA_FAIL : rep->verdict == DEAP_WARN ? CLI_QA_WARN : CLI_OK;
+  free(ref);
+  free(rep);
+  return rc;
+}

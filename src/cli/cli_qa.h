@@ -1,0 +1,23 @@
+/* `deapfit reference` and `deapfit check --against REF.json` (cli_qa.c). */
+#ifndef DEAP_CLI_QA_H
+#define DEAP_CLI_QA_H
+
+#include "deapfit/check.h"
+#include "deapfit/record.h"
+#include <stddef.h>
+
+/* Exit status of a check against a reference: 0 PASS, these for WARN and FAIL (distinct from the
+ * error codes 2-7 of every command). */
+enum { CLI_QA_WARN = 8, CLI_QA_FAIL = 9 };
+
+/* `deapfit reference --tensile F... [--relax F...] -o REF.json [options]` (argv[0] "reference"). */
+int cli_reference_main(int argc, char **argv);
+
+/* Nonzero when path holds a deapfit.reference/1 document. */
+int cli_qa_is_reference(const char *path);
+
+/* The batch's records against the reference file, printed (or JSON on stdout); returns 0, 8
+ * (WARN), 9 (FAIL), or CLI_EINPUT (printed). */
+int cli_qa_check(const char *ref_path, const deap_record *const *recs, size_t n, int json);
+
+#endif
