@@ -21,6 +21,7 @@ static const struct {
     {"predict", "Usage: deapfit predict PARAMS.json"},
     {"simulate", "Usage: deapfit simulate PARAMS.json"},
     {"check", "Usage: deapfit check PARAMS.json"},
+    {"reference", "Usage: deapfit reference --tensile"},
     {"measure", "Usage: deapfit measure TRACE.csv"},
     {"sweep", "Usage: deapfit sweep PARAMS.json"},
     {"synth", "Usage: deapfit synth PARAMS.json"},
