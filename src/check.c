@@ -23,7 +23,8 @@ const char *deap_verdict_name(deap_verdict v) {
 deap_check_options deap_check_default_options(void) {
   return (deap_check_options){.z_warn = 2, .z_fail = 3, .model_tol = 0.10, .rms_warn = 0.15,
                               .rms_fail = 0.30, .stretch_max = 0, .relax_t_min_s = 1,
-                              .relax_t_max_s = 1800, .scene = NULL};
+                              .relax_t_max_s = 1800, .scene = NULL, .ref_stretch_max = 0,
+                              .ref_modes = 0};
 }
 
 static deap_check_criterion *add(deap_check_report *rep, const char *name, double metric,
@@ -63,6 +64,10 @@ static double relax_sd(const deap_param_dist *d, double t, double *sd) {
     for (size_t j = 0; j < d->n; j++) var += grad[i] * d->covariance[i * MP + j] * grad[j];
   *sd = sqrt(fmax(var, 0));
   return G;
+}
+
+static int valid_mode(const deap_check_options *o, deap_mode m) {
+  return !o->ref_modes || (o->ref_modes & (1u << m));
 }
 
 static double combined(double sb, double sr, double tol, double ref) {
@@ -151,8 +156,9 @@ int deap_check_models(const deap_param_dist *batch, const deap_param_dist *ref,
   for (int m = 0; !(lmax > 1) && m < DEAP_N_MODES; m++)
     if (batch->fitted_stretch_max[m] > lmax) lmax = batch->fitted_stretch_max[m];
   if (!(lmax > 1)) lmax = 2;
-  curve(batch, ref, DEAP_MODE_UNIAXIAL, lmax, &o, rep);
-  curve(batch, ref, DEAP_MODE_EQUIBIAXIAL, lmax, &o, rep);
+  if (o.ref_stretch_max > 1 && lmax > o.ref_stretch_max) lmax = o.ref_stretch_max;
+  if (valid_mode(&o, DEAP_MODE_UNIAXIAL)) curve(batch, ref, DEAP_MODE_UNIAXIAL, lmax, &o, rep);
+  if (valid_mode(&o, DEAP_MODE_EQUIBIAXIAL)) curve(batch, ref, DEAP_MODE_EQUIBIAXIAL, lmax, &o, rep);
   relaxation(batch, ref, &o, rep);
   params_table(batch, ref, rep);
   return energy(batch, ref, &o, rep, err);
@@ -166,6 +172,8 @@ int deap_check_records(const deap_param_dist *ref, const deap_record *const *rec
     return DEAP_FAIL(err, DEAP_EINVAL, "check: 1 to %d records, got %zu", (DEAP_CHECK_MAX_CRIT - 4), n);
   for (size_t f = 0; f < n; f++) {
     const deap_record *rec = records[f];
+    if (!valid_mode(&o, rec->mode) || (o.ref_stretch_max > 1 && rec->stretch && rec->peak_stretch > o.ref_stretch_max))
+      continue; /* outside the reference's valid range: not compared */
     if (!rec->stretch || (!rec->time && ref->material.n_prony > 0))
       return deap__fail(err, DEAP_EINVAL, rec->path, 0, 0, NULL,
                        "the reference model needs a stretch %scolumn to predict this test",
@@ -195,6 +203,9 @@ int deap_check_records(const deap_param_dist *ref, const deap_record *const *rec
     snprintf(c->detail, sizeof c->detail, "relative RMS deviation; largest %.4g kPa at line %ld "
              "(stretch %.4g)", worst / 1e3, rec->line ? rec->line[at] : (long)at + 1, rec->stretch[at]);
   }
+  if (!rep->n_criteria)
+    return DEAP_FAIL(err, DEAP_EINVAL, "check: no file inside the reference's valid range (stretch "
+                     "to %.3g, its modes)", o.ref_stretch_max);
   return 0;
 }
 

@@ -121,18 +121,24 @@ static void test_cli_exit(void **state) {
   assert_int_equal(tu_run(cmd, out, sizeof out), 3);
   snprintf(cmd, sizeof cmd, "%s check %s --z-warn abc", DEAP_CLI, TRUTH);
   assert_int_equal(tu_run(cmd, out, sizeof out), 3);
-  snprintf(cmd, sizeof cmd, "%s check %s", DEAP_CLI, TRUTH); /* nearest bundled set, named */
-  tu_run(cmd, out, sizeof out);
-  assert_non_null(strstr(out, "nearest of"));
+  snprintf(cmd, sizeof cmd, "%s check %s", DEAP_CLI, TRUTH); /* literature context, no verdict */
+  assert_int_equal(tu_run(cmd, out, sizeof out), 0);
+  assert_non_null(strstr(out, "Literature context (not a verdict"));
+  assert_null(strstr(out, "nearest"));
+  assert_null(strstr(out, "Check against"));
+  snprintf(cmd, sizeof cmd, "%s check %s --json", DEAP_CLI, TRUTH);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 0);
+  assert_non_null(strstr(out, "deapfit.check-context/1"));
+  assert_null(strstr(out, "\n  \"verdict\"")); /* only the criteria's own */
   tu_rmtree(dir);
   free(dir);
 }
 
-/* The nearest-set search leaves out a bundled set fitted to the batch's own input files (by the
+/* The literature context leaves out a bundled set fitted to the batch's own input files (by the
  * inputs' SHA-256) and says so: deapfit's own fit of the shared files, given as the batch, would
- * otherwise be its own nearest set (a PASS at distance 0); and the QA form on the bundled sample
- * files, with the sample fit among the sets, skips that fit. */
-static void test_nearest_excludes_own_fit(void **state) {
+ * otherwise be compared with itself (distance 0); and the QA form on the bundled sample files,
+ * with the sample fit among the sets, skips that fit. */
+static void test_context_excludes_own_fit(void **state) {
   (void)state;
   char *dir = tu_tempdir(), cmd[4096], out[16384];
   snprintf(cmd, sizeof cmd, "cp '%s/datasets/literature/deapfit-zhao-8files.json' '%s/batch.json'",
@@ -140,9 +146,9 @@ static void test_nearest_excludes_own_fit(void **state) {
   assert_int_equal(tu_run(cmd, out, sizeof out), 0);
   snprintf(cmd, sizeof cmd, "%s check '%s/batch.json'", DEAP_CLI, dir);
   tu_run(cmd, out, sizeof out);
-  if (strstr(out, "Check against deapfit-zhao-8files") ||
-      !strstr(out, "excluded: deapfit-zhao-8files (fitted to 8 of this batch's input files)"))
-    fail_msg("the batch's own fit was not excluded from the nearest-set search: %.800s", out);
+  if (strstr(out, "Context: deapfit-zhao-8files") ||
+      !strstr(out, "deapfit-zhao-8files: not compared (fitted to 8 of this batch's input files)"))
+    fail_msg("the batch's own fit was not left out of the context: %.800s", out);
   /* asked for by name it is still used */
   snprintf(cmd, sizeof cmd, "%s check '%s/batch.json' --against deapfit-zhao-8files", DEAP_CLI, dir);
   assert_int_equal(tu_run(cmd, out, sizeof out), 0);
@@ -153,11 +159,49 @@ static void test_nearest_excludes_own_fit(void **state) {
            "'%s/datasets/vhb4910-synthetic/tensile.csv' --relax '%s/datasets/vhb4910-synthetic/relax.csv'",
            dir, DEAP_CLI, DEAP_SOURCE_DIR, DEAP_SOURCE_DIR);
   tu_run(cmd, out, sizeof out);
-  if (!strstr(out, "Check against hossain2012-digitised (nearest of 1 bundled sets; excluded: "
-                   "vhb4910-synthetic (fitted to 2 of this batch's input files))"))
+  if (!strstr(out, "vhb4910-synthetic: not compared (fitted to 2 of this batch's input files)") ||
+      !strstr(out, "Context: hossain2012-digitised (valid to stretch 3)"))
     fail_msg("QA form: the sample fit was not excluded: %.800s", out);
   tu_rmtree(dir);
   free(dir);
+}
+
+/* Each bundled set is compared inside the tests, modes and stretch range its "valid_for" states,
+ * and a set stating none is not compared; the hossain2012 standard errors are the published 95 %
+ * margins / 1.96 (oracle: the margins quoted in its "source", 0.24, 3.4, 3.2 kPa on the three
+ * shear moduli, C10 = sum / 2). */
+static void test_literature_valid_for(void **state) {
+  (void)state;
+  char cmd[4096], out[16384];
+  /* the sample fit reached stretch 4 */
+  snprintf(cmd, sizeof cmd, "%s check '%s/fits/vhb4910-synthetic.json' --against hossain2012-digitised", DEAP_CLI,
+           DEAP_SOURCE_DIR);
+  tu_run(cmd, out, sizeof out);
+  assert_non_null(strstr(out, "hossain2012-digitised (valid to stretch 3)"));
+  if (!strstr(out, "stretch 1 to 3)")) fail_msg("%.2000s", out);
+  assert_null(strstr(out, "equibiaxial")); /* uniaxial tests only */
+  snprintf(cmd, sizeof cmd, "%s check '%s/fits/vhb4910-synthetic.json' --against liu2025-jmps-table1", DEAP_CLI,
+           DEAP_SOURCE_DIR);
+  tu_run(cmd, out, sizeof out);
+  assert_non_null(strstr(out, "stretch 1 to 1.5)"));
+  snprintf(cmd, sizeof cmd, "%s check %s --against wang2016", DEAP_CLI, TRUTH);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 3);
+  assert_non_null(strstr(out, "states no tests or stretch range"));
+  /* the QA form leaves out files beyond the set's range: the sample tensile file reaches 4 */
+  snprintf(cmd, sizeof cmd, "%s check --tensile '%s/datasets/vhb4910-synthetic/tensile.csv' --against liu2025-jmps-table1",
+           DEAP_CLI, DEAP_SOURCE_DIR);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 3);
+  assert_non_null(strstr(out, "no file inside the reference's valid range"));
+  char path[1024];
+  snprintf(path, sizeof path, "%s/datasets/literature/hossain2012-digitised.json", DEAP_SOURCE_DIR);
+  deap_param_dist *d = malloc(sizeof *d);
+  deap_error err;
+  assert_int_equal(deap_uq_dist_read(path, d, &err), 0);
+  const double margin_C10 = sqrt(0.24 * 0.24 + 3.4 * 3.4 + 3.2 * 3.2) / 2 * 1e3;
+  TU_ASSERT_REL(sqrt(d->covariance[0]), margin_C10 / 1.96, 1e-12, "C10 stderr = margin / 1.96");
+  TU_ASSERT_REL(sqrt(d->covariance[(DEAP_YEOH_N + 1) * DEAP_UQ_MAX_P + DEAP_YEOH_N + 1]), 1.9 / 1.96, 1e-12,
+                "tau_1 stderr = 1.9 s / 1.96");
+  free(d);
 }
 
 int main(void) {
@@ -165,7 +209,8 @@ int main(void) {
       cmocka_unit_test(test_models),
       cmocka_unit_test(test_records),
       cmocka_unit_test(test_cli_exit),
-      cmocka_unit_test(test_nearest_excludes_own_fit),
+      cmocka_unit_test(test_context_excludes_own_fit),
+      cmocka_unit_test(test_literature_valid_for),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -33,6 +33,11 @@ typedef struct deap_check_options {
                            unknown) */
   double relax_t_min_s, relax_t_max_s; /* relaxation function compared over these times (1, 1800) */
   const deap_scene *scene; /* scene of the energy criterion; NULL = the default scene */
+  double ref_stretch_max;  /* > 1: the reference is valid to this stretch only (a literature set's
+                              "valid_for"): curves end there, records reaching beyond are not
+                              compared; 0 = not restricted */
+  unsigned ref_modes;      /* bit (1u << mode) for each mode the reference is valid in; 0 = every
+                              mode. Curves and records in other modes are not compared */
 } deap_check_options;
 
 DEAP_API deap_check_options deap_check_default_options(void);
@@ -69,8 +74,9 @@ DEAP_API int deap_check_models(const deap_param_dist *batch, const deap_param_di
                       const deap_check_options *opt, deap_check_report *rep, deap_error *err);
 
 /* QA form: ref's prediction of each record's measured stress (its own stretch history; QLV when
- * ref has Prony terms, so records need a time column). Returns 0 or DEAP_EINVAL naming the
- * record the model cannot be evaluated on. */
+ * ref has Prony terms, so records need a time column), records outside opt's ref_modes and
+ * ref_stretch_max left out. Returns 0 or DEAP_EINVAL naming the record the model cannot be
+ * evaluated on, or saying that no record is inside the reference's valid range. */
 DEAP_API int deap_check_records(const deap_param_dist *ref, const deap_record *const *records, size_t n,
                        const deap_check_options *opt, deap_check_report *rep, deap_error *err);
 

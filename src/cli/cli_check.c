@@ -24,7 +24,8 @@ static void check_usage(FILE *out) {
           "  the reference, each relative to the combined uncertainty band.\n"
           "  QA form: the reference model's prediction of the measured tests (relative RMS).\n"
           "  --against NAME|FILE   a set of datasets/literature (%s) or a parameter\n"
-          "                        file; default: the nearest bundled VHB 4910 set\n"
+          "                        file, compared inside the set's \"valid_for\" range only;\n"
+          "                        without --against: every bundled set as context, no verdict\n"
           "  --against REF.json    a reference of deapfit reference: the batch's files against\n"
           "                        the specimen scatter it measured, inside its coverage only\n"
           "                        (exit 0 PASS, 8 WARN, 9 FAIL, 3 bad input)\n"
@@ -95,11 +96,10 @@ static int load_dist(const char *path, deap_param_dist *d) {
   return rc ? -1 : 0;
 }
 
-/* NAME (bundled) or FILE into d; path of the set into label. */
-static int load_ref(const char *spec, deap_param_dist *d, char *label, size_t n) {
-  char path[1024];
-  if (strchr(spec, '/') || strstr(spec, ".json")) snprintf(path, sizeof path, "%s", spec);
-  else snprintf(path, sizeof path, "%s/%s.json", lit_dir(), spec);
+/* NAME (bundled) or FILE into d; the name into label, the file's path into path. */
+static int load_ref(const char *spec, deap_param_dist *d, char *label, size_t n, char *path, size_t np) {
+  if (strchr(spec, '/') || strstr(spec, ".json")) snprintf(path, np, "%s", spec);
+  else snprintf(path, np, "%s/%s.json", lit_dir(), spec);
   snprintf(label, n, "%s", spec);
   return load_dist(path, d);
 }
@@ -129,85 +129,142 @@ static size_t shared_inputs(const char *set_path, const cli_batch_inputs *batch)
   return k;
 }
 
-static double score(const deap_check_report *r) {
-  double s = 0;
-  for (size_t i = 0; i < r->n_criteria; i++) s += isfinite(r->crit[i].metric) ? r->crit[i].metric : 1e6;
-  return s;
+typedef int (*check_fn)(const deap_param_dist *ref, const void *ctx, const deap_check_options *opt,
+                        deap_check_report *rep, deap_error *err);
+
+/* A set's "valid_for" {"modes": [...], "stretch_max": L} into opt (ref_modes, ref_stretch_max).
+ * Returns 0, or 1 when the set states no stretch range (stretch_max null: not compared). A file
+ * without "valid_for" (a user's own parameter file) is not restricted. */
+static int apply_valid_for(const char *path, deap_check_options *opt) {
+  json_t *root = json_load_file(path, 0, NULL), *v = json_object_get(root, "valid_for");
+  int rc = 0;
+  if (json_is_object(v)) {
+    const json_t *modes = json_object_get(v, "modes"), *lmax = json_object_get(v, "stretch_max");
+    opt->ref_modes = 0;
+    for (size_t i = 0; i < json_array_size(modes); i++) {
+      deap_mode m;
+      const char *t = json_string_value(json_array_get(modes, i));
+      if (t && !deap_mode_parse(t, &m)) opt->ref_modes |= 1u << m;
+    }
+    if (!json_is_number(lmax) || !opt->ref_modes) rc = 1;
+    else opt->ref_stretch_max = json_number_value(lmax);
+  }
+  json_decref(root);
+  return rc;
 }
 
-typedef int (*check_fn)(const deap_param_dist *ref, const void *ctx, deap_check_report *rep,
-                        deap_error *err);
-
-/* Run fn against spec, or against every bundled set keeping the nearest of those not fitted to
- * the batch's own inputs (named in the label as excluded). */
-static int run_against(const char *spec, const cli_batch_inputs *inputs, check_fn fn,
-                       const void *ctx, deap_check_report *rep, char *label, size_t n) {
+/* Run fn against spec (a bundled set's NAME or a FILE), inside the set's valid range. */
+static int run_against(const char *spec, check_fn fn, const void *ctx, const deap_check_options *base,
+                       deap_check_report *rep, char *label, size_t n) {
   deap_param_dist *d = malloc(sizeof *d);
-  deap_check_report *tmp = malloc(sizeof *tmp);
+  deap_check_options o = *base;
+  char path[1024];
   deap_error err;
-  int rc = d && tmp ? 0 : -1;
-  if (!rc && spec) {
-    rc = load_ref(spec, d, label, n);
-    if (!rc && fn(d, ctx, rep, &err)) cli_print_error(&err), rc = -1;
-  } else if (!rc) {
-    char names[MAX_SETS][64];
-    const size_t k = list_sets(names);
-    double best = INFINITY;
-    char excluded[256] = "";
-    size_t n_excl = 0, best_i = 0;
+  int rc = d ? load_ref(spec, d, label, n, path, sizeof path) : -1;
+  if (!rc && apply_valid_for(path, &o)) {
+    fprintf(stderr, "deapfit: check: %s states no tests or stretch range it is valid for "
+                    "(\"valid_for\"): not compared\n", spec);
     rc = -1;
-    for (size_t i = 0; i < k; i++) {
-      char lb[64], path[1024];
-      snprintf(path, sizeof path, "%s/%s.json", lit_dir(), names[i]);
-      const size_t shared = shared_inputs(path, inputs);
-      if (shared) {
-        const size_t len = strlen(excluded);
-        snprintf(excluded + len, sizeof excluded - len, "%s%s (fitted to %zu of this batch's input "
-                 "files)", len ? ", " : "", names[i], shared);
-        n_excl++;
-        continue;
-      }
-      if (load_ref(names[i], d, lb, sizeof lb) || fn(d, ctx, tmp, &err)) continue;
-      if (score(tmp) < best) {
-        best = score(tmp);
-        *rep = *tmp;
-        rc = 0;
-        best_i = i;
-      }
-    }
-    if (!rc)
-      snprintf(label, n, "%s (nearest of %zu bundled sets%s%s)", names[best_i], k - n_excl,
-               n_excl ? "; excluded: " : "", excluded);
-    if (rc) fprintf(stderr, "deapfit: check: no usable reference set in %s\n", lit_dir());
+  }
+  if (!rc && fn(d, ctx, &o, rep, &err)) cli_print_error(&err), rc = -1;
+  if (!rc && o.ref_stretch_max > 1) {
+    const size_t len = strlen(label);
+    snprintf(label + len, n - len, " (valid to stretch %.3g)", o.ref_stretch_max);
   }
   free(d);
-  free(tmp);
   return rc;
+}
+
+static void print_report(FILE *o, const deap_check_report *r, const char *label, int context);
+
+/* Without --against: each bundled set as context, no verdict; sets fitted to the batch's own
+ * inputs, sets stating no valid range and sets the batch cannot be compared with are listed as
+ * not compared. Text on out (may be NULL), JSON {"schema": "deapfit.check-context/1",
+ * "context": [...]} into *json_out (may be NULL). Returns 0, or -1 without any bundled set. */
+static int literature_context(const cli_batch_inputs *inputs, check_fn fn, const void *ctx,
+                              const deap_check_options *base, FILE *out, char **json_out) {
+  char names[MAX_SETS][64];
+  const size_t k = list_sets(names);
+  deap_param_dist *d = malloc(sizeof *d);
+  deap_check_report *rep = malloc(sizeof *rep);
+  json_t *arr = json_array();
+  if (!k || !d || !rep) {
+    if (!k) fprintf(stderr, "deapfit: check: no bundled literature set in %s\n", lit_dir());
+    free(d), free(rep), json_decref(arr);
+    return -1;
+  }
+  if (out)
+    fprintf(out, "Literature context (not a verdict: each bundled VHB 4910 set inside the range it "
+                 "is valid for; judge a batch with --against REF.json from deapfit reference, or "
+                 "--against NAME):\n");
+  for (size_t i = 0; i < k; i++) {
+    char path[1024], label[512], why[160] = "";
+    deap_check_options o = *base;
+    deap_error err;
+    snprintf(path, sizeof path, "%s/%s.json", lit_dir(), names[i]);
+    const size_t shared = shared_inputs(path, inputs);
+    if (shared) snprintf(why, sizeof why, "fitted to %zu of this batch's input files", shared);
+    else if (apply_valid_for(path, &o)) snprintf(why, sizeof why, "states no tests or stretch range it is valid for");
+    else if (load_ref(names[i], d, label, sizeof label, path, sizeof path)) snprintf(why, sizeof why, "unreadable");
+    else if (fn(d, ctx, &o, rep, &err)) snprintf(why, sizeof why, "%.150s", err.message);
+    json_t *j = json_object();
+    json_object_set_new(j, "set", json_string(names[i]));
+    if (why[0]) {
+      if (out) fprintf(out, "  %s: not compared (%s)\n", names[i], why);
+      json_object_set_new(j, "not_compared", json_string(why));
+    } else {
+      if (o.ref_stretch_max > 1) {
+        const size_t len = strlen(label);
+        snprintf(label + len, sizeof label - len, " (valid to stretch %.3g)", o.ref_stretch_max);
+      }
+      if (out) print_report(out, rep, label, 1);
+      char *t = deap_check_report_to_json(rep, names[i]);
+      json_t *r = t ? json_loads(t, 0, NULL) : NULL;
+      free(t);
+      if (r) json_object_del(r, "verdict"); /* context, not a verdict */
+      json_object_set_new(j, "report", r ? r : json_null());
+    }
+    json_array_append_new(arr, j);
+  }
+  if (json_out) {
+    json_t *root = json_pack("{s:s,s:s,s:o}", "schema", "deapfit.check-context/1", "note",
+                             "literature context, not a verdict: per-criterion PASS/WARN/FAIL "
+                             "describe the distance to each set", "context", arr);
+    *json_out = root ? json_dumps(root, JSON_INDENT(2) | JSON_REAL_PRECISION(8)) : NULL;
+    json_decref(root);
+  } else {
+    json_decref(arr);
+  }
+  free(d);
+  free(rep);
+  return 0;
 }
 
 typedef struct model_ctx {
   const deap_param_dist *batch;
-  const deap_check_options *opt;
 } model_ctx;
 
-static int model_fn(const deap_param_dist *ref, const void *ctx, deap_check_report *rep, deap_error *err) {
+static int model_fn(const deap_param_dist *ref, const void *ctx, const deap_check_options *opt,
+                    deap_check_report *rep, deap_error *err) {
   const model_ctx *c = ctx;
-  return deap_check_models(c->batch, ref, c->opt, rep, err);
+  return deap_check_models(c->batch, ref, opt, rep, err);
 }
 
 typedef struct qa_ctx {
   const deap_record *const *recs;
   size_t n;
-  const deap_check_options *opt;
 } qa_ctx;
 
-static int qa_fn(const deap_param_dist *ref, const void *ctx, deap_check_report *rep, deap_error *err) {
+static int qa_fn(const deap_param_dist *ref, const void *ctx, const deap_check_options *opt,
+                 deap_check_report *rep, deap_error *err) {
   const qa_ctx *c = ctx;
-  return deap_check_records(ref, c->recs, c->n, c->opt, rep, err);
+  return deap_check_records(ref, c->recs, c->n, opt, rep, err);
 }
 
-static void print_report(FILE *o, const deap_check_report *r, const char *label) {
-  fprintf(o, "Check against %s: %s\n", label, deap_verdict_name(r->verdict));
+/* context: a literature set as context, the criteria's distances without an overall verdict. */
+static void print_report(FILE *o, const deap_check_report *r, const char *label, int context) {
+  if (context) fprintf(o, "Context: %s\n", label);
+  else fprintf(o, "Check against %s: %s\n", label, deap_verdict_name(r->verdict));
   for (size_t i = 0; i < r->n_criteria; i++) {
     const deap_check_criterion *c = &r->crit[i];
     fprintf(o, "  %-4s %-28s %8.3g (warn > %g, fail > %g)  %s\n", deap_verdict_name(c->verdict),
@@ -232,17 +289,19 @@ int cli_check_nearest(const deap_param_dist *batch, const cli_batch_inputs *inpu
                       const deap_scene *scene, FILE *out, char **json_out) {
   deap_check_options o = deap_check_default_options();
   o.scene = scene;
-  model_ctx c = {.batch = batch, .opt = &o};
-  deap_check_report *rep = malloc(sizeof *rep);
-  char label[512];
-  int rc = rep ? run_against(NULL, inputs, model_fn, &c, rep, label, sizeof label) : -1;
-  if (!rc && json_out) *json_out = deap_check_report_to_json(rep, label);
-  if (!rc && out) {
-    fprintf(out, "\n");
-    print_report(out, rep, label);
-  }
-  free(rep);
-  return rc;
+  model_ctx c = {.batch = batch};
+  if (out) fprintf(out, "\n");
+  return literature_context(inputs, model_fn, &c, &o, out, json_out);
+}
+
+/* The context of the check's command (text, or JSON on stdout). */
+static int context(const cli_batch_inputs *in, check_fn fn, const void *ctx, const deap_check_options *o,
+                   int json) {
+  char *text = NULL;
+  if (literature_context(in, fn, ctx, o, json ? NULL : stdout, json ? &text : NULL)) return CHECK_BAD;
+  if (text) puts(text);
+  free(text);
+  return CLI_OK;
 }
 
 /* A copy of rec with time = cumulative |d stretch| / rate (a constant-rate test). */
@@ -309,7 +368,7 @@ static int finish(const deap_check_report *rep, const char *label, int json) {
     if (t) puts(t);
     free(t);
   } else {
-    print_report(stdout, rep, label);
+    print_report(stdout, rep, label, 0);
   }
   return (int)rep->verdict;
 }
@@ -348,11 +407,13 @@ int cli_check_main(int argc, char **argv) {
     rc = CHECK_BAD;
   } else if (a.params) {
     a.opt.scene = a.scene ? &scene : NULL;
-    model_ctx c = {.batch = batch, .opt = &a.opt};
+    model_ctx c = {.batch = batch};
     cli_batch_inputs in = {.n = 0};
     file_inputs(a.params, &in);
-    rc = load_dist(a.params, batch) || run_against(a.against, &in, model_fn, &c, rep, label, sizeof label)
-             ? CHECK_BAD : finish(rep, label, a.json);
+    if (load_dist(a.params, batch)) rc = CHECK_BAD;
+    else if (!a.against) rc = context(&in, model_fn, &c, &a.opt, a.json);
+    else rc = run_against(a.against, model_fn, &c, &a.opt, rep, label, sizeof label) ? CHECK_BAD
+                                                                                     : finish(rep, label, a.json);
   } else {
     rc = 0;
     for (size_t f = 0; !rc && f < n; f++) {
@@ -373,11 +434,13 @@ int cli_check_main(int argc, char **argv) {
       rc = cli_qa_check(a.against, (const deap_record *const *)recs, n, a.json);
       goto done;
     }
-    qa_ctx c = {.recs = (const deap_record *const *)recs, .n = n, .opt = &a.opt};
+    qa_ctx c = {.recs = (const deap_record *const *)recs, .n = n};
     cli_batch_inputs in = {.n = 0};
     for (size_t f = 0; !rc && f < n && in.n < 32; f++)
       if (recs[f]->sha256[0]) memcpy(in.sha256[in.n++], recs[f]->sha256, 65);
-    if (!rc) rc = run_against(a.against, &in, qa_fn, &c, rep, label, sizeof label) ? CHECK_BAD : finish(rep, label, a.json);
+    if (!rc && !a.against) rc = context(&in, qa_fn, &c, &a.opt, a.json);
+    else if (!rc)
+      rc = run_against(a.against, qa_fn, &c, &a.opt, rep, label, sizeof label) ? CHECK_BAD : finish(rep, label, a.json);
   }
 done:
   for (size_t f = 0; recs && f < n; f++) deap_record_free(recs[f]);

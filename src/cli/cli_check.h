@@ -9,16 +9,17 @@
  * 1 WARN, 2 FAIL, 3 bad input or usage. */
 int cli_check_main(int argc, char **argv);
 
-/* The SHA-256 digests of a batch's input files, so that the nearest-set search leaves out a
+/* The SHA-256 digests of a batch's input files, so that the literature context leaves out a
  * bundled set fitted to the same files (deapfit's own fit of the shared files is bundled). */
 typedef struct cli_batch_inputs {
   size_t n;
   char sha256[32][65];
 } cli_batch_inputs;
 
-/* The main command's last step: the model-form check of batch against the nearest bundled set
- * not fitted to any of the batch's inputs (NULL: none known), printed (text) or returned as JSON
- * in *json_out (caller frees). Returns 0 or -1 (printed). */
+/* The main command's last step: the batch as literature context (no verdict): the model form
+ * against every bundled set inside the range it is valid for, those fitted to the batch's own
+ * inputs (NULL: none known) listed as not compared; printed (text) or returned as JSON in
+ * *json_out (caller frees). Returns 0 or -1 (printed). */
 int cli_check_nearest(const deap_param_dist *batch, const cli_batch_inputs *inputs,
                       const deap_scene *scene, FILE *out, char **json_out);
 
