@@ -56,6 +56,7 @@ set(DEAP_LIB_SOURCES
     src/annulus.c
     src/bench_trace.c
     src/check.c
+    src/check_history.c
     src/check_qa.c
     src/check_reference.c
     src/check_reference_json.c

@@ -29,9 +29,10 @@ static deap_material synth_material(void) {
 
 /* Loading-unloading at rate (1/s) to peak, or (relax) a ramp at rate to peak held hold_s; the
  * model's stress times k. */
-static deap_record *synth_record(const char *label, int relax, double rate, double peak, double hold_s,
-                                 double k) {
-  const deap_material m = synth_material();
+static deap_record *synth_record_c10(const char *label, int relax, double rate, double peak, double hold_s,
+                                     double k, double c10_factor) {
+  deap_material m = synth_material();
+  m.C10 *= c10_factor;
   /* 397 ramp rows: no row lands exactly on the hold tolerance (peak - 0.1), where
    * record_check.c's "<" and ">" tests disagree by an ulp */
   const size_t n_ramp = 397, n_hold = relax ? 3000 : 0, n = relax ? n_ramp + n_hold : 2 * n_ramp + 1;
@@ -54,6 +55,11 @@ static deap_record *synth_record(const char *label, int relax, double rate, doub
   free(l);
   free(P);
   return rec;
+}
+
+static deap_record *synth_record(const char *label, int relax, double rate, double peak, double hold_s,
+                                 double k) {
+  return synth_record_c10(label, relax, rate, peak, hold_s, k, 1.0);
 }
 
 /* Every measure is ln k; the scatter is the pooled within-rate sd of the ln k; coverage as made. */
@@ -150,6 +156,120 @@ static void test_synthetic_measures_are_log_factors(void **state) {
   for (int i = 0; i < 3; i++) deap_record_free(batch[i]);
   for (int i = 0; i < 9; i++) deap_record_free(recs[i]);
   free(rep);
+  free(ref);
+}
+
+/* ---------------------------------------------------------------------------------------------
+ * Control chart: 12 synthetic batches of 3 specimens, each specimen's stress scattered by a
+ * seeded log-normal factor at the shared files' measured specimen scatter (sd 0.0226, the
+ * reference's loading sd on vhb4910-zhao), against a reference of 8 such specimens. */
+
+#define SHARED_SCATTER 0.0226
+
+static double gauss(unsigned long long *st) { /* xorshift64* and Box-Muller */
+  double u[2];
+  for (int i = 0; i < 2; i++) {
+    *st ^= *st >> 12, *st ^= *st << 25, *st ^= *st >> 27;
+    u[i] = ((double)((*st * 2685821657736338717ULL) >> 11) + 0.5) / 9007199254740992.0;
+  }
+  return sqrt(-2 * log(u[0])) * cos(6.283185307179586 * u[1]);
+}
+
+/* The 1-based batch of the first flag on the loading measure (0: none) of 12 batches whose C10
+ * drifts by drift x (batch - 1); *first_drift that of the EWMA's drift flag alone. */
+static size_t history_first_flag(unsigned long long seed, double drift, size_t *first_drift) {
+  unsigned long long st = 0x9E3779B97F4A7C15ULL ^ (seed * 0xD1B54A32D192ED03ULL);
+  const deap_material m = synth_material();
+  deap_record *recs[8];
+  char label[48];
+  for (int i = 0; i < 8; i++) {
+    snprintf(label, sizeof label, "ref%d.csv", i);
+    recs[i] = synth_record(label, 0, i % 2 ? 0.05 : 0.03, 1.5 + 0.1 * (i / 2), 0, exp(SHARED_SCATTER * gauss(&st)));
+  }
+  deap_reference *ref = malloc(sizeof *ref);
+  deap_error err;
+  assert_int_equal(deap_reference_build(&m, (const deap_record *const *)recs, 8, NULL, ref, &err), 0);
+  for (int i = 0; i < 8; i++) deap_record_free(recs[i]);
+  deap_qa_report *rep[12];
+  for (int b = 0; b < 12; b++) {
+    deap_record *batch[3];
+    for (int j = 0; j < 3; j++) {
+      snprintf(label, sizeof label, "b%02d_%d.csv", b, j);
+      batch[j] = synth_record_c10(label, 0, j == 1 ? 0.05 : 0.03, 1.6, 0, exp(SHARED_SCATTER * gauss(&st)),
+                                  1 + drift * b);
+    }
+    rep[b] = malloc(sizeof *rep[b]);
+    assert_int_equal(deap_check_against(ref, (const deap_record *const *)batch, 3, rep[b], &err), 0);
+    for (int j = 0; j < 3; j++) deap_record_free(batch[j]);
+  }
+  deap_history *h = malloc(sizeof *h);
+  assert_int_equal(deap_qa_history(ref, (const deap_qa_report *const *)rep, 12, NULL, h, &err), 0);
+  const size_t first = h->first_flag[DEAP_MEASURE_LOADING];
+  *first_drift = h->first_drift[DEAP_MEASURE_LOADING];
+  for (int b = 0; b < 12; b++) free(rep[b]);
+  free(h);
+  free(ref);
+  return first;
+}
+
+/* 1 % per batch of C10 is flagged before the drift reaches 6 % (batch 6 or earlier) in most
+ * seeds, and 12 batches without drift raise no flag in at least 19 of 20 seeds. The rates
+ * expected for lambda 0.2, limit 3, batches of 3 at this scatter (a separate simulation of the
+ * chart, normal errors, 4000 histories): a flag without drift in 3.4 % of histories, the drift
+ * flagged by batch 6 in 76 % of them (the EWMA alone: 58 %; it lags a linear drift, the point
+ * rule catches it first, and flags nearly every drifting history by batch 12). */
+static void test_history_drift_flagged(void **state) {
+  (void)state;
+  int clean = 0, early = 0, ewma_by_12 = 0;
+  for (unsigned long long seed = 1; seed <= 20; seed++) {
+    size_t none_ewma, drift_ewma;
+    const size_t none = history_first_flag(seed, 0, &none_ewma), drift = history_first_flag(seed, 0.01, &drift_ewma);
+    clean += none == 0;
+    early += drift && drift <= 6;
+    ewma_by_12 += drift_ewma != 0;
+    print_message("  seed %2llu: no drift first flag %zu; 1 %%/batch first flag %zu (EWMA %zu)\n", seed, none,
+                  drift, drift_ewma);
+  }
+  print_message("  no flag without drift: %d of 20; drift flagged by batch 6 (5 %%): %d of 20; EWMA flag "
+                "by batch 12: %d of 20\n", clean, early, ewma_by_12);
+  assert_true(clean >= 19);
+  assert_true(early >= 14);
+  assert_true(ewma_by_12 >= 19);
+}
+
+/* The EWMA and its limit, by hand for two batches: E_1 = lambda m_1, E_2 = lambda m_2 + (1 -
+ * lambda) E_1; Var E_2 = (lambda^2 vb_2 + (lambda (1 - lambda))^2 vb_1) + (lambda sqrt(vr_2) +
+ * lambda (1 - lambda) sqrt(vr_1))^2. */
+static void test_history_ewma_by_hand(void **state) {
+  (void)state;
+  deap_reference *ref = calloc(1, sizeof *ref);
+  ref->scatter[DEAP_MEASURE_LOADING].sd = 0.02;
+  deap_qa_report *r[3];
+  const double mean[3] = {0.01, -0.03, 0.2}, band[3] = {0.015, 0.02, 0.015};
+  const size_t nb[3] = {3, 2, 3};
+  for (int i = 0; i < 3; i++) {
+    r[i] = calloc(1, sizeof *r[i]);
+    deap_qa_criterion *c = &r[i]->crit[DEAP_MEASURE_LOADING];
+    c->covered = 1, c->n = nb[i], c->batch_mean = mean[i], c->band_sd = band[i], c->fail = 3 * band[i];
+  }
+  r[1]->crit[DEAP_MEASURE_RATIO].covered = 0;
+  deap_history h;
+  deap_error err;
+  const double lam = 0.2;
+  assert_int_equal(deap_qa_history(ref, (const deap_qa_report *const *)r, 3, NULL, &h, &err), 0);
+  const double vb1 = 0.0004 / 3, vr1 = 0.015 * 0.015 - vb1, vb2 = 0.0004 / 2, vr2 = 0.0004 - vb2;
+  const double E2 = lam * mean[1] + (1 - lam) * lam * mean[0];
+  const double var2 = lam * lam * vb2 + pow(lam * (1 - lam), 2) * vb1 + pow(lam * sqrt(vr2) + lam * (1 - lam) * sqrt(vr1), 2);
+  TU_ASSERT_REL(h.pt[0][0].ewma, lam * mean[0], 1e-14, "E_1");
+  TU_ASSERT_REL(h.pt[1][0].ewma, E2, 1e-14, "E_2");
+  TU_ASSERT_REL(h.pt[1][0].ewma_limit, 3 * sqrt(var2), 1e-12, "limit_2");
+  assert_false(h.pt[1][0].flag_point);
+  assert_true(h.pt[2][0].flag_point); /* 0.2 > 3 x 0.015 */
+  assert_int_equal(h.first_flag[DEAP_MEASURE_LOADING], 3);
+  assert_false(h.pt[1][DEAP_MEASURE_RATIO].covered);
+  deap_ewma_options o = {.lambda = 0, .limit = 3};
+  assert_int_equal(deap_qa_history(ref, (const deap_qa_report *const *)r, 3, &o, &h, &err), DEAP_EINVAL);
+  for (int i = 0; i < 3; i++) free(r[i]);
   free(ref);
 }
 
@@ -419,7 +539,9 @@ static void test_zhao_cli_errors(void **state) {
 }
 
 int main(void) {
-  const struct CMUnitTest synthetic[] = {cmocka_unit_test(test_synthetic_measures_are_log_factors)};
+  const struct CMUnitTest synthetic[] = {cmocka_unit_test(test_synthetic_measures_are_log_factors),
+                                         cmocka_unit_test(test_history_ewma_by_hand),
+                                         cmocka_unit_test(test_history_drift_flagged)};
   const struct CMUnitTest shared[] = {
       cmocka_unit_test(test_zhao_scatter_and_coverage),
       cmocka_unit_test(test_zhao_left_out_batch_passes),

@@ -251,6 +251,44 @@ DEAP_API int deap_check_against(const deap_reference *ref, const deap_record *co
 /* The report as JSON {"schema": "deapfit.qa/1", "verdict", "criteria", "specimens"}; caller frees. */
 DEAP_API char *deap_qa_report_to_json(const deap_qa_report *rep, const char *reference);
 
+/* ---------------------------------------------------------------------------------------------
+ * Control chart across batches (check_history.c): each batch's measure (its batch mean against
+ * the reference) in time order, an individual point flagged beyond the FAIL limit, and drift
+ * flagged by an EWMA E_i = lambda m_i + (1 - lambda) E_(i-1), E_0 = 0, beyond limit x its exact
+ * standard deviation: Var E_i = sum_j c_j^2 vb_j + (sum_j c_j sqrt(vr_j))^2, c_j = lambda
+ * (1 - lambda)^(i - j), vb_j = sd^2 / n_j the batch's own variance and vr_j the rest of its band
+ * (the reference means' error, common to every batch, so it does not average out). */
+
+#define DEAP_HISTORY_MAX 256
+
+typedef struct deap_ewma_options {
+  double lambda; /* weight of the newest batch (0.2) */
+  double limit;  /* drift flagged beyond this many standard deviations of the EWMA (3) */
+} deap_ewma_options;
+
+DEAP_API deap_ewma_options deap_ewma_default_options(void);
+
+typedef struct deap_history_point {
+  int covered;          /* zero: the batch has no covered specimen of this measure (skipped) */
+  double mean;          /* the batch mean (deap_qa_criterion.batch_mean), log units */
+  double point_limit;   /* |mean| above this is an individual out-of-limit point (the FAIL limit) */
+  double ewma, ewma_limit; /* the EWMA after this batch and its limit */
+  int flag_point, flag_drift;
+} deap_history_point;
+
+typedef struct deap_history {
+  size_t n;                     /* batches */
+  deap_ewma_options options;
+  deap_history_point pt[DEAP_HISTORY_MAX][DEAP_REF_N_MEASURES];
+  size_t first_flag[DEAP_REF_N_MEASURES]; /* 1-based batch of the first flag (point or drift); 0 = none */
+  size_t first_drift[DEAP_REF_N_MEASURES]; /* the same for the EWMA's drift flag alone */
+} deap_history;
+
+/* The chart of n batch reports (from deap_check_against on the same reference, in time order).
+ * Returns 0 or DEAP_EINVAL (n above DEAP_HISTORY_MAX, lambda outside (0, 1], limit <= 0). */
+DEAP_API int deap_qa_history(const deap_reference *ref, const deap_qa_report *const *reports, size_t n,
+                             const deap_ewma_options *opt, deap_history *h, deap_error *err);
+
 #ifdef __cplusplus
 }
 #endif
