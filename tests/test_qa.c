@@ -503,6 +503,47 @@ static void test_zhao_cli_check_exit_codes(void **state) {
   assert_non_null(strstr(out, "WARN        loading stress"));
 }
 
+/* check --history: batches as subdirectories in name order, the x0.93 one flagged out of limit
+ * (exit 9), a history of unchanged batches not (exit 0), a LIST file, a bad batch (exit 3). */
+static void test_zhao_cli_history(void **state) {
+  zhao *z = *state;
+  NEED_ZHAO(z);
+  static char args[8192], out[65536], cmd[4096];
+  const char *tags[3] = {"h/01-first/x", "h/02-second/x", "h/03-soft/x"};
+  const double ks[3] = {1.0, 1.0, 0.93};
+  snprintf(cmd, sizeof cmd, "mkdir -p '%s/h/01-first' '%s/h/02-second' '%s/h/03-soft' '%s/bad/01'", z->dir,
+           z->dir, z->dir, z->dir);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 0);
+  for (int b = 0; b < 3; b++) write_variant(z, tags[b], ks[b], 1.0, args, sizeof args);
+  snprintf(cmd, sizeof cmd, "'%s' check --history '%s/h' --against '%s'", DEAP_CLI, z->dir, z->ref_json);
+  int rc = tu_run(cmd, out, sizeof out);
+  print_message("%s", out);
+  assert_int_equal(rc, 9);
+  assert_non_null(strstr(out, "OUT OF LIMIT"));
+  assert_non_null(strstr(out, "first flag: batch 03-soft"));
+  assert_true(strstr(out, "01-first") < strstr(out, "02-second"));
+  /* the first two only, as a LIST */
+  char list[1200];
+  snprintf(list, sizeof list, "%s/list.txt", z->dir);
+  FILE *fp = fopen(list, "w");
+  fprintf(fp, "# two batches\n%s/h/01-first\n%s/h/02-second\n", z->dir, z->dir);
+  fclose(fp);
+  snprintf(cmd, sizeof cmd, "'%s' check --history '%s' --against '%s' --json", DEAP_CLI, list, z->ref_json);
+  rc = tu_run(cmd, out, sizeof out);
+  assert_int_equal(rc, 0);
+  assert_non_null(strstr(out, "\"flagged\": false"));
+  assert_non_null(strstr(out, "deapfit.qa-history/1"));
+  /* a batch holding a file that is not a test */
+  snprintf(cmd, sizeof cmd, "printf 'a,b\\n1,2\\n' > '%s/bad/01/junk.csv' && '%s' check --history '%s/bad' --against '%s'",
+           z->dir, DEAP_CLI, z->dir, z->ref_json);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 3);
+  assert_non_null(strstr(out, "junk.csv"));
+  /* --history without a reference */
+  snprintf(cmd, sizeof cmd, "'%s' check --history '%s/h'", DEAP_CLI, z->dir);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 3);
+  assert_non_null(strstr(out, "needs --against REF.json"));
+}
+
 /* Bad references and batches: a clear message and exit 3 (check) or 2 (reference usage). */
 static void test_zhao_cli_errors(void **state) {
   zhao *z = *state;
@@ -549,6 +590,7 @@ int main(void) {
       cmocka_unit_test(test_zhao_slow_time_fails),
       cmocka_unit_test(test_zhao_cli_check_exit_codes),
       cmocka_unit_test(test_zhao_cli_errors),
+      cmocka_unit_test(test_zhao_cli_history),
   };
   int rc = cmocka_run_group_tests(synthetic, NULL, NULL);
   rc |= cmocka_run_group_tests(shared, zhao_setup, zhao_teardown);

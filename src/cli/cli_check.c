@@ -29,6 +29,10 @@ static void check_usage(FILE *out) {
           "  --against REF.json    a reference of deapfit reference: the batch's files against\n"
           "                        the specimen scatter it measured, inside its coverage only\n"
           "                        (exit 0 PASS, 8 WARN, 9 FAIL, 3 bad input)\n"
+          "  --history DIR|LIST    with --against REF.json: a control chart of batches (DIR's\n"
+          "                        subdirectories in name order, or LIST's directories, one a\n"
+          "                        line): points beyond the FAIL limit and an EWMA (lambda 0.2,\n"
+          "                        3 sd) flagged; exit 0 no flag, 9 a flag\n"
           "  --list                list the bundled sets\n"
           "  --json                the report as JSON\n"
           "  --z-warn Z, --z-fail Z  model form: band multiples for WARN / FAIL (2, 3)\n"
@@ -306,7 +310,7 @@ static int context(const cli_batch_inputs *in, check_fn fn, const void *ctx, con
 
 /* A copy of rec with time = cumulative |d stretch| / rate (a constant-rate test). */
 typedef struct check_args {
-  const char *params, *against, *scene;
+  const char *params, *against, *scene, *history;
   int json, list;
   double rate;
   deap_check_options opt;
@@ -325,6 +329,7 @@ static int parse_args(int argc, char **argv, check_args *a, const char **files, 
     else if (!strcmp(s, "--list")) a->list = 1;
     else if (!strcmp(s, "--against") && more) a->against = argv[++i];
     else if (!strcmp(s, "--scene") && more) a->scene = argv[++i];
+    else if (!strcmp(s, "--history") && more) a->history = argv[++i];
     else if ((!strcmp(s, "--tensile") || !strcmp(s, "--relax")) && more) {
       kinds[*n_files] = s[2] == 't' ? DEAP_TEST_TENSILE : DEAP_TEST_RELAXATION;
       modes[*n_files] = mode;
@@ -394,6 +399,14 @@ int cli_check_main(int argc, char **argv) {
     const size_t k = list_sets(names);
     for (size_t i = 0; i < k; i++) printf("%s\n", names[i]);
     rc = CLI_OK;
+  } else if (a.history) {
+    if (!a.against || !cli_qa_is_reference(a.against) || a.params || n) {
+      fprintf(stderr, "deapfit: check --history DIR|LIST needs --against REF.json (deapfit reference) "
+                      "and no other batch\n");
+      rc = CHECK_BAD;
+    } else {
+      rc = cli_qa_history(a.history, a.against, &a.ro, a.rate, a.json);
+    }
   } else if (!a.params == !n) {
     fprintf(stderr, "deapfit: check: give either PARAMS.json or --tensile/--relax files\n");
     check_usage(stderr);

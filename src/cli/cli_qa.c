@@ -1,15 +1,18 @@
 /* `deapfit reference` (a reference from the replicate specimens of an approved batch) and the
  * `deapfit check --against REF.json` path (a batch against it). The work is in
  * src/check_reference.c and src/check_qa.c. */
+#define _POSIX_C_SOURCE 200809L /* strdup */
 #include "cli_qa.h"
 #include "cli.h"
 
 #include "deapfit/io.h"
 
+#include <dirent.h>
 #include <jansson.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 
 static void reference_usage(FILE *out) {
   fprintf(out,
@@ -233,5 +236,176 @@ int cli_qa_check(const char *ref_path, const deap_record *const *recs, size_t n,
   if (!rc) rc = rep->verdict == DEAP_FAIL ? CLI_QA_FAIL : rep->verdict == DEAP_WARN ? CLI_QA_WARN : CLI_OK;
   free(ref);
   free(rep);
+  return rc;
+}
+
+/* ---------------------------------------------------------------------------------------------
+ * check --history DIR|LIST --against REF.json */
+
+#define MAX_BATCH_FILES DEAP_REF_MAX_SPECIMENS
+
+static int cmp_str(const void *a, const void *b) { return strcmp(*(char *const *)a, *(char *const *)b); }
+
+static int is_dir(const char *p) {
+  struct stat st;
+  return stat(p, &st) == 0 && S_ISDIR(st.st_mode);
+}
+
+/* Entries of dir (subdirectories when dirs, else *.csv files), full paths, sorted by name. */
+static size_t list_dir(const char *dir, int dirs, char **out, size_t max) {
+  DIR *d = opendir(dir);
+  size_t n = 0;
+  if (!d) return 0;
+  struct dirent *e;
+  while ((e = readdir(d)) && n < max) {
+    if (e->d_name[0] == '.') continue;
+    const size_t len = strlen(e->d_name);
+    char *path = malloc(strlen(dir) + len + 2);
+    if (!path) break;
+    sprintf(path, "%s/%s", dir, e->d_name);
+    const int ok = dirs ? is_dir(path) : len > 4 && !strcmp(e->d_name + len - 4, ".csv") && !is_dir(path);
+    if (ok) out[n++] = path;
+    else free(path);
+  }
+  closedir(d);
+  qsort(out, n, sizeof *out, cmp_str);
+  return n;
+}
+
+/* LIST: one batch directory per line (blank lines and '#' comments skipped). */
+static size_t read_list(const char *path, char **out, size_t max) {
+  FILE *f = fopen(path, "r");
+  char line[4096];
+  size_t n = 0;
+  while (f && n < max && fgets(line, sizeof line, f)) {
+    line[strcspn(line, "\r\n")] = '\0';
+    if (line[0] && line[0] != '#') out[n++] = strdup(line);
+  }
+  if (f) fclose(f);
+  return n;
+}
+
+/* A batch directory's CSV files, each read as a relaxation test if it passes the relaxation
+ * checks (a ramp and a steady hold), else as a tensile test. */
+static int read_batch(const char *dir, const deap_read_options *ro, double rate, deap_record **recs, size_t *n) {
+  char *files[MAX_BATCH_FILES];
+  const size_t k = list_dir(dir, 0, files, MAX_BATCH_FILES);
+  int rc = k ? CLI_OK : CLI_EINPUT;
+  if (!k) fprintf(stderr, "deapfit: check --history: %s: no .csv file\n", dir);
+  *n = 0;
+  for (size_t i = 0; i < k; i++) {
+    deap_read_options o = *ro;
+    deap_error err;
+    o.kind = DEAP_TEST_RELAXATION;
+    if (!rc && deap_record_read(files[i], &o, &recs[*n], &err)) {
+      o.kind = DEAP_TEST_TENSILE;
+      if (deap_record_read(files[i], &o, &recs[*n], &err) || cli_record_at_rate(&recs[*n], rate, &err))
+        cli_print_error(&err), rc = CLI_EINPUT;
+    }
+    if (!rc) (*n)++;
+    free(files[i]);
+  }
+  return rc;
+}
+
+static const char *base_name(const char *p) {
+  const char *s = strrchr(p, '/');
+  return s && s[1] ? s + 1 : p;
+}
+
+static void print_history(const deap_history *h, char *const *names) {
+  static const char *const name[DEAP_REF_N_MEASURES] = {"loading stress", "relaxation ratio"};
+  printf("Control chart against the reference (individual points beyond the FAIL limit; EWMA lambda %g, "
+         "drift beyond %g of its standard deviations):\n", h->options.lambda, h->options.limit);
+  for (int m = 0; m < DEAP_REF_N_MEASURES; m++) {
+    printf("  %s (ln measured / predicted, batch mean against the reference):\n", name[m]);
+    for (size_t i = 0; i < h->n; i++) {
+      const deap_history_point *p = &h->pt[i][m];
+      if (!p->covered) {
+        printf("    %-24s not covered\n", base_name(names[i]));
+        continue;
+      }
+      printf("    %-24s %+8.4f (limit %.4f)  EWMA %+8.4f (limit %.4f)%s%s\n", base_name(names[i]), p->mean,
+             p->point_limit, p->ewma, p->ewma_limit, p->flag_point ? "  OUT OF LIMIT" : "",
+             p->flag_drift ? "  DRIFT" : "");
+    }
+    if (h->first_flag[m]) printf("    first flag: batch %s\n", base_name(names[h->first_flag[m] - 1]));
+    else printf("    no flag\n");
+  }
+}
+
+static char *history_json(const deap_history *h, char *const *names, const char *ref) {
+  static const char *const key[DEAP_REF_N_MEASURES] = {"loading", "ratio"};
+  json_t *root = json_object(), *ms = json_object();
+  json_object_set_new(root, "schema", json_string("deapfit.qa-history/1"));
+  json_object_set_new(root, "reference", json_string(ref));
+  json_object_set_new(root, "ewma", json_pack("{s:f,s:f}", "lambda", h->options.lambda, "limit", h->options.limit));
+  int any = 0;
+  for (int m = 0; m < DEAP_REF_N_MEASURES; m++) {
+    json_t *pts = json_array();
+    for (size_t i = 0; i < h->n; i++) {
+      const deap_history_point *p = &h->pt[i][m];
+      json_t *o = json_pack("{s:s,s:b}", "batch", base_name(names[i]), "covered", p->covered);
+      if (p->covered) {
+        json_object_set_new(o, "mean", json_real(p->mean));
+        json_object_set_new(o, "point_limit", json_real(p->point_limit));
+        json_object_set_new(o, "ewma", json_real(p->ewma));
+        json_object_set_new(o, "ewma_limit", json_real(p->ewma_limit));
+        json_object_set_new(o, "out_of_limit", json_boolean(p->flag_point));
+        json_object_set_new(o, "drift", json_boolean(p->flag_drift));
+      }
+      json_array_append_new(pts, o);
+    }
+    any |= h->first_flag[m] != 0;
+    json_object_set_new(ms, key[m], json_pack("{s:o,s:o}", "points", pts, "first_flag",
+                                              h->first_flag[m] ? json_string(base_name(names[h->first_flag[m] - 1])) : json_null()));
+  }
+  json_object_set_new(root, "measures", ms);
+  json_object_set_new(root, "flagged", json_boolean(any));
+  char *t = json_dumps(root, JSON_INDENT(2) | JSON_REAL_PRECISION(8));
+  json_decref(root);
+  return t;
+}
+
+int cli_qa_history(const char *spec, const char *ref_path, const deap_read_options *ro, double rate, int json) {
+  char *names[DEAP_HISTORY_MAX];
+  const size_t nb = is_dir(spec) ? list_dir(spec, 1, names, DEAP_HISTORY_MAX) : read_list(spec, names, DEAP_HISTORY_MAX);
+  deap_reference *ref = malloc(sizeof *ref);
+  deap_qa_report **reps = calloc(nb ? nb : 1, sizeof *reps);
+  deap_history *h = malloc(sizeof *h);
+  deap_error err;
+  deap_error_clear(&err);
+  int rc = ref && reps && h ? CLI_OK : CLI_EINPUT;
+  if (!nb) fprintf(stderr, "deapfit: check --history: %s: no batch directory\n", spec), rc = CLI_EINPUT;
+  if (!rc && deap_reference_read(ref_path, ref, &err)) cli_print_error(&err), rc = CLI_EINPUT;
+  for (size_t b = 0; !rc && b < nb; b++) {
+    deap_record *recs[MAX_BATCH_FILES];
+    size_t n = 0;
+    reps[b] = malloc(sizeof *reps[b]);
+    rc = reps[b] ? read_batch(names[b], ro, rate, recs, &n) : CLI_EINPUT;
+    if (!rc && deap_check_against(ref, (const deap_record *const *)recs, n, reps[b], &err)) {
+      fprintf(stderr, "deapfit: check --history: batch %s:\n", names[b]);
+      cli_print_error(&err);
+      rc = CLI_EINPUT;
+    }
+    for (size_t i = 0; i < n; i++) deap_record_free(recs[i]);
+  }
+  if (!rc && deap_qa_history(ref, (const deap_qa_report *const *)reps, nb, NULL, h, &err))
+    cli_print_error(&err), rc = CLI_EINPUT;
+  if (!rc) {
+    if (json) {
+      char *t = history_json(h, names, ref_path);
+      if (t) puts(t);
+      free(t);
+    } else {
+      print_history(h, names);
+    }
+    for (int m = 0; m < DEAP_REF_N_MEASURES; m++)
+      if (h->first_flag[m]) rc = CLI_QA_FAIL;
+  }
+  for (size_t b = 0; b < nb; b++) free(reps ? reps[b] : NULL), free(names[b]);
+  free(reps);
+  free(ref);
+  free(h);
   return rc;
 }

@@ -20,4 +20,11 @@ int cli_qa_is_reference(const char *path);
  * (WARN), 9 (FAIL), or CLI_EINPUT (printed). */
 int cli_qa_check(const char *ref_path, const deap_record *const *recs, size_t n, int json);
 
+/* `check --history DIR|LIST --against REF.json`: each batch (a subdirectory of DIR in name order,
+ * or one directory per line of LIST; its *.csv files read as relaxation tests when they pass the
+ * relaxation checks, else as tensile tests) checked against the reference, in order, as a control
+ * chart (deap_qa_history). Returns 0 (no flag), 9 (a point out of limit or a drift), or
+ * CLI_EINPUT (printed). */
+int cli_qa_history(const char *spec, const char *ref_path, const deap_read_options *ro, double rate, int json);
+
 #endif
