@@ -7,6 +7,7 @@
 #include "deapfit/check.h"
 #include "deapfit/error.h"
 #include "deapfit/fit.h"
+#include "deapfit/io.h"
 #include "deapfit/model.h"
 #include "deapfit/params.h"
 #include "deapfit/record.h"
@@ -153,6 +154,40 @@ static void test_synthetic_measures_are_log_factors(void **state) {
   assert_true(ref->scatter[DEAP_MEASURE_RATIO].assumed);
   TU_ASSERT_REL(ref->scatter[DEAP_MEASURE_RATIO].sd, o.assumed_sd, 0, "assumed sd");
   assert_non_null(strstr(ref->scatter[DEAP_MEASURE_RATIO].how, "too few"));
+  /* the file round trip keeps what the check uses */
+  assert_int_equal(deap_reference_build(&m, (const deap_record *const *)recs, 9, NULL, ref, &err), 0);
+  char *model = tu_read_file(DEAP_SOURCE_DIR "/fits/vhb4910-synthetic.json"); /* any parameter file */
+  assert_non_null(model);
+  char *text = deap_reference_to_json(ref, model, "[\"deapfit\", \"reference\"]");
+  free(model);
+  assert_non_null(text);
+  char *dir = tu_tempdir(), path[1024];
+  snprintf(path, sizeof path, "%s/ref.json", dir);
+  assert_int_equal(deap_atomic_write_string(path, 0, text, &err), 0);
+  free(text);
+  deap_reference *back = malloc(sizeof *back);
+  if (deap_reference_read(path, back, &err)) fail_msg("%s", err.message);
+  TU_ASSERT_REL(back->material.C10, 35000.312858041209, 1e-15, "the embedded model's C10");
+  for (int mi = 0; mi < DEAP_REF_N_MEASURES; mi++) {
+    TU_ASSERT_REL(back->scatter[mi].sd, ref->scatter[mi].sd, 1e-15, "sd read back");
+    assert_int_equal(back->scatter[mi].n_groups, ref->scatter[mi].n_groups);
+    for (size_t g = 0; g < ref->scatter[mi].n_groups; g++) {
+      assert_true(back->scatter[mi].group[g].mean == ref->scatter[mi].group[g].mean);
+      assert_int_equal(back->scatter[mi].group[g].n, ref->scatter[mi].group[g].n);
+    }
+  }
+  assert_true(back->loading_stretch_hi == ref->loading_stretch_hi);
+  assert_true(back->loading_rate_min == ref->loading_rate_min && back->loading_rate_max == ref->loading_rate_max);
+  assert_true(back->relax_hold_min_s == ref->relax_hold_min_s);
+  assert_int_equal(back->n_specimens, 9);
+  assert_string_equal(back->specimen[4].content_sha256, ref->specimen[4].content_sha256);
+  /* not a reference */
+  assert_int_equal(deap_atomic_write_string(path, 1, "{\"schema\": \"deapfit.params/1\"}", &err), 0);
+  assert_int_equal(deap_reference_read(path, back, &err), DEAP_EPARSE);
+  assert_non_null(strstr(err.message, "deapfit reference"));
+  tu_rmtree(dir);
+  free(dir);
+  free(back);
   for (int i = 0; i < 3; i++) deap_record_free(batch[i]);
   for (int i = 0; i < 9; i++) deap_record_free(recs[i]);
   free(rep);
