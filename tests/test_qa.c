@@ -154,8 +154,21 @@ static void test_synthetic_measures_are_log_factors(void **state) {
   assert_true(ref->scatter[DEAP_MEASURE_RATIO].assumed);
   TU_ASSERT_REL(ref->scatter[DEAP_MEASURE_RATIO].sd, o.assumed_sd, 0, "assumed sd");
   assert_non_null(strstr(ref->scatter[DEAP_MEASURE_RATIO].how, "too few"));
-  /* the file round trip keeps what the check uses */
-  assert_int_equal(deap_reference_build(&m, (const deap_record *const *)recs, 9, NULL, ref, &err), 0);
+  for (int i = 0; i < 3; i++) deap_record_free(batch[i]);
+  for (int i = 0; i < 9; i++) deap_record_free(recs[i]);
+  free(rep);
+  free(ref);
+}
+
+/* The file round trip keeps what the check uses; a file that is not a reference is refused. */
+static void test_reference_file_round_trip(void **state) {
+  (void)state;
+  deap_record *recs[4] = {synth_record("a.csv", 0, 0.03, 1.5, 0, 1.0), synth_record("b.csv", 0, 0.03, 2.0, 0, 1.02),
+                          synth_record("c.csv", 0, 0.05, 1.8, 0, 0.99), synth_record("d.csv", 1, 0.25, 3.0, 1800, 1.01)};
+  deap_reference *ref = malloc(sizeof *ref);
+  deap_error err;
+  const deap_material m = synth_material();
+  assert_int_equal(deap_reference_build(&m, (const deap_record *const *)recs, 4, NULL, ref, &err), 0);
   char *model = tu_read_file(DEAP_SOURCE_DIR "/fits/vhb4910-synthetic.json"); /* any parameter file */
   assert_non_null(model);
   char *text = deap_reference_to_json(ref, model, "[\"deapfit\", \"reference\"]");
@@ -179,8 +192,8 @@ static void test_synthetic_measures_are_log_factors(void **state) {
   assert_true(back->loading_stretch_hi == ref->loading_stretch_hi);
   assert_true(back->loading_rate_min == ref->loading_rate_min && back->loading_rate_max == ref->loading_rate_max);
   assert_true(back->relax_hold_min_s == ref->relax_hold_min_s);
-  assert_int_equal(back->n_specimens, 9);
-  assert_string_equal(back->specimen[4].content_sha256, ref->specimen[4].content_sha256);
+  assert_int_equal(back->n_specimens, 4);
+  assert_string_equal(back->specimen[3].content_sha256, ref->specimen[3].content_sha256);
   /* not a reference */
   assert_int_equal(deap_atomic_write_string(path, 1, "{\"schema\": \"deapfit.params/1\"}", &err), 0);
   assert_int_equal(deap_reference_read(path, back, &err), DEAP_EPARSE);
@@ -188,9 +201,7 @@ static void test_synthetic_measures_are_log_factors(void **state) {
   tu_rmtree(dir);
   free(dir);
   free(back);
-  for (int i = 0; i < 3; i++) deap_record_free(batch[i]);
-  for (int i = 0; i < 9; i++) deap_record_free(recs[i]);
-  free(rep);
+  for (int i = 0; i < 4; i++) deap_record_free(recs[i]);
   free(ref);
 }
 
@@ -616,6 +627,7 @@ static void test_zhao_cli_errors(void **state) {
 
 int main(void) {
   const struct CMUnitTest synthetic[] = {cmocka_unit_test(test_synthetic_measures_are_log_factors),
+                                         cmocka_unit_test(test_reference_file_round_trip),
                                          cmocka_unit_test(test_history_ewma_by_hand),
                                          cmocka_unit_test(test_history_drift_flagged)};
   const struct CMUnitTest shared[] = {
