@@ -91,6 +91,7 @@ set(DEAP_LIB_SOURCES
     src/sim_frame.c
     src/sim_json.c
     src/sim_limits.c
+    src/sim_cycles.c
     src/sim_ode.c
     src/sim_qs.c
     src/sim_result_access.c
@@ -269,7 +270,7 @@ if(BUILD_TESTING AND DEAP_BUILD_TESTING)
       test_help test_io test_lsq test_lsq_errors test_measure test_model test_nnls test_params
       test_params_read test_plot test_prony_fit test_prony_joint test_prony_terms test_qlv
       test_record test_record_number test_record_stream test_result_access test_rowqr test_sim
-      test_sim_film test_sim_ledger test_slack test_uncertainty)
+      test_sim_cycles test_sim_film test_sim_ledger test_slack test_uncertainty)
   foreach(name ${DEAP_TESTS})
     add_executable(${name} tests/${name}.c tests/testutil.c)
     set_target_properties(${name} PROPERTIES LINKER_LANGUAGE CXX)

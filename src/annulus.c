@@ -513,6 +513,39 @@ void deap__annulus_assign(deap__annulus *dst, const deap__annulus *src) {
   memcpy(dst->hr, src->hr, 2 * nq * nk * sizeof *dst->hr);
 }
 
+void deap__annulus_combine_terms(deap__annulus *end, const deap__annulus *start,
+                                 const double *w_end, const double *w_start) {
+  const int nk = end->law.nk;
+  for (int k = 0; k < nk; k++) end->he[k] = w_end[k] * end->he[k] + w_start[k] * start->he[k];
+  for (size_t i = 0; i < 2 * (size_t)end->nq; i++) {
+    /* hr and ht are one block: point-major, term-minor (hr + q nk, ht = hr + nq nk) */
+    const size_t q = i < (size_t)end->nq ? i : i - (size_t)end->nq;
+    double *he = (i < (size_t)end->nq ? end->hr : end->ht) + q * (size_t)nk;
+    const double *hs = (i < (size_t)end->nq ? start->hr : start->ht) + q * (size_t)nk;
+    for (int k = 0; k < nk; k++) he[k] = w_end[k] * he[k] + w_start[k] * hs[k];
+  }
+}
+
+double deap__annulus_term_change(const deap__annulus *a, const deap__annulus *b, int k) {
+  const int nk = a->law.nk;
+  if (k < 0 || k >= nk) return 0;
+  double d = fabs(a->he[k] - b->he[k]);
+  for (size_t q = 0; q < (size_t)a->nq; q++) {
+    d = fmax(d, fabs(a->hr[q * nk + k] - b->hr[q * nk + k]));
+    d = fmax(d, fabs(a->ht[q * nk + k] - b->ht[q * nk + k]));
+  }
+  return d;
+}
+
+double deap__annulus_term_size(const deap__annulus *a, int k) {
+  const int nk = a->law.nk;
+  if (k < 0 || k >= nk) return 0;
+  double d = fabs(a->he[k]);
+  for (size_t q = 0; q < (size_t)a->nq; q++)
+    d = fmax(d, fmax(fabs(a->hr[q * nk + k]), fabs(a->ht[q * nk + k])));
+  return d;
+}
+
 void deap__annulus_free(deap__annulus *a) {
   if (!a) return;
   free(a->R);

@@ -104,6 +104,18 @@ int deap__annulus_step_charge(deap__annulus *a, double dt, double Q, double lo, 
 int deap__annulus_step_interface(deap__annulus *a, double dt, double l, double V, double lo,
                                  deap_error *err);
 
+/* The cycle map's periodic solve (src/sim_cycles.c) on the internal variables of each Prony term
+ * k (the electrode's and every point's radial and hoop ones): h = w_end[k] h(end) + w_start[k]
+ * h(start), written into end; start is a state of the same annulus (a clone; may be end). */
+void deap__annulus_combine_terms(deap__annulus *end, const deap__annulus *start,
+                                 const double *w_end, const double *w_start);
+
+/* max |h(a) - h(b)| over the internal variables of term k of two states of the same annulus, Pa. */
+double deap__annulus_term_change(const deap__annulus *a, const deap__annulus *b, int k);
+
+/* max |h| over the internal variables of term k, Pa. */
+double deap__annulus_term_size(const deap__annulus *a, int k);
+
 /* The committed state. */
 void deap__annulus_get(const deap__annulus *a, deap__annulus_out *out);
 

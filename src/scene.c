@@ -35,6 +35,10 @@ const char *deap_dynamics_name(deap_dynamics d) {
   }
 }
 
+const char *deap_waveform_name(deap_waveform w) {
+  return w == DEAP_WAVEFORM_SINE ? "sine" : "smooth";
+}
+
 deap_scene_options deap_scene_default_options(void) {
   return (deap_scene_options){.allow_unknown_keys = 0};
 }
@@ -143,6 +147,14 @@ static int validate(const deap_scene *s, const char *label, const key_names *k, 
   }
   if (fabs(sum - 1.0) > 1e-9)
     return bad(err, label, "phase_fractions", "phase shares must sum to 1 (sum %g)", sum);
+  if (s->waveform != DEAP_WAVEFORM_SMOOTH && s->waveform != DEAP_WAVEFORM_SINE)
+    return bad(err, label, "stretch_waveform", "unknown stretch waveform %g", (double)s->waveform);
+  if (s->waveform == DEAP_WAVEFORM_SINE &&
+      (s->boundary != DEAP_BOUNDARY_PRESCRIBED || s->actuation != DEAP_ACTUATION_MECHANICAL))
+    return deap__fail(err, DEAP_ESCENE, label, 0, 0, "stretch_waveform",
+                      "a sine stretch is a prescribed history: it needs boundary prescribed and "
+                      "mechanical actuation (boundary %s, actuation %s given)",
+                      deap_boundary_name(s->boundary), deap_actuation_name(s->actuation));
   if (s->boundary == DEAP_BOUNDARY_FRAME && !(s->area_ratio > 0 && s->area_ratio < 1))
     return bad(err, label, "area_ratio", "area ratio must lie in (0, 1) (got %g)", s->area_ratio);
   if (s->frame_elements != 0 && !(s->frame_elements >= 4 && s->frame_elements <= 4096))
@@ -257,7 +269,7 @@ static const char *const other_keys[] = {
     "schema", "name", "description", "source", "side_at_prestretch_m",
     "thickness_at_prestretch_m", "stretch_max", "field_V_per_m", "cycle", "boundary",
     "actuation", "dynamics", "phase_fractions", "phase_durations_s", "breakdown", "notes",
-    "window_area_at_prestretch_m2", "frame_elements",
+    "window_area_at_prestretch_m2", "frame_elements", "stretch_waveform",
 };
 
 static int get_number(json_t *v, const char *label, const char *key, int null_is_inf,
@@ -419,6 +431,10 @@ static int parse_enums(json_t *root, const char *label, deap_scene *s, deap_erro
   e = (int)s->dynamics;
   if (get_enum(root, label, "dynamics", dyns, 3, &e, err)) return DEAP_ESCENE;
   s->dynamics = (deap_dynamics)e;
+  static const enum_name waves[] = {{"smooth", DEAP_WAVEFORM_SMOOTH}, {"sine", DEAP_WAVEFORM_SINE}};
+  e = (int)s->waveform;
+  if (get_enum(root, label, "stretch_waveform", waves, 2, &e, err)) return DEAP_ESCENE;
+  s->waveform = (deap_waveform)e;
   return DEAP_OK;
 }
 
@@ -617,6 +633,8 @@ char *deap_scene_to_json(const deap_scene *s) {
     if (s->frame_elements) json_object_set_new(o, "frame_elements", json_integer(s->frame_elements));
   }
   json_object_set_new(o, "dynamics", json_string(deap_dynamics_name(s->dynamics)));
+  if (s->waveform != DEAP_WAVEFORM_SMOOTH) /* only when set: older outputs stay as they were */
+    json_object_set_new(o, "stretch_waveform", json_string(deap_waveform_name(s->waveform)));
   if (!isnan(s->mass_kg)) json_object_set_new(o, "mass_kg", json_real(s->mass_kg));
   json_object_set_new(o, "gravity_m_per_s2", json_real(s->gravity_m_per_s2));
   json_object_set_new(o, "density_kg_per_m3", json_real(s->density_kg_per_m3));

@@ -47,6 +47,10 @@
 #include <math.h>
 #include <string.h>
 
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
 /* ---------- model building ---------- */
 
 void deap__sim_model(const deap_material *mat, const deap_scene *s, const sim_plan *plan,
@@ -96,6 +100,7 @@ void deap__sim_model(const deap_material *mat, const deap_scene *s, const sim_pl
   m->F_grav = grav ? m->mass * s->gravity_m_per_s2 : 0;
   const double T = 1.0 / s->frequency_Hz;
   for (int i = 0; i < 3; i++) m->T[i] = s->phase_fraction[i] * T;
+  m->sine = s->waveform == DEAP_WAVEFORM_SINE && s->boundary == DEAP_BOUNDARY_PRESCRIBED;
 }
 
 double deap__sim_stiffness_instant(const deap_material *mat, const deap_scene *s, double l) {
@@ -113,15 +118,33 @@ static void source_voltage(const phase *ph, double t, double *V, double *dV) {
   *dV = ph->T > 0 ? (ph->V1 - ph->V0) * deap__dsmooth(u) / ph->T : 0;
 }
 
+void deap__sim_position(const sim_model *m, const phase *ph, double t, double *l, double *v,
+                        double *a) {
+  double lv, vv, av;
+  if (m->sine) {
+    /* l = lp + (lmax - lp) (1 - cos w t) / 2 over the cycle, whatever the phase */
+    const double T = m->T[0] + m->T[1] + m->T[2], w = 2 * M_PI / T, A = 0.5 * (m->lmax - m->lp);
+    lv = m->lp + A * (1 - cos(w * t));
+    vv = A * w * sin(w * t);
+    av = A * w * w * cos(w * t);
+  } else {
+    const double u = ph->T > 0 ? (t - ph->t0) / ph->T : 1;
+    const double d = ph->l1 - ph->l0;
+    lv = ph->l0 + d * deap__smooth(u);
+    vv = ph->T > 0 ? d * deap__dsmooth(u) / ph->T : 0;
+    av = ph->T > 0 ? d * deap__d2smooth(u) / (ph->T * ph->T) : 0;
+  }
+  *l = lv;
+  if (v) *v = vv;
+  if (a) *a = av;
+}
+
 void deap__sim_evaluate(const run_ctx *c, double t, const double *y, inst *x) {
   const sim_model *m = c->m;
   const phase *ph = c->ph;
   const double u = ph->T > 0 ? (t - ph->t0) / ph->T : 1;
   if (ph->mech == MECH_POSITION) {
-    const double d = ph->l1 - ph->l0;
-    x->l = ph->l0 + d * deap__smooth(u);
-    x->v = ph->T > 0 ? d * deap__dsmooth(u) / ph->T : 0;
-    x->a = ph->T > 0 ? d * deap__d2smooth(u) / (ph->T * ph->T) : 0;
+    deap__sim_position(m, ph, t, &x->l, &x->v, &x->a);
   } else {
     x->l = y[Y_L];
     x->v = y[Y_V];
@@ -262,7 +285,7 @@ static void phase_start(sim_run *r, int p, double F_hold) {
   run_ctx *c = &r->c;
   double *y = r->y;
   c->ph = P;
-  if (P->mech == MECH_POSITION) {
+  if (P->mech == MECH_POSITION && !m->sine) { /* a sine moves on through the phase change */
     if (p == 2 || (p == 1 && m->actuation == DEAP_ACTUATION_MECHANICAL)) P->l0 = y[Y_L];
     y[c->iw + LEDGER_WORK_IN] -= m->mass * m->L0 * m->L0 * y[Y_V] * y[Y_V];
     y[Y_V] = 0;
@@ -382,9 +405,34 @@ static int run_cycles(sim_run *r, int quasi_static, double F_hold, double *E_el0
   return rc;
 }
 
+void deap__sim_state_free(sim_state *s) {
+  if (!s) return;
+  deap__annulus_free(s->frame);
+  s->frame = NULL;
+}
+
 int deap__sim_run(const sim_model *m_in, const deap_material *mat, const deap_scene *s,
                   const deap_sim_options *o, int quasi_static, deap_sim_result *res,
                   sim_stats *st, deap_error *err) {
+  return deap__sim_run_state(m_in, mat, s, o, quasi_static, NULL, NULL, res, st, err);
+}
+
+/* The end state of a run into *end (the frame cloned, or assigned into end's own clone). */
+static int save_state(const sim_run *r, sim_state *end, deap_error *err) {
+  memcpy(end->y, r->y, sizeof end->y);
+  end->film_slack = r->c.film_slack;
+  end->film_drv = r->c.film_drv;
+  if (!r->c.ann) return DEAP_OK;
+  if (end->frame) {
+    deap__annulus_assign(end->frame, r->c.ann);
+    return DEAP_OK;
+  }
+  return deap__annulus_clone(r->c.ann, &end->frame, err);
+}
+
+int deap__sim_run_state(const sim_model *m_in, const deap_material *mat, const deap_scene *s,
+                        const deap_sim_options *o, int quasi_static, const sim_state *start,
+                        sim_state *end, deap_sim_result *res, sim_stats *st, deap_error *err) {
   if (m_in->M <= 0) quasi_static = 1;
   sim_model mm = *m_in;
   if (quasi_static) mm.M = mm.mass = 0; /* no inertia, no kinetic energy (the weight stays) */
@@ -418,7 +466,17 @@ int deap__sim_run(const sim_model *m_in, const deap_material *mat, const deap_sc
   r.tr = (tracker){.s = s, .m = m, .pull_V = pv,
                    .pull_applies = m->boundary != DEAP_BOUNDARY_PRESCRIBED, .res = res, .st = st,
                    .o = o, .pe_lp = deap__sim_drv(m, m->lp, NULL)};
-  const double F_hold = hold_force(&r.c, r.y);
+  const double F_hold = hold_force(&r.c, r.y); /* of the relaxed film, whatever the start */
+  if (start) {
+    /* the internal variables and stretch at the start; charge and ledger start at zero */
+    for (int i = 0; i < Y_H + m->nk; i++) r.y[i] = start->y[i];
+    r.c.film_slack = start->film_slack;
+    r.c.film_drv = start->film_drv;
+    if (r.c.ann && start->frame) {
+      deap__annulus_assign(r.c.ann, start->frame);
+      deap__annulus_assign(r.frame0, start->frame);
+    }
+  }
 
   r.id = deap_integrator_get(o->integrator);
   if (!r.id) {
@@ -450,8 +508,12 @@ int deap__sim_run(const sim_model *m_in, const deap_material *mat, const deap_sc
     return DEAP_FAIL(err, DEAP_ESTOPPED, "stopped by the trajectory callback");
   }
   fill_ledger(&r.c, s, r.y, E_el0, KE0, res);
+  if (end && rc == DEAP_OK) {
+    const int sc = save_state(&r, end, err);
+    if (sc) rc = sc;
+  }
   deap__annulus_free(r.c.ann);
-    deap__annulus_free(r.frame0);
+  deap__annulus_free(r.frame0);
   st->time_on = m->T[1] + (m->actuation == DEAP_ACTUATION_ELECTRICAL ? m->T[0] : 0);
   res->completed = rc == DEAP_OK;
   find_limits(res);

@@ -50,6 +50,7 @@ typedef struct sim_model {
   double Re;               /* series resistance */
   double F_grav;           /* m g, N (0 when gravity dropped) */
   double T[3];             /* phase durations, s */
+  int sine;                /* prescribed sine stretch over the whole cycle (scene waveform) */
 } sim_model;
 
 /* Statistics of a run that the error bounds need (over the reported cycle). */
@@ -78,6 +79,7 @@ typedef struct sim_stats {
   double frame_compression_Pa, frame_compression_R_m, frame_compression_t_s;
   int frame_compression_dir;
   int over_budget;         /* 1: the ODE stopped at the options' dynamic_step_budget */
+  double stretch_time_integral; /* int l dt over the reported cycle, s (its mean stretch) */
 } sim_stats;
 
 /* ---------- the cycle: phases, ledger slots, state layout ---------- */
@@ -242,6 +244,11 @@ static inline double deap__sim_fes(const sim_model *m, double l, double V) {
   return m->eps * V * V * l * l * l * m->L0 / m->H0;
 }
 
+/* The imposed stretch of a position-controlled phase at cycle time t, its rate and acceleration
+ * (rate and acceleration may be NULL): the phase's quintic ramp, or the scene's sine. */
+void deap__sim_position(const sim_model *m, const phase *ph, double t, double *l, double *v,
+                        double *a);
+
 /* Evaluate everything at time t for state y (layout of c). Position phases take l, v, a from the
  * schedule. */
 void deap__sim_evaluate(const run_ctx *c, double t, const double *y, inst *x);
@@ -326,6 +333,25 @@ void deap__sim_model(const deap_material *mat, const deap_scene *scene, const si
 int deap__sim_run(const sim_model *m, const deap_material *mat, const deap_scene *scene,
                   const deap_sim_options *o, int quasi_static, deap_sim_result *res,
                   sim_stats *stats, deap_error *err);
+
+/* The state of a run between cycles (src/sim_cycles.c): the stretch, its rate and the active
+ * film's internal variables (the layout of sim_run.y; charge and ledger unused), and the frame's
+ * annulus (NULL without a frame; owned by the state, deap__sim_state_free). */
+typedef struct sim_state {
+  double y[MAX_STATE];
+  int film_slack;       /* the film ended slack, with its own driver film_drv (run_ctx) */
+  double film_drv;
+  deap__annulus *frame;
+} sim_state;
+
+/* Free what a state owns (its frame); NULL is a no-op. */
+void deap__sim_state_free(sim_state *s);
+
+/* deap__sim_run from state start (NULL: relaxed at lp, h = 0) instead of rest, leaving the state
+ * at the end of the run in *end (NULL: not wanted; its frame is cloned or assigned). */
+int deap__sim_run_state(const sim_model *m, const deap_material *mat, const deap_scene *scene,
+                        const deap_sim_options *o, int quasi_static, const sim_state *start,
+                        sim_state *end, deap_sim_result *res, sim_stats *stats, deap_error *err);
 
 /* The plan for a scene (time-scale rules of model.md section 4). */
 void deap__fidelity_plan(const deap_material *mat, const deap_scene *scene,

@@ -39,33 +39,8 @@ static json_t *limits_json(const deap_sim_result *r) {
   return l;
 }
 
-char *deap_sim_result_to_json(const deap_scene *s, const deap_sim_result *r) {
-  json_t *root = json_object();
-  if (!root) return NULL;
-  json_object_set_new(root, "schema", json_string("deapfit.simulation/1"));
-  char *scene_text = deap_scene_to_json(s);
-  json_t *scene = scene_text ? json_loads(scene_text, 0, NULL) : NULL;
-  free(scene_text);
-  if (scene) {
-    json_object_set_new(scene, "side_at_prestretch_m", json_real(s->side_m * s->prestretch));
-    json_object_set_new(scene, "thickness_at_prestretch_m",
-                        json_real(s->thickness_m / (s->prestretch * s->prestretch)));
-    json_object_set_new(scene, "moving_mass_kg", json_real(deap_scene_moving_mass(s)));
-    json_object_set_new(root, "scene", scene);
-  }
-  json_t *u = json_object();
-  json_object_set_new(u, "length", json_string("m"));
-  json_object_set_new(u, "time", json_string("s"));
-  json_object_set_new(u, "energy", json_string("J"));
-  json_object_set_new(u, "capacitance", json_string("F"));
-  json_object_set_new(u, "voltage", json_string("V"));
-  json_object_set_new(u, "field", json_string("V/m"));
-  json_object_set_new(u, "force", json_string("N"));
-  json_object_set_new(u, "stretch", json_string("-"));
-  json_object_set_new(u, "sign_convention",
-                      json_string("energy delivered to the electrical side is positive"));
-  json_object_set_new(root, "units", u);
-
+/* The "cycle" object: the ledger of one cycle. */
+static json_t *cycle_json(const deap_sim_result *r) {
   json_t *c = json_object();
   json_object_set_new(c, "completed", json_boolean(r->completed));
   json_object_set_new(c, "stretch_max", num(r->stretch_max));
@@ -99,6 +74,37 @@ char *deap_sim_result_to_json(const deap_scene *s, const deap_sim_result *r) {
   json_object_set_new(c, "kinetic_change_J", num(r->kinetic_change_J));
   json_object_set_new(c, "energy_balance_residual_J", num(r->energy_balance_residual_J));
   json_object_set_new(c, "balance_residual_J", num(r->energy_balance_residual_J));
+  return c;
+}
+
+char *deap_sim_result_to_json(const deap_scene *s, const deap_sim_result *r) {
+  json_t *root = json_object();
+  if (!root) return NULL;
+  json_object_set_new(root, "schema", json_string("deapfit.simulation/1"));
+  char *scene_text = deap_scene_to_json(s);
+  json_t *scene = scene_text ? json_loads(scene_text, 0, NULL) : NULL;
+  free(scene_text);
+  if (scene) {
+    json_object_set_new(scene, "side_at_prestretch_m", json_real(s->side_m * s->prestretch));
+    json_object_set_new(scene, "thickness_at_prestretch_m",
+                        json_real(s->thickness_m / (s->prestretch * s->prestretch)));
+    json_object_set_new(scene, "moving_mass_kg", json_real(deap_scene_moving_mass(s)));
+    json_object_set_new(root, "scene", scene);
+  }
+  json_t *u = json_object();
+  json_object_set_new(u, "length", json_string("m"));
+  json_object_set_new(u, "time", json_string("s"));
+  json_object_set_new(u, "energy", json_string("J"));
+  json_object_set_new(u, "capacitance", json_string("F"));
+  json_object_set_new(u, "voltage", json_string("V"));
+  json_object_set_new(u, "field", json_string("V/m"));
+  json_object_set_new(u, "force", json_string("N"));
+  json_object_set_new(u, "stretch", json_string("-"));
+  json_object_set_new(u, "sign_convention",
+                      json_string("energy delivered to the electrical side is positive"));
+  json_object_set_new(root, "units", u);
+
+  json_t *c = cycle_json(r);
   json_object_set_new(root, "cycle", c);
 
   json_t *l = limits_json(r);
@@ -138,5 +144,36 @@ char *deap_sim_result_to_json(const deap_scene *s, const deap_sim_result *r) {
   json_object_set_new(root, "solver", sv);
   char *text = json_dumps(root, JSON_INDENT(2) | JSON_REAL_PRECISION(12));
   json_decref(root);
+  return text;
+}
+
+char *deap_cycles_to_json(const deap_sim_result *first, const deap_sim_result *last,
+                          const deap_cycles_summary *sm) {
+  json_t *o = json_object();
+  if (!o) return NULL;
+  json_object_set_new(o, "steady_found", json_boolean(sm->steady));
+  json_object_set_new(o, "method", json_string(sm->method == 0 ? "periodic-solve" : "integrated"));
+  json_object_set_new(o, "count", json_integer(sm->count));
+  json_object_set_new(o, "count_meaning",
+                      json_string(sm->steady ? "cycles from rest until the state and the energies "
+                                               "per cycle change by less than tol"
+                                             : "cycles run (no periodic steady state)"));
+  json_object_set_new(o, "count_slowest_term", json_integer(sm->count_slowest));
+  json_object_set_new(o, "tol", num(sm->tol));
+  json_object_set_new(o, "slowest_tau_s", num(sm->slowest_tau_s));
+  json_object_set_new(o, "decay_per_cycle", num(sm->decay_per_cycle));
+  json_object_set_new(o, "stretch_mean_first", num(sm->stretch_mean_first));
+  json_object_set_new(o, "stretch_mean_last", num(sm->stretch_mean_last));
+  json_object_set_new(o, "creep_per_cycle", num(sm->creep_per_cycle));
+  json_object_set_new(o, "limit", json_string(deap_limit_name(sm->limit)));
+  json_object_set_new(o, "limit_cycle", json_integer(sm->limit_cycle));
+  json_object_set_new(o, "time_to_limit_s", num(sm->time_to_limit_s));
+  json_object_set_new(o, "limit_extrapolated", json_boolean(sm->limit_extrapolated));
+  json_object_set_new(o, "solver_cycles", json_integer(sm->iterations));
+  json_object_set_new(o, "first", cycle_json(first));
+  json_object_set_new(o, sm->steady ? "steady" : "last", cycle_json(last));
+  json_object_set_new(o, "error_bound_steady_J", num(last->error_bound_J));
+  char *text = json_dumps(o, JSON_INDENT(2) | JSON_REAL_PRECISION(12));
+  json_decref(o);
   return text;
 }

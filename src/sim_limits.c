@@ -275,6 +275,7 @@ void deap__sim_track(tracker *tr, const run_ctx *c, double t_cycle, const inst *
       st->sup_rate_Pe = fmax(st->sup_rate_Pe, fabs(x->pe - tr->pe_prev) / dt);
     }
     st->tv_stretch += fabs(l - tr->l_prev);
+    st->stretch_time_integral += 0.5 * (l + tr->l_prev) * fmax(dt, 0);
   }
   st->sup_rate_Pe = fmax(st->sup_rate_Pe, fabs(x->dpe * x->v));
   const double pe_lp = tr->pe_lp;

@@ -216,7 +216,9 @@ int deap__sim_ode_phase(sim_run *r, int p, deap_error *err) {
     }
   }
   gsl_odeiv2_driver_free(d);
-  if (P->mech == MECH_POSITION) {
+  if (P->mech == MECH_POSITION && r->m->sine) {
+    deap__sim_position(r->m, P, P->t0 + P->T, &y[Y_L], &y[Y_V], NULL);
+  } else if (P->mech == MECH_POSITION) {
     y[Y_L] = P->l1;
     y[Y_V] = 0;
   }

@@ -312,7 +312,8 @@ static int qs_next_stretch(sim_run *r, qs_res_ctx *q, int p, int n, const inst *
                            deap_error *err) {
   const phase *P = &r->ph[p];
   if (P->mech == MECH_POSITION) {
-    *lnew = P->l0 + (P->l1 - P->l0) * deap__smooth((double)n / r->nqs);
+    if (r->m->sine) deap__sim_position(r->m, P, P->t0 + P->T * n / r->nqs, lnew, NULL, NULL);
+    else *lnew = P->l0 + (P->l1 - P->l0) * deap__smooth((double)n / r->nqs);
     if (!r->c.ann) return DEAP_OK;
     return deap__annulus_step_interface(r->c.ann, P->T / r->nqs, *lnew, P->elec ? x->V : 0,
                                         r->m->lp, err);

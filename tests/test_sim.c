@@ -597,7 +597,8 @@ static void test_cli_simulate(void **state) {
   assert_int_not_equal(tu_run(cmd, out, sizeof out), 0); /* trajectory exists, no --force */
   /* out-of-range options: a usage exit with a message naming the option (issue 13) */
   {
-    static const char *const bad[][2] = {{"--cycles 0", "--cycles"}, {"--cycles 10000", "--cycles"},
+    static const char *const bad[][2] = {{"--cycles 0", "--cycles"}, {"--cycles 1000000", "--cycles"},
+                                         {"--cycles often", "--cycles"}, {"--cycle-tol 2", "--cycle-tol"},
                                          {"--rtol 0", "--rtol"}};
     for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
       char c2[2048];

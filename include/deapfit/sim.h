@@ -52,6 +52,15 @@ typedef enum deap_dynamics {
   DEAP_DYNAMICS_DYNAMIC = 2      /* "dynamic": equation of motion with the moving mass */
 } deap_dynamics;
 
+/* Shape of a prescribed stretch history. */
+typedef enum deap_waveform {
+  DEAP_WAVEFORM_SMOOTH = 0, /* "smooth": quintic ramps lp -> lmax (stretch phase) -> lp (active),
+                               held at lp (return) */
+  DEAP_WAVEFORM_SINE = 1    /* "sine": l(t) = lp + (lmax - lp) (1 - cos(2 pi f t)) / 2 over the
+                               whole cycle (a dynamic mechanical test; prescribed boundary and
+                               mechanical actuation only); the phases keep their electrical roles */
+} deap_waveform;
+
 /* Breakdown law E_b(l) = E_b0 * l^a (a = 0: constant). */
 typedef struct deap_breakdown {
   double field_V_per_m; /* E_b0, V/m; default 140e6 (the paper's field cap, section 3.2) */
@@ -94,6 +103,7 @@ typedef struct deap_scene {
                                      INFINITY (default) = use film_resistance_ohm */
   double series_resistance_ohm;   /* Re, ohm, default 0 */
   double rupture_area_stretch;    /* limit on l^2, default 36 (paper section 3.2), at most 900 */
+  deap_waveform waveform;         /* "stretch_waveform": prescribed stretch shape, default smooth */
 } deap_scene;
 
 /* Options of the scene reader. */
@@ -134,6 +144,7 @@ DEAP_API const char *deap_cycle_name(deap_cycle_kind c);
 DEAP_API const char *deap_boundary_name(deap_boundary b);
 DEAP_API const char *deap_actuation_name(deap_actuation a);
 DEAP_API const char *deap_dynamics_name(deap_dynamics d);
+DEAP_API const char *deap_waveform_name(deap_waveform w);
 
 /* Derived quantities of a scene. */
 /* lp * lact (mechanical actuation) */
@@ -344,6 +355,67 @@ DEAP_API int deap_pull_in(const deap_material *mat, const deap_scene *scene, dou
 /* The result (with the scene echo, units and fidelity) as a JSON document with the keys "scene",
  * "units", "cycle", "limits", "fidelity", "solver". Caller frees with free(); NULL on OOM. */
 DEAP_API char *deap_sim_result_to_json(const deap_scene *scene, const deap_sim_result *result);
+
+/* ---------------------------------------------------------------------------------------------
+ * Many cycles: the periodic steady state (docs/simulator.md, "Many cycles")
+ * ------------------------------------------------------------------------------------------- */
+
+/* Options of deap_simulate_cycles. */
+typedef struct deap_cycles_options {
+  int steady;          /* 1 (default): find the periodic steady state; 0: run exactly `cycles`
+                          cycles from rest and report the last */
+  long cycles;         /* steady 0: cycles from rest, 1 .. 100000 (default 1); steady 1: the most
+                          cycles the film may take to become periodic before the answer is "no
+                          steady state" (default 10000000) */
+  double tol;          /* periodicity: the change of every internal variable over a cycle below
+                          tol times the stress scale of the cycle, and of the energies per
+                          cycle below tol times the largest ledger term (default 1e-6) */
+  int max_iterations;  /* cycles the periodic solve may run before giving up (default 40) */
+} deap_cycles_options;
+
+/* Default options (designated initializers). */
+DEAP_API deap_cycles_options deap_cycles_default_options(void);
+
+/* How the cycles went. Cycle numbers count from 1 (the cycle from rest). */
+typedef struct deap_cycles_summary {
+  int steady;               /* 1: a periodic steady state within `cycles` cycles */
+  int method;               /* 0: periodic solve (shooting on the cycle map, each Prony mode's
+                               periodic part in closed form), 1: cycles integrated one by one */
+  long count;               /* steady: the first cycle after which the state and the energies
+                               per cycle change by less than tol (from the decay of each Prony
+                               mode about the periodic state); otherwise the cycles run */
+  long count_slowest;       /* the same from the slowest integrated term alone (0: none) */
+  double tol;               /* the tolerance used */
+  double slowest_tau_s;     /* slowest integrated Prony time constant (0: none) */
+  double decay_per_cycle;   /* exp(-period / slowest_tau): what is left of its transient after a
+                               cycle */
+  double stretch_mean_first;  /* time-mean stretch of the cycle from rest */
+  double stretch_mean_last;   /* ... of the reported (steady or last) cycle */
+  double creep_per_cycle;   /* change of the mean stretch from one cycle to the next at the
+                               reported cycle (0 at a steady state; the ratchet otherwise) */
+  int limit;                /* first limit crossed on the way, in any cycle (-1: none) */
+  long limit_cycle;         /* the cycle that crosses it (0: none) */
+  double time_to_limit_s;   /* from the start of the first cycle to that crossing, s (NAN) */
+  int limit_extrapolated;   /* 1: no crossing within the cycles run; time_to_limit_s is the mean
+                               stretch's creep extrapolated linearly to the rupture stretch */
+  int iterations;           /* cycles the solver ran */
+} deap_cycles_summary;
+
+/* The generator over many cycles. first receives the cycle from rest (deap_simulate's result
+ * with every slow term integrated, none frozen), last the steady (or last) cycle with its
+ * fidelity bounds; both from deap_sim_result_alloc. opts as deap_simulate (its `cycles` is
+ * ignored; a trajectory callback sees the reported cycle only); copts may be NULL (defaults).
+ * Returns 0 (summary filled; summary->steady tells whether a steady state was found),
+ * DEAP_EINVAL for bad options, and deap_simulate's codes for the first cycle. */
+DEAP_API int deap_simulate_cycles(const deap_material *mat, const deap_scene *scene,
+                                  const deap_sim_options *opts, const deap_cycles_options *copts,
+                                  deap_sim_result *first, deap_sim_result *last,
+                                  deap_cycles_summary *summary, deap_error *err);
+
+/* The "cycles" JSON object (first and steady/last cycle blocks, count, creep, limit) as text;
+ * caller frees with free(); NULL on OOM. */
+DEAP_API char *deap_cycles_to_json(const deap_sim_result *first, const deap_sim_result *last,
+                                   const deap_cycles_summary *summary);
 
 /* ---------------------------------------------------------------------------------------------
  * Sweeps

@@ -28,7 +28,11 @@ static void sim_usage(FILE *out) {
           "  --integrator NAME      explicit (rk8pd, default), implicit (msbdf), rkf45, bsimp, rk4imp\n"
           "  --dynamics MODE        auto (default: the scene decides), quasi-static, dynamic\n"
           "  --rtol X               ODE relative tolerance (1e-8)\n"
-          "  --cycles N             cycles from the relaxed state, the last reported (1)\n"
+          "  --cycles N|steady      N cycles from the relaxed state (1 to 100000), the last\n"
+          "                         reported; steady: until the cycle is periodic (the steady\n"
+          "                         cycle reported, with the first, the count and the creep)\n"
+          "  --cycle-tol X          periodicity tolerance of --cycles steady (1e-6): relative\n"
+          "                         change per cycle of the state and of the energies\n"
           "  --plot DIR             figures (PNG, SVG) and DIR/index.html: the cycle (stretch-\n"
           "                         voltage, charge-voltage), the operating area with each limit,\n"
           "                         energy against pre-stretch, power against frequency, the\n"
@@ -258,6 +262,8 @@ typedef struct sim_args {
   double traj_hz;
   deap_sim_options o;
   deap_uq_options uo;
+  int many;                /* --cycles given: deap_simulate_cycles */
+  deap_cycles_options co;
 } sim_args;
 
 /* Parses argv into a (whose defaults the caller set); returns CLI_OK or CLI_EUSAGE. */
@@ -316,12 +322,25 @@ static int sim_parse(int argc, char **argv, sim_args *a) {
       a->no_uq = 1;
     } else if (!strcmp(s, "--cycles") && more) {
       size_t n;
-      if (cli_parse_size(s, argv[++i], &n)) return CLI_EUSAGE;
-      if (n < 1 || n > 1000) {
-        fprintf(stderr, "deapfit: --cycles expects 1 to 1000 cycles, got %zu\n", n);
+      a->many = 1;
+      if (!strcmp(argv[++i], "steady")) {
+        a->co.steady = 1;
+        continue;
+      }
+      if (cli_parse_size(s, argv[i], &n)) return CLI_EUSAGE;
+      if (n < 1 || n > 100000) {
+        fprintf(stderr, "deapfit: --cycles expects 1 to 100000 cycles or 'steady', got %zu\n", n);
         return CLI_EUSAGE;
       }
-      a->o.cycles = (int)n;
+      a->co.steady = 0;
+      a->co.cycles = (long)n;
+    } else if (!strcmp(s, "--cycle-tol") && more) {
+      if (cli_parse_double(s, argv[++i], &a->co.tol)) return CLI_EUSAGE;
+      if (!(a->co.tol > 0) || !(a->co.tol < 1)) {
+        fprintf(stderr, "deapfit: --cycle-tol expects a relative tolerance in (0, 1), got %g\n",
+                a->co.tol);
+        return CLI_EUSAGE;
+      }
     } else if (s[0] == '-' && s[1]) {
       fprintf(stderr, "deapfit: simulate: unknown option or missing value '%s'\n", s);
       sim_usage(stderr);
@@ -335,9 +354,49 @@ static int sim_parse(int argc, char **argv, sim_args *a) {
   return CLI_OK;
 }
 
+/* The "Cycles" section of the text report (--cycles). */
+static void print_cycles(FILE *out, const deap_sim_result *f, const deap_sim_result *l,
+                         const deap_cycles_summary *c, int sought) {
+  fprintf(out, "Cycles (%s):\n", c->method == 0 ? "periodic solve" : "integrated one by one");
+  if (!sought)
+    fprintf(out, "  %-26s not sought: %ld cycles from rest, the last reported above\n",
+            "steady state", c->count);
+  else if (c->steady && c->method == 0)
+    fprintf(out, "  %-26s periodic after %ld cycles (state and energies per cycle within %.3g; "
+                 "the slowest relaxation time, %.4g s, alone predicts %ld)\n", "steady state",
+            c->count, c->tol, c->slowest_tau_s, c->count_slowest);
+  else if (c->steady)
+    fprintf(out, "  %-26s periodic after %ld integrated cycles (state and energies per cycle "
+                 "within %.3g)\n", "steady state", c->count, c->tol);
+  else if (c->method == 1 && c->limit >= 0 && c->limit_cycle == c->count)
+    fprintf(out, "  %-26s not reached: the periodic solve did not converge, and the cycles "
+                 "integrated from rest cross a limit in cycle %ld (reported above)\n",
+            "steady state", c->count);
+  else
+    fprintf(out, "  %-26s none found within %ld cycles (tolerance %.3g)\n", "steady state",
+            c->count, c->tol);
+  print_energy(out, "energy harvested, first", f->energy_harvested_J);
+  print_energy(out, c->steady ? "energy harvested, steady" : "energy harvested, last",
+               l->energy_harvested_J);
+  print_energy(out, "converted first / last", f->energy_converted_J);
+  print_energy(out, "", l->energy_converted_J);
+  print_energy(out, "dissipated first / last", f->dissipated_J);
+  print_energy(out, "", l->dissipated_J);
+  fprintf(out, "  %-26s %.6g (first) -> %.6g, creep %.3g per cycle\n", "mean stretch",
+          c->stretch_mean_first, c->stretch_mean_last, c->creep_per_cycle);
+  if (c->limit >= 0)
+    fprintf(out, "  %-26s %s in cycle %ld, t = %.4g s%s\n", "limit reached",
+            deap_limit_name(c->limit), c->limit_cycle, c->time_to_limit_s,
+            c->limit_extrapolated ? " (the creep extrapolated linearly)" : "");
+  else
+    fprintf(out, "  %-26s none\n", "limit reached");
+  fprintf(out, "  %-26s %d cycles run by the solver\n", "cost", c->iterations);
+}
+
 /* The report on stdout (JSON or text), with the uncertainty unless --no-uncertainty. */
 static int sim_print(const sim_args *a, const deap_scene *scene, const deap_sim_result *r,
-                     cli_plot_uq *keep) {
+                     cli_plot_uq *keep, const deap_sim_result *first,
+                     const deap_cycles_summary *cyc) {
   int code = CLI_OK;
   deap_uq_options uo = a->uo;
   uo.sim = a->o;
@@ -345,6 +404,7 @@ static int sim_print(const sim_args *a, const deap_scene *scene, const deap_sim_
   uo.sim.user_data = NULL;
   if (a->json) {
     char *text = deap_sim_result_to_json(scene, r);
+    if (text && cyc) text = cli_json_attach(text, "cycles", deap_cycles_to_json(first, r, cyc));
     if (text && !a->no_uq && sim_uncertainty(a->pos[0], scene, &uo, 1, &text, keep))
       code = CLI_ESIM;
     if (text) {
@@ -353,6 +413,9 @@ static int sim_print(const sim_args *a, const deap_scene *scene, const deap_sim_
     }
   } else {
     deap_cli_print_sim_report(stdout, scene, r);
+    if (cyc) print_cycles(stdout, first, r, cyc, a->co.steady);
+    if (cyc && !a->no_uq)
+      printf("\nThe uncertainty below is of the cycle from rest.\n");
     if (!a->no_uq && sim_uncertainty(a->pos[0], scene, &uo, 0, NULL, keep)) code = CLI_ESIM;
   }
   return code;
@@ -371,7 +434,8 @@ static int sim_plot(const sim_args *a, const deap_material *mat, const deap_scen
 }
 
 int deap_cli_simulate(int argc, char **argv) {
-  sim_args a = {.o = deap_sim_default_options(), .uo = deap_uq_default_options()};
+  sim_args a = {.o = deap_sim_default_options(), .uo = deap_uq_default_options(),
+                .co = deap_cycles_default_options()};
   cli_plot_uq keep = {0};
   int rc = sim_parse(argc, argv, &a);
   if (rc || a.help) return rc;
@@ -402,7 +466,15 @@ int deap_cli_simulate(int argc, char **argv) {
     fprintf(stderr, "deapfit: out of memory\n");
     return CLI_ESIM;
   }
-  const int srun = deap_simulate(&mat, &scene, &a.o, r, &err);
+  deap_sim_result *first = a.many ? calloc(1, sizeof *first) : NULL;
+  deap_cycles_summary cyc;
+  if (a.many && !first) {
+    free(r);
+    fprintf(stderr, "deapfit: out of memory\n");
+    return CLI_ESIM;
+  }
+  const int srun = a.many ? deap_simulate_cycles(&mat, &scene, &a.o, &a.co, first, r, &cyc, &err)
+                          : deap_simulate(&mat, &scene, &a.o, r, &err);
   int code = CLI_OK;
   if (srun == DEAP_EUNSTABLE) {
     /* A physical limit is a result, not a failure: the report names it (completed = false). */
@@ -418,11 +490,13 @@ int deap_cli_simulate(int argc, char **argv) {
   }
   free(tc.s);
   if (srun == DEAP_OK || srun == DEAP_EUNSTABLE) {
-    const int pc = sim_print(&a, &scene, r, a.plot_dir ? &keep : NULL);
+    const int pc = sim_print(&a, &scene, r, a.plot_dir ? &keep : NULL, first,
+                             a.many && srun == DEAP_OK ? &cyc : NULL);
     if (pc) code = pc;
   }
   if (a.plot_dir && code == CLI_OK) code = sim_plot(&a, &mat, &scene, &keep);
   cli_plot_uq_free(&keep);
+  free(first);
   free(r);
   return code;
 }
