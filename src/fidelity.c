@@ -70,10 +70,43 @@ static double leakage_time(const deap_scene *s) {
   return INFINITY;
 }
 
+/* Damping the fit cannot see. A relaxation test resolves nothing faster than its first time
+ * point; its fit's fastest term sits there (model.md section 2). When the film's natural angular
+ * frequency w is far above 1 / (fastest tau) (w tau_fast > UNSEEN_RATIO) the Prony series says
+ * nothing about the loss at w, and its own loss there (~ g / (w tau)) is an artefact. The loss
+ * tangent is then taken from the shortest times the fit does describe: a power-law relaxation
+ * G ~ t^-n has tan delta = tan(n pi / 2) at every frequency (the Nutting / Scott-Blair form), and
+ * n is the fit's log-slope -d ln G / d ln t over [tau_fast, 5 tau_fast] (the shared VHB 4910
+ * files: n 0.24-0.28 over 1-5 s in the data, tan delta about 0.4; issue 23). n is clamped to
+ * [0, 0.9]. Returns the loss tangent (0: no Prony term, nothing to estimate from; -1: the
+ * natural frequency is resolved, the Prony terms' own loss stands) and the slope and window. */
+#define UNSEEN_RATIO 10.0
+double deap__fidelity_unseen_loss(const deap_material *mat, double w, double *slope,
+                                  double *t_from_s) {
+  double tf = INFINITY;
+  for (int k = 0; k < mat->n_prony; k++)
+    if (mat->g[k] > 0) tf = fmin(tf, mat->tau[k]);
+  if (slope) *slope = 0;
+  if (t_from_s) *t_from_s = tf;
+  if (!isfinite(tf)) return 0;
+  if (!(w * tf > UNSEEN_RATIO)) return -1;
+  double G1 = deap_material_g_inf(mat), G5 = G1;
+  for (int k = 0; k < mat->n_prony; k++) {
+    G1 += mat->g[k] * exp(-tf / mat->tau[k]);
+    G5 += mat->g[k] * exp(-5 * tf / mat->tau[k]);
+  }
+  double n = G5 > 0 && G1 > 0 ? log(G1 / G5) / log(5.0) : 0.9;
+  n = fmin(fmax(n, 0), 0.9);
+  if (slope) *slope = n;
+  return tan(n * M_PI / 2);
+}
+
 /* Amplitude decay rate zeta * omega_n (1/s) of the film ringing at its natural frequency, from
  * the Prony terms the plan integrates: each Maxwell branch g_k, tau_k adds a storage
  * g_k (w tau)^2 / (1 + (w tau)^2) and a loss g_k w tau / (1 + (w tau)^2) to the relative
- * stiffness (folded frozen terms store, relaxed ones add nothing); zeta = loss / (2 storage). */
+ * stiffness (folded frozen terms store, relaxed ones add nothing); zeta = loss / (2 storage).
+ * Where the natural frequency lies beyond what the fit resolves, the loss tangent of
+ * deap__fidelity_unseen_loss when it damps more: zeta = tan delta / 2. */
 static double ring_decay_rate(const deap_material *mat, const sim_plan *plan, const deap_scene *s) {
   const double Tn = natural_period(mat, s);
   if (!(Tn > 0)) return 0;
@@ -88,7 +121,9 @@ static double ring_decay_rate(const deap_material *mat, const sim_plan *plan, co
       store += mat->g[k];
     }
   }
-  return store > 0 ? 0.5 * loss / store * w : 0;
+  const double rate = store > 0 ? 0.5 * loss / store * w : 0;
+  const double tan_d = deap__fidelity_unseen_loss(mat, w, NULL, NULL);
+  return tan_d > 0 ? fmax(rate, 0.5 * tan_d * w) : rate;
 }
 
 void deap__fidelity_plan(const deap_material *mat, const deap_scene *s,
@@ -392,6 +427,69 @@ static int undo_reductions(const deap_material *mat, const deap_scene *s, const 
   return rc;
 }
 
+/* Damping the fit cannot see (deap__fidelity_unseen_loss), stated where it decides an answer:
+ * a quasi-static run whose inertia bound covers a ringing after a voltage step names the loss it
+ * took; a dynamic run of such a step is undamped at the natural frequency, labelled so, and its
+ * energy bound gets the difference from the damped (quasi-static) cycle. */
+static int unseen_damping(const deap_material *mat, const deap_scene *s, const deap_sim_options *o,
+                          const sim_plan *plan, const sim_stats *st, deap_sim_result *res,
+                          deap_error *err) {
+  const double Tn = res->natural_period_s;
+  const double jumps = st->jump_conv_J[0] + st->jump_conv_J[1] + st->jump_conv_J[2];
+  const int steps = s->actuation == DEAP_ACTUATION_ELECTRICAL && s->boundary != DEAP_BOUNDARY_PRESCRIBED;
+  if (!(Tn > 0) || (res->quasi_static && !(jumps > 0)) || (!res->quasi_static && !steps))
+    return DEAP_OK;
+  const double w = 2 * M_PI / Tn;
+  double n, tf;
+  const double tan_d = deap__fidelity_unseen_loss(mat, w, &n, &tf);
+  if (!(tan_d > 0)) return DEAP_OK;
+  double store = deap_material_g_inf(mat), loss = 0;
+  for (int k = 0; k < mat->n_prony; k++) {
+    const double wt = w * mat->tau[k];
+    store += mat->g[k] * wt * wt / (1 + wt * wt);
+    loss += mat->g[k] * wt / (1 + wt * wt);
+  }
+  char wbuf[420];
+  if (res->quasi_static) {
+    snprintf(wbuf, sizeof wbuf, "damping: the natural frequency %.4g Hz lies above what the "
+             "relaxation fit resolves (fastest term %.3g s; its Prony terms give tan delta %.2g "
+             "there): the inertia bound takes tan delta %.2g from the fit's relaxation slope "
+             "n = %.3g over %.3g-%.3g s (tan(n pi/2)); the material gives no loss_factor",
+             1 / Tn, tf, store > 0 ? loss / store : 0, tan_d, n, tf, 5 * tf);
+    add_warning(res, wbuf);
+    return DEAP_OK;
+  }
+  /* dynamic: the same cycle quasi-static (the damped limit of the ringing) */
+  deap_sim_options q = *o;
+  q.trajectory = NULL;
+  q.buffer = NULL;
+  q.buffer_len = 0;
+  q.dynamic_step_budget = 0;
+  sim_plan qp = *plan;
+  qp.inertia = 0;
+  sim_model qm;
+  deap__sim_model(mat, s, &qp, &qm);
+  deap_sim_result *qr = deap_sim_result_alloc();
+  sim_stats qst;
+  if (!qr) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+  const int rc = deap__sim_run(&qm, mat, s, &q, 1, qr, &qst, NULL);
+  const double diff = rc == DEAP_OK ? fabs(res->energy_converted_J - qr->energy_converted_J) : NAN;
+  deap_sim_result_free(qr);
+  if (isfinite(diff)) {
+    add_item(res, "undamped-ringing", "dynamic-undamped", w * tf, 0, diff);
+    res->error_bound_J += diff;
+    res->work_error_bound_J += diff;
+  }
+  snprintf(wbuf, sizeof wbuf, "UNDAMPED dynamic answer: the film rings at %.4g Hz after the "
+           "voltage steps, where the fit's Prony terms give tan delta %.2g (fastest term %.3g s); "
+           "the film's high-frequency loss (tan delta %.2g from the relaxation slope n = %.3g, "
+           "tan(n pi/2)) is not in the dynamic model, so Cmin and the energy are a snapshot of the "
+           "ringing (%.3g J from the damped, quasi-static cycle, added to the bound)",
+           1 / Tn, store > 0 ? loss / store : 0, tf, tan_d, n, diff);
+  add_warning(res, wbuf);
+  return DEAP_OK;
+}
+
 int deap_simulate(const deap_material *mat, const deap_scene *s, const deap_sim_options *opts,
                   deap_sim_result *res, deap_error *err) {
   return deap__simulate_plan(mat, s, opts, NULL, NULL, res, err);
@@ -469,6 +567,8 @@ int deap__simulate_plan(const deap_material *mat, const deap_scene *s, const dea
   res->energy_valid = res->completed && res->first_limit < 0;
 
   numerical_item(mat, s, &m, &o, &quiet, res);
+  rc = unseen_damping(mat, s, &o, &plan, &st, res, err);
+  if (rc) return rc;
 
   if (!(res->pull_in_stretch > 0) && s->boundary != DEAP_BOUNDARY_PRESCRIBED) {
     char w[200];

@@ -353,6 +353,13 @@ int deap__sim_run_state(const sim_model *m, const deap_material *mat, const deap
                         const deap_sim_options *o, int quasi_static, const sim_state *start,
                         sim_state *end, deap_sim_result *res, sim_stats *stats, deap_error *err);
 
+/* The high-frequency loss tangent at angular frequency w (rad/s) that the fit's Prony terms
+ * cannot resolve (src/fidelity.c): tan(n pi / 2) from the fit's log-slope n over [tau_fast,
+ * 5 tau_fast] when w tau_fast > 10; -1 when w is resolved; 0 without Prony terms. slope and
+ * t_from_s (may be NULL) receive n and tau_fast. */
+double deap__fidelity_unseen_loss(const deap_material *mat, double w, double *slope,
+                                  double *t_from_s);
+
 /* The plan for a scene (time-scale rules of model.md section 4). */
 void deap__fidelity_plan(const deap_material *mat, const deap_scene *scene,
                          const deap_sim_options *o, sim_plan *plan);

@@ -133,7 +133,9 @@ static void test_fidelity_and_default_scene(void **state) {
         if (s.dynamics == DEAP_DYNAMICS_QUASI_STATIC)
           assert_non_null(strstr(r.warnings, "pinned by the scene undone"));
       }
-      if (!(r.error_bound_J <= 0.1 * fabs(r.energy_converted_J)))
+      /* (a cycle that is not an operating point reports no bound: an undamped dynamic answer
+       * there carries its difference from the damped cycle, issue 23) */
+      if (r.energy_valid && !(r.error_bound_J <= 0.1 * fabs(r.energy_converted_J)))
         fail_msg("fit %d, %s: error bound %g J against %g J converted", which, shipped[i],
                  r.error_bound_J, r.energy_converted_J);
     }
@@ -147,10 +149,31 @@ static void test_fidelity_and_default_scene(void **state) {
     assert_true(r.energy_valid);
     for (int k = 0; k < DEAP_N_LIMITS; k++) assert_true(isnan(r.margin[k]) || r.margin[k] > 0.04);
   }
-  /* The experiment scene pins quasi-static; its snap makes the inertia bound larger than the
-   * tolerance, so the reduction is undone and says so when the dynamic run fits the step budget
-   * (above, with the budget lifted); its 1.3 ms ringing needs some 58000 steps, so with the
-   * default budget it stays quasi-static with the bound stated. */
+  /* The experiment scene pins quasi-static. Its film rings at about 780 Hz after the 4 -> 2 kV
+   * step, far above what the relaxation fit resolves (fastest term 4 s here): the inertia bound
+   * takes the loss tangent from the fit's relaxation slope (issue 23), not from the Prony terms'
+   * artefact 1e-4, so the ringing is damped within the phase and the reduction stands, with the
+   * damping's source stated and the bound within 10 % of the energy (it was over the dynamic
+   * step budget with a bound of 101 % before). The same on the 5-file shared fit. */
+  for (int which = 0; which < 2; which++) {
+    deap_material fm;
+    if (!fit_material(which, &fm)) continue;
+    deap_scene se;
+    read_scene("paper-experiment-lp4.json", &se);
+    deap_sim_result rr;
+    deap_error ee;
+    assert_int_equal(deap_simulate(&fm, &se, NULL, &rr, &ee), 0);
+    print_message("experiment, fit %d: energy %.6g J, bound %.3g J (%.3g %%), inertia %s %.3g J\n",
+                  which, rr.energy_converted_J, rr.error_bound_J,
+                  100 * rr.error_bound_J / rr.energy_converted_J, rr.items[0].action,
+                  rr.items[0].bound_J);
+    assert_true(rr.quasi_static);
+    assert_string_equal(rr.items[0].name, "inertia");
+    assert_string_equal(rr.items[0].action, "dropped");
+    assert_true(rr.error_bound_J <= 0.1 * fabs(rr.energy_converted_J));
+    assert_non_null(strstr(rr.warnings, "from the fit's relaxation slope"));
+    assert_non_null(strstr(rr.warnings, "no loss_factor"));
+  }
   deap_material mat;
   assert_true(fit_material(0, &mat));
   deap_scene s;
@@ -158,16 +181,9 @@ static void test_fidelity_and_default_scene(void **state) {
   deap_sim_result r;
   deap_error e;
   deap_sim_options o = deap_sim_default_options();
-  assert_int_equal(deap_simulate(&mat, &s, NULL, &r, &e), 0);
-  assert_true(r.quasi_static);
-  assert_string_equal(r.items[0].name, "inertia");
-  assert_string_equal(r.items[0].action, "over-budget");
-  assert_non_null(strstr(r.warnings, "exceeded its budget of 20000 ODE steps"));
-  /* asked for by the options it stays, with the bound over the tolerance said */
   o.dynamics = DEAP_DYNAMICS_QUASI_STATIC;
   assert_int_equal(deap_simulate(&mat, &s, &o, &r, &e), 0);
   assert_true(r.quasi_static);
-  assert_non_null(strstr(r.warnings, "as the options ask"));
   assert_true(r.snap_loss_J > 0);
   /* the paper's convention, from the result's own capacitances */
   TU_ASSERT_REL(r.energy_paper_convention_J,
