@@ -260,6 +260,7 @@ static void run_reset(deap_sim_result *res, sim_stats *st) {
   res->stretch_min = INFINITY;
   res->voltage_max_V = 0;
   for (int i = 0; i < DEAP_N_LIMITS; i++) res->margin[i] = res->limit_time_s[i] = NAN;
+  res->pull_in_margin_kind = 0;
   res->steps = res->rhs_evals = 0;
   res->n_samples = 0;
 }

@@ -21,6 +21,15 @@ static json_t *limits_json(const deap_sim_result *r) {
   }
   json_object_set_new(l, "margins", mg);
   json_object_set_new(l, "crossed_at_s", tt);
+  /* the pull-in margin is one of two quantities: name it, and give it as a voltage margin */
+  const double pm = r->margin[DEAP_LIMIT_PULL_IN];
+  json_object_set_new(l, "pull_in_margin_kind",
+                      json_string(r->pull_in_margin_kind == 1   ? "voltage-ratio"
+                                  : r->pull_in_margin_kind == 2 ? "stiffness-ratio"
+                                                                : "none"));
+  json_object_set_new(l, "pull_in_voltage_margin",
+                      num(r->pull_in_margin_kind == 2 ? 1 - sqrt(fmax(1 - pm, 0))
+                          : r->pull_in_margin_kind == 1 ? pm : NAN));
   json_object_set_new(l, "pull_in_stretch", num(r->pull_in_stretch));
   json_object_set_new(l, "pull_in_voltage_V", num(r->pull_in_voltage_V));
   json_object_set_new(l, "pull_in_search_max_stretch", num(r->pull_in_search_max_stretch));
@@ -105,6 +114,12 @@ char *deap_sim_result_to_json(const deap_scene *s, const deap_sim_result *r) {
   json_object_set_new(root, "units", u);
 
   json_t *c = cycle_json(r);
+  if (r->range_checked) {
+    json_t *x = json_object();
+    json_object_set_new(x, "extrapolated", json_boolean(r->range_extrapolated));
+    json_object_set_new(x, "note", json_string(r->range_note));
+    json_object_set_new(c, "extrapolation", x);
+  }
   json_object_set_new(root, "cycle", c);
 
   json_t *l = limits_json(r);

@@ -237,6 +237,7 @@ void deap__sim_track(tracker *tr, const run_ctx *c, double t_cycle, const inst *
    * branches); margin 1 - softening / stiffness is 0 at pull-in (dV/dl = 0 on the equilibrium
    * curve of the no-load film). */
   mg[DEAP_LIMIT_PULL_IN] = NAN;
+  int pull_kind = 2;
   double K_instant = NAN;
   if (tr->pull_applies && force_phase) {
     double sg = m->s_el;
@@ -247,9 +248,14 @@ void deap__sim_track(tracker *tr, const run_ctx *c, double t_cycle, const inst *
     K_instant = K - soft;
     mg[DEAP_LIMIT_PULL_IN] = soft <= 0 ? 1.0 : K > 0 ? 1 - soft / K : -1.0;
     /* where the voltage controls and the equilibrium curve has a pull-in: the voltage margin */
-    if (c->ph->elec == ELEC_VOLTAGE && tr->pull_V > 0)
+    if (c->ph->elec == ELEC_VOLTAGE && tr->pull_V > 0) {
       mg[DEAP_LIMIT_PULL_IN] = 1 - x->V / tr->pull_V;
+      pull_kind = 1;
+    }
   }
+  if (!isnan(mg[DEAP_LIMIT_PULL_IN]) &&
+      (isnan(r->margin[DEAP_LIMIT_PULL_IN]) || mg[DEAP_LIMIT_PULL_IN] < r->margin[DEAP_LIMIT_PULL_IN]))
+    r->pull_in_margin_kind = pull_kind;
   const double sig = l * x->P, mx = m->eps * E * E;
   /* Normalised by the stresses present, floored at 1e-3 of the small-strain modulus scale so a
    * free film at zero net tension (root-finding noise around 0) reads 0, not noise. */

@@ -54,6 +54,9 @@ struct deap_sim_result {
   double pull_in_stretch;       /* on the active phase equilibrium curve; NAN if none */
   double pull_in_voltage_V;
   double pull_in_search_max_stretch; /* the curve was searched from lp up to this stretch */
+  int pull_in_margin_kind;      /* what margin[pull-in] measures where it is smallest: 0 n/a,
+                                   1 the voltage ratio 1 - V / V_pull-in, 2 the stiffness ratio
+                                   1 - softening / stiffness (scales as V^2) */
   /* long term: the equilibrium under the highest voltage held under a load (actuation or
    * harvesting) with the long-term law g_inf Pe alone, where creep takes the film if the voltage
    * is held for several times the slowest relaxation time */
@@ -81,6 +84,9 @@ struct deap_sim_result {
   long rhs_evals;               /* right-hand side or residual evaluations */
   size_t n_samples;             /* samples written to the buffer */
   char warnings[512];
+  /* the scene against the fit's tested range (deap_uq_check_range; range_checked 0: not done) */
+  int range_checked, range_extrapolated;
+  char range_note[384];
 };
 
 #ifdef __cplusplus

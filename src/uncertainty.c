@@ -384,6 +384,19 @@ static int disagree(const deap_uq_output *o, double tol) {
 /* ---------- extrapolation ---------- */
 
 static void extrapolation(const deap_param_dist *d, const deap_scene *scene,
+                          const deap_sim_result *r, deap_uq_extrapolation *x);
+
+void deap_uq_check_range(const deap_param_dist *d, const deap_scene *scene, deap_sim_result *r,
+                         deap_uq_extrapolation *x) {
+  deap_uq_extrapolation tmp;
+  if (!x) x = &tmp;
+  extrapolation(d, scene, r, x);
+  r->range_checked = 1;
+  r->range_extrapolated = x->extrapolated;
+  deap__strlcpy(r->range_note, x->note, sizeof r->range_note);
+}
+
+static void extrapolation(const deap_param_dist *d, const deap_scene *scene,
                           const deap_sim_result *r, deap_uq_extrapolation *x) {
   const deap_mode sm = DEAP_MODE_EQUIBIAXIAL; /* the membrane is stretched equibiaxially */
   x->scene_stretch_max = isfinite(r->stretch_max) ? r->stretch_max : deap_scene_lmax(scene);

@@ -245,6 +245,83 @@ static void test_cli_cycles_json(void **state) {
   free(out);
 }
 
+/* Issue 23's smaller items through the CLI: the two pull-in quantities named apart, the
+ * extrapolation note with the cycle without the uncertainty, --trajectory-rate quasi-static. */
+static size_t count_lines(const char *path) {
+  FILE *f = fopen(path, "r");
+  size_t n = 0;
+  int ch;
+  if (!f) return 0;
+  while ((ch = fgetc(f)) != EOF) n += ch == '\n';
+  fclose(f);
+  return n;
+}
+
+static void test_cli_small_items(void **state) {
+  (void)state;
+  char cmd[4096], *out = malloc(1 << 20);
+  assert_non_null(out);
+  /* the design scene has no pull-in: its margin is the stiffness ratio, which scales as V^2,
+   * so as a voltage margin it is 1 - sqrt(1 - m) */
+  snprintf(cmd, sizeof cmd, "%s simulate %s/fits/vhb4910-synthetic.json --json --no-uncertainty",
+           DEAP_CLI, DEAP_SOURCE_DIR);
+  if (tu_run(cmd, out, 1 << 20)) fail_msg("%s: %s", cmd, out);
+  json_error_t je;
+  json_t *root = json_loads(out, 0, &je);
+  if (!root) fail_msg("not JSON: %s", je.text);
+  json_t *lim = json_object_get(root, "limits");
+  assert_string_equal(json_string_value(json_object_get(lim, "pull_in_margin_kind")),
+                      "stiffness-ratio");
+  const double m = json_real_value(json_object_get(json_object_get(lim, "margins"), "pull-in"));
+  const double vm = json_real_value(json_object_get(lim, "pull_in_voltage_margin"));
+  print_message("design scene: pull-in stiffness ratio %.4g, as a voltage margin %.4g\n", m, vm);
+  assert_true(fabs(vm - (1 - sqrt(1 - m))) < 1e-12 && vm < m);
+  /* the extrapolation note goes with the cycle without the uncertainty block */
+  json_t *x = json_object_get(json_object_get(root, "cycle"), "extrapolation");
+  assert_non_null(x);
+  assert_true(json_is_true(json_object_get(x, "extrapolated")));
+  assert_non_null(strstr(json_string_value(json_object_get(x, "note")), "equibiaxially"));
+  assert_null(json_object_get(root, "uncertainty"));
+  json_decref(root);
+  snprintf(cmd, sizeof cmd, "%s simulate %s/fits/vhb4910-synthetic.json --no-uncertainty",
+           DEAP_CLI, DEAP_SOURCE_DIR);
+  if (tu_run(cmd, out, 1 << 20)) fail_msg("%s: %s", cmd, out);
+  assert_non_null(strstr(out, "model range"));
+  assert_non_null(strstr(out, "stiffness ratio, scales as V^2; as a voltage margin"));
+  /* a pull-in under voltage control: the voltage ratio */
+  snprintf(cmd, sizeof cmd, "%s simulate %s/fits/vhb4910-synthetic.json "
+           "%s/datasets/scenes/neo-hookean-pull-in.json --json --no-uncertainty --dynamics "
+           "quasi-static", DEAP_CLI, DEAP_SOURCE_DIR, DEAP_SOURCE_DIR);
+  if (tu_run(cmd, out, 1 << 20)) fail_msg("%s: %s", cmd, out);
+  root = json_loads(out, 0, &je);
+  if (!root) fail_msg("not JSON: %s", je.text);
+  lim = json_object_get(root, "limits");
+  const char *kind = json_string_value(json_object_get(lim, "pull_in_margin_kind"));
+  print_message("neo-Hookean pull-in scene: %s\n", kind);
+  assert_string_equal(kind, "voltage-ratio");
+  assert_true(json_real_value(json_object_get(lim, "pull_in_voltage_margin")) ==
+              json_real_value(json_object_get(json_object_get(lim, "margins"), "pull-in")));
+  json_decref(root);
+  /* --trajectory-rate in a quasi-static run: rows at the rate asked (1 s phases) */
+  char *dir = tu_tempdir();
+  size_t rows[2];
+  const double hz[2] = {100, 1000};
+  for (int i = 0; i < 2; i++) {
+    snprintf(cmd, sizeof cmd, "%s simulate %s/fits/vhb4910-synthetic.json "
+             "%s/datasets/scenes/paper-experiment-lp4.json --no-uncertainty --dynamics "
+             "quasi-static --trajectory %s/t%d.csv --trajectory-rate %g", DEAP_CLI,
+             DEAP_SOURCE_DIR, DEAP_SOURCE_DIR, dir, i, hz[i]);
+    if (tu_run(cmd, out, 1 << 20)) fail_msg("%s: %s", cmd, out);
+    char p[1200];
+    snprintf(p, sizeof p, "%s/t%d.csv", dir, i);
+    rows[i] = count_lines(p);
+  }
+  print_message("trajectory rows at 100 Hz %zu, at 1000 Hz %zu\n", rows[0], rows[1]);
+  assert_true(rows[1] >= 3000 && rows[1] > 5 * rows[0]);
+  free(dir);
+  free(out);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_sine_dissipation_closed_form),
@@ -252,6 +329,7 @@ int main(void) {
       cmocka_unit_test(test_dead_load_steady_equals_integrated),
       cmocka_unit_test(test_bad_options),
       cmocka_unit_test(test_cli_cycles_json),
+      cmocka_unit_test(test_cli_small_items),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -175,6 +175,11 @@ DEAP_API int deap_uq_result_n_failed(const deap_uq_result *res);
 DEAP_API double deap_uq_result_limit_fraction(const deap_uq_result *res, int limit);
 /* One propagated output (deap_uq_output_id); NULL if out of range; valid as long as res. */
 DEAP_API const deap_uq_output *deap_uq_result_output(const deap_uq_result *res, int id);
+/* The scene's cycle r (from deap_simulate) against the tested range of the distribution's fit,
+ * without a propagation: x (may be NULL) gets the check, and r keeps its note, so that the
+ * cycle's text and JSON carry it ("extrapolation" in "cycle"). */
+DEAP_API void deap_uq_check_range(const deap_param_dist *d, const deap_scene *scene,
+                                  deap_sim_result *r, deap_uq_extrapolation *x);
 /* What the scene asks of the model compared with the fit; valid as long as res. */
 DEAP_API const deap_uq_extrapolation *deap_uq_result_extrapolation(const deap_uq_result *res);
 /* The simulation at the centre parameters and deap_simulate's status there (0 or

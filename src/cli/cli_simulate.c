@@ -167,9 +167,15 @@ void deap_cli_print_sim_report(FILE *out, const deap_scene *s, const deap_sim_re
   print_energy(out, "viscous dissipation", r->dissipated_J);
   print_energy(out, "snap loss (jumps)", r->snap_loss_J);
   print_energy(out, "energy balance residual", r->energy_balance_residual_J);
+  if (r->range_checked)
+    fprintf(out, "  %-26s %s\n", "model range", r->range_note);
   fprintf(out, "Limits (margin = 1 - value/limit, min over the cycle):\n");
   for (int i = 0; i < DEAP_N_LIMITS; i++) {
     if (isnan(r->margin[i])) fprintf(out, "  %-26s n/a\n", deap_limit_name(i));
+    else if (i == DEAP_LIMIT_PULL_IN && r->pull_in_margin_kind == 2)
+      fprintf(out, "  %-26s %.4g (stiffness ratio, scales as V^2; as a voltage margin %.4g)%s\n",
+              deap_limit_name(i), r->margin[i], 1 - sqrt(fmax(1 - r->margin[i], 0)),
+              isnan(r->limit_time_s[i]) ? "" : "  CROSSED");
     else if (isnan(r->limit_time_s[i])) fprintf(out, "  %-26s %.4g\n", deap_limit_name(i), r->margin[i]);
     else fprintf(out, "  %-26s %.4g  CROSSED at t = %.4g s\n", deap_limit_name(i), r->margin[i],
                  r->limit_time_s[i]);
@@ -250,6 +256,8 @@ static int traj_rate(const deap_scene *s, double hz, deap_sim_options *o) {
     return CLI_EUSAGE;
   }
   if (n > o->samples_per_phase) o->samples_per_phase = (int)n;
+  /* a quasi-static run samples once per time step: as many steps as samples (issue 23) */
+  if (n > o->qs_steps) o->qs_steps = (int)n;
   return CLI_OK;
 }
 
@@ -490,6 +498,12 @@ int deap_cli_simulate(int argc, char **argv) {
   }
   free(tc.s);
   if (srun == DEAP_OK || srun == DEAP_EUNSTABLE) {
+    /* the tested range goes with the cycle whatever the options (issue 23) */
+    deap_param_dist *dist = malloc(sizeof *dist);
+    deap_error derr;
+    if (dist && deap_uq_dist_read(a.pos[0], dist, &derr) == 0)
+      deap_uq_check_range(dist, &scene, r, NULL);
+    free(dist);
     const int pc = sim_print(&a, &scene, r, a.plot_dir ? &keep : NULL, first,
                              a.many && srun == DEAP_OK ? &cyc : NULL);
     if (pc) code = pc;
