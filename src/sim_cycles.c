@@ -127,52 +127,57 @@ static double state_residual(const cyc_ctx *c, const sim_state *start, const sim
 /* The periodic solve. On success *per holds the periodic start state, res/st its cycle. */
 static int periodic_solve(cyc_ctx *c, const deap_cycles_options *co, sim_state *per,
                           deap_sim_result *res, sim_stats *st, int *converged, deap_error *err) {
-  sim_state S = {.frame = NULL}, F = {.frame = NULL};
+  /* (Sg, Fg): the start and end of the last accepted cycle; the trial starts at the update of
+   * that pair with the step beta, halved when the trial fails (no equilibrium) or its residual
+   * grows more than twofold, doubled back towards 1 when it is accepted */
+  sim_state Sg = {.frame = NULL}, Fg = {.frame = NULL}, S = {.frame = NULL}, F = {.frame = NULL};
   double q_prev[Q_N], q[Q_N];
-  int have_prev = 0, rc;
-  double beta = 1, r_prev = INFINITY;
+  int rc;
+  double beta = 1, rg = INFINITY;
   *converged = 0;
-  rc = one_cycle(c, NULL, &S, res, st, err); /* from rest */
+  rc = one_cycle(c, NULL, &Fg, res, st, err); /* from rest */
   if (rc) goto done;
   quantities(res, st, c->period, q_prev);
-  {
-    /* the closed-form periodic part from the cycle from rest (h = 0 at its start) */
-    sim_state Z = {.frame = NULL};
-    Z.y[Y_L] = c->m->lp;
-    if (S.frame) rc = deap__annulus_clone(S.frame, &Z.frame, err);
-    if (!rc && Z.frame) {
-      const double zero[DEAP_MAX_PRONY] = {0};
-      deap__annulus_combine_terms(Z.frame, Z.frame, zero, zero);
-    }
-    if (!rc) periodic_update(c, &S, &Z, 1);
-    deap__sim_state_free(&Z);
-    if (rc) goto done;
+  Sg.y[Y_L] = c->m->lp; /* rest: h = 0 (the frame's terms zeroed on a clone of the end) */
+  if (Fg.frame) rc = deap__annulus_clone(Fg.frame, &Sg.frame, err);
+  if (!rc && Sg.frame) {
+    const double zero[DEAP_MAX_PRONY] = {0};
+    deap__annulus_combine_terms(Sg.frame, Sg.frame, zero, zero);
   }
-  have_prev = 1;
+  if (rc) goto done;
   while (c->iterations < co->max_iterations) {
+    rc = copy_state(&S, &Fg, err);
+    if (rc) goto done;
+    periodic_update(c, &S, &Sg, beta);
     rc = one_cycle(c, &S, &F, res, st, err);
+    if (rc == DEAP_EUNSTABLE || rc == DEAP_ENOCONV) {
+      deap_error_clear(err);
+      rc = DEAP_OK;
+      if ((beta *= 0.5) < 1.0 / 1024) break;
+      continue;
+    }
     if (rc) goto done;
     quantities(res, st, c->period, q);
     const double rs = state_residual(c, &S, &F, st);
+    if (rs > 2 * rg) {
+      if ((beta *= 0.5) < 1.0 / 1024) break;
+      continue;
+    }
     double re = 0;
-    if (have_prev)
-      for (int i = 0; i < N_ENERGY; i++) re = fmax(re, fabs(q[i] - q_prev[i]) / energy_scale(q));
-    if (rs <= co->tol && have_prev && re <= co->tol) {
+    for (int i = 0; i < N_ENERGY; i++) re = fmax(re, fabs(q[i] - q_prev[i]) / energy_scale(q));
+    if (rs <= co->tol && re <= co->tol) {
       *converged = 1;
       rc = copy_state(per, &S, err);
       goto done;
     }
     memcpy(q_prev, q, sizeof q);
-    if (rs > r_prev) beta = fmax(0.5 * beta, 1.0 / 64); /* growing: damp the update */
-    r_prev = rs;
-    sim_state next = {.frame = NULL};
-    rc = copy_state(&next, &F, err);
-    if (!rc) periodic_update(c, &next, &S, beta);
-    if (!rc) rc = copy_state(&S, &next, err);
-    deap__sim_state_free(&next);
-    if (rc) goto done;
+    rg = rs;
+    beta = fmin(1, 2 * beta);
+    if ((rc = copy_state(&Sg, &S, err)) || (rc = copy_state(&Fg, &F, err))) goto done;
   }
 done:
+  deap__sim_state_free(&Sg);
+  deap__sim_state_free(&Fg);
   deap__sim_state_free(&S);
   deap__sim_state_free(&F);
   return rc;
