@@ -78,8 +78,10 @@ static double leakage_time(const deap_scene *s) {
  * G ~ t^-n has tan delta = tan(n pi / 2) at every frequency (the Nutting / Scott-Blair form), and
  * n is the fit's log-slope -d ln G / d ln t over [tau_fast, 5 tau_fast] (the shared VHB 4910
  * files: n 0.24-0.28 over 1-5 s in the data, tan delta about 0.4; issue 23). n is clamped to
- * [0, 0.9]. Returns the loss tangent (0: no Prony term, nothing to estimate from; -1: the
- * natural frequency is resolved, the Prony terms' own loss stands) and the slope and window. */
+ * [0, 0.9]. A material's loss_factor (a frequency test) is taken instead when given (slope
+ * NAN). Returns the loss tangent (0: no Prony term and no loss factor, nothing to estimate from;
+ * -1: the natural frequency is resolved, the Prony terms' own loss stands) and the slope and
+ * window. */
 #define UNSEEN_RATIO 10.0
 double deap__fidelity_unseen_loss(const deap_material *mat, double w, double *slope,
                                   double *t_from_s) {
@@ -88,8 +90,12 @@ double deap__fidelity_unseen_loss(const deap_material *mat, double w, double *sl
     if (mat->g[k] > 0) tf = fmin(tf, mat->tau[k]);
   if (slope) *slope = 0;
   if (t_from_s) *t_from_s = tf;
+  if (isfinite(tf) && !(w * tf > UNSEEN_RATIO)) return -1;
+  if (mat->loss_factor > 0) {
+    if (slope) *slope = NAN; /* the material's own block: no slope estimate */
+    return mat->loss_factor;
+  }
   if (!isfinite(tf)) return 0;
-  if (!(w * tf > UNSEEN_RATIO)) return -1;
   double G1 = deap_material_g_inf(mat), G5 = G1;
   for (int k = 0; k < mat->n_prony; k++) {
     G1 += mat->g[k] * exp(-tf / mat->tau[k]);
@@ -449,13 +455,17 @@ static int unseen_damping(const deap_material *mat, const deap_scene *s, const d
     store += mat->g[k] * wt * wt / (1 + wt * wt);
     loss += mat->g[k] * wt / (1 + wt * wt);
   }
-  char wbuf[420];
+  char wbuf[600], src[160];
+  if (isnan(n))
+    snprintf(src, sizeof src, "the material's loss_factor");
+  else
+    snprintf(src, sizeof src, "the fit's relaxation slope n = %.3g over %.3g-%.3g s "
+             "(tan(n pi/2)); the material gives no loss_factor", n, tf, 5 * tf);
   if (res->quasi_static) {
     snprintf(wbuf, sizeof wbuf, "damping: the natural frequency %.4g Hz lies above what the "
              "relaxation fit resolves (fastest term %.3g s; its Prony terms give tan delta %.2g "
-             "there): the inertia bound takes tan delta %.2g from the fit's relaxation slope "
-             "n = %.3g over %.3g-%.3g s (tan(n pi/2)); the material gives no loss_factor",
-             1 / Tn, tf, store > 0 ? loss / store : 0, tan_d, n, tf, 5 * tf);
+             "there): the inertia bound takes tan delta %.2g from %s", 1 / Tn, tf,
+             store > 0 ? loss / store : 0, tan_d, src);
     add_warning(res, wbuf);
     return DEAP_OK;
   }
@@ -482,10 +492,11 @@ static int unseen_damping(const deap_material *mat, const deap_scene *s, const d
   }
   snprintf(wbuf, sizeof wbuf, "UNDAMPED dynamic answer: the film rings at %.4g Hz after the "
            "voltage steps, where the fit's Prony terms give tan delta %.2g (fastest term %.3g s); "
-           "the film's high-frequency loss (tan delta %.2g from the relaxation slope n = %.3g, "
-           "tan(n pi/2)) is not in the dynamic model, so Cmin and the energy are a snapshot of the "
-           "ringing (%.3g J from the damped, quasi-static cycle, added to the bound)",
-           1 / Tn, store > 0 ? loss / store : 0, tf, tan_d, n, diff);
+           "the film's high-frequency loss (tan delta %.2g from %s) is not in the dynamic model, "
+           "so Cmin and the energy are a snapshot of the ringing (%.3g J from the damped, "
+           "quasi-static cycle, added to the bound)",
+           1 / Tn, store > 0 ? loss / store : 0, tf, tan_d, isnan(n) ? "the material's loss_factor"
+           : "the fit's relaxation slope", diff);
   add_warning(res, wbuf);
   return DEAP_OK;
 }

@@ -128,11 +128,12 @@ static json_t *model_obj(const deap_material *m) {
   json_t *o = json_object();
   json_object_set_new(o, "formulation", json_string(deap_formulation_name(m->formulation)));
   json_object_set_new(o, "slack", json_string(deap_slack_name(m->slack)));
+  if (m->loss_factor > 0) json_object_set_new(o, "loss_factor", json_real(m->loss_factor));
   return o;
 }
 
-/* "model": {"formulation", "slack"}; a file written before the key existed reads as the default
- * model (nominal, slack film). */
+/* "model": {"formulation", "slack", optional "loss_factor"}; a file written before the key
+ * existed reads as the default model (nominal, slack film, no loss factor). */
 static int read_model(json_t *root, const char *label, deap_material *m, deap_error *err) {
   m->formulation = DEAP_FORM_QLV_NOMINAL;
   m->slack = DEAP_SLACK_FILM;
@@ -146,6 +147,16 @@ static int read_model(json_t *root, const char *label, deap_material *m, deap_er
   if (json_object_get(model, "slack") && deap_slack_parse(s, &m->slack))
     return deap__fail(err, DEAP_EPARSE, label, 0, 0, NULL,
                      "\"model.slack\" must be \"film\", \"cut\" or \"none\"");
+  m->loss_factor = 0;
+  json_t *lf = json_object_get(model, "loss_factor");
+  if (lf) {
+    const double v = json_is_number(lf) ? json_number_value(lf) : NAN;
+    if (!(v > 0 && v < 10))
+      return deap__fail(err, DEAP_EPARSE, label, 0, 0, "model.loss_factor",
+                       "\"model.loss_factor\" must be a loss tangent in (0, 10) (tan delta above "
+                       "the relaxation window, from a frequency test)");
+    m->loss_factor = v;
+  }
   return DEAP_OK;
 }
 

@@ -83,7 +83,7 @@ struct deap_sim_result {
                                    (0: none) */
   long rhs_evals;               /* right-hand side or residual evaluations */
   size_t n_samples;             /* samples written to the buffer */
-  char warnings[512];
+  char warnings[1024];
   /* the scene against the fit's tested range (deap_uq_check_range; range_checked 0: not done) */
   int range_checked, range_extrapolated;
   char range_note[384];

@@ -7,8 +7,13 @@
  *    rest settle geometrically with the slowest term's factor exp(-T/tau), they change by less
  *    than the tolerance after the reported count, and the count matches the slowest time
  *    constant's prediction.
- *  - The steady cycle of the periodic solve equals many integrated cycles. */
+ *  - The steady cycle of the periodic solve equals many integrated cycles.
+ * And the rest of issue 23's simulator items: the damping a relaxation fit cannot see (a
+ * material's loss_factor), the pull-in quantities named apart, the extrapolation note with the
+ * cycle, --trajectory-rate quasi-static. */
 #include "sim_fixture.h"
+#include "deapfit/params.h"
+#include "params_internal.h"
 
 #include <jansson.h>
 #include <stdlib.h>
@@ -322,6 +327,67 @@ static void test_cli_small_items(void **state) {
   free(out);
 }
 
+/* A material's loss_factor is the stated source of the damping above the relaxation window: on
+ * the experiment scene (a 780 Hz ringing after the 4 -> 2 kV step) a loss tangent of 0.4 damps
+ * the ringing within the phase, 1e-6 leaves the inertia bound at the size of the energy. The
+ * parameter file round-trips it and refuses a value outside (0, 10). */
+static void test_loss_factor(void **state) {
+  (void)state;
+  char path[1024], *dir = tu_tempdir(), out_path[1200];
+  snprintf(path, sizeof path, "%s/fits/vhb4910-synthetic.json", DEAP_SOURCE_DIR);
+  deap_params *p = calloc(1, sizeof *p);
+  assert_non_null(p);
+  deap_error e;
+  assert_int_equal(deap_params_read(path, p, &e), 0);
+  assert_true(p->material.loss_factor == 0); /* not in the shipped file */
+  deap_scene s;
+  read_scene("paper-experiment-lp4.json", &s);
+  deap_sim_options o = deap_sim_default_options();
+  o.dynamics = DEAP_DYNAMICS_QUASI_STATIC;
+  double bound[2], energy[2];
+  const double lf[2] = {0.4, 1e-6};
+  for (int i = 0; i < 2; i++) {
+    deap_material m = p->material;
+    m.loss_factor = lf[i];
+    deap_sim_result *r = deap_sim_result_alloc();
+    assert_int_equal(deap_simulate(&m, &s, &o, r, &e), 0);
+    bound[i] = deap_sim_result_item(r, 0)->bound_J;
+    energy[i] = deap_sim_result_value(r, DEAP_SIM_ENERGY_CONVERTED_J);
+    assert_string_equal(deap_sim_result_item(r, 0)->name, "inertia");
+    assert_non_null(strstr(deap_sim_result_warnings(r), "from the material's loss_factor"));
+    deap_sim_result_free(r);
+  }
+  print_message("experiment: inertia bound %.3g J with loss factor 0.4, %.3g J with 1e-6 "
+                "(energy %.3g J)\n", bound[0], bound[1], energy[0]);
+  assert_true(bound[0] < 1e-3 * energy[0]);
+  assert_true(bound[1] > 0.5 * energy[1]);
+  /* the parameter file */
+  p->material.loss_factor = 0.35;
+  snprintf(out_path, sizeof out_path, "%s/lf.json", dir);
+  assert_int_equal(deap_params_write(out_path, p, 0, &e), 0);
+  deap_params *q = calloc(1, sizeof *q);
+  assert_non_null(q);
+  assert_int_equal(deap_params_read(out_path, q, &e), 0);
+  assert_true(q->material.loss_factor == 0.35);
+  char *text = tu_read_file(out_path);
+  assert_non_null(text);
+  char *at = strstr(text, "\"loss_factor\": ");
+  assert_non_null(at);
+  at += strlen("\"loss_factor\": ");
+  const size_t num_len = strcspn(at, ",\n}");
+  char *bad = malloc(strlen(text) + 8);
+  assert_non_null(bad);
+  snprintf(bad, strlen(text) + 8, "%.*s-1%s", (int)(at - text), text, at + num_len);
+  assert_int_not_equal(deap_params_parse(bad, "lf.json", q, &e), 0);
+  free(bad);
+  print_message("bad loss factor: %s (%s)\n", e.message, e.column_name);
+  assert_string_equal(e.column_name, "model.loss_factor");
+  free(text);
+  free(q);
+  free(p);
+  free(dir);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_sine_dissipation_closed_form),
@@ -330,6 +396,7 @@ int main(void) {
       cmocka_unit_test(test_bad_options),
       cmocka_unit_test(test_cli_cycles_json),
       cmocka_unit_test(test_cli_small_items),
+      cmocka_unit_test(test_loss_factor),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -99,6 +99,8 @@ typedef struct deap_material {
   double tau[DEAP_MAX_PRONY];  /* s, > 0 */
   deap_formulation formulation; /* what the Prony series relaxes; zero = nominal (default) */
   deap_slack slack;             /* compression of a film (deap_qlv_stress); zero = none */
+  double loss_factor;           /* tan delta above the relaxation window (a frequency test; the
+                                   simulator's damping of a ringing film); 0 = not given */
 } deap_material;
 
 /* g_inf = 1 - sum g_k. */
