@@ -388,6 +388,47 @@ static void test_loss_factor(void **state) {
   free(dir);
 }
 
+/* A dynamic run of voltage steps on a film whose ringing lies beyond the relaxation window is
+ * undamped: labelled so, and its bound carries the difference from the same cycle
+ * quasi-static (the damped limit), not the ODE tolerance alone. */
+static void test_undamped_dynamic_label(void **state) {
+  (void)state;
+  char path[1024];
+  snprintf(path, sizeof path, "%s/fits/vhb4910-synthetic.json", DEAP_SOURCE_DIR);
+  deap_params *p = calloc(1, sizeof *p);
+  assert_non_null(p);
+  deap_error e;
+  assert_int_equal(deap_params_read(path, p, &e), 0);
+  deap_scene s;
+  read_scene("neo-hookean-pull-in.json", &s);
+  deap_sim_options o = deap_sim_default_options();
+  o.dynamics = DEAP_DYNAMICS_DYNAMIC;
+  deap_sim_result *dyn = deap_sim_result_alloc(), *qs = deap_sim_result_alloc();
+  assert_int_equal(deap_simulate(&p->material, &s, &o, dyn, &e), 0);
+  o.dynamics = DEAP_DYNAMICS_QUASI_STATIC;
+  assert_int_equal(deap_simulate(&p->material, &s, &o, qs, &e), 0);
+  assert_false(deap_sim_result_quasi_static(dyn));
+  assert_non_null(strstr(deap_sim_result_warnings(dyn), "UNDAMPED dynamic answer"));
+  const deap_fidelity_item *ring = NULL, *num = NULL;
+  for (size_t i = 0; i < deap_sim_result_n_items(dyn); i++) {
+    const deap_fidelity_item *it = deap_sim_result_item(dyn, i);
+    if (!strcmp(it->name, "undamped-ringing")) ring = it;
+    if (!strcmp(it->name, "numerical")) num = it;
+  }
+  assert_non_null(ring);
+  assert_non_null(num);
+  const double diff = fabs(deap_sim_result_value(dyn, DEAP_SIM_ENERGY_CONVERTED_J) -
+                           deap_sim_result_value(qs, DEAP_SIM_ENERGY_CONVERTED_J));
+  print_message("undamped dynamic: ringing item %.4g J, |dynamic - quasi-static| %.4g J, ODE "
+                "tolerance item %.3g J\n", ring->bound_J, diff, num->bound_J);
+  assert_true(fabs(ring->bound_J - diff) <= 1e-3 * diff);
+  assert_true(ring->bound_J > 10 * num->bound_J);
+  assert_true(deap_sim_result_value(dyn, DEAP_SIM_ERROR_BOUND_J) >= ring->bound_J);
+  deap_sim_result_free(dyn);
+  deap_sim_result_free(qs);
+  free(p);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_sine_dissipation_closed_form),
@@ -397,6 +438,7 @@ int main(void) {
       cmocka_unit_test(test_cli_cycles_json),
       cmocka_unit_test(test_cli_small_items),
       cmocka_unit_test(test_loss_factor),
+      cmocka_unit_test(test_undamped_dynamic_label),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
