@@ -18,6 +18,7 @@ enum {
   S_DYNAMICS,
   S_RTOL,
   S_CYCLES,
+  S_CYCLE_TOL,
   S_KIND,
   S_SCENE
 };
@@ -47,8 +48,15 @@ static const cli_opt sim_opts[] = {
      .help = "auto (default: the scene decides), quasi-static, dynamic"},
     {.type = CLI_OPT_POSITIVE, .id = S_RTOL, .name = "--rtol", .arg = "X", .def = "1e-8",
      .example = "1e-8", .help = "ODE relative tolerance (1e-8)"},
-    {.type = CLI_OPT_COUNT, .id = S_CYCLES, .name = "--cycles", .arg = "N", .lo = 1, .hi = 1000,
-     .def = "1", .help = "cycles from the relaxed state, the last reported (1)"},
+    {.type = CLI_OPT_COUNT, .id = S_CYCLES, .name = "--cycles", .arg = "N|steady",
+     .choices = "steady", .lo = 1, .hi = 100000, .def = "1",
+     .help = "N cycles from the relaxed state (1 to 100000), the last\n"
+             "reported; steady: until the cycle is periodic (the steady\n"
+             "cycle reported, with the first, the count and the creep)"},
+    {.type = CLI_OPT_POSITIVE, .id = S_CYCLE_TOL, .name = "--cycle-tol", .arg = "X", .def = "1e-6",
+     .example = "1e-6",
+     .help = "periodicity tolerance of --cycles steady (1e-6): relative\n"
+             "change per cycle of the state and of the energies"},
     {.type = CLI_OPT_DIR, .id = CLI_ID_PLOT, .name = "--plot", .arg = "DIR",
      .help = "figures (PNG, SVG) and DIR/index.html: the cycle (stretch-\n"
              "voltage, charge-voltage), the operating area with each limit,\n"
@@ -211,9 +219,15 @@ void deap_cli_print_sim_report(FILE *out, const deap_scene *s, const deap_sim_re
   print_energy(out, "viscous dissipation", r->dissipated_J);
   print_energy(out, "snap loss (jumps)", r->snap_loss_J);
   print_energy(out, "energy balance residual", r->energy_balance_residual_J);
+  if (r->range_checked)
+    fprintf(out, "  %-26s %s\n", "model range", r->range_note);
   fprintf(out, "Limits (margin = 1 - value/limit, min over the cycle):\n");
   for (int i = 0; i < DEAP_N_LIMITS; i++) {
     if (isnan(r->margin[i])) fprintf(out, "  %-26s n/a\n", deap_limit_name(i));
+    else if (i == DEAP_LIMIT_PULL_IN && r->pull_in_margin_kind == 2)
+      fprintf(out, "  %-26s %.4g (stiffness ratio, scales as V^2; as a voltage margin %.4g)%s\n",
+              deap_limit_name(i), r->margin[i], 1 - sqrt(fmax(1 - r->margin[i], 0)),
+              isnan(r->limit_time_s[i]) ? "" : "  CROSSED");
     else if (isnan(r->limit_time_s[i])) fprintf(out, "  %-26s %.4g\n", deap_limit_name(i), r->margin[i]);
     else fprintf(out, "  %-26s %.4g  CROSSED at t = %.4g s\n", deap_limit_name(i), r->margin[i],
                  r->limit_time_s[i]);
@@ -294,6 +308,8 @@ static int traj_rate(const deap_scene *s, double hz, deap_sim_options *o) {
     return CLI_EUSAGE;
   }
   if (n > o->samples_per_phase) o->samples_per_phase = (int)n;
+  /* a quasi-static run samples once per time step: as many steps as samples (issue 23) */
+  if (n > o->qs_steps) o->qs_steps = (int)n;
   return CLI_OK;
 }
 
@@ -305,6 +321,8 @@ typedef struct sim_args {
   double traj_hz;
   deap_sim_options o;
   deap_uq_options uo;
+  int many;                /* --cycles given: deap_simulate_cycles */
+  deap_cycles_options co;
 } sim_args;
 
 static int sim_opt(void *ctx, const cli_opt *o, const cli_opt_value *v) {
@@ -339,15 +357,63 @@ static int sim_opt(void *ctx, const cli_opt *o, const cli_opt_value *v) {
     break;
   case CLI_ID_SEED: a->uo.seed = (unsigned long)v->count; break;
   case CLI_ID_NO_UNCERTAINTY: a->no_uq = 1; break;
-  case S_CYCLES: a->o.cycles = (int)v->count; break;
+  case S_CYCLES:
+    a->many = 1;
+    a->co.steady = v->count < 0; /* the word "steady" */
+    if (v->count > 0) a->co.cycles = v->count;
+    break;
+  case S_CYCLE_TOL:
+    if (!(v->number < 1)) return cli_opt_bad(&cli_simulate_table, o, v->text, "a relative tolerance in (0, 1)");
+    a->co.tol = v->number;
+    break;
   default: break;
   }
   return 0;
 }
 
+/* The "Cycles" section of the text report (--cycles). */
+static void print_cycles(FILE *out, const deap_sim_result *f, const deap_sim_result *l,
+                         const deap_cycles_summary *c, int sought) {
+  fprintf(out, "Cycles (%s):\n", c->method == 0 ? "periodic solve" : "integrated one by one");
+  if (!sought)
+    fprintf(out, "  %-26s not sought: %ld cycles from rest, the last reported above\n",
+            "steady state", c->count);
+  else if (c->steady && c->method == 0)
+    fprintf(out, "  %-26s periodic after %ld cycles (state and energies per cycle within %.3g; "
+                 "the slowest relaxation time, %.4g s, alone predicts %ld)\n", "steady state",
+            c->count, c->tol, c->slowest_tau_s, c->count_slowest);
+  else if (c->steady)
+    fprintf(out, "  %-26s periodic after %ld integrated cycles (state and energies per cycle "
+                 "within %.3g)\n", "steady state", c->count, c->tol);
+  else if (c->method == 1 && c->limit >= 0 && c->limit_cycle == c->count)
+    fprintf(out, "  %-26s not reached: the periodic solve did not converge, and the cycles "
+                 "integrated from rest cross a limit in cycle %ld (reported above)\n",
+            "steady state", c->count);
+  else
+    fprintf(out, "  %-26s none found within %ld cycles (tolerance %.3g)\n", "steady state",
+            c->count, c->tol);
+  print_energy(out, "energy harvested, first", f->energy_harvested_J);
+  print_energy(out, c->steady ? "energy harvested, steady" : "energy harvested, last",
+               l->energy_harvested_J);
+  print_energy(out, "converted first / last", f->energy_converted_J);
+  print_energy(out, "", l->energy_converted_J);
+  print_energy(out, "dissipated first / last", f->dissipated_J);
+  print_energy(out, "", l->dissipated_J);
+  fprintf(out, "  %-26s %.6g (first) -> %.6g, creep %.3g per cycle\n", "mean stretch",
+          c->stretch_mean_first, c->stretch_mean_last, c->creep_per_cycle);
+  if (c->limit >= 0)
+    fprintf(out, "  %-26s %s in cycle %ld, t = %.4g s%s\n", "limit reached",
+            deap_limit_name(c->limit), c->limit_cycle, c->time_to_limit_s,
+            c->limit_extrapolated ? " (the creep extrapolated linearly)" : "");
+  else
+    fprintf(out, "  %-26s none\n", "limit reached");
+  fprintf(out, "  %-26s %d cycles run by the solver\n", "cost", c->iterations);
+}
+
 /* The report on stdout (JSON or text), with the uncertainty unless --no-uncertainty. */
 static int sim_print(const sim_args *a, const deap_scene *scene, const deap_sim_result *r,
-                     cli_plot_uq *keep) {
+                     cli_plot_uq *keep, const deap_sim_result *first,
+                     const deap_cycles_summary *cyc) {
   int code = CLI_OK;
   deap_uq_options uo = a->uo;
   uo.sim = a->o;
@@ -355,6 +421,7 @@ static int sim_print(const sim_args *a, const deap_scene *scene, const deap_sim_
   uo.sim.user_data = NULL;
   if (a->json) {
     char *text = deap_sim_result_to_json(scene, r);
+    if (text && cyc) text = cli_json_attach(text, "cycles", deap_cycles_to_json(first, r, cyc));
     if (text && !a->no_uq && sim_uncertainty(a->pos[0], scene, &uo, 1, &text, keep))
       code = CLI_ESIM;
     if (text) {
@@ -363,6 +430,9 @@ static int sim_print(const sim_args *a, const deap_scene *scene, const deap_sim_
     }
   } else {
     deap_cli_print_sim_report(stdout, scene, r);
+    if (cyc) print_cycles(stdout, first, r, cyc, a->co.steady);
+    if (cyc && !a->no_uq)
+      printf("\nThe uncertainty below is of the cycle from rest.\n");
     if (!a->no_uq && sim_uncertainty(a->pos[0], scene, &uo, 0, NULL, keep)) code = CLI_ESIM;
   }
   return code;
@@ -381,7 +451,8 @@ static int sim_plot(const sim_args *a, const deap_material *mat, const deap_scen
 }
 
 int deap_cli_simulate(int argc, char **argv) {
-  sim_args a = {.o = deap_sim_default_options(), .uo = deap_uq_default_options()};
+  sim_args a = {.o = deap_sim_default_options(), .uo = deap_uq_default_options(),
+                .co = deap_cycles_default_options()};
   cli_plot_uq keep = {0};
   int rc = cli_opt_parse(&cli_simulate_table, argc, argv, sim_opt, &a);
   if (rc) return rc == CLI_OPT_HELP_SHOWN ? CLI_OK : rc;
@@ -407,7 +478,14 @@ int deap_cli_simulate(int argc, char **argv) {
   }
   deap_sim_result *r = calloc(1, sizeof *r);
   if (!r) return cli_out_of_memory();
-  const int srun = deap_simulate(&mat, &scene, &a.o, r, &err);
+  deap_sim_result *first = a.many ? calloc(1, sizeof *first) : NULL;
+  deap_cycles_summary cyc;
+  if (a.many && !first) {
+    free(r);
+    return cli_out_of_memory();
+  }
+  const int srun = a.many ? deap_simulate_cycles(&mat, &scene, &a.o, &a.co, first, r, &cyc, &err)
+                          : deap_simulate(&mat, &scene, &a.o, r, &err);
   int code = CLI_OK;
   if (srun == DEAP_EUNSTABLE) {
     /* A physical limit is a result, not a failure: the report names it (completed = false). */
@@ -423,11 +501,19 @@ int deap_cli_simulate(int argc, char **argv) {
   }
   free(tc.s);
   if (srun == DEAP_OK || srun == DEAP_EUNSTABLE) {
-    const int pc = sim_print(&a, &scene, r, a.plot_dir ? &keep : NULL);
+    /* the tested range goes with the cycle whatever the options (issue 23) */
+    deap_param_dist *dist = malloc(sizeof *dist);
+    deap_error derr;
+    if (dist && deap_uq_dist_read(a.pos[0], dist, &derr) == 0)
+      deap_uq_check_range(dist, &scene, r, NULL);
+    free(dist);
+    const int pc = sim_print(&a, &scene, r, a.plot_dir ? &keep : NULL, first,
+                             a.many && srun == DEAP_OK ? &cyc : NULL);
     if (pc) code = pc;
   }
   if (a.plot_dir && code == CLI_OK) code = sim_plot(&a, &mat, &scene, &keep);
   cli_plot_uq_free(&keep);
+  free(first);
   free(r);
   return code;
 }
