@@ -312,15 +312,24 @@ static int list_fn(const cli_opt *o, void *ctx) {
   FILE *out = ctx;
   if (o->flags & (CLI_OPT_HELP | CLI_OPT_NOT_HERE)) return 0;
   const int values = o->type == CLI_OPT_FLAG ? 0 : o->flags & CLI_OPT_TWO_VALUES ? 2 : 1;
-  char example[128] = "-";
+  const int number = o->type >= CLI_OPT_NUMBER && o->type <= CLI_OPT_COUNT;
+  char example[128] = "-", bad[64] = "-";
   if (o->example) snprintf(example, sizeof example, "%s", o->example);
   else if (o->type == CLI_OPT_CHOICE) {
     const char *bar = strchr(o->choices, '|');
     snprintf(example, sizeof example, "%.*s", bar ? (int)(bar - o->choices) : (int)strlen(o->choices),
              o->choices);
   } else if (o->type == CLI_OPT_COUNT) snprintf(example, sizeof example, "%ld", o->lo);
-  else if (values) snprintf(example, sizeof example, "%s", o->type >= CLI_OPT_NUMBER ? "1" : "x");
-  fprintf(out, "%s\t%s\t%d\t%s\n", o->name, o->alias ? o->alias : "-", values, example);
+  else if (values) snprintf(example, sizeof example, "%s", number ? "1" : "x");
+  if (o->type == CLI_OPT_NONNEG) snprintf(bad, sizeof bad, "-1");
+  else if (o->type == CLI_OPT_POSITIVE) snprintf(bad, sizeof bad, "0");
+  else if (o->type == CLI_OPT_COUNT && o->hi >= o->lo) snprintf(bad, sizeof bad, "%ld", o->hi + 1);
+  else if (number) snprintf(bad, sizeof bad, "x");
+  else if (o->type == CLI_OPT_CHOICE) snprintf(bad, sizeof bad, "no-such-word");
+  const char *kind = o->type == CLI_OPT_FLAG ? "flag" : number ? "number"
+                     : o->type == CLI_OPT_CHOICE ? "choice" : "text";
+  fprintf(out, "%s\t%s\t%d\t%s\t%s\t%s\t%s\t%s\n", o->name, o->alias ? o->alias : "-", values,
+          example, bad, kind, o->choices ? o->choices : "-", o->unit ? o->unit : "-");
   return 0;
 }
 
