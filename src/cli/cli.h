@@ -32,7 +32,7 @@ void cli_print_error(const deap_error *err);
  * loading-unloading curve runs at R on the way up and down. A record with a time column, or
  * rate <= 0, is left as read. Returns 0 or the library status (err set; *rec unchanged). */
 int cli_record_at_rate(deap_record **rec, double rate, deap_error *err);
-/* Map a library status to an exit code for the step that failed. */
+/* Map a library status to an exit code for the step that failed (out of memory: CLI_ENOMEM). */
 int cli_exit_for(int status, int step_code);
 
 /* Remove the atomic writer's temporaries and die of the signal on SIGHUP, SIGINT, SIGQUIT,

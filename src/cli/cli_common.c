@@ -81,6 +81,7 @@ void cli_print_error(const deap_error *err) {
 
 int cli_exit_for(int status, int step_code) {
   if (status == DEAP_EEXIST || status == DEAP_EIO) return CLI_EOUTPUT;
+  if (status == DEAP_ENOMEM) return CLI_ENOMEM;
   return step_code;
 }
 

@@ -234,10 +234,7 @@ static int print_json(const char *path, const deap_measure_result *m, const deap
   json_object_set_new(root, "notes", json_string(m->notes));
   char *text = json_dumps(root, JSON_INDENT(2) | JSON_REAL_PRECISION(10));
   json_decref(root);
-  if (!text) {
-    fprintf(stderr, "deapfit: out of memory\n");
-    return CLI_EOUTPUT;
-  }
+  if (!text) return cli_out_of_memory();
   printf("%s\n", text);
   free(text);
   return CLI_OK;
@@ -256,8 +253,7 @@ static int run_compare(const char *params, const char *scene_path, int uq_sample
   deap_uq_result *uq = malloc(sizeof *uq);
   if (!d || !uq) {
     free(d), free(uq);
-    fprintf(stderr, "deapfit: out of memory\n");
-    return CLI_ESIM;
+    return cli_out_of_memory();
   }
   if (deap_uq_dist_read(params, d, &err)) {
     cli_print_error(&err);

@@ -2,9 +2,10 @@
  * command declares its options once (long name, alias, value type and unit, choices, default,
  * help, group), and from the table come the parsing (`--opt value`, `--opt=value`, `--` ends the
  * options), `deapfit help COMMAND` and so the man page, the output-target checks before any work,
- * the refit recorder and the batch's pass-through. Shared groups (input files, reading, fit,
- * uncertainty) are one array each that several tables include, so an option name means one
- * thing in every command.
+ * the refit recorder and the batch's pass-through. Shared groups are one array each that several
+ * tables include (the input files and --mode of fit, the main job, predict and check; how files
+ * are read; the fit's model options, which the batch passes on), so an option name means one
+ * thing in every command (tests/test_cli_opts.c checks it across all the tables).
  *
  * Adding an option: add its entry to the command's table (or to a shared group) with an id the
  * command's handler switches on; the parser checks its value's type before the handler sees it.
@@ -124,9 +125,10 @@ int cli_opt_error(const cli_opt_table *t, const char *fmt, ...)
 
 /* The command's help from its table: usage, every entry, epilogue. */
 void cli_opt_help(const cli_opt_table *t, FILE *out);
-/* One line per option of t: "NAME<TAB>ALIAS<TAB>VALUES<TAB>EXAMPLE" (VALUES 0, 1 or 2; ALIAS and
- * EXAMPLE '-' when none; EXAMPLE a value the parser accepts), for `deapfit help --options` and
- * the tests that drive every option from the table. */
+/* One line per option of t, tab-separated: NAME ALIAS VALUES EXAMPLE BAD KIND CHOICES UNIT
+ * (VALUES 0, 1 or 2; EXAMPLE a value the command accepts, BAD one the parser refuses; KIND flag,
+ * number, choice or text; '-' where none), for `deapfit help --options COMMAND` and the tests
+ * that drive every option from the table. */
 void cli_opt_list(const cli_opt_table *t, FILE *out);
 
 /* The ids of the shared groups' options (a command's own ids start at CLI_ID_LOCAL). */

@@ -216,7 +216,8 @@ int cli_refit_main(int argc, char **argv) {
   }
   const size_t n_args = json_array_size(args);
   char **recorded = calloc(n_args + 2, sizeof *recorded);
-  char **av = calloc(n_args + (size_t)a.n_extra + 2, sizeof *av);
+  /* a recorded "--opt=value" is replayed as two arguments */
+  char **av = calloc(2 * n_args + (size_t)a.n_extra + 2, sizeof *av);
   int n_rec = 0;
   rc = recorded && av ? CLI_OK : cli_out_of_memory();
   if (!rc) recorded[n_rec++] = "fit";

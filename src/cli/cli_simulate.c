@@ -134,10 +134,7 @@ const cli_opt_table cli_sweep_table = {
 
 int deap_cli_load_material(const char *path, deap_material *mat) {
   deap_params *p = malloc(sizeof *p);
-  if (!p) {
-    fprintf(stderr, "deapfit: out of memory\n");
-    return CLI_EINPUT;
-  }
+  if (!p) return cli_out_of_memory();
   deap_error err;
   deap_error_clear(&err);
   const int rc = deap_params_read(path, p, &err);
