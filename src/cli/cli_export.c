@@ -107,6 +107,10 @@ int cli_export_main(int argc, char **argv) {
   if (!a.params || !a.format_name)
     return cli_opt_error(&cli_export_table, "usage: deapfit export --format abaqus|ansys PARAMS.json "
                                             "[-o FILE]");
+  if (a.o.format == DEAP_FE_ANSYS && a.o.moduli == DEAP_FE_MODULI_LONG_TERM)
+    return cli_opt_error(&cli_export_table, "--moduli long-term applies to --format abaqus only "
+                                            "(Ansys reads TB,HYPER beside TB,PRONY as instantaneous "
+                                            "constants)");
   deap_fe_options o = a.o;
   const char *params = a.params, *output = a.output;
   const int force = a.force;
