@@ -140,9 +140,15 @@ static void test_one_exit_code_per_error_kind(void **state) {
     EXPECT_RC(r, 3, cases[c].bad_input);
     cli_free(&r);
   }
+  cli_result r;
+  /* a backend's name is exact, as the library looks it up: a usage error, not a failed fit */
+  r = cli(e, "fit --tensile '%s/tensile.csv' --backend GSL --json", SAMPLE_DIR);
+  EXPECT_RC(r, 2, "fit --backend GSL");
+  EXPECT_SUBSTR(r.err, "deapfit fit: --backend expects gsl, ceres or lm, got 'GSL'", "--backend GSL");
+  cli_free(&r);
   /* options that do not go together are a usage error too (export exited 3, the bad-input code) */
-  cli_result r = cli(e, "export --format ansys --moduli long-term '%s/fits/vhb4910-synthetic.json'",
-                     DEAP_SOURCE_DIR);
+  r = cli(e, "export --format ansys --moduli long-term '%s/fits/vhb4910-synthetic.json'",
+          DEAP_SOURCE_DIR);
   EXPECT_RC(r, 2, "export --format ansys --moduli long-term");
   EXPECT_SUBSTR(r.err, "deapfit export: --moduli long-term applies to --format abaqus only", "export");
   cli_free(&r);

@@ -7,7 +7,6 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
-#include <strings.h>
 
 /* The options of fit and of the main job, local ids. */
 enum {
@@ -52,7 +51,7 @@ static const cli_opt fit_model_opts[] = {
      .help = "Prony terms (default auto: 1-6 by AICc when relaxation files are\n"
              "given, none otherwise)"},
     {.type = CLI_OPT_CHOICE, .id = F_CRITERION, .name = "--criterion", .arg = "aicc|bic|cv",
-     .choices = "aicc|bic|cv", .def = "aicc",
+     .choices = "aicc|bic|cv", .def = "aicc", .flags = CLI_OPT_ANY_CASE,
      .help = "term-count criterion for auto (default aicc; cv: the worst\n"
              "leave-one-file-out prediction error, two files or more)"},
     {.type = CLI_OPT_CHOICE, .id = F_BRANCH, .name = "--branch", .arg = "loading|all",

@@ -77,14 +77,14 @@ const cli_opt *cli_opt_find(const cli_opt_table *t, const char *name) {
 
 /* ---- values ---- */
 
-/* Index of value among the '|'-separated words (case-insensitive), or -1. */
-static int word_index(const char *words, const char *value) {
+/* Index of value among the '|'-separated words (icase: in any case), or -1. */
+static int word_index(const char *words, const char *value, int icase) {
   const size_t n = strlen(value);
   int k = 0;
   for (const char *w = words; w && *w; k++) {
     const char *bar = strchr(w, '|');
     const size_t len = bar ? (size_t)(bar - w) : strlen(w);
-    if (len == n && !strncasecmp(w, value, n)) return k;
+    if (len == n && !(icase ? strncasecmp(w, value, n) : strncmp(w, value, n))) return k;
     w = bar ? bar + 1 : NULL;
   }
   return -1;
@@ -141,7 +141,7 @@ static int convert(const cli_opt *o, const char *text, cli_opt_value *v) {
     if (o->type == CLI_OPT_POSITIVE && !(v->number > 0)) return -1;
     return 0;
   case CLI_OPT_COUNT:
-    if (o->choices && (v->choice = word_index(o->choices, text)) >= 0) return v->count = -1, 0;
+    if (o->choices && (v->choice = word_index(o->choices, text, 0)) >= 0) return v->count = -1, 0;
     errno = 0;
     v->count = strtol(text, &end, 10);
     if (end == text || *end || errno || text[0] == '-' || text[0] == '+') return -1;
@@ -149,7 +149,7 @@ static int convert(const cli_opt *o, const char *text, cli_opt_value *v) {
     v->number = (double)v->count;
     return 0;
   case CLI_OPT_CHOICE:
-    v->choice = word_index(o->choices, text);
+    v->choice = word_index(o->choices, text, (o->flags & CLI_OPT_ANY_CASE) != 0);
     return v->choice >= 0 || (o->accept && !o->accept(text)) ? 0 : -1;
   default: return 0;
   }

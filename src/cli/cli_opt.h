@@ -43,7 +43,9 @@ enum {
   CLI_OPT_SHOWN_ABOVE = 1u << 2, /* help: named on the line of the entry before it */
   CLI_OPT_NOT_HERE = 1u << 3,   /* help: listed, but refused (another form of the command) */
   CLI_OPT_TWO_VALUES = 1u << 4, /* takes two values: --opt V1 V2 (or --opt=V1 V2) */
-  CLI_OPT_HELP = 1u << 5        /* prints the command's help and stops */
+  CLI_OPT_HELP = 1u << 5,       /* prints the command's help and stops */
+  CLI_OPT_ANY_CASE = 1u << 6    /* CHOICE: the words match in any case (else exactly; accept may
+                                 * take more spellings, as the library reads them) */
 };
 
 struct cli_opt;

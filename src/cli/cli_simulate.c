@@ -23,6 +23,10 @@ enum {
 };
 
 static int accept_integrator(const char *v) { return deap_integrator_get(v) ? 0 : -1; }
+static int accept_kind(const char *v) {
+  deap_sweep_kind k;
+  return deap_sweep_parse(v, &k);
+}
 
 static const cli_opt sim_opts[] = {
     {.type = CLI_OPT_GROUP, .group = cli_opts_help},
@@ -107,7 +111,7 @@ static int sim_uncertainty(const char *params, const deap_scene *scene, const de
 static const cli_opt sweep_opts[] = {
     {.type = CLI_OPT_GROUP, .group = cli_opts_help},
     {.type = CLI_OPT_CHOICE, .id = S_KIND, .name = "--kind", .arg = "prestretch|area|frequency",
-     .choices = "prestretch|area|frequency"},
+     .choices = "prestretch|area|frequency", .accept = accept_kind},
     {.type = CLI_OPT_INPUT, .id = S_SCENE, .name = "--scene", .arg = "S.json",
      .help = "base scene (default: the paper's design scene)"},
     {.type = CLI_OPT_OUTPUT, .id = CLI_ID_OUTPUT, .name = "--output", .alias = "-o",
