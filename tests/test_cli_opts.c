@@ -227,6 +227,19 @@ static void test_refit_slack_cut(void **state) {
   EXPECT_RC(r, 0, "refit of --slack cut");
   EXPECT_SUBSTR(r.err, "the same 1 input file(s)", "refit inputs");
   cli_free(&r);
+  /* a fit option given to refit follows the recorded ones (it overrides them); an input file is
+   * refused */
+  r = cli(e, "refit p1.json --slack film --json");
+  EXPECT_RC(r, 0, "refit --slack film");
+  json_t *over = json_loads(r.out, 0, NULL);
+  assert_non_null(over);
+  assert_string_equal(jstr(over, "model.slack"), "film");
+  json_decref(over);
+  cli_free(&r);
+  r = cli(e, "refit p1.json --tensile cut --json");
+  EXPECT_RC(r, 2, "refit --tensile");
+  EXPECT_SUBSTR(r.err, "the input files are the recorded ones", "refit --tensile");
+  cli_free(&r);
   char *p2 = path_in(e, "p2.json");
   json_t *k = load_json_file(p2);
   assert_string_equal(jstr(j, "model.slack"), "cut");

@@ -119,6 +119,7 @@ static const cli_opt refit_opts[] = {
 
 const cli_opt_table cli_refit_table = {
     .command = "refit", .help_cmd = "refit", .width = 20, .opts = refit_opts,
+    .pass = &cli_fit_table,
     .usage =
         "Usage: deapfit refit PARAMS.json (-o OUT.json | --json) [--force] [--plot DIR] [-v]\n"
         "Fits again with the arguments recorded in PARAMS.json (\"tool.arguments\": the input\n"
@@ -128,9 +129,11 @@ const cli_opt_table cli_refit_table = {
         "recorded one and a changed file is reported. Parameter files written before this\n"
         "key existed cannot be refitted.\n",
     .epilogue = "The output options (-o, --json, --force, --plot, -v) are taken from this command\n"
-                "line only, never from the parameter file.\n"};
+                "line only, never from the parameter file. Fit options given here (not input\n"
+                "files) follow the recorded ones and so override them (e.g. --max-iterations N).\n"};
 
-/* refit's own command line: the parameter file, and its output options in order. */
+/* refit's own command line: the parameter file, its output options and the fit options that
+ * override the recorded ones, in order. */
 typedef struct refit_args {
   const char *params, *output;
   char **extra; /* the output options, as fit takes them */
@@ -146,7 +149,10 @@ static int refit_opt(void *ctx, const cli_opt *o, const cli_opt_value *v) {
     a->params = v->text;
     return 0;
   }
-  if (o->id == CLI_ID_OUTPUT) a->output = v->text;
+  if (v->passed && (o->id == CLI_ID_TENSILE || o->id == CLI_ID_RELAX))
+    return cli_opt_error(&cli_refit_table, "'%s': the input files are the recorded ones (see deapfit "
+                                           "help refit)", o->name);
+  if (!v->passed && o->id == CLI_ID_OUTPUT) a->output = v->text;
   a->extra[a->n_extra++] = (char *)o->name;
   if (v->text) a->extra[a->n_extra++] = (char *)v->text;
   return 0;
