@@ -328,8 +328,9 @@ static int list_fn(const cli_opt *o, void *ctx) {
   else if (o->type == CLI_OPT_CHOICE) snprintf(bad, sizeof bad, "no-such-word");
   const char *kind = o->type == CLI_OPT_FLAG ? "flag" : number ? "number"
                      : o->type == CLI_OPT_CHOICE ? "choice" : "text";
-  fprintf(out, "%s\t%s\t%d\t%s\t%s\t%s\t%s\t%s\n", o->name, o->alias ? o->alias : "-", values,
-          example, bad, kind, o->choices ? o->choices : "-", o->unit ? o->unit : "-");
+  fprintf(out, "%s\t%s\t%d\t%s\t%s\t%s\t%s\t%s\t%s\n", o->name, o->alias ? o->alias : "-",
+          values, example, bad, kind, o->choices ? o->choices : "-", o->unit ? o->unit : "-",
+          o->def ? o->def : "-");
   return 0;
 }
 

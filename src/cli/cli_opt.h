@@ -13,7 +13,11 @@
  *   deapfit CMD: unknown option '--x' (see deapfit help CMD)
  *   deapfit CMD: --x needs a value (see deapfit help CMD)
  *   deapfit CMD: --x expects WHAT, got 'VALUE'
- *   deapfit CMD: unexpected argument 'A' (see deapfit help CMD) */
+ *   deapfit CMD: --x takes no value, got 'VALUE'
+ *   deapfit CMD: --x is not an option of this form of the command (see deapfit help CMD)
+ *   deapfit CMD: unexpected argument 'A' (see deapfit help CMD)
+ * A table may pass on another's options (t->pass): the batch and refit hand fit's options to
+ * the fits they run. */
 #ifndef DEAP_CLI_OPT_H
 #define DEAP_CLI_OPT_H
 
@@ -128,8 +132,8 @@ int cli_opt_error(const cli_opt_table *t, const char *fmt, ...)
 /* The command's help from its table: usage, every entry, epilogue. */
 void cli_opt_help(const cli_opt_table *t, FILE *out);
 /* One line per option of t, tab-separated: NAME ALIAS VALUES EXAMPLE BAD KIND CHOICES UNIT
- * (VALUES 0, 1 or 2; EXAMPLE a value the command accepts, BAD one the parser refuses; KIND flag,
- * number, choice or text; '-' where none), for `deapfit help --options COMMAND` and the tests
+ * DEFAULT (VALUES 0, 1 or 2; EXAMPLE a value the command accepts, BAD one the parser refuses;
+ * KIND flag, number, choice or text; '-' where none), for `deapfit help --options COMMAND` and the tests
  * that drive every option from the table. */
 void cli_opt_list(const cli_opt_table *t, FILE *out);
 
