@@ -77,14 +77,14 @@ const cli_opt *cli_opt_find(const cli_opt_table *t, const char *name) {
 
 /* ---- values ---- */
 
-/* Index of value among the '|'-separated words (case-insensitive), or -1. */
-static int word_index(const char *words, const char *value) {
+/* Index of value among the '|'-separated words (icase: in any case), or -1. */
+static int word_index(const char *words, const char *value, int icase) {
   const size_t n = strlen(value);
   int k = 0;
   for (const char *w = words; w && *w; k++) {
     const char *bar = strchr(w, '|');
     const size_t len = bar ? (size_t)(bar - w) : strlen(w);
-    if (len == n && !strncasecmp(w, value, n)) return k;
+    if (len == n && !(icase ? strncasecmp(w, value, n) : strncmp(w, value, n))) return k;
     w = bar ? bar + 1 : NULL;
   }
   return -1;
@@ -141,7 +141,7 @@ static int convert(const cli_opt *o, const char *text, cli_opt_value *v) {
     if (o->type == CLI_OPT_POSITIVE && !(v->number > 0)) return -1;
     return 0;
   case CLI_OPT_COUNT:
-    if (o->choices && (v->choice = word_index(o->choices, text)) >= 0) return v->count = -1, 0;
+    if (o->choices && (v->choice = word_index(o->choices, text, 0)) >= 0) return v->count = -1, 0;
     errno = 0;
     v->count = strtol(text, &end, 10);
     if (end == text || *end || errno || text[0] == '-' || text[0] == '+') return -1;
@@ -149,7 +149,7 @@ static int convert(const cli_opt *o, const char *text, cli_opt_value *v) {
     v->number = (double)v->count;
     return 0;
   case CLI_OPT_CHOICE:
-    v->choice = word_index(o->choices, text);
+    v->choice = word_index(o->choices, text, (o->flags & CLI_OPT_ANY_CASE) != 0);
     return v->choice >= 0 || (o->accept && !o->accept(text)) ? 0 : -1;
   default: return 0;
   }
@@ -312,15 +312,25 @@ static int list_fn(const cli_opt *o, void *ctx) {
   FILE *out = ctx;
   if (o->flags & (CLI_OPT_HELP | CLI_OPT_NOT_HERE)) return 0;
   const int values = o->type == CLI_OPT_FLAG ? 0 : o->flags & CLI_OPT_TWO_VALUES ? 2 : 1;
-  char example[128] = "-";
+  const int number = o->type >= CLI_OPT_NUMBER && o->type <= CLI_OPT_COUNT;
+  char example[128] = "-", bad[64] = "-";
   if (o->example) snprintf(example, sizeof example, "%s", o->example);
   else if (o->type == CLI_OPT_CHOICE) {
     const char *bar = strchr(o->choices, '|');
     snprintf(example, sizeof example, "%.*s", bar ? (int)(bar - o->choices) : (int)strlen(o->choices),
              o->choices);
   } else if (o->type == CLI_OPT_COUNT) snprintf(example, sizeof example, "%ld", o->lo);
-  else if (values) snprintf(example, sizeof example, "%s", o->type >= CLI_OPT_NUMBER ? "1" : "x");
-  fprintf(out, "%s\t%s\t%d\t%s\n", o->name, o->alias ? o->alias : "-", values, example);
+  else if (values) snprintf(example, sizeof example, "%s", number ? "1" : "x");
+  if (o->type == CLI_OPT_NONNEG) snprintf(bad, sizeof bad, "-1");
+  else if (o->type == CLI_OPT_POSITIVE) snprintf(bad, sizeof bad, "0");
+  else if (o->type == CLI_OPT_COUNT && o->hi >= o->lo) snprintf(bad, sizeof bad, "%ld", o->hi + 1);
+  else if (number) snprintf(bad, sizeof bad, "x");
+  else if (o->type == CLI_OPT_CHOICE) snprintf(bad, sizeof bad, "no-such-word");
+  const char *kind = o->type == CLI_OPT_FLAG ? "flag" : number ? "number"
+                     : o->type == CLI_OPT_CHOICE ? "choice" : "text";
+  fprintf(out, "%s\t%s\t%d\t%s\t%s\t%s\t%s\t%s\t%s\n", o->name, o->alias ? o->alias : "-",
+          values, example, bad, kind, o->choices ? o->choices : "-", o->unit ? o->unit : "-",
+          o->def ? o->def : "-");
   return 0;
 }
 

@@ -2,9 +2,10 @@
  * command declares its options once (long name, alias, value type and unit, choices, default,
  * help, group), and from the table come the parsing (`--opt value`, `--opt=value`, `--` ends the
  * options), `deapfit help COMMAND` and so the man page, the output-target checks before any work,
- * the refit recorder and the batch's pass-through. Shared groups (input files, reading, fit,
- * uncertainty) are one array each that several tables include, so an option name means one
- * thing in every command.
+ * the refit recorder and the batch's pass-through. Shared groups are one array each that several
+ * tables include (the input files and --mode of fit, the main job, predict and check; how files
+ * are read; the fit's model options, which the batch passes on), so an option name means one
+ * thing in every command (tests/test_cli_opts.c checks it across all the tables).
  *
  * Adding an option: add its entry to the command's table (or to a shared group) with an id the
  * command's handler switches on; the parser checks its value's type before the handler sees it.
@@ -12,7 +13,11 @@
  *   deapfit CMD: unknown option '--x' (see deapfit help CMD)
  *   deapfit CMD: --x needs a value (see deapfit help CMD)
  *   deapfit CMD: --x expects WHAT, got 'VALUE'
- *   deapfit CMD: unexpected argument 'A' (see deapfit help CMD) */
+ *   deapfit CMD: --x takes no value, got 'VALUE'
+ *   deapfit CMD: --x is not an option of this form of the command (see deapfit help CMD)
+ *   deapfit CMD: unexpected argument 'A' (see deapfit help CMD)
+ * A table may pass on another's options (t->pass): the batch and refit hand fit's options to
+ * the fits they run. */
 #ifndef DEAP_CLI_OPT_H
 #define DEAP_CLI_OPT_H
 
@@ -42,7 +47,9 @@ enum {
   CLI_OPT_SHOWN_ABOVE = 1u << 2, /* help: named on the line of the entry before it */
   CLI_OPT_NOT_HERE = 1u << 3,   /* help: listed, but refused (another form of the command) */
   CLI_OPT_TWO_VALUES = 1u << 4, /* takes two values: --opt V1 V2 (or --opt=V1 V2) */
-  CLI_OPT_HELP = 1u << 5        /* prints the command's help and stops */
+  CLI_OPT_HELP = 1u << 5,       /* prints the command's help and stops */
+  CLI_OPT_ANY_CASE = 1u << 6    /* CHOICE: the words match in any case (else exactly; accept may
+                                 * take more spellings, as the library reads them) */
 };
 
 struct cli_opt;
@@ -124,9 +131,10 @@ int cli_opt_error(const cli_opt_table *t, const char *fmt, ...)
 
 /* The command's help from its table: usage, every entry, epilogue. */
 void cli_opt_help(const cli_opt_table *t, FILE *out);
-/* One line per option of t: "NAME<TAB>ALIAS<TAB>VALUES<TAB>EXAMPLE" (VALUES 0, 1 or 2; ALIAS and
- * EXAMPLE '-' when none; EXAMPLE a value the parser accepts), for `deapfit help --options` and
- * the tests that drive every option from the table. */
+/* One line per option of t, tab-separated: NAME ALIAS VALUES EXAMPLE BAD KIND CHOICES UNIT
+ * DEFAULT (VALUES 0, 1 or 2; EXAMPLE a value the command accepts, BAD one the parser refuses;
+ * KIND flag, number, choice or text; '-' where none), for `deapfit help --options COMMAND` and the tests
+ * that drive every option from the table. */
 void cli_opt_list(const cli_opt_table *t, FILE *out);
 
 /* The ids of the shared groups' options (a command's own ids start at CLI_ID_LOCAL). */
