@@ -59,6 +59,7 @@ set(DEAP_LIB_SOURCES
     src/error.c
     src/fe_export.c
     src/fidelity.c
+    src/figure_data.c
     src/fit.c
     src/fit_cv.c
     src/fit_eval.c
@@ -182,6 +183,7 @@ add_executable(deapfit_cli
     src/cli/cli_opt_groups.c
     src/cli/cli_plot.c
     src/cli/cli_plot_measure.c
+    src/cli/cli_plot_params.c
     src/cli/cli_plot_sim.c
     src/cli/cli_predict.c
     src/cli/cli_refit.c

@@ -4,9 +4,19 @@
  * energy distribution) as a valid, non-empty PNG (signature, IHDR first, IEND last) and SVG (an
  * XML document with one <svg> root), index.html references each; nothing is replaced without
  * --force; predict, simulate, sweep and measure write their figures too. Needs PLplot's cairo
- * driver. */
+ * driver. What the figures draw is checked against independent oracles (src/figure_data.h): the
+ * thinning of a 90k-row relaxation keeps every ramp row and the peak and spaces the hold evenly
+ * in log time; the bands' sd equals J C J^T with J from closed-form derivatives of G(t) and from
+ * central differences of the QLV stress; each Monte Carlo sample's fate; the histogram's counts
+ * agree with the report's. */
 #define _DEFAULT_SOURCE
 #include "testutil.h"
+
+#include "deapfit/sim.h"
+#include "deapfit/uncertainty.h"
+#include "figure_data.h"
+
+#include <math.h>
 
 #include <stdio.h>
 #include <stdlib.h>
@@ -97,6 +107,15 @@ static void test_main_command_plots(void **state) {
   char *html = tu_read_file(path);
   assert_non_null(strstr(html, "C10 = "));
   assert_non_null(strstr(html, "harvested"));
+  /* the parameter table: every fitted parameter with both intervals */
+  assert_non_null(strstr(html, "id=\"parameters\""));
+  assert_non_null(strstr(html, "95 % interval (block bootstrap"));
+  static const char *const names[] = {"C10", "C20", "C30", "g_1", "tau_1", "g_3", "tau_3"};
+  for (size_t i = 0; i < sizeof names / sizeof names[0]; i++) {
+    char cell[64];
+    snprintf(cell, sizeof cell, "<tr><td>%s</td>", names[i]);
+    if (!strstr(html, cell)) fail_msg("index.html: no table row for %s", names[i]);
+  }
   /* again without --force: refused (exit 5), index.html untouched; with --force: replaced */
   if (tu_run(cmd, out, sizeof out) != 5) fail_msg("second run did not exit 5: %.2000s", out);
   assert_non_null(strstr(out, "not replaced (use --force)"));
@@ -171,11 +190,222 @@ static void test_measure_plots(void **state) {
   free(dir);
 }
 
+
+/* ---- what the figures draw (figure_data.h) ---- */
+
+/* A relaxation history as the shared files have it: a 0.2 s ramp sampled every 2 ms (101 rows)
+ * to stretch 1.5, then a hold to 1800 s every 20 ms (90k rows); the stress peaks at the ramp's
+ * end. The thinned rows: every ramp row, the peak, at most max_points, ascending, and the hold
+ * spaced evenly in log10(time): no two consecutive kept rows further apart than two bins unless
+ * they are adjacent rows of the file. */
+static void test_thin_keeps_ramp_and_peak(void **state) {
+  (void)state;
+  enum { RAMP = 101, MAXP = 3000 };
+  const size_t n = RAMP + 89990;
+  double *t = malloc(n * sizeof *t), *l = malloc(n * sizeof *l), *P = malloc(n * sizeof *P);
+  size_t *keep = malloc(MAXP * sizeof *keep);
+  assert_non_null(keep);
+  size_t peak = 0;
+  for (size_t i = 0; i < n; i++) {
+    if (i < RAMP) t[i] = 0.002 * (double)i, l[i] = 1 + 0.5 * t[i] / 0.2;
+    else t[i] = 0.2 + 0.02 * (double)(i - RAMP + 1), l[i] = 1.5;
+    P[i] = i < RAMP ? 67e3 * (l[i] - 1) / 0.5 : 67e3 * (0.3 + 0.7 * exp(-(t[i] - 0.2) / 5));
+    if (P[i] > P[peak]) peak = i;
+  }
+  const size_t m = deap_figure_thin(t, l, P, n, 1, MAXP, keep);
+  assert_true(m <= MAXP);
+  assert_true(m > MAXP / 2);
+  for (size_t k = 1; k < m; k++) assert_true(keep[k] > keep[k - 1]);
+  /* every ramp row with t > 0 (row 0 is at t = 0: not on a log axis) */
+  for (size_t i = 1; i < RAMP; i++) {
+    int found = 0;
+    for (size_t k = 0; k < m && !found; k++) found = keep[k] == i;
+    if (!found) fail_msg("ramp row %zu not kept", i);
+  }
+  int has_peak = 0;
+  for (size_t k = 0; k < m; k++) has_peak |= keep[k] == peak;
+  assert_true(has_peak);
+  assert_int_equal(keep[m - 1], n - 1);
+  const double w = (log10(t[n - 1]) - log10(t[RAMP])) / (double)(MAXP - RAMP - 4);
+  for (size_t k = 1; k < m; k++) {
+    const size_t a = keep[k - 1], b = keep[k];
+    if (a < RAMP || b == a + 1) continue;
+    const double gap = log10(t[b]) - log10(t[a]);
+    if (gap > 2 * w) fail_msg("rows %zu and %zu are %.4g decades apart (bin %.4g)", a, b, gap, w);
+  }
+  /* a tensile history: one row in k, the peak and the last row kept */
+  const size_t mt = deap_figure_thin(t, l, P, n, 0, MAXP, keep);
+  assert_true(mt <= MAXP);
+  has_peak = 0;
+  for (size_t k = 0; k < mt; k++) has_peak |= keep[k] == peak;
+  assert_true(has_peak);
+  assert_int_equal(keep[mt - 1], n - 1);
+  free(t);
+  free(l);
+  free(P);
+  free(keep);
+}
+
+/* A covariance of the 3 + 2 * 2 material parameters with correlations (positive definite:
+ * diagonally dominant). */
+static void example_covariance(const deap_material *m, double *cov) {
+  const double sd[7] = {2e3, 100, 5, 0.02, 0.3, 0.01, 6};
+  (void)m;
+  for (int a = 0; a < 7; a++)
+    for (int b = 0; b < 7; b++)
+      cov[a * DEAP_UQ_MAX_P + b] = (a == b ? 1.0 : (a + b) % 2 ? 0.3 : -0.2) * sd[a] * sd[b];
+}
+
+static double quad(const double *J, const double *cov, int n) {
+  double q = 0;
+  for (int a = 0; a < n; a++)
+    for (int b = 0; b < n; b++) q += J[a] * cov[a * DEAP_UQ_MAX_P + b] * J[b];
+  return q;
+}
+
+/* The band of G(t): sd(t)^2 = J C J^T with dG/dg_k = exp(-t/tau_k) - 1 (g_inf = 1 - sum g) and
+ * dG/dtau_k = g_k t / tau_k^2 exp(-t/tau_k), written out here. */
+static void test_relaxation_band(void **state) {
+  (void)state;
+  const deap_material m = {.C10 = 50e3, .n_prony = 2, .g = {0.5, 0.3}, .tau = {2, 60}};
+  static double cov[DEAP_UQ_MAX_P * DEAP_UQ_MAX_P];
+  example_covariance(&m, cov);
+  const double t[5] = {0, 0.5, 2, 60, 1000};
+  double G[5], sd[5];
+  assert_int_equal(deap_figure_relaxation(&m, t, 5, cov, DEAP_UQ_MAX_P, G, sd), 0);
+  for (int i = 0; i < 5; i++) {
+    double J[7] = {0}, g = 1 - m.g[0] - m.g[1];
+    for (int k = 0; k < 2; k++) {
+      const double e = exp(-t[i] / m.tau[k]);
+      g += m.g[k] * e;
+      J[3 + 2 * k] = e - 1;
+      J[4 + 2 * k] = m.g[k] * t[i] / (m.tau[k] * m.tau[k]) * e;
+    }
+    TU_ASSERT_REL(G[i], g, 1e-12, "G(t)");
+    const double want = sqrt(quad(J, cov, 7));
+    if (t[i] == 0) assert_true(sd[i] < 1e-12);
+    else TU_ASSERT_REL(sd[i], want, 1e-9, "sd of G(t)");
+  }
+}
+
+/* The band of a fitted QLV curve: sd^2 = J C J^T with J by central differences of
+ * deap_qlv_stress (not its analytic Jacobian, which the band uses) on a ramp-and-hold history. */
+static void test_model_band(void **state) {
+  (void)state;
+  const deap_material m = {.C10 = 50e3, .C20 = -1e3, .C30 = 40, .n_prony = 2, .g = {0.5, 0.3},
+                           .tau = {2, 60}};
+  static double cov[DEAP_UQ_MAX_P * DEAP_UQ_MAX_P];
+  example_covariance(&m, cov);
+  enum { N = 60 };
+  double t[N], l[N], P[N], model[N], sd[N];
+  for (int i = 0; i < N; i++) {
+    t[i] = 0.1 * i * (i < 20 ? 1 : 10);
+    if (i >= 20) t[i] = 2 + 5.0 * (i - 20);
+    l[i] = i < 20 ? 1 + 1.0 * i / 19 : 2;
+    P[i] = 0;
+  }
+  deap_record rec = {.kind = DEAP_TEST_RELAXATION, .mode = DEAP_MODE_UNIAXIAL, .n = N,
+                     .time = t, .stretch = l, .stress = P};
+  assert_int_equal(deap_figure_model(&m, &rec, NAN, cov, DEAP_UQ_MAX_P, model, sd), 0);
+  double plus[N], minus[N], J[N][7];
+  for (int a = 0; a < 7; a++) {
+    deap_material mp = m, mm = m;
+    double *vp = a == 0 ? &mp.C10 : a == 1 ? &mp.C20 : a == 2 ? &mp.C30
+                 : a % 2 ? &mp.g[(a - 3) / 2] : &mp.tau[(a - 3) / 2];
+    double *vm = a == 0 ? &mm.C10 : a == 1 ? &mm.C20 : a == 2 ? &mm.C30
+                 : a % 2 ? &mm.g[(a - 3) / 2] : &mm.tau[(a - 3) / 2];
+    const double h = 1e-5 * fabs(*vp);
+    *vp += h, *vm -= h;
+    assert_int_equal(deap_qlv_stress(&mp, DEAP_MODE_UNIAXIAL, t, l, N, plus, NULL), 0);
+    assert_int_equal(deap_qlv_stress(&mm, DEAP_MODE_UNIAXIAL, t, l, N, minus, NULL), 0);
+    for (int i = 0; i < N; i++) J[i][a] = (plus[i] - minus[i]) / (2 * h);
+  }
+  for (int i = 1; i < N; i++) TU_ASSERT_REL(sd[i], sqrt(quad(J[i], cov, 7)), 1e-5, "sd of P");
+  /* without a covariance: the model alone, the same values */
+  double model2[N];
+  assert_int_equal(deap_figure_model(&m, &rec, NAN, NULL, 0, model2, NULL), 0);
+  for (int i = 0; i < N; i++) TU_ASSERT_REL(model2[i], model[i], 1e-15, "model");
+}
+
+/* Each sample's fate from its outputs: failed (NAN energy) before slack before any other limit. */
+static void test_sample_fate(void **state) {
+  (void)state;
+  double row[DEAP_UQ_N_OUTPUTS];
+  for (int k = 0; k < DEAP_UQ_N_OUTPUTS; k++) row[k] = 0.5;
+  assert_int_equal(deap_figure_sample_fate(row), DEAP_SAMPLE_WITHIN);
+  row[DEAP_UQ_MARGIN0 + DEAP_LIMIT_PULL_IN] = -0.1;
+  assert_int_equal(deap_figure_sample_fate(row), DEAP_SAMPLE_CROSSED);
+  row[DEAP_UQ_MARGIN0 + DEAP_LIMIT_TENSION] = -1;
+  assert_int_equal(deap_figure_sample_fate(row), DEAP_SAMPLE_SLACK);
+  row[DEAP_UQ_ENERGY_HARVESTED] = NAN;
+  assert_int_equal(deap_figure_sample_fate(row), DEAP_SAMPLE_FAILED);
+  for (int k = 0; k < DEAP_UQ_N_OUTPUTS; k++) row[k] = 0.5;
+  row[DEAP_UQ_MARGIN0 + DEAP_LIMIT_RUPTURE] = -1e-9;
+  assert_int_equal(deap_figure_sample_fate(row), DEAP_SAMPLE_CROSSED);
+}
+
+/* The energy histogram's counts on a fit of two shared files, where many samples lose tension
+ * and some fail to simulate: the caption's failed and slack counts equal the report's (its
+ * "N failed to simulate" and the loss-of-tension share of the samples). Skips without
+ * ../shared/data. */
+static void test_energy_histogram_counts(void **state) {
+  (void)state;
+  char tens[1024], relax[1024];
+  if (!tu_shared_data("vhb4910-zhao/uniaxial-loading-unloading/0d01_2d0.csv", tens, sizeof tens) ||
+      !tu_shared_data("vhb4910-zhao/single-step-relaxation/2d0.csv", relax, sizeof relax)) {
+    printf("skipped: ../shared/data/vhb4910-zhao not present\n");
+    return;
+  }
+  char *dir = tu_tempdir();
+  assert_non_null(dir);
+  char cmd[4096], out[65536], path[1100];
+  snprintf(cmd, sizeof cmd, "'%s' '%s' '%s' --gauge-length 80 --area 22 --prony-terms 3 "
+           "--no-prediction-error --no-simulate -o '%s/p.json'", DEAP_CLI, tens, relax, dir);
+  if (tu_run(cmd, out, sizeof out) != 0) fail_msg("fit failed: %.3000s", out);
+  snprintf(cmd, sizeof cmd, "'%s' simulate '%s/p.json' --samples 200 --plot '%s/figs'", DEAP_CLI,
+           dir, dir);
+  if (tu_run(cmd, out, sizeof out) != 0) fail_msg("simulate failed: %.3000s", out);
+  int failed = -1;
+  double slack_pct = NAN;
+  const char *a = strstr(out, "seed-reproducible, "), *lim = strstr(out, "share of samples crossing a limit:");
+  const char *b = lim ? strstr(lim, "loss-of-tension ") : NULL;
+  assert_non_null(a);
+  assert_non_null(b);
+  assert_int_equal(sscanf(a, "seed-reproducible, %d failed", &failed), 1);
+  assert_int_equal(sscanf(b, "loss-of-tension %lf%%", &slack_pct), 1);
+  if (!(failed > 0 && slack_pct > 10)) /* the case this test is for */
+    fail_msg("expected failures and slack samples: %d, %g\n%.3000s", failed, slack_pct, out);
+  snprintf(path, sizeof path, "%s/figs/index.html", dir);
+  char *html = tu_read_file(path);
+  assert_non_null(html);
+  const char *cap = strstr(html, "<figcaption>Distribution of the energy");
+  assert_non_null(cap);
+  size_t n_ok = 0, within = 0, crossed = 0, slack = 0, n_failed = 0;
+  const char *c = strstr(cap, "stacked) of ");
+  assert_non_null(c);
+  assert_int_equal(sscanf(c, "stacked) of %zu Monte Carlo samples that simulated: %zu within "
+                             "every limit, %zu crossing rupture, breakdown or pull-in, %zu losing "
+                             "tension; %zu failed",
+                          &n_ok, &within, &crossed, &slack, &n_failed), 5);
+  assert_int_equal(n_failed, failed);
+  assert_int_equal(n_ok + n_failed, 200);
+  assert_int_equal(within + crossed + slack, n_ok);
+  assert_int_equal(slack, (size_t)lround(slack_pct * 2)); /* % of 200 */
+  free(html);
+  tu_rmtree(dir);
+  free(dir);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_main_command_plots),
       cmocka_unit_test(test_predict_and_simulate_plots),
       cmocka_unit_test(test_measure_plots),
+      cmocka_unit_test(test_thin_keeps_ramp_and_peak),
+      cmocka_unit_test(test_relaxation_band),
+      cmocka_unit_test(test_model_band),
+      cmocka_unit_test(test_sample_fate),
+      cmocka_unit_test(test_energy_histogram_counts),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

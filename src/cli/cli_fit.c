@@ -529,7 +529,8 @@ static int write_outputs(const fit_args *c, const deap_params *p, deap_record *c
              "(deapfit simulate, predict and export read it).\n");
   }
   const int rc = simulate ? cli_main_simulate(p, boot, c->scene, c->json, keep) : CLI_OK;
-  free(boot);
+  if (keep && !keep->dist) keep->dist = boot; /* the figures' bands: the same covariance */
+  else free(boot);
   return rc;
 }
 

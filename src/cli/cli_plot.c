@@ -2,6 +2,7 @@
 #define _POSIX_C_SOURCE 200809L
 #include "cli_plot_internal.h"
 #include "cli.h"
+#include "figure_data.h"
 #include "sim_result_internal.h"
 
 #include <errno.h>
@@ -16,7 +17,7 @@
 
 typedef struct figure {
   char stem[64];
-  char caption[384];
+  char caption[512];
 } figure;
 
 struct cli_plot {
@@ -27,11 +28,12 @@ struct cli_plot {
   figure fig[MAX_FIGURES];
   char *notes; /* '\n'-separated key numbers */
   size_t notes_len;
+  char *params; /* the parameter table (HTML), or NULL */
 };
 
-static const PLINT cmap_r[] = {255, 0, 150, 213, 0, 230, 0, 204, 86, 200, 170, 205, 228};
-static const PLINT cmap_g[] = {255, 0, 150, 94, 114, 159, 158, 121, 180, 235, 170, 226, 228};
-static const PLINT cmap_b[] = {255, 0, 150, 0, 178, 0, 115, 167, 233, 215, 170, 247, 228};
+static const PLINT cmap_r[] = {255, 0, 150, 213, 0, 230, 0, 204, 86, 200, 170, 205, 228, 246};
+static const PLINT cmap_g[] = {255, 0, 150, 94, 114, 159, 158, 121, 180, 235, 170, 226, 228, 200};
+static const PLINT cmap_b[] = {255, 0, 150, 0, 178, 0, 115, 167, 233, 215, 170, 247, 228, 170};
 #define N_COLOURS ((PLINT)(sizeof cmap_r / sizeof cmap_r[0]))
 
 int cli_plot_ok(const cli_plot *pl) { return pl && pl->status == CLI_OK; }
@@ -79,6 +81,15 @@ void cli_plot_note(cli_plot *pl, const char *fmt, ...) {
   pl->notes_len += (size_t)n;
   s[pl->notes_len++] = '\n';
   s[pl->notes_len] = '\0';
+}
+
+void cli_plot_html(cli_plot *pl, const char *html) {
+  if (!pl) return;
+  const size_t have = pl->params ? strlen(pl->params) : 0, add = strlen(html);
+  char *s = realloc(pl->params, have + add + 1);
+  if (!s) return;
+  memcpy(s + have, html, add + 1);
+  pl->params = s;
 }
 
 static int file_exists(const char *path) {
@@ -171,11 +182,24 @@ void cli_plot_legend(int n, const char *const *text, const PLINT *colours, const
 typedef struct file_ctx {
   const deap_record *rec;
   const double *model;
-  double *x, *data, *fit, *res; /* kPa, downsampled */
+  double *x, *data, *fit, *res, *lo, *hi; /* kPa, the rows drawn; lo, hi: the band (or NULL) */
   size_t n;
   int log_x; /* x holds log10(time) */
-  const char *xlabel, *title;
+  const char *xlabel, *title, *band;
 } file_ctx;
+
+/* A band between lo and hi along the path x (which may turn back, a loading-unloading loop), as
+ * one quadrilateral per step so that it never covers the inside of the loop. */
+void cli_plot_band(size_t n, const double *x, const double *lo, const double *hi, PLINT colour) {
+  plcol0(colour);
+  for (size_t i = 0; i + 1 < n; i++) {
+    if (!isfinite(lo[i]) || !isfinite(hi[i]) || !isfinite(lo[i + 1]) || !isfinite(hi[i + 1]))
+      continue;
+    const double xs[4] = {x[i], x[i + 1], x[i + 1], x[i]};
+    const double ys[4] = {lo[i], lo[i + 1], hi[i + 1], hi[i]};
+    plfill(4, xs, ys);
+  }
+}
 
 static void draw_file(const void *vctx) {
   const file_ctx *c = vctx;
@@ -190,6 +214,8 @@ static void draw_file(const void *vctx) {
   plcol0(COL_FG);
   plvpor(0.11, 0.96, 0.38, 0.92);
   plwind(x0, x1, y0, y1);
+  if (c->lo) cli_plot_band(c->n, c->x, c->lo, c->hi, COL_PALE_ORANGE);
+  plcol0(COL_FG);
   plbox(c->log_x ? "bcglst" : "bcgst", 0, 0, "bcgnstv", 0, 0);
   plmtex("l", 4.2, 0.5, 0.5, "nominal stress P [kPa]");
   plmtex("t", 1.2, 0.5, 0.5, c->title);
@@ -200,11 +226,24 @@ static void draw_file(const void *vctx) {
   plwidth(2.5);
   plline((PLINT)c->n, c->x, c->fit);
   plwidth(1.5);
-  const char *text[] = {"measured", "model (fitted parameters)"};
-  const PLINT col[] = {COL_DATA, COL_MODEL};
-  const int sym[] = {1, 0};
+  const char *text[] = {"measured", "model (fitted parameters)", c->band};
+  const PLINT col[] = {COL_DATA, COL_MODEL, COL_PALE_ORANGE};
   /* relaxation: top right, above the relaxed tail (the peak is at the left) */
-  cli_plot_legend(2, text, col, sym, PL_POSITION_TOP | (c->log_x ? PL_POSITION_RIGHT : PL_POSITION_LEFT));
+  const PLINT where = PL_POSITION_TOP | (c->log_x ? PL_POSITION_RIGHT : PL_POSITION_LEFT);
+  if (c->lo) {
+    PLINT opt[3] = {PL_LEGEND_SYMBOL, PL_LEGEND_LINE, PL_LEGEND_COLOR_BOX}, lsty[3] = {1, 1, 1};
+    PLINT fsty[3] = {0, 0, 0}, snum[3] = {3, 3, 3}, scol[3] = {COL_DATA, COL_MODEL, COL_FG};
+    PLFLT lw[3] = {2.5, 2.5, 1}, fsc[3] = {1, 1, 1}, fw[3] = {1, 1, 1}, ssc[3] = {0.8, 0.8, 0.8};
+    const char *sym[3] = {"•", "•", "•"};
+    PLFLT w, h;
+    const PLINT tcol[3] = {COL_DATA, COL_MODEL, COL_FG}; /* the pale band's label in black */
+    pllegend(&w, &h, PL_LEGEND_BACKGROUND | PL_LEGEND_BOUNDING_BOX, where | PL_POSITION_INSIDE,
+             c->log_x ? 0.07 : 0.02, 0.03, 0.08, COL_BG, COL_FG, 1, 0, 0, 3, opt, 1.0, 0.9, 2.0,
+             0.0, tcol, text, col, fsty, fsc, fw, col, lsty, lw, scol, ssc, snum, sym);
+  } else {
+    const int sym[] = {1, 0};
+    cli_plot_legend(2, text, col, sym, where);
+  }
   plcol0(COL_FG);
   plvpor(0.11, 0.96, 0.10, 0.33);
   plwind(x0, x1, r0, r1);
@@ -223,131 +262,232 @@ static const char *base_name(const char *path) {
   return s ? s + 1 : path;
 }
 
-void cli_plot_file(cli_plot *pl, size_t index, const deap_record *rec, const double *model) {
+void cli_plot_file(cli_plot *pl, size_t index, const deap_record *rec, const double *model,
+                   const double *sd, const char *band) {
   if (!pl || pl->status != CLI_OK || rec->n == 0) return;
   const int by_stretch = rec->stretch && rec->kind == DEAP_TEST_TENSILE;
   if (!by_stretch && !rec->time) return; /* nothing to put on the horizontal axis */
-  const size_t step = rec->n / MAX_PLOT_POINTS + 1;
-  file_ctx c = {.rec = rec, .model = model};
-  double *buf = malloc(4 * (rec->n / step + 1) * sizeof *buf);
-  if (!buf) {
+  file_ctx c = {.rec = rec, .model = model, .band = band};
+  const size_t cap = MAX_PLOT_POINTS;
+  size_t *keep = malloc(cap * sizeof *keep);
+  double *buf = malloc(6 * cap * sizeof *buf);
+  if (!buf || !keep) {
+    free(buf);
+    free(keep);
     cli_plot_fail(pl, CLI_EOUTPUT, "out of memory");
     return;
   }
-  c.x = buf;
-  c.data = c.x + rec->n / step + 1;
-  c.fit = c.data + rec->n / step + 1;
-  c.res = c.fit + rec->n / step + 1;
-  double ss = 0, peak = 0;
+  c.x = buf, c.data = buf + cap, c.fit = buf + 2 * cap, c.res = buf + 3 * cap;
+  if (sd) c.lo = buf + 4 * cap, c.hi = buf + 5 * cap;
+  double ss = 0, peak = 0, sd_max = 0;
   for (size_t i = 0; i < rec->n; i++) {
     ss += (model[i] - rec->stress[i]) * (model[i] - rec->stress[i]);
     peak = fmax(peak, fabs(rec->stress[i]));
+    if (sd && isfinite(sd[i])) sd_max = fmax(sd_max, sd[i]);
   }
-  /* relaxation: log time, so the ramp and the first seconds are as visible as the hold */
+  /* relaxation: log time, so the ramp and the first seconds are as visible as the hold; the
+   * rows thinned evenly in log time, every ramp row kept (the peak as measured) */
   c.log_x = !by_stretch;
-  for (size_t i = 0; i < rec->n; i += step) {
-    if (c.log_x && !(rec->time[i] > 0)) continue;
+  const size_t m =
+      deap_figure_thin(rec->time, rec->stretch, rec->stress, rec->n, c.log_x, cap, keep);
+  for (size_t k = 0; k < m; k++) {
+    const size_t i = keep[k];
     c.x[c.n] = c.log_x ? log10(rec->time[i]) : rec->stretch[i];
     c.data[c.n] = rec->stress[i] / 1e3;
     c.fit[c.n] = model[i] / 1e3;
+    if (sd) c.lo[c.n] = (model[i] - 1.96 * sd[i]) / 1e3, c.hi[c.n] = (model[i] + 1.96 * sd[i]) / 1e3;
     c.res[c.n++] = (model[i] - rec->stress[i]) / 1e3;
   }
   const double rms = sqrt(ss / (double)rec->n);
   const char *kind = rec->kind == DEAP_TEST_RELAXATION ? "relaxation" : "tensile";
-  char title[256], caption[384], stem[32];
+  char title[256], caption[512], stem[32], bandtext[200] = "";
   snprintf(title, sizeof title, "[%zu] %.60s: %s, %s; RMS %.3g kPa (%.2f %% of peak)", index,
            base_name(rec->path), kind, deap_mode_get(rec->mode)->name, rms / 1e3,
            peak > 0 ? 100 * rms / peak : 0.0);
   c.title = title;
   c.xlabel = by_stretch ? "stretch #gl [-]" : "time t [s] (log scale)";
+  if (sd)
+    snprintf(bandtext, sizeof bandtext, "; shaded: %s, half-width up to %.3g kPa", band,
+             1.96 * sd_max / 1e3);
   snprintf(caption, sizeof caption,
-           "File [%zu] %s (%s, %s): measured nominal stress and the model, residual (model - "
-           "measured) beneath; RMS %.4g kPa = %.2f %% of the peak %.4g kPa.",
-           index, rec->path, kind, deap_mode_get(rec->mode)->name, rms / 1e3,
-           peak > 0 ? 100 * rms / peak : 0.0, peak / 1e3);
+           "File [%zu] %s (%s, %s): measured nominal stress (%zu of %zu rows drawn%s) and the "
+           "model%s; residual (model - measured) beneath; RMS %.4g kPa = %.2f %% of the peak "
+           "%.4g kPa.",
+           index, rec->path, kind, deap_mode_get(rec->mode)->name, c.n, rec->n,
+           c.log_x && c.n < rec->n ? ", every ramp row and the hold evenly in log time" : "",
+           bandtext, rms / 1e3, peak > 0 ? 100 * rms / peak : 0.0, peak / 1e3);
   snprintf(stem, sizeof stem, "file%zu_%s", index, kind);
   cli_plot_render(pl, stem, caption, draw_file, &c);
   free(buf);
+  free(keep);
 }
 
 /* ---- the relaxation function ---- */
 
 #define N_RELAX 400
 
+typedef struct relax_ctx {
+  const deap_material *m;
+  const deap_params *p;    /* for the bound flags; may be NULL */
+  double window[2];        /* the relaxation data's time span (s); NAN = none */
+  double lt[N_RELAX], G[N_RELAX], lo[N_RELAX], hi[N_RELAX]; /* log10 s; G and its band */
+  int band;                /* lo, hi hold the 95 % band */
+  const char *band_label;
+} relax_ctx;
+
+/* index of a fitted parameter by name in p, or -1 */
+static int fit_index(const deap_params *p, const char *name) {
+  for (size_t i = 0; p && i < p->n_fit_params; i++)
+    if (!strcmp(p->names[i], name)) return (int)i;
+  return -1;
+}
+
+/* Prony term k (0-based) sits on a bound of its g or tau. */
+static int term_at_bound(const deap_params *p, int k) {
+  char g[16], tau[16];
+  snprintf(g, sizeof g, "g_%d", k + 1);
+  snprintf(tau, sizeof tau, "tau_%d", k + 1);
+  const int ig = fit_index(p, g), it = fit_index(p, tau);
+  return (ig >= 0 && p->at_bound[ig]) || (it >= 0 && p->at_bound[it]);
+}
+
 static void draw_relaxation(const void *vctx) {
-  const deap_material *m = vctx;
-  double tmin = INFINITY, tmax = 0;
-  for (int k = 0; k < m->n_prony; k++) {
-    tmin = fmin(tmin, m->tau[k]);
-    tmax = fmax(tmax, m->tau[k]);
-  }
-  const double l0 = floor(log10(tmin)) - 2, l1 = ceil(log10(tmax)) + 2;
-  double lt[N_RELAX], G[N_RELAX], term[DEAP_MAX_PRONY][N_RELAX], ginf[N_RELAX];
+  const relax_ctx *c = vctx;
+  const deap_material *m = c->m;
+  const double l0 = c->lt[0], l1 = c->lt[N_RELAX - 1];
+  double term[DEAP_MAX_PRONY][N_RELAX], ginf[N_RELAX];
   const double g_inf = deap_material_g_inf(m);
   for (int i = 0; i < N_RELAX; i++) {
-    lt[i] = l0 + (l1 - l0) * i / (N_RELAX - 1);
-    const double t = pow(10, lt[i]);
-    G[i] = ginf[i] = g_inf;
-    for (int k = 0; k < m->n_prony; k++) {
-      term[k][i] = m->g[k] * exp(-t / m->tau[k]);
-      G[i] += term[k][i];
-    }
+    const double t = pow(10, c->lt[i]);
+    ginf[i] = g_inf;
+    for (int k = 0; k < m->n_prony; k++) term[k][i] = m->g[k] * exp(-t / m->tau[k]);
   }
   plcol0(COL_FG);
-  plvpor(0.10, 0.96, 0.12, 0.90);
-  plwind(l0, l1, 0, 1.05);
-  plbox("bcglnst", 0, 0, "bcgnstv", 0, 0);
+  plvpor(0.08, 0.64, 0.12, 0.90); /* the legend right of the axes */
+  const double ymax = 1.05;
+  plwind(l0, l1, 0, ymax);
+  if (isfinite(c->window[0]) && c->window[1] > c->window[0]) { /* the data window, pale */
+    const double a = fmax(l0, log10(c->window[0])), b = fmin(l1, log10(c->window[1]));
+    const double xs[4] = {a, b, b, a}, ys[4] = {0, 0, ymax, ymax};
+    plcol0(COL_PALE_GREY);
+    plfill(4, xs, ys);
+  }
+  if (c->band) cli_plot_band(N_RELAX, c->lt, c->lo, c->hi, COL_PALE_ORANGE);
+  plcol0(COL_FG);
+  plbox("bcglnst", l1 - l0 > 8 ? 2 : 1, 0, "bcgnstv", 0, 0);
   plmtex("b", 3.0, 0.5, 0.5, "time t [s] (log scale)");
-  plmtex("l", 3.5, 0.5, 0.5, "G(t) = P(t) / P(0+) for a step in stretch [-]");
+  plmtex("l", 3.5, 0.5, 0.5, "G(t) = P(t) / P(0+) after a step in stretch [-]");
   plmtex("t", 1.2, 0.5, 0.5, "Relaxation function G(t) = g∞ + #gS g#dk#u exp(-t/#gt#dk#u)");
-  const char *text[DEAP_MAX_PRONY + 2];
-  char lab[DEAP_MAX_PRONY + 2][96];
-  PLINT col[DEAP_MAX_PRONY + 2];
-  int sym[DEAP_MAX_PRONY + 2] = {0};
+  enum { NL = DEAP_MAX_PRONY + 4 };
+  const char *text[NL];
+  char lab[NL][128];
+  PLINT col[NL], opt[NL], lsty[NL], fcol[NL], fsty[NL], none[NL] = {0};
+  PLFLT lw[NL], fsc[NL], fw[NL], w, h;
+  int n = 0;
   plwidth(3);
-  plline(N_RELAX, lt, G);
-  snprintf(lab[0], sizeof lab[0], "G(t)");
-  col[0] = COL_FG;
+  plline(N_RELAX, c->lt, c->G);
+  snprintf(lab[n], sizeof lab[n], "G(t)");
+  col[n] = COL_FG, opt[n] = PL_LEGEND_LINE, lsty[n] = 1, lw[n++] = 3;
   plwidth(2);
   for (int k = 0; k < m->n_prony; k++) {
-    col[k + 1] = (PLINT)(COL_MODEL + k % (COL_PALE - COL_MODEL));
-    plcol0(col[k + 1]);
+    col[n] = (PLINT)(COL_MODEL + k % (COL_PALE - COL_MODEL));
+    plcol0(col[n]);
     pllsty(2);
-    plline(N_RELAX, lt, term[k]);
-    snprintf(lab[k + 1], sizeof lab[k + 1], "g#d%d#u = %.3g, #gt#d%d#u = %.3g s", k + 1, m->g[k],
-             k + 1, m->tau[k]);
+    plline(N_RELAX, c->lt, term[k]);
+    const int bound = term_at_bound(c->p, k);
+    if (bound) { /* a term on its bound: its tau marked on the axis */
+      const double x = log10(m->tau[k]);
+      plcol0(col[n]);
+      pllsty(1);
+      double y = g_inf;
+      for (int j = 0; j < m->n_prony; j++) y += m->g[j] * exp(-m->tau[k] / m->tau[j]);
+      plstring(1, &x, &y, "▼");
+    }
+    snprintf(lab[n], sizeof lab[n], "g#d%d#u = %.3g, #gt#d%d#u = %.3g s%s", k + 1, m->g[k],
+             k + 1, m->tau[k], bound ? " ▼ AT BOUND" : "");
+    opt[n] = PL_LEGEND_LINE, lsty[n] = 2, lw[n++] = 2;
   }
-  const int n = m->n_prony + 2;
-  col[n - 1] = COL_DATA;
+  col[n] = COL_DATA;
   plcol0(COL_DATA);
   pllsty(3);
-  plline(N_RELAX, lt, ginf);
+  plline(N_RELAX, c->lt, ginf);
   pllsty(1);
-  snprintf(lab[n - 1], sizeof lab[n - 1], "g∞ = %.3g (long-term)", g_inf);
-  for (int i = 0; i < n; i++) text[i] = lab[i];
-  PLINT opt[DEAP_MAX_PRONY + 2], lsty[DEAP_MAX_PRONY + 2], none[DEAP_MAX_PRONY + 2] = {0};
-  PLFLT lw[DEAP_MAX_PRONY + 2], w, h;
-  for (int i = 0; i < n; i++) {
-    opt[i] = PL_LEGEND_LINE;
-    lsty[i] = i == 0 ? 1 : (i == n - 1 ? 3 : 2);
-    lw[i] = i == 0 ? 3 : 2;
+  snprintf(lab[n], sizeof lab[n], "g∞ = %.3g (long-term)", g_inf);
+  opt[n] = PL_LEGEND_LINE, lsty[n] = 3, lw[n++] = 2;
+  if (c->band) {
+    snprintf(lab[n], sizeof lab[n], "95 %% band (see caption)");
+    col[n] = COL_PALE_ORANGE, opt[n] = PL_LEGEND_COLOR_BOX, lsty[n] = 1, lw[n++] = 1;
   }
-  (void)sym;
+  if (isfinite(c->window[0])) {
+    snprintf(lab[n], sizeof lab[n], "data: %.2g .. %.2g s", c->window[0], c->window[1]);
+    col[n] = COL_PALE_GREY, opt[n] = PL_LEGEND_COLOR_BOX, lsty[n] = 1, lw[n++] = 1;
+  }
+  PLINT tcol[NL];
+  for (int i = 0; i < n; i++) {
+    text[i] = lab[i], fcol[i] = col[i], fsty[i] = 0, fsc[i] = 1, fw[i] = 1;
+    tcol[i] = opt[i] == PL_LEGEND_COLOR_BOX ? COL_FG : col[i]; /* pale boxes, black labels */
+  }
   plcol0(COL_FG);
+  plvpor(0.66, 0.99, 0.12, 0.90); /* the legend in its own box right of the axes */
+  plwind(0, 1, 0, 1);
   pllegend(&w, &h, PL_LEGEND_BACKGROUND | PL_LEGEND_BOUNDING_BOX,
-           PL_POSITION_TOP | PL_POSITION_RIGHT | PL_POSITION_INSIDE, 0.02, 0.03, 0.08, COL_BG,
-           COL_FG, 1, 0, 0, n, opt, 1.0, 0.9, 2.0, 0.0, col, text, NULL, NULL, NULL, NULL, col,
+           PL_POSITION_TOP | PL_POSITION_LEFT | PL_POSITION_INSIDE, 0.0, 0.0, 0.12, COL_BG,
+           COL_FG, 1, 0, 0, n, opt, 0.8, 0.8, 1.8, 0.0, tcol, text, fcol, fsty, fsc, fw, col,
            lsty, lw, none, NULL, none, NULL);
 }
 
-void cli_plot_relaxation(cli_plot *pl, const deap_material *mat) {
-  if (!pl || mat->n_prony <= 0) return;
-  char caption[384];
+void cli_plot_relaxation(cli_plot *pl, const deap_material *mat, const deap_params *p,
+                         const double window_s[2], const deap_param_dist *dist,
+                         const char *band_label) {
+  if (!pl || !cli_plot_ok(pl) || mat->n_prony <= 0) return;
+  relax_ctx *c = calloc(1, sizeof *c);
+  if (!c) {
+    cli_plot_fail(pl, CLI_EOUTPUT, "out of memory");
+    return;
+  }
+  c->m = mat, c->p = p, c->band_label = band_label;
+  c->window[0] = window_s ? window_s[0] : NAN, c->window[1] = window_s ? window_s[1] : NAN;
+  double tmin = INFINITY, tmax = 0;
+  for (int k = 0; k < mat->n_prony; k++) tmin = fmin(tmin, mat->tau[k]), tmax = fmax(tmax, mat->tau[k]);
+  if (isfinite(c->window[0])) tmin = fmin(tmin, c->window[0]), tmax = fmax(tmax, c->window[1]);
+  const double l0 = floor(log10(tmin)) - 1, l1 = ceil(log10(tmax)) + 1;
+  double t[N_RELAX], sd[N_RELAX];
+  for (int i = 0; i < N_RELAX; i++) c->lt[i] = l0 + (l1 - l0) * i / (N_RELAX - 1), t[i] = pow(10, c->lt[i]);
+  const int band = dist && dist->n == deap_material_n_params(mat);
+  if (deap_figure_relaxation(mat, t, N_RELAX, band ? dist->covariance : NULL, DEAP_UQ_MAX_P, c->G,
+                             band ? sd : NULL)) {
+    free(c);
+    fprintf(stderr, "deapfit: --plot: no relaxation figure: G(t) could not be evaluated\n");
+    return;
+  }
+  double half = 0;
+  for (int i = 0; band && i < N_RELAX; i++) {
+    c->lo[i] = c->G[i] - 1.96 * sd[i], c->hi[i] = c->G[i] + 1.96 * sd[i];
+    if (isfinite(sd[i]) && pow(10, c->lt[i]) >= c->window[0] && pow(10, c->lt[i]) <= c->window[1])
+      half = fmax(half, 1.96 * sd[i]);
+  }
+  c->band = band;
+  char bounds[128] = "", caption[512];
+  for (int k = 0; k < mat->n_prony; k++)
+    if (term_at_bound(p, k)) {
+      const size_t len = strlen(bounds);
+      snprintf(bounds + len, sizeof bounds - len, "%s%d", len ? ", " : "", k + 1);
+    }
+  char wtext[128] = "", btext[200] = "";
+  if (isfinite(c->window[0]))
+    snprintf(wtext, sizeof wtext, "; shaded grey: the time span of the relaxation data, %.3g to "
+             "%.3g s", c->window[0], c->window[1]);
+  if (band)
+    snprintf(btext, sizeof btext, "; band: %s (half-width up to %.3g inside the data window)",
+             band_label, half);
   snprintf(caption, sizeof caption,
-           "Relaxation function G(t) (normalised: the stress after a step in stretch divided by "
-           "its instantaneous value) with its %d Prony term(s) and g_inf = %.4g, log time axis.",
-           mat->n_prony, deap_material_g_inf(mat));
-  cli_plot_render(pl, "relaxation", caption, draw_relaxation, mat);
+           "Relaxation function G(t) (the stress after a step in stretch divided by its "
+           "instantaneous value) with its %d Prony term(s) and g_inf = %.4g, log time axis%s%s%s%s%s.",
+           mat->n_prony, deap_material_g_inf(mat), wtext, btext,
+           bounds[0] ? "; on a bound (▼ on the curve, the value is the bound, not a fit): term " : "",
+           bounds, "");
+  cli_plot_render(pl, "relaxation", caption, draw_relaxation, c);
+  free(c);
 }
 
 /* ---- the correlation matrix ---- */
@@ -445,6 +585,7 @@ static void write_index(cli_plot *pl) {
           deap_version());
   put_html(f, pl->notes ? pl->notes : "");
   fprintf(f, "</pre>\n");
+  if (pl->params) fputs(pl->params, f);
   for (size_t i = 0; i < pl->n_fig; i++) {
     fprintf(f, "<figure id=\"%s\">\n<img src=\"%s.png\" alt=\"", pl->fig[i].stem, pl->fig[i].stem);
     put_html(f, pl->fig[i].caption);
@@ -467,27 +608,27 @@ int cli_plot_close(cli_plot *pl) {
             pl->dir);
   const int rc = pl->status;
   free(pl->notes);
+  free(pl->params);
   free(pl);
   return rc;
 }
 
 /* ---- the fit's figure set ---- */
 
-/* The model over a record's history: QLV with Prony terms and a time column, the ideal step for
- * a relaxation file without stretch (its fitted step stress), else Yeoh. 0 or a status. */
-static int model_of(const deap_params *p, size_t f, const deap_record *rec, double *out) {
-  const deap_material *m = &p->material;
-  if (!rec->stretch) {
-    const double s0 = f < p->n_inputs ? p->inputs[f].stress_instantaneous_Pa : NAN;
-    if (!isfinite(s0) || !rec->time || m->n_prony <= 0) return DEAP_EDATA;
-    return deap_qlv_step_stress(m, s0, rec->time, rec->n, out, NULL);
+/* The time span of the relaxation files (s, first positive time to last); NAN without any. */
+static void relaxation_window(deap_record *const *recs, size_t n, double w[2]) {
+  w[0] = INFINITY, w[1] = -INFINITY;
+  for (size_t f = 0; f < n; f++) {
+    const deap_record *r = recs[f];
+    if (r->kind != DEAP_TEST_RELAXATION || !r->time || r->n == 0) continue;
+    for (size_t i = 0; i < r->n; i++)
+      if (r->time[i] > 0) {
+        w[0] = fmin(w[0], r->time[i]);
+        break;
+      }
+    w[1] = fmax(w[1], r->time[r->n - 1]);
   }
-  if (m->n_prony > 0 && rec->time)
-    return deap_qlv_stress(m, rec->mode, rec->time, rec->stretch, rec->n, out, NULL);
-  const double C[3] = {m->C10, m->C20, m->C30};
-  for (size_t i = 0; i < rec->n; i++)
-    out[i] = deap_yeoh_stress(rec->mode, C, rec->stretch[i], NULL, NULL);
-  return 0;
+  if (!(w[1] > w[0])) w[0] = w[1] = NAN;
 }
 
 int cli_plot_fit(const char *dir, int force, const deap_params *p, deap_record *const *recs,
@@ -495,6 +636,19 @@ int cli_plot_fit(const char *dir, int force, const deap_params *p, deap_record *
   cli_plot *pl = cli_plot_open(dir, force, "deapfit: fit of Yeoh + Prony parameters");
   if (!pl) return CLI_EOUTPUT;
   const deap_material *m = &p->material;
+  /* the bands: the covariance the energy's interval used (the block bootstrap of the main job),
+   * else the fit's own noise-only covariance, which iid residuals would justify */
+  deap_param_dist *own = NULL;
+  const deap_param_dist *dist = uq && uq->dist ? uq->dist : NULL;
+  if (!dist && (own = malloc(sizeof *own))) {
+    deap_error err;
+    deap_error_clear(&err);
+    if (deap_uq_noise_only(p, own, &err) == 0) dist = own;
+  }
+  const char *band = !dist ? NULL
+                     : dist->method == DEAP_UQ_BLOCK_BOOTSTRAP
+                         ? "95 % band (block bootstrap, delta method)"
+                         : "95 % band (noise-only: too narrow for real data)";
   cli_plot_note(pl, "Yeoh (instantaneous): C10 = %.6g kPa, C20 = %.6g kPa, C30 = %.6g kPa",
                 m->C10 / 1e3, m->C20 / 1e3, m->C30 / 1e3);
   for (int k = 0; k < m->n_prony; k++)
@@ -503,14 +657,21 @@ int cli_plot_fit(const char *dir, int force, const deap_params *p, deap_record *
   cli_plot_note(pl, "fit: backend %s, %s, RMS residual %.4g kPa, R^2 %.6f over %zu rows",
                 p->backend, p->converged ? "converged" : "NOT CONVERGED", p->rms_Pa / 1e3, p->r2,
                 p->n_observations);
+  cli_plot_params(pl, p, dist);
   if (p->warnings[0]) cli_plot_note(pl, "warnings: %s", p->warnings);
   for (size_t f = 0; f < n; f++) {
-    double *model = malloc(recs[f]->n * sizeof *model);
-    if (model && model_of(p, f, recs[f], model) == 0) cli_plot_file(pl, f + 1, recs[f], model);
+    double *model = malloc(2 * recs[f]->n * sizeof *model);
+    const double s0 = f < p->n_inputs ? p->inputs[f].stress_instantaneous_Pa : NAN;
+    if (model && deap_figure_model(m, recs[f], s0, dist ? dist->covariance : NULL, DEAP_UQ_MAX_P,
+                                   model, dist ? model + recs[f]->n : NULL) == 0)
+      cli_plot_file(pl, f + 1, recs[f], model, dist ? model + recs[f]->n : NULL, band);
     else fprintf(stderr, "deapfit: --plot: no figure for %s (no model curve)\n", recs[f]->path);
     free(model);
   }
-  cli_plot_relaxation(pl, m);
+  double window[2];
+  relaxation_window(recs, n, window);
+  cli_plot_relaxation(pl, m, p, window, dist, band);
+  free(own);
   cli_plot_correlation(pl, p);
   if (scene && isfinite(m->C10)) {
     cli_plot_cycle(pl, m, scene, NULL);

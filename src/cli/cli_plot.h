@@ -13,17 +13,19 @@
 typedef struct cli_plot cli_plot;
 
 /* A propagation kept for the energy-distribution figure: the result and its Monte Carlo samples
- * (deap_uq_options.samples layout), both malloc'ed; either may be NULL. */
+ * (deap_uq_options.samples layout), and the parameter distribution it propagated (the bands of
+ * the fit's figures), all malloc'ed; any may be NULL. */
 typedef struct cli_plot_uq {
   deap_uq_result *res;
   double *samples;
+  deap_param_dist *dist;
 } cli_plot_uq;
 
 /* Allocate keep->samples for opt->n_samples samples and point opt->samples at it (nothing
  * without keep or samples); 0, or -1 when out of memory. */
 int cli_plot_uq_prepare(cli_plot_uq *keep, deap_uq_options *opt);
 
-/* Free both and zero keep (NULL: no-op). */
+/* Free all three and zero keep (NULL: no-op). */
 void cli_plot_uq_free(cli_plot_uq *keep);
 
 /* A figure set in dir (created if absent); title heads index.html. NULL (message printed) when
@@ -31,12 +33,22 @@ void cli_plot_uq_free(cli_plot_uq *keep);
 cli_plot *cli_plot_open(const char *dir, int force, const char *title);
 
 /* One test file: measured nominal stress against the model (model[rec->n], Pa) over stretch
- * (tensile) or time (relaxation), with the residual model - measured beneath. index is 1-based;
- * rms_Pa and r2 (NAN = not known) go into the caption. */
-void cli_plot_file(cli_plot *pl, size_t index, const deap_record *rec, const double *model);
+ * (tensile) or time (relaxation, its rows thinned evenly in log time with every ramp row kept),
+ * with the residual model - measured beneath. index is 1-based. sd[rec->n] (Pa; NULL = none):
+ * the model's delta-method sd, drawn as the band model +- 1.96 sd named band in the legend. */
+void cli_plot_file(cli_plot *pl, size_t index, const deap_record *rec, const double *model,
+                   const double *sd, const char *band);
 
-/* The relaxation function G(t) and its Prony terms on a log time axis (nothing without terms). */
-void cli_plot_relaxation(cli_plot *pl, const deap_material *mat);
+/* The relaxation function G(t) and its Prony terms on a log time axis (nothing without terms),
+ * with the data window window_s[2] (s; NULL or NAN = none) shaded, the terms p flags on a bound
+ * (p may be NULL) marked, and the 95 % band of dist's covariance (NULL = none) named band. */
+void cli_plot_relaxation(cli_plot *pl, const deap_material *mat, const deap_params *p,
+                         const double window_s[2], const deap_param_dist *dist,
+                         const char *band);
+
+/* The fitted parameters as a table in index.html: value, the fit's 95 % interval, the block
+ * bootstrap's when dist is one (NULL = none), the flags not identifiable and at bound. */
+void cli_plot_params(cli_plot *pl, const deap_params *p, const deap_param_dist *dist);
 
 /* The correlation matrix of the fitted parameters (nothing without a covariance). */
 void cli_plot_correlation(cli_plot *pl, const deap_params *p);

@@ -8,14 +8,15 @@
 
 #include <plplot.h>
 
-#define MAX_PLOT_POINTS 3000 /* measured rows drawn per curve (every k-th row beyond) */
+#define MAX_PLOT_POINTS 3000 /* measured rows drawn per curve (deap_figure_thin beyond) */
 
 /* Colour map 0: white background, black axes, then the curve colours (colour-blind safe: grey,
  * vermilion, blue, orange, green, pink, sky blue), then for areas a pale green, a mid grey, a
- * pale blue and a pale grey. */
+ * pale blue, a pale grey and a pale vermilion. */
 enum {
   COL_BG = 0, COL_FG = 1, COL_DATA = 2, COL_MODEL = 3, COL_A = 4, COL_B = 5, COL_C = 6,
-  COL_D = 7, COL_E = 8, COL_PALE = 9, COL_LIGHT = 10, COL_PALE_BLUE = 11, COL_PALE_GREY = 12
+  COL_D = 7, COL_E = 8, COL_PALE = 9, COL_LIGHT = 10, COL_PALE_BLUE = 11, COL_PALE_GREY = 12,
+  COL_PALE_ORANGE = 13 /* a confidence band about the model (vermilion) */
 };
 
 typedef void (*cli_draw_fn)(const void *ctx);
@@ -42,5 +43,19 @@ void cli_plot_range(const double *v, size_t n, double *lo, double *hi);
  * colours, a dot where symbol[i] is nonzero, else a line. */
 void cli_plot_legend(int n, const char *const *text, const PLINT *colours, const int *symbol,
                      PLINT position);
+
+/* Append trusted HTML (a table) to index.html after the key numbers. */
+void cli_plot_html(cli_plot *pl, const char *html);
+
+/* A filled band between lo[] and hi[] along the path x[n] (one quadrilateral per step, so a
+ * path that turns back does not fill its loop), in colour. Steps with a non-finite end skipped. */
+void cli_plot_band(size_t n, const double *x, const double *lo, const double *hi, PLINT colour);
+
+/* Append trusted HTML (a table) to index.html after the key numbers. */
+void cli_plot_html(cli_plot *pl, const char *html);
+
+/* A filled band between lo[] and hi[] along the path x[n] (one quadrilateral per step, so a
+ * path that turns back does not fill its loop), in colour. Steps with a non-finite end skipped. */
+void cli_plot_band(size_t n, const double *x, const double *lo, const double *hi, PLINT colour);
 
 #endif

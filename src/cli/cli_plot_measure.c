@@ -13,8 +13,8 @@ typedef struct trace_ctx {
   const deap_measure_result *m;
   size_t n;                   /* points drawn */
   double *t, *v, *i, *base, *q; /* s, V (scaled), current and baseline (scaled), charge (scaled) */
-  double vs, is, qs, ts;      /* SI -> axis scales */
-  char vu[8], iu[8], qu[8];   /* axis units */
+  double vs, is, qs, ts, zs;  /* SI -> axis scales (zs: the zoomed current) */
+  char vu[8], iu[8], qu[8], zu[8]; /* axis units */
   double t_edge[6];           /* quiet end, charge start, active start, active end, discharge
                                  end, quiet start (s) */
   const char *name;
@@ -47,6 +47,51 @@ static void shade_phases(const trace_ctx *c, double y0, double y1) {
   }
 }
 
+/* The current on the scale of its offset: the quiet segments' rows set the range (the charge
+ * and discharge peaks leave it), with the offset and drift line that is subtracted. */
+static void draw_zoom(const trace_ctx *c, double t0, double t1) {
+  double *z = malloc(2 * c->n * sizeof *z);
+  if (!z) return;
+  double *zb = z + c->n, lo = INFINITY, hi = -INFINITY;
+  for (size_t k = 0; k < c->n; k++) {
+    z[k] = c->i[k] / c->is * c->zs, zb[k] = c->base[k] / c->is * c->zs;
+    if (c->t[k] <= c->t_edge[0] || c->t[k] >= c->t_edge[5])
+      lo = fmin(lo, fmin(z[k], zb[k])), hi = fmax(hi, fmax(z[k], zb[k]));
+  }
+  if (!(hi > lo)) lo = -1, hi = 1;
+  const double pad = 0.25 * (hi - lo);
+  lo = fmin(lo - 2 * pad, 0), hi += pad; /* zero in view: the offset is seen against it */
+  plcol0(COL_FG);
+  plvpor(0.11, 0.96, 0.10, 0.34);
+  plwind(t0, t1, lo, hi);
+  shade_phases(c, lo, hi);
+  plcol0(COL_A);
+  plline((PLINT)c->n, c->t, z);
+  plcol0(COL_FG);
+  pllsty(2);
+  plwidth(2.5);
+  plline((PLINT)c->n, c->t, zb);
+  plwidth(1.5);
+  pllsty(1);
+  plbox("bcgnst", 0, 0, "bcgnstv", 0, 0);
+  plmtex("b", 3.0, 0.5, 0.5, c->ts > 1 ? "time t [ms]" : "time t [s]");
+  char lab[160];
+  snprintf(lab, sizeof lab, "I zoomed [%s]", c->zu);
+  plmtex("l", 4.2, 0.5, 0.5, lab);
+  const deap_measure_result *m = c->m;
+  snprintf(lab, sizeof lab, "offset %.3g %s before, %.3g %s after; drift %.3g %s/s (subtracted)",
+           m->current_offset_A[0] * c->zs, c->zu, m->current_offset_A[1] * c->zs, c->zu,
+           m->current_drift_A_per_s * c->zs, c->zu);
+  const char *t2[1] = {lab};
+  PLINT o2[1] = {PL_LEGEND_LINE}, c2[1] = {COL_FG}, s2[1] = {2};
+  PLFLT w2[1] = {2.5}, w, h;
+  pllegend(&w, &h, PL_LEGEND_BACKGROUND | PL_LEGEND_BOUNDING_BOX,
+           PL_POSITION_BOTTOM | PL_POSITION_RIGHT | PL_POSITION_INSIDE, 0.02, 0.04, 0.06, COL_BG,
+           COL_FG, 1, 0, 0, 1, o2, 0.85, 0.85, 2.0, 0.0, c2, t2, NULL, NULL, NULL, NULL, c2, s2, w2,
+           NULL, NULL, NULL, NULL);
+  free(z);
+}
+
 static void draw_trace(const void *vctx) {
   const trace_ctx *c = vctx;
   double t0 = c->t[0], t1 = c->t[c->n - 1], v0, v1, i0, i1, b0, b1;
@@ -56,7 +101,7 @@ static void draw_trace(const void *vctx) {
   i0 = fmin(i0, b0), i1 = fmax(i1, b1);
   char lab[96];
   plcol0(COL_FG);
-  plvpor(0.11, 0.96, 0.55, 0.91);
+  plvpor(0.11, 0.96, 0.67, 0.92);
   plwind(t0, t1, v0, v1);
   shade_phases(c, v0, v1);
   plcol0(COL_MODEL);
@@ -79,12 +124,14 @@ static void draw_trace(const void *vctx) {
   PLINT col[5] = {COL_PALE_GREY, COL_PALE, COL_PALE_BLUE, COL_MODEL, COL_A}, fsty[5] = {0},
         lsty[5] = {1, 1, 1, 1, 1}, black[5] = {COL_FG, COL_FG, COL_FG, COL_FG, COL_FG};
   PLFLT fsc[5] = {1, 1, 1, 1, 1}, fw[5] = {1, 1, 1, 1, 1}, lw[5] = {1, 1, 1, 3, 3}, w, h;
+  /* under the active phase's plateau, clear of the voltage's rise and fall */
   pllegend(&w, &h, PL_LEGEND_BACKGROUND | PL_LEGEND_BOUNDING_BOX,
-           PL_POSITION_TOP | PL_POSITION_RIGHT | PL_POSITION_INSIDE, 0.02, 0.03, 0.06, COL_BG,
-           COL_FG, 1, 0, 0, 5, opt, 1.0, 0.9, 2.0, 0.0, black, text, col, fsty, fsc, fw, col, lsty,
+           PL_POSITION_BOTTOM | PL_POSITION_LEFT | PL_POSITION_INSIDE,
+           (c->t_edge[2] - t0) / (t1 - t0) + 0.01, 0.04, 0.04, COL_BG,
+           COL_FG, 1, 0, 0, 5, opt, 0.75, 0.75, 1.7, 0.0, black, text, col, fsty, fsc, fw, col, lsty,
            lw, NULL, NULL, NULL, NULL);
   plcol0(COL_FG);
-  plvpor(0.11, 0.96, 0.10, 0.50);
+  plvpor(0.11, 0.96, 0.39, 0.64);
   plwind(t0, t1, i0, i1);
   shade_phases(c, i0, i1);
   plcol0(COL_A);
@@ -95,17 +142,10 @@ static void draw_trace(const void *vctx) {
   plline((PLINT)c->n, c->t, c->base);
   plwidth(1.5);
   pllsty(1);
-  plbox("bcgnst", 0, 0, "bcgnstv", 0, 0);
-  plmtex("b", 3.0, 0.5, 0.5, c->ts > 1 ? "time t [ms]" : "time t [s]");
+  plbox("bcgst", 0, 0, "bcgnstv", 0, 0);
   snprintf(lab, sizeof lab, "current I [%s]", c->iu);
   plmtex("l", 4.2, 0.5, 0.5, lab);
-  const char *t2[1] = {"offset and drift (quiet segments)"};
-  PLINT o2[1] = {PL_LEGEND_LINE}, c2[1] = {COL_FG}, s2[1] = {2};
-  PLFLT w2[1] = {2.5};
-  pllegend(&w, &h, PL_LEGEND_BACKGROUND | PL_LEGEND_BOUNDING_BOX,
-           PL_POSITION_BOTTOM | PL_POSITION_RIGHT | PL_POSITION_INSIDE, 0.02, 0.04, 0.06, COL_BG,
-           COL_FG, 1, 0, 0, 1, o2, 1.0, 0.9, 2.0, 0.0, c2, t2, NULL, NULL, NULL, NULL, c2, s2, w2,
-           NULL, NULL, NULL, NULL);
+  draw_zoom(c, t0, t1);
 }
 
 static void draw_charge(const void *vctx) {
@@ -214,6 +254,8 @@ void cli_plot_measure(cli_plot *pl, const char *path, const deap_measure_options
   for (size_t k = 0; k < rec->n; k++) imax = fmax(imax, fabs(rec->stress[k]));
   c.vs = prefix(m->voltage_peak_V, "V", c.vu, sizeof c.vu);
   c.is = prefix(imax, "A", c.iu, sizeof c.iu);
+  c.zs = prefix(fmax(fabs(m->current_offset_A[0]), fabs(m->current_offset_A[1])), "A", c.zu,
+                sizeof c.zu);
   c.qs = prefix(m->charge_start_C.value, "C", c.qu, sizeof c.qu);
   const double *t = rec->time;
   c.ts = t[rec->n - 1] - t[0] < 1 ? 1e3 : 1;
@@ -222,12 +264,16 @@ void cli_plot_measure(cli_plot *pl, const char *path, const deap_measure_options
                            t[rec->n - m->quiet_rows[1]]};
   for (int k = 0; k < 6; k++) c.t_edge[k] = edges[k] * c.ts;
   fill_points(&c, rec, step);
-  char caption[384];
+  char caption[512];
   snprintf(caption, sizeof caption,
            "Bench trace %s: voltage and measured current against time with the phases found "
            "(quiet segments for the current offset, charge and discharge, active phase lines "
-           "%ld to %ld); the dashed line is the offset and drift subtracted from the current.",
-           path, m->active_start_line, m->active_end_line);
+           "%ld to %ld); the dashed line is the offset and drift subtracted from the current, "
+           "shown beneath on the scale of the offset (%.3g nA before, %.3g nA after, drift %.3g "
+           "nA/s).",
+           path, m->active_start_line, m->active_end_line,
+           m->current_offset_A[0] * 1e9, m->current_offset_A[1] * 1e9,
+           m->current_drift_A_per_s * 1e9);
   cli_plot_render(pl, "measure_trace", caption, draw_trace, &c);
   snprintf(caption, sizeof caption,
            "Voltage against the film charge (offset-, drift- and leakage-corrected current "

@@ -4,6 +4,7 @@
 #define _POSIX_C_SOURCE 200809L
 #include "cli_plot_internal.h"
 #include "cli.h"
+#include "figure_data.h"
 #include "sim_result_internal.h"
 #include "uq_result_internal.h"
 
@@ -188,6 +189,7 @@ static const char *const area_label[N_AREA_LIMITS] = {
     "loss of tension"};
 static const PLINT area_colour[N_AREA_LIMITS] = {COL_MODEL, COL_A, COL_B, COL_D};
 static const PLINT area_style[N_AREA_LIMITS] = {1, 2, 1, 3};
+static const PLINT area_hatch_pattern[N_AREA_LIMITS] = {3, 4, 1, 2}; /* 45, -45 deg, -, | */
 
 /* Margin j on the grid into c->f, NAN replaced by the nearest finite value along the stretch
  * axis (a point refused at its start has no pull-in or tension margin); 1 if none is finite,
@@ -222,23 +224,28 @@ static void area_axes(const area_ctx *c, double *xg, double *yg, double w[4]) {
   w[0] -= px, w[1] += px, w[2] -= py, w[3] += 11 * py; /* the legend above the curves */
 }
 
-/* The feasible grid points as cells (half a step each way), pale with a hatch on top. */
-static void area_feasible(const area_ctx *c, const double *xg, const double *yg) {
-  const int jf = column(c->t, "feasible");
-  const double hx = c->nx > 1 ? 0.5 * (xg[1] - xg[0]) : 0.05;
-  const double hy = c->ny > 1 ? 0.5 * (yg[1] - yg[0]) : 0.05;
-  for (int pass = 0; pass < 2; pass++) {
-    plcol0(pass ? COL_C : COL_PALE);
-    plpsty(pass ? 3 : 0);
-    for (size_t ix = 0; ix < c->nx; ix++)
-      for (size_t iy = 0; iy < c->ny; iy++)
-        if (cell(c->t, ix * c->ny + iy, jf) > 0.5) {
-          const double xs[4] = {xg[ix] - hx, xg[ix] + hx, xg[ix] + hx, xg[ix] - hx};
-          const double ys[4] = {yg[iy] - hy, yg[iy] - hy, yg[iy] + hy, yg[iy] + hy};
-          plfill(4, xs, ys);
-        }
-  }
+/* The grid's whole rectangle pale: what no limit's hatch covers is the operating area. */
+static void area_background(const area_ctx *c, const double *xg, const double *yg) {
+  const double xs[4] = {xg[0], xg[c->nx - 1], xg[c->nx - 1], xg[0]};
+  const double ys[4] = {yg[0], yg[0], yg[c->ny - 1], yg[c->ny - 1]};
+  plcol0(COL_PALE);
   plpsty(0);
+  plfill(4, xs, ys);
+}
+
+/* The infeasible side of a limit (its margin < 0, in c->f) hatched in colour with pattern: the
+ * region is bounded by the same interpolated zero contour as the limit's line, not by cells. */
+static void area_hatch(const area_ctx *c, PLcGrid *grid, PLINT colour, PLINT pattern) {
+  const PLFLT **rows = malloc(c->nx * sizeof *rows);
+  if (!rows) return;
+  for (size_t ix = 0; ix < c->nx; ix++) rows[ix] = c->f + ix * c->ny;
+  plpsty(pattern);
+  plwidth(1);
+  plshade(rows, (PLINT)c->nx, (PLINT)c->ny, NULL, grid->xg[0], grid->xg[c->nx - 1], grid->yg[0],
+          grid->yg[c->ny - 1], -HUGE_VAL, 0, 0, (PLFLT)colour, 1, 0, 0, 0, 0, plfill, 1, pltr1,
+          grid);
+  plpsty(0);
+  free(rows);
 }
 
 static void draw_area(const void *vctx) {
@@ -250,7 +257,7 @@ static void draw_area(const void *vctx) {
   plcol0(COL_FG);
   plvpor(0.09, 0.96, 0.12, 0.90);
   plwind(w[0], w[1], w[2], w[3]);
-  area_feasible(c, xg, yg);
+  area_background(c, xg, yg);
   PLcGrid grid = {.xg = xg, .yg = yg, .nx = (PLINT)c->nx, .ny = (PLINT)c->ny};
   const PLFLT level[1] = {0};
   const char *text[N_AREA_LIMITS + 2];
@@ -269,10 +276,12 @@ static void draw_area(const void *vctx) {
     const int any = margin_grid(c, column(c->t, area_margin[k]));
     if (k == 0)
       snprintf(lab[k], sizeof lab[k], "rupture (#gl#dp#u #gl#dact#u = %.3g)%s", c->lmax_rupture,
-               any ? "" : " (not reached)");
-    else snprintf(lab[k], sizeof lab[k], "%s%s", area_label[k], any ? "" : " (not reached)");
+               any ? ", beyond hatched" : " (not reached)");
+    else snprintf(lab[k], sizeof lab[k], "%s%s", area_label[k], any ? ", beyond hatched" : " (not reached)");
     text[k] = lab[k], col[k] = area_colour[k], lsty[k] = area_style[k];
+    opt[k] = PL_LEGEND_LINE | PL_LEGEND_COLOR_BOX, fsty[k] = area_hatch_pattern[k];
     if (!any) continue;
+    area_hatch(c, &grid, area_colour[k], area_hatch_pattern[k]);
     plcol0(area_colour[k]);
     pllsty(area_style[k]);
     plwidth(3);
@@ -282,8 +291,8 @@ static void draw_area(const void *vctx) {
   pllsty(1);
   plwidth(1.5);
   const int n = N_AREA_LIMITS + 2;
-  text[n - 2] = "operating area (every margin > 0)", opt[n - 2] = PL_LEGEND_COLOR_BOX;
-  col[n - 2] = COL_C, fsty[n - 2] = 3;
+  text[n - 2] = "operating area (no hatch: every margin > 0)", opt[n - 2] = PL_LEGEND_COLOR_BOX;
+  col[n - 2] = COL_PALE, fsty[n - 2] = 0;
   text[n - 1] = "the scene's operating point", opt[n - 1] = PL_LEGEND_SYMBOL, col[n - 1] = COL_FG;
   plcol0(COL_FG);
   plstring(1, &c->op[0], &c->op[1], "★");
@@ -323,11 +332,12 @@ static void area_figure(cli_plot *pl, const deap_table *t, const deap_scene *sce
   size_t feasible = 0;
   const int jf = column(t, "feasible");
   for (size_t i = 0; i < t->n_rows; i++) feasible += cell(t, i, jf) > 0.5;
-  char caption[384];
+  char caption[512];
   snprintf(caption, sizeof caption,
            "Operating area in the (pre-stretch, active stretch) plane: the boundary where each "
-           "limit's margin crosses 0 on a %zu x %zu grid, the feasible points hatched (%zu of "
-           "%zu), poled at the scene's %.4g MV/m at lmax; the star is the scene (lp %.4g, lact "
+           "limit's margin crosses 0 (interpolated on a %zu x %zu grid) and the infeasible side "
+           "of each limit hatched in its colour, up to that boundary; the pale unhatched region "
+           "is the operating area (%zu of %zu grid points feasible), poled at the scene's %.4g MV/m at lmax; the star is the scene (lp %.4g, lact "
            "%.4g).", c.nx, c.ny, feasible, t->n_rows, c.field_MV_per_m, c.op[0], c.op[1]);
   cli_plot_render(pl, "sweep_area", caption, draw_area, &c);
   free(c.f);
@@ -386,8 +396,10 @@ void cli_plot_uq_free(cli_plot_uq *keep) {
   if (!keep) return;
   free(keep->res);
   free(keep->samples);
+  free(keep->dist);
   keep->res = NULL;
   keep->samples = NULL;
+  keep->dist = NULL;
 }
 
 #define MAX_BINS 80
@@ -399,7 +411,9 @@ typedef struct energy_ctx {
   const char *unit;     /* "mJ", "uJ" */
   double lo, w;         /* first bin's left edge and bin width, axis unit */
   int n_bins;
-  double density[MAX_BINS]; /* per axis unit */
+  double density[DEAP_SAMPLE_FAILED][MAX_BINS]; /* per axis unit, by fate, stacked */
+  size_t fate[DEAP_N_SAMPLE_FATES];             /* samples of each fate */
+  const double *samples;                        /* n_samples rows (the rug) */
   size_t n;             /* valid samples */
   size_t n_out;         /* of them outside the axis (a long tail) */
   int n_samples;
@@ -419,20 +433,38 @@ static void draw_energy(const void *vctx) {
   const double s = c->scale, mu = o->value * s, sd = o->sd_delta * s;
   double x0 = c->lo, x1 = c->lo + c->n_bins * c->w, ymax = 0;
   if (isfinite(sd) && sd > 0) x0 = fmin(x0, mu - 4 * sd), x1 = fmax(x1, mu + 4 * sd);
-  for (int b = 0; b < c->n_bins; b++) ymax = fmax(ymax, c->density[b]);
+  for (int b = 0; b < c->n_bins; b++)
+    ymax = fmax(ymax, c->density[0][b] + c->density[1][b] + c->density[2][b]);
   if (isfinite(sd) && sd > 0) ymax = fmax(ymax, 1 / (sd * SQRT_2PI));
-  ymax *= 1.6; /* room for the legend */
+  ymax *= 1.9; /* room for the legend */
   plcol0(COL_FG);
   plvpor(0.12, 0.96, 0.12, 0.90);
   plwind(x0, x1, 0, ymax);
-  plcol0(COL_LIGHT);
-  for (int b = 0; b < c->n_bins; b++) {
-    const double l = c->lo + b * c->w, xs[4] = {l, l + c->w, l + c->w, l},
-                 ys[4] = {0, 0, c->density[b], c->density[b]};
-    plfill(4, xs, ys);
-    plcol0(COL_DATA);
-    plline(4, xs, ys);
-    plcol0(COL_LIGHT);
+  static const PLINT fate_col[DEAP_SAMPLE_FAILED] = {COL_LIGHT, COL_PALE_BLUE, COL_PALE_ORANGE};
+  for (int b = 0; b < c->n_bins; b++) { /* stacked: within, crossed a limit, slack */
+    double y = 0;
+    for (int f = 0; f < DEAP_SAMPLE_FAILED; f++) {
+      if (!(c->density[f][b] > 0)) continue;
+      const double l = c->lo + b * c->w, xs[4] = {l, l + c->w, l + c->w, l},
+                   ys[4] = {y, y, y + c->density[f][b], y + c->density[f][b]};
+      plcol0(fate_col[f]);
+      plfill(4, xs, ys);
+      plcol0(COL_DATA);
+      plline(4, xs, ys);
+      y += c->density[f][b];
+    }
+  }
+  /* a rug: one tick per sample at its energy, so that a sparse tail (which sets the interval)
+   * is seen although its bars are too low to see */
+  static const PLINT rug_col[DEAP_SAMPLE_FAILED] = {COL_DATA, COL_B, COL_MODEL};
+  for (int i = 0; i < c->n_samples; i++) {
+    const double *row = c->samples + (size_t)i * DEAP_UQ_N_OUTPUTS;
+    const deap_sample_fate f = deap_figure_sample_fate(row);
+    const double e = row[DEAP_UQ_ENERGY_HARVESTED] * s;
+    if (f == DEAP_SAMPLE_FAILED || e < x0 || e > x1) continue;
+    const double xs[2] = {e, e}, ys[2] = {0, 0.04 * ymax};
+    plcol0(rug_col[f]);
+    plline(2, xs, ys);
   }
   enum { NPDF = 300 };
   double px[NPDF], py[NPDF];
@@ -447,13 +479,13 @@ static void draw_energy(const void *vctx) {
     plcol0(COL_MODEL);
     plline(NPDF, px, py);
   }
-  vline(o->ci95_mc[0] * s, ymax / 1.6, COL_A, 2);
-  vline(o->ci95_mc[1] * s, ymax / 1.6, COL_A, 2);
-  vline(mu, ymax / 1.6, COL_FG, 1);
+  vline(o->ci95_mc[0] * s, ymax / 1.9, COL_A, 2);
+  vline(o->ci95_mc[1] * s, ymax / 1.9, COL_A, 2);
+  vline(mu, ymax / 1.9, COL_FG, 1);
   plwidth(1.5);
   plcol0(COL_FG);
   plbox("bcgnst", 0, 0, "bcgnstv", 0, 0);
-  char xl[96], yl[96], title[200], l0[96], l1[96], l2[128], l3[96];
+  char xl[96], yl[96], title[200], lab[6][128];
   snprintf(xl, sizeof xl, "energy harvested per cycle [%s]", c->unit);
   snprintf(yl, sizeof yl, "probability density [1/%s]", c->unit);
   plmtex("b", 3.0, 0.5, 0.5, xl);
@@ -461,22 +493,28 @@ static void draw_energy(const void *vctx) {
   snprintf(title, sizeof title, "Energy harvested: %.4g %s, 95 %% interval [%.4g, %.4g] %s", mu,
            c->unit, o->ci95_mc[0] * s, o->ci95_mc[1] * s, c->unit);
   plmtex("t", 1.2, 0.5, 0.5, title);
+  snprintf(lab[0], sizeof lab[0], "within every limit: %zu", c->fate[DEAP_SAMPLE_WITHIN]);
+  snprintf(lab[1], sizeof lab[1], "cross rupture, breakdown or pull-in: %zu",
+           c->fate[DEAP_SAMPLE_CROSSED]);
+  snprintf(lab[2], sizeof lab[2], "lose tension (film slack): %zu", c->fate[DEAP_SAMPLE_SLACK]);
   if (c->n_out)
-    snprintf(l0, sizeof l0, "Monte Carlo: %zu of %d samples (%zu off the axis)", c->n,
-             c->n_samples, c->n_out);
-  else snprintf(l0, sizeof l0, "Monte Carlo: %zu of %d samples", c->n, c->n_samples);
-  snprintf(l1, sizeof l1, "delta method: normal, sd %.3g %s", sd, c->unit);
-  snprintf(l2, sizeof l2, "95 %% interval (2.5, 97.5 percentiles)");
-  snprintf(l3, sizeof l3, "at the fitted parameters: %.4g %s", mu, c->unit);
-  const char *text[4] = {l0, l1, l2, l3};
-  PLINT opt[4] = {PL_LEGEND_COLOR_BOX, PL_LEGEND_LINE, PL_LEGEND_LINE, PL_LEGEND_LINE};
-  PLINT col[4] = {COL_DATA, COL_MODEL, COL_A, COL_FG}, fcol[4] = {COL_LIGHT, 0, 0, 0};
-  const PLINT black[4] = {COL_FG, COL_FG, COL_FG, COL_FG};
-  PLINT fsty[4] = {0, 0, 0, 0}, lsty[4] = {1, 1, 2, 1};
-  PLFLT fsc[4] = {1, 1, 1, 1}, fw[4] = {1, 1, 1, 1}, lw[4] = {1, 3, 3, 3}, w, h;
+    snprintf(lab[3], sizeof lab[3], "failed to simulate: %zu of %d; off the axis: %zu",
+             c->fate[DEAP_SAMPLE_FAILED], c->n_samples, c->n_out);
+  else snprintf(lab[3], sizeof lab[3], "failed to simulate (not drawn): %zu of %d",
+                c->fate[DEAP_SAMPLE_FAILED], c->n_samples);
+  snprintf(lab[4], sizeof lab[4], "delta method: normal, sd %.3g %s", sd, c->unit);
+  snprintf(lab[5], sizeof lab[5], "95 %% interval (dashed); fitted value (black) %.4g %s", mu, c->unit);
+  const char *text[7] = {lab[0], lab[1], lab[2], lab[3], lab[4], lab[5], NULL};
+  PLINT opt[6] = {PL_LEGEND_COLOR_BOX, PL_LEGEND_COLOR_BOX, PL_LEGEND_COLOR_BOX, PL_LEGEND_NONE,
+                  PL_LEGEND_LINE, PL_LEGEND_LINE};
+  PLINT col[6] = {COL_DATA, COL_DATA, COL_DATA, COL_FG, COL_MODEL, COL_A};
+  PLINT fcol[6] = {COL_LIGHT, COL_PALE_BLUE, COL_PALE_ORANGE, 0, 0, 0};
+  const PLINT black[6] = {COL_FG, COL_FG, COL_FG, COL_FG, COL_FG, COL_FG};
+  PLINT fsty[6] = {0}, lsty[6] = {1, 1, 1, 1, 1, 2};
+  PLFLT fsc[6] = {1, 1, 1, 1, 1, 1}, fw[6] = {1, 1, 1, 1, 1, 1}, lw[6] = {1, 1, 1, 1, 3, 3}, w, h;
   pllegend(&w, &h, PL_LEGEND_BACKGROUND | PL_LEGEND_BOUNDING_BOX,
            PL_POSITION_TOP | PL_POSITION_RIGHT | PL_POSITION_INSIDE, 0.02, 0.03, 0.08, COL_BG,
-           COL_FG, 1, 0, 0, 4, opt, 1.0, 0.9, 2.0, 0.0, black, text, fcol, fsty, fsc, fw, col, lsty,
+           COL_FG, 1, 0, 0, 6, opt, 1.0, 0.9, 2.0, 0.0, black, text, fcol, fsty, fsc, fw, col, lsty,
            lw, NULL, NULL, NULL, NULL);
 }
 
@@ -506,7 +544,7 @@ static double energy_iqr(const double *samples, int n_samples) {
 void cli_plot_energy(cli_plot *pl, const deap_uq_result *r, const double *samples) {
   if (!cli_plot_ok(pl) || !r || !samples || r->n_samples < 2) return;
   const deap_uq_output *o = &r->out[DEAP_UQ_ENERGY_HARVESTED];
-  energy_ctx c = {.o = o, .n_samples = r->n_samples};
+  energy_ctx c = {.o = o, .n_samples = r->n_samples, .samples = samples};
   double lo = INFINITY, hi = -INFINITY;
   for (int i = 0; i < r->n_samples; i++) {
     const double e = samples[(size_t)i * DEAP_UQ_N_OUTPUTS + DEAP_UQ_ENERGY_HARVESTED];
@@ -532,22 +570,28 @@ void cli_plot_energy(cli_plot *pl, const deap_uq_result *r, const double *sample
   c.lo = lo * c.scale;
   c.w = (hi - lo) * c.scale / c.n_bins;
   for (int i = 0; i < r->n_samples; i++) {
-    const double e = samples[(size_t)i * DEAP_UQ_N_OUTPUTS + DEAP_UQ_ENERGY_HARVESTED] * c.scale;
-    if (!isfinite(e)) continue;
+    const double *row = samples + (size_t)i * DEAP_UQ_N_OUTPUTS;
+    const deap_sample_fate fate = deap_figure_sample_fate(row);
+    c.fate[fate]++;
+    const double e = row[DEAP_UQ_ENERGY_HARVESTED] * c.scale;
+    if (fate == DEAP_SAMPLE_FAILED) continue;
     if (e < c.lo || e > c.lo + c.n_bins * c.w * (1 + 1e-12)) {
       c.n_out++;
       continue;
     }
     const int b = (int)fmin(c.n_bins - 1, floor((e - c.lo) / c.w));
-    c.density[b] += 1 / ((double)c.n * c.w);
+    c.density[fate][b] += 1 / ((double)c.n * c.w);
   }
-  char caption[384];
+  char caption[512];
   snprintf(caption, sizeof caption,
-           "Distribution of the energy harvested per cycle: histogram of %zu Monte Carlo samples "
-           "(density; %zu in a tail beyond the axis; %d did not complete a cycle), the delta "
-           "method's normal (value %.4g %s, sd %.3g %s) and the 95 %% interval [%.4g, %.4g] %s.",
-           c.n, c.n_out, r->n_samples - (int)c.n, o->value * c.scale, c.unit, o->sd_delta * c.scale, c.unit,
-           o->ci95_mc[0] * c.scale, o->ci95_mc[1] * c.scale, c.unit);
+           "Distribution of the energy harvested per cycle: histogram (density, stacked) of %zu "
+           "Monte Carlo samples that simulated: %zu within every limit, %zu crossing rupture, "
+           "breakdown or pull-in, %zu losing tension; %zu failed to simulate (of %d), %zu in a "
+           "tail beyond the axis; a tick at the foot for each sample (the sparse tail); the delta method's normal (value %.4g %s, sd %.3g %s) and the "
+           "95 %% interval [%.4g, %.4g] %s of every sample that simulated.",
+           c.n, c.fate[DEAP_SAMPLE_WITHIN], c.fate[DEAP_SAMPLE_CROSSED], c.fate[DEAP_SAMPLE_SLACK],
+           c.fate[DEAP_SAMPLE_FAILED], r->n_samples, c.n_out, o->value * c.scale, c.unit,
+           o->sd_delta * c.scale, c.unit, o->ci95_mc[0] * c.scale, o->ci95_mc[1] * c.scale, c.unit);
   cli_plot_note(pl, "energy harvested %.6g %s, 95 %% interval [%.6g, %.6g] %s (%zu Monte Carlo "
                 "samples), delta-method sd %.4g %s", o->value * c.scale, c.unit,
                 o->ci95_mc[0] * c.scale, o->ci95_mc[1] * c.scale, c.unit, c.n,

@@ -195,7 +195,7 @@ static int predict_all(const predict_args *a, const deap_material *mat, deap_ato
         printf("%-60s %8zu %10.4g %10.4g %8.2f %8.2f %8.2f %8.2f %8.2f\n", a->paths[f], fe.rows,
                fe.peak_Pa / 1e3, fe.rms_Pa / 1e3, fe.rms_pct, fe.max_pct, fe.rms_pct_slack[0],
                fe.rms_pct_slack[1], fe.rms_pct_slack[2]);
-      if (pl) cli_plot_file(pl, f + 1, rec, pred);
+      if (pl) cli_plot_file(pl, f + 1, rec, pred, NULL, NULL);
       if (af)
         for (size_t i = 0; i < rec->n; i++)
           fprintf(deap_atomic_stream(af), "%zu,%.10g,%.10g,%.10g,%.10g\n", f + 1,
