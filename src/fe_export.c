@@ -1,5 +1,5 @@
-/* Finite-element input cards of a material (deapfit/fe_export.h): Abaqus keyword format (read by
- * CalculiX too) and Ansys APDL. Every convention the numbers depend on is written on the card as a
+/* Finite-element input cards of a material (deapfit/fe_export.h): Abaqus keyword format (which
+ * CalculiX reads only in part: the card says what it ignores) and Ansys APDL. Every convention the numbers depend on is written on the card as a
  * comment: which moduli, the compressibility, the units, the formulation of the fit. */
 #include "deapfit/fe_export.h"
 #include "deapfit/version.h"
@@ -83,7 +83,9 @@ deap_fe_options deap_fe_default_options(void) {
                            .bulk_ratio = 1000.0,
                            .density_kg_m3 = NAN,
                            .material_name = "DEAPFIT",
-                           .source = NULL};
+                           .source = NULL,
+                           .material_id = 1,
+                           .not_identifiable = 0};
 }
 
 int deap_fe_format_parse(const char *name, deap_fe_format *format) {
@@ -108,8 +110,8 @@ const char *deap_fe_formulation_warning(const deap_material *mat) {
   if (!mat || mat->n_prony <= 0 || mat->formulation == DEAP_FORM_QLV_CAUCHY) return NULL;
   return "this parameter set was fitted with QLV on the nominal stress; Abaqus and Ansys relax "
          "the deviatoric Kirchhoff stress (QLV on the Cauchy stress in homogeneous tests), which "
-         "agrees for a step in stretch but differs by 13-58 % of peak on the shared ramps (issue "
-         "15): refit with the Cauchy formulation for an FE model that reproduces the tests";
+         "agrees for a step in stretch but differs by 13-58 % of peak on the ramps of the VHB 4910 "
+         "tests: refit with the Cauchy formulation for an FE model that reproduces the tests";
 }
 
 static int check_name(const char *name, deap_error *err) {
@@ -159,6 +161,9 @@ static int make_card(const deap_material *mat, const deap_fe_options *opt, fe_ca
                      opt->bulk_ratio);
   int rc = check_material(mat, err);
   if (!rc) rc = check_name(opt->material_name, err);
+  if (!rc && !(opt->material_id >= 1))
+    rc = DEAP_FAIL(err, DEAP_EINVAL, "option material_id: %d is not an Ansys material number "
+                   "(a whole number >= 1)", opt->material_id);
   if (rc) return rc;
   c->u = &units_table[opt->units];
   c->g_inf = deap_material_g_inf(mat);
@@ -188,6 +193,26 @@ static int make_card(const deap_material *mat, const deap_fe_options *opt, fe_ca
   return DEAP_OK;
 }
 
+/* The constants the fit flagged as not identifiable (bits of mask, deap_material_n_params
+ * order), named behind cm; nothing when none is. */
+static void put_flagged(text_buf *b, const char *cm, const deap_material *mat,
+                        unsigned long mask) {
+  const size_t n = deap_material_n_params(mat);
+  char names[256] = "";
+  for (size_t i = 0; i < n && i < 8 * sizeof mask; i++) {
+    if (!(mask >> i & 1)) continue;
+    const size_t len = strlen(names);
+    if (i < DEAP_YEOH_N)
+      snprintf(names + len, sizeof names - len, "%sC%zu0", len ? ", " : "", i + 1);
+    else
+      snprintf(names + len, sizeof names - len, "%s%s_%zu", len ? ", " : "",
+               (i - DEAP_YEOH_N) % 2 ? "tau" : "g", (i - DEAP_YEOH_N) / 2 + 1);
+  }
+  if (names[0])
+    put(b, "%s NOT IDENTIFIABLE (flagged by the fit: the data do not determine them; do not "
+           "trust the numbers):\n%s   %s.\n", cm, cm, names);
+}
+
 /* The header every format writes, each line behind the format's comment marker cm. */
 static void put_header(text_buf *b, const char *cm, const deap_material *mat,
                        const deap_fe_options *opt, const fe_card *c) {
@@ -204,8 +229,9 @@ static void put_header(text_buf *b, const char *cm, const deap_material *mat,
   put(b,
       "%s   deapfit's model is incompressible; D1 = 0 means incompressible to Abaqus/Standard "
       "(hybrid elements only)\n%s   and is replaced by a default by CalculiX (6.7 %% off in "
-      "uniaxial tension at stretch 3 in mm-N-s, issue 15).\n",
+      "uniaxial tension at stretch 3 in mm-N-s).\n",
       cm, cm);
+  put_flagged(b, cm, mat, opt->not_identifiable);
   if (mat->n_prony == 0) {
     put(b, "%s no Prony terms: purely hyperelastic, instantaneous = long-term constants.\n", cm);
     return;
@@ -231,11 +257,31 @@ static void put_header(text_buf *b, const char *cm, const deap_material *mat,
         cm, cm, cm);
   }
   put(b,
-      "%s price of the Cauchy formulation (issue 15, an independent implementation on the "
-      "shared VHB 4910 files,\n%s   not re-measured by deapfit): twice the fit cost on three "
+      "%s price of the Cauchy formulation (measured with an independent implementation on "
+      "public VHB 4910 tests,\n%s   not re-measured by deapfit): twice the fit cost on three "
       "relaxation files, loading-unloading\n%s   predicted within 13-19 %% of peak against "
       "7-9 %% for the nominal QLV.\n",
       cm, cm, cm);
+}
+
+/* What CalculiX makes of the Abaqus card of a viscoelastic material (checked with CalculiX
+ * 2.20, tests/test_export_ccx.c): it does not know MODULI= nor *VISCOELASTIC, warns, and runs
+ * the hyperelastic constants as a purely elastic material, exit status 0. */
+static void put_calculix(text_buf *b, const deap_material *mat, int long_term, const fe_card *c) {
+  double tau_max = 0;
+  for (int k = 0; k < mat->n_prony; k++) tau_max = fmax(tau_max, mat->tau[k]);
+  put(b, "** CalculiX (2.20) reads this deck only in part: it ignores MODULI=%s and\n"
+         "**   *VISCOELASTIC, TIME=PRONY (\"Card image cannot be interpreted\", warnings only) and "
+         "exits 0 with a\n**   PURELY ELASTIC material of the constants below",
+      long_term ? "LONG TERM" : "INSTANTANEOUS");
+  if (long_term)
+    put(b, " (long-term): right after t >> %.4g s,\n**   too soft at t = 0 by g_inf = %.4g "
+           "(a stress 1/g_inf = %.4g times lower than this material's).\n",
+        tau_max, c->g_inf, 1 / c->g_inf);
+  else
+    put(b, " (instantaneous): right at t = 0,\n**   too stiff at long times (t >> %.4g s) by "
+           "1/g_inf = %.4g. Abaqus reads every card.\n",
+        tau_max, 1 / c->g_inf);
 }
 
 static void put_abaqus(text_buf *b, const deap_material *mat, const deap_fe_options *opt,
@@ -255,6 +301,7 @@ static void put_abaqus(text_buf *b, const deap_material *mat, const deap_fe_opti
         "MODULI=INSTANTANEOUS says so.\n**   Without it Abaqus reads them as long-term moduli "
         "and is 1/g_inf = %.4g times too stiff at t = 0.\n",
         1 / c->g_inf);
+  if (visco) put_calculix(b, mat, long_term, c);
   put(b, "*MATERIAL, NAME=%s\n", opt->material_name);
   if (isfinite(c->density)) put(b, "*DENSITY\n" NUM ",\n", c->density);
   put(b, "*HYPERELASTIC, YEOH%s\n",
@@ -280,13 +327,14 @@ static void put_tbdata(text_buf *b, const double *v, int n) {
 static void put_ansys(text_buf *b, const deap_material *mat, const deap_fe_options *opt,
                       const fe_card *c) {
   put_header(b, "!", mat, opt, c);
+  const int id = opt->material_id;
   put(b,
-      "! material %s = MAT 1. C10, C20, C30: INSTANTANEOUS Yeoh constants (t = 0), as deapfit "
+      "! material %s = MAT %d. C10, C20, C30: INSTANTANEOUS Yeoh constants (t = 0), as deapfit "
       "fits them:\n!   Ansys reads TB,HYPER beside TB,PRONY as the instantaneous response "
       "(as we read the Material\n!   Reference; not checked against it here).\n",
-      opt->material_name);
-  if (isfinite(c->density)) put(b, "MP,DENS,1," NUM "\n", c->density);
-  put(b, "TB,HYPER,1,1,3,YEOH\n! C10, C20, C30, D1, D2, D3\n");
+      opt->material_name, id);
+  if (isfinite(c->density)) put(b, "MP,DENS,%d," NUM "\n", id, c->density);
+  put(b, "TB,HYPER,%d,1,3,YEOH\n! C10, C20, C30, D1, D2, D3\n", id);
   const double hyper[6] = {c->C[0], c->C[1], c->C[2], c->D1, 0, 0};
   put_tbdata(b, hyper, 6);
   if (mat->n_prony == 0) return;
@@ -296,10 +344,10 @@ static void put_ansys(text_buf *b, const deap_material *mat, const deap_fe_optio
     v[2 * k + 1] = mat->tau[k];
   }
   put(b, "! relative moduli alpha_i = g_i, relaxation times tau_i [s]\n");
-  put(b, "TB,PRONY,1,1,%d,SHEAR\n", mat->n_prony);
+  put(b, "TB,PRONY,%d,1,%d,SHEAR\n", id, mat->n_prony);
   put_tbdata(b, v, 2 * mat->n_prony);
   if (opt->bulk == DEAP_FE_BULK_AS_SHEAR) {
-    put(b, "TB,PRONY,1,1,%d,BULK\n", mat->n_prony);
+    put(b, "TB,PRONY,%d,1,%d,BULK\n", id, mat->n_prony);
     put_tbdata(b, v, 2 * mat->n_prony);
   }
 }

@@ -444,6 +444,25 @@ static int parse_covariance(json_t *cov, deap_params *p, const where_ctx *w) {
   return DEAP_OK;
 }
 
+/* The flags the fit wrote beside each material constant ("identifiable": false, "at_bound":
+ * true), onto the fitted parameter of the same name: a set read back keeps them. */
+static void parse_flags(json_t *yeoh, json_t *prony, deap_params *p) {
+  json_t *terms = json_is_object(prony) ? json_object_get(prony, "terms") : NULL;
+  for (size_t i = 0; i < p->n_fit_params; i++) {
+    const char *name = p->names[i];
+    json_t *o = NULL;
+    int k;
+    if (name[0] == 'C') o = json_object_get(yeoh, name);
+    else if (sscanf(name, "g_%d", &k) == 1 && k >= 1)
+      o = json_object_get(json_array_get(terms, (size_t)k - 1), "g");
+    else if (sscanf(name, "tau_%d", &k) == 1 && k >= 1)
+      o = json_object_get(json_array_get(terms, (size_t)k - 1), "tau");
+    if (!json_is_object(o)) continue;
+    if (json_is_false(json_object_get(o, "identifiable"))) p->identifiable[i] = 0;
+    if (json_is_true(json_object_get(o, "at_bound"))) p->at_bound[i] = 1;
+  }
+}
+
 static void parse_fit_summary(json_t *fit, deap_params *p, const where_ctx *w) {
   const char *b = json_string_value(json_object_get(fit, "backend"));
   deap__strlcpy(p->backend, b, sizeof p->backend);
@@ -476,6 +495,7 @@ static int parse_root(json_t *root, deap_params *p, const where_ctx *w) {
   if ((rc = read_model(root, w->label, &p->material, w->err))) return rc;
   json_t *cov = json_object_get(root, "covariance");
   if (json_is_object(cov) && (rc = parse_covariance(cov, p, w))) return rc;
+  parse_flags(yeoh, prony, p);
   json_t *fit = json_object_get(root, "fit");
   if (json_is_object(fit)) parse_fit_summary(fit, p, w);
   if (!isfinite(p->material.C10))

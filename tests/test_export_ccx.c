@@ -3,7 +3,10 @@
  * `deapfit export` wrote, *INCLUDE'd unchanged; the nominal stress (reaction force / undeformed
  * area) must be the closed-form incompressible Yeoh stress 2 (l - l^-2) W'(I1) within 1 %, in SI
  * and in mm-N-s. CalculiX has no Prony viscoelasticity (it skips that card with a warning), so
- * the instantaneous constants are what it tests. Skipped, with a message, when ccx is absent. */
+ * the instantaneous constants are what it tests; and what the card says CalculiX does with it is
+ * what it does: "Card image cannot be interpreted" for MODULI= and *VISCOELASTIC, exit 0, the
+ * purely elastic instantaneous stress (the relaxed one would be g_inf times it). Skipped, with a
+ * message, when ccx is absent. */
 #define _DEFAULT_SOURCE
 #include "testutil.h"
 
@@ -49,9 +52,10 @@ static double last_total_fx(const char *dat) {
   return s ? strtod(s + 1, NULL) : NAN;
 }
 
-/* Export with the CLI in units, run ccx, return the nominal stress in Pa. */
+/* Export with the CLI in units, run ccx, return the nominal stress in Pa; *log_out (may be NULL)
+ * receives ccx's log and *card_out (may be NULL) the card (both malloc'ed). */
 static double ccx_nominal_stress(const char *units, double side, double force_to_N,
-                                 double side_to_m) {
+                                 double side_to_m, char **log_out, char **card_out) {
   char *dir = tu_tempdir();
   assert_non_null(dir);
   char cmd[4096], out[16384], path[1024];
@@ -70,7 +74,10 @@ static double ccx_nominal_stress(const char *units, double side, double force_to
     fail_msg("ccx failed (exit %d); end of its log: %s", rc,
              log ? log + (n > 1500 ? n - 1500 : 0) : "(none)");
   }
-  free(log);
+  if (log_out) *log_out = log;
+  else free(log);
+  snprintf(path, sizeof path, "%s/material.inp", dir);
+  if (card_out) *card_out = tu_read_file(path);
   snprintf(path, sizeof path, "%s/uni.dat", dir);
   char *dat = tu_read_file(path);
   assert_non_null(dat);
@@ -102,9 +109,24 @@ static void test_ccx_uniaxial(void **state) {
   TU_ASSERT_REL(deap_yeoh_stress(DEAP_MODE_UNIAXIAL, C, l, NULL, NULL), model, 1e-12,
                 "deap_yeoh_stress vs closed form");
   /* SI: a 10 mm cube in m, forces in N; mm-N-s: the same cube in mm, forces in N */
-  const double si = ccx_nominal_stress("SI", 0.01, 1.0, 1.0);
-  const double mm = ccx_nominal_stress("mm-N-s", 10.0, 1.0, 1e-3);
-  const double mt = ccx_nominal_stress("mm-tonne-s", 10.0, 1.0, 1e-3);
+  char *log = NULL, *card = NULL;
+  const double si = ccx_nominal_stress("SI", 0.01, 1.0, 1.0, &log, &card);
+  const double mm = ccx_nominal_stress("mm-N-s", 10.0, 1.0, 1e-3, NULL, NULL);
+  const double mt = ccx_nominal_stress("mm-tonne-s", 10.0, 1.0, 1e-3, NULL, NULL);
+  /* what the card says of CalculiX: the two cards refused with warnings, the run finished */
+  assert_non_null(strstr(log, "parameter not recognized"));
+  assert_non_null(strstr(log, "MODULI=INSTANTANEOUS"));
+  const char *v = strstr(log, "*VISCOELASTIC,TIME=PRONY");
+  if (!v || !strstr(log, "Card image cannot be inter"))
+    fail_msg("ccx's log does not refuse *VISCOELASTIC:\n%.3000s", log);
+  const double g_inf = 1 - 0.45 - 0.2 - 0.12; /* truth-params.json */
+  char want[128];
+  snprintf(want, sizeof want, "by 1/g_inf = %.4g", 1 / g_inf);
+  if (!strstr(card, "it ignores MODULI=INSTANTANEOUS") || !strstr(card, "PURELY ELASTIC") ||
+      !strstr(card, want))
+    fail_msg("the card does not say what CalculiX ignores (%s):\n%s", want, card);
+  free(log);
+  free(card);
   printf("uniaxial nominal stress at stretch %.3g: model %.6g kPa, ccx SI %.6g kPa (%+.3f %%), "
          "ccx mm-N-s %.6g kPa (%+.3f %%), ccx mm-tonne-s %.6g kPa\n",
          l, model / 1e3, si / 1e3, 100 * (si / model - 1), mm / 1e3, 100 * (mm / model - 1),
@@ -112,6 +134,8 @@ static void test_ccx_uniaxial(void **state) {
   TU_ASSERT_REL(si, model, 0.01, "ccx (SI) vs model");
   TU_ASSERT_REL(mm, model, 0.01, "ccx (mm-N-s) vs model");
   TU_ASSERT_REL(mt, mm, 1e-9, "mm-tonne-s vs mm-N-s");
+  /* elastic at the instantaneous constants, not relaxed (that would be g_inf = 0.23 of it) */
+  assert_true(si > 0.9 * model);
 }
 
 int main(void) {

@@ -1,6 +1,7 @@
-/* deapfit: a material's constants as finite-element input cards (Abaqus / CalculiX keyword
- * format, Ansys APDL), with the moduli convention, the compressibility and the units written on
- * the card, so that the numbers cannot be pasted in the wrong convention.
+/* deapfit: a material's constants as finite-element input cards (Abaqus keyword format, which
+ * CalculiX reads only in part, and Ansys APDL), with the moduli convention, the compressibility,
+ * the units, what CalculiX ignores and the constants the fit could not identify written on the
+ * card, so that the numbers cannot be pasted in the wrong convention.
  * Conventions: docs/model.md section 2 (FE-consistent variant) and docs/fe_export.md. */
 #ifndef DEAPFIT_FE_EXPORT_H
 #define DEAPFIT_FE_EXPORT_H
@@ -56,6 +57,11 @@ typedef struct deap_fe_options {
                                 characters; default "DEAPFIT" */
   const char *source;        /* named in the header comment (e.g. the parameter file); may be
                                 NULL */
+  int material_id;           /* Ansys material number (MAT, TB, MP), >= 1; default 1;
+                                the Abaqus card names the material instead */
+  unsigned long not_identifiable; /* bit i set: the fit flagged material parameter i (C10, C20,
+                                C30, g_1, tau_1, ... as deap_material_n_params orders them) as
+                                not identifiable: the card names them in a comment; default 0 */
 } deap_fe_options;
 
 /* The default options. */
@@ -69,7 +75,7 @@ DEAP_API int deap_fe_units_parse(const char *name, deap_fe_units *units);
 /* The input cards of mat in the options' format, as a NUL-terminated text (caller frees with
  * free()). Refuses (DEAP_EINVAL, message in err) a material without positive finite C10, with
  * non-finite constants or an invalid Prony series, long-term moduli with g_inf = 0, a bulk_ratio
- * <= 1, an invalid material name. DEAP_ENOMEM when out of memory. */
+ * <= 1, an invalid material name, a material_id < 1. DEAP_ENOMEM when out of memory. */
 DEAP_API int deap_fe_export(const deap_material *mat, const deap_fe_options *opt, char **text,
                             deap_error *err);
 

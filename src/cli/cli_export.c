@@ -1,12 +1,16 @@
 /* `deapfit export`: a parameter file as finite-element input cards (the work is deap_fe_export). */
 #include "cli.h"
 #include "deapfit/fe_export.h"
+#include "deapfit/uncertainty.h"
 
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
-enum { E_FORMAT = CLI_ID_LOCAL, E_UNITS, E_MODULI, E_BULK, E_BULK_RATIO, E_DENSITY, E_NAME };
+enum {
+  E_FORMAT = CLI_ID_LOCAL, E_UNITS, E_MODULI, E_BULK, E_BULK_RATIO, E_DENSITY, E_NAME,
+  E_MATERIAL_ID
+};
 
 static int accept_format(const char *v) {
   deap_fe_format f;
@@ -21,7 +25,8 @@ static const cli_opt export_opts[] = {
     {.type = CLI_OPT_GROUP, .group = cli_opts_help},
     {.type = CLI_OPT_CHOICE, .id = E_FORMAT, .name = "--format", .arg = "F",
      .choices = "abaqus|ansys", .accept = accept_format,
-     .help = "abaqus (or calculix) | ansys (required)"},
+     .help = "abaqus | ansys (required); calculix = abaqus: CalculiX reads\n"
+             "the Abaqus card but ignores its viscoelastic part (said on the card)"},
     {.type = CLI_OPT_CHOICE, .id = E_UNITS, .name = "--units", .arg = "U",
      .choices = "SI|mm-N-s|mm-tonne-s", .accept = accept_units, .def = "SI",
      .help = "SI (Pa, kg/m^3, s; default) | mm-N-s | mm-tonne-s (both MPa,\n"
@@ -42,6 +47,9 @@ static const cli_opt export_opts[] = {
      .help = "also write the density, given in kg/m^3 (VHB 4910: about 960)"},
     {.type = CLI_OPT_STRING, .id = E_NAME, .name = "--name", .arg = "NAME", .def = "DEAPFIT",
      .help = "material name (default DEAPFIT)"},
+    {.type = CLI_OPT_COUNT, .id = E_MATERIAL_ID, .name = "--material-id", .arg = "N", .lo = 1,
+     .hi = 0, .def = "1", .example = "2",
+     .help = "Ansys material number (MAT, TB, MP; default 1; --format ansys only)"},
     {.type = CLI_OPT_OUTPUT, .id = CLI_ID_OUTPUT, .name = "--output", .alias = "-o", .arg = "FILE",
      .help = "output file (default: standard output)"},
     {.type = CLI_OPT_FLAG, .id = CLI_ID_FORCE, .name = "--force", .flags = CLI_OPT_FORCE,
@@ -53,19 +61,22 @@ const cli_opt_table cli_export_table = {
     .command = "export", .help_cmd = "export", .width = 20, .opts = export_opts,
     .usage =
         "Usage: deapfit export --format abaqus|ansys PARAMS.json [-o FILE] [options]\n"
-        "Writes the parameter file's material as FE input cards: Abaqus (also read by\n"
-        "CalculiX) *MATERIAL, *HYPERELASTIC, YEOH and *VISCOELASTIC, TIME=PRONY (g_i, k_i,\n"
-        "tau_i), or Ansys APDL TB,HYPER,..,YEOH and TB,PRONY,..,SHEAR. Every convention is\n"
-        "written on the card as a comment: the moduli (instantaneous or long-term), D1, the\n"
-        "units, and the viscoelastic formulation the set was fitted in (a warning goes to\n"
-        "stderr when it is the nominal-stress QLV, which FE codes do not integrate).\n",
+        "Writes the parameter file's material as FE input cards: Abaqus *MATERIAL,\n"
+        "*HYPERELASTIC, YEOH and *VISCOELASTIC, TIME=PRONY (g_i, k_i, tau_i), or Ansys APDL\n"
+        "TB,HYPER,..,YEOH and TB,PRONY,..,SHEAR. Every convention is written on the card as a\n"
+        "comment: the moduli (instantaneous or long-term), D1, the units, the viscoelastic\n"
+        "formulation the set was fitted in (a warning goes to stderr when it is the\n"
+        "nominal-stress QLV, which FE codes do not integrate), the constants the fit flagged\n"
+        "as not identifiable, and what CalculiX makes of the Abaqus card: it ignores\n"
+        "MODULI= and *VISCOELASTIC and runs a purely elastic material (too stiff at long\n"
+        "times by 1/g_inf with the default instantaneous moduli).\n",
     .epilogue = "Exit codes: 0 ok, 2 usage, 3 bad parameter file or a set that cannot be exported,\n"
                 "5 output, 10 out of memory.\n"};
 
 typedef struct export_args {
   deap_fe_options o;
   const char *params, *output, *format_name;
-  int force;
+  int force, material_id_given;
 } export_args;
 
 static int export_opt(void *ctx, const cli_opt *o, const cli_opt_value *v) {
@@ -93,11 +104,29 @@ static int export_opt(void *ctx, const cli_opt *o, const cli_opt_value *v) {
     break;
   case E_DENSITY: a->o.density_kg_m3 = v->number; break;
   case E_NAME: a->o.material_name = v->text; break;
+  case E_MATERIAL_ID:
+    if (v->count > 2147483647L) return cli_opt_bad(&cli_export_table, o, v->text, "a material number");
+    a->o.material_id = (int)v->count;
+    a->material_id_given = 1;
+    break;
   case CLI_ID_OUTPUT: a->output = v->text; break;
   case CLI_ID_FORCE: a->force = 1; break;
   default: break;
   }
   return 0;
+}
+
+/* The material parameters the fit flagged as not identifiable, as deap_fe_options wants them. */
+static unsigned long flagged(const deap_params *p) {
+  const deap_material *m = deap_params_material(p);
+  unsigned long mask = 0;
+  for (size_t i = 0; i < deap_material_n_params(m) && i < 8 * sizeof mask; i++) {
+    char name[16];
+    int ok = 1;
+    if (!deap_params_get(p, deap_uq_param_name(i, name, sizeof name), NULL, NULL, &ok) && !ok)
+      mask |= 1ul << i;
+  }
+  return mask;
 }
 
 int cli_export_main(int argc, char **argv) {
@@ -107,6 +136,9 @@ int cli_export_main(int argc, char **argv) {
   if (!a.params || !a.format_name)
     return cli_opt_error(&cli_export_table, "usage: deapfit export --format abaqus|ansys PARAMS.json "
                                             "[-o FILE]");
+  if (a.material_id_given && a.o.format != DEAP_FE_ANSYS)
+    return cli_opt_error(&cli_export_table, "--material-id applies to --format ansys only (the "
+                                            "Abaqus card names the material: --name)");
   deap_fe_options o = a.o;
   const char *params = a.params, *output = a.output;
   const int force = a.force;
@@ -119,6 +151,7 @@ int cli_export_main(int argc, char **argv) {
     return CLI_EINPUT;
   }
   o.source = params;
+  o.not_identifiable = flagged(p);
   char *text = NULL;
   int rc = deap_fe_export(deap_params_material(p), &o, &text, &err);
   const char *warning = deap_fe_formulation_warning(deap_params_material(p));
