@@ -210,6 +210,7 @@ static void draw_file(const void *vctx) {
   cli_plot_range(c->fit, c->n, &m0, &m1);
   y0 = fmin(y0, m0);
   y1 = fmax(y1, m1);
+  if (c->log_x) y1 += 0.4 * (y1 - y0); /* the legend above the peak, which it would hide */
   cli_plot_range(c->res, c->n, &r0, &r1);
   plcol0(COL_FG);
   plvpor(0.11, 0.96, 0.38, 0.92);
@@ -228,7 +229,7 @@ static void draw_file(const void *vctx) {
   plwidth(1.5);
   const char *text[] = {"measured", "model (fitted parameters)", c->band};
   const PLINT col[] = {COL_DATA, COL_MODEL, COL_PALE_ORANGE};
-  /* relaxation: top right, above the relaxed tail (the peak is at the left) */
+  /* relaxation: top right, above the peak (the y axis has room for it) and the relaxed tail */
   const PLINT where = PL_POSITION_TOP | (c->log_x ? PL_POSITION_RIGHT : PL_POSITION_LEFT);
   if (c->lo) {
     PLINT opt[3] = {PL_LEGEND_SYMBOL, PL_LEGEND_LINE, PL_LEGEND_COLOR_BOX}, lsty[3] = {1, 1, 1};
