@@ -479,8 +479,8 @@ void cli_plot_relaxation(cli_plot *pl, const deap_material *mat, const deap_para
     snprintf(wtext, sizeof wtext, "; shaded grey: the time span of the relaxation data, %.3g to "
              "%.3g s", c->window[0], c->window[1]);
   if (band)
-    snprintf(btext, sizeof btext, "; band: %s (half-width up to %.3g inside the data window)",
-             band_label, half);
+    snprintf(btext, sizeof btext, "; shaded orange: the %s (half-width up to %.3g inside the "
+             "data window)", band_label, half);
   snprintf(caption, sizeof caption,
            "Relaxation function G(t) (the stress after a step in stretch divided by its "
            "instantaneous value) with its %d Prony term(s) and g_inf = %.4g, log time axis%s%s%s%s%s.",
