@@ -12,6 +12,7 @@
 #define _DEFAULT_SOURCE
 #include "testutil.h"
 
+#include "deapfit/deapfit.h"
 #include "deapfit/sim.h"
 #include "deapfit/uncertainty.h"
 #include "figure_data.h"
@@ -396,6 +397,51 @@ static void test_energy_histogram_counts(void **state) {
   free(dir);
 }
 
+/* The band the figure draws is 1.96 sd of the delta method on the block-bootstrap covariance the
+ * energy used (the one the parameter file stores): the caption's largest half-width equals that
+ * of deap_figure_model on the stored covariance and the same record, to the 3 digits printed. */
+static void test_band_in_figure(void **state) {
+  (void)state;
+  char *dir = tu_tempdir();
+  assert_non_null(dir);
+  char cmd[4096], out[65536], path[1100];
+  snprintf(cmd, sizeof cmd, "'%s' '%s/tensile.csv' '%s/relax.csv' --prony-terms 3 --no-simulate "
+           "-o '%s/p.json' --plot '%s/figs'", DEAP_CLI, SAMPLE, SAMPLE, dir, dir);
+  if (tu_run(cmd, out, sizeof out) != 0) fail_msg("main command failed: %.3000s", out);
+  snprintf(path, sizeof path, "%s/p.json", dir);
+  deap_param_dist *d = malloc(sizeof *d);
+  assert_non_null(d);
+  deap_error err;
+  deap_error_clear(&err);
+  assert_int_equal(deap_uq_dist_read(path, d, &err), 0);
+  assert_int_equal(d->method, DEAP_UQ_BLOCK_BOOTSTRAP);
+  deap_read_options ro = deap_read_default_options();
+  ro.kind = DEAP_TEST_TENSILE;
+  deap_record *rec = NULL;
+  assert_int_equal(deap_record_read(SAMPLE "/tensile.csv", &ro, &rec, &err), 0);
+  double *model = malloc(2 * rec->n * sizeof *model);
+  assert_non_null(model);
+  assert_int_equal(deap_figure_model(&d->material, rec, NAN, d->covariance, DEAP_UQ_MAX_P, model,
+                                     model + rec->n), 0);
+  double half = 0;
+  for (size_t i = 0; i < rec->n; i++) half = fmax(half, 1.96 * model[rec->n + i]);
+  char want[96];
+  snprintf(want, sizeof want, "shaded: 95 %% band (block bootstrap, delta method), half-width up "
+           "to %.3g kPa", half / 1e3);
+  snprintf(path, sizeof path, "%s/figs/index.html", dir);
+  char *html = tu_read_file(path);
+  assert_non_null(html);
+  const char *cap = strstr(html, "<figcaption>File [1]");
+  assert_non_null(cap);
+  if (!strstr(cap, want)) fail_msg("caption lacks '%s': %.600s", want, cap);
+  free(html);
+  free(model);
+  deap_record_free(rec);
+  free(d);
+  tu_rmtree(dir);
+  free(dir);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_main_command_plots),
@@ -406,6 +452,7 @@ int main(void) {
       cmocka_unit_test(test_model_band),
       cmocka_unit_test(test_sample_fate),
       cmocka_unit_test(test_energy_histogram_counts),
+      cmocka_unit_test(test_band_in_figure),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -280,11 +280,10 @@ void cli_plot_file(cli_plot *pl, size_t index, const deap_record *rec, const dou
   }
   c.x = buf, c.data = buf + cap, c.fit = buf + 2 * cap, c.res = buf + 3 * cap;
   if (sd) c.lo = buf + 4 * cap, c.hi = buf + 5 * cap;
-  double ss = 0, peak = 0, sd_max = 0;
+  double ss = 0, peak = 0, half = 0; /* half: the drawn band's largest half-width (kPa) */
   for (size_t i = 0; i < rec->n; i++) {
     ss += (model[i] - rec->stress[i]) * (model[i] - rec->stress[i]);
     peak = fmax(peak, fabs(rec->stress[i]));
-    if (sd && isfinite(sd[i])) sd_max = fmax(sd_max, sd[i]);
   }
   /* relaxation: log time, so the ramp and the first seconds are as visible as the hold; the
    * rows thinned evenly in log time, every ramp row kept (the peak as measured) */
@@ -296,7 +295,10 @@ void cli_plot_file(cli_plot *pl, size_t index, const deap_record *rec, const dou
     c.x[c.n] = c.log_x ? log10(rec->time[i]) : rec->stretch[i];
     c.data[c.n] = rec->stress[i] / 1e3;
     c.fit[c.n] = model[i] / 1e3;
-    if (sd) c.lo[c.n] = (model[i] - 1.96 * sd[i]) / 1e3, c.hi[c.n] = (model[i] + 1.96 * sd[i]) / 1e3;
+    if (sd) {
+      c.lo[c.n] = (model[i] - 1.96 * sd[i]) / 1e3, c.hi[c.n] = (model[i] + 1.96 * sd[i]) / 1e3;
+      if (isfinite(c.hi[c.n] - c.lo[c.n])) half = fmax(half, 0.5 * (c.hi[c.n] - c.lo[c.n]));
+    }
     c.res[c.n++] = (model[i] - rec->stress[i]) / 1e3;
   }
   const double rms = sqrt(ss / (double)rec->n);
@@ -308,8 +310,7 @@ void cli_plot_file(cli_plot *pl, size_t index, const deap_record *rec, const dou
   c.title = title;
   c.xlabel = by_stretch ? "stretch #gl [-]" : "time t [s] (log scale)";
   if (sd)
-    snprintf(bandtext, sizeof bandtext, "; shaded: %s, half-width up to %.3g kPa", band,
-             1.96 * sd_max / 1e3);
+    snprintf(bandtext, sizeof bandtext, "; shaded: %s, half-width up to %.3g kPa", band, half);
   snprintf(caption, sizeof caption,
            "File [%zu] %s (%s, %s): measured nominal stress (%zu of %zu rows drawn%s) and the "
            "model%s; residual (model - measured) beneath; RMS %.4g kPa = %.2f %% of the peak "
@@ -464,8 +465,9 @@ void cli_plot_relaxation(cli_plot *pl, const deap_material *mat, const deap_para
   double half = 0;
   for (int i = 0; band && i < N_RELAX; i++) {
     c->lo[i] = c->G[i] - 1.96 * sd[i], c->hi[i] = c->G[i] + 1.96 * sd[i];
-    if (isfinite(sd[i]) && pow(10, c->lt[i]) >= c->window[0] && pow(10, c->lt[i]) <= c->window[1])
-      half = fmax(half, 1.96 * sd[i]);
+    if (isfinite(c->hi[i] - c->lo[i]) && pow(10, c->lt[i]) >= c->window[0] &&
+        pow(10, c->lt[i]) <= c->window[1])
+      half = fmax(half, 0.5 * (c->hi[i] - c->lo[i])); /* of the band drawn */
   }
   c->band = band;
   char bounds[128] = "", caption[512];
