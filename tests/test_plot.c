@@ -241,6 +241,15 @@ static void test_thin_keeps_ramp_and_peak(void **state) {
   for (size_t k = 0; k < mt; k++) has_peak |= keep[k] == peak;
   assert_true(has_peak);
   assert_int_equal(keep[mt - 1], n - 1);
+  /* never more rows than asked for, whatever the length (keep[] has room for MAXP only) */
+  static const size_t lengths[] = {MAXP + 1, MAXP + 2, 2 * MAXP - 1, 2 * MAXP + 1, 10007, 45678};
+  for (size_t j = 0; j < sizeof lengths / sizeof lengths[0]; j++)
+    for (int mode = 0; mode < 4; mode++) { /* log time or not; the ramp and hold, or a hold */
+      const size_t off = mode / 2 ? n - lengths[j] : 0;
+      const size_t mj =
+          deap_figure_thin(t + off, l + off, P + off, lengths[j], mode % 2, MAXP, keep);
+      if (mj > MAXP) fail_msg("%zu rows kept of %zu (mode %d)", mj, lengths[j], mode);
+    }
   free(t);
   free(l);
   free(P);
