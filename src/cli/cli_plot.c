@@ -365,7 +365,7 @@ static void draw_relaxation(const void *vctx) {
     for (int k = 0; k < m->n_prony; k++) term[k][i] = m->g[k] * exp(-t / m->tau[k]);
   }
   plcol0(COL_FG);
-  plvpor(0.08, 0.64, 0.12, 0.90); /* the legend right of the axes */
+  plvpor(0.08, 0.62, 0.12, 0.90); /* the legend right of the axes */
   const double ymax = 1.05;
   plwind(l0, l1, 0, ymax);
   if (isfinite(c->window[0]) && c->window[1] > c->window[0]) { /* the data window, pale */
@@ -406,7 +406,7 @@ static void draw_relaxation(const void *vctx) {
       plstring(1, &x, &y, "▼");
     }
     snprintf(lab[n], sizeof lab[n], "g#d%d#u = %.3g, #gt#d%d#u = %.3g s%s", k + 1, m->g[k],
-             k + 1, m->tau[k], bound ? " ▼ AT BOUND" : "");
+             k + 1, m->tau[k], bound ? " ▼ bound" : "");
     opt[n] = PL_LEGEND_LINE, lsty[n] = 2, lw[n++] = 2;
   }
   col[n] = COL_DATA;
@@ -430,11 +430,11 @@ static void draw_relaxation(const void *vctx) {
     tcol[i] = opt[i] == PL_LEGEND_COLOR_BOX ? COL_FG : col[i]; /* pale boxes, black labels */
   }
   plcol0(COL_FG);
-  plvpor(0.66, 0.99, 0.12, 0.90); /* the legend in its own box right of the axes */
+  plvpor(0.64, 0.99, 0.12, 0.90); /* the legend in its own box right of the axes */
   plwind(0, 1, 0, 1);
   pllegend(&w, &h, PL_LEGEND_BACKGROUND | PL_LEGEND_BOUNDING_BOX,
            PL_POSITION_TOP | PL_POSITION_LEFT | PL_POSITION_INSIDE, 0.0, 0.0, 0.12, COL_BG,
-           COL_FG, 1, 0, 0, n, opt, 0.8, 0.8, 1.8, 0.0, tcol, text, fcol, fsty, fsc, fw, col,
+           COL_FG, 1, 0, 0, n, opt, 0.8, 0.75, 1.8, 0.0, tcol, text, fcol, fsty, fsc, fw, col,
            lsty, lw, none, NULL, none, NULL);
 }
 
