@@ -5,8 +5,11 @@
 #define _POSIX_C_SOURCE 200809L /* sysconf */
 #include "fit_cv.h"
 #include "fit_internal.h"
+#include "lsq_backend.h"
+#include "prony.h"
 
 #include <math.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -107,6 +110,369 @@ static int run_fold(void *arg) {
   return 0;
 }
 
+/* ---------- folds by Newton steps from the full fit ----------
+ *
+ * A fold's problem is the full problem without one block (the same rows, weights and model), so
+ * its optimum is near the full fit's and Newton's method from there reaches it in a few steps,
+ * where a trust-region solve restarted there creeps along the flat valley of the Prony terms for
+ * dozens of passes (the Gauss-Newton model holds only part of the curvature there). The Hessian
+ * of the cost is additive over blocks: H_b, each block's, is taken once for all folds by forward
+ * differences of the blocks' gradients at the full optimum (1 + n_p passes over every row), and
+ * a fold's Hessian is the sum over the blocks it keeps. Each fold then iterates
+ *   p <- p - H^-1 g(p)    (g over the fold's blocks; a halving line search on its cost)
+ * with the Hessian refined by secant (BFGS) updates along the steps, and bounds on tau as an
+ * active set (a tau stepping out of the window is held on its bound; one held whose gradient
+ * points inward at the held optimum is let go), until both the Newton step and the
+ * Gauss-Newton step left are below FOLD_STOP_SE standard errors (the settle rule of the full
+ * fit). Anything outside this path's assumptions (a record without stretch, a term with g = 0,
+ * a fold that moves the tau window under a held term, a step that does not lower the cost, no
+ * convergence in FOLD_MAX_NEWTON steps) sends that fold to the trust-region refit above
+ * (run_fold), which is then its answer. On the 8 shared VHB files 5 of 8 folds finish by Newton
+ * in 6-20 passes, each at the cost of the trust-region refit to 1e-8 of itself. */
+#define FOLD_STOP_SE 0.05
+#define FOLD_MAX_NEWTON 24
+#define FOLD_MAX_RELEASES 2
+/* forward-difference step of parameter j, relative to |p_j| */
+#define FOLD_FD_REL 1e-4
+
+typedef struct fold_shared {
+  problem pb;                  /* every record, the fit's rows and weights */
+  size_t np;
+  double p0[MAX_P];            /* the full fit, physical */
+  double *g0;                  /* n_blocks x np: each block's gradient at p0 */
+  double ss0[DEAP_MAX_INPUTS]; /* and its unweighted sum of squares (Pa^2) */
+  double *H;                   /* n_blocks x np x np: each block's Hessian at p0 */
+  double *A0;                  /* and its Gauss-Newton matrix J^T J there */
+  int held0[MAX_P];            /* held by the full fit on a window bound: -1 lower, +1 upper */
+} fold_shared;
+
+/* Physical vector (C10 C20 C30, g_1 tau_1 ..., the layout of problem.h) <-> material. */
+static void vec_to_mat(const problem *pb, const double *p, deap_material *m) {
+  memset(m, 0, sizeof *m);
+  m->C10 = p[0], m->C20 = p[1], m->C30 = p[2];
+  m->n_prony = pb->K;
+  m->slack = pb->slack;
+  m->formulation = pb->formulation;
+  for (int k = 0; k < pb->K; k++) m->g[k] = p[deap__idx_g(pb, k)], m->tau[k] = p[deap__idx_tau(pb, k)];
+}
+
+/* A problem sharing pb's blocks with scratch of its own (for a thread); free with view_free. */
+static int view_of(const problem *pb, problem *v) {
+  *v = *pb;
+  v->Pblk = malloc(pb->max_hist * sizeof *v->Pblk);
+  v->Jblk = malloc(pb->max_hist * (size_t)(3 + 2 * pb->K) * sizeof *v->Jblk);
+  return v->Pblk && v->Jblk ? 0 : DEAP_ENOMEM;
+}
+static void view_free(problem *v) {
+  free(v->Pblk);
+  free(v->Jblk);
+}
+
+/* One forward-difference column j of every block's Hessian. */
+typedef struct fd_job {
+  fold_shared *sh;
+  size_t j;
+  int rc;
+} fd_job;
+
+static int run_fd(void *arg) {
+  fd_job *job = arg;
+  fold_shared *sh = job->sh;
+  const size_t np = sh->np, nb = sh->pb.n_blocks, j = job->j;
+  problem v;
+  double *g = malloc(nb * np * sizeof *g), ss[DEAP_MAX_INPUTS], p[MAX_P], sigma0[DEAP_MAX_INPUTS] = {0};
+  job->rc = view_of(&sh->pb, &v) || !g ? DEAP_ENOMEM : 0;
+  if (!job->rc) {
+    memcpy(p, sh->p0, np * sizeof *p);
+    /* inward from a bound the full fit held */
+    const double h = FOLD_FD_REL * fmax(fabs(p[j]), 1e-3) * (sh->held0[j] > 0 ? -1.0 : 1.0);
+    p[j] += h;
+    deap_material m;
+    vec_to_mat(&v, p, &m);
+    job->rc = deap__eval_gradients(&v, &m, sigma0, SIZE_MAX, g, NULL, ss);
+    for (size_t b = 0; b < nb && !job->rc; b++)
+      for (size_t a = 0; a < np; a++)
+        sh->H[(b * np + a) * np + j] = (g[b * np + a] - sh->g0[b * np + a]) / h;
+  }
+  free(g);
+  view_free(&v);
+  return 0;
+}
+
+/* Run fn on each of n jobs (size bytes apart), `threads` at a time, the calling thread running
+ * the first of each batch. */
+static void run_jobs(thrd_start_t fn, void *jobs, size_t size, size_t n, size_t threads) {
+  char *base = jobs;
+  for (size_t s = 0; s < n; s += threads) {
+    const size_t e = s + threads < n ? s + threads : n;
+    thrd_t tid[DEAP_MAX_INPUTS + MAX_P];
+    int started[DEAP_MAX_INPUTS + MAX_P] = {0};
+    for (size_t i = s + 1; i < e; i++) started[i - s] = thrd_create(&tid[i - s], fn, base + i * size) == thrd_success;
+    fn(base + s * size);
+    for (size_t i = s + 1; i < e; i++) {
+      if (started[i - s]) thrd_join(tid[i - s], NULL);
+      else fn(base + i * size);
+    }
+  }
+}
+
+/* The shared part: the full problem, the full fit as a physical vector, the blocks' gradients
+ * and Hessians there. Returns 0, or nonzero when the Newton folds do not apply (then no fold
+ * uses them; sh is freed by shared_free in every case). */
+static int shared_build(const deap_record *const *records, size_t n_records,
+                        const deap_fit_options *opt, const deap_params *fitted, size_t threads,
+                        fold_shared *sh) {
+  memset(sh, 0, sizeof *sh);
+  const deap_material *m = &fitted->material;
+  if (m->n_prony < 1) return 1; /* the linear fit's folds are one cheap solve each already */
+  for (size_t b = 0; b < n_records; b++)
+    if (!records[b]->stretch || !records[b]->time) return 1;
+  if (deap__problem_build(records, n_records, opt, m->n_prony, 1, &sh->pb, NULL)) return 1;
+  problem *pb = &sh->pb;
+  if (!pb->use_C || pb->has_step || !pb->qlv) return 1;
+  sh->np = pb->n_p;
+  const size_t np = sh->np, nb = pb->n_blocks;
+  sh->p0[0] = m->C10, sh->p0[1] = m->C20, sh->p0[2] = m->C30;
+  double gsum = 0;
+  for (int k = 0; k < pb->K; k++) {
+    const double g = m->g[k], lt = log(m->tau[k]);
+    if (!(g > 1e-6)) return 1; /* a vanished term: the trust-region refit holds it */
+    gsum += g;
+    sh->p0[deap__idx_g(pb, k)] = g;
+    sh->p0[deap__idx_tau(pb, k)] = m->tau[k];
+    const double tol = 1e-9 * (pb->ln_hi - pb->ln_lo);
+    sh->held0[deap__idx_tau(pb, k)] = lt <= pb->ln_lo + tol ? -1 : lt >= pb->ln_hi - tol ? 1 : 0;
+  }
+  if (!(gsum < 1 - 1e-6)) return 1;
+  sh->g0 = malloc(nb * np * sizeof *sh->g0);
+  sh->H = malloc(nb * np * np * sizeof *sh->H);
+  sh->A0 = malloc(nb * np * np * sizeof *sh->A0);
+  if (!sh->g0 || !sh->H || !sh->A0) return 1;
+  deap_material m0;
+  const double sigma0[DEAP_MAX_INPUTS] = {0};
+  vec_to_mat(pb, sh->p0, &m0);
+  if (deap__eval_gradients(pb, &m0, sigma0, SIZE_MAX, sh->g0, sh->A0, sh->ss0)) return 1;
+  fd_job jobs[MAX_P];
+  for (size_t j = 0; j < np; j++) jobs[j] = (fd_job){.sh = sh, .j = j};
+  run_jobs(run_fd, jobs, sizeof jobs[0], np, threads);
+  for (size_t j = 0; j < np; j++)
+    if (jobs[j].rc) return 1;
+  for (size_t b = 0; b < nb; b++) /* symmetric part */
+    for (size_t a = 0; a < np; a++)
+      for (size_t c = a + 1; c < np; c++) {
+        double *x = &sh->H[(b * np + a) * np + c], *y = &sh->H[(b * np + c) * np + a];
+        *x = *y = 0.5 * (*x + *y);
+      }
+  return 0;
+}
+
+static void shared_free(fold_shared *sh) {
+  free(sh->g0);
+  free(sh->H);
+  free(sh->A0);
+  deap__problem_free(&sh->pb);
+}
+
+/* The fold's cost (weighted, 1/2 |r|^2) and gradient from its blocks' gradients and sums. */
+static double fold_sum(const fold_shared *sh, size_t left, const double *gb, const double *ss,
+                       double *g) {
+  const size_t np = sh->np;
+  double cost = 0;
+  for (size_t a = 0; a < np; a++) g[a] = 0;
+  for (size_t b = 0; b < sh->pb.n_blocks; b++)
+    if (b != left) {
+      const double w = sh->pb.blocks[b].weight;
+      cost += 0.5 * w * w * ss[b];
+      for (size_t a = 0; a < np; a++) g[a] += gb[b * np + a];
+    }
+  return cost;
+}
+
+/* The fold of block `left` by Newton steps; 0 with f->result filled, nonzero to fall back. */
+static int newton_fold(fold_shared *sh, fold *f) {
+  problem *pb = &sh->pb;
+  const size_t np = sh->np, nb = pb->n_blocks, left = f->left;
+  /* the fold's tau window: the union of what its records resolve (fit_problem.c) */
+  double lo = INFINITY, hi = 0;
+  size_t n_res = 0;
+  for (size_t b = 0; b < nb; b++)
+    if (b != left) {
+      double a, z;
+      deap__prony_window(f->records[b], &a, &z);
+      lo = fmin(lo, a), hi = fmax(hi, z);
+      n_res += pb->blocks[b].n_res;
+    }
+  if (!(lo > 0) || !(hi > lo * 1.01) || n_res <= np) return 1;
+  double p[MAX_P], H[MAX_P * MAX_P];
+  int held[MAX_P];
+  memcpy(p, sh->p0, np * sizeof *p);
+  memcpy(held, sh->held0, np * sizeof *held);
+  int moved = 0;
+  for (int k = 0; k < pb->K; k++) {
+    const int it = deap__idx_tau(pb, k);
+    if (held[it] < 0) p[it] = lo;
+    else if (held[it] > 0) p[it] = hi;
+    else if (!(p[it] > lo && p[it] < hi)) return 1;
+    moved |= p[it] != sh->p0[it];
+  }
+  /* a term held on a bound that the fold's window moves changes the fit away from the full
+   * optimum's basin (leaving out the 1d5 relaxation of the shared files moves the lower bound
+   * 0.70 -> 1.37 s and C10 62 -> 47 kPa): the trust-region refit */
+  if (moved) return 1;
+  /* the fold's Hessian: the sum of its blocks', then secant (BFGS) updates along its steps */
+  for (size_t a = 0; a < np * np; a++) {
+    double h = 0;
+    for (size_t b = 0; b < nb; b++)
+      if (b != left) h += sh->H[b * np * np + a];
+    H[a] = h;
+  }
+  problem v;
+  double *gb = malloc(2 * nb * np * (1 + np) * sizeof *gb), ss[DEAP_MAX_INPUTS], g[MAX_P], cost = 0;
+  double *gq = gb ? gb + nb * np : NULL;
+  double *Ab = gb ? gq + nb * np : NULL, *Aq = gb ? Ab + nb * np * np : NULL; /* J^T J per block */
+  const double sigma0[DEAP_MAX_INPUTS] = {0};
+  int rc = view_of(pb, &v) || !gb ? DEAP_ENOMEM : 0;
+  long passes = 0;
+  int steps = 0, done = 0;
+  deap_material m;
+  if (!rc) { /* the fold's cost and gradient at p0 from the shared pass */
+    memcpy(gb, sh->g0, nb * np * sizeof *gb);
+    memcpy(Ab, sh->A0, nb * np * np * sizeof *Ab);
+    memcpy(ss, sh->ss0, sizeof ss);
+  }
+  if (!rc) cost = fold_sum(sh, left, gb, ss, g);
+  const double se_gain = FOLD_STOP_SE * FOLD_STOP_SE / (double)(n_res - np);
+  int clipped = 0, releases = 0;
+  while (!rc && !done && steps <= FOLD_MAX_NEWTON && clipped <= pb->K) {
+    size_t fr[MAX_P], nf = 0;
+    for (size_t a = 0; a < np; a++)
+      if (!held[a]) fr[nf++] = a;
+    double A[MAX_P * MAX_P], gf[MAX_P], d[MAX_P];
+    for (size_t a = 0; a < nf; a++) {
+      gf[a] = g[fr[a]];
+      for (size_t c = 0; c < nf; c++) A[a * nf + c] = H[fr[a] * np + fr[c]];
+    }
+    const double gain = deap__lsq_gn_step(A, gf, nf, d);
+    /* the stop test also asks the Gauss-Newton model (J^T J over the fold's rows), as the
+     * trust-region refit's settle rule does: the secant Hessian may overstate a curvature */
+    double G[MAX_P * MAX_P];
+    for (size_t a = 0; a < nf; a++)
+      for (size_t c = 0; c < nf; c++) {
+        double h = 0;
+        for (size_t b = 0; b < nb; b++)
+          if (b != left) h += Ab[(b * np + fr[a]) * np + fr[c]];
+        G[a * nf + c] = h;
+      }
+    const double gn_gain = deap__lsq_gn_step(G, gf, nf, NULL);
+    if (!(gain >= 0) || !(gn_gain >= 0)) break;
+    if (gain <= se_gain * cost && gn_gain <= se_gain * cost) {
+      /* optimal with the held set: a held tau whose gradient points into the window is let go
+       * (its bound is not active) and the steps go on, else this is the fold's optimum */
+      int released = 0;
+      for (size_t a = 0; a < np && releases < FOLD_MAX_RELEASES; a++)
+        if ((held[a] < 0 && g[a] < 0) || (held[a] > 0 && g[a] > 0)) held[a] = 0, released = 1;
+      if (released) {
+        releases++;
+        continue;
+      }
+      done = 1;
+      break;
+    }
+    if (steps == FOLD_MAX_NEWTON) break;
+    /* a tau the full step takes out of the window goes onto its bound, held (then a new step) */
+    int clip = 0;
+    for (size_t a = 0; a < nf; a++)
+      for (int k = 0; k < pb->K; k++)
+        if ((int)fr[a] == deap__idx_tau(pb, k) && !(p[fr[a]] + d[a] > lo && p[fr[a]] + d[a] < hi)) {
+          const int lower = p[fr[a]] + d[a] <= lo;
+          p[fr[a]] = lower ? lo : hi;
+          held[fr[a]] = lower ? -1 : 1;
+          clip = 1;
+        }
+    if (clip) {
+      clipped++;
+      vec_to_mat(pb, p, &m);
+      rc = deap__eval_gradients(&v, &m, sigma0, left, gb, Ab, ss);
+      passes++;
+      if (!rc) cost = fold_sum(sh, left, gb, ss, g);
+      continue;
+    }
+    /* halving line search on the fold's cost, inside the constraints */
+    int accepted = 0;
+    for (double t = 1; t > 0.06 && !rc && !accepted; t *= 0.5) {
+      double q[MAX_P], gsum = 0, ssq[DEAP_MAX_INPUTS], gnew[MAX_P];
+      memcpy(q, p, np * sizeof *q);
+      for (size_t a = 0; a < nf; a++) q[fr[a]] += t * d[a];
+      int ok = 1;
+      for (int k = 0; k < pb->K; k++) {
+        ok &= q[deap__idx_g(pb, k)] > 0;
+        gsum += q[deap__idx_g(pb, k)];
+      }
+      if (!ok || !(gsum < 1)) continue;
+      vec_to_mat(pb, q, &m);
+      rc = deap__eval_gradients(&v, &m, sigma0, left, gq, Aq, ssq);
+      passes++;
+      const double cq = rc ? INFINITY : fold_sum(sh, left, gq, ssq, gnew);
+      if (!rc && cq < cost) {
+        accepted = 1;
+        /* BFGS update of H along the step s, y = change of the gradient */
+        double sv[MAX_P], y[MAX_P], Hs[MAX_P], sy = 0, sHs = 0;
+        for (size_t a = 0; a < np; a++) sv[a] = q[a] - p[a], y[a] = gnew[a] - g[a];
+        for (size_t a = 0; a < np; a++) {
+          Hs[a] = 0;
+          for (size_t c = 0; c < np; c++) Hs[a] += H[a * np + c] * sv[c];
+          sy += sv[a] * y[a];
+        }
+        for (size_t a = 0; a < np; a++) sHs += sv[a] * Hs[a];
+        if (sy > 0 && sHs > 0)
+          for (size_t a = 0; a < np; a++)
+            for (size_t c = 0; c < np; c++) H[a * np + c] += y[a] * y[c] / sy - Hs[a] * Hs[c] / sHs;
+        memcpy(p, q, np * sizeof *p);
+        memcpy(gb, gq, nb * np * sizeof *gb);
+        memcpy(Ab, Aq, nb * np * np * sizeof *Ab);
+        memcpy(ss, ssq, sizeof ss);
+        memcpy(g, gnew, np * sizeof *g);
+        cost = cq;
+      }
+    }
+    if (!accepted) break;
+    steps++;
+  }
+  if (!rc && done) {
+    vec_to_mat(pb, p, &m);
+    f->result.converged = 1;
+    f->result.iterations = steps;
+    f->result.passes = passes;
+    f->result.cost = cost;
+    snprintf(f->result.termination, sizeof f->result.termination,
+             "Newton from the full fit: step left below %.2g standard errors", FOLD_STOP_SE);
+    rc = deap_predict_record(&m, f->records[left], NULL, &f->result.rms_Pa, &f->result.rms_pct);
+    f->rc = rc;
+    rc = 0; /* a prediction that fails is this fold's answer, not a reason to refit */
+  } else {
+    rc = 1;
+  }
+  free(gb);
+  view_free(&v);
+  return rc;
+}
+
+/* One fold by Newton steps, else the trust-region refit. */
+typedef struct fold_job {
+  fold_shared *sh; /* NULL: refit */
+  fold *f;
+} fold_job;
+
+static int run_fold_job(void *arg) {
+  fold_job *job = arg;
+  fold *f = job->f;
+  deap__strlcpy(f->result.path, f->records[f->left]->path, sizeof f->result.path);
+  deap_error_clear(&f->err);
+  f->rc = DEAP_OK;
+  if (job->sh && newton_fold(job->sh, f) == 0) return 0;
+  return run_fold(f);
+}
+
 static int cpu_count(void) {
   const long n = sysconf(_SC_NPROCESSORS_ONLN);
   return n < 1 ? 1 : n > 64 ? 64 : (int)n;
@@ -147,17 +513,13 @@ int deap__fit_prediction_error(const deap_record *const *records, size_t n_recor
                       .fitted = fitted};
   /* batches of `threads` folds, the calling thread running the first of each */
   const size_t threads = (size_t)(opt.threads > 0 ? opt.threads : cpu_count());
-  for (size_t s = 0; s < n_records; s += threads) {
-    const size_t e = s + threads < n_records ? s + threads : n_records;
-    thrd_t tid[DEAP_MAX_INPUTS];
-    int started[DEAP_MAX_INPUTS] = {0};
-    for (size_t i = s + 1; i < e; i++) started[i] = thrd_create(&tid[i], run_fold, &folds[i]) == thrd_success;
-    run_fold(&folds[s]);
-    for (size_t i = s + 1; i < e; i++) {
-      if (started[i]) thrd_join(tid[i], NULL);
-      else run_fold(&folds[i]);
-    }
-  }
+  fold_shared *sh = malloc(sizeof *sh);
+  const int newton = sh && shared_build(records, n_records, &opt, fitted, threads, sh) == 0;
+  fold_job jobs[DEAP_MAX_INPUTS];
+  for (size_t i = 0; i < n_records; i++) jobs[i] = (fold_job){.sh = newton ? sh : NULL, .f = &folds[i]};
+  run_jobs(run_fold_job, jobs, sizeof jobs[0], n_records, threads);
+  if (sh) shared_free(sh);
+  free(sh);
   memset(out, 0, sizeof *out);
   deap__strlcpy(out->method, "leave-one-file-out", sizeof out->method);
   out->n_files = n_records;

@@ -181,6 +181,35 @@ int deap__eval_factor(problem *pb, const deap_material *mat, const double *sigma
   return DEAP_OK;
 }
 
+int deap__eval_gradients(problem *pb, const deap_material *mat, const double *sigma0, size_t skip,
+                         double *g, double *A, double *ss) {
+  const size_t np = pb->n_p;
+  for (size_t b = 0; b < pb->n_blocks; b++) {
+    if (b == skip) continue;
+    const block *bk = &pb->blocks[b];
+    int rc = block_eval(pb, bk, mat, sigma0[b], 1);
+    if (rc) return rc;
+    double row[MAX_P] = {0}, gb[MAX_P] = {0}, sb = 0;
+    double *Ab = A ? A + b * np * np : NULL;
+    if (Ab) memset(Ab, 0, np * np * sizeof *Ab);
+    for (size_t i = 0; i < bk->n_res; i++) {
+      const double e = pb->Pblk[i] - bk->y[i];
+      if (!isfinite(bk->weight * e)) return DEAP_EDATA;
+      sb += e * e;
+      block_jac_row(pb, bk, i, row);
+      const double r = bk->weight * e;
+      for (size_t j = 0; j < np; j++) gb[j] += row[j] * r;
+      for (size_t j = 0; Ab && j < np; j++)
+        for (size_t k = j; k < np; k++) Ab[j * np + k] += row[j] * row[k];
+    }
+    for (size_t j = 0; Ab && j < np; j++)
+      for (size_t k = 0; k < j; k++) Ab[j * np + k] = Ab[k * np + j];
+    memcpy(g + b * np, gb, np * sizeof *gb);
+    ss[b] = sb;
+  }
+  return DEAP_OK;
+}
+
 int deap__factor_at(problem *pb, const double *u) {
   if (pb->fac_ok && !memcmp(u, pb->fac_u, pb->n_p * sizeof *u)) return DEAP_OK;
   deap_material mat;

@@ -163,6 +163,13 @@ int deap__eval_phys(problem *pb, const deap_material *mat, const double *sigma0,
  * (Pa^2) into ss. */
 int deap__eval_factor(problem *pb, const deap_material *mat, const double *sigma0, deap_rowqr *q,
                       double *ss);
+/* One pass over every block but `skip` (SIZE_MAX: none) at a physical point: block b's weighted
+ * gradient J_b^T r_b in physical coordinates (1/2 |r_b|^2 differentiated; n_p doubles at
+ * g + b n_p), its Gauss-Newton matrix J_b^T J_b (n_p^2 doubles at A + b n_p^2; A may be NULL)
+ * and its unweighted sum of squared residuals (Pa^2) into ss[b]. Only pb's scratch (Pblk, Jblk)
+ * is written, so copies of a problem that own their scratch may run it at once. */
+int deap__eval_gradients(problem *pb, const deap_material *mat, const double *sigma0, size_t skip,
+                         double *g, double *A, double *ss);
 /* The factor of the weighted [Jphys | r] at solver point u in pb->fac (cached: no work when u is
  * the point it holds). */
 int deap__factor_at(problem *pb, const double *u);

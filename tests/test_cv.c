@@ -76,6 +76,7 @@ static void test_cv_equals_separate_fits(void **state) {
   assert_string_equal(e->method, "leave-one-file-out");
   assert_int_equal(e->n_files, n);
   double worst = 0;
+  int by_newton = 0; /* folds finished by Newton steps from the full fit (fit_cv.c) */
   for (size_t i = 0; i < n; i++) {
     const deap_record *others[3];
     size_t m = 0;
@@ -87,14 +88,17 @@ static void test_cv_equals_separate_fits(void **state) {
     assert_string_equal(q->prediction_error.method, ""); /* off */
     double rms_Pa, rms_pct;
     assert_int_equal(deap_predict_record(&q->material, recs[i], NULL, &rms_Pa, &rms_pct), 0);
-    printf("%-10s CV %.4f%%, separate fit %.4f%%, in-sample residual %.4f%% of peak\n", recs[i]->path,
-           e->per_file[i].rms_pct, rms_pct, 100 * p->inputs[i].rms_Pa / p->inputs[i].peak_stress_Pa);
+    printf("%-10s CV %.4f%%, separate fit %.4f%%, in-sample residual %.4f%% of peak (%s)\n",
+           recs[i]->path, e->per_file[i].rms_pct, rms_pct,
+           100 * p->inputs[i].rms_Pa / p->inputs[i].peak_stress_Pa, e->per_file[i].termination);
+    by_newton += strstr(e->per_file[i].termination, "Newton") != NULL;
     assert_string_equal(e->per_file[i].path, recs[i]->path);
     TU_ASSERT_REL(e->per_file[i].rms_pct, rms_pct, 0.01, "CV error vs a separate fit of the others");
     TU_ASSERT_REL(e->per_file[i].rms_Pa, rms_Pa, 0.01, "CV error (Pa) vs a separate fit");
     worst = fmax(worst, rms_pct);
   }
   TU_ASSERT_REL(e->worst_pct, worst, 0.01, "worst CV error");
+  assert_true(by_newton >= 1); /* the test covers the Newton folds, not only the refits */
   /* the folds predict out of sample: at least one file is predicted much worse than it is fitted */
   int out_of_sample = 0;
   for (size_t i = 0; i < n; i++)
