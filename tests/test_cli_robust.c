@@ -260,6 +260,59 @@ static void test_outputs_checked_before_the_work(void **state) {
   run_free(&r);
 }
 
+/* A --plot directory that already holds figures stops the main command before it reads any
+ * input (a missing input file then is not what fails: exit 5, not 3), with nothing written: no
+ * parameter file, no figure, no temporary. A --plot path that is a file, or whose parent does
+ * not exist, is refused the same way; with --force the missing input is what fails. */
+static void test_plot_dir_checked_before_the_work(void **state) {
+  env *e = *state;
+  char p[1024];
+  in_dir(e, "figs", p, sizeof p);
+  assert_int_equal(mkdir(p, 0777), 0);
+  in_dir(e, "figs/index.html", p, sizeof p);
+  spit(p, "<html>old</html>\n");
+  run r = DEAPFIT(e, "missing.csv", "-o", "new.json", "--plot", "figs");
+  EXPECT_RC(r, 5, "main job with an existing --plot directory");
+  EXPECT_SUBSTR(r.err, "figs: the directory exists and holds index.html", "the message");
+  EXPECT_SUBSTR(r.err, "use --force", "says how to replace");
+  if (strstr(r.err, "missing.csv")) fail_msg("the input was read first: %s", r.err);
+  run_free(&r);
+  char *kept = slurp(p);
+  assert_string_equal(kept, "<html>old</html>\n");
+  free(kept);
+  in_dir(e, "new.json", p, sizeof p);
+  assert_false(exists(p));
+  in_dir(e, "figs", p, sizeof p);
+  assert_int_equal(temps_in(p, NULL, 0), 0);
+  assert_int_equal(temps_in(e->dir, NULL, 0), 0);
+  size_t entries = 0;
+  DIR *d = opendir(p);
+  assert_non_null(d);
+  for (struct dirent *de; (de = readdir(d));) entries += de->d_name[0] != '.';
+  closedir(d);
+  assert_int_equal(entries, 1); /* index.html alone */
+
+  r = DEAPFIT(e, "fit", "--tensile", "missing.csv", "-o", "new.json", "--plot", "figs");
+  EXPECT_RC(r, 5, "fit with an existing --plot directory");
+  run_free(&r);
+  in_dir(e, "plain", p, sizeof p);
+  spit(p, "not a directory\n");
+  r = DEAPFIT(e, "missing.csv", "--plot", "plain");
+  EXPECT_RC(r, 5, "--plot naming a file");
+  EXPECT_SUBSTR(r.err, "plain: exists and is not a directory", "file");
+  run_free(&r);
+  r = DEAPFIT(e, "missing.csv", "--plot", "no/such/dir");
+  EXPECT_RC(r, 5, "--plot without its parent");
+  EXPECT_SUBSTR(r.err, "is not a writable directory", "parent");
+  run_free(&r);
+  r = DEAPFIT(e, "missing.csv", "--plot", "figs", "--force");
+  EXPECT_RC(r, 3, "with --force the missing input is what fails");
+  run_free(&r);
+  r = DEAPFIT(e, "missing.csv", "--plot", "empty-new");
+  EXPECT_RC(r, 3, "a --plot directory still to be made is fine");
+  run_free(&r);
+}
+
 /* ---- batches ---- */
 
 /* in/: two tensile tests, one relaxation test (small, from the truth), a bad file, a hidden
@@ -502,6 +555,7 @@ int main(void) {
       cmocka_unit_test_setup_teardown(test_sigkill_leftover_is_recognisable, setup, teardown),
       cmocka_unit_test_setup_teardown(test_file_size_limit_is_a_write_error, setup, teardown),
       cmocka_unit_test_setup_teardown(test_outputs_checked_before_the_work, setup, teardown),
+      cmocka_unit_test_setup_teardown(test_plot_dir_checked_before_the_work, setup, teardown),
       cmocka_unit_test_setup_teardown(test_batch_dir, setup, teardown),
       cmocka_unit_test_setup_teardown(test_batch_list_and_refusals, setup, teardown),
       cmocka_unit_test_setup_teardown(test_batch_file_timeout, setup, teardown),

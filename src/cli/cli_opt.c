@@ -2,12 +2,15 @@
 #include "cli_opt.h"
 #include "cli.h"
 
+#include <dirent.h>
 #include <errno.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdlib.h>
 #include <string.h>
 #include <strings.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 static void prefix(const cli_opt_table *t) {
   if (t->command) fprintf(stderr, "deapfit %s: ", t->command);
@@ -213,6 +216,8 @@ int cli_opt_walk(const cli_opt_table *t, int argc, char **argv, cli_opt_handler 
 typedef struct outputs_ctx {
   const char **paths;
   size_t n;
+  const char **plot_dirs;
+  size_t n_plot;
   int force;
 } outputs_ctx;
 
@@ -220,12 +225,69 @@ static int outputs_fn(void *ctx, const cli_opt *o, const cli_opt_value *v) {
   outputs_ctx *c = ctx;
   if (o && (o->flags & CLI_OPT_FORCE)) c->force = 1;
   if (o && o->type == CLI_OPT_OUTPUT) c->paths[c->n++] = v->text;
+  if (o && o->type == CLI_OPT_DIR && o->id == CLI_ID_PLOT) c->plot_dirs[c->n_plot++] = v->text;
   return 0;
 }
 
+/* A --plot directory before any work, by the rules of -o: it may be missing (its parent must be
+ * a writable directory) or an existing directory; one that already holds figures or an
+ * index.html (a file --plot writes) is replaced only with --force; anything else exits 5. */
+static int check_plot_dir(const char *dir, int force) {
+  struct stat st;
+  if (stat(dir, &st) != 0) {
+    char parent[1024];
+    snprintf(parent, sizeof parent, "%s", dir);
+    size_t n = strlen(parent);
+    while (n > 1 && parent[n - 1] == '/') parent[--n] = '\0';
+    char *slash = strrchr(parent, '/');
+    if (!slash) snprintf(parent, sizeof parent, ".");
+    else if (slash == parent) parent[1] = '\0';
+    else *slash = '\0';
+    if (stat(parent, &st) != 0 || !S_ISDIR(st.st_mode) || access(parent, W_OK | X_OK) != 0) {
+      fprintf(stderr, "deapfit: --plot %s: cannot be created: %s is not a writable directory\n",
+              dir, parent);
+      return CLI_EOUTPUT;
+    }
+    return CLI_OK;
+  }
+  if (!S_ISDIR(st.st_mode)) {
+    fprintf(stderr, "deapfit: --plot %s: exists and is not a directory\n", dir);
+    return CLI_EOUTPUT;
+  }
+  if (access(dir, W_OK | X_OK) != 0) {
+    fprintf(stderr, "deapfit: --plot %s: the directory is not writable\n", dir);
+    return CLI_EOUTPUT;
+  }
+  if (force) return CLI_OK;
+  DIR *d = opendir(dir);
+  if (!d) {
+    fprintf(stderr, "deapfit: --plot %s: cannot read the directory: %s\n", dir, strerror(errno));
+    return CLI_EOUTPUT;
+  }
+  const char *found = NULL;
+  char name[256];
+  for (struct dirent *e; !found && (e = readdir(d));) {
+    const char *dot = strrchr(e->d_name, '.');
+    if (!strcmp(e->d_name, "index.html") || (dot && (!strcmp(dot, ".png") || !strcmp(dot, ".svg")))) {
+      snprintf(name, sizeof name, "%s", e->d_name);
+      found = name;
+    }
+  }
+  closedir(d);
+  if (found) {
+    fprintf(stderr, "deapfit: --plot %s: the directory exists and holds %s (and maybe more figures); "
+            "not replaced (use --force)\n", dir, found);
+    return CLI_EOUTPUT;
+  }
+  return CLI_OK;
+}
+
 int cli_opt_check_outputs(const cli_opt_table *t, int argc, char **argv) {
-  outputs_ctx c = {.paths = calloc((size_t)argc + 1, sizeof *c.paths)};
-  if (!c.paths) {
+  outputs_ctx c = {.paths = calloc((size_t)argc + 1, sizeof *c.paths),
+                   .plot_dirs = calloc((size_t)argc + 1, sizeof *c.plot_dirs)};
+  if (!c.paths || !c.plot_dirs) {
+    free(c.paths);
+    free(c.plot_dirs);
     fprintf(stderr, "deapfit: out of memory\n");
     return CLI_ENOMEM;
   }
@@ -238,7 +300,9 @@ int cli_opt_check_outputs(const cli_opt_table *t, int argc, char **argv) {
       rc = CLI_EOUTPUT;
     }
   }
+  for (size_t i = 0; rc == CLI_OK && i < c.n_plot; i++) rc = check_plot_dir(c.plot_dirs[i], c.force);
   free(c.paths);
+  free(c.plot_dirs);
   return rc == CLI_OPT_HELP_SHOWN ? CLI_OK : rc;
 }
 

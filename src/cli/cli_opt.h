@@ -96,7 +96,8 @@ typedef int (*cli_opt_handler)(void *ctx, const cli_opt *o, const cli_opt_value 
 
 /* argv[1..argc-1] through t: each option and positional argument to h, then (when none failed)
  * every CLI_OPT_OUTPUT value checked writable (replaceable when a CLI_OPT_FORCE option was
- * given: deap_output_check). Returns 0, CLI_OPT_HELP_SHOWN (help printed on stdout), CLI_EUSAGE
+ * given: deap_output_check) and every --plot DIR by the same rules (a directory holding
+ * figures or index.html replaced only with a CLI_OPT_FORCE option). Returns 0, CLI_OPT_HELP_SHOWN (help printed on stdout), CLI_EUSAGE
  * (printed), h's code, or CLI_EOUTPUT (printed). */
 int cli_opt_parse(const cli_opt_table *t, int argc, char **argv, cli_opt_handler h, void *ctx);
 /* The same without the output check and, quiet, without any message (for a second pass over a
