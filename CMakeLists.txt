@@ -173,6 +173,7 @@ add_executable(deapfit_cli
     src/cli/cli_batch.c
     src/cli/cli_check.c
     src/cli/cli_common.c
+    src/cli/cli_progress.c
     src/cli/cli_export.c
     src/cli/cli_fit.c
     src/cli/cli_help.c

@@ -189,6 +189,8 @@ static int finish_best(const deap_record *const *records, size_t n_records,
   char sel[sizeof out->prony_selection];
   memcpy(sel, out->prony_selection, sizeof sel);
   problem pb;
+  if (opt->progress && opt->progress("fitting every row", 0.0, opt->progress_data))
+    return DEAP_FAIL(err, DEAP_ECANCELED, "the fit was cancelled by its progress callback");
   int rc = deap__problem_build(records, n_records, opt, best->K, 1, &pb, err);
   if (!rc) {
     deap__problem_scale(&pb);
@@ -197,6 +199,7 @@ static int finish_best(const deap_record *const *records, size_t n_records,
     if (!rc || rc == DEAP_ENOCONV) final_rows(&pb, opt, out);
   }
   deap__problem_free(&pb);
+  if (opt->progress) opt->progress("fitting every row", 1.0, opt->progress_data);
   if (kmin != kmax) {
     size_t l2 = strlen(sel);
     snprintf(sel + l2, sizeof sel - l2, "; chose K=%d (lowest %s of the eligible counts)", best->K,

@@ -500,6 +500,8 @@ int deap__fit_prediction_error(const deap_record *const *records, size_t n_recor
   opt.slack = fitted->material.slack;
   opt.formulation = fitted->material.formulation;
   opt.log = NULL;
+  const deap_progress_fn progress = opt.progress; /* from this thread only, between batches */
+  void *const progress_data = opt.progress_data;
   opt.progress = NULL;
   /* A prediction error is wanted to a few digits, not the optimum to 14: the fold stops once
    * the cost changes by less than 1e-9 of itself (the parameters are then within ~3e-5 of their
@@ -513,13 +515,23 @@ int deap__fit_prediction_error(const deap_record *const *records, size_t n_recor
                       .fitted = fitted};
   /* batches of `threads` folds, the calling thread running the first of each */
   const size_t threads = (size_t)(opt.threads > 0 ? opt.threads : cpu_count());
-  fold_shared *sh = malloc(sizeof *sh);
+  const char *stage = "leave-one-file-out folds";
+  int cancelled = progress && progress(stage, 0.0, progress_data);
+  fold_shared *sh = cancelled ? NULL : malloc(sizeof *sh);
   const int newton = sh && shared_build(records, n_records, &opt, fitted, threads, sh) == 0;
   fold_job jobs[DEAP_MAX_INPUTS];
   for (size_t i = 0; i < n_records; i++) jobs[i] = (fold_job){.sh = newton ? sh : NULL, .f = &folds[i]};
-  run_jobs(run_fold_job, jobs, sizeof jobs[0], n_records, threads);
+  /* the shared pass counts as one fold's worth of the work */
+  cancelled = cancelled || (progress && progress(stage, newton ? 1.0 / (double)(n_records + 1) : 0.0, progress_data));
+  for (size_t s = 0; s < n_records && !cancelled; s += threads) {
+    const size_t e = s + threads < n_records ? s + threads : n_records;
+    run_jobs(run_fold_job, jobs + s, sizeof jobs[0], e - s, threads);
+    cancelled = progress && progress(stage, (double)(e + (newton ? 1 : 0)) / (double)(n_records + (newton ? 1 : 0)),
+                                     progress_data) && e < n_records;
+  }
   if (sh) shared_free(sh);
   free(sh);
+  if (cancelled) return DEAP_FAIL(err, DEAP_ECANCELED, "the fit was cancelled by its progress callback");
   memset(out, 0, sizeof *out);
   deap__strlcpy(out->method, "leave-one-file-out", sizeof out->method);
   out->n_files = n_records;

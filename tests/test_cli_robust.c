@@ -313,6 +313,39 @@ static void test_plot_dir_checked_before_the_work(void **state) {
   run_free(&r);
 }
 
+/* Progress (stderr): silent by default when stderr is not a terminal (a pipe here), whole lines
+ * naming each long stage with --progress, silent again with --quiet; stdout the same in all
+ * three. */
+static void test_progress_lines(void **state) {
+  env *e = *state;
+  const char *t = SAMPLE_DIR "/tensile.csv", *x = SAMPLE_DIR "/relax.csv";
+  run quiet_by_default = DEAPFIT(e, t, x, "--no-simulate", "--prony-terms", "1");
+  EXPECT_RC(quiet_by_default, 0, "main job, stderr a pipe");
+  assert_string_equal(quiet_by_default.err, "");
+  run r = DEAPFIT(e, t, x, "--no-simulate", "--prony-terms", "1", "--progress");
+  EXPECT_RC(r, 0, "main job --progress");
+  EXPECT_SUBSTR(r.err, "deapfit: reading files   0%", "reading");
+  EXPECT_SUBSTR(r.err, "deapfit: fitting every row", "the all-rows fit");
+  EXPECT_SUBSTR(r.err, "deapfit: leave-one-file-out folds", "the folds");
+  EXPECT_SUBSTR(r.err, "deapfit: block bootstrap of the parameters: done in", "the bootstrap");
+  if (strchr(r.err, '\r')) fail_msg("carriage return in the lines of a pipe: %s", r.err);
+  /* every line of stderr is a whole progress line */
+  for (const char *l = r.err; *l; l = strchr(l, '\n') + 1) {
+    if (strncmp(l, "deapfit: ", 9) || !strchr(l, '\n')) fail_msg("not a whole progress line: %s", l);
+  }
+  /* the report does not change (but for the time the folds took) */
+  const char *a = strstr(r.out, "Parameters"), *b = strstr(quiet_by_default.out, "Parameters");
+  assert_non_null(a);
+  assert_non_null(b);
+  assert_memory_equal(a, b, 400);
+  run_free(&r);
+  r = DEAPFIT(e, t, x, "--no-simulate", "--prony-terms", "1", "--progress", "--quiet");
+  EXPECT_RC(r, 0, "--quiet wins");
+  assert_string_equal(r.err, "");
+  run_free(&r);
+  run_free(&quiet_by_default);
+}
+
 /* ---- batches ---- */
 
 /* in/: two tensile tests, one relaxation test (small, from the truth), a bad file, a hidden
@@ -556,6 +589,7 @@ int main(void) {
       cmocka_unit_test_setup_teardown(test_file_size_limit_is_a_write_error, setup, teardown),
       cmocka_unit_test_setup_teardown(test_outputs_checked_before_the_work, setup, teardown),
       cmocka_unit_test_setup_teardown(test_plot_dir_checked_before_the_work, setup, teardown),
+      cmocka_unit_test_setup_teardown(test_progress_lines, setup, teardown),
       cmocka_unit_test_setup_teardown(test_batch_dir, setup, teardown),
       cmocka_unit_test_setup_teardown(test_batch_list_and_refusals, setup, teardown),
       cmocka_unit_test_setup_teardown(test_batch_file_timeout, setup, teardown),

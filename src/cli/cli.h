@@ -42,6 +42,18 @@ void cli_install_signal_cleanup(void);
 /* A batch's running child process (0 = none): the signal handler passes its signal on. */
 void cli_set_child(long pid);
 
+/* Progress on stderr (cli_progress.c): on when stderr is a terminal, forced by --progress,
+ * off with --quiet; setup takes both options out of argv (any command) and makes stdout line
+ * buffered. cli_progress is a deap_progress_fn (user unused, never cancels); cli_progress_end
+ * clears a line still shown, before other output goes to stderr. */
+void cli_progress_setup(int *argc, char **argv);
+int cli_progress_on(void);
+void cli_progress_off(void);
+int cli_progress(const char *stage, double fraction, void *user);
+void cli_progress_end(void);
+/* The same for a stage whose total is not known ahead: the count done so far. */
+void cli_progress_count(const char *stage, size_t done);
+
 int cli_fit_main(int argc, char **argv, int main_job);
 /* `deapfit fit --batch DIR|LIST -o OUTDIR [fit options]` (argv[0] is "fit"). */
 int cli_batch_main(int argc, char **argv);

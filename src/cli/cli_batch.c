@@ -277,6 +277,7 @@ static void run_child(const batch_args *a, const batch_job *job, int err_fd) {
   av[n++] = job->output;
   if (a->force) av[n++] = "--force";
   for (int i = 0; i < a->n_pass; i++) av[n++] = a->pass[i];
+  cli_progress_off(); /* the batch's own lines say how it goes */
   int rc = cli_fit_main(n, av, 0);
   fflush(NULL);
   _exit(rc);

@@ -76,6 +76,7 @@ static void append_flags(const char *msg, char *out, size_t n) {
 void cli_print_error(const deap_error *err) {
   char buf[2048], flags[256] = "";
   append_flags(err->message, flags, sizeof flags);
+  cli_progress_end();
   fprintf(stderr, "deapfit: %s%s\n", deap_error_format(err, buf, sizeof buf), flags);
 }
 

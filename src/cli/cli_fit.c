@@ -459,14 +459,18 @@ static deap_read_options read_options(const fit_args *c, size_t f) {
 static int read_inputs(const fit_args *c, deap_record **recs, deap_error *err) {
   for (size_t f = 0; f < c->n_files; f++) {
     const deap_read_options o = read_options(c, f);
+    cli_progress("reading files", (double)f / (double)c->n_files, NULL);
     if (deap_record_read(c->files[f].path, &o, &recs[f], err) ||
         cli_record_at_rate(&recs[f], c->stretch_rate, err)) {
       cli_print_error(err);
       return CLI_EINPUT;
     }
-    if (c->verbose && recs[f]->notes[0])
+    if (c->verbose && recs[f]->notes[0]) {
+      cli_progress_end();
       fprintf(stderr, "deapfit: %s: %s\n", c->files[f].path, recs[f]->notes);
+    }
   }
+  cli_progress("reading files", 1.0, NULL);
   int relax = 0;
   for (size_t f = 0; f < c->n_files; f++) relax |= c->files[f].kind == DEAP_TEST_RELAXATION;
   for (size_t f = 0; f < c->n_files; f++)
@@ -620,6 +624,7 @@ static int fit_and_write(const fit_args *c, deap_record **recs, deap_error *err)
   int s = 0;
   if (recs) {
     s = deap_fit((const deap_record *const *)recs, c->n_files, &c->fo, p, err);
+    cli_progress_end();
   } else {
     const int read_rc = fit_streamed(c, p, &s, err);
     if (read_rc >= 0) {
@@ -676,10 +681,9 @@ int cli_fit_main(int argc, char **argv, int main_job) {
     free(c.files);
     return rc == CLI_OPT_HELP_SHOWN ? CLI_OK : rc;
   }
-  if (c.verbose) {
-    c.fo.log = stderr;
-    c.fo.progress = progress_stderr;
-  }
+  if (c.verbose) c.fo.log = stderr;
+  if (cli_progress_on()) c.fo.progress = cli_progress;
+  else if (c.verbose) c.fo.progress = progress_stderr;
   c.arguments = cli_fit_arguments_json(argc, argv, main_job);
   if (!c.arguments) {
     free(c.files);

@@ -74,7 +74,10 @@ void cli_usage(FILE *out) {
       "Outputs: written to a temporary '.NAME.deapfit-tmp.PID' beside NAME and renamed into\n"
       "place; an existing file is replaced only with --force; devices, FIFOs and directories\n"
       "are never replaced ('-' = standard output). An interrupted run (SIGINT, SIGTERM, SIGHUP,\n"
-      "...) removes its temporary; only SIGKILL can leave one, under that name.\n"
+      "...) removes its temporary; only SIGKILL can leave one, under that name. Every output\n"
+      "(-o, --trajectory, --plot DIR holding figures) is checked before any work.\n"
+      "Progress: on stderr when it is a terminal (stage, share done, time left); --progress\n"
+      "prints it as lines anywhere, --quiet silences it (any command).\n"
       "Run 'deapfit help COMMAND' for a command's options (COMMAND: %s",
       commands[0].name);
   for (size_t i = 1; i < N_COMMANDS; i++) fprintf(out, ", %s", commands[i].name);

@@ -118,6 +118,7 @@ static int render_one(cli_plot *pl, const char *stem, const char *dev, const cha
 void cli_plot_render(cli_plot *pl, const char *stem, const char *caption, cli_draw_fn draw,
                    const void *ctx) {
   if (pl->status != CLI_OK) return;
+  cli_progress_count("drawing figures", pl->n_fig); /* the total is not known ahead */
   if (pl->n_fig == MAX_FIGURES) {
     cli_plot_fail(pl, CLI_EOUTPUT, "more than %d figures", MAX_FIGURES);
     return;
@@ -462,6 +463,7 @@ static void write_index(cli_plot *pl) {
 int cli_plot_close(cli_plot *pl) {
   if (!pl) return CLI_EOUTPUT;
   if (pl->status == CLI_OK) write_index(pl);
+  cli_progress_end();
   if (pl->status == CLI_OK)
     fprintf(stderr, "deapfit: %zu figures (PNG and SVG) and index.html written to %s\n", pl->n_fig,
             pl->dir);

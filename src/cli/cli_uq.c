@@ -10,33 +10,14 @@
 #include <time.h>
 #include <unistd.h>
 
-typedef struct progress_ctx {
-  struct timespec start;
-  int shown;
-} progress_ctx;
-
-static double elapsed(const struct timespec *a) {
-  struct timespec b;
-  clock_gettime(CLOCK_MONOTONIC, &b);
-  return (double)(b.tv_sec - a->tv_sec) + 1e-9 * (double)(b.tv_nsec - a->tv_nsec);
-}
-
-/* On a terminal, once the run has taken a second: one line rewritten in place. */
-static int progress_tty(const char *stage, double fraction, void *user) {
-  progress_ctx *c = user;
-  if (elapsed(&c->start) < 1.0 && !c->shown) return 0;
-  fprintf(stderr, "\rdeapfit: %s ... %3.0f%%", stage, 100 * fraction);
-  c->shown = 1;
-  if (fraction >= 1) fprintf(stderr, "\n");
-  return 0;
-}
-
 int cli_uq_bootstrap(const deap_params *p, const deap_record *const *records, size_t n_records,
                      deap_param_dist *dist) {
   if (!isfinite(p->material.C10)) return DEAP_EINVAL;
   deap_error err;
   deap_error_clear(&err);
+  cli_progress("block bootstrap of the parameters", 0.0, NULL);
   const int rc = deap_uq_block_bootstrap(p, records, n_records, NULL, dist, &err);
+  cli_progress("block bootstrap of the parameters", 1.0, NULL);
   if (rc) {
     char buf[1024];
     fprintf(stderr, "deapfit: warning: no block-bootstrap covariance (%s); only the fit's "
@@ -56,14 +37,9 @@ int cli_uq_run(const deap_params *p, const deap_scene *scene, const deap_uq_opti
     return CLI_ESIM;
   }
   deap_uq_options o = opt ? *opt : deap_uq_default_options();
-  progress_ctx pc = {.shown = 0};
-  clock_gettime(CLOCK_MONOTONIC, &pc.start);
-  if (isatty(fileno(stderr)) && !o.progress) {
-    o.progress = progress_tty;
-    o.progress_data = &pc;
-  }
+  if (cli_progress_on() && !o.progress) o.progress = cli_progress;
   rc = deap_uq_propagate(dist, scene, &o, res, &err);
-  if (pc.shown && !(rc == 0)) fprintf(stderr, "\n");
+  cli_progress_end();
   if (rc) {
     cli_print_error(&err);
     return rc == DEAP_ESCENE ? CLI_EINPUT : CLI_ESIM;

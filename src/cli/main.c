@@ -28,7 +28,13 @@ int main(int argc, char **argv) {
     return CLI_EUSAGE;
   }
   cli_install_signal_cleanup(); /* a signal removes the temporaries of unfinished outputs */
+  cli_progress_setup(&argc, argv); /* --progress, --quiet: options of every command */
+  if (argc < 2) {
+    cli_usage(stderr);
+    return CLI_EUSAGE;
+  }
   int rc = dispatch(argc, argv);
+  cli_progress_end();
   /* a report or JSON that did not reach its destination (full disk, closed pipe) is a failure */
   if (fflush(stdout) != 0 || ferror(stdout)) {
     fprintf(stderr, "deapfit: error writing to standard output\n");
