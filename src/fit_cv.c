@@ -132,6 +132,10 @@ static int run_fold(void *arg) {
 #define FOLD_STOP_SE 0.05
 #define FOLD_MAX_NEWTON 24
 #define FOLD_MAX_RELEASES 2
+/* Rows of the full problem below which every fold is a trust-region refit: there it costs
+ * milliseconds, and its answers (and the parameter files holding them) stay those of the
+ * refits, to the last digit */
+#define FOLD_NEWTON_MIN_ROWS 20000
 /* forward-difference step of parameter j, relative to |p_j| */
 #define FOLD_FD_REL 1e-4
 
@@ -229,7 +233,7 @@ static int shared_build(const deap_record *const *records, size_t n_records,
     if (!records[b]->stretch || !records[b]->time) return 1;
   if (deap__problem_build(records, n_records, opt, m->n_prony, 1, &sh->pb, NULL)) return 1;
   problem *pb = &sh->pb;
-  if (!pb->use_C || pb->has_step || !pb->qlv) return 1;
+  if (!pb->use_C || pb->has_step || !pb->qlv || pb->n_res < FOLD_NEWTON_MIN_ROWS) return 1;
   sh->np = pb->n_p;
   const size_t np = sh->np, nb = pb->n_blocks;
   sh->p0[0] = m->C10, sh->p0[1] = m->C20, sh->p0[2] = m->C30;

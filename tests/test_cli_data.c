@@ -60,17 +60,35 @@ static void test_main_job_recovers_sample_truth(void **state) {
   } lines[] = {{"C10", " kPa "}, {"C20", " kPa "}, {"C30", " kPa "}, {"g_1", " - "},
                {"tau_1", " s "}, {"g_2", " - "},   {"tau_2", " s "},   {"g_3", " - "},
                {"tau_3", " s "}};
+  char rows[9][512];
   for (size_t i = 0; i < sizeof lines / sizeof *lines; i++) {
-    char buf[512];
-    report_line(r.out, lines[i].name, buf, sizeof buf);
-    EXPECT_SUBSTR(buf, lines[i].unit, lines[i].name);
-    EXPECT_SUBSTR(buf, "95% CI", lines[i].name); /* identified, with an interval */
+    report_line(r.out, lines[i].name, rows[i], sizeof rows[i]);
+    EXPECT_SUBSTR(rows[i], lines[i].unit, lines[i].name);
+    /* identified, with the interval the energy uses, labelled; the noise-only one not asked */
+    EXPECT_SUBSTR(rows[i], "block bootstrap", lines[i].name);
+    if (strstr(rows[i], "noise only")) fail_msg("noise-only interval not asked for: %s", rows[i]);
   }
+  EXPECT_SUBSTR(r.out, "+- is the block-bootstrap standard error, the interval the energy uses",
+                "the table's heading says which interval");
   EXPECT_SUBSTR(r.out, "main.json", "report names the parameter file");
   cli_free(&r);
 
   char *out = path_in(e, "main.json");
   json_t *fit = load_json_file(out);
+  /* the printed +- is the parameter file's block-bootstrap standard error (the energy's), to the
+   * 4 digits printed, and the 95 % interval is value +- 1.96 of it */
+  for (size_t i = 0; i < sizeof lines / sizeof *lines; i++) {
+    char key[64];
+    snprintf(key, sizeof key, "covariance_bootstrap.stderr.%s", lines[i].name);
+    const double scale = !strcmp(lines[i].unit, " kPa ") ? 1e3 : 1.0;
+    const double se = jnum(fit, key) / scale;
+    double v, shown, lo, hi;
+    char name[16], unit[8];
+    if (sscanf(rows[i], "%15s = %lf %7s +- %lf 95%% [%lf, %lf]", name, &v, unit, &shown, &lo, &hi) != 6)
+      fail_msg("cannot read the row: %s", rows[i]);
+    TU_ASSERT_REL(shown, se, 6e-4, lines[i].name);
+    TU_ASSERT_REL(hi - lo, 2 * 1.96 * se, 2e-3, lines[i].name);
+  }
   json_t *truth = load_json_file(SAMPLE_DIR "/truth-params.json");
   assert_true(json_is_true(jget(fit, "fit.converged")));
   static const char *cn[3] = {"C10", "C20", "C30"};

@@ -145,7 +145,8 @@ static void test_poor_fits_and_nonphysical_material(void **state) {
   EXPECT(run(dir, "fit --tensile noise.csv -o x.json"), 4, "fit, noise-only stress");
   assert_false(exists_in(dir, "x.json"));
   EXPECT(run(dir, "fit --tensile noise.csv -o x.json --accept-poor-fit"), 0, "fit --accept-poor-fit");
-  EXPECT_OUT("NOT IDENTIFIABLE", "fit --accept-poor-fit");
+  EXPECT_OUT("not identified", "fit --accept-poor-fit");
+  if (strstr(out, "95%")) fail_msg("an interval for a fit that explains nothing: %.1500s", out);
   assert_true(exists_in(dir, "x.json"));
   write_stress_csv(dir, "neg.csv", negative_c10);
   EXPECT(run(dir, "fit --tensile neg.csv -o y.json"), 4, "fit, C10 < 0");

@@ -24,12 +24,12 @@ static deap_record *synth_named(const char *name, const deap_synth_options *o) {
 }
 
 /* Relaxation at 1.8 and 2.6, a cycle to 2.2 at 0.05 1/s and one to 3 at 0.1 1/s, 1% noise. */
-static size_t make_records(deap_record **recs) {
+static size_t make_records_n(deap_record **recs, int points) {
   deap_synth_options r = deap_synth_default_options();
   r.protocol = DEAP_PROTO_RELAXATION;
   r.ramp_time = 1.0;
   r.hold_time = 300.0;
-  r.n_points = 400;
+  r.n_points = points;
   r.noise_rel = 0.01;
   r.stretch_max = 1.8;
   r.seed = 11;
@@ -39,7 +39,7 @@ static size_t make_records(deap_record **recs) {
   recs[1] = synth_named("relax-2.6", &r);
   deap_synth_options c = deap_synth_default_options();
   c.protocol = DEAP_PROTO_CYCLIC;
-  c.n_points = 400;
+  c.n_points = points;
   c.noise_rel = 0.01;
   c.stretch_max = 2.2;
   c.rate = 0.05;
@@ -51,6 +51,8 @@ static size_t make_records(deap_record **recs) {
   recs[3] = synth_named("cycle-3.0", &c);
   return 4;
 }
+
+static size_t make_records(deap_record **recs) { return make_records_n(recs, 400); }
 
 static void free_records(deap_record **recs, size_t n) {
   for (size_t i = 0; i < n; i++) deap_record_free(recs[i]);
@@ -64,10 +66,9 @@ static deap_fit_options one_term(void) {
 
 /* The CV error of each file equals, to 1 %, the error of predicting it from a fit of the other
  * files made separately (cold start, its own term search at the same K). */
-static void test_cv_equals_separate_fits(void **state) {
-  (void)state;
+static void cv_equals_separate_fits(int points, int newton_expected) {
   deap_record *recs[4];
-  const size_t n = make_records(recs);
+  const size_t n = make_records_n(recs, points);
   deap_fit_options fo = one_term();
   deap_params *p = malloc(sizeof *p), *q = malloc(sizeof *q);
   deap_error err;
@@ -98,7 +99,9 @@ static void test_cv_equals_separate_fits(void **state) {
     worst = fmax(worst, rms_pct);
   }
   TU_ASSERT_REL(e->worst_pct, worst, 0.01, "worst CV error");
-  assert_true(by_newton >= 1); /* the test covers the Newton folds, not only the refits */
+  /* small problems refit every fold; large ones go by Newton steps (fit_cv.c) */
+  if (newton_expected) assert_true(by_newton >= 1);
+  else assert_int_equal(by_newton, 0);
   /* the folds predict out of sample: at least one file is predicted much worse than it is fitted */
   int out_of_sample = 0;
   for (size_t i = 0; i < n; i++)
@@ -107,6 +110,17 @@ static void test_cv_equals_separate_fits(void **state) {
   free(p);
   free(q);
   free_records(recs, n);
+}
+
+static void test_cv_equals_separate_fits(void **state) {
+  (void)state;
+  cv_equals_separate_fits(400, 0);
+}
+
+/* The same with 6000 rows per file: the folds by Newton steps from the full fit. */
+static void test_cv_newton_equals_separate_fits(void **state) {
+  (void)state;
+  cv_equals_separate_fits(6000, 1);
 }
 
 /* Folds on 1 or 3 threads give identical numbers; the public call on a fitted set reproduces the
@@ -228,6 +242,7 @@ static void test_errors(void **state) {
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_cv_equals_separate_fits),
+      cmocka_unit_test(test_cv_newton_equals_separate_fits),
       cmocka_unit_test(test_cv_thread_independent),
       cmocka_unit_test(test_criterion_cv),
       cmocka_unit_test(test_parameter_file),

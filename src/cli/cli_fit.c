@@ -32,7 +32,8 @@ enum {
   F_NO_PREDICTION_ERROR,
   F_COMPARE_FORMULATIONS,
   F_SCENE,
-  F_NO_SIMULATE
+  F_NO_SIMULATE,
+  F_NOISE_INTERVALS
 };
 
 static int accept_backend(const char *v) { return deap_lsq_backend_find(v) ? 0 : -1; }
@@ -123,6 +124,9 @@ static const cli_opt fit_output_opts[] = {
     {.type = CLI_OPT_FLAG, .id = CLI_ID_VERBOSE, .name = "--verbose", .alias = "-v",
      .flags = CLI_OPT_NOREC,
      .help = "print solver progress (candidate term counts, starts) to stderr"},
+    {.type = CLI_OPT_FLAG, .id = F_NOISE_INTERVALS, .name = "--noise-intervals", .flags = CLI_OPT_NOREC,
+     .help = "print the noise-only interval (the fit's own covariance) beside\n"
+             "the block-bootstrap one the report and the energy use"},
     {.type = CLI_OPT_DIR, .id = CLI_ID_PLOT, .name = "--plot", .arg = "DIR", .flags = CLI_OPT_NOREC,
      .help = "figures (PNG, SVG) and DIR/index.html: every file against the\n"
              "model with residuals, G(t), the correlation matrix and (main\n"
@@ -186,17 +190,37 @@ typedef struct file_arg {
   deap_mode mode; /* the --mode before it (uniaxial when none) */
 } file_arg;
 
-static void print_value(FILE *o, const deap_params *p, int i, const char *unit, double scale) {
-  const char *flag = "";
-  if (!p->identifiable[i]) flag = p->at_bound[i] ? "  AT BOUND - not identified" : "  NOT IDENTIFIABLE";
+/* The block-bootstrap standard error of parameter `name` (physical units), NAN without one. */
+static double boot_se(const deap_param_dist *boot, const char *name) {
+  for (size_t j = 0; boot && j < boot->n; j++) {
+    char b[32];
+    if (!strcmp(deap_uq_param_name(j, b, sizeof b), name)) {
+      const double v = boot->covariance[j * DEAP_UQ_MAX_P + j];
+      return v > 0 ? sqrt(v) : NAN;
+    }
+  }
+  return NAN;
+}
+
+/* One row of the parameter table: the value with the interval the energy uses (the block
+ * bootstrap, 95 % = +- 1.96 SE), the noise-only one beside it when asked (or when there is no
+ * bootstrap: then labelled so); a parameter flagged not identifiable shows no number that could
+ * be read as a confident one. */
+static void print_value(FILE *o, const deap_params *p, const deap_param_dist *boot, int noise,
+                        int i, const char *unit, double scale) {
   if (!p->identifiable[i]) {
-    fprintf(o, "  %-8s = %13.6g %-3s  (not a confident value)%s\n", p->names[i], p->value[i] / scale,
-            unit, flag);
+    fprintf(o, "  %-8s = %-18s (the fit stopped at %.4g %s; no interval)\n", p->names[i],
+            p->at_bound[i] ? "at bound" : "not identified", p->value[i] / scale, unit);
     return;
   }
-  fprintf(o, "  %-8s = %13.6g %-3s  +- %-11.4g 95%% CI [%.6g, %.6g]\n", p->names[i],
-          p->value[i] / scale, unit, p->std_error[i] / scale, p->ci95_low[i] / scale,
-          p->ci95_high[i] / scale);
+  const double v = p->value[i] / scale, b = boot_se(boot, p->names[i]) / scale;
+  fprintf(o, "  %-8s = %13.6g %-3s", p->names[i], v, unit);
+  if (isfinite(b))
+    fprintf(o, "  +- %-10.4g 95%% [%.6g, %.6g] block bootstrap", b, v - 1.96 * b, v + 1.96 * b);
+  if (noise || !isfinite(b))
+    fprintf(o, "%s+- %.4g 95%% [%.6g, %.6g] noise only", isfinite(b) ? "; " : "  ",
+            p->std_error[i] / scale, p->ci95_low[i] / scale, p->ci95_high[i] / scale);
+  fprintf(o, "\n");
 }
 
 /* The model the values belong to, and how well it predicts files it was not fitted to. */
@@ -240,7 +264,7 @@ static void print_rows(FILE *o, const deap_fit_rows *r) {
   fprintf(o, "\n");
 }
 
-static void print_report(FILE *o, const deap_params *p) {
+static void print_report(FILE *o, const deap_params *p, const deap_param_dist *boot, int noise) {
   fprintf(o, "deapfit %s: fit of %zu file%s\n", deap_version(), p->n_inputs, p->n_inputs == 1 ? "" : "s");
   for (size_t i = 0; i < p->n_inputs; i++) {
     const deap_input_stat *s = &p->inputs[i];
@@ -250,15 +274,32 @@ static void print_report(FILE *o, const deap_params *p) {
     if (isfinite(s->peak_stretch)) fprintf(o, ", peak stretch %.4g", s->peak_stretch);
     fprintf(o, ", peak stress %.4g kPa\n", s->peak_stress_Pa / 1e3);
   }
-  fprintf(o, "\nParameters (instantaneous Yeoh constants; stress in kPa, tau in s):\n");
+  fprintf(o, "\nParameters (instantaneous Yeoh constants; stress in kPa, tau in s; +- is the %s "
+             "standard error%s):\n", boot ? "block-bootstrap" : "noise-only",
+          boot ? ", the interval the energy uses" : ": no block bootstrap, too narrow for real data");
   for (size_t i = 0; i < p->n_fit_params; i++) {
     const char *n = p->names[i];
-    if (n[0] == 'C' || !strncmp(n, "sigma0", 6)) print_value(o, p, (int)i, "kPa", 1e3);
-    else if (!strncmp(n, "tau", 3)) print_value(o, p, (int)i, "s", 1);
-    else print_value(o, p, (int)i, "-", 1);
+    if (n[0] == 'C' || !strncmp(n, "sigma0", 6)) print_value(o, p, boot, noise, (int)i, "kPa", 1e3);
+    else if (!strncmp(n, "tau", 3)) print_value(o, p, boot, noise, (int)i, "s", 1);
+    else print_value(o, p, boot, noise, (int)i, "-", 1);
   }
-  if (p->material.n_prony > 0)
-    fprintf(o, "  %-8s = %13.6g -    +- %.4g\n", "g_inf", deap_material_g_inf(&p->material), p->stderr_g_inf);
+  if (p->material.n_prony > 0) {
+    /* g_inf = 1 - sum g_k: its bootstrap variance is the sum of the g block of the covariance */
+    double var = boot ? 0 : NAN;
+    for (size_t a = 0; boot && a < boot->n; a++)
+      for (size_t b = 0; b < boot->n; b++) {
+        char na[32], nb[32];
+        deap_uq_param_name(a, na, sizeof na);
+        deap_uq_param_name(b, nb, sizeof nb);
+        if (!strncmp(na, "g_", 2) && !strncmp(nb, "g_", 2)) var += boot->covariance[a * DEAP_UQ_MAX_P + b];
+      }
+    const double g = deap_material_g_inf(&p->material), b = var > 0 ? sqrt(var) : NAN;
+    fprintf(o, "  %-8s = %13.6g -  ", "g_inf", g);
+    if (isfinite(b)) fprintf(o, "  +- %-10.4g 95%% [%.6g, %.6g] block bootstrap", b, g - 1.96 * b, g + 1.96 * b);
+    if (noise || !isfinite(b))
+      fprintf(o, "%s+- %.4g noise only", isfinite(b) ? "; " : "  ", p->stderr_g_inf);
+    fprintf(o, "\n");
+  }
   if (p->prony_selection[0]) fprintf(o, "  term count: %s\n", p->prony_selection);
   print_rows(o, &p->rows);
   fprintf(o, "\nFit: backend %s, %d iterations, %s (%s)\n", p->backend, p->iterations,
@@ -332,6 +373,7 @@ typedef struct fit_args {
   double stretch_rate; /* 1/s: time of a file without a time column (0 = none given) */
   char *arguments; /* JSON array of the arguments that shaped the fit (cli_refit.c) */
   int force, json, verbose, no_simulate, main_job, accept_poor, compare_formulations;
+  int noise_intervals; /* --noise-intervals: the noise-only interval beside the bootstrap's */
   file_arg *files;
   size_t n_files;
   int positional;
@@ -421,6 +463,7 @@ static int fit_opt(void *ctx, const cli_opt *o, const cli_opt_value *v) {
   case CLI_ID_JSON: c->json = 1; break;
   case CLI_ID_PLOT: c->plot_dir = v->text; break;
   case CLI_ID_VERBOSE: c->verbose = 1; break;
+  case F_NOISE_INTERVALS: c->noise_intervals = 1; break;
   case F_SCENE: c->scene = v->text; break;
   case F_NO_SIMULATE: c->no_simulate = 1; break;
   default: /* --batch: `deapfit fit` routes a batch to cli_batch_main before parsing */
@@ -526,7 +569,7 @@ static int write_outputs(const fit_args *c, const deap_params *p, deap_record *c
     if (text) fputs(text, stdout);
     free(text);
   } else if (!(c->output && !strcmp(c->output, "-"))) {
-    print_report(stdout, p);
+    print_report(stdout, p, boot, c->noise_intervals);
     if (c->output) printf("\nParameter file written: %s\n", c->output);
     else
       printf("\nNo parameter file was written: give -o PARAMS.json to keep these parameters "
