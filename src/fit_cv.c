@@ -150,7 +150,7 @@ typedef struct fold_shared {
   int held0[MAX_P];            /* held by the full fit on a window bound: -1 lower, +1 upper */
 } fold_shared;
 
-/* Physical vector (C10 C20 C30, g_1 tau_1 ..., the layout of problem.h) <-> material. */
+/* Physical vector (C10 C20 C30, g_1 tau_1 ..., the layout of fit_internal.h) -> material. */
 static void vec_to_mat(const problem *pb, const double *p, deap_material *m) {
   memset(m, 0, sizeof *m);
   m->C10 = p[0], m->C20 = p[1], m->C30 = p[2];
