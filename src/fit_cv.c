@@ -292,20 +292,88 @@ static double fold_sum(const fold_shared *sh, size_t left, const double *gb, con
   return cost;
 }
 
+/* The fold's tau window (the union of what its records resolve, fit_problem.c) and rows. */
+static void fold_window(const fold_shared *sh, const fold *f, double *lo, double *hi,
+                        size_t *n_res) {
+  *lo = INFINITY, *hi = 0, *n_res = 0;
+  for (size_t b = 0; b < sh->pb.n_blocks; b++)
+    if (b != f->left) {
+      double a, z;
+      deap__prony_window(f->records[b], &a, &z);
+      *lo = fmin(*lo, a), *hi = fmax(*hi, z);
+      *n_res += sh->pb.blocks[b].n_res;
+    }
+}
+
+/* The sum over the fold's blocks of per-block np x np matrices M (n_blocks of them), restricted
+ * to the nf indices fr (all np when fr is NULL) into out (nf x nf). */
+static void fold_matrix(const fold_shared *sh, size_t left, const double *M, const size_t *fr,
+                        size_t nf, double *out) {
+  const size_t np = sh->np;
+  for (size_t a = 0; a < nf; a++)
+    for (size_t c = 0; c < nf; c++) {
+      const size_t ia = fr ? fr[a] : a, ic = fr ? fr[c] : c;
+      double h = 0;
+      for (size_t b = 0; b < sh->pb.n_blocks; b++)
+        if (b != left) h += M[(b * np + ia) * np + ic];
+      out[a * nf + c] = h;
+    }
+}
+
+/* BFGS update of the np x np Hessian H along the step p -> q, whose gradients are g -> gq. */
+static void bfgs_update(size_t np, double *H, const double *p, const double *q, const double *g,
+                        const double *gq) {
+  double sv[MAX_P], y[MAX_P], Hs[MAX_P], sy = 0, sHs = 0;
+  for (size_t a = 0; a < np; a++) sv[a] = q[a] - p[a], y[a] = gq[a] - g[a];
+  for (size_t a = 0; a < np; a++) {
+    Hs[a] = 0;
+    for (size_t c = 0; c < np; c++) Hs[a] += H[a * np + c] * sv[c];
+    sy += sv[a] * y[a];
+  }
+  for (size_t a = 0; a < np; a++) sHs += sv[a] * Hs[a];
+  if (sy > 0 && sHs > 0)
+    for (size_t a = 0; a < np; a++)
+      for (size_t c = 0; c < np; c++) H[a * np + c] += y[a] * y[c] / sy - Hs[a] * Hs[c] / sHs;
+}
+
+/* A tau the step d (over the free indices fr) takes out of [lo, hi] goes onto that bound, held.
+ * Returns whether any did. */
+static int clip_taus(const problem *pb, const size_t *fr, size_t nf, const double *d, double lo,
+                     double hi, double *p, int *held) {
+  int clip = 0;
+  for (size_t a = 0; a < nf; a++)
+    for (int k = 0; k < pb->K; k++)
+      if ((int)fr[a] == deap__idx_tau(pb, k) && !(p[fr[a]] + d[a] > lo && p[fr[a]] + d[a] < hi)) {
+        const int lower = p[fr[a]] + d[a] <= lo;
+        p[fr[a]] = lower ? lo : hi;
+        held[fr[a]] = lower ? -1 : 1;
+        clip = 1;
+      }
+  return clip;
+}
+
+/* A converged Newton fold: its result and the prediction of the file left out (f->rc is that
+ * prediction's status). */
+static void fold_finish(const problem *pb, fold *f, const double *p, int steps, long passes,
+                        double cost) {
+  deap_material m;
+  vec_to_mat(pb, p, &m);
+  f->result.converged = 1;
+  f->result.iterations = steps;
+  f->result.passes = passes;
+  f->result.cost = cost;
+  snprintf(f->result.termination, sizeof f->result.termination,
+           "Newton from the full fit: step left below %.2g standard errors", FOLD_STOP_SE);
+  f->rc = deap_predict_record(&m, f->records[f->left], NULL, &f->result.rms_Pa, &f->result.rms_pct);
+}
+
 /* The fold of block `left` by Newton steps; 0 with f->result filled, nonzero to fall back. */
 static int newton_fold(fold_shared *sh, fold *f) {
   problem *pb = &sh->pb;
   const size_t np = sh->np, nb = pb->n_blocks, left = f->left;
-  /* the fold's tau window: the union of what its records resolve (fit_problem.c) */
-  double lo = INFINITY, hi = 0;
-  size_t n_res = 0;
-  for (size_t b = 0; b < nb; b++)
-    if (b != left) {
-      double a, z;
-      deap__prony_window(f->records[b], &a, &z);
-      lo = fmin(lo, a), hi = fmax(hi, z);
-      n_res += pb->blocks[b].n_res;
-    }
+  double lo, hi;
+  size_t n_res;
+  fold_window(sh, f, &lo, &hi, &n_res);
   if (!(lo > 0) || !(hi > lo * 1.01) || n_res <= np) return 1;
   double p[MAX_P], H[MAX_P * MAX_P];
   int held[MAX_P];
@@ -324,12 +392,7 @@ static int newton_fold(fold_shared *sh, fold *f) {
    * 0.70 -> 1.37 s and C10 62 -> 47 kPa): the trust-region refit */
   if (moved) return 1;
   /* the fold's Hessian: the sum of its blocks', then secant (BFGS) updates along its steps */
-  for (size_t a = 0; a < np * np; a++) {
-    double h = 0;
-    for (size_t b = 0; b < nb; b++)
-      if (b != left) h += sh->H[b * np * np + a];
-    H[a] = h;
-  }
+  fold_matrix(sh, left, sh->H, NULL, np, H);
   problem v;
   double *gb = malloc(2 * nb * np * (1 + np) * sizeof *gb), ss[DEAP_MAX_INPUTS], g[MAX_P], cost = 0;
   double *gq = gb ? gb + nb * np : NULL;
@@ -360,13 +423,7 @@ static int newton_fold(fold_shared *sh, fold *f) {
     /* the stop test also asks the Gauss-Newton model (J^T J over the fold's rows), as the
      * trust-region refit's settle rule does: the secant Hessian may overstate a curvature */
     double G[MAX_P * MAX_P];
-    for (size_t a = 0; a < nf; a++)
-      for (size_t c = 0; c < nf; c++) {
-        double h = 0;
-        for (size_t b = 0; b < nb; b++)
-          if (b != left) h += Ab[(b * np + fr[a]) * np + fr[c]];
-        G[a * nf + c] = h;
-      }
+    fold_matrix(sh, left, Ab, fr, nf, G);
     const double gn_gain = deap__lsq_gn_step(G, gf, nf, NULL);
     if (!(gain >= 0) || !(gn_gain >= 0)) break;
     if (gain <= se_gain * cost && gn_gain <= se_gain * cost) {
@@ -384,16 +441,7 @@ static int newton_fold(fold_shared *sh, fold *f) {
     }
     if (steps == FOLD_MAX_NEWTON) break;
     /* a tau the full step takes out of the window goes onto its bound, held (then a new step) */
-    int clip = 0;
-    for (size_t a = 0; a < nf; a++)
-      for (int k = 0; k < pb->K; k++)
-        if ((int)fr[a] == deap__idx_tau(pb, k) && !(p[fr[a]] + d[a] > lo && p[fr[a]] + d[a] < hi)) {
-          const int lower = p[fr[a]] + d[a] <= lo;
-          p[fr[a]] = lower ? lo : hi;
-          held[fr[a]] = lower ? -1 : 1;
-          clip = 1;
-        }
-    if (clip) {
+    if (clip_taus(pb, fr, nf, d, lo, hi, p, held)) {
       clipped++;
       vec_to_mat(pb, p, &m);
       rc = deap__eval_gradients(&v, &m, sigma0, left, gb, Ab, ss);
@@ -419,18 +467,7 @@ static int newton_fold(fold_shared *sh, fold *f) {
       const double cq = rc ? INFINITY : fold_sum(sh, left, gq, ssq, gnew);
       if (!rc && cq < cost) {
         accepted = 1;
-        /* BFGS update of H along the step s, y = change of the gradient */
-        double sv[MAX_P], y[MAX_P], Hs[MAX_P], sy = 0, sHs = 0;
-        for (size_t a = 0; a < np; a++) sv[a] = q[a] - p[a], y[a] = gnew[a] - g[a];
-        for (size_t a = 0; a < np; a++) {
-          Hs[a] = 0;
-          for (size_t c = 0; c < np; c++) Hs[a] += H[a * np + c] * sv[c];
-          sy += sv[a] * y[a];
-        }
-        for (size_t a = 0; a < np; a++) sHs += sv[a] * Hs[a];
-        if (sy > 0 && sHs > 0)
-          for (size_t a = 0; a < np; a++)
-            for (size_t c = 0; c < np; c++) H[a * np + c] += y[a] * y[c] / sy - Hs[a] * Hs[c] / sHs;
+        bfgs_update(np, H, p, q, g, gnew);
         memcpy(p, q, np * sizeof *p);
         memcpy(gb, gq, nb * np * sizeof *gb);
         memcpy(Ab, Aq, nb * np * np * sizeof *Ab);
@@ -442,20 +479,9 @@ static int newton_fold(fold_shared *sh, fold *f) {
     if (!accepted) break;
     steps++;
   }
-  if (!rc && done) {
-    vec_to_mat(pb, p, &m);
-    f->result.converged = 1;
-    f->result.iterations = steps;
-    f->result.passes = passes;
-    f->result.cost = cost;
-    snprintf(f->result.termination, sizeof f->result.termination,
-             "Newton from the full fit: step left below %.2g standard errors", FOLD_STOP_SE);
-    rc = deap_predict_record(&m, f->records[left], NULL, &f->result.rms_Pa, &f->result.rms_pct);
-    f->rc = rc;
-    rc = 0; /* a prediction that fails is this fold's answer, not a reason to refit */
-  } else {
-    rc = 1;
-  }
+  /* a prediction that fails is this fold's answer (f->rc), not a reason to refit */
+  if (!rc && done) fold_finish(pb, f, p, steps, passes, cost);
+  rc = !rc && done ? 0 : 1;
   free(gb);
   view_free(&v);
   return rc;
