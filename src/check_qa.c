@@ -120,9 +120,11 @@ static void judge(const deap_reference *ref, deap_ref_measure_id m, deap_qa_repo
   }
   const double a = fabs(c->batch_mean);
   c->verdict = !(a <= c->fail) ? DEAP_FAIL : a > c->warn ? DEAP_WARN : DEAP_PASS;
-  snprintf(c->source, sizeof c->source, "band sd %.4g = specimen scatter %.4g x sqrt(1/%zu + %.3g, "
-           "the reference means); %.120s; WARN above %.3g band sd (two-sided 5 %% false alarms), FAIL "
-           "above %.3g (0.27 %%)", c->band_sd, sc->sd, c->n, ref_part, sc->how, o->z_warn, o->z_fail);
+  if (snprintf(c->source, sizeof c->source, "band sd %.4g = specimen scatter %.4g x sqrt(1/%zu + %.3g, "
+               "the reference means); %s; WARN above %.3g band sd (two-sided 5 %% false alarms), "
+               "FAIL above %.3g (0.27 %%)", c->band_sd, sc->sd, c->n, ref_part, sc->how, o->z_warn,
+               o->z_fail) >= (int)sizeof c->source)
+    memcpy(c->source + sizeof c->source - 4, "...", 4); /* cut, and said so */
   snprintf(c->detail, sizeof c->detail, "batch mean %+.4f (x %.4f) over %zu specimen%s%s", c->batch_mean,
            exp(c->batch_mean), c->n, c->n == 1 ? "" : "s", c->n_not_covered ? "; others not covered" : "");
 }
