@@ -11,8 +11,9 @@
  * integral of the corrected current. Leakage is taken as ohmic, I_leak = G V: the charge not
  * returned at the end of the cycle gives G = Q(end) / int V dt, and the film charge is
  * q(t) = Q(t) - G int_0^t V dt. Then C = q / V_active at the start and end of the active phase,
- * E_cv = 1/2 (Cmax - Cmin) V^2 (the paper's equation 2), E_cq = 1/2 Q^2 (1/Cmin - 1/Cmax) with
- * Q = Cmax V, and E_int = -int V I dt over the whole trace.
+ * E_cv = 1/2 (C_start - C_end) V^2 (the paper's equation 2, signed: negative for a film that
+ * expands under voltage), E_cq = 1/2 Q^2 (1/C_end - 1/C_start) with Q = C_start V, and
+ * E_int = -int V I dt over the whole trace.
  *
  * Uncertainty: the current noise sigma is the standard deviation of the quiet segments about
  * their means; a seeded Monte Carlo adds white Gaussian noise of that sigma to every current
@@ -208,9 +209,11 @@ static void estimate(const trace *tr, const phases *ph, const double *cur, doubl
   r[R_CMIN] = fmin(r[R_CS], r[R_CE]);
   r[R_Q0] = q0;
   r[R_DQ] = q0 - q1;
-  r[R_ECV] = 0.5 * (r[R_CMAX] - r[R_CMIN]) * va * va;
-  double qc = r[R_CMAX] * va;
-  r[R_ECQ] = 0.5 * qc * qc * (1 / r[R_CMIN] - 1 / r[R_CMAX]);
+  /* signed as simulate's energy_converted_J: positive when the capacitance falls at constant
+   * voltage (the film contracts and returns charge to the source), negative when it expands */
+  r[R_ECV] = 0.5 * (r[R_CS] - r[R_CE]) * va * va;
+  double qc = r[R_CS] * va;
+  r[R_ECQ] = 0.5 * qc * qc * (1 / r[R_CE] - 1 / r[R_CS]);
   r[R_EINT] = -e;
   r[R_G] = g;
   r[R_ILEAK] = g * va;

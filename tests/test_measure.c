@@ -123,6 +123,30 @@ static void test_paper_numbers(void **state) {
   trace_free(&tr);
 }
 
+/* A film that expands under voltage (C rises from 66.2 to 80.2 pF during the active phase):
+ * the energies are signed as simulate's, -28.0 uJ at constant voltage (oracle: equation 2 with
+ * the start and end capacitances), never +28. */
+static void test_expanding_film_negative_energy(void **state) {
+  (void)state;
+  model m = paper_model();
+  m.c_max = 66.2e-12, m.c_min = 80.2e-12; /* start, end */
+  trace tr = make_trace(&m);
+  deap_measure_result r;
+  deap_error err;
+  int rc = measure(&tr, &r, &err);
+  if (rc) fail_msg("%s", err.message);
+  TU_ASSERT_REL(r.capacitance_start_F.value, 66.2e-12, 1e-3, "C at start");
+  TU_ASSERT_REL(r.capacitance_end_F.value, 80.2e-12, 1e-3, "C at end");
+  const double e_truth = 0.5 * (66.2e-12 - 80.2e-12) * 2000.0 * 2000.0;
+  TU_ASSERT_REL(r.energy_converted_J.value, e_truth, 5e-3, "E constant voltage, signed");
+  assert_true(r.energy_converted_J.value < 0 && r.energy_constant_charge_J.value < 0);
+  double q = 66.2e-12 * 2000;
+  TU_ASSERT_REL(r.energy_constant_charge_J.value, 0.5 * q * q * (1 / 80.2e-12 - 1 / 66.2e-12),
+                5e-3, "E constant charge, signed");
+  TU_ASSERT_REL(r.energy_integrated_J.value, e_truth, 5e-3, "-int V I dt agrees in sign");
+  trace_free(&tr);
+}
+
 /* A leaky film (G = 2 nS: Rp 500 MOhm): the charge imbalance gives G back, the capacitances stay
  * right, and the integral is the conversion minus the leakage loss G int V^2 dt. */
 static void test_leakage(void **state) {
@@ -369,7 +393,8 @@ static void test_simulated_cycle(void **state) {
 
 int main(void) {
   const struct CMUnitTest tests[] = {
-      cmocka_unit_test(test_paper_numbers), cmocka_unit_test(test_leakage),
+      cmocka_unit_test(test_paper_numbers), cmocka_unit_test(test_expanding_film_negative_energy),
+      cmocka_unit_test(test_leakage),
       cmocka_unit_test(test_noise_uncertainty), cmocka_unit_test(test_bad_traces),
       cmocka_unit_test(test_cli), cmocka_unit_test(test_simulated_cycle),
   };

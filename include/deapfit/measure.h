@@ -53,9 +53,10 @@ typedef struct deap_measure_result {
   deap_estimate capacitance_max_F, capacitance_min_F; /* the larger and smaller of the two */
   deap_estimate charge_start_C;      /* film charge at the start of the active phase */
   deap_estimate charge_moved_C;      /* returned to the source in the active phase */
-  deap_estimate energy_converted_J;  /* constant voltage: 1/2 (Cmax - Cmin) V^2 */
-  deap_estimate energy_constant_charge_J; /* constant charge Q = Cmax V: 1/2 Q^2 (1/Cmin -
-                                             1/Cmax) */
+  deap_estimate energy_converted_J;  /* constant voltage: 1/2 (C_start - C_end) V^2, negative
+                                        when the film expands (C_end > C_start), as simulate */
+  deap_estimate energy_constant_charge_J; /* constant charge Q = C_start V: 1/2 Q^2 (1/C_end -
+                                             1/C_start), signed the same way */
   deap_estimate energy_integrated_J; /* -int V I dt over the whole trace (net of leakage and of
                                         what the charge and discharge cost) */
   deap_estimate leakage_conductance_S; /* charge not returned over the cycle / int V dt */

@@ -351,7 +351,7 @@ int cli_measure_main(int argc, char **argv) {
   }
   if (!code && plot_dir) {
     cli_plot *pl = cli_plot_open(plot_dir, force, "deapfit measure: bench trace");
-    if (pl) cli_plot_note(pl, "trace %s: Cmax %.5g pF, Cmin %.5g pF, energy 1/2 (Cmax - Cmin) V^2 "
+    if (pl) cli_plot_note(pl, "trace %s: Cmax %.5g pF, Cmin %.5g pF, energy 1/2 (C_start - C_end) V^2 "
                           "%.5g uJ at %.5g V", path, m->capacitance_max_F.value * 1e12,
                           m->capacitance_min_F.value * 1e12, m->energy_converted_J.value * 1e6,
                           m->voltage_active_V);
