@@ -38,6 +38,13 @@
 #define MIN_QUIET_ROWS 8
 #define SIGNAL_K 10.0         /* a current pulse stands this many noise sigmas out */
 #define SATURATION_RUN 5      /* rows flat at a channel's extreme that count as clipping */
+#define PLATEAU_SHARE 0.2     /* an active phase holds this share of the charged rows at least */
+#define QUIET_V_K 5.0         /* a quiet voltage's mean lies within this many standard errors */
+#define QUIET_I_K 8.0         /* a quiet current stays within this many robust sigmas */
+#define GLITCH_K 20.0         /* a one-row current spike this many noise sigmas out: a glitch */
+#define RESOLVED_K 20.0       /* a current is resolved where it stands this many sigmas out */
+#define SHUNT_MIN_OHM 1e-6    /* a current shunt's plausible range, ohm */
+#define SHUNT_MAX_OHM 1e12
 
 deap_measure_options deap_measure_default_options(void) {
   return (deap_measure_options){.shunt_ohm = 0, .columns = NULL, .mc_draws = 200, .seed = 1};
@@ -55,10 +62,16 @@ static long line_of(const trace *tr, size_t k) { return tr->line ? tr->line[k] :
 
 /* The phases found from the voltage. */
 typedef struct phases {
-  size_t head_end, tail_start;   /* quiet: [0, head_end) and [tail_start, n) */
+  size_t head_end, tail_start;   /* quiet: [0, head_end) (0: none used) and [tail_start, n) */
   size_t first, last;            /* powered: [first, last] */
   size_t a0, a1;                 /* active: [a0, a1] */
+  size_t p, d0, d1;              /* discharge step between rows p and d0 = p + 1; discharge
+                                    transient fitted over [d0, d1] */
   double v_active, v_peak;
+  double v_noise;                /* voltage noise sigma of the quiet segments, V */
+  double i_noise;                /* current noise sigma (floored at the resolution), A */
+  unsigned char *resolved;       /* 2 n: per interval, current and V I resolved by the
+                                    sampling (integrate) */
 } phases;
 
 /* Results of one pass of the estimator. */
@@ -73,9 +86,32 @@ static void mean_sd(const double *x, size_t from, size_t to, double *mean, doubl
   if (sd) *sd = to - from > 1 ? sqrt(s / (double)(to - from - 1)) : 0;
 }
 
+/* The pooled standard deviation of x in the quiet segments about their means. */
+static double pooled_sd(const double *x, const phases *ph, size_t n) {
+  double m1, s1 = 0, m2, s2;
+  size_t n1 = ph->head_end, n2 = n - ph->tail_start;
+  if (n1 > 1) mean_sd(x, 0, n1, &m1, &s1);
+  mean_sd(x, ph->tail_start, n, &m2, &s2);
+  double dof = (double)(n1 > 1 ? n1 - 1 : 0) + (double)(n2 - 1);
+  return sqrt(((n1 > 1 ? (double)(n1 - 1) * s1 * s1 : 0) + (double)(n2 - 1) * s2 * s2) / dof);
+}
+
+/* The resolution of a channel: the smallest non-zero step between consecutive rows (a
+ * quantised channel moves in multiples of its step; a continuous one by much less than its
+ * noise). */
+static double resolution(const double *x, size_t n) {
+  double step = INFINITY;
+  for (size_t k = 1; k < n; ++k) {
+    double d = fabs(x[k] - x[k - 1]);
+    if (d > 0 && d < step) step = d;
+  }
+  return isfinite(step) ? step : 0;
+}
+
 /* Longest run in [first, last] where v stays within tol of the run's running mean, at a level
- * above ACTIVE_LEVEL of the peak. Returns 0 if none has MIN_ACTIVE_ROWS rows and 1 % of the
- * rows in [first, last] (a smooth voltage peak is locally flat for a few rows). */
+ * above ACTIVE_LEVEL of the peak. Returns 0 if none has MIN_ACTIVE_ROWS rows and
+ * PLATEAU_SHARE of the rows in [first, last] (a smooth voltage peak is locally flat for a
+ * few rows: that is not an active phase). */
 static int find_plateau(const double *v, size_t first, size_t last, double tol, double floor_v,
                         size_t *a0, size_t *a1) {
   size_t best0 = 0, best1 = 0, bestlen = 0;
@@ -89,13 +125,87 @@ static int find_plateau(const double *v, size_t first, size_t last, double tol, 
     if (sum / (double)len > floor_v && len > bestlen) best0 = s, best1 = j - 1, bestlen = len;
     k = j;
   }
-  if (bestlen < MIN_ACTIVE_ROWS || bestlen < (last - first + 1) / 100) return 0;
+  if (bestlen < MIN_ACTIVE_ROWS || (double)bestlen < PLATEAU_SHARE * (double)(last - first + 1))
+    return 0;
   *a0 = best0;
   *a1 = best1;
   return 1;
 }
 
-static int find_phases(const trace *tr, phases *ph, deap_error *err) {
+static int cmp_double(const void *a, const void *b) {
+  double x = *(const double *)a, y = *(const double *)b;
+  return (x > y) - (x < y);
+}
+
+/* A quiet segment [from, to): the voltage at rest (its mean within QUIET_V_K sigma of 0, or
+ * 1e-3 of the peak) and no current pulse (no row further than QUIET_I_K robust sigmas from
+ * the median). Returns 0, or the row of the first offence + 1 into *bad. */
+static int quiet_ok(const trace *tr, size_t from, size_t to, double peak, double res_i,
+                    size_t *bad, double *scratch) {
+  double vm, vsd;
+  mean_sd(tr->v, from, to, &vm, &vsd);
+  if (fabs(vm) > fmax(QUIET_V_K * vsd / sqrt((double)(to - from)) + 3 * vsd, 1e-3 * peak)) {
+    size_t k = from;
+    while (k + 1 < to && fabs(tr->v[k]) <= fabs(vm)) ++k;
+    *bad = k;
+    return 0;
+  }
+  size_t m = to - from;
+  for (size_t k = 0; k < m; ++k) scratch[k] = tr->i[from + k];
+  qsort(scratch, m, sizeof *scratch, cmp_double);
+  double med = scratch[m / 2];
+  for (size_t k = 0; k < m; ++k) scratch[k] = fabs(tr->i[from + k] - med);
+  qsort(scratch, m, sizeof *scratch, cmp_double);
+  double rob = fmax(1.4826 * scratch[m / 2], res_i);
+  for (size_t k = from; k < to; ++k)
+    if (fabs(tr->i[k] - med) > QUIET_I_K * rob) {
+      *bad = k;
+      return 0;
+    }
+  return 1;
+}
+
+/* Powered runs (V above POWERED_FRACTION of the peak) separated by at least MIN_QUIET_ROWS rows
+ * below it: each is one cycle. Returns their count, the first row of the first MAX_LISTED in
+ * starts. */
+#define MAX_LISTED 4
+static size_t count_cycles(const double *v, size_t n, double peak, double powered,
+                           size_t starts[MAX_LISTED]) {
+  size_t cycles = 0, below = 0;
+  int rested = 1;
+  for (size_t k = 0; k < n; ++k) {
+    below = v[k] < powered ? below + 1 : 0;
+    if (below >= MIN_QUIET_ROWS) rested = 1;
+    if (v[k] > ACTIVE_LEVEL * peak && rested) {
+      if (cycles < MAX_LISTED) starts[cycles] = k;
+      ++cycles, rested = 0;
+    }
+  }
+  return cycles;
+}
+
+/* The voltage noise at rest, for the powered threshold: the robust sigma (1.4826 MAD) of the
+ * first and last 5 % of the rows (at least MIN_QUIET_ROWS each). */
+static double rest_noise(const double *v, size_t n, double *scratch);
+
+static double robust_sd(const double *x, size_t m, double *scratch) {
+  for (size_t k = 0; k < m; ++k) scratch[k] = x[k];
+  qsort(scratch, m, sizeof *scratch, cmp_double);
+  double med = scratch[m / 2];
+  for (size_t k = 0; k < m; ++k) scratch[k] = fabs(x[k] - med);
+  qsort(scratch, m, sizeof *scratch, cmp_double);
+  return 1.4826 * scratch[m / 2];
+}
+
+static double rest_noise(const double *v, size_t n, double *scratch) {
+  size_t m = n / 20 > MIN_QUIET_ROWS ? n / 20 : MIN_QUIET_ROWS;
+  if (2 * m > n) return 0;
+  /* the smaller of the two ends: one of them may be charged */
+  return fmin(robust_sd(v, m, scratch), robust_sd(v + n - m, m, scratch));
+}
+
+static int find_phases(const trace *tr, phases *ph, char *notes, size_t notes_n,
+                       deap_error *err) {
   size_t n = tr->n;
   const double *v = tr->v;
   double peak = -INFINITY;
@@ -105,9 +215,21 @@ static int find_phases(const trace *tr, phases *ph, deap_error *err) {
     return deap__fail(err, DEAP_EDATA, tr->label, line_of(tr, 0), 0, "voltage",
                      "the voltage never rises above 0 V (peak %.6g V); expected a positive "
                      "poling voltage across the active area", peak);
+  double *scratch = malloc(n * sizeof *scratch);
+  if (!scratch) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+  /* powered: above 2 % of the peak and clear of the resting voltage's noise */
+  const double powered = fmax(POWERED_FRACTION * peak, 6 * rest_noise(v, n, scratch));
+  size_t starts[MAX_LISTED], cycles = count_cycles(v, n, peak, powered, starts);
+  if (cycles > 1) free(scratch);
+  if (cycles > 1)
+    return deap__fail(err, DEAP_EDATA, tr->label, line_of(tr, starts[1]), 0, "voltage",
+                     "%zu cycles in one trace (charges starting on lines %ld, %ld%s): expected "
+                     "one cycle per trace; cut the trace between the cycles and measure each",
+                     cycles, line_of(tr, starts[0]), line_of(tr, starts[1]),
+                     cycles > 2 ? ", ..." : "");
   size_t first = n, last = 0;
   for (size_t k = 0; k < n; ++k)
-    if (v[k] > POWERED_FRACTION * peak) {
+    if (v[k] > powered) {
       if (first == n) first = k;
       last = k;
     }
@@ -116,30 +238,50 @@ static int find_phases(const trace *tr, phases *ph, deap_error *err) {
   ph->last = last;
   ph->head_end = (size_t)(0.9 * (double)first);
   ph->tail_start = last + 1 + (n - last - 1) / 2;
-  if (ph->head_end < MIN_QUIET_ROWS || n - ph->tail_start < MIN_QUIET_ROWS) {
-    int before = ph->head_end < MIN_QUIET_ROWS;
-    return deap__fail(err, DEAP_EDATA, tr->label, line_of(tr, before ? first : last), 0, "voltage",
-                     "no quiet segment %s (the voltage is above 2 %% of its %.6g V peak from "
-                     "this line %s); expected the trace to %s with the film discharged for "
-                     "at least %d rows, to measure the current offset",
-                     before ? "before the charge" : "after the discharge", peak,
-                     before ? "on" : "back", before ? "start" : "end", 2 * MIN_QUIET_ROWS);
+  double res_i = resolution(tr->i, n);
+  size_t bad = 0;
+  int tail_ok = n - ph->tail_start >= MIN_QUIET_ROWS &&
+                quiet_ok(tr, ph->tail_start, n, peak, res_i, &bad, scratch);
+  size_t bad_tail = bad;
+  int head_ok = ph->head_end >= MIN_QUIET_ROWS &&
+                quiet_ok(tr, 0, ph->head_end, peak, res_i, &bad, scratch);
+  free(scratch);
+  if (n - ph->tail_start < MIN_QUIET_ROWS)
+    return deap__fail(err, DEAP_EDATA, tr->label, line_of(tr, last), 0, "voltage",
+                     "no quiet segment after the discharge (the voltage is above 2 %% of its "
+                     "%.6g V peak until this line); expected the trace to end with the film "
+                     "discharged for at least %d rows, to measure the current offset", peak,
+                     2 * MIN_QUIET_ROWS);
+  if (!tail_ok)
+    return deap__fail(err, DEAP_EDATA, tr->label, line_of(tr, bad_tail), 0, NULL,
+                     "the segment after the discharge (lines %ld to %ld) is not quiet: a current "
+                     "pulse or a voltage off 0 on this line; expected the film at rest there "
+                     "(voltage near 0 within its noise, no current pulse), to measure the "
+                     "current offset", line_of(tr, ph->tail_start), line_of(tr, n - 1));
+  if (!head_ok) {
+    if (ph->head_end >= MIN_QUIET_ROWS)
+      deap__note_add(notes, notes_n, "the rows before the charge (lines %ld to %ld) are not quiet "
+                     "(line %ld): current offset from the segment after the discharge only, no "
+                     "drift", line_of(tr, 0), line_of(tr, ph->head_end - 1), line_of(tr, bad));
+    else
+      deap__note_add(notes, notes_n, "no quiet segment before the charge (it starts on line %ld): "
+                     "current offset from the segment after the discharge only, no drift",
+                     line_of(tr, first));
+    ph->head_end = 0;
   }
-  double vm, vsd;
-  mean_sd(v, 0, ph->head_end, &vm, &vsd);
+  ph->v_noise = pooled_sd(v, ph, n);
+  double vsd = ph->v_noise;
   double tol = fmax(PLATEAU_NOISE_K * vsd, PLATEAU_REL_TOL * peak);
   if (!find_plateau(v, first, last, tol, ACTIVE_LEVEL * peak, &ph->a0, &ph->a1))
     return deap__fail(err, DEAP_EDATA, tr->label, line_of(tr, first), 0, "voltage",
                      "no active phase found between lines %ld and %ld: expected at least %d "
-                     "rows (and 1 %% of the charged rows) where the voltage stays within %.3g V of a constant level above "
-                     "%.0f %% of its %.6g V peak",
-                     line_of(tr, first), line_of(tr, last), MIN_ACTIVE_ROWS, tol,
-                     100 * ACTIVE_LEVEL, peak);
+                     "rows (and %.0f %% of the charged rows) where the voltage stays within "
+                     "%.3g V of a constant level above %.0f %% of its %.6g V peak",
+                     line_of(tr, first), line_of(tr, last), MIN_ACTIVE_ROWS,
+                     100 * PLATEAU_SHARE, tol, 100 * ACTIVE_LEVEL, peak);
   /* The run starts while the charge still creeps up to the level (and may end on the first
    * sample of the discharge): the level is the mean of the run's second half, and its ends move
-   * in to where V is at that level within half a noise sigma (or 1e-4 of the peak): C = q / V
-   * is biased by the creep left at the start (a noisy sample is that close to its mean 38 % of
-   * the time, so the start moves a few rows past the end of the creep). */
+   * in to where V is at that level within half a noise sigma (or 1e-4 of the peak). */
   double level, close = fmax(0.5 * vsd, 1e-4 * peak);
   mean_sd(v, ph->a0 + (ph->a1 - ph->a0) / 2, ph->a1 + 1, &level, NULL);
   while (ph->a0 < ph->a1 && fabs(v[ph->a0] - level) > close) ++ph->a0;
@@ -149,22 +291,46 @@ static int find_phases(const trace *tr, phases *ph, deap_error *err) {
                      "no active phase found: the voltage plateau holds its level within %.3g V "
                      "for fewer than %d rows", close, MIN_ACTIVE_ROWS);
   mean_sd(v, ph->a0, ph->a1 + 1, &ph->v_active, NULL);
+  /* the discharge step: after the last row still at the level (within the plateau tolerance) */
+  ph->p = ph->a1;
+  while (ph->p + 1 < n && v[ph->p + 1] >= level - tol) ++ph->p;
+  /* a sample on the step itself reads the level with the discharge current: the step lies
+   * before it (the current jumps by over 10 times its last changes and a tenth of the largest
+   * current pulse, which noise never does) */
+  if (ph->p >= ph->a0 + 3) {
+    const double *i = tr->i;
+    size_t q = ph->p;
+    double before = fmax(fabs(i[q - 1] - i[q - 2]), fabs(i[q - 2] - i[q - 3])), pulse = 0;
+    for (size_t k = first; k <= last; ++k) pulse = fmax(pulse, fabs(i[k]));
+    if (fabs(i[q] - i[q - 1]) > fmax(10 * before, 0.1 * pulse)) --ph->p;
+  }
+  ph->d0 = ph->p + 1;
+  size_t span = last + 1 > ph->d0 ? last + 1 - ph->d0 : 1;
+  ph->d1 = last + 1 + span;
+  if (ph->d1 >= ph->tail_start) ph->d1 = ph->tail_start - 1;
+  if (ph->a0 < first + 1 || ph->d1 < ph->d0 + 1 || ph->d0 >= n)
+    return deap__fail(err, DEAP_EDATA, tr->label, line_of(tr, ph->a0 < first + 1 ? first : last),
+                     0, "voltage",
+                     "the %s transient has fewer than 2 rows: expected the voltage sampled while "
+                     "it %s", ph->a0 < first + 1 ? "charging" : "discharging",
+                     ph->a0 < first + 1 ? "rises to the plateau" : "falls from the plateau");
   return 0;
 }
 
 /* A channel clipped at a rail: SATURATION_RUN or more consecutive rows exactly at its maximum
- * or minimum. Only a channel that shows noise in the quiet segment is checked (a noise-free
- * channel, e.g. a simulated one, is flat on its plateau by construction). */
-static int check_saturation(const trace *tr, const double *x, const char *what, const char *unit,
-                            size_t head_end, deap_error *err) {
-  double m, sd;
-  mean_sd(x, 0, head_end, &m, &sd);
+ * or minimum, away from the resting level of the quiet segments (a channel flat at rest, e.g.
+ * a noise-free 0 V, is not clipped). Only a channel that shows noise in the quiet segment is
+ * checked (a noise-free channel, e.g. a simulated one, is flat on its plateau by
+ * construction). */
+static int check_saturation(const trace *tr, const phases *ph, const double *x, const char *what,
+                            const char *unit, double sd, double res, deap_error *err) {
   if (!(sd > 0)) return 0;
-  double hi = -INFINITY, lo = INFINITY;
+  double rest, hi = -INFINITY, lo = INFINITY;
+  mean_sd(x, ph->tail_start, tr->n, &rest, NULL);
   for (size_t k = 0; k < tr->n; ++k) hi = fmax(hi, x[k]), lo = fmin(lo, x[k]);
   for (size_t k = 0; k < tr->n;) {
     size_t j = k;
-    if (x[k] == hi || x[k] == lo)
+    if ((x[k] == hi || x[k] == lo) && fabs(x[k] - rest) > 6 * sd + res)
       while (j < tr->n && x[j] == x[k]) ++j;
     if (j - k >= SATURATION_RUN)
       return deap__fail(err, DEAP_EDATA, tr->label, line_of(tr, k), 0, what,
@@ -177,44 +343,161 @@ static int check_saturation(const trace *tr, const double *x, const char *what, 
   return 0;
 }
 
-/* One pass: offset and drift from the quiet segments, integrals, capacitances and energies of
- * the current cur into r[R_N]; ic is scratch for n values. */
-static void estimate(const trace *tr, const phases *ph, const double *cur, double *ic,
-                     double r[R_N], double offsets[3]) {
+/* A single-sample current spike: a row further than GLITCH_K noise sigmas from the mean of its
+ * neighbours, which agree with each other, while the voltage does not move (a charge pulse
+ * moves the voltage; a simulated step's ramp row is such a pulse). */
+static int check_glitch(const trace *tr, const phases *ph, double sigma_i, deap_error *err) {
+  const double *v = tr->v, *i = tr->i;
+  double vmove = fmax(10 * ph->v_noise, 1e-3 * ph->v_peak);
+  for (size_t k = 1; k + 1 < tr->n; ++k) {
+    double d = i[k] - 0.5 * (i[k - 1] + i[k + 1]);
+    if (fabs(d) > GLITCH_K * sigma_i && fabs(d) > 4 * fabs(i[k + 1] - i[k - 1]) &&
+        fabs(v[k + 1] - v[k - 1]) < vmove && fabs(v[k] - 0.5 * (v[k - 1] + v[k + 1])) < vmove)
+      return deap__fail(err, DEAP_EDATA, tr->label, line_of(tr, k), 0, "current",
+                       "a single-sample current spike of %.4g A (its neighbours %.4g A and %.4g A, "
+                       "the voltage steady at %.6g V): a glitch, %.0f times the %.3g A noise; "
+                       "expected a current that moves with the voltage (repair or drop the row)",
+                       i[k], i[k - 1], i[k + 1], v[k], fabs(d) / sigma_i, sigma_i);
+  }
+  return 0;
+}
+
+/* |a - b| small against |a| + |b|, which stand above floor (the noise): a current resolved by
+ * its sampling between two rows (where noise dominates, the correction is noise only). */
+static int smooth_step(double a, double b, double floor) {
+  return fabs(a) + fabs(b) > floor && fabs(a - b) <= 0.25 * (fabs(a) + fabs(b));
+}
+
+/* Cumulative integral of f over rows [lo, hi] into out (out[lo] = 0): the trapezoid rule with
+ * the Hermite end correction h^2/12 (f'(t0) - f'(t1)) on every interval where f is resolved by
+ * the sampling (it and its neighbours change by less than a quarter of their size; f' by
+ * three-point differences on the rows' own times, so non-uniform sampling is handled). The
+ * plain trapezoid rule errs by h^2/12 of the integral of f'' (2e-4 of an RC pulse sampled at a
+ * twentieth of its time constant); a step or a one-row pulse (a simulated jump's ramp row, the
+ * cell average of its charge) keeps the plain rule. resolved[k] says so for the interval
+ * ending on row k: decided on the trace itself (set) and kept for the Monte Carlo draws, so
+ * that the estimator stays linear in the noise the draws add. d is scratch for hi + 1 values. */
+static void integrate(const double *t, const double *f, size_t lo, size_t hi, double floor,
+                      double *d, unsigned char *resolved, int set, double *out) {
+  for (size_t k = lo; k <= hi; ++k) {
+    if (hi == lo) d[k] = 0;
+    else if (hi == lo + 1) d[k] = (f[hi] - f[lo]) / (t[hi] - t[lo]);
+    else if (k == lo) { /* one-sided, second order */
+      double h1 = t[k + 1] - t[k], h2 = t[k + 2] - t[k + 1];
+      d[k] = -(2 * h1 + h2) / (h1 * (h1 + h2)) * f[k] + (h1 + h2) / (h1 * h2) * f[k + 1] -
+             h1 / (h2 * (h1 + h2)) * f[k + 2];
+    } else if (k == hi) {
+      double h1 = t[k - 1] - t[k - 2], h2 = t[k] - t[k - 1];
+      d[k] = h2 / (h1 * (h1 + h2)) * f[k - 2] - (h1 + h2) / (h1 * h2) * f[k - 1] +
+             (2 * h2 + h1) / (h2 * (h1 + h2)) * f[k];
+    } else {
+      double h1 = t[k] - t[k - 1], h2 = t[k + 1] - t[k];
+      d[k] = (-h2 / (h1 * (h1 + h2))) * f[k - 1] + ((h2 - h1) / (h1 * h2)) * f[k] +
+             (h1 / (h2 * (h1 + h2))) * f[k + 1];
+    }
+  }
+  out[lo] = 0;
+  for (size_t k = lo + 1; k <= hi; ++k) {
+    double h = t[k] - t[k - 1], step = 0.5 * (f[k] + f[k - 1]) * h;
+    if (set)
+      resolved[k] = smooth_step(f[k], f[k - 1], floor) &&
+                    (k - 1 == lo || smooth_step(f[k - 1], f[k - 2], floor)) &&
+                    (k == hi || smooth_step(f[k + 1], f[k], floor));
+    if (resolved[k]) step += h * h / 12 * (d[k - 1] - d[k]);
+    out[k] = out[k - 1] + step;
+  }
+}
+
+/* Straight line y = slope x + icpt through (x[k], y[k]), k in [from, to], with x carrying
+ * independent noise of variance sx2 (Deming's correction of the attenuation, taken while it
+ * stays below half of x's spread). */
+static void fit_line(const double *x, const double *y, size_t from, size_t to, double sx2,
+                     double *slope, double *icpt) {
+  double mx = 0, my = 0, m = (double)(to - from + 1);
+  for (size_t k = from; k <= to; ++k) mx += x[k], my += y[k];
+  mx /= m, my /= m;
+  double sxx = 0, sxy = 0;
+  for (size_t k = from; k <= to; ++k) sxx += (x[k] - mx) * (x[k] - mx), sxy += (x[k] - mx) * (y[k] - my);
+  double noise = (m - 1) * sx2;
+  double den = noise < 0.5 * sxx ? sxx - noise : sxx;
+  *slope = den > 0 ? sxy / den : NAN;
+  *icpt = my - *slope * mx;
+}
+
+/* One pass on the channels v, cur: offset and drift from the quiet segments, the charge and
+ * discharge transients fitted as a capacitor, the leakage from the charge balance, and the
+ * capacitances and energies into r[R_N]; sv2 the voltage noise variance the pass sees;
+ * work is scratch for 6 n values (the corrected current first); offsets gets the current's offset and drift. The leakage's
+ * sampling term (where the discharge step falls in its interval) into *g_sampling. */
+static void estimate(const trace *tr, const phases *ph, const double *v, const double *cur,
+                     double sv2, double *work, double r[R_N], double offsets[3],
+                     double *g_sampling) {
   size_t n = tr->n;
-  const double *t = tr->t, *v = tr->v;
-  double i_pre, i_post, t_pre, t_post;
-  mean_sd(cur, 0, ph->head_end, &i_pre, NULL);
-  mean_sd(t, 0, ph->head_end, &t_pre, NULL);
+  const double *t = tr->t;
+  double *ic = work, *Q = work + n, *W = work + 2 * n, *y = work + 3 * n;
+  double i_pre, i_post, t_pre, t_post, slope = 0;
   mean_sd(cur, ph->tail_start, n, &i_post, NULL);
   mean_sd(t, ph->tail_start, n, &t_post, NULL);
-  double slope = (i_post - i_pre) / (t_post - t_pre);
+  if (ph->head_end > 0) {
+    mean_sd(cur, 0, ph->head_end, &i_pre, NULL);
+    mean_sd(t, 0, ph->head_end, &t_pre, NULL);
+    slope = (i_post - i_pre) / (t_post - t_pre);
+  } else
+    i_pre = i_post, t_pre = t_post;
   for (size_t k = 0; k < n; ++k) ic[k] = cur[k] - (i_pre + slope * (t[k] - t_pre));
   if (offsets) offsets[0] = i_pre, offsets[1] = i_post, offsets[2] = slope;
-  double q = 0, w = 0, e = 0, q_a0 = 0, q_a1 = 0, w_a0 = 0, w_a1 = 0;
-  for (size_t k = 1; k < n; ++k) {
-    double dt = t[k] - t[k - 1];
-    q += 0.5 * (ic[k] + ic[k - 1]) * dt;
-    w += 0.5 * (v[k] + v[k - 1]) * dt;
-    e += 0.5 * (v[k] * ic[k] + v[k - 1] * ic[k - 1]) * dt;
-    if (k == ph->a0) q_a0 = q, w_a0 = w;
-    if (k == ph->a1) q_a1 = q, w_a1 = w;
+  /* Q, W: trapezoid integrals of ic and v from row `first`. The current steps at the charge's
+   * start and at the discharge's start fall somewhere inside a sample interval, where the
+   * trapezoid rule errs by up to half the step times the interval (the charge read would
+   * depend on the sample phase): those two intervals are left out and bridged by the capacitor
+   * q = C V of the adjoining transient, fitted over its rows. */
+  const size_t f = ph->first, a0 = ph->a0, p = ph->p, d0 = ph->d0, d1 = ph->d1;
+  double *d = y, *E = work + 4 * n, *vi = work + 5 * n;
+  for (size_t k = f; k < n; ++k) vi[k] = v[k] * ic[k];
+  /* [f, p]: charge and active phase; [d0, n): discharge and tail; Q, E continue across the
+   * step only by the bridge below (Q[d0] is set to Q[p] there, a placeholder) */
+  const int set = offsets != NULL;
+  const double fl = RESOLVED_K * ph->i_noise, fl_vi = fl * ph->v_peak;
+  integrate(t, ic, f, p, fl, d, ph->resolved, set, Q);
+  integrate(t, vi, f, p, fl_vi, d, ph->resolved + n, set, E);
+  integrate(t, ic, d0, n - 1, fl, d, ph->resolved, set, Q);
+  integrate(t, vi, d0, n - 1, fl_vi, d, ph->resolved + n, set, E);
+  for (size_t k = d0; k < n; ++k) Q[k] += Q[p], E[k] += E[p];
+  W[f] = 0;
+  for (size_t k = f + 1; k < n; ++k) W[k] = W[k - 1] + 0.5 * (v[k] + v[k - 1]) * (t[k] - t[k - 1]);
+  const double e_to_p = E[p], e_d0_end = E[n - 1] - E[d0];
+  const double h = t[d0] - t[p], va = ph->v_active;
+  double g = 0, cc = NAN, cd = NAN, q_first = NAN, q_d0 = NAN;
+  for (int it = 0; it < 3; ++it) {
+    double b;
+    for (size_t k = f; k <= a0; ++k) y[k] = Q[k] - g * W[k];
+    fit_line(v, y, f, a0, sv2, &cc, &b);
+    q_first = -b;
+    for (size_t k = d0; k <= d1; ++k) y[k] = (Q[k] - Q[d0]) - g * (W[k] - W[d0]);
+    fit_line(v, y, d0, d1, sv2, &cd, &b);
+    q_d0 = -b;
+    /* the film charge is continuous at the discharge step, taken midway through [p, d0]: the
+     * charge integrated from the start, less the leakage g W, equals cd va there */
+    g = (q_first + Q[p] + ic[p] * 0.5 * h - cd * va) / (W[p] + v[p] * 0.5 * h);
   }
-  double g = w > 0 ? q / w : 0;
-  double va = ph->v_active;
-  double q0 = q_a0 - g * w_a0, q1 = q_a1 - g * w_a1;
-  r[R_CS] = q0 / va;
-  r[R_CE] = q1 / va;
-  r[R_CMAX] = fmax(r[R_CS], r[R_CE]);
-  r[R_CMIN] = fmin(r[R_CS], r[R_CE]);
-  r[R_Q0] = q0;
-  r[R_DQ] = q0 - q1;
+  *g_sampling = fabs(ic[p] - g * v[p]) * h / sqrt(12.0) / (W[p] + v[p] * 0.5 * h);
+  /* -int V I dt: the charge's start bridged by the capacitor (int V dq = q^2 / 2C), the
+   * discharge step by the active current up to its middle and the capacitor after it */
+  double e_step = va * ic[p] * 0.5 * h + (q_d0 * q_d0 - cd * va * cd * va) / (2 * cd) +
+                  g * 0.5 * (va * va + v[d0] * v[d0]) * 0.5 * h;
+  double e_total = q_first * q_first / (2 * cc) + e_to_p + e_step + e_d0_end;
+  r[R_CS] = cc;
+  r[R_CE] = cd;
+  r[R_CMAX] = fmax(cc, cd);
+  r[R_CMIN] = fmin(cc, cd);
+  r[R_Q0] = cc * va;
+  r[R_DQ] = (cc - cd) * va;
   /* signed as simulate's energy_converted_J: positive when the capacitance falls at constant
    * voltage (the film contracts and returns charge to the source), negative when it expands */
-  r[R_ECV] = 0.5 * (r[R_CS] - r[R_CE]) * va * va;
-  double qc = r[R_CS] * va;
-  r[R_ECQ] = 0.5 * qc * qc * (1 / r[R_CE] - 1 / r[R_CS]);
-  r[R_EINT] = -e;
+  r[R_ECV] = 0.5 * (cc - cd) * va * va;
+  double qc = cc * va;
+  r[R_ECQ] = 0.5 * qc * qc * (1 / cd - 1 / cc);
+  r[R_EINT] = -e_total;
   r[R_G] = g;
   r[R_ILEAK] = g * va;
 }
@@ -246,41 +529,37 @@ static deap_estimate make_estimate(double value, double sd) {
                          .ci95 = {value - 1.96 * sd, value + 1.96 * sd}};
 }
 
-/* Monte Carlo standard deviations sd[R_N] of the estimator under white current noise sigma. */
-static int monte_carlo(const trace *tr, const phases *ph, double sigma, int draws,
-                       unsigned long seed, double sd[R_N], deap_error *err) {
+/* Monte Carlo standard deviations sd[R_N] of the estimator under white noise of sigma_i on the
+ * current and sigma_v on the voltage (draws >= 2). */
+static int monte_carlo(const trace *tr, const phases *ph, double sigma_i, double sigma_v,
+                       int draws, unsigned long seed, double sd[R_N], deap_error *err) {
   for (int q = 0; q < R_N; ++q) sd[q] = 0;
-  if (draws < 2 || !(sigma > 0)) return 0;
   size_t n = tr->n;
-  double *noisy = malloc(n * sizeof *noisy), *ic = malloc(n * sizeof *ic);
+  double *ni = malloc(n * sizeof *ni), *nv = malloc(n * sizeof *nv);
+  double *work = malloc(6 * n * sizeof *work);
   gsl_rng *rng = gsl_rng_alloc(gsl_rng_mt19937);
-  if (!noisy || !ic || !rng) {
-    free(noisy), free(ic), gsl_rng_free(rng);
+  if (!ni || !nv || !work || !rng) {
+    free(ni), free(nv), free(work), gsl_rng_free(rng);
     return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory for the Monte Carlo");
   }
   gsl_rng_set(rng, seed);
-  double sum[R_N] = {0}, sum2[R_N] = {0};
+  double sum[R_N] = {0}, sum2[R_N] = {0}, gs;
   for (int d = 0; d < draws; ++d) {
-    for (size_t k = 0; k < n; ++k) noisy[k] = tr->i[k] + gsl_ran_gaussian_ziggurat(rng, sigma);
+    for (size_t k = 0; k < n; ++k) {
+      ni[k] = tr->i[k] + (sigma_i > 0 ? gsl_ran_gaussian_ziggurat(rng, sigma_i) : 0);
+      nv[k] = tr->v[k] + (sigma_v > 0 ? gsl_ran_gaussian_ziggurat(rng, sigma_v) : 0);
+    }
     double r[R_N];
-    estimate(tr, ph, noisy, ic, r, NULL);
+    /* the draws carry the trace's own voltage noise and the added one */
+    estimate(tr, ph, nv, ni, 2 * sigma_v * sigma_v, work, r, NULL, &gs);
     for (int q = 0; q < R_N; ++q) sum[q] += r[q], sum2[q] += r[q] * r[q];
   }
   for (int q = 0; q < R_N; ++q) {
     double m = sum[q] / draws, var = (sum2[q] - draws * m * m) / (draws - 1);
     sd[q] = var > 0 ? sqrt(var) : 0;
   }
-  free(noisy), free(ic), gsl_rng_free(rng);
+  free(ni), free(nv), free(work), gsl_rng_free(rng);
   return 0;
-}
-
-/* The pooled standard deviation of the current in the two quiet segments about their means. */
-static double quiet_noise(const trace *tr, const phases *ph) {
-  double m1, s1, m2, s2;
-  size_t n1 = ph->head_end, n2 = tr->n - ph->tail_start;
-  mean_sd(tr->i, 0, n1, &m1, &s1);
-  mean_sd(tr->i, ph->tail_start, tr->n, &m2, &s2);
-  return sqrt(((double)(n1 - 1) * s1 * s1 + (double)(n2 - 1) * s2 * s2) / (double)(n1 + n2 - 2));
 }
 
 static void fill_result(const trace *tr, const phases *ph, const double r[R_N],
@@ -312,39 +591,99 @@ static void fill_result(const trace *tr, const phases *ph, const double r[R_N],
   for (int q = 0; q < R_N; ++q) *dst[q] = make_estimate(r[q], sd[q]);
 }
 
+static int measure_phases(const trace *tr, const deap_measure_options *o, phases *php,
+                          deap_measure_result *out, deap_error *err);
+
 static int measure_trace(const trace *tr, const deap_measure_options *o, deap_measure_result *out,
                          deap_error *err) {
   phases ph;
-  int rc = find_phases(tr, &ph, err);
-  if (!rc) rc = check_saturation(tr, tr->v, "voltage", "V", ph.head_end, err);
-  if (!rc) rc = check_saturation(tr, tr->i, "current", "A", ph.head_end, err);
+  int rc = find_phases(tr, &ph, out->notes, sizeof out->notes, err);
   if (rc) return rc;
-  double *ic = malloc(tr->n * sizeof *ic);
-  if (!ic) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
-  double r[R_N], off[3], sd[R_N];
-  estimate(tr, &ph, tr->i, ic, r, off);
-  double sigma = quiet_noise(tr, &ph);
-  rc = check_signal(tr, &ph, ic, sigma, r[R_Q0], err);
-  free(ic);
-  if (!rc) rc = monte_carlo(tr, &ph, sigma, o->mc_draws, o->seed, sd, err);
+  ph.resolved = calloc(2 * tr->n, 1);
+  if (!ph.resolved) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+  rc = measure_phases(tr, o, &ph, out, err);
+  free(ph.resolved);
+  return rc;
+}
+
+static int measure_phases(const trace *tr, const deap_measure_options *o, phases *php,
+                          deap_measure_result *out, deap_error *err) {
+  phases ph = *php;
+  int rc;
+  /* the noise model: white noise of each channel's quiet-segment sigma, floored at its
+   * quantisation (step / sqrt 12: a channel quantised more coarsely than its noise shows a
+   * sigma of 0) */
+  const double res_i = resolution(tr->i, tr->n), res_v = resolution(tr->v, tr->n);
+  double sigma_meas = pooled_sd(tr->i, &ph, tr->n);
+  double sigma = fmax(sigma_meas, res_i / sqrt(12.0));
+  double sigma_v = fmax(ph.v_noise, res_v / sqrt(12.0));
+  if (sigma_meas < res_i / sqrt(12.0))
+    deap__note_add(out->notes, sizeof out->notes, "current noise %.3g A below the channel's "
+                   "%.3g A resolution: taken as resolution / sqrt 12", sigma_meas, res_i);
+  ph.i_noise = sigma;
+  rc = check_saturation(tr, &ph, tr->v, "voltage", "V", ph.v_noise, res_v, err);
+  if (!rc) rc = check_saturation(tr, &ph, tr->i, "current", "A", sigma_meas, res_i, err);
+  if (!rc) rc = check_glitch(tr, &ph, sigma, err);
   if (rc) return rc;
+  double *work = malloc(6 * tr->n * sizeof *work);
+  if (!work) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+  double r[R_N], off[3], sd[R_N], g_samp = 0;
+  estimate(tr, &ph, tr->v, tr->i, ph.v_noise * ph.v_noise, work, r, off, &g_samp);
+  rc = check_signal(tr, &ph, work, sigma, r[R_Q0], err);
+  free(work);
+  if (!rc) rc = monte_carlo(tr, &ph, sigma, sigma_v, o->mc_draws, o->seed, sd, err);
+  if (rc) return rc;
+  for (int q = 0; q < R_N; ++q)
+    if (!isfinite(r[q]) || !isfinite(sd[q]))
+      return deap__fail(err, DEAP_EDATA, tr->label, line_of(tr, ph.a0), 0, NULL,
+                       "the measurement is not finite (capacitance %.4g F, energy %.4g J): the "
+                       "current or voltage is out of any usable range", r[R_CS], r[R_EINT]);
+  /* a current quantised more coarsely than its noise (undithered) leaves the offset unknown
+   * within its step: a systematic uncertainty resolution / sqrt 12 on a constant offset, its
+   * effect on each result by one more pass */
+  if (sigma_meas < res_i) {
+    double *ishift = malloc(tr->n * sizeof *ishift), *w2 = malloc(6 * tr->n * sizeof *w2);
+    if (!ishift || !w2) {
+      free(ishift), free(w2);
+      return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+    }
+    const double delta = res_i / sqrt(12.0);
+    for (size_t k = 0; k < tr->n; ++k) ishift[k] = tr->i[k];
+    for (size_t k = ph.first; k < ph.tail_start; ++k) ishift[k] += delta;
+    double r2[R_N], gs;
+    estimate(tr, &ph, tr->v, ishift, ph.v_noise * ph.v_noise, w2, r2, NULL, &gs);
+    for (int q = 0; q < R_N; ++q) sd[q] = hypot(sd[q], r2[q] - r[q]);
+    free(ishift), free(w2);
+  }
+  /* where the discharge step falls inside its sample interval is not in the samples: a
+   * uniform uncertainty over the interval, on the leakage and what it feeds */
+  sd[R_G] = hypot(sd[R_G], g_samp);
+  sd[R_ILEAK] = hypot(sd[R_ILEAK], g_samp * ph.v_active);
   fill_result(tr, &ph, r, sd, off, sigma, out);
-  out->mc_draws = sigma > 0 ? o->mc_draws : 0;
+  out->mc_draws = o->mc_draws;
+  out->voltage_noise_V = sigma_v;
   deap__note_add(out->notes, sizeof out->notes,
                  "current offset %.4g A before the charge, %.4g A after the discharge, linear "
-                 "drift between; noise %.3g A (%zu + %zu quiet rows)",
-                 off[0], off[1], sigma, out->quiet_rows[0], out->quiet_rows[1]);
+                 "drift between; noise %.3g A, voltage noise %.3g V (%zu + %zu quiet rows)",
+                 off[0], off[1], sigma, sigma_v, out->quiet_rows[0], out->quiet_rows[1]);
+  if (r[R_G] < -3 * sd[R_G])
+    deap__note_add(out->warnings, sizeof out->warnings,
+                   "negative leakage conductance %.4g S, %.1f standard errors below 0: more "
+                   "charge came back than went in; the current's offset or drift differs from "
+                   "what the quiet segments say, or the trace holds more than one cycle",
+                   r[R_G], -r[R_G] / sd[R_G]);
   return 0;
 }
 
 static int check_options(const char *label, const deap_measure_options *o, deap_error *err) {
-  if (o->mc_draws < 0 || o->mc_draws > 100000)
+  if (o->mc_draws < 2 || o->mc_draws > 100000)
     return deap__fail(err, DEAP_EINVAL, label, 0, 0, NULL,
-                     "%d Monte Carlo draws: expected 0 to 100000", o->mc_draws);
-  if (!(o->shunt_ohm >= 0) || !isfinite(o->shunt_ohm))
+                     "%d Monte Carlo draws: expected 2 to 100000 (the standard errors are the "
+                     "spread of the draws)", o->mc_draws);
+  if (!(o->shunt_ohm == 0 || (o->shunt_ohm >= SHUNT_MIN_OHM && o->shunt_ohm <= SHUNT_MAX_OHM)))
     return deap__fail(err, DEAP_EINVAL, label, 0, 0, NULL,
-                     "shunt resistance %g ohm: expected > 0 (or 0 = a current column)",
-                     o->shunt_ohm);
+                     "shunt resistance %g ohm: expected %g to %g ohm (or 0 = a current column)",
+                     o->shunt_ohm, SHUNT_MIN_OHM, SHUNT_MAX_OHM);
   return 0;
 }
 

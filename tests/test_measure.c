@@ -22,6 +22,10 @@ typedef struct model {
   double noise, offset, drift; /* A, A, A/s on the current channel */
   double leak_S;        /* ohmic leakage conductance, S */
   unsigned long seed;
+  double phase;         /* row k at (k + phase) dt: where the samples fall against the steps */
+  double v_noise;       /* V, white noise on the voltage channel */
+  double i_step;        /* A, > 0: the current channel quantised to this step */
+  int no_head;          /* the charge starts at t = 0: no quiet rows before it */
 } model;
 
 static model paper_model(void) {
@@ -29,7 +33,14 @@ static model paper_model(void) {
    * against the seed text of the paper, ../shared/seed). Timing and noise are ours. */
   return (model){.c_max = 80.2e-12, .c_min = 66.2e-12, .volt = 2000, .tau = 80e-6,
                  .quiet = 5e-3, .active = 10e-3, .dt = 2e-6, .noise = 20e-9, .offset = 50e-9,
-                 .drift = 1e-6, .leak_S = 0, .seed = 7};
+                 .drift = 1e-6, .leak_S = 0, .seed = 7, .phase = 0.5};
+}
+
+/* The bundled sample trace's timing (tools/sample_trace.py): RC 0.4 ms sampled every 20 us. */
+static model bundled_model(void) {
+  model m = paper_model();
+  m.tau = 0.4e-3, m.dt = 20e-6;
+  return m;
 }
 
 typedef struct trace {
@@ -41,7 +52,7 @@ static void trace_free(trace *tr) { free(tr->t), free(tr->v), free(tr->i); }
 
 /* Film voltage and current (no noise, no offset) at time t. */
 static void circuit(const model *m, double t, double *v, double *i) {
-  double tc = m->quiet, ta = tc + 12 * m->tau, td = ta + m->active, te = td + 12 * m->tau;
+  double tc = m->no_head ? 0 : m->quiet, ta = tc + 12 * m->tau, td = ta + m->active, te = td + 12 * m->tau;
   *v = *i = 0;
   if (t >= tc && t < ta) {
     double x = exp(-(t - tc) / m->tau);
@@ -56,7 +67,7 @@ static void circuit(const model *m, double t, double *v, double *i) {
 }
 
 static trace make_trace(const model *m) {
-  double end = 2 * m->quiet + 24 * m->tau + m->active + m->quiet;
+  double end = (m->no_head ? 1 : 2) * m->quiet + 24 * m->tau + m->active + m->quiet;
   trace tr = {.n = (size_t)(end / m->dt)};
   tr.t = malloc(tr.n * sizeof *tr.t), tr.v = malloc(tr.n * sizeof *tr.v);
   tr.i = malloc(tr.n * sizeof *tr.i);
@@ -64,9 +75,11 @@ static trace make_trace(const model *m) {
   gsl_rng *rng = gsl_rng_alloc(gsl_rng_mt19937);
   gsl_rng_set(rng, m->seed);
   for (size_t k = 0; k < tr.n; ++k) {
-    tr.t[k] = ((double)k + 0.5) * m->dt; /* steps of the current fall midway between samples */
+    tr.t[k] = ((double)k + m->phase) * m->dt; /* 0.5: the steps fall midway between samples */
     circuit(m, tr.t[k], &tr.v[k], &tr.i[k]);
     tr.i[k] += m->offset + m->drift * tr.t[k] + gsl_ran_gaussian_ziggurat(rng, m->noise);
+    if (m->v_noise > 0) tr.v[k] += gsl_ran_gaussian_ziggurat(rng, m->v_noise);
+    if (m->i_step > 0) tr.i[k] = m->i_step * round(tr.i[k] / m->i_step);
   }
   gsl_rng_free(rng);
   return tr;
@@ -235,9 +248,25 @@ static void test_bad_traces(void **state) {
   gsl_rng_free(rng);
   expect_refused(&tr, "no signal");
   memcpy(tr.i, i0, n * sizeof *i0);
-  /* no quiet segment: the trace starts charged */
-  trace cut = {.n = n - 2500, .t = tr.t + 2500, .v = tr.v + 2500, .i = tr.i + 2500};
-  expect_refused(&cut, "no quiet segment");
+  /* no quiet segment after the discharge: the trace ends 10 rows into it */
+  trace cut = {.n = 7990, .t = tr.t, .v = tr.v, .i = tr.i};
+  expect_refused(&cut, "no quiet segment after the discharge");
+  /* the segment after the discharge not quiet: a 5 uA pulse 200 rows before the end */
+  for (size_t k = n - 200; k < n - 190; ++k) tr.i[k] += 5e-6;
+  expect_refused(&tr, "not quiet");
+  memcpy(tr.i, i0, n * sizeof *i0);
+  /* one glitch sample (500 uA) in the active phase */
+  tr.i[6000] = 5e-4;
+  expect_refused(&tr, "glitch");
+  memcpy(tr.i, i0, n * sizeof *i0);
+  /* no plateau: the voltage creeps up and down, flat within the tolerance for a few dozen
+   * rows at its top (under 20 % of the charged rows) */
+  for (size_t k = 0; k < n; ++k) {
+    double x = ((double)k - 0.5 * (double)n) / (0.3 * (double)n);
+    tr.v[k] = fabs(x) < 1 ? 2000 * (1 - x * x) : 0;
+  }
+  expect_refused(&tr, "no active phase");
+  memcpy(tr.v, v0, n * sizeof *v0);
   /* time going backwards (the reader's row check) */
   tr.t[n / 2] = tr.t[n / 2 - 2];
   deap_measure_result r;
@@ -246,6 +275,174 @@ static void test_bad_traces(void **state) {
   assert_non_null(strstr(err.message, "strictly increasing"));
   assert_int_equal(err.line, (long)(n / 2) + 1);
   free(v0), free(i0);
+  trace_free(&tr);
+}
+
+/* Two and three cycles in one trace: refused naming the second cycle's line, not measured as
+ * one with the whole trace's integral. */
+static void test_several_cycles_refused(void **state) {
+  (void)state;
+  model m = paper_model();
+  trace one = make_trace(&m);
+  for (int cycles = 2; cycles <= 3; ++cycles) {
+    size_t n = one.n * (size_t)cycles;
+    trace tr = {.n = n, .t = malloc(n * sizeof(double)), .v = malloc(n * sizeof(double)),
+                .i = malloc(n * sizeof(double))};
+    for (size_t k = 0; k < n; ++k) {
+      size_t c = k / one.n, j = k % one.n;
+      tr.t[k] = one.t[j] + (double)c * one.t[one.n - 1] + (double)c * m.dt;
+      tr.v[k] = one.v[j], tr.i[k] = one.i[j];
+    }
+    deap_measure_result r;
+    deap_error err;
+    assert_int_equal(measure(&tr, &r, &err), DEAP_EDATA);
+    if (!strstr(err.message, cycles == 2 ? "2 cycles" : "3 cycles")) fail_msg("%s", err.message);
+    size_t second = one.n; /* the second cycle's first row above 20 % of 2 kV */
+    while (tr.v[second] <= 400) ++second;
+    assert_int_equal(err.line, (long)second + 1);
+    trace_free(&tr);
+  }
+  trace_free(&one);
+}
+
+/* The charge starts at the first sample (no quiet rows before it, the paper's style): the
+ * offset comes from the segment after the discharge, the notes say so, and 80.2 / 66.2 pF,
+ * 28.0 uJ come back within 4 stated standard errors (the closed-form truth). */
+static void test_charge_at_t0(void **state) {
+  (void)state;
+  model m = bundled_model();
+  m.no_head = 1, m.drift = 0;
+  trace tr = make_trace(&m);
+  assert_true(tr.v[0] > 0.02 * 2000); /* charged on the first row */
+  deap_measure_result r;
+  deap_error err;
+  int rc = measure(&tr, &r, &err);
+  if (rc) fail_msg("%s", err.message);
+  if (!strstr(r.notes, "no quiet segment before the charge")) fail_msg("notes: %s", r.notes);
+  assert_int_equal(r.quiet_rows[0], 0);
+  assert_within(&r.capacitance_start_F, 80.2e-12, 4, 0, "Cmax, charge at t = 0");
+  assert_within(&r.capacitance_end_F, 66.2e-12, 4, 0, "Cmin, charge at t = 0");
+  assert_within(&r.energy_converted_J, 28.0e-6, 4, 0, "E, charge at t = 0");
+  assert_true(fabs(r.leakage_conductance_S.value) <= 4 * r.leakage_conductance_S.std_error);
+  trace_free(&tr);
+}
+
+/* Coverage of the stated errors. Closed-form truth (Cmax 80.2 pF, Cmin 66.2 pF: the RC charge
+ * holds q = Cmax V, the discharge q = Cmin V), the bundled trace's timing, 20 nA current noise;
+ * the same 100 seeds in every case: sample phase 0, 0.1, 0.5, 0.9 of a 20 us step,
+ * 40 and 80 us sampling, 1 % (20 V) voltage noise; z = (value - truth) / stderr. Over all
+ * cases (1400 values): RMS z within 0.9 to 1.1 and at least 93.5 % inside the stated 95 %
+ * interval. Per case and quantity: RMS z within 0.8 to 1.2 and at least 90 of 100 inside. The
+ * bounds are what a calibrated error passes: with exact errors the RMS z of 100 seeds scatters
+ * by 0.07 and the count inside a 95 % interval by 2.2 (binomial), so "95 of 100" alone fails
+ * about half the time; pooled, RMS z scatters by 0.027 and the share inside by 0.6 %. The
+ * Monte Carlo behind each stated error has 50 draws. */
+static void test_coverage(void **state) {
+  (void)state;
+  enum { SEEDS = 100 };
+  struct {
+    const char *name;
+    double phase, dt, v_noise;
+  } cases[] = {{"phase 0", 0, 20e-6, 0},     {"phase 0.1", 0.1, 20e-6, 0},
+               {"phase 0.5", 0.5, 20e-6, 0}, {"phase 0.9", 0.9, 20e-6, 0},
+               {"40 us", 0.3, 40e-6, 0},     {"80 us", 0.7, 80e-6, 0},
+               {"1 % voltage noise", 0.5, 20e-6, 20}};
+  const size_t n_cases = sizeof cases / sizeof cases[0];
+  const double truth[2] = {80.2e-12, 66.2e-12};
+  int inside_all = 0;
+  double z2_all = 0;
+  for (size_t c = 0; c < n_cases; ++c) {
+    int inside[2] = {0, 0};
+    double z2[2] = {0, 0}, zm[2] = {0, 0};
+    for (int seed = 0; seed < SEEDS; ++seed) {
+      model m = bundled_model();
+      m.phase = cases[c].phase, m.dt = cases[c].dt, m.v_noise = cases[c].v_noise;
+      m.seed = 1000 + (unsigned long)seed;
+      trace tr = make_trace(&m);
+      deap_measure_options o = deap_measure_default_options();
+      o.mc_draws = 50;
+      o.seed = 77 + (unsigned long)seed;
+      deap_measure_result r;
+      deap_error err;
+      if (deap_measure_arrays("coverage", tr.n, tr.t, tr.v, tr.i, &o, &r, &err))
+        fail_msg("%s seed %d: %s", cases[c].name, seed, err.message);
+      const deap_estimate *e[2] = {&r.capacitance_start_F, &r.capacitance_end_F};
+      for (int q = 0; q < 2; ++q) {
+        double z = (e[q]->value - truth[q]) / e[q]->std_error;
+        z2[q] += z * z / SEEDS, zm[q] += z / SEEDS;
+        inside[q] += truth[q] >= e[q]->ci95[0] && truth[q] <= e[q]->ci95[1];
+      }
+      trace_free(&tr);
+    }
+    for (int q = 0; q < 2; ++q) {
+      print_message("%-18s %s: %3d of %d inside the 95 %% interval, RMS z %.3f, mean z %+.3f\n",
+                    cases[c].name, q ? "Cmin" : "Cmax", inside[q], SEEDS, sqrt(z2[q]), zm[q]);
+      if (inside[q] < 90 || !(sqrt(z2[q]) >= 0.8 && sqrt(z2[q]) <= 1.2))
+        fail_msg("%s, %s: %d of %d inside, RMS z %.3f", cases[c].name, q ? "Cmin" : "Cmax",
+                 inside[q], SEEDS, sqrt(z2[q]));
+      inside_all += inside[q], z2_all += z2[q] / (double)(2 * n_cases);
+    }
+  }
+  double share = (double)inside_all / (double)(2 * SEEDS * n_cases);
+  print_message("all cases: %.1f %% inside, RMS z %.3f\n", 100 * share, sqrt(z2_all));
+  if (!(share >= 0.935) || !(sqrt(z2_all) >= 0.9 && sqrt(z2_all) <= 1.1))
+    fail_msg("%.1f %% of the values inside their 95 %% interval, RMS z %.3f", 100 * share,
+             sqrt(z2_all));
+}
+
+/* Options out of range: --draws 0 and 1 (the errors are the spread of the draws) and an absurd
+ * shunt (1e308 ohm gave "-nan uJ") are refused with DEAP_EINVAL; a unipolar voltage recorder
+ * (negative readings clipped to exactly 0 V at rest) is not "saturated"; a current quantised
+ * to 1 uA (quiet noise 0) gets its resolution as the noise floor and non-zero errors; a
+ * negative leakage conductance beyond its error (a -200 nA dip in the offset during the cycle)
+ * carries a warning. */
+static void test_refusals_and_flags(void **state) {
+  (void)state;
+  model m = paper_model();
+  trace tr = make_trace(&m);
+  deap_measure_result r;
+  deap_error err;
+  deap_measure_options o = deap_measure_default_options();
+  for (int d = 0; d < 2; ++d) {
+    o.mc_draws = d;
+    assert_int_equal(deap_measure_arrays("t", tr.n, tr.t, tr.v, tr.i, &o, &r, &err),
+                     DEAP_EINVAL);
+    assert_non_null(strstr(err.message, "expected 2 to 100000"));
+  }
+  o = deap_measure_default_options();
+  o.shunt_ohm = 1e308;
+  assert_int_equal(deap_measure_read("/nonexistent.csv", &o, &r, &err), DEAP_EINVAL);
+  assert_non_null(strstr(err.message, "shunt resistance"));
+  /* unipolar voltage recorder */
+  model mv = paper_model();
+  mv.v_noise = 0.5;
+  trace tv = make_trace(&mv);
+  for (size_t k = 0; k < tv.n; ++k) tv.v[k] = fmax(tv.v[k], 0);
+  int rc = measure(&tv, &r, &err);
+  if (rc) fail_msg("unipolar voltage: %s", err.message);
+  trace_free(&tv);
+  /* current quantised to 1 uA */
+  model mq = paper_model();
+  mq.i_step = 1e-6;
+  trace tq = make_trace(&mq);
+  rc = measure(&tq, &r, &err);
+  if (rc) fail_msg("quantised current: %s", err.message);
+  if (!strstr(r.notes, "resolution")) fail_msg("notes: %s", r.notes);
+  TU_ASSERT_REL(r.current_noise_A, 1e-6 / sqrt(12.0), 1e-6, "noise floor");
+  assert_true(r.capacitance_max_F.std_error > 0);
+  /* not yet within its stated error: 80.28 pF +- 0.009 (README, Limitations) */
+  TU_ASSERT_REL(r.capacitance_max_F.value, 80.2e-12, 2e-3, "Cmax, quantised current");
+  trace_free(&tq);
+  /* the offset dips by 200 nA during the cycle */
+  rc = measure(&tr, &r, &err);
+  if (rc) fail_msg("%s", err.message);
+  assert_int_equal(r.warnings[0], '\0');
+  for (size_t k = 0; k < tr.n; ++k)
+    if (tr.t[k] > 4.8e-3 && tr.t[k] < 20e-3) tr.i[k] -= 200e-9;
+  rc = measure(&tr, &r, &err);
+  if (rc) fail_msg("%s", err.message);
+  if (!strstr(r.warnings, "negative leakage")) fail_msg("warnings: '%s'", r.warnings);
+  assert_true(r.leakage_conductance_S.value < -3 * r.leakage_conductance_S.std_error);
   trace_free(&tr);
 }
 
@@ -397,6 +594,8 @@ int main(void) {
       cmocka_unit_test(test_leakage),
       cmocka_unit_test(test_noise_uncertainty), cmocka_unit_test(test_bad_traces),
       cmocka_unit_test(test_cli), cmocka_unit_test(test_simulated_cycle),
+      cmocka_unit_test(test_several_cycles_refused), cmocka_unit_test(test_charge_at_t0),
+      cmocka_unit_test(test_coverage), cmocka_unit_test(test_refusals_and_flags),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

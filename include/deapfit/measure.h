@@ -46,7 +46,9 @@ typedef struct deap_measure_result {
   double current_offset_A[2];     /* mean current of the quiet segments before the charge and
                                      after the discharge */
   double current_drift_A_per_s;   /* slope of the linear offset between them */
-  double current_noise_A;         /* standard deviation of the current in the quiet segments */
+  double current_noise_A;         /* standard deviation of the current in the quiet segments
+                                     (floored at its resolution / sqrt 12) */
+  double voltage_noise_V;         /* ... of the voltage (the same floor) */
   size_t quiet_rows[2];           /* rows in each quiet segment */
   deap_estimate capacitance_start_F; /* film charge / voltage at the start of the active phase */
   deap_estimate capacitance_end_F;   /* ... at its end */
@@ -63,6 +65,8 @@ typedef struct deap_measure_result {
   deap_estimate leakage_current_A;     /* that conductance x the active voltage */
   int mc_draws;                   /* draws behind the std_error values */
   char notes[512];                /* what the reader and the analysis did, '; '-separated */
+  char warnings[512];             /* what makes a value doubtful (e.g. a negative leakage
+                                     conductance beyond its error), '; '-separated; "" = none */
 } deap_measure_result;
 
 /* Read a trace CSV (time, voltage, current or shunt voltage; units in the headers or a units

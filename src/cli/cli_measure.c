@@ -18,7 +18,7 @@ enum { M_SHUNT = CLI_ID_LOCAL, M_COMPARE, M_DRAWS };
 static const cli_opt measure_opts[] = {
     {.type = CLI_OPT_GROUP, .group = cli_opts_help},
     {.type = CLI_OPT_POSITIVE, .id = M_SHUNT, .name = "--shunt", .arg = "OHM", .unit = "ohm",
-     .help = "the current channel is the voltage across a shunt of OHM ohm"},
+     .help = "the current channel is the voltage across a shunt of OHM ohm\n(1e-6 to 1e12)"},
     {.type = CLI_OPT_FLAG, .id = CLI_ID_JSON, .name = "--json", .help = "the results as JSON on stdout"},
     {.type = CLI_OPT_INPUT, .id = M_COMPARE, .name = "--compare", .arg = "P.json S.json",
      .flags = CLI_OPT_TWO_VALUES,
@@ -32,8 +32,9 @@ static const cli_opt measure_opts[] = {
              "method only; as simulate --samples; --uq-samples N is an alias)"},
     {.type = CLI_OPT_FLAG, .id = CLI_ID_NO_UNCERTAINTY, .name = "--no-uncertainty",
      .help = "compare without the prediction's interval (one simulation)"},
-    {.type = CLI_OPT_COUNT, .id = M_DRAWS, .name = "--draws", .arg = "N", .lo = 0, .hi = 100000,
-     .def = "200", .help = "Monte Carlo draws for the uncertainties (default 200)"},
+    {.type = CLI_OPT_COUNT, .id = M_DRAWS, .name = "--draws", .arg = "N", .lo = 2, .hi = 100000,
+     .def = "200", .help = "Monte Carlo draws for the uncertainties (2 to 100000, default\n"
+                           "200: the errors are the spread of the draws)"},
     {.type = CLI_OPT_COUNT, .id = CLI_ID_SEED, .name = "--seed", .arg = "N", .lo = 0, .hi = -1,
      .def = "1", .help = "seed of the Monte Carlo noise (default 1)"},
     {.type = CLI_OPT_DIR, .id = CLI_ID_PLOT, .name = "--plot", .arg = "DIR",
@@ -130,9 +131,10 @@ static void print_text(const char *path, const deap_measure_result *m, const dea
   printf("trace %s: %zu rows; active phase lines %ld to %ld (%.6g s to %.6g s) at %.6g V "
          "(peak %.6g V)\n", path, m->n, m->active_start_line, m->active_end_line,
          m->active_start_s, m->active_end_s, m->voltage_active_V, m->voltage_peak_V);
-  printf("current offset %.4g A before, %.4g A after (drift %.4g A/s); noise %.4g A; "
-         "uncertainties from %d Monte Carlo draws of that noise\n", m->current_offset_A[0],
-         m->current_offset_A[1], m->current_drift_A_per_s, m->current_noise_A, m->mc_draws);
+  printf("current offset %.4g A before, %.4g A after (drift %.4g A/s); noise %.4g A, voltage "
+         "noise %.4g V; uncertainties from %d Monte Carlo draws of that noise\n",
+         m->current_offset_A[0], m->current_offset_A[1], m->current_drift_A_per_s,
+         m->current_noise_A, m->voltage_noise_V, m->mc_draws);
   if (s)
     printf("  %-33s %14s %10s   %14s %9s   %-27s %s\n", "", "measured", "stderr", "predicted",
            "rel.err", "prediction 95% interval", "measured");
@@ -164,6 +166,7 @@ static void print_text(const char *path, const deap_measure_result *m, const dea
              "standard errors.\n");
   }
   if (m->notes[0]) printf("notes: %s\n", m->notes);
+  if (m->warnings[0]) printf("WARNING: %s\n", m->warnings);
 }
 
 static json_t *num(double v) { return isfinite(v) ? json_real(v) : json_null(); }
@@ -205,6 +208,7 @@ static int print_json(const char *path, const deap_measure_result *m, const deap
   json_object_set_new(cur, "offset_after_A", num(m->current_offset_A[1]));
   json_object_set_new(cur, "drift_A_per_s", num(m->current_drift_A_per_s));
   json_object_set_new(cur, "noise_A", num(m->current_noise_A));
+  json_object_set_new(cur, "voltage_noise_V", num(m->voltage_noise_V));
   json_object_set_new(cur, "monte_carlo_draws", json_integer(m->mc_draws));
   json_object_set_new(root, "current", cur);
   for (size_t k = 0; k < N_ROWS; ++k)
@@ -232,6 +236,7 @@ static int print_json(const char *path, const deap_measure_result *m, const deap
     json_object_set_new(root, "compare", cmp);
   }
   json_object_set_new(root, "notes", json_string(m->notes));
+  json_object_set_new(root, "warnings", json_string(m->warnings));
   char *text = json_dumps(root, JSON_INDENT(2) | JSON_REAL_PRECISION(10));
   json_decref(root);
   if (!text) {
@@ -302,7 +307,11 @@ static int measure_opt(void *ctx, const cli_opt *o, const cli_opt_value *v) {
   case CLI_ID_JSON: a->json = 1; break;
   case CLI_ID_FORCE: a->force = 1; break;
   case CLI_ID_PLOT: a->plot_dir = v->text; break;
-  case M_SHUNT: a->o.shunt_ohm = v->number; break;
+  case M_SHUNT:
+    if (v->number < 1e-6 || v->number > 1e12)
+      return cli_opt_bad(&cli_measure_table, o, v->text, "a shunt of 1e-6 to 1e12 ohm");
+    a->o.shunt_ohm = v->number;
+    break;
   case M_DRAWS: a->o.mc_draws = (int)v->count; break;
   case CLI_ID_SEED: a->o.seed = (unsigned long)v->count; break;
   case CLI_ID_SAMPLES:
