@@ -662,10 +662,15 @@ static int measure_phases(const trace *tr, const deap_measure_options *o, phases
   fill_result(tr, &ph, r, sd, off, sigma, out);
   out->mc_draws = o->mc_draws;
   out->voltage_noise_V = sigma_v;
-  deap__note_add(out->notes, sizeof out->notes,
-                 "current offset %.4g A before the charge, %.4g A after the discharge, linear "
-                 "drift between; noise %.3g A, voltage noise %.3g V (%zu + %zu quiet rows)",
-                 off[0], off[1], sigma, sigma_v, out->quiet_rows[0], out->quiet_rows[1]);
+  if (ph.head_end > 0)
+    deap__note_add(out->notes, sizeof out->notes,
+                   "current offset %.4g A before the charge, %.4g A after the discharge, linear "
+                   "drift between; noise %.3g A, voltage noise %.3g V (%zu + %zu quiet rows)",
+                   off[0], off[1], sigma, sigma_v, out->quiet_rows[0], out->quiet_rows[1]);
+  else
+    deap__note_add(out->notes, sizeof out->notes,
+                   "current offset %.4g A (after the discharge, %zu quiet rows); noise %.3g A, "
+                   "voltage noise %.3g V", off[1], out->quiet_rows[1], sigma, sigma_v);
   if (r[R_G] < -3 * sd[R_G])
     deap__note_add(out->warnings, sizeof out->warnings,
                    "negative leakage conductance %.4g S, %.1f standard errors below 0: more "

@@ -26,6 +26,7 @@ typedef struct model {
   double v_noise;       /* V, white noise on the voltage channel */
   double i_step;        /* A, > 0: the current channel quantised to this step */
   int no_head;          /* the charge starts at t = 0: no quiet rows before it */
+  double jitter;        /* each row's time moved by up to this share of dt (non-uniform) */
 } model;
 
 static model paper_model(void) {
@@ -76,6 +77,7 @@ static trace make_trace(const model *m) {
   gsl_rng_set(rng, m->seed);
   for (size_t k = 0; k < tr.n; ++k) {
     tr.t[k] = ((double)k + m->phase) * m->dt; /* 0.5: the steps fall midway between samples */
+    if (m->jitter > 0) tr.t[k] += m->jitter * m->dt * (2 * gsl_rng_uniform(rng) - 1);
     circuit(m, tr.t[k], &tr.v[k], &tr.i[k]);
     tr.i[k] += m->offset + m->drift * tr.t[k] + gsl_ran_gaussian_ziggurat(rng, m->noise);
     if (m->v_noise > 0) tr.v[k] += gsl_ran_gaussian_ziggurat(rng, m->v_noise);
@@ -324,6 +326,25 @@ static void test_charge_at_t0(void **state) {
   assert_within(&r.capacitance_end_F, 66.2e-12, 4, 0, "Cmin, charge at t = 0");
   assert_within(&r.energy_converted_J, 28.0e-6, 4, 0, "E, charge at t = 0");
   assert_true(fabs(r.leakage_conductance_S.value) <= 4 * r.leakage_conductance_S.std_error);
+  trace_free(&tr);
+}
+
+/* Non-uniform sampling (every row moved by up to 40 % of the 20 us step): Cmax, Cmin, the
+ * energy and -int V I dt within 4 stated errors of the closed form (it gave 80.551 / 67.823
+ * pF, 25.46 uJ against an integral of 34.50 uJ). */
+static void test_nonuniform_sampling(void **state) {
+  (void)state;
+  model m = bundled_model();
+  m.jitter = 0.4;
+  trace tr = make_trace(&m);
+  deap_measure_result r;
+  deap_error err;
+  int rc = measure(&tr, &r, &err);
+  if (rc) fail_msg("%s", err.message);
+  assert_within(&r.capacitance_start_F, 80.2e-12, 4, 0, "Cmax, non-uniform");
+  assert_within(&r.capacitance_end_F, 66.2e-12, 4, 0, "Cmin, non-uniform");
+  assert_within(&r.energy_converted_J, 28.0e-6, 4, 0, "E, non-uniform");
+  assert_within(&r.energy_integrated_J, 28.0e-6, 4, 0, "-int V I dt, non-uniform");
   trace_free(&tr);
 }
 
@@ -595,7 +616,8 @@ int main(void) {
       cmocka_unit_test(test_noise_uncertainty), cmocka_unit_test(test_bad_traces),
       cmocka_unit_test(test_cli), cmocka_unit_test(test_simulated_cycle),
       cmocka_unit_test(test_several_cycles_refused), cmocka_unit_test(test_charge_at_t0),
-      cmocka_unit_test(test_coverage), cmocka_unit_test(test_refusals_and_flags),
+      cmocka_unit_test(test_nonuniform_sampling), cmocka_unit_test(test_coverage),
+      cmocka_unit_test(test_refusals_and_flags),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -166,7 +166,8 @@ static double mean_of(const double *x, size_t a, size_t b) {
 static void fill_points(trace_ctx *c, const deap_record *rec, size_t step) {
   const deap_measure_result *m = c->m;
   const double *t = rec->time, *v = rec->stretch, *cur = rec->stress;
-  const double t_pre = mean_of(t, 0, m->quiet_rows[0]);
+  /* no quiet rows before the charge: the offset is the tail's, without drift */
+  const double t_pre = m->quiet_rows[0] ? mean_of(t, 0, m->quiet_rows[0]) : t[0];
   const double G = isfinite(m->leakage_conductance_S.value) ? m->leakage_conductance_S.value : 0;
   double Q = 0, W = 0, prev = 0;
   for (size_t k = 0; k < rec->n; k++) {
@@ -217,7 +218,7 @@ void cli_plot_measure(cli_plot *pl, const char *path, const deap_measure_options
   c.qs = prefix(m->charge_start_C.value, "C", c.qu, sizeof c.qu);
   const double *t = rec->time;
   c.ts = t[rec->n - 1] - t[0] < 1 ? 1e3 : 1;
-  const double edges[6] = {t[m->quiet_rows[0] - 1], t[m->charge_start], t[m->active_start],
+  const double edges[6] = {t[m->quiet_rows[0] ? m->quiet_rows[0] - 1 : 0], t[m->charge_start], t[m->active_start],
                            t[m->active_end], t[m->discharge_end],
                            t[rec->n - m->quiet_rows[1]]};
   for (int k = 0; k < 6; k++) c.t_edge[k] = edges[k] * c.ts;
