@@ -1,24 +1,34 @@
 /* Bench traces: phases, charge, capacitances, converted energy and their noise uncertainty.
  *
  * Phases come from the voltage alone: the powered part of the trace is where V exceeds 2 % of
- * its peak; the active phase is the longest run inside it where V stays within a tolerance of a
- * constant level (running mean) above 20 % of the peak; charge before it, discharge after. The
- * quiet segments are the first 90 % of the rows before the powered part and the last half of
- * the rows after it (the discharge tail settles in between).
+ * its peak (and 6 robust sigmas of the resting voltage); a second charge after a rest is a
+ * second cycle, refused. The active phase is the longest run inside the powered part where V
+ * stays within a tolerance of a constant level (running mean) above 20 % of the peak, holding
+ * 20 % of the powered rows at least; charge before it, discharge after. The quiet segments are
+ * the first 90 % of the rows before the powered part and the last half of the rows after it
+ * (the discharge tail settles in between), each checked for rest (voltage near 0 within its
+ * noise, no current pulse); without a quiet head the tail alone gives the offset.
  *
  * Current channel: offset = mean current of each quiet segment, drift = the straight line
- * between them (at their mean times), subtracted from every row. Charge Q(t) = trapezoidal
- * integral of the corrected current. Leakage is taken as ohmic, I_leak = G V: the charge not
- * returned at the end of the cycle gives G = Q(end) / int V dt, and the film charge is
- * q(t) = Q(t) - G int_0^t V dt. Then C = q / V_active at the start and end of the active phase,
- * E_cv = 1/2 (C_start - C_end) V^2 (the paper's equation 2, signed: negative for a film that
- * expands under voltage), E_cq = 1/2 Q^2 (1/C_end - 1/C_start) with Q = C_start V, and
- * E_int = -int V I dt over the whole trace.
+ * between them (at their mean times), subtracted from every row. The current steps where the
+ * charge and the discharge start, somewhere inside a sample interval: the trapezoid rule there
+ * errs by up to half the step times the interval, so those two intervals are not integrated.
+ * The charge transient is fitted as a capacitor, Q(t) - Q(first) = C_start V(t) - q(first)
+ * over its rows (Deming's correction for the voltage noise), the discharge transient likewise
+ * (C_end); the charge elsewhere is the Hermite-corrected trapezoid rule on the rows' own times.
+ * Leakage is taken as ohmic, I_leak = G V, with G from the film charge's continuity at the
+ * discharge step (taken midway through its interval). Then E_cv = 1/2 (C_start - C_end) V^2
+ * (the paper's equation 2, signed: negative for a film that expands under voltage),
+ * E_cq = 1/2 Q^2 (1/C_end - 1/C_start) with Q = C_start V, and E_int = -int V I dt over the
+ * whole trace (the two step intervals bridged by the capacitor).
  *
- * Uncertainty: the current noise sigma is the standard deviation of the quiet segments about
- * their means; a seeded Monte Carlo adds white Gaussian noise of that sigma to every current
- * sample, redoes the offset, drift and integrals, and takes the standard deviation of each
- * result. Correlated noise (hum, 1/f) would make these errors too small. */
+ * Uncertainty: the current and voltage noise sigmas are the standard deviations of the quiet
+ * segments about their means, floored at each channel's quantisation (step / sqrt 12); a seeded
+ * Monte Carlo adds white Gaussian noise of those sigmas to every sample, redoes the offset,
+ * drift, fits and integrals on the same phases, and takes the standard deviation of each
+ * result; where the discharge step falls in its interval adds a uniform term to G; a current
+ * quantised more coarsely than its noise adds the effect of a constant offset of step /
+ * sqrt 12. Correlated noise (hum, 1/f) would make these errors too small. */
 #include "record_internal.h" /* first: defines _GNU_SOURCE; deap__note_add */
 #include "deapfit/measure.h"
 #include "deapfit/record.h"

@@ -18,7 +18,7 @@ typedef struct deap_measure_options {
                            0 = the trace has a current column */
   const char *columns;  /* NULL, or a columns override as in deap_read_options, roles
                            time|voltage|current|shunt voltage|skip */
-  int mc_draws;         /* Monte Carlo draws for the uncertainties (default 200; 0 = none) */
+  int mc_draws;         /* Monte Carlo draws for the uncertainties (2 to 100000, default 200) */
   unsigned long seed;   /* of the Monte Carlo noise (default 1) */
 } deap_measure_options;
 
@@ -49,9 +49,11 @@ typedef struct deap_measure_result {
   double current_noise_A;         /* standard deviation of the current in the quiet segments
                                      (floored at its resolution / sqrt 12) */
   double voltage_noise_V;         /* ... of the voltage (the same floor) */
-  size_t quiet_rows[2];           /* rows in each quiet segment */
-  deap_estimate capacitance_start_F; /* film charge / voltage at the start of the active phase */
-  deap_estimate capacitance_end_F;   /* ... at its end */
+  size_t quiet_rows[2];           /* rows in each quiet segment (0 before the charge: the
+                                     offset from the segment after the discharge alone) */
+  deap_estimate capacitance_start_F; /* film charge / voltage at the start of the active phase:
+                                        the charge transient's q = C V fitted over its rows */
+  deap_estimate capacitance_end_F;   /* ... at its end: the discharge transient's */
   deap_estimate capacitance_max_F, capacitance_min_F; /* the larger and smaller of the two */
   deap_estimate charge_start_C;      /* film charge at the start of the active phase */
   deap_estimate charge_moved_C;      /* returned to the source in the active phase */
@@ -61,9 +63,9 @@ typedef struct deap_measure_result {
                                              1/C_start), signed the same way */
   deap_estimate energy_integrated_J; /* -int V I dt over the whole trace (net of leakage and of
                                         what the charge and discharge cost) */
-  deap_estimate leakage_conductance_S; /* charge not returned over the cycle / int V dt */
+  deap_estimate leakage_conductance_S; /* charge not returned by the discharge / int V dt */
   deap_estimate leakage_current_A;     /* that conductance x the active voltage */
-  int mc_draws;                   /* draws behind the std_error values */
+  int mc_draws;                   /* draws behind the std_error values (>= 2) */
   char notes[512];                /* what the reader and the analysis did, '; '-separated */
   char warnings[512];             /* what makes a value doubtful (e.g. a negative leakage
                                      conductance beyond its error), '; '-separated; "" = none */
@@ -71,8 +73,10 @@ typedef struct deap_measure_result {
 
 /* Read a trace CSV (time, voltage, current or shunt voltage; units in the headers or a units
  * row, as deap_record_read) and measure it. Returns 0, or a status with err naming the file,
- * line and what was expected (DEAP_EDATA for a trace without an active phase, a saturated
- * channel, a current channel without signal or without quiet segments; the reader's codes for
+ * line and what was expected (DEAP_EDATA for a trace without an active phase, with several
+ * cycles, a saturated channel, a one-row current glitch, a current channel without signal, no
+ * quiet segment after the discharge or one that is not quiet, a non-finite result; DEAP_EINVAL
+ * for mc_draws outside 2..100000 or a shunt outside 1e-6..1e12 ohm; the reader's codes for
  * malformed files). */
 DEAP_API int deap_measure_read(const char *path, const deap_measure_options *opt,
                                deap_measure_result *out, deap_error *err);
