@@ -523,6 +523,19 @@ static void test_cli(void **state) {
   const char *cmp = strstr(out, "\"compare\"");
   if (!cmp || !strstr(cmp, "\"relative_error\"") || !strstr(cmp, "\"predicted\""))
     fail_msg("no compare block in\n%s", out);
+  /* --draws 0 and 1, an absurd --shunt: usage errors, exit 2 */
+  const char *bad_opts[] = {"--draws 0", "--draws 1", "--shunt 1e308", "--shunt 1e-9"};
+  for (size_t k = 0; k < 4; ++k) {
+    snprintf(cmd, sizeof cmd, "'%s' measure '%s' %s --shunt 1000", DEAP_CLI, path, bad_opts[k]);
+    if (k >= 2) snprintf(cmd, sizeof cmd, "'%s' measure '%s' %s", DEAP_CLI, path, bad_opts[k]);
+    int st = tu_run(cmd, out, sizeof out);
+    if (st != 2) fail_msg("%s: exit %d, expected 2: %s", bad_opts[k], st, out);
+  }
+  /* the JSON carries the voltage noise and the warnings (none here) */
+  snprintf(cmd, sizeof cmd, "'%s' measure '%s' --shunt 1000 --json --draws 20", DEAP_CLI, path);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 0);
+  if (!strstr(out, "\"voltage_noise_V\"") || !strstr(out, "\"warnings\": \"\""))
+    fail_msg("no voltage_noise_V or empty warnings in\n%s", out);
   /* no --shunt for a shunt column: exit 3, nothing on stdout */
   assert_int_equal(run_stdout_to(dir, path, out, sizeof out), 3);
   assert_int_equal(out[0], '\0');
