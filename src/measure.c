@@ -1,8 +1,9 @@
 /* Bench traces: phases, charge, capacitances, converted energy and their noise uncertainty.
  *
  * Phases come from the voltage alone: the powered part of the trace is where V exceeds 2 % of
- * its peak (and 6 robust sigmas of the resting voltage); a second charge after a rest is a
- * second cycle, refused. The active phase is the longest run inside the powered part where V
+ * its peak (and 6 robust sigmas of the resting voltage); a charge after a rest of 8 rows or
+ * more starts another cycle: the trace is split midway through each rest and every part
+ * measured alone (at most DEAP_MEASURE_MAX_CYCLES). The active phase is the longest run inside the powered part where V
  * stays within a tolerance of a constant level (running mean) above 20 % of the peak, holding
  * 20 % of the powered rows at least; charge before it, discharge after. The quiet segments are
  * the first 90 % of the rows before the powered part and the last half of the rows after it
@@ -65,10 +66,13 @@ typedef struct trace {
   const char *label;
   size_t n;
   const double *t, *v, *i;
-  const long *line; /* NULL: row k is line k + 1 */
+  const long *line; /* NULL: row k is line line0 + k + 1 */
+  long line0;
 } trace;
 
-static long line_of(const trace *tr, size_t k) { return tr->line ? tr->line[k] : (long)k + 1; }
+static long line_of(const trace *tr, size_t k) {
+  return tr->line ? tr->line[k] : tr->line0 + (long)k + 1;
+}
 
 /* The phases found from the voltage. */
 typedef struct phases {
@@ -178,7 +182,7 @@ static int quiet_ok(const trace *tr, size_t from, size_t to, double peak, double
 /* Powered runs (V above POWERED_FRACTION of the peak) separated by at least MIN_QUIET_ROWS rows
  * below it: each is one cycle. Returns their count, the first row of the first MAX_LISTED in
  * starts. */
-#define MAX_LISTED 4
+#define MAX_LISTED (DEAP_MEASURE_MAX_CYCLES + 1)
 static size_t count_cycles(const double *v, size_t n, double peak, double powered,
                            size_t starts[MAX_LISTED]) {
   size_t cycles = 0, below = 0;
@@ -231,12 +235,13 @@ static int find_phases(const trace *tr, phases *ph, char *notes, size_t notes_n,
   const double powered = fmax(POWERED_FRACTION * peak, 6 * rest_noise(v, n, scratch));
   size_t starts[MAX_LISTED], cycles = count_cycles(v, n, peak, powered, starts);
   if (cycles > 1) free(scratch);
-  if (cycles > 1)
+  if (cycles > 1) /* more than DEAP_MEASURE_MAX_CYCLES: measure_trace splits the others */
     return deap__fail(err, DEAP_EDATA, tr->label, line_of(tr, starts[1]), 0, "voltage",
-                     "%zu cycles in one trace (charges starting on lines %ld, %ld%s): expected "
-                     "one cycle per trace; cut the trace between the cycles and measure each",
+                     "%s%zu cycles in one trace (charges starting on lines %ld, %ld, ...): "
+                     "expected at most %d; cut the trace and measure the parts",
+                     cycles >= MAX_LISTED ? "over " : "", cycles >= MAX_LISTED ? cycles - 1 :
                      cycles, line_of(tr, starts[0]), line_of(tr, starts[1]),
-                     cycles > 2 ? ", ..." : "");
+                     DEAP_MEASURE_MAX_CYCLES);
   size_t first = n, last = 0;
   for (size_t k = 0; k < n; ++k)
     if (v[k] > powered) {
@@ -604,8 +609,8 @@ static void fill_result(const trace *tr, const phases *ph, const double r[R_N],
 static int measure_phases(const trace *tr, const deap_measure_options *o, phases *php,
                           deap_measure_result *out, deap_error *err);
 
-static int measure_trace(const trace *tr, const deap_measure_options *o, deap_measure_result *out,
-                         deap_error *err) {
+static int measure_one(const trace *tr, const deap_measure_options *o, deap_measure_result *out,
+                       deap_error *err) {
   phases ph;
   int rc = find_phases(tr, &ph, out->notes, sizeof out->notes, err);
   if (rc) return rc;
@@ -613,7 +618,76 @@ static int measure_trace(const trace *tr, const deap_measure_options *o, deap_me
   if (!ph.resolved) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
   rc = measure_phases(tr, o, &ph, out, err);
   free(ph.resolved);
+  out->n_cycles = 1;
   return rc;
+}
+
+/* Cycles of the trace (count_cycles) and the rows where each ends: bounds[c] is the first row
+ * of cycle c + 1, midway through the rest between the powered runs. Returns the count. */
+static size_t split_cycles(const trace *tr, size_t bounds[MAX_LISTED], double *scratch) {
+  const size_t n = tr->n;
+  const double *v = tr->v;
+  double peak = -INFINITY;
+  for (size_t k = 0; k < n; ++k) peak = fmax(peak, v[k]);
+  if (!(peak > 0)) return 1;
+  const double powered = fmax(POWERED_FRACTION * peak, 6 * rest_noise(v, n, scratch));
+  size_t starts[MAX_LISTED], cycles = count_cycles(v, n, peak, powered, starts);
+  for (size_t c = 0; c + 1 < cycles && c + 1 < MAX_LISTED; ++c) {
+    size_t s = starts[c + 1], e = s;
+    while (s > 0 && v[s - 1] > powered) --s;      /* the next charge's first powered row */
+    e = s;
+    while (e > starts[c] && !(v[e - 1] > powered)) --e; /* after this cycle's last one */
+    bounds[c] = (e + s) / 2;
+  }
+  return cycles;
+}
+
+static int measure_trace(const trace *tr, const deap_measure_options *o, deap_measure_result *out,
+                         deap_error *err) {
+  double *scratch = malloc(tr->n * sizeof *scratch);
+  if (!scratch) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+  size_t bounds[MAX_LISTED], cycles = split_cycles(tr, bounds, scratch);
+  free(scratch);
+  if (cycles <= 1 || cycles > DEAP_MEASURE_MAX_CYCLES) return measure_one(tr, o, out, err);
+  deap_measure_result *one = malloc(sizeof *one);
+  if (!one) return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+  deap_measure_cycle list[DEAP_MEASURE_MAX_CYCLES];
+  int rc = 0;
+  for (size_t c = 0; c < cycles && !rc; ++c) {
+    size_t a = c ? bounds[c - 1] : 0, b = c + 1 < cycles ? bounds[c] : tr->n;
+    trace part = {.label = tr->label, .n = b - a, .t = tr->t + a, .v = tr->v + a,
+                  .i = tr->i + a, .line = tr->line ? tr->line + a : NULL,
+                  .line0 = tr->line0 + (long)a};
+    memset(one, 0, sizeof *one);
+    rc = measure_one(&part, o, one, err);
+    if (rc) break;
+    list[c] = (deap_measure_cycle){.first_line = line_of(&part, 0),
+                                   .last_line = line_of(&part, part.n - 1),
+                                   .capacitance_start_F = one->capacitance_start_F,
+                                   .capacitance_end_F = one->capacitance_end_F,
+                                   .energy_converted_J = one->energy_converted_J,
+                                   .energy_integrated_J = one->energy_integrated_J,
+                                   .leakage_conductance_S = one->leakage_conductance_S};
+    if (c == 0) {
+      *out = *one;
+      out->warnings[0] = '\0';
+    }
+    if (one->warnings[0])
+      deap__note_add(out->warnings, sizeof out->warnings, "cycle %zu: %s", c + 1, one->warnings);
+  }
+  free(one);
+  if (rc) return rc;
+  out->n = tr->n;
+  out->n_cycles = cycles;
+  memcpy(out->cycles, list, cycles * sizeof *list);
+  char first[512];
+  snprintf(first, sizeof first, "%s", out->notes);
+  out->notes[0] = '\0';
+  deap__note_add(out->notes, sizeof out->notes, "%zu cycles (a rest between charges), each "
+                 "measured on its own part of the trace (cycles); the values are the first "
+                 "cycle's, lines %ld to %ld", cycles, list[0].first_line, list[0].last_line);
+  deap__note_add(out->notes, sizeof out->notes, "%s", first);
+  return 0;
 }
 
 static int measure_phases(const trace *tr, const deap_measure_options *o, phases *php,
@@ -721,7 +795,8 @@ int deap_measure_arrays(const char *label, size_t n, const double *time_s,
   rc = deap_record_from_arrays(label, DEAP_TEST_TRACE, DEAP_MODE_EQUIBIAXIAL, n, time_s,
                                voltage_V, current_A, &rec, err);
   if (rc) return rc;
-  trace tr = {.label = label, .n = n, .t = time_s, .v = voltage_V, .i = current_A, .line = NULL};
+  trace tr = {.label = label, .n = n, .t = time_s, .v = voltage_V, .i = current_A, .line = NULL,
+              .line0 = 0};
   rc = measure_trace(&tr, &o, out, err);
   deap_record_free(rec);
   return rc;
@@ -743,7 +818,7 @@ int deap_measure_read(const char *path, const deap_measure_options *opt,
   rc = deap_record_read(path, &ro, &rec, err);
   if (rc) return rc;
   trace tr = {.label = path, .n = rec->n, .t = rec->time, .v = rec->stretch, .i = rec->stress,
-              .line = rec->line};
+              .line = rec->line, .line0 = 0};
   rc = measure_trace(&tr, &o, out, err);
   if (!rc && rec->notes[0]) deap__note_add(out->notes, sizeof out->notes, "%s", rec->notes);
   deap_record_free(rec);

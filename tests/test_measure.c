@@ -280,28 +280,55 @@ static void test_bad_traces(void **state) {
   trace_free(&tr);
 }
 
-/* Two and three cycles in one trace: refused naming the second cycle's line, not measured as
- * one with the whole trace's integral. */
-static void test_several_cycles_refused(void **state) {
+/* Two and three cycles in one trace: each measured on its own part (split midway through the
+ * rests), 80.2 / 66.2 pF and 28.0 uJ each within 4 stated errors, the parts' lines adjoining;
+ * not one cycle with the whole trace's integral. 17 cycles (over DEAP_MEASURE_MAX_CYCLES) are
+ * refused naming the second charge's line. */
+static void test_several_cycles_each_measured(void **state) {
   (void)state;
   model m = paper_model();
+  const double drift = m.drift; /* over the whole trace, not restarted with each copy */
+  m.drift = 0;
   trace one = make_trace(&m);
-  for (int cycles = 2; cycles <= 3; ++cycles) {
+  const int counts[3] = {2, 3, DEAP_MEASURE_MAX_CYCLES + 1};
+  for (int w = 0; w < 3; ++w) {
+    const int cycles = counts[w];
     size_t n = one.n * (size_t)cycles;
     trace tr = {.n = n, .t = malloc(n * sizeof(double)), .v = malloc(n * sizeof(double)),
                 .i = malloc(n * sizeof(double))};
     for (size_t k = 0; k < n; ++k) {
       size_t c = k / one.n, j = k % one.n;
       tr.t[k] = one.t[j] + (double)c * one.t[one.n - 1] + (double)c * m.dt;
-      tr.v[k] = one.v[j], tr.i[k] = one.i[j];
+      tr.v[k] = one.v[j], tr.i[k] = one.i[j] + drift * tr.t[k];
     }
-    deap_measure_result r;
+    deap_measure_result *r = calloc(1, sizeof *r);
     deap_error err;
-    assert_int_equal(measure(&tr, &r, &err), DEAP_EDATA);
-    if (!strstr(err.message, cycles == 2 ? "2 cycles" : "3 cycles")) fail_msg("%s", err.message);
-    size_t second = one.n; /* the second cycle's first row above 20 % of 2 kV */
-    while (tr.v[second] <= 400) ++second;
-    assert_int_equal(err.line, (long)second + 1);
+    deap_measure_options o = deap_measure_default_options();
+    o.mc_draws = 40;
+    int rc = deap_measure_arrays("cycles", tr.n, tr.t, tr.v, tr.i, &o, r, &err);
+    if (cycles > DEAP_MEASURE_MAX_CYCLES) {
+      assert_int_equal(rc, DEAP_EDATA);
+      if (!strstr(err.message, "cycles in one trace")) fail_msg("%s", err.message);
+      size_t second = one.n; /* the second cycle's first row above 20 % of 2 kV */
+      while (tr.v[second] <= 400) ++second;
+      assert_int_equal(err.line, (long)second + 1);
+    } else {
+      if (rc) fail_msg("%d cycles: %s", cycles, err.message);
+      assert_int_equal(r->n_cycles, (size_t)cycles);
+      if (!strstr(r->notes, "cycles")) fail_msg("notes: %s", r->notes);
+      for (int c = 0; c < cycles; ++c) {
+        const deap_measure_cycle *y = &r->cycles[c];
+        assert_within(&y->capacitance_start_F, 80.2e-12, 4, 0, "cycle C start");
+        assert_within(&y->capacitance_end_F, 66.2e-12, 4, 0, "cycle C end");
+        assert_within(&y->energy_converted_J, 28.0e-6, 4, 0, "cycle energy");
+        assert_within(&y->energy_integrated_J, 28.0e-6, 4, 0, "cycle -int V I dt");
+        assert_int_equal(y->first_line, c ? r->cycles[c - 1].last_line + 1 : 1);
+      }
+      assert_int_equal(r->cycles[cycles - 1].last_line, (long)n);
+      TU_ASSERT_REL(r->capacitance_start_F.value, r->cycles[0].capacitance_start_F.value, 0,
+                    "the result is the first cycle's");
+    }
+    free(r);
     trace_free(&tr);
   }
   trace_free(&one);
@@ -628,7 +655,7 @@ int main(void) {
       cmocka_unit_test(test_leakage),
       cmocka_unit_test(test_noise_uncertainty), cmocka_unit_test(test_bad_traces),
       cmocka_unit_test(test_cli), cmocka_unit_test(test_simulated_cycle),
-      cmocka_unit_test(test_several_cycles_refused), cmocka_unit_test(test_charge_at_t0),
+      cmocka_unit_test(test_several_cycles_each_measured), cmocka_unit_test(test_charge_at_t0),
       cmocka_unit_test(test_nonuniform_sampling), cmocka_unit_test(test_coverage),
       cmocka_unit_test(test_refusals_and_flags),
   };

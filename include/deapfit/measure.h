@@ -33,6 +33,16 @@ typedef struct deap_estimate {
   double ci95[2];
 } deap_estimate;
 
+/* Cycles measured in one trace at most (more are refused). */
+#define DEAP_MEASURE_MAX_CYCLES 16
+
+/* One cycle of a trace with several: its rows and main results. */
+typedef struct deap_measure_cycle {
+  long first_line, last_line; /* the cycle's part of the trace, split midway through the rests */
+  deap_estimate capacitance_start_F, capacitance_end_F, energy_converted_J,
+      energy_integrated_J, leakage_conductance_S;
+} deap_measure_cycle;
+
 /* What a trace gave. Current is positive into the film; energies are J, positive when the cycle
  * delivers electrical energy. */
 typedef struct deap_measure_result {
@@ -66,6 +76,11 @@ typedef struct deap_measure_result {
   deap_estimate leakage_conductance_S; /* charge not returned by the discharge / int V dt */
   deap_estimate leakage_current_A;     /* that conductance x the active voltage */
   int mc_draws;                   /* draws behind the std_error values (>= 2) */
+  size_t n_cycles;                /* cycles in the trace (a rest of 8 rows or more between
+                                     charges); with more than one, each is measured on its own
+                                     part of the trace into cycles[] and every field above is
+                                     the first cycle's (row indices and lines of the trace) */
+  deap_measure_cycle cycles[DEAP_MEASURE_MAX_CYCLES];
   char notes[512];                /* what the reader and the analysis did, '; '-separated */
   char warnings[512];             /* what makes a value doubtful (e.g. a negative leakage
                                      conductance beyond its error), '; '-separated; "" = none */

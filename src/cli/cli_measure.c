@@ -165,6 +165,20 @@ static void print_text(const char *path, const deap_measure_result *m, const dea
       printf("No interval: --no-uncertainty, or the parameter file carries no covariance or "
              "standard errors.\n");
   }
+  if (m->n_cycles > 1) {
+    printf("%zu cycles, each measured alone (the values above are cycle 1's):\n", m->n_cycles);
+    for (size_t c = 0; c < m->n_cycles; ++c) {
+      const deap_measure_cycle *y = &m->cycles[c];
+      printf("  cycle %zu, lines %ld to %ld: C start %.5g +- %.3g pF, C end %.5g +- %.3g pF, "
+             "energy %.5g +- %.3g uJ, -int V I dt %.5g +- %.3g uJ, leakage %.4g +- %.3g nS\n",
+             c + 1, y->first_line, y->last_line, y->capacitance_start_F.value * 1e12,
+             y->capacitance_start_F.std_error * 1e12, y->capacitance_end_F.value * 1e12,
+             y->capacitance_end_F.std_error * 1e12, y->energy_converted_J.value * 1e6,
+             y->energy_converted_J.std_error * 1e6, y->energy_integrated_J.value * 1e6,
+             y->energy_integrated_J.std_error * 1e6, y->leakage_conductance_S.value * 1e9,
+             y->leakage_conductance_S.std_error * 1e9);
+    }
+  }
   if (m->notes[0]) printf("notes: %s\n", m->notes);
   if (m->warnings[0]) printf("WARNING: %s\n", m->warnings);
 }
@@ -235,6 +249,20 @@ static int print_json(const char *path, const deap_measure_result *m, const deap
                            : json_null());
     json_object_set_new(root, "compare", cmp);
   }
+  json_t *cyc = json_array();
+  for (size_t c = 0; c < m->n_cycles && m->n_cycles > 1; ++c) {
+    const deap_measure_cycle *y = &m->cycles[c];
+    json_t *o = json_object();
+    json_object_set_new(o, "first_line", json_integer(y->first_line));
+    json_object_set_new(o, "last_line", json_integer(y->last_line));
+    json_object_set_new(o, "capacitance_start_F", estimate_json(&y->capacitance_start_F));
+    json_object_set_new(o, "capacitance_end_F", estimate_json(&y->capacitance_end_F));
+    json_object_set_new(o, "energy_converted_J", estimate_json(&y->energy_converted_J));
+    json_object_set_new(o, "energy_integrated_J", estimate_json(&y->energy_integrated_J));
+    json_object_set_new(o, "leakage_conductance_S", estimate_json(&y->leakage_conductance_S));
+    json_array_append_new(cyc, o);
+  }
+  json_object_set_new(root, "cycles", cyc);
   json_object_set_new(root, "notes", json_string(m->notes));
   json_object_set_new(root, "warnings", json_string(m->warnings));
   char *text = json_dumps(root, JSON_INDENT(2) | JSON_REAL_PRECISION(10));
