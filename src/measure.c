@@ -28,8 +28,8 @@
  * Monte Carlo adds white Gaussian noise of those sigmas to every sample, redoes the offset,
  * drift, fits and integrals on the same phases, and takes the standard deviation of each
  * result; where the discharge step falls in its interval adds a uniform term to G; a current
- * quantised more coarsely than its noise adds the effect of a constant offset of step /
- * sqrt 12. Correlated noise (hum, 1/f) would make these errors too small. */
+ * quantised more coarsely than its noise adds the effect of an offset of step / sqrt 12 on the
+ * quiet segments' level and on the active phase's current. Correlated noise (hum, 1/f) would make these errors too small. */
 #include "record_internal.h" /* first: defines _GNU_SOURCE; deap__note_add */
 #include "deapfit/measure.h"
 #include "deapfit/record.h"
@@ -722,9 +722,11 @@ static int measure_phases(const trace *tr, const deap_measure_options *o, phases
       return deap__fail(err, DEAP_EDATA, tr->label, line_of(tr, ph.a0), 0, NULL,
                        "the measurement is not finite (capacitance %.4g F, energy %.4g J): the "
                        "current or voltage is out of any usable range", r[R_CS], r[R_EINT]);
-  /* a current quantised more coarsely than its noise (undithered) leaves the offset unknown
-   * within its step: a systematic uncertainty resolution / sqrt 12 on a constant offset, its
-   * effect on each result by one more pass */
+  /* a current quantised more coarsely than its noise (undithered) reads a near-constant
+   * current with an error that does not average out: the quiet segments' offset and the
+   * active phase's current are each unknown within a step, a systematic uncertainty of
+   * resolution / sqrt 12 on each (the active one masquerades as leakage); their effect on
+   * every result by one more pass each, added in quadrature */
   if (sigma_meas < res_i) {
     double *ishift = malloc(tr->n * sizeof *ishift), *w2 = malloc(6 * tr->n * sizeof *w2);
     if (!ishift || !w2) {
@@ -732,11 +734,14 @@ static int measure_phases(const trace *tr, const deap_measure_options *o, phases
       return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
     }
     const double delta = res_i / sqrt(12.0);
-    for (size_t k = 0; k < tr->n; ++k) ishift[k] = tr->i[k];
-    for (size_t k = ph.first; k < ph.tail_start; ++k) ishift[k] += delta;
-    double r2[R_N], gs;
-    estimate(tr, &ph, tr->v, ishift, ph.v_noise * ph.v_noise, w2, r2, NULL, &gs);
-    for (int q = 0; q < R_N; ++q) sd[q] = hypot(sd[q], r2[q] - r[q]);
+    const size_t from[2] = {ph.first, ph.a0}, to[2] = {ph.tail_start, ph.p + 1};
+    for (int w = 0; w < 2; ++w) {
+      for (size_t k = 0; k < tr->n; ++k) ishift[k] = tr->i[k];
+      for (size_t k = from[w]; k < to[w]; ++k) ishift[k] += delta;
+      double r2[R_N], gs;
+      estimate(tr, &ph, tr->v, ishift, ph.v_noise * ph.v_noise, w2, r2, NULL, &gs);
+      for (int q = 0; q < R_N; ++q) sd[q] = hypot(sd[q], r2[q] - r[q]);
+    }
     free(ishift), free(w2);
   }
   /* where the discharge step falls inside its sample interval is not in the samples: a

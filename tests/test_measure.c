@@ -478,8 +478,12 @@ static void test_refusals_and_flags(void **state) {
   if (!strstr(r.notes, "resolution")) fail_msg("notes: %s", r.notes);
   TU_ASSERT_REL(r.current_noise_A, 1e-6 / sqrt(12.0), 1e-6, "noise floor");
   assert_true(r.capacitance_max_F.std_error > 0);
-  /* not yet within its stated error: 80.28 pF +- 0.009 (README, Limitations) */
-  TU_ASSERT_REL(r.capacitance_max_F.value, 80.2e-12, 2e-3, "Cmax, quantised current");
+  assert_within(&r.capacitance_max_F, 80.2e-12, 3, 0, "Cmax, quantised current");
+  assert_within(&r.capacitance_min_F, 66.2e-12, 3, 0, "Cmin, quantised current");
+  assert_within(&r.energy_converted_J, 28.0e-6, 3, 0, "E, quantised current");
+  print_message("1 uA current steps: Cmax %.5g +- %.2g pF, Cmin %.5g +- %.2g pF\n",
+                r.capacitance_max_F.value * 1e12, r.capacitance_max_F.std_error * 1e12,
+                r.capacitance_min_F.value * 1e12, r.capacitance_min_F.std_error * 1e12);
   trace_free(&tq);
   /* the offset dips by 200 nA during the cycle */
   rc = measure(&tr, &r, &err);
