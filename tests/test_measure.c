@@ -381,7 +381,8 @@ static void test_nonuniform_sampling(void **state) {
  * 40 and 80 us sampling, 1 % (20 V) voltage noise; z = (value - truth) / stderr. Over all
  * cases (1400 values): RMS z within 0.9 to 1.1 and at least 93.5 % inside the stated 95 %
  * interval. Per case and quantity: RMS z within 0.8 to 1.2 and at least 90 of 100 inside. The
- * bounds are what a calibrated error passes: with exact errors the RMS z of 100 seeds scatters
+ * leakage conductance (truth 0): at least 95 % inside over all cases, RMS z at most 1.2 per
+ * case (its error is conservative, see below). The bounds are what a calibrated error passes: with exact errors the RMS z of 100 seeds scatters
  * by 0.07 and the count inside a 95 % interval by 2.2 (binomial), so "95 of 100" alone fails
  * about half the time; pooled, RMS z scatters by 0.027 and the share inside by 0.6 %. The
  * Monte Carlo behind each stated error has 50 draws. */
@@ -397,11 +398,11 @@ static void test_coverage(void **state) {
                {"1 % voltage noise", 0.5, 20e-6, 20}};
   const size_t n_cases = sizeof cases / sizeof cases[0];
   const double truth[2] = {80.2e-12, 66.2e-12};
-  int inside_all = 0;
+  int inside_all = 0, g_inside = 0;
   double z2_all = 0;
   for (size_t c = 0; c < n_cases; ++c) {
     int inside[2] = {0, 0};
-    double z2[2] = {0, 0}, zm[2] = {0, 0};
+    double z2[2] = {0, 0}, zm[2] = {0, 0}, zg2 = 0;
     for (int seed = 0; seed < SEEDS; ++seed) {
       model m = bundled_model();
       m.phase = cases[c].phase, m.dt = cases[c].dt, m.v_noise = cases[c].v_noise;
@@ -415,6 +416,8 @@ static void test_coverage(void **state) {
       if (deap_measure_arrays("coverage", tr.n, tr.t, tr.v, tr.i, &o, &r, &err))
         fail_msg("%s seed %d: %s", cases[c].name, seed, err.message);
       const deap_estimate *e[2] = {&r.capacitance_start_F, &r.capacitance_end_F};
+      double zg = r.leakage_conductance_S.value / r.leakage_conductance_S.std_error; /* G 0 */
+      zg2 += zg * zg / SEEDS, g_inside += fabs(zg) <= 1.96;
       for (int q = 0; q < 2; ++q) {
         double z = (e[q]->value - truth[q]) / e[q]->std_error;
         z2[q] += z * z / SEEDS, zm[q] += z / SEEDS;
@@ -422,6 +425,8 @@ static void test_coverage(void **state) {
       }
       trace_free(&tr);
     }
+    print_message("%-18s G:    RMS z %.3f\n", cases[c].name, sqrt(zg2));
+    if (!(sqrt(zg2) <= 1.2)) fail_msg("%s, G: RMS z %.3f", cases[c].name, sqrt(zg2));
     for (int q = 0; q < 2; ++q) {
       print_message("%-18s %s: %3d of %d inside the 95 %% interval, RMS z %.3f, mean z %+.3f\n",
                     cases[c].name, q ? "Cmin" : "Cmax", inside[q], SEEDS, sqrt(z2[q]), zm[q]);
@@ -436,6 +441,11 @@ static void test_coverage(void **state) {
   if (!(share >= 0.935) || !(sqrt(z2_all) >= 0.9 && sqrt(z2_all) <= 1.1))
     fail_msg("%.1f %% of the values inside their 95 %% interval, RMS z %.3f", 100 * share,
              sqrt(z2_all));
+  /* the leakage's error, with the uniform term for where the discharge step falls, is on the
+   * safe side (RMS z 0.5-1.1): at least 95 % inside, none optimistic beyond RMS z 1.2 */
+  double g_share = (double)g_inside / (double)(SEEDS * n_cases);
+  print_message("leakage G (truth 0): %.1f %% inside\n", 100 * g_share);
+  if (!(g_share >= 0.95)) fail_msg("G: %.1f %% inside its 95 %% interval", 100 * g_share);
 }
 
 /* Options out of range: --draws 0 and 1 (the errors are the spread of the draws) and an absurd
