@@ -110,16 +110,23 @@ static double pooled_sd(const double *x, const phases *ph, size_t n) {
   return sqrt(((n1 > 1 ? (double)(n1 - 1) * s1 * s1 : 0) + (double)(n2 - 1) * s2 * s2) / dof);
 }
 
-/* The resolution of a channel: the smallest non-zero step between consecutive rows (a
- * quantised channel moves in multiples of its step; a continuous one by much less than its
- * noise). */
+/* The resolution of a channel: the smallest non-zero step between consecutive rows when 90 %
+ * of the values are whole multiples of it (a quantised channel); 0 otherwise. */
 static double resolution(const double *x, size_t n) {
   double step = INFINITY;
   for (size_t k = 1; k < n; ++k) {
     double d = fabs(x[k] - x[k - 1]);
     if (d > 0 && d < step) step = d;
   }
-  return isfinite(step) ? step : 0;
+  if (!isfinite(step)) return 0;
+  /* quantised: (nearly) every value a whole multiple of that step; a continuous channel
+   * sampled coarsely (a noise-free simulated trace) is not */
+  size_t whole = 0;
+  for (size_t k = 0; k < n; ++k) {
+    double m = x[k] / step;
+    whole += fabs(m - round(m)) < 1e-3 || fabs(m) > 1e12;
+  }
+  return (double)whole >= 0.9 * (double)n ? step : 0;
 }
 
 /* Longest run in [first, last] where v stays within tol of the run's running mean, at a level
@@ -252,6 +259,14 @@ static int find_phases(const trace *tr, phases *ph, char *notes, size_t notes_n,
   ph->first = first;
   ph->last = last;
   ph->head_end = (size_t)(0.9 * (double)first);
+  /* a slow charge moves the voltage (and the current, a row earlier) long before 2 % of the
+   * peak: the head ends two rows before the voltage leaves its resting level */
+  const double moved = fmax(6 * rest_noise(v, n, scratch), 1e-5 * peak);
+  for (size_t k = 1; k < first; ++k)
+    if (fabs(v[k] - v[0]) > moved) {
+      if (k < ph->head_end + 2) ph->head_end = k > 2 ? k - 2 : 0;
+      break;
+    }
   ph->tail_start = last + 1 + (n - last - 1) / 2;
   double res_i = resolution(tr->i, n);
   size_t bad = 0;
