@@ -74,6 +74,7 @@ set(DEAP_LIB_SOURCES
     src/lsq_gsl.c
     src/lsq_lm.c
     src/measure.c
+    src/measure_numeric.c
     src/model.c
     src/params.c
     src/params_access.c

@@ -34,6 +34,7 @@
 #include "deapfit/measure.h"
 #include "deapfit/record.h"
 #include "internal.h"
+#include "measure_internal.h"
 
 #include <gsl/gsl_randist.h>
 #include <gsl/gsl_rng.h>
@@ -91,42 +92,14 @@ typedef struct phases {
 /* Results of one pass of the estimator. */
 enum { R_CS, R_CE, R_CMAX, R_CMIN, R_Q0, R_DQ, R_ECV, R_ECQ, R_EINT, R_G, R_ILEAK, R_N };
 
-static void mean_sd(const double *x, size_t from, size_t to, double *mean, double *sd) {
-  double m = 0, s = 0;
-  for (size_t k = from; k < to; ++k) m += x[k];
-  m /= (double)(to - from);
-  for (size_t k = from; k < to; ++k) s += (x[k] - m) * (x[k] - m);
-  *mean = m;
-  if (sd) *sd = to - from > 1 ? sqrt(s / (double)(to - from - 1)) : 0;
-}
-
 /* The pooled standard deviation of x in the quiet segments about their means. */
 static double pooled_sd(const double *x, const phases *ph, size_t n) {
   double m1, s1 = 0, m2, s2;
   size_t n1 = ph->head_end, n2 = n - ph->tail_start;
-  if (n1 > 1) mean_sd(x, 0, n1, &m1, &s1);
-  mean_sd(x, ph->tail_start, n, &m2, &s2);
+  if (n1 > 1) deap__trace_mean_sd(x, 0, n1, &m1, &s1);
+  deap__trace_mean_sd(x, ph->tail_start, n, &m2, &s2);
   double dof = (double)(n1 > 1 ? n1 - 1 : 0) + (double)(n2 - 1);
   return sqrt(((n1 > 1 ? (double)(n1 - 1) * s1 * s1 : 0) + (double)(n2 - 1) * s2 * s2) / dof);
-}
-
-/* The resolution of a channel: the smallest non-zero step between consecutive rows when 90 %
- * of the values are whole multiples of it (a quantised channel); 0 otherwise. */
-static double resolution(const double *x, size_t n) {
-  double step = INFINITY;
-  for (size_t k = 1; k < n; ++k) {
-    double d = fabs(x[k] - x[k - 1]);
-    if (d > 0 && d < step) step = d;
-  }
-  if (!isfinite(step)) return 0;
-  /* quantised: (nearly) every value a whole multiple of that step; a continuous channel
-   * sampled coarsely (a noise-free simulated trace) is not */
-  size_t whole = 0;
-  for (size_t k = 0; k < n; ++k) {
-    double m = x[k] / step;
-    whole += fabs(m - round(m)) < 1e-3 || fabs(m) > 1e12;
-  }
-  return (double)whole >= 0.9 * (double)n ? step : 0;
 }
 
 /* Longest run in [first, last] where v stays within tol of the run's running mean, at a level
@@ -153,18 +126,13 @@ static int find_plateau(const double *v, size_t first, size_t last, double tol, 
   return 1;
 }
 
-static int cmp_double(const void *a, const void *b) {
-  double x = *(const double *)a, y = *(const double *)b;
-  return (x > y) - (x < y);
-}
-
 /* A quiet segment [from, to): the voltage at rest (its mean within QUIET_V_K sigma of 0, or
  * 1e-3 of the peak) and no current pulse (no row further than QUIET_I_K robust sigmas from
  * the median). Returns 0, or the row of the first offence + 1 into *bad. */
 static int quiet_ok(const trace *tr, size_t from, size_t to, double peak, double res_i,
                     size_t *bad, double *scratch) {
   double vm, vsd;
-  mean_sd(tr->v, from, to, &vm, &vsd);
+  deap__trace_mean_sd(tr->v, from, to, &vm, &vsd);
   if (fabs(vm) > fmax(QUIET_V_K * vsd / sqrt((double)(to - from)) + 3 * vsd, 1e-3 * peak)) {
     size_t k = from;
     while (k + 1 < to && fabs(tr->v[k]) <= fabs(vm)) ++k;
@@ -173,10 +141,10 @@ static int quiet_ok(const trace *tr, size_t from, size_t to, double peak, double
   }
   size_t m = to - from;
   for (size_t k = 0; k < m; ++k) scratch[k] = tr->i[from + k];
-  qsort(scratch, m, sizeof *scratch, cmp_double);
+  qsort(scratch, m, sizeof *scratch, deap__trace_cmp);
   double med = scratch[m / 2];
   for (size_t k = 0; k < m; ++k) scratch[k] = fabs(tr->i[from + k] - med);
-  qsort(scratch, m, sizeof *scratch, cmp_double);
+  qsort(scratch, m, sizeof *scratch, deap__trace_cmp);
   double rob = fmax(1.4826 * scratch[m / 2], res_i);
   for (size_t k = from; k < to; ++k)
     if (fabs(tr->i[k] - med) > QUIET_I_K * rob) {
@@ -209,20 +177,21 @@ static size_t count_cycles(const double *v, size_t n, double peak, double powere
  * first and last 5 % of the rows (at least MIN_QUIET_ROWS each). */
 static double rest_noise(const double *v, size_t n, double *scratch);
 
-static double robust_sd(const double *x, size_t m, double *scratch) {
-  for (size_t k = 0; k < m; ++k) scratch[k] = x[k];
-  qsort(scratch, m, sizeof *scratch, cmp_double);
-  double med = scratch[m / 2];
-  for (size_t k = 0; k < m; ++k) scratch[k] = fabs(x[k] - med);
-  qsort(scratch, m, sizeof *scratch, cmp_double);
-  return 1.4826 * scratch[m / 2];
-}
-
 static double rest_noise(const double *v, size_t n, double *scratch) {
   size_t m = n / 20 > MIN_QUIET_ROWS ? n / 20 : MIN_QUIET_ROWS;
   if (2 * m > n) return 0;
   /* the smaller of the two ends: one of them may be charged */
-  return fmin(robust_sd(v, m, scratch), robust_sd(v + n - m, m, scratch));
+  return fmin(deap__trace_robust_sd(v, m, scratch), deap__trace_robust_sd(v + n - m, m, scratch));
+}
+
+/* The quiet head: the first 90 % of the rows before the powered row first, ending two rows
+ * before the voltage leaves its resting level by more than moved (a slow charge moves the
+ * voltage, and the current a row earlier, long before 2 % of the peak). */
+static size_t head_end(const double *v, size_t first, double moved) {
+  size_t end = (size_t)(0.9 * (double)first);
+  for (size_t k = 1; k < first; ++k)
+    if (fabs(v[k] - v[0]) > moved) return k < end + 2 ? (k > 2 ? k - 2 : 0) : end;
+  return end;
 }
 
 static int find_phases(const trace *tr, phases *ph, char *notes, size_t notes_n,
@@ -258,17 +227,9 @@ static int find_phases(const trace *tr, phases *ph, char *notes, size_t notes_n,
   ph->v_peak = peak;
   ph->first = first;
   ph->last = last;
-  ph->head_end = (size_t)(0.9 * (double)first);
-  /* a slow charge moves the voltage (and the current, a row earlier) long before 2 % of the
-   * peak: the head ends two rows before the voltage leaves its resting level */
-  const double moved = fmax(6 * rest_noise(v, n, scratch), 1e-5 * peak);
-  for (size_t k = 1; k < first; ++k)
-    if (fabs(v[k] - v[0]) > moved) {
-      if (k < ph->head_end + 2) ph->head_end = k > 2 ? k - 2 : 0;
-      break;
-    }
+  ph->head_end = head_end(v, first, fmax(6 * rest_noise(v, n, scratch), 1e-5 * peak));
   ph->tail_start = last + 1 + (n - last - 1) / 2;
-  double res_i = resolution(tr->i, n);
+  double res_i = deap__trace_resolution(tr->i, n);
   size_t bad = 0;
   int tail_ok = n - ph->tail_start >= MIN_QUIET_ROWS &&
                 quiet_ok(tr, ph->tail_start, n, peak, res_i, &bad, scratch);
@@ -313,14 +274,14 @@ static int find_phases(const trace *tr, phases *ph, char *notes, size_t notes_n,
    * sample of the discharge): the level is the mean of the run's second half, and its ends move
    * in to where V is at that level within half a noise sigma (or 1e-4 of the peak). */
   double level, close = fmax(0.5 * vsd, 1e-4 * peak);
-  mean_sd(v, ph->a0 + (ph->a1 - ph->a0) / 2, ph->a1 + 1, &level, NULL);
+  deap__trace_mean_sd(v, ph->a0 + (ph->a1 - ph->a0) / 2, ph->a1 + 1, &level, NULL);
   while (ph->a0 < ph->a1 && fabs(v[ph->a0] - level) > close) ++ph->a0;
   while (ph->a1 > ph->a0 && fabs(v[ph->a1] - level) > close) --ph->a1;
   if (ph->a1 - ph->a0 + 1 < MIN_ACTIVE_ROWS)
     return deap__fail(err, DEAP_EDATA, tr->label, line_of(tr, ph->a0), 0, "voltage",
                      "no active phase found: the voltage plateau holds its level within %.3g V "
                      "for fewer than %d rows", close, MIN_ACTIVE_ROWS);
-  mean_sd(v, ph->a0, ph->a1 + 1, &ph->v_active, NULL);
+  deap__trace_mean_sd(v, ph->a0, ph->a1 + 1, &ph->v_active, NULL);
   /* the discharge step: after the last row still at the level (within the plateau tolerance) */
   ph->p = ph->a1;
   while (ph->p + 1 < n && v[ph->p + 1] >= level - tol) ++ph->p;
@@ -356,7 +317,7 @@ static int check_saturation(const trace *tr, const phases *ph, const double *x, 
                             const char *unit, double sd, double res, deap_error *err) {
   if (!(sd > 0)) return 0;
   double rest, hi = -INFINITY, lo = INFINITY;
-  mean_sd(x, ph->tail_start, tr->n, &rest, NULL);
+  deap__trace_mean_sd(x, ph->tail_start, tr->n, &rest, NULL);
   for (size_t k = 0; k < tr->n; ++k) hi = fmax(hi, x[k]), lo = fmin(lo, x[k]);
   for (size_t k = 0; k < tr->n;) {
     size_t j = k;
@@ -392,68 +353,6 @@ static int check_glitch(const trace *tr, const phases *ph, double sigma_i, deap_
   return 0;
 }
 
-/* |a - b| small against |a| + |b|, which stand above floor (the noise): a current resolved by
- * its sampling between two rows (where noise dominates, the correction is noise only). */
-static int smooth_step(double a, double b, double floor) {
-  return fabs(a) + fabs(b) > floor && fabs(a - b) <= 0.25 * (fabs(a) + fabs(b));
-}
-
-/* Cumulative integral of f over rows [lo, hi] into out (out[lo] = 0): the trapezoid rule with
- * the Hermite end correction h^2/12 (f'(t0) - f'(t1)) on every interval where f is resolved by
- * the sampling (it and its neighbours change by less than a quarter of their size; f' by
- * three-point differences on the rows' own times, so non-uniform sampling is handled). The
- * plain trapezoid rule errs by h^2/12 of the integral of f'' (2e-4 of an RC pulse sampled at a
- * twentieth of its time constant); a step or a one-row pulse (a simulated jump's ramp row, the
- * cell average of its charge) keeps the plain rule. resolved[k] says so for the interval
- * ending on row k: decided on the trace itself (set) and kept for the Monte Carlo draws, so
- * that the estimator stays linear in the noise the draws add. d is scratch for hi + 1 values. */
-static void integrate(const double *t, const double *f, size_t lo, size_t hi, double floor,
-                      double *d, unsigned char *resolved, int set, double *out) {
-  for (size_t k = lo; k <= hi; ++k) {
-    if (hi == lo) d[k] = 0;
-    else if (hi == lo + 1) d[k] = (f[hi] - f[lo]) / (t[hi] - t[lo]);
-    else if (k == lo) { /* one-sided, second order */
-      double h1 = t[k + 1] - t[k], h2 = t[k + 2] - t[k + 1];
-      d[k] = -(2 * h1 + h2) / (h1 * (h1 + h2)) * f[k] + (h1 + h2) / (h1 * h2) * f[k + 1] -
-             h1 / (h2 * (h1 + h2)) * f[k + 2];
-    } else if (k == hi) {
-      double h1 = t[k - 1] - t[k - 2], h2 = t[k] - t[k - 1];
-      d[k] = h2 / (h1 * (h1 + h2)) * f[k - 2] - (h1 + h2) / (h1 * h2) * f[k - 1] +
-             (2 * h2 + h1) / (h2 * (h1 + h2)) * f[k];
-    } else {
-      double h1 = t[k] - t[k - 1], h2 = t[k + 1] - t[k];
-      d[k] = (-h2 / (h1 * (h1 + h2))) * f[k - 1] + ((h2 - h1) / (h1 * h2)) * f[k] +
-             (h1 / (h2 * (h1 + h2))) * f[k + 1];
-    }
-  }
-  out[lo] = 0;
-  for (size_t k = lo + 1; k <= hi; ++k) {
-    double h = t[k] - t[k - 1], step = 0.5 * (f[k] + f[k - 1]) * h;
-    if (set)
-      resolved[k] = smooth_step(f[k], f[k - 1], floor) &&
-                    (k - 1 == lo || smooth_step(f[k - 1], f[k - 2], floor)) &&
-                    (k == hi || smooth_step(f[k + 1], f[k], floor));
-    if (resolved[k]) step += h * h / 12 * (d[k - 1] - d[k]);
-    out[k] = out[k - 1] + step;
-  }
-}
-
-/* Straight line y = slope x + icpt through (x[k], y[k]), k in [from, to], with x carrying
- * independent noise of variance sx2 (Deming's correction of the attenuation, taken while it
- * stays below half of x's spread). */
-static void fit_line(const double *x, const double *y, size_t from, size_t to, double sx2,
-                     double *slope, double *icpt) {
-  double mx = 0, my = 0, m = (double)(to - from + 1);
-  for (size_t k = from; k <= to; ++k) mx += x[k], my += y[k];
-  mx /= m, my /= m;
-  double sxx = 0, sxy = 0;
-  for (size_t k = from; k <= to; ++k) sxx += (x[k] - mx) * (x[k] - mx), sxy += (x[k] - mx) * (y[k] - my);
-  double noise = (m - 1) * sx2;
-  double den = noise < 0.5 * sxx ? sxx - noise : sxx;
-  *slope = den > 0 ? sxy / den : NAN;
-  *icpt = my - *slope * mx;
-}
-
 /* One pass on the channels v, cur: offset and drift from the quiet segments, the charge and
  * discharge transients fitted as a capacitor, the leakage from the charge balance, and the
  * capacitances and energies into r[R_N]; sv2 the voltage noise variance the pass sees;
@@ -466,11 +365,11 @@ static void estimate(const trace *tr, const phases *ph, const double *v, const d
   const double *t = tr->t;
   double *ic = work, *Q = work + n, *W = work + 2 * n, *y = work + 3 * n;
   double i_pre, i_post, t_pre, t_post, slope = 0;
-  mean_sd(cur, ph->tail_start, n, &i_post, NULL);
-  mean_sd(t, ph->tail_start, n, &t_post, NULL);
+  deap__trace_mean_sd(cur, ph->tail_start, n, &i_post, NULL);
+  deap__trace_mean_sd(t, ph->tail_start, n, &t_post, NULL);
   if (ph->head_end > 0) {
-    mean_sd(cur, 0, ph->head_end, &i_pre, NULL);
-    mean_sd(t, 0, ph->head_end, &t_pre, NULL);
+    deap__trace_mean_sd(cur, 0, ph->head_end, &i_pre, NULL);
+    deap__trace_mean_sd(t, 0, ph->head_end, &t_pre, NULL);
     slope = (i_post - i_pre) / (t_post - t_pre);
   } else
     i_pre = i_post, t_pre = t_post;
@@ -488,10 +387,10 @@ static void estimate(const trace *tr, const phases *ph, const double *v, const d
    * step only by the bridge below (Q[d0] is set to Q[p] there, a placeholder) */
   const int set = offsets != NULL;
   const double fl = RESOLVED_K * ph->i_noise, fl_vi = fl * ph->v_peak;
-  integrate(t, ic, f, p, fl, d, ph->resolved, set, Q);
-  integrate(t, vi, f, p, fl_vi, d, ph->resolved + n, set, E);
-  integrate(t, ic, d0, n - 1, fl, d, ph->resolved, set, Q);
-  integrate(t, vi, d0, n - 1, fl_vi, d, ph->resolved + n, set, E);
+  deap__trace_integrate(t, ic, f, p, fl, d, ph->resolved, set, Q);
+  deap__trace_integrate(t, vi, f, p, fl_vi, d, ph->resolved + n, set, E);
+  deap__trace_integrate(t, ic, d0, n - 1, fl, d, ph->resolved, set, Q);
+  deap__trace_integrate(t, vi, d0, n - 1, fl_vi, d, ph->resolved + n, set, E);
   for (size_t k = d0; k < n; ++k) Q[k] += Q[p], E[k] += E[p];
   W[f] = 0;
   for (size_t k = f + 1; k < n; ++k) W[k] = W[k - 1] + 0.5 * (v[k] + v[k - 1]) * (t[k] - t[k - 1]);
@@ -501,10 +400,10 @@ static void estimate(const trace *tr, const phases *ph, const double *v, const d
   for (int it = 0; it < 3; ++it) {
     double b;
     for (size_t k = f; k <= a0; ++k) y[k] = Q[k] - g * W[k];
-    fit_line(v, y, f, a0, sv2, &cc, &b);
+    deap__trace_fit_line(v, y, f, a0, sv2, &cc, &b);
     q_first = -b;
     for (size_t k = d0; k <= d1; ++k) y[k] = (Q[k] - Q[d0]) - g * (W[k] - W[d0]);
-    fit_line(v, y, d0, d1, sv2, &cd, &b);
+    deap__trace_fit_line(v, y, d0, d1, sv2, &cd, &b);
     q_d0 = -b;
     /* the film charge is continuous at the discharge step, taken midway through [p, d0]: the
      * charge integrated from the start, less the leakage g W, equals cd va there */
@@ -712,7 +611,7 @@ static int measure_phases(const trace *tr, const deap_measure_options *o, phases
   /* the noise model: white noise of each channel's quiet-segment sigma, floored at its
    * quantisation (step / sqrt 12: a channel quantised more coarsely than its noise shows a
    * sigma of 0) */
-  const double res_i = resolution(tr->i, tr->n), res_v = resolution(tr->v, tr->n);
+  const double res_i = deap__trace_resolution(tr->i, tr->n), res_v = deap__trace_resolution(tr->v, tr->n);
   double sigma_meas = pooled_sd(tr->i, &ph, tr->n);
   double sigma = fmax(sigma_meas, res_i / sqrt(12.0));
   double sigma_v = fmax(ph.v_noise, res_v / sqrt(12.0));
