@@ -6,8 +6,8 @@
  * measured alone (at most DEAP_MEASURE_MAX_CYCLES). The active phase is the longest run inside the powered part where V
  * stays within a tolerance of a constant level (running mean) above 20 % of the peak, holding
  * 20 % of the powered rows at least; charge before it, discharge after. The quiet segments are
- * the first 90 % of the rows before the powered part and the last half of the rows after it
- * (the discharge tail settles in between), each checked for rest (voltage near 0 within its
+ * the first 90 % of the rows before the powered part (ending before the current moves) and the
+ * last half of the rows after it (the discharge tail settles in between), each checked for rest (voltage near 0 within its
  * noise, no current pulse); without a quiet head the tail alone gives the offset.
  *
  * Current channel: offset = mean current of each quiet segment, drift = the straight line
@@ -185,12 +185,18 @@ static double rest_noise(const double *v, size_t n, double *scratch) {
 }
 
 /* The quiet head: the first 90 % of the rows before the powered row first, ending two rows
- * before the voltage leaves its resting level by more than moved (a slow charge moves the
- * voltage, and the current a row earlier, long before 2 % of the peak). */
-static size_t head_end(const double *v, size_t first, double moved) {
-  size_t end = (size_t)(0.9 * (double)first);
-  for (size_t k = 1; k < first; ++k)
-    if (fabs(v[k] - v[0]) > moved) return k < end + 2 ? (k > 2 ? k - 2 : 0) : end;
+ * before the current leaves the band of the head's first half by QUIET_I_K robust sigmas (a
+ * slow charge moves the current long before the voltage reaches 2 % of its peak). */
+static size_t head_end(const trace *tr, size_t first, double res_i, double *scratch) {
+  const double *i = tr->i;
+  const size_t end = (size_t)(0.9 * (double)first), half = end / 2;
+  if (half < MIN_QUIET_ROWS) return end;
+  for (size_t k = 0; k < half; ++k) scratch[k] = i[k];
+  qsort(scratch, half, sizeof *scratch, deap__trace_cmp);
+  const double med = scratch[half / 2];
+  const double rob = fmax(deap__trace_robust_sd(i, half, scratch), res_i);
+  for (size_t k = half; k < end; ++k)
+    if (fabs(i[k] - med) > QUIET_I_K * rob) return k > 2 ? k - 2 : 0;
   return end;
 }
 
@@ -227,9 +233,9 @@ static int find_phases(const trace *tr, phases *ph, char *notes, size_t notes_n,
   ph->v_peak = peak;
   ph->first = first;
   ph->last = last;
-  ph->head_end = head_end(v, first, fmax(6 * rest_noise(v, n, scratch), 1e-5 * peak));
-  ph->tail_start = last + 1 + (n - last - 1) / 2;
   double res_i = deap__trace_resolution(tr->i, n);
+  ph->head_end = head_end(tr, first, res_i, scratch);
+  ph->tail_start = last + 1 + (n - last - 1) / 2;
   size_t bad = 0;
   int tail_ok = n - ph->tail_start >= MIN_QUIET_ROWS &&
                 quiet_ok(tr, ph->tail_start, n, peak, res_i, &bad, scratch);

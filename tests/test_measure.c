@@ -27,6 +27,8 @@ typedef struct model {
   double i_step;        /* A, > 0: the current channel quantised to this step */
   int no_head;          /* the charge starts at t = 0: no quiet rows before it */
   double jitter;        /* each row's time moved by up to this share of dt (non-uniform) */
+  int s_curve;          /* the source ramps the voltage as a raised cosine over the 12 tau of
+                           the charge (I = Cmax dV/dt) instead of an RC charge */
 } model;
 
 static model paper_model(void) {
@@ -55,7 +57,11 @@ static void trace_free(trace *tr) { free(tr->t), free(tr->v), free(tr->i); }
 static void circuit(const model *m, double t, double *v, double *i) {
   double tc = m->no_head ? 0 : m->quiet, ta = tc + 12 * m->tau, td = ta + m->active, te = td + 12 * m->tau;
   *v = *i = 0;
-  if (t >= tc && t < ta) {
+  if (t >= tc && t < ta && m->s_curve) {
+    const double pi = 3.14159265358979323846;
+    double ph = pi * (t - tc) / (ta - tc);
+    *v = 0.5 * m->volt * (1 - cos(ph)), *i = m->c_max * 0.5 * m->volt * pi / (ta - tc) * sin(ph);
+  } else if (t >= tc && t < ta) {
     double x = exp(-(t - tc) / m->tau);
     *v = m->volt * (1 - x), *i = m->c_max * m->volt / m->tau * x;
   } else if (t >= ta && t < td) {
@@ -375,6 +381,28 @@ static void test_nonuniform_sampling(void **state) {
   trace_free(&tr);
 }
 
+/* A slow s-curve charging ramp (raised cosine over 24 ms, 12 tau of 2 ms): the voltage leaves
+ * 0 some 2 ms before it reaches 2 % of its peak (more than a tenth of the quiet head), so the quiet head must end before it moves (the head is then
+ * quiet, no fallback note); Cmax, Cmin, the energy within 4 stated errors of the closed form
+ * and the leakage within 4 of 0 (it read -1.25 nA and the energy -2.8 %). */
+static void test_s_curve_charge(void **state) {
+  (void)state;
+  model m = bundled_model();
+  m.s_curve = 1, m.tau = 2e-3, m.v_noise = 0.5; /* a recorder's voltage noise: a noise-free
+                                                    plateau at the peak would read as clipped */
+  trace tr = make_trace(&m);
+  deap_measure_result r;
+  deap_error err;
+  int rc = measure(&tr, &r, &err);
+  if (rc) fail_msg("%s", err.message);
+  if (strstr(r.notes, "not quiet") || r.quiet_rows[0] == 0) fail_msg("notes: %s", r.notes);
+  assert_within(&r.capacitance_start_F, 80.2e-12, 4, 0, "Cmax, s-curve charge");
+  assert_within(&r.capacitance_end_F, 66.2e-12, 4, 0, "Cmin, s-curve charge");
+  assert_within(&r.energy_converted_J, 28.0e-6, 4, 0, "E, s-curve charge");
+  assert_within(&r.leakage_conductance_S, 0, 4, 0, "G, s-curve charge");
+  trace_free(&tr);
+}
+
 /* Coverage of the stated errors. Closed-form truth (Cmax 80.2 pF, Cmin 66.2 pF: the RC charge
  * holds q = Cmax V, the discharge q = Cmin V), the bundled trace's timing, 20 nA current noise;
  * the same 100 seeds in every case: sample phase 0, 0.1, 0.5, 0.9 of a 20 us step,
@@ -670,7 +698,8 @@ int main(void) {
       cmocka_unit_test(test_noise_uncertainty), cmocka_unit_test(test_bad_traces),
       cmocka_unit_test(test_cli), cmocka_unit_test(test_simulated_cycle),
       cmocka_unit_test(test_several_cycles_each_measured), cmocka_unit_test(test_charge_at_t0),
-      cmocka_unit_test(test_nonuniform_sampling), cmocka_unit_test(test_coverage),
+      cmocka_unit_test(test_nonuniform_sampling), cmocka_unit_test(test_s_curve_charge),
+      cmocka_unit_test(test_coverage),
       cmocka_unit_test(test_refusals_and_flags),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
