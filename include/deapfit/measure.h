@@ -18,7 +18,7 @@ typedef struct deap_measure_options {
                            0 = the trace has a current column */
   const char *columns;  /* NULL, or a columns override as in deap_read_options, roles
                            time|voltage|current|shunt voltage|skip */
-  int mc_draws;         /* Monte Carlo draws for the uncertainties (default 200; 0 = none) */
+  int mc_draws;         /* Monte Carlo draws for the uncertainties (2 to 100000, default 200) */
   unsigned long seed;   /* of the Monte Carlo noise (default 1) */
 } deap_measure_options;
 
@@ -33,6 +33,16 @@ typedef struct deap_estimate {
   double ci95[2];
 } deap_estimate;
 
+/* Cycles measured in one trace at most (more are refused). */
+#define DEAP_MEASURE_MAX_CYCLES 16
+
+/* One cycle of a trace with several: its rows and main results. */
+typedef struct deap_measure_cycle {
+  long first_line, last_line; /* the cycle's part of the trace, split midway through the rests */
+  deap_estimate capacitance_start_F, capacitance_end_F, energy_converted_J,
+      energy_integrated_J, leakage_conductance_S;
+} deap_measure_cycle;
+
 /* What a trace gave. Current is positive into the film; energies are J, positive when the cycle
  * delivers electrical energy. */
 typedef struct deap_measure_result {
@@ -46,28 +56,42 @@ typedef struct deap_measure_result {
   double current_offset_A[2];     /* mean current of the quiet segments before the charge and
                                      after the discharge */
   double current_drift_A_per_s;   /* slope of the linear offset between them */
-  double current_noise_A;         /* standard deviation of the current in the quiet segments */
-  size_t quiet_rows[2];           /* rows in each quiet segment */
-  deap_estimate capacitance_start_F; /* film charge / voltage at the start of the active phase */
-  deap_estimate capacitance_end_F;   /* ... at its end */
+  double current_noise_A;         /* standard deviation of the current in the quiet segments
+                                     (floored at its resolution / sqrt 12) */
+  double voltage_noise_V;         /* ... of the voltage (the same floor) */
+  size_t quiet_rows[2];           /* rows in each quiet segment (0 before the charge: the
+                                     offset from the segment after the discharge alone) */
+  deap_estimate capacitance_start_F; /* film charge / voltage at the start of the active phase:
+                                        the charge transient's q = C V fitted over its rows */
+  deap_estimate capacitance_end_F;   /* ... at its end: the discharge transient's */
   deap_estimate capacitance_max_F, capacitance_min_F; /* the larger and smaller of the two */
   deap_estimate charge_start_C;      /* film charge at the start of the active phase */
   deap_estimate charge_moved_C;      /* returned to the source in the active phase */
-  deap_estimate energy_converted_J;  /* constant voltage: 1/2 (Cmax - Cmin) V^2 */
-  deap_estimate energy_constant_charge_J; /* constant charge Q = Cmax V: 1/2 Q^2 (1/Cmin -
-                                             1/Cmax) */
+  deap_estimate energy_converted_J;  /* constant voltage: 1/2 (C_start - C_end) V^2, negative
+                                        when the film expands (C_end > C_start), as simulate */
+  deap_estimate energy_constant_charge_J; /* constant charge Q = C_start V: 1/2 Q^2 (1/C_end -
+                                             1/C_start), signed the same way */
   deap_estimate energy_integrated_J; /* -int V I dt over the whole trace (net of leakage and of
                                         what the charge and discharge cost) */
-  deap_estimate leakage_conductance_S; /* charge not returned over the cycle / int V dt */
+  deap_estimate leakage_conductance_S; /* charge not returned by the discharge / int V dt */
   deap_estimate leakage_current_A;     /* that conductance x the active voltage */
-  int mc_draws;                   /* draws behind the std_error values */
+  int mc_draws;                   /* draws behind the std_error values (>= 2) */
+  size_t n_cycles;                /* cycles in the trace (a rest of 8 rows or more between
+                                     charges); with more than one, each is measured on its own
+                                     part of the trace into cycles[] and every field above is
+                                     the first cycle's (row indices and lines of the trace) */
+  deap_measure_cycle cycles[DEAP_MEASURE_MAX_CYCLES];
   char notes[512];                /* what the reader and the analysis did, '; '-separated */
+  char warnings[512];             /* what makes a value doubtful (e.g. a negative leakage
+                                     conductance beyond its error), '; '-separated; "" = none */
 } deap_measure_result;
 
 /* Read a trace CSV (time, voltage, current or shunt voltage; units in the headers or a units
  * row, as deap_record_read) and measure it. Returns 0, or a status with err naming the file,
- * line and what was expected (DEAP_EDATA for a trace without an active phase, a saturated
- * channel, a current channel without signal or without quiet segments; the reader's codes for
+ * line and what was expected (DEAP_EDATA for a trace without an active phase, with several
+ * cycles, a saturated channel, a one-row current glitch, a current channel without signal, no
+ * quiet segment after the discharge or one that is not quiet, a non-finite result; DEAP_EINVAL
+ * for mc_draws outside 2..100000 or a shunt outside 1e-6..1e12 ohm; the reader's codes for
  * malformed files). */
 DEAP_API int deap_measure_read(const char *path, const deap_measure_options *opt,
                                deap_measure_result *out, deap_error *err);
