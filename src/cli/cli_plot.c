@@ -471,7 +471,7 @@ void cli_plot_relaxation(cli_plot *pl, const deap_material *mat, const deap_para
       half = fmax(half, 0.5 * (c->hi[i] - c->lo[i])); /* of the band drawn */
   }
   c->band = band;
-  char bounds[128] = "", caption[512];
+  char bounds[128] = "", caption[1024];
   for (int k = 0; k < mat->n_prony; k++)
     if (term_at_bound(p, k)) {
       const size_t len = strlen(bounds);
