@@ -3,6 +3,7 @@
 #ifndef DEAPFIT_H
 #define DEAPFIT_H
 
+#include "deapfit/dma.h"
 #include "deapfit/error.h"
 #include "deapfit/fe_export.h"
 #include "deapfit/fit.h"
