@@ -60,6 +60,9 @@ set(DEAP_LIB_SOURCES
     src/check_qa.c
     src/check_reference.c
     src/check_reference_json.c
+    src/dma_prony.c
+    src/dma_read.c
+    src/dma_shift.c
     src/error.c
     src/fe_export.c
     src/fidelity.c
@@ -115,6 +118,7 @@ endif()
 set(DEAP_PUBLIC_HEADERS
     include/deapfit/check.h
     include/deapfit/deapfit.h
+    include/deapfit/dma.h
     include/deapfit/error.h
     include/deapfit/export.h
     include/deapfit/fe_export.h
