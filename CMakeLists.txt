@@ -184,6 +184,7 @@ add_executable(deapfit_cli
     src/cli/cli_batch.c
     src/cli/cli_check.c
     src/cli/cli_common.c
+    src/cli/cli_dma.c
     src/cli/cli_progress.c
     src/cli/cli_export.c
     src/cli/cli_fit.c
@@ -281,12 +282,13 @@ install(FILES ${PROJECT_BINARY_DIR}/deapfit.pc DESTINATION ${CMAKE_INSTALL_LIBDI
 # ---------------------------------------------------------------------------------------------
 if(BUILD_TESTING AND DEAP_BUILD_TESTING)
   set(DEAP_TESTS test_annulus test_annulus_cauchy test_bench_trace test_check test_cli test_cli_data
-      test_cli_fit test_cli_opts test_cli_robust test_corpus test_cv test_export test_export_ccx
-      test_fit test_fit_factor test_fit_stream test_formulation test_fuzz_replay test_hard
-      test_hard_sim test_help test_io test_lsq test_lsq_errors test_measure test_model test_nnls
-      test_params test_params_read test_plot test_prony_fit test_prony_joint test_prony_terms
-      test_qa test_qlv test_record test_record_number test_record_stream test_result_access
-      test_rowqr test_sim test_sim_cycles test_sim_film test_sim_ledger test_slack test_uncertainty)
+      test_cli_fit test_cli_opts test_cli_robust test_corpus test_cv test_dma test_dma_synth
+      test_export test_export_ccx test_fit test_fit_factor test_fit_stream test_formulation
+      test_fuzz_replay test_hard test_hard_sim test_help test_io test_lsq test_lsq_errors
+      test_measure test_model test_nnls test_params test_params_read test_plot test_prony_fit
+      test_prony_joint test_prony_terms test_qa test_qlv test_record test_record_number
+      test_record_stream test_result_access test_rowqr test_sim test_sim_cycles test_sim_film
+      test_sim_ledger test_slack test_uncertainty)
   foreach(name ${DEAP_TESTS})
     add_executable(${name} tests/${name}.c tests/testutil.c)
     set_target_properties(${name} PROPERTIES LINKER_LANGUAGE CXX)

@@ -1,0 +1,107 @@
+/* (b) A thermorheologically simple material with a known WLF shift (C1 = 8.86, C2 = 101.6 K at
+ * 30 C) and a 4-term Prony series, sampled as DMA sweeps at 8 temperatures (0..70 C, 10
+ * frequencies from 0.1 to 100 Hz) with 1 % log-normal noise: the 95 % intervals of C1, C2 and
+ * of every g_k, tau_k cover the truth in about 95 % of 50 seeds; the term count by AICc. */
+#include "deapfit/deapfit.h"
+#include "dma_fixture.h"
+#include "testutil.h"
+
+#include <stdlib.h>
+#include <string.h>
+
+typedef struct tally {
+  int c1, c2, g[DF_TERMS], tau[DF_TERMS], shifts, n_shifts;
+} tally;
+
+static int covers(double est, double se, double truth) { return fabs(est - truth) <= 1.96 * se; }
+
+static void fit_seed(tu_dir_fixture *fx, uint64_t seed, int terms, int refine, deap_dma_result *r) {
+  char path[1100];
+  snprintf(path, sizeof path, "%s/sweep.csv", fx->dir);
+  assert_int_equal(df_write(path, seed, 0.01), 0);
+  deap_dma_sweep *s = NULL;
+  deap_error err;
+  assert_int_equal(deap_dma_read(path, &s, &err), 0);
+  assert_int_equal(s->n_groups, DF_TEMPS);
+  deap_dma_options o = deap_dma_default_options();
+  o.prony_terms = terms;
+  o.refine_shifts = refine;
+  const int rc = deap_dma_fit(s, &o, r, &err);
+  if (rc) fail_msg("seed %llu: %s", (unsigned long long)seed, err.message);
+  deap_dma_sweep_free(s);
+}
+
+static void tally_seed(const deap_dma_result *r, tally *t) {
+  double e0 = df_e_inf;
+  for (int k = 0; k < DF_TERMS; ++k) e0 += df_e[k];
+  t->c1 += covers(r->wlf_C1, r->wlf_C1_se, df_c1);
+  t->c2 += covers(r->wlf_C2, r->wlf_C2_se, df_c2);
+  for (int k = 0; k < DF_TERMS; ++k) {
+    t->g[k] += covers(r->g[k], r->g_se[k], df_e[k] / e0);
+    t->tau[k] += covers(r->tau[k], r->tau_se[k], df_tau[k]);
+  }
+  for (size_t i = 0; i < r->n_temps; ++i)
+    if (i != r->reference_index)
+      t->shifts += covers(r->log10_aT[i], r->log10_aT_se[i], df_log10_aT(r->temperature_c[i])),
+          t->n_shifts++;
+}
+
+/* 50 seeds; each coverage at least 42 of 50 (P < 1e-3 for a true 95 % interval; the refined
+ * fit's is 92-98 % over 200 seeds). */
+static void test_coverage(void **state) {
+  tu_dir_fixture *fx = *state;
+  const int seeds = 50, floor_ = 42;
+  tally t = {0};
+  deap_dma_result *r = calloc(1, sizeof *r);
+  for (int seed = 1; seed <= seeds; ++seed) {
+    fit_seed(fx, (uint64_t)seed, DF_TERMS, 1, r);
+    assert_int_equal(r->n_temps, DF_TEMPS);
+    assert_true(r->reference_c == df_tref);
+    assert_int_equal(r->n_terms, DF_TERMS);
+    tally_seed(r, &t);
+  }
+  print_message("coverage of 50: C1 %d, C2 %d, g %d %d %d %d, tau %d %d %d %d, shifts %d of %d\n",
+                t.c1, t.c2, t.g[0], t.g[1], t.g[2], t.g[3], t.tau[0], t.tau[1], t.tau[2], t.tau[3],
+                t.shifts, t.n_shifts);
+  int bad = t.c1 < floor_ || t.c2 < floor_ || t.shifts < 0.84 * t.n_shifts;
+  for (int k = 0; k < DF_TERMS; ++k) bad |= t.g[k] < floor_ || t.tau[k] < floor_;
+  if (bad) fail_msg("an interval covers the truth in fewer than %d of %d seeds", floor_, seeds);
+  free(r);
+}
+
+/* One seed in detail: the truth recovered closely, the fit at the noise level (1 % noise in
+ * log: RMS 1 %), AICc choosing a series that reproduces it, WLF fitting the shifts far better
+ * than Arrhenius, the overlap construction within 0.15 decades of the truth. */
+static void test_one_seed(void **state) {
+  tu_dir_fixture *fx = *state;
+  deap_dma_result *r = calloc(1, sizeof *r);
+  fit_seed(fx, 7, 0, 1, r);
+  if (!(r->n_terms >= DF_TERMS && r->n_terms <= DF_TERMS + 1))
+    fail_msg("AICc chose %d terms (%s)", r->n_terms, r->selection);
+  TU_ASSERT_REL(r->wlf_C1, df_c1, 0.03, "C1");
+  TU_ASSERT_REL(r->wlf_C2, df_c2, 0.03, "C2");
+  assert_true(r->wlf_rms < 0.02 && r->arrhenius_rms > 0.1);
+  assert_true(r->storage_rms_pct < 1.3 && r->loss_rms_pct < 1.3);
+  for (size_t i = 0; i < r->n_temps; ++i)
+    if (fabs(r->overlap_log10_aT[i] - df_log10_aT(r->temperature_c[i])) > 0.15)
+      fail_msg("overlap shift at %g C: %g, truth %g", r->temperature_c[i], r->overlap_log10_aT[i],
+               df_log10_aT(r->temperature_c[i]));
+  double e0 = df_e_inf;
+  for (int k = 0; k < DF_TERMS; ++k) e0 += df_e[k];
+  TU_ASSERT_REL(r->e0, e0, 0.02, "E_0");
+  /* the window: 0.1 Hz at 70 C to 100 Hz at 0 C */
+  TU_ASSERT_REL(r->omega_min, 2 * M_PI * 0.1 * pow(10, df_log10_aT(70)), 0.2, "omega_min");
+  TU_ASSERT_REL(r->omega_max, 2 * M_PI * 100 * pow(10, df_log10_aT(0)), 0.2, "omega_max");
+  /* fixed shifts (the overlap construction) still give C1 and C2 within their wider intervals */
+  fit_seed(fx, 7, DF_TERMS, 0, r);
+  assert_true(covers(r->wlf_C1, r->wlf_C1_se, df_c1) && covers(r->wlf_C2, r->wlf_C2_se, df_c2));
+  free(r);
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test_setup_teardown(test_coverage, tu_dir_setup, tu_dir_teardown),
+      cmocka_unit_test_setup_teardown(test_one_seed, tu_dir_setup, tu_dir_teardown),
+  };
+  return cmocka_run_group_tests(tests, NULL, NULL);
+}
