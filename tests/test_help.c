@@ -23,6 +23,7 @@ static const struct {
     {"check", "Usage: deapfit check PARAMS.json"},
     {"reference", "Usage: deapfit reference --tensile"},
     {"measure", "Usage: deapfit measure TRACE.csv"},
+    {"dma", "Usage: deapfit dma FILE"},
     {"sweep", "Usage: deapfit sweep PARAMS.json"},
     {"synth", "Usage: deapfit synth PARAMS.json"},
     {"refit", "Usage: deapfit refit PARAMS.json"},

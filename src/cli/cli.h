@@ -79,6 +79,9 @@ char *cli_params_json_with_arguments(const deap_params *p, const char *arguments
 int cli_params_write_with_arguments(const char *path, const deap_params *p, int overwrite,
                                     const char *arguments_json, const deap_param_dist *bootstrap,
                                     deap_error *err);
+/* `deapfit dma FILE [--reference-temperature C] [--prony-terms N] [--json] [-o OUT.json]`
+ * (cli_dma.c). */
+int cli_dma_main(int argc, char **argv);
 /* `deapfit measure TRACE.csv [--shunt OHM] [--json] [--compare PARAMS.json SCENE.json]`. */
 int cli_measure_main(int argc, char **argv);
 /* End of the main job: simulate the scene (NULL = the default scene) on the fitted parameters and

@@ -41,6 +41,10 @@ static const cli_command commands[] = {
      "deapfit measure TRACE.csv [--shunt OHM] [--json] [--plot DIR] [--compare PARAMS.json "
      "SCENE.json [--uq-samples N | --no-uncertainty]]   capacitances and energy from a bench trace",
      cli_measure_main, &cli_measure_table},
+    {"dma",
+     "deapfit dma FILE [--reference-temperature C] [--prony-terms N|auto] [--json] [-o OUT.json]"
+     "   master curve, shift factors, WLF, Arrhenius and Prony series of a DMA sweep",
+     cli_dma_main, &cli_dma_table},
     {"sweep",
      "deapfit sweep PARAMS.json --kind prestretch|area|frequency [-o OUT.csv] [--plot DIR]",
      deap_cli_sweep, &cli_sweep_table},

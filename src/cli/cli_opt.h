@@ -168,7 +168,7 @@ extern const cli_opt cli_opts_reading[];     /* --gauge-length, --area, --column
 
 /* Every command's table (for help, the man page and the tests). */
 extern const cli_opt_table cli_main_table, cli_fit_table, cli_batch_table, cli_predict_table,
-    cli_simulate_table, cli_check_table, cli_measure_table, cli_sweep_table, cli_synth_table,
-    cli_refit_table, cli_export_table;
+    cli_simulate_table, cli_check_table, cli_measure_table, cli_dma_table, cli_sweep_table,
+    cli_synth_table, cli_refit_table, cli_export_table;
 
 #endif
