@@ -5,6 +5,7 @@
 #include "dma_fixture.h"
 #include "testutil.h"
 
+#include <jansson.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -224,6 +225,52 @@ static void test_pyvisco(void **state) {
   deap_dma_sweep_free(s);
 }
 
+/* =============================================================================================
+ * The command: -o writes temperature.reference_C, the shift function and
+ * temperature.shift_factors as {"temperature_C", "log10_aT"}; a bad file exits 3 naming
+ * file:line:column and writes nothing. */
+
+static void test_cli(void **state) {
+  tu_dir_fixture *fx = *state;
+  char sweep[1100], out[1100], cmd[4096], text[8192];
+  snprintf(sweep, sizeof sweep, "%s/sweep.csv", fx->dir);
+  snprintf(out, sizeof out, "%s/out.json", fx->dir);
+  assert_int_equal(df_write(sweep, 3, 0.01), 0);
+  snprintf(cmd, sizeof cmd, "'%s' dma '%s' --prony-terms 4 -o '%s'", DEAP_CLI, sweep, out);
+  if (tu_run(cmd, text, sizeof text) != 0) fail_msg("%s", text);
+  assert_non_null(strstr(text, "Reference temperature 30 C"));
+  json_error_t jerr;
+  json_t *root = json_load_file(out, 0, &jerr);
+  assert_non_null(root);
+  json_t *t = json_object_get(root, "temperature");
+  assert_true(json_real_value(json_object_get(t, "reference_C")) == 30);
+  json_t *wlf = json_object_get(t, "shift_function");
+  assert_string_equal(json_string_value(json_object_get(wlf, "type")), "WLF");
+  TU_ASSERT_REL(json_real_value(json_object_get(json_object_get(wlf, "C1"), "value")), df_c1, 0.05,
+                "C1 in the file");
+  json_t *list = json_object_get(t, "shift_factors");
+  assert_int_equal(json_array_size(list), DF_TEMPS);
+  for (size_t i = 0; i < DF_TEMPS; ++i) {
+    json_t *e = json_array_get(list, i);
+    const double T = json_real_value(json_object_get(e, "temperature_C"));
+    assert_true(T == df_temperature((int)i));
+    if (fabs(json_real_value(json_object_get(e, "log10_aT")) - df_log10_aT(T)) > 0.05)
+      fail_msg("log10_aT at %g C in the file", T);
+  }
+  assert_int_equal(json_array_size(json_object_get(json_object_get(root, "prony"), "terms")), 4);
+  json_decref(root);
+  /* a bad file */
+  const char *bad = TU_WRITE(fx, "bad.csv", "f,E_stor,E_loss,T\nHz,MPa,MPa,C\n1,2,x,4\n");
+  snprintf(out, sizeof out, "%s/none.json", fx->dir);
+  snprintf(cmd, sizeof cmd, "'%s' dma '%s' -o '%s'", DEAP_CLI, bad, out);
+  assert_int_equal(tu_run(cmd, text, sizeof text), 3);
+  char where[1200];
+  snprintf(where, sizeof where, "%s:3:3", bad);
+  if (!strstr(text, where)) fail_msg("no %s in: %s", where, text);
+  char *none = tu_read_file(out);
+  assert_null(none);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_closed_form_vs_qlv),
@@ -231,6 +278,7 @@ int main(void) {
       cmocka_unit_test_setup_teardown(test_read_refusals, tu_dir_setup, tu_dir_teardown),
       cmocka_unit_test_setup_teardown(test_fit_no_overlap, tu_dir_setup, tu_dir_teardown),
       cmocka_unit_test(test_pyvisco),
+      cmocka_unit_test_setup_teardown(test_cli, tu_dir_setup, tu_dir_teardown),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

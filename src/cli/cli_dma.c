@@ -161,6 +161,13 @@ static json_t *result_json(const deap_dma_sweep *s, const deap_dma_result *r) {
   return root;
 }
 
+/* "value +- 1.96 se" scaled, or "value (no interval: singular)". */
+static const char *pm(char *buf, size_t n, double value, double se, double scale) {
+  if (isfinite(se)) snprintf(buf, n, "%.4g +- %.2g", value * scale, 1.96 * se * scale);
+  else snprintf(buf, n, "%.4g (no interval: singular)", value * scale);
+  return buf;
+}
+
 static void print_text(const deap_dma_sweep *s, const deap_dma_result *r) {
   const char *M = r->shear ? "G" : "E";
   printf("%s: %zu rows, %zu temperatures, %s', %s''%s%s\n", s->path, s->n, r->n_temps, M, M,
@@ -172,14 +179,19 @@ static void print_text(const deap_dma_sweep *s, const deap_dma_result *r) {
     printf("  %10.4g %6zu %9.4f +- %-6.4f %10.4f %10.4f %10.4f\n", r->temperature_c[i],
            r->n_points[i], r->log10_aT[i], 1.96 * r->log10_aT_se[i], r->overlap_log10_aT[i],
            deap_dma_wlf(r, r->temperature_c[i]), deap_dma_arrhenius(r, r->temperature_c[i]));
-  printf("WLF:       C1 = %.4g +- %.2g, C2 = %.4g +- %.2g K (Tref %.4g C); RMS %.3g decades, "
-         "chi2/dof %.3g\n",
-         r->wlf_C1, 1.96 * r->wlf_C1_se, r->wlf_C2, 1.96 * r->wlf_C2_se, r->reference_c, r->wlf_rms,
-         r->wlf_chi2_dof);
-  printf("Arrhenius: Ea = %.4g +- %.2g kJ/mol; RMS %.3g decades, chi2/dof %.3g: %s fits the "
-         "shifts better\n",
-         r->arrhenius_Ea / 1e3, 1.96 * r->arrhenius_Ea_se / 1e3, r->arrhenius_rms,
-         r->arrhenius_chi2_dof, r->wlf_rms <= r->arrhenius_rms ? "WLF" : "Arrhenius");
+  char c1[64], c2[64], ea[64];
+  if (r->n_temps < 2) {
+    printf("One temperature: no shifts, no WLF or Arrhenius.\n");
+  } else {
+    printf("WLF:       C1 = %s, C2 = %s K (Tref %.4g C); RMS %.3g decades, chi2/dof %.3g\n",
+           pm(c1, sizeof c1, r->wlf_C1, r->wlf_C1_se, 1),
+           pm(c2, sizeof c2, r->wlf_C2, r->wlf_C2_se, 1), r->reference_c, r->wlf_rms,
+           r->wlf_chi2_dof);
+    printf("Arrhenius: Ea = %s kJ/mol; RMS %.3g decades, chi2/dof %.3g: %s fits the shifts "
+           "better\n",
+           pm(ea, sizeof ea, r->arrhenius_Ea, r->arrhenius_Ea_se, 1e-3), r->arrhenius_rms,
+           r->arrhenius_chi2_dof, r->wlf_rms <= r->arrhenius_rms ? "WLF" : "Arrhenius");
+  }
   printf("Prony series at %.4g C (%d terms; master curve omega %.3g..%.3g rad/s):\n",
          r->reference_c, r->n_terms, r->omega_min, r->omega_max);
   printf("  %s_0 = %.6g MPa, %s_inf = %.6g MPa (g_inf = %.4g)\n", M, r->e0 / 1e6, M, r->e_inf / 1e6,
