@@ -4,6 +4,7 @@
  * of every g_k, tau_k cover the truth in about 95 % of 50 seeds; the term count by AICc. */
 #include "deapfit/deapfit.h"
 #include "dma_fixture.h"
+#include "dma_internal.h"
 #include "testutil.h"
 
 #include <stdlib.h>
@@ -11,9 +12,16 @@
 
 typedef struct tally {
   int c1, c2, g[DF_TERMS], tau[DF_TERMS], shifts, n_shifts;
+  double z2; /* sum of squared standardised errors (est - truth) / se */
+  int nz;
 } tally;
 
-static int covers(double est, double se, double truth) { return fabs(est - truth) <= 1.96 * se; }
+static int covers_z(double est, double se, double truth, tally *t) {
+  const double z = (est - truth) / se;
+  t->z2 += z * z, t->nz++;
+  return fabs(z) <= 1.96;
+}
+#define covers(est, se, truth) covers_z((est), (se), (truth), t)
 
 static void fit_seed(tu_dir_fixture *fx, uint64_t seed, int terms, int refine, deap_dma_result *r) {
   char path[1100];
@@ -66,6 +74,10 @@ static void test_coverage(void **state) {
   int bad = t.c1 < floor_ || t.c2 < floor_ || t.shifts < 0.84 * t.n_shifts;
   for (int k = 0; k < DF_TERMS; ++k) bad |= t.g[k] < floor_ || t.tau[k] < floor_;
   if (bad) fail_msg("an interval covers the truth in fewer than %d of %d seeds", floor_, seeds);
+  /* and the intervals are not too wide either: the RMS standardised error near 1 */
+  const double zrms = sqrt(t.z2 / t.nz);
+  print_message("RMS standardised error %.3f over %d estimates\n", zrms, t.nz);
+  if (!(zrms > 0.75 && zrms < 1.3)) fail_msg("RMS of (estimate - truth) / stderr = %g", zrms);
   free(r);
 }
 
@@ -94,7 +106,38 @@ static void test_one_seed(void **state) {
   TU_ASSERT_REL(r->omega_max, 2 * M_PI * 100 * pow(10, df_log10_aT(0)), 0.2, "omega_max");
   /* fixed shifts (the overlap construction) still give C1 and C2 within their wider intervals */
   fit_seed(fx, 7, DF_TERMS, 0, r);
-  assert_true(covers(r->wlf_C1, r->wlf_C1_se, df_c1) && covers(r->wlf_C2, r->wlf_C2_se, df_c2));
+  assert_true(fabs(r->wlf_C1 - df_c1) < 1.96 * r->wlf_C1_se);
+  assert_true(fabs(r->wlf_C2 - df_c2) < 1.96 * r->wlf_C2_se);
+  free(r);
+}
+
+/* The shift functions on exact shifts (an identity covariance): WLF and Arrhenius recovered to
+ * rounding from their closed forms. */
+static void test_shift_functions_exact(void **state) {
+  (void)state;
+  deap_dma_result *r = calloc(1, sizeof *r);
+  double cov[DF_TEMPS * DF_TEMPS] = {0};
+  r->n_temps = DF_TEMPS, r->reference_index = 3, r->reference_c = df_tref;
+  for (int i = 0; i < DF_TEMPS; ++i) {
+    r->temperature_c[i] = df_temperature(i);
+    r->log10_aT[i] = df_log10_aT(r->temperature_c[i]);
+    cov[i * DF_TEMPS + i] = i == 3 ? 0 : 1e-4;
+  }
+  deap_error err;
+  assert_int_equal(deap__dma_shift_functions(r, cov, &err), 0);
+  TU_ASSERT_REL(r->wlf_C1, df_c1, 1e-9, "C1 of exact WLF shifts");
+  TU_ASSERT_REL(r->wlf_C2, df_c2, 1e-9, "C2 of exact WLF shifts");
+  assert_true(r->wlf_rms < 1e-9);
+  /* Arrhenius, Ea = 80 kJ/mol: log10 aT = Ea / (R ln 10) (1/T - 1/Tref) */
+  const double ea = 80e3, tref = df_tref + 273.15;
+  for (int i = 0; i < DF_TEMPS; ++i)
+    r->log10_aT[i] =
+        ea / (8.314462618 * log(10.0)) * (1 / (r->temperature_c[i] + 273.15) - 1 / tref);
+  assert_int_equal(deap__dma_shift_functions(r, cov, &err), 0);
+  TU_ASSERT_REL(r->arrhenius_Ea, ea, 1e-12, "Ea of exact Arrhenius shifts");
+  assert_true(r->arrhenius_rms < 1e-12);
+  TU_ASSERT_REL(deap_dma_arrhenius(r, 0), ea / (8.314462618 * log(10.0)) * (1 / 273.15 - 1 / tref),
+                1e-12, "deap_dma_arrhenius");
   free(r);
 }
 
@@ -102,6 +145,7 @@ int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test_setup_teardown(test_coverage, tu_dir_setup, tu_dir_teardown),
       cmocka_unit_test_setup_teardown(test_one_seed, tu_dir_setup, tu_dir_teardown),
+      cmocka_unit_test(test_shift_functions_exact),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
