@@ -37,6 +37,7 @@ typedef struct master {
   double *ls, *ll;     /* ln E', ln E'' measured */
   int *slot;           /* the point's shift: x[1 + 2 K + slot], or -1 = fixed */
   double *fixed_shift; /* log10 aT of the point when fixed */
+  int *temp;           /* the point's temperature (index in ascending order) */
   int K;
   size_t n_shift;
 } master;
@@ -272,11 +273,9 @@ static int propagate_shifts(master *m, const double *x, const double *ucov, doub
     memcpy(xf, x, np * sizeof *x);
     for (size_t t = 0, j = 0; t < nt; ++t)
       if (t != ref) xf[np + j++] = out->overlap_log10_aT[t];
-    for (size_t i = 0; i < m->n; ++i) { /* each point's temperature from its fixed shift */
-      slot[i] = -1;
-      for (size_t t = 0; t < nt; ++t)
-        if (t != ref && m->fixed_shift[i] == out->overlap_log10_aT[t])
-          slot[i] = (int)(t < ref ? t : t - 1);
+    for (size_t i = 0; i < m->n; ++i) {
+      const size_t t = (size_t)m->temp[i];
+      slot[i] = t == ref ? -1 : (int)(t < ref ? t : t - 1);
     }
     master mf = *m;
     mf.slot = slot, mf.n_shift = ns;
@@ -386,8 +385,9 @@ int deap__dma_prony(const deap_dma_sweep *s, const size_t *order, const deap_dma
   m.ll = malloc(s->n * sizeof *m.ll);
   m.fixed_shift = malloc(s->n * sizeof *m.fixed_shift);
   m.slot = malloc(s->n * sizeof *m.slot);
+  m.temp = malloc(s->n * sizeof *m.temp);
   int rc = 0;
-  if (!m.omega || !m.ls || !m.ll || !m.fixed_shift || !m.slot)
+  if (!m.omega || !m.ls || !m.ll || !m.fixed_shift || !m.slot || !m.temp)
     rc = DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
   const size_t ref = out->reference_index;
   const int refine = opt->refine_shifts && out->n_temps > 1;
@@ -400,6 +400,7 @@ int deap__dma_prony(const deap_dma_sweep *s, const size_t *order, const deap_dma
       m.ls[p] = log(s->storage_pa[i]), m.ll[p] = log(s->loss_pa[i]);
       m.fixed_shift[p] = out->overlap_log10_aT[t];
       m.slot[p] = refine && t != ref ? (int)(t < ref ? t : t - 1) : -1;
+      m.temp[p] = (int)t;
     }
   }
   int kmax = opt->prony_terms ? opt->prony_terms : opt->max_terms;
@@ -411,7 +412,7 @@ int deap__dma_prony(const deap_dma_sweep *s, const size_t *order, const deap_dma
                    "parameters",
                    kmin, m.n_shift, DEAP_LSQ_MAX_PARAMS);
   if (!rc) rc = prony_search(&m, m.fixed_shift, shift_x, kmin, kmax, out, cov, err);
-  free(m.omega), free(m.ls), free(m.ll), free(m.fixed_shift), free(m.slot);
+  free(m.omega), free(m.ls), free(m.ll), free(m.fixed_shift), free(m.slot), free(m.temp);
   return rc;
 }
 

@@ -12,16 +12,15 @@
 
 typedef struct tally {
   int c1, c2, g[DF_TERMS], tau[DF_TERMS], shifts, n_shifts;
-  double z2; /* sum of squared standardised errors (est - truth) / se */
-  int nz;
+  double z2[3]; /* sums of squared standardised errors (est - truth) / se: WLF, Prony, shifts */
+  int nz[3];
 } tally;
 
-static int covers_z(double est, double se, double truth, tally *t) {
+static int covers_z(double est, double se, double truth, tally *t, int group) {
   const double z = (est - truth) / se;
-  t->z2 += z * z, t->nz++;
+  t->z2[group] += z * z, t->nz[group]++;
   return fabs(z) <= 1.96;
 }
-#define covers(est, se, truth) covers_z((est), (se), (truth), t)
 
 static void fit_seed(tu_dir_fixture *fx, uint64_t seed, int terms, int refine, deap_dma_result *r) {
   char path[1100];
@@ -42,15 +41,16 @@ static void fit_seed(tu_dir_fixture *fx, uint64_t seed, int terms, int refine, d
 static void tally_seed(const deap_dma_result *r, tally *t) {
   double e0 = df_e_inf;
   for (int k = 0; k < DF_TERMS; ++k) e0 += df_e[k];
-  t->c1 += covers(r->wlf_C1, r->wlf_C1_se, df_c1);
-  t->c2 += covers(r->wlf_C2, r->wlf_C2_se, df_c2);
+  t->c1 += covers_z(r->wlf_C1, r->wlf_C1_se, df_c1, t, 0);
+  t->c2 += covers_z(r->wlf_C2, r->wlf_C2_se, df_c2, t, 0);
   for (int k = 0; k < DF_TERMS; ++k) {
-    t->g[k] += covers(r->g[k], r->g_se[k], df_e[k] / e0);
-    t->tau[k] += covers(r->tau[k], r->tau_se[k], df_tau[k]);
+    t->g[k] += covers_z(r->g[k], r->g_se[k], df_e[k] / e0, t, 1);
+    t->tau[k] += covers_z(r->tau[k], r->tau_se[k], df_tau[k], t, 1);
   }
   for (size_t i = 0; i < r->n_temps; ++i)
     if (i != r->reference_index)
-      t->shifts += covers(r->log10_aT[i], r->log10_aT_se[i], df_log10_aT(r->temperature_c[i])),
+      t->shifts +=
+          covers_z(r->log10_aT[i], r->log10_aT_se[i], df_log10_aT(r->temperature_c[i]), t, 2),
           t->n_shifts++;
 }
 
@@ -74,10 +74,16 @@ static void test_coverage(void **state) {
   int bad = t.c1 < floor_ || t.c2 < floor_ || t.shifts < 0.84 * t.n_shifts;
   for (int k = 0; k < DF_TERMS; ++k) bad |= t.g[k] < floor_ || t.tau[k] < floor_;
   if (bad) fail_msg("an interval covers the truth in fewer than %d of %d seeds", floor_, seeds);
-  /* and the intervals are not too wide either: the RMS standardised error near 1 */
-  const double zrms = sqrt(t.z2 / t.nz);
-  print_message("RMS standardised error %.3f over %d estimates\n", zrms, t.nz);
-  if (!(zrms > 0.75 && zrms < 1.3)) fail_msg("RMS of (estimate - truth) / stderr = %g", zrms);
+  /* and the intervals are not too wide either: the RMS standardised error of each group (WLF,
+   * Prony, shifts) near 1 (its sampling error is about 1 / sqrt(2 n), 0.07 for n = 100) */
+  static const char *const group[3] = {"C1, C2", "g_k, tau_k", "log10 aT"};
+  for (int q = 0; q < 3; ++q) {
+    const double zrms = sqrt(t.z2[q] / t.nz[q]);
+    print_message("RMS standardised error of %s: %.3f over %d estimates\n", group[q], zrms,
+                  t.nz[q]);
+    if (!(zrms > 0.7 && zrms < 1.35))
+      fail_msg("RMS of (estimate - truth) / stderr of %s = %g", group[q], zrms);
+  }
   free(r);
 }
 
@@ -141,11 +147,64 @@ static void test_shift_functions_exact(void **state) {
   free(r);
 }
 
+/* With the overlap shifts held fixed, the series' variance gains the shifts': for a shift
+ * variance v at one temperature, var(ln tau_k) grows by (d ln tau_k / d log10 aT)^2 v, the
+ * derivative taken here by refitting at the shift +- 1e-4 decades (central difference). The
+ * library's is the Gauss-Newton one, -(Jp^T Jp)^-1 Jp^T Js, which leaves out the residuals'
+ * curvature (the fixed shifts leave a 2-3 % misfit): compared to 2 % of the largest term's. */
+static void test_shift_propagation(void **state) {
+  tu_dir_fixture *fx = *state;
+  deap_dma_result *r = calloc(1, sizeof *r), *w = calloc(1, sizeof *w);
+  fit_seed(fx, 7, DF_TERMS, 0, r);
+  char path[1100];
+  snprintf(path, sizeof path, "%s/sweep.csv", fx->dir);
+  deap_dma_sweep *s = NULL;
+  deap_error err;
+  assert_int_equal(deap_dma_read(path, &s, &err), 0);
+  size_t order[DF_TEMPS];
+  for (size_t t = 0; t < DF_TEMPS; ++t) order[t] = t; /* written in ascending temperature */
+  deap_dma_options o = deap_dma_default_options();
+  o.prony_terms = DF_TERMS, o.refine_shifts = 0;
+  double cov[DF_TEMPS * DF_TEMPS] = {0}, se0[DF_TERMS], ltp[DF_TERMS];
+  const size_t j = 1; /* 10 C */
+  const double v = 1e-3, h = 1e-4;
+  *w = *r;
+  assert_int_equal(deap__dma_prony(s, order, &o, w, cov, &err), 0);
+  for (int k = 0; k < DF_TERMS; ++k) se0[k] = w->tau_se[k] / w->tau[k];
+  *w = *r;
+  w->overlap_log10_aT[j] += h;
+  assert_int_equal(deap__dma_prony(s, order, &o, w, cov, &err), 0);
+  for (int k = 0; k < DF_TERMS; ++k) ltp[k] = log(w->tau[k]);
+  *w = *r;
+  w->overlap_log10_aT[j] -= h;
+  assert_int_equal(deap__dma_prony(s, order, &o, w, cov, &err), 0);
+  double dlt[DF_TERMS];
+  for (int k = 0; k < DF_TERMS; ++k) dlt[k] = (ltp[k] - log(w->tau[k])) / (2 * h);
+  cov[j * DF_TEMPS + j] = v;
+  *w = *r;
+  assert_int_equal(deap__dma_prony(s, order, &o, w, cov, &err), 0);
+  double added[DF_TERMS], expect[DF_TERMS], largest = 0;
+  for (int k = 0; k < DF_TERMS; ++k) {
+    const double se1 = w->tau_se[k] / w->tau[k];
+    added[k] = se1 * se1 - se0[k] * se0[k], expect[k] = dlt[k] * dlt[k] * v;
+    largest = fmax(largest, expect[k]);
+    print_message("term %d: added variance %.4g, from the refits %.4g\n", k, added[k], expect[k]);
+  }
+  assert_true(largest > 1e-5); /* the 10 C shift matters to the fast terms */
+  for (int k = 0; k < DF_TERMS; ++k)
+    if (!(fabs(added[k] - expect[k]) <= 0.02 * largest))
+      fail_msg("term %d: variance of ln tau grew by %.6g, (d ln tau / d log10 aT)^2 v = %.6g", k,
+               added[k], expect[k]);
+  deap_dma_sweep_free(s);
+  free(r), free(w);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test_setup_teardown(test_coverage, tu_dir_setup, tu_dir_teardown),
       cmocka_unit_test_setup_teardown(test_one_seed, tu_dir_setup, tu_dir_teardown),
       cmocka_unit_test(test_shift_functions_exact),
+      cmocka_unit_test_setup_teardown(test_shift_propagation, tu_dir_setup, tu_dir_teardown),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
