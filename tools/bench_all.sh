@@ -11,7 +11,8 @@
 #  - the hard-case suites (tests/test_hard.c, tests/test_hard_sim.c), each case with its
 #    behaviour and outcome;
 #  - without --quick: tools/bench_fit.sh (Yeoh and joint fits per backend against scipy
-#    least_squares lm/trf) and tools/bench_read.sh (the reader against pandas.read_csv), their
+#    least_squares lm/trf), tools/bench_read.sh (the reader against pandas.read_csv) and
+#    tools/bench_dma.sh (the DMA master curve of the pyvisco sweep, issue 26), their
 #    output appended verbatim.
 # Every figure is wall seconds (min / median / max of the repeats) with the CPU seconds (user +
 # sys, the least) beside it: the machine is shared, and the load is printed at start and end.
@@ -177,12 +178,12 @@ if [ "$quick" = 0 ]; then se_opts=(--repeats "$repeats" --budget 12); else se_op
 } >> "$out"
 
 if [ "$quick" = 0 ]; then
-  for b in bench_fit.sh bench_read.sh; do
+  for b in bench_fit.sh bench_read.sh bench_dma.sh; do
     { echo; echo "### tools/$b"; echo; echo "Command: \`tools/$b\` (its output verbatim)."; echo; echo '```'
       BUILD_DIR=$build bash "$root/tools/$b" 2>&1; echo '```'; } >> "$out"
   done
 else
-  echo -e "\n(--quick: tools/bench_fit.sh and tools/bench_read.sh not run; their last results are in the sections above.)" >> "$out"
+  echo -e "\n(--quick: tools/bench_fit.sh, tools/bench_read.sh and tools/bench_dma.sh not run; their last results are in the sections above.)" >> "$out"
 fi
 echo -e "\nbench_all took $(( $(date +%s) - t_start )) s; load at end $(cut -d' ' -f1-3 /proc/loadavg).\n" >> "$out"
 echo "<!-- bench_all:end -->" >> "$out"
