@@ -74,14 +74,17 @@ const cli_opt_table cli_dma_table = {
         "Exit codes: 0 ok, 2 usage, 3 unreadable or unusable file, 4 fit failed, 5 output,\n"
         "10 out of memory.\n"};
 
+/* A number, or null when it is not finite (jansson has no NaN). */
+static json_t *jnum(double v) { return isfinite(v) ? json_real(v) : json_null(); }
+
 static json_t *estimate(double value, double se, const char *unit) {
   json_t *o = json_object();
-  json_object_set_new(o, "value", json_real(value));
+  json_object_set_new(o, "value", jnum(value));
   if (isfinite(se)) {
-    json_object_set_new(o, "stderr", json_real(se));
+    json_object_set_new(o, "stderr", jnum(se));
     json_t *ci = json_array();
-    json_array_append_new(ci, json_real(value - 1.96 * se));
-    json_array_append_new(ci, json_real(value + 1.96 * se));
+    json_array_append_new(ci, jnum(value - 1.96 * se));
+    json_array_append_new(ci, jnum(value + 1.96 * se));
     json_object_set_new(o, "unit", json_string(unit));
     json_object_set_new(o, "ci95", ci);
   } else {
@@ -92,26 +95,26 @@ static json_t *estimate(double value, double se, const char *unit) {
 
 static json_t *temperature_json(const deap_dma_result *r) {
   json_t *t = json_object();
-  json_object_set_new(t, "reference_C", json_real(r->reference_c));
+  json_object_set_new(t, "reference_C", jnum(r->reference_c));
   json_t *wlf = json_object();
   json_object_set_new(wlf, "type", json_string("WLF"));
   json_object_set_new(wlf, "C1", estimate(r->wlf_C1, r->wlf_C1_se, "-"));
   json_object_set_new(wlf, "C2", estimate(r->wlf_C2, r->wlf_C2_se, "K"));
-  json_object_set_new(wlf, "rms_log10_aT", json_real(r->wlf_rms));
+  json_object_set_new(wlf, "rms_log10_aT", jnum(r->wlf_rms));
   json_object_set_new(t, "shift_function", wlf);
   json_t *arr = json_object();
   json_object_set_new(arr, "type", json_string("Arrhenius"));
   json_object_set_new(arr, "activation_energy",
                       estimate(r->arrhenius_Ea, r->arrhenius_Ea_se, "J/mol"));
-  json_object_set_new(arr, "rms_log10_aT", json_real(r->arrhenius_rms));
+  json_object_set_new(arr, "rms_log10_aT", jnum(r->arrhenius_rms));
   json_object_set_new(t, "arrhenius", arr);
   json_t *list = json_array();
   for (size_t i = 0; i < r->n_temps; ++i) {
     json_t *o = json_object();
-    json_object_set_new(o, "temperature_C", json_real(r->temperature_c[i]));
-    json_object_set_new(o, "log10_aT", json_real(r->log10_aT[i]));
-    json_object_set_new(o, "log10_aT_stderr", json_real(r->log10_aT_se[i]));
-    json_object_set_new(o, "overlap_log10_aT", json_real(r->overlap_log10_aT[i]));
+    json_object_set_new(o, "temperature_C", jnum(r->temperature_c[i]));
+    json_object_set_new(o, "log10_aT", jnum(r->log10_aT[i]));
+    json_object_set_new(o, "log10_aT_stderr", jnum(r->log10_aT_se[i]));
+    json_object_set_new(o, "overlap_log10_aT", jnum(r->overlap_log10_aT[i]));
     json_object_set_new(o, "points", json_integer((json_int_t)r->n_points[i]));
     json_array_append_new(list, o);
   }
@@ -146,16 +149,16 @@ static json_t *result_json(const deap_dma_sweep *s, const deap_dma_result *r) {
   }
   json_object_set_new(p, "terms", terms);
   json_t *win = json_array();
-  json_array_append_new(win, json_real(r->omega_min));
-  json_array_append_new(win, json_real(r->omega_max));
+  json_array_append_new(win, jnum(r->omega_min));
+  json_array_append_new(win, jnum(r->omega_max));
   json_object_set_new(p, "omega_window_rad_s", win);
   json_object_set_new(p, "selection", json_string(r->selection));
   json_object_set_new(root, "prony", p);
   json_t *e = json_object();
-  json_object_set_new(e, "storage_rms", json_real(r->storage_rms_pct));
-  json_object_set_new(e, "storage_max", json_real(r->storage_max_pct));
-  json_object_set_new(e, "loss_rms", json_real(r->loss_rms_pct));
-  json_object_set_new(e, "loss_max", json_real(r->loss_max_pct));
+  json_object_set_new(e, "storage_rms", jnum(r->storage_rms_pct));
+  json_object_set_new(e, "storage_max", jnum(r->storage_max_pct));
+  json_object_set_new(e, "loss_rms", jnum(r->loss_rms_pct));
+  json_object_set_new(e, "loss_max", jnum(r->loss_max_pct));
   json_object_set_new(root, "error_pct", e);
   json_object_set_new(root, "warnings", json_string(r->warnings));
   return root;
@@ -178,7 +181,8 @@ static void print_text(const deap_dma_sweep *s, const deap_dma_result *r) {
   for (size_t i = 0; i < r->n_temps; ++i)
     printf("  %10.4g %6zu %9.4f +- %-6.4f %10.4f %10.4f %10.4f\n", r->temperature_c[i],
            r->n_points[i], r->log10_aT[i], 1.96 * r->log10_aT_se[i], r->overlap_log10_aT[i],
-           deap_dma_wlf(r, r->temperature_c[i]), deap_dma_arrhenius(r, r->temperature_c[i]));
+           r->n_temps > 1 ? deap_dma_wlf(r, r->temperature_c[i]) : 0,
+           r->n_temps > 1 ? deap_dma_arrhenius(r, r->temperature_c[i]) : 0);
   char c1[64], c2[64], ea[64];
   if (r->n_temps < 2) {
     printf("One temperature: no shifts, no WLF or Arrhenius.\n");
