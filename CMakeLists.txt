@@ -224,7 +224,7 @@ add_custom_target(deapfit_man ALL DEPENDS ${PROJECT_BINARY_DIR}/deapfit.1)
 
 # Benchmarks and tools written in C, built but never run by the test suite.
 set(DEAP_TOOLS bench_fit bench_fold bench_joint bench_lsq bench_qlv bench_read bench_sim
-    bench_speed_error bench_uq fuzz_params fuzz_record fuzz_scene)
+    bench_speed_error bench_uq fuzz_dma fuzz_params fuzz_record fuzz_scene)
 foreach(name ${DEAP_TOOLS})
   add_executable(${name} tools/${name}.c)
   set_target_properties(${name} PROPERTIES LINKER_LANGUAGE CXX)
@@ -305,7 +305,7 @@ if(BUILD_TESTING AND DEAP_BUILD_TESTING)
   endforeach()
   # The fuzz targets' entry points (tools/fuzz_*.c, renamed) for the corpus replay.
   target_sources(test_fuzz_replay PRIVATE tests/fuzz_entry_record.c tests/fuzz_entry_params.c
-                                          tests/fuzz_entry_scene.c)
+                                          tests/fuzz_entry_scene.c tests/fuzz_entry_dma.c)
   target_include_directories(test_fuzz_replay PRIVATE ${PROJECT_SOURCE_DIR}/tools)
   add_dependencies(test_help deapfit_man) # test_help reads the generated man page
   # PLplot's driver loader and fontconfig keep allocations to the end of the process (sanitized

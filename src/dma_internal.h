@@ -9,6 +9,11 @@
 #define M_PI 3.14159265358979323846
 #endif
 
+/* deap_dma_read on bytes in memory (label names them in messages and the sweep's path; its
+ * sha256 is left empty). The fuzz target uses this. */
+int deap__dma_parse_buffer(const char *label, const unsigned char *buf, size_t len,
+                           deap_dma_sweep **out, deap_error *err);
+
 /* The free shifts of the sweep's groups taken in order[0..out->n_temps) (ascending temperature)
  * by pairwise overlap of log E' and log E'' of neighbours (a cubic in log f of each curve, the
  * other curve's points inside its range compared with it), chained from out->reference_index.

@@ -419,21 +419,24 @@ static int parse_lines(dma_reader *r, char *text, size_t len) {
   return group_rows(r);
 }
 
-int deap_dma_read(const char *path, deap_dma_sweep **out, deap_error *err) {
+int deap__dma_parse_buffer(const char *label, const unsigned char *buf, size_t len,
+                           deap_dma_sweep **out, deap_error *err) {
   if (out) *out = NULL;
-  if (!path || !out) return DEAP_FAIL(err, DEAP_EINVAL, "deap_dma_read: NULL argument");
+  if (!label || !out || (!buf && len))
+    return DEAP_FAIL(err, DEAP_EINVAL, "deap_dma_read: NULL argument");
   deap_error_clear(err);
-  char *text = NULL;
-  size_t len = 0;
-  int rc = deap__read_capped(path, DMA_MAX_BYTES, "DMA file", &text, &len, err);
-  if (rc) return rc;
-  dma_reader r = {.path = path, .err = err};
+  char *text = malloc(len + 1); /* the fields are cut in place */
+  dma_reader r = {.path = label, .err = err};
   r.s = calloc(1, sizeof *r.s);
   r.loc = newlocale(LC_NUMERIC_MASK, "C", (locale_t)0);
-  if (!r.s || r.loc == (locale_t)0) rc = DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
-  if (!rc) rc = parse_lines(&r, text, len);
-  if (!rc && !(r.s->path = strdup(path))) rc = DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
-  if (!rc) rc = deap_sha256_file(path, r.s->sha256, err);
+  int rc = 0;
+  if (!text || !r.s || r.loc == (locale_t)0) rc = DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+  if (!rc) {
+    if (len) memcpy(text, buf, len);
+    text[len] = '\0';
+    rc = parse_lines(&r, text, len);
+  }
+  if (!rc && !(r.s->path = strdup(label))) rc = DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
   if (r.loc != (locale_t)0) freelocale(r.loc);
   free(r.set_value);
   free(text);
@@ -443,6 +446,23 @@ int deap_dma_read(const char *path, deap_dma_sweep **out, deap_error *err) {
   }
   *out = r.s;
   return 0;
+}
+
+int deap_dma_read(const char *path, deap_dma_sweep **out, deap_error *err) {
+  if (out) *out = NULL;
+  if (!path || !out) return DEAP_FAIL(err, DEAP_EINVAL, "deap_dma_read: NULL argument");
+  deap_error_clear(err);
+  char *text = NULL;
+  size_t len = 0;
+  int rc = deap__read_capped(path, DMA_MAX_BYTES, "DMA file", &text, &len, err);
+  if (rc) return rc;
+  rc = deap__dma_parse_buffer(path, (const unsigned char *)text, len, out, err);
+  free(text);
+  if (!rc && (rc = deap_sha256_file(path, (*out)->sha256, err)) != 0) {
+    deap_dma_sweep_free(*out);
+    *out = NULL;
+  }
+  return rc;
 }
 
 void deap_dma_sweep_free(deap_dma_sweep *s) {

@@ -1,5 +1,5 @@
 /* Replays every file under tests/corpus (the reader's cases, the parameter and scene seeds, and
- * every input a fuzz run found: tests/corpus/fuzz/) through the three fuzz targets' libFuzzer
+ * every input a fuzz run found: tests/corpus/fuzz/) through the four fuzz targets' libFuzzer
  * entry points, built here without libFuzzer (tools/fuzz.sh runs them with it). An entry point
  * aborts when its parser breaks its contract, so a regression fails this test under any build,
  * the ASan/UBSan one included; the file is named on stdout before each call. */
@@ -14,13 +14,16 @@
 int deap_fuzz_entry_record(const uint8_t *data, size_t size);
 int deap_fuzz_entry_params(const uint8_t *data, size_t size);
 int deap_fuzz_entry_scene(const uint8_t *data, size_t size);
+int deap_fuzz_entry_dma(const uint8_t *data, size_t size);
 
 typedef struct paths {
   char **v;
   size_t n, cap;
 } paths;
 
-static int cmp(const void *a, const void *b) { return strcmp(*(char *const *)a, *(char *const *)b); }
+static int cmp(const void *a, const void *b) {
+  return strcmp(*(char *const *)a, *(char *const *)b);
+}
 
 /* Every regular file below dir, recursively. */
 static void walk(const char *dir, paths *out) {
@@ -74,9 +77,9 @@ int main(void) {
     fprintf(stderr, "only %zu corpus files\n", all.n);
     return 1;
   }
-  int (*const entry[3])(const uint8_t *, size_t) = {deap_fuzz_entry_record, deap_fuzz_entry_params,
-                                                    deap_fuzz_entry_scene};
-  static const char *const name[3] = {"record", "params", "scene"};
+  int (*const entry[4])(const uint8_t *, size_t) = {deap_fuzz_entry_record, deap_fuzz_entry_params,
+                                                    deap_fuzz_entry_scene, deap_fuzz_entry_dma};
+  static const char *const name[4] = {"record", "params", "scene", "dma"};
   for (size_t i = 0; i < all.n; i++) {
     size_t n;
     uint8_t *data = slurp(all.v[i], &n);
@@ -84,7 +87,7 @@ int main(void) {
       fprintf(stderr, "cannot read %s\n", all.v[i]);
       return 1;
     }
-    for (int t = 0; t < 3; t++) {
+    for (int t = 0; t < 4; t++) {
       printf("%s <- %s\n", name[t], all.v[i] + strlen(DEAP_SOURCE_DIR) + 1);
       fflush(stdout);
       entry[t](data, n);
@@ -92,7 +95,7 @@ int main(void) {
     free(data);
     free(all.v[i]);
   }
-  printf("replayed %zu files through 3 targets\n", all.n);
+  printf("replayed %zu files through 4 targets\n", all.n);
   free(all.v);
   return 0;
 }

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Fuzzes every parser with libFuzzer + ASan + UBSan: builds tools/fuzz_{record,params,scene}.c
 # with clang -fsanitize=fuzzer,address,undefined and runs each for SECONDS (default 60), seeded
-# with tests/corpus (every file, all three targets) and the repository's own JSON files.
+# with tests/corpus (every file, all four targets) and the repository's own JSON files.
 #
 #   tools/fuzz.sh [SECONDS]            all targets, one after the other
 #   FUZZ_TARGETS="params scene" tools/fuzz.sh 600
@@ -11,12 +11,12 @@
 # Needs clang with libFuzzer (Debian: clang; `tools/setup.sh --fuzz` installs it). Exit status 0
 # when no target found anything; 1 with the crashing inputs listed (FUZZ_DIR/TARGET/crash-*,
 # leak-*, timeout-*, oom-*). Turn a finding into tests/corpus/fuzz/NAME and fix it: the CTest
-# test_fuzz_replay then replays it through all three targets in every build.
+# test_fuzz_replay then replays it through all four targets in every build.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 secs=${1:-60}
 out=${FUZZ_DIR:-/tmp/deapfit-fuzz}
-targets=${FUZZ_TARGETS:-record params scene}
+targets=${FUZZ_TARGETS:-record params scene dma}
 cc=${CC:-clang}
 command -v "$cc" >/dev/null || { echo "fuzz.sh: $cc not found (tools/setup.sh --fuzz installs clang)" >&2; exit 2; }
 
@@ -33,6 +33,8 @@ libs[record]="-lcsv -lcrypto -lgsl -lgslcblas -pthread -lm"
 sources[params]="tools/fuzz_params.c src/params*.c src/io.c src/units.c src/error.c src/model.c src/qlv.c src/version.c src/read_capped.c"
 libs[params]="-ljansson -lcrypto -lgsl -lgslcblas -lm"
 sources[scene]="tools/fuzz_scene.c src/scene.c src/error.c src/model.c src/read_capped.c"
+sources[dma]="tools/fuzz_dma.c src/dma_read.c src/record_number.c src/units.c src/error.c src/read_capped.c src/record.c src/record_csv.c src/record_columns.c src/record_check.c src/model.c"
+libs[dma]="-lcsv -lcrypto -lgsl -lgslcblas -pthread -lm"
 libs[scene]="-ljansson -lgsl -lgslcblas -lm"
 
 status=0
