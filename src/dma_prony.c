@@ -360,6 +360,15 @@ static int prony_search(master *m, const double *shift0, const double *shift_x, 
     return DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
   }
   out->aicc = best;
+  size_t most = (DEAP_LSQ_MAX_PARAMS - 1 - m->n_shift) / 2; /* the solver's parameter cap */
+  if (most > DEAP_DMA_MAX_TERMS) most = DEAP_DMA_MAX_TERMS;
+  if (kmin != kmax && bestK == kmax && (size_t)kmax < most) {
+    const size_t wl = strlen(out->warnings);
+    snprintf(out->warnings + wl, sizeof out->warnings - wl,
+             "%sAICc chose the most terms tried (%d): more may fit better (prony_terms up to "
+             "%zu here)",
+             wl ? "; " : "", kmax, most);
+  }
   prony_report(m, shift0, b->bx, b->bcov, bestK, out);
   if (m->n_shift) { /* the refined shifts and their covariance, the reference at 0 */
     const size_t n = out->n_temps, ref = out->reference_index, o = 1 + 2 * (size_t)bestK;

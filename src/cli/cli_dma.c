@@ -264,16 +264,19 @@ int cli_dma_main(int argc, char **argv) {
     code = rc == DEAP_EDATA || rc == DEAP_EINVAL ? CLI_EINPUT : CLI_EFIT;
   }
   json_t *root = rc ? NULL : result_json(s, r);
-  char *text =
+  char *dumped =
       root ? json_dumps(root, JSON_INDENT(2) | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(17))
            : NULL;
+  char *text = dumped ? malloc(strlen(dumped) + 2) : NULL; /* with its final newline */
+  if (text) strcat(strcpy(text, dumped), "\n");
+  free(dumped);
   if (!rc && !text) code = cli_out_of_memory();
   if (text && output && deap_atomic_write_string(output, force, text, &err)) {
     cli_print_error(&err);
     code = CLI_EOUTPUT;
   }
-  if (text && json) printf("%s\n", text);
-  else if (text) print_text(s, r);
+  if (text && json) fputs(text, stdout);
+  else if (text && !(output && !strcmp(output, "-"))) print_text(s, r); /* -o -: the JSON */
   free(text);
   json_decref(root);
   free(r);
