@@ -18,7 +18,8 @@ typedef struct opt_line {
 } opt_line;
 
 static const char *const commands[] = {"main",  "fit",   "batch", "predict", "simulate",  "check",
-                                       "measure", "sweep", "synth", "refit",   "reference", "export"};
+                                       "measure", "dma", "sweep", "synth", "refit", "reference",
+                                       "export"};
 #define N_COMMANDS (sizeof commands / sizeof commands[0])
 
 /* The word that starts the command line of a command ("" for the main job, "fit" for batch). */
@@ -118,6 +119,7 @@ static void test_one_exit_code_per_error_kind(void **state) {
       {"simulate", "simulate /nonexistent/p.json"},
       {"check", "check /nonexistent/p.json"},
       {"measure", "measure /nonexistent/trace.csv"},
+      {"dma", "dma /nonexistent/sweep.csv"},
       {"sweep", "sweep /nonexistent/p.json --kind area"},
       {"synth", "synth /nonexistent/p.json -o s.csv"},
       {"refit", "refit /nonexistent/p.json --json"},
