@@ -60,6 +60,9 @@ set(DEAP_LIB_SOURCES
     src/check_qa.c
     src/check_reference.c
     src/check_reference_json.c
+    src/dma_prony.c
+    src/dma_read.c
+    src/dma_shift.c
     src/error.c
     src/fe_export.c
     src/fidelity.c
@@ -115,6 +118,7 @@ endif()
 set(DEAP_PUBLIC_HEADERS
     include/deapfit/check.h
     include/deapfit/deapfit.h
+    include/deapfit/dma.h
     include/deapfit/error.h
     include/deapfit/export.h
     include/deapfit/fe_export.h
@@ -180,6 +184,7 @@ add_executable(deapfit_cli
     src/cli/cli_batch.c
     src/cli/cli_check.c
     src/cli/cli_common.c
+    src/cli/cli_dma.c
     src/cli/cli_progress.c
     src/cli/cli_export.c
     src/cli/cli_fit.c
@@ -219,7 +224,7 @@ add_custom_target(deapfit_man ALL DEPENDS ${PROJECT_BINARY_DIR}/deapfit.1)
 
 # Benchmarks and tools written in C, built but never run by the test suite.
 set(DEAP_TOOLS bench_fit bench_fold bench_joint bench_lsq bench_qlv bench_read bench_sim
-    bench_speed_error bench_uq fuzz_params fuzz_record fuzz_scene)
+    bench_speed_error bench_uq fuzz_dma fuzz_params fuzz_record fuzz_scene)
 foreach(name ${DEAP_TOOLS})
   add_executable(${name} tools/${name}.c)
   set_target_properties(${name} PROPERTIES LINKER_LANGUAGE CXX)
@@ -277,12 +282,13 @@ install(FILES ${PROJECT_BINARY_DIR}/deapfit.pc DESTINATION ${CMAKE_INSTALL_LIBDI
 # ---------------------------------------------------------------------------------------------
 if(BUILD_TESTING AND DEAP_BUILD_TESTING)
   set(DEAP_TESTS test_annulus test_annulus_cauchy test_bench_trace test_check test_cli test_cli_data
-      test_cli_fit test_cli_opts test_cli_robust test_corpus test_cv test_export test_export_ccx
-      test_fit test_fit_factor test_fit_stream test_formulation test_fuzz_replay test_hard
-      test_hard_sim test_help test_io test_lsq test_lsq_errors test_measure test_model test_nnls
-      test_params test_params_read test_plot test_prony_fit test_prony_joint test_prony_terms
-      test_qa test_qlv test_record test_record_number test_record_stream test_result_access
-      test_rowqr test_sim test_sim_cycles test_sim_film test_sim_ledger test_slack test_uncertainty)
+      test_cli_fit test_cli_opts test_cli_robust test_corpus test_cv test_dma test_dma_synth
+      test_export test_export_ccx test_fit test_fit_factor test_fit_stream test_formulation
+      test_fuzz_replay test_hard test_hard_sim test_help test_io test_lsq test_lsq_errors
+      test_measure test_model test_nnls test_params test_params_read test_plot test_prony_fit
+      test_prony_joint test_prony_terms test_qa test_qlv test_record test_record_number
+      test_record_stream test_result_access test_rowqr test_sim test_sim_cycles test_sim_film
+      test_sim_ledger test_slack test_uncertainty)
   foreach(name ${DEAP_TESTS})
     add_executable(${name} tests/${name}.c tests/testutil.c)
     set_target_properties(${name} PROPERTIES LINKER_LANGUAGE CXX)
@@ -299,7 +305,7 @@ if(BUILD_TESTING AND DEAP_BUILD_TESTING)
   endforeach()
   # The fuzz targets' entry points (tools/fuzz_*.c, renamed) for the corpus replay.
   target_sources(test_fuzz_replay PRIVATE tests/fuzz_entry_record.c tests/fuzz_entry_params.c
-                                          tests/fuzz_entry_scene.c)
+                                          tests/fuzz_entry_scene.c tests/fuzz_entry_dma.c)
   target_include_directories(test_fuzz_replay PRIVATE ${PROJECT_SOURCE_DIR}/tools)
   add_dependencies(test_help deapfit_man) # test_help reads the generated man page
   # PLplot's driver loader and fontconfig keep allocations to the end of the process (sanitized
