@@ -80,6 +80,7 @@ set(DEAP_LIB_SOURCES
     src/measure.c
     src/model.c
     src/params.c
+    src/params_covariance.c
     src/params_access.c
     src/prony.c
     src/qlv.c
@@ -277,7 +278,7 @@ if(BUILD_TESTING AND DEAP_BUILD_TESTING)
       test_help test_io test_lsq test_lsq_errors test_measure test_model test_nnls test_params
       test_params_read test_plot test_prony_fit test_prony_joint test_prony_terms test_qa test_qlv
       test_record test_record_number test_record_stream test_result_access test_rowqr test_sim
-      test_sim_film test_sim_ledger test_slack test_uncertainty)
+      test_sim_film test_sim_ledger test_slack test_uncertainty test_robust_inputs)
   foreach(name ${DEAP_TESTS})
     add_executable(${name} tests/${name}.c tests/testutil.c)
     set_target_properties(${name} PROPERTIES LINKER_LANGUAGE CXX)

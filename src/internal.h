@@ -49,6 +49,19 @@ void deap__gsl_quiet(void);
 int deap__read_capped(const char *path, size_t cap, const char *what, char **text, size_t *len,
                       deap_error *err);
 
+/* Tolerances of a covariance read from a file (src/params_covariance.c): |C_ij - C_ji| at most
+ * DEAP_COV_SYMMETRY_TOL * sqrt(C_ii C_jj); every eigenvalue of its correlation matrix at least
+ * -DEAP_COV_PSD_TOL (a fit's own covariance, printed to 17 digits, has them >= -1e-12). */
+#define DEAP_COV_SYMMETRY_TOL 1e-9
+#define DEAP_COV_PSD_TOL 1e-6
+
+/* Check the n x n covariance cov (row stride stride) of the parameters names[0..n) of a set with
+ * n_prony Prony terms, read from label's key: names known and distinct, entries finite,
+ * variances >= 0, symmetric and positive semi-definite within the tolerances above. Returns 0, or
+ * DEAP_EDATA naming label, the key and the reason (DEAP_ENOMEM). */
+int deap__covariance_check(const char *label, const char *key, size_t n, const char *const *names,
+                           const double *cov, size_t stride, int n_prony, deap_error *err);
+
 #ifdef __cplusplus
 }
 #endif

@@ -420,28 +420,56 @@ static int parse_prony(json_t *prony, deap_params *p, const where_ctx *w) {
   return DEAP_OK;
 }
 
+/* "covariance": {"names": [...], "matrix": [[...], ...]}. A matrix that is empty, null or all
+ * null means the set has none (deapfit writes [] for a fit without one); any other matrix must be
+ * a covariance of the named parameters (deap__covariance_check), or the file is refused. */
 static int parse_covariance(json_t *cov, deap_params *p, const where_ctx *w) {
   json_t *names = json_object_get(cov, "names"), *m = json_object_get(cov, "matrix");
-  size_t n = json_is_array(names) ? json_array_size(names) : 0;
-  if (n > DEAP_MAX_FIT_PARAMS) n = 0;
-  p->n_fit_params = n;
+  if (!json_is_array(names))
+    return deap__fail(w->err, DEAP_EPARSE, w->label, 0, 0, NULL,
+                      "\"covariance.names\" must be an array of parameter names");
+  const size_t n = json_array_size(names);
+  if (n > DEAP_MAX_FIT_PARAMS)
+    return deap__fail(w->err, DEAP_EDATA, w->label, 0, 0, NULL,
+                      "\"covariance.names\" has %zu names; at most %d parameters are fitted", n,
+                      DEAP_MAX_FIT_PARAMS);
+  const char *np[DEAP_MAX_FIT_PARAMS];
   for (size_t i = 0; i < n; i++) {
     const char *s = json_string_value(json_array_get(names, i));
-    deap__strlcpy(p->names[i], s ? s : "", DEAP_NAME_LEN);
+    if (!s || strlen(s) >= DEAP_NAME_LEN)
+      return deap__fail(w->err, DEAP_EPARSE, w->label, 0, 0, NULL,
+                        "\"covariance.names[%zu]\" must be a parameter name (a string)", i);
+    deap__strlcpy(p->names[i], s, DEAP_NAME_LEN);
+    np[i] = p->names[i];
   }
-  if (!json_is_array(m) || json_array_size(m) != n || n == 0) return DEAP_OK;
-  p->has_covariance = 1;
+  p->n_fit_params = n;
+  if (!m || json_is_null(m) || (json_is_array(m) && json_array_size(m) == 0)) return DEAP_OK;
+  if (!json_is_array(m) || json_array_size(m) != n)
+    return deap__fail(w->err, DEAP_EDATA, w->label, 0, 0, NULL,
+                      "\"covariance.matrix\" must be %zu x %zu (one row and column per name in "
+                      "\"covariance.names\"), got %s", n, n,
+                      json_is_array(m) ? "another number of rows" : "no array");
+  size_t n_null = 0;
   for (size_t i = 0; i < n; i++) {
     json_t *row = json_array_get(m, i);
     if (!json_is_array(row) || json_array_size(row) != n)
-      return deap__fail(w->err, DEAP_EPARSE, w->label, 0, 0, NULL,
-                       "\"covariance.matrix\" must be %zu x %zu", n, n);
+      return deap__fail(w->err, DEAP_EDATA, w->label, 0, 0, NULL,
+                        "\"covariance.matrix\" must be %zu x %zu (one row and column per name in "
+                        "\"covariance.names\"): row %zu is not %zu numbers", n, n, i, n);
     for (size_t j = 0; j < n; j++) {
       json_t *v = json_array_get(row, j);
+      if (!json_is_number(v) && !json_is_null(v))
+        return deap__fail(w->err, DEAP_EPARSE, w->label, 0, 0, NULL,
+                          "\"covariance.matrix[%zu][%zu]\" must be a number", i, j);
+      n_null += json_is_null(v);
       p->covariance[i * DEAP_MAX_FIT_PARAMS + j] = json_is_number(v) ? json_number_value(v) : NAN;
     }
   }
-  return DEAP_OK;
+  if (n_null == n * n) return DEAP_OK; /* a fit whose covariance was undefined */
+  int rc = deap__covariance_check(w->label, "covariance.matrix", n, np, p->covariance,
+                                  DEAP_MAX_FIT_PARAMS, p->material.n_prony, w->err);
+  if (!rc) p->has_covariance = 1;
+  return rc;
 }
 
 static void parse_fit_summary(json_t *fit, deap_params *p, const where_ctx *w) {
@@ -475,6 +503,9 @@ static int parse_root(json_t *root, deap_params *p, const where_ctx *w) {
   if (prony && !json_is_null(prony) && (rc = parse_prony(prony, p, w))) return rc;
   if ((rc = read_model(root, w->label, &p->material, w->err))) return rc;
   json_t *cov = json_object_get(root, "covariance");
+  if (cov && !json_is_null(cov) && !json_is_object(cov))
+    return deap__fail(w->err, DEAP_EPARSE, w->label, 0, 0, NULL,
+                      "\"covariance\" must be an object with \"names\" and \"matrix\"");
   if (json_is_object(cov) && (rc = parse_covariance(cov, p, w))) return rc;
   json_t *fit = json_object_get(root, "fit");
   if (json_is_object(fit)) parse_fit_summary(fit, p, w);

@@ -125,6 +125,12 @@ static int read_bootstrap(json_t *blk, const char *path, deap_param_dist *d, dea
       cov[i * MP + k] = json_number_value(v);
     }
   }
+  char names_buf[MP][16];
+  const char *np[MP];
+  for (size_t i = 0; i < d->n; i++) np[i] = deap_uq_param_name(i, names_buf[i], sizeof names_buf[i]);
+  int rc = deap__covariance_check(path, "covariance_bootstrap.covariance", d->n, np, cov, MP,
+                                  d->material.n_prony, err);
+  if (rc) return rc;
   for (size_t i = 0; i < d->n; i++)
     for (size_t k = 0; k < d->n; k++) d->covariance[i * MP + k] = cov[i * MP + k];
   d->method = DEAP_UQ_BLOCK_BOOTSTRAP;

@@ -8,7 +8,8 @@
 #include <string.h>
 
 /* Known answer: two Prony terms, a 3 x 3 covariance over C10, g_1, tau_1 with distinct entries
- * (a transposed, strided or scaled copy cannot match). */
+ * (a strided or scaled copy cannot match; symmetric and positive definite, as the reader
+ * requires: diagonally dominant). */
 static const char *KNOWN =
     "{\"schema\": \"deapfit.params/1\","
     " \"yeoh\": {\"C10\": {\"value\": 35000.5, \"stderr\": 18.25},"
@@ -20,7 +21,7 @@ static const char *KNOWN =
     "                       {\"g\": {\"value\": 0.25, \"stderr\": 0.02},"
     "                        \"tau\": {\"value\": 60.0, \"stderr\": 0.5}}]},"
     " \"covariance\": {\"names\": [\"C10\", \"g_1\", \"tau_1\"],"
-    "                \"matrix\": [[1, 2, 3], [4, 5, 6], [7, 8, 9]]},"
+    "                \"matrix\": [[9, 2, 3], [2, 8, 1], [3, 1, 7]]},"
     " \"fit\": {\"backend\": \"gsl\", \"converged\": true, \"cost\": 0.0125, \"rms_Pa\": 473.5,"
     "         \"r2\": 0.99975}}";
 
@@ -92,8 +93,9 @@ static void test_known_file(void **state) {
   assert_int_equal(needed, 9);
   for (int i = 0; i < 10; i++) assert_true(cov[i] == -1); /* untouched */
   assert_int_equal(deap_params_covariance(p, cov, 10, NULL), DEAP_OK);
+  static const double want[9] = {9, 2, 3, 2, 8, 1, 3, 1, 7};
   for (int i = 0; i < 9; i++)
-    if (cov[i] != i + 1) fail_msg("covariance[%d] = %g, expected %d (row-major)", i, cov[i], i + 1);
+    if (cov[i] != want[i]) fail_msg("covariance[%d] = %g, expected %g", i, cov[i], want[i]);
   assert_true(cov[9] == -1); /* only count^2 entries written */
 
   assert_true(deap_params_cost(p) == 0.0125);

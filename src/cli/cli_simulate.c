@@ -140,7 +140,15 @@ int deap_cli_load_material(const char *path, deap_material *mat) {
   }
   deap_error err;
   deap_error_clear(&err);
-  const int rc = deap_params_read(path, p, &err);
+  int rc = deap_params_read(path, p, &err);
+  deap_param_dist *d = rc ? NULL : malloc(sizeof *d);
+  if (!rc && !d) {
+    snprintf(err.message, sizeof err.message, "out of memory");
+    rc = err.code = DEAP_ENOMEM;
+  }
+  /* its covariances too, before any work: a bad "covariance_bootstrap" is bad input (exit 3) */
+  if (!rc) rc = deap_uq_dist_read(path, d, &err);
+  free(d);
   if (rc) {
     cli_print_error(&err);
     free(p);

@@ -1,0 +1,172 @@
+/* Issue 24, second robustness pass: what the readers and the output checks used to take silently.
+ * Covariances ("covariance", "covariance_bootstrap") refused with the key and a reason when they
+ * are not a covariance of the set's parameters (wrong size, unknown or repeated names, not finite,
+ * a negative variance, asymmetric, not positive semi-definite), and the command exiting 3 (bad
+ * input) before any work. Oracles: matrices built by hand whose defect is known (an eigenvalue
+ * -21 of [[1, 22], [22, 1]] in correlation), and the project's own fit read back. */
+#define _DEFAULT_SOURCE
+#include "cli_fixture.h"
+#include "deapfit/params.h"
+#include "deapfit/uncertainty.h"
+#include "params_internal.h" /* has_covariance is what these tests check */
+
+#define FIT_FILE DEAP_SOURCE_DIR "/fits/vhb4910-synthetic.json"
+
+/* A parameter file with one Prony term and the given "covariance" member (a JSON fragment). */
+static char *with_cov(const char *cov) {
+  char *t = malloc(8192);
+  assert_non_null(t);
+  snprintf(t, 8192,
+           "{\"schema\": \"deapfit.params/1\",\n"
+           " \"yeoh\": {\"C10\": {\"value\": 35000}, \"C20\": {\"value\": -200}, \"C30\": {\"value\": 5}},\n"
+           " \"prony\": {\"terms\": [{\"g\": {\"value\": 0.4}, \"tau\": {\"value\": 2}}]},\n"
+           " \"covariance\": %s}\n", cov);
+  return t;
+}
+
+/* Parse text; the status, the message into msg and has_covariance into *has. */
+static int parse_cov(const char *cov, char *msg, size_t n, int *has) {
+  char *t = with_cov(cov);
+  deap_params *p = malloc(sizeof *p);
+  assert_non_null(p);
+  deap_error e;
+  deap_error_clear(&e);
+  const int rc = deap_params_parse(t, "p.json", p, &e);
+  snprintf(msg, n, "%s", e.message);
+  *has = p->has_covariance;
+  free(p);
+  free(t);
+  return rc;
+}
+
+#define EXPECT_COV_REFUSED(cov, needle)                                                        \
+  do {                                                                                         \
+    char m_[1024];                                                                             \
+    int has_;                                                                                  \
+    const int rc_ = parse_cov((cov), m_, sizeof m_, &has_);                                    \
+    if (rc_ == 0) fail_msg("accepted: %s", (cov));                                             \
+    if (!strstr(m_, (needle))) fail_msg("message '%s' lacks '%s'", m_, (needle));              \
+    if (!strstr(m_, "covariance")) fail_msg("message '%s' does not name the key", m_);         \
+  } while (0)
+
+#define NAMES3 "\"names\": [\"C10\", \"g_1\", \"tau_1\"]"
+
+static void test_covariance_checked_when_read(void **state) {
+  (void)state;
+  char m[1024];
+  int has = 0;
+  /* a valid one: diagonal variances with a correlation of 0.5 between C10 and g_1 */
+  assert_int_equal(parse_cov("{" NAMES3 ", \"matrix\": [[100, 5e-3, 0], [5e-3, 1e-6, 0], [0, 0, 0.01]]}",
+                             m, sizeof m, &has), 0);
+  assert_true(has);
+  /* none ([] is what the writer puts for a fit without one; all null an undefined one) */
+  assert_int_equal(parse_cov("{" NAMES3 ", \"matrix\": []}", m, sizeof m, &has), 0);
+  assert_false(has);
+  assert_int_equal(parse_cov("{" NAMES3 ", \"matrix\": [[null, null, null], [null, null, null], "
+                             "[null, null, null]]}", m, sizeof m, &has), 0);
+  assert_false(has);
+  /* size: 2 x 2 for 3 names, 4 x 4, a ragged row, a string, a short name list */
+  EXPECT_COV_REFUSED("{" NAMES3 ", \"matrix\": [[1, 0], [0, 1]]}", "must be 3 x 3");
+  EXPECT_COV_REFUSED("{" NAMES3 ", \"matrix\": [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]}", "must be 3 x 3");
+  EXPECT_COV_REFUSED("{" NAMES3 ", \"matrix\": [[1, 0, 0], [0, 1], [0, 0, 1]]}", "row 1 is not 3");
+  EXPECT_COV_REFUSED("{" NAMES3 ", \"matrix\": \"identity\"}", "must be 3 x 3");
+  EXPECT_COV_REFUSED("{\"names\": [\"C10\", \"g_1\"], \"matrix\": [[1, 0, 0], [0, 1, 0], [0, 0, 1]]}",
+                     "must be 2 x 2");
+  EXPECT_COV_REFUSED("\"a string\"", "must be an object");
+  /* names: unknown, a Prony term the set does not have, repeated */
+  EXPECT_COV_REFUSED("{\"names\": [\"C99\", \"g_1\", \"tau_1\"], \"matrix\": [[1,0,0],[0,1,0],[0,0,1]]}",
+                     "\"C99\": not a parameter");
+  EXPECT_COV_REFUSED("{\"names\": [\"C10\", \"g_2\", \"tau_1\"], \"matrix\": [[1,0,0],[0,1,0],[0,0,1]]}",
+                     "\"g_2\": not a parameter");
+  EXPECT_COV_REFUSED("{\"names\": [\"C10\", \"g_1\", \"C10\"], \"matrix\": [[1,0,0],[0,1,0],[0,0,1]]}",
+                     "\"C10\" twice");
+  /* values: not finite (one null), a negative variance, asymmetric, not positive semi-definite */
+  EXPECT_COV_REFUSED("{" NAMES3 ", \"matrix\": [[1, 0, 0], [0, null, 0], [0, 0, 1]]}", "not a finite number");
+  EXPECT_COV_REFUSED("{" NAMES3 ", \"matrix\": [[-354, 0, 0], [0, 1, 0], [0, 0, 1]]}",
+                     "variance of C10 is -354");
+  EXPECT_COV_REFUSED("{" NAMES3 ", \"matrix\": [[1, 0.5, 0], [0.2, 1, 0], [0, 0, 1]]}", "not symmetric");
+  EXPECT_COV_REFUSED("{" NAMES3 ", \"matrix\": [[1, 22, 0], [22, 1, 0], [0, 0, 1]]}",
+                     "eigenvalue -21");
+  EXPECT_COV_REFUSED("{" NAMES3 ", \"matrix\": [[0, 1e-3, 0], [1e-3, 1, 0], [0, 0, 1]]}",
+                     "C10 has variance 0 but covariance");
+  /* within the tolerance: a correlation of exactly 1 (singular, PSD) is a covariance */
+  assert_int_equal(parse_cov("{" NAMES3 ", \"matrix\": [[4, 2e-3, 0], [2e-3, 1e-6, 0], [0, 0, 1]]}",
+                             m, sizeof m, &has), 0);
+  /* the project's own fit reads back with its covariance */
+  deap_params *p = malloc(sizeof *p);
+  deap_error e;
+  assert_int_equal(deap_params_read(FIT_FILE, p, &e), 0);
+  assert_true(p->has_covariance);
+  free(p);
+}
+
+/* The fit file with its covariance_bootstrap matrix changed by edit (row i, column k, value),
+ * or its names cut to n_names, written to dir/name. */
+static char *edited_fit(const cli_env *env, const char *name, int drop_last_row, int i, int k,
+                        double value) {
+  json_error_t je;
+  json_t *root = json_load_file(FIT_FILE, 0, &je);
+  assert_non_null(root);
+  json_t *m = json_object_get(json_object_get(root, "covariance_bootstrap"), "covariance");
+  assert_true(json_is_array(m));
+  if (drop_last_row) json_array_remove(m, json_array_size(m) - 1);
+  if (i >= 0) json_array_set_new(json_array_get(m, (size_t)i), (size_t)k, json_real(value));
+  char *path = path_in(env, name);
+  assert_int_equal(json_dump_file(root, path, JSON_INDENT(1)), 0);
+  json_decref(root);
+  return path;
+}
+
+static void test_bootstrap_covariance_checked_exit_3(void **state) {
+  cli_env *env = *state;
+  struct {
+    const char *name;
+    int drop, i, k;
+    double v;
+    const char *needle;
+  } cases[] = {
+      {"short.json", 1, -1, 0, 0, "must name the set's 9"},
+      {"negvar.json", 0, 0, 0, -354, "variance of C10 is -354"},
+      {"asym.json", 0, 0, 1, 1e9, "not symmetric"},
+  };
+  for (size_t c = 0; c < sizeof cases / sizeof *cases; c++) {
+    char *path = edited_fit(env, cases[c].name, cases[c].drop, cases[c].i, cases[c].k, cases[c].v);
+    deap_param_dist *d = malloc(sizeof *d);
+    deap_error e;
+    deap_error_clear(&e);
+    if (deap_uq_dist_read(path, d, &e) == 0) fail_msg("%s accepted", cases[c].name);
+    EXPECT_SUBSTR(e.message, cases[c].needle, cases[c].name);
+    EXPECT_SUBSTR(e.message, "covariance_bootstrap", cases[c].name);
+    free(d);
+    cli_result r = cli(env, "simulate %s --samples 4", cases[c].name);
+    EXPECT_RC(r, 3, cases[c].name);
+    EXPECT_SUBSTR(r.err, cases[c].needle, cases[c].name);
+    if (r.out[0]) fail_msg("%s: a report was printed before the refusal: %.200s", cases[c].name, r.out);
+    cli_free(&r);
+    free(path);
+  }
+  /* non positive semi-definite: C10 and C20 correlated beyond 1 */
+  json_error_t je;
+  json_t *root = json_load_file(FIT_FILE, 0, &je);
+  json_t *m = json_object_get(json_object_get(root, "covariance_bootstrap"), "covariance");
+  const double v0 = json_number_value(json_array_get(json_array_get(m, 0), 0));
+  const double v1 = json_number_value(json_array_get(json_array_get(m, 1), 1));
+  json_array_set_new(json_array_get(m, 0), 1, json_real(3 * sqrt(v0 * v1)));
+  json_array_set_new(json_array_get(m, 1), 0, json_real(3 * sqrt(v0 * v1)));
+  char *path = path_in(env, "npd.json");
+  assert_int_equal(json_dump_file(root, path, JSON_INDENT(1)), 0);
+  json_decref(root);
+  cli_result r = cli(env, "simulate npd.json --samples 4");
+  EXPECT_RC(r, 3, "non-PSD bootstrap covariance");
+  EXPECT_SUBSTR(r.err, "not positive semi-definite", "non-PSD bootstrap covariance");
+  cli_free(&r);
+  free(path);
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_covariance_checked_when_read),
+      cmocka_unit_test_setup_teardown(test_bootstrap_covariance_checked_exit_3, setup, teardown),
+  };
+  return cmocka_run_group_tests(tests, NULL, NULL);
+}
