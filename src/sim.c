@@ -186,6 +186,7 @@ deap_sim_options deap_sim_default_options(void) {
                             .cycles = 1,
                             .fidelity_tol = 1e-3,
                             .dynamic_step_budget = 20000,
+                            .max_steps = 0,
                             .samples_per_phase = 100,
                             .trajectory = NULL,
                             .user_data = NULL,

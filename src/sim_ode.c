@@ -191,12 +191,19 @@ int deap__sim_ode_phase(sim_run *r, int p, deap_error *err) {
   deap__sim_track(&r->tr, c, t, &x);
   const int cycles = r->o->cycles > 0 ? r->o->cycles : 1;
   const long cap = r->o->dynamic_step_budget > 0 ? r->o->dynamic_step_budget * cycles : 0;
+  const long limit = r->o->max_steps > 0 ? r->o->max_steps : 0;
   for (int n = 1; n <= nsm; n++) {
     const double ti = P->t0 + P->T * n / nsm;
-    if (cap > 0)
-      gsl_odeiv2_driver_set_nmax(d, (unsigned long)(cap > r->res->steps ? cap - r->res->steps : 1));
+    long left = cap > 0 ? (cap > r->res->steps ? cap - r->res->steps : 1) : 20000000L;
+    if (limit > 0 && limit - r->res->steps < left) left = limit > r->res->steps ? limit - r->res->steps : 1;
+    if (cap > 0 || limit > 0) gsl_odeiv2_driver_set_nmax(d, (unsigned long)left);
     const int g = gsl_odeiv2_driver_apply(d, &t, ti, y);
     r->res->steps += (long)d->n;
+    if (g == GSL_EMAXITER && limit > 0 && r->res->steps >= limit) {
+      rc = deap__fail(err, DEAP_ENOCONV, NULL, 0, 0, NULL, "the run exceeded its limit of %ld ODE "
+                      "steps (option max_steps) in phase %d at t = %.6g s", limit, p, t);
+      break;
+    }
     if (g == GSL_EMAXITER && cap > 0 && r->res->steps >= cap) {
       r->st->over_budget = 1;
       rc = deap__fail(err, DEAP_ENOCONV, NULL, 0, 0, NULL, "the dynamic run exceeded its budget "

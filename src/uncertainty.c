@@ -54,6 +54,7 @@ deap_uq_options deap_uq_default_options(void) {
                            .fd_step = 0.1,
                            .nonlinear_tol = 0.1,
                            .mc_reduce_tol = 0,
+                           .sample_max_steps = 0,
                            .sim = deap_sim_default_options(),
                            .progress = NULL,
                            .progress_data = NULL};
@@ -183,9 +184,13 @@ typedef struct jobs {
   double mc_shift[NO]; /* correction added to each Monte Carlo output (reduce_mc), else 0 */
   double *y;          /* n_jobs x NO outputs */
   unsigned char *crossed; /* n_jobs x NL */
+  unsigned char *over_budget; /* n_jobs: the job stopped at its step budget */
   int *status;
   atomic_size_t next, done;
   atomic_int cancel;
+  atomic_size_t mc_failed; /* Monte Carlo samples that failed so far */
+  size_t mc_fail_limit;    /* past it no interval can rest on DEAP_UQ_MIN_SAMPLE_SHARE: stop */
+  atomic_int hopeless;     /* set once mc_failed passed mc_fail_limit */
   int threads;
 } jobs;
 
@@ -254,7 +259,7 @@ static int worker(void *arg) {
     return 0;
   }
   for (;;) {
-    if (atomic_load(&J->cancel)) break;
+    if (atomic_load(&J->cancel) || atomic_load(&J->hopeless)) break;
     const size_t i = atomic_fetch_add(&J->next, 1);
     if (i >= J->end) break;
     const deap_sim_options so = i < J->n_fd ? J->sim_fd : J->sim_mc;
@@ -265,6 +270,10 @@ static int worker(void *arg) {
     u_to_material(J->c, u, &mat);
     deap_error e;
     J->status[i] = run_one(&mat, J->scene, &so, pin, NULL, r, J->y + i * NO, J->crossed + i * NL, &e);
+    J->over_budget[i] = J->status[i] == DEAP_ENOCONV && so.max_steps > 0 && r->steps >= so.max_steps;
+    if (i >= J->n_fd && J->status[i] && J->status[i] != DEAP_EUNSTABLE &&
+        atomic_fetch_add(&J->mc_failed, 1) + 1 > J->mc_fail_limit)
+      atomic_store(&J->hopeless, 1);
     const size_t d = atomic_fetch_add(&J->done, 1) + 1;
     if (wa->first && J->opt->progress &&
         J->opt->progress("propagating uncertainty", (double)d / (double)J->n_jobs,
@@ -323,7 +332,9 @@ static void mc_stats(const jobs *J, int o, double *scratch, deap_uq_output *out)
   }
   out->n_valid = m;
   out->mean_mc = out->sd_mc = out->ci95_mc[0] = out->ci95_mc[1] = NAN;
-  if (m < 2) return;
+  /* an interval of the survivors alone would describe the samples that happened to simulate */
+  out->too_few_samples = J->n_mc > 0 && (double)m < DEAP_UQ_MIN_SAMPLE_SHARE * (double)J->n_mc;
+  if (m < 2 || out->too_few_samples) return;
   double mean = 0, m2 = 0;
   for (size_t i = 0; i < m; i++) {
     const double d = scratch[i] - mean;
@@ -552,7 +563,14 @@ int deap_uq_propagate(const deap_param_dist *dist, const deap_scene *scene,
     J->y = malloc(J->n_jobs * NO * sizeof *J->y + 1);
     J->crossed = malloc(J->n_jobs * NL + 1);
     J->status = malloc(J->n_jobs * sizeof *J->status + 1);
-    if (!J->y || !J->crossed || !J->status) rc = DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+    J->over_budget = calloc(J->n_jobs + 1, 1);
+    if (!J->y || !J->crossed || !J->status || !J->over_budget) rc = DEAP_FAIL(err, DEAP_ENOMEM, "out of memory");
+    for (size_t i = 0; !rc && i < J->n_jobs; i++) { /* a job never run (stopped early): no value */
+      J->status[i] = DEAP_ESTOPPED;
+      for (int k = 0; k < NO; k++) J->y[i * NO + k] = NAN;
+      for (int l = 0; l < NL; l++) J->crossed[i * NL + l] = 0;
+    }
+    J->mc_fail_limit = (size_t)floor((1 - DEAP_UQ_MIN_SAMPLE_SHARE) * (double)J->n_mc + 1e-9);
   }
   if (!rc) {
     J->sim_fd = o.sim;
@@ -563,6 +581,13 @@ int deap_uq_propagate(const deap_param_dist *dist, const deap_scene *scene,
      * inertia bound: every job stays quasi-static on that plan, as asked (each would otherwise
      * spend the budget again before giving up). */
     if (res->centre.dynamic_steps_refused > 0) J->sim_fd.dynamics = DEAP_DYNAMICS_QUASI_STATIC;
+    /* every job's budget: a sample far out in the distribution (a near-singular film, a huge
+     * variance) may otherwise integrate for minutes; over it, it is counted and left out */
+    const long auto_steps = 100 * res->centre.steps;
+    res->sample_max_steps = o.sample_max_steps < 0 ? 0
+                            : o.sample_max_steps > 0 ? o.sample_max_steps
+                            : auto_steps > DEAP_UQ_SAMPLE_MIN_STEPS ? auto_steps : DEAP_UQ_SAMPLE_MIN_STEPS;
+    J->sim_fd.max_steps = res->sample_max_steps;
     J->sim_mc = J->sim_fd;
     rc = run_jobs(J, 0, J->n_fd);
   }
@@ -587,12 +612,19 @@ int deap_uq_propagate(const deap_param_dist *dist, const deap_scene *scene,
     res->method = dist->method;
     res->n_params = c.n;
     res->n_samples = (int)J->n_mc;
+    res->stopped_early = atomic_load(&J->hopeless);
     for (size_t i = 0; i < J->n_mc; i++) {
       const int s = J->status[J->n_fd + i];
       if (s && s != DEAP_EUNSTABLE) res->n_failed++;
+      if (s == DEAP_ENOCONV && J->over_budget[J->n_fd + i]) res->n_over_budget++;
       for (int l = 0; l < NL; l++) res->limit_fraction[l] += J->crossed[(J->n_fd + i) * NL + l];
     }
     for (int l = 0; l < NL; l++) res->limit_fraction[l] = J->n_mc ? res->limit_fraction[l] / (double)J->n_mc : NAN;
+    if (res->stopped_early) { /* which samples ran depends on the threads: state only the bound */
+      res->n_failed = (int)J->mc_fail_limit + 1;
+      res->n_over_budget = 0;
+      for (int l = 0; l < NL; l++) res->limit_fraction[l] = NAN;
+    }
     if (o.samples) memcpy(o.samples, J->y + J->n_fd * NO, J->n_mc * NO * sizeof *J->y);
     for (int k = 0; k < NO; k++) {
       deap_uq_output *out = &res->out[k];
@@ -606,6 +638,7 @@ int deap_uq_propagate(const deap_param_dist *dist, const deap_scene *scene,
     free(J->y);
     free(J->crossed);
     free(J->status);
+    free(J->over_budget);
   }
   free(J);
   free(Su);

@@ -20,12 +20,13 @@ static json_t *pair(double a, double b) {
 
 static json_t *output_json(const deap_uq_output *o, int mc) {
   json_t *j = json_object();
-  const int use_mc = mc && isfinite(o->sd_mc);
+  const int use_mc = mc && (isfinite(o->sd_mc) || o->too_few_samples);
   const double sd = use_mc ? o->sd_mc : o->sd_delta;
   json_object_set_new(j, "value", num(o->value));
   json_object_set_new(j, "stderr", num(sd));
   json_object_set_new(j, "ci95", use_mc ? pair(o->ci95_mc[0], o->ci95_mc[1])
                                         : pair(o->value - 1.959964 * sd, o->value + 1.959964 * sd));
+  if (o->too_few_samples) json_object_set_new(j, "too_few_samples", json_true());
   json_object_set_new(j, "method", json_string(use_mc ? "monte-carlo" : "delta"));
   json_t *d = json_object();
   json_object_set_new(d, "stderr", num(o->sd_delta));
@@ -37,6 +38,9 @@ static json_t *output_json(const deap_uq_output *o, int mc) {
     json_object_set_new(m, "stderr", num(o->sd_mc));
     json_object_set_new(m, "ci95", pair(o->ci95_mc[0], o->ci95_mc[1]));
     json_object_set_new(m, "samples", json_integer((json_int_t)o->n_valid));
+    if (o->too_few_samples) /* only then: a run where enough simulated writes what it always did */
+      json_object_set_new(m, "note", json_string("no interval: fewer than the required share of "
+                                                 "the samples simulated (min_sample_share)"));
     json_object_set_new(j, "monte_carlo", m);
   }
   json_object_set_new(j, "nonlinear", json_boolean(o->nonlinear));
@@ -101,6 +105,12 @@ char *deap_uq_result_to_json(const deap_param_dist *dist, const deap_uq_result *
   json_object_set_new(root, "parameters", dist_json(dist));
   json_object_set_new(root, "monte_carlo_samples", json_integer(r->n_samples));
   json_object_set_new(root, "failed_samples", json_integer(r->n_failed));
+  if (r->n_over_budget > 0) json_object_set_new(root, "over_budget_samples", json_integer(r->n_over_budget));
+  if (r->stopped_early) json_object_set_new(root, "stopped_early", json_true());
+  if (r->n_samples > 0 && r->n_failed > 0) {
+    json_object_set_new(root, "min_sample_share", json_real(DEAP_UQ_MIN_SAMPLE_SHARE));
+    json_object_set_new(root, "sample_max_steps", json_integer((json_int_t)r->sample_max_steps));
+  }
   json_object_set_new(root, "monte_carlo_quasi_static", json_boolean(r->mc_quasi_static));
   json_object_set_new(root, "monte_carlo_reduction_shift_sd", num(r->mc_reduction_shift));
   json_t *outs = json_object();

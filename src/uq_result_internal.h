@@ -17,6 +17,12 @@ struct deap_uq_result {
   size_t n_params;
   int n_samples;                /* Monte Carlo samples drawn */
   int n_failed;                 /* samples whose simulation failed (no equilibrium, error) */
+  int n_over_budget;            /* of those, samples stopped by their step budget */
+  long sample_max_steps;        /* that budget, ODE steps (0 = none) */
+  int stopped_early;            /* the Monte Carlo stopped once more than 1 - DEAP_UQ_MIN_SAMPLE_SHARE
+                                   of the samples had failed (no interval could be given):
+                                   n_failed is then that bound + 1, n_over_budget 0 (not counted)
+                                   and limit_fraction NAN, whatever the thread count */
   double limit_fraction[DEAP_N_LIMITS]; /* share of samples that crossed each limit */
   deap_uq_output out[DEAP_UQ_N_OUTPUTS];
   deap_uq_extrapolation extrapolation;

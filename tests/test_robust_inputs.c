@@ -10,6 +10,8 @@
 #include "deapfit/uncertainty.h"
 #include "params_internal.h" /* has_covariance is what these tests check */
 
+#include <time.h>
+
 #define FIT_FILE DEAP_SOURCE_DIR "/fits/vhb4910-synthetic.json"
 
 /* A parameter file with one Prony term and the given "covariance" member (a JSON fragment). */
@@ -163,10 +165,110 @@ static void test_bootstrap_covariance_checked_exit_3(void **state) {
   free(path);
 }
 
+
+/* The fit's distribution with every covariance entry scaled by factor. */
+static deap_param_dist *scaled_dist(double factor) {
+  deap_param_dist *d = malloc(sizeof *d);
+  assert_non_null(d);
+  deap_error e;
+  assert_int_equal(deap_uq_dist_read(FIT_FILE, d, &e), 0);
+  for (size_t i = 0; i < d->n * DEAP_UQ_MAX_P; i++) d->covariance[i] *= factor;
+  return d;
+}
+
+/* Variances x 1e20 (issue 24: 12 of 50 samples, an interval from the survivors, minutes of
+ * integration): every Monte Carlo interval is withheld (fewer than 90 % of the samples), the run
+ * stops once that is certain, and it does so in seconds, the same for 1 and 2 threads. */
+static void test_mc_interval_needs_its_share_of_samples(void **state) {
+  (void)state;
+  deap_param_dist *d = scaled_dist(1e20);
+  deap_scene scene;
+  deap_scene_default(&scene);
+  char *json[2] = {NULL, NULL};
+  for (int t = 0; t < 2; t++) {
+    deap_uq_result *r = deap_uq_result_alloc();
+    deap_uq_options o = deap_uq_default_options();
+    o.n_samples = 200;
+    o.threads = t + 1;
+    deap_error e;
+    const time_t t0 = time(NULL);
+    alarm(240);
+    assert_int_equal(deap_uq_propagate(d, &scene, &o, r, &e), 0);
+    alarm(0);
+    if (time(NULL) - t0 > 120) fail_msg("took %ld s", (long)(time(NULL) - t0));
+    const deap_uq_output *en = deap_uq_result_output(r, DEAP_UQ_ENERGY_HARVESTED);
+    assert_true(en->too_few_samples);
+    assert_true(isnan(en->ci95_mc[0]) && isnan(en->ci95_mc[1]) && isnan(en->sd_mc));
+    assert_true(isfinite(en->value)); /* the centre itself is fine */
+    /* stopped at the first failure past 10 % of 200: 21, whatever the order the threads ran */
+    assert_int_equal(deap_uq_result_n_failed(r), 21);
+    json[t] = deap_uq_result_to_json(d, r);
+    assert_non_null(json[t]);
+    EXPECT_SUBSTR(json[t], "\"too_few_samples\": true", "JSON");
+    EXPECT_SUBSTR(json[t], "\"stopped_early\": true", "JSON");
+    deap_uq_result_free(r);
+  }
+  assert_string_equal(json[0], json[1]);
+  free(json[0]);
+  free(json[1]);
+  /* the unscaled covariance: every sample simulates, the intervals are given */
+  free(d);
+  d = scaled_dist(1);
+  deap_uq_result *r = deap_uq_result_alloc();
+  deap_uq_options o = deap_uq_default_options();
+  o.n_samples = 40;
+  deap_error e;
+  assert_int_equal(deap_uq_propagate(d, &scene, &o, r, &e), 0);
+  const deap_uq_output *en = deap_uq_result_output(r, DEAP_UQ_ENERGY_HARVESTED);
+  assert_false(en->too_few_samples);
+  assert_true(en->ci95_mc[0] < en->value && en->value < en->ci95_mc[1]);
+  assert_int_equal(deap_uq_result_n_failed(r), 0);
+  deap_uq_result_free(r);
+  free(d);
+}
+
+/* The per-run step budget: a dynamic cycle given fewer ODE steps than it needs fails with
+ * DEAP_ENOCONV naming the option, and the same budget on the propagation's samples (and
+ * differences) withholds every interval and counts the samples over budget. */
+static void test_step_budget_per_sample(void **state) {
+  (void)state;
+  deap_params *p = deap_params_alloc();
+  deap_error e;
+  assert_int_equal(deap_params_read(FIT_FILE, p, &e), 0);
+  deap_scene scene;
+  deap_scene_default(&scene);
+  deap_sim_options so = deap_sim_default_options();
+  so.dynamics = DEAP_DYNAMICS_DYNAMIC;
+  so.max_steps = 50;
+  deap_sim_result *r = deap_sim_result_alloc();
+  assert_int_equal(deap_simulate(deap_params_material(p), &scene, &so, r, &e), DEAP_ENOCONV);
+  EXPECT_SUBSTR(e.message, "limit of 50 ODE steps (option max_steps)", "budget message");
+  so.max_steps = 0;
+  assert_int_equal(deap_simulate(deap_params_material(p), &scene, &so, r, &e), 0);
+  deap_sim_result_free(r);
+  deap_params_free(p);
+  /* 10 steps per sample: nothing but the centre simulates */
+  deap_param_dist *d = scaled_dist(1);
+  deap_uq_result *u = deap_uq_result_alloc();
+  deap_uq_options o = deap_uq_default_options();
+  o.n_samples = 10;
+  o.sample_max_steps = 10;
+  assert_int_equal(deap_uq_propagate(d, &scene, &o, u, &e), 0);
+  const deap_uq_output *en = deap_uq_result_output(u, DEAP_UQ_ENERGY_CONVERTED);
+  assert_true(isnan(en->sd_delta)); /* the differences ran over budget too */
+  assert_true(en->too_few_samples);
+  /* 10 samples: the second failure is past 10 %, so the run stops there */
+  assert_int_equal(deap_uq_result_n_failed(u), 2);
+  deap_uq_result_free(u);
+  free(d);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_covariance_checked_when_read),
       cmocka_unit_test_setup_teardown(test_bootstrap_covariance_checked_exit_3, setup, teardown),
+      cmocka_unit_test(test_mc_interval_needs_its_share_of_samples),
+      cmocka_unit_test(test_step_budget_per_sample),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -197,6 +197,9 @@ typedef struct deap_sim_options {
                                    with the bound stated (item action "over-budget"). <= 0: no
                                    budget. Not applied when the options ask for dynamics
                                    (dynamics DYNAMIC, full) */
+  long max_steps;               /* ODE steps one run may take in all, default 0 = no limit; past
+                                   it the run fails with DEAP_ENOCONV (the uncertainty
+                                   propagation gives each sample such a budget) */
   int samples_per_phase;        /* trajectory samples per phase, default 100 */
   deap_sim_trajectory_fn trajectory; /* optional, called per sample of the reported cycle */
   void *user_data;

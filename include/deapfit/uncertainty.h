@@ -119,12 +119,23 @@ typedef struct deap_uq_options {
   deap_sim_options sim;   /* options of every simulation (no trajectory callback or buffer) */
   deap_progress_fn progress; /* called from the calling thread; nonzero cancels (ECANCELED) */
   void *progress_data;
+  long sample_max_steps;  /* ODE steps one sample (or difference) may take; past it the sample
+                             counts as failed and over budget. Default 0 = 100 times the
+                             centre's steps, at least DEAP_UQ_SAMPLE_MIN_STEPS; < 0 = no budget */
   double *samples;        /* NULL (default), or caller-owned n_samples x DEAP_UQ_N_OUTPUTS
                              doubles: sample i's outputs at samples[i * DEAP_UQ_N_OUTPUTS + id]
                              (NAN where it did not simulate), as the statistics saw them */
 } deap_uq_options;
 
 DEAP_API deap_uq_options deap_uq_default_options(void);
+
+/* The smallest automatic per-sample budget (sample_max_steps 0), ODE steps. */
+#define DEAP_UQ_SAMPLE_MIN_STEPS 20000L
+
+/* A Monte Carlo interval resting on fewer than this share of the samples drawn (the others
+ * failed, ran over their budget or gave no finite value) is not given: ci95_mc is NAN and
+ * too_few_samples is set. */
+#define DEAP_UQ_MIN_SAMPLE_SHARE 0.9
 
 #define DEAP_UQ_TOP 3
 
@@ -135,6 +146,8 @@ typedef struct deap_uq_output {
   double mean_mc, sd_mc;        /* Monte Carlo over the samples that simulated */
   double ci95_mc[2];            /* 2.5 and 97.5 percentiles of the samples */
   size_t n_valid;               /* samples with a finite value */
+  int too_few_samples;          /* n_valid below DEAP_UQ_MIN_SAMPLE_SHARE of the samples drawn:
+                                   no Monte Carlo mean, sd or interval (NAN) */
   int nonlinear;                /* delta and Monte Carlo disagree (see nonlinear_tol) */
   int n_top;                    /* dominant parameters, largest variance share first */
   int top_param[DEAP_UQ_TOP];   /* parameter index (deap_uq_param_name) */
@@ -171,6 +184,8 @@ DEAP_API deap_uq_method deap_uq_result_method(const deap_uq_result *res);
 DEAP_API size_t deap_uq_result_n_params(const deap_uq_result *res);
 DEAP_API int deap_uq_result_n_samples(const deap_uq_result *res);
 DEAP_API int deap_uq_result_n_failed(const deap_uq_result *res);
+/* Of the failed samples, those stopped by their step budget (sample_max_steps). */
+DEAP_API int deap_uq_result_n_over_budget(const deap_uq_result *res);
 /* Share of the samples that crossed a limit (deap_limit_id); NAN if out of range. */
 DEAP_API double deap_uq_result_limit_fraction(const deap_uq_result *res, int limit);
 /* One propagated output (deap_uq_output_id); NULL if out of range; valid as long as res. */

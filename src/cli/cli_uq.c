@@ -81,11 +81,22 @@ static void scaled(double v, const char *unit, double *scale, const char **prefi
 }
 
 static void print_output(FILE *out, const char *what, const char *unit, const deap_uq_output *o,
-                         int mc) {
+                         int mc, int n_samples) {
   if (!isfinite(o->value)) return;
   double s;
   const char *pre;
   scaled(o->value, unit, &s, &pre);
+  if (!mc && !isfinite(o->sd_delta)) {
+    fprintf(out, "  %-22s %10.4g %s%-2s no 95%% interval: the delta method's difference runs did "
+            "not simulate\n", what, o->value * s, pre, unit);
+    return;
+  }
+  if (mc && o->too_few_samples) {
+    fprintf(out, "  %-22s %10.4g %s%-2s no 95%% interval: %zu of %d samples simulated (fewer "
+            "than %.0f%%)\n", what, o->value * s, pre, unit, o->n_valid, n_samples,
+            100 * DEAP_UQ_MIN_SAMPLE_SHARE);
+    return;
+  }
   const double lo = mc ? o->ci95_mc[0] : o->value - 1.96 * o->sd_delta;
   const double hi = mc ? o->ci95_mc[1] : o->value + 1.96 * o->sd_delta;
   fprintf(out, "  %-22s %10.4g %s%-2s 95%% [%.4g, %.4g]  sd %.3g (delta %.3g)%s\n", what,
@@ -99,20 +110,35 @@ void cli_uq_print(FILE *out, const deap_param_dist *d, const deap_uq_result *r) 
   double s;
   const char *pre;
   scaled(e->value, "J", &s, &pre);
-  fprintf(out, "\nEnergy harvested per cycle: %.4g %sJ, 95%% interval [%.4g, %.4g] %sJ\n",
-          e->value * s, pre, (mc ? e->ci95_mc[0] : e->value - 1.96 * e->sd_delta) * s,
-          (mc ? e->ci95_mc[1] : e->value + 1.96 * e->sd_delta) * s, pre);
+  if (!mc && !isfinite(e->sd_delta))
+    fprintf(out, "\nEnergy harvested per cycle: %.4g %sJ, no 95%% interval: the delta method's "
+            "difference runs did not simulate\n", e->value * s, pre);
+  else if (mc && e->too_few_samples)
+    fprintf(out, "\nEnergy harvested per cycle: %.4g %sJ, no 95%% interval: %zu of %d samples "
+            "simulated (fewer than %.0f%%)\n", e->value * s, pre, e->n_valid, r->n_samples,
+            100 * DEAP_UQ_MIN_SAMPLE_SHARE);
+  else
+    fprintf(out, "\nEnergy harvested per cycle: %.4g %sJ, 95%% interval [%.4g, %.4g] %sJ\n",
+            e->value * s, pre, (mc ? e->ci95_mc[0] : e->value - 1.96 * e->sd_delta) * s,
+            (mc ? e->ci95_mc[1] : e->value + 1.96 * e->sd_delta) * s, pre);
   fprintf(out, "Uncertainty (%s, %s parameter covariance%s):\n",
           mc ? "Monte Carlo" : "delta method", deap_uq_method_name(d->method),
           d->method == DEAP_UQ_NOISE_ONLY ? ": iid residuals assumed, too narrow for real data" : "");
   if (mc) fprintf(out, "  %d samples, seed-reproducible, %d failed to simulate%s\n", r->n_samples,
                   r->n_failed, r->mc_quasi_static ? "; samples quasi-static, corrected by the "
                                                     "centre's inertia effect" : "");
+  if (mc && r->stopped_early)
+    fprintf(out, "  stopped early: more than %d of the %d samples failed, so no interval could rest "
+            "on %.0f%% of them\n", r->n_failed - 1, r->n_samples, 100 * DEAP_UQ_MIN_SAMPLE_SHARE);
+  if (mc && r->n_over_budget > 0)
+    fprintf(out, "  %d samples stopped at their budget of %ld ODE steps (counted as failed)\n",
+            r->n_over_budget, r->sample_max_steps);
   static const char *const label[DEAP_UQ_N_OUTPUTS] = {
       "energy converted", "energy harvested", "Cmax", "Cmin", "power", "margin rupture",
       "margin breakdown", "margin pull-in", "margin loss-of-tension"};
   static const char *const unit[DEAP_UQ_N_OUTPUTS] = {"J", "J", "F", "F", "W", "", "", "", ""};
-  for (int k = 0; k < DEAP_UQ_N_OUTPUTS; k++) print_output(out, label[k], unit[k], &r->out[k], mc);
+  for (int k = 0; k < DEAP_UQ_N_OUTPUTS; k++)
+    print_output(out, label[k], unit[k], &r->out[k], mc, r->n_samples);
   if (e->n_top > 0) {
     fprintf(out, "  energy variance from:");
     for (int t = 0; t < e->n_top; t++) {
@@ -122,7 +148,7 @@ void cli_uq_print(FILE *out, const deap_param_dist *d, const deap_uq_result *r) 
     }
     fprintf(out, "\n");
   }
-  if (mc) {
+  if (mc && !r->stopped_early) {
     fprintf(out, "  share of samples crossing a limit:");
     for (int l = 0; l < DEAP_N_LIMITS; l++)
       fprintf(out, " %s %.1f%%;", deap_limit_name(l), 100 * r->limit_fraction[l]);
