@@ -106,6 +106,24 @@ static int check_dir(const char *path, deap_error *err) {
   return rc;
 }
 
+int deap_output_check_inputs(const char *path, int overwrite, const char *const *inputs,
+                             size_t n_inputs, deap_error *err) {
+  struct stat out;
+  if (path && strcmp(path, "-") != 0 && stat(path, &out) == 0)
+    for (size_t i = 0; i < n_inputs; i++) {
+      struct stat in;
+      if (!inputs[i] || stat(inputs[i], &in) != 0 || !S_ISREG(in.st_mode)) continue;
+      if (in.st_dev == out.st_dev && in.st_ino == out.st_ino)
+        return deap__fail(err, DEAP_EEXIST, path, 0, 0, NULL,
+                          "is also an input of this command (%s%s%s): an output never replaces "
+                          "its own input, even with option overwrite; choose another output",
+                          strcmp(inputs[i], path) ? "as '" : "the same file",
+                          strcmp(inputs[i], path) ? inputs[i] : "",
+                          strcmp(inputs[i], path) ? "'" : "");
+    }
+  return deap_output_check(path, overwrite, err);
+}
+
 int deap_output_check(const char *path, int overwrite, deap_error *err) {
   if (!path || !path[0]) return DEAP_FAIL(err, DEAP_EINVAL, "no output path given");
   if (strcmp(path, "-") == 0) return DEAP_OK;

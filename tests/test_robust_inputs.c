@@ -6,6 +6,7 @@
  * -21 of [[1, 22], [22, 1]] in correlation), and the project's own fit read back. */
 #define _DEFAULT_SOURCE
 #include "cli_fixture.h"
+#include "deapfit/io.h"
 #include "deapfit/params.h"
 #include "deapfit/uncertainty.h"
 #include "params_internal.h" /* has_covariance is what these tests check */
@@ -263,12 +264,53 @@ static void test_step_budget_per_sample(void **state) {
   free(d);
 }
 
+
+/* An output that is one of the inputs (issue 24: `fit --tensile F -o F --force` replaced the data
+ * file with JSON): refused whatever --force says, by name, through a hard link and a symbolic
+ * link; the input keeps its bytes; a distinct output is still written. */
+static void test_output_never_replaces_an_input(void **state) {
+  cli_env *env = *state;
+  char *src = tu_read_file(SAMPLE_DIR "/tensile.csv");
+  assert_non_null(src);
+  char *data = path_in(env, "data.csv"), *hard = path_in(env, "hard.csv"), *sym = path_in(env, "sym.csv");
+  spit(data, src);
+  assert_int_equal(link(data, hard), 0);
+  assert_int_equal(symlink("data.csv", sym), 0);
+  const char *cmds[] = {"fit --tensile data.csv -o data.csv --force",
+                        "data.csv -o data.csv --force",
+                        "fit --tensile data.csv -o hard.csv --force",
+                        "fit --tensile sym.csv -o ./data.csv --force",
+                        "fit -o data.csv --tensile data.csv --force"};
+  for (size_t i = 0; i < sizeof cmds / sizeof *cmds; i++) {
+    cli_result r = cli(env, "%s", cmds[i]);
+    EXPECT_RC(r, 5, cmds[i]);
+    EXPECT_SUBSTR(r.err, "is also an input of this command", cmds[i]);
+    cli_free(&r);
+    char *now = tu_read_file(data);
+    if (!now || strcmp(now, src)) fail_msg("%s: the input changed", cmds[i]);
+    free(now);
+  }
+  /* the library call: the same file through another name; a missing or non-file input skipped */
+  const char *inputs[] = {"no-such-file", sym, hard};
+  deap_error e;
+  assert_int_equal(deap_output_check_inputs(data, 1, inputs, 3, &e), DEAP_EEXIST);
+  assert_int_equal(deap_output_check_inputs(data, 1, inputs, 1, &e), 0);
+  cli_result r = cli(env, "fit --tensile data.csv -o out.json --force");
+  EXPECT_RC(r, 0, "a distinct output");
+  cli_free(&r);
+  free(data);
+  free(hard);
+  free(sym);
+  free(src);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_covariance_checked_when_read),
       cmocka_unit_test_setup_teardown(test_bootstrap_covariance_checked_exit_3, setup, teardown),
       cmocka_unit_test(test_mc_interval_needs_its_share_of_samples),
       cmocka_unit_test(test_step_budget_per_sample),
+      cmocka_unit_test_setup_teardown(test_output_never_replaces_an_input, setup, teardown),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

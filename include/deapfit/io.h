@@ -33,6 +33,13 @@ typedef struct deap_atomic_file deap_atomic_file;
  * same, and commit checks again (the target may appear meanwhile). */
 DEAP_API int deap_output_check(const char *path, int overwrite, deap_error *err);
 
+/* deap_output_check, and also DEAP_EEXIST when path is one of the n_inputs files inputs (the same
+ * file: device and inode, through any link or other name), whatever overwrite says: an output
+ * never replaces its own input. Entries of inputs that name no existing file are skipped (a
+ * caller may pass every argument of a command line). */
+DEAP_API int deap_output_check_inputs(const char *path, int overwrite, const char *const *inputs,
+                                      size_t n_inputs, deap_error *err);
+
 /* Open path for atomic writing. Fails as deap_output_check does, or with DEAP_EIO if the
  * temporary cannot be created. path "-" writes to stdout (not atomic; nothing to rename). */
 DEAP_API int deap_atomic_open(const char *path, int overwrite, deap_atomic_file **out,

@@ -211,8 +211,8 @@ int cli_opt_walk(const cli_opt_table *t, int argc, char **argv, cli_opt_handler 
 /* ---- outputs ---- */
 
 typedef struct outputs_ctx {
-  const char **paths;
-  size_t n;
+  const char **paths, **inputs;
+  size_t n, n_inputs;
   int force;
 } outputs_ctx;
 
@@ -220,12 +220,17 @@ static int outputs_fn(void *ctx, const cli_opt *o, const cli_opt_value *v) {
   outputs_ctx *c = ctx;
   if (o && (o->flags & CLI_OPT_FORCE)) c->force = 1;
   if (o && o->type == CLI_OPT_OUTPUT) c->paths[c->n++] = v->text;
+  /* positional arguments and input options: what an output must never replace */
+  if ((!o || o->type == CLI_OPT_INPUT) && v->text) c->inputs[c->n_inputs++] = v->text;
   return 0;
 }
 
 int cli_opt_check_outputs(const cli_opt_table *t, int argc, char **argv) {
-  outputs_ctx c = {.paths = calloc((size_t)argc + 1, sizeof *c.paths)};
-  if (!c.paths) {
+  outputs_ctx c = {.paths = calloc((size_t)argc + 1, sizeof *c.paths),
+                   .inputs = calloc((size_t)argc + 1, sizeof *c.inputs)};
+  if (!c.paths || !c.inputs) {
+    free(c.paths);
+    free(c.inputs);
     fprintf(stderr, "deapfit: out of memory\n");
     return CLI_ENOMEM;
   }
@@ -233,12 +238,13 @@ int cli_opt_check_outputs(const cli_opt_table *t, int argc, char **argv) {
   for (size_t i = 0; rc == CLI_OK && i < c.n; i++) {
     deap_error err;
     deap_error_clear(&err);
-    if (deap_output_check(c.paths[i], c.force, &err)) {
+    if (deap_output_check_inputs(c.paths[i], c.force, c.inputs, c.n_inputs, &err)) {
       cli_print_error(&err);
       rc = CLI_EOUTPUT;
     }
   }
   free(c.paths);
+  free(c.inputs);
   return rc == CLI_OPT_HELP_SHOWN ? CLI_OK : rc;
 }
 
