@@ -75,6 +75,9 @@ typedef struct fe_card {
 /* Number format of every written value: 12 significant digits survive any reader. */
 #define NUM "%.12g"
 
+/* the smallest g_inf exported: below it the printed g_i (12 digits each) may sum to 1 */
+#define DEAP_FE_MIN_G_INF 1e-9
+
 deap_fe_options deap_fe_default_options(void) {
   return (deap_fe_options){.format = DEAP_FE_ABAQUS,
                            .units = DEAP_FE_UNITS_SI,
@@ -182,6 +185,21 @@ static int make_card(const deap_material *mat, const deap_fe_options *opt, fe_ca
   c->D1 = 2 / c->K0;
   /* Long-term D1: the bulk modulus relaxes only when k_i = g_i. */
   if (long_term && opt->bulk == DEAP_FE_BULK_AS_SHEAR) c->D1 /= c->g_inf;
+  /* every written number a normal double: a subnormal C10 makes D1 inf, a huge bulk_ratio makes
+   * K0 inf and D1 0 (which Abaqus reads as incompressible, under a header saying "nearly") */
+  if (fpclassify(c->mu0) != FP_NORMAL || fpclassify(c->K0) != FP_NORMAL ||
+      fpclassify(c->D1) != FP_NORMAL)
+    return DEAP_FAIL(err, DEAP_EINVAL,
+                     "D1 = 2/K0 with K0 = bulk_ratio * 2 C10 = %g * %g %s is %g 1/%s: not a finite "
+                     "positive number a reader can use (option bulk_ratio, or C10 = %g Pa)",
+                     opt->bulk_ratio, c->mu0, c->u->stress_unit, c->D1, c->u->stress_unit, mat->C10);
+  /* Abaqus (*VISCOELASTIC, PRONY) and Ansys (TB,PRONY) need sum g_i < 1 */
+  if (mat->n_prony > 0 && !(c->g_inf > DEAP_FE_MIN_G_INF))
+    return DEAP_FAIL(err, DEAP_EINVAL,
+                     "the Prony moduli sum to %.12g (g_inf = %.3g): Abaqus and Ansys need the sum "
+                     "below 1 (g_inf > %g), a material with some long-term stiffness; this set "
+                     "relaxes fully and cannot be exported", 1 - c->g_inf, c->g_inf,
+                     DEAP_FE_MIN_G_INF);
   c->density = isfinite(opt->density_kg_m3) && opt->density_kg_m3 > 0
                    ? opt->density_kg_m3 * c->u->density_per_kg_m3
                    : NAN;

@@ -6,6 +6,7 @@
  * -21 of [[1, 22], [22, 1]] in correlation), and the project's own fit read back. */
 #define _DEFAULT_SOURCE
 #include "cli_fixture.h"
+#include "deapfit/fe_export.h"
 #include "deapfit/io.h"
 #include "deapfit/params.h"
 #include "deapfit/uncertainty.h"
@@ -304,6 +305,51 @@ static void test_output_never_replaces_an_input(void **state) {
   free(src);
 }
 
+
+/* export (issue 24): C10 = 5e-324 wrote D1 = inf, bulk_ratio 1e308 wrote D1 = 0 under "nearly
+ * incompressible", sum g = 1 was exported though Abaqus and Ansys need sum g < 1. Each refused
+ * naming the cause; the ordinary material (C10 35 kPa, g 0.4 + 0.3) exports, with D1 = 2 / (1000
+ * * 2 C10) = 2.857142857e-08 1/Pa as the oracle. */
+static void test_export_refuses_unusable_numbers(void **state) {
+  (void)state;
+  deap_material m;
+  memset(&m, 0, sizeof m);
+  m.C10 = 35000;
+  m.C20 = -200;
+  m.C30 = 5;
+  m.n_prony = 2;
+  m.g[0] = 0.4;
+  m.tau[0] = 1;
+  m.g[1] = 0.3;
+  m.tau[1] = 30;
+  deap_fe_options o = deap_fe_default_options();
+  char *text = NULL;
+  deap_error e;
+  assert_int_equal(deap_fe_export(&m, &o, &text, &e), 0);
+  EXPECT_SUBSTR(text, "2.85714285714e-08", "D1 of the ordinary material");
+  free(text);
+  text = NULL;
+  deap_material tiny = m;
+  tiny.C10 = 5e-324;
+  assert_int_equal(deap_fe_export(&tiny, &o, &text, &e), DEAP_EINVAL);
+  EXPECT_SUBSTR(e.message, "D1 = 2/K0", "C10 5e-324");
+  assert_null(text);
+  deap_fe_options huge = o;
+  huge.bulk_ratio = 1e308;
+  assert_int_equal(deap_fe_export(&m, &huge, &text, &e), DEAP_EINVAL);
+  EXPECT_SUBSTR(e.message, "option bulk_ratio", "bulk_ratio 1e308");
+  deap_material full = m;
+  full.g[1] = 0.6; /* sum g = 1, g_inf = 0 */
+  assert_int_equal(deap_fe_export(&full, &o, &text, &e), DEAP_EINVAL);
+  EXPECT_SUBSTR(e.message, "need the sum below 1", "sum g = 1");
+  deap_fe_options ansys = o;
+  ansys.format = DEAP_FE_ANSYS;
+  assert_int_equal(deap_fe_export(&full, &ansys, &text, &e), DEAP_EINVAL);
+  full.g[1] = 0.6 - 1e-6; /* g_inf 1e-6: a stiff-enough remainder exports */
+  assert_int_equal(deap_fe_export(&full, &o, &text, &e), 0);
+  free(text);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_covariance_checked_when_read),
@@ -311,6 +357,7 @@ int main(void) {
       cmocka_unit_test(test_mc_interval_needs_its_share_of_samples),
       cmocka_unit_test(test_step_budget_per_sample),
       cmocka_unit_test_setup_teardown(test_output_never_replaces_an_input, setup, teardown),
+      cmocka_unit_test(test_export_refuses_unusable_numbers),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -68,8 +68,10 @@ DEAP_API int deap_fe_units_parse(const char *name, deap_fe_units *units);
 
 /* The input cards of mat in the options' format, as a NUL-terminated text (caller frees with
  * free()). Refuses (DEAP_EINVAL, message in err) a material without positive finite C10, with
- * non-finite constants or an invalid Prony series, long-term moduli with g_inf = 0, a bulk_ratio
- * <= 1, an invalid material name. DEAP_ENOMEM when out of memory. */
+ * non-finite constants or an invalid Prony series, Prony moduli summing to 1 (g_inf <= 1e-9:
+ * the FE codes need sum g_i < 1), long-term moduli with g_inf = 0, a bulk_ratio <= 1, a C10 or
+ * bulk_ratio that makes K0 or D1 zero, subnormal or infinite, an invalid material name.
+ * DEAP_ENOMEM when out of memory. */
 DEAP_API int deap_fe_export(const deap_material *mat, const deap_fe_options *opt, char **text,
                             deap_error *err);
 
