@@ -25,6 +25,14 @@ option(BUILD_SHARED_LIBS "Build libdeapfit as a shared library (exports only the
 option(DEAP_WITH_CERES "Build the \"ceres\" least-squares backend (needs Ceres Solver)" ON)
 option(DEAP_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(DEAP_WERROR "Treat compiler warnings as errors (tools/test.sh turns this on)" OFF)
+option(DEAP_BUILD_CLI "Build the deapfit command (the only part that needs PLplot, for --plot)" ON)
+option(DEAP_BUILD_TOOLS
+       "Build the benchmarks and fuzz drivers of tools/ (default: only when deapfit is the top project)"
+       ${DEAP_TOP_LEVEL})
+if(DEAP_BUILD_TESTING AND NOT DEAP_BUILD_CLI)
+  message(STATUS "deapfit: DEAP_BUILD_CLI is OFF, so are the tests (they run the command)")
+  set(DEAP_BUILD_TESTING OFF)
+endif()
 
 # Dependencies: the same file is installed and read again by deapfitConfig.cmake.
 include(${CMAKE_CURRENT_SOURCE_DIR}/cmake/deapfitDependencies.cmake)
@@ -132,7 +140,7 @@ set(DEAP_PUBLIC_HEADERS
 add_library(deapfit_objects OBJECT ${DEAP_LIB_SOURCES})
 set_target_properties(deapfit_objects PROPERTIES C_VISIBILITY_PRESET hidden
                       CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON
-                      POSITION_INDEPENDENT_CODE ${BUILD_SHARED_LIBS})
+                      POSITION_INDEPENDENT_CODE ON) # a static archive links into a plugin .so too
 target_include_directories(deapfit_objects
   PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<BUILD_INTERFACE:${DEAP_GENERATED_INCLUDE}>
   PRIVATE ${PROJECT_SOURCE_DIR}/src)
@@ -174,6 +182,7 @@ endif()
 # ---------------------------------------------------------------------------------------------
 # The command-line client: argv parsing and printing only.
 # ---------------------------------------------------------------------------------------------
+if(DEAP_BUILD_CLI)
 add_executable(deapfit_cli
     src/cli/cli_batch.c
     src/cli/cli_check.c
@@ -212,10 +221,12 @@ add_custom_command(OUTPUT ${PROJECT_BINARY_DIR}/deapfit.1
                    DEPENDS deapfit_cli ${PROJECT_SOURCE_DIR}/tools/gen_man.sh
                    COMMENT "Generating the deapfit(1) man page from deapfit --help")
 add_custom_target(deapfit_man ALL DEPENDS ${PROJECT_BINARY_DIR}/deapfit.1)
+endif()
 
 # Benchmarks and tools written in C, built but never run by the test suite.
 set(DEAP_TOOLS bench_fit bench_fold bench_joint bench_lsq bench_qlv bench_read bench_sim
     bench_speed_error bench_uq fuzz_params fuzz_record fuzz_scene)
+if(DEAP_BUILD_TOOLS AND DEAP_BUILD_CLI) # bench_fit and others run the command
 foreach(name ${DEAP_TOOLS})
   add_executable(${name} tools/${name}.c)
   set_target_properties(${name} PROPERTIES LINKER_LANGUAGE CXX)
@@ -228,6 +239,7 @@ endforeach()
 # bench_speed_error times the phases of a fit and counts its QLV histories (tools/bench_speed_error.c)
 target_link_options(bench_speed_error PRIVATE "LINKER:--wrap=deap_qlv_stress,--wrap=deap__problem_build"
                     "LINKER:--wrap=deap__varpro_taus,--wrap=deap__prony_linear_start,--wrap=deap__fit_finish")
+endif()
 
 # ---------------------------------------------------------------------------------------------
 # Install: library, headers, CLI, CMake package (find_package(deapfit)) and pkg-config file.
@@ -237,9 +249,11 @@ install(TARGETS deapfit EXPORT deapfitTargets
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
         RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(FILES ${DEAP_PUBLIC_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/deapfit)
-install(TARGETS deapfit_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-install(DIRECTORY datasets/literature/ DESTINATION ${CMAKE_INSTALL_DATADIR}/deapfit/literature)
-install(FILES ${PROJECT_BINARY_DIR}/deapfit.1 DESTINATION ${CMAKE_INSTALL_MANDIR}/man1)
+if(DEAP_BUILD_CLI)
+  install(TARGETS deapfit_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  install(DIRECTORY datasets/literature/ DESTINATION ${CMAKE_INSTALL_DATADIR}/deapfit/literature)
+  install(FILES ${PROJECT_BINARY_DIR}/deapfit.1 DESTINATION ${CMAKE_INSTALL_MANDIR}/man1)
+endif()
 install(FILES docs/model.md docs/simulator.md docs/conventions.md docs/fe_export.md
               docs/uncertainty.md docs/robustness.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
 
@@ -328,4 +342,8 @@ if(BUILD_TESTING AND DEAP_BUILD_TESTING)
                    "-DEXTRA_FLAGS=${DEAP_CONSUMER_FLAGS}"
                    -P ${PROJECT_SOURCE_DIR}/tests/install/run.cmake)
   set_tests_properties(test_install PROPERTIES TIMEOUT 120)
+  # The packaging contract: the umbrella header complete, every declared function exported
+  # (nm -D of a shared build, the objects' visibility in a static one).
+  add_test(NAME test_packaging COMMAND bash ${PROJECT_SOURCE_DIR}/tools/check_packaging.sh
+                                       ${PROJECT_SOURCE_DIR}/include $<TARGET_FILE:deapfit>)
 endif()

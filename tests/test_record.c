@@ -504,10 +504,13 @@ static void test_locale_independent(void **state) {
   const char *set = NULL;
   for (size_t i = 0; i < 4 && !set; ++i) set = setlocale(LC_NUMERIC, names[i]);
   if (!set) skip_msg("no locale with a decimal comma installed");
-  const char *p = TU_WRITE(fx, "loc.csv", "stretch,stress [Pa]\n1,0\n1.5,0.25\n2,0.5\n2.5,1e-1\n");
+  /* the last row's 22 digits take the slow path (strtod_l), the others the fast one */
+  const char *p = TU_WRITE(fx, "loc.csv", "stretch,stress [Pa]\n1,0\n1.5,0.25\n2,0.5\n2.5,1e-1\n"
+                                          "3,0.1000000000000000000001\n");
   deap_record *rec = tu_read_record(p, NULL);
   setlocale(LC_NUMERIC, "C");
   assert_true(rec->stretch[1] == 1.5 && rec->stress[1] == 0.25 && rec->stress[3] == 0.1);
+  assert_true(rec->stress[4] == 0.1000000000000000000001);
   deap_record_free(rec);
 }
 

@@ -3,6 +3,7 @@
 #ifndef DEAPFIT_H
 #define DEAPFIT_H
 
+#include "deapfit/check.h"
 #include "deapfit/error.h"
 #include "deapfit/fe_export.h"
 #include "deapfit/fit.h"
@@ -14,6 +15,7 @@
 #include "deapfit/record.h"
 #include "deapfit/sim.h"
 #include "deapfit/synth.h"
+#include "deapfit/uncertainty.h"
 #include "deapfit/version.h"
 
 #endif

@@ -82,13 +82,13 @@ typedef enum deap_slack {
 } deap_slack;
 
 /* Name of a slack model ("none", "cut", "film"); NULL for an invalid value. */
-const char *deap_slack_name(deap_slack slack);
+DEAP_API const char *deap_slack_name(deap_slack slack);
 /* Slack model from its name; returns 0 or DEAP_EINVAL. */
-int deap_slack_parse(const char *name, deap_slack *slack);
+DEAP_API int deap_slack_parse(const char *name, deap_slack *slack);
 /* Name of a formulation ("nominal", "cauchy"); NULL for an invalid value. */
-const char *deap_formulation_name(deap_formulation form);
+DEAP_API const char *deap_formulation_name(deap_formulation form);
 /* Formulation from its name; returns 0 or DEAP_EINVAL. */
-int deap_formulation_parse(const char *name, deap_formulation *form);
+DEAP_API int deap_formulation_parse(const char *name, deap_formulation *form);
 
 /* A material: instantaneous Yeoh constants and a normalised Prony relaxation function
  * G(t) = g_inf + sum_k g_k exp(-t / tau_k), g_inf = 1 - sum_k g_k. */
