@@ -160,9 +160,13 @@ static int validate(const deap_scene *s, const char *label, const key_names *k, 
   if (!(isfinite(s->density_kg_per_m3) && s->density_kg_per_m3 > 0))
     return bad(err, label, "density_kg_per_m3", "density must be positive (got %g)",
                s->density_kg_per_m3);
-  if (!(isfinite(s->permittivity) && s->permittivity >= 1))
-    return bad(err, label, "permittivity", "relative permittivity must be >= 1 (got %g)",
-               s->permittivity);
+  if (!(isfinite(s->permittivity) && s->permittivity >= 1 &&
+        s->permittivity <= DEAP_SCENE_PERMITTIVITY_MAX))
+    return bad(err, label, "permittivity", "relative permittivity must be >= 1 and at most 1e4 "
+               "(the linear dielectric of an elastomer film; got %g)", s->permittivity);
+  if (!(s->thickness_m >= DEAP_SCENE_THICKNESS_MIN_M && s->thickness_m <= s->side_m))
+    return bad(err, label, k->thickness, "thickness must be at least 1e-7 m (a film with bulk "
+               "properties) and at most the side (a membrane), got %g m", s->thickness_m);
   if (!(s->breakdown.field_V_per_m > 0))
     return bad(err, label, "breakdown.field_V_per_m", "breakdown field must be positive (got %g)",
                s->breakdown.field_V_per_m);
@@ -428,6 +432,9 @@ static int parse_geometry(json_t *root, const char *label, deap_scene *s, key_na
                           deap_error *err) {
   json_t *v;
   const double lp = s->prestretch;
+  /* the values at pre-stretch are divided by it: check it first (0 made the side inf) */
+  if (json_object_get(root, "prestretch") && !(isfinite(lp) && lp >= 1.0))
+    return bad(err, label, "prestretch", "pre-stretch must be >= 1 (got %g)", lp);
   if ((v = json_object_get(root, "side_at_prestretch_m"))) {
     if (json_object_get(root, "side_m"))
       return deap__fail(err, DEAP_ESCENE, label, 0, 0, "side_at_prestretch_m",

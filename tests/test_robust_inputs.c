@@ -9,6 +9,7 @@
 #include "deapfit/fe_export.h"
 #include "deapfit/io.h"
 #include "deapfit/params.h"
+#include "deapfit/sim.h"
 #include "deapfit/uncertainty.h"
 #include "params_internal.h" /* has_covariance is what these tests check */
 
@@ -350,6 +351,104 @@ static void test_export_refuses_unusable_numbers(void **state) {
   free(text);
 }
 
+
+/* The shipped design scene with top-level key set to value (JSON text): replaced where the file
+ * sets it, else added. */
+static int scene_with(const char *key, const char *value, deap_scene *s, deap_error *e) {
+  char *base = tu_read_file(DEAP_SOURCE_DIR "/datasets/scenes/paper-design-lp3.json");
+  assert_non_null(base);
+  char pat[128];
+  snprintf(pat, sizeof pat, "\n  \"%s\": ", key ? key : "");
+  const size_t n = strlen(base) + 256;
+  char *text = malloc(n);
+  assert_non_null(text);
+  char *at = key ? strstr(base, pat) : NULL;
+  if (at) {
+    const char *rest = at + strlen(pat);
+    rest += strcspn(rest, ",\n");
+    snprintf(text, n, "%.*s%s%s%s", (int)(at - base), base, pat, value, rest);
+  } else {
+    char *end = strrchr(base, '}');
+    assert_non_null(end);
+    *end = '\0';
+    if (key) snprintf(text, n, "%s, \"%s\": %s}", base, key, value);
+    else snprintf(text, n, "%s}", base);
+  }
+  deap_scene_options so = deap_scene_default_options();
+  const int rc = deap_scene_parse(text, "scene.json", &so, s, e);
+  free(text);
+  free(base);
+  return rc;
+}
+
+/* Scene values where the model stops (issue 24): refused when read (permittivity 1e30 reached the
+ * ODE as "explicit failed"; thickness 1e-300 m gave Cmax 4.9e299 pF; prestretch 0 read "side ...
+ * (got inf)"), or when the cycle shows it: a ledger that does not close to its stated bound
+ * (1e9 Hz: 8.1 uJ residual on 2.2e-15 J converted; phases of 1e-12 s; a side of 1e6 m) is an
+ * error, and a first-order series loss above 10 % of the energy (Re 1e15 ohm: "losses 129614 J"
+ * on 3.57 mJ) refuses the scene. The shipped scene itself closes its ledger. */
+static void test_scene_ranges_and_ledger(void **state) {
+  (void)state;
+  struct {
+    const char *key, *value, *needle;
+  } read_refused[] = {
+      {"permittivity", "1e30", "at most 1e4"},
+      {"thickness_m", "1e-300", "at least 1e-7 m"},
+      {"thickness_m", "0.5", "at most the side"},
+  };
+  deap_scene s;
+  deap_error e;
+  for (size_t i = 0; i < sizeof read_refused / sizeof *read_refused; i++) {
+    deap_error_clear(&e);
+    if (scene_with(read_refused[i].key, read_refused[i].value, &s, &e) != DEAP_ESCENE)
+      fail_msg("%s %s accepted", read_refused[i].key, read_refused[i].value);
+    EXPECT_SUBSTR(e.message, read_refused[i].needle, read_refused[i].key);
+  }
+  /* prestretch 0 with the side given at pre-stretch: the pre-stretch named, not "inf" */
+  char *text = strdup("{\"schema\": \"deapfit.scene/1\", \"prestretch\": 0, \"side_at_prestretch_m\": "
+                      "0.01, \"thickness_m\": 0.001, \"stretch_act\": 1.9, \"voltage_V\": 4000}");
+  deap_scene_options so = deap_scene_default_options();
+  assert_int_equal(deap_scene_parse(text, "lp0.json", &so, &s, &e), DEAP_ESCENE);
+  EXPECT_SUBSTR(e.message, "pre-stretch must be >= 1 (got 0)", "prestretch 0");
+  free(text);
+
+  deap_params *p = deap_params_alloc();
+  assert_int_equal(deap_params_read(FIT_FILE, p, &e), 0);
+  const deap_material *mat = deap_params_material(p);
+  deap_sim_result *r = deap_sim_result_alloc();
+  deap_sim_options o = deap_sim_default_options();
+  struct {
+    const char *key, *value;
+    int code;
+    const char *needle;
+  } run_refused[] = {
+      {"frequency_Hz", "1e9", DEAP_ESOLVER, "the energy ledger does not close"},
+      {"frequency_Hz", "3.3333e11", DEAP_ESOLVER, "the energy ledger does not close"},
+      {"side_at_prestretch_m", "1e6", DEAP_ESOLVER, "the energy ledger does not close"},
+      {"series_resistance_ohm", "1e15", DEAP_ESCENE, "more than 10 % of the"},
+  };
+  for (size_t i = 0; i < sizeof run_refused / sizeof *run_refused; i++) {
+    if (scene_with(run_refused[i].key, run_refused[i].value, &s, &e))
+      fail_msg("%s: %s", run_refused[i].key, e.message);
+    deap_error_clear(&e);
+    const int rc = deap_simulate(mat, &s, &o, r, &e);
+    if (rc != run_refused[i].code)
+      fail_msg("%s %s: status %d (%s)", run_refused[i].key, run_refused[i].value, rc, e.message);
+    EXPECT_SUBSTR(e.message, run_refused[i].needle, run_refused[i].key);
+  }
+  /* the shipped scene and a modest series resistance: the ledger closes, the loss is small */
+  assert_int_equal(scene_with(NULL, NULL, &s, &e), 0);
+  assert_int_equal(deap_simulate(mat, &s, &o, r, &e), 0);
+  assert_int_equal(scene_with("series_resistance_ohm", "1e3", &s, &e), 0);
+  assert_int_equal(deap_simulate(mat, &s, &o, r, &e), 0);
+  const double loss = deap_sim_result_value(r, DEAP_SIM_SERIES_LOSS_J);
+  const double conv = deap_sim_result_value(r, DEAP_SIM_ENERGY_CONVERTED_J);
+  if (!(loss > 0 && loss <= DEAP_SIM_SERIES_LOSS_MAX * conv))
+    fail_msg("series loss %g J on %g J converted", loss, conv);
+  deap_sim_result_free(r);
+  deap_params_free(p);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_covariance_checked_when_read),
@@ -358,6 +457,7 @@ int main(void) {
       cmocka_unit_test(test_step_budget_per_sample),
       cmocka_unit_test_setup_teardown(test_output_never_replaces_an_input, setup, teardown),
       cmocka_unit_test(test_export_refuses_unusable_numbers),
+      cmocka_unit_test(test_scene_ranges_and_ledger),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

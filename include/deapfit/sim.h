@@ -62,6 +62,12 @@ typedef struct deap_breakdown {
 /* Largest stretch lp * lact a scene may reach (area stretch 900, 25 times the default rupture
  * limit): room to explore beyond rupture, not so far that the solvers only grind. */
 #define DEAP_SCENE_STRETCH_CAP 30.0
+/* Largest relative permittivity of a scene: the model's linear dielectric (VHB 4910 has 4.7; the
+ * filled elastomers of the literature reach a few hundred). */
+#define DEAP_SCENE_PERMITTIVITY_MAX 1e4
+/* Thinnest reference film of a scene, m (100 nm: below it a film has no bulk properties; the
+ * thickest is its own side, a membrane). */
+#define DEAP_SCENE_THICKNESS_MIN_M 1e-7
 
 /* One use of a film. Geometry is held in the reference (unstretched) state; the parser also takes
  * it at pre-stretch (side and thickness as the paper gives them) and converts. Defaults are those
@@ -210,6 +216,13 @@ typedef struct deap_sim_options {
 /* Default options. */
 DEAP_API deap_sim_options deap_sim_default_options(void);
 
+/* Checks of every completed cycle (deap_simulate): the energy ledger closes to its stated error
+ * bound or DEAP_SIM_LEDGER_TOL of its largest term, else DEAP_ESOLVER; the first-order series
+ * loss stays at most DEAP_SIM_SERIES_LOSS_MAX of the energy converted, else DEAP_ESCENE (the
+ * scene's series_resistance_ohm is outside the model). */
+#define DEAP_SIM_LEDGER_TOL 1e-3
+#define DEAP_SIM_SERIES_LOSS_MAX 0.1
+
 /* Failure limits along the trajectory. */
 enum deap_limit_id {
   DEAP_LIMIT_RUPTURE = 0,    /* "rupture": area stretch l^2 <= rupture_area_stretch */
@@ -332,7 +345,9 @@ DEAP_API size_t deap_sim_result_n_samples(const deap_sim_result *r);
  * NULL (defaults). Returns 0 (check deap_sim_result_completed and _first_limit), DEAP_ESCENE for
  * an invalid scene, DEAP_EINVAL for bad options, DEAP_EUNSTABLE when no equilibrium exists in a
  * quasi-static phase (pull-in: the result holds the limits up to that point),
- * DEAP_ESOLVER/DEAP_ENOCONV for integrator failures. */
+ * DEAP_ESOLVER/DEAP_ENOCONV for integrator failures, an energy ledger that does not close
+ * (DEAP_ESOLVER) or a run past options max_steps (DEAP_ENOCONV), DEAP_ESCENE for a series loss
+ * beyond the first-order model (DEAP_SIM_LEDGER_TOL, DEAP_SIM_SERIES_LOSS_MAX above). */
 DEAP_API int deap_simulate(const deap_material *mat, const deap_scene *scene,
                            const deap_sim_options *opts, deap_sim_result *result, deap_error *err);
 
