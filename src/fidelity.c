@@ -392,6 +392,43 @@ static int undo_reductions(const deap_material *mat, const deap_scene *s, const 
   return rc;
 }
 
+/* The checks of a completed cycle beyond finiteness: the ledger closes to its stated bound, and
+ * the series loss stays inside the first-order model (sim.h: DEAP_SIM_LEDGER_TOL,
+ * DEAP_SIM_SERIES_LOSS_MAX). */
+static int ledger_checks(const deap_scene *s, const deap_sim_result *res, deap_error *err) {
+  /* the ledger closes (work in = converted + actuation + dissipated + snap + elastic + kinetic)
+   * to the stated bound or DEAP_SIM_LEDGER_TOL of its largest term: beyond it the numbers are
+   * not those of the model (a frequency or phase far past what the steppers resolve) */
+  const double terms[] = {res->work_in_J, res->energy_converted_J, res->actuation_energy_J,
+                          res->dissipated_J, res->snap_loss_J, res->elastic_change_J,
+                          res->kinetic_change_J};
+  double big = 0;
+  for (size_t i = 0; i < sizeof terms / sizeof terms[0]; i++) big = fmax(big, fabs(terms[i]));
+  const double allowed = fmax(res->error_bound_J, DEAP_SIM_LEDGER_TOL * big);
+  if (!(fabs(res->energy_balance_residual_J) <= allowed))
+    return DEAP_FAIL(err, DEAP_ESOLVER,
+                     "the energy ledger does not close: residual %.4g J against the stated "
+                     "bound %.4g J (largest term %.4g J, energy converted %.4g J); the scene "
+                     "(frequency %g Hz, phases of %.3g s and more, side %g m) is outside what "
+                     "the simulation resolves",
+                     res->energy_balance_residual_J, allowed, big, res->energy_converted_J,
+                     s->frequency_Hz, fmin(fmin(s->phase_fraction[0], s->phase_fraction[1]),
+                                           s->phase_fraction[2]) / s->frequency_Hz, s->side_m);
+  /* the series loss I^2 Re is first order in Re C / (active phase): a small part of the
+   * energy, or it is not this model's answer */
+  if (s->series_resistance_ohm > 0 &&
+      !(res->series_loss_J <= DEAP_SIM_SERIES_LOSS_MAX * fabs(res->energy_converted_J)))
+    return deap__fail(err, DEAP_ESCENE, NULL, 0, 0, "series_resistance_ohm",
+                      "series_resistance_ohm %g ohm: the first-order series loss I^2 Re is "
+                      "%.4g J, more than %.0f %% of the %.4g J converted, where the model "
+                      "(Re C = %.3g s small against the active phase, %.3g s) no longer holds",
+                      s->series_resistance_ohm, res->series_loss_J,
+                      100 * DEAP_SIM_SERIES_LOSS_MAX, res->energy_converted_J,
+                      s->series_resistance_ohm * res->capacitance_max_F,
+                      s->phase_fraction[1] / s->frequency_Hz);
+  return DEAP_OK;
+}
+
 int deap_simulate(const deap_material *mat, const deap_scene *s, const deap_sim_options *opts,
                   deap_sim_result *res, deap_error *err) {
   return deap__simulate_plan(mat, s, opts, NULL, NULL, res, err);
@@ -508,36 +545,7 @@ int deap__simulate_plan(const deap_material *mat, const deap_scene *s, const dea
         return DEAP_FAIL(err, DEAP_ESOLVER,
                          "the cycle's energy ledger is not finite (overflow): check the scene's "
                          "geometry, voltage and frequency for physically plausible values");
-    /* the ledger closes (work in = converted + actuation + dissipated + snap + elastic + kinetic)
-     * to the stated bound or DEAP_SIM_LEDGER_TOL of its largest term: beyond it the numbers are
-     * not those of the model (a frequency or phase far past what the steppers resolve) */
-    const double terms[] = {res->work_in_J, res->energy_converted_J, res->actuation_energy_J,
-                            res->dissipated_J, res->snap_loss_J, res->elastic_change_J,
-                            res->kinetic_change_J};
-    double big = 0;
-    for (size_t i = 0; i < sizeof terms / sizeof terms[0]; i++) big = fmax(big, fabs(terms[i]));
-    const double allowed = fmax(res->error_bound_J, DEAP_SIM_LEDGER_TOL * big);
-    if (!(fabs(res->energy_balance_residual_J) <= allowed))
-      return DEAP_FAIL(err, DEAP_ESOLVER,
-                       "the energy ledger does not close: residual %.4g J against the stated "
-                       "bound %.4g J (largest term %.4g J, energy converted %.4g J); the scene "
-                       "(frequency %g Hz, phases of %.3g s and more, side %g m) is outside what "
-                       "the simulation resolves",
-                       res->energy_balance_residual_J, allowed, big, res->energy_converted_J,
-                       s->frequency_Hz, fmin(fmin(s->phase_fraction[0], s->phase_fraction[1]),
-                                             s->phase_fraction[2]) / s->frequency_Hz, s->side_m);
-    /* the series loss I^2 Re is first order in Re C / (active phase): a small part of the
-     * energy, or it is not this model's answer */
-    if (s->series_resistance_ohm > 0 &&
-        !(res->series_loss_J <= DEAP_SIM_SERIES_LOSS_MAX * fabs(res->energy_converted_J)))
-      return deap__fail(err, DEAP_ESCENE, NULL, 0, 0, "series_resistance_ohm",
-                        "series_resistance_ohm %g ohm: the first-order series loss I^2 Re is "
-                        "%.4g J, more than %.0f %% of the %.4g J converted, where the model "
-                        "(Re C = %.3g s small against the active phase, %.3g s) no longer holds",
-                        s->series_resistance_ohm, res->series_loss_J,
-                        100 * DEAP_SIM_SERIES_LOSS_MAX, res->energy_converted_J,
-                        s->series_resistance_ohm * res->capacitance_max_F,
-                        s->phase_fraction[1] / s->frequency_Hz);
+    return ledger_checks(s, res, err);
   }
   return DEAP_OK;
 }

@@ -334,6 +334,10 @@ static void mc_stats(const jobs *J, int o, double *scratch, deap_uq_output *out)
   out->mean_mc = out->sd_mc = out->ci95_mc[0] = out->ci95_mc[1] = NAN;
   /* an interval of the survivors alone would describe the samples that happened to simulate */
   out->too_few_samples = J->n_mc > 0 && (double)m < DEAP_UQ_MIN_SAMPLE_SHARE * (double)J->n_mc;
+  if (atomic_load(&J->hopeless)) { /* stopped early: which samples ran depends on the threads */
+    out->n_valid = 0;
+    out->too_few_samples = 1;
+  }
   if (m < 2 || out->too_few_samples) return;
   double mean = 0, m2 = 0;
   for (size_t i = 0; i < m; i++) {

@@ -17,6 +17,7 @@ int deap_uq_result_n_samples(const deap_uq_result *res) { return res->n_samples;
 
 int deap_uq_result_n_failed(const deap_uq_result *res) { return res->n_failed; }
 int deap_uq_result_n_over_budget(const deap_uq_result *res) { return res->n_over_budget; }
+int deap_uq_result_stopped_early(const deap_uq_result *res) { return res->stopped_early; }
 
 double deap_uq_result_limit_fraction(const deap_uq_result *res, int limit) {
   return limit >= 0 && limit < DEAP_N_LIMITS ? res->limit_fraction[limit] : NAN;

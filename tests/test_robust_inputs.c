@@ -205,6 +205,8 @@ static void test_mc_interval_needs_its_share_of_samples(void **state) {
     assert_true(isfinite(en->value)); /* the centre itself is fine */
     /* stopped at the first failure past 10 % of 200: 21, whatever the order the threads ran */
     assert_int_equal(deap_uq_result_n_failed(r), 21);
+    assert_true(deap_uq_result_stopped_early(r));
+    assert_int_equal(en->n_valid, 0); /* not counted: which samples ran depends on the threads */
     json[t] = deap_uq_result_to_json(d, r);
     assert_non_null(json[t]);
     EXPECT_SUBSTR(json[t], "\"too_few_samples\": true", "JSON");
@@ -226,6 +228,7 @@ static void test_mc_interval_needs_its_share_of_samples(void **state) {
   assert_false(en->too_few_samples);
   assert_true(en->ci95_mc[0] < en->value && en->value < en->ci95_mc[1]);
   assert_int_equal(deap_uq_result_n_failed(r), 0);
+  assert_false(deap_uq_result_stopped_early(r));
   deap_uq_result_free(r);
   free(d);
 }

@@ -145,7 +145,8 @@ typedef struct deap_uq_output {
   double sd_delta;              /* delta method */
   double mean_mc, sd_mc;        /* Monte Carlo over the samples that simulated */
   double ci95_mc[2];            /* 2.5 and 97.5 percentiles of the samples */
-  size_t n_valid;               /* samples with a finite value */
+  size_t n_valid;               /* samples with a finite value (0 when the Monte Carlo stopped
+                                   early: see deap_uq_result_stopped_early) */
   int too_few_samples;          /* n_valid below DEAP_UQ_MIN_SAMPLE_SHARE of the samples drawn:
                                    no Monte Carlo mean, sd or interval (NAN) */
   int nonlinear;                /* delta and Monte Carlo disagree (see nonlinear_tol) */
@@ -186,6 +187,10 @@ DEAP_API int deap_uq_result_n_samples(const deap_uq_result *res);
 DEAP_API int deap_uq_result_n_failed(const deap_uq_result *res);
 /* Of the failed samples, those stopped by their step budget (sample_max_steps). */
 DEAP_API int deap_uq_result_n_over_budget(const deap_uq_result *res);
+/* Nonzero when the Monte Carlo stopped once more than 1 - DEAP_UQ_MIN_SAMPLE_SHARE of the samples
+ * had failed: no interval, n_failed is that bound + 1, n_over_budget 0, the limit fractions NAN,
+ * whatever the thread count. */
+DEAP_API int deap_uq_result_stopped_early(const deap_uq_result *res);
 /* Share of the samples that crossed a limit (deap_limit_id); NAN if out of range. */
 DEAP_API double deap_uq_result_limit_fraction(const deap_uq_result *res, int limit);
 /* One propagated output (deap_uq_output_id); NULL if out of range; valid as long as res. */

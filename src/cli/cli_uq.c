@@ -81,7 +81,7 @@ static void scaled(double v, const char *unit, double *scale, const char **prefi
 }
 
 static void print_output(FILE *out, const char *what, const char *unit, const deap_uq_output *o,
-                         int mc, int n_samples) {
+                         int mc, int n_samples, int stopped) {
   if (!isfinite(o->value)) return;
   double s;
   const char *pre;
@@ -89,6 +89,11 @@ static void print_output(FILE *out, const char *what, const char *unit, const de
   if (!mc && !isfinite(o->sd_delta)) {
     fprintf(out, "  %-22s %10.4g %s%-2s no 95%% interval: the delta method's difference runs did "
             "not simulate\n", what, o->value * s, pre, unit);
+    return;
+  }
+  if (mc && stopped) {
+    fprintf(out, "  %-22s %10.4g %s%-2s no 95%% interval: the Monte Carlo stopped early\n", what,
+            o->value * s, pre, unit);
     return;
   }
   if (mc && o->too_few_samples) {
@@ -113,6 +118,9 @@ void cli_uq_print(FILE *out, const deap_param_dist *d, const deap_uq_result *r) 
   if (!mc && !isfinite(e->sd_delta))
     fprintf(out, "\nEnergy harvested per cycle: %.4g %sJ, no 95%% interval: the delta method's "
             "difference runs did not simulate\n", e->value * s, pre);
+  else if (mc && r->stopped_early)
+    fprintf(out, "\nEnergy harvested per cycle: %.4g %sJ, no 95%% interval: more than %.0f%% of "
+            "the samples failed to simulate\n", e->value * s, pre, 100 * (1 - DEAP_UQ_MIN_SAMPLE_SHARE));
   else if (mc && e->too_few_samples)
     fprintf(out, "\nEnergy harvested per cycle: %.4g %sJ, no 95%% interval: %zu of %d samples "
             "simulated (fewer than %.0f%%)\n", e->value * s, pre, e->n_valid, r->n_samples,
@@ -138,7 +146,7 @@ void cli_uq_print(FILE *out, const deap_param_dist *d, const deap_uq_result *r) 
       "margin breakdown", "margin pull-in", "margin loss-of-tension"};
   static const char *const unit[DEAP_UQ_N_OUTPUTS] = {"J", "J", "F", "F", "W", "", "", "", ""};
   for (int k = 0; k < DEAP_UQ_N_OUTPUTS; k++)
-    print_output(out, label[k], unit[k], &r->out[k], mc, r->n_samples);
+    print_output(out, label[k], unit[k], &r->out[k], mc, r->n_samples, r->stopped_early);
   if (e->n_top > 0) {
     fprintf(out, "  energy variance from:");
     for (int t = 0; t < e->n_top; t++) {
