@@ -3,6 +3,7 @@
 #ifndef DEAPFIT_H
 #define DEAPFIT_H
 
+#include "deapfit/check.h"
 #include "deapfit/dma.h"
 #include "deapfit/error.h"
 #include "deapfit/fe_export.h"
@@ -15,6 +16,7 @@
 #include "deapfit/record.h"
 #include "deapfit/sim.h"
 #include "deapfit/synth.h"
+#include "deapfit/uncertainty.h"
 #include "deapfit/version.h"
 
 #endif

@@ -214,8 +214,8 @@ int cli_opt_walk(const cli_opt_table *t, int argc, char **argv, cli_opt_handler 
 /* ---- outputs ---- */
 
 typedef struct outputs_ctx {
-  const char **paths;
-  size_t n;
+  const char **paths, **inputs;
+  size_t n, n_inputs;
   const char **plot_dirs;
   size_t n_plot;
   int force;
@@ -226,6 +226,8 @@ static int outputs_fn(void *ctx, const cli_opt *o, const cli_opt_value *v) {
   if (o && (o->flags & CLI_OPT_FORCE)) c->force = 1;
   if (o && o->type == CLI_OPT_OUTPUT) c->paths[c->n++] = v->text;
   if (o && o->type == CLI_OPT_DIR && o->id == CLI_ID_PLOT) c->plot_dirs[c->n_plot++] = v->text;
+  /* positional arguments and input options: what an output must never replace */
+  if ((!o || o->type == CLI_OPT_INPUT) && v->text) c->inputs[c->n_inputs++] = v->text;
   return 0;
 }
 
@@ -284,10 +286,12 @@ static int check_plot_dir(const char *dir, int force) {
 
 int cli_opt_check_outputs(const cli_opt_table *t, int argc, char **argv) {
   outputs_ctx c = {.paths = calloc((size_t)argc + 1, sizeof *c.paths),
-                   .plot_dirs = calloc((size_t)argc + 1, sizeof *c.plot_dirs)};
-  if (!c.paths || !c.plot_dirs) {
+                   .plot_dirs = calloc((size_t)argc + 1, sizeof *c.plot_dirs),
+                   .inputs = calloc((size_t)argc + 1, sizeof *c.inputs)};
+  if (!c.paths || !c.plot_dirs || !c.inputs) {
     free(c.paths);
     free(c.plot_dirs);
+    free(c.inputs);
     fprintf(stderr, "deapfit: out of memory\n");
     return CLI_ENOMEM;
   }
@@ -295,7 +299,7 @@ int cli_opt_check_outputs(const cli_opt_table *t, int argc, char **argv) {
   for (size_t i = 0; rc == CLI_OK && i < c.n; i++) {
     deap_error err;
     deap_error_clear(&err);
-    if (deap_output_check(c.paths[i], c.force, &err)) {
+    if (deap_output_check_inputs(c.paths[i], c.force, c.inputs, c.n_inputs, &err)) {
       cli_print_error(&err);
       rc = CLI_EOUTPUT;
     }
@@ -303,6 +307,7 @@ int cli_opt_check_outputs(const cli_opt_table *t, int argc, char **argv) {
   for (size_t i = 0; rc == CLI_OK && i < c.n_plot; i++) rc = check_plot_dir(c.plot_dirs[i], c.force);
   free(c.paths);
   free(c.plot_dirs);
+  free(c.inputs);
   return rc == CLI_OPT_HELP_SHOWN ? CLI_OK : rc;
 }
 
