@@ -90,6 +90,7 @@ set(DEAP_LIB_SOURCES
     src/record_columns.c
     src/record_csv.c
     src/record_number.c
+    src/record_set.c
     src/rowqr.c
     src/scene.c
     src/sim.c
@@ -279,8 +280,8 @@ if(BUILD_TESTING AND DEAP_BUILD_TESTING)
       test_fit test_fit_factor test_fit_stream test_formulation test_fuzz_replay test_hard
       test_hard_sim test_help test_io test_lsq test_lsq_errors test_measure test_model test_nnls
       test_params test_params_read test_plot test_prony_fit test_prony_joint test_prony_terms
-      test_qa test_qlv test_record test_record_number test_record_stream test_result_access
-      test_rowqr test_sim test_sim_cycles test_sim_film test_sim_ledger test_slack test_uncertainty)
+      test_qa test_qlv test_record test_record_number test_record_set test_record_stream
+      test_result_access test_rowqr test_sim test_sim_cycles test_sim_film test_sim_ledger test_slack test_uncertainty)
   foreach(name ${DEAP_TESTS})
     add_executable(${name} tests/${name}.c tests/testutil.c)
     set_target_properties(${name} PROPERTIES LINKER_LANGUAGE CXX)

@@ -73,6 +73,24 @@ typedef struct deap_record {
 DEAP_API int deap_record_read(const char *path, const deap_read_options *opt, deap_record **out,
                               deap_error *err);
 
+/* Read a file that may hold several curves: one record per value of an `id` column (header
+ * name id, curve or curve_id), in order of first appearance, and, in a file without a time
+ * column, time built from a `rate` column (stretch rate in 1/s, header name rate or
+ * stretch_rate: t advances by |d stretch| / rate, loading and unloading alike), as published
+ * digitised curves come (`id,stretch,stress,rate`). A file with neither column gives the one
+ * record deap_record_read gives. Each curve gets the checks of deap_record_read (row count,
+ * stretch, the relaxation shape for opt->kind relaxation); errors name file:line:column. A
+ * curve's path is "FILE#id=ID" and its sha256 that of the file's hex digest followed by
+ * "#id=ID" (distinct per curve, stable across reads); its notes say which curve it is and
+ * where its time came from. A curve with two rates, an empty id or a rate <= 0 is refused;
+ * several curves with a time column are not supported (DEAP_EPARSE). On success *out holds
+ * *n new records (free with deap_record_set_free); on failure *out is NULL and *n 0. */
+DEAP_API int deap_record_read_set(const char *path, const deap_read_options *opt,
+                                  deap_record ***out, size_t *n, deap_error *err);
+
+/* Free the records of deap_record_read_set and the array; NULL is a no-op. */
+DEAP_API void deap_record_set_free(deap_record **recs, size_t n);
+
 /* One data row as deap_record_stream delivers it, in SI units. */
 typedef struct deap_row {
   size_t index;   /* 0-based data row */

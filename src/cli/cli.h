@@ -32,6 +32,14 @@ void cli_print_error(const deap_error *err);
  * loading-unloading curve runs at R on the way up and down. A record with a time column, or
  * rate <= 0, is left as read. Returns 0 or the library status (err set; *rec unchanged). */
 int cli_record_at_rate(deap_record **rec, double rate, deap_error *err);
+/* The records of one file (deap_record_read_set: one per curve of a file keyed by an id
+ * column), each then given time from rate as cli_record_at_rate does. On failure *recs is
+ * NULL and *n 0. */
+int cli_read_set(const char *path, const deap_read_options *o, double rate, deap_record ***recs,
+                 size_t *n, deap_error *err);
+/* cli_read_set of path, its records appended to *recs (realloc'd; *n records, updated). */
+int cli_append_set(const char *path, const deap_read_options *o, double rate,
+                   deap_record ***recs, size_t *n, deap_error *err);
 /* Map a library status to an exit code for the step that failed (out of memory: CLI_ENOMEM). */
 int cli_exit_for(int status, int step_code);
 

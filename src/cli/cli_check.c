@@ -465,20 +465,27 @@ int cli_check_main(int argc, char **argv) {
                   ? CLI_EINPUT : finish(rep, label, a.json);
   } else {
     rc = 0;
+    deap_record **curves = NULL; /* one per curve: a file keyed by an id column holds several */
+    size_t n_curves = 0;
     for (size_t f = 0; !rc && f < n; f++) {
       deap_read_options o = a.ro;
       o.kind = kinds[f];
       o.mode = modes[f];
-      if (deap_record_read(files[f], &o, &recs[f], &err) ||
-          cli_record_at_rate(&recs[f], a.rate, &err)) {
+      const size_t before = n_curves;
+      if (cli_append_set(files[f], &o, a.rate, &curves, &n_curves, &err)) {
         cli_print_error(&err);
         rc = CLI_EINPUT;
-      } else if (!recs[f]->time && !(a.rate > 0)) {
-        fprintf(stderr, "deapfit: %s: no time column; give --stretch-rate R (1/s) for a "
-                        "constant-rate test\n", files[f]);
-        rc = CLI_EINPUT;
       }
+      for (size_t j = before; !rc && j < n_curves; j++)
+        if (!curves[j]->time) {
+          fprintf(stderr, "deapfit: %s: no time column; give --stretch-rate R (1/s) for a "
+                          "constant-rate test\n", curves[j]->path);
+          rc = CLI_EINPUT;
+        }
     }
+    free(recs); /* still empty: the curves replace it */
+    recs = curves;
+    n = n_curves;
     if (!rc && a.against && cli_qa_is_reference(a.against)) {
       rc = cli_qa_check(a.against, (const deap_record *const *)recs, n, a.json);
       goto done;

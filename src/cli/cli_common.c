@@ -39,6 +39,38 @@ int cli_record_at_rate(deap_record **rec, double rate, deap_error *err) {
   return DEAP_OK;
 }
 
+int cli_read_set(const char *path, const deap_read_options *o, double rate, deap_record ***recs,
+                 size_t *n, deap_error *err) {
+  int rc = deap_record_read_set(path, o, recs, n, err);
+  for (size_t i = 0; !rc && i < *n; i++) rc = cli_record_at_rate(&(*recs)[i], rate, err);
+  if (rc) {
+    deap_record_set_free(*recs, *n);
+    *recs = NULL;
+    *n = 0;
+  }
+  return rc;
+}
+
+int cli_append_set(const char *path, const deap_read_options *o, double rate,
+                   deap_record ***recs, size_t *n, deap_error *err) {
+  deap_record **set = NULL;
+  size_t k = 0;
+  int rc = cli_read_set(path, o, rate, &set, &k, err);
+  if (rc) return rc;
+  deap_record **grown = realloc(*recs, (*n + k) * sizeof *grown);
+  if (!grown) {
+    deap_record_set_free(set, k);
+    deap_error_clear(err);
+    snprintf(err->message, sizeof err->message, "out of memory");
+    return err->code = DEAP_ENOMEM;
+  }
+  memcpy(grown + *n, set, k * sizeof *set);
+  free(set);
+  *recs = grown;
+  *n += k;
+  return DEAP_OK;
+}
+
 /* The library names its own options ("option area_m2"); the command line adds its flag. */
 static const struct {
   const char *option, *flag;

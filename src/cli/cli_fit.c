@@ -454,18 +454,45 @@ static deap_read_options read_options(const fit_args *c, size_t f) {
   return o;
 }
 
-/* Read every input file into recs (n_files entries, zeroed by the caller). */
-static int read_inputs(const fit_args *c, deap_record **recs, deap_error *err) {
+/* Read every input file into *out, one record per curve (a file of several curves keyed by
+ * an id column gives several): c->files becomes the list of curves, each named by its record. */
+static int read_inputs(fit_args *c, deap_record ***out, deap_error *err) {
+  deap_record **recs = NULL;
+  file_arg *files = NULL;
+  size_t n = 0;
   for (size_t f = 0; f < c->n_files; f++) {
     const deap_read_options o = read_options(c, f);
-    if (deap_record_read(c->files[f].path, &o, &recs[f], err) ||
-        cli_record_at_rate(&recs[f], c->stretch_rate, err)) {
+    deap_record **set = NULL;
+    size_t k = 0;
+    if (cli_read_set(c->files[f].path, &o, c->stretch_rate, &set, &k, err)) {
       cli_print_error(err);
+      deap_record_set_free(recs, n);
+      free(files);
       return CLI_EINPUT;
     }
-    if (c->verbose && recs[f]->notes[0])
-      fprintf(stderr, "deapfit: %s: %s\n", c->files[f].path, recs[f]->notes);
+    deap_record **r2 = realloc(recs, (n + k) * sizeof *recs);
+    if (r2) recs = r2;
+    file_arg *f2 = r2 ? realloc(files, (n + k) * sizeof *files) : NULL;
+    if (f2) files = f2;
+    if (!r2 || !f2) {
+      deap_record_set_free(set, k);
+      deap_record_set_free(recs, n);
+      free(files);
+      return cli_out_of_memory();
+    }
+    for (size_t j = 0; j < k; j++, n++) {
+      recs[n] = set[j];
+      files[n] = c->files[f];
+      if (k > 1) files[n].path = set[j]->path;
+      if (c->verbose && recs[n]->notes[0])
+        fprintf(stderr, "deapfit: %s: %s\n", files[n].path, recs[n]->notes);
+    }
+    free(set);
   }
+  free(c->files);
+  c->files = files;
+  c->n_files = n;
+  *out = recs;
   int relax = 0;
   for (size_t f = 0; f < c->n_files; f++) relax |= c->files[f].kind == DEAP_TEST_RELAXATION;
   for (size_t f = 0; f < c->n_files; f++)
@@ -688,10 +715,9 @@ int cli_fit_main(int argc, char **argv, int main_job) {
   deap_error err;
   deap_error_clear(&err);
   const int stream = streamable(&c);
-  deap_record **recs = stream ? NULL : calloc(c.n_files, sizeof *recs);
+  deap_record **recs = NULL;
   if (stream) rc = fit_and_write(&c, NULL, &err);
-  else if (!recs) rc = cli_out_of_memory();
-  else rc = read_inputs(&c, recs, &err);
+  else rc = read_inputs(&c, &recs, &err);
   if (recs && rc == CLI_OK) rc = fit_and_write(&c, recs, &err);
   for (size_t f = 0; recs && f < c.n_files; f++) deap_record_free(recs[f]);
   free(recs);

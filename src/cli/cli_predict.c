@@ -165,44 +165,49 @@ static int predict_all(const predict_args *a, const deap_material *mat, deap_ato
            deap_formulation_name(mat->formulation), deap_slack_name(mat->slack), "file", "rows",
            "peak kPa", "RMS kPa", "RMS %", "max %", "none %", "cut %", "film %");
   }
-  for (size_t f = 0; f < a->n && rc == CLI_OK; f++) {
+  size_t f = 0; /* curves predicted so far (a file keyed by an id column holds several) */
+  for (size_t file = 0; file < a->n && rc == CLI_OK; file++) {
     deap_read_options o = a->ro;
-    o.kind = a->kinds[f];
-    o.mode = a->modes[f];
-    deap_record *rec = NULL;
-    if (deap_record_read(a->paths[f], &o, &rec, err) ||
-        cli_record_at_rate(&rec, a->stretch_rate, err)) {
+    o.kind = a->kinds[file];
+    o.mode = a->modes[file];
+    deap_record **set = NULL;
+    size_t n_set = 0;
+    if (cli_read_set(a->paths[file], &o, a->stretch_rate, &set, &n_set, err)) {
       cli_print_error(err);
       rc = CLI_EINPUT;
       break;
     }
-    double *pred = malloc(rec->n * sizeof *pred);
-    file_errors fe;
-    int s = pred ? predict_file(mat, rec, pred, &fe) : DEAP_ENOMEM;
-    if (s == DEAP_EDATA)
-      fprintf(stderr, "deapfit predict: %s: %s\n", a->paths[f],
-              rec->stretch ? "no time column, and the parameters have Prony terms: the viscoelastic "
-                             "model needs the time history" : "no stretch column: nothing to predict from");
-    else if (s)
-      fprintf(stderr, "deapfit predict: %s: the model could not be evaluated (%s)\n", a->paths[f],
-              deap_strerror(s));
-    if (s) {
-      rc = CLI_EINPUT;
-    } else {
-      if (!(fe.rms_pct <= worst)) worst = fe.rms_pct;
-      if (a->json) print_json_file(a->paths[f], &fe, f == 0);
-      else
-        printf("%-60s %8zu %10.4g %10.4g %8.2f %8.2f %8.2f %8.2f %8.2f\n", a->paths[f], fe.rows,
-               fe.peak_Pa / 1e3, fe.rms_Pa / 1e3, fe.rms_pct, fe.max_pct, fe.rms_pct_slack[0],
-               fe.rms_pct_slack[1], fe.rms_pct_slack[2]);
-      if (pl) cli_plot_file(pl, f + 1, rec, pred, NULL, NULL);
-      if (af)
-        for (size_t i = 0; i < rec->n; i++)
-          fprintf(deap_atomic_stream(af), "%zu,%.10g,%.10g,%.10g,%.10g\n", f + 1,
-                  rec->time ? rec->time[i] : NAN, rec->stretch[i], rec->stress[i], pred[i]);
+    for (size_t j = 0; j < n_set && rc == CLI_OK; j++, f++) {
+      deap_record *rec = set[j];
+      const char *label = n_set > 1 ? rec->path : a->paths[file];
+      double *pred = malloc(rec->n * sizeof *pred);
+      file_errors fe;
+      int s = pred ? predict_file(mat, rec, pred, &fe) : DEAP_ENOMEM;
+      if (s == DEAP_EDATA)
+        fprintf(stderr, "deapfit predict: %s: %s\n", label,
+                rec->stretch ? "no time column, and the parameters have Prony terms: the viscoelastic "
+                               "model needs the time history" : "no stretch column: nothing to predict from");
+      else if (s)
+        fprintf(stderr, "deapfit predict: %s: the model could not be evaluated (%s)\n", label,
+                deap_strerror(s));
+      if (s) {
+        rc = CLI_EINPUT;
+      } else {
+        if (!(fe.rms_pct <= worst)) worst = fe.rms_pct;
+        if (a->json) print_json_file(label, &fe, f == 0);
+        else
+          printf("%-60s %8zu %10.4g %10.4g %8.2f %8.2f %8.2f %8.2f %8.2f\n", label, fe.rows,
+                 fe.peak_Pa / 1e3, fe.rms_Pa / 1e3, fe.rms_pct, fe.max_pct, fe.rms_pct_slack[0],
+                 fe.rms_pct_slack[1], fe.rms_pct_slack[2]);
+        if (pl) cli_plot_file(pl, f + 1, rec, pred, NULL, NULL);
+        if (af)
+          for (size_t i = 0; i < rec->n; i++)
+            fprintf(deap_atomic_stream(af), "%zu,%.10g,%.10g,%.10g,%.10g\n", f + 1,
+                    rec->time ? rec->time[i] : NAN, rec->stretch[i], rec->stress[i], pred[i]);
+      }
+      free(pred);
     }
-    free(pred);
-    deap_record_free(rec);
+    deap_record_set_free(set, n_set);
   }
   if (a->json && rc != CLI_OK) printf("\n  ],\n  \"error\": \"a file could not be predicted (see stderr)\"\n}\n");
   else if (a->json && isfinite(worst)) printf("\n  ],\n  \"worst_rms_pct\": %.10g\n}\n", worst);

@@ -157,8 +157,14 @@ int cli_reference_main(int argc, char **argv) {
   else if (rc) {
     /* printed */
   } else {
+    deap_record **curves = NULL; /* one per curve: a file keyed by an id column holds several */
+    size_t n_curves = 0;
     for (size_t f = 0; !rc && f < a.n; f++)
-      if (deap_record_read(a.files[f], &a.ro[f], &recs[f], &err)) cli_print_error(&err), rc = CLI_EINPUT;
+      if (cli_append_set(a.files[f], &a.ro[f], 0, &curves, &n_curves, &err))
+        cli_print_error(&err), rc = CLI_EINPUT;
+    free(recs); /* still empty: the curves replace it */
+    recs = curves;
+    a.n = n_curves;
     if (!rc && deap_fit((const deap_record *const *)recs, a.n, &a.fo, p, &err))
       cli_print_error(&err), rc = CLI_EFIT;
     if (!rc && deap_reference_build(deap_params_material(p), (const deap_record *const *)recs, a.n, NULL, ref, &err))
