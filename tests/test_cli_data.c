@@ -280,12 +280,59 @@ static void test_bad_parameter_files_exit_3(void **state) {
   free(pf);
 }
 
+/* A digitised file of several curves keyed by id (Hossain 2012: id,stretch,stress,rate, stress
+ * in Pa without a unit): one test per id in fit, predict, reference and check. */
+static void test_digitised_curves_by_id(void **state) {
+  cli_env *e = *state;
+  char buf[1024];
+  const char *h = tu_shared_data("hossain2012-digitised/cyclic-loading.csv", buf, sizeof buf);
+  if (!h) {
+    print_message("skip: %s/data/hossain2012-digitised absent\n", DEAP_SHARED_DIR);
+    skip();
+  }
+  const char *cols = "--columns 'skip,stretch,stress[Pa],skip'";
+  cli_result r = cli(e, "fit %s --tensile '%s' --prony-terms 1 -o h.json", cols, h);
+  EXPECT_RC(r, 0, "fit of the Hossain curves");
+  EXPECT_SUBSTR(r.out, "fit of 11 files", "one test per id");
+  EXPECT_SUBSTR(r.out, "cyclic-loading.csv#id=20 (tensile, uniaxial): 120 rows", "last curve");
+  cli_free(&r);
+  r = cli(e, "predict h.json %s --tensile '%s' --json", cols, h);
+  EXPECT_RC(r, 0, "predict");
+  json_t *j = json_loads(r.out, 0, NULL);
+  if (!j) fail_msg("predict --json: not JSON:\n%.800s", r.out);
+  assert_int_equal(json_array_size(json_object_get(j, "files")), 11);
+  json_decref(j);
+  cli_free(&r);
+  r = cli(e, "reference %s --tensile '%s' -o ref.json", cols, h);
+  EXPECT_RC(r, 0, "reference");
+  EXPECT_SUBSTR(r.out, "Reference from 11 specimens", "reference of 11 curves");
+  EXPECT_SUBSTR(r.out, "rate 0.01 /s: 4 specimens", "rates from the rate column");
+  cli_free(&r);
+  r = cli(e, "check --against ref.json %s --tensile '%s'", cols, h);
+  EXPECT_SUBSTR(r.err, "cyclic-loading.csv#id=10: the same numbers as the reference", "check");
+  cli_free(&r);
+  /* a curve whose rate changes: refused at its line and column, nothing written */
+  char *bad = path_in(e, "bad.csv"), *badj = path_in(e, "bad.json");
+  FILE *f = fopen(bad, "w");
+  assert_non_null(f);
+  fputs("id,stretch,stress [Pa],rate\n1,1,0,0.1\n1,1.2,5,0.1\n1,1.4,9,0.2\n1,1.2,4,0.1\n", f);
+  fclose(f);
+  r = cli(e, "fit --tensile bad.csv -o bad.json");
+  EXPECT_RC(r, 3, "rate changing within a curve");
+  EXPECT_SUBSTR(r.err, "bad.csv:4:4 (column 'rate'): stretch rate 0.2 1/s differs", "location");
+  assert_int_equal(access(badj, F_OK), -1);
+  cli_free(&r);
+  free(bad);
+  free(badj);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test_setup_teardown(test_main_job_recovers_sample_truth, setup, teardown),
       cmocka_unit_test_setup_teardown(test_real_uniaxial_files_read_and_fit, setup, teardown),
       cmocka_unit_test_setup_teardown(test_synth_round_trip_recovers_truth, setup, teardown),
       cmocka_unit_test_setup_teardown(test_bad_parameter_files_exit_3, setup, teardown),
+      cmocka_unit_test_setup_teardown(test_digitised_curves_by_id, setup, teardown),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
