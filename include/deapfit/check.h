@@ -289,6 +289,49 @@ typedef struct deap_history {
 DEAP_API int deap_qa_history(const deap_reference *ref, const deap_qa_report *const *reports, size_t n,
                              const deap_ewma_options *opt, deap_history *h, deap_error *err);
 
+/* ---------------------------------------------------------------- published curves
+ * "Is this batch within the published range of VHB 4910?" against a literature set made of
+ * curves (e.g. datasets/literature/hossain2012-curves/, read with deap_record_read_set). At each
+ * published loading rate (a curve's rate: the median stretch rate of its loading branch) and at
+ * stretch 1.2, 1.3, ... up to each batch curve's peak, the loading-branch stresses of the
+ * published curves at that rate that reach the stretch (at least two, linear interpolation)
+ * give their geometric mean and their spread; a batch curve within rate_tol of the rate is
+ * compared there as ln(batch stress / published geometric mean). The measure is the median of
+ * these log ratios over every point compared; the band is z times sigma_pub, the pooled
+ * within-point standard deviation of ln stress among the published specimens (over the same
+ * points: specimen scatter and digitisation error together). A specimen-to-population band: it
+ * does not shrink with the batch's size, since the question is whether the batch looks like
+ * one of the published specimens. Batch curves at another rate, or at stretches no two
+ * published curves reach, are not covered (never judged by extrapolation). */
+typedef struct deap_curve_check_options {
+  double rate_tol;      /* relative: a batch curve's rate matches a published one within it (0.15) */
+  double z_warn, z_fail; /* the band in sigma_pub: WARN beyond 2, FAIL beyond 3 */
+} deap_curve_check_options;
+
+DEAP_API deap_curve_check_options deap_curve_check_default_options(void);
+
+typedef struct deap_curve_check {
+  deap_curve_check_options options;
+  int covered;              /* zero: no point compared; verdict PASS and not judged */
+  size_t n_published;       /* published curves given */
+  size_t n_batch_curves;    /* batch curves compared at one point or more */
+  size_t n_points;          /* (batch curve, stretch) points compared */
+  size_t dof_pub;           /* degrees of freedom of sigma_pub */
+  double sigma_pub;         /* pooled sd of ln stress among the published curves */
+  double median_log_ratio;  /* the measure: median ln(batch / published geometric mean) */
+  double worst_log_ratio;   /* the point farthest from the published mean (signed) */
+  double warn, fail;        /* |median_log_ratio| limits: z_warn, z_fail times sigma_pub */
+  double stretch_lo, stretch_hi; /* stretches compared */
+  deap_verdict verdict;
+} deap_curve_check;
+
+/* The batch's curves against the published curves pub. Returns 0 (out filled, covered or not),
+ * DEAP_EINVAL (NULL arguments, bad options) or DEAP_ENOMEM. */
+DEAP_API int deap_check_against_curves(const deap_record *const *pub, size_t n_pub,
+                                       const deap_record *const *batch, size_t n_batch,
+                                       const deap_curve_check_options *opt, deap_curve_check *out,
+                                       deap_error *err);
+
 #ifdef __cplusplus
 }
 #endif
