@@ -326,6 +326,47 @@ static void test_digitised_curves_by_id(void **state) {
   free(badj);
 }
 
+/* The shared Zhao batch (8 loading-unloading files) against the published Hossain curves: within
+ * the published range; its stress x1.5 and x0.6 (the area 22 mm^2 given as 22/1.5 and 22/0.6)
+ * is not (exit 9); a relaxation ramp at 0.25 /s is not covered (exit 0, "NOT COVERED"). */
+static void test_batch_against_published_curves(void **state) {
+  cli_env *e = *state;
+  char dirbuf[1024];
+  const char *dir = tu_shared_data(ZHAO_UNIAXIAL, dirbuf, sizeof dirbuf);
+  if (!dir) {
+    print_message("skip: %s/data/%s absent\n", DEAP_SHARED_DIR, ZHAO_UNIAXIAL);
+    skip();
+  }
+  static const char *const names[] = {"0d01_1d5", "0d01_2d0", "0d03_1d5_1", "0d03_2d0_1",
+                                      "0d03_2d5", "0d05_1d5_1", "0d05_2d0", "0d05_2d5_2"};
+  char files[4096] = "";
+  for (size_t i = 0; i < 8; i++) {
+    const size_t used = strlen(files);
+    snprintf(files + used, sizeof files - used, " --tensile '%s/%s.csv'", dir, names[i]);
+  }
+  static const struct {
+    const char *area;
+    int rc;
+    const char *verdict;
+  } cases[] = {{"22", 0, "): PASS\n"}, {"14.6666667", 9, "): FAIL\n"}, {"36.6666667", 9, "): FAIL\n"}};
+  for (size_t i = 0; i < 3; i++) {
+    cli_result r = cli(e, "check --against hossain2012-curves --gauge-length 80 --area %s%s",
+                       cases[i].area, files);
+    EXPECT_RC(r, cases[i].rc, cases[i].area);
+    EXPECT_SUBSTR(r.out, cases[i].verdict, cases[i].area);
+    EXPECT_SUBSTR(r.out, "over 55 points of 8 batch curves", cases[i].area);
+    EXPECT_SUBSTR(r.out, "spread between the published specimens", cases[i].area);
+    cli_free(&r);
+  }
+  char relax[1100];
+  snprintf(relax, sizeof relax, "%s/../single-step-relaxation/1d5.csv", dir);
+  cli_result r = cli(e, "check --against hossain2012-curves --json --gauge-length 80 --area 22 "
+                        "--tensile '%s'", relax);
+  EXPECT_RC(r, 0, "not covered");
+  EXPECT_SUBSTR(r.out, "\"verdict\": \"not covered\"", "not covered");
+  cli_free(&r);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test_setup_teardown(test_main_job_recovers_sample_truth, setup, teardown),
@@ -333,6 +374,7 @@ int main(void) {
       cmocka_unit_test_setup_teardown(test_synth_round_trip_recovers_truth, setup, teardown),
       cmocka_unit_test_setup_teardown(test_bad_parameter_files_exit_3, setup, teardown),
       cmocka_unit_test_setup_teardown(test_digitised_curves_by_id, setup, teardown),
+      cmocka_unit_test_setup_teardown(test_batch_against_published_curves, setup, teardown),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

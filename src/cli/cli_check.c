@@ -33,7 +33,9 @@ static const cli_opt check_opts[] = {
      .help = "a set of datasets/literature (" DEAP_LITERATURE_DIR ") or a parameter\n"
              "file, compared inside the set's \"valid_for\" range only; or a\n"
              "reference of deapfit reference (REF.json): the batch's files against\n"
-             "the specimen scatter it measured, inside its coverage only. Without\n"
+             "the specimen scatter it measured, inside its coverage only; or\n"
+             "hossain2012-curves: the batch's loading stress against published\n"
+             "curves, band from their spread (exit 0/8/9, 0 if not covered). Without\n"
              "--against: every bundled set as context, no verdict"},
     {.type = CLI_OPT_DIR, .id = K_HISTORY, .name = "--history", .arg = "DIR|LIST",
      .help = "with --against REF.json: a control chart of batches (DIR's\n"
@@ -486,6 +488,11 @@ int cli_check_main(int argc, char **argv) {
     free(recs); /* still empty: the curves replace it */
     recs = curves;
     n = n_curves;
+    if (!rc && a.against && cli_curves_find(a.against) >= 0) {
+      rc = cli_curves_check(cli_curves_find(a.against), lit_dir(),
+                            (const deap_record *const *)recs, n, a.json);
+      goto done;
+    }
     if (!rc && a.against && cli_qa_is_reference(a.against)) {
       rc = cli_qa_check(a.against, (const deap_record *const *)recs, n, a.json);
       goto done;

@@ -17,6 +17,14 @@ extern const cli_opt_table cli_reference_table;
 /* `deapfit reference --tensile F... [--relax F...] -o REF.json [options]` (argv[0] "reference"). */
 int cli_reference_main(int argc, char **argv);
 
+/* cli_curves.c: the index of a bundled literature set made of curves (hossain2012-curves), or -1. */
+int cli_curves_find(const char *name);
+
+/* The batch's records against curve set `set` under lit_dir, printed (or JSON on stdout):
+ * returns 0 (PASS or not covered), 8 (WARN), 9 (FAIL), or CLI_EINPUT (printed). */
+int cli_curves_check(int set, const char *lit_dir, const deap_record *const *recs, size_t n,
+                     int json);
+
 /* Nonzero when path holds a deapfit.reference/1 document. */
 int cli_qa_is_reference(const char *path);
 
