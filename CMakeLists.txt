@@ -195,6 +195,7 @@ add_executable(deapfit_cli
     src/cli/cli_predict.c
     src/cli/cli_qa.c
     src/cli/cli_curves.c
+    src/cli/cli_plot_history.c
     src/cli/cli_refit.c
     src/cli/cli_simulate.c
     src/cli/cli_synth.c

@@ -568,6 +568,27 @@ static void test_zhao_cli_history(void **state) {
   assert_non_null(strstr(out, "OUT OF LIMIT"));
   assert_non_null(strstr(out, "first flag: batch 03-soft"));
   assert_true(strstr(out, "01-first") < strstr(out, "02-second"));
+  /* the same with --plot: a chart per measure (PNG, SVG) and index.html naming the first flag;
+   * the figures are not replaced without --force (exit 5), and are with it */
+  snprintf(cmd, sizeof cmd, "'%s' check --history '%s/h' --against '%s' --plot '%s/charts'", DEAP_CLI, z->dir,
+           z->ref_json, z->dir);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 9);
+  static const char *const figs[] = {"chart-loading.png", "chart-loading.svg", "chart-relaxation.png",
+                                     "chart-relaxation.svg", "index.html"};
+  for (size_t i = 0; i < 5; i++) {
+    char fig[1400];
+    snprintf(fig, sizeof fig, "%s/charts/%s", z->dir, figs[i]);
+    size_t len = 0;
+    char *text = tu_read_file_len(fig, &len);
+    if (!text || len < 100) fail_msg("%s missing or empty", fig);
+    if (i == 4 && !strstr(text, "loading stress: first flag at batch 3"))
+      fail_msg("index.html does not name the first flag:\n%.2000s", text);
+    free(text);
+  }
+  assert_int_equal(tu_run(cmd, out, sizeof out), 5);
+  snprintf(cmd, sizeof cmd, "'%s' check --history '%s/h' --against '%s' --plot '%s/charts' --force", DEAP_CLI,
+           z->dir, z->ref_json, z->dir);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 9);
   /* the first two only, as a LIST */
   char list[1200];
   snprintf(list, sizeof list, "%s/list.txt", z->dir);

@@ -42,6 +42,11 @@ static const cli_opt check_opts[] = {
              "subdirectories in name order, or LIST's directories, one a line):\n"
              "points beyond the FAIL limit and an EWMA (lambda 0.2, 3 sd)\n"
              "flagged; exit 0 no flag, 9 a flag"},
+    {.type = CLI_OPT_DIR, .id = CLI_ID_PLOT, .name = "--plot", .arg = "DIR",
+     .help = "with --history: a control chart per measure (PNG, SVG) and\n"
+             "DIR/index.html (replaced only with --force)"},
+    {.type = CLI_OPT_FLAG, .id = CLI_ID_FORCE, .name = "--force", .flags = CLI_OPT_FORCE,
+     .help = "replace the figures of --plot"},
     {.type = CLI_OPT_FLAG, .id = K_LIST, .name = "--list", .help = "list the bundled sets"},
     {.type = CLI_OPT_FLAG, .id = CLI_ID_JSON, .name = "--json", .help = "the report as JSON"},
     {.type = CLI_OPT_NONNEG, .id = K_Z_WARN, .name = "--z-warn", .arg = "Z", .def = "2",
@@ -338,7 +343,8 @@ static int context(const cli_batch_inputs *in, check_fn fn, const void *ctx, con
 
 /* A copy of rec with time = cumulative |d stretch| / rate (a constant-rate test). */
 typedef struct check_args {
-  const char *params, *against, *scene, *history;
+  const char *params, *against, *scene, *history, *plot_dir;
+  int force;
   int json, list;
   double rate;
   deap_check_options opt;
@@ -370,6 +376,8 @@ static int check_opt(void *ctx, const cli_opt *o, const cli_opt_value *v) {
   case K_AGAINST: a->against = v->text; break;
   case K_SCENE: a->scene = v->text; break;
   case K_HISTORY: a->history = v->text; break;
+  case CLI_ID_PLOT: a->plot_dir = v->text; break;
+  case CLI_ID_FORCE: a->force = 1; break;
   case CLI_ID_TENSILE:
   case CLI_ID_RELAX:
     c->kinds[*c->n_files] = o->id == CLI_ID_TENSILE ? DEAP_TEST_TENSILE : DEAP_TEST_RELAXATION;
@@ -445,7 +453,7 @@ int cli_check_main(int argc, char **argv) {
       rc = cli_opt_error(&cli_check_table, "--history DIR|LIST needs --against REF.json (deapfit "
                                            "reference) and no other batch");
     } else {
-      rc = cli_qa_history(a.history, a.against, &a.ro, a.rate, a.json);
+      rc = cli_qa_history(a.history, a.against, &a.ro, a.rate, a.json, a.plot_dir, a.force);
     }
   } else if (!a.params == !n) {
     rc = cli_opt_error(&cli_check_table, "give either PARAMS.json or --tensile/--relax files (see "

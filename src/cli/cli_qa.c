@@ -387,7 +387,8 @@ static char *history_json(const deap_history *h, char *const *names, const char 
   return t;
 }
 
-int cli_qa_history(const char *spec, const char *ref_path, const deap_read_options *ro, double rate, int json) {
+int cli_qa_history(const char *spec, const char *ref_path, const deap_read_options *ro, double rate, int json,
+                   const char *plot_dir, int force) {
   char *names[DEAP_HISTORY_MAX];
   const size_t nb = is_dir(spec) ? list_dir(spec, 1, names, DEAP_HISTORY_MAX) : read_list(spec, names, DEAP_HISTORY_MAX);
   deap_reference *ref = malloc(sizeof *ref);
@@ -422,6 +423,10 @@ int cli_qa_history(const char *spec, const char *ref_path, const deap_read_optio
     }
     for (int m = 0; m < DEAP_REF_N_MEASURES; m++)
       if (h->first_flag[m]) rc = CLI_QA_FAIL;
+    if (plot_dir) {
+      const int prc = cli_plot_history(plot_dir, force, h, names);
+      if (prc) rc = prc; /* a figure not written is an output error, above the chart's verdict */
+    }
   }
   for (size_t b = 0; b < nb; b++) free(reps ? reps[b] : NULL), free(names[b]);
   free(reps);

@@ -25,6 +25,10 @@ int cli_curves_find(const char *name);
 int cli_curves_check(int set, const char *lit_dir, const deap_record *const *recs, size_t n,
                      int json);
 
+/* cli_plot_history.c: a control chart per measure of h (batch names[h->n]) in dir (PNG, SVG,
+ * index.html; files replaced only with force). Returns CLI_OK or CLI_EOUTPUT (printed). */
+int cli_plot_history(const char *dir, int force, const deap_history *h, char *const *names);
+
 /* Nonzero when path holds a deapfit.reference/1 document. */
 int cli_qa_is_reference(const char *path);
 
@@ -37,6 +41,7 @@ int cli_qa_check(const char *ref_path, const deap_record *const *recs, size_t n,
  * relaxation checks, else as tensile tests) checked against the reference, in order, as a control
  * chart (deap_qa_history). Returns 0 (no flag), 9 (a point out of limit or a drift), or
  * CLI_EINPUT (printed). */
-int cli_qa_history(const char *spec, const char *ref_path, const deap_read_options *ro, double rate, int json);
+int cli_qa_history(const char *spec, const char *ref_path, const deap_read_options *ro, double rate, int json,
+                   const char *plot_dir, int force);
 
 #endif
