@@ -537,6 +537,22 @@ static void test_zhao_cli_check_exit_codes(void **state) {
   assert_non_null(strstr(out, "\"verdict\": \"PASS\""));
   write_variant(z, "soft", 0.93, 1.0, args, sizeof args);
   assert_int_equal(run_check(z, args, "", out, sizeof out), 9);
+  /* the main job carries the same check in its report and keeps its own exit status (0) */
+  static char cmd[16384];
+  snprintf(cmd, sizeof cmd, "'%s' %s --no-simulate --max-rows 2000 --against '%s'", DEAP_CLI, args,
+           z->ref_json);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 0);
+  if (!strstr(out, "Batch check of these files against the reference") ||
+      !strstr(out, "/REF.json: FAIL") || !strstr(out, "FAIL        loading stress"))
+    fail_msg("main job --against: no FAIL check in the report:\n%.3000s", out);
+  /* --against needs a reference, and the text report */
+  snprintf(cmd, sizeof cmd, "'%s' %s --no-simulate --against '%s' --json", DEAP_CLI, args, z->ref_json);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 2);
+  assert_non_null(strstr(out, "text report only"));
+  snprintf(cmd, sizeof cmd, "'%s' %s --no-simulate --against '%s/datasets/literature/wang2016.json'", DEAP_CLI,
+           args, DEAP_SOURCE_DIR);
+  assert_int_equal(tu_run(cmd, out, sizeof out), 2);
+  assert_non_null(strstr(out, "not a reference of deapfit reference"));
   write_variant(z, "stiff", 1.07, 1.0, args, sizeof args);
   assert_int_equal(run_check(z, args, "--json", out, sizeof out), 9);
   assert_non_null(strstr(out, "\"verdict\": \"FAIL\""));

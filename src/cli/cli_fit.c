@@ -1,6 +1,7 @@
 /* `deapfit fit` and the main job `deapfit TENSILE.csv [RELAX.csv]`. */
 #include "cli.h"
 #include "cli_plot.h"
+#include "cli_qa.h"
 #include "cli_uq.h"
 
 #include <math.h>
@@ -31,6 +32,7 @@ enum {
   F_NO_PREDICTION_ERROR,
   F_COMPARE_FORMULATIONS,
   F_SCENE,
+  F_AGAINST,
   F_NO_SIMULATE
 };
 
@@ -163,6 +165,11 @@ static const cli_opt fit_output_opts[] = {
    .help = "generator scene to simulate (default: the paper's design scene)"},                   \
   {.type = CLI_OPT_FLAG, .id = F_NO_SIMULATE, .name = "--no-simulate",                          \
    .flags = CLI_OPT_NOREC | (main_only), .help = "stop after the fit"},                           \
+  {.type = CLI_OPT_INPUT, .id = F_AGAINST, .name = "--against", .arg = "REF.json",               \
+   .flags = CLI_OPT_NOREC | (main_only),                                                        \
+   .help = "also check the input files against a reference of deapfit\n"                        \
+           "reference; the report carries its verdict, the exit status stays\n"                 \
+           "the main job's (text report only)"},                                                 \
   {.type = CLI_OPT_END}
 
 #define FIT_BATCH_ENTRY                                                                           \
@@ -327,7 +334,7 @@ typedef struct fit_args {
   deap_fit_options fo;
   deap_read_options ro;
   const cli_opt_table *table;
-  const char *output, *scene, *plot_dir;
+  const char *output, *scene, *plot_dir, *against;
   double stretch_rate; /* 1/s: time of a file without a time column (0 = none given) */
   char *arguments; /* JSON array of the arguments that shaped the fit (cli_refit.c) */
   int force, json, verbose, no_simulate, main_job, accept_poor, compare_formulations;
@@ -421,6 +428,7 @@ static int fit_opt(void *ctx, const cli_opt *o, const cli_opt_value *v) {
   case CLI_ID_PLOT: c->plot_dir = v->text; break;
   case CLI_ID_VERBOSE: c->verbose = 1; break;
   case F_SCENE: c->scene = v->text; break;
+  case F_AGAINST: c->against = v->text; break;
   case F_NO_SIMULATE: c->no_simulate = 1; break;
   default: /* --batch: `deapfit fit` routes a batch to cli_batch_main before parsing */
     return cli_opt_error(c->table, "%s cannot be used here (see deapfit help %s)", o->name,
@@ -437,6 +445,12 @@ static int parse_args(fit_args *c, int argc, char **argv) {
   if (c->n_files == 0)
     return cli_opt_error(c->table, c->main_job ? "no input file; usage: deapfit TENSILE.csv [RELAX.csv]"
                                                : "no input file; give --tensile FILE and/or --relax FILE");
+  if (c->against && c->json)
+    return cli_opt_error(c->table, "--against REF.json is carried in the text report only; drop "
+                         "--json (or run deapfit check --against REF.json --json)");
+  if (c->against && !cli_qa_is_reference(c->against))
+    return cli_opt_error(c->table, "--against %s: not a reference of deapfit reference "
+                         "(deapfit.reference/1)", c->against);
   if (!c->main_job && !c->output && !c->json)
     return cli_opt_error(c->table, "give -o OUT.json (or --json to print the parameters)");
   if (c->output && !strcmp(c->output, "-") && (c->json || c->main_job))
@@ -555,6 +569,16 @@ static int write_outputs(const fit_args *c, const deap_params *p, deap_record *c
              "(deapfit simulate, predict and export read it).\n");
   }
   const int rc = simulate ? cli_main_simulate(p, boot, c->scene, c->json, keep) : CLI_OK;
+  if (c->against && !c->json && !(c->output && !strcmp(c->output, "-"))) {
+    /* the batch check in the report; its verdict (0/8/9) does not become the exit status */
+    printf("\nBatch check of these files against the reference %s (exit status: the main job's):\n",
+           c->against);
+    fflush(stdout);
+    if (!recs)
+      printf("  not checked: the rows were streamed, not kept\n");
+    else if (cli_qa_check(c->against, (const deap_record *const *)recs, c->n_files, 0) == CLI_EINPUT)
+      printf("  not checked (see the message above)\n");
+  }
   if (keep && !keep->dist) keep->dist = boot; /* the figures' bands: the same covariance */
   else free(boot);
   return rc;
