@@ -1,4 +1,4 @@
-/* `check --history ... --plot DIR`: one control chart per measure (PLplot): each batch's mean
+/* `check --history DIR --against REF.json --plot DIR` (cli_plot.h): one control chart per measure (PLplot): each batch's mean
  * (ln measured / predicted) with the individual FAIL limit, the EWMA and its limit, flagged
  * points marked. */
 #include "cli.h"
