@@ -311,6 +311,16 @@ static void test_digitised_curves_by_id(void **state) {
   r = cli(e, "check --against ref.json %s --tensile '%s'", cols, h);
   EXPECT_SUBSTR(r.err, "cyclic-loading.csv#id=10: the same numbers as the reference", "check");
   cli_free(&r);
+  /* a batch directory of check --history holding the file: split by id too */
+  char *hist = path_in(e, "hist/01");
+  char cmd[2400];
+  snprintf(cmd, sizeof cmd, "mkdir -p '%s' && cp '%s' '%s/'", hist, h, hist);
+  assert_int_equal(system(cmd), 0);
+  free(hist);
+  r = cli(e, "check --history hist --against ref.json %s", cols);
+  EXPECT_RC(r, 3, "history of the reference's own curves");
+  EXPECT_SUBSTR(r.err, "cyclic-loading.csv#id=10: the same numbers as the reference", "history");
+  cli_free(&r);
   /* a curve whose rate changes: refused at its line and column, nothing written */
   char *bad = path_in(e, "bad.csv"), *badj = path_in(e, "bad.json");
   FILE *f = fopen(bad, "w");

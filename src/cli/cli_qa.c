@@ -317,12 +317,29 @@ static int read_batch(const char *dir, const deap_read_options *ro, double rate,
     deap_read_options o = *ro;
     deap_error err;
     o.kind = DEAP_TEST_RELAXATION;
-    if (!rc && deap_record_read(files[i], &o, &recs[*n], &err)) {
-      o.kind = DEAP_TEST_TENSILE;
-      if (deap_record_read(files[i], &o, &recs[*n], &err) || cli_record_at_rate(&recs[*n], rate, &err))
-        cli_print_error(&err), rc = CLI_EINPUT;
+    if (!rc && *n >= MAX_BATCH_FILES) {
+      fprintf(stderr, "deapfit: check --history: %s: more than %d curves in one batch\n", dir,
+              MAX_BATCH_FILES);
+      rc = CLI_EINPUT;
     }
-    if (!rc) (*n)++;
+    if (!rc && !deap_record_read(files[i], &o, &recs[*n], &err)) {
+      (*n)++;
+    } else if (!rc) { /* a tensile test, or several curves keyed by an id column */
+      deap_record **set = NULL;
+      size_t n_set = 0;
+      o.kind = DEAP_TEST_TENSILE;
+      if (cli_read_set(files[i], &o, rate, &set, &n_set, &err)) {
+        cli_print_error(&err), rc = CLI_EINPUT;
+      } else if (*n + n_set > MAX_BATCH_FILES) {
+        fprintf(stderr, "deapfit: check --history: %s: more than %d curves in one batch\n", dir,
+                MAX_BATCH_FILES);
+        deap_record_set_free(set, n_set);
+        rc = CLI_EINPUT;
+      } else {
+        for (size_t j = 0; j < n_set; j++) recs[(*n)++] = set[j];
+        free(set);
+      }
+    }
     free(files[i]);
   }
   return rc;
