@@ -64,6 +64,7 @@ set(DEAP_LIB_SOURCES
     src/annulus.c
     src/bench_trace.c
     src/check.c
+    src/check_curves.c
     src/check_history.c
     src/check_qa.c
     src/check_reference.c
@@ -103,6 +104,7 @@ set(DEAP_LIB_SOURCES
     src/record_columns.c
     src/record_csv.c
     src/record_number.c
+    src/record_set.c
     src/rowqr.c
     src/scene.c
     src/sim.c
@@ -209,6 +211,8 @@ add_executable(deapfit_cli
     src/cli/cli_plot_sim.c
     src/cli/cli_predict.c
     src/cli/cli_qa.c
+    src/cli/cli_curves.c
+    src/cli/cli_plot_history.c
     src/cli/cli_refit.c
     src/cli/cli_simulate.c
     src/cli/cli_synth.c
@@ -297,13 +301,13 @@ install(FILES ${PROJECT_BINARY_DIR}/deapfit.pc DESTINATION ${CMAKE_INSTALL_LIBDI
 # ---------------------------------------------------------------------------------------------
 if(BUILD_TESTING AND DEAP_BUILD_TESTING)
   set(DEAP_TESTS test_annulus test_annulus_cauchy test_bench_trace test_check test_cli test_cli_data
-      test_cli_fit test_cli_opts test_cli_robust test_corpus test_cv test_dma test_dma_synth
-      test_export test_export_ccx test_fit test_fit_factor test_fit_stream test_formulation
-      test_fuzz_replay test_hard test_hard_sim test_help test_io test_lsq test_lsq_errors
-      test_measure test_model test_nnls test_params test_params_read test_plot test_prony_fit
-      test_prony_joint test_prony_terms test_qa test_qlv test_record test_record_number
-      test_record_stream test_result_access test_robust_inputs test_rowqr test_sim test_sim_cycles
-      test_sim_film test_sim_ledger test_slack test_uncertainty)
+      test_check_curves test_cli_fit test_cli_opts test_cli_robust test_corpus test_cv test_dma
+      test_dma_synth test_export test_export_ccx test_fit test_fit_factor test_fit_stream
+      test_formulation test_fuzz_replay test_hard test_hard_sim test_help test_io test_lsq
+      test_lsq_errors test_measure test_model test_nnls test_params test_params_read test_plot
+      test_prony_fit test_prony_joint test_prony_terms test_qa test_qlv test_record
+      test_record_number test_record_set test_record_stream test_result_access test_robust_inputs
+      test_rowqr test_sim test_sim_cycles test_sim_film test_sim_ledger test_slack test_uncertainty)
   foreach(name ${DEAP_TESTS})
     add_executable(${name} tests/${name}.c tests/testutil.c)
     set_target_properties(${name} PROPERTIES LINKER_LANGUAGE CXX)

@@ -498,6 +498,8 @@ static int unseen_damping(const deap_material *mat, const deap_scene *s, const d
            1 / Tn, store > 0 ? loss / store : 0, tf, tan_d, isnan(n) ? "the material's loss_factor"
            : "the fit's relaxation slope", diff);
   add_warning(res, wbuf);
+  return DEAP_OK;
+}
 
 /* The checks of a completed cycle beyond finiteness: the ledger closes to its stated bound, and
  * the series loss stays inside the first-order model (sim.h: DEAP_SIM_LEDGER_TOL,

@@ -298,12 +298,111 @@ static void test_bad_parameter_files_exit_3(void **state) {
   free(pf);
 }
 
+/* A digitised file of several curves keyed by id (Hossain 2012: id,stretch,stress,rate, stress
+ * in Pa without a unit): one test per id in fit, predict, reference and check. */
+static void test_digitised_curves_by_id(void **state) {
+  cli_env *e = *state;
+  char buf[1024];
+  const char *h = tu_shared_data("hossain2012-digitised/cyclic-loading.csv", buf, sizeof buf);
+  if (!h) {
+    print_message("skip: %s/data/hossain2012-digitised absent\n", DEAP_SHARED_DIR);
+    skip();
+  }
+  const char *cols = "--columns 'skip,stretch,stress[Pa],skip'";
+  cli_result r = cli(e, "fit %s --tensile '%s' --prony-terms 1 -o h.json", cols, h);
+  EXPECT_RC(r, 0, "fit of the Hossain curves");
+  EXPECT_SUBSTR(r.out, "fit of 11 files", "one test per id");
+  EXPECT_SUBSTR(r.out, "cyclic-loading.csv#id=20 (tensile, uniaxial): 120 rows", "last curve");
+  cli_free(&r);
+  r = cli(e, "predict h.json %s --tensile '%s' --json", cols, h);
+  EXPECT_RC(r, 0, "predict");
+  json_t *j = json_loads(r.out, 0, NULL);
+  if (!j) fail_msg("predict --json: not JSON:\n%.800s", r.out);
+  assert_int_equal(json_array_size(json_object_get(j, "files")), 11);
+  json_decref(j);
+  cli_free(&r);
+  r = cli(e, "reference %s --tensile '%s' -o ref.json", cols, h);
+  EXPECT_RC(r, 0, "reference");
+  EXPECT_SUBSTR(r.out, "Reference from 11 specimens", "reference of 11 curves");
+  EXPECT_SUBSTR(r.out, "rate 0.01 /s: 4 specimens", "rates from the rate column");
+  cli_free(&r);
+  r = cli(e, "check --against ref.json %s --tensile '%s'", cols, h);
+  EXPECT_SUBSTR(r.err, "cyclic-loading.csv#id=10: the same numbers as the reference", "check");
+  cli_free(&r);
+  /* a batch directory of check --history holding the file: split by id too */
+  char *hist = path_in(e, "hist/01");
+  char cmd[2400];
+  snprintf(cmd, sizeof cmd, "mkdir -p '%s' && cp '%s' '%s/'", hist, h, hist);
+  assert_int_equal(system(cmd), 0);
+  free(hist);
+  r = cli(e, "check --history hist --against ref.json %s", cols);
+  EXPECT_RC(r, 3, "history of the reference's own curves");
+  EXPECT_SUBSTR(r.err, "cyclic-loading.csv#id=10: the same numbers as the reference", "history");
+  cli_free(&r);
+  /* a curve whose rate changes: refused at its line and column, nothing written */
+  char *bad = path_in(e, "bad.csv"), *badj = path_in(e, "bad.json");
+  FILE *f = fopen(bad, "w");
+  assert_non_null(f);
+  fputs("id,stretch,stress [Pa],rate\n1,1,0,0.1\n1,1.2,5,0.1\n1,1.4,9,0.2\n1,1.2,4,0.1\n", f);
+  fclose(f);
+  r = cli(e, "fit --tensile bad.csv -o bad.json");
+  EXPECT_RC(r, 3, "rate changing within a curve");
+  EXPECT_SUBSTR(r.err, "bad.csv:4:4 (column 'rate'): stretch rate 0.2 1/s differs", "location");
+  assert_int_equal(access(badj, F_OK), -1);
+  cli_free(&r);
+  free(bad);
+  free(badj);
+}
+
+/* The shared Zhao batch (8 loading-unloading files) against the published Hossain curves: within
+ * the published range; its stress x1.5 and x0.6 (the area 22 mm^2 given as 22/1.5 and 22/0.6)
+ * is not (exit 9); a relaxation ramp at 0.25 /s is not covered (exit 0, "NOT COVERED"). */
+static void test_batch_against_published_curves(void **state) {
+  cli_env *e = *state;
+  char dirbuf[1024];
+  const char *dir = tu_shared_data(ZHAO_UNIAXIAL, dirbuf, sizeof dirbuf);
+  if (!dir) {
+    print_message("skip: %s/data/%s absent\n", DEAP_SHARED_DIR, ZHAO_UNIAXIAL);
+    skip();
+  }
+  static const char *const names[] = {"0d01_1d5", "0d01_2d0", "0d03_1d5_1", "0d03_2d0_1",
+                                      "0d03_2d5", "0d05_1d5_1", "0d05_2d0", "0d05_2d5_2"};
+  char files[4096] = "";
+  for (size_t i = 0; i < 8; i++) {
+    const size_t used = strlen(files);
+    snprintf(files + used, sizeof files - used, " --tensile '%s/%s.csv'", dir, names[i]);
+  }
+  static const struct {
+    const char *area;
+    int rc;
+    const char *verdict;
+  } cases[] = {{"22", 0, "): PASS\n"}, {"14.6666667", 9, "): FAIL\n"}, {"36.6666667", 9, "): FAIL\n"}};
+  for (size_t i = 0; i < 3; i++) {
+    cli_result r = cli(e, "check --against hossain2012-curves --gauge-length 80 --area %s%s",
+                       cases[i].area, files);
+    EXPECT_RC(r, cases[i].rc, cases[i].area);
+    EXPECT_SUBSTR(r.out, cases[i].verdict, cases[i].area);
+    EXPECT_SUBSTR(r.out, "over 55 points of 8 batch curves", cases[i].area);
+    EXPECT_SUBSTR(r.out, "spread between the published specimens", cases[i].area);
+    cli_free(&r);
+  }
+  char relax[1100];
+  snprintf(relax, sizeof relax, "%s/../single-step-relaxation/1d5.csv", dir);
+  cli_result r = cli(e, "check --against hossain2012-curves --json --gauge-length 80 --area 22 "
+                        "--tensile '%s'", relax);
+  EXPECT_RC(r, 0, "not covered");
+  EXPECT_SUBSTR(r.out, "\"verdict\": \"not covered\"", "not covered");
+  cli_free(&r);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test_setup_teardown(test_main_job_recovers_sample_truth, setup, teardown),
       cmocka_unit_test_setup_teardown(test_real_uniaxial_files_read_and_fit, setup, teardown),
       cmocka_unit_test_setup_teardown(test_synth_round_trip_recovers_truth, setup, teardown),
       cmocka_unit_test_setup_teardown(test_bad_parameter_files_exit_3, setup, teardown),
+      cmocka_unit_test_setup_teardown(test_digitised_curves_by_id, setup, teardown),
+      cmocka_unit_test_setup_teardown(test_batch_against_published_curves, setup, teardown),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

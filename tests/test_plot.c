@@ -379,11 +379,16 @@ static void test_energy_histogram_counts(void **state) {
   double slack_pct = NAN;
   const char *a = strstr(out, "seed-reproducible, "), *lim = strstr(out, "share of samples crossing a limit:");
   const char *b = lim ? strstr(lim, "loss-of-tension ") : NULL;
+  /* over 10 % failures stop the Monte Carlo early (no interval, no share line): the caption
+   * must then count the report's failures, the samples never run apart, and give no interval */
+  const int early = strstr(out, "stopped early: more than") != NULL;
   assert_non_null(a);
-  assert_non_null(b);
   assert_int_equal(sscanf(a, "seed-reproducible, %d failed", &failed), 1);
-  assert_int_equal(sscanf(b, "loss-of-tension %lf%%", &slack_pct), 1);
-  if (!(failed > 0 && slack_pct > 10)) /* the case this test is for */
+  if (!early) {
+    assert_non_null(b);
+    assert_int_equal(sscanf(b, "loss-of-tension %lf%%", &slack_pct), 1);
+  }
+  if (!(failed > 0 && (early || slack_pct > 10))) /* the case this test is for */
     fail_msg("expected failures and slack samples: %d, %g\n%.3000s", failed, slack_pct, out);
   snprintf(path, sizeof path, "%s/figs/index.html", dir);
   char *html = tu_read_file(path);
@@ -398,9 +403,19 @@ static void test_energy_histogram_counts(void **state) {
                              "tension; %zu failed",
                           &n_ok, &within, &crossed, &slack, &n_failed), 5);
   assert_int_equal(n_failed, failed);
-  assert_int_equal(n_ok + n_failed, 200);
   assert_int_equal(within + crossed + slack, n_ok);
-  assert_int_equal(slack, (size_t)lround(slack_pct * 2)); /* % of 200 */
+  if (early) {
+    size_t not_run = 0;
+    const char *nr = strstr(cap, "(of 200, ");
+    assert_non_null(nr);
+    assert_int_equal(sscanf(nr, "(of 200, %zu not run", &not_run), 1);
+    assert_int_equal(n_ok + n_failed + not_run, 200);
+    assert_non_null(strstr(cap, "no 95 % interval"));
+    assert_null(strstr(cap, "[nan"));
+  } else {
+    assert_int_equal(n_ok + n_failed, 200);
+    assert_int_equal(slack, (size_t)lround(slack_pct * 2)); /* % of 200 */
+  }
   free(html);
   tu_rmtree(dir);
   free(dir);

@@ -33,13 +33,20 @@ static const cli_opt check_opts[] = {
      .help = "a set of datasets/literature (" DEAP_LITERATURE_DIR ") or a parameter\n"
              "file, compared inside the set's \"valid_for\" range only; or a\n"
              "reference of deapfit reference (REF.json): the batch's files against\n"
-             "the specimen scatter it measured, inside its coverage only. Without\n"
+             "the specimen scatter it measured, inside its coverage only; or\n"
+             "hossain2012-curves: the batch's loading stress against published\n"
+             "curves, band from their spread (exit 0/8/9, 0 if not covered). Without\n"
              "--against: every bundled set as context, no verdict"},
     {.type = CLI_OPT_DIR, .id = K_HISTORY, .name = "--history", .arg = "DIR|LIST",
      .help = "with --against REF.json: a control chart of batches (DIR's\n"
              "subdirectories in name order, or LIST's directories, one a line):\n"
              "points beyond the FAIL limit and an EWMA (lambda 0.2, 3 sd)\n"
              "flagged; exit 0 no flag, 9 a flag"},
+    {.type = CLI_OPT_DIR, .id = CLI_ID_PLOT, .name = "--plot", .arg = "DIR",
+     .help = "with --history: a control chart per measure (PNG, SVG) and\n"
+             "DIR/index.html (replaced only with --force)"},
+    {.type = CLI_OPT_FLAG, .id = CLI_ID_FORCE, .name = "--force", .flags = CLI_OPT_FORCE,
+     .help = "replace the figures of --plot"},
     {.type = CLI_OPT_FLAG, .id = K_LIST, .name = "--list", .help = "list the bundled sets"},
     {.type = CLI_OPT_FLAG, .id = CLI_ID_JSON, .name = "--json", .help = "the report as JSON"},
     {.type = CLI_OPT_NONNEG, .id = K_Z_WARN, .name = "--z-warn", .arg = "Z", .def = "2",
@@ -336,7 +343,8 @@ static int context(const cli_batch_inputs *in, check_fn fn, const void *ctx, con
 
 /* A copy of rec with time = cumulative |d stretch| / rate (a constant-rate test). */
 typedef struct check_args {
-  const char *params, *against, *scene, *history;
+  const char *params, *against, *scene, *history, *plot_dir;
+  int force;
   int json, list;
   double rate;
   deap_check_options opt;
@@ -368,6 +376,8 @@ static int check_opt(void *ctx, const cli_opt *o, const cli_opt_value *v) {
   case K_AGAINST: a->against = v->text; break;
   case K_SCENE: a->scene = v->text; break;
   case K_HISTORY: a->history = v->text; break;
+  case CLI_ID_PLOT: a->plot_dir = v->text; break;
+  case CLI_ID_FORCE: a->force = 1; break;
   case CLI_ID_TENSILE:
   case CLI_ID_RELAX:
     c->kinds[*c->n_files] = o->id == CLI_ID_TENSILE ? DEAP_TEST_TENSILE : DEAP_TEST_RELAXATION;
@@ -443,7 +453,7 @@ int cli_check_main(int argc, char **argv) {
       rc = cli_opt_error(&cli_check_table, "--history DIR|LIST needs --against REF.json (deapfit "
                                            "reference) and no other batch");
     } else {
-      rc = cli_qa_history(a.history, a.against, &a.ro, a.rate, a.json);
+      rc = cli_qa_history(a.history, a.against, &a.ro, a.rate, a.json, a.plot_dir, a.force);
     }
   } else if (!a.params == !n) {
     rc = cli_opt_error(&cli_check_table, "give either PARAMS.json or --tensile/--relax files (see "
@@ -465,19 +475,31 @@ int cli_check_main(int argc, char **argv) {
                   ? CLI_EINPUT : finish(rep, label, a.json);
   } else {
     rc = 0;
+    deap_record **curves = NULL; /* one per curve: a file keyed by an id column holds several */
+    size_t n_curves = 0;
     for (size_t f = 0; !rc && f < n; f++) {
       deap_read_options o = a.ro;
       o.kind = kinds[f];
       o.mode = modes[f];
-      if (deap_record_read(files[f], &o, &recs[f], &err) ||
-          cli_record_at_rate(&recs[f], a.rate, &err)) {
+      const size_t before = n_curves;
+      if (cli_append_set(files[f], &o, a.rate, &curves, &n_curves, &err)) {
         cli_print_error(&err);
         rc = CLI_EINPUT;
-      } else if (!recs[f]->time && !(a.rate > 0)) {
-        fprintf(stderr, "deapfit: %s: no time column; give --stretch-rate R (1/s) for a "
-                        "constant-rate test\n", files[f]);
-        rc = CLI_EINPUT;
       }
+      for (size_t j = before; !rc && j < n_curves; j++)
+        if (!curves[j]->time) {
+          fprintf(stderr, "deapfit: %s: no time column; give --stretch-rate R (1/s) for a "
+                          "constant-rate test\n", curves[j]->path);
+          rc = CLI_EINPUT;
+        }
+    }
+    free(recs); /* still empty: the curves replace it */
+    recs = curves;
+    n = n_curves;
+    if (!rc && a.against && cli_curves_find(a.against) >= 0) {
+      rc = cli_curves_check(cli_curves_find(a.against), lit_dir(),
+                            (const deap_record *const *)recs, n, a.json);
+      goto done;
     }
     if (!rc && a.against && cli_qa_is_reference(a.against)) {
       rc = cli_qa_check(a.against, (const deap_record *const *)recs, n, a.json);

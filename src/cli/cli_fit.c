@@ -1,6 +1,7 @@
 /* `deapfit fit` and the main job `deapfit TENSILE.csv [RELAX.csv]`. */
 #include "cli.h"
 #include "cli_plot.h"
+#include "cli_qa.h"
 #include "cli_uq.h"
 
 #include <math.h>
@@ -31,6 +32,7 @@ enum {
   F_NO_PREDICTION_ERROR,
   F_COMPARE_FORMULATIONS,
   F_SCENE,
+  F_AGAINST,
   F_NO_SIMULATE,
   F_NOISE_INTERVALS
 };
@@ -167,6 +169,11 @@ static const cli_opt fit_output_opts[] = {
    .help = "generator scene to simulate (default: the paper's design scene)"},                   \
   {.type = CLI_OPT_FLAG, .id = F_NO_SIMULATE, .name = "--no-simulate",                          \
    .flags = CLI_OPT_NOREC | (main_only), .help = "stop after the fit"},                           \
+  {.type = CLI_OPT_INPUT, .id = F_AGAINST, .name = "--against", .arg = "REF.json",               \
+   .flags = CLI_OPT_NOREC | (main_only),                                                        \
+   .help = "also check the input files against a reference of deapfit\n"                        \
+           "reference; the report carries its verdict, the exit status stays\n"                 \
+           "the main job's (text report only)"},                                                 \
   {.type = CLI_OPT_END}
 
 #define FIT_BATCH_ENTRY                                                                           \
@@ -368,7 +375,7 @@ typedef struct fit_args {
   deap_fit_options fo;
   deap_read_options ro;
   const cli_opt_table *table;
-  const char *output, *scene, *plot_dir;
+  const char *output, *scene, *plot_dir, *against;
   double stretch_rate; /* 1/s: time of a file without a time column (0 = none given) */
   char *arguments; /* JSON array of the arguments that shaped the fit (cli_refit.c) */
   int force, json, verbose, no_simulate, main_job, accept_poor, compare_formulations;
@@ -464,6 +471,7 @@ static int fit_opt(void *ctx, const cli_opt *o, const cli_opt_value *v) {
   case CLI_ID_VERBOSE: c->verbose = 1; break;
   case F_NOISE_INTERVALS: c->noise_intervals = 1; break;
   case F_SCENE: c->scene = v->text; break;
+  case F_AGAINST: c->against = v->text; break;
   case F_NO_SIMULATE: c->no_simulate = 1; break;
   default: /* --batch: `deapfit fit` routes a batch to cli_batch_main before parsing */
     return cli_opt_error(c->table, "%s cannot be used here (see deapfit help %s)", o->name,
@@ -480,6 +488,12 @@ static int parse_args(fit_args *c, int argc, char **argv) {
   if (c->n_files == 0)
     return cli_opt_error(c->table, c->main_job ? "no input file; usage: deapfit TENSILE.csv [RELAX.csv]"
                                                : "no input file; give --tensile FILE and/or --relax FILE");
+  if (c->against && c->json)
+    return cli_opt_error(c->table, "--against REF.json is carried in the text report only; drop "
+                         "--json (or run deapfit check --against REF.json --json)");
+  if (c->against && !cli_qa_is_reference(c->against))
+    return cli_opt_error(c->table, "--against %s: not a reference of deapfit reference "
+                         "(deapfit.reference/1)", c->against);
   if (!c->main_job && !c->output && !c->json)
     return cli_opt_error(c->table, "give -o OUT.json (or --json to print the parameters)");
   if (c->output && !strcmp(c->output, "-") && (c->json || c->main_job))
@@ -497,22 +511,49 @@ static deap_read_options read_options(const fit_args *c, size_t f) {
   return o;
 }
 
-/* Read every input file into recs (n_files entries, zeroed by the caller). */
-static int read_inputs(const fit_args *c, deap_record **recs, deap_error *err) {
+/* Read every input file into *out, one record per curve (a file of several curves keyed by
+ * an id column gives several): c->files becomes the list of curves, each named by its record. */
+static int read_inputs(fit_args *c, deap_record ***out, deap_error *err) {
+  deap_record **recs = NULL;
+  file_arg *files = NULL;
+  size_t n = 0;
   for (size_t f = 0; f < c->n_files; f++) {
     const deap_read_options o = read_options(c, f);
     cli_progress("reading files", (double)f / (double)c->n_files, NULL);
-    if (deap_record_read(c->files[f].path, &o, &recs[f], err) ||
-        cli_record_at_rate(&recs[f], c->stretch_rate, err)) {
+    deap_record **set = NULL;
+    size_t k = 0;
+    if (cli_read_set(c->files[f].path, &o, c->stretch_rate, &set, &k, err)) {
       cli_print_error(err);
+      deap_record_set_free(recs, n);
+      free(files);
       return CLI_EINPUT;
     }
-    if (c->verbose && recs[f]->notes[0]) {
-      cli_progress_end();
-      fprintf(stderr, "deapfit: %s: %s\n", c->files[f].path, recs[f]->notes);
+    deap_record **r2 = realloc(recs, (n + k) * sizeof *recs);
+    if (r2) recs = r2;
+    file_arg *f2 = r2 ? realloc(files, (n + k) * sizeof *files) : NULL;
+    if (f2) files = f2;
+    if (!r2 || !f2) {
+      deap_record_set_free(set, k);
+      deap_record_set_free(recs, n);
+      free(files);
+      return cli_out_of_memory();
     }
+    for (size_t j = 0; j < k; j++, n++) {
+      recs[n] = set[j];
+      files[n] = c->files[f];
+      if (k > 1) files[n].path = set[j]->path;
+      if (c->verbose && recs[n]->notes[0]) {
+        cli_progress_end();
+        fprintf(stderr, "deapfit: %s: %s\n", files[n].path, recs[n]->notes);
+      }
+    }
+    free(set);
   }
   cli_progress("reading files", 1.0, NULL);
+  free(c->files);
+  c->files = files;
+  c->n_files = n;
+  *out = recs;
   int relax = 0;
   for (size_t f = 0; f < c->n_files; f++) relax |= c->files[f].kind == DEAP_TEST_RELAXATION;
   for (size_t f = 0; f < c->n_files; f++)
@@ -575,6 +616,16 @@ static int write_outputs(const fit_args *c, const deap_params *p, deap_record *c
              "(deapfit simulate, predict and export read it).\n");
   }
   const int rc = simulate ? cli_main_simulate(p, boot, c->scene, c->json, keep) : CLI_OK;
+  if (c->against && !c->json && !(c->output && !strcmp(c->output, "-"))) {
+    /* the batch check in the report; its verdict (0/8/9) does not become the exit status */
+    printf("\nBatch check of these files against the reference %s (exit status: the main job's):\n",
+           c->against);
+    fflush(stdout);
+    if (!recs)
+      printf("  not checked: the rows were streamed, not kept\n");
+    else if (cli_qa_check(c->against, (const deap_record *const *)recs, c->n_files, 0) == CLI_EINPUT)
+      printf("  not checked (see the message above)\n");
+  }
   if (keep && !keep->dist) keep->dist = boot; /* the figures' bands: the same covariance */
   else free(boot);
   return rc;
@@ -735,10 +786,9 @@ int cli_fit_main(int argc, char **argv, int main_job) {
   deap_error err;
   deap_error_clear(&err);
   const int stream = streamable(&c);
-  deap_record **recs = stream ? NULL : calloc(c.n_files, sizeof *recs);
+  deap_record **recs = NULL;
   if (stream) rc = fit_and_write(&c, NULL, &err);
-  else if (!recs) rc = cli_out_of_memory();
-  else rc = read_inputs(&c, recs, &err);
+  else rc = read_inputs(&c, &recs, &err);
   if (recs && rc == CLI_OK) rc = fit_and_write(&c, recs, &err);
   for (size_t f = 0; recs && f < c.n_files; f++) deap_record_free(recs[f]);
   free(recs);

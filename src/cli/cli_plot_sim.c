@@ -582,19 +582,38 @@ void cli_plot_energy(cli_plot *pl, const deap_uq_result *r, const double *sample
     const int b = (int)fmin(c.n_bins - 1, floor((e - c.lo) / c.w));
     c.density[fate][b] += 1 / ((double)c.n * c.w);
   }
-  char caption[512];
+  /* a Monte Carlo that stopped early (too many failures for an interval) leaves samples that
+   * never ran: they are neither failures nor energies, and there is no interval */
+  const size_t n_failed = r->stopped_early ? (size_t)r->n_failed : c.fate[DEAP_SAMPLE_FAILED];
+  const size_t n_not_run = c.fate[DEAP_SAMPLE_FAILED] - n_failed;
+  const int has_ci = !r->stopped_early && !o->too_few_samples && isfinite(o->ci95_mc[0]);
+  char ci[200], not_run[120] = "";
+  if (has_ci)
+    snprintf(ci, sizeof ci, "the 95 %% interval [%.4g, %.4g] %s of every sample that simulated",
+             o->ci95_mc[0] * c.scale, o->ci95_mc[1] * c.scale, c.unit);
+  else
+    snprintf(ci, sizeof ci, "no 95 %% interval: fewer than %.0f %% of the samples simulated",
+             100 * DEAP_UQ_MIN_SAMPLE_SHARE);
+  if (n_not_run)
+    snprintf(not_run, sizeof not_run, ", %zu not run (the Monte Carlo stopped early)", n_not_run);
+  char caption[1024];
   snprintf(caption, sizeof caption,
            "Distribution of the energy harvested per cycle: histogram (density, stacked) of %zu "
            "Monte Carlo samples that simulated: %zu within every limit, %zu crossing rupture, "
-           "breakdown or pull-in, %zu losing tension; %zu failed to simulate (of %d), %zu in a "
-           "tail beyond the axis; a tick at the foot for each sample (the sparse tail); the delta method's normal (value %.4g %s, sd %.3g %s) and the "
-           "95 %% interval [%.4g, %.4g] %s of every sample that simulated.",
+           "breakdown or pull-in, %zu losing tension; %zu failed to simulate (of %d%s), %zu in a "
+           "tail beyond the axis; a tick at the foot for each sample (the sparse tail); the delta "
+           "method's normal (value %.4g %s, sd %.3g %s) and %s.",
            c.n, c.fate[DEAP_SAMPLE_WITHIN], c.fate[DEAP_SAMPLE_CROSSED], c.fate[DEAP_SAMPLE_SLACK],
-           c.fate[DEAP_SAMPLE_FAILED], r->n_samples, c.n_out, o->value * c.scale, c.unit,
-           o->sd_delta * c.scale, c.unit, o->ci95_mc[0] * c.scale, o->ci95_mc[1] * c.scale, c.unit);
-  cli_plot_note(pl, "energy harvested %.6g %s, 95 %% interval [%.6g, %.6g] %s (%zu Monte Carlo "
-                "samples), delta-method sd %.4g %s", o->value * c.scale, c.unit,
-                o->ci95_mc[0] * c.scale, o->ci95_mc[1] * c.scale, c.unit, c.n,
-                o->sd_delta * c.scale, c.unit);
+           n_failed, r->n_samples, not_run, c.n_out, o->value * c.scale, c.unit,
+           o->sd_delta * c.scale, c.unit, ci);
+  if (has_ci)
+    cli_plot_note(pl, "energy harvested %.6g %s, 95 %% interval [%.6g, %.6g] %s (%zu Monte Carlo "
+                  "samples), delta-method sd %.4g %s", o->value * c.scale, c.unit,
+                  o->ci95_mc[0] * c.scale, o->ci95_mc[1] * c.scale, c.unit, c.n,
+                  o->sd_delta * c.scale, c.unit);
+  else
+    cli_plot_note(pl, "energy harvested %.6g %s, %s (%zu Monte Carlo samples simulated), "
+                  "delta-method sd %.4g %s", o->value * c.scale, c.unit, ci, c.n,
+                  o->sd_delta * c.scale, c.unit);
   cli_plot_render(pl, "energy_distribution", caption, draw_energy, &c);
 }

@@ -157,8 +157,14 @@ int cli_reference_main(int argc, char **argv) {
   else if (rc) {
     /* printed */
   } else {
+    deap_record **curves = NULL; /* one per curve: a file keyed by an id column holds several */
+    size_t n_curves = 0;
     for (size_t f = 0; !rc && f < a.n; f++)
-      if (deap_record_read(a.files[f], &a.ro[f], &recs[f], &err)) cli_print_error(&err), rc = CLI_EINPUT;
+      if (cli_append_set(a.files[f], &a.ro[f], 0, &curves, &n_curves, &err))
+        cli_print_error(&err), rc = CLI_EINPUT;
+    free(recs); /* still empty: the curves replace it */
+    recs = curves;
+    a.n = n_curves;
     if (!rc && deap_fit((const deap_record *const *)recs, a.n, &a.fo, p, &err))
       cli_print_error(&err), rc = CLI_EFIT;
     if (!rc && deap_reference_build(deap_params_material(p), (const deap_record *const *)recs, a.n, NULL, ref, &err))
@@ -311,12 +317,29 @@ static int read_batch(const char *dir, const deap_read_options *ro, double rate,
     deap_read_options o = *ro;
     deap_error err;
     o.kind = DEAP_TEST_RELAXATION;
-    if (!rc && deap_record_read(files[i], &o, &recs[*n], &err)) {
-      o.kind = DEAP_TEST_TENSILE;
-      if (deap_record_read(files[i], &o, &recs[*n], &err) || cli_record_at_rate(&recs[*n], rate, &err))
-        cli_print_error(&err), rc = CLI_EINPUT;
+    if (!rc && *n >= MAX_BATCH_FILES) {
+      fprintf(stderr, "deapfit: check --history: %s: more than %d curves in one batch\n", dir,
+              MAX_BATCH_FILES);
+      rc = CLI_EINPUT;
     }
-    if (!rc) (*n)++;
+    if (!rc && !deap_record_read(files[i], &o, &recs[*n], &err)) {
+      (*n)++;
+    } else if (!rc) { /* a tensile test, or several curves keyed by an id column */
+      deap_record **set = NULL;
+      size_t n_set = 0;
+      o.kind = DEAP_TEST_TENSILE;
+      if (cli_read_set(files[i], &o, rate, &set, &n_set, &err)) {
+        cli_print_error(&err), rc = CLI_EINPUT;
+      } else if (*n + n_set > MAX_BATCH_FILES) {
+        fprintf(stderr, "deapfit: check --history: %s: more than %d curves in one batch\n", dir,
+                MAX_BATCH_FILES);
+        deap_record_set_free(set, n_set);
+        rc = CLI_EINPUT;
+      } else {
+        for (size_t j = 0; j < n_set; j++) recs[(*n)++] = set[j];
+        free(set);
+      }
+    }
     free(files[i]);
   }
   return rc;
@@ -381,7 +404,8 @@ static char *history_json(const deap_history *h, char *const *names, const char 
   return t;
 }
 
-int cli_qa_history(const char *spec, const char *ref_path, const deap_read_options *ro, double rate, int json) {
+int cli_qa_history(const char *spec, const char *ref_path, const deap_read_options *ro, double rate, int json,
+                   const char *plot_dir, int force) {
   char *names[DEAP_HISTORY_MAX];
   const size_t nb = is_dir(spec) ? list_dir(spec, 1, names, DEAP_HISTORY_MAX) : read_list(spec, names, DEAP_HISTORY_MAX);
   deap_reference *ref = malloc(sizeof *ref);
@@ -416,6 +440,10 @@ int cli_qa_history(const char *spec, const char *ref_path, const deap_read_optio
     }
     for (int m = 0; m < DEAP_REF_N_MEASURES; m++)
       if (h->first_flag[m]) rc = CLI_QA_FAIL;
+    if (plot_dir) {
+      const int prc = cli_plot_history(plot_dir, force, h, names);
+      if (prc) rc = prc; /* a figure not written is an output error, above the chart's verdict */
+    }
   }
   for (size_t b = 0; b < nb; b++) free(reps ? reps[b] : NULL), free(names[b]);
   free(reps);
