@@ -136,10 +136,14 @@ static void params_table(const deap_param_dist *b, const deap_param_dist *r, dea
   for (size_t i = 0; i < DEAP_YEOH_N; i++) {
     deap_check_param *p = &rep->param[i];
     deap_uq_param_name(i, p->name, sizeof p->name);
-    p->batch = (&b->material.C10)[i];
-    p->ref = (&r->material.C10)[i];
+    const double cb[DEAP_YEOH_N] = {b->material.C10, b->material.C20, b->material.C30};
+    const double cr[DEAP_YEOH_N] = {r->material.C10, r->material.C20, r->material.C30};
+    p->batch = cb[i];
+    p->ref = cr[i];
     p->batch_sd = sqrt(b->covariance[i * MP + i]);
     p->ref_sd = sqrt(r->covariance[i * MP + i]);
+    p->batch_flagged = b->flagged[i];
+    p->ref_flagged = r->flagged[i];
   }
   deap_check_param *p = &rep->param[DEAP_YEOH_N];
   deap__strlcpy(p->name, "g_inf", sizeof p->name);
@@ -235,6 +239,8 @@ char *deap_check_report_to_json(const deap_check_report *rep, const char *refere
     json_object_set_new(o, "name", json_string(p->name));
     json_object_set_new(o, "batch", isfinite(p->batch) ? json_real(p->batch) : json_null());
     json_object_set_new(o, "batch_stderr", isfinite(p->batch_sd) ? json_real(p->batch_sd) : json_null());
+    json_object_set_new(o, "batch_identified", json_boolean(!p->batch_flagged));
+    json_object_set_new(o, "reference_identified", json_boolean(!p->ref_flagged));
     json_object_set_new(o, "reference", isfinite(p->ref) ? json_real(p->ref) : json_null());
     json_object_set_new(o, "reference_stderr", isfinite(p->ref_sd) ? json_real(p->ref_sd) : json_null());
     json_array_append_new(pa, o);

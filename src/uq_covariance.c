@@ -53,10 +53,21 @@ static void append(char *buf, size_t n, const char *text) {
   if (len + 1 < n) snprintf(buf + len, n - len, "%s%s", len ? "; " : "", text);
 }
 
+/* The fit's flags (not identifiable, on a bound) of each parameter of the distribution. */
+static void mark_flags(const deap_params *p, deap_param_dist *out) {
+  for (size_t i = 0; i < p->n_fit_params; i++)
+    for (size_t a = 0; a < out->n; a++) {
+      char name[16];
+      if (!strcmp(p->names[i], deap_uq_param_name(a, name, sizeof name)))
+        out->flagged[a] = !p->identifiable[i] || p->at_bound[i];
+    }
+}
+
 int deap_uq_noise_only(const deap_params *p, deap_param_dist *out, deap_error *err) {
   if (!isfinite(p->material.C10))
     return DEAP_FAIL(err, DEAP_EINVAL, "the parameter set has no Yeoh constants");
   dist_init(&p->material, out);
+  mark_flags(p, out);
   out->method = DEAP_UQ_NOISE_ONLY;
   for (size_t f = 0; f < p->n_inputs; f++) note_stretch(out, p->inputs[f].mode, p->inputs[f].peak_stretch);
   int idx[DEAP_MAX_FIT_PARAMS];
@@ -307,6 +318,7 @@ int deap_uq_block_bootstrap(const deap_params *p, const deap_record *const *reco
   if (o.n_replicates < 10 || o.blocks_per_file < 1)
     return DEAP_FAIL(err, DEAP_EINVAL, "bootstrap: at least 10 replicates and 1 block per file");
   dist_init(&p->material, out);
+  mark_flags(p, out);
   out->method = DEAP_UQ_BLOCK_BOOTSTRAP;
   out->blocks_per_file = o.blocks_per_file;
   const size_t nm = out->n;

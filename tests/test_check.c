@@ -5,6 +5,8 @@
 #include "deapfit/deapfit.h"
 #include "testutil.h"
 
+#include <jansson.h>
+
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -140,6 +142,35 @@ static void test_cli_exit(void **state) {
   free(dir);
 }
 
+/* A constant the fit flagged not identifiable is never printed as a confident number: the batch
+ * file is the bundled fit with C20 marked "identifiable": false (as the fit marks it on the
+ * shared data); check prints "not identified" for it, and its JSON says so. */
+static void test_flagged_constant_not_printed(void **state) {
+  (void)state;
+  char *dir = tu_tempdir(), cmd[2048], out[16384], path[600];
+  assert_non_null(dir);
+  snprintf(path, sizeof path, "%s/flagged.json", dir);
+  json_error_t je;
+  json_t *root = json_load_file(DEAP_SOURCE_DIR "/fits/vhb4910-synthetic.json", 0, &je);
+  assert_non_null(root);
+  json_t *c20 = json_object_get(json_object_get(root, "yeoh"), "C20");
+  assert_non_null(c20);
+  json_object_set_new(c20, "identifiable", json_false());
+  assert_int_equal(json_dump_file(root, path, JSON_INDENT(2)), 0);
+  json_decref(root);
+  snprintf(cmd, sizeof cmd, "%s check %s --against %s", DEAP_CLI, path, TRUTH);
+  tu_run(cmd, out, sizeof out);
+  const char *c = strstr(out, "    C20    batch ");
+  assert_non_null(c);
+  assert_true(!strncmp(c, "    C20    batch not identified", 31));
+  assert_non_null(strstr(out, "    C10    batch         35 +-")); /* the others as numbers */
+  snprintf(cmd, sizeof cmd, "%s check %s --against %s --json", DEAP_CLI, path, TRUTH);
+  tu_run(cmd, out, sizeof out);
+  assert_non_null(strstr(out, "\"batch_identified\": false"));
+  tu_rmtree(dir);
+  free(dir);
+}
+
 /* The literature context leaves out a bundled set fitted to the batch's own input files (by the
  * inputs' SHA-256) and says so: deapfit's own fit of the shared files, given as the batch, would
  * otherwise be compared with itself (distance 0); and the QA form on the bundled sample files,
@@ -215,6 +246,7 @@ int main(void) {
       cmocka_unit_test(test_models),
       cmocka_unit_test(test_records),
       cmocka_unit_test(test_cli_exit),
+      cmocka_unit_test(test_flagged_constant_not_printed),
       cmocka_unit_test(test_context_excludes_own_fit),
       cmocka_unit_test(test_literature_valid_for),
   };

@@ -58,6 +58,7 @@ typedef struct deap_check_criterion {
 typedef struct deap_check_param {
   char name[16];
   double batch, batch_sd, ref, ref_sd; /* NAN sd = not given */
+  int batch_flagged, ref_flagged;      /* the fit flagged it (not identifiable, on a bound) */
 } deap_check_param;
 
 typedef struct deap_check_report {

@@ -44,6 +44,8 @@ typedef struct deap_param_dist {
   int n_replicates;           /* bootstrap replicates (0 for noise-only) */
   int blocks_per_file;        /* bootstrap blocks of each history (0 for noise-only) */
   char note[512];             /* what was held fixed or could not be estimated */
+  int flagged[DEAP_UQ_MAX_P]; /* nonzero: the fit flagged parameter i not identifiable or on its
+                                 bound (its number is not to be trusted; 0 when unknown) */
 } deap_param_dist;
 
 /* Name of parameter i of a material ("C10", "g_1", "tau_1", ...) into buf (size n); returns buf. */

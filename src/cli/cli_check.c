@@ -312,11 +312,18 @@ static void print_report(FILE *o, const deap_check_report *r, const char *label,
     for (size_t i = 0; i < r->n_params; i++) {
       const deap_check_param *p = &r->param[i];
       const double s = i < DEAP_YEOH_N ? 1e3 : 1;
-      fprintf(o, "    %-6s batch %10.4g", p->name, p->batch / s);
-      if (isfinite(p->batch_sd) && p->batch_sd > 0) fprintf(o, " +- %-8.3g", p->batch_sd / s);
-      else fprintf(o, "            ");
-      fprintf(o, "  reference %10.4g", p->ref / s);
-      if (isfinite(p->ref_sd) && p->ref_sd > 0) fprintf(o, " +- %.3g", p->ref_sd / s);
+      /* a constant the fit flagged (not identifiable, on a bound) is never shown as a number */
+      if (p->batch_flagged) fprintf(o, "    %-6s batch %-22s", p->name, "not identified");
+      else {
+        fprintf(o, "    %-6s batch %10.4g", p->name, p->batch / s);
+        if (isfinite(p->batch_sd) && p->batch_sd > 0) fprintf(o, " +- %-8.3g", p->batch_sd / s);
+        else fprintf(o, "            ");
+      }
+      if (p->ref_flagged) fprintf(o, "  reference %s", "not identified");
+      else {
+        fprintf(o, "  reference %10.4g", p->ref / s);
+        if (isfinite(p->ref_sd) && p->ref_sd > 0) fprintf(o, " +- %.3g", p->ref_sd / s);
+      }
       fprintf(o, "%s\n", i < DEAP_YEOH_N ? " kPa" : "");
     }
   }
