@@ -12,7 +12,6 @@
 #include <unistd.h>
 #include <sys/stat.h>
 
-#define MAX_SETS 32
 
 enum {
   K_AGAINST = CLI_ID_LOCAL,
@@ -101,27 +100,64 @@ static const char *lit_dir(void) {
   return DEAP_LITERATURE_DIR;
 }
 
+typedef char set_name[64]; /* a set's file stem */
+
+/* Nonzero when path is JSON stating a "schema" other than deapfit.params/N. */
+static int other_schema(const char *path) {
+  json_t *root = json_load_file(path, 0, NULL);
+  const char *schema = json_string_value(json_object_get(root, "schema"));
+  const int other = schema && strncmp(schema, "deapfit.params/", 15) != 0;
+  json_decref(root);
+  return other;
+}
+
 /* Bundled parameter sets (schema deapfit.params/1), names = file stems, sorted. */
-static size_t list_sets(char names[MAX_SETS][64]) {
+static size_t list_sets(set_name **out) {
   DIR *d = opendir(lit_dir());
-  size_t n = 0;
+  size_t n = 0, cap = 0;
+  set_name *names = NULL;
+  *out = NULL;
   if (!d) return 0;
   struct dirent *e;
-  while ((e = readdir(d)) && n < MAX_SETS) {
+  while ((e = readdir(d))) {
     const size_t len = strlen(e->d_name);
-    if (len < 6 || len >= 64 || strcmp(e->d_name + len - 5, ".json")) continue;
+    if (len < 6 || strcmp(e->d_name + len - 5, ".json")) continue;
+    if (len >= sizeof names[0]) {
+      fprintf(stderr, "deapfit: check: warning: literature set skipped: %s/%s: a name of %zu "
+                      "characters (at most %zu)\n", lit_dir(), e->d_name, len - 5, sizeof names[0] - 6);
+      continue;
+    }
+    if (n == cap) {
+      set_name *more = realloc(names, (cap = cap ? 2 * cap : 16) * sizeof *names);
+      if (!more) {
+        fprintf(stderr, "deapfit: check: warning: out of memory listing the literature sets: "
+                        "the rest of %s not read\n", lit_dir());
+        break;
+      }
+      names = more;
+    }
     char path[1024];
     snprintf(path, sizeof path, "%s/%s", lit_dir(), e->d_name);
     deap_params *p = malloc(sizeof *p);
     deap_error err;
-    if (p && !deap_params_read(path, p, &err)) {
+    deap_error_clear(&err);
+    /* a FIFO or device is not opened (nobody may write to it: the open would block); a file of
+     * another deapfit schema (the electrical literature values) is not a set, said nothing of */
+    if (!deap_input_regular(path, "parameter file", &err) && other_schema(path)) {
+      /* not a parameter set */
+    } else if (err.message[0] || (p && deap_params_read(path, p, &err))) {
+      char buf[2048];
+      fprintf(stderr, "deapfit: check: warning: literature set skipped: %s\n",
+              deap_error_format(&err, buf, sizeof buf));
+    } else if (p) {
       memcpy(names[n], e->d_name, len - 5);
       names[n++][len - 5] = '\0';
     }
     free(p);
   }
   closedir(d);
-  qsort(names, n, sizeof names[0], (int (*)(const void *, const void *))strcmp);
+  if (n) qsort(names, n, sizeof names[0], (int (*)(const void *, const void *))strcmp);
+  *out = names;
   return n;
 }
 
@@ -134,10 +170,29 @@ static int load_dist(const char *path, deap_param_dist *d) {
 }
 
 /* NAME (bundled) or FILE into d; the name into label, the file's path into path. */
-static int load_ref(const char *spec, deap_param_dist *d, char *label, size_t n, char *path, size_t np) {
+static void ref_path(const char *spec, char *path, size_t np) {
   if (strchr(spec, '/') || strstr(spec, ".json")) snprintf(path, np, "%s", spec);
   else snprintf(path, np, "%s/%s.json", lit_dir(), spec);
+}
+
+/* Nonzero (printed) when the --against spec names something that exists but is not a regular
+ * file (a FIFO nobody writes to would block the reader forever). */
+static int against_special(const char *spec) {
+  char path[1024];
+  struct stat st;
+  ref_path(spec, path, sizeof path);
+  if (stat(path, &st) != 0 || S_ISREG(st.st_mode)) return 0;
+  deap_error err;
+  deap_error_clear(&err);
+  deap_input_regular(path, "parameter file or reference", &err);
+  cli_print_error(&err);
+  return 1;
+}
+
+static int load_ref(const char *spec, deap_param_dist *d, char *label, size_t n, char *path, size_t np) {
+  ref_path(spec, path, np);
   snprintf(label, n, "%s", spec);
+  if (against_special(spec)) return -1;
   return load_dist(path, d);
 }
 
@@ -220,14 +275,14 @@ static void print_report(FILE *o, const deap_check_report *r, const char *label,
  * "context": [...]} into *json_out (may be NULL). Returns 0, or -1 without any bundled set. */
 static int literature_context(const cli_batch_inputs *inputs, check_fn fn, const void *ctx,
                               const deap_check_options *base, FILE *out, char **json_out) {
-  char names[MAX_SETS][64];
-  const size_t k = list_sets(names);
+  set_name *names;
+  const size_t k = list_sets(&names);
   deap_param_dist *d = malloc(sizeof *d);
   deap_check_report *rep = malloc(sizeof *rep);
   json_t *arr = json_array();
   if (!k || !d || !rep) {
     if (!k) fprintf(stderr, "deapfit: check: no bundled literature set in %s\n", lit_dir());
-    free(d), free(rep), json_decref(arr);
+    free(d), free(rep), free(names), json_decref(arr);
     return -1;
   }
   if (out)
@@ -272,6 +327,7 @@ static int literature_context(const cli_batch_inputs *inputs, check_fn fn, const
   } else {
     json_decref(arr);
   }
+  free(names);
   free(d);
   free(rep);
   return 0;
@@ -443,10 +499,13 @@ int cli_check_main(int argc, char **argv) {
   if (rc == CLI_OPT_HELP_SHOWN) rc = CLI_OK;
   else if (rc) {
     /* printed */
+  } else if (a.against && against_special(a.against)) {
+    rc = CLI_EINPUT;
   } else if (a.list) {
-    char names[MAX_SETS][64];
-    const size_t k = list_sets(names);
+    set_name *names;
+    const size_t k = list_sets(&names);
     for (size_t i = 0; i < k; i++) printf("%s\n", names[i]);
+    free(names);
     rc = CLI_OK;
   } else if (a.history) {
     if (!a.against || !cli_qa_is_reference(a.against) || a.params || n) {

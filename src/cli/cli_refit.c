@@ -9,6 +9,7 @@
 
 #include <jansson.h>
 #include <limits.h>
+#include <sys/stat.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -163,12 +164,27 @@ static int refit_opt(void *ctx, const cli_opt *o, const cli_opt_value *v) {
 typedef struct replay_ctx {
   char **av;
   int ac;
+  int special; /* a recorded input is not a regular file (printed) */
 } replay_ctx;
+
+/* A recorded input that is now a FIFO or a device is refused before the fit opens it (a FIFO
+ * nobody writes to would block it forever). */
+static int replay_input(replay_ctx *r, const char *path) {
+  deap_error err;
+  deap_error_clear(&err);
+  struct stat st;
+  if (stat(path, &st) != 0 || S_ISREG(st.st_mode)) return 0;
+  deap_input_regular(path, "recorded input file", &err);
+  cli_print_error(&err);
+  r->special = 1;
+  return CLI_EINPUT;
+}
 
 static int replay_fn(void *ctx, const cli_opt *o, const cli_opt_value *v) {
   replay_ctx *r = ctx;
   if (!o) return cli_opt_error(&cli_fit_table, "unexpected argument '%s'", v->text);
   if (o->flags & CLI_OPT_NOREC) return 0;
+  if (o->type == CLI_OPT_INPUT && replay_input(r, v->text)) return CLI_EINPUT;
   r->av[r->ac++] = (char *)o->name;
   if (v->text) r->av[r->ac++] = (char *)v->text;
   return 0;
@@ -207,6 +223,13 @@ int cli_refit_main(int argc, char **argv) {
     return rc == CLI_OPT_HELP_SHOWN ? CLI_OK : rc;
   }
   json_error_t e;
+  deap_error derr;
+  deap_error_clear(&derr);
+  if (deap_input_regular(a.params, "parameter file", &derr)) {
+    cli_print_error(&derr);
+    free(a.extra);
+    return CLI_EINPUT;
+  }
   json_t *root = json_load_file(a.params, 0, &e);
   json_t *args = json_object_get(json_object_get(root, "tool"), "arguments");
   if (!root || !json_is_array(args)) {
@@ -239,7 +262,8 @@ int cli_refit_main(int argc, char **argv) {
   if (!rc) {
     av[r.ac++] = "fit";
     if (cli_opt_walk(&cli_fit_table, n_rec, recorded, replay_fn, &r, 0)) {
-      fprintf(stderr, "deapfit refit: %s: the recorded arguments are not a command line of this "
+      if (!r.special)
+        fprintf(stderr, "deapfit refit: %s: the recorded arguments are not a command line of this "
                       "deapfit's fit\n", a.params);
       rc = CLI_EINPUT;
     }
