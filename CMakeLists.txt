@@ -301,7 +301,7 @@ install(FILES ${PROJECT_BINARY_DIR}/deapfit.pc DESTINATION ${CMAKE_INSTALL_LIBDI
 # ---------------------------------------------------------------------------------------------
 if(BUILD_TESTING AND DEAP_BUILD_TESTING)
   set(DEAP_TESTS test_annulus test_annulus_cauchy test_bench_trace test_check test_cli test_cli_data
-      test_check_curves test_cli_fit test_cli_opts test_cli_robust test_corpus test_cv test_dma
+      test_check_curves test_cli_fit test_cli_opts test_cli_robust test_cli_robust2 test_corpus test_cv test_dma
       test_dma_synth test_export test_export_ccx test_fit test_fit_factor test_fit_stream
       test_formulation test_fuzz_replay test_hard test_hard_sim test_help test_io test_lsq
       test_lsq_errors test_measure test_model test_nnls test_params test_params_read test_plot

@@ -124,6 +124,18 @@ int deap_output_check_inputs(const char *path, int overwrite, const char *const 
   return deap_output_check(path, overwrite, err);
 }
 
+int deap_input_regular(const char *path, const char *what, deap_error *err) {
+  struct stat st;
+  if (!path || !path[0]) return DEAP_FAIL(err, DEAP_EINVAL, "no %s given", what);
+  if (stat(path, &st) != 0)
+    return deap__fail(err, DEAP_EIO, path, 0, 0, NULL, "cannot open %s: %s", what, strerror(errno));
+  if (!S_ISREG(st.st_mode))
+    return deap__fail(err, DEAP_EIO, path, 0, 0, NULL, "is %s, not a regular %s: not read%s",
+                      kind_of(st.st_mode), what, S_ISDIR(st.st_mode) ? "" :
+                      " (reading a FIFO or device could block or never end)");
+  return DEAP_OK;
+}
+
 int deap_output_check(const char *path, int overwrite, deap_error *err) {
   if (!path || !path[0]) return DEAP_FAIL(err, DEAP_EINVAL, "no output path given");
   if (strcmp(path, "-") == 0) return DEAP_OK;

@@ -40,6 +40,11 @@ DEAP_API int deap_output_check(const char *path, int overwrite, deap_error *err)
 DEAP_API int deap_output_check_inputs(const char *path, int overwrite, const char *const *inputs,
                                       size_t n_inputs, deap_error *err);
 
+/* Whether path names a regular file (links followed), checked without opening it, so a FIFO
+ * nobody writes to cannot block the reader: DEAP_OK, else DEAP_EIO saying what it is ("is a
+ * FIFO (named pipe), not a regular WHAT") or why it cannot be checked. what: "parameter file". */
+DEAP_API int deap_input_regular(const char *path, const char *what, deap_error *err);
+
 /* Open path for atomic writing. Fails as deap_output_check does, or with DEAP_EIO if the
  * temporary cannot be created. path "-" writes to stdout (not atomic; nothing to rename). */
 DEAP_API int deap_atomic_open(const char *path, int overwrite, deap_atomic_file **out,

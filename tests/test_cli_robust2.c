@@ -1,0 +1,318 @@
+/* The deapfit command on issue 24's command-line items (robustness, second pass), run as a child
+ * process (fork/exec, argv arrays, no shell, a time limit: a hang is a failure, not a stuck
+ * test) in a fresh temporary directory per test:
+ *  - an output that is one of the inputs (the same inode: the file itself, a hard link, a
+ *    symbolic link to it) is refused with --force too, exit 5, the input byte-identical, in fit,
+ *    predict, export, synth, simulate and refit;
+ *  - FIFOs never block: a FIFO named *.json in the literature directory is skipped with a
+ *    warning by `check --list` and `check`; `check --against FIFO` and `refit FIFO` exit 3; a
+ *    refit whose recorded input became a FIFO exits 3 before the fit;
+ *  - the literature listing warns about unparsable sets (naming the file), says nothing of a
+ *    file of another schema, and has no fixed cut (40 sets listed, by name). */
+#define _DEFAULT_SOURCE
+#include "testutil.h"
+
+#include <fcntl.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <time.h>
+#include <unistd.h>
+
+#define SAMPLE_DIR DEAP_SOURCE_DIR "/datasets/vhb4910-synthetic"
+#define LITERATURE DEAP_SOURCE_DIR "/datasets/literature"
+#define TIME_LIMIT_S 60 /* far above any of these runs (each well under 10 s): a hang */
+
+typedef struct env {
+  char *dir; /* the program's working directory */
+  char *cap; /* its captured stdout and stderr */
+} env;
+
+typedef struct run {
+  int rc;   /* exit status, or -1 when killed */
+  int hung; /* killed at the time limit */
+  char *out, *err;
+} run;
+
+static int setup(void **state) {
+  env *e = calloc(1, sizeof *e);
+  if (!e || !(e->dir = tu_tempdir()) || !(e->cap = tu_tempdir())) return -1;
+  *state = e;
+  return 0;
+}
+
+static int teardown(void **state) {
+  env *e = *state;
+  tu_rmtree(e->dir);
+  tu_rmtree(e->cap);
+  free(e->dir);
+  free(e->cap);
+  free(e);
+  return 0;
+}
+
+static char *slurp(const char *path) {
+  char *text = tu_read_file(path);
+  return text ? text : calloc(1, 1);
+}
+
+/* `deapfit ARGV...` (NULL-terminated) in e->dir, DEAPFIT_LITERATURE_DIR = lit when not NULL,
+ * killed after TIME_LIMIT_S. */
+static run deapfit(const env *e, const char *lit, const char *const *argv) {
+  char outp[1024], errp[1024];
+  snprintf(outp, sizeof outp, "%s/stdout", e->cap);
+  snprintf(errp, sizeof errp, "%s/stderr", e->cap);
+  fflush(NULL);
+  pid_t pid = fork();
+  assert_true(pid >= 0);
+  if (pid == 0) {
+    int o = open(outp, O_WRONLY | O_CREAT | O_TRUNC, 0644), r = open(errp, O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    if (o < 0 || r < 0 || dup2(o, 1) < 0 || dup2(r, 2) < 0 || chdir(e->dir) != 0) _exit(120);
+    if (lit && setenv("DEAPFIT_LITERATURE_DIR", lit, 1) != 0) _exit(121);
+    const char *av[64] = {DEAP_CLI};
+    for (int i = 0; argv[i] && i < 62; i++) av[i + 1] = argv[i];
+    execv(DEAP_CLI, (char *const *)av);
+    _exit(122);
+  }
+  run r = {.rc = -1};
+  int status = 0;
+  for (int waited_ms = 0;; waited_ms += 20) {
+    const pid_t w = waitpid(pid, &status, WNOHANG);
+    assert_true(w >= 0);
+    if (w == pid) break;
+    if (waited_ms > TIME_LIMIT_S * 1000) {
+      kill(pid, SIGKILL);
+      assert_int_equal(waitpid(pid, &status, 0), pid);
+      r.hung = 1;
+      break;
+    }
+    const struct timespec ts = {0, 20000000L};
+    nanosleep(&ts, NULL);
+  }
+  if (!r.hung && WIFEXITED(status)) r.rc = WEXITSTATUS(status);
+  r.out = slurp(outp);
+  r.err = slurp(errp);
+  return r;
+}
+
+#define DEAPFIT(e, lit, ...) deapfit((e), (lit), (const char *const[]){__VA_ARGS__, NULL})
+
+static void run_free(run *r) {
+  free(r->out);
+  free(r->err);
+}
+
+#define EXPECT_RC(r, want, what)                                                               \
+  do {                                                                                         \
+    if ((r).hung) fail_msg("%s: still running after %d s (a hang)", (what), TIME_LIMIT_S);     \
+    if ((r).rc != (want))                                                                      \
+      fail_msg("%s: exit %d, expected %d; stderr: %.800s", (what), (r).rc, (want), (r).err);   \
+  } while (0)
+
+#define EXPECT_SUBSTR(hay, needle, what)                                                       \
+  do {                                                                                         \
+    if (!strstr((hay), (needle))) fail_msg("%s: '%s' not in: %.1200s", (what), (needle), (hay)); \
+  } while (0)
+
+static void in_dir(const env *e, const char *name, char *out, size_t n) {
+  snprintf(out, n, "%s/%s", e->dir, name);
+}
+
+static void copy(const char *from, const char *to) {
+  size_t n = 0;
+  char *text = tu_read_file_len(from, &n);
+  assert_non_null(text);
+  FILE *f = fopen(to, "wb");
+  assert_non_null(f);
+  assert_int_equal(fwrite(text, 1, n, f), n);
+  assert_int_equal(fclose(f), 0);
+  free(text);
+}
+
+static void spit(const char *path, const char *text) {
+  FILE *f = fopen(path, "wb");
+  assert_non_null(f);
+  assert_true(fputs(text, f) >= 0);
+  assert_int_equal(fclose(f), 0);
+}
+
+/* The file's bytes equal those of the copy made before (the input was not replaced). */
+static void expect_same_file(const env *e, const char *name, const char *before, const char *what) {
+  char p[1024], q[1024];
+  in_dir(e, name, p, sizeof p);
+  in_dir(e, before, q, sizeof q);
+  size_t na = 0, nb = 0;
+  char *a = tu_read_file_len(p, &na), *b = tu_read_file_len(q, &nb);
+  if (!a || !b || na != nb || memcmp(a, b, na)) fail_msg("%s: %s was changed", what, name);
+  free(a);
+  free(b);
+}
+
+/* t.csv, r.csv (the bundled synthetic tests) and p.json fitted from them, with copies. */
+static void make_inputs(const env *e) {
+  char p[1024];
+  in_dir(e, "t.csv", p, sizeof p);
+  copy(SAMPLE_DIR "/tensile.csv", p);
+  in_dir(e, "t0.csv", p, sizeof p);
+  copy(SAMPLE_DIR "/tensile.csv", p);
+  in_dir(e, "r.csv", p, sizeof p);
+  copy(SAMPLE_DIR "/relax.csv", p);
+  run r = DEAPFIT(e, NULL, "fit", "--tensile", "t.csv", "--relax", "r.csv", "-o", "p.json");
+  EXPECT_RC(r, 0, "fit of the bundled tests");
+  run_free(&r);
+  char q[1024];
+  in_dir(e, "p.json", p, sizeof p);
+  in_dir(e, "p0.json", q, sizeof q);
+  copy(p, q);
+}
+
+/* Issue 24, overwrites: `fit --tensile F -o F --force` replaced the data file. An output that
+ * is an input (same st_dev/st_ino) is refused whatever --force says, exit 5, input unchanged, in
+ * every command through the option table's output check. */
+static void test_output_is_an_input(void **state) {
+  env *e = *state;
+  make_inputs(e);
+  char p[1024], q[1024];
+  in_dir(e, "t.csv", p, sizeof p);
+  in_dir(e, "hard.csv", q, sizeof q);
+  assert_int_equal(link(p, q), 0);
+  in_dir(e, "sym.csv", q, sizeof q);
+  assert_int_equal(symlink("t.csv", q), 0);
+  static const struct {
+    const char *what, *argv[12], *input, *copy;
+  } cases[] = {
+      {"fit -o its tensile file", {"fit", "--tensile", "t.csv", "-o", "t.csv", "--force"}, "t.csv", "t0.csv"},
+      {"fit -o its relaxation file", {"fit", "--tensile", "t.csv", "--relax", "r.csv", "-o", "r.csv", "--force"}, "t.csv", "t0.csv"},
+      {"fit -o a hard link to its input", {"fit", "--tensile", "t.csv", "-o", "hard.csv", "--force"}, "t.csv", "t0.csv"},
+      {"fit of a symbolic link -o its target", {"fit", "--tensile", "sym.csv", "-o", "t.csv", "--force"}, "t.csv", "t0.csv"},
+      {"main command -o its input", {"t.csv", "-o", "t.csv", "--force"}, "t.csv", "t0.csv"},
+      {"predict -o its parameter file", {"predict", "p.json", "-o", "p.json", "--force"}, "p.json", "p0.json"},
+      {"export -o its parameter file", {"export", "p.json", "-o", "p.json", "--force"}, "p.json", "p0.json"},
+      {"synth --trace -o the trace", {"synth", "p.json", "--trace", "t.csv", "-o", "t.csv", "--force"}, "t.csv", "t0.csv"},
+      {"simulate --trajectory its parameter file", {"simulate", "p.json", "--trajectory", "p.json", "--force"}, "p.json", "p0.json"},
+      {"refit -o its parameter file", {"refit", "p.json", "-o", "p.json", "--force"}, "p.json", "p0.json"},
+  };
+  for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+    run r = deapfit(e, NULL, cases[i].argv);
+    EXPECT_RC(r, 5, cases[i].what);
+    EXPECT_SUBSTR(r.err, "is also an input of this command", cases[i].what);
+    if (r.out[0]) fail_msg("%s: printed on stdout: %.200s", cases[i].what, r.out);
+    expect_same_file(e, cases[i].input, cases[i].copy, cases[i].what);
+    run_free(&r);
+  }
+  /* the r.csv case: the relaxation file unchanged too */
+  in_dir(e, "r.csv", p, sizeof p);
+  char *now = tu_read_file(p), *was = tu_read_file(SAMPLE_DIR "/relax.csv");
+  assert_non_null(now);
+  assert_non_null(was);
+  assert_string_equal(now, was);
+  free(now);
+  free(was);
+  /* another path is still written (the check is not a blanket refusal) */
+  run r = DEAPFIT(e, NULL, "fit", "--tensile", "t.csv", "-o", "other.json");
+  EXPECT_RC(r, 0, "fit -o another file");
+  run_free(&r);
+}
+
+/* A literature directory with one good set, a FIFO hang.json nobody writes to, an unparsable
+ * bad.json, a file of another schema (silently not a set) and 40 copies of the good set. */
+static void make_literature(const env *e, char *lit, size_t n) {
+  in_dir(e, "lit", lit, n);
+  assert_int_equal(mkdir(lit, 0755), 0);
+  char p[1200];
+  snprintf(p, sizeof p, "%s/wang2016.json", lit);
+  copy(LITERATURE "/wang2016.json", p);
+  for (int i = 0; i < 40; i++) {
+    snprintf(p, sizeof p, "%s/copy%02d.json", lit, i);
+    copy(LITERATURE "/wang2016.json", p);
+  }
+  snprintf(p, sizeof p, "%s/hang.json", lit);
+  assert_int_equal(mkfifo(p, 0600), 0);
+  snprintf(p, sizeof p, "%s/bad.json", lit);
+  spit(p, "{\"schema\": \"deapfit.params/1\", oops\n");
+  snprintf(p, sizeof p, "%s/electrical.json", lit);
+  spit(p, "{\"schema\": \"deapfit.literature-electrical/1\"}\n");
+}
+
+/* Issue 24, hangs and unclear messages of `check`: a FIFO *.json in the literature directory
+ * hung `check --list` and `check`; unparsable sets were skipped silently; more than 32 sets were
+ * cut to 32 in directory order. */
+static void test_check_literature_directory(void **state) {
+  env *e = *state;
+  make_inputs(e);
+  char lit[1024];
+  make_literature(e, lit, sizeof lit);
+  run r = DEAPFIT(e, lit, "check", "--list");
+  EXPECT_RC(r, 0, "check --list");
+  EXPECT_SUBSTR(r.err, "warning: literature set skipped: ", "the warning");
+  EXPECT_SUBSTR(r.err, "hang.json: is a FIFO (named pipe), not a regular parameter file: not read",
+                "the FIFO named");
+  EXPECT_SUBSTR(r.err, "bad.json:1:", "the unparsable set named with its line");
+  if (strstr(r.err, "electrical")) fail_msg("a file of another schema warned about: %s", r.err);
+  /* 41 sets (no cut at 32), sorted by name, the FIFO and the bad file not among them */
+  int lines = 0;
+  for (const char *c = r.out; *c; c++) lines += *c == '\n';
+  if (lines != 41) fail_msg("%d sets listed, expected 41: %s", lines, r.out);
+  assert_true(strncmp(r.out, "copy00\ncopy01\n", 14) == 0);
+  EXPECT_SUBSTR(r.out, "copy39\nwang2016\n", "the last sets, by name");
+  if (strstr(r.out, "hang") || strstr(r.out, "bad")) fail_msg("a skipped set listed: %s", r.out);
+  run_free(&r);
+  /* the context form reads every set: it ends, with the same warnings */
+  r = DEAPFIT(e, lit, "check", "p.json", "--json");
+  if (r.hung) fail_msg("check PARAMS with a FIFO in the literature directory hung");
+  if (r.rc != 0 && r.rc != 8 && r.rc != 9) fail_msg("check PARAMS: exit %d: %s", r.rc, r.err);
+  EXPECT_SUBSTR(r.err, "hang.json: is a FIFO", "context form");
+  EXPECT_SUBSTR(r.out, "\"copy39\"", "the 41st set compared");
+  run_free(&r);
+}
+
+/* Issue 24, hangs: `check --against FIFO` (a file or a bundled NAME that is one), `refit FIFO`
+ * and a refit whose recorded input became a FIFO are refused, exit 3, at once. */
+static void test_fifo_inputs_refused(void **state) {
+  env *e = *state;
+  make_inputs(e);
+  char lit[1024], p[1024];
+  make_literature(e, lit, sizeof lit);
+  in_dir(e, "ref.json", p, sizeof p);
+  assert_int_equal(mkfifo(p, 0600), 0);
+  run r = DEAPFIT(e, lit, "check", "p.json", "--against", "ref.json");
+  EXPECT_RC(r, 3, "check --against FIFO");
+  EXPECT_SUBSTR(r.err, "ref.json: is a FIFO (named pipe), not a regular parameter file or reference",
+                "--against FIFO");
+  run_free(&r);
+  r = DEAPFIT(e, lit, "check", "--tensile", "t.csv", "--against", "ref.json");
+  EXPECT_RC(r, 3, "check --tensile --against FIFO");
+  run_free(&r);
+  r = DEAPFIT(e, lit, "check", "p.json", "--against", "hang");
+  EXPECT_RC(r, 3, "check --against NAME of a FIFO");
+  EXPECT_SUBSTR(r.err, "hang.json: is a FIFO", "--against NAME");
+  run_free(&r);
+  r = DEAPFIT(e, NULL, "refit", "ref.json");
+  EXPECT_RC(r, 3, "refit FIFO");
+  EXPECT_SUBSTR(r.err, "ref.json: is a FIFO (named pipe), not a regular parameter file", "refit FIFO");
+  run_free(&r);
+  /* p.json records t.csv and r.csv by absolute path: r.csv becomes a FIFO */
+  in_dir(e, "r.csv", p, sizeof p);
+  assert_int_equal(unlink(p), 0);
+  assert_int_equal(mkfifo(p, 0600), 0);
+  r = DEAPFIT(e, NULL, "refit", "p.json", "-o", "again.json");
+  EXPECT_RC(r, 3, "refit of a recorded FIFO");
+  EXPECT_SUBSTR(r.err, "r.csv: is a FIFO (named pipe), not a regular recorded input file", "recorded FIFO");
+  if (strstr(r.err, "are not a command line")) fail_msg("misleading second message: %s", r.err);
+  in_dir(e, "again.json", p, sizeof p);
+  struct stat st;
+  assert_true(stat(p, &st) != 0);
+  run_free(&r);
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test_setup_teardown(test_output_is_an_input, setup, teardown),
+      cmocka_unit_test_setup_teardown(test_check_literature_directory, setup, teardown),
+      cmocka_unit_test_setup_teardown(test_fifo_inputs_refused, setup, teardown),
+  };
+  return cmocka_run_group_tests(tests, NULL, NULL);
+}
