@@ -408,6 +408,16 @@ static int content_line(deap__reader *r, long lineno) {
   return data_row(r, lineno);
 }
 
+/* The first content line of a JSON file: '{', or '[' alone or before '{', '[' or '"' (a CSV
+ * header or unit line never starts so: "[s]" is a unit). */
+static int looks_like_json(const unsigned char *s, size_t n) {
+  if (n && s[0] == '{') return 1;
+  if (!n || s[0] != '[') return 0;
+  size_t i = 1;
+  while (i < n && (s[i] == ' ' || s[i] == '\t')) ++i;
+  return i == n || s[i] == '{' || s[i] == '[' || s[i] == '"';
+}
+
 /* One physical line s[0..L) (terminator excluded), number lineno. */
 static int one_line(deap__reader *r, const unsigned char *s, size_t L, int flags, long lineno) {
   size_t lead = 0;
@@ -417,6 +427,10 @@ static int one_line(deap__reader *r, const unsigned char *s, size_t L, int flags
     r->comment_lines++;
     return 0;
   }
+  if (r->state == DEAP_LINE_HEADER && looks_like_json(s + lead, L - lead))
+    return deap__fail(r->err, DEAP_EPARSE, r->path, lineno, (long)lead + 1, NULL,
+                      "looks like JSON (it starts with '%c'), not a CSV test file: a parameter "
+                      "file or scene is given with its own option", s[lead]);
   int rc = 0;
   const char *text = (const char *)s;
   size_t tlen = L;

@@ -308,11 +308,71 @@ static void test_fifo_inputs_refused(void **state) {
   run_free(&r);
 }
 
+/* Issue 24, unclear messages: `check --stretch-max 0.5` was ignored (0 meant "the batch's
+ * range"), `synth --no-stretch` silently ignored outside relaxation, and a JSON file passed as
+ * CSV read "misplaced quote (column '{')". */
+static void test_ignored_options_and_json_as_csv(void **state) {
+  env *e = *state;
+  make_inputs(e);
+  static const char *const stretches[] = {"0.5", "1", "0"};
+  for (size_t i = 0; i < 3; i++) {
+    run r = DEAPFIT(e, NULL, "check", "p.json", "--stretch-max", stretches[i]);
+    EXPECT_RC(r, 2, stretches[i]);
+    EXPECT_SUBSTR(r.err, "deapfit check: --stretch-max expects a stretch > 1, got '", stretches[i]);
+    run_free(&r);
+  }
+  run r = DEAPFIT(e, NULL, "check", "p.json", "--stretch-max", "2.5");
+  if (r.rc != 0 && r.rc != 8 && r.rc != 9) fail_msg("check --stretch-max 2.5: exit %d: %s", r.rc, r.err);
+  run_free(&r);
+  static const char *const protocols[] = {"tensile", "cyclic"};
+  for (size_t i = 0; i < 2; i++) {
+    r = DEAPFIT(e, NULL, "synth", "p.json", "--protocol", protocols[i], "--no-stretch", "-o", "s.csv");
+    EXPECT_RC(r, 2, protocols[i]);
+    EXPECT_SUBSTR(r.err, "--no-stretch applies to --protocol relaxation only", protocols[i]);
+    char p[1024];
+    in_dir(e, "s.csv", p, sizeof p);
+    struct stat st;
+    if (stat(p, &st) == 0) fail_msg("synth --protocol %s --no-stretch wrote s.csv", protocols[i]);
+    run_free(&r);
+  }
+  r = DEAPFIT(e, NULL, "synth", "p.json", "--protocol", "relaxation", "--no-stretch", "-o", "s.csv");
+  EXPECT_RC(r, 0, "relaxation --no-stretch");
+  run_free(&r);
+  char p[1024];
+  in_dir(e, "s.csv", p, sizeof p);
+  char *text = tu_read_file(p);
+  assert_non_null(text);
+  EXPECT_SUBSTR(text, "time [s],stress [Pa]\n", "no stretch column");
+  free(text);
+  /* a parameter file and a JSON array as the tensile test, and a scene-like file with a comment
+   * line first: named as JSON with line:column, exit 3 */
+  in_dir(e, "arr.csv", p, sizeof p);
+  spit(p, "# a comment\n  [\n  {\"a\": 1}\n]\n");
+  static const struct {
+    const char *file, *where;
+  } js[] = {{"p.json", "p.json:1:1: looks like JSON (it starts with '{'), not a CSV test file"},
+            {"arr.csv", "arr.csv:2:3: looks like JSON (it starts with '['), not a CSV test file"}};
+  for (size_t i = 0; i < 2; i++) {
+    r = DEAPFIT(e, NULL, "fit", "--tensile", js[i].file, "-o", "j.json");
+    EXPECT_RC(r, 3, js[i].file);
+    EXPECT_SUBSTR(r.err, js[i].where, js[i].file);
+    if (strstr(r.err, "misplaced quote")) fail_msg("the old message: %s", r.err);
+    run_free(&r);
+  }
+  /* the bundled tensile file still reads */
+  in_dir(e, "unit.csv", p, sizeof p);
+  copy(SAMPLE_DIR "/tensile.csv", p);
+  r = DEAPFIT(e, NULL, "fit", "--tensile", "unit.csv", "-o", "u.json");
+  EXPECT_RC(r, 0, "the bundled tensile file");
+  run_free(&r);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test_setup_teardown(test_output_is_an_input, setup, teardown),
       cmocka_unit_test_setup_teardown(test_check_literature_directory, setup, teardown),
       cmocka_unit_test_setup_teardown(test_fifo_inputs_refused, setup, teardown),
+      cmocka_unit_test_setup_teardown(test_ignored_options_and_json_as_csv, setup, teardown),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

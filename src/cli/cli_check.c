@@ -60,7 +60,7 @@ static const cli_opt check_opts[] = {
     {.type = CLI_OPT_NONNEG, .id = K_RMS_FAIL, .name = "--rms-fail", .arg = "R", .def = "0.30",
      .flags = CLI_OPT_SHOWN_ABOVE, .help = "(above)"},
     {.type = CLI_OPT_NONNEG, .id = K_STRETCH_MAX, .name = "--stretch-max", .arg = "L",
-     .help = "curves up to stretch L (default: the batch's tested range)"},
+     .example = "2", .help = "curves up to stretch L > 1 (default: the batch's tested range)"},
     {.type = CLI_OPT_INPUT, .id = K_SCENE, .name = "--scene", .arg = "S.json",
      .help = "scene of the energy criterion (default: the paper's design scene)"},
     {.type = CLI_OPT_GROUP, .group = cli_opts_input_files},
@@ -446,7 +446,11 @@ static int check_opt(void *ctx, const cli_opt *o, const cli_opt_value *v) {
   case K_TOLERANCE: a->opt.model_tol = v->number; break;
   case K_RMS_WARN: a->opt.rms_warn = v->number; break;
   case K_RMS_FAIL: a->opt.rms_fail = v->number; break;
-  case K_STRETCH_MAX: a->opt.stretch_max = v->number; break;
+  case K_STRETCH_MAX:
+    /* 0 would mean "the batch's range" to the library: never silently */
+    if (!(v->number > 1)) return cli_opt_bad(&cli_check_table, o, v->text, "a stretch > 1");
+    a->opt.stretch_max = v->number;
+    break;
   case CLI_ID_GAUGE_LENGTH: a->ro.gauge_length_m = v->number * 1e-3; break;
   case CLI_ID_AREA: a->ro.area_m2 = v->number * 1e-6; break;
   case CLI_ID_COLUMNS: a->ro.columns = v->text; break;

@@ -180,6 +180,9 @@ int cli_synth_main(int argc, char **argv) {
                   .form = DEAP_FORM_QLV_NOMINAL};
   const int prc = cli_opt_parse(&cli_synth_table, argc, argv, synth_opt, &a);
   if (prc) return prc == CLI_OPT_HELP_SHOWN ? CLI_OK : prc;
+  if (a.so.omit_stretch && (a.tj.trace || a.so.protocol != DEAP_PROTO_RELAXATION))
+    return cli_opt_error(&cli_synth_table, "--no-stretch applies to --protocol relaxation only (a "
+                                           "tensile or cyclic test, or a trace, keeps its stretch)");
   deap_synth_options so = a.so;
   const char *params = a.params, *output = a.output;
   const trace_job tj = a.tj;
