@@ -367,12 +367,90 @@ static void test_ignored_options_and_json_as_csv(void **state) {
   run_free(&r);
 }
 
+/* The bundled design scene with one value replaced (old must occur in it). */
+static void scene_with(const env *e, const char *name, const char *old, const char *new_text) {
+  char *text = tu_read_file(DEAP_SOURCE_DIR "/datasets/scenes/paper-design-lp3.json");
+  assert_non_null(text);
+  char *at = strstr(text, old);
+  assert_non_null(at);
+  char p[1024];
+  in_dir(e, name, p, sizeof p);
+  FILE *f = fopen(p, "wb");
+  assert_non_null(f);
+  fwrite(text, 1, (size_t)(at - text), f);
+  fputs(new_text, f);
+  fputs(at + strlen(old), f);
+  assert_int_equal(fclose(f), 0);
+  free(text);
+}
+
+/* Issue 24: a bad --scene was found after the whole fit had run and -o was written. The main
+ * command reads and validates it before any work: exit 3, nothing written, nothing on stdout
+ * (malformed JSON, a negative frequency); `check --scene` the same; a good scene still runs. */
+static void test_bad_scene_before_the_work(void **state) {
+  env *e = *state;
+  make_inputs(e);
+  scene_with(e, "fneg.json", "\"frequency_Hz\": 10.0", "\"frequency_Hz\": -10.0");
+  scene_with(e, "trunc.json", "\"frequency_Hz\": 10.0\n}", "\"frequency_Hz\": 10.0\n");
+  static const struct {
+    const char *file, *says;
+  } bad[] = {{"fneg.json", "frequency must be positive"}, {"trunc.json", "trunc.json:"}};
+  char p[1024];
+  for (size_t i = 0; i < 2; i++) {
+    run r = DEAPFIT(e, NULL, "t.csv", "r.csv", "--scene", bad[i].file, "-o", "main.json");
+    EXPECT_RC(r, 3, bad[i].file);
+    EXPECT_SUBSTR(r.err, bad[i].says, bad[i].file);
+    if (r.out[0]) fail_msg("%s: the fit ran (stdout: %.300s)", bad[i].file, r.out);
+    in_dir(e, "main.json", p, sizeof p);
+    struct stat st;
+    if (stat(p, &st) == 0) fail_msg("%s: -o written before the scene was read", bad[i].file);
+    run_free(&r);
+    r = DEAPFIT(e, NULL, "check", "--tensile", "t.csv", "--scene", bad[i].file);
+    EXPECT_RC(r, 3, "check --scene");
+    EXPECT_SUBSTR(r.err, bad[i].says, "check --scene");
+    if (r.out[0]) fail_msg("check %s: printed %.300s", bad[i].file, r.out);
+    run_free(&r);
+  }
+  scene_with(e, "f20.json", "\"frequency_Hz\": 10.0", "\"frequency_Hz\": 20.0");
+  run r = DEAPFIT(e, NULL, "t.csv", "r.csv", "--scene", "f20.json", "-o", "main.json");
+  EXPECT_RC(r, 0, "a good scene");
+  EXPECT_SUBSTR(r.out, "Generator scene: f20.json", "the scene simulated");
+  run_free(&r);
+}
+
+/* Issue 24: `predict` printed its table header on stdout before a bad-input error. Text: nothing
+ * on stdout when a file cannot be read (first or later); JSON: one whole document naming the
+ * error; good files: the table. */
+static void test_predict_prints_nothing_before_bad_input(void **state) {
+  env *e = *state;
+  make_inputs(e);
+  run r = DEAPFIT(e, NULL, "predict", "p.json", "--tensile", "p.json");
+  EXPECT_RC(r, 3, "predict of a JSON file");
+  if (r.out[0]) fail_msg("stdout before the error: %s", r.out);
+  run_free(&r);
+  r = DEAPFIT(e, NULL, "predict", "p.json", "--tensile", "t.csv", "--tensile", "missing.csv");
+  EXPECT_RC(r, 3, "predict with a missing second file");
+  if (r.out[0]) fail_msg("stdout with a bad second file: %s", r.out);
+  run_free(&r);
+  r = DEAPFIT(e, NULL, "predict", "p.json", "--tensile", "t.csv", "--tensile", "missing.csv", "--json");
+  EXPECT_RC(r, 3, "predict --json with a missing file");
+  EXPECT_SUBSTR(r.out, "\"error\": \"a file could not be predicted (see stderr)\"\n}\n", "the JSON document");
+  run_free(&r);
+  r = DEAPFIT(e, NULL, "predict", "p.json", "--tensile", "t.csv");
+  EXPECT_RC(r, 0, "predict");
+  assert_true(strncmp(r.out, "model: QLV on the ", 18) == 0);
+  EXPECT_SUBSTR(r.out, "\nworst RMS ", "the table");
+  run_free(&r);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test_setup_teardown(test_output_is_an_input, setup, teardown),
       cmocka_unit_test_setup_teardown(test_check_literature_directory, setup, teardown),
       cmocka_unit_test_setup_teardown(test_fifo_inputs_refused, setup, teardown),
       cmocka_unit_test_setup_teardown(test_ignored_options_and_json_as_csv, setup, teardown),
+      cmocka_unit_test_setup_teardown(test_bad_scene_before_the_work, setup, teardown),
+      cmocka_unit_test_setup_teardown(test_predict_prints_nothing_before_bad_input, setup, teardown),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -1,4 +1,5 @@
 /* `deapfit predict`: a parameter file's model against measured tests (prediction errors). */
+#define _POSIX_C_SOURCE 200809L /* open_memstream */
 #include "cli.h"
 #include "cli_plot.h"
 
@@ -69,29 +70,29 @@ static int predict_file(const deap_material *mat, const deap_record *rec, double
 }
 
 /* A JSON string: quotes and backslashes escaped, control characters as \u00XX. */
-static void print_json_string(const char *s) {
-  putchar('"');
+static void print_json_string(FILE *out, const char *s) {
+  fputc('"', out);
   for (const unsigned char *c = (const unsigned char *)s; *c; c++) {
-    if (*c == '"' || *c == '\\') printf("\\%c", *c);
-    else if (*c < 0x20) printf("\\u%04x", *c);
-    else putchar(*c);
+    if (*c == '"' || *c == '\\') fprintf(out, "\\%c", *c);
+    else if (*c < 0x20) fprintf(out, "\\u%04x", *c);
+    else fputc(*c, out);
   }
-  putchar('"');
+  fputc('"', out);
 }
 
-static void print_json_file(const char *path, const file_errors *fe, int first) {
-  printf("%s    {\"path\": ", first ? "" : ",\n");
-  print_json_string(path);
-  printf(", \"rows\": %zu", fe->rows);
+static void print_json_file(FILE *out, const char *path, const file_errors *fe, int first) {
+  fprintf(out, "%s    {\"path\": ", first ? "" : ",\n");
+  print_json_string(out, path);
+  fprintf(out, ", \"rows\": %zu", fe->rows);
   const char *key[7] = {"peak_stress_Pa", "rms_Pa", "rms_pct", "max_pct", "none", "cut", "film"};
   const double val[7] = {fe->peak_Pa, fe->rms_Pa, fe->rms_pct, fe->max_pct, fe->rms_pct_slack[0],
                          fe->rms_pct_slack[1], fe->rms_pct_slack[2]};
   for (int k = 0; k < 7; k++) {
-    printf(k == 4 ? ", \"rms_pct_by_slack\": {\"%s\": " : k > 4 ? ", \"%s\": " : ", \"%s\": ", key[k]);
-    if (isfinite(val[k])) printf("%.10g", val[k]); /* JSON has no NaN */
-    else printf("null");
+    fprintf(out, k == 4 ? ", \"rms_pct_by_slack\": {\"%s\": " : k > 4 ? ", \"%s\": " : ", \"%s\": ", key[k]);
+    if (isfinite(val[k])) fprintf(out, "%.10g", val[k]); /* JSON has no NaN */
+    else fprintf(out, "null");
   }
-  printf("}}");
+  fprintf(out, "}}");
 }
 
 typedef struct predict_args {
@@ -150,18 +151,18 @@ static int parse_predict_args(predict_args *a, int argc, char **argv) {
   return CLI_OK;
 }
 
-/* Every file predicted, the table (text or JSON) printed, the CSV rows written to af. */
-static int predict_all(const predict_args *a, const deap_material *mat, deap_atomic_file *af,
-                       cli_plot *pl, deap_error *err) {
+/* Every file predicted, the table (text or JSON) printed on out, the CSV rows written to af. */
+static int predict_table(const predict_args *a, const deap_material *mat, deap_atomic_file *af,
+                         cli_plot *pl, FILE *out, deap_error *err) {
   int rc = CLI_OK;
   double worst = NAN;
   if (a->json) {
-    printf("{\n  \"parameters\": ");
-    print_json_string(a->params);
-    printf(",\n  \"model\": {\"formulation\": \"%s\", \"slack\": \"%s\"},\n  \"files\": [\n",
+    fprintf(out, "{\n  \"parameters\": ");
+    print_json_string(out, a->params);
+    fprintf(out, ",\n  \"model\": {\"formulation\": \"%s\", \"slack\": \"%s\"},\n  \"files\": [\n",
            deap_formulation_name(mat->formulation), deap_slack_name(mat->slack));
   } else {
-    printf("model: QLV on the %s stress, slack %s\n%-60s %8s %10s %10s %8s %8s %8s %8s %8s\n",
+    fprintf(out, "model: QLV on the %s stress, slack %s\n%-60s %8s %10s %10s %8s %8s %8s %8s %8s\n",
            deap_formulation_name(mat->formulation), deap_slack_name(mat->slack), "file", "rows",
            "peak kPa", "RMS kPa", "RMS %", "max %", "none %", "cut %", "film %");
   }
@@ -194,9 +195,9 @@ static int predict_all(const predict_args *a, const deap_material *mat, deap_ato
         rc = CLI_EINPUT;
       } else {
         if (!(fe.rms_pct <= worst)) worst = fe.rms_pct;
-        if (a->json) print_json_file(label, &fe, f == 0);
+        if (a->json) print_json_file(out, label, &fe, f == 0);
         else
-          printf("%-60s %8zu %10.4g %10.4g %8.2f %8.2f %8.2f %8.2f %8.2f\n", label, fe.rows,
+          fprintf(out, "%-60s %8zu %10.4g %10.4g %8.2f %8.2f %8.2f %8.2f %8.2f\n", label, fe.rows,
                  fe.peak_Pa / 1e3, fe.rms_Pa / 1e3, fe.rms_pct, fe.max_pct, fe.rms_pct_slack[0],
                  fe.rms_pct_slack[1], fe.rms_pct_slack[2]);
         if (pl) cli_plot_file(pl, f + 1, rec, pred, NULL, NULL);
@@ -209,10 +210,28 @@ static int predict_all(const predict_args *a, const deap_material *mat, deap_ato
     }
     deap_record_set_free(set, n_set);
   }
-  if (a->json && rc != CLI_OK) printf("\n  ],\n  \"error\": \"a file could not be predicted (see stderr)\"\n}\n");
-  else if (a->json && isfinite(worst)) printf("\n  ],\n  \"worst_rms_pct\": %.10g\n}\n", worst);
-  else if (a->json) printf("\n  ],\n  \"worst_rms_pct\": null\n}\n");
-  else if (rc == CLI_OK) printf("worst RMS %.2f%% of peak\n", worst);
+  if (a->json && rc != CLI_OK) fprintf(out, "\n  ],\n  \"error\": \"a file could not be predicted (see stderr)\"\n}\n");
+  else if (a->json && isfinite(worst)) fprintf(out, "\n  ],\n  \"worst_rms_pct\": %.10g\n}\n", worst);
+  else if (a->json) fprintf(out, "\n  ],\n  \"worst_rms_pct\": null\n}\n");
+  else if (rc == CLI_OK) fprintf(out, "worst RMS %.2f%% of peak\n", worst);
+  return rc;
+}
+
+/* predict_table with its table on stdout only once every input was read: nothing printed
+ * before a bad input (the JSON form prints its document naming the error, whole, after it). */
+static int predict_all(const predict_args *a, const deap_material *mat, deap_atomic_file *af,
+                       cli_plot *pl, deap_error *err) {
+  char *text = NULL;
+  size_t len = 0;
+  FILE *out = open_memstream(&text, &len);
+  if (!out) return cli_out_of_memory();
+  const int rc = predict_table(a, mat, af, pl, out, err);
+  if (fclose(out) != 0) {
+    free(text);
+    return cli_out_of_memory();
+  }
+  if (rc == CLI_OK || a->json) fwrite(text, 1, len, stdout);
+  free(text);
   return rc;
 }
 
