@@ -13,6 +13,7 @@
 #include "testutil.h"
 
 #include <fcntl.h>
+#include <jansson.h>
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -443,6 +444,68 @@ static void test_predict_prints_nothing_before_bad_input(void **state) {
   run_free(&r);
 }
 
+/* Issue 24: in DIR batches a FIFO, a subdirectory named *.csv, a symbolic link loop and a
+ * dangling link were skipped without a word and missing from the counts; a LIST naming a FIFO
+ * blocked forever without --file-timeout. Each is now a "failed" entry (exit 3) with its
+ * reason, counted; the good files are fitted; the batch exits 7 and ends at once. */
+static void test_batch_special_entries(void **state) {
+  env *e = *state;
+  make_inputs(e);
+  char p[1024], q[1024];
+  in_dir(e, "in", p, sizeof p);
+  assert_int_equal(mkdir(p, 0755), 0);
+  in_dir(e, "in/a.csv", p, sizeof p);
+  copy(SAMPLE_DIR "/tensile.csv", p);
+  in_dir(e, "in/fifo.csv", p, sizeof p);
+  assert_int_equal(mkfifo(p, 0600), 0);
+  in_dir(e, "in/sub.csv", p, sizeof p);
+  assert_int_equal(mkdir(p, 0755), 0);
+  in_dir(e, "in/dangling.csv", p, sizeof p);
+  assert_int_equal(symlink("nowhere.csv", p), 0);
+  in_dir(e, "in/loop.csv", p, sizeof p);
+  assert_int_equal(symlink("loop.csv", p), 0);
+  run r = DEAPFIT(e, NULL, "fit", "--batch", "in", "-o", "out", "--json");
+  EXPECT_RC(r, 7, "DIR batch with special entries");
+  json_t *j = json_loads(r.out, 0, NULL);
+  if (!j) fail_msg("no JSON summary: %s", r.out);
+  json_t *files = json_object_get(j, "files");
+  assert_int_equal(json_array_size(files), 5);
+  static const struct {
+    const char *input, *status, *says;
+  } want[] = {{"in/a.csv", "ok", NULL},
+              {"in/dangling.csv", "failed", "a symbolic link to a file that does not exist"},
+              {"in/fifo.csv", "failed", "is a FIFO (named pipe), not a regular test file"},
+              {"in/loop.csv", "failed", "Too many levels of symbolic links"},
+              {"in/sub.csv", "failed", "is a directory, not a regular test file"}};
+  for (size_t i = 0; i < 5; i++) {
+    json_t *f = json_array_get(files, i);
+    const char *in = json_string_value(json_object_get(f, "input"));
+    const char *st = json_string_value(json_object_get(f, "status"));
+    if (!in || strcmp(in, want[i].input) || !st || strcmp(st, want[i].status))
+      fail_msg("entry %zu: %s %s, expected %s %s", i, in ? in : "?", st ? st : "?", want[i].input,
+               want[i].status);
+    if (want[i].says) {
+      EXPECT_SUBSTR(json_string_value(json_object_get(f, "message")), want[i].says, want[i].input);
+      assert_int_equal(json_integer_value(json_object_get(f, "exit_code")), 3);
+    }
+  }
+  json_t *counts = json_object_get(j, "counts");
+  assert_int_equal(json_integer_value(json_object_get(counts, "failed")), 4);
+  json_decref(j);
+  run_free(&r);
+  /* a LIST naming a FIFO, no --file-timeout: refused, not a hang; the file after it fitted */
+  in_dir(e, "in/c.csv", p, sizeof p);
+  copy(SAMPLE_DIR "/tensile.csv", p);
+  in_dir(e, "list.txt", q, sizeof q);
+  spit(q, "in/fifo.csv\nin/c.csv\n");
+  r = DEAPFIT(e, NULL, "fit", "--batch", "list.txt", "-o", "out2");
+  EXPECT_RC(r, 7, "LIST naming a FIFO");
+  EXPECT_SUBSTR(r.out, "FAILED  in/fifo.csv (exit 3): in/fifo.csv: is a FIFO (named pipe)", "text summary");
+  EXPECT_SUBSTR(r.out, "give --file-timeout S to read it within a limit", "the way out named");
+  EXPECT_SUBSTR(r.out, "ok      in/c.csv", "the next file fitted");
+  run_free(&r);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test_setup_teardown(test_output_is_an_input, setup, teardown),
@@ -451,6 +514,7 @@ int main(void) {
       cmocka_unit_test_setup_teardown(test_ignored_options_and_json_as_csv, setup, teardown),
       cmocka_unit_test_setup_teardown(test_bad_scene_before_the_work, setup, teardown),
       cmocka_unit_test_setup_teardown(test_predict_prints_nothing_before_bad_input, setup, teardown),
+      cmocka_unit_test_setup_teardown(test_batch_special_entries, setup, teardown),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -171,9 +171,9 @@ static int read_dir(const char *dir, char ***list, size_t *n) {
   while (!e && (de = readdir(d)) != NULL) {
     if (de->d_name[0] == '.' || !has_csv_suffix(de->d_name)) continue;
     char *p = join(dir, de->d_name);
-    struct stat st;
+    /* every NAME.csv, a FIFO, a directory or a broken link too: each is reported and counted
+     * as failed (run_job), never dropped without a word */
     if (!p) e = ENOMEM;
-    else if (stat(p, &st) != 0 || !S_ISREG(st.st_mode)) free(p);
     else if (push(list, n, &cap, p, 0)) free(p), e = ENOMEM;
   }
   closedir(d);
@@ -355,8 +355,35 @@ static void stop_child(pid_t pid, int *status) {
   }
 }
 
+/* Nonzero (job->message set, exit 3) when the input is not a regular file: a directory, a
+ * dangling link or a link loop always; a FIFO or device unless --file-timeout bounds the fit
+ * (nobody may write to a FIFO: without a limit its open blocks the batch forever). */
+static int special_input(const batch_args *a, batch_job *job) {
+  struct stat st;
+  const int found = stat(job->input, &st) == 0;
+  if (found && (S_ISREG(st.st_mode) || (a->file_timeout > 0 && !S_ISDIR(st.st_mode)))) return 0;
+  struct stat lst;
+  deap_error err;
+  deap_error_clear(&err);
+  if (!found && errno == ENOENT && lstat(job->input, &lst) == 0 && S_ISLNK(lst.st_mode))
+    snprintf(job->message, sizeof job->message, "%s: a symbolic link to a file that does not "
+             "exist: not read", job->input);
+  else if (!found)
+    snprintf(job->message, sizeof job->message, "%s: cannot open the test file: %s", job->input,
+             strerror(errno));
+  else {
+    char buf[1024];
+    deap_input_regular(job->input, "test file", &err);
+    snprintf(job->message, sizeof job->message, "%s%s", deap_error_format(&err, buf, sizeof buf),
+             S_ISDIR(st.st_mode) ? "" : "; give --file-timeout S to read it within a limit");
+  }
+  job->exit_code = CLI_EINPUT;
+  return 1;
+}
+
 static void run_job(const batch_args *a, batch_job *job) {
   int fds[2];
+  if (special_input(a, job)) return;
   job->exit_code = CLI_EFIT;
   fflush(NULL);
   if (pipe(fds) != 0) {
