@@ -72,6 +72,7 @@ static run deapfit(const env *e, const char *lit, const char *const *argv) {
   if (pid == 0) {
     int o = open(outp, O_WRONLY | O_CREAT | O_TRUNC, 0644), r = open(errp, O_WRONLY | O_CREAT | O_TRUNC, 0644);
     if (o < 0 || r < 0 || dup2(o, 1) < 0 || dup2(r, 2) < 0 || chdir(e->dir) != 0) _exit(120);
+    if (setpgid(0, 0) != 0) _exit(123); /* its own group: a hang is killed with its children */
     if (lit && setenv("DEAPFIT_LITERATURE_DIR", lit, 1) != 0) _exit(121);
     const char *av[64] = {DEAP_CLI};
     for (int i = 0; argv[i] && i < 62; i++) av[i + 1] = argv[i];
@@ -85,7 +86,7 @@ static run deapfit(const env *e, const char *lit, const char *const *argv) {
     assert_true(w >= 0);
     if (w == pid) break;
     if (waited_ms > TIME_LIMIT_S * 1000) {
-      kill(pid, SIGKILL);
+      kill(-pid, SIGKILL);
       assert_int_equal(waitpid(pid, &status, 0), pid);
       r.hung = 1;
       break;
