@@ -215,11 +215,26 @@ static int problem_build(const deap_record *const *recs, deap__folded *folded, s
   int next = (pb->use_C ? 3 : 0) + 2 * K;
   for (size_t b = 0; b < n_recs; b++)
     if (pb->blocks[b].step) pb->blocks[b].sigma_index = next++;
-  if (pb->n_res <= pb->n_p)
+  if (pb->n_res <= pb->n_p) {
+    /* which file gave how many rows, and why fewer than it holds (the loading branch ends at
+     * the peak stretch: a constant or falling stretch leaves one row) */
+    char files[512] = "";
+    size_t used = 0;
+    for (size_t b = 0; b < n_recs && used + 1 < sizeof files; b++) {
+      const block *bk = &pb->blocks[b];
+      const int cut = !bk->step && branch == DEAP_BRANCH_LOADING && bk->n_avail < bk->rec->n;
+      const int w = snprintf(files + used, sizeof files - used, "%s%s: %zu of %zu rows%s",
+                             b ? "; " : " (", bk->rec->path ? bk->rec->path : "?", bk->n_res,
+                             bk->rec->n, cut ? ", the loading branch up to the peak stretch (the "
+                             "stretch never rises after it)" : "");
+      if (w > 0) used += (size_t)w;
+    }
+    if (used > 0 && used + 1 < sizeof files) strcat(files, ")");
     return DEAP_FAIL(err, DEAP_EDATA,
-                     "%zu data rows for %zu parameters: a fit needs more rows than parameters%s",
-                     pb->n_res, pb->n_p,
+                     "%zu data rows for %zu parameters: a fit needs more rows than parameters%s%s",
+                     pb->n_res, pb->n_p, files,
                      opt->max_rows_per_file > 0 ? " (a row cap max_rows_per_file applies)" : "");
+  }
   double wy2 = 0; /* sum (w y)^2 */
   for (size_t b = 0; b < n_recs; b++) {
     const block *bk = &pb->blocks[b];

@@ -1,14 +1,18 @@
 /* The deapfit command on issue 24's command-line items (robustness, second pass), run as a child
- * process (fork/exec, argv arrays, no shell, a time limit: a hang is a failure, not a stuck
- * test) in a fresh temporary directory per test:
+ * process (fork/exec, argv arrays, no shell, its own process group killed after a time limit:
+ * a hang is a failure, not a stuck test) in a fresh temporary directory per test:
  *  - an output that is one of the inputs (the same inode: the file itself, a hard link, a
  *    symbolic link to it) is refused with --force too, exit 5, the input byte-identical, in fit,
- *    predict, export, synth, simulate and refit;
+ *    the main command, predict, export, synth, simulate and refit;
  *  - FIFOs never block: a FIFO named *.json in the literature directory is skipped with a
  *    warning by `check --list` and `check`; `check --against FIFO` and `refit FIFO` exit 3; a
- *    refit whose recorded input became a FIFO exits 3 before the fit;
+ *    refit whose recorded input became a FIFO exits 3 before the fit; in a batch (DIR or LIST) a
+ *    FIFO, a directory named *.csv, a link loop and a dangling link are failed entries, counted;
  *  - the literature listing warns about unparsable sets (naming the file), says nothing of a
- *    file of another schema, and has no fixed cut (40 sets listed, by name). */
+ *    file of another schema, and has no fixed cut (41 sets listed, by name);
+ *  - options no longer ignored (check --stretch-max <= 1, synth --no-stretch outside
+ *    relaxation), a JSON file read as CSV named as JSON, a bad --scene found before the fit,
+ *    predict silent on stdout before a bad input, a too-short fit naming its file. */
 #define _DEFAULT_SOURCE
 #include "testutil.h"
 
@@ -507,6 +511,22 @@ static void test_batch_special_entries(void **state) {
   run_free(&r);
 }
 
+/* Issue 24: a constant-stretch file gave "1 data rows for 3 parameters" naming no file. The
+ * message names the file, its rows used of those it holds, and why (the loading branch ends at
+ * the peak stretch); exit 3. */
+static void test_constant_stretch_names_the_file(void **state) {
+  env *e = *state;
+  char p[1024];
+  in_dir(e, "const.csv", p, sizeof p);
+  spit(p, "time [s],stretch [-],stress [Pa]\n0,2,100\n1,2,110\n2,2,105\n3,2,100\n4,2,90\n");
+  run r = DEAPFIT(e, NULL, "fit", "--tensile", "const.csv", "-o", "c.json");
+  EXPECT_RC(r, 3, "constant stretch");
+  EXPECT_SUBSTR(r.err, "1 data rows for 3 parameters: a fit needs more rows than parameters "
+                       "(const.csv: 1 of 5 rows, the loading branch up to the peak stretch",
+                "the file named");
+  run_free(&r);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test_setup_teardown(test_output_is_an_input, setup, teardown),
@@ -516,6 +536,7 @@ int main(void) {
       cmocka_unit_test_setup_teardown(test_bad_scene_before_the_work, setup, teardown),
       cmocka_unit_test_setup_teardown(test_predict_prints_nothing_before_bad_input, setup, teardown),
       cmocka_unit_test_setup_teardown(test_batch_special_entries, setup, teardown),
+      cmocka_unit_test_setup_teardown(test_constant_stretch_names_the_file, setup, teardown),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
