@@ -410,9 +410,14 @@ int deap__fit_finish(problem *pb, const deap_fit_options *opt, candidate *c, dea
     return DEAP_FAIL(err, DEAP_ENOFIT, "the fit explains nothing (%s): every fitted constant is "
                                        "flagged not identifiable", why);
   if (!out->converged) {
+    /* the limit bounds each pass of deap__solve_from (a first pass, then passes with the
+     * parameters that reached a bound held there), so the total may exceed it */
+    const int limit = opt->lsq.max_iterations;
     return deap__fail(err, DEAP_ENOCONV, NULL, 0, 0, NULL,
-                     "the fit did not converge after %d iterations (%s)", out->iterations,
-                     out->termination);
+                     "the fit did not converge after %d iterations (%s)%s", out->iterations,
+                     out->termination, pb->K > 0 && limit > 0 && out->iterations > limit
+                         ? "; the iteration limit (max_iterations) bounds each of the solver's "
+                           "passes, not their total" : "");
   }
   return DEAP_OK;
 }

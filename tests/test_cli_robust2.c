@@ -527,6 +527,25 @@ static void test_constant_stretch_names_the_file(void **state) {
   run_free(&r);
 }
 
+/* Issue 24: `--max-iterations 1` reported "after 5 iterations". Explained, not changed: the
+ * limit bounds each pass of the solver (a first pass, then up to 4 with parameters held at
+ * their bounds), and the message now says so; exit 4 and nothing written. */
+static void test_max_iterations_message(void **state) {
+  env *e = *state;
+  make_inputs(e);
+  run r = DEAPFIT(e, NULL, "fit", "--tensile", "t.csv", "--relax", "r.csv", "--max-iterations", "1",
+                  "-o", "mi.json");
+  EXPECT_RC(r, 4, "--max-iterations 1");
+  EXPECT_SUBSTR(r.err, "the fit did not converge after ", "the count");
+  EXPECT_SUBSTR(r.err, "the iteration limit (max_iterations) bounds each of the solver's passes, "
+                       "not their total", "the count explained");
+  char p[1024];
+  in_dir(e, "mi.json", p, sizeof p);
+  struct stat st;
+  assert_true(stat(p, &st) != 0);
+  run_free(&r);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test_setup_teardown(test_output_is_an_input, setup, teardown),
@@ -537,6 +556,7 @@ int main(void) {
       cmocka_unit_test_setup_teardown(test_predict_prints_nothing_before_bad_input, setup, teardown),
       cmocka_unit_test_setup_teardown(test_batch_special_entries, setup, teardown),
       cmocka_unit_test_setup_teardown(test_constant_stretch_names_the_file, setup, teardown),
+      cmocka_unit_test_setup_teardown(test_max_iterations_message, setup, teardown),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
