@@ -100,5 +100,8 @@ int cli_measure_main(int argc, char **argv);
 struct cli_plot_uq;
 int cli_main_simulate(const deap_params *p, const deap_param_dist *bootstrap,
                       const char *scene_path, int json, struct cli_plot_uq *keep);
+/* The main job's --scene read and validated as cli_main_simulate reads it, before any work (a
+ * bad scene is not found after the fit has run and -o was written): 0, or CLI_EINPUT (printed). */
+int cli_main_scene_checked(const char *path);
 
 #endif

@@ -764,18 +764,6 @@ static int fit_and_write(const fit_args *c, deap_record **recs, deap_error *err)
   return rc;
 }
 
-/* The --scene file read and validated (as the simulation will read it) before any work, so a
- * bad scene is not found after the fit has run and -o was written. Returns 0 or CLI_EINPUT. */
-static int scene_checked(const char *path) {
-  deap_scene_options so = deap_scene_default_options();
-  deap_scene scene;
-  deap_error err;
-  deap_error_clear(&err);
-  if (!deap_scene_read(path, &so, &scene, &err)) return CLI_OK;
-  cli_print_error(&err);
-  return CLI_EINPUT;
-}
-
 int cli_fit_main(int argc, char **argv, int main_job) {
   fit_args c = {.fo = deap_fit_default_options(), .ro = deap_read_default_options(),
                 .table = main_job ? &cli_main_table : &cli_fit_table, .main_job = main_job,
@@ -787,10 +775,7 @@ int cli_fit_main(int argc, char **argv, int main_job) {
     free(c.files);
     return rc == CLI_OPT_HELP_SHOWN ? CLI_OK : rc;
   }
-  if (c.scene && (rc = scene_checked(c.scene))) {
-    free(c.files);
-    return rc;
-  }
+  if (c.scene && (rc = cli_main_scene_checked(c.scene))) return free(c.files), rc;
   if (c.verbose) c.fo.log = stderr;
   if (cli_progress_on()) c.fo.progress = cli_progress;
   else if (c.verbose) c.fo.progress = progress_stderr;

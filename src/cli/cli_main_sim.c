@@ -87,3 +87,13 @@ int cli_main_simulate(const deap_params *p, const deap_param_dist *bootstrap,
   else free(ur);
   return urc;
 }
+
+int cli_main_scene_checked(const char *path) {
+  deap_scene_options so = deap_scene_default_options();
+  deap_scene scene;
+  deap_error err;
+  deap_error_clear(&err);
+  if (!deap_scene_read(path, &so, &scene, &err)) return CLI_OK;
+  cli_print_error(&err);
+  return CLI_EINPUT;
+}
