@@ -775,6 +775,7 @@ int cli_fit_main(int argc, char **argv, int main_job) {
     free(c.files);
     return rc == CLI_OPT_HELP_SHOWN ? CLI_OK : rc;
   }
+  if (c.scene && (rc = cli_main_scene_checked(c.scene))) return free(c.files), rc;
   if (c.verbose) c.fo.log = stderr;
   if (cli_progress_on()) c.fo.progress = cli_progress;
   else if (c.verbose) c.fo.progress = progress_stderr;
