@@ -39,6 +39,7 @@
 #include <gsl/gsl_randist.h>
 #include <gsl/gsl_rng.h>
 #include <math.h>
+#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -90,7 +91,41 @@ typedef struct phases {
 } phases;
 
 /* Results of one pass of the estimator. */
-enum { R_CS, R_CE, R_CMAX, R_CMIN, R_Q0, R_DQ, R_ECV, R_ECQ, R_EINT, R_G, R_ILEAK, R_N };
+enum { R_CS, R_CE, R_CMAX, R_CMIN, R_Q0, R_DQ, R_ECV, R_ECQ, R_EINT, R_G, R_ILEAK, R_CHV, R_CPS,
+       R_ESTEP, R_EPLAT, R_N };
+
+/* A high-voltage phase before the active one: the charge reaches more than this times the
+ * active voltage (the paper's 4 kV -> 2 kV drop), held for HV_MIN_ROWS rows at least. */
+#define HV_RATIO 1.05
+#define HV_MIN_ROWS 3
+#define HV_HOLD 0.99 /* of the peak voltage: the high-voltage phase's rows */
+#define SETTLE_K 3.0 /* a settled row's current changes by at most this times the plateau's */
+
+/* The rows of the named capacitances, from the recorded channels (the same rows for every
+ * Monte Carlo draw): *hv the last row of the high-voltage phase before the drop (SIZE_MAX:
+ * none), *ps the first row of the plateau after the drop's transient, where the current has
+ * settled: its change to the next row within SETTLE_K times the mean change over the plateau's
+ * second half plus 5 noise sigmas. */
+static void named_rows(const trace *tr, const phases *ph, size_t *hv, size_t *ps) {
+  *hv = SIZE_MAX, *ps = ph->a0;
+  if (!(ph->v_peak > HV_RATIO * ph->v_active)) return;
+  size_t held = 0, last = SIZE_MAX;
+  for (size_t k = ph->first; k < ph->a0; ++k)
+    if (tr->v[k] >= HV_HOLD * ph->v_peak) ++held, last = k;
+  if (held < HV_MIN_ROWS) return;
+  *hv = last;
+  const size_t mid = ph->a0 + (ph->a1 - ph->a0) / 2;
+  double mean = 0;
+  for (size_t k = mid; k < ph->a1; ++k) mean += fabs(tr->i[k + 1] - tr->i[k]);
+  mean /= (double)(ph->a1 > mid ? ph->a1 - mid : 1);
+  const double tol = SETTLE_K * mean + 5 * M_SQRT2 * ph->i_noise;
+  for (size_t k = ph->a0; k < mid; ++k)
+    if (fabs(tr->i[k + 1] - tr->i[k]) <= tol) {
+      *ps = k;
+      return;
+    }
+  *ps = mid;
+}
 
 /* The pooled standard deviation of x in the quiet segments about their means. */
 static double pooled_sd(const double *x, const phases *ph, size_t n) {
@@ -403,10 +438,19 @@ static void estimate(const trace *tr, const phases *ph, const double *v, const d
   const double e_to_p = E[p], e_d0_end = E[n - 1] - E[d0];
   const double h = t[d0] - t[p], va = ph->v_active;
   double g = 0, cc = NAN, cd = NAN, q_first = NAN, q_d0 = NAN;
+  /* with a high-voltage phase the film expands while it charges: the capacitor is fitted over
+   * the charge's rows up to half the peak voltage only (where the Maxwell stress, a quarter of
+   * its peak, has barely moved it), for the film charge's offset q_first */
+  size_t khv, kps, fit_end = a0;
+  named_rows(tr, ph, &khv, &kps);
+  if (khv != SIZE_MAX) {
+    fit_end = f + 1;
+    while (fit_end + 1 < khv && tr->v[fit_end + 1] <= 0.5 * ph->v_peak) ++fit_end;
+  }
   for (int it = 0; it < 3; ++it) {
     double b;
-    for (size_t k = f; k <= a0; ++k) y[k] = Q[k] - g * W[k];
-    deap__trace_fit_line(v, y, f, a0, sv2, &cc, &b);
+    for (size_t k = f; k <= fit_end; ++k) y[k] = Q[k] - g * W[k];
+    deap__trace_fit_line(v, y, f, fit_end, sv2, &cc, &b);
     q_first = -b;
     for (size_t k = d0; k <= d1; ++k) y[k] = (Q[k] - Q[d0]) - g * (W[k] - W[d0]);
     deap__trace_fit_line(v, y, d0, d1, sv2, &cd, &b);
@@ -435,6 +479,31 @@ static void estimate(const trace *tr, const phases *ph, const double *v, const d
   r[R_EINT] = -e_total;
   r[R_G] = g;
   r[R_ILEAK] = g * va;
+  /* the named capacitances: the film charge over the voltage at the last row
+   * of the high-voltage phase and at the plateau's first settled row; with a high-voltage
+   * phase the active phase starts at 4 kV's capacitance (as simulate's Cmax) and its
+   * conversion splits into the step's, 1/2 V^2 (C_hv - C_ps) at the plateau voltage, and the
+   * plateau's, 1/2 V^2 (C_ps - C_end) */
+  /* the film charge at row k: the charge transient's offset, the charge integrated since, less
+   * the leakage */
+#define FILM_Q(k) (q_first + Q[k] - g * W[k])
+  const double cps = FILM_Q(kps) / v[kps];
+  const double chv = khv == SIZE_MAX ? cc : FILM_Q(khv) / v[khv];
+#undef FILM_Q
+  r[R_CPS] = khv == SIZE_MAX ? cc : cps;
+  r[R_CHV] = chv;
+  if (khv != SIZE_MAX) {
+    r[R_CS] = chv;
+    r[R_CMAX] = fmax(chv, cd);
+    r[R_CMIN] = fmin(chv, cd);
+    r[R_Q0] = chv * va;
+    r[R_DQ] = (chv - cd) * va;
+    r[R_ECV] = 0.5 * (chv - cd) * va * va;
+    qc = chv * va;
+    r[R_ECQ] = 0.5 * qc * qc * (1 / cd - 1 / chv);
+  }
+  r[R_ESTEP] = 0.5 * (r[R_CHV] - r[R_CPS]) * va * va;
+  r[R_EPLAT] = 0.5 * (r[R_CPS] - cd) * va * va;
 }
 
 /* The current carries a charging pulse: its corrected peak over the powered part stands out
@@ -522,7 +591,9 @@ static void fill_result(const trace *tr, const phases *ph, const double r[R_N],
                              &out->charge_start_C, &out->charge_moved_C,
                              &out->energy_converted_J, &out->energy_constant_charge_J,
                              &out->energy_integrated_J, &out->leakage_conductance_S,
-                             &out->leakage_current_A};
+                             &out->leakage_current_A, &out->capacitance_hv_end_F,
+                             &out->capacitance_plateau_start_F, &out->energy_step_J,
+                             &out->energy_plateau_J};
   for (int q = 0; q < R_N; ++q) *dst[q] = make_estimate(r[q], sd[q]);
 }
 

@@ -366,6 +366,108 @@ static void test_cli_bad_traces(void **state) {
   free(smp);
 }
 
+/* The film capacitance of the simulated trajectory CSV (column 8) at the first row of the
+ * plateau (phase 1) at the harvesting voltage v_plateau: the state after the drop's jump. */
+static double plateau_start_truth(const char *csv, double v_plateau) {
+  FILE *f = fopen(csv, "r");
+  assert_non_null(f);
+  char line[1024];
+  double c = NAN;
+  assert_non_null(fgets(line, sizeof line, f)); /* header */
+  while (isnan(c) && fgets(line, sizeof line, f)) {
+    double t, v, i, st, vel, q, cap;
+    int ph;
+    if (sscanf(line, "%lf,%lf,%lf,%d,%lf,%lf,%lf,%lf", &t, &v, &i, &ph, &st, &vel, &q, &cap) == 8 &&
+        ph == 1 && v == v_plateau)
+      c = cap;
+  }
+  fclose(f);
+  return c;
+}
+
+/* measured / predicted value of key in measure's JSON (predicted from its compare block, or NAN). */
+static double jnum(json_t *root, const char *key, int predicted) {
+  json_t *o = predicted ? json_object_get(json_object_get(root, "compare"), key)
+                        : json_object_get(root, key);
+  if (!o) fail_msg("no '%s' in measure's JSON", key);
+  return json_real_value(json_object_get(o, predicted ? "predicted" : "value"));
+}
+
+/* One meaning per quantity (issue 23): `simulate --trajectory` on paper-experiment-lp4 (4 kV,
+ * then 2 kV while the film contracts) and `measure --compare` on that trace name the same
+ * capacitances. Oracles: simulate's Cmax (the capacitance at the end of the 4 kV phase) and
+ * Cmin (plateau end) and energy_converted_J from the compare block; the plateau's start from
+ * the trajectory's own state column (the film's capacitance after the drop's jump); the step's
+ * conversion 1/2 V^2 (Cmax - C_plateau_start) and the plateau's 1/2 V^2 (C_ps - Cmin) from
+ * those. Capacitances within 1 %, the energy and the step's within 3 %; the plateau's (a small
+ * difference of two capacitances: 0.25 % on C_ps is 2 % of the energy) within 3 % of the
+ * energy. */
+static void check_lp4(const char *dir, const char *fit, const char *what) {
+  char trace[600], js[700], out[8192];
+  snprintf(trace, sizeof trace, "%s/lp4-%s.csv", dir, what);
+  snprintf(js, sizeof js, "%s.json", trace);
+  int rc = run(out, sizeof out, "'%s' simulate '%s' '%s/datasets/scenes/paper-experiment-lp4.json' "
+               "--no-uncertainty --trajectory '%s' >/dev/null", DEAP_CLI, fit, DEAP_SOURCE_DIR,
+               trace);
+  if (rc) fail_msg("simulate exit %d: %s", rc, out);
+  rc = run(out, sizeof out, "'%s' measure '%s' --json --draws 20 --no-uncertainty --compare '%s' "
+           "'%s/datasets/scenes/paper-experiment-lp4.json' >'%s'", DEAP_CLI, trace, fit,
+           DEAP_SOURCE_DIR, js);
+  if (rc) fail_msg("measure exit %d: %s", rc, out);
+  json_error_t je;
+  json_t *root = json_load_file(js, 0, &je);
+  if (!root) fail_msg("measure --json output: %s", je.text);
+  const double V = 2000.0;
+  const double cmax = jnum(root, "capacitance_max_F", 1), cmin = jnum(root, "capacitance_min_F", 1);
+  const double e_sim = jnum(root, "energy_converted_J", 1);
+  const double cps = plateau_start_truth(trace, V);
+  assert_true(isfinite(cps) && cmax > cps);
+  print_message("lp4 %s: C_hv %.5g / %.5g pF, C_ps %.5g / %.5g pF, C_end %.5g / %.5g pF, "
+                "E %.5g / %.5g uJ, step %.5g / %.5g uJ, plateau %.4g / %.4g uJ (measured / simulated)\n",
+                what, jnum(root, "capacitance_hv_end_F", 0) * 1e12, cmax * 1e12,
+                jnum(root, "capacitance_plateau_start_F", 0) * 1e12, cps * 1e12,
+                jnum(root, "capacitance_end_F", 0) * 1e12, cmin * 1e12,
+                jnum(root, "energy_converted_J", 0) * 1e6, e_sim * 1e6,
+                jnum(root, "energy_step_J", 0) * 1e6, 0.5 * V * V * (cmax - cps) * 1e6,
+                jnum(root, "energy_plateau_J", 0) * 1e6, 0.5 * V * V * (cps - cmin) * 1e6);
+  TU_ASSERT_REL(jnum(root, "capacitance_hv_end_F", 0), cmax, 0.01, "C at the end of 4 kV");
+  TU_ASSERT_REL(jnum(root, "capacitance_max_F", 0), cmax, 0.01, "Cmax");
+  TU_ASSERT_REL(jnum(root, "capacitance_plateau_start_F", 0), cps, 0.01, "C at plateau start");
+  TU_ASSERT_REL(jnum(root, "capacitance_end_F", 0), cmin, 0.01, "C at plateau end");
+  TU_ASSERT_REL(jnum(root, "energy_converted_J", 0), e_sim, 0.03, "energy converted");
+  TU_ASSERT_REL(jnum(root, "energy_step_J", 0), 0.5 * V * V * (cmax - cps), 0.03,
+                "energy in the voltage step");
+  const double ep = jnum(root, "energy_plateau_J", 0);
+  if (!(fabs(ep - 0.5 * V * V * (cps - cmin)) <= 0.03 * e_sim))
+    fail_msg("energy on the plateau %.6g J, simulated %.6g J", ep, 0.5 * V * V * (cps - cmin));
+  json_decref(root);
+}
+
+static void test_cli_lp4_named_capacitances(void **state) {
+  (void)state;
+  char *dir = tu_tempdir();
+  check_lp4(dir, DEAP_SOURCE_DIR "/fits/vhb4910-synthetic.json", "sample-fit");
+  char rel[5][512], args[3000] = "";
+  const char *names[5] = {"1d5", "2d0", "3d0", "4d0", "6d0"};
+  int have = 1;
+  for (int k = 0; k < 5 && have; ++k) {
+    char r[64];
+    snprintf(r, sizeof r, "vhb4910-zhao/single-step-relaxation/%s.csv", names[k]);
+    have = tu_shared_data(r, rel[k], sizeof rel[k]) != NULL;
+    if (have) snprintf(args + strlen(args), sizeof args - strlen(args), " --relax '%s'", rel[k]);
+  }
+  if (have) {
+    char fit[600], out[8192];
+    snprintf(fit, sizeof fit, "%s/relax5.json", dir);
+    int rc = run(out, sizeof out, "'%s' fit --gauge-length 80 --area 22%s --prony-terms 3 "
+                 "--no-prediction-error -o '%s' >/dev/null", DEAP_CLI, args, fit);
+    if (rc) fail_msg("fit exit %d: %s", rc, out);
+    check_lp4(dir, fit, "shared-fit");
+  } else
+    print_message("shared relaxation files absent: the shared-data fit is not checked\n");
+  tu_rmtree(dir);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_current_integrates_to_charge),
@@ -373,6 +475,7 @@ int main(void) {
       cmocka_unit_test(test_bad_arguments),
       cmocka_unit_test(test_cli_simulate_synth_measure_compare),
       cmocka_unit_test(test_cli_bad_traces),
+      cmocka_unit_test(test_cli_lp4_named_capacitances),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -75,6 +75,19 @@ typedef struct deap_measure_result {
                                         what the charge and discharge cost) */
   deap_estimate leakage_conductance_S; /* charge not returned by the discharge / int V dt */
   deap_estimate leakage_current_A;     /* that conductance x the active voltage */
+  /* The named capacitances, as simulate names them. With a high-voltage phase before the
+   * active one (the charge peaks above 1.05 x the active voltage, held 3 rows at least at 99 %
+   * of the peak: the paper's 4 kV -> 2 kV drop) capacitance_start_F (and max/min, the charge
+   * and the energies above) is the film charge over the voltage at the high-voltage phase's
+   * last row, capacitance_hv_end_F; capacitance_plateau_start_F the same at the plateau's
+   * first row after the drop's transient (its current settled); capacitance_end_F the plateau
+   * end. energy_step_J = 1/2 (C_hv_end - C_plateau_start) V^2 is the conversion inside the
+   * voltage step (the film contracting at the plateau voltage V), energy_plateau_J =
+   * 1/2 (C_plateau_start - C_end) V^2 the plateau's; they add up to energy_converted_J.
+   * Without a high-voltage phase both capacitances are the fitted capacitance_start_F and
+   * energy_step_J is 0. */
+  deap_estimate capacitance_hv_end_F, capacitance_plateau_start_F;
+  deap_estimate energy_step_J, energy_plateau_J;
   int mc_draws;                   /* draws behind the std_error values (>= 2) */
   size_t n_cycles;                /* cycles in the trace (a rest of 8 rows or more between
                                      charges); with more than one, each is measured on its own
