@@ -432,6 +432,7 @@ static void check_lp4(const char *dir, const char *fit, const char *what) {
                 jnum(root, "energy_plateau_J", 0) * 1e6, 0.5 * V * V * (cps - cmin) * 1e6);
   TU_ASSERT_REL(jnum(root, "capacitance_hv_end_F", 0), cmax, 0.01, "C at the end of 4 kV");
   TU_ASSERT_REL(jnum(root, "capacitance_max_F", 0), cmax, 0.01, "Cmax");
+  TU_ASSERT_REL(jnum(root, "capacitance_start_F", 0), cmax, 0.01, "C at active start");
   TU_ASSERT_REL(jnum(root, "capacitance_plateau_start_F", 0), cps, 0.01, "C at plateau start");
   TU_ASSERT_REL(jnum(root, "capacitance_end_F", 0), cmin, 0.01, "C at plateau end");
   TU_ASSERT_REL(jnum(root, "energy_converted_J", 0), e_sim, 0.03, "energy converted");
