@@ -311,6 +311,8 @@ static void phase_start(sim_run *r, int p, double F_hold) {
     deap__sim_evaluate(c, P->t0, y, &xs);
     if (r->last) {
       r->res->capacitance_max_F = xs.Cf;
+      r->res->capacitance_plateau_start_F = xs.Cf;
+      r->res->energy_step_J = 0;
       r->res->charge_moved_C = xs.q;
     }
   }

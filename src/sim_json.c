@@ -56,6 +56,8 @@ static json_t *cycle_json(const deap_sim_result *r) {
   json_object_set_new(c, "stretch_min", num(r->stretch_min));
   json_object_set_new(c, "capacitance_max_F", num(r->capacitance_max_F));
   json_object_set_new(c, "capacitance_min_F", num(r->capacitance_min_F));
+  json_object_set_new(c, "capacitance_plateau_start_F", num(r->capacitance_plateau_start_F));
+  json_object_set_new(c, "energy_step_J", num(r->energy_step_J));
   json_object_set_new(c, "charge_moved_C", num(r->charge_moved_C));
   json_object_set_new(c, "voltage_max_V", num(r->voltage_max_V));
   json_object_set_new(c, "energy_converted_J", num(r->energy_converted_J));

@@ -387,6 +387,12 @@ int deap__sim_qs_phase(sim_run *r, int p, deap_error *err) {
       }
     }
     qs_step_ledger(c, &x, &xn, y, ynew, dt, jumped ? jump : NULL);
+    if (jumped && n == 1 && p == 1 && r->last) {
+      /* the jump that opens the active phase: the plateau starts after it; its conversion is
+       * the ledger's over this step (at the active phase's voltage) */
+      r->res->capacitance_plateau_start_F = xn.Cf;
+      r->res->energy_step_J = ynew[c->iw + LEDGER_CONVERTED] - y[c->iw + LEDGER_CONVERTED];
+    }
     const double dl = xn.l - x.l;
     ynew[Y_V] = P->mech == MECH_FORCE ? dl / dt : xn.v;
     memcpy(y, ynew, (size_t)c->nstate * sizeof *y);

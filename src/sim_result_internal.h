@@ -17,6 +17,11 @@ struct deap_sim_result {
   /* cycle */
   double stretch_max, stretch_min;
   double capacitance_max_F, capacitance_min_F; /* at the start/end of the active phase */
+  double capacitance_plateau_start_F; /* after the quasi-static jump that opens the active phase
+                                         (the paper's 4 kV -> 2 kV drop); capacitance_max_F
+                                         without one (no jump, or a dynamic run) */
+  double energy_step_J;         /* the conversion inside that jump, 1/2 V^2 (Cmax - C_plateau_
+                                   start) at the active voltage; 0 without one */
   double charge_moved_C;        /* charge returned to the source in the active phase */
   double voltage_max_V;         /* highest film voltage */
   double energy_converted_J;    /* mechanical -> electrical in the active phase */

@@ -369,6 +369,7 @@ static void test_cli_bad_traces(void **state) {
 /* The film capacitance of the simulated trajectory CSV (column 8) at the first row of the
  * plateau (phase 1) at the harvesting voltage v_plateau: the state after the drop's jump. */
 static double plateau_start_truth(const char *csv, double v_plateau) {
+  /* (%.12g in the file: the truth to 1e-12) */
   FILE *f = fopen(csv, "r");
   assert_non_null(f);
   char line[1024];
@@ -422,6 +423,12 @@ static void check_lp4(const char *dir, const char *fit, const char *what) {
   const double e_sim = jnum(root, "energy_converted_J", 1);
   const double cps = plateau_start_truth(trace, V);
   assert_true(isfinite(cps) && cmax > cps);
+  /* simulate names the same quantities: its plateau start is the trajectory's state there, its
+   * step conversion 1/2 V^2 (Cmax - C_ps) */
+  TU_ASSERT_REL(jnum(root, "capacitance_plateau_start_F", 1), cps, 1e-6, "simulate's C_ps");
+  TU_ASSERT_REL(jnum(root, "energy_step_J", 1), 0.5 * V * V * (cmax - cps), 1e-6,
+                "simulate's step conversion");
+  TU_ASSERT_REL(jnum(root, "capacitance_hv_end_F", 1), cmax, 0, "compare's C_hv is Cmax");
   print_message("lp4 %s: C_hv %.5g / %.5g pF, C_ps %.5g / %.5g pF, C_end %.5g / %.5g pF, "
                 "E %.5g / %.5g uJ, step %.5g / %.5g uJ, plateau %.4g / %.4g uJ (measured / simulated)\n",
                 what, jnum(root, "capacitance_hv_end_F", 0) * 1e12, cmax * 1e12,

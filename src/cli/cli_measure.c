@@ -101,6 +101,12 @@ static double predicted(const deap_sim_result *s, const char *key, int *uq_id) {
   *uq_id = -1;
   if (!strcmp(key, "capacitance_max_F")) return *uq_id = DEAP_UQ_CMAX, s->capacitance_max_F;
   if (!strcmp(key, "capacitance_min_F")) return *uq_id = DEAP_UQ_CMIN, s->capacitance_min_F;
+  if (!strcmp(key, "capacitance_start_F") || !strcmp(key, "capacitance_hv_end_F"))
+    return s->capacitance_max_F;
+  if (!strcmp(key, "capacitance_end_F")) return s->capacitance_min_F;
+  if (!strcmp(key, "capacitance_plateau_start_F")) return s->capacitance_plateau_start_F;
+  if (!strcmp(key, "energy_step_J")) return s->energy_step_J;
+  if (!strcmp(key, "energy_plateau_J")) return s->energy_converted_J - s->energy_step_J;
   if (!strcmp(key, "charge_moved_C")) return s->charge_moved_C;
   if (!strcmp(key, "energy_converted_J"))
     return *uq_id = DEAP_UQ_ENERGY_CONVERTED, s->energy_converted_J;

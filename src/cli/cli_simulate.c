@@ -202,6 +202,9 @@ void deap_cli_print_sim_report(FILE *out, const deap_scene *s, const deap_sim_re
   fprintf(out, "Cycle%s:\n", r->completed ? "" : " (stopped early)");
   fprintf(out, "  %-26s %.6g .. %.6g\n", "stretch min .. max", r->stretch_min, r->stretch_max);
   fprintf(out, "  %-26s %.6g pF\n", "Cmax (start of active)", r->capacitance_max_F * 1e12);
+  if (r->energy_step_J != 0)
+    fprintf(out, "  %-26s %.6g pF (after the voltage step's jump; it converts %.4g uJ)\n",
+            "C at plateau start", r->capacitance_plateau_start_F * 1e12, r->energy_step_J * 1e6);
   fprintf(out, "  %-26s %.6g pF\n", "Cmin (end of active)", r->capacitance_min_F * 1e12);
   fprintf(out, "  %-26s %.6g nC\n", "charge moved", r->charge_moved_C * 1e9);
   print_energy(out, "energy converted", r->energy_converted_J);
