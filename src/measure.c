@@ -94,38 +94,6 @@ typedef struct phases {
 enum { R_CS, R_CE, R_CMAX, R_CMIN, R_Q0, R_DQ, R_ECV, R_ECQ, R_EINT, R_G, R_ILEAK, R_CHV, R_CPS,
        R_ESTEP, R_EPLAT, R_N };
 
-/* A high-voltage phase before the active one: the charge reaches more than this times the
- * active voltage (the paper's 4 kV -> 2 kV drop), held for HV_MIN_ROWS rows at least. */
-#define HV_RATIO 1.05
-#define HV_MIN_ROWS 3
-#define HV_HOLD 0.99 /* of the peak voltage: the high-voltage phase's rows */
-#define SETTLE_K 3.0 /* a settled row's current changes by at most this times the plateau's */
-
-/* The rows of the named capacitances, from the recorded channels (the same rows for every
- * Monte Carlo draw): *hv the last row of the high-voltage phase before the drop (SIZE_MAX:
- * none), *ps the first row of the plateau after the drop's transient, where the current has
- * settled: its change to the next row within SETTLE_K times the mean change over the plateau's
- * second half plus 5 noise sigmas. */
-static void named_rows(const trace *tr, const phases *ph, size_t *hv, size_t *ps) {
-  *hv = SIZE_MAX, *ps = ph->a0;
-  if (!(ph->v_peak > HV_RATIO * ph->v_active)) return;
-  size_t held = 0, last = SIZE_MAX;
-  for (size_t k = ph->first; k < ph->a0; ++k)
-    if (tr->v[k] >= HV_HOLD * ph->v_peak) ++held, last = k;
-  if (held < HV_MIN_ROWS) return;
-  *hv = last;
-  const size_t mid = ph->a0 + (ph->a1 - ph->a0) / 2;
-  double mean = 0;
-  for (size_t k = mid; k < ph->a1; ++k) mean += fabs(tr->i[k + 1] - tr->i[k]);
-  mean /= (double)(ph->a1 > mid ? ph->a1 - mid : 1);
-  const double tol = SETTLE_K * mean + 5 * M_SQRT2 * ph->i_noise;
-  for (size_t k = ph->a0; k < mid; ++k)
-    if (fabs(tr->i[k + 1] - tr->i[k]) <= tol) {
-      *ps = k;
-      return;
-    }
-  *ps = mid;
-}
 
 /* The pooled standard deviation of x in the quiet segments about their means. */
 static double pooled_sd(const double *x, const phases *ph, size_t n) {
@@ -442,7 +410,8 @@ static void estimate(const trace *tr, const phases *ph, const double *v, const d
    * the charge's rows up to half the peak voltage only (where the Maxwell stress, a quarter of
    * its peak, has barely moved it), for the film charge's offset q_first */
   size_t khv, kps, fit_end = a0;
-  named_rows(tr, ph, &khv, &kps);
+  deap__trace_named_rows(tr->v, tr->i, ph->first, ph->a0, ph->a1, ph->v_peak, ph->v_active,
+                         ph->i_noise, &khv, &kps);
   if (khv != SIZE_MAX) {
     fit_end = f + 1;
     while (fit_end + 1 < khv && tr->v[fit_end + 1] <= 0.5 * ph->v_peak) ++fit_end;

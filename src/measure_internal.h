@@ -32,4 +32,11 @@ void deap__trace_integrate(const double *t, const double *f, size_t lo, size_t h
 void deap__trace_fit_line(const double *x, const double *y, size_t from, size_t to, double sx2,
                           double *slope, double *icpt);
 
+/* The rows of the named capacitances (src/measure_numeric.c): *hv the last row of a
+ * high-voltage phase before the active one [a0, a1] (SIZE_MAX: none), *ps the plateau's first
+ * row after the drop's transient. */
+void deap__trace_named_rows(const double *v, const double *i, size_t first, size_t a0, size_t a1,
+                            double v_peak, double v_active, double i_noise, size_t *hv,
+                            size_t *ps);
+
 #endif

@@ -4,6 +4,7 @@
 #include "measure_internal.h"
 
 #include <math.h>
+#include <stdint.h>
 #include <stdlib.h>
 
 void deap__trace_mean_sd(const double *x, size_t from, size_t to, double *mean, double *sd) {
@@ -110,3 +111,37 @@ void deap__trace_fit_line(const double *x, const double *y, size_t from, size_t 
   *icpt = my - *slope * mx;
 }
 
+/* A high-voltage phase before the active one: the charge reaches more than this times the
+ * active voltage (the paper's 4 kV -> 2 kV drop), held for HV_MIN_ROWS rows at least. */
+#define HV_RATIO 1.05
+#define HV_MIN_ROWS 3
+#define HV_HOLD 0.99 /* of the peak voltage: the high-voltage phase's rows */
+#define SETTLE_K 3.0 /* a settled row's current changes by at most this times the plateau's */
+
+/* The rows of the named capacitances, from the recorded channels (the same rows for every
+ * Monte Carlo draw): *hv the last row of the high-voltage phase before the drop (SIZE_MAX:
+ * none), *ps the first row of the plateau after the drop's transient, where the current has
+ * settled: its change to the next row within SETTLE_K times the mean change over the plateau's
+ * second half plus 5 noise sigmas. */
+void deap__trace_named_rows(const double *v, const double *i, size_t first, size_t a0, size_t a1,
+                            double v_peak, double v_active, double i_noise, size_t *hv,
+                            size_t *ps) {
+  *hv = SIZE_MAX, *ps = a0;
+  if (!(v_peak > HV_RATIO * v_active)) return;
+  size_t held = 0, last = SIZE_MAX;
+  for (size_t k = first; k < a0; ++k)
+    if (v[k] >= HV_HOLD * v_peak) ++held, last = k;
+  if (held < HV_MIN_ROWS) return;
+  *hv = last;
+  const size_t mid = a0 + (a1 - a0) / 2;
+  double mean = 0;
+  for (size_t k = mid; k < a1; ++k) mean += fabs(i[k + 1] - i[k]);
+  mean /= (double)(a1 > mid ? a1 - mid : 1);
+  const double tol = SETTLE_K * mean + 5 * sqrt(2.0) * i_noise;
+  for (size_t k = a0; k < mid; ++k)
+    if (fabs(i[k + 1] - i[k]) <= tol) {
+      *ps = k;
+      return;
+    }
+  *ps = mid;
+}

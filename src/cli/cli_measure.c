@@ -136,6 +136,17 @@ static prediction compare_row(const deap_measure_result *m, size_t k, const deap
   return p;
 }
 
+/* A trace with a high-voltage phase before the active one (a voltage step into the plateau):
+ * without one the step's rows repeat the start's and are left out of the text (not the JSON). */
+static int has_step(const deap_measure_result *m) {
+  return m->energy_step_J.value != 0 || m->energy_step_J.std_error != 0;
+}
+static int is_step_row(size_t k) {
+  const char *key = rows[k].key;
+  return !strcmp(key, "capacitance_hv_end_F") || !strcmp(key, "capacitance_plateau_start_F") ||
+         !strcmp(key, "energy_step_J") || !strcmp(key, "energy_plateau_J");
+}
+
 static void print_text(const char *path, const deap_measure_result *m, const deap_sim_result *s,
                        const deap_uq_result *uq) {
   printf("trace %s: %zu rows; active phase lines %ld to %ld (%.6g s to %.6g s) at %.6g V "
@@ -151,6 +162,7 @@ static void print_text(const char *path, const deap_measure_result *m, const dea
   for (size_t k = 0; k < N_ROWS; ++k) {
     const deap_estimate *e = row_value(m, k);
     double f = rows[k].scale;
+    if (!has_step(m) && is_step_row(k)) continue;
     printf("  %-33s %11.5g %s %10.3g", rows[k].label, e->value * f, rows[k].unit,
            e->std_error * f);
     prediction p = s ? compare_row(m, k, s, uq) : (prediction){.value = NAN};
