@@ -407,14 +407,15 @@ static void estimate(const trace *tr, const phases *ph, const double *v, const d
   const double h = t[d0] - t[p], va = ph->v_active;
   double g = 0, cc = NAN, cd = NAN, q_first = NAN, q_d0 = NAN;
   /* with a high-voltage phase the film expands while it charges: the capacitor is fitted over
-   * the charge's rows up to half the peak voltage only (where the Maxwell stress, a quarter of
-   * its peak, has barely moved it), for the film charge's offset q_first */
+   * the charge's rows up to a quarter of the peak voltage only (where the Maxwell stress,
+   * 1/16 of its peak, has barely moved it), for the film charge's offset q_first (up to half
+   * the peak, lp4's leakage read 0.17 pS spurious, +0.25 % on the plateau's start) */
   size_t khv, kps, fit_end = a0;
   deap__trace_named_rows(tr->v, tr->i, ph->first, ph->a0, ph->a1, ph->v_peak, ph->v_active,
                          ph->i_noise, &khv, &kps);
   if (khv != SIZE_MAX) {
     fit_end = f + 1;
-    while (fit_end + 1 < khv && tr->v[fit_end + 1] <= 0.5 * ph->v_peak) ++fit_end;
+    while (fit_end + 1 < khv && tr->v[fit_end + 1] <= 0.25 * ph->v_peak) ++fit_end;
   }
   for (int it = 0; it < 3; ++it) {
     double b;

@@ -401,7 +401,7 @@ static double jnum(json_t *root, const char *key, int predicted) {
  * the trajectory's own state column (the film's capacitance after the drop's jump); the step's
  * conversion 1/2 V^2 (Cmax - C_plateau_start) and the plateau's 1/2 V^2 (C_ps - Cmin) from
  * those. Capacitances within 1 %, the energy and the step's within 3 %; the plateau's (a small
- * difference of two capacitances: 0.25 % on C_ps is 2 % of the energy) within 3 % of the
+ * difference of two capacitances: 0.25 % on C_ps is 2 % of the energy) within 1 % of the
  * energy. */
 static void check_lp4(const char *dir, const char *fit, const char *what) {
   char trace[600], js[700], out[8192];
@@ -446,7 +446,7 @@ static void check_lp4(const char *dir, const char *fit, const char *what) {
   TU_ASSERT_REL(jnum(root, "energy_step_J", 0), 0.5 * V * V * (cmax - cps), 0.03,
                 "energy in the voltage step");
   const double ep = jnum(root, "energy_plateau_J", 0);
-  if (!(fabs(ep - 0.5 * V * V * (cps - cmin)) <= 0.03 * e_sim))
+  if (!(fabs(ep - 0.5 * V * V * (cps - cmin)) <= 0.01 * e_sim))
     fail_msg("energy on the plateau %.6g J, simulated %.6g J", ep, 0.5 * V * V * (cps - cmin));
   json_decref(root);
 }
