@@ -70,9 +70,13 @@ static const row_desc rows[] = {
     ROW(capacitance_min_F, "capacitance min", "pF", 1e12),
     ROW(capacitance_start_F, "capacitance at active start", "pF", 1e12),
     ROW(capacitance_end_F, "capacitance at active end", "pF", 1e12),
+    ROW(capacitance_hv_end_F, "capacitance at high-voltage end", "pF", 1e12),
+    ROW(capacitance_plateau_start_F, "capacitance at plateau start", "pF", 1e12),
     ROW(charge_start_C, "charge at active start", "nC", 1e9),
     ROW(charge_moved_C, "charge moved (active phase)", "nC", 1e9),
     ROW(energy_converted_J, "energy 1/2 dC V^2 (const V)", "uJ", 1e6),
+    ROW(energy_step_J, "energy in the voltage step", "uJ", 1e6),
+    ROW(energy_plateau_J, "energy on the plateau", "uJ", 1e6),
     ROW(energy_constant_charge_J, "energy 1/2 Q^2 d(1/C) (const Q)", "uJ", 1e6),
     ROW(energy_integrated_J, "energy -int V I dt (net)", "uJ", 1e6),
     ROW(leakage_conductance_S, "leakage conductance", "nS", 1e9),
@@ -97,6 +101,12 @@ static double predicted(const deap_sim_result *s, const char *key, int *uq_id) {
   *uq_id = -1;
   if (!strcmp(key, "capacitance_max_F")) return *uq_id = DEAP_UQ_CMAX, s->capacitance_max_F;
   if (!strcmp(key, "capacitance_min_F")) return *uq_id = DEAP_UQ_CMIN, s->capacitance_min_F;
+  if (!strcmp(key, "capacitance_start_F") || !strcmp(key, "capacitance_hv_end_F"))
+    return s->capacitance_max_F;
+  if (!strcmp(key, "capacitance_end_F")) return s->capacitance_min_F;
+  if (!strcmp(key, "capacitance_plateau_start_F")) return s->capacitance_plateau_start_F;
+  if (!strcmp(key, "energy_step_J")) return s->energy_step_J;
+  if (!strcmp(key, "energy_plateau_J")) return s->energy_converted_J - s->energy_step_J;
   if (!strcmp(key, "charge_moved_C")) return s->charge_moved_C;
   if (!strcmp(key, "energy_converted_J"))
     return *uq_id = DEAP_UQ_ENERGY_CONVERTED, s->energy_converted_J;
@@ -126,6 +136,17 @@ static prediction compare_row(const deap_measure_result *m, size_t k, const deap
   return p;
 }
 
+/* A trace with a high-voltage phase before the active one (a voltage step into the plateau):
+ * without one the step's rows repeat the start's and are left out of the text (not the JSON). */
+static int has_step(const deap_measure_result *m) {
+  return m->energy_step_J.value != 0 || m->energy_step_J.std_error != 0;
+}
+static int is_step_row(size_t k) {
+  const char *key = rows[k].key;
+  return !strcmp(key, "capacitance_hv_end_F") || !strcmp(key, "capacitance_plateau_start_F") ||
+         !strcmp(key, "energy_step_J") || !strcmp(key, "energy_plateau_J");
+}
+
 static void print_text(const char *path, const deap_measure_result *m, const deap_sim_result *s,
                        const deap_uq_result *uq) {
   printf("trace %s: %zu rows; active phase lines %ld to %ld (%.6g s to %.6g s) at %.6g V "
@@ -141,6 +162,7 @@ static void print_text(const char *path, const deap_measure_result *m, const dea
   for (size_t k = 0; k < N_ROWS; ++k) {
     const deap_estimate *e = row_value(m, k);
     double f = rows[k].scale;
+    if (!has_step(m) && is_step_row(k)) continue;
     printf("  %-33s %11.5g %s %10.3g", rows[k].label, e->value * f, rows[k].unit,
            e->std_error * f);
     prediction p = s ? compare_row(m, k, s, uq) : (prediction){.value = NAN};
