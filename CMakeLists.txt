@@ -329,7 +329,8 @@ if(BUILD_TESTING AND DEAP_BUILD_TESTING)
   add_dependencies(test_help deapfit_man) # test_help reads the generated man page
   # PLplot's driver loader and fontconfig keep allocations to the end of the process (sanitized
   # build): tests/lsan.supp names those libraries only.
-  set_tests_properties(test_plot PROPERTIES ENVIRONMENT
+  # test_qa draws control charts (check --history --plot), so it needs the same suppressions.
+  set_tests_properties(test_plot test_qa PROPERTIES ENVIRONMENT
     "CMOCKA_MESSAGE_OUTPUT=stdout;LSAN_OPTIONS=suppressions=${PROJECT_SOURCE_DIR}/tests/lsan.supp")
   # Without DEAP_WITH_CERES the backend sweeps skip only their "ceres" cases (tu_has_backend).
   # No source file over 800 lines (tools/check_size.sh also lists functions over 120 lines).

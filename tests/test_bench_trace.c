@@ -474,6 +474,7 @@ static void test_cli_lp4_named_capacitances(void **state) {
   } else
     print_message("shared relaxation files absent: the shared-data fit is not checked\n");
   tu_rmtree(dir);
+  free(dir);
 }
 
 int main(void) {
