@@ -38,15 +38,6 @@ enum {
 };
 
 static int accept_backend(const char *v) { return deap_lsq_backend_find(v) ? 0 : -1; }
-static int accept_slack(const char *v) {
-  deap_slack s;
-  return deap_slack_parse(v, &s);
-}
-static int accept_formulation(const char *v) {
-  deap_formulation f;
-  return deap_formulation_parse(v, &f);
-}
-
 /* Model and fit: the options that shape the fit (recorded for refit, passed on by a batch). */
 static const cli_opt fit_model_opts[] = {
     {.type = CLI_OPT_COUNT, .id = F_PRONY_TERMS, .name = "--prony-terms", .arg = "N|auto",
@@ -94,7 +85,7 @@ static const cli_opt fit_model_opts[] = {
     {.type = CLI_OPT_NUMBER, .id = F_CHECK_RANGE, .name = "--check-range", .arg = "L",
      .example = "2", .help = "also check Drucker stability up to stretch L"},
     {.type = CLI_OPT_CHOICE, .id = F_SLACK, .name = "--slack", .arg = "film|cut|none",
-     .choices = "film|cut|none", .accept = accept_slack, .def = "film",
+     .choices = "film|cut|none", .accept = cli_accept_slack, .def = "film",
      .help = "a film carries no compression (default film: while slack it\n"
              "has its own, zero-stress stretch and relaxes at it until the grip\n"
              "takes it up again; cut: the stress cut at 0; none: compression\n"
@@ -102,7 +93,7 @@ static const cli_opt fit_model_opts[] = {
     {.type = CLI_OPT_FLAG, .id = F_TENSION_ONLY, .name = "--tension-only",
      .flags = CLI_OPT_SHOWN_ABOVE, .help = "(the former --slack cut)"},
     {.type = CLI_OPT_CHOICE, .id = F_FORMULATION, .name = "--formulation", .arg = "nominal|cauchy",
-     .choices = "nominal|cauchy", .accept = accept_formulation, .def = "nominal",
+     .choices = "nominal|cauchy", .accept = cli_accept_formulation, .def = "nominal",
      .help = "what the Prony series relaxes: the nominal stress\n"
              "(default) or the Cauchy stress (the FE codes' model, for export)"},
     {.type = CLI_OPT_FLAG, .id = F_NO_PREDICTION_ERROR, .name = "--no-prediction-error",

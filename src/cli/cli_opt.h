@@ -165,6 +165,11 @@ enum {
 extern const cli_opt cli_opts_help[];        /* -h, --help */
 extern const cli_opt cli_opts_input_files[]; /* --tensile, --relax, --mode */
 extern const cli_opt cli_opts_reading[];     /* --gauge-length, --area, --columns, --stretch-rate */
+/* accept hooks for the library's words (0 when deap_mode_parse / deap_slack_parse /
+ * deap_formulation_parse takes v), shared by every table that offers them */
+int cli_accept_mode(const char *v);
+int cli_accept_slack(const char *v);
+int cli_accept_formulation(const char *v);
 
 /* Every command's table (for help, the man page and the tests). */
 extern const cli_opt_table cli_main_table, cli_fit_table, cli_batch_table, cli_predict_table,

@@ -3,9 +3,18 @@
 #include "cli_opt.h"
 #include "deapfit/deapfit.h"
 
-static int accept_mode(const char *v) {
+/* The library's own parsers decide which words a CHOICE takes (cli_opt.accept). */
+int cli_accept_mode(const char *v) {
   deap_mode m;
   return deap_mode_parse(v, &m);
+}
+int cli_accept_slack(const char *v) {
+  deap_slack s;
+  return deap_slack_parse(v, &s);
+}
+int cli_accept_formulation(const char *v) {
+  deap_formulation f;
+  return deap_formulation_parse(v, &f);
 }
 
 const cli_opt cli_opts_help[] = {
@@ -20,7 +29,7 @@ const cli_opt cli_opts_input_files[] = {
     {.type = CLI_OPT_INPUT, .id = CLI_ID_RELAX, .name = "--relax", .arg = "FILE",
      .help = "a stress-relaxation test (repeatable)"},
     {.type = CLI_OPT_CHOICE, .id = CLI_ID_MODE, .name = "--mode", .arg = "M",
-     .choices = "uniaxial|equibiaxial|pure-shear", .accept = accept_mode, .def = "uniaxial",
+     .choices = "uniaxial|equibiaxial|pure-shear", .accept = cli_accept_mode, .def = "uniaxial",
      .help = "uniaxial | equibiaxial | pure-shear for the files given after it\n"
              "(in every command); default uniaxial, also for files before it"},
     {.type = CLI_OPT_END},

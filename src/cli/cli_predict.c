@@ -7,15 +7,10 @@
 #include <stdlib.h>
 #include <string.h>
 
-static int accept_slack(const char *v) {
-  deap_slack s;
-  return deap_slack_parse(v, &s);
-}
-
 static const cli_opt predict_opts[] = {
     {.type = CLI_OPT_GROUP, .group = cli_opts_help},
     {.type = CLI_OPT_CHOICE, .id = CLI_ID_SLACK, .name = "--slack", .arg = "film|cut|none",
-     .choices = "film|cut|none", .accept = accept_slack,
+     .choices = "film|cut|none", .accept = cli_accept_slack,
      .help = "override the parameter file's slack model (a file without\n"
              "\"model\" is read as film, the default)"},
     {.type = CLI_OPT_GROUP, .group = cli_opts_input_files},

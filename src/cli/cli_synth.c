@@ -22,32 +22,19 @@ enum {
   Y_SYNTH_MODE
 };
 
-static int accept_slack(const char *v) {
-  deap_slack s;
-  return deap_slack_parse(v, &s);
-}
-static int accept_formulation(const char *v) {
-  deap_formulation f;
-  return deap_formulation_parse(v, &f);
-}
-static int accept_mode(const char *v) {
-  deap_mode m;
-  return deap_mode_parse(v, &m);
-}
-
 static const cli_opt synth_opts[] = {
     {.type = CLI_OPT_GROUP, .group = cli_opts_help},
     {.type = CLI_OPT_CHOICE, .id = CLI_ID_SLACK, .name = "--slack", .arg = "film|cut|none",
-     .choices = "film|cut|none", .accept = accept_slack,
+     .choices = "film|cut|none", .accept = cli_accept_slack,
      .help = "override the slack model (a film carries no compression)"},
     {.type = CLI_OPT_CHOICE, .id = CLI_ID_FORMULATION, .name = "--formulation",
-     .arg = "nominal|cauchy", .choices = "nominal|cauchy", .accept = accept_formulation,
+     .arg = "nominal|cauchy", .choices = "nominal|cauchy", .accept = cli_accept_formulation,
      .help = "override what the Prony series relaxes"},
     {.type = CLI_OPT_CHOICE, .id = Y_PROTOCOL, .name = "--protocol", .arg = "P",
      .choices = "tensile|relaxation|cyclic", .def = "tensile",
      .help = "tensile (default) | relaxation | cyclic"},
     {.type = CLI_OPT_CHOICE, .id = Y_SYNTH_MODE, .name = "--mode", .arg = "M",
-     .choices = "uniaxial|equibiaxial|pure-shear", .accept = accept_mode, .def = "uniaxial",
+     .choices = "uniaxial|equibiaxial|pure-shear", .accept = cli_accept_mode, .def = "uniaxial",
      .help = "uniaxial (default) | equibiaxial | pure-shear"},
     {.type = CLI_OPT_NONNEG, .id = Y_STRETCH_MAX, .name = "--stretch-max", .arg = "L", .def = "3",
      .help = "peak stretch (default 3)"},
