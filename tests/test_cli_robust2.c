@@ -13,8 +13,7 @@
  *  - options no longer ignored (check --stretch-max <= 1, synth --no-stretch outside
  *    relaxation), a JSON file read as CSV named as JSON, a bad --scene found before the fit,
  *    predict silent on stdout before a bad input, a too-short fit naming its file. */
-#define _DEFAULT_SOURCE
-#include "testutil.h"
+#include "cli_fixture.h" /* setup/teardown: a working and a capture directory; spit */
 
 #include <fcntl.h>
 #include <jansson.h>
@@ -27,37 +26,16 @@
 #include <time.h>
 #include <unistd.h>
 
-#define SAMPLE_DIR DEAP_SOURCE_DIR "/datasets/vhb4910-synthetic"
 #define LITERATURE DEAP_SOURCE_DIR "/datasets/literature"
 #define TIME_LIMIT_S 60 /* far above any of these runs (each well under 10 s): a hang */
 
-typedef struct env {
-  char *dir; /* the program's working directory */
-  char *cap; /* its captured stdout and stderr */
-} env;
+typedef cli_env env; /* dir: the program's working directory; cap: its stdout and stderr */
 
 typedef struct run {
   int rc;   /* exit status, or -1 when killed */
   int hung; /* killed at the time limit */
   char *out, *err;
 } run;
-
-static int setup(void **state) {
-  env *e = calloc(1, sizeof *e);
-  if (!e || !(e->dir = tu_tempdir()) || !(e->cap = tu_tempdir())) return -1;
-  *state = e;
-  return 0;
-}
-
-static int teardown(void **state) {
-  env *e = *state;
-  tu_rmtree(e->dir);
-  tu_rmtree(e->cap);
-  free(e->dir);
-  free(e->cap);
-  free(e);
-  return 0;
-}
 
 static char *slurp(const char *path) {
   char *text = tu_read_file(path);
@@ -111,16 +89,13 @@ static void run_free(run *r) {
   free(r->err);
 }
 
+/* cli_fixture.h's EXPECT_RC, plus the hang this runner can report */
+#undef EXPECT_RC
 #define EXPECT_RC(r, want, what)                                                               \
   do {                                                                                         \
     if ((r).hung) fail_msg("%s: still running after %d s (a hang)", (what), TIME_LIMIT_S);     \
     if ((r).rc != (want))                                                                      \
       fail_msg("%s: exit %d, expected %d; stderr: %.800s", (what), (r).rc, (want), (r).err);   \
-  } while (0)
-
-#define EXPECT_SUBSTR(hay, needle, what)                                                       \
-  do {                                                                                         \
-    if (!strstr((hay), (needle))) fail_msg("%s: '%s' not in: %.1200s", (what), (needle), (hay)); \
   } while (0)
 
 static void in_dir(const env *e, const char *name, char *out, size_t n) {
@@ -136,13 +111,6 @@ static void copy(const char *from, const char *to) {
   assert_int_equal(fwrite(text, 1, n, f), n);
   assert_int_equal(fclose(f), 0);
   free(text);
-}
-
-static void spit(const char *path, const char *text) {
-  FILE *f = fopen(path, "wb");
-  assert_non_null(f);
-  assert_true(fputs(text, f) >= 0);
-  assert_int_equal(fclose(f), 0);
 }
 
 /* The file's bytes equal those of the copy made before (the input was not replaced). */
