@@ -417,6 +417,9 @@ typedef struct energy_ctx {
   size_t n;             /* valid samples */
   size_t n_out;         /* of them outside the axis (a long tail) */
   int n_samples;
+  size_t n_failed;      /* failed to simulate (the report's count) */
+  size_t n_not_run;     /* never run: the Monte Carlo stopped early */
+  int has_ci;           /* a Monte Carlo 95 % interval exists */
 } energy_ctx;
 
 static void vline(double x, double y1, PLINT col, PLINT style) {
@@ -479,8 +482,10 @@ static void draw_energy(const void *vctx) {
     plcol0(COL_MODEL);
     plline(NPDF, px, py);
   }
-  vline(o->ci95_mc[0] * s, ymax / 1.9, COL_A, 2);
-  vline(o->ci95_mc[1] * s, ymax / 1.9, COL_A, 2);
+  if (c->has_ci) {
+    vline(o->ci95_mc[0] * s, ymax / 1.9, COL_A, 2);
+    vline(o->ci95_mc[1] * s, ymax / 1.9, COL_A, 2);
+  }
   vline(mu, ymax / 1.9, COL_FG, 1);
   plwidth(1.5);
   plcol0(COL_FG);
@@ -490,20 +495,28 @@ static void draw_energy(const void *vctx) {
   snprintf(yl, sizeof yl, "probability density [1/%s]", c->unit);
   plmtex("b", 3.0, 0.5, 0.5, xl);
   plmtex("l", 4.2, 0.5, 0.5, yl);
-  snprintf(title, sizeof title, "Energy harvested: %.4g %s, 95 %% interval [%.4g, %.4g] %s", mu,
-           c->unit, o->ci95_mc[0] * s, o->ci95_mc[1] * s, c->unit);
+  if (c->has_ci)
+    snprintf(title, sizeof title, "Energy harvested: %.4g %s, 95 %% interval [%.4g, %.4g] %s", mu,
+             c->unit, o->ci95_mc[0] * s, o->ci95_mc[1] * s, c->unit);
+  else
+    snprintf(title, sizeof title, "Energy harvested: %.4g %s, no 95 %% interval (too few samples)",
+             mu, c->unit);
   plmtex("t", 1.2, 0.5, 0.5, title);
   snprintf(lab[0], sizeof lab[0], "within every limit: %zu", c->fate[DEAP_SAMPLE_WITHIN]);
   snprintf(lab[1], sizeof lab[1], "cross rupture, breakdown or pull-in: %zu",
            c->fate[DEAP_SAMPLE_CROSSED]);
   snprintf(lab[2], sizeof lab[2], "lose tension (film slack): %zu", c->fate[DEAP_SAMPLE_SLACK]);
-  if (c->n_out)
+  if (c->n_not_run)
+    snprintf(lab[3], sizeof lab[3], "failed to simulate: %zu of %d; %zu not run (stopped early)",
+             c->n_failed, c->n_samples, c->n_not_run);
+  else if (c->n_out)
     snprintf(lab[3], sizeof lab[3], "failed to simulate: %zu of %d; off the axis: %zu",
-             c->fate[DEAP_SAMPLE_FAILED], c->n_samples, c->n_out);
+             c->n_failed, c->n_samples, c->n_out);
   else snprintf(lab[3], sizeof lab[3], "failed to simulate (not drawn): %zu of %d",
-                c->fate[DEAP_SAMPLE_FAILED], c->n_samples);
+                c->n_failed, c->n_samples);
   snprintf(lab[4], sizeof lab[4], "delta method: normal, sd %.3g %s", sd, c->unit);
-  snprintf(lab[5], sizeof lab[5], "95 %% interval (dashed); fitted value (black) %.4g %s", mu, c->unit);
+  snprintf(lab[5], sizeof lab[5], "%sfitted value (black) %.4g %s",
+           c->has_ci ? "95 % interval (dashed); " : "", mu, c->unit);
   const char *text[7] = {lab[0], lab[1], lab[2], lab[3], lab[4], lab[5], NULL};
   PLINT opt[6] = {PL_LEGEND_COLOR_BOX, PL_LEGEND_COLOR_BOX, PL_LEGEND_COLOR_BOX, PL_LEGEND_NONE,
                   PL_LEGEND_LINE, PL_LEGEND_LINE};
@@ -511,6 +524,7 @@ static void draw_energy(const void *vctx) {
   PLINT fcol[6] = {COL_LIGHT, COL_PALE_BLUE, COL_PALE_ORANGE, 0, 0, 0};
   const PLINT black[6] = {COL_FG, COL_FG, COL_FG, COL_FG, COL_FG, COL_FG};
   PLINT fsty[6] = {0}, lsty[6] = {1, 1, 1, 1, 1, 2};
+  if (!c->has_ci) col[5] = COL_FG, lsty[5] = 1; /* the value's line only */
   PLFLT fsc[6] = {1, 1, 1, 1, 1, 1}, fw[6] = {1, 1, 1, 1, 1, 1}, lw[6] = {1, 1, 1, 1, 3, 3}, w, h;
   pllegend(&w, &h, PL_LEGEND_BACKGROUND | PL_LEGEND_BOUNDING_BOX,
            PL_POSITION_TOP | PL_POSITION_RIGHT | PL_POSITION_INSIDE, 0.02, 0.03, 0.08, COL_BG,
@@ -587,6 +601,9 @@ void cli_plot_energy(cli_plot *pl, const deap_uq_result *r, const double *sample
   const size_t n_failed = r->stopped_early ? (size_t)r->n_failed : c.fate[DEAP_SAMPLE_FAILED];
   const size_t n_not_run = c.fate[DEAP_SAMPLE_FAILED] - n_failed;
   const int has_ci = !r->stopped_early && !o->too_few_samples && isfinite(o->ci95_mc[0]);
+  c.n_failed = n_failed;
+  c.n_not_run = n_not_run;
+  c.has_ci = has_ci;
   char ci[200], not_run[120] = "";
   if (has_ci)
     snprintf(ci, sizeof ci, "the 95 %% interval [%.4g, %.4g] %s of every sample that simulated",
